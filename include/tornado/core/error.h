@@ -1,0 +1,79 @@
+#pragma once
+/// \file error.h
+/// Typed exceptions thrown by library code and the exit codes `main` maps them to.
+/// Library code never calls exit(); the CLI catches `tornado::Error` once.
+
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+namespace tornado {
+
+/// Documented process exit codes (README "Exit codes").
+enum class ExitCode : int {
+    Success = 0,
+    Usage = 2,      ///< bad command line: unknown flag, malformed value
+    Input = 3,      ///< an input file is missing, unreadable, corrupt or has bad values
+    Output = 4,     ///< an output could not be written (permissions, disk full)
+    Resource = 5,   ///< refused before starting: the work would exceed a memory budget
+    Internal = 70,  ///< a bug: an internal invariant failed
+};
+
+/// Base of every exception the library throws on purpose.
+class Error : public std::runtime_error {
+public:
+    Error(ExitCode code, const std::string& what) : std::runtime_error(what), code_(code) {}
+    ExitCode code() const { return code_; }
+
+private:
+    ExitCode code_;
+};
+
+/// Bad command-line usage (unknown flag, malformed frame range, ...).
+struct UsageError : Error {
+    explicit UsageError(const std::string& w) : Error(ExitCode::Usage, w) {}
+};
+/// A problem with input data: names the file/frame/key, what was found and what was expected.
+struct InputError : Error {
+    explicit InputError(const std::string& w) : Error(ExitCode::Input, w) {}
+};
+/// An output could not be written.
+struct OutputError : Error {
+    explicit OutputError(const std::string& w) : Error(ExitCode::Output, w) {}
+};
+/// Work refused before it started because it would exceed a budget.
+struct ResourceError : Error {
+    explicit ResourceError(const std::string& w) : Error(ExitCode::Resource, w) {}
+};
+/// An internal invariant failed (a bug in tornadovdb).
+struct InternalError : Error {
+    explicit InternalError(const std::string& w) : Error(ExitCode::Internal, w) {}
+};
+
+namespace detail {
+[[noreturn]] void checkFailed(const char* file, int line, const std::string& message);
+template <class A, class B>
+std::string checkMessage(const char* expr, const A& a, const B& b) {
+    std::ostringstream os;
+    os << expr << " (" << a << " vs " << b << ")";
+    return os.str();
+}
+}  // namespace detail
+
+}  // namespace tornado
+
+/// Internal invariant checks (pbrt style): print both values, throw InternalError.
+#define TORNADO_CHECK(cond)                                                                     \
+    do {                                                                                        \
+        if (!(cond)) ::tornado::detail::checkFailed(__FILE__, __LINE__, "CHECK(" #cond ")");   \
+    } while (0)
+#define TORNADO_CHECK_OP(a, op, b)                                                              \
+    do {                                                                                        \
+        if (!((a)op(b)))                                                                        \
+            ::tornado::detail::checkFailed(                                                     \
+                __FILE__, __LINE__, ::tornado::detail::checkMessage(#a " " #op " " #b, (a), (b))); \
+    } while (0)
+#define TORNADO_CHECK_EQ(a, b) TORNADO_CHECK_OP(a, ==, b)
+#define TORNADO_CHECK_LT(a, b) TORNADO_CHECK_OP(a, <, b)
+#define TORNADO_CHECK_LE(a, b) TORNADO_CHECK_OP(a, <=, b)
+#define TORNADO_CHECK_GE(a, b) TORNADO_CHECK_OP(a, >=, b)

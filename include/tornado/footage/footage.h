@@ -1,0 +1,61 @@
+#pragma once
+/// \file footage.h
+/// Reading a clip: a movie (mp4/mov/avi/gif/... through OpenImageIO's ffmpeg reader, one
+/// subimage per frame) or an image sequence (`frame.%04d.png`, `frame.####.png`).
+/// Frames are numbered from 1 as in the source, whatever range is selected.
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tornado/core/image.h"
+
+namespace tornado {
+
+/// How to open a clip.
+struct FootageOptions {
+    std::string frames = "all";  ///< frame spec, see parseFrameSpec ("1-241", "5,7,9", "all")
+    int workingWidth = 480;      ///< downscale so frames are this wide (0 = native size)
+    double fps = 0;              ///< override the clip's rate (image sequences default to 24)
+};
+
+/// An opened clip with a selected frame set. Reads frames on demand, as float RGB in [0,1],
+/// resized to the working size.
+class Footage {
+public:
+    /// Opens `path`; throws InputError naming the file for a missing file, something that is not
+    /// a video or image sequence, zero frames, or a frame spec outside the clip.
+    Footage(const std::string& path, const FootageOptions& options = {});
+    ~Footage();
+    Footage(Footage&&) noexcept;
+    Footage& operator=(Footage&&) noexcept;
+
+    const std::string& path() const;
+    /// Selected 1-based frame numbers, ascending.
+    const std::vector<int>& frameNumbers() const;
+    /// First and last frame numbers of the source (a clip runs 1..N; a sequence as numbered).
+    int sourceFirstFrame() const;
+    int sourceLastFrame() const;
+    double fps() const;
+    int sourceWidth() const;
+    int sourceHeight() const;
+    /// Working size (after the optional downscale).
+    int width() const;
+    int height() const;
+    bool isSequence() const;
+
+    /// Reads one frame (1-based source number). Throws InputError naming the file and frame
+    /// when it cannot be decoded (truncated video, unreadable image in a sequence).
+    ImageF read(int frameNumber);
+
+private:
+    struct Impl;
+    std::unique_ptr<Impl> impl_;
+};
+
+/// True when `path` looks like an image-sequence pattern (contains %0Nd or a run of '#').
+bool isSequencePattern(const std::string& path);
+/// Expands a sequence pattern for one frame number ("f.####.png", 7 -> "f.0007.png").
+std::string expandSequencePattern(const std::string& pattern, int frame);
+
+}  // namespace tornado

@@ -1,0 +1,42 @@
+#pragma once
+/// \file scene.h
+/// Scene files: JSON with a top-level "version". Parse -> validate -> load -> run: every problem
+/// is reported at once, before a single frame is decoded. Input paths are relative to the scene
+/// file's folder; the output folder is relative to the current directory (like --out).
+
+#include <optional>
+#include <string>
+
+#include <nlohmann/json.hpp>
+
+#include "tornado/fit/fitter.h"
+#include "tornado/footage/footage.h"
+#include "tornado/segment/segmenter.h"
+#include "tornado/synth/synth_clip.h"
+
+namespace tornado {
+
+/// A parsed, validated scene.
+struct Scene {
+    static constexpr int kVersion = 1;
+    std::string file;          ///< the scene file it came from ("" when built in code)
+    std::string name = "scene";
+    std::string outputDir;     ///< where every stage writes its folder
+    /// Footage: a clip/sequence path, or synthetic footage made on first use.
+    std::string footagePath;   ///< resolved; for synthetic footage, <output>/footage/clip.mp4
+    std::optional<SynthOptions> synthetic;
+    FootageOptions footage;
+    SegmentOptions segment;
+    FitOptions fit;
+
+    /// The effective scene (defaults filled in, paths resolved) as JSON, loadable again.
+    nlohmann::json toJson() const;
+};
+
+/// Parses and validates scene JSON text; `file` names it in messages and anchors relative paths.
+/// Throws InputError listing every problem (JSON path, found, expected, did-you-mean).
+Scene parseScene(const std::string& text, const std::string& file);
+/// Reads and parses a scene file (InputError when missing or not JSON).
+Scene loadScene(const std::string& path);
+
+}  // namespace tornado

@@ -1,0 +1,59 @@
+#pragma once
+/// \file synth_clip.h
+/// Synthetic tornado footage with ground truth: a dark funnel whose spine sways and whose radius
+/// breathes, under a dark cloud base and over dark ground, with sensor noise, written as a
+/// compressed video (ffmpeg, H.264) or a PNG sequence, plus true silhouettes and parameters.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "tornado/core/image.h"
+#include "tornado/fit/revolute_model.h"
+
+namespace tornado {
+
+/// Settings of a synthetic clip.
+struct SynthOptions {
+    int width = 480;
+    int height = 360;
+    int frames = 48;
+    double fps = 24;
+    uint64_t seed = 1;
+    double noiseSigma = 0.02;      ///< per-pixel Gaussian sensor noise, in [0,1] units
+    bool video = true;             ///< true: clip.mp4 through ffmpeg; false: PNG sequence only
+    int crf = 23;                  ///< H.264 quality (lower = better)
+    double swayPixels = 0;         ///< spine sway amplitude; 0 = 6% of the width
+    double breathe = 0.12;         ///< relative radius oscillation amplitude
+};
+
+/// The true funnel of one frame, sampled as model parameters at `truthSegments` segments.
+struct SynthFrameTruth {
+    int frame = 0;           ///< 1-based
+    FunnelParams params;     ///< piecewise-linear sampling of the true smooth funnel
+    int cloudBaseRow = 0;    ///< mean row of the cloud base
+    int groundRow = 0;       ///< mean row of the horizon/ground line
+};
+
+/// A rendered frame and its exact silhouette (the funnel pixels visible between cloud and ground).
+struct SynthFrame {
+    ImageF image;  ///< RGB in [0,1], before compression
+    Mask truth;
+    SynthFrameTruth info;
+};
+
+/// Renders frame `frame` (1-based) of the synthetic clip; a pure function of options and frame.
+SynthFrame renderSynthFrame(const SynthOptions& options, int frame);
+
+/// Paths written by writeSynthClip.
+struct SynthOutputs {
+    std::string clip;           ///< DIR/clip.mp4, or the PNG sequence pattern DIR/frames/frame.####.png
+    std::string truthDir;       ///< DIR/truth (silhouette.####.png)
+    std::string truthJson;      ///< DIR/truth.json
+};
+
+/// Writes the clip, the true silhouettes and truth.json into `dir`, showing progress.
+/// Throws OutputError when `dir` is not writable or ffmpeg fails.
+SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& options);
+
+}  // namespace tornado

@@ -1,0 +1,38 @@
+#include "tornado/core/image.h"
+
+namespace tornado {
+
+ImageF luminance(const ImageF& rgb) {
+    ImageF out(rgb.width(), rgb.height(), 1);
+    const int c = rgb.channels();
+    const size_t n = rgb.pixelCount();
+    const float* src = rgb.data().data();
+    float* dst = out.data().data();
+    for (size_t i = 0; i < n; ++i) {
+        const float* p = src + i * size_t(c);
+        dst[i] = c >= 3 ? 0.2126f * p[0] + 0.7152f * p[1] + 0.0722f * p[2] : p[0];
+    }
+    return out;
+}
+
+double maskIoU(const Mask& a, const Mask& b) {
+    TORNADO_CHECK_EQ(a.width(), b.width());
+    TORNADO_CHECK_EQ(a.height(), b.height());
+    size_t inter = 0, uni = 0;
+    const auto& da = a.data();
+    const auto& db = b.data();
+    for (size_t i = 0; i < da.size(); ++i) {
+        const bool ia = da[i] != 0, ib = db[i] != 0;
+        inter += ia && ib;
+        uni += ia || ib;
+    }
+    return uni == 0 ? 1.0 : double(inter) / double(uni);
+}
+
+size_t maskArea(const Mask& m) {
+    size_t n = 0;
+    for (uint8_t v : m.data()) n += v != 0;
+    return n;
+}
+
+}  // namespace tornado

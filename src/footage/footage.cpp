@@ -1,0 +1,210 @@
+#include "tornado/footage/footage.h"
+
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imageio.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <regex>
+
+#include "tornado/core/error.h"
+#include "tornado/core/frame_range.h"
+#include "tornado/core/log.h"
+
+namespace fs = std::filesystem;
+
+namespace tornado {
+
+namespace {
+
+// A printf-style %0Nd / %d or a run of '#' marks the frame number in a sequence pattern.
+const std::regex kPrintfToken(R"(%(0?)(\d*)d)");
+const std::regex kHashToken(R"(#+)");
+
+bool findToken(const std::string& s, std::smatch& m, bool& isHash) {
+    if (std::regex_search(s, m, kPrintfToken)) { isHash = false; return true; }
+    if (std::regex_search(s, m, kHashToken)) { isHash = true; return true; }
+    return false;
+}
+
+int tokenDigits(const std::smatch& m, bool isHash) {
+    if (isHash) return int(m.length(0));
+    return m[2].length() ? std::stoi(m[2].str()) : 1;
+}
+
+}  // namespace
+
+bool isSequencePattern(const std::string& path) {
+    std::smatch m;
+    bool hash = false;
+    const std::string name = fs::path(path).filename().string();
+    return findToken(name, m, hash);
+}
+
+std::string expandSequencePattern(const std::string& pattern, int frame) {
+    const fs::path p(pattern);
+    const std::string name = p.filename().string();
+    std::smatch m;
+    bool hash = false;
+    if (!findToken(name, m, hash)) return pattern;
+    char num[32];
+    std::snprintf(num, sizeof num, "%0*d", tokenDigits(m, hash), frame);
+    return (p.parent_path() / (m.prefix().str() + num + m.suffix().str())).string();
+}
+
+struct Footage::Impl {
+    std::string path;
+    bool sequence = false;
+    std::unique_ptr<OIIO::ImageInput> movie;  // open movie (or single image)
+    int first = 1, last = 0;
+    std::vector<int> frames;
+    double fps = 24;
+    int srcW = 0, srcH = 0, w = 0, h = 0;
+
+    void openSequence();
+    void openMovie();
+    ImageF resizeToWorking(std::vector<float>& raw, int srcW, int srcH, int nc, int frame) const;
+};
+
+void Footage::Impl::openSequence() {
+    // Scan the folder for files matching the pattern; their numbers are the frame numbers.
+    const fs::path p(path);
+    const fs::path dir = p.parent_path().empty() ? fs::path(".") : p.parent_path();
+    const std::string name = p.filename().string();
+    std::smatch m;
+    bool hash = false;
+    findToken(name, m, hash);
+    const std::regex fileRe("^" + std::regex_replace(m.prefix().str(), std::regex(R"([.^$|()\[\]{}*+?\\])"), R"(\$&)") +
+                            "(\\d+)" + std::regex_replace(m.suffix().str(), std::regex(R"([.^$|()\[\]{}*+?\\])"), R"(\$&)") + "$");
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec)) throw InputError(path + ": folder " + dir.string() + " does not exist");
+    first = 0;
+    last = -1;
+    for (const auto& entry : fs::directory_iterator(dir, ec)) {
+        std::smatch fm;
+        const std::string fn = entry.path().filename().string();
+        if (!std::regex_match(fn, fm, fileRe)) continue;
+        const int n = std::stoi(fm[1].str());
+        if (last < first) first = last = n;
+        first = std::min(first, n);
+        last = std::max(last, n);
+    }
+    if (last < first) throw InputError(path + ": no files match this image-sequence pattern (zero frames)");
+    auto in = OIIO::ImageInput::open(expandSequencePattern(path, first));
+    if (!in) throw InputError(expandSequencePattern(path, first) + ": not a readable image (" + OIIO::geterror() + ")");
+    srcW = in->spec().width;
+    srcH = in->spec().height;
+}
+
+void Footage::Impl::openMovie() {
+    std::error_code ec;
+    if (!fs::exists(path, ec)) throw InputError(path + ": no such file");
+    if (fs::is_directory(path, ec))
+        throw InputError(path + ": is a folder; give a clip or a sequence pattern such as frame.####.png");
+    movie = OIIO::ImageInput::open(path);
+    if (!movie)
+        throw InputError(path + ": not a video or image that OpenImageIO can read (" + OIIO::geterror() + ")");
+    const OIIO::ImageSpec& spec = movie->spec();
+    srcW = spec.width;
+    srcH = spec.height;
+    int count = spec.get_int_attribute("oiio:subimages", 0);
+    if (count <= 0) {
+        // Not every reader sets the count (gif): walk the subimages.
+        count = 0;
+        while (movie->seek_subimage(count, 0)) ++count;
+        movie->seek_subimage(0, 0);
+    }
+    if (count <= 0 || srcW <= 0 || srcH <= 0) throw InputError(path + ": the clip has zero frames");
+    first = 1;
+    last = count;
+    const OIIO::ParamValue* rate = spec.find_attribute("FramesPerSecond");
+    if (rate && rate->type() == OIIO::TypeRational) {
+        const int* r = static_cast<const int*>(rate->data());
+        if (r[1] != 0 && r[0] > 0) fps = double(r[0]) / double(r[1]);
+    } else if (rate) {
+        fps = spec.get_float_attribute("FramesPerSecond", 24.f);
+    }
+}
+
+ImageF Footage::Impl::resizeToWorking(std::vector<float>& raw, int sw, int sh, int nc, int frame) const {
+    if (sw != srcW || sh != srcH)
+        throw InputError(path + ": frame " + std::to_string(frame) + " is " + std::to_string(sw) + "x" +
+                         std::to_string(sh) + ", expected " + std::to_string(srcW) + "x" + std::to_string(srcH) +
+                         " like the first frame");
+    OIIO::ImageBuf src(OIIO::ImageSpec(sw, sh, nc, OIIO::TypeDesc::FLOAT), raw.data());
+    OIIO::ImageBuf rgb = nc == 3 ? src : OIIO::ImageBufAlgo::channels(src, 3, nc >= 3 ? std::vector<int>{0, 1, 2} : std::vector<int>{0, 0, 0});
+    ImageF out(w, h, 3);
+    if (w == sw && h == sh) {
+        rgb.get_pixels(OIIO::ROI(0, w, 0, h, 0, 1, 0, 3), OIIO::TypeDesc::FLOAT, out.data().data());
+        return out;
+    }
+    OIIO::ImageBuf small = OIIO::ImageBufAlgo::resize(rgb, "", 0.f, OIIO::ROI(0, w, 0, h, 0, 1, 0, 3), 1);
+    small.get_pixels(OIIO::ROI(0, w, 0, h, 0, 1, 0, 3), OIIO::TypeDesc::FLOAT, out.data().data());
+    return out;
+}
+
+Footage::Footage(const std::string& path, const FootageOptions& options) : impl_(std::make_unique<Impl>()) {
+    impl_->path = path;
+    impl_->sequence = isSequencePattern(path) && !fs::exists(path);
+    if (impl_->sequence) impl_->openSequence();
+    else impl_->openMovie();
+    if (options.fps > 0) impl_->fps = options.fps;
+    if (options.workingWidth < 0) throw UsageError("working width must be >= 0, found " + std::to_string(options.workingWidth));
+    if (options.workingWidth > 0 && options.workingWidth < impl_->srcW) {
+        impl_->w = options.workingWidth;
+        impl_->h = std::max(1, int(std::lround(double(impl_->srcH) * options.workingWidth / impl_->srcW)));
+    } else {
+        impl_->w = impl_->srcW;
+        impl_->h = impl_->srcH;
+    }
+    impl_->frames = parseFrameSpec(options.frames, impl_->last, path, impl_->first);
+    logDebug(path + ": " + std::to_string(impl_->srcW) + "x" + std::to_string(impl_->srcH) + ", frames " +
+             std::to_string(impl_->first) + "-" + std::to_string(impl_->last) + ", " + std::to_string(impl_->fps) + " fps");
+}
+
+Footage::~Footage() = default;
+Footage::Footage(Footage&&) noexcept = default;
+Footage& Footage::operator=(Footage&&) noexcept = default;
+
+const std::string& Footage::path() const { return impl_->path; }
+const std::vector<int>& Footage::frameNumbers() const { return impl_->frames; }
+int Footage::sourceFirstFrame() const { return impl_->first; }
+int Footage::sourceLastFrame() const { return impl_->last; }
+double Footage::fps() const { return impl_->fps; }
+int Footage::sourceWidth() const { return impl_->srcW; }
+int Footage::sourceHeight() const { return impl_->srcH; }
+int Footage::width() const { return impl_->w; }
+int Footage::height() const { return impl_->h; }
+bool Footage::isSequence() const { return impl_->sequence; }
+
+ImageF Footage::read(int frame) {
+    Impl& d = *impl_;
+    if (frame < d.first || frame > d.last)
+        throw InputError(d.path + ": frame " + std::to_string(frame) + " is outside the clip's frames " +
+                         std::to_string(d.first) + "-" + std::to_string(d.last));
+    if (d.sequence) {
+        const std::string file = expandSequencePattern(d.path, frame);
+        std::error_code ec;
+        if (!fs::exists(file, ec)) throw InputError(file + ": frame " + std::to_string(frame) + " of the sequence is missing");
+        auto in = OIIO::ImageInput::open(file);
+        if (!in) throw InputError(file + ": frame " + std::to_string(frame) + " is not a readable image (" + OIIO::geterror() + ")");
+        const OIIO::ImageSpec& s = in->spec();
+        std::vector<float> raw(size_t(s.width) * size_t(s.height) * size_t(s.nchannels));
+        if (!in->read_image(0, 0, 0, s.nchannels, OIIO::TypeDesc::FLOAT, raw.data()))
+            throw InputError(file + ": frame " + std::to_string(frame) + " cannot be decoded (" + in->geterror() + ")");
+        return d.resizeToWorking(raw, s.width, s.height, s.nchannels, frame);
+    }
+    if (!d.movie->seek_subimage(frame - 1, 0))
+        throw InputError(d.path + ": cannot seek to frame " + std::to_string(frame) + " (truncated or corrupt video?) " +
+                         d.movie->geterror());
+    const OIIO::ImageSpec& s = d.movie->spec();
+    std::vector<float> raw(size_t(s.width) * size_t(s.height) * size_t(s.nchannels));
+    if (!d.movie->read_image(frame - 1, 0, 0, s.nchannels, OIIO::TypeDesc::FLOAT, raw.data()))
+        throw InputError(d.path + ": frame " + std::to_string(frame) +
+                         " cannot be decoded (truncated or corrupt video?) " + d.movie->geterror());
+    return d.resizeToWorking(raw, s.width, s.height, s.nchannels, frame);
+}
+
+}  // namespace tornado

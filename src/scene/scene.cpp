@@ -1,0 +1,166 @@
+#include "tornado/scene/scene.h"
+
+#include <filesystem>
+
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/error.h"
+#include "tornado/scene/json_fields.h"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace tornado {
+
+namespace {
+
+void readSynthetic(JsonFields f, SynthOptions& o) {
+    f.get("width", o.width, 32, 8192);
+    f.get("height", o.height, 32, 8192);
+    f.get("frames", o.frames, 1, 100000);
+    f.get("fps", o.fps, 1e-3, 1000);
+    f.get("seed", o.seed);
+    f.get("noise", o.noiseSigma, 0, 0.5);
+    f.get("crf", o.crf, 0, 51);
+    f.get("sway", o.swayPixels, 0, 1e5);
+    f.get("breathe", o.breathe, 0, 0.5);
+    bool video = o.video;
+    f.get("video", video);
+    o.video = video;
+    f.finish();
+}
+
+void readFootage(JsonFields f, Scene& s, const fs::path& base) {
+    std::string path;
+    f.get("path", path);
+    f.get("frames", s.footage.frames);
+    f.get("width", s.footage.workingWidth, 0, 1 << 16);
+    f.get("fps", s.footage.fps, 0, 1000);
+    if (f.has("synthetic")) {
+        SynthOptions o;
+        readSynthetic(f.object("synthetic"), o);
+        s.synthetic = o;
+    } else {
+        f.markKnown("synthetic");
+    }
+    if (!path.empty()) s.footagePath = fs::path(path).is_absolute() ? path : (base / path).lexically_normal().string();
+    f.finish();
+}
+
+void readSegment(JsonFields f, SegmentOptions& o) {
+    f.get("threshold", o.threshold, 0, 1);
+    const int pol = f.getEnum("polarity", {"dark", "bright"});
+    if (pol >= 0) o.polarity = pol == 0 ? Polarity::Dark : Polarity::Bright;
+    f.get("histogram_frames", o.histogramFrames, 1, 1000);
+    f.get("roi", o.roi);
+    f.get("ground_row", o.groundRow, 0, 1 << 16);
+    f.get("cloud_base_row", o.cloudBaseRow, 0, 1 << 16);
+    f.get("seed", o.seed);
+    f.get("open_radius", o.openRadius, 0, 50);
+    f.get("close_radius", o.closeRadius, 0, 50);
+    f.get("temporal", o.temporal);
+    f.finish();
+}
+
+void readFit(JsonFields f, FitOptions& o) {
+    f.get("segments", o.segments, 1, 200);
+    f.get("hierarchy", o.hierarchy, 1, 200);
+    f.get("max_width_fraction", o.maxWidthFraction, 0.01, 1);
+    f.get("penalty_weight", o.penaltyWeight, 0, 1e6);
+    f.get("smooth", o.smoothSigma, 0, 1000);
+    f.get("restarts", o.restarts, 0, 100);
+    f.get("tolerance_px", o.tolerancePixels, 1e-6, 100);
+    f.get("warm_tolerance_px", o.warmTolerancePixels, 1e-6, 100);
+    f.get("max_evaluations", o.maxEvaluations, 10, 100000000);
+    f.get("coarse_blur_px", o.coarseBlurSigma, 0, 100);
+    f.get("min_funnel_area", o.minFunnelArea, 0, 1e9);
+    f.get("refit_below_iou", o.refitBelowIoU, 0, 1);
+    f.finish();
+}
+
+}  // namespace
+
+Scene parseScene(const std::string& text, const std::string& file) {
+    json root;
+    try {
+        root = json::parse(text);
+    } catch (const json::parse_error& e) {
+        throw InputError(file + ": not valid JSON: " + e.what());
+    }
+    JsonDiagnostics diag(file);
+    Scene s;
+    s.file = file;
+    const fs::path base = file.empty() ? fs::current_path() : fs::absolute(file).parent_path();
+    JsonFields top(&root, "$", diag);
+    if (!root.is_object()) diag.throwIfErrors();
+    if (!root.contains("version")) {
+        diag.error("$.version", "missing; expected " + std::to_string(Scene::kVersion));
+    } else {
+        int version = 0;
+        top.get("version", version);
+        if (version != Scene::kVersion && root["version"].is_number_integer())
+            diag.error("$.version", "found " + root["version"].dump() + ", expected " + std::to_string(Scene::kVersion));
+    }
+    top.get("name", s.name);
+    s.outputDir = "out/" + s.name;
+    top.get("output", s.outputDir);
+    readFootage(top.object("footage"), s, base);
+    readSegment(top.object("segment"), s.segment);
+    readFit(top.object("fit"), s.fit);
+    top.finish();
+    if (s.synthetic && root["footage"].contains("path"))
+        diag.error("$.footage", "give either \"path\" or \"synthetic\", not both");
+    if (!s.synthetic && s.footagePath.empty())
+        diag.error("$.footage.path", "missing; expected a clip, an image-sequence pattern, or a \"synthetic\" block");
+    if (diag.ok()) {
+        try {
+            s.fit.validate();
+        } catch (const Error& e) {
+            diag.error("$.fit", e.what());
+        }
+    }
+    diag.throwIfErrors();
+    if (s.synthetic) s.footagePath = (fs::path(s.outputDir) / "footage" / "clip.mp4").string();
+    return s;
+}
+
+Scene loadScene(const std::string& path) { return parseScene(readTextFile(path), path); }
+
+json Scene::toJson() const {
+    json j = {{"version", kVersion}, {"name", name}, {"output", outputDir}};
+    json foot = {{"frames", footage.frames}, {"width", footage.workingWidth}, {"fps", footage.fps}};
+    if (synthetic) {
+        const SynthOptions& o = *synthetic;
+        foot["synthetic"] = {{"width", o.width}, {"height", o.height}, {"frames", o.frames}, {"fps", o.fps},
+                             {"seed", o.seed}, {"noise", o.noiseSigma}, {"crf", o.crf}, {"sway", o.swayPixels},
+                             {"breathe", o.breathe}, {"video", o.video}};
+    } else {
+        foot["path"] = fs::absolute(footagePath).string();
+    }
+    j["footage"] = foot;
+    json seg = {{"polarity", segment.polarity == Polarity::Dark ? "dark" : "bright"},
+                {"histogram_frames", segment.histogramFrames},
+                {"open_radius", segment.openRadius},
+                {"close_radius", segment.closeRadius},
+                {"temporal", segment.temporal}};
+    seg["threshold"] = segment.threshold ? json(*segment.threshold) : json(nullptr);
+    seg["roi"] = segment.roi ? json(*segment.roi) : json(nullptr);
+    seg["ground_row"] = segment.groundRow ? json(*segment.groundRow) : json(nullptr);
+    seg["cloud_base_row"] = segment.cloudBaseRow ? json(*segment.cloudBaseRow) : json(nullptr);
+    seg["seed"] = segment.seed ? json(*segment.seed) : json(nullptr);
+    j["segment"] = seg;
+    j["fit"] = {{"segments", fit.segments},
+                {"hierarchy", fit.hierarchy},
+                {"max_width_fraction", fit.maxWidthFraction},
+                {"penalty_weight", fit.penaltyWeight},
+                {"smooth", fit.smoothSigma},
+                {"restarts", fit.restarts},
+                {"tolerance_px", fit.tolerancePixels},
+                {"warm_tolerance_px", fit.warmTolerancePixels},
+                {"max_evaluations", fit.maxEvaluations},
+                {"coarse_blur_px", fit.coarseBlurSigma},
+                {"min_funnel_area", fit.minFunnelArea},
+                {"refit_below_iou", fit.refitBelowIoU}};
+    return j;
+}
+
+}  // namespace tornado

@@ -1,0 +1,264 @@
+#include "tornado/synth/synth_clip.h"
+
+#include <tbb/parallel_for.h>
+
+#include <nlohmann/json.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/error.h"
+#include "tornado/core/image_io.h"
+#include "tornado/core/log.h"
+
+namespace fs = std::filesystem;
+
+namespace tornado {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr int kTruthSegments = 20;
+
+uint64_t mix64(uint64_t z) {
+    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
+    z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
+    return z ^ (z >> 31);
+}
+uint64_t hash4(uint64_t a, uint64_t b, uint64_t c, uint64_t d) {
+    return mix64(mix64(mix64(mix64(a) ^ b) ^ c) ^ d);
+}
+double toUnit(uint64_t h) { return double(h >> 11) * (1.0 / 9007199254740992.0); }
+
+/// Smooth value noise in [-1,1] on an integer lattice, seeded.
+double valueNoise(double x, double y, uint64_t seed) {
+    const double fx = std::floor(x), fy = std::floor(y);
+    const int64_t ix = int64_t(fx), iy = int64_t(fy);
+    double tx = x - fx, ty = y - fy;
+    tx = tx * tx * (3 - 2 * tx);
+    ty = ty * ty * (3 - 2 * ty);
+    auto v = [&](int64_t i, int64_t j) { return 2 * toUnit(hash4(seed, uint64_t(i), uint64_t(j), 77)) - 1; };
+    const double a = v(ix, iy), b = v(ix + 1, iy), c = v(ix, iy + 1), d = v(ix + 1, iy + 1);
+    return (a + (b - a) * tx) + ((c + (d - c) * tx) - (a + (b - a) * tx)) * ty;
+}
+double fbm(double x, double y, uint64_t seed, int octaves) {
+    double sum = 0, amp = 0.5, norm = 0;
+    for (int o = 0; o < octaves; ++o) {
+        sum += amp * valueNoise(x, y, seed + uint64_t(o) * 1013);
+        norm += amp;
+        x *= 2.03;
+        y *= 2.03;
+        amp *= 0.5;
+    }
+    return sum / norm;
+}
+
+/// The smooth funnel of one frame, in pixels. s in [0,1] runs from the ground contact (0) to the
+/// top of the funnel inside the cloud (1).
+struct FunnelShape {
+    double W, H;
+    double xBottom, xTop, bend, yBottom, yTop;
+    double rBottom, rTop, breathe, phase;
+    double cloudBase(double x) const;
+    double spineX(double s) const { return xBottom + (xTop - xBottom) * s + bend * std::sin(kPi * s); }
+    double radius(double s) const {
+        const double base = rBottom + (rTop - rBottom) * s * s;
+        return base * (1 + breathe * std::sin(phase + 2.2 * s));
+    }
+    double rowToS(double y) const { return (yBottom - y) / (yBottom - yTop); }
+};
+
+struct Scene {
+    FunnelShape funnel;
+    double groundA, groundB, cloudA, cloudB, cloudWave;
+    uint64_t seed;
+    double groundRow(double x) const { return groundA + groundB * (x / funnel.W - 0.5); }
+    double cloudRow(double x) const {
+        return cloudA + cloudB * (x / funnel.W - 0.5) + cloudWave * std::sin(2 * kPi * x / funnel.W * 1.3 + 0.7);
+    }
+};
+
+Scene makeScene(const SynthOptions& o, int frame) {
+    const double W = o.width, H = o.height;
+    const double t = (frame - 1) / o.fps;
+    Scene sc;
+    sc.seed = o.seed;
+    const double rnd = toUnit(hash4(o.seed, 1, 2, 3));
+    sc.groundA = H * (0.76 + 0.04 * rnd);
+    sc.groundB = H * 0.015;
+    sc.cloudA = H * (0.20 + 0.03 * toUnit(hash4(o.seed, 4, 5, 6)));
+    sc.cloudB = -H * 0.02;
+    sc.cloudWave = H * 0.012;
+    FunnelShape& f = sc.funnel;
+    f.W = W;
+    f.H = H;
+    const double sway = o.swayPixels > 0 ? o.swayPixels : 0.06 * W;
+    const double drift = 0.04 * W * std::sin(2 * kPi * t / 9.0);
+    f.xTop = W * (0.45 + 0.1 * toUnit(hash4(o.seed, 7, 8, 9))) + drift;
+    f.xBottom = f.xTop + sway * std::sin(2 * kPi * t / 3.1 + 0.4);
+    f.bend = 0.35 * sway * std::sin(2 * kPi * t / 2.3 + 1.1);
+    f.yBottom = sc.groundA + sc.groundB * (f.xBottom / W - 0.5);
+    f.yTop = sc.cloudA - 0.08 * H;
+    f.rBottom = 0.014 * W;
+    f.rTop = 0.12 * W;
+    f.breathe = o.breathe * std::sin(2 * kPi * t / 1.7);
+    f.phase = 2 * kPi * t / 1.3;
+    return sc;
+}
+
+/// Fraction of pixel (x,y) covered by the funnel, from 4x4 stratified samples; `centre` gets the
+/// pixel-centre test used for the truth mask.
+double funnelCoverage(const FunnelShape& f, int x, int y, bool& centre) {
+    auto inside = [&](double px, double py) {
+        const double s = f.rowToS(py);
+        if (s < 0 || s > 1) return false;
+        return std::abs(px - f.spineX(s)) <= f.radius(s);
+    };
+    centre = inside(x + 0.5, y + 0.5);
+    int n = 0;
+    for (int j = 0; j < 4; ++j)
+        for (int i = 0; i < 4; ++i) n += inside(x + (i + 0.5) / 4, y + (j + 0.5) / 4);
+    return n / 16.0;
+}
+
+double smoothstep(double e0, double e1, double x) {
+    const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
+    return t * t * (3 - 2 * t);
+}
+
+}  // namespace
+
+SynthFrame renderSynthFrame(const SynthOptions& o, int frame) {
+    if (o.width < 32 || o.height < 32 || o.width % 2 || o.height % 2)
+        throw UsageError("synthetic clip size must be even and at least 32x32, found " + std::to_string(o.width) +
+                         "x" + std::to_string(o.height));
+    const Scene sc = makeScene(o, frame);
+    const FunnelShape& f = sc.funnel;
+    SynthFrame out;
+    out.image = ImageF(o.width, o.height, 3);
+    out.truth = Mask(o.width, o.height, 1);
+    const double W = o.width, H = o.height;
+    tbb::parallel_for(0, o.height, [&](int y) {
+        for (int x = 0; x < o.width; ++x) {
+            const double px = x + 0.5, py = y + 0.5;
+            // Sky: brighter and warmer toward the horizon, with soft large-scale cloud texture.
+            const double v = py / H;
+            const double tex = 0.05 * fbm(px / 60.0, py / 40.0, o.seed + 11, 3);
+            double r = 0.56 + 0.30 * v + tex, g = 0.60 + 0.25 * v + tex, b = 0.68 + 0.14 * v + tex;
+            // Cloud base: dark, textured, with a soft 2 px edge.
+            const double cloudTex = 0.05 * fbm(px / 25.0, py / 12.0, o.seed + 23, 4);
+            const double cloud = 1 - smoothstep(sc.cloudRow(px) - 1.5, sc.cloudRow(px) + 1.5, py);
+            const double cr = 0.24 + cloudTex, cg = 0.26 + cloudTex, cb = 0.30 + cloudTex;
+            // Funnel: dark grey with vertical streaks, antialiased coverage.
+            bool centre = false;
+            const double cov = funnelCoverage(f, x, y, centre);
+            const double streak = 0.04 * fbm(px / 3.0, py / 40.0, o.seed + 31, 3);
+            const double fr = 0.29 + streak, fg = 0.30 + streak, fb = 0.33 + streak;
+            r += (fr - r) * cov; g += (fg - g) * cov; b += (fb - b) * cov;
+            r += (cr - r) * cloud; g += (cg - g) * cloud; b += (cb - b) * cloud;
+            // Ground below the horizon: dark green-brown, textured; covers the funnel's foot.
+            const double ground = smoothstep(sc.groundRow(px) - 0.5, sc.groundRow(px) + 0.5, py);
+            const double gtex = 0.05 * fbm(px / 8.0, py / 4.0, o.seed + 41, 3);
+            r += (0.20 + gtex - r) * ground; g += (0.24 + gtex - g) * ground; b += (0.15 + gtex - b) * ground;
+            // Sensor noise (Box-Muller from a per-pixel hash: a pure function of seed, frame, pixel).
+            const uint64_t h = hash4(o.seed, uint64_t(frame), uint64_t(x), uint64_t(y));
+            const double u1 = std::max(1e-12, toUnit(h)), u2 = toUnit(mix64(h));
+            const double n = o.noiseSigma * std::sqrt(-2 * std::log(u1)) * std::cos(2 * kPi * u2);
+            out.image.at(x, y, 0) = float(std::clamp(r + n, 0.0, 1.0));
+            out.image.at(x, y, 1) = float(std::clamp(g + n, 0.0, 1.0));
+            out.image.at(x, y, 2) = float(std::clamp(b + n, 0.0, 1.0));
+            const bool visible = centre && py > sc.cloudRow(px) && py < sc.groundRow(px);
+            out.truth.at(x, y) = visible ? 255 : 0;
+        }
+    });
+    (void)W;
+    // Truth parameters: the smooth funnel sampled at kTruthSegments levels over its visible span.
+    SynthFrameTruth& info = out.info;
+    info.frame = frame;
+    info.groundRow = int(std::lround(sc.groundRow(f.xBottom)));
+    info.cloudBaseRow = int(std::lround(sc.cloudRow(f.spineX(0.9))));
+    const double sTop = f.rowToS(sc.cloudRow(f.spineX(0.9)));
+    FunnelParams& p = info.params;
+    p.x = f.spineX(0);
+    p.y = f.yBottom;
+    p.height = f.yBottom - sc.cloudRow(f.spineX(0.9));
+    for (int k = 0; k <= kTruthSegments; ++k) {
+        const double s = sTop * k / kTruthSegments;
+        p.left.push_back(f.spineX(s) - f.radius(s) - p.x);
+        p.right.push_back(f.spineX(s) + f.radius(s) - p.x);
+    }
+    return out;
+}
+
+namespace {
+
+nlohmann::json paramsJson(const FunnelParams& p) {
+    return {{"x", p.x}, {"y", p.y}, {"height", p.height}, {"left", p.left}, {"right", p.right}};
+}
+
+void encodeVideo(const std::string& pattern, const std::string& clip, const SynthOptions& o) {
+    AtomicFile out(clip);
+    char cmd[4096];
+    std::snprintf(cmd, sizeof cmd,
+                  "ffmpeg -nostdin -loglevel error -y -framerate %g -i '%s' -c:v libx264 -preset veryfast "
+                  "-crf %d -pix_fmt yuv420p -f mp4 '%s' 2>&1",
+                  o.fps, pattern.c_str(), o.crf, out.tempPath().c_str());
+    FILE* pipe = popen(cmd, "r");
+    if (!pipe) throw OutputError("cannot start ffmpeg to encode " + clip);
+    std::string log;
+    char buf[512];
+    while (std::fgets(buf, sizeof buf, pipe)) log += buf;
+    const int rc = pclose(pipe);
+    if (rc != 0)
+        throw OutputError("ffmpeg failed to encode " + clip + " (is ffmpeg installed? tools/install_deps.sh): " + log);
+    out.commit();
+}
+
+}  // namespace
+
+SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& o) {
+    ensureOutputDir(dir);
+    SynthOutputs outs;
+    outs.truthDir = (fs::path(dir) / "truth").string();
+    outs.truthJson = (fs::path(dir) / "truth.json").string();
+    ensureOutputDir(outs.truthDir);
+    const std::string framesDir = (fs::path(dir) / (o.video ? ".frames.tmp" : "frames")).string();
+    ensureOutputDir(framesDir);
+    nlohmann::json truth = {{"format", "tornadovdb-synth-truth"},
+                            {"version", 1},
+                            {"width", o.width},
+                            {"height", o.height},
+                            {"fps", o.fps},
+                            {"seed", o.seed},
+                            {"noise_sigma", o.noiseSigma},
+                            {"frames", nlohmann::json::array()}};
+    Progress progress("synth", size_t(o.frames));
+    for (int f = 1; f <= o.frames; ++f) {
+        const SynthFrame fr = renderSynthFrame(o, f);
+        writeImage8(framePath(framesDir, "frame", f, "png"), fr.image);
+        writeMask(framePath(outs.truthDir, "silhouette", f, "png"), fr.truth);
+        truth["frames"].push_back({{"frame", f},
+                                   {"params", paramsJson(fr.info.params)},
+                                   {"cloud_base_row", fr.info.cloudBaseRow},
+                                   {"ground_row", fr.info.groundRow},
+                                   {"area", maskArea(fr.truth)}});
+        progress.done("frame " + std::to_string(f));
+    }
+    progress.finish();
+    const std::string pattern = (fs::path(framesDir) / "frame.%04d.png").string();
+    if (o.video) {
+        outs.clip = (fs::path(dir) / "clip.mp4").string();
+        encodeVideo(pattern, outs.clip, o);
+        std::error_code ec;
+        fs::remove_all(framesDir, ec);
+    } else {
+        outs.clip = (fs::path(framesDir) / "frame.####.png").string();
+    }
+    truth["clip"] = outs.clip;
+    writeTextFileAtomic(outs.truthJson, truth.dump(2) + "\n");
+    return outs;
+}
+
+}  // namespace tornado

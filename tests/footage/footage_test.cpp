@@ -1,0 +1,144 @@
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+
+#include "tornado/core/error.h"
+#include "tornado/core/image_io.h"
+#include "tornado/footage/footage.h"
+#include "tornado/synth/synth_clip.h"
+
+using namespace tornado;
+namespace fs = std::filesystem;
+
+namespace {
+
+/// One small synthetic clip (mp4 + PNG sequence) shared by the tests of this file.
+class FootageTest : public ::testing::Test {
+protected:
+    static void SetUpTestSuite() {
+        dir_ = fs::temp_directory_path() / ("tornadovdb_footage_" + std::to_string(getpid()));
+        fs::remove_all(dir_);
+        opts_.width = 160;
+        opts_.height = 120;
+        opts_.frames = 10;
+        opts_.fps = 12;
+        opts_.crf = 18;
+        mp4_ = writeSynthClip((dir_ / "mp4").string(), opts_).clip;
+        SynthOptions png = opts_;
+        png.video = false;
+        seq_ = writeSynthClip((dir_ / "seq").string(), png).clip;
+    }
+    static void TearDownTestSuite() { fs::remove_all(dir_); }
+    static fs::path dir_;
+    static SynthOptions opts_;
+    static std::string mp4_, seq_;
+};
+fs::path FootageTest::dir_;
+SynthOptions FootageTest::opts_;
+std::string FootageTest::mp4_, FootageTest::seq_;
+
+double rmse(const ImageF& a, const ImageF& b) {
+    double s = 0;
+    for (size_t i = 0; i < a.data().size(); ++i) s += double(a.data()[i] - b.data()[i]) * (a.data()[i] - b.data()[i]);
+    return std::sqrt(s / double(a.data().size()));
+}
+
+std::string errorOf(const std::function<void()>& f) {
+    try {
+        f();
+    } catch (const InputError& e) {
+        return e.what();
+    }
+    return "(no InputError)";
+}
+
+}  // namespace
+
+TEST_F(FootageTest, Mp4KeepsFrameCountRateAndPixels) {
+    Footage clip(mp4_, FootageOptions{"all", 0, 0});
+    EXPECT_FALSE(clip.isSequence());
+    EXPECT_EQ(clip.sourceLastFrame(), 10);
+    EXPECT_EQ(clip.frameNumbers().size(), 10u);
+    EXPECT_NEAR(clip.fps(), 12.0, 1e-9);
+    EXPECT_EQ(clip.width(), 160);
+    EXPECT_EQ(clip.height(), 120);
+    // Frame 7 of the decoded video is close to rendered frame 7 and far from frame 1.
+    const ImageF f7 = clip.read(7);
+    const SynthFrame truth7 = renderSynthFrame(opts_, 7), truth1 = renderSynthFrame(opts_, 1);
+    EXPECT_LT(rmse(f7, truth7.image), 0.03);
+    EXPECT_LT(rmse(f7, truth7.image), rmse(f7, truth1.image));
+}
+
+TEST_F(FootageTest, RangeSelectionKeepsSourceNumbers) {
+    Footage clip(mp4_, FootageOptions{"3-9x3", 0, 0});
+    EXPECT_EQ(clip.frameNumbers(), (std::vector<int>{3, 6, 9}));
+    const ImageF f6 = clip.read(6);
+    EXPECT_LT(rmse(f6, renderSynthFrame(opts_, 6).image), 0.03);
+}
+
+TEST_F(FootageTest, WorkingWidthDownscalesKeepingAspect) {
+    Footage clip(mp4_, FootageOptions{"1", 80, 0});
+    EXPECT_EQ(clip.width(), 80);
+    EXPECT_EQ(clip.height(), 60);
+    EXPECT_EQ(clip.read(1).width(), 80);
+    EXPECT_EQ(clip.sourceWidth(), 160);
+}
+
+TEST_F(FootageTest, ImageSequenceWithHashesAndPrintfPatterns) {
+    Footage hashes(seq_, FootageOptions{"all", 0, 0});
+    EXPECT_TRUE(hashes.isSequence());
+    EXPECT_EQ(hashes.frameNumbers().size(), 10u);
+    EXPECT_NEAR(hashes.fps(), 24.0, 1e-9);  // sequences carry no rate: default
+    std::string printfPattern = seq_;
+    printfPattern.replace(printfPattern.find("####"), 4, "%04d");
+    Footage printfStyle(printfPattern, FootageOptions{"2-4", 0, 30});
+    EXPECT_EQ(printfStyle.frameNumbers(), (std::vector<int>{2, 3, 4}));
+    EXPECT_NEAR(printfStyle.fps(), 30.0, 1e-9);
+    EXPECT_LT(rmse(hashes.read(4), renderSynthFrame(opts_, 4).image), 0.01);
+    EXPECT_EQ(expandSequencePattern("a/f.####.png", 7), "a/f.0007.png");
+    EXPECT_EQ(expandSequencePattern("f.%03d.exr", 12), "f.012.exr");
+}
+
+TEST_F(FootageTest, BadInputsNameTheFileAndFrame) {
+    EXPECT_NE(errorOf([] { Footage f("/nonexistent/clip.mp4"); }).find("/nonexistent/clip.mp4"), std::string::npos);
+    const std::string text = (dir_ / "notavideo.mp4").string();
+    std::ofstream(text) << "hello, I am text";
+    EXPECT_NE(errorOf([&] { Footage f(text); }).find("notavideo.mp4"), std::string::npos);
+    EXPECT_NE(errorOf([&] { Footage f(mp4_, FootageOptions{"5-20", 0, 0}); }).find("1-10"), std::string::npos);
+    EXPECT_NE(errorOf([&] { Footage f((dir_ / "empty" / "f.####.png").string()); }).find("f.####.png"), std::string::npos);
+    fs::create_directories(dir_ / "nomatch");
+    EXPECT_NE(errorOf([&] { Footage f((dir_ / "nomatch" / "f.####.png").string()); }).find("zero frames"), std::string::npos);
+}
+
+TEST_F(FootageTest, UnreadableImageInSequenceNamesFrame) {
+    const fs::path broken = dir_ / "broken";
+    fs::create_directories(broken);
+    for (int f = 1; f <= 3; ++f) fs::copy_file(fs::path(expandSequencePattern(seq_, f)), broken / ("f." + std::to_string(1000 + f).substr(0) + ".png"));
+    std::ofstream(broken / "f.1002.png", std::ios::trunc) << "garbage";
+    Footage clip((broken / "f.####.png").string(), FootageOptions{"all", 0, 0});
+    EXPECT_EQ(clip.frameNumbers(), (std::vector<int>{1001, 1002, 1003}));
+    EXPECT_NO_THROW(clip.read(1001));
+    const std::string msg = errorOf([&] { clip.read(1002); });
+    EXPECT_NE(msg.find("f.1002.png"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("1002"), std::string::npos) << msg;
+}
+
+TEST_F(FootageTest, TruncatedVideoFailsWithAClearMessage) {
+    const std::string cut = (dir_ / "truncated.mp4").string();
+    const auto size = fs::file_size(mp4_);
+    {
+        std::ifstream in(mp4_, std::ios::binary);
+        std::vector<char> bytes(size / 3);
+        in.read(bytes.data(), std::streamsize(bytes.size()));
+        std::ofstream(cut, std::ios::binary).write(bytes.data(), std::streamsize(bytes.size()));
+    }
+    // Either opening fails, or some frame cannot be decoded: never a crash, always the file name.
+    std::string msg = errorOf([&] {
+        Footage clip(cut, FootageOptions{"all", 0, 0});
+        for (int f : clip.frameNumbers()) clip.read(f);
+    });
+    EXPECT_NE(msg.find("truncated.mp4"), std::string::npos) << msg;
+}

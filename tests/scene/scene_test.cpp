@@ -1,0 +1,95 @@
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "tornado/core/error.h"
+#include "tornado/scene/json_fields.h"
+#include "tornado/scene/scene.h"
+
+using namespace tornado;
+namespace fs = std::filesystem;
+
+namespace {
+std::string problemsOf(const std::string& text) {
+    try {
+        parseScene(text, "/scenes/test.json");
+    } catch (const InputError& e) {
+        return e.what();
+    }
+    return "";
+}
+bool has(const std::string& s, const std::string& w) { return s.find(w) != std::string::npos; }
+}  // namespace
+
+TEST(Scene, MinimalSceneGetsDefaultsAndResolvesPathsFromTheSceneFolder) {
+    const Scene s = parseScene(R"({"version": 1, "name": "x", "footage": {"path": "clips/a.mp4"}})", "/scenes/test.json");
+    EXPECT_EQ(s.footagePath, "/scenes/clips/a.mp4");
+    EXPECT_EQ(s.outputDir, "out/x");
+    EXPECT_EQ(s.fit.segments, 20);
+    EXPECT_EQ(s.footage.workingWidth, 480);
+    EXPECT_FALSE(s.synthetic.has_value());
+}
+
+TEST(Scene, AllProblemsAreReportedAtOnceWithPaths) {
+    const std::string msg = problemsOf(R"({
+        "version": 1,
+        "footage": {"path": "a.mp4", "width": -5},
+        "segment": {"polarity": "drak", "threshold": 3},
+        "fitt": {}
+    })");
+    EXPECT_TRUE(has(msg, "4 problems")) << msg;
+    EXPECT_TRUE(has(msg, "$.footage.width")) << msg;
+    EXPECT_TRUE(has(msg, "-5")) << msg;
+    EXPECT_TRUE(has(msg, "$.segment.polarity")) << msg;
+    EXPECT_TRUE(has(msg, "did you mean \"dark\"")) << msg;
+    EXPECT_TRUE(has(msg, "$.segment.threshold")) << msg;
+    EXPECT_TRUE(has(msg, "$.fitt: unknown key (did you mean \"fit\"?)")) << msg;
+    EXPECT_TRUE(has(msg, "/scenes/test.json")) << msg;
+}
+
+TEST(Scene, VersionIsRequiredAndChecked) {
+    EXPECT_TRUE(has(problemsOf(R"({"footage": {"path": "a.mp4"}})"), "$.version: missing"));
+    EXPECT_TRUE(has(problemsOf(R"({"version": 7, "footage": {"path": "a.mp4"}})"), "found 7, expected 1"));
+    EXPECT_TRUE(has(problemsOf("{not json"), "not valid JSON"));
+    EXPECT_TRUE(has(problemsOf(R"({"version": 1})"), "$.footage.path: missing"));
+}
+
+TEST(Scene, WrongTypesNameWhatWasExpected) {
+    const std::string msg = problemsOf(R"({"version": 1, "footage": {"path": 5, "frames": 3},
+                                           "fit": {"hierarchy": [5, "ten"]}})");
+    EXPECT_TRUE(has(msg, "$.footage.path: expected a string, found 5")) << msg;
+    EXPECT_TRUE(has(msg, "$.footage.frames: expected a string")) << msg;
+    EXPECT_TRUE(has(msg, "$.fit.hierarchy[1]")) << msg;
+}
+
+TEST(Scene, SyntheticFootageAndEffectiveSceneRoundTrip) {
+    const Scene s = parseScene(R"({"version": 1, "name": "d", "output": "o/d",
+        "footage": {"synthetic": {"width": 320, "height": 240, "frames": 12, "seed": 9}},
+        "segment": {"roi": [1, 2, 300, 200]}, "fit": {"smooth": 1.5}})", "/x/s.json");
+    ASSERT_TRUE(s.synthetic.has_value());
+    EXPECT_EQ(s.synthetic->width, 320);
+    EXPECT_EQ(s.synthetic->seed, 9u);
+    EXPECT_EQ(s.footagePath, "o/d/footage/clip.mp4");
+    ASSERT_TRUE(s.segment.roi.has_value());
+    EXPECT_EQ((*s.segment.roi)[2], 300);
+    const Scene again = parseScene(s.toJson().dump(), "/x/s.json");
+    EXPECT_EQ(again.toJson(), s.toJson());
+    EXPECT_DOUBLE_EQ(again.fit.smoothSigma, 1.5);
+}
+
+TEST(Scene, BundledScenesParse) {
+    const fs::path dir = fs::path(TORNADO_TEST_DATA_DIR).parent_path().parent_path() / "scenes";
+    int n = 0;
+    for (const auto& e : fs::directory_iterator(dir)) {
+        if (e.path().extension() != ".json") continue;
+        EXPECT_NO_THROW(loadScene(e.path().string())) << e.path();
+        ++n;
+    }
+    EXPECT_GE(n, 2);
+}
+
+TEST(Suggestions, EditDistanceAndClosestMatch) {
+    EXPECT_EQ(editDistance("kitten", "sitting"), 3);
+    EXPECT_EQ(closestMatch("segmnt", {"footage", "segment", "fit"}), "segment");
+    EXPECT_EQ(closestMatch("zzzzzz", {"footage", "segment", "fit"}), "");
+}

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Installs every Debian 12 package tornadovdb builds, tests and demos with.
+# Idempotent: packages already present are skipped by apt-get itself.
+set -euo pipefail
+PKGS=(
+  build-essential cmake pkg-config git
+  libopenvdb-dev libnanovdb-dev libboost-dev libopenvdb-tools
+  libopenexr-dev openexr
+  libopenimageio-dev openimageio-tools
+  libembree-dev libtbb-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  nlohmann-json3-dev libcli11-dev
+  ffmpeg
+)
+missing=()
+for p in "${PKGS[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install_deps: all ${#PKGS[@]} packages present" >&2
+  exit 0
+fi
+SUDO=""
+[ "$(id -u)" -ne 0 ] && SUDO="sudo"
+echo "install_deps: installing ${missing[*]}" >&2
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -q
+$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"

@@ -1,0 +1,41 @@
+#pragma once
+/// \file commands.h
+/// Subcommand registration. Each cmd_<name>.cpp adds one CLI11 subcommand and the function that
+/// runs it; main parses, applies the global flags, runs the chosen command and maps exceptions
+/// to exit codes.
+
+#include <functional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "tornado/footage/footage.h"
+#include "tornado/segment/segmenter.h"
+
+namespace tornado::cli {
+
+/// What runs after parsing succeeded; returns the process exit code (0 on success).
+using Runner = std::function<int()>;
+
+/// Registers a subcommand: `add` builds the CLI11 subcommand and returns the runner that will be
+/// called if the user chose it.
+void registerCommand(CLI::App& root, const std::string& name, const std::string& description,
+                     const std::function<Runner(CLI::App&)>& add);
+
+/// The runner selected during parsing (empty when no subcommand was given).
+Runner& selectedRunner();
+
+void addSynthCommand(CLI::App& root);
+void addSegmentCommand(CLI::App& root);
+void addFitCommand(CLI::App& root);
+
+/// Adds --frames and --width (the clip's frame selection and working width).
+void addFootageFlags(CLI::App& app, ::tornado::FootageOptions& options);
+/// Adds the segmentation flags (--threshold, --polarity, --roi, --ground-row, --cloud-base-row,
+/// --seed, ...) shared by `segment` and `fit`.
+void addSegmentFlags(CLI::App& app, ::tornado::SegmentOptions& options);
+
+/// Validator for frame specs ("1-241", "1-90x2", "5,7,9", "all").
+std::string frameSpecHelp();
+
+}  // namespace tornado::cli
