@@ -66,6 +66,8 @@ void readFit(JsonFields f, FitOptions& o) {
     f.get("hierarchy", o.hierarchy, 1, 200);
     f.get("max_width_fraction", o.maxWidthFraction, 0.01, 1);
     f.get("penalty_weight", o.penaltyWeight, 0, 1e6);
+    f.get("monotone_weight", o.monotoneWeight, 0, 1e6);
+    f.get("restart_gain", o.restartGain, 0, 1);
     f.get("smooth", o.smoothSigma, 0, 1000);
     f.get("restarts", o.restarts, 0, 100);
     f.get("tolerance_px", o.tolerancePixels, 1e-6, 100);
@@ -152,6 +154,8 @@ json Scene::toJson() const {
                 {"hierarchy", fit.hierarchy},
                 {"max_width_fraction", fit.maxWidthFraction},
                 {"penalty_weight", fit.penaltyWeight},
+                {"monotone_weight", fit.monotoneWeight},
+                {"restart_gain", fit.restartGain},
                 {"smooth", fit.smoothSigma},
                 {"restarts", fit.restarts},
                 {"tolerance_px", fit.tolerancePixels},

@@ -15,6 +15,11 @@
 namespace tornado {
 
 /// How a fit in pixels becomes metres.
+/// Depth variation (the paper's fix for the mirror-symmetric Y-Z profile): each level's Z is
+/// `depthVariation` times the spine's X offset from its mean X (over this frame's levels),
+/// read a third of the funnel height higher up (mirrored back down at the top), then centred so
+/// the mean Z over levels is 0. The spine therefore bends out of the image plane at different
+/// heights than in it; it is a pure function of the frame's fit, so it is smooth in time.
 struct ShapeOptions {
     double funnelHeightMeters = 400;   ///< height of the first frame's funnel in metres
     double metersPerPixel = 0;         ///< 0 = funnelHeightMeters / first frame height in pixels
@@ -33,18 +38,27 @@ class FunnelShape {
 public:
     FunnelShape() = default;
     /// Builds from a frame's fit (levels bottom to top). `metersPerPixel` must be > 0; the funnel
-    /// bottom is put at Y = 0, X = (pixel x - imageWidth/2) * metersPerPixel.
+    /// bottom is put at Y = 0, X = (pixel x - imageWidth/2) * metersPerPixel, level k at
+    /// Y = k * height / Ns * metersPerPixel, radius = max(0, width/2) * metersPerPixel.
+    /// `frame` is informative only (the shape is a pure function of `p` and `options`).
+    /// Throws InputError for invalid params or metersPerPixel <= 0.
     static FunnelShape fromFit(const FunnelParams& p, const ShapeOptions& options, double metersPerPixel,
                                int frame = 0);
-    /// Builds directly from sections (bottom to top, strictly increasing Y).
+    /// Builds directly from sections (at least 2, bottom to top, strictly increasing Y, radii
+    /// >= 0, finite). Throws InputError otherwise.
     static FunnelShape fromSections(std::vector<CrossSection> sections);
 
     const std::vector<CrossSection>& sections() const { return sections_; }
     double bottomY() const;
     double topY() const;
     /// Smooth spine centre and radius at height y (clamped to [bottomY, topY]); Catmull-Rom in height.
+    /// The curve passes through every section (cubic Hermite with Catmull-Rom tangents
+    /// (c[k+1]-c[k-1])/(y[k+1]-y[k-1]), one-sided at the ends); radii are clamped at >= 0.
     Vec3 centreAt(double y) const;
     double radiusAt(double y) const;
+    /// d(centre)/dy and d(radius)/dy of the loft at height y (clamped), dimensionless.
+    Vec3 centreSlopeAt(double y) const;
+    double radiusSlopeAt(double y) const;
     /// Approximate signed distance to the lofted surface (negative inside): horizontal distance
     /// to the spine minus the radius, combined with the caps. Accurate near the surface for
     /// funnels whose walls are steep (|dr/dy| < 1).
@@ -53,16 +67,27 @@ public:
     BBox3 bounds() const;
 
 private:
+    int segmentAt(double y, double& t, double& h) const;
     std::vector<CrossSection> sections_;
+    std::vector<Vec3> centreTangent_;    // d(centre)/dy at each section (Catmull-Rom)
+    std::vector<double> radiusTangent_;  // d(radius)/dy at each section
 };
 
 /// A triangle mesh of the lofted surface: `rings` rows in height, `segments` around.
 struct TriangleMesh {
-    std::vector<Vec3> vertices;
-    std::vector<std::array<int, 3>> triangles;
+    std::vector<Vec3> vertices;                   ///< metres
+    std::vector<std::array<int, 3>> triangles;    ///< 0-based vertex indices, CCW seen from outside
 };
+/// Closed mesh of the loft: `rings` (>= 2) rings evenly spaced in Y from bottomY to topY, each
+/// with `segments` (>= 3) vertices at angle 2*pi*j/segments (X = cos, Z = sin), then the bottom
+/// and the top cap centres: rings*segments + 2 vertices, 2*rings*segments triangles, normals
+/// pointing outwards. Throws InputError for rings < 2 or segments < 3.
 TriangleMesh loftMesh(const FunnelShape& shape, int rings = 64, int segments = 48);
-/// Writes OBJ or PLY (by extension), atomically; throws OutputError.
-void writeMesh(const std::string& path, const TriangleMesh& mesh);
+/// Writes OBJ or ASCII PLY (by the extension .obj / .ply), atomically; `comment` (one line, e.g.
+/// provenance) goes into the file header. Throws OutputError (also for another extension).
+void writeMesh(const std::string& path, const TriangleMesh& mesh, const std::string& comment = "");
+/// Reads a mesh written by writeMesh (OBJ "v"/"f" lines or ASCII PLY). Throws InputError naming
+/// the file and line.
+TriangleMesh readMesh(const std::string& path);
 
 }  // namespace tornado

@@ -1,0 +1,76 @@
+#pragma once
+/// \file video_texture.h
+/// Extending a fitted sequence to any length with video textures (Schoedl et al. 2000) in
+/// shape-parameter space: a distance matrix over the frames' parameter vectors, filtered along
+/// diagonals to preserve dynamics, a future cost against dead ends, random play with seeded
+/// transitions, and an offset blend after each jump that never moves the funnel faster than the
+/// source footage did.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "tornado/fit/fit_io.h"
+
+namespace tornado {
+
+/// Settings of extendSequence. Distances are L2 norms of FunnelParams::pack() in pixels.
+struct ExtendOptions {
+    uint64_t seed = 1;
+    double alpha = 0.995;             ///< future-cost discount, in (0, 1)
+    double exponent = 1;              ///< p: transition cost is D'^p
+    double meanRunFrames = 30;        ///< target mean frames between jumps (sets sigma)
+    int minJumpFrames = 4;            ///< a jump i -> j needs |j - (i+1)| >= this (no stutters)
+    int blendFrames = 8;              ///< frames over which a jump's offset eases out (at least)
+    double speedFraction = 0.9;       ///< blend may move at most this fraction of the source's
+                                      ///< 90th-percentile frame-to-frame change per frame
+};
+
+/// Where one output frame came from.
+struct ExtendProvenance {
+    int sourceIndex = 0;     ///< index into the source's frames
+    int sourceFrame = 0;     ///< the source's frame number
+    bool jump = false;       ///< a transition happened at this output frame
+    int jumpFrom = 0;        ///< source frame number jumped from (when jump)
+    double blendWeight = 0;  ///< remaining fraction of the last jump's offset, in [0, 1]
+    double offsetPixels = 0; ///< L2 norm of that offset, pixels
+};
+
+/// Analysis of the source, for reports and tests.
+struct ExtendStats {
+    double sigma = 0;              ///< transition temperature found for meanRunFrames
+    int transitions = 0;           ///< jump candidates kept after pruning
+    int jumps = 0;                 ///< jumps taken in the output
+    int distinctSources = 0;       ///< distinct source frames used
+    int usableSources = 0;         ///< source frames with a funnel (not noFunnel/held)
+    double sourceMaxStep = 0;      ///< max L2 change between consecutive usable source frames, px
+    double outputMaxStep = 0;      ///< max L2 change between consecutive output frames, px
+    int sweeps = 0;                ///< future-cost iterations until convergence
+};
+
+/// An extended sequence: a FitSequence with frames 1..N plus provenance per frame.
+struct ExtendResult {
+    FitSequence sequence;
+    std::vector<ExtendProvenance> provenance;  ///< one per output frame
+    ExtendStats stats;
+    ExtendOptions options;
+};
+
+/// Extends `source` to `frames` (>= 1) frames. Frames with noFunnel or held are never played
+/// (neither jumped to nor continued into). A pure function of (source, frames, options).
+/// Throws InputError when fewer than 2 usable frames exist, UsageError for bad options.
+ExtendResult extendSequence(const FitSequence& source, int frames, const ExtendOptions& options);
+
+/// fit.json text of the result: fitToJson(sequence) plus, ignored by readFitJson, a top-level
+/// "extend" section (settings and stats) and an "extend" object in every frame (provenance).
+nlohmann::json extendToJson(const ExtendResult& result, const std::string& sourcePath);
+/// Writes extendToJson atomically. Throws OutputError.
+void writeExtendJson(const std::string& path, const ExtendResult& result, const std::string& sourcePath);
+
+/// Largest L2 change of FunnelParams::pack() between consecutive frames (skipping pairs that
+/// involve a noFunnel or held frame), pixels.
+double maxParameterStep(const FitSequence& seq);
+
+}  // namespace tornado

@@ -1,0 +1,328 @@
+// Nelder-Mead fitting of the revolute model: hierarchy, warm starts, holds and smoothing.
+#include "tornado/fit/fitter.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <optional>
+
+#include "tornado/core/error.h"
+#include "tornado/fit/nelder_mead.h"
+#include "tornado/fit/xor_cost.h"
+
+namespace tornado {
+
+void FitOptions::validate() const {
+    auto bad = [](const std::string& what, const std::string& found, const std::string& expected) {
+        throw UsageError("fit option " + what + ": found " + found + ", expected " + expected);
+    };
+    if (segments < 1 || segments > 1000) bad("--segments", std::to_string(segments), "1..1000");
+    if (hierarchy.empty() || hierarchy.back() != segments)
+        bad("--hierarchy", hierarchy.empty() ? "nothing" : std::to_string(hierarchy.back()) + " last",
+            "ascending levels ending at --segments " + std::to_string(segments));
+    for (size_t i = 0; i < hierarchy.size(); ++i)
+        if (hierarchy[i] < 1 || (i > 0 && hierarchy[i] <= hierarchy[i - 1]))
+            bad("--hierarchy", std::to_string(hierarchy[i]), "ascending positive levels");
+    if (!(maxWidthFraction > 0 && maxWidthFraction <= 1))
+        bad("--max-width-fraction", std::to_string(maxWidthFraction), "in (0, 1]");
+    if (!(penaltyWeight >= 0)) bad("--penalty-weight", std::to_string(penaltyWeight), ">= 0");
+    if (!(monotoneWeight >= 0)) bad("--monotone-weight", std::to_string(monotoneWeight), ">= 0");
+    if (!(smoothSigma >= 0)) bad("--smooth", std::to_string(smoothSigma), ">= 0 frames");
+    if (restarts < 0) bad("--restarts", std::to_string(restarts), ">= 0");
+    if (!(tolerancePixels > 0) || !(warmTolerancePixels > 0))
+        bad("--tolerance", std::to_string(tolerancePixels), "> 0 pixels");
+    if (maxEvaluations < 10) bad("--max-evaluations", std::to_string(maxEvaluations), ">= 10");
+}
+
+nlohmann::json FitOptions::toJson() const {
+    return {{"segments", segments},
+            {"hierarchy", hierarchy},
+            {"max_width_fraction", maxWidthFraction},
+            {"penalty_weight", penaltyWeight},
+            {"monotone_weight", monotoneWeight},
+            {"smooth_sigma_frames", smoothSigma},
+            {"restarts", restarts},
+            {"restart_gain", restartGain},
+            {"tolerance_pixels", tolerancePixels},
+            {"warm_tolerance_pixels", warmTolerancePixels},
+            {"max_evaluations", maxEvaluations},
+            {"coarse_blur_sigma_pixels", coarseBlurSigma},
+            {"min_funnel_area_pixels", minFunnelArea},
+            {"refit_below_iou", refitBelowIoU},
+            {"optimizer", "nelder-mead (Gao-Han adaptive coefficients, restarts)"}};
+}
+
+namespace {
+
+struct RowStats {
+    int count = 0, first = 0, last = 0;  // inside pixels, first and last inside column
+};
+
+std::vector<RowStats> rowStats(const Mask& mask) {
+    std::vector<RowStats> rows(size_t(mask.height()));
+    for (int y = 0; y < mask.height(); ++y) {
+        const uint8_t* r = mask.row(y);
+        RowStats& s = rows[size_t(y)];
+        for (int x = 0; x < mask.width(); ++x) {
+            if (!r[x]) continue;
+            if (s.count == 0) s.first = x;
+            s.last = x;
+            ++s.count;
+        }
+    }
+    return rows;
+}
+
+// One Nelder-Mead run at the params' segment count, on XOR + constraint penalties.
+int minimise(FunnelParams& p, const XorCost& cost, const FitOptions& o, double step,
+             double tolerance) {
+    const int ns = p.segments();
+    const FunnelConstraints cons{cost.width(), cost.height(), o.maxWidthFraction, o.penaltyWeight, o.monotoneWeight};
+    const Objective f = [&](const double* v) {
+        return cost.evaluate(v, ns) + constraintPenalty(v, ns, cons);
+    };
+    std::vector<double> steps(size_t(p.dimension()), step);
+    steps[2] = std::max(step, 0.03 * p.height);  // height: relative step
+    NelderMeadOptions nm;
+    nm.tolerance = tolerance;
+    nm.maxEvaluations = o.maxEvaluations;
+    nm.maxRestarts = o.restarts;
+    nm.improvement = o.restartGain;
+    const NelderMeadResult r = nelderMead(f, p.pack(), steps, nm);
+    p = FunnelParams::unpack(r.x, ns);
+    return r.evaluations;
+}
+
+// Objective value (XOR + penalties) of `p`.
+double objective(const FunnelParams& p, const XorCost& cost, const FitOptions& o) {
+    const FunnelConstraints cons{cost.width(), cost.height(), o.maxWidthFraction, o.penaltyWeight, o.monotoneWeight};
+    const std::vector<double> v = p.pack();
+    return cost.evaluate(v.data(), p.segments()) + constraintPenalty(v.data(), p.segments(), cons);
+}
+
+// Hierarchical fit from the mask's initialisation: each level starts from the previous one
+// refined (midpoints inserted, same coverage), steps halve, coarse levels see a blurred mask.
+// A direct fit at the finest level from the same initialisation runs too and the better one is
+// kept: coarse levels cannot follow a silhouette that narrows at the top (an oblique cloud-base
+// cut) and can lead the finer ones into a worse local minimum.
+FrameFitResult coldFit(const Mask& mask, const FitOptions& o, const XorCost& exact) {
+    FrameFitResult r;
+    FunnelParams p = initialFromMask(mask, o.hierarchy.front());
+    const bool blur = o.coarseBlurSigma > 0 && o.hierarchy.size() > 1;
+    const XorCost blurred = blur ? XorCost(mask, o.coarseBlurSigma) : XorCost(Mask(1, 1, 1));
+    double step = 3.0;
+    for (size_t level = 0; level < o.hierarchy.size(); ++level) {
+        const int ns = o.hierarchy[level];
+        if (level > 0) p = ns == 2 * p.segments() ? p.refined() : p.resampled(ns);
+        const bool last = level + 1 == o.hierarchy.size();
+        r.evaluations += minimise(p, last || !blur ? exact : blurred, o, step,
+                                  last ? o.tolerancePixels : 2 * o.tolerancePixels);
+        step = std::max(0.5, step * 0.5);
+    }
+    if (o.hierarchy.size() > 1) {
+        FunnelParams direct = initialFromMask(mask, o.segments);
+        r.evaluations += minimise(direct, exact, o, 1.0, o.tolerancePixels);
+        if (objective(direct, exact, o) < objective(p, exact, o)) p = std::move(direct);
+    }
+    r.params = std::move(p);
+    r.cost = exact(r.params);
+    return r;
+}
+
+}  // namespace
+
+bool hasFunnel(const Mask& mask, const FitOptions& options) {
+    if (double(maskArea(mask)) < options.minFunnelArea) return false;
+    int rows = 0;
+    for (const RowStats& s : rowStats(mask)) rows += s.count > 0;
+    return rows >= 2;
+}
+
+FunnelParams initialFromMask(const Mask& mask, int segments) {
+    TORNADO_CHECK_GE(segments, 1);
+    const std::vector<RowStats> rows = rowStats(mask);
+    int top = -1, bottom = -1;
+    for (int y = 0; y < mask.height(); ++y)
+        if (rows[size_t(y)].count > 0) {
+            if (top < 0) top = y;
+            bottom = y + 1;
+        }
+    TORNADO_CHECK_GE(top, 0);
+    FunnelParams p;
+    p.y = bottom;
+    p.height = std::max(1, bottom - top);
+    p.left.resize(size_t(segments + 1));
+    p.right.resize(size_t(segments + 1));
+    std::vector<double> a(size_t(segments + 1)), b(size_t(segments + 1));
+    const double band = std::max(1.0, 0.5 * p.height / segments);
+    double lastA = 0, lastB = 0;
+    for (int k = 0; k <= segments; ++k) {
+        // Mean extent of the rows whose centres lie within half a segment of the level.
+        const double ly = p.levelY(k);
+        double sa = 0, sb = 0;
+        int n = 0;
+        for (int y = std::max(top, int(std::floor(ly - band))); y < std::min(bottom, int(std::ceil(ly + band))); ++y) {
+            const RowStats& s = rows[size_t(y)];
+            if (s.count == 0 || std::abs(y + 0.5 - ly) > band) continue;
+            sa += s.first;
+            sb += s.last + 1;
+            ++n;
+        }
+        if (n > 0) {
+            lastA = sa / n;
+            lastB = sb / n;
+        } else if (k == 0) {
+            const RowStats& s = rows[size_t(bottom - 1)];
+            lastA = s.first;
+            lastB = s.last + 1;
+        }
+        a[size_t(k)] = lastA;
+        b[size_t(k)] = lastB;
+    }
+    p.x = 0.5 * (a[0] + b[0]);
+    for (int k = 0; k <= segments; ++k) {
+        p.left[size_t(k)] = a[size_t(k)] - p.x;
+        p.right[size_t(k)] = b[size_t(k)] - p.x;
+    }
+    return p;
+}
+
+double modelIoU(const FunnelParams& p, const Mask& mask) {
+    return maskIoU(rasterizeModel(p, mask.width(), mask.height()), mask);
+}
+
+namespace {
+
+// Moves the previous fit by how the silhouette moved: the mask initialisation of the new mask
+// minus that of the previous model's own raster (the estimator's bias cancels). Kept only when
+// it lowers the objective.
+FunnelParams predictWarmStart(const FunnelParams& prev, const Mask& mask, const XorCost& exact,
+                              const FitOptions& o) {
+    const int ns = prev.segments();
+    const Mask prevRaster = rasterizeModel(prev, mask.width(), mask.height());
+    if (!hasFunnel(prevRaster, o)) return prev;
+    const std::vector<double> now = initialFromMask(mask, ns).pack();
+    const std::vector<double> before = initialFromMask(prevRaster, ns).pack();
+    std::vector<double> v = prev.pack();
+    for (size_t i = 0; i < v.size(); ++i) v[i] += now[i] - before[i];
+    FunnelParams moved = FunnelParams::unpack(v, ns);
+    return objective(moved, exact, o) < objective(prev, exact, o) ? moved : prev;
+}
+
+}  // namespace
+
+FrameFitResult fitFrame(const Mask& mask, const FitOptions& o, const FunnelParams* warm) {
+    TORNADO_CHECK(hasFunnel(mask, o));
+    const XorCost exact(mask);
+    if (warm && warm->valid()) {
+        FrameFitResult r;
+        r.params = predictWarmStart(warm->segments() == o.segments ? *warm : warm->resampled(o.segments),
+                                    mask, exact, o);
+        r.warmStarted = true;
+        r.evaluations = minimise(r.params, exact, o, 1.0, o.warmTolerancePixels);
+        r.cost = exact(r.params);
+        if (modelIoU(r.params, mask) >= o.refitBelowIoU) return r;
+        // The warm start landed badly (a jump in the footage): keep the better of both.
+        FrameFitResult cold = coldFit(mask, o, exact);
+        cold.evaluations += r.evaluations;
+        return cold.cost <= r.cost ? cold : r;
+    }
+    return coldFit(mask, o, exact);
+}
+
+namespace {
+
+// Copies each held frame's parameters from the nearest good frame (earlier on ties).
+void holdEmptyFrames(FitSequence& seq, const std::vector<Mask>& masks) {
+    std::vector<size_t> good;
+    for (size_t i = 0; i < seq.frames.size(); ++i)
+        if (!seq.frames[i].noFunnel) good.push_back(i);
+    if (good.empty())
+        throw InputError("no frame has a funnel silhouette (all " +
+                         std::to_string(seq.frames.size()) + " frames empty or below the minimum area)");
+    for (size_t i = 0; i < seq.frames.size(); ++i) {
+        FitFrame& f = seq.frames[i];
+        if (!f.noFunnel) continue;
+        size_t best = good.front();
+        for (size_t g : good)
+            if (std::abs(seq.frames[g].frame - f.frame) < std::abs(seq.frames[best].frame - f.frame))
+                best = g;
+        f.params = seq.frames[best].params;
+        f.held = true;
+        f.cost = XorCost(masks[i])(f.params);
+        f.iou = modelIoU(f.params, masks[i]);
+    }
+}
+
+}  // namespace
+
+FitSequence fitSequence(const std::vector<Mask>& masks, const std::vector<int>& frames,
+                        const FitOptions& options, const std::function<void(const FitFrame&)>& onFrame) {
+    options.validate();
+    TORNADO_CHECK_EQ(masks.size(), frames.size());
+    TORNADO_CHECK(!masks.empty());
+    FitSequence seq;
+    seq.imageWidth = masks.front().width();
+    seq.imageHeight = masks.front().height();
+    seq.segments = options.segments;
+    seq.options = options.toJson();
+    std::optional<FunnelParams> previous;  // last good fit, the next frame's warm start
+    for (size_t i = 0; i < masks.size(); ++i) {
+        if (masks[i].width() != seq.imageWidth || masks[i].height() != seq.imageHeight)
+            throw InputError("silhouette of frame " + std::to_string(frames[i]) + " is " +
+                             std::to_string(masks[i].width()) + "x" + std::to_string(masks[i].height()) +
+                             ", expected " + std::to_string(seq.imageWidth) + "x" +
+                             std::to_string(seq.imageHeight) + " like the first frame");
+        FitFrame f;
+        f.frame = frames[i];
+        const auto t0 = std::chrono::steady_clock::now();
+        if (hasFunnel(masks[i], options)) {
+            FrameFitResult r = fitFrame(masks[i], options, previous ? &*previous : nullptr);
+            f.params = std::move(r.params);
+            f.cost = r.cost;
+            f.evaluations = r.evaluations;
+            f.warmStarted = r.warmStarted;
+            f.iou = modelIoU(f.params, masks[i]);
+        } else {
+            f.noFunnel = true;
+        }
+        f.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        if (!f.noFunnel) previous = f.params;
+        if (onFrame) onFrame(f);
+        seq.frames.push_back(std::move(f));
+    }
+    holdEmptyFrames(seq, masks);
+    if (options.smoothSigma > 0) smoothSequence(seq, masks, options.smoothSigma);
+    return seq;
+}
+
+void smoothSequence(FitSequence& seq, const std::vector<Mask>& masks, double sigma) {
+    TORNADO_CHECK_EQ(masks.size(), seq.frames.size());
+    if (!(sigma > 0)) return;
+    std::vector<size_t> good;
+    for (size_t i = 0; i < seq.frames.size(); ++i)
+        if (!seq.frames[i].noFunnel) good.push_back(i);
+    std::vector<std::vector<double>> packed;
+    for (size_t g : good) packed.push_back(seq.frames[g].params.pack());
+    const int ns = seq.segments;
+    // Weighted by frame-number distance (gaps in the selection stay honest), fixed order.
+    for (size_t gi = 0; gi < good.size(); ++gi) {
+        std::vector<double> sum(packed[gi].size(), 0.0);
+        double wsum = 0;
+        for (size_t gj = 0; gj < good.size(); ++gj) {
+            const double d = seq.frames[good[gj]].frame - seq.frames[good[gi]].frame;
+            if (std::abs(d) > 4 * sigma) continue;
+            const double w = std::exp(-0.5 * d * d / (sigma * sigma));
+            for (size_t k = 0; k < sum.size(); ++k) sum[k] += w * packed[gj][k];
+            wsum += w;
+        }
+        for (double& v : sum) v /= wsum;
+        FitFrame& f = seq.frames[good[gi]];
+        f.params = FunnelParams::unpack(sum, ns);
+        f.cost = XorCost(masks[good[gi]])(f.params);
+        f.iou = modelIoU(f.params, masks[good[gi]]);
+    }
+    holdEmptyFrames(seq, masks);  // held frames follow their smoothed neighbours
+}
+
+}  // namespace tornado

@@ -1,0 +1,258 @@
+// The 3D funnel: cross-section circles from the 2D fit, lofted with Catmull-Rom in height.
+#include "tornado/shape/funnel_shape.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+
+#include "tornado/core/error.h"
+
+namespace tornado {
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// Cubic Hermite basis on t in [0,1] for values v0, v1 and end slopes s0, s1 already scaled by
+// the interval length.
+double hermite(double v0, double s0, double v1, double s1, double t) {
+    const double t2 = t * t, t3 = t2 * t;
+    return (2 * t3 - 3 * t2 + 1) * v0 + (t3 - 2 * t2 + t) * s0 + (-2 * t3 + 3 * t2) * v1 + (t3 - t2) * s1;
+}
+// d/dt of hermite().
+double hermiteDt(double v0, double s0, double v1, double s1, double t) {
+    const double t2 = t * t;
+    return (6 * t2 - 6 * t) * v0 + (3 * t2 - 4 * t + 1) * s0 + (-6 * t2 + 6 * t) * v1 + (3 * t2 - 2 * t) * s1;
+}
+
+// Extremes over t in [0,1] of the Hermite cubic (roots of its derivative, a quadratic).
+void hermiteRange(double v0, double s0, double v1, double s1, double& lo, double& hi) {
+    lo = std::fmin(v0, v1);
+    hi = std::fmax(v0, v1);
+    // p(t) = v0 + s0 t + c2 t^2 + c3 t^3, so p'(t) = s0 + 2 c2 t + 3 c3 t^2.
+    const double c2 = -3 * v0 - 2 * s0 + 3 * v1 - s1, c3 = 2 * v0 + s0 - 2 * v1 + s1;
+    const double a = 3 * c3, b = 2 * c2, c = s0;
+    double roots[2];
+    int n = 0;
+    if (std::fabs(a) < 1e-300) {
+        if (std::fabs(b) > 1e-300) roots[n++] = -c / b;
+    } else {
+        const double disc = b * b - 4 * a * c;
+        if (disc >= 0) {
+            const double sq = std::sqrt(disc);
+            roots[n++] = (-b - sq) / (2 * a);
+            roots[n++] = (-b + sq) / (2 * a);
+        }
+    }
+    for (int i = 0; i < n; ++i) {
+        if (roots[i] <= 0 || roots[i] >= 1) continue;
+        const double v = hermite(v0, s0, v1, s1, roots[i]);
+        lo = std::fmin(lo, v);
+        hi = std::fmax(hi, v);
+    }
+}
+
+// Piecewise-linear sample of values[k] (at s = k/(n-1)) at normalised height s in [0,1].
+double sampleProfile(const std::vector<double>& values, double s) {
+    const int n = int(values.size());
+    if (n == 1) return values[0];
+    const double u = std::clamp(s, 0.0, 1.0) * (n - 1);
+    const int k = std::min(int(u), n - 2);
+    return values[k] + (values[k + 1] - values[k]) * (u - k);
+}
+
+}  // namespace
+
+FunnelShape FunnelShape::fromFit(const FunnelParams& p, const ShapeOptions& options, double metersPerPixel,
+                                 int /*frame*/) {
+    if (!p.valid() || p.segments() < 1 || p.right.size() != p.left.size())
+        throw InputError("funnel parameters: found invalid values (height <= 0, NaN or fewer than 2 "
+                         "levels), expected a valid fit");
+    if (!(metersPerPixel > 0) || !std::isfinite(metersPerPixel))
+        throw InputError("meters per pixel: found " + std::to_string(metersPerPixel) +
+                         ", expected a finite number > 0");
+    const int levels = p.segments() + 1;
+    std::vector<double> xs(size_t(levels), 0.0);
+    double meanX = 0;
+    for (int k = 0; k < levels; ++k) {
+        xs[k] = (p.centreX(k) - 0.5 * options.imageWidth) * metersPerPixel;
+        meanX += xs[k] / levels;
+    }
+    // Depth variation: the X sway profile read a third of the height higher up, mirrored at the
+    // top (a triangle wave, so the profile stays continuous), centred on Z = 0 (see ShapeOptions).
+    std::vector<double> zs(size_t(levels), 0.0);
+    if (options.depthVariation != 0) {
+        std::vector<double> sway(static_cast<size_t>(levels), 0.0);
+        for (int k = 0; k < levels; ++k) sway[k] = xs[k] - meanX;
+        double meanZ = 0;
+        for (int k = 0; k < levels; ++k) {
+            double u = double(k) / (levels - 1) + 1.0 / 3.0;
+            if (u > 1) u = 2 - u;
+            zs[k] = options.depthVariation * sampleProfile(sway, u);
+            meanZ += zs[k] / levels;
+        }
+        for (double& z : zs) z -= meanZ;
+    }
+    std::vector<CrossSection> sections;
+    for (int k = 0; k < levels; ++k) {
+        const double y = k * p.height / p.segments() * metersPerPixel;
+        sections.push_back({Vec3{xs[k], y, zs[k]}, std::max(0.0, 0.5 * p.width(k)) * metersPerPixel});
+    }
+    return fromSections(std::move(sections));
+}
+
+FunnelShape FunnelShape::fromSections(std::vector<CrossSection> sections) {
+    if (sections.size() < 2)
+        throw InputError("funnel sections: found " + std::to_string(sections.size()) +
+                         ", expected at least 2");
+    for (size_t k = 0; k < sections.size(); ++k) {
+        const CrossSection& c = sections[k];
+        const std::string where = "funnel section " + std::to_string(k) + ": ";
+        if (!std::isfinite(c.centre.x) || !std::isfinite(c.centre.y) || !std::isfinite(c.centre.z) ||
+            !std::isfinite(c.radius) || c.radius < 0)
+            throw InputError(where + "found a NaN/infinite value or a negative radius, expected finite "
+                             "values and radius >= 0");
+        if (k > 0 && !(c.centre.y > sections[k - 1].centre.y))
+            throw InputError(where + "found Y = " + std::to_string(c.centre.y) + ", expected Y > " +
+                             std::to_string(sections[k - 1].centre.y) + " (strictly increasing)");
+    }
+    FunnelShape s;
+    s.sections_ = std::move(sections);
+    const size_t n = s.sections_.size();
+    s.centreTangent_.resize(n);
+    s.radiusTangent_.resize(n);
+    for (size_t k = 0; k < n; ++k) {
+        // Catmull-Rom tangents for non-uniform knots in Y: central difference, one-sided at the ends.
+        const size_t a = k == 0 ? 0 : k - 1, b = k + 1 == n ? k : k + 1;
+        const CrossSection &lo = s.sections_[a], &hi = s.sections_[b];
+        const double dy = hi.centre.y - lo.centre.y;
+        s.centreTangent_[k] = (hi.centre - lo.centre) / dy;
+        s.centreTangent_[k].y = 1;
+        s.radiusTangent_[k] = (hi.radius - lo.radius) / dy;
+    }
+    return s;
+}
+
+double FunnelShape::bottomY() const { return sections_.empty() ? 0 : sections_.front().centre.y; }
+double FunnelShape::topY() const { return sections_.empty() ? 0 : sections_.back().centre.y; }
+
+int FunnelShape::segmentAt(double y, double& t, double& h) const {
+    TORNADO_CHECK(sections_.size() >= 2);
+    const double yc = std::clamp(y, bottomY(), topY());
+    // First section strictly above yc (upper_bound), minus one, kept inside [0, n-2].
+    auto it = std::upper_bound(sections_.begin(), sections_.end(), yc,
+                               [](double v, const CrossSection& c) { return v < c.centre.y; });
+    const int k = std::clamp(int(it - sections_.begin()) - 1, 0, int(sections_.size()) - 2);
+    h = sections_[k + 1].centre.y - sections_[k].centre.y;
+    t = std::clamp((yc - sections_[k].centre.y) / h, 0.0, 1.0);
+    return k;
+}
+
+Vec3 FunnelShape::centreAt(double y) const {
+    double t, h;
+    const int k = segmentAt(y, t, h);
+    const CrossSection &a = sections_[k], &b = sections_[k + 1];
+    const Vec3 &ta = centreTangent_[k], &tb = centreTangent_[k + 1];
+    return {hermite(a.centre.x, ta.x * h, b.centre.x, tb.x * h, t), std::clamp(y, bottomY(), topY()),
+            hermite(a.centre.z, ta.z * h, b.centre.z, tb.z * h, t)};
+}
+
+double FunnelShape::radiusAt(double y) const {
+    double t, h;
+    const int k = segmentAt(y, t, h);
+    const double r = hermite(sections_[k].radius, radiusTangent_[k] * h, sections_[k + 1].radius,
+                             radiusTangent_[k + 1] * h, t);
+    return std::max(0.0, r);
+}
+
+Vec3 FunnelShape::centreSlopeAt(double y) const {
+    double t, h;
+    const int k = segmentAt(y, t, h);
+    const CrossSection &a = sections_[k], &b = sections_[k + 1];
+    const Vec3 &ta = centreTangent_[k], &tb = centreTangent_[k + 1];
+    return {hermiteDt(a.centre.x, ta.x * h, b.centre.x, tb.x * h, t) / h, 1,
+            hermiteDt(a.centre.z, ta.z * h, b.centre.z, tb.z * h, t) / h};
+}
+
+double FunnelShape::radiusSlopeAt(double y) const {
+    double t, h;
+    const int k = segmentAt(y, t, h);
+    return hermiteDt(sections_[k].radius, radiusTangent_[k] * h, sections_[k + 1].radius,
+                     radiusTangent_[k + 1] * h, t) / h;
+}
+
+double FunnelShape::signedDistance(const Vec3& p) const {
+    // Implicit wall F(p) = |p_xz - c(y)| - r(y), divided by |grad F| for a first-order distance,
+    // then combined with the two caps like a capped cylinder.
+    const double yc = std::clamp(p.y, bottomY(), topY());
+    const Vec3 c = centreAt(yc), dc = centreSlopeAt(yc);
+    const double dx = p.x - c.x, dz = p.z - c.z, rho = std::hypot(dx, dz);
+    const double nx = rho > 0 ? dx / rho : 1, nz = rho > 0 ? dz / rho : 0;
+    const double dFdy = -(nx * dc.x + nz * dc.z) - radiusSlopeAt(yc);
+    const double wall = (rho - radiusAt(yc)) / std::sqrt(1 + dFdy * dFdy);
+    const double cap = std::max(bottomY() - p.y, p.y - topY());
+    return std::min(std::max(wall, cap), 0.0) + std::hypot(std::max(wall, 0.0), std::max(cap, 0.0));
+}
+
+BBox3 FunnelShape::bounds() const {
+    BBox3 box;
+    if (sections_.size() < 2) return box;
+    double lo[2] = {1e300, 1e300}, hi[2] = {-1e300, -1e300};  // X and Z
+    for (size_t k = 0; k + 1 < sections_.size(); ++k) {
+        const CrossSection &a = sections_[k], &b = sections_[k + 1];
+        const double h = b.centre.y - a.centre.y;
+        const double sa = radiusTangent_[k] * h, sb = radiusTangent_[k + 1] * h;
+        const Vec3 ta = centreTangent_[k] * h, tb = centreTangent_[k + 1] * h;
+        // Exact extremes of c - r, c + r and c (where r clamps to 0) over the segment, per axis.
+        for (int axis = 0; axis < 2; ++axis) {
+            const int i = axis == 0 ? 0 : 2;
+            const double ca = a.centre[i], cb = b.centre[i], da = ta[i], db = tb[i];
+            double l, u;
+            hermiteRange(ca - a.radius, da - sa, cb - b.radius, db - sb, l, u);
+            lo[axis] = std::fmin(lo[axis], l);
+            hermiteRange(ca + a.radius, da + sa, cb + b.radius, db + sb, l, u);
+            hi[axis] = std::fmax(hi[axis], u);
+            hermiteRange(ca, da, cb, db, l, u);
+            lo[axis] = std::fmin(lo[axis], l);
+            hi[axis] = std::fmax(hi[axis], u);
+        }
+    }
+    box.expand(Vec3{lo[0], bottomY(), lo[1]});
+    box.expand(Vec3{hi[0], topY(), hi[1]});
+    return box;
+}
+
+TriangleMesh loftMesh(const FunnelShape& shape, int rings, int segments) {
+    if (rings < 2 || segments < 3)
+        throw InputError("loft mesh: found " + std::to_string(rings) + " rings and " +
+                         std::to_string(segments) + " segments, expected rings >= 2 and segments >= 3");
+    TriangleMesh mesh;
+    const double y0 = shape.bottomY(), y1 = shape.topY();
+    for (int i = 0; i < rings; ++i) {
+        const double y = i + 1 == rings ? y1 : y0 + (y1 - y0) * i / (rings - 1);
+        const Vec3 c = shape.centreAt(y);
+        const double r = shape.radiusAt(y);
+        for (int j = 0; j < segments; ++j) {
+            const double a = 2 * kPi * j / segments;
+            mesh.vertices.push_back({c.x + r * std::cos(a), y, c.z + r * std::sin(a)});
+        }
+    }
+    const int bottom = int(mesh.vertices.size());
+    mesh.vertices.push_back(shape.centreAt(y0));
+    mesh.vertices.push_back(shape.centreAt(y1));
+    const int top = bottom + 1;
+    auto v = [segments](int i, int j) { return i * segments + (j % segments); };
+    for (int i = 0; i + 1 < rings; ++i)
+        for (int j = 0; j < segments; ++j) {
+            // Up x around = outward (Y x Z = X at angle 0).
+            mesh.triangles.push_back({v(i, j), v(i + 1, j), v(i, j + 1)});
+            mesh.triangles.push_back({v(i + 1, j), v(i + 1, j + 1), v(i, j + 1)});
+        }
+    for (int j = 0; j < segments; ++j) {
+        mesh.triangles.push_back({bottom, v(0, j), v(0, j + 1)});
+        mesh.triangles.push_back({top, v(rings - 1, j + 1), v(rings - 1, j)});
+    }
+    return mesh;
+}
+
+}  // namespace tornado

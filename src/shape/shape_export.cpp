@@ -1,0 +1,130 @@
+// Fitted sequence -> 3D funnels -> meshes and control points for animators.
+#include "tornado/shape/shape_export.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/error.h"
+#include "tornado/core/log.h"
+
+#ifndef TORNADO_VERSION
+#define TORNADO_VERSION "unknown"
+#endif
+
+namespace tornado {
+
+namespace {
+
+const FitFrame& findFrame(const FitSequence& seq, int frame) {
+    auto it = std::lower_bound(seq.frames.begin(), seq.frames.end(), frame,
+                               [](const FitFrame& f, int v) { return f.frame < v; });
+    if (it == seq.frames.end() || it->frame != frame)
+        throw InputError("frame " + std::to_string(frame) + ": not in the fit (found frames " +
+                         std::to_string(seq.frames.empty() ? 0 : seq.frames.front().frame) + "-" +
+                         std::to_string(seq.frames.empty() ? 0 : seq.frames.back().frame) +
+                         "), expected one of its frame numbers");
+    return *it;
+}
+
+}  // namespace
+
+double metersPerPixelFor(const FitSequence& seq, const ShapeOptions& options) {
+    if (options.metersPerPixel > 0) return options.metersPerPixel;
+    if (!(options.funnelHeightMeters > 0) || !std::isfinite(options.funnelHeightMeters))
+        throw InputError("funnel height: found " + std::to_string(options.funnelHeightMeters) +
+                         " m, expected a finite height > 0 m");
+    if (seq.frames.empty()) throw InputError("fit: found no frames, expected at least one");
+    // The first frame fixes the scale for the whole clip, so later frames keep their breathing.
+    const FitFrame* first = &seq.frames.front();
+    for (const FitFrame& f : seq.frames)
+        if (!f.noFunnel) {
+            first = &f;
+            break;
+        }
+    return options.funnelHeightMeters / first->params.height;
+}
+
+ShapeOptions resolvedShapeOptions(const FitSequence& seq, const ShapeOptions& options) {
+    ShapeOptions r = options;
+    if (r.imageWidth == 0) r.imageWidth = seq.imageWidth;
+    if (r.imageHeight == 0) r.imageHeight = seq.imageHeight;
+    r.metersPerPixel = metersPerPixelFor(seq, options);
+    return r;
+}
+
+FunnelShape shapeForFrame(const FitSequence& seq, const ShapeOptions& options, int frame) {
+    const ShapeOptions r = resolvedShapeOptions(seq, options);
+    return FunnelShape::fromFit(findFrame(seq, frame).params, r, r.metersPerPixel, frame);
+}
+
+nlohmann::json controlPointsJson(const std::vector<FunnelShape>& shapes, const std::vector<int>& frames,
+                                 const ShapeOptions& resolved, const ShapeExportOptions& exportOptions) {
+    TORNADO_CHECK_EQ(shapes.size(), frames.size());
+    nlohmann::json j;
+    j["format"] = "tornadovdb-control-points";
+    j["version"] = 1;
+    j["tool"] = std::string("tornadovdb ") + TORNADO_VERSION;
+    j["source"] = exportOptions.source;
+    j["units"] = "metres";
+    j["axes"] = "Y up, ground at Y = 0, X = image x centred on the image, Z = depth";
+    j["meters_per_pixel"] = resolved.metersPerPixel;
+    j["funnel_height_m"] = resolved.funnelHeightMeters;
+    j["depth_variation"] = resolved.depthVariation;
+    j["interpolation"] = "Catmull-Rom (cubic Hermite) in Y through the levels";
+    nlohmann::json out = nlohmann::json::array();
+    for (size_t i = 0; i < shapes.size(); ++i) {
+        nlohmann::json levels = nlohmann::json::array();
+        for (const CrossSection& c : shapes[i].sections())
+            levels.push_back({{"centre", {c.centre.x, c.centre.y, c.centre.z}}, {"radius", c.radius}});
+        out.push_back({{"frame", frames[i]}, {"levels", levels}});
+    }
+    j["frames"] = out;
+    return j;
+}
+
+ShapeExportResult writeShapeExports(const std::string& dir, const FitSequence& seq,
+                                    const ShapeOptions& options, const std::vector<int>& frames,
+                                    const ShapeExportOptions& exportOptions) {
+    if (exportOptions.format != "obj" && exportOptions.format != "ply")
+        throw UsageError("mesh format: found \"" + exportOptions.format + "\", expected obj or ply");
+    if (exportOptions.rings < 2 || exportOptions.segments < 3)
+        throw UsageError("mesh resolution: found " + std::to_string(exportOptions.rings) + " rings, " +
+                         std::to_string(exportOptions.segments) +
+                         " segments, expected rings >= 2 and segments >= 3");
+    std::vector<int> wanted = frames;
+    if (wanted.empty())
+        for (const FitFrame& f : seq.frames) wanted.push_back(f.frame);
+    const ShapeOptions r = resolvedShapeOptions(seq, options);
+    std::vector<FunnelShape> shapes;
+    for (int frame : wanted) {  // validate every frame before writing anything
+        FunnelShape s = FunnelShape::fromFit(findFrame(seq, frame).params, r, r.metersPerPixel, frame);
+        shapes.push_back(exportOptions.transform ? exportOptions.transform(s, frame) : s);
+    }
+    ensureOutputDir(dir);
+    ShapeExportResult result;
+    result.metersPerPixel = r.metersPerPixel;
+    Progress progress("shape", wanted.size());
+    for (size_t i = 0; i < wanted.size(); ++i) {
+        const std::string path = framePath(dir, "funnel", wanted[i], exportOptions.format);
+        writeMesh(path, loftMesh(shapes[i], exportOptions.rings, exportOptions.segments),
+                  "tornadovdb " TORNADO_VERSION " frame " + std::to_string(wanted[i]) +
+                      (exportOptions.source.empty() ? "" : " of " + exportOptions.source));
+        result.meshes.push_back(path);
+        progress.done("frame " + std::to_string(wanted[i]));
+    }
+    nlohmann::json cp = controlPointsJson(shapes, wanted, r, exportOptions);
+    for (size_t i = 0; i < wanted.size(); ++i) {
+        const FitFrame& f = findFrame(seq, wanted[i]);
+        cp["frames"][i]["mesh"] = std::filesystem::path(result.meshes[i]).filename().string();
+        cp["frames"][i]["no_funnel"] = f.noFunnel;
+        cp["frames"][i]["held"] = f.held;
+    }
+    result.controlPoints = (std::filesystem::path(dir) / "control_points.json").string();
+    writeTextFileAtomic(result.controlPoints, cp.dump(2) + "\n");
+    progress.finish();
+    return result;
+}
+
+}  // namespace tornado

@@ -1,0 +1,377 @@
+// The fitter on known models, synthetic clips, empty frames, fit.json and (if present) a real clip.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <tbb/global_control.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/error.h"
+#include "tornado/core/image_io.h"
+#include "tornado/fit/fit_io.h"
+#include "tornado/fit/fitter.h"
+#include "tornado/fit/xor_cost.h"
+#include "tornado/footage/footage.h"
+#include "tornado/segment/segmenter.h"
+#include "tornado/synth/synth_clip.h"
+
+namespace fs = std::filesystem;
+
+namespace tornado {
+namespace {
+
+// A cone widening upward with a bent spine, at 20 segments, for a 320x240 image.
+FunnelParams coneParams(double sway = 0) {
+    FunnelParams p;
+    p.x = 150 + sway;
+    p.y = 200.4;
+    p.height = 150.7;
+    for (int k = 0; k <= 20; ++k) {
+        const double s = k / 20.0;
+        const double centre = 12 * std::sin(3.14159 * s) - 20 * s - sway * s;
+        const double r = 4 + 40 * s * s;
+        p.left.push_back(centre - r);
+        p.right.push_back(centre + r);
+    }
+    return p;
+}
+
+double median(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+}
+
+fs::path tempDir(const std::string& name) {
+    const fs::path d = fs::temp_directory_path() / ("tornado_fit_test_" + name);
+    fs::remove_all(d);
+    fs::create_directories(d);
+    return d;
+}
+
+TEST(Fitter, InitialisationReadsTheMask) {
+    const FunnelParams truth = coneParams();
+    const Mask m = rasterizeModel(truth, 320, 240);
+    const FunnelParams p = initialFromMask(m, 5);
+    EXPECT_EQ(p.segments(), 5);
+    EXPECT_NEAR(p.y, truth.y, 1.0);
+    EXPECT_NEAR(p.height, truth.height, 2.0);
+    EXPECT_GT(modelIoU(p, m), 0.85);
+}
+
+TEST(Fitter, RecoversKnownParametersFromRasterizedModel) {
+    const FunnelParams truth = coneParams();
+    const Mask m = rasterizeModel(truth, 320, 240);
+    FitOptions o;
+    const FrameFitResult r = fitFrame(m, o);
+    EXPECT_FALSE(r.warmStarted);
+    EXPECT_GE(modelIoU(r.params, m), 0.99);
+    EXPECT_NEAR(r.params.y, truth.y, 1.0);
+    EXPECT_NEAR(r.params.height, truth.height, 2.0);
+    EXPECT_NEAR(r.params.centreX(0), truth.centreX(0), 1.0);
+    EXPECT_NEAR(r.params.width(20), truth.width(20), 2.0);
+    // The hierarchy never loses what the initialisation had.
+    EXPECT_LE(r.cost, XorCost(m)(initialFromMask(m, 20)));
+}
+
+TEST(Fitter, WarmStartFollowsAMovingFunnel) {
+    FitOptions o;
+    const Mask m0 = rasterizeModel(coneParams(0), 320, 240);
+    const Mask m1 = rasterizeModel(coneParams(3), 320, 240);
+    const FrameFitResult cold = fitFrame(m0, o);
+    const FrameFitResult warm = fitFrame(m1, o, &cold.params);
+    EXPECT_TRUE(warm.warmStarted);
+    EXPECT_GE(modelIoU(warm.params, m1), 0.99);
+    EXPECT_LT(warm.evaluations, cold.evaluations);
+}
+
+std::vector<double> truthIoUs(const FitSequence& seq, const std::vector<Mask>& truth) {
+    std::vector<double> ious;
+    for (size_t i = 0; i < seq.frames.size(); ++i) ious.push_back(modelIoU(seq.frames[i].params, truth[i]));
+    return ious;
+}
+
+TEST(Fitter, SyntheticClipTruthMasks) {
+    SynthOptions so;
+    so.width = 320;
+    so.height = 240;
+    so.frames = 24;
+    std::vector<Mask> masks;
+    std::vector<int> frames;
+    for (int f = 1; f <= so.frames; ++f) {
+        masks.push_back(renderSynthFrame(so, f).truth);
+        frames.push_back(f);
+    }
+    const FitSequence seq = fitSequence(masks, frames, FitOptions{});
+    const std::vector<double> ious = truthIoUs(seq, masks);
+    std::printf("synthetic truth masks: IoU median %.4f min %.4f\n", median(ious),
+                *std::min_element(ious.begin(), ious.end()));
+    EXPECT_GE(median(ious), 0.98);
+    EXPECT_GE(*std::min_element(ious.begin(), ious.end()), 0.95);
+    ASSERT_EQ(seq.frames.size(), masks.size());
+    EXPECT_FALSE(seq.frames[0].warmStarted);
+    int warmEvals = 0;
+    for (size_t i = 1; i < seq.frames.size(); ++i) {
+        EXPECT_TRUE(seq.frames[i].warmStarted) << "frame " << seq.frames[i].frame;
+        warmEvals += seq.frames[i].evaluations;
+    }
+    EXPECT_LT(warmEvals / int(seq.frames.size() - 1), seq.frames[0].evaluations);
+    for (size_t i = 0; i < seq.frames.size(); ++i) EXPECT_NEAR(seq.frames[i].iou, ious[i], 1e-12);
+}
+
+TEST(Fitter, SyntheticVideoSegmented) {
+    const fs::path dir = tempDir("synth_video");
+    SynthOptions so;
+    so.width = 480;  // the synth default; at 320x240 the thin bottom is mostly boundary
+    so.height = 360;
+    so.frames = 12;
+    SynthOutputs out;
+    try {
+        out = writeSynthClip(dir.string(), so);
+    } catch (const OutputError& e) {
+        GTEST_SKIP() << "cannot write the synthetic video (ffmpeg?): " << e.what();
+    }
+    FootageOptions fo;
+    fo.workingWidth = 0;
+    Footage footage(out.clip, fo);
+    const SegmentResult seg = segmentFootage(footage, SegmentOptions{});
+    ASSERT_EQ(seg.masks.size(), size_t(so.frames));
+    const FitSequence seq = fitSequence(seg.masks, seg.frames, FitOptions{});
+    std::vector<Mask> truth;
+    for (int f : seg.frames) truth.push_back(renderSynthFrame(so, f).truth);
+    const std::vector<double> ious = truthIoUs(seq, truth);
+    std::string table;  // the segmentation's own IoU bounds what the fit can reach
+    for (size_t i = 0; i < truth.size(); ++i)
+        table += "frame " + std::to_string(seg.frames[i]) + " fit " + std::to_string(ious[i]) +
+                 " fit vs silhouette " + std::to_string(seq.frames[i].iou) +
+                 " segmentation " + std::to_string(maskIoU(seg.masks[i], truth[i])) + "\n";
+    // The fit is bounded by the segmentation (median ~0.97 against the truth, ~0.92 on its
+    // worst frame at the time of writing): it must lose almost nothing on top of it.
+    std::vector<double> fitVsSilhouette;
+    for (size_t i = 0; i < truth.size(); ++i) {
+        EXPECT_GE(ious[i], maskIoU(seg.masks[i], truth[i]) - 0.02) << table;
+        fitVsSilhouette.push_back(seq.frames[i].iou);
+    }
+    EXPECT_GE(median(fitVsSilhouette), 0.98) << table;
+    EXPECT_GE(*std::min_element(fitVsSilhouette.begin(), fitVsSilhouette.end()), 0.95) << table;
+    std::printf("%s", table.c_str());
+    EXPECT_GE(median(ious), 0.96) << table;
+    EXPECT_GE(*std::min_element(ious.begin(), ious.end()), 0.90) << table;
+    fs::remove_all(dir);
+}
+
+TEST(Fitter, EmptyFramesFlaggedAndHeld) {
+    const Mask good0 = rasterizeModel(coneParams(0), 320, 240);
+    const Mask good1 = rasterizeModel(coneParams(2), 320, 240);
+    const Mask empty(320, 240, 1, 0);
+    Mask speck(320, 240, 1, 0);
+    speck.at(10, 10) = 255;  // below the minimum area: no funnel
+    const std::vector<Mask> masks{empty, good0, speck, empty, good1};
+    const FitSequence seq = fitSequence(masks, {3, 4, 5, 7, 8}, FitOptions{});
+    ASSERT_EQ(seq.frames.size(), 5u);
+    for (size_t i : {0, 2, 3}) {
+        EXPECT_TRUE(seq.frames[i].noFunnel);
+        EXPECT_TRUE(seq.frames[i].held);
+        EXPECT_TRUE(seq.frames[i].params.valid());
+    }
+    EXPECT_FALSE(seq.frames[1].held);
+    EXPECT_EQ(seq.frames[0].params.pack(), seq.frames[1].params.pack());  // only neighbour after
+    EXPECT_EQ(seq.frames[2].params.pack(), seq.frames[1].params.pack());  // 5: nearer 4 than 8
+    EXPECT_EQ(seq.frames[3].params.pack(), seq.frames[4].params.pack());  // 7: nearer 8
+    EXPECT_TRUE(seq.frames[4].warmStarted);  // warm start skips the empty frames
+    EXPECT_THROW(fitSequence({empty, empty}, {1, 2}, FitOptions{}), InputError);
+}
+
+TEST(Fitter, TemporalSmoothingReducesJitter) {
+    std::vector<Mask> masks;
+    std::vector<int> frames;
+    for (int f = 0; f < 10; ++f) {
+        masks.push_back(rasterizeModel(coneParams(f % 2 ? 2.0 : -2.0), 320, 240));
+        frames.push_back(f + 1);
+    }
+    FitOptions o;
+    const FitSequence raw = fitSequence(masks, frames, o);
+    o.smoothSigma = 2;
+    const FitSequence smooth = fitSequence(masks, frames, o);
+    double tvRaw = 0, tvSmooth = 0;
+    for (size_t i = 1; i < masks.size(); ++i) {
+        tvRaw += std::abs(raw.frames[i].params.x - raw.frames[i - 1].params.x);
+        tvSmooth += std::abs(smooth.frames[i].params.x - smooth.frames[i - 1].params.x);
+    }
+    EXPECT_LT(tvSmooth, 0.5 * tvRaw);
+    EXPECT_EQ(smooth.options.at("smooth_sigma_frames"), 2.0);
+}
+
+TEST(Fitter, SameResultWhateverTheThreadCount) {
+    SynthOptions so;
+    so.width = 160;
+    so.height = 120;
+    std::vector<Mask> masks;
+    for (int f = 1; f <= 4; ++f) masks.push_back(renderSynthFrame(so, f).truth);
+    auto run = [&](int threads) {
+        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
+        nlohmann::json j = fitToJson(fitSequence(masks, {1, 2, 3, 4}, FitOptions{}));
+        for (auto& f : j["frames"]) f.erase("seconds");  // wall time is the one varying field
+        return j.dump();
+    };
+    EXPECT_EQ(run(1), run(2));
+}
+
+FitSequence smallSequence() {
+    FitSequence seq;
+    seq.imageWidth = 320;
+    seq.imageHeight = 240;
+    seq.fps = 24;
+    seq.segments = 20;
+    seq.sourceClip = "clip.mp4";
+    seq.silhouetteDir = "out/silhouettes";
+    seq.options = FitOptions{}.toJson();
+    for (int f : {61, 62}) {
+        FitFrame fr;
+        fr.frame = f;
+        fr.params = coneParams(f * 0.1);
+        fr.cost = 120.25;
+        fr.iou = 0.983;
+        fr.seconds = 0.004;
+        fr.evaluations = 1500;
+        fr.warmStarted = f == 62;
+        seq.frames.push_back(fr);
+    }
+    seq.frames[1].noFunnel = seq.frames[1].held = true;
+    return seq;
+}
+
+TEST(FitJson, RoundTrip) {
+    const fs::path dir = tempDir("json");
+    const FitSequence seq = smallSequence();
+    writeFitJson((dir / "fit.json").string(), seq);
+    const FitSequence back = readFitJson((dir / "fit.json").string());
+    EXPECT_EQ(back.imageWidth, 320);
+    EXPECT_EQ(back.fps, 24);
+    EXPECT_EQ(back.segments, 20);
+    EXPECT_EQ(back.sourceClip, "clip.mp4");
+    EXPECT_EQ(back.options, seq.options);
+    ASSERT_EQ(back.frames.size(), 2u);
+    for (size_t i = 0; i < 2; ++i) {
+        EXPECT_EQ(back.frames[i].frame, seq.frames[i].frame);
+        EXPECT_EQ(back.frames[i].params.pack(), seq.frames[i].params.pack());  // exact doubles
+        EXPECT_EQ(back.frames[i].cost, seq.frames[i].cost);
+        EXPECT_EQ(back.frames[i].iou, seq.frames[i].iou);
+        EXPECT_EQ(back.frames[i].evaluations, seq.frames[i].evaluations);
+        EXPECT_EQ(back.frames[i].noFunnel, seq.frames[i].noFunnel);
+        EXPECT_EQ(back.frames[i].held, seq.frames[i].held);
+        EXPECT_EQ(back.frames[i].warmStarted, seq.frames[i].warmStarted);
+    }
+    fs::remove_all(dir);
+}
+
+// Writes `j` to a file and expects readFitJson to throw an InputError mentioning every `needle`.
+void expectBad(const fs::path& dir, const std::string& name, const std::string& text,
+               const std::vector<std::string>& needles) {
+    const std::string path = (dir / name).string();
+    writeTextFileAtomic(path, text);
+    try {
+        readFitJson(path);
+        ADD_FAILURE() << name << ": no error";
+    } catch (const InputError& e) {
+        const std::string what = e.what();
+        EXPECT_NE(what.find(path), std::string::npos) << what;
+        for (const std::string& n : needles) EXPECT_NE(what.find(n), std::string::npos) << name << ": " << what;
+    }
+}
+
+TEST(FitJson, BadInputsNameFileKeyFoundAndExpected) {
+    const fs::path dir = tempDir("bad_json");
+    EXPECT_THROW(readFitJson((dir / "missing.json").string()), InputError);
+    expectBad(dir, "text.json", "this is not json", {"not valid JSON"});
+    const nlohmann::json good = fitToJson(smallSequence());
+    auto variant = [&](const std::function<void(nlohmann::json&)>& edit) {
+        nlohmann::json j = good;
+        edit(j);
+        return j.dump();
+    };
+    expectBad(dir, "format.json", variant([](auto& j) { j["format"] = "tornadovdb-synth-truth"; }),
+              {"format", "tornadovdb-synth-truth", "expected \"tornadovdb-fit\""});
+    expectBad(dir, "version.json", variant([](auto& j) { j["version"] = 2; }), {"version", "found 2", "expected 1"});
+    expectBad(dir, "nofps.json", variant([](auto& j) { j.erase("fps"); }), {"fps", "missing"});
+    expectBad(dir, "nan.json", variant([](auto& j) { j["frames"][1]["params"]["x"] = NAN; }),
+              {"frame 62", "params.x", "null", "finite"});
+    expectBad(dir, "negative.json", variant([](auto& j) { j["frames"][0]["params"]["height"] = -3.0; }),
+              {"frame 61", "height", "-3", "> 0"});
+    expectBad(dir, "cost.json", variant([](auto& j) { j["frames"][0]["cost"] = -1.0; }), {"cost", ">= 0"});
+    expectBad(dir, "iou.json", variant([](auto& j) { j["frames"][0]["iou"] = 1.5; }), {"iou", "[0, 1]"});
+    expectBad(dir, "levels.json", variant([](auto& j) { j["frames"][0]["params"]["left"].erase(0); }),
+              {"left", "array of 20", "21"});
+    expectBad(dir, "order.json", variant([](auto& j) { j["frames"][1]["frame"] = 61; }),
+              {"frames[1]", "found 61", "ascending"});
+    expectBad(dir, "width.json", variant([](auto& j) { j["image_width"] = -320; }), {"image_width", "-320"});
+    expectBad(dir, "empty.json", variant([](auto& j) { j["frames"] = nlohmann::json::array(); }), {"frames"});
+    fs::remove_all(dir);
+}
+
+int runTool(const std::string& args) {
+    const std::string cmd = std::string(TORNADOVDB_EXE) + " -q " + args + " > /dev/null 2>&1";
+    const int status = std::system(cmd.c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+TEST(FitCommand, SilhouettesToFitJsonModelsAndOverlays) {
+    const fs::path dir = tempDir("cli");
+    const fs::path sil = dir / "sil", out = dir / "out";
+    fs::create_directories(sil);
+    SynthOptions so;
+    so.width = 160;
+    so.height = 120;
+    for (int f : {3, 4, 6}) writeMask(framePath(sil.string(), "silhouette", f, "png"), renderSynthFrame(so, f).truth);
+    writeMask(framePath(sil.string(), "silhouette", 5, "png"), Mask(160, 120, 1, 0));  // no funnel
+    ASSERT_EQ(runTool("fit --silhouettes " + sil.string() + " --out " + out.string()), 0);
+    const FitSequence seq = readFitJson((out / "fit.json").string());
+    ASSERT_EQ(seq.frames.size(), 4u);
+    EXPECT_EQ(seq.frames[0].frame, 3);
+    EXPECT_EQ(seq.imageWidth, 160);
+    EXPECT_EQ(seq.segments, 20);
+    EXPECT_TRUE(seq.frames[2].noFunnel && seq.frames[2].held);
+    for (const FitFrame& f : seq.frames) {
+        EXPECT_TRUE(fs::exists(framePath(out.string(), "model", f.frame, "png")));
+        EXPECT_TRUE(fs::exists(framePath(out.string(), "overlay", f.frame, "png")));
+        if (!f.held) {
+            EXPECT_GE(f.iou, 0.95);
+        }
+    }
+    EXPECT_TRUE(fs::exists(out / "params.png"));
+    EXPECT_EQ(runTool("fit --silhouettes " + sil.string() + " --out " + out.string() + " --hierarchy 5,10"), 2);
+    EXPECT_EQ(runTool("fit --silhouettes " + (dir / "missing").string() + " --out " + out.string()), 3);
+    EXPECT_EQ(runTool("fit --silhouettes " + sil.string() + " --out " + out.string() + " --frames 1-9"), 3);
+    fs::remove_all(dir);
+}
+
+TEST(Fitter, RealClipConeStatic) {
+    const std::string clip = std::string(TORNADO_SHARED_DIR) + "/footage/cone_static_1080p.mp4";
+    if (!fs::exists(clip)) GTEST_SKIP() << clip << " not present";
+    FootageOptions fo;
+    fo.frames = "1-121x24";  // 6 frames; decoding 1080p dominates the cost
+    fo.workingWidth = 480;
+    Footage footage(clip, fo);
+    const SegmentResult seg = segmentFootage(footage, SegmentOptions{});
+    const FitSequence seq = fitSequence(seg.masks, seg.frames, FitOptions{});
+    ASSERT_EQ(seq.frames.size(), seg.masks.size());
+    for (size_t i = 0; i < seq.frames.size(); ++i) {
+        const FitFrame& f = seq.frames[i];
+        SCOPED_TRACE("frame " + std::to_string(f.frame));
+        ASSERT_FALSE(f.noFunnel);
+        EXPECT_GE(f.iou, 0.9);
+        const double ground = seg.report.frames[i].groundRow;
+        std::printf("cone_static frame %d: iou %.3f, fit bottom %.1f, ground row %.1f\n", f.frame, f.iou,
+                    f.params.y, ground);
+        if (ground >= 0) {
+            EXPECT_NEAR(f.params.y, ground, 4.0);
+        }
+    }
+}
+
+}  // namespace
+}  // namespace tornado

@@ -1,0 +1,199 @@
+// tornadovdb fit: the paper's 2D revolute model fitted to every frame's silhouette.
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <regex>
+#include <sstream>
+
+#include "commands.h"
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/error.h"
+#include "tornado/core/frame_range.h"
+#include "tornado/core/image_io.h"
+#include "tornado/core/log.h"
+#include "tornado/fit/fit_io.h"
+#include "tornado/fit/fit_outputs.h"
+#include "tornado/fit/fitter.h"
+
+namespace fs = std::filesystem;
+
+namespace tornado::cli {
+namespace {
+
+struct FitArgs {
+    std::string clip, out, silhouettes, hierarchy;
+    FootageOptions footage;
+    SegmentOptions segment;
+    FitOptions fit;
+    bool noImages = false;
+};
+
+std::vector<int> parseHierarchy(const std::string& text, int segments) {
+    std::vector<int> levels;
+    if (text.empty()) {
+        // Default: halve while the coarse level keeps at least 5 segments (20 -> 5, 10, 20).
+        levels.push_back(segments);
+        while (levels.front() % 2 == 0 && levels.front() / 2 >= 5) levels.insert(levels.begin(), levels.front() / 2);
+        return levels;
+    }
+    std::stringstream ss(text);
+    std::string item;
+    while (std::getline(ss, item, ',')) {
+        try {
+            size_t used = 0;
+            levels.push_back(std::stoi(item, &used));
+            if (used != item.size()) throw std::invalid_argument(item);
+        } catch (const std::exception&) {
+            throw UsageError("--hierarchy: found \"" + text + "\", expected comma-separated segment counts like 5,10,20");
+        }
+    }
+    return levels;
+}
+
+struct Silhouettes {
+    std::vector<int> frames;
+    std::vector<Mask> masks;
+};
+
+// Reads DIR/silhouette.####.png for the selected frames (spec over the frames present).
+Silhouettes readSilhouetteDir(const std::string& dir, const std::string& spec) {
+    if (!fs::is_directory(dir)) throw InputError(dir + ": not a folder (expected silhouette.####.png files)");
+    const std::regex name(R"(silhouette\.(\d+)\.png)");
+    std::vector<int> present;
+    for (const auto& e : fs::directory_iterator(dir)) {
+        std::smatch m;
+        const std::string file = e.path().filename().string();
+        if (std::regex_match(file, m, name)) present.push_back(std::stoi(m[1].str()));
+    }
+    std::sort(present.begin(), present.end());
+    if (present.empty()) throw InputError(dir + ": found no silhouette.####.png files");
+    Silhouettes s;
+    for (int f : parseFrameSpec(spec, present.back(), dir)) {
+        if (!std::binary_search(present.begin(), present.end(), f)) {
+            if (spec == "all") continue;
+            throw InputError(framePath(dir, "silhouette", f, "png") + ": missing (frame " + std::to_string(f) +
+                             " was requested by --frames " + spec + ")");
+        }
+        s.frames.push_back(f);
+    }
+    for (int f : s.frames) s.masks.push_back(readMask(framePath(dir, "silhouette", f, "png")));
+    return s;
+}
+
+std::string frameListSpec(const std::vector<int>& frames) {
+    std::string s;
+    for (int f : frames) s += (s.empty() ? "" : ",") + std::to_string(f);
+    return s;
+}
+
+int runFit(FitArgs& a) {
+    // Validate everything before decoding a frame.
+    a.fit.hierarchy = parseHierarchy(a.hierarchy, a.fit.segments);
+    a.fit.validate();
+    if (a.clip.empty() && a.silhouettes.empty())
+        throw UsageError("fit: give a CLIP to segment and fit, or --silhouettes DIR");
+    if (!a.clip.empty() && !fs::exists(a.clip) && !isSequencePattern(a.clip))
+        throw InputError(a.clip + ": clip not found");
+    ensureOutputDir(a.out);
+
+    std::unique_ptr<Footage> footage;
+    Silhouettes s;
+    std::string silhouetteDir = a.silhouettes;
+    if (!a.silhouettes.empty()) {
+        s = readSilhouetteDir(a.silhouettes, a.footage.frames);
+        if (!a.clip.empty()) {
+            FootageOptions fo = a.footage;
+            fo.frames = frameListSpec(s.frames);
+            footage = std::make_unique<Footage>(a.clip, fo);
+        }
+    } else {
+        footage = std::make_unique<Footage>(a.clip, a.footage);
+        SegmentResult seg = segmentFootage(*footage, a.segment);
+        silhouetteDir = (fs::path(a.out) / "silhouettes").string();
+        ensureOutputDir(silhouetteDir);
+        writeSegmentOutputs(silhouetteDir, seg);
+        s.frames = std::move(seg.frames);
+        s.masks = std::move(seg.masks);
+    }
+    if (footage && (footage->width() != s.masks.front().width() || footage->height() != s.masks.front().height()))
+        throw InputError(a.clip + ": working size " + std::to_string(footage->width()) + "x" +
+                         std::to_string(footage->height()) + " differs from the silhouettes' " +
+                         std::to_string(s.masks.front().width()) + "x" + std::to_string(s.masks.front().height()) +
+                         " (pass the --width the silhouettes were made with)");
+
+    Progress progress("fit", s.masks.size());
+    FitSequence seq = fitSequence(s.masks, s.frames, a.fit, [&](const FitFrame& f) {
+        char note[128];
+        if (f.noFunnel) std::snprintf(note, sizeof note, "frame %d no funnel (held)", f.frame);
+        else std::snprintf(note, sizeof note, "frame %d iou %.3f cost %.0f %.1f ms", f.frame, f.iou, f.cost, f.seconds * 1e3);
+        progress.done(note);
+    });
+    progress.finish();
+    seq.fps = a.footage.fps > 0 ? a.footage.fps : footage && footage->fps() > 0 ? footage->fps() : 24.0;
+    seq.sourceClip = a.clip;
+    seq.silhouetteDir = silhouetteDir;
+    const std::string json = (fs::path(a.out) / "fit.json").string();
+    if (a.noImages) writeFitJson(json, seq);
+    else writeFitOutputs(a.out, seq, s.masks, footage.get());
+
+    std::vector<double> ious;
+    int held = 0;
+    for (const FitFrame& f : seq.frames) {
+        if (f.held) ++held;
+        else ious.push_back(f.iou);
+    }
+    std::sort(ious.begin(), ious.end());
+    std::printf("fit: %s (%zu frames, Ns %d, IoU median %.3f min %.3f, %d held)\n", json.c_str(), seq.frames.size(),
+                seq.segments, ious[ious.size() / 2], ious.front(), held);
+    return 0;
+}
+
+}  // namespace
+
+void addFitCommand(CLI::App& root) {
+    registerCommand(
+        root, "fit",
+        "Fit the segmented revolute funnel to each frame (Nelder-Mead on a continuous XOR cost). "
+        "Writes DIR/fit.json, DIR/model.####.png, DIR/overlay.####.png (cyan silhouette, red model, "
+        "yellow spine) and DIR/params.png. With a CLIP and no --silhouettes the clip is segmented first "
+        "and its outputs go to DIR/silhouettes/.",
+        [](CLI::App& app) -> Runner {
+            auto a = std::make_shared<FitArgs>();
+            app.add_option("clip", a->clip, "clip to segment and fit; with --silhouettes, only the overlay background");
+            app.add_option("--out,-o", a->out, "output folder")->required();
+            app.add_option("--silhouettes", a->silhouettes,
+                           "fit DIR/silhouette.####.png instead of segmenting (frame numbers from the names)");
+            addFootageFlags(app, a->footage);
+            addSegmentFlags(app, a->segment);
+            app.add_option("--segments", a->fit.segments, "segments Ns of the fitted model")
+                ->capture_default_str()->check(CLI::Range(1, 1000));
+            app.add_option("--hierarchy", a->hierarchy,
+                           "first-frame levels, comma-separated, ending at --segments (default: halvings, 5,10,20)");
+            app.add_option("--max-width-fraction", a->fit.maxWidthFraction,
+                           "constraint (c): funnel width at most this fraction of the image width")
+                ->capture_default_str()->check(CLI::Range(0.01, 1.0));
+            app.add_option("--penalty-weight", a->fit.penaltyWeight,
+                           "constraint weight, XOR pixels per pixel of violation and row of a segment")
+                ->capture_default_str()->check(CLI::NonNegativeNumber);
+            app.add_option("--monotone-weight", a->fit.monotoneWeight,
+                           "constraint (d) weight (widths non-decreasing upward); below 1 the silhouette may win")
+                ->capture_default_str()->check(CLI::NonNegativeNumber);
+            app.add_option("--smooth", a->fit.smoothSigma, "Gaussian temporal smoothing sigma in frames (0 = off)")
+                ->capture_default_str()->check(CLI::NonNegativeNumber);
+            app.add_option("--restarts", a->fit.restarts, "Nelder-Mead restarts from the best vertex, at most")
+                ->capture_default_str()->check(CLI::Range(0, 100));
+            app.add_option("--tolerance", a->fit.tolerancePixels, "simplex-size stop test in pixels (first frame)")
+                ->capture_default_str()->check(CLI::PositiveNumber);
+            app.add_option("--warm-tolerance", a->fit.warmTolerancePixels,
+                           "simplex-size stop test in pixels (warm-started frames)")
+                ->capture_default_str()->check(CLI::PositiveNumber);
+            app.add_option("--max-evaluations", a->fit.maxEvaluations, "cost evaluations per level and frame, at most")
+                ->capture_default_str()->check(CLI::Range(10, 100000000));
+            app.add_flag("--no-images", a->noImages, "write fit.json only (no model/overlay/params pictures)");
+            return [a]() { return runFit(*a); };
+        });
+}
+
+}  // namespace tornado::cli

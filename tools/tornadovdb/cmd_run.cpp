@@ -1,0 +1,48 @@
+// tornadovdb run: the whole pipeline of a scene file.
+#include <cstdio>
+
+#include "commands.h"
+#include "tornado/core/log.h"
+#include "tornado/pipeline/pipeline.h"
+#include "tornado/scene/scene.h"
+
+namespace tornado::cli {
+
+void addRunCommand(CLI::App& root) {
+    registerCommand(root, "run",
+                    "Run the whole pipeline of a scene file (footage, segment, fit, ...); stages whose "
+                    "outputs are complete and were made from the same settings are skipped",
+                    [](CLI::App& app) -> Runner {
+                        struct Args {
+                            std::string scene, out, frames;
+                            bool force = false;
+                        };
+                        auto a = std::make_shared<Args>();
+                        app.add_option("scene", a->scene, "scene file (JSON)")->required();
+                        app.add_option("--out,-o", a->out, "output folder (overrides the scene's \"output\")");
+                        app.add_option("--frames", a->frames, frameSpecHelp() + " (overrides footage.frames)");
+                        app.add_flag("--force", a->force, "redo every stage even when its outputs are up to date");
+                        return [a]() {
+                            Scene scene = loadScene(a->scene);
+                            if (!a->out.empty()) {
+                                scene.outputDir = a->out;
+                                if (scene.synthetic) scene.footagePath = a->out + "/footage/clip.mp4";
+                            }
+                            if (!a->frames.empty()) scene.footage.frames = a->frames;
+                            RunOptions options;
+                            options.force = a->force;
+                            const RunSummary s = runScene(scene, options);
+                            for (const auto& st : s.stages)
+                                logInfo("stage " + st.name + (st.skipped ? ": up to date, skipped" : ": done") + " (" +
+                                        std::to_string(st.seconds).substr(0, 5) + " s) -> " + st.dir);
+                            std::printf("footage:     %s\n", s.footage.c_str());
+                            std::printf("silhouettes: %s/silhouette.####.png\n", s.silhouettes.c_str());
+                            std::printf("fit:         %s\n", s.fitJson.c_str());
+                            std::printf("overlays:    %s/overlay.####.png (parameters: %s/params.png)\n",
+                                        s.overlays.c_str(), s.overlays.c_str());
+                            return 0;
+                        };
+                    });
+}
+
+}  // namespace tornado::cli
