@@ -4,7 +4,7 @@
 set -euo pipefail
 PKGS=(
   build-essential cmake pkg-config git
-  libopenvdb-dev libnanovdb-dev libboost-dev libopenvdb-tools
+  libopenvdb-dev libnanovdb-dev libboost-dev libboost-iostreams-dev libopenvdb-tools
   libopenexr-dev openexr
   libopenimageio-dev openimageio-tools
   libembree-dev libtbb-dev
@@ -12,6 +12,11 @@ PKGS=(
   nlohmann-json3-dev libcli11-dev
   ffmpeg
 )
+# Opt-in (large): Blender, which the VDB cache's render integration test drives headless
+# (tests/vdb/blender_render_test.cpp skips without it). TORNADO_WITH_BLENDER=1 or --with-blender.
+if [ "${TORNADO_WITH_BLENDER:-0}" = 1 ] || [ "${1:-}" = "--with-blender" ]; then
+  PKGS+=(blender)
+fi
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -3,6 +3,8 @@
 # TORNADO_SANITIZE=1 builds with ASan+UBSan in build-asan instead.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# The Blender integration test is part of "all the tests": install it unless told not to.
+export TORNADO_WITH_BLENDER=${TORNADO_WITH_BLENDER:-1}
 bash tools/install_deps.sh
 BUILD=${BUILD:-build}
 EXTRA=()

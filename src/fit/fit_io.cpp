@@ -169,7 +169,7 @@ FitSequence readFitJson(const std::string& path) {
     json j;
     try {
         j = json::parse(text);
-    } catch (const json::parse_error& e) {
+    } catch (const json::exception& e) {  // parse_error, and out_of_range for numbers too large
         throw InputError(path + ": not valid JSON (" + e.what() + "), expected a tornadovdb-fit file");
     }
     return fitFromJson(j, path);

@@ -1,12 +1,13 @@
 #include "tornado/footage/footage.h"
 
-#include <OpenImageIO/imagebuf.h>
-#include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
+#include <tbb/parallel_for.h>
 
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <map>
 #include <regex>
 
 #include "tornado/core/error.h"
@@ -63,8 +64,18 @@ struct Footage::Impl {
     double fps = 24;
     int srcW = 0, srcH = 0, w = 0, h = 0;
 
+    // OpenImageIO's ffmpeg reader does not drain the decoder at the end of the stream: the last
+    // frames (as many as the codec delays, 2-3 for H.264 with B-frames) come back as copies of
+    // the last one it decoded. We detect that and decode the tail with the ffmpeg tool instead.
+    std::vector<float> lastRaw;
+    int lastRawFrame = 0;
+    bool tailDecoded = false;
+    std::map<int, std::vector<float>> tail;  // frame -> RGB float, source size
+    static constexpr int kTailFrames = 16;
+
     void openSequence();
     void openMovie();
+    void decodeTailWithFfmpeg();
     ImageF resizeToWorking(std::vector<float>& raw, int srcW, int srcH, int nc, int frame) const;
 };
 
@@ -128,21 +139,93 @@ void Footage::Impl::openMovie() {
     }
 }
 
+namespace {
+
+/// Exact area-average (box) resampling along one axis: output sample i covers source interval
+/// [i*scale, (i+1)*scale). Weights are the overlap lengths, so a downscale keeps the mean.
+std::vector<std::pair<int, float>> boxWeights(int src, int dst, std::vector<int>& start) {
+    const double scale = double(src) / dst;
+    std::vector<std::pair<int, float>> w;
+    start.assign(size_t(dst) + 1, 0);
+    for (int i = 0; i < dst; ++i) {
+        start[size_t(i)] = int(w.size());
+        const double a = i * scale, b = (i + 1) * scale;
+        for (int k = int(std::floor(a)); k < int(std::ceil(b)) && k < src; ++k) {
+            const double overlap = std::min(b, k + 1.0) - std::max(a, double(k));
+            if (overlap > 0) w.emplace_back(k, float(overlap / scale));
+        }
+    }
+    start[size_t(dst)] = int(w.size());
+    return w;
+}
+
+}  // namespace
+
 ImageF Footage::Impl::resizeToWorking(std::vector<float>& raw, int sw, int sh, int nc, int frame) const {
     if (sw != srcW || sh != srcH)
         throw InputError(path + ": frame " + std::to_string(frame) + " is " + std::to_string(sw) + "x" +
                          std::to_string(sh) + ", expected " + std::to_string(srcW) + "x" + std::to_string(srcH) +
                          " like the first frame");
-    OIIO::ImageBuf src(OIIO::ImageSpec(sw, sh, nc, OIIO::TypeDesc::FLOAT), raw.data());
-    OIIO::ImageBuf rgb = nc == 3 ? src : OIIO::ImageBufAlgo::channels(src, 3, nc >= 3 ? std::vector<int>{0, 1, 2} : std::vector<int>{0, 0, 0});
+    // Separable box filter: rows first into a w x sh buffer, then columns. Each output value is a
+    // fixed-order sum, so the result does not depend on the thread count.
+    std::vector<int> xs, ys;
+    const auto wx = boxWeights(sw, w, xs);
+    const auto wy = boxWeights(sh, h, ys);
+    std::vector<float> tmp(size_t(w) * size_t(sh) * 3);
+    tbb::parallel_for(0, sh, [&](int y) {
+        const float* src = raw.data() + size_t(y) * size_t(sw) * size_t(nc);
+        float* dst = tmp.data() + size_t(y) * size_t(w) * 3;
+        for (int x = 0; x < w; ++x)
+            for (int c = 0; c < 3; ++c) {
+                const int sc = nc >= 3 ? c : 0;
+                float acc = 0;
+                for (int k = xs[size_t(x)]; k < xs[size_t(x) + 1]; ++k)
+                    acc += wx[size_t(k)].second * src[size_t(wx[size_t(k)].first) * size_t(nc) + size_t(sc)];
+                dst[size_t(x) * 3 + size_t(c)] = acc;
+            }
+    });
     ImageF out(w, h, 3);
-    if (w == sw && h == sh) {
-        rgb.get_pixels(OIIO::ROI(0, w, 0, h, 0, 1, 0, 3), OIIO::TypeDesc::FLOAT, out.data().data());
-        return out;
-    }
-    OIIO::ImageBuf small = OIIO::ImageBufAlgo::resize(rgb, "", 0.f, OIIO::ROI(0, w, 0, h, 0, 1, 0, 3), 1);
-    small.get_pixels(OIIO::ROI(0, w, 0, h, 0, 1, 0, 3), OIIO::TypeDesc::FLOAT, out.data().data());
+    tbb::parallel_for(0, h, [&](int y) {
+        float* dst = out.row(y);
+        for (int x = 0; x < w * 3; ++x) {
+            float acc = 0;
+            for (int k = ys[size_t(y)]; k < ys[size_t(y) + 1]; ++k)
+                acc += wy[size_t(k)].second * tmp[size_t(wy[size_t(k)].first) * size_t(w) * 3 + size_t(x)];
+            dst[x] = acc;
+        }
+    });
     return out;
+}
+
+void Footage::Impl::decodeTailWithFfmpeg() {
+    tailDecoded = true;
+    const int first0 = std::max(0, last - kTailFrames);  // 0-based index of the first tail frame
+    char cmd[4096];
+    std::snprintf(cmd, sizeof cmd,
+                  "ffmpeg -nostdin -loglevel error -i '%s' -vf \"select=gte(n\\,%d)\" -vsync passthrough "
+                  "-f rawvideo -pix_fmt rgb48le - 2>/dev/null",
+                  path.c_str(), first0);
+    FILE* pipe = popen(cmd, "r");
+    if (!pipe) {
+        logWarn(path + ": the last frames repeat (OpenImageIO's ffmpeg reader does not flush its decoder) "
+                       "and the ffmpeg tool could not be started to decode them");
+        return;
+    }
+    const size_t n = size_t(srcW) * size_t(srcH) * 3;
+    std::vector<uint16_t> buf(n);
+    for (int f = first0 + 1; f <= last; ++f) {
+        if (std::fread(buf.data(), sizeof(uint16_t), n, pipe) != n) break;
+        std::vector<float> rgb(n);
+        for (size_t i = 0; i < n; ++i) rgb[i] = float(buf[i]) / 65535.f;
+        tail[f] = std::move(rgb);
+    }
+    pclose(pipe);
+    if (tail.empty())
+        logWarn(path + ": the last frames repeat (OpenImageIO's ffmpeg reader does not flush its decoder) "
+                       "and the ffmpeg tool could not decode them; install ffmpeg (tools/install_deps.sh)");
+    else
+        logDebug(path + ": decoded frames " + std::to_string(first0 + 1) + "-" + std::to_string(last) +
+                 " with the ffmpeg tool");
 }
 
 Footage::Footage(const std::string& path, const FootageOptions& options) : impl_(std::make_unique<Impl>()) {
@@ -196,6 +279,10 @@ ImageF Footage::read(int frame) {
             throw InputError(file + ": frame " + std::to_string(frame) + " cannot be decoded (" + in->geterror() + ")");
         return d.resizeToWorking(raw, s.width, s.height, s.nchannels, frame);
     }
+    if (d.tailDecoded && d.tail.count(frame)) {
+        std::vector<float> raw = d.tail.at(frame);
+        return d.resizeToWorking(raw, d.srcW, d.srcH, 3, frame);
+    }
     if (!d.movie->seek_subimage(frame - 1, 0))
         throw InputError(d.path + ": cannot seek to frame " + std::to_string(frame) + " (truncated or corrupt video?) " +
                          d.movie->geterror());
@@ -204,6 +291,15 @@ ImageF Footage::read(int frame) {
     if (!d.movie->read_image(frame - 1, 0, 0, s.nchannels, OIIO::TypeDesc::FLOAT, raw.data()))
         throw InputError(d.path + ": frame " + std::to_string(frame) +
                          " cannot be decoded (truncated or corrupt video?) " + d.movie->geterror());
+    const bool inTail = frame > d.last - Impl::kTailFrames;
+    if (inTail && !d.tailDecoded && d.lastRawFrame == frame - 1 && raw == d.lastRaw) {
+        d.decodeTailWithFfmpeg();
+        if (d.tail.count(frame)) return read(frame);
+    }
+    if (inTail) {
+        d.lastRaw = raw;
+        d.lastRawFrame = frame;
+    }
     return d.resizeToWorking(raw, s.width, s.height, s.nchannels, frame);
 }
 

@@ -85,7 +85,7 @@ Scene parseScene(const std::string& text, const std::string& file) {
     json root;
     try {
         root = json::parse(text);
-    } catch (const json::parse_error& e) {
+    } catch (const json::exception& e) {  // parse_error, and out_of_range for numbers too large
         throw InputError(file + ": not valid JSON: " + e.what());
     }
     JsonDiagnostics diag(file);

@@ -76,7 +76,7 @@ struct Scene {
     uint64_t seed;
     double groundRow(double x) const { return groundA + groundB * (x / funnel.W - 0.5); }
     double cloudRow(double x) const {
-        return cloudA + cloudB * (x / funnel.W - 0.5) + cloudWave * std::sin(2 * kPi * x / funnel.W * 1.3 + 0.7);
+        return cloudA + cloudB * (x / funnel.W - 0.5) + cloudWave * std::sin(2 * kPi * x / funnel.W * 0.8 + 0.7);
     }
 };
 
@@ -90,7 +90,7 @@ Scene makeScene(const SynthOptions& o, int frame) {
     sc.groundB = H * 0.015;
     sc.cloudA = H * (0.20 + 0.03 * toUnit(hash4(o.seed, 4, 5, 6)));
     sc.cloudB = -H * 0.02;
-    sc.cloudWave = H * 0.012;
+    sc.cloudWave = H * 0.008;
     FunnelShape& f = sc.funnel;
     f.W = W;
     f.H = H;

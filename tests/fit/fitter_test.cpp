@@ -149,18 +149,19 @@ TEST(Fitter, SyntheticVideoSegmented) {
         table += "frame " + std::to_string(seg.frames[i]) + " fit " + std::to_string(ious[i]) +
                  " fit vs silhouette " + std::to_string(seq.frames[i].iou) +
                  " segmentation " + std::to_string(maskIoU(seg.masks[i], truth[i])) + "\n";
-    // The fit is bounded by the segmentation (median ~0.97 against the truth, ~0.92 on its
-    // worst frame at the time of writing): it must lose almost nothing on top of it.
+    // The gates, against the TRUE silhouettes of the compressed clip with its cloud-base
+    // and ground distractors: segmentation >= 0.95 on every frame, fit >= 0.98 median and >= 0.95
+    // on the worst frame. The fit must also lose almost nothing on top of the segmentation.
     std::vector<double> fitVsSilhouette;
     for (size_t i = 0; i < truth.size(); ++i) {
+        EXPECT_GE(maskIoU(seg.masks[i], truth[i]), 0.95) << table;
         EXPECT_GE(ious[i], maskIoU(seg.masks[i], truth[i]) - 0.02) << table;
         fitVsSilhouette.push_back(seq.frames[i].iou);
     }
-    EXPECT_GE(median(fitVsSilhouette), 0.98) << table;
-    EXPECT_GE(*std::min_element(fitVsSilhouette.begin(), fitVsSilhouette.end()), 0.95) << table;
     std::printf("%s", table.c_str());
-    EXPECT_GE(median(ious), 0.96) << table;
-    EXPECT_GE(*std::min_element(ious.begin(), ious.end()), 0.90) << table;
+    EXPECT_GE(median(fitVsSilhouette), 0.98) << table;
+    EXPECT_GE(median(ious), 0.98) << table;
+    EXPECT_GE(*std::min_element(ious.begin(), ious.end()), 0.95) << table;
     fs::remove_all(dir);
 }
 

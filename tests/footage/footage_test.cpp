@@ -72,6 +72,18 @@ TEST_F(FootageTest, Mp4KeepsFrameCountRateAndPixels) {
     EXPECT_LT(rmse(f7, truth7.image), rmse(f7, truth1.image));
 }
 
+TEST_F(FootageTest, LastFramesAreDecodedNotRepeated) {
+    // OpenImageIO's ffmpeg reader leaves the decoder's delayed frames undrained; Footage must
+    // still return every frame's own pixels up to the end of the clip.
+    Footage clip(mp4_, FootageOptions{"all", 0, 0});
+    for (int f = 7; f <= 10; ++f) {
+        const ImageF img = clip.read(f);
+        const double own = rmse(img, renderSynthFrame(opts_, f).image);
+        const double before = rmse(img, renderSynthFrame(opts_, f - 1).image);
+        EXPECT_LT(own, before) << "frame " << f << " looks like frame " << f - 1;
+    }
+}
+
 TEST_F(FootageTest, RangeSelectionKeepsSourceNumbers) {
     Footage clip(mp4_, FootageOptions{"3-9x3", 0, 0});
     EXPECT_EQ(clip.frameNumbers(), (std::vector<int>{3, 6, 9}));

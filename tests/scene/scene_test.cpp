@@ -93,3 +93,8 @@ TEST(Suggestions, EditDistanceAndClosestMatch) {
     EXPECT_EQ(closestMatch("segmnt", {"footage", "segment", "fit"}), "segment");
     EXPECT_EQ(closestMatch("zzzzzz", {"footage", "segment", "fit"}), "");
 }
+
+TEST(Scene, NumbersTooLargeForJsonAreInputErrors) {
+    // Found by tools/fuzz.sh: nlohmann throws out_of_range (not parse_error) for 1e400.
+    EXPECT_TRUE(has(problemsOf(R"({"version": 1, "footage": {"path": "a.mp4", "fps": 4833E333333}})"), "not valid JSON"));
+}

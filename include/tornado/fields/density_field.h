@@ -1,0 +1,156 @@
+#pragma once
+/// \file density_field.h
+/// The tornado's `density`: a procedural fBm hypertexture (Perlin & Hoffert 1989) around the
+/// funnel surface, in several layers plus a dust skirt at the ground, swirling with the vortex.
+/// No OpenVDB: the VDB module evaluates it per voxel.
+///
+/// For a point p at height y with spine centre c(y), funnel radius rf(y), horizontal distance
+/// r = |p - c|_xz and angle theta = atan2(-z, x) (counter-clockwise seen from +Y), each shell
+/// (layer k, radius R = rf (1 + offset_k)) has the displaced distance
+///     u = r - R - displacement_k R fBm_k(theta - phi, y)        (metres, negative inside)
+/// with fBm_k sampled on the shell's cylinder (pvr's pyro2D: true radial displacement) at
+/// (R cos theta', y - rise t, -R sin theta') / featureMeters, and its density is
+///     D_k = density_k * gain(g_k, bias(b_k, edge(u) * fade(u)))
+///     edge(u) = clamp(0.5 - u / w, 0, 1),  w = max(edgeRadii R, edgeVoxels voxel)   (soft skin)
+///     fade(u) = clamp(1 + u / (thickness_k R), 0, 1)                                (hollow core)
+/// The skirt is the same profile around a squat cone of radius R = radiusScale rf(0) (1 - 0.4 y/h)
+/// for 0 <= y <= h, weighted by (1 - y/h)^2. Shells add; the sum fades to 0 over the top
+/// `topFadeFraction` of the funnel height (it merges into the cloud base) and is 0 below Y = 0.
+/// The documented reach: outside [R - bound - thickness R, R + bound + w/2] of every shell the
+/// density is exactly 0, bound = displacement R max|fBm| (band()).
+///
+/// Motion: phi = swirlScale * Omega(r) * t with Omega = v_theta/r of the wind model at the
+/// voxel's radius (counter-clockwise seen from above by default, faster near the core), and the
+/// noise drifts up at riseMetersPerSecond: consecutive frames show the same dust turned and
+/// lifted. Noise is a pure function of (position, seed, time). Per frame the fBm is tabulated on
+/// a (theta, y) grid of about one voxel per shell and interpolated (bilinear).
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tornado/core/vec.h"
+#include "tornado/fields/noise.h"
+#include "tornado/fields/wind_model.h"
+
+namespace tornado {
+
+class FunnelShape;
+
+/// One shell of the hypertexture (lengths as fractions of the shell radius R = rf (1 + offset),
+/// the offset itself as a fraction of the funnel radius rf).
+struct DensityLayer {
+    double offsetRadii = 0;          ///< surface offset from the funnel wall (+ outward)
+    double thicknessRadii = 0.3;     ///< inward fade depth of the shell (> 0)
+    double displacementRadii = 0.15; ///< fBm displacement amplitude (>= 0)
+    double featureMeters = 24;       ///< size of the first fBm octave, metres (> 0)
+    double density = 1;              ///< peak density (unitless, about 1)
+    double bias = 0.5;               ///< Perlin bias in (0, 1); 0.5 = identity
+    double gain = 0.5;               ///< Perlin gain in (0, 1); 0.5 = identity, > 0.5 sharper skin
+};
+
+/// The dust/debris cloud where the funnel meets the ground.
+struct DustSkirt {
+    bool enabled = true;
+    double radiusScale = 1.8;        ///< skirt radius at the ground / funnel radius at the ground (> 0)
+    double heightFraction = 0.1;     ///< skirt height / funnel height, in (0, 1]
+    double thicknessRadii = 0.6;     ///< inward fade depth, fraction of the skirt radius (> 0)
+    double displacementRadii = 0.25; ///< fBm displacement amplitude, fraction of the skirt radius
+    double featureMeters = 14;       ///< first-octave feature size, metres (> 0)
+    double density = 0.6;            ///< peak density
+};
+
+/// All density settings (a scene parser fills these; validate() reports bad values).
+struct DensityParams {
+    std::vector<DensityLayer> layers = defaultLayers();
+    DustSkirt skirt;
+    FbmParams fbm;                     ///< shared by layers and skirt
+    double riseMetersPerSecond = 8;    ///< upward drift of the noise (m/s)
+    double swirlScale = 1;             ///< multiplier on the vortex angular speed for the texture (>= 0)
+    double edgeRadii = 0.03;           ///< soft skin width as a fraction of rf
+    double edgeVoxels = 1.0;           ///< minimum skin width in voxels (antialiasing, pvr's filter width)
+    double topFadeFraction = 0.08;     ///< fraction of the height over which density fades at the top
+    double cutoff = 0.01;              ///< voxels below this density are pruned (inactive)
+    uint64_t seed = 1;
+
+    /// The two default layers: the condensation wall and a wispy outer sheath.
+    static std::vector<DensityLayer> defaultLayers();
+    /// Human-readable problems (empty when valid); `prefix` names the option group.
+    std::vector<std::string> validate(const std::string& prefix = "density") const;
+};
+
+/// Radial support of the density at one height: zero unless rMin <= r <= rMax (metres from the spine).
+struct RadialBand {
+    double rMin = 0, rMax = -1;
+    bool empty() const { return rMax < rMin; }
+};
+
+/// Per-height constants of DensityField::densityAt (computed once per voxel row).
+struct DensityRow {
+    static constexpr int kMaxShells = 9;  ///< 8 layers + the skirt
+    struct ShellRow {
+        double R, amp, rLo, rHi, invW, invDepth, weight;
+        int shell;
+    };
+    double y = 0, rf = 0, fade = 0, windRadius = 1, invWindRadius = 1;
+    Vec3 c;
+    RadialBand band;
+    ShellRow s[kMaxShells];
+    int n = 0;
+};
+
+/// Density of one frame: params + wind + shape + time, evaluated at points. Keeps a reference to
+/// `shape`, which must outlive it. Thread-safe (const after construction).
+class DensityField {
+public:
+    /// `voxelMeters` sets the antialiasing skin width and the noise tables' spacing;
+    /// `timeSeconds` the swirl/rise phase. With `tabulate` false no noise is evaluated (fast, for
+    /// estimates): band() then uses the fBm amplitude bound and density() must not be called.
+    DensityField(const DensityParams& params, const WindModel& wind, const FunnelShape& shape,
+                 double timeSeconds, double voxelMeters, bool tabulate = true);
+    ~DensityField();
+
+    /// Density at p (unitless, >= 0).
+    float density(const Vec3& p) const;
+    /// The same with the spine centre c and radius rf at p.y given (from `centreAt/radiusAt`).
+    float densityAt(const Vec3& p, const Vec3& c, double rf) const;
+    /// Row constants at height y for spine centre c and funnel radius rf (m).
+    DensityRow row(double y, const Vec3& c, double rf) const;
+    /// Density at p, whose height is row.y (bit-identical to densityAt(p, row.c, row.rf)).
+    float densityAt(const Vec3& p, const DensityRow& row) const;
+    /// Radii outside which densityAt is exactly 0 at height y, for funnel radius rf (conservative,
+    /// from the fBm amplitude bound). Empty outside [0, topY].
+    RadialBand band(double y, double rf) const;
+    /// World box outside which the density is 0 (shape bounds padded by the largest band reach).
+    BBox3 bounds() const;
+    /// Suggested extinction for renderers, 1/m: about 3 optical depths across the main wall.
+    double densityScaleHint() const;
+    const FunnelShape& shape() const { return shape_; }
+
+private:
+    struct NoiseTable;
+    struct Shell {
+        bool skirt;
+        double offset, thickness, displacement, featureMeters, density, bias, gain;
+        double kBias, kGain;  // Schlick constants 1/bias - 2 and 1/(1 - gain) - 2
+        std::unique_ptr<Fbm> fbm;
+        Vec3 offsetLattice;
+        std::unique_ptr<NoiseTable> table;
+    };
+    static constexpr int kOmegaSamples = 4096;
+    static constexpr double kOmegaMaxX = 16;
+    std::unique_ptr<NoiseTable> buildTable(const Shell& sh) const;
+    double shellRadius(const Shell& sh, double y, double rf) const;
+    double skirtHeight() const;
+    double omegaAt(double r, double R, double invR) const;
+    double displacementBound(const Shell& sh, double y) const;
+    DensityParams params_;
+    WindModel wind_;
+    const FunnelShape& shape_;
+    double time_ = 0, voxel_ = 0, height_ = 0, rf0_ = 0;
+    std::vector<Shell> shells_;
+    std::vector<double> omega_;  // angularSpeed(wind, x, 1) for x in [0, kOmegaMaxX]
+};
+
+}  // namespace tornado

@@ -1,0 +1,107 @@
+#pragma once
+/// \file wind_model.h
+/// The tornado's wind: an analytic vortex around the funnel's spine, sized per height from the
+/// fitted funnel radius and a peak wind speed. Used to write the `vel` grid, to swirl the density
+/// noise and (later) to move debris. No OpenVDB: plain `Vec3` in, m/s out.
+///
+/// Frame: world metres, Y up, ground at Y = 0. For a point p at height y, the local cylindrical
+/// frame is centred on `shape.centreAt(y)`; r is the horizontal distance to it. The radius of
+/// maximum tangential wind is R(y) = coreRadiusScale * shape.radiusAt(y).
+///
+/// Models (all share the same bounded inflow/updraft, see `inflowUpdraft`):
+///  - BurgersRott (default): v_theta = Gamma/(2 pi r) (1 - exp(-r^2/rc^2)), rc = R/1.12091,
+///    Gamma = 2 pi rc Vmax / 0.63817, so the peak Vmax sits at r = R.
+///  - Rankine: v_theta = Vmax r/R inside R, Vmax R/r outside.
+///  - SegmentChain: the paper's chain of straight vortex segments along the core line (one per
+///    shape section, plus a long segment above cloud base), mirrored below the ground, each with
+///    Biot-Savart with the Rosenhead-Moore smoothed kernel, delta = R and Gamma = 4 pi R Vmax per
+///    segment (R at the segment's mid height), so a straight vertical chain peaks at Vmax at r = R.
+/// Inflow and updraft (Burgers' v_r = -alpha r, v_z = 2 alpha y, made bounded):
+///    v_r = -alpha r / (1 + (r / Rin)^2),            Rin = inflowRadii * R
+///    v_y = 2 alpha y (1 - (y/H)^2) exp(-(r/Rin)^2)  for 0 <= y <= H (0 elsewhere), H = shape top
+///    alpha = updraftSpeed / (0.7698 H) so max v_y on the axis equals updraftSpeed.
+
+#include <string>
+#include <vector>
+
+#include "tornado/core/vec.h"
+
+namespace tornado {
+
+class FunnelShape;
+
+/// Which analytic vortex gives the tangential wind.
+enum class VortexType { BurgersRott, Rankine, SegmentChain };
+/// Rotation sense seen from above (+Y up). Counter-clockwise is cyclonic (northern hemisphere).
+enum class SwirlDirection { CounterClockwise, Clockwise };
+
+/// Parameters of the wind model (all SI units).
+struct WindModel {
+    VortexType type = VortexType::BurgersRott;
+    SwirlDirection direction = SwirlDirection::CounterClockwise;
+    double peakSpeed = 70;        ///< m/s, maximum tangential wind (a strong EF3-EF4 tornado)
+    double coreRadiusScale = 1;   ///< radius of max wind / funnel radius at the same height (> 0)
+    double updraftSpeed = 35;     ///< m/s, maximum axial updraft on the axis (>= 0)
+    double inflowRadii = 3;       ///< Rin / R: where the tapered inflow peaks (> 0)
+
+    /// +1 for counter-clockwise seen from above, -1 for clockwise.
+    double sign() const { return direction == SwirlDirection::CounterClockwise ? 1.0 : -1.0; }
+    /// Human-readable problems (empty when valid); `prefix` names the option group.
+    std::vector<std::string> validate(const std::string& prefix = "wind") const;
+};
+
+/// Burgers-Rott constants: r_max = kBurgersRmaxOverRc * rc, Vmax = kBurgersVmaxFactor Gamma/(2 pi rc).
+inline constexpr double kBurgersRmaxOverRc = 1.12091;
+inline constexpr double kBurgersVmaxFactor = 0.63817;
+
+/// The wind of one frame: a model bound to a funnel shape, with the vortex chain precomputed.
+/// Keeps a reference to `shape`, which must outlive it. Thread-safe (const after construction).
+class WindField {
+public:
+    WindField(const WindModel& wind, const FunnelShape& shape);
+    /// Velocity (m/s, world axes, Y up) at world point p (m). Zero below the ground (y < 0).
+    Vec3 velocity(const Vec3& p) const;
+    /// The same at a point whose spine centre c and funnel radius rf (m) at height p.y are known
+    /// (saves the spline lookups when many points share a height).
+    Vec3 velocityAt(const Vec3& p, const Vec3& c, double rf) const;
+    const WindModel& model() const { return wind_; }
+
+private:
+    struct Segment {
+        Vec3 a, b;         // end points (m)
+        double gamma = 0;  // circulation (m^2/s), signed
+        double delta = 0;  // core smoothing radius (m)
+    };
+    Vec3 chainVelocity(const Vec3& p) const;
+    WindModel wind_;
+    const FunnelShape& shape_;
+    double height_ = 0, alpha_ = 0;
+    std::vector<Segment> chain_;
+};
+
+/// Wind velocity at world point p (m/s, world axes, Y up). Zero below the ground (y < 0).
+/// Convenience for single points: builds a WindField per call (use WindField for many points).
+Vec3 windVelocity(const WindModel& wind, const FunnelShape& shape, const Vec3& p);
+
+/// Tangential speed (m/s, signed by direction) of the axisymmetric profile of `wind` at distance r
+/// (m) from the axis, for a radius of max wind R (m). For SegmentChain the Burgers profile is used.
+double tangentialSpeed(const WindModel& wind, double r, double R);
+/// Angular speed v_theta / r (rad/s, positive = counter-clockwise from above) at distance r from
+/// the axis; finite at r = 0 (the solid-body limit).
+double angularSpeed(const WindModel& wind, double r, double R);
+/// Burgers strain rate alpha (1/s) for a funnel of height H (m).
+double strainRate(const WindModel& wind, double H);
+/// The bounded inflow/updraft (v_r, v_y) in m/s at distance r from the axis and height y, for a
+/// radius of max wind R and funnel height H (formulas in the file comment).
+void inflowUpdraft(const WindModel& wind, double r, double y, double R, double H, double& vr, double& vy);
+/// Circulation Gamma (m^2/s) of the Burgers-Rott vortex whose max speed `peakSpeed` is at R.
+double burgersCirculation(double peakSpeed, double R);
+
+/// Parses "burgers", "rankine", "chain"; throws UsageError listing the valid names.
+VortexType parseVortexType(const std::string& name);
+std::string vortexTypeName(VortexType t);
+/// Parses "ccw" / "cw"; throws UsageError listing the valid names.
+SwirlDirection parseSwirlDirection(const std::string& name);
+std::string swirlDirectionName(SwirlDirection d);
+
+}  // namespace tornado

@@ -1,0 +1,99 @@
+#pragma once
+/// \file segmenter.h
+/// Funnel silhouettes from footage. The paper's global threshold, chosen from the histograms of
+/// several frames (Otsu, or a manual value; dark or bright funnel), followed by what real clips
+/// need: cloud-base and ground-line detection, keeping the funnel's connected region between
+/// them, morphological clean-up and frame-to-frame consistency.
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "tornado/core/image.h"
+
+namespace tornado {
+
+/// Which side of the threshold the funnel is on.
+enum class Polarity { Dark, Bright };
+
+/// Segmentation settings; the optional hints help clips where automatic isolation fails.
+struct SegmentOptions {
+    std::optional<double> threshold;    ///< manual luminance threshold in [0,1]; else Otsu
+    Polarity polarity = Polarity::Dark;
+    int histogramFrames = 8;            ///< frames sampled (evenly) for the global histogram
+    std::optional<std::array<int, 4>> roi;  ///< x0, y0, x1, y1 (working pixels): funnel lies inside
+    std::optional<int> groundRow;       ///< hint: first image row of the ground
+    std::optional<int> cloudBaseRow;    ///< hint: first image row below the cloud base
+    std::optional<std::array<int, 2>> seed;  ///< hint: a pixel (x, y) inside the funnel
+    int openRadius = 1;                 ///< morphological opening radius (pixels)
+    int closeRadius = 2;                ///< morphological closing radius (pixels)
+    bool temporal = true;               ///< use the previous frame's mask as a prior
+};
+
+/// What segmentation found in one frame.
+struct SegmentFrameInfo {
+    int frame = 0;
+    double threshold = 0;       ///< threshold used for this frame
+    double cloudBaseRow = -1;   ///< detected (or hinted) cloud-base row at the funnel, -1 if none
+    double groundRow = -1;      ///< detected (or hinted) ground row at the funnel, -1 if none
+    size_t area = 0;            ///< funnel pixels
+    bool noFunnel = false;      ///< nothing funnel-like found
+};
+
+/// Global calibration and per-frame report.
+struct SegmentReport {
+    double threshold = 0;                 ///< global threshold (Otsu or manual)
+    bool manualThreshold = false;
+    std::vector<double> histogram;        ///< 256 bins of (3x3-smoothed) luminance over the sampled frames
+    std::vector<int> histogramFrames;     ///< which frames were sampled
+    std::vector<SegmentFrameInfo> frames;
+};
+
+/// Otsu's threshold of a 256-bin histogram, returned in [0,1] (bin centre units).
+double otsuThreshold(const std::vector<double>& histogram256);
+
+/// Stateful segmenter: calibrate once on sample frames, then segment frames in order.
+class Segmenter {
+public:
+    explicit Segmenter(SegmentOptions options);
+    /// Builds the global histogram from sample frames and picks the threshold.
+    void calibrate(const std::vector<ImageF>& sampleFrames, const std::vector<int>& sampleNumbers);
+    /// Segments one frame (call in frame order; uses the previous frame's mask as a prior).
+    Mask segment(const ImageF& frame, int frameNumber, SegmentFrameInfo* info = nullptr);
+    const SegmentReport& report() const { return report_; }
+    SegmentReport& report() { return report_; }
+    const SegmentOptions& options() const { return options_; }
+    /// Per-column cloud-base rows of the last segmented frame (pixels with y < row are cloud).
+    const std::vector<double>& cloudBaseRows() const { return cloudRows_; }
+    /// Per-column ground rows of the last segmented frame (pixels with y >= row are ground).
+    const std::vector<double>& groundRows() const { return groundRows_; }
+
+private:
+    SegmentOptions options_;
+    SegmentReport report_;
+    Mask previous_;                 ///< last frame's mask (temporal prior), empty at the start
+    double currentThreshold_ = 0.5; ///< EMA-filtered per-frame threshold (luminance units)
+    bool calibrated_ = false;
+    std::vector<double> cloudRows_, groundRows_;
+};
+
+class Footage;
+
+/// Silhouettes of every selected frame of a clip.
+struct SegmentResult {
+    std::vector<int> frames;   ///< 1-based source frame numbers
+    std::vector<Mask> masks;   ///< one per frame, 255 = funnel
+    SegmentReport report;
+    SegmentOptions options;    ///< the settings used (written to the report)
+};
+
+/// Calibrates on `options.histogramFrames` evenly spaced frames, then segments all selected
+/// frames in order, with progress on stderr.
+SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options);
+
+/// Writes DIR/silhouette.####.png, DIR/segment_report.json and DIR/histogram.png (atomically).
+void writeSegmentOutputs(const std::string& dir, const SegmentResult& result);
+
+}  // namespace tornado

@@ -1,0 +1,59 @@
+#pragma once
+/// \file cache_options.h
+/// Everything `tornadovdb cache` needs, as one plain struct a scene parser can fill (no OpenVDB).
+/// validate() reports every bad value at once.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "tornado/fields/density_field.h"
+#include "tornado/fields/wind_model.h"
+#include "tornado/shape/funnel_shape.h"
+
+namespace tornado {
+
+/// Axis that points up in the written files. Data are baked Y-up; Z only rotates the transform
+/// (and the `vel` vectors with it).
+enum class UpAxis { Y, Z };
+/// Float storage on disk: half (default, about 45 % smaller) or full float.
+enum class Precision { Half, Float };
+/// Grid compression on disk. Blosc is fastest at ZIP-like size (vdb_exr_conventions.md 2.6).
+enum class Compression { Blosc, Zip, None };
+
+/// Options of one cache bake.
+struct CacheOptions {
+    std::string fitPath;                  ///< fit.json (required)
+    std::string outDir;                   ///< output folder (created)
+    std::string prefix = "tornado";       ///< files are <prefix>.<frame:04d>.vdb
+    std::string frames = "all";           ///< frame spec (frame_range.h), in the fit's frame numbers
+
+    double voxelSizeMeters = 1.0;         ///< density voxel edge, metres (> 0)
+    double bandVoxels = 2;                ///< extra voxels kept around the shell's support (>= 0)
+    int velocityVoxelScale = 2;           ///< vel voxel = this * density voxel (1..8; smooth field)
+    DensityParams density;                ///< fBm hypertexture, layers, skirt, swirl, seed
+    WindModel wind;                       ///< vortex model for `vel` and the swirl
+    ShapeOptions shape;                   ///< pixels -> metres (funnel height 400 m by default)
+
+    UpAxis up = UpAxis::Y;
+    Precision precision = Precision::Half;
+    Compression compression = Compression::Blosc;
+    bool nanovdb = false;                 ///< also write <prefix>.<frame>.nvdb (NanoVDB, both grids)
+    bool mesh = false;                    ///< also write the shape exports: funnel.<frame>.obj + control_points.json
+    double memoryBudgetGB = 8;            ///< refuse a frame whose grids would exceed this (GiB)
+
+    /// Every problem found, each naming the option, the value and what is expected.
+    std::vector<std::string> validate() const;
+    /// Throws UsageError listing all validate() problems (no-op when valid).
+    void check() const;
+};
+
+/// Parsers for the enum options; throw UsageError listing the valid names.
+UpAxis parseUpAxis(const std::string& s);
+Precision parsePrecision(const std::string& s);
+Compression parseCompression(const std::string& s);
+std::string upAxisName(UpAxis a);
+std::string precisionName(Precision p);
+std::string compressionName(Compression c);
+
+}  // namespace tornado

@@ -1,0 +1,93 @@
+#pragma once
+/// \file vdb_cache.h
+/// Bakes the density and wind fields of each frame into OpenVDB grids and writes them as a VDB
+/// sequence: <prefix>.<frame:04d>.vdb with a `density` fog volume (float) and a `vel` vector
+/// grid (Vec3f, m/s, cell-centred, contravariant-relative), half floats + Blosc by default,
+/// provenance metadata, written under a temporary name and renamed when complete. OpenVDB stays
+/// inside src/vdb/; this header exposes none of it.
+
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tornado/core/vec.h"
+#include "tornado/fit/fit_io.h"
+#include "tornado/shape/funnel_shape.h"
+#include "tornado/vdb/cache_options.h"
+
+namespace tornado {
+
+/// What a frame bake needs besides the options: the frame's shape, time and provenance.
+struct FrameContext {
+    int frame = 1;                 ///< frame number (from fit.json)
+    double fps = 24;               ///< frames per second of the source
+    double timeSeconds = 0;        ///< frame / fps: the phase of the swirl and rise
+    double metersPerPixel = 0;     ///< scale used to build `shape`
+    FunnelShape shape;             ///< metres, Y up
+    FunnelParams params;           ///< the frame's fit, recorded in the metadata
+    bool empty = false;            ///< no funnel in this frame: write empty grids (no gaps in the sequence)
+    std::string sourceClip, fitPath;
+};
+
+/// Builds the context of one fitted frame (metres per pixel from the options or from the first
+/// frame's height). Throws InputError for bad parameters.
+FrameContext makeFrameContext(const CacheOptions& options, const FitSequence& seq, const FitFrame& frame);
+/// Metres per pixel of a sequence: options.shape.metersPerPixel, or funnelHeightMeters divided by
+/// the first fitted frame's height in pixels.
+double sequenceMetersPerPixel(const CacheOptions& options, const FitSequence& seq);
+
+/// Analytic estimate of the memory (bytes) the grids of one frame need, computed from the shape
+/// and options without allocating anything.
+double estimateFrameBytes(const CacheOptions& options, const FunnelShape& shape);
+
+/// One frame's grids in memory.
+class BakedFrame {
+public:
+    BakedFrame();
+    ~BakedFrame();
+    BakedFrame(BakedFrame&&) noexcept;
+    BakedFrame& operator=(BakedFrame&&) noexcept;
+
+    size_t densityActiveVoxels() const;
+    size_t velActiveVoxels() const;
+    /// Voxels whose density was evaluated (candidate leaves x 512): the bake's work.
+    size_t evaluatedVoxels() const;
+    /// World box (metres, Y up) covered by the active density voxels (voxel extents included).
+    BBox3 densityWorldBounds() const;
+    /// Bytes used by the grids in memory.
+    size_t memoryBytes() const;
+
+    struct Impl;
+    Impl& impl() const { return *impl_; }
+
+private:
+    std::unique_ptr<Impl> impl_;
+};
+
+/// Bakes `density` (and `vel` unless withVelocity is false) for one frame: candidate leaves where
+/// the shell band meets each voxel row, density evaluated over leaves in parallel (TBB), voxels
+/// below the cutoff made inactive, empty leaves pruned. Bit-identical for any thread count.
+/// Throws ResourceError, before allocating the grids, when they would exceed the memory budget.
+BakedFrame bakeFrame(const CacheOptions& options, const FrameContext& ctx, bool withVelocity = true);
+
+/// Result of writing one frame.
+struct CacheFrameStats {
+    int frame = 0;
+    std::string path;              ///< the .vdb written
+    size_t densityVoxels = 0, velVoxels = 0;
+    uintmax_t fileBytes = 0;       ///< size of the .vdb
+    double bakeSeconds = 0, writeSeconds = 0;
+};
+
+/// Writes <outDir>/<prefix>.<frame:04d>.vdb (and .nvdb / .obj when asked) atomically. Throws
+/// OutputError naming the path on failure; no partial file is left behind.
+CacheFrameStats writeFrameFiles(const CacheOptions& options, const FrameContext& ctx, const BakedFrame& baked);
+
+/// The whole `cache` command: validates options, reads fit.json, checks every selected frame
+/// against the memory budget, then bakes, writes and frees one frame at a time (memory stays
+/// bounded), one progress line per frame. Returns the per-frame stats.
+std::vector<CacheFrameStats> writeCache(const CacheOptions& options);
+
+}  // namespace tornado

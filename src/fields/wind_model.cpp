@@ -1,0 +1,163 @@
+#include "tornado/fields/wind_model.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "tornado/core/error.h"
+#include "tornado/shape/funnel_shape.h"
+
+namespace tornado {
+
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+// max over y in [0, H] of 2 y (1 - y^2/H^2) is (4 / (3 sqrt 3)) H = 0.7698 H.
+constexpr double kUpdraftShapeMax = 0.769800358919501;
+}  // namespace
+
+std::vector<std::string> WindModel::validate(const std::string& prefix) const {
+    std::vector<std::string> e;
+    auto bad = [&](const char* key, double v, const char* expected) {
+        e.push_back(prefix + "." + key + " = " + std::to_string(v) + ", expected " + expected);
+    };
+    if (!(peakSpeed > 0 && peakSpeed < 200)) bad("peak_speed", peakSpeed, "in (0, 200) m/s");
+    if (!(coreRadiusScale > 0 && coreRadiusScale < 100)) bad("core_radius_scale", coreRadiusScale, "in (0, 100)");
+    if (!(updraftSpeed >= 0 && updraftSpeed < 200)) bad("updraft_speed", updraftSpeed, "in [0, 200) m/s");
+    if (!(inflowRadii > 0 && inflowRadii < 1000)) bad("inflow_radii", inflowRadii, "in (0, 1000)");
+    return e;
+}
+
+double burgersCirculation(double peakSpeed, double R) {
+    const double rc = R / kBurgersRmaxOverRc;
+    return 2 * kPi * rc * peakSpeed / kBurgersVmaxFactor;
+}
+
+double tangentialSpeed(const WindModel& wind, double r, double R) {
+    const double V = wind.peakSpeed * wind.sign();
+    if (wind.type == VortexType::Rankine) return r <= R ? V * r / R : V * R / r;
+    const double rc = R / kBurgersRmaxOverRc;
+    const double gamma = 2 * kPi * rc * V / kBurgersVmaxFactor;
+    const double q = r * r / (rc * rc);
+    // (1 - e^-q) / r loses precision near the axis; use -expm1.
+    if (r < 1e-9 * rc) return gamma / (2 * kPi) * r / (rc * rc);
+    return gamma / (2 * kPi * r) * -std::expm1(-q);
+}
+
+double angularSpeed(const WindModel& wind, double r, double R) {
+    const double V = wind.peakSpeed * wind.sign();
+    if (wind.type == VortexType::Rankine) return r <= R ? V / R : V * R / (r * r);
+    const double rc = R / kBurgersRmaxOverRc;
+    const double gamma = 2 * kPi * rc * V / kBurgersVmaxFactor;
+    const double q = r * r / (rc * rc);
+    // Omega = Gamma/(2 pi rc^2) * (1 - e^-q)/q, with the q -> 0 limit 1.
+    const double f = q < 1e-8 ? 1 - 0.5 * q : -std::expm1(-q) / q;
+    return gamma / (2 * kPi * rc * rc) * f;
+}
+
+double strainRate(const WindModel& wind, double H) {
+    return H > 0 ? wind.updraftSpeed / (kUpdraftShapeMax * H) : 0;
+}
+
+void inflowUpdraft(const WindModel& wind, double r, double y, double R, double H, double& vr, double& vy) {
+    const double alpha = strainRate(wind, H);
+    const double Rin = wind.inflowRadii * R;
+    const double s = r / Rin;
+    vr = -alpha * r / (1 + s * s);
+    vy = (y >= 0 && y <= H) ? 2 * alpha * y * (1 - (y / H) * (y / H)) * std::exp(-s * s) : 0;
+}
+
+WindField::WindField(const WindModel& wind, const FunnelShape& shape) : wind_(wind), shape_(shape) {
+    height_ = shape.topY();
+    alpha_ = strainRate(wind, height_);
+    if (wind.type != VortexType::SegmentChain || shape.sections().empty()) return;
+    // Resample the core line at uniform heights: 8..24 segments keeps the cost per point bounded
+    // while segments stay comparable to the core radius.
+    const double y0 = shape.bottomY(), y1 = shape.topY();
+    const int n = std::clamp(int(shape.sections().size()), 8, 24);
+    std::vector<Vec3> pts;
+    for (int i = 0; i <= n; ++i) pts.push_back(shape.centreAt(y0 + (y1 - y0) * i / n));
+    pts.push_back(pts.back() + Vec3{0, 10 * std::max(y1 - y0, 1.0), 0});  // vortex lines do not end
+    for (size_t i = 0; i + 1 < pts.size(); ++i) {
+        const double R = wind.coreRadiusScale *
+                         shape.radiusAt(std::min(0.5 * (pts[i].y + pts[i + 1].y), y1));
+        Segment s{pts[i], pts[i + 1], 4 * kPi * R * wind.peakSpeed * wind.sign(), std::max(R, 1e-3)};
+        chain_.push_back(s);
+        // Image below the ground: mirrored points, reversed order (vertical parts continue the
+        // filament, horizontal parts flip), so the ground sees no normal flow from the chain.
+        Segment m = s;
+        m.a = {s.b.x, -s.b.y, s.b.z};
+        m.b = {s.a.x, -s.a.y, s.a.z};
+        chain_.push_back(m);
+    }
+}
+
+Vec3 WindField::chainVelocity(const Vec3& p) const {
+    // Rosenhead-Moore closed form for a straight segment (tornado_physics.md section 1.6).
+    Vec3 v{};
+    for (const Segment& s : chain_) {
+        const Vec3 d = s.b - s.a;
+        const double len = length(d);
+        if (len <= 0) continue;
+        const Vec3 e = d / len, r1 = p - s.a, r2 = p - s.b;
+        const Vec3 exr = cross(e, r1);
+        const double d2 = s.delta * s.delta, rho2 = dot(exr, exr);
+        const double bracket = dot(r1, e) / std::sqrt(dot(r1, r1) + d2) - dot(r2, e) / std::sqrt(dot(r2, r2) + d2);
+        v += exr * (s.gamma / (4 * kPi) * bracket / (rho2 + d2));
+    }
+    return v;
+}
+
+Vec3 WindField::velocityAt(const Vec3& p, const Vec3& c, double rf) const {
+    if (p.y < 0) return {};
+    const double R = std::max(wind_.coreRadiusScale * rf, 1e-3);
+    const double dx = p.x - c.x, dz = p.z - c.z, r = std::sqrt(dx * dx + dz * dz);
+    double vr, vy;
+    inflowUpdraft(wind_, r, p.y, R, height_, vr, vy);
+    // Unit radial (dx, dz)/r and tangential yhat x rhat = (dz, -dx)/r (counter-clockwise from above).
+    Vec3 v{0, vy, 0};
+    if (r > 0) {
+        v.x += vr * dx / r;
+        v.z += vr * dz / r;
+    }
+    if (wind_.type == VortexType::SegmentChain) return v + chainVelocity(p);
+    const double omega = angularSpeed(wind_, r, R);  // v_theta / r, finite on the axis
+    v.x += omega * dz;
+    v.z -= omega * dx;
+    return v;
+}
+
+Vec3 WindField::velocity(const Vec3& p) const {
+    if (p.y < 0 || shape_.sections().empty()) return {};
+    return velocityAt(p, shape_.centreAt(p.y), shape_.radiusAt(p.y));
+}
+
+Vec3 windVelocity(const WindModel& wind, const FunnelShape& shape, const Vec3& p) {
+    return WindField(wind, shape).velocity(p);
+}
+
+VortexType parseVortexType(const std::string& name) {
+    if (name == "burgers") return VortexType::BurgersRott;
+    if (name == "rankine") return VortexType::Rankine;
+    if (name == "chain") return VortexType::SegmentChain;
+    throw UsageError("unknown wind model '" + name + "', expected one of: burgers, rankine, chain");
+}
+
+std::string vortexTypeName(VortexType t) {
+    switch (t) {
+        case VortexType::BurgersRott: return "burgers";
+        case VortexType::Rankine: return "rankine";
+        case VortexType::SegmentChain: return "chain";
+    }
+    return "?";
+}
+
+SwirlDirection parseSwirlDirection(const std::string& name) {
+    if (name == "ccw") return SwirlDirection::CounterClockwise;
+    if (name == "cw") return SwirlDirection::Clockwise;
+    throw UsageError("unknown swirl direction '" + name + "', expected one of: ccw, cw");
+}
+
+std::string swirlDirectionName(SwirlDirection d) {
+    return d == SwirlDirection::CounterClockwise ? "ccw" : "cw";
+}
+
+}  // namespace tornado

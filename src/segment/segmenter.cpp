@@ -1,0 +1,396 @@
+#include "tornado/segment/segmenter.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "tornado/core/error.h"
+#include "tornado/segment/boundary.h"
+#include "tornado/segment/morphology.h"
+
+namespace tornado {
+namespace {
+
+constexpr double kThresholdEma = 0.2;  // t_k = 0.8 t_{k-1} + 0.2 otsu_k (notes section 4)
+constexpr int kHistBins = 256;
+
+// 3x3 box blur with clamped borders: suppresses sensor noise and compression blocks without
+// moving edges (symmetric kernel).
+ImageF blur3(const ImageF& src) {
+    const int w = src.width(), h = src.height();
+    ImageF out(w, h, 1);
+    tbb::parallel_for(0, h, [&](int y) {
+        for (int x = 0; x < w; ++x) {
+            float sum = 0;
+            for (int dy = -1; dy <= 1; ++dy)
+                for (int dx = -1; dx <= 1; ++dx)
+                    sum += src.at(std::clamp(x + dx, 0, w - 1), std::clamp(y + dy, 0, h - 1));
+            out.at(x, y) = sum / 9.f;
+        }
+    });
+    return out;
+}
+
+std::vector<double> histogramOf(const ImageF& lum) {
+    std::vector<double> hist(kHistBins, 0.0);
+    for (float v : lum.data()) hist[size_t(std::clamp(int(v * kHistBins), 0, kHistBins - 1))] += 1;
+    return hist;
+}
+
+// Working values in which the funnel is always the dark side: luminance for a dark funnel,
+// 1 - luminance for a bright one.
+ImageF workingValues(const ImageF& lum, Polarity polarity) {
+    if (polarity == Polarity::Dark) return lum;
+    ImageF v = lum;
+    for (float& p : v.data()) p = 1.f - p;
+    return v;
+}
+
+double toWorking(double t, Polarity polarity) { return polarity == Polarity::Dark ? t : 1.0 - t; }
+
+Mask below(const ImageF& v, double t) {
+    Mask m(v.width(), v.height(), 1, 0);
+    for (size_t i = 0; i < m.data().size(); ++i) m.data()[i] = v.data()[i] < t ? 255 : 0;
+    return m;
+}
+
+// Pixels strictly between the cloud base and the ground, optionally inside the user's ROI.
+Mask betweenMask(int w, int h, const Boundary& cloud, const Boundary& ground,
+                 const std::optional<std::array<int, 4>>& roi) {
+    Mask m(w, h, 1, 0);
+    int x0 = 0, y0 = 0, x1 = w - 1, y1 = h - 1;
+    if (roi) {
+        x0 = std::max(0, (*roi)[0]), y0 = std::max(0, (*roi)[1]);
+        x1 = std::min(w - 1, (*roi)[2]), y1 = std::min(h - 1, (*roi)[3]);
+    }
+    for (int x = x0; x <= x1; ++x) {
+        // Pixel y lies below the cloud when y + 0.5 > cloud row, above the ground when
+        // y + 0.5 < ground row.
+        const int top = std::max(y0, int(std::floor(cloud.row[size_t(x)] - 0.5)) + 1);
+        const int bottom = std::min(y1 + 1, int(std::ceil(ground.row[size_t(x)] - 0.5)));
+        for (int y = top; y < bottom; ++y) m.at(x, y) = 255;
+    }
+    return m;
+}
+
+Mask maskAnd(const Mask& a, const Mask& b) {
+    Mask m(a.width(), a.height(), 1, 0);
+    for (size_t i = 0; i < m.data().size(); ++i) m.data()[i] = a.data()[i] && b.data()[i] ? 255 : 0;
+    return m;
+}
+
+double medianOf(std::vector<double> v) {
+    if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+    const size_t mid = v.size() / 2;
+    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(mid), v.end());
+    return v[mid];
+}
+
+// Solves A c = b (n x n, row major) by Gaussian elimination with partial pivoting.
+bool solveLinear(std::vector<double> a, std::vector<double> b, std::vector<double>& c) {
+    const size_t n = b.size();
+    for (size_t col = 0; col < n; ++col) {
+        size_t piv = col;
+        for (size_t r = col + 1; r < n; ++r)
+            if (std::abs(a[r * n + col]) > std::abs(a[piv * n + col])) piv = r;
+        if (std::abs(a[piv * n + col]) < 1e-12) return false;
+        for (size_t k = 0; k < n; ++k) std::swap(a[col * n + k], a[piv * n + k]);
+        std::swap(b[col], b[piv]);
+        for (size_t r = 0; r < n; ++r) {
+            if (r == col) continue;
+            const double f = a[r * n + col] / a[col * n + col];
+            for (size_t k = col; k < n; ++k) a[r * n + k] -= f * a[col * n + k];
+            b[r] -= f * b[col];
+        }
+    }
+    c.resize(n);
+    for (size_t i = 0; i < n; ++i) c[i] = b[i] / a[i * n + i];
+    return true;
+}
+
+/// Smooth background (sky) model around the funnel: a quadratic in (x, y) fitted by least
+/// squares with one round of outlier rejection (notes section 4: non-uniform sky brightness).
+struct Background {
+    int x0 = 0, y0 = 0, x1 = 0, y1 = 0;
+    std::vector<double> coef;
+    double sigma = 0;
+    static std::array<double, 6> terms(double u, double v) { return {1, u, v, u * u, u * v, v * v}; }
+    double u(double x) const { return x1 > x0 ? 2 * (x - x0) / (x1 - x0) - 1 : 0; }
+    double v(double y) const { return y1 > y0 ? 2 * (y - y0) / (y1 - y0) - 1 : 0; }
+    double at(int x, int y) const {
+        const auto t = terms(u(x), v(y));
+        double s = 0;
+        for (size_t k = 0; k < 6; ++k) s += coef[k] * t[k];
+        return s;
+    }
+};
+
+bool fitBackground(const ImageF& val, const Mask& samples, Background& bg) {
+    std::vector<std::array<int, 2>> pts;
+    for (int y = bg.y0; y <= bg.y1; ++y)
+        for (int x = bg.x0; x <= bg.x1; ++x)
+            if (samples.at(x, y)) pts.push_back({x, y});
+    if (pts.size() < 40) return false;
+    std::vector<uint8_t> use(pts.size(), 1);
+    for (int pass = 0; pass < 2; ++pass) {
+        std::vector<double> a(36, 0.0), b(6, 0.0);
+        for (size_t i = 0; i < pts.size(); ++i) {
+            if (!use[i]) continue;
+            const auto t = Background::terms(bg.u(pts[i][0]), bg.v(pts[i][1]));
+            const double z = val.at(pts[i][0], pts[i][1]);
+            for (size_t r = 0; r < 6; ++r) {
+                for (size_t c = 0; c < 6; ++c) a[r * 6 + c] += t[r] * t[c];
+                b[r] += t[r] * z;
+            }
+        }
+        if (!solveLinear(a, b, bg.coef)) return false;
+        std::vector<double> absRes(pts.size());
+        for (size_t i = 0; i < pts.size(); ++i)
+            absRes[i] = std::abs(val.at(pts[i][0], pts[i][1]) - bg.at(pts[i][0], pts[i][1]));
+        bg.sigma = std::max(0.005, 1.4826 * medianOf(absRes));
+        for (size_t i = 0; i < pts.size(); ++i) use[i] = absRes[i] <= 2.5 * bg.sigma;
+    }
+    return true;
+}
+
+}  // namespace
+
+double otsuThreshold(const std::vector<double>& hist) {
+    const size_t n = hist.size();
+    if (n == 0) throw InternalError("otsuThreshold: empty histogram");
+    double total = 0, sumAll = 0;
+    for (size_t i = 0; i < n; ++i) total += hist[i], sumAll += double(i) * hist[i];
+    if (total <= 0) return 0.5;
+    // Maximise the between-class variance w0 w1 (mu0 - mu1)^2 over the split after bin t,
+    // with cumulative sums (O(bins)). Ties (a flat plateau of maxima) take the plateau's middle.
+    double w0 = 0, sum0 = 0, best = -1;
+    size_t bestLo = 0, bestHi = 0;
+    for (size_t t = 0; t + 1 < n; ++t) {
+        w0 += hist[t];
+        sum0 += double(t) * hist[t];
+        const double w1 = total - w0;
+        if (w0 <= 0 || w1 <= 0) continue;
+        const double mu0 = sum0 / w0, mu1 = (sumAll - sum0) / w1;
+        const double between = w0 * w1 * (mu0 - mu1) * (mu0 - mu1);
+        if (between > best * (1 + 1e-12)) best = between, bestLo = bestHi = t;
+        else if (between >= best * (1 - 1e-12)) bestHi = t;
+    }
+    if (best < 0) {  // a single occupied bin: threshold at its upper edge
+        for (size_t t = 0; t < n; ++t)
+            if (hist[t] > 0) return double(t + 1) / double(n);
+    }
+    // Split between bin t and t+1: the boundary between their centres is (t + 1) / n.
+    return (0.5 * double(bestLo + bestHi) + 1.0) / double(n);
+}
+
+Segmenter::Segmenter(SegmentOptions options) : options_(std::move(options)) {
+    if (options_.threshold && !(*options_.threshold >= 0 && *options_.threshold <= 1))
+        throw UsageError("threshold must lie in [0,1], found " + std::to_string(*options_.threshold));
+    report_.manualThreshold = bool(options_.threshold);
+    report_.threshold = options_.threshold.value_or(0.5);
+    report_.histogram.assign(kHistBins, 0.0);
+}
+
+void Segmenter::calibrate(const std::vector<ImageF>& frames, const std::vector<int>& numbers) {
+    report_.histogram.assign(kHistBins, 0.0);
+    report_.histogramFrames = numbers;
+    for (const ImageF& f : frames) {
+        const auto h = histogramOf(blur3(luminance(f)));
+        for (size_t i = 0; i < h.size(); ++i) report_.histogram[i] += h[i];
+    }
+    report_.threshold = options_.threshold ? *options_.threshold : otsuThreshold(report_.histogram);
+    currentThreshold_ = report_.threshold;
+    calibrated_ = true;
+}
+
+namespace {
+
+struct Box {
+    int x0, y0, x1, y1;
+};
+
+Box boundingBox(const Mask& m) {
+    Box b{m.width(), m.height(), -1, -1};
+    for (int y = 0; y < m.height(); ++y)
+        for (int x = 0; x < m.width(); ++x)
+            if (m.at(x, y)) b.x0 = std::min(b.x0, x), b.x1 = std::max(b.x1, x), b.y0 = std::min(b.y0, y),
+                            b.y1 = std::max(b.y1, y);
+    return b;
+}
+
+// Threshold separating the ground from the sky above it: halfway between the ground's level (the
+// median of the bottom rows) and the global threshold. Sky near the horizon can be nearly as dark
+// as the global threshold (grey rain shafts), the ground is much darker.
+double groundThreshold(const ImageF& val, double tv) {
+    const int rows = std::max(2, val.height() / 20);
+    std::vector<double> v;
+    for (int y = val.height() - rows; y < val.height(); ++y)
+        for (int x = 0; x < val.width(); ++x) v.push_back(val.at(x, y));
+    const double level = medianOf(v);
+    return level < tv ? 0.5 * (level + tv) : tv;
+}
+
+// Mean column of the mask's pixels on row y.
+double rowCentre(const Mask& m, int y) {
+    double sum = 0;
+    int n = 0;
+    for (int x = 0; x < m.width(); ++x)
+        if (m.at(x, y)) sum += x + 0.5, ++n;
+    return n ? sum / n : 0.5 * m.width();
+}
+
+// The boundary's level near column cx: the median of the columns measured within `radius` (the
+// funnel's own columns are interpolated and the ground at its foot is often hidden by debris).
+double localLevel(const Boundary& b, double cx, int radius) {
+    std::vector<double> rows;
+    const int c = int(cx), w = int(b.row.size());
+    for (int x = std::max(0, c - radius); x <= std::min(w - 1, c + radius); ++x)
+        if (b.measured[size_t(x)]) rows.push_back(b.row[size_t(x)]);
+    return rows.empty() ? b.at(cx) : medianOf(rows);
+}
+
+// Which component is the funnel: the one holding the seed; else the one overlapping the previous
+// frame's mask most; else the largest one hanging from the cloud base (a funnel always does).
+int pickFunnel(const Components& cc, const Boundary& cloud, const Mask& prior,
+               const std::optional<std::array<int, 2>>& seed, size_t minArea) {
+    if (cc.components.empty()) return 0;
+    if (seed) {
+        const int sx = (*seed)[0], sy = (*seed)[1];
+        if (sx >= 0 && sy >= 0 && sx < cc.width && sy < cc.height && cc.labelAt(sx, sy)) return cc.labelAt(sx, sy);
+        int best = 0;
+        long bestD = 20 * 20 + 1;
+        for (int y = 0; y < cc.height; ++y)
+            for (int x = 0; x < cc.width; ++x) {
+                const long d = long(x - sx) * (x - sx) + long(y - sy) * (y - sy);
+                if (cc.labelAt(x, y) && d < bestD) bestD = d, best = cc.labelAt(x, y);
+            }
+        return best;
+    }
+    std::vector<size_t> overlap(cc.components.size() + 1, 0);
+    std::vector<uint8_t> touches(cc.components.size() + 1, cloud.found ? 0 : 1);
+    for (int y = 0; y < cc.height; ++y)
+        for (int x = 0; x < cc.width; ++x) {
+            const int l = cc.labelAt(x, y);
+            if (!l) continue;
+            if (!prior.empty() && prior.at(x, y)) ++overlap[size_t(l)];
+            if (y <= cloud.row[size_t(x)] + 2) touches[size_t(l)] = 1;
+        }
+    int best = 0;
+    size_t bestScore = 0;
+    for (const Component& c : cc.components)
+        if (overlap[size_t(c.label)] > bestScore) bestScore = overlap[size_t(c.label)], best = c.label;
+    if (best) return best;
+    for (const Component& c : cc.components)
+        if (touches[size_t(c.label)] && c.area >= minArea && c.area > bestScore) bestScore = c.area, best = c.label;
+    return best;
+}
+
+// The component of `m` overlapping `ref` most (0 when none does).
+Mask keepOverlapping(const Mask& m, const Mask& ref) {
+    const Components cc = labelComponents(m);
+    std::vector<size_t> overlap(cc.components.size() + 1, 0);
+    for (size_t i = 0; i < cc.labels.size(); ++i)
+        if (cc.labels[i] && ref.data()[i]) ++overlap[size_t(cc.labels[i])];
+    const auto it = std::max_element(overlap.begin() + 1, overlap.end());
+    if (it == overlap.end() || *it == 0) return Mask(m.width(), m.height(), 1, 0);
+    return componentMask(cc, {int(it - overlap.begin())});
+}
+
+// Local refinement around the funnel found by the global threshold: fit the sky around it
+// (smooth background B), take the funnel level F as the median inside it, and re-threshold at
+// the per-pixel midpoint F + (B - F) / 2 (notes section 4: non-uniform sky; Otsu in an ROI).
+Mask refineLocal(const ImageF& val, const Mask& funnel, const Mask& between, double tv, int openRadius) {
+    const int w = val.width(), h = val.height();
+    const Box fb = boundingBox(funnel);
+    if (fb.x1 < 0) return funnel;
+    const int margin = std::max(16, (fb.x1 - fb.x0 + 1) / 2);
+    Background bg;
+    bg.x0 = std::max(0, fb.x0 - margin), bg.x1 = std::min(w - 1, fb.x1 + margin);
+    bg.y0 = 0, bg.y1 = h - 1;
+    const Mask near = dilate(funnel, 4), inner = erode(between, 2);
+    Mask samples(w, h, 1, 0);
+    std::vector<double> funnelVals;
+    const Mask core = erode(funnel, 1);
+    const Mask& coreOrAll = maskArea(core) >= 20 ? core : funnel;
+    for (int y = bg.y0; y <= bg.y1; ++y)
+        for (int x = bg.x0; x <= bg.x1; ++x) {
+            samples.at(x, y) = inner.at(x, y) && !near.at(x, y) && val.at(x, y) >= tv ? 255 : 0;
+            if (coreOrAll.at(x, y)) funnelVals.push_back(val.at(x, y));
+        }
+    if (!fitBackground(val, samples, bg) || funnelVals.empty()) return funnel;
+    const double level = medianOf(funnelVals);
+    Mask local(w, h, 1, 0);
+    for (int y = bg.y0; y <= bg.y1; ++y)
+        for (int x = bg.x0; x <= bg.x1; ++x) {
+            const double sky = bg.at(x, y);
+            // Too little contrast here: keep the global decision.
+            const double t = sky - level > 0.02 ? level + 0.5 * (sky - level) : tv;
+            local.at(x, y) = between.at(x, y) && val.at(x, y) < t ? 255 : 0;
+        }
+    const Mask kept = keepOverlapping(open(local, openRadius), funnel);
+    return maskArea(kept) > 0 ? kept : funnel;
+}
+
+}  // namespace
+
+Mask Segmenter::segment(const ImageF& frame, int frameNumber, SegmentFrameInfo* infoOut) {
+    SegmentFrameInfo info;
+    info.frame = frameNumber;
+    const int w = frame.width(), h = frame.height();
+    if (frame.empty()) {
+        info.noFunnel = true;
+        if (infoOut) *infoOut = info;
+        report_.frames.push_back(info);
+        previous_ = Mask();
+        return Mask(w, h, 1, 0);
+    }
+    const ImageF lum = blur3(luminance(frame));
+    if (!calibrated_) calibrate({frame}, {frameNumber});
+    // Per-frame threshold: the global one, EMA-filtered towards this frame's Otsu value.
+    if (!options_.threshold && options_.temporal)
+        currentThreshold_ = (1 - kThresholdEma) * currentThreshold_ + kThresholdEma * otsuThreshold(histogramOf(lum));
+    else
+        currentThreshold_ = report_.threshold;
+    info.threshold = currentThreshold_;
+    const ImageF val = workingValues(lum, options_.polarity);
+    const double tv = toWorking(currentThreshold_, options_.polarity);
+    const Mask dark = below(val, tv);
+
+    const Boundary ground = options_.groundRow ? constantBoundary(w, *options_.groundRow)
+                                               : detectGround(below(val, groundThreshold(val, tv)), &val);
+    const Boundary cloud = options_.cloudBaseRow ? constantBoundary(w, *options_.cloudBaseRow)
+                                                 : detectCloudBase(dark, &val, ground.row);
+    const Mask between = betweenMask(w, h, cloud, ground, options_.roi);
+    const Mask candidate = open(maskAnd(dark, between), options_.openRadius);
+    const Components cc = labelComponents(candidate);
+    const size_t minArea = std::max<size_t>(12, size_t(w) * size_t(h) / 2000);
+    const Mask prior = options_.temporal && !previous_.empty() && previous_.width() == w && previous_.height() == h
+                           ? dilate(previous_, 6)
+                           : Mask();
+    const int label = pickFunnel(cc, cloud, prior, options_.seed, minArea);
+    Mask mask(w, h, 1, 0);
+    if (label) {
+        mask = componentMask(cc, {label});
+        for (int pass = 0; pass < 2; ++pass) mask = refineLocal(val, mask, between, tv, options_.openRadius);
+        mask = maskAnd(fillHoles(close(mask, options_.closeRadius)), between);
+        mask = keepOverlapping(mask, mask);
+    }
+    info.area = maskArea(mask);
+    info.noFunnel = info.area < minArea;
+    if (info.noFunnel) mask = Mask(w, h, 1, 0);
+    const Box b = boundingBox(mask);
+    const double topX = info.noFunnel ? w / 2 : rowCentre(mask, b.y0);
+    const double bottomX = info.noFunnel ? w / 2 : rowCentre(mask, b.y1);
+    if (cloud.found) info.cloudBaseRow = cloud.at(topX);
+    if (ground.found) info.groundRow = localLevel(ground, bottomX, std::max(8, w / 12));
+    previous_ = mask;
+    cloudRows_ = cloud.row;
+    groundRows_ = ground.row;
+    if (infoOut) *infoOut = info;
+    report_.frames.push_back(info);
+    return mask;
+}
+
+}  // namespace tornado

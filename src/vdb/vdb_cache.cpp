@@ -1,0 +1,453 @@
+// The one translation unit that includes OpenVDB/NanoVDB (STYLE.md: heavy dependencies sit
+// behind one module): bakes DensityField/WindField into grids and writes .vdb/.nvdb frames.
+#include "tornado/vdb/vdb_cache.h"
+
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/Morphology.h>
+#include <openvdb/tools/Prune.h>
+#include <nanovdb/util/IO.h>
+#include <nanovdb/util/OpenToNanoVDB.h>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <mutex>
+
+#include <nlohmann/json.hpp>
+
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/error.h"
+#include "tornado/core/frame_range.h"
+#include "tornado/core/log.h"
+#include "tornado/fields/density_field.h"
+#include "tornado/fields/wind_model.h"
+#include "tornado/shape/shape_export.h"
+
+namespace tornado {
+
+using openvdb::Coord;
+using FloatLeaf = openvdb::FloatTree::LeafNodeType;
+using VecLeaf = openvdb::Vec3STree::LeafNodeType;
+
+struct BakedFrame::Impl {
+    openvdb::FloatGrid::Ptr density;
+    openvdb::Vec3SGrid::Ptr vel;
+    size_t evaluated = 0;
+    double seconds = 0;
+};
+
+BakedFrame::BakedFrame() : impl_(std::make_unique<Impl>()) {}
+BakedFrame::~BakedFrame() = default;
+BakedFrame::BakedFrame(BakedFrame&&) noexcept = default;
+BakedFrame& BakedFrame::operator=(BakedFrame&&) noexcept = default;
+size_t BakedFrame::densityActiveVoxels() const { return impl_->density ? impl_->density->activeVoxelCount() : 0; }
+size_t BakedFrame::velActiveVoxels() const { return impl_->vel ? impl_->vel->activeVoxelCount() : 0; }
+size_t BakedFrame::evaluatedVoxels() const { return impl_->evaluated; }
+size_t BakedFrame::memoryBytes() const {
+    return (impl_->density ? impl_->density->memUsage() : 0) + (impl_->vel ? impl_->vel->memUsage() : 0);
+}
+
+BBox3 BakedFrame::densityWorldBounds() const {
+    BBox3 box;
+    if (!impl_->density || impl_->density->activeVoxelCount() == 0) return box;
+    const openvdb::CoordBBox b = impl_->density->evalActiveVoxelBoundingBox();
+    const double vs = impl_->density->voxelSize()[0];
+    // Index space is baked Y-up whatever the file's up axis; voxel extents included.
+    box.expand(Vec3{(b.min().x() - 0.5) * vs, (b.min().y() - 0.5) * vs, (b.min().z() - 0.5) * vs});
+    box.expand(Vec3{(b.max().x() + 0.5) * vs, (b.max().y() + 0.5) * vs, (b.max().z() + 0.5) * vs});
+    return box;
+}
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+constexpr int kLeafDim = 8;
+
+void initOpenVdb() {
+    static std::once_flag once;
+    std::call_once(once, [] { openvdb::initialize(); });
+}
+
+/// Uniform transform; for Z-up files a +90 degree turn about X maps baked Y-up to Z-up.
+openvdb::math::Transform::Ptr makeTransform(double voxel, UpAxis up) {
+    auto xf = openvdb::math::Transform::createLinearTransform(voxel);
+    if (up == UpAxis::Z) {
+        xf->postRotate(kPi / 2, openvdb::math::X_AXIS);
+        const openvdb::Vec3d w = xf->indexToWorld(openvdb::Vec3d(0, 1, 0));
+        TORNADO_CHECK(w.z() > 0.99 * voxel && std::abs(w.y()) < 1e-6 * voxel);
+    }
+    return xf;
+}
+
+/// A baked Y-up vector in the file's axes: (x, y, z) -> (x, -z, y) for Z-up.
+inline openvdb::Vec3s toFileAxes(const Vec3& v, UpAxis up) {
+    return up == UpAxis::Z ? openvdb::Vec3s(float(v.x), float(-v.z), float(v.y))
+                           : openvdb::Vec3s(float(v.x), float(v.y), float(v.z));
+}
+
+struct Row {
+    Vec3 c;
+    double rf = 0;
+    RadialBand band;  // padded
+};
+
+int floorDiv(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
+
+/// Leaf origins (index space, voxel centre i*step) whose voxel-centre box meets the padded band
+/// annulus of one of its rows. Slabs are processed in parallel and joined in order, so the list
+/// (and hence the tree) does not depend on the thread count.
+std::vector<Coord> candidateLeaves(const DensityField& field, const FunnelShape& shape, double step, double pad) {
+    const int rows = int(std::ceil(shape.topY() / step));
+    const int slabs = (rows + kLeafDim - 1) / kLeafDim;
+    std::vector<std::vector<Coord>> perSlab(size_t(std::max(slabs, 0)));
+    tbb::parallel_for(0, slabs, [&](int s) {
+        Row r[kLeafDim];
+        double x0 = 1e300, x1 = -1e300, z0 = 1e300, z1 = -1e300;
+        for (int k = 0; k < kLeafDim; ++k) {
+            const int j = s * kLeafDim + k;
+            if (j >= rows) continue;
+            const double y = j * step;
+            r[k].c = shape.centreAt(y);
+            r[k].rf = shape.radiusAt(y);
+            r[k].band = field.band(y, r[k].rf);
+            if (r[k].band.empty()) continue;
+            r[k].band.rMin = std::max(0.0, r[k].band.rMin - pad);
+            r[k].band.rMax += pad;
+            x0 = std::min(x0, r[k].c.x - r[k].band.rMax);
+            x1 = std::max(x1, r[k].c.x + r[k].band.rMax);
+            z0 = std::min(z0, r[k].c.z - r[k].band.rMax);
+            z1 = std::max(z1, r[k].c.z + r[k].band.rMax);
+        }
+        if (x0 > x1) return;
+        const int lx0 = floorDiv(int(std::ceil(x0 / step)), kLeafDim), lx1 = floorDiv(int(std::floor(x1 / step)), kLeafDim);
+        const int lz0 = floorDiv(int(std::ceil(z0 / step)), kLeafDim), lz1 = floorDiv(int(std::floor(z1 / step)), kLeafDim);
+        for (int lx = lx0; lx <= lx1; ++lx)
+            for (int lz = lz0; lz <= lz1; ++lz) {
+                const double bx0 = lx * kLeafDim * step, bx1 = bx0 + (kLeafDim - 1) * step;
+                const double bz0 = lz * kLeafDim * step, bz1 = bz0 + (kLeafDim - 1) * step;
+                for (const Row& row : r) {
+                    if (row.band.empty()) continue;
+                    const double nx = std::max({bx0 - row.c.x, 0.0, row.c.x - bx1});
+                    const double nz = std::max({bz0 - row.c.z, 0.0, row.c.z - bz1});
+                    const double fx = std::max(std::abs(bx0 - row.c.x), std::abs(bx1 - row.c.x));
+                    const double fz = std::max(std::abs(bz0 - row.c.z), std::abs(bz1 - row.c.z));
+                    if (std::hypot(nx, nz) <= row.band.rMax && std::hypot(fx, fz) >= row.band.rMin) {
+                        perSlab[size_t(s)].push_back(Coord(lx * kLeafDim, s * kLeafDim, lz * kLeafDim));
+                        break;
+                    }
+                }
+            }
+    });
+    std::vector<Coord> out;
+    for (auto& v : perSlab) out.insert(out.end(), v.begin(), v.end());
+    return out;
+}
+
+std::string gigabytes(double bytes) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.2f GB", bytes / (1024.0 * 1024.0 * 1024.0));
+    return buf;
+}
+
+void checkBudget(const CacheOptions& o, const FrameContext& ctx, double bytes, const char* how) {
+    const double budget = o.memoryBudgetGB * 1024.0 * 1024.0 * 1024.0;
+    if (bytes <= budget) return;
+    char vs[32];
+    std::snprintf(vs, sizeof vs, "%g", o.voxelSizeMeters);
+    throw ResourceError("frame " + std::to_string(ctx.frame) + ": the grids would need about " + gigabytes(bytes) +
+                        " (" + how + ", voxel size " + vs + " m), more than the memory budget of " +
+                        gigabytes(budget) + "; use a larger --voxel-size or raise --memory-budget-gb");
+}
+
+/// Evaluates the density in every candidate leaf; voxels at or above the cutoff become active.
+void bakeDensityLeaves(const std::vector<FloatLeaf*>& leaves, const DensityField& field, double vs, double cutoff) {
+    const FunnelShape& shape = field.shape();
+    tbb::parallel_for(size_t(0), leaves.size(), [&](size_t i) {
+        FloatLeaf& leaf = *leaves[i];
+        const Coord o = leaf.origin();
+        DensityRow rows[kLeafDim];
+        for (int y = 0; y < kLeafDim; ++y) {  // spline lookups and shell constants once per row
+            const double yy = (o.y() + y) * vs;
+            rows[y] = field.row(yy, shape.centreAt(yy), shape.radiusAt(yy));
+        }
+        for (int x = 0; x < kLeafDim; ++x)
+            for (int y = 0; y < kLeafDim; ++y) {
+                const DensityRow& row = rows[y];
+                if (row.n == 0) continue;
+                // Only the z runs whose voxels can lie in the band annulus (one voxel of slack;
+                // densityAt still rejects exactly, so the result does not depend on this).
+                const double dx = (o.x() + x) * vs - row.c.x, rMax = row.band.rMax + vs;
+                if (std::abs(dx) > rMax) continue;
+                const double zo = std::sqrt(rMax * rMax - dx * dx);
+                const double rMin = row.band.rMin - vs;
+                const double zi = rMin > std::abs(dx) ? std::sqrt(rMin * rMin - dx * dx) : 0;
+                const double runs[2][2] = {{row.c.z - zo, row.c.z - zi}, {row.c.z + zi, row.c.z + zo}};
+                int zNext = 0;
+                for (const auto& run : runs) {
+                    const int z0 = std::max(zNext, int(std::floor(run[0] / vs)) - o.z());
+                    const int z1 = std::min(kLeafDim - 1, int(std::ceil(run[1] / vs)) - o.z());
+                    for (int z = z0; z <= z1; ++z) {
+                        const Vec3 p{(o.x() + x) * vs, row.y, (o.z() + z) * vs};
+                        const float d = field.densityAt(p, row);
+                        if (d >= cutoff) leaf.setValueOn(FloatLeaf::coordToOffset(Coord(x, y, z)), d);
+                    }
+                    zNext = std::max(zNext, z1 + 1);
+                }
+            }
+    });
+}
+
+/// The vel topology: coarse voxels under active density, dilated by one voxel (vel is defined a
+/// little beyond the density, vdb_exr_conventions.md 2.2), none below the ground.
+openvdb::Vec3STree::Ptr velTopology(const openvdb::FloatGrid& density, int scale) {
+    openvdb::MaskTree mask;
+    openvdb::tree::ValueAccessor<openvdb::MaskTree> acc(mask);
+    for (auto it = density.tree().cbeginValueOn(); it; ++it) {
+        const Coord c = it.getCoord();
+        acc.setValueOn(Coord(floorDiv(c.x(), scale), floorDiv(c.y(), scale), floorDiv(c.z(), scale)));
+    }
+    openvdb::tools::dilateActiveValues(mask, 1, openvdb::tools::NN_FACE_EDGE_VERTEX, openvdb::tools::IGNORE_TILES);
+    return std::make_shared<openvdb::Vec3STree>(mask, openvdb::Vec3s(0.f), openvdb::TopologyCopy());
+}
+
+/// Evaluates the wind at every active voxel of the vel tree (leaves in parallel).
+void bakeVelLeaves(openvdb::Vec3STree& tree, const FunnelShape& shape, const WindField& wind, double step, UpAxis up) {
+    std::vector<VecLeaf*> leaves;
+    tree.getNodes(leaves);
+    tbb::parallel_for(size_t(0), leaves.size(), [&](size_t i) {
+        VecLeaf& leaf = *leaves[i];
+        const Coord o = leaf.origin();
+        Vec3 c[kLeafDim];
+        double rf[kLeafDim];
+        for (int y = 0; y < kLeafDim; ++y) {
+            c[y] = shape.centreAt((o.y() + y) * step);
+            rf[y] = shape.radiusAt((o.y() + y) * step);
+        }
+        for (auto it = leaf.beginValueOn(); it; ++it) {
+            const Coord ijk = it.getCoord();
+            if (ijk.y() < 0) {
+                it.setValueOff();
+                continue;
+            }
+            const Vec3 p{ijk.x() * step, ijk.y() * step, ijk.z() * step};
+            const int row = ijk.y() - o.y();
+            it.setValue(toFileAxes(wind.velocityAt(p, c[row], rf[row]), up));
+        }
+    });
+}
+
+template <class GridT>
+std::vector<typename GridT::TreeType::LeafNodeType*> touchLeaves(GridT& grid, const std::vector<Coord>& origins) {
+    std::vector<typename GridT::TreeType::LeafNodeType*> leaves;
+    leaves.reserve(origins.size());
+    for (const Coord& c : origins) leaves.push_back(grid.tree().touchLeaf(c));
+    return leaves;
+}
+
+}  // namespace
+
+BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVelocity) {
+    initOpenVdb();
+    const auto t0 = std::chrono::steady_clock::now();
+    const double vs = o.voxelSizeMeters, vsVel = vs * o.velocityVoxelScale, band = o.bandVoxels * vs;
+    BakedFrame out;
+    BakedFrame::Impl& im = out.impl();
+    im.density = openvdb::FloatGrid::create(0.f);
+    im.density->setTransform(makeTransform(vs, o.up));
+    im.vel = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
+    im.vel->setTransform(makeTransform(vsVel, o.up));
+    if (!ctx.empty && ctx.shape.sections().size() >= 2) {
+        checkBudget(o, ctx, estimateFrameBytes(o, ctx.shape), "estimated from the shell volume");
+        const DensityField field(o.density, o.wind, ctx.shape, ctx.timeSeconds, vs);
+        const std::vector<Coord> dLeaves = candidateLeaves(field, ctx.shape, vs, band);
+        // Exact check before allocating: density leaves plus vel leaves (at most as many, each
+        // 3x larger, at 1/scale^3 of the count, doubled for the dilation).
+        const double s3 = std::pow(double(o.velocityVoxelScale), 3);
+        const double velLeaves = withVelocity ? 2.0 * double(dLeaves.size()) / s3 + 1 : 0;
+        checkBudget(o, ctx, double(dLeaves.size()) * sizeof(FloatLeaf) + velLeaves * sizeof(VecLeaf),
+                    (std::to_string(dLeaves.size()) + " density leaf nodes").c_str());
+        bakeDensityLeaves(touchLeaves(*im.density, dLeaves), field, vs, float(o.density.cutoff));
+        openvdb::tools::pruneInactive(im.density->tree());
+        im.evaluated = dLeaves.size() * FloatLeaf::SIZE;
+        if (withVelocity) {
+            const WindField wind(o.wind, ctx.shape);
+            openvdb::Vec3STree::Ptr tree = velTopology(*im.density, o.velocityVoxelScale);
+            bakeVelLeaves(*tree, ctx.shape, wind, vsVel, o.up);
+            openvdb::tools::pruneInactive(*tree);
+            im.vel->setTree(tree);
+        }
+    }
+    im.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return out;
+}
+
+namespace {
+
+nlohmann::json paramsJson(const FunnelParams& p) {
+    return {{"x", p.x}, {"y", p.y}, {"height", p.height}, {"left", p.left}, {"right", p.right}};
+}
+
+nlohmann::json layersJson(const DensityParams& d) {
+    nlohmann::json a = nlohmann::json::array();
+    for (const DensityLayer& l : d.layers)
+        a.push_back({{"offset", l.offsetRadii}, {"thickness", l.thicknessRadii}, {"displacement", l.displacementRadii},
+                     {"feature_size", l.featureMeters}, {"density", l.density}, {"bias", l.bias}, {"gain", l.gain}});
+    return a;
+}
+
+/// File-level metadata: provenance, units and the generator's parameters (vdb_exr_conventions 2.4).
+/// `creator` names tornadovdb (never "Houdini", which would make Blender rotate the import).
+openvdb::MetaMap fileMetadata(const CacheOptions& o, const FrameContext& ctx, double densityScaleHint) {
+    openvdb::MetaMap m;
+    const std::string creator = std::string("tornadovdb ") + TORNADO_VERSION;
+    m.insertMeta("creator", openvdb::StringMetadata(creator));
+    m.insertMeta("tornadovdb_version", openvdb::StringMetadata(TORNADO_VERSION));
+    m.insertMeta("frame", openvdb::Int32Metadata(ctx.frame));
+    m.insertMeta("fps", openvdb::DoubleMetadata(ctx.fps));
+    m.insertMeta("time_seconds", openvdb::DoubleMetadata(ctx.timeSeconds));
+    m.insertMeta("units", openvdb::StringMetadata("meters"));
+    m.insertMeta("velocity_units", openvdb::StringMetadata("m/s"));
+    m.insertMeta("up_axis", openvdb::StringMetadata(upAxisName(o.up)));
+    m.insertMeta("seed", openvdb::Int64Metadata(int64_t(o.density.seed)));
+    m.insertMeta("source_clip", openvdb::StringMetadata(ctx.sourceClip));
+    m.insertMeta("fit_file", openvdb::StringMetadata(ctx.fitPath));
+    m.insertMeta("fit_params", openvdb::StringMetadata(paramsJson(ctx.params).dump()));
+    m.insertMeta("fit_x", openvdb::DoubleMetadata(ctx.params.x));
+    m.insertMeta("fit_y", openvdb::DoubleMetadata(ctx.params.y));
+    m.insertMeta("fit_height", openvdb::DoubleMetadata(ctx.params.height));
+    m.insertMeta("meters_per_pixel", openvdb::DoubleMetadata(ctx.metersPerPixel));
+    m.insertMeta("voxel_size", openvdb::DoubleMetadata(o.voxelSizeMeters));
+    m.insertMeta("vel_voxel_size", openvdb::DoubleMetadata(o.voxelSizeMeters * o.velocityVoxelScale));
+    m.insertMeta("density_scale_hint", openvdb::DoubleMetadata(densityScaleHint));
+    m.insertMeta("wind_model", openvdb::StringMetadata(vortexTypeName(o.wind.type)));
+    m.insertMeta("peak_speed", openvdb::DoubleMetadata(o.wind.peakSpeed));
+    m.insertMeta("swirl", openvdb::StringMetadata(swirlDirectionName(o.wind.direction)));
+    m.insertMeta("fbm_octaves", openvdb::DoubleMetadata(o.density.fbm.octaves));
+    m.insertMeta("fbm_lacunarity", openvdb::DoubleMetadata(o.density.fbm.lacunarity));
+    m.insertMeta("fbm_gain", openvdb::DoubleMetadata(o.density.fbm.gain));
+    m.insertMeta("density_layers", openvdb::StringMetadata(layersJson(o.density).dump()));
+    m.insertMeta("empty_frame", openvdb::BoolMetadata(ctx.empty));
+    return m;
+}
+
+uint32_t compressionFlags(Compression c) {
+    switch (c) {
+        case Compression::Blosc: return openvdb::io::COMPRESS_BLOSC | openvdb::io::COMPRESS_ACTIVE_MASK;
+        case Compression::Zip: return openvdb::io::COMPRESS_ZIP | openvdb::io::COMPRESS_ACTIVE_MASK;
+        case Compression::None: return openvdb::io::COMPRESS_NONE;
+    }
+    return openvdb::io::COMPRESS_NONE;
+}
+
+void writeVdb(const std::string& path, const CacheOptions& o, const FrameContext& ctx, const BakedFrame::Impl& im,
+              double hint) {
+    const std::string creator = std::string("tornadovdb ") + TORNADO_VERSION;
+    im.density->setName("density");
+    im.density->setGridClass(openvdb::GRID_FOG_VOLUME);
+    im.density->setCreator(creator);
+    im.density->setSaveFloatAsHalf(o.precision == Precision::Half);
+    im.density->insertMeta("density_scale_hint", openvdb::DoubleMetadata(hint));
+    im.vel->setName("vel");
+    im.vel->setGridClass(openvdb::GRID_UNKNOWN);
+    im.vel->setVectorType(openvdb::VEC_CONTRAVARIANT_RELATIVE);
+    im.vel->setCreator(creator);
+    im.vel->setSaveFloatAsHalf(o.precision == Precision::Half);
+    im.vel->insertMeta("velocity_units", openvdb::StringMetadata("m/s"));
+    AtomicFile file(path);
+    try {
+        openvdb::io::File vdb(file.tempPath());
+        vdb.setCompression(compressionFlags(o.compression));
+        openvdb::GridCPtrVec grids{im.density, im.vel};
+        vdb.write(grids, fileMetadata(o, ctx, hint));
+        vdb.close();
+    } catch (const openvdb::Exception& e) {
+        throw OutputError("cannot write " + path + ": " + e.what());
+    }
+    file.commit();
+}
+
+void writeNanoVdb(const std::string& path, const BakedFrame::Impl& im) {
+    AtomicFile file(path);
+    try {
+        std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> handles;
+        handles.push_back(nanovdb::openToNanoVDB(*im.density));
+        handles.push_back(nanovdb::openToNanoVDB(*im.vel));
+        nanovdb::io::writeGrids(file.tempPath(), handles);
+    } catch (const std::exception& e) {
+        throw OutputError("cannot write " + path + ": " + e.what());
+    }
+    file.commit();
+}
+
+}  // namespace
+
+CacheFrameStats writeFrameFiles(const CacheOptions& o, const FrameContext& ctx, const BakedFrame& baked) {
+    const auto t0 = std::chrono::steady_clock::now();
+    CacheFrameStats st;
+    st.frame = ctx.frame;
+    st.path = framePath(o.outDir, o.prefix, ctx.frame, "vdb");
+    st.densityVoxels = baked.densityActiveVoxels();
+    st.velVoxels = baked.velActiveVoxels();
+    st.bakeSeconds = baked.impl().seconds;
+    double hint = 1;
+    if (!ctx.empty) hint = DensityField(o.density, o.wind, ctx.shape, ctx.timeSeconds, o.voxelSizeMeters, false).densityScaleHint();
+    writeVdb(st.path, o, ctx, baked.impl(), hint);
+    if (o.nanovdb) writeNanoVdb(framePath(o.outDir, o.prefix, ctx.frame, "nvdb"), baked.impl());
+    std::error_code ec;
+    st.fileBytes = std::filesystem::file_size(st.path, ec);
+    st.writeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return st;
+}
+
+std::vector<CacheFrameStats> writeCache(const CacheOptions& o) {
+    o.check();
+    const FitSequence seq = readFitJson(o.fitPath);
+    if (seq.frames.empty()) throw InputError(o.fitPath + ": found no frames, expected at least one fitted frame");
+    const int first = seq.frames.front().frame, last = seq.frames.back().frame;
+    const std::vector<int> frames = parseFrameSpec(o.frames, last, o.fitPath, first);
+    std::vector<const FitFrame*> chosen;
+    for (int f : frames) {
+        auto it = std::find_if(seq.frames.begin(), seq.frames.end(), [f](const FitFrame& x) { return x.frame == f; });
+        if (it == seq.frames.end())
+            throw InputError(o.fitPath + ": frame " + std::to_string(f) + " was not fitted (the fit holds frames " +
+                             std::to_string(first) + "-" + std::to_string(last) + " with gaps)");
+        chosen.push_back(&*it);
+    }
+    // Refuse before anything is allocated or written: every selected frame against the budget.
+    for (const FitFrame* f : chosen) {
+        const FrameContext ctx = makeFrameContext(o, seq, *f);
+        if (!ctx.empty) checkBudget(o, ctx, estimateFrameBytes(o, ctx.shape), "estimated from the shell volume");
+    }
+    ensureOutputDir(o.outDir);
+    std::vector<CacheFrameStats> stats;
+    Progress progress("cache", chosen.size());
+    for (const FitFrame* f : chosen) {
+        // Bake, write, free: one frame's grids in memory at a time.
+        const FrameContext ctx = makeFrameContext(o, seq, *f);
+        CacheFrameStats st;
+        {
+            const BakedFrame baked = bakeFrame(o, ctx);
+            st = writeFrameFiles(o, ctx, baked);
+        }
+        char note[160];
+        std::snprintf(note, sizeof note, "frame %d: %zu density + %zu vel voxels, %.1f MB, bake %.2f s, write %.2f s",
+                      st.frame, st.densityVoxels, st.velVoxels, double(st.fileBytes) / 1e6, st.bakeSeconds,
+                      st.writeSeconds);
+        progress.done(note);
+        stats.push_back(st);
+    }
+    progress.finish();
+    if (o.mesh) {
+        // The shape module's exports: funnel.####.obj per frame + control_points.json (Y up, as
+        // OBJ importers expect; Blender's converts to Z up itself).
+        ShapeExportOptions ex;
+        ex.source = o.fitPath;
+        writeShapeExports(o.outDir, seq, o.shape, frames, ex);
+    }
+    return stats;
+}
+
+}  // namespace tornado

@@ -1,0 +1,326 @@
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdio>
+#include <algorithm>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+
+#include <nlohmann/json.hpp>
+
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/error.h"
+#include "tornado/core/image_io.h"
+#include "tornado/footage/footage.h"
+#include "tornado/segment/morphology.h"
+#include "tornado/segment/segmenter.h"
+#include "tornado/synth/synth_clip.h"
+
+using namespace tornado;
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path tempDir(const std::string& name) {
+    const fs::path d = fs::temp_directory_path() / ("tornadovdb_segment_" + name + "_" + std::to_string(getpid()));
+    fs::remove_all(d);
+    return d;
+}
+
+std::vector<double> gaussianHistogram(double c0, double s0, double w0, double c1, double s1, double w1) {
+    std::vector<double> h(256);
+    for (int i = 0; i < 256; ++i)
+        h[size_t(i)] = w0 * std::exp(-0.5 * std::pow((i - c0) / s0, 2)) + w1 * std::exp(-0.5 * std::pow((i - c1) / s1, 2));
+    return h;
+}
+
+// Sky brightening towards the bottom, with noise: no funnel, no cloud, no ground.
+ImageF skyGradient(int w, int h) {
+    ImageF img(w, h, 3);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const float n = 0.01f * float(((x * 7919 + y * 104729) % 17) - 8) / 8.f;
+            const float v = 0.55f + 0.35f * float(y) / float(h) + n;
+            img.at(x, y, 0) = v, img.at(x, y, 1) = v, img.at(x, y, 2) = std::min(1.f, v + 0.08f);
+        }
+    return img;
+}
+
+Segmenter calibratedOnSynth(const SynthOptions& so, SegmentOptions opts, std::vector<SynthFrame>& frames) {
+    std::vector<ImageF> samples;
+    std::vector<int> numbers;
+    for (int f = 1; f <= so.frames; ++f) {
+        frames.push_back(renderSynthFrame(so, f));
+        if ((f - 1) % 4 == 0) samples.push_back(frames.back().image), numbers.push_back(f);
+    }
+    Segmenter seg(opts);
+    seg.calibrate(samples, numbers);
+    return seg;
+}
+
+}  // namespace
+
+TEST(Otsu, BimodalHistogramSplitsAtTheValley) {
+    // Equal modes at bins 60 and 190: the optimum lies halfway, bin boundary 125..126.
+    const double t = otsuThreshold(gaussianHistogram(60, 10, 1, 190, 10, 1));
+    EXPECT_NEAR(t, 126.0 / 256.0, 1.5 / 256.0);
+    // A small dark object (10 % of the pixels) still lands between the modes.
+    const double small = otsuThreshold(gaussianHistogram(50, 8, 0.1, 200, 12, 1));
+    EXPECT_GT(small, 70.0 / 256.0);
+    EXPECT_LT(small, 170.0 / 256.0);
+    // Bins are returned in [0,1] units: a two-bin histogram splits at their shared edge.
+    std::vector<double> two(256, 0.0);
+    two[10] = 5, two[200] = 5;
+    const double t2 = otsuThreshold(two);
+    EXPECT_GT(t2, 10.0 / 256.0);
+    EXPECT_LE(t2, 200.0 / 256.0);
+}
+
+TEST(Morphology, OpenRemovesSpecksCloseFillsGapsFillHolesFills) {
+    Mask m(40, 40, 1, 0);
+    for (int y = 10; y < 30; ++y)
+        for (int x = 10; x < 30; ++x) m.at(x, y) = 255;
+    m.at(2, 2) = 255;          // speck
+    m.at(25, 25) = 0;          // hole
+    for (int y = 10; y < 30; ++y) m.at(19, y) = y == 15 ? 255 : 0;  // 1-px slit, bridged once
+    const Mask opened = open(m, 1);
+    EXPECT_EQ(opened.at(2, 2), 0);
+    EXPECT_EQ(opened.at(12, 12), 255);
+    const Mask closed = close(m, 1);
+    EXPECT_EQ(closed.at(19, 25), 255);
+    const Mask filled = fillHoles(m);
+    EXPECT_EQ(filled.at(25, 25), 255);
+    EXPECT_EQ(filled.at(19, 20), 0);  // the slit is open to the outside: not a hole
+    EXPECT_EQ(filled.at(0, 0), 0);
+    const Components cc = labelComponents(m);
+    ASSERT_EQ(cc.components.size(), 2u);  // the speck and the (slit but bridged) square
+    EXPECT_EQ(cc.components[0].area, 1u);
+}
+
+TEST(Segmenter, SynthFramesMatchTruthOnEveryFrame) {
+    SynthOptions so;
+    so.frames = 24;
+    so.seed = 3;
+    std::vector<SynthFrame> frames;
+    Segmenter seg = calibratedOnSynth(so, {}, frames);
+    EXPECT_FALSE(seg.report().manualThreshold);
+    for (const SynthFrame& fr : frames) {
+        SegmentFrameInfo info;
+        const Mask m = seg.segment(fr.image, fr.info.frame, &info);
+        const double iou = maskIoU(m, fr.truth);
+        EXPECT_GE(iou, 0.95) << "frame " << fr.info.frame;
+        EXPECT_FALSE(info.noFunnel);
+        EXPECT_NEAR(info.groundRow, fr.info.groundRow, 3.0) << "frame " << fr.info.frame;
+        EXPECT_NEAR(info.cloudBaseRow, fr.info.cloudBaseRow, 4.0) << "frame " << fr.info.frame;
+        std::printf("synth frame %d IoU %.4f\n", fr.info.frame, iou);
+    }
+}
+
+TEST(Segmenter, BrightPolarityOnInvertedFrames) {
+    SynthOptions so;
+    so.frames = 6;
+    so.seed = 5;
+    std::vector<ImageF> inverted;
+    std::vector<SynthFrame> frames;
+    for (int f = 1; f <= so.frames; ++f) {
+        frames.push_back(renderSynthFrame(so, f));
+        ImageF inv = frames.back().image;
+        for (float& v : inv.data()) v = 1.f - v;
+        inverted.push_back(inv);
+    }
+    SegmentOptions bright;
+    bright.polarity = Polarity::Bright;
+    Segmenter seg(bright);
+    seg.calibrate(inverted, {1, 2, 3, 4, 5, 6});
+    SegmentOptions darkOpts;
+    Segmenter wrong(darkOpts);
+    wrong.calibrate(inverted, {1, 2, 3, 4, 5, 6});
+    for (size_t i = 0; i < frames.size(); ++i) {
+        EXPECT_GE(maskIoU(seg.segment(inverted[i], int(i) + 1), frames[i].truth), 0.95) << "frame " << i + 1;
+        // With the wrong polarity the (now dark) sky is not a funnel: the result must be poor.
+        EXPECT_LT(maskIoU(wrong.segment(inverted[i], int(i) + 1), frames[i].truth), 0.5) << "frame " << i + 1;
+    }
+}
+
+TEST(Segmenter, ManualThresholdIsHonoured) {
+    SynthOptions so;
+    so.frames = 4;
+    SegmentOptions manual;
+    manual.threshold = 0.1;  // darker than the funnel (~0.3): nothing can be classified as funnel
+    std::vector<SynthFrame> frames;
+    Segmenter seg = calibratedOnSynth(so, manual, frames);
+    EXPECT_TRUE(seg.report().manualThreshold);
+    EXPECT_DOUBLE_EQ(seg.report().threshold, 0.1);
+    SegmentFrameInfo info;
+    const Mask m = seg.segment(frames[0].image, 1, &info);
+    EXPECT_DOUBLE_EQ(info.threshold, 0.1);
+    EXPECT_TRUE(info.noFunnel);
+    EXPECT_EQ(maskArea(m), 0u);
+    // A sensible manual value segments well and is still reported as given.
+    SegmentOptions ok;
+    ok.threshold = 0.45;
+    std::vector<SynthFrame> frames2;
+    Segmenter seg2 = calibratedOnSynth(so, ok, frames2);
+    EXPECT_GE(maskIoU(seg2.segment(frames2[0].image, 1, &info), frames2[0].truth), 0.95);
+    EXPECT_DOUBLE_EQ(info.threshold, 0.45);
+    SegmentOptions outOfRange;
+    outOfRange.threshold = 1.5;
+    EXPECT_THROW(Segmenter{outOfRange}, UsageError);
+}
+
+TEST(Segmenter, SkyWithoutFunnelIsFlaggedNotCrashing) {
+    const ImageF sky = skyGradient(320, 200);
+    // Calibrated on the sky alone (Otsu then splits the gradient itself) ...
+    Segmenter alone{SegmentOptions{}};
+    alone.calibrate({sky}, {1});
+    SegmentFrameInfo info;
+    Mask m = alone.segment(sky, 1, &info);
+    EXPECT_TRUE(info.noFunnel);
+    EXPECT_EQ(maskArea(m), 0u);
+    EXPECT_EQ(m.width(), 320);
+    // ... and after frames with a funnel (temporal prior present).
+    SynthOptions so;
+    so.width = 320, so.height = 200, so.frames = 4;
+    std::vector<SynthFrame> frames;
+    Segmenter seg = calibratedOnSynth(so, {}, frames);
+    EXPECT_FALSE((seg.segment(frames[0].image, 1, &info), info.noFunnel));
+    m = seg.segment(sky, 2, &info);
+    EXPECT_TRUE(info.noFunnel);
+    EXPECT_EQ(maskArea(m), 0u);
+    // An empty frame too.
+    m = seg.segment(ImageF(), 3, &info);
+    EXPECT_TRUE(info.noFunnel);
+}
+
+TEST(Segmenter, CloudAndGroundWithoutFunnelIsNoFunnel) {
+    // A synthetic frame with its funnel painted over by the sky just beside it.
+    SynthOptions so;
+    const SynthFrame fr = renderSynthFrame(so, 1);
+    ImageF img = fr.image;
+    for (int y = 0; y < img.height(); ++y)
+        for (int x = 0; x < img.width(); ++x)
+            if (fr.truth.at(x, y))
+                for (int c = 0; c < 3; ++c) img.at(x, y, c) = img.at(std::min(img.width() - 1, x + 150), y, c);
+    Segmenter seg{SegmentOptions{}};
+    seg.calibrate({fr.image}, {1});
+    SegmentFrameInfo info;
+    const Mask m = seg.segment(img, 1, &info);
+    EXPECT_TRUE(info.noFunnel) << "area " << info.area;
+    EXPECT_EQ(maskArea(m), 0u);
+    EXPECT_NEAR(info.groundRow, fr.info.groundRow, 3.0);
+}
+
+TEST(Segmenter, IdenticalForOneAndManyThreads) {
+    SynthOptions so;
+    so.frames = 3;
+    auto run = [&](int threads) {
+        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
+        std::vector<SynthFrame> frames;
+        Segmenter seg = calibratedOnSynth(so, {}, frames);
+        std::vector<Mask> out;
+        for (const SynthFrame& f : frames) out.push_back(seg.segment(f.image, f.info.frame));
+        return out;
+    };
+    const auto one = run(1), many = run(4);
+    ASSERT_EQ(one.size(), many.size());
+    for (size_t i = 0; i < one.size(); ++i) EXPECT_TRUE(one[i] == many[i]) << "frame " << i + 1;
+}
+
+TEST(Segmenter, CompressedClipThroughFootageMatchesTruth) {
+    const fs::path dir = tempDir("clip");
+    SynthOptions so;
+    so.frames = 24;
+    so.seed = 11;
+    const SynthOutputs outs = writeSynthClip((dir / "synth").string(), so);
+    FootageOptions fo;
+    fo.workingWidth = 0;
+    fo.frames = "3-24";  // numbering stays the source's
+    Footage footage(outs.clip, fo);
+    const SegmentResult r = segmentFootage(footage, SegmentOptions{});
+    ASSERT_EQ(r.frames.size(), 22u);
+    EXPECT_EQ(r.frames.front(), 3);
+    for (size_t i = 0; i < r.frames.size(); ++i) {
+        const Mask truth = readMask(framePath(outs.truthDir, "silhouette", r.frames[i], "png"));
+        const double iou = maskIoU(r.masks[i], truth);
+        EXPECT_GE(iou, 0.95) << "frame " << r.frames[i];
+        std::printf("mp4 frame %d IoU %.4f\n", r.frames[i], iou);
+    }
+    // A decoder that is not drained at the end of the stream repeats the last decoded frame: that
+    // is a footage bug, not a segmentation one; say so when it happens.
+    const ImageF last = footage.read(24), before = footage.read(23);
+    EXPECT_FALSE(last == before) << "Footage returned identical pixels for frames 23 and 24 of " << outs.clip
+                                 << " (decoder not drained at end of stream?)";
+    // Outputs: silhouettes named by source frame, report and histogram.
+    const fs::path out = dir / "seg";
+    writeSegmentOutputs(out.string(), r);
+    EXPECT_TRUE(fs::exists(out / "silhouette.0003.png"));
+    EXPECT_TRUE(fs::exists(out / "silhouette.0024.png"));
+    EXPECT_FALSE(fs::exists(out / "silhouette.0001.png"));
+    EXPECT_TRUE(fs::exists(out / "histogram.png"));
+    const auto j = nlohmann::json::parse(readTextFile((out / "segment_report.json").string()));
+    EXPECT_EQ(j["threshold_method"], "otsu");
+    EXPECT_NEAR(j["threshold"].get<double>(), r.report.threshold, 1e-12);
+    EXPECT_EQ(j["frames"].size(), 22u);
+    EXPECT_EQ(j["frames"][0]["frame"], 3);
+    EXPECT_FALSE(j["frames"][0]["no_funnel"].get<bool>());
+    EXPECT_GT(j["frames"][0]["area"].get<int>(), 1000);
+    EXPECT_EQ(j["histogram"].size(), 256u);
+    EXPECT_EQ(readMask((out / "silhouette.0003.png").string()), r.masks[0]);
+    fs::remove_all(dir);
+}
+
+// The real clip: the funnel is kept, the dark wall cloud and the dark ground are not.
+TEST(Segmenter, RealConeClipMatchesReferenceMasks) {
+    const std::string clip = TORNADO_SHARED_DIR "/footage/cone_static_1080p.mp4";
+    if (!fs::exists(clip)) GTEST_SKIP() << "real footage not available: " << clip;
+    FootageOptions fo;
+    fo.frames = "1,120,240,360";
+    Footage footage(clip, fo);
+    ASSERT_EQ(footage.width(), 480);
+    ASSERT_EQ(footage.height(), 270);
+    SegmentOptions so;
+    so.histogramFrames = 4;
+    const SegmentResult r = segmentFootage(footage, so);
+    ASSERT_EQ(r.frames.size(), 4u);
+    for (size_t i = 0; i < r.frames.size(); ++i) {
+        const int f = r.frames[i];
+        const SegmentFrameInfo& info = r.report.frames[i];
+        const Mask ref = readMask(framePath(TORNADO_TEST_DATA_DIR "/cone_static", "silhouette", f, "png"));
+        const double iou = maskIoU(r.masks[i], ref);
+        EXPECT_GE(iou, 0.9) << "frame " << f;
+        std::printf("cone frame %d IoU %.4f ground row %.1f cloud base row %.1f area %zu\n", f, iou,
+                    info.groundRow, info.cloudBaseRow, info.area);
+        EXPECT_FALSE(info.noFunnel) << "frame " << f;
+        // Horizon measured on the frames (luminance down columns x = 225..285 beside the funnel's
+        // foot): sky ~0.4-0.56 down to row 178, ground ~0.17 from row 180, the mid level crossed
+        // at the centre of row 179, i.e. an edge at 179.5 in continuous coordinates. (The
+        // horizon tilts from ~183 at the left edge to ~177 at the right.)
+        EXPECT_NEAR(info.groundRow, 179.5, 2.0) << "frame " << f;
+        // The wall cloud covers every column down to row 80 and more; the horizon edge, measured
+        // as above at x = 50..420, runs from ~184 at the left to ~177.5 at the right. Neither
+        // the cloud nor the ground (beyond 2 px of soft edge and dust at the foot) may be
+        // marked, and the mask must not spread sideways along them (the funnel spans x ~ 200..330
+        // over the clip).
+        size_t inCloud = 0, inGround = 0, total = 0;
+        int x0 = 480, x1 = -1;
+        for (int y = 0; y < 270; ++y)
+            for (int x = 0; x < 480; ++x) {
+                if (!r.masks[i].at(x, y)) continue;
+                ++total;
+                inCloud += y < 80;
+                inGround += y + 0.5 > 184.0 - 0.0155 * x + 2.0;
+                x0 = std::min(x0, x), x1 = std::max(x1, x);
+            }
+        EXPECT_GT(total, 1500u) << "frame " << f;
+        EXPECT_EQ(inCloud, 0u) << "frame " << f;
+        EXPECT_EQ(inGround, 0u) << "frame " << f;
+        EXPECT_GT(x0, 180) << "frame " << f;
+        EXPECT_LT(x1, 350) << "frame " << f;
+        // The funnel's tip (on the ground) and its column are inside; sky beside it is not.
+        EXPECT_LT(info.cloudBaseRow, 110) << "frame " << f;
+        EXPECT_GT(info.cloudBaseRow, 80) << "frame " << f;
+    }
+}

@@ -1,0 +1,370 @@
+// Tests of the VDB cache: files readable by OpenVDB with the conventions renderers expect,
+// bounds, sparsity, swirl direction, the wind formula, determinism and bad inputs.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <tbb/global_control.h>
+#include <unistd.h>
+
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/Interpolation.h>
+#include <nanovdb/util/IO.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include "synthetic_fit.h"
+#include "tornado/core/error.h"
+#include "tornado/fields/density_field.h"
+#include "tornado/fields/wind_model.h"
+#include "tornado/vdb/vdb_cache.h"
+
+namespace fs = std::filesystem;
+using namespace tornado;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+struct RunResult {
+    int code = -1;
+    std::string out;
+};
+
+RunResult run(const std::string& args) {
+    const std::string cmd = std::string(TORNADOVDB_EXE) + " " + args + " 2>&1";
+    RunResult r;
+    FILE* p = popen(cmd.c_str(), "r");
+    char buf[4096];
+    while (size_t n = std::fread(buf, 1, sizeof buf, p)) r.out.append(buf, n);
+    const int status = pclose(p);
+    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    return r;
+}
+
+bool contains(const std::string& s, const std::string& w) { return s.find(w) != std::string::npos; }
+
+class VdbCache : public ::testing::Test {
+protected:
+    static void SetUpTestSuite() {
+        openvdb::initialize();
+        dir_ = fs::temp_directory_path() / ("tornadovdb_vdb_" + std::to_string(getpid()));
+        fs::remove_all(dir_);
+        fs::create_directories(dir_);
+        writeFitJson((dir_ / "fit.json").string(), test::syntheticSequence(6));
+    }
+    static void TearDownTestSuite() { fs::remove_all(dir_); }
+
+    /// Small, fast options: 100 m funnel, 1 m voxels.
+    static CacheOptions options(const std::string& out) {
+        CacheOptions o;
+        o.fitPath = (dir_ / "fit.json").string();
+        o.outDir = (dir_ / out).string();
+        o.shape.funnelHeightMeters = 100;
+        o.voxelSizeMeters = 1;
+        return o;
+    }
+    static FrameContext context(const CacheOptions& o, int frame) {
+        const FitSequence seq = readFitJson(o.fitPath);
+        return makeFrameContext(o, seq, seq.frames.at(size_t(frame - 1)));
+    }
+    static openvdb::GridPtrVecPtr readGrids(const std::string& path, openvdb::MetaMap::Ptr* meta = nullptr) {
+        openvdb::io::File f(path);
+        f.open();
+        auto grids = f.getGrids();
+        if (meta) *meta = f.getMetadata();
+        f.close();
+        return grids;
+    }
+    static fs::path dir_;
+};
+fs::path VdbCache::dir_;
+
+template <class GridT>
+typename GridT::Ptr gridNamed(const openvdb::GridPtrVecPtr& grids, const std::string& name) {
+    for (const auto& g : *grids)
+        if (g->getName() == name) return openvdb::gridPtrCast<GridT>(g);
+    return nullptr;
+}
+
+/// Density sampled on a ring (angle theta = atan2(-z, x): counter-clockwise seen from +Y).
+std::vector<double> ringProfile(const openvdb::FloatGrid& g, const Vec3& c, double r, double y, int n) {
+    std::vector<double> prof(static_cast<size_t>(n));
+    openvdb::tools::GridSampler<openvdb::FloatGrid, openvdb::tools::BoxSampler> s(g);
+    for (int i = 0; i < n; ++i) {
+        const double th = 2 * kPi * i / n;
+        prof[size_t(i)] = s.wsSample(openvdb::Vec3d(c.x + r * std::cos(th), y, c.z - r * std::sin(th)));
+    }
+    return prof;
+}
+
+/// Angle (rad) by which b is a to the counter-clockwise side: argmax of the circular correlation.
+double bestShift(const std::vector<double>& a, const std::vector<double>& b, int maxLag) {
+    const int n = int(a.size());
+    double best = -1e300;
+    int arg = 0;
+    for (int k = -maxLag; k <= maxLag; ++k) {
+        double s = 0;
+        for (int i = 0; i < n; ++i) s += a[size_t(i)] * b[size_t(((i + k) % n + n) % n)];
+        if (s > best) { best = s; arg = k; }
+    }
+    return 2 * kPi * arg / n;
+}
+
+}  // namespace
+
+TEST_F(VdbCache, GridsNamesClassesTypesAndMetadata) {
+    CacheOptions o = options("basic");
+    o.frames = "1-2";
+    o.nanovdb = true;
+    o.mesh = true;
+    const auto stats = writeCache(o);
+    ASSERT_EQ(stats.size(), 2u);
+    const std::string path = (fs::path(o.outDir) / "tornado.0001.vdb").string();
+    EXPECT_EQ(stats[0].path, path);
+    openvdb::MetaMap::Ptr meta;
+    const auto grids = readGrids(path, &meta);
+    ASSERT_EQ(grids->size(), 2u);
+    auto density = gridNamed<openvdb::FloatGrid>(grids, "density");
+    auto vel = gridNamed<openvdb::Vec3SGrid>(grids, "vel");
+    ASSERT_TRUE(density);
+    ASSERT_TRUE(vel);
+    EXPECT_EQ(density->getGridClass(), openvdb::GRID_FOG_VOLUME);
+    EXPECT_EQ(vel->getGridClass(), openvdb::GRID_UNKNOWN);
+    EXPECT_EQ(vel->getVectorType(), openvdb::VEC_CONTRAVARIANT_RELATIVE);
+    EXPECT_TRUE(density->saveFloatAsHalf());
+    EXPECT_EQ(density->background(), 0.f);
+    EXPECT_GT(density->activeVoxelCount(), 10000u);
+    EXPECT_GT(vel->activeVoxelCount(), 1000u);
+    EXPECT_TRUE(density->hasUniformVoxels());
+    EXPECT_NEAR(density->voxelSize()[0], 1.0, 1e-12);
+    EXPECT_NEAR(vel->voxelSize()[0], 2.0, 1e-12);
+    EXPECT_EQ(meta->metaValue<std::string>("creator"), std::string("tornadovdb ") + TORNADO_VERSION);
+    EXPECT_EQ(meta->metaValue<int32_t>("frame"), 1);
+    EXPECT_EQ(meta->metaValue<double>("fps"), 24.0);
+    EXPECT_EQ(meta->metaValue<std::string>("units"), "meters");
+    EXPECT_EQ(meta->metaValue<std::string>("velocity_units"), "m/s");
+    EXPECT_EQ(meta->metaValue<std::string>("up_axis"), "y");
+    EXPECT_EQ(meta->metaValue<int64_t>("seed"), 1);
+    EXPECT_EQ(meta->metaValue<std::string>("source_clip"), "synthetic.mp4");
+    EXPECT_EQ(meta->metaValue<double>("fit_height"), 200.0);
+    EXPECT_GT(meta->metaValue<double>("density_scale_hint"), 0.0);
+    EXPECT_TRUE(contains(meta->metaValue<std::string>("fit_params"), "\"left\""));
+    // Extras and no temporaries left behind.
+    EXPECT_TRUE(fs::exists(fs::path(o.outDir) / "tornado.0002.vdb"));
+    auto nano = nanovdb::io::readGrids((fs::path(o.outDir) / "tornado.0001.nvdb").string());
+    ASSERT_EQ(nano.size(), 2u);
+    EXPECT_STREQ(nano[0].gridMetaData()->shortGridName(), "density");
+    EXPECT_TRUE(fs::exists(fs::path(o.outDir) / "funnel.0001.obj"));
+    for (const auto& e : fs::directory_iterator(o.outDir))
+        EXPECT_NE(e.path().filename().string()[0], '.') << e.path();
+}
+
+/// Bakes and writes one frame into `out`, returns the path.
+std::string bakeToFile(const CacheOptions& o, const FrameContext& ctx) {
+    fs::create_directories(o.outDir);
+    return writeFrameFiles(o, ctx, bakeFrame(o, ctx)).path;
+}
+
+TEST_F(VdbCache, BoundsMatchShapeAndDensityOnlyNearShell) {
+    const CacheOptions o = options("bounds");
+    const FrameContext ctx = context(o, 1);
+    const BakedFrame baked = bakeFrame(o, ctx);
+    const BBox3 got = baked.densityWorldBounds(), shape = ctx.shape.bounds();
+    const DensityField field(o.density, o.wind, ctx.shape, ctx.timeSeconds, o.voxelSizeMeters);
+    const BBox3 support = field.bounds();  // shape + documented shell reach
+    const double tol = 2 * o.voxelSizeMeters;
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_GE(got.min[a], support.min[a] - tol) << a;
+        EXPECT_LE(got.max[a], support.max[a] + tol) << a;
+    }
+    // Covers the funnel itself: ground to (almost) the top, and at least the shape's width.
+    EXPECT_NEAR(got.min.y, 0, tol);
+    EXPECT_GT(got.max.y, shape.max.y - 0.1 * (shape.max.y - shape.min.y));
+    EXPECT_LE(got.min.x, shape.min.x + tol);
+    EXPECT_GE(got.max.x, shape.max.x - tol);
+    EXPECT_GT(baked.evaluatedVoxels(), baked.densityActiveVoxels());
+
+    // Every active voxel lies in the shell band of its height: zero away from the shell.
+    const auto grids = readGrids(bakeToFile(o, ctx));
+    const auto density = gridNamed<openvdb::FloatGrid>(grids, "density");
+    size_t n = 0;
+    for (auto it = density->cbeginValueOn(); it; ++it, ++n) {
+        const openvdb::Vec3d p = density->indexToWorld(it.getCoord());
+        const Vec3 c = ctx.shape.centreAt(p.y());
+        const RadialBand b = field.band(p.y(), ctx.shape.radiusAt(p.y()));
+        const double r = std::hypot(p.x() - c.x, p.z() - c.z);
+        ASSERT_FALSE(b.empty());
+        ASSERT_GE(r, b.rMin - 1e-9);
+        ASSERT_LE(r, b.rMax + 1e-9);
+        ASSERT_GE(*it, float(o.density.cutoff) * 0.99f);
+    }
+    EXPECT_EQ(n, baked.densityActiveVoxels());
+    // No stray voxels: the funnel axis and far away are empty and inactive.
+    auto acc = density->getConstAccessor();
+    const openvdb::Coord axis(int(std::lround(ctx.shape.centreAt(50).x)), 50, int(std::lround(ctx.shape.centreAt(50).z)));
+    EXPECT_FALSE(acc.isValueOn(axis));
+    EXPECT_FALSE(acc.isValueOn(openvdb::Coord(400, 50, 0)));
+}
+
+TEST_F(VdbCache, NoNoiseShellIsTightAroundTheShape) {
+    CacheOptions o = options("tight");
+    o.density.layers.resize(1);
+    o.density.layers[0].displacementRadii = 0;
+    o.density.skirt.enabled = false;
+    const FrameContext ctx = context(o, 1);
+    const BakedFrame baked = bakeFrame(o, ctx);
+    const BBox3 got = baked.densityWorldBounds(), shape = ctx.shape.bounds();
+    // Documented shell: the skin reaches max(edge * rf, 1 voxel) / 2 outside the wall.
+    const double skin = 0.5 * std::max(o.density.edgeRadii * 40 * 0.5, o.voxelSizeMeters);
+    for (int a : {0, 2}) {
+        EXPECT_NEAR(got.min[a], shape.min[a] - skin, 2 * o.voxelSizeMeters) << a;
+        EXPECT_NEAR(got.max[a], shape.max[a] + skin, 2 * o.voxelSizeMeters) << a;
+    }
+}
+
+TEST_F(VdbCache, SwirlAdvancesCounterClockwiseSeenFromAbove) {
+    for (const SwirlDirection dir : {SwirlDirection::CounterClockwise, SwirlDirection::Clockwise}) {
+        CacheOptions o = options(dir == SwirlDirection::Clockwise ? "swirl_cw" : "swirl_ccw");
+        o.wind.direction = dir;
+        const FrameContext c1 = context(o, 3), c2 = context(o, 4);  // consecutive frames
+        const auto g1 = gridNamed<openvdb::FloatGrid>(readGrids(bakeToFile(o, c1)), "density");
+        const auto g2 = gridNamed<openvdb::FloatGrid>(readGrids(bakeToFile(o, c2)), "density");
+        double measured = 0, expected = 0;
+        const int heights = 5;
+        for (int h = 0; h < heights; ++h) {
+            const double y = 30 + 10 * h, rf = c1.shape.radiusAt(y);
+            const Vec3 c = c1.shape.centreAt(y);
+            const int n = 1440;
+            measured += bestShift(ringProfile(*g1, c, rf, y, n), ringProfile(*g2, c, rf, y, n), 120) / heights;
+            expected += angularSpeed(o.wind, rf, rf) * (c2.timeSeconds - c1.timeSeconds) / heights;
+        }
+        std::printf("swirl %s: measured %.4f rad/frame, expected %.4f\n",
+                    dir == SwirlDirection::Clockwise ? "cw" : "ccw", measured, expected);
+        const double sign = dir == SwirlDirection::CounterClockwise ? 1 : -1;
+        EXPECT_GT(measured * sign, 0) << "measured " << measured;
+        EXPECT_NEAR(measured, expected, 0.35 * std::abs(expected)) << "expected " << expected;
+    }
+}
+
+TEST_F(VdbCache, VelMatchesBurgersRottAndZUpRotatesIt) {
+    CacheOptions o = options("vel_y");
+    o.precision = Precision::Float;
+    const FrameContext ctx = context(o, 1);
+    const auto vel = gridNamed<openvdb::Vec3SGrid>(readGrids(bakeToFile(o, ctx)), "vel");
+    const double H = ctx.shape.topY(), V = o.wind.peakSpeed;
+    const double alpha = o.wind.updraftSpeed / (0.7698003589 * H);
+    int checked = 0;
+    for (auto it = vel->cbeginValueOn(); it; ++it) {
+        if (++checked % 97) continue;  // a spread-out sample of voxels
+        const openvdb::Vec3d p = vel->indexToWorld(it.getCoord());
+        const Vec3 c = ctx.shape.centreAt(p.y());
+        const double R = ctx.shape.radiusAt(p.y()), rc = R / 1.12091, gamma = 2 * kPi * rc * V / 0.63817;
+        const double dx = p.x() - c.x, dz = p.z() - c.z, r = std::hypot(dx, dz), Rin = 3 * R;
+        const double vt = gamma / (2 * kPi * r) * (1 - std::exp(-r * r / (rc * rc)));
+        const double vr = -alpha * r / (1 + (r / Rin) * (r / Rin));
+        const double vy = 2 * alpha * p.y() * (1 - (p.y() / H) * (p.y() / H)) * std::exp(-(r / Rin) * (r / Rin));
+        // Tangential yhat x rhat = (dz, 0, -dx)/r: counter-clockwise seen from above.
+        const openvdb::Vec3d want(vr * dx / r + vt * dz / r, vy, vr * dz / r - vt * dx / r);
+        const openvdb::Vec3s got = *it;
+        for (int a = 0; a < 3; ++a) ASSERT_NEAR(got[a], want[a], 1e-3 * (1 + std::abs(want[a]))) << p;
+    }
+    EXPECT_GT(checked, 1000);
+
+    CacheOptions z = o;
+    z.up = UpAxis::Z;
+    z.outDir = (dir_ / "vel_z").string();
+    const auto zgrids = readGrids(bakeToFile(z, ctx));
+    const auto velZ = gridNamed<openvdb::Vec3SGrid>(zgrids, "vel");
+    const auto denZ = gridNamed<openvdb::FloatGrid>(zgrids, "density");
+    const openvdb::Vec3d up = denZ->indexToWorld(openvdb::Vec3d(0, 1, 0));
+    EXPECT_NEAR(up.z(), 1.0, 1e-9);  // index +Y (baked up) is world +Z
+    auto acc = velZ->getConstAccessor();
+    const auto it = vel->cbeginValueOn();
+    const openvdb::Vec3s a = *it, b = acc.getValue(it.getCoord());
+    EXPECT_FLOAT_EQ(b[0], a[0]);
+    EXPECT_FLOAT_EQ(b[1], -a[2]);
+    EXPECT_FLOAT_EQ(b[2], a[1]);
+}
+
+TEST_F(VdbCache, IdenticalVoxelsAndMetadataForOneAndTwoThreads) {
+    std::string paths[2];
+    for (int t = 0; t < 2; ++t) {
+        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(t + 1));
+        CacheOptions o = options(t == 0 ? "threads1" : "threads2");
+        o.frames = "2";
+        paths[t] = writeCache(o).at(0).path;
+    }
+    openvdb::MetaMap::Ptr m1, m2;
+    const auto a = readGrids(paths[0], &m1), b = readGrids(paths[1], &m2);
+    EXPECT_EQ(m1->str(), m2->str());
+    for (const char* name : {"density", "vel"}) {
+        const auto ga = (*a)[name == std::string("density") ? 0 : 1], gb = (*b)[name == std::string("density") ? 0 : 1];
+        EXPECT_EQ(ga->getName(), name);
+        EXPECT_EQ(ga->activeVoxelCount(), gb->activeVoxelCount());
+        EXPECT_EQ(ga->evalActiveVoxelBoundingBox(), gb->evalActiveVoxelBoundingBox());
+        EXPECT_EQ(ga->str(), gb->str());
+    }
+    const auto da = openvdb::gridPtrCast<openvdb::FloatGrid>((*a)[0]), db = openvdb::gridPtrCast<openvdb::FloatGrid>((*b)[0]);
+    auto acc = db->getConstAccessor();
+    for (auto it = da->cbeginValueOn(); it; ++it) {
+        ASSERT_TRUE(acc.isValueOn(it.getCoord()));
+        ASSERT_EQ(*it, acc.getValue(it.getCoord()));
+    }
+    const auto va = openvdb::gridPtrCast<openvdb::Vec3SGrid>((*a)[1]), vb = openvdb::gridPtrCast<openvdb::Vec3SGrid>((*b)[1]);
+    auto vacc = vb->getConstAccessor();
+    for (auto it = va->cbeginValueOn(); it; ++it) ASSERT_EQ(*it, vacc.getValue(it.getCoord()));
+}
+
+TEST_F(VdbCache, BadInputsGiveClearMessagesAndExitCodes) {
+    const std::string fit = (dir_ / "fit.json").string(), out = (dir_ / "bad").string();
+    RunResult r = run("cache --fit " + (dir_ / "missing.json").string() + " --out " + out);
+    EXPECT_EQ(r.code, 3) << r.out;
+    EXPECT_TRUE(contains(r.out, "missing.json")) << r.out;
+    {
+        std::ofstream((dir_ / "notjson.json").string()) << "this is not json {";
+    }
+    r = run("cache --fit " + (dir_ / "notjson.json").string() + " --out " + out);
+    EXPECT_EQ(r.code, 3) << r.out;
+    {
+        std::ofstream((dir_ / "v9.json").string()) << R"({"format": "tornadovdb-fit", "version": 9})";
+    }
+    r = run("cache --fit " + (dir_ / "v9.json").string() + " --out " + out);
+    EXPECT_EQ(r.code, 3) << r.out;
+    EXPECT_TRUE(contains(r.out, "version")) << r.out;
+    // Output folder below a regular file: cannot be created.
+    r = run("cache --fit " + fit + " --out " + fit + "/sub --frames 1 --funnel-height 100");
+    EXPECT_EQ(r.code, 4) << r.out;
+    EXPECT_TRUE(contains(r.out, "output folder")) << r.out;
+    // Memory budget refused before allocating, with the estimate.
+    r = run("cache --fit " + fit + " --out " + out + " --voxel-size 0.05 --memory-budget-gb 1");
+    EXPECT_EQ(r.code, 5) << r.out;
+    EXPECT_TRUE(contains(r.out, "GB")) << r.out;
+    EXPECT_TRUE(contains(r.out, "--voxel-size")) << r.out;
+    EXPECT_FALSE(fs::exists(out));  // refused before the folder was made
+    // Bad values and enum names list what is expected.
+    r = run("cache --fit " + fit + " --out " + out + " --swirl up");
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_TRUE(contains(r.out, "ccw, cw")) << r.out;
+    r = run("cache --fit " + fit + " --out " + out + " --voxel-size -1 --gain 2");
+    EXPECT_EQ(r.code, 2) << r.out;
+    EXPECT_TRUE(contains(r.out, "voxel_size")) << r.out;
+    EXPECT_TRUE(contains(r.out, "gain")) << r.out;
+    r = run("cache --fit " + fit + " --out " + out + " --frames 7-9");
+    EXPECT_EQ(r.code, 3) << r.out;
+}
+
+TEST_F(VdbCache, CliWritesSequenceWithProgress) {
+    const std::string out = (dir_ / "cli").string();
+    const RunResult r = run("cache --fit " + (dir_ / "fit.json").string() + " --out " + out +
+                            " --frames 1-5x2 --funnel-height 100 --voxel-size 1.5 --up z --compression zip");
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(contains(r.out, "frame 3:")) << r.out;
+    for (int f : {1, 3, 5}) {
+        char name[32];
+        std::snprintf(name, sizeof name, "tornado.%04d.vdb", f);
+        EXPECT_TRUE(fs::exists(fs::path(out) / name)) << name;
+    }
+    EXPECT_FALSE(fs::exists(fs::path(out) / "tornado.0002.vdb"));
+}

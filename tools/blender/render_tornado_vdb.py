@@ -1,0 +1,183 @@
+"""Import a tornadovdb VDB sequence into Blender and render a frame with Cycles.
+
+Usage (headless):
+    blender -b --factory-startup -noaudio -P tools/blender/render_tornado_vdb.py -- \
+        --vdb cache/tornado.0001.vdb [--frame 1] [--up y|z] [--out render.png] \
+        [--res 960x540] [--samples 32] [--density-scale 1] [--background 0.05] \
+        [--camera-json camera.json] [--blend scene.blend]
+
+What it builds: a Volume object reading the whole <prefix>.####.vdb sequence (the frame number
+right before .vdb, as tornadovdb writes it), a Principled Volume material whose density comes
+from the `density` grid, a camera framing the volume's bounds from the front (-Y), a sun and a
+constant-colour world; then it renders --frame to --out (PNG). --up must match the cache:
+tornadovdb writes Y-up by default (rotated +90 deg about X here), `--up z` caches import as-is.
+--camera-json writes the camera's world-to-NDC matrix so tests can project points to pixels.
+Run it inside Blender's UI too (Text editor > Run Script with sys.argv set) to get the scene.
+"""
+import argparse
+import glob
+import json
+import math
+import os
+import re
+import sys
+
+import bpy
+from mathutils import Vector
+
+
+def parse_args():
+    argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
+    p = argparse.ArgumentParser(prog="render_tornado_vdb.py")
+    p.add_argument("--vdb", required=True, help="any file of the sequence, e.g. cache/tornado.0001.vdb")
+    p.add_argument("--frame", type=int, default=None, help="frame to render (default: the file's)")
+    p.add_argument("--up", choices=["y", "z"], default="y", help="up axis the cache was written with")
+    p.add_argument("--out", default="render.png", help="PNG to write")
+    p.add_argument("--res", default="960x540", help="WIDTHxHEIGHT in pixels")
+    p.add_argument("--samples", type=int, default=32, help="Cycles samples per pixel")
+    p.add_argument("--density-scale", type=float, default=None,
+                   help="Principled Volume density (default: about 3 optical depths across the funnel)")
+    p.add_argument("--background", type=float, default=0.05, help="world grey level (0 = black)")
+    p.add_argument("--camera-json", default=None, help="write the world-to-NDC matrix here")
+    p.add_argument("--blend", default=None, help="also save the scene as this .blend")
+    return p.parse_args(argv)
+
+
+def find_sequence(path):
+    """Sorted (frame, path) of every file sharing the prefix of `path` (PREFIX.####.vdb)."""
+    m = re.match(r"^(.*?)(\d+)\.vdb$", os.path.basename(path))
+    if not m:
+        raise SystemExit("error: %s has no frame number right before .vdb" % path)
+    prefix, digits = m.group(1), len(m.group(2))
+    folder = os.path.dirname(os.path.abspath(path))
+    frames = []
+    for f in glob.glob(os.path.join(folder, glob.escape(prefix) + "[0-9]" * digits + ".vdb")):
+        frames.append((int(os.path.basename(f)[len(prefix):-4]), f))
+    return sorted(frames)
+
+
+def import_volume(seq, up):
+    first_frame, first_path = seq[0]
+    vol = bpy.data.volumes.new("tornado")
+    vol.filepath = first_path
+    vol.is_sequence = len(seq) > 1
+    # Scene frame f shows file #f (Blender numbers sequences from #1; the offset shifts that).
+    vol.frame_start = first_frame
+    vol.frame_offset = first_frame - 1
+    vol.frame_duration = seq[-1][0] - first_frame + 1
+    vol.sequence_mode = "CLIP"
+    obj = bpy.data.objects.new("tornado", vol)
+    bpy.context.scene.collection.objects.link(obj)
+    if up == "y":
+        obj.rotation_euler = (math.pi / 2, 0, 0)
+    return obj
+
+
+def volume_material(scale):
+    mat = bpy.data.materials.new("tornado_dust")
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    out = nodes.new("ShaderNodeOutputMaterial")
+    vol = nodes.new("ShaderNodeVolumePrincipled")
+    vol.inputs["Color"].default_value = (0.62, 0.58, 0.52, 1)
+    vol.inputs["Density"].default_value = scale
+    vol.inputs["Density Attribute"].default_value = "density"
+    vol.inputs["Anisotropy"].default_value = 0.3
+    links.new(vol.outputs["Volume"], out.inputs["Volume"])
+    return mat
+
+
+def world_bounds(obj):
+    bpy.context.view_layer.update()
+    dg = bpy.context.evaluated_depsgraph_get()
+    ev = obj.evaluated_get(dg)
+    pts = [ev.matrix_world @ Vector(c) for c in ev.bound_box]
+    lo = Vector((min(p.x for p in pts), min(p.y for p in pts), min(p.z for p in pts)))
+    hi = Vector((max(p.x for p in pts), max(p.y for p in pts), max(p.z for p in pts)))
+    return lo, hi
+
+
+def frame_camera(scene, lo, hi, width, height):
+    cam_data = bpy.data.cameras.new("camera")
+    cam_data.lens_unit = "FOV"
+    cam_data.angle = math.radians(40)
+    cam = bpy.data.objects.new("camera", cam_data)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    centre, size = (lo + hi) / 2, hi - lo
+    aspect = width / height
+    # Fit the front view (X across, Z up) of the bounds with a 15 % margin.
+    half_v = 0.5 * max(size.z, size.x / aspect) * 1.15
+    vfov = 2 * math.atan(math.tan(cam_data.angle / 2) / max(aspect, 1.0)) if aspect >= 1 else cam_data.angle
+    dist = half_v / math.tan(vfov / 2) + 0.5 * size.y
+    cam.location = (centre.x, centre.y - dist, centre.z)
+    cam.rotation_euler = (math.pi / 2, 0, 0)  # looks along +Y, Z up
+    cam_data.clip_end = dist * 4 + size.length
+    return cam
+
+
+def add_sun(scene):
+    sun_data = bpy.data.lights.new("sun", "SUN")
+    sun_data.energy = 4.0
+    sun = bpy.data.objects.new("sun", sun_data)
+    sun.rotation_euler = (math.radians(50), 0, math.radians(-35))
+    scene.collection.objects.link(sun)
+
+
+def setup_render(scene, args, width, height):
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = args.samples
+    scene.cycles.use_denoising = False
+    scene.cycles.volume_step_rate = 2.0
+    scene.cycles.volume_max_steps = 256
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.filepath = os.path.abspath(args.out)
+    world = bpy.data.worlds.new("sky")
+    world.use_nodes = True
+    bg = world.node_tree.nodes["Background"]
+    bg.inputs["Color"].default_value = (args.background, args.background, args.background * 1.1, 1)
+    scene.world = world
+    scene.view_settings.view_transform = "Standard"
+
+
+def write_camera_json(path, scene, cam, width, height):
+    dg = bpy.context.evaluated_depsgraph_get()
+    proj = cam.calc_matrix_camera(dg, x=width, y=height, scale_x=1, scale_y=1)
+    m = proj @ cam.matrix_world.inverted()
+    with open(path, "w") as f:
+        json.dump({"world_to_ndc": [list(row) for row in m], "width": width, "height": height}, f, indent=1)
+
+
+def main():
+    args = parse_args()
+    width, height = (int(v) for v in args.res.lower().split("x"))
+    seq = find_sequence(args.vdb)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    frame = args.frame if args.frame is not None else int(re.search(r"(\d+)\.vdb$", args.vdb).group(1))
+    scene.frame_start, scene.frame_end = seq[0][0], seq[-1][0]
+    scene.frame_set(frame)
+    obj = import_volume(seq, args.up)
+    lo, hi = world_bounds(obj)
+    # Principled Volume density multiplies the grid: ~3 optical depths across a tenth of the width.
+    scale = args.density_scale if args.density_scale else 3.0 / max(0.1 * (hi.x - lo.x), 1e-3)
+    obj.data.materials.append(volume_material(scale))
+    cam = frame_camera(scene, lo, hi, width, height)
+    add_sun(scene)
+    setup_render(scene, args, width, height)
+    if args.camera_json:
+        write_camera_json(args.camera_json, scene, cam, width, height)
+    if args.blend:
+        bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(args.blend))
+    bpy.ops.render.render(write_still=True)
+    print("render_tornado_vdb: frame %d of %d files, bounds %s..%s, density %.3g -> %s"
+          % (frame, len(seq), tuple(round(v, 1) for v in lo), tuple(round(v, 1) for v in hi), scale,
+             scene.render.filepath))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets (clang, ASan+UBSan) and runs each for a bounded time.
+# Usage: tools/fuzz.sh [seconds per target, default 60]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+SECONDS_PER_TARGET=${1:-60}
+OUT=${FUZZ_BUILD:-build-fuzz}
+mkdir -p "$OUT"
+CXX=${FUZZ_CXX:-clang++}
+FLAGS=(-std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -Iinclude
+       -DTORNADO_VERSION=\"fuzz\")
+COMMON=(src/core/error.cpp src/core/atomic_file.cpp src/core/log.cpp src/core/image.cpp
+        src/fit/revolute_model.cpp src/fit/fit_io.cpp src/fit/fitter.cpp src/fit/xor_cost.cpp src/fit/nelder_mead.cpp)
+build() {
+  local name=$1; shift
+  if [ ! -x "$OUT/$name" ] || [ -n "$(find "$@" "${COMMON[@]}" include -newer "$OUT/$name" -print -quit)" ]; then
+    echo "fuzz: building $name" >&2
+    "$CXX" "${FLAGS[@]}" "$@" "${COMMON[@]}" -ltbb -lpthread -o "$OUT/$name"
+  fi
+}
+build scene_fuzz tests/fuzz/scene_fuzz.cpp src/scene/scene.cpp src/scene/json_fields.cpp
+build fit_json_fuzz tests/fuzz/fit_json_fuzz.cpp
+status=0
+for t in scene_fuzz fit_json_fuzz; do
+  corpus="$OUT/corpus_${t%_fuzz}"
+  mkdir -p "$corpus"
+  cp -n tests/fuzz/corpus/${t%_fuzz}/* "$corpus/" 2>/dev/null || true
+  echo "fuzz: running $t for ${SECONDS_PER_TARGET}s" >&2
+  if ! "$OUT/$t" -max_total_time="$SECONDS_PER_TARGET" -max_len=4096 -timeout=10 -print_final_stats=1 \
+       -artifact_prefix="$OUT/$t-" "$corpus" > "$OUT/$t.log" 2>&1; then
+    echo "fuzz: $t FAILED, see $OUT/$t.log" >&2
+    tail -40 "$OUT/$t.log" >&2
+    status=1
+  else
+    grep -E "stat::number_of_executed_runs|Done" "$OUT/$t.log" | tail -2 >&2 || true
+  fi
+done
+exit $status

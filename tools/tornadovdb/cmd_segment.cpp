@@ -1,0 +1,135 @@
+// tornadovdb segment: funnel silhouettes from footage.
+#include <cstdio>
+#include <memory>
+#include <sstream>
+
+#include "commands.h"
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/error.h"
+#include "tornado/segment/segmenter.h"
+
+namespace tornado::cli {
+namespace {
+
+// Parses "a,b,c" into exactly `n` integers; throws CLI::ValidationError naming the flag.
+template <size_t N>
+std::array<int, N> parseInts(const std::string& flag, const std::string& text) {
+    std::array<int, N> v{};
+    std::stringstream ss(text);
+    std::string item;
+    size_t i = 0;
+    while (std::getline(ss, item, ',')) {
+        size_t used = 0;
+        int value = 0;
+        try {
+            value = std::stoi(item, &used);
+        } catch (const std::exception&) {
+            used = 0;
+        }
+        if (used == 0 || used != item.size() || i >= N) i = N + 1;
+        if (i >= N) break;
+        v[i++] = value;
+    }
+    if (i != N)
+        throw CLI::ValidationError(flag, "expected " + std::to_string(N) + " comma-separated integers, found '" +
+                                             text + "'");
+    return v;
+}
+
+// Checks the pixel hints against the working frame size, reporting every problem at once.
+void validateHints(const SegmentOptions& o, int width, int height, const std::string& clip) {
+    std::vector<std::string> problems;
+    if (o.roi) {
+        const auto& r = *o.roi;
+        if (r[0] < 0 || r[1] < 0 || r[2] >= width || r[3] >= height || r[0] >= r[2] || r[1] >= r[3])
+            problems.push_back("--roi " + std::to_string(r[0]) + "," + std::to_string(r[1]) + "," +
+                               std::to_string(r[2]) + "," + std::to_string(r[3]) +
+                               " must satisfy 0 <= x0 < x1 < width and 0 <= y0 < y1 < height");
+    }
+    if (o.groundRow && (*o.groundRow < 1 || *o.groundRow > height))
+        problems.push_back("--ground-row " + std::to_string(*o.groundRow) + " must lie in [1, height]");
+    if (o.cloudBaseRow && (*o.cloudBaseRow < 0 || *o.cloudBaseRow >= height))
+        problems.push_back("--cloud-base-row " + std::to_string(*o.cloudBaseRow) + " must lie in [0, height)");
+    if (o.groundRow && o.cloudBaseRow && *o.cloudBaseRow >= *o.groundRow)
+        problems.push_back("--cloud-base-row must lie above --ground-row");
+    if (o.seed && ((*o.seed)[0] < 0 || (*o.seed)[1] < 0 || (*o.seed)[0] >= width || (*o.seed)[1] >= height))
+        problems.push_back("--seed must be a pixel inside the frame");
+    if (problems.empty()) return;
+    std::string msg = "segmentation hints do not fit the working frames of " + clip + " (" +
+                      std::to_string(width) + "x" + std::to_string(height) + " pixels):";
+    for (const std::string& p : problems) msg += "\n  " + p;
+    throw UsageError(msg);
+}
+
+}  // namespace
+
+void addSegmentFlags(CLI::App& app, SegmentOptions& o) {
+    app.add_option_function<double>(
+           "--threshold", [&o](const double& t) { o.threshold = t; },
+           "manual luminance threshold in [0,1] (default: Otsu over sampled frames)")
+        ->check(CLI::Range(0.0, 1.0));
+    app.add_option_function<std::string>(
+           "--polarity",
+           [&o](const std::string& p) { o.polarity = CLI::detail::to_lower(p) == "bright" ? Polarity::Bright : Polarity::Dark; },
+           "funnel darker (dark, the default) or brighter (bright) than the sky")
+        ->check(CLI::IsMember({"dark", "bright"}, CLI::ignore_case));
+    app.add_option("--histogram-frames", o.histogramFrames, "frames sampled for the global histogram")
+        ->capture_default_str()
+        ->check(CLI::Range(1, 1000));
+    app.add_option_function<std::string>(
+        "--roi", [&o](const std::string& s) { o.roi = parseInts<4>("--roi", s); },
+        "x0,y0,x1,y1: the funnel lies inside this box (working pixels, inclusive)");
+    app.add_option_function<int>(
+           "--ground-row", [&o](const int& r) { o.groundRow = r; },
+           "first image row of the ground (working pixels), instead of detecting it")
+        ->check(CLI::NonNegativeNumber);
+    app.add_option_function<int>(
+           "--cloud-base-row", [&o](const int& r) { o.cloudBaseRow = r; },
+           "first image row below the cloud base (working pixels), instead of detecting it")
+        ->check(CLI::NonNegativeNumber);
+    app.add_option_function<std::string>(
+        "--seed", [&o](const std::string& s) { o.seed = parseInts<2>("--seed", s); },
+        "x,y: a pixel inside the funnel (working pixels)");
+    app.add_option("--open-radius", o.openRadius, "morphological opening radius in pixels")
+        ->capture_default_str()
+        ->check(CLI::Range(0, 50));
+    app.add_option("--close-radius", o.closeRadius, "morphological closing radius in pixels")
+        ->capture_default_str()
+        ->check(CLI::Range(0, 50));
+    app.add_flag_function(
+        "--no-temporal", [&o](std::int64_t) { o.temporal = false; },
+        "segment every frame on its own (no threshold smoothing, no previous-mask prior)");
+}
+
+void addSegmentCommand(CLI::App& root) {
+    registerCommand(
+        root, "segment",
+        "Funnel silhouettes from a clip: DIR/silhouette.####.png (255 = funnel, #### = source "
+        "frame), DIR/segment_report.json and DIR/histogram.png",
+        [](CLI::App& app) -> Runner {
+            auto clip = std::make_shared<std::string>();
+            auto out = std::make_shared<std::string>();
+            auto footageOptions = std::make_shared<FootageOptions>();
+            auto options = std::make_shared<SegmentOptions>();
+            app.add_option("clip", *clip, "input clip (mp4/mov/... or a frame.####.png sequence)")->required();
+            app.add_option("--out,-o", *out, "output folder")->required();
+            addFootageFlags(app, *footageOptions);
+            addSegmentFlags(app, *options);
+            return [clip, out, footageOptions, options]() {
+                ensureOutputDir(*out);  // fail on an unwritable folder before decoding anything
+                Footage footage(*clip, *footageOptions);
+                validateHints(*options, footage.width(), footage.height(), *clip);
+                const SegmentResult result = segmentFootage(footage, *options);
+                writeSegmentOutputs(*out, result);
+                size_t none = 0;
+                for (const SegmentFrameInfo& f : result.report.frames) none += f.noFunnel;
+                std::printf("segmented %zu frames of %s: threshold %.4f (%s), %zu without a funnel\n"
+                            "silhouettes, segment_report.json, histogram.png: %s\n",
+                            result.frames.size(), clip->c_str(), result.report.threshold,
+                            result.report.manualThreshold ? "manual" : "Otsu", none, out->c_str());
+                return 0;
+            };
+        });
+}
+
+}  // namespace tornado::cli
