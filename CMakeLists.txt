@@ -52,9 +52,13 @@ add_library(tornado_core STATIC
   src/fit/nelder_mead.cpp
   src/fit/fitter.cpp
   src/fit/fit_io.cpp
+  src/fit/fit_outputs.cpp
   src/plot/plot.cpp
-  src/scene/json_fields.cpp
-  src/scene/scene.cpp
+  src/shape/funnel_shape.cpp
+  src/shape/mesh_io.cpp
+  src/shape/shape_export.cpp
+  src/motion/video_texture.cpp
+  src/motion/motion.cpp
 )
 add_library(tornado::core ALIAS tornado_core)
 target_include_directories(tornado_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -62,20 +66,98 @@ target_link_libraries(tornado_core PUBLIC tornado_oiio TBB::tbb nlohmann_json::n
                       Threads::Threads)
 target_compile_definitions(tornado_core PUBLIC TORNADO_VERSION="${PROJECT_VERSION}")
 
+# ---- fields (no OpenVDB) and the VDB cache (the only module that includes OpenVDB) ----------
+add_library(tornado_fields STATIC
+  src/fields/noise.cpp
+  src/fields/wind_model.cpp
+  src/fields/density_field.cpp
+)
+add_library(tornado::fields ALIAS tornado_fields)
+target_link_libraries(tornado_fields PUBLIC tornado::core)
+
+# Debian ships FindOpenVDB.cmake outside the default module path.
+list(APPEND CMAKE_MODULE_PATH /usr/lib/x86_64-linux-gnu/cmake/OpenVDB)
+find_package(OpenVDB REQUIRED)
+add_library(tornado_vdb STATIC
+  src/vdb/cache_options.cpp
+  src/vdb/frame_context.cpp
+  src/vdb/vdb_cache.cpp
+)
+add_library(tornado::vdb ALIAS tornado_vdb)
+target_link_libraries(tornado_vdb PUBLIC tornado::fields PRIVATE OpenVDB::openvdb)
+
+# ---- the renderer: Embree only in embree_scene.cpp, OpenVDB/NanoVDB only in vdb_volume.cpp ---
+find_package(embree 3 CONFIG REQUIRED)
+add_library(tornado_render STATIC
+  src/render/render_options.cpp
+  src/render/camera.cpp
+  src/render/brick_dda.cpp
+  src/render/vdb_volume.cpp
+  src/render/shadow_cache.cpp
+  src/render/mesh.cpp
+  src/render/embree_scene.cpp
+  src/render/debris.cpp
+  src/render/integrator.cpp
+  src/render/exr_output.cpp
+  src/render/render_sequence.cpp
+)
+add_library(tornado::render ALIAS tornado_render)
+target_link_libraries(tornado_render PUBLIC tornado::core PRIVATE OpenVDB::openvdb embree)
+# Writes the renderer benchmark's test cache (tools/bench/render_vs_vdb_render.sh).
+add_executable(make_bench_vdb tools/bench/make_bench_vdb.cpp)
+target_link_libraries(make_bench_vdb PRIVATE tornado::fields OpenVDB::openvdb)
+
+# ---- the sprite preview (the paper's renderer) and the preview-vs-render comparison ---------
+add_library(tornado_preview STATIC
+  src/preview/preview_options.cpp
+  src/preview/sprite_atlas.cpp
+  src/preview/particle_system.cpp
+  src/preview/sprite_renderer.cpp
+  src/preview/preview_sequence.cpp
+  src/preview/image_metrics.cpp
+  src/preview/contact_sheet.cpp
+  src/preview/compare.cpp
+)
+add_library(tornado::preview ALIAS tornado_preview)
+target_link_libraries(tornado_preview PUBLIC tornado::fields tornado::render)
+# Writes the preview benchmark's fit.json (tools/bench/preview_vs_render.sh).
+add_executable(make_bench_fit tools/bench/make_bench_fit.cpp)
+target_link_libraries(make_bench_fit PRIVATE tornado::core)
+
+# ---- the pipeline behind `tornadovdb run`: every stage in order, with resume -----------------
+add_library(tornado_pipeline STATIC
+  src/scene/json_fields.cpp
+  src/scene/scene.cpp
+  src/scene/scene_stages.cpp
+  src/pipeline/pipeline.cpp
+)
+add_library(tornado::pipeline ALIAS tornado_pipeline)
+target_link_libraries(tornado_pipeline PUBLIC tornado::core tornado::vdb tornado::render)
+
 # ---- the CLI: one executable, one file per subcommand ----------------------------------------
 add_executable(tornadovdb
   tools/tornadovdb/main.cpp
   tools/tornadovdb/cmd_synth.cpp
+  tools/tornadovdb/cmd_run.cpp
   tools/tornadovdb/cmd_segment.cpp
   tools/tornadovdb/cmd_fit.cpp
+  tools/tornadovdb/cmd_shape.cpp
+  tools/tornadovdb/cmd_extend.cpp
+  tools/tornadovdb/cmd_cache.cpp
+  tools/tornadovdb/cmd_render.cpp
+  tools/tornadovdb/cmd_preview.cpp
+  tools/tornadovdb/cmd_compare.cpp
 )
 target_include_directories(tornadovdb PRIVATE ${CLI11_INCLUDE_DIR} tools/tornadovdb)
-target_link_libraries(tornadovdb PRIVATE tornado::core)
+target_link_libraries(tornadovdb PRIVATE tornado::pipeline tornado::preview)
 
 if(TORNADO_BUILD_BENCH)
   find_package(benchmark CONFIG REQUIRED)
   add_executable(tornadovdb_bench tools/bench/fit_bench.cpp)
   target_link_libraries(tornadovdb_bench PRIVATE tornado::core benchmark::benchmark)
+  # The VDB cache benchmark links OpenVDB, so it is its own program.
+  add_executable(tornadovdb_cache_bench tools/bench/cache_bench.cpp)
+  target_link_libraries(tornadovdb_cache_bench PRIVATE tornado::vdb benchmark::benchmark)
 endif()
 
 if(TORNADO_BUILD_TESTS)

@@ -19,5 +19,31 @@ tornado_test(footage_test footage/footage_test.cpp)
 tornado_test(segment_test segment/segmenter_test.cpp)
 tornado_test(fit_test fit/xor_cost_test.cpp fit/nelder_mead_test.cpp fit/fitter_test.cpp)
 tornado_test(scene_test scene/scene_test.cpp)
+target_link_libraries(scene_test PRIVATE tornado::pipeline)
+tornado_test(shape_test shape/funnel_shape_test.cpp)
+tornado_test(motion_test motion/motion_test.cpp motion/video_texture_test.cpp)
+add_dependencies(motion_test tornadovdb)
 tornado_test(cli_test cli/cli_test.cpp)
 add_dependencies(cli_test tornadovdb)
+tornado_test(fields_test fields/fields_test.cpp)
+target_link_libraries(fields_test PRIVATE tornado::fields)
+tornado_test(vdb_test vdb/vdb_cache_test.cpp)
+target_link_libraries(vdb_test PRIVATE tornado::vdb OpenVDB::openvdb)
+add_dependencies(vdb_test tornadovdb)
+# Renders the cache in Blender (Cycles, CPU); skips when blender is not installed.
+# Label "blender": `ctest -L blender` runs it alone, `ctest -LE blender` leaves it out.
+add_executable(blender_test vdb/blender_render_test.cpp)
+target_link_libraries(blender_test PRIVATE tornado::vdb GTest::gtest_main)
+target_compile_definitions(blender_test PRIVATE
+  TORNADOVDB_EXE="$<TARGET_FILE:tornadovdb>"
+  TORNADO_BLENDER_SCRIPT="${CMAKE_SOURCE_DIR}/tools/blender/render_tornado_vdb.py")
+gtest_discover_tests(blender_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 LABELS blender)
+add_dependencies(blender_test tornadovdb)
+tornado_test(render_test render/volume_render_test.cpp render/debris_test.cpp render/golden_test.cpp
+             render/render_cli_test.cpp)
+target_link_libraries(render_test PRIVATE tornado::render OpenVDB::openvdb)
+add_dependencies(render_test tornadovdb)
+tornado_test(preview_test preview/particle_system_test.cpp preview/sprite_preview_test.cpp
+             preview/image_metrics_test.cpp preview/compare_cli_test.cpp)
+target_link_libraries(preview_test PRIVATE tornado::preview)
+add_dependencies(preview_test tornadovdb)

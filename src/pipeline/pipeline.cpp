@@ -8,7 +8,10 @@
 #include "tornado/core/image_io.h"
 #include "tornado/core/log.h"
 #include "tornado/fit/fit_outputs.h"
+#include "tornado/core/frame_range.h"
 #include "tornado/footage/footage.h"
+#include "tornado/motion/video_texture.h"
+#include "tornado/vdb/vdb_cache.h"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -46,6 +49,30 @@ json fileIdentity(const std::string& path) {
     const auto size = fs::file_size(path, ec);
     const auto time = fs::last_write_time(path, ec).time_since_epoch().count();
     return {{"path", fs::absolute(path).lexically_normal().string()}, {"size", ec ? 0 : size}, {"mtime", time}};
+}
+
+/// Per-frame stages: a stamp that does not match means the frames on disk came from other
+/// settings, so they are removed before any new frame is written. Frames are written
+/// atomically, so every frame file present afterwards is complete and current.
+void startFrameStage(const std::string& dir, const json& stamp, const std::string& prefix,
+                     const std::string& ext, bool force) {
+    ensureOutputDir(dir);
+    if (!force && stampMatches(dir, stamp)) return;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+        const std::string name = e.path().filename().string();
+        if (name.rfind(prefix + ".", 0) == 0 && e.path().extension() == ext) fs::remove(e.path(), ec);
+    }
+    writeStamp(dir, stamp);
+}
+
+/// Frame numbers of `all` whose output file is missing, as a frame spec ("" when none).
+std::string missingFrames(const std::vector<int>& all, const std::string& dir, const std::string& prefix,
+                          const std::string& ext) {
+    std::string spec;
+    for (int f : all)
+        if (!fs::exists(framePath(dir, prefix, f, ext))) spec += (spec.empty() ? "" : ",") + std::to_string(f);
+    return spec;
 }
 
 using Clock = std::chrono::steady_clock;
@@ -140,6 +167,59 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         }
         st.seconds = since(t0);
         summary.stages.push_back(st);
+    }
+
+    // 4. Extension to any length with video-texture loops (optional).
+    std::string motionFit = summary.fitJson;
+    json motionStamp = fitStamp;
+    if (scene.extendFrames > 0) {
+        const std::string dir = stageDir(scene, "extend");
+        const json stamp = {{"stage", "extend"}, {"fit", fitStamp}, {"settings", sceneJson["extend"]}};
+        RunSummary::Stage st{"extend", dir};
+        const auto t0 = Clock::now();
+        motionFit = (fs::path(dir) / "long.json").string();
+        if (!options.force && stampMatches(dir, stamp) && fs::exists(motionFit)) {
+            st.skipped = true;
+        } else {
+            ensureOutputDir(dir);
+            clearStamp(dir);
+            const FitSequence fitted = readFitJson(summary.fitJson);
+            const ExtendResult ext = extendSequence(fitted, scene.extendFrames, scene.extend);
+            writeExtendJson(motionFit, ext, summary.fitJson);
+            writeStamp(dir, stamp);
+        }
+        st.seconds = since(t0);
+        summary.stages.push_back(st);
+        motionStamp = stamp;
+    }
+    summary.motionFit = motionFit;
+
+    // 5. VDB cache, frame by frame: an interrupted run resumes at the first missing frame.
+    if (scene.cacheEnabled) {
+        const std::string dir = stageDir(scene, "cache");
+        CacheOptions cache = scene.cache;
+        cache.fitPath = motionFit;
+        cache.outDir = dir;
+        const json stamp = {{"stage", "cache"}, {"input", motionStamp},
+                            {"settings", {{"shape", sceneJson["shape"]}, {"motion", sceneJson["motion"]},
+                                          {"density", sceneJson["density"]}, {"wind", sceneJson["wind"]},
+                                          {"cache", sceneJson["cache"]}}}};
+        RunSummary::Stage st{"cache", dir};
+        const auto t0 = Clock::now();
+        startFrameStage(dir, stamp, cache.prefix, ".vdb", options.force);
+        const FitSequence seq = readFitJson(motionFit);
+        std::vector<int> frames;
+        for (const FitFrame& f : seq.frames) frames.push_back(f.frame);
+        if (!options.frames.empty())
+            frames = parseFrameSpec(options.frames, frames.empty() ? 1 : frames.back(), motionFit,
+                                    frames.empty() ? 1 : frames.front());
+        cache.frames = missingFrames(frames, dir, cache.prefix, "vdb");
+        if (cache.frames.empty()) st.skipped = true;
+        else writeCache(cache);
+        st.seconds = since(t0);
+        summary.stages.push_back(st);
+        summary.cacheDir = dir;
+        summary.cachePattern = (fs::path(dir) / (cache.prefix + ".####.vdb")).string();
     }
     return summary;
 }

@@ -5,6 +5,7 @@
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/scene/json_fields.h"
+#include "tornado/scene/scene_stages.h"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -108,6 +109,14 @@ Scene parseScene(const std::string& text, const std::string& file) {
     readFootage(top.object("footage"), s, base);
     readSegment(top.object("segment"), s.segment);
     readFit(top.object("fit"), s.fit);
+    readExtendSection(top.object("extend"), s.extendFrames, s.extend);
+    readShapeSection(top.object("shape"), s.cache.shape);
+    top.markKnown("motion");
+    readMotionSection(&root, file, diag, s.cache.motion);
+    const json* densityRoot = root.contains("density") ? &root["density"] : nullptr;
+    readDensitySection(top.object("density"), densityRoot, diag, s.cache.density);
+    readWindSection(top.object("wind"), s.cache.wind);
+    readCacheSection(top.object("cache"), s.cache, s.cacheEnabled);
     top.finish();
     if (s.synthetic && root["footage"].contains("path"))
         diag.error("$.footage", "give either \"path\" or \"synthetic\", not both");
@@ -119,6 +128,11 @@ Scene parseScene(const std::string& text, const std::string& file) {
         } catch (const Error& e) {
             diag.error("$.fit", e.what());
         }
+        // Cross-field checks of the cache (fitPath/outDir are the pipeline's, filled later).
+        CacheOptions probe = s.cache;
+        probe.fitPath = "fit.json";
+        probe.outDir = s.outputDir;
+        for (const std::string& problem : probe.validate()) diag.error("$", problem);
     }
     diag.throwIfErrors();
     if (s.synthetic) s.footagePath = (fs::path(s.outputDir) / "footage" / "clip.mp4").string();
@@ -164,6 +178,8 @@ json Scene::toJson() const {
                 {"coarse_blur_px", fit.coarseBlurSigma},
                 {"min_funnel_area", fit.minFunnelArea},
                 {"refit_below_iou", fit.refitBelowIoU}};
+    const json stages = stagesToJson(*this);
+    for (auto it = stages.begin(); it != stages.end(); ++it) j[it.key()] = it.value();
     return j;
 }
 

@@ -66,46 +66,21 @@ double nearbyKept(const std::vector<double>& row, const std::vector<uint8_t>& ke
     return median(vals);
 }
 
-// Replaces the columns not in `keep` (the funnel's own columns) by a least-squares quadratic
-// through the kept columns on both sides. The fit windows skip a buffer next to the gap: there
-// the per-column measurement still slides a little down the funnel's flaring flanks, and
-// anchoring on it would cut the funnel's top too low. Runs touching the image edge, or with
-// too few kept columns around them, fall back to the median of the nearest kept columns.
+// Replaces the columns not in `keep` by linear interpolation between the (median of the few)
+// kept columns on either side; runs touching the image edge take the nearest kept value.
 void interpolateGaps(std::vector<double>& row, const std::vector<uint8_t>& keep) {
     const int w = int(row.size());
-    const std::vector<double> measured = row;
     int x = 0;
     while (x < w) {
         if (keep[size_t(x)]) { ++x; continue; }
         int end = x;
         while (end < w && !keep[size_t(end)]) ++end;
-        const int gap = end - x;
-        const int buffer = std::clamp(gap / 5, 3, 15), span = std::max(24, gap);
-        std::vector<double> u, y, wts;
-        const double mid = 0.5 * (x + end - 1);
-        auto take = [&](int a, int b) {
-            for (int i = std::max(0, a); i < std::min(w, b); ++i)
-                if (keep[size_t(i)]) {
-                    u.push_back((i - mid) / std::max(1.0, double(gap + 2 * buffer + 2 * span)));
-                    y.push_back(measured[size_t(i)]);
-                    wts.push_back(1.0);
-                }
-        };
-        const size_t before = u.size();
-        take(x - buffer - span, x - buffer);
-        const bool hasLeft = u.size() > before + 3;
-        const size_t mark = u.size();
-        take(end + buffer, end + buffer + span);
-        const bool hasRight = u.size() > mark + 3;
-        std::array<double, 4> c{};
-        const bool fitted = hasLeft && hasRight && weightedPolyFit(u, y, wts, 2, c);
-        const double left = x > 0 ? nearbyKept(measured, keep, x - 1, -1, 3) : 0;
-        const double right = end < w ? nearbyKept(measured, keep, end, +1, 3) : 0;
+        const bool hasLeft = x > 0, hasRight = end < w;
+        const double left = hasLeft ? nearbyKept(row, keep, x - 1, -1, 3) : 0;
+        const double right = hasRight ? nearbyKept(row, keep, end, +1, 3) : 0;
         for (int i = x; i < end; ++i) {
-            double v;
-            if (fitted) v = evalPoly(c, 2, (i - mid) / std::max(1.0, double(gap + 2 * buffer + 2 * span)));
-            else if (x > 0 && end < w) v = left + (right - left) * double(i - x + 1) / double(gap + 1);
-            else v = x > 0 ? left : right;
+            double v = hasLeft ? left : right;
+            if (hasLeft && hasRight) v = left + (right - left) * double(i - x + 1) / double(end - x + 1);
             row[size_t(i)] = v;
         }
         x = end;

@@ -26,6 +26,8 @@ FrameContext makeFrameContext(const CacheOptions& o, const FitSequence& seq, con
     if (!ctx.empty) {
         const ShapeOptions so = resolvedShapeOptions(seq, o.shape);
         ctx.shape = FunnelShape::fromFit(f.params, so, ctx.metersPerPixel, f.frame);
+        // Keyframed path and spine controls move the funnel itself, so density and wind follow.
+        if (!o.motion.empty()) ctx.shape = applyMotion(ctx.shape, o.motion, f.frame);
     }
     return ctx;
 }

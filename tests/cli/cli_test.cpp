@@ -121,7 +121,7 @@ TEST_F(Cli, SegmentAndFitNumberOutputsLikeTheSourceFrames) {
     const auto j = nlohmann::json::parse(std::ifstream(fit / "fit.json"));
     ASSERT_EQ(j["frames"].size(), 4u);
     EXPECT_EQ(j["frames"][0]["frame"].get<int>(), 3);
-    EXPECT_EQ(j["width"].get<int>(), 240);
+    EXPECT_EQ(j["image_width"].get<int>(), 240);
     // Overlays are the footage with outlines: same size as the working frames, in colour.
     const tornado::ImageF overlay = tornado::readImageRGB((fit / "overlay.0004.png").string());
     EXPECT_EQ(overlay.width(), 240);

@@ -98,3 +98,37 @@ TEST(Scene, NumbersTooLargeForJsonAreInputErrors) {
     // Found by tools/fuzz.sh: nlohmann throws out_of_range (not parse_error) for 1e400.
     EXPECT_TRUE(has(problemsOf(R"({"version": 1, "footage": {"path": "a.mp4", "fps": 4833E333333}})"), "not valid JSON"));
 }
+
+TEST(Scene, LaterStageSectionsFillTheCacheOptions) {
+    const Scene s = parseScene(R"({"version": 1, "footage": {"path": "a.mp4"},
+        "extend": {"frames": 500, "seed": 3},
+        "shape": {"funnel_height_m": 600},
+        "motion": {"path": {"keys": [{"frame": 1, "translate": [0, 0, 0]}, {"frame": 48, "translate": [50, 0, 0]}]}},
+        "density": {"fbm": {"octaves": 5}, "layers": [{"density": 2}], "seed": 7},
+        "wind": {"model": "rankine", "swirl": "cw", "peak_speed_m_per_s": 60},
+        "cache": {"voxel_size_m": 2, "up": "z", "nanovdb": true}})", "/s/x.json");
+    EXPECT_EQ(s.extendFrames, 500);
+    EXPECT_EQ(s.extend.seed, 3u);
+    EXPECT_DOUBLE_EQ(s.cache.shape.funnelHeightMeters, 600);
+    EXPECT_EQ(s.cache.motion.path.keys.size(), 2u);
+    EXPECT_DOUBLE_EQ(s.cache.density.fbm.octaves, 5);
+    ASSERT_EQ(s.cache.density.layers.size(), 1u);
+    EXPECT_DOUBLE_EQ(s.cache.density.layers[0].density, 2);
+    EXPECT_EQ(s.cache.wind.type, VortexType::Rankine);
+    EXPECT_EQ(s.cache.wind.direction, SwirlDirection::Clockwise);
+    EXPECT_EQ(s.cache.up, UpAxis::Z);
+    EXPECT_TRUE(s.cache.nanovdb);
+    const Scene again = parseScene(s.toJson().dump(), "/s/x.json");
+    EXPECT_EQ(again.toJson(), s.toJson());
+}
+
+TEST(Scene, LaterStageErrorsJoinTheList) {
+    const std::string msg = problemsOf(R"({"version": 1, "footage": {"path": "a.mp4"},
+        "wind": {"model": "rankin"}, "cache": {"voxel_size_m": -1}, "density": {"layers": []},
+        "motion": {"path": {"keys": [{"frame": "one"}]}}})");
+    EXPECT_TRUE(has(msg, "$.wind.model")) << msg;
+    EXPECT_TRUE(has(msg, "did you mean \"rankine\"")) << msg;
+    EXPECT_TRUE(has(msg, "$.cache.voxel_size_m")) << msg;
+    EXPECT_TRUE(has(msg, "$.density.layers")) << msg;
+    EXPECT_TRUE(has(msg, "motion")) << msg;
+}

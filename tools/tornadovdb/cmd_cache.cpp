@@ -3,6 +3,8 @@
 #include <memory>
 
 #include "commands.h"
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/error.h"
 #include "tornado/vdb/vdb_cache.h"
 
 namespace tornado::cli {
@@ -67,9 +69,22 @@ void addCacheCommand(CLI::App& root) {
                     [](CLI::App& app) -> Runner {
                         auto o = std::make_shared<CacheOptions>();
                         auto e = std::make_shared<CacheEnumFlags>();
+                        auto motionFile = std::make_shared<std::string>();
                         addCacheFlags(app, *o, *e);
-                        return [o, e]() {
+                        app.add_option("--motion", *motionFile,
+                                       "JSON file with {\"path\": {\"keys\": [...]}, \"spine\": {\"keys\": [...]}}: "
+                                       "keyframed rigid path and spine control applied to the funnel");
+                        return [o, e, motionFile]() {
                             applyEnumFlags(*o, *e);
+                            if (!motionFile->empty()) {
+                                nlohmann::json j;
+                                try {
+                                    j = nlohmann::json::parse(readTextFile(*motionFile));
+                                } catch (const nlohmann::json::exception& ex) {
+                                    throw InputError(*motionFile + ": not valid JSON: " + ex.what());
+                                }
+                                o->motion = motionFromJson(j, *motionFile + ": ");
+                            }
                             const std::vector<CacheFrameStats> stats = writeCache(*o);
                             size_t voxels = 0;
                             uintmax_t bytes = 0;

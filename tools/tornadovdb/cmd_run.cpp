@@ -20,7 +20,9 @@ void addRunCommand(CLI::App& root) {
                         auto a = std::make_shared<Args>();
                         app.add_option("scene", a->scene, "scene file (JSON)")->required();
                         app.add_option("--out,-o", a->out, "output folder (overrides the scene's \"output\")");
-                        app.add_option("--frames", a->frames, frameSpecHelp() + " (overrides footage.frames)");
+                        app.add_option("--frames", a->frames,
+                                       "output frames of the per-frame stages (cache, render, preview), e.g. a farm "
+                                       "chunk 31-40; the analysis stages always cover the scene's footage.frames");
                         app.add_flag("--force", a->force, "redo every stage even when its outputs are up to date");
                         return [a]() {
                             Scene scene = loadScene(a->scene);
@@ -28,9 +30,9 @@ void addRunCommand(CLI::App& root) {
                                 scene.outputDir = a->out;
                                 if (scene.synthetic) scene.footagePath = a->out + "/footage/clip.mp4";
                             }
-                            if (!a->frames.empty()) scene.footage.frames = a->frames;
                             RunOptions options;
                             options.force = a->force;
+                            options.frames = a->frames;
                             const RunSummary s = runScene(scene, options);
                             for (const auto& st : s.stages)
                                 logInfo("stage " + st.name + (st.skipped ? ": up to date, skipped" : ": done") + " (" +
@@ -40,6 +42,8 @@ void addRunCommand(CLI::App& root) {
                             std::printf("fit:         %s\n", s.fitJson.c_str());
                             std::printf("overlays:    %s/overlay.####.png (parameters: %s/params.png)\n",
                                         s.overlays.c_str(), s.overlays.c_str());
+                            if (s.motionFit != s.fitJson) std::printf("extended:    %s\n", s.motionFit.c_str());
+                            if (!s.cachePattern.empty()) std::printf("vdb cache:   %s\n", s.cachePattern.c_str());
                             return 0;
                         };
                     });

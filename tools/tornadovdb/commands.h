@@ -26,8 +26,15 @@ void registerCommand(CLI::App& root, const std::string& name, const std::string&
 Runner& selectedRunner();
 
 void addSynthCommand(CLI::App& root);
+void addRunCommand(CLI::App& root);
 void addSegmentCommand(CLI::App& root);
 void addFitCommand(CLI::App& root);
+void addShapeCommand(CLI::App& root);
+void addExtendCommand(CLI::App& root);
+void addCacheCommand(CLI::App& root);
+void addRenderCommand(CLI::App& root);
+void addPreviewCommand(CLI::App& root);
+void addCompareCommand(CLI::App& root);
 
 /// Adds --frames and --width (the clip's frame selection and working width).
 void addFootageFlags(CLI::App& app, ::tornado::FootageOptions& options);

@@ -42,9 +42,16 @@ int main(int argc, char** argv) {
     app.footer("Exit codes: 0 success, 2 usage, 3 bad input, 4 output not writable, "
                "5 refused (budget), 70 internal error.");
 
+    cli::addRunCommand(app);
     cli::addSynthCommand(app);
     cli::addSegmentCommand(app);
     cli::addFitCommand(app);
+    cli::addShapeCommand(app);
+    cli::addExtendCommand(app);
+    cli::addCacheCommand(app);
+    cli::addRenderCommand(app);
+    cli::addPreviewCommand(app);
+    cli::addCompareCommand(app);
 
     std::string command = "tornadovdb";
     try {

@@ -14,6 +14,9 @@ namespace tornado {
 /// Run-time switches that are not part of the scene.
 struct RunOptions {
     bool force = false;  ///< redo stages even when their stamp matches
+    /// Output frames of the per-frame stages (cache, render, preview), e.g. a farm chunk
+    /// "31-40"; "" = all. The analysis stages (segment, fit, extend) always cover the clip.
+    std::string frames;
 };
 
 /// What a run did and where its outputs are.
@@ -25,6 +28,8 @@ struct RunSummary {
     };
     std::vector<Stage> stages;
     std::string footage, silhouettes, fitJson, overlays;
+    std::string motionFit;              ///< fit.json, or extend/long.json when extended
+    std::string cacheDir, cachePattern; ///< VDB frames
 };
 
 /// Folder of a stage under the output folder ("footage", "segment", "fit", ...).

@@ -12,7 +12,9 @@
 #include "tornado/fit/fitter.h"
 #include "tornado/footage/footage.h"
 #include "tornado/segment/segmenter.h"
+#include "tornado/motion/video_texture.h"
 #include "tornado/synth/synth_clip.h"
+#include "tornado/vdb/cache_options.h"
 
 namespace tornado {
 
@@ -28,6 +30,13 @@ struct Scene {
     FootageOptions footage;
     SegmentOptions segment;
     FitOptions fit;
+    /// Video-texture extension of the fitted sequence (0 frames = off, use the fit as is).
+    int extendFrames = 0;
+    ExtendOptions extend;
+    /// Shape scale, motion controls, density, wind and the VDB cache settings (fitPath/outDir
+    /// are filled by the pipeline).
+    CacheOptions cache;
+    bool cacheEnabled = true;
 
     /// The effective scene (defaults filled in, paths resolved) as JSON, loadable again.
     nlohmann::json toJson() const;

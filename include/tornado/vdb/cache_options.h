@@ -9,6 +9,7 @@
 
 #include "tornado/fields/density_field.h"
 #include "tornado/fields/wind_model.h"
+#include "tornado/motion/motion.h"
 #include "tornado/shape/funnel_shape.h"
 
 namespace tornado {
@@ -34,6 +35,7 @@ struct CacheOptions {
     DensityParams density;                ///< fBm hypertexture, layers, skirt, swirl, seed
     WindModel wind;                       ///< vortex model for `vel` and the swirl
     ShapeOptions shape;                   ///< pixels -> metres (funnel height 400 m by default)
+    Motion motion;                        ///< rigid path + spine control applied to every frame's shape
 
     UpAxis up = UpAxis::Y;
     Precision precision = Precision::Half;

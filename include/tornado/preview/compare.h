@@ -1,0 +1,72 @@
+#pragma once
+/// \file compare.h
+/// `tornadovdb compare`: the preview-vs-render check users run before committing to a full
+/// render. For chosen frames: RMSE, PSNR, SSIM, IoU of the alpha masks and each image's render
+/// time (EXR metadata); side-by-side and difference images; the paper's Fig. 6 contact sheet;
+/// a summary in Markdown and JSON. With footage + silhouettes, also the IoU of each image's alpha
+/// against the input silhouette (how well the 3D result reprojects onto the video).
+/// Every input is read and checked before the first output is written; outputs are atomic.
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "tornado/core/image.h"
+
+namespace tornado::preview {
+
+/// A rendered frame read back from an EXR written by `render` or `preview`.
+struct RenderedFrame {
+    std::string path;
+    ImageF rgb;                 ///< linear beauty RGB
+    ImageF alpha;               ///< volume.A when present (the tornado's own opacity), else A, else 1
+    std::string alphaChannel;   ///< which channel `alpha` came from
+    double renderSeconds = -1;  ///< tornado:renderSeconds (-1 when absent)
+    std::string mode;           ///< tornado:volumeMode ("" when absent)
+    std::vector<float> worldToCamera;  ///< 16 values, empty when absent
+};
+
+/// Reads `path` as the EXR of `frame` (frame only names it in messages). Throws InputError
+/// naming the file and frame when it is missing, unreadable or has no R, G, B channels.
+RenderedFrame readRenderedFrame(const std::string& path, int frame);
+
+/// A comparison request.
+struct CompareJob {
+    std::string preview;      ///< EXR pattern of the preview ("p/tornado.####.exr")
+    std::string render;       ///< EXR pattern of the volume render
+    std::string frames;       ///< frame spec ("1,12,24"); required
+    std::string out;          ///< output folder
+    std::string footage;      ///< optional clip (input-frame row)
+    std::string silhouettes;  ///< optional folder of silhouette.####.png
+    std::string fit;          ///< optional fit.json (fitted-model row)
+    float alphaThreshold = 0.5f;  ///< alpha > this is "inside" for the IoUs
+    int panelWidth = 240;     ///< contact-sheet panel width (pixels)
+};
+
+/// The figures of one frame.
+struct FrameComparison {
+    int frame = 0;
+    int width = 0, height = 0;
+    double rmse = 0, psnr = 0, ssim = 0, alphaIoU = 0;
+    double previewSeconds = -1, renderSeconds = -1;  ///< -1 = not in the EXR header
+    double previewSilhouetteIoU = -1, renderSilhouetteIoU = -1;  ///< -1 = no silhouette
+    bool camerasMatch = true;  ///< worldToCamera of both headers agree (or one is absent)
+    std::string sideBySide, difference;  ///< files written
+};
+
+/// What runCompare wrote.
+struct CompareReport {
+    std::vector<FrameComparison> frames;
+    std::string contactSheet, summaryMarkdown, summaryJson;
+};
+
+/// Runs the comparison. Throws UsageError for a bad request, InputError (file, frame, found vs
+/// expected) for missing frames or images of different sizes, OutputError when DIR is not writable.
+CompareReport runCompare(const CompareJob& job);
+
+/// The summary as JSON ("format": "tornadovdb-compare", "version": 1) and as a Markdown table.
+nlohmann::json compareJson(const CompareJob& job, const CompareReport& report);
+std::string compareMarkdown(const CompareJob& job, const CompareReport& report);
+
+}  // namespace tornado::preview

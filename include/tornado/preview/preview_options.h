@@ -1,0 +1,101 @@
+#pragma once
+/// \file preview_options.h
+/// Settings of the sprite preview (the paper's own renderer): particles on the funnel's surface
+/// layers, fBm puff sprites, colour from the footage. One plain struct a scene parser can fill;
+/// validate() reports every bad value at once. Camera, sun, sky and ground are the volume
+/// renderer's own option structs, so a preview and a render of the same scene share them.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "tornado/fields/density_field.h"
+#include "tornado/fields/wind_model.h"
+#include "tornado/render/render_options.h"
+#include "tornado/shape/funnel_shape.h"
+
+namespace tornado::preview {
+
+/// What a particle layer covers.
+enum class LayerKind {
+    Shell,  ///< the funnel's wall: radius rf (1 + offsetRadii) at every height
+    Skirt   ///< the dust skirt at the ground, as the density field's: a squat cone of radius
+            ///< skirtRadiusScale rf(bottom) (1 - 0.4 s) over the lowest skirtHeightFraction of the
+            ///< funnel (s = 0..1 up the skirt), opacity weighted by (1 - s)^2
+};
+
+/// One particle layer (rf = the funnel radius at the particle's height).
+struct ParticleLayer {
+    LayerKind kind = LayerKind::Shell;
+    double offsetRadii = -0.1;  ///< surface offset from the funnel wall, fraction of rf (+ outward)
+    int count = 4000;           ///< particles on this layer (>= 0)
+    double opacity = 0.8;       ///< peak sprite opacity in (0, 1]
+    double sizeRadii = 0.4;     ///< sprite diameter as a fraction of the layer's radius (> 0)
+    double skirtRadiusScale = 1.8;     ///< Skirt: cone radius at the ground / rf(bottom) (> 0)
+    double skirtHeightFraction = 0.1;  ///< Skirt: cone height / funnel height, in (0, 1]
+};
+
+/// The particle system (all times in seconds, lengths in metres unless named otherwise).
+struct ParticleOptions {
+    std::vector<ParticleLayer> layers = defaultLayers();
+    double riseMetersPerSecond = 8;   ///< upward speed along the surface (u); respawn at the base at the top
+    double swirlScale = 1;            ///< multiplier on the wind's angular speed (>= 0)
+    double spinUpSeconds = 0.75;      ///< time constant of the acceleration along v toward the swirl (> 0)
+    double radialJitterRadii = 0.03;  ///< +- random radial offset from the layer surface, fraction of rf (>= 0)
+    double minSpriteMeters = 4;       ///< lower bound of a sprite's diameter (> 0)
+    double scaleWobble = 0.25;        ///< relative amplitude of the sprite size's variation in time, [0, 1)
+    double spinRadiansPerSecond = 0.6;///< maximum sprite rotation rate (either sense)
+    uint64_t seed = 1;
+
+    /// Layers matching DensityParams' defaults: the wall, a wispy outer sheath and the dust skirt.
+    static std::vector<ParticleLayer> defaultLayers();
+};
+
+/// The sprite atlas: a few fBm hypertexture puffs ray-marched once.
+struct SpriteOptions {
+    int count = 8;              ///< distinct sprites (1..64)
+    int resolution = 64;        ///< pixels per sprite side (8..512)
+    FbmParams fbm{4, 2.02, 0.5};///< puff noise
+    double displacement = 0.45; ///< fBm displacement of the puff's soft sphere, fraction of its radius
+    double featureRadii = 0.6;  ///< first-octave feature size, fraction of the puff radius (> 0)
+    double density = 6;         ///< extinction at the puff centre, per puff radius (> 0)
+    uint64_t seed = 7;
+};
+
+/// How particles are coloured.
+struct ColourOptions {
+    std::string footagePath;                  ///< clip to sample ("" = constant colour)
+    render::Vec3f albedo{0.78f, 0.76f, 0.72f};///< dust albedo used with lighting when there is no footage
+    double footageGain = 1;                   ///< multiplier on footage texels (linear), > 0
+    double wrap = 0.6;                        ///< wrap-lighting softness of the sun's cosine on the layer normal, [0, 1]
+    double g = 0.35;                          ///< Henyey-Greenstein asymmetry of the dust (as the renderer's medium)
+    double multiScatter = 2;                  ///< multiplier on single scattering for the light scattered more than once (>= 1)
+    double ambientOcclusion = 0.15;           ///< fraction of the sky's light reaching the dust (the funnel shades itself), [0, 1]
+};
+
+/// The whole `tornadovdb preview` request.
+struct PreviewOptions {
+    std::string fitPath;                  ///< fit.json (required)
+    std::string out;                      ///< EXR path or '#' pattern ("preview/tornado.####.exr")
+    std::string frames = "all";           ///< frame spec in the fit's frame numbers
+    int width = 960, height = 540;        ///< pixels
+    int tileSize = 32;                    ///< compositing bin size in pixels (8..256)
+    render::CameraOptions camera;         ///< as the renderer (auto-framed on the first frame's bounds)
+    render::SunOptions sun;
+    render::SkyOptions sky;
+    render::GroundOptions ground;
+    render::AovOptions aovs;              ///< depth/layers/png/compression as the renderer writes them
+    ShapeOptions shape;                   ///< pixels -> metres (as `cache`)
+    DensityParams density;                ///< as `cache`: its bounds auto-frame the camera like the VDB's would
+    WindModel wind;                       ///< swirl direction and angular speed
+    ParticleOptions particles;
+    SpriteOptions sprites;
+    ColourOptions colour;
+
+    /// Every problem found (empty when valid), each naming the option, the value and the range.
+    std::vector<std::string> validate() const;
+    /// Throws UsageError listing every validate() problem (no-op when valid).
+    void check() const;
+};
+
+}  // namespace tornado::preview

@@ -1,0 +1,71 @@
+#pragma once
+/// \file preview_sequence.h
+/// `tornadovdb preview`: fit.json (+ optional footage) -> sprite-preview EXR frames, written with
+/// the renderer's EXR writer and frame naming. The particles are simulated from the fit's first
+/// frame, so frame f's image is a pure function of the options, the fit and f (not of --frames).
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tornado/fit/fit_io.h"
+#include "tornado/preview/sprite_renderer.h"
+
+namespace tornado {
+class Footage;
+}
+
+namespace tornado::preview {
+
+/// The preview of one fitted sequence, rendered frame by frame in increasing order.
+class PreviewSequence {
+public:
+    /// Checks the options (UsageError), builds the atlas, the camera (auto-framed on the first
+    /// selected frame's density bounds, as `render` frames the first VDB) and the particles at the
+    /// fit's first frame. Opens options.colour.footagePath when set (InputError when unreadable).
+    PreviewSequence(const PreviewOptions& options, FitSequence seq);
+    ~PreviewSequence();
+    PreviewSequence(const PreviewSequence&) = delete;
+    PreviewSequence& operator=(const PreviewSequence&) = delete;
+
+    /// Frames selected by options.frames, ascending (fit frame numbers).
+    const std::vector<int>& frames() const { return frames_; }
+    /// Advances the particles to `frame` (a fit frame, not earlier than the last one rendered)
+    /// and renders it. Throws InputError for a frame not in the fit, UsageError for going back.
+    render::Framebuffer render(int frame, PreviewStats* stats = nullptr);
+
+    const render::Camera& camera() const { return *camera_; }
+    const ParticleSystem& particles() const { return *particles_; }
+    const FunnelShape& shape(int frame) const;
+    double metersPerPixel() const { return shapeOptions_.metersPerPixel; }
+    const FitSequence& fit() const { return seq_; }
+
+private:
+    size_t indexOf(int frame) const;
+    FootageView footageView(size_t index, ImageF& linear);
+    PreviewOptions o_;
+    FitSequence seq_;
+    ShapeOptions shapeOptions_;
+    std::vector<FunnelShape> shapes_;  // one per fit frame
+    std::vector<int> frames_;
+    std::unique_ptr<SpriteAtlas> atlas_;
+    std::unique_ptr<render::Camera> camera_;
+    std::unique_ptr<ParticleSystem> particles_;
+    std::unique_ptr<SpriteRenderer> renderer_;
+    std::unique_ptr<Footage> footage_;
+    size_t current_ = 0;  // fit frame index the particles are at
+};
+
+/// What runPreview wrote.
+struct PreviewReport {
+    std::vector<std::string> outputs;
+    double seconds = 0;          ///< wall time of the whole job
+    double renderSeconds = 0;    ///< time in SpriteRenderer::render, summed
+    std::vector<double> frameSeconds;
+};
+
+/// Runs `tornadovdb preview`: validates, reads fit.json, renders every selected frame and writes
+/// it (EXR through render::writeFrameExr, optional PNG), one progress line per frame.
+PreviewReport runPreview(const PreviewOptions& options);
+
+}  // namespace tornado::preview

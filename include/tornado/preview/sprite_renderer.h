@@ -1,0 +1,73 @@
+#pragma once
+/// \file sprite_renderer.h
+/// Draws one preview frame: the renderer's sky and ground (same camera, sun, sky and ground
+/// options; the funnel's shadow on the ground by a short march through its shell), then the
+/// particles as camera-facing sprites sorted back to front and composited with premultiplied
+/// alpha. Screen bins of tileSize pixels are composited in parallel (TBB); every bin draws its
+/// particles in the global depth order, so the image is bit-identical for any thread count.
+
+#include <memory>
+#include <vector>
+
+#include "tornado/core/image.h"
+#include "tornado/preview/particle_system.h"
+#include "tornado/preview/sprite_atlas.h"
+#include "tornado/render/camera.h"
+#include "tornado/render/renderer.h"
+
+namespace tornado::preview {
+
+/// The footage frame matched to the fit: world point -> fit image pixel (the fit's frontal,
+/// orthographic view: x = X / mpp + width / 2, y = bottomRow - Y / mpp), scaled to the image.
+struct FootageView {
+    const ImageF* image = nullptr;  ///< linear RGB of the frame (null = no footage)
+    double metersPerPixel = 1;      ///< the sequence's scale
+    double fitWidth = 0;            ///< fit image width (pixels)
+    double bottomRow = 0;           ///< the frame's funnel bottom row (FunnelParams::y)
+    double scaleX = 1, scaleY = 1;  ///< image pixels per fit pixel
+    /// Linear RGB of the footage at world point p (bilinear, clamped to the image).
+    render::Vec3f colourAt(const Vec3& p) const;
+};
+
+/// Timings of one preview frame (seconds).
+struct PreviewStats {
+    double backgroundSeconds = 0, particleSeconds = 0, compositeSeconds = 0;
+    double totalSeconds = 0;
+    size_t particles = 0;   ///< particles drawn (on screen)
+};
+
+/// Renders preview frames for fixed options, atlas and camera.
+class SpriteRenderer {
+public:
+    /// Keeps references to `options`, `atlas` and `camera`, which must outlive it. Traces the
+    /// camera's rays once: sky radiance, ground albedo, ground points and depths do not change
+    /// from frame to frame (only the funnel's shadow does).
+    SpriteRenderer(const PreviewOptions& options, const SpriteAtlas& atlas, const render::Camera& camera);
+    ~SpriteRenderer();
+    /// One frame of `particles` (on `shape`). Layers as the volume renderer's: beauty, volume (the
+    /// sprites, premultiplied, A = their opacity), ground (times the sprites' transmittance),
+    /// debris (black), Z (nearest sprite above 0.3 opacity, else the ground).
+    render::Framebuffer render(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
+                               const FootageView& footage, PreviewStats* stats = nullptr) const;
+
+private:
+    struct Splat;
+    struct Backdrop;
+    struct Tile;
+    void drawSplat(Tile& tile, const Splat& s) const;
+    void background(render::Framebuffer& fb, const FunnelShape& shape) const;
+    std::vector<Splat> splats(const std::vector<ParticleInstance>& particles, const FootageView& footage) const;
+    void composite(render::Framebuffer& fb, const std::vector<Splat>& splats) const;
+    const PreviewOptions& o_;
+    const SpriteAtlas& atlas_;
+    const render::Camera& camera_;
+    std::unique_ptr<Backdrop> backdrop_;
+};
+
+/// The renderer's sky radiance for view direction `dir` (unit): zenith/horizon gradient above,
+/// 0.6 horizon below. (A copy of the integrator's private rule until it is shared.)
+render::Vec3f skyRadiance(const render::SkyOptions& sky, const render::Vec3f& dir);
+/// The renderer's ground albedo at world point p (solid, checker or fields).
+render::Vec3f groundAlbedo(const render::GroundOptions& ground, const render::Vec3f& p);
+
+}  // namespace tornado::preview

@@ -1,0 +1,29 @@
+#pragma once
+/// \file exr_output.h
+/// Writes a rendered frame: one single-part EXR with half R,G,B,A, float Z and half layers
+/// volume.{R,G,B,A}, ground.{R,G,B}, debris.{R,G,B}; standard worldToCamera / worldToNDC and
+/// tornado:* provenance attributes; written atomically. Optional sRGB PNG of the beauty.
+
+#include <string>
+
+#include "tornado/render/camera.h"
+#include "tornado/render/renderer.h"
+
+namespace tornado::render {
+
+/// Provenance stored in the EXR header.
+struct FrameMetadata {
+    int frame = 1;
+    int samples = 1;
+    uint64_t seed = 0;
+    double renderSeconds = 0;
+    std::string sourceCache, gridName, mode;
+};
+
+/// Writes `fb` to `path` (temporary name, renamed when complete). Throws OutputError.
+void writeFrameExr(const std::string& path, const Framebuffer& fb, const Camera& camera,
+                   const FrameMetadata& meta, const AovOptions& aovs);
+/// Writes the beauty (sRGB-encoded, alpha dropped) as an 8-bit PNG, atomically.
+void writeFramePng(const std::string& path, const Framebuffer& fb);
+
+}  // namespace tornado::render

@@ -1,0 +1,137 @@
+#pragma once
+/// \file render_options.h
+/// Everything a render needs besides the VDB frames: camera, lights, ground, debris, sampling and
+/// output. Filled by the CLI now and by the scene parser later; `validate()` reports every
+/// problem at once.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "tornado/render/render_math.h"
+
+namespace tornado::render {
+
+/// Camera projection.
+enum class Projection { Perspective, Orthographic };
+
+/// Camera. With `autoFrame` the position/look-at are chosen to frame the volume from the front
+/// (+Z looking toward -Z), as vdb_render does when given no camera.
+struct CameraOptions {
+    Projection projection = Projection::Perspective;
+    bool autoFrame = true;          ///< ignore position/lookAt and frame the volume's bounds
+    Vec3 position{0, 0, 10};        ///< metres
+    Vec3 lookAt{0, 0, 0};           ///< metres
+    Vec3 up{0, 1, 0};
+    double fovDegrees = 40;         ///< horizontal field of view (perspective), as vdb_render -fov
+    double focalLengthMm = 0;       ///< > 0 overrides fovDegrees, with filmWidthMm
+    double filmWidthMm = 36;        ///< film back width for focalLengthMm
+    double orthoWidthMeters = 0;    ///< orthographic frame width (0 = auto from the bounds)
+};
+
+/// The sun: a directional light.
+struct SunOptions {
+    Vec3 direction{0.3, 0.3, 0};    ///< toward the sun (normalised on use), vdb_render's default
+    Vec3f color{1.f, 0.96f, 0.9f};  ///< linear RGB
+    float intensity = 3.f;          ///< irradiance scale (W/m^2-like units) on a surface facing the sun
+};
+
+/// Sky: a uniform-radiance dome used as ambient light and as the background.
+struct SkyOptions {
+    Vec3f zenith{0.25f, 0.32f, 0.42f};   ///< radiance straight up (linear RGB)
+    Vec3f horizon{0.55f, 0.58f, 0.62f};  ///< radiance at the horizon (background gradient)
+    float ambient = 1.f;                 ///< scale of the sky's ambient light on volume and ground
+    bool visible = true;                 ///< draw the sky behind everything (else transparent)
+};
+
+/// Ground texture kinds.
+enum class GroundTexture { Solid, Checker, Fields };
+
+/// A horizontal ground plane at heightMeters that receives shadows.
+struct GroundOptions {
+    bool enabled = true;
+    double heightMeters = 0;
+    GroundTexture texture = GroundTexture::Fields;
+    Vec3f color{0.32f, 0.30f, 0.22f};    ///< albedo
+    Vec3f color2{0.22f, 0.26f, 0.15f};   ///< second albedo for checker/fields
+    double tileMeters = 40;              ///< checker/fields feature size
+};
+
+/// Debris particles carried by the wind.
+struct DebrisOptions {
+    int count = 0;                       ///< particles (0 = no debris)
+    std::vector<std::string> objFiles;   ///< extra meshes (OBJ); built-ins are board, shingle, chunk
+    double sizeMeters = 1.5;             ///< typical longest dimension
+    double spawnRadiusMeters = 0;        ///< start radius around the ground contact (0 = auto)
+    double dragSeconds = 0.6;            ///< aerodynamic response time (drag toward the air velocity)
+    double fps = 24;                     ///< frame rate of the sequence
+    int substeps = 8;                    ///< integration steps per frame
+    double preRollSeconds = 3;           ///< simulated before the first rendered frame, in its wind
+    double emitSeconds = 2.5;            ///< particles are released over this time from the pre-roll start
+};
+
+/// How the volume is integrated.
+enum class VolumeMode {
+    March,      ///< jittered ray marching (fast default, slightly biased)
+    Reference   ///< unbiased: ratio tracking with per-brick majorants (slow; for references)
+};
+/// How light transmittance to the sun is found (March mode).
+enum class ShadowMode { Cache, Ray };
+
+/// The participating medium, per metre times density (independent of the voxel size).
+struct MediumOptions {
+    std::string gridName;                ///< float grid; "" = `density` if present, else the first float grid
+    std::string velocityGridName = "vel";
+    Vec3f sigmaS{1.2f, 1.15f, 1.1f};     ///< scattering coefficient (1/m) at density 1
+    Vec3f sigmaA{0.25f, 0.28f, 0.32f};   ///< absorption coefficient (1/m) at density 1
+    float densityScale = 1.f;
+    float g = 0.35f;                     ///< Henyey-Greenstein asymmetry (dust scatters forward)
+    int multiScatterOctaves = 3;         ///< 1 = single scattering; Wrenninge's octave approximation
+    float stepVoxels = 0.5f;             ///< primary march step in voxels
+    float shadowStepVoxels = 1.5f;       ///< shadow-ray step in voxels (ShadowMode::Ray)
+    float cacheVoxels = 1.f;             ///< transmittance-cache cell size in voxels
+    float transmittanceCutoff = 1e-3f;   ///< stop marching below this transmittance
+    VolumeMode mode = VolumeMode::March;
+    ShadowMode shadow = ShadowMode::Cache;
+};
+
+/// Output layers besides the beauty RGBA.
+struct AovOptions {
+    bool depth = true;      ///< Z (float, camera-space depth in metres)
+    bool layers = true;     ///< volume.*, ground.*, debris.* (half)
+    bool png = false;       ///< also write an sRGB PNG of the beauty beside the EXR
+    std::string compression = "zip";
+};
+
+/// All render settings.
+struct RenderOptions {
+    int width = 960, height = 540;
+    int samples = 4;                     ///< samples per pixel
+    uint64_t seed = 1;
+    int tileSize = 16;                   ///< 16 or 32
+    double memoryBudgetBytes = 8.0e9;    ///< refuse renders whose buffers exceed this
+    CameraOptions camera;
+    SunOptions sun;
+    SkyOptions sky;
+    GroundOptions ground;
+    DebrisOptions debris;
+    MediumOptions medium;
+    AovOptions aovs;
+
+    /// Every problem found (empty when valid); each names the option, the value and the range.
+    std::vector<std::string> validate() const;
+    /// Bytes the film, output buffers and transmittance cache will need.
+    double estimateBytes() const;
+    /// Throws UsageError listing all validate() problems, then ResourceError when estimateBytes()
+    /// exceeds memoryBudgetBytes (the message carries the estimate).
+    void check() const;
+};
+
+/// Parses "WxH"; throws UsageError.
+void parseResolution(const std::string& text, int& width, int& height);
+/// Parses "x,y,z"; throws UsageError naming `what`.
+Vec3 parseVec3(const std::string& text, const std::string& what);
+/// Parses "solid", "checker", "fields"; throws UsageError listing the valid names.
+GroundTexture parseGroundTexture(const std::string& name);
+
+}  // namespace tornado::render

@@ -1,0 +1,35 @@
+#pragma once
+/// \file render_sequence.h
+/// `tornadovdb render`: VDB frames -> EXR frames. Checks every option and every input frame
+/// before rendering the first one.
+
+#include <string>
+#include <vector>
+
+#include "tornado/render/render_options.h"
+
+namespace tornado::render {
+
+/// A render request.
+struct RenderJob {
+    std::string vdb;       ///< one file, or a pattern with a '#' run for the frame ("cache/t.####.vdb")
+    std::string frames;    ///< frame spec (with a pattern); "" = every frame found
+    int frame = 0;         ///< frame number of a single file (0 = digits before its extension, else 1)
+    std::string out;       ///< EXR path or pattern ("render/t.####.exr")
+    RenderOptions options;
+};
+
+/// What was written.
+struct RenderReport {
+    std::vector<std::string> outputs;
+    double seconds = 0;            ///< wall time of the whole job
+    double renderSeconds = 0;      ///< time in renderFrame (caches + pixels), summed
+};
+
+/// Replaces the first run of '#' in `pattern` with `frame` zero-padded to the run's length.
+std::string expandFramePattern(const std::string& pattern, int frame);
+/// Runs the job. Throws UsageError / ResourceError for bad options, InputError naming the frame
+/// and file for missing or bad VDBs, OutputError when outputs cannot be written.
+RenderReport renderSequence(const RenderJob& job);
+
+}  // namespace tornado::render

@@ -1,0 +1,55 @@
+#pragma once
+/// \file renderer.h
+/// Renders one frame: single-scattering volume (march or unbiased tracking) with a sun and sky,
+/// clipped against Embree surfaces (ground, debris) that the volume shadows. TBB over square
+/// tiles; every random number is a pure function of (seed, frame, pixel, sample, dimension), so
+/// the image is bit-identical for any thread count.
+
+#include <vector>
+
+#include "tornado/render/camera.h"
+#include "tornado/render/density_field.h"
+#include "tornado/render/geometry.h"
+
+namespace tornado::render {
+
+/// The rendered layers of one frame, float, row 0 at the top.
+struct Framebuffer {
+    int width = 0, height = 0;
+    std::vector<float> beauty;   ///< RGBA: volume + surfaces + sky seen through the volume
+    std::vector<float> volume;   ///< RGBA: in-scattered radiance, A = volume opacity
+    std::vector<float> ground;   ///< RGB: ground radiance times the volume's transmittance
+    std::vector<float> debris;   ///< RGB: debris radiance times the volume's transmittance
+    std::vector<float> depth;    ///< Z: camera depth (m) of the nearest surface or the point where
+                                 ///< the volume's opacity passes 0.5; +inf when none
+    Framebuffer() = default;
+    Framebuffer(int w, int h);
+    float* px(std::vector<float>& layer, int channels, int x, int y) {
+        return layer.data() + (size_t(y) * size_t(width) + size_t(x)) * size_t(channels);
+    }
+};
+
+/// What a frame contains.
+struct FrameScene {
+    int frame = 1;
+    DensityField density;                  ///< may be empty
+    const GeometryScene* geometry = nullptr;  ///< may be null (no ground, no debris)
+};
+
+/// Timings of one frame (seconds).
+struct RenderStats {
+    double cacheSeconds = 0, renderSeconds = 0;
+    size_t cacheNodes = 0;
+};
+
+/// Renders `scene` through `camera` with `options` (validated by the caller).
+Framebuffer renderFrame(const FrameScene& scene, const Camera& camera, const RenderOptions& options,
+                        RenderStats* stats = nullptr);
+
+/// Transmittance exp(-integral sigma_t) along `ray` over [t0, t1] (m), by the same march the
+/// renderer uses (`reference` = false: midpoint steps of options.medium.stepVoxels) or by
+/// ratio tracking averaged over `samples` estimates (`reference` = true). For tests.
+Vec3f volumeTransmittance(const DensityField& field, const RenderOptions& options, const Ray& ray,
+                          float t0, float t1, bool reference, int samples = 1);
+
+}  // namespace tornado::render

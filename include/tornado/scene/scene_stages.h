@@ -1,0 +1,23 @@
+#pragma once
+/// \file scene_stages.h
+/// Readers of the scene sections that configure the stages after the fit (extend, shape, motion,
+/// density, wind, cache), and their effective JSON. Used by scene.cpp; keys are snake_case.
+
+#include <nlohmann/json.hpp>
+
+#include "tornado/scene/json_fields.h"
+#include "tornado/scene/scene.h"
+
+namespace tornado {
+
+void readShapeSection(JsonFields f, ShapeOptions& o);
+void readDensitySection(JsonFields f, const nlohmann::json* root, JsonDiagnostics& diag, DensityParams& o);
+void readWindSection(JsonFields f, WindModel& o);
+void readCacheSection(JsonFields f, CacheOptions& o, bool& enabled);
+void readExtendSection(JsonFields f, int& frames, ExtendOptions& o);
+/// Reads `root["motion"]` through the motion module's parser; its errors join the diagnostics.
+void readMotionSection(const nlohmann::json* root, const std::string& file, JsonDiagnostics& diag, Motion& m);
+/// The effective values of those sections, in the same keys.
+nlohmann::json stagesToJson(const Scene& s);
+
+}  // namespace tornado

@@ -1,0 +1,342 @@
+#include "tornado/preview/compare.h"
+
+#include <OpenImageIO/imageio.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <regex>
+
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/error.h"
+#include "tornado/core/frame_range.h"
+#include "tornado/core/image_io.h"
+#include "tornado/core/log.h"
+#include "tornado/core/raster.h"
+#include "tornado/fit/fit_io.h"
+#include "tornado/footage/footage.h"
+#include "tornado/preview/contact_sheet.h"
+#include "tornado/preview/image_metrics.h"
+#include "tornado/render/render_sequence.h"
+
+namespace tornado::preview {
+namespace fs = std::filesystem;
+
+namespace {
+
+std::string sizeText(const ImageF& i) { return std::to_string(i.width()) + "x" + std::to_string(i.height()); }
+
+/// "found frames 1-24 (24 files)" for a '#' pattern, or "no file matches".
+std::string framesFound(const std::string& pattern) {
+    const fs::path p(pattern);
+    const std::string name = p.filename().string();
+    const size_t a = name.find('#'), b = name.find_last_of('#');
+    if (a == std::string::npos) return "";
+    const auto quote = [](const std::string& s) { return std::regex_replace(s, std::regex(R"([.^$|()\[\]{}*+?\\])"), R"(\$&)"); };
+    const std::regex re(quote(name.substr(0, a)) + "(\\d+)" + quote(name.substr(b + 1)));
+    int lo = 0, hi = -1, n = 0;
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(p.parent_path().empty() ? fs::path(".") : p.parent_path(), ec)) {
+        std::smatch m;
+        const std::string fn = e.path().filename().string();
+        if (!std::regex_match(fn, m, re)) continue;
+        const int f = std::stoi(m[1].str());
+        lo = n == 0 ? f : std::min(lo, f);
+        hi = n == 0 ? f : std::max(hi, f);
+        ++n;
+    }
+    if (n == 0) return " (no file matches '" + pattern + "')";
+    return " (found frames " + std::to_string(lo) + "-" + std::to_string(hi) + ", " + std::to_string(n) + " files)";
+}
+
+/// sRGB encoding of linear RGB for PNGs and panels.
+ImageF toDisplay(const ImageF& linear) {
+    ImageF d(linear.width(), linear.height(), 3);
+    for (size_t i = 0; i < d.data().size(); ++i) {
+        const float v = std::clamp(linear.data()[i], 0.f, 1.f);
+        d.data()[i] = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.f / 2.4f) - 0.055f;
+    }
+    return d;
+}
+
+/// |a - b| of display images, times 4, as grey (what a viewer sees differ).
+ImageF differenceImage(const ImageF& a, const ImageF& b) {
+    ImageF d(a.width(), a.height(), 3);
+    for (int y = 0; y < a.height(); ++y)
+        for (int x = 0; x < a.width(); ++x) {
+            float s = 0;
+            for (int c = 0; c < 3; ++c) s += std::fabs(a.at(x, y, c) - b.at(x, y, c));
+            const float v = std::min(1.f, 4.f * s / 3.f);
+            d.at(x, y, 0) = v;
+            d.at(x, y, 1) = v * 0.85f;
+            d.at(x, y, 2) = v * 0.6f;
+        }
+    return d;
+}
+
+/// Images side by side, each labelled.
+ImageF sideBySide(const std::vector<const ImageF*>& images, const std::vector<std::string>& labels) {
+    const int gap = 4, w = images[0]->width(), h = images[0]->height();
+    ImageF out(int(images.size()) * (w + gap) - gap, h, 3, 0.f);
+    for (size_t i = 0; i < images.size(); ++i) {
+        const int x0 = int(i) * (w + gap);
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x)
+                for (int c = 0; c < 3; ++c) out.at(x0 + x, y, c) = images[i]->at(x, y, c);
+        fillRect(out, x0, 0, x0 + textWidth(labels[i], 2) + 8, 22, {0, 0, 0}, 0.6f);
+        drawText(out, x0 + 4, 4, labels[i], {1, 1, 1}, 2);
+    }
+    return out;
+}
+
+/// Nearest-neighbour resample of a mask to w x h.
+Mask resampleMask(const Mask& m, int w, int h) {
+    Mask out(w, h, 1, 0);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+            out.at(x, y) = m.at(std::min(m.width() - 1, int((x + 0.5) * m.width() / w)),
+                                std::min(m.height() - 1, int((y + 0.5) * m.height() / h)));
+    return out;
+}
+
+/// IoU of an image's alpha against a silhouette of the same aspect (-1 and a warning otherwise).
+double silhouetteIoU(const ImageF& alpha, const Mask& silhouette, float threshold, int frame, const std::string& what) {
+    const double a = double(alpha.width()) / alpha.height(), s = double(silhouette.width()) / silhouette.height();
+    if (std::fabs(a / s - 1.0) > 0.01) {
+        logWarn("frame " + std::to_string(frame) + ": the " + what + " (" + sizeText(alpha) + ") and the silhouette (" +
+                std::to_string(silhouette.width()) + "x" + std::to_string(silhouette.height()) +
+                ") differ in aspect; render with the footage camera to measure the reprojection IoU");
+        return -1;
+    }
+    return maskIoU(resampleMask(alphaMask(alpha, threshold), silhouette.width(), silhouette.height()), silhouette);
+}
+
+/// Everything read for one frame before any output is written.
+struct FrameInputs {
+    int frame = 0;
+    RenderedFrame preview, render;
+    ImageF input;        // footage frame (display RGB), may be empty
+    Mask silhouette;     // may be empty
+    ImageF model;        // fitted-model raster (display RGB), may be empty
+};
+
+FrameInputs readInputs(const CompareJob& job, int f, Footage* footage, const FitSequence* fit) {
+    FrameInputs in;
+    in.frame = f;
+    const std::string p = render::expandFramePattern(job.preview, f), r = render::expandFramePattern(job.render, f);
+    if (!fs::exists(p))
+        throw InputError("frame " + std::to_string(f) + ": preview '" + p + "' does not exist" + framesFound(job.preview));
+    if (!fs::exists(r))
+        throw InputError("frame " + std::to_string(f) + ": render '" + r + "' does not exist" + framesFound(job.render));
+    in.preview = readRenderedFrame(p, f);
+    in.render = readRenderedFrame(r, f);
+    if (in.preview.rgb.width() != in.render.rgb.width() || in.preview.rgb.height() != in.render.rgb.height())
+        throw InputError("frame " + std::to_string(f) + ": '" + r + "' is " + sizeText(in.render.rgb) + " but '" + p +
+                         "' is " + sizeText(in.preview.rgb) + " (expected the same size: render both at one --res)");
+    if (footage) in.input = footage->read(f);
+    if (!job.silhouettes.empty()) {
+        const std::string s = framePath(job.silhouettes, "silhouette", f, "png");
+        if (!fs::exists(s)) throw InputError("frame " + std::to_string(f) + ": silhouette '" + s + "' does not exist");
+        in.silhouette = readMask(s);
+    }
+    if (fit) {
+        const auto it = std::find_if(fit->frames.begin(), fit->frames.end(), [f](const FitFrame& x) { return x.frame == f; });
+        if (it == fit->frames.end())
+            throw InputError("frame " + std::to_string(f) + " is not in the fit '" + job.fit + "' (it has frames " +
+                             std::to_string(fit->frames.front().frame) + "-" + std::to_string(fit->frames.back().frame) + ")");
+        in.model = maskToRGB(rasterizeModel(it->params, fit->imageWidth, fit->imageHeight));
+    }
+    return in;
+}
+
+FrameComparison measure(const CompareJob& job, const FrameInputs& in) {
+    FrameComparison c;
+    c.frame = in.frame;
+    c.width = in.preview.rgb.width();
+    c.height = in.preview.rgb.height();
+    c.rmse = rmse(in.preview.rgb, in.render.rgb);
+    c.psnr = psnr(c.rmse);
+    c.ssim = ssim(displayLuma(in.preview.rgb), displayLuma(in.render.rgb));
+    c.alphaIoU = maskIoU(alphaMask(in.preview.alpha, job.alphaThreshold), alphaMask(in.render.alpha, job.alphaThreshold));
+    c.previewSeconds = in.preview.renderSeconds;
+    c.renderSeconds = in.render.renderSeconds;
+    const auto& a = in.preview.worldToCamera;
+    const auto& b = in.render.worldToCamera;
+    if (a.size() == 16 && b.size() == 16)
+        for (size_t i = 0; i < 16; ++i) c.camerasMatch = c.camerasMatch && std::fabs(a[i] - b[i]) <= 1e-3f * (1.f + std::fabs(b[i]));
+    if (!in.silhouette.empty()) {
+        c.previewSilhouetteIoU = silhouetteIoU(in.preview.alpha, in.silhouette, job.alphaThreshold, in.frame, "preview");
+        c.renderSilhouetteIoU = silhouetteIoU(in.render.alpha, in.silhouette, job.alphaThreshold, in.frame, "render");
+    }
+    return c;
+}
+
+std::string fmt(double v, const char* f = "%.4f") {
+    if (std::isinf(v)) return "inf";
+    char b[64];
+    std::snprintf(b, sizeof b, f, v);
+    return b;
+}
+
+void writeContactSheet(const CompareJob& job, const std::vector<FrameInputs>& inputs, const std::string& path) {
+    std::vector<std::string> labels;
+    SheetRow input{"input", {}}, sil{"silhouette", {}}, model{"fitted model", {}}, prev{"preview", {}}, rend{"volume render", {}};
+    for (const FrameInputs& in : inputs) {
+        labels.push_back("frame " + std::to_string(in.frame));
+        input.panels.push_back(in.input);
+        sil.panels.push_back(in.silhouette.empty() ? ImageF() : maskToRGB(in.silhouette));
+        model.panels.push_back(in.model);
+        prev.panels.push_back(toDisplay(in.preview.rgb));
+        rend.panels.push_back(toDisplay(in.render.rgb));
+    }
+    std::vector<SheetRow> rows;
+    if (!inputs.front().input.empty()) rows.push_back(input);
+    if (!inputs.front().silhouette.empty()) rows.push_back(sil);
+    if (!inputs.front().model.empty()) rows.push_back(model);
+    rows.push_back(prev);
+    rows.push_back(rend);
+    SheetLayout layout;
+    layout.panelWidth = job.panelWidth;
+    writeImage8(path, makeContactSheet(labels, rows, layout));
+}
+
+}  // namespace
+
+RenderedFrame readRenderedFrame(const std::string& path, int frame) {
+    const std::string where = "frame " + std::to_string(frame) + ": '" + path + "'";
+    auto in = OIIO::ImageInput::open(path);
+    if (!in) throw InputError(where + " cannot be read: " + OIIO::geterror());
+    const OIIO::ImageSpec& spec = in->spec();
+    const auto channel = [&](const char* name) {
+        for (int c = 0; c < spec.nchannels; ++c)
+            if (spec.channelnames[size_t(c)] == name) return c;
+        return -1;
+    };
+    const int r = channel("R"), g = channel("G"), b = channel("B");
+    if (r < 0 || g < 0 || b < 0) throw InputError(where + " has no R, G, B channels");
+    std::vector<float> px(size_t(spec.width) * size_t(spec.height) * size_t(spec.nchannels));
+    if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, px.data()))
+        throw InputError(where + " cannot be decoded: " + in->geterror());
+    RenderedFrame f;
+    f.path = path;
+    int a = channel("volume.A");
+    f.alphaChannel = "volume.A";
+    if (a < 0) {
+        a = channel("A");
+        f.alphaChannel = a < 0 ? "" : "A";
+    }
+    f.rgb = ImageF(spec.width, spec.height, 3);
+    f.alpha = ImageF(spec.width, spec.height, 1, 1.f);
+    const int rgb[3] = {r, g, b};
+    for (size_t i = 0; i < size_t(spec.width) * size_t(spec.height); ++i) {
+        const float* p = px.data() + i * size_t(spec.nchannels);
+        for (int c = 0; c < 3; ++c) f.rgb.data()[i * 3 + size_t(c)] = p[rgb[c]];
+        if (a >= 0) f.alpha.data()[i] = p[a];
+    }
+    f.renderSeconds = spec.get_float_attribute("tornado:renderSeconds", -1.f);
+    f.mode = spec.get_string_attribute("tornado:volumeMode");
+    if (const OIIO::ParamValue* m = spec.find_attribute("worldtocamera", OIIO::TypeDesc::TypeMatrix44))
+        f.worldToCamera.assign(static_cast<const float*>(m->data()), static_cast<const float*>(m->data()) + 16);
+    in->close();
+    return f;
+}
+
+CompareReport runCompare(const CompareJob& job) {
+    if (job.preview.empty() || job.render.empty()) throw UsageError("compare needs --preview and --render");
+    if (job.frames.empty()) throw UsageError("compare needs --frames (e.g. 1,12,24)");
+    if (job.out.empty()) throw UsageError("compare needs --out DIR");
+    if (!(job.alphaThreshold >= 0 && job.alphaThreshold < 1)) throw UsageError("--alpha-threshold must be in [0, 1)");
+    if (job.panelWidth < 16 || job.panelWidth > 4096) throw UsageError("--panel-width must be in [16, 4096]");
+    if (job.frames == "all" || job.frames.back() == '-')
+        throw UsageError("--frames '" + job.frames + "': list the frames to compare (e.g. 1,12,24 or 1-24x4); "
+                         "open ranges and 'all' are not supported");
+    const std::vector<int> frames = parseFrameSpec(job.frames, 99999999, "--frames", 0);
+    if (frames.size() > 200) throw UsageError("--frames selects " + std::to_string(frames.size()) + " frames; at most 200");
+    if (frames.size() > 1 && (job.preview.find('#') == std::string::npos || job.render.find('#') == std::string::npos))
+        throw UsageError("comparing " + std::to_string(frames.size()) + " frames needs '#' patterns in --preview and --render");
+    // Read and check every input first: a bad frame leaves no output behind.
+    std::unique_ptr<FitSequence> fit;
+    if (!job.fit.empty()) fit = std::make_unique<FitSequence>(readFitJson(job.fit));
+    std::unique_ptr<Footage> footage;
+    if (!job.footage.empty()) {
+        FootageOptions fo;
+        fo.workingWidth = fit ? fit->imageWidth : 0;
+        footage = std::make_unique<Footage>(job.footage, fo);
+        for (int f : frames)
+            if (f < footage->sourceFirstFrame() || f > footage->sourceLastFrame())
+                throw InputError("frame " + std::to_string(f) + " is not in the footage '" + job.footage + "' (it has frames " +
+                                 std::to_string(footage->sourceFirstFrame()) + "-" + std::to_string(footage->sourceLastFrame()) + ")");
+    }
+    std::vector<FrameInputs> inputs;
+    for (int f : frames) inputs.push_back(readInputs(job, f, footage.get(), fit.get()));
+    CompareReport report;
+    for (const FrameInputs& in : inputs) report.frames.push_back(measure(job, in));
+    for (const FrameComparison& c : report.frames)
+        if (!c.camerasMatch)
+            logWarn("frame " + std::to_string(c.frame) + ": the two EXRs have different worldToCamera matrices; "
+                    "the metrics compare different views (give both the same --position/--look-at)");
+
+    ensureOutputDir(job.out);
+    for (size_t i = 0; i < inputs.size(); ++i) {
+        const ImageF p = toDisplay(inputs[i].preview.rgb), r = toDisplay(inputs[i].render.rgb);
+        const ImageF d = differenceImage(p, r);
+        FrameComparison& c = report.frames[i];
+        c.sideBySide = framePath(job.out, "side_by_side", c.frame, "png");
+        c.difference = framePath(job.out, "difference", c.frame, "png");
+        writeImage8(c.sideBySide, sideBySide({&p, &r, &d}, {"preview", "render", "|diff| x4"}));
+        writeImage8(c.difference, d);
+    }
+    report.contactSheet = (fs::path(job.out) / "contact_sheet.png").string();
+    writeContactSheet(job, inputs, report.contactSheet);
+    report.summaryJson = (fs::path(job.out) / "summary.json").string();
+    report.summaryMarkdown = (fs::path(job.out) / "summary.md").string();
+    writeTextFileAtomic(report.summaryJson, compareJson(job, report).dump(2) + "\n");
+    writeTextFileAtomic(report.summaryMarkdown, compareMarkdown(job, report));
+    return report;
+}
+
+nlohmann::json compareJson(const CompareJob& job, const CompareReport& report) {
+    nlohmann::json frames = nlohmann::json::array();
+    const auto orNull = [](double v) { return v < 0 || !std::isfinite(v) ? nlohmann::json() : nlohmann::json(v); };
+    for (const FrameComparison& c : report.frames) {
+        const double ratio = c.previewSeconds > 0 && c.renderSeconds > 0 ? c.renderSeconds / c.previewSeconds : -1;
+        frames.push_back({{"frame", c.frame}, {"width", c.width}, {"height", c.height}, {"rmse", c.rmse},
+                          {"psnr_db", std::isfinite(c.psnr) ? nlohmann::json(c.psnr) : nlohmann::json("inf")},
+                          {"ssim", c.ssim}, {"alpha_iou", c.alphaIoU},
+                          {"preview_seconds", orNull(c.previewSeconds)}, {"render_seconds", orNull(c.renderSeconds)},
+                          {"speedup", orNull(ratio)},
+                          {"preview_silhouette_iou", orNull(c.previewSilhouetteIoU)},
+                          {"render_silhouette_iou", orNull(c.renderSilhouetteIoU)},
+                          {"cameras_match", c.camerasMatch}, {"side_by_side", c.sideBySide},
+                          {"difference", c.difference}});
+    }
+    return {{"format", "tornadovdb-compare"}, {"version", 1}, {"tool", std::string("tornadovdb ") + TORNADO_VERSION},
+            {"preview", job.preview}, {"render", job.render}, {"footage", job.footage},
+            {"silhouettes", job.silhouettes}, {"fit", job.fit}, {"alpha_threshold", job.alphaThreshold},
+            {"contact_sheet", report.contactSheet}, {"frames", frames}};
+}
+
+std::string compareMarkdown(const CompareJob& job, const CompareReport& report) {
+    std::string s = "# Preview vs render\n\npreview `" + job.preview + "`, render `" + job.render + "`, alpha > " +
+                    fmt(job.alphaThreshold, "%.2f") + "\n\n";
+    const bool sil = !job.silhouettes.empty();
+    s += "| frame | RMSE | PSNR (dB) | SSIM | alpha IoU | preview s | render s | speed-up |";
+    s += sil ? " preview vs silhouette IoU | render vs silhouette IoU |\n" : "\n";
+    s += "|---:|---:|---:|---:|---:|---:|---:|---:|";
+    s += sil ? "---:|---:|\n" : "\n";
+    const auto opt = [](double v, const char* f) { return v < 0 ? std::string("-") : fmt(v, f); };
+    for (const FrameComparison& c : report.frames) {
+        const double ratio = c.previewSeconds > 0 && c.renderSeconds > 0 ? c.renderSeconds / c.previewSeconds : -1;
+        s += "| " + std::to_string(c.frame) + " | " + fmt(c.rmse) + " | " + fmt(c.psnr, "%.2f") + " | " + fmt(c.ssim) +
+             " | " + fmt(c.alphaIoU, "%.3f") + " | " + opt(c.previewSeconds, "%.4f") + " | " +
+             opt(c.renderSeconds, "%.3f") + " | " + opt(ratio, "%.1fx") + " |";
+        if (sil) s += " " + opt(c.previewSilhouetteIoU, "%.3f") + " | " + opt(c.renderSilhouetteIoU, "%.3f") + " |";
+        s += c.camerasMatch ? "\n" : " (cameras differ)\n";
+    }
+    s += "\nContact sheet: `" + report.contactSheet + "`\n";
+    return s;
+}
+
+}  // namespace tornado::preview

@@ -1,0 +1,141 @@
+#include "tornado/preview/preview_sequence.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/error.h"
+#include "tornado/core/frame_range.h"
+#include "tornado/core/log.h"
+#include "tornado/fields/density_field.h"
+#include "tornado/footage/footage.h"
+#include "tornado/render/exr_output.h"
+#include "tornado/render/render_sequence.h"
+#include "tornado/shape/shape_export.h"
+
+namespace tornado::preview {
+namespace fs = std::filesystem;
+
+namespace {
+
+float srgbToLinear(float v) {
+    v = std::clamp(v, 0.f, 1.f);
+    return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
+}
+
+double frameTime(const FitSequence& seq, int frame) { return double(frame) / seq.fps; }
+
+}  // namespace
+
+PreviewSequence::PreviewSequence(const PreviewOptions& options, FitSequence seq) : o_(options), seq_(std::move(seq)) {
+    o_.check();
+    if (seq_.frames.empty()) throw InputError("'" + o_.fitPath + "': the fit has no frames");
+    shapeOptions_ = resolvedShapeOptions(seq_, o_.shape);
+    for (const FitFrame& f : seq_.frames)
+        shapes_.push_back(FunnelShape::fromFit(f.params, shapeOptions_, shapeOptions_.metersPerPixel, f.frame));
+    const std::string what = o_.fitPath.empty() ? std::string("the fit") : "'" + o_.fitPath + "'";
+    frames_ = parseFrameSpec(o_.frames, seq_.frames.back().frame, what, seq_.frames.front().frame);
+    for (int f : frames_) indexOf(f);
+    const auto atlasStart = std::chrono::steady_clock::now();
+    atlas_ = std::make_unique<SpriteAtlas>(o_.sprites);
+    logDebug("sprite atlas: " + std::to_string(atlas_->count()) + " puffs of " + std::to_string(atlas_->resolution()) +
+             " px in " + std::to_string(std::chrono::duration<double>(std::chrono::steady_clock::now() - atlasStart).count()) + " s");
+    // Frame the first selected frame's density bounds, as `render` frames its first VDB.
+    const size_t first = indexOf(frames_.front());
+    const tornado::DensityField density(o_.density, o_.wind, shapes_[first], frameTime(seq_, frames_.front()), 1.0);
+    camera_ = std::make_unique<render::Camera>(o_.camera, o_.width, o_.height, density.bounds());
+    particles_ = std::make_unique<ParticleSystem>(o_.particles, o_.wind, atlas_->count(), shapes_.front(),
+                                                  frameTime(seq_, seq_.frames.front().frame));
+    renderer_ = std::make_unique<SpriteRenderer>(o_, *atlas_, *camera_);
+    if (!o_.colour.footagePath.empty()) {
+        FootageOptions fo;
+        fo.workingWidth = seq_.imageWidth;
+        footage_ = std::make_unique<Footage>(o_.colour.footagePath, fo);
+    }
+}
+
+PreviewSequence::~PreviewSequence() = default;
+
+size_t PreviewSequence::indexOf(int frame) const {
+    const auto it = std::lower_bound(seq_.frames.begin(), seq_.frames.end(), frame,
+                                     [](const FitFrame& f, int v) { return f.frame < v; });
+    if (it == seq_.frames.end() || it->frame != frame)
+        throw InputError("frame " + std::to_string(frame) + " is not in the fit '" + o_.fitPath + "' (it has frames " +
+                         std::to_string(seq_.frames.front().frame) + "-" + std::to_string(seq_.frames.back().frame) + ")");
+    return size_t(it - seq_.frames.begin());
+}
+
+const FunnelShape& PreviewSequence::shape(int frame) const { return shapes_[indexOf(frame)]; }
+
+FootageView PreviewSequence::footageView(size_t index, ImageF& linear) {
+    FootageView v;
+    if (!footage_) return v;
+    const FitFrame& f = seq_.frames[index];
+    const ImageF img = footage_->read(f.frame);
+    linear = ImageF(img.width(), img.height(), 3);
+    for (int y = 0; y < img.height(); ++y)
+        for (int x = 0; x < img.width(); ++x)
+            for (int c = 0; c < 3; ++c) linear.at(x, y, c) = srgbToLinear(img.at(x, y, std::min(c, img.channels() - 1)));
+    v.image = &linear;
+    v.metersPerPixel = shapeOptions_.metersPerPixel;
+    v.fitWidth = seq_.imageWidth;
+    v.bottomRow = f.params.y;
+    v.scaleX = double(img.width()) / seq_.imageWidth;
+    v.scaleY = double(img.height()) / seq_.imageHeight;
+    return v;
+}
+
+render::Framebuffer PreviewSequence::render(int frame, PreviewStats* stats) {
+    const size_t target = indexOf(frame);
+    if (target < current_)
+        throw UsageError("preview frames must be rendered in increasing order (asked for " + std::to_string(frame) +
+                         " after " + std::to_string(seq_.frames[current_].frame) + ")");
+    // Step through every fit frame in between, each in its own shape's swirl.
+    for (; current_ < target; ++current_) {
+        const double dt = frameTime(seq_, seq_.frames[current_ + 1].frame) - frameTime(seq_, seq_.frames[current_].frame);
+        particles_->advance(shapes_[current_ + 1], dt);
+    }
+    ImageF linear;
+    const FootageView view = footageView(target, linear);
+    const std::vector<ParticleInstance> inst = particles_->instances(shapes_[target]);
+    return renderer_->render(shapes_[target], inst, view, stats);
+}
+
+PreviewReport runPreview(const PreviewOptions& options) {
+    const auto start = std::chrono::steady_clock::now();
+    options.check();
+    PreviewSequence seq(options, readFitJson(options.fitPath));
+    const std::vector<int>& frames = seq.frames();
+    if (frames.size() > 1 && options.out.find('#') == std::string::npos)
+        throw UsageError("previewing " + std::to_string(frames.size()) + " frames needs a '#' pattern in --out");
+    const fs::path outDir = fs::path(render::expandFramePattern(options.out, frames.front())).parent_path();
+    ensureOutputDir(outDir.empty() ? "." : outDir.string());
+    PreviewReport report;
+    Progress progress("preview", frames.size());
+    for (int f : frames) {
+        PreviewStats stats;
+        const render::Framebuffer fb = seq.render(f, &stats);
+        const std::string path = render::expandFramePattern(options.out, f);
+        const render::FrameMetadata meta{f, 1, options.particles.seed, stats.totalSeconds, options.fitPath, "sprites",
+                                         "sprite-preview"};
+        render::writeFrameExr(path, fb, seq.camera(), meta, options.aovs);
+        if (options.aovs.png) render::writeFramePng(fs::path(path).replace_extension(".png").string(), fb);
+        report.outputs.push_back(path);
+        report.renderSeconds += stats.totalSeconds;
+        report.frameSeconds.push_back(stats.totalSeconds);
+        char note[200];
+        std::snprintf(note, sizeof note, "frame %d: %.4f s (background %.4f, particles %.4f, composite %.4f), %zu sprites",
+                      f, stats.totalSeconds, stats.backgroundSeconds, stats.particleSeconds, stats.compositeSeconds,
+                      stats.particles);
+        progress.done(note);
+    }
+    progress.finish();
+    report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return report;
+}
+
+}  // namespace tornado::preview

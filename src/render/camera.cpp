@@ -1,0 +1,116 @@
+#include "tornado/render/camera.h"
+
+#include <cmath>
+
+namespace tornado::render {
+
+Camera::Camera(const CameraOptions& o, int width, int height, const BBox3& bounds)
+    : projection_(o.projection), width_(width), height_(height) {
+    Vec3 position = o.position, target = o.lookAt, up = o.up;
+    const double aspect = double(height) / double(width);
+    double tanHalf = std::tan(o.fovDegrees * M_PI / 360.0);
+    if (o.focalLengthMm > 0) tanHalf = 0.5 * o.filmWidthMm / o.focalLengthMm;
+    double orthoWidth = o.orthoWidthMeters;
+    if (o.autoFrame && !bounds.empty()) {
+        // Front view (+Z toward -Z) of the box centre; the distance fits the box's bounding
+        // sphere horizontally and vertically, with a 10% margin.
+        const Vec3 c = (bounds.min + bounds.max) * 0.5;
+        const Vec3 ext = bounds.max - bounds.min;
+        const double radius = 0.5 * length(ext);
+        const double tanMin = std::fmin(tanHalf, tanHalf * aspect);
+        const double dist = 1.1 * radius / std::sin(std::atan(tanMin));
+        target = c;
+        position = c + Vec3{0, 0, dist};
+        up = {0, 1, 0};
+        if (orthoWidth <= 0) orthoWidth = 1.1 * std::fmax(ext.x, ext.y / aspect);
+    }
+    if (orthoWidth <= 0) orthoWidth = 2.0 * length(target - position) * tanHalf;
+    eye_ = Vec3f(position);
+    forward_ = normalize(Vec3f(target - position));
+    right_ = normalize(cross(forward_, normalize(Vec3f(up))));
+    upv_ = cross(right_, forward_);
+    if (projection_ == Projection::Perspective) {
+        halfWidth_ = float(tanHalf);
+        halfHeight_ = float(tanHalf * aspect);
+    } else {
+        halfWidth_ = float(0.5 * orthoWidth);
+        halfHeight_ = float(0.5 * orthoWidth * aspect);
+    }
+}
+
+Ray Camera::generateRay(float px, float py) const {
+    const float sx = (2.f * px / float(width_) - 1.f) * halfWidth_;
+    const float sy = (1.f - 2.f * py / float(height_)) * halfHeight_;
+    if (projection_ == Projection::Perspective)
+        return {eye_, normalize(forward_ + right_ * sx + upv_ * sy)};
+    return {eye_ + right_ * sx + upv_ * sy, forward_};
+}
+
+bool Camera::project(const Vec3f& p, float& px, float& py) const {
+    const Vec3f d = p - eye_;
+    const float z = dot(d, forward_);
+    float sx = dot(d, right_), sy = dot(d, upv_);
+    if (projection_ == Projection::Perspective) {
+        if (z <= 0) return false;
+        sx /= z;
+        sy /= z;
+    }
+    px = (sx / halfWidth_ + 1.f) * 0.5f * float(width_);
+    py = (1.f - sy / halfHeight_) * 0.5f * float(height_);
+    return true;
+}
+
+Mat44 Camera::worldToCamera() const {
+    // Rows of the rotation are the camera axes (as columns in row-vector form).
+    Mat44 m{};
+    const Vec3f axes[3] = {right_, upv_, forward_};
+    for (int c = 0; c < 3; ++c) {
+        m[0][c] = axes[c].x;
+        m[1][c] = axes[c].y;
+        m[2][c] = axes[c].z;
+        m[3][c] = -dot(axes[c], eye_);
+    }
+    m[3][3] = 1;
+    return m;
+}
+
+Mat44 Camera::worldToNDC() const {
+    // camera -> NDC: x_ndc = (x/(z*hw) + 1)/2, y_ndc = (1 - y/(z*hh))/2; as a projective matrix
+    // with w = z (perspective) or w = 1 (orthographic).
+    Mat44 p{};
+    const bool persp = projection_ == Projection::Perspective;
+    p[0][0] = 0.5f / halfWidth_;
+    p[1][1] = -0.5f / halfHeight_;
+    if (persp) {
+        p[2][0] = 0.5f;
+        p[2][1] = 0.5f;
+        p[2][2] = 1.f;
+        p[2][3] = 1.f;
+    } else {
+        p[3][0] = 0.5f;
+        p[3][1] = 0.5f;
+        p[2][2] = 1.f;
+        p[3][3] = 1.f;
+    }
+    const Mat44 a = worldToCamera();
+    Mat44 r{};
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j)
+            for (int k = 0; k < 4; ++k) r[i][j] += a[i][k] * p[k][j];
+    return r;
+}
+
+CameraOptions footageCamera(int imageWidth, int imageHeight, double metersPerPixel, double groundRow,
+                            double depthMeters) {
+    CameraOptions c;
+    c.projection = Projection::Orthographic;
+    c.autoFrame = false;
+    const double centreY = (groundRow - 0.5 * imageHeight) * metersPerPixel;
+    c.position = {0, centreY, depthMeters};
+    c.lookAt = {0, centreY, 0};
+    c.up = {0, 1, 0};
+    c.orthoWidthMeters = imageWidth * metersPerPixel;
+    return c;
+}
+
+}  // namespace tornado::render

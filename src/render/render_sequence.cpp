@@ -1,0 +1,189 @@
+#include "tornado/render/render_sequence.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cmath>
+#include <filesystem>
+#include <memory>
+#include <regex>
+
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/error.h"
+#include "tornado/core/frame_range.h"
+#include "tornado/core/log.h"
+#include "tornado/render/debris.h"
+#include "tornado/render/exr_output.h"
+#include "tornado/render/renderer.h"
+
+namespace tornado::render {
+namespace fs = std::filesystem;
+
+std::string expandFramePattern(const std::string& pattern, int frame) {
+    const size_t a = pattern.find('#');
+    if (a == std::string::npos) return pattern;
+    size_t b = a;
+    while (b < pattern.size() && pattern[b] == '#') ++b;
+    std::string num = std::to_string(frame);
+    if (num.size() < b - a) num = std::string(b - a - num.size(), '0') + num;
+    return pattern.substr(0, a) + num + pattern.substr(b);
+}
+
+namespace {
+
+// Frames present on disk for a '#' pattern: {min, max}; {0, -1} when none.
+std::pair<int, int> framesOnDisk(const std::string& pattern) {
+    const fs::path p(pattern);
+    const std::string name = p.filename().string();
+    const size_t a = name.find('#'), b = name.find_last_of('#');
+    if (a == std::string::npos) return {0, -1};
+    const std::regex re(std::regex_replace(name.substr(0, a), std::regex(R"([.^$|()\[\]{}*+?\\])"), R"(\$&)") +
+                        "(\\d+)" +
+                        std::regex_replace(name.substr(b + 1), std::regex(R"([.^$|()\[\]{}*+?\\])"), R"(\$&)"));
+    int lo = 0, hi = -1;
+    std::error_code ec;
+    const fs::path dir = p.parent_path().empty() ? fs::path(".") : p.parent_path();
+    for (const auto& e : fs::directory_iterator(dir, ec)) {
+        std::smatch m;
+        const std::string fn = e.path().filename().string();
+        if (!std::regex_match(fn, m, re)) continue;
+        const int f = std::stoi(m[1].str());
+        if (hi < lo) lo = hi = f;
+        lo = std::min(lo, f);
+        hi = std::max(hi, f);
+    }
+    return {lo, hi};
+}
+
+std::vector<int> resolveFrames(const RenderJob& job) {
+    if (job.vdb.find('#') == std::string::npos) {
+        if (job.frame > 0) return {job.frame};
+        std::smatch m;
+        const std::string stem = fs::path(job.vdb).stem().string();
+        if (std::regex_search(stem, m, std::regex(R"((\d+)$)"))) return {std::stoi(m[1].str())};
+        return {1};
+    }
+    const auto [lo, hi] = framesOnDisk(job.vdb);
+    const std::string spec = job.frames.empty() ? "all" : job.frames;
+    const bool open = spec == "all" || spec.back() == '-';
+    if (open && hi < lo) throw InputError("no VDB files match '" + job.vdb + "'");
+    std::vector<int> frames = open ? parseFrameSpec(spec, hi, job.vdb, lo) : parseFrameSpec(spec, 99999999, job.vdb, 0);
+    for (int f : frames) {
+        const std::string path = expandFramePattern(job.vdb, f);
+        if (!fs::exists(path))
+            throw InputError("frame " + std::to_string(f) + " of '" + job.vdb + "' is missing: " + path +
+                             " does not exist" + (hi >= lo ? " (found frames " + std::to_string(lo) + "-" +
+                                                                std::to_string(hi) + " with gaps?)" : ""));
+    }
+    return frames;
+}
+
+WindFunction windOf(const VdbFrame& vdb) {
+    if (vdb.velocity) {
+        const VelocityField v = *vdb.velocity;
+        return [v](const Vec3f& p) { return v(p); };
+    }
+    const BBox3 b = vdb.density.bounds();
+    if (b.empty()) return [](const Vec3f&) { return Vec3f{}; };
+    const float cx = float(0.5 * (b.min.x + b.max.x)), cz = float(0.5 * (b.min.z + b.max.z));
+    const float core = float(0.15 * std::fmax(b.max.x - b.min.x, b.max.z - b.min.z));
+    const float top = float(b.max.y);
+    return [=](const Vec3f& p) { return rankineWind(p, cx, cz, core, 50.f, 25.f, top); };
+}
+
+/// The debris of a sequence, advanced frame by frame.
+struct DebrisState {
+    std::vector<TriangleMesh> meshes;
+    std::unique_ptr<DebrisSystem> system;
+    WindFunction lastWind;
+};
+
+void advanceDebris(DebrisState& d, const RenderOptions& o, const VdbFrame& vdb, int frame) {
+    if (o.debris.count == 0) return;
+    const WindFunction wind = windOf(vdb);
+    if (!d.system) {
+        d.meshes = builtinDebrisMeshes();
+        for (const std::string& f : o.debris.objFiles) d.meshes.push_back(loadObjMesh(f));
+        const BBox3 b = vdb.density.bounds();
+        Vec3f contact{0, 0, 0};
+        float radius = float(o.debris.spawnRadiusMeters);
+        if (!b.empty()) {
+            contact = {float(0.5 * (b.min.x + b.max.x)), 0, float(0.5 * (b.min.z + b.max.z))};
+            if (radius <= 0) radius = float(0.35 * std::fmax(b.max.x - b.min.x, b.max.z - b.min.z));
+        }
+        if (radius <= 0) radius = 20;
+        const int pre = int(std::ceil(o.debris.preRollSeconds * o.debris.fps));
+        d.system = std::make_unique<DebrisSystem>(o.debris, o.seed, contact, radius, int(d.meshes.size()),
+                                                  frame - pre, float(o.ground.heightMeters));
+        while (d.system->frame() < frame) d.system->advanceFrame(wind);
+    }
+    while (d.system->frame() < frame) d.system->advanceFrame(d.lastWind ? d.lastWind : wind);
+    d.lastWind = wind;
+}
+
+std::unique_ptr<GeometryScene> buildGeometry(const RenderOptions& o, const DebrisState& d, const Camera& cam) {
+    if (!o.ground.enabled && !d.system) return nullptr;  // no Embree device for volume-only renders
+    auto g = std::make_unique<GeometryScene>();
+    if (o.ground.enabled) g->setGround(float(o.ground.heightMeters), 20000.f, cam.eye().x, cam.eye().z);
+    if (d.system) {
+        std::vector<int> proto;
+        for (const TriangleMesh& m : d.meshes) proto.push_back(g->addPrototype(m));
+        for (size_t i = 0; i < d.system->particles().size(); ++i)
+            if (d.system->released(i)) g->addInstance(proto[size_t(d.system->particles()[i].mesh)], d.system->xform(i));
+    }
+    g->commit();
+    return g;
+}
+
+std::string modeName(const MediumOptions& m) {
+    if (m.mode == VolumeMode::Reference) return "reference";
+    return m.shadow == ShadowMode::Cache ? "march+cache" : "march+shadowrays";
+}
+
+}  // namespace
+
+RenderReport renderSequence(const RenderJob& job) {
+    const auto start = std::chrono::steady_clock::now();
+    const RenderOptions& o = job.options;
+    o.check();
+    if (job.out.empty()) throw UsageError("no output given (--out)");
+    const std::vector<int> frames = resolveFrames(job);
+    if (frames.size() > 1 && job.out.find('#') == std::string::npos)
+        throw UsageError("rendering " + std::to_string(frames.size()) + " frames needs a '#' pattern in --out");
+    for (const std::string& f : o.debris.objFiles)
+        if (!fs::exists(f)) throw InputError("debris mesh '" + f + "' does not exist");
+    const fs::path outDir = fs::path(expandFramePattern(job.out, frames.front())).parent_path();
+    ensureOutputDir(outDir.empty() ? "." : outDir.string());
+
+    RenderReport report;
+    DebrisState debris;
+    std::unique_ptr<Camera> camera;
+    Progress progress("render", frames.size());
+    for (int f : frames) {
+        const std::string vdbPath = expandFramePattern(job.vdb, f);
+        VdbFrame vdb = loadVdbFrame(vdbPath, o.medium.gridName, o.debris.count > 0 ? o.medium.velocityGridName : "");
+        if (!camera) camera = std::make_unique<Camera>(o.camera, o.width, o.height, vdb.density.bounds());
+        advanceDebris(debris, o, vdb, f);
+        const std::unique_ptr<GeometryScene> geometry = buildGeometry(o, debris, *camera);
+        FrameScene scene;
+        scene.frame = f;
+        scene.density = vdb.density;
+        scene.geometry = geometry && !geometry->empty() ? geometry.get() : nullptr;
+        RenderStats stats;
+        const Framebuffer fb = renderFrame(scene, *camera, o, &stats);
+        const double secs = stats.cacheSeconds + stats.renderSeconds;
+        report.renderSeconds += secs;
+        const std::string outPath = expandFramePattern(job.out, f);
+        writeFrameExr(outPath, fb, *camera, {f, o.samples, o.seed, secs, vdbPath, vdb.densityGrid, modeName(o.medium)}, o.aovs);
+        if (o.aovs.png) writeFramePng(fs::path(outPath).replace_extension(".png").string(), fb);
+        report.outputs.push_back(outPath);
+        char note[160];
+        std::snprintf(note, sizeof note, "frame %d: %.3f s (cache %.3f s)", f, secs, stats.cacheSeconds);
+        progress.done(note);
+    }
+    progress.finish();
+    report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return report;
+}
+
+}  // namespace tornado::render

@@ -1,0 +1,239 @@
+// The only renderer file that includes OpenVDB and NanoVDB: reads VDB frames, converts the
+// density grid to NanoVDB for fast trilinear lookups and builds the brick majorant grid.
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/Interpolation.h>
+
+#include <nanovdb/util/OpenToNanoVDB.h>
+#include <nanovdb/util/SampleFromVoxels.h>
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+
+#include "brick_dda.h"
+#include "tornado/core/error.h"
+#include "tornado/render/density_field.h"
+
+namespace tornado::render {
+
+struct DensityFieldData {
+    nanovdb::GridHandle<nanovdb::HostBuffer> handle;
+    const nanovdb::FloatGrid* grid = nullptr;
+    BrickGrid bricks;
+    double voxel = 1;
+    Vec3f worldOfIndex0;  // world position of index (0,0,0)
+    BBox3 bounds;
+    float maxDensity = 0;
+};
+
+struct VelocityFieldData {
+    openvdb::Vec3SGrid::ConstPtr grid;
+};
+
+bool DensityField::empty() const { return !data_ || data_->bricks.maxDensity.empty(); }
+BBox3 DensityField::bounds() const { return data_ ? data_->bounds : BBox3{}; }
+double DensityField::voxelSize() const { return data_ ? data_->voxel : 1.0; }
+float DensityField::maxDensity() const { return data_ ? data_->maxDensity : 0.f; }
+const BrickGrid& DensityField::bricks() const {
+    static const BrickGrid none;
+    return data_ ? data_->bricks : none;
+}
+
+void DensityField::spans(const Ray& ray, float tMin, float tMax, std::vector<Span>& out) const {
+    out.clear();
+    if (empty()) return;
+    const float inv = float(1.0 / data_->voxel);
+    brickSpans(data_->bricks, (ray.origin - data_->worldOfIndex0) * inv, ray.dir * inv, tMin, tMax, out);
+}
+
+struct DensityField::Sampler::Impl {
+    using Acc = nanovdb::FloatGrid::AccessorType;
+    explicit Impl(const DensityFieldData* d)
+        : data(d), acc(d->grid->getAccessor()), sampler(nanovdb::createSampler<1>(acc)) {}
+    const DensityFieldData* data;
+    Acc acc;
+    nanovdb::SampleFromVoxels<Acc, 1, true> sampler;
+};
+
+DensityField::Sampler::Sampler(const DensityField& field)
+    : impl_(field.empty() ? nullptr : std::make_unique<Impl>(field.data_.get())) {}
+DensityField::Sampler::~Sampler() = default;
+DensityField::Sampler::Sampler(Sampler&&) noexcept = default;
+
+float DensityField::Sampler::operator()(const Vec3f& p) {
+    if (!impl_) return 0.f;
+    const float inv = float(1.0 / impl_->data->voxel);
+    const Vec3f q = (p - impl_->data->worldOfIndex0) * inv;
+    return impl_->sampler(nanovdb::Vec3f(q.x, q.y, q.z));
+}
+
+Vec3f VelocityField::operator()(const Vec3f& p) const {
+    const openvdb::tools::GridSampler<openvdb::Vec3SGrid, openvdb::tools::BoxSampler> s(*data_->grid);
+    const openvdb::Vec3s v = s.wsSample(openvdb::Vec3d(p.x, p.y, p.z));
+    return {v.x(), v.y(), v.z()};
+}
+
+BBox3 VelocityField::bounds() const {
+    const openvdb::CoordBBox b = data_->grid->evalActiveVoxelBoundingBox();
+    BBox3 out;
+    if (b.empty()) return out;
+    const openvdb::Vec3d lo = data_->grid->indexToWorld(b.min().asVec3d());
+    const openvdb::Vec3d hi = data_->grid->indexToWorld(b.max().asVec3d());
+    out.expand(Vec3{lo.x(), lo.y(), lo.z()});
+    out.expand(Vec3{hi.x(), hi.y(), hi.z()});
+    return out;
+}
+
+namespace {
+
+void initOpenVdb() {
+    static std::once_flag once;
+    std::call_once(once, [] { openvdb::initialize(); });
+}
+
+// Refuses anything but a uniform, axis-aligned voxel size with a translation.
+double checkUniformTransform(const openvdb::GridBase& grid, const std::string& where) {
+    const openvdb::math::Transform& xf = grid.transform();
+    if (!xf.isLinear()) throw InputError(where + ": the transform is not linear (frustum grids are not supported)");
+    const openvdb::Vec3d o = xf.indexToWorld(openvdb::Vec3d(0, 0, 0));
+    double len[3];
+    for (int a = 0; a < 3; ++a) {
+        openvdb::Vec3d e(0, 0, 0);
+        e[a] = 1;
+        const openvdb::Vec3d axis = xf.indexToWorld(e) - o;
+        len[a] = axis.length();
+        for (int b = 0; b < 3; ++b)
+            if (b != a && std::fabs(axis[b]) > 1e-9 * len[a])
+                throw InputError(where + ": the voxel transform is rotated or sheared; only axis-aligned grids are supported");
+    }
+    if (std::fabs(len[0] - len[1]) > 1e-6 * len[0] || std::fabs(len[0] - len[2]) > 1e-6 * len[0])
+        throw InputError(where + ": voxels are not uniform (size " + std::to_string(len[0]) + " x " +
+                         std::to_string(len[1]) + " x " + std::to_string(len[2]) +
+                         " m); resample to a uniform voxel size");
+    if (!(len[0] > 0)) throw InputError(where + ": voxel size is zero");
+    return len[0];
+}
+
+BrickGrid buildBricks(const openvdb::FloatGrid& grid, float& maxDensity) {
+    BrickGrid g;
+    maxDensity = 0;
+    const openvdb::CoordBBox box = grid.evalActiveVoxelBoundingBox();
+    if (box.empty()) return g;
+    const openvdb::Coord lo = box.min() - openvdb::Coord(1), hi = box.max() + openvdb::Coord(1);
+    int B = 8;
+    auto dimsFor = [&](int b, int a) { return (hi[a] - lo[a] + 1 + b - 1) / b; };
+    while (double(dimsFor(B, 0)) * dimsFor(B, 1) * dimsFor(B, 2) > 16.0e6) B *= 2;
+    g.brickVoxels = B;
+    for (int a = 0; a < 3; ++a) {
+        g.originIndex[a] = lo[a];
+        g.dims[a] = dimsFor(B, a);
+    }
+    g.maxDensity.assign(size_t(g.dims[0]) * g.dims[1] * g.dims[2], 0.f);
+    // Every active value raises the bound of each brick within one voxel of it (the trilinear
+    // footprint), so bricks are conservative majorants.
+    for (auto it = grid.cbeginValueOn(); it; ++it) {
+        const float v = *it;
+        if (!(v > 0)) continue;
+        maxDensity = std::max(maxDensity, v);
+        openvdb::CoordBBox vb;
+        it.getBoundingBox(vb);
+        int b0[3], b1[3];
+        for (int a = 0; a < 3; ++a) {
+            b0[a] = std::max(0, (vb.min()[a] - 1 - lo[a]) / B);
+            b1[a] = std::min(g.dims[a] - 1, (vb.max()[a] + 1 - lo[a]) / B);
+        }
+        for (int k = b0[2]; k <= b1[2]; ++k)
+            for (int j = b0[1]; j <= b1[1]; ++j)
+                for (int i = b0[0]; i <= b1[0]; ++i) {
+                    float& m = g.maxDensity[(size_t(k) * g.dims[1] + j) * g.dims[0] + i];
+                    m = std::max(m, v);
+                }
+    }
+    if (maxDensity <= 0) g.maxDensity.clear();
+    return g;
+}
+
+std::string gridList(const openvdb::GridPtrVec& grids) {
+    std::string s;
+    for (const auto& gp : grids) s += (s.empty() ? "" : ", ") + gp->getName() + " (" + gp->valueType() + ")";
+    return s.empty() ? "none" : s;
+}
+
+openvdb::FloatGrid::Ptr asFloatGrid(const openvdb::GridBase::Ptr& base, const std::string& where) {
+    if (auto f = openvdb::gridPtrCast<openvdb::FloatGrid>(base)) return f;
+    if (auto d = openvdb::gridPtrCast<openvdb::DoubleGrid>(base)) {
+        auto f = openvdb::FloatGrid::create(openvdb::FloatTree::Ptr(new openvdb::FloatTree(d->tree())));
+        f->setTransform(d->transform().copy());
+        f->setName(d->getName());
+        return f;
+    }
+    throw InputError(where + " is a " + base->valueType() + " grid; expected a float fog volume");
+}
+
+std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr& grid, double voxel) {
+    auto data = std::make_shared<DensityFieldData>();
+    data->voxel = voxel;
+    const openvdb::Vec3d o = grid->indexToWorld(openvdb::Vec3d(0, 0, 0));
+    data->worldOfIndex0 = Vec3f(float(o.x()), float(o.y()), float(o.z()));
+    data->bricks = buildBricks(*grid, data->maxDensity);
+    if (data->bricks.maxDensity.empty()) return data;
+    data->handle = nanovdb::openToNanoVDB(*grid);
+    data->grid = data->handle.grid<float>();
+    if (!data->grid) throw InternalError("NanoVDB conversion of " + grid->getName() + " failed");
+    const BrickGrid& b = data->bricks;
+    for (int c = 0; c < 8; ++c) {
+        Vec3 idx;
+        for (int a = 0; a < 3; ++a) {
+            const int n = (c >> a) & 1 ? b.dims[a] : 0;
+            const double v = b.originIndex[a] - 0.5 + double(n) * b.brickVoxels;
+            (a == 0 ? idx.x : a == 1 ? idx.y : idx.z) = v;
+        }
+        data->bounds.expand(Vec3{o.x(), o.y(), o.z()} + idx * voxel);
+    }
+    return data;
+}
+
+}  // namespace
+
+VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
+                      const std::string& velocityName) {
+    initOpenVdb();
+    VdbFrame frame;
+    frame.file = path;
+    try {
+        openvdb::io::File file(path);
+        file.open();
+        const openvdb::GridPtrVecPtr meta = file.readAllGridMetadata();
+        std::string chosen = gridName;
+        if (chosen.empty()) {
+            for (const auto& g : *meta)
+                if (g->getName() == "density" && (g->isType<openvdb::FloatGrid>() || g->isType<openvdb::DoubleGrid>())) chosen = "density";
+            for (size_t i = 0; chosen.empty() && i < meta->size(); ++i)
+                if ((*meta)[i]->isType<openvdb::FloatGrid>() || (*meta)[i]->isType<openvdb::DoubleGrid>()) chosen = (*meta)[i]->getName();
+            if (chosen.empty())
+                throw InputError(path + ": no float grid to render (grids: " + gridList(*meta) + ")");
+        } else if (!file.hasGrid(chosen)) {
+            throw InputError(path + ": no grid named '" + chosen + "' (grids: " + gridList(*meta) + ")");
+        }
+        const std::string where = path + " grid '" + chosen + "'";
+        openvdb::FloatGrid::Ptr grid = asFloatGrid(file.readGrid(chosen), where);
+        const double voxel = checkUniformTransform(*grid, where);
+        frame.densityGrid = chosen;
+        frame.density = DensityField(makeDensityData(grid, voxel));
+        if (!velocityName.empty() && file.hasGrid(velocityName)) {
+            auto vel = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(velocityName));
+            if (vel) {
+                checkUniformTransform(*vel, path + " grid '" + velocityName + "'");
+                auto vd = std::make_shared<VelocityFieldData>();
+                vd->grid = vel;
+                frame.velocity.emplace(vd);
+            }
+        }
+        file.close();
+    } catch (const openvdb::Exception& e) {
+        throw InputError(path + ": cannot read VDB: " + e.what());
+    }
+    return frame;
+}
+
+}  // namespace tornado::render

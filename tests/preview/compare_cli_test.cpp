@@ -1,0 +1,140 @@
+// `tornadovdb preview` and `tornadovdb compare` end to end: outputs, and bad input refused with
+// clear messages, a non-zero exit and no output written.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "../shape/synthetic_fit.h"
+#include "tornado/core/atomic_file.h"
+#include "tornado/preview/compare.h"
+#include "tornado/render/exr_output.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct ToolRun {
+    int code;
+    std::string out, err;
+};
+
+std::string slurp(const std::string& path) {
+    std::ifstream in(path);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+}
+
+ToolRun tool(const std::string& args, const std::string& dir) {
+    const std::string cmd = std::string(TORNADOVDB_EXE) + " -q " + args + " >" + dir + "/stdout.txt 2>" + dir + "/stderr.txt";
+    const int status = std::system(cmd.c_str());
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(dir + "/stdout.txt"), slurp(dir + "/stderr.txt")};
+}
+
+std::string tempDir(const std::string& name) {
+    const fs::path d = fs::temp_directory_path() / ("tornado_preview_" + name + "_" + std::to_string(::getpid()));
+    fs::remove_all(d);
+    fs::create_directories(d);
+    return d.string();
+}
+
+/// A frame EXR written by the renderer's writer: a disc of `value` on black, alpha 1 inside.
+void writeDisc(const std::string& path, int w, int h, float value, float cx, double seconds) {
+    tornado::render::Framebuffer fb(w, h);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const float dx = float(x) - cx * float(w), dy = float(y) - 0.5f * float(h);
+            const bool in = dx * dx + dy * dy < 0.09f * float(h * h);
+            float* b = fb.px(fb.beauty, 4, x, y);
+            float* v = fb.px(fb.volume, 4, x, y);
+            for (int c = 0; c < 3; ++c) b[c] = v[c] = in ? value : 0.f;
+            b[3] = v[3] = in ? 1.f : 0.f;
+        }
+    tornado::render::CameraOptions co;
+    const tornado::render::Camera cam(co, w, h, tornado::BBox3{});
+    tornado::render::FrameMetadata meta;
+    meta.renderSeconds = seconds;
+    tornado::render::writeFrameExr(path, fb, cam, meta, tornado::render::AovOptions{});
+}
+
+TEST(CompareCli, ReportsMetricsImagesAndTheContactSheet) {
+    const std::string dir = tempDir("ok");
+    fs::create_directories(dir + "/p");
+    fs::create_directories(dir + "/r");
+    for (int f : {1, 2, 3}) {
+        writeDisc(tornado::framePath(dir + "/p", "tornado", f, "exr"), 64, 36, 0.5f, 0.5f, 0.01);
+        writeDisc(tornado::framePath(dir + "/r", "tornado", f, "exr"), 64, 36, 0.5f, f == 1 ? 0.5f : 0.55f, 0.5);
+    }
+    const ToolRun r = tool("compare --preview " + dir + "/p/tornado.####.exr --render " + dir +
+                       "/r/tornado.####.exr --frames 1,3 --out " + dir + "/cmp --panel-width 64", dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const nlohmann::json j = nlohmann::json::parse(slurp(dir + "/cmp/summary.json"));
+    ASSERT_EQ(j["frames"].size(), 2u);
+    EXPECT_EQ(j["frames"][0]["frame"], 1);
+    EXPECT_NEAR(j["frames"][0]["ssim"].get<double>(), 1.0, 1e-6);
+    EXPECT_NEAR(j["frames"][0]["alpha_iou"].get<double>(), 1.0, 1e-9);
+    EXPECT_LT(j["frames"][1]["alpha_iou"].get<double>(), 1.0);
+    EXPECT_NEAR(j["frames"][1]["speedup"].get<double>(), 50.0, 0.01);
+    EXPECT_NE(r.out.find("| 3 |"), std::string::npos) << r.out;
+    for (const char* f : {"summary.md", "contact_sheet.png", "side_by_side.0001.png", "difference.0003.png"})
+        EXPECT_TRUE(fs::exists(dir + "/cmp/" + f)) << f;
+}
+
+TEST(CompareCli, MissingFrameIsRefusedNamingFileAndFrame) {
+    const std::string dir = tempDir("missing");
+    fs::create_directories(dir + "/p");
+    for (int f : {1, 2}) {
+        writeDisc(tornado::framePath(dir + "/p", "tornado", f, "exr"), 32, 18, 0.5f, 0.5f, 0.01);
+        writeDisc(tornado::framePath(dir, "render", f, "exr"), 32, 18, 0.5f, 0.5f, 0.5);
+    }
+    const ToolRun r = tool("compare --preview " + dir + "/p/tornado.####.exr --render " + dir +
+                       "/render.####.exr --frames 1,7 --out " + dir + "/cmp", dir);
+    EXPECT_EQ(r.code, 3) << r.err;
+    EXPECT_NE(r.err.find("frame 7"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("tornado.0007.exr"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("found frames 1-2"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir + "/cmp")) << "no output for a refused comparison";
+}
+
+TEST(CompareCli, DifferentSizesAreRefusedWithBothSizes) {
+    const std::string dir = tempDir("sizes");
+    writeDisc(dir + "/p.0001.exr", 64, 36, 0.5f, 0.5f, 0.01);
+    writeDisc(dir + "/r.0001.exr", 32, 18, 0.5f, 0.5f, 0.5);
+    const ToolRun r = tool("compare --preview " + dir + "/p.####.exr --render " + dir + "/r.####.exr --frames 1 --out " +
+                       dir + "/cmp", dir);
+    EXPECT_EQ(r.code, 3) << r.err;
+    EXPECT_NE(r.err.find("32x18"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("64x36"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("frame 1"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir + "/cmp"));
+}
+
+TEST(PreviewCli, WritesEveryFrameWithRenderSecondsInTheHeader) {
+    const std::string dir = tempDir("preview");
+    tornado::writeFitJson(dir + "/fit.json", tornado::testing::syntheticFit(4));
+    const ToolRun r = tool("preview --fit " + dir + "/fit.json --out " + dir + "/pv/t.####.exr --res 96x54 --particles 400 "
+                       "--sheath-particles 100 --sprites 2 --png --frames 2-4", dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    for (int f : {2, 3, 4}) {
+        const std::string exr = tornado::framePath(dir + "/pv", "t", f, "exr");
+        ASSERT_TRUE(fs::exists(exr)) << exr;
+        EXPECT_TRUE(fs::exists(tornado::framePath(dir + "/pv", "t", f, "png")));
+        const tornado::preview::RenderedFrame fr = tornado::preview::readRenderedFrame(exr, f);
+        EXPECT_EQ(fr.rgb.width(), 96);
+        EXPECT_EQ(fr.alphaChannel, "volume.A");
+        EXPECT_GT(fr.renderSeconds, 0);
+        EXPECT_EQ(fr.mode, "sprite-preview");
+    }
+    EXPECT_FALSE(fs::exists(tornado::framePath(dir + "/pv", "t", 1, "exr")));
+    const ToolRun bad = tool("preview --fit " + dir + "/fit.json --out " + dir + "/pv2/t.####.exr --frames 3-9", dir);
+    EXPECT_EQ(bad.code, 3) << bad.err;
+    EXPECT_NE(bad.err.find("9"), std::string::npos) << bad.err;
+    EXPECT_FALSE(fs::exists(dir + "/pv2"));
+}
+
+}  // namespace

@@ -1,0 +1,118 @@
+// Sprite preview frames: deterministic for any thread count, sprites where the funnel is.
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include "../shape/synthetic_fit.h"
+#include "tornado/preview/preview_sequence.h"
+#include "tornado/preview/sprite_atlas.h"
+
+namespace tornado::preview {
+namespace {
+
+PreviewOptions smallPreview() {
+    PreviewOptions o;
+    o.fitPath = "synthetic";
+    o.out = "unused.####.exr";
+    o.width = 192;
+    o.height = 108;
+    o.tileSize = 16;
+    o.particles.layers[0].count = 1500;
+    o.particles.layers[1].count = 600;
+    o.particles.layers[2].count = 300;
+    o.sprites.count = 4;
+    o.sprites.resolution = 32;
+    o.frames = "1-6";
+    return o;
+}
+
+render::Framebuffer renderFrame(const PreviewOptions& o, int frame, int threads) {
+    tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
+    PreviewSequence seq(o, testing::syntheticFit(8));
+    return seq.render(frame);
+}
+
+TEST(SpriteAtlas, PuffsAreSoftOpaqueBlobsWithClearBorders) {
+    SpriteOptions o;
+    o.count = 3;
+    o.resolution = 32;
+    const SpriteAtlas atlas(o);
+    for (int s = 0; s < atlas.count(); ++s) {
+        EXPECT_GT(atlas.texel(s, 16, 16)[0], 0.5f);   // dense centre
+        EXPECT_LT(atlas.texel(s, 0, 0)[0], 1e-3f);    // transparent corner
+        EXPECT_GT(atlas.meanAlpha(s), 0.1);
+        EXPECT_LT(atlas.meanAlpha(s), 0.9);
+    }
+    // Different puffs, not copies.
+    EXPECT_NE(atlas.meanAlpha(0), atlas.meanAlpha(1));
+}
+
+TEST(SpritePreview, SameSeedGivesIdenticalFramesForAnyThreadCount) {
+    const PreviewOptions o = smallPreview();
+    const render::Framebuffer one = renderFrame(o, 6, 1), two = renderFrame(o, 6, 2), four = renderFrame(o, 6, 4);
+    EXPECT_EQ(one.beauty, two.beauty);
+    EXPECT_EQ(one.beauty, four.beauty);
+    EXPECT_EQ(one.volume, four.volume);
+    EXPECT_EQ(one.depth, four.depth);
+    PreviewOptions other = o;
+    other.particles.seed = 99;
+    EXPECT_NE(renderFrame(other, 6, 2).volume, one.volume);
+}
+
+TEST(SpritePreview, FrameDependsOnlyOnTheSeedAndFrameNotOnTheSelection) {
+    // A fixed camera: auto-framing follows the first selected frame, as `render` does.
+    PreviewOptions a = smallPreview();
+    a.camera.autoFrame = false;
+    a.camera.position = {0, 150, 900};
+    a.camera.lookAt = {0, 150, 0};
+    PreviewOptions b = a;
+    a.frames = "6";
+    PreviewSequence all(b, testing::syntheticFit(8)), only(a, testing::syntheticFit(8));
+    all.render(2);
+    EXPECT_EQ(all.render(6).beauty, only.render(6).beauty);
+    EXPECT_THROW(all.render(3), UsageError);  // no going back
+}
+
+TEST(SpritePreview, SpritesCoverTheFunnelAndTheSkyStaysClear) {
+    PreviewOptions o = smallPreview();
+    o.camera.position = {0, 100, 700};
+    o.camera.lookAt = {0, 100, 0};
+    o.camera.autoFrame = false;
+    PreviewSequence seq(o, testing::syntheticFit(8));
+    const render::Framebuffer fb = seq.render(1);
+    const auto alpha = [&](int x, int y) { return fb.volume[(size_t(y) * size_t(fb.width) + size_t(x)) * 4 + 3]; };
+    // The spine projects near the image centre column; the upper corners are sky.
+    float centre = 0;
+    for (int y = 20; y < 80; ++y) centre = std::fmax(centre, alpha(fb.width / 2, y));
+    EXPECT_GT(centre, 0.5f);
+    EXPECT_EQ(alpha(2, 2), 0.f);
+    EXPECT_EQ(alpha(fb.width - 3, 2), 0.f);
+}
+
+}  // namespace
+}  // namespace tornado::preview
+
+namespace tornado::preview {
+namespace {
+
+TEST(FootageView, WorldPointsSampleTheMatchedFitPixel) {
+    // A 40x30 image whose red channel encodes x and green encodes y; a fit at 80x60 (scale 0.5).
+    ImageF img(40, 30, 3);
+    for (int y = 0; y < 30; ++y)
+        for (int x = 0; x < 40; ++x) {
+            img.at(x, y, 0) = float(x) / 40.f;
+            img.at(x, y, 1) = float(y) / 30.f;
+        }
+    FootageView v;
+    v.image = &img;
+    v.metersPerPixel = 2;
+    v.fitWidth = 80;
+    v.bottomRow = 50;
+    v.scaleX = v.scaleY = 0.5;
+    // Fit pixel (61, 21) centre -> image pixel (30, 10) centre; world X = (61 - 40) * 2, Y = (50 - 21) * 2.
+    const render::Vec3f c = v.colourAt(Vec3{(61.0 - 40.0) * 2, (50.0 - 21.0) * 2, 123});
+    EXPECT_NEAR(c.x, 30.f / 40.f, 1e-5);
+    EXPECT_NEAR(c.y, 10.f / 30.f, 1e-5);
+}
+
+}  // namespace
+}  // namespace tornado::preview

@@ -1,0 +1,158 @@
+// Debris: particles orbit counter-clockwise (seen from +Y), rise, repeat per seed, and show up
+// in renders and move between frames.
+#include <gtest/gtest.h>
+#include <OpenImageIO/imageio.h>
+
+#include <cmath>
+
+#include "render_test_util.h"
+#include "tornado/render/render_sequence.h"
+
+using namespace rtest;
+
+namespace {
+
+// Counter-clockwise seen from above (+Y): the angle atan2(-z, x) increases.
+double ccwAngle(const Vec3f& p) { return std::atan2(-double(p.z), double(p.x)); }
+
+double meanAngularStep(const DebrisSystem& before, const DebrisSystem& after) {
+    double sum = 0;
+    int n = 0;
+    for (size_t i = 0; i < before.particles().size(); ++i) {
+        if (!before.released(i)) continue;
+        double d = ccwAngle(after.particles()[i].position) - ccwAngle(before.particles()[i].position);
+        d = std::remainder(d, 2 * M_PI);
+        sum += d;
+        ++n;
+    }
+    return n ? sum / n : 0;
+}
+
+void checkOrbit(const WindFunction& wind, const char* what) {
+    DebrisOptions o;
+    o.count = 60;
+    o.emitSeconds = 0.5;
+    DebrisSystem sys(o, 7, {0, 0, 0}, 12.f, 3, 1);
+    double maxY = 0;
+    int ccwFrames = 0;
+    for (int f = 0; f < 36; ++f) {
+        const DebrisSystem before = sys;
+        sys.advanceFrame(wind);
+        if (f >= 12 && meanAngularStep(before, sys) > 0) ++ccwFrames;
+        for (const DebrisParticle& p : sys.particles()) maxY = std::max(maxY, double(p.position.y));
+    }
+    EXPECT_EQ(ccwFrames, 24) << what << ": particles must orbit counter-clockwise seen from above";
+    EXPECT_GT(maxY, 5.0) << what << ": particles must rise";
+}
+
+TEST(Debris, OrbitCounterClockwiseAndRiseInAnalyticWind) {
+    checkOrbit([](const Vec3f& p) { return rankineWind(p, 0, 0, 10.f, 40.f, 25.f, 80.f); }, "analytic");
+}
+
+TEST(Debris, OrbitCounterClockwiseInTheCacheVelGrid) {
+    const std::string dir = tempDir("debris_vel");
+    writeGrids(dir + "/v.vdb", {fogSphere(3.f, {0, 10, 0}, 0.5f), vortexVel(50.f, 60.f, 1.f)});
+    const VdbFrame vdb = loadVdbFrame(dir + "/v.vdb", "", "vel");
+    ASSERT_TRUE(vdb.velocity.has_value());
+    const VelocityField vel = *vdb.velocity;
+    checkOrbit([vel](const Vec3f& p) { return vel(p); }, "vel grid");
+}
+
+TEST(Debris, RepeatableBySeed) {
+    DebrisOptions o;
+    o.count = 20;
+    auto wind = [](const Vec3f& p) { return rankineWind(p, 0, 0, 10.f, 40.f, 25.f, 80.f); };
+    DebrisSystem a(o, 3, {}, 10.f, 3, 1), b(o, 3, {}, 10.f, 3, 1), c(o, 4, {}, 10.f, 3, 1);
+    for (int f = 0; f < 10; ++f) {
+        a.advanceFrame(wind);
+        b.advanceFrame(wind);
+        c.advanceFrame(wind);
+    }
+    for (size_t i = 0; i < a.particles().size(); ++i) {
+        EXPECT_EQ(a.particles()[i].position.x, b.particles()[i].position.x);
+        EXPECT_EQ(a.particles()[i].position.y, b.particles()[i].position.y);
+    }
+    EXPECT_NE(a.particles()[0].position.x, c.particles()[0].position.x);
+}
+
+// Reads one channel of an EXR as float.
+std::vector<float> readChannel(const std::string& path, const std::string& name, int& w, int& h) {
+    auto in = OIIO::ImageInput::open(path);
+    EXPECT_TRUE(in) << path;
+    const OIIO::ImageSpec& spec = in->spec();
+    w = spec.width;
+    h = spec.height;
+    const int c = spec.channelindex(name);
+    EXPECT_GE(c, 0) << name;
+    std::vector<float> v(size_t(w) * h);
+    in->read_image(0, 0, c, c + 1, OIIO::TypeDesc::FLOAT, v.data());
+    return v;
+}
+
+// Debris pixels by screen angle about the image centre (y up), 64 bins, inner 6 px ignored.
+std::vector<double> angleHistogram(const std::vector<float>& d, int w, int h) {
+    std::vector<double> hist(64, 0.0);
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const double dx = x + 0.5 - w / 2.0, dy = -(y + 0.5 - h / 2.0);
+            if (d[size_t(y) * w + x] <= 0 || dx * dx + dy * dy < 36) continue;
+            const double a = std::atan2(dy, dx) + M_PI;
+            hist[size_t(std::min(63, int(a / (2 * M_PI) * 64)))] += 1;
+        }
+    return hist;
+}
+
+// The rotation (in bins, positive = counter-clockwise) that best maps histogram a onto b.
+int bestShift(const std::vector<double>& a, const std::vector<double>& b) {
+    int best = 0;
+    double bestScore = -1;
+    for (int s = -12; s <= 12; ++s) {
+        double score = 0;
+        for (int i = 0; i < 64; ++i) score += a[size_t(i)] * b[size_t((i + s + 64) % 64)];
+        if (score > bestScore) { bestScore = score; best = s; }
+    }
+    return best;
+}
+
+TEST(Debris, PixelsAppearAndMoveCounterClockwiseBetweenFrames) {
+    const std::string dir = tempDir("debris_render");
+    for (int f = 1; f <= 3; ++f)
+        writeGrids(dir + "/t.000" + std::to_string(f) + ".vdb", {fogSphere(2.f, {0, 30, 0}, 0.5f), vortexVel(50.f, 60.f, 1.f)});
+    RenderJob job;
+    job.vdb = dir + "/t.####.vdb";
+    job.frames = "1-3";
+    job.out = dir + "/out/t.####.exr";
+    RenderOptions& o = job.options;
+    o.width = 96;
+    o.height = 96;
+    o.samples = 1;
+    o.debris.count = 60;
+    o.debris.sizeMeters = 3;
+    o.debris.emitSeconds = 0;
+    o.debris.preRollSeconds = 0.5;
+    o.debris.spawnRadiusMeters = 15;
+    o.debris.fps = 8;  // large steps between frames, so the rotation spans several bins
+    o.ground.enabled = false;
+    // Straight down from above: image right = +X, image up = -Z, so CCW from above is CCW on screen.
+    o.camera.autoFrame = false;
+    o.camera.projection = Projection::Orthographic;
+    o.camera.position = {0, 200, 0};
+    o.camera.lookAt = {0, 0, 0};
+    o.camera.up = {0, 0, -1};
+    o.camera.orthoWidthMeters = 90;
+    const RenderReport r = renderSequence(job);
+    ASSERT_EQ(r.outputs.size(), 3u);
+    std::vector<std::vector<double>> hist;
+    for (int f = 0; f < 3; ++f) {
+        int w, h;
+        const std::vector<float> d = readChannel(r.outputs[size_t(f)], "debris.R", w, h);
+        size_t n = 0;
+        for (float v : d) n += v > 0;
+        EXPECT_GT(n, 50u) << "debris pixels in frame " << f + 1;
+        hist.push_back(angleHistogram(d, w, h));
+    }
+    EXPECT_GT(bestShift(hist[0], hist[1]), 0) << "frames 1 -> 2 must rotate counter-clockwise";
+    EXPECT_GT(bestShift(hist[1], hist[2]), 0) << "frames 2 -> 3 must rotate counter-clockwise";
+}
+
+}  // namespace

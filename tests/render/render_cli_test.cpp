@@ -1,0 +1,114 @@
+// `tornadovdb render` end to end: good renders, and bad input refused with clear messages, a
+// non-zero exit and no half-written EXR.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "render_test_util.h"
+
+using namespace rtest;
+
+namespace {
+
+struct CliRun {
+    int code;
+    std::string err;
+};
+
+CliRun runRender(const std::string& args, const std::string& dir) {
+    const std::string errPath = dir + "/stderr.txt";
+    const std::string cmd = std::string(TORNADOVDB_EXE) + " -q render " + args + " >" + dir + "/stdout.txt 2>" + errPath;
+    const int status = std::system(cmd.c_str());
+    std::ifstream in(errPath);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, ss.str()};
+}
+
+bool onlyFinishedFiles(const std::string& dir) {
+    for (const auto& e : fs::recursive_directory_iterator(dir))
+        if (e.path().filename().string().find(".tmp") != std::string::npos) return false;
+    return true;
+}
+
+TEST(RenderCli, RendersAnyFogVolumeWithDefaultCamera) {
+    const std::string dir = tempDir("cli_ok");
+    writeGrids(dir + "/s.vdb", {fogSphere(2.f, {1, 2, 3}, 0.2f)});
+    const CliRun r = runRender("--vdb " + dir + "/s.vdb --out " + dir + "/s.exr --res 48x32 --spp 1 --png", dir);
+    EXPECT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(fs::exists(dir + "/s.exr"));
+    EXPECT_TRUE(fs::exists(dir + "/s.png"));
+}
+
+TEST(RenderCli, RefusesAVdbWithoutAFloatGrid) {
+    const std::string dir = tempDir("cli_nofloat");
+    writeGrids(dir + "/v.vdb", {vortexVel(4.f, 4.f, 1.f)});
+    const CliRun r = runRender("--vdb " + dir + "/v.vdb --out " + dir + "/v.exr --res 32x32", dir);
+    EXPECT_EQ(r.code, 3);
+    EXPECT_NE(r.err.find("no float grid"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("v.vdb"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir + "/v.exr"));
+}
+
+TEST(RenderCli, RefusesNonUniformVoxels) {
+    const std::string dir = tempDir("cli_nonuniform");
+    auto g = fogBox({0, 0, 0}, {7, 7, 7}, 1.f, 1.f);
+    openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
+    m.preScale(openvdb::Vec3d(1, 2, 1));
+    g->setTransform(openvdb::math::Transform::createLinearTransform(m));
+    writeGrids(dir + "/n.vdb", {g});
+    const CliRun r = runRender("--vdb " + dir + "/n.vdb --out " + dir + "/n.exr --res 32x32", dir);
+    EXPECT_EQ(r.code, 3);
+    EXPECT_NE(r.err.find("not uniform"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("density"), std::string::npos) << r.err;
+}
+
+TEST(RenderCli, NamesAMissingGrid) {
+    const std::string dir = tempDir("cli_grid");
+    writeGrids(dir + "/s.vdb", {fogSphere(2.f, {0, 0, 0}, 0.5f)});
+    const CliRun r = runRender("--vdb " + dir + "/s.vdb --grid smoke --out " + dir + "/s.exr --res 32x32", dir);
+    EXPECT_EQ(r.code, 3);
+    EXPECT_NE(r.err.find("'smoke'"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("density (float)"), std::string::npos) << r.err;
+}
+
+TEST(RenderCli, RefusesAbsurdResolutionsAndSampleCounts) {
+    const std::string dir = tempDir("cli_absurd");
+    writeGrids(dir + "/s.vdb", {fogSphere(2.f, {0, 0, 0}, 0.5f)});
+    const std::string base = "--vdb " + dir + "/s.vdb --out " + dir + "/s.exr ";
+    CliRun r = runRender(base + "--res 16000x16000", dir);
+    EXPECT_EQ(r.code, 5) << r.err;
+    EXPECT_NE(r.err.find("GB"), std::string::npos) << r.err;
+    r = runRender(base + "--res 100000x10", dir);
+    EXPECT_EQ(r.code, 2) << r.err;
+    r = runRender(base + "--res 32x32 --spp 10000000", dir);
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find("samples"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir + "/s.exr"));
+}
+
+TEST(RenderCli, AMissingFrameIsNamedAndNothingIsWritten) {
+    const std::string dir = tempDir("cli_missing");
+    writeGrids(dir + "/t.0001.vdb", {fogSphere(2.f, {0, 0, 0}, 0.5f)});
+    writeGrids(dir + "/t.0003.vdb", {fogSphere(2.f, {0, 0, 0}, 0.5f)});
+    const CliRun r = runRender("--vdb '" + dir + "/t.####.vdb' --frames 1-3 --out '" + dir + "/out/t.####.exr' --res 32x32", dir);
+    EXPECT_EQ(r.code, 3);
+    EXPECT_NE(r.err.find("frame 2"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("t.0002.vdb"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir + "/out/t.0001.exr"));
+    EXPECT_TRUE(onlyFinishedFiles(dir));
+}
+
+TEST(RenderCli, SequenceWritesEveryFrameWithMetadata) {
+    const std::string dir = tempDir("cli_seq");
+    for (int f = 1; f <= 2; ++f) writeGrids(dir + "/t.000" + std::to_string(f) + ".vdb", {fogSphere(2.f, {0, 2, 0}, 0.5f)});
+    const CliRun r = runRender("--vdb '" + dir + "/t.####.vdb' --frames 1-2 --out '" + dir + "/out/t.####.exr' --res 32x24 --debris 5", dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(fs::exists(dir + "/out/t.0001.exr"));
+    EXPECT_TRUE(fs::exists(dir + "/out/t.0002.exr"));
+    EXPECT_TRUE(onlyFinishedFiles(dir));
+}
+
+}  // namespace

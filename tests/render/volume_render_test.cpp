@@ -1,0 +1,233 @@
+// Analytic renders: slab transmittance, empty grid, ground shadow, thread determinism.
+#include <gtest/gtest.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "render_test_util.h"
+#include "tornado/render/geometry.h"
+
+using namespace rtest;
+
+namespace {
+
+RenderOptions slabOptions() {
+    RenderOptions o;
+    o.medium.sigmaS = Vec3f{0.3f, 0.2f, 0.1f};
+    o.medium.sigmaA = Vec3f{0.2f, 0.2f, 0.2f};
+    o.medium.stepVoxels = 0.5f;
+    return o;
+}
+
+// A slab of density 1 spanning x in [-5, 4.9] m (voxel 0.1 m): interior ray from x=-3 to x=3.
+DensityField slabField(const std::string& dir) {
+    const std::string path = dir + "/slab.vdb";
+    writeGrids(path, {fogBox({-50, -20, -20}, {49, 19, 19}, 1.f, 0.1f)});
+    return loadVdbFrame(path, "", "").density;
+}
+
+TEST(VolumeRender, SlabTransmittanceMatchesBeerLambert) {
+    const DensityField field = slabField(tempDir("slab"));
+    ASSERT_FALSE(field.empty());
+    const RenderOptions o = slabOptions();
+    const Ray ray{{-3.f, 0.05f, 0.02f}, {1, 0, 0}};
+    const float d = 6.f;
+    const Vec3f sigmaT = o.medium.sigmaS + o.medium.sigmaA;
+    const Vec3f march = volumeTransmittance(field, o, ray, 0.f, d, false);
+    const Vec3f ratio = volumeTransmittance(field, o, ray, 0.f, d, true, 200000);
+    for (int c = 0; c < 3; ++c) {
+        const float expected = std::exp(-sigmaT[c] * d);
+        EXPECT_NEAR(march[c], expected, 1e-3f) << "march, channel " << c;
+        EXPECT_NEAR(ratio[c], expected, 1e-3f) << "ratio tracking, channel " << c;
+    }
+}
+
+TEST(VolumeRender, SlabAlphaThroughOrthoCamera) {
+    // Through the whole slab along z: density 1 over 40 voxels plus a one-voxel linear ramp
+    // (half a voxel each side of the outermost voxel centres) -> 4.0 m optical length.
+    const DensityField field = slabField(tempDir("slab_ortho"));
+    RenderOptions o = slabOptions();
+    o.width = 16;
+    o.height = 16;
+    o.samples = 4;
+    o.sky.visible = false;
+    o.sky.ambient = 0;
+    o.camera.projection = Projection::Orthographic;
+    o.camera.autoFrame = false;
+    o.camera.position = {0, 0, 20};
+    o.camera.lookAt = {0, 0, 0};
+    o.camera.orthoWidthMeters = 2;
+    const Camera cam(o.camera, o.width, o.height, field.bounds());
+    FrameScene scene;
+    scene.density = field;
+    const Framebuffer fb = renderFrame(scene, cam, o);
+    const Vec3f sigmaT = o.medium.sigmaS + o.medium.sigmaA;
+    const float expected = 1.f - average(expNeg(sigmaT * 4.0f));
+    for (int i = 0; i < o.width * o.height; ++i) ASSERT_NEAR(fb.volume[size_t(i) * 4 + 3], expected, 1e-3f);
+    o.medium.mode = VolumeMode::Reference;
+    o.samples = 256;
+    const Framebuffer ref = renderFrame(scene, cam, o);
+    double mean = 0;
+    for (int i = 0; i < o.width * o.height; ++i) mean += ref.volume[size_t(i) * 4 + 3];
+    EXPECT_NEAR(mean / (o.width * o.height), expected, 2e-3);
+}
+
+TEST(VolumeRender, EmptyGridRendersOnlySkyAndGround) {
+    const std::string dir = tempDir("empty");
+    auto g = openvdb::FloatGrid::create(0.f);
+    g->setName("density");
+    g->setGridClass(openvdb::GRID_FOG_VOLUME);
+    writeGrids(dir + "/empty.vdb", {g});
+    const VdbFrame vdb = loadVdbFrame(dir + "/empty.vdb", "", "");
+    EXPECT_TRUE(vdb.density.empty());
+    RenderOptions o;
+    o.width = 48;
+    o.height = 32;
+    o.samples = 2;
+    o.camera.autoFrame = false;
+    o.camera.position = {0, 20, 60};
+    o.camera.lookAt = {0, 10, 0};
+    GeometryScene geo;
+    geo.setGround(0, 1000, 0, 0);
+    geo.commit();
+    FrameScene scene;
+    scene.density = vdb.density;
+    scene.geometry = &geo;
+    const Camera cam(o.camera, o.width, o.height, vdb.density.bounds());
+    const Framebuffer fb = renderFrame(scene, cam, o);
+    int groundPx = 0, skyPx = 0;
+    for (int i = 0; i < o.width * o.height; ++i) {
+        for (int c = 0; c < 4; ++c) ASSERT_EQ(fb.volume[size_t(i) * 4 + c], 0.f);
+        const float* b = &fb.beauty[size_t(i) * 4];
+        const float* gr = &fb.ground[size_t(i) * 3];
+        for (int c = 0; c < 3; ++c) ASSERT_EQ(fb.debris[size_t(i) * 3 + c], 0.f);
+        if (luma(gr) > 0) ++groundPx;
+        else ++skyPx;
+        // Alpha is the fraction of samples that hit the ground; pure-ground pixels show only
+        // the ground, pure-sky pixels are transparent and carry no ground.
+        ASSERT_TRUE(b[3] == 0.f || b[3] == 0.5f || b[3] == 1.f) << b[3];
+        if (b[3] == 1.f) {
+            for (int c = 0; c < 3; ++c) ASSERT_FLOAT_EQ(b[c], gr[c]);
+        }
+        if (b[3] == 0.f) {
+            ASSERT_EQ(luma(gr), 0.f);
+        }
+    }
+    EXPECT_GT(groundPx, 100);
+    EXPECT_GT(skyPx, 100);
+}
+
+struct ShadowScene {
+    DensityField field;
+    GeometryScene geo;
+    RenderOptions o;
+    Vec3f shadowCentre, litPoint;
+};
+
+void makeShadowScene(ShadowScene& s) {
+    const std::string dir = tempDir("shadow");
+    writeGrids(dir + "/sphere.vdb", {fogSphere(5.f, {0, 15, 0}, 0.25f)});
+    s.field = loadVdbFrame(dir + "/sphere.vdb", "", "").density;
+    s.o.width = 64;
+    s.o.height = 48;
+    s.o.samples = 2;
+    s.o.sun.direction = {0.3, 1.0, 0.2};
+    s.o.camera.autoFrame = false;
+    s.o.camera.position = {0, 40, 60};
+    s.o.camera.lookAt = {0, 0, 0};
+    s.o.ground.texture = GroundTexture::Solid;
+    s.geo.setGround(0, 1000, 0, 0);
+    s.geo.commit();
+    const Vec3f sun = normalize(Vec3f(s.o.sun.direction));
+    s.shadowCentre = Vec3f{0, 15, 0} - sun * (15.f / sun.y);
+    s.litPoint = s.shadowCentre + Vec3f{15, 0, 8};
+}
+
+float groundLumaAt(const Framebuffer& fb, const Camera& cam, const Vec3f& p) {
+    float px, py;
+    EXPECT_TRUE(cam.project(p, px, py));
+    const int x = int(px), y = int(py);
+    EXPECT_TRUE(x >= 0 && y >= 0 && x < fb.width && y < fb.height);
+    return luma(&fb.ground[(size_t(y) * fb.width + x) * 3]);
+}
+
+TEST(VolumeRender, GroundIsDarkerInsideTheVolumeShadow) {
+    ShadowScene s;
+    makeShadowScene(s);
+    const Camera cam(s.o.camera, s.o.width, s.o.height, s.field.bounds());
+    FrameScene scene;
+    scene.density = s.field;
+    scene.geometry = &s.geo;
+    for (const char* mode : {"cache", "ray", "reference"}) {
+        RenderOptions o = s.o;
+        o.medium.shadow = std::string(mode) == "ray" ? ShadowMode::Ray : ShadowMode::Cache;
+        o.medium.mode = std::string(mode) == "reference" ? VolumeMode::Reference : VolumeMode::March;
+        const Framebuffer fb = renderFrame(scene, cam, o);
+        const float inShadow = groundLumaAt(fb, cam, s.shadowCentre);
+        const float lit = groundLumaAt(fb, cam, s.litPoint);
+        EXPECT_LT(inShadow, 0.5f * lit) << mode << ": shadow " << inShadow << " lit " << lit;
+        EXPECT_GT(inShadow, 0.f) << mode << ": sky light still reaches the shadow";
+    }
+}
+
+TEST(VolumeRender, BitIdenticalAcrossThreadCounts) {
+    ShadowScene s;
+    makeShadowScene(s);
+    GeometryScene geo;
+    geo.setGround(0, 1000, 0, 0);
+    const int proto = geo.addPrototype(builtinDebrisMeshes()[0]);
+    for (int i = 0; i < 10; ++i) {
+        Xform x;
+        x.translation = {float(i) * 2.f - 10.f, 1.f, 8.f};
+        for (auto& c : x.columns) c *= 3.f;
+        geo.addInstance(proto, x);
+    }
+    geo.commit();
+    FrameScene scene;
+    scene.density = s.field;
+    scene.geometry = &geo;
+    const Camera cam(s.o.camera, s.o.width, s.o.height, s.field.bounds());
+    Framebuffer one, two;
+    {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 1);
+        one = renderFrame(scene, cam, s.o);
+    }
+    {
+        tbb::global_control c(tbb::global_control::max_allowed_parallelism, 2);
+        two = renderFrame(scene, cam, s.o);
+    }
+    ASSERT_EQ(one.beauty.size(), two.beauty.size());
+    EXPECT_EQ(0, std::memcmp(one.beauty.data(), two.beauty.data(), one.beauty.size() * sizeof(float)));
+    EXPECT_EQ(0, std::memcmp(one.volume.data(), two.volume.data(), one.volume.size() * sizeof(float)));
+    EXPECT_EQ(0, std::memcmp(one.debris.data(), two.debris.data(), one.debris.size() * sizeof(float)));
+    EXPECT_EQ(0, std::memcmp(one.depth.data(), two.depth.data(), one.depth.size() * sizeof(float)));
+}
+
+TEST(VolumeRender, MarchAgreesWithUnbiasedReference) {
+    // Same pixel samples (64 spp, so anti-aliasing noise at the sphere's edge averages out).
+    ShadowScene s;
+    makeShadowScene(s);
+    s.o.medium.multiScatterOctaves = 1;
+    s.o.width = 32;
+    s.o.height = 24;
+    s.o.samples = 64;
+    FrameScene scene;
+    scene.density = s.field;
+    const Camera cam(s.o.camera, s.o.width, s.o.height, s.field.bounds());
+    RenderOptions ref = s.o;
+    ref.medium.mode = VolumeMode::Reference;
+    const Framebuffer b = renderFrame(scene, cam, ref);
+    for (ShadowMode shadow : {ShadowMode::Cache, ShadowMode::Ray}) {
+        s.o.medium.shadow = shadow;
+        const Framebuffer a = renderFrame(scene, cam, s.o);
+        double sa = 0, sb = 0;
+        for (size_t i = 0; i < a.volume.size(); ++i) {
+            sa += a.volume[i];
+            sb += b.volume[i];
+        }
+        EXPECT_NEAR(sa / sb, 1.0, 0.02) << "march " << sa << " reference " << sb;
+    }
+}
+
+}  // namespace

@@ -1,0 +1,133 @@
+// tornadovdb render: VDB caches -> EXR sequences.
+#include <cstdio>
+#include <memory>
+
+#include "commands.h"
+#include "tornado/core/error.h"
+#include "tornado/render/camera.h"
+#include "tornado/render/render_sequence.h"
+
+namespace tornado::cli {
+namespace {
+
+using namespace ::tornado::render;
+
+/// Flag values that need parsing after CLI11 has run.
+struct RenderFlags {
+    std::string res, cameraType = "persp", position, lookAt, up = "0,1,0", sunDir, sunColor, groundTexture = "fields";
+    std::string sigmaS, sigmaA, mode = "march", shadows = "cache", footage;
+    double footageMpp = 0, footageGroundRow = -1;
+    bool noGround = false, noSky = false, noLayers = false, singleScatter = false;
+};
+
+Vec3f vec3f(const std::string& s, const std::string& what) { return Vec3f(parseVec3(s, what)); }
+
+void applyCamera(const RenderFlags& f, RenderOptions& o) {
+    CameraOptions& c = o.camera;
+    if (f.cameraType != "persp" && f.cameraType != "ortho")
+        throw UsageError("--camera '" + f.cameraType + "' is not one of: persp, ortho, footage");
+    c.projection = f.cameraType == "ortho" ? Projection::Orthographic : Projection::Perspective;
+    if (!f.position.empty() || !f.lookAt.empty()) {
+        if (f.position.empty() || f.lookAt.empty()) throw UsageError("--position and --look-at go together");
+        c.autoFrame = false;
+        c.position = parseVec3(f.position, "--position");
+        c.lookAt = parseVec3(f.lookAt, "--look-at");
+        c.up = parseVec3(f.up, "--up");
+    }
+    if (!f.footage.empty()) {
+        int w = 0, h = 0;
+        parseResolution(f.footage, w, h);
+        if (!(f.footageMpp > 0)) throw UsageError("--footage needs --meters-per-pixel > 0");
+        c = footageCamera(w, h, f.footageMpp, f.footageGroundRow >= 0 ? f.footageGroundRow : h - 1.0);
+        if (f.res.empty()) { o.width = w; o.height = h; }
+    }
+}
+
+void applyFlags(const RenderFlags& f, RenderOptions& o) {
+    if (!f.res.empty()) parseResolution(f.res, o.width, o.height);
+    applyCamera(f, o);
+    if (!f.sunDir.empty()) o.sun.direction = parseVec3(f.sunDir, "--sun-dir");
+    if (!f.sunColor.empty()) o.sun.color = vec3f(f.sunColor, "--sun-color");
+    if (!f.sigmaS.empty()) o.medium.sigmaS = vec3f(f.sigmaS, "--sigma-s");
+    if (!f.sigmaA.empty()) o.medium.sigmaA = vec3f(f.sigmaA, "--sigma-a");
+    if (f.mode != "march" && f.mode != "reference") throw UsageError("--mode '" + f.mode + "' is not one of: march, reference");
+    o.medium.mode = f.mode == "reference" ? VolumeMode::Reference : VolumeMode::March;
+    if (f.shadows != "cache" && f.shadows != "ray") throw UsageError("--shadows '" + f.shadows + "' is not one of: cache, ray");
+    o.medium.shadow = f.shadows == "ray" ? ShadowMode::Ray : ShadowMode::Cache;
+    if (f.singleScatter) o.medium.multiScatterOctaves = 1;
+    o.ground.enabled = !f.noGround;
+    o.ground.texture = parseGroundTexture(f.groundTexture);
+    if (f.noSky) {
+        o.sky.visible = false;
+        o.sky.ambient = 0;
+    }
+    o.aovs.layers = !f.noLayers;
+}
+
+void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
+    RenderOptions& o = j.options;
+    app.add_option("--vdb", j.vdb, "VDB file, or a frame pattern like 'cache/tornado.####.vdb'")->required();
+    app.add_option("--out,-o", j.out, "EXR path, or a pattern like 'render/tornado.####.exr'")->required();
+    app.add_option("--frames", j.frames, frameSpecHelp() + " (with a pattern; default all found)");
+    app.add_option("--frame", j.frame, "frame number of a single --vdb file (default: its trailing digits)");
+    app.add_option("--res", f.res, "resolution WxH (default 960x540)");
+    app.add_option("--spp", o.samples, "samples per pixel")->capture_default_str();
+    app.add_option("--seed", o.seed, "random seed")->capture_default_str();
+    app.add_option("--grid", o.medium.gridName, "density grid name (default: density, else the first float grid)");
+    app.add_option("--camera", f.cameraType, "persp or ortho")->capture_default_str();
+    app.add_option("--position", f.position, "camera position x,y,z (m); with --look-at");
+    app.add_option("--look-at", f.lookAt, "camera target x,y,z (m)");
+    app.add_option("--up", f.up, "camera up vector")->capture_default_str();
+    app.add_option("--fov", o.camera.fovDegrees, "horizontal field of view (degrees)")->capture_default_str();
+    app.add_option("--focal", o.camera.focalLengthMm, "focal length (mm, 36 mm film) instead of --fov");
+    app.add_option("--ortho-width", o.camera.orthoWidthMeters, "orthographic frame width (m)");
+    app.add_option("--footage", f.footage, "match the footage's view: WxH of the fitted frames (frontal, ortho)");
+    app.add_option("--meters-per-pixel", f.footageMpp, "footage scale (m per pixel) for --footage");
+    app.add_option("--ground-row", f.footageGroundRow, "footage pixel row of the ground (default: bottom row)");
+    app.add_option("--sun-dir", f.sunDir, "direction toward the sun x,y,z (default 0.3,0.3,0)");
+    app.add_option("--sun-color", f.sunColor, "sun colour r,g,b (linear)");
+    app.add_option("--sun-intensity", o.sun.intensity, "sun irradiance scale")->capture_default_str();
+    app.add_option("--sky-ambient", o.sky.ambient, "sky ambient scale")->capture_default_str();
+    app.add_flag("--no-sky", f.noSky, "transparent background and no sky light");
+    app.add_option("--sigma-s", f.sigmaS, "scattering r,g,b per metre at density 1");
+    app.add_option("--sigma-a", f.sigmaA, "absorption r,g,b per metre at density 1");
+    app.add_option("--density-scale", o.medium.densityScale, "density multiplier")->capture_default_str();
+    app.add_option("--g", o.medium.g, "Henyey-Greenstein asymmetry")->capture_default_str();
+    app.add_flag("--single-scatter", f.singleScatter, "no multiple-scattering approximation");
+    app.add_option("--step", o.medium.stepVoxels, "march step (voxels)")->capture_default_str();
+    app.add_option("--shadow-step", o.medium.shadowStepVoxels, "shadow-ray step (voxels)")->capture_default_str();
+    app.add_option("--mode", f.mode, "march (fast) or reference (unbiased ratio tracking)")->capture_default_str();
+    app.add_option("--shadows", f.shadows, "cache (per-frame transmittance cache) or ray")->capture_default_str();
+    app.add_flag("--no-ground", f.noGround, "no ground plane");
+    app.add_option("--ground-texture", f.groundTexture, "solid, checker or fields")->capture_default_str();
+    app.add_option("--debris", o.debris.count, "number of debris particles")->capture_default_str();
+    app.add_option("--debris-obj", o.debris.objFiles, "extra debris meshes (OBJ)");
+    app.add_option("--debris-size", o.debris.sizeMeters, "debris size (m)")->capture_default_str();
+    app.add_option("--fps", o.debris.fps, "frame rate for the debris simulation")->capture_default_str();
+    app.add_option("--tile", o.tileSize, "tile size: 16 or 32")->capture_default_str();
+    app.add_flag("--png", o.aovs.png, "also write an sRGB PNG beside each EXR");
+    app.add_flag("--no-layers", f.noLayers, "beauty and Z only");
+    app.add_option("--compression", o.aovs.compression, "EXR compression (zip, piz, dwab, none)")->capture_default_str();
+}
+
+}  // namespace
+
+void addRenderCommand(CLI::App& root) {
+    registerCommand(root, "render",
+                    "Render VDB caches (fog volume + optional vel) to EXR frames with ground, debris "
+                    "and AOVs", [](CLI::App& app) -> Runner {
+                        auto job = std::make_shared<RenderJob>();
+                        auto flags = std::make_shared<RenderFlags>();
+                        addOptions(app, *job, *flags);
+                        return [job, flags]() {
+                            applyFlags(*flags, job->options);
+                            const RenderReport r = renderSequence(*job);
+                            for (const std::string& p : r.outputs) std::printf("%s\n", p.c_str());
+                            std::printf("rendered %zu frame(s) in %.3f s (%.3f s rendering)\n", r.outputs.size(),
+                                        r.seconds, r.renderSeconds);
+                            return 0;
+                        };
+                    });
+}
+
+}  // namespace tornado::cli
