@@ -132,7 +132,7 @@ add_library(tornado_pipeline STATIC
   src/pipeline/pipeline.cpp
 )
 add_library(tornado::pipeline ALIAS tornado_pipeline)
-target_link_libraries(tornado_pipeline PUBLIC tornado::core tornado::vdb tornado::render)
+target_link_libraries(tornado_pipeline PUBLIC tornado::core tornado::vdb tornado::render tornado::preview)
 
 # ---- the CLI: one executable, one file per subcommand ----------------------------------------
 add_executable(tornadovdb

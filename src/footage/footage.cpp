@@ -64,14 +64,14 @@ struct Footage::Impl {
     double fps = 24;
     int srcW = 0, srcH = 0, w = 0, h = 0;
 
-    // OpenImageIO's ffmpeg reader does not drain the decoder at the end of the stream: the last
-    // frames (as many as the codec delays, 2-3 for H.264 with B-frames) come back as copies of
-    // the last one it decoded. We detect that and decode the tail with the ffmpeg tool instead.
-    std::vector<float> lastRaw;
-    int lastRawFrame = 0;
+    // OpenImageIO's ffmpeg reader mishandles the end of the stream: it does not drain the
+    // decoder (the last frames, as many as the codec delays, come back as copies of an earlier
+    // one), and on short clips reading into the end can corrupt the heap inside libavcodec.
+    // So the last kTailFrames frames are never asked of it: the ffmpeg tool decodes them once.
     bool tailDecoded = false;
-    std::map<int, std::vector<float>> tail;  // frame -> RGB float, source size
-    static constexpr int kTailFrames = 16;
+    bool tailToolRan = false;    // the ffmpeg tool started and decoded something
+    std::map<int, ImageF> tail;  // frame -> working-size RGB
+    static constexpr int kTailFrames = 8;
 
     void openSequence();
     void openMovie();
@@ -207,22 +207,23 @@ void Footage::Impl::decodeTailWithFfmpeg() {
                   path.c_str(), first0);
     FILE* pipe = popen(cmd, "r");
     if (!pipe) {
-        logWarn(path + ": the last frames repeat (OpenImageIO's ffmpeg reader does not flush its decoder) "
-                       "and the ffmpeg tool could not be started to decode them");
+        logWarn(path + ": the ffmpeg tool could not be started to decode the last frames; "
+                       "reading them through OpenImageIO (they may repeat)");
         return;
     }
     const size_t n = size_t(srcW) * size_t(srcH) * 3;
     std::vector<uint16_t> buf(n);
+    std::vector<float> rgb(n);
     for (int f = first0 + 1; f <= last; ++f) {
         if (std::fread(buf.data(), sizeof(uint16_t), n, pipe) != n) break;
-        std::vector<float> rgb(n);
         for (size_t i = 0; i < n; ++i) rgb[i] = float(buf[i]) / 65535.f;
-        tail[f] = std::move(rgb);
+        tail[f] = resizeToWorking(rgb, srcW, srcH, 3, f);
     }
     pclose(pipe);
+    tailToolRan = !tail.empty();
     if (tail.empty())
-        logWarn(path + ": the last frames repeat (OpenImageIO's ffmpeg reader does not flush its decoder) "
-                       "and the ffmpeg tool could not decode them; install ffmpeg (tools/install_deps.sh)");
+        logWarn(path + ": the ffmpeg tool could not decode the last frames; reading them through "
+                       "OpenImageIO (they may repeat); install ffmpeg (tools/install_deps.sh)");
     else
         logDebug(path + ": decoded frames " + std::to_string(first0 + 1) + "-" + std::to_string(last) +
                  " with the ffmpeg tool");
@@ -279,9 +280,13 @@ ImageF Footage::read(int frame) {
             throw InputError(file + ": frame " + std::to_string(frame) + " cannot be decoded (" + in->geterror() + ")");
         return d.resizeToWorking(raw, s.width, s.height, s.nchannels, frame);
     }
-    if (d.tailDecoded && d.tail.count(frame)) {
-        std::vector<float> raw = d.tail.at(frame);
-        return d.resizeToWorking(raw, d.srcW, d.srcH, 3, frame);
+    if (frame > d.last - Impl::kTailFrames) {
+        if (!d.tailDecoded) d.decodeTailWithFfmpeg();
+        const auto it = d.tail.find(frame);
+        if (it != d.tail.end()) return it->second;
+        if (d.tailToolRan)
+            throw InputError(d.path + ": frame " + std::to_string(frame) +
+                             " cannot be decoded (truncated or corrupt video?)");
     }
     if (!d.movie->seek_subimage(frame - 1, 0))
         throw InputError(d.path + ": cannot seek to frame " + std::to_string(frame) + " (truncated or corrupt video?) " +
@@ -291,15 +296,6 @@ ImageF Footage::read(int frame) {
     if (!d.movie->read_image(frame - 1, 0, 0, s.nchannels, OIIO::TypeDesc::FLOAT, raw.data()))
         throw InputError(d.path + ": frame " + std::to_string(frame) +
                          " cannot be decoded (truncated or corrupt video?) " + d.movie->geterror());
-    const bool inTail = frame > d.last - Impl::kTailFrames;
-    if (inTail && !d.tailDecoded && d.lastRawFrame == frame - 1 && raw == d.lastRaw) {
-        d.decodeTailWithFfmpeg();
-        if (d.tail.count(frame)) return read(frame);
-    }
-    if (inTail) {
-        d.lastRaw = raw;
-        d.lastRawFrame = frame;
-    }
     return d.resizeToWorking(raw, s.width, s.height, s.nchannels, frame);
 }
 

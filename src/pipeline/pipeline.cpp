@@ -11,6 +11,11 @@
 #include "tornado/core/frame_range.h"
 #include "tornado/footage/footage.h"
 #include "tornado/motion/video_texture.h"
+#include "tornado/preview/compare.h"
+#include "tornado/preview/preview_sequence.h"
+#include "tornado/render/camera.h"
+#include "tornado/render/render_sequence.h"
+#include "tornado/shape/shape_export.h"
 #include "tornado/vdb/vdb_cache.h"
 
 namespace fs = std::filesystem;
@@ -77,6 +82,101 @@ std::string missingFrames(const std::vector<int>& all, const std::string& dir, c
 
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+}  // namespace
+
+namespace {
+
+/// Render, preview and compare: per-frame EXR stages over the cache's frames, then the report.
+void runViewStages(const Scene& scene, const RunOptions& options, const json& sceneJson, const json& cacheStamp,
+                   const std::vector<int>& frames, size_t sequenceLength, RunSummary& summary) {
+    const bool extended = scene.extendFrames > 0;
+    const json view = {{"camera", sceneJson["camera"]}, {"sun", sceneJson["sun"]}, {"sky", sceneJson["sky"]},
+                       {"ground", sceneJson["ground"]}};
+    json renderStamp, previewStamp;
+    render::RenderOptions renderOptions = scene.render;
+    preview::PreviewOptions previewOptions = scene.preview;
+    if (scene.matchFootageCamera) {
+        // The fit's own view: frontal orthographic at its scale, ground at the first bottom row.
+        const FitSequence seq = readFitJson(summary.motionFit);
+        const double mpp = metersPerPixelFor(seq, scene.cache.shape);
+        const render::CameraOptions cam =
+            render::footageCamera(seq.imageWidth, seq.imageHeight, mpp, seq.frames.front().params.y);
+        renderOptions.camera = previewOptions.camera = cam;
+        renderOptions.width = previewOptions.width = seq.imageWidth;
+        renderOptions.height = previewOptions.height = seq.imageHeight;
+    }
+    if (scene.renderEnabled) {
+        const std::string dir = stageDir(scene, "render");
+        renderStamp = {{"stage", "render"}, {"cache", cacheStamp}, {"view", view}, {"settings", sceneJson["render"]}};
+        RunSummary::Stage st{"render", dir};
+        const auto t0 = Clock::now();
+        startFrameStage(dir, renderStamp, "tornado", ".exr", options.force);
+        render::RenderJob job;
+        job.vdb = summary.cachePattern;
+        job.out = (fs::path(dir) / "tornado.####.exr").string();
+        job.options = renderOptions;
+        job.frames = missingFrames(frames, dir, "tornado", "exr");
+        if (job.frames.empty()) st.skipped = true;
+        else render::renderSequence(job);
+        st.seconds = since(t0);
+        summary.stages.push_back(st);
+        summary.renderPattern = job.out;
+    }
+    if (scene.previewEnabled) {
+        const std::string dir = stageDir(scene, "preview");
+        previewStamp = {{"stage", "preview"}, {"fit", cacheStamp["input"]}, {"view", view},
+                        {"shape", cacheStamp["settings"]}, {"settings", sceneJson["preview"]}};
+        RunSummary::Stage st{"preview", dir};
+        const auto t0 = Clock::now();
+        startFrameStage(dir, previewStamp, "tornado", ".exr", options.force);
+        preview::PreviewOptions p = previewOptions;
+        p.fitPath = summary.motionFit;
+        p.out = (fs::path(dir) / "tornado.####.exr").string();
+        // Footage colours need footage frames: an extended sequence runs past the clip.
+        if (scene.previewColourFromFootage && !extended) p.colour.footagePath = scene.footagePath;
+        p.frames = missingFrames(frames, dir, "tornado", "exr");
+        if (p.frames.empty()) st.skipped = true;
+        else preview::runPreview(p);
+        st.seconds = since(t0);
+        summary.stages.push_back(st);
+        summary.previewPattern = p.out;
+    }
+    if (scene.compareEnabled && scene.renderEnabled && scene.previewEnabled && !frames.empty()) {
+        const std::string dir = stageDir(scene, "compare");
+        std::string chosen = scene.compareFrames;
+        if (chosen.empty()) {
+            std::vector<int> pick{frames.front(), frames[frames.size() / 2], frames.back()};
+            pick.erase(std::unique(pick.begin(), pick.end()), pick.end());
+            for (int f : pick) chosen += (chosen.empty() ? "" : ",") + std::to_string(f);
+        }
+        const json stamp = {{"stage", "compare"}, {"render", renderStamp}, {"preview", previewStamp}, {"frames", chosen}};
+        RunSummary::Stage st{"compare", dir};
+        const auto t0 = Clock::now();
+        if (!options.force && stampMatches(dir, stamp)) {
+            st.skipped = true;
+        } else {
+            ensureOutputDir(dir);
+            clearStamp(dir);
+            preview::CompareJob job;
+            job.preview = summary.previewPattern;
+            job.render = summary.renderPattern;
+            job.frames = chosen;
+            job.out = dir;
+            job.fit = summary.motionFit;
+            if (!extended) {
+                job.footage = scene.footagePath;
+                job.silhouettes = summary.silhouettes;
+            }
+            preview::runCompare(job);
+            writeStamp(dir, stamp);
+        }
+        st.seconds = since(t0);
+        summary.stages.push_back(st);
+        summary.compareDir = dir;
+    }
+    (void)sequenceLength;
+}
 
 }  // namespace
 
@@ -220,6 +320,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         summary.stages.push_back(st);
         summary.cacheDir = dir;
         summary.cachePattern = (fs::path(dir) / (cache.prefix + ".####.vdb")).string();
+        runViewStages(scene, options, sceneJson, stamp, frames, seq.frames.size(), summary);
     }
     return summary;
 }

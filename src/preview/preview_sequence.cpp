@@ -35,8 +35,12 @@ PreviewSequence::PreviewSequence(const PreviewOptions& options, FitSequence seq)
     o_.check();
     if (seq_.frames.empty()) throw InputError("'" + o_.fitPath + "': the fit has no frames");
     shapeOptions_ = resolvedShapeOptions(seq_, o_.shape);
-    for (const FitFrame& f : seq_.frames)
-        shapes_.push_back(FunnelShape::fromFit(f.params, shapeOptions_, shapeOptions_.metersPerPixel, f.frame));
+    for (const FitFrame& f : seq_.frames) {
+        FunnelShape shape = FunnelShape::fromFit(f.params, shapeOptions_, shapeOptions_.metersPerPixel, f.frame);
+        // The same keyframed motion as the cache, so preview and volume render show one funnel.
+        if (!o_.motion.empty()) shape = applyMotion(shape, o_.motion, f.frame);
+        shapes_.push_back(std::move(shape));
+    }
     const std::string what = o_.fitPath.empty() ? std::string("the fit") : "'" + o_.fitPath + "'";
     frames_ = parseFrameSpec(o_.frames, seq_.frames.back().frame, what, seq_.frames.front().frame);
     for (int f : frames_) indexOf(f);

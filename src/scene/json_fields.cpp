@@ -130,6 +130,19 @@ void JsonFields::get(const std::string& key, std::vector<int>& out, double lo, d
     out = r;
 }
 
+void JsonFields::getNumbers(const std::string& key, std::vector<double>& out, size_t n) {
+    const json* v = value(key);
+    if (!v) return;
+    const std::string expected = "an array of " + std::to_string(n) + " numbers";
+    if (!v->is_array() || v->size() != n) return typeError(key, expected.c_str());
+    std::vector<double> r;
+    for (const json& e : *v) {
+        if (!e.is_number() || !std::isfinite(e.get<double>())) return typeError(key, expected.c_str());
+        r.push_back(e.get<double>());
+    }
+    out = r;
+}
+
 int JsonFields::getEnum(const std::string& key, const std::vector<std::string>& choices) {
     const json* v = value(key);
     if (!v) return -1;

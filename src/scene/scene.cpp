@@ -117,7 +117,22 @@ Scene parseScene(const std::string& text, const std::string& file) {
     readDensitySection(top.object("density"), densityRoot, diag, s.cache.density);
     readWindSection(top.object("wind"), s.cache.wind);
     readCacheSection(top.object("cache"), s.cache, s.cacheEnabled);
+    SceneView view{s.render.camera, s.render.sun, s.render.sky, s.render.ground};
+    readViewSections(top, view);
+    readRenderSection(top.object("render"), s.render, s.renderEnabled);
+    readPreviewSection(top.object("preview"), s.preview, s.previewEnabled, s.previewColourFromFootage);
+    readCompareSection(top.object("compare"), s.compareFrames, s.compareEnabled);
     top.finish();
+    // One view for both renderers, and the preview's funnel is the cache's funnel.
+    s.render.camera = s.preview.camera = view.camera;
+    s.render.sun = s.preview.sun = view.sun;
+    s.render.sky = s.preview.sky = view.sky;
+    s.render.ground = s.preview.ground = view.ground;
+    s.matchFootageCamera = view.matchFootage;
+    s.preview.shape = s.cache.shape;
+    s.preview.density = s.cache.density;
+    s.preview.wind = s.cache.wind;
+    s.preview.motion = s.cache.motion;
     if (s.synthetic && root["footage"].contains("path"))
         diag.error("$.footage", "give either \"path\" or \"synthetic\", not both");
     if (!s.synthetic && s.footagePath.empty())
@@ -133,6 +148,7 @@ Scene parseScene(const std::string& text, const std::string& file) {
         probe.fitPath = "fit.json";
         probe.outDir = s.outputDir;
         for (const std::string& problem : probe.validate()) diag.error("$", problem);
+        for (const std::string& problem : s.render.validate()) diag.error("$.render", problem);
     }
     diag.throwIfErrors();
     if (s.synthetic) s.footagePath = (fs::path(s.outputDir) / "footage" / "clip.mp4").string();
@@ -178,8 +194,8 @@ json Scene::toJson() const {
                 {"coarse_blur_px", fit.coarseBlurSigma},
                 {"min_funnel_area", fit.minFunnelArea},
                 {"refit_below_iou", fit.refitBelowIoU}};
-    const json stages = stagesToJson(*this);
-    for (auto it = stages.begin(); it != stages.end(); ++it) j[it.key()] = it.value();
+    for (const json& part : {stagesToJson(*this), renderPreviewToJson(*this)})
+        for (auto it = part.begin(); it != part.end(); ++it) j[it.key()] = it.value();
     return j;
 }
 

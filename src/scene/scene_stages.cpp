@@ -166,3 +166,177 @@ json stagesToJson(const Scene& s) {
 }
 
 }  // namespace tornado
+
+namespace tornado {
+
+namespace {
+
+Vec3 toVec3(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
+render::Vec3f toVec3f(const std::vector<double>& v) { return {float(v[0]), float(v[1]), float(v[2])}; }
+json vecJson(const Vec3& v) { return json::array({v.x, v.y, v.z}); }
+json vecJson(const render::Vec3f& v) { return json::array({v.x, v.y, v.z}); }
+
+void readVec3(JsonFields& f, const std::string& key, Vec3& out) {
+    std::vector<double> v;
+    f.getNumbers(key, v, 3);
+    if (v.size() == 3) out = toVec3(v);
+}
+void readColor(JsonFields& f, const std::string& key, render::Vec3f& out) {
+    std::vector<double> v;
+    f.getNumbers(key, v, 3);
+    if (v.size() == 3) out = toVec3f(v);
+}
+
+}  // namespace
+
+void readViewSections(JsonFields& top, SceneView& v) {
+    {
+        JsonFields f = top.object("camera");
+        const int proj = f.getEnum("projection", {"perspective", "orthographic"});
+        if (proj >= 0) v.camera.projection = proj == 0 ? render::Projection::Perspective : render::Projection::Orthographic;
+        if (f.has("position") || f.has("look_at")) v.camera.autoFrame = false;
+        f.get("auto_frame", v.camera.autoFrame);
+        f.get("match_footage", v.matchFootage);
+        readVec3(f, "position", v.camera.position);
+        readVec3(f, "look_at", v.camera.lookAt);
+        readVec3(f, "up", v.camera.up);
+        f.get("fov_deg", v.camera.fovDegrees, 0.1, 179);
+        f.get("focal_length_mm", v.camera.focalLengthMm, 0, 1e4);
+        f.get("film_width_mm", v.camera.filmWidthMm, 0.1, 1e3);
+        f.get("ortho_width_m", v.camera.orthoWidthMeters, 0, 1e6);
+        f.finish();
+    }
+    {
+        JsonFields f = top.object("sun");
+        readVec3(f, "direction", v.sun.direction);
+        readColor(f, "color", v.sun.color);
+        double intensity = v.sun.intensity;
+        f.get("intensity", intensity, 0, 1e6);
+        v.sun.intensity = float(intensity);
+        f.finish();
+    }
+    {
+        JsonFields f = top.object("sky");
+        readColor(f, "zenith", v.sky.zenith);
+        readColor(f, "horizon", v.sky.horizon);
+        double ambient = v.sky.ambient;
+        f.get("ambient", ambient, 0, 1e3);
+        v.sky.ambient = float(ambient);
+        f.get("visible", v.sky.visible);
+        f.finish();
+    }
+    {
+        JsonFields f = top.object("ground");
+        f.get("enabled", v.ground.enabled);
+        f.get("height_m", v.ground.heightMeters, -1e5, 1e5);
+        const int tex = f.getEnum("texture", {"solid", "checker", "fields"});
+        if (tex >= 0) v.ground.texture = render::GroundTexture(tex);
+        readColor(f, "color", v.ground.color);
+        readColor(f, "color2", v.ground.color2);
+        f.get("tile_m", v.ground.tileMeters, 0.01, 1e5);
+        f.finish();
+    }
+}
+
+void readRenderSection(JsonFields f, render::RenderOptions& o, bool& enabled) {
+    f.get("enabled", enabled);
+    f.get("width", o.width, 1, 16384);
+    f.get("height", o.height, 1, 16384);
+    f.get("samples", o.samples, 1, 65536);
+    f.get("seed", o.seed);
+    {
+        JsonFields m = f.object("medium");
+        readColor(m, "sigma_s", o.medium.sigmaS);
+        readColor(m, "sigma_a", o.medium.sigmaA);
+        double scale = o.medium.densityScale, g = o.medium.g, step = o.medium.stepVoxels;
+        m.get("density_scale", scale, 0, 1e6);
+        m.get("g", g, -0.99, 0.99);
+        m.get("step_voxels", step, 0.01, 100);
+        o.medium.densityScale = float(scale);
+        o.medium.g = float(g);
+        o.medium.stepVoxels = float(step);
+        m.get("multi_scatter_octaves", o.medium.multiScatterOctaves, 1, 8);
+        const int mode = m.getEnum("mode", {"march", "reference"});
+        if (mode >= 0) o.medium.mode = mode == 0 ? render::VolumeMode::March : render::VolumeMode::Reference;
+        const int shadows = m.getEnum("shadows", {"cache", "ray"});
+        if (shadows >= 0) o.medium.shadow = shadows == 0 ? render::ShadowMode::Cache : render::ShadowMode::Ray;
+        m.finish();
+    }
+    {
+        JsonFields d = f.object("debris");
+        d.get("count", o.debris.count, 0, 1000000);
+        d.get("size_m", o.debris.sizeMeters, 0.01, 100);
+        d.get("drag_s", o.debris.dragSeconds, 0.001, 100);
+        d.finish();
+    }
+    {
+        JsonFields a = f.object("aovs");
+        a.get("depth", o.aovs.depth);
+        a.get("layers", o.aovs.layers);
+        a.get("png", o.aovs.png);
+        a.get("compression", o.aovs.compression);
+        a.finish();
+    }
+    f.finish();
+}
+
+void readPreviewSection(JsonFields f, preview::PreviewOptions& o, bool& enabled, bool& colourFromFootage) {
+    f.get("enabled", enabled);
+    f.get("width", o.width, 1, 16384);
+    f.get("height", o.height, 1, 16384);
+    f.get("colour_from_footage", colourFromFootage);
+    f.get("seed", o.particles.seed);
+    f.get("sprites", o.sprites.count, 1, 64);
+    f.get("sprite_resolution", o.sprites.resolution, 8, 512);
+    f.get("rise_m_per_s", o.particles.riseMetersPerSecond, -1e3, 1e3);
+    f.get("swirl_scale", o.particles.swirlScale, 0, 100);
+    f.get("png", o.aovs.png);
+    f.finish();
+}
+
+void readCompareSection(JsonFields f, std::string& frames, bool& enabled) {
+    f.get("enabled", enabled);
+    f.get("frames", frames);
+    f.finish();
+}
+
+json viewToJson(const SceneView& v) {
+    return {{"camera", {{"match_footage", v.matchFootage}, {"projection", v.camera.projection == render::Projection::Perspective ? "perspective" : "orthographic"},
+                        {"auto_frame", v.camera.autoFrame}, {"position", vecJson(v.camera.position)},
+                        {"look_at", vecJson(v.camera.lookAt)}, {"up", vecJson(v.camera.up)},
+                        {"fov_deg", v.camera.fovDegrees}, {"focal_length_mm", v.camera.focalLengthMm},
+                        {"film_width_mm", v.camera.filmWidthMm}, {"ortho_width_m", v.camera.orthoWidthMeters}}},
+            {"sun", {{"direction", vecJson(v.sun.direction)}, {"color", vecJson(v.sun.color)}, {"intensity", v.sun.intensity}}},
+            {"sky", {{"zenith", vecJson(v.sky.zenith)}, {"horizon", vecJson(v.sky.horizon)},
+                     {"ambient", v.sky.ambient}, {"visible", v.sky.visible}}},
+            {"ground", {{"enabled", v.ground.enabled}, {"height_m", v.ground.heightMeters},
+                        {"texture", std::vector<std::string>{"solid", "checker", "fields"}[size_t(v.ground.texture)]},
+                        {"color", vecJson(v.ground.color)}, {"color2", vecJson(v.ground.color2)},
+                        {"tile_m", v.ground.tileMeters}}}};
+}
+
+json renderPreviewToJson(const Scene& s) {
+    const render::RenderOptions& r = s.render;
+    const preview::PreviewOptions& p = s.preview;
+    json j = viewToJson(SceneView{r.camera, r.sun, r.sky, r.ground, s.matchFootageCamera});
+    j["render"] = {{"enabled", s.renderEnabled}, {"width", r.width}, {"height", r.height}, {"samples", r.samples},
+                   {"seed", r.seed},
+                   {"medium", {{"sigma_s", vecJson(r.medium.sigmaS)}, {"sigma_a", vecJson(r.medium.sigmaA)},
+                               {"density_scale", r.medium.densityScale}, {"g", r.medium.g},
+                               {"step_voxels", r.medium.stepVoxels},
+                               {"multi_scatter_octaves", r.medium.multiScatterOctaves},
+                               {"mode", r.medium.mode == render::VolumeMode::March ? "march" : "reference"},
+                               {"shadows", r.medium.shadow == render::ShadowMode::Cache ? "cache" : "ray"}}},
+                   {"debris", {{"count", r.debris.count}, {"size_m", r.debris.sizeMeters}, {"drag_s", r.debris.dragSeconds}}},
+                   {"aovs", {{"depth", r.aovs.depth}, {"layers", r.aovs.layers}, {"png", r.aovs.png},
+                             {"compression", r.aovs.compression}}}};
+    j["preview"] = {{"enabled", s.previewEnabled}, {"width", p.width}, {"height", p.height},
+                    {"colour_from_footage", s.previewColourFromFootage}, {"seed", p.particles.seed},
+                    {"sprites", p.sprites.count}, {"sprite_resolution", p.sprites.resolution},
+                    {"rise_m_per_s", p.particles.riseMetersPerSecond}, {"swirl_scale", p.particles.swirlScale},
+                    {"png", p.aovs.png}};
+    j["compare"] = {{"enabled", s.compareEnabled}, {"frames", s.compareFrames}};
+    return j;
+}
+
+}  // namespace tornado

@@ -153,3 +153,51 @@ TEST_F(Cli, FramesWithoutFunnelAreFlaggedAndHeld) {
     EXPECT_FALSE(j["frames"][1]["no_funnel"].get<bool>());
     EXPECT_GT(j["frames"][2]["params"]["height"].get<double>(), 10.0);
 }
+
+TEST_F(Cli, RunDoesEveryStageThenSkipsWhatIsUpToDate) {
+    const fs::path dir = dir_ / "run";
+    fs::create_directories(dir);
+    const std::string scene = (dir / "scene.json").string();
+    std::ofstream(scene) << R"({"version": 1, "name": "tiny",
+        "footage": {"synthetic": {"width": 200, "height": 150, "frames": 6, "seed": 3}},
+        "cache": {"voxel_size_m": 4},
+        "camera": {"match_footage": true},
+        "render": {"samples": 1, "debris": {"count": 20}},
+        "compare": {"frames": "1,6"}})";
+    const fs::path out = dir / "out";
+    RunResult r = run("run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    for (const char* f : {"scene.resolved.json", "footage/clip.mp4", "segment/silhouette.0006.png", "fit/fit.json",
+                          "cache/tornado.0006.vdb", "render/tornado.0006.exr", "preview/tornado.0006.exr",
+                          "compare/contact_sheet.png", "compare/summary.json"})
+        EXPECT_TRUE(fs::exists(out / f)) << f;
+    EXPECT_TRUE(contains(r.out, "contact_sheet.png")) << r.out;
+    // Everything is up to date: a second run redoes nothing.
+    const auto vdbTime = fs::last_write_time(out / "cache" / "tornado.0003.vdb");
+    r = run("run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    for (const char* stage : {"footage", "segment", "fit", "cache", "render", "preview", "compare"})
+        EXPECT_TRUE(contains(r.out, std::string("stage ") + stage + ": up to date")) << stage << "\n" << r.out;
+    EXPECT_EQ(fs::last_write_time(out / "cache" / "tornado.0003.vdb"), vdbTime);
+    // A lost frame is redone alone; the others are kept.
+    fs::remove(out / "cache" / "tornado.0004.vdb");
+    r = run("run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(fs::exists(out / "cache" / "tornado.0004.vdb"));
+    EXPECT_EQ(fs::last_write_time(out / "cache" / "tornado.0003.vdb"), vdbTime);
+    EXPECT_TRUE(contains(r.out, "stage fit: up to date")) << r.out;
+}
+
+TEST_F(Cli, RunReportsEverySceneProblemBeforeDecoding) {
+    const fs::path dir = dir_ / "badscene";
+    fs::create_directories(dir);
+    const std::string scene = (dir / "scene.json").string();
+    std::ofstream(scene) << R"({"version": 1, "footage": {"path": "missing.mp4", "widht": 3},
+                               "wind": {"model": "tornadic"}, "render": {"samples": 0}})";
+    const RunResult r = run("run " + scene + " --out " + (dir / "out").string());
+    EXPECT_EQ(r.code, 3) << r.out;
+    EXPECT_TRUE(contains(r.out, "$.footage.widht: unknown key (did you mean \"width\"?)")) << r.out;
+    EXPECT_TRUE(contains(r.out, "$.wind.model")) << r.out;
+    EXPECT_TRUE(contains(r.out, "$.render.samples")) << r.out;
+    EXPECT_FALSE(fs::exists(dir / "out"));
+}

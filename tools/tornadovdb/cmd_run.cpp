@@ -44,6 +44,11 @@ void addRunCommand(CLI::App& root) {
                                         s.overlays.c_str(), s.overlays.c_str());
                             if (s.motionFit != s.fitJson) std::printf("extended:    %s\n", s.motionFit.c_str());
                             if (!s.cachePattern.empty()) std::printf("vdb cache:   %s\n", s.cachePattern.c_str());
+                            if (!s.renderPattern.empty()) std::printf("renders:     %s\n", s.renderPattern.c_str());
+                            if (!s.previewPattern.empty()) std::printf("previews:    %s\n", s.previewPattern.c_str());
+                            if (!s.compareDir.empty())
+                                std::printf("comparison:  %s/contact_sheet.png, %s/summary.md\n", s.compareDir.c_str(),
+                                            s.compareDir.c_str());
                             return 0;
                         };
                     });

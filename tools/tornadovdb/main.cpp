@@ -30,7 +30,8 @@ std::string frameSpecHelp() { return "frames to use: 1-241, 1-90x2 (every 2nd), 
 int main(int argc, char** argv) {
     using namespace tornado;
     CLI::App app{"tornadovdb: tornado motion synthesis from video footage.\n"
-                 "Footage -> silhouettes -> fitted revolute funnel -> (later) VDB caches and renders.",
+                 "Footage -> silhouettes -> fitted revolute funnel -> 3D shape and motion -> VDB caches\n"
+                 "(fBm dust density, vortex wind) -> volume renders and sprite previews (EXR).",
                  "tornadovdb"};
     app.set_version_flag("--version", std::string("tornadovdb ") + TORNADO_VERSION);
     int threads = 0;

@@ -27,7 +27,7 @@ struct FitOptions {
     int restarts = 3;                     ///< Nelder-Mead restarts per level (at most)
     double restartGain = 1e-2;            ///< restart again only if the last gained this (relative)
     double tolerancePixels = 0.1;         ///< simplex-size stop test, cold (hierarchical) fits
-    double warmTolerancePixels = 0.25;    ///< simplex-size stop test, warm-started fits
+    double warmTolerancePixels = 0.5;     ///< simplex-size stop test, warm-started fits
     int maxEvaluations = 12000;           ///< cost evaluations per level
     double coarseBlurSigma = 1.0;         ///< mask blur at the levels before the finest (0 = off)
     double minFunnelArea = 20;            ///< smaller silhouettes count as "no funnel"

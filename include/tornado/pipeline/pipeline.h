@@ -30,6 +30,7 @@ struct RunSummary {
     std::string footage, silhouettes, fitJson, overlays;
     std::string motionFit;              ///< fit.json, or extend/long.json when extended
     std::string cacheDir, cachePattern; ///< VDB frames
+    std::string renderPattern, previewPattern, compareDir;
 };
 
 /// Folder of a stage under the output folder ("footage", "segment", "fit", ...).

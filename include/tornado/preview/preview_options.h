@@ -11,6 +11,7 @@
 
 #include "tornado/fields/density_field.h"
 #include "tornado/fields/wind_model.h"
+#include "tornado/motion/motion.h"
 #include "tornado/render/render_options.h"
 #include "tornado/shape/funnel_shape.h"
 
@@ -86,6 +87,7 @@ struct PreviewOptions {
     render::GroundOptions ground;
     render::AovOptions aovs;              ///< depth/layers/png/compression as the renderer writes them
     ShapeOptions shape;                   ///< pixels -> metres (as `cache`)
+    Motion motion;                        ///< rigid path + spine control, applied as `cache` does
     DensityParams density;                ///< as `cache`: its bounds auto-frame the camera like the VDB's would
     WindModel wind;                       ///< swirl direction and angular speed
     ParticleOptions particles;

@@ -66,6 +66,8 @@ public:
         for (size_t i = 0; i < N; ++i) a[i] = v[i];
         out = a;
     }
+    /// Reads an array of exactly `n` finite numbers (e.g. a position or a colour).
+    void getNumbers(const std::string& key, std::vector<double>& out, size_t n);
     /// Reads a string that must be one of `choices`; returns its index or -1 when absent/bad.
     int getEnum(const std::string& key, const std::vector<std::string>& choices);
     /// A nested object (absent: an empty object, so defaults apply).

@@ -13,6 +13,8 @@
 #include "tornado/footage/footage.h"
 #include "tornado/segment/segmenter.h"
 #include "tornado/motion/video_texture.h"
+#include "tornado/preview/preview_options.h"
+#include "tornado/render/render_options.h"
 #include "tornado/synth/synth_clip.h"
 #include "tornado/vdb/cache_options.h"
 
@@ -37,6 +39,19 @@ struct Scene {
     /// are filled by the pipeline).
     CacheOptions cache;
     bool cacheEnabled = true;
+    /// Volume render of the cache; camera, sun, sky and ground are shared with the preview.
+    render::RenderOptions render;
+    bool renderEnabled = true;
+    /// camera.match_footage: render and preview through the footage's own view (frontal,
+    /// orthographic, the fit's scale, at the fit's image size) so they lay over the input.
+    bool matchFootageCamera = false;
+    /// Sprite preview (its view, shape, density, wind and motion come from the sections above).
+    preview::PreviewOptions preview;
+    bool previewEnabled = true;
+    bool previewColourFromFootage = true;
+    /// Preview-vs-render comparison of these frames ("" = first, middle and last).
+    std::string compareFrames;
+    bool compareEnabled = true;
 
     /// The effective scene (defaults filled in, paths resolved) as JSON, loadable again.
     nlohmann::json toJson() const;
