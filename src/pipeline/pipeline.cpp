@@ -106,7 +106,7 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         renderOptions.width = previewOptions.width = seq.imageWidth;
         renderOptions.height = previewOptions.height = seq.imageHeight;
     }
-    if (scene.renderEnabled) {
+    if (scene.renderEnabled && options.wants("render") && !summary.cachePattern.empty()) {
         const std::string dir = stageDir(scene, "render");
         renderStamp = {{"stage", "render"}, {"cache", cacheStamp}, {"view", view}, {"settings", sceneJson["render"]}};
         RunSummary::Stage st{"render", dir};
@@ -123,7 +123,7 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         summary.stages.push_back(st);
         summary.renderPattern = job.out;
     }
-    if (scene.previewEnabled) {
+    if (scene.previewEnabled && options.wants("preview")) {
         const std::string dir = stageDir(scene, "preview");
         previewStamp = {{"stage", "preview"}, {"fit", cacheStamp["input"]}, {"view", view},
                         {"shape", cacheStamp["settings"]}, {"settings", sceneJson["preview"]}};
@@ -142,7 +142,8 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         summary.stages.push_back(st);
         summary.previewPattern = p.out;
     }
-    if (scene.compareEnabled && scene.renderEnabled && scene.previewEnabled && !frames.empty()) {
+    if (scene.compareEnabled && scene.renderEnabled && scene.previewEnabled && !frames.empty() &&
+        options.wants("compare") && !summary.renderPattern.empty() && !summary.previewPattern.empty()) {
         const std::string dir = stageDir(scene, "compare");
         std::string chosen = scene.compareFrames;
         if (chosen.empty()) {
@@ -295,7 +296,8 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     summary.motionFit = motionFit;
 
     // 5. VDB cache, frame by frame: an interrupted run resumes at the first missing frame.
-    if (scene.cacheEnabled) {
+    const bool needCache = options.wants("cache") || options.wants("render");
+    if (scene.cacheEnabled && needCache) {
         const std::string dir = stageDir(scene, "cache");
         CacheOptions cache = scene.cache;
         cache.fitPath = motionFit;
@@ -320,7 +322,18 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         summary.stages.push_back(st);
         summary.cacheDir = dir;
         summary.cachePattern = (fs::path(dir) / (cache.prefix + ".####.vdb")).string();
-        runViewStages(scene, options, sceneJson, stamp, frames, seq.frames.size(), summary);
+    }
+    if (options.wants("preview") || (scene.cacheEnabled && needCache)) {
+        const FitSequence seq = readFitJson(motionFit);
+        std::vector<int> frames;
+        for (const FitFrame& f : seq.frames) frames.push_back(f.frame);
+        if (!options.frames.empty())
+            frames = parseFrameSpec(options.frames, frames.back(), motionFit, frames.front());
+        const json cacheStamp = {{"input", motionStamp},
+                                 {"settings", {{"shape", sceneJson["shape"]}, {"motion", sceneJson["motion"]},
+                                               {"density", sceneJson["density"]}, {"wind", sceneJson["wind"]},
+                                               {"cache", sceneJson["cache"]}}}};
+        runViewStages(scene, options, sceneJson, cacheStamp, frames, seq.frames.size(), summary);
     }
     return summary;
 }

@@ -19,8 +19,8 @@ struct CacheEnumFlags {
 };
 
 void addCacheFlags(CLI::App& app, CacheOptions& o, CacheEnumFlags& e) {
-    app.add_option("--fit", o.fitPath, "fit.json from `tornadovdb fit`")->required();
-    app.add_option("--out,-o", o.outDir, "output folder")->required();
+    app.add_option("--fit", o.fitPath, "fit.json from `tornadovdb fit` (required without SCENE)");
+    app.add_option("--out,-o", o.outDir, "output folder (required without SCENE)");
     app.add_option("--prefix", o.prefix, "file prefix: PREFIX.####.vdb")->capture_default_str();
     app.add_option("--frames", o.frames, frameSpecHelp())->capture_default_str();
     app.add_option("--voxel-size", o.voxelSizeMeters, "density voxel size in metres")->capture_default_str();
@@ -71,10 +71,14 @@ void addCacheCommand(CLI::App& root) {
                         auto e = std::make_shared<CacheEnumFlags>();
                         auto motionFile = std::make_shared<std::string>();
                         addCacheFlags(app, *o, *e);
+                        auto scene = addSceneArgument(app, "cache");
                         app.add_option("--motion", *motionFile,
                                        "JSON file with {\"path\": {\"keys\": [...]}, \"spine\": {\"keys\": [...]}}: "
                                        "keyframed rigid path and spine control applied to the funnel");
-                        return [o, e, motionFile]() {
+                        return [o, e, motionFile, scene]() {
+                            if (!scene->empty()) return runSceneStage(*scene, "cache", o->outDir, o->frames == "all" ? "" : o->frames);
+                            if (o->fitPath.empty() || o->outDir.empty())
+                                throw UsageError("cache needs --fit fit.json and --out DIR (or a SCENE.json)");
                             applyEnumFlags(*o, *e);
                             if (!motionFile->empty()) {
                                 nlohmann::json j;

@@ -69,8 +69,8 @@ void applyFlags(const PreviewFlags& f, PreviewOptions& o) {
 }
 
 void addOptions(CLI::App& app, PreviewOptions& o, PreviewFlags& f) {
-    app.add_option("--fit", o.fitPath, "fit.json from `tornadovdb fit`")->required();
-    app.add_option("--out,-o", o.out, "EXR path, or a pattern like 'preview/tornado.####.exr'")->required();
+    app.add_option("--fit", o.fitPath, "fit.json from `tornadovdb fit` (required without SCENE)");
+    app.add_option("--out,-o", o.out, "EXR path, or a pattern like 'preview/tornado.####.exr'; with SCENE the output folder");
     app.add_option("--frames", o.frames, frameSpecHelp())->capture_default_str();
     app.add_option("--footage", o.colour.footagePath, "clip to colour the particles from (default: constant colour)");
     app.add_flag("--match-footage", f.matchFootage, "use the fit's view (frontal ortho at the fit's size and scale)");
@@ -114,7 +114,12 @@ void addPreviewCommand(CLI::App& root) {
                         auto o = std::make_shared<PreviewOptions>();
                         auto f = std::make_shared<PreviewFlags>();
                         addOptions(app, *o, *f);
-                        return [o, f]() {
+                        auto scene = addSceneArgument(app, "preview");
+                        return [o, f, scene]() {
+                            if (!scene->empty())
+                                return runSceneStage(*scene, "preview", o->out, o->frames == "all" ? "" : o->frames);
+                            if (o->fitPath.empty() || o->out.empty())
+                                throw UsageError("preview needs --fit fit.json and --out X.exr (or a SCENE.json)");
                             applyFlags(*f, *o);
                             const preview::PreviewReport r = preview::runPreview(*o);
                             for (const std::string& p : r.outputs) std::printf("%s\n", p.c_str());

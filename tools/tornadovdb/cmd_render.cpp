@@ -66,8 +66,8 @@ void applyFlags(const RenderFlags& f, RenderOptions& o) {
 
 void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
     RenderOptions& o = j.options;
-    app.add_option("--vdb", j.vdb, "VDB file, or a frame pattern like 'cache/tornado.####.vdb'")->required();
-    app.add_option("--out,-o", j.out, "EXR path, or a pattern like 'render/tornado.####.exr'")->required();
+    app.add_option("--vdb", j.vdb, "VDB file, or a frame pattern like 'cache/tornado.####.vdb' (required without SCENE)");
+    app.add_option("--out,-o", j.out, "EXR path, or a pattern like 'render/tornado.####.exr'; with SCENE the output folder");
     app.add_option("--frames", j.frames, frameSpecHelp() + " (with a pattern; default all found)");
     app.add_option("--frame", j.frame, "frame number of a single --vdb file (default: its trailing digits)");
     app.add_option("--res", f.res, "resolution WxH (default 960x540)");
@@ -119,7 +119,11 @@ void addRenderCommand(CLI::App& root) {
                         auto job = std::make_shared<RenderJob>();
                         auto flags = std::make_shared<RenderFlags>();
                         addOptions(app, *job, *flags);
-                        return [job, flags]() {
+                        auto scene = addSceneArgument(app, "render");
+                        return [job, flags, scene]() {
+                            if (!scene->empty()) return runSceneStage(*scene, "render", job->out, job->frames);
+                            if (job->vdb.empty() || job->out.empty())
+                                throw UsageError("render needs --vdb FILE and --out X.exr (or a SCENE.json)");
                             applyFlags(*flags, job->options);
                             const RenderReport r = renderSequence(*job);
                             for (const std::string& p : r.outputs) std::printf("%s\n", p.c_str());

@@ -8,6 +8,54 @@
 
 namespace tornado::cli {
 
+namespace {
+
+void printSummary(const RunSummary& s) {
+    for (const auto& st : s.stages)
+        logInfo("stage " + st.name + (st.skipped ? ": up to date, skipped" : ": done") + " (" +
+                std::to_string(st.seconds).substr(0, 5) + " s) -> " + st.dir);
+    std::printf("footage:     %s\n", s.footage.c_str());
+    std::printf("silhouettes: %s/silhouette.####.png\n", s.silhouettes.c_str());
+    std::printf("fit:         %s\n", s.fitJson.c_str());
+    std::printf("overlays:    %s/overlay.####.png (parameters: %s/params.png)\n", s.overlays.c_str(),
+                s.overlays.c_str());
+    if (s.motionFit != s.fitJson) std::printf("extended:    %s\n", s.motionFit.c_str());
+    if (!s.cachePattern.empty()) std::printf("vdb cache:   %s\n", s.cachePattern.c_str());
+    if (!s.renderPattern.empty()) std::printf("renders:     %s\n", s.renderPattern.c_str());
+    if (!s.previewPattern.empty()) std::printf("previews:    %s\n", s.previewPattern.c_str());
+    if (!s.compareDir.empty())
+        std::printf("comparison:  %s/contact_sheet.png, %s/summary.md\n", s.compareDir.c_str(), s.compareDir.c_str());
+}
+
+Scene loadSceneWithOverrides(const std::string& file, const std::string& out) {
+    Scene scene = loadScene(file);
+    if (!out.empty()) {
+        scene.outputDir = out;
+        if (scene.synthetic) scene.footagePath = out + "/footage/clip.mp4";
+    }
+    return scene;
+}
+
+}  // namespace
+
+int runSceneStage(const std::string& sceneFile, const std::string& stage, const std::string& out,
+                  const std::string& frames) {
+    const Scene scene = loadSceneWithOverrides(sceneFile, out);
+    RunOptions options;
+    options.frames = frames;
+    options.only = {stage};
+    printSummary(runScene(scene, options));
+    return 0;
+}
+
+std::shared_ptr<std::string> addSceneArgument(CLI::App& app, const std::string& stage) {
+    auto scene = std::make_shared<std::string>();
+    app.add_option("scene", *scene,
+                   "SCENE.json: run the scene's pipeline up to the " + stage +
+                       " stage instead (earlier stages skip when up to date; --out and --frames apply)");
+    return scene;
+}
+
 void addRunCommand(CLI::App& root) {
     registerCommand(root, "run",
                     "Run the whole pipeline of a scene file (footage, segment, fit, ...); stages whose "
@@ -25,30 +73,11 @@ void addRunCommand(CLI::App& root) {
                                        "chunk 31-40; the analysis stages always cover the scene's footage.frames");
                         app.add_flag("--force", a->force, "redo every stage even when its outputs are up to date");
                         return [a]() {
-                            Scene scene = loadScene(a->scene);
-                            if (!a->out.empty()) {
-                                scene.outputDir = a->out;
-                                if (scene.synthetic) scene.footagePath = a->out + "/footage/clip.mp4";
-                            }
+                            const Scene scene = loadSceneWithOverrides(a->scene, a->out);
                             RunOptions options;
                             options.force = a->force;
                             options.frames = a->frames;
-                            const RunSummary s = runScene(scene, options);
-                            for (const auto& st : s.stages)
-                                logInfo("stage " + st.name + (st.skipped ? ": up to date, skipped" : ": done") + " (" +
-                                        std::to_string(st.seconds).substr(0, 5) + " s) -> " + st.dir);
-                            std::printf("footage:     %s\n", s.footage.c_str());
-                            std::printf("silhouettes: %s/silhouette.####.png\n", s.silhouettes.c_str());
-                            std::printf("fit:         %s\n", s.fitJson.c_str());
-                            std::printf("overlays:    %s/overlay.####.png (parameters: %s/params.png)\n",
-                                        s.overlays.c_str(), s.overlays.c_str());
-                            if (s.motionFit != s.fitJson) std::printf("extended:    %s\n", s.motionFit.c_str());
-                            if (!s.cachePattern.empty()) std::printf("vdb cache:   %s\n", s.cachePattern.c_str());
-                            if (!s.renderPattern.empty()) std::printf("renders:     %s\n", s.renderPattern.c_str());
-                            if (!s.previewPattern.empty()) std::printf("previews:    %s\n", s.previewPattern.c_str());
-                            if (!s.compareDir.empty())
-                                std::printf("comparison:  %s/contact_sheet.png, %s/summary.md\n", s.compareDir.c_str(),
-                                            s.compareDir.c_str());
+                            printSummary(runScene(scene, options));
                             return 0;
                         };
                     });

@@ -5,6 +5,7 @@
 /// to exit codes.
 
 #include <functional>
+#include <memory>
 #include <string>
 
 #include <CLI/CLI.hpp>
@@ -41,6 +42,13 @@ void addFootageFlags(CLI::App& app, ::tornado::FootageOptions& options);
 /// Adds the segmentation flags (--threshold, --polarity, --roi, --ground-row, --cloud-base-row,
 /// --seed, ...) shared by `segment` and `fit`.
 void addSegmentFlags(CLI::App& app, ::tornado::SegmentOptions& options);
+
+/// The SCENE.json form of `cache`, `render` and `preview`: runs the scene's pipeline up to and
+/// including `stage` (earlier stages resume or skip as `run` does), then prints where it wrote.
+int runSceneStage(const std::string& sceneFile, const std::string& stage, const std::string& out,
+                  const std::string& frames);
+/// Adds the optional positional SCENE argument; returns the string it fills.
+std::shared_ptr<std::string> addSceneArgument(CLI::App& app, const std::string& stage);
 
 /// Validator for frame specs ("1-241", "1-90x2", "5,7,9", "all").
 std::string frameSpecHelp();

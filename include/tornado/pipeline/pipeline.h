@@ -4,6 +4,7 @@
 /// under the scene's output folder. A stage whose outputs are complete and were made from the
 /// same settings is skipped (its stamp file matches); `force` redoes everything.
 
+#include <algorithm>
 #include <string>
 #include <vector>
 
@@ -17,6 +18,12 @@ struct RunOptions {
     /// Output frames of the per-frame stages (cache, render, preview), e.g. a farm chunk
     /// "31-40"; "" = all. The analysis stages (segment, fit, extend) always cover the clip.
     std::string frames;
+    /// Per-frame stages to run ("cache", "render", "preview", "compare"); empty = all the scene
+    /// enables. The analysis stages before them always run (and skip when up to date).
+    std::vector<std::string> only;
+    bool wants(const std::string& stage) const {
+        return only.empty() || std::find(only.begin(), only.end(), stage) != only.end();
+    }
 };
 
 /// What a run did and where its outputs are.
