@@ -185,10 +185,35 @@ std::string stageDir(const Scene& scene, const std::string& stage) {
     return (fs::path(scene.outputDir) / stage).string();
 }
 
-RunSummary runScene(const Scene& scene, const RunOptions& options) {
+namespace {
+
+/// A scene that renders an existing VDB (render.vdb): no footage, no analysis, one render stage.
+RunSummary renderExistingVdb(const Scene& scene, const RunOptions& options) {
     RunSummary summary;
+    const std::string dir = stageDir(scene, "render");
+    RunSummary::Stage st{"render", dir};
+    const auto t0 = Clock::now();
+    ensureOutputDir(dir);
+    render::RenderJob job;
+    job.vdb = scene.renderVdb;
+    job.frames = options.frames.empty() ? scene.renderFrames : options.frames;
+    const bool pattern = job.vdb.find('#') != std::string::npos;
+    job.out = (fs::path(dir) / (pattern ? "render.####.exr" : "render.exr")).string();
+    job.options = scene.render;
+    render::renderSequence(job);
+    st.seconds = since(t0);
+    summary.stages.push_back(st);
+    summary.renderPattern = job.out;
+    return summary;
+}
+
+}  // namespace
+
+RunSummary runScene(const Scene& scene, const RunOptions& options) {
     ensureOutputDir(scene.outputDir);
     writeTextFileAtomic((fs::path(scene.outputDir) / "scene.resolved.json").string(), scene.toJson().dump(2) + "\n");
+    if (!scene.renderVdb.empty()) return renderExistingVdb(scene, options);
+    RunSummary summary;
     const json sceneJson = scene.toJson();
 
     // 1. Footage: synthetic footage is made on first use (or when its settings changed).

@@ -119,7 +119,9 @@ Scene parseScene(const std::string& text, const std::string& file) {
     readCacheSection(top.object("cache"), s.cache, s.cacheEnabled);
     SceneView view{s.render.camera, s.render.sun, s.render.sky, s.render.ground};
     readViewSections(top, view);
-    readRenderSection(top.object("render"), s.render, s.renderEnabled);
+    readRenderSection(top.object("render"), s.render, s.renderEnabled, s.renderVdb, s.renderFrames);
+    if (!s.renderVdb.empty() && !fs::path(s.renderVdb).is_absolute())
+        s.renderVdb = (base / s.renderVdb).lexically_normal().string();
     readPreviewSection(top.object("preview"), s.preview, s.previewEnabled, s.previewColourFromFootage);
     readCompareSection(top.object("compare"), s.compareFrames, s.compareEnabled);
     top.finish();
@@ -135,8 +137,9 @@ Scene parseScene(const std::string& text, const std::string& file) {
     s.preview.motion = s.cache.motion;
     if (s.synthetic && root["footage"].contains("path"))
         diag.error("$.footage", "give either \"path\" or \"synthetic\", not both");
-    if (!s.synthetic && s.footagePath.empty())
-        diag.error("$.footage.path", "missing; expected a clip, an image-sequence pattern, or a \"synthetic\" block");
+    if (!s.synthetic && s.footagePath.empty() && s.renderVdb.empty())
+        diag.error("$.footage.path", "missing; expected a clip, an image-sequence pattern, or a \"synthetic\" block "
+                   "(or render.vdb to render an existing VDB)");
     if (diag.ok()) {
         try {
             s.fit.validate();
@@ -165,7 +168,7 @@ json Scene::toJson() const {
         foot["synthetic"] = {{"width", o.width}, {"height", o.height}, {"frames", o.frames}, {"fps", o.fps},
                              {"seed", o.seed}, {"noise", o.noiseSigma}, {"crf", o.crf}, {"sway", o.swayPixels},
                              {"breathe", o.breathe}, {"video", o.video}};
-    } else {
+    } else if (!footagePath.empty()) {
         foot["path"] = fs::absolute(footagePath).string();
     }
     j["footage"] = foot;

@@ -238,8 +238,10 @@ void readViewSections(JsonFields& top, SceneView& v) {
     }
 }
 
-void readRenderSection(JsonFields f, render::RenderOptions& o, bool& enabled) {
+void readRenderSection(JsonFields f, render::RenderOptions& o, bool& enabled, std::string& vdb, std::string& frames) {
     f.get("enabled", enabled);
+    f.get("vdb", vdb);
+    f.get("frames", frames);
     f.get("width", o.width, 1, 16384);
     f.get("height", o.height, 1, 16384);
     f.get("samples", o.samples, 1, 65536);
@@ -319,7 +321,7 @@ json renderPreviewToJson(const Scene& s) {
     const render::RenderOptions& r = s.render;
     const preview::PreviewOptions& p = s.preview;
     json j = viewToJson(SceneView{r.camera, r.sun, r.sky, r.ground, s.matchFootageCamera});
-    j["render"] = {{"enabled", s.renderEnabled}, {"width", r.width}, {"height", r.height}, {"samples", r.samples},
+    j["render"] = {{"enabled", s.renderEnabled}, {"vdb", s.renderVdb}, {"frames", s.renderFrames}, {"width", r.width}, {"height", r.height}, {"samples", r.samples},
                    {"seed", r.seed},
                    {"medium", {{"sigma_s", vecJson(r.medium.sigmaS)}, {"sigma_a", vecJson(r.medium.sigmaA)},
                                {"density_scale", r.medium.densityScale}, {"g", r.medium.g},

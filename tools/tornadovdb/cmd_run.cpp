@@ -14,11 +14,13 @@ void printSummary(const RunSummary& s) {
     for (const auto& st : s.stages)
         logInfo("stage " + st.name + (st.skipped ? ": up to date, skipped" : ": done") + " (" +
                 std::to_string(st.seconds).substr(0, 5) + " s) -> " + st.dir);
-    std::printf("footage:     %s\n", s.footage.c_str());
-    std::printf("silhouettes: %s/silhouette.####.png\n", s.silhouettes.c_str());
-    std::printf("fit:         %s\n", s.fitJson.c_str());
-    std::printf("overlays:    %s/overlay.####.png (parameters: %s/params.png)\n", s.overlays.c_str(),
-                s.overlays.c_str());
+    if (!s.fitJson.empty()) {
+        std::printf("footage:     %s\n", s.footage.c_str());
+        std::printf("silhouettes: %s/silhouette.####.png\n", s.silhouettes.c_str());
+        std::printf("fit:         %s\n", s.fitJson.c_str());
+        std::printf("overlays:    %s/overlay.####.png (parameters: %s/params.png)\n", s.overlays.c_str(),
+                    s.overlays.c_str());
+    }
     if (s.motionFit != s.fitJson) std::printf("extended:    %s\n", s.motionFit.c_str());
     if (!s.cachePattern.empty()) std::printf("vdb cache:   %s\n", s.cachePattern.c_str());
     if (!s.renderPattern.empty()) std::printf("renders:     %s\n", s.renderPattern.c_str());

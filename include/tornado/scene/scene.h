@@ -45,6 +45,10 @@ struct Scene {
     /// camera.match_footage: render and preview through the footage's own view (frontal,
     /// orthographic, the fit's scale, at the fit's image size) so they lay over the input.
     bool matchFootageCamera = false;
+    /// render.vdb: render this VDB file or '#' pattern (anyone's fog volume) instead of our cache;
+    /// a scene with it needs no footage, and `run` only renders.
+    std::string renderVdb;
+    std::string renderFrames;  ///< render.frames: frame spec for a renderVdb pattern ("" = all found)
     /// Sprite preview (its view, shape, density, wind and motion come from the sections above).
     preview::PreviewOptions preview;
     bool previewEnabled = true;

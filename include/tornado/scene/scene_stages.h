@@ -27,7 +27,7 @@ struct SceneView {
 };
 /// Reads the top-level "camera", "sun", "sky" and "ground" objects.
 void readViewSections(JsonFields& top, SceneView& view);
-void readRenderSection(JsonFields f, render::RenderOptions& o, bool& enabled);
+void readRenderSection(JsonFields f, render::RenderOptions& o, bool& enabled, std::string& vdb, std::string& frames);
 void readPreviewSection(JsonFields f, preview::PreviewOptions& o, bool& enabled, bool& colourFromFootage);
 void readCompareSection(JsonFields f, std::string& frames, bool& enabled);
 /// Effective view, render, preview and compare sections.
