@@ -118,32 +118,49 @@ struct DensityField::NoiseTable {
     int nTheta = 0, nRows = 0;
     double dy = 1, invDy = 1;
     std::vector<float> v, rowMax;
-    float sample(double theta, double y) const {
-        double t = theta * (nTheta / kTwoPi);
-        // Wrap into [0, nTheta): theta stays within a few turns, so truncation + one fix-up is
-        // enough (and avoids a libm floor call per voxel).
-        const double turns = theta * (1 / kTwoPi);
-        int k = int(turns);
-        if (turns < k) --k;
-        t -= double(k) * nTheta;
-        int i0 = std::max(int(t), 0);
-        const float ft = float(t - i0);
-        i0 = std::min(i0, nTheta - 1);
-        const int i1 = i0 + 1 == nTheta ? 0 : i0 + 1;
-        const double u = std::clamp(y * invDy, 0.0, double(nRows - 1));
-        const int j0 = std::min(int(u), nRows - 2);
-        const float fu = float(u - j0);
-        const float* r0 = v.data() + size_t(j0) * nTheta;
-        const float* r1 = r0 + nTheta;
-        const float a = r0[i0] + ft * (r0[i1] - r0[i0]), b = r1[i0] + ft * (r1[i1] - r1[i0]);
-        return a + fu * (b - a);
-    }
     float maxNear(double y) const {
         const double u = std::clamp(y / dy, 0.0, double(nRows - 1));
         const int j0 = std::min(int(u), nRows - 2);
         return std::max(rowMax[size_t(j0)], rowMax[size_t(j0) + 1]);
     }
+    /// The two table rows bracketing height y and the interpolation weight between them.
+    void rowsAt(double y, const float*& r0, const float*& r1, float& fu) const {
+        const double u = std::clamp(y * invDy, 0.0, double(nRows - 1));
+        const int j0 = std::min(int(u), nRows - 2);
+        fu = float(u - j0);
+        r0 = v.data() + size_t(j0) * nTheta;
+        r1 = r0 + nTheta;
+    }
 };
+
+namespace {
+
+/// Whole turns in theta (floor of theta / 2 pi): theta stays within a few turns, so truncation +
+/// one fix-up is enough (and avoids a libm floor call per voxel).
+inline int wholeTurns(double theta) {
+    const double turns = theta * (1 / kTwoPi);
+    int k = int(turns);
+    if (turns < k) --k;
+    return k;
+}
+
+/// Bilinear lookup of a shell's noise table at angle theta (k = wholeTurns(theta)) between the
+/// row pair of DensityRow::ShellRow.
+inline float sampleRow(const DensityRow::ShellRow& s, double theta, int k) {
+    const int nTheta = s.nTheta;
+    double t = theta * s.thetaScale;
+    t -= double(k) * nTheta;
+    int i0 = std::max(int(t), 0);
+    const float ft = float(t - i0);
+    i0 = std::min(i0, nTheta - 1);
+    const int i1 = i0 + 1 == nTheta ? 0 : i0 + 1;
+    const float* r0 = s.table0;
+    const float* r1 = s.table1;
+    const float a = r0[i0] + ft * (r0[i1] - r0[i0]), b = r1[i0] + ft * (r1[i1] - r1[i0]);
+    return a + s.tableFrac * (b - a);
+}
+
+}  // namespace
 
 DensityField::DensityField(const DensityParams& params, const WindModel& wind, const FunnelShape& shape,
                            double timeSeconds, double voxelMeters, bool tabulate)
@@ -194,14 +211,19 @@ std::unique_ptr<DensityField::NoiseTable> DensityField::buildTable(const Shell& 
     t->v.assign(size_t(t->nRows) * size_t(t->nTheta), 0.f);
     t->rowMax.assign(size_t(t->nRows), 0.f);
     const double inv = 1 / sh.featureMeters, rise = params_.riseMetersPerSecond * time_;
+    std::vector<double> cosT(size_t(t->nTheta)), sinT(size_t(t->nTheta));  // shared by all rows
+    for (int i = 0; i < t->nTheta; ++i) {
+        const double th = kTwoPi * i / t->nTheta;
+        cosT[size_t(i)] = std::cos(th);
+        sinT[size_t(i)] = std::sin(th);
+    }
     tbb::parallel_for(0, t->nRows, [&](int j) {
         const double y = j * t->dy, R = shellRadius(sh, std::min(y, top), shape_.radiusAt(std::min(y, top)));
         float m = 0;
         for (int i = 0; i < t->nTheta; ++i) {
-            const double th = kTwoPi * i / t->nTheta;
-            const float n = (*sh.fbm)(float(R * std::cos(th) * inv + sh.offsetLattice.x),
+            const float n = (*sh.fbm)(float(R * cosT[size_t(i)] * inv + sh.offsetLattice.x),
                                       float((y - rise) * inv + sh.offsetLattice.y),
-                                      float(-R * std::sin(th) * inv + sh.offsetLattice.z));
+                                      float(-R * sinT[size_t(i)] * inv + sh.offsetLattice.z));
             t->v[size_t(j) * t->nTheta + i] = n;
             m = std::max(m, std::abs(n));
         }
@@ -251,6 +273,19 @@ DensityRow DensityField::row(double y, const Vec3& c, double rf) const {
         r.rHi = R + bound + 0.5 * w;
         const double f = sh.skirt ? 1 - y / skirtHeight() : 1;
         r.weight = sh.density * f * f;
+        r.bias = sh.bias;
+        r.gain = sh.gain;
+        r.kBias = sh.kBias;
+        r.kGain = sh.kGain;
+        r.table0 = r.table1 = nullptr;
+        r.tableFrac = 0;
+        r.nTheta = 0;
+        r.thetaScale = 0;
+        if (sh.table) {
+            sh.table->rowsAt(y, r.table0, r.table1, r.tableFrac);
+            r.nTheta = sh.table->nTheta;
+            r.thetaScale = sh.table->nTheta / kTwoPi;
+        }
         row.band.rMin = std::min(row.band.rMin, r.rLo);
         row.band.rMax = std::max(row.band.rMax, r.rHi);
     }
@@ -259,24 +294,37 @@ DensityRow DensityField::row(double y, const Vec3& c, double rf) const {
     return row;
 }
 
-float DensityField::densityAt(const Vec3& p, const DensityRow& row) const {
-    if (row.n == 0 || row.fade <= 0) return 0;
-    const double dx = p.x - row.c.x, dz = p.z - row.c.z, r = std::sqrt(dx * dx + dz * dz);
+[[gnu::always_inline]] inline float DensityField::densityOffset(double dx, double dz, const DensityRow& row) const {
+    const double r = std::sqrt(dx * dx + dz * dz);
     // Cheap rejection before any lookup: outside every shell's reach the density is 0.
     if (r < row.band.rMin || r > row.band.rMax) return 0;
     // The texture at angle theta now is the one that stood at theta - phi at t = 0:
     // phi = swirlScale * Omega(r, R_max wind) * t (signed: CCW positive seen from above).
     const double theta0 = fastAtan2(-dz, dx) - params_.swirlScale * omegaAt(r, row.windRadius, row.invWindRadius) * time_;
+    const int turns = wholeTurns(theta0);
     double sum = 0;
     for (int k = 0; k < row.n; ++k) {
         const DensityRow::ShellRow& s = row.s[k];
         if (r < s.rLo || r > s.rHi) continue;
-        const Shell& sh = shells_[size_t(s.shell)];
-        TORNADO_CHECK(sh.table != nullptr);
-        const double u = r - s.R - s.amp * double(sh.table->sample(theta0, row.y));
-        sum += s.weight * shape01(shellProfile(u, s.invW, s.invDepth), sh.bias, sh.gain, sh.kBias, sh.kGain);
+        TORNADO_CHECK(s.table0 != nullptr);
+        const double u = r - s.R - s.amp * double(sampleRow(s, theta0, turns));
+        sum += s.weight * shape01(shellProfile(u, s.invW, s.invDepth), s.bias, s.gain, s.kBias, s.kGain);
     }
     return sum > 0 ? float(sum * row.fade) : 0.f;
+}
+
+float DensityField::densityAt(const Vec3& p, const DensityRow& row) const {
+    if (row.n == 0 || row.fade <= 0) return 0;
+    return densityOffset(p.x - row.c.x, p.z - row.c.z, row);
+}
+
+void DensityField::densityRun(const DensityRow& row, double x, int iz0, int n, double step, float* out) const {
+    if (row.n == 0 || row.fade <= 0) {
+        std::fill(out, out + std::max(n, 0), 0.f);
+        return;
+    }
+    const double dx = x - row.c.x;
+    for (int i = 0; i < n; ++i) out[i] = densityOffset(dx, (iz0 + i) * step - row.c.z, row);
 }
 
 float DensityField::densityAt(const Vec3& p, const Vec3& c, double rf) const {

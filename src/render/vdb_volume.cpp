@@ -6,9 +6,13 @@
 #include <nanovdb/util/OpenToNanoVDB.h>
 #include <nanovdb/util/SampleFromVoxels.h>
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cmath>
 #include <mutex>
+#include <vector>
 
 #include "brick_dda.h"
 #include "tornado/core/error.h"
@@ -114,6 +118,84 @@ double checkUniformTransform(const openvdb::GridBase& grid, const std::string& w
     return len[0];
 }
 
+/// Raises the bound of every brick within one voxel of index box [b0, b1] (inclusive) to v: the
+/// trilinear footprint of a voxel (or tile) of value v.
+void raiseBricks(BrickGrid& g, const openvdb::Coord& b0, const openvdb::Coord& b1, float v) {
+    const int B = g.brickVoxels;
+    int lo[3], hi[3];
+    for (int a = 0; a < 3; ++a) {
+        lo[a] = std::max(0, (b0[a] - 1 - g.originIndex[a]) / B);
+        hi[a] = std::min(g.dims[a] - 1, (b1[a] + 1 - g.originIndex[a]) / B);
+    }
+    for (int k = lo[2]; k <= hi[2]; ++k)
+        for (int j = lo[1]; j <= hi[1]; ++j)
+            for (int i = lo[0]; i <= hi[0]; ++i) {
+                float& m = g.maxDensity[(size_t(k) * g.dims[1] + j) * g.dims[0] + i];
+                m = std::max(m, v);
+            }
+}
+
+/// One leaf's bound on the (at most 3 per axis) bricks its voxels' one-voxel footprints reach:
+/// local[k][j][i] is the maximum over the voxels reaching brick first + (i, j, k). Same result
+/// as visiting the voxels one by one through the tree iterator, without it or any division.
+struct LeafBricks {
+    int first[3] = {0, 0, 0};
+    float local[3][3][3] = {};
+    float max = 0;
+};
+
+LeafBricks leafBricks(const BrickGrid& g, const openvdb::FloatTree::LeafNodeType& leaf) {
+    using Leaf = openvdb::FloatTree::LeafNodeType;
+    static_assert(Leaf::DIM == 8, "brick footprint assumes 8^3 leaves");
+    const int B = g.brickVoxels;
+    const openvdb::Coord org = leaf.origin();
+    LeafBricks r;
+    int r0[3][8], r1[3][8];  // per axis and local coordinate: first and last brick reached
+    for (int a = 0; a < 3; ++a) {
+        r.first[a] = std::max(0, (org[a] - 1 - g.originIndex[a]) / B);
+        for (int x = 0; x < 8; ++x) {
+            r0[a][x] = std::max(0, (org[a] + x - 1 - g.originIndex[a]) / B) - r.first[a];
+            r1[a][x] = std::min(g.dims[a] - 1, (org[a] + x + 1 - g.originIndex[a]) / B) - r.first[a];
+        }
+    }
+    const float* values = leaf.buffer().data();
+    for (auto it = leaf.getValueMask().beginOn(); it; ++it) {
+        const openvdb::Index n = it.pos();
+        const float v = values[n];
+        if (!(v > 0)) continue;
+        r.max = std::max(r.max, v);
+        const int x = int(n >> 6), y = int((n >> 3) & 7), z = int(n & 7);
+        for (int k = r0[2][z]; k <= r1[2][z]; ++k)
+            for (int j = r0[1][y]; j <= r1[1][y]; ++j)
+                for (int i = r0[0][x]; i <= r1[0][x]; ++i) r.local[k][j][i] = std::max(r.local[k][j][i], v);
+    }
+    return r;
+}
+
+/// Bounds every brick from the grid's leaves (in parallel; max is order-independent, so the
+/// result does not depend on the thread count); returns the largest leaf value.
+float raiseLeafBricks(BrickGrid& g, const openvdb::FloatTree& tree) {
+    std::vector<const openvdb::FloatTree::LeafNodeType*> leaves;
+    leaves.reserve(tree.leafCount());
+    for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
+    std::vector<LeafBricks> per(leaves.size());
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t l = r.begin(); l < r.end(); ++l) per[l] = leafBricks(g, *leaves[l]);
+    });
+    float maxDensity = 0;
+    for (const LeafBricks& lb : per) {
+        maxDensity = std::max(maxDensity, lb.max);
+        for (int k = 0; k < 3 && lb.first[2] + k < g.dims[2]; ++k)
+            for (int j = 0; j < 3 && lb.first[1] + j < g.dims[1]; ++j)
+                for (int i = 0; i < 3 && lb.first[0] + i < g.dims[0]; ++i) {
+                    float& m = g.maxDensity[(size_t(lb.first[2] + k) * g.dims[1] + lb.first[1] + j) * g.dims[0] +
+                                            lb.first[0] + i];
+                    m = std::max(m, lb.local[k][j][i]);
+                }
+    }
+    return maxDensity;
+}
+
 BrickGrid buildBricks(const openvdb::FloatGrid& grid, float& maxDensity) {
     BrickGrid g;
     maxDensity = 0;
@@ -130,24 +212,18 @@ BrickGrid buildBricks(const openvdb::FloatGrid& grid, float& maxDensity) {
     }
     g.maxDensity.assign(size_t(g.dims[0]) * g.dims[1] * g.dims[2], 0.f);
     // Every active value raises the bound of each brick within one voxel of it (the trilinear
-    // footprint), so bricks are conservative majorants.
-    for (auto it = grid.cbeginValueOn(); it; ++it) {
-        const float v = *it;
+    // footprint), so bricks are conservative majorants. Leaves are visited as whole nodes;
+    // active tiles (values above leaf level) one by one.
+    maxDensity = raiseLeafBricks(g, grid.tree());
+    auto tile = grid.cbeginValueOn();
+    tile.setMaxDepth(openvdb::FloatGrid::ValueOnCIter::LEAF_DEPTH - 1);
+    for (; tile; ++tile) {
+        const float v = *tile;
         if (!(v > 0)) continue;
         maxDensity = std::max(maxDensity, v);
         openvdb::CoordBBox vb;
-        it.getBoundingBox(vb);
-        int b0[3], b1[3];
-        for (int a = 0; a < 3; ++a) {
-            b0[a] = std::max(0, (vb.min()[a] - 1 - lo[a]) / B);
-            b1[a] = std::min(g.dims[a] - 1, (vb.max()[a] + 1 - lo[a]) / B);
-        }
-        for (int k = b0[2]; k <= b1[2]; ++k)
-            for (int j = b0[1]; j <= b1[1]; ++j)
-                for (int i = b0[0]; i <= b1[0]; ++i) {
-                    float& m = g.maxDensity[(size_t(k) * g.dims[1] + j) * g.dims[0] + i];
-                    m = std::max(m, v);
-                }
+        tile.getBoundingBox(vb);
+        raiseBricks(g, vb.min(), vb.max(), v);
     }
     if (maxDensity <= 0) g.maxDensity.clear();
     return g;
@@ -177,7 +253,9 @@ std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr&
     data->worldOfIndex0 = Vec3f(float(o.x()), float(o.y()), float(o.z()));
     data->bricks = buildBricks(*grid, data->maxDensity);
     if (data->bricks.maxDensity.empty()) return data;
-    data->handle = nanovdb::openToNanoVDB(*grid);
+    // No NanoVDB statistics or checksum: the sampler needs neither, and the bricks above
+    // already bound the density.
+    data->handle = nanovdb::openToNanoVDB(*grid, nanovdb::StatsMode::Disable, nanovdb::ChecksumMode::Disable);
     data->grid = data->handle.grid<float>();
     if (!data->grid) throw InternalError("NanoVDB conversion of " + grid->getName() + " failed");
     const BrickGrid& b = data->bricks;

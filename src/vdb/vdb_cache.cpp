@@ -29,6 +29,7 @@
 namespace tornado {
 
 using openvdb::Coord;
+using openvdb::Index;
 using FloatLeaf = openvdb::FloatTree::LeafNodeType;
 using VecLeaf = openvdb::Vec3STree::LeafNodeType;
 
@@ -162,12 +163,20 @@ void checkBudget(const CacheOptions& o, const FrameContext& ctx, double bytes, c
                         gigabytes(budget) + "; use a larger --voxel-size or raise --memory-budget-gb");
 }
 
+/// int(std::floor(v)) without a libm call (baseline x86-64 has no SSE4.1 roundsd); |v| < 2^31.
+inline int floorInt(double v) {
+    const int i = int(v);
+    return v < double(i) ? i - 1 : i;
+}
+
 /// Evaluates the density in every candidate leaf; voxels at or above the cutoff become active.
 void bakeDensityLeaves(const std::vector<FloatLeaf*>& leaves, const DensityField& field, double vs, double cutoff) {
     const FunnelShape& shape = field.shape();
     tbb::parallel_for(size_t(0), leaves.size(), [&](size_t i) {
         FloatLeaf& leaf = *leaves[i];
         const Coord o = leaf.origin();
+        float* values = leaf.buffer().data();  // written directly: no per-voxel accessor work
+        FloatLeaf::NodeMaskType& on = leaf.getValueMask();
         DensityRow rows[kLeafDim];
         for (int y = 0; y < kLeafDim; ++y) {  // spline lookups and shell constants once per row
             const double yy = (o.y() + y) * vs;
@@ -187,13 +196,16 @@ void bakeDensityLeaves(const std::vector<FloatLeaf*>& leaves, const DensityField
                 const double runs[2][2] = {{row.c.z - zo, row.c.z - zi}, {row.c.z + zi, row.c.z + zo}};
                 int zNext = 0;
                 for (const auto& run : runs) {
-                    const int z0 = std::max(zNext, int(std::floor(run[0] / vs)) - o.z());
-                    const int z1 = std::min(kLeafDim - 1, int(std::ceil(run[1] / vs)) - o.z());
-                    for (int z = z0; z <= z1; ++z) {
-                        const Vec3 p{(o.x() + x) * vs, row.y, (o.z() + z) * vs};
-                        const float d = field.densityAt(p, row);
-                        if (d >= cutoff) leaf.setValueOn(FloatLeaf::coordToOffset(Coord(x, y, z)), d);
-                    }
+                    const int z0 = std::max(zNext, floorInt(run[0] / vs) - o.z());
+                    const int z1 = std::min(kLeafDim - 1, -floorInt(-(run[1] / vs)) - o.z());
+                    const Index base = FloatLeaf::coordToOffset(Coord(x, y, 0));
+                    float d[kLeafDim];
+                    field.densityRun(row, (o.x() + x) * vs, o.z() + z0, z1 - z0 + 1, vs, d);
+                    for (int z = z0; z <= z1; ++z)
+                        if (d[z - z0] >= cutoff) {
+                            values[base + Index(z)] = d[z - z0];
+                            on.setOn(base + Index(z));
+                        }
                     zNext = std::max(zNext, z1 + 1);
                 }
             }

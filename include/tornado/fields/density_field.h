@@ -91,6 +91,12 @@ struct DensityRow {
     static constexpr int kMaxShells = 9;  ///< 8 layers + the skirt
     struct ShellRow {
         double R, amp, rLo, rHi, invW, invDepth, weight;
+        double bias, gain, kBias, kGain;  ///< the shell's shaping (copied: no lookup per voxel)
+        const float* table0;              ///< noise table rows bracketing y, and the weight between
+        const float* table1;
+        double thetaScale;                ///< table columns per radian
+        float tableFrac;
+        int nTheta;
         int shell;
     };
     double y = 0, rf = 0, fade = 0, windRadius = 1, invWindRadius = 1;
@@ -119,6 +125,9 @@ public:
     DensityRow row(double y, const Vec3& c, double rf) const;
     /// Density at p, whose height is row.y (bit-identical to densityAt(p, row.c, row.rf)).
     float densityAt(const Vec3& p, const DensityRow& row) const;
+    /// densityAt at the n voxel centres (x, row.y, (iz0 + i) step), i < n, into out[0..n)
+    /// (bit-identical to n densityAt calls, with the row checks and dx hoisted).
+    void densityRun(const DensityRow& row, double x, int iz0, int n, double step, float* out) const;
     /// Radii outside which densityAt is exactly 0 at height y, for funnel radius rf (conservative,
     /// from the fBm amplitude bound). Empty outside [0, topY].
     RadialBand band(double y, double rf) const;
@@ -145,6 +154,7 @@ private:
     double skirtHeight() const;
     double omegaAt(double r, double R, double invR) const;
     double displacementBound(const Shell& sh, double y) const;
+    float densityOffset(double dx, double dz, const DensityRow& row) const;  // dx, dz from the spine
     DensityParams params_;
     WindModel wind_;
     const FunnelShape& shape_;
