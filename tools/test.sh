@@ -12,7 +12,7 @@ if [ "${TORNADO_SANITIZE:-0}" = 1 ]; then
   BUILD=${BUILD%/}-asan
   EXTRA+=(-DTORNADO_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTORNADO_BUILD_BENCH=OFF)
 fi
-cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release "${EXTRA[@]}" >/dev/null
+cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DTORNADO_BUILD_TESTS=ON -DTORNADO_BUILD_BENCH=ON "${EXTRA[@]}" >/dev/null
 cmake --build "$BUILD" -j"$(nproc)"
 cd "$BUILD"
 ctest --output-on-failure -j"$(nproc)" "$@"
