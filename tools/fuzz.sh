@@ -3,6 +3,7 @@
 # Usage: tools/fuzz.sh [seconds per target, default 60]
 set -euo pipefail
 cd "$(dirname "$0")/.."
+TORNADO_WITH_FUZZ=1 bash tools/install_deps.sh
 SECONDS_PER_TARGET=${1:-60}
 OUT=${FUZZ_BUILD:-build-fuzz}
 mkdir -p "$OUT"
@@ -18,7 +19,11 @@ build() {
     "$CXX" "${FLAGS[@]}" "$@" "${COMMON[@]}" -ltbb -lpthread -o "$OUT/$name"
   fi
 }
-build scene_fuzz tests/fuzz/scene_fuzz.cpp src/scene/scene.cpp src/scene/json_fields.cpp
+# The scene reaches every stage's option structs (and their validate()).
+build scene_fuzz tests/fuzz/scene_fuzz.cpp src/scene/scene.cpp src/scene/json_fields.cpp src/scene/scene_stages.cpp \
+  src/fields/density_field.cpp src/fields/noise.cpp src/fields/wind_model.cpp src/vdb/cache_options.cpp \
+  src/motion/motion.cpp src/motion/video_texture.cpp src/preview/preview_options.cpp src/render/render_options.cpp \
+  src/shape/funnel_shape.cpp src/core/frame_range.cpp
 build fit_json_fuzz tests/fuzz/fit_json_fuzz.cpp
 status=0
 for t in scene_fuzz fit_json_fuzz; do

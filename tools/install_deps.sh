@@ -17,6 +17,10 @@ PKGS=(
 if [ "${TORNADO_WITH_BLENDER:-0}" = 1 ] || [ "${1:-}" = "--with-blender" ]; then
   PKGS+=(blender)
 fi
+# Opt-in: clang and its libFuzzer runtime for tools/fuzz.sh (TORNADO_WITH_FUZZ=1 or --with-fuzz).
+if [ "${TORNADO_WITH_FUZZ:-0}" = 1 ] || [ "${1:-}" = "--with-fuzz" ]; then
+  PKGS+=(clang libclang-rt-14-dev)
+fi
 missing=()
 for p in "${PKGS[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
