@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Builds the libFuzzer targets (clang, ASan+UBSan) and runs each for a bounded time.
 # Usage: tools/fuzz.sh [seconds per target, default 60]
+#        FUZZ_RUNS=N tools/fuzz.sh   (N inputs per target from seed 1: repeatable, as CI runs it)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 TORNADO_WITH_FUZZ=1 bash tools/install_deps.sh
@@ -29,9 +30,14 @@ status=0
 for t in scene_fuzz fit_json_fuzz; do
   corpus="$OUT/corpus_${t%_fuzz}"
   mkdir -p "$corpus"
-  cp -n tests/fuzz/corpus/${t%_fuzz}/* "$corpus/" 2>/dev/null || true
-  echo "fuzz: running $t for ${SECONDS_PER_TARGET}s" >&2
-  if ! "$OUT/$t" -max_total_time="$SECONDS_PER_TARGET" -max_len=4096 -timeout=10 -print_final_stats=1 \
+  # A fresh corpus folder from the committed seeds each time: the runs do not depend on history.
+  rm -rf "$corpus"
+  mkdir -p "$corpus"
+  cp tests/fuzz/corpus/${t%_fuzz}/* "$corpus/"
+  if [ -n "${FUZZ_RUNS:-}" ]; then what="$FUZZ_RUNS inputs"; else what="${SECONDS_PER_TARGET}s"; fi
+  echo "fuzz: running $t ($what)" >&2
+  if [ -n "${FUZZ_RUNS:-}" ]; then limit=(-runs="$FUZZ_RUNS" -seed=1); else limit=(-max_total_time="$SECONDS_PER_TARGET"); fi
+  if ! "$OUT/$t" "${limit[@]}" -max_len=4096 -timeout=10 -print_final_stats=1 \
        -artifact_prefix="$OUT/$t-" "$corpus" > "$OUT/$t.log" 2>&1; then
     echo "fuzz: $t FAILED, see $OUT/$t.log" >&2
     tail -40 "$OUT/$t.log" >&2
