@@ -89,7 +89,7 @@ namespace {
 
 /// Render, preview and compare: per-frame EXR stages over the cache's frames, then the report.
 void runViewStages(const Scene& scene, const RunOptions& options, const json& sceneJson, const json& cacheStamp,
-                   const std::vector<int>& frames, size_t sequenceLength, RunSummary& summary) {
+                   const FitSequence& seq, const std::vector<int>& frames, RunSummary& summary) {
     const bool extended = scene.extendFrames > 0;
     const json view = {{"camera", sceneJson["camera"]}, {"sun", sceneJson["sun"]}, {"sky", sceneJson["sky"]},
                        {"ground", sceneJson["ground"]}};
@@ -98,7 +98,6 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
     preview::PreviewOptions previewOptions = scene.preview;
     if (scene.matchFootageCamera) {
         // The fit's own view: frontal orthographic at its scale, ground at the first bottom row.
-        const FitSequence seq = readFitJson(summary.motionFit);
         const double mpp = metersPerPixelFor(seq, scene.cache.shape);
         const render::CameraOptions cam =
             render::footageCamera(seq.imageWidth, seq.imageHeight, mpp, seq.frames.front().params.y);
@@ -176,7 +175,6 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         summary.stages.push_back(st);
         summary.compareDir = dir;
     }
-    (void)sequenceLength;
 }
 
 }  // namespace
@@ -320,26 +318,29 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     }
     summary.motionFit = motionFit;
 
-    // 5. VDB cache, frame by frame: an interrupted run resumes at the first missing frame.
+    // 5. VDB cache, frame by frame: an interrupted run resumes at the first missing frame. The
+    // motion fit, its output frames and the shape settings are shared by every later stage.
     const bool needCache = options.wants("cache") || options.wants("render");
+    if (!(options.wants("preview") || (scene.cacheEnabled && needCache))) return summary;
+    const FitSequence seq = readFitJson(motionFit);
+    std::vector<int> frames;
+    for (const FitFrame& f : seq.frames) frames.push_back(f.frame);
+    if (!options.frames.empty() && !frames.empty())
+        frames = parseFrameSpec(options.frames, frames.back(), motionFit, frames.front());
+    const json shapeStamp = {{"input", motionStamp},
+                             {"settings", {{"shape", sceneJson["shape"]}, {"motion", sceneJson["motion"]},
+                                           {"density", sceneJson["density"]}, {"wind", sceneJson["wind"]},
+                                           {"cache", sceneJson["cache"]}}}};
     if (scene.cacheEnabled && needCache) {
         const std::string dir = stageDir(scene, "cache");
         CacheOptions cache = scene.cache;
         cache.fitPath = motionFit;
         cache.outDir = dir;
-        const json stamp = {{"stage", "cache"}, {"input", motionStamp},
-                            {"settings", {{"shape", sceneJson["shape"]}, {"motion", sceneJson["motion"]},
-                                          {"density", sceneJson["density"]}, {"wind", sceneJson["wind"]},
-                                          {"cache", sceneJson["cache"]}}}};
+        json stamp = shapeStamp;
+        stamp["stage"] = "cache";
         RunSummary::Stage st{"cache", dir};
         const auto t0 = Clock::now();
         startFrameStage(dir, stamp, cache.prefix, ".vdb", options.force);
-        const FitSequence seq = readFitJson(motionFit);
-        std::vector<int> frames;
-        for (const FitFrame& f : seq.frames) frames.push_back(f.frame);
-        if (!options.frames.empty())
-            frames = parseFrameSpec(options.frames, frames.empty() ? 1 : frames.back(), motionFit,
-                                    frames.empty() ? 1 : frames.front());
         cache.frames = missingFrames(frames, dir, cache.prefix, "vdb");
         if (cache.frames.empty()) st.skipped = true;
         else writeCache(cache);
@@ -348,18 +349,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         summary.cacheDir = dir;
         summary.cachePattern = (fs::path(dir) / (cache.prefix + ".####.vdb")).string();
     }
-    if (options.wants("preview") || (scene.cacheEnabled && needCache)) {
-        const FitSequence seq = readFitJson(motionFit);
-        std::vector<int> frames;
-        for (const FitFrame& f : seq.frames) frames.push_back(f.frame);
-        if (!options.frames.empty())
-            frames = parseFrameSpec(options.frames, frames.back(), motionFit, frames.front());
-        const json cacheStamp = {{"input", motionStamp},
-                                 {"settings", {{"shape", sceneJson["shape"]}, {"motion", sceneJson["motion"]},
-                                               {"density", sceneJson["density"]}, {"wind", sceneJson["wind"]},
-                                               {"cache", sceneJson["cache"]}}}};
-        runViewStages(scene, options, sceneJson, cacheStamp, frames, seq.frames.size(), summary);
-    }
+    runViewStages(scene, options, sceneJson, shapeStamp, seq, frames, summary);
     return summary;
 }
 
