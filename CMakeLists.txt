@@ -27,6 +27,8 @@ find_library(OIIO_UTIL_LIBRARY OpenImageIO_Util REQUIRED)
 add_library(tornado_oiio INTERFACE)
 target_include_directories(tornado_oiio INTERFACE ${OIIO_INCLUDE_DIR})
 target_link_libraries(tornado_oiio INTERFACE ${OIIO_LIBRARY} ${OIIO_UTIL_LIBRARY})
+find_package(OpenEXR CONFIG REQUIRED)
+include(GNUInstallDirs)
 find_package(TBB CONFIG REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
@@ -39,6 +41,7 @@ add_library(tornado_core STATIC
   src/core/atomic_file.cpp
   src/core/frame_range.cpp
   src/core/image_io.cpp
+  src/core/image_module.cpp
   src/core/image.cpp
   src/core/raster.cpp
   src/footage/footage.cpp
@@ -62,9 +65,20 @@ add_library(tornado_core STATIC
 )
 add_library(tornado::core ALIAS tornado_core)
 target_include_directories(tornado_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(tornado_core PUBLIC tornado_oiio TBB::tbb nlohmann_json::nlohmann_json
-                      Threads::Threads)
+target_link_libraries(tornado_core PUBLIC TBB::tbb nlohmann_json::nlohmann_json Threads::Threads
+                      PRIVATE ${CMAKE_DL_LIBS})
 target_compile_definitions(tornado_core PUBLIC TORNADO_VERSION="${PROJECT_VERSION}")
+# Where src/core/image_module.cpp looks for the OpenImageIO module besides the executable's folder.
+set_source_files_properties(src/core/image_module.cpp PROPERTIES COMPILE_DEFINITIONS
+  "TORNADO_MODULE_BUILD_DIR=\"${CMAKE_BINARY_DIR}\";TORNADO_MODULE_INSTALL_DIR=\"${CMAKE_INSTALL_FULL_LIBDIR}/tornadovdb\"")
+
+# ---- every OpenImageIO call, in a module loaded on first use (see core/image_module.h) ------
+add_library(tornadovdb_oiio MODULE src/oiio/oiio_module.cpp)
+target_include_directories(tornadovdb_oiio PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(tornadovdb_oiio PRIVATE tornado_oiio)
+set_target_properties(tornadovdb_oiio PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR} PREFIX "lib")
+# Anything that reads or writes images needs the module built beside it.
+add_dependencies(tornado_core tornadovdb_oiio)
 
 # ---- fields (no OpenVDB) and the VDB cache (the only module that includes OpenVDB) ----------
 add_library(tornado_fields STATIC
@@ -102,7 +116,7 @@ add_library(tornado_render STATIC
   src/render/render_sequence.cpp
 )
 add_library(tornado::render ALIAS tornado_render)
-target_link_libraries(tornado_render PUBLIC tornado::core PRIVATE OpenVDB::openvdb embree)
+target_link_libraries(tornado_render PUBLIC tornado::core PRIVATE OpenVDB::openvdb embree OpenEXR::OpenEXR)
 # Writes the renderer benchmark's test cache (tools/bench/render_vs_vdb_render.sh).
 add_executable(make_bench_vdb tools/bench/make_bench_vdb.cpp)
 target_link_libraries(make_bench_vdb PRIVATE tornado::fields OpenVDB::openvdb)
@@ -164,3 +178,6 @@ if(TORNADO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
 endif()
+
+install(TARGETS tornadovdb RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS tornadovdb_oiio LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}/tornadovdb)

@@ -6,7 +6,7 @@ set(TORNADO_SHARED_DIR "${CMAKE_SOURCE_DIR}/../shared" CACHE PATH "Folder holdin
 
 function(tornado_test name)
   add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE tornado::core GTest::gtest_main)
+  target_link_libraries(${name} PRIVATE tornado::core tornado_oiio GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     TORNADO_SHARED_DIR="${TORNADO_SHARED_DIR}"
     TORNADO_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"

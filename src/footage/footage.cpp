@@ -1,6 +1,5 @@
 #include "tornado/footage/footage.h"
 
-#include <OpenImageIO/imageio.h>
 #include <tbb/parallel_for.h>
 
 #include <cmath>
@@ -11,6 +10,7 @@
 #include <regex>
 
 #include "tornado/core/error.h"
+#include "tornado/core/image_module.h"
 #include "tornado/core/frame_range.h"
 #include "tornado/core/log.h"
 
@@ -58,7 +58,7 @@ std::string expandSequencePattern(const std::string& pattern, int frame) {
 struct Footage::Impl {
     std::string path;
     bool sequence = false;
-    std::unique_ptr<OIIO::ImageInput> movie;  // open movie (or single image)
+    std::unique_ptr<imageio::Reader> movie;  // open movie (or single image)
     int first = 1, last = 0;
     std::vector<int> frames;
     double fps = 24;
@@ -103,8 +103,9 @@ void Footage::Impl::openSequence() {
         last = std::max(last, n);
     }
     if (last < first) throw InputError(path + ": no files match this image-sequence pattern (zero frames)");
-    auto in = OIIO::ImageInput::open(expandSequencePattern(path, first));
-    if (!in) throw InputError(expandSequencePattern(path, first) + ": not a readable image (" + OIIO::geterror() + ")");
+    std::string error;
+    auto in = imageio::module().open(expandSequencePattern(path, first), error);
+    if (!in) throw InputError(expandSequencePattern(path, first) + ": not a readable image (" + error + ")");
     srcW = in->spec().width;
     srcH = in->spec().height;
 }
@@ -114,29 +115,23 @@ void Footage::Impl::openMovie() {
     if (!fs::exists(path, ec)) throw InputError(path + ": no such file");
     if (fs::is_directory(path, ec))
         throw InputError(path + ": is a folder; give a clip or a sequence pattern such as frame.####.png");
-    movie = OIIO::ImageInput::open(path);
-    if (!movie)
-        throw InputError(path + ": not a video or image that OpenImageIO can read (" + OIIO::geterror() + ")");
-    const OIIO::ImageSpec& spec = movie->spec();
+    std::string error;
+    movie = imageio::module().open(path, error);
+    if (!movie) throw InputError(path + ": not a video or image that OpenImageIO can read (" + error + ")");
+    const imageio::Spec& spec = movie->spec();
     srcW = spec.width;
     srcH = spec.height;
-    int count = spec.get_int_attribute("oiio:subimages", 0);
+    int count = spec.subimages;
     if (count <= 0) {
         // Not every reader sets the count (gif): walk the subimages.
         count = 0;
-        while (movie->seek_subimage(count, 0)) ++count;
-        movie->seek_subimage(0, 0);
+        while (movie->hasSubimage(count)) ++count;
+        movie->hasSubimage(0);
     }
     if (count <= 0 || srcW <= 0 || srcH <= 0) throw InputError(path + ": the clip has zero frames");
     first = 1;
     last = count;
-    const OIIO::ParamValue* rate = spec.find_attribute("FramesPerSecond");
-    if (rate && rate->type() == OIIO::TypeRational) {
-        const int* r = static_cast<const int*>(rate->data());
-        if (r[1] != 0 && r[0] > 0) fps = double(r[0]) / double(r[1]);
-    } else if (rate) {
-        fps = spec.get_float_attribute("FramesPerSecond", 24.f);
-    }
+    if (spec.fps > 0) fps = spec.fps;
 }
 
 namespace {
@@ -272,13 +267,14 @@ ImageF Footage::read(int frame) {
         const std::string file = expandSequencePattern(d.path, frame);
         std::error_code ec;
         if (!fs::exists(file, ec)) throw InputError(file + ": frame " + std::to_string(frame) + " of the sequence is missing");
-        auto in = OIIO::ImageInput::open(file);
-        if (!in) throw InputError(file + ": frame " + std::to_string(frame) + " is not a readable image (" + OIIO::geterror() + ")");
-        const OIIO::ImageSpec& s = in->spec();
-        std::vector<float> raw(size_t(s.width) * size_t(s.height) * size_t(s.nchannels));
-        if (!in->read_image(0, 0, 0, s.nchannels, OIIO::TypeDesc::FLOAT, raw.data()))
-            throw InputError(file + ": frame " + std::to_string(frame) + " cannot be decoded (" + in->geterror() + ")");
-        return d.resizeToWorking(raw, s.width, s.height, s.nchannels, frame);
+        std::string error;
+        auto in = imageio::module().open(file, error);
+        if (!in) throw InputError(file + ": frame " + std::to_string(frame) + " is not a readable image (" + error + ")");
+        const imageio::Spec& s = in->spec();
+        std::vector<float> raw(size_t(s.width) * size_t(s.height) * size_t(s.channels));
+        if (!in->readFloat(0, s.channels, raw.data(), error))
+            throw InputError(file + ": frame " + std::to_string(frame) + " cannot be decoded (" + error + ")");
+        return d.resizeToWorking(raw, s.width, s.height, s.channels, frame);
     }
     if (frame > d.last - Impl::kTailFrames) {
         if (!d.tailDecoded) d.decodeTailWithFfmpeg();
@@ -288,15 +284,13 @@ ImageF Footage::read(int frame) {
             throw InputError(d.path + ": frame " + std::to_string(frame) +
                              " cannot be decoded (truncated or corrupt video?)");
     }
-    if (!d.movie->seek_subimage(frame - 1, 0))
-        throw InputError(d.path + ": cannot seek to frame " + std::to_string(frame) + " (truncated or corrupt video?) " +
-                         d.movie->geterror());
-    const OIIO::ImageSpec& s = d.movie->spec();
-    std::vector<float> raw(size_t(s.width) * size_t(s.height) * size_t(s.nchannels));
-    if (!d.movie->read_image(frame - 1, 0, 0, s.nchannels, OIIO::TypeDesc::FLOAT, raw.data()))
-        throw InputError(d.path + ": frame " + std::to_string(frame) +
-                         " cannot be decoded (truncated or corrupt video?) " + d.movie->geterror());
-    return d.resizeToWorking(raw, s.width, s.height, s.nchannels, frame);
+    const imageio::Spec& s = d.movie->spec();
+    std::vector<float> raw(size_t(s.width) * size_t(s.height) * size_t(s.channels));
+    std::string error;
+    if (!d.movie->readFloat(frame - 1, s.channels, raw.data(), error))
+        throw InputError(d.path + ": frame " + std::to_string(frame) + " cannot be decoded (truncated or corrupt video?) " +
+                         error);
+    return d.resizeToWorking(raw, s.width, s.height, s.channels, frame);
 }
 
 }  // namespace tornado

@@ -1,6 +1,5 @@
 #include "tornado/preview/compare.h"
 
-#include <OpenImageIO/imageio.h>
 
 #include <algorithm>
 #include <cmath>
@@ -12,6 +11,7 @@
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/core/frame_range.h"
+#include "tornado/core/image_module.h"
 #include "tornado/core/image_io.h"
 #include "tornado/core/log.h"
 #include "tornado/core/raster.h"
@@ -206,19 +206,19 @@ void writeContactSheet(const CompareJob& job, const std::vector<FrameInputs>& in
 
 RenderedFrame readRenderedFrame(const std::string& path, int frame) {
     const std::string where = "frame " + std::to_string(frame) + ": '" + path + "'";
-    auto in = OIIO::ImageInput::open(path);
-    if (!in) throw InputError(where + " cannot be read: " + OIIO::geterror());
-    const OIIO::ImageSpec& spec = in->spec();
+    std::string error;
+    auto in = imageio::module().open(path, error);
+    if (!in) throw InputError(where + " cannot be read: " + error);
+    const imageio::Spec& spec = in->spec();
     const auto channel = [&](const char* name) {
-        for (int c = 0; c < spec.nchannels; ++c)
-            if (spec.channelnames[size_t(c)] == name) return c;
+        for (int c = 0; c < spec.channels && size_t(c) < spec.channelNames.size(); ++c)
+            if (spec.channelNames[size_t(c)] == name) return c;
         return -1;
     };
     const int r = channel("R"), g = channel("G"), b = channel("B");
     if (r < 0 || g < 0 || b < 0) throw InputError(where + " has no R, G, B channels");
-    std::vector<float> px(size_t(spec.width) * size_t(spec.height) * size_t(spec.nchannels));
-    if (!in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, px.data()))
-        throw InputError(where + " cannot be decoded: " + in->geterror());
+    std::vector<float> px(size_t(spec.width) * size_t(spec.height) * size_t(spec.channels));
+    if (!in->readFloat(0, spec.channels, px.data(), error)) throw InputError(where + " cannot be decoded: " + error);
     RenderedFrame f;
     f.path = path;
     int a = channel("volume.A");
@@ -231,15 +231,16 @@ RenderedFrame readRenderedFrame(const std::string& path, int frame) {
     f.alpha = ImageF(spec.width, spec.height, 1, 1.f);
     const int rgb[3] = {r, g, b};
     for (size_t i = 0; i < size_t(spec.width) * size_t(spec.height); ++i) {
-        const float* p = px.data() + i * size_t(spec.nchannels);
+        const float* p = px.data() + i * size_t(spec.channels);
         for (int c = 0; c < 3; ++c) f.rgb.data()[i * 3 + size_t(c)] = p[rgb[c]];
         if (a >= 0) f.alpha.data()[i] = p[a];
     }
-    f.renderSeconds = spec.get_float_attribute("tornado:renderSeconds", -1.f);
-    f.mode = spec.get_string_attribute("tornado:volumeMode");
-    if (const OIIO::ParamValue* m = spec.find_attribute("worldtocamera", OIIO::TypeDesc::TypeMatrix44))
-        f.worldToCamera.assign(static_cast<const float*>(m->data()), static_cast<const float*>(m->data()) + 16);
-    in->close();
+    const auto seconds = spec.floats.find("tornado:renderSeconds");
+    f.renderSeconds = seconds == spec.floats.end() ? -1.f : seconds->second;
+    const auto mode = spec.strings.find("tornado:volumeMode");
+    if (mode != spec.strings.end()) f.mode = mode->second;
+    const auto w2c = spec.matrices.find("worldtocamera");
+    if (w2c != spec.matrices.end()) f.worldToCamera = w2c->second;
     return f;
 }
 

@@ -1,11 +1,22 @@
 #include "tornado/render/exr_output.h"
 
-#include <OpenImageIO/imageio.h>
-
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfIntAttribute.h>
+#include <OpenEXR/ImfFloatAttribute.h>
+#include <OpenEXR/ImfMatrixAttribute.h>
+#include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStandardAttributes.h>
+#include <OpenEXR/ImfStringAttribute.h>
 #include <Imath/half.h>
+#include <tbb/blocked_range.h>
+#include <tbb/info.h>
+#include <tbb/parallel_for.h>
 
 #include <cmath>
-#include <cstring>
+#include <ctime>
+#include <exception>
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
@@ -13,8 +24,6 @@
 
 namespace tornado::render {
 namespace {
-
-using OIIO::TypeDesc;
 
 /// A channel's source layer, component and on-disk type.
 struct ChannelSrc {
@@ -39,64 +48,77 @@ std::vector<ChannelSrc> channelList(const Framebuffer& fb, const AovOptions& aov
     return ch;
 }
 
-void setMetadata(OIIO::ImageSpec& spec, const Camera& camera, const FrameMetadata& meta,
-                 const std::string& compression) {
-    const Mat44 w2c = camera.worldToCamera(), w2n = camera.worldToNDC();
-    float a[16], b[16];
-    for (int i = 0; i < 16; ++i) {
-        a[i] = w2c[size_t(i / 4)][size_t(i % 4)];
-        b[i] = w2n[size_t(i / 4)][size_t(i % 4)];
-    }
-    spec.attribute("worldtocamera", TypeDesc::TypeMatrix44, a);
-    spec.attribute("worldtoNDC", TypeDesc::TypeMatrix44, b);
-    spec.attribute("compression", compression);
-    spec.attribute("Software", std::string("tornadovdb ") + TORNADO_VERSION);
-    spec.attribute("tornado:frame", meta.frame);
-    spec.attribute("tornado:samples", meta.samples);
-    spec.attribute("tornado:seed", std::to_string(meta.seed));
-    spec.attribute("tornado:renderSeconds", float(meta.renderSeconds));
-    spec.attribute("tornado:sourceCache", meta.sourceCache);
-    spec.attribute("tornado:grid", meta.gridName);
-    spec.attribute("tornado:volumeMode", meta.mode);
+Imath::M44f toM44f(const Mat44& m) {
+    Imath::M44f r;
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j) r[i][j] = float(m[size_t(i)][size_t(j)]);
+    return r;
+}
+
+Imf::Compression exrCompression(const std::string& name) {
+    static const std::pair<const char*, Imf::Compression> kNames[] = {
+        {"none", Imf::NO_COMPRESSION}, {"rle", Imf::RLE_COMPRESSION},   {"zips", Imf::ZIPS_COMPRESSION},
+        {"zip", Imf::ZIP_COMPRESSION},  {"piz", Imf::PIZ_COMPRESSION},   {"pxr24", Imf::PXR24_COMPRESSION},
+        {"b44", Imf::B44_COMPRESSION},  {"b44a", Imf::B44A_COMPRESSION}, {"dwaa", Imf::DWAA_COMPRESSION},
+        {"dwab", Imf::DWAB_COMPRESSION}};
+    for (const auto& [n, c] : kNames)
+        if (name == n) return c;
+    throw UsageError("EXR compression '" + name + "' is not one of: none, rle, zips, zip, piz, pxr24, b44, b44a, dwaa, dwab");
 }
 
 }  // namespace
 
 void writeFrameExr(const std::string& path, const Framebuffer& fb, const Camera& camera,
                    const FrameMetadata& meta, const AovOptions& aovs) {
+    // OpenEXR directly (not OpenImageIO): no image module to load, and its zip blocks compress
+    // on all cores.
+    Imf::Header header(fb.width, fb.height);
+    header.compression() = exrCompression(aovs.compression);
     const std::vector<ChannelSrc> ch = channelList(fb, aovs);
-    OIIO::ImageSpec spec(fb.width, fb.height, int(ch.size()), TypeDesc::HALF);
-    spec.channelnames.clear();
-    spec.channelformats.clear();
-    size_t pixelBytes = 0;
-    for (const ChannelSrc& c : ch) {
-        spec.channelnames.push_back(c.name);
-        spec.channelformats.push_back(c.isFloat ? TypeDesc::FLOAT : TypeDesc::HALF);
-        pixelBytes += c.isFloat ? 4 : 2;
-    }
-    spec.alpha_channel = 3;
-    spec.z_channel = aovs.depth ? 4 : -1;
-    setMetadata(spec, camera, meta, aovs.compression);
-    // OIIO needs a tightly packed buffer when channels have different formats.
-    std::vector<unsigned char> buf(pixelBytes * size_t(fb.width) * size_t(fb.height));
-    unsigned char* o = buf.data();
-    for (size_t p = 0; p < size_t(fb.width) * size_t(fb.height); ++p)
-        for (const ChannelSrc& c : ch) {
-            const float v = (*c.layer)[p * size_t(c.channels) + size_t(c.component)];
-            if (c.isFloat) {
-                std::memcpy(o, &v, 4);
-                o += 4;
-            } else {
-                const half h(v);
-                std::memcpy(o, &h, 2);
-                o += 2;
-            }
+    Imf::FrameBuffer frame;
+    const size_t n = size_t(fb.width) * size_t(fb.height);
+    std::vector<std::vector<half>> halves(ch.size());
+    for (size_t i = 0; i < ch.size(); ++i) {
+        const ChannelSrc& c = ch[i];
+        header.channels().insert(c.name, Imf::Channel(c.isFloat ? Imf::FLOAT : Imf::HALF));
+        if (c.isFloat) {  // float slices straight from the layer
+            char* base = reinterpret_cast<char*>(const_cast<float*>(c.layer->data() + c.component));
+            frame.insert(c.name, Imf::Slice(Imf::FLOAT, base, sizeof(float) * size_t(c.channels),
+                                            sizeof(float) * size_t(c.channels) * size_t(fb.width)));
+            continue;
         }
+        halves[i].resize(n);
+        const float* src = c.layer->data() + c.component;
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const tbb::blocked_range<size_t>& r) {
+            for (size_t p = r.begin(); p < r.end(); ++p) halves[i][p] = half(src[p * size_t(c.channels)]);
+        });
+        frame.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves[i].data()), sizeof(half),
+                                        sizeof(half) * size_t(fb.width)));
+    }
+    Imf::addWorldToCamera(header, toM44f(camera.worldToCamera()));
+    Imf::addWorldToNDC(header, toM44f(camera.worldToNDC()));
+    header.insert("Software", Imf::StringAttribute(std::string("tornadovdb ") + TORNADO_VERSION));
+    char date[32];
+    const std::time_t now = std::time(nullptr);
+    std::tm tm{};
+    localtime_r(&now, &tm);
+    std::strftime(date, sizeof date, "%Y:%m:%d %H:%M:%S", &tm);
+    Imf::addCapDate(header, date);
+    header.insert("tornado:frame", Imf::IntAttribute(meta.frame));
+    header.insert("tornado:samples", Imf::IntAttribute(meta.samples));
+    header.insert("tornado:seed", Imf::StringAttribute(std::to_string(meta.seed)));
+    header.insert("tornado:renderSeconds", Imf::FloatAttribute(float(meta.renderSeconds)));
+    header.insert("tornado:sourceCache", Imf::StringAttribute(meta.sourceCache));
+    header.insert("tornado:grid", Imf::StringAttribute(meta.gridName));
+    header.insert("tornado:volumeMode", Imf::StringAttribute(meta.mode));
     AtomicFile file(path);
-    auto out = OIIO::ImageOutput::create(path);
-    if (!out || !out->open(file.tempPath(), spec) || !out->write_image(TypeDesc::UNKNOWN, buf.data()) ||
-        !out->close())
-        throw OutputError("cannot write EXR '" + path + "': " + (out ? out->geterror() : OIIO::geterror()));
+    try {
+        Imf::OutputFile out(file.tempPath().c_str(), header, tbb::info::default_concurrency());
+        out.setFrameBuffer(frame);
+        out.writePixels(fb.height);
+    } catch (const std::exception& e) {
+        throw OutputError("cannot write EXR '" + path + "': " + e.what());
+    }
     file.commit();
 }
 

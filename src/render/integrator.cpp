@@ -4,6 +4,9 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -21,6 +24,46 @@ Framebuffer::Framebuffer(int w, int h)
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
+
+/// Four floats in one SSE register (GCC/Clang vector extension): density, optical depth to the
+/// sun, optical depth upward (sky), unused.
+typedef float Lit __attribute__((vector_size(16)));
+
+inline Lit splat(float v) { return Lit{v, v, v, v}; }
+
+/// exp of four floats at once (Cephes' expf: range reduction by ln 2, degree-6 polynomial;
+/// relative error ~1e-7); arguments below -87 give ~0.
+inline Lit exp4(Lit x) {
+#ifdef __SSE2__
+    x = _mm_min_ps(_mm_max_ps(x, _mm_set1_ps(-87.3f)), _mm_set1_ps(88.3f));
+    const Lit fx = x * splat(1.44269504088896341f) + splat(0.5f);
+    __m128i n = _mm_cvttps_epi32(fx);  // truncation; fix to floor for negative values
+    Lit fn = _mm_cvtepi32_ps(n);
+    const __m128 adjust = _mm_and_ps(_mm_cmpgt_ps(fn, fx), _mm_set1_ps(1.f));
+    fn = fn - Lit(adjust);
+    n = _mm_cvttps_epi32(fn);
+    x = x - fn * splat(0.693359375f) - fn * splat(-2.12194440e-4f);
+    Lit y = splat(1.9875691500e-4f);
+    y = y * x + splat(1.3981999507e-3f);
+    y = y * x + splat(8.3334519073e-3f);
+    y = y * x + splat(4.1665795894e-2f);
+    y = y * x + splat(1.6666665459e-1f);
+    y = y * x + splat(5.0000001201e-1f);
+    y = y * (x * x) + x + splat(1.f);
+    const __m128i bits = _mm_slli_epi32(_mm_add_epi32(n, _mm_set1_epi32(127)), 23);
+    return y * Lit(_mm_castsi128_ps(bits));
+#else
+    return Lit{std::exp(x[0]), std::exp(x[1]), std::exp(x[2]), std::exp(x[3])};
+#endif
+}
+
+/// The density blocks with each voxel's sun and sky optical depth beside its density, so a march
+/// sample is one trilinear fetch of four channels from one contiguous block (same slots and
+/// layout as VoxelBlocks).
+struct LitBlocks {
+    const VoxelBlocks* blocks = nullptr;
+    std::vector<Lit> values;
+};
 
 /// One camera sample's result.
 struct SampleResult {
@@ -59,6 +102,7 @@ public:
         if (needSun) sunCache_ = TransmittanceCache(field_, sunDir_, m_.cacheVoxels * voxel_, maxCells);
         if (maxComponent(skyAvg_) > 0)
             upCache_ = TransmittanceCache(field_, Vec3f{0, 1, 0}, 2.f * m_.cacheVoxels * voxel_, maxCells / 4);
+        if (needSun) bakeLit();
         return sunCache_.nodes() + upCache_.nodes();
     }
 
@@ -75,6 +119,8 @@ public:
 private:
     void renderPixel(Framebuffer& fb, int x, int y, Scratch& s) const;
     void marchVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
+    void marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResult& r) const;
+    void bakeLit();
     void trackVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
     Vec3f inScatter(const Vec3f& p, const Ray& ray, PixelRng& rng, Scratch& s) const;
     Vec3f sunTransmittance(const Vec3f& p, PixelRng& rng, Scratch& s) const;
@@ -100,7 +146,150 @@ private:
     float voxel_ = 1, step_ = 1;
     bool grey_ = false;
     TransmittanceCache sunCache_, upCache_;
+    LitBlocks lit_;
 };
+
+void Integrator::bakeLit() {
+    const VoxelBlocks* vb = field_.blocks();
+    if (!vb || sunCache_.empty()) return;
+    lit_.blocks = vb;
+    lit_.values.resize(vb->values.size());
+    constexpr int P = VoxelBlocks::kPitch, N = VoxelBlocks::kVoxels;
+    const size_t slots = vb->slots();
+    // The slot's block origin: invert the table once (slot -> block index).
+    std::vector<uint32_t> blockOfSlot(slots);
+    for (size_t i = 0; i < vb->slot.size(); ++i)
+        if (vb->slot[i] >= 0) blockOfSlot[size_t(vb->slot[i])] = uint32_t(i);
+    const bool sky = !upCache_.empty();
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, slots, 8), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t sl = r.begin(); sl < r.end(); ++sl) {
+            const uint32_t bi = blockOfSlot[sl];
+            const int bx = int(bi % uint32_t(vb->dims[0])), by = int(bi / uint32_t(vb->dims[0]) % uint32_t(vb->dims[1])),
+                      bz = int(bi / (uint32_t(vb->dims[0]) * uint32_t(vb->dims[1])));
+            const Vec3f first(float(vb->origin[0] + 8 * bx), float(vb->origin[1] + 8 * by), float(vb->origin[2] + 8 * bz));
+            const float* d = vb->values.data() + sl * N;
+            Lit* out = lit_.values.data() + sl * N;
+            float sun[P], up[P] = {};
+            const Vec3f dx = field_.worldOf(first + Vec3f(1, 0, 0)) - field_.worldOf(first);
+            for (int z = 0; z < P; ++z)
+                for (int y = 0; y < P; ++y) {
+                    const Vec3f w0 = field_.worldOf(first + Vec3f(0.f, float(y), float(z)));
+                    sunCache_.opticalDepthRow(w0, dx, P, sun, 1);
+                    if (sky) upCache_.opticalDepthRow(w0, dx, P, up, 1);
+                    const int row = (z * P + y) * P;
+                    for (int x = 0; x < P; ++x) out[row + x] = Lit{d[row + x], sun[x], up[x], 0.f};
+                }
+        }
+    });
+}
+
+void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResult& r) const {
+    const VoxelBlocks& vb = *lit_.blocks;
+    const Lit* lit = lit_.values.data();
+    // The ray in index space, clipped to the block table's box.
+    const Vec3f qo = field_.indexOf(ray.origin), qd = ray.dir * (1.f / voxel_);
+    float tA = 0.f, tB = tEnd;
+    for (int a = 0; a < 3; ++a) {
+        const float lo = float(vb.origin[a]), hi = float(vb.origin[a] + 8 * vb.dims[a]);
+        if (std::fabs(qd[a]) < 1e-12f) {
+            if (qo[a] < lo || qo[a] >= hi) return;
+            continue;
+        }
+        float ta = (lo - qo[a]) / qd[a], tb = (hi - qo[a]) / qd[a];
+        if (ta > tb) std::swap(ta, tb);
+        tA = std::fmax(tA, ta);
+        tB = std::fmin(tB, tb);
+    }
+    if (!(tB > tA)) return;
+    const Vec3f invQd(qd.x != 0.f ? 1.f / qd.x : 0.f, qd.y != 0.f ? 1.f / qd.y : 0.f, qd.z != 0.f ? 1.f / qd.z : 0.f);
+    // Per ray: the phase of every scattering octave (the sun is distant, so the angle is fixed).
+    const float cosTheta = dot(sunDir_, ray.dir);
+    const int nOct = std::min(std::max(1, m_.multiScatterOctaves), 8);
+    float phase[8];
+    for (int i = 0; i < nOct; ++i) phase[i] = std::ldexp(1.f, -i) * henyeyGreenstein(cosTheta, std::ldexp(m_.g, -i));
+    const float lastDepth = std::ldexp(1.f, -(nOct - 1));
+    const bool sky = maxComponent(skyAvg_) > 0;
+    const Lit sigT{sigmaT_.x, sigmaT_.y, sigmaT_.z, 0.f};
+    const Lit albedo{sigmaT_.x > 0 ? sigmaS_.x / sigmaT_.x : 0.f, sigmaT_.y > 0 ? sigmaS_.y / sigmaT_.y : 0.f,
+                     sigmaT_.z > 0 ? sigmaS_.z / sigmaT_.z : 0.f, 0.f};
+    const Lit sunE{sunE_.x, sunE_.y, sunE_.z, 0.f}, skyAvg{skyAvg_.x, skyAvg_.y, skyAvg_.z, 0.f};
+    Lit T = splat(1.f), L = splat(0.f);
+    float blockMin[3] = {0, 0, 0}, blockExit = -1.f;  // the stored block the march is in
+    size_t blockBase = 0;
+    const float jitter = rng.next();
+    for (long k = long(std::floor(tA / step_)); float(k) * step_ < tB; ++k) {
+        const float a = float(k) * step_, bk = float(k + 1) * step_, b = bk < tEnd ? bk : tEnd;
+        const float t = a + jitter * (b - a);
+        if (t < tA) continue;
+        if (t >= tB) break;
+        const Vec3f q = qo + qd * t;
+        VoxelBlocks::Cell c;
+        if (t < blockExit) {
+            // Still inside the current block: local coordinates without the table walk.
+            const float lx = q.x - blockMin[0], ly = q.y - blockMin[1], lz = q.z - blockMin[2];
+            int ix = int(lx), iy = int(ly), iz = int(lz);  // >= 0 up to rounding: truncation = floor
+            ix = ix < 0 ? 0 : (ix > 7 ? 7 : ix);
+            iy = iy < 0 ? 0 : (iy > 7 ? 7 : iy);
+            iz = iz < 0 ? 0 : (iz > 7 ? 7 : iz);
+            c.base = blockBase + size_t((iz * VoxelBlocks::kPitch + iy) * VoxelBlocks::kPitch + ix);
+            c.fx = lx - float(ix);
+            c.fy = ly - float(iy);
+            c.fz = lz - float(iz);
+        } else if (vb.locate(q.x, q.y, q.z, c)) {
+            // Entered a stored block: remember it and where the ray leaves it.
+            blockBase = c.base - c.base % VoxelBlocks::kVoxels;
+            blockExit = tB;
+            for (int ax = 0; ax < 3; ++ax) {
+                const float qa = ax == 0 ? q.x : (ax == 1 ? q.y : q.z);
+                const int rel = VoxelBlocks::floorInt(qa) - vb.origin[ax];
+                blockMin[ax] = float(vb.origin[ax] + (rel & ~7));
+                const float dq = ax == 0 ? qd.x : (ax == 1 ? qd.y : qd.z);
+                if (dq == 0.f) continue;
+                const float te = (blockMin[ax] + (dq > 0 ? 8.f : 0.f) - (ax == 0 ? qo.x : (ax == 1 ? qo.y : qo.z))) *
+                                 (ax == 0 ? invQd.x : (ax == 1 ? invQd.y : invQd.z));
+                blockExit = te < blockExit ? te : blockExit;
+            }
+        } else {
+            // An empty block (or outside the table): jump to where the ray leaves it, or the
+            // whole empty 32^3 cell around it.
+            const float qa[3] = {q.x, q.y, q.z};
+            int cell[3];
+            const int size = vb.emptyCell(qa, cell);
+            float tExit = tB;
+            for (int ax = 0; ax < 3; ++ax) {
+                if (qd[ax] == 0.f) continue;
+                const float edge = float(cell[ax] + (qd[ax] > 0 ? size : 0));
+                const float te = (edge - qo[ax]) * invQd[ax];
+                tExit = te < tExit ? te : tExit;
+            }
+            const long next = long(tExit / step_ - jitter);  // first lattice sample at or past tExit, minus one
+            if (next > k) k = next;
+            continue;
+        }
+        const Lit v = VoxelBlocks::trilinear(lit, c);
+        const float d = v[0];
+        if (!(d > 0)) continue;
+        const Lit Tstep = exp4(sigT * splat(-d * (b - a)));
+        // Octave i sees half the optical depth of octave i - 1: from the deepest octave's
+        // transmittance e, the others are e^2, e^4, ... (one exp for all octaves).
+        Lit e = exp4(sigT * splat(-lastDepth * v[1]));
+        Lit sun = e * splat(phase[nOct - 1]);
+        for (int i = nOct - 2; i >= 0; --i) {
+            e *= e;
+            sun += e * splat(phase[i]);
+        }
+        Lit Ls = sun * sunE;
+        if (sky) Ls += skyAvg * exp4(sigT * splat(-0.5f * v[2]));
+        L += T * (splat(1.f) - Tstep) * albedo * Ls;
+        const float before = (T[0] + T[1] + T[2]) * (1.f / 3.f);
+        T *= Tstep;
+        if (before >= 0.5f && (T[0] + T[1] + T[2]) * (1.f / 3.f) < 0.5f) r.depth = camera_.depth(ray.at(t));
+        const float tmax = T[0] > T[1] ? (T[0] > T[2] ? T[0] : T[2]) : (T[1] > T[2] ? T[1] : T[2]);
+        if (tmax < m_.transmittanceCutoff) break;
+    }
+    r.volume = Vec3f(L[0], L[1], L[2]);
+    r.T = Vec3f(T[0], T[1], T[2]);
+}
 
 void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s) const {
     const uint64_t pixel = uint64_t(y) * uint64_t(fb.width) + uint64_t(x);
@@ -147,6 +336,8 @@ SampleResult Integrator::trace(const Ray& ray, PixelRng& rng, Scratch& s) const 
     if (!field_.empty()) {
         if (m_.mode == VolumeMode::Reference)
             trackVolume(ray, tEnd, rng, s, r);
+        else if (lit_.blocks)
+            marchLit(ray, tEnd, rng, r);
         else
             marchVolume(ray, tEnd, rng, s, r);
     }

@@ -1,6 +1,8 @@
 #include "tornado/render/render_options.h"
 
+#include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <cstdio>
 #include <sstream>
 
@@ -48,10 +50,17 @@ std::vector<std::string> RenderOptions::validate() const {
     std::vector<std::string> e;
     if (width < 1 || height < 1 || width > 16384 || height > 16384)
         e.push_back("resolution " + std::to_string(width) + "x" + std::to_string(height) +
-                    " is outside 1x1 .. 16384x16384");
+                    " is outside 1x1 .. 16384x16384" +
+                    (width > 16384 || height > 16384
+                         ? " (it would need about " + std::to_string(int64_t(estimateBytes() / 1e9)) + " GB)"
+                         : std::string()));
     if (samples < 1 || samples > 65536)
         e.push_back("samples " + std::to_string(samples) + " per pixel is outside [1, 65536]");
     if (tileSize != 16 && tileSize != 32) e.push_back("tile size must be 16 or 32");
+    static const char* kCompressions[] = {"none", "rle", "zips", "zip", "piz", "pxr24", "b44", "b44a", "dwaa", "dwab"};
+    if (std::find(std::begin(kCompressions), std::end(kCompressions), aovs.compression) == std::end(kCompressions))
+        e.push_back("EXR compression '" + aovs.compression +
+                    "' is not one of: none, rle, zips, zip, piz, pxr24, b44, b44a, dwaa, dwab");
     checkCamera(camera, e);
     checkMedium(medium, e);
     if (length(sun.direction) <= 0) e.push_back("sun direction must not be zero");

@@ -161,7 +161,8 @@ RenderReport renderSequence(const RenderJob& job) {
     Progress progress("render", frames.size());
     for (int f : frames) {
         const std::string vdbPath = expandFramePattern(job.vdb, f);
-        VdbFrame vdb = loadVdbFrame(vdbPath, o.medium.gridName, o.debris.count > 0 ? o.medium.velocityGridName : "");
+        VdbFrame vdb = loadVdbFrame(vdbPath, o.medium.gridName, o.debris.count > 0 ? o.medium.velocityGridName : "",
+                                   o.medium.sampler);
         if (!camera) camera = std::make_unique<Camera>(o.camera, o.width, o.height, vdb.density.bounds());
         advanceDebris(debris, o, vdb, f);
         const std::unique_ptr<GeometryScene> geometry = buildGeometry(o, debris, *camera);

@@ -61,27 +61,50 @@ TransmittanceCache::TransmittanceCache(const DensityField& field, const Vec3f& t
     });
 }
 
+namespace {
+
+/// Trilinear lookup at light-space cell coordinate q (in cells); 0 outside the light footprint.
+inline float lookup(const float* tau, const int n[3], const float q[3]) {
+    const float fn0 = float(n[0]), fn1 = float(n[1]), fn2 = float(n[2]);
+    if (!(q[0] >= 0 && q[1] >= 0 && q[0] <= fn0 && q[1] <= fn1)) return 0.f;
+    const float qw = q[2] < 0 ? 0.f : (q[2] > fn2 ? fn2 : q[2]);
+    int i = int(q[0]), j = int(q[1]), k = int(qw);
+    i = i < n[0] - 1 ? i : n[0] - 1;
+    j = j < n[1] - 1 ? j : n[1] - 1;
+    k = k < n[2] - 1 ? k : n[2] - 1;
+    const float fu = q[0] - float(i), fv = q[1] - float(j), fw = qw - float(k);
+    const size_t nw = size_t(n[2]) + 1, nu = size_t(n[0]) + 1;
+    const float* c00 = tau + (size_t(j) * nu + size_t(i)) * nw + size_t(k);  // (i, j)
+    const float* c10 = c00 + nw;                                                // (i + 1, j)
+    const float* c01 = c00 + nu * nw;                                           // (i, j + 1)
+    const float* c11 = c01 + nw;                                                // (i + 1, j + 1)
+    const float a = c00[0] + (c00[1] - c00[0]) * fw, b = c10[0] + (c10[1] - c10[0]) * fw;
+    const float c = c01[0] + (c01[1] - c01[0]) * fw, d = c11[0] + (c11[1] - c11[0]) * fw;
+    const float ab = a + (b - a) * fu, cd = c + (d - c) * fu;
+    return ab + (cd - ab) * fv;
+}
+
+}  // namespace
+
 float TransmittanceCache::opticalDepth(const Vec3f& p) const {
     if (tau_.empty()) return 0.f;
     const Vec3f d = p - origin_;
-    float q[3] = {dot(d, u_) * invH_, dot(d, v_) * invH_, dot(d, w_) * invH_};
-    if (q[0] < 0 || q[1] < 0 || q[0] > float(n_[0]) || q[1] > float(n_[1])) return 0.f;
-    q[2] = std::fmin(std::fmax(q[2], 0.f), float(n_[2]));
-    int i0[3];
-    float f[3];
-    for (int a = 0; a < 3; ++a) {
-        i0[a] = std::min(int(q[a]), n_[a] - 1);
-        f[a] = q[a] - float(i0[a]);
+    const float q[3] = {dot(d, u_) * invH_, dot(d, v_) * invH_, dot(d, w_) * invH_};
+    return lookup(tau_.data(), n_, q);
+}
+
+void TransmittanceCache::opticalDepthRow(const Vec3f& p0, const Vec3f& dp, int n, float* out, size_t stride) const {
+    if (tau_.empty()) {
+        for (int i = 0; i < n; ++i) out[size_t(i) * stride] = 0.f;
+        return;
     }
-    const int nw = n_[2] + 1, nu = n_[0] + 1;
-    auto at = [&](int i, int j, int k) { return tau_[(size_t(j) * nu + i) * nw + k]; };
-    float r = 0;
-    for (int c = 0; c < 8; ++c) {
-        const int di = c & 1, dj = (c >> 1) & 1, dk = (c >> 2) & 1;
-        const float wgt = (di ? f[0] : 1 - f[0]) * (dj ? f[1] : 1 - f[1]) * (dk ? f[2] : 1 - f[2]);
-        r += wgt * at(i0[0] + di, i0[1] + dj, i0[2] + dk);
+    const Vec3f d = p0 - origin_;
+    const float q0[3] = {dot(d, u_) * invH_, dot(d, v_) * invH_, dot(d, w_) * invH_};
+    const float dq[3] = {dot(dp, u_) * invH_, dot(dp, v_) * invH_, dot(dp, w_) * invH_};
+    for (int i = 0; i < n; ++i) {
+        const float q[3] = {q0[0] + dq[0] * float(i), q0[1] + dq[1] * float(i), q0[2] + dq[2] * float(i)};
+        out[size_t(i) * stride] = lookup(tau_.data(), n_, q);
     }
-    return r;
 }
 
 }  // namespace tornado::render

@@ -1,6 +1,7 @@
 // The only renderer file that includes OpenVDB and NanoVDB: reads VDB frames, converts the
 // density grid to NanoVDB for fast trilinear lookups and builds the brick majorant grid.
 #include <openvdb/openvdb.h>
+#include <openvdb/io/GridDescriptor.h>
 #include <openvdb/tools/Interpolation.h>
 
 #include <nanovdb/util/OpenToNanoVDB.h>
@@ -11,6 +12,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <mutex>
 #include <vector>
 
@@ -22,7 +25,9 @@ namespace tornado::render {
 
 struct DensityFieldData {
     nanovdb::GridHandle<nanovdb::HostBuffer> handle;
-    const nanovdb::FloatGrid* grid = nullptr;
+    const nanovdb::FloatGrid* grid = nullptr;  // when sampling through NanoVDB
+    VoxelBlocks blocks;
+    bool useBlocks = false;
     BrickGrid bricks;
     double voxel = 1;
     Vec3f worldOfIndex0;  // world position of index (0,0,0)
@@ -38,6 +43,13 @@ bool DensityField::empty() const { return !data_ || data_->bricks.maxDensity.emp
 BBox3 DensityField::bounds() const { return data_ ? data_->bounds : BBox3{}; }
 double DensityField::voxelSize() const { return data_ ? data_->voxel : 1.0; }
 float DensityField::maxDensity() const { return data_ ? data_->maxDensity : 0.f; }
+const VoxelBlocks* DensityField::blocks() const { return data_ && data_->useBlocks ? &data_->blocks : nullptr; }
+Vec3f DensityField::indexOf(const Vec3f& p) const {
+    return data_ ? (p - data_->worldOfIndex0) * float(1.0 / data_->voxel) : p;
+}
+Vec3f DensityField::worldOf(const Vec3f& q) const {
+    return data_ ? data_->worldOfIndex0 + q * float(data_->voxel) : q;
+}
 const BrickGrid& DensityField::bricks() const {
     static const BrickGrid none;
     return data_ ? data_->bricks : none;
@@ -52,22 +64,27 @@ void DensityField::spans(const Ray& ray, float tMin, float tMax, std::vector<Spa
 
 struct DensityField::Sampler::Impl {
     using Acc = nanovdb::FloatGrid::AccessorType;
-    explicit Impl(const DensityFieldData* d)
-        : data(d), acc(d->grid->getAccessor()), sampler(nanovdb::createSampler<1>(acc)) {}
-    const DensityFieldData* data;
+    explicit Impl(const nanovdb::FloatGrid* grid) : acc(grid->getAccessor()), sampler(nanovdb::createSampler<1>(acc)) {}
     Acc acc;
     nanovdb::SampleFromVoxels<Acc, 1, true> sampler;
 };
 
-DensityField::Sampler::Sampler(const DensityField& field)
-    : impl_(field.empty() ? nullptr : std::make_unique<Impl>(field.data_.get())) {}
+DensityField::Sampler::Sampler(const DensityField& field) {
+    if (field.empty()) return;
+    const DensityFieldData& d = *field.data_;
+    index0_ = d.worldOfIndex0;
+    invVoxel_ = float(1.0 / d.voxel);
+    if (d.useBlocks)
+        blocks_ = &d.blocks;
+    else
+        impl_ = std::make_unique<Impl>(d.grid);
+}
 DensityField::Sampler::~Sampler() = default;
 DensityField::Sampler::Sampler(Sampler&&) noexcept = default;
 
-float DensityField::Sampler::operator()(const Vec3f& p) {
+float DensityField::Sampler::nanoSample(const Vec3f& p) {
     if (!impl_) return 0.f;
-    const float inv = float(1.0 / impl_->data->voxel);
-    const Vec3f q = (p - impl_->data->worldOfIndex0) * inv;
+    const Vec3f q = (p - index0_) * invVoxel_;
     return impl_->sampler(nanovdb::Vec3f(q.x, q.y, q.z));
 }
 
@@ -94,6 +111,41 @@ void initOpenVdb() {
     static std::once_flag once;
     std::call_once(once, [] { openvdb::initialize(); });
 }
+
+/// Refuses a truncated .vdb before OpenVDB reads it. OpenVDB does not check its reads: past the
+/// end of a short file it takes garbage as string lengths (gigabytes of allocation, a
+/// gigabyte-long error message). With a checking stream this walks the header and the grid
+/// table as io::File::open does and requires every grid to end inside the file.
+class VdbLayoutCheck : public openvdb::io::Archive {
+public:
+    void check(const std::string& path) {
+        std::error_code ec;
+        const uintmax_t size = std::filesystem::file_size(path, ec);
+        std::ifstream is(path, std::ios::binary);
+        if (ec || !is) return;  // io::File reports missing and unreadable files itself
+        is.exceptions(std::ios::failbit | std::ios::badbit);
+        try {
+            readHeader(is);
+            setFormatVersion(is);
+            setLibraryVersion(is);
+            setDataCompression(is);
+            if (!inputHasGridOffsets()) return;
+            openvdb::MetaMap().readMeta(is);
+            const int32_t count = readGridCount(is);
+            for (int32_t i = 0; i < count; ++i) {
+                openvdb::io::GridDescriptor gd;
+                gd.read(is);
+                if (gd.getGridPos() <= 0 || gd.getEndPos() < gd.getGridPos() || uintmax_t(gd.getEndPos()) > size)
+                    throw InputError(path + ": truncated or corrupt VDB: grid '" + gd.gridName() + "' ends at byte " +
+                                     std::to_string(gd.getEndPos()) + ", the file has " + std::to_string(size) + " bytes");
+                gd.seekToEnd(is);
+            }
+        } catch (const std::ios_base::failure&) {
+            throw InputError(path + ": truncated or corrupt VDB: the file (" + std::to_string(size) +
+                             " bytes) ends inside its header or grid table");
+        }
+    }
+};
 
 // Refuses anything but a uniform, axis-aligned voxel size with a translation.
 double checkUniformTransform(const openvdb::GridBase& grid, const std::string& where) {
@@ -229,6 +281,109 @@ BrickGrid buildBricks(const openvdb::FloatGrid& grid, float& maxDensity) {
     return g;
 }
 
+int floor8(int v) { return v >= 0 ? v & ~7 : -((-v + 7) & ~7); }
+
+/// Copies the grid into dense 9^3 blocks (VoxelBlocks). False (and `b` untouched) when the block
+/// table or the blocks would exceed the memory limits; the caller then samples through NanoVDB.
+bool buildBlocks(const openvdb::FloatGrid& grid, VoxelBlocks& out) {
+    using Leaf = openvdb::FloatTree::LeafNodeType;
+    constexpr int P = VoxelBlocks::kPitch, N = VoxelBlocks::kVoxels;
+    const openvdb::FloatTree& tree = grid.tree();
+    const openvdb::CoordBBox box = grid.evalActiveVoxelBoundingBox();
+    if (box.empty()) return false;
+    VoxelBlocks b;
+    double entries = 1;
+    for (int a = 0; a < 3; ++a) {
+        // A voxel at a block's first index is also the apron of the block below it.
+        b.origin[a] = floor8(box.min()[a] - 1);
+        b.dims[a] = (floor8(box.max()[a]) - b.origin[a]) / 8 + 1;
+        entries *= b.dims[a];
+    }
+    if (entries > 64.0e6) return false;  // 256 MB of table: a huge sparse domain, use NanoVDB
+    const size_t nb = size_t(entries);
+    auto blockIndex = [&](int bx, int by, int bz) { return (size_t(bz) * b.dims[1] + by) * b.dims[0] + bx; };
+    // Which blocks hold a non-zero value: a leaf's own block, and the blocks below it whose apron
+    // is the leaf's first layer (only when that layer has a non-zero value).
+    std::vector<const Leaf*> leaves;
+    leaves.reserve(tree.leafCount());
+    for (auto leaf = tree.cbeginLeaf(); leaf; ++leaf) leaves.push_back(&*leaf);
+    std::vector<uint8_t> reach(leaves.size(), 0);  // bit (dz*4 + dy*2 + dx): block - d is reached
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, leaves.size(), 64), [&](const tbb::blocked_range<size_t>& r) {
+        for (size_t l = r.begin(); l < r.end(); ++l) {
+            const float* v = leaves[l]->buffer().data();
+            uint8_t m = 0;
+            for (int n = 0; n < 512; ++n) {
+                if (v[n] == 0.f) continue;
+                const int x = n >> 6, y = (n >> 3) & 7, z = n & 7;
+                for (int d = 0; d < 8; ++d)
+                    if ((!(d & 1) || x == 0) && (!(d & 2) || y == 0) && (!(d & 4) || z == 0)) m |= uint8_t(1u << d);
+            }
+            reach[l] = m;
+        }
+    });
+    std::vector<uint8_t> needed(nb, 0);
+    auto mark = [&](int bx, int by, int bz) {
+        if (bx >= 0 && by >= 0 && bz >= 0 && bx < b.dims[0] && by < b.dims[1] && bz < b.dims[2])
+            needed[blockIndex(bx, by, bz)] = 1;
+    };
+    for (size_t l = 0; l < leaves.size(); ++l) {
+        const openvdb::Coord o = leaves[l]->origin();
+        const int bx = (o.x() - b.origin[0]) / 8, by = (o.y() - b.origin[1]) / 8, bz = (o.z() - b.origin[2]) / 8;
+        for (int d = 0; d < 8; ++d)
+            if (reach[l] & (1u << d)) mark(bx - (d & 1), by - ((d >> 1) & 1), bz - ((d >> 2) & 1));
+    }
+    // Active tiles above leaf level (constant regions): every block they reach.
+    auto tile = grid.cbeginValueOn();
+    tile.setMaxDepth(openvdb::FloatGrid::ValueOnCIter::LEAF_DEPTH - 1);
+    for (; tile; ++tile) {
+        if (*tile == 0.f) continue;
+        openvdb::CoordBBox tb;
+        tile.getBoundingBox(tb);
+        int lo[3], hi[3];
+        for (int a = 0; a < 3; ++a) {
+            lo[a] = std::max(0, (floor8(tb.min()[a] - 1) - b.origin[a]) / 8);
+            hi[a] = std::min(b.dims[a] - 1, (floor8(tb.max()[a]) - b.origin[a]) / 8);
+        }
+        for (int z = lo[2]; z <= hi[2]; ++z)
+            for (int y = lo[1]; y <= hi[1]; ++y)
+                for (int x = lo[0]; x <= hi[0]; ++x) needed[blockIndex(x, y, z)] = 1;
+    }
+    b.slot.assign(nb, -1);
+    std::vector<openvdb::Coord> origins;  // first voxel of each slot's block
+    for (int z = 0; z < b.dims[2]; ++z)
+        for (int y = 0; y < b.dims[1]; ++y)
+            for (int x = 0; x < b.dims[0]; ++x)
+                if (needed[blockIndex(x, y, z)]) {
+                    b.slot[blockIndex(x, y, z)] = int32_t(origins.size());
+                    origins.emplace_back(b.origin[0] + 8 * x, b.origin[1] + 8 * y, b.origin[2] + 8 * z);
+                }
+    if (double(origins.size()) * N * sizeof(float) > 8.0e9) return false;
+    b.values.assign(origins.size() * N, 0.f);
+    // Fill each block from the (up to) eight leaves its 9^3 voxels come from; a missing leaf is a
+    // tile or the background, one value for its whole part.
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, origins.size(), 16), [&](const tbb::blocked_range<size_t>& r) {
+        openvdb::tree::ValueAccessor<const openvdb::FloatTree> acc(tree);
+        for (size_t s = r.begin(); s < r.end(); ++s) {
+            float* dst = b.values.data() + s * N;
+            for (int d = 0; d < 8; ++d) {
+                const int dx = d & 1, dy = (d >> 1) & 1, dz = (d >> 2) & 1;
+                const openvdb::Coord src = origins[s] + openvdb::Coord(8 * dx, 8 * dy, 8 * dz);
+                const int x0 = 8 * dx, x1 = dx ? 9 : 8, y0 = 8 * dy, y1 = dy ? 9 : 8, z0 = 8 * dz, z1 = dz ? 9 : 8;
+                const Leaf* leaf = acc.probeConstLeaf(src);
+                const float fill = leaf ? 0.f : acc.getValue(src);
+                for (int z = z0; z < z1; ++z)
+                    for (int y = y0; y < y1; ++y)
+                        for (int x = x0; x < x1; ++x)
+                            dst[(z * P + y) * P + x] =
+                                leaf ? leaf->buffer().data()[((x - x0) << 6) | ((y - y0) << 3) | (z - z0)] : fill;
+            }
+        }
+    });
+    b.buildCoarse();
+    out = std::move(b);
+    return true;
+}
+
 std::string gridList(const openvdb::GridPtrVec& grids) {
     std::string s;
     for (const auto& gp : grids) s += (s.empty() ? "" : ", ") + gp->getName() + " (" + gp->valueType() + ")";
@@ -246,18 +401,24 @@ openvdb::FloatGrid::Ptr asFloatGrid(const openvdb::GridBase::Ptr& base, const st
     throw InputError(where + " is a " + base->valueType() + " grid; expected a float fog volume");
 }
 
-std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr& grid, double voxel) {
+std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr& grid, double voxel,
+                                                  VolumeSampler sampler) {
     auto data = std::make_shared<DensityFieldData>();
     data->voxel = voxel;
     const openvdb::Vec3d o = grid->indexToWorld(openvdb::Vec3d(0, 0, 0));
     data->worldOfIndex0 = Vec3f(float(o.x()), float(o.y()), float(o.z()));
     data->bricks = buildBricks(*grid, data->maxDensity);
     if (data->bricks.maxDensity.empty()) return data;
-    // No NanoVDB statistics or checksum: the sampler needs neither, and the bricks above
-    // already bound the density.
-    data->handle = nanovdb::openToNanoVDB(*grid, nanovdb::StatsMode::Disable, nanovdb::ChecksumMode::Disable);
-    data->grid = data->handle.grid<float>();
-    if (!data->grid) throw InternalError("NanoVDB conversion of " + grid->getName() + " failed");
+    if (sampler != VolumeSampler::NanoVdb) data->useBlocks = buildBlocks(*grid, data->blocks);
+    if (!data->useBlocks) {
+        if (sampler == VolumeSampler::Blocks)
+            throw ResourceError("grid '" + grid->getName() + "' is too large for dense blocks; use the NanoVDB sampler");
+        // No NanoVDB statistics or checksum: the sampler needs neither, and the bricks above
+        // already bound the density.
+        data->handle = nanovdb::openToNanoVDB(*grid, nanovdb::StatsMode::Disable, nanovdb::ChecksumMode::Disable);
+        data->grid = data->handle.grid<float>();
+        if (!data->grid) throw InternalError("NanoVDB conversion of " + grid->getName() + " failed");
+    }
     const BrickGrid& b = data->bricks;
     for (int c = 0; c < 8; ++c) {
         Vec3 idx;
@@ -274,11 +435,12 @@ std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr&
 }  // namespace
 
 VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
-                      const std::string& velocityName) {
+                      const std::string& velocityName, VolumeSampler sampler) {
     initOpenVdb();
     VdbFrame frame;
     frame.file = path;
     try {
+        VdbLayoutCheck().check(path);
         openvdb::io::File file(path);
         file.open();
         const openvdb::GridPtrVecPtr meta = file.readAllGridMetadata();
@@ -297,7 +459,7 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         openvdb::FloatGrid::Ptr grid = asFloatGrid(file.readGrid(chosen), where);
         const double voxel = checkUniformTransform(*grid, where);
         frame.densityGrid = chosen;
-        frame.density = DensityField(makeDensityData(grid, voxel));
+        frame.density = DensityField(makeDensityData(grid, voxel, sampler));
         if (!velocityName.empty() && file.hasGrid(velocityName)) {
             auto vel = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(velocityName));
             if (vel) {
@@ -309,7 +471,9 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         }
         file.close();
     } catch (const openvdb::Exception& e) {
-        throw InputError(path + ": cannot read VDB: " + e.what());
+        // Corrupt files can put garbage strings into OpenVDB's messages: keep the start.
+        const std::string what = e.what();
+        throw InputError(path + ": cannot read VDB: " + (what.size() > 300 ? what.substr(0, 300) + "..." : what));
     }
     return frame;
 }

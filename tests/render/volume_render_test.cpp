@@ -231,3 +231,57 @@ TEST(VolumeRender, MarchAgreesWithUnbiasedReference) {
 }
 
 }  // namespace
+
+// The dense-block sampler must read exactly what NanoVDB reads: leaves, apron voxels across
+// block faces, active tiles above leaf level (a 64^3 constant box becomes a tile) and empty space.
+TEST(VolumeRender, BlockSamplerMatchesNanoVdbIncludingTiles) {
+    const std::string dir = tempDir("blocks_vs_nanovdb");
+    auto grid = fogSphere(3.f, {0.5f, 0.2f, -0.3f}, 0.1f);
+    grid->tree().fill(openvdb::CoordBBox({64, 0, 0}, {127, 63, 63}), 0.75f, true);  // one 64^3 tile
+    grid->tree().setValue(openvdb::Coord(130, 5, 5), 0.4f);  // a lone voxel beside the tile
+    ASSERT_GT(grid->tree().activeTileCount(), 0u) << "the test needs an active tile";
+    writeGrids(dir + "/mixed.vdb", {grid});
+    const DensityField blocks = loadVdbFrame(dir + "/mixed.vdb", "", "", VolumeSampler::Blocks).density;
+    const DensityField nano = loadVdbFrame(dir + "/mixed.vdb", "", "", VolumeSampler::NanoVdb).density;
+    ASSERT_NE(blocks.blocks(), nullptr);
+    ASSERT_EQ(nano.blocks(), nullptr);
+    DensityField::Sampler a(blocks), b(nano);
+    PixelRng rng(7, 0, 0, 0);
+    int nonZero = 0;
+    for (int i = 0; i < 200000; ++i) {
+        // Points over the sphere, the tile, the lone voxel and the empty space around them.
+        const Vec3f p{-4.f + 18.f * rng.next(), -4.f + 11.f * rng.next(), -4.f + 11.f * rng.next()};
+        const float va = a(p), vb = b(p);
+        ASSERT_NEAR(va, vb, 1e-5f) << "at " << p.x << ", " << p.y << ", " << p.z;
+        nonZero += va > 0;
+    }
+    EXPECT_GT(nonZero, 20000);
+    EXPECT_NEAR(a(Vec3f{9.6f, 3.2f, 3.2f}), 0.75f, 1e-6f) << "inside the tile";
+    EXPECT_NEAR(a(Vec3f{13.0f, 0.5f, 0.5f}), 0.4f, 1e-6f) << "the lone voxel's centre";
+}
+
+// The fast path (blocks with the sun's optical depth beside the density) and the general march
+// (NanoVDB lookups, light cache queried per sample) render the same picture.
+TEST(VolumeRender, BlockMarchMatchesNanoVdbMarch) {
+    const std::string dir = tempDir("block_march");
+    writeGrids(dir + "/sphere.vdb", {fogSphere(4.f, {0, 5, 0}, 0.1f)});
+    RenderOptions o;
+    o.width = 48;
+    o.height = 36;
+    o.samples = 2;
+    o.ground.enabled = false;
+    Framebuffer fb[2];
+    for (int m = 0; m < 2; ++m) {
+        FrameScene scene;
+        scene.density = loadVdbFrame(dir + "/sphere.vdb", "", "", m ? VolumeSampler::NanoVdb : VolumeSampler::Blocks).density;
+        const Camera camera(o.camera, o.width, o.height, scene.density.bounds());
+        fb[m] = renderFrame(scene, camera, o);
+    }
+    double sum = 0, diff = 0;
+    for (size_t i = 0; i < fb[0].volume.size(); ++i) {
+        sum += fb[1].volume[i];
+        diff = std::max(diff, double(std::fabs(fb[0].volume[i] - fb[1].volume[i])));
+    }
+    EXPECT_GT(sum, 10.0) << "the sphere must be visible";
+    EXPECT_LT(diff, 0.01) << "largest per-channel difference between the two paths";
+}

@@ -34,6 +34,7 @@ OURS_COMMON=(--vdb "$VDB" --res "$RES" --position "$CAM_POS" --look-at "$CAM_AT"
     --sigma-s "$SIG_S,$SIG_S,$SIG_S" --sigma-a "$SIG_A,$SIG_A,$SIG_A" --no-layers)
 OURS=("$TV" -q render "${OURS_COMMON[@]}" --step 1 --spp 1 --out "$OUT/ours.exr")
 OURS_RAY=("$TV" -q render "${OURS_COMMON[@]}" --step 1 --spp 1 --shadows ray --shadow-step 3 --out "$OUT/ours_ray.exr")
+OURS_NANO=("$TV" -q render "${OURS_COMMON[@]}" --step 1 --spp 1 --sampler nanovdb --out "$OUT/ours_nanovdb.exr")
 OURS_4=("$TV" -q render "${OURS_COMMON[@]}" --step 1 --spp 4 --out "$OUT/ours_4spp.exr")
 
 median() { sort -g | awk '{a[NR]=$1} END{print (NR%2)? a[(NR+1)/2] : (a[NR/2]+a[NR/2+1])/2}'; }
@@ -54,10 +55,12 @@ REF="$OUT/reference_$RES.exr"
 t_vr=$(timeit "${VR[@]}")
 t_ours=$(timeit "${OURS[@]}")
 t_ray=$(timeit "${OURS_RAY[@]}")
+t_nano=$(timeit "${OURS_NANO[@]}")
 t_4=$(timeit "${OURS_4[@]}")
 printf '\n%-44s %10s %10s %12s\n' "renderer ($RES, step 1 voxel)" "seconds" "speed-up" "RMS vs ref"
 printf '%-44s %10.3f %10s %12s\n' "vdb_render (shadow step 3, gain 0)" "$t_vr" "1.0x" "$(rms "$OUT/vdb_render.exr" "$REF")"
-printf '%-44s %10.3f %9.1fx %12s\n' "tornadovdb march + cache, 1 spp" "$t_ours" "$(awk "BEGIN{print $t_vr/$t_ours}")" "$(rms "$OUT/ours.exr" "$REF")"
+printf '%-44s %10.3f %9.1fx %12s\n' "tornadovdb blocks + cache, 1 spp (default)" "$t_ours" "$(awk "BEGIN{print $t_vr/$t_ours}")" "$(rms "$OUT/ours.exr" "$REF")"
+printf '%-44s %10.3f %9.1fx %12s\n' "tornadovdb NanoVDB sampler + cache, 1 spp" "$t_nano" "$(awk "BEGIN{print $t_vr/$t_nano}")" "$(rms "$OUT/ours_nanovdb.exr" "$REF")"
 printf '%-44s %10.3f %9.1fx %12s\n' "tornadovdb march + shadow rays, 1 spp" "$t_ray" "$(awk "BEGIN{print $t_vr/$t_ray}")" "$(rms "$OUT/ours_ray.exr" "$REF")"
 printf '%-44s %10.3f %9.1fx %12s\n' "tornadovdb march + cache, 4 spp" "$t_4" "$(awk "BEGIN{print $t_vr/$t_4}")" "$(rms "$OUT/ours_4spp.exr" "$REF")"
 

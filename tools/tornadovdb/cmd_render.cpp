@@ -15,7 +15,7 @@ using namespace ::tornado::render;
 /// Flag values that need parsing after CLI11 has run.
 struct RenderFlags {
     std::string res, cameraType = "persp", position, lookAt, up = "0,1,0", sunDir, sunColor, groundTexture = "fields";
-    std::string sigmaS, sigmaA, mode = "march", shadows = "cache", footage;
+    std::string sigmaS, sigmaA, mode = "march", shadows = "cache", sampler = "auto", footage;
     double footageMpp = 0, footageGroundRow = -1;
     bool noGround = false, noSky = false, noLayers = false, singleScatter = false;
 };
@@ -54,6 +54,11 @@ void applyFlags(const RenderFlags& f, RenderOptions& o) {
     o.medium.mode = f.mode == "reference" ? VolumeMode::Reference : VolumeMode::March;
     if (f.shadows != "cache" && f.shadows != "ray") throw UsageError("--shadows '" + f.shadows + "' is not one of: cache, ray");
     o.medium.shadow = f.shadows == "ray" ? ShadowMode::Ray : ShadowMode::Cache;
+    if (f.sampler != "auto" && f.sampler != "blocks" && f.sampler != "nanovdb")
+        throw UsageError("--sampler '" + f.sampler + "' is not one of: auto, blocks, nanovdb");
+    o.medium.sampler = f.sampler == "blocks"    ? VolumeSampler::Blocks
+                       : f.sampler == "nanovdb" ? VolumeSampler::NanoVdb
+                                                : VolumeSampler::Auto;
     if (f.singleScatter) o.medium.multiScatterOctaves = 1;
     o.ground.enabled = !f.noGround;
     o.ground.texture = parseGroundTexture(f.groundTexture);
@@ -98,6 +103,9 @@ void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
     app.add_option("--shadow-step", o.medium.shadowStepVoxels, "shadow-ray step (voxels)")->capture_default_str();
     app.add_option("--mode", f.mode, "march (fast) or reference (unbiased ratio tracking)")->capture_default_str();
     app.add_option("--shadows", f.shadows, "cache (per-frame transmittance cache) or ray")->capture_default_str();
+    app.add_option("--sampler", f.sampler,
+                   "density lookups: auto, blocks (dense 9^3 voxel blocks) or nanovdb (NanoVDB ReadAccessor)")
+        ->capture_default_str();
     app.add_flag("--no-ground", f.noGround, "no ground plane");
     app.add_option("--ground-texture", f.groundTexture, "solid, checker or fields")->capture_default_str();
     app.add_option("--debris", o.debris.count, "number of debris particles")->capture_default_str();

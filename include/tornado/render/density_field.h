@@ -4,12 +4,15 @@
 /// metres), a coarse brick grid of conservative maxima for empty-space skipping and majorants,
 /// and the optional wind (`vel`) field. OpenVDB and NanoVDB stay inside src/render/vdb_volume.cpp.
 
+#include <cmath>
+#include <cstdint>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "tornado/render/render_math.h"
+#include "tornado/render/render_options.h"
 
 namespace tornado::render {
 
@@ -29,6 +32,90 @@ struct BrickGrid {
     float at(int i, int j, int k) const { return maxDensity[(size_t(k) * dims[1] + j) * dims[0] + i]; }
 };
 
+/// The field's occupied 8^3 blocks copied into dense 9^3 arrays: the block's own voxels plus a
+/// one-voxel apron toward +x, +y and +z, so every trilinear sample whose lower corner lies in the
+/// block reads eight values of one contiguous array, with no tree walk (the renderer's
+/// equivalent of a GPU brick pool). Index space: voxel centres at integer coordinates.
+struct VoxelBlocks {
+    static constexpr int kSize = 8, kPitch = 9, kVoxels = kPitch * kPitch * kPitch;
+    int origin[3] = {0, 0, 0};   ///< index of block (0,0,0)'s first voxel (a multiple of 8)
+    int dims[3] = {0, 0, 0};     ///< blocks along x, y, z
+    std::vector<int32_t> slot;   ///< per block (x fastest): its slot, or -1 when all 9^3 are zero
+    std::vector<float> values;   ///< slot * kVoxels + (z * 9 + y) * 9 + x
+    /// Coarse occupancy for skipping empty space: 1 where any of the 4^3 blocks of a 32^3-voxel
+    /// cell is stored.
+    static constexpr int kCoarse = 4;
+    int coarseDims[3] = {0, 0, 0};
+    std::vector<uint8_t> coarse;
+    size_t slots() const { return values.size() / kVoxels; }
+    /// Fills `coarse` from `slot`.
+    void buildCoarse() {
+        for (int a = 0; a < 3; ++a) coarseDims[a] = (dims[a] + kCoarse - 1) / kCoarse;
+        coarse.assign(size_t(coarseDims[0]) * coarseDims[1] * coarseDims[2], 0);
+        for (int z = 0; z < dims[2]; ++z)
+            for (int y = 0; y < dims[1]; ++y)
+                for (int x = 0; x < dims[0]; ++x)
+                    if (slot[(size_t(z) * dims[1] + y) * dims[0] + x] >= 0)
+                        coarse[(size_t(z / kCoarse) * coarseDims[1] + y / kCoarse) * coarseDims[0] + x / kCoarse] = 1;
+    }
+    /// Edge length, in voxels, of the empty region around index point q to skip: a whole coarse
+    /// cell when it is empty, else one block.
+    int emptyCell(const float q[3], int cell[3]) const {
+        int b[3];
+        for (int a = 0; a < 3; ++a) b[a] = floorInt((q[a] - float(origin[a])) * 0.125f);
+        int c[3];
+        bool inside = true;
+        for (int a = 0; a < 3; ++a) {
+            c[a] = b[a] >= 0 ? b[a] / kCoarse : -((-b[a] + kCoarse - 1) / kCoarse);
+            inside = inside && c[a] >= 0 && c[a] < coarseDims[a];
+        }
+        if (inside && !coarse[(size_t(c[2]) * coarseDims[1] + c[1]) * coarseDims[0] + c[0]]) {
+            for (int a = 0; a < 3; ++a) cell[a] = origin[a] + 8 * kCoarse * c[a];
+            return 8 * kCoarse;
+        }
+        for (int a = 0; a < 3; ++a) cell[a] = origin[a] + 8 * b[a];
+        return 8;
+    }
+
+    /// Where a trilinear sample at continuous index q reads: the slot's array offset of the lower
+    /// corner and the fractional position. False when the sample is in no stored block (= 0).
+    struct Cell {
+        size_t base;
+        float fx, fy, fz;
+    };
+    bool locate(float qx, float qy, float qz, Cell& c) const {
+        // Far-away points would overflow int: they are outside every block anyway.
+        if (!(std::fabs(qx) < 1e9f && std::fabs(qy) < 1e9f && std::fabs(qz) < 1e9f)) return false;
+        const int x0 = floorInt(qx), y0 = floorInt(qy), z0 = floorInt(qz);
+        const int ix = x0 - origin[0], iy = y0 - origin[1], iz = z0 - origin[2];
+        if ((ix | iy | iz) < 0) return false;
+        const int bx = ix >> 3, by = iy >> 3, bz = iz >> 3;
+        if (bx >= dims[0] || by >= dims[1] || bz >= dims[2]) return false;
+        const int32_t s = slot[(size_t(bz) * dims[1] + by) * dims[0] + bx];
+        if (s < 0) return false;
+        c.base = size_t(s) * kVoxels + size_t(((iz & 7) * kPitch + (iy & 7)) * kPitch + (ix & 7));
+        c.fx = qx - float(x0);
+        c.fy = qy - float(y0);
+        c.fz = qz - float(z0);
+        return true;
+    }
+    /// floor() as an int without a libm call (baseline x86-64 has no SSE4.1 round).
+    static int floorInt(float x) {
+        const int i = int(x);
+        return i - (x < float(i));
+    }
+    /// Trilinear interpolation of `data` (kVoxels values per slot, this layout) at a located cell.
+    template <typename T>
+    static T trilinear(const T* data, const Cell& c) {
+        const T* p = data + c.base;
+        constexpr int X = 1, Y = kPitch, Z = kPitch * kPitch;
+        const T a = p[0] + (p[X] - p[0]) * c.fx, b = p[Y] + (p[Y + X] - p[Y]) * c.fx;
+        const T d = p[Z] + (p[Z + X] - p[Z]) * c.fx, e = p[Z + Y] + (p[Z + Y + X] - p[Z + Y]) * c.fx;
+        const T ab = a + (b - a) * c.fy, de = d + (e - d) * c.fy;
+        return ab + (de - ab) * c.fz;
+    }
+};
+
 struct DensityFieldData;
 
 /// Trilinearly interpolated fog-volume density (unitless, usually in [0, 1]) on a uniform voxel
@@ -45,6 +132,11 @@ public:
     double voxelSize() const;
     /// Maximum density in the grid.
     float maxDensity() const;
+    /// The dense blocks, or null when the field samples through NanoVDB.
+    const VoxelBlocks* blocks() const;
+    /// World point (m) -> continuous index coordinate (voxel centres at integers), and back.
+    Vec3f indexOf(const Vec3f& p) const;
+    Vec3f worldOf(const Vec3f& index) const;
     const BrickGrid& bricks() const;
 
     /// Replaces `out` with the occupied-brick spans the ray crosses within [tMin, tMax] (metres),
@@ -60,11 +152,20 @@ public:
         Sampler(const Sampler&) = delete;
         Sampler& operator=(const Sampler&) = delete;
         /// Density at world point p (metres); 0 outside the grid.
-        float operator()(const Vec3f& p);
+        float operator()(const Vec3f& p) {
+            if (!blocks_) return nanoSample(p);
+            const Vec3f q = (p - index0_) * invVoxel_;
+            VoxelBlocks::Cell c;
+            return blocks_->locate(q.x, q.y, q.z, c) ? VoxelBlocks::trilinear(blocks_->values.data(), c) : 0.f;
+        }
 
     private:
+        float nanoSample(const Vec3f& p);
         struct Impl;
-        std::unique_ptr<Impl> impl_;
+        std::unique_ptr<Impl> impl_;  // NanoVDB accessor (null for blocks or an empty field)
+        const VoxelBlocks* blocks_ = nullptr;
+        Vec3f index0_;
+        float invVoxel_ = 1;
     };
 
 private:
@@ -98,7 +199,9 @@ struct VdbFrame {
 /// NanoVDB and builds the brick grid. Throws InputError naming the file and grid for a missing or
 /// unreadable file, a missing grid (listing the grids present), a grid that is not float, no
 /// float grid at all, or a transform that is not a uniform scale plus translation.
+/// `sampler` picks the density representation (Auto = blocks unless their table would exceed
+/// 256 MB, then NanoVDB).
 VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
-                      const std::string& velocityName);
+                      const std::string& velocityName, VolumeSampler sampler = VolumeSampler::Auto);
 
 }  // namespace tornado::render

@@ -42,7 +42,11 @@ inline Vec3f normalize(const Vec3f& v) {
     const float l = length(v);
     return l > 0 ? v / l : Vec3f{};
 }
-inline float maxComponent(const Vec3f& v) { return std::fmax(v.x, std::fmax(v.y, v.z)); }
+/// Largest component (plain compares: std::fmax is a libm call on baseline x86-64).
+inline float maxComponent(const Vec3f& v) {
+    const float m = v.x > v.y ? v.x : v.y;
+    return m > v.z ? m : v.z;
+}
 inline float average(const Vec3f& v) { return (v.x + v.y + v.z) / 3.f; }
 inline Vec3f expNeg(const Vec3f& v) { return {std::exp(-v.x), std::exp(-v.y), std::exp(-v.z)}; }
 

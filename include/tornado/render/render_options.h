@@ -78,6 +78,10 @@ enum class VolumeMode {
 /// How light transmittance to the sun is found (March mode).
 enum class ShadowMode { Cache, Ray };
 
+/// How the renderer reads density: dense 9^3 blocks (fast; Auto picks them unless their block
+/// table would exceed 256 MB) or NanoVDB's ReadAccessor on a converted grid.
+enum class VolumeSampler { Auto, Blocks, NanoVdb };
+
 /// The participating medium, per metre times density (independent of the voxel size).
 struct MediumOptions {
     std::string gridName;                ///< float grid; "" = `density` if present, else the first float grid
@@ -93,6 +97,7 @@ struct MediumOptions {
     float transmittanceCutoff = 1e-3f;   ///< stop marching below this transmittance
     VolumeMode mode = VolumeMode::March;
     ShadowMode shadow = ShadowMode::Cache;
+    VolumeSampler sampler = VolumeSampler::Auto;
 };
 
 /// Output layers besides the beauty RGBA.

@@ -22,6 +22,9 @@ public:
     /// Integral of density from p to the light (density x m); 0 outside the baked region's
     /// light footprint.
     float opticalDepth(const Vec3f& p) const;
+    /// opticalDepth at p0, p0 + dp, ..., p0 + (n - 1) dp into out[0], out[stride], ...: the same
+    /// values, computed incrementally (for baking a row of voxels).
+    void opticalDepthRow(const Vec3f& p0, const Vec3f& dp, int n, float* out, size_t stride) const;
     bool empty() const { return tau_.empty(); }
     /// Cell size actually used (m) and the number of nodes.
     float cellMeters() const { return h_; }
