@@ -163,7 +163,18 @@ RenderReport renderSequence(const RenderJob& job) {
         const std::string vdbPath = expandFramePattern(job.vdb, f);
         VdbFrame vdb = loadVdbFrame(vdbPath, o.medium.gridName, o.debris.count > 0 ? o.medium.velocityGridName : "",
                                    o.medium.sampler);
-        if (!camera) camera = std::make_unique<Camera>(o.camera, o.width, o.height, vdb.density.bounds());
+        if (!camera) {
+            // An auto-framed camera frames the sequence's first frame on disk, whichever frames
+            // this process renders, so farm chunks and resumed renders share one camera.
+            BBox3 framed = vdb.density.bounds();
+            if (o.camera.autoFrame && job.vdb.find('#') != std::string::npos) {
+                const int anchor = framesOnDisk(job.vdb).first;
+                if (anchor != f && fs::exists(expandFramePattern(job.vdb, anchor)))
+                    framed = loadVdbFrame(expandFramePattern(job.vdb, anchor), o.medium.gridName, "", o.medium.sampler)
+                                 .density.bounds();
+            }
+            camera = std::make_unique<Camera>(o.camera, o.width, o.height, framed);
+        }
         advanceDebris(debris, o, vdb, f);
         const std::unique_ptr<GeometryScene> geometry = buildGeometry(o, debris, *camera);
         FrameScene scene;

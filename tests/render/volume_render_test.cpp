@@ -7,6 +7,9 @@
 
 #include "render_test_util.h"
 #include "tornado/render/geometry.h"
+#include "tornado/render/render_sequence.h"
+
+#include <OpenImageIO/imageio.h>
 
 using namespace rtest;
 
@@ -284,4 +287,30 @@ TEST(VolumeRender, BlockMarchMatchesNanoVdbMarch) {
     }
     EXPECT_GT(sum, 10.0) << "the sphere must be visible";
     EXPECT_LT(diff, 0.01) << "largest per-channel difference between the two paths";
+}
+
+// A farm chunk (or a resumed render) that starts mid-sequence frames the camera on the
+// sequence's first frame, as the uninterrupted render does: frame 3 comes out the same.
+TEST(VolumeRender, AutoFramedCameraDoesNotDependOnTheFirstRenderedFrame) {
+    const std::string dir = tempDir("chunk_camera");
+    for (int f = 1; f <= 3; ++f)  // the sphere grows: the frame-1 and frame-2 bounds differ
+        writeGrids(dir + "/s." + std::to_string(f) + ".vdb", {fogSphere(2.f + float(f), {0, 6, 0}, 0.25f)});
+    auto render = [&](const std::string& frames, const std::string& out) {
+        RenderJob job;
+        job.vdb = dir + "/s.#.vdb";
+        job.frames = frames;
+        job.out = dir + "/" + out + ".#.exr";
+        job.options.width = 32;
+        job.options.height = 24;
+        job.options.samples = 1;
+        renderSequence(job);
+        auto in = OIIO::ImageInput::open(dir + "/" + out + ".3.exr");
+        EXPECT_TRUE(in) << OIIO::geterror();
+        std::vector<float> px(size_t(32) * 24 * size_t(in->spec().nchannels));
+        in->read_image(0, 0, 0, in->spec().nchannels, OIIO::TypeDesc::FLOAT, px.data());
+        return px;
+    };
+    const std::vector<float> whole = render("1-3", "whole"), chunk = render("2-3", "chunk");
+    ASSERT_EQ(whole.size(), chunk.size());
+    EXPECT_TRUE(whole == chunk) << "frame 3 differs between a 1-3 and a 2-3 render";
 }
