@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <regex>
 
 #include "tornado/core/atomic_file.h"
@@ -78,12 +79,14 @@ std::vector<int> resolveFrames(const RenderJob& job) {
     return frames;
 }
 
-WindFunction windOf(const VdbFrame& vdb) {
-    if (vdb.velocity) {
-        const VelocityField v = *vdb.velocity;
+/// The wind that carries debris at a frame: its `vel` grid, or (a cache without one) a Rankine
+/// vortex fitted to the sequence's first frame, the same for every frame.
+WindFunction windOf(const std::optional<VelocityField>& vel, const BBox3& anchorBounds) {
+    if (vel) {
+        const VelocityField v = *vel;
         return [v](const Vec3f& p) { return v(p); };
     }
-    const BBox3 b = vdb.density.bounds();
+    const BBox3& b = anchorBounds;
     if (b.empty()) return [](const Vec3f&) { return Vec3f{}; };
     const float cx = float(0.5 * (b.min.x + b.max.x)), cz = float(0.5 * (b.min.z + b.max.z));
     const float core = float(0.15 * std::fmax(b.max.x - b.min.x, b.max.z - b.min.z));
@@ -91,20 +94,32 @@ WindFunction windOf(const VdbFrame& vdb) {
     return [=](const Vec3f& p) { return rankineWind(p, cx, cz, core, 50.f, 25.f, top); };
 }
 
-/// The debris of a sequence, advanced frame by frame.
+/// The debris of a sequence. It starts at the sequence's first frame on disk (`anchor`) and the
+/// step into frame g always uses frame g - 1's wind, whichever frames this process renders, so
+/// farm chunks, strided and resumed renders put every particle where one uninterrupted render
+/// of the whole sequence does.
 struct DebrisState {
     std::vector<TriangleMesh> meshes;
     std::unique_ptr<DebrisSystem> system;
-    WindFunction lastWind;
+    BBox3 anchorBounds;
+    int windFrame = 0;  // the frame `wind` belongs to
+    WindFunction wind;
 };
 
-void advanceDebris(DebrisState& d, const RenderOptions& o, const VdbFrame& vdb, int frame) {
+void advanceDebris(DebrisState& d, const RenderOptions& o, const RenderJob& job, const VdbFrame& vdb, int frame) {
     if (o.debris.count == 0) return;
-    const WindFunction wind = windOf(vdb);
+    const bool sequence = job.vdb.find('#') != std::string::npos;
+    const std::string& velName = o.medium.velocityGridName;
     if (!d.system) {
+        int anchor = sequence ? framesOnDisk(job.vdb).first : frame;
+        if (anchor > frame || (anchor != frame && !fs::exists(expandFramePattern(job.vdb, anchor)))) anchor = frame;
+        VdbFrame first;
+        if (anchor != frame) first = loadVdbFrame(expandFramePattern(job.vdb, anchor), o.medium.gridName, velName, o.medium.sampler);
+        const VdbFrame& a = anchor == frame ? vdb : first;
+        d.anchorBounds = a.density.bounds();
         d.meshes = builtinDebrisMeshes();
         for (const std::string& f : o.debris.objFiles) d.meshes.push_back(loadObjMesh(f));
-        const BBox3 b = vdb.density.bounds();
+        const BBox3& b = d.anchorBounds;
         Vec3f contact{0, 0, 0};
         float radius = float(o.debris.spawnRadiusMeters);
         if (!b.empty()) {
@@ -114,11 +129,25 @@ void advanceDebris(DebrisState& d, const RenderOptions& o, const VdbFrame& vdb, 
         if (radius <= 0) radius = 20;
         const int pre = int(std::ceil(o.debris.preRollSeconds * o.debris.fps));
         d.system = std::make_unique<DebrisSystem>(o.debris, o.seed, contact, radius, int(d.meshes.size()),
-                                                  frame - pre, float(o.ground.heightMeters));
-        while (d.system->frame() < frame) d.system->advanceFrame(wind);
+                                                  anchor - pre, float(o.ground.heightMeters));
+        d.wind = windOf(a.velocity, d.anchorBounds);
+        d.windFrame = anchor;
+        while (d.system->frame() < anchor) d.system->advanceFrame(d.wind);
     }
-    while (d.system->frame() < frame) d.system->advanceFrame(d.lastWind ? d.lastWind : wind);
-    d.lastWind = wind;
+    while (d.system->frame() < frame) {
+        const int from = d.system->frame();  // stepping into from + 1 uses frame from's wind
+        if (from != d.windFrame) {
+            const std::string path = sequence ? expandFramePattern(job.vdb, from) : "";
+            if (!path.empty() && fs::exists(path))  // a frame this process skips: its wind only
+                d.wind = windOf(loadVelocityField(path, velName), d.anchorBounds);
+            d.windFrame = from;  // a frame missing from disk keeps the wind before it
+        }
+        d.system->advanceFrame(d.wind);
+    }
+    if (d.windFrame != frame) {
+        d.wind = windOf(vdb.velocity, d.anchorBounds);
+        d.windFrame = frame;
+    }
 }
 
 std::unique_ptr<GeometryScene> buildGeometry(const RenderOptions& o, const DebrisState& d, const Camera& cam) {
@@ -175,7 +204,7 @@ RenderReport renderSequence(const RenderJob& job) {
             }
             camera = std::make_unique<Camera>(o.camera, o.width, o.height, framed);
         }
-        advanceDebris(debris, o, vdb, f);
+        advanceDebris(debris, o, job, vdb, f);
         const std::unique_ptr<GeometryScene> geometry = buildGeometry(o, debris, *camera);
         FrameScene scene;
         scene.frame = f;

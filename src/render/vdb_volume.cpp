@@ -478,4 +478,22 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
     return frame;
 }
 
+std::optional<VelocityField> loadVelocityField(const std::string& path, const std::string& velocityName) {
+    initOpenVdb();
+    try {
+        openvdb::io::File file(path);
+        file.open();
+        if (velocityName.empty() || !file.hasGrid(velocityName)) return std::nullopt;
+        auto vel = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(velocityName));
+        file.close();
+        if (!vel) return std::nullopt;
+        checkUniformTransform(*vel, path + " grid '" + velocityName + "'");
+        auto vd = std::make_shared<VelocityFieldData>();
+        vd->grid = vel;
+        return VelocityField(vd);
+    } catch (const openvdb::Exception& e) {
+        throw InputError(path + ": cannot read VDB: " + e.what());
+    }
+}
+
 }  // namespace tornado::render

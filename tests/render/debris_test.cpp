@@ -156,3 +156,44 @@ TEST(Debris, PixelsAppearAndMoveCounterClockwiseBetweenFrames) {
 }
 
 }  // namespace
+
+// Farm chunks and strided renders: the debris starts at the sequence's first frame and each step
+// uses the previous frame's wind, so frame 4 rendered alone, as part of 3-4 or of 1-4x3 equals
+// frame 4 of one uninterrupted 1-4 render, even though the wind changes from frame to frame.
+TEST(Debris, ChunkedAndStridedRendersMatchTheUninterruptedOne) {
+    const std::string dir = tempDir("debris_chunks");
+    for (int f = 1; f <= 4; ++f)  // a vortex that strengthens each frame
+        writeGrids(dir + "/t.000" + std::to_string(f) + ".vdb",
+                   {fogSphere(2.f, {0, 30, 0}, 0.5f), vortexVel(40.f + 5.f * float(f), 60.f, 1.f)});
+    auto render = [&](const std::string& frames, const std::string& out) {
+        RenderJob job;
+        job.vdb = dir + "/t.####.vdb";
+        job.frames = frames;
+        job.out = dir + "/" + out + "/t.####.exr";
+        RenderOptions& o = job.options;
+        o.width = 64;
+        o.height = 64;
+        o.samples = 1;
+        o.debris.count = 60;
+        o.debris.sizeMeters = 3;
+        o.debris.spawnRadiusMeters = 15;
+        o.debris.fps = 8;
+        o.ground.enabled = false;
+        o.camera.autoFrame = false;
+        o.camera.projection = Projection::Orthographic;
+        o.camera.position = {0, 200, 0};
+        o.camera.lookAt = {0, 0, 0};
+        o.camera.up = {0, 0, -1};
+        o.camera.orthoWidthMeters = 120;
+        renderSequence(job);
+        int w = 0, h = 0;
+        return readChannel(dir + "/" + out + "/t.0004.exr", "debris.R", w, h);
+    };
+    const std::vector<float> whole = render("1-4", "whole");
+    double lit = 0;
+    for (float v : whole) lit += v > 0;
+    ASSERT_GT(lit, 20) << "debris must be visible in frame 4";
+    EXPECT_TRUE(render("3-4", "chunk") == whole) << "chunk 3-4";
+    EXPECT_TRUE(render("4", "alone") == whole) << "frame 4 alone";
+    EXPECT_TRUE(render("1-4x3", "strided") == whole) << "frames 1 and 4";
+}

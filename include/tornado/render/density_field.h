@@ -204,4 +204,8 @@ struct VdbFrame {
 VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
                       const std::string& velocityName, VolumeSampler sampler = VolumeSampler::Auto);
 
+/// Reads only the Vec3 grid `velocityName` of `path` (for the wind of frames a render skips);
+/// empty when the file has no such grid. Throws InputError for an unreadable file.
+std::optional<VelocityField> loadVelocityField(const std::string& path, const std::string& velocityName);
+
 }  // namespace tornado::render
