@@ -25,6 +25,10 @@ tornado_test(motion_test motion/motion_test.cpp motion/video_texture_test.cpp)
 add_dependencies(motion_test tornadovdb)
 tornado_test(cli_test cli/cli_test.cpp)
 add_dependencies(cli_test tornadovdb)
+# The bad-input catalogue: every subcommand fed broken files, bad values, absurd sizes and
+# outputs it cannot write (read-only and full tmpfs mounts when allowed, a file-size limit).
+tornado_test(bad_input_test cli/bad_input_test.cpp)
+add_dependencies(bad_input_test tornadovdb)
 tornado_test(fields_test fields/fields_test.cpp)
 target_link_libraries(fields_test PRIVATE tornado::fields)
 tornado_test(vdb_test vdb/vdb_cache_test.cpp)
@@ -47,3 +51,20 @@ tornado_test(preview_test preview/particle_system_test.cpp preview/sprite_previe
              preview/image_metrics_test.cpp preview/compare_cli_test.cpp)
 target_link_libraries(preview_test PRIVATE tornado::preview)
 add_dependencies(preview_test tornadovdb)
+
+# ---- the pipeline end to end: kill-anywhere resume, and the SLURM farm ----------------------
+tornado_test(pipeline_test pipeline/run_farm_test.cpp)
+add_dependencies(pipeline_test tornadovdb)
+# tornado_tree_compare: do two `tornadovdb run` output folders hold the same results?
+add_executable(tornado_tree_compare pipeline/tree_compare.cpp)
+target_link_libraries(tornado_tree_compare PRIVATE tornado_oiio OpenVDB::openvdb nlohmann_json::nlohmann_json)
+add_test(NAME pipeline.KillAnywhereThenResumeEqualsUninterrupted
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/kill_resume_test.sh
+                 $<TARGET_FILE:tornadovdb> $<TARGET_FILE:tornado_tree_compare>)
+set_tests_properties(pipeline.KillAnywhereThenResumeEqualsUninterrupted PROPERTIES TIMEOUT 300 LABELS pipeline)
+# Starts its own single-node SLURM (slurm-wlm + munge, TORNADO_WITH_SLURM=1 tools/install_deps.sh);
+# skipped, with the reason, when they are missing or cannot start. `ctest -L slurm` runs it alone.
+add_test(NAME pipeline.SlurmFarmEqualsLocalRun
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/slurm_farm_test.sh
+                 $<TARGET_FILE:tornadovdb> $<TARGET_FILE:tornado_tree_compare> ${CMAKE_SOURCE_DIR}/tools/slurm/submit.sh)
+set_tests_properties(pipeline.SlurmFarmEqualsLocalRun PROPERTIES TIMEOUT 300 LABELS slurm SKIP_RETURN_CODE 77)

@@ -11,11 +11,18 @@ PKGS=(
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libcli11-dev
   ffmpeg
+  time
 )
 # Opt-in (large): Blender, which the VDB cache's render integration test drives headless
 # (tests/vdb/blender_render_test.cpp skips without it). TORNADO_WITH_BLENDER=1 or --with-blender.
 if [ "${TORNADO_WITH_BLENDER:-0}" = 1 ] || [ "${1:-}" = "--with-blender" ]; then
   PKGS+=(blender)
+fi
+# Opt-in: a single-node SLURM for the render-farm integration test (tests/pipeline/
+# slurm_farm_test.sh starts its own munged, slurmctld and slurmd; it skips without them).
+# TORNADO_WITH_SLURM=1 or --with-slurm; tools/test.sh and CI turn it on.
+if [ "${TORNADO_WITH_SLURM:-0}" = 1 ] || [ "${1:-}" = "--with-slurm" ]; then
+  PKGS+=(slurm-wlm munge)
 fi
 # Opt-in: clang and its libFuzzer runtime for tools/fuzz.sh (TORNADO_WITH_FUZZ=1 or --with-fuzz).
 if [ "${TORNADO_WITH_FUZZ:-0}" = 1 ] || [ "${1:-}" = "--with-fuzz" ]; then

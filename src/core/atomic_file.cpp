@@ -1,7 +1,10 @@
 #include "tornado/core/atomic_file.h"
 
+#include <signal.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -15,12 +18,48 @@ namespace fs = std::filesystem;
 
 namespace tornado {
 
+namespace {
+
+/// This machine's short host name, reduced to [A-Za-z0-9_-] so it can sit inside a file name.
+const std::string& hostTag() {
+    static const std::string tag = [] {
+        char buf[256] = {};
+        if (gethostname(buf, sizeof buf - 1) != 0) return std::string("host");
+        std::string t;
+        for (const char* c = buf; *c && *c != '.'; ++c)
+            t += (std::isalnum(static_cast<unsigned char>(*c)) || *c == '-' || *c == '_') ? *c : '_';
+        return t.empty() ? std::string("host") : t;
+    }();
+    return tag;
+}
+
+/// The owner tag of temporaries and probes: "tmp<pid>@<host>".
+std::string ownerTag() { return "tmp" + std::to_string(getpid()) + "@" + hostTag(); }
+
+/// Parses the owner tag of a hidden temporary's file name; false when the name is not one.
+bool parseOwner(const std::string& name, long& pid, std::string& host) {
+    if (name.size() < 2 || name[0] != '.') return false;
+    const size_t at = name.rfind('@');
+    if (at == std::string::npos) return false;
+    const size_t tmp = name.rfind(".tmp", at);
+    if (tmp == std::string::npos || tmp + 4 >= at) return false;
+    const std::string digits = name.substr(tmp + 4, at - tmp - 4);
+    if (digits.size() > 9 || !std::all_of(digits.begin(), digits.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); }))
+        return false;
+    const size_t dot = name.find('.', at);
+    host = name.substr(at + 1, dot == std::string::npos ? std::string::npos : dot - at - 1);
+    pid = std::stol(digits);
+    return !host.empty();
+}
+
+}  // namespace
+
 AtomicFile::AtomicFile(std::string finalPath) : final_(std::move(finalPath)) {
     const fs::path p(final_);
-    // Hidden name in the same folder (rename stays on one filesystem), extension kept last.
-    temp_ = (p.parent_path() / ("." + p.stem().string() + ".tmp" + std::to_string(getpid()) +
-                                p.extension().string()))
-                .string();
+    // Hidden name in the same folder (rename stays on one filesystem), extension kept last. The
+    // owner (pid and host) is in the name so a later run can tell a dead writer's leftover from
+    // a live one's file (removeStaleTemporaries).
+    temp_ = (p.parent_path() / ("." + p.stem().string() + "." + ownerTag() + p.extension().string())).string();
 }
 
 AtomicFile::~AtomicFile() {
@@ -66,11 +105,30 @@ void ensureOutputDir(const std::string& dir) {
     fs::create_directories(dir, ec);
     if (ec) throw OutputError("cannot create output folder " + dir + ": " + ec.message());
     // Permission bits do not tell the whole story (root, read-only mounts): try a real file.
-    const std::string probe = (fs::path(dir) / (".tornadovdb-write-test." + std::to_string(getpid()))).string();
+    const std::string probe = (fs::path(dir) / (".tornadovdb-write-test." + ownerTag())).string();
     FILE* f = std::fopen(probe.c_str(), "wb");
     if (!f) throw OutputError("output folder " + dir + " is not writable: " + std::strerror(errno));
     std::fclose(f);
     fs::remove(probe, ec);
+}
+
+size_t removeStaleTemporaries(const std::string& dir) {
+    size_t removed = 0;
+    std::error_code ec;
+    if (!fs::is_directory(dir, ec)) return 0;
+    const pid_t self = getpid();
+    for (fs::recursive_directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
+        const std::string name = it->path().filename().string();
+        long pid = 0;
+        std::string host;
+        if (!parseOwner(name, pid, host) || host != hostTag()) continue;
+        std::error_code tec;
+        if (!it->is_regular_file(tec)) continue;
+        // Alive (or not ours to signal) means a writer may still be at work: leave it.
+        if (pid == self || pid <= 0 || kill(pid_t(pid), 0) == 0 || errno != ESRCH) continue;
+        if (fs::remove(it->path(), tec)) ++removed;
+    }
+    return removed;
 }
 
 std::string framePath(const std::string& dir, const std::string& prefix, int frame,

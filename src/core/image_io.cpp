@@ -1,6 +1,12 @@
 #include "tornado/core/image_io.h"
 
+#include <sys/resource.h>
+
+#include <cctype>
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
@@ -10,11 +16,39 @@ namespace tornado {
 
 namespace {
 
+/// Why a write of `path` came out short: the file-size limit, a full disk, or unknown.
+std::string shortWriteReason(const std::string& path) {
+    std::error_code ec;
+    const uintmax_t size = std::filesystem::file_size(path, ec);
+    rlimit limit{};
+    if (!ec && getrlimit(RLIMIT_FSIZE, &limit) == 0 && limit.rlim_cur != RLIM_INFINITY && size >= limit.rlim_cur)
+        return std::string(std::strerror(EFBIG)) + " (the file-size limit is " + std::to_string(limit.rlim_cur) + " bytes)";
+    const std::filesystem::space_info space = std::filesystem::space(std::filesystem::path(path).parent_path(), ec);
+    if (!ec && space.available == 0) return std::strerror(ENOSPC);
+    return "the file is incomplete (disk full?)";
+}
+
+/// True when `path` ends with a PNG's IEND chunk. OpenImageIO's PNG writer does not report
+/// errors of its buffered writes (a full disk, a file-size limit): the file is just short.
+bool pngIsComplete(const std::string& path) {
+    static const unsigned char kIend[12] = {0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xAE, 0x42, 0x60, 0x82};
+    std::ifstream in(path, std::ios::binary | std::ios::ate);
+    if (!in || in.tellg() < std::streamoff(sizeof kIend)) return false;
+    in.seekg(-std::streamoff(sizeof kIend), std::ios::end);
+    unsigned char tail[sizeof kIend];
+    in.read(reinterpret_cast<char*>(tail), sizeof tail);
+    return in && std::memcmp(tail, kIend, sizeof kIend) == 0;
+}
+
 void write8(const std::string& path, const void* pixels, bool isFloat, int w, int h, int channels) {
     AtomicFile file(path);
     std::string error;
     if (!imageio::module().write8(file.tempPath(), file.tempPath(), pixels, isFloat, w, h, channels, error))
         throw OutputError("cannot write " + path + ": " + error);
+    std::string ext = std::filesystem::path(path).extension().string();
+    for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+    if (ext == ".png" && !pngIsComplete(file.tempPath()))
+        throw OutputError("writing " + path + " failed: " + shortWriteReason(file.tempPath()));
     file.commit();
 }
 

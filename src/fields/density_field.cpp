@@ -4,6 +4,10 @@
 #include <cmath>
 
 #include <tbb/parallel_for.h>
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define TORNADO_AVX2_KERNELS 1
+#endif
 
 #include "tornado/core/error.h"
 
@@ -71,6 +75,11 @@ std::vector<std::string> DensityParams::validate(const std::string& prefix) cons
 namespace {
 
 constexpr double kTwoPi = 6.28318530717958647692;
+// Padding of the per-block noise bounds (noise units): covers the bilinear interpolation's
+// rounding (about 1e-7) many times over.
+constexpr float kNoisePad = 1e-4f;
+// Padding of boxBand's angle range (rad): fastAtan2's error is about 1e-5 rad.
+constexpr double kAngleMargin = 1e-3;
 
 // Lattice offset in [0, 256)^3 from a seed and a stream index, so shells sample unrelated noise.
 Vec3 latticeOffset(uint64_t seed, uint64_t stream) {
@@ -115,9 +124,18 @@ inline double fastAtan2(double y, double x) {
 /// about one voxel (pvr's `pyro2D`: true radial displacement). theta = atan2(-z, x), i.e.
 /// counter-clockwise seen from +Y.
 struct DensityField::NoiseTable {
-    int nTheta = 0, nRows = 0;
+    int nTheta = 0, nRows = 0, nBlocks = 0;
     double dy = 1, invDy = 1;
     std::vector<float> v, rowMax;
+    /// Per row pair j (rows j, j + 1; j < nRows - 1) and block b: the range of v over columns
+    /// b kNoiseBlock ... (b + 1) kNoiseBlock (the next block's first column included, wrapping),
+    /// padded by kNoisePad; pairLo/pairHi over the whole row pair.
+    std::vector<float> blockLo, blockHi, pairLo, pairHi;
+    /// The row pair that rowsAt(y) interpolates between.
+    int pairAt(double y) const {
+        const double u = std::clamp(y * invDy, 0.0, double(nRows - 1));
+        return std::min(int(u), nRows - 2);
+    }
     float maxNear(double y) const {
         const double u = std::clamp(y / dy, 0.0, double(nRows - 1));
         const int j0 = std::min(int(u), nRows - 2);
@@ -163,8 +181,9 @@ inline float sampleRow(const DensityRow::ShellRow& s, double theta, int k) {
 }  // namespace
 
 DensityField::DensityField(const DensityParams& params, const WindModel& wind, const FunnelShape& shape,
-                           double timeSeconds, double voxelMeters, bool tabulate)
-    : params_(params), wind_(wind), shape_(shape), time_(timeSeconds), voxel_(voxelMeters) {
+                           double timeSeconds, double voxelMeters, bool tabulate, DensityEval eval)
+    : params_(params), eval_(eval), avx2_(eval == DensityEval::Culled && avx2Kernels()), wind_(wind), shape_(shape),
+      time_(timeSeconds), voxel_(voxelMeters) {
     height_ = shape.sections().empty() ? 0 : shape.topY();
     rf0_ = shape.sections().empty() ? 0 : shape.radiusAt(0);
     for (size_t k = 0; k < params.layers.size(); ++k) {
@@ -181,6 +200,12 @@ DensityField::DensityField(const DensityParams& params, const WindModel& wind, c
     // Omega(r, R) = g(r / R) / R for both profiles: tabulate g on [0, kOmegaMaxX].
     omega_.resize(kOmegaSamples + 1);
     for (int i = 0; i <= kOmegaSamples; ++i) omega_[size_t(i)] = angularSpeed(wind, kOmegaMaxX * i / kOmegaSamples, 1.0);
+    bool up = true, down = true;
+    for (int i = 0; i < kOmegaSamples; ++i) {
+        up = up && omega_[size_t(i) + 1] >= omega_[size_t(i)];
+        down = down && omega_[size_t(i) + 1] <= omega_[size_t(i)];
+    }
+    omegaMonotone_ = up || down;
     if (tabulate && height_ > 0)
         for (Shell& sh : shells_) sh.table = buildTable(sh);
 }
@@ -220,14 +245,53 @@ std::unique_ptr<DensityField::NoiseTable> DensityField::buildTable(const Shell& 
     tbb::parallel_for(0, t->nRows, [&](int j) {
         const double y = j * t->dy, R = shellRadius(sh, std::min(y, top), shape_.radiusAt(std::min(y, top)));
         float m = 0;
-        for (int i = 0; i < t->nTheta; ++i) {
-            const float n = (*sh.fbm)(float(R * cosT[size_t(i)] * inv + sh.offsetLattice.x),
-                                      float((y - rise) * inv + sh.offsetLattice.y),
-                                      float(-R * sinT[size_t(i)] * inv + sh.offsetLattice.z));
-            t->v[size_t(j) * t->nTheta + i] = n;
-            m = std::max(m, std::abs(n));
+        float* row = t->v.data() + size_t(j) * t->nTheta;
+        if (eval_ == DensityEval::Baseline) {
+            for (int i = 0; i < t->nTheta; ++i) {
+                const float n = (*sh.fbm)(float(R * cosT[size_t(i)] * inv + sh.offsetLattice.x),
+                                          float((y - rise) * inv + sh.offsetLattice.y),
+                                          float(-R * sinT[size_t(i)] * inv + sh.offsetLattice.z));
+                row[i] = n;
+                m = std::max(m, std::abs(n));
+            }
+        } else {  // the same lattice points, evaluated as a batch
+            const size_t n = size_t(t->nTheta);
+            std::vector<float> xs(n), ys(n, float((y - rise) * inv + sh.offsetLattice.y)), zs(n);
+            for (size_t i = 0; i < n; ++i) {
+                xs[i] = float(R * cosT[i] * inv + sh.offsetLattice.x);
+                zs[i] = float(-R * sinT[i] * inv + sh.offsetLattice.z);
+            }
+            sh.fbm->evalMany(xs.data(), ys.data(), zs.data(), t->nTheta, row);
+            for (size_t i = 0; i < n; ++i) m = std::max(m, std::abs(row[i]));
         }
         t->rowMax[size_t(j)] = m;
+    });
+    // Per-angle bounds for the culls: noise range per block of columns over each row pair.
+    const int nT = t->nTheta, nB = (nT + kNoiseBlock - 1) / kNoiseBlock, pairs = t->nRows - 1;
+    t->nBlocks = nB;
+    t->blockLo.assign(size_t(pairs) * nB, 0.f);
+    t->blockHi.assign(size_t(pairs) * nB, 0.f);
+    t->pairLo.assign(size_t(pairs), 0.f);
+    t->pairHi.assign(size_t(pairs), 0.f);
+    tbb::parallel_for(0, pairs, [&](int j) {
+        const float* r0 = t->v.data() + size_t(j) * nT;
+        const float* r1 = r0 + nT;
+        float pLo = 1e30f, pHi = -1e30f;
+        for (int b = 0; b < nB; ++b) {
+            float lo = 1e30f, hi = -1e30f;
+            const int c1 = std::min((b + 1) * kNoiseBlock, nT);
+            for (int c = b * kNoiseBlock; c <= c1; ++c) {
+                const int i = c == nT ? 0 : c;
+                lo = std::min({lo, r0[i], r1[i]});
+                hi = std::max({hi, r0[i], r1[i]});
+            }
+            t->blockLo[size_t(j) * nB + b] = lo - kNoisePad;
+            t->blockHi[size_t(j) * nB + b] = hi + kNoisePad;
+            pLo = std::min(pLo, lo);
+            pHi = std::max(pHi, hi);
+        }
+        t->pairLo[size_t(j)] = pLo - kNoisePad;
+        t->pairHi[size_t(j)] = pHi + kNoisePad;
     });
     return t;
 }
@@ -278,13 +342,26 @@ DensityRow DensityField::row(double y, const Vec3& c, double rf) const {
         r.kBias = sh.kBias;
         r.kGain = sh.kGain;
         r.table0 = r.table1 = nullptr;
+        r.blockLo = r.blockHi = nullptr;
+        r.pairLo = -1e30f;
+        r.pairHi = 1e30f;
         r.tableFrac = 0;
         r.nTheta = 0;
         r.thetaScale = 0;
+        // Exactly 0 outside (R + amp n - depth, R + amp n + w/2); the margin covers the rounding
+        // of u = r - R - amp n and of its products with invW / invDepth.
+        const double eps = 1e-7 * (R + r.amp + w + depth);
+        r.zeroLo = R - depth - eps;
+        r.zeroHi = R + 0.5 * w + eps;
         if (sh.table) {
             sh.table->rowsAt(y, r.table0, r.table1, r.tableFrac);
             r.nTheta = sh.table->nTheta;
             r.thetaScale = sh.table->nTheta / kTwoPi;
+            const int j = sh.table->pairAt(y);
+            r.blockLo = sh.table->blockLo.data() + size_t(j) * sh.table->nBlocks;
+            r.blockHi = sh.table->blockHi.data() + size_t(j) * sh.table->nBlocks;
+            r.pairLo = sh.table->pairLo[size_t(j)];
+            r.pairHi = sh.table->pairHi[size_t(j)];
         }
         row.band.rMin = std::min(row.band.rMin, r.rLo);
         row.band.rMax = std::max(row.band.rMax, r.rHi);
@@ -318,13 +395,290 @@ float DensityField::densityAt(const Vec3& p, const DensityRow& row) const {
     return densityOffset(p.x - row.c.x, p.z - row.c.z, row);
 }
 
-void DensityField::densityRun(const DensityRow& row, double x, int iz0, int n, double step, float* out) const {
+// densityOffset for n <= kChunk voxels of a z run, with the same operations in the same order
+// (hence the same values), except that only the shells whose noise block (and `shells`, when
+// given) allows a non-zero value are looked up: a skipped shell would have added exactly 0.
+void DensityField::densityChunk(const DensityRow& row, const RadialBand* shells, double dx, int iz0, int n,
+                                double step, float* out) const {
+    for (int k = 0; k < row.n; ++k) TORNADO_CHECK(row.s[k].table0 != nullptr);
+    const double rMin = row.band.rMin, rMax = row.band.rMax, swirl = params_.swirlScale;
+    for (int i = 0; i < n; ++i) {
+        const double dz = (iz0 + i) * step - row.c.z;
+        const double ri = std::sqrt(dx * dx + dz * dz);
+        if (ri < rMin || ri > rMax) {
+            out[i] = 0;
+            continue;
+        }
+        const double theta0 = fastAtan2(-dz, dx) - swirl * omegaAt(ri, row.windRadius, row.invWindRadius) * time_;
+        const int turns = wholeTurns(theta0);
+        double sum = 0;
+        for (int k = 0; k < row.n; ++k) {
+            const DensityRow::ShellRow& s = row.s[k];
+            const double lo = shells ? shells[k].rMin : s.rLo, hi = shells ? shells[k].rMax : s.rHi;
+            if (ri < lo || ri > hi) continue;
+            const int nTheta = s.nTheta;
+            double t = theta0 * s.thetaScale;  // sampleRow, with the block test after the column
+            t -= double(turns) * nTheta;
+            int i0 = std::max(int(t), 0);
+            const float ft = float(t - i0);
+            i0 = std::min(i0, nTheta - 1);
+            const int blk = i0 / kNoiseBlock;
+            if (ri <= s.zeroLo + s.amp * double(s.blockLo[blk]) || ri >= s.zeroHi + s.amp * double(s.blockHi[blk]))
+                continue;
+            const int i1 = i0 + 1 == nTheta ? 0 : i0 + 1;
+            const float* r0 = s.table0;
+            const float* r1 = s.table1;
+            const float a = r0[i0] + ft * (r0[i1] - r0[i0]), b = r1[i0] + ft * (r1[i1] - r1[i0]);
+            const double u = ri - s.R - s.amp * double(a + s.tableFrac * (b - a));
+            sum += s.weight * shape01(shellProfile(u, s.invW, s.invDepth), s.bias, s.gain, s.kBias, s.kGain);
+        }
+        out[i] = sum > 0 ? float(sum * row.fade) : 0.f;
+    }
+}
+
+#if defined(TORNADO_AVX2_KERNELS)
+namespace {
+
+// densityChunk on 4 lanes per instruction: IEEE double and float operations give the same
+// results packed as scalar (no FMA is enabled), each branch of the scalar code becomes a blend
+// that picks what the branch would have computed, table reads become gathers.
+#define TORNADO_AVX2 __attribute__((target("avx2")))
+
+struct ChunkContext {
+    const double* omega;  // DensityField::omega_
+    int omegaLast;        // kOmegaSamples - 1
+    double omegaPerX, omegaMaxX, swirl, time;
+    const WindModel* wind;
+};
+
+TORNADO_AVX2 inline __m256d pick(__m256d m, __m256d a, __m256d b) { return _mm256_blendv_pd(b, a, m); }
+TORNADO_AVX2 inline __m256d lt(__m256d a, __m256d b) { return _mm256_cmp_pd(a, b, _CMP_LT_OQ); }
+TORNADO_AVX2 inline __m256d le(__m256d a, __m256d b) { return _mm256_cmp_pd(a, b, _CMP_LE_OQ); }
+/// std::clamp(v, 0, 1): v < 0 ? 0 : (1 < v ? 1 : v).
+TORNADO_AVX2 inline __m256d clamp01x4(__m256d v) {
+    const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
+    return pick(lt(v, zero), zero, pick(lt(one, v), one, v));
+}
+/// shape01 of t in [0, 1] (the gain's two branches share one division: x = 2t or 2 - 2t).
+TORNADO_AVX2 inline __m256d shape01x4(__m256d t, const DensityRow::ShellRow& s) {
+    const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), half = _mm256_set1_pd(0.5), two = _mm256_set1_pd(2.0);
+    __m256d v = t;
+    if (s.bias != 0.5) v = _mm256_div_pd(v, _mm256_add_pd(_mm256_mul_pd(_mm256_set1_pd(s.kBias), _mm256_sub_pd(one, v)), one));
+    if (s.gain != 0.5) {
+        const __m256d low = lt(v, half);
+        const __m256d x = pick(low, _mm256_mul_pd(two, v), _mm256_sub_pd(two, _mm256_mul_pd(two, v)));
+        const __m256d g = _mm256_mul_pd(half, _mm256_div_pd(x, _mm256_add_pd(_mm256_mul_pd(_mm256_set1_pd(s.kGain), _mm256_sub_pd(one, x)), one)));
+        v = pick(low, g, _mm256_sub_pd(one, g));
+    }
+    return pick(le(t, zero), zero, pick(_mm256_cmp_pd(t, one, _CMP_GE_OQ), one, v));
+}
+
+TORNADO_AVX2 void densityChunkAvx2(const DensityRow& row, const ChunkContext& c, const RadialBand* shells, double dx,
+                                   int iz0, int n, double step, float* out) {
+    const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0), sign = _mm256_set1_pd(-0.0);
+    const __m256d vdx = _mm256_set1_pd(dx), ax = _mm256_set1_pd(std::fabs(dx)), vstep = _mm256_set1_pd(step);
+    const __m256d vcz = _mm256_set1_pd(row.c.z), rMin = _mm256_set1_pd(row.band.rMin), rMax = _mm256_set1_pd(row.band.rMax);
+    const __m256d invWR = _mm256_set1_pd(row.invWindRadius);
+    __m256d vr[2] = {zero, zero}, vth[2] = {zero, zero}, vturns[2] = {zero, zero}, vsum[2] = {zero, zero},
+            vlive[2] = {zero, zero};
+    int any = 0;
+    for (int q = 0; q < 2; ++q) {
+        const int valid = n - 4 * q;
+        if (valid <= 0) break;
+        const __m256d iz = _mm256_cvtepi32_pd(_mm_add_epi32(_mm_set1_epi32(iz0 + 4 * q), _mm_setr_epi32(0, 1, 2, 3)));
+        const __m256d dz = _mm256_sub_pd(_mm256_mul_pd(iz, vstep), vcz);
+        const __m256d r = _mm256_sqrt_pd(_mm256_add_pd(_mm256_mul_pd(vdx, vdx), _mm256_mul_pd(dz, dz)));
+        const __m256d inLanes = _mm256_castsi256_pd(_mm256_cmpgt_epi64(_mm256_set1_epi64x(valid), _mm256_setr_epi64x(0, 1, 2, 3)));
+        const __m256d live = _mm256_andnot_pd(_mm256_or_pd(lt(r, rMin), lt(rMax, r)), inLanes);
+        if (!_mm256_movemask_pd(live)) continue;
+        any = 1;
+        vlive[q] = live;
+        vr[q] = r;
+        // fastAtan2(-dz, dx).
+        const __m256d y = _mm256_xor_pd(dz, sign), ay = _mm256_andnot_pd(sign, y);
+        const __m256d mx = pick(lt(ax, ay), ay, ax), mn = pick(lt(ay, ax), ay, ax);
+        const __m256d a = _mm256_div_pd(mn, mx), s = _mm256_mul_pd(a, a);
+        __m256d t = _mm256_add_pd(_mm256_mul_pd(_mm256_set1_pd(-0.0134804), s), _mm256_set1_pd(0.0574773));
+        t = _mm256_sub_pd(_mm256_mul_pd(t, s), _mm256_set1_pd(0.1212390));
+        t = _mm256_add_pd(_mm256_mul_pd(t, s), _mm256_set1_pd(0.1956359));
+        t = _mm256_sub_pd(_mm256_mul_pd(t, s), _mm256_set1_pd(0.3329946));
+        t = _mm256_add_pd(_mm256_mul_pd(_mm256_mul_pd(t, s), a), a);
+        t = pick(lt(ax, ay), _mm256_sub_pd(_mm256_set1_pd(1.57079632679489662), t), t);
+        if (dx < 0) t = _mm256_sub_pd(_mm256_set1_pd(3.14159265358979324), t);
+        t = pick(lt(y, zero), _mm256_xor_pd(t, sign), t);
+        t = pick(_mm256_cmp_pd(mx, zero, _CMP_EQ_OQ), zero, t);
+        // omegaAt(r, windRadius, invWindRadius); beyond the table's end, the formula.
+        const __m256d xw = _mm256_mul_pd(r, invWR), u = _mm256_mul_pd(xw, _mm256_set1_pd(c.omegaPerX));
+        const __m128i iu = _mm_min_epi32(_mm_max_epi32(_mm256_cvttpd_epi32(u), _mm_setzero_si128()), _mm_set1_epi32(c.omegaLast));
+        const __m256d all = _mm256_castsi256_pd(_mm256_set1_epi64x(-1));  // (the masked form: no -Wmaybe-uninitialized)
+        const __m256d o0 = _mm256_mask_i32gather_pd(zero, c.omega, iu, all, 8);
+        const __m256d o1 = _mm256_mask_i32gather_pd(zero, c.omega + 1, iu, all, 8);
+        __m256d om = _mm256_mul_pd(_mm256_add_pd(o0, _mm256_mul_pd(_mm256_sub_pd(u, _mm256_cvtepi32_pd(iu)), _mm256_sub_pd(o1, o0))), invWR);
+        if (const int far = _mm256_movemask_pd(_mm256_and_pd(_mm256_cmp_pd(xw, _mm256_set1_pd(c.omegaMaxX), _CMP_GE_OQ), live))) {
+            alignas(32) double rr[4], oo[4];
+            _mm256_store_pd(rr, r);
+            _mm256_store_pd(oo, om);
+            for (int l = 0; l < 4; ++l)
+                if (far >> l & 1) oo[l] = angularSpeed(*c.wind, rr[l], row.windRadius);
+            om = _mm256_load_pd(oo);
+        }
+        const __m256d th0 = _mm256_sub_pd(t, _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(c.swirl), om), _mm256_set1_pd(c.time)));
+        vth[q] = th0;
+        // wholeTurns(theta0), as a double.
+        const __m256d turns = _mm256_mul_pd(th0, _mm256_set1_pd(1 / kTwoPi));
+        const __m256d k = _mm256_cvtepi32_pd(_mm256_cvttpd_epi32(turns));
+        vturns[q] = _mm256_sub_pd(k, _mm256_and_pd(lt(turns, k), one));
+    }
+    if (any)
+        for (int k = 0; k < row.n; ++k) {
+            const DensityRow::ShellRow& s = row.s[k];
+            const double sLo = shells ? shells[k].rMin : s.rLo, sHi = shells ? shells[k].rMax : s.rHi;
+            if (sHi < sLo) continue;
+            const __m256d lo = _mm256_set1_pd(sLo), hi = _mm256_set1_pd(sHi), amp = _mm256_set1_pd(s.amp);
+            const __m128i last = _mm_set1_epi32(s.nTheta - 1), wrap = _mm_set1_epi32(s.nTheta);
+            const bool twoRows = s.tableFrac != 0.f;  // else a + 0 (b - a) = a: row 1 not needed
+            for (int q = 0; q < 2; ++q) {
+                const __m256d r = vr[q];
+                __m256d m = _mm256_andnot_pd(_mm256_or_pd(lt(r, lo), lt(hi, r)), vlive[q]);
+                if (!_mm256_movemask_pd(m)) continue;
+                // sampleRow: the column, then the block test, then the bilinear lookup.
+                const __m256d t = _mm256_sub_pd(_mm256_mul_pd(vth[q], _mm256_set1_pd(s.thetaScale)),
+                                                _mm256_mul_pd(vturns[q], _mm256_set1_pd(double(s.nTheta))));
+                const __m128i ti = _mm_max_epi32(_mm256_cvttpd_epi32(t), _mm_setzero_si128());
+                const __m128 ft = _mm256_cvtpd_ps(_mm256_sub_pd(t, _mm256_cvtepi32_pd(ti)));
+                const __m128i ci = _mm_min_epi32(ti, last), blk = _mm_srli_epi32(ci, 3);
+                static_assert(kNoiseBlock == 8, "blk = column >> 3");
+                const __m256d bLo = _mm256_cvtps_pd(_mm_i32gather_ps(s.blockLo, blk, 4));
+                const __m256d bHi = _mm256_cvtps_pd(_mm_i32gather_ps(s.blockHi, blk, 4));
+                m = _mm256_andnot_pd(_mm256_or_pd(le(r, _mm256_add_pd(_mm256_set1_pd(s.zeroLo), _mm256_mul_pd(amp, bLo))),
+                                                  le(_mm256_add_pd(_mm256_set1_pd(s.zeroHi), _mm256_mul_pd(amp, bHi)), r)),
+                                     m);
+                if (!_mm256_movemask_pd(m)) continue;
+                __m128i di = _mm_add_epi32(ci, _mm_set1_epi32(1));
+                di = _mm_andnot_si128(_mm_cmpeq_epi32(di, wrap), di);
+                const __m128 a0 = _mm_i32gather_ps(s.table0, ci, 4), a1 = _mm_i32gather_ps(s.table0, di, 4);
+                __m128 nz = _mm_add_ps(a0, _mm_mul_ps(ft, _mm_sub_ps(a1, a0)));
+                if (twoRows) {
+                    const __m128 b0 = _mm_i32gather_ps(s.table1, ci, 4), b1 = _mm_i32gather_ps(s.table1, di, 4);
+                    const __m128 b = _mm_add_ps(b0, _mm_mul_ps(ft, _mm_sub_ps(b1, b0)));
+                    nz = _mm_add_ps(nz, _mm_mul_ps(_mm_set1_ps(s.tableFrac), _mm_sub_ps(b, nz)));
+                }
+                const __m256d u = _mm256_sub_pd(_mm256_sub_pd(r, _mm256_set1_pd(s.R)), _mm256_mul_pd(amp, _mm256_cvtps_pd(nz)));
+                const __m256d edge = clamp01x4(_mm256_sub_pd(_mm256_set1_pd(0.5), _mm256_mul_pd(u, _mm256_set1_pd(s.invW))));
+                const __m256d fade = clamp01x4(_mm256_add_pd(one, _mm256_mul_pd(u, _mm256_set1_pd(s.invDepth))));
+                const __m256d add = _mm256_mul_pd(_mm256_set1_pd(s.weight), shape01x4(_mm256_mul_pd(edge, fade), s));
+                vsum[q] = pick(m, _mm256_add_pd(vsum[q], add), vsum[q]);
+            }
+        }
+    const __m256d rowFade = _mm256_set1_pd(row.fade);
+    for (int q = 0; q < 2; ++q) {
+        const int valid = n - 4 * q;
+        if (valid <= 0) break;
+        alignas(16) float f[4];
+        _mm_store_ps(f, _mm256_cvtpd_ps(_mm256_mul_pd(vsum[q], rowFade)));  // sum > 0 ? float(sum fade) : 0
+        const int pos = _mm256_movemask_pd(_mm256_cmp_pd(vsum[q], zero, _CMP_GT_OQ));
+        for (int l = 0; l < valid && l < 4; ++l) out[4 * q + l] = pos >> l & 1 ? f[l] : 0.f;
+    }
+}
+
+}  // namespace
+#endif
+
+void DensityField::densityRun(const DensityRow& row, double x, int iz0, int n, double step, float* out,
+                              const RadialBand* shells) const {
     if (row.n == 0 || row.fade <= 0) {
         std::fill(out, out + std::max(n, 0), 0.f);
         return;
     }
     const double dx = x - row.c.x;
-    for (int i = 0; i < n; ++i) out[i] = densityOffset(dx, (iz0 + i) * step - row.c.z, row);
+    if (eval_ == DensityEval::Baseline) {
+        for (int i = 0; i < n; ++i) out[i] = densityOffset(dx, (iz0 + i) * step - row.c.z, row);
+        return;
+    }
+#if defined(TORNADO_AVX2_KERNELS)
+    if (avx2_) {
+        TORNADO_CHECK(row.s[0].table0 != nullptr);  // a field's shells are all tabulated or none is
+        const ChunkContext c{omega_.data(), kOmegaSamples - 1, kOmegaSamples / kOmegaMaxX, kOmegaMaxX,
+                             params_.swirlScale, time_, &wind_};
+        for (int i = 0; i < n; i += kChunk) densityChunkAvx2(row, c, shells, dx, iz0 + i, std::min(kChunk, n - i), step, out + i);
+        return;
+    }
+#endif
+    for (int i = 0; i < n; i += kChunk) densityChunk(row, shells, dx, iz0 + i, std::min(kChunk, n - i), step, out + i);
+}
+
+void DensityField::noiseRange(const DensityRow::ShellRow& s, double theta0Lo, double theta0Hi, float& lo,
+                              float& hi) const {
+    const int nT = s.nTheta;
+    const double t0 = theta0Lo * s.thetaScale, t1 = theta0Hi * s.thetaScale;
+    lo = s.pairLo;
+    hi = s.pairHi;
+    if (!(t1 - t0 < nT - 2) || !s.blockLo) return;
+    const long long c0 = (long long)std::floor(t0), span = (long long)std::floor(t1) - c0;
+    const int c0m = int(((c0 % nT) + nT) % nT);
+    const int c1m = c0m + int(span);
+    float l = 1e30f, h = -1e30f;
+    auto scan = [&](int a, int b) {
+        for (int blk = a / kNoiseBlock; blk <= b / kNoiseBlock; ++blk) {
+            l = std::min(l, s.blockLo[blk]);
+            h = std::max(h, s.blockHi[blk]);
+        }
+    };
+    if (c1m < nT) {
+        scan(c0m, c1m);
+    } else {
+        scan(c0m, nT - 1);
+        scan(0, c1m - nT);
+    }
+    lo = l;
+    hi = h;
+}
+
+RadialBand DensityField::boxBand(const DensityRow& row, double dx0, double dx1, double dz0, double dz1,
+                                 RadialBand* shells) const {
+    if (shells) std::fill(shells, shells + row.n, RadialBand{});
+    if (row.n == 0 || row.fade <= 0 || row.band.empty()) return {};
+    const double nx = std::max({dx0, 0.0, -dx1}), nz = std::max({dz0, 0.0, -dz1});
+    const double fx = std::max(std::abs(dx0), std::abs(dx1)), fz = std::max(std::abs(dz0), std::abs(dz1));
+    // Padded for the rounding of the per-voxel sqrt(dx^2 + dz^2).
+    const double rNear = std::sqrt(nx * nx + nz * nz) * (1 - 1e-12), rFar = std::sqrt(fx * fx + fz * fz) * (1 + 1e-12);
+    if (rNear > row.band.rMax || rFar < row.band.rMin) return {};
+    // The range of theta0 = theta - phi(r) over the box: theta from the corners (a box that misses
+    // the spine spans less than a half turn), phi from the radius range (Omega is monotone).
+    bool full = true;
+    double lo = 0, hi = 0;
+    if (rNear > 0 && omegaMonotone_ && rFar * row.invWindRadius < kOmegaMaxX) {
+        const double kPi = 0.5 * kTwoPi, thc = fastAtan2(-0.5 * (dz0 + dz1), 0.5 * (dx0 + dx1));
+        double dMin = 0, dMax = 0;
+        for (const double cx : {dx0, dx1})
+            for (const double cz : {dz0, dz1}) {
+                double d = fastAtan2(-cz, cx) - thc;
+                if (d > kPi) d -= kTwoPi;
+                if (d < -kPi) d += kTwoPi;
+                dMin = std::min(dMin, d);
+                dMax = std::max(dMax, d);
+            }
+        const double p0 = params_.swirlScale * omegaAt(rNear, row.windRadius, row.invWindRadius) * time_;
+        const double p1 = params_.swirlScale * omegaAt(rFar, row.windRadius, row.invWindRadius) * time_;
+        lo = thc + dMin - std::max(p0, p1) - kAngleMargin;
+        hi = thc + dMax - std::min(p0, p1) + kAngleMargin;
+        full = !(hi - lo < kTwoPi);
+    }
+    double bLo = 1e300, bHi = -1e300;
+    for (int k = 0; k < row.n; ++k) {
+        const DensityRow::ShellRow& s = row.s[k];
+        float nLo = s.pairLo, nHi = s.pairHi;
+        if (!full) noiseRange(s, lo, hi, nLo, nHi);
+        const double sLo = std::max(s.rLo, s.zeroLo + s.amp * double(nLo));
+        const double sHi = std::min(s.rHi, s.zeroHi + s.amp * double(nHi));
+        if (sLo > sHi) continue;
+        if (shells) shells[k] = {std::max(sLo, rNear), std::min(sHi, rFar)};
+        bLo = std::min(bLo, sLo);
+        bHi = std::max(bHi, sHi);
+    }
+    const RadialBand b{std::max({bLo, row.band.rMin, rNear}), std::min({bHi, row.band.rMax, rFar})};
+    if (b.empty() && shells) std::fill(shells, shells + row.n, RadialBand{});
+    return b.empty() ? RadialBand{} : b;
 }
 
 float DensityField::densityAt(const Vec3& p, const Vec3& c, double rf) const {

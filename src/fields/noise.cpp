@@ -1,6 +1,12 @@
 #include "tornado/fields/noise.h"
 
+#include <atomic>
 #include <cmath>
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define TORNADO_AVX2_KERNELS 1
+#endif
 
 namespace tornado {
 
@@ -20,7 +26,29 @@ PerlinNoise::PerlinNoise(uint64_t seed) : seed_(seed) {
         std::swap(p[i], p[j]);
     }
     for (int i = 0; i < 512; ++i) perm_[i] = p[i & 255];
+    for (int i = 0; i < 512; ++i) perm32_[i] = perm_[i];
 }
+
+namespace {
+
+bool cpuHasAvx2() {
+#if defined(TORNADO_AVX2_KERNELS)
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2");
+#else
+    return false;
+#endif
+}
+
+std::atomic<bool>& avx2Flag() {
+    static std::atomic<bool> flag{cpuHasAvx2()};
+    return flag;
+}
+
+}  // namespace
+
+bool avx2Kernels() { return avx2Flag().load(std::memory_order_relaxed); }
+void setAvx2Kernels(bool enabled) { avx2Flag().store(enabled && cpuHasAvx2(), std::memory_order_relaxed); }
 
 namespace {
 
@@ -58,6 +86,98 @@ Mat3f octaveRotation() {
              float(t * x * z - s * y), float(t * y * z + s * x), float(t * z * z + c)}};
 }
 
+const Mat3f& rotation() {
+    static const Mat3f R = octaveRotation();
+    return R;
+}
+
+#if defined(TORNADO_AVX2_KERNELS)
+// 8 lanes of PerlinNoise::operator() / Fbm::operator(): the same float operations in the same
+// order (IEEE results do not depend on the vector width; no FMA is enabled), the permutation
+// and gradient lookups as gathers and in-register permutes.
+#define TORNADO_AVX2 __attribute__((target("avx2")))
+
+TORNADO_AVX2 inline __m256 fade8(__m256 t) {
+    const __m256 t3 = _mm256_mul_ps(_mm256_mul_ps(t, t), t);
+    const __m256 p = _mm256_sub_ps(_mm256_mul_ps(t, _mm256_set1_ps(6.f)), _mm256_set1_ps(15.f));
+    return _mm256_mul_ps(t3, _mm256_add_ps(_mm256_mul_ps(t, p), _mm256_set1_ps(10.f)));
+}
+TORNADO_AVX2 inline __m256 lerp8(__m256 t, __m256 a, __m256 b) { return _mm256_add_ps(a, _mm256_mul_ps(t, _mm256_sub_ps(b, a))); }
+
+struct Grad8 {
+    __m256 xlo, xhi, ylo, yhi, zlo, zhi;
+};
+TORNADO_AVX2 inline Grad8 grad8Tables() {
+    return {_mm256_loadu_ps(kGx), _mm256_loadu_ps(kGx + 8), _mm256_loadu_ps(kGy),
+            _mm256_loadu_ps(kGy + 8), _mm256_loadu_ps(kGz), _mm256_loadu_ps(kGz + 8)};
+}
+/// kG?[h & 15]: permute within each half-table by the low 3 bits, pick the half by bit 3.
+TORNADO_AVX2 inline __m256 lookup16(__m256 lo, __m256 hi, __m256i h, __m256 upper) {
+    return _mm256_blendv_ps(_mm256_permutevar8x32_ps(lo, h), _mm256_permutevar8x32_ps(hi, h), upper);
+}
+TORNADO_AVX2 inline __m256 grad8(const Grad8& g, __m256i h, __m256 x, __m256 y, __m256 z) {
+    const __m256 upper = _mm256_castsi256_ps(_mm256_slli_epi32(h, 28));  // bit 3 -> sign bit
+    const __m256 gx = lookup16(g.xlo, g.xhi, h, upper), gy = lookup16(g.ylo, g.yhi, h, upper);
+    const __m256 gz = lookup16(g.zlo, g.zhi, h, upper);
+    return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(gx, x), _mm256_mul_ps(gy, y)), _mm256_mul_ps(gz, z));
+}
+TORNADO_AVX2 inline __m256i floor8(__m256 x) {  // fastFloor
+    const __m256i i = _mm256_cvttps_epi32(x);
+    return _mm256_add_epi32(i, _mm256_castps_si256(_mm256_cmp_ps(x, _mm256_cvtepi32_ps(i), _CMP_LT_OQ)));
+}
+TORNADO_AVX2 inline __m256i gather8(const int32_t* p, __m256i i) { return _mm256_i32gather_epi32(p, i, 4); }
+TORNADO_AVX2 inline __m256i hash8(const int32_t* p, __m256i i) { return _mm256_and_si256(gather8(p, i), _mm256_set1_epi32(15)); }
+/// Row k of the octave rotation applied to (x, y, z).
+TORNADO_AVX2 inline __m256 rotate8(const Mat3f& R, int k, __m256 x, __m256 y, __m256 z) {
+    return _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(_mm256_set1_ps(R.m[k]), x), _mm256_mul_ps(_mm256_set1_ps(R.m[k + 1]), y)),
+                         _mm256_mul_ps(_mm256_set1_ps(R.m[k + 2]), z));
+}
+
+TORNADO_AVX2 __m256 noise8(const int32_t* p, const Grad8& g, __m256 x, __m256 y, __m256 z) {
+    const __m256i ix = floor8(x), iy = floor8(y), iz = floor8(z), m = _mm256_set1_epi32(255), one = _mm256_set1_epi32(1);
+    const __m256i X = _mm256_and_si256(ix, m), Y = _mm256_and_si256(iy, m), Z = _mm256_and_si256(iz, m);
+    x = _mm256_sub_ps(x, _mm256_cvtepi32_ps(ix));
+    y = _mm256_sub_ps(y, _mm256_cvtepi32_ps(iy));
+    z = _mm256_sub_ps(z, _mm256_cvtepi32_ps(iz));
+    const __m256 u = fade8(x), v = fade8(y), w = fade8(z), f1 = _mm256_set1_ps(1.f);
+    const __m256i A = _mm256_add_epi32(gather8(p, X), Y), B = _mm256_add_epi32(gather8(p, _mm256_add_epi32(X, one)), Y);
+    const __m256i AA = _mm256_add_epi32(gather8(p, A), Z), AB = _mm256_add_epi32(gather8(p, _mm256_add_epi32(A, one)), Z);
+    const __m256i BA = _mm256_add_epi32(gather8(p, B), Z), BB = _mm256_add_epi32(gather8(p, _mm256_add_epi32(B, one)), Z);
+    const __m256 x1 = _mm256_sub_ps(x, f1), y1 = _mm256_sub_ps(y, f1), z1 = _mm256_sub_ps(z, f1);
+    const __m256i AA1 = _mm256_add_epi32(AA, one), BA1 = _mm256_add_epi32(BA, one);
+    const __m256i AB1 = _mm256_add_epi32(AB, one), BB1 = _mm256_add_epi32(BB, one);
+    const __m256 l0 = lerp8(v, lerp8(u, grad8(g, hash8(p, AA), x, y, z), grad8(g, hash8(p, BA), x1, y, z)),
+                            lerp8(u, grad8(g, hash8(p, AB), x, y1, z), grad8(g, hash8(p, BB), x1, y1, z)));
+    const __m256 l1 = lerp8(v, lerp8(u, grad8(g, hash8(p, AA1), x, y, z1), grad8(g, hash8(p, BA1), x1, y, z1)),
+                            lerp8(u, grad8(g, hash8(p, AB1), x, y1, z1), grad8(g, hash8(p, BB1), x1, y1, z1)));
+    return lerp8(w, l0, l1);
+}
+
+TORNADO_AVX2 void fbm8(const int32_t* perm, int whole, float frac, float lac, float gain, const float* px,
+                       const float* py, const float* pz, float* out) {
+    const Mat3f& R = rotation();
+    const Grad8 g = grad8Tables();
+    __m256 x = _mm256_loadu_ps(px), y = _mm256_loadu_ps(py), z = _mm256_loadu_ps(pz), sum = _mm256_setzero_ps();
+    float a = 1;
+    for (int i = 0;; ++i) {
+        const __m256 n = noise8(perm, g, x, y, z);
+        if (i == whole) {
+            sum = _mm256_add_ps(sum, _mm256_mul_ps(_mm256_mul_ps(_mm256_set1_ps(a), n), _mm256_set1_ps(frac)));
+            break;
+        }
+        sum = _mm256_add_ps(sum, _mm256_mul_ps(_mm256_set1_ps(a), n));
+        if (i + 1 == whole && frac == 0.f) break;
+        a *= gain;
+        const __m256 rx = rotate8(R, 0, x, y, z), ry = rotate8(R, 3, x, y, z), rz = rotate8(R, 6, x, y, z);
+        const __m256 l = _mm256_set1_ps(lac);
+        x = _mm256_add_ps(_mm256_mul_ps(rx, l), _mm256_set1_ps(17.31f));
+        y = _mm256_add_ps(_mm256_mul_ps(ry, l), _mm256_set1_ps(5.17f));
+        z = _mm256_add_ps(_mm256_mul_ps(rz, l), _mm256_set1_ps(11.73f));
+    }
+    _mm256_storeu_ps(out, sum);
+}
+#endif
+
 }  // namespace
 
 float PerlinNoise::operator()(float x, float y, float z) const {
@@ -86,8 +206,18 @@ Fbm::Fbm(const FbmParams& params, uint64_t seed) : params_(params), noise_(seed)
     bound_ = 1.05 * sum;
 }
 
+void Fbm::evalMany(const float* x, const float* y, const float* z, int n, float* out) const {
+    int i = 0;
+#if defined(TORNADO_AVX2_KERNELS)
+    if (avx2Kernels())
+        for (; i + 8 <= n; i += 8)
+            fbm8(noise_.perm32(), whole_, frac_, float(params_.lacunarity), float(params_.gain), x + i, y + i, z + i, out + i);
+#endif
+    for (; i < n; ++i) out[i] = (*this)(x[i], y[i], z[i]);
+}
+
 float Fbm::operator()(float x, float y, float z) const {
-    static const Mat3f R = octaveRotation();
+    const Mat3f& R = rotation();
     const float lac = float(params_.lacunarity), g = float(params_.gain);
     float sum = 0, a = 1;
     for (int i = 0;; ++i) {

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <optional>
 
 #include "tornado/core/error.h"
@@ -45,6 +46,7 @@ nlohmann::json FitOptions::toJson() const {
             {"restart_gain", restartGain},
             {"tolerance_pixels", tolerancePixels},
             {"warm_tolerance_pixels", warmTolerancePixels},
+            {"warm_optimizer", warmOptimizer == WarmOptimizer::Blockwise ? "blockwise" : "nelder-mead"},
             {"max_evaluations", maxEvaluations},
             {"coarse_blur_sigma_pixels", coarseBlurSigma},
             {"min_funnel_area_pixels", minFunnelArea},
@@ -58,19 +60,63 @@ struct RowStats {
     int count = 0, first = 0, last = 0;  // inside pixels, first and last inside column
 };
 
+// Index of the first non-zero byte in [begin, end), or end; eight bytes at a time.
+int firstNonZero(const uint8_t* r, int begin, int end) {
+    int x = begin;
+    for (uint64_t word = 0; x + 8 <= end; x += 8) {
+        std::memcpy(&word, r + x, 8);
+        if (word) break;
+    }
+    while (x < end && !r[x]) ++x;
+    return x;
+}
+
+// Index of the last non-zero byte in [begin, end) that has one (the caller knows it does).
+int lastNonZero(const uint8_t* r, int begin, int end) {
+    int x = end;
+    for (uint64_t word = 0; x - 8 >= begin; x -= 8) {
+        std::memcpy(&word, r + x - 8, 8);
+        if (word) break;
+    }
+    do --x;
+    while (!r[x]);
+    return x;
+}
+
 std::vector<RowStats> rowStats(const Mask& mask) {
-    std::vector<RowStats> rows(size_t(mask.height()));
+    const int w = mask.width();
+    std::vector<RowStats> rows(static_cast<size_t>(mask.height()));
     for (int y = 0; y < mask.height(); ++y) {
         const uint8_t* r = mask.row(y);
-        RowStats& s = rows[size_t(y)];
-        for (int x = 0; x < mask.width(); ++x) {
-            if (!r[x]) continue;
-            if (s.count == 0) s.first = x;
-            s.last = x;
-            ++s.count;
-        }
+        const int first = firstNonZero(r, 0, w);
+        if (first == w) continue;
+        const int last = lastNonZero(r, first, w);
+        int count = 0;
+        for (int x = first; x <= last; ++x) count += r[x] != 0;
+        rows[size_t(y)] = {count, first, last};
     }
     return rows;
+}
+
+// rowStats(rasterizeModel(p, width, height)) without the raster.
+std::vector<RowStats> modelRowStats(const FunnelParams& p, int width, int height) {
+    std::vector<RowStats> rows(static_cast<size_t>(height));
+    if (p.segments() < 1 || !(p.height > 0)) return rows;
+    for (int y = 0; y < height; ++y) {
+        int i0 = 0, i1 = 0;
+        if (rasterSpan(p, y, width, i0, i1) && i1 > i0) rows[size_t(y)] = {i1 - i0, i0, i1 - 1};
+    }
+    return rows;
+}
+
+bool hasFunnel(const std::vector<RowStats>& rows, const FitOptions& options) {
+    double area = 0;
+    int nonEmpty = 0;
+    for (const RowStats& s : rows) {
+        area += s.count;
+        nonEmpty += s.count > 0;
+    }
+    return area >= options.minFunnelArea && nonEmpty >= 2;
 }
 
 // One Nelder-Mead run at the params' segment count, on XOR + constraint penalties.
@@ -91,6 +137,84 @@ int minimise(FunnelParams& p, const XorCost& cost, const FitOptions& o, double s
     const NelderMeadResult r = nelderMead(f, p.pack(), steps, nm);
     p = FunnelParams::unpack(r.x, ns);
     return r.evaluations;
+}
+
+// Minimises the objective along the direction (dl, dr) of level k's (left, right) offsets: a
+// step both ways, doubling while it gains, halving when neither side gains, until the step is
+// below `tolerance`.
+void searchLevel(IncrementalObjective& obj, int k, double dl, double dr, double step, double tolerance,
+                 int& evals, int maxEvals) {
+    const double l0 = obj.left(k), r0 = obj.right(k);
+    double t = 0, f = obj.value();
+    int dir = 0;  // +1 / -1 while moving one way, 0: try both sides
+    while (step >= tolerance && evals < maxEvals) {
+        if (dir >= 0) {
+            const double fu = obj.tryLevel(k, l0 + (t + step) * dl, r0 + (t + step) * dr);
+            ++evals;
+            if (fu < f) {
+                t += step, f = fu, dir = 1, step *= 2;
+                continue;
+            }
+        }
+        if (dir <= 0) {
+            const double fu = obj.tryLevel(k, l0 + (t - step) * dl, r0 + (t - step) * dr);
+            ++evals;
+            if (fu < f) {
+                t -= step, f = fu, dir = -1, step *= 2;
+                continue;
+            }
+        }
+        step *= 0.5;
+        dir = 0;
+    }
+    if (t != 0) obj.setLevel(k, l0 + t * dl, r0 + t * dr);
+}
+
+// Warm-started refinement by blocks (WarmOptimizer::Blockwise). Per sweep: (y, height) by a 2-D
+// Nelder-Mead on full evaluations - moving the bottom alone means moving both, which is why
+// single-coordinate steps stall there - then every edge alone, each evaluation recomputing the
+// rows of the edge's two segments only. x is left alone: shifting it equals shifting every edge.
+// Returns the evaluations; `work` gets their cost in full evaluations.
+int refineBlockwise(FunnelParams& p, const XorCost& cost, const FitOptions& o, double& work) {
+    const int ns = p.segments();
+    const FunnelConstraints cons{cost.width(), cost.height(), o.maxWidthFraction, o.penaltyWeight, o.monotoneWeight};
+    IncrementalObjective obj(cost, cons, ns);
+    obj.reset(p.pack().data());
+    int evals = 1;
+    double fullEvals = 1, localRows = 0;  // work: full evaluations, rows of incremental ones
+    const double step = 0.5, tolerance = o.warmTolerancePixels;
+    std::vector<double> trial;
+    const Objective verticalBlock = [&](const double* u) {
+        trial[1] = u[0];
+        trial[2] = u[1];
+        return cost.evaluate(trial.data(), ns) + constraintPenalty(trial.data(), ns, cons);
+    };
+    while (evals < o.maxEvaluations) {
+        const double before = obj.value();
+        trial = obj.point();
+        const double y0 = trial[1], h0 = trial[2];
+        NelderMeadOptions nm;
+        nm.tolerance = tolerance;
+        nm.maxEvaluations = o.maxEvaluations - evals;
+        nm.maxRestarts = 0;
+        const NelderMeadResult r = nelderMead(verticalBlock, {y0, h0}, {step, step}, nm);
+        evals += r.evaluations;
+        fullEvals += r.evaluations;
+        if (r.x[0] != y0 || r.x[1] != h0) {  // moved only when it lowered the objective
+            trial[1] = r.x[0];
+            trial[2] = r.x[1];
+            obj.reset(trial.data());
+            fullEvals += 1;  // the reset re-evaluates every row (of a point already evaluated)
+        }
+        const long long rows0 = obj.rowsEvaluated();
+        for (int k = 0; k <= ns; ++k) searchLevel(obj, k, 1, 0, step, tolerance, evals, o.maxEvaluations);
+        for (int k = 0; k <= ns; ++k) searchLevel(obj, k, 0, 1, step, tolerance, evals, o.maxEvaluations);
+        localRows += double(obj.rowsEvaluated() - rows0) / std::max(1, obj.coveredRows());
+        if (before - obj.value() <= o.restartGain * std::max(1.0, std::abs(obj.value()))) break;
+    }
+    p = FunnelParams::unpack(obj.point(), ns);
+    work = fullEvals + localRows;
+    return evals;
 }
 
 // Objective value (XOR + penalties) of `p`.
@@ -126,23 +250,22 @@ FrameFitResult coldFit(const Mask& mask, const FitOptions& o, const XorCost& exa
     }
     r.params = std::move(p);
     r.cost = exact(r.params);
+    r.fullEvaluationEquivalents = r.evaluations;
     return r;
 }
 
 }  // namespace
 
 bool hasFunnel(const Mask& mask, const FitOptions& options) {
-    if (double(maskArea(mask)) < options.minFunnelArea) return false;
-    int rows = 0;
-    for (const RowStats& s : rowStats(mask)) rows += s.count > 0;
-    return rows >= 2;
+    return hasFunnel(rowStats(mask), options);
 }
 
-FunnelParams initialFromMask(const Mask& mask, int segments) {
+namespace {
+
+FunnelParams initialFromRows(const std::vector<RowStats>& rows, int segments) {
     TORNADO_CHECK_GE(segments, 1);
-    const std::vector<RowStats> rows = rowStats(mask);
     int top = -1, bottom = -1;
-    for (int y = 0; y < mask.height(); ++y)
+    for (int y = 0; y < int(rows.size()); ++y)
         if (rows[size_t(y)].count > 0) {
             if (top < 0) top = y;
             bottom = y + 1;
@@ -187,22 +310,41 @@ FunnelParams initialFromMask(const Mask& mask, int segments) {
     return p;
 }
 
+}  // namespace
+
+FunnelParams initialFromMask(const Mask& mask, int segments) {
+    return initialFromRows(rowStats(mask), segments);
+}
+
 double modelIoU(const FunnelParams& p, const Mask& mask) {
-    return maskIoU(rasterizeModel(p, mask.width(), mask.height()), mask);
+    // maskIoU(rasterizeModel(p, ...), mask) by rows: the same integer counts without the raster.
+    size_t inter = 0, modelArea = 0;
+    if (p.segments() >= 1 && p.height > 0)
+        for (int y = 0; y < mask.height(); ++y) {
+            int i0 = 0, i1 = 0;
+            if (!rasterSpan(p, y, mask.width(), i0, i1) || i1 <= i0) continue;
+            const uint8_t* r = mask.row(y);
+            int n = 0;
+            for (int x = i0; x < i1; ++x) n += r[x] != 0;
+            inter += size_t(n);
+            modelArea += size_t(i1 - i0);
+        }
+    const size_t uni = modelArea + maskArea(mask) - inter;
+    return uni == 0 ? 1.0 : double(inter) / double(uni);
 }
 
 namespace {
 
 // Moves the previous fit by how the silhouette moved: the mask initialisation of the new mask
-// minus that of the previous model's own raster (the estimator's bias cancels). Kept only when
-// it lowers the objective.
-FunnelParams predictWarmStart(const FunnelParams& prev, const Mask& mask, const XorCost& exact,
+// (from its row statistics `rows`) minus that of the previous model's own raster (the
+// estimator's bias cancels). Kept only when it lowers the objective.
+FunnelParams predictWarmStart(const FunnelParams& prev, const std::vector<RowStats>& rows, const XorCost& exact,
                               const FitOptions& o) {
     const int ns = prev.segments();
-    const Mask prevRaster = rasterizeModel(prev, mask.width(), mask.height());
-    if (!hasFunnel(prevRaster, o)) return prev;
-    const std::vector<double> now = initialFromMask(mask, ns).pack();
-    const std::vector<double> before = initialFromMask(prevRaster, ns).pack();
+    const std::vector<RowStats> prevRows = modelRowStats(prev, exact.width(), exact.height());
+    if (!hasFunnel(prevRows, o)) return prev;
+    const std::vector<double> now = initialFromRows(rows, ns).pack();
+    const std::vector<double> before = initialFromRows(prevRows, ns).pack();
     std::vector<double> v = prev.pack();
     for (size_t i = 0; i < v.size(); ++i) v[i] += now[i] - before[i];
     FunnelParams moved = FunnelParams::unpack(v, ns);
@@ -212,19 +354,26 @@ FunnelParams predictWarmStart(const FunnelParams& prev, const Mask& mask, const 
 }  // namespace
 
 FrameFitResult fitFrame(const Mask& mask, const FitOptions& o, const FunnelParams* warm) {
-    TORNADO_CHECK(hasFunnel(mask, o));
+    const std::vector<RowStats> rows = rowStats(mask);
+    TORNADO_CHECK(hasFunnel(rows, o));
     const XorCost exact(mask);
     if (warm && warm->valid()) {
         FrameFitResult r;
         r.params = predictWarmStart(warm->segments() == o.segments ? *warm : warm->resampled(o.segments),
-                                    mask, exact, o);
+                                    rows, exact, o);
         r.warmStarted = true;
-        r.evaluations = minimise(r.params, exact, o, 1.0, o.warmTolerancePixels);
+        if (o.warmOptimizer == WarmOptimizer::Blockwise) {
+            r.evaluations = refineBlockwise(r.params, exact, o, r.fullEvaluationEquivalents);
+        } else {
+            r.evaluations = minimise(r.params, exact, o, 1.0, o.warmTolerancePixels);
+            r.fullEvaluationEquivalents = r.evaluations;
+        }
         r.cost = exact(r.params);
-        if (modelIoU(r.params, mask) >= o.refitBelowIoU) return r;
+        if (exact.modelIoU(r.params) >= o.refitBelowIoU) return r;
         // The warm start landed badly (a jump in the footage): keep the better of both.
         FrameFitResult cold = coldFit(mask, o, exact);
         cold.evaluations += r.evaluations;
+        cold.fullEvaluationEquivalents += r.fullEvaluationEquivalents;
         return cold.cost <= r.cost ? cold : r;
     }
     return coldFit(mask, o, exact);

@@ -95,17 +95,23 @@ bool FunnelParams::valid() const {
     return true;
 }
 
+bool rasterSpan(const FunnelParams& p, int j, int width, int& i0, int& i1) {
+    double a = 0, b = 0;
+    const double cy = j + 0.5;
+    // Half-open in y like the pixels: a centre on the bottom edge is outside.
+    if (cy >= p.y || !p.intervalAt(cy, a, b)) return false;
+    // Pixel i is inside when its centre i+0.5 lies in [a, b).
+    i0 = int(std::clamp(std::ceil(a - 0.5), 0.0, double(width)));
+    i1 = int(std::clamp(std::ceil(b - 0.5), 0.0, double(width)));
+    return true;
+}
+
 Mask rasterizeModel(const FunnelParams& p, int width, int height) {
     Mask m(width, height, 1, 0);
     if (p.segments() < 1 || !(p.height > 0)) return m;
     for (int j = 0; j < height; ++j) {
-        double a = 0, b = 0;
-        const double cy = j + 0.5;
-        // Half-open in y like the pixels: a centre on the bottom edge is outside.
-        if (cy >= p.y || !p.intervalAt(cy, a, b)) continue;
-        // Pixel i is inside when its centre i+0.5 lies in [a, b).
-        const int i0 = int(std::clamp(std::ceil(a - 0.5), 0.0, double(width)));
-        const int i1 = int(std::clamp(std::ceil(b - 0.5), 0.0, double(width)));
+        int i0 = 0, i1 = 0;
+        if (!rasterSpan(p, j, width, i0, i1)) continue;
         uint8_t* row = m.row(j);
         for (int i = i0; i < i1; ++i) row[i] = 255;
     }

@@ -2,10 +2,13 @@
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <map>
 #include <regex>
 
@@ -19,6 +22,50 @@ namespace fs = std::filesystem;
 namespace tornado {
 
 namespace {
+
+uint64_t bigEndian(const unsigned char* b, int n) {
+    uint64_t v = 0;
+    for (int i = 0; i < n; ++i) v = (v << 8) | b[i];
+    return v;
+}
+
+/// MP4/MOV (ISO BMFF) files are a sequence of boxes, each with its size up front; a file cut
+/// short leaves its last box (usually mdat, the frames) reaching past the end. OpenImageIO's
+/// ffmpeg reader does not notice, and on the missing frames libswscale aborts the process, so
+/// such files are refused before it opens them. Returns what is wrong; "" when the boxes fit
+/// the file or it is not ISO BMFF (other containers are left to the reader).
+std::string isoBmffTruncation(const std::string& path) {
+    std::error_code ec;
+    const uint64_t size = fs::file_size(path, ec);
+    std::ifstream in(path, std::ios::binary);
+    if (ec || !in) return "";
+    static const char* kFirstBoxes[] = {"ftyp", "moov", "mdat", "free", "skip", "wide", "pnot"};
+    uint64_t pos = 0;
+    for (int index = 0; pos < size; ++index) {
+        unsigned char h[16];
+        in.seekg(std::streamoff(pos));
+        in.read(reinterpret_cast<char*>(h), 8);
+        const std::string type(reinterpret_cast<const char*>(h + 4), 4);
+        if (index == 0 && (!in || std::none_of(std::begin(kFirstBoxes), std::end(kFirstBoxes),
+                                              [&](const char* t) { return type == t; })))
+            return "";  // not ISO BMFF
+        const std::string at = "box '" + type + "' at byte " + std::to_string(pos);
+        if (!in) return "the file (" + std::to_string(size) + " bytes) ends inside a box header";
+        uint64_t box = bigEndian(h, 4), header = 8;
+        if (box == 1) {  // 64-bit size follows
+            if (!in.read(reinterpret_cast<char*>(h + 8), 8)) return "the file ends inside the header of " + at;
+            box = bigEndian(h + 8, 8);
+            header = 16;
+        } else if (box == 0) {
+            box = size - pos;  // runs to the end of the file
+        }
+        if (box < header) return at + " has an impossible size " + std::to_string(box);
+        if (box > size - pos)
+            return at + " needs " + std::to_string(pos + box) + " bytes, the file has " + std::to_string(size);
+        pos += box;
+    }
+    return "";
+}
 
 // A printf-style %0Nd / %d or a run of '#' marks the frame number in a sequence pattern.
 const std::regex kPrintfToken(R"(%(0?)(\d*)d)");
@@ -115,6 +162,8 @@ void Footage::Impl::openMovie() {
     if (!fs::exists(path, ec)) throw InputError(path + ": no such file");
     if (fs::is_directory(path, ec))
         throw InputError(path + ": is a folder; give a clip or a sequence pattern such as frame.####.png");
+    const std::string truncation = isoBmffTruncation(path);
+    if (!truncation.empty()) throw InputError(path + ": truncated or corrupt video: " + truncation);
     std::string error;
     movie = imageio::module().open(path, error);
     if (!movie) throw InputError(path + ": not a video or image that OpenImageIO can read (" + error + ")");

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
@@ -323,8 +324,27 @@ double maxParameterStep(const FitSequence& seq) {
     return best;
 }
 
+double extendEstimateBytes(int frames, int segments) {
+    // Per number (2 (Ns + 1) shape values and 5 others): the FitFrame's double, the JSON value
+    // and ~40 characters of indented text; per frame ~1.5 KB of keys and provenance.
+    const double numbers = 2.0 * (std::max(segments, 1) + 1) + 5;
+    return double(std::max(frames, 0)) * (numbers * 200.0 + 1500.0);
+}
+
+void checkExtendBudget(int frames, int segments, double budgetBytes) {
+    const double bytes = extendEstimateBytes(frames, segments);
+    if (bytes <= budgetBytes) return;
+    char buf[256];
+    std::snprintf(buf, sizeof buf,
+                  "extending to %d frames (%d segments) needs about %.2f GB for the sequence and its JSON, over "
+                  "the %.2f GB budget; extend to fewer frames",
+                  frames, segments, bytes / 1e9, budgetBytes / 1e9);
+    throw ResourceError(buf);
+}
+
 ExtendResult extendSequence(const FitSequence& source, int frames, const ExtendOptions& options) {
     checkOptions(frames, options);
+    checkExtendBudget(frames, source.segments);
     Graph g;
     int usableCount = 0;
     for (const FitFrame& f : source.frames) {

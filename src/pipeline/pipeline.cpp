@@ -1,6 +1,8 @@
 #include "tornado/pipeline/pipeline.h"
 
+#include <algorithm>
 #include <chrono>
+#include <iterator>
 #include <filesystem>
 
 #include "tornado/core/atomic_file.h"
@@ -56,28 +58,56 @@ json fileIdentity(const std::string& path) {
     return {{"path", fs::absolute(path).lexically_normal().string()}, {"size", ec ? 0 : size}, {"mtime", time}};
 }
 
+/// The files a per-frame stage writes for each frame, `<dir>/<prefix>.####.<ext>`: the frame's
+/// main output first, then what is written after it (a PNG beside the EXR, a NanoVDB beside the
+/// VDB, the funnel mesh). A frame is done only when all of them exist, so a run killed between
+/// two of a frame's files redoes that frame.
+struct FrameFile {
+    std::string prefix, ext;
+};
+
 /// Per-frame stages: a stamp that does not match means the frames on disk came from other
 /// settings, so they are removed before any new frame is written. Frames are written
 /// atomically, so every frame file present afterwards is complete and current.
-void startFrameStage(const std::string& dir, const json& stamp, const std::string& prefix,
-                     const std::string& ext, bool force) {
+void startFrameStage(const std::string& dir, const json& stamp, const std::vector<FrameFile>& files, bool force) {
     ensureOutputDir(dir);
     if (!force && stampMatches(dir, stamp)) return;
     std::error_code ec;
     for (const auto& e : fs::directory_iterator(dir, ec)) {
         const std::string name = e.path().filename().string();
-        if (name.rfind(prefix + ".", 0) == 0 && e.path().extension() == ext) fs::remove(e.path(), ec);
+        for (const FrameFile& f : files)
+            if (name.rfind(f.prefix + ".", 0) == 0 && e.path().extension() == "." + f.ext) fs::remove(e.path(), ec);
     }
     writeStamp(dir, stamp);
 }
 
-/// Frame numbers of `all` whose output file is missing, as a frame spec ("" when none).
-std::string missingFrames(const std::vector<int>& all, const std::string& dir, const std::string& prefix,
-                          const std::string& ext) {
+/// Frame numbers of `all` with any of their files missing, as a frame spec ("" when none).
+std::string missingFrames(const std::vector<int>& all, const std::string& dir, const std::vector<FrameFile>& files) {
     std::string spec;
-    for (int f : all)
-        if (!fs::exists(framePath(dir, prefix, f, ext))) spec += (spec.empty() ? "" : ",") + std::to_string(f);
+    for (int f : all) {
+        const bool missing = std::any_of(files.begin(), files.end(), [&](const FrameFile& ff) {
+            return !fs::exists(framePath(dir, ff.prefix, f, ff.ext));
+        });
+        if (missing) spec += (spec.empty() ? "" : ",") + std::to_string(f);
+    }
     return spec;
+}
+
+/// An EXR stage's files: the EXR, and the PNG written after it when asked for.
+std::vector<FrameFile> exrFiles(const render::AovOptions& aovs) {
+    std::vector<FrameFile> files{{"tornado", "exr"}};
+    if (aovs.png) files.push_back({"tornado", "png"});
+    return files;
+}
+
+/// The frames of `all` (ascending) that `spec` selects ("" = all of them): a farm chunk or a
+/// --frames range, checked against the sequence's first and last frame.
+std::vector<int> selectFrames(const std::vector<int>& all, const std::string& spec, const std::string& what) {
+    if (spec.empty() || all.empty()) return all;
+    const std::vector<int> wanted = parseFrameSpec(spec, all.back(), what, all.front());
+    std::vector<int> out;
+    std::set_intersection(all.begin(), all.end(), wanted.begin(), wanted.end(), std::back_inserter(out));
+    return out;
 }
 
 using Clock = std::chrono::steady_clock;
@@ -110,12 +140,13 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         renderStamp = {{"stage", "render"}, {"cache", cacheStamp}, {"view", view}, {"settings", sceneJson["render"]}};
         RunSummary::Stage st{"render", dir};
         const auto t0 = Clock::now();
-        startFrameStage(dir, renderStamp, "tornado", ".exr", options.force);
+        const std::vector<FrameFile> files = exrFiles(renderOptions.aovs);
+        startFrameStage(dir, renderStamp, files, options.force);
         render::RenderJob job;
         job.vdb = summary.cachePattern;
         job.out = (fs::path(dir) / "tornado.####.exr").string();
         job.options = renderOptions;
-        job.frames = missingFrames(frames, dir, "tornado", "exr");
+        job.frames = missingFrames(frames, dir, files);
         if (job.frames.empty()) st.skipped = true;
         else render::renderSequence(job);
         st.seconds = since(t0);
@@ -128,13 +159,14 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
                         {"shape", cacheStamp["settings"]}, {"settings", sceneJson["preview"]}};
         RunSummary::Stage st{"preview", dir};
         const auto t0 = Clock::now();
-        startFrameStage(dir, previewStamp, "tornado", ".exr", options.force);
         preview::PreviewOptions p = previewOptions;
+        const std::vector<FrameFile> files = exrFiles(p.aovs);
+        startFrameStage(dir, previewStamp, files, options.force);
         p.fitPath = summary.motionFit;
         p.out = (fs::path(dir) / "tornado.####.exr").string();
         // Footage colours need footage frames: an extended sequence runs past the clip.
         if (scene.previewColourFromFootage && !extended) p.colour.footagePath = scene.footagePath;
-        p.frames = missingFrames(frames, dir, "tornado", "exr");
+        p.frames = missingFrames(frames, dir, files);
         if (p.frames.empty()) st.skipped = true;
         else preview::runPreview(p);
         st.seconds = since(t0);
@@ -207,8 +239,28 @@ RunSummary renderExistingVdb(const Scene& scene, const RunOptions& options) {
 
 }  // namespace
 
+std::vector<int> plannedFrames(const Scene& scene, const RunOptions& options) {
+    std::vector<int> frames;
+    if (!scene.renderVdb.empty()) {
+        const std::string spec = options.frames.empty() ? scene.renderFrames : options.frames;
+        if (spec.empty() || spec == "all")
+            throw UsageError("the frames of a render.vdb scene cannot be planned: set render.frames or give --frames");
+        return parseFrameSpec(spec, 1 << 30, "render.vdb");
+    }
+    if (scene.extendFrames > 0) {
+        for (int f = 1; f <= scene.extendFrames; ++f) frames.push_back(f);
+    } else if (scene.synthetic) {  // made (again, if its settings changed) by the footage stage
+        frames = parseFrameSpec(scene.footage.frames, scene.synthetic->frames, scene.footagePath);
+    } else {
+        frames = Footage(scene.footagePath, scene.footage).frameNumbers();
+    }
+    return selectFrames(frames, options.frames, "the scene's output frames");
+}
+
 RunSummary runScene(const Scene& scene, const RunOptions& options) {
     ensureOutputDir(scene.outputDir);
+    if (const size_t n = removeStaleTemporaries(scene.outputDir))
+        logInfo("removed " + std::to_string(n) + " temporary file(s) left by an interrupted run under " + scene.outputDir);
     writeTextFileAtomic((fs::path(scene.outputDir) / "scene.resolved.json").string(), scene.toJson().dump(2) + "\n");
     if (!scene.renderVdb.empty()) return renderExistingVdb(scene, options);
     RunSummary summary;
@@ -325,8 +377,17 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     const FitSequence seq = readFitJson(motionFit);
     std::vector<int> frames;
     for (const FitFrame& f : seq.frames) frames.push_back(f.frame);
-    if (!options.frames.empty() && !frames.empty())
-        frames = parseFrameSpec(options.frames, frames.back(), motionFit, frames.front());
+    frames = selectFrames(frames, options.frames, motionFit);
+    if (options.prepare) frames.clear();  // stage folders readied, no frame rendered
+    // An auto-framed render camera frames the sequence's first frame on disk, whichever frames a
+    // process renders: that frame is baked first (by --prepare on a farm), so every chunk and
+    // every resumed run frames the same one.
+    std::vector<int> cacheFrames = frames;
+    const bool autoFramed = scene.renderEnabled && !scene.matchFootageCamera && scene.render.camera.autoFrame;
+    if (autoFramed && options.wants("render") && !seq.frames.empty()) {
+        const int first = seq.frames.front().frame;
+        if (cacheFrames.empty() || cacheFrames.front() != first) cacheFrames.insert(cacheFrames.begin(), first);
+    }
     const json shapeStamp = {{"input", motionStamp},
                              {"settings", {{"shape", sceneJson["shape"]}, {"motion", sceneJson["motion"]},
                                            {"density", sceneJson["density"]}, {"wind", sceneJson["wind"]},
@@ -340,8 +401,11 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         stamp["stage"] = "cache";
         RunSummary::Stage st{"cache", dir};
         const auto t0 = Clock::now();
-        startFrameStage(dir, stamp, cache.prefix, ".vdb", options.force);
-        cache.frames = missingFrames(frames, dir, cache.prefix, "vdb");
+        std::vector<FrameFile> files{{cache.prefix, "vdb"}};
+        if (cache.nanovdb) files.push_back({cache.prefix, "nvdb"});
+        if (cache.mesh) files.push_back({"funnel", "obj"});
+        startFrameStage(dir, stamp, files, options.force);
+        cache.frames = missingFrames(cacheFrames, dir, files);
         if (cache.frames.empty()) st.skipped = true;
         else writeCache(cache);
         st.seconds = since(t0);

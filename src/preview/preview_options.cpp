@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <sstream>
 
 #include "tornado/core/error.h"
@@ -87,12 +88,15 @@ std::vector<std::string> PreviewOptions::validate() const {
     if (out.empty()) e.push_back("out: no output given (--out)");
     if (width < 1 || height < 1 || width > 16384 || height > 16384)
         e.push_back("resolution " + std::to_string(width) + "x" + std::to_string(height) +
-                    " is outside 1x1 .. 16384x16384");
+                    " is outside 1x1 .. 16384x16384" +
+                    (width > 16384 || height > 16384
+                         ? " (it would need about " + std::to_string(int64_t(estimateBytes() / 1e9)) + " GB)"
+                         : std::string()));
     range(e, "tile size", tileSize, 8, 256);
     // Camera, sun, sky and ground are the renderer's; reuse its checks on a RenderOptions.
-    render::RenderOptions r;
-    r.width = std::max(1, width);
-    r.height = std::max(1, height);
+    render::RenderOptions r;  // its resolution check would repeat ours: keep it quiet
+    r.width = 1;
+    r.height = 1;
     r.camera = camera;
     r.sun = sun;
     r.sky = sky;
@@ -112,12 +116,35 @@ std::vector<std::string> PreviewOptions::validate() const {
     return e;
 }
 
+double PreviewOptions::estimateBytes() const {
+    // Per pixel: the film (beauty RGBA, volume RGBA, ground and debris RGB, Z: 15 floats), the
+    // EXR writer's packed copy of it, and the background's ground point, albedo, sky radiance,
+    // depth and mask (41 bytes).
+    const double pixels = double(width) * double(height);
+    const double film = pixels * (15 * 4.0 * 2.0 + 41.0);
+    // The atlas (alpha and lit per texel) and the particles (~128 bytes each with their splat).
+    const double atlas = double(sprites.count) * double(sprites.resolution) * double(sprites.resolution) * 8.0;
+    double particleCount = 0;
+    for (const ParticleLayer& l : particles.layers) particleCount += std::max(0, l.count);
+    return film + atlas + particleCount * 128.0;
+}
+
 void PreviewOptions::check() const {
     const std::vector<std::string> e = validate();
-    if (e.empty()) return;
-    std::string msg = "invalid preview options:";
-    for (const std::string& m : e) msg += "\n  " + m;
-    throw UsageError(msg);
+    if (!e.empty()) {
+        std::string msg = "invalid preview options:";
+        for (const std::string& m : e) msg += "\n  " + m;
+        throw UsageError(msg);
+    }
+    const double bytes = estimateBytes();
+    if (bytes > memoryBudgetBytes) {
+        char buf[256];
+        std::snprintf(buf, sizeof buf,
+                      "a %dx%d preview needs about %.2f GB for its film, background and sprites, over the %.2f GB "
+                      "budget; use a smaller resolution",
+                      width, height, bytes / 1e9, memoryBudgetBytes / 1e9);
+        throw ResourceError(buf);
+    }
 }
 
 }  // namespace tornado::preview

@@ -48,9 +48,10 @@ PreviewSequence::PreviewSequence(const PreviewOptions& options, FitSequence seq)
     atlas_ = std::make_unique<SpriteAtlas>(o_.sprites);
     logDebug("sprite atlas: " + std::to_string(atlas_->count()) + " puffs of " + std::to_string(atlas_->resolution()) +
              " px in " + std::to_string(std::chrono::duration<double>(std::chrono::steady_clock::now() - atlasStart).count()) + " s");
-    // Frame the first selected frame's density bounds, as `render` frames its first VDB.
-    const size_t first = indexOf(frames_.front());
-    const tornado::DensityField density(o_.density, o_.wind, shapes_[first], frameTime(seq_, frames_.front()), 1.0);
+    // An auto-framed camera frames the sequence's first frame, whichever frames are selected (as
+    // `render` frames the first VDB on disk), so farm chunks and resumed previews share one view.
+    const tornado::DensityField density(o_.density, o_.wind, shapes_.front(), frameTime(seq_, seq_.frames.front().frame),
+                                        1.0);
     camera_ = std::make_unique<render::Camera>(o_.camera, o_.width, o_.height, density.bounds());
     particles_ = std::make_unique<ParticleSystem>(o_.particles, o_.wind, atlas_->count(), shapes_.front(),
                                                   frameTime(seq_, seq_.frames.front().frame));

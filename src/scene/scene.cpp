@@ -1,5 +1,7 @@
 #include "tornado/scene/scene.h"
 
+#include <algorithm>
+#include <cstdio>
 #include <filesystem>
 
 #include "tornado/core/atomic_file.h"
@@ -80,6 +82,31 @@ void readFit(JsonFields f, FitOptions& o) {
     f.finish();
 }
 
+/// Work over a memory budget is refused when the scene loads (exit 5), not after the analysis
+/// stages ran. With match_footage the resolution comes from the fit: checked by the stages then.
+void checkSceneBudgets(const Scene& s, const std::string& file) {
+    const auto refuse = [&](const std::string& path, double bytes, double budget, const std::string& what) {
+        char buf[320];
+        std::snprintf(buf, sizeof buf, "%s: %s: %s needs about %.2f GB, over the %.2f GB budget", file.c_str(),
+                      path.c_str(), what.c_str(), bytes / 1e9, budget / 1e9);
+        throw ResourceError(buf);
+    };
+    const auto size = [](int w, int h) { return std::to_string(w) + "x" + std::to_string(h); };
+    if (s.renderEnabled && !s.matchFootageCamera && s.render.estimateBytes() > s.render.memoryBudgetBytes)
+        refuse("$.render", s.render.estimateBytes(), s.render.memoryBudgetBytes,
+               "a " + size(s.render.width, s.render.height) + " render");
+    if (s.previewEnabled && !s.matchFootageCamera && s.preview.estimateBytes() > s.preview.memoryBudgetBytes)
+        refuse("$.preview", s.preview.estimateBytes(), s.preview.memoryBudgetBytes,
+               "a " + size(s.preview.width, s.preview.height) + " preview");
+    if (s.extendFrames > 0) {
+        try {
+            checkExtendBudget(s.extendFrames, s.fit.segments);
+        } catch (const ResourceError& e) {
+            throw ResourceError(file + ": $.extend.frames: " + e.what());
+        }
+    }
+}
+
 }  // namespace
 
 Scene parseScene(const std::string& text, const std::string& file) {
@@ -151,9 +178,19 @@ Scene parseScene(const std::string& text, const std::string& file) {
         probe.fitPath = "fit.json";
         probe.outDir = s.outputDir;
         for (const std::string& problem : probe.validate()) diag.error("$", problem);
-        for (const std::string& problem : s.render.validate()) diag.error("$.render", problem);
+        const std::vector<std::string> renderProblems = s.render.validate();
+        for (const std::string& problem : renderProblems) diag.error("$.render", problem);
+        // The preview's own checks too (particles, sprites...), so none fails after the analysis
+        // stages ran; the view it shares with the render was reported just above.
+        preview::PreviewOptions previewProbe = s.preview;
+        previewProbe.fitPath = "fit.json";
+        previewProbe.out = s.outputDir;
+        for (const std::string& problem : previewProbe.validate())
+            if (std::find(renderProblems.begin(), renderProblems.end(), problem) == renderProblems.end())
+                diag.error("$.preview", problem);
     }
     diag.throwIfErrors();
+    checkSceneBudgets(s, file);
     if (s.synthetic) s.footagePath = (fs::path(s.outputDir) / "footage" / "clip.mp4").string();
     return s;
 }

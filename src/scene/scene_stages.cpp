@@ -290,7 +290,7 @@ void readPreviewSection(JsonFields f, preview::PreviewOptions& o, bool& enabled,
     f.get("seed", o.particles.seed);
     f.get("sprites", o.sprites.count, 1, 64);
     f.get("sprite_resolution", o.sprites.resolution, 8, 512);
-    f.get("rise_m_per_s", o.particles.riseMetersPerSecond, -1e3, 1e3);
+    f.get("rise_m_per_s", o.particles.riseMetersPerSecond, 0, 1e3);  // particles only rise (respawn at the top)
     f.get("swirl_scale", o.particles.swirlScale, 0, 100);
     f.get("png", o.aovs.png);
     f.finish();

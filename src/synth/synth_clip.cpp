@@ -131,9 +131,10 @@ double smoothstep(double e0, double e1, double x) {
 }  // namespace
 
 SynthFrame renderSynthFrame(const SynthOptions& o, int frame) {
-    if (o.width < 32 || o.height < 32 || o.width % 2 || o.height % 2)
-        throw UsageError("synthetic clip size must be even and at least 32x32, found " + std::to_string(o.width) +
-                         "x" + std::to_string(o.height));
+    // The upper bound keeps a frame's float buffers (12 bytes per pixel, several at once) small.
+    if (o.width < 32 || o.height < 32 || o.width % 2 || o.height % 2 || o.width > 8192 || o.height > 8192)
+        throw UsageError("synthetic clip size must be even, at least 32x32 and at most 8192x8192, found " +
+                         std::to_string(o.width) + "x" + std::to_string(o.height));
     const Scene sc = makeScene(o, frame);
     const FunnelShape& f = sc.funnel;
     SynthFrame out;
@@ -226,6 +227,14 @@ SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& o) {
     ensureOutputDir(outs.truthDir);
     const std::string framesDir = (fs::path(dir) / (o.video ? ".frames.tmp" : "frames")).string();
     ensureOutputDir(framesDir);
+    // The PNGs behind a video are temporaries: removed however this ends (a failed write too).
+    struct RemoveOnExit {
+        std::string dir;
+        ~RemoveOnExit() {
+            std::error_code ec;
+            if (!dir.empty()) fs::remove_all(dir, ec);
+        }
+    } framesGuard{o.video ? framesDir : std::string()};
     nlohmann::json truth = {{"format", "tornadovdb-synth-truth"},
                             {"version", 1},
                             {"width", o.width},
@@ -251,8 +260,6 @@ SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& o) {
     if (o.video) {
         outs.clip = (fs::path(dir) / "clip.mp4").string();
         encodeVideo(pattern, outs.clip, o);
-        std::error_code ec;
-        fs::remove_all(framesDir, ec);
     } else {
         outs.clip = (fs::path(framesDir) / "frame.####.png").string();
     }

@@ -10,10 +10,14 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
+#include <fstream>
+#include <memory>
 #include <mutex>
 
 #include <nlohmann/json.hpp>
@@ -169,14 +173,41 @@ inline int floorInt(double v) {
     return v < double(i) ? i - 1 : i;
 }
 
-/// Evaluates the density in every candidate leaf; voxels at or above the cutoff become active.
-void bakeDensityLeaves(const std::vector<FloatLeaf*>& leaves, const DensityField& field, double vs, double cutoff) {
+/// Evaluates the voxels (x, y, 0..7) of a leaf at origin o whose centres can lie in the annulus
+/// rMin <= r <= rMax around row.c (the z runs inside it); those at or above the cutoff become active.
+void bakeLeafColumn(FloatLeaf& leaf, const Coord& o, int x, int y, const DensityRow& row, const DensityField& field,
+                    double vs, double rMin, double rMax, float cutoff) {
+    const double dx = (o.x() + x) * vs - row.c.x;
+    if (std::abs(dx) > rMax) return;
+    float* values = leaf.buffer().data();  // written directly: no per-voxel accessor work
+    FloatLeaf::NodeMaskType& on = leaf.getValueMask();
+    const double zo = std::sqrt(rMax * rMax - dx * dx);
+    const double zi = rMin > std::abs(dx) ? std::sqrt(rMin * rMin - dx * dx) : 0;
+    const double runs[2][2] = {{row.c.z - zo, row.c.z - zi}, {row.c.z + zi, row.c.z + zo}};
+    int zNext = 0;
+    for (const auto& run : runs) {
+        const int z0 = std::max(zNext, floorInt(run[0] / vs) - o.z());
+        const int z1 = std::min(kLeafDim - 1, -floorInt(-(run[1] / vs)) - o.z());
+        const Index base = FloatLeaf::coordToOffset(Coord(x, y, 0));
+        float d[kLeafDim];
+        field.densityRun(row, (o.x() + x) * vs, o.z() + z0, z1 - z0 + 1, vs, d);
+        for (int z = z0; z <= z1; ++z)
+            if (d[z - z0] >= cutoff) {
+                values[base + Index(z)] = d[z - z0];
+                on.setOn(base + Index(z));
+            }
+        zNext = std::max(zNext, z1 + 1);
+    }
+}
+
+/// DensityEval::Baseline: evaluates the density in every candidate leaf, rows computed per leaf,
+/// z runs from the row-wide band; voxels at or above the cutoff become active.
+void bakeDensityLeavesBaseline(const std::vector<FloatLeaf*>& leaves, const DensityField& field, double vs,
+                               float cutoff) {
     const FunnelShape& shape = field.shape();
     tbb::parallel_for(size_t(0), leaves.size(), [&](size_t i) {
         FloatLeaf& leaf = *leaves[i];
         const Coord o = leaf.origin();
-        float* values = leaf.buffer().data();  // written directly: no per-voxel accessor work
-        FloatLeaf::NodeMaskType& on = leaf.getValueMask();
         DensityRow rows[kLeafDim];
         for (int y = 0; y < kLeafDim; ++y) {  // spline lookups and shell constants once per row
             const double yy = (o.y() + y) * vs;
@@ -188,28 +219,76 @@ void bakeDensityLeaves(const std::vector<FloatLeaf*>& leaves, const DensityField
                 if (row.n == 0) continue;
                 // Only the z runs whose voxels can lie in the band annulus (one voxel of slack;
                 // densityAt still rejects exactly, so the result does not depend on this).
-                const double dx = (o.x() + x) * vs - row.c.x, rMax = row.band.rMax + vs;
-                if (std::abs(dx) > rMax) continue;
-                const double zo = std::sqrt(rMax * rMax - dx * dx);
-                const double rMin = row.band.rMin - vs;
-                const double zi = rMin > std::abs(dx) ? std::sqrt(rMin * rMin - dx * dx) : 0;
-                const double runs[2][2] = {{row.c.z - zo, row.c.z - zi}, {row.c.z + zi, row.c.z + zo}};
-                int zNext = 0;
-                for (const auto& run : runs) {
-                    const int z0 = std::max(zNext, floorInt(run[0] / vs) - o.z());
-                    const int z1 = std::min(kLeafDim - 1, -floorInt(-(run[1] / vs)) - o.z());
-                    const Index base = FloatLeaf::coordToOffset(Coord(x, y, 0));
-                    float d[kLeafDim];
-                    field.densityRun(row, (o.x() + x) * vs, o.z() + z0, z1 - z0 + 1, vs, d);
-                    for (int z = z0; z <= z1; ++z)
-                        if (d[z - z0] >= cutoff) {
-                            values[base + Index(z)] = d[z - z0];
-                            on.setOn(base + Index(z));
-                        }
-                    zNext = std::max(zNext, z1 + 1);
-                }
+                bakeLeafColumn(leaf, o, x, y, row, field, vs, row.band.rMin - vs, row.band.rMax + vs, cutoff);
             }
     });
+}
+
+/// The density rows of heights j * vs, j < n (the same values bakeDensityLeavesBaseline computes
+/// per leaf), once per frame.
+std::vector<DensityRow> densityRows(const DensityField& field, int n, double vs) {
+    const FunnelShape& shape = field.shape();
+    std::vector<DensityRow> rows(size_t(std::max(n, 0)));
+    tbb::parallel_for(0, n, [&](int j) {
+        const double y = j * vs;
+        rows[size_t(j)] = field.row(y, shape.centreAt(y), shape.radiusAt(y));
+    });
+    return rows;
+}
+
+/// DensityEval::Culled, one leaf: per voxel row, boxBand gives the radii (in all and per shell)
+/// outside which the density over the leaf's angles is exactly 0; each x column of the row is
+/// evaluated as one run (the annulus' hole is rejected per voxel).
+void bakeLeafCulled(FloatLeaf& leaf, const DensityField& field, const std::vector<DensityRow>& rows, double vs,
+                    float cutoff) {
+    const double slack = 1e-6 * vs;  // the run's floor/ceil already round outwards
+    const Coord o = leaf.origin();
+    float* values = leaf.buffer().data();  // written directly: no per-voxel accessor work
+    FloatLeaf::NodeMaskType& on = leaf.getValueMask();
+    for (int y = 0; y < kLeafDim; ++y) {
+        const int j = o.y() + y;
+        if (j < 0 || j >= int(rows.size())) continue;
+        const DensityRow& row = rows[size_t(j)];
+        if (row.n == 0) continue;
+        RadialBand shells[DensityRow::kMaxShells];
+        const RadialBand b = field.boxBand(row, o.x() * vs - row.c.x, (o.x() + kLeafDim - 1) * vs - row.c.x,
+                                           o.z() * vs - row.c.z, (o.z() + kLeafDim - 1) * vs - row.c.z, shells);
+        if (b.empty()) continue;
+        const double rMax = b.rMax + slack;
+        for (int x = 0; x < kLeafDim; ++x) {
+            const double dx = (o.x() + x) * vs - row.c.x;
+            if (std::abs(dx) > rMax) continue;
+            const double zo = std::sqrt(rMax * rMax - dx * dx);
+            const int z0 = std::max(0, floorInt((row.c.z - zo) / vs) - o.z());
+            const int z1 = std::min(kLeafDim - 1, -floorInt(-((row.c.z + zo) / vs)) - o.z());
+            if (z1 < z0) continue;
+            float d[kLeafDim];
+            field.densityRun(row, (o.x() + x) * vs, o.z() + z0, z1 - z0 + 1, vs, d, shells);
+            const Index base = FloatLeaf::coordToOffset(Coord(x, y, 0));
+            uint64_t bits = 0;  // the column's 8 mask bits, set at once
+            for (int z = z0; z <= z1; ++z)
+                if (d[z - z0] >= cutoff) {
+                    values[base + Index(z)] = d[z - z0];
+                    bits |= uint64_t(1) << z;
+                }
+            on.getWord<uint64_t>(base >> 6) |= bits << (base & 63);
+        }
+    }
+}
+
+/// DensityEval::Culled: the candidate leaves are baked in parallel into leaf nodes of their own,
+/// and only those with active voxels join the tree (in candidate order), which is then the tree
+/// that touching every candidate and pruning the inactive ones gives (bakeDensityLeavesBaseline).
+void bakeDensityCulled(openvdb::FloatTree& tree, const std::vector<Coord>& origins, const DensityField& field,
+                       const std::vector<DensityRow>& rows, double vs, float cutoff) {
+    std::vector<FloatLeaf*> baked(origins.size(), nullptr);
+    tbb::parallel_for(size_t(0), origins.size(), [&](size_t i) {
+        auto leaf = std::make_unique<FloatLeaf>(origins[i], tree.background(), false);
+        bakeLeafCulled(*leaf, field, rows, vs, cutoff);
+        if (!leaf->isEmpty()) baked[i] = leaf.release();
+    });
+    for (FloatLeaf* leaf : baked)
+        if (leaf) tree.addLeaf(leaf);  // takes ownership
 }
 
 /// The vel topology: coarse voxels under active density, dilated by one voxel (vel is defined a
@@ -273,7 +352,7 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
     im.vel->setTransform(makeTransform(vsVel, o.up));
     if (!ctx.empty && ctx.shape.sections().size() >= 2) {
         checkBudget(o, ctx, estimateFrameBytes(o, ctx.shape), "estimated from the shell volume");
-        const DensityField field(o.density, o.wind, ctx.shape, ctx.timeSeconds, vs);
+        const DensityField field(o.density, o.wind, ctx.shape, ctx.timeSeconds, vs, true, o.densityEval);
         const std::vector<Coord> dLeaves = candidateLeaves(field, ctx.shape, vs, band);
         // Exact check before allocating: density leaves plus vel leaves (at most as many, each
         // 3x larger, at 1/scale^3 of the count, doubled for the dilation).
@@ -281,7 +360,14 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
         const double velLeaves = withVelocity ? 2.0 * double(dLeaves.size()) / s3 + 1 : 0;
         checkBudget(o, ctx, double(dLeaves.size()) * sizeof(FloatLeaf) + velLeaves * sizeof(VecLeaf),
                     (std::to_string(dLeaves.size()) + " density leaf nodes").c_str());
-        bakeDensityLeaves(touchLeaves(*im.density, dLeaves), field, vs, float(o.density.cutoff));
+        if (o.densityEval == DensityEval::Baseline) {
+            bakeDensityLeavesBaseline(touchLeaves(*im.density, dLeaves), field, vs, float(o.density.cutoff));
+        } else {
+            int rows = 0;  // candidate leaves start at y = 0
+            for (const Coord& c : dLeaves) rows = std::max(rows, c.y() + kLeafDim);
+            bakeDensityCulled(im.density->tree(), dLeaves, field, densityRows(field, rows, vs), vs,
+                              float(o.density.cutoff));
+        }
         openvdb::tools::pruneInactive(im.density->tree());
         im.evaluated = dLeaves.size() * FloatLeaf::SIZE;
         if (withVelocity) {
@@ -297,6 +383,27 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
 }
 
 namespace {
+
+/// Closes a written stream and throws OutputError naming `path` when any write failed.
+void checkedClose(std::ofstream& os, const std::string& path) {
+    os.close();
+    if (os.fail())
+        throw OutputError("writing " + path + " failed (disk full or file too large?): " + std::strerror(errno));
+}
+
+/// openvdb::io::File::write ignores the state of its stream, so a full disk or a file-size limit
+/// left a short file that was then renamed into place as a finished frame. This writes the same
+/// seekable archive (Archive::write, as File does) through a stream it checks.
+class CheckedVdbWriter : public openvdb::io::Archive {
+public:
+    void writeFile(const std::string& tempPath, const std::string& path, const openvdb::GridCPtrVec& grids,
+                   const openvdb::MetaMap& meta) const {
+        std::ofstream os(tempPath, std::ios::binary | std::ios::trunc);
+        if (!os) throw OutputError("cannot write " + path + ": " + std::strerror(errno));
+        Archive::write(os, grids, /*seekable=*/true, meta);
+        checkedClose(os, path);
+    }
+};
 
 nlohmann::json paramsJson(const FunnelParams& p) {
     return {{"x", p.x}, {"y", p.y}, {"height", p.height}, {"left", p.left}, {"right", p.right}};
@@ -370,11 +477,10 @@ void writeVdb(const std::string& path, const CacheOptions& o, const FrameContext
     im.vel->insertMeta("velocity_units", openvdb::StringMetadata("m/s"));
     AtomicFile file(path);
     try {
-        openvdb::io::File vdb(file.tempPath());
+        CheckedVdbWriter vdb;
         vdb.setCompression(compressionFlags(o.compression));
         openvdb::GridCPtrVec grids{im.density, im.vel};
-        vdb.write(grids, fileMetadata(o, ctx, hint));
-        vdb.close();
+        vdb.writeFile(file.tempPath(), path, grids, fileMetadata(o, ctx, hint));
     } catch (const openvdb::Exception& e) {
         throw OutputError("cannot write " + path + ": " + e.what());
     }
@@ -383,14 +489,21 @@ void writeVdb(const std::string& path, const CacheOptions& o, const FrameContext
 
 void writeNanoVdb(const std::string& path, const BakedFrame::Impl& im) {
     AtomicFile file(path);
+    std::ofstream os;
     try {
         std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> handles;
         handles.push_back(nanovdb::openToNanoVDB(*im.density));
         handles.push_back(nanovdb::openToNanoVDB(*im.vel));
-        nanovdb::io::writeGrids(file.tempPath(), handles);
+        // Our own stream, checked (nanovdb::io::writeGrids(fileName) is not): see CheckedVdbWriter.
+        os.open(file.tempPath(), std::ios::binary | std::ios::trunc);
+        if (!os) throw OutputError("cannot write " + path + ": " + std::strerror(errno));
+        nanovdb::io::writeGrids(os, handles);
+    } catch (const OutputError&) {
+        throw;
     } catch (const std::exception& e) {
         throw OutputError("cannot write " + path + ": " + e.what());
     }
+    checkedClose(os, path);
     file.commit();
 }
 

@@ -1,4 +1,5 @@
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -59,5 +60,33 @@ TEST(AtomicFile, UnwritableOutputFolderIsAnOutputError) {
     EXPECT_THROW(ensureOutputDir((file / "sub").string()), OutputError);
     EXPECT_THROW(ensureOutputDir(file.string()), OutputError);
     EXPECT_THROW(readTextFile((d / "missing.json").string()), InputError);
+    fs::remove_all(d);
+}
+
+TEST(AtomicFile, StaleTemporariesOfDeadProcessesAreRemovedOthersKept) {
+    const fs::path d = freshDir("stale");
+    fs::create_directories(d / "sub");
+    // A process that has exited: its pid is free (until reused, which a test run will not see).
+    const pid_t child = fork();
+    if (child == 0) _exit(0);
+    ASSERT_GT(child, 0);
+    int status = 0;
+    waitpid(child, &status, 0);
+    // The temporary names this process would use, then the same names owned by the dead child
+    // and by a process of another machine.
+    AtomicFile mine((d / "sub" / "tornado.0001.vdb").string());
+    const std::string own = fs::path(mine.tempPath()).filename().string();  // .tornado.0001.tmp<pid>@<host>.vdb
+    const std::string pidText = std::to_string(getpid());
+    std::string dead = own;
+    dead.replace(dead.find(".tmp" + pidText) + 4, pidText.size(), std::to_string(child));
+    std::string otherHost = dead;
+    otherHost.replace(otherHost.find('@') + 1, otherHost.rfind('.') - otherHost.find('@') - 1, "elsewhere");
+    for (const std::string& name : {own, dead, otherHost, std::string(".stage.json"), std::string("tornado.0002.vdb")})
+        writeTextFileAtomic((d / "sub" / name).string(), "x");
+    EXPECT_EQ(removeStaleTemporaries(d.string()), 1u);
+    EXPECT_FALSE(fs::exists(d / "sub" / dead));
+    for (const std::string& name : {own, otherHost, std::string(".stage.json"), std::string("tornado.0002.vdb")})
+        EXPECT_TRUE(fs::exists(d / "sub" / name)) << name;
+    EXPECT_EQ(removeStaleTemporaries((d / "missing").string()), 0u);
     fs::remove_all(d);
 }

@@ -2,6 +2,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <random>
 
 #include "tornado/fields/density_field.h"
@@ -20,6 +21,25 @@ FunnelShape straightFunnel(double height = 200, double r0 = 20, double r1 = 60) 
     for (int k = 0; k <= 4; ++k) s.push_back({Vec3{0, height * k / 4, 0}, r0 + (r1 - r0) * k / 4});
     return FunnelShape::fromSections(s);
 }
+
+/// A leaning, wobbling funnel (spine off the axis, radius not monotone in height).
+FunnelShape leaningFunnel() {
+    std::vector<CrossSection> s;
+    for (int k = 0; k <= 6; ++k)
+        s.push_back({Vec3{12.0 * k + 4 * std::sin(k), 40.0 * k, -7.0 * k}, 18 + 9.0 * k + 6 * std::cos(2.0 * k)});
+    return FunnelShape::fromSections(s);
+}
+
+uint32_t bits(float v) {
+    uint32_t b;
+    std::memcpy(&b, &v, sizeof b);
+    return b;
+}
+
+/// Restores the AVX2 kernels when a test ends (they are process-wide).
+struct Avx2Restore {
+    ~Avx2Restore() { setAvx2Kernels(true); }
+};
 
 }  // namespace
 
@@ -60,6 +80,31 @@ TEST(Noise, FbmBoundedWithZeroMean) {
     }
     EXPECT_NEAR(sum / n, 0, 0.03);
     EXPECT_NEAR(f.amplitudeBound(), 1.05 * (1 + 0.5 + 0.25 + 0.125 + 0.5 * 0.0625), 1e-12);
+}
+
+TEST(Noise, BatchedFbmIsBitIdenticalToPointwise) {
+    Avx2Restore restore;
+    std::mt19937 rng(9);
+    std::uniform_real_distribution<float> u(-300, 300);
+    const int n = 1003;  // not a multiple of 8: the tail goes point by point
+    std::vector<float> x(n), y(n), z(n), out(n);
+    for (int i = 0; i < n; ++i) {
+        x[size_t(i)] = u(rng);
+        y[size_t(i)] = i % 3 ? u(rng) : float(i % 7);  // some points on lattice planes
+        z[size_t(i)] = u(rng);
+    }
+    for (const bool avx2 : {true, false}) {
+        setAvx2Kernels(avx2);
+        for (const double octaves : {1.0, 2.5, 4.0, 4.5}) {
+            FbmParams p;
+            p.octaves = octaves;
+            const Fbm f(p, 17);
+            f.evalMany(x.data(), y.data(), z.data(), n, out.data());
+            for (int i = 0; i < n; ++i)
+                ASSERT_EQ(bits(out[size_t(i)]), bits(f(x[size_t(i)], y[size_t(i)], z[size_t(i)])))
+                    << "avx2 " << avx2 << " octaves " << octaves << " point " << i;
+        }
+    }
 }
 
 TEST(Noise, BiasGainIdentities) {
@@ -155,6 +200,83 @@ TEST(Density, PureFunctionOfSeedAndTime) {
     }
     EXPECT_GT(differT, 100);
     EXPECT_GT(differS, 100);
+}
+
+// The culled evaluation (per-angle noise bounds, AVX2 or portable) against the baseline, voxel
+// by voxel and bit for bit, with boxBand's supports checked against the baseline's non-zeros.
+TEST(Density, CulledRunsAndBoxBandsMatchBaseline) {
+    Avx2Restore restore;
+    struct Case {
+        const char* name;
+        FunnelShape shape;
+        WindModel wind;
+        DensityParams params;
+        double time, voxel;
+    };
+    std::vector<Case> cases;
+    cases.push_back({"default", straightFunnel(), WindModel(), DensityParams(), 0.5, 1.0});
+    Case late{"late, cw, rankine, leaning, 0.7 m", leaningFunnel(), WindModel(), DensityParams(), 37.0, 0.7};
+    late.wind.direction = SwirlDirection::Clockwise;
+    late.wind.type = VortexType::Rankine;
+    cases.push_back(late);
+    Case layers{"three layers, no skirt, 1.3 m", straightFunnel(), WindModel(), DensityParams(), 3.0, 1.3};
+    layers.params.skirt.enabled = false;
+    layers.params.layers.push_back(layers.params.layers[1]);
+    layers.params.layers[2].offsetRadii = -0.2;
+    layers.params.layers[2].displacementRadii = 0.5;
+    layers.params.layers[2].bias = 0.7;
+    layers.params.layers[2].gain = 0.3;
+    layers.params.fbm.octaves = 3.5;
+    layers.params.swirlScale = 2.5;
+    cases.push_back(layers);
+    for (const Case& c : cases) {
+        const DensityField base(c.params, c.wind, c.shape, c.time, c.voxel, true, DensityEval::Baseline);
+        for (const bool avx2 : {true, false}) {
+            setAvx2Kernels(avx2);
+            const DensityField culled(c.params, c.wind, c.shape, c.time, c.voxel);
+            const double vs = c.voxel;
+            size_t nonzero = 0, compared = 0;
+            for (int j = -2; j * vs < c.shape.topY() + 4; j += 5) {
+                // Voxel rows, and a height between table rows (both rows of the bilinear lookup).
+                for (const double y : {j * vs, j * vs + 0.37 * vs}) {
+                    const Vec3 sc = c.shape.centreAt(y);
+                    const double rf = c.shape.radiusAt(y);
+                    const DensityRow rb = base.row(y, sc, rf), rc = culled.row(y, sc, rf);
+                    if (rb.n == 0) continue;
+                    const int reach = int(std::ceil((rb.band.rMax + 2) / vs / 8)) + 1;
+                    const int lx0 = int(std::floor(sc.x / vs / 8)) - reach, lz0 = int(std::floor(sc.z / vs / 8)) - reach;
+                    for (int lx = lx0; lx <= lx0 + 2 * reach; ++lx)
+                        for (int lz = lz0; lz <= lz0 + 2 * reach; ++lz) {
+                            const int ox = lx * 8, oz = lz * 8;
+                            RadialBand shells[DensityRow::kMaxShells];
+                            const RadialBand b = culled.boxBand(rc, ox * vs - sc.x, (ox + 7) * vs - sc.x, oz * vs - sc.z,
+                                                                (oz + 7) * vs - sc.z, shells);
+                            for (int x = ox; x < ox + 8; ++x) {
+                                float want[8], got[8], gotShells[8];
+                                base.densityRun(rb, x * vs, oz, 8, vs, want);
+                                culled.densityRun(rc, x * vs, oz, 8, vs, got);
+                                const int n = 1 + (x + oz) % 8;  // shorter runs too
+                                culled.densityRun(rc, x * vs, oz + 8 - n, n, vs, gotShells + 8 - n, shells);
+                                for (int i = 0; i < 8; ++i) {
+                                    ASSERT_EQ(bits(got[i]), bits(want[i])) << c.name << " avx2 " << avx2 << " y " << y;
+                                    if (i >= 8 - n) {
+                                        ASSERT_EQ(bits(gotShells[i]), bits(want[i])) << c.name << " y " << y;
+                                    }
+                                    ++compared;
+                                    if (want[i] == 0) continue;
+                                    ++nonzero;
+                                    const double dz = (oz + i) * vs - sc.z, dx = x * vs - sc.x, r = std::sqrt(dx * dx + dz * dz);
+                                    ASSERT_FALSE(b.empty()) << c.name << " y " << y;
+                                    ASSERT_GE(r, b.rMin) << c.name << " y " << y;
+                                    ASSERT_LE(r, b.rMax) << c.name << " y " << y;
+                                }
+                            }
+                        }
+                }
+            }
+            EXPECT_GT(nonzero, compared / 50) << c.name;
+        }
+    }
 }
 
 TEST(Density, DefaultsValidateAndBadValuesReported) {

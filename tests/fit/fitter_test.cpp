@@ -79,14 +79,65 @@ TEST(Fitter, RecoversKnownParametersFromRasterizedModel) {
 }
 
 TEST(Fitter, WarmStartFollowsAMovingFunnel) {
-    FitOptions o;
-    const Mask m0 = rasterizeModel(coneParams(0), 320, 240);
-    const Mask m1 = rasterizeModel(coneParams(3), 320, 240);
-    const FrameFitResult cold = fitFrame(m0, o);
-    const FrameFitResult warm = fitFrame(m1, o, &cold.params);
-    EXPECT_TRUE(warm.warmStarted);
-    EXPECT_GE(modelIoU(warm.params, m1), 0.99);
-    EXPECT_LT(warm.evaluations, cold.evaluations);
+    for (WarmOptimizer method : {WarmOptimizer::Blockwise, WarmOptimizer::NelderMead}) {
+        SCOPED_TRACE(method == WarmOptimizer::Blockwise ? "blockwise" : "nelder-mead");
+        FitOptions o;
+        o.warmOptimizer = method;
+        const Mask m0 = rasterizeModel(coneParams(0), 320, 240);
+        const Mask m1 = rasterizeModel(coneParams(3), 320, 240);
+        const FrameFitResult cold = fitFrame(m0, o);
+        const FrameFitResult warm = fitFrame(m1, o, &cold.params);
+        EXPECT_TRUE(warm.warmStarted);
+        EXPECT_GE(modelIoU(warm.params, m1), 0.99);
+        EXPECT_LT(warm.evaluations, cold.evaluations);
+        EXPECT_LE(warm.fullEvaluationEquivalents, warm.evaluations);
+    }
+}
+
+TEST(Fitter, ModelIoUEqualsRasterIoU) {
+    const Mask m = rasterizeModel(coneParams(0), 320, 240);
+    for (double sway : {-7.3, 0.0, 2.5, 40.0, 400.0}) {
+        FunnelParams p = coneParams(sway);
+        p.y += sway / 3;
+        EXPECT_EQ(modelIoU(p, m), maskIoU(rasterizeModel(p, 320, 240), m)) << "sway " << sway;
+    }
+    EXPECT_EQ(modelIoU(coneParams(0), Mask(320, 240, 1, 0)), 0.0);
+}
+
+// The warm optimisers from the same starts on a synthetic clip: the blockwise one reaches a lower
+// objective (XOR + penalties) on average for a fraction of the work.
+TEST(Fitter, BlockwiseWarmFitBeatsNelderMeadFromTheSameStarts) {
+    SynthOptions so;
+    so.width = 320;
+    so.height = 240;
+    so.frames = 8;
+    std::vector<Mask> masks;
+    for (int f = 1; f <= so.frames; ++f) masks.push_back(renderSynthFrame(so, f).truth);
+    FitOptions block, nm;
+    nm.warmOptimizer = WarmOptimizer::NelderMead;
+    nm.warmTolerancePixels = 0.5;  // the settings it used
+    auto objective = [](const FunnelParams& p, const Mask& m, const FitOptions& o) {
+        const XorCost cost(m);
+        const FunnelConstraints c{m.width(), m.height(), o.maxWidthFraction, o.penaltyWeight, o.monotoneWeight};
+        const std::vector<double> v = p.pack();
+        return cost.evaluate(v.data(), p.segments()) + constraintPenalty(v.data(), p.segments(), c);
+    };
+    FunnelParams start = fitFrame(masks[0], block).params;
+    double fBlock = 0, fNm = 0, workBlock = 0, workNm = 0;
+    for (size_t i = 1; i < masks.size(); ++i) {
+        const FrameFitResult b = fitFrame(masks[i], block, &start);
+        const FrameFitResult n = fitFrame(masks[i], nm, &start);
+        ASSERT_TRUE(b.warmStarted && n.warmStarted);
+        fBlock += objective(b.params, masks[i], block);
+        fNm += objective(n.params, masks[i], nm);
+        workBlock += b.fullEvaluationEquivalents;
+        workNm += n.fullEvaluationEquivalents;
+        start = n.params;
+    }
+    std::printf("warm fits, mean objective blockwise %.2f, nelder-mead %.2f; work %.0f vs %.0f evaluations\n",
+                fBlock / double(masks.size() - 1), fNm / double(masks.size() - 1), workBlock, workNm);
+    EXPECT_LT(fBlock, fNm);
+    EXPECT_LT(workBlock, 0.2 * workNm);
 }
 
 std::vector<double> truthIoUs(const FitSequence& seq, const std::vector<Mask>& truth) {

@@ -159,5 +159,56 @@ TEST(XorCost, PenaltyZeroInsideAndPositiveOutside) {
     EXPECT_GT(constraintPenalty(v.data(), 2, c), 0.0);
 }
 
+TEST(IncrementalObjective, MatchesFullEvaluationAsLevelsMove) {
+    std::mt19937_64 rng(13);
+    std::uniform_real_distribution<double> U(-1, 1);
+    for (int trial = 0; trial < 50; ++trial) {
+        const int w = 20 + int(rng() % 60), h = 20 + int(rng() % 60);
+        const Mask m = randomMask(rng, w, h);
+        const XorCost cost(m);
+        const int ns = 1 + int(rng() % 20);
+        const FunnelConstraints c{w, h, 0.3 + 0.5 * (U(rng) + 1) / 2, 2.0, 0.5};
+        std::vector<double> v = randomParams(rng, w, h, ns).pack();
+        auto full = [&](const std::vector<double>& q) {
+            return cost.evaluate(q.data(), ns) + constraintPenalty(q.data(), ns, c);
+        };
+        IncrementalObjective obj(cost, c, ns);
+        obj.reset(v.data());
+        ASSERT_NEAR(obj.value(), full(v), 1e-9 * std::max(1.0, full(v))) << "trial " << trial;
+        for (int move = 0; move < 40; ++move) {
+            const int k = int(rng() % size_t(ns + 1));
+            const double l = obj.left(k) + 4 * U(rng), r = obj.right(k) + (rng() % 2 ? 4 * U(rng) : 0.0);
+            std::vector<double> q = obj.point();
+            q[size_t(3 + k)] = l;
+            q[size_t(3 + ns + 1 + k)] = r;
+            EXPECT_NEAR(obj.tryLevel(k, l, r), full(q), 1e-9 * std::max(1.0, full(q)))
+                << "trial " << trial << " move " << move;
+            EXPECT_EQ(obj.point(), v);  // trying leaves the point alone
+            if (rng() % 2) {
+                obj.setLevel(k, l, r);
+                v = q;
+                EXPECT_EQ(obj.point(), v);
+                EXPECT_NEAR(obj.value(), full(v), 1e-9 * std::max(1.0, full(v)));
+            }
+        }
+        // The work counter: a reset computes the covered rows, tries add their two segments'.
+        const long long before = obj.rowsEvaluated();
+        obj.reset(v.data());
+        EXPECT_EQ(obj.rowsEvaluated() - before, obj.coveredRows());
+        EXPECT_LE(obj.coveredRows(), h);
+    }
+}
+
+TEST(XorCost, ModelIoUFromPrefixSumsIsExact) {
+    std::mt19937_64 rng(17);
+    for (int trial = 0; trial < 100; ++trial) {
+        const int w = 20 + int(rng() % 60), h = 20 + int(rng() % 60);
+        const Mask m = trial % 10 == 0 ? Mask(w, h, 1, 0) : randomMask(rng, w, h);
+        const FunnelParams p = randomParams(rng, w, h, 1 + int(rng() % 20));
+        const double raster = maskIoU(rasterizeModel(p, w, h), m);
+        EXPECT_EQ(XorCost(m).modelIoU(p), raster) << "trial " << trial;
+    }
+}
+
 }  // namespace
 }  // namespace tornado

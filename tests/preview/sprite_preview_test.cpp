@@ -59,7 +59,7 @@ TEST(SpritePreview, SameSeedGivesIdenticalFramesForAnyThreadCount) {
 }
 
 TEST(SpritePreview, FrameDependsOnlyOnTheSeedAndFrameNotOnTheSelection) {
-    // A fixed camera: auto-framing follows the first selected frame, as `render` does.
+    // A fixed camera (auto-framing has its own test below).
     PreviewOptions a = smallPreview();
     a.camera.autoFrame = false;
     a.camera.position = {0, 150, 900};
@@ -70,6 +70,16 @@ TEST(SpritePreview, FrameDependsOnlyOnTheSeedAndFrameNotOnTheSelection) {
     all.render(2);
     EXPECT_EQ(all.render(6).beauty, only.render(6).beauty);
     EXPECT_THROW(all.render(3), UsageError);  // no going back
+}
+
+TEST(SpritePreview, AutoFramedCameraFramesTheSequencesFirstFrameWhateverTheSelection) {
+    // A farm chunk or a resumed preview starting at frame 6 frames like the whole sequence.
+    PreviewOptions a = smallPreview();
+    a.camera.autoFrame = true;
+    PreviewOptions b = a;
+    a.frames = "6";
+    PreviewSequence all(b, testing::syntheticFit(8)), only(a, testing::syntheticFit(8));
+    EXPECT_EQ(all.render(6).beauty, only.render(6).beauty);
 }
 
 TEST(SpritePreview, SpritesCoverTheFunnelAndTheSkyStaysClear) {

@@ -1,7 +1,6 @@
 // Tests of the VDB cache: files readable by OpenVDB with the conventions renderers expect,
 // bounds, sparsity, swirl direction, the wind formula, determinism and bad inputs.
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <tbb/global_control.h>
 #include <unistd.h>
 
@@ -14,9 +13,11 @@
 #include <filesystem>
 #include <fstream>
 
+#include "../common/run_tool.h"
 #include "synthetic_fit.h"
 #include "tornado/core/error.h"
 #include "tornado/fields/density_field.h"
+#include "tornado/fields/noise.h"
 #include "tornado/fields/wind_model.h"
 #include "tornado/vdb/vdb_cache.h"
 
@@ -27,23 +28,10 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-struct RunResult {
-    int code = -1;
-    std::string out;
-};
+using test::contains;
+using RunResult = test::ToolRun;
 
-RunResult run(const std::string& args) {
-    const std::string cmd = std::string(TORNADOVDB_EXE) + " " + args + " 2>&1";
-    RunResult r;
-    FILE* p = popen(cmd.c_str(), "r");
-    char buf[4096];
-    while (size_t n = std::fread(buf, 1, sizeof buf, p)) r.out.append(buf, n);
-    const int status = pclose(p);
-    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-    return r;
-}
-
-bool contains(const std::string& s, const std::string& w) { return s.find(w) != std::string::npos; }
+RunResult run(const std::string& args) { return test::runTool(args); }
 
 class VdbCache : public ::testing::Test {
 protected:
@@ -317,50 +305,98 @@ TEST_F(VdbCache, IdenticalVoxelsAndMetadataForOneAndTwoThreads) {
     for (auto it = va->cbeginValueOn(); it; ++it) ASSERT_EQ(*it, vacc.getValue(it.getCoord()));
 }
 
+// The culled density evaluation (the default; AVX2 kernels or portable code) writes the same
+// density voxels, bit for bit, as the baseline evaluation it replaced.
+TEST_F(VdbCache, CulledBakeEqualsBaselineBake) {
+    struct Variant {
+        const char* name;
+        int frame;
+        CacheOptions o;
+    };
+    std::vector<Variant> variants;
+    variants.push_back({"default", 2, options("eq_default")});
+    Variant cw{"cw rankine 0.6 m", 5, options("eq_cw")};
+    cw.o.wind.direction = SwirlDirection::Clockwise;
+    cw.o.wind.type = VortexType::Rankine;
+    cw.o.voxelSizeMeters = 0.6;
+    variants.push_back(cw);
+    Variant wild{"three layers, strong swirl, no skirt", 6, options("eq_wild")};
+    wild.o.density.skirt.enabled = false;
+    wild.o.density.layers.push_back(wild.o.density.layers[1]);
+    wild.o.density.layers[2].offsetRadii = 0.4;
+    wild.o.density.layers[2].displacementRadii = 0.6;
+    wild.o.density.swirlScale = 6;
+    wild.o.density.fbm.octaves = 5.5;
+    variants.push_back(wild);
+    for (Variant& v : variants) {
+        v.o.precision = Precision::Float;
+        const FrameContext ctx = context(v.o, v.frame);
+        CacheOptions base = v.o;
+        base.densityEval = DensityEval::Baseline;
+        base.outDir += "_baseline";
+        const auto want = gridNamed<openvdb::FloatGrid>(readGrids(bakeToFile(base, ctx)), "density");
+        for (const bool avx2 : {true, false}) {
+            setAvx2Kernels(avx2);
+            CacheOptions o = v.o;
+            o.outDir += avx2 ? "_avx2" : "_portable";
+            const auto got = gridNamed<openvdb::FloatGrid>(readGrids(bakeToFile(o, ctx)), "density");
+            ASSERT_GT(want->activeVoxelCount(), 1000u) << v.name;
+            EXPECT_EQ(got->activeVoxelCount(), want->activeVoxelCount()) << v.name << " avx2 " << avx2;
+            EXPECT_EQ(got->tree().leafCount(), want->tree().leafCount()) << v.name << " avx2 " << avx2;
+            auto acc = got->getConstAccessor();
+            for (auto it = want->cbeginValueOn(); it; ++it) {
+                ASSERT_TRUE(acc.isValueOn(it.getCoord())) << v.name << " avx2 " << avx2 << " " << it.getCoord();
+                ASSERT_EQ(acc.getValue(it.getCoord()), *it) << v.name << " avx2 " << avx2 << " " << it.getCoord();
+            }
+        }
+        setAvx2Kernels(true);
+    }
+}
+
 TEST_F(VdbCache, BadInputsGiveClearMessagesAndExitCodes) {
     const std::string fit = (dir_ / "fit.json").string(), out = (dir_ / "bad").string();
     RunResult r = run("cache --fit " + (dir_ / "missing.json").string() + " --out " + out);
-    EXPECT_EQ(r.code, 3) << r.out;
-    EXPECT_TRUE(contains(r.out, "missing.json")) << r.out;
+    EXPECT_EQ(r.code, 3) << r.both;
+    EXPECT_TRUE(contains(r.both, "missing.json")) << r.both;
     {
         std::ofstream((dir_ / "notjson.json").string()) << "this is not json {";
     }
     r = run("cache --fit " + (dir_ / "notjson.json").string() + " --out " + out);
-    EXPECT_EQ(r.code, 3) << r.out;
+    EXPECT_EQ(r.code, 3) << r.both;
     {
         std::ofstream((dir_ / "v9.json").string()) << R"({"format": "tornadovdb-fit", "version": 9})";
     }
     r = run("cache --fit " + (dir_ / "v9.json").string() + " --out " + out);
-    EXPECT_EQ(r.code, 3) << r.out;
-    EXPECT_TRUE(contains(r.out, "version")) << r.out;
+    EXPECT_EQ(r.code, 3) << r.both;
+    EXPECT_TRUE(contains(r.both, "version")) << r.both;
     // Output folder below a regular file: cannot be created.
     r = run("cache --fit " + fit + " --out " + fit + "/sub --frames 1 --funnel-height 100");
-    EXPECT_EQ(r.code, 4) << r.out;
-    EXPECT_TRUE(contains(r.out, "output folder")) << r.out;
+    EXPECT_EQ(r.code, 4) << r.both;
+    EXPECT_TRUE(contains(r.both, "output folder")) << r.both;
     // Memory budget refused before allocating, with the estimate.
     r = run("cache --fit " + fit + " --out " + out + " --voxel-size 0.05 --memory-budget-gb 1");
-    EXPECT_EQ(r.code, 5) << r.out;
-    EXPECT_TRUE(contains(r.out, "GB")) << r.out;
-    EXPECT_TRUE(contains(r.out, "--voxel-size")) << r.out;
+    EXPECT_EQ(r.code, 5) << r.both;
+    EXPECT_TRUE(contains(r.both, "GB")) << r.both;
+    EXPECT_TRUE(contains(r.both, "--voxel-size")) << r.both;
     EXPECT_FALSE(fs::exists(out));  // refused before the folder was made
     // Bad values and enum names list what is expected.
     r = run("cache --fit " + fit + " --out " + out + " --swirl up");
-    EXPECT_EQ(r.code, 2) << r.out;
-    EXPECT_TRUE(contains(r.out, "ccw, cw")) << r.out;
+    EXPECT_EQ(r.code, 2) << r.both;
+    EXPECT_TRUE(contains(r.both, "ccw, cw")) << r.both;
     r = run("cache --fit " + fit + " --out " + out + " --voxel-size -1 --gain 2");
-    EXPECT_EQ(r.code, 2) << r.out;
-    EXPECT_TRUE(contains(r.out, "voxel_size")) << r.out;
-    EXPECT_TRUE(contains(r.out, "gain")) << r.out;
+    EXPECT_EQ(r.code, 2) << r.both;
+    EXPECT_TRUE(contains(r.both, "voxel_size")) << r.both;
+    EXPECT_TRUE(contains(r.both, "gain")) << r.both;
     r = run("cache --fit " + fit + " --out " + out + " --frames 7-9");
-    EXPECT_EQ(r.code, 3) << r.out;
+    EXPECT_EQ(r.code, 3) << r.both;
 }
 
 TEST_F(VdbCache, CliWritesSequenceWithProgress) {
     const std::string out = (dir_ / "cli").string();
     const RunResult r = run("cache --fit " + (dir_ / "fit.json").string() + " --out " + out +
                             " --frames 1-5x2 --funnel-height 100 --voxel-size 1.5 --up z --compression zip");
-    ASSERT_EQ(r.code, 0) << r.out;
-    EXPECT_TRUE(contains(r.out, "frame 3:")) << r.out;
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.both, "frame 3:")) << r.both;
     for (int f : {1, 3, 5}) {
         char name[32];
         std::snprintf(name, sizeof name, "tornado.%04d.vdb", f);

@@ -1,11 +1,15 @@
 // Benchmarks of the VDB cache: bake throughput in active voxels per second (with the pure fBm
 // evaluation rate beside it, so the overhead is visible), bytes per active voxel on disk, and
-// seconds per frame at the default resolution (1 m voxels, 400 m funnel).
+// seconds per frame at the default resolution (1 m voxels, 400 m funnel). The bake runs with the
+// default (culled) density evaluation and, for comparison, with DensityEval::Baseline, the earlier
+// evaluation (same voxels): BM_BakeDensityVsBaseline interleaves the two and prints the ratio.
 #include <benchmark/benchmark.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <ctime>
 #include <filesystem>
+#include <vector>
 
 #include "tornado/fields/noise.h"
 #include "tornado/fit/fit_io.h"
@@ -62,9 +66,33 @@ void BM_FbmNoise(benchmark::State& state) {
 }
 BENCHMARK(BM_FbmNoise)->Arg(4)->Unit(benchmark::kMicrosecond);
 
+// The same points through Fbm::evalMany (8 at a time with AVX2), as the bake's noise tables use it.
+void BM_FbmNoiseBatch(benchmark::State& state) {
+    FbmParams p;
+    p.octaves = double(state.range(0));
+    const Fbm f(p, 1);
+    std::vector<float> xs(4096), ys(4096), zs(4096), out(4096);
+    float x = 0.1f, acc = 0;
+    for (auto _ : state) {
+        for (int i = 0; i < 4096; ++i, x += 0.0137f) {
+            xs[size_t(i)] = x;
+            ys[size_t(i)] = 0.37f * x;
+            zs[size_t(i)] = 1.3f - x;
+        }
+        f.evalMany(xs.data(), ys.data(), zs.data(), 4096, out.data());
+        acc += out[4095];
+        benchmark::DoNotOptimize(acc);
+    }
+    state.counters["fbm_evals_per_s"] = benchmark::Counter(double(state.iterations()) * 4096, benchmark::Counter::kIsRate);
+    state.SetLabel(avx2Kernels() ? "avx2" : "portable");
+}
+BENCHMARK(BM_FbmNoiseBatch)->Arg(4)->Unit(benchmark::kMicrosecond);
+
+// range(0): octaves; range(1): 1 for DensityEval::Baseline.
 void BM_BakeDensity(benchmark::State& state) {
     Setup s;
     s.options.density.fbm.octaves = double(state.range(0));
+    if (state.range(1)) s.options.densityEval = DensityEval::Baseline;
     size_t active = 0, evaluated = 0;
     // Process CPU time as well: on a shared machine the wall-clock rate understates the code.
     const std::clock_t cpu0 = std::clock();
@@ -79,7 +107,41 @@ void BM_BakeDensity(benchmark::State& state) {
     state.counters["evaluated_voxels_per_s"] = benchmark::Counter(double(evaluated), benchmark::Counter::kIsRate);
     state.counters["active_voxels"] = double(active) / double(state.iterations());
 }
-BENCHMARK(BM_BakeDensity)->Arg(4)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK(BM_BakeDensity)
+    ->ArgNames({"octaves", "baseline"})
+    ->Args({4, 0})
+    ->Args({4, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(2.0);
+
+// Culled and baseline bakes of the same frame alternating in every iteration (a busy machine slows
+// both alike), with the ratio; fails if their active voxel counts differ.
+void BM_BakeDensityVsBaseline(benchmark::State& state) {
+    Setup s;
+    CacheOptions base = s.options;
+    base.densityEval = DensityEval::Baseline;
+    double wall[2] = {0, 0}, cpu[2] = {0, 0};
+    size_t active = 0;
+    for (auto _ : state) {
+        size_t count[2] = {0, 0};
+        for (int k = 0; k < 2; ++k) {
+            const auto t0 = std::chrono::steady_clock::now();
+            const std::clock_t c0 = std::clock();
+            const BakedFrame b = bakeFrame(k == 0 ? s.options : base, s.ctx, false);
+            cpu[k] += double(std::clock() - c0) / CLOCKS_PER_SEC;
+            wall[k] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            count[k] = b.densityActiveVoxels();
+        }
+        if (count[0] != count[1]) state.SkipWithError("culled and baseline bakes activate different voxels");
+        active += count[0];
+    }
+    state.counters["culled_active_voxels_per_s"] = double(active) / wall[0];
+    state.counters["baseline_active_voxels_per_s"] = double(active) / wall[1];
+    state.counters["speedup"] = wall[1] / wall[0];
+    state.counters["cpu_speedup"] = cpu[1] / cpu[0];
+}
+BENCHMARK(BM_BakeDensityVsBaseline)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
 
 void BM_FrameBakeAndWrite(benchmark::State& state) {
     Setup s;

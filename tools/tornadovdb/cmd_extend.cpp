@@ -1,8 +1,10 @@
 // tornadovdb extend: a fitted sequence made any length with video textures.
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
 
 #include "commands.h"
+#include "tornado/core/atomic_file.h"
 #include "tornado/core/log.h"
 #include "tornado/motion/video_texture.h"
 
@@ -37,6 +39,9 @@ void addExtendCommand(CLI::App& root) {
                 ->capture_default_str()
                 ->check(CLI::Range(1, 100000));
             return [a]() {
+                // Fail on an unwritable folder before the work, as the other stages do.
+                const std::string outDir = std::filesystem::path(a->out).parent_path().string();
+                ensureOutputDir(outDir.empty() ? "." : outDir);
                 const FitSequence seq = readFitJson(a->fit);
                 const auto t0 = std::chrono::steady_clock::now();
                 const ExtendResult r = extendSequence(seq, a->frames, a->o);

@@ -1,5 +1,7 @@
 // tornadovdb run: the whole pipeline of a scene file.
 #include <cstdio>
+#include <string>
+#include <vector>
 
 #include "commands.h"
 #include "tornado/core/log.h"
@@ -65,7 +67,8 @@ void addRunCommand(CLI::App& root) {
                     [](CLI::App& app) -> Runner {
                         struct Args {
                             std::string scene, out, frames;
-                            bool force = false;
+                            std::vector<std::string> only;
+                            bool force = false, prepare = false, listFrames = false;
                         };
                         auto a = std::make_shared<Args>();
                         app.add_option("scene", a->scene, "scene file (JSON)")->required();
@@ -74,11 +77,29 @@ void addRunCommand(CLI::App& root) {
                                        "output frames of the per-frame stages (cache, render, preview), e.g. a farm "
                                        "chunk 31-40; the analysis stages always cover the scene's footage.frames");
                         app.add_flag("--force", a->force, "redo every stage even when its outputs are up to date");
+                        app.add_option("--only", a->only,
+                                       "per-frame stages to run, comma-separated (cache, render, preview; "
+                                       "default all the scene enables); the analysis stages before them always run")
+                            ->delimiter(',')
+                            ->check(CLI::IsMember({"cache", "render", "preview"}));
+                        app.add_flag("--prepare", a->prepare,
+                                     "run the analysis stages (footage, segment, fit, extend) and ready the per-frame "
+                                     "stage folders without rendering a frame (a render farm's first job; it bakes only "
+                                     "the first frame, which an auto-framed camera frames on)");
+                        app.add_flag("--list-frames", a->listFrames,
+                                     "print the output frames of the per-frame stages, one per line, and exit "
+                                     "without running anything (a farm splits them into chunks)");
                         return [a]() {
                             const Scene scene = loadSceneWithOverrides(a->scene, a->out);
                             RunOptions options;
                             options.force = a->force;
                             options.frames = a->frames;
+                            options.only = a->only;
+                            options.prepare = a->prepare;
+                            if (a->listFrames) {
+                                for (int f : plannedFrames(scene, options)) std::printf("%d\n", f);
+                                return 0;
+                            }
                             printSummary(runScene(scene, options));
                             return 0;
                         };

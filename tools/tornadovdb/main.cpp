@@ -1,6 +1,8 @@
 // tornadovdb: one executable, one subcommand per pipeline stage.
 #include <tbb/global_control.h>
 
+#include <csignal>
+
 #include <cstdio>
 #include <iostream>
 #include <memory>
@@ -29,6 +31,10 @@ std::string frameSpecHelp() { return "frames to use: 1-241, 1-90x2 (every 2nd), 
 
 int main(int argc, char** argv) {
     using namespace tornado;
+    // Past a file-size limit (ulimit -f, a batch system's RLIMIT_FSIZE) the kernel would kill us
+    // with SIGXFSZ mid-write; ignored, the write fails with EFBIG instead, so the writer reports
+    // the file, removes its temporary and the process exits 4 like on a full disk.
+    std::signal(SIGXFSZ, SIG_IGN);
     CLI::App app{"tornadovdb: tornado motion synthesis from video footage.\n"
                  "Footage -> silhouettes -> fitted revolute funnel -> 3D shape and motion -> VDB caches\n"
                  "(fBm dust density, vortex wind) -> volume renders and sprite previews (EXR).",

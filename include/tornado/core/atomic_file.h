@@ -2,6 +2,7 @@
 /// \file atomic_file.h
 /// Write-to-temporary-then-rename, so a failure never leaves a file that looks finished.
 
+#include <cstddef>
 #include <string>
 
 namespace tornado {
@@ -15,8 +16,9 @@ public:
     AtomicFile(const AtomicFile&) = delete;
     AtomicFile& operator=(const AtomicFile&) = delete;
 
-    /// Where to write. Same folder as the final path, hidden name, keeps the extension so
-    /// format-by-extension writers (OIIO) still pick the right format.
+    /// Where to write. Same folder as the final path, hidden name
+    /// (`.<stem>.tmp<pid>@<host><ext>`), keeps the extension so format-by-extension writers
+    /// (OIIO) still pick the right format.
     const std::string& tempPath() const { return temp_; }
     const std::string& finalPath() const { return final_; }
     /// Renames the temporary onto the final path; throws OutputError on failure.
@@ -33,6 +35,10 @@ void writeTextFileAtomic(const std::string& path, const std::string& text);
 std::string readTextFile(const std::string& path);
 /// Creates `dir` (and parents) and checks that it is writable; throws OutputError otherwise.
 void ensureOutputDir(const std::string& dir);
+/// Removes, anywhere under `dir`, the hidden temporaries (AtomicFile) and write probes left by
+/// processes of this machine that are no longer running (a killed run); files of live
+/// processes and of other hosts (a farm on a shared folder) are left alone. Returns how many.
+size_t removeStaleTemporaries(const std::string& dir);
 /// `<dir>/<prefix>.<frame:04d>.<ext>`: the one helper for every per-frame output name.
 std::string framePath(const std::string& dir, const std::string& prefix, int frame,
                       const std::string& ext);

@@ -24,6 +24,13 @@
 /// noise drifts up at riseMetersPerSecond: consecutive frames show the same dust turned and
 /// lifted. Noise is a pure function of (position, seed, time). Per frame the fBm is tabulated on
 /// a (theta, y) grid of about one voxel per shell and interpolated (bilinear).
+///
+/// Culling (DensityEval::Culled, the default): each table also keeps the noise range of every
+/// block of kNoiseBlock columns (over the two rows the interpolation uses), so a shell whose
+/// displaced distance cannot reach (-thickness R, w/2) at a voxel's angle is skipped before its
+/// table lookup, and boxBand() gives the radial support of a whole box of voxels from the noise
+/// range over the box's angles (swirl included). Only shells and voxels that are exactly 0 are
+/// skipped: the values are bit-identical to DensityEval::Baseline, the earlier evaluation.
 
 #include <cstdint>
 #include <memory>
@@ -37,6 +44,15 @@
 namespace tornado {
 
 class FunnelShape;
+
+/// How a DensityField evaluates (both give bit-identical densities).
+enum class DensityEval {
+    Culled,    ///< per-angle noise bounds skip exact zeros; batched noise tables (the default)
+    Baseline,  ///< the earlier evaluation: row-wide noise bound only, scalar noise tables (benchmarks, tests)
+};
+
+/// Columns per block of the per-angle noise bounds.
+inline constexpr int kNoiseBlock = 8;
 
 /// One shell of the hypertexture (lengths as fractions of the shell radius R = rf (1 + offset),
 /// the offset itself as a fraction of the funnel radius rf).
@@ -95,6 +111,13 @@ struct DensityRow {
         const float* table0;              ///< noise table rows bracketing y, and the weight between
         const float* table1;
         double thetaScale;                ///< table columns per radian
+        /// Per-angle culling: the shell is exactly 0 at a voxel unless
+        /// zeroLo + amp nLo < r < zeroHi + amp nHi, with [nLo, nHi] the (padded) noise range of the
+        /// table block holding the voxel's column, blockLo/blockHi[column / kNoiseBlock].
+        const float* blockLo;
+        const float* blockHi;
+        float pairLo, pairHi;             ///< padded noise range of the whole row pair
+        double zeroLo, zeroHi;
         float tableFrac;
         int nTheta;
         int shell;
@@ -114,7 +137,8 @@ public:
     /// `timeSeconds` the swirl/rise phase. With `tabulate` false no noise is evaluated (fast, for
     /// estimates): band() then uses the fBm amplitude bound and density() must not be called.
     DensityField(const DensityParams& params, const WindModel& wind, const FunnelShape& shape,
-                 double timeSeconds, double voxelMeters, bool tabulate = true);
+                 double timeSeconds, double voxelMeters, bool tabulate = true,
+                 DensityEval eval = DensityEval::Culled);
     ~DensityField();
 
     /// Density at p (unitless, >= 0).
@@ -126,8 +150,17 @@ public:
     /// Density at p, whose height is row.y (bit-identical to densityAt(p, row.c, row.rf)).
     float densityAt(const Vec3& p, const DensityRow& row) const;
     /// densityAt at the n voxel centres (x, row.y, (iz0 + i) step), i < n, into out[0..n)
-    /// (bit-identical to n densityAt calls, with the row checks and dx hoisted).
-    void densityRun(const DensityRow& row, double x, int iz0, int n, double step, float* out) const;
+    /// (bit-identical to n densityAt calls, with the row checks and dx hoisted; Culled skips the
+    /// shells that are exactly 0 at each voxel's angle and works on 8 voxels at a time).
+    /// `shells` (optional, from boxBand over a box holding these voxels) narrows each shell's radii.
+    void densityRun(const DensityRow& row, double x, int iz0, int n, double step, float* out,
+                    const RadialBand* shells = nullptr) const;
+    /// Radii outside which the density at height row.y is exactly 0 for every point whose offset
+    /// from the spine (p.x - row.c.x, p.z - row.c.z) lies in [dx0, dx1] x [dz0, dz1]: row.band
+    /// narrowed by the noise range over the box's angles (its swirl included). Conservative.
+    /// With `shells` (row.n entries) also each shell's own support there (empty: 0 in the box).
+    RadialBand boxBand(const DensityRow& row, double dx0, double dx1, double dz0, double dz1,
+                       RadialBand* shells = nullptr) const;
     /// Radii outside which densityAt is exactly 0 at height y, for funnel radius rf (conservative,
     /// from the fBm amplitude bound). Empty outside [0, topY].
     RadialBand band(double y, double rf) const;
@@ -148,6 +181,7 @@ private:
         std::unique_ptr<NoiseTable> table;
     };
     static constexpr int kOmegaSamples = 4096;
+    static constexpr int kChunk = 8;  // voxels per densityChunk
     static constexpr double kOmegaMaxX = 16;
     std::unique_ptr<NoiseTable> buildTable(const Shell& sh) const;
     double shellRadius(const Shell& sh, double y, double rf) const;
@@ -155,7 +189,13 @@ private:
     double omegaAt(double r, double R, double invR) const;
     double displacementBound(const Shell& sh, double y) const;
     float densityOffset(double dx, double dz, const DensityRow& row) const;  // dx, dz from the spine
+    void densityChunk(const DensityRow& row, const RadialBand* shells, double dx, int iz0, int n, double step,
+                      float* out) const;
+    void noiseRange(const DensityRow::ShellRow& s, double theta0Lo, double theta0Hi, float& lo, float& hi) const;
     DensityParams params_;
+    DensityEval eval_;
+    bool avx2_;  // Culled with the AVX2 kernel (avx2Kernels() when the field was built)
+    bool omegaMonotone_ = false;  // omega_ never increases or never decreases (swirl bounds from the ends)
     WindModel wind_;
     const FunnelShape& shape_;
     double time_ = 0, voxel_ = 0, height_ = 0, rf0_ = 0;

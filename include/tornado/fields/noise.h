@@ -18,10 +18,13 @@ public:
     /// Noise at (x, y, z) in lattice units (one unit = one feature cell).
     float operator()(float x, float y, float z) const;
     uint64_t seed() const { return seed_; }
+    /// The doubled permutation as 32-bit words (for the batched kernels' gathers).
+    const int32_t* perm32() const { return perm32_.data(); }
 
 private:
     uint64_t seed_;
     std::array<uint8_t, 512> perm_;
+    std::array<int32_t, 512> perm32_;
 };
 
 /// fBm settings (pvr `fBm::eval`).
@@ -38,6 +41,9 @@ public:
     Fbm(const FbmParams& params, uint64_t seed);
     /// fBm at p (lattice units of the first octave).
     float operator()(float x, float y, float z) const;
+    /// out[i] = (*this)(x[i], y[i], z[i]) for i < n, bit-identical; 8 points per step with the
+    /// AVX2 kernel (avx2Kernels()).
+    void evalMany(const float* x, const float* y, const float* z, int n, float* out) const;
     /// Upper bound of |fBm|: sum of the octave amplitudes times the noise range (1.05).
     double amplitudeBound() const { return bound_; }
     const FbmParams& params() const { return params_; }
@@ -65,5 +71,13 @@ inline double gainCurve(double g, double t) {
 
 /// A 64-bit mix (splitmix64 finaliser): decorrelated values from seeds and indices.
 uint64_t hashMix(uint64_t x);
+
+/// Whether the AVX2 kernels run (Fbm::evalMany, and the culled runs of DensityFields built
+/// afterwards): when the CPU has AVX2 and they are not disabled. They compute the same
+/// operations as the portable code (no FMA), so results are bit-identical either way; tests
+/// compare the two.
+bool avx2Kernels();
+/// Disables (false) or re-enables (true, when the CPU has AVX2) the AVX2 kernels, process-wide.
+void setAvx2Kernels(bool enabled);
 
 }  // namespace tornado

@@ -16,6 +16,17 @@
 
 namespace tornado {
 
+/// How warm-started frames are optimised.
+enum class WarmOptimizer {
+    /// Block coordinate descent: (y, height) together by a 2-D Nelder-Mead on full evaluations,
+    /// then each left/right edge alone by a step search whose evaluations recompute only the
+    /// rows of the edge's two segments (IncrementalObjective); sweeps until one gains less than
+    /// restartGain (relative).
+    Blockwise,
+    /// Nelder-Mead over all 3 + 2(Ns+1) parameters with restarts (the method of the first frame).
+    NelderMead,
+};
+
 /// Fit settings (all lengths in pixels).
 struct FitOptions {
     int segments = 20;                    ///< final Ns
@@ -25,9 +36,13 @@ struct FitOptions {
     double monotoneWeight = 0.5;          ///< constraint (d), see FunnelConstraints::monotoneWeight
     double smoothSigma = 0;               ///< Gaussian temporal smoothing, frames (0 = off)
     int restarts = 3;                     ///< Nelder-Mead restarts per level (at most)
-    double restartGain = 1e-2;            ///< restart again only if the last gained this (relative)
+    /// Restart (Nelder-Mead) or sweep again (blockwise) only if the last gained this (relative).
+    double restartGain = 1e-2;
     double tolerancePixels = 0.1;         ///< simplex-size stop test, cold (hierarchical) fits
-    double warmTolerancePixels = 0.5;     ///< simplex-size stop test, warm-started fits
+    /// Stop test of warm-started fits: simplex size of the (y, height) block and smallest edge
+    /// step (blockwise), or simplex size (Nelder-Mead; it used 0.5 as the default).
+    double warmTolerancePixels = 0.1;
+    WarmOptimizer warmOptimizer = WarmOptimizer::Blockwise;
     int maxEvaluations = 12000;           ///< cost evaluations per level
     double coarseBlurSigma = 1.0;         ///< mask blur at the levels before the finest (0 = off)
     double minFunnelArea = 20;            ///< smaller silhouettes count as "no funnel"
@@ -43,7 +58,10 @@ struct FitOptions {
 struct FrameFitResult {
     FunnelParams params;
     double cost = 0;      ///< XOR area in pixels (penalties excluded)
-    int evaluations = 0;
+    int evaluations = 0;  ///< objective evaluations, full and incremental
+    /// The evaluations' work in full evaluations: an incremental one counts by the share of
+    /// the model's rows it recomputed.
+    double fullEvaluationEquivalents = 0;
     bool warmStarted = false;
 };
 

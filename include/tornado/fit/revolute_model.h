@@ -47,5 +47,8 @@ struct FunnelParams {
 
 /// Rasterises the model by pixel centres: 255 inside, 0 outside.
 Mask rasterizeModel(const FunnelParams& p, int width, int height);
+/// The pixels rasterizeModel sets on image row `row`: columns [i0, i1), possibly empty
+/// (i0 >= i1). False when the row's centre lies outside the funnel's vertical extent.
+bool rasterSpan(const FunnelParams& p, int row, int width, int& i0, int& i1);
 
 }  // namespace tornado

@@ -36,12 +36,17 @@ public:
     double operator()(const FunnelParams& p) const;
     /// Same for a packed parameter vector of `segments` segments (no allocation; hot path).
     double evaluate(const double* packed, int segments) const;
+    /// modelIoU(p, mask) for the unblurred mask (exactly: the same pixel counts, read off the
+    /// prefix sums in O(rows)). Requires blurSigma == 0.
+    double modelIoU(const FunnelParams& p) const;
 
 private:
+    friend class IncrementalObjective;
     double prefixAt(int row, double x) const;
     int width_ = 0, height_ = 0;
     std::vector<float> prefix_;  ///< height rows of width+1 prefix sums
     double total_ = 0;
+    bool binary_ = true;  ///< not blurred: prefix sums are exact pixel counts
 };
 
 /// Per-pixel reference of the same cost, O(W*H): sum over pixels of |m - coverage| with m in
@@ -67,6 +72,61 @@ struct FunnelConstraints {
 /// vertical extent inside the image, (c) widths <= maxWidthFraction * W, (d) widths
 /// non-decreasing from bottom to top, and left <= right at every level.
 double constraintPenalty(const double* packed, int segments, const FunnelConstraints& c);
+
+/// The objective XorCost + constraintPenalty of a current parameter vector, kept per segment and
+/// per level so that moving the edges of one level k (its left and/or right offset) is
+/// re-evaluated over the rows of segments k-1 and k only (about 2/Ns of the model's rows) and
+/// the penalty terms of level k and its neighbours. Which rows fall in which segment depends on
+/// y and height alone, so changing those takes a reset(). Values equal evaluate() +
+/// constraintPenalty() up to rounding (same per-row arithmetic, summed in another order).
+class IncrementalObjective {
+public:
+    /// `cost` must outlive this object.
+    IncrementalObjective(const XorCost& cost, const FunnelConstraints& constraints, int segments);
+
+    int segments() const { return ns_; }
+    /// Makes `packed` (3 + 2(Ns+1) values) the current point, evaluating it from scratch.
+    void reset(const double* packed);
+    /// Objective at the current point.
+    double value() const;
+    /// The current point, packed.
+    const std::vector<double>& point() const { return v_; }
+    double left(int k) const { return v_[size_t(3 + k)]; }
+    double right(int k) const { return v_[size_t(3 + ns_ + 1 + k)]; }
+    /// Objective of the current point with level k's offsets replaced by (left, right); the
+    /// current point is unchanged.
+    double tryLevel(int k, double left, double right);
+    /// Sets level k's offsets in the current point.
+    void setLevel(int k, double left, double right);
+
+    /// Image rows the current model covers: the work of one full evaluation.
+    int coveredRows() const { return int(rowJ_.size()); }
+    /// Row terms computed so far (resets and level evaluations): the work done, in rows.
+    long long rowsEvaluated() const { return rowsEvaluated_; }
+
+private:
+    double segmentTerm(int s, const double* v) const;
+    double horizontalTerm(int k, const double* v) const;
+    double shrinkTerm(int k, const double* v) const;
+    void evaluateLevel(int k, double left, double right);
+    void resum();
+
+    const XorCost& cost_;
+    FunnelConstraints cons_;
+    int ns_;
+    std::vector<double> v_;
+    // Covered rows top to bottom: image row, interpolation fraction within its segment, vertical
+    // coverage; segment s owns rows [segBegin_[s], segEnd_[s]).
+    std::vector<int> rowJ_, segBegin_, segEnd_;
+    std::vector<double> rowF_, rowC_;
+    std::vector<double> segXor_, horizontal_, shrink_;  // per segment, per level, per segment
+    double xorSum_ = 0, horizontalSum_ = 0, shrinkSum_ = 0, vertical_ = 0, rowsPerSegment_ = 1;
+    long long rowsEvaluated_ = 0;
+    // The terms of the last evaluated level change (segments k-1 and k), reused by setLevel.
+    int tried_ = -1;
+    double triedLeft_ = 0, triedRight_ = 0, triedXor_[2] = {0, 0}, triedShrink_[2] = {0, 0},
+           triedHorizontal_ = 0;
+};
 
 /// Gaussian blur of a mask (0/255) into [0,1] floats per pixel, clamp-to-edge, sigma in pixels.
 std::vector<double> blurMask(const Mask& mask, double sigma);

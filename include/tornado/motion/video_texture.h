@@ -58,9 +58,17 @@ struct ExtendResult {
     ExtendOptions options;
 };
 
+/// Bytes that extending to `frames` frames of `segments` segments needs at its peak: the
+/// sequence, its JSON document and the text written (an upper estimate; measured ~7.8 KB per
+/// frame at 20 segments).
+double extendEstimateBytes(int frames, int segments);
+/// Throws ResourceError naming the estimate when extendEstimateBytes() exceeds `budgetBytes`.
+void checkExtendBudget(int frames, int segments, double budgetBytes = 8.0e9);
+
 /// Extends `source` to `frames` (>= 1) frames. Frames with noFunnel or held are never played
 /// (neither jumped to nor continued into). A pure function of (source, frames, options).
-/// Throws InputError when fewer than 2 usable frames exist, UsageError for bad options.
+/// Throws InputError when fewer than 2 usable frames exist, UsageError for bad options,
+/// ResourceError when the result would exceed the memory budget (checkExtendBudget).
 ExtendResult extendSequence(const FitSequence& source, int frames, const ExtendOptions& options);
 
 /// fit.json text of the result: fitToJson(sequence) plus, ignored by readFitJson, a top-level

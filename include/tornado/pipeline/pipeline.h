@@ -21,6 +21,11 @@ struct RunOptions {
     /// Per-frame stages to run ("cache", "render", "preview", "compare"); empty = all the scene
     /// enables. The analysis stages before them always run (and skip when up to date).
     std::vector<std::string> only;
+    /// Run the analysis stages (footage, segment, fit, extend) and ready the per-frame stage
+    /// folders (stamps written, frames from other settings removed) without rendering a frame: a
+    /// render farm's first job, so the per-frame jobs that follow never race to reset a folder.
+    /// The one frame it may bake is the sequence's first, which an auto-framed camera frames on.
+    bool prepare = false;
     bool wants(const std::string& stage) const {
         return only.empty() || std::find(only.begin(), only.end(), stage) != only.end();
     }
@@ -43,7 +48,14 @@ struct RunSummary {
 /// Folder of a stage under the output folder ("footage", "segment", "fit", ...).
 std::string stageDir(const Scene& scene, const std::string& stage);
 
-/// Runs every stage of `scene`. Writes <output>/scene.resolved.json first.
+/// Runs every stage of `scene`. Writes <output>/scene.resolved.json first, after removing the
+/// temporaries a killed earlier run on this machine left under the output folder.
 RunSummary runScene(const Scene& scene, const RunOptions& options);
+
+/// The output frames `runScene` would give the per-frame stages (cache, render, preview) with
+/// these options, worked out from the scene alone, before any stage has run (a farm splits
+/// them into chunks): the extension's 1..N, else the footage's selected frames (a synthetic
+/// clip's from its settings, a real clip's from its header), limited by `options.frames`.
+std::vector<int> plannedFrames(const Scene& scene, const RunOptions& options);
 
 }  // namespace tornado

@@ -93,10 +93,15 @@ struct PreviewOptions {
     ParticleOptions particles;
     SpriteOptions sprites;
     ColourOptions colour;
+    double memoryBudgetBytes = 8.0e9;     ///< refuse previews whose buffers exceed this (as `render`)
 
     /// Every problem found (empty when valid), each naming the option, the value and the range.
     std::vector<std::string> validate() const;
-    /// Throws UsageError listing every validate() problem (no-op when valid).
+    /// Bytes the film, the output copy, the per-pixel background, the sprite atlas and the
+    /// particles will need (an upper estimate).
+    double estimateBytes() const;
+    /// Throws UsageError listing every validate() problem, then ResourceError when
+    /// estimateBytes() exceeds memoryBudgetBytes (the message carries the estimate).
     void check() const;
 };
 

@@ -43,6 +43,9 @@ struct CacheOptions {
     bool nanovdb = false;                 ///< also write <prefix>.<frame>.nvdb (NanoVDB, both grids)
     bool mesh = false;                    ///< also write the shape exports: funnel.<frame>.obj + control_points.json
     double memoryBudgetGB = 8;            ///< refuse a frame whose grids would exceed this (GiB)
+    /// Density evaluation of the bake; Baseline (the earlier, slower path, same voxels) is kept for
+    /// the benchmark's side-by-side ratio and the equivalence tests.
+    DensityEval densityEval = DensityEval::Culled;
 
     /// Every problem found, each naming the option, the value and what is expected.
     std::vector<std::string> validate() const;

@@ -52,7 +52,8 @@ public:
 
     size_t densityActiveVoxels() const;
     size_t velActiveVoxels() const;
-    /// Voxels whose density was evaluated (candidate leaves x 512): the bake's work.
+    /// Voxels of the candidate leaves (candidate leaves x 512): the region the bake considers (the
+    /// culled evaluation computes only the voxels there that the noise bounds cannot rule out).
     size_t evaluatedVoxels() const;
     /// World box (metres, Y up) covered by the active density voxels (voxel extents included).
     BBox3 densityWorldBounds() const;
@@ -68,7 +69,10 @@ private:
 
 /// Bakes `density` (and `vel` unless withVelocity is false) for one frame: candidate leaves where
 /// the shell band meets each voxel row, density evaluated over leaves in parallel (TBB), voxels
-/// below the cutoff made inactive, empty leaves pruned. Bit-identical for any thread count.
+/// below the cutoff made inactive, empty leaves pruned. With options.densityEval = Culled (the
+/// default) each leaf row only evaluates the voxels that the per-angle noise bounds do not prove
+/// to be 0 (DensityField::boxBand); the grid is bit-identical to the Baseline evaluation's.
+/// Bit-identical for any thread count.
 /// Throws ResourceError, before allocating the grids, when they would exceed the memory budget.
 BakedFrame bakeFrame(const CacheOptions& options, const FrameContext& ctx, bool withVelocity = true);
 

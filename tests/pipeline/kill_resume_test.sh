@@ -1,0 +1,101 @@
+#!/usr/bin/env bash
+# Kill anywhere, run again: `tornadovdb run` on a small scene is killed with SIGKILL (its whole
+# process group, as Ctrl-C, scancel or a power cut would) at several points spread across the
+# pipeline, half of them while a file is being written, and run again each time until it
+# finishes. The outputs must equal an uninterrupted run's, with no temporary left behind.
+# usage: kill_resume_test.sh TORNADOVDB TREE_COMPARE
+set -uo pipefail
+exe=${1:?tornadovdb executable}
+compare=${2:?tornado_tree_compare executable}
+T=$(mktemp -d "${TMPDIR:-/tmp}/tornadovdb_kill.XXXXXX")
+cleanup() { [ "${KEEP:-0}" = 1 ] && echo "kept $T" || rm -rf "$T"; }
+trap cleanup EXIT
+fail() { echo "FAIL: $*"; [ -f "$T/kill/log" ] && tail -n 20 "$T/kill/log"; exit 1; }
+now() { date +%s.%N; }
+
+# Every stage: synthetic footage, segment, fit, extension, cache, render, preview, compare, with
+# a PNG beside each EXR, an auto-framed camera and visible debris (the camera frames, and the
+# debris simulation starts at, the sequence's first frame, so a render resumed at frame N matches
+# the uninterrupted one; TORNADO_TEST_DEBRIS=0 leaves the debris out).
+debris=300 size=8
+[ "${TORNADO_TEST_DEBRIS:-1}" = 0 ] && debris=0 size=1.5
+view='"render": {"width": 160, "height": 120, "samples": 1, "debris": {"count": '$debris', "size_m": '$size'}, "aovs": {"png": true}}'
+cat >"$T/scene.json" <<EOF
+{"version": 1, "name": "kill",
+ "footage": {"synthetic": {"width": 160, "height": 120, "frames": 6, "seed": 5}},
+ "extend": {"frames": 8, "seed": 2},
+ "cache": {"voxel_size_m": 4},
+ $view,
+ "preview": {"png": true, "width": 160, "height": 120},
+ "compare": {"frames": "1,8"}}
+EOF
+visible() { find "$1" -type f ! -name '.*' 2>/dev/null | wc -l; }
+temporaries() { find "$1" -name '.*.tmp*@*' 2>/dev/null | head -n1; }
+
+mkdir -p "$T/ref" "$T/kill"
+t0=$(now)
+(cd "$T/ref" && "$exe" --quiet run ../scene.json --out out >log 2>&1) || { cat "$T/ref/log"; fail "reference run failed"; }
+total=$(visible "$T/ref/out")
+echo "reference run: $(awk -v a="$t0" -v b="$(now)" 'BEGIN { printf "%.1f", b - a }') s, $total files"
+
+# Kill targets: run k is killed once the folder holds target k files (visible, i.e. complete),
+# spread evenly over the run (and at least one more than it started with); even k wait for a
+# temporary to appear first (a write in flight).
+K=6
+kills=0 midwrite=0 runs=0 finished=0
+cd "$T/kill"
+while [ $finished = 0 ]; do
+  runs=$((runs + 1))
+  [ $runs -le 30 ] || fail "no finished run after 30 attempts"
+  setsid "$exe" --quiet run ../scene.json --out out >>log 2>&1 &
+  pid=$!
+  k=$((kills + 1))
+  target=$(( k <= K ? k * total / (K + 1) : total + 1 ))
+  have=$(visible out)
+  [ $target -gt $have ] || target=$((have + 1))  # every killed run makes some progress
+  killed=0
+  while kill -0 "$pid" 2>/dev/null; do
+    if [ "$(visible out)" -ge "$target" ]; then
+      if [ $((k % 2)) = 0 ]; then  # wait (up to 2 s) for a write in flight
+        for _ in $(seq 200); do [ -n "$(temporaries out)" ] && { midwrite=$((midwrite + 1)); break; }; sleep 0.01; done
+      fi
+      kill -KILL -- "-$pid" 2>/dev/null || kill -KILL "$pid" 2>/dev/null
+      killed=1
+      break
+    fi
+    sleep 0.01
+  done
+  wait "$pid" 2>/dev/null
+  rc=$?
+  if [ $killed = 1 ] && [ $rc = 137 ]; then
+    kills=$((kills + 1))
+    note=""; [ -n "$(temporaries out)" ] && note=", a temporary left on disk"
+    echo "run $runs: killed at $(visible out)/$total files$note"
+  elif [ $rc = 0 ]; then
+    finished=1
+    echo "run $runs: finished"
+  else
+    fail "run $runs exited with $rc"
+  fi
+done
+cd "$T"
+[ $kills -ge $K ] || fail "only $kills kills happened (expected $K): the run finished too early to test resume"
+[ $midwrite -ge 1 ] || fail "no kill landed while a file was being written"
+"$compare" ref/out kill/out || fail "the resumed outputs differ from the uninterrupted run's"
+
+# A kill between a frame's EXR and the PNG written after it: the frame counts as missing.
+rm kill/out/render/tornado.0005.png kill/out/preview/tornado.0006.png
+(cd kill && "$exe" --quiet run ../scene.json --out out >>log 2>&1) || fail "the run after a lost PNG failed"
+"$compare" ref/out kill/out >/dev/null || { "$compare" ref/out kill/out; fail "a frame whose PNG was lost was not redone"; }
+
+# The comparison itself must catch a wrong frame and a leftover temporary.
+cp -a kill/out bad
+cp bad/render/tornado.0003.exr bad/render/tornado.0002.exr
+"$compare" ref/out bad >/dev/null && fail "tree_compare missed a wrong EXR frame"
+cp kill/out/render/tornado.0002.exr bad/render/tornado.0002.exr
+cp bad/cache/tornado.0003.vdb bad/cache/tornado.0002.vdb
+"$compare" ref/out bad >/dev/null && fail "tree_compare missed a wrong VDB frame"
+cp kill/out/cache/tornado.0002.vdb bad/cache/tornado.0002.vdb
+touch bad/cache/.tornado.0004.tmp1@host.vdb
+"$compare" ref/out bad >/dev/null && fail "tree_compare missed a leftover temporary"
+echo "PASS: $kills kills ($midwrite mid-write), $runs runs, outputs equal the uninterrupted run's"

@@ -1,0 +1,84 @@
+// `tornadovdb run` for render farms: --list-frames, --prepare, --frames chunks with --only, and a
+// frame whose files are incomplete counting as missing. (Kill-and-resume and the SLURM scripts
+// are tested end to end by kill_resume_test.sh and slurm_farm_test.sh beside this file.)
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct RunResult {
+    int code = -1;
+    std::string out;  // stdout and stderr together
+};
+
+RunResult run(const std::string& args) {
+    const std::string cmd = std::string(TORNADOVDB_EXE) + " " + args + " 2>&1";
+    RunResult r;
+    FILE* p = popen(cmd.c_str(), "r");
+    char buf[4096];
+    while (size_t n = std::fread(buf, 1, sizeof buf, p)) r.out.append(buf, n);
+    const int status = pclose(p);
+    r.code = WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+    return r;
+}
+
+bool contains(const std::string& s, const std::string& what) { return s.find(what) != std::string::npos; }
+
+}  // namespace
+
+TEST(Run, ListsPreparesAndRunsFarmChunks) {
+    const fs::path dir = fs::temp_directory_path() / ("tornadovdb_run_farm_" + std::to_string(getpid()));
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const std::string scene = (dir / "scene.json").string();
+    std::ofstream(scene) << R"({"version": 1, "name": "farm",
+        "footage": {"synthetic": {"width": 200, "height": 150, "frames": 6, "seed": 3}},
+        "extend": {"frames": 9},
+        "cache": {"voxel_size_m": 6},
+        "camera": {"match_footage": true},
+        "render": {"samples": 1, "aovs": {"png": true}},
+        "preview": {"enabled": false}})";
+    const fs::path out = dir / "out";
+    const auto frameFiles = [](const fs::path& d) {  // outputs, not stamps
+        size_t n = 0;
+        for (const auto& e : fs::directory_iterator(d)) n += e.path().filename().string()[0] != '.';
+        return n;
+    };
+    // The frames are planned from the scene alone: nothing runs, nothing is written.
+    RunResult r = run("--quiet run " + scene + " --out " + out.string() + " --list-frames --frames 2-4,8-");
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_EQ(r.out, "2\n3\n4\n8\n9\n");
+    EXPECT_FALSE(fs::exists(out));
+    // --prepare: the analysis stages and the per-frame folders' stamps, not one frame.
+    r = run("run " + scene + " --out " + out.string() + " --prepare");
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(fs::exists(out / "extend" / "long.json"));
+    for (const char* stage : {"cache", "render"}) {
+        EXPECT_TRUE(fs::exists(out / stage / ".stage.json")) << stage;
+        EXPECT_EQ(frameFiles(out / stage), 0u) << stage;
+    }
+    // A chunk of cache + render only; a lost PNG makes its frame count as missing.
+    r = run("run " + scene + " --out " + out.string() + " --frames 4-5 --only cache,render");
+    ASSERT_EQ(r.code, 0) << r.out;
+    for (const char* f : {"cache/tornado.0004.vdb", "cache/tornado.0005.vdb", "render/tornado.0004.exr",
+                          "render/tornado.0005.png"})
+        EXPECT_TRUE(fs::exists(out / f)) << f;
+    EXPECT_EQ(frameFiles(out / "cache"), 2u);
+    EXPECT_FALSE(fs::exists(out / "compare"));
+    fs::remove(out / "render" / "tornado.0005.png");
+    r = run("run " + scene + " --out " + out.string() + " --frames 4-5 --only render");
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(fs::exists(out / "render" / "tornado.0005.png"));
+    EXPECT_TRUE(contains(r.out, "stage cache: up to date")) << r.out;
+    EXPECT_EQ(run("run " + scene + " --only compare").code, 2);
+    fs::remove_all(dir);
+}
+
