@@ -114,32 +114,40 @@ int bestShift(const std::vector<double>& a, const std::vector<double>& b) {
     return best;
 }
 
-TEST(Debris, PixelsAppearAndMoveCounterClockwiseBetweenFrames) {
-    const std::string dir = tempDir("debris_render");
-    for (int f = 1; f <= 3; ++f)
-        writeGrids(dir + "/t.000" + std::to_string(f) + ".vdb", {fogSphere(2.f, {0, 30, 0}, 0.5f), vortexVel(50.f, 60.f, 1.f)});
+// Renders dir/t.####.vdb (frames) to dir/OUT/t.####.exr: 60 debris, no ground, an orthographic
+// camera straight down from above (image right = +X, image up = -Z, so CCW from above is CCW on
+// screen), 8 fps so the rotation between frames spans several histogram bins.
+RenderJob topDownDebrisJob(const std::string& dir, const std::string& frames, const std::string& out, int size,
+                           float orthoWidth) {
     RenderJob job;
     job.vdb = dir + "/t.####.vdb";
-    job.frames = "1-3";
-    job.out = dir + "/out/t.####.exr";
+    job.frames = frames;
+    job.out = dir + "/" + out + "/t.####.exr";
     RenderOptions& o = job.options;
-    o.width = 96;
-    o.height = 96;
+    o.width = size;
+    o.height = size;
     o.samples = 1;
     o.debris.count = 60;
     o.debris.sizeMeters = 3;
-    o.debris.emitSeconds = 0;
-    o.debris.preRollSeconds = 0.5;
     o.debris.spawnRadiusMeters = 15;
-    o.debris.fps = 8;  // large steps between frames, so the rotation spans several bins
+    o.debris.fps = 8;
     o.ground.enabled = false;
-    // Straight down from above: image right = +X, image up = -Z, so CCW from above is CCW on screen.
     o.camera.autoFrame = false;
     o.camera.projection = Projection::Orthographic;
     o.camera.position = {0, 200, 0};
     o.camera.lookAt = {0, 0, 0};
     o.camera.up = {0, 0, -1};
-    o.camera.orthoWidthMeters = 90;
+    o.camera.orthoWidthMeters = orthoWidth;
+    return job;
+}
+
+TEST(Debris, PixelsAppearAndMoveCounterClockwiseBetweenFrames) {
+    const std::string dir = tempDir("debris_render");
+    for (int f = 1; f <= 3; ++f)
+        writeGrids(dir + "/t.000" + std::to_string(f) + ".vdb", {fogSphere(2.f, {0, 30, 0}, 0.5f), vortexVel(50.f, 60.f, 1.f)});
+    RenderJob job = topDownDebrisJob(dir, "1-3", "out", 96, 90);
+    job.options.debris.emitSeconds = 0;
+    job.options.debris.preRollSeconds = 0.5;
     const RenderReport r = renderSequence(job);
     ASSERT_EQ(r.outputs.size(), 3u);
     std::vector<std::vector<double>> hist;
@@ -166,26 +174,7 @@ TEST(Debris, ChunkedAndStridedRendersMatchTheUninterruptedOne) {
         writeGrids(dir + "/t.000" + std::to_string(f) + ".vdb",
                    {fogSphere(2.f, {0, 30, 0}, 0.5f), vortexVel(40.f + 5.f * float(f), 60.f, 1.f)});
     auto render = [&](const std::string& frames, const std::string& out) {
-        RenderJob job;
-        job.vdb = dir + "/t.####.vdb";
-        job.frames = frames;
-        job.out = dir + "/" + out + "/t.####.exr";
-        RenderOptions& o = job.options;
-        o.width = 64;
-        o.height = 64;
-        o.samples = 1;
-        o.debris.count = 60;
-        o.debris.sizeMeters = 3;
-        o.debris.spawnRadiusMeters = 15;
-        o.debris.fps = 8;
-        o.ground.enabled = false;
-        o.camera.autoFrame = false;
-        o.camera.projection = Projection::Orthographic;
-        o.camera.position = {0, 200, 0};
-        o.camera.lookAt = {0, 0, 0};
-        o.camera.up = {0, 0, -1};
-        o.camera.orthoWidthMeters = 120;
-        renderSequence(job);
+        renderSequence(topDownDebrisJob(dir, frames, out, 64, 120));
         int w = 0, h = 0;
         return readChannel(dir + "/" + out + "/t.0004.exr", "debris.R", w, h);
     };
