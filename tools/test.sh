@@ -13,10 +13,16 @@ BUILD=${BUILD:-build}
 EXTRA=()
 if [ "${TORNADO_SANITIZE:-0}" = 1 ]; then
   BUILD=${BUILD%/}-asan
-  EXTRA+=(-DTORNADO_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo -DTORNADO_BUILD_BENCH=OFF)
+  # -O1 -g1: what ASan recommends, line tables for the reports, and a build that fits in CI.
+  EXTRA+=(-DTORNADO_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1"
+          -DTORNADO_BUILD_BENCH=OFF)
   # Exported before the build: test discovery runs the instrumented binaries too. The child
   # tornadovdb processes the tests start inherit them.
+  # Full malloc stacks, so suppressions can name the library frame (see tools/sanitizers/lsan.supp);
+  # intercept_tls_get_addr=0: GCC 12's LSan otherwise records a stale dynamic-TLS block of a
+  # library the ffmpeg reader dlopens and its tracer crashes on it ("Tracer caught signal 11").
   export LSAN_OPTIONS="suppressions=$PWD/tools/sanitizers/lsan.supp:print_suppressions=0${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
+  export ASAN_OPTIONS="fast_unwind_on_malloc=0:intercept_tls_get_addr=0${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
   export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
 fi
 cmake -S . -B "$BUILD" -DCMAKE_BUILD_TYPE=Release -DTORNADO_BUILD_TESTS=ON -DTORNADO_BUILD_BENCH=ON "${EXTRA[@]}" >/dev/null

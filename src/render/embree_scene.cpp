@@ -3,14 +3,42 @@
 
 #include <cmath>
 #include <limits>
+#include <string>
 
 #include "tornado/core/error.h"
+#include "tornado/core/log.h"
 #include "tornado/render/geometry.h"
 
 namespace tornado::render {
 
+namespace {
+
+void reportEmbreeError(void*, RTCError code, const char* message) {
+    logWarn("Embree error " + std::to_string(int(code)) + ": " + (message ? message : "(no message)"));
+}
+
+/// The process's one Embree device, shared by every scene (one per rendered frame) instead of a
+/// device per scene set up and torn down every frame: made on first use (a function-local
+/// static, so thread-safe; a failed creation throws and the next call tries again), errors
+/// reported as warnings. Never released, on purpose: scenes retain it while they live, and a
+/// static destructor would release it at exit in an unspecified order against Embree's and
+/// TBB's own globals; the process's end frees it.
+RTCDevice sharedDevice() {
+    static const RTCDevice device = [] {
+        RTCDevice d = rtcNewDevice(nullptr);
+        if (!d)
+            throw InternalError("Embree device creation failed (error " +
+                                std::to_string(int(rtcGetDeviceError(nullptr))) + ")");
+        rtcSetDeviceErrorFunction(d, reportEmbreeError, nullptr);
+        return d;
+    }();
+    return device;
+}
+
+}  // namespace
+
 struct GeometryScene::Impl {
-    RTCDevice device = nullptr;
+    RTCDevice device = nullptr;  // sharedDevice(), not owned
     RTCScene scene = nullptr;
     std::vector<RTCScene> prototypes;
     std::vector<Vec3f> prototypeAlbedo;
@@ -40,8 +68,7 @@ struct GeometryScene::Impl {
 };
 
 GeometryScene::GeometryScene() : impl_(std::make_unique<Impl>()) {
-    impl_->device = rtcNewDevice(nullptr);
-    if (!impl_->device) throw InternalError("Embree device creation failed");
+    impl_->device = sharedDevice();
     impl_->scene = rtcNewScene(impl_->device);
     rtcSetSceneFlags(impl_->scene, RTC_SCENE_FLAG_ROBUST);
 }
@@ -49,7 +76,6 @@ GeometryScene::GeometryScene() : impl_(std::make_unique<Impl>()) {
 GeometryScene::~GeometryScene() {
     for (RTCScene s : impl_->prototypes) rtcReleaseScene(s);
     rtcReleaseScene(impl_->scene);
-    rtcReleaseDevice(impl_->device);
 }
 
 void GeometryScene::setGround(float y, float h, float cx, float cz) {

@@ -28,7 +28,7 @@ namespace {
 /// A channel's source layer, component and on-disk type.
 struct ChannelSrc {
     const char* name;
-    const std::vector<float>* layer;
+    const Framebuffer::Layer* layer;
     int channels, component;
     bool isFloat;
 };

@@ -7,9 +7,12 @@
 #ifdef __SSE2__
 #include <emmintrin.h>
 #endif
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <thread>
 
 #include "tornado/render/renderer.h"
 #include "tornado/render/shadow_cache.h"
@@ -17,9 +20,8 @@
 namespace tornado::render {
 
 Framebuffer::Framebuffer(int w, int h)
-    : width(w), height(h), beauty(size_t(w) * h * 4, 0.f), volume(size_t(w) * h * 4, 0.f),
-      ground(size_t(w) * h * 3, 0.f), debris(size_t(w) * h * 3, 0.f),
-      depth(size_t(w) * h, std::numeric_limits<float>::infinity()) {}
+    : width(w), height(h), beauty(size_t(w) * h * 4), volume(size_t(w) * h * 4), ground(size_t(w) * h * 3),
+      debris(size_t(w) * h * 3), depth(size_t(w) * h, std::numeric_limits<float>::infinity()) {}
 
 namespace {
 
@@ -59,10 +61,23 @@ inline Lit exp4(Lit x) {
 
 /// The density blocks with each voxel's sun and sky optical depth beside its density, so a march
 /// sample is one trilinear fetch of four channels from one contiguous block (same slots and
-/// layout as VoxelBlocks).
+/// layout as VoxelBlocks). Blocks are lit on first use by a camera ray: the far side of a dense
+/// funnel, which no ray reaches before its transmittance runs out, is never lit (nor its pages
+/// touched). A block's values depend only on the block, so who lights it does not matter.
 struct LitBlocks {
     const VoxelBlocks* blocks = nullptr;
-    std::vector<Lit> values;
+    LargeVector<Lit> values;                     ///< zeros until the slot is lit
+    std::vector<uint32_t> blockOfSlot;           ///< slot -> block index in the table
+    std::unique_ptr<std::atomic<uint8_t>[]> state;  ///< per slot: 0 unlit, 1 being lit, 2 lit
+    /// Per lit slot, 8 words: bit (y * 8 + x) of word z is set when any of the 8 voxels a sample
+    /// in cell (x, y, z) interpolates is non-zero. A sample in a clear cell has density exactly 0
+    /// and is skipped without the fetch (most samples inside a stored block, in a thin shell).
+    LargeVector<uint64_t> cells;
+    size_t litSlots() const {
+        size_t n = 0;
+        for (size_t i = 0; i < blockOfSlot.size(); ++i) n += state[i].load(std::memory_order_relaxed) == 2;
+        return n;
+    }
 };
 
 /// One camera sample's result.
@@ -121,6 +136,9 @@ private:
     void marchVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
     void marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResult& r) const;
     void bakeLit();
+    /// Lights slot `sl` of lit_ unless it is lit already (waits while another thread lights it).
+    void ensureLit(size_t sl) const;
+    void lightSlot(size_t sl) const;
     void trackVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
     Vec3f inScatter(const Vec3f& p, const Ray& ray, PixelRng& rng, Scratch& s) const;
     Vec3f sunTransmittance(const Vec3f& p, PixelRng& rng, Scratch& s) const;
@@ -146,41 +164,73 @@ private:
     float voxel_ = 1, step_ = 1;
     bool grey_ = false;
     TransmittanceCache sunCache_, upCache_;
-    LitBlocks lit_;
+    mutable LitBlocks lit_;  // lit lazily by the rendering threads (ensureLit)
 };
 
 void Integrator::bakeLit() {
     const VoxelBlocks* vb = field_.blocks();
     if (!vb || sunCache_.empty()) return;
     lit_.blocks = vb;
-    lit_.values.resize(vb->values.size());
-    constexpr int P = VoxelBlocks::kPitch, N = VoxelBlocks::kVoxels;
+    lit_.values.resize(vb->values.size());  // no write pass: pages fault in as slots are lit
+    lit_.cells.resize(vb->slots() * 8);
     const size_t slots = vb->slots();
     // The slot's block origin: invert the table once (slot -> block index).
-    std::vector<uint32_t> blockOfSlot(slots);
+    lit_.blockOfSlot.assign(slots, 0);
     for (size_t i = 0; i < vb->slot.size(); ++i)
-        if (vb->slot[i] >= 0) blockOfSlot[size_t(vb->slot[i])] = uint32_t(i);
+        if (vb->slot[i] >= 0) lit_.blockOfSlot[size_t(vb->slot[i])] = uint32_t(i);
+    lit_.state.reset(new std::atomic<uint8_t>[slots]);
+    for (size_t i = 0; i < slots; ++i) lit_.state[i].store(0, std::memory_order_relaxed);
+}
+
+void Integrator::ensureLit(size_t sl) const {
+    std::atomic<uint8_t>& st = lit_.state[sl];
+    if (st.load(std::memory_order_acquire) == 2) return;
+    uint8_t expected = 0;
+    if (st.compare_exchange_strong(expected, 1, std::memory_order_acquire)) {
+        lightSlot(sl);
+        st.store(2, std::memory_order_release);
+        return;
+    }
+    while (st.load(std::memory_order_acquire) != 2) std::this_thread::yield();  // ~20 us of work
+}
+
+void Integrator::lightSlot(size_t sl) const {
+    const VoxelBlocks* vb = lit_.blocks;
+    constexpr int P = VoxelBlocks::kPitch, N = VoxelBlocks::kVoxels;
     const bool sky = !upCache_.empty();
-    tbb::parallel_for(tbb::blocked_range<size_t>(0, slots, 8), [&](const tbb::blocked_range<size_t>& r) {
-        for (size_t sl = r.begin(); sl < r.end(); ++sl) {
-            const uint32_t bi = blockOfSlot[sl];
-            const int bx = int(bi % uint32_t(vb->dims[0])), by = int(bi / uint32_t(vb->dims[0]) % uint32_t(vb->dims[1])),
-                      bz = int(bi / (uint32_t(vb->dims[0]) * uint32_t(vb->dims[1])));
-            const Vec3f first(float(vb->origin[0] + 8 * bx), float(vb->origin[1] + 8 * by), float(vb->origin[2] + 8 * bz));
-            const float* d = vb->values.data() + sl * N;
-            Lit* out = lit_.values.data() + sl * N;
-            float sun[P], up[P] = {};
-            const Vec3f dx = field_.worldOf(first + Vec3f(1, 0, 0)) - field_.worldOf(first);
-            for (int z = 0; z < P; ++z)
-                for (int y = 0; y < P; ++y) {
-                    const Vec3f w0 = field_.worldOf(first + Vec3f(0.f, float(y), float(z)));
-                    sunCache_.opticalDepthRow(w0, dx, P, sun, 1);
-                    if (sky) upCache_.opticalDepthRow(w0, dx, P, up, 1);
-                    const int row = (z * P + y) * P;
-                    for (int x = 0; x < P; ++x) out[row + x] = Lit{d[row + x], sun[x], up[x], 0.f};
-                }
+    const uint32_t bi = lit_.blockOfSlot[sl];
+    const int bx = int(bi % uint32_t(vb->dims[0])), by = int(bi / uint32_t(vb->dims[0]) % uint32_t(vb->dims[1])),
+              bz = int(bi / (uint32_t(vb->dims[0]) * uint32_t(vb->dims[1])));
+    const Vec3f first(float(vb->origin[0] + 8 * bx), float(vb->origin[1] + 8 * by), float(vb->origin[2] + 8 * bz));
+    const float* d = vb->values.data() + sl * N;
+    Lit* out = lit_.values.data() + sl * N;
+    float sun[P], up[P] = {};
+    const Vec3f dx = field_.worldOf(first + Vec3f(1, 0, 0)) - field_.worldOf(first);
+    for (int z = 0; z < P; ++z)
+        for (int y = 0; y < P; ++y) {
+            const Vec3f w0 = field_.worldOf(first + Vec3f(0.f, float(y), float(z)));
+            sunCache_.opticalDepthRow(w0, dx, P, sun, 1);
+            if (sky) upCache_.opticalDepthRow(w0, dx, P, up, 1);
+            const int row = (z * P + y) * P;
+            for (int x = 0; x < P; ++x) out[row + x] = Lit{d[row + x], sun[x], up[x], 0.f};
         }
-    });
+    // Cell occupancy, separably on bit rows: voxel x of row (y, z) is bit x; a cell needs a
+    // non-zero voxel in the pair x, x + 1, then in rows y, y + 1, then in slices z, z + 1.
+    uint32_t cx[P][P];
+    for (int z = 0; z < P; ++z)
+        for (int y = 0; y < P; ++y) {
+            const float* v = d + (z * P + y) * P;
+            uint32_t bits = 0;
+            for (int x = 0; x < P; ++x) bits |= uint32_t(v[x] != 0.f) << x;
+            cx[z][y] = (bits | (bits >> 1)) & 0xffu;
+        }
+    uint64_t* words = lit_.cells.data() + sl * 8;
+    for (int z = 0; z < 8; ++z) {
+        uint64_t w = 0;
+        for (int y = 0; y < 8; ++y)
+            w |= uint64_t(cx[z][y] | cx[z][y + 1] | cx[z + 1][y] | cx[z + 1][y + 1]) << (8 * y);
+        words[z] = w;
+    }
 }
 
 void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResult& r) const {
@@ -216,6 +266,7 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     Lit T = splat(1.f), L = splat(0.f);
     float blockMin[3] = {0, 0, 0}, blockExit = -1.f;  // the stored block the march is in
     size_t blockBase = 0;
+    const uint64_t* blockCells = nullptr;
     const float jitter = rng.next();
     for (long k = long(std::floor(tA / step_)); float(k) * step_ < tB; ++k) {
         const float a = float(k) * step_, bk = float(k + 1) * step_, b = bk < tEnd ? bk : tEnd;
@@ -231,13 +282,17 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
             ix = ix < 0 ? 0 : (ix > 7 ? 7 : ix);
             iy = iy < 0 ? 0 : (iy > 7 ? 7 : iy);
             iz = iz < 0 ? 0 : (iz > 7 ? 7 : iz);
+            if (!((blockCells[iz] >> (iy * 8 + ix)) & 1u)) continue;  // density exactly 0 here
             c.base = blockBase + size_t((iz * VoxelBlocks::kPitch + iy) * VoxelBlocks::kPitch + ix);
             c.fx = lx - float(ix);
             c.fy = ly - float(iy);
             c.fz = lz - float(iz);
         } else if (vb.locate(q.x, q.y, q.z, c)) {
-            // Entered a stored block: remember it and where the ray leaves it.
+            // Entered a stored block: light it if no ray has yet, remember it and where the ray
+            // leaves it.
             blockBase = c.base - c.base % VoxelBlocks::kVoxels;
+            ensureLit(blockBase / VoxelBlocks::kVoxels);
+            blockCells = lit_.cells.data() + blockBase / VoxelBlocks::kVoxels * 8;
             blockExit = tB;
             for (int ax = 0; ax < 3; ++ax) {
                 const float qa = ax == 0 ? q.x : (ax == 1 ? q.y : q.z);

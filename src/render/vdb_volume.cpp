@@ -210,17 +210,30 @@ LeafBricks leafBricks(const BrickGrid& g, const openvdb::FloatTree::LeafNodeType
             r1[a][x] = std::min(g.dims[a] - 1, (org[a] + x + 1 - g.originIndex[a]) / B) - r.first[a];
         }
     }
+    // Separable: every positive active value raises the bricks its one-voxel footprint reaches,
+    // i.e. a max over a box per brick; taken along z (contiguous in the leaf), then y, then x.
+    // Max is exact, so this equals raising brick by brick for every voxel.
     const float* values = leaf.buffer().data();
-    for (auto it = leaf.getValueMask().beginOn(); it; ++it) {
-        const openvdb::Index n = it.pos();
-        const float v = values[n];
-        if (!(v > 0)) continue;
-        r.max = std::max(r.max, v);
-        const int x = int(n >> 6), y = int((n >> 3) & 7), z = int(n & 7);
-        for (int k = r0[2][z]; k <= r1[2][z]; ++k)
+    const auto& mask = leaf.getValueMask();
+    float mz[8][8][3] = {}, my[8][3][3] = {};  // [x][y][k], [x][j][k]
+    for (int x = 0; x < 8; ++x) {
+        const uint64_t word = mask.getWord<uint64_t>(openvdb::Index(x));
+        if (!word) continue;
+        for (int y = 0; y < 8; ++y)
+            for (int z = 0; z < 8; ++z) {
+                const float v = values[(x << 6) | (y << 3) | z];
+                if (!((word >> ((y << 3) | z)) & 1u) || !(v > 0)) continue;
+                r.max = std::max(r.max, v);
+                for (int k = r0[2][z]; k <= r1[2][z]; ++k) mz[x][y][k] = std::max(mz[x][y][k], v);
+            }
+        for (int y = 0; y < 8; ++y)
             for (int j = r0[1][y]; j <= r1[1][y]; ++j)
-                for (int i = r0[0][x]; i <= r1[0][x]; ++i) r.local[k][j][i] = std::max(r.local[k][j][i], v);
+                for (int k = 0; k < 3; ++k) my[x][j][k] = std::max(my[x][j][k], mz[x][y][k]);
     }
+    for (int x = 0; x < 8; ++x)
+        for (int i = r0[0][x]; i <= r1[0][x]; ++i)
+            for (int j = 0; j < 3; ++j)
+                for (int k = 0; k < 3; ++k) r.local[k][j][i] = std::max(r.local[k][j][i], my[x][j][k]);
     return r;
 }
 
@@ -358,7 +371,7 @@ bool buildBlocks(const openvdb::FloatGrid& grid, VoxelBlocks& out) {
                     origins.emplace_back(b.origin[0] + 8 * x, b.origin[1] + 8 * y, b.origin[2] + 8 * z);
                 }
     if (double(origins.size()) * N * sizeof(float) > 8.0e9) return false;
-    b.values.assign(origins.size() * N, 0.f);
+    b.values.resize(origins.size() * N);  // zeros from the allocator; the fill writes every voxel
     // Fill each block from the (up to) eight leaves its 9^3 voxels come from; a missing leaf is a
     // tile or the background, one value for its whole part.
     tbb::parallel_for(tbb::blocked_range<size_t>(0, origins.size(), 16), [&](const tbb::blocked_range<size_t>& r) {

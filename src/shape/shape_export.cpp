@@ -1,8 +1,14 @@
 // Fitted sequence -> 3D funnels -> meshes and control points for animators.
 #include "tornado/shape/shape_export.h"
 
+#include <fcntl.h>
+#include <sys/file.h>
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 
 #include "tornado/core/atomic_file.h"
@@ -27,6 +33,27 @@ const FitFrame& findFrame(const FitSequence& seq, int frame) {
                          "), expected one of its frame numbers");
     return *it;
 }
+
+/// An exclusive flock on `path` (created if missing, kept afterwards: removing a lock file races
+/// with the next locker) for the object's lifetime. The file is opened for writing because NFS
+/// clients emulate flock with byte-range locks, which need it; where locks are not supported at
+/// all it warns and goes on unlocked.
+class ExclusiveLock {
+public:
+    explicit ExclusiveLock(const std::string& path) : fd_(::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644)) {
+        if (fd_ < 0) throw OutputError("cannot open lock file " + path + ": " + std::strerror(errno));
+        int rc;
+        while ((rc = ::flock(fd_, LOCK_EX)) != 0 && errno == EINTR) {
+        }
+        if (rc != 0) logWarn("cannot lock " + path + " (" + std::strerror(errno) + "): writing without a lock");
+    }
+    ~ExclusiveLock() { ::close(fd_); }  // closing releases the lock
+    ExclusiveLock(const ExclusiveLock&) = delete;
+    ExclusiveLock& operator=(const ExclusiveLock&) = delete;
+
+private:
+    int fd_;
+};
 
 }  // namespace
 
@@ -114,15 +141,41 @@ ShapeExportResult writeShapeExports(const std::string& dir, const FitSequence& s
         result.meshes.push_back(path);
         progress.done("frame " + std::to_string(wanted[i]));
     }
-    nlohmann::json cp = controlPointsJson(shapes, wanted, r, exportOptions);
-    for (size_t i = 0; i < wanted.size(); ++i) {
-        const FitFrame& f = findFrame(seq, wanted[i]);
-        cp["frames"][i]["mesh"] = std::filesystem::path(result.meshes[i]).filename().string();
-        cp["frames"][i]["no_funnel"] = f.noFunnel;
-        cp["frames"][i]["held"] = f.held;
-    }
+    // control_points.json covers every frame of the sequence whose mesh is on disk, not only this
+    // call's: a resumed run or a farm chunk (--frames) writes a subset, and several chunks may end
+    // at once on a shared folder. It is rebuilt from the fit (control points are a pure function of
+    // the fit, the options and the frame, and the file has one scale for all frames), listing the
+    // meshes and writing inside an exclusive lock. Each writer's meshes are on disk before it takes
+    // the lock, so the last writer lists every earlier writer's meshes: no interleaving loses a
+    // frame, and a writer killed before this point has its frames picked up by the next one.
     result.controlPoints = (std::filesystem::path(dir) / "control_points.json").string();
-    writeTextFileAtomic(result.controlPoints, cp.dump(2) + "\n");
+    {
+        const ExclusiveLock lock((std::filesystem::path(dir) / "control_points.lock").string());
+        std::vector<FunnelShape> onDisk;
+        std::vector<int> onDiskFrames;
+        std::vector<const FitFrame*> fits;
+        for (const FitFrame& f : seq.frames) {
+            const auto mine = std::find(wanted.begin(), wanted.end(), f.frame);
+            if (mine != wanted.end()) {
+                onDisk.push_back(shapes[size_t(mine - wanted.begin())]);
+            } else if (std::filesystem::exists(framePath(dir, "funnel", f.frame, exportOptions.format))) {
+                const FunnelShape s = FunnelShape::fromFit(f.params, r, r.metersPerPixel, f.frame);
+                onDisk.push_back(exportOptions.transform ? exportOptions.transform(s, f.frame) : s);
+            } else {
+                continue;
+            }
+            onDiskFrames.push_back(f.frame);
+            fits.push_back(&f);
+        }
+        nlohmann::json cp = controlPointsJson(onDisk, onDiskFrames, r, exportOptions);
+        for (size_t i = 0; i < fits.size(); ++i) {
+            const std::string mesh = framePath(dir, "funnel", fits[i]->frame, exportOptions.format);
+            cp["frames"][i]["mesh"] = std::filesystem::path(mesh).filename().string();
+            cp["frames"][i]["no_funnel"] = fits[i]->noFunnel;
+            cp["frames"][i]["held"] = fits[i]->held;
+        }
+        writeTextFileAtomic(result.controlPoints, cp.dump(2) + "\n");
+    }
     progress.finish();
     return result;
 }

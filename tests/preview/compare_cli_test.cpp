@@ -3,12 +3,14 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
 #include <nlohmann/json.hpp>
 
+#include "../common/scratch_dir.h"
 #include "../shape/synthetic_fit.h"
 #include "tornado/core/atomic_file.h"
 #include "tornado/preview/compare.h"
@@ -36,12 +38,7 @@ ToolRun tool(const std::string& args, const std::string& dir) {
     return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, slurp(dir + "/stdout.txt"), slurp(dir + "/stderr.txt")};
 }
 
-std::string tempDir(const std::string& name) {
-    const fs::path d = fs::temp_directory_path() / ("tornado_preview_" + name + "_" + std::to_string(::getpid()));
-    fs::remove_all(d);
-    fs::create_directories(d);
-    return d.string();
-}
+using tornado::test::ScratchDir;
 
 /// A frame EXR written by the renderer's writer: a disc of `value` on black, alpha 1 inside.
 void writeDisc(const std::string& path, int w, int h, float value, float cx, double seconds) {
@@ -63,7 +60,8 @@ void writeDisc(const std::string& path, int w, int h, float value, float cx, dou
 }
 
 TEST(CompareCli, ReportsMetricsImagesAndTheContactSheet) {
-    const std::string dir = tempDir("ok");
+    const ScratchDir scratch("tornado_preview_ok");
+    const std::string& dir = scratch.path();
     fs::create_directories(dir + "/p");
     fs::create_directories(dir + "/r");
     for (int f : {1, 2, 3}) {
@@ -86,7 +84,8 @@ TEST(CompareCli, ReportsMetricsImagesAndTheContactSheet) {
 }
 
 TEST(CompareCli, MissingFrameIsRefusedNamingFileAndFrame) {
-    const std::string dir = tempDir("missing");
+    const ScratchDir scratch("tornado_preview_missing");
+    const std::string& dir = scratch.path();
     fs::create_directories(dir + "/p");
     for (int f : {1, 2}) {
         writeDisc(tornado::framePath(dir + "/p", "tornado", f, "exr"), 32, 18, 0.5f, 0.5f, 0.01);
@@ -102,7 +101,8 @@ TEST(CompareCli, MissingFrameIsRefusedNamingFileAndFrame) {
 }
 
 TEST(CompareCli, DifferentSizesAreRefusedWithBothSizes) {
-    const std::string dir = tempDir("sizes");
+    const ScratchDir scratch("tornado_preview_sizes");
+    const std::string& dir = scratch.path();
     writeDisc(dir + "/p.0001.exr", 64, 36, 0.5f, 0.5f, 0.01);
     writeDisc(dir + "/r.0001.exr", 32, 18, 0.5f, 0.5f, 0.5);
     const ToolRun r = tool("compare --preview " + dir + "/p.####.exr --render " + dir + "/r.####.exr --frames 1 --out " +
@@ -115,7 +115,8 @@ TEST(CompareCli, DifferentSizesAreRefusedWithBothSizes) {
 }
 
 TEST(PreviewCli, WritesEveryFrameWithRenderSecondsInTheHeader) {
-    const std::string dir = tempDir("preview");
+    const ScratchDir scratch("tornado_preview_preview");
+    const std::string& dir = scratch.path();
     tornado::writeFitJson(dir + "/fit.json", tornado::testing::syntheticFit(4));
     const ToolRun r = tool("preview --fit " + dir + "/fit.json --out " + dir + "/pv/t.####.exr --res 96x54 --particles 400 "
                        "--sheath-particles 100 --sprites 2 --png --frames 2-4", dir);
@@ -135,6 +136,22 @@ TEST(PreviewCli, WritesEveryFrameWithRenderSecondsInTheHeader) {
     EXPECT_EQ(bad.code, 3) << bad.err;
     EXPECT_NE(bad.err.find("9"), std::string::npos) << bad.err;
     EXPECT_FALSE(fs::exists(dir + "/pv2"));
+}
+
+// The tests above leave nothing behind when they pass (their folders used to pile up in /tmp):
+// they run again in a child of this binary whose TMPDIR is an empty folder, which must stay so.
+TEST(PreviewCliTests, PassingTestsLeaveNoFolderInTheTempDir) {
+    const ScratchDir tmp("tornado_preview_tmpdir");
+    const std::string cmd = "TMPDIR='" + tmp.path() + "' '" + fs::read_symlink("/proc/self/exe").string() +
+                            "' --gtest_filter='CompareCli.*:PreviewCli.*' 2>&1";
+    std::string out;
+    FILE* child = ::popen(cmd.c_str(), "r");
+    ASSERT_NE(child, nullptr);
+    char buf[4096];
+    for (size_t n; (n = std::fread(buf, 1, sizeof buf, child)) > 0;) out.append(buf, n);
+    const int status = ::pclose(child);
+    ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << out;
+    for (const auto& e : fs::directory_iterator(tmp.path())) ADD_FAILURE() << "left behind: " << e.path();
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 #include "render_test_util.h"
 #include "tornado/render/geometry.h"
 #include "tornado/render/render_sequence.h"
+#include "tornado/render/shadow_cache.h"
 
 #include <OpenImageIO/imageio.h>
 
@@ -313,4 +314,34 @@ TEST(VolumeRender, AutoFramedCameraDoesNotDependOnTheFirstRenderedFrame) {
     const std::vector<float> whole = render("1-3", "whole"), chunk = render("2-3", "chunk");
     ASSERT_EQ(whole.size(), chunk.size());
     EXPECT_TRUE(whole == chunk) << "frame 3 differs between a 1-3 and a 2-3 render";
+}
+
+// The light cache's row lookups (four at a time with SSE, what lights the march's voxel blocks)
+// give the point lookups' values: inside the footprint, across its edges and outside it.
+TEST(TransmittanceCache, RowLookupsMatchPointLookups) {
+    const std::string dir = tempDir("cache_rows");
+    writeGrids(dir + "/sphere.vdb", {fogSphere(3.f, {0.5f, 4.f, -0.3f}, 0.1f)});
+    const DensityField field = loadVdbFrame(dir + "/sphere.vdb", "", "").density;
+    const TransmittanceCache cache(field, normalize(Vec3f{0.3f, 0.8f, 0.2f}), 0.1f, 2000000);
+    ASSERT_FALSE(cache.empty());
+    PixelRng rng(11, 0, 0, 0);
+    int inside = 0, zero = 0;
+    for (int r = 0; r < 20000; ++r) {
+        // Rows of 1..19 points, from inside the sphere to well outside the cache's footprint.
+        const Vec3f p0{-5.f + 11.f * rng.next(), -1.f + 10.f * rng.next(), -5.5f + 11.f * rng.next()};
+        const Vec3f dp = Vec3f{rng.next() - 0.5f, rng.next() - 0.5f, rng.next() - 0.5f} * 0.4f;
+        const int n = 1 + int(rng.next() * 19.f);
+        float row[19];
+        cache.opticalDepthRow(p0, dp, n, row, 1);
+        for (int i = 0; i < n; ++i) {
+            const float point = cache.opticalDepth(p0 + dp * float(i));
+            // The row steps its light-space coordinate by dq, the point lookup projects p: the
+            // two differ by rounding only.
+            ASSERT_NEAR(row[i], point, 1e-3f + 1e-4f * point) << "row " << r << " element " << i;
+            inside += point > 0.1f;
+            zero += row[i] == 0.f;
+        }
+    }
+    EXPECT_GT(inside, 20000) << "the rows must cross the shadowed part of the cache";
+    EXPECT_GT(zero, 1000) << "and leave its footprint";
 }

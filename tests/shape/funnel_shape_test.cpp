@@ -5,8 +5,10 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <cmath>
 #include <filesystem>
+#include <thread>
 
 #include "synthetic_fit.h"
 #include "tornado/core/atomic_file.h"
@@ -247,6 +249,62 @@ TEST(ShapeExport, WritesAMeshPerFrameAndControlPointsForAllFrames) {
     EXPECT_FALSE(fs::exists(tempDir("export3")));
     fs::remove_all(dir);
     fs::remove_all(dir2);
+}
+
+TEST(ShapeExport, ControlPointsHoldEveryMeshOnDiskAfterChunksAndConcurrentWriters) {
+    const FitSequence seq = testing::syntheticFit(12);
+    ShapeOptions o;
+    o.depthVariation = 0.3;
+    ShapeExportOptions e;
+    e.rings = 8;
+    e.segments = 6;
+    const auto framesOf = [](const fs::path& dir) {
+        const nlohmann::json cp = nlohmann::json::parse(readTextFile((dir / "control_points.json").string()));
+        std::vector<int> frames;
+        for (const auto& f : cp["frames"]) frames.push_back(f["frame"].get<int>());
+        return frames;
+    };
+    const fs::path whole = tempDir("cp_whole");
+    writeShapeExports(whole.string(), seq, o, {1, 2, 3, 4, 5, 6}, e);
+
+    // Two chunks one after the other (a resumed run, a farm's --frames chunks): the file of the
+    // second holds both, byte for byte the file of one call over all six frames.
+    const fs::path chunks = tempDir("cp_chunks");
+    writeShapeExports(chunks.string(), seq, o, {1, 2, 3}, e);
+    const ShapeExportResult r = writeShapeExports(chunks.string(), seq, o, {4, 5, 6}, e);
+    EXPECT_EQ(r.meshes.size(), size_t(3));
+    EXPECT_EQ(framesOf(chunks), (std::vector<int>{1, 2, 3, 4, 5, 6}));
+    EXPECT_TRUE(readTextFile(r.controlPoints) == readTextFile((whole / "control_points.json").string()))
+        << "differs from the file of one call over frames 1-6";
+    // A mesh removed from the folder leaves the file with the next write.
+    fs::remove(chunks / "funnel.0002.obj");
+    writeShapeExports(chunks.string(), seq, o, {6}, e);
+    EXPECT_EQ(framesOf(chunks), (std::vector<int>{1, 3, 4, 5, 6}));
+
+    // Writers running at once on one folder (farm tasks finishing together) lose no frame.
+    const fs::path all = tempDir("cp_all"), concurrent = tempDir("cp_concurrent");
+    writeShapeExports(all.string(), seq, o, {}, e);
+    std::atomic<int> ready{0}, failed{0};
+    std::vector<std::thread> writers;
+    for (int f = 1; f <= 12; ++f)
+        writers.emplace_back([&, f] {
+            ++ready;
+            while (ready < 12) std::this_thread::yield();
+            try {
+                writeShapeExports(concurrent.string(), seq, o, {f}, e);
+            } catch (const std::exception&) {
+                ++failed;
+            }
+        });
+    for (std::thread& t : writers) t.join();
+    EXPECT_EQ(failed, 0);
+    EXPECT_EQ(framesOf(concurrent).size(), size_t(12));
+    EXPECT_TRUE(readTextFile((concurrent / "control_points.json").string()) ==
+                readTextFile((all / "control_points.json").string()))
+        << "differs from the file of one call over all frames";
+    for (const auto& entry : fs::directory_iterator(concurrent))
+        EXPECT_NE(entry.path().filename().string()[0], '.') << "temporary left behind: " << entry.path();
+    for (const fs::path& d : {whole, chunks, all, concurrent}) fs::remove_all(d);
 }
 
 }  // namespace

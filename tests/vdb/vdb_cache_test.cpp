@@ -13,8 +13,11 @@
 #include <filesystem>
 #include <fstream>
 
+#include <nlohmann/json.hpp>
+
 #include "../common/run_tool.h"
 #include "synthetic_fit.h"
+#include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/fields/density_field.h"
 #include "tornado/fields/noise.h"
@@ -403,4 +406,26 @@ TEST_F(VdbCache, CliWritesSequenceWithProgress) {
         EXPECT_TRUE(fs::exists(fs::path(out) / name)) << name;
     }
     EXPECT_FALSE(fs::exists(fs::path(out) / "tornado.0002.vdb"));
+}
+
+TEST_F(VdbCache, MeshChunksInTwoProcessesWriteTheControlPointsOfOneRun) {
+    // A farm's --frames chunks (or a resumed run) bake the mesh folder in several processes; the
+    // last one's control_points.json holds every frame, as one uninterrupted run writes it.
+    const std::string fit = (dir_ / "fit.json").string();
+    const std::string flags = " --funnel-height 100 --voxel-size 3 --mesh";
+    const std::string chunks = (dir_ / "mesh_chunks").string(), whole = (dir_ / "mesh_whole").string();
+    for (const char* range : {"1-3", "4-6"}) {
+        const RunResult r = run("cache --fit " + fit + " --out " + chunks + " --frames " + range + flags);
+        ASSERT_EQ(r.code, 0) << r.both;
+    }
+    const RunResult r = run("cache --fit " + fit + " --out " + whole + " --frames 1-6" + flags);
+    ASSERT_EQ(r.code, 0) << r.both;
+    const std::string cp = readTextFile(chunks + "/control_points.json");
+    const nlohmann::json j = nlohmann::json::parse(cp);
+    ASSERT_EQ(j["frames"].size(), 6u) << cp;
+    for (int i = 0; i < 6; ++i) {
+        EXPECT_EQ(j["frames"][size_t(i)]["frame"], i + 1);
+        EXPECT_TRUE(fs::exists(fs::path(chunks) / j["frames"][size_t(i)]["mesh"].get<std::string>()));
+    }
+    EXPECT_TRUE(cp == readTextFile(whole + "/control_points.json")) << "differs from the file of one run over 1-6";
 }

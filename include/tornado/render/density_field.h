@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/large_buffer.h"
 #include "tornado/render/render_math.h"
 #include "tornado/render/render_options.h"
 
@@ -41,7 +42,7 @@ struct VoxelBlocks {
     int origin[3] = {0, 0, 0};   ///< index of block (0,0,0)'s first voxel (a multiple of 8)
     int dims[3] = {0, 0, 0};     ///< blocks along x, y, z
     std::vector<int32_t> slot;   ///< per block (x fastest): its slot, or -1 when all 9^3 are zero
-    std::vector<float> values;   ///< slot * kVoxels + (z * 9 + y) * 9 + x
+    LargeVector<float> values;   ///< slot * kVoxels + (z * 9 + y) * 9 + x
     /// Coarse occupancy for skipping empty space: 1 where any of the 4^3 blocks of a 32^3-voxel
     /// cell is stored.
     static constexpr int kCoarse = 4;

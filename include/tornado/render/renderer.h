@@ -7,6 +7,7 @@
 
 #include <vector>
 
+#include "tornado/core/large_buffer.h"
 #include "tornado/render/camera.h"
 #include "tornado/render/density_field.h"
 #include "tornado/render/geometry.h"
@@ -16,15 +17,16 @@ namespace tornado::render {
 /// The rendered layers of one frame, float, row 0 at the top.
 struct Framebuffer {
     int width = 0, height = 0;
-    std::vector<float> beauty;   ///< RGBA: volume + surfaces + sky seen through the volume
-    std::vector<float> volume;   ///< RGBA: in-scattered radiance, A = volume opacity
-    std::vector<float> ground;   ///< RGB: ground radiance times the volume's transmittance
-    std::vector<float> debris;   ///< RGB: debris radiance times the volume's transmittance
-    std::vector<float> depth;    ///< Z: camera depth (m) of the nearest surface or the point where
+    using Layer = LargeVector<float>;  ///< zeros without a write pass, huge pages (core/large_buffer.h)
+    Layer beauty;   ///< RGBA: volume + surfaces + sky seen through the volume
+    Layer volume;   ///< RGBA: in-scattered radiance, A = volume opacity
+    Layer ground;   ///< RGB: ground radiance times the volume's transmittance
+    Layer debris;   ///< RGB: debris radiance times the volume's transmittance
+    Layer depth;    ///< Z: camera depth (m) of the nearest surface or the point where
                                  ///< the volume's opacity passes 0.5; +inf when none
     Framebuffer() = default;
     Framebuffer(int w, int h);
-    float* px(std::vector<float>& layer, int channels, int x, int y) {
+    float* px(Layer& layer, int channels, int x, int y) {
         return layer.data() + (size_t(y) * size_t(width) + size_t(x)) * size_t(channels);
     }
 };

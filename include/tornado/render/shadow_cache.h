@@ -34,7 +34,7 @@ private:
     Vec3f origin_, u_, v_, w_;  // w_ = direction the light travels
     float h_ = 1, invH_ = 1;
     int n_[3] = {0, 0, 0};      // cells per axis (nodes = n + 1)
-    std::vector<float> tau_;
+    LargeVector<float> tau_;
 };
 
 }  // namespace tornado::render

@@ -40,7 +40,7 @@ struct ShapeExportOptions {
 /// What writeShapeExports wrote.
 struct ShapeExportResult {
     std::vector<std::string> meshes;  ///< DIR/funnel.####.<format>, one per frame
-    std::string controlPoints;        ///< DIR/control_points.json
+    std::string controlPoints;        ///< DIR/control_points.json (every frame with a mesh in DIR)
     double metersPerPixel = 0;
 };
 
@@ -51,8 +51,11 @@ nlohmann::json controlPointsJson(const std::vector<FunnelShape>& shapes, const s
                                  const ShapeOptions& resolved, const ShapeExportOptions& exportOptions);
 
 /// Writes DIR/funnel.####.obj (or .ply) for each of `frames` (frame numbers of seq; empty = all)
-/// and DIR/control_points.json, every file atomically. Throws UsageError for a bad format,
-/// InputError for a frame not in seq, OutputError when DIR is not writable.
+/// and DIR/control_points.json, every file atomically. control_points.json holds every frame of
+/// seq whose mesh (in this format) is in DIR, those of earlier calls too (resumed runs, farm
+/// chunks), and is written under an flock on DIR/control_points.lock so concurrent calls on one
+/// folder lose no frame. Throws UsageError for a bad format, InputError for a frame not in seq,
+/// OutputError when DIR is not writable.
 ShapeExportResult writeShapeExports(const std::string& dir, const FitSequence& seq,
                                     const ShapeOptions& options, const std::vector<int>& frames,
                                     const ShapeExportOptions& exportOptions = {});
