@@ -107,6 +107,11 @@ public:
         grey_ = sigmaT_.x == sigmaT_.y && sigmaT_.y == sigmaT_.z;
         voxel_ = float(field_.voxelSize());
         step_ = m_.stepVoxels * voxel_;
+        nOct_ = std::min(std::max(1, m_.multiScatterOctaves), 8);
+        for (int i = 0; i < nOct_; ++i) {
+            octWeight_[i] = std::ldexp(1.f, -i);
+            octG_[i] = std::ldexp(m_.g, -i);
+        }
     }
 
     /// Bakes the transmittance caches the chosen modes need; returns the node count.
@@ -162,6 +167,8 @@ private:
     const MediumOptions& m_;
     Vec3f sunDir_, sunE_, sigmaS_, sigmaT_, skyAvg_;
     float voxel_ = 1, step_ = 1;
+    int nOct_ = 1;                      // multiple-scattering octaves of the lit march
+    float octWeight_[8] = {}, octG_[8] = {};  // octave i: weight and optical depth 2^-i, phase g 2^-i
     bool grey_ = false;
     TransmittanceCache sunCache_, upCache_;
     mutable LitBlocks lit_;  // lit lazily by the rendering threads (ensureLit)
@@ -254,16 +261,17 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     const Vec3f invQd(qd.x != 0.f ? 1.f / qd.x : 0.f, qd.y != 0.f ? 1.f / qd.y : 0.f, qd.z != 0.f ? 1.f / qd.z : 0.f);
     // Per ray: the phase of every scattering octave (the sun is distant, so the angle is fixed).
     const float cosTheta = dot(sunDir_, ray.dir);
-    const int nOct = std::min(std::max(1, m_.multiScatterOctaves), 8);
+    const int nOct = nOct_;
     float phase[8];
-    for (int i = 0; i < nOct; ++i) phase[i] = std::ldexp(1.f, -i) * henyeyGreenstein(cosTheta, std::ldexp(m_.g, -i));
-    const float lastDepth = std::ldexp(1.f, -(nOct - 1));
+    for (int i = 0; i < nOct; ++i) phase[i] = octWeight_[i] * henyeyGreenstein(cosTheta, octG_[i]);
+    const float lastDepth = octWeight_[nOct - 1];
     const bool sky = maxComponent(skyAvg_) > 0;
     const Lit sigT{sigmaT_.x, sigmaT_.y, sigmaT_.z, 0.f};
     const Lit albedo{sigmaT_.x > 0 ? sigmaS_.x / sigmaT_.x : 0.f, sigmaT_.y > 0 ? sigmaS_.y / sigmaT_.y : 0.f,
                      sigmaT_.z > 0 ? sigmaS_.z / sigmaT_.z : 0.f, 0.f};
     const Lit sunE{sunE_.x, sunE_.y, sunE_.z, 0.f}, skyAvg{skyAvg_.x, skyAvg_.y, skyAvg_.z, 0.f};
     Lit T = splat(1.f), L = splat(0.f);
+    float avgT = 1.f;  // (T[0] + T[1] + T[2]) / 3, kept in step with T
     float blockMin[3] = {0, 0, 0}, blockExit = -1.f;  // the stored block the march is in
     size_t blockBase = 0;
     const uint64_t* blockCells = nullptr;
@@ -336,9 +344,10 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
         Lit Ls = sun * sunE;
         if (sky) Ls += skyAvg * exp4(sigT * splat(-0.5f * v[2]));
         L += T * (splat(1.f) - Tstep) * albedo * Ls;
-        const float before = (T[0] + T[1] + T[2]) * (1.f / 3.f);
+        const float before = avgT;
         T *= Tstep;
-        if (before >= 0.5f && (T[0] + T[1] + T[2]) * (1.f / 3.f) < 0.5f) r.depth = camera_.depth(ray.at(t));
+        avgT = (T[0] + T[1] + T[2]) * (1.f / 3.f);
+        if (before >= 0.5f && avgT < 0.5f) r.depth = camera_.depth(ray.at(t));
         const float tmax = T[0] > T[1] ? (T[0] > T[2] ? T[0] : T[2]) : (T[1] > T[2] ? T[1] : T[2]);
         if (tmax < m_.transmittanceCutoff) break;
     }
