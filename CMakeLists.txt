@@ -161,6 +161,7 @@ add_executable(tornadovdb
   tools/tornadovdb/cmd_render.cpp
   tools/tornadovdb/cmd_preview.cpp
   tools/tornadovdb/cmd_compare.cpp
+  tools/tornadovdb/view_flags.cpp
 )
 target_include_directories(tornadovdb PRIVATE ${CLI11_INCLUDE_DIR} tools/tornadovdb)
 target_link_libraries(tornadovdb PRIVATE tornado::pipeline tornado::preview)

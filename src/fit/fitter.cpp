@@ -35,6 +35,16 @@ void FitOptions::validate() const {
     if (maxEvaluations < 10) bad("--max-evaluations", std::to_string(maxEvaluations), ">= 10");
 }
 
+WarmOptimizer parseWarmOptimizer(const std::string& name) {
+    if (name == "blockwise") return WarmOptimizer::Blockwise;
+    if (name == "simplex") return WarmOptimizer::NelderMead;
+    throw UsageError("--warm-optimizer '" + name + "' is not one of: blockwise, simplex");
+}
+
+std::string warmOptimizerName(WarmOptimizer optimizer) {
+    return optimizer == WarmOptimizer::Blockwise ? "blockwise" : "simplex";
+}
+
 nlohmann::json FitOptions::toJson() const {
     return {{"segments", segments},
             {"hierarchy", hierarchy},
@@ -46,7 +56,7 @@ nlohmann::json FitOptions::toJson() const {
             {"restart_gain", restartGain},
             {"tolerance_pixels", tolerancePixels},
             {"warm_tolerance_pixels", warmTolerancePixels},
-            {"warm_optimizer", warmOptimizer == WarmOptimizer::Blockwise ? "blockwise" : "nelder-mead"},
+            {"warm_optimizer", warmOptimizerName(warmOptimizer)},
             {"max_evaluations", maxEvaluations},
             {"coarse_blur_sigma_pixels", coarseBlurSigma},
             {"min_funnel_area_pixels", minFunnelArea},

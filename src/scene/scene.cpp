@@ -75,6 +75,8 @@ void readFit(JsonFields f, FitOptions& o) {
     f.get("restarts", o.restarts, 0, 100);
     f.get("tolerance_px", o.tolerancePixels, 1e-6, 100);
     f.get("warm_tolerance_px", o.warmTolerancePixels, 1e-6, 100);
+    const int warm = f.getEnum("warm_optimizer", {"blockwise", "simplex"});
+    if (warm >= 0) o.warmOptimizer = warm == 0 ? WarmOptimizer::Blockwise : WarmOptimizer::NelderMead;
     f.get("max_evaluations", o.maxEvaluations, 10, 100000000);
     f.get("coarse_blur_px", o.coarseBlurSigma, 0, 100);
     f.get("min_funnel_area", o.minFunnelArea, 0, 1e9);
@@ -107,15 +109,54 @@ void checkSceneBudgets(const Scene& s, const std::string& file) {
     }
 }
 
+/// Applies one `--set PATH=VALUE` to the scene's JSON (objects along the path made as needed).
+void applyOverride(json& root, const std::string& assignment, const std::string& file) {
+    const std::string where = "--set '" + assignment + "'";
+    const size_t eq = assignment.find('=');
+    if (eq == std::string::npos || eq == 0)
+        throw UsageError(where + ": expected PATH=VALUE, e.g. render.samples=64");
+    std::string path = assignment.substr(0, eq);
+    if (path.rfind("$.", 0) == 0) path = path.substr(2);
+    const std::string text = assignment.substr(eq + 1);
+    json value;
+    try {
+        value = json::parse(text);
+    } catch (const json::exception&) {
+        value = text;  // a bare word: a string ("footage.path=clip.mp4")
+    }
+    if (!root.is_object()) throw InputError(file + ": the scene is not a JSON object; cannot apply " + where);
+    json* node = &root;
+    std::string walked = "$";
+    size_t start = 0;
+    while (true) {
+        const size_t dot = path.find('.', start);
+        const std::string key = path.substr(start, dot == std::string::npos ? std::string::npos : dot - start);
+        if (key.empty()) throw UsageError(where + ": empty key in the path '" + path + "'");
+        if (dot == std::string::npos) {
+            (*node)[key] = value;
+            return;
+        }
+        walked += "." + key;
+        json& next = (*node)[key];
+        if (next.is_null()) next = json::object();
+        if (!next.is_object())
+            throw InputError(file + ": " + walked + " is " + std::string(next.type_name()) + ", not an object; cannot apply " +
+                             where);
+        node = &next;
+        start = dot + 1;
+    }
+}
+
 }  // namespace
 
-Scene parseScene(const std::string& text, const std::string& file) {
+Scene parseScene(const std::string& text, const std::string& file, const std::vector<std::string>& overrides) {
     json root;
     try {
         root = json::parse(text);
     } catch (const json::exception& e) {  // parse_error, and out_of_range for numbers too large
         throw InputError(file + ": not valid JSON: " + e.what());
     }
+    for (const std::string& o : overrides) applyOverride(root, o, file);
     JsonDiagnostics diag(file);
     Scene s;
     s.file = file;
@@ -195,7 +236,9 @@ Scene parseScene(const std::string& text, const std::string& file) {
     return s;
 }
 
-Scene loadScene(const std::string& path) { return parseScene(readTextFile(path), path); }
+Scene loadScene(const std::string& path, const std::vector<std::string>& overrides) {
+    return parseScene(readTextFile(path), path, overrides);
+}
 
 json Scene::toJson() const {
     json j = {{"version", kVersion}, {"name", name}, {"output", outputDir}};
@@ -230,6 +273,7 @@ json Scene::toJson() const {
                 {"restarts", fit.restarts},
                 {"tolerance_px", fit.tolerancePixels},
                 {"warm_tolerance_px", fit.warmTolerancePixels},
+                {"warm_optimizer", warmOptimizerName(fit.warmOptimizer)},
                 {"max_evaluations", fit.maxEvaluations},
                 {"coarse_blur_px", fit.coarseBlurSigma},
                 {"min_funnel_area", fit.minFunnelArea},

@@ -175,6 +175,8 @@ Vec3 toVec3(const std::vector<double>& v) { return {v[0], v[1], v[2]}; }
 render::Vec3f toVec3f(const std::vector<double>& v) { return {float(v[0]), float(v[1]), float(v[2])}; }
 json vecJson(const Vec3& v) { return json::array({v.x, v.y, v.z}); }
 json vecJson(const render::Vec3f& v) { return json::array({v.x, v.y, v.z}); }
+/// render.medium.sampler's names, in VolumeSampler's order.
+const std::vector<std::string> kSamplerNames{"auto", "blocks", "nanovdb"};
 
 void readVec3(JsonFields& f, const std::string& key, Vec3& out) {
     std::vector<double> v;
@@ -262,6 +264,8 @@ void readRenderSection(JsonFields f, render::RenderOptions& o, bool& enabled, st
         if (mode >= 0) o.medium.mode = mode == 0 ? render::VolumeMode::March : render::VolumeMode::Reference;
         const int shadows = m.getEnum("shadows", {"cache", "ray"});
         if (shadows >= 0) o.medium.shadow = shadows == 0 ? render::ShadowMode::Cache : render::ShadowMode::Ray;
+        const int sampler = m.getEnum("sampler", kSamplerNames);
+        if (sampler >= 0) o.medium.sampler = render::VolumeSampler(sampler);
         m.finish();
     }
     {
@@ -328,7 +332,8 @@ json renderPreviewToJson(const Scene& s) {
                                {"step_voxels", r.medium.stepVoxels},
                                {"multi_scatter_octaves", r.medium.multiScatterOctaves},
                                {"mode", r.medium.mode == render::VolumeMode::March ? "march" : "reference"},
-                               {"shadows", r.medium.shadow == render::ShadowMode::Cache ? "cache" : "ray"}}},
+                               {"shadows", r.medium.shadow == render::ShadowMode::Cache ? "cache" : "ray"},
+                               {"sampler", kSamplerNames[size_t(r.medium.sampler)]}}},
                    {"debris", {{"count", r.debris.count}, {"size_m", r.debris.sizeMeters}, {"drag_s", r.debris.dragSeconds}}},
                    {"aovs", {{"depth", r.aovs.depth}, {"layers", r.aovs.layers}, {"png", r.aovs.png},
                              {"compression", r.aovs.compression}}}};

@@ -2,13 +2,19 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 
 #include <nlohmann/json.hpp>
 
 #include "../common/run_tool.h"
+#include "../common/scratch_dir.h"
+#include "tornado/core/atomic_file.h"
 #include "tornado/core/image_io.h"
+#include "tornado/fit/fit_io.h"
+#include "tornado/fit/fitter.h"
 #include "tornado/synth/synth_clip.h"
 
 namespace fs = std::filesystem;
@@ -187,3 +193,99 @@ TEST_F(Cli, RunReportsEverySceneProblemBeforeDecoding) {
     EXPECT_TRUE(contains(r.both, "$.render.samples")) << r.both;
     EXPECT_FALSE(fs::exists(dir / "out"));
 }
+
+// --warm-optimizer picks the warm-started frames' optimiser: both reach the fit's gates against
+// the true silhouettes of the synthetic clip at its default size (tests/fit's
+// SyntheticVideoSegmented: median >= 0.98, worst frame >= 0.95), and fit.json records which ran.
+TEST(CliFit, WarmOptimizerBlockwiseAndSimplexBothFitTheSyntheticClip) {
+    const tornado::test::ScratchDir dir("tornadovdb_cli_warm");
+    const fs::path d = dir.path();
+    RunResult r = run("--quiet synth --out " + (d / "synth").string() + " --frames 12");
+    ASSERT_EQ(r.code, 0) << r.both;
+    long long evaluations[2] = {0, 0};
+    int k = 0;
+    for (const std::string method : {"blockwise", "simplex"}) {
+        SCOPED_TRACE(method);
+        const fs::path out = d / ("fit_" + method);
+        r = run("--quiet fit " + (d / "synth" / "clip.mp4").string() + " --no-images --warm-optimizer " + method +
+                " --out " + out.string());
+        ASSERT_EQ(r.code, 0) << r.both;
+        const auto j = nlohmann::json::parse(std::ifstream(out / "fit.json"));
+        EXPECT_EQ(j["options"]["warm_optimizer"], method) << j["options"].dump();
+        const tornado::FitSequence seq = tornado::readFitJson((out / "fit.json").string());
+        ASSERT_EQ(seq.frames.size(), 12u);
+        std::vector<double> ious;
+        int warm = 0;
+        for (const tornado::FitFrame& f : seq.frames) {
+            warm += f.warmStarted ? 1 : 0;
+            if (f.warmStarted) evaluations[k] += f.evaluations;
+            const tornado::Mask truth =
+                tornado::readMask(tornado::framePath((d / "synth" / "truth").string(), "silhouette", f.frame, "png"));
+            ious.push_back(tornado::modelIoU(f.params, truth));
+        }
+        EXPECT_GE(warm, 8);  // the optimiser under test fitted (nearly) every frame after the first
+        std::sort(ious.begin(), ious.end());
+        std::printf("%s: IoU against the truth median %.4f min %.4f, %d warm-started frames\n", method.c_str(),
+                    ious[ious.size() / 2], ious.front(), warm);
+        EXPECT_GE(ious[ious.size() / 2], 0.98);
+        EXPECT_GE(ious.front(), 0.95);
+        ++k;
+    }
+    EXPECT_NE(evaluations[0], evaluations[1]);  // two optimisers ran, not one under two names
+}
+
+TEST_F(Cli, UnknownWarmOptimizerIsAUsageErrorBeforeAnyWork) {
+    const fs::path out = dir_ / "badwarm";
+    const RunResult r = run("fit " + clip() + " --warm-optimizer nelder-mead --out " + out.string());
+    EXPECT_EQ(r.code, 2) << r.both;
+    EXPECT_TRUE(contains(r.both, "--warm-optimizer 'nelder-mead' is not one of: blockwise, simplex")) << r.both;
+    EXPECT_FALSE(fs::exists(out));
+}
+
+TEST_F(Cli, RunFitsWithTheScenesWarmOptimizer) {
+    const fs::path dir = dir_ / "runwarm";
+    fs::create_directories(dir);
+    const std::string scene = (dir / "scene.json").string();
+    std::ofstream(scene) << R"({"version": 1, "name": "warm",
+        "footage": {"synthetic": {"width": 200, "height": 150, "frames": 4, "seed": 3}},
+        "fit": {"warm_optimizer": "simplex"},
+        "cache": {"enabled": false}, "render": {"enabled": false}, "preview": {"enabled": false}})";
+    const fs::path out = dir / "out";
+    const RunResult r = run("--quiet run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    const auto fit = nlohmann::json::parse(std::ifstream(out / "fit" / "fit.json"));
+    EXPECT_EQ(fit["options"]["warm_optimizer"], "simplex") << fit["options"].dump();
+    const auto resolved = nlohmann::json::parse(std::ifstream(out / "scene.resolved.json"));
+    EXPECT_EQ(resolved["fit"]["warm_optimizer"], "simplex") << resolved["fit"].dump();
+}
+
+namespace {
+
+// With a SCENE, a stage command's own flags (other than --out and --frames) would be ignored:
+// they are refused before any work, naming them and the --set that does the job; --set itself
+// is validated like the file.
+TEST_F(Cli, StageFlagsGivenWithASceneAreRefusedAndSetIsValidated) {
+    const fs::path dir = dir_ / "sceneflags";
+    fs::create_directories(dir);
+    const std::string scene = (dir / "scene.json").string();
+    std::ofstream(scene) << R"({"version": 1, "name": "flags", "output": ")" + (dir / "out").string() +
+                                R"(", "footage": {"synthetic": {"frames": 3}}})";
+    const std::pair<std::string, std::string> cases[] = {
+        {"render", "--spp"}, {"preview", "--res"}, {"cache", "--voxel-size"}};
+    for (const auto& [cmd, flag] : cases) {
+        const std::string value = flag == "--res" ? " 64x64" : " 2";
+        const RunResult r = run(cmd + " " + scene + " " + flag + value + " --out " + (dir / "out").string());
+        EXPECT_EQ(r.code, 2) << cmd << ": " << r.both;
+        EXPECT_TRUE(contains(r.both, flag + " does not apply with a scene file")) << r.both;
+        EXPECT_TRUE(contains(r.both, "--set PATH=VALUE")) << r.both;
+    }
+    const RunResult bad = run("render " + scene + " --set render.sampels=2");
+    EXPECT_EQ(bad.code, 3) << bad.both;
+    EXPECT_TRUE(contains(bad.both, "$.render.sampels: unknown key (did you mean \"samples\"?)")) << bad.both;
+    const RunResult run2 = run("run " + scene + " --set render.samples=x2");
+    EXPECT_EQ(run2.code, 3) << run2.both;
+    EXPECT_TRUE(contains(run2.both, "$.render.samples")) << run2.both;
+    EXPECT_FALSE(fs::exists(dir / "out")) << "refused before any work";
+}
+
+}  // namespace

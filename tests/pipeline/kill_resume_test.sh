@@ -71,6 +71,12 @@ while [ $finished = 0 ]; do
     kills=$((kills + 1))
     note=""; [ -n "$(temporaries out)" ] && note=", a temporary left on disk"
     echo "run $runs: killed at $(visible out)/$total files$note"
+  elif [ $rc = 0 ] && [ $kills -lt $K ]; then
+    # The rest of the run went by between two polls (the last frames are quick): its outputs are
+    # checked like any other run's, then the remaining kills happen on a fresh start.
+    "$compare" "$T/ref/out" out >/dev/null || { "$compare" "$T/ref/out" out; fail "run $runs finished with outputs that differ from the uninterrupted run's"; }
+    echo "run $runs: finished before kill $((kills + 1)) (target $target files); outputs equal, starting over"
+    rm -rf out
   elif [ $rc = 0 ]; then
     finished=1
     echo "run $runs: finished"

@@ -6,6 +6,8 @@
 #include <fstream>
 #include <sstream>
 
+#include <nlohmann/json.hpp>
+
 #include "render_test_util.h"
 
 using namespace rtest;
@@ -109,6 +111,34 @@ TEST(RenderCli, SequenceWritesEveryFrameWithMetadata) {
     EXPECT_TRUE(fs::exists(dir + "/out/t.0001.exr"));
     EXPECT_TRUE(fs::exists(dir + "/out/t.0002.exr"));
     EXPECT_TRUE(onlyFinishedFiles(dir));
+}
+
+// render.medium.sampler in a scene: the `render SCENE.json` form renders with it and writes it
+// into the effective scene; an unknown name is refused naming the key, the value and the choices.
+TEST(RenderCli, SceneSamplerIsUsedAndWrittenAndABadOneIsRefused) {
+    const std::string dir = tempDir("cli_scene_sampler");
+    writeGrids(dir + "/s.vdb", {fogSphere(2.f, {0, 0, 0}, 0.5f)});
+    const auto scene = [&](const std::string& name, const std::string& sampler) {
+        const std::string path = dir + "/" + name + ".json";
+        std::ofstream(path) << R"({"version": 1, "name": ")" << name << R"(", "output": ")" << dir << "/" << name
+                            << R"(", "render": {"vdb": "s.vdb", "width": 32, "height": 24, "samples": 1,
+                                  "medium": {"sampler": ")" << sampler << R"("}}})";
+        return path;
+    };
+    CliRun r = runRender(scene("nano", "nanovdb"), dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    EXPECT_TRUE(fs::exists(dir + "/nano/render/render.exr"));
+    std::ifstream resolved(dir + "/nano/scene.resolved.json");
+    const nlohmann::json j = nlohmann::json::parse(resolved);
+    EXPECT_EQ(j["render"]["medium"]["sampler"], "nanovdb") << j["render"].dump();
+    r = runRender(scene("bad", "nanovbd"), dir);
+    EXPECT_EQ(r.code, 3) << r.err;
+    EXPECT_NE(r.err.find("bad.json"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("$.render.medium.sampler: expected one of \"auto\", \"blocks\", \"nanovdb\", found "
+                         "\"nanovbd\" (did you mean \"nanovdb\"?)"),
+              std::string::npos)
+        << r.err;
+    EXPECT_FALSE(fs::exists(dir + "/bad"));
 }
 
 }  // namespace

@@ -4,8 +4,13 @@
 #include <openvdb/tools/LevelSetSphere.h>
 #include <openvdb/tools/LevelSetUtil.h>
 
+#include <gtest/gtest.h>
+#include <unistd.h>
+
 #include <filesystem>
 #include <string>
+#include <system_error>
+#include <vector>
 
 #include "tornado/render/debris.h"
 #include "tornado/render/renderer.h"
@@ -15,11 +20,29 @@ namespace rtest {
 namespace fs = std::filesystem;
 using namespace tornado::render;
 
-/// A fresh folder under the system temp dir.
+/// The folders tempDir() made, removed at exit when every test passed (kept for inspection when
+/// one failed).
+struct TempDirs {
+    std::vector<fs::path> paths;
+    ~TempDirs() {
+        const ::testing::UnitTest* u = ::testing::UnitTest::GetInstance();
+        if (!u || u->failed_test_count() > 0) return;
+        std::error_code ec;
+        for (const fs::path& p : paths) fs::remove_all(p, ec);
+    }
+};
+inline TempDirs& tempDirs() {
+    static TempDirs dirs;
+    return dirs;
+}
+
+/// A fresh folder under the system temp dir, one per test binary process (the pid in the name:
+/// several builds' test runs at once do not share folders).
 inline std::string tempDir(const std::string& name) {
-    const fs::path p = fs::temp_directory_path() / ("tornado_render_test_" + name);
+    const fs::path p = fs::temp_directory_path() / ("tornado_render_test_" + name + "_" + std::to_string(::getpid()));
     fs::remove_all(p);
     fs::create_directories(p);
+    tempDirs().paths.push_back(p);
     return p.string();
 }
 

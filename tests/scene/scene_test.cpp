@@ -132,3 +132,78 @@ TEST(Scene, LaterStageErrorsJoinTheList) {
     EXPECT_TRUE(has(msg, "$.density.layers")) << msg;
     EXPECT_TRUE(has(msg, "motion")) << msg;
 }
+
+TEST(Scene, RenderSamplerReachesTheRenderOptionsAndTheEffectiveScene) {
+    const Scene d = parseScene(R"({"version": 1, "footage": {"path": "a.mp4"}})", "/s/x.json");
+    EXPECT_EQ(d.render.medium.sampler, render::VolumeSampler::Auto);
+    EXPECT_EQ(d.toJson()["render"]["medium"]["sampler"], "auto");
+    const Scene s = parseScene(R"({"version": 1, "footage": {"path": "a.mp4"},
+        "render": {"medium": {"sampler": "nanovdb", "mode": "march"}}})", "/s/x.json");
+    EXPECT_EQ(s.render.medium.sampler, render::VolumeSampler::NanoVdb);
+    EXPECT_EQ(s.toJson()["render"]["medium"]["sampler"], "nanovdb");
+    const Scene again = parseScene(s.toJson().dump(), "/s/x.json");
+    EXPECT_EQ(again.render.medium.sampler, render::VolumeSampler::NanoVdb);
+    EXPECT_EQ(again.toJson(), s.toJson());
+    EXPECT_EQ(parseScene(R"({"version": 1, "footage": {"path": "a.mp4"},
+        "render": {"medium": {"sampler": "blocks"}}})", "/s/x.json").render.medium.sampler,
+              render::VolumeSampler::Blocks);
+}
+
+TEST(Scene, BadRenderSamplerNamesThePathTheValueAndTheChoices) {
+    std::string msg = problemsOf(R"({"version": 1, "footage": {"path": "a.mp4"},
+        "render": {"medium": {"sampler": "nanovbd"}}})");
+    EXPECT_TRUE(has(msg, "$.render.medium.sampler: expected one of \"auto\", \"blocks\", \"nanovdb\", "
+                         "found \"nanovbd\" (did you mean \"nanovdb\"?)")) << msg;
+    msg = problemsOf(R"({"version": 1, "footage": {"path": "a.mp4"}, "render": {"medium": {"sampler": 2}}})");
+    EXPECT_TRUE(has(msg, "$.render.medium.sampler: expected one of \"auto\", \"blocks\", \"nanovdb\", found 2")) << msg;
+}
+
+TEST(Scene, FitWarmOptimizerIsReadValidatedAndWritten) {
+    const Scene d = parseScene(R"({"version": 1, "footage": {"path": "a.mp4"}})", "/s/x.json");
+    EXPECT_EQ(d.fit.warmOptimizer, WarmOptimizer::Blockwise);
+    EXPECT_EQ(d.toJson()["fit"]["warm_optimizer"], "blockwise");
+    const Scene s = parseScene(R"({"version": 1, "footage": {"path": "a.mp4"},
+        "fit": {"warm_optimizer": "simplex"}})", "/s/x.json");
+    EXPECT_EQ(s.fit.warmOptimizer, WarmOptimizer::NelderMead);
+    EXPECT_EQ(s.toJson()["fit"]["warm_optimizer"], "simplex");
+    const Scene again = parseScene(s.toJson().dump(), "/s/x.json");
+    EXPECT_EQ(again.fit.warmOptimizer, WarmOptimizer::NelderMead);
+    EXPECT_EQ(again.toJson(), s.toJson());
+    const std::string msg = problemsOf(R"({"version": 1, "footage": {"path": "a.mp4"},
+        "fit": {"warm_optimizer": "nelder-mead"}})");
+    EXPECT_TRUE(has(msg, "$.fit.warm_optimizer: expected one of \"blockwise\", \"simplex\", "
+                         "found \"nelder-mead\"")) << msg;
+}
+
+// --set PATH=VALUE overrides: applied before validation (so they are checked like the file's own
+// values), JSON values or bare strings, objects made along the path, and written into the
+// effective scene.
+TEST(Scene, SetOverridesAreAppliedBeforeValidation) {
+    const std::string text = R"({"version": 1, "footage": {"path": "a.mp4"}, "render": {"samples": 4}})";
+    const Scene s = parseScene(text, "/s/x.json",
+                               {"render.samples=64", "$.render.medium.sampler=nanovdb", "footage.path=b/c.mp4",
+                                "density.fbm.octaves=5", "render.width=320"});
+    EXPECT_EQ(s.render.samples, 64);
+    EXPECT_EQ(s.render.medium.sampler, render::VolumeSampler::NanoVdb);
+    EXPECT_EQ(s.render.width, 320);
+    EXPECT_EQ(s.cache.density.fbm.octaves, 5);
+    EXPECT_EQ(fs::path(s.footagePath).filename().string(), "c.mp4");
+    EXPECT_EQ(s.toJson()["render"]["samples"], 64) << "the effective scene carries the override";
+    EXPECT_EQ(parseScene(text, "/s/x.json").render.samples, 4) << "no override: the file's value";
+
+    auto error = [&](const std::string& set) -> std::string {
+        try {
+            parseScene(text, "/s/x.json", {set});
+        } catch (const Error& e) {
+            return e.what();
+        }
+        return "";
+    };
+    EXPECT_TRUE(has(error("render.sampels=8"), "$.render.sampels: unknown key (did you mean \"samples\"?)"))
+        << error("render.sampels=8");
+    EXPECT_TRUE(has(error("render.samples=0"), "$.render.samples")) << error("render.samples=0");
+    EXPECT_TRUE(has(error("render.samples.x=1"), "$.render.samples is number, not an object"))
+        << error("render.samples.x=1");
+    EXPECT_TRUE(has(error("render.samples"), "expected PATH=VALUE")) << error("render.samples");
+    EXPECT_TRUE(has(error("render..samples=2"), "empty key")) << error("render..samples=2");
+}

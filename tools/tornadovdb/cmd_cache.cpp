@@ -76,7 +76,7 @@ void addCacheCommand(CLI::App& root) {
                                        "JSON file with {\"path\": {\"keys\": [...]}, \"spine\": {\"keys\": [...]}}: "
                                        "keyframed rigid path and spine control applied to the funnel");
                         return [o, e, motionFile, scene]() {
-                            if (!scene->empty()) return runSceneStage(*scene, "cache", o->outDir, o->frames == "all" ? "" : o->frames);
+                            if (!scene->file.empty()) return runSceneStage(*scene, "cache", o->outDir, o->frames == "all" ? "" : o->frames);
                             if (o->fitPath.empty() || o->outDir.empty())
                                 throw UsageError("cache needs --fit fit.json and --out DIR (or a SCENE.json)");
                             applyEnumFlags(*o, *e);

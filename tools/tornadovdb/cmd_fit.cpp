@@ -23,7 +23,7 @@ namespace tornado::cli {
 namespace {
 
 struct FitArgs {
-    std::string clip, out, silhouettes, hierarchy;
+    std::string clip, out, silhouettes, hierarchy, warmOptimizer = "blockwise";
     FootageOptions footage;
     SegmentOptions segment;
     FitOptions fit;
@@ -91,6 +91,7 @@ std::string frameListSpec(const std::vector<int>& frames) {
 int runFit(FitArgs& a) {
     // Validate everything before decoding a frame.
     a.fit.hierarchy = parseHierarchy(a.hierarchy, a.fit.segments);
+    a.fit.warmOptimizer = parseWarmOptimizer(a.warmOptimizer);
     a.fit.validate();
     if (a.clip.empty() && a.silhouettes.empty())
         throw UsageError("fit: give a CLIP to segment and fit, or --silhouettes DIR");
@@ -186,8 +187,13 @@ void addFitCommand(CLI::App& root) {
                 ->capture_default_str()->check(CLI::Range(0, 100));
             app.add_option("--tolerance", a->fit.tolerancePixels, "simplex-size stop test in pixels (first frame)")
                 ->capture_default_str()->check(CLI::PositiveNumber);
+            app.add_option("--warm-optimizer", a->warmOptimizer,
+                           "warm-started frames: blockwise ((y, height) by a 2-D simplex, then each edge alone) "
+                           "or simplex (Nelder-Mead over all parameters, as the first frame)")
+                ->capture_default_str();
             app.add_option("--warm-tolerance", a->fit.warmTolerancePixels,
-                           "simplex-size stop test in pixels (warm-started frames)")
+                           "stop test in pixels (warm-started frames): the (y, height) simplex's size and the "
+                           "smallest edge step (blockwise), or the simplex's size (simplex)")
                 ->capture_default_str()->check(CLI::PositiveNumber);
             app.add_option("--max-evaluations", a->fit.maxEvaluations, "cost evaluations per level and frame, at most")
                 ->capture_default_str()->check(CLI::Range(10, 100000000));

@@ -8,6 +8,7 @@
 #include "tornado/preview/preview_sequence.h"
 #include "tornado/render/camera.h"
 #include "tornado/shape/shape_export.h"
+#include "view_flags.h"
 
 namespace tornado::cli {
 namespace {
@@ -15,53 +16,33 @@ namespace {
 using namespace ::tornado::render;
 using ::tornado::preview::PreviewOptions;
 
-/// Flag values parsed after CLI11 has run (the renderer's camera/sun/ground flags).
+/// Flag values parsed after CLI11 has run (the view flags are the renderer's).
 struct PreviewFlags {
-    std::string res, cameraType = "persp", position, lookAt, up = "0,1,0", sunDir, sunColor, groundTexture = "fields";
+    ViewFlags view;
     std::string swirl = "ccw";
-    bool matchFootage = false, noGround = false, noSky = false, noLayers = false;
+    bool matchFootage = false;
     int wallParticles = -1, sheathParticles = -1, skirtParticles = -1;
 };
 
-void applyCamera(const PreviewFlags& f, PreviewOptions& o) {
-    CameraOptions& c = o.camera;
-    if (f.cameraType != "persp" && f.cameraType != "ortho")
-        throw UsageError("--camera '" + f.cameraType + "' is not one of: persp, ortho");
-    c.projection = f.cameraType == "ortho" ? Projection::Orthographic : Projection::Perspective;
-    if (!f.position.empty() || !f.lookAt.empty()) {
-        if (f.position.empty() || f.lookAt.empty()) throw UsageError("--position and --look-at go together");
-        c.autoFrame = false;
-        c.position = parseVec3(f.position, "--position");
-        c.lookAt = parseVec3(f.lookAt, "--look-at");
-        c.up = parseVec3(f.up, "--up");
+// --match-footage: the fit's own view (frontal orthographic, ground at the first frame's funnel
+// bottom) in place of the camera flags.
+void applyMatchFootage(const PreviewFlags& f, PreviewOptions& o) {
+    if (!f.matchFootage) return;
+    const FitSequence seq = readFitJson(o.fitPath);
+    const double mpp = metersPerPixelFor(seq, o.shape);
+    const double groundRow = seq.frames.front().params.y;
+    o.camera = footageCamera(seq.imageWidth, seq.imageHeight, mpp, groundRow);
+    if (f.view.res.empty()) {
+        o.width = seq.imageWidth;
+        o.height = seq.imageHeight;
     }
-    if (f.matchFootage) {
-        // The fit's own view: frontal orthographic, ground at the first frame's funnel bottom.
-        const FitSequence seq = readFitJson(o.fitPath);
-        const double mpp = metersPerPixelFor(seq, o.shape);
-        const double groundRow = seq.frames.front().params.y;
-        c = footageCamera(seq.imageWidth, seq.imageHeight, mpp, groundRow);
-        if (f.res.empty()) {
-            o.width = seq.imageWidth;
-            o.height = seq.imageHeight;
-        }
-        std::fprintf(stderr, "matched camera; render the same view with: --footage %dx%d --meters-per-pixel %.9g "
-                     "--ground-row %.9g\n", seq.imageWidth, seq.imageHeight, mpp, groundRow);
-    }
+    std::fprintf(stderr, "matched camera; render the same view with: --footage %dx%d --meters-per-pixel %.9g "
+                 "--ground-row %.9g\n", seq.imageWidth, seq.imageHeight, mpp, groundRow);
 }
 
 void applyFlags(const PreviewFlags& f, PreviewOptions& o) {
-    if (!f.res.empty()) parseResolution(f.res, o.width, o.height);
-    applyCamera(f, o);
-    if (!f.sunDir.empty()) o.sun.direction = parseVec3(f.sunDir, "--sun-dir");
-    if (!f.sunColor.empty()) o.sun.color = Vec3f(parseVec3(f.sunColor, "--sun-color"));
-    o.ground.enabled = !f.noGround;
-    o.ground.texture = parseGroundTexture(f.groundTexture);
-    if (f.noSky) {
-        o.sky.visible = false;
-        o.sky.ambient = 0;
-    }
-    o.aovs.layers = !f.noLayers;
+    applyViewFlags(f.view, o);
+    applyMatchFootage(f, o);
     o.wind.direction = parseSwirlDirection(f.swirl);
     if (f.wallParticles >= 0) o.particles.layers[0].count = f.wallParticles;
     if (f.sheathParticles >= 0 && o.particles.layers.size() > 1) o.particles.layers[1].count = f.sheathParticles;
@@ -74,21 +55,10 @@ void addOptions(CLI::App& app, PreviewOptions& o, PreviewFlags& f) {
     app.add_option("--frames", o.frames, frameSpecHelp())->capture_default_str();
     app.add_option("--footage", o.colour.footagePath, "clip to colour the particles from (default: constant colour)");
     app.add_flag("--match-footage", f.matchFootage, "use the fit's view (frontal ortho at the fit's size and scale)");
-    app.add_option("--res", f.res, "resolution WxH (default 960x540)");
-    app.add_option("--camera", f.cameraType, "persp or ortho")->capture_default_str();
-    app.add_option("--position", f.position, "camera position x,y,z (m); with --look-at");
-    app.add_option("--look-at", f.lookAt, "camera target x,y,z (m)");
-    app.add_option("--up", f.up, "camera up vector")->capture_default_str();
-    app.add_option("--fov", o.camera.fovDegrees, "horizontal field of view (degrees)")->capture_default_str();
-    app.add_option("--focal", o.camera.focalLengthMm, "focal length (mm, 36 mm film) instead of --fov");
-    app.add_option("--ortho-width", o.camera.orthoWidthMeters, "orthographic frame width (m)");
-    app.add_option("--sun-dir", f.sunDir, "direction toward the sun x,y,z (default 0.3,0.3,0)");
-    app.add_option("--sun-color", f.sunColor, "sun colour r,g,b (linear)");
-    app.add_option("--sun-intensity", o.sun.intensity, "sun irradiance scale")->capture_default_str();
-    app.add_option("--sky-ambient", o.sky.ambient, "sky ambient scale")->capture_default_str();
-    app.add_flag("--no-sky", f.noSky, "transparent background and no sky light");
-    app.add_flag("--no-ground", f.noGround, "no ground plane");
-    app.add_option("--ground-texture", f.groundTexture, "solid, checker or fields")->capture_default_str();
+    addResolutionFlag(app, f.view);
+    addCameraFlags(app, o.camera, f.view);
+    addSunSkyFlags(app, o.sun, o.sky, f.view);
+    addGroundFlags(app, f.view);
     app.add_option("--height-m", o.shape.funnelHeightMeters, "first frame's funnel height (m), as `cache`")->capture_default_str();
     app.add_option("--peak-wind", o.wind.peakSpeed, "peak tangential wind (m/s): the swirl's speed")->capture_default_str();
     app.add_option("--swirl", f.swirl, "ccw or cw, seen from above")->capture_default_str();
@@ -99,9 +69,7 @@ void addOptions(CLI::App& app, PreviewOptions& o, PreviewFlags& f) {
     app.add_option("--sprites", o.sprites.count, "distinct dust sprites in the atlas")->capture_default_str();
     app.add_option("--seed", o.particles.seed, "particle seed")->capture_default_str();
     app.add_option("--tile", o.tileSize, "compositing bin size (pixels)")->capture_default_str();
-    app.add_flag("--png", o.aovs.png, "also write an sRGB PNG beside each EXR");
-    app.add_flag("--no-layers", f.noLayers, "beauty and Z only");
-    app.add_option("--compression", o.aovs.compression, "EXR compression (zip, piz, dwab, none)")->capture_default_str();
+    addImageFlags(app, o.aovs, f.view);
 }
 
 }  // namespace
@@ -116,7 +84,7 @@ void addPreviewCommand(CLI::App& root) {
                         addOptions(app, *o, *f);
                         auto scene = addSceneArgument(app, "preview");
                         return [o, f, scene]() {
-                            if (!scene->empty())
+                            if (!scene->file.empty())
                                 return runSceneStage(*scene, "preview", o->out, o->frames == "all" ? "" : o->frames);
                             if (o->fitPath.empty() || o->out.empty())
                                 throw UsageError("preview needs --fit fit.json and --out X.exr (or a SCENE.json)");

@@ -6,6 +6,7 @@
 #include "tornado/core/error.h"
 #include "tornado/render/camera.h"
 #include "tornado/render/render_sequence.h"
+#include "view_flags.h"
 
 namespace tornado::cli {
 namespace {
@@ -14,40 +15,27 @@ using namespace ::tornado::render;
 
 /// Flag values that need parsing after CLI11 has run.
 struct RenderFlags {
-    std::string res, cameraType = "persp", position, lookAt, up = "0,1,0", sunDir, sunColor, groundTexture = "fields";
+    ViewFlags view;
     std::string sigmaS, sigmaA, mode = "march", shadows = "cache", sampler = "auto", footage;
     double footageMpp = 0, footageGroundRow = -1;
-    bool noGround = false, noSky = false, noLayers = false, singleScatter = false;
+    bool singleScatter = false;
 };
 
 Vec3f vec3f(const std::string& s, const std::string& what) { return Vec3f(parseVec3(s, what)); }
 
-void applyCamera(const RenderFlags& f, RenderOptions& o) {
-    CameraOptions& c = o.camera;
-    if (f.cameraType != "persp" && f.cameraType != "ortho")
-        throw UsageError("--camera '" + f.cameraType + "' is not one of: persp, ortho, footage");
-    c.projection = f.cameraType == "ortho" ? Projection::Orthographic : Projection::Perspective;
-    if (!f.position.empty() || !f.lookAt.empty()) {
-        if (f.position.empty() || f.lookAt.empty()) throw UsageError("--position and --look-at go together");
-        c.autoFrame = false;
-        c.position = parseVec3(f.position, "--position");
-        c.lookAt = parseVec3(f.lookAt, "--look-at");
-        c.up = parseVec3(f.up, "--up");
-    }
-    if (!f.footage.empty()) {
-        int w = 0, h = 0;
-        parseResolution(f.footage, w, h);
-        if (!(f.footageMpp > 0)) throw UsageError("--footage needs --meters-per-pixel > 0");
-        c = footageCamera(w, h, f.footageMpp, f.footageGroundRow >= 0 ? f.footageGroundRow : h - 1.0);
-        if (f.res.empty()) { o.width = w; o.height = h; }
-    }
+// --footage: the fit's own view (frontal, orthographic) in place of the camera flags.
+void applyFootageCamera(const RenderFlags& f, RenderOptions& o) {
+    if (f.footage.empty()) return;
+    int w = 0, h = 0;
+    parseResolution(f.footage, w, h);
+    if (!(f.footageMpp > 0)) throw UsageError("--footage needs --meters-per-pixel > 0");
+    o.camera = footageCamera(w, h, f.footageMpp, f.footageGroundRow >= 0 ? f.footageGroundRow : h - 1.0);
+    if (f.view.res.empty()) { o.width = w; o.height = h; }
 }
 
 void applyFlags(const RenderFlags& f, RenderOptions& o) {
-    if (!f.res.empty()) parseResolution(f.res, o.width, o.height);
-    applyCamera(f, o);
-    if (!f.sunDir.empty()) o.sun.direction = parseVec3(f.sunDir, "--sun-dir");
-    if (!f.sunColor.empty()) o.sun.color = vec3f(f.sunColor, "--sun-color");
+    applyViewFlags(f.view, o);
+    applyFootageCamera(f, o);
     if (!f.sigmaS.empty()) o.medium.sigmaS = vec3f(f.sigmaS, "--sigma-s");
     if (!f.sigmaA.empty()) o.medium.sigmaA = vec3f(f.sigmaA, "--sigma-a");
     if (f.mode != "march" && f.mode != "reference") throw UsageError("--mode '" + f.mode + "' is not one of: march, reference");
@@ -60,13 +48,6 @@ void applyFlags(const RenderFlags& f, RenderOptions& o) {
                        : f.sampler == "nanovdb" ? VolumeSampler::NanoVdb
                                                 : VolumeSampler::Auto;
     if (f.singleScatter) o.medium.multiScatterOctaves = 1;
-    o.ground.enabled = !f.noGround;
-    o.ground.texture = parseGroundTexture(f.groundTexture);
-    if (f.noSky) {
-        o.sky.visible = false;
-        o.sky.ambient = 0;
-    }
-    o.aovs.layers = !f.noLayers;
 }
 
 void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
@@ -75,25 +56,15 @@ void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
     app.add_option("--out,-o", j.out, "EXR path, or a pattern like 'render/tornado.####.exr'; with SCENE the output folder");
     app.add_option("--frames", j.frames, frameSpecHelp() + " (with a pattern; default all found)");
     app.add_option("--frame", j.frame, "frame number of a single --vdb file (default: its trailing digits)");
-    app.add_option("--res", f.res, "resolution WxH (default 960x540)");
+    addResolutionFlag(app, f.view);
     app.add_option("--spp", o.samples, "samples per pixel")->capture_default_str();
     app.add_option("--seed", o.seed, "random seed")->capture_default_str();
     app.add_option("--grid", o.medium.gridName, "density grid name (default: density, else the first float grid)");
-    app.add_option("--camera", f.cameraType, "persp or ortho")->capture_default_str();
-    app.add_option("--position", f.position, "camera position x,y,z (m); with --look-at");
-    app.add_option("--look-at", f.lookAt, "camera target x,y,z (m)");
-    app.add_option("--up", f.up, "camera up vector")->capture_default_str();
-    app.add_option("--fov", o.camera.fovDegrees, "horizontal field of view (degrees)")->capture_default_str();
-    app.add_option("--focal", o.camera.focalLengthMm, "focal length (mm, 36 mm film) instead of --fov");
-    app.add_option("--ortho-width", o.camera.orthoWidthMeters, "orthographic frame width (m)");
+    addCameraFlags(app, o.camera, f.view);
     app.add_option("--footage", f.footage, "match the footage's view: WxH of the fitted frames (frontal, ortho)");
     app.add_option("--meters-per-pixel", f.footageMpp, "footage scale (m per pixel) for --footage");
     app.add_option("--ground-row", f.footageGroundRow, "footage pixel row of the ground (default: bottom row)");
-    app.add_option("--sun-dir", f.sunDir, "direction toward the sun x,y,z (default 0.3,0.3,0)");
-    app.add_option("--sun-color", f.sunColor, "sun colour r,g,b (linear)");
-    app.add_option("--sun-intensity", o.sun.intensity, "sun irradiance scale")->capture_default_str();
-    app.add_option("--sky-ambient", o.sky.ambient, "sky ambient scale")->capture_default_str();
-    app.add_flag("--no-sky", f.noSky, "transparent background and no sky light");
+    addSunSkyFlags(app, o.sun, o.sky, f.view);
     app.add_option("--sigma-s", f.sigmaS, "scattering r,g,b per metre at density 1");
     app.add_option("--sigma-a", f.sigmaA, "absorption r,g,b per metre at density 1");
     app.add_option("--density-scale", o.medium.densityScale, "density multiplier")->capture_default_str();
@@ -106,16 +77,13 @@ void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
     app.add_option("--sampler", f.sampler,
                    "density lookups: auto, blocks (dense 9^3 voxel blocks) or nanovdb (NanoVDB ReadAccessor)")
         ->capture_default_str();
-    app.add_flag("--no-ground", f.noGround, "no ground plane");
-    app.add_option("--ground-texture", f.groundTexture, "solid, checker or fields")->capture_default_str();
+    addGroundFlags(app, f.view);
     app.add_option("--debris", o.debris.count, "number of debris particles")->capture_default_str();
     app.add_option("--debris-obj", o.debris.objFiles, "extra debris meshes (OBJ)");
     app.add_option("--debris-size", o.debris.sizeMeters, "debris size (m)")->capture_default_str();
     app.add_option("--fps", o.debris.fps, "frame rate for the debris simulation")->capture_default_str();
     app.add_option("--tile", o.tileSize, "tile size: 16 or 32")->capture_default_str();
-    app.add_flag("--png", o.aovs.png, "also write an sRGB PNG beside each EXR");
-    app.add_flag("--no-layers", f.noLayers, "beauty and Z only");
-    app.add_option("--compression", o.aovs.compression, "EXR compression (zip, piz, dwab, none)")->capture_default_str();
+    addImageFlags(app, o.aovs, f.view);
 }
 
 }  // namespace
@@ -129,7 +97,7 @@ void addRenderCommand(CLI::App& root) {
                         addOptions(app, *job, *flags);
                         auto scene = addSceneArgument(app, "render");
                         return [job, flags, scene]() {
-                            if (!scene->empty()) return runSceneStage(*scene, "render", job->out, job->frames);
+                            if (!scene->file.empty()) return runSceneStage(*scene, "render", job->out, job->frames);
                             if (job->vdb.empty() || job->out.empty())
                                 throw UsageError("render needs --vdb FILE and --out X.exr (or a SCENE.json)");
                             applyFlags(*flags, job->options);

@@ -31,8 +31,8 @@ void printSummary(const RunSummary& s) {
         std::printf("comparison:  %s/contact_sheet.png, %s/summary.md\n", s.compareDir.c_str(), s.compareDir.c_str());
 }
 
-Scene loadSceneWithOverrides(const std::string& file, const std::string& out) {
-    Scene scene = loadScene(file);
+Scene loadSceneWithOverrides(const std::string& file, const std::string& out, const std::vector<std::string>& sets) {
+    Scene scene = loadScene(file, sets);
     if (!out.empty()) {
         scene.outputDir = out;
         if (scene.synthetic) scene.footagePath = out + "/footage/clip.mp4";
@@ -40,11 +40,31 @@ Scene loadSceneWithOverrides(const std::string& file, const std::string& out) {
     return scene;
 }
 
+const char* kSetHelp =
+    "override a scene value, PATH=VALUE with PATH as in the scene file (render.samples=64, "
+    "footage.frames=[1,40], density.octaves=5); VALUE is JSON, or a string; repeatable";
+
 }  // namespace
 
-int runSceneStage(const std::string& sceneFile, const std::string& stage, const std::string& out,
-                  const std::string& frames) {
-    const Scene scene = loadSceneWithOverrides(sceneFile, out);
+int runSceneStage(const SceneArgs& args, const std::string& stage, const std::string& out, const std::string& frames) {
+    // Flags of the non-scene form would be silently ignored: refuse them, naming the way to say it.
+    std::vector<std::string> stray;
+    for (const CLI::Option* opt : args.app->get_options()) {
+        const std::string name = opt->get_name();
+        if (opt->count() == 0 || name == "scene" || name == "--set" || name == "--out" || name == "--frames" ||
+            name == "--help")
+            continue;
+        stray.push_back(name);
+    }
+    if (!stray.empty()) {
+        std::string list;
+        for (const std::string& f : stray) list += (list.empty() ? "" : ", ") + f;
+        throw UsageError(stage + " " + args.file + ": " + list + (stray.size() == 1 ? " does" : " do") +
+                         " not apply with a scene file (its values come from the file; only --out and --frames "
+                         "override them directly); override any scene value with --set PATH=VALUE, e.g. --set "
+                         "render.samples=64");
+    }
+    const Scene scene = loadSceneWithOverrides(args.file, out, args.sets);
     RunOptions options;
     options.frames = frames;
     options.only = {stage};
@@ -52,11 +72,13 @@ int runSceneStage(const std::string& sceneFile, const std::string& stage, const 
     return 0;
 }
 
-std::shared_ptr<std::string> addSceneArgument(CLI::App& app, const std::string& stage) {
-    auto scene = std::make_shared<std::string>();
-    app.add_option("scene", *scene,
+std::shared_ptr<SceneArgs> addSceneArgument(CLI::App& app, const std::string& stage) {
+    auto scene = std::make_shared<SceneArgs>();
+    scene->app = &app;
+    app.add_option("scene", scene->file,
                    "SCENE.json: run the scene's pipeline up to the " + stage +
-                       " stage instead (earlier stages skip when up to date; --out and --frames apply)");
+                       " stage instead (earlier stages skip when up to date; --out, --frames and --set apply)");
+    app.add_option("--set", scene->sets, std::string("with SCENE: ") + kSetHelp);
     return scene;
 }
 
@@ -67,12 +89,13 @@ void addRunCommand(CLI::App& root) {
                     [](CLI::App& app) -> Runner {
                         struct Args {
                             std::string scene, out, frames;
-                            std::vector<std::string> only;
+                            std::vector<std::string> only, sets;
                             bool force = false, prepare = false, listFrames = false;
                         };
                         auto a = std::make_shared<Args>();
                         app.add_option("scene", a->scene, "scene file (JSON)")->required();
                         app.add_option("--out,-o", a->out, "output folder (overrides the scene's \"output\")");
+                        app.add_option("--set", a->sets, kSetHelp);
                         app.add_option("--frames", a->frames,
                                        "output frames of the per-frame stages (cache, render, preview), e.g. a farm "
                                        "chunk 31-40; the analysis stages always cover the scene's footage.frames");
@@ -90,7 +113,7 @@ void addRunCommand(CLI::App& root) {
                                      "print the output frames of the per-frame stages, one per line, and exit "
                                      "without running anything (a farm splits them into chunks)");
                         return [a]() {
-                            const Scene scene = loadSceneWithOverrides(a->scene, a->out);
+                            const Scene scene = loadSceneWithOverrides(a->scene, a->out, a->sets);
                             RunOptions options;
                             options.force = a->force;
                             options.frames = a->frames;

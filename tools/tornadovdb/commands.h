@@ -7,6 +7,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -43,12 +44,20 @@ void addFootageFlags(CLI::App& app, ::tornado::FootageOptions& options);
 /// --seed, ...) shared by `segment` and `fit`.
 void addSegmentFlags(CLI::App& app, ::tornado::SegmentOptions& options);
 
-/// The SCENE.json form of `cache`, `render` and `preview`: runs the scene's pipeline up to and
-/// including `stage` (earlier stages resume or skip as `run` does), then prints where it wrote.
-int runSceneStage(const std::string& sceneFile, const std::string& stage, const std::string& out,
-                  const std::string& frames);
-/// Adds the optional positional SCENE argument; returns the string it fills.
-std::shared_ptr<std::string> addSceneArgument(CLI::App& app, const std::string& stage);
+/// The SCENE.json form of `cache`, `render` and `preview`: the positional SCENE argument and the
+/// repeatable `--set PATH=VALUE` overrides of the scene's values.
+struct SceneArgs {
+    std::string file;
+    std::vector<std::string> sets;
+    CLI::App* app = nullptr;  ///< the subcommand, to find flags that do not apply to a scene
+};
+/// Runs the scene's pipeline up to and including `stage` (earlier stages resume or skip as `run`
+/// does), then prints where it wrote. The subcommand's own flags other than --out and --frames
+/// describe the non-scene form: given with a SCENE they are refused (a UsageError naming them and
+/// the --set that does the job), never silently ignored.
+int runSceneStage(const SceneArgs& scene, const std::string& stage, const std::string& out, const std::string& frames);
+/// Adds the optional positional SCENE argument and --set; returns what they fill.
+std::shared_ptr<SceneArgs> addSceneArgument(CLI::App& app, const std::string& stage);
 
 /// Validator for frame specs ("1-241", "1-90x2", "5,7,9", "all").
 std::string frameSpecHelp();

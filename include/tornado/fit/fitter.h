@@ -6,6 +6,7 @@
 /// smoothing. Sequential over frames, so results never depend on the thread count.
 
 #include <functional>
+#include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -26,6 +27,12 @@ enum class WarmOptimizer {
     /// Nelder-Mead over all 3 + 2(Ns+1) parameters with restarts (the method of the first frame).
     NelderMead,
 };
+
+/// Parses a warm optimiser's name ("blockwise" or "simplex", as --warm-optimizer and the scene's
+/// fit.warm_optimizer spell them); throws UsageError listing the names.
+WarmOptimizer parseWarmOptimizer(const std::string& name);
+/// "blockwise" or "simplex".
+std::string warmOptimizerName(WarmOptimizer optimizer);
 
 /// Fit settings (all lengths in pixels).
 struct FitOptions {

@@ -6,6 +6,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <nlohmann/json.hpp>
 
@@ -63,8 +64,12 @@ struct Scene {
 
 /// Parses and validates scene JSON text; `file` names it in messages and anchors relative paths.
 /// Throws InputError listing every problem (JSON path, found, expected, did-you-mean).
-Scene parseScene(const std::string& text, const std::string& file);
+/// `overrides` are the command line's `--set PATH=VALUE` assignments ("render.samples=64",
+/// "footage.frames=[1,40]"), applied to the JSON before validation, so an override is checked
+/// like the file's own values (an unknown key gets its "did you mean"). VALUE is JSON when it
+/// parses as JSON, a string otherwise.
+Scene parseScene(const std::string& text, const std::string& file, const std::vector<std::string>& overrides = {});
 /// Reads and parses a scene file (InputError when missing or not JSON).
-Scene loadScene(const std::string& path);
+Scene loadScene(const std::string& path, const std::vector<std::string>& overrides = {});
 
 }  // namespace tornado
