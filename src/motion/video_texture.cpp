@@ -334,12 +334,9 @@ double extendEstimateBytes(int frames, int segments) {
 void checkExtendBudget(int frames, int segments, double budgetBytes) {
     const double bytes = extendEstimateBytes(frames, segments);
     if (bytes <= budgetBytes) return;
-    char buf[256];
-    std::snprintf(buf, sizeof buf,
-                  "extending to %d frames (%d segments) needs about %.2f GB for the sequence and its JSON, over "
-                  "the %.2f GB budget; extend to fewer frames",
-                  frames, segments, bytes / 1e9, budgetBytes / 1e9);
-    throw ResourceError(buf);
+    throw ResourceError(overBudgetMessage("extending to " + std::to_string(frames) + " frames (" +
+                                              std::to_string(segments) + " segments)",
+                                          bytes, budgetBytes, " for the sequence and its JSON", "; extend to fewer frames"));
 }
 
 ExtendResult extendSequence(const FitSequence& source, int frames, const ExtendOptions& options) {

@@ -138,12 +138,9 @@ void PreviewOptions::check() const {
     }
     const double bytes = estimateBytes();
     if (bytes > memoryBudgetBytes) {
-        char buf[256];
-        std::snprintf(buf, sizeof buf,
-                      "a %dx%d preview needs about %.2f GB for its film, background and sprites, over the %.2f GB "
-                      "budget; use a smaller resolution",
-                      width, height, bytes / 1e9, memoryBudgetBytes / 1e9);
-        throw ResourceError(buf);
+        throw ResourceError(overBudgetMessage("a " + std::to_string(width) + "x" + std::to_string(height) + " preview",
+                                              bytes, memoryBudgetBytes, " for its film, background and sprites",
+                                              "; use a smaller resolution"));
     }
 }
 

@@ -93,11 +93,8 @@ void RenderOptions::check() const {
     }
     const double bytes = estimateBytes();
     if (bytes > memoryBudgetBytes) {
-        char buf[256];
-        std::snprintf(buf, sizeof buf,
-                      "a %dx%d render needs about %.2f GB for its film and caches, over the %.2f GB budget",
-                      width, height, bytes / 1e9, memoryBudgetBytes / 1e9);
-        throw ResourceError(buf);
+        throw ResourceError(overBudgetMessage("a " + std::to_string(width) + "x" + std::to_string(height) + " render",
+                                              bytes, memoryBudgetBytes, " for its film and caches"));
     }
 }
 

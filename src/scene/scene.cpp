@@ -88,10 +88,7 @@ void readFit(JsonFields f, FitOptions& o) {
 /// stages ran. With match_footage the resolution comes from the fit: checked by the stages then.
 void checkSceneBudgets(const Scene& s, const std::string& file) {
     const auto refuse = [&](const std::string& path, double bytes, double budget, const std::string& what) {
-        char buf[320];
-        std::snprintf(buf, sizeof buf, "%s: %s: %s needs about %.2f GB, over the %.2f GB budget", file.c_str(),
-                      path.c_str(), what.c_str(), bytes / 1e9, budget / 1e9);
-        throw ResourceError(buf);
+        throw ResourceError(file + ": " + path + ": " + overBudgetMessage(what, bytes, budget));
     };
     const auto size = [](int w, int h) { return std::to_string(w) + "x" + std::to_string(h); };
     if (s.renderEnabled && !s.matchFootageCamera && s.render.estimateBytes() > s.render.memoryBudgetBytes)

@@ -13,22 +13,9 @@ trap cleanup EXIT
 fail() { echo "FAIL: $*"; [ -f "$T/kill/log" ] && tail -n 20 "$T/kill/log"; exit 1; }
 now() { date +%s.%N; }
 
-# Every stage: synthetic footage, segment, fit, extension, cache, render, preview, compare, with
-# a PNG beside each EXR, an auto-framed camera and visible debris (the camera frames, and the
-# debris simulation starts at, the sequence's first frame, so a render resumed at frame N matches
-# the uninterrupted one; TORNADO_TEST_DEBRIS=0 leaves the debris out).
-debris=300 size=8
-[ "${TORNADO_TEST_DEBRIS:-1}" = 0 ] && debris=0 size=1.5
-view='"render": {"width": 160, "height": 120, "samples": 1, "debris": {"count": '$debris', "size_m": '$size'}, "aovs": {"png": true}}'
-cat >"$T/scene.json" <<EOF
-{"version": 1, "name": "kill",
- "footage": {"synthetic": {"width": 160, "height": 120, "frames": 6, "seed": 5}},
- "extend": {"frames": 8, "seed": 2},
- "cache": {"voxel_size_m": 4},
- $view,
- "preview": {"png": true, "width": 160, "height": 120},
- "compare": {"frames": "1,8"}}
-EOF
+# Every stage of a small scene (tests/pipeline/small_scene.sh), with a video-texture extension.
+. "$(dirname "$0")/small_scene.sh"
+write_small_scene "$T/scene.json" kill 6 5 "1,8" '"extend": {"frames": 8, "seed": 2},'
 visible() { find "$1" -type f ! -name '.*' 2>/dev/null | wc -l; }
 temporaries() { find "$1" -name '.*.tmp*@*' 2>/dev/null | head -n1; }
 

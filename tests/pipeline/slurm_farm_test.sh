@@ -102,20 +102,10 @@ echo "slurm up: controller port $ctl, node $host ($(nproc) CPUs)"
 # ---- the scene, run on the farm and locally ----------------------------------------------------
 # Both runs use the relative output folder "out" from folders of their own, so the paths written
 # into the outputs (VDB metadata) are the same strings.
-# An auto-framed camera and visible debris: the camera frames, and the debris simulation starts
-# at, the sequence's first frame (which the fit job bakes), so every chunk matches the local run
-# (TORNADO_TEST_DEBRIS=0 leaves the debris out).
-debris=300 size=8
-[ "${TORNADO_TEST_DEBRIS:-1}" = 0 ] && debris=0 size=1.5
-view='"render": {"width": 160, "height": 120, "samples": 1, "debris": {"count": '$debris', "size_m": '$size'}, "aovs": {"png": true}}'
-cat >"$T/scene.json" <<EOF
-{"version": 1, "name": "farm",
- "footage": {"synthetic": {"width": 160, "height": 120, "frames": 5, "seed": 7}},
- "cache": {"voxel_size_m": 4},
- $view,
- "preview": {"width": 160, "height": 120},
- "compare": {"frames": "1,5"}}
-EOF
+# The small scene of tests/pipeline/small_scene.sh (auto-framed camera, visible debris: the fit
+# job bakes the first frame the camera frames and the debris starts at, so every chunk matches).
+. "$(dirname "$0")/small_scene.sh"
+write_small_scene "$T/scene.json" farm 5 7 "1,5"
 (cd "$T/farm" && bash "$submit" ../scene.json --out out --chunk 2 --cpus 1 --exe "$exe" --wait >submit.log 2>&1) &
 farm=$!
 (cd "$T/local" && "$exe" --quiet run ../scene.json --out out >log 2>&1) || { cat "$T/local/log"; fail "local run failed"; }

@@ -45,6 +45,12 @@ struct OutputError : Error {
 struct ResourceError : Error {
     explicit ResourceError(const std::string& w) : Error(ExitCode::Resource, w) {}
 };
+/// "<subject> needs about 1.23 GB<purpose>, over the 4.00 GB budget<advice>": the one wording of
+/// every memory refusal (`purpose` and `advice` start with their own separator: " for its film",
+/// "; use a smaller resolution").
+std::string overBudgetMessage(const std::string& subject, double bytes, double budgetBytes,
+                              const std::string& purpose = "", const std::string& advice = "");
+
 /// An internal invariant failed (a bug in tornadovdb).
 struct InternalError : Error {
     explicit InternalError(const std::string& w) : Error(ExitCode::Internal, w) {}
