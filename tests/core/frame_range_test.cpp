@@ -38,3 +38,12 @@ TEST(FrameRange, OutsideTheClipNamesTheClipAndItsRange) {
     }
     EXPECT_THROW(parseFrameSpec("0-3", 10), InputError);
 }
+
+// Every memory refusal (render, preview, extend, scene budgets) shares one wording, with the
+// estimate and the budget in GB.
+TEST(Errors, OverBudgetMessageNamesTheEstimateAndTheBudget) {
+    EXPECT_EQ(tornado::overBudgetMessage("a 100000x100000 render", 1.2345e11, 4e9, " for its film and caches"),
+              "a 100000x100000 render needs about 123.45 GB for its film and caches, over the 4.00 GB budget");
+    EXPECT_EQ(tornado::overBudgetMessage("x", 5e9, 2e9, "", "; use less"),
+              "x needs about 5.00 GB, over the 2.00 GB budget; use less");
+}
