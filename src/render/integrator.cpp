@@ -73,11 +73,6 @@ struct LitBlocks {
     /// in cell (x, y, z) interpolates is non-zero. A sample in a clear cell has density exactly 0
     /// and is skipped without the fetch (most samples inside a stored block, in a thin shell).
     LargeVector<uint64_t> cells;
-    size_t litSlots() const {
-        size_t n = 0;
-        for (size_t i = 0; i < blockOfSlot.size(); ++i) n += state[i].load(std::memory_order_relaxed) == 2;
-        return n;
-    }
 };
 
 /// One camera sample's result.
