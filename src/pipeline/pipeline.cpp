@@ -4,6 +4,7 @@
 #include <chrono>
 #include <iterator>
 #include <filesystem>
+#include <fstream>
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
@@ -91,6 +92,22 @@ std::string missingFrames(const std::vector<int>& all, const std::string& dir, c
         if (missing) spec += (spec.empty() ? "" : ",") + std::to_string(f);
     }
     return spec;
+}
+
+/// True when `path` (a control_points.json) lists every frame of `frames`. A run killed after a
+/// call's last mesh but before the file was rebuilt leaves every frame done and the file missing
+/// or short of those frames.
+bool controlPointsList(const fs::path& path, const std::vector<int>& frames) {
+    std::ifstream in(path);
+    if (!in) return false;
+    const json j = json::parse(in, nullptr, false);
+    if (j.is_discarded() || !j.contains("frames") || !j["frames"].is_array()) return false;
+    std::vector<int> listed;
+    for (const json& f : j["frames"])
+        if (f.contains("frame") && f["frame"].is_number_integer()) listed.push_back(f["frame"].get<int>());
+    std::sort(listed.begin(), listed.end());
+    return std::all_of(frames.begin(), frames.end(),
+                       [&](int f) { return std::binary_search(listed.begin(), listed.end(), f); });
 }
 
 /// An EXR stage's files: the EXR, and the PNG written after it when asked for.
@@ -406,6 +423,9 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         if (cache.mesh) files.push_back({"funnel", "obj"});
         startFrameStage(dir, stamp, files, options.force);
         cache.frames = missingFrames(cacheFrames, dir, files);
+        if (cache.frames.empty() && cache.mesh && !cacheFrames.empty() &&
+            !controlPointsList(fs::path(dir) / "control_points.json", cacheFrames))
+            cache.frames = std::to_string(cacheFrames.back());  // redoing one frame rebuilds the file
         if (cache.frames.empty()) st.skipped = true;
         else writeCache(cache);
         st.seconds = since(t0);

@@ -126,7 +126,7 @@ PreviewReport runPreview(const PreviewOptions& options) {
         const render::Framebuffer fb = seq.render(f, &stats);
         const std::string path = render::expandFramePattern(options.out, f);
         const render::FrameMetadata meta{f, 1, options.particles.seed, stats.totalSeconds, options.fitPath, "sprites",
-                                         "sprite-preview"};
+                                         "sprite-preview", "sprites"};
         render::writeFrameExr(path, fb, seq.camera(), meta, options.aovs);
         if (options.aovs.png) render::writeFramePng(fs::path(path).replace_extension(".png").string(), fb);
         report.outputs.push_back(path);

@@ -14,6 +14,9 @@
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 #include <cmath>
 #include <ctime>
 #include <exception>
@@ -21,6 +24,7 @@
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/core/image_io.h"
+#include "tornado/core/large_buffer.h"
 
 namespace tornado::render {
 namespace {
@@ -46,6 +50,30 @@ std::vector<ChannelSrc> channelList(const Framebuffer& fb, const AovOptions& aov
         for (int c = 0; c < 3; ++c) ch.push_back({de[c], &fb.debris, 3, c, false});
     }
     return ch;
+}
+
+/// dst[p] = half(src[p * stride]) for p in [begin, end): F16C's conversion (8 at a time, round
+/// to nearest even, as Imath's half(float)) where the CPU has it.
+#if defined(__x86_64__)
+__attribute__((target("avx,f16c"))) void toHalfF16c(const float* src, size_t stride, half* dst, size_t begin,
+                                                     size_t end) {
+    size_t p = begin;
+    for (; p + 8 <= end; p += 8) {
+        const float* s = src + p * stride;
+        const __m256 v = _mm256_set_ps(s[7 * stride], s[6 * stride], s[5 * stride], s[4 * stride], s[3 * stride],
+                                       s[2 * stride], s[stride], s[0]);
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(dst + p), _mm256_cvtps_ph(v, _MM_FROUND_TO_NEAREST_INT));
+    }
+    for (; p < end; ++p) dst[p] = half(src[p * stride]);
+}
+#endif
+
+void toHalf(const float* src, size_t stride, half* dst, size_t begin, size_t end) {
+#if defined(__x86_64__)
+    static const bool f16c = __builtin_cpu_supports("f16c") && __builtin_cpu_supports("avx");
+    if (f16c) return toHalfF16c(src, stride, dst, begin, end);
+#endif
+    for (size_t p = begin; p < end; ++p) dst[p] = half(src[p * stride]);
 }
 
 Imath::M44f toM44f(const Mat44& m) {
@@ -77,7 +105,7 @@ void writeFrameExr(const std::string& path, const Framebuffer& fb, const Camera&
     const std::vector<ChannelSrc> ch = channelList(fb, aovs);
     Imf::FrameBuffer frame;
     const size_t n = size_t(fb.width) * size_t(fb.height);
-    std::vector<std::vector<half>> halves(ch.size());
+    std::vector<LargeVector<half>> halves(ch.size());  // filled below: no zeroing pass
     for (size_t i = 0; i < ch.size(); ++i) {
         const ChannelSrc& c = ch[i];
         header.channels().insert(c.name, Imf::Channel(c.isFloat ? Imf::FLOAT : Imf::HALF));
@@ -90,7 +118,7 @@ void writeFrameExr(const std::string& path, const Framebuffer& fb, const Camera&
         halves[i].resize(n);
         const float* src = c.layer->data() + c.component;
         tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const tbb::blocked_range<size_t>& r) {
-            for (size_t p = r.begin(); p < r.end(); ++p) halves[i][p] = half(src[p * size_t(c.channels)]);
+            toHalf(src, size_t(c.channels), halves[i].data(), r.begin(), r.end());
         });
         frame.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves[i].data()), sizeof(half),
                                         sizeof(half) * size_t(fb.width)));
@@ -111,6 +139,7 @@ void writeFrameExr(const std::string& path, const Framebuffer& fb, const Camera&
     header.insert("tornado:sourceCache", Imf::StringAttribute(meta.sourceCache));
     header.insert("tornado:grid", Imf::StringAttribute(meta.gridName));
     header.insert("tornado:volumeMode", Imf::StringAttribute(meta.mode));
+    if (!meta.sampler.empty()) header.insert("tornado:sampler", Imf::StringAttribute(meta.sampler));
     AtomicFile file(path);
     try {
         Imf::OutputFile out(file.tempPath().c_str(), header, tbb::info::default_concurrency());

@@ -59,14 +59,21 @@ inline Lit exp4(Lit x) {
 #endif
 }
 
-/// The density blocks with each voxel's sun and sky optical depth beside its density, so a march
-/// sample is one trilinear fetch of four channels from one contiguous block (same slots and
-/// layout as VoxelBlocks). Blocks are lit on first use by a camera ray: the far side of a dense
-/// funnel, which no ray reaches before its transmittance runs out, is never lit (nor its pages
-/// touched). A block's values depend only on the block, so who lights it does not matter.
+/// The density blocks with each voxel's light beside its density, so a march sample is one
+/// trilinear fetch from one contiguous block (same slots and layout as VoxelBlocks) and needs no
+/// exp for the light: per voxel {density, sun R, G, B} where sun is the transmittance toward the
+/// sun of the deepest scattering octave, exp(-sigma_t tau_sun 2^-(octaves-1)) (the shallower
+/// octaves are its squares), and with a sky a second record {sky R, G, B, 0}, the sky's ambient
+/// light after the upward transmittance. Interpolating the transmittances rather than the optical
+/// depths is closer to the converged render (RMS 0.0051 vs 0.0060 in the bench) and moves the
+/// exps from every sample to every lit voxel: a sample of the default scene saves two of three.
+/// Blocks are lit on first use by a camera ray: the far side of a dense funnel, which no ray
+/// reaches before its transmittance runs out, is never lit (nor its pages touched). A block's
+/// values depend only on the block, so who lights it does not matter.
 struct LitBlocks {
     const VoxelBlocks* blocks = nullptr;
-    LargeVector<Lit> values;                     ///< zeros until the slot is lit
+    int records = 1;                             ///< Lits per voxel: 1, or 2 with a sky
+    LargeVector<Lit> values;                     ///< (slot * kVoxels + voxel) * records; zeros until lit
     std::vector<uint32_t> blockOfSlot;           ///< slot -> block index in the table
     std::unique_ptr<std::atomic<uint8_t>[]> state;  ///< per slot: 0 unlit, 1 being lit, 2 lit
     /// Per lit slot, 8 words: bit (y * 8 + x) of word z is set when any of the 8 voxels a sample
@@ -74,6 +81,21 @@ struct LitBlocks {
     /// and is skipped without the fetch (most samples inside a stored block, in a thin shell).
     LargeVector<uint64_t> cells;
 };
+
+/// Trilinear interpolation of both records of a two-record LitBlocks voxel (layout of
+/// VoxelBlocks::trilinear with every offset doubled).
+inline void trilinear2(const Lit* data, const VoxelBlocks::Cell& c, Lit& first, Lit& second) {
+    const Lit* p = data + 2 * c.base;
+    constexpr int X = 2, Y = 2 * VoxelBlocks::kPitch, Z = 2 * VoxelBlocks::kPitch * VoxelBlocks::kPitch;
+    const Lit fx = splat(c.fx), fy = splat(c.fy), fz = splat(c.fz);
+    for (int r = 0; r < 2; ++r) {
+        const Lit* q = p + r;
+        const Lit a = q[0] + (q[X] - q[0]) * fx, b = q[Y] + (q[Y + X] - q[Y]) * fx;
+        const Lit d = q[Z] + (q[Z + X] - q[Z]) * fx, e = q[Z + Y] + (q[Z + Y + X] - q[Z + Y]) * fx;
+        const Lit ab = a + (b - a) * fy, de = d + (e - d) * fy;
+        (r == 0 ? first : second) = ab + (de - ab) * fz;
+    }
+}
 
 /// One camera sample's result.
 struct SampleResult {
@@ -173,7 +195,8 @@ void Integrator::bakeLit() {
     const VoxelBlocks* vb = field_.blocks();
     if (!vb || sunCache_.empty()) return;
     lit_.blocks = vb;
-    lit_.values.resize(vb->values.size());  // no write pass: pages fault in as slots are lit
+    lit_.records = maxComponent(skyAvg_) > 0 ? 2 : 1;
+    lit_.values.resize(vb->values.size() * size_t(lit_.records));  // no write pass: pages fault in as slots are lit
     lit_.cells.resize(vb->slots() * 8);
     const size_t slots = vb->slots();
     // The slot's block origin: invert the table once (slot -> block index).
@@ -199,22 +222,33 @@ void Integrator::ensureLit(size_t sl) const {
 void Integrator::lightSlot(size_t sl) const {
     const VoxelBlocks* vb = lit_.blocks;
     constexpr int P = VoxelBlocks::kPitch, N = VoxelBlocks::kVoxels;
-    const bool sky = !upCache_.empty();
+    const bool sky = lit_.records == 2, skyShadow = !upCache_.empty();
     const uint32_t bi = lit_.blockOfSlot[sl];
     const int bx = int(bi % uint32_t(vb->dims[0])), by = int(bi / uint32_t(vb->dims[0]) % uint32_t(vb->dims[1])),
               bz = int(bi / (uint32_t(vb->dims[0]) * uint32_t(vb->dims[1])));
     const Vec3f first(float(vb->origin[0] + 8 * bx), float(vb->origin[1] + 8 * by), float(vb->origin[2] + 8 * bz));
     const float* d = vb->values.data() + sl * N;
-    Lit* out = lit_.values.data() + sl * N;
+    Lit* out = lit_.values.data() + sl * N * size_t(lit_.records);
     float sun[P], up[P] = {};
     const Vec3f dx = field_.worldOf(first + Vec3f(1, 0, 0)) - field_.worldOf(first);
+    const Lit sigT{sigmaT_.x, sigmaT_.y, sigmaT_.z, 0.f};
+    const Lit sunSigma = sigT * splat(-octWeight_[nOct_ - 1]), upSigma = sigT * splat(-0.5f);
+    const Lit skyAvg{skyAvg_.x, skyAvg_.y, skyAvg_.z, 0.f};
     for (int z = 0; z < P; ++z)
         for (int y = 0; y < P; ++y) {
             const Vec3f w0 = field_.worldOf(first + Vec3f(0.f, float(y), float(z)));
             sunCache_.opticalDepthRow(w0, dx, P, sun, 1);
-            if (sky) upCache_.opticalDepthRow(w0, dx, P, up, 1);
+            if (skyShadow) upCache_.opticalDepthRow(w0, dx, P, up, 1);
             const int row = (z * P + y) * P;
-            for (int x = 0; x < P; ++x) out[row + x] = Lit{d[row + x], sun[x], up[x], 0.f};
+            for (int x = 0; x < P; ++x) {
+                const Lit e = exp4(sunSigma * splat(sun[x]));
+                if (!sky) {
+                    out[row + x] = Lit{d[row + x], e[0], e[1], e[2]};
+                    continue;
+                }
+                out[2 * (row + x)] = Lit{d[row + x], e[0], e[1], e[2]};
+                out[2 * (row + x) + 1] = skyAvg * exp4(upSigma * splat(up[x]));
+            }
         }
     // Cell occupancy, separably on bit rows: voxel x of row (y, z) is bit x; a cell needs a
     // non-zero voxel in the pair x, x + 1, then in rows y, y + 1, then in slices z, z + 1.
@@ -259,12 +293,11 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     const int nOct = nOct_;
     float phase[8];
     for (int i = 0; i < nOct; ++i) phase[i] = octWeight_[i] * henyeyGreenstein(cosTheta, octG_[i]);
-    const float lastDepth = octWeight_[nOct - 1];
-    const bool sky = maxComponent(skyAvg_) > 0;
+    const bool sky = lit_.records == 2;
     const Lit sigT{sigmaT_.x, sigmaT_.y, sigmaT_.z, 0.f};
     const Lit albedo{sigmaT_.x > 0 ? sigmaS_.x / sigmaT_.x : 0.f, sigmaT_.y > 0 ? sigmaS_.y / sigmaT_.y : 0.f,
                      sigmaT_.z > 0 ? sigmaS_.z / sigmaT_.z : 0.f, 0.f};
-    const Lit sunE{sunE_.x, sunE_.y, sunE_.z, 0.f}, skyAvg{skyAvg_.x, skyAvg_.y, skyAvg_.z, 0.f};
+    const Lit sunE{sunE_.x, sunE_.y, sunE_.z, 0.f};
     Lit T = splat(1.f), L = splat(0.f);
     float avgT = 1.f;  // (T[0] + T[1] + T[2]) / 3, kept in step with T
     float blockMin[3] = {0, 0, 0}, blockExit = -1.f;  // the stored block the march is in
@@ -324,20 +357,25 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
             if (next > k) k = next;
             continue;
         }
-        const Lit v = VoxelBlocks::trilinear(lit, c);
+        Lit v, skyLight;
+        if (sky) {
+            trilinear2(lit, c, v, skyLight);
+        } else {
+            v = VoxelBlocks::trilinear(lit, c);
+        }
         const float d = v[0];
         if (!(d > 0)) continue;
         const Lit Tstep = exp4(sigT * splat(-d * (b - a)));
         // Octave i sees half the optical depth of octave i - 1: from the deepest octave's
-        // transmittance e, the others are e^2, e^4, ... (one exp for all octaves).
-        Lit e = exp4(sigT * splat(-lastDepth * v[1]));
+        // transmittance e (per voxel), the others are e^2, e^4, ...
+        Lit e = Lit{v[1], v[2], v[3], 0.f};
         Lit sun = e * splat(phase[nOct - 1]);
         for (int i = nOct - 2; i >= 0; --i) {
             e *= e;
             sun += e * splat(phase[i]);
         }
         Lit Ls = sun * sunE;
-        if (sky) Ls += skyAvg * exp4(sigT * splat(-0.5f * v[2]));
+        if (sky) Ls += skyLight;
         L += T * (splat(1.f) - Tstep) * albedo * Ls;
         const float before = avgT;
         T *= Tstep;

@@ -215,9 +215,18 @@ RenderReport renderSequence(const RenderJob& job) {
         const double secs = stats.cacheSeconds + stats.renderSeconds;
         report.renderSeconds += secs;
         const std::string outPath = expandFramePattern(job.out, f);
-        writeFrameExr(outPath, fb, *camera, {f, o.samples, o.seed, secs, vdbPath, vdb.densityGrid, modeName(o.medium)}, o.aovs);
+        const auto written = std::chrono::steady_clock::now();
+        writeFrameExr(outPath, fb, *camera, {f, o.samples, o.seed, secs, vdbPath, vdb.densityGrid, modeName(o.medium),
+                                                   vdb.density.empty() ? "" : vdb.density.blocks() ? "blocks" : "nanovdb"}, o.aovs);
         if (o.aovs.png) writeFramePng(fs::path(outPath).replace_extension(".png").string(), fb);
         report.outputs.push_back(outPath);
+        char phases[200];
+        std::snprintf(phases, sizeof phases,
+                      "frame %d: read %.1f ms, prepare %.1f ms, light cache %.1f ms, march %.1f ms, write %.1f ms", f,
+                      vdb.readSeconds * 1e3, vdb.prepareSeconds * 1e3, stats.cacheSeconds * 1e3,
+                      stats.renderSeconds * 1e3,
+                      std::chrono::duration<double>(std::chrono::steady_clock::now() - written).count() * 1e3);
+        logDebug(phases);
         char note[160];
         std::snprintf(note, sizeof note, "frame %d: %.3f s (cache %.3f s)", f, secs, stats.cacheSeconds);
         progress.done(note);

@@ -11,6 +11,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -450,11 +451,18 @@ std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr&
 VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
                       const std::string& velocityName, VolumeSampler sampler) {
     initOpenVdb();
+    using clock = std::chrono::steady_clock;
+    const auto start = clock::now();
     VdbFrame frame;
     frame.file = path;
     try {
         VdbLayoutCheck().check(path);
         openvdb::io::File file(path);
+        // Delayed loading straight from the mapped file: by default OpenVDB first copies any file
+        // under 500 MB to a private temporary (21 ms of a 27 MB frame's 25 ms read). The copy
+        // guards against the file changing while leaves load; ours are written to a temporary
+        // name and renamed, so a mapping keeps the frame it opened.
+        file.setCopyMaxBytes(0);
         file.open();
         const openvdb::GridPtrVecPtr meta = file.readAllGridMetadata();
         std::string chosen = gridName;
@@ -472,7 +480,11 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         openvdb::FloatGrid::Ptr grid = asFloatGrid(file.readGrid(chosen), where);
         const double voxel = checkUniformTransform(*grid, where);
         frame.densityGrid = chosen;
+        const auto read = clock::now();
         frame.density = DensityField(makeDensityData(grid, voxel, sampler));
+        const auto prepared = clock::now();
+        frame.readSeconds = std::chrono::duration<double>(read - start).count();
+        frame.prepareSeconds = std::chrono::duration<double>(prepared - read).count();
         if (!velocityName.empty() && file.hasGrid(velocityName)) {
             auto vel = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(velocityName));
             if (vel) {
@@ -495,6 +507,7 @@ std::optional<VelocityField> loadVelocityField(const std::string& path, const st
     initOpenVdb();
     try {
         openvdb::io::File file(path);
+        file.setCopyMaxBytes(0);  // as loadVdbFrame: no private copy of the file
         file.open();
         if (velocityName.empty() || !file.hasGrid(velocityName)) return std::nullopt;
         auto vel = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(velocityName));

@@ -22,7 +22,7 @@ std::vector<std::string> CacheOptions::validate() const {
         bad("funnel_height", shape.funnelHeightMeters, "in (0, 1e5) m");
     if (!(shape.metersPerPixel >= 0 && std::isfinite(shape.metersPerPixel)))
         bad("meters_per_pixel", shape.metersPerPixel, ">= 0 (0 = from funnel_height)");
-    if (!(memoryBudgetGB > 0 && memoryBudgetGB < 1e5)) bad("memory_budget_gb", memoryBudgetGB, "in (0, 1e5) GiB");
+    if (!(memoryBudgetGB > 0 && memoryBudgetGB < 1e5)) bad("memory_budget_gb", memoryBudgetGB, "in (0, 1e5) GB");
     for (const std::string& s : density.validate("density")) e.push_back(s);
     for (const std::string& s : wind.validate("wind")) e.push_back(s);
     return e;

@@ -151,20 +151,14 @@ std::vector<Coord> candidateLeaves(const DensityField& field, const FunnelShape&
     return out;
 }
 
-std::string gigabytes(double bytes) {
-    char buf[32];
-    std::snprintf(buf, sizeof buf, "%.2f GB", bytes / (1024.0 * 1024.0 * 1024.0));
-    return buf;
-}
-
 void checkBudget(const CacheOptions& o, const FrameContext& ctx, double bytes, const char* how) {
-    const double budget = o.memoryBudgetGB * 1024.0 * 1024.0 * 1024.0;
+    const double budget = o.memoryBudgetGB * 1e9;  // decimal GB, as every other budget
     if (bytes <= budget) return;
     char vs[32];
     std::snprintf(vs, sizeof vs, "%g", o.voxelSizeMeters);
-    throw ResourceError("frame " + std::to_string(ctx.frame) + ": the grids would need about " + gigabytes(bytes) +
-                        " (" + how + ", voxel size " + vs + " m), more than the memory budget of " +
-                        gigabytes(budget) + "; use a larger --voxel-size or raise --memory-budget-gb");
+    throw ResourceError(overBudgetMessage("frame " + std::to_string(ctx.frame) + "'s grids", bytes, budget,
+                                          std::string(" (") + how + ", voxel size " + vs + " m)",
+                                          "; use a larger --voxel-size or raise --memory-budget-gb"));
 }
 
 /// int(std::floor(v)) without a libm call (baseline x86-64 has no SSE4.1 roundsd); |v| < 2^31.

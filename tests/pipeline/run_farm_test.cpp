@@ -82,3 +82,44 @@ TEST(Run, ListsPreparesAndRunsFarmChunks) {
     fs::remove_all(dir);
 }
 
+
+// A run killed after the cache's last mesh but before control_points.json was rebuilt leaves every
+// frame done: the next run sees the file missing (or not listing every frame) and redoes one frame,
+// which rebuilds it; the other frames stay untouched.
+TEST(Run, MissingControlPointsAreRebuiltOnResume) {
+    const fs::path dir = fs::temp_directory_path() / ("tornadovdb_run_cp_" + std::to_string(getpid()));
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    const std::string scene = (dir / "scene.json").string();
+    std::ofstream(scene) << R"({"version": 1, "name": "cp",
+        "footage": {"synthetic": {"width": 160, "height": 120, "frames": 4, "seed": 5}},
+        "cache": {"voxel_size_m": 8, "mesh": true},
+        "camera": {"match_footage": true},
+        "render": {"enabled": false}, "preview": {"enabled": false}})";
+    const fs::path out = dir / "out", cp = out / "cache" / "control_points.json";
+    RunResult r = run("-q run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    ASSERT_TRUE(fs::exists(cp));
+    const auto listed = [&] {
+        std::ifstream in(cp);
+        std::string s((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        size_t n = 0;
+        for (size_t p = s.find("\"frame\":"); p != std::string::npos; p = s.find("\"frame\":", p + 1)) ++n;
+        return n;
+    };
+    const size_t frames = listed();
+    ASSERT_GE(frames, 4u);
+    const auto firstVdb = out / "cache" / "tornado.0001.vdb";
+    const auto before = fs::last_write_time(firstVdb);
+    fs::remove(cp);
+    r = run("run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    ASSERT_TRUE(fs::exists(cp)) << r.out;
+    EXPECT_EQ(listed(), frames);
+    EXPECT_EQ(fs::last_write_time(firstVdb), before);  // one frame redone, not the stage
+    // Up to date now: nothing is redone.
+    r = run("run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(contains(r.out, "stage cache: up to date")) << r.out;
+    fs::remove_all(dir);
+}

@@ -6,6 +6,7 @@
 #include <fstream>
 #include <sstream>
 
+#include <OpenImageIO/imageio.h>
 #include <nlohmann/json.hpp>
 
 #include "render_test_util.h"
@@ -111,6 +112,32 @@ TEST(RenderCli, SequenceWritesEveryFrameWithMetadata) {
     EXPECT_TRUE(fs::exists(dir + "/out/t.0001.exr"));
     EXPECT_TRUE(fs::exists(dir + "/out/t.0002.exr"));
     EXPECT_TRUE(onlyFinishedFiles(dir));
+    // The header says what made the frame: frame, samples, source cache, sampler, mode, cameras.
+    const auto header = [](const std::string& path) {
+        auto in = OIIO::ImageInput::open(path);
+        EXPECT_TRUE(in) << path;
+        return in ? in->spec() : OIIO::ImageSpec();
+    };
+    const OIIO::ImageSpec spec = header(dir + "/out/t.0002.exr");
+    EXPECT_EQ(spec.get_int_attribute("tornado:frame"), 2);
+    EXPECT_EQ(spec.get_int_attribute("tornado:samples"), 4);  // the default
+    EXPECT_NE(spec.get_string_attribute("tornado:sourceCache").find("t.0002.vdb"), std::string::npos);
+    EXPECT_EQ(spec.get_string_attribute("tornado:sampler"), "blocks");
+    EXPECT_EQ(spec.get_string_attribute("tornado:volumeMode"), "march+cache");
+    EXPECT_EQ(spec.get_string_attribute("compression"), "zip");
+    EXPECT_NE(spec.find_attribute("worldToCamera"), nullptr);
+    EXPECT_NE(spec.find_attribute("worldToNDC"), nullptr);
+    EXPECT_GE(spec.channelindex("Z"), 0);
+    // -v prints each frame's phases; the NanoVDB sampler is recorded as such.
+    const std::string cmd = std::string(TORNADOVDB_EXE) + " -v render --vdb '" + dir + "/t.0001.vdb' --out '" + dir +
+                            "/nano.exr' --res 32x24 --sampler nanovdb >/dev/null 2>'" + dir + "/verbose.txt'";
+    ASSERT_EQ(std::system(cmd.c_str()), 0);
+    std::ifstream verbose(dir + "/verbose.txt");
+    std::stringstream log;
+    log << verbose.rdbuf();
+    for (const char* phase : {"frame 1: read ", "prepare ", "light cache ", "march ", "write "})
+        EXPECT_NE(log.str().find(phase), std::string::npos) << phase << " in:\n" << log.str();
+    EXPECT_EQ(header(dir + "/nano.exr").get_string_attribute("tornado:sampler"), "nanovdb");
 }
 
 // render.medium.sampler in a scene: the `render SCENE.json` form renders with it and writes it

@@ -379,7 +379,7 @@ TEST_F(VdbCache, BadInputsGiveClearMessagesAndExitCodes) {
     // Memory budget refused before allocating, with the estimate.
     r = run("cache --fit " + fit + " --out " + out + " --voxel-size 0.05 --memory-budget-gb 1");
     EXPECT_EQ(r.code, 5) << r.both;
-    EXPECT_TRUE(contains(r.both, "GB")) << r.both;
+    EXPECT_TRUE(contains(r.both, "over the 1.00 GB budget")) << r.both;  // the wording of every budget
     EXPECT_TRUE(contains(r.both, "--voxel-size")) << r.both;
     EXPECT_FALSE(fs::exists(out));  // refused before the folder was made
     // Bad values and enum names list what is expected.

@@ -64,6 +64,31 @@ printf '%-44s %10.3f %9.1fx %12s\n' "tornadovdb NanoVDB sampler + cache, 1 spp" 
 printf '%-44s %10.3f %9.1fx %12s\n' "tornadovdb march + shadow rays, 1 spp" "$t_ray" "$(awk "BEGIN{print $t_vr/$t_ray}")" "$(rms "$OUT/ours_ray.exr" "$REF")"
 printf '%-44s %10.3f %9.1fx %12s\n' "tornadovdb march + cache, 4 spp" "$t_4" "$(awk "BEGIN{print $t_vr/$t_4}")" "$(rms "$OUT/ours_4spp.exr" "$REF")"
 
+# Equal error: vdb_render with finer steps, to see what it needs to come near our 1-spp error.
+printf '\n%-44s %10s %10s %12s\n' "vdb_render at finer steps ($RES)" "seconds" "ours is" "RMS vs ref"
+for cfg in "0.5 1" "0.25 0.5"; do
+  set -- $cfg
+  VRF=(vdb_render "$VDB" "$OUT/vdb_render_$1.exr" -res "$RES" -translate "$CAM_POS" -lookat "$CAM_AT" -fov "$FOV"
+       -step "$1" -shadowstep "$2" -gain 0 -light 0.3,0.3,0,0.7,0.7,0.7 -absorb 0.1,0.1,0.1 -scatter 1.5,1.5,1.5)
+  t=$(timeit "${VRF[@]}")
+  printf '%-44s %10.3f %9.1fx %12s\n' "vdb_render step $1, shadow step $2" "$t" "$(awk "BEGIN{print $t/$t_ours}")" \
+    "$(rms "$OUT/vdb_render_$1.exr" "$REF")"
+done
+
+# Phases inside each process (one run each): what both pay (loading the libraries, reading the
+# VDB, writing the EXR) against the rendering itself. vdb_render -v reports its read, ray-trace
+# and write; ours -v its read, prepare (dense blocks), light cache, march and write.
+vr_phases=$("${VR[@]}" -v 2>&1 | awk '/reading/{p="read"} /ray-tracing/{p="render"} /writing/{p="write"}
+  /completed in/{printf "%s %.0f ms  ", p, $(NF-1)*1000}')
+our_phases=$("$TV" -v render "${OURS_COMMON[@]}" --step 1 --spp 1 --out "$OUT/ours.exr" 2>&1 | sed -n 's/.*frame [0-9]*: //p')
+echo
+echo "vdb_render phases: $vr_phases"
+echo "tornadovdb phases: $our_phases"
+vr_render=$(echo "$vr_phases" | awk '{for (i = 1; i < NF; ++i) if ($i == "render") print $(i+1)}')
+our_render=$(echo "$our_phases" | awk -F'[ ,]+' '{for (i = 1; i < NF; ++i) {if ($i == "prepare" || $i == "march") s += $(i+1); if ($i == "light") s += $(i+2)} print s}')
+printf 'rendering alone (vdb_render ray-trace vs our prepare + light cache + march): %s ms vs %s ms = %.1fx\n' \
+  "$vr_render" "$our_render" "$(awk "BEGIN{print $vr_render/$our_render}")"
+
 # Full scene: ground, 300 debris, sky, multiple-scattering octaves, all AOVs, 1280x720, 4 spp.
 FULL=("$TV" -q render --vdb "$VDB" --res 1280x720 --position "$CAM_POS" --look-at 0,40,0 --fov 45
       --sun-dir 0.4,0.6,0.3 --debris 300 --debris-size 2 --spp 4 --out "$OUT/full.exr")

@@ -4,6 +4,7 @@
 #include <csignal>
 
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 #include <memory>
 
@@ -73,7 +74,15 @@ int main(int argc, char** argv) {
         threadLimit = std::make_unique<tbb::global_control>(
             tbb::global_control::max_allowed_parallelism, size_t(threads));
     try {
-        return cli::selectedRunner() ? cli::selectedRunner()() : int(ExitCode::Usage);
+        const int rc = cli::selectedRunner() ? cli::selectedRunner()() : int(ExitCode::Usage);
+        // Every output is complete and renamed by now: skip tearing down the process's libraries
+        // and thread pools (OpenVDB, TBB, OpenEXR, Embree), which only frees memory the kernel
+        // frees anyway. Sanitizer builds exit normally so the leak checker runs.
+#if !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
+        std::fflush(nullptr);
+        std::_Exit(rc);
+#endif
+        return rc;
     } catch (const Error& e) {
         std::fprintf(stderr, "%s: error: %s\n", command.c_str(), e.what());
         return int(e.code());

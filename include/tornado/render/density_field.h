@@ -193,6 +193,8 @@ struct VdbFrame {
     std::string densityGrid;   ///< name of the grid rendered
     DensityField density;
     std::optional<VelocityField> velocity;  ///< when the file holds a Vec3 grid of that name
+    double readSeconds = 0;     ///< opening the file and reading the grids
+    double prepareSeconds = 0;  ///< building the sampler's bricks, blocks or NanoVDB grid
 };
 
 /// Reads `path`: the float grid `gridName` (or, when empty, `density` if present, else the first

@@ -18,6 +18,7 @@ struct FrameMetadata {
     uint64_t seed = 0;
     double renderSeconds = 0;
     std::string sourceCache, gridName, mode;
+    std::string sampler;  ///< the density representation the frame was rendered from: blocks or nanovdb
 };
 
 /// Writes `fb` to `path` (temporary name, renamed when complete). Throws OutputError.

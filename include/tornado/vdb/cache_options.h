@@ -42,7 +42,7 @@ struct CacheOptions {
     Compression compression = Compression::Blosc;
     bool nanovdb = false;                 ///< also write <prefix>.<frame>.nvdb (NanoVDB, both grids)
     bool mesh = false;                    ///< also write the shape exports: funnel.<frame>.obj + control_points.json
-    double memoryBudgetGB = 8;            ///< refuse a frame whose grids would exceed this (GiB)
+    double memoryBudgetGB = 8;            ///< refuse a frame whose grids would exceed this (GB, 1e9 bytes)
     /// Density evaluation of the bake; Baseline (the earlier, slower path, same voxels) is kept for
     /// the benchmark's side-by-side ratio and the equivalence tests.
     DensityEval densityEval = DensityEval::Culled;
