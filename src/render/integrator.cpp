@@ -300,63 +300,9 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     const Lit sunE{sunE_.x, sunE_.y, sunE_.z, 0.f};
     Lit T = splat(1.f), L = splat(0.f);
     float avgT = 1.f;  // (T[0] + T[1] + T[2]) / 3, kept in step with T
-    float blockMin[3] = {0, 0, 0}, blockExit = -1.f;  // the stored block the march is in
-    size_t blockBase = 0;
-    const uint64_t* blockCells = nullptr;
     const float jitter = rng.next();
-    for (long k = long(std::floor(tA / step_)); float(k) * step_ < tB; ++k) {
-        const float a = float(k) * step_, bk = float(k + 1) * step_, b = bk < tEnd ? bk : tEnd;
-        const float t = a + jitter * (b - a);
-        if (t < tA) continue;
-        if (t >= tB) break;
-        const Vec3f q = qo + qd * t;
-        VoxelBlocks::Cell c;
-        if (t < blockExit) {
-            // Still inside the current block: local coordinates without the table walk.
-            const float lx = q.x - blockMin[0], ly = q.y - blockMin[1], lz = q.z - blockMin[2];
-            int ix = int(lx), iy = int(ly), iz = int(lz);  // >= 0 up to rounding: truncation = floor
-            ix = ix < 0 ? 0 : (ix > 7 ? 7 : ix);
-            iy = iy < 0 ? 0 : (iy > 7 ? 7 : iy);
-            iz = iz < 0 ? 0 : (iz > 7 ? 7 : iz);
-            if (!((blockCells[iz] >> (iy * 8 + ix)) & 1u)) continue;  // density exactly 0 here
-            c.base = blockBase + size_t((iz * VoxelBlocks::kPitch + iy) * VoxelBlocks::kPitch + ix);
-            c.fx = lx - float(ix);
-            c.fy = ly - float(iy);
-            c.fz = lz - float(iz);
-        } else if (vb.locate(q.x, q.y, q.z, c)) {
-            // Entered a stored block: light it if no ray has yet, remember it and where the ray
-            // leaves it.
-            blockBase = c.base - c.base % VoxelBlocks::kVoxels;
-            ensureLit(blockBase / VoxelBlocks::kVoxels);
-            blockCells = lit_.cells.data() + blockBase / VoxelBlocks::kVoxels * 8;
-            blockExit = tB;
-            for (int ax = 0; ax < 3; ++ax) {
-                const float qa = ax == 0 ? q.x : (ax == 1 ? q.y : q.z);
-                const int rel = VoxelBlocks::floorInt(qa) - vb.origin[ax];
-                blockMin[ax] = float(vb.origin[ax] + (rel & ~7));
-                const float dq = ax == 0 ? qd.x : (ax == 1 ? qd.y : qd.z);
-                if (dq == 0.f) continue;
-                const float te = (blockMin[ax] + (dq > 0 ? 8.f : 0.f) - (ax == 0 ? qo.x : (ax == 1 ? qo.y : qo.z))) *
-                                 (ax == 0 ? invQd.x : (ax == 1 ? invQd.y : invQd.z));
-                blockExit = te < blockExit ? te : blockExit;
-            }
-        } else {
-            // An empty block (or outside the table): jump to where the ray leaves it, or the
-            // whole empty 32^3 cell around it.
-            const float qa[3] = {q.x, q.y, q.z};
-            int cell[3];
-            const int size = vb.emptyCell(qa, cell);
-            float tExit = tB;
-            for (int ax = 0; ax < 3; ++ax) {
-                if (qd[ax] == 0.f) continue;
-                const float edge = float(cell[ax] + (qd[ax] > 0 ? size : 0));
-                const float te = (edge - qo[ax]) * invQd[ax];
-                tExit = te < tExit ? te : tExit;
-            }
-            const long next = long(tExit / step_ - jitter);  // first lattice sample at or past tExit, minus one
-            if (next > k) k = next;
-            continue;
-        }
+    // One shaded sample: false once the transmittance is below the cutoff.
+    const auto shade = [&](const VoxelBlocks::Cell& c, float t, float dt) {
         Lit v, skyLight;
         if (sky) {
             trilinear2(lit, c, v, skyLight);
@@ -364,8 +310,8 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
             v = VoxelBlocks::trilinear(lit, c);
         }
         const float d = v[0];
-        if (!(d > 0)) continue;
-        const Lit Tstep = exp4(sigT * splat(-d * (b - a)));
+        if (!(d > 0)) return true;
+        const Lit Tstep = exp4(sigT * splat(-d * dt));
         // Octave i sees half the optical depth of octave i - 1: from the deepest octave's
         // transmittance e (per voxel), the others are e^2, e^4, ...
         Lit e = Lit{v[1], v[2], v[3], 0.f};
@@ -382,7 +328,124 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
         avgT = (T[0] + T[1] + T[2]) * (1.f / 3.f);
         if (before >= 0.5f && avgT < 0.5f) r.depth = camera_.depth(ray.at(t));
         const float tmax = T[0] > T[1] ? (T[0] > T[2] ? T[0] : T[2]) : (T[1] > T[2] ? T[1] : T[2]);
-        if (tmax < m_.transmittanceCutoff) break;
+        return tmax >= m_.transmittanceCutoff;
+    };
+    // A block's samples in cells that hold density, gathered before any is shaded: the cell test
+    // is data-dependent and mispredicted often at a shell's edge, so it only decides whether the
+    // sample advances the list (branch-free), and shading runs over the list. The gather computes
+    // four steps at a time (SSE) with the scalar loop's operations, so the samples are the same.
+    constexpr int kMaxPending = 48;  // a multiple of 4; a 1-voxel step crosses a block in <= 14 samples
+    alignas(16) float pfx[kMaxPending], pfy[kMaxPending], pfz[kMaxPending], pt[kMaxPending], pdt[kMaxPending];
+    uint32_t poff[kMaxPending];
+    constexpr int P = VoxelBlocks::kPitch;
+    for (long k = long(std::floor(tA / step_)); float(k) * step_ < tB; ++k) {
+        const float a = float(k) * step_, bk = float(k + 1) * step_, b = bk < tEnd ? bk : tEnd;
+        const float t = a + jitter * (b - a);
+        if (t < tA) continue;
+        if (t >= tB) break;
+        const Vec3f q = qo + qd * t;
+        VoxelBlocks::Cell c;
+        if (!vb.locate(q.x, q.y, q.z, c)) {
+            // An empty block (or outside the table): jump to where the ray leaves it, or the
+            // whole empty 32^3 cell around it.
+            const float qa[3] = {q.x, q.y, q.z};
+            int cell[3];
+            const int size = vb.emptyCell(qa, cell);
+            float tExit = tB;
+            for (int ax = 0; ax < 3; ++ax) {
+                if (qd[ax] == 0.f) continue;
+                const float edge = float(cell[ax] + (qd[ax] > 0 ? size : 0));
+                const float te = (edge - qo[ax]) * invQd[ax];
+                tExit = te < tExit ? te : tExit;
+            }
+            const long next = long(tExit / step_ - jitter);  // first lattice sample at or past tExit, minus one
+            if (next > k) k = next;
+            continue;
+        }
+        // Entered a stored block: light it if no ray has yet, find where the ray leaves it.
+        const size_t blockBase = c.base - c.base % VoxelBlocks::kVoxels;
+        ensureLit(blockBase / VoxelBlocks::kVoxels);
+        const uint64_t* blockCells = lit_.cells.data() + blockBase / VoxelBlocks::kVoxels * 8;
+        float blockMin[3], blockExit = tB;
+        for (int ax = 0; ax < 3; ++ax) {
+            const int rel = VoxelBlocks::floorInt(q[ax]) - vb.origin[ax];
+            blockMin[ax] = float(vb.origin[ax] + (rel & ~7));
+            if (qd[ax] == 0.f) continue;
+            const float te = (blockMin[ax] + (qd[ax] > 0 ? 8.f : 0.f) - qo[ax]) * invQd[ax];
+            blockExit = te < blockExit ? te : blockExit;
+        }
+        // This sample and the block's next ones, in local coordinates without the table walk
+        // (the first always, so the march advances even where rounding puts blockExit before t).
+        int n = 0;
+        long kk = k;
+        const auto gatherOne = [&](int ix, int iy, int iz, float fx, float fy, float fz, float t2, float dt2) {
+            poff[n] = uint32_t((iz * P + iy) * P + ix);
+            pfx[n] = fx;
+            pfy[n] = fy;
+            pfz[n] = fz;
+            pt[n] = t2;
+            pdt[n] = dt2;
+            n += int((blockCells[iz] >> (iy * 8 + ix)) & 1u);  // a clear cell's density is exactly 0
+        };
+#ifdef __SSE2__
+        if (kk < (long(1) << 30)) {
+            const __m128 vStep = _mm_set1_ps(step_), vJit = _mm_set1_ps(jitter), vEnd = _mm_set1_ps(tEnd);
+            const __m128 vExit = _mm_set1_ps(blockExit), vTB = _mm_set1_ps(tB);
+            const __m128 zero = _mm_setzero_ps(), seven = _mm_set1_ps(7.f);
+            const __m128i lane = _mm_setr_epi32(0, 1, 2, 3), one = _mm_set1_epi32(1);
+            for (;;) {
+                const __m128i ik = _mm_add_epi32(_mm_set1_epi32(int(kk)), lane);
+                const __m128 a2 = _mm_mul_ps(_mm_cvtepi32_ps(ik), vStep);
+                const __m128 b2 = _mm_min_ps(_mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(ik, one)), vStep), vEnd);
+                const __m128 dt2 = _mm_sub_ps(b2, a2);
+                const __m128 t2 = _mm_add_ps(a2, _mm_mul_ps(vJit, dt2));
+                // Valid lanes are a prefix (t grows with k); the block's first sample always is.
+                int m = _mm_movemask_ps(_mm_and_ps(_mm_cmplt_ps(t2, vExit), _mm_cmplt_ps(t2, vTB)));
+                if (kk == k) m |= 1;
+                const int count = m == 15 ? 4 : __builtin_ctz(unsigned(~m));
+                alignas(16) float f[3][4], tv[4], dv[4];
+                alignas(16) int32_t iv[3][4];
+                for (int ax = 0; ax < 3; ++ax) {
+                    const __m128 q2 = _mm_add_ps(_mm_set1_ps(qo[ax]), _mm_mul_ps(_mm_set1_ps(qd[ax]), t2));
+                    const __m128 lx = _mm_sub_ps(q2, _mm_set1_ps(blockMin[ax]));
+                    // int(lx) clamped to [0, 7] == int(clamp(lx, 0, 7)) for every finite lx
+                    const __m128i ix = _mm_cvttps_epi32(_mm_min_ps(_mm_max_ps(lx, zero), seven));
+                    _mm_store_si128(reinterpret_cast<__m128i*>(iv[ax]), ix);
+                    _mm_store_ps(f[ax], _mm_sub_ps(lx, _mm_cvtepi32_ps(ix)));
+                }
+                _mm_store_ps(tv, t2);
+                _mm_store_ps(dv, dt2);
+                for (int i = 0; i < count; ++i) gatherOne(iv[0][i], iv[1][i], iv[2][i], f[0][i], f[1][i], f[2][i], tv[i], dv[i]);
+                kk += count;
+                if (count < 4 || kk - k > kMaxPending - 4) break;
+            }
+        } else
+#endif
+        {
+            do {
+                const float a2 = float(kk) * step_, bk2 = float(kk + 1) * step_, b2 = bk2 < tEnd ? bk2 : tEnd;
+                const float t2 = a2 + jitter * (b2 - a2);
+                if (kk > k && !(t2 < blockExit && t2 < tB)) break;
+                const Vec3f q2 = qo + qd * t2;
+                const float lx = q2.x - blockMin[0], ly = q2.y - blockMin[1], lz = q2.z - blockMin[2];
+                int ix = int(lx), iy = int(ly), iz = int(lz);  // >= 0 up to rounding: truncation = floor
+                ix = ix < 0 ? 0 : (ix > 7 ? 7 : ix);
+                iy = iy < 0 ? 0 : (iy > 7 ? 7 : iy);
+                iz = iz < 0 ? 0 : (iz > 7 ? 7 : iz);
+                gatherOne(ix, iy, iz, lx - float(ix), ly - float(iy), lz - float(iz), t2, b2 - a2);
+                ++kk;
+            } while (kk - k < kMaxPending);
+        }
+        k = kk - 1;  // the loop's ++k continues after the block's last sample
+        bool alive = true;
+        for (int i = 0; i < n && alive; ++i) {
+            c.base = blockBase + poff[i];
+            c.fx = pfx[i];
+            c.fy = pfy[i];
+            c.fz = pfz[i];
+            alive = shade(c, pt[i], pdt[i]);
+        }
+        if (!alive) break;
     }
     r.volume = Vec3f(L[0], L[1], L[2]);
     r.T = Vec3f(T[0], T[1], T[2]);
