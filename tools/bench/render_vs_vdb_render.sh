@@ -80,7 +80,7 @@ done
 # and write; ours -v its read, prepare (dense blocks), light cache, march and write.
 vr_phases=$("${VR[@]}" -v 2>&1 | awk '/reading/{p="read"} /ray-tracing/{p="render"} /writing/{p="write"}
   /completed in/{printf "%s %.0f ms  ", p, $(NF-1)*1000}')
-our_phases=$("$TV" -v render "${OURS_COMMON[@]}" --step 1 --spp 1 --out "$OUT/ours.exr" 2>&1 | sed -n 's/.*frame [0-9]*: //p')
+our_phases=$("$TV" -v render "${OURS_COMMON[@]}" --step 1 --spp 1 --out "$OUT/ours.exr" 2>&1 | sed -n 's/.*frame [0-9]*: \(read .*\)/\1/p')
 echo
 echo "vdb_render phases: $vr_phases"
 echo "tornadovdb phases: $our_phases"
