@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <cmath>
 #include <filesystem>
+#include <future>
 #include <memory>
 #include <optional>
 #include <regex>
@@ -188,6 +189,15 @@ RenderReport renderSequence(const RenderJob& job) {
     DebrisState debris;
     std::unique_ptr<Camera> camera;
     Progress progress("render", frames.size());
+    // Frame N's EXR (and PNG) is written on a second thread while frame N + 1 loads and renders:
+    // OpenEXR assembles and writes a file in order, partly serially, and that overlaps the next
+    // frame's parallel work. One write in flight at most (two framebuffers); a writer's error is
+    // rethrown here, and a failure elsewhere still lets the write in flight finish (its frame is
+    // complete) before the error leaves.
+    std::future<void> writing;
+    const auto finishWrite = [&] {
+        if (writing.valid()) writing.get();
+    };
     for (int f : frames) {
         const std::string vdbPath = expandFramePattern(job.vdb, f);
         VdbFrame vdb = loadVdbFrame(vdbPath, o.medium.gridName, o.debris.count > 0 ? o.medium.velocityGridName : "",
@@ -211,26 +221,33 @@ RenderReport renderSequence(const RenderJob& job) {
         scene.density = vdb.density;
         scene.geometry = geometry && !geometry->empty() ? geometry.get() : nullptr;
         RenderStats stats;
-        const Framebuffer fb = renderFrame(scene, *camera, o, &stats);
+        auto fb = std::make_shared<const Framebuffer>(renderFrame(scene, *camera, o, &stats));
         const double secs = stats.cacheSeconds + stats.renderSeconds;
         report.renderSeconds += secs;
         const std::string outPath = expandFramePattern(job.out, f);
-        const auto written = std::chrono::steady_clock::now();
-        writeFrameExr(outPath, fb, *camera, {f, o.samples, o.seed, secs, vdbPath, vdb.densityGrid, modeName(o.medium),
-                                                   vdb.density.empty() ? "" : vdb.density.blocks() ? "blocks" : "nanovdb"}, o.aovs);
-        if (o.aovs.png) writeFramePng(fs::path(outPath).replace_extension(".png").string(), fb);
+        const FrameMetadata meta{f, o.samples, o.seed, secs, vdbPath, vdb.densityGrid, modeName(o.medium),
+                                 vdb.density.empty() ? "" : vdb.density.blocks() ? "blocks" : "nanovdb"};
+        char phases[160];
+        std::snprintf(phases, sizeof phases, "frame %d: read %.1f ms, prepare %.1f ms, light cache %.1f ms, march %.1f ms",
+                      f, vdb.readSeconds * 1e3, vdb.prepareSeconds * 1e3, stats.cacheSeconds * 1e3,
+                      stats.renderSeconds * 1e3);
+        finishWrite();  // the previous frame's, so at most one is in flight
         report.outputs.push_back(outPath);
-        char phases[200];
-        std::snprintf(phases, sizeof phases,
-                      "frame %d: read %.1f ms, prepare %.1f ms, light cache %.1f ms, march %.1f ms, write %.1f ms", f,
-                      vdb.readSeconds * 1e3, vdb.prepareSeconds * 1e3, stats.cacheSeconds * 1e3,
-                      stats.renderSeconds * 1e3,
-                      std::chrono::duration<double>(std::chrono::steady_clock::now() - written).count() * 1e3);
-        logDebug(phases);
-        char note[160];
-        std::snprintf(note, sizeof note, "frame %d: %.3f s (cache %.3f s)", f, secs, stats.cacheSeconds);
-        progress.done(note);
+        writing = std::async(std::launch::async, [&, fb, outPath, meta, note = std::string(phases),
+                                                  cacheSecs = stats.cacheSeconds] {
+            const auto t0 = std::chrono::steady_clock::now();
+            writeFrameExr(outPath, *fb, *camera, meta, o.aovs);
+            if (o.aovs.png) writeFramePng(fs::path(outPath).replace_extension(".png").string(), *fb);
+            char line[64];
+            std::snprintf(line, sizeof line, ", write %.1f ms",
+                          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() * 1e3);
+            logDebug(note + line);
+            char done[160];
+            std::snprintf(done, sizeof done, "frame %d: %.3f s (cache %.3f s)", meta.frame, meta.renderSeconds, cacheSecs);
+            progress.done(done);
+        });
     }
+    finishWrite();
     progress.finish();
     report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return report;

@@ -140,6 +140,41 @@ TEST(RenderCli, SequenceWritesEveryFrameWithMetadata) {
     EXPECT_EQ(header(dir + "/nano.exr").get_string_attribute("tornado:sampler"), "nanovdb");
 }
 
+// A sequence rendered in one process (each frame's EXR written while the next renders) equals the
+// same frames rendered one process each, pixel for pixel, and each frame is its own.
+TEST(RenderCli, SequenceInOneProcessMatchesFrameByFrame) {
+    const std::string dir = tempDir("cli_seq_async");
+    for (int f = 1; f <= 3; ++f)
+        writeGrids(dir + "/t.000" + std::to_string(f) + ".vdb", {fogSphere(1.5f, {float(f) - 2.f, 2, 0}, 0.25f)});
+    const std::string common = " --res 48x32 --spp 2 --debris 6 --position 0,2,12 --look-at 0,2,0";
+    ASSERT_EQ(runRender("--vdb '" + dir + "/t.####.vdb' --frames 1-3 --out '" + dir + "/seq/t.####.exr'" + common, dir).code, 0);
+    const auto pixels = [](const std::string& path) {
+        auto in = OIIO::ImageInput::open(path);
+        EXPECT_TRUE(in) << path;
+        std::vector<float> v;
+        if (!in) return v;
+        const OIIO::ImageSpec& spec = in->spec();
+        v.resize(size_t(spec.width) * spec.height * spec.nchannels);
+        in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, v.data());
+        return v;
+    };
+    std::vector<std::vector<float>> seq;
+    for (int f = 1; f <= 3; ++f) {
+        const std::string one = dir + "/one/t.000" + std::to_string(f) + ".exr";
+        ASSERT_EQ(runRender("--vdb '" + dir + "/t.####.vdb' --frames " + std::to_string(f) + " --out '" + dir +
+                                "/one/t.####.exr'" + common,
+                            dir)
+                      .code,
+                  0);
+        seq.push_back(pixels(dir + "/seq/t.000" + std::to_string(f) + ".exr"));
+        const std::vector<float> alone = pixels(one);
+        ASSERT_FALSE(alone.empty());
+        EXPECT_EQ(seq.back(), alone) << "frame " << f;
+    }
+    EXPECT_NE(seq[0], seq[1]);  // the frames differ (the sphere moves), so a mix-up would show
+    EXPECT_NE(seq[1], seq[2]);
+}
+
 // render.medium.sampler in a scene: the `render SCENE.json` form renders with it and writes it
 // into the effective scene; an unknown name is refused naming the key, the value and the choices.
 TEST(RenderCli, SceneSamplerIsUsedAndWrittenAndABadOneIsRefused) {
