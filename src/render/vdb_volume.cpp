@@ -3,6 +3,7 @@
 #include <openvdb/openvdb.h>
 #include <openvdb/io/GridDescriptor.h>
 #include <openvdb/tools/Interpolation.h>
+#include <openvdb/tree/LeafManager.h>
 
 #include <nanovdb/util/OpenToNanoVDB.h>
 #include <nanovdb/util/SampleFromVoxels.h>
@@ -415,6 +416,14 @@ openvdb::FloatGrid::Ptr asFloatGrid(const openvdb::GridBase::Ptr& base, const st
     throw InputError(where + " is a " + base->valueType() + " grid; expected a float fog volume");
 }
 
+/// Loads every delay-loaded leaf buffer of `tree` now, in parallel (each leaf decompresses its
+/// own values under its own lock).
+template <class TreeT>
+void loadAllLeaves(const TreeT& tree) {
+    openvdb::tree::LeafManager<const TreeT> leaves(tree);
+    leaves.foreach([](const typename TreeT::LeafNodeType& leaf, size_t) { (void)leaf.buffer().data(); });
+}
+
 std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr& grid, double voxel,
                                                   VolumeSampler sampler) {
     auto data = std::make_shared<DensityFieldData>();
@@ -460,8 +469,10 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         openvdb::io::File file(path);
         // Delayed loading straight from the mapped file: by default OpenVDB first copies any file
         // under 500 MB to a private temporary (21 ms of a 27 MB frame's 25 ms read). The copy
-        // guards against the file changing while leaves load; ours are written to a temporary
-        // name and renamed, so a mapping keeps the frame it opened.
+        // guards against the file changing while leaves load; caches written to a temporary name
+        // and renamed (ours, Houdini's) keep the frame a mapping opened, and every leaf is loaded
+        // before this function returns (the bricks read them all, in parallel; the velocity grid
+        // is touched below), so nothing reads the mapping afterwards.
         file.setCopyMaxBytes(0);
         file.open();
         const openvdb::GridPtrVecPtr meta = file.readAllGridMetadata();
@@ -489,6 +500,7 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
             auto vel = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(velocityName));
             if (vel) {
                 checkUniformTransform(*vel, path + " grid '" + velocityName + "'");
+                loadAllLeaves(vel->tree());
                 auto vd = std::make_shared<VelocityFieldData>();
                 vd->grid = vel;
                 frame.velocity.emplace(vd);
@@ -514,6 +526,7 @@ std::optional<VelocityField> loadVelocityField(const std::string& path, const st
         file.close();
         if (!vel) return std::nullopt;
         checkUniformTransform(*vel, path + " grid '" + velocityName + "'");
+        loadAllLeaves(vel->tree());
         auto vd = std::make_shared<VelocityFieldData>();
         vd->grid = vel;
         return VelocityField(vd);
