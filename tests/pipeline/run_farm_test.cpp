@@ -32,20 +32,26 @@ RunResult run(const std::string& args) {
 
 bool contains(const std::string& s, const std::string& what) { return s.find(what) != std::string::npos; }
 
+/// A fresh folder named for the test and this process, holding scene.json with `json`.
+fs::path sceneFolder(const std::string& name, const std::string& json) {
+    const fs::path dir = fs::temp_directory_path() / ("tornadovdb_run_" + name + "_" + std::to_string(getpid()));
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    std::ofstream(dir / "scene.json") << json;
+    return dir;
+}
+
 }  // namespace
 
 TEST(Run, ListsPreparesAndRunsFarmChunks) {
-    const fs::path dir = fs::temp_directory_path() / ("tornadovdb_run_farm_" + std::to_string(getpid()));
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    const std::string scene = (dir / "scene.json").string();
-    std::ofstream(scene) << R"({"version": 1, "name": "farm",
+    const fs::path dir = sceneFolder("farm", R"({"version": 1, "name": "farm",
         "footage": {"synthetic": {"width": 200, "height": 150, "frames": 6, "seed": 3}},
         "extend": {"frames": 9},
         "cache": {"voxel_size_m": 6},
         "camera": {"match_footage": true},
         "render": {"samples": 1, "aovs": {"png": true}},
-        "preview": {"enabled": false}})";
+        "preview": {"enabled": false}})");
+    const std::string scene = (dir / "scene.json").string();
     const fs::path out = dir / "out";
     const auto frameFiles = [](const fs::path& d) {  // outputs, not stamps
         size_t n = 0;
@@ -87,15 +93,12 @@ TEST(Run, ListsPreparesAndRunsFarmChunks) {
 // frame done: the next run sees the file missing (or not listing every frame) and redoes one frame,
 // which rebuilds it; the other frames stay untouched.
 TEST(Run, MissingControlPointsAreRebuiltOnResume) {
-    const fs::path dir = fs::temp_directory_path() / ("tornadovdb_run_cp_" + std::to_string(getpid()));
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-    const std::string scene = (dir / "scene.json").string();
-    std::ofstream(scene) << R"({"version": 1, "name": "cp",
+    const fs::path dir = sceneFolder("cp", R"({"version": 1, "name": "cp",
         "footage": {"synthetic": {"width": 160, "height": 120, "frames": 4, "seed": 5}},
         "cache": {"voxel_size_m": 8, "mesh": true},
         "camera": {"match_footage": true},
-        "render": {"enabled": false}, "preview": {"enabled": false}})";
+        "render": {"enabled": false}, "preview": {"enabled": false}})");
+    const std::string scene = (dir / "scene.json").string();
     const fs::path out = dir / "out", cp = out / "cache" / "control_points.json";
     RunResult r = run("-q run " + scene + " --out " + out.string());
     ASSERT_EQ(r.code, 0) << r.out;
