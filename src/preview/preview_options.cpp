@@ -98,6 +98,7 @@ std::vector<std::string> PreviewOptions::validate() const {
     r.width = 1;
     r.height = 1;
     r.camera = camera;
+    r.aovs = aovs;  // the same EXR writer
     r.sun = sun;
     r.sky = sky;
     r.ground = ground;

@@ -102,6 +102,7 @@ void writeFrameExr(const std::string& path, const Framebuffer& fb, const Camera&
     // on all cores.
     Imf::Header header(fb.width, fb.height);
     header.compression() = exrCompression(aovs.compression);
+    header.zipCompressionLevel() = aovs.zipLevel;
     const std::vector<ChannelSrc> ch = channelList(fb, aovs);
     Imf::FrameBuffer frame;
     const size_t n = size_t(fb.width) * size_t(fb.height);

@@ -61,6 +61,8 @@ std::vector<std::string> RenderOptions::validate() const {
     if (std::find(std::begin(kCompressions), std::end(kCompressions), aovs.compression) == std::end(kCompressions))
         e.push_back("EXR compression '" + aovs.compression +
                     "' is not one of: none, rle, zips, zip, piz, pxr24, b44, b44a, dwaa, dwab");
+    if (aovs.zipLevel < 1 || aovs.zipLevel > 9)
+        e.push_back("EXR zip level " + std::to_string(aovs.zipLevel) + " is outside [1, 9]");
     checkCamera(camera, e);
     checkMedium(medium, e);
     if (length(sun.direction) <= 0) e.push_back("sun direction must not be zero");

@@ -281,6 +281,7 @@ void readRenderSection(JsonFields f, render::RenderOptions& o, bool& enabled, st
         a.get("layers", o.aovs.layers);
         a.get("png", o.aovs.png);
         a.get("compression", o.aovs.compression);
+        a.get("zip_level", o.aovs.zipLevel, 1, 9);
         a.finish();
     }
     f.finish();
@@ -336,7 +337,7 @@ json renderPreviewToJson(const Scene& s) {
                                {"sampler", kSamplerNames[size_t(r.medium.sampler)]}}},
                    {"debris", {{"count", r.debris.count}, {"size_m", r.debris.sizeMeters}, {"drag_s", r.debris.dragSeconds}}},
                    {"aovs", {{"depth", r.aovs.depth}, {"layers", r.aovs.layers}, {"png", r.aovs.png},
-                             {"compression", r.aovs.compression}}}};
+                             {"compression", r.aovs.compression}, {"zip_level", r.aovs.zipLevel}}}};
     j["preview"] = {{"enabled", s.previewEnabled}, {"width", p.width}, {"height", p.height},
                     {"colour_from_footage", s.previewColourFromFootage}, {"seed", p.particles.seed},
                     {"sprites", p.sprites.count}, {"sprite_resolution", p.sprites.resolution},

@@ -175,6 +175,31 @@ TEST(RenderCli, SequenceInOneProcessMatchesFrameByFrame) {
     EXPECT_NE(seq[1], seq[2]);
 }
 
+// --zip-level trades write speed for size: the same pixels at every level, fewer bytes at 9 than
+// at 1; outside [1, 9] it is refused before anything is written.
+TEST(RenderCli, ZipLevelChangesTheSizeNotThePixels) {
+    const std::string dir = tempDir("cli_zip_level");
+    writeGrids(dir + "/s.vdb", {fogSphere(2.f, {0, 2, 0}, 0.25f)});
+    const std::string common = "--vdb '" + dir + "/s.vdb' --res 96x64 --spp 2";
+    ASSERT_EQ(runRender(common + " --zip-level 1 --out '" + dir + "/z1.exr'", dir).code, 0);
+    ASSERT_EQ(runRender(common + " --zip-level 9 --out '" + dir + "/z9.exr'", dir).code, 0);
+    const auto pixels = [](const std::string& path) {
+        auto in = OIIO::ImageInput::open(path);
+        EXPECT_TRUE(in) << path;
+        std::vector<float> v;
+        if (!in) return v;
+        v.resize(size_t(in->spec().width) * in->spec().height * in->spec().nchannels);
+        in->read_image(0, 0, 0, in->spec().nchannels, OIIO::TypeDesc::FLOAT, v.data());
+        return v;
+    };
+    EXPECT_EQ(pixels(dir + "/z1.exr"), pixels(dir + "/z9.exr"));
+    EXPECT_GT(fs::file_size(dir + "/z1.exr"), fs::file_size(dir + "/z9.exr"));
+    const CliRun bad = runRender(common + " --zip-level 0 --out '" + dir + "/z0.exr'", dir);
+    EXPECT_EQ(bad.code, 2) << bad.err;
+    EXPECT_NE(bad.err.find("EXR zip level 0 is outside [1, 9]"), std::string::npos) << bad.err;
+    EXPECT_FALSE(fs::exists(dir + "/z0.exr"));
+}
+
 // render.medium.sampler in a scene: the `render SCENE.json` form renders with it and writes it
 // into the effective scene; an unknown name is refused naming the key, the value and the choices.
 TEST(RenderCli, SceneSamplerIsUsedAndWrittenAndABadOneIsRefused) {
@@ -201,6 +226,21 @@ TEST(RenderCli, SceneSamplerIsUsedAndWrittenAndABadOneIsRefused) {
               std::string::npos)
         << r.err;
     EXPECT_FALSE(fs::exists(dir + "/bad"));
+    // render.aovs.zip_level: read, written into the effective scene, range-checked by key.
+    const auto zipScene = [&](const std::string& name, int level) {
+        const std::string path = dir + "/" + name + ".json";
+        std::ofstream(path) << R"({"version": 1, "name": ")" << name << R"(", "output": ")" << dir << "/" << name
+                            << R"(", "render": {"vdb": "s.vdb", "width": 32, "height": 24, "samples": 1,
+                                  "aovs": {"zip_level": )" << level << "}}}";
+        return path;
+    };
+    r = runRender(zipScene("zip1", 1), dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    std::ifstream zipResolved(dir + "/zip1/scene.resolved.json");
+    EXPECT_EQ(nlohmann::json::parse(zipResolved)["render"]["aovs"]["zip_level"], 1);
+    r = runRender(zipScene("zip12", 12), dir);
+    EXPECT_EQ(r.code, 3) << r.err;
+    EXPECT_NE(r.err.find("$.render.aovs.zip_level"), std::string::npos) << r.err;
 }
 
 }  // namespace

@@ -38,6 +38,7 @@ void addImageFlags(CLI::App& app, AovOptions& aovs, ViewFlags& f) {
     app.add_flag("--png", aovs.png, "also write an sRGB PNG beside each EXR");
     app.add_flag("--no-layers", f.noLayers, "beauty and Z only");
     app.add_option("--compression", aovs.compression, "EXR compression (zip, piz, dwab, none)")->capture_default_str();
+    app.add_option("--zip-level", aovs.zipLevel, "zlib level for zip/zips: 1 fastest .. 9 smallest")->capture_default_str();
 }
 
 namespace {

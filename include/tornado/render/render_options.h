@@ -106,6 +106,9 @@ struct AovOptions {
     bool layers = true;     ///< volume.*, ground.*, debris.* (half)
     bool png = false;       ///< also write an sRGB PNG of the beauty beside the EXR
     std::string compression = "zip";
+    /// zlib level of zip/zips compression: 1 writes fastest (~20 % faster than 4 at 1280x720 for
+    /// ~8 % more bytes), 9 smallest; 4 is OpenEXR's default.
+    int zipLevel = 4;
 };
 
 /// All render settings.
