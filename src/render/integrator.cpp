@@ -133,6 +133,7 @@ public:
 
     /// Bakes the transmittance caches the chosen modes need; returns the node count.
     size_t bake() {
+        computeVolumeRect();
         if (field_.empty()) return 0;
         const size_t maxCells = 8000000;
         const bool needSun = m_.mode == VolumeMode::March && m_.shadow == ShadowMode::Cache;
@@ -146,7 +147,12 @@ public:
     void renderTile(Framebuffer& fb, int x0, int y0, int x1, int y1) const {
         Scratch s(field_);
         for (int y = y0; y < y1; ++y)
-            for (int x = x0; x < x1; ++x) renderPixel(fb, x, y, s);
+            for (int x = x0; x < x1; ++x) {
+                // With no geometry, a pixel whose rays cannot reach the volume sees only the sky.
+                const bool traced = scene_.geometry || (x >= volumeRect_[0] && x < volumeRect_[2] &&
+                                                        y >= volumeRect_[1] && y < volumeRect_[3]);
+                renderPixel(fb, x, y, s, traced);
+            }
     }
 
     SampleResult trace(const Ray& ray, PixelRng& rng, Scratch& s) const;
@@ -154,7 +160,12 @@ public:
     Vec3f ratioTransmittance(const Ray& ray, float t0, float t1, PixelRng& rng, Scratch& s) const;
 
 private:
-    void renderPixel(Framebuffer& fb, int x, int y, Scratch& s) const;
+    /// `traced` false: the pixel's rays miss the volume and there is no geometry (sky only).
+    void renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool traced = true) const;
+    /// volumeRect_: the pixels whose rays may reach the field's bounds, from the projection of the
+    /// bounds' corners (a convex box wholly in front of the camera projects inside their hull),
+    /// one pixel of margin for the jitter; the whole image when a corner is behind the camera.
+    void computeVolumeRect();
     void marchVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
     void marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResult& r) const;
     void bakeLit();
@@ -187,6 +198,7 @@ private:
     int nOct_ = 1;                      // multiple-scattering octaves of the lit march
     float octWeight_[8] = {}, octG_[8] = {};  // octave i: weight and optical depth 2^-i, phase g 2^-i
     bool grey_ = false;
+    int volumeRect_[4] = {0, 0, 0, 0};  // x0, y0, x1, y1 (exclusive)
     TransmittanceCache sunCache_, upCache_;
     mutable LitBlocks lit_;  // lit lazily by the rendering threads (ensureLit)
 };
@@ -451,14 +463,50 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     r.T = Vec3f(T[0], T[1], T[2]);
 }
 
-void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s) const {
+void Integrator::computeVolumeRect() {
+    volumeRect_[0] = volumeRect_[1] = 0;
+    volumeRect_[2] = o_.width;
+    volumeRect_[3] = o_.height;
+    if (field_.empty()) {  // nothing to reach
+        volumeRect_[2] = volumeRect_[3] = 0;
+        return;
+    }
+    const BBox3 b = field_.bounds();
+    const float pad = voxel_;
+    float lo[2] = {kInf, kInf}, hi[2] = {-kInf, -kInf};
+    for (int c = 0; c < 8; ++c) {
+        const Vec3f p(float(c & 1 ? b.max.x + pad : b.min.x - pad), float(c & 2 ? b.max.y + pad : b.min.y - pad),
+                      float(c & 4 ? b.max.z + pad : b.min.z - pad));
+        float px, py;
+        if (!camera_.project(p, px, py) || !std::isfinite(px) || !std::isfinite(py)) return;
+        lo[0] = std::fmin(lo[0], px);
+        lo[1] = std::fmin(lo[1], py);
+        hi[0] = std::fmax(hi[0], px);
+        hi[1] = std::fmax(hi[1], py);
+    }
+    const int W = o_.width, H = o_.height;
+    const auto clampTo = [](float v, int n) { return int(std::fmin(std::fmax(v, 0.f), float(n))); };
+    volumeRect_[0] = clampTo(std::floor(lo[0]) - 1.f, W);
+    volumeRect_[1] = clampTo(std::floor(lo[1]) - 1.f, H);
+    volumeRect_[2] = clampTo(std::ceil(hi[0]) + 1.f, W);
+    volumeRect_[3] = clampTo(std::ceil(hi[1]) + 1.f, H);
+}
+
+void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool traced) const {
     const uint64_t pixel = uint64_t(y) * uint64_t(fb.width) + uint64_t(x);
     Vec3f vol, ground, debris, sky, T;
     float cover = 0, depth = kInf;
     for (int k = 0; k < o_.samples; ++k) {
-        PixelRng rng(o_.seed, scene_.frame, pixel, uint32_t(k));
-        const float jx = o_.samples == 1 ? 0.5f : rng.next(), jy = o_.samples == 1 ? 0.5f : rng.next();
-        const SampleResult r = trace(camera_.generateRay(float(x) + jx, float(y) + jy), rng, s);
+        SampleResult r;  // untraced: transmittance 1, no volume, no surface
+        if (traced || o_.sky.visible) {
+            PixelRng rng(o_.seed, scene_.frame, pixel, uint32_t(k));
+            const float jx = o_.samples == 1 ? 0.5f : rng.next(), jy = o_.samples == 1 ? 0.5f : rng.next();
+            const Ray ray = camera_.generateRay(float(x) + jx, float(y) + jy);
+            if (traced)
+                r = trace(ray, rng, s);
+            else
+                r.sky = skyRadiance(ray.dir);
+        }
         vol += r.volume;
         T += r.T;
         sky += r.sky * r.T;

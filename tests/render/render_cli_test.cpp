@@ -175,6 +175,36 @@ TEST(RenderCli, SequenceInOneProcessMatchesFrameByFrame) {
     EXPECT_NE(seq[1], seq[2]);
 }
 
+// Without geometry, pixels whose rays cannot reach the volume skip the march; with a ground plane
+// (out of view here: the camera looks up) every pixel is traced. Both must give the same image,
+// so the skipped region can never cut into the volume.
+TEST(RenderCli, PixelsThatCannotSeeTheVolumeMatchTracedOnes) {
+    const std::string dir = tempDir("cli_cull");
+    writeGrids(dir + "/s.vdb", {fogSphere(1.f, {1.5f, 10.3f, 6.4f}, 0.1f)});  // small, right of centre
+    const std::string common = "--vdb '" + dir + "/s.vdb' --res 96x64 --spp 3 --position 0,2,12 --look-at 0,20,0";
+    ASSERT_EQ(runRender(common + " --no-ground --out '" + dir + "/culled.exr'", dir).code, 0);
+    ASSERT_EQ(runRender(common + " --out '" + dir + "/traced.exr'", dir).code, 0);
+    const auto pixels = [](const std::string& path, int& nch) {
+        auto in = OIIO::ImageInput::open(path);
+        EXPECT_TRUE(in) << path;
+        std::vector<float> v;
+        if (!in) return v;
+        nch = in->spec().nchannels;
+        v.resize(size_t(in->spec().width) * in->spec().height * nch);
+        in->read_image(0, 0, 0, nch, OIIO::TypeDesc::FLOAT, v.data());
+        return v;
+    };
+    int nc = 0, nt = 0;
+    const std::vector<float> culled = pixels(dir + "/culled.exr", nc), traced = pixels(dir + "/traced.exr", nt);
+    ASSERT_EQ(nc, nt);
+    ASSERT_EQ(culled.size(), traced.size());
+    EXPECT_EQ(culled, traced);
+    size_t covered = 0;  // the volume is in view (alpha > 0 somewhere) but not everywhere
+    for (size_t i = 3; i < culled.size(); i += size_t(nc)) covered += culled[i] > 0;
+    EXPECT_GT(covered, 0u);
+    EXPECT_LT(covered, culled.size() / size_t(nc) / 2);
+}
+
 // --zip-level trades write speed for size: the same pixels at every level, fewer bytes at 9 than
 // at 1; outside [1, 9] it is refused before anything is written.
 TEST(RenderCli, ZipLevelChangesTheSizeNotThePixels) {
