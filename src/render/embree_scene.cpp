@@ -39,14 +39,23 @@ RTCDevice sharedDevice() {
 
 struct GeometryScene::Impl {
     RTCDevice device = nullptr;  // sharedDevice(), not owned
-    RTCScene scene = nullptr;
+    RTCScene scene = nullptr;        // the debris instances
+    RTCScene groundScene = nullptr;  // the ground quad alone: a ray that cannot reach its plane skips it,
+                                     // and the debris BVH is not widened by a 40 km box
+    float groundY = 0;
     std::vector<RTCScene> prototypes;
     std::vector<Vec3f> prototypeAlbedo;
     std::vector<int> instanceProto;
     std::vector<Xform> instanceXform;
     std::vector<int> instanceOfGeom;  // top-level geometry id -> debris instance index (-1 = none)
-    unsigned groundId = RTC_INVALID_GEOMETRY_ID;
-    bool committed = false, hasGeometry = false;
+    bool committed = false, hasGeometry = false, hasDebris = false;
+
+    /// Whether `ray` can meet the ground's plane (starts on it or heads toward it).
+    bool mayHitGround(const Ray& ray) const {
+        if (!groundScene) return false;
+        const float above = ray.origin.y - groundY;
+        return above == 0.f || above * ray.dir.y < 0.f;
+    }
 
     RTCGeometry makeMesh(const std::vector<Vec3f>& v, const std::vector<std::array<uint32_t, 3>>& tri) {
         RTCGeometry g = rtcNewGeometry(device, RTC_GEOMETRY_TYPE_TRIANGLE);
@@ -75,14 +84,19 @@ GeometryScene::GeometryScene() : impl_(std::make_unique<Impl>()) {
 
 GeometryScene::~GeometryScene() {
     for (RTCScene s : impl_->prototypes) rtcReleaseScene(s);
+    if (impl_->groundScene) rtcReleaseScene(impl_->groundScene);
     rtcReleaseScene(impl_->scene);
 }
 
 void GeometryScene::setGround(float y, float h, float cx, float cz) {
+    TORNADO_CHECK(!impl_->groundScene);
+    impl_->groundScene = rtcNewScene(impl_->device);
+    rtcSetSceneFlags(impl_->groundScene, RTC_SCENE_FLAG_ROBUST);  // watertight along the quad's diagonal
     const std::vector<Vec3f> v{{cx - h, y, cz - h}, {cx + h, y, cz - h}, {cx + h, y, cz + h}, {cx - h, y, cz + h}};
     RTCGeometry g = impl_->makeMesh(v, {{0, 2, 1}, {0, 3, 2}});
-    impl_->groundId = rtcAttachGeometry(impl_->scene, g);
+    rtcAttachGeometry(impl_->groundScene, g);
     rtcReleaseGeometry(g);
+    impl_->groundY = y;
     impl_->hasGeometry = true;
 }
 
@@ -118,20 +132,20 @@ void GeometryScene::addInstance(int prototype, const Xform& x) {
     impl_->instanceOfGeom[id] = int(impl_->instanceProto.size());
     impl_->instanceProto.push_back(prototype);
     impl_->instanceXform.push_back(x);
-    impl_->hasGeometry = true;
+    impl_->hasGeometry = impl_->hasDebris = true;
 }
 
 void GeometryScene::commit() {
     rtcCommitScene(impl_->scene);
+    if (impl_->groundScene) rtcCommitScene(impl_->groundScene);
     impl_->committed = true;
 }
 
 bool GeometryScene::empty() const { return !impl_->hasGeometry; }
 
-bool GeometryScene::intersect(const Ray& ray, float tMin, float tMax, SurfaceHit& hit) const {
-    if (!impl_->hasGeometry) return false;
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
+namespace {
+
+RTCRayHit rayHit(const Ray& ray, float tMin, float tMax) {
     RTCRayHit rh;
     rh.ray.org_x = ray.origin.x; rh.ray.org_y = ray.origin.y; rh.ray.org_z = ray.origin.z;
     rh.ray.dir_x = ray.dir.x; rh.ray.dir_y = ray.dir.y; rh.ray.dir_z = ray.dir.z;
@@ -142,10 +156,33 @@ bool GeometryScene::intersect(const Ray& ray, float tMin, float tMax, SurfaceHit
     rh.ray.time = 0;
     rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
     rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-    rtcIntersect1(impl_->scene, &ctx, &rh);
+    return rh;
+}
+
+}  // namespace
+
+bool GeometryScene::intersect(const Ray& ray, float tMin, float tMax, SurfaceHit& hit) const {
+    if (!impl_->hasGeometry) return false;
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    // The ground first (when the ray can reach its plane), then the debris up to the ground's hit.
+    bool ground = false;
+    RTCRayHit rh = rayHit(ray, tMin, tMax);
+    if (impl_->mayHitGround(ray)) {
+        rtcIntersect1(impl_->groundScene, &ctx, &rh);
+        ground = rh.hit.geomID != RTC_INVALID_GEOMETRY_ID;
+    }
+    if (impl_->hasDebris) {
+        RTCRayHit rd = rayHit(ray, tMin, rh.ray.tfar);
+        rtcIntersect1(impl_->scene, &ctx, &rd);
+        if (rd.hit.geomID != RTC_INVALID_GEOMETRY_ID) {
+            rh = rd;
+            ground = false;
+        }
+    }
     if (rh.hit.geomID == RTC_INVALID_GEOMETRY_ID) return false;
     Vec3f n{rh.hit.Ng_x, rh.hit.Ng_y, rh.hit.Ng_z};
-    if (rh.hit.instID[0] != RTC_INVALID_GEOMETRY_ID) {
+    if (!ground) {
         // Instance normals come back in object space; uniform scale lets the linear part map them.
         hit.instance = impl_->instanceOfGeom[rh.hit.instID[0]];
         const Xform& x = impl_->instanceXform[size_t(hit.instance)];
@@ -167,16 +204,12 @@ bool GeometryScene::occluded(const Ray& ray, float tMin, float tMax) const {
     if (!impl_->hasGeometry) return false;
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
-    RTCRay r;
-    r.org_x = ray.origin.x; r.org_y = ray.origin.y; r.org_z = ray.origin.z;
-    r.dir_x = ray.dir.x; r.dir_y = ray.dir.y; r.dir_z = ray.dir.z;
-    r.tnear = tMin;
-    r.tfar = tMax;
-    r.mask = ~0u;
-    r.flags = 0;
-    r.time = 0;
-    rtcOccluded1(impl_->scene, &ctx, &r);
-    return r.tfar < 0;
+    const auto blocked = [&](RTCScene scene) {
+        RTCRay r = rayHit(ray, tMin, tMax).ray;
+        rtcOccluded1(scene, &ctx, &r);
+        return r.tfar < 0;
+    };
+    return (impl_->hasDebris && blocked(impl_->scene)) || (impl_->mayHitGround(ray) && blocked(impl_->groundScene));
 }
 
 Vec3f GeometryScene::debrisAlbedo(int instance) const {

@@ -345,3 +345,40 @@ TEST(TransmittanceCache, RowLookupsMatchPointLookups) {
     EXPECT_GT(inside, 20000) << "the rows must cross the shadowed part of the cache";
     EXPECT_GT(zero, 1000) << "and leave its footprint";
 }
+
+// The ground and the debris live in separate Embree scenes (the ground is only tested by rays
+// that can reach its plane): every query must still see the nearest of both.
+TEST(Geometry, GroundAndDebrisAreBothSeenFromEverySide) {
+    GeometryScene geo;
+    geo.setGround(2.f, 1000.f, 0.f, 0.f);
+    TriangleMesh quad;  // a 2 m square facing +z at z = 0, x, y in [-1, 1], lifted to y = 5 below
+    quad.vertices = {{-1, -1, 0}, {1, -1, 0}, {1, 1, 0}, {-1, 1, 0}};
+    quad.triangles = {{0, 1, 2}, {0, 2, 3}};
+    Xform x;
+    x.translation = {0, 5, 0};
+    geo.addInstance(geo.addPrototype(quad), x);
+    geo.commit();
+    SurfaceHit hit;
+    // Down onto the ground from above, and up onto it from below.
+    ASSERT_TRUE(geo.intersect({{10, 12, 0}, {0, -1, 0}}, 0.f, 1e9f, hit));
+    EXPECT_EQ(hit.kind, SurfaceKind::Ground);
+    EXPECT_NEAR(hit.t, 10.f, 1e-4f);
+    ASSERT_TRUE(geo.intersect({{10, -3, 0}, {0, 1, 0}}, 0.f, 1e9f, hit));
+    EXPECT_EQ(hit.kind, SurfaceKind::Ground);
+    EXPECT_NEAR(hit.t, 5.f, 1e-4f);
+    // Heading away from the plane: nothing (no debris that way).
+    EXPECT_FALSE(geo.intersect({{10, 12, 0}, {0, 1, 0}}, 0.f, 1e9f, hit));
+    // Debris in front of the ground wins; behind the ground (past tMax of the ground hit) it does not.
+    const Vec3f down = normalize(Vec3f{0, -1, -1});
+    ASSERT_TRUE(geo.intersect({{0, 10, 5}, down}, 0.f, 1e9f, hit));  // crosses z = 0 at y = 5
+    EXPECT_EQ(hit.kind, SurfaceKind::Debris);
+    EXPECT_EQ(hit.instance, 0);
+    ASSERT_TRUE(geo.intersect({{0, 20, 25}, down}, 0.f, 1e9f, hit));  // meets the ground at z = 7 first
+    EXPECT_EQ(hit.kind, SurfaceKind::Ground);
+    // Occlusion: the debris blocks a ray from the ground up through it; the ground blocks a ray
+    // from above that goes down through it; a ray up from the ground past everything is free.
+    EXPECT_TRUE(geo.occluded({{0, 2.001f, 2}, normalize(Vec3f{0, 3, -2})}, 0.f, 1e9f));
+    EXPECT_TRUE(geo.occluded({{50, 12, 0}, {0, -1, 0}}, 0.f, 1e9f));
+    EXPECT_FALSE(geo.occluded({{50, 2.001f, 0}, {0, 1, 0}}, 0.f, 1e9f));
+    EXPECT_FALSE(geo.occluded({{50, 12, 0}, {0, -1, 0}}, 0.f, 5.f));  // stops short of the ground
+}
