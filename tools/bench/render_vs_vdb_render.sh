@@ -2,7 +2,10 @@
 # Renderer benchmark: tornadovdb render vs OpenVDB's vdb_render on the same grid, resolution,
 # step and lighting model (one directional light, no ground, no sky, no multiple-scattering
 # fake), plus the RMS error of both against a converged reference (tornadovdb --mode reference),
-# and seconds per frame for a full scene (ground, debris, sky, AOVs) at 1280x720.
+# and seconds per frame for a full scene (ground, debris, sky, AOVs) at 1280x720. Also: vdb_render at
+# finer steps (what it takes to come near our error: the equal-error ratio) and each renderer's own
+# phase timings from -v (read / ray-trace / write against read / prepare / light cache / march /
+# write), which separate the rendering from what both processes pay to start and do I/O.
 #
 # usage: tools/bench/render_vs_vdb_render.sh [BUILD_DIR=build-render] [RES=640x360] [RUNS=3] [REF_SPP=128]
 # needs: vdb_render (libopenvdb-tools), oiiotool (openimageio-tools), the make_bench_vdb and
