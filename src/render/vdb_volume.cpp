@@ -424,6 +424,19 @@ void loadAllLeaves(const TreeT& tree) {
     leaves.foreach([](const typename TreeT::LeafNodeType& leaf, size_t) { (void)leaf.buffer().data(); });
 }
 
+/// The Vec3 grid `name` of an open file, wholly loaded, or none when `name` is empty, absent or
+/// not a Vec3f grid. Throws InputError for a non-uniform transform.
+std::optional<VelocityField> readVelocity(openvdb::io::File& file, const std::string& path, const std::string& name) {
+    if (name.empty() || !file.hasGrid(name)) return std::nullopt;
+    auto vel = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(name));
+    if (!vel) return std::nullopt;
+    checkUniformTransform(*vel, path + " grid '" + name + "'");
+    loadAllLeaves(vel->tree());
+    auto vd = std::make_shared<VelocityFieldData>();
+    vd->grid = vel;
+    return VelocityField(vd);
+}
+
 std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr& grid, double voxel,
                                                   VolumeSampler sampler) {
     auto data = std::make_shared<DensityFieldData>();
@@ -496,16 +509,7 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         const auto prepared = clock::now();
         frame.readSeconds = std::chrono::duration<double>(read - start).count();
         frame.prepareSeconds = std::chrono::duration<double>(prepared - read).count();
-        if (!velocityName.empty() && file.hasGrid(velocityName)) {
-            auto vel = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(velocityName));
-            if (vel) {
-                checkUniformTransform(*vel, path + " grid '" + velocityName + "'");
-                loadAllLeaves(vel->tree());
-                auto vd = std::make_shared<VelocityFieldData>();
-                vd->grid = vel;
-                frame.velocity.emplace(vd);
-            }
-        }
+        frame.velocity = readVelocity(file, path, velocityName);
         file.close();
     } catch (const openvdb::Exception& e) {
         // Corrupt files can put garbage strings into OpenVDB's messages: keep the start.
@@ -521,15 +525,9 @@ std::optional<VelocityField> loadVelocityField(const std::string& path, const st
         openvdb::io::File file(path);
         file.setCopyMaxBytes(0);  // as loadVdbFrame: no private copy of the file
         file.open();
-        if (velocityName.empty() || !file.hasGrid(velocityName)) return std::nullopt;
-        auto vel = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(velocityName));
+        std::optional<VelocityField> velocity = readVelocity(file, path, velocityName);
         file.close();
-        if (!vel) return std::nullopt;
-        checkUniformTransform(*vel, path + " grid '" + velocityName + "'");
-        loadAllLeaves(vel->tree());
-        auto vd = std::make_shared<VelocityFieldData>();
-        vd->grid = vel;
-        return VelocityField(vd);
+        return velocity;
     } catch (const openvdb::Exception& e) {
         throw InputError(path + ": cannot read VDB: " + e.what());
     }
