@@ -44,6 +44,7 @@ add_library(tornado_core STATIC
   src/core/image_module.cpp
   src/core/image.cpp
   src/core/raster.cpp
+  src/core/movie_writer.cpp
   src/footage/footage.cpp
   src/synth/synth_clip.cpp
   src/segment/segmenter.cpp

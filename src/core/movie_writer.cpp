@@ -1,0 +1,213 @@
+// Movies through the ffmpeg tool: a child process reading raw RGB frames on its stdin. The
+// child is started with posix_spawn (no shell, so paths need no quoting), its stderr goes to a
+// hidden log beside the movie (read back for the error message), and the movie itself is encoded
+// into AtomicFile's temporary, renamed only after ffmpeg exits 0.
+#include "tornado/core/movie_writer.h"
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+#include "tornado/core/atomic_file.h"
+#include "tornado/core/color.h"
+#include "tornado/core/error.h"
+
+extern char** environ;
+
+namespace fs = std::filesystem;
+
+namespace tornado {
+
+std::string ffmpegProgram() {
+    const char* env = std::getenv("TORNADO_FFMPEG");
+    return env && *env ? env : "ffmpeg";
+}
+
+struct MovieWriter::Process {
+    explicit Process(const std::string& path) : movie(path), log(path + ".log") {}
+    AtomicFile movie;  // ffmpeg writes the temporary; committed by finish()
+    AtomicFile log;    // ffmpeg's stderr; never committed (removed when done)
+    pid_t pid = -1;
+    int in = -1;       // write end of ffmpeg's stdin
+
+    /// Waits for the child; returns "" when it exited 0, else what happened.
+    std::string wait() {
+        if (in >= 0) close(in);
+        in = -1;
+        if (pid < 0) return "";
+        int status = 0;
+        while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+        }
+        pid = -1;
+        if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return "";
+        std::string what;
+        if (WIFSIGNALED(status)) what = "ffmpeg was killed by signal " + std::to_string(WTERMSIG(status));
+        else if (WIFEXITED(status) && WEXITSTATUS(status) == 127) what = "ffmpeg could not be run (exit status 127)";
+        else what = "ffmpeg failed (exit status " + std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) + ")";
+        const std::string msg = logText();
+        return msg.empty() ? what : what + ": " + msg;
+    }
+    /// The last lines ffmpeg printed, on one line.
+    std::string logText() const {
+        std::ifstream f(log.tempPath());
+        std::stringstream ss;
+        ss << f.rdbuf();
+        std::string s = ss.str();
+        while (!s.empty() && (s.back() == '\n' || s.back() == '\r' || s.back() == ' ')) s.pop_back();
+        if (s.size() > 600) s = "..." + s.substr(s.size() - 600);
+        for (char& c : s)
+            if (c == '\n' || c == '\r') c = ' ';
+        return s;
+    }
+    ~Process() {
+        if (in >= 0) close(in);
+        if (pid > 0) {
+            kill(pid, SIGKILL);
+            int status = 0;
+            while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+            }
+        }
+    }
+};
+
+MovieWriter::MovieWriter(std::string path, int width, int height, MovieOptions o)
+    : path_(std::move(path)), width_(width), height_(height) {
+    if (width < 1 || height < 1) throw UsageError("movie " + path_ + ": size " + std::to_string(width) + "x" +
+                                                  std::to_string(height) + " (expected at least 1x1)");
+    if (!(o.fps > 0) || o.crf < 0 || o.crf > 51)
+        throw UsageError("movie " + path_ + ": fps must be > 0 and crf in [0, 51]");
+    const fs::path parent = fs::path(path_).parent_path();
+    ensureOutputDir(parent.empty() ? "." : parent.string());
+    // A reader that went away must not kill us with SIGPIPE: write() then fails with EPIPE and
+    // the error names ffmpeg's exit instead.
+    signal(SIGPIPE, SIG_IGN);
+    proc_ = std::make_unique<Process>(path_);
+    const std::string ext = fs::path(path_).extension().string();
+    const std::string container = ext == ".mov" ? "mov" : "mp4";
+
+    char size[64], fps[64], crf[16];
+    std::snprintf(size, sizeof size, "%dx%d", width, height);
+    std::snprintf(fps, sizeof fps, "%.6g", o.fps);
+    std::snprintf(crf, sizeof crf, "%d", o.crf);
+    const std::string program = ffmpegProgram();
+    // Full-range sRGB in, BT.709 4:2:0 out (what players expect), tagged so decoders convert back
+    // with the same matrix; odd sizes padded to even.
+    std::vector<std::string> args = {program, "-nostdin", "-hide_banner", "-loglevel", "error", "-y",
+                                     "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", size, "-r", fps, "-i", "pipe:0",
+                                     "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2,scale=out_color_matrix=bt709:out_range=tv,format=yuv420p",
+                                     "-c:v", "libx264", "-preset", o.preset, "-crf", crf,
+                                     "-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "iec61966-2-1",
+                                     "-color_range", "tv", "-movflags", "+faststart", "-f", container,
+                                     proc_->movie.tempPath()};
+    std::vector<char*> argv;
+    for (std::string& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+
+    int fds[2];
+    if (pipe2(fds, O_CLOEXEC) != 0) throw OutputError("movie " + path_ + ": cannot create a pipe: " + std::strerror(errno));
+    const int logFd = open(proc_->log.tempPath().c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+    if (logFd < 0) {
+        close(fds[0]);
+        close(fds[1]);
+        throw OutputError("cannot write " + proc_->log.tempPath() + ": " + std::strerror(errno));
+    }
+    posix_spawn_file_actions_t actions;
+    posix_spawn_file_actions_init(&actions);
+    posix_spawn_file_actions_adddup2(&actions, fds[0], 0);
+    posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
+    posix_spawn_file_actions_adddup2(&actions, logFd, 2);
+    pid_t pid = -1;
+    const int rc = posix_spawnp(&pid, program.c_str(), &actions, nullptr, argv.data(), environ);
+    posix_spawn_file_actions_destroy(&actions);
+    close(fds[0]);
+    close(logFd);
+    if (rc != 0) {
+        close(fds[1]);
+        throw OutputError("cannot write the movie " + path_ + ": the ffmpeg tool ('" + program +
+                          "') could not be started: " + std::strerror(rc) + " (install it: tools/install_deps.sh)");
+    }
+    proc_->pid = pid;
+    proc_->in = fds[1];
+    row_.resize(size_t(width) * 3 * size_t(height));
+}
+
+MovieWriter::~MovieWriter() = default;  // Process kills ffmpeg; the AtomicFiles remove the temporaries
+
+void MovieWriter::fail(const std::string& what) {
+    const std::string why = proc_->wait();
+    const std::string msg = "cannot write the movie " + path_ + " (frame " + std::to_string(frames_ + 1) + "): " +
+                            (why.empty() ? what : why);
+    proc_.reset();
+    throw OutputError(msg);
+}
+
+void MovieWriter::addFrame(const uint8_t* rgb, size_t stride) {
+    if (!proc_) throw OutputError("movie " + path_ + ": frame added after the movie was finished or failed");
+    const size_t rowBytes = size_t(width_) * 3;
+    if (stride == 0) stride = rowBytes;
+    const uint8_t* data = rgb;
+    if (stride != rowBytes) {  // pack the rows: one write per frame
+        for (int y = 0; y < height_; ++y) std::memcpy(row_.data() + size_t(y) * rowBytes, rgb + size_t(y) * stride, rowBytes);
+        data = row_.data();
+    }
+    size_t left = rowBytes * size_t(height_);
+    while (left > 0) {
+        const ssize_t n = write(proc_->in, data, left);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) fail(std::string("ffmpeg stopped reading frames: ") + std::strerror(errno));
+        data += n;
+        left -= size_t(n);
+    }
+    ++frames_;
+}
+
+void MovieWriter::addFrame(const ImageF& img) {
+    if (img.width() != width_ || img.height() != height_)
+        throw InternalError("movie " + path_ + ": frame of " + std::to_string(img.width()) + "x" +
+                            std::to_string(img.height()) + " in a " + std::to_string(width_) + "x" +
+                            std::to_string(height_) + " movie");
+    const int ch = img.channels();
+    for (int y = 0; y < height_; ++y) {
+        const float* src = img.row(y);
+        uint8_t* dst = row_.data() + size_t(y) * size_t(width_) * 3;
+        for (int x = 0; x < width_; ++x)
+            for (int c = 0; c < 3; ++c) {
+                const float v = std::clamp(src[size_t(x) * ch + (ch >= 3 ? c : 0)], 0.f, 1.f);
+                dst[size_t(x) * 3 + c] = uint8_t(std::lround(v * 255.f));
+            }
+    }
+    addFrame(row_.data(), 0);
+}
+
+void MovieWriter::finish() {
+    if (!proc_) throw OutputError("movie " + path_ + ": finished twice or after a failure");
+    if (frames_ == 0) {
+        proc_.reset();
+        throw OutputError("movie " + path_ + ": no frames were given");
+    }
+    const std::string why = proc_->wait();
+    if (!why.empty()) {
+        proc_.reset();
+        throw OutputError("cannot write the movie " + path_ + ": " + why);
+    }
+    std::error_code ec;
+    if (fs::file_size(proc_->movie.tempPath(), ec) == 0 || ec) {
+        proc_.reset();
+        throw OutputError("cannot write the movie " + path_ + ": ffmpeg exited without writing it");
+    }
+    proc_->movie.commit();
+    proc_.reset();
+}
+
+}  // namespace tornado
