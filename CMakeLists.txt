@@ -45,9 +45,13 @@ add_library(tornado_core STATIC
   src/core/image.cpp
   src/core/raster.cpp
   src/core/movie_writer.cpp
+  src/core/json_fields.cpp
   src/footage/footage.cpp
+  src/footage/footage_options.cpp
   src/synth/synth_clip.cpp
+  src/synth/synth_options.cpp
   src/segment/segmenter.cpp
+  src/segment/segment_options.cpp
   src/segment/morphology.cpp
   src/segment/boundary.cpp
   src/segment/segment_output.cpp
@@ -55,13 +59,16 @@ add_library(tornado_core STATIC
   src/fit/xor_cost.cpp
   src/fit/nelder_mead.cpp
   src/fit/fitter.cpp
+  src/fit/fit_options.cpp
   src/fit/fit_io.cpp
   src/fit/fit_outputs.cpp
   src/plot/plot.cpp
   src/shape/funnel_shape.cpp
+  src/shape/shape_options.cpp
   src/shape/mesh_io.cpp
   src/shape/shape_export.cpp
   src/motion/video_texture.cpp
+  src/motion/extend_options.cpp
   src/motion/motion.cpp
 )
 add_library(tornado::core ALIAS tornado_core)
@@ -85,7 +92,7 @@ add_dependencies(tornado_core tornadovdb_oiio)
 add_library(tornado_fields STATIC
   src/fields/noise.cpp
   src/fields/wind_model.cpp
-  src/fields/density_field.cpp
+  src/fields/funnel_density.cpp
 )
 add_library(tornado::fields ALIAS tornado_fields)
 target_link_libraries(tornado_fields PUBLIC tornado::core)
@@ -141,9 +148,7 @@ target_link_libraries(make_bench_fit PRIVATE tornado::core)
 
 # ---- the pipeline behind `tornadovdb run`: every stage in order, with resume -----------------
 add_library(tornado_pipeline STATIC
-  src/scene/json_fields.cpp
   src/scene/scene.cpp
-  src/scene/scene_stages.cpp
   src/pipeline/pipeline.cpp
 )
 add_library(tornado::pipeline ALIAS tornado_pipeline)

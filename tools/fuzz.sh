@@ -12,7 +12,8 @@ CXX=${FUZZ_CXX:-clang++}
 FLAGS=(-std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -Iinclude
        -DTORNADO_VERSION=\"fuzz\")
 COMMON=(src/core/error.cpp src/core/atomic_file.cpp src/core/log.cpp src/core/image.cpp
-        src/fit/revolute_model.cpp src/fit/fit_io.cpp src/fit/fitter.cpp src/fit/xor_cost.cpp src/fit/nelder_mead.cpp)
+        src/fit/revolute_model.cpp src/fit/fit_io.cpp src/fit/fitter.cpp src/fit/fit_options.cpp src/fit/xor_cost.cpp
+        src/fit/nelder_mead.cpp src/core/json_fields.cpp)
 build() {
   local name=$1; shift
   if [ ! -x "$OUT/$name" ] || [ -n "$(find "$@" "${COMMON[@]}" include -newer "$OUT/$name" -print -quit)" ]; then
@@ -21,10 +22,11 @@ build() {
   fi
 }
 # The scene reaches every stage's option structs (and their validate()).
-build scene_fuzz tests/fuzz/scene_fuzz.cpp src/scene/scene.cpp src/scene/json_fields.cpp src/scene/scene_stages.cpp \
-  src/fields/density_field.cpp src/fields/noise.cpp src/fields/wind_model.cpp src/vdb/cache_options.cpp \
-  src/motion/motion.cpp src/motion/video_texture.cpp src/preview/preview_options.cpp src/render/render_options.cpp \
-  src/shape/funnel_shape.cpp src/core/frame_range.cpp
+build scene_fuzz tests/fuzz/scene_fuzz.cpp src/scene/scene.cpp \
+  src/fields/funnel_density.cpp src/fields/noise.cpp src/fields/wind_model.cpp src/vdb/cache_options.cpp \
+  src/motion/motion.cpp src/motion/video_texture.cpp src/motion/extend_options.cpp src/preview/preview_options.cpp \
+  src/render/render_options.cpp src/shape/funnel_shape.cpp src/shape/shape_options.cpp src/core/frame_range.cpp \
+  src/footage/footage_options.cpp src/synth/synth_options.cpp src/segment/segment_options.cpp
 build fit_json_fuzz tests/fuzz/fit_json_fuzz.cpp
 status=0
 for t in scene_fuzz fit_json_fuzz; do

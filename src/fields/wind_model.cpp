@@ -15,15 +15,7 @@ constexpr double kUpdraftShapeMax = 0.769800358919501;
 }  // namespace
 
 std::vector<std::string> WindModel::validate(const std::string& prefix) const {
-    std::vector<std::string> e;
-    auto bad = [&](const char* key, double v, const char* expected) {
-        e.push_back(prefix + "." + key + " = " + std::to_string(v) + ", expected " + expected);
-    };
-    if (!(peakSpeed > 0 && peakSpeed < 200)) bad("peak_speed", peakSpeed, "in (0, 200) m/s");
-    if (!(coreRadiusScale > 0 && coreRadiusScale < 100)) bad("core_radius_scale", coreRadiusScale, "in (0, 100)");
-    if (!(updraftSpeed >= 0 && updraftSpeed < 200)) bad("updraft_speed", updraftSpeed, "in [0, 200) m/s");
-    if (!(inflowRadii > 0 && inflowRadii < 1000)) bad("inflow_radii", inflowRadii, "in (0, 1000)");
-    return e;
+    return windTable().validate(*this, prefix);
 }
 
 double burgersCirculation(double peakSpeed, double R) {
@@ -134,30 +126,30 @@ Vec3 windVelocity(const WindModel& wind, const FunnelShape& shape, const Vec3& p
     return WindField(wind, shape).velocity(p);
 }
 
-VortexType parseVortexType(const std::string& name) {
-    if (name == "burgers") return VortexType::BurgersRott;
-    if (name == "rankine") return VortexType::Rankine;
-    if (name == "chain") return VortexType::SegmentChain;
-    throw UsageError("unknown wind model '" + name + "', expected one of: burgers, rankine, chain");
+const EnumNames& vortexTypeNames() {
+    static const EnumNames n("wind model", {"burgers_rott", "rankine", "segment_chain"});
+    return n;
 }
 
-std::string vortexTypeName(VortexType t) {
-    switch (t) {
-        case VortexType::BurgersRott: return "burgers";
-        case VortexType::Rankine: return "rankine";
-        case VortexType::SegmentChain: return "chain";
-    }
-    return "?";
+const EnumNames& swirlDirectionNames() {
+    static const EnumNames n("swirl direction", {"ccw", "cw"});
+    return n;
 }
 
-SwirlDirection parseSwirlDirection(const std::string& name) {
-    if (name == "ccw") return SwirlDirection::CounterClockwise;
-    if (name == "cw") return SwirlDirection::Clockwise;
-    throw UsageError("unknown swirl direction '" + name + "', expected one of: ccw, cw");
-}
-
-std::string swirlDirectionName(SwirlDirection d) {
-    return d == SwirlDirection::CounterClockwise ? "ccw" : "cw";
+const OptionTable<WindModel>& windTable() {
+    static const OptionTable<WindModel> t = [] {
+        using W = WindModel;
+        OptionTable<W> t("wind");
+        t.choice("model", &W::type, vortexTypeNames(), "vortex model of the tangential wind", "--wind");
+        t.choice("swirl", &W::direction, swirlDirectionNames(), "rotation seen from above", "--swirl");
+        t.value("peak_speed_m_per_s", &W::peakSpeed, "peak tangential wind (m/s)", {0.1, 200}, "--peak-speed");
+        t.value("core_radius_scale", &W::coreRadiusScale, "radius of max wind / funnel radius", {0.01, 100},
+                "--core-scale");
+        t.value("updraft_m_per_s", &W::updraftSpeed, "peak axial updraft (m/s)", {0, 200}, "--updraft");
+        t.value("inflow_radii", &W::inflowRadii, "radius of peak inflow / radius of max wind", {0.01, 100});
+        return t;
+    }();
+    return t;
 }
 
 }  // namespace tornado

@@ -13,38 +13,6 @@
 
 namespace tornado {
 
-void FitOptions::validate() const {
-    auto bad = [](const std::string& what, const std::string& found, const std::string& expected) {
-        throw UsageError("fit option " + what + ": found " + found + ", expected " + expected);
-    };
-    if (segments < 1 || segments > 1000) bad("--segments", std::to_string(segments), "1..1000");
-    if (hierarchy.empty() || hierarchy.back() != segments)
-        bad("--hierarchy", hierarchy.empty() ? "nothing" : std::to_string(hierarchy.back()) + " last",
-            "ascending levels ending at --segments " + std::to_string(segments));
-    for (size_t i = 0; i < hierarchy.size(); ++i)
-        if (hierarchy[i] < 1 || (i > 0 && hierarchy[i] <= hierarchy[i - 1]))
-            bad("--hierarchy", std::to_string(hierarchy[i]), "ascending positive levels");
-    if (!(maxWidthFraction > 0 && maxWidthFraction <= 1))
-        bad("--max-width-fraction", std::to_string(maxWidthFraction), "in (0, 1]");
-    if (!(penaltyWeight >= 0)) bad("--penalty-weight", std::to_string(penaltyWeight), ">= 0");
-    if (!(monotoneWeight >= 0)) bad("--monotone-weight", std::to_string(monotoneWeight), ">= 0");
-    if (!(smoothSigma >= 0)) bad("--smooth", std::to_string(smoothSigma), ">= 0 frames");
-    if (restarts < 0) bad("--restarts", std::to_string(restarts), ">= 0");
-    if (!(tolerancePixels > 0) || !(warmTolerancePixels > 0))
-        bad("--tolerance", std::to_string(tolerancePixels), "> 0 pixels");
-    if (maxEvaluations < 10) bad("--max-evaluations", std::to_string(maxEvaluations), ">= 10");
-}
-
-WarmOptimizer parseWarmOptimizer(const std::string& name) {
-    if (name == "blockwise") return WarmOptimizer::Blockwise;
-    if (name == "simplex") return WarmOptimizer::NelderMead;
-    throw UsageError("--warm-optimizer '" + name + "' is not one of: blockwise, simplex");
-}
-
-std::string warmOptimizerName(WarmOptimizer optimizer) {
-    return optimizer == WarmOptimizer::Blockwise ? "blockwise" : "simplex";
-}
-
 nlohmann::json FitOptions::toJson() const {
     return {{"segments", segments},
             {"hierarchy", hierarchy},
@@ -56,7 +24,7 @@ nlohmann::json FitOptions::toJson() const {
             {"restart_gain", restartGain},
             {"tolerance_pixels", tolerancePixels},
             {"warm_tolerance_pixels", warmTolerancePixels},
-            {"warm_optimizer", warmOptimizerName(warmOptimizer)},
+            {"warm_optimizer", warmOptimizerNames()(warmOptimizer)},
             {"max_evaluations", maxEvaluations},
             {"coarse_blur_sigma_pixels", coarseBlurSigma},
             {"min_funnel_area_pixels", minFunnelArea},

@@ -130,16 +130,69 @@ std::vector<int> selectFrames(const std::vector<int>& all, const std::string& sp
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+/// A stage's stamp: what its outputs were made from. `inputs` are the stamps (or file
+/// identities) of what it reads; its settings are the scene sections it depends on
+/// (sceneSectionsOf), so no stage can miss a section.
+json stageStamp(const json& sceneJson, const std::string& stage, const json& inputs) {
+    return {{"stage", stage}, {"inputs", inputs}, {"settings", stageSettings(sceneJson, stage)}};
+}
+
+/// Stamp check, work, stamp, timing: the bookkeeping every stage shares.
+class StageRunner {
+public:
+    StageRunner(RunSummary& summary, bool force) : summary_(summary), force_(force) {}
+
+    /// A stage that writes its folder as a whole: skipped when its stamp matches and
+    /// `outputsPresent` (if given) agrees; else the stamp is cleared, `work` runs and the stamp
+    /// is written after all its outputs. Returns true when it was skipped.
+    bool whole(const std::string& name, const std::string& dir, const json& stamp, const std::function<void()>& work,
+               const std::function<bool()>& outputsPresent = {}) {
+        const auto t0 = Clock::now();
+        RunSummary::Stage st{name, dir};
+        if (!force_ && stampMatches(dir, stamp) && (!outputsPresent || outputsPresent())) {
+            st.skipped = true;
+        } else {
+            ensureOutputDir(dir);
+            clearStamp(dir);
+            work();
+            writeStamp(dir, stamp);
+        }
+        st.seconds = since(t0);
+        summary_.stages.push_back(st);
+        return st.skipped;
+    }
+
+    /// A per-frame stage: frames made from other settings are removed (startFrameStage), then
+    /// `work` gets the frames of `frames` that lack any of `files` as a frame spec; skipped when
+    /// none does.
+    void perFrame(const std::string& name, const std::string& dir, const json& stamp, const std::vector<FrameFile>& files,
+                  const std::vector<int>& frames, const std::function<void(const std::string&)>& work,
+                  const std::function<std::string(std::string)>& adjust = {}) {
+        const auto t0 = Clock::now();
+        RunSummary::Stage st{name, dir};
+        startFrameStage(dir, stamp, files, force_);
+        std::string todo = missingFrames(frames, dir, files);
+        if (adjust) todo = adjust(todo);
+        if (todo.empty()) st.skipped = true;
+        else work(todo);
+        st.seconds = since(t0);
+        summary_.stages.push_back(st);
+    }
+
+private:
+    RunSummary& summary_;
+    bool force_;
+};
+
 }  // namespace
 
 namespace {
 
 /// Render, preview and compare: per-frame EXR stages over the cache's frames, then the report.
 void runViewStages(const Scene& scene, const RunOptions& options, const json& sceneJson, const json& cacheStamp,
-                   const FitSequence& seq, const std::vector<int>& frames, RunSummary& summary) {
+                   const json& motionStamp, const FitSequence& seq, const std::vector<int>& frames,
+                   StageRunner& stages, RunSummary& summary) {
     const bool extended = scene.extendFrames > 0;
-    const json view = {{"camera", sceneJson["camera"]}, {"sun", sceneJson["sun"]}, {"sky", sceneJson["sky"]},
-                       {"ground", sceneJson["ground"]}};
     json renderStamp, previewStamp;
     render::RenderOptions renderOptions = scene.render;
     preview::PreviewOptions previewOptions = scene.preview;
@@ -154,40 +207,29 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
     }
     if (scene.renderEnabled && options.wants("render") && !summary.cachePattern.empty()) {
         const std::string dir = stageDir(scene, "render");
-        renderStamp = {{"stage", "render"}, {"cache", cacheStamp}, {"view", view}, {"settings", sceneJson["render"]}};
-        RunSummary::Stage st{"render", dir};
-        const auto t0 = Clock::now();
-        const std::vector<FrameFile> files = exrFiles(renderOptions.aovs);
-        startFrameStage(dir, renderStamp, files, options.force);
+        renderStamp = stageStamp(sceneJson, "render", {{"cache", cacheStamp}});
         render::RenderJob job;
         job.vdb = summary.cachePattern;
         job.out = (fs::path(dir) / "tornado.####.exr").string();
         job.options = renderOptions;
-        job.frames = missingFrames(frames, dir, files);
-        if (job.frames.empty()) st.skipped = true;
-        else render::renderSequence(job);
-        st.seconds = since(t0);
-        summary.stages.push_back(st);
+        stages.perFrame("render", dir, renderStamp, exrFiles(renderOptions.aovs), frames, [&](const std::string& todo) {
+            job.frames = todo;
+            render::renderSequence(job);
+        });
         summary.renderPattern = job.out;
     }
     if (scene.previewEnabled && options.wants("preview")) {
         const std::string dir = stageDir(scene, "preview");
-        previewStamp = {{"stage", "preview"}, {"fit", cacheStamp["input"]}, {"view", view},
-                        {"shape", cacheStamp["settings"]}, {"settings", sceneJson["preview"]}};
-        RunSummary::Stage st{"preview", dir};
-        const auto t0 = Clock::now();
+        previewStamp = stageStamp(sceneJson, "preview", {{"motion", motionStamp}});
         preview::PreviewOptions p = previewOptions;
-        const std::vector<FrameFile> files = exrFiles(p.aovs);
-        startFrameStage(dir, previewStamp, files, options.force);
         p.fitPath = summary.motionFit;
         p.out = (fs::path(dir) / "tornado.####.exr").string();
         // Footage colours need footage frames: an extended sequence runs past the clip.
         if (scene.previewColourFromFootage && !extended) p.colour.footagePath = scene.footagePath;
-        p.frames = missingFrames(frames, dir, files);
-        if (p.frames.empty()) st.skipped = true;
-        else preview::runPreview(p);
-        st.seconds = since(t0);
-        summary.stages.push_back(st);
+        stages.perFrame("preview", dir, previewStamp, exrFiles(p.aovs), frames, [&](const std::string& todo) {
+            p.frames = todo;
+            preview::runPreview(p);
+        });
         summary.previewPattern = p.out;
     }
     if (scene.compareEnabled && scene.renderEnabled && scene.previewEnabled && !frames.empty() &&
@@ -199,14 +241,9 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
             pick.erase(std::unique(pick.begin(), pick.end()), pick.end());
             for (int f : pick) chosen += (chosen.empty() ? "" : ",") + std::to_string(f);
         }
-        const json stamp = {{"stage", "compare"}, {"render", renderStamp}, {"preview", previewStamp}, {"frames", chosen}};
-        RunSummary::Stage st{"compare", dir};
-        const auto t0 = Clock::now();
-        if (!options.force && stampMatches(dir, stamp)) {
-            st.skipped = true;
-        } else {
-            ensureOutputDir(dir);
-            clearStamp(dir);
+        const json stamp =
+            stageStamp(sceneJson, "compare", {{"render", renderStamp}, {"preview", previewStamp}, {"frames", chosen}});
+        stages.whole("compare", dir, stamp, [&] {
             preview::CompareJob job;
             job.preview = summary.previewPattern;
             job.render = summary.renderPattern;
@@ -218,10 +255,7 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
                 job.silhouettes = summary.silhouettes;
             }
             preview::runCompare(job);
-            writeStamp(dir, stamp);
-        }
-        st.seconds = since(t0);
-        summary.stages.push_back(st);
+        });
         summary.compareDir = dir;
     }
 }
@@ -281,108 +315,64 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     writeTextFileAtomic((fs::path(scene.outputDir) / "scene.resolved.json").string(), scene.toJson().dump(2) + "\n");
     if (!scene.renderVdb.empty()) return renderExistingVdb(scene, options);
     RunSummary summary;
+    StageRunner stages(summary, options.force);
     const json sceneJson = scene.toJson();
 
     // 1. Footage: synthetic footage is made on first use (or when its settings changed).
     if (scene.synthetic) {
         const std::string dir = stageDir(scene, "footage");
-        const json stamp = {{"stage", "footage"}, {"settings", sceneJson["footage"]["synthetic"]}};
-        RunSummary::Stage st{"footage", dir};
-        const auto t0 = Clock::now();
-        if (!options.force && stampMatches(dir, stamp) && fs::exists(scene.footagePath)) {
-            st.skipped = true;
-        } else {
-            ensureOutputDir(dir);
-            clearStamp(dir);
-            writeSynthClip(dir, *scene.synthetic);
-            writeStamp(dir, stamp);
-        }
-        st.seconds = since(t0);
-        summary.stages.push_back(st);
+        stages.whole("footage", dir, stageStamp(sceneJson, "footage", json::object()),
+                     [&] { writeSynthClip(dir, *scene.synthetic); }, [&] { return fs::exists(scene.footagePath); });
     }
     summary.footage = scene.footagePath;
 
     // 2. Segmentation and 3. fit: sequential over frames, so each is one stage.
     Footage footage(scene.footagePath, scene.footage);
-    const json clipId = fileIdentity(scene.footagePath);
     const std::string segDir = stageDir(scene, "segment");
     const std::string fitDir = stageDir(scene, "fit");
-    const json segStamp = {{"stage", "segment"}, {"clip", clipId}, {"footage", sceneJson["footage"]},
-                           {"settings", sceneJson["segment"]}};
-    const json fitStamp = {{"stage", "fit"}, {"segment", segStamp}, {"settings", sceneJson["fit"]}};
+    const json segStamp = stageStamp(sceneJson, "segment", {{"clip", fileIdentity(scene.footagePath)}});
+    const json fitStamp = stageStamp(sceneJson, "fit", {{"segment", segStamp}});
     summary.silhouettes = segDir;
     summary.fitJson = (fs::path(fitDir) / "fit.json").string();
     summary.overlays = fitDir;
 
-    const bool segDone = !options.force && stampMatches(segDir, segStamp);
-    const bool fitDone = segDone && stampMatches(fitDir, fitStamp);
+    const bool fitDone = !options.force && stampMatches(segDir, segStamp) && stampMatches(fitDir, fitStamp);
     SegmentResult seg;
-    {
-        RunSummary::Stage st{"segment", segDir};
-        const auto t0 = Clock::now();
-        if (segDone) {
-            st.skipped = true;
-            if (!fitDone)
-                for (int f : footage.frameNumbers()) {
-                    seg.frames.push_back(f);
-                    seg.masks.push_back(readMask(framePath(segDir, "silhouette", f, "png")));
-                }
-        } else {
-            ensureOutputDir(segDir);
-            clearStamp(segDir);
-            seg = segmentFootage(footage, scene.segment);
-            writeSegmentOutputs(segDir, seg);
-            writeStamp(segDir, segStamp);
+    const bool segSkipped = stages.whole("segment", segDir, segStamp, [&] {
+        seg = segmentFootage(footage, scene.segment);
+        writeSegmentOutputs(segDir, seg);
+    });
+    if (segSkipped && !fitDone)  // the fit reads the silhouettes the segment stage left
+        for (int f : footage.frameNumbers()) {
+            seg.frames.push_back(f);
+            seg.masks.push_back(readMask(framePath(segDir, "silhouette", f, "png")));
         }
-        st.seconds = since(t0);
-        summary.stages.push_back(st);
-    }
-    {
-        RunSummary::Stage st{"fit", fitDir};
-        const auto t0 = Clock::now();
-        if (fitDone) {
-            st.skipped = true;
-        } else {
-            ensureOutputDir(fitDir);
-            clearStamp(fitDir);
-            Progress progress("fit", seg.frames.size());
-            FitSequence seq = fitSequence(seg.masks, seg.frames, scene.fit, [&](const FitFrame& f) {
-                char note[128];
-                std::snprintf(note, sizeof note, "frame %d iou %.3f %.1f ms", f.frame, f.iou, f.seconds * 1e3);
-                progress.done(note);
-            });
-            progress.finish();
-            seq.fps = footage.fps();
-            seq.sourceClip = scene.footagePath;
-            seq.silhouetteDir = segDir;
-            writeFitOutputs(fitDir, seq, seg.masks, &footage);
-            writeStamp(fitDir, fitStamp);
-        }
-        st.seconds = since(t0);
-        summary.stages.push_back(st);
-    }
+    stages.whole("fit", fitDir, fitStamp, [&] {
+        Progress progress("fit", seg.frames.size());
+        FitSequence seq = fitSequence(seg.masks, seg.frames, scene.fit, [&](const FitFrame& f) {
+            char note[128];
+            std::snprintf(note, sizeof note, "frame %d iou %.3f %.1f ms", f.frame, f.iou, f.seconds * 1e3);
+            progress.done(note);
+        });
+        progress.finish();
+        seq.fps = footage.fps();
+        seq.sourceClip = scene.footagePath;
+        seq.silhouetteDir = segDir;
+        writeFitOutputs(fitDir, seq, seg.masks, &footage);
+    });
 
     // 4. Extension to any length with video-texture loops (optional).
     std::string motionFit = summary.fitJson;
     json motionStamp = fitStamp;
     if (scene.extendFrames > 0) {
         const std::string dir = stageDir(scene, "extend");
-        const json stamp = {{"stage", "extend"}, {"fit", fitStamp}, {"settings", sceneJson["extend"]}};
-        RunSummary::Stage st{"extend", dir};
-        const auto t0 = Clock::now();
+        const json stamp = stageStamp(sceneJson, "extend", {{"fit", fitStamp}});
         motionFit = (fs::path(dir) / "long.json").string();
-        if (!options.force && stampMatches(dir, stamp) && fs::exists(motionFit)) {
-            st.skipped = true;
-        } else {
-            ensureOutputDir(dir);
-            clearStamp(dir);
+        stages.whole("extend", dir, stamp, [&] {
             const FitSequence fitted = readFitJson(summary.fitJson);
             const ExtendResult ext = extendSequence(fitted, scene.extendFrames, scene.extend);
             writeExtendJson(motionFit, ext, summary.fitJson);
-            writeStamp(dir, stamp);
-        }
-        st.seconds = since(t0);
-        summary.stages.push_back(st);
+        }, [&] { return fs::exists(motionFit); });
         motionStamp = stamp;
     }
     summary.motionFit = motionFit;
@@ -405,35 +395,31 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         const int first = seq.frames.front().frame;
         if (cacheFrames.empty() || cacheFrames.front() != first) cacheFrames.insert(cacheFrames.begin(), first);
     }
-    const json shapeStamp = {{"input", motionStamp},
-                             {"settings", {{"shape", sceneJson["shape"]}, {"motion", sceneJson["motion"]},
-                                           {"density", sceneJson["density"]}, {"wind", sceneJson["wind"]},
-                                           {"cache", sceneJson["cache"]}}}};
+    const json cacheStamp = stageStamp(sceneJson, "cache", {{"motion", motionStamp}});
     if (scene.cacheEnabled && needCache) {
         const std::string dir = stageDir(scene, "cache");
         CacheOptions cache = scene.cache;
         cache.fitPath = motionFit;
         cache.outDir = dir;
-        json stamp = shapeStamp;
-        stamp["stage"] = "cache";
-        RunSummary::Stage st{"cache", dir};
-        const auto t0 = Clock::now();
         std::vector<FrameFile> files{{cache.prefix, "vdb"}};
         if (cache.nanovdb) files.push_back({cache.prefix, "nvdb"});
         if (cache.mesh) files.push_back({"funnel", "obj"});
-        startFrameStage(dir, stamp, files, options.force);
-        cache.frames = missingFrames(cacheFrames, dir, files);
-        if (cache.frames.empty() && cache.mesh && !cacheFrames.empty() &&
-            !controlPointsList(fs::path(dir) / "control_points.json", cacheFrames))
-            cache.frames = std::to_string(cacheFrames.back());  // redoing one frame rebuilds the file
-        if (cache.frames.empty()) st.skipped = true;
-        else writeCache(cache);
-        st.seconds = since(t0);
-        summary.stages.push_back(st);
+        stages.perFrame(
+            "cache", dir, cacheStamp, files, cacheFrames,
+            [&](const std::string& todo) {
+                cache.frames = todo;
+                writeCache(cache);
+            },
+            [&](std::string todo) {
+                if (todo.empty() && cache.mesh && !cacheFrames.empty() &&
+                    !controlPointsList(fs::path(dir) / "control_points.json", cacheFrames))
+                    todo = std::to_string(cacheFrames.back());  // redoing one frame rebuilds the file
+                return todo;
+            });
         summary.cacheDir = dir;
         summary.cachePattern = (fs::path(dir) / (cache.prefix + ".####.vdb")).string();
     }
-    runViewStages(scene, options, sceneJson, shapeStamp, seq, frames, summary);
+    runViewStages(scene, options, sceneJson, cacheStamp, motionStamp, seq, frames, stages, summary);
     return summary;
 }
 

@@ -43,8 +43,6 @@ void checkParticles(const ParticleOptions& p, std::vector<std::string>& e) {
         total += l.count;
     }
     if (!p.layers.empty() && total == 0) e.push_back("particles: every layer has count 0 (nothing to draw)");
-    range(e, "particles.rise_meters_per_second", p.riseMetersPerSecond, 0, 1000);
-    range(e, "particles.swirl_scale", p.swirlScale, 0, 100);
     positive(e, "particles.spin_up_seconds", p.spinUpSeconds);
     range(e, "particles.radial_jitter_radii", p.radialJitterRadii, 0, 0.5);
     positive(e, "particles.min_sprite_meters", p.minSpriteMeters);
@@ -54,11 +52,7 @@ void checkParticles(const ParticleOptions& p, std::vector<std::string>& e) {
 }
 
 void checkSprites(const SpriteOptions& s, std::vector<std::string>& e) {
-    range(e, "sprites.count", s.count, 1, 64);
-    range(e, "sprites.resolution", s.resolution, 8, 512);
-    range(e, "sprites.fbm.octaves", s.fbm.octaves, 1, 10);
-    if (!(s.fbm.lacunarity > 1)) e.push_back("sprites.fbm.lacunarity " + num(s.fbm.lacunarity) + " must be > 1");
-    if (!(s.fbm.gain > 0 && s.fbm.gain < 1)) e.push_back("sprites.fbm.gain " + num(s.fbm.gain) + " is outside (0, 1)");
+    fbmTable().validateInto(s.fbm, "sprites.fbm", e);
     range(e, "sprites.displacement", s.displacement, 0, 2);
     positive(e, "sprites.feature_radii", s.featureRadii);
     positive(e, "sprites.density", s.density);
@@ -82,38 +76,63 @@ std::vector<ParticleLayer> ParticleOptions::defaultLayers() {
     return {wall, sheath, skirt};
 }
 
+const OptionTable<ColourOptions>& colourTable() {
+    static const OptionTable<ColourOptions> t = [] {
+        using C = ColourOptions;
+        OptionTable<C> t("colour");
+        t.value("albedo", &C::albedo, "dust albedo r,g,b when there is no footage");
+        t.value("footage_gain", &C::footageGain, "multiplier on footage texels (linear)", {1e-3, 1e3});
+        t.value("wrap", &C::wrap, "wrap-lighting softness of the sun's cosine", {0, 1});
+        t.value("g", &C::g, "Henyey-Greenstein asymmetry of the dust", {-0.99, 0.99});
+        t.value("multi_scatter", &C::multiScatter, "multiplier for light scattered more than once", {1, 100});
+        t.value("ambient_occlusion", &C::ambientOcclusion, "fraction of the sky's light reaching the dust", {0, 1});
+        t.check([](const C& c, const std::string& path, std::vector<std::string>& e) {
+            if (!nonNegative3(c.albedo)) e.push_back(path + ".albedo must be finite and >= 0");
+        });
+        return t;
+    }();
+    return t;
+}
+
+const OptionTable<PreviewOptions>& previewTable() {
+    static const OptionTable<PreviewOptions> t = [] {
+        using P = PreviewOptions;
+        OptionTable<P> t("preview");
+        // Width and height are checked together (render::resolutionProblem), with their memory.
+        t.value("width", &P::width, "image width (pixels)", {1, 16384}).rangeCheckedElsewhere();
+        t.value("height", &P::height, "image height (pixels)", {1, 16384}).rangeCheckedElsewhere();
+        t.value("tile_size", &P::tileSize, "compositing bin size (pixels)", {8, 256}, "--tile");
+        t.value<uint64_t>("seed", [](P& o) -> uint64_t& { return o.particles.seed; }, "particle seed", {}, "--seed");
+        t.value<int>("sprites", [](P& o) -> int& { return o.sprites.count; }, "distinct dust sprites in the atlas",
+                     {1, 64}, "--sprites");
+        t.value<int>("sprite_resolution", [](P& o) -> int& { return o.sprites.resolution; },
+                     "pixels per sprite side", {8, 512});
+        t.value<double>("rise_m_per_s", [](P& o) -> double& { return o.particles.riseMetersPerSecond; },
+                        "upward particle speed (m/s; particles respawn at the base)", {0, 1e3}, "--rise");
+        t.value<double>("swirl_scale", [](P& o) -> double& { return o.particles.swirlScale; },
+                        "multiplier on the wind's angular speed", {0, 100});
+        t.section("aovs", &P::aovs, render::aovTable());
+        t.section("colour", &P::colour, colourTable());
+        t.check([](const P& o, const std::string&, std::vector<std::string>& e) {
+            const std::string res = render::resolutionProblem(o.width, o.height, o.estimateBytes());
+            if (!res.empty()) e.push_back(res);
+        });
+        return t;
+    }();
+    return t;
+}
+
 std::vector<std::string> PreviewOptions::validate() const {
     std::vector<std::string> e;
     if (fitPath.empty()) e.push_back("fit: no fit.json given (--fit)");
     if (out.empty()) e.push_back("out: no output given (--out)");
-    if (width < 1 || height < 1 || width > 16384 || height > 16384)
-        e.push_back("resolution " + std::to_string(width) + "x" + std::to_string(height) +
-                    " is outside 1x1 .. 16384x16384" +
-                    (width > 16384 || height > 16384
-                         ? " (it would need about " + std::to_string(int64_t(estimateBytes() / 1e9)) + " GB)"
-                         : std::string()));
-    range(e, "tile size", tileSize, 8, 256);
-    // Camera, sun, sky and ground are the renderer's; reuse its checks on a RenderOptions.
-    render::RenderOptions r;  // its resolution check would repeat ours: keep it quiet
-    r.width = 1;
-    r.height = 1;
-    r.camera = camera;
-    r.aovs = aovs;  // the same EXR writer
-    r.sun = sun;
-    r.sky = sky;
-    r.ground = ground;
-    for (const std::string& m : r.validate()) e.push_back(m);
-    for (const std::string& m : density.validate("density")) e.push_back(m);
-    for (const std::string& m : wind.validate("wind")) e.push_back(m);
-    positive(e, "shape.funnel_height_meters", shape.funnelHeightMeters);
+    previewTable().validateInto(*this, "preview", e);
+    for (const std::string& m : render::validateView(camera, sun, sky, ground)) e.push_back(m);
+    shapeTable().validateInto(shape, "shape", e);
+    densityTable().validateInto(density, "density", e);
+    windTable().validateInto(wind, "wind", e);
     checkParticles(particles, e);
     checkSprites(sprites, e);
-    if (!nonNegative3(colour.albedo)) e.push_back("colour.albedo must be finite and >= 0");
-    positive(e, "colour.footage_gain", colour.footageGain);
-    range(e, "colour.wrap", colour.wrap, 0, 1);
-    if (!(colour.g > -1 && colour.g < 1)) e.push_back("colour.g " + num(colour.g) + " is outside (-1, 1)");
-    range(e, "colour.multi_scatter", colour.multiScatter, 1, 100);
-    range(e, "colour.ambient_occlusion", colour.ambientOcclusion, 0, 1);
     return e;
 }
 

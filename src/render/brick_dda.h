@@ -4,7 +4,7 @@
 
 #include <vector>
 
-#include "tornado/render/density_field.h"
+#include "tornado/render/volume_grid.h"
 
 namespace tornado::render {
 

@@ -107,8 +107,8 @@ struct SampleResult {
 
 /// Per-tile scratch: a density cursor and a span list.
 struct Scratch {
-    explicit Scratch(const DensityField& f) : density(f) {}
-    DensityField::Sampler density;
+    explicit Scratch(const VolumeGrid& f) : density(f) {}
+    VolumeGrid::Sampler density;
     std::vector<Span> spans, shadowSpans;
 };
 
@@ -189,7 +189,7 @@ private:
     Vec3f skyRadiance(const Vec3f& dir) const;
 
     const FrameScene& scene_;
-    const DensityField& field_;
+    const VolumeGrid& field_;
     const Camera& camera_;
     const RenderOptions& o_;
     const MediumOptions& m_;
@@ -740,7 +740,7 @@ Framebuffer renderFrame(const FrameScene& scene, const Camera& camera, const Ren
     return fb;
 }
 
-Vec3f volumeTransmittance(const DensityField& field, const RenderOptions& o, const Ray& ray, float t0,
+Vec3f volumeTransmittance(const VolumeGrid& field, const RenderOptions& o, const Ray& ray, float t0,
                           float t1, bool reference, int samples) {
     FrameScene scene;
     scene.density = field;

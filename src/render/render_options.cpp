@@ -14,66 +14,231 @@ namespace {
 bool finite3(const Vec3f& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); }
 bool nonNegative3(const Vec3f& v) { return finite3(v) && v.x >= 0 && v.y >= 0 && v.z >= 0; }
 
-void checkCamera(const CameraOptions& c, std::vector<std::string>& e) {
-    if (c.projection == Projection::Perspective && c.focalLengthMm <= 0 &&
-        !(c.fovDegrees > 0 && c.fovDegrees < 179))
-        e.push_back("camera fov " + std::to_string(c.fovDegrees) + " degrees is outside (0, 179)");
-    if (c.focalLengthMm < 0 || c.filmWidthMm <= 0) e.push_back("camera focal length and film width must be > 0");
-    if (c.orthoWidthMeters < 0) e.push_back("camera ortho width must be >= 0 m");
-    if (!c.autoFrame) {
-        if (length(c.lookAt - c.position) <= 0) e.push_back("camera position equals look-at point");
-        if (length(cross(normalize(c.lookAt - c.position), normalize(c.up))) < 1e-6)
-            e.push_back("camera up vector is parallel to the view direction");
-    }
-}
-
-void checkMedium(const MediumOptions& m, std::vector<std::string>& e) {
-    if (!nonNegative3(m.sigmaS) || !nonNegative3(m.sigmaA))
-        e.push_back("sigma_s and sigma_a must be finite and >= 0 (1/m)");
-    if (!(m.densityScale >= 0) || !std::isfinite(m.densityScale)) e.push_back("density scale must be >= 0");
-    if (!(m.g > -1 && m.g < 1)) e.push_back("phase asymmetry g " + std::to_string(m.g) + " is outside (-1, 1)");
-    if (m.multiScatterOctaves < 1 || m.multiScatterOctaves > 8)
-        e.push_back("multiple-scattering octaves " + std::to_string(m.multiScatterOctaves) + " outside [1, 8]");
-    if (!(m.stepVoxels >= 0.05f && m.stepVoxels <= 16))
-        e.push_back("step " + std::to_string(m.stepVoxels) + " voxels is outside [0.05, 16]");
-    if (!(m.shadowStepVoxels >= 0.05f && m.shadowStepVoxels <= 32))
-        e.push_back("shadow step " + std::to_string(m.shadowStepVoxels) + " voxels is outside [0.05, 32]");
-    if (!(m.cacheVoxels >= 0.25f && m.cacheVoxels <= 16))
-        e.push_back("cache cell " + std::to_string(m.cacheVoxels) + " voxels is outside [0.25, 16]");
-    if (!(m.transmittanceCutoff >= 0 && m.transmittanceCutoff < 0.5f))
-        e.push_back("transmittance cutoff must be in [0, 0.5)");
+/// A colour (or a coefficient per channel) that must be finite and >= 0.
+template <class T>
+void nonNegativeColour(OptionTable<T>& t, const std::string& key, Vec3f T::*m) {
+    t.check([key, m](const T& o, const std::string& path, std::vector<std::string>& e) {
+        if (!nonNegative3(o.*m)) e.push_back(OptionTable<T>::join(path, key) + " must be finite and >= 0");
+    });
 }
 
 }  // namespace
 
+const EnumNames& projectionNames() {
+    static const EnumNames n("camera projection", {"perspective", "orthographic"});
+    return n;
+}
+const EnumNames& groundTextureNames() {
+    static const EnumNames n("ground texture", {"solid", "checker", "fields"});
+    return n;
+}
+const EnumNames& volumeModeNames() {
+    static const EnumNames n("volume mode", {"march", "reference"});
+    return n;
+}
+const EnumNames& shadowModeNames() {
+    static const EnumNames n("shadow mode", {"cache", "ray"});
+    return n;
+}
+const EnumNames& volumeSamplerNames() {
+    static const EnumNames n("density sampler", {"auto", "blocks", "nanovdb"});
+    return n;
+}
+
+const OptionTable<CameraOptions>& cameraTable() {
+    static const OptionTable<CameraOptions> t = [] {
+        using C = CameraOptions;
+        OptionTable<C> t("camera");
+        t.choice("projection", &C::projection, projectionNames(), "camera projection", "--camera");
+        // A position or look-at point in the scene means a placed camera (auto_frame may say otherwise).
+        typename OptionTable<C>::Entry placed;
+        placed.read = [](JsonFields& f, C& c) {
+            if (f.has("position") || f.has("look_at")) c.autoFrame = false;
+        };
+        placed.write = [](nlohmann::json&, const C&) {};
+        t.custom(placed);
+        t.value("auto_frame", &C::autoFrame, "frame the volume's bounds from the front (ignore position/look_at)");
+        t.value("position", &C::position, "camera position x,y,z (m)");
+        t.value("look_at", &C::lookAt, "camera target x,y,z (m)");
+        t.value("up", &C::up, "camera up vector", {}, "--up");
+        t.value("fov_deg", &C::fovDegrees, "horizontal field of view (degrees, perspective)", {0.1, 179}, "--fov");
+        t.value("focal_length_mm", &C::focalLengthMm, "focal length (mm) instead of fov_deg; 0 = use fov_deg",
+                {0, 1e4}, "--focal");
+        t.value("film_width_mm", &C::filmWidthMm, "film back width for focal_length_mm (mm)", {0.1, 1e3});
+        t.value("ortho_width_m", &C::orthoWidthMeters, "orthographic frame width (m); 0 = from the bounds",
+                {0, 1e6}, "--ortho-width");
+        t.check([](const C& c, const std::string&, std::vector<std::string>& e) {
+            if (c.autoFrame) return;
+            if (length(c.lookAt - c.position) <= 0) e.push_back("camera position equals look-at point");
+            else if (length(cross(normalize(c.lookAt - c.position), normalize(c.up))) < 1e-6)
+                e.push_back("camera up vector is parallel to the view direction");
+        });
+        return t;
+    }();
+    return t;
+}
+
+const OptionTable<SunOptions>& sunTable() {
+    static const OptionTable<SunOptions> t = [] {
+        using S = SunOptions;
+        OptionTable<S> t("sun");
+        t.value("direction", &S::direction, "direction toward the sun x,y,z", {}, "--sun-dir");
+        t.value("color", &S::color, "sun colour r,g,b (linear)", {}, "--sun-color");
+        t.value("intensity", &S::intensity, "sun irradiance scale", {0, 1e6}, "--sun-intensity");
+        nonNegativeColour(t, "color", &S::color);
+        t.check([](const S& s, const std::string& path, std::vector<std::string>& e) {
+            if (!(length(s.direction) > 0)) e.push_back(path + ".direction must not be zero");
+        });
+        return t;
+    }();
+    return t;
+}
+
+const OptionTable<SkyOptions>& skyTable() {
+    static const OptionTable<SkyOptions> t = [] {
+        using S = SkyOptions;
+        OptionTable<S> t("sky");
+        t.value("zenith", &S::zenith, "sky radiance straight up r,g,b (linear)");
+        t.value("horizon", &S::horizon, "sky radiance at the horizon r,g,b (linear)");
+        t.value("ambient", &S::ambient, "scale of the sky's ambient light", {0, 1e3}, "--sky-ambient");
+        t.value("visible", &S::visible, "draw the sky behind everything (else transparent)");
+        nonNegativeColour(t, "zenith", &S::zenith);
+        nonNegativeColour(t, "horizon", &S::horizon);
+        return t;
+    }();
+    return t;
+}
+
+const OptionTable<GroundOptions>& groundTable() {
+    static const OptionTable<GroundOptions> t = [] {
+        using G = GroundOptions;
+        OptionTable<G> t("ground");
+        t.value("enabled", &G::enabled, "a ground plane that receives shadows");
+        t.value("height_m", &G::heightMeters, "ground height (m)", {-1e5, 1e5});
+        t.choice("texture", &G::texture, groundTextureNames(), "ground texture", "--ground-texture");
+        t.value("color", &G::color, "ground albedo r,g,b");
+        t.value("color2", &G::color2, "second albedo of checker/fields");
+        t.value("tile_m", &G::tileMeters, "checker/fields feature size (m)", {0.01, 1e5});
+        nonNegativeColour(t, "color", &G::color);
+        nonNegativeColour(t, "color2", &G::color2);
+        return t;
+    }();
+    return t;
+}
+
+const OptionTable<MediumOptions>& mediumTable() {
+    static const OptionTable<MediumOptions> t = [] {
+        using M = MediumOptions;
+        OptionTable<M> t("medium");
+        t.value("grid", &M::gridName, "float grid rendered (\"\" = density, else the first float grid)", {}, "--grid");
+        t.value("velocity_grid", &M::velocityGridName, "Vec3 wind grid for debris (\"\" = none)");
+        t.value("sigma_s", &M::sigmaS, "scattering r,g,b per metre at density 1", {}, "--sigma-s");
+        t.value("sigma_a", &M::sigmaA, "absorption r,g,b per metre at density 1", {}, "--sigma-a");
+        t.value("density_scale", &M::densityScale, "density multiplier", {0, 1e6}, "--density-scale");
+        t.value("g", &M::g, "Henyey-Greenstein asymmetry", {-0.99, 0.99}, "--g");
+        t.value("multi_scatter_octaves", &M::multiScatterOctaves, "multiple-scattering octaves (1 = single)",
+                {1, 8});
+        t.value("step_voxels", &M::stepVoxels, "march step (voxels)", {0.05, 16}, "--step");
+        t.value("shadow_step_voxels", &M::shadowStepVoxels, "shadow-ray step (voxels, shadows = ray)", {0.05, 32},
+                "--shadow-step");
+        t.value("cache_voxels", &M::cacheVoxels, "transmittance-cache cell (voxels)", {0.25, 16});
+        t.value("transmittance_cutoff", &M::transmittanceCutoff, "stop marching below this transmittance",
+                {0, 0.49});
+        t.choice("mode", &M::mode, volumeModeNames(), "march (fast) or reference (unbiased ratio tracking)",
+                 "--mode");
+        t.choice("shadows", &M::shadow, shadowModeNames(), "per-frame transmittance cache or shadow rays",
+                 "--shadows");
+        t.choice("sampler", &M::sampler, volumeSamplerNames(),
+                 "density lookups: dense 9^3 blocks, NanoVDB's ReadAccessor, or auto", "--sampler");
+        nonNegativeColour(t, "sigma_s", &M::sigmaS);
+        nonNegativeColour(t, "sigma_a", &M::sigmaA);
+        return t;
+    }();
+    return t;
+}
+
+const OptionTable<DebrisOptions>& debrisTable() {
+    static const OptionTable<DebrisOptions> t = [] {
+        using D = DebrisOptions;
+        OptionTable<D> t("debris");
+        t.value("count", &D::count, "debris particles (0 = none)", {0, 100000}, "--debris");
+        t.value("obj_files", &D::objFiles, "extra debris meshes (OBJ)", {}, "--debris-obj");
+        t.value("size_m", &D::sizeMeters, "typical debris size (m)", {0.01, 100}, "--debris-size");
+        t.value("drag_s", &D::dragSeconds, "aerodynamic response time (s)", {0.001, 100});
+        t.value("spawn_radius_m", &D::spawnRadiusMeters, "start radius around the ground contact (m, 0 = auto)",
+                {0, 1e5});
+        t.value("substeps", &D::substeps, "integration steps per frame", {1, 1000});
+        t.value("pre_roll_s", &D::preRollSeconds, "simulated before the first frame (s)", {0, 1e3});
+        t.value("emit_s", &D::emitSeconds, "release time from the pre-roll start (s)", {0, 1e3});
+        return t;
+    }();
+    return t;
+}
+
+const OptionTable<AovOptions>& aovTable() {
+    static const OptionTable<AovOptions> t = [] {
+        using A = AovOptions;
+        OptionTable<A> t("aovs");
+        t.value("depth", &A::depth, "write Z (camera depth, m)");
+        t.value("layers", &A::layers, "write the volume.*, ground.*, debris.* layers");
+        t.value("png", &A::png, "also write an sRGB PNG beside each EXR", {}, "--png");
+        t.value("compression", &A::compression, "EXR compression (none, rle, zips, zip, piz, pxr24, b44, b44a, "
+                "dwaa, dwab)", {}, "--compression");
+        t.value("zip_level", &A::zipLevel, "zlib level for zip/zips: 1 fastest .. 9 smallest", {1, 9}, "--zip-level");
+        t.check([](const A& a, const std::string& path, std::vector<std::string>& e) {
+            static const char* kCompressions[] = {"none", "rle", "zips", "zip", "piz", "pxr24", "b44", "b44a", "dwaa", "dwab"};
+            if (std::find(std::begin(kCompressions), std::end(kCompressions), a.compression) == std::end(kCompressions))
+                e.push_back(path + ".compression '" + a.compression +
+                            "' is not one of: none, rle, zips, zip, piz, pxr24, b44, b44a, dwaa, dwab");
+        });
+        return t;
+    }();
+    return t;
+}
+
+const OptionTable<RenderOptions>& renderTable() {
+    static const OptionTable<RenderOptions> t = [] {
+        using R = RenderOptions;
+        OptionTable<R> t("render");
+        // Width and height are checked together (resolutionProblem), with the memory they need.
+        t.value("width", &R::width, "image width (pixels)", {1, 16384}).rangeCheckedElsewhere();
+        t.value("height", &R::height, "image height (pixels)", {1, 16384}).rangeCheckedElsewhere();
+        t.value("samples", &R::samples, "samples per pixel", {1, 65536}, "--spp");
+        t.value("seed", &R::seed, "random seed", {}, "--seed");
+        t.value("tile_size", &R::tileSize, "tile size: 16 or 32", {}, "--tile");
+        t.section("medium", &R::medium, mediumTable());
+        t.section("debris", &R::debris, debrisTable());
+        t.section("aovs", &R::aovs, aovTable());
+        t.check([](const R& o, const std::string&, std::vector<std::string>& e) {
+            if (o.tileSize != 16 && o.tileSize != 32) e.push_back("tile size must be 16 or 32");
+            if (!(o.debris.fps > 0)) e.push_back("debris fps must be > 0");
+            const std::string res = resolutionProblem(o.width, o.height, o.estimateBytes());
+            if (!res.empty()) e.push_back(res);
+        });
+        return t;
+    }();
+    return t;
+}
+
+std::string resolutionProblem(int width, int height, double bytes) {
+    if (width >= 1 && height >= 1 && width <= 16384 && height <= 16384) return "";
+    return "resolution " + std::to_string(width) + "x" + std::to_string(height) + " is outside 1x1 .. 16384x16384" +
+           (width > 16384 || height > 16384 ? " (it would need about " + std::to_string(int64_t(bytes / 1e9)) + " GB)"
+                                            : std::string());
+}
+
+std::vector<std::string> validateView(const CameraOptions& camera, const SunOptions& sun, const SkyOptions& sky,
+                                      const GroundOptions& ground) {
+    std::vector<std::string> e = cameraTable().validate(camera);
+    sunTable().validateInto(sun, "sun", e);
+    skyTable().validateInto(sky, "sky", e);
+    groundTable().validateInto(ground, "ground", e);
+    return e;
+}
+
 std::vector<std::string> RenderOptions::validate() const {
-    std::vector<std::string> e;
-    if (width < 1 || height < 1 || width > 16384 || height > 16384)
-        e.push_back("resolution " + std::to_string(width) + "x" + std::to_string(height) +
-                    " is outside 1x1 .. 16384x16384" +
-                    (width > 16384 || height > 16384
-                         ? " (it would need about " + std::to_string(int64_t(estimateBytes() / 1e9)) + " GB)"
-                         : std::string()));
-    if (samples < 1 || samples > 65536)
-        e.push_back("samples " + std::to_string(samples) + " per pixel is outside [1, 65536]");
-    if (tileSize != 16 && tileSize != 32) e.push_back("tile size must be 16 or 32");
-    static const char* kCompressions[] = {"none", "rle", "zips", "zip", "piz", "pxr24", "b44", "b44a", "dwaa", "dwab"};
-    if (std::find(std::begin(kCompressions), std::end(kCompressions), aovs.compression) == std::end(kCompressions))
-        e.push_back("EXR compression '" + aovs.compression +
-                    "' is not one of: none, rle, zips, zip, piz, pxr24, b44, b44a, dwaa, dwab");
-    if (aovs.zipLevel < 1 || aovs.zipLevel > 9)
-        e.push_back("EXR zip level " + std::to_string(aovs.zipLevel) + " is outside [1, 9]");
-    checkCamera(camera, e);
-    checkMedium(medium, e);
-    if (length(sun.direction) <= 0) e.push_back("sun direction must not be zero");
-    if (!nonNegative3(sun.color) || !(sun.intensity >= 0)) e.push_back("sun colour and intensity must be >= 0");
-    if (!nonNegative3(sky.zenith) || !nonNegative3(sky.horizon) || !(sky.ambient >= 0))
-        e.push_back("sky colours and ambient must be >= 0");
-    if (!(ground.tileMeters > 0)) e.push_back("ground tile size must be > 0 m");
-    if (debris.count < 0 || debris.count > 100000)
-        e.push_back("debris count " + std::to_string(debris.count) + " is outside [0, 100000]");
-    if (!(debris.sizeMeters > 0) || !(debris.dragSeconds > 0) || !(debris.fps > 0) || debris.substeps < 1)
-        e.push_back("debris size, drag time, fps must be > 0 and substeps >= 1");
+    std::vector<std::string> e = renderTable().validate(*this);
+    for (const std::string& m : validateView(camera, sun, sky, ground)) e.push_back(m);
     return e;
 }
 
@@ -113,23 +278,6 @@ void parseResolution(const std::string& text, int& width, int& height) {
         throw UsageError("resolution '" + text + "' must be positive");
     width = int(w);
     height = int(h);
-}
-
-Vec3 parseVec3(const std::string& text, const std::string& what) {
-    std::istringstream is(text);
-    double v[3];
-    char c1 = 0, c2 = 0;
-    if (!(is >> v[0] >> c1 >> v[1] >> c2 >> v[2]) || c1 != ',' || c2 != ',' || !is.eof() ||
-        !std::isfinite(v[0]) || !std::isfinite(v[1]) || !std::isfinite(v[2]))
-        throw UsageError(what + " '" + text + "' is not x,y,z");
-    return {v[0], v[1], v[2]};
-}
-
-GroundTexture parseGroundTexture(const std::string& name) {
-    if (name == "solid") return GroundTexture::Solid;
-    if (name == "checker") return GroundTexture::Checker;
-    if (name == "fields") return GroundTexture::Fields;
-    throw UsageError("ground texture '" + name + "' is not one of: solid, checker, fields");
 }
 
 }  // namespace tornado::render

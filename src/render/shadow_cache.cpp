@@ -11,7 +11,7 @@
 
 namespace tornado::render {
 
-TransmittanceCache::TransmittanceCache(const DensityField& field, const Vec3f& toLight, float cellMeters,
+TransmittanceCache::TransmittanceCache(const VolumeGrid& field, const Vec3f& toLight, float cellMeters,
                                        size_t maxCells) {
     if (field.empty()) return;
     const Basis basis(-normalize(toLight));
@@ -44,7 +44,7 @@ TransmittanceCache::TransmittanceCache(const DensityField& field, const Vec3f& t
     tau_.resize(size_t(nu) * nv * nw);  // zeros (column starts stay 0), no write pass
     // One march per light-space column, two midpoint samples per cell.
     tbb::parallel_for(tbb::blocked_range<int>(0, nu * nv), [&](const tbb::blocked_range<int>& r) {
-        DensityField::Sampler density(field);
+        VolumeGrid::Sampler density(field);
         std::vector<Span> spans;
         for (int c = r.begin(); c < r.end(); ++c) {
             const int i = c % nu, j = c / nu;

@@ -21,11 +21,11 @@
 
 #include "brick_dda.h"
 #include "tornado/core/error.h"
-#include "tornado/render/density_field.h"
+#include "tornado/render/volume_grid.h"
 
 namespace tornado::render {
 
-struct DensityFieldData {
+struct VolumeGridData {
     nanovdb::GridHandle<nanovdb::HostBuffer> handle;
     const nanovdb::FloatGrid* grid = nullptr;  // when sampling through NanoVDB
     VoxelBlocks blocks;
@@ -41,39 +41,39 @@ struct VelocityFieldData {
     openvdb::Vec3SGrid::ConstPtr grid;
 };
 
-bool DensityField::empty() const { return !data_ || data_->bricks.maxDensity.empty(); }
-BBox3 DensityField::bounds() const { return data_ ? data_->bounds : BBox3{}; }
-double DensityField::voxelSize() const { return data_ ? data_->voxel : 1.0; }
-float DensityField::maxDensity() const { return data_ ? data_->maxDensity : 0.f; }
-const VoxelBlocks* DensityField::blocks() const { return data_ && data_->useBlocks ? &data_->blocks : nullptr; }
-Vec3f DensityField::indexOf(const Vec3f& p) const {
+bool VolumeGrid::empty() const { return !data_ || data_->bricks.maxDensity.empty(); }
+BBox3 VolumeGrid::bounds() const { return data_ ? data_->bounds : BBox3{}; }
+double VolumeGrid::voxelSize() const { return data_ ? data_->voxel : 1.0; }
+float VolumeGrid::maxDensity() const { return data_ ? data_->maxDensity : 0.f; }
+const VoxelBlocks* VolumeGrid::blocks() const { return data_ && data_->useBlocks ? &data_->blocks : nullptr; }
+Vec3f VolumeGrid::indexOf(const Vec3f& p) const {
     return data_ ? (p - data_->worldOfIndex0) * float(1.0 / data_->voxel) : p;
 }
-Vec3f DensityField::worldOf(const Vec3f& q) const {
+Vec3f VolumeGrid::worldOf(const Vec3f& q) const {
     return data_ ? data_->worldOfIndex0 + q * float(data_->voxel) : q;
 }
-const BrickGrid& DensityField::bricks() const {
+const BrickGrid& VolumeGrid::bricks() const {
     static const BrickGrid none;
     return data_ ? data_->bricks : none;
 }
 
-void DensityField::spans(const Ray& ray, float tMin, float tMax, std::vector<Span>& out) const {
+void VolumeGrid::spans(const Ray& ray, float tMin, float tMax, std::vector<Span>& out) const {
     out.clear();
     if (empty()) return;
     const float inv = float(1.0 / data_->voxel);
     brickSpans(data_->bricks, (ray.origin - data_->worldOfIndex0) * inv, ray.dir * inv, tMin, tMax, out);
 }
 
-struct DensityField::Sampler::Impl {
+struct VolumeGrid::Sampler::Impl {
     using Acc = nanovdb::FloatGrid::AccessorType;
     explicit Impl(const nanovdb::FloatGrid* grid) : acc(grid->getAccessor()), sampler(nanovdb::createSampler<1>(acc)) {}
     Acc acc;
     nanovdb::SampleFromVoxels<Acc, 1, true> sampler;
 };
 
-DensityField::Sampler::Sampler(const DensityField& field) {
+VolumeGrid::Sampler::Sampler(const VolumeGrid& field) {
     if (field.empty()) return;
-    const DensityFieldData& d = *field.data_;
+    const VolumeGridData& d = *field.data_;
     index0_ = d.worldOfIndex0;
     invVoxel_ = float(1.0 / d.voxel);
     if (d.useBlocks)
@@ -81,10 +81,10 @@ DensityField::Sampler::Sampler(const DensityField& field) {
     else
         impl_ = std::make_unique<Impl>(d.grid);
 }
-DensityField::Sampler::~Sampler() = default;
-DensityField::Sampler::Sampler(Sampler&&) noexcept = default;
+VolumeGrid::Sampler::~Sampler() = default;
+VolumeGrid::Sampler::Sampler(Sampler&&) noexcept = default;
 
-float DensityField::Sampler::nanoSample(const Vec3f& p) {
+float VolumeGrid::Sampler::nanoSample(const Vec3f& p) {
     if (!impl_) return 0.f;
     const Vec3f q = (p - index0_) * invVoxel_;
     return impl_->sampler(nanovdb::Vec3f(q.x, q.y, q.z));
@@ -437,9 +437,9 @@ std::optional<VelocityField> readVelocity(openvdb::io::File& file, const std::st
     return VelocityField(vd);
 }
 
-std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr& grid, double voxel,
+std::shared_ptr<VolumeGridData> makeDensityData(const openvdb::FloatGrid::Ptr& grid, double voxel,
                                                   VolumeSampler sampler) {
-    auto data = std::make_shared<DensityFieldData>();
+    auto data = std::make_shared<VolumeGridData>();
     data->voxel = voxel;
     const openvdb::Vec3d o = grid->indexToWorld(openvdb::Vec3d(0, 0, 0));
     data->worldOfIndex0 = Vec3f(float(o.x()), float(o.y()), float(o.z()));
@@ -505,7 +505,7 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         const double voxel = checkUniformTransform(*grid, where);
         frame.densityGrid = chosen;
         const auto read = clock::now();
-        frame.density = DensityField(makeDensityData(grid, voxel, sampler));
+        frame.density = VolumeGrid(makeDensityData(grid, voxel, sampler));
         const auto prepared = clock::now();
         frame.readSeconds = std::chrono::duration<double>(read - start).count();
         frame.prepareSeconds = std::chrono::duration<double>(prepared - read).count();

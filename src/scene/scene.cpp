@@ -1,3 +1,6 @@
+// Scene files. Every section is an OptionTable<Scene> (core/option_table.h) built from the
+// stages' own tables, and names the stages whose outputs depend on it: reading, the effective
+// JSON and the stage stamps all come from this one list (sceneSections()).
 #include "tornado/scene/scene.h"
 
 #include <algorithm>
@@ -6,8 +9,7 @@
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
-#include "tornado/scene/json_fields.h"
-#include "tornado/scene/scene_stages.h"
+#include "tornado/core/json_fields.h"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -16,72 +18,138 @@ namespace tornado {
 
 namespace {
 
-void readSynthetic(JsonFields f, SynthOptions& o) {
-    f.get("width", o.width, 32, 8192);
-    f.get("height", o.height, 32, 8192);
-    f.get("frames", o.frames, 1, 100000);
-    f.get("fps", o.fps, 1e-3, 1000);
-    f.get("seed", o.seed);
-    f.get("noise", o.noiseSigma, 0, 0.5);
-    f.get("crf", o.crf, 0, 51);
-    f.get("sway", o.swayPixels, 0, 1e5);
-    f.get("breathe", o.breathe, 0, 0.5);
-    bool video = o.video;
-    f.get("video", video);
-    o.video = video;
-    f.finish();
+using SceneTable = OptionTable<Scene>;
+
+/// Accessors from the scene to the option structs its sections fill.
+template <class S>
+std::function<S&(Scene&)> part(S Scene::*member) {
+    return [member](Scene& s) -> S& { return s.*member; };
 }
 
-void readFootage(JsonFields f, Scene& s, const fs::path& base) {
-    std::string path;
-    f.get("path", path);
-    f.get("frames", s.footage.frames);
-    f.get("width", s.footage.workingWidth, 0, 1 << 16);
-    f.get("fps", s.footage.fps, 0, 1000);
-    if (f.has("synthetic")) {
+SceneTable footageSection() {
+    SceneTable t("footage");
+    t.value("path", &Scene::footagePath, "the clip or image-sequence pattern (relative to the scene file)");
+    t.merge(part(&Scene::footage), footageTable());
+    SceneTable::Entry synth;  // present: synthetic footage made on first use (the demo)
+    synth.key = "synthetic";
+    synth.read = [](JsonFields& f, Scene& s) {
+        if (!f.has("synthetic")) return f.markKnown("synthetic");
         SynthOptions o;
-        readSynthetic(f.object("synthetic"), o);
+        synthTable().read(f.object("synthetic"), o);
         s.synthetic = o;
-    } else {
-        f.markKnown("synthetic");
-    }
-    if (!path.empty()) s.footagePath = fs::path(path).is_absolute() ? path : (base / path).lexically_normal().string();
-    f.finish();
+    };
+    synth.write = [](json& j, const Scene& s) {
+        if (s.synthetic) j["synthetic"] = synthTable().toJson(*s.synthetic);
+    };
+    t.custom(synth);
+    return t;
 }
 
-void readSegment(JsonFields f, SegmentOptions& o) {
-    f.get("threshold", o.threshold, 0, 1);
-    const int pol = f.getEnum("polarity", {"dark", "bright"});
-    if (pol >= 0) o.polarity = pol == 0 ? Polarity::Dark : Polarity::Bright;
-    f.get("histogram_frames", o.histogramFrames, 1, 1000);
-    f.get("roi", o.roi);
-    f.get("ground_row", o.groundRow, 0, 1 << 16);
-    f.get("cloud_base_row", o.cloudBaseRow, 0, 1 << 16);
-    f.get("seed", o.seed);
-    f.get("open_radius", o.openRadius, 0, 50);
-    f.get("close_radius", o.closeRadius, 0, 50);
-    f.get("temporal", o.temporal);
-    f.finish();
+SceneTable motionSection() {
+    SceneTable t("motion");
+    SceneTable::Entry all;  // the motion module parses (and reports on) the whole object itself
+    all.read = [](JsonFields& f, Scene& s) {
+        const json* j = f.self();
+        f.markAllKnown();
+        if (!j) return;
+        try {
+            s.cache.motion = motionFromJson(*j, f.path() + ".");
+        } catch (const InputError& e) {
+            f.errorHere(e.what());
+        }
+    };
+    all.write = [](json& j, const Scene& s) { j = motionToJson(s.cache.motion); };
+    t.custom(all);
+    return t;
 }
 
-void readFit(JsonFields f, FitOptions& o) {
-    f.get("segments", o.segments, 1, 200);
-    f.get("hierarchy", o.hierarchy, 1, 200);
-    f.get("max_width_fraction", o.maxWidthFraction, 0.01, 1);
-    f.get("penalty_weight", o.penaltyWeight, 0, 1e6);
-    f.get("monotone_weight", o.monotoneWeight, 0, 1e6);
-    f.get("restart_gain", o.restartGain, 0, 1);
-    f.get("smooth", o.smoothSigma, 0, 1000);
-    f.get("restarts", o.restarts, 0, 100);
-    f.get("tolerance_px", o.tolerancePixels, 1e-6, 100);
-    f.get("warm_tolerance_px", o.warmTolerancePixels, 1e-6, 100);
-    const int warm = f.getEnum("warm_optimizer", {"blockwise", "simplex"});
-    if (warm >= 0) o.warmOptimizer = warm == 0 ? WarmOptimizer::Blockwise : WarmOptimizer::NelderMead;
-    f.get("max_evaluations", o.maxEvaluations, 10, 100000000);
-    f.get("coarse_blur_px", o.coarseBlurSigma, 0, 100);
-    f.get("min_funnel_area", o.minFunnelArea, 0, 1e9);
-    f.get("refit_below_iou", o.refitBelowIoU, 0, 1);
-    f.finish();
+SceneTable cacheSection() {
+    SceneTable t("cache");
+    t.value("enabled", &Scene::cacheEnabled, "bake the VDB cache");
+    t.merge(std::function<CacheOptions&(Scene&)>([](Scene& s) -> CacheOptions& { return s.cache; }), cacheTable());
+    return t;
+}
+
+SceneTable cameraSection() {
+    SceneTable t("camera");
+    t.value("match_footage", &Scene::matchFootageCamera, "render and preview through the footage's own view");
+    t.merge(std::function<render::CameraOptions&(Scene&)>([](Scene& s) -> render::CameraOptions& { return s.render.camera; }),
+            render::cameraTable());
+    return t;
+}
+
+template <class S>
+SceneTable sectionOf(const std::string& key, std::function<S&(Scene&)> at, const OptionTable<S>& table) {
+    SceneTable t(key);
+    t.merge(at, table);
+    return t;
+}
+
+SceneTable renderSection() {
+    SceneTable t("render");
+    t.value("enabled", &Scene::renderEnabled, "render the cache");
+    t.value("vdb", &Scene::renderVdb, "render this VDB file or '#' pattern instead of the cache");
+    t.value("frames", &Scene::renderFrames, "frames of a render.vdb pattern (\"\" = all found)");
+    t.merge(part(&Scene::render), render::renderTable());
+    return t;
+}
+
+SceneTable previewSection() {
+    SceneTable t("preview");
+    t.value("enabled", &Scene::previewEnabled, "the sprite preview");
+    t.value("colour_from_footage", &Scene::previewColourFromFootage, "colour the particles from the footage");
+    t.merge(part(&Scene::preview), preview::previewTable());
+    return t;
+}
+
+SceneTable compareSection() {
+    SceneTable t("compare");
+    t.value("enabled", &Scene::compareEnabled, "compare preview and render");
+    t.value("frames", &Scene::compareFrames, "frames to compare (\"\" = first, middle and last)");
+    return t;
+}
+
+SceneTable extendSection() {
+    SceneTable t("extend");
+    t.value("frames", &Scene::extendFrames, "output length with video-texture loops (0 = off)", {0, 10000000});
+    t.merge(part(&Scene::extend), extendTable());
+    return t;
+}
+
+/// The scene's sections in file order, each with the stages whose outputs depend on it.
+struct SceneSection {
+    std::string key;
+    std::vector<std::string> stages;
+    SceneTable table;
+};
+
+const std::vector<SceneSection>& sceneSections() {
+    static const std::vector<SceneSection> sections = [] {
+        std::vector<SceneSection> v;
+        v.push_back({"footage", {"footage", "segment"}, footageSection()});
+        v.push_back({"segment", {"segment"}, sectionOf<SegmentOptions>("segment", part(&Scene::segment), segmentTable())});
+        v.push_back({"fit", {"fit"}, sectionOf<FitOptions>("fit", part(&Scene::fit), fitTable())});
+        v.push_back({"extend", {"extend"}, extendSection()});
+        // The funnel: shape, motion, density, wind and the cache's own settings. The preview draws
+        // the same funnel (and frames its camera on the same density bounds).
+        const std::vector<std::string> funnel{"cache", "preview"};
+        v.push_back({"shape", funnel, sectionOf<ShapeOptions>("shape", [](Scene& s) -> ShapeOptions& { return s.cache.shape; }, shapeTable())});
+        v.push_back({"motion", funnel, motionSection()});
+        v.push_back({"density", funnel, sectionOf<DensityParams>("density", [](Scene& s) -> DensityParams& { return s.cache.density; }, densityTable())});
+        v.push_back({"wind", funnel, sectionOf<WindModel>("wind", [](Scene& s) -> WindModel& { return s.cache.wind; }, windTable())});
+        v.push_back({"cache", funnel, cacheSection()});
+        // One view for both renderers.
+        const std::vector<std::string> view{"render", "preview"};
+        v.push_back({"camera", view, cameraSection()});
+        v.push_back({"sun", view, sectionOf<render::SunOptions>("sun", [](Scene& s) -> render::SunOptions& { return s.render.sun; }, render::sunTable())});
+        v.push_back({"sky", view, sectionOf<render::SkyOptions>("sky", [](Scene& s) -> render::SkyOptions& { return s.render.sky; }, render::skyTable())});
+        v.push_back({"ground", view, sectionOf<render::GroundOptions>("ground", [](Scene& s) -> render::GroundOptions& { return s.render.ground; }, render::groundTable())});
+        v.push_back({"render", {"render"}, renderSection()});
+        v.push_back({"preview", {"preview"}, previewSection()});
+        v.push_back({"compare", {"compare"}, compareSection()});
+        return v;
+    }();
+    return sections;
 }
 
 /// Work over a memory budget is refused when the scene loads (exit 5), not after the analysis
@@ -144,6 +212,38 @@ void applyOverride(json& root, const std::string& assignment, const std::string&
     }
 }
 
+/// A path relative to the scene file's folder (absolute paths as they are).
+std::string besideScene(const std::string& path, const fs::path& base) {
+    if (path.empty() || fs::path(path).is_absolute()) return path;
+    return (base / path).lexically_normal().string();
+}
+
+/// Cross-field checks of the stages' options once every section was read (fitPath/outDir and
+/// the like are the pipeline's, filled later).
+void validateStages(const Scene& s, JsonDiagnostics& diag) {
+    try {
+        s.fit.validate();
+    } catch (const Error& e) {
+        diag.error("$.fit", e.what());
+    }
+    CacheOptions probe = s.cache;
+    probe.fitPath = "fit.json";
+    probe.outDir = s.outputDir;
+    for (const std::string& problem : probe.validate()) diag.error("$", problem);
+    const std::vector<std::string> renderProblems = s.render.validate();
+    for (const std::string& problem : renderProblems) diag.error("$.render", problem);
+    // The preview's own checks too, so none fails after the analysis stages ran; the view it
+    // shares with the render was reported just above, the funnel with the cache.
+    preview::PreviewOptions previewProbe = s.preview;
+    previewProbe.fitPath = "fit.json";
+    previewProbe.out = s.outputDir;
+    const std::vector<std::string> cacheProblems = probe.validate();
+    for (const std::string& problem : previewProbe.validate())
+        if (std::find(renderProblems.begin(), renderProblems.end(), problem) == renderProblems.end() &&
+            std::find(cacheProblems.begin(), cacheProblems.end(), problem) == cacheProblems.end())
+            diag.error("$.preview", problem);
+}
+
 }  // namespace
 
 Scene parseScene(const std::string& text, const std::string& file, const std::vector<std::string>& overrides) {
@@ -171,31 +271,15 @@ Scene parseScene(const std::string& text, const std::string& file, const std::ve
     top.get("name", s.name);
     s.outputDir = "out/" + s.name;
     top.get("output", s.outputDir);
-    readFootage(top.object("footage"), s, base);
-    readSegment(top.object("segment"), s.segment);
-    readFit(top.object("fit"), s.fit);
-    readExtendSection(top.object("extend"), s.extendFrames, s.extend);
-    readShapeSection(top.object("shape"), s.cache.shape);
-    top.markKnown("motion");
-    readMotionSection(&root, file, diag, s.cache.motion);
-    const json* densityRoot = root.contains("density") ? &root["density"] : nullptr;
-    readDensitySection(top.object("density"), densityRoot, diag, s.cache.density);
-    readWindSection(top.object("wind"), s.cache.wind);
-    readCacheSection(top.object("cache"), s.cache, s.cacheEnabled);
-    SceneView view{s.render.camera, s.render.sun, s.render.sky, s.render.ground};
-    readViewSections(top, view);
-    readRenderSection(top.object("render"), s.render, s.renderEnabled, s.renderVdb, s.renderFrames);
-    if (!s.renderVdb.empty() && !fs::path(s.renderVdb).is_absolute())
-        s.renderVdb = (base / s.renderVdb).lexically_normal().string();
-    readPreviewSection(top.object("preview"), s.preview, s.previewEnabled, s.previewColourFromFootage);
-    readCompareSection(top.object("compare"), s.compareFrames, s.compareEnabled);
+    for (const SceneSection& section : sceneSections()) section.table.read(top.object(section.key), s);
     top.finish();
+    s.footagePath = besideScene(s.footagePath, base);
+    s.renderVdb = besideScene(s.renderVdb, base);
     // One view for both renderers, and the preview's funnel is the cache's funnel.
-    s.render.camera = s.preview.camera = view.camera;
-    s.render.sun = s.preview.sun = view.sun;
-    s.render.sky = s.preview.sky = view.sky;
-    s.render.ground = s.preview.ground = view.ground;
-    s.matchFootageCamera = view.matchFootage;
+    s.preview.camera = s.render.camera;
+    s.preview.sun = s.render.sun;
+    s.preview.sky = s.render.sky;
+    s.preview.ground = s.render.ground;
     s.preview.shape = s.cache.shape;
     s.preview.density = s.cache.density;
     s.preview.wind = s.cache.wind;
@@ -205,28 +289,7 @@ Scene parseScene(const std::string& text, const std::string& file, const std::ve
     if (!s.synthetic && s.footagePath.empty() && s.renderVdb.empty())
         diag.error("$.footage.path", "missing; expected a clip, an image-sequence pattern, or a \"synthetic\" block "
                    "(or render.vdb to render an existing VDB)");
-    if (diag.ok()) {
-        try {
-            s.fit.validate();
-        } catch (const Error& e) {
-            diag.error("$.fit", e.what());
-        }
-        // Cross-field checks of the cache (fitPath/outDir are the pipeline's, filled later).
-        CacheOptions probe = s.cache;
-        probe.fitPath = "fit.json";
-        probe.outDir = s.outputDir;
-        for (const std::string& problem : probe.validate()) diag.error("$", problem);
-        const std::vector<std::string> renderProblems = s.render.validate();
-        for (const std::string& problem : renderProblems) diag.error("$.render", problem);
-        // The preview's own checks too (particles, sprites...), so none fails after the analysis
-        // stages ran; the view it shares with the render was reported just above.
-        preview::PreviewOptions previewProbe = s.preview;
-        previewProbe.fitPath = "fit.json";
-        previewProbe.out = s.outputDir;
-        for (const std::string& problem : previewProbe.validate())
-            if (std::find(renderProblems.begin(), renderProblems.end(), problem) == renderProblems.end())
-                diag.error("$.preview", problem);
-    }
+    if (diag.ok()) validateStages(s, diag);
     diag.throwIfErrors();
     checkSceneBudgets(s, file);
     if (s.synthetic) s.footagePath = (fs::path(s.outputDir) / "footage" / "clip.mp4").string();
@@ -239,45 +302,27 @@ Scene loadScene(const std::string& path, const std::vector<std::string>& overrid
 
 json Scene::toJson() const {
     json j = {{"version", kVersion}, {"name", name}, {"output", outputDir}};
-    json foot = {{"frames", footage.frames}, {"width", footage.workingWidth}, {"fps", footage.fps}};
-    if (synthetic) {
-        const SynthOptions& o = *synthetic;
-        foot["synthetic"] = {{"width", o.width}, {"height", o.height}, {"frames", o.frames}, {"fps", o.fps},
-                             {"seed", o.seed}, {"noise", o.noiseSigma}, {"crf", o.crf}, {"sway", o.swayPixels},
-                             {"breathe", o.breathe}, {"video", o.video}};
-    } else if (!footagePath.empty()) {
-        foot["path"] = fs::absolute(footagePath).string();
-    }
-    j["footage"] = foot;
-    json seg = {{"polarity", segment.polarity == Polarity::Dark ? "dark" : "bright"},
-                {"histogram_frames", segment.histogramFrames},
-                {"open_radius", segment.openRadius},
-                {"close_radius", segment.closeRadius},
-                {"temporal", segment.temporal}};
-    seg["threshold"] = segment.threshold ? json(*segment.threshold) : json(nullptr);
-    seg["roi"] = segment.roi ? json(*segment.roi) : json(nullptr);
-    seg["ground_row"] = segment.groundRow ? json(*segment.groundRow) : json(nullptr);
-    seg["cloud_base_row"] = segment.cloudBaseRow ? json(*segment.cloudBaseRow) : json(nullptr);
-    seg["seed"] = segment.seed ? json(*segment.seed) : json(nullptr);
-    j["segment"] = seg;
-    j["fit"] = {{"segments", fit.segments},
-                {"hierarchy", fit.hierarchy},
-                {"max_width_fraction", fit.maxWidthFraction},
-                {"penalty_weight", fit.penaltyWeight},
-                {"monotone_weight", fit.monotoneWeight},
-                {"restart_gain", fit.restartGain},
-                {"smooth", fit.smoothSigma},
-                {"restarts", fit.restarts},
-                {"tolerance_px", fit.tolerancePixels},
-                {"warm_tolerance_px", fit.warmTolerancePixels},
-                {"warm_optimizer", warmOptimizerName(fit.warmOptimizer)},
-                {"max_evaluations", fit.maxEvaluations},
-                {"coarse_blur_px", fit.coarseBlurSigma},
-                {"min_funnel_area", fit.minFunnelArea},
-                {"refit_below_iou", fit.refitBelowIoU}};
-    for (const json& part : {stagesToJson(*this), renderPreviewToJson(*this)})
-        for (auto it = part.begin(); it != part.end(); ++it) j[it.key()] = it.value();
+    for (const SceneSection& section : sceneSections()) j[section.key] = section.table.toJson(*this);
+    // The clip as an absolute path (the resolved scene may be read from elsewhere); synthetic
+    // footage is made by the pipeline, so its path is not a setting.
+    json& foot = j["footage"];
+    if (synthetic || footagePath.empty()) foot.erase("path");
+    else foot["path"] = fs::absolute(footagePath).string();
     return j;
+}
+
+std::vector<std::string> sceneSectionsOf(const std::string& stage) {
+    std::vector<std::string> keys;
+    for (const SceneSection& section : sceneSections())
+        if (std::find(section.stages.begin(), section.stages.end(), stage) != section.stages.end())
+            keys.push_back(section.key);
+    return keys;
+}
+
+json stageSettings(const json& sceneJson, const std::string& stage) {
+    json out = json::object();
+    for (const std::string& key : sceneSectionsOf(stage)) out[key] = sceneJson.at(key);
+    return out;
 }
 
 }  // namespace tornado

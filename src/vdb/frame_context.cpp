@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "tornado/core/error.h"
-#include "tornado/fields/density_field.h"
+#include "tornado/fields/funnel_density.h"
 #include "tornado/shape/shape_export.h"
 #include "tornado/vdb/vdb_cache.h"
 
@@ -35,7 +35,7 @@ FrameContext makeFrameContext(const CacheOptions& o, const FitSequence& seq, con
 double estimateFrameBytes(const CacheOptions& o, const FunnelShape& shape) {
     if (shape.sections().size() < 2) return 0;
     const double vs = o.voxelSizeMeters, vsVel = vs * o.velocityVoxelScale, H = shape.topY();
-    const DensityField field(o.density, o.wind, shape, 0, vs, false);
+    const FunnelDensity field(o.density, o.wind, shape, 0, vs, false);
     // Annulus area of the band per voxel row, summed over rows; partially filled 8^3 leaves waste
     // about 60 % more (measured on default funnels), hence the factor.
     constexpr double kLeafWaste = 1.6, kPi = 3.14159265358979323846;

@@ -1,5 +1,5 @@
 // The one translation unit that includes OpenVDB/NanoVDB (STYLE.md: heavy dependencies sit
-// behind one module): bakes DensityField/WindField into grids and writes .vdb/.nvdb frames.
+// behind one module): bakes FunnelDensity/WindField into grids and writes .vdb/.nvdb frames.
 #include "tornado/vdb/vdb_cache.h"
 
 #include <openvdb/openvdb.h>
@@ -26,7 +26,7 @@
 #include "tornado/core/error.h"
 #include "tornado/core/frame_range.h"
 #include "tornado/core/log.h"
-#include "tornado/fields/density_field.h"
+#include "tornado/fields/funnel_density.h"
 #include "tornado/fields/wind_model.h"
 #include "tornado/shape/shape_export.h"
 
@@ -104,7 +104,7 @@ int floorDiv(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 /// Leaf origins (index space, voxel centre i*step) whose voxel-centre box meets the padded band
 /// annulus of one of its rows. Slabs are processed in parallel and joined in order, so the list
 /// (and hence the tree) does not depend on the thread count.
-std::vector<Coord> candidateLeaves(const DensityField& field, const FunnelShape& shape, double step, double pad) {
+std::vector<Coord> candidateLeaves(const FunnelDensity& field, const FunnelShape& shape, double step, double pad) {
     const int rows = int(std::ceil(shape.topY() / step));
     const int slabs = (rows + kLeafDim - 1) / kLeafDim;
     std::vector<std::vector<Coord>> perSlab(size_t(std::max(slabs, 0)));
@@ -169,7 +169,7 @@ inline int floorInt(double v) {
 
 /// Evaluates the voxels (x, y, 0..7) of a leaf at origin o whose centres can lie in the annulus
 /// rMin <= r <= rMax around row.c (the z runs inside it); those at or above the cutoff become active.
-void bakeLeafColumn(FloatLeaf& leaf, const Coord& o, int x, int y, const DensityRow& row, const DensityField& field,
+void bakeLeafColumn(FloatLeaf& leaf, const Coord& o, int x, int y, const DensityRow& row, const FunnelDensity& field,
                     double vs, double rMin, double rMax, float cutoff) {
     const double dx = (o.x() + x) * vs - row.c.x;
     if (std::abs(dx) > rMax) return;
@@ -196,7 +196,7 @@ void bakeLeafColumn(FloatLeaf& leaf, const Coord& o, int x, int y, const Density
 
 /// DensityEval::Baseline: evaluates the density in every candidate leaf, rows computed per leaf,
 /// z runs from the row-wide band; voxels at or above the cutoff become active.
-void bakeDensityLeavesBaseline(const std::vector<FloatLeaf*>& leaves, const DensityField& field, double vs,
+void bakeDensityLeavesBaseline(const std::vector<FloatLeaf*>& leaves, const FunnelDensity& field, double vs,
                                float cutoff) {
     const FunnelShape& shape = field.shape();
     tbb::parallel_for(size_t(0), leaves.size(), [&](size_t i) {
@@ -220,7 +220,7 @@ void bakeDensityLeavesBaseline(const std::vector<FloatLeaf*>& leaves, const Dens
 
 /// The density rows of heights j * vs, j < n (the same values bakeDensityLeavesBaseline computes
 /// per leaf), once per frame.
-std::vector<DensityRow> densityRows(const DensityField& field, int n, double vs) {
+std::vector<DensityRow> densityRows(const FunnelDensity& field, int n, double vs) {
     const FunnelShape& shape = field.shape();
     std::vector<DensityRow> rows(size_t(std::max(n, 0)));
     tbb::parallel_for(0, n, [&](int j) {
@@ -233,7 +233,7 @@ std::vector<DensityRow> densityRows(const DensityField& field, int n, double vs)
 /// DensityEval::Culled, one leaf: per voxel row, boxBand gives the radii (in all and per shell)
 /// outside which the density over the leaf's angles is exactly 0; each x column of the row is
 /// evaluated as one run (the annulus' hole is rejected per voxel).
-void bakeLeafCulled(FloatLeaf& leaf, const DensityField& field, const std::vector<DensityRow>& rows, double vs,
+void bakeLeafCulled(FloatLeaf& leaf, const FunnelDensity& field, const std::vector<DensityRow>& rows, double vs,
                     float cutoff) {
     const double slack = 1e-6 * vs;  // the run's floor/ceil already round outwards
     const Coord o = leaf.origin();
@@ -273,7 +273,7 @@ void bakeLeafCulled(FloatLeaf& leaf, const DensityField& field, const std::vecto
 /// DensityEval::Culled: the candidate leaves are baked in parallel into leaf nodes of their own,
 /// and only those with active voxels join the tree (in candidate order), which is then the tree
 /// that touching every candidate and pruning the inactive ones gives (bakeDensityLeavesBaseline).
-void bakeDensityCulled(openvdb::FloatTree& tree, const std::vector<Coord>& origins, const DensityField& field,
+void bakeDensityCulled(openvdb::FloatTree& tree, const std::vector<Coord>& origins, const FunnelDensity& field,
                        const std::vector<DensityRow>& rows, double vs, float cutoff) {
     std::vector<FloatLeaf*> baked(origins.size(), nullptr);
     tbb::parallel_for(size_t(0), origins.size(), [&](size_t i) {
@@ -346,7 +346,7 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
     im.vel->setTransform(makeTransform(vsVel, o.up));
     if (!ctx.empty && ctx.shape.sections().size() >= 2) {
         checkBudget(o, ctx, estimateFrameBytes(o, ctx.shape), "estimated from the shell volume");
-        const DensityField field(o.density, o.wind, ctx.shape, ctx.timeSeconds, vs, true, o.densityEval);
+        const FunnelDensity field(o.density, o.wind, ctx.shape, ctx.timeSeconds, vs, true, o.densityEval);
         const std::vector<Coord> dLeaves = candidateLeaves(field, ctx.shape, vs, band);
         // Exact check before allocating: density leaves plus vel leaves (at most as many, each
         // 3x larger, at 1/scale^3 of the count, doubled for the dilation).
@@ -403,11 +403,10 @@ nlohmann::json paramsJson(const FunnelParams& p) {
     return {{"x", p.x}, {"y", p.y}, {"height", p.height}, {"left", p.left}, {"right", p.right}};
 }
 
+/// The layers in the scene's spelling (densityLayerTable's keys).
 nlohmann::json layersJson(const DensityParams& d) {
     nlohmann::json a = nlohmann::json::array();
-    for (const DensityLayer& l : d.layers)
-        a.push_back({{"offset", l.offsetRadii}, {"thickness", l.thicknessRadii}, {"displacement", l.displacementRadii},
-                     {"feature_size", l.featureMeters}, {"density", l.density}, {"bias", l.bias}, {"gain", l.gain}});
+    for (const DensityLayer& l : d.layers) a.push_back(densityLayerTable().toJson(l));
     return a;
 }
 
@@ -423,7 +422,7 @@ openvdb::MetaMap fileMetadata(const CacheOptions& o, const FrameContext& ctx, do
     m.insertMeta("time_seconds", openvdb::DoubleMetadata(ctx.timeSeconds));
     m.insertMeta("units", openvdb::StringMetadata("meters"));
     m.insertMeta("velocity_units", openvdb::StringMetadata("m/s"));
-    m.insertMeta("up_axis", openvdb::StringMetadata(upAxisName(o.up)));
+    m.insertMeta("up_axis", openvdb::StringMetadata(upAxisNames()(o.up)));
     m.insertMeta("seed", openvdb::Int64Metadata(int64_t(o.density.seed)));
     m.insertMeta("source_clip", openvdb::StringMetadata(ctx.sourceClip));
     m.insertMeta("fit_file", openvdb::StringMetadata(ctx.fitPath));
@@ -435,9 +434,9 @@ openvdb::MetaMap fileMetadata(const CacheOptions& o, const FrameContext& ctx, do
     m.insertMeta("voxel_size", openvdb::DoubleMetadata(o.voxelSizeMeters));
     m.insertMeta("vel_voxel_size", openvdb::DoubleMetadata(o.voxelSizeMeters * o.velocityVoxelScale));
     m.insertMeta("density_scale_hint", openvdb::DoubleMetadata(densityScaleHint));
-    m.insertMeta("wind_model", openvdb::StringMetadata(vortexTypeName(o.wind.type)));
+    m.insertMeta("wind_model", openvdb::StringMetadata(vortexTypeNames()(o.wind.type)));
     m.insertMeta("peak_speed", openvdb::DoubleMetadata(o.wind.peakSpeed));
-    m.insertMeta("swirl", openvdb::StringMetadata(swirlDirectionName(o.wind.direction)));
+    m.insertMeta("swirl", openvdb::StringMetadata(swirlDirectionNames()(o.wind.direction)));
     m.insertMeta("fbm_octaves", openvdb::DoubleMetadata(o.density.fbm.octaves));
     m.insertMeta("fbm_lacunarity", openvdb::DoubleMetadata(o.density.fbm.lacunarity));
     m.insertMeta("fbm_gain", openvdb::DoubleMetadata(o.density.fbm.gain));
@@ -512,7 +511,7 @@ CacheFrameStats writeFrameFiles(const CacheOptions& o, const FrameContext& ctx, 
     st.velVoxels = baked.velActiveVoxels();
     st.bakeSeconds = baked.impl().seconds;
     double hint = 1;
-    if (!ctx.empty) hint = DensityField(o.density, o.wind, ctx.shape, ctx.timeSeconds, o.voxelSizeMeters, false).densityScaleHint();
+    if (!ctx.empty) hint = FunnelDensity(o.density, o.wind, ctx.shape, ctx.timeSeconds, o.voxelSizeMeters, false).densityScaleHint();
     writeVdb(st.path, o, ctx, baked.impl(), hint);
     if (o.nanovdb) writeNanoVdb(framePath(o.outDir, o.prefix, ctx.frame, "nvdb"), baked.impl());
     std::error_code ec;

@@ -5,7 +5,7 @@
 #include <cstring>
 #include <random>
 
-#include "tornado/fields/density_field.h"
+#include "tornado/fields/funnel_density.h"
 #include "tornado/fields/noise.h"
 #include "tornado/fields/wind_model.h"
 #include "tornado/shape/funnel_shape.h"
@@ -163,7 +163,7 @@ TEST(Density, ZeroOutsideBandAndBounds) {
     const FunnelShape shape = straightFunnel();
     const WindModel w;
     const DensityParams p;
-    const DensityField field(p, w, shape, 1.0, 1.0);
+    const FunnelDensity field(p, w, shape, 1.0, 1.0);
     const BBox3 box = field.bounds();
     std::mt19937 rng(5);
     std::uniform_real_distribution<double> ux(-200, 200), uy(-20, 220);
@@ -188,9 +188,9 @@ TEST(Density, PureFunctionOfSeedAndTime) {
     const FunnelShape shape = straightFunnel();
     const WindModel w;
     DensityParams p;
-    const DensityField a(p, w, shape, 0.5, 1.0), b(p, w, shape, 0.5, 1.0), later(p, w, shape, 0.6, 1.0);
+    const FunnelDensity a(p, w, shape, 0.5, 1.0), b(p, w, shape, 0.5, 1.0), later(p, w, shape, 0.6, 1.0);
     p.seed = 2;
-    const DensityField other(p, w, shape, 0.5, 1.0);
+    const FunnelDensity other(p, w, shape, 0.5, 1.0);
     int differT = 0, differS = 0;
     for (int i = 0; i < 360; ++i) {
         const Vec3 q{52 * std::cos(i * kPi / 180), 120, 52 * std::sin(i * kPi / 180)};
@@ -230,10 +230,10 @@ TEST(Density, CulledRunsAndBoxBandsMatchBaseline) {
     layers.params.swirlScale = 2.5;
     cases.push_back(layers);
     for (const Case& c : cases) {
-        const DensityField base(c.params, c.wind, c.shape, c.time, c.voxel, true, DensityEval::Baseline);
+        const FunnelDensity base(c.params, c.wind, c.shape, c.time, c.voxel, true, DensityEval::Baseline);
         for (const bool avx2 : {true, false}) {
             setAvx2Kernels(avx2);
-            const DensityField culled(c.params, c.wind, c.shape, c.time, c.voxel);
+            const FunnelDensity culled(c.params, c.wind, c.shape, c.time, c.voxel);
             const double vs = c.voxel;
             size_t nonzero = 0, compared = 0;
             for (int j = -2; j * vs < c.shape.topY() + 4; j += 5) {

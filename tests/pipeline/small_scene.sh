@@ -16,7 +16,7 @@ write_small_scene() {
  $extra
  "cache": {"voxel_size_m": 4},
  "render": {"width": 160, "height": 120, "samples": 1, "debris": {"count": $debris, "size_m": $size}, "aovs": {"png": true}},
- "preview": {"png": true, "width": 160, "height": 120},
+ "preview": {"aovs": {"png": true}, "width": 160, "height": 120},
  "compare": {"frames": "$compare"}}
 EOF
 }

@@ -226,7 +226,7 @@ TEST(RenderCli, ZipLevelChangesTheSizeNotThePixels) {
     EXPECT_GT(fs::file_size(dir + "/z1.exr"), fs::file_size(dir + "/z9.exr"));
     const CliRun bad = runRender(common + " --zip-level 0 --out '" + dir + "/z0.exr'", dir);
     EXPECT_EQ(bad.code, 2) << bad.err;
-    EXPECT_NE(bad.err.find("EXR zip level 0 is outside [1, 9]"), std::string::npos) << bad.err;
+    EXPECT_NE(bad.err.find("render.aovs.zip_level 0 is outside [1, 9] (--zip-level)"), std::string::npos) << bad.err;
     EXPECT_FALSE(fs::exists(dir + "/z0.exr"));
 }
 

@@ -25,14 +25,14 @@ RenderOptions slabOptions() {
 }
 
 // A slab of density 1 spanning x in [-5, 4.9] m (voxel 0.1 m): interior ray from x=-3 to x=3.
-DensityField slabField(const std::string& dir) {
+VolumeGrid slabField(const std::string& dir) {
     const std::string path = dir + "/slab.vdb";
     writeGrids(path, {fogBox({-50, -20, -20}, {49, 19, 19}, 1.f, 0.1f)});
     return loadVdbFrame(path, "", "").density;
 }
 
 TEST(VolumeRender, SlabTransmittanceMatchesBeerLambert) {
-    const DensityField field = slabField(tempDir("slab"));
+    const VolumeGrid field = slabField(tempDir("slab"));
     ASSERT_FALSE(field.empty());
     const RenderOptions o = slabOptions();
     const Ray ray{{-3.f, 0.05f, 0.02f}, {1, 0, 0}};
@@ -50,7 +50,7 @@ TEST(VolumeRender, SlabTransmittanceMatchesBeerLambert) {
 TEST(VolumeRender, SlabAlphaThroughOrthoCamera) {
     // Through the whole slab along z: density 1 over 40 voxels plus a one-voxel linear ramp
     // (half a voxel each side of the outermost voxel centres) -> 4.0 m optical length.
-    const DensityField field = slabField(tempDir("slab_ortho"));
+    const VolumeGrid field = slabField(tempDir("slab_ortho"));
     RenderOptions o = slabOptions();
     o.width = 16;
     o.height = 16;
@@ -123,7 +123,7 @@ TEST(VolumeRender, EmptyGridRendersOnlySkyAndGround) {
 }
 
 struct ShadowScene {
-    DensityField field;
+    VolumeGrid field;
     GeometryScene geo;
     RenderOptions o;
     Vec3f shadowCentre, litPoint;
@@ -245,11 +245,11 @@ TEST(VolumeRender, BlockSamplerMatchesNanoVdbIncludingTiles) {
     grid->tree().setValue(openvdb::Coord(130, 5, 5), 0.4f);  // a lone voxel beside the tile
     ASSERT_GT(grid->tree().activeTileCount(), 0u) << "the test needs an active tile";
     writeGrids(dir + "/mixed.vdb", {grid});
-    const DensityField blocks = loadVdbFrame(dir + "/mixed.vdb", "", "", VolumeSampler::Blocks).density;
-    const DensityField nano = loadVdbFrame(dir + "/mixed.vdb", "", "", VolumeSampler::NanoVdb).density;
+    const VolumeGrid blocks = loadVdbFrame(dir + "/mixed.vdb", "", "", VolumeSampler::Blocks).density;
+    const VolumeGrid nano = loadVdbFrame(dir + "/mixed.vdb", "", "", VolumeSampler::NanoVdb).density;
     ASSERT_NE(blocks.blocks(), nullptr);
     ASSERT_EQ(nano.blocks(), nullptr);
-    DensityField::Sampler a(blocks), b(nano);
+    VolumeGrid::Sampler a(blocks), b(nano);
     PixelRng rng(7, 0, 0, 0);
     int nonZero = 0;
     for (int i = 0; i < 200000; ++i) {
@@ -321,7 +321,7 @@ TEST(VolumeRender, AutoFramedCameraDoesNotDependOnTheFirstRenderedFrame) {
 TEST(TransmittanceCache, RowLookupsMatchPointLookups) {
     const std::string dir = tempDir("cache_rows");
     writeGrids(dir + "/sphere.vdb", {fogSphere(3.f, {0.5f, 4.f, -0.3f}, 0.1f)});
-    const DensityField field = loadVdbFrame(dir + "/sphere.vdb", "", "").density;
+    const VolumeGrid field = loadVdbFrame(dir + "/sphere.vdb", "", "").density;
     const TransmittanceCache cache(field, normalize(Vec3f{0.3f, 0.8f, 0.2f}), 0.1f, 2000000);
     ASSERT_FALSE(cache.empty());
     PixelRng rng(11, 0, 0, 0);

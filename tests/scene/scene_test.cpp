@@ -3,7 +3,7 @@
 #include <filesystem>
 
 #include "tornado/core/error.h"
-#include "tornado/scene/json_fields.h"
+#include "tornado/core/json_fields.h"
 #include "tornado/scene/scene.h"
 
 using namespace tornado;

@@ -15,7 +15,7 @@
 #include "synthetic_fit.h"
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/image_io.h"
-#include "tornado/fields/density_field.h"
+#include "tornado/fields/funnel_density.h"
 #include "tornado/vdb/vdb_cache.h"
 
 namespace fs = std::filesystem;
@@ -118,7 +118,7 @@ TEST(Blender, CacheRendersWhereTheFunnelIs) {
     o.shape.funnelHeightMeters = 100;
     const FrameContext ctx = makeFrameContext(o, seq, seq.frames[1]);
     const FunnelShape& s = ctx.shape;
-    const DensityField field(o.density, o.wind, s, ctx.timeSeconds, 1.0);
+    const FunnelDensity field(o.density, o.wind, s, ctx.timeSeconds, 1.0);
     const auto inside = discMask(m, s, 0.15 * s.topY(), 0.85 * s.topY(), [&](double y) { return 0.9 * s.radiusAt(y); }, W, H);
     const auto support = discMask(m, s, 0, s.topY(), [&](double y) { return field.band(y, s.radiusAt(y)).rMax + 3; }, W, H);
     double sumIn = 0, sumOut = 0;

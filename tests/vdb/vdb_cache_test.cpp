@@ -19,7 +19,7 @@
 #include "synthetic_fit.h"
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
-#include "tornado/fields/density_field.h"
+#include "tornado/fields/funnel_density.h"
 #include "tornado/fields/noise.h"
 #include "tornado/fields/wind_model.h"
 #include "tornado/vdb/vdb_cache.h"
@@ -163,7 +163,7 @@ TEST_F(VdbCache, BoundsMatchShapeAndDensityOnlyNearShell) {
     const FrameContext ctx = context(o, 1);
     const BakedFrame baked = bakeFrame(o, ctx);
     const BBox3 got = baked.densityWorldBounds(), shape = ctx.shape.bounds();
-    const DensityField field(o.density, o.wind, ctx.shape, ctx.timeSeconds, o.voxelSizeMeters);
+    const FunnelDensity field(o.density, o.wind, ctx.shape, ctx.timeSeconds, o.voxelSizeMeters);
     const BBox3 support = field.bounds();  // shape + documented shell reach
     const double tol = 2 * o.voxelSizeMeters;
     for (int a = 0; a < 3; ++a) {

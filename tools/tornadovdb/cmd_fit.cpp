@@ -91,7 +91,7 @@ std::string frameListSpec(const std::vector<int>& frames) {
 int runFit(FitArgs& a) {
     // Validate everything before decoding a frame.
     a.fit.hierarchy = parseHierarchy(a.hierarchy, a.fit.segments);
-    a.fit.warmOptimizer = parseWarmOptimizer(a.warmOptimizer);
+    a.fit.warmOptimizer = warmOptimizerNames().parse<WarmOptimizer>(a.warmOptimizer, "--warm-optimizer");
     a.fit.validate();
     if (a.clip.empty() && a.silhouettes.empty())
         throw UsageError("fit: give a CLIP to segment and fit, or --silhouettes DIR");

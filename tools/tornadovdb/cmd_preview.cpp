@@ -8,6 +8,7 @@
 #include "tornado/preview/preview_sequence.h"
 #include "tornado/render/camera.h"
 #include "tornado/shape/shape_export.h"
+#include "option_flags.h"
 #include "view_flags.h"
 
 namespace tornado::cli {
@@ -19,7 +20,6 @@ using ::tornado::preview::PreviewOptions;
 /// Flag values parsed after CLI11 has run (the view flags are the renderer's).
 struct PreviewFlags {
     ViewFlags view;
-    std::string swirl = "ccw";
     bool matchFootage = false;
     int wallParticles = -1, sheathParticles = -1, skirtParticles = -1;
 };
@@ -43,7 +43,6 @@ void applyMatchFootage(const PreviewFlags& f, PreviewOptions& o) {
 void applyFlags(const PreviewFlags& f, PreviewOptions& o) {
     applyViewFlags(f.view, o);
     applyMatchFootage(f, o);
-    o.wind.direction = parseSwirlDirection(f.swirl);
     if (f.wallParticles >= 0) o.particles.layers[0].count = f.wallParticles;
     if (f.sheathParticles >= 0 && o.particles.layers.size() > 1) o.particles.layers[1].count = f.sheathParticles;
     if (f.skirtParticles >= 0 && o.particles.layers.size() > 2) o.particles.layers[2].count = f.skirtParticles;
@@ -55,21 +54,13 @@ void addOptions(CLI::App& app, PreviewOptions& o, PreviewFlags& f) {
     app.add_option("--frames", o.frames, frameSpecHelp())->capture_default_str();
     app.add_option("--footage", o.colour.footagePath, "clip to colour the particles from (default: constant colour)");
     app.add_flag("--match-footage", f.matchFootage, "use the fit's view (frontal ortho at the fit's size and scale)");
-    addResolutionFlag(app, f.view);
-    addCameraFlags(app, o.camera, f.view);
-    addSunSkyFlags(app, o.sun, o.sky, f.view);
-    addGroundFlags(app, f.view);
-    app.add_option("--height-m", o.shape.funnelHeightMeters, "first frame's funnel height (m), as `cache`")->capture_default_str();
-    app.add_option("--peak-wind", o.wind.peakSpeed, "peak tangential wind (m/s): the swirl's speed")->capture_default_str();
-    app.add_option("--swirl", f.swirl, "ccw or cw, seen from above")->capture_default_str();
-    app.add_option("--rise", o.particles.riseMetersPerSecond, "upward particle speed (m/s)")->capture_default_str();
+    addTableFlags(app, preview::previewTable(), o);
+    addViewFlags(app, o.camera, o.sun, o.sky, o.ground, f.view);
+    addTableFlags(app, shapeTable(), o.shape);
+    addTableFlags(app, windTable(), o.wind);
     app.add_option("--particles", f.wallParticles, "particles on the wall layer (default 4000)");
     app.add_option("--sheath-particles", f.sheathParticles, "particles on the outer sheath layer (default 1500)");
     app.add_option("--skirt-particles", f.skirtParticles, "particles in the dust skirt at the ground (default 700)");
-    app.add_option("--sprites", o.sprites.count, "distinct dust sprites in the atlas")->capture_default_str();
-    app.add_option("--seed", o.particles.seed, "particle seed")->capture_default_str();
-    app.add_option("--tile", o.tileSize, "compositing bin size (pixels)")->capture_default_str();
-    addImageFlags(app, o.aovs, f.view);
 }
 
 }  // namespace

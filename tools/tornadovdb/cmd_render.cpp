@@ -6,6 +6,7 @@
 #include "tornado/core/error.h"
 #include "tornado/render/camera.h"
 #include "tornado/render/render_sequence.h"
+#include "option_flags.h"
 #include "view_flags.h"
 
 namespace tornado::cli {
@@ -16,12 +17,10 @@ using namespace ::tornado::render;
 /// Flag values that need parsing after CLI11 has run.
 struct RenderFlags {
     ViewFlags view;
-    std::string sigmaS, sigmaA, mode = "march", shadows = "cache", sampler = "auto", footage;
+    std::string footage;
     double footageMpp = 0, footageGroundRow = -1;
     bool singleScatter = false;
 };
-
-Vec3f vec3f(const std::string& s, const std::string& what) { return Vec3f(parseVec3(s, what)); }
 
 // --footage: the fit's own view (frontal, orthographic) in place of the camera flags.
 void applyFootageCamera(const RenderFlags& f, RenderOptions& o) {
@@ -36,17 +35,6 @@ void applyFootageCamera(const RenderFlags& f, RenderOptions& o) {
 void applyFlags(const RenderFlags& f, RenderOptions& o) {
     applyViewFlags(f.view, o);
     applyFootageCamera(f, o);
-    if (!f.sigmaS.empty()) o.medium.sigmaS = vec3f(f.sigmaS, "--sigma-s");
-    if (!f.sigmaA.empty()) o.medium.sigmaA = vec3f(f.sigmaA, "--sigma-a");
-    if (f.mode != "march" && f.mode != "reference") throw UsageError("--mode '" + f.mode + "' is not one of: march, reference");
-    o.medium.mode = f.mode == "reference" ? VolumeMode::Reference : VolumeMode::March;
-    if (f.shadows != "cache" && f.shadows != "ray") throw UsageError("--shadows '" + f.shadows + "' is not one of: cache, ray");
-    o.medium.shadow = f.shadows == "ray" ? ShadowMode::Ray : ShadowMode::Cache;
-    if (f.sampler != "auto" && f.sampler != "blocks" && f.sampler != "nanovdb")
-        throw UsageError("--sampler '" + f.sampler + "' is not one of: auto, blocks, nanovdb");
-    o.medium.sampler = f.sampler == "blocks"    ? VolumeSampler::Blocks
-                       : f.sampler == "nanovdb" ? VolumeSampler::NanoVdb
-                                                : VolumeSampler::Auto;
     if (f.singleScatter) o.medium.multiScatterOctaves = 1;
 }
 
@@ -56,34 +44,13 @@ void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
     app.add_option("--out,-o", j.out, "EXR path, or a pattern like 'render/tornado.####.exr'; with SCENE the output folder");
     app.add_option("--frames", j.frames, frameSpecHelp() + " (with a pattern; default all found)");
     app.add_option("--frame", j.frame, "frame number of a single --vdb file (default: its trailing digits)");
-    addResolutionFlag(app, f.view);
-    app.add_option("--spp", o.samples, "samples per pixel")->capture_default_str();
-    app.add_option("--seed", o.seed, "random seed")->capture_default_str();
-    app.add_option("--grid", o.medium.gridName, "density grid name (default: density, else the first float grid)");
-    addCameraFlags(app, o.camera, f.view);
+    addTableFlags(app, renderTable(), o);
+    addViewFlags(app, o.camera, o.sun, o.sky, o.ground, f.view);
     app.add_option("--footage", f.footage, "match the footage's view: WxH of the fitted frames (frontal, ortho)");
     app.add_option("--meters-per-pixel", f.footageMpp, "footage scale (m per pixel) for --footage");
     app.add_option("--ground-row", f.footageGroundRow, "footage pixel row of the ground (default: bottom row)");
-    addSunSkyFlags(app, o.sun, o.sky, f.view);
-    app.add_option("--sigma-s", f.sigmaS, "scattering r,g,b per metre at density 1");
-    app.add_option("--sigma-a", f.sigmaA, "absorption r,g,b per metre at density 1");
-    app.add_option("--density-scale", o.medium.densityScale, "density multiplier")->capture_default_str();
-    app.add_option("--g", o.medium.g, "Henyey-Greenstein asymmetry")->capture_default_str();
     app.add_flag("--single-scatter", f.singleScatter, "no multiple-scattering approximation");
-    app.add_option("--step", o.medium.stepVoxels, "march step (voxels)")->capture_default_str();
-    app.add_option("--shadow-step", o.medium.shadowStepVoxels, "shadow-ray step (voxels)")->capture_default_str();
-    app.add_option("--mode", f.mode, "march (fast) or reference (unbiased ratio tracking)")->capture_default_str();
-    app.add_option("--shadows", f.shadows, "cache (per-frame transmittance cache) or ray")->capture_default_str();
-    app.add_option("--sampler", f.sampler,
-                   "density lookups: auto, blocks (dense 9^3 voxel blocks) or nanovdb (NanoVDB ReadAccessor)")
-        ->capture_default_str();
-    addGroundFlags(app, f.view);
-    app.add_option("--debris", o.debris.count, "number of debris particles")->capture_default_str();
-    app.add_option("--debris-obj", o.debris.objFiles, "extra debris meshes (OBJ)");
-    app.add_option("--debris-size", o.debris.sizeMeters, "debris size (m)")->capture_default_str();
     app.add_option("--fps", o.debris.fps, "frame rate for the debris simulation")->capture_default_str();
-    app.add_option("--tile", o.tileSize, "tile size: 16 or 32")->capture_default_str();
-    addImageFlags(app, o.aovs, f.view);
 }
 
 }  // namespace

@@ -73,11 +73,16 @@ std::string checkMessage(const char* expr, const A& a, const B& b) {
     do {                                                                                        \
         if (!(cond)) ::tornado::detail::checkFailed(__FILE__, __LINE__, "CHECK(" #cond ")");   \
     } while (0)
-#define TORNADO_CHECK_OP(a, op, b)                                                              \
-    do {                                                                                        \
-        if (!((a)op(b)))                                                                        \
-            ::tornado::detail::checkFailed(                                                     \
-                __FILE__, __LINE__, ::tornado::detail::checkMessage(#a " " #op " " #b, (a), (b))); \
+/// Each operand is evaluated exactly once (copied into a local, as pbrt's CHECK_IMPL does), so a
+/// check of `next()` or `i++` does what it says.
+#define TORNADO_CHECK_OP(a, op, b)                                                                       \
+    do {                                                                                                 \
+        const auto tornadoCheckA_ = (a);                                                                 \
+        const auto tornadoCheckB_ = (b);                                                                 \
+        if (!(tornadoCheckA_ op tornadoCheckB_))                                                         \
+            ::tornado::detail::checkFailed(                                                              \
+                __FILE__, __LINE__,                                                                      \
+                ::tornado::detail::checkMessage(#a " " #op " " #b, tornadoCheckA_, tornadoCheckB_));     \
     } while (0)
 #define TORNADO_CHECK_EQ(a, b) TORNADO_CHECK_OP(a, ==, b)
 #define TORNADO_CHECK_LT(a, b) TORNADO_CHECK_OP(a, <, b)

@@ -72,7 +72,7 @@ inline double gainCurve(double g, double t) {
 /// A 64-bit mix (splitmix64 finaliser): decorrelated values from seeds and indices.
 uint64_t hashMix(uint64_t x);
 
-/// Whether the AVX2 kernels run (Fbm::evalMany, and the culled runs of DensityFields built
+/// Whether the AVX2 kernels run (Fbm::evalMany, and the culled runs of FunnelDensity objects built
 /// afterwards): when the CPU has AVX2 and they are not disabled. They compute the same
 /// operations as the portable code (no FMA), so results are bit-identical either way; tests
 /// compare the two.

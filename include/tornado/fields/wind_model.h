@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/option_table.h"
 #include "tornado/core/vec.h"
 
 namespace tornado {
@@ -46,9 +47,15 @@ struct WindModel {
 
     /// +1 for counter-clockwise seen from above, -1 for clockwise.
     double sign() const { return direction == SwirlDirection::CounterClockwise ? 1.0 : -1.0; }
-    /// Human-readable problems (empty when valid); `prefix` names the option group.
+    /// Every value outside its range (windTable()), naming the option under `prefix`.
     std::vector<std::string> validate(const std::string& prefix = "wind") const;
 };
+
+/// The one spelling of each model (burgers_rott, rankine, segment_chain) and direction (ccw, cw).
+const EnumNames& vortexTypeNames();
+const EnumNames& swirlDirectionNames();
+/// The `wind` section: scene keys, ranges and flags of WindModel (core/option_table.h).
+const OptionTable<WindModel>& windTable();
 
 /// Burgers-Rott constants: r_max = kBurgersRmaxOverRc * rc, Vmax = kBurgersVmaxFactor Gamma/(2 pi rc).
 inline constexpr double kBurgersRmaxOverRc = 1.12091;
@@ -96,12 +103,5 @@ double strainRate(const WindModel& wind, double H);
 void inflowUpdraft(const WindModel& wind, double r, double y, double R, double H, double& vr, double& vy);
 /// Circulation Gamma (m^2/s) of the Burgers-Rott vortex whose max speed `peakSpeed` is at R.
 double burgersCirculation(double peakSpeed, double R);
-
-/// Parses "burgers", "rankine", "chain"; throws UsageError listing the valid names.
-VortexType parseVortexType(const std::string& name);
-std::string vortexTypeName(VortexType t);
-/// Parses "ccw" / "cw"; throws UsageError listing the valid names.
-SwirlDirection parseSwirlDirection(const std::string& name);
-std::string swirlDirectionName(SwirlDirection d);
 
 }  // namespace tornado

@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tornado/core/option_table.h"
 #include "tornado/core/image.h"
 #include "tornado/fit/fit_io.h"
 #include "tornado/fit/revolute_model.h"
@@ -28,11 +29,9 @@ enum class WarmOptimizer {
     NelderMead,
 };
 
-/// Parses a warm optimiser's name ("blockwise" or "simplex", as --warm-optimizer and the scene's
-/// fit.warm_optimizer spell them); throws UsageError listing the names.
-WarmOptimizer parseWarmOptimizer(const std::string& name);
-/// "blockwise" or "simplex".
-std::string warmOptimizerName(WarmOptimizer optimizer);
+/// The one spelling of each warm optimiser: blockwise, simplex (as --warm-optimizer and the
+/// scene's fit.warm_optimizer spell them).
+const EnumNames& warmOptimizerNames();
 
 /// Fit settings (all lengths in pixels).
 struct FitOptions {
@@ -56,7 +55,8 @@ struct FitOptions {
     /// A warm start whose IoU falls below this is redone from scratch (shot cut, occlusion).
     double refitBelowIoU = 0.9;
 
-    /// Throws UsageError when values are out of range or the hierarchy does not end at segments.
+    /// Throws UsageError listing every value out of range (fitTable()) and a hierarchy that is not
+    /// ascending or does not end at segments.
     void validate() const;
     nlohmann::json toJson() const;
 };
@@ -97,5 +97,8 @@ FitSequence fitSequence(const std::vector<Mask>& masks, const std::vector<int>& 
 /// Gaussian smoothing over frame numbers (sigma in frames) of the non-held frames' parameters,
 /// then holds and cost/IoU are recomputed against `masks` (one per frame of `seq`).
 void smoothSequence(FitSequence& seq, const std::vector<Mask>& masks, double sigma);
+
+/// The `fit` section's keys, ranges and flags.
+const OptionTable<FitOptions>& fitTable();
 
 }  // namespace tornado

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/option_table.h"
 #include "tornado/core/image.h"
 
 namespace tornado {
@@ -57,5 +58,9 @@ private:
 bool isSequencePattern(const std::string& path);
 /// Expands a sequence pattern for one frame number ("f.####.png", 7 -> "f.0007.png").
 std::string expandSequencePattern(const std::string& pattern, int frame);
+
+/// The `footage` section's keys, ranges and flags (the clip path and synthetic footage are the
+/// scene's own keys).
+const OptionTable<FootageOptions>& footageTable();
 
 }  // namespace tornado

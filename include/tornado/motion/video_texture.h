@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tornado/core/option_table.h"
 #include "tornado/fit/fit_io.h"
 
 namespace tornado {
@@ -80,5 +81,8 @@ void writeExtendJson(const std::string& path, const ExtendResult& result, const 
 /// Largest L2 change of FunnelParams::pack() between consecutive frames (skipping pairs that
 /// involve a noFunnel or held frame), pixels.
 double maxParameterStep(const FitSequence& seq);
+
+/// The `extend` section's keys and ranges (the output length is the scene's `extend.frames`).
+const OptionTable<ExtendOptions>& extendTable();
 
 }  // namespace tornado

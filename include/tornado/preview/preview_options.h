@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "tornado/fields/density_field.h"
+#include "tornado/fields/funnel_density.h"
 #include "tornado/fields/wind_model.h"
 #include "tornado/motion/motion.h"
 #include "tornado/render/render_options.h"
@@ -104,5 +104,10 @@ struct PreviewOptions {
     /// estimateBytes() exceeds memoryBudgetBytes (the message carries the estimate).
     void check() const;
 };
+
+/// The `preview` section's keys, ranges and flags (its view is the render's camera, sun, sky and
+/// ground tables; its shape, density and wind the cache's).
+const OptionTable<PreviewOptions>& previewTable();
+const OptionTable<ColourOptions>& colourTable();
 
 }  // namespace tornado::preview

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/option_table.h"
 #include "tornado/render/render_math.h"
 
 namespace tornado::render {
@@ -135,11 +136,49 @@ struct RenderOptions {
     void check() const;
 };
 
+/// The one spelling of each enum value (scenes, command line, EXR metadata, messages).
+const EnumNames& projectionNames();     ///< perspective, orthographic
+const EnumNames& groundTextureNames();  ///< solid, checker, fields
+const EnumNames& volumeModeNames();     ///< march, reference
+const EnumNames& shadowModeNames();     ///< cache, ray
+const EnumNames& volumeSamplerNames();  ///< auto, blocks, nanovdb
+
+/// The option tables (core/option_table.h): scene keys, ranges, docs and flags, declared once.
+/// The view (camera, sun, sky, ground) is shared by the render and the preview.
+const OptionTable<CameraOptions>& cameraTable();
+const OptionTable<SunOptions>& sunTable();
+const OptionTable<SkyOptions>& skyTable();
+const OptionTable<GroundOptions>& groundTable();
+const OptionTable<MediumOptions>& mediumTable();
+const OptionTable<DebrisOptions>& debrisTable();
+const OptionTable<AovOptions>& aovTable();
+/// The render section: resolution, sampling, medium, debris and output layers (no view).
+const OptionTable<RenderOptions>& renderTable();
+/// Problems of a view (camera, sun, sky, ground tables and their cross-field checks).
+std::vector<std::string> validateView(const CameraOptions& camera, const SunOptions& sun, const SkyOptions& sky,
+                                      const GroundOptions& ground);
+/// "resolution WxH is outside 1x1 .. 16384x16384 (it would need about N GB)", or "" when valid.
+std::string resolutionProblem(int width, int height, double bytes);
+
 /// Parses "WxH"; throws UsageError.
 void parseResolution(const std::string& text, int& width, int& height);
-/// Parses "x,y,z"; throws UsageError naming `what`.
-Vec3 parseVec3(const std::string& text, const std::string& what);
-/// Parses "solid", "checker", "fields"; throws UsageError listing the valid names.
-GroundTexture parseGroundTexture(const std::string& name);
-
 }  // namespace tornado::render
+
+namespace tornado {
+/// Colours and directions in float: an array of 3 numbers, "r,g,b" as text.
+template <>
+struct OptionValue<render::Vec3f> {
+    static constexpr const char* kType = "X,Y,Z";
+    static void read(JsonFields& f, const std::string& key, render::Vec3f& v, const Range& r) {
+        Vec3 d = v.toDouble();
+        OptionValue<Vec3>::read(f, key, d, r);
+        v = render::Vec3f(d);
+    }
+    static nlohmann::json write(const render::Vec3f& v) { return nlohmann::json::array({v.x, v.y, v.z}); }
+    static render::Vec3f parse(const std::string& t, const std::string& flag) {
+        return render::Vec3f(OptionValue<Vec3>::parse(t, flag));
+    }
+    static std::string show(const render::Vec3f& v) { return OptionValue<Vec3>::show(v.toDouble()); }
+    static bool number(const render::Vec3f&, double&) { return false; }
+};
+}  // namespace tornado

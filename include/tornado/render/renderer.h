@@ -9,7 +9,7 @@
 
 #include "tornado/core/large_buffer.h"
 #include "tornado/render/camera.h"
-#include "tornado/render/density_field.h"
+#include "tornado/render/volume_grid.h"
 #include "tornado/render/geometry.h"
 
 namespace tornado::render {
@@ -34,7 +34,7 @@ struct Framebuffer {
 /// What a frame contains.
 struct FrameScene {
     int frame = 1;
-    DensityField density;                  ///< may be empty
+    VolumeGrid density;                  ///< may be empty
     const GeometryScene* geometry = nullptr;  ///< may be null (no ground, no debris)
 };
 
@@ -51,7 +51,7 @@ Framebuffer renderFrame(const FrameScene& scene, const Camera& camera, const Ren
 /// Transmittance exp(-integral sigma_t) along `ray` over [t0, t1] (m), by the same march the
 /// renderer uses (`reference` = false: midpoint steps of options.medium.stepVoxels) or by
 /// ratio tracking averaged over `samples` estimates (`reference` = true). For tests.
-Vec3f volumeTransmittance(const DensityField& field, const RenderOptions& options, const Ray& ray,
+Vec3f volumeTransmittance(const VolumeGrid& field, const RenderOptions& options, const Ray& ray,
                           float t0, float t1, bool reference, int samples = 1);
 
 }  // namespace tornado::render

@@ -6,7 +6,7 @@
 
 #include <vector>
 
-#include "tornado/render/density_field.h"
+#include "tornado/render/volume_grid.h"
 
 namespace tornado::render {
 
@@ -17,7 +17,7 @@ public:
     /// Bakes for light direction `toLight` (unit, pointing at the light) with cells of
     /// `cellMeters`, enlarged as needed to stay within `maxCells` nodes. Multithreaded (TBB);
     /// the result does not depend on the thread count.
-    TransmittanceCache(const DensityField& field, const Vec3f& toLight, float cellMeters, size_t maxCells);
+    TransmittanceCache(const VolumeGrid& field, const Vec3f& toLight, float cellMeters, size_t maxCells);
 
     /// Integral of density from p to the light (density x m); 0 outside the baked region's
     /// light footprint.

@@ -72,4 +72,11 @@ Scene parseScene(const std::string& text, const std::string& file, const std::ve
 /// Reads and parses a scene file (InputError when missing or not JSON).
 Scene loadScene(const std::string& path, const std::vector<std::string>& overrides = {});
 
+/// The scene sections whose settings the outputs of `stage` depend on ("cache": shape, motion,
+/// density, wind, cache). Each section declares its stages where it is declared (scene.cpp), so
+/// a stamp built from this list cannot forget a section.
+std::vector<std::string> sceneSectionsOf(const std::string& stage);
+/// Those sections of an effective scene (Scene::toJson()), as one object: a stage stamp's settings.
+nlohmann::json stageSettings(const nlohmann::json& sceneJson, const std::string& stage);
+
 }  // namespace tornado

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/option_table.h"
 #include "tornado/core/image.h"
 
 namespace tornado {
@@ -95,5 +96,10 @@ SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options);
 
 /// Writes DIR/silhouette.####.png, DIR/segment_report.json and DIR/histogram.png (atomically).
 void writeSegmentOutputs(const std::string& dir, const SegmentResult& result);
+
+/// The one spelling of each polarity: dark, bright.
+const EnumNames& polarityNames();
+/// The `segment` section's keys, ranges and flags.
+const OptionTable<SegmentOptions>& segmentTable();
 
 }  // namespace tornado

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/option_table.h"
 #include "tornado/core/vec.h"
 #include "tornado/fit/revolute_model.h"
 
@@ -89,5 +90,8 @@ void writeMesh(const std::string& path, const TriangleMesh& mesh, const std::str
 /// Reads a mesh written by writeMesh (OBJ "v"/"f" lines or ASCII PLY). Throws InputError naming
 /// the file and line.
 TriangleMesh readMesh(const std::string& path);
+
+/// The `shape` section's keys, ranges and flags (image size excluded: it comes from the fit).
+const OptionTable<ShapeOptions>& shapeTable();
 
 }  // namespace tornado

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/option_table.h"
 #include "tornado/core/image.h"
 #include "tornado/fit/revolute_model.h"
 
@@ -55,5 +56,8 @@ struct SynthOutputs {
 /// Writes the clip, the true silhouettes and truth.json into `dir`, showing progress.
 /// Throws OutputError when `dir` is not writable or ffmpeg fails.
 SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& options);
+
+/// The `footage.synthetic` section's keys and ranges (the `synth` command's settings).
+const OptionTable<SynthOptions>& synthTable();
 
 }  // namespace tornado

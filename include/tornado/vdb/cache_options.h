@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "tornado/fields/density_field.h"
+#include "tornado/fields/funnel_density.h"
 #include "tornado/fields/wind_model.h"
 #include "tornado/motion/motion.h"
 #include "tornado/shape/funnel_shape.h"
@@ -53,12 +53,12 @@ struct CacheOptions {
     void check() const;
 };
 
-/// Parsers for the enum options; throw UsageError listing the valid names.
-UpAxis parseUpAxis(const std::string& s);
-Precision parsePrecision(const std::string& s);
-Compression parseCompression(const std::string& s);
-std::string upAxisName(UpAxis a);
-std::string precisionName(Precision p);
-std::string compressionName(Compression c);
+/// The one spelling of each enum value: y, z; half, float; blosc, zip, none.
+const EnumNames& upAxisNames();
+const EnumNames& precisionNames();
+const EnumNames& compressionNames();
+/// The `cache` section's keys, ranges and flags (its shape, density and wind are the sections
+/// of those names: shapeTable(), densityTable(), windTable()).
+const OptionTable<CacheOptions>& cacheTable();
 
 }  // namespace tornado

@@ -71,7 +71,7 @@ private:
 /// the shell band meets each voxel row, density evaluated over leaves in parallel (TBB), voxels
 /// below the cutoff made inactive, empty leaves pruned. With options.densityEval = Culled (the
 /// default) each leaf row only evaluates the voxels that the per-angle noise bounds do not prove
-/// to be 0 (DensityField::boxBand); the grid is bit-identical to the Baseline evaluation's.
+/// to be 0 (FunnelDensity::boxBand); the grid is bit-identical to the Baseline evaluation's.
 /// Bit-identical for any thread count.
 /// Throws ResourceError, before allocating the grids, when they would exceed the memory budget.
 BakedFrame bakeFrame(const CacheOptions& options, const FrameContext& ctx, bool withVelocity = true);

@@ -1,5 +1,5 @@
 #pragma once
-/// \file density_field.h
+/// \file volume_grid.h
 /// The renderer's view of one VDB frame: a density field it can sample (trilinear, world
 /// metres), a coarse brick grid of conservative maxima for empty-space skipping and majorants,
 /// and the optional wind (`vel`) field. OpenVDB and NanoVDB stay inside src/render/vdb_volume.cpp.
@@ -117,14 +117,14 @@ struct VoxelBlocks {
     }
 };
 
-struct DensityFieldData;
+struct VolumeGridData;
 
 /// Trilinearly interpolated fog-volume density (unitless, usually in [0, 1]) on a uniform voxel
 /// grid. Cheap to copy (shared, immutable); safe to use from many threads through Samplers.
-class DensityField {
+class VolumeGrid {
 public:
-    DensityField() = default;  ///< an empty field: density 0 everywhere, no spans
-    explicit DensityField(std::shared_ptr<const DensityFieldData> data) : data_(std::move(data)) {}
+    VolumeGrid() = default;  ///< an empty field: density 0 everywhere, no spans
+    explicit VolumeGrid(std::shared_ptr<const VolumeGridData> data) : data_(std::move(data)) {}
 
     bool empty() const;
     /// World bounds (metres) of the occupied bricks; empty() when there is nothing to render.
@@ -147,7 +147,7 @@ public:
     /// A per-thread lookup cursor (caches the tree path between nearby lookups).
     class Sampler {
     public:
-        explicit Sampler(const DensityField& field);
+        explicit Sampler(const VolumeGrid& field);
         ~Sampler();
         Sampler(Sampler&&) noexcept;
         Sampler(const Sampler&) = delete;
@@ -170,7 +170,7 @@ public:
     };
 
 private:
-    std::shared_ptr<const DensityFieldData> data_;
+    std::shared_ptr<const VolumeGridData> data_;
 };
 
 struct VelocityFieldData;
@@ -191,7 +191,7 @@ private:
 struct VdbFrame {
     std::string file;          ///< path it was read from
     std::string densityGrid;   ///< name of the grid rendered
-    DensityField density;
+    VolumeGrid density;
     std::optional<VelocityField> velocity;  ///< when the file holds a Vec3 grid of that name
     double readSeconds = 0;     ///< opening the file and reading the grids
     double prepareSeconds = 0;  ///< building the sampler's bricks, blocks or NanoVDB grid

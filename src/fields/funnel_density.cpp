@@ -1,4 +1,4 @@
-#include "tornado/fields/density_field.h"
+#include "tornado/fields/funnel_density.h"
 
 #include <algorithm>
 #include <cmath>
@@ -33,43 +33,104 @@ std::vector<DensityLayer> DensityParams::defaultLayers() {
     return {wall, sheath};
 }
 
+const OptionTable<FbmParams>& fbmTable() {
+    static const OptionTable<FbmParams> t = [] {
+        OptionTable<FbmParams> t("fbm");
+        t.value("octaves", &FbmParams::octaves, "fBm octaves (a fraction weights the last)", {1, 12}, "--octaves");
+        t.value("lacunarity", &FbmParams::lacunarity, "fBm frequency ratio", {1.01, 4}, "--lacunarity");
+        t.value("gain", &FbmParams::gain, "fBm amplitude ratio", {0.01, 0.99}, "--gain");
+        return t;
+    }();
+    return t;
+}
+
+const OptionTable<DensityLayer>& densityLayerTable() {
+    static const OptionTable<DensityLayer> t = [] {
+        using L = DensityLayer;
+        OptionTable<L> t("layer");
+        t.value("offset_radii", &L::offsetRadii, "surface offset from the funnel wall (funnel radii, + outward)",
+                {-0.9, 5});
+        t.value("thickness_radii", &L::thicknessRadii, "inward fade depth (shell radii)", {0.001, 2});
+        t.value("displacement_radii", &L::displacementRadii, "fBm displacement amplitude (shell radii)", {0, 2});
+        t.value("feature_m", &L::featureMeters, "first fBm octave's feature size (m)", {0.01, 1e4});
+        t.value("density", &L::density, "peak density", {0, 1e3});
+        t.value("bias", &L::bias, "Perlin bias (0.5 = identity)", {0.001, 0.999});
+        t.value("gain", &L::gain, "Perlin gain (0.5 = identity, > 0.5 sharper skin)", {0.001, 0.999});
+        return t;
+    }();
+    return t;
+}
+
+const OptionTable<DustSkirt>& dustSkirtTable() {
+    static const OptionTable<DustSkirt> t = [] {
+        using K = DustSkirt;
+        OptionTable<K> t("skirt");
+        t.value("enabled", &K::enabled, "a dust skirt where the funnel meets the ground");
+        t.value("radius_scale", &K::radiusScale, "skirt radius / funnel radius at the ground", {0.01, 20});
+        t.value("height_fraction", &K::heightFraction, "skirt height / funnel height", {0.001, 1});
+        t.value("thickness_radii", &K::thicknessRadii, "inward fade depth (skirt radii)", {0.001, 1});
+        t.value("displacement_radii", &K::displacementRadii, "fBm displacement amplitude (skirt radii)", {0, 1});
+        t.value("feature_m", &K::featureMeters, "first fBm octave's feature size (m)", {0.01, 1e4});
+        t.value("density", &K::density, "peak density", {0, 1e3});
+        return t;
+    }();
+    return t;
+}
+
+const OptionTable<DensityParams>& densityTable() {
+    static const OptionTable<DensityParams> t = [] {
+        using D = DensityParams;
+        OptionTable<D> t("density");
+        // "layers": an array of 1 to 8 layer objects; a given array replaces the default layers
+        // (entry i starts from default layer i, so a partial object changes only what it names).
+        OptionTable<D>::Entry layers;
+        layers.key = "layers";
+        layers.doc = "shell layers (1 to 8)";
+        layers.read = [](JsonFields& f, D& o) {
+            const nlohmann::json* arr = f.raw("layers");
+            if (!arr) return;
+            if (!arr->is_array() || arr->empty() || arr->size() > 8) {
+                f.error("layers", "expected an array of 1 to 8 layer objects, found " + arr->dump().substr(0, 80));
+                return;
+            }
+            std::vector<DensityLayer> out;
+            for (size_t i = 0; i < arr->size(); ++i) {
+                DensityLayer l = i < o.layers.size() ? o.layers[i] : DensityLayer{};
+                densityLayerTable().read(f.element("layers", i), l);
+                out.push_back(l);
+            }
+            o.layers = out;
+        };
+        layers.write = [](nlohmann::json& j, const D& o) {
+            nlohmann::json a = nlohmann::json::array();
+            for (const DensityLayer& l : o.layers) a.push_back(densityLayerTable().toJson(l));
+            j["layers"] = a;
+        };
+        layers.validate = [](const D& o, const std::string& path, std::vector<std::string>& e) {
+            if (o.layers.empty() && !o.skirt.enabled) e.push_back(path + ".layers is empty and the skirt is off: nothing to bake");
+            if (o.layers.size() > 8) e.push_back(path + ".layers has " + std::to_string(o.layers.size()) + " layers, at most 8");
+            for (size_t k = 0; k < o.layers.size(); ++k)
+                densityLayerTable().validateInto(o.layers[k], path + ".layers[" + std::to_string(k) + "]", e);
+        };
+        t.custom(layers);
+        t.section("skirt", &D::skirt, dustSkirtTable());
+        t.section("fbm", &D::fbm, fbmTable());
+        t.value("rise_m_per_s", &D::riseMetersPerSecond, "upward drift of the dust texture (m/s)", {-1e3, 1e3},
+                "--rise-speed");
+        t.value("swirl_scale", &D::swirlScale, "multiplier on the vortex's angular speed for the texture", {0, 100});
+        t.value("edge_radii", &D::edgeRadii, "soft skin width (funnel radii)", {0, 0.99});
+        t.value("edge_voxels", &D::edgeVoxels, "minimum skin width (voxels)", {0.5, 100});
+        t.value("top_fade_fraction", &D::topFadeFraction, "fraction of the height over which the top fades",
+                {0.001, 1});
+        t.value("cutoff", &D::cutoff, "voxels below this density are pruned", {1e-6, 0.99}, "--cutoff");
+        t.value("seed", &D::seed, "noise seed", {}, "--seed");
+        return t;
+    }();
+    return t;
+}
+
 std::vector<std::string> DensityParams::validate(const std::string& prefix) const {
-    std::vector<std::string> e;
-    auto bad = [&](const std::string& key, double v, const char* expected) {
-        e.push_back(prefix + "." + key + " = " + std::to_string(v) + ", expected " + expected);
-    };
-    auto open01 = [](double v) { return v > 0 && v < 1; };
-    if (layers.empty() && !skirt.enabled) e.push_back(prefix + ".layers is empty and the skirt is off: nothing to bake");
-    if (layers.size() > 8) bad("layers (count)", double(layers.size()), "at most 8");
-    for (size_t k = 0; k < layers.size(); ++k) {
-        const DensityLayer& l = layers[k];
-        const std::string p = "layers[" + std::to_string(k) + "].";
-        if (!(l.offsetRadii > -0.9 && l.offsetRadii < 5)) bad(p + "offset", l.offsetRadii, "in (-0.9, 5)");
-        if (!(l.thicknessRadii > 0 && l.thicknessRadii <= 2)) bad(p + "thickness", l.thicknessRadii, "in (0, 2]");
-        if (!(l.displacementRadii >= 0 && l.displacementRadii <= 2)) bad(p + "displacement", l.displacementRadii, "in [0, 2]");
-        if (!(l.featureMeters > 0 && l.featureMeters < 1e5)) bad(p + "feature_size", l.featureMeters, "in (0, 1e5) m");
-        if (!(l.density >= 0 && l.density < 1e3)) bad(p + "density", l.density, "in [0, 1000)");
-        if (!open01(l.bias)) bad(p + "bias", l.bias, "in (0, 1)");
-        if (!open01(l.gain)) bad(p + "gain", l.gain, "in (0, 1)");
-    }
-    if (skirt.enabled) {
-        if (!(skirt.radiusScale > 0 && skirt.radiusScale < 20)) bad("skirt.radius_scale", skirt.radiusScale, "in (0, 20)");
-        if (!(skirt.heightFraction > 0 && skirt.heightFraction <= 1)) bad("skirt.height_fraction", skirt.heightFraction, "in (0, 1]");
-        if (!(skirt.thicknessRadii > 0 && skirt.thicknessRadii <= 1)) bad("skirt.thickness", skirt.thicknessRadii, "in (0, 1]");
-        if (!(skirt.displacementRadii >= 0 && skirt.displacementRadii <= 1)) bad("skirt.displacement", skirt.displacementRadii, "in [0, 1]");
-        if (!(skirt.featureMeters > 0 && skirt.featureMeters < 1e5)) bad("skirt.feature_size", skirt.featureMeters, "in (0, 1e5) m");
-        if (!(skirt.density >= 0 && skirt.density < 1e3)) bad("skirt.density", skirt.density, "in [0, 1000)");
-    }
-    if (!(fbm.octaves >= 1 && fbm.octaves <= 12)) bad("octaves", fbm.octaves, "in [1, 12]");
-    if (!(fbm.lacunarity > 1 && fbm.lacunarity <= 4)) bad("lacunarity", fbm.lacunarity, "in (1, 4]");
-    if (!open01(fbm.gain)) bad("gain", fbm.gain, "in (0, 1)");
-    if (!(std::abs(riseMetersPerSecond) < 1e3)) bad("rise_speed", riseMetersPerSecond, "in (-1000, 1000) m/s");
-    if (!(swirlScale >= 0 && swirlScale < 100)) bad("swirl_scale", swirlScale, "in [0, 100)");
-    if (!(edgeRadii >= 0 && edgeRadii < 1)) bad("edge", edgeRadii, "in [0, 1)");
-    if (!(edgeVoxels >= 0.5 && edgeVoxels < 100)) bad("edge_voxels", edgeVoxels, "in [0.5, 100)");
-    if (!(topFadeFraction > 0 && topFadeFraction <= 1)) bad("top_fade", topFadeFraction, "in (0, 1]");
-    if (!(cutoff > 0 && cutoff < 1)) bad("cutoff", cutoff, "in (0, 1)");
-    return e;
+    return densityTable().validate(*this, prefix);
 }
 
 namespace {
@@ -123,7 +184,7 @@ inline double fastAtan2(double y, double x) {
 /// fBm displacement sampled on the shell's cylinder at the frame's time, on a (theta, y) grid of
 /// about one voxel (pvr's `pyro2D`: true radial displacement). theta = atan2(-z, x), i.e.
 /// counter-clockwise seen from +Y.
-struct DensityField::NoiseTable {
+struct FunnelDensity::NoiseTable {
     int nTheta = 0, nRows = 0, nBlocks = 0;
     double dy = 1, invDy = 1;
     std::vector<float> v, rowMax;
@@ -180,7 +241,7 @@ inline float sampleRow(const DensityRow::ShellRow& s, double theta, int k) {
 
 }  // namespace
 
-DensityField::DensityField(const DensityParams& params, const WindModel& wind, const FunnelShape& shape,
+FunnelDensity::FunnelDensity(const DensityParams& params, const WindModel& wind, const FunnelShape& shape,
                            double timeSeconds, double voxelMeters, bool tabulate, DensityEval eval)
     : params_(params), eval_(eval), avx2_(eval == DensityEval::Culled && avx2Kernels()), wind_(wind), shape_(shape),
       time_(timeSeconds), voxel_(voxelMeters) {
@@ -210,18 +271,18 @@ DensityField::DensityField(const DensityParams& params, const WindModel& wind, c
         for (Shell& sh : shells_) sh.table = buildTable(sh);
 }
 
-DensityField::~DensityField() = default;
+FunnelDensity::~FunnelDensity() = default;
 
-double DensityField::skirtHeight() const { return params_.skirt.heightFraction * height_; }
+double FunnelDensity::skirtHeight() const { return params_.skirt.heightFraction * height_; }
 
-double DensityField::shellRadius(const Shell& sh, double y, double rf) const {
+double FunnelDensity::shellRadius(const Shell& sh, double y, double rf) const {
     if (!sh.skirt) return rf * (1 + sh.offset);
     const double h = skirtHeight();
     if (y < 0 || y > h || h <= 0) return 0;
     return params_.skirt.radiusScale * rf0_ * (1 - 0.4 * y / h);
 }
 
-std::unique_ptr<DensityField::NoiseTable> DensityField::buildTable(const Shell& sh) const {
+std::unique_ptr<FunnelDensity::NoiseTable> FunnelDensity::buildTable(const Shell& sh) const {
     auto t = std::make_unique<NoiseTable>();
     const double top = sh.skirt ? skirtHeight() : height_;
     t->dy = std::max(voxel_, top / 8192);
@@ -296,7 +357,7 @@ std::unique_ptr<DensityField::NoiseTable> DensityField::buildTable(const Shell& 
     return t;
 }
 
-double DensityField::omegaAt(double r, double R, double invR) const {
+double FunnelDensity::omegaAt(double r, double R, double invR) const {
     const double x = r * invR;
     if (x >= kOmegaMaxX) return angularSpeed(wind_, r, R);
     const double u = x * (kOmegaSamples / kOmegaMaxX);
@@ -304,11 +365,11 @@ double DensityField::omegaAt(double r, double R, double invR) const {
     return (omega_[size_t(i)] + (u - i) * (omega_[size_t(i) + 1] - omega_[size_t(i)])) * invR;
 }
 
-double DensityField::displacementBound(const Shell& sh, double y) const {
+double FunnelDensity::displacementBound(const Shell& sh, double y) const {
     return sh.table ? sh.table->maxNear(y) : sh.fbm->amplitudeBound();
 }
 
-DensityRow DensityField::row(double y, const Vec3& c, double rf) const {
+DensityRow FunnelDensity::row(double y, const Vec3& c, double rf) const {
     DensityRow row;
     row.y = y;
     row.c = c;
@@ -371,7 +432,7 @@ DensityRow DensityField::row(double y, const Vec3& c, double rf) const {
     return row;
 }
 
-[[gnu::always_inline]] inline float DensityField::densityOffset(double dx, double dz, const DensityRow& row) const {
+[[gnu::always_inline]] inline float FunnelDensity::densityOffset(double dx, double dz, const DensityRow& row) const {
     const double r = std::sqrt(dx * dx + dz * dz);
     // Cheap rejection before any lookup: outside every shell's reach the density is 0.
     if (r < row.band.rMin || r > row.band.rMax) return 0;
@@ -390,7 +451,7 @@ DensityRow DensityField::row(double y, const Vec3& c, double rf) const {
     return sum > 0 ? float(sum * row.fade) : 0.f;
 }
 
-float DensityField::densityAt(const Vec3& p, const DensityRow& row) const {
+float FunnelDensity::densityAt(const Vec3& p, const DensityRow& row) const {
     if (row.n == 0 || row.fade <= 0) return 0;
     return densityOffset(p.x - row.c.x, p.z - row.c.z, row);
 }
@@ -398,7 +459,7 @@ float DensityField::densityAt(const Vec3& p, const DensityRow& row) const {
 // densityOffset for n <= kChunk voxels of a z run, with the same operations in the same order
 // (hence the same values), except that only the shells whose noise block (and `shells`, when
 // given) allows a non-zero value are looked up: a skipped shell would have added exactly 0.
-void DensityField::densityChunk(const DensityRow& row, const RadialBand* shells, double dx, int iz0, int n,
+void FunnelDensity::densityChunk(const DensityRow& row, const RadialBand* shells, double dx, int iz0, int n,
                                 double step, float* out) const {
     for (int k = 0; k < row.n; ++k) TORNADO_CHECK(row.s[k].table0 != nullptr);
     const double rMin = row.band.rMin, rMax = row.band.rMax, swirl = params_.swirlScale;
@@ -445,7 +506,7 @@ namespace {
 #define TORNADO_AVX2 __attribute__((target("avx2")))
 
 struct ChunkContext {
-    const double* omega;  // DensityField::omega_
+    const double* omega;  // FunnelDensity::omega_
     int omegaLast;        // kOmegaSamples - 1
     double omegaPerX, omegaMaxX, swirl, time;
     const WindModel* wind;
@@ -584,7 +645,7 @@ TORNADO_AVX2 void densityChunkAvx2(const DensityRow& row, const ChunkContext& c,
 }  // namespace
 #endif
 
-void DensityField::densityRun(const DensityRow& row, double x, int iz0, int n, double step, float* out,
+void FunnelDensity::densityRun(const DensityRow& row, double x, int iz0, int n, double step, float* out,
                               const RadialBand* shells) const {
     if (row.n == 0 || row.fade <= 0) {
         std::fill(out, out + std::max(n, 0), 0.f);
@@ -607,7 +668,7 @@ void DensityField::densityRun(const DensityRow& row, double x, int iz0, int n, d
     for (int i = 0; i < n; i += kChunk) densityChunk(row, shells, dx, iz0 + i, std::min(kChunk, n - i), step, out + i);
 }
 
-void DensityField::noiseRange(const DensityRow::ShellRow& s, double theta0Lo, double theta0Hi, float& lo,
+void FunnelDensity::noiseRange(const DensityRow::ShellRow& s, double theta0Lo, double theta0Hi, float& lo,
                               float& hi) const {
     const int nT = s.nTheta;
     const double t0 = theta0Lo * s.thetaScale, t1 = theta0Hi * s.thetaScale;
@@ -634,7 +695,7 @@ void DensityField::noiseRange(const DensityRow::ShellRow& s, double theta0Lo, do
     hi = h;
 }
 
-RadialBand DensityField::boxBand(const DensityRow& row, double dx0, double dx1, double dz0, double dz1,
+RadialBand FunnelDensity::boxBand(const DensityRow& row, double dx0, double dx1, double dz0, double dz1,
                                  RadialBand* shells) const {
     if (shells) std::fill(shells, shells + row.n, RadialBand{});
     if (row.n == 0 || row.fade <= 0 || row.band.empty()) return {};
@@ -681,16 +742,16 @@ RadialBand DensityField::boxBand(const DensityRow& row, double dx0, double dx1, 
     return b.empty() ? RadialBand{} : b;
 }
 
-float DensityField::densityAt(const Vec3& p, const Vec3& c, double rf) const {
+float FunnelDensity::densityAt(const Vec3& p, const Vec3& c, double rf) const {
     return densityAt(p, row(p.y, c, rf));
 }
 
-float DensityField::density(const Vec3& p) const {
+float FunnelDensity::density(const Vec3& p) const {
     if (shape_.sections().empty()) return 0;
     return densityAt(p, shape_.centreAt(p.y), shape_.radiusAt(p.y));
 }
 
-RadialBand DensityField::band(double y, double rf) const {
+RadialBand FunnelDensity::band(double y, double rf) const {
     RadialBand b{1e300, -1e300};
     if (y < 0 || y >= height_) return {};
     for (const Shell& sh : shells_) {
@@ -706,7 +767,7 @@ RadialBand DensityField::band(double y, double rf) const {
     return b;
 }
 
-BBox3 DensityField::bounds() const {
+BBox3 FunnelDensity::bounds() const {
     BBox3 box;
     if (shape_.sections().empty() || height_ <= 0) return box;
     // Sample the band's reach at many heights; pad by the largest change between samples.
@@ -730,7 +791,7 @@ BBox3 DensityField::bounds() const {
     return box;
 }
 
-double DensityField::densityScaleHint() const {
+double FunnelDensity::densityScaleHint() const {
     double mean = 0;
     for (const CrossSection& s : shape_.sections()) mean += s.radius / double(shape_.sections().size());
     const double t = params_.layers.empty() ? 0.3 : params_.layers.front().thicknessRadii;

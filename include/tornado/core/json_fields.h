@@ -51,6 +51,7 @@ public:
     void get(const std::string& key, std::optional<double>& out, double lo = -1e300, double hi = 1e300);
     void get(const std::string& key, std::optional<int>& out, double lo = -1e18, double hi = 1e18);
     void get(const std::string& key, std::vector<int>& out, double lo = -1e18, double hi = 1e18);
+    void get(const std::string& key, std::vector<std::string>& out);
     template <size_t N>
     void get(const std::string& key, std::optional<std::array<int, N>>& out) {
         std::vector<int> v;
@@ -72,6 +73,21 @@ public:
     int getEnum(const std::string& key, const std::vector<std::string>& choices);
     /// A nested object (absent: an empty object, so defaults apply).
     JsonFields object(const std::string& key);
+    /// Element i of the array at `key` (which the caller checked), as an object.
+    JsonFields element(const std::string& key, size_t i);
+    /// The raw value at `key` (marked known), or null when absent: for hand-written readers.
+    const nlohmann::json* raw(const std::string& key) { return value(key); }
+    /// This object itself (null when absent or not an object), for readers that parse it whole.
+    const nlohmann::json* self() const { return obj_; }
+    /// Marks every key of the object as known (a reader that parses it whole reports its own).
+    void markAllKnown() {
+        if (obj_)
+            for (auto it = obj_->begin(); it != obj_->end(); ++it) known_.push_back(it.key());
+    }
+    /// Records a problem with the object itself.
+    void errorHere(const std::string& message) { diag_.error(path_, message); }
+    /// Records a problem with the value at `key`.
+    void error(const std::string& key, const std::string& message) { diag_.error(path_ + "." + key, message); }
     /// Marks a key as known without reading it (read elsewhere).
     void markKnown(const std::string& key);
     /// Records unknown keys (with suggestions). Call once all getters ran.

@@ -1,5 +1,5 @@
 #pragma once
-/// \file density_field.h
+/// \file funnel_density.h
 /// The tornado's `density`: a procedural fBm hypertexture (Perlin & Hoffert 1989) around the
 /// funnel surface, in several layers plus a dust skirt at the ground, swirling with the vortex.
 /// No OpenVDB: the VDB module evaluates it per voxel.
@@ -37,6 +37,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/option_table.h"
 #include "tornado/core/vec.h"
 #include "tornado/fields/noise.h"
 #include "tornado/fields/wind_model.h"
@@ -45,7 +46,7 @@ namespace tornado {
 
 class FunnelShape;
 
-/// How a DensityField evaluates (both give bit-identical densities).
+/// How a FunnelDensity evaluates (both give bit-identical densities).
 enum class DensityEval {
     Culled,    ///< per-angle noise bounds skip exact zeros; batched noise tables (the default)
     Baseline,  ///< the earlier evaluation: row-wide noise bound only, scalar noise tables (benchmarks, tests)
@@ -92,9 +93,16 @@ struct DensityParams {
 
     /// The two default layers: the condensation wall and a wispy outer sheath.
     static std::vector<DensityLayer> defaultLayers();
-    /// Human-readable problems (empty when valid); `prefix` names the option group.
+    /// Every problem (densityTable()'s ranges and the cross-field checks), naming the option
+    /// under `prefix`; empty when valid.
     std::vector<std::string> validate(const std::string& prefix = "density") const;
 };
+
+/// Option tables (core/option_table.h) of the `density` section and its parts.
+const OptionTable<FbmParams>& fbmTable();
+const OptionTable<DensityLayer>& densityLayerTable();
+const OptionTable<DustSkirt>& dustSkirtTable();
+const OptionTable<DensityParams>& densityTable();
 
 /// Radial support of the density at one height: zero unless rMin <= r <= rMax (metres from the spine).
 struct RadialBand {
@@ -102,7 +110,7 @@ struct RadialBand {
     bool empty() const { return rMax < rMin; }
 };
 
-/// Per-height constants of DensityField::densityAt (computed once per voxel row).
+/// Per-height constants of FunnelDensity::densityAt (computed once per voxel row).
 struct DensityRow {
     static constexpr int kMaxShells = 9;  ///< 8 layers + the skirt
     struct ShellRow {
@@ -131,15 +139,15 @@ struct DensityRow {
 
 /// Density of one frame: params + wind + shape + time, evaluated at points. Keeps a reference to
 /// `shape`, which must outlive it. Thread-safe (const after construction).
-class DensityField {
+class FunnelDensity {
 public:
     /// `voxelMeters` sets the antialiasing skin width and the noise tables' spacing;
     /// `timeSeconds` the swirl/rise phase. With `tabulate` false no noise is evaluated (fast, for
     /// estimates): band() then uses the fBm amplitude bound and density() must not be called.
-    DensityField(const DensityParams& params, const WindModel& wind, const FunnelShape& shape,
+    FunnelDensity(const DensityParams& params, const WindModel& wind, const FunnelShape& shape,
                  double timeSeconds, double voxelMeters, bool tabulate = true,
                  DensityEval eval = DensityEval::Culled);
-    ~DensityField();
+    ~FunnelDensity();
 
     /// Density at p (unitless, >= 0).
     float density(const Vec3& p) const;

@@ -1,4 +1,4 @@
-#include "tornado/scene/json_fields.h"
+#include "tornado/core/json_fields.h"
 
 #include <algorithm>
 #include <cmath>
@@ -130,6 +130,18 @@ void JsonFields::get(const std::string& key, std::vector<int>& out, double lo, d
     out = r;
 }
 
+void JsonFields::get(const std::string& key, std::vector<std::string>& out) {
+    const json* v = value(key);
+    if (!v) return;
+    if (!v->is_array()) return typeError(key, "an array of strings");
+    std::vector<std::string> r;
+    for (const json& e : *v) {
+        if (!e.is_string()) return typeError(key, "an array of strings");
+        r.push_back(e.get<std::string>());
+    }
+    out = r;
+}
+
 void JsonFields::getNumbers(const std::string& key, std::vector<double>& out, size_t n) {
     const json* v = value(key);
     if (!v) return;
@@ -164,6 +176,12 @@ int JsonFields::getEnum(const std::string& key, const std::vector<std::string>& 
 JsonFields JsonFields::object(const std::string& key) {
     const json* v = value(key);
     return JsonFields(v, path_ + "." + key, diag_);
+}
+
+JsonFields JsonFields::element(const std::string& key, size_t i) {
+    const json* v = value(key);
+    return JsonFields(v && v->is_array() && i < v->size() ? &(*v)[i] : nullptr,
+                      path_ + "." + key + "[" + std::to_string(i) + "]", diag_);
 }
 
 void JsonFields::finish() {

@@ -1,0 +1,34 @@
+// The `segment` section's option table (core/option_table.h).
+#include "tornado/segment/segmenter.h"
+
+namespace tornado {
+
+const EnumNames& polarityNames() {
+    static const EnumNames n("polarity", {"dark", "bright"});
+    return n;
+}
+
+const OptionTable<SegmentOptions>& segmentTable() {
+    static const OptionTable<SegmentOptions> t = [] {
+        using S = SegmentOptions;
+        OptionTable<S> t("segment");
+        t.value("threshold", &S::threshold, "manual luminance threshold (null: Otsu over sampled frames)", {0, 1},
+                "--threshold");
+        t.choice("polarity", &S::polarity, polarityNames(), "funnel darker or brighter than the sky", "--polarity");
+        t.value("histogram_frames", &S::histogramFrames, "frames sampled for the global histogram", {1, 1000},
+                "--histogram-frames");
+        t.value("roi", &S::roi, "x0,y0,x1,y1: the funnel lies inside this box (working pixels)", {}, "--roi");
+        t.value("ground_row", &S::groundRow, "first image row of the ground (working pixels; null: detect)",
+                {0, 65536}, "--ground-row");
+        t.value("cloud_base_row", &S::cloudBaseRow, "first row below the cloud base (working pixels; null: detect)",
+                {0, 65536}, "--cloud-base-row");
+        t.value("seed", &S::seed, "x,y: a pixel inside the funnel (working pixels)", {}, "--seed");
+        t.value("open_radius", &S::openRadius, "morphological opening radius (pixels)", {0, 50}, "--open-radius");
+        t.value("close_radius", &S::closeRadius, "morphological closing radius (pixels)", {0, 50}, "--close-radius");
+        t.value("temporal", &S::temporal, "use the previous frame's mask as a prior");
+        return t;
+    }();
+    return t;
+}
+
+}  // namespace tornado

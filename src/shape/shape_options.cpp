@@ -1,0 +1,21 @@
+// The `shape` section's option table (core/option_table.h).
+#include "tornado/shape/funnel_shape.h"
+
+namespace tornado {
+
+const OptionTable<ShapeOptions>& shapeTable() {
+    static const OptionTable<ShapeOptions> t = [] {
+        using S = ShapeOptions;
+        OptionTable<S> t("shape");
+        t.value("funnel_height_m", &S::funnelHeightMeters, "height of the first frame's funnel (m)", {1, 1e5},
+                "--funnel-height");
+        t.value("meters_per_pixel", &S::metersPerPixel, "scale (m per pixel); 0 = from funnel_height_m", {0, 1e4},
+                "--meters-per-pixel");
+        t.value("depth_variation", &S::depthVariation, "spine depth sway / side sway (the paper's Y-Z fix)",
+                {0, 10}, "--depth-variation");
+        return t;
+    }();
+    return t;
+}
+
+}  // namespace tornado

@@ -1,0 +1,25 @@
+// The `footage.synthetic` section's option table (core/option_table.h).
+#include "tornado/synth/synth_clip.h"
+
+namespace tornado {
+
+const OptionTable<SynthOptions>& synthTable() {
+    static const OptionTable<SynthOptions> t = [] {
+        using S = SynthOptions;
+        OptionTable<S> t("footage.synthetic");
+        t.value("width", &S::width, "frame width (pixels)", {32, 8192}, "--size");
+        t.value("height", &S::height, "frame height (pixels)", {32, 8192}, "--height");
+        t.value("frames", &S::frames, "frame count", {1, 100000}, "--frames");
+        t.value("fps", &S::fps, "frames per second", {1e-3, 1000}, "--fps");
+        t.value("seed", &S::seed, "random seed", {}, "--seed");
+        t.value("noise", &S::noiseSigma, "per-pixel Gaussian sensor noise ([0,1] units)", {0, 0.5}, "--noise");
+        t.value("crf", &S::crf, "H.264 quality, lower is better", {0, 51}, "--crf");
+        t.value("sway", &S::swayPixels, "spine sway amplitude (pixels; 0 = 6% of the width)", {0, 1e5});
+        t.value("breathe", &S::breathe, "relative radius oscillation amplitude", {0, 0.5});
+        t.value("video", &S::video, "write clip.mp4 (else a PNG sequence)");
+        return t;
+    }();
+    return t;
+}
+
+}  // namespace tornado
