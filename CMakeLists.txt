@@ -93,6 +93,8 @@ add_library(tornado_fields STATIC
   src/fields/noise.cpp
   src/fields/wind_model.cpp
   src/fields/funnel_density.cpp
+  src/fields/funnel_bake.cpp
+  src/fields/density_source.cpp
 )
 add_library(tornado::fields ALIAS tornado_fields)
 target_link_libraries(tornado_fields PUBLIC tornado::core)
@@ -119,6 +121,7 @@ add_library(tornado_render STATIC
   src/render/mesh.cpp
   src/render/embree_scene.cpp
   src/render/debris.cpp
+  src/render/lit_blocks.cpp
   src/render/integrator.cpp
   src/render/exr_output.cpp
   src/render/render_sequence.cpp

@@ -37,9 +37,9 @@ std::string ffmpegProgram() {
 struct MovieWriter::Process {
     explicit Process(const std::string& path) : movie(path), log(path + ".log") {}
     AtomicFile movie;  // ffmpeg writes the temporary; committed by finish()
-    AtomicFile log;    // ffmpeg's stderr; never committed (removed when done)
+    AtomicFile log;  // ffmpeg's stderr; never committed (removed when done)
     pid_t pid = -1;
-    int in = -1;       // write end of ffmpeg's stdin
+    int in = -1;  // write end of ffmpeg's stdin
 
     /// Waits for the child; returns "" when it exited 0, else what happened.
     std::string wait() {
@@ -47,8 +47,7 @@ struct MovieWriter::Process {
         in = -1;
         if (pid < 0) return "";
         int status = 0;
-        while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-        }
+        while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {}
         pid = -1;
         if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return "";
         std::string what;
@@ -75,16 +74,16 @@ struct MovieWriter::Process {
         if (pid > 0) {
             kill(pid, SIGKILL);
             int status = 0;
-            while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-            }
+            while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {}
         }
     }
 };
 
 MovieWriter::MovieWriter(std::string path, int width, int height, MovieOptions o)
     : path_(std::move(path)), width_(width), height_(height) {
-    if (width < 1 || height < 1) throw UsageError("movie " + path_ + ": size " + std::to_string(width) + "x" +
-                                                  std::to_string(height) + " (expected at least 1x1)");
+    if (width < 1 || height < 1)
+        throw UsageError("movie " + path_ + ": size " + std::to_string(width) + "x" + std::to_string(height) +
+                         " (expected at least 1x1)");
     if (!(o.fps > 0) || o.crf < 0 || o.crf > 51)
         throw UsageError("movie " + path_ + ": fps must be > 0 and crf in [0, 51]");
     const fs::path parent = fs::path(path_).parent_path();
@@ -103,19 +102,51 @@ MovieWriter::MovieWriter(std::string path, int width, int height, MovieOptions o
     const std::string program = ffmpegProgram();
     // Full-range sRGB in, BT.709 4:2:0 out (what players expect), tagged so decoders convert back
     // with the same matrix; odd sizes padded to even.
-    std::vector<std::string> args = {program, "-nostdin", "-hide_banner", "-loglevel", "error", "-y",
-                                     "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", size, "-r", fps, "-i", "pipe:0",
-                                     "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2,scale=out_color_matrix=bt709:out_range=tv,format=yuv420p",
-                                     "-c:v", "libx264", "-preset", o.preset, "-crf", crf,
-                                     "-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "iec61966-2-1",
-                                     "-color_range", "tv", "-movflags", "+faststart", "-f", container,
-                                     proc_->movie.tempPath()};
+    std::vector<std::string> args = {
+        program,
+        "-nostdin",
+        "-hide_banner",
+        "-loglevel",
+        "error",
+        "-y",
+        "-f",
+        "rawvideo",
+        "-pix_fmt",
+        "rgb24",
+        "-s",
+        size,
+        "-r",
+        fps,
+        "-i",
+        "pipe:0",
+        "-vf",
+        "pad=ceil(iw/2)*2:ceil(ih/2)*2,scale=out_color_matrix=bt709:out_range=tv,format=yuv420p",
+        "-c:v",
+        "libx264",
+        "-preset",
+        o.preset,
+        "-crf",
+        crf,
+        "-colorspace",
+        "bt709",
+        "-color_primaries",
+        "bt709",
+        "-color_trc",
+        "iec61966-2-1",
+        "-color_range",
+        "tv",
+        "-movflags",
+        "+faststart",
+        "-f",
+        container,
+        proc_->movie.tempPath()};
     std::vector<char*> argv;
     for (std::string& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
 
     int fds[2];
-    if (pipe2(fds, O_CLOEXEC) != 0) throw OutputError("movie " + path_ + ": cannot create a pipe: " + std::strerror(errno));
+    if (pipe2(fds, O_CLOEXEC) != 0)
+        throw OutputError("movie " + path_ + ": cannot create a pipe: " + std::strerror(errno));
     const int logFd = open(proc_->log.tempPath().c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
     if (logFd < 0) {
         close(fds[0]);
@@ -146,8 +177,8 @@ MovieWriter::~MovieWriter() = default;  // Process kills ffmpeg; the AtomicFiles
 
 void MovieWriter::fail(const std::string& what) {
     const std::string why = proc_->wait();
-    const std::string msg = "cannot write the movie " + path_ + " (frame " + std::to_string(frames_ + 1) + "): " +
-                            (why.empty() ? what : why);
+    const std::string msg = "cannot write the movie " + path_ + " (frame " + std::to_string(frames_ + 1) +
+                            "): " + (why.empty() ? what : why);
     proc_.reset();
     throw OutputError(msg);
 }
@@ -158,7 +189,8 @@ void MovieWriter::addFrame(const uint8_t* rgb, size_t stride) {
     if (stride == 0) stride = rowBytes;
     const uint8_t* data = rgb;
     if (stride != rowBytes) {  // pack the rows: one write per frame
-        for (int y = 0; y < height_; ++y) std::memcpy(row_.data() + size_t(y) * rowBytes, rgb + size_t(y) * stride, rowBytes);
+        for (int y = 0; y < height_; ++y)
+            std::memcpy(row_.data() + size_t(y) * rowBytes, rgb + size_t(y) * stride, rowBytes);
         data = row_.data();
     }
     size_t left = rowBytes * size_t(height_);

@@ -239,7 +239,7 @@ RenderedFrame readRenderedFrame(const std::string& path, int frame) {
     f.renderSeconds = seconds == spec.floats.end() ? -1.f : seconds->second;
     const auto mode = spec.strings.find("tornado:volumeMode");
     if (mode != spec.strings.end()) f.mode = mode->second;
-    const auto w2c = spec.matrices.find("worldtocamera");
+    const auto w2c = spec.matrices.find("worldToCamera");
     if (w2c != spec.matrices.end()) f.worldToCamera = w2c->second;
     return f;
 }

@@ -129,6 +129,7 @@ std::vector<std::string> PreviewOptions::validate() const {
     previewTable().validateInto(*this, "preview", e);
     for (const std::string& m : render::validateView(camera, sun, sky, ground)) e.push_back(m);
     shapeTable().validateInto(shape, "shape", e);
+    positive(e, "voxel size (m)", voxelSizeMeters);
     densityTable().validateInto(density, "density", e);
     windTable().validateInto(wind, "wind", e);
     checkParticles(particles, e);

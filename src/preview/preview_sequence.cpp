@@ -11,7 +11,7 @@
 #include "tornado/core/error.h"
 #include "tornado/core/frame_range.h"
 #include "tornado/core/log.h"
-#include "tornado/fields/funnel_density.h"
+#include "tornado/fields/density_source.h"
 #include "tornado/footage/footage.h"
 #include "tornado/render/exr_output.h"
 #include "tornado/render/render_sequence.h"
@@ -50,9 +50,13 @@ PreviewSequence::PreviewSequence(const PreviewOptions& options, FitSequence seq)
              " px in " + std::to_string(std::chrono::duration<double>(std::chrono::steady_clock::now() - atlasStart).count()) + " s");
     // An auto-framed camera frames the sequence's first frame, whichever frames are selected (as
     // `render` frames the first VDB on disk), so farm chunks and resumed previews share one view.
-    const tornado::FunnelDensity density(o_.density, o_.wind, shapes_.front(), frameTime(seq_, seq_.frames.front().frame),
-                                        1.0);
-    camera_ = std::make_unique<render::Camera>(o_.camera, o_.width, o_.height, density.bounds());
+    SourceContext sc;
+    sc.density = &o_.density;
+    sc.wind = &o_.wind;
+    sc.shape = &shapes_.front();
+    sc.timeSeconds = frameTime(seq_, seq_.frames.front().frame);
+    sc.voxelMeters = o_.voxelSizeMeters;
+    camera_ = std::make_unique<render::Camera>(o_.camera, o_.width, o_.height, frameBounds(makeFrameSources(sc)));
     particles_ = std::make_unique<ParticleSystem>(o_.particles, o_.wind, atlas_->count(), shapes_.front(),
                                                   frameTime(seq_, seq_.frames.front().frame));
     renderer_ = std::make_unique<SpriteRenderer>(o_, *atlas_, *camera_);

@@ -14,6 +14,8 @@
 #include <memory>
 #include <thread>
 
+#include "lit_blocks.h"
+#include "simd.h"
 #include "tornado/render/renderer.h"
 #include "tornado/render/shadow_cache.h"
 
@@ -26,76 +28,6 @@ Framebuffer::Framebuffer(int w, int h)
 namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
-
-/// Four floats in one SSE register (GCC/Clang vector extension): density, optical depth to the
-/// sun, optical depth upward (sky), unused.
-typedef float Lit __attribute__((vector_size(16)));
-
-inline Lit splat(float v) { return Lit{v, v, v, v}; }
-
-/// exp of four floats at once (Cephes' expf: range reduction by ln 2, degree-6 polynomial;
-/// relative error ~1e-7); arguments below -87 give ~0.
-inline Lit exp4(Lit x) {
-#ifdef __SSE2__
-    x = _mm_min_ps(_mm_max_ps(x, _mm_set1_ps(-87.3f)), _mm_set1_ps(88.3f));
-    const Lit fx = x * splat(1.44269504088896341f) + splat(0.5f);
-    __m128i n = _mm_cvttps_epi32(fx);  // truncation; fix to floor for negative values
-    Lit fn = _mm_cvtepi32_ps(n);
-    const __m128 adjust = _mm_and_ps(_mm_cmpgt_ps(fn, fx), _mm_set1_ps(1.f));
-    fn = fn - Lit(adjust);
-    n = _mm_cvttps_epi32(fn);
-    x = x - fn * splat(0.693359375f) - fn * splat(-2.12194440e-4f);
-    Lit y = splat(1.9875691500e-4f);
-    y = y * x + splat(1.3981999507e-3f);
-    y = y * x + splat(8.3334519073e-3f);
-    y = y * x + splat(4.1665795894e-2f);
-    y = y * x + splat(1.6666665459e-1f);
-    y = y * x + splat(5.0000001201e-1f);
-    y = y * (x * x) + x + splat(1.f);
-    const __m128i bits = _mm_slli_epi32(_mm_add_epi32(n, _mm_set1_epi32(127)), 23);
-    return y * Lit(_mm_castsi128_ps(bits));
-#else
-    return Lit{std::exp(x[0]), std::exp(x[1]), std::exp(x[2]), std::exp(x[3])};
-#endif
-}
-
-/// The density blocks with each voxel's light beside its density, so a march sample is one
-/// trilinear fetch from one contiguous block (same slots and layout as VoxelBlocks) and needs no
-/// exp for the light: per voxel {density, sun R, G, B} where sun is the transmittance toward the
-/// sun of the deepest scattering octave, exp(-sigma_t tau_sun 2^-(octaves-1)) (the shallower
-/// octaves are its squares), and with a sky a second record {sky R, G, B, 0}, the sky's ambient
-/// light after the upward transmittance. Interpolating the transmittances rather than the optical
-/// depths is closer to the converged render (RMS 0.0051 vs 0.0060 in the bench) and moves the
-/// exps from every sample to every lit voxel: a sample of the default scene saves two of three.
-/// Blocks are lit on first use by a camera ray: the far side of a dense funnel, which no ray
-/// reaches before its transmittance runs out, is never lit (nor its pages touched). A block's
-/// values depend only on the block, so who lights it does not matter.
-struct LitBlocks {
-    const VoxelBlocks* blocks = nullptr;
-    int records = 1;                             ///< Lits per voxel: 1, or 2 with a sky
-    LargeVector<Lit> values;                     ///< (slot * kVoxels + voxel) * records; zeros until lit
-    std::vector<uint32_t> blockOfSlot;           ///< slot -> block index in the table
-    std::unique_ptr<std::atomic<uint8_t>[]> state;  ///< per slot: 0 unlit, 1 being lit, 2 lit
-    /// Per lit slot, 8 words: bit (y * 8 + x) of word z is set when any of the 8 voxels a sample
-    /// in cell (x, y, z) interpolates is non-zero. A sample in a clear cell has density exactly 0
-    /// and is skipped without the fetch (most samples inside a stored block, in a thin shell).
-    LargeVector<uint64_t> cells;
-};
-
-/// Trilinear interpolation of both records of a two-record LitBlocks voxel (layout of
-/// VoxelBlocks::trilinear with every offset doubled).
-inline void trilinear2(const Lit* data, const VoxelBlocks::Cell& c, Lit& first, Lit& second) {
-    const Lit* p = data + 2 * c.base;
-    constexpr int X = 2, Y = 2 * VoxelBlocks::kPitch, Z = 2 * VoxelBlocks::kPitch * VoxelBlocks::kPitch;
-    const Lit fx = splat(c.fx), fy = splat(c.fy), fz = splat(c.fz);
-    for (int r = 0; r < 2; ++r) {
-        const Lit* q = p + r;
-        const Lit a = q[0] + (q[X] - q[0]) * fx, b = q[Y] + (q[Y + X] - q[Y]) * fx;
-        const Lit d = q[Z] + (q[Z + X] - q[Z]) * fx, e = q[Z + Y] + (q[Z + Y + X] - q[Z + Y]) * fx;
-        const Lit ab = a + (b - a) * fy, de = d + (e - d) * fy;
-        (r == 0 ? first : second) = ab + (de - ab) * fz;
-    }
-}
 
 /// One camera sample's result.
 struct SampleResult {
@@ -169,9 +101,6 @@ private:
     void marchVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
     void marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResult& r) const;
     void bakeLit();
-    /// Lights slot `sl` of lit_ unless it is lit already (waits while another thread lights it).
-    void ensureLit(size_t sl) const;
-    void lightSlot(size_t sl) const;
     void trackVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
     Vec3f inScatter(const Vec3f& p, const Ray& ray, PixelRng& rng, Scratch& s) const;
     Vec3f sunTransmittance(const Vec3f& p, PixelRng& rng, Scratch& s) const;
@@ -200,85 +129,13 @@ private:
     bool grey_ = false;
     int volumeRect_[4] = {0, 0, 0, 0};  // x0, y0, x1, y1 (exclusive)
     TransmittanceCache sunCache_, upCache_;
-    mutable LitBlocks lit_;  // lit lazily by the rendering threads (ensureLit)
+    LitBlocks lit_;  // lit lazily by the rendering threads (ensureLit)
 };
 
 void Integrator::bakeLit() {
     const VoxelBlocks* vb = field_.blocks();
     if (!vb || sunCache_.empty()) return;
-    lit_.blocks = vb;
-    lit_.records = maxComponent(skyAvg_) > 0 ? 2 : 1;
-    lit_.values.resize(vb->values.size() * size_t(lit_.records));  // no write pass: pages fault in as slots are lit
-    lit_.cells.resize(vb->slots() * 8);
-    const size_t slots = vb->slots();
-    // The slot's block origin: invert the table once (slot -> block index).
-    lit_.blockOfSlot.assign(slots, 0);
-    for (size_t i = 0; i < vb->slot.size(); ++i)
-        if (vb->slot[i] >= 0) lit_.blockOfSlot[size_t(vb->slot[i])] = uint32_t(i);
-    lit_.state.reset(new std::atomic<uint8_t>[slots]);
-    for (size_t i = 0; i < slots; ++i) lit_.state[i].store(0, std::memory_order_relaxed);
-}
-
-void Integrator::ensureLit(size_t sl) const {
-    std::atomic<uint8_t>& st = lit_.state[sl];
-    if (st.load(std::memory_order_acquire) == 2) return;
-    uint8_t expected = 0;
-    if (st.compare_exchange_strong(expected, 1, std::memory_order_acquire)) {
-        lightSlot(sl);
-        st.store(2, std::memory_order_release);
-        return;
-    }
-    while (st.load(std::memory_order_acquire) != 2) std::this_thread::yield();  // ~20 us of work
-}
-
-void Integrator::lightSlot(size_t sl) const {
-    const VoxelBlocks* vb = lit_.blocks;
-    constexpr int P = VoxelBlocks::kPitch, N = VoxelBlocks::kVoxels;
-    const bool sky = lit_.records == 2, skyShadow = !upCache_.empty();
-    const uint32_t bi = lit_.blockOfSlot[sl];
-    const int bx = int(bi % uint32_t(vb->dims[0])), by = int(bi / uint32_t(vb->dims[0]) % uint32_t(vb->dims[1])),
-              bz = int(bi / (uint32_t(vb->dims[0]) * uint32_t(vb->dims[1])));
-    const Vec3f first(float(vb->origin[0] + 8 * bx), float(vb->origin[1] + 8 * by), float(vb->origin[2] + 8 * bz));
-    const float* d = vb->values.data() + sl * N;
-    Lit* out = lit_.values.data() + sl * N * size_t(lit_.records);
-    float sun[P], up[P] = {};
-    const Vec3f dx = field_.worldOf(first + Vec3f(1, 0, 0)) - field_.worldOf(first);
-    const Lit sigT{sigmaT_.x, sigmaT_.y, sigmaT_.z, 0.f};
-    const Lit sunSigma = sigT * splat(-octWeight_[nOct_ - 1]), upSigma = sigT * splat(-0.5f);
-    const Lit skyAvg{skyAvg_.x, skyAvg_.y, skyAvg_.z, 0.f};
-    for (int z = 0; z < P; ++z)
-        for (int y = 0; y < P; ++y) {
-            const Vec3f w0 = field_.worldOf(first + Vec3f(0.f, float(y), float(z)));
-            sunCache_.opticalDepthRow(w0, dx, P, sun, 1);
-            if (skyShadow) upCache_.opticalDepthRow(w0, dx, P, up, 1);
-            const int row = (z * P + y) * P;
-            for (int x = 0; x < P; ++x) {
-                const Lit e = exp4(sunSigma * splat(sun[x]));
-                if (!sky) {
-                    out[row + x] = Lit{d[row + x], e[0], e[1], e[2]};
-                    continue;
-                }
-                out[2 * (row + x)] = Lit{d[row + x], e[0], e[1], e[2]};
-                out[2 * (row + x) + 1] = skyAvg * exp4(upSigma * splat(up[x]));
-            }
-        }
-    // Cell occupancy, separably on bit rows: voxel x of row (y, z) is bit x; a cell needs a
-    // non-zero voxel in the pair x, x + 1, then in rows y, y + 1, then in slices z, z + 1.
-    uint32_t cx[P][P];
-    for (int z = 0; z < P; ++z)
-        for (int y = 0; y < P; ++y) {
-            const float* v = d + (z * P + y) * P;
-            uint32_t bits = 0;
-            for (int x = 0; x < P; ++x) bits |= uint32_t(v[x] != 0.f) << x;
-            cx[z][y] = (bits | (bits >> 1)) & 0xffu;
-        }
-    uint64_t* words = lit_.cells.data() + sl * 8;
-    for (int z = 0; z < 8; ++z) {
-        uint64_t w = 0;
-        for (int y = 0; y < 8; ++y)
-            w |= uint64_t(cx[z][y] | cx[z][y + 1] | cx[z + 1][y] | cx[z + 1][y + 1]) << (8 * y);
-        words[z] = w;
-    }
+    lit_.init(*vb, {&field_, &sunCache_, &upCache_, sigmaT_, octWeight_[nOct_ - 1], skyAvg_});
 }
 
 void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResult& r) const {
@@ -376,7 +233,7 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
         }
         // Entered a stored block: light it if no ray has yet, find where the ray leaves it.
         const size_t blockBase = c.base - c.base % VoxelBlocks::kVoxels;
-        ensureLit(blockBase / VoxelBlocks::kVoxels);
+        lit_.ensureLit(blockBase / VoxelBlocks::kVoxels);
         const uint64_t* blockCells = lit_.cells.data() + blockBase / VoxelBlocks::kVoxels * 8;
         float blockMin[3], blockExit = tB;
         for (int ax = 0; ax < 3; ++ax) {

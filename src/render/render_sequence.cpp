@@ -205,12 +205,12 @@ RenderReport renderSequence(const RenderJob& job) {
         if (!camera) {
             // An auto-framed camera frames the sequence's first frame on disk, whichever frames
             // this process renders, so farm chunks and resumed renders share one camera.
-            BBox3 framed = vdb.density.bounds();
+            BBox3 framed = vdb.framing;
             if (o.camera.autoFrame && job.vdb.find('#') != std::string::npos) {
                 const int anchor = framesOnDisk(job.vdb).first;
                 if (anchor != f && fs::exists(expandFramePattern(job.vdb, anchor)))
                     framed = loadVdbFrame(expandFramePattern(job.vdb, anchor), o.medium.gridName, "", o.medium.sampler)
-                                 .density.bounds();
+                                 .framing;
             }
             camera = std::make_unique<Camera>(o.camera, o.width, o.height, framed);
         }

@@ -510,6 +510,15 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         frame.readSeconds = std::chrono::duration<double>(read - start).count();
         frame.prepareSeconds = std::chrono::duration<double>(prepared - read).count();
         frame.velocity = readVelocity(file, path, velocityName);
+        frame.framing = frame.density.bounds();
+        const openvdb::MetaMap::Ptr fileMeta = file.getMetadata();
+        const auto lo = fileMeta->getMetadata<openvdb::Vec3DMetadata>("frame_bounds_min");
+        const auto hi = fileMeta->getMetadata<openvdb::Vec3DMetadata>("frame_bounds_max");
+        if (lo && hi) {
+            frame.framing = BBox3{};
+            frame.framing.expand(Vec3{lo->value().x(), lo->value().y(), lo->value().z()});
+            frame.framing.expand(Vec3{hi->value().x(), hi->value().y(), hi->value().z()});
+        }
         file.close();
     } catch (const openvdb::Exception& e) {
         // Corrupt files can put garbage strings into OpenVDB's messages: keep the start.

@@ -73,7 +73,8 @@ SceneTable cacheSection() {
 SceneTable cameraSection() {
     SceneTable t("camera");
     t.value("match_footage", &Scene::matchFootageCamera, "render and preview through the footage's own view");
-    t.merge(std::function<render::CameraOptions&(Scene&)>([](Scene& s) -> render::CameraOptions& { return s.render.camera; }),
+    t.merge(std::function<render::CameraOptions&(Scene&)>(
+                [](Scene& s) -> render::CameraOptions& { return s.render.camera; }),
             render::cameraTable());
     return t;
 }
@@ -127,23 +128,37 @@ const std::vector<SceneSection>& sceneSections() {
     static const std::vector<SceneSection> sections = [] {
         std::vector<SceneSection> v;
         v.push_back({"footage", {"footage", "segment"}, footageSection()});
-        v.push_back({"segment", {"segment"}, sectionOf<SegmentOptions>("segment", part(&Scene::segment), segmentTable())});
+        v.push_back(
+            {"segment", {"segment"}, sectionOf<SegmentOptions>("segment", part(&Scene::segment), segmentTable())});
         v.push_back({"fit", {"fit"}, sectionOf<FitOptions>("fit", part(&Scene::fit), fitTable())});
         v.push_back({"extend", {"extend"}, extendSection()});
         // The funnel: shape, motion, density, wind and the cache's own settings. The preview draws
         // the same funnel (and frames its camera on the same density bounds).
         const std::vector<std::string> funnel{"cache", "preview"};
-        v.push_back({"shape", funnel, sectionOf<ShapeOptions>("shape", [](Scene& s) -> ShapeOptions& { return s.cache.shape; }, shapeTable())});
+        v.push_back({"shape", funnel,
+                     sectionOf<ShapeOptions>(
+                         "shape", [](Scene& s) -> ShapeOptions& { return s.cache.shape; }, shapeTable())});
         v.push_back({"motion", funnel, motionSection()});
-        v.push_back({"density", funnel, sectionOf<DensityParams>("density", [](Scene& s) -> DensityParams& { return s.cache.density; }, densityTable())});
-        v.push_back({"wind", funnel, sectionOf<WindModel>("wind", [](Scene& s) -> WindModel& { return s.cache.wind; }, windTable())});
+        v.push_back({"density", funnel,
+                     sectionOf<DensityParams>(
+                         "density", [](Scene& s) -> DensityParams& { return s.cache.density; }, densityTable())});
+        v.push_back({"wind", funnel,
+                     sectionOf<WindModel>(
+                         "wind", [](Scene& s) -> WindModel& { return s.cache.wind; }, windTable())});
         v.push_back({"cache", funnel, cacheSection()});
         // One view for both renderers.
         const std::vector<std::string> view{"render", "preview"};
         v.push_back({"camera", view, cameraSection()});
-        v.push_back({"sun", view, sectionOf<render::SunOptions>("sun", [](Scene& s) -> render::SunOptions& { return s.render.sun; }, render::sunTable())});
-        v.push_back({"sky", view, sectionOf<render::SkyOptions>("sky", [](Scene& s) -> render::SkyOptions& { return s.render.sky; }, render::skyTable())});
-        v.push_back({"ground", view, sectionOf<render::GroundOptions>("ground", [](Scene& s) -> render::GroundOptions& { return s.render.ground; }, render::groundTable())});
+        v.push_back({"sun", view,
+                     sectionOf<render::SunOptions>(
+                         "sun", [](Scene& s) -> render::SunOptions& { return s.render.sun; }, render::sunTable())});
+        v.push_back({"sky", view,
+                     sectionOf<render::SkyOptions>(
+                         "sky", [](Scene& s) -> render::SkyOptions& { return s.render.sky; }, render::skyTable())});
+        v.push_back(
+            {"ground", view,
+             sectionOf<render::GroundOptions>(
+                 "ground", [](Scene& s) -> render::GroundOptions& { return s.render.ground; }, render::groundTable())});
         v.push_back({"render", {"render"}, renderSection()});
         v.push_back({"preview", {"preview"}, previewSection()});
         v.push_back({"compare", {"compare"}, compareSection()});
@@ -178,8 +193,7 @@ void checkSceneBudgets(const Scene& s, const std::string& file) {
 void applyOverride(json& root, const std::string& assignment, const std::string& file) {
     const std::string where = "--set '" + assignment + "'";
     const size_t eq = assignment.find('=');
-    if (eq == std::string::npos || eq == 0)
-        throw UsageError(where + ": expected PATH=VALUE, e.g. render.samples=64");
+    if (eq == std::string::npos || eq == 0) throw UsageError(where + ": expected PATH=VALUE, e.g. render.samples=64");
     std::string path = assignment.substr(0, eq);
     if (path.rfind("$.", 0) == 0) path = path.substr(2);
     const std::string text = assignment.substr(eq + 1);
@@ -205,8 +219,8 @@ void applyOverride(json& root, const std::string& assignment, const std::string&
         json& next = (*node)[key];
         if (next.is_null()) next = json::object();
         if (!next.is_object())
-            throw InputError(file + ": " + walked + " is " + std::string(next.type_name()) + ", not an object; cannot apply " +
-                             where);
+            throw InputError(file + ": " + walked + " is " + std::string(next.type_name()) +
+                             ", not an object; cannot apply " + where);
         node = &next;
         start = dot + 1;
     }
@@ -266,7 +280,8 @@ Scene parseScene(const std::string& text, const std::string& file, const std::ve
         int version = 0;
         top.get("version", version);
         if (version != Scene::kVersion && root["version"].is_number_integer())
-            diag.error("$.version", "found " + root["version"].dump() + ", expected " + std::to_string(Scene::kVersion));
+            diag.error("$.version",
+                       "found " + root["version"].dump() + ", expected " + std::to_string(Scene::kVersion));
     }
     top.get("name", s.name);
     s.outputDir = "out/" + s.name;
@@ -282,12 +297,14 @@ Scene parseScene(const std::string& text, const std::string& file, const std::ve
     s.preview.ground = s.render.ground;
     s.preview.shape = s.cache.shape;
     s.preview.density = s.cache.density;
+    s.preview.voxelSizeMeters = s.cache.voxelSizeMeters;
     s.preview.wind = s.cache.wind;
     s.preview.motion = s.cache.motion;
     if (s.synthetic && root["footage"].contains("path"))
         diag.error("$.footage", "give either \"path\" or \"synthetic\", not both");
     if (!s.synthetic && s.footagePath.empty() && s.renderVdb.empty())
-        diag.error("$.footage.path", "missing; expected a clip, an image-sequence pattern, or a \"synthetic\" block "
+        diag.error("$.footage.path",
+                   "missing; expected a clip, an image-sequence pattern, or a \"synthetic\" block "
                    "(or render.vdb to render an existing VDB)");
     if (diag.ok()) validateStages(s, diag);
     diag.throwIfErrors();

@@ -18,8 +18,8 @@ const OptionTable<SegmentOptions>& segmentTable() {
         t.value("histogram_frames", &S::histogramFrames, "frames sampled for the global histogram", {1, 1000},
                 "--histogram-frames");
         t.value("roi", &S::roi, "x0,y0,x1,y1: the funnel lies inside this box (working pixels)", {}, "--roi");
-        t.value("ground_row", &S::groundRow, "first image row of the ground (working pixels; null: detect)",
-                {0, 65536}, "--ground-row");
+        t.value("ground_row", &S::groundRow, "first image row of the ground (working pixels; null: detect)", {0, 65536},
+                "--ground-row");
         t.value("cloud_base_row", &S::cloudBaseRow, "first row below the cloud base (working pixels; null: detect)",
                 {0, 65536}, "--cloud-base-row");
         t.value("seed", &S::seed, "x,y: a pixel inside the funnel (working pixels)", {}, "--seed");

@@ -11,8 +11,8 @@ const OptionTable<ShapeOptions>& shapeTable() {
                 "--funnel-height");
         t.value("meters_per_pixel", &S::metersPerPixel, "scale (m per pixel); 0 = from funnel_height_m", {0, 1e4},
                 "--meters-per-pixel");
-        t.value("depth_variation", &S::depthVariation, "spine depth sway / side sway (the paper's Y-Z fix)",
-                {0, 10}, "--depth-variation");
+        t.value("depth_variation", &S::depthVariation, "spine depth sway / side sway (the paper's Y-Z fix)", {0, 10},
+                "--depth-variation");
         return t;
     }();
     return t;

@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "tornado/core/error.h"
-#include "tornado/fields/funnel_density.h"
+#include "tornado/fields/density_source.h"
 #include "tornado/shape/shape_export.h"
 #include "tornado/vdb/vdb_cache.h"
 
@@ -32,28 +32,27 @@ FrameContext makeFrameContext(const CacheOptions& o, const FitSequence& seq, con
     return ctx;
 }
 
-double estimateFrameBytes(const CacheOptions& o, const FunnelShape& shape) {
-    if (shape.sections().size() < 2) return 0;
-    const double vs = o.voxelSizeMeters, vsVel = vs * o.velocityVoxelScale, H = shape.topY();
-    const FunnelDensity field(o.density, o.wind, shape, 0, vs, false);
-    // Annulus area of the band per voxel row, summed over rows; partially filled 8^3 leaves waste
-    // about 60 % more (measured on default funnels), hence the factor.
-    constexpr double kLeafWaste = 1.6, kPi = 3.14159265358979323846;
-    auto voxels = [&](double step, double pad) {
-        double n = 0;
-        const double rows = std::ceil(H / step);
-        const double stride = std::max(1.0, rows / 4096);  // sample very tall grids
-        for (double j = 0; j < rows; j += stride) {
-            const double y = j * step;
-            const RadialBand b = field.band(y, shape.radiusAt(y));
-            if (b.empty()) continue;
-            const double r0 = std::max(0.0, b.rMin - pad), r1 = b.rMax + pad;
-            n += stride * kPi * (r1 * r1 - r0 * r0) / (step * step);
-        }
-        return n;
-    };
-    const double band = o.bandVoxels * vs;
-    return kLeafWaste * (voxels(vs, band) * 4.0 + voxels(vsVel, band + vsVel) * 12.0);
+SourceContext frameSourceContext(const CacheOptions& o, const FrameContext& ctx, bool tabulate) {
+    SourceContext c;
+    c.density = &o.density;
+    c.wind = &o.wind;
+    c.shape = &ctx.shape;
+    c.timeSeconds = ctx.timeSeconds;
+    c.voxelMeters = o.voxelSizeMeters;
+    c.tabulate = tabulate;
+    c.eval = o.densityEval;
+    return c;
+}
+
+double estimateFrameBytes(const CacheOptions& o, const FrameContext& ctx) {
+    if (ctx.empty) return 0;
+    const double vs = o.voxelSizeMeters, vsVel = vs * o.velocityVoxelScale, band = o.bandVoxels * vs;
+    // The density grid: every source's estimate at the density voxel; the vel grid (12 bytes a
+    // voxel where the density's 4) over the same support at its coarser voxel, one voxel wider.
+    double bytes = 0;
+    for (const auto& s : makeFrameSources(frameSourceContext(o, ctx, false)))
+        bytes += s->estimateGridBytes(vs, band) + 3.0 * s->estimateGridBytes(vsVel, band + vsVel);
+    return bytes;
 }
 
 }  // namespace tornado

@@ -8,6 +8,7 @@
 #include <nanovdb/util/IO.h>
 #include <nanovdb/util/OpenToNanoVDB.h>
 #include <tbb/parallel_for.h>
+#include <xmmintrin.h>
 
 #include <algorithm>
 #include <cerrno>
@@ -17,6 +18,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <mutex>
 
@@ -26,6 +28,7 @@
 #include "tornado/core/error.h"
 #include "tornado/core/frame_range.h"
 #include "tornado/core/log.h"
+#include "tornado/fields/density_source.h"
 #include "tornado/fields/funnel_density.h"
 #include "tornado/fields/wind_model.h"
 #include "tornado/shape/shape_export.h"
@@ -40,6 +43,7 @@ using VecLeaf = openvdb::Vec3STree::LeafNodeType;
 struct BakedFrame::Impl {
     openvdb::FloatGrid::Ptr density;
     openvdb::Vec3SGrid::Ptr vel;
+    BBox3 frameBounds;  // the union of the sources' bounds (baked Y-up world)
     size_t evaluated = 0;
     double seconds = 0;
 };
@@ -69,7 +73,6 @@ BBox3 BakedFrame::densityWorldBounds() const {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-constexpr int kLeafDim = 8;
 
 void initOpenVdb() {
     static std::once_flag once;
@@ -93,63 +96,7 @@ inline openvdb::Vec3s toFileAxes(const Vec3& v, UpAxis up) {
                            : openvdb::Vec3s(float(v.x), float(v.y), float(v.z));
 }
 
-struct Row {
-    Vec3 c;
-    double rf = 0;
-    RadialBand band;  // padded
-};
-
 int floorDiv(int a, int b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
-
-/// Leaf origins (index space, voxel centre i*step) whose voxel-centre box meets the padded band
-/// annulus of one of its rows. Slabs are processed in parallel and joined in order, so the list
-/// (and hence the tree) does not depend on the thread count.
-std::vector<Coord> candidateLeaves(const FunnelDensity& field, const FunnelShape& shape, double step, double pad) {
-    const int rows = int(std::ceil(shape.topY() / step));
-    const int slabs = (rows + kLeafDim - 1) / kLeafDim;
-    std::vector<std::vector<Coord>> perSlab(size_t(std::max(slabs, 0)));
-    tbb::parallel_for(0, slabs, [&](int s) {
-        Row r[kLeafDim];
-        double x0 = 1e300, x1 = -1e300, z0 = 1e300, z1 = -1e300;
-        for (int k = 0; k < kLeafDim; ++k) {
-            const int j = s * kLeafDim + k;
-            if (j >= rows) continue;
-            const double y = j * step;
-            r[k].c = shape.centreAt(y);
-            r[k].rf = shape.radiusAt(y);
-            r[k].band = field.band(y, r[k].rf);
-            if (r[k].band.empty()) continue;
-            r[k].band.rMin = std::max(0.0, r[k].band.rMin - pad);
-            r[k].band.rMax += pad;
-            x0 = std::min(x0, r[k].c.x - r[k].band.rMax);
-            x1 = std::max(x1, r[k].c.x + r[k].band.rMax);
-            z0 = std::min(z0, r[k].c.z - r[k].band.rMax);
-            z1 = std::max(z1, r[k].c.z + r[k].band.rMax);
-        }
-        if (x0 > x1) return;
-        const int lx0 = floorDiv(int(std::ceil(x0 / step)), kLeafDim), lx1 = floorDiv(int(std::floor(x1 / step)), kLeafDim);
-        const int lz0 = floorDiv(int(std::ceil(z0 / step)), kLeafDim), lz1 = floorDiv(int(std::floor(z1 / step)), kLeafDim);
-        for (int lx = lx0; lx <= lx1; ++lx)
-            for (int lz = lz0; lz <= lz1; ++lz) {
-                const double bx0 = lx * kLeafDim * step, bx1 = bx0 + (kLeafDim - 1) * step;
-                const double bz0 = lz * kLeafDim * step, bz1 = bz0 + (kLeafDim - 1) * step;
-                for (const Row& row : r) {
-                    if (row.band.empty()) continue;
-                    const double nx = std::max({bx0 - row.c.x, 0.0, row.c.x - bx1});
-                    const double nz = std::max({bz0 - row.c.z, 0.0, row.c.z - bz1});
-                    const double fx = std::max(std::abs(bx0 - row.c.x), std::abs(bx1 - row.c.x));
-                    const double fz = std::max(std::abs(bz0 - row.c.z), std::abs(bz1 - row.c.z));
-                    if (std::hypot(nx, nz) <= row.band.rMax && std::hypot(fx, fz) >= row.band.rMin) {
-                        perSlab[size_t(s)].push_back(Coord(lx * kLeafDim, s * kLeafDim, lz * kLeafDim));
-                        break;
-                    }
-                }
-            }
-    });
-    std::vector<Coord> out;
-    for (auto& v : perSlab) out.insert(out.end(), v.begin(), v.end());
-    return out;
-}
 
 void checkBudget(const CacheOptions& o, const FrameContext& ctx, double bytes, const char* how) {
     const double budget = o.memoryBudgetGB * 1e9;  // decimal GB, as every other budget
@@ -161,128 +108,63 @@ void checkBudget(const CacheOptions& o, const FrameContext& ctx, double bytes, c
                                           "; use a larger --voxel-size or raise --memory-budget-gb"));
 }
 
-/// int(std::floor(v)) without a libm call (baseline x86-64 has no SSE4.1 roundsd); |v| < 2^31.
-inline int floorInt(double v) {
-    const int i = int(v);
-    return v < double(i) ? i - 1 : i;
-}
-
-/// Evaluates the voxels (x, y, 0..7) of a leaf at origin o whose centres can lie in the annulus
-/// rMin <= r <= rMax around row.c (the z runs inside it); those at or above the cutoff become active.
-void bakeLeafColumn(FloatLeaf& leaf, const Coord& o, int x, int y, const DensityRow& row, const FunnelDensity& field,
-                    double vs, double rMin, double rMax, float cutoff) {
-    const double dx = (o.x() + x) * vs - row.c.x;
-    if (std::abs(dx) > rMax) return;
-    float* values = leaf.buffer().data();  // written directly: no per-voxel accessor work
-    FloatLeaf::NodeMaskType& on = leaf.getValueMask();
-    const double zo = std::sqrt(rMax * rMax - dx * dx);
-    const double zi = rMin > std::abs(dx) ? std::sqrt(rMin * rMin - dx * dx) : 0;
-    const double runs[2][2] = {{row.c.z - zo, row.c.z - zi}, {row.c.z + zi, row.c.z + zo}};
-    int zNext = 0;
-    for (const auto& run : runs) {
-        const int z0 = std::max(zNext, floorInt(run[0] / vs) - o.z());
-        const int z1 = std::min(kLeafDim - 1, -floorInt(-(run[1] / vs)) - o.z());
-        const Index base = FloatLeaf::coordToOffset(Coord(x, y, 0));
-        float d[kLeafDim];
-        field.densityRun(row, (o.x() + x) * vs, o.z() + z0, z1 - z0 + 1, vs, d);
-        for (int z = z0; z <= z1; ++z)
-            if (d[z - z0] >= cutoff) {
-                values[base + Index(z)] = d[z - z0];
-                on.setOn(base + Index(z));
-            }
-        zNext = std::max(zNext, z1 + 1);
-    }
-}
-
-/// DensityEval::Baseline: evaluates the density in every candidate leaf, rows computed per leaf,
-/// z runs from the row-wide band; voxels at or above the cutoff become active.
-void bakeDensityLeavesBaseline(const std::vector<FloatLeaf*>& leaves, const FunnelDensity& field, double vs,
-                               float cutoff) {
-    const FunnelShape& shape = field.shape();
-    tbb::parallel_for(size_t(0), leaves.size(), [&](size_t i) {
-        FloatLeaf& leaf = *leaves[i];
-        const Coord o = leaf.origin();
-        DensityRow rows[kLeafDim];
-        for (int y = 0; y < kLeafDim; ++y) {  // spline lookups and shell constants once per row
-            const double yy = (o.y() + y) * vs;
-            rows[y] = field.row(yy, shape.centreAt(yy), shape.radiusAt(yy));
-        }
-        for (int x = 0; x < kLeafDim; ++x)
-            for (int y = 0; y < kLeafDim; ++y) {
-                const DensityRow& row = rows[y];
-                if (row.n == 0) continue;
-                // Only the z runs whose voxels can lie in the band annulus (one voxel of slack;
-                // densityAt still rejects exactly, so the result does not depend on this).
-                bakeLeafColumn(leaf, o, x, y, row, field, vs, row.band.rMin - vs, row.band.rMax + vs, cutoff);
-            }
-    });
-}
-
-/// The density rows of heights j * vs, j < n (the same values bakeDensityLeavesBaseline computes
-/// per leaf), once per frame.
-std::vector<DensityRow> densityRows(const FunnelDensity& field, int n, double vs) {
-    const FunnelShape& shape = field.shape();
-    std::vector<DensityRow> rows(size_t(std::max(n, 0)));
-    tbb::parallel_for(0, n, [&](int j) {
-        const double y = j * vs;
-        rows[size_t(j)] = field.row(y, shape.centreAt(y), shape.radiusAt(y));
-    });
-    return rows;
-}
-
-/// DensityEval::Culled, one leaf: per voxel row, boxBand gives the radii (in all and per shell)
-/// outside which the density over the leaf's angles is exactly 0; each x column of the row is
-/// evaluated as one run (the annulus' hole is rejected per voxel).
-void bakeLeafCulled(FloatLeaf& leaf, const FunnelDensity& field, const std::vector<DensityRow>& rows, double vs,
-                    float cutoff) {
-    const double slack = 1e-6 * vs;  // the run's floor/ceil already round outwards
-    const Coord o = leaf.origin();
-    float* values = leaf.buffer().data();  // written directly: no per-voxel accessor work
-    FloatLeaf::NodeMaskType& on = leaf.getValueMask();
-    for (int y = 0; y < kLeafDim; ++y) {
-        const int j = o.y() + y;
-        if (j < 0 || j >= int(rows.size())) continue;
-        const DensityRow& row = rows[size_t(j)];
-        if (row.n == 0) continue;
-        RadialBand shells[DensityRow::kMaxShells];
-        const RadialBand b = field.boxBand(row, o.x() * vs - row.c.x, (o.x() + kLeafDim - 1) * vs - row.c.x,
-                                           o.z() * vs - row.c.z, (o.z() + kLeafDim - 1) * vs - row.c.z, shells);
-        if (b.empty()) continue;
-        const double rMax = b.rMax + slack;
-        for (int x = 0; x < kLeafDim; ++x) {
-            const double dx = (o.x() + x) * vs - row.c.x;
-            if (std::abs(dx) > rMax) continue;
-            const double zo = std::sqrt(rMax * rMax - dx * dx);
-            const int z0 = std::max(0, floorInt((row.c.z - zo) / vs) - o.z());
-            const int z1 = std::min(kLeafDim - 1, -floorInt(-((row.c.z + zo) / vs)) - o.z());
-            if (z1 < z0) continue;
-            float d[kLeafDim];
-            field.densityRun(row, (o.x() + x) * vs, o.z() + z0, z1 - z0 + 1, vs, d, shells);
-            const Index base = FloatLeaf::coordToOffset(Coord(x, y, 0));
-            uint64_t bits = 0;  // the column's 8 mask bits, set at once
-            for (int z = z0; z <= z1; ++z)
-                if (d[z - z0] >= cutoff) {
-                    values[base + Index(z)] = d[z - z0];
-                    bits |= uint64_t(1) << z;
+/// The density leaves of every source at voxel size vs: the union of their candidate leaves (in
+/// first-listed order), each filled by the sources that list it and summed; voxels at or above
+/// the cutoff become active, the others stay 0. Leaves are baked in parallel into nodes of their
+/// own and only those with active voxels join the tree (in order): the tree does not depend on
+/// the thread count.
+size_t bakeDensity(openvdb::FloatTree& tree, const std::vector<std::unique_ptr<SourceBaker>>& bakers,
+                   const CacheOptions& o, const FrameContext& ctx, bool withVelocity) {
+    std::vector<LeafOrigin> leaves;
+    std::vector<std::vector<int>> owners;  // per leaf: the bakers that list it (none: just the one)
+    if (bakers.size() == 1) {
+        leaves = bakers[0]->candidateLeaves();
+    } else {
+        std::map<std::array<int, 3>, size_t> index;
+        for (size_t b = 0; b < bakers.size(); ++b)
+            for (const LeafOrigin& l : bakers[b]->candidateLeaves()) {
+                const auto [it, added] = index.emplace(std::array<int, 3>{l.x, l.y, l.z}, leaves.size());
+                if (added) {
+                    leaves.push_back(l);
+                    owners.emplace_back();
                 }
-            on.getWord<uint64_t>(base >> 6) |= bits << (base & 63);
-        }
+                owners[it->second].push_back(int(b));
+            }
     }
-}
-
-/// DensityEval::Culled: the candidate leaves are baked in parallel into leaf nodes of their own,
-/// and only those with active voxels join the tree (in candidate order), which is then the tree
-/// that touching every candidate and pruning the inactive ones gives (bakeDensityLeavesBaseline).
-void bakeDensityCulled(openvdb::FloatTree& tree, const std::vector<Coord>& origins, const FunnelDensity& field,
-                       const std::vector<DensityRow>& rows, double vs, float cutoff) {
-    std::vector<FloatLeaf*> baked(origins.size(), nullptr);
-    tbb::parallel_for(size_t(0), origins.size(), [&](size_t i) {
-        auto leaf = std::make_unique<FloatLeaf>(origins[i], tree.background(), false);
-        bakeLeafCulled(*leaf, field, rows, vs, cutoff);
+    // Exact check before allocating: density leaves plus vel leaves (at most as many, each 3x
+    // larger, at 1/scale^3 of the count, doubled for the dilation).
+    const double s3 = std::pow(double(o.velocityVoxelScale), 3);
+    const double velLeaves = withVelocity ? 2.0 * double(leaves.size()) / s3 + 1 : 0;
+    checkBudget(o, ctx, double(leaves.size()) * sizeof(FloatLeaf) + velLeaves * sizeof(VecLeaf),
+                (std::to_string(leaves.size()) + " density leaf nodes").c_str());
+    const float cutoff = float(o.density.cutoff);
+    std::vector<FloatLeaf*> baked(leaves.size(), nullptr);
+    tbb::parallel_for(size_t(0), leaves.size(), [&](size_t i) {
+        // The sources add into the leaf's own buffer (zeros, all inactive), then the threshold.
+        auto leaf = std::make_unique<FloatLeaf>(Coord(leaves[i].x, leaves[i].y, leaves[i].z), 0.f, false);
+        float* values = leaf->buffer().data();  // written directly: no per-voxel accessor work
+        if (owners.empty()) {
+            bakers[0]->addLeaf(leaves[i], values);
+        } else {
+            for (int b : owners[i]) bakers[size_t(b)]->addLeaf(leaves[i], values);
+        }
+        FloatLeaf::NodeMaskType& on = leaf->getValueMask();
+        const __m128 cut = _mm_set1_ps(cutoff);
+        for (Index w = 0; w < Index(kLeafVoxels / 64); ++w) {
+            uint64_t bits = 0;
+            float* v = values + w * 64;
+            for (int k = 0; k < 64; k += 4) {  // four voxels at a time: compare, mask bits, zero the rest
+                const __m128 x = _mm_loadu_ps(v + k), keep = _mm_cmpge_ps(x, cut);
+                bits |= uint64_t(unsigned(_mm_movemask_ps(keep))) << k;
+                _mm_storeu_ps(v + k, _mm_and_ps(x, keep));  // below the cutoff: inactive, and the background
+            }
+            on.getWord<uint64_t>(w) = bits;
+        }
         if (!leaf->isEmpty()) baked[i] = leaf.release();
     });
     for (FloatLeaf* leaf : baked)
         if (leaf) tree.addLeaf(leaf);  // takes ownership
+    return leaves.size();
 }
 
 /// The vel topology: coarse voxels under active density, dilated by one voxel (vel is defined a
@@ -324,14 +206,6 @@ void bakeVelLeaves(openvdb::Vec3STree& tree, const FunnelShape& shape, const Win
     });
 }
 
-template <class GridT>
-std::vector<typename GridT::TreeType::LeafNodeType*> touchLeaves(GridT& grid, const std::vector<Coord>& origins) {
-    std::vector<typename GridT::TreeType::LeafNodeType*> leaves;
-    leaves.reserve(origins.size());
-    for (const Coord& c : origins) leaves.push_back(grid.tree().touchLeaf(c));
-    return leaves;
-}
-
 }  // namespace
 
 BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVelocity) {
@@ -345,25 +219,13 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
     im.vel = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
     im.vel->setTransform(makeTransform(vsVel, o.up));
     if (!ctx.empty && ctx.shape.sections().size() >= 2) {
-        checkBudget(o, ctx, estimateFrameBytes(o, ctx.shape), "estimated from the shell volume");
-        const FunnelDensity field(o.density, o.wind, ctx.shape, ctx.timeSeconds, vs, true, o.densityEval);
-        const std::vector<Coord> dLeaves = candidateLeaves(field, ctx.shape, vs, band);
-        // Exact check before allocating: density leaves plus vel leaves (at most as many, each
-        // 3x larger, at 1/scale^3 of the count, doubled for the dilation).
-        const double s3 = std::pow(double(o.velocityVoxelScale), 3);
-        const double velLeaves = withVelocity ? 2.0 * double(dLeaves.size()) / s3 + 1 : 0;
-        checkBudget(o, ctx, double(dLeaves.size()) * sizeof(FloatLeaf) + velLeaves * sizeof(VecLeaf),
-                    (std::to_string(dLeaves.size()) + " density leaf nodes").c_str());
-        if (o.densityEval == DensityEval::Baseline) {
-            bakeDensityLeavesBaseline(touchLeaves(*im.density, dLeaves), field, vs, float(o.density.cutoff));
-        } else {
-            int rows = 0;  // candidate leaves start at y = 0
-            for (const Coord& c : dLeaves) rows = std::max(rows, c.y() + kLeafDim);
-            bakeDensityCulled(im.density->tree(), dLeaves, field, densityRows(field, rows, vs), vs,
-                              float(o.density.cutoff));
-        }
+        checkBudget(o, ctx, estimateFrameBytes(o, ctx), "estimated from the shell volume");
+        const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
+        im.frameBounds = frameBounds(sources);
+        std::vector<std::unique_ptr<SourceBaker>> bakers;
+        for (const auto& source : sources) bakers.push_back(source->baker(vs, band));
+        im.evaluated = bakeDensity(im.density->tree(), bakers, o, ctx, withVelocity) * FloatLeaf::SIZE;
         openvdb::tools::pruneInactive(im.density->tree());
-        im.evaluated = dLeaves.size() * FloatLeaf::SIZE;
         if (withVelocity) {
             const WindField wind(o.wind, ctx.shape);
             openvdb::Vec3STree::Ptr tree = velTopology(*im.density, o.velocityVoxelScale);
@@ -473,7 +335,19 @@ void writeVdb(const std::string& path, const CacheOptions& o, const FrameContext
         CheckedVdbWriter vdb;
         vdb.setCompression(compressionFlags(o.compression));
         openvdb::GridCPtrVec grids{im.density, im.vel};
-        vdb.writeFile(file.tempPath(), path, grids, fileMetadata(o, ctx, hint));
+        openvdb::MetaMap meta = fileMetadata(o, ctx, hint);
+        if (!im.frameBounds.empty()) {
+            // What an auto-framed camera frames (the preview frames the same box): the sources'
+            // bounds, in the file's axes.
+            const openvdb::Vec3s lo = toFileAxes(im.frameBounds.min, o.up), hi = toFileAxes(im.frameBounds.max, o.up);
+            meta.insertMeta("frame_bounds_min", openvdb::Vec3DMetadata(openvdb::Vec3d(std::min(lo.x(), hi.x()),
+                                                                                    std::min(lo.y(), hi.y()),
+                                                                                    std::min(lo.z(), hi.z()))));
+            meta.insertMeta("frame_bounds_max", openvdb::Vec3DMetadata(openvdb::Vec3d(std::max(lo.x(), hi.x()),
+                                                                                    std::max(lo.y(), hi.y()),
+                                                                                    std::max(lo.z(), hi.z()))));
+        }
+        vdb.writeFile(file.tempPath(), path, grids, meta);
     } catch (const openvdb::Exception& e) {
         throw OutputError("cannot write " + path + ": " + e.what());
     }
@@ -537,7 +411,7 @@ std::vector<CacheFrameStats> writeCache(const CacheOptions& o) {
     // Refuse before anything is allocated or written: every selected frame against the budget.
     for (const FitFrame* f : chosen) {
         const FrameContext ctx = makeFrameContext(o, seq, *f);
-        if (!ctx.empty) checkBudget(o, ctx, estimateFrameBytes(o, ctx.shape), "estimated from the shell volume");
+        if (!ctx.empty) checkBudget(o, ctx, estimateFrameBytes(o, ctx), "estimated from the shell volume");
     }
     ensureOutputDir(o.outDir);
     std::vector<CacheFrameStats> stats;

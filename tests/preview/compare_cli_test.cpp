@@ -138,6 +138,24 @@ TEST(PreviewCli, WritesEveryFrameWithRenderSecondsInTheHeader) {
     EXPECT_FALSE(fs::exists(dir + "/pv2"));
 }
 
+// Render and preview frame an auto-framed camera on the same box (the density sources' bounds,
+// which the cache records in each VDB): the two EXRs carry the same camera matrices.
+TEST(PreviewCli, AutoFramedPreviewAndRenderShareOneCamera) {
+    const ScratchDir scratch("tornado_preview_framing");
+    const std::string& dir = scratch.path();
+    tornado::writeFitJson(dir + "/fit.json", tornado::testing::syntheticFit(2));
+    ASSERT_EQ(tool("cache --fit " + dir + "/fit.json --out " + dir + "/c --voxel-size 2 --frames 1", dir).code, 0);
+    ASSERT_EQ(tool("render --vdb " + dir + "/c/tornado.0001.vdb --out " + dir + "/r.exr --res 64x48 --spp 1", dir).code, 0);
+    const ToolRun p = tool("preview --fit " + dir + "/fit.json --out " + dir + "/p/t.####.exr --res 64x48 --frames 1 "
+                           "--voxel-size 2 --particles 100 --sheath-particles 10 --skirt-particles 10 --sprites 1", dir);
+    ASSERT_EQ(p.code, 0) << p.err;
+    const auto a = tornado::preview::readRenderedFrame(dir + "/r.exr", 1).worldToCamera;
+    const auto b = tornado::preview::readRenderedFrame(tornado::framePath(dir + "/p", "t", 1, "exr"), 1).worldToCamera;
+    ASSERT_EQ(a.size(), 16u);
+    ASSERT_EQ(b.size(), 16u);
+    for (size_t i = 0; i < 16; ++i) EXPECT_NEAR(a[i], b[i], 1e-4 * (1 + std::abs(a[i]))) << "worldToCamera[" << i << "]";
+}
+
 // The tests above leave nothing behind when they pass (their folders used to pile up in /tmp):
 // they run again in a child of this binary whose TMPDIR is an empty folder, which must stay so.
 TEST(PreviewCliTests, PassingTestsLeaveNoFolderInTheTempDir) {

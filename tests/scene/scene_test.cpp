@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
+#include <map>
 
 #include "tornado/core/error.h"
 #include "tornado/core/json_fields.h"
@@ -206,4 +208,40 @@ TEST(Scene, SetOverridesAreAppliedBeforeValidation) {
         << error("render.samples.x=1");
     EXPECT_TRUE(has(error("render.samples"), "expected PATH=VALUE")) << error("render.samples");
     EXPECT_TRUE(has(error("render..samples=2"), "empty key")) << error("render..samples=2");
+}
+
+// Stage stamps come from the sections' own declarations: every section feeds a stage, and a
+// changed setting changes exactly the stamps of the stages that read it.
+TEST(Scene, EverySectionFeedsAStageAndStampsFollowTheSettings) {
+    const std::string text = R"({"version": 1, "footage": {"path": "a.mp4"}})";
+    const Scene s = parseScene(text, "/s/x.json");
+    const nlohmann::json j = s.toJson();
+    std::vector<std::string> fed;
+    for (const char* stage : {"footage", "segment", "fit", "extend", "cache", "render", "preview", "compare"})
+        for (const std::string& k : sceneSectionsOf(stage)) fed.push_back(k);
+    for (auto it = j.begin(); it != j.end(); ++it) {
+        if (it.key() == "version" || it.key() == "name" || it.key() == "output") continue;
+        EXPECT_NE(std::find(fed.begin(), fed.end(), it.key()), fed.end()) << "section '" << it.key() << "' feeds no stage";
+    }
+    EXPECT_EQ(sceneSectionsOf("cache"), (std::vector<std::string>{"shape", "motion", "density", "wind", "cache"}));
+    const auto stamps = [&](const std::vector<std::string>& sets) {
+        const nlohmann::json e = parseScene(text, "/s/x.json", sets).toJson();
+        std::map<std::string, nlohmann::json> out;
+        for (const char* stage : {"segment", "fit", "cache", "render", "preview", "compare"})
+            out[stage] = stageSettings(e, stage);
+        return out;
+    };
+    const auto base = stamps({});
+    const auto changed = [&](const std::string& set) {
+        std::vector<std::string> out;
+        for (const auto& [stage, v] : stamps({set}))
+            if (v != base.at(stage)) out.push_back(stage);
+        return out;
+    };
+    EXPECT_EQ(changed("density.seed=7"), (std::vector<std::string>{"cache", "preview"}));
+    EXPECT_EQ(changed("wind.peak_speed_m_per_s=50"), (std::vector<std::string>{"cache", "preview"}));
+    EXPECT_EQ(changed("sun.intensity=2"), (std::vector<std::string>{"preview", "render"}));
+    EXPECT_EQ(changed("render.samples=8"), (std::vector<std::string>{"render"}));
+    EXPECT_EQ(changed("segment.open_radius=2"), (std::vector<std::string>{"segment"}));
+    EXPECT_EQ(changed("compare.frames=\"1\""), (std::vector<std::string>{"compare"}));
 }

@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <set>
 
 #include <nlohmann/json.hpp>
 
@@ -428,4 +429,154 @@ TEST_F(VdbCache, MeshChunksInTwoProcessesWriteTheControlPointsOfOneRun) {
         EXPECT_TRUE(fs::exists(fs::path(chunks) / j["frames"][size_t(i)]["mesh"].get<std::string>()));
     }
     EXPECT_TRUE(cp == readTextFile(whole + "/control_points.json")) << "differs from the file of one run over 1-6";
+}
+
+// ---- density sources (fields/density_source.h) ---------------------------------------------
+
+TEST_F(VdbCache, FunnelSourceBakerFillsLeavesWithExactlyTheDensityAtVoxelCentres) {
+    const CacheOptions o = options("source");
+    const FrameContext ctx = context(o, 3);
+    for (const DensityEval eval : {DensityEval::Culled, DensityEval::Baseline}) {
+        SourceContext sc = frameSourceContext(o, ctx, true);
+        sc.eval = eval;
+        const auto sources = makeFrameSources(sc);
+        ASSERT_EQ(sources.size(), 1u);
+        EXPECT_EQ(sources[0]->name(), "funnel");
+        const double vs = o.voxelSizeMeters;
+        const auto baker = sources[0]->baker(vs, o.bandVoxels * vs);
+        const std::vector<LeafOrigin> leaves = baker->candidateLeaves();
+        ASSERT_GT(leaves.size(), 100u);
+        size_t nonZero = 0;
+        for (size_t i = 0; i < leaves.size(); i += 7) {  // every 7th leaf: all 512 voxels
+            float values[kLeafVoxels] = {};
+            baker->addLeaf(leaves[i], values);
+            for (int x = 0; x < kLeafDim; ++x)
+                for (int y = 0; y < kLeafDim; ++y)
+                    for (int z = 0; z < kLeafDim; ++z) {
+                        const Vec3 p{(leaves[i].x + x) * vs, (leaves[i].y + y) * vs, (leaves[i].z + z) * vs};
+                        const float d = sources[0]->density(p);
+                        ASSERT_EQ(values[leafOffset(x, y, z)], d) << "leaf " << i << " voxel " << x << "," << y << "," << z;
+                        nonZero += d > 0;
+                    }
+        }
+        EXPECT_GT(nonZero, 1000u);
+        // Outside the candidate leaves there is no density: the shell's axis and beyond its band.
+        const Vec3 c = ctx.shape.centreAt(40);
+        EXPECT_EQ(sources[0]->density(c), 0.f);
+        EXPECT_EQ(sources[0]->density(c + Vec3{300, 0, 0}), 0.f);
+    }
+}
+
+TEST_F(VdbCache, FunnelSourceMaximumAndBoundsAreConservative) {
+    const CacheOptions o = options("sourcemax");
+    const FrameContext ctx = context(o, 2);
+    const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
+    const DensitySource& s = *sources[0];
+    const BBox3 b = s.bounds();
+    EXPECT_EQ(frameBounds(sources).min, b.min);
+    BBox3 far;
+    far.expand(b.max + Vec3{10, 10, 10});
+    far.expand(b.max + Vec3{20, 20, 20});
+    EXPECT_EQ(s.maxDensity(far), 0.f) << "a box outside the bounds holds nothing";
+    // Sampled densities never exceed the box's maximum, and none is non-zero outside the bounds.
+    uint64_t h = 12345;
+    auto uniform = [&] { return double((h = hashMix(h)) >> 11) * (1.0 / 9007199254740992.0); };
+    float seen = 0;
+    for (int i = 0; i < 20000; ++i) {
+        const Vec3 p{b.min.x - 5 + uniform() * (b.max.x - b.min.x + 10), b.min.y + uniform() * (b.max.y - b.min.y + 5),
+                     b.min.z - 5 + uniform() * (b.max.z - b.min.z + 10)};
+        const float d = s.density(p);
+        if (!b.contains(p)) ASSERT_EQ(d, 0.f) << "density outside the bounds";
+        seen = std::max(seen, d);
+    }
+    EXPECT_GT(seen, 0.5f);
+    EXPECT_GE(s.maxDensity(b), seen);
+    // The memory estimate (what the budget check refuses with) is of the order of what the bake
+    // allocates (this small funnel's tree nodes weigh more than its voxels).
+    const BakedFrame baked = bakeFrame(o, ctx);
+    EXPECT_GT(estimateFrameBytes(o, ctx), 0.25 * double(baked.memoryBytes()));
+    EXPECT_LT(estimateFrameBytes(o, ctx), 4.0 * double(baked.memoryBytes()));
+}
+
+TEST_F(VdbCache, FramesRecordTheSourcesBoundsForAutoFramedCameras) {
+    CacheOptions o = options("framing");
+    o.frames = "1";
+    writeCache(o);
+    openvdb::io::File file((fs::path(o.outDir) / "tornado.0001.vdb").string());
+    file.open();
+    const auto meta = file.getMetadata();
+    const auto lo = meta->getMetadata<openvdb::Vec3DMetadata>("frame_bounds_min");
+    const auto hi = meta->getMetadata<openvdb::Vec3DMetadata>("frame_bounds_max");
+    ASSERT_TRUE(lo && hi);
+    const FrameContext ctx = context(o, 1);  // the sources refer to its shape
+    const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
+    const BBox3 b = frameBounds(sources);
+    for (int a = 0; a < 3; ++a) {
+        EXPECT_NEAR(lo->value()[a], b.min[a], 1e-3) << a;
+        EXPECT_NEAR(hi->value()[a], b.max[a], 1e-3) << a;
+    }
+    file.close();
+}
+
+namespace {
+/// A test source: a soft ball (1 inside r0, falling to 0 at r1), with an exact box maximum.
+class BallSource : public DensitySource {
+public:
+    BallSource(Vec3 c, double r0, double r1) : c_(c), r0_(r0), r1_(r1) {}
+    std::string name() const override { return "ball"; }
+    BBox3 bounds() const override {
+        BBox3 b;
+        b.expand(c_ - Vec3{r1_, r1_, r1_});
+        b.expand(c_ + Vec3{r1_, r1_, r1_});
+        return b;
+    }
+    float density(const Vec3& p) const override {
+        const double r = length(p - c_);
+        return r <= r0_ ? 1.f : r >= r1_ ? 0.f : float((r1_ - r) / (r1_ - r0_));
+    }
+    float maxDensity(const BBox3& box) const override {
+        const Vec3 q{std::clamp(c_.x, box.min.x, box.max.x), std::clamp(c_.y, box.min.y, box.max.y),
+                     std::clamp(c_.z, box.min.z, box.max.z)};
+        return density(q);  // the nearest point of the box is the densest
+    }
+    double estimateGridBytes(double vs, double) const override { return 4 * std::pow(2 * r1_ / vs, 3); }
+    std::unique_ptr<SourceBaker> baker(double vs, double pad) const override {
+        return std::make_unique<BoundsBaker>(*this, vs, pad);
+    }
+
+private:
+    Vec3 c_;
+    double r0_, r1_;
+};
+}  // namespace
+
+TEST_F(VdbCache, BoundsBakerCoversEveryNonZeroVoxelWithItsExactDensity) {
+    const BallSource ball({3.3, 40.2, -7.9}, 10, 14);
+    const double vs = 0.75;
+    const auto baker = ball.baker(vs, 0);
+    const std::vector<LeafOrigin> leaves = baker->candidateLeaves();
+    ASSERT_FALSE(leaves.empty());
+    // Every voxel centre with density inside the ball's box lies in a candidate leaf.
+    std::set<std::array<int, 3>> listed;
+    for (const LeafOrigin& l : leaves) {
+        EXPECT_EQ(l.x % 8, 0);
+        listed.insert({l.x, l.y, l.z});
+    }
+    const BBox3 b = ball.bounds();
+    size_t inside = 0;
+    for (int i = int(std::floor(b.min.x / vs)); i <= int(std::ceil(b.max.x / vs)); ++i)
+        for (int j = int(std::floor(b.min.y / vs)); j <= int(std::ceil(b.max.y / vs)); ++j)
+            for (int k = int(std::floor(b.min.z / vs)); k <= int(std::ceil(b.max.z / vs)); ++k) {
+                if (ball.density({i * vs, j * vs, k * vs}) <= 0) continue;
+                ++inside;
+                const auto floor8 = [](int v) { return v >= 0 ? v / 8 * 8 : -((-v + 7) / 8) * 8; };
+                ASSERT_TRUE(listed.count({floor8(i), floor8(j), floor8(k)})) << i << "," << j << "," << k;
+            }
+    EXPECT_GT(inside, 10000u);
+    // Leaves far from the ball are not listed (the box maximum culls them).
+    EXPECT_LT(leaves.size() * 512, 4 * inside);
+    float values[kLeafVoxels] = {};
+    baker->addLeaf(leaves[leaves.size() / 2], values);
+    const LeafOrigin& l = leaves[leaves.size() / 2];
+    EXPECT_EQ(values[leafOffset(3, 4, 5)], ball.density({(l.x + 3) * vs, (l.y + 4) * vs, (l.z + 5) * vs}));
 }

@@ -57,6 +57,8 @@ void addOptions(CLI::App& app, PreviewOptions& o, PreviewFlags& f) {
     addTableFlags(app, preview::previewTable(), o);
     addViewFlags(app, o.camera, o.sun, o.sky, o.ground, f.view);
     addTableFlags(app, shapeTable(), o.shape);
+    app.add_option("--voxel-size", o.voxelSizeMeters, "the cache's density voxel (m): an auto-framed camera frames "
+                   "the funnel's bounds at it, as `render` frames the cache's")->capture_default_str();
     addTableFlags(app, windTable(), o.wind);
     app.add_option("--particles", f.wallParticles, "particles on the wall layer (default 4000)");
     app.add_option("--sheath-particles", f.sheathParticles, "particles on the outer sheath layer (default 1500)");

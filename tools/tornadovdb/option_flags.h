@@ -20,7 +20,8 @@ void addTableFlags(CLI::App& app, const OptionTable<T>& table, T& options) {
         std::string help = e.doc;
         if (e.range.bounded()) help += ", in " + e.range.text();
         if (e.isFlagOnly) {
-            app.add_flag_callback(e.flag, [&options, parse = e.parse] { parse(options, "true"); }, help);
+            app.add_flag_callback(
+                e.flag, [&options, parse = e.parse] { parse(options, "true"); }, help);
             continue;
         }
         app.add_option_function<std::string>(

@@ -18,8 +18,8 @@ namespace tornado {
 
 /// Encoder settings of a movie.
 struct MovieOptions {
-    double fps = 24;                  ///< frames per second (> 0)
-    int crf = 18;                     ///< x264 constant rate factor (0..51; 18 is visually lossless)
+    double fps = 24;  ///< frames per second (> 0)
+    int crf = 18;  ///< x264 constant rate factor (0..51; 18 is visually lossless)
     std::string preset = "veryfast";  ///< x264 preset (ultrafast .. veryslow)
 };
 

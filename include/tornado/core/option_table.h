@@ -17,8 +17,8 @@
 #include <cerrno>
 #include <climits>
 #include <cmath>
-#include <cstdlib>
 #include <cstdint>
+#include <cstdlib>
 #include <functional>
 #include <optional>
 #include <sstream>
@@ -104,8 +104,7 @@ inline std::string showNumber(double v) {
 inline double parseDouble(const std::string& text, const std::string& flag) {
     char* end = nullptr;
     const double v = std::strtod(text.c_str(), &end);
-    if (text.empty() || *end != '\0' || !std::isfinite(v))
-        throw UsageError(flag + " '" + text + "' is not a number");
+    if (text.empty() || *end != '\0' || !std::isfinite(v)) throw UsageError(flag + " '" + text + "' is not a number");
     return v;
 }
 inline long long parseInteger(const std::string& text, const std::string& flag) {
@@ -209,9 +208,13 @@ struct OptionValue<std::string> {
 template <class N>
 struct OptionValue<std::optional<N>, std::enable_if_t<std::is_arithmetic_v<N>>> {
     static constexpr const char* kType = OptionValue<N>::kType;
-    static void read(JsonFields& f, const std::string& key, std::optional<N>& v, const Range& r) { f.get(key, v, r.lo, r.hi); }
+    static void read(JsonFields& f, const std::string& key, std::optional<N>& v, const Range& r) {
+        f.get(key, v, r.lo, r.hi);
+    }
     static nlohmann::json write(const std::optional<N>& v) { return v ? nlohmann::json(*v) : nlohmann::json(nullptr); }
-    static std::optional<N> parse(const std::string& t, const std::string& flag) { return OptionValue<N>::parse(t, flag); }
+    static std::optional<N> parse(const std::string& t, const std::string& flag) {
+        return OptionValue<N>::parse(t, flag);
+    }
     static std::string show(const std::optional<N>& v) { return v ? OptionValue<N>::show(*v) : "none"; }
     static bool number(const std::optional<N>& v, double& d) { return v ? (d = double(*v), true) : false; }
 };
@@ -309,18 +312,18 @@ class OptionTable {
 public:
     /// One setting (or a nested section), type-erased over its value type.
     struct Entry {
-        std::string key;    ///< scene key (snake_case); "" for entries merged from another table
-        std::string flag;   ///< command-line flag ("--voxel-size"), "" when it has none
-        std::string doc;    ///< one line for --help and the README
-        Range range;        ///< for numbers (unbounded otherwise)
+        std::string key;  ///< scene key (snake_case); "" for entries merged from another table
+        std::string flag;  ///< command-line flag ("--voxel-size"), "" when it has none
+        std::string doc;  ///< one line for --help and the README
+        Range range;  ///< for numbers (unbounded otherwise)
         const EnumNames* names = nullptr;  ///< for enums
-        std::string type = "TEXT";         ///< what a flag's value looks like in --help
-        bool isFlagOnly = false;           ///< a bool flag that takes no value (--png sets true)
+        std::string type = "TEXT";  ///< what a flag's value looks like in --help
+        bool isFlagOnly = false;  ///< a bool flag that takes no value (--png sets true)
         std::function<void(JsonFields&, T&)> read;
         std::function<void(nlohmann::json&, const T&)> write;  ///< adds its key(s) to an object
         std::function<void(const T&, const std::string& path, std::vector<std::string>&)> validate;
-        std::function<void(T&, const std::string&)> parse;     ///< from text (a flag's value)
-        std::function<std::string(const T&)> show;             ///< as text (a flag's default)
+        std::function<void(T&, const std::string&)> parse;  ///< from text (a flag's value)
+        std::function<std::string(const T&)> show;  ///< as text (a flag's default)
         /// For sections: the flag-bearing entries of the nested table, wrapped to act on T.
         std::vector<Entry> flagEntries;
     };
@@ -332,7 +335,8 @@ public:
     template <class M>
     OptionTable& value(const std::string& key, M T::*member, const std::string& doc, Range range = {},
                        const std::string& flag = "") {
-        return value<M>(key, [member](T& o) -> M& { return o.*member; }, doc, range, flag);
+        return value<M>(
+            key, [member](T& o) -> M& { return o.*member; }, doc, range, flag);
     }
     /// The same through an accessor (for values nested in T, or in T's other members).
     template <class M>
@@ -363,7 +367,8 @@ public:
     template <class E>
     OptionTable& choice(const std::string& key, E T::*member, const EnumNames& names, const std::string& doc,
                         const std::string& flag = "") {
-        return choice<E>(key, [member](T& o) -> E& { return o.*member; }, names, doc, flag);
+        return choice<E>(
+            key, [member](T& o) -> E& { return o.*member; }, names, doc, flag);
     }
     template <class E>
     OptionTable& choice(const std::string& key, std::function<E&(T&)> at, const EnumNames& names,
@@ -389,7 +394,8 @@ public:
     /// A nested JSON object `key` holding `table`'s settings of the S at `member`.
     template <class S>
     OptionTable& section(const std::string& key, S T::*member, const OptionTable<S>& table) {
-        return section<S>(key, [member](T& o) -> S& { return o.*member; }, table);
+        return section<S>(
+            key, [member](T& o) -> S& { return o.*member; }, table);
     }
     template <class S>
     OptionTable& section(const std::string& key, std::function<S&(T&)> at, const OptionTable<S>& table) {

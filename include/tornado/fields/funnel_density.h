@@ -39,6 +39,7 @@
 
 #include "tornado/core/option_table.h"
 #include "tornado/core/vec.h"
+#include "tornado/fields/density_source.h"
 #include "tornado/fields/noise.h"
 #include "tornado/fields/wind_model.h"
 
@@ -47,7 +48,7 @@ namespace tornado {
 class FunnelShape;
 
 /// How a FunnelDensity evaluates (both give bit-identical densities).
-enum class DensityEval {
+enum class DensityEval : int {
     Culled,    ///< per-angle noise bounds skip exact zeros; batched noise tables (the default)
     Baseline,  ///< the earlier evaluation: row-wide noise bound only, scalar noise tables (benchmarks, tests)
 };
@@ -137,9 +138,11 @@ struct DensityRow {
     int n = 0;
 };
 
-/// Density of one frame: params + wind + shape + time, evaluated at points. Keeps a reference to
-/// `shape`, which must outlive it. Thread-safe (const after construction).
-class FunnelDensity {
+/// The funnel's density source for one frame: params + wind + shape + time, evaluated at points.
+/// Its shells and the dust skirt are evaluated together, row by row on the funnel's spine, and
+/// summed before the top fade and the rounding to float (splitting them would change the bits).
+/// Keeps a reference to `shape`, which must outlive it. Thread-safe (const after construction).
+class FunnelDensity : public DensitySource {
 public:
     /// `voxelMeters` sets the antialiasing skin width and the noise tables' spacing;
     /// `timeSeconds` the swirl/rise phase. With `tabulate` false no noise is evaluated (fast, for
@@ -147,10 +150,20 @@ public:
     FunnelDensity(const DensityParams& params, const WindModel& wind, const FunnelShape& shape,
                  double timeSeconds, double voxelMeters, bool tabulate = true,
                  DensityEval eval = DensityEval::Culled);
-    ~FunnelDensity();
+    ~FunnelDensity() override;
 
+    std::string name() const override { return "funnel"; }
     /// Density at p (unitless, >= 0).
-    float density(const Vec3& p) const;
+    float density(const Vec3& p) const override;
+    /// The sum of the shells' peak densities where `box` meets bounds(), else 0.
+    float maxDensity(const BBox3& box) const override;
+    /// The band's annulus per voxel row, summed over rows, 4 bytes a voxel, with the waste of
+    /// partly filled leaves (the bake's memory check).
+    double estimateGridBytes(double voxelMeters, double padMeters) const override;
+    /// Candidate leaves where a row's band annulus (padded) meets the leaf, and leaves filled by
+    /// densityRun over the z runs the per-angle noise bounds allow (Culled) or the band allows
+    /// (Baseline). Bit-identical either way, for any thread count.
+    std::unique_ptr<SourceBaker> baker(double voxelMeters, double padMeters) const override;
     /// The same with the spine centre c and radius rf at p.y given (from `centreAt/radiusAt`).
     float densityAt(const Vec3& p, const Vec3& c, double rf) const;
     /// Row constants at height y for spine centre c and funnel radius rf (m).
@@ -173,10 +186,11 @@ public:
     /// from the fBm amplitude bound). Empty outside [0, topY].
     RadialBand band(double y, double rf) const;
     /// World box outside which the density is 0 (shape bounds padded by the largest band reach).
-    BBox3 bounds() const;
+    BBox3 bounds() const override;
     /// Suggested extinction for renderers, 1/m: about 3 optical depths across the main wall.
     double densityScaleHint() const;
     const FunnelShape& shape() const { return shape_; }
+    DensityEval eval() const { return eval_; }
 
 private:
     struct NoiseTable;

@@ -89,6 +89,7 @@ struct PreviewOptions {
     ShapeOptions shape;                   ///< pixels -> metres (as `cache`)
     Motion motion;                        ///< rigid path + spine control, applied as `cache` does
     DensityParams density;                ///< as `cache`: its bounds auto-frame the camera like the VDB's would
+    double voxelSizeMeters = 1;           ///< the cache's density voxel (m): the funnel's bounds at it are framed
     WindModel wind;                       ///< swirl direction and angular speed
     ParticleOptions particles;
     SpriteOptions sprites;

@@ -193,6 +193,10 @@ struct VdbFrame {
     std::string densityGrid;   ///< name of the grid rendered
     VolumeGrid density;
     std::optional<VelocityField> velocity;  ///< when the file holds a Vec3 grid of that name
+    /// The box the cache recorded as its density sources' bounds (file metadata frame_bounds_min/
+    /// max; the preview frames the same box), else the occupied bricks: what an auto-framed camera
+    /// frames.
+    BBox3 framing;
     double readSeconds = 0;     ///< opening the file and reading the grids
     double prepareSeconds = 0;  ///< building the sampler's bricks, blocks or NanoVDB grid
 };

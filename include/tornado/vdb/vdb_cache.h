@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "tornado/core/vec.h"
+#include "tornado/fields/density_source.h"
 #include "tornado/fit/fit_io.h"
 #include "tornado/shape/funnel_shape.h"
 #include "tornado/vdb/cache_options.h"
@@ -38,9 +39,13 @@ FrameContext makeFrameContext(const CacheOptions& options, const FitSequence& se
 /// the first fitted frame's height in pixels.
 double sequenceMetersPerPixel(const CacheOptions& options, const FitSequence& seq);
 
-/// Analytic estimate of the memory (bytes) the grids of one frame need, computed from the shape
-/// and options without allocating anything.
-double estimateFrameBytes(const CacheOptions& options, const FunnelShape& shape);
+/// What the frame's density sources (fields/density_source.h) are built from; `tabulate` false
+/// gives sources for estimates and bounds only.
+SourceContext frameSourceContext(const CacheOptions& options, const FrameContext& ctx, bool tabulate);
+
+/// Analytic estimate of the memory (bytes) the grids of one frame need: the sum of the frame's
+/// sources' estimates (density and vel grids), without allocating anything.
+double estimateFrameBytes(const CacheOptions& options, const FrameContext& ctx);
 
 /// One frame's grids in memory.
 class BakedFrame {

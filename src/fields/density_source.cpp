@@ -1,0 +1,70 @@
+// The registration list of a frame's density sources, and the generic bake of a source.
+#include "tornado/fields/density_source.h"
+
+#include <tbb/parallel_for.h>
+
+#include <cmath>
+
+#include "tornado/fields/funnel_density.h"
+#include "tornado/shape/funnel_shape.h"
+
+namespace tornado {
+
+namespace {
+
+int floorDiv8(double v) { return int(std::floor(v / kLeafDim)) * kLeafDim; }
+
+}  // namespace
+
+BoundsBaker::BoundsBaker(const DensitySource& source, double voxelMeters, double padMeters)
+    : source_(source), vs_(voxelMeters), pad_(padMeters) {}
+
+std::vector<LeafOrigin> BoundsBaker::candidateLeaves() const {
+    std::vector<LeafOrigin> out;
+    BBox3 b = source_.bounds();
+    if (b.empty()) return out;
+    b.pad(pad_);
+    const int x0 = floorDiv8(std::ceil(b.min.x / vs_)), x1 = floorDiv8(std::floor(b.max.x / vs_));
+    const int y0 = floorDiv8(std::ceil(b.min.y / vs_)), y1 = floorDiv8(std::floor(b.max.y / vs_));
+    const int z0 = floorDiv8(std::ceil(b.min.z / vs_)), z1 = floorDiv8(std::floor(b.max.z / vs_));
+    const int nx = (x1 - x0) / kLeafDim + 1;
+    // Per slab of leaves in x, in parallel; joined in order.
+    std::vector<std::vector<LeafOrigin>> slabs(size_t(std::max(nx, 0)));
+    tbb::parallel_for(0, nx, [&](int i) {
+        const int x = x0 + i * kLeafDim;
+        for (int y = y0; y <= y1; y += kLeafDim)
+            for (int z = z0; z <= z1; z += kLeafDim) {
+                BBox3 leaf;  // the voxel centres' box, padded
+                leaf.expand(Vec3{x * vs_, y * vs_, z * vs_});
+                leaf.expand(Vec3{(x + kLeafDim - 1) * vs_, (y + kLeafDim - 1) * vs_, (z + kLeafDim - 1) * vs_});
+                leaf.pad(pad_);
+                if (source_.maxDensity(leaf) > 0) slabs[size_t(i)].push_back(LeafOrigin{x, y, z});
+            }
+    });
+    for (auto& s : slabs) out.insert(out.end(), s.begin(), s.end());
+    return out;
+}
+
+void BoundsBaker::addLeaf(const LeafOrigin& o, float* values) const {
+    for (int x = 0; x < kLeafDim; ++x)
+        for (int y = 0; y < kLeafDim; ++y)
+            for (int z = 0; z < kLeafDim; ++z)
+                values[leafOffset(x, y, z)] += source_.density(Vec3{(o.x + x) * vs_, (o.y + y) * vs_, (o.z + z) * vs_});
+}
+
+std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext& c) {
+    std::vector<std::unique_ptr<DensitySource>> sources;
+    // The funnel: its shells and the dust skirt at the ground.
+    if (c.density && c.wind && c.shape && c.shape->sections().size() >= 2)
+        sources.push_back(std::make_unique<FunnelDensity>(*c.density, *c.wind, *c.shape, c.timeSeconds, c.voxelMeters,
+                                                          c.tabulate, c.eval));
+    return sources;
+}
+
+BBox3 frameBounds(const std::vector<std::unique_ptr<DensitySource>>& sources) {
+    BBox3 box;
+    for (const auto& s : sources) box.expand(s->bounds());
+    return box;
+}
+
+}  // namespace tornado

@@ -1,0 +1,91 @@
+// The lit-block cache (lit_blocks.h): blocks are lit on first use by a camera ray, each by one
+// thread; a block's values depend only on the block.
+#include "lit_blocks.h"
+
+#include <thread>
+
+namespace tornado::render {
+
+void LitBlocks::init(const VoxelBlocks& blocks, const Lighting& lighting) {
+    light_ = lighting;
+    LitBlocks& lit_ = *this;
+    const VoxelBlocks* vb = &blocks;
+    lit_.blocks = vb;
+    lit_.records = maxComponent(light_.skyAvg) > 0 ? 2 : 1;
+    lit_.values.resize(vb->values.size() * size_t(lit_.records));  // no write pass: pages fault in as slots are lit
+    lit_.cells.resize(vb->slots() * 8);
+    const size_t slots = vb->slots();
+    // The slot's block origin: invert the table once (slot -> block index).
+    lit_.blockOfSlot.assign(slots, 0);
+    for (size_t i = 0; i < vb->slot.size(); ++i)
+        if (vb->slot[i] >= 0) lit_.blockOfSlot[size_t(vb->slot[i])] = uint32_t(i);
+    lit_.state.reset(new std::atomic<uint8_t>[slots]);
+    for (size_t i = 0; i < slots; ++i) lit_.state[i].store(0, std::memory_order_relaxed);
+}
+
+void LitBlocks::ensureLit(size_t sl) const {
+    std::atomic<uint8_t>& st = state[sl];
+    if (st.load(std::memory_order_acquire) == 2) return;
+    uint8_t expected = 0;
+    if (st.compare_exchange_strong(expected, 1, std::memory_order_acquire)) {
+        lightSlot(sl);
+        st.store(2, std::memory_order_release);
+        return;
+    }
+    while (st.load(std::memory_order_acquire) != 2) std::this_thread::yield();  // ~20 us of work
+}
+
+void LitBlocks::lightSlot(size_t sl) const {
+    const LitBlocks& lit_ = *this;
+    const TransmittanceCache& sunCache_ = *light_.sun;
+    const TransmittanceCache& upCache_ = *light_.up;
+    const VolumeGrid& field_ = *light_.field;
+    const VoxelBlocks* vb = lit_.blocks;
+    constexpr int P = VoxelBlocks::kPitch, N = VoxelBlocks::kVoxels;
+    const bool sky = lit_.records == 2, skyShadow = !upCache_.empty();
+    const uint32_t bi = lit_.blockOfSlot[sl];
+    const int bx = int(bi % uint32_t(vb->dims[0])), by = int(bi / uint32_t(vb->dims[0]) % uint32_t(vb->dims[1])),
+              bz = int(bi / (uint32_t(vb->dims[0]) * uint32_t(vb->dims[1])));
+    const Vec3f first(float(vb->origin[0] + 8 * bx), float(vb->origin[1] + 8 * by), float(vb->origin[2] + 8 * bz));
+    const float* d = vb->values.data() + sl * N;
+    Lit* out = lit_.values.data() + sl * N * size_t(lit_.records);
+    float sun[P], up[P] = {};
+    const Vec3f dx = field_.worldOf(first + Vec3f(1, 0, 0)) - field_.worldOf(first);
+    const Lit sigT{light_.sigmaT.x, light_.sigmaT.y, light_.sigmaT.z, 0.f};
+    const Lit sunSigma = sigT * splat(-light_.deepestOctaveWeight), upSigma = sigT * splat(-0.5f);
+    const Lit skyAvg{light_.skyAvg.x, light_.skyAvg.y, light_.skyAvg.z, 0.f};
+    for (int z = 0; z < P; ++z)
+        for (int y = 0; y < P; ++y) {
+            const Vec3f w0 = field_.worldOf(first + Vec3f(0.f, float(y), float(z)));
+            sunCache_.opticalDepthRow(w0, dx, P, sun, 1);
+            if (skyShadow) upCache_.opticalDepthRow(w0, dx, P, up, 1);
+            const int row = (z * P + y) * P;
+            for (int x = 0; x < P; ++x) {
+                const Lit e = exp4(sunSigma * splat(sun[x]));
+                if (!sky) {
+                    out[row + x] = Lit{d[row + x], e[0], e[1], e[2]};
+                    continue;
+                }
+                out[2 * (row + x)] = Lit{d[row + x], e[0], e[1], e[2]};
+                out[2 * (row + x) + 1] = skyAvg * exp4(upSigma * splat(up[x]));
+            }
+        }
+    // Cell occupancy, separably on bit rows: voxel x of row (y, z) is bit x; a cell needs a
+    // non-zero voxel in the pair x, x + 1, then in rows y, y + 1, then in slices z, z + 1.
+    uint32_t cx[P][P];
+    for (int z = 0; z < P; ++z)
+        for (int y = 0; y < P; ++y) {
+            const float* v = d + (z * P + y) * P;
+            uint32_t bits = 0;
+            for (int x = 0; x < P; ++x) bits |= uint32_t(v[x] != 0.f) << x;
+            cx[z][y] = (bits | (bits >> 1)) & 0xffu;
+        }
+    uint64_t* words = lit_.cells.data() + sl * 8;
+    for (int z = 0; z < 8; ++z) {
+        uint64_t w = 0;
+        for (int y = 0; y < 8; ++y) w |= uint64_t(cx[z][y] | cx[z][y + 1] | cx[z + 1][y] | cx[z + 1][y + 1]) << (8 * y);
+        words[z] = w;
+    }
+}
+
+}  // namespace tornado::render
