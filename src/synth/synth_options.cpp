@@ -14,8 +14,8 @@ const OptionTable<SynthOptions>& synthTable() {
         t.value("seed", &S::seed, "random seed", {}, "--seed");
         t.value("noise", &S::noiseSigma, "per-pixel Gaussian sensor noise ([0,1] units)", {0, 0.5}, "--noise");
         t.value("crf", &S::crf, "H.264 quality, lower is better", {0, 51}, "--crf");
-        t.value("sway", &S::swayPixels, "spine sway amplitude (pixels; 0 = 6% of the width)", {0, 1e5});
-        t.value("breathe", &S::breathe, "relative radius oscillation amplitude", {0, 0.5});
+        t.value("sway", &S::swayPixels, "spine sway amplitude (pixels; 0 = 6% of the width)", {0, 1e5}, "--sway");
+        t.value("breathe", &S::breathe, "relative radius oscillation amplitude", {0, 0.5}, "--breathe");
         t.value("video", &S::video, "write clip.mp4 (else a PNG sequence)");
         return t;
     }();

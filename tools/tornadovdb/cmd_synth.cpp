@@ -2,6 +2,8 @@
 #include <cstdio>
 
 #include "commands.h"
+#include "option_flags.h"
+#include "tornado/core/error.h"
 #include "tornado/synth/synth_clip.h"
 
 namespace tornado::cli {
@@ -25,18 +27,16 @@ void addSynthCommand(CLI::App& root) {
                         auto o = std::make_shared<SynthOptions>();
                         auto png = std::make_shared<bool>(false);
                         app.add_option("--out,-o", *out, "output folder")->required();
-                        app.add_option("--size", o->width, "frame width (even)")->capture_default_str();
-                        app.add_option("--height", o->height, "frame height (even)")->capture_default_str();
-                        app.add_option("--frames", o->frames, "number of frames")->capture_default_str()->check(CLI::Range(1, 100000));
-                        app.add_option("--fps", o->fps, "frame rate")->capture_default_str()->check(CLI::PositiveNumber);
-                        app.add_option("--seed", o->seed, "random seed")->capture_default_str();
-                        app.add_option("--noise", o->noiseSigma, "sensor noise sigma in [0,1] units")->capture_default_str()->check(CLI::Range(0.0, 0.5));
-                        app.add_option("--crf", o->crf, "H.264 quality, lower is better")->capture_default_str()->check(CLI::Range(0, 51));
-                        app.add_option("--breathe", o->breathe, "relative radius oscillation")->capture_default_str()->check(CLI::Range(0.0, 0.5));
-                        app.add_option("--sway", o->swayPixels, "spine sway amplitude in pixels (0 = 6% of the width)")->check(CLI::NonNegativeNumber);
+                        addTableFlags(app, synthTable(), *o);
                         app.add_flag("--png", *png, "write a PNG sequence instead of an mp4");
                         return [out, o, png]() {
                             o->video = !*png;
+                            const std::vector<std::string> problems = synthTable().validate(*o);
+                            if (!problems.empty()) {
+                                std::string msg = "invalid synthetic clip options:";
+                                for (const std::string& p : problems) msg += "\n  " + p;
+                                throw UsageError(msg);
+                            }
                             const SynthOutputs r = writeSynthClip(*out, *o);
                             std::printf("clip: %s\ntruth: %s\ntruth parameters: %s\n", r.clip.c_str(),
                                         r.truthDir.c_str(), r.truthJson.c_str());
