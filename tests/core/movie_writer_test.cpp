@@ -106,38 +106,34 @@ TEST(MovieWriter, MissingFfmpegSaysWhyAndLeavesNothing) {
     EXPECT_TRUE(entries(dir.path()).empty());
 }
 
-TEST(MovieWriter, AFailingFfmpegIsReportedWithItsMessage) {
-    test::ScratchDir dir("movie_fail");
-    FfmpegOverride fake(fakeFfmpeg(dir.path(), "head -c 5000 >/dev/null; echo 'Unknown encoder libx264' >&2; exit 1"));
-    const std::string path = dir.path() + "/b.mp4";
+/// Writes 200 frames through a stand-in ffmpeg running `body`; returns the OutputError's message
+/// ("" when none was thrown) and checks that only the stand-in is left in the folder.
+std::string failingMovie(const test::ScratchDir& dir, const std::string& body) {
+    FfmpegOverride fake(fakeFfmpeg(dir.path(), body));
+    std::string msg;
     try {
-        MovieWriter movie(path, 64, 64);
+        MovieWriter movie(dir.path() + "/b.mp4", 64, 64);
         for (int f = 0; f < 200; ++f) movie.addFrame(pattern(64, 64, f).data());
         movie.finish();
-        FAIL() << "expected OutputError";
     } catch (const OutputError& e) {
-        const std::string msg = e.what();
-        EXPECT_NE(msg.find("b.mp4"), std::string::npos) << msg;
-        EXPECT_NE(msg.find("exit status 1"), std::string::npos) << msg;
-        EXPECT_NE(msg.find("Unknown encoder libx264"), std::string::npos) << msg;
+        msg = e.what();
     }
-    const std::vector<std::string> left = entries(dir.path());
-    EXPECT_EQ(left, std::vector<std::string>{"fake_ffmpeg.sh"}) << "a movie or temporary was left";
+    EXPECT_EQ(entries(dir.path()), std::vector<std::string>{"fake_ffmpeg.sh"}) << "a movie or temporary was left";
+    return msg;
+}
+
+TEST(MovieWriter, AFailingFfmpegIsReportedWithItsMessage) {
+    test::ScratchDir dir("movie_fail");
+    const std::string msg = failingMovie(dir, "head -c 5000 >/dev/null; echo 'Unknown encoder libx264' >&2; exit 1");
+    EXPECT_NE(msg.find("b.mp4"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("exit status 1"), std::string::npos) << msg;
+    EXPECT_NE(msg.find("Unknown encoder libx264"), std::string::npos) << msg;
 }
 
 TEST(MovieWriter, AKilledFfmpegLeavesNoMovie) {
     test::ScratchDir dir("movie_killed");
-    FfmpegOverride fake(fakeFfmpeg(dir.path(), "head -c 20000 >/dev/null; kill -9 $$"));
-    const std::string path = dir.path() + "/c.mp4";
-    try {
-        MovieWriter movie(path, 64, 64);
-        for (int f = 0; f < 200; ++f) movie.addFrame(pattern(64, 64, f).data());
-        movie.finish();
-        FAIL() << "expected OutputError";
-    } catch (const OutputError& e) {
-        EXPECT_NE(std::string(e.what()).find("killed by signal 9"), std::string::npos) << e.what();
-    }
-    EXPECT_EQ(entries(dir.path()), std::vector<std::string>{"fake_ffmpeg.sh"});
+    const std::string msg = failingMovie(dir, "head -c 20000 >/dev/null; kill -9 $$");
+    EXPECT_NE(msg.find("killed by signal 9"), std::string::npos) << msg;
 }
 
 TEST(MovieWriter, AbandonedMovieLeavesNothing) {
