@@ -44,7 +44,7 @@ target_compile_definitions(blender_test PRIVATE
   TORNADO_BLENDER_SCRIPT="${CMAKE_SOURCE_DIR}/tools/blender/render_tornado_vdb.py")
 gtest_discover_tests(blender_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 LABELS blender)
 add_dependencies(blender_test tornadovdb)
-tornado_test(render_test render/volume_render_test.cpp render/debris_test.cpp render/golden_test.cpp
+tornado_test(render_test render/camera_test.cpp render/volume_render_test.cpp render/debris_test.cpp render/golden_test.cpp
              render/render_cli_test.cpp)
 target_link_libraries(render_test PRIVATE tornado::render OpenVDB::openvdb)
 add_dependencies(render_test tornadovdb)

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "tornado/core/error.h"
+
 namespace tornado::render {
 
 Camera::Camera(const CameraOptions& o, int width, int height, const BBox3& bounds)
@@ -111,6 +113,78 @@ CameraOptions footageCamera(int imageWidth, int imageHeight, double metersPerPix
     c.up = {0, 1, 0};
     c.orthoWidthMeters = imageWidth * metersPerPixel;
     return c;
+}
+
+namespace {
+
+/// Row of a point at height y, horizontal distance d in front of a camera at height hc pitched up
+/// by theta (focal length f, principal row cy).
+double rowOf(double y, double d, double hc, double theta, double f, double cy) {
+    const double up = y - hc;
+    const double depth = d * std::cos(theta) + up * std::sin(theta);
+    const double sy = up * std::cos(theta) - d * std::sin(theta);
+    return cy - f * sy / depth;
+}
+
+}  // namespace
+
+MatchedCamera matchedCamera(const FootageView& v, const MatchOptions& o) {
+    if (v.imageWidth < 2 || v.imageHeight < 2 || !(v.metersPerPixel > 0) || !(v.baseRow > v.topRow) ||
+        !(o.fovDegrees > 1 && o.fovDegrees < 170) || !(o.cameraHeightMeters >= 0))
+        throw InputError("cannot match a camera to the footage: image " + std::to_string(v.imageWidth) + "x" +
+                         std::to_string(v.imageHeight) + ", funnel rows " + std::to_string(v.topRow) + " to " +
+                         std::to_string(v.baseRow) + " (expected a funnel of positive height)");
+    const double W = v.imageWidth, H = v.imageHeight, cx = 0.5 * W, cy = 0.5 * H;
+    const double f = 0.5 * W / std::tan(o.fovDegrees * M_PI / 360.0);
+    const double heightM = (v.baseRow - v.topRow) * v.metersPerPixel, hc = o.cameraHeightMeters;
+    // Pitch from the horizon as a start, then (distance, pitch) so that foot and top land on their
+    // rows: the distance sets the funnel's pixel height (monotone: bisection), the pitch its place.
+    double theta = v.horizonRow >= 0 ? std::atan((v.horizonRow - cy) / f) : std::atan((v.baseRow - cy) / f);
+    double d = f * heightM / (v.baseRow - v.topRow);
+    for (int iter = 0; iter < 50; ++iter) {
+        double lo = 0.05 * heightM + hc, hi = 1e7;
+        for (int k = 0; k < 200; ++k) {  // pixel height falls as the distance grows
+            const double mid = std::sqrt(lo * hi);
+            const double span = rowOf(0, mid, hc, theta, f, cy) - rowOf(heightM, mid, hc, theta, f, cy);
+            (span > v.baseRow - v.topRow ? lo : hi) = mid;
+        }
+        d = std::sqrt(lo * hi);
+        // Turn the camera so the foot lands on its row (its row moves one for one with the pitch
+        // near the axis): a few Newton steps on the exact projection.
+        const double err = rowOf(0, d, hc, theta, f, cy) - v.baseRow;
+        const double dTheta = 1e-6;
+        const double slope = (rowOf(0, d, hc, theta + dTheta, f, cy) - rowOf(0, d, hc, theta, f, cy)) / dTheta;
+        if (std::abs(err) < 1e-9) break;
+        theta -= err / slope;
+    }
+    // The camera's X: the foot (world X_b) projects onto baseColumn at its depth. (The fit's
+    // metres per pixel is one scale for the whole funnel, a perspective camera's f / depth varies
+    // a little with height: a funnel far off the image centre lands its top a fraction of a pixel
+    // off per per cent of that variation.)
+    const double xb = (v.baseColumn - 0.5 * W) * v.metersPerPixel;
+    const double depthB = d * std::cos(theta) - hc * std::sin(theta);
+    const double xc = xb - (v.baseColumn - cx) * depthB / f;
+    MatchedCamera m;
+    m.distanceMeters = d;
+    m.pitchDegrees = theta * 180 / M_PI;
+    m.horizonRow = cy + f * std::tan(theta);
+    CameraOptions& c = m.camera;
+    c.projection = Projection::Perspective;
+    c.autoFrame = false;
+    c.fovDegrees = o.fovDegrees;
+    c.focalLengthMm = 0;
+    c.position = {xc, hc, d};
+    c.lookAt = {xc, hc + std::sin(theta), d - std::cos(theta)};
+    c.up = {0, 1, 0};
+    FootageProjection& pr = m.projection;
+    pr.eye = c.position;
+    pr.forward = {0, std::sin(theta), -std::cos(theta)};
+    pr.right = {1, 0, 0};
+    pr.up = {0, std::cos(theta), std::sin(theta)};
+    pr.focalPixels = f;
+    pr.cx = cx;
+    pr.cy = cy;
+    return m;
 }
 
 }  // namespace tornado::render

@@ -63,6 +63,21 @@ double sampleProfile(const std::vector<double>& values, double s) {
 
 }  // namespace
 
+Vec3 FootageProjection::onPlane(double col, double row) const {
+    const Vec3 d = forward + (right * (col - cx) - up * (row - cy)) * (1.0 / focalPixels);
+    if (std::abs(d.z) < 1e-12) return eye;  // a ray parallel to the plane (never for a real view)
+    return eye + d * (-eye.z / d.z);
+}
+
+bool FootageProjection::project(const Vec3& p, double& col, double& row) const {
+    const Vec3 d = p - eye;
+    const double z = dot(d, forward);
+    if (!(z > 0)) return false;
+    col = cx + focalPixels * dot(d, right) / z;
+    row = cy - focalPixels * dot(d, up) / z;
+    return true;
+}
+
 FunnelShape FunnelShape::fromFit(const FunnelParams& p, const ShapeOptions& options, double metersPerPixel,
                                  int /*frame*/) {
     if (!p.valid() || p.segments() < 1 || p.right.size() != p.left.size())
@@ -72,12 +87,24 @@ FunnelShape FunnelShape::fromFit(const FunnelParams& p, const ShapeOptions& opti
         throw InputError("meters per pixel: found " + std::to_string(metersPerPixel) +
                          ", expected a finite number > 0");
     const int levels = p.segments() + 1;
-    std::vector<double> xs(size_t(levels), 0.0);
+    std::vector<double> xs(size_t(levels), 0.0), ys(size_t(levels), 0.0), radii(size_t(levels), 0.0);
     double meanX = 0;
     for (int k = 0; k < levels; ++k) {
-        xs[k] = (p.centreX(k) - 0.5 * options.imageWidth) * metersPerPixel;
+        if (options.projection) {  // the level's edges seen through the matched camera, on Z = 0
+            const double row = p.y - k * p.height / p.segments();
+            const Vec3 l = options.projection->onPlane(p.x + p.left[size_t(k)], row);
+            const Vec3 r = options.projection->onPlane(p.x + p.right[size_t(k)], row);
+            xs[k] = 0.5 * (l.x + r.x);
+            ys[k] = 0.5 * (l.y + r.y);
+            radii[k] = std::max(0.0, 0.5 * (r.x - l.x));
+        } else {
+            xs[k] = (p.centreX(k) - 0.5 * options.imageWidth) * metersPerPixel;
+            ys[k] = k * p.height / p.segments() * metersPerPixel;
+            radii[k] = std::max(0.0, 0.5 * p.width(k)) * metersPerPixel;
+        }
         meanX += xs[k] / levels;
     }
+    for (int k = levels - 1; k >= 0; --k) ys[k] -= ys[0];  // the foot on the ground
     // Depth variation: the X sway profile read a third of the height higher up, mirrored at the
     // top (a triangle wave, so the profile stays continuous), centred on Z = 0 (see ShapeOptions).
     std::vector<double> zs(size_t(levels), 0.0);
@@ -94,10 +121,7 @@ FunnelShape FunnelShape::fromFit(const FunnelParams& p, const ShapeOptions& opti
         for (double& z : zs) z -= meanZ;
     }
     std::vector<CrossSection> sections;
-    for (int k = 0; k < levels; ++k) {
-        const double y = k * p.height / p.segments() * metersPerPixel;
-        sections.push_back({Vec3{xs[k], y, zs[k]}, std::max(0.0, 0.5 * p.width(k)) * metersPerPixel});
-    }
+    for (int k = 0; k < levels; ++k) sections.push_back({Vec3{xs[k], ys[k], zs[k]}, radii[k]});
     return fromSections(std::move(sections));
 }
 

@@ -7,6 +7,7 @@
 #include <array>
 
 #include "tornado/render/render_options.h"
+#include "tornado/shape/funnel_shape.h"
 
 namespace tornado::render {
 
@@ -46,5 +47,44 @@ private:
 /// pixel-to-metre mapping (FunnelShape::fromFit) places the funnel.
 CameraOptions footageCamera(int imageWidth, int imageHeight, double metersPerPixel, double groundRow,
                             double depthMeters = 2000);
+
+/// What a clip tells about its camera, in the fit's working pixels (single-view metrology,
+/// tornado_look.md): where the horizon is, where the funnel's foot and top are, and the scale the
+/// fit's 3D funnel was built at (world X = (column - width/2) * metersPerPixel, the foot at Y = 0).
+struct FootageView {
+    int imageWidth = 0, imageHeight = 0;
+    double horizonRow = -1;      ///< the horizon's row (-1: unknown, level camera at the foot)
+    double baseRow = 0;          ///< the funnel's foot (fit params.y)
+    double topRow = 0;           ///< the funnel's top (params.y - params.height)
+    double baseColumn = 0;       ///< the foot's centre column
+    double metersPerPixel = 1;   ///< the fit's scale
+};
+
+/// Settings of the matched camera.
+struct MatchOptions {
+    double fovDegrees = 60;          ///< horizontal field of view (a phone or video camera at its widest)
+    double cameraHeightMeters = 2;   ///< eye height above the ground
+};
+
+/// A matched perspective camera and what fixing it found.
+struct MatchedCamera {
+    CameraOptions camera;      ///< perspective, placed (no auto-framing)
+    /// The same pinhole for the shape stage (ShapeOptions::projection): the fit's levels
+    /// back-projected through it reproject onto their pixels.
+    FootageProjection projection;
+    double distanceMeters = 0; ///< horizontal distance from the camera to the funnel's foot
+    double pitchDegrees = 0;   ///< up is positive
+    double horizonRow = 0;     ///< where this camera sees the horizon (the footage's, up to the residual)
+};
+
+/// The perspective camera that sees the fitted funnel where the footage shows it: horizontal
+/// field of view `fovDegrees` (focal length f = (W/2) / tan(fov/2), principal point at the image
+/// centre), eye `cameraHeightMeters` above the ground on the funnel's +Z side, looking toward -Z.
+/// Its distance and pitch are solved so that the foot (at Y = 0) and the top (at Y = the funnel's
+/// height, (baseRow - topRow) * metersPerPixel) project exactly onto baseRow and topRow, and its
+/// X so that the foot projects onto baseColumn; the horizon then falls within a pixel or two of
+/// the footage's horizon row (reported). A funnel built through `projection` reprojects onto the
+/// fit's pixels at every level. Throws InputError for a degenerate view.
+MatchedCamera matchedCamera(const FootageView& view, const MatchOptions& options);
 
 }  // namespace tornado::render

@@ -6,6 +6,7 @@
 /// is given depth variation).
 
 #include <array>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -14,6 +15,18 @@
 #include "tornado/fit/revolute_model.h"
 
 namespace tornado {
+
+/// A pinhole camera the fit's pixels were seen through (the matched camera of the footage,
+/// render::matchedCamera): pixel (col, row) is the ray eye + t (forward + ((col - cx) right -
+/// (row - cy) up) / focalPixels). Its rows must stay level (right horizontal).
+struct FootageProjection {
+    Vec3 eye, right{1, 0, 0}, up{0, 1, 0}, forward{0, 0, -1};
+    double focalPixels = 1, cx = 0, cy = 0;
+    /// Where the ray through pixel (col, row) meets the vertical plane Z = 0.
+    Vec3 onPlane(double col, double row) const;
+    /// The pixel (col, row) world point p is seen at; false when p is behind the camera.
+    bool project(const Vec3& p, double& col, double& row) const;
+};
 
 /// How a fit in pixels becomes metres.
 /// Depth variation (the paper's fix for the mirror-symmetric Y-Z profile): each level's Z is
@@ -26,6 +39,10 @@ struct ShapeOptions {
     double metersPerPixel = 0;         ///< 0 = funnelHeightMeters / first frame height in pixels
     double depthVariation = 0;         ///< spine Z sway as a fraction of the spine X sway (paper's Y-Z fix)
     int imageWidth = 0, imageHeight = 0;  ///< fit image size (pixels)
+    /// When set, each level's edges are the rays through their pixels met on the plane Z = 0
+    /// (perspective-consistent with the camera that renders the matched view), the foot moved to
+    /// Y = 0; else the linear mapping X = (column - width/2) metersPerPixel, Y up from the foot.
+    std::optional<FootageProjection> projection;
 };
 
 /// One cross-section circle (horizontal), bottom to top.
