@@ -450,9 +450,10 @@ TEST_F(BadInput, ExtendCacheAndSynthRefuseAbsurdCounts) {
     expectRefused(tool("cache --fit " + q(fitJson()) + " --out " + q(out) + " --voxel-size 0.001"), 5,
                   {"frame 1", "GB", "--voxel-size"}, out);
     expectRefused(tool("cache --fit " + q(fitJson()) + " --out " + q(out) + " --voxel-size 0"), 2, {"voxel_size", "0"}, out);
-    expectRefused(tool("synth --out " + q(out) + " --size 0 --height 0 --frames 2"), 2, {"0x0", "at least 32x32"}, out);
+    expectRefused(tool("synth --out " + q(out) + " --size 0 --height 0 --frames 2"), 2,
+                  {"footage.synthetic.width 0", "footage.synthetic.height 0", "[32, 8192]", "--size", "--height"}, out);
     expectRefused(tool("synth --out " + q(out) + " --size 100000 --height 100000 --frames 2"), 2,
-                  {"100000x100000", "at most 8192x8192"}, out);
+                  {"width 100000", "height 100000", "[32, 8192]"}, out);
 }
 
 // ---- outputs that cannot be written --------------------------------------------------------
