@@ -23,7 +23,7 @@ build() {
 }
 # The scene reaches every stage's option structs (and their validate()).
 build scene_fuzz tests/fuzz/scene_fuzz.cpp src/scene/scene.cpp \
-  src/fields/funnel_density.cpp src/fields/funnel_bake.cpp src/fields/density_source.cpp src/fields/noise.cpp src/fields/wind_model.cpp src/vdb/cache_options.cpp \
+  src/fields/funnel_density.cpp src/fields/funnel_bake.cpp src/fields/density_source.cpp src/fields/cloud_deck.cpp src/fields/noise.cpp src/fields/wind_model.cpp src/vdb/cache_options.cpp \
   src/motion/motion.cpp src/motion/video_texture.cpp src/motion/extend_options.cpp src/preview/preview_options.cpp \
   src/render/render_options.cpp src/shape/funnel_shape.cpp src/shape/shape_options.cpp src/core/frame_range.cpp \
   src/footage/footage_options.cpp src/synth/synth_options.cpp src/segment/segment_options.cpp

@@ -5,6 +5,7 @@
 
 #include <cmath>
 
+#include "tornado/fields/cloud_deck.h"
 #include "tornado/fields/funnel_density.h"
 #include "tornado/shape/funnel_shape.h"
 
@@ -54,16 +55,26 @@ void BoundsBaker::addLeaf(const LeafOrigin& o, float* values) const {
 
 std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext& c) {
     std::vector<std::unique_ptr<DensitySource>> sources;
+    if (!c.shape || c.shape->sections().size() < 2) return sources;
     // The funnel: its shells and the dust skirt at the ground.
-    if (c.density && c.wind && c.shape && c.shape->sections().size() >= 2)
+    if (c.density && c.wind)
         sources.push_back(std::make_unique<FunnelDensity>(*c.density, *c.wind, *c.shape, c.timeSeconds, c.voxelMeters,
                                                           c.tabulate, c.eval));
+    // The storm base it hangs from, with the wall cloud around its top.
+    if (c.deck && c.deck->enabled && c.density && c.wind) {
+        const double top = c.shape->topY();
+        Vec3 centre = c.shape->centreAt(top);
+        centre.y = top;
+        sources.push_back(std::make_unique<CloudDeck>(*c.deck, centre, c.shape->radiusAt(top),
+                                                      c.density->topFadeFraction, c.wind->sign(), c.timeSeconds));
+    }
     return sources;
 }
 
 BBox3 frameBounds(const std::vector<std::unique_ptr<DensitySource>>& sources) {
     BBox3 box;
-    for (const auto& s : sources) box.expand(s->bounds());
+    for (const auto& s : sources)
+        if (s->volume() == "tornado") box.expand(s->bounds());
     return box;
 }
 

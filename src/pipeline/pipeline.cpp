@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 #include <iterator>
+#include <optional>
 #include <filesystem>
 #include <fstream>
 
@@ -188,28 +189,76 @@ private:
 
 namespace {
 
+/// The footage's view (camera.match_footage): the perspective camera that sees the first fitted
+/// frame's foot and top on their rows (render::matchedCamera), the horizon the segmentation found
+/// (the median ground row of its report) as its starting pitch.
+render::MatchedCamera matchFootageView(const Scene& scene, const FitSequence& seq, const std::string& silhouettes) {
+    TORNADO_CHECK(!seq.frames.empty());
+    const FunnelParams& p = seq.frames.front().params;
+    render::FootageView v;
+    v.imageWidth = seq.imageWidth;
+    v.imageHeight = seq.imageHeight;
+    v.baseRow = p.y;
+    v.topRow = p.y - p.height;
+    v.baseColumn = p.x;
+    v.metersPerPixel = metersPerPixelFor(seq, scene.cache.shape);
+    const fs::path report = fs::path(silhouettes) / "segment_report.json";
+    std::error_code ec;
+    if (!silhouettes.empty() && fs::exists(report, ec)) {
+        try {
+            std::vector<double> rows;
+            for (const json& f : json::parse(readTextFile(report.string())).at("frames"))
+                if (f.value("ground_row", -1.0) >= 0) rows.push_back(f.value("ground_row", -1.0));
+            if (!rows.empty()) {
+                std::nth_element(rows.begin(), rows.begin() + rows.size() / 2, rows.end());
+                v.horizonRow = rows[rows.size() / 2];
+            }
+        } catch (const json::exception&) {
+            // A report we cannot read leaves the pitch to the funnel's foot and top.
+        }
+    }
+    const render::MatchedCamera m = render::matchedCamera(v, scene.match);
+    logInfo("matched camera: " + std::to_string(int(std::lround(scene.match.fovDegrees))) + " deg fov, " +
+            std::to_string(int(std::lround(m.distanceMeters))) + " m from the funnel, pitch " +
+            std::to_string(m.pitchDegrees).substr(0, 5) + " deg, horizon at row " +
+            std::to_string(int(std::lround(m.horizonRow))) +
+            (v.horizonRow >= 0 ? " (the footage's: " + std::to_string(int(std::lround(v.horizonRow))) + ")" : ""));
+    return m;
+}
+
+json matchedStamp(const render::MatchedCamera& m) {
+    const render::CameraOptions& c = m.camera;
+    return json{{"position", {c.position.x, c.position.y, c.position.z}},
+                {"look_at", {c.lookAt.x, c.lookAt.y, c.lookAt.z}},
+                {"fov", c.fovDegrees}};
+}
+
 /// Render, preview and compare: per-frame EXR stages over the cache's frames, then the report.
 void runViewStages(const Scene& scene, const RunOptions& options, const json& sceneJson, const json& cacheStamp,
                    const json& motionStamp, const FitSequence& seq, const std::vector<int>& frames,
-                   StageRunner& stages, RunSummary& summary) {
+                   StageRunner& stages, RunSummary& summary, const std::optional<render::MatchedCamera>& matched) {
     const bool extended = scene.extendFrames > 0;
     json renderStamp, previewStamp;
     render::RenderOptions renderOptions = scene.render;
     preview::PreviewOptions previewOptions = scene.preview;
-    if (scene.matchFootageCamera) {
-        // The fit's own view: frontal orthographic at its scale, ground at the first bottom row.
-        const double mpp = metersPerPixelFor(seq, scene.cache.shape);
-        const render::CameraOptions cam =
-            render::footageCamera(seq.imageWidth, seq.imageHeight, mpp, seq.frames.front().params.y);
-        renderOptions.camera = previewOptions.camera = cam;
+    if (matched) {
+        // The footage's own view, at the fit's image size; the preview's funnel through its pinhole.
+        renderOptions.camera = previewOptions.camera = matched->camera;
         renderOptions.width = previewOptions.width = seq.imageWidth;
         renderOptions.height = previewOptions.height = seq.imageHeight;
+        previewOptions.shape.projection = matched->projection;
     }
     if (scene.renderEnabled && options.wants("render") && !summary.cachePattern.empty()) {
         const std::string dir = stageDir(scene, "render");
-        renderStamp = stageStamp(sceneJson, "render", {{"cache", cacheStamp}});
+        renderStamp = stageStamp(sceneJson, "render", {{"cache", cacheStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
         render::RenderJob job;
         job.vdb = summary.cachePattern;
+        if (!summary.deckPattern.empty()) job.volumes.push_back(summary.deckPattern);
+        if (matched) {  // the ground seen in the footage, projected through its camera
+            job.plate = scene.footagePath;
+            job.plateWidth = seq.imageWidth;
+            job.plateCamera = matched->camera;
+        }
         job.out = (fs::path(dir) / "tornado.####.exr").string();
         job.options = renderOptions;
         stages.perFrame("render", dir, renderStamp, exrFiles(renderOptions.aovs), frames, [&](const std::string& todo) {
@@ -220,7 +269,8 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
     }
     if (scene.previewEnabled && options.wants("preview")) {
         const std::string dir = stageDir(scene, "preview");
-        previewStamp = stageStamp(sceneJson, "preview", {{"motion", motionStamp}});
+        previewStamp = stageStamp(sceneJson, "preview",
+                                  {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
         preview::PreviewOptions p = previewOptions;
         p.fitPath = summary.motionFit;
         p.out = (fs::path(dir) / "tornado.####.exr").string();
@@ -240,7 +290,18 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
             std::vector<int> pick{frames.front(), frames[frames.size() / 2], frames.back()};
             pick.erase(std::unique(pick.begin(), pick.end()), pick.end());
             for (int f : pick) chosen += (chosen.empty() ? "" : ",") + std::to_string(f);
+        } else {
+            // A run over part of the frames (--frames, a farm chunk) compares the chosen frames it
+            // rendered; the others wait for the run that renders them.
+            std::string kept;
+            for (int f : parseFrameSpec(chosen, 1 << 30, "compare.frames"))
+                if (std::find(frames.begin(), frames.end(), f) != frames.end()) kept += (kept.empty() ? "" : ",") + std::to_string(f);
+            if (kept != chosen && !kept.empty())
+                logInfo("compare: frames " + kept + " of compare.frames " + chosen + " (the others are not in this run)");
+            if (kept.empty()) logInfo("compare: none of compare.frames " + chosen + " is in this run; compare skipped");
+            chosen = kept;
         }
+        if (chosen.empty()) return;
         const json stamp =
             stageStamp(sceneJson, "compare", {{"render", renderStamp}, {"preview", previewStamp}, {"frames", chosen}});
         stages.whole("compare", dir, stamp, [&] {
@@ -395,14 +456,20 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         const int first = seq.frames.front().frame;
         if (cacheFrames.empty() || cacheFrames.front() != first) cacheFrames.insert(cacheFrames.begin(), first);
     }
-    const json cacheStamp = stageStamp(sceneJson, "cache", {{"motion", motionStamp}});
+    // The footage's view: the cache's funnel is built through its pinhole, so it is an input.
+    std::optional<render::MatchedCamera> matched;
+    if (scene.matchFootageCamera && !seq.frames.empty()) matched = matchFootageView(scene, seq, summary.silhouettes);
+    const json cacheStamp =
+        stageStamp(sceneJson, "cache", {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
     if (scene.cacheEnabled && needCache) {
         const std::string dir = stageDir(scene, "cache");
         CacheOptions cache = scene.cache;
         cache.fitPath = motionFit;
         cache.outDir = dir;
+        if (matched) cache.shape.projection = matched->projection;
         std::vector<FrameFile> files{{cache.prefix, "vdb"}};
         if (cache.nanovdb) files.push_back({cache.prefix, "nvdb"});
+        if (cache.deck.enabled) files.push_back({"deck", "vdb"});
         if (cache.mesh) files.push_back({"funnel", "obj"});
         stages.perFrame(
             "cache", dir, cacheStamp, files, cacheFrames,
@@ -418,8 +485,9 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
             });
         summary.cacheDir = dir;
         summary.cachePattern = (fs::path(dir) / (cache.prefix + ".####.vdb")).string();
+        if (cache.deck.enabled) summary.deckPattern = (fs::path(dir) / "deck.####.vdb").string();
     }
-    runViewStages(scene, options, sceneJson, cacheStamp, motionStamp, seq, frames, stages, summary);
+    runViewStages(scene, options, sceneJson, cacheStamp, motionStamp, seq, frames, stages, summary, matched);
     return summary;
 }
 

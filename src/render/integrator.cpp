@@ -44,14 +44,53 @@ struct Scratch {
     std::vector<Span> spans, shadowSpans;
 };
 
+/// Where `ray` is inside world box `b`: [t0, t1] with t0 >= 0; false when it misses.
+bool rayBox(const Ray& ray, const BBox3& b, float& t0, float& t1) {
+    if (b.empty()) return false;
+    t0 = 0.f;
+    t1 = kInf;
+    const float lo[3] = {float(b.min.x), float(b.min.y), float(b.min.z)}, hi[3] = {float(b.max.x), float(b.max.y), float(b.max.z)};
+    for (int a = 0; a < 3; ++a) {
+        const float o = ray.origin[a], d = ray.dir[a];
+        if (std::fabs(d) < 1e-12f) {
+            if (o < lo[a] || o > hi[a]) return false;
+            continue;
+        }
+        float ta = (lo[a] - o) / d, tb = (hi[a] - o) / d;
+        if (ta > tb) std::swap(ta, tb);
+        t0 = std::fmax(t0, ta);
+        t1 = std::fmin(t1, tb);
+    }
+    return t1 >= t0;
+}
+
+/// The fraction of the sky's light that reaches under another volume whatever its depth: the
+/// sky around the horizon, which lights a funnel and the ground from below a storm's deck.
+constexpr float kOpenSkyUnderOthers = 0.35f;
+
+/// A volume of its own (FrameScene::volumes): its grid, its caches toward the sun and up, and its
+/// lit blocks, at its own voxel size.
+struct Medium {
+    const VolumeGrid* grid = nullptr;
+    float voxel = 1, step = 1;
+    TransmittanceCache sun, up;
+    LitBlocks lit;
+    int rect[4] = {0, 0, 0, 0};
+};
+
 class Integrator {
 public:
     Integrator(const FrameScene& scene, const Camera& camera, const RenderOptions& o)
         : scene_(scene), field_(scene.density), camera_(camera), o_(o), m_(o.medium) {
         sunDir_ = normalize(Vec3f(o.sun.direction));
         sunE_ = o.sun.color * o.sun.intensity;
-        sigmaS_ = m_.sigmaS * m_.densityScale;
-        sigmaT_ = (m_.sigmaS + m_.sigmaA) * m_.densityScale;
+        // The other volumes at the medium's own scale, the main one with the frame's calibration.
+        sigmaS0_ = m_.sigmaS * m_.densityScale;
+        sigmaT0_ = (m_.sigmaS + m_.sigmaA) * m_.densityScale;
+        sigmaS_ = sigmaS0_ * scene.densityScale;
+        sigmaT_ = sigmaT0_ * scene.densityScale;
+        mainToOther_ = scene.densityScale;
+        otherToMain_ = scene.densityScale > 0 ? 1.f / scene.densityScale : 0.f;
         skyAvg_ = (o.sky.zenith + o.sky.horizon) * (0.5f * o.sky.ambient);
         grey_ = sigmaT_.x == sigmaT_.y && sigmaT_.y == sigmaT_.z;
         voxel_ = float(field_.voxelSize());
@@ -65,15 +104,46 @@ public:
 
     /// Bakes the transmittance caches the chosen modes need; returns the node count.
     size_t bake() {
-        computeVolumeRect();
-        if (field_.empty()) return 0;
+        computeVolumeRect(field_, voxel_, volumeRect_);
         const size_t maxCells = 8000000;
-        const bool needSun = m_.mode == VolumeMode::March && m_.shadow == ShadowMode::Cache;
-        if (needSun) sunCache_ = TransmittanceCache(field_, sunDir_, m_.cacheVoxels * voxel_, maxCells);
-        if (maxComponent(skyAvg_) > 0)
-            upCache_ = TransmittanceCache(field_, Vec3f{0, 1, 0}, 2.f * m_.cacheVoxels * voxel_, maxCells / 4);
-        if (needSun) bakeLit();
-        return sunCache_.nodes() + upCache_.nodes();
+        const bool sky = maxComponent(skyAvg_) > 0;
+        // The other volumes: always lit by the march (their caches shadow the main one too).
+        for (const VolumeGrid& g : scene_.volumes) {
+            if (g.empty() || !g.blocks()) continue;
+            auto md = std::make_unique<Medium>();
+            md->grid = &g;
+            md->voxel = float(g.voxelSize());
+            md->step = m_.stepVoxels * md->voxel;
+            md->sun = TransmittanceCache(g, sunDir_, m_.cacheVoxels * md->voxel, maxCells);
+            if (sky) md->up = TransmittanceCache(g, Vec3f{0, 1, 0}, 2.f * m_.cacheVoxels * md->voxel, maxCells / 4);
+            computeVolumeRect(g, md->voxel, md->rect);
+            extras_.push_back(std::move(md));
+        }
+        size_t nodes = 0;
+        for (const auto& md : extras_) nodes += md->sun.nodes() + md->up.nodes();
+        if (!field_.empty()) {
+            const bool needSun = m_.mode == VolumeMode::March && m_.shadow == ShadowMode::Cache;
+            if (needSun) sunCache_ = TransmittanceCache(field_, sunDir_, m_.cacheVoxels * voxel_, maxCells);
+            if (sky) upCache_ = TransmittanceCache(field_, Vec3f{0, 1, 0}, 2.f * m_.cacheVoxels * voxel_, maxCells / 4);
+            if (needSun) bakeLit();
+            nodes += sunCache_.nodes() + upCache_.nodes();
+        }
+        // Each other volume is lit by its own caches and shadowed by every other volume's.
+        for (size_t i = 0; i < extras_.size(); ++i) {
+            Medium& md = *extras_[i];
+            LitBlocks::Lighting l{md.grid, &md.sun, &md.up, sigmaT0_, octWeight_[nOct_ - 1], skyAvg_};
+            l.openSky = kOpenSkyUnderOthers;
+            l.ownOpenSky = kOpenSkyUnderOthers;
+            if (!sunCache_.empty()) l.otherSun.push_back({&sunCache_, mainToOther_});
+            if (!upCache_.empty()) l.otherUp.push_back({&upCache_, mainToOther_});
+            for (size_t j = 0; j < extras_.size(); ++j)
+                if (j != i) {
+                    l.otherSun.push_back({&extras_[j]->sun, 1.f});
+                    if (!extras_[j]->up.empty()) l.otherUp.push_back({&extras_[j]->up, 1.f});
+                }
+            md.lit.init(*md.grid->blocks(), l);
+        }
+        return nodes;
     }
 
     void renderTile(Framebuffer& fb, int x0, int y0, int x1, int y1) const {
@@ -81,8 +151,8 @@ public:
         for (int y = y0; y < y1; ++y)
             for (int x = x0; x < x1; ++x) {
                 // With no geometry, a pixel whose rays cannot reach the volume sees only the sky.
-                const bool traced = scene_.geometry || (x >= volumeRect_[0] && x < volumeRect_[2] &&
-                                                        y >= volumeRect_[1] && y < volumeRect_[3]);
+                bool traced = scene_.geometry || inRect(volumeRect_, x, y);
+                for (size_t i = 0; i < extras_.size() && !traced; ++i) traced = inRect(extras_[i]->rect, x, y);
                 renderPixel(fb, x, y, s, traced);
             }
     }
@@ -94,19 +164,47 @@ public:
 private:
     /// `traced` false: the pixel's rays miss the volume and there is no geometry (sky only).
     void renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool traced = true) const;
-    /// volumeRect_: the pixels whose rays may reach the field's bounds, from the projection of the
-    /// bounds' corners (a convex box wholly in front of the camera projects inside their hull),
-    /// one pixel of margin for the jitter; the whole image when a corner is behind the camera.
-    void computeVolumeRect();
+    /// The pixels whose rays may reach `field`'s bounds, from the projection of the bounds'
+    /// corners (a convex box wholly in front of the camera projects inside their hull), one voxel
+    /// and one pixel of margin for the jitter; the whole image when a corner is behind the camera.
+    void computeVolumeRect(const VolumeGrid& field, float voxel, int rect[4]) const;
+    static bool inRect(const int rect[4], int x, int y) {
+        return x >= rect[0] && x < rect[2] && y >= rect[1] && y < rect[3];
+    }
     void marchVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
-    void marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResult& r) const;
+    /// Every volume along the ray up to tEnd, front to back: where their boxes overlap (a wall
+    /// cloud around the funnel's top) the march alternates between them every two of the coarser
+    /// voxels, so each shadows what lies behind it in the other. `marchMain` marches the main
+    /// volume whole (its modes other than the lit march have no windows: box order there).
+    template <class MarchMain>
+    void marchAll(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r, const MarchMain& marchMain) const;
+    /// The lit march through `lit`'s blocks of `field` (voxel and step in metres), continuing
+    /// r's transmittance and adding to its radiance.
+    void marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResult& r, const LitBlocks& lit,
+                  const VolumeGrid& field, float voxel, float step, const Vec3f& sigmaS, const Vec3f& sigmaT,
+                  float from = 0.f, float to = kInf, float jitter = -1.f) const;
+    /// The other volumes' optical depth toward the sun at p (in the main volume's density units),
+    /// and the share of the sky's light they let reach p.
+    float othersSunDepth(const Vec3f& p) const {
+        float tau = 0;
+        for (const auto& md : extras_) tau += md->sun.opticalDepth(p);
+        return tau * otherToMain_;
+    }
+    float othersSkyOpen(const Vec3f& p) const {
+        if (extras_.empty()) return 1.f;
+        float tau = 0;
+        for (const auto& md : extras_)
+            if (!md->up.empty()) tau += md->up.opticalDepth(p);
+        return kOpenSkyUnderOthers + (1.f - kOpenSkyUnderOthers) * std::exp(-average(sigmaT0_) * tau);
+    }
     void bakeLit();
     void trackVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
     Vec3f inScatter(const Vec3f& p, const Ray& ray, PixelRng& rng, Scratch& s) const;
     Vec3f sunTransmittance(const Vec3f& p, PixelRng& rng, Scratch& s) const;
     float sunOpticalDepthRay(const Vec3f& p, PixelRng& rng, Scratch& s) const;
     Vec3f skyOcclusion(const Vec3f& p) const {
-        return upCache_.empty() ? Vec3f{1.f} : expNeg(sigmaT_ * (0.5f * upCache_.opticalDepth(p)));
+        const Vec3f own = upCache_.empty() ? Vec3f{1.f} : expNeg(sigmaT_ * (0.5f * upCache_.opticalDepth(p)));
+        return extras_.empty() ? own : own * othersSkyOpen(p);
     }
     /// exp(-sigma * x) per channel; one exp when the medium is grey (the common case).
     Vec3f attenuation(const Vec3f& sigma, float x) const {
@@ -115,6 +213,8 @@ private:
     }
     Vec3f shadeSurface(const SurfaceHit& hit, PixelRng& rng, Scratch& s) const;
     Vec3f groundAlbedo(const Vec3f& p) const;
+    /// The plate's (linear) colour where the plate camera saw ground point p; false outside it.
+    bool plateColour(const Vec3f& p, Vec3f& colour) const;
     Vec3f skyRadiance(const Vec3f& dir) const;
 
     const FrameScene& scene_;
@@ -123,6 +223,8 @@ private:
     const RenderOptions& o_;
     const MediumOptions& m_;
     Vec3f sunDir_, sunE_, sigmaS_, sigmaT_, skyAvg_;
+    Vec3f sigmaS0_, sigmaT0_;                // the other volumes' (no calibration)
+    float mainToOther_ = 1, otherToMain_ = 1;  // the main volume's extinction relative to theirs, and back
     float voxel_ = 1, step_ = 1;
     int nOct_ = 1;                      // multiple-scattering octaves of the lit march
     float octWeight_[8] = {}, octG_[8] = {};  // octave i: weight and optical depth 2^-i, phase g 2^-i
@@ -130,20 +232,30 @@ private:
     int volumeRect_[4] = {0, 0, 0, 0};  // x0, y0, x1, y1 (exclusive)
     TransmittanceCache sunCache_, upCache_;
     LitBlocks lit_;  // lit lazily by the rendering threads (ensureLit)
+    std::vector<std::unique_ptr<Medium>> extras_;  // FrameScene::volumes
 };
 
 void Integrator::bakeLit() {
     const VoxelBlocks* vb = field_.blocks();
     if (!vb || sunCache_.empty()) return;
-    lit_.init(*vb, {&field_, &sunCache_, &upCache_, sigmaT_, octWeight_[nOct_ - 1], skyAvg_});
+    LitBlocks::Lighting l{&field_, &sunCache_, &upCache_, sigmaT_, octWeight_[nOct_ - 1], skyAvg_};
+    l.openSky = kOpenSkyUnderOthers;
+    for (const auto& md : extras_) {
+        l.otherSun.push_back({&md->sun, otherToMain_});
+        if (!md->up.empty()) l.otherUp.push_back({&md->up, otherToMain_});
+    }
+    lit_.init(*vb, l);
 }
 
-void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResult& r) const {
-    const VoxelBlocks& vb = *lit_.blocks;
-    const Lit* lit = lit_.values.data();
+void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResult& r, const LitBlocks& lb,
+                          const VolumeGrid& fld, float vox, float stp, const Vec3f& sigS, const Vec3f& sigTv,
+                          float from, float to, float jitterIn) const {
+    const VoxelBlocks& vb = *lb.blocks;
+    const Lit* lit = lb.values.data();
     // The ray in index space, clipped to the block table's box.
-    const Vec3f qo = field_.indexOf(ray.origin), qd = ray.dir * (1.f / voxel_);
-    float tA = 0.f, tB = tEnd;
+    const Vec3f qo = fld.indexOf(ray.origin), qd = ray.dir * (1.f / vox);
+    // Only the samples in [from, to) (the lattice is the whole ray's, so windows add up to it).
+    float tA = from, tB = tEnd < to ? tEnd : to;
     for (int a = 0; a < 3; ++a) {
         const float lo = float(vb.origin[a]), hi = float(vb.origin[a] + 8 * vb.dims[a]);
         if (std::fabs(qd[a]) < 1e-12f) {
@@ -162,14 +274,15 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     const int nOct = nOct_;
     float phase[8];
     for (int i = 0; i < nOct; ++i) phase[i] = octWeight_[i] * henyeyGreenstein(cosTheta, octG_[i]);
-    const bool sky = lit_.records == 2;
-    const Lit sigT{sigmaT_.x, sigmaT_.y, sigmaT_.z, 0.f};
-    const Lit albedo{sigmaT_.x > 0 ? sigmaS_.x / sigmaT_.x : 0.f, sigmaT_.y > 0 ? sigmaS_.y / sigmaT_.y : 0.f,
-                     sigmaT_.z > 0 ? sigmaS_.z / sigmaT_.z : 0.f, 0.f};
+    const bool sky = lb.records == 2;
+    const Lit sigT{sigTv.x, sigTv.y, sigTv.z, 0.f};
+    const Lit albedo{sigTv.x > 0 ? sigS.x / sigTv.x : 0.f, sigTv.y > 0 ? sigS.y / sigTv.y : 0.f,
+                     sigTv.z > 0 ? sigS.z / sigTv.z : 0.f, 0.f};
     const Lit sunE{sunE_.x, sunE_.y, sunE_.z, 0.f};
-    Lit T = splat(1.f), L = splat(0.f);
-    float avgT = 1.f;  // (T[0] + T[1] + T[2]) / 3, kept in step with T
-    const float jitter = rng.next();
+    Lit T{r.T.x, r.T.y, r.T.z, 0.f}, L = splat(0.f);
+    float avgT = (T[0] + T[1] + T[2]) * (1.f / 3.f);  // kept in step with T
+    // One lattice offset per ray and volume: windows of one march share it, so they add up to it.
+    const float jitter = jitterIn >= 0.f ? jitterIn : rng.next();
     // One shaded sample: false once the transmittance is below the cutoff.
     const auto shade = [&](const VoxelBlocks::Cell& c, float t, float dt) {
         Lit v, skyLight;
@@ -207,8 +320,8 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     alignas(16) float pfx[kMaxPending], pfy[kMaxPending], pfz[kMaxPending], pt[kMaxPending], pdt[kMaxPending];
     uint32_t poff[kMaxPending];
     constexpr int P = VoxelBlocks::kPitch;
-    for (long k = long(std::floor(tA / step_)); float(k) * step_ < tB; ++k) {
-        const float a = float(k) * step_, bk = float(k + 1) * step_, b = bk < tEnd ? bk : tEnd;
+    for (long k = long(std::floor(tA / stp)); float(k) * stp < tB; ++k) {
+        const float a = float(k) * stp, bk = float(k + 1) * stp, b = bk < tEnd ? bk : tEnd;
         const float t = a + jitter * (b - a);
         if (t < tA) continue;
         if (t >= tB) break;
@@ -227,14 +340,14 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
                 const float te = (edge - qo[ax]) * invQd[ax];
                 tExit = te < tExit ? te : tExit;
             }
-            const long next = long(tExit / step_ - jitter);  // first lattice sample at or past tExit, minus one
+            const long next = long(tExit / stp - jitter);  // first lattice sample at or past tExit, minus one
             if (next > k) k = next;
             continue;
         }
         // Entered a stored block: light it if no ray has yet, find where the ray leaves it.
         const size_t blockBase = c.base - c.base % VoxelBlocks::kVoxels;
-        lit_.ensureLit(blockBase / VoxelBlocks::kVoxels);
-        const uint64_t* blockCells = lit_.cells.data() + blockBase / VoxelBlocks::kVoxels * 8;
+        lb.ensureLit(blockBase / VoxelBlocks::kVoxels);
+        const uint64_t* blockCells = lb.cells.data() + blockBase / VoxelBlocks::kVoxels * 8;
         float blockMin[3], blockExit = tB;
         for (int ax = 0; ax < 3; ++ax) {
             const int rel = VoxelBlocks::floorInt(q[ax]) - vb.origin[ax];
@@ -258,7 +371,7 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
         };
 #ifdef __SSE2__
         if (kk < (long(1) << 30)) {
-            const __m128 vStep = _mm_set1_ps(step_), vJit = _mm_set1_ps(jitter), vEnd = _mm_set1_ps(tEnd);
+            const __m128 vStep = _mm_set1_ps(stp), vJit = _mm_set1_ps(jitter), vEnd = _mm_set1_ps(tEnd);
             const __m128 vExit = _mm_set1_ps(blockExit), vTB = _mm_set1_ps(tB);
             const __m128 zero = _mm_setzero_ps(), seven = _mm_set1_ps(7.f);
             const __m128i lane = _mm_setr_epi32(0, 1, 2, 3), one = _mm_set1_epi32(1);
@@ -292,7 +405,7 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
 #endif
         {
             do {
-                const float a2 = float(kk) * step_, bk2 = float(kk + 1) * step_, b2 = bk2 < tEnd ? bk2 : tEnd;
+                const float a2 = float(kk) * stp, bk2 = float(kk + 1) * stp, b2 = bk2 < tEnd ? bk2 : tEnd;
                 const float t2 = a2 + jitter * (b2 - a2);
                 if (kk > k && !(t2 < blockExit && t2 < tB)) break;
                 const Vec3f q2 = qo + qd * t2;
@@ -316,20 +429,21 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
         }
         if (!alive) break;
     }
-    r.volume = Vec3f(L[0], L[1], L[2]);
+    r.volume += Vec3f(L[0], L[1], L[2]);
     r.T = Vec3f(T[0], T[1], T[2]);
 }
 
-void Integrator::computeVolumeRect() {
+void Integrator::computeVolumeRect(const VolumeGrid& field, float voxel, int rect[4]) const {
+    int* volumeRect_ = rect;
     volumeRect_[0] = volumeRect_[1] = 0;
     volumeRect_[2] = o_.width;
     volumeRect_[3] = o_.height;
-    if (field_.empty()) {  // nothing to reach
+    if (field.empty()) {  // nothing to reach
         volumeRect_[2] = volumeRect_[3] = 0;
         return;
     }
-    const BBox3 b = field_.bounds();
-    const float pad = voxel_;
+    const BBox3 b = field.bounds();
+    const float pad = voxel;
     float lo[2] = {kInf, kInf}, hi[2] = {-kInf, -kInf};
     for (int c = 0; c < 8; ++c) {
         const Vec3f p(float(c & 1 ? b.max.x + pad : b.min.x - pad), float(c & 2 ? b.max.y + pad : b.min.y - pad),
@@ -398,13 +512,19 @@ SampleResult Integrator::trace(const Ray& ray, PixelRng& rng, Scratch& s) const 
         tEnd = hit.t;
         r.kind = hit.kind;
     }
-    if (!field_.empty()) {
+    const auto marchMain = [&] {
+        if (field_.empty()) return;
         if (m_.mode == VolumeMode::Reference)
             trackVolume(ray, tEnd, rng, s, r);
         else if (lit_.blocks)
-            marchLit(ray, tEnd, rng, r);
+            marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaS_, sigmaT_);
         else
             marchVolume(ray, tEnd, rng, s, r);
+    };
+    if (extras_.empty()) {
+        marchMain();
+    } else {
+        marchAll(ray, tEnd, rng, s, r, marchMain);
     }
     if (r.kind != SurfaceKind::None) {
         r.surface = shadeSurface(hit, rng, s);
@@ -413,6 +533,74 @@ SampleResult Integrator::trace(const Ray& ray, PixelRng& rng, Scratch& s) const 
         r.sky = skyRadiance(ray.dir);
     }
     return r;
+}
+
+template <class MarchMain>
+void Integrator::marchAll(const Ray& ray, float tEnd, PixelRng& rng, Scratch&, SampleResult& r,
+                          const MarchMain& marchMain) const {
+    struct Interval {
+        float t0, t1;
+        int index;  // -1: the main field
+    };
+    Interval iv[9];
+    int n = 0;
+    float t0, t1;
+    const bool mainLit = lit_.blocks && m_.mode != VolumeMode::Reference;
+    if (!field_.empty() && rayBox(ray, field_.bounds(), t0, t1) && t0 < tEnd) iv[n++] = {t0, std::fmin(t1, tEnd), -1};
+    for (size_t i = 0; i < extras_.size() && n < 9; ++i)
+        if (rayBox(ray, extras_[i]->grid->bounds(), t0, t1) && t0 < tEnd) iv[n++] = {t0, std::fmin(t1, tEnd), int(i)};
+    float jitters[9];
+    for (int i = 0; i < n; ++i) jitters[i] = rng.next();
+    const auto jitterOf = [&](int index) {
+        for (int i = 0; i < n; ++i)
+            if (iv[i].index == index) return jitters[i];
+        return 0.5f;
+    };
+    const auto marchOne = [&](int index, float a, float b) {
+        if (index < 0) {
+            marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaS_, sigmaT_, a, b, jitterOf(index));
+        } else {
+            const Medium& md = *extras_[size_t(index)];
+            marchLit(ray, tEnd, rng, r, md.lit, *md.grid, md.voxel, md.step, sigmaS0_, sigmaT0_, a, b, jitterOf(index));
+        }
+    };
+    if (!mainLit) {  // box order
+        std::sort(iv, iv + n, [](const Interval& a, const Interval& b) { return a.t0 < b.t0 || (a.t0 == b.t0 && a.index < b.index); });
+        for (int i = 0; i < n && maxComponent(r.T) >= m_.transmittanceCutoff; ++i) {
+            if (iv[i].index < 0) marchMain();
+            else marchOne(iv[i].index, 0.f, kInf);
+        }
+        return;
+    }
+    // The intervals' ends cut the ray into pieces; each piece marches the volumes over it.
+    float cuts[18];
+    int nc = 0;
+    for (int i = 0; i < n; ++i) {
+        cuts[nc++] = iv[i].t0;
+        cuts[nc++] = iv[i].t1;
+    }
+    std::sort(cuts, cuts + nc);
+    for (int c = 0; c + 1 < nc && maxComponent(r.T) >= m_.transmittanceCutoff; ++c) {
+        const float a = cuts[c], b = cuts[c + 1];
+        if (!(b > a)) continue;
+        const float mid = 0.5f * (a + b);
+        int active[9], na = 0;
+        float chunk = 0;
+        for (int i = 0; i < n; ++i)
+            if (iv[i].t0 <= mid && mid < iv[i].t1) {
+                active[na++] = iv[i].index;
+                chunk = std::fmax(chunk, 2.f * (iv[i].index < 0 ? voxel_ : extras_[size_t(iv[i].index)]->voxel));
+            }
+        if (na == 0) continue;  // between the boxes
+        if (na == 1) {
+            marchOne(active[0], a, b);
+            continue;
+        }
+        for (float x = a; x < b && maxComponent(r.T) >= m_.transmittanceCutoff; x += chunk) {
+            const float y = std::fmin(x + chunk, b);
+            for (int i = 0; i < na; ++i) marchOne(active[i], x, y);
+        }
+    }
 }
 
 void Integrator::marchVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const {
@@ -481,7 +669,7 @@ Vec3f Integrator::inScatter(const Vec3f& p, const Ray& ray, PixelRng& rng, Scrat
     } else {
         // Wrenninge's multiple-scattering octaves: octave i scatters a^i as much, sees b^i of the
         // optical depth and a phase of c^i g (a = b = c = 1/2).
-        const float tau = sunCache_.opticalDepth(p);
+        const float tau = sunCache_.opticalDepth(p) + (extras_.empty() ? 0.f : othersSunDepth(p));
         float a = 1, b = 1, c = 1;
         for (int i = 0; i < m_.multiScatterOctaves; ++i, a *= 0.5f, b *= 0.5f, c *= 0.5f)
             sun += attenuation(sigmaT_, b * tau) * (a * henyeyGreenstein(cosTheta, c * m_.g));
@@ -490,10 +678,14 @@ Vec3f Integrator::inScatter(const Vec3f& p, const Ray& ray, PixelRng& rng, Scrat
 }
 
 Vec3f Integrator::sunTransmittance(const Vec3f& p, PixelRng& rng, Scratch& s) const {
-    if (field_.empty()) return Vec3f{1.f};
-    if (m_.mode == VolumeMode::Reference) return ratioTransmittance({p, sunDir_}, 0.f, kInf, rng, s);
-    if (m_.shadow == ShadowMode::Cache) return attenuation(sigmaT_, sunCache_.opticalDepth(p));
-    return attenuation(sigmaT_, sunOpticalDepthRay(p, rng, s));
+    if (field_.empty()) return extras_.empty() ? Vec3f{1.f} : attenuation(sigmaT_, othersSunDepth(p));
+    if (m_.mode == VolumeMode::Reference) {
+        const Vec3f T = ratioTransmittance({p, sunDir_}, 0.f, kInf, rng, s);
+        return extras_.empty() ? T : T * attenuation(sigmaT_, othersSunDepth(p));
+    }
+    const float others = extras_.empty() ? 0.f : othersSunDepth(p);
+    if (m_.shadow == ShadowMode::Cache) return attenuation(sigmaT_, sunCache_.opticalDepth(p) + others);
+    return attenuation(sigmaT_, sunOpticalDepthRay(p, rng, s) + others);
 }
 
 float Integrator::sunOpticalDepthRay(const Vec3f& p, PixelRng& rng, Scratch& s) const {
@@ -541,16 +733,46 @@ Vec3f Integrator::marchTransmittance(const Ray& ray, float t0, float t1, Scratch
 }
 
 Vec3f Integrator::shadeSurface(const SurfaceHit& hit, PixelRng& rng, Scratch& s) const {
-    const Vec3f albedo = hit.kind == SurfaceKind::Ground ? groundAlbedo(hit.position)
+    Vec3f plate;
+    const bool projected = hit.kind == SurfaceKind::Ground && plateColour(hit.position, plate);
+    const Vec3f albedo = hit.kind == SurfaceKind::Ground ? (projected ? plate : groundAlbedo(hit.position))
                                                          : scene_.geometry->debrisAlbedo(hit.instance);
     const Vec3f p = hit.position + hit.normal * (1e-3f + 1e-5f * hit.t);
     const float cosS = dot(hit.normal, sunDir_);
     Vec3f direct;
-    if (cosS > 0 && !scene_.geometry->occluded({p, sunDir_}, 0.f, kInf))
-        direct = sunE_ * sunTransmittance(p, rng, s) * cosS;
+    const bool sunVisible = cosS > 0 && !scene_.geometry->occluded({p, sunDir_}, 0.f, kInf);
+    if (sunVisible) direct = sunE_ * sunTransmittance(p, rng, s) * cosS;
     // A uniform sky of radiance L gives pi * L irradiance on an open surface.
     const Vec3f ambient = skyAvg_ * skyOcclusion(p) * kPi;
+    if (projected) {
+        // The plate is the ground as lit in the footage, under the storm's deck: the light the
+        // other volumes let through. What the funnel (and debris) take away from that darkens it.
+        Vec3f ref = skyAvg_ * (othersSkyOpen(p) * kPi);
+        if (cosS > 0) ref += sunE_ * (cosS * std::exp(-average(sigmaT_) * othersSunDepth(p)));
+        const Vec3f lit = direct + ambient;
+        Vec3f out;
+        for (int c = 0; c < 3; ++c) out[c] = ref[c] > 1e-6f ? plate[c] * std::fmin(lit[c] / ref[c], 1.f) : plate[c];
+        return out;
+    }
     return albedo * (direct + ambient) * (1.f / kPi);
+}
+
+bool Integrator::plateColour(const Vec3f& p, Vec3f& colour) const {
+    if (!scene_.plate || !scene_.plateCamera || o_.ground.texture != GroundTexture::Plate) return false;
+    float px, py;
+    if (!scene_.plateCamera->project(p, px, py)) return false;
+    const ImageF& im = *scene_.plate;
+    const float x = px - 0.5f, y = py - 0.5f;
+    if (!(x >= 0.f && y >= 0.f && x <= float(im.width() - 1) && y <= float(im.height() - 1))) return false;
+    const int x0 = std::min(int(x), im.width() - 2 < 0 ? 0 : im.width() - 2), y0 = std::min(int(y), im.height() - 2 < 0 ? 0 : im.height() - 2);
+    const int x1 = std::min(x0 + 1, im.width() - 1), y1 = std::min(y0 + 1, im.height() - 1);
+    const float fx = x - float(x0), fy = y - float(y0);
+    for (int c = 0; c < 3; ++c) {
+        const float a = im.at(x0, y0, c) + (im.at(x1, y0, c) - im.at(x0, y0, c)) * fx;
+        const float b = im.at(x0, y1, c) + (im.at(x1, y1, c) - im.at(x0, y1, c)) * fx;
+        colour[c] = a + (b - a) * fy;
+    }
+    return true;
 }
 
 Vec3f Integrator::groundAlbedo(const Vec3f& p) const {

@@ -2,6 +2,7 @@
 // thread; a block's values depend only on the block.
 #include "lit_blocks.h"
 
+#include <cmath>
 #include <thread>
 
 namespace tornado::render {
@@ -49,7 +50,9 @@ void LitBlocks::lightSlot(size_t sl) const {
     const Vec3f first(float(vb->origin[0] + 8 * bx), float(vb->origin[1] + 8 * by), float(vb->origin[2] + 8 * bz));
     const float* d = vb->values.data() + sl * N;
     Lit* out = lit_.values.data() + sl * N * size_t(lit_.records);
-    float sun[P], up[P] = {};
+    float sun[P], up[P] = {}, other[P];
+    const bool others = !light_.otherSun.empty() || !light_.otherUp.empty();
+    float skyOpen[P];  // the sky's light the other volumes let through, per voxel of the row
     const Vec3f dx = field_.worldOf(first + Vec3f(1, 0, 0)) - field_.worldOf(first);
     const Lit sigT{light_.sigmaT.x, light_.sigmaT.y, light_.sigmaT.z, 0.f};
     const Lit sunSigma = sigT * splat(-light_.deepestOctaveWeight), upSigma = sigT * splat(-0.5f);
@@ -59,6 +62,21 @@ void LitBlocks::lightSlot(size_t sl) const {
             const Vec3f w0 = field_.worldOf(first + Vec3f(0.f, float(y), float(z)));
             sunCache_.opticalDepthRow(w0, dx, P, sun, 1);
             if (skyShadow) upCache_.opticalDepthRow(w0, dx, P, up, 1);
+            if (others) {
+                for (const Lighting::Other& c : light_.otherSun) {
+                    c.cache->opticalDepthRow(w0, dx, P, other, 1);
+                    for (int x = 0; x < P; ++x) sun[x] += c.relativeSigma * other[x];
+                }
+                for (int x = 0; x < P; ++x) skyOpen[x] = 0.f;
+                for (const Lighting::Other& c : light_.otherUp) {
+                    c.cache->opticalDepthRow(w0, dx, P, other, 1);
+                    for (int x = 0; x < P; ++x) skyOpen[x] += c.relativeSigma * other[x];
+                }
+                // Grey: the mean extinction of the three channels.
+                const float sig = (light_.sigmaT.x + light_.sigmaT.y + light_.sigmaT.z) * (1.f / 3.f);
+                for (int x = 0; x < P; ++x)
+                    skyOpen[x] = light_.openSky + (1.f - light_.openSky) * std::exp(-sig * skyOpen[x]);
+            }
             const int row = (z * P + y) * P;
             for (int x = 0; x < P; ++x) {
                 const Lit e = exp4(sunSigma * splat(sun[x]));
@@ -68,6 +86,9 @@ void LitBlocks::lightSlot(size_t sl) const {
                 }
                 out[2 * (row + x)] = Lit{d[row + x], e[0], e[1], e[2]};
                 out[2 * (row + x) + 1] = skyAvg * exp4(upSigma * splat(up[x]));
+                if (light_.ownOpenSky > 0)
+                    out[2 * (row + x) + 1] = out[2 * (row + x) + 1] * splat(1.f - light_.ownOpenSky) + skyAvg * splat(light_.ownOpenSky);
+                if (others) out[2 * (row + x) + 1] *= splat(skyOpen[x]);
             }
         }
     // Cell occupancy, separably on bit rows: voxel x of row (y, z) is bit x; a cell needs a

@@ -38,6 +38,18 @@ public:
         Vec3f sigmaT;
         float deepestOctaveWeight = 1;
         Vec3f skyAvg;
+        /// The other volumes' caches, each with its extinction relative to this one's: their
+        /// optical depth adds to the sun's; under them only `openSky` of the sky's light is not
+        /// occluded by them.
+        struct Other {
+            const TransmittanceCache* cache;
+            float relativeSigma;
+        };
+        std::vector<Other> otherSun, otherUp;
+        float openSky = 1;
+        /// The share of the sky's light that reaches a voxel whatever lies above it in this
+        /// volume (a cloud deck's underside sees the horizon); 0 = all through the column above.
+        float ownOpenSky = 0;
     };
     /// Ready for `blocks` (no voxel lit yet: pages fault in as slots are lit).
     void init(const VoxelBlocks& blocks, const Lighting& lighting);

@@ -29,7 +29,7 @@ const EnumNames& projectionNames() {
     return n;
 }
 const EnumNames& groundTextureNames() {
-    static const EnumNames n("ground texture", {"solid", "checker", "fields"});
+    static const EnumNames n("ground texture", {"solid", "checker", "fields", "plate"});
     return n;
 }
 const EnumNames& volumeModeNames() {
@@ -135,6 +135,9 @@ const OptionTable<MediumOptions>& mediumTable() {
         t.value("sigma_s", &M::sigmaS, "scattering r,g,b per metre at density 1", {}, "--sigma-s");
         t.value("sigma_a", &M::sigmaA, "absorption r,g,b per metre at density 1", {}, "--sigma-a");
         t.value("density_scale", &M::densityScale, "density multiplier", {0, 1e6}, "--density-scale");
+        t.value("wall_optical_depth", &M::wallOpticalDepth,
+                "optical depth through the funnel's wall (caches with a density_scale_hint; 0 = the density as it is)",
+                {0, 1000}, "--wall-optical-depth");
         t.value("g", &M::g, "Henyey-Greenstein asymmetry", {-0.99, 0.99}, "--g");
         t.value("multi_scatter_octaves", &M::multiScatterOctaves, "multiple-scattering octaves (1 = single)",
                 {1, 8});

@@ -13,7 +13,9 @@
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/core/frame_range.h"
+#include "tornado/core/color.h"
 #include "tornado/core/log.h"
+#include "tornado/footage/footage.h"
 #include "tornado/render/debris.h"
 #include "tornado/render/exr_output.h"
 #include "tornado/render/renderer.h"
@@ -57,13 +59,26 @@ std::pair<int, int> framesOnDisk(const std::string& pattern) {
     return {lo, hi};
 }
 
+/// Every other volume has every frame (before any is rendered).
+void checkVolumeFrames(const RenderJob& job, const std::vector<int>& frames) {
+    for (const std::string& v : job.volumes)
+        for (int f : frames) {
+            const std::string path = expandFramePattern(v, f);
+            if (!fs::exists(path))
+                throw InputError("frame " + std::to_string(f) + " of the volume '" + v + "' is missing: " + path +
+                                 " does not exist");
+        }
+}
+
 std::vector<int> resolveFrames(const RenderJob& job) {
     if (job.vdb.find('#') == std::string::npos) {
-        if (job.frame > 0) return {job.frame};
+        int frame = 1;
         std::smatch m;
         const std::string stem = fs::path(job.vdb).stem().string();
-        if (std::regex_search(stem, m, std::regex(R"((\d+)$)"))) return {std::stoi(m[1].str())};
-        return {1};
+        if (job.frame > 0) frame = job.frame;
+        else if (std::regex_search(stem, m, std::regex(R"((\d+)$)"))) frame = std::stoi(m[1].str());
+        checkVolumeFrames(job, {frame});
+        return {frame};
     }
     const auto [lo, hi] = framesOnDisk(job.vdb);
     const std::string spec = job.frames.empty() ? "all" : job.frames;
@@ -77,6 +92,7 @@ std::vector<int> resolveFrames(const RenderJob& job) {
                              " does not exist" + (hi >= lo ? " (found frames " + std::to_string(lo) + "-" +
                                                                 std::to_string(hi) + " with gaps?)" : ""));
     }
+    checkVolumeFrames(job, frames);
     return frames;
 }
 
@@ -195,6 +211,15 @@ RenderReport renderSequence(const RenderJob& job) {
     // rethrown here, and a failure elsewhere still lets the write in flight finish (its frame is
     // complete) before the error leaves.
     std::future<void> writing;
+    float calibration = -1;
+    // The plate the ground is projected from (ground.texture plate with footage and its camera).
+    std::unique_ptr<Footage> plate;
+    std::unique_ptr<Camera> plateCamera;
+    if (!job.plate.empty() && job.plateCamera && o.ground.enabled && o.ground.texture == GroundTexture::Plate) {
+        FootageOptions fo;
+        fo.workingWidth = job.plateWidth;
+        plate = std::make_unique<Footage>(job.plate, fo);
+    }  // the main volume's density multiplier, from the first frame on disk
     const auto finishWrite = [&] {
         if (writing.valid()) writing.get();
     };
@@ -216,9 +241,40 @@ RenderReport renderSequence(const RenderJob& job) {
         }
         advanceDebris(debris, o, job, vdb, f);
         const std::unique_ptr<GeometryScene> geometry = buildGeometry(o, debris, *camera);
+        if (calibration < 0) {
+            // The optical calibration of the sequence's first frame on disk, for every frame
+            // (chunks and resumed renders agree; a funnel that thickens gets more opaque).
+            double hint = vdb.densityScaleHint;
+            if (job.vdb.find('#') != std::string::npos) {
+                const std::string anchor = expandFramePattern(job.vdb, framesOnDisk(job.vdb).first);
+                if (anchor != vdbPath && fs::exists(anchor)) hint = densityScaleHintOf(anchor, o.medium.gridName);
+            }
+            const float sigma = average(o.medium.sigmaS + o.medium.sigmaA);
+            calibration = o.medium.wallOpticalDepth > 0 && hint > 0 && sigma > 0
+                              ? float(o.medium.wallOpticalDepth * hint / (3.0 * sigma))
+                              : 1.f;
+            if (calibration != 1.f)
+                logInfo("render: density x " + std::to_string(calibration) + " (the funnel's wall " +
+                        std::to_string(o.medium.wallOpticalDepth).substr(0, 4) + " optical depths thick)");
+        }
+        ImageF plateImage;
+        if (plate) {
+            const int pf = std::clamp(f, plate->frameNumbers().front(), plate->frameNumbers().back());
+            plateImage = plate->read(pf);
+            for (float& v : plateImage.data()) v = srgbDecode(v);
+            if (!plateCamera)
+                plateCamera = std::make_unique<Camera>(*job.plateCamera, plateImage.width(), plateImage.height(), BBox3{});
+        }
         FrameScene scene;
         scene.frame = f;
+        if (plate) {
+            scene.plate = &plateImage;
+            scene.plateCamera = plateCamera.get();
+        }
         scene.density = vdb.density;
+        scene.densityScale = calibration;
+        for (const std::string& v : job.volumes)
+            scene.volumes.push_back(loadVdbFrame(expandFramePattern(v, f), "", "", VolumeSampler::Blocks).density);
         scene.geometry = geometry && !geometry->empty() ? geometry.get() : nullptr;
         RenderStats stats;
         auto fb = std::make_shared<const Framebuffer>(renderFrame(scene, *camera, o, &stats));

@@ -470,6 +470,26 @@ std::shared_ptr<VolumeGridData> makeDensityData(const openvdb::FloatGrid::Ptr& g
 
 }  // namespace
 
+double densityScaleHintOf(const std::string& path, const std::string& gridName) {
+    initOpenVdb();
+    try {
+        VdbLayoutCheck().check(path);
+        openvdb::io::File file(path);
+        file.setCopyMaxBytes(0);
+        file.open();
+        double hint = 0;
+        const std::string name = gridName.empty() ? "density" : gridName;
+        if (file.hasGrid(name)) {
+            const openvdb::GridBase::Ptr g = file.readGridMetadata(name);
+            if (const auto m = g->getMetadata<openvdb::DoubleMetadata>("density_scale_hint")) hint = m->value();
+        }
+        file.close();
+        return hint;
+    } catch (const openvdb::Exception& e) {
+        throw InputError(path + ": cannot read VDB: " + std::string(e.what()).substr(0, 300));
+    }
+}
+
 VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
                       const std::string& velocityName, VolumeSampler sampler) {
     initOpenVdb();
@@ -519,6 +539,10 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
             frame.framing.expand(Vec3{lo->value().x(), lo->value().y(), lo->value().z()});
             frame.framing.expand(Vec3{hi->value().x(), hi->value().y(), hi->value().z()});
         }
+        // Our caches' optical calibration (tornado:density_scale_hint: the density scale that
+        // makes the funnel's wall 3 optical depths thick at unit extinction).
+        if (const auto hint = grid->getMetadata<openvdb::DoubleMetadata>("density_scale_hint"))
+            frame.densityScaleHint = hint->value();
         file.close();
     } catch (const openvdb::Exception& e) {
         // Corrupt files can put garbage strings into OpenVDB's messages: keep the start.

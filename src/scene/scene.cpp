@@ -72,7 +72,15 @@ SceneTable cacheSection() {
 
 SceneTable cameraSection() {
     SceneTable t("camera");
-    t.value("match_footage", &Scene::matchFootageCamera, "render and preview through the footage's own view");
+    t.value("match_footage", &Scene::matchFootageCamera,
+            "render and preview through the footage's own view (a perspective camera calibrated from the clip)");
+    t.value(
+        "match_fov_deg", std::function<double&(Scene&)>([](Scene& s) -> double& { return s.match.fovDegrees; }),
+        "the matched camera's horizontal field of view (degrees; a phone or video camera at its widest)", {5, 150});
+    t.value(
+        "match_height_m",
+        std::function<double&(Scene&)>([](Scene& s) -> double& { return s.match.cameraHeightMeters; }),
+        "the matched camera's eye height above the ground (m)", {0, 1000});
     t.merge(std::function<render::CameraOptions&(Scene&)>(
                 [](Scene& s) -> render::CameraOptions& { return s.render.camera; }),
             render::cameraTable());
@@ -142,6 +150,10 @@ const std::vector<SceneSection>& sceneSections() {
         v.push_back({"density", funnel,
                      sectionOf<DensityParams>(
                          "density", [](Scene& s) -> DensityParams& { return s.cache.density; }, densityTable())});
+        // The storm base above the funnel: its own VDB sequence, baked with the funnel.
+        v.push_back({"deck", {"cache"},
+                     sectionOf<DeckParams>(
+                         "deck", [](Scene& s) -> DeckParams& { return s.cache.deck; }, deckTable())});
         v.push_back({"wind", funnel,
                      sectionOf<WindModel>(
                          "wind", [](Scene& s) -> WindModel& { return s.cache.wind; }, windTable())});

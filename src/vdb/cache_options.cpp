@@ -51,6 +51,7 @@ std::vector<std::string> CacheOptions::validate() const {
     cacheTable().validateInto(*this, "cache", e);
     shapeTable().validateInto(shape, "shape", e);
     densityTable().validateInto(density, "density", e);
+    deckTable().validateInto(deck, "deck", e);
     windTable().validateInto(wind, "wind", e);
     return e;
 }

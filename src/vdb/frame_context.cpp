@@ -35,6 +35,7 @@ FrameContext makeFrameContext(const CacheOptions& o, const FitSequence& seq, con
 SourceContext frameSourceContext(const CacheOptions& o, const FrameContext& ctx, bool tabulate) {
     SourceContext c;
     c.density = &o.density;
+    c.deck = &o.deck;
     c.wind = &o.wind;
     c.shape = &ctx.shape;
     c.timeSeconds = ctx.timeSeconds;
@@ -50,8 +51,15 @@ double estimateFrameBytes(const CacheOptions& o, const FrameContext& ctx) {
     // The density grid: every source's estimate at the density voxel; the vel grid (12 bytes a
     // voxel where the density's 4) over the same support at its coarser voxel, one voxel wider.
     double bytes = 0;
-    for (const auto& s : makeFrameSources(frameSourceContext(o, ctx, false)))
-        bytes += s->estimateGridBytes(vs, band) + 3.0 * s->estimateGridBytes(vsVel, band + vsVel);
+    for (const auto& s : makeFrameSources(frameSourceContext(o, ctx, false))) {
+        if (s->volume() != "tornado") {  // a volume of its own: its density (and Cd) grid
+            const double v = s->voxelMeters(vs);
+            bytes += s->estimateGridBytes(v, o.bandVoxels * v) * (o.colourOf ? 4.0 : 1.0);
+            continue;
+        }
+        bytes += s->estimateGridBytes(vs, band) + 3.0 * s->estimateGridBytes(vsVel, band + vsVel) *
+                                                      (o.colourOf ? 2.0 : 1.0);
+    }
     return bytes;
 }
 

@@ -41,9 +41,17 @@ using FloatLeaf = openvdb::FloatTree::LeafNodeType;
 using VecLeaf = openvdb::Vec3STree::LeafNodeType;
 
 struct BakedFrame::Impl {
-    openvdb::FloatGrid::Ptr density;
+    openvdb::FloatGrid::Ptr density;   // the main volume ("tornado"): the funnel
     openvdb::Vec3SGrid::Ptr vel;
-    BBox3 frameBounds;  // the union of the sources' bounds (baked Y-up world)
+    openvdb::Vec3SGrid::Ptr colour;    // Cd, when the cache was given a colour field
+    /// Volumes of their own (the deck): name, density and colour at their own voxel size.
+    struct Extra {
+        std::string name;
+        openvdb::FloatGrid::Ptr density;
+        openvdb::Vec3SGrid::Ptr colour;
+    };
+    std::vector<Extra> extras;
+    BBox3 frameBounds;  // the union of the main volume's sources' bounds (baked Y-up world)
     size_t evaluated = 0;
     double seconds = 0;
 };
@@ -56,7 +64,21 @@ size_t BakedFrame::densityActiveVoxels() const { return impl_->density ? impl_->
 size_t BakedFrame::velActiveVoxels() const { return impl_->vel ? impl_->vel->activeVoxelCount() : 0; }
 size_t BakedFrame::evaluatedVoxels() const { return impl_->evaluated; }
 size_t BakedFrame::memoryBytes() const {
-    return (impl_->density ? impl_->density->memUsage() : 0) + (impl_->vel ? impl_->vel->memUsage() : 0);
+    size_t bytes = (impl_->density ? impl_->density->memUsage() : 0) + (impl_->vel ? impl_->vel->memUsage() : 0) +
+                   (impl_->colour ? impl_->colour->memUsage() : 0);
+    for (const Impl::Extra& e : impl_->extras)
+        bytes += (e.density ? e.density->memUsage() : 0) + (e.colour ? e.colour->memUsage() : 0);
+    return bytes;
+}
+std::vector<std::string> BakedFrame::extraVolumes() const {
+    std::vector<std::string> names;
+    for (const Impl::Extra& e : impl_->extras) names.push_back(e.name);
+    return names;
+}
+size_t BakedFrame::extraActiveVoxels(const std::string& volume) const {
+    for (const Impl::Extra& e : impl_->extras)
+        if (e.name == volume) return e.density ? e.density->activeVoxelCount() : 0;
+    return 0;
 }
 
 BBox3 BakedFrame::densityWorldBounds() const {
@@ -167,8 +189,8 @@ size_t bakeDensity(openvdb::FloatTree& tree, const std::vector<std::unique_ptr<S
     return leaves.size();
 }
 
-/// The vel topology: coarse voxels under active density, dilated by one voxel (vel is defined a
-/// little beyond the density, vdb_exr_conventions.md 2.2), none below the ground.
+/// The vel (and Cd) topology: coarse voxels under active density, dilated by one voxel (vel is
+/// defined a little beyond the density, vdb_exr_conventions.md 2.2), none below the ground.
 openvdb::Vec3STree::Ptr velTopology(const openvdb::FloatGrid& density, int scale) {
     openvdb::MaskTree mask;
     openvdb::tree::ValueAccessor<openvdb::MaskTree> acc(mask);
@@ -206,6 +228,27 @@ void bakeVelLeaves(openvdb::Vec3STree& tree, const FunnelShape& shape, const Win
     });
 }
 
+/// Cd: the colour field at every voxel of the coarse topology over `density` (leaves in parallel).
+openvdb::Vec3SGrid::Ptr bakeColour(const openvdb::FloatGrid& density, int scale, double voxel, UpAxis up,
+                                   const ColourField& colour) {
+    openvdb::Vec3STree::Ptr tree = velTopology(density, scale);
+    std::vector<VecLeaf*> leaves;
+    tree->getNodes(leaves);
+    const double step = voxel * scale;
+    tbb::parallel_for(size_t(0), leaves.size(), [&](size_t i) {
+        for (auto it = leaves[i]->beginValueOn(); it; ++it) {
+            const Coord ijk = it.getCoord();
+            const Vec3 c = colour.colour(Vec3{ijk.x() * step, ijk.y() * step, ijk.z() * step});
+            it.setValue(openvdb::Vec3s(float(c.x), float(c.y), float(c.z)));
+        }
+    });
+    openvdb::tools::pruneInactive(*tree);
+    auto grid = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
+    grid->setTransform(makeTransform(step, up));
+    grid->setTree(tree);
+    return grid;
+}
+
 }  // namespace
 
 BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVelocity) {
@@ -222,10 +265,32 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
         checkBudget(o, ctx, estimateFrameBytes(o, ctx), "estimated from the shell volume");
         const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
         im.frameBounds = frameBounds(sources);
-        std::vector<std::unique_ptr<SourceBaker>> bakers;
-        for (const auto& source : sources) bakers.push_back(source->baker(vs, band));
-        im.evaluated = bakeDensity(im.density->tree(), bakers, o, ctx, withVelocity) * FloatLeaf::SIZE;
-        openvdb::tools::pruneInactive(im.density->tree());
+        const std::unique_ptr<ColourField> colour = o.colourOf ? o.colourOf(ctx) : nullptr;
+        // Each volume bakes its own sources at its own voxel size; the main one first.
+        std::vector<std::string> volumes{"tornado"};
+        for (const auto& source : sources)
+            if (std::find(volumes.begin(), volumes.end(), source->volume()) == volumes.end())
+                volumes.push_back(source->volume());
+        for (const std::string& volume : volumes) {
+            const bool main = volume == "tornado";
+            double voxel = vs;
+            std::vector<std::unique_ptr<SourceBaker>> bakers;
+            for (const auto& source : sources)
+                if (source->volume() == volume) {
+                    voxel = source->voxelMeters(vs);
+                    bakers.push_back(source->baker(voxel, main ? band : o.bandVoxels * voxel));
+                }
+            openvdb::FloatGrid::Ptr grid = main ? im.density : openvdb::FloatGrid::create(0.f);
+            grid->setTransform(makeTransform(voxel, o.up));
+            const size_t leaves = bakeDensity(grid->tree(), bakers, o, ctx, main && withVelocity);
+            openvdb::tools::pruneInactive(grid->tree());
+            if (main) im.evaluated = leaves * FloatLeaf::SIZE;
+            // Cd at the vel's coarser voxel for the funnel, at the deck's own (already coarse) voxel.
+            openvdb::Vec3SGrid::Ptr cd = colour ? bakeColour(*grid, main ? o.velocityVoxelScale : 1, voxel, o.up, *colour)
+                                                : nullptr;
+            if (main) im.colour = cd;
+            else im.extras.push_back({volume, grid, cd});
+        }
         if (withVelocity) {
             const WindField wind(o.wind, ctx.shape);
             openvdb::Vec3STree::Ptr tree = velTopology(*im.density, o.velocityVoxelScale);
@@ -316,30 +381,47 @@ uint32_t compressionFlags(Compression c) {
     return openvdb::io::COMPRESS_NONE;
 }
 
-void writeVdb(const std::string& path, const CacheOptions& o, const FrameContext& ctx, const BakedFrame::Impl& im,
-              double hint) {
+/// Writes one volume's file: `density` (a fog volume), and `vel` and `Cd` when given, with the
+/// frame's metadata (and, for the main volume, the sources' bounds an auto-framed camera frames).
+void writeVdb(const std::string& path, const CacheOptions& o, const FrameContext& ctx, const std::string& volume,
+              const openvdb::FloatGrid::Ptr& density, const openvdb::Vec3SGrid::Ptr& vel,
+              const openvdb::Vec3SGrid::Ptr& colour, double hint, const BBox3& frameBounds) {
     const std::string creator = std::string("tornadovdb ") + TORNADO_VERSION;
-    im.density->setName("density");
-    im.density->setGridClass(openvdb::GRID_FOG_VOLUME);
-    im.density->setCreator(creator);
-    im.density->setSaveFloatAsHalf(o.precision == Precision::Half);
-    im.density->insertMeta("density_scale_hint", openvdb::DoubleMetadata(hint));
-    im.vel->setName("vel");
-    im.vel->setGridClass(openvdb::GRID_UNKNOWN);
-    im.vel->setVectorType(openvdb::VEC_CONTRAVARIANT_RELATIVE);
-    im.vel->setCreator(creator);
-    im.vel->setSaveFloatAsHalf(o.precision == Precision::Half);
-    im.vel->insertMeta("velocity_units", openvdb::StringMetadata("m/s"));
+    density->setName("density");
+    density->setGridClass(openvdb::GRID_FOG_VOLUME);
+    density->setCreator(creator);
+    density->setSaveFloatAsHalf(o.precision == Precision::Half);
+    density->insertMeta("density_scale_hint", openvdb::DoubleMetadata(hint));
+    openvdb::GridCPtrVec grids{density};
+    if (vel) {
+        vel->setName("vel");
+        vel->setGridClass(openvdb::GRID_UNKNOWN);
+        vel->setVectorType(openvdb::VEC_CONTRAVARIANT_RELATIVE);
+        vel->setCreator(creator);
+        vel->setSaveFloatAsHalf(o.precision == Precision::Half);
+        vel->insertMeta("velocity_units", openvdb::StringMetadata("m/s"));
+        grids.push_back(vel);
+    }
+    if (colour) {
+        // Houdini's colour attribute; Blender's Principled Volume reads it as its Color Attribute.
+        colour->setName("Cd");
+        colour->setGridClass(openvdb::GRID_UNKNOWN);
+        colour->setVectorType(openvdb::VEC_INVARIANT);
+        colour->setCreator(creator);
+        colour->setSaveFloatAsHalf(o.precision == Precision::Half);
+        colour->insertMeta("color_space", openvdb::StringMetadata("linear sRGB"));
+        grids.push_back(colour);
+    }
     AtomicFile file(path);
     try {
         CheckedVdbWriter vdb;
         vdb.setCompression(compressionFlags(o.compression));
-        openvdb::GridCPtrVec grids{im.density, im.vel};
         openvdb::MetaMap meta = fileMetadata(o, ctx, hint);
-        if (!im.frameBounds.empty()) {
+        meta.insertMeta("volume", openvdb::StringMetadata(volume));
+        if (!frameBounds.empty()) {
             // What an auto-framed camera frames (the preview frames the same box): the sources'
             // bounds, in the file's axes.
-            const openvdb::Vec3s lo = toFileAxes(im.frameBounds.min, o.up), hi = toFileAxes(im.frameBounds.max, o.up);
+            const openvdb::Vec3s lo = toFileAxes(frameBounds.min, o.up), hi = toFileAxes(frameBounds.max, o.up);
             meta.insertMeta("frame_bounds_min", openvdb::Vec3DMetadata(openvdb::Vec3d(std::min(lo.x(), hi.x()),
                                                                                     std::min(lo.y(), hi.y()),
                                                                                     std::min(lo.z(), hi.z()))));
@@ -386,7 +468,14 @@ CacheFrameStats writeFrameFiles(const CacheOptions& o, const FrameContext& ctx, 
     st.bakeSeconds = baked.impl().seconds;
     double hint = 1;
     if (!ctx.empty) hint = FunnelDensity(o.density, o.wind, ctx.shape, ctx.timeSeconds, o.voxelSizeMeters, false).densityScaleHint();
-    writeVdb(st.path, o, ctx, baked.impl(), hint);
+    const BakedFrame::Impl& im = baked.impl();
+    writeVdb(st.path, o, ctx, "tornado", im.density, im.vel, im.colour, hint, im.frameBounds);
+    for (const BakedFrame::Impl::Extra& e : im.extras) {
+        const std::string path = framePath(o.outDir, e.name, ctx.frame, "vdb");
+        writeVdb(path, o, ctx, e.name, e.density, nullptr, e.colour, 1, BBox3{});
+        std::error_code ec;
+        st.extraFiles.push_back({path, std::filesystem::file_size(path, ec), e.density->activeVoxelCount()});
+    }
     if (o.nanovdb) writeNanoVdb(framePath(o.outDir, o.prefix, ctx.frame, "nvdb"), baked.impl());
     std::error_code ec;
     st.fileBytes = std::filesystem::file_size(st.path, ec);
@@ -424,9 +513,15 @@ std::vector<CacheFrameStats> writeCache(const CacheOptions& o) {
             const BakedFrame baked = bakeFrame(o, ctx);
             st = writeFrameFiles(o, ctx, baked);
         }
-        char note[160];
-        std::snprintf(note, sizeof note, "frame %d: %zu density + %zu vel voxels, %.1f MB, bake %.2f s, write %.2f s",
-                      st.frame, st.densityVoxels, st.velVoxels, double(st.fileBytes) / 1e6, st.bakeSeconds,
+        char note[256];
+        uintmax_t bytes = st.fileBytes;
+        std::string extra;
+        for (const CacheFrameStats::ExtraFile& e : st.extraFiles) {
+            bytes += e.bytes;
+            extra += " + " + std::to_string(e.voxels) + " " + std::filesystem::path(e.path).stem().stem().string();
+        }
+        std::snprintf(note, sizeof note, "frame %d: %zu density + %zu vel%s voxels, %.1f MB, bake %.2f s, write %.2f s",
+                      st.frame, st.densityVoxels, st.velVoxels, extra.c_str(), double(bytes) / 1e6, st.bakeSeconds,
                       st.writeSeconds);
         progress.done(note);
         stats.push_back(st);

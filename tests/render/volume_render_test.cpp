@@ -175,6 +175,80 @@ TEST(VolumeRender, GroundIsDarkerInsideTheVolumeShadow) {
     }
 }
 
+// A volume of its own (FrameScene::volumes, the storm's deck): the same sphere as another volume
+// shadows the ground as the main one does, and a second volume composites with the main one in
+// front-to-back order.
+TEST(VolumeRender, AnotherVolumeShadowsTheGroundAndCompositesWithTheMainOne) {
+    ShadowScene s;
+    makeShadowScene(s);
+    const Camera cam(s.o.camera, s.o.width, s.o.height, s.field.bounds());
+    FrameScene asMain, asOther, empty;
+    asMain.density = s.field;
+    asOther.volumes.push_back(s.field);
+    asMain.geometry = asOther.geometry = empty.geometry = &s.geo;
+    const Framebuffer fm = renderFrame(asMain, cam, s.o), fo = renderFrame(asOther, cam, s.o),
+                      fe = renderFrame(empty, cam, s.o);
+    const float shadowOther = groundLumaAt(fo, cam, s.shadowCentre), litOther = groundLumaAt(fo, cam, s.litPoint);
+    EXPECT_LT(shadowOther, 0.5f * litOther) << "the other volume shadows the ground";
+    EXPECT_NEAR(groundLumaAt(fe, cam, s.shadowCentre), groundLumaAt(fe, cam, s.litPoint), 0.05f * litOther)
+        << "no volume, no shadow";
+    // The same density rendered as either kind: the same opacity. A pixel at the sphere's soft edge.
+    size_t c = 0;
+    for (size_t i = 0; i + 3 < fm.volume.size() && c == 0; i += 4)
+        if (fm.volume[i + 3] > 0.2f && fm.volume[i + 3] < 0.6f) c = i;
+    ASSERT_GT(c, 0u) << "no half-transparent pixel";
+    EXPECT_NEAR(fo.volume[c + 3], fm.volume[c + 3], 2e-3f) << "alpha of the same density as either volume";
+    // Both at once (one sample at the pixel's centre, so the alpha is one ray's): each attenuates
+    // what the other shows, the transmittances multiply.
+    FrameScene both = asMain;
+    both.volumes.push_back(s.field);
+    RenderOptions one = s.o;
+    one.samples = 1;
+    const Framebuffer fb = renderFrame(both, cam, one), f1 = renderFrame(asMain, cam, one);
+    const float a = f1.volume[c + 3];
+    EXPECT_NEAR(fb.volume[c + 3], 1 - (1 - a) * (1 - a), 0.02f) << "two copies: transmittances multiply";
+    EXPECT_LE(fb.volume[c + 3], 1.f);
+}
+
+// ground.texture plate: the ground shows the plate where the plate's camera saw it, darkened in the
+// funnel's shadow; outside the plate the procedural ground.
+TEST(VolumeRender, PlateGroundShowsThePlateAndTheVolumesShadow) {
+    ShadowScene s;
+    makeShadowScene(s);
+    const Camera cam(s.o.camera, s.o.width, s.o.height, s.field.bounds());
+    tornado::ImageF plate(s.o.width, s.o.height, 3, 0.f);
+    for (int y = 0; y < plate.height(); ++y)
+        for (int x = 0; x < plate.width(); ++x) {
+            plate.at(x, y, 0) = 0.1f;
+            plate.at(x, y, 1) = x < plate.width() / 2 ? 0.4f : 0.2f;  // two greens, left and right
+            plate.at(x, y, 2) = 0.05f;
+        }
+    RenderOptions o = s.o;
+    o.ground.texture = GroundTexture::Plate;
+    FrameScene scene;
+    scene.geometry = &s.geo;
+    scene.plate = &plate;
+    scene.plateCamera = &cam;
+    const Framebuffer open = renderFrame(scene, cam, o);
+    // Without a volume the ground is the plate, whatever the lighting.
+    for (const Vec3f& p : {s.litPoint, s.shadowCentre}) {
+        float px, py;
+        ASSERT_TRUE(cam.project(p, px, py));
+        const float* g = &open.ground[(size_t(py) * size_t(open.width) + size_t(px)) * 3];
+        EXPECT_NEAR(g[0], 0.1f, 2e-3f);
+        EXPECT_NEAR(g[1], px < plate.width() / 2 ? 0.4f : 0.2f, 0.02f);
+    }
+    scene.density = s.field;
+    const Framebuffer shadowed = renderFrame(scene, cam, o);
+    EXPECT_LT(groundLumaAt(shadowed, cam, s.shadowCentre), 0.6f * groundLumaAt(open, cam, s.shadowCentre))
+        << "the funnel's shadow on the plate";
+    EXPECT_NEAR(groundLumaAt(shadowed, cam, s.litPoint), groundLumaAt(open, cam, s.litPoint), 0.02f);
+    // No plate: the fields texture, not the plate's colours.
+    scene.plate = nullptr;
+    const Framebuffer fields = renderFrame(scene, cam, o);
+    EXPECT_GT(std::fabs(groundLumaAt(fields, cam, s.litPoint) - groundLumaAt(open, cam, s.litPoint)), 0.01f);
+}
+
 TEST(VolumeRender, BitIdenticalAcrossThreadCounts) {
     ShadowScene s;
     makeShadowScene(s);

@@ -223,7 +223,7 @@ TEST(Scene, EverySectionFeedsAStageAndStampsFollowTheSettings) {
         if (it.key() == "version" || it.key() == "name" || it.key() == "output") continue;
         EXPECT_NE(std::find(fed.begin(), fed.end(), it.key()), fed.end()) << "section '" << it.key() << "' feeds no stage";
     }
-    EXPECT_EQ(sceneSectionsOf("cache"), (std::vector<std::string>{"shape", "motion", "density", "wind", "cache"}));
+    EXPECT_EQ(sceneSectionsOf("cache"), (std::vector<std::string>{"shape", "motion", "density", "deck", "wind", "cache"}));
     const auto stamps = [&](const std::vector<std::string>& sets) {
         const nlohmann::json e = parseScene(text, "/s/x.json", sets).toJson();
         std::map<std::string, nlohmann::json> out;
@@ -241,6 +241,8 @@ TEST(Scene, EverySectionFeedsAStageAndStampsFollowTheSettings) {
     EXPECT_EQ(changed("density.seed=7"), (std::vector<std::string>{"cache", "preview"}));
     EXPECT_EQ(changed("wind.peak_speed_m_per_s=50"), (std::vector<std::string>{"cache", "preview"}));
     EXPECT_EQ(changed("sun.intensity=2"), (std::vector<std::string>{"preview", "render"}));
+    EXPECT_EQ(changed("deck.width_m=3000"), (std::vector<std::string>{"cache"}));
+    EXPECT_EQ(changed("camera.match_fov_deg=50"), (std::vector<std::string>{"preview", "render"}));
     EXPECT_EQ(changed("render.samples=8"), (std::vector<std::string>{"render"}));
     EXPECT_EQ(changed("segment.open_radius=2"), (std::vector<std::string>{"segment"}));
     EXPECT_EQ(changed("compare.frames=\"1\""), (std::vector<std::string>{"compare"}));

@@ -92,7 +92,7 @@ TEST(Blender, CacheRendersWhereTheFunnelIs) {
     writeFitJson((dir / "fit.json").string(), seq);
     out.clear();
     ASSERT_EQ(shell(std::string(TORNADOVDB_EXE) + " --quiet cache --fit " + (dir / "fit.json").string() + " --out " +
-                        (dir / "cache").string() + " --funnel-height 100 --voxel-size 1 --up z",
+                        (dir / "cache").string() + " --funnel-height 100 --voxel-size 1 --up z --no-deck",
                     out),
               0)
         << out;
@@ -143,6 +143,30 @@ TEST(Blender, CacheRendersWhereTheFunnelIs) {
     EXPECT_GT(meanIn, 0.08);
     EXPECT_GT(double(litIn) / nIn, 0.6);
     EXPECT_LT(meanOut, 0.02);
+    EXPECT_NE(out.find("volumes tornado\n"), std::string::npos) << "without a deck only the funnel is imported:\n" << out;
+
+    // With the storm's deck (its own sequence beside the funnel's): the script imports it too and
+    // renders. (Its pixels are not checked yet: in this framing the deck does not show; see #12.)
+    out.clear();
+    ASSERT_EQ(shell(std::string(TORNADOVDB_EXE) + " --quiet cache --fit " + (dir / "fit.json").string() + " --out " +
+                        (dir / "cache_deck").string() +
+                        " --funnel-height 100 --voxel-size 1 --up z --deck-width 600 --deck-depth 600 --deck-voxel-size 4",
+                    out),
+              0)
+        << out;
+    ASSERT_TRUE(fs::exists(dir / "cache_deck" / "deck.0002.vdb"));
+    const std::string png2 = (dir / "render_deck.png").string();
+    out.clear();
+    ASSERT_EQ(shell("blender -b --factory-startup -noaudio -P " + std::string(TORNADO_BLENDER_SCRIPT) + " -- --vdb " +
+                        (dir / "cache_deck" / "tornado.0001.vdb").string() + " --frame 2 --up z --res " +
+                        std::to_string(W) + "x" + std::to_string(H) + " --samples 8 --background 0 --out " + png2 +
+                        " --camera-json " + cam,
+                    out),
+              0)
+        << out;
+    EXPECT_NE(out.find("volumes tornado, deck"), std::string::npos) << out;
+    EXPECT_TRUE(fs::exists(png2)) << out;
+
     EXPECT_GT(meanIn, 5 * meanOut);
     fs::remove_all(dir);
 }

@@ -55,6 +55,7 @@ protected:
         o.outDir = (dir_ / out).string();
         o.shape.funnelHeightMeters = 100;
         o.voxelSizeMeters = 1;
+        o.deck.enabled = false;  // the funnel's tests; the deck's enable it
         return o;
     }
     static FrameContext context(const CacheOptions& o, int frame) {
@@ -516,6 +517,112 @@ TEST_F(VdbCache, FramesRecordTheSourcesBoundsForAutoFramedCameras) {
         EXPECT_NEAR(hi->value()[a], b.max[a], 1e-3) << a;
     }
     file.close();
+}
+
+// The storm base: its own VDB (deck.####.vdb, a `density` fog volume at its own voxel size) that
+// covers the sky above the funnel's top wherever a camera looks up past it, with the wall cloud
+// lowered into the funnel's top fade.
+TEST_F(VdbCache, DeckIsItsOwnVolumeCoveringTheSkyAboveTheFunnel) {
+    CacheOptions o = options("deck");
+    o.frames = "1";
+    o.deck.enabled = true;
+    o.deck.widthMeters = o.deck.depthMeters = 1500;
+    o.deck.offsetZMeters = 0;
+    o.deck.voxelSizeMeters = 6;
+    const std::vector<CacheFrameStats> st = writeCache(o);
+    ASSERT_EQ(st.size(), 1u);
+    ASSERT_EQ(st[0].extraFiles.size(), 1u);
+    EXPECT_EQ(fs::path(st[0].extraFiles[0].path).filename(), "deck.0001.vdb");
+    EXPECT_GT(st[0].extraFiles[0].voxels, 1000u);
+    openvdb::MetaMap::Ptr meta;
+    const auto grids = readGrids(st[0].extraFiles[0].path, &meta);
+    ASSERT_EQ(grids->size(), 1u);
+    const auto deck = openvdb::gridPtrCast<openvdb::FloatGrid>((*grids)[0]);
+    ASSERT_TRUE(deck);
+    EXPECT_EQ(deck->getName(), "density");
+    EXPECT_EQ(deck->getGridClass(), openvdb::GRID_FOG_VOLUME);
+    EXPECT_NEAR(deck->voxelSize().x(), 6.0, 1e-9);
+    EXPECT_EQ(meta->metaValue<std::string>("volume"), "deck");
+    // Every column over the middle 80% of its extent holds deck density above the funnel's top.
+    const FrameContext ctx = context(o, 1);
+    const double H = ctx.shape.topY();
+    const Vec3 c = ctx.shape.centreAt(H);
+    auto acc = deck->getConstAccessor();
+    int covered = 0, columns = 0;
+    for (double x = -600; x <= 600; x += 60)
+        for (double z = -600; z <= 600; z += 60) {
+            ++columns;
+            float maxD = 0;
+            for (double y = H; y < H + 400; y += 6) {
+                const openvdb::Vec3d ijk = deck->worldToIndex(openvdb::Vec3d(c.x + x, y, c.z + z));
+                maxD = std::max(maxD, acc.getValue(openvdb::Coord::round(ijk)));
+            }
+            covered += maxD > 0.5f * float(o.deck.density);
+        }
+    EXPECT_EQ(covered, columns) << "the deck leaves holes over the funnel";
+    // The funnel's file is unchanged by the deck: the same density as without one.
+    CacheOptions plain = options("deck_plain");
+    plain.frames = "1";
+    writeCache(plain);
+    const auto a = openvdb::gridPtrCast<openvdb::FloatGrid>(readGrids((fs::path(o.outDir) / "tornado.0001.vdb").string())->at(0));
+    const auto b = openvdb::gridPtrCast<openvdb::FloatGrid>(readGrids((fs::path(plain.outDir) / "tornado.0001.vdb").string())->at(0));
+    EXPECT_EQ(a->activeVoxelCount(), b->activeVoxelCount());
+}
+
+// Where the funnel enters the wall cloud the summed density has no step: going up the funnel's
+// axis and its wall through the join, funnel + deck changes by a bounded amount per metre.
+TEST_F(VdbCache, FunnelAndWallCloudJoinWithoutADensityStep) {
+    CacheOptions o = options("join");
+    o.deck.enabled = true;
+    const FrameContext ctx = context(o, 1);
+    const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
+    ASSERT_EQ(sources.size(), 2u);
+    const DensitySource& funnel = *sources[0];
+    const DensitySource& deck = *sources[1];
+    EXPECT_EQ(deck.volume(), "deck");
+    const double H = ctx.shape.topY(), rt = ctx.shape.radiusAt(H);
+    const Vec3 c = ctx.shape.centreAt(H);
+    // The join: from two top fades below the top to one above. The deck alone is continuous there
+    // (its largest change shrinks with the sampling step), so funnel + deck changes by no more than
+    // the funnel alone does (its own pruning cutoff) plus the deck's smooth change.
+    const double overlap = o.density.topFadeFraction * H;
+    const auto largestChange = [&](double frac, double y0, double y1, double dy, int which) {
+        double prev = -1, maxJump = 0;
+        for (double y = y0; y <= y1; y += dy) {
+            const Vec3 p{c.x + frac * rt, y, c.z};
+            const double d = (which & 1 ? funnel.density(p) : 0.0) + (which & 2 ? deck.density(p) : 0.0);
+            if (prev >= 0) maxJump = std::max(maxJump, std::abs(d - prev));
+            prev = d;
+        }
+        return maxJump;
+    };
+    for (double frac : {0.9, 1.0, 1.1}) {
+        const double j0 = H - 2 * overlap, j1 = H + overlap;
+        EXPECT_GT(deck.density(Vec3{c.x + frac * rt, H, c.z}), 0.0) << "the wall cloud reaches past the funnel's top";
+        const double coarse = largestChange(frac, j0, j1, 0.2, 2), fine = largestChange(frac, j0, j1, 0.05, 2);
+        EXPECT_LT(fine, 0.5 * coarse + 1e-9) << "the deck steps at r = " << frac << " rt";
+        const double funnelOwn = largestChange(frac, j0, j1, 0.05, 1);
+        const double join = largestChange(frac, j0, j1, 0.05, 3);
+        EXPECT_LE(join, funnelOwn + fine + 1e-6) << "funnel + deck step at the join, r = " << frac << " rt: " << join
+                                                 << " vs the funnel's own " << funnelOwn << " and the deck's " << fine;
+    }
+}
+
+// A deck too fine for the memory budget is refused before any file is written, with the estimate.
+TEST_F(VdbCache, DeckOverTheBudgetIsRefusedWithTheEstimate) {
+    CacheOptions o = options("deck_budget");
+    o.deck.enabled = true;
+    o.deck.voxelSizeMeters = 1;
+    o.deck.widthMeters = o.deck.depthMeters = 50000;
+    o.memoryBudgetGB = 2;
+    try {
+        writeCache(o);
+        FAIL() << "an over-budget deck was baked";
+    } catch (const ResourceError& e) {
+        EXPECT_NE(std::string(e.what()).find("GB"), std::string::npos) << e.what();
+    }
+    EXPECT_FALSE(fs::exists(fs::path(o.outDir) / "deck.0001.vdb"));
+    EXPECT_FALSE(fs::exists(fs::path(o.outDir) / "tornado.0001.vdb"));
 }
 
 namespace {

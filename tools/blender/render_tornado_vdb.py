@@ -40,6 +40,9 @@ def parse_args():
     p.add_argument("--background", type=float, default=0.05, help="world grey level (0 = black)")
     p.add_argument("--camera-json", default=None, help="write the world-to-NDC matrix here")
     p.add_argument("--blend", default=None, help="also save the scene as this .blend")
+    p.add_argument("--no-extra-volumes", action="store_true",
+                   help="import only --vdb's sequence (by default every other VDB sequence beside it, "
+                        "e.g. the storm's deck.####.vdb, is imported too)")
     return p.parse_args(argv)
 
 
@@ -56,9 +59,21 @@ def find_sequence(path):
     return sorted(frames)
 
 
-def import_volume(seq, up):
+def other_sequences(path):
+    """The other PREFIX.####.vdb sequences in the folder of `path` (e.g. the storm's deck), by name."""
+    m = re.match(r"^(.*?)(\d+)\.vdb$", os.path.basename(path))
+    folder = os.path.dirname(os.path.abspath(path))
+    found = {}
+    for f in sorted(glob.glob(os.path.join(folder, "*.vdb"))):
+        n = re.match(r"^(.*?)\d+\.vdb$", os.path.basename(f))
+        if n and n.group(1) != m.group(1):
+            found.setdefault(n.group(1), f)
+    return [(prefix.rstrip("._") or "volume", find_sequence(f)) for prefix, f in sorted(found.items())]
+
+
+def import_volume(seq, up, name="tornado"):
     first_frame, first_path = seq[0]
-    vol = bpy.data.volumes.new("tornado")
+    vol = bpy.data.volumes.new(name)
     vol.filepath = first_path
     vol.is_sequence = len(seq) > 1
     # Scene frame f shows file #f (Blender numbers sequences from #1; the offset shifts that).
@@ -66,15 +81,23 @@ def import_volume(seq, up):
     vol.frame_offset = first_frame - 1
     vol.frame_duration = seq[-1][0] - first_frame + 1
     vol.sequence_mode = "CLIP"
-    obj = bpy.data.objects.new("tornado", vol)
+    obj = bpy.data.objects.new(name, vol)
     bpy.context.scene.collection.objects.link(obj)
     if up == "y":
         obj.rotation_euler = (math.pi / 2, 0, 0)
     return obj
 
 
-def volume_material(scale):
-    mat = bpy.data.materials.new("tornado_dust")
+def grid_names(obj):
+    try:
+        obj.data.grids.load()
+        return [g.name for g in obj.data.grids]
+    except Exception:  # an unreadable file: Blender reports it at render time
+        return []
+
+
+def volume_material(scale, colour_attribute=None, name="tornado_dust"):
+    mat = bpy.data.materials.new(name)
     mat.use_nodes = True
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
     nodes.clear()
@@ -84,6 +107,9 @@ def volume_material(scale):
     vol.inputs["Density"].default_value = scale
     vol.inputs["Density Attribute"].default_value = "density"
     vol.inputs["Anisotropy"].default_value = 0.3
+    if colour_attribute:  # Cd: the footage's colour projected around the spine (linear RGB)
+        vol.inputs["Color Attribute"].default_value = colour_attribute
+        vol.inputs["Color"].default_value = (1, 1, 1, 1)
     links.new(vol.outputs["Volume"], out.inputs["Volume"])
     return mat
 
@@ -165,7 +191,16 @@ def main():
     lo, hi = world_bounds(obj)
     # Principled Volume density multiplies the grid: ~3 optical depths across a tenth of the width.
     scale = args.density_scale if args.density_scale else 3.0 / max(0.1 * (hi.x - lo.x), 1e-3)
-    obj.data.materials.append(volume_material(scale))
+    obj.data.materials.append(volume_material(scale, "Cd" if "Cd" in grid_names(obj) else None))
+    imported = ["tornado"]
+    if not args.no_extra_volumes:
+        # Volumes of their own (the storm's deck): their density is in the funnel cache's physical
+        # units (tornadovdb's extinction ~1.45 per metre at density 1), so no per-shot scale.
+        for name, other in other_sequences(args.vdb):
+            o = import_volume(other, args.up, name)
+            o.data.materials.append(volume_material(1.45, "Cd" if "Cd" in grid_names(o) else None, name + "_cloud"))
+            imported.append(name)
+    print("render_tornado_vdb: volumes " + ", ".join(imported))
     cam = frame_camera(scene, lo, hi, width, height)
     add_sun(scene)
     setup_render(scene, args, width, height)

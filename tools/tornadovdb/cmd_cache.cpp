@@ -16,6 +16,7 @@ namespace {
 struct CacheEnumFlags {
     int layers = -1;  // -1 = the default layers
     bool noSkirt = false;
+    bool noDeck = false;
 };
 
 void addCacheFlags(CLI::App& app, CacheOptions& o, CacheEnumFlags& e) {
@@ -27,12 +28,15 @@ void addCacheFlags(CLI::App& app, CacheOptions& o, CacheEnumFlags& e) {
     addTableFlags(app, densityTable(), o.density);
     app.add_option("--layers", e.layers, "number of shell layers (1 = wall only, 2 = wall + sheath)")->check(CLI::Range(0, 2));
     app.add_flag("--no-skirt", e.noSkirt, "no dust skirt at the ground");
+    app.add_flag("--no-deck", e.noDeck, "no storm base above the funnel (no deck.####.vdb)");
+    addTableFlags(app, deckTable(), o.deck);
     addTableFlags(app, windTable(), o.wind);
 }
 
 void applyEnumFlags(CacheOptions& o, const CacheEnumFlags& e) {
     if (e.layers >= 0) o.density.layers.resize(size_t(e.layers));
     if (e.noSkirt) o.density.skirt.enabled = false;
+    if (e.noDeck) o.deck.enabled = false;
 }
 
 }  // namespace
@@ -71,8 +75,17 @@ void addCacheCommand(CLI::App& root) {
                                 voxels += s.densityVoxels;
                                 bytes += s.fileBytes;
                             }
-                            std::printf("wrote %zu frames to %s (%s.####.vdb), %zu density voxels, %.1f MB\n",
-                                        stats.size(), o->outDir.c_str(), o->prefix.c_str(), voxels, double(bytes) / 1e6);
+                            size_t deckVoxels = 0;
+                            for (const CacheFrameStats& s : stats)
+                                for (const CacheFrameStats::ExtraFile& x : s.extraFiles) {
+                                    deckVoxels += x.voxels;
+                                    bytes += x.bytes;
+                                }
+                            std::printf("wrote %zu frames to %s (%s.####.vdb%s), %zu density voxels%s, %.1f MB\n",
+                                        stats.size(), o->outDir.c_str(), o->prefix.c_str(),
+                                        o->deck.enabled ? " + deck.####.vdb" : "", voxels,
+                                        o->deck.enabled ? (" + " + std::to_string(deckVoxels) + " deck voxels").c_str() : "",
+                                        double(bytes) / 1e6);
                             return 0;
                         };
                     });

@@ -41,6 +41,9 @@ void applyFlags(const RenderFlags& f, RenderOptions& o) {
 void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
     RenderOptions& o = j.options;
     app.add_option("--vdb", j.vdb, "VDB file, or a frame pattern like 'cache/tornado.####.vdb' (required without SCENE)");
+    app.add_option("--volume", j.volumes,
+                   "another volume rendered with it, shadowing it and shadowed by it (e.g. the storm's deck, "
+                   "'cache/deck.####.vdb'); repeatable");
     app.add_option("--out,-o", j.out, "EXR path, or a pattern like 'render/tornado.####.exr'; with SCENE the output folder");
     app.add_option("--frames", j.frames, frameSpecHelp() + " (with a pattern; default all found)");
     app.add_option("--frame", j.frame, "frame number of a single --vdb file (default: its trailing digits)");

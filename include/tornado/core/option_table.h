@@ -19,6 +19,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <algorithm>
 #include <functional>
 #include <optional>
 #include <sstream>
@@ -391,14 +392,18 @@ public:
         entries_.push_back(std::move(e));
         return *this;
     }
-    /// A nested JSON object `key` holding `table`'s settings of the S at `member`.
+    /// A nested JSON object `key` holding `table`'s settings of the S at `member`. With
+    /// `flagPrefix` ("deck") the nested flags are renamed (--octaves -> --deck-octaves, short
+    /// names dropped), so a table used twice in one command keeps its flags apart.
     template <class S>
-    OptionTable& section(const std::string& key, S T::*member, const OptionTable<S>& table) {
+    OptionTable& section(const std::string& key, S T::*member, const OptionTable<S>& table,
+                         const std::string& flagPrefix = "") {
         return section<S>(
-            key, [member](T& o) -> S& { return o.*member; }, table);
+            key, [member](T& o) -> S& { return o.*member; }, table, flagPrefix);
     }
     template <class S>
-    OptionTable& section(const std::string& key, std::function<S&(T&)> at, const OptionTable<S>& table) {
+    OptionTable& section(const std::string& key, std::function<S&(T&)> at, const OptionTable<S>& table,
+                         const std::string& flagPrefix = "") {
         Entry e;
         e.key = key;
         e.doc = table.name();
@@ -408,9 +413,24 @@ public:
         e.validate = [at, key, t](const T& o, const std::string& path, std::vector<std::string>& out) {
             t->validateInto(at(const_cast<T&>(o)), join(path, key), out);
         };
-        for (const auto& sub : table.flagEntries()) e.flagEntries.push_back(wrap<S>(at, sub));
+        for (const auto& sub : table.flagEntries()) {
+            e.flagEntries.push_back(wrap<S>(at, sub));
+            if (!flagPrefix.empty()) e.flagEntries.back().flag = prefixedFlag(sub.flag, flagPrefix);
+        }
         entries_.push_back(std::move(e));
         return *this;
+    }
+    /// "--a,-b" with prefix "p" -> "--p-a".
+    static std::string prefixedFlag(const std::string& flags, const std::string& prefix) {
+        std::string out;
+        size_t start = 0;
+        while (start <= flags.size()) {
+            const size_t comma = std::min(flags.find(',', start), flags.size());
+            const std::string name = flags.substr(start, comma - start);
+            if (name.rfind("--", 0) == 0) out += (out.empty() ? "" : ",") + ("--" + prefix + "-" + name.substr(2));
+            start = comma + 1;
+        }
+        return out;
     }
     /// `table`'s settings of the S at `at`, at this level (its keys join this object).
     template <class S>

@@ -23,6 +23,7 @@
 namespace tornado {
 
 struct DensityParams;
+struct DeckParams;
 struct WindModel;
 class FunnelShape;
 enum class DensityEval : int;
@@ -72,6 +73,11 @@ public:
     virtual ~DensitySource() = default;
     /// A short name for messages and metadata ("funnel").
     virtual std::string name() const = 0;
+    /// The volume (VDB sequence) it is baked into: "tornado" (the funnel's grids, with `vel`) or a
+    /// volume of its own ("deck": <volume>.####.vdb). Sources of one volume are summed.
+    virtual std::string volume() const { return "tornado"; }
+    /// The voxel size (m) of its volume's grid, given the cache's (the funnel's) voxel size.
+    virtual double voxelMeters(double cacheVoxelMeters) const { return cacheVoxelMeters; }
     /// World box (metres, Y up) outside which the density is 0; empty when there is none.
     virtual BBox3 bounds() const = 0;
     /// Density at world point p (metres).
@@ -97,6 +103,7 @@ public:
 /// outlive the sources).
 struct SourceContext {
     const DensityParams* density = nullptr;  ///< the funnel's shells and skirt
+    const DeckParams* deck = nullptr;        ///< the storm base above it (null: none)
     const WindModel* wind = nullptr;  ///< swirls the textures
     const FunnelShape* shape = nullptr;  ///< the frame's funnel (metres)
     double timeSeconds = 0;  ///< the frame's time: swirl and rise phase
@@ -109,7 +116,8 @@ struct SourceContext {
 /// disable is left out.
 std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext& ctx);
 
-/// The union of the sources' bounds: what an auto-framed camera frames.
+/// The union of the main volume's ("tornado": the funnel's) sources' bounds: what an auto-framed
+/// camera frames (the deck, kilometres wide, is scenery).
 BBox3 frameBounds(const std::vector<std::unique_ptr<DensitySource>>& sources);
 
 }  // namespace tornado

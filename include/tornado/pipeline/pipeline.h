@@ -42,6 +42,7 @@ struct RunSummary {
     std::string footage, silhouettes, fitJson, overlays;
     std::string motionFit;              ///< fit.json, or extend/long.json when extended
     std::string cacheDir, cachePattern; ///< VDB frames
+    std::string deckPattern;            ///< the storm deck's VDB frames ("" without a deck)
     std::string renderPattern, previewPattern, compareDir;
 };
 

@@ -46,13 +46,15 @@ struct SkyOptions {
 };
 
 /// Ground texture kinds.
-enum class GroundTexture { Solid, Checker, Fields };
+/// Plate: the footage projected onto the ground through the matched camera (VFX camera projection),
+/// where a render has footage and a matched view; elsewhere (and outside the plate) Fields.
+enum class GroundTexture { Solid, Checker, Fields, Plate };
 
 /// A horizontal ground plane at heightMeters that receives shadows.
 struct GroundOptions {
     bool enabled = true;
     double heightMeters = 0;
-    GroundTexture texture = GroundTexture::Fields;
+    GroundTexture texture = GroundTexture::Plate;
     Vec3f color{0.32f, 0.30f, 0.22f};    ///< albedo
     Vec3f color2{0.22f, 0.26f, 0.15f};   ///< second albedo for checker/fields
     double tileMeters = 40;              ///< checker/fields feature size
@@ -90,6 +92,12 @@ struct MediumOptions {
     Vec3f sigmaS{1.2f, 1.15f, 1.1f};     ///< scattering coefficient (1/m) at density 1
     Vec3f sigmaA{0.25f, 0.28f, 0.32f};   ///< absorption coefficient (1/m) at density 1
     float densityScale = 1.f;
+    /// Optical calibration: with a cache that records its `density_scale_hint` (ours), the density
+    /// is scaled so that the funnel's wall is this many optical depths thick (mean extinction
+    /// over r, g, b) whatever the voxel size or the funnel's size, times densityScale; 0 = the
+    /// file's density as it is, times densityScale. Edges then stay translucent and the lit
+    /// side shows. The sequence's first frame on disk sets the scale for every frame.
+    float wallOpticalDepth = 2.5f;
     float g = 0.35f;                     ///< Henyey-Greenstein asymmetry (dust scatters forward)
     int multiScatterOctaves = 3;         ///< 1 = single scattering; Wrenninge's octave approximation
     float stepVoxels = 0.5f;             ///< primary march step in voxels

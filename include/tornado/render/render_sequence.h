@@ -3,6 +3,7 @@
 /// `tornadovdb render`: VDB frames -> EXR frames. Checks every option and every input frame
 /// before rendering the first one.
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,15 @@ struct RenderJob {
     std::string vdb;       ///< one file, or a pattern with a '#' run for the frame ("cache/t.####.vdb")
     std::string frames;    ///< frame spec (with a pattern); "" = every frame found
     int frame = 0;         ///< frame number of a single file (0 = digits before its extension, else 1)
+    /// Other volumes rendered with it (the storm's deck, "cache/deck.####.vdb"): one file or a
+    /// pattern each, read at every frame (their `density`, or first float grid).
+    std::vector<std::string> volumes;
+    /// ground.texture plate: the footage (clip or image sequence) and the camera that saw it (the
+    /// matched camera, whatever camera renders), at the plate's working width. Frames past the
+    /// clip's end use its last. Empty: the procedural ground.
+    std::string plate;
+    int plateWidth = 480;
+    std::optional<CameraOptions> plateCamera;
     std::string out;       ///< EXR path or pattern ("render/t.####.exr")
     RenderOptions options;
 };

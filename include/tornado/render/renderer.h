@@ -7,6 +7,7 @@
 
 #include <vector>
 
+#include "tornado/core/image.h"
 #include "tornado/core/large_buffer.h"
 #include "tornado/render/camera.h"
 #include "tornado/render/volume_grid.h"
@@ -35,7 +36,19 @@ struct Framebuffer {
 struct FrameScene {
     int frame = 1;
     VolumeGrid density;                  ///< may be empty
+    float densityScale = 1;              ///< `density`'s multiplier on top of medium.density_scale (calibration)
+    /// Volumes of their own (the storm's deck: its own VDB sequence, a coarser voxel), rendered
+    /// with `density` by the lit march: every volume shadows the others (toward the sun and the
+    /// sky) and the ground. Along a ray the volumes are composited in the order the ray enters
+    /// their boxes (exact where they do not overlap; where they do, as at a wall cloud's join,
+    /// the nearer box's part of the overlap comes first).
+    std::vector<VolumeGrid> volumes;
     const GeometryScene* geometry = nullptr;  ///< may be null (no ground, no debris)
+    /// ground.texture plate: the frame's footage (linear RGB) and the camera that saw it (sized
+    /// to it); the ground shows the plate, darkened where the funnel shadows it more than the
+    /// plate's own lighting (the other volumes' shadows are in the plate already). Null: fields.
+    const ImageF* plate = nullptr;
+    const Camera* plateCamera = nullptr;
 };
 
 /// Timings of one frame (seconds).

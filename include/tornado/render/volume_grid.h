@@ -197,6 +197,9 @@ struct VdbFrame {
     /// max; the preview frames the same box), else the occupied bricks: what an auto-framed camera
     /// frames.
     BBox3 framing;
+    /// The density grid's `density_scale_hint` (our caches: the scale that makes the funnel's
+    /// wall 3 optical depths thick at unit extinction); 0 when the file has none.
+    double densityScaleHint = 0;
     double readSeconds = 0;     ///< opening the file and reading the grids
     double prepareSeconds = 0;  ///< building the sampler's bricks, blocks or NanoVDB grid
 };
@@ -210,6 +213,10 @@ struct VdbFrame {
 /// 256 MB, then NanoVDB).
 VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
                       const std::string& velocityName, VolumeSampler sampler = VolumeSampler::Auto);
+
+/// The `density_scale_hint` of grid `gridName` ("" = `density`) of `path`, 0 when it has none
+/// (reads only the metadata).
+double densityScaleHintOf(const std::string& path, const std::string& gridName);
 
 /// Reads only the Vec3 grid `velocityName` of `path` (for the wind of frames a render skips);
 /// empty when the file has no such grid. Throws InputError for an unreadable file.

@@ -15,6 +15,7 @@
 #include "tornado/segment/segmenter.h"
 #include "tornado/motion/video_texture.h"
 #include "tornado/preview/preview_options.h"
+#include "tornado/render/camera.h"
 #include "tornado/render/render_options.h"
 #include "tornado/synth/synth_clip.h"
 #include "tornado/vdb/cache_options.h"
@@ -43,9 +44,14 @@ struct Scene {
     /// Volume render of the cache; camera, sun, sky and ground are shared with the preview.
     render::RenderOptions render;
     bool renderEnabled = true;
-    /// camera.match_footage: render and preview through the footage's own view (frontal,
-    /// orthographic, the fit's scale, at the fit's image size) so they lay over the input.
+    /// camera.match_footage: render and preview through the footage's own view: a perspective
+    /// camera calibrated from the clip (render::matchedCamera: the funnel's foot and top on their
+    /// rows, the ground visible below the horizon) at the fit's image size, so they lay over the
+    /// input; the cache builds the funnel through the same pinhole.
     bool matchFootageCamera = false;
+    /// camera.match_fov_deg / camera.match_height_m: the matched camera's horizontal field of
+    /// view and eye height above the ground.
+    render::MatchOptions match;
     /// render.vdb: render this VDB file or '#' pattern (anyone's fog volume) instead of our cache;
     /// a scene with it needs no footage, and `run` only renders.
     std::string renderVdb;

@@ -4,15 +4,21 @@
 /// validate() reports every bad value at once.
 
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "tornado/fields/cloud_deck.h"
+#include "tornado/fields/colour_field.h"
 #include "tornado/fields/funnel_density.h"
 #include "tornado/fields/wind_model.h"
 #include "tornado/motion/motion.h"
 #include "tornado/shape/funnel_shape.h"
 
 namespace tornado {
+
+struct FrameContext;
 
 /// Axis that points up in the written files. Data are baked Y-up; Z only rotates the transform
 /// (and the `vel` vectors with it).
@@ -33,6 +39,7 @@ struct CacheOptions {
     double bandVoxels = 2;                ///< extra voxels kept around the shell's support (>= 0)
     int velocityVoxelScale = 2;           ///< vel voxel = this * density voxel (1..8; smooth field)
     DensityParams density;                ///< fBm hypertexture, layers, skirt, swirl, seed
+    DeckParams deck;                      ///< the storm base above the funnel (deck.####.vdb)
     WindModel wind;                       ///< vortex model for `vel` and the swirl
     ShapeOptions shape;                   ///< pixels -> metres (funnel height 400 m by default)
     Motion motion;                        ///< rigid path + spine control applied to every frame's shape
@@ -43,6 +50,9 @@ struct CacheOptions {
     bool nanovdb = false;                 ///< also write <prefix>.<frame>.nvdb (NanoVDB, both grids)
     bool mesh = false;                    ///< also write the shape exports: funnel.<frame>.obj + control_points.json
     double memoryBudgetGB = 8;            ///< refuse a frame whose grids would exceed this (GB, 1e9 bytes)
+    /// The colour of a frame (the footage projected around the spine): when set, every volume
+    /// gets a `Cd` grid (vec3s, linear RGB). Set by the pipeline from the footage; not a setting.
+    std::function<std::unique_ptr<ColourField>(const FrameContext&)> colourOf;
     /// Density evaluation of the bake; Baseline (the earlier, slower path, same voxels) is kept for
     /// the benchmark's side-by-side ratio and the equivalence tests.
     DensityEval densityEval = DensityEval::Culled;

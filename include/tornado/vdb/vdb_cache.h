@@ -64,6 +64,9 @@ public:
     BBox3 densityWorldBounds() const;
     /// Bytes used by the grids in memory.
     size_t memoryBytes() const;
+    /// The volumes baked besides the main one ("deck"), and their active density voxels.
+    std::vector<std::string> extraVolumes() const;
+    size_t extraActiveVoxels(const std::string& volume) const;
 
     struct Impl;
     Impl& impl() const { return *impl_; }
@@ -87,6 +90,13 @@ struct CacheFrameStats {
     std::string path;              ///< the .vdb written
     size_t densityVoxels = 0, velVoxels = 0;
     uintmax_t fileBytes = 0;       ///< size of the .vdb
+    /// The frame's other volumes (deck.####.vdb): path, size and active density voxels.
+    struct ExtraFile {
+        std::string path;
+        uintmax_t bytes = 0;
+        size_t voxels = 0;
+    };
+    std::vector<ExtraFile> extraFiles;
     double bakeSeconds = 0, writeSeconds = 0;
 };
 

@@ -1,0 +1,91 @@
+#pragma once
+/// \file cloud_deck.h
+/// The storm above the funnel (tornado_look.md): a flat-bottomed cloud deck at the cloud base,
+/// its underside billowed with fBm, and a lowered, rotating wall cloud around the funnel's top that
+/// the funnel merges into: the wall cloud reaches below the funnel's top by the funnel's whole top
+/// fade, so the funnel's fading density and the wall cloud's rising one overlap with no seam.
+///
+/// Geometry (world metres, Y up; H = the funnel's top, c and rt its centre and radius there, r the
+/// horizontal distance from c):
+///   underside b(x, z) = lerp(H - overlap, H + rise, s(r)) + billow(r) fBm2(q) ,
+///       s(r) = smoothstep((r - 1.5 rt) / (Rw - 1.5 rt)), Rw = wallRadiusScale rt, overlap = topFade H,
+///       billow(r) = billowMeters * smoothstep((r - rt) / rt) (smooth where the funnel enters)
+///   top     t(x, z) = H + rise + thickness + billowMeters / 2 fBm2(q')
+///   density = deckDensity (1 + n(r)) * ramp((y - b) / e) * ramp((t - y) / e) * detail * sideFade,
+///       n(r) = 1 - s(r) (the wall cloud: twice as dense, its underside edge e sharper)
+/// q is (x, z) turned about the funnel's axis by the wall cloud's spin (counter-clockwise seen from
+/// above with the vortex, fading out beyond 2 Rw), drifted, and evolving with time; detail is a 3-D
+/// fBm near the underside. Its own voxel size (metres, coarser than the funnel's) and its own VDB
+/// sequence (volume "deck").
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "tornado/core/option_table.h"
+#include "tornado/core/vec.h"
+#include "tornado/fields/density_source.h"
+#include "tornado/fields/noise.h"
+
+namespace tornado {
+
+/// The deck's settings (the scene's `deck` section).
+struct DeckParams {
+    bool enabled = true;
+    double voxelSizeMeters = 12;      ///< its grid's voxel (m)
+    double widthMeters = 7000;        ///< extent along X (m)
+    double depthMeters = 7000;        ///< extent along Z (m)
+    double offsetXMeters = 0;         ///< the deck's centre relative to the funnel's top, X (m)
+    double offsetZMeters = -1500;     ///< and Z (m; the matched camera is on +Z: most of it behind the funnel)
+    double riseFraction = 0.1;        ///< the flat base above the funnel's top, fraction of its height
+    double thicknessMeters = 120;     ///< base to top (m)
+    double billowMeters = 30;         ///< fBm displacement of the underside (m)
+    double featureMeters = 420;       ///< the billows' first octave (m)
+    FbmParams fbm{4, 2.02, 0.5};
+    double density = 0.03;            ///< peak density (the funnel's units: optical depth ~0.5 per 12 m voxel, ~5 through the deck)
+    double edgeMeters = 30;           ///< soft underside and top (m)
+    double wallRadiusScale = 4;       ///< wall cloud radius / the funnel's top radius
+    double spinRadPerSecond = 0.04;   ///< the wall cloud's angular speed (the vortex's sense)
+    double driftMetersPerSecond = 2;  ///< the deck's texture drifts along +X (m/s)
+    double evolveMetersPerSecond = 3; ///< how fast the billows change (noise units per second x feature)
+    uint64_t seed = 3;
+};
+
+/// The `deck` section's keys, ranges and flags.
+const OptionTable<DeckParams>& deckTable();
+
+/// One frame of the deck. Keeps references to nothing: the funnel's top is copied.
+class CloudDeck : public DensitySource {
+public:
+    /// `funnelTop` is the centre of the funnel's top, `topRadius` its radius, `topFade` the
+    /// funnel's density fade over its top (fraction of its height), `sign` +1 counter-clockwise.
+    CloudDeck(const DeckParams& params, const Vec3& funnelTop, double topRadius, double topFade, double sign,
+              double timeSeconds);
+    ~CloudDeck() override;
+
+    std::string name() const override { return "deck"; }
+    std::string volume() const override { return "deck"; }
+    double voxelMeters(double) const override { return p_.voxelSizeMeters; }
+    BBox3 bounds() const override { return bounds_; }
+    float density(const Vec3& p) const override;
+    float maxDensity(const BBox3& box) const override;
+    double estimateGridBytes(double voxelMeters, double padMeters) const override;
+    /// Underside and top heights tabulated per voxel column once; leaves from each column's range.
+    std::unique_ptr<SourceBaker> baker(double voxelMeters, double padMeters) const override;
+
+    /// Height of the underside and the top at (x, z) (m).
+    void heights(double x, double z, double& bottom, double& top) const;
+    /// density(p) given the heights of p's column (heights(p.x, p.z, ...)).
+    float densityAt(const Vec3& p, double bottom, double top) const;
+
+private:
+    DeckParams p_;
+    Vec3 top_;
+    double rt_, overlap_, sign_, time_;
+    double base_, lowest_, highest_;
+    BBox3 bounds_;
+    std::unique_ptr<Fbm> under_, over_, detail_;
+};
+
+}  // namespace tornado
