@@ -71,6 +71,7 @@ add_library(tornado_core STATIC
   src/motion/extend_options.cpp
   src/motion/motion.cpp
   src/look/plate_analysis.cpp
+  src/look/plate_colour.cpp
 )
 add_library(tornado::core ALIAS tornado_core)
 target_include_directories(tornado_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

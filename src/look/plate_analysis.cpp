@@ -55,16 +55,6 @@ struct FrameStats {
     std::vector<bool> filled;
 };
 
-/// sRGB-decoded copy of the first three channels.
-ImageF decodeToLinear(const ImageF& display) {
-    ImageF lin(display.width(), display.height(), 3);
-    const int nc = display.channels();
-    for (size_t i = 0; i < display.pixelCount(); ++i)
-        for (int c = 0; c < 3; ++c)
-            lin.data()[i * 3 + size_t(c)] = srgbDecode(display.data()[i * size_t(nc) + size_t(nc >= 3 ? c : 0)]);
-    return lin;
-}
-
 /// The funnel's per-row statistics: the profile per height fraction and the left/right ratio.
 void funnelRows(const ImageF& lin, const Mask& mask, int bins, FrameStats& s) {
     const int W = lin.width(), H = lin.height();
@@ -120,7 +110,7 @@ FrameStats analyseFrame(const PlateFrame& f, const PlateOptions& o) {
                          std::to_string(img.height()) + " but its silhouette is " + std::to_string(mask.width()) + "x" +
                          std::to_string(mask.height()) + " (expected the same working size)");
     const int W = img.width(), H = img.height();
-    const ImageF lin = decodeToLinear(img);
+    const ImageF lin = decodeSrgbImage(img);
     const Mask near = dilate(mask, std::max(2, int(std::lround(0.01 * W))));
     const int mv = std::max(2, int(std::lround(0.02 * H)));
     const int band = std::max(3, int(std::lround(0.05 * H)));
@@ -255,6 +245,15 @@ std::vector<Vec3> readProfile(const nlohmann::json& j, const std::string& key, c
 }
 
 }  // namespace
+
+ImageF decodeSrgbImage(const ImageF& display) {
+    ImageF lin(display.width(), display.height(), 3);
+    const int nc = display.channels();
+    for (size_t i = 0; i < display.pixelCount(); ++i)
+        for (int c = 0; c < 3; ++c)
+            lin.data()[i * 3 + size_t(c)] = srgbDecode(display.data()[i * size_t(nc) + size_t(nc >= 3 ? c : 0)]);
+    return lin;
+}
 
 const char* sunSideName(SunSide s) { return s == SunSide::Left ? "left" : s == SunSide::Right ? "right" : "unknown"; }
 const char* sunFacingName(SunFacing s) {

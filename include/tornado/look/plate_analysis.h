@@ -86,6 +86,10 @@ struct PlateOptions {
     std::string what = "the footage";  ///< names the clip in warnings
 };
 
+/// Linear RGB (3 channels) of a display sRGB image as Footage reads it (first three channels; a
+/// single channel is grey).
+ImageF decodeSrgbImage(const ImageF& display);
+
 /// The default colours (linear RGB) for regions a clip does not show: an overcast sky, a
 /// green-brown field, a dark grey-blue storm base, a grey funnel.
 PlateLook defaultPlateLook();

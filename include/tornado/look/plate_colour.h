@@ -1,0 +1,69 @@
+#pragma once
+/// \file plate_colour.h
+/// The footage-projected colour of one frame (what the cache bakes into `Cd`): a world point is
+/// projected through the frame's matched camera (FootageProjection) onto the plate, and
+/// - on a row the silhouette crosses, inside the silhouette or within the edge width of it (the
+///   volume is wider than the silhouette at its soft edges), it takes the plate at the nearest
+///   silhouette pixel on that row: projected around the spine, a voxel left of the spine takes
+///   the left side's colour, one right of it the right side's;
+/// - above the cloud-base row (the storm base), the plate there, or the clip's deck colour when
+///   it projects outside the frame;
+/// - below the ground row (dust, debris), the clip's ground colour;
+/// - anywhere else (the wall cloud beside the funnel, points behind the camera), the clip's deck
+///   colour.
+/// The plate is box-filtered (3x3, each side of the silhouette's edge apart) once so single noisy
+/// pixels do not print into the volume;
+/// per-row silhouette spans are precomputed, so one lookup is a projection and a few compares.
+
+#include <vector>
+
+#include "tornado/core/image.h"
+#include "tornado/fields/colour_field.h"
+#include "tornado/look/plate_analysis.h"
+#include "tornado/shape/funnel_shape.h"
+
+namespace tornado {
+
+/// Settings of PlateColour.
+struct PlateColourOptions {
+    /// How far (pixels) outside the silhouette on its row a point still takes the silhouette's
+    /// colour; 0 = max(3, half the row's silhouette width).
+    double edgePixels = 0;
+    /// Rows above or below the silhouette's first/last row that still use that row's spans.
+    int edgeRows = 2;
+};
+
+/// Footage-projected colour of one frame. Thread-safe (const after construction).
+class PlateColour : public ColourField {
+public:
+    /// `linearImage`: the frame as linear RGB (decodeSrgbImage of what Footage reads), `silhouette`
+    /// of the same size, the frame's projection, the clip's look (fallback colours) and the frame's
+    /// cloud-base and ground rows (-1 = none). Throws InputError naming `frame` when the image and
+    /// silhouette sizes differ or the image has fewer than 3 channels.
+    PlateColour(const ImageF& linearImage, const Mask& silhouette, const FootageProjection& projection,
+                const PlateLook& look, double cloudBaseRow, double groundRow, int frame = 0,
+                const PlateColourOptions& options = {});
+
+    Vec3 colour(const Vec3& p) const override;
+
+    /// The colour at a pixel (col, row) as the field sees it (what colour() returns for any point
+    /// projecting there).
+    Vec3 colourAtPixel(double col, double row) const;
+
+private:
+    struct Span {
+        int x0, x1;  ///< inclusive columns
+    };
+    Vec3 plate(int x, int y) const;
+
+    int width_ = 0, height_ = 0;
+    std::vector<float> rgb_;                 ///< box-filtered linear RGB, row-major
+    std::vector<Span> spans_;                ///< every row's spans, row after row
+    std::vector<int> rowFirst_, rowCount_;   ///< per row: which spans it uses (a nearby row's at the ends)
+    std::vector<double> rowEdge_;            ///< per row: the edge width in pixels
+    FootageProjection projection_;
+    Vec3 deck_, ground_;
+    double cloudBaseRow_ = -1, groundRow_ = -1;
+};
+
+}  // namespace tornado
