@@ -144,6 +144,7 @@ add_library(tornado_preview STATIC
   src/preview/image_metrics.cpp
   src/preview/contact_sheet.cpp
   src/preview/compare.cpp
+  src/preview/look_metrics.cpp
 )
 add_library(tornado::preview ALIAS tornado_preview)
 target_link_libraries(tornado_preview PUBLIC tornado::fields tornado::render)

@@ -169,6 +169,12 @@ FrameComparison measure(const CompareJob& job, const FrameInputs& in) {
     if (!in.silhouette.empty()) {
         c.previewSilhouetteIoU = silhouetteIoU(in.preview.alpha, in.silhouette, job.alphaThreshold, in.frame, "preview");
         c.renderSilhouetteIoU = silhouetteIoU(in.render.alpha, in.silhouette, job.alphaThreshold, in.frame, "render");
+        // Looks like the footage: at the silhouette's size (an aspect mismatch was reported above).
+        if (!in.input.empty() && c.renderSilhouetteIoU >= 0) {
+            c.looked = true;
+            c.previewLook = measureLook(in.preview.rgb, in.preview.alpha, in.input, in.silhouette);
+            c.renderLook = measureLook(in.render.rgb, in.render.alpha, in.input, in.silhouette);
+        }
     }
     return c;
 }
@@ -298,6 +304,30 @@ CompareReport runCompare(const CompareJob& job) {
     return report;
 }
 
+namespace {
+
+const char* const kLookRegions =
+    "at the silhouette's size W x H: inside = the silhouette; storm base = the max(4, 0.06 H) rows above its top row "
+    "over its columns in its top rows widened by max(4, 0.03 W) px each side; ground = as many rows below its foot "
+    "over its columns in its lowest rows, widened alike; Lab = mean per-pixel CIE76 distance (sRGB, D65)";
+const char* const kLookTargets = "issue 12: silhouette IoU >= 0.90, Lab inside <= 10, storm base <= 15 with alpha >= 0.8, "
+                                 "ground <= 20, row-luminance r >= 0.5";
+
+nlohmann::json lookJson(const LookFigures& f) {
+    const auto orNull = [](double v) { return v < 0 || !std::isfinite(v) ? nlohmann::json() : nlohmann::json(v); };
+    return {{"lab_inside", orNull(f.labInside)},
+            {"lab_inside_mean_colour", orNull(f.labInsideMeanColour)},
+            {"lab_storm_base", orNull(f.labBase)},
+            {"lab_storm_base_mean_colour", orNull(f.labBaseMeanColour)},
+            {"alpha_storm_base", orNull(f.alphaBase)},
+            {"lab_ground", orNull(f.labGround)},
+            {"lab_ground_mean_colour", orNull(f.labGroundMeanColour)},
+            {"row_luminance_r", f.rowLuminanceMeasured ? nlohmann::json(f.rowLuminanceR) : nlohmann::json()},
+            {"pixels", {{"inside", f.insidePixels}, {"storm_base", f.basePixels}, {"ground", f.groundPixels}}}};
+}
+
+}  // namespace
+
 nlohmann::json compareJson(const CompareJob& job, const CompareReport& report) {
     nlohmann::json frames = nlohmann::json::array();
     const auto orNull = [](double v) { return v < 0 || !std::isfinite(v) ? nlohmann::json() : nlohmann::json(v); };
@@ -312,11 +342,13 @@ nlohmann::json compareJson(const CompareJob& job, const CompareReport& report) {
                           {"render_silhouette_iou", orNull(c.renderSilhouetteIoU)},
                           {"cameras_match", c.camerasMatch}, {"side_by_side", c.sideBySide},
                           {"difference", c.difference}});
+        if (c.looked) frames.back()["look"] = {{"preview", lookJson(c.previewLook)}, {"render", lookJson(c.renderLook)}};
     }
     return {{"format", "tornadovdb-compare"}, {"version", 1}, {"tool", std::string("tornadovdb ") + TORNADO_VERSION},
             {"preview", job.preview}, {"render", job.render}, {"footage", job.footage},
             {"silhouettes", job.silhouettes}, {"fit", job.fit}, {"alpha_threshold", job.alphaThreshold},
-            {"contact_sheet", report.contactSheet}, {"frames", frames}};
+            {"contact_sheet", report.contactSheet}, {"look_regions", kLookRegions}, {"look_targets", kLookTargets},
+            {"frames", frames}};
 }
 
 std::string compareMarkdown(const CompareJob& job, const CompareReport& report) {
@@ -335,6 +367,22 @@ std::string compareMarkdown(const CompareJob& job, const CompareReport& report) 
              opt(c.renderSeconds, "%.3f") + " | " + opt(ratio, "%.1fx") + " |";
         if (sil) s += " " + opt(c.previewSilhouetteIoU, "%.3f") + " | " + opt(c.renderSilhouetteIoU, "%.3f") + " |";
         s += c.camerasMatch ? "\n" : " (cameras differ)\n";
+    }
+    if (std::any_of(report.frames.begin(), report.frames.end(), [](const FrameComparison& c) { return c.looked; })) {
+        s += "\n## Looks like the footage\n\n" + std::string(kLookRegions) + ".\nTargets (" + kLookTargets + ").\n\n";
+        s += "| frame | image | IoU vs silhouette | Lab inside | Lab storm base | alpha storm base | Lab ground | row luminance r |\n";
+        s += "|---:|---|---:|---:|---:|---:|---:|---:|\n";
+        for (const FrameComparison& c : report.frames) {
+            if (!c.looked) continue;
+            const auto row = [&](const char* name, const LookFigures& f, double iou) {
+                s += "| " + std::to_string(c.frame) + " | " + name + " | " + opt(iou, "%.3f") + " | " +
+                     opt(f.labInside, "%.1f") + " | " + opt(f.labBase, "%.1f") + " | " + opt(f.alphaBase, "%.2f") +
+                     " | " + opt(f.labGround, "%.1f") + " | " +
+                     (f.rowLuminanceMeasured ? fmt(f.rowLuminanceR, "%.2f") : std::string("-")) + " |\n";
+            };
+            row("preview", c.previewLook, c.previewSilhouetteIoU);
+            row("render", c.renderLook, c.renderSilhouetteIoU);
+        }
     }
     s += "\nContact sheet: `" + report.contactSheet + "`\n";
     return s;

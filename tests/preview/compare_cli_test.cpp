@@ -13,6 +13,8 @@
 #include "../common/scratch_dir.h"
 #include "../shape/synthetic_fit.h"
 #include "tornado/core/atomic_file.h"
+#include "tornado/core/color.h"
+#include "tornado/core/image_io.h"
 #include "tornado/preview/compare.h"
 #include "tornado/render/exr_output.h"
 
@@ -81,6 +83,51 @@ TEST(CompareCli, ReportsMetricsImagesAndTheContactSheet) {
     EXPECT_NE(r.out.find("| 3 |"), std::string::npos) << r.out;
     for (const char* f : {"summary.md", "contact_sheet.png", "side_by_side.0001.png", "difference.0003.png"})
         EXPECT_TRUE(fs::exists(dir + "/cmp/" + f)) << f;
+}
+
+// With footage and silhouettes, each image is measured against the footage frame: a render that
+// is the footage (a grey disc on black, the disc its silhouette) measures ~0 everywhere and has
+// no alpha in the storm base; a preview whose disc is brighter and shifted does not.
+TEST(CompareCli, LooksLikeTheFootageFiguresPerFrame) {
+    const ScratchDir scratch("tornado_compare_look");
+    const std::string& dir = scratch.path();
+    for (const char* d : {"/p", "/r", "/clip", "/sil"}) fs::create_directories(dir + d);
+    const int w = 64, h = 36;
+    for (int f : {1, 2}) {
+        writeDisc(tornado::framePath(dir + "/p", "tornado", f, "exr"), w, h, 0.8f, 0.55f, 0.01);
+        writeDisc(tornado::framePath(dir + "/r", "tornado", f, "exr"), w, h, 0.5f, 0.5f, 0.5);
+        tornado::ImageF frame(w, h, 3, 0.f);
+        tornado::Mask sil(w, h, 1, 0);
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x) {
+                const float dx = float(x) - 0.5f * float(w), dy = float(y) - 0.5f * float(h);
+                if (dx * dx + dy * dy >= 0.09f * float(h * h)) continue;
+                sil.at(x, y) = 255;
+                for (int c = 0; c < 3; ++c) frame.at(x, y, c) = tornado::srgbEncode(0.5f);
+            }
+        tornado::writeImage8(tornado::framePath(dir + "/clip", "frame", f, "png"), frame);
+        tornado::writeMask(tornado::framePath(dir + "/sil", "silhouette", f, "png"), sil);
+    }
+    const ToolRun r = tool("compare --preview " + dir + "/p/tornado.####.exr --render " + dir + "/r/tornado.####.exr" +
+                       " --footage " + dir + "/clip/frame.####.png --silhouettes " + dir + "/sil --frames 1,2 --out " +
+                       dir + "/cmp", dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    const nlohmann::json j = nlohmann::json::parse(slurp(dir + "/cmp/summary.json"));
+    ASSERT_EQ(j["frames"].size(), 2u);
+    EXPECT_TRUE(j.contains("look_regions"));
+    for (const auto& f : j["frames"]) {
+        const auto& rl = f["look"]["render"];
+        EXPECT_LT(rl["lab_inside"].get<double>(), 1.0) << rl;
+        EXPECT_LT(rl["lab_storm_base"].get<double>(), 1.0) << rl;
+        EXPECT_LT(rl["lab_ground"].get<double>(), 1.0) << rl;
+        EXPECT_NEAR(rl["alpha_storm_base"].get<double>(), 0.0, 1e-6) << rl;
+        EXPECT_TRUE(rl["row_luminance_r"].is_null()) << "a flat disc has no luminance profile: " << rl;
+        const auto& pl = f["look"]["preview"];
+        EXPECT_GT(pl["lab_inside"].get<double>(), 10.0) << pl;
+        EXPECT_GT(pl["pixels"]["storm_base"].get<int>(), 20) << pl;
+    }
+    EXPECT_NE(r.out.find("## Looks like the footage"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("| 2 | render | 1.000 |"), std::string::npos) << r.out;
 }
 
 TEST(CompareCli, MissingFrameIsRefusedNamingFileAndFrame) {

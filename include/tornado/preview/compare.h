@@ -4,7 +4,10 @@
 /// render. For chosen frames: RMSE, PSNR, SSIM, IoU of the alpha masks and each image's render
 /// time (EXR metadata); side-by-side and difference images; the paper's Fig. 6 contact sheet;
 /// a summary in Markdown and JSON. With footage + silhouettes, also the IoU of each image's alpha
-/// against the input silhouette (how well the 3D result reprojects onto the video).
+/// against the input silhouette (how well the 3D result reprojects onto the video) and how much
+/// each image looks like the footage frame (look_metrics.h: CIE-Lab distances inside the funnel,
+/// in the storm base above it with the image's alpha there, on the ground below its foot, and the
+/// correlation of the per-row luminance inside it), at the silhouette's (the fit's working) size.
 /// Every input is read and checked before the first output is written; outputs are atomic.
 
 #include <string>
@@ -13,6 +16,7 @@
 #include <nlohmann/json.hpp>
 
 #include "tornado/core/image.h"
+#include "tornado/preview/look_metrics.h"
 
 namespace tornado::preview {
 
@@ -52,6 +56,8 @@ struct FrameComparison {
     double previewSeconds = -1, renderSeconds = -1;  ///< -1 = not in the EXR header
     double previewSilhouetteIoU = -1, renderSilhouetteIoU = -1;  ///< -1 = no silhouette
     bool camerasMatch = true;  ///< worldToCamera of both headers agree (or one is absent)
+    bool looked = false;       ///< footage and silhouette given (and of the images' aspect): the look figures below
+    LookFigures previewLook, renderLook;
     std::string sideBySide, difference;  ///< files written
 };
 
