@@ -23,7 +23,7 @@ tornado_test(scene_test scene/scene_test.cpp)
 target_link_libraries(scene_test PRIVATE tornado::pipeline)
 tornado_test(shape_test shape/funnel_shape_test.cpp)
 # The look from the plate: region colours, sun side, footage-projected colour.
-tornado_test(look_test look/plate_analysis_test.cpp look/plate_colour_test.cpp)
+tornado_test(look_test look/plate_analysis_test.cpp look/plate_colour_test.cpp look/plate_synth_test.cpp)
 tornado_test(motion_test motion/motion_test.cpp motion/video_texture_test.cpp)
 add_dependencies(motion_test tornadovdb)
 tornado_test(cli_test cli/cli_test.cpp)

@@ -9,6 +9,7 @@
 #include <filesystem>
 
 #include "tornado/core/atomic_file.h"
+#include "tornado/core/color.h"
 #include "tornado/core/error.h"
 #include "tornado/core/image_io.h"
 #include "tornado/core/log.h"
@@ -21,6 +22,10 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kTruthSegments = 20;
+// The colours the clip is drawn with (display sRGB, before texture and noise, both of mean ~0):
+// the sky runs linearly from kSkyTop at the top of the frame to kSkyTop + kSkySlope at its bottom.
+constexpr double kSkyTop[3] = {0.56, 0.60, 0.68}, kSkySlope[3] = {0.30, 0.25, 0.14};
+constexpr double kDeck[3] = {0.24, 0.26, 0.30}, kFunnel[3] = {0.29, 0.30, 0.33}, kGround[3] = {0.20, 0.24, 0.15};
 
 uint64_t mix64(uint64_t z) {
     z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
@@ -147,22 +152,23 @@ SynthFrame renderSynthFrame(const SynthOptions& o, int frame) {
             // Sky: brighter and warmer toward the horizon, with soft large-scale cloud texture.
             const double v = py / H;
             const double tex = 0.05 * fbm(px / 60.0, py / 40.0, o.seed + 11, 3);
-            double r = 0.56 + 0.30 * v + tex, g = 0.60 + 0.25 * v + tex, b = 0.68 + 0.14 * v + tex;
+            double r = kSkyTop[0] + kSkySlope[0] * v + tex, g = kSkyTop[1] + kSkySlope[1] * v + tex,
+                   b = kSkyTop[2] + kSkySlope[2] * v + tex;
             // Cloud base: dark, textured, with a soft 2 px edge.
             const double cloudTex = 0.05 * fbm(px / 25.0, py / 12.0, o.seed + 23, 4);
             const double cloud = 1 - smoothstep(sc.cloudRow(px) - 1.5, sc.cloudRow(px) + 1.5, py);
-            const double cr = 0.24 + cloudTex, cg = 0.26 + cloudTex, cb = 0.30 + cloudTex;
+            const double cr = kDeck[0] + cloudTex, cg = kDeck[1] + cloudTex, cb = kDeck[2] + cloudTex;
             // Funnel: dark grey with vertical streaks, antialiased coverage.
             bool centre = false;
             const double cov = funnelCoverage(f, x, y, centre);
             const double streak = 0.04 * fbm(px / 3.0, py / 40.0, o.seed + 31, 3);
-            const double fr = 0.29 + streak, fg = 0.30 + streak, fb = 0.33 + streak;
+            const double fr = kFunnel[0] + streak, fg = kFunnel[1] + streak, fb = kFunnel[2] + streak;
             r += (fr - r) * cov; g += (fg - g) * cov; b += (fb - b) * cov;
             r += (cr - r) * cloud; g += (cg - g) * cloud; b += (cb - b) * cloud;
             // Ground below the horizon: dark green-brown, textured; covers the funnel's foot.
             const double ground = smoothstep(sc.groundRow(px) - 0.5, sc.groundRow(px) + 0.5, py);
             const double gtex = 0.05 * fbm(px / 8.0, py / 4.0, o.seed + 41, 3);
-            r += (0.20 + gtex - r) * ground; g += (0.24 + gtex - g) * ground; b += (0.15 + gtex - b) * ground;
+            r += (kGround[0] + gtex - r) * ground; g += (kGround[1] + gtex - g) * ground; b += (kGround[2] + gtex - b) * ground;
             // Sensor noise (Box-Muller from a per-pixel hash: a pure function of seed, frame, pixel).
             const uint64_t h = hash4(o.seed, uint64_t(frame), uint64_t(x), uint64_t(y));
             const double u1 = std::max(1e-12, toUnit(h)), u2 = toUnit(mix64(h));
@@ -197,6 +203,41 @@ namespace {
 
 nlohmann::json paramsJson(const FunnelParams& p) {
     return {{"x", p.x}, {"y", p.y}, {"height", p.height}, {"left", p.left}, {"right", p.right}};
+}
+
+/// One colour as drawn (display sRGB) and as linear RGB.
+nlohmann::json colourJson(const double (&display)[3]) {
+    return {{"display", {display[0], display[1], display[2]}},
+            {"linear", {srgbDecode(float(display[0])), srgbDecode(float(display[1])), srgbDecode(float(display[2]))}}};
+}
+
+/// The drawn colours: the sky's gradient ends and its colour at the mean horizon and the mean
+/// cloud-base rows (the lowest and highest sky the clip shows), the storm base, funnel and ground.
+nlohmann::json truthColours(const SynthOptions& o) {
+    const Scene sc = makeScene(o, 1);
+    // At continuous image coordinate py (pixel row y has its centre at py = y + 0.5).
+    const auto skyAt = [&](double py, double (&out)[3]) {
+        const double v = py / o.height;
+        for (int c = 0; c < 3; ++c) out[c] = kSkyTop[c] + kSkySlope[c] * v;
+    };
+    double horizon[3], high[3], bottom[3];
+    skyAt(o.height, bottom);
+    skyAt(sc.groundA, horizon);
+    skyAt(sc.cloudA, high);
+    return {{"note", "display = as drawn (sRGB, before texture and sensor noise, both of mean ~0); linear = decoded; "
+                     "the sky runs linearly in display values: display(row) = sky_top + (sky_bottom - sky_top) (row + 0.5) / "
+                     "height (sky_top at the frame's top edge, sky_bottom at its bottom edge); sky_horizon and "
+                     "sky_below_cloud_base are its colours at the mean ground and cloud-base lines (*_y, in "
+                     "continuous image coordinates)"},
+            {"sky_top", colourJson(kSkyTop)},
+            {"sky_bottom", colourJson(bottom)},
+            {"sky_horizon", colourJson(horizon)},
+            {"sky_horizon_y", sc.groundA},
+            {"sky_below_cloud_base", colourJson(high)},
+            {"sky_below_cloud_base_y", sc.cloudA},
+            {"deck", colourJson(kDeck)},
+            {"funnel", colourJson(kFunnel)},
+            {"ground", colourJson(kGround)}};
 }
 
 void encodeVideo(const std::string& pattern, const std::string& clip, const SynthOptions& o) {
@@ -243,6 +284,7 @@ SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& o) {
                             {"seed", o.seed},
                             {"noise_sigma", o.noiseSigma},
                             {"frames", nlohmann::json::array()}};
+    truth["colours"] = truthColours(o);
     Progress progress("synth", size_t(o.frames));
     for (int f = 1; f <= o.frames; ++f) {
         const SynthFrame fr = renderSynthFrame(o, f);

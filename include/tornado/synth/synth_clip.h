@@ -53,7 +53,9 @@ struct SynthOutputs {
     std::string truthJson;      ///< DIR/truth.json
 };
 
-/// Writes the clip, the true silhouettes and truth.json into `dir`, showing progress.
+/// Writes the clip, the true silhouettes and truth.json into `dir`, showing progress. truth.json
+/// also records the colours the clip is drawn with ("colours": display sRGB as drawn and linear),
+/// what the plate analysis (look/plate_analysis.h) is checked against.
 /// Throws OutputError when `dir` is not writable or ffmpeg fails.
 SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& options);
 
