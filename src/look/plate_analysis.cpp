@@ -4,6 +4,7 @@
 #include <array>
 #include <cmath>
 #include <limits>
+#include <regex>
 
 #include "tornado/core/color.h"
 #include "tornado/core/error.h"
@@ -228,7 +229,10 @@ double number(const nlohmann::json& j, const std::string& key, const std::string
     return v.get<double>();
 }
 
-nlohmann::json colourJson(const Vec3& c) { return {c.x, c.y, c.z}; }
+/// Five decimals: a linear value to 1e-5 is far below an 8-bit step, and look.json stays readable.
+double round5(double v) { return std::round(v * 1e5) / 1e5; }
+
+nlohmann::json colourJson(const Vec3& c) { return {round5(c.x), round5(c.y), round5(c.z)}; }
 
 nlohmann::json profileJson(const std::vector<Vec3>& p) {
     nlohmann::json a = nlohmann::json::array();
@@ -361,7 +365,7 @@ nlohmann::json plateLookToJson(const PlateLook& l) {
                             {"srgb8", {srgbEncode8(float(r.linear.x)), srgbEncode8(float(r.linear.y)), srgbEncode8(float(r.linear.z))}},
                             {"estimated", r.estimated},
                             {"frames", r.frames}};
-        if (r.row >= 0) j["row"] = r.row;
+        if (r.row >= 0) j["row"] = round5(r.row);
         return j;
     };
     return {{"format", "tornadovdb-look"},
@@ -375,13 +379,19 @@ nlohmann::json plateLookToJson(const PlateLook& l) {
             {"deck", region(l.deck)},
             {"funnel", region(l.funnel)},
             {"sun", {{"side", sunSideName(l.sunSide)},
-                     {"left_right_log_ratio", l.leftRightLogRatio},
+                     {"left_right_log_ratio", round5(l.leftRightLogRatio)},
                      {"facing", sunFacingName(l.sunFacing)},
-                     {"funnel_to_sky", l.funnelToSky}}},
-            {"deck_to_sky", l.deckToSky},
+                     {"funnel_to_sky", round5(l.funnelToSky)}}},
+            {"deck_to_sky", round5(l.deckToSky)},
             {"funnel_profile", profileJson(l.funnelProfile)},
             {"funnel_profile_left", profileJson(l.funnelProfileLeft)},
             {"funnel_profile_right", profileJson(l.funnelProfileRight)}};
+}
+
+std::string plateLookText(const PlateLook& look) {
+    // nlohmann puts every array element on a line of its own; a colour reads better on one.
+    static const std::regex triple(R"(\[\s*([-0-9.eE+]+),\s*([-0-9.eE+]+),\s*([-0-9.eE+]+)\s*\])");
+    return std::regex_replace(plateLookToJson(look).dump(2), triple, "[$1, $2, $3]") + "\n";
 }
 
 PlateLook plateLookFromJson(const nlohmann::json& j, const std::string& what) {

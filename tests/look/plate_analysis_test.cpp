@@ -159,8 +159,9 @@ TEST(PlateAnalysis, JsonRoundTripAndErrorsNameTheKey) {
     EXPECT_EQ(j["format"], "tornadovdb-look");
     EXPECT_EQ(j["sun"]["side"], "left");
     EXPECT_EQ(j["ground"]["srgb8"][0].get<int>(), int(std::lround(kGroundColour.r * 255)));
-    const PlateLook r = plateLookFromJson(nlohmann::json::parse(j.dump()));
+    const PlateLook r = plateLookFromJson(nlohmann::json::parse(plateLookText(l)));
     EXPECT_EQ(plateLookToJson(r), j);
+    EXPECT_NE(plateLookText(l).find("\"linear\": [0."), std::string::npos) << "one colour per line";
     nlohmann::json bad = j;
     bad["deck"].erase("linear");
     try {

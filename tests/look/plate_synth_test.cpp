@@ -74,3 +74,25 @@ TEST(PlateSynth, EstimatedSkyGroundAndFunnelColoursAreWithinLab3OfTheTruth) {
     EXPECT_LT(look.skyZenith.row, c["sky_below_cloud_base_y"].get<double>() + 0.1 * so.height);
     fs::remove_all(dir);
 }
+
+// The real clip (skipped without ../shared): every region is found, with the relations a storm
+// shot has — the storm base and the ground darker than the sky, the sky brighter toward the
+// horizon than under the base — and the figures are printed for look.json's reader.
+TEST(PlateReal, ConeClipRegionsHaveTheStormShotsRelations) {
+    const std::string clip = TORNADO_SHARED_DIR "/footage/cone_static_1080p.mp4";
+    if (!fs::exists(clip)) GTEST_SKIP() << "real footage not available: " << clip;
+    FootageOptions fo;
+    fo.frames = "1,121,241";
+    Footage footage(clip, fo);
+    SegmentOptions so;
+    so.histogramFrames = 3;
+    const SegmentResult seg = segmentFootage(footage, so);
+    const PlateLook look = analysePlate(footage, seg.frames, seg.masks, seg.report.frames);
+    std::printf("%s", plateLookText(look).c_str());
+    ASSERT_TRUE(look.skyHorizon.estimated && look.ground.estimated && look.deck.estimated && look.funnel.estimated);
+    const auto Y = [](const Vec3& c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; };
+    EXPECT_LT(Y(look.deck.linear), 0.8 * Y(look.skyHorizon.linear));
+    EXPECT_LT(Y(look.ground.linear), 0.8 * Y(look.skyHorizon.linear));
+    EXPECT_LT(Y(look.funnel.linear), Y(look.skyHorizon.linear));
+    EXPECT_LT(look.skyZenith.row, look.skyHorizon.row);
+}

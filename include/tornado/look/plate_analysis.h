@@ -106,6 +106,8 @@ PlateLook analysePlate(Footage& footage, const std::vector<int>& frames, const s
 /// look.json: {"format": "tornadovdb-look", "version": 1, ...}; colours as linear RGB and as
 /// sRGB 8-bit codes (what a viewer sees).
 nlohmann::json plateLookToJson(const PlateLook& look);
+/// plateLookToJson as the text of look.json: indented, one colour per line, numbers to 5 decimals.
+std::string plateLookText(const PlateLook& look);
 /// Reads what plateLookToJson wrote; throws InputError naming `what` and the key when a key is
 /// missing or of the wrong type.
 PlateLook plateLookFromJson(const nlohmann::json& j, const std::string& what = "look.json");
