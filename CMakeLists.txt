@@ -185,6 +185,9 @@ if(TORNADO_BUILD_BENCH)
   # The VDB cache benchmark links OpenVDB, so it is its own program.
   add_executable(tornadovdb_cache_bench tools/bench/cache_bench.cpp)
   target_link_libraries(tornadovdb_cache_bench PRIVATE tornado::vdb benchmark::benchmark)
+  # PlateColour lookups and build, plate analysis and compare's look figures per frame.
+  add_executable(tornadovdb_look_bench tools/bench/look_bench.cpp)
+  target_link_libraries(tornadovdb_look_bench PRIVATE tornado::preview benchmark::benchmark)
 endif()
 
 if(TORNADO_BUILD_TESTS)
