@@ -14,6 +14,7 @@
 #include "tornado/fit/fit_outputs.h"
 #include "tornado/core/frame_range.h"
 #include "tornado/footage/footage.h"
+#include "tornado/look/plate_analysis.h"
 #include "tornado/motion/video_texture.h"
 #include "tornado/preview/compare.h"
 #include "tornado/preview/preview_sequence.h"
@@ -241,6 +242,22 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
     json renderStamp, previewStamp;
     render::RenderOptions renderOptions = scene.render;
     preview::PreviewOptions previewOptions = scene.preview;
+    if (matched && scene.render.sky.fromPlate && fs::exists(fs::path(summary.silhouettes) / "look.json")) {
+        // The clip's sky (linear, as the plate shows it) for both renderers.
+        const PlateLook look = plateLookFromJson(
+            json::parse(readTextFile((fs::path(summary.silhouettes) / "look.json").string())),
+            (fs::path(summary.silhouettes) / "look.json").string());
+        const auto toF = [](const Vec3& v) { return render::Vec3f{float(v.x), float(v.y), float(v.z)}; };
+        const auto text = [](const Vec3& v) {
+            char b[64];
+            std::snprintf(b, sizeof b, "(%.3f, %.3f, %.3f)", v.x, v.y, v.z);
+            return std::string(b);
+        };
+        if (look.skyHorizon.estimated) renderOptions.sky.horizon = previewOptions.sky.horizon = toF(look.skyHorizon.linear);
+        if (look.skyZenith.estimated) renderOptions.sky.zenith = previewOptions.sky.zenith = toF(look.skyZenith.linear);
+        logInfo("sky from the plate (linear): horizon " + text(look.skyHorizon.linear) + ", zenith " +
+                text(look.skyZenith.linear));
+    }
     if (matched) {
         // The footage's own view, at the fit's image size; the preview's funnel through its pinhole.
         renderOptions.camera = previewOptions.camera = matched->camera;
@@ -402,6 +419,10 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     const bool segSkipped = stages.whole("segment", segDir, segStamp, [&] {
         seg = segmentFootage(footage, scene.segment);
         writeSegmentOutputs(segDir, seg);
+        // The clip's look (sky, ground, deck and funnel colours, the lit side): the matched
+        // view's sky, and what compare measures against.
+        writeTextFileAtomic((fs::path(segDir) / "look.json").string(),
+                            plateLookText(analysePlate(footage, seg.frames, seg.masks, seg.report.frames)));
     });
     if (segSkipped && !fitDone)  // the fit reads the silhouettes the segment stage left
         for (int f : footage.frameNumbers()) {

@@ -102,6 +102,8 @@ const OptionTable<SkyOptions>& skyTable() {
         t.value("horizon", &S::horizon, "sky radiance at the horizon r,g,b (linear)");
         t.value("ambient", &S::ambient, "scale of the sky's ambient light", {0, 1e3}, "--sky-ambient");
         t.value("visible", &S::visible, "draw the sky behind everything (else transparent)");
+        t.value("from_plate", &S::fromPlate,
+                "with footage and camera.match_footage (run): zenith and horizon from the clip (look.json)");
         nonNegativeColour(t, "zenith", &S::zenith);
         nonNegativeColour(t, "horizon", &S::horizon);
         return t;

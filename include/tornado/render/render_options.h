@@ -43,6 +43,9 @@ struct SkyOptions {
     Vec3f horizon{0.55f, 0.58f, 0.62f};  ///< radiance at the horizon (background gradient)
     float ambient = 1.f;                 ///< scale of the sky's ambient light on volume and ground
     bool visible = true;                 ///< draw the sky behind everything (else transparent)
+    /// With footage and the matched view (`run`): zenith and horizon from the plate (look.json,
+    /// where the clip shows sky), so the render's sky and its ambient light are the clip's.
+    bool fromPlate = true;
 };
 
 /// Ground texture kinds.
