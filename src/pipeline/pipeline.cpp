@@ -208,7 +208,8 @@ render::MatchedCamera matchFootageView(const Scene& scene, const FitSequence& se
     if (!silhouettes.empty() && fs::exists(report, ec)) {
         try {
             std::vector<double> rows;
-            for (const json& f : json::parse(readTextFile(report.string())).at("frames"))
+            const json doc = json::parse(readTextFile(report.string()));
+            for (const json& f : doc.at("frames"))
                 if (f.value("ground_row", -1.0) >= 0) rows.push_back(f.value("ground_row", -1.0));
             if (!rows.empty()) {
                 std::nth_element(rows.begin(), rows.begin() + rows.size() / 2, rows.end());
