@@ -53,6 +53,7 @@ struct Graph {
     std::vector<Vec> f;
     std::vector<char> usable;
     std::vector<std::vector<Transition>> rows;  // rows[i]: allowed next frames after i
+    double meanDistance = 0;                    // mean of the non-zero filtered distances D'
     int n() const { return int(f.size()); }
     bool continues(int i) const { return i + 1 < n() && usable[i + 1]; }
 };
@@ -86,6 +87,15 @@ void buildTransitions(Graph& g, const ExtendOptions& o) {
     const int n = g.n();
     const std::vector<double> dp = filteredDistances(g.f);
     auto D = [&](int a, int b) { return dp[size_t(a) * n + b]; };
+    double sum = 0;
+    size_t count = 0;
+    for (int a = 0; a < n; ++a)
+        for (int b = 0; b < n; ++b)
+            if (g.usable[a] && g.usable[b] && D(a, b) > 0) {
+                sum += D(a, b);
+                ++count;
+            }
+    g.meanDistance = count ? sum / double(count) : 0;
     g.rows.assign(size_t(n), {});
     for (int i = 0; i < n; ++i) {
         if (!g.usable[i]) continue;
@@ -109,6 +119,7 @@ void buildTransitions(Graph& g, const ExtendOptions& o) {
 // Future cost (Q-learning form): F_ij = C_ij + alpha * min_k F_jk, by backward Gauss-Seidel
 // sweeps on m_j = min_k F_jk until it stops changing. Replaces each cost by F_ij.
 int futureCost(Graph& g, double alpha) {
+    if (alpha <= 0) return 0;  // no future cost: F_ij = C_ij
     const int n = g.n();
     std::vector<double> m(size_t(n), 0.0);
     int sweep = 0;
@@ -150,18 +161,20 @@ void pruneToLocalMinima(Graph& g) {
     }
 }
 
-// Sets probabilities P_ij ~ exp(-F_ij / sigma) and returns the mean jump probability over rows
-// that can continue.
-double setProbabilities(Graph& g, double sigma) {
+// Sets P_ij ~ exp(-(F_ij + c0 [j != i+1]) / sigma) and returns the mean jump probability over
+// the rows that can continue. sigma (the paper's temperature) decides how much better transitions
+// are preferred over worse ones; c0, a cost every jump pays on top of its own, only how often a
+// jump happens (it scales the paper's odds of jumping by exp(-c0/sigma)).
+double setProbabilities(Graph& g, double sigma, double jumpCost) {
     double jumpSum = 0;
     int rowsCounted = 0;
     for (int i = 0; i < g.n(); ++i) {
         auto& row = g.rows[i];
         if (row.empty()) continue;
         double lo = HUGE_VAL, total = 0, jump = 0;
-        for (const Transition& t : row) lo = std::min(lo, t.cost);
+        for (const Transition& t : row) lo = std::min(lo, t.cost + (t.to != i + 1 ? jumpCost : 0));
         for (Transition& t : row) {
-            t.p = std::exp(-(t.cost - lo) / sigma);
+            t.p = std::exp(-(t.cost + (t.to != i + 1 ? jumpCost : 0) - lo) / sigma);
             total += t.p;
         }
         for (Transition& t : row) {
@@ -176,22 +189,31 @@ double setProbabilities(Graph& g, double sigma) {
     return rowsCounted ? jumpSum / rowsCounted : 1;
 }
 
-// Bisects log(sigma) so that one jump happens every meanRunFrames frames on average, then drops
-// transitions below 1e-4 of their row's best and renormalises.
-double calibrate(Graph& g, double meanRunFrames, int& kept) {
-    double scale = 0;
+// sigma = sigmaFactor * mean non-zero D' (the paper's rule: a small multiple of the average
+// distance), so the choice among transitions never collapses onto one of them. The jump cost c0
+// is bisected so that a frame jumps with probability 1/meanRunFrames on average over the frames
+// (the mean jump probability falls monotonically with c0, from 1 to the forced jumps only). Then
+// drops transitions below 1e-4 of their row's best and renormalises.
+void calibrate(Graph& g, const ExtendOptions& o, ExtendStats& stats) {
+    double lo = HUGE_VAL, hi = -HUGE_VAL;
     for (const auto& row : g.rows)
-        for (const Transition& t : row) scale = std::max(scale, t.cost);
-    scale = std::max(scale, 1e-12);
-    double lo = std::log(scale * 1e-9), hi = std::log(scale * 1e3);
-    const double target = 1.0 / meanRunFrames;
-    for (int it = 0; it < 80; ++it) {
-        const double mid = 0.5 * (lo + hi);
-        (setProbabilities(g, std::exp(mid)) > target ? hi : lo) = mid;
+        for (const Transition& t : row) {
+            lo = std::min(lo, t.cost);
+            hi = std::max(hi, t.cost);
+        }
+    const double spread = hi > lo ? hi - lo : 0;
+    const double sigma = std::max(o.sigmaFactor * g.meanDistance, 1e-9 * (1 + spread));
+    // Beyond +-(spread + 50 sigma) every probability is already 0 or 1 to double precision.
+    double c0lo = -(spread + 50 * sigma), c0hi = spread + 50 * sigma;
+    const double target = 1.0 / o.meanRunFrames;
+    for (int it = 0; it < 100; ++it) {
+        const double mid = 0.5 * (c0lo + c0hi);
+        (setProbabilities(g, sigma, mid) > target ? c0lo : c0hi) = mid;
     }
-    const double sigma = std::exp(0.5 * (lo + hi));
-    setProbabilities(g, sigma);
-    kept = 0;
+    stats.sigma = sigma;
+    stats.jumpCost = 0.5 * (c0lo + c0hi);
+    stats.rowJumpProbability = setProbabilities(g, sigma, stats.jumpCost);
+    stats.transitions = 0;
     for (int i = 0; i < g.n(); ++i) {
         auto& row = g.rows[i];
         double best = 0, total = 0;
@@ -202,11 +224,10 @@ double calibrate(Graph& g, double meanRunFrames, int& kept) {
         for (const Transition& t : keep) total += t.p;
         for (Transition& t : keep) {
             t.p /= total;
-            kept += t.to != i + 1;
+            stats.transitions += t.to != i + 1;
         }
         row = std::move(keep);
     }
-    return sigma;
 }
 
 // 90th percentile and maximum of the usable consecutive steps.
@@ -300,8 +321,10 @@ struct Player {
 
 void checkOptions(int frames, const ExtendOptions& o) {
     if (frames < 1) throw UsageError("--frames: found " + std::to_string(frames) + ", expected >= 1");
-    if (!(o.alpha > 0 && o.alpha < 1))
-        throw UsageError("alpha: found " + std::to_string(o.alpha) + ", expected a value in (0, 1)");
+    if (!(o.alpha >= 0 && o.alpha < 1))
+        throw UsageError("alpha: found " + std::to_string(o.alpha) + ", expected a value in [0, 1) (0 = no future cost)");
+    if (!(o.sigmaFactor > 0 && o.sigmaFactor <= 100))
+        throw UsageError("sigma factor: found " + std::to_string(o.sigmaFactor) + ", expected a value in (0, 100]");
     if (!(o.exponent > 0)) throw UsageError("exponent p: found " + std::to_string(o.exponent) + ", expected > 0");
     if (!(o.meanRunFrames > 1))
         throw UsageError("mean run: found " + std::to_string(o.meanRunFrames) + " frames, expected > 1");
@@ -358,7 +381,7 @@ ExtendResult extendSequence(const FitSequence& source, int frames, const ExtendO
     buildTransitions(g, options);
     r.stats.sweeps = futureCost(g, options.alpha);
     pruneToLocalMinima(g);
-    r.stats.sigma = calibrate(g, options.meanRunFrames, r.stats.transitions);
+    calibrate(g, options, r.stats);
     double p90 = 0;
     stepStats(g, p90, r.stats.sourceMaxStep);
 
@@ -382,7 +405,9 @@ ExtendResult extendSequence(const FitSequence& source, int frames, const ExtendO
         used[pl.s] = 1;
         FitFrame out;
         out.frame = t + 1;
-        out.params = FunnelParams::unpack(v, source.segments);
+        // A blend between two frames can narrow a level below what either had: keep the fit's
+        // strict left < right (FunnelParams::withMinimumWidth).
+        out.params = FunnelParams::unpack(v, source.segments).withMinimumWidth();
         out.params.height = std::max(out.params.height, 1e-3);
         out.cost = src.cost;
         out.iou = src.iou;
@@ -407,7 +432,9 @@ nlohmann::json extendToJson(const ExtendResult& r, const std::string& sourcePath
                    {"min_jump_frames", o.minJumpFrames},
                    {"blend_frames", o.blendFrames},
                    {"speed_fraction", o.speedFraction},
+                   {"sigma_factor", o.sigmaFactor},
                    {"sigma", s.sigma},
+                   {"jump_cost", s.jumpCost},
                    {"transitions", s.transitions},
                    {"jumps", s.jumps},
                    {"distinct_sources", s.distinctSources},

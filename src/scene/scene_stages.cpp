@@ -109,7 +109,8 @@ void readCacheSection(JsonFields f, CacheOptions& o, bool& enabled) {
 void readExtendSection(JsonFields f, int& frames, ExtendOptions& o) {
     f.get("frames", frames, 0, 10000000);
     f.get("seed", o.seed);
-    f.get("alpha", o.alpha, 0.5, 0.99999);
+    f.get("alpha", o.alpha, 0, 0.99999);
+    f.get("sigma_factor", o.sigmaFactor, 1e-4, 100);
     f.get("mean_run_frames", o.meanRunFrames, 2, 1e6);
     f.get("blend_frames", o.blendFrames, 1, 1000);
     f.finish();
@@ -137,7 +138,7 @@ json stagesToJson(const Scene& s) {
     const WindModel& w = c.wind;
     static const char* kModels[] = {"burgers_rott", "rankine", "segment_chain"};
     return {
-        {"extend", {{"frames", s.extendFrames}, {"seed", s.extend.seed}, {"alpha", s.extend.alpha},
+        {"extend", {{"frames", s.extendFrames}, {"seed", s.extend.seed}, {"alpha", s.extend.alpha}, {"sigma_factor", s.extend.sigmaFactor},
                     {"mean_run_frames", s.extend.meanRunFrames}, {"blend_frames", s.extend.blendFrames}}},
         {"shape", {{"funnel_height_m", c.shape.funnelHeightMeters}, {"meters_per_pixel", c.shape.metersPerPixel},
                    {"depth_variation", c.shape.depthVariation}}},

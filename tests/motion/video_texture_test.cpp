@@ -10,6 +10,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <set>
 
 #include "../shape/synthetic_fit.h"
@@ -105,6 +106,69 @@ TEST(Extend, SameSeedIsIdenticalAndAnotherSeedDiffers) {
     EXPECT_NE(a["frames"].dump(), c["frames"].dump());
 }
 
+// The default scene's own fit (tests/data/default_fit.json): its cheapest loop is frames 1-32.
+// The temperature used to be bisected to the jump rate and collapsed (sigma 3.9e-7 px) onto that
+// one loop: every seed played 1-32 forever and frames 33-48 never appeared.
+FitSequence defaultSceneFit() { return readFitJson(std::string(TORNADO_TEST_DATA_DIR) + "/default_fit.json"); }
+
+std::vector<int> sourceFrames(const ExtendResult& r) {
+    std::vector<int> s;
+    for (const ExtendProvenance& p : r.provenance) s.push_back(p.sourceFrame);
+    return s;
+}
+
+TEST(Extend, SeedsPlayDifferentLoopsOfTheDefaultScenesFit) {
+    const FitSequence src = defaultSceneFit();
+    ExtendOptions o;
+    std::set<std::vector<int>> sequences;
+    const uint64_t seeds[] = {1, 2, 3, 7, 99, 12345};
+    for (uint64_t seed : seeds) {
+        o.seed = seed;
+        const ExtendResult r = extendSequence(src, 200, o);
+        EXPECT_GT(r.stats.jumps, 2) << "seed " << seed;
+        sequences.insert(sourceFrames(r));
+    }
+    EXPECT_EQ(sequences.size(), std::size(seeds)) << "two seeds played the same sequence";
+    // The temperature is the paper's small multiple of the mean distance, not a collapsed one.
+    const ExtendResult r = extendSequence(src, 200, ExtendOptions{});
+    EXPECT_GT(r.stats.sigma, 1.0) << "sigma " << r.stats.sigma << " px";
+    EXPECT_NEAR(r.stats.rowJumpProbability, 1.0 / 30, 1e-6);
+    // A shorter mean run jumps more often.
+    o.seed = 1;
+    o.meanRunFrames = 8;
+    const ExtendResult often = extendSequence(src, 2000, o);
+    o.meanRunFrames = 30;
+    const ExtendResult rarely = extendSequence(src, 2000, o);
+    EXPECT_GT(often.stats.jumps, rarely.stats.jumps * 3 / 2);
+    EXPECT_NE(sourceFrames(often), sourceFrames(rarely));
+}
+
+TEST(Extend, EverySourceFrameIsPlayedAndJumpsSpreadOverManyTransitions) {
+    const FitSequence src = defaultSceneFit();
+    for (uint64_t seed : {1, 2, 3}) {
+        ExtendOptions o;
+        o.seed = seed;
+        const ExtendResult r = extendSequence(src, 20000, o);
+        std::map<int, int> visits;
+        std::map<std::pair<int, int>, int> jumps;
+        for (const ExtendProvenance& p : r.provenance) {
+            ++visits[p.sourceFrame];
+            if (p.jump) ++jumps[{p.jumpFrom, p.sourceFrame}];
+        }
+        // Every source frame is played, and none is starved: at least a tenth of a uniform share.
+        ASSERT_EQ(int(visits.size()), r.stats.usableSources) << "seed " << seed;
+        for (const auto& [frame, n] : visits) EXPECT_GE(n, 20000 / 48 / 10) << "frame " << frame << ", seed " << seed;
+        // The jumps taken (the stationary distribution of transitions) are many, none dominant.
+        int most = 0;
+        for (const auto& [jump, n] : jumps) most = std::max(most, n);
+        EXPECT_GE(jumps.size(), size_t(20)) << "seed " << seed;
+        EXPECT_LT(most, r.stats.jumps / 3) << "one transition takes " << most << " of " << r.stats.jumps;
+        // About one jump per mean run (the blend holds a few back).
+        EXPECT_GT(r.stats.jumps, 20000 / 30 / 2);
+        EXPECT_LT(r.stats.jumps, 20000 / 30 * 2);
+    }
+}
+
 TEST(Extend, FramesWithoutAFunnelAreNeverPlayed) {
     FitSequence src = testing::syntheticFit(90);
     for (int i = 40; i < 46; ++i) src.frames[i].noFunnel = src.frames[i].held = true;
@@ -152,6 +216,15 @@ TEST(Extend, OutputIsAFitJsonWithProvenance) {
 
     out.clear();
     EXPECT_EQ(runTool("extend " + (dir / "fit.json").string() + " --frames 10 --alpha 2 --out x.json", out), 2) << out;
+    // --frames takes the count or the range 1-N, as the other stages' --frames does.
+    out.clear();
+    ASSERT_EQ(runTool("--quiet extend " + (dir / "fit.json").string() + " --frames 1-200 --out " +
+                          (dir / "range.json").string(), out), 0) << out;
+    EXPECT_EQ(readFitJson((dir / "range.json").string()).frames.size(), size_t(200));
+    out.clear();
+    EXPECT_EQ(runTool("extend " + (dir / "fit.json").string() + " --frames 5-200 --out x.json", out), 2) << out;
+    EXPECT_NE(out.find("tornadovdb extend: error: --frames: found '5-200'"), std::string::npos) << out;
+    EXPECT_NE(out.find("1-N"), std::string::npos) << out;
     out.clear();
     EXPECT_EQ(runTool("extend " + (dir / "missing.json").string() + " --frames 10 --out x.json", out), 3) << out;
     out.clear();

@@ -17,11 +17,15 @@
 namespace tornado {
 
 /// Settings of extendSequence. Distances are L2 norms of FunnelParams::pack() in pixels.
+/// Transition i -> j has probability P_ij ~ exp(-(F_ij + c0 [j != i+1]) / sigma), with F the
+/// (future) cost, sigma = sigmaFactor * the mean non-zero distance (the paper's rule) and c0 a
+/// cost every jump pays, set so that a frame jumps with probability 1/meanRunFrames on average.
 struct ExtendOptions {
     uint64_t seed = 1;
-    double alpha = 0.995;             ///< future-cost discount, in (0, 1)
+    double alpha = 0.995;             ///< future-cost discount, in [0, 1) (0 = no future cost)
     double exponent = 1;              ///< p: transition cost is D'^p
-    double meanRunFrames = 30;        ///< target mean frames between jumps (sets sigma)
+    double sigmaFactor = 0.1;         ///< sigma / mean non-zero D' (larger = more varied jumps)
+    double meanRunFrames = 30;        ///< target mean frames between jumps (sets the jump cost)
     int minJumpFrames = 4;            ///< a jump i -> j needs |j - (i+1)| >= this (no stutters)
     int blendFrames = 8;              ///< frames over which a jump's offset eases out (at least)
     double speedFraction = 0.9;       ///< blend may move at most this fraction of the source's
@@ -40,7 +44,9 @@ struct ExtendProvenance {
 
 /// Analysis of the source, for reports and tests.
 struct ExtendStats {
-    double sigma = 0;              ///< transition temperature found for meanRunFrames
+    double sigma = 0;              ///< transition temperature, pixels (sigmaFactor * mean D')
+    double jumpCost = 0;           ///< c0 found for meanRunFrames, pixels
+    double rowJumpProbability = 0; ///< mean over the frames of P(jump), ~1/meanRunFrames
     int transitions = 0;           ///< jump candidates kept after pruning
     int jumps = 0;                 ///< jumps taken in the output
     int distinctSources = 0;       ///< distinct source frames used
