@@ -363,10 +363,12 @@ FunnelParams predictWarmStart(const FunnelParams& prev, const std::vector<RowSta
 
 }  // namespace
 
-FrameFitResult fitFrame(const Mask& mask, const FitOptions& o, const FunnelParams* warm) {
+namespace {
+
+FrameFitResult fitFrameUnconstrained(const Mask& mask, const FitOptions& o, const FunnelParams* warm,
+                                     const XorCost& exact) {
     const std::vector<RowStats> rows = rowStats(mask);
     TORNADO_CHECK(hasFunnel(rows, o));
-    const XorCost exact(mask);
     if (warm && warm->valid()) {
         FrameFitResult r;
         r.params = predictWarmStart(warm->segments() == o.segments ? *warm : warm->resampled(o.segments),
@@ -387,6 +389,22 @@ FrameFitResult fitFrame(const Mask& mask, const FitOptions& o, const FunnelParam
         return cold.cost <= r.cost ? cold : r;
     }
     return coldFit(mask, o, exact);
+}
+
+}  // namespace
+
+FrameFitResult fitFrame(const Mask& mask, const FitOptions& o, const FunnelParams* warm) {
+    const XorCost exact(mask);
+    FrameFitResult r = fitFrameUnconstrained(mask, o, warm, exact);
+    // The optimiser sees left <= right only as a penalty, which a level can violate by a hair
+    // where the silhouette ends in a point (frame 19 of the default scene: left 10.096 px >
+    // right 10.089 px, a zero radius in the lofted mesh). The output is projected onto the
+    // constraint, strictly: every level at least kMinLevelWidthPixels wide.
+    if (r.params.minimumWidth() < kMinLevelWidthPixels) {
+        r.params = r.params.withMinimumWidth();
+        r.cost = exact(r.params);
+    }
+    return r;
 }
 
 namespace {

@@ -45,6 +45,23 @@ bool FunnelParams::intervalAt(double rowY, double& a, double& b) const {
     return true;
 }
 
+FunnelParams FunnelParams::withMinimumWidth(double minWidth) const {
+    FunnelParams r = *this;
+    for (size_t k = 0; k < r.left.size(); ++k) {
+        if (!(r.right[k] - r.left[k] < minWidth)) continue;
+        const double centre = 0.5 * (r.left[k] + r.right[k]);
+        r.left[k] = centre - 0.5 * minWidth;
+        r.right[k] = centre + 0.5 * minWidth;
+    }
+    return r;
+}
+
+double FunnelParams::minimumWidth() const {
+    double w = HUGE_VAL;
+    for (size_t k = 0; k < left.size(); ++k) w = std::min(w, right[k] - left[k]);
+    return w;
+}
+
 FunnelParams FunnelParams::refined() const {
     const int ns = segments();
     TORNADO_CHECK_GE(ns, 1);

@@ -63,8 +63,12 @@ double sampleProfile(const std::vector<double>& values, double s) {
 
 }  // namespace
 
-FunnelShape FunnelShape::fromFit(const FunnelParams& p, const ShapeOptions& options, double metersPerPixel,
+FunnelShape FunnelShape::fromFit(const FunnelParams& fitted, const ShapeOptions& options, double metersPerPixel,
                                  int /*frame*/) {
+    // Fits written before the fit's output kept every level kMinLevelWidthPixels wide (and
+    // extended sequences' blends) may hold a level whose edges meet or cross: the same projection
+    // here, so no section has a zero radius.
+    const FunnelParams p = fitted.withMinimumWidth();
     if (!p.valid() || p.segments() < 1 || p.right.size() != p.left.size())
         throw InputError("funnel parameters: found invalid values (height <= 0, NaN or fewer than 2 "
                          "levels), expected a valid fit");
@@ -228,10 +232,16 @@ TriangleMesh loftMesh(const FunnelShape& shape, int rings, int segments) {
                          std::to_string(segments) + " segments, expected rings >= 2 and segments >= 3");
     TriangleMesh mesh;
     const double y0 = shape.bottomY(), y1 = shape.topY();
+    // No ring collapses to a point (its faces would have zero area): a section may have radius 0
+    // and the Catmull-Rom radius can dip to 0 between sections, so rings keep at least 1e-3 of
+    // the widest section's radius (1e-4 of the height when every section has radius 0).
+    double widest = 0;
+    for (const CrossSection& c : shape.sections()) widest = std::max(widest, c.radius);
+    const double minRing = widest > 0 ? 1e-3 * widest : 1e-4 * std::max(y1 - y0, 1e-3);
     for (int i = 0; i < rings; ++i) {
         const double y = i + 1 == rings ? y1 : y0 + (y1 - y0) * i / (rings - 1);
         const Vec3 c = shape.centreAt(y);
-        const double r = shape.radiusAt(y);
+        const double r = std::max(shape.radiusAt(y), minRing);
         for (int j = 0; j < segments; ++j) {
             const double a = 2 * kPi * j / segments;
             mesh.vertices.push_back({c.x + r * std::cos(a), y, c.z + r * std::sin(a)});

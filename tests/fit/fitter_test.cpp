@@ -94,6 +94,50 @@ TEST(Fitter, WarmStartFollowsAMovingFunnel) {
     }
 }
 
+// A funnel ending in a point at the ground: the fitted bottom level's edges meet there, and the
+// optimiser, seeing left <= right only as a penalty, can leave them crossed by a hair (frame 19 of
+// the default scene: left 10.096 px > right 10.089 px, a zero-radius mesh ring). The output holds
+// the constraint strictly: every level of every frame at least kMinLevelWidthPixels wide.
+TEST(Fitter, EveryLevelOfTheOutputHasAPositiveWidth) {
+    std::vector<Mask> masks;
+    std::vector<int> frames;
+    for (int f = 0; f < 12; ++f) {
+        FunnelParams p = coneParams(0.37 * f);
+        for (int k = 0; k <= 20; ++k) {  // the cone narrowed linearly to a point at the bottom
+            const double pinch = k / 20.0;
+            const double c = 0.5 * (p.left[k] + p.right[k]), h = 0.5 * p.width(k) * pinch;
+            p.left[k] = c - h;
+            p.right[k] = c + h;
+        }
+        masks.push_back(rasterizeModel(p, 320, 240));
+        frames.push_back(f + 1);
+    }
+    double narrowest = HUGE_VAL;
+    for (WarmOptimizer method : {WarmOptimizer::Blockwise, WarmOptimizer::NelderMead}) {
+        FitOptions o;
+        o.warmOptimizer = method;
+        const FitSequence seq = fitSequence(masks, frames, o);
+        for (const FitFrame& f : seq.frames) {
+            narrowest = std::min(narrowest, f.params.minimumWidth());
+            EXPECT_GE(f.params.minimumWidth(), kMinLevelWidthPixels * (1 - 1e-12)) << "frame " << f.frame;
+            EXPECT_GE(f.iou, 0.97) << "frame " << f.frame;
+            EXPECT_NEAR(f.cost, XorCost(masks[size_t(f.frame - 1)])(f.params), 1e-9) << "frame " << f.frame;
+        }
+    }
+    std::printf("narrowest level over the fits: %.4f px (without the projection: -0.0006)\n", narrowest);
+    // The projection itself: crossed and touching levels widen about their centre, others stay.
+    FunnelParams p = coneParams();
+    p.left[0] = 10.096;
+    p.right[0] = 10.089;
+    p.left[3] = p.right[3] = -2;
+    const FunnelParams q = p.withMinimumWidth();
+    EXPECT_NEAR(q.width(0), kMinLevelWidthPixels, 1e-12);
+    EXPECT_NEAR(q.centreX(0), p.centreX(0), 1e-12);
+    EXPECT_NEAR(q.width(3), kMinLevelWidthPixels, 1e-12);
+    EXPECT_EQ(q.left[5], p.left[5]);
+    EXPECT_EQ(q.right[20], p.right[20]);
+}
+
 TEST(Fitter, ModelIoUEqualsRasterIoU) {
     const Mask m = rasterizeModel(coneParams(0), 320, 240);
     for (double sway : {-7.3, 0.0, 2.5, 40.0, 400.0}) {

@@ -5,9 +5,11 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <filesystem>
+#include <cstdio>
 #include <thread>
 
 #include "synthetic_fit.h"
@@ -304,7 +306,57 @@ TEST(ShapeExport, ControlPointsHoldEveryMeshOnDiskAfterChunksAndConcurrentWriter
         << "differs from the file of one call over all frames";
     for (const auto& entry : fs::directory_iterator(concurrent))
         EXPECT_NE(entry.path().filename().string()[0], '.') << "temporary left behind: " << entry.path();
+    // Only meshes and control points: the writers' lock file is gone too.
+    for (const fs::path& d : {whole, chunks, all, concurrent})
+        for (const auto& entry : fs::directory_iterator(d)) {
+            const std::string name = entry.path().filename().string();
+            EXPECT_TRUE(name == "control_points.json" || name.rfind("funnel.", 0) == 0) << "left behind: " << entry.path();
+        }
     for (const fs::path& d : {whole, chunks, all, concurrent}) fs::remove_all(d);
+}
+
+double triangleArea(const TriangleMesh& m, const std::array<int, 3>& t) {
+    return 0.5 * length(cross(m.vertices[size_t(t[1])] - m.vertices[size_t(t[0])],
+                              m.vertices[size_t(t[2])] - m.vertices[size_t(t[0])]));
+}
+
+// The default scene's fit (tests/data/default_fit.json) has a level whose edges cross (frame 19,
+// bottom: left 10.096 px > right 10.089 px): its control point had radius 0 and its mesh 96
+// zero-area faces (the bottom cap and the first band, 2 x 48 segments).
+TEST(ShapeExport, NoZeroAreaFaceInAnyFrameOfTheDefaultScenesFit) {
+    const FitSequence seq = readFitJson(std::string(TORNADO_TEST_DATA_DIR) + "/default_fit.json");
+    ASSERT_LT(seq.frames[18].params.minimumWidth(), 0) << "the test data lost its crossing level";
+    const fs::path dir = tempDir("degenerate");
+    ShapeOptions o;
+    o.depthVariation = 0.3;
+    const ShapeExportResult r = writeShapeExports(dir.string(), seq, o, {}, ShapeExportOptions{});
+    ASSERT_EQ(r.meshes.size(), seq.frames.size());
+    double smallest = HUGE_VAL;
+    for (size_t i = 0; i < r.meshes.size(); ++i) {
+        const TriangleMesh m = readMesh(r.meshes[i]);  // as written: micrometre coordinates
+        int degenerate = 0;
+        for (const auto& t : m.triangles) {
+            const double a = triangleArea(m, t);
+            smallest = std::min(smallest, a);
+            degenerate += a < 1e-6;  // square millimetres
+        }
+        EXPECT_EQ(degenerate, 0) << r.meshes[i];
+    }
+    std::printf("smallest face over %zu meshes: %.4g m^2\n", r.meshes.size(), smallest);
+    const nlohmann::json cp = nlohmann::json::parse(readTextFile(r.controlPoints));
+    for (const auto& f : cp["frames"])
+        for (const auto& level : f["levels"]) EXPECT_GT(level["radius"].get<double>(), 0) << "frame " << f["frame"];
+    fs::remove_all(dir);
+}
+
+TEST(FunnelShape, RingsKeepARadiusWhereTheLoftDipsToZero) {
+    // Catmull-Rom between a wide and a zero-radius section dips below 0 (radiusAt clamps it):
+    // the rings there still have a radius, so no face of the mesh is degenerate.
+    const FunnelShape s = FunnelShape::fromSections({{{0, 0, 0}, 0}, {{0, 10, 0}, 0}, {{0, 100, 0}, 50}});
+    const TriangleMesh m = loftMesh(s, 64, 48);
+    for (const auto& t : m.triangles) ASSERT_GT(triangleArea(m, t), 1e-9);
+    const FunnelShape zero = FunnelShape::fromSections({{{0, 0, 0}, 0}, {{0, 100, 0}, 0}});
+    for (const auto& t : loftMesh(zero, 4, 8).triangles) ASSERT_GT(triangleArea(loftMesh(zero, 4, 8), t), 0);
 }
 
 }  // namespace

@@ -10,6 +10,11 @@
 
 namespace tornado {
 
+/// The narrowest level (pixels) a fit's output or an extended sequence keeps: half a pixel, below
+/// what a silhouette resolves, so widening a narrower level changes the XOR cost by at most half a
+/// pixel per row while left < right holds strictly and every lofted ring has a radius.
+inline constexpr double kMinLevelWidthPixels = 0.5;
+
 /// Parameters of the segmented revolute funnel in pixels.
 /// Level k (0 = bottom, Ns = top) sits at row y - k*height/Ns; the funnel's interval on a row
 /// between two levels is the linear interpolation of the levels' [x+left, x+right].
@@ -43,6 +48,12 @@ struct FunnelParams {
     FunnelParams resampled(int segments) const;
     /// True when every value is finite and height > 0.
     bool valid() const;
+    /// The same funnel with every level at least `minWidth` pixels wide: a narrower level (edges
+    /// that meet or cross) is widened symmetrically about its centre; wider levels are unchanged.
+    /// The fit's output path ends with it, so the constraint left < right holds strictly.
+    FunnelParams withMinimumWidth(double minWidth = kMinLevelWidthPixels) const;
+    /// Smallest right - left over the levels (pixels).
+    double minimumWidth() const;
 };
 
 /// Rasterises the model by pixel centres: 255 inside, 0 outside.
