@@ -3,6 +3,7 @@
 
 #include <fcntl.h>
 #include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -34,25 +35,43 @@ const FitFrame& findFrame(const FitSequence& seq, int frame) {
     return *it;
 }
 
-/// An exclusive flock on `path` (created if missing, kept afterwards: removing a lock file races
-/// with the next locker) for the object's lifetime. The file is opened for writing because NFS
-/// clients emulate flock with byte-range locks, which need it; where locks are not supported at
-/// all it warns and goes on unlocked.
+/// An exclusive flock on `path` for the object's lifetime; the file is created for the lock and
+/// removed again before the lock is released, so no lock file stays behind. Removing a lock file
+/// races with a process waiting on it (it would lock the removed file while a third one creates a
+/// new file): after taking the lock, a locker checks that `path` is still the file it locked and
+/// starts again when not. The file is opened for writing because NFS clients emulate flock with
+/// byte-range locks, which need it; where locks are not supported at all it warns and goes on
+/// unlocked.
 class ExclusiveLock {
 public:
-    explicit ExclusiveLock(const std::string& path) : fd_(::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644)) {
-        if (fd_ < 0) throw OutputError("cannot open lock file " + path + ": " + std::strerror(errno));
-        int rc;
-        while ((rc = ::flock(fd_, LOCK_EX)) != 0 && errno == EINTR) {
+    explicit ExclusiveLock(const std::string& path) : path_(path) {
+        for (;;) {
+            fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+            if (fd_ < 0) throw OutputError("cannot open lock file " + path + ": " + std::strerror(errno));
+            int rc;
+            while ((rc = ::flock(fd_, LOCK_EX)) != 0 && errno == EINTR) {
+            }
+            if (rc != 0) {
+                logWarn("cannot lock " + path + " (" + std::strerror(errno) + "): writing without a lock");
+                return;
+            }
+            struct stat locked {}, named {};
+            if (::fstat(fd_, &locked) == 0 && ::stat(path.c_str(), &named) == 0 && locked.st_dev == named.st_dev &&
+                locked.st_ino == named.st_ino)
+                return;  // the file we hold is the lock file
+            ::close(fd_);  // its holder removed it while we waited: lock the current one
         }
-        if (rc != 0) logWarn("cannot lock " + path + " (" + std::strerror(errno) + "): writing without a lock");
     }
-    ~ExclusiveLock() { ::close(fd_); }  // closing releases the lock
+    ~ExclusiveLock() {
+        ::unlink(path_.c_str());  // while still locked: a waiter then finds the file gone, retries
+        ::close(fd_);             // closing releases the lock
+    }
     ExclusiveLock(const ExclusiveLock&) = delete;
     ExclusiveLock& operator=(const ExclusiveLock&) = delete;
 
 private:
-    int fd_;
+    std::string path_;
+    int fd_ = -1;
 };
 
 }  // namespace
@@ -150,7 +169,7 @@ ShapeExportResult writeShapeExports(const std::string& dir, const FitSequence& s
     // frame, and a writer killed before this point has its frames picked up by the next one.
     result.controlPoints = (std::filesystem::path(dir) / "control_points.json").string();
     {
-        const ExclusiveLock lock((std::filesystem::path(dir) / "control_points.lock").string());
+        const ExclusiveLock lock((std::filesystem::path(dir) / ".control_points.lock").string());
         std::vector<FunnelShape> onDisk;
         std::vector<int> onDiskFrames;
         std::vector<const FitFrame*> fits;
