@@ -285,7 +285,9 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     const VoxelBlocks& vb = *lit_.blocks;
     const Lit* lit = lit_.values.data();
     // The ray in index space, clipped to the block table's box.
-    const Vec3f qo = field_.indexOf(ray.origin), qd = ray.dir * (1.f / voxel_);
+    // (An axis-aligned grid keeps the scaling it always had, so its pixels stay bit for bit.)
+    const Vec3f qo = field_.indexOf(ray.origin);
+    const Vec3f qd = field_.indexTransform().rotated ? field_.indexDirectionOf(ray.dir) : ray.dir * (1.f / voxel_);
     float tA = 0.f, tB = tEnd;
     for (int a = 0; a < 3; ++a) {
         const float lo = float(vb.origin[a]), hi = float(vb.origin[a] + 8 * vb.dims[a]);

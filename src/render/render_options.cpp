@@ -132,4 +132,11 @@ GroundTexture parseGroundTexture(const std::string& name) {
     throw UsageError("ground texture '" + name + "' is not one of: solid, checker, fields");
 }
 
+VolumeUp parseVolumeUp(const std::string& name) {
+    if (name == "auto") return VolumeUp::Auto;
+    if (name == "y") return VolumeUp::Y;
+    if (name == "z") return VolumeUp::Z;
+    throw UsageError("up axis '" + name + "' is not one of: auto, y, z");
+}
+
 }  // namespace tornado::render

@@ -115,7 +115,7 @@ void advanceDebris(DebrisState& d, const RenderOptions& o, const RenderJob& job,
         int anchor = sequence ? framesOnDisk(job.vdb).first : frame;
         if (anchor > frame || (anchor != frame && !fs::exists(expandFramePattern(job.vdb, anchor)))) anchor = frame;
         VdbFrame first;
-        if (anchor != frame) first = loadVdbFrame(expandFramePattern(job.vdb, anchor), o.medium.gridName, velName, o.medium.sampler);
+        if (anchor != frame) first = loadVdbFrame(expandFramePattern(job.vdb, anchor), o.medium.gridName, velName, o.medium.sampler, o.medium.up);
         const VdbFrame& a = anchor == frame ? vdb : first;
         d.anchorBounds = a.density.bounds();
         d.meshes = builtinDebrisMeshes();
@@ -140,7 +140,7 @@ void advanceDebris(DebrisState& d, const RenderOptions& o, const RenderJob& job,
         if (from != d.windFrame) {
             const std::string path = sequence ? expandFramePattern(job.vdb, from) : "";
             if (!path.empty() && fs::exists(path))  // a frame this process skips: its wind only
-                d.wind = windOf(loadVelocityField(path, velName), d.anchorBounds);
+                d.wind = windOf(loadVelocityField(path, velName, o.medium.up), d.anchorBounds);
             d.windFrame = from;  // a frame missing from disk keeps the wind before it
         }
         d.system->advanceFrame(d.wind);
@@ -201,7 +201,7 @@ RenderReport renderSequence(const RenderJob& job) {
     for (int f : frames) {
         const std::string vdbPath = expandFramePattern(job.vdb, f);
         VdbFrame vdb = loadVdbFrame(vdbPath, o.medium.gridName, o.debris.count > 0 ? o.medium.velocityGridName : "",
-                                   o.medium.sampler);
+                                   o.medium.sampler, o.medium.up);
         if (!camera) {
             // An auto-framed camera frames the sequence's first frame on disk, whichever frames
             // this process renders, so farm chunks and resumed renders share one camera.
@@ -209,7 +209,8 @@ RenderReport renderSequence(const RenderJob& job) {
             if (o.camera.autoFrame && job.vdb.find('#') != std::string::npos) {
                 const int anchor = framesOnDisk(job.vdb).first;
                 if (anchor != f && fs::exists(expandFramePattern(job.vdb, anchor)))
-                    framed = loadVdbFrame(expandFramePattern(job.vdb, anchor), o.medium.gridName, "", o.medium.sampler)
+                    framed = loadVdbFrame(expandFramePattern(job.vdb, anchor), o.medium.gridName, "", o.medium.sampler,
+                                          o.medium.up)
                                  .density.bounds();
             }
             camera = std::make_unique<Camera>(o.camera, o.width, o.height, framed);

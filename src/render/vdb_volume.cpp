@@ -5,6 +5,8 @@
 #include <openvdb/tools/Interpolation.h>
 #include <openvdb/tree/LeafManager.h>
 
+#include <nanovdb/util/IO.h>
+#include <nanovdb/util/NanoToOpenVDB.h>
 #include <nanovdb/util/OpenToNanoVDB.h>
 #include <nanovdb/util/SampleFromVoxels.h>
 
@@ -32,25 +34,36 @@ struct DensityFieldData {
     bool useBlocks = false;
     BrickGrid bricks;
     double voxel = 1;
-    Vec3f worldOfIndex0;  // world position of index (0,0,0)
+    IndexTransform xf;  // world <-> index
     BBox3 bounds;
     float maxDensity = 0;
 };
 
 struct VelocityFieldData {
     openvdb::Vec3SGrid::ConstPtr grid;
+    bool zUp = false;  // the file is Z-up: render (x, y, z) is file (x, -z, y)
 };
+
+namespace {
+
+// The renderer's Y-up world from a Z-up file's axes, and back: (x, y, z) -> (x, z, -y).
+openvdb::Vec3d renderFromZUp(const openvdb::Vec3d& v) { return {v.x(), v.z(), -v.y()}; }
+openvdb::Vec3d zUpFromRender(const openvdb::Vec3d& v) { return {v.x(), -v.z(), v.y()}; }
+
+}  // namespace
+
 
 bool DensityField::empty() const { return !data_ || data_->bricks.maxDensity.empty(); }
 BBox3 DensityField::bounds() const { return data_ ? data_->bounds : BBox3{}; }
 double DensityField::voxelSize() const { return data_ ? data_->voxel : 1.0; }
 float DensityField::maxDensity() const { return data_ ? data_->maxDensity : 0.f; }
 const VoxelBlocks* DensityField::blocks() const { return data_ && data_->useBlocks ? &data_->blocks : nullptr; }
-Vec3f DensityField::indexOf(const Vec3f& p) const {
-    return data_ ? (p - data_->worldOfIndex0) * float(1.0 / data_->voxel) : p;
-}
-Vec3f DensityField::worldOf(const Vec3f& q) const {
-    return data_ ? data_->worldOfIndex0 + q * float(data_->voxel) : q;
+Vec3f DensityField::indexOf(const Vec3f& p) const { return data_ ? data_->xf.point(p) : p; }
+Vec3f DensityField::worldOf(const Vec3f& q) const { return data_ ? data_->xf.worldPoint(q) : q; }
+Vec3f DensityField::indexDirectionOf(const Vec3f& d) const { return data_ ? data_->xf.direction(d) : d; }
+const IndexTransform& DensityField::indexTransform() const {
+    static const IndexTransform identity;
+    return data_ ? data_->xf : identity;
 }
 const BrickGrid& DensityField::bricks() const {
     static const BrickGrid none;
@@ -60,8 +73,7 @@ const BrickGrid& DensityField::bricks() const {
 void DensityField::spans(const Ray& ray, float tMin, float tMax, std::vector<Span>& out) const {
     out.clear();
     if (empty()) return;
-    const float inv = float(1.0 / data_->voxel);
-    brickSpans(data_->bricks, (ray.origin - data_->worldOfIndex0) * inv, ray.dir * inv, tMin, tMax, out);
+    brickSpans(data_->bricks, data_->xf.point(ray.origin), data_->xf.direction(ray.dir), tMin, tMax, out);
 }
 
 struct DensityField::Sampler::Impl {
@@ -74,8 +86,7 @@ struct DensityField::Sampler::Impl {
 DensityField::Sampler::Sampler(const DensityField& field) {
     if (field.empty()) return;
     const DensityFieldData& d = *field.data_;
-    index0_ = d.worldOfIndex0;
-    invVoxel_ = float(1.0 / d.voxel);
+    xf_ = d.xf;
     if (d.useBlocks)
         blocks_ = &d.blocks;
     else
@@ -86,24 +97,31 @@ DensityField::Sampler::Sampler(Sampler&&) noexcept = default;
 
 float DensityField::Sampler::nanoSample(const Vec3f& p) {
     if (!impl_) return 0.f;
-    const Vec3f q = (p - index0_) * invVoxel_;
+    const Vec3f q = xf_.point(p);
     return impl_->sampler(nanovdb::Vec3f(q.x, q.y, q.z));
 }
 
 Vec3f VelocityField::operator()(const Vec3f& p) const {
     const openvdb::tools::GridSampler<openvdb::Vec3SGrid, openvdb::tools::BoxSampler> s(*data_->grid);
-    const openvdb::Vec3s v = s.wsSample(openvdb::Vec3d(p.x, p.y, p.z));
-    return {v.x(), v.y(), v.z()};
+    if (!data_->zUp) {
+        const openvdb::Vec3s v = s.wsSample(openvdb::Vec3d(p.x, p.y, p.z));
+        return {v.x(), v.y(), v.z()};
+    }
+    const openvdb::Vec3d v = renderFromZUp(s.wsSample(zUpFromRender(openvdb::Vec3d(p.x, p.y, p.z))));
+    return {float(v.x()), float(v.y()), float(v.z())};
 }
 
 BBox3 VelocityField::bounds() const {
     const openvdb::CoordBBox b = data_->grid->evalActiveVoxelBoundingBox();
     BBox3 out;
     if (b.empty()) return out;
-    const openvdb::Vec3d lo = data_->grid->indexToWorld(b.min().asVec3d());
-    const openvdb::Vec3d hi = data_->grid->indexToWorld(b.max().asVec3d());
-    out.expand(Vec3{lo.x(), lo.y(), lo.z()});
-    out.expand(Vec3{hi.x(), hi.y(), hi.z()});
+    for (int c = 0; c < 8; ++c) {  // every corner: the transform may rotate
+        const openvdb::Vec3d i((c & 1 ? b.max() : b.min()).x(), (c & 2 ? b.max() : b.min()).y(),
+                               (c & 4 ? b.max() : b.min()).z());
+        openvdb::Vec3d w = data_->grid->indexToWorld(i);
+        if (data_->zUp) w = renderFromZUp(w);
+        out.expand(Vec3{w.x(), w.y(), w.z()});
+    }
     return out;
 }
 
@@ -149,27 +167,53 @@ public:
     }
 };
 
-// Refuses anything but a uniform, axis-aligned voxel size with a translation.
-double checkUniformTransform(const openvdb::GridBase& grid, const std::string& where) {
+/// The grid's world <-> index map in the renderer's (Y-up) world, Z-up files turned upright.
+/// Accepts any linear transform with cubic voxels and orthogonal axes (rotations, axis
+/// permutations, mirrors); refuses frustum, non-uniform and sheared transforms.
+IndexTransform indexTransformOf(const openvdb::GridBase& grid, bool zUp, const std::string& where) {
     const openvdb::math::Transform& xf = grid.transform();
     if (!xf.isLinear()) throw InputError(where + ": the transform is not linear (frustum grids are not supported)");
-    const openvdb::Vec3d o = xf.indexToWorld(openvdb::Vec3d(0, 0, 0));
+    const auto world = [&](const openvdb::Vec3d& q) {
+        const openvdb::Vec3d w = xf.indexToWorld(q);
+        return zUp ? renderFromZUp(w) : w;
+    };
+    const openvdb::Vec3d o = world(openvdb::Vec3d(0, 0, 0));
+    openvdb::Vec3d axis[3];
     double len[3];
     for (int a = 0; a < 3; ++a) {
         openvdb::Vec3d e(0, 0, 0);
         e[a] = 1;
-        const openvdb::Vec3d axis = xf.indexToWorld(e) - o;
-        len[a] = axis.length();
-        for (int b = 0; b < 3; ++b)
-            if (b != a && std::fabs(axis[b]) > 1e-9 * len[a])
-                throw InputError(where + ": the voxel transform is rotated or sheared; only axis-aligned grids are supported");
+        axis[a] = world(e) - o;
+        len[a] = axis[a].length();
     }
+    if (!(len[0] > 0)) throw InputError(where + ": voxel size is zero");
     if (std::fabs(len[0] - len[1]) > 1e-6 * len[0] || std::fabs(len[0] - len[2]) > 1e-6 * len[0])
         throw InputError(where + ": voxels are not uniform (size " + std::to_string(len[0]) + " x " +
                          std::to_string(len[1]) + " x " + std::to_string(len[2]) +
                          " m); resample to a uniform voxel size");
-    if (!(len[0] > 0)) throw InputError(where + ": voxel size is zero");
-    return len[0];
+    for (int a = 0; a < 3; ++a)
+        for (int b = a + 1; b < 3; ++b)
+            if (std::fabs(axis[a].dot(axis[b])) > 1e-6 * len[a] * len[b])
+                throw InputError(where + ": the voxel transform is sheared (index axes " + std::to_string(a) + " and " +
+                                 std::to_string(b) + " are not perpendicular); resample to an orthogonal grid");
+    IndexTransform t;
+    t.origin = Vec3f(float(o.x()), float(o.y()), float(o.z()));
+    bool aligned = true;  // each index axis along its own world axis, pointing the same way
+    for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b)
+            aligned = aligned && (a == b ? axis[a][b] > 0 : std::fabs(axis[a][b]) <= 1e-9 * len[a]);
+    if (aligned) {
+        t.voxel = float(len[0]);
+        t.invVoxel = float(1.0 / len[0]);
+        return t;
+    }
+    // Row a of indexFromWorld is index axis a's world direction divided by the voxel size.
+    t.rotated = true;
+    t.voxel = float(len[0]);
+    t.invVoxel = float(1.0 / len[0]);
+    for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) t.rows[a][b] = float(axis[a][b] / (len[a] * len[a]));
+    return t;
 }
 
 /// Raises the bound of every brick within one voxel of index box [b0, b1] (inclusive) to v: the
@@ -424,25 +468,31 @@ void loadAllLeaves(const TreeT& tree) {
     leaves.foreach([](const typename TreeT::LeafNodeType& leaf, size_t) { (void)leaf.buffer().data(); });
 }
 
-/// The Vec3 grid `name` of an open file, wholly loaded, or none when `name` is empty, absent or
-/// not a Vec3f grid. Throws InputError for a non-uniform transform.
-std::optional<VelocityField> readVelocity(openvdb::io::File& file, const std::string& path, const std::string& name) {
-    if (name.empty() || !file.hasGrid(name)) return std::nullopt;
-    auto vel = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(name));
-    if (!vel) return std::nullopt;
-    checkUniformTransform(*vel, path + " grid '" + name + "'");
+/// A velocity field over `vel`, wholly loaded. Throws InputError for a transform the renderer
+/// cannot take (see indexTransformOf).
+VelocityField velocityField(const openvdb::Vec3SGrid::Ptr& vel, bool zUp, const std::string& where) {
+    indexTransformOf(*vel, zUp, where);
     loadAllLeaves(vel->tree());
     auto vd = std::make_shared<VelocityFieldData>();
     vd->grid = vel;
+    vd->zUp = zUp;
     return VelocityField(vd);
 }
 
-std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr& grid, double voxel,
+/// The Vec3 grid `name` of an open file, or none when `name` is empty, absent or not a Vec3f grid.
+std::optional<VelocityField> readVelocity(openvdb::io::File& file, const std::string& path, const std::string& name,
+                                          bool zUp) {
+    if (name.empty() || !file.hasGrid(name)) return std::nullopt;
+    auto vel = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(name));
+    if (!vel) return std::nullopt;
+    return velocityField(vel, zUp, path + " grid '" + name + "'");
+}
+
+std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr& grid, const IndexTransform& xf,
                                                   VolumeSampler sampler) {
     auto data = std::make_shared<DensityFieldData>();
-    data->voxel = voxel;
-    const openvdb::Vec3d o = grid->indexToWorld(openvdb::Vec3d(0, 0, 0));
-    data->worldOfIndex0 = Vec3f(float(o.x()), float(o.y()), float(o.z()));
+    data->voxel = xf.voxel;
+    data->xf = xf;
     data->bricks = buildBricks(*grid, data->maxDensity);
     if (data->bricks.maxDensity.empty()) return data;
     if (sampler != VolumeSampler::NanoVdb) data->useBlocks = buildBlocks(*grid, data->blocks);
@@ -455,24 +505,147 @@ std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr&
         data->grid = data->handle.grid<float>();
         if (!data->grid) throw InternalError("NanoVDB conversion of " + grid->getName() + " failed");
     }
+    // The world box of the occupied bricks: all eight corners, the transform may rotate.
     const BrickGrid& b = data->bricks;
     for (int c = 0; c < 8; ++c) {
-        Vec3 idx;
+        float idx[3];
         for (int a = 0; a < 3; ++a) {
             const int n = (c >> a) & 1 ? b.dims[a] : 0;
-            const double v = b.originIndex[a] - 0.5 + double(n) * b.brickVoxels;
-            (a == 0 ? idx.x : a == 1 ? idx.y : idx.z) = v;
+            idx[a] = float(b.originIndex[a] - 0.5 + double(n) * b.brickVoxels);
         }
-        data->bounds.expand(Vec3{o.x(), o.y(), o.z()} + idx * voxel);
+        if (!xf.rotated) {  // as before rotations rendered: in double, bit for bit
+            const Vec3 o{xf.origin.x, xf.origin.y, xf.origin.z};
+            data->bounds.expand(o + Vec3{idx[0], idx[1], idx[2]} * data->voxel);
+            continue;
+        }
+        const Vec3f w = xf.worldPoint(Vec3f(idx[0], idx[1], idx[2]));
+        data->bounds.expand(Vec3{w.x, w.y, w.z});
     }
     return data;
+}
+
+/// The grid to render when `gridName` is empty: `density` if it is a float grid, else the first
+/// float grid. `grids` are (name, is a float or double grid) pairs in file order.
+std::string chooseDensityGrid(const std::vector<std::pair<std::string, bool>>& grids) {
+    for (const auto& [name, isFloat] : grids)
+        if (name == "density" && isFloat) return name;
+    for (const auto& [name, isFloat] : grids)
+        if (isFloat) return name;
+    return "";
+}
+
+bool zUpFor(VolumeUp up, const openvdb::MetaMap* fileMeta) {
+    if (up != VolumeUp::Auto) return up == VolumeUp::Z;
+    if (!fileMeta) return false;
+    const auto axis = fileMeta->getMetadata<openvdb::StringMetadata>("up_axis");
+    return axis && (axis->value() == "z" || axis->value() == "Z");
+}
+
+/// True when `path` starts with NanoVDB's magic number ("NanoVDB0").
+bool isNanoVdbFile(const std::string& path) {
+    std::ifstream is(path, std::ios::binary);
+    uint64_t magic = 0;
+    return is.read(reinterpret_cast<char*>(&magic), sizeof magic) && magic == NANOVDB_MAGIC_NUMBER;
+}
+
+/// A NanoVDB file's grids, read once it is checked: nanovdb::io trusts the sizes in the file, so
+/// a corrupt one could ask for any amount of memory or read past its end.
+std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> readNanoVdbFile(const std::string& path) {
+    std::error_code ec;
+    const uintmax_t size = std::filesystem::file_size(path, ec);
+    try {
+        uintmax_t total = 0;
+        for (const nanovdb::io::GridMetaData& m : nanovdb::io::readGridMetaData(path)) total += m.gridSize;
+        if (ec || total > size)
+            throw InputError(path + ": truncated or corrupt NanoVDB file: its grids need " + std::to_string(total) +
+                             " bytes, the file has " + std::to_string(size));
+        return nanovdb::io::readGrids<nanovdb::HostBuffer>(path);
+    } catch (const InputError&) {
+        throw;
+    } catch (const std::exception& e) {
+        throw InputError(path + ": cannot read NanoVDB file: " + e.what());
+    }
+}
+
+std::string nanoGridList(const std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>>& handles) {
+    std::string s;
+    for (const auto& h : handles)
+        if (const nanovdb::GridMetaData* m = h.gridMetaData())
+            s += (s.empty() ? "" : ", ") + std::string(m->shortGridName()) + " (" + nanovdb::toStr(m->gridType()) + ")";
+    return s.empty() ? "none" : s;
+}
+
+/// nanovdb::nanoToOpenVDB with the grid's transform taken from the NanoVDB grid's own map: the
+/// conversion of OpenVDB 10 transposes the map's rotation, so a Z-up grid came back upside down.
+template <class NanoGridT>
+openvdb::GridBase::Ptr openVdbGridOf(const NanoGridT& nano) {
+    openvdb::GridBase::Ptr grid = nanovdb::nanoToOpenVDB(nano);
+    // OpenVDB transforms row vectors: world = index * M, row a is index axis a, row 3 the origin.
+    openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
+    const nanovdb::Vec3d o = nano.indexToWorld(nanovdb::Vec3d(0, 0, 0));
+    for (int a = 0; a < 3; ++a) {
+        nanovdb::Vec3d e(0, 0, 0);
+        e[a] = 1;
+        const nanovdb::Vec3d w = nano.indexToWorld(e) - o;
+        for (int b = 0; b < 3; ++b) m(a, b) = w[b];
+    }
+    for (int b = 0; b < 3; ++b) m(3, b) = o[b];
+    grid->setTransform(openvdb::math::Transform::createLinearTransform(m));
+    return grid;
+}
+
+/// loadVdbFrame for a NanoVDB file: the grids converted to OpenVDB ones, then as a .vdb. The file
+/// holds no file-level metadata, so VolumeUp::Auto means Y up.
+VdbFrame loadNanoVdbFrame(const std::string& path, const std::string& gridName, const std::string& velocityName,
+                          VolumeSampler sampler, VolumeUp up) {
+    using clock = std::chrono::steady_clock;
+    const auto start = clock::now();
+    const auto handles = readNanoVdbFile(path);
+    std::vector<std::pair<std::string, bool>> grids;
+    for (const auto& h : handles) {
+        const nanovdb::GridMetaData* m = h.gridMetaData();
+        grids.emplace_back(m ? m->shortGridName() : "",
+                           m && (m->gridType() == nanovdb::GridType::Float || m->gridType() == nanovdb::GridType::Double));
+    }
+    const std::string chosen = gridName.empty() ? chooseDensityGrid(grids) : gridName;
+    if (chosen.empty()) throw InputError(path + ": no float grid to render (grids: " + nanoGridList(handles) + ")");
+    const std::string where = path + " grid '" + chosen + "'";
+    const bool zUp = zUpFor(up, nullptr);
+    VdbFrame frame;
+    frame.file = path;
+    frame.densityGrid = chosen;
+    bool found = false;
+    for (size_t i = 0; i < handles.size(); ++i) {
+        if (grids[i].first == chosen && !found) {
+            const auto* nanoFloat = handles[i].grid<float>();
+            const auto* nanoDouble = handles[i].grid<double>();
+            if (!nanoFloat && !nanoDouble)
+                throw InputError(where + " is a " + std::string(nanovdb::toStr(handles[i].gridMetaData()->gridType())) +
+                                 " grid; expected a float fog volume");
+            openvdb::FloatGrid::Ptr grid =
+                asFloatGrid(nanoFloat ? openVdbGridOf(*nanoFloat) : openVdbGridOf(*nanoDouble), where);
+            const IndexTransform xf = indexTransformOf(*grid, zUp, where);
+            const auto read = clock::now();
+            frame.density = DensityField(makeDensityData(grid, xf, sampler));
+            frame.readSeconds = std::chrono::duration<double>(read - start).count();
+            frame.prepareSeconds = std::chrono::duration<double>(clock::now() - read).count();
+            found = true;
+        } else if (!velocityName.empty() && grids[i].first == velocityName && !frame.velocity) {
+            if (const auto* v = handles[i].grid<nanovdb::Vec3f>())
+                frame.velocity = velocityField(openvdb::gridPtrCast<openvdb::Vec3SGrid>(openVdbGridOf(*v)), zUp,
+                                               path + " grid '" + velocityName + "'");
+        }
+    }
+    if (!found) throw InputError(path + ": no grid named '" + chosen + "' (grids: " + nanoGridList(handles) + ")");
+    return frame;
 }
 
 }  // namespace
 
 VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
-                      const std::string& velocityName, VolumeSampler sampler) {
+                      const std::string& velocityName, VolumeSampler sampler, VolumeUp up) {
     initOpenVdb();
+    if (isNanoVdbFile(path)) return loadNanoVdbFrame(path, gridName, velocityName, sampler, up);
     using clock = std::chrono::steady_clock;
     const auto start = clock::now();
     VdbFrame frame;
@@ -489,27 +662,28 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         file.setCopyMaxBytes(0);
         file.open();
         const openvdb::GridPtrVecPtr meta = file.readAllGridMetadata();
+        std::vector<std::pair<std::string, bool>> grids;
+        for (const auto& g : *meta)
+            grids.emplace_back(g->getName(), g->isType<openvdb::FloatGrid>() || g->isType<openvdb::DoubleGrid>());
         std::string chosen = gridName;
         if (chosen.empty()) {
-            for (const auto& g : *meta)
-                if (g->getName() == "density" && (g->isType<openvdb::FloatGrid>() || g->isType<openvdb::DoubleGrid>())) chosen = "density";
-            for (size_t i = 0; chosen.empty() && i < meta->size(); ++i)
-                if ((*meta)[i]->isType<openvdb::FloatGrid>() || (*meta)[i]->isType<openvdb::DoubleGrid>()) chosen = (*meta)[i]->getName();
+            chosen = chooseDensityGrid(grids);
             if (chosen.empty())
                 throw InputError(path + ": no float grid to render (grids: " + gridList(*meta) + ")");
         } else if (!file.hasGrid(chosen)) {
             throw InputError(path + ": no grid named '" + chosen + "' (grids: " + gridList(*meta) + ")");
         }
+        const bool zUp = zUpFor(up, file.getMetadata().get());
         const std::string where = path + " grid '" + chosen + "'";
         openvdb::FloatGrid::Ptr grid = asFloatGrid(file.readGrid(chosen), where);
-        const double voxel = checkUniformTransform(*grid, where);
+        const IndexTransform xf = indexTransformOf(*grid, zUp, where);
         frame.densityGrid = chosen;
         const auto read = clock::now();
-        frame.density = DensityField(makeDensityData(grid, voxel, sampler));
+        frame.density = DensityField(makeDensityData(grid, xf, sampler));
         const auto prepared = clock::now();
         frame.readSeconds = std::chrono::duration<double>(read - start).count();
         frame.prepareSeconds = std::chrono::duration<double>(prepared - read).count();
-        frame.velocity = readVelocity(file, path, velocityName);
+        frame.velocity = readVelocity(file, path, velocityName, zUp);
         file.close();
     } catch (const openvdb::Exception& e) {
         // Corrupt files can put garbage strings into OpenVDB's messages: keep the start.
@@ -519,13 +693,23 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
     return frame;
 }
 
-std::optional<VelocityField> loadVelocityField(const std::string& path, const std::string& velocityName) {
+std::optional<VelocityField> loadVelocityField(const std::string& path, const std::string& velocityName,
+                                               VolumeUp up) {
     initOpenVdb();
+    if (isNanoVdbFile(path)) {
+        if (velocityName.empty()) return std::nullopt;
+        for (const auto& h : readNanoVdbFile(path))
+            if (const auto* v = h.grid<nanovdb::Vec3f>(); v && v->gridName() == velocityName)
+                return velocityField(openvdb::gridPtrCast<openvdb::Vec3SGrid>(openVdbGridOf(*v)), zUpFor(up, nullptr),
+                                     path + " grid '" + velocityName + "'");
+        return std::nullopt;
+    }
     try {
         openvdb::io::File file(path);
         file.setCopyMaxBytes(0);  // as loadVdbFrame: no private copy of the file
         file.open();
-        std::optional<VelocityField> velocity = readVelocity(file, path, velocityName);
+        std::optional<VelocityField> velocity =
+            readVelocity(file, path, velocityName, zUpFor(up, file.getMetadata().get()));
         file.close();
         return velocity;
     } catch (const openvdb::Exception& e) {

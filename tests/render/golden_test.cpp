@@ -5,8 +5,11 @@
 #include <gtest/gtest.h>
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
+
+#include "tornado/core/error.h"
 
 #include "render_test_util.h"
 #include "tornado/render/render_sequence.h"
@@ -46,16 +49,9 @@ void writeDiff(const std::string& path, const Pixels& a, const std::vector<float
     }
 }
 
-void compareWithGolden(const std::string& name, const std::string& actualPath) {
-    const std::string golden = kGoldenDir + "/" + name + ".exr";
-    if (std::getenv("TORNADO_UPDATE_GOLDENS")) {
-        fs::create_directories(kGoldenDir);
-        fs::copy_file(actualPath, golden, fs::copy_options::overwrite_existing);
-        std::printf("updated golden %s\n", golden.c_str());
-        return;
-    }
+void compareImages(const std::string& name, const std::string& actualPath, const std::string& golden) {
     const Pixels e = readExr(golden), a = readExr(actualPath);
-    ASSERT_FALSE(e.v.empty()) << "missing golden " << golden << " (run tools/render/update_goldens.sh)";
+    ASSERT_FALSE(e.v.empty()) << "missing reference " << golden << " (goldens: run tools/render/update_goldens.sh)";
     ASSERT_EQ(e.names, a.names);
     ASSERT_EQ(e.v.size(), a.v.size());
     std::vector<float> diff(a.v.size());
@@ -81,6 +77,17 @@ void compareWithGolden(const std::string& name, const std::string& actualPath) {
                     exp.c_str(), dif.c_str());
     }
     EXPECT_TRUE(ok) << name << ": " << fails << " of " << a.v.size() << " values over 0.004, worst " << worst;
+}
+
+void compareWithGolden(const std::string& name, const std::string& actualPath) {
+    const std::string golden = kGoldenDir + "/" + name + ".exr";
+    if (std::getenv("TORNADO_UPDATE_GOLDENS")) {
+        fs::create_directories(kGoldenDir);
+        fs::copy_file(actualPath, golden, fs::copy_options::overwrite_existing);
+        std::printf("updated golden %s\n", golden.c_str());
+        return;
+    }
+    compareImages(name, actualPath, golden);
 }
 
 RenderJob goldenJob(const std::string& dir, const std::string& name) {
@@ -131,6 +138,108 @@ TEST(Golden, DebrisAroundFunnel) {
     job.options.camera.lookAt = {0, 5, 0};
     renderSequence(job);
     compareWithGolden("debris", job.out);
+}
+
+// Our own caches in every form the cache stage writes: `cache --up z` (a +90 degree turn about X
+// in the transform, Z-up velocities) and `--nvdb` render the image of the Y-up .vdb, debris (the
+// vel grid) included. The renderer used to refuse the Z-up file (rotated transform) and the .nvdb
+// ("not a VDB file"). A .nvdb has no file metadata: its up axis is given.
+TEST(Golden, ZUpAndNanoVdbCachesRenderTheYUpVdbsImage) {
+    const std::string dir = tempDir("golden_up");
+    const std::string fit = std::string(TORNADO_TEST_DATA_DIR) + "/default_fit.json";
+    for (const std::string up : {"y", "z"}) {
+        const std::string cmd = std::string(TORNADOVDB_EXE) + " -q cache --fit " + fit + " --frames 1-2 --voxel-size 4 --nvdb --up " +
+                                up + " --out " + dir + "/" + up + " >/dev/null";
+        ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    }
+    struct Case {
+        std::string file;
+        VolumeUp up;
+    };
+    const Case cases[] = {{"y/tornado.####.vdb", VolumeUp::Auto},
+                          {"z/tornado.####.vdb", VolumeUp::Auto},
+                          {"y/tornado.####.nvdb", VolumeUp::Auto},
+                          {"z/tornado.####.nvdb", VolumeUp::Z}};
+    std::string reference;
+    for (const Case& c : cases) {
+        RenderJob job;
+        job.vdb = dir + "/" + c.file;
+        job.frames = "2";  // the debris's second frame: one step in frame 1's wind
+        job.out = dir + "/" + c.file.substr(0, 1) + (c.file.find("nvdb") != std::string::npos ? "_nvdb" : "_vdb") + ".####.exr";
+        job.options.width = 96;
+        job.options.height = 72;
+        job.options.samples = 2;
+        job.options.debris.count = 60;
+        job.options.medium.up = c.up;
+        ASSERT_NO_THROW(renderSequence(job)) << c.file;
+        const std::string out = job.out.substr(0, job.out.size() - 8) + "0002.exr";
+        if (reference.empty())
+            reference = out;
+        else
+            compareImages(c.file, out, reference);
+    }
+}
+
+// Foreign grids with rotated voxel axes render by taking rays into index space: an axis
+// permutation of a box renders like the box stored unpermuted, and a sphere in any rotated frame
+// like the axis-aligned sphere (same world shape; the voxel lattice differs, hence the looser
+// test). Shear is still refused.
+TEST(Golden, RotatedVoxelAxesRenderTheSameWorldShape) {
+    const std::string dir = tempDir("golden_rotated");
+    const auto render = [&](const std::string& name, const openvdb::GridBase::Ptr& grid) {
+        writeGrids(dir + "/" + name + ".vdb", {grid});
+        RenderJob job = goldenJob(dir, name);
+        job.options.camera.autoFrame = false;
+        job.options.camera.position = {5, 14, 30};
+        job.options.camera.lookAt = {0, 4, 0};
+        job.options.sun.direction = {0.5, 0.8, 0.3};
+        renderSequence(job);
+        return job.out;
+    };
+    // Index (i, j, k) -> world (k, i, j) * 0.25: a box over index [0,31] x [0,15] x [0,23] is the
+    // world box over [0,23] x [0,31] x [0,15] voxels of the plain grid.
+    auto permuted = fogBox({0, 0, 0}, {31, 15, 23}, 0.5f, 0.25f);
+    openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
+    m.setRow(0, openvdb::Vec4d(0, 0.25, 0, 0));
+    m.setRow(1, openvdb::Vec4d(0, 0, 0.25, 0));
+    m.setRow(2, openvdb::Vec4d(0.25, 0, 0, 0));
+    permuted->setTransform(openvdb::math::Transform::createLinearTransform(m));
+    const std::string plainBox = render("box_plain", fogBox({0, 0, 0}, {23, 31, 15}, 0.5f, 0.25f));
+    compareImages("box_permuted", render("box_permuted", permuted), plainBox);
+
+    const std::string plainSphere = render("sphere_plain", fogSphere(3.f, {0, 4, 0}, 0.25f));
+    auto turned = fogSphere(3.f, {0, 0, 0}, 0.25f);  // centred on index 0, then turned and moved
+    turned->transform().postRotate(0.6, openvdb::math::Y_AXIS);
+    turned->transform().postRotate(-0.4, openvdb::math::X_AXIS);
+    turned->transform().postTranslate(openvdb::Vec3d(0, 4, 0));
+    const std::string rotated = render("sphere_rotated", turned);
+    const Pixels a = readExr(plainSphere), b = readExr(rotated);
+    ASSERT_EQ(a.v.size(), b.v.size());
+    const size_t volumeAlpha = size_t(std::find(a.names.begin(), a.names.end(), "volume.A") - a.names.begin());
+    ASSERT_LT(volumeAlpha, a.names.size());
+    double sum = 0, alphaA = 0, alphaB = 0;
+    for (size_t i = 0; i < a.v.size(); ++i) {
+        sum += std::fabs(a.v[i] - b.v[i]) / std::fmax(1.f, std::fabs(a.v[i]));
+        if (i % size_t(a.c) == volumeAlpha) {
+            alphaA += a.v[i];
+            alphaB += b.v[i];
+        }
+    }
+    EXPECT_LT(sum / double(a.v.size()), 2e-3) << "mean relative difference";
+    EXPECT_GT(alphaA, 100);  // the sphere covers a good part of the frame
+    EXPECT_NEAR(alphaB, alphaA, 0.01 * alphaA) << "the sphere's coverage";
+
+    auto sheared = fogBox({0, 0, 0}, {7, 7, 7}, 1.f, 0.25f);
+    openvdb::math::Mat4d shear = openvdb::math::Mat4d::identity();
+    shear.setRow(1, openvdb::Vec4d(0.5, 1, 0, 0));
+    sheared->setTransform(openvdb::math::Transform::createLinearTransform(shear));
+    writeGrids(dir + "/sheared.vdb", {sheared});
+    try {
+        loadVdbFrame(dir + "/sheared.vdb", "", "");
+        ADD_FAILURE() << "a sheared grid loaded";
+    } catch (const tornado::InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("sheared"), std::string::npos) << e.what();
+    }
 }
 
 }  // namespace

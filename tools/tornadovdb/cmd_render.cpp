@@ -16,7 +16,7 @@ using namespace ::tornado::render;
 /// Flag values that need parsing after CLI11 has run.
 struct RenderFlags {
     ViewFlags view;
-    std::string sigmaS, sigmaA, mode = "march", shadows = "cache", sampler = "auto", footage;
+    std::string sigmaS, sigmaA, mode = "march", shadows = "cache", sampler = "auto", vdbUp = "auto", footage;
     double footageMpp = 0, footageGroundRow = -1;
     bool singleScatter = false;
 };
@@ -48,11 +48,14 @@ void applyFlags(const RenderFlags& f, RenderOptions& o) {
                        : f.sampler == "nanovdb" ? VolumeSampler::NanoVdb
                                                 : VolumeSampler::Auto;
     if (f.singleScatter) o.medium.multiScatterOctaves = 1;
+    o.medium.up = parseVolumeUp(f.vdbUp);
 }
 
 void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
     RenderOptions& o = j.options;
-    app.add_option("--vdb", j.vdb, "VDB file, or a frame pattern like 'cache/tornado.####.vdb' (required without SCENE)");
+    app.add_option("--vdb", j.vdb,
+                   "VDB or NanoVDB (.nvdb) file, or a frame pattern like 'cache/tornado.####.vdb' (required without "
+                   "SCENE)");
     app.add_option("--out,-o", j.out, "EXR path, or a pattern like 'render/tornado.####.exr'; with SCENE the output folder");
     app.add_option("--frames", j.frames, frameSpecHelp() + " (with a pattern; default all found)");
     app.add_option("--frame", j.frame, "frame number of a single --vdb file (default: its trailing digits)");
@@ -60,6 +63,10 @@ void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
     app.add_option("--spp", o.samples, "samples per pixel")->capture_default_str();
     app.add_option("--seed", o.seed, "random seed")->capture_default_str();
     app.add_option("--grid", o.medium.gridName, "density grid name (default: density, else the first float grid)");
+    app.add_option("--vdb-up", f.vdbUp,
+                   "up axis of the VDB files: auto (the file's up_axis metadata, which `cache --up z` writes; else y), "
+                   "y or z (e.g. a Z-up .nvdb, which has no file metadata)")
+        ->capture_default_str();
     addCameraFlags(app, o.camera, f.view);
     app.add_option("--footage", f.footage, "match the footage's view: WxH of the fitted frames (frontal, ortho)");
     app.add_option("--meters-per-pixel", f.footageMpp, "footage scale (m per pixel) for --footage");

@@ -117,6 +117,41 @@ struct VoxelBlocks {
     }
 };
 
+/// World (metres) -> continuous index coordinates (voxel centres at integers) of a grid of cubic
+/// voxels: q = indexFromWorld * (p - origin), where indexFromWorld is an orthogonal matrix (any
+/// rotation or axis permutation, mirrors included) divided by the voxel size. The renderer takes
+/// rays into index space here: a ray p(t) = o + t d becomes q(t) = point(o) + t direction(d), t
+/// still in metres. Axis-aligned grids (no rotation, the usual case) keep the scale-only
+/// arithmetic of before, bit for bit.
+struct IndexTransform {
+    Vec3f origin;           ///< world position of index (0, 0, 0)
+    float invVoxel = 1;     ///< 1 / voxel size (1/m)
+    bool rotated = false;   ///< false: q = (p - origin) * invVoxel
+    float rows[3][3] = {};  ///< when rotated: q[a] = dot(rows[a], p - origin), invVoxel included
+    float voxel = 1;        ///< voxel size (m), for the inverse
+
+    Vec3f point(const Vec3f& p) const {
+        const Vec3f v = p - origin;
+        return rotated ? apply(v) : v * invVoxel;
+    }
+    Vec3f direction(const Vec3f& d) const { return rotated ? apply(d) : d * invVoxel; }
+    /// Index -> world: origin + indexFromWorld^-1 q.
+    Vec3f worldPoint(const Vec3f& q) const {
+        if (!rotated) return origin + q * voxel;
+        // The rows are orthogonal with length 1/voxel: the inverse is the transpose times voxel^2.
+        const float s = voxel * voxel;
+        return origin + Vec3f{rows[0][0] * q.x + rows[1][0] * q.y + rows[2][0] * q.z,
+                              rows[0][1] * q.x + rows[1][1] * q.y + rows[2][1] * q.z,
+                              rows[0][2] * q.x + rows[1][2] * q.y + rows[2][2] * q.z} * s;
+    }
+
+private:
+    Vec3f apply(const Vec3f& v) const {
+        return {rows[0][0] * v.x + rows[0][1] * v.y + rows[0][2] * v.z, rows[1][0] * v.x + rows[1][1] * v.y + rows[1][2] * v.z,
+                rows[2][0] * v.x + rows[2][1] * v.y + rows[2][2] * v.z};
+    }
+};
+
 struct DensityFieldData;
 
 /// Trilinearly interpolated fog-volume density (unitless, usually in [0, 1]) on a uniform voxel
@@ -138,6 +173,10 @@ public:
     /// World point (m) -> continuous index coordinate (voxel centres at integers), and back.
     Vec3f indexOf(const Vec3f& p) const;
     Vec3f worldOf(const Vec3f& index) const;
+    /// A world direction in index space (length |d| / voxel size): rays march the blocks with it.
+    Vec3f indexDirectionOf(const Vec3f& d) const;
+    /// The world <-> index map (identity for an empty field).
+    const IndexTransform& indexTransform() const;
     const BrickGrid& bricks() const;
 
     /// Replaces `out` with the occupied-brick spans the ray crosses within [tMin, tMax] (metres),
@@ -155,7 +194,7 @@ public:
         /// Density at world point p (metres); 0 outside the grid.
         float operator()(const Vec3f& p) {
             if (!blocks_) return nanoSample(p);
-            const Vec3f q = (p - index0_) * invVoxel_;
+            const Vec3f q = xf_.point(p);
             VoxelBlocks::Cell c;
             return blocks_->locate(q.x, q.y, q.z, c) ? VoxelBlocks::trilinear(blocks_->values.data(), c) : 0.f;
         }
@@ -165,8 +204,7 @@ public:
         struct Impl;
         std::unique_ptr<Impl> impl_;  // NanoVDB accessor (null for blocks or an empty field)
         const VoxelBlocks* blocks_ = nullptr;
-        Vec3f index0_;
-        float invVoxel_ = 1;
+        IndexTransform xf_;
     };
 
 private:
@@ -197,18 +235,22 @@ struct VdbFrame {
     double prepareSeconds = 0;  ///< building the sampler's bricks, blocks or NanoVDB grid
 };
 
-/// Reads `path`: the float grid `gridName` (or, when empty, `density` if present, else the first
-/// float grid) and, when `velocityName` is not empty and present, that Vec3 grid. Converts to
-/// NanoVDB and builds the brick grid. Throws InputError naming the file and grid for a missing or
-/// unreadable file, a missing grid (listing the grids present), a grid that is not float, no
-/// float grid at all, or a transform that is not a uniform scale plus translation.
-/// `sampler` picks the density representation (Auto = blocks unless their table would exceed
-/// 256 MB, then NanoVDB).
+/// Reads `path`, an OpenVDB file or a NanoVDB file (.nvdb, as `cache --nvdb` writes; recognised
+/// by its magic number): the float grid `gridName` (or, when empty, `density` if present, else
+/// the first float grid) and, when `velocityName` is not empty and present, that Vec3 grid.
+/// Builds the brick grid and the sampler's blocks (or NanoVDB grid). Any rotation of the voxel
+/// transform renders (IndexTransform); `up` turns Z-up files upright. Throws InputError naming the
+/// file and grid for a missing or unreadable file, a missing grid (listing the grids present), a
+/// grid that is not float, no float grid at all, or a transform that is not linear, uniform and
+/// orthogonal (frustum, non-cubic voxels, shear). `sampler` picks the density representation
+/// (Auto = blocks unless their table would exceed 256 MB, then NanoVDB).
 VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
-                      const std::string& velocityName, VolumeSampler sampler = VolumeSampler::Auto);
+                      const std::string& velocityName, VolumeSampler sampler = VolumeSampler::Auto,
+                      VolumeUp up = VolumeUp::Auto);
 
 /// Reads only the Vec3 grid `velocityName` of `path` (for the wind of frames a render skips);
 /// empty when the file has no such grid. Throws InputError for an unreadable file.
-std::optional<VelocityField> loadVelocityField(const std::string& path, const std::string& velocityName);
+std::optional<VelocityField> loadVelocityField(const std::string& path, const std::string& velocityName,
+                                               VolumeUp up = VolumeUp::Auto);
 
 }  // namespace tornado::render

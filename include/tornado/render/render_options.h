@@ -82,6 +82,14 @@ enum class ShadowMode { Cache, Ray };
 /// table would exceed 256 MB) or NanoVDB's ReadAccessor on a converted grid.
 enum class VolumeSampler { Auto, Blocks, NanoVdb };
 
+/// Which way is up in a VDB file: the renderer's world is Y-up (ground at y = 0). Auto reads the
+/// file's `up_axis` metadata (tornadovdb caches write it; `cache --up z` writes "z"), else Y (a
+/// .nvdb file has no file metadata). Z-up files are turned (x, y, z) -> (x, z, -y) as they load:
+/// grids, bounds and velocities.
+enum class VolumeUp { Auto, Y, Z };
+/// Parses "auto", "y", "z"; throws UsageError listing the names.
+VolumeUp parseVolumeUp(const std::string& name);
+
 /// The participating medium, per metre times density (independent of the voxel size).
 struct MediumOptions {
     std::string gridName;                ///< float grid; "" = `density` if present, else the first float grid
@@ -98,6 +106,7 @@ struct MediumOptions {
     VolumeMode mode = VolumeMode::March;
     ShadowMode shadow = ShadowMode::Cache;
     VolumeSampler sampler = VolumeSampler::Auto;
+    VolumeUp up = VolumeUp::Auto;        ///< the VDB files' up axis
 };
 
 /// Output layers besides the beauty RGBA.
