@@ -10,8 +10,6 @@ namespace tornado {
 
 namespace {
 constexpr double kPi = 3.14159265358979323846;
-// max over y in [0, H] of 2 y (1 - y^2/H^2) is (4 / (3 sqrt 3)) H = 0.7698 H.
-constexpr double kUpdraftShapeMax = 0.769800358919501;
 }  // namespace
 
 std::vector<std::string> WindModel::validate(const std::string& prefix) const {
@@ -23,6 +21,8 @@ std::vector<std::string> WindModel::validate(const std::string& prefix) const {
     if (!(coreRadiusScale > 0 && coreRadiusScale < 100)) bad("core_radius_scale", coreRadiusScale, "in (0, 100)");
     if (!(updraftSpeed >= 0 && updraftSpeed < 200)) bad("updraft_speed", updraftSpeed, "in [0, 200) m/s");
     if (!(inflowRadii > 0 && inflowRadii < 1000)) bad("inflow_radii", inflowRadii, "in (0, 1000)");
+    if (!(inflowDepthFraction > 0 && inflowDepthFraction < 1))
+        bad("inflow_depth_fraction", inflowDepthFraction, "in (0, 1)");
     return e;
 }
 
@@ -53,21 +53,36 @@ double angularSpeed(const WindModel& wind, double r, double R) {
     return gamma / (2 * kPi * rc * rc) * f;
 }
 
-double strainRate(const WindModel& wind, double H) {
-    return H > 0 ? wind.updraftSpeed / (kUpdraftShapeMax * H) : 0;
+double updraftShapeMax(double f) {
+    // g(u) = (1 - exp(-u/f)) (1 - u^2) on u = y/H in [0, 1] is unimodal: golden-section search.
+    const auto g = [f](double u) { return -std::expm1(-u / f) * (1 - u * u); };
+    double a = 0, b = 1;
+    const double k = 0.5 * (std::sqrt(5.0) - 1);
+    for (int i = 0; i < 80; ++i) {
+        const double c = b - k * (b - a), d = a + k * (b - a);
+        (g(c) > g(d) ? b : a) = g(c) > g(d) ? d : c;
+    }
+    return g(0.5 * (a + b));
 }
 
-void inflowUpdraft(const WindModel& wind, double r, double y, double R, double H, double& vr, double& vy) {
-    const double alpha = strainRate(wind, H);
-    const double Rin = wind.inflowRadii * R;
-    const double s = r / Rin;
-    vr = -alpha * r / (1 + s * s);
-    vy = (y >= 0 && y <= H) ? 2 * alpha * y * (1 - (y / H) * (y / H)) * std::exp(-s * s) : 0;
+void inflowUpdraft(const WindModel& wind, double r, double y, double R, double H, double& vr, double& vy,
+                   double scale) {
+    vr = vy = 0;
+    if (!(H > 0) || y < 0 || y > H) return;
+    const double W = scale > 0 ? scale : wind.updraftSpeed / updraftShapeMax(wind.inflowDepthFraction);
+    const double d = wind.inflowDepthFraction * H, Rin = wind.inflowRadii * R;
+    const double e = std::exp(-y / d), u = y / H;
+    const double g = (1 - e) * (1 - u * u), dg = e / d * (1 - u * u) - (1 - e) * 2 * u / H;
+    const double s2 = (r / Rin) * (r / Rin);
+    vy = W * g * std::exp(-s2);
+    // Rin^2 / (2 r) (1 - exp(-s^2)), -> r / 2 on the axis.
+    const double radial = s2 < 1e-8 ? 0.5 * r * (1 - 0.5 * s2) : -std::expm1(-s2) * Rin * Rin / (2 * r);
+    vr = -W * dg * radial;
 }
 
 WindField::WindField(const WindModel& wind, const FunnelShape& shape) : wind_(wind), shape_(shape) {
     height_ = shape.topY();
-    alpha_ = strainRate(wind, height_);
+    updraftScale_ = wind.updraftSpeed / updraftShapeMax(wind.inflowDepthFraction);
     if (wind.type != VortexType::SegmentChain || shape.sections().empty()) return;
     // Resample the core line at uniform heights: 8..24 segments keeps the cost per point bounded
     // while segments stay comparable to the core radius.
@@ -111,7 +126,7 @@ Vec3 WindField::velocityAt(const Vec3& p, const Vec3& c, double rf) const {
     const double R = std::max(wind_.coreRadiusScale * rf, 1e-3);
     const double dx = p.x - c.x, dz = p.z - c.z, r = std::sqrt(dx * dx + dz * dz);
     double vr, vy;
-    inflowUpdraft(wind_, r, p.y, R, height_, vr, vy);
+    inflowUpdraft(wind_, r, p.y, R, height_, vr, vy, updraftScale_);
     // Unit radial (dx, dz)/r and tangential yhat x rhat = (dz, -dx)/r (counter-clockwise from above).
     Vec3 v{0, vy, 0};
     if (r > 0) {

@@ -72,8 +72,14 @@ std::vector<std::string> RenderOptions::validate() const {
     if (!(ground.tileMeters > 0)) e.push_back("ground tile size must be > 0 m");
     if (debris.count < 0 || debris.count > 100000)
         e.push_back("debris count " + std::to_string(debris.count) + " is outside [0, 100000]");
+    if (debris.count == 0 && !debris.objFiles.empty())
+        e.push_back("debris meshes given (--debris-obj " + debris.objFiles.front() +
+                    ") but the debris count is 0, so none would be drawn: give --debris N");
     if (!(debris.sizeMeters > 0) || !(debris.dragSeconds > 0) || !(debris.fps > 0) || debris.substeps < 1)
         e.push_back("debris size, drag time, fps must be > 0 and substeps >= 1");
+    if (!(debris.dragSpread >= 0 && debris.dragSpread <= 3) || !(debris.turbulence >= 0 && debris.turbulence <= 3) ||
+        !(debris.gustSeconds > 0) || !(debris.friction >= 0 && debris.friction <= 10))
+        e.push_back("debris drag spread and turbulence must be in [0, 3], gust time > 0, friction in [0, 10]");
     return e;
 }
 

@@ -120,16 +120,10 @@ void advanceDebris(DebrisState& d, const RenderOptions& o, const RenderJob& job,
         d.anchorBounds = a.density.bounds();
         d.meshes = builtinDebrisMeshes();
         for (const std::string& f : o.debris.objFiles) d.meshes.push_back(loadObjMesh(f));
-        const BBox3& b = d.anchorBounds;
-        Vec3f contact{0, 0, 0};
-        float radius = float(o.debris.spawnRadiusMeters);
-        if (!b.empty()) {
-            contact = {float(0.5 * (b.min.x + b.max.x)), 0, float(0.5 * (b.min.z + b.max.z))};
-            if (radius <= 0) radius = float(0.35 * std::fmax(b.max.x - b.min.x, b.max.z - b.min.z));
-        }
-        if (radius <= 0) radius = 20;
+        // On the ground around the funnel's foot (the lowest 10 m of the first frame's volume).
+        const DebrisSpawn spawn = debrisSpawn(a.density, o.debris.spawnRadiusMeters, float(o.ground.heightMeters));
         const int pre = int(std::ceil(o.debris.preRollSeconds * o.debris.fps));
-        d.system = std::make_unique<DebrisSystem>(o.debris, o.seed, contact, radius, int(d.meshes.size()),
+        d.system = std::make_unique<DebrisSystem>(o.debris, o.seed, spawn.contact, spawn.radius, int(d.meshes.size()),
                                                   anchor - pre, float(o.ground.heightMeters));
         d.wind = windOf(a.velocity, d.anchorBounds);
         d.windFrame = anchor;
@@ -171,6 +165,24 @@ std::string modeName(const MediumOptions& m) {
 }
 
 }  // namespace
+
+std::vector<std::vector<DebrisParticle>> simulateDebris(const RenderJob& job) {
+    const RenderOptions& o = job.options;
+    o.check();
+    std::vector<std::vector<DebrisParticle>> out;
+    DebrisState debris;
+    for (int f : resolveFrames(job)) {
+        const VdbFrame vdb = loadVdbFrame(expandFramePattern(job.vdb, f), o.medium.gridName,
+                                          o.debris.count > 0 ? o.medium.velocityGridName : "", o.medium.sampler,
+                                          o.medium.up);
+        advanceDebris(debris, o, job, vdb, f);
+        out.emplace_back();
+        if (!debris.system) continue;
+        for (size_t i = 0; i < debris.system->particles().size(); ++i)
+            if (debris.system->released(i)) out.back().push_back(debris.system->particles()[i]);
+    }
+    return out;
+}
 
 RenderReport renderSequence(const RenderJob& job) {
     const auto start = std::chrono::steady_clock::now();

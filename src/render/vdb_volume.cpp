@@ -65,6 +65,31 @@ const IndexTransform& DensityField::indexTransform() const {
     static const IndexTransform identity;
     return data_ ? data_->xf : identity;
 }
+BBox3 DensityField::footprint(float layerMeters) const {
+    BBox3 out;
+    if (empty()) return out;
+    const BrickGrid& g = data_->bricks;
+    const double top = data_->bounds.min.y + layerMeters;
+    for (int k = 0; k < g.dims[2]; ++k)
+        for (int j = 0; j < g.dims[1]; ++j)
+            for (int i = 0; i < g.dims[0]; ++i) {
+                if (!(g.at(i, j, k) > 0)) continue;
+                BBox3 brick;
+                for (int c = 0; c < 8; ++c) {
+                    const int n[3] = {i + (c & 1), j + ((c >> 1) & 1), k + ((c >> 2) & 1)};
+                    float q[3];
+                    for (int a = 0; a < 3; ++a) q[a] = float(g.originIndex[a] + n[a] * g.brickVoxels) - 0.5f;
+                    const Vec3f w = data_->xf.worldPoint(Vec3f(q[0], q[1], q[2]));
+                    brick.expand(Vec3{w.x, w.y, w.z});
+                }
+                if (brick.min.y <= top) {
+                    out.expand(brick.min);
+                    out.expand(brick.max);
+                }
+            }
+    return out;
+}
+
 const BrickGrid& DensityField::bricks() const {
     static const BrickGrid none;
     return data_ ? data_->bricks : none;

@@ -285,9 +285,32 @@ void bakeDensityCulled(openvdb::FloatTree& tree, const std::vector<Coord>& origi
         if (leaf) tree.addLeaf(leaf);  // takes ownership
 }
 
+/// The air debris moves through, beside the density: the funnel's core (r <= its radius, all
+/// the way up) and the surface inflow layer around its foot (r <= 1.5 Rin, y <= 3 inflow depths),
+/// where the corner flow lifts what lies on the ground. Calls mark(i, j, k) for each vel voxel.
+template <class Mark>
+void markDebrisAir(const FunnelShape& shape, const WindModel& wind, double step, Mark&& mark) {
+    const double top = shape.topY(), layer = 3 * wind.inflowDepthFraction * top;
+    for (int j = 0; j * step <= top; ++j) {
+        const double y = j * step;
+        const Vec3 c = shape.centreAt(y);
+        const double core = shape.radiusAt(y);
+        const double r = y <= layer ? std::max(core, 1.5 * wind.inflowRadii * wind.coreRadiusScale * core) : core;
+        const int i0 = int(std::floor((c.x - r) / step)), i1 = int(std::ceil((c.x + r) / step));
+        const int k0 = int(std::floor((c.z - r) / step)), k1 = int(std::ceil((c.z + r) / step));
+        for (int k = k0; k <= k1; ++k)
+            for (int i = i0; i <= i1; ++i) {
+                const double dx = i * step - c.x, dz = k * step - c.z;
+                if (dx * dx + dz * dz <= r * r) mark(i, j, k);
+            }
+    }
+}
+
 /// The vel topology: coarse voxels under active density, dilated by one voxel (vel is defined a
-/// little beyond the density, vdb_exr_conventions.md 2.2), none below the ground.
-openvdb::Vec3STree::Ptr velTopology(const openvdb::FloatGrid& density, int scale) {
+/// little beyond the density, vdb_exr_conventions.md 2.2), plus the debris air (markDebrisAir),
+/// none below the ground.
+openvdb::Vec3STree::Ptr velTopology(const openvdb::FloatGrid& density, int scale, const FunnelShape& shape,
+                                    const WindModel& wind, double step) {
     openvdb::MaskTree mask;
     openvdb::tree::ValueAccessor<openvdb::MaskTree> acc(mask);
     for (auto it = density.tree().cbeginValueOn(); it; ++it) {
@@ -295,6 +318,7 @@ openvdb::Vec3STree::Ptr velTopology(const openvdb::FloatGrid& density, int scale
         acc.setValueOn(Coord(floorDiv(c.x(), scale), floorDiv(c.y(), scale), floorDiv(c.z(), scale)));
     }
     openvdb::tools::dilateActiveValues(mask, 1, openvdb::tools::NN_FACE_EDGE_VERTEX, openvdb::tools::IGNORE_TILES);
+    markDebrisAir(shape, wind, step, [&](int i, int j, int k) { acc.setValueOn(Coord(i, j, k)); });
     return std::make_shared<openvdb::Vec3STree>(mask, openvdb::Vec3s(0.f), openvdb::TopologyCopy());
 }
 
@@ -366,7 +390,7 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
         im.evaluated = dLeaves.size() * FloatLeaf::SIZE;
         if (withVelocity) {
             const WindField wind(o.wind, ctx.shape);
-            openvdb::Vec3STree::Ptr tree = velTopology(*im.density, o.velocityVoxelScale);
+            openvdb::Vec3STree::Ptr tree = velTopology(*im.density, o.velocityVoxelScale, ctx.shape, o.wind, vsVel);
             bakeVelLeaves(*tree, ctx.shape, wind, vsVel, o.up);
             openvdb::tools::pruneInactive(*tree);
             im.vel->setTree(tree);

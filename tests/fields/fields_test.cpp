@@ -121,12 +121,15 @@ TEST(Wind, BurgersRottFormulaAndPeak) {
     const WindField field(w, shape);
     const double y = 100, R = shape.radiusAt(y), H = shape.topY();
     const double rc = R / 1.12091, gamma = 2 * kPi * rc * 70 / 0.63817;
-    const double alpha = w.updraftSpeed / (0.7698003589 * H), Rin = w.inflowRadii * R;
+    const double Rin = w.inflowRadii * R, d = w.inflowDepthFraction * H;
+    const double W = w.updraftSpeed / updraftShapeMax(w.inflowDepthFraction);
+    const double g = (1 - std::exp(-y / d)) * (1 - (y / H) * (y / H));
+    const double dg = std::exp(-y / d) / d * (1 - (y / H) * (y / H)) - (1 - std::exp(-y / d)) * 2 * y / (H * H);
     for (double r : {0.3 * R, R, 2.5 * R}) {
         const Vec3 v = field.velocity({r, y, 0});  // on +X: tangential is -Z for CCW
         const double vt = gamma / (2 * kPi * r) * (1 - std::exp(-r * r / (rc * rc)));
-        const double vr = -alpha * r / (1 + (r / Rin) * (r / Rin));
-        const double vy = 2 * alpha * y * (1 - (y / H) * (y / H)) * std::exp(-(r / Rin) * (r / Rin));
+        const double vr = -W * dg * Rin * Rin / (2 * r) * (1 - std::exp(-(r / Rin) * (r / Rin)));
+        const double vy = W * g * std::exp(-(r / Rin) * (r / Rin));
         EXPECT_NEAR(-v.z, vt, 1e-9 * vt);
         EXPECT_NEAR(v.x, vr, 1e-9);
         EXPECT_NEAR(v.y, vy, 1e-9);
@@ -137,6 +140,36 @@ TEST(Wind, BurgersRottFormulaAndPeak) {
     EXPECT_EQ(windVelocity(w, shape, {R, -1, 0}).y, 0);  // nothing below the ground
     w.direction = SwirlDirection::Clockwise;
     EXPECT_NEAR(windVelocity(w, shape, {R, y, 0}).z, 70, 0.01);
+}
+
+// The corner flow: no vertical flow at the ground, the peak updraft on the axis equals
+// updraft_speed, the inflow is strongest at the ground and fades above the inflow layer, and the
+// inflow/updraft pair is divergence-free (central differences; a cylinder, where R is constant).
+TEST(Wind, InflowAndUpdraftAreACornerFlowWithoutDivergence) {
+    const FunnelShape shape = straightFunnel(200, 25, 25);
+    WindModel w;
+    w.type = VortexType::Rankine;
+    w.peakSpeed = 1e-9;  // the swirl alone is divergence-free anyway; look at the rest
+    const WindField field(w, shape);
+    const double H = shape.topY(), R = shape.radiusAt(0), d = w.inflowDepthFraction * H;
+    double peak = 0;
+    for (int i = 0; i <= 2000; ++i) peak = std::max(peak, field.velocity({0, H * i / 2000.0, 0}).y);
+    EXPECT_NEAR(peak, w.updraftSpeed, 1e-3 * w.updraftSpeed);
+    EXPECT_NEAR(field.velocity({R, 0, 0}).y, 0, 1e-12);
+    EXPECT_GT(field.velocity({R, 0.25 * d, 0}).y, 0.15 * w.updraftSpeed) << "lifts within the inflow layer";
+    const double inflowGround = -field.velocity({3 * R, 0, 0}).x, inflowAloft = -field.velocity({3 * R, 4 * d, 0}).x;
+    EXPECT_GT(inflowGround, 0.25 * w.updraftSpeed * 3 * R / d * 0.5);
+    EXPECT_LT(inflowAloft, 0.05 * inflowGround);
+    const double h = 1e-3;
+    for (const Vec3 p : {Vec3{R, 0.5 * d, 0}, Vec3{2 * R, d, R}, Vec3{-0.3 * R, 3 * d, 2 * R}, Vec3{5 * R, 0.4 * H, 0}}) {
+        double div = 0;
+        for (int a = 0; a < 3; ++a) {
+            const Vec3 e{a == 0 ? h : 0, a == 1 ? h : 0, a == 2 ? h : 0};
+            div += (field.velocity(p + e)[a] - field.velocity(p - e)[a]) / (2 * h);
+        }
+        const double scale = w.updraftSpeed / d;  // the size of the individual derivatives
+        EXPECT_NEAR(div, 0, 1e-5 * scale) << "at " << p.x << "," << p.y << "," << p.z;
+    }
 }
 
 TEST(Wind, RankineAndChain) {

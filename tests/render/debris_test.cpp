@@ -3,7 +3,10 @@
 #include <gtest/gtest.h>
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstdlib>
 
 #include "render_test_util.h"
 #include "tornado/render/render_sequence.h"
@@ -73,6 +76,60 @@ TEST(Debris, RepeatableBySeed) {
         EXPECT_EQ(a.particles()[i].position.y, b.particles()[i].position.y);
     }
     EXPECT_NE(a.particles()[0].position.x, c.particles()[0].position.x);
+}
+
+double quantile(std::vector<double> v, double q) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? 0 : v[size_t(q * double(v.size() - 1))];
+}
+
+// The default scene's shot (its fit, 48 frames at 24 fps, the cache's vel grids, 150 debris):
+// debris is lofted and flung out over the shot. It used to stay where it was released, on the
+// ground (every particle below 0.2 m in every frame): the vel grid only covered the density, the
+// corner flow had no updraft near the ground, and particles started around the volume's box
+// centre, mostly where no wind blew.
+TEST(Debris, IsLoftedAndFlungOutOverTheDefaultScenesShot) {
+    const std::string dir = tempDir("debris_shot");
+    const std::string cmd = std::string(TORNADOVDB_EXE) + " -q cache --fit " + TORNADO_TEST_DATA_DIR +
+                            "/default_fit.json --voxel-size 2 --out " + dir + " >/dev/null";
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    RenderJob job;
+    job.vdb = dir + "/tornado.####.vdb";
+    job.out = dir + "/unused.####.exr";
+    job.options.debris.count = 150;
+    const std::vector<std::vector<DebrisParticle>> shot = simulateDebris(job);
+    ASSERT_EQ(shot.size(), size_t(48));
+    const DebrisSpawn spawn = debrisSpawn(loadVdbFrame(dir + "/tornado.0001.vdb", "", "").density, 0);
+    struct Spread {
+        double heightP50, heightP90, heightMax, aloft, distanceP90, distanceMax;
+    };
+    const auto spread = [&](const std::vector<DebrisParticle>& ps) {
+        std::vector<double> h, d;
+        int aloft = 0;
+        for (const DebrisParticle& p : ps) {
+            h.push_back(p.position.y);
+            d.push_back(std::hypot(p.position.x - spawn.contact.x, p.position.z - spawn.contact.z));
+            aloft += p.position.y > 5;
+        }
+        return Spread{quantile(h, 0.5), quantile(h, 0.9), quantile(h, 1), double(aloft) / double(ps.size()),
+                      quantile(d, 0.9), quantile(d, 1)};
+    };
+    const Spread first = spread(shot.front()), last = spread(shot.back());
+    std::printf("debris height p50/p90/max %.1f/%.1f/%.1f m -> %.1f/%.1f/%.1f m, aloft %.0f%% -> %.0f%%, "
+                "distance p90/max %.1f/%.1f m -> %.1f/%.1f m (spawn radius %.1f m)\n",
+                first.heightP50, first.heightP90, first.heightMax, last.heightP50, last.heightP90, last.heightMax,
+                100 * first.aloft, 100 * last.aloft, first.distanceP90, first.distanceMax, last.distanceP90,
+                last.distanceMax, spawn.radius);
+    EXPECT_EQ(shot.back().size(), size_t(150));
+    // Lofted: by the end a good part is well off the ground, some of it far up, higher than at
+    // the start.
+    EXPECT_GT(last.aloft, 0.3);
+    EXPECT_GT(last.heightP90, 25);
+    EXPECT_GT(last.heightMax, 50);
+    EXPECT_GT(last.heightP90, first.heightP90 + 10);
+    // Flung out: spread beyond where it was released, further as the shot goes on.
+    EXPECT_GT(last.distanceMax, 1.5 * spawn.radius);
+    EXPECT_GT(last.distanceP90, first.distanceP90 + 10);
 }
 
 // Reads one channel of an EXR as float.

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -43,6 +44,31 @@ TEST(RenderCli, RendersAnyFogVolumeWithDefaultCamera) {
     EXPECT_EQ(r.code, 0) << r.err;
     EXPECT_TRUE(fs::exists(dir + "/s.exr"));
     EXPECT_TRUE(fs::exists(dir + "/s.png"));
+}
+
+// --debris-obj alone used to render no debris and say nothing (the count defaults to 0).
+TEST(RenderCli, DebrisMeshWithoutACountIsRefusedAndWithOneIsDrawn) {
+    const std::string dir = tempDir("cli_debris_obj");
+    writeGrids(dir + "/s.vdb", {fogSphere(3.f, {0, 6, 0}, 0.5f), vortexVel(30.f, 30.f, 1.f)});
+    std::ofstream(dir + "/cube.obj") << "v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\n"
+                                        "f 1 3 2\nf 1 4 3\nf 5 6 7\nf 5 7 8\nf 1 2 6\nf 1 6 5\n"
+                                        "f 2 3 7\nf 2 7 6\nf 3 4 8\nf 3 8 7\nf 4 1 5\nf 4 5 8\n";
+    const std::string common = "--vdb " + dir + "/s.vdb --res 64x48 --spp 1 --position 0,20,60 --look-at 0,4,0 --debris-obj " +
+                               dir + "/cube.obj --debris-size 3 ";
+    CliRun r = runRender(common + "--out " + dir + "/none.exr", dir);
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find("tornadovdb render: error:"), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("--debris N"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir + "/none.exr"));
+    r = runRender(common + "--debris 40 --out " + dir + "/some.exr", dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    auto in = OIIO::ImageInput::open(dir + "/some.exr");
+    ASSERT_TRUE(in);
+    const int c = in->spec().channelindex("debris.R");
+    ASSERT_GE(c, 0);
+    std::vector<float> v(size_t(64 * 48));
+    in->read_image(0, 0, c, c + 1, OIIO::TypeDesc::FLOAT, v.data());
+    EXPECT_GT(std::count_if(v.begin(), v.end(), [](float x) { return x > 0; }), 0) << "no debris drawn";
 }
 
 TEST(RenderCli, RefusesAVdbWithoutAFloatGrid) {

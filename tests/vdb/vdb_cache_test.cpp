@@ -245,7 +245,7 @@ TEST_F(VdbCache, VelMatchesBurgersRottAndZUpRotatesIt) {
     const FrameContext ctx = context(o, 1);
     const auto vel = gridNamed<openvdb::Vec3SGrid>(readGrids(bakeToFile(o, ctx)), "vel");
     const double H = ctx.shape.topY(), V = o.wind.peakSpeed;
-    const double alpha = o.wind.updraftSpeed / (0.7698003589 * H);
+    const double W = o.wind.updraftSpeed / updraftShapeMax(o.wind.inflowDepthFraction), d = 0.05 * H;
     int checked = 0;
     for (auto it = vel->cbeginValueOn(); it; ++it) {
         if (++checked % 97) continue;  // a spread-out sample of voxels
@@ -254,8 +254,11 @@ TEST_F(VdbCache, VelMatchesBurgersRottAndZUpRotatesIt) {
         const double R = ctx.shape.radiusAt(p.y()), rc = R / 1.12091, gamma = 2 * kPi * rc * V / 0.63817;
         const double dx = p.x() - c.x, dz = p.z() - c.z, r = std::hypot(dx, dz), Rin = 3 * R;
         const double vt = gamma / (2 * kPi * r) * (1 - std::exp(-r * r / (rc * rc)));
-        const double vr = -alpha * r / (1 + (r / Rin) * (r / Rin));
-        const double vy = 2 * alpha * p.y() * (1 - (p.y() / H) * (p.y() / H)) * std::exp(-(r / Rin) * (r / Rin));
+        // The corner flow of wind_model.h: updraft W g(y) exp(-(r/Rin)^2), inflow from continuity.
+        const double y = p.y(), e = std::exp(-y / d), u = y / H;
+        const double g = (1 - e) * (1 - u * u), dg = e / d * (1 - u * u) - (1 - e) * 2 * u / H;
+        const double vr = -W * dg * Rin * Rin / (2 * r) * (1 - std::exp(-(r / Rin) * (r / Rin)));
+        const double vy = W * g * std::exp(-(r / Rin) * (r / Rin));
         // Tangential yhat x rhat = (dz, 0, -dx)/r: counter-clockwise seen from above.
         const openvdb::Vec3d want(vr * dx / r + vt * dz / r, vy, vr * dz / r - vt * dx / r);
         const openvdb::Vec3s got = *it;

@@ -16,10 +16,15 @@
 ///    shape section, plus a long segment above cloud base), mirrored below the ground, each with
 ///    Biot-Savart with the Rosenhead-Moore smoothed kernel, delta = R and Gamma = 4 pi R Vmax per
 ///    segment (R at the segment's mid height), so a straight vertical chain peaks at Vmax at r = R.
-/// Inflow and updraft (Burgers' v_r = -alpha r, v_z = 2 alpha y, made bounded):
-///    v_r = -alpha r / (1 + (r / Rin)^2),            Rin = inflowRadii * R
-///    v_y = 2 alpha y (1 - (y/H)^2) exp(-(r/Rin)^2)  for 0 <= y <= H (0 elsewhere), H = shape top
-///    alpha = updraftSpeed / (0.7698 H) so max v_y on the axis equals updraftSpeed.
+/// Inflow and updraft: a bounded corner flow, divergence-free (for a straight funnel) by
+/// construction. Burgers' v_y = 2 alpha y is 0 at the ground and weak for tens of metres, so
+/// nothing near the ground was lifted; in a tornado the inflow is concentrated in a surface layer
+/// a few tens of metres deep (tornado_physics.md 1.5) and turns upward in the corner region. So
+///    v_y = W g(y) exp(-(r/Rin)^2),   g(y) = (1 - exp(-y/d)) (1 - (y/H)^2)   for 0 <= y <= H
+///    v_r = -W g'(y) Rin^2 / (2 r) (1 - exp(-(r/Rin)^2))   (continuity: div v = 0)
+///    Rin = inflowRadii * R, d = inflowDepthFraction * H, W = updraftSpeed / max g,
+/// H the shape's top: max v_y on the axis equals updraftSpeed; the inflow peaks at the ground
+/// (v_r ~ -0.32 W Rin / d at r = Rin) and decays over d; near the top it turns to outflow.
 
 #include <string>
 #include <vector>
@@ -42,7 +47,8 @@ struct WindModel {
     double peakSpeed = 70;        ///< m/s, maximum tangential wind (a strong EF3-EF4 tornado)
     double coreRadiusScale = 1;   ///< radius of max wind / funnel radius at the same height (> 0)
     double updraftSpeed = 35;     ///< m/s, maximum axial updraft on the axis (>= 0)
-    double inflowRadii = 3;       ///< Rin / R: where the tapered inflow peaks (> 0)
+    double inflowRadii = 3;       ///< Rin / R: width of the updraft and inflow (> 0)
+    double inflowDepthFraction = 0.05;  ///< d / H: depth of the surface inflow layer (in (0, 1))
 
     /// +1 for counter-clockwise seen from above, -1 for clockwise.
     double sign() const { return direction == SwirlDirection::CounterClockwise ? 1.0 : -1.0; }
@@ -75,7 +81,7 @@ private:
     Vec3 chainVelocity(const Vec3& p) const;
     WindModel wind_;
     const FunnelShape& shape_;
-    double height_ = 0, alpha_ = 0;
+    double height_ = 0, updraftScale_ = 0;  // H and W
     std::vector<Segment> chain_;
 };
 
@@ -89,11 +95,13 @@ double tangentialSpeed(const WindModel& wind, double r, double R);
 /// Angular speed v_theta / r (rad/s, positive = counter-clockwise from above) at distance r from
 /// the axis; finite at r = 0 (the solid-body limit).
 double angularSpeed(const WindModel& wind, double r, double R);
-/// Burgers strain rate alpha (1/s) for a funnel of height H (m).
-double strainRate(const WindModel& wind, double H);
-/// The bounded inflow/updraft (v_r, v_y) in m/s at distance r from the axis and height y, for a
-/// radius of max wind R and funnel height H (formulas in the file comment).
-void inflowUpdraft(const WindModel& wind, double r, double y, double R, double H, double& vr, double& vy);
+/// max over y in [0, H] of g(y) = (1 - exp(-y/d)) (1 - (y/H)^2) with d = depthFraction * H
+/// (independent of H).
+double updraftShapeMax(double depthFraction);
+/// The inflow/updraft (v_r, v_y) in m/s at distance r from the axis and height y, for a radius of
+/// max wind R and funnel height H (formulas in the file comment). `scale` is W; 0 computes it.
+void inflowUpdraft(const WindModel& wind, double r, double y, double R, double H, double& vr, double& vy,
+                   double scale = 0);
 /// Circulation Gamma (m^2/s) of the Burgers-Rott vortex whose max speed `peakSpeed` is at R.
 double burgersCirculation(double peakSpeed, double R);
 

@@ -1,9 +1,11 @@
 #pragma once
 /// \file debris.h
-/// Debris particles carried by the tornado's wind: released near the ground contact, pulled
-/// toward the air velocity with a drag time constant, pulled down by gravity, bounced off the
-/// ground and tumbled. A pure function of (options, seed, the wind of each frame), so positions
-/// are repeatable per frame.
+/// Debris particles carried by the tornado's wind: released on the ground around the funnel's
+/// foot, pulled toward the air velocity plus a turbulent gust with a drag time constant, pulled
+/// down by gravity, bounced off the ground, slowed there by sliding friction, and tumbled. The
+/// corner flow's gusts knock them up into the updraft, which lofts them; the swirl flings them
+/// out. A pure function of (options, seed, the wind of each frame), so positions are repeatable
+/// per frame.
 
 #include <functional>
 #include <vector>
@@ -25,7 +27,20 @@ struct DebrisParticle {
     float spinRate = 0;        ///< rad/s at rest; tumbling speeds up with the relative wind
     float scale = 1;           ///< longest side in metres
     float birthSeconds = 0;    ///< released at this time after the start frame
+    Vec3f gust;                ///< turbulent air velocity it currently feels, m/s
+    float dragSeconds = 0.3f;  ///< its aerodynamic response time
 };
+
+/// Where debris starts: on the ground around the funnel's foot.
+struct DebrisSpawn {
+    Vec3f contact;       ///< centre of the foot, on the ground (m)
+    float radius = 20;   ///< particles start within this distance of it (m)
+};
+/// The spawn of a density field: the centre of the occupied bricks in its lowest `layerMeters`
+/// (the foot, dust skirt included) and 1.5 times their half-width; `radiusMeters` > 0 overrides
+/// the radius. An empty field spawns around the origin.
+DebrisSpawn debrisSpawn(const class DensityField& density, double radiusMeters, float groundY = 0,
+                        float layerMeters = 10);
 
 /// The particle system of a sequence.
 class DebrisSystem {
@@ -48,11 +63,13 @@ public:
     Xform xform(size_t i) const;
 
 private:
-    void step(DebrisParticle& p, const WindFunction& wind, float dt) const;
+    void step(DebrisParticle& p, size_t index, const WindFunction& wind, float dt) const;
     DebrisOptions options_;
     std::vector<DebrisParticle> particles_;
     int frame_;
     float time_ = 0, groundY_;
+    uint64_t seed_ = 0;
+    uint64_t steps_ = 0;  // substeps taken: the gusts' random numbers are a function of it
 };
 
 /// A fallback wind for caches without a `vel` grid: a Rankine vortex (counter-clockwise seen

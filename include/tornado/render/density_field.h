@@ -164,6 +164,9 @@ public:
     bool empty() const;
     /// World bounds (metres) of the occupied bricks; empty() when there is nothing to render.
     BBox3 bounds() const;
+    /// World bounds of the occupied bricks that reach within `layerMeters` of the bottom of
+    /// bounds(): the volume's foot (where a funnel touches the ground).
+    BBox3 footprint(float layerMeters) const;
     /// Voxel edge length in metres (1 for an empty field).
     double voxelSize() const;
     /// Maximum density in the grid.

@@ -63,11 +63,23 @@ struct DebrisOptions {
     std::vector<std::string> objFiles;   ///< extra meshes (OBJ); built-ins are board, shingle, chunk
     double sizeMeters = 1.5;             ///< typical longest dimension
     double spawnRadiusMeters = 0;        ///< start radius around the ground contact (0 = auto)
-    double dragSeconds = 0.6;            ///< aerodynamic response time (drag toward the air velocity)
+    /// Median aerodynamic response time (drag toward the air velocity); a particle settles in
+    /// still air at g times its own. Each particle's is this times sqrt(its size / sizeMeters)
+    /// times a log-normal spread (dragSpread = sigma of its log): light pieces loft high, heavy
+    /// ones skitter along the ground.
+    double dragSeconds = 0.3;
+    double dragSpread = 0.4;
     double fps = 24;                     ///< frame rate of the sequence
     int substeps = 8;                    ///< integration steps per frame
     double preRollSeconds = 3;           ///< simulated before the first rendered frame, in its wind
     double emitSeconds = 2.5;            ///< particles are released over this time from the pre-roll start
+    /// Gusts: each particle feels the air plus a turbulent velocity (an Ornstein-Uhlenbeck process
+    /// per particle, time scale gustSeconds) whose standard deviation is this fraction of the
+    /// local wind speed. The tornado's corner flow is violently turbulent: gusts are what knock
+    /// debris off the ground into the updraft. 0 = none.
+    double turbulence = 0.3;
+    double gustSeconds = 0.5;
+    double friction = 0.6;               ///< Coulomb friction coefficient of debris sliding on the ground
 };
 
 /// How the volume is integrated.

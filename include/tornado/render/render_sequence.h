@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/render/debris.h"
 #include "tornado/render/render_options.h"
 
 namespace tornado::render {
@@ -31,5 +32,9 @@ std::string expandFramePattern(const std::string& pattern, int frame);
 /// Runs the job. Throws UsageError / ResourceError for bad options, InputError naming the frame
 /// and file for missing or bad VDBs, OutputError when outputs cannot be written.
 RenderReport renderSequence(const RenderJob& job);
+/// The debris renderSequence(job) would draw, without rendering: for each of the job's frames,
+/// its released particles (simulated from the sequence's first frame on disk, each step in the
+/// previous frame's wind, as the renderer does). Empty lists when options.debris.count is 0.
+std::vector<std::vector<DebrisParticle>> simulateDebris(const RenderJob& job);
 
 }  // namespace tornado::render
