@@ -193,8 +193,10 @@ void SpriteRenderer::background(render::Framebuffer& fb, const FunnelShape& shap
     });
 }
 
-std::vector<SpriteRenderer::Splat> SpriteRenderer::splats(const std::vector<ParticleInstance>& particles,
+std::vector<SpriteRenderer::Splat> SpriteRenderer::splats(const FunnelShape& shape,
+                                                          const std::vector<ParticleInstance>& particles,
                                                           const FootageView& footage) const {
+    const float topY = float(shape.topY()), topR = float(shape.radiusAt(shape.topY())), topR2 = topR * topR;
     const render::Camera& camera = camera_;
     // The camera's right axis is the first column of worldToCamera's rotation.
     const render::Mat44 m = camera.worldToCamera();
@@ -231,13 +233,22 @@ std::vector<SpriteRenderer::Splat> SpriteRenderer::splats(const std::vector<Part
                 // Single scattering off a thick dusty layer (Lommel-Seeliger: albedo E p mu0 /
                 // (mu0 + mu), mu0 and mu the sun's and the viewer's cosines on the layer normal;
                 // mu0 wrapped so the terminator is soft), boosted for multiple scattering, plus
-                // the sky's light that the funnel lets through.
+                // the sky's light that the funnel lets through. The outer wall of a funnel that
+                // widens upward faces down, under the wall above it: the ambient occlusion. The
+                // inner wall, seen when the eye is on the axis side of the particle (from above,
+                // or through the top), sees the sky through the top opening: its cosine-weighted
+                // view factor a^2 / (a^2 + h^2) (a disk of the top radius a, h above). The
+                // constant alone left the funnel's top and inside dark grey seen from above,
+                // where the renderer (and its unbiased reference) shows them bright.
                 const Vec3f n(q.normal);
                 const Vec3f toEye = camera.generateRay(s.px, s.py).dir * -1.f;
                 const float mu0 = std::fmax(0.f, (dot(n, sun) + wrap) / (1.f + wrap));
                 const float mu = std::fmax(0.05f, std::fabs(dot(n, toEye)));
                 const float phase = render::henyeyGreenstein(dot(-sun, toEye), g);
-                s.colour = o_.colour.albedo * (sunE * (phase * mu0 / (mu0 + mu) * ms) + skyAvg * ao);
+                const float h = std::fmax(0.f, topY - p.y), opening = topR2 / (topR2 + h * h);
+                const float inside = std::clamp(0.5f - 5.f * dot(n, toEye), 0.f, 1.f);
+                const float skyOpen = inside * opening;
+                s.colour = o_.colour.albedo * (sunE * (phase * mu0 / (mu0 + mu) * ms) + skyAvg * std::fmax(ao, skyOpen));
             }
             keep[i] = 1;
         }
@@ -349,7 +360,7 @@ render::Framebuffer SpriteRenderer::render(const FunnelShape& shape, const std::
     background(fb, shape);
     const double tBackground = since(t0);
     const auto t1 = Clock::now();
-    const std::vector<Splat> s = splats(particles, footage);
+    const std::vector<Splat> s = splats(shape, particles, footage);
     const double tParticles = since(t1);
     const auto t2 = Clock::now();
     composite(fb, s);

@@ -7,7 +7,10 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <utility>
+#include <vector>
 
+#include <OpenImageIO/imageio.h>
 #include <nlohmann/json.hpp>
 
 #include "../common/scratch_dir.h"
@@ -39,6 +42,61 @@ ToolRun tool(const std::string& args, const std::string& dir) {
 }
 
 using tornado::test::ScratchDir;
+
+/// Mean volume-layer luminance over the pixels both EXRs cover (volume.A > 0.5 in each) and the
+/// number of such pixels.
+std::pair<double, double> meanVolumeLuminance(const std::string& a, const std::string& b, size_t& pixels) {
+    const auto read = [](const std::string& path, std::vector<float>& v, int& w, int& h) {
+        auto in = OIIO::ImageInput::open(path);
+        if (!in) return false;
+        w = in->spec().width;
+        h = in->spec().height;
+        const int c = in->spec().channelindex("volume.R");
+        if (c < 0 || in->spec().channelindex("volume.A") != c + 3) return false;
+        v.resize(size_t(w) * size_t(h) * 4);
+        return in->read_image(0, 0, c, c + 4, OIIO::TypeDesc::FLOAT, v.data());
+    };
+    std::vector<float> va, vb;
+    int wa = 0, ha = 0, wb = 0, hb = 0;
+    pixels = 0;
+    if (!read(a, va, wa, ha) || !read(b, vb, wb, hb) || wa != wb || ha != hb) return {0, 0};
+    double la = 0, lb = 0;
+    for (size_t i = 0; i < va.size(); i += 4) {
+        if (!(va[i + 3] > 0.5f && vb[i + 3] > 0.5f)) continue;
+        la += 0.2126 * va[i] + 0.7152 * va[i + 1] + 0.0722 * va[i + 2];
+        lb += 0.2126 * vb[i] + 0.7152 * vb[i + 1] + 0.0722 * vb[i + 2];
+        ++pixels;
+    }
+    return pixels ? std::make_pair(la / double(pixels), lb / double(pixels)) : std::make_pair(0.0, 0.0);
+}
+
+// Looking down the funnel (sun at 45 degrees, the default sky) the renderer shows its top and its
+// inside bright: open to the sky and the sun, and its unbiased reference mode agrees (single
+// scattering alone gives 0.25 of the march's 0.32 there). The preview lit every sprite with a
+// constant 0.15 of the sky and drew them dark grey, at 0.3 of the render's brightness. Now the
+// inside sees the sky through the top opening; from the side nothing changes.
+TEST(PreviewCli, FromAboveAndFromTheSideThePreviewIsAsBrightAsTheRender) {
+    ScratchDir dir("preview_above");
+    const std::string fit = std::string(TORNADO_TEST_DATA_DIR) + "/default_fit.json";
+    ASSERT_EQ(tool("cache --fit " + fit + " --frames 1 --voxel-size 2 --out " + dir.path() + "/cache", dir.path()).code, 0);
+    const std::pair<std::string, std::string> views[] = {{"above", "--position 0,800,1 --look-at 0,0,0"},
+                                                         {"side", "--position 0,200,1300 --look-at -20,200,0"}};
+    for (const auto& [name, view] : views) {
+        const std::string r = dir.path() + "/" + name + "_render.exr", p = dir.path() + "/" + name + "_preview.####.exr";
+        ToolRun run = tool("render --vdb " + dir.path() + "/cache/tornado.0001.vdb --out " + r + " --res 240x180 --spp 4 " + view,
+                           dir.path());
+        ASSERT_EQ(run.code, 0) << run.err;
+        run = tool("preview --fit " + fit + " --frames 1 --out " + p + " --res 240x180 " + view, dir.path());
+        ASSERT_EQ(run.code, 0) << run.err;
+        size_t pixels = 0;
+        const auto [render, preview] = meanVolumeLuminance(r, dir.path() + "/" + name + "_preview.0001.exr", pixels);
+        std::printf("%s: mean volume luminance render %.4f preview %.4f (%.2f) over %zu pixels\n", name.c_str(), render,
+                    preview, preview / render, pixels);
+        ASSERT_GT(pixels, size_t(500)) << name;
+        EXPECT_GT(preview, 0.7 * render) << name;
+        EXPECT_LT(preview, 1.4 * render) << name;
+    }
+}
 
 /// A frame EXR written by the renderer's writer: a disc of `value` on black, alpha 1 inside.
 void writeDisc(const std::string& path, int w, int h, float value, float cx, double seconds) {

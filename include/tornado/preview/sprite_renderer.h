@@ -56,7 +56,8 @@ private:
     struct Tile;
     void drawSplat(Tile& tile, const Splat& s) const;
     void background(render::Framebuffer& fb, const FunnelShape& shape) const;
-    std::vector<Splat> splats(const std::vector<ParticleInstance>& particles, const FootageView& footage) const;
+    std::vector<Splat> splats(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
+                              const FootageView& footage) const;
     void composite(render::Framebuffer& fb, const std::vector<Splat>& splats) const;
     const PreviewOptions& o_;
     const SpriteAtlas& atlas_;
