@@ -5,10 +5,13 @@
 
 #include <cmath>
 
+#include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 
 namespace tornado {
 namespace {
+
+constexpr double kPi = 3.14159265358979323846;
 
 FunnelShape straightFunnel() {
     std::vector<CrossSection> s;
@@ -110,6 +113,32 @@ TEST(MotionJson, RoundTripsThroughTheSceneFormat) {
     const nlohmann::json back = m;
     EXPECT_EQ(motionToJson(motionFromJson(back)), back);
     EXPECT_TRUE(motionFromJson(nlohmann::json::object()).empty());
+}
+
+// scenes/motion.json, the example the README documents: every key as written, exact at the keys.
+TEST(MotionJson, TheDocumentedExampleFileDoesWhatTheReadmeSays) {
+    const std::string path = std::string(TORNADO_TEST_DATA_DIR) + "/../../scenes/motion.json";
+    const Motion m = motionFromJson(nlohmann::json::parse(readTextFile(path)), path + ": ");
+    ASSERT_EQ(m.path.keys.size(), size_t(3));
+    ASSERT_EQ(m.spine.keys.size(), size_t(3));
+    const FunnelShape f = straightFunnel();  // 5 sections at x = 10, y = 0..400
+    // Frame 48: the spine offsets (3 values over 5 levels: interpolated in height) first, then
+    // the path: rotated 45 degrees about +Y round the pivot (the origin), translated (100, 0, -40).
+    const FunnelShape moved = applyMotion(f, m, 48);
+    const double c = std::cos(kPi / 4), s = std::sin(kPi / 4);
+    const auto expect = [&](int level, double dx, double dz) {
+        const double x = 10 + dx, z = dz;  // offset, then rotate (+Z towards +X) and translate
+        EXPECT_NEAR(moved.sections()[size_t(level)].centre.x, c * x + s * z + 100, 1e-9) << "level " << level;
+        EXPECT_NEAR(moved.sections()[size_t(level)].centre.z, -s * x + c * z - 40, 1e-9) << "level " << level;
+        EXPECT_EQ(moved.sections()[size_t(level)].radius, f.sections()[size_t(level)].radius);
+    };
+    expect(0, 0, 0);
+    expect(2, -10, 12);
+    expect(4, -35, 30);
+    expect(1, -5, 6);  // halfway between the first two offsets
+    // Before the first key and after the last one the motion is held.
+    EXPECT_EQ(applyMotion(f, m, -5).sections()[4].centre, applyMotion(f, m, 1).sections()[4].centre);
+    EXPECT_EQ(applyMotion(f, m, 90).sections()[4].centre, moved.sections()[4].centre);
 }
 
 TEST(MotionJson, ErrorsNameTheKeyTheValueFoundAndExpected) {

@@ -73,8 +73,12 @@ void addCacheCommand(CLI::App& root) {
                         addCacheFlags(app, *o, *e);
                         auto scene = addSceneArgument(app, "cache");
                         app.add_option("--motion", *motionFile,
-                                       "JSON file with {\"path\": {\"keys\": [...]}, \"spine\": {\"keys\": [...]}}: "
-                                       "keyframed rigid path and spine control applied to the funnel");
+                                       "JSON file of keyframed motion applied to the funnel (example: scenes/motion.json): "
+                                       "\"path\": {\"pivot\": [x,y,z] m, \"keys\": [{\"frame\", \"translate\": [x,y,z] m, "
+                                       "\"rotate_y_deg\"}]} (rotation about +Y round the pivot, then the translation) and "
+                                       "\"spine\": {\"keys\": [{\"frame\", \"offsets\": [[dx,dz], ...] m}]} (horizontal "
+                                       "offsets at evenly spaced heights, bottom to top); Catmull-Rom between keys, held "
+                                       "outside them");
                         return [o, e, motionFile, scene]() {
                             if (!scene->file.empty()) return runSceneStage(*scene, "cache", o->outDir, o->frames == "all" ? "" : o->frames);
                             if (o->fitPath.empty() || o->outDir.empty())
