@@ -10,6 +10,14 @@ exe=${1:?tornadovdb executable}
 compare=${2:?tornado_tree_compare executable}
 submit=${3:?tools/slurm/submit.sh}
 skip() { echo "SKIPPED: $*"; exit 77; }
+
+# ---- submit.sh's own argument errors (no SLURM needed) -----------------------------------------
+# An option without its value is named (it used to be "line 45: 2: parameter null or not set").
+for case_ in "--out|--out" "--out --chunk 2|--out" "--out o --chunk|--chunk" "--out o --sbatch-arg|--sbatch-arg"; do
+  args=${case_%|*} opt=${case_#*|}
+  msg=$(bash "$submit" scene.json $args 2>&1) && { echo "FAIL: submit.sh $args succeeded"; exit 1; }
+  case "$msg" in *"submit.sh: error: $opt needs a value"*) ;; *) echo "FAIL: submit.sh $args: $msg"; exit 1 ;; esac
+done
 for tool in munged mungekey slurmctld slurmd sbatch squeue scontrol sinfo; do
   command -v "$tool" >/dev/null ||
     skip "$tool not found: install slurm-wlm and munge (TORNADO_WITH_SLURM=1 tools/install_deps.sh)"
@@ -104,11 +112,14 @@ echo "slurm up: controller port $ctl, node $host ($(nproc) CPUs)"
 # into the outputs (VDB metadata) are the same strings.
 # The small scene of tests/pipeline/small_scene.sh (auto-framed camera, visible debris: the fit
 # job bakes the first frame the camera frames and the debris starts at, so every chunk matches).
+# The scene sits in a folder whose name has a comma: sbatch's --export "ALL,NAME=value" used to
+# split the scene's path there.
 . "$(dirname "$0")/small_scene.sh"
-write_small_scene "$T/scene.json" farm 5 7 "1,5"
-(cd "$T/farm" && bash "$submit" ../scene.json --out out --chunk 2 --cpus 1 --exe "$exe" --wait >submit.log 2>&1) &
+mkdir -p "$T/scenes,a"
+write_small_scene "$T/scenes,a/scene.json" farm 5 7 "1,5"
+(cd "$T/farm" && bash "$submit" "../scenes,a/scene.json" --out out --chunk 2 --cpus 1 --exe "$exe" --wait >submit.log 2>&1) &
 farm=$!
-(cd "$T/local" && "$exe" --quiet run ../scene.json --out out >log 2>&1) || { cat "$T/local/log"; fail "local run failed"; }
+(cd "$T/local" && "$exe" --quiet run "../scenes,a/scene.json" --out out >log 2>&1) || { cat "$T/local/log"; fail "local run failed"; }
 wait $farm
 rc=$?
 cat "$T/farm/submit.log"
@@ -119,6 +130,11 @@ cat "$T/farm/submit.log"
 # job found every frame up to date (so the array tasks, not it, made them).
 logdir="$T/farm/out/slurm"
 [ "$(cat "$logdir/chunks.txt" | tr '\n' ' ')" = "1-2 3-4 5 " ] || fail "chunks: $(cat "$logdir/chunks.txt")"
+# --wait reported every job and array task, the cache array's included.
+. "$logdir/jobs.env"
+for task in "${CACHE_JOB}_1" "${CACHE_JOB}_2" "${CACHE_JOB}_3" "${FRAMES_JOB}_3" "$FIT_JOB" "$COMPARE_JOB"; do
+  grep -q "^job $task COMPLETED" "$T/farm/submit.log" || fail "submit.sh --wait did not report job $task"
+done
 ntask=$(ls "$logdir"/frames.*.log 2>/dev/null | wc -l)
 [ "$ntask" = 3 ] || fail "expected 3 array task logs, found $ntask"
 ncache=$(ls "$logdir"/cache.*.log 2>/dev/null | wc -l)

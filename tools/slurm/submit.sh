@@ -25,16 +25,20 @@ usage: tools/slurm/submit.sh SCENE.json [options]
   --time T          time limit of each job (sbatch --time)
   --mem M           memory of each job (sbatch --mem)
   --sbatch-arg ARG  one more sbatch argument for every job (repeatable)
-  --exe PATH        tornadovdb executable (default: $TORNADOVDB_EXE, else build/tornadovdb of
-                    this checkout, else tornadovdb on PATH)
+  --exe PATH        tornadovdb executable (default: the environment variable TORNADOVDB_EXE,
+                    else build/tornadovdb of this checkout, else tornadovdb on PATH)
   --no-compare      do not submit the final compare job
-  --wait            wait for every job to end; exit 0 only when all of them completed
-Prints the job ids ("fit <id>", "frames <id> ...", "compare <id>") and writes them to
-<out>/slurm/jobs.env.
+  --wait            wait for every job to end, then print each job's (and array task's) state;
+                    exit 0 only when all of them completed
+Prints the job ids ("fit <id>", "cache <id> ...", "frames <id> ...", "compare <id>") and writes
+them to <out>/slurm/jobs.env. Paths may hold any character (commas included).
+Environment: TORNADOVDB_EXE (the default of --exe).
 EOF
 }
 
 die() { echo "submit.sh: error: $*" >&2; exit 2; }
+# value OPTION "$@": the option's value (the next argument), or a clear error when it is missing.
+value() { [ $# -ge 2 ] && [ -n "$2" ] && [ "${2#--}" = "$2" ] || die "$1 needs a value (see --help)"; printf '%s' "$2"; }
 
 here=$(cd "$(dirname "$0")" && pwd)
 scene="" out="" chunk=10 partition="" cpus=1 maxpar="" timelimit="" mem="" compare=1 wait=0
@@ -42,16 +46,17 @@ exe=${TORNADOVDB_EXE:-}
 extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
-    --out) out=${2:?}; shift 2 ;;
-    --chunk) chunk=${2:?}; shift 2 ;;
-    --partition) partition=${2:?}; shift 2 ;;
-    --cpus) cpus=${2:?}; shift 2 ;;
-    --max-parallel) maxpar=${2:?}; shift 2 ;;
-    --time) timelimit=${2:?}; shift 2 ;;
-    --mem) mem=${2:?}; shift 2 ;;
-    --sbatch-arg) extra+=("${2:?}"); shift 2 ;;
+    --out) out=$(value "$@") || exit 2; shift 2 ;;
+    --chunk) chunk=$(value "$@") || exit 2; shift 2 ;;
+    --partition) partition=$(value "$@") || exit 2; shift 2 ;;
+    --cpus) cpus=$(value "$@") || exit 2; shift 2 ;;
+    --max-parallel) maxpar=$(value "$@") || exit 2; shift 2 ;;
+    --time) timelimit=$(value "$@") || exit 2; shift 2 ;;
+    --mem) mem=$(value "$@") || exit 2; shift 2 ;;
+    --sbatch-arg) [ $# -ge 2 ] && [ -n "$2" ] || die "--sbatch-arg needs a value (see --help)"
+                  extra+=("$2"); shift 2 ;;
     --sbatch-arg=*) extra+=("${1#--sbatch-arg=}"); shift ;;
-    --exe) exe=${2:?}; shift 2 ;;
+    --exe) exe=$(value "$@") || exit 2; shift 2 ;;
     --no-compare) compare=0; shift ;;
     --wait) wait=1; shift ;;
     -h|--help) usage; exit 0 ;;
@@ -96,12 +101,15 @@ mv "$chunks.tmp" "$chunks"
 nframes=$(echo "$frames" | wc -l)
 ntasks=$(wc -l <"$chunks")
 
-common=(--parsable --chdir "$PWD" --cpus-per-task "$cpus" --kill-on-invalid-dep=yes
-        --export "ALL,TORNADO_EXE=$exe,TORNADO_SCENE=$scene,TORNADO_OUT=$out,TORNADO_CHUNKS=$chunks")
+# The jobs' settings travel in the environment, exported here and passed whole (--export ALL):
+# sbatch's --export "ALL,NAME=value,..." splits values at commas, so a path with one broke.
+export TORNADO_EXE="$exe" TORNADO_SCENE="$scene" TORNADO_OUT="$out" TORNADO_CHUNKS="$chunks"
+common=(--parsable --chdir "$PWD" --cpus-per-task "$cpus" --kill-on-invalid-dep=yes --export ALL)
 [ -n "$partition" ] && common+=(--partition "$partition")
 [ -n "$timelimit" ] && common+=(--time "$timelimit")
 [ -n "$mem" ] && common+=(--mem "$mem")
-common+=("${extra[@]}")
+# (An empty "${extra[@]}" is an unbound variable under set -u in bash before 4.4.)
+common+=(${extra[@]+"${extra[@]}"})
 job="$here/tornado_job.sh"
 sub() { local id; id=$(sbatch "$@") || die "sbatch failed: sbatch $*"; echo "${id%%;*}"; }
 
@@ -125,7 +133,7 @@ printf 'FIT_JOB=%s\nCACHE_JOB=%s\nFRAMES_JOB=%s\nCOMPARE_JOB=%s\n' "$fitJob" "$c
 
 # --wait: until none of the jobs is queued or running, then every job (each array task) must
 # have COMPLETED.
-ids="$fitJob,$framesJob${compareJob:+,$compareJob}"
+ids="$fitJob,$cacheJob,$framesJob${compareJob:+,$compareJob}"
 while true; do
   if left=$(squeue -h -j "$ids" -o %i 2>/dev/null); then
     [ -z "$left" ] && break
@@ -133,7 +141,7 @@ while true; do
   sleep 1
 done
 bad=0
-for id in $fitJob $framesJob $compareJob; do
+for id in $fitJob $cacheJob $framesJob $compareJob; do
   states=$(scontrol -o show job "$id" 2>/dev/null | sed -n 's/.*JobId=\([0-9]*\) .*ArrayTaskId=\([0-9]*\).*JobState=\([A-Z_]*\).*/\1_\2 \3/p;
                                                               t; s/.*JobId=\([0-9]*\) .*JobState=\([A-Z_]*\).*/\1 \2/p')
   [ -n "$states" ] || states=$(sacct -n -X -P -j "$id" -o JobID,State 2>/dev/null | tr '|' ' ')
