@@ -73,6 +73,30 @@ TEST_F(Cli, UsageErrorsExitTwo) {
     EXPECT_TRUE(contains(r.both, "3-x")) << r.both;
 }
 
+// Usage errors carry the documented "tornadovdb <command>: error:" prefix; an unknown command is
+// named with the list of commands (it used to say "A subcommand is required"); a mistyped flag
+// or command gets a "did you mean", as scene keys do.
+TEST(CliErrors, NameTheCommandAndSuggestTheClosestNames) {
+    const auto check = [](const std::string& args, const std::vector<std::string>& wanted) {
+        const RunResult r = run(args);
+        EXPECT_EQ(r.code, 2) << args << ": " << r.both;
+        for (const std::string& w : wanted) EXPECT_TRUE(contains(r.both, w)) << args << ": wanted '" << w << "' in\n" << r.both;
+    };
+    const std::string commands = "run, synth, segment, fit, shape, extend, cache, render, preview, compare";
+    check("bogus", {"tornadovdb: error: unknown command 'bogus'", commands});
+    check("rendr --vdb x.vdb", {"tornadovdb: error: unknown command 'rendr' (did you mean 'render'?)"});
+    check("--quiet --threads 2", {"tornadovdb: error: no command given", commands});
+    check("render --vdb x.vdb --out y.exr --sppp 3", {"tornadovdb render: error: unknown flag --sppp (did you mean --spp?)",
+                                                      "tornadovdb render --help"});
+    check("segment clip.mp4 --out o --thresold=0.5", {"tornadovdb segment: error: unknown flag --thresold=0.5 (did you mean --threshold?)"});
+    check("--thread 2 cache --fit f.json --out o", {"unknown flag --thread (did you mean --threads?)"});
+    check("render --vdb x.vdb --out y.exr --spp abc", {"tornadovdb render: error:", "--spp"});
+    check("extend --out x.json --frames 3", {"tornadovdb extend: error:", "fit"});
+    // Help and version are not errors.
+    EXPECT_EQ(run("render --help").code, 0);
+    EXPECT_EQ(run("--version").code, 0);
+}
+
 TEST_F(Cli, MissingClipNotAVideoAndRangeOutsideExitThree) {
     RunResult r = run("segment /nonexistent/clip.mp4 --out " + (dir_ / "m").string());
     EXPECT_EQ(r.code, 3);

@@ -3,6 +3,7 @@
 
 #include <csignal>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <iostream>
@@ -11,6 +12,7 @@
 #include "commands.h"
 #include "tornado/core/error.h"
 #include "tornado/core/log.h"
+#include "tornado/scene/json_fields.h"
 
 namespace tornado::cli {
 
@@ -27,6 +29,103 @@ void registerCommand(CLI::App& root, const std::string& name, const std::string&
 }
 
 std::string frameSpecHelp() { return "frames to use: 1-241, 1-90x2 (every 2nd), 5,7,9, 10- or all"; }
+
+namespace {
+
+std::vector<CLI::App*> commandsOf(CLI::App& app) {
+    return app.get_subcommands([](CLI::App*) { return true; });
+}
+
+std::string commandList(CLI::App& app) {
+    std::string list;
+    for (CLI::App* c : commandsOf(app)) list += (list.empty() ? "" : ", ") + c->get_name();
+    return list;
+}
+
+/// The arguments that are not flags (nor --threads' value): the command is one of them.
+std::vector<std::string> positionals(int argc, char** argv) {
+    std::vector<std::string> out;
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "--threads") {
+            ++i;  // its value
+            continue;
+        }
+        if (a.empty() || a[0] != '-') out.push_back(a);
+    }
+    return out;
+}
+
+bool asksForHelpOrVersion(int argc, char** argv) {
+    for (int i = 1; i < argc; ++i) {
+        const std::string a = argv[i];
+        if (a == "-h" || a == "--help" || a == "--version") return true;
+    }
+    return false;
+}
+
+/// " (did you mean --spp?)" for an unknown flag, from the flags of `apps`.
+std::string flagSuggestion(const std::string& arg, const std::vector<const CLI::App*>& apps) {
+    const std::string flag = arg.substr(0, arg.find('='));
+    std::vector<std::string> names;
+    for (const CLI::App* a : apps)
+        for (const CLI::Option* o : a->get_options()) {
+            for (const std::string& l : o->get_lnames()) names.push_back("--" + l);
+            for (const std::string& n : o->get_snames()) names.push_back("-" + n);
+        }
+    const std::string near = closestMatch(flag, names);
+    return near.empty() ? "" : " (did you mean " + near + "?)";
+}
+
+}  // namespace
+
+/// Before parsing: an unknown or missing command, named with the list of commands. Returns the
+/// exit code, or -1 to go on.
+int checkCommand(CLI::App& app, int argc, char** argv) {
+    const std::vector<std::string> args = positionals(argc, argv);
+    if (args.empty()) {
+        if (asksForHelpOrVersion(argc, argv)) return -1;
+        std::fprintf(stderr, "tornadovdb: error: no command given; the commands are: %s (tornadovdb --help)\n",
+                     commandList(app).c_str());
+        return int(ExitCode::Usage);
+    }
+    std::vector<std::string> names;
+    for (CLI::App* c : commandsOf(app)) names.push_back(c->get_name());
+    // A command among them: anything else wrong (a mistyped global flag with a value) is for the
+    // parser to name.
+    for (const std::string& a : args)
+        if (std::find(names.begin(), names.end(), a) != names.end()) return -1;
+    const std::string& cmd = args.front();
+    const std::string near = closestMatch(cmd, names);
+    std::fprintf(stderr, "tornadovdb: error: unknown command '%s'%s; the commands are: %s (tornadovdb --help)\n",
+                 cmd.c_str(), near.empty() ? "" : (" (did you mean '" + near + "'?)").c_str(), commandList(app).c_str());
+    return int(ExitCode::Usage);
+}
+
+/// A CLI11 parse error as `tornadovdb <command>: error: ...`, with a "did you mean" for unknown
+/// flags; help and version requests print and return 0.
+int reportParseError(CLI::App& app, const CLI::ParseError& e) {
+    if (e.get_exit_code() == 0) return app.exit(e);
+    std::string command = "tornadovdb";
+    std::vector<const CLI::App*> scopes{&app};
+    for (CLI::App* sub : app.get_subcommands()) {
+        command += " " + sub->get_name();
+        scopes.push_back(sub);
+    }
+    std::string message = e.what();
+    if (dynamic_cast<const CLI::ExtrasError*>(&e)) {
+        message.clear();
+        for (const std::string& arg : app.remaining(true)) {
+            const bool isFlag = arg.size() > 1 && arg[0] == '-';
+            message += (message.empty() ? "" : "; ") + std::string(isFlag ? "unknown flag " : "unexpected argument ") +
+                       arg + (isFlag ? flagSuggestion(arg, scopes) : "");
+        }
+        if (message.empty()) message = e.what();
+    }
+    std::fprintf(stderr, "%s: error: %s\nRun '%s --help' for the flags.\n", command.c_str(), message.c_str(),
+                 command.c_str());
+    return int(ExitCode::Usage);
+}
 
 }  // namespace tornado::cli
 
@@ -62,10 +161,11 @@ int main(int argc, char** argv) {
     cli::addCompareCommand(app);
 
     std::string command = "tornadovdb";
+    if (const int rc = cli::checkCommand(app, argc, argv); rc >= 0) return rc;
     try {
         app.parse(argc, argv);
     } catch (const CLI::ParseError& e) {
-        return app.exit(e) == 0 ? 0 : int(ExitCode::Usage);
+        return cli::reportParseError(app, e);
     }
     for (CLI::App* sub : app.get_subcommands()) command += " " + sub->get_name();
 
