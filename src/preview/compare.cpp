@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <memory>
 #include <regex>
+#include <set>
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
@@ -49,6 +50,29 @@ std::string framesFound(const std::string& pattern) {
     }
     if (n == 0) return " (no file matches '" + pattern + "')";
     return " (found frames " + std::to_string(lo) + "-" + std::to_string(hi) + ", " + std::to_string(n) + " files)";
+}
+
+/// A folder given as --preview or --render: the '#' pattern of the one EXR frame sequence in it
+/// ("preview/tornado.####.exr"); anything else is returned as given.
+std::string framePatternOf(const std::string& arg, const std::string& flag) {
+    std::error_code ec;
+    if (!fs::is_directory(arg, ec)) return arg;
+    const std::regex re(R"((.*?)(\d+)\.exr)");
+    std::set<std::pair<std::string, size_t>> sequences;  // (prefix, digits)
+    for (const auto& e : fs::directory_iterator(arg, ec)) {
+        std::smatch m;
+        const std::string fn = e.path().filename().string();
+        if (fn.empty() || fn[0] == '.' || !std::regex_match(fn, m, re)) continue;
+        sequences.insert({m[1].str(), m[2].str().size()});
+    }
+    if (sequences.size() != 1) {
+        std::string found;
+        for (const auto& [prefix, digits] : sequences) found += (found.empty() ? "" : ", ") + prefix + std::string(digits, '#') + ".exr";
+        throw UsageError(flag + " " + arg + ": a folder must hold one EXR frame sequence (NAME.####.exr), found " +
+                         (found.empty() ? std::string("none") : found) + "; give the pattern instead");
+    }
+    const auto& [prefix, digits] = *sequences.begin();
+    return (fs::path(arg) / (prefix + std::string(digits, '#') + ".exr")).string();
 }
 
 /// sRGB encoding of linear RGB for PNGs and panels.
@@ -244,8 +268,11 @@ RenderedFrame readRenderedFrame(const std::string& path, int frame) {
     return f;
 }
 
-CompareReport runCompare(const CompareJob& job) {
-    if (job.preview.empty() || job.render.empty()) throw UsageError("compare needs --preview and --render");
+CompareReport runCompare(const CompareJob& given) {
+    if (given.preview.empty() || given.render.empty()) throw UsageError("compare needs --preview and --render");
+    CompareJob job = given;  // folders become their frame patterns
+    job.preview = framePatternOf(given.preview, "--preview");
+    job.render = framePatternOf(given.render, "--render");
     if (job.frames.empty()) throw UsageError("compare needs --frames (e.g. 1,12,24)");
     if (job.out.empty()) throw UsageError("compare needs --out DIR");
     if (!(job.alphaThreshold >= 0 && job.alphaThreshold < 1)) throw UsageError("--alpha-threshold must be in [0, 1)");

@@ -139,6 +139,20 @@ TEST(CompareCli, ReportsMetricsImagesAndTheContactSheet) {
     EXPECT_NE(r.out.find("| 3 |"), std::string::npos) << r.out;
     for (const char* f : {"summary.md", "contact_sheet.png", "side_by_side.0001.png", "difference.0003.png"})
         EXPECT_TRUE(fs::exists(dir + "/cmp/" + f)) << f;
+    // The README's form: folders (each holding one EXR frame sequence) instead of patterns.
+    const ToolRun folders = tool("compare --preview " + dir + "/p --render " + dir + "/r --frames 1,3 --out " + dir +
+                                 "/cmp2 --panel-width 64", dir);
+    ASSERT_EQ(folders.code, 0) << folders.err;
+    const nlohmann::json j2 = nlohmann::json::parse(slurp(dir + "/cmp2/summary.json"));
+    ASSERT_EQ(j2["frames"].size(), 2u);
+    for (size_t i = 0; i < 2; ++i)
+        for (const char* key : {"frame", "rmse", "ssim", "alpha_iou", "speedup"}) EXPECT_EQ(j2["frames"][i][key], j["frames"][i][key]) << key;
+    // A folder with two sequences is ambiguous: refused, naming them.
+    writeDisc(dir + "/r/other.0001.exr", 64, 36, 0.5f, 0.5f, 0.5);
+    const ToolRun two = tool("compare --preview " + dir + "/p --render " + dir + "/r --frames 1 --out " + dir + "/cmp3", dir);
+    EXPECT_EQ(two.code, 2) << two.err;
+    EXPECT_NE(two.err.find("other.####.exr"), std::string::npos) << two.err;
+    EXPECT_NE(two.err.find("tornado.####.exr"), std::string::npos) << two.err;
 }
 
 TEST(CompareCli, MissingFrameIsRefusedNamingFileAndFrame) {

@@ -13,8 +13,8 @@ void addCompareCommand(CLI::App& root) {
                     "difference, Fig. 6 contact sheet, summary.md/.json",
                     [](CLI::App& app) -> Runner {
                         auto j = std::make_shared<preview::CompareJob>();
-                        app.add_option("--preview", j->preview, "preview EXR pattern ('p/tornado.####.exr')")->required();
-                        app.add_option("--render", j->render, "render EXR pattern ('r/tornado.####.exr')")->required();
+                        app.add_option("--preview", j->preview, "preview EXRs: a pattern ('p/tornado.####.exr') or the folder holding them")->required();
+                        app.add_option("--render", j->render, "render EXRs: a pattern ('r/tornado.####.exr') or the folder holding them")->required();
                         app.add_option("--frames", j->frames, "frames to compare, e.g. 1,12,24")->required();
                         app.add_option("--out,-o", j->out, "output folder")->required();
                         app.add_option("--footage", j->footage, "input clip (input-frame row of the contact sheet)");
