@@ -102,6 +102,7 @@ std::vector<std::string> PreviewOptions::validate() const {
     r.sun = sun;
     r.sky = sky;
     r.ground = ground;
+    r.seed = particles.seed;  // written to the EXR header as the renderer's seed is
     for (const std::string& m : r.validate()) e.push_back(m);
     for (const std::string& m : density.validate("density")) e.push_back(m);
     for (const std::string& m : wind.validate("wind")) e.push_back(m);

@@ -1,6 +1,9 @@
 #include "tornado/render/exr_output.h"
 
 #include <OpenEXR/ImfChannelList.h>
+
+#include <algorithm>
+
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfIntAttribute.h>
@@ -135,7 +138,8 @@ void writeFrameExr(const std::string& path, const Framebuffer& fb, const Camera&
     Imf::addCapDate(header, date);
     header.insert("tornado:frame", Imf::IntAttribute(meta.frame));
     header.insert("tornado:samples", Imf::IntAttribute(meta.samples));
-    header.insert("tornado:seed", Imf::StringAttribute(std::to_string(meta.seed)));
+    // An int like tornado:samples (it was a string); the options refuse seeds beyond int32.
+    header.insert("tornado:seed", Imf::IntAttribute(int(std::min<uint64_t>(meta.seed, 2147483647ULL))));
     header.insert("tornado:renderSeconds", Imf::FloatAttribute(float(meta.renderSeconds)));
     header.insert("tornado:sourceCache", Imf::StringAttribute(meta.sourceCache));
     header.insert("tornado:grid", Imf::StringAttribute(meta.gridName));

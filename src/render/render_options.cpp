@@ -56,6 +56,8 @@ std::vector<std::string> RenderOptions::validate() const {
                          : std::string()));
     if (samples < 1 || samples > 65536)
         e.push_back("samples " + std::to_string(samples) + " per pixel is outside [1, 65536]");
+    if (seed > 2147483647ULL)  // the EXR header stores it as an int (tornado:seed), as tornado:samples
+        e.push_back("seed " + std::to_string(seed) + " is outside [0, 2147483647]");
     if (tileSize != 16 && tileSize != 32) e.push_back("tile size must be 16 or 32");
     static const char* kCompressions[] = {"none", "rle", "zips", "zip", "piz", "pxr24", "b44", "b44a", "dwaa", "dwab"};
     if (std::find(std::begin(kCompressions), std::end(kCompressions), aovs.compression) == std::end(kCompressions))

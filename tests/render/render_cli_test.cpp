@@ -115,6 +115,9 @@ TEST(RenderCli, RefusesAbsurdResolutionsAndSampleCounts) {
     r = runRender(base + "--res 32x32 --spp 10000000", dir);
     EXPECT_EQ(r.code, 2) << r.err;
     EXPECT_NE(r.err.find("samples"), std::string::npos) << r.err;
+    r = runRender(base + "--res 32x32 --seed 3000000000", dir);  // beyond the header's int
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find("seed 3000000000 is outside [0, 2147483647]"), std::string::npos) << r.err;
     EXPECT_FALSE(fs::exists(dir + "/s.exr"));
 }
 
@@ -133,7 +136,7 @@ TEST(RenderCli, AMissingFrameIsNamedAndNothingIsWritten) {
 TEST(RenderCli, SequenceWritesEveryFrameWithMetadata) {
     const std::string dir = tempDir("cli_seq");
     for (int f = 1; f <= 2; ++f) writeGrids(dir + "/t.000" + std::to_string(f) + ".vdb", {fogSphere(2.f, {0, 2, 0}, 0.5f)});
-    const CliRun r = runRender("--vdb '" + dir + "/t.####.vdb' --frames 1-2 --out '" + dir + "/out/t.####.exr' --res 32x24 --debris 5", dir);
+    const CliRun r = runRender("--vdb '" + dir + "/t.####.vdb' --frames 1-2 --out '" + dir + "/out/t.####.exr' --res 32x24 --debris 5 --seed 17", dir);
     ASSERT_EQ(r.code, 0) << r.err;
     EXPECT_TRUE(fs::exists(dir + "/out/t.0001.exr"));
     EXPECT_TRUE(fs::exists(dir + "/out/t.0002.exr"));
@@ -147,6 +150,10 @@ TEST(RenderCli, SequenceWritesEveryFrameWithMetadata) {
     const OIIO::ImageSpec spec = header(dir + "/out/t.0002.exr");
     EXPECT_EQ(spec.get_int_attribute("tornado:frame"), 2);
     EXPECT_EQ(spec.get_int_attribute("tornado:samples"), 4);  // the default
+    // The seed is an int like the samples (it was the string "17").
+    ASSERT_NE(spec.find_attribute("tornado:seed"), nullptr);
+    EXPECT_EQ(spec.find_attribute("tornado:seed")->type(), OIIO::TypeDesc::INT);
+    EXPECT_EQ(spec.get_int_attribute("tornado:seed"), 17);
     EXPECT_NE(spec.get_string_attribute("tornado:sourceCache").find("t.0002.vdb"), std::string::npos);
     EXPECT_EQ(spec.get_string_attribute("tornado:sampler"), "blocks");
     EXPECT_EQ(spec.get_string_attribute("tornado:volumeMode"), "march+cache");
