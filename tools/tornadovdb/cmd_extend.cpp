@@ -48,7 +48,7 @@ void addExtendCommand(CLI::App& root) {
                 ->required();
             app.add_option("--out,-o", a->out, "output file (fit.json format)")->required();
             app.add_option("--seed", a->o.seed, "random seed")->capture_default_str();
-            app.add_option("--alpha", a->o.alpha, "future-cost discount in [0,1); 0 = no future cost")
+            app.add_option("--alpha", a->o.alpha, "future-cost discount in [0,1) (0 = no future cost: play then gets stuck in short loops by the clip's end)")
                 ->capture_default_str()
                 ->check(CLI::Range(0.0, 0.999999));
             app.add_option("--sigma-factor", a->o.sigmaFactor,
