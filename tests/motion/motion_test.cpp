@@ -115,9 +115,9 @@ TEST(MotionJson, RoundTripsThroughTheSceneFormat) {
     EXPECT_TRUE(motionFromJson(nlohmann::json::object()).empty());
 }
 
-// scenes/motion.json, the example the README documents: every key as written, exact at the keys.
+// scenes/motion/path_and_spine.json, the example the README documents: every key as written, exact at the keys.
 TEST(MotionJson, TheDocumentedExampleFileDoesWhatTheReadmeSays) {
-    const std::string path = std::string(TORNADO_TEST_DATA_DIR) + "/../../scenes/motion.json";
+    const std::string path = std::string(TORNADO_TEST_DATA_DIR) + "/../../scenes/motion/path_and_spine.json";
     const Motion m = motionFromJson(nlohmann::json::parse(readTextFile(path)), path + ": ");
     ASSERT_EQ(m.path.keys.size(), size_t(3));
     ASSERT_EQ(m.spine.keys.size(), size_t(3));

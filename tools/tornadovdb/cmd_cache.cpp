@@ -73,7 +73,7 @@ void addCacheCommand(CLI::App& root) {
                         addCacheFlags(app, *o, *e);
                         auto scene = addSceneArgument(app, "cache");
                         app.add_option("--motion", *motionFile,
-                                       "JSON file of keyframed motion applied to the funnel (example: scenes/motion.json): "
+                                       "JSON file of keyframed motion applied to the funnel (example: scenes/motion/path_and_spine.json): "
                                        "\"path\": {\"pivot\": [x,y,z] m, \"keys\": [{\"frame\", \"translate\": [x,y,z] m, "
                                        "\"rotate_y_deg\"}]} (rotation about +Y round the pivot, then the translation) and "
                                        "\"spine\": {\"keys\": [{\"frame\", \"offsets\": [[dx,dz], ...] m}]} (horizontal "
