@@ -2,7 +2,7 @@
 
 #include <cmath>
 
-#include "tornado/render/density_field.h"
+#include "tornado/render/volume_grid.h"
 
 namespace tornado::render {
 
@@ -93,7 +93,7 @@ Xform DebrisSystem::xform(size_t i) const {
     return x;
 }
 
-DebrisSpawn debrisSpawn(const DensityField& density, double radiusMeters, float groundY, float layerMeters) {
+DebrisSpawn debrisSpawn(const VolumeGrid& density, double radiusMeters, float groundY, float layerMeters) {
     DebrisSpawn s;
     s.contact = {0, groundY, 0};
     const BBox3 foot = density.footprint(layerMeters);

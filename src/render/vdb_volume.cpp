@@ -23,11 +23,11 @@
 
 #include "brick_dda.h"
 #include "tornado/core/error.h"
-#include "tornado/render/density_field.h"
+#include "tornado/render/volume_grid.h"
 
 namespace tornado::render {
 
-struct DensityFieldData {
+struct VolumeGridData {
     nanovdb::GridHandle<nanovdb::HostBuffer> handle;
     const nanovdb::FloatGrid* grid = nullptr;  // when sampling through NanoVDB
     VoxelBlocks blocks;
@@ -52,20 +52,19 @@ openvdb::Vec3d zUpFromRender(const openvdb::Vec3d& v) { return {v.x(), -v.z(), v
 
 }  // namespace
 
-
-bool DensityField::empty() const { return !data_ || data_->bricks.maxDensity.empty(); }
-BBox3 DensityField::bounds() const { return data_ ? data_->bounds : BBox3{}; }
-double DensityField::voxelSize() const { return data_ ? data_->voxel : 1.0; }
-float DensityField::maxDensity() const { return data_ ? data_->maxDensity : 0.f; }
-const VoxelBlocks* DensityField::blocks() const { return data_ && data_->useBlocks ? &data_->blocks : nullptr; }
-Vec3f DensityField::indexOf(const Vec3f& p) const { return data_ ? data_->xf.point(p) : p; }
-Vec3f DensityField::worldOf(const Vec3f& q) const { return data_ ? data_->xf.worldPoint(q) : q; }
-Vec3f DensityField::indexDirectionOf(const Vec3f& d) const { return data_ ? data_->xf.direction(d) : d; }
-const IndexTransform& DensityField::indexTransform() const {
+bool VolumeGrid::empty() const { return !data_ || data_->bricks.maxDensity.empty(); }
+BBox3 VolumeGrid::bounds() const { return data_ ? data_->bounds : BBox3{}; }
+double VolumeGrid::voxelSize() const { return data_ ? data_->voxel : 1.0; }
+float VolumeGrid::maxDensity() const { return data_ ? data_->maxDensity : 0.f; }
+const VoxelBlocks* VolumeGrid::blocks() const { return data_ && data_->useBlocks ? &data_->blocks : nullptr; }
+Vec3f VolumeGrid::indexOf(const Vec3f& p) const { return data_ ? data_->xf.point(p) : p; }
+Vec3f VolumeGrid::worldOf(const Vec3f& q) const { return data_ ? data_->xf.worldPoint(q) : q; }
+Vec3f VolumeGrid::indexDirectionOf(const Vec3f& d) const { return data_ ? data_->xf.direction(d) : d; }
+const IndexTransform& VolumeGrid::indexTransform() const {
     static const IndexTransform identity;
     return data_ ? data_->xf : identity;
 }
-BBox3 DensityField::footprint(float layerMeters) const {
+BBox3 VolumeGrid::footprint(float layerMeters) const {
     BBox3 out;
     if (empty()) return out;
     const BrickGrid& g = data_->bricks;
@@ -90,37 +89,37 @@ BBox3 DensityField::footprint(float layerMeters) const {
     return out;
 }
 
-const BrickGrid& DensityField::bricks() const {
+const BrickGrid& VolumeGrid::bricks() const {
     static const BrickGrid none;
     return data_ ? data_->bricks : none;
 }
 
-void DensityField::spans(const Ray& ray, float tMin, float tMax, std::vector<Span>& out) const {
+void VolumeGrid::spans(const Ray& ray, float tMin, float tMax, std::vector<Span>& out) const {
     out.clear();
     if (empty()) return;
     brickSpans(data_->bricks, data_->xf.point(ray.origin), data_->xf.direction(ray.dir), tMin, tMax, out);
 }
 
-struct DensityField::Sampler::Impl {
+struct VolumeGrid::Sampler::Impl {
     using Acc = nanovdb::FloatGrid::AccessorType;
     explicit Impl(const nanovdb::FloatGrid* grid) : acc(grid->getAccessor()), sampler(nanovdb::createSampler<1>(acc)) {}
     Acc acc;
     nanovdb::SampleFromVoxels<Acc, 1, true> sampler;
 };
 
-DensityField::Sampler::Sampler(const DensityField& field) {
+VolumeGrid::Sampler::Sampler(const VolumeGrid& field) {
     if (field.empty()) return;
-    const DensityFieldData& d = *field.data_;
+    const VolumeGridData& d = *field.data_;
     xf_ = d.xf;
     if (d.useBlocks)
         blocks_ = &d.blocks;
     else
         impl_ = std::make_unique<Impl>(d.grid);
 }
-DensityField::Sampler::~Sampler() = default;
-DensityField::Sampler::Sampler(Sampler&&) noexcept = default;
+VolumeGrid::Sampler::~Sampler() = default;
+VolumeGrid::Sampler::Sampler(Sampler&&) noexcept = default;
 
-float DensityField::Sampler::nanoSample(const Vec3f& p) {
+float VolumeGrid::Sampler::nanoSample(const Vec3f& p) {
     if (!impl_) return 0.f;
     const Vec3f q = xf_.point(p);
     return impl_->sampler(nanovdb::Vec3f(q.x, q.y, q.z));
@@ -513,9 +512,9 @@ std::optional<VelocityField> readVelocity(openvdb::io::File& file, const std::st
     return velocityField(vel, zUp, path + " grid '" + name + "'");
 }
 
-std::shared_ptr<DensityFieldData> makeDensityData(const openvdb::FloatGrid::Ptr& grid, const IndexTransform& xf,
+std::shared_ptr<VolumeGridData> makeDensityData(const openvdb::FloatGrid::Ptr& grid, const IndexTransform& xf,
                                                   VolumeSampler sampler) {
-    auto data = std::make_shared<DensityFieldData>();
+    auto data = std::make_shared<VolumeGridData>();
     data->voxel = xf.voxel;
     data->xf = xf;
     data->bricks = buildBricks(*grid, data->maxDensity);
@@ -651,7 +650,8 @@ VdbFrame loadNanoVdbFrame(const std::string& path, const std::string& gridName, 
                 asFloatGrid(nanoFloat ? openVdbGridOf(*nanoFloat) : openVdbGridOf(*nanoDouble), where);
             const IndexTransform xf = indexTransformOf(*grid, zUp, where);
             const auto read = clock::now();
-            frame.density = DensityField(makeDensityData(grid, xf, sampler));
+            frame.density = VolumeGrid(makeDensityData(grid, xf, sampler));
+            frame.framing = frame.density.bounds();  // a .nvdb records no framing box
             frame.readSeconds = std::chrono::duration<double>(read - start).count();
             frame.prepareSeconds = std::chrono::duration<double>(clock::now() - read).count();
             found = true;
@@ -704,11 +704,22 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         const IndexTransform xf = indexTransformOf(*grid, zUp, where);
         frame.densityGrid = chosen;
         const auto read = clock::now();
-        frame.density = DensityField(makeDensityData(grid, xf, sampler));
+        frame.density = VolumeGrid(makeDensityData(grid, xf, sampler));
         const auto prepared = clock::now();
         frame.readSeconds = std::chrono::duration<double>(read - start).count();
         frame.prepareSeconds = std::chrono::duration<double>(prepared - read).count();
         frame.velocity = readVelocity(file, path, velocityName, zUp);
+        frame.framing = frame.density.bounds();
+        const openvdb::MetaMap::Ptr fileMeta = file.getMetadata();
+        const auto lo = fileMeta->getMetadata<openvdb::Vec3DMetadata>("frame_bounds_min");
+        const auto hi = fileMeta->getMetadata<openvdb::Vec3DMetadata>("frame_bounds_max");
+        if (lo && hi) {  // in the file's axes
+            frame.framing = BBox3{};
+            for (const openvdb::Vec3d& corner : {lo->value(), hi->value()}) {
+                const openvdb::Vec3d w = zUp ? renderFromZUp(corner) : corner;
+                frame.framing.expand(Vec3{w.x(), w.y(), w.z()});
+            }
+        }
         file.close();
     } catch (const openvdb::Exception& e) {
         // Corrupt files can put garbage strings into OpenVDB's messages: keep the start.

@@ -12,7 +12,7 @@
 #include "commands.h"
 #include "tornado/core/error.h"
 #include "tornado/core/log.h"
-#include "tornado/scene/json_fields.h"
+#include "tornado/core/json_fields.h"
 
 namespace tornado::cli {
 

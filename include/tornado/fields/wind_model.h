@@ -29,6 +29,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/option_table.h"
 #include "tornado/core/vec.h"
 
 namespace tornado {
@@ -48,13 +49,19 @@ struct WindModel {
     double coreRadiusScale = 1;   ///< radius of max wind / funnel radius at the same height (> 0)
     double updraftSpeed = 35;     ///< m/s, maximum axial updraft on the axis (>= 0)
     double inflowRadii = 3;       ///< Rin / R: width of the updraft and inflow (> 0)
-    double inflowDepthFraction = 0.05;  ///< d / H: depth of the surface inflow layer (in (0, 1))
+    double inflowDepthFraction = 0.05;  ///< d / H: depth of the surface inflow layer (in [0.001, 0.5])
 
     /// +1 for counter-clockwise seen from above, -1 for clockwise.
     double sign() const { return direction == SwirlDirection::CounterClockwise ? 1.0 : -1.0; }
-    /// Human-readable problems (empty when valid); `prefix` names the option group.
+    /// Every value outside its range (windTable()), naming the option under `prefix`.
     std::vector<std::string> validate(const std::string& prefix = "wind") const;
 };
+
+/// The one spelling of each model (burgers_rott, rankine, segment_chain) and direction (ccw, cw).
+const EnumNames& vortexTypeNames();
+const EnumNames& swirlDirectionNames();
+/// The `wind` section: scene keys, ranges and flags of WindModel (core/option_table.h).
+const OptionTable<WindModel>& windTable();
 
 /// Burgers-Rott constants: r_max = kBurgersRmaxOverRc * rc, Vmax = kBurgersVmaxFactor Gamma/(2 pi rc).
 inline constexpr double kBurgersRmaxOverRc = 1.12091;
@@ -104,12 +111,5 @@ void inflowUpdraft(const WindModel& wind, double r, double y, double R, double H
                    double scale = 0);
 /// Circulation Gamma (m^2/s) of the Burgers-Rott vortex whose max speed `peakSpeed` is at R.
 double burgersCirculation(double peakSpeed, double R);
-
-/// Parses "burgers", "rankine", "chain"; throws UsageError listing the valid names.
-VortexType parseVortexType(const std::string& name);
-std::string vortexTypeName(VortexType t);
-/// Parses "ccw" / "cw"; throws UsageError listing the valid names.
-SwirlDirection parseSwirlDirection(const std::string& name);
-std::string swirlDirectionName(SwirlDirection d);
 
 }  // namespace tornado

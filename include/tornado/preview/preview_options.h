@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "tornado/fields/density_field.h"
+#include "tornado/fields/funnel_density.h"
 #include "tornado/fields/wind_model.h"
 #include "tornado/motion/motion.h"
 #include "tornado/render/render_options.h"
@@ -89,6 +89,7 @@ struct PreviewOptions {
     ShapeOptions shape;                   ///< pixels -> metres (as `cache`)
     Motion motion;                        ///< rigid path + spine control, applied as `cache` does
     DensityParams density;                ///< as `cache`: its bounds auto-frame the camera like the VDB's would
+    double voxelSizeMeters = 1;           ///< the cache's density voxel (m): the funnel's bounds at it are framed
     WindModel wind;                       ///< swirl direction and angular speed
     ParticleOptions particles;
     SpriteOptions sprites;
@@ -104,5 +105,10 @@ struct PreviewOptions {
     /// estimateBytes() exceeds memoryBudgetBytes (the message carries the estimate).
     void check() const;
 };
+
+/// The `preview` section's keys, ranges and flags (its view is the render's camera, sun, sky and
+/// ground tables; its shape, density and wind the cache's).
+const OptionTable<PreviewOptions>& previewTable();
+const OptionTable<ColourOptions>& colourTable();
 
 }  // namespace tornado::preview

@@ -39,7 +39,7 @@ struct DebrisSpawn {
 /// The spawn of a density field: the centre of the occupied bricks in its lowest `layerMeters`
 /// (the foot, dust skirt included) and 1.5 times their half-width; `radiusMeters` > 0 overrides
 /// the radius. An empty field spawns around the origin.
-DebrisSpawn debrisSpawn(const class DensityField& density, double radiusMeters, float groundY = 0,
+DebrisSpawn debrisSpawn(const class VolumeGrid& density, double radiusMeters, float groundY = 0,
                         float layerMeters = 10);
 
 /// The particle system of a sequence.
