@@ -46,11 +46,14 @@ void JsonFields::typeError(const std::string& key, const char* expected) {
 }
 
 namespace {
-std::string rangeText(double lo, double hi) {
+// Whole numbers in full ("2147483647", not "2.14748e+09"), as Range::text (core/option_table.h).
+std::string boundText(double v) {
+    if (std::isfinite(v) && v == std::floor(v) && std::fabs(v) < 1e15) return std::to_string((long long)v);
     std::ostringstream os;
-    os << "a number in [" << lo << ", " << hi << "]";
+    os << v;
     return os.str();
 }
+std::string rangeText(double lo, double hi) { return "a number in [" + boundText(lo) + ", " + boundText(hi) + "]"; }
 }  // namespace
 
 void JsonFields::get(const std::string& key, bool& out) {
@@ -69,11 +72,15 @@ void JsonFields::get(const std::string& key, int& out, double lo, double hi) {
     out = v->get<int>();
 }
 
-void JsonFields::get(const std::string& key, uint64_t& out) {
+void JsonFields::get(const std::string& key, uint64_t& out, double lo, double hi) {
     const json* v = value(key);
     if (!v) return;
     if (!v->is_number_unsigned() && !(v->is_number_integer() && v->get<int64_t>() >= 0))
         return typeError(key, "a non-negative integer");
+    const double d = double(v->get<uint64_t>());
+    if (d < lo || d > hi)
+        return diag_.error(path_ + "." + key, "expected an integer in [" + boundText(lo) + ", " + boundText(hi) +
+                                                  "], found " + v->dump());
     out = v->get<uint64_t>();
 }
 

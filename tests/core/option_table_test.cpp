@@ -161,3 +161,26 @@ TEST(OptionTable, FlagEntriesParseTextAndIncludeNestedSections) {
     inner.parse(o, "0.125");
     EXPECT_EQ(o.inner.gain, 0.125) << "a nested section's flag acts on the nested struct";
 }
+
+// An unsigned setting's range is checked as the others' are, read and validated, with whole
+// bounds in full (a seed the EXR header stores as an int: [0, 2^31 - 1]).
+TEST(OptionTable, UnsignedRangesAreReadAndValidatedWithBoundsInFull) {
+    struct Seeded {
+        uint64_t seed = 1;
+    };
+    OptionTable<Seeded> t("seeded");
+    t.value("seed", &Seeded::seed, "a seed", {0, 2147483647}, "--seed");
+    Seeded s;
+    JsonDiagnostics diag("test.json");
+    const json j = json::parse(R"({"seed": 3000000000})");
+    t.read(JsonFields(&j, "$", diag), s);
+    ASSERT_EQ(diag.errors().size(), 1u);
+    EXPECT_EQ(diag.errors()[0], "$.seed: expected an integer in [0, 2147483647], found 3000000000");
+    EXPECT_EQ(s.seed, 1u) << "a bad value leaves the default";
+    s.seed = 3000000000ULL;
+    const std::vector<std::string> e = t.validate(s);
+    ASSERT_EQ(e.size(), 1u);
+    EXPECT_EQ(e[0], "seeded.seed 3000000000 is outside [0, 2147483647] (--seed)");
+    s.seed = 2147483647ULL;
+    EXPECT_TRUE(t.validate(s).empty());
+}

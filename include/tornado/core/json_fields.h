@@ -45,7 +45,7 @@ public:
 
     void get(const std::string& key, bool& out);
     void get(const std::string& key, int& out, double lo = -1e18, double hi = 1e18);
-    void get(const std::string& key, uint64_t& out);
+    void get(const std::string& key, uint64_t& out, double lo = 0, double hi = 1.8446744073709552e19);
     void get(const std::string& key, double& out, double lo = -1e300, double hi = 1e300);
     void get(const std::string& key, std::string& out);
     void get(const std::string& key, std::optional<double>& out, double lo = -1e300, double hi = 1e300);

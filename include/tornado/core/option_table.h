@@ -34,24 +34,23 @@
 
 namespace tornado {
 
+namespace detail {
+/// The shortest spelling of v; whole numbers in full ("100000000", not "1e+08").
+inline std::string showNumber(double v) {
+    if (std::isfinite(v) && v == std::floor(v) && std::fabs(v) < 1e15) return std::to_string((long long)v);
+    std::ostringstream os;
+    os << v;
+    return os.str();
+}
+}  // namespace detail
+
 /// A closed numeric range [lo, hi] (an open bound is written as the nearest allowed value).
 struct Range {
     double lo = -1e300, hi = 1e300;
     bool bounded() const { return lo > -1e299 || hi < 1e299; }
     bool contains(double v) const { return v >= lo && v <= hi; }  // NaN is outside
-    /// "[lo, hi]" with the shortest round-trip spelling of each bound; whole numbers in full
-    /// ("2147483647", not "2.14748e+09").
-    std::string text() const {
-        const auto show = [](double v) {
-            std::ostringstream os;
-            if (std::isfinite(v) && v == std::floor(v) && std::fabs(v) < 1e15)
-                os << (long long)v;
-            else
-                os << v;
-            return os.str();
-        };
-        return "[" + show(lo) + ", " + show(hi) + "]";
-    }
+    /// "[lo, hi]", each bound as detail::showNumber spells it ("2147483647", not "2.14748e+09").
+    std::string text() const { return "[" + detail::showNumber(lo) + ", " + detail::showNumber(hi) + "]"; }
 };
 
 /// The names of an enum's values, in the enum's order: the one spelling of each value in
@@ -101,13 +100,6 @@ template <class M, class Enable = void>
 struct OptionValue;
 
 namespace detail {
-/// The shortest spelling of v; whole numbers in full ("100000000", not "1e+08").
-inline std::string showNumber(double v) {
-    if (std::isfinite(v) && v == std::floor(v) && std::fabs(v) < 1e15) return std::to_string((long long)v);
-    std::ostringstream os;
-    os << v;
-    return os.str();
-}
 inline double parseDouble(const std::string& text, const std::string& flag) {
     char* end = nullptr;
     const double v = std::strtod(text.c_str(), &end);
@@ -162,7 +154,7 @@ struct OptionValue<int> {
 template <>
 struct OptionValue<uint64_t> {
     static constexpr const char* kType = "UINT";
-    static void read(JsonFields& f, const std::string& key, uint64_t& v, const Range&) { f.get(key, v); }
+    static void read(JsonFields& f, const std::string& key, uint64_t& v, const Range& r) { f.get(key, v, r.lo, r.hi); }
     static nlohmann::json write(uint64_t v) { return v; }
     static uint64_t parse(const std::string& t, const std::string& flag) {
         char* end = nullptr;
@@ -173,7 +165,8 @@ struct OptionValue<uint64_t> {
         return uint64_t(v);
     }
     static std::string show(uint64_t v) { return std::to_string(v); }
-    static bool number(uint64_t, double&) { return false; }
+    /// As a double for range checks (exact up to 2^53, which every bounded range here is within).
+    static bool number(uint64_t v, double& d) { return d = double(v), true; }
 };
 
 template <>
