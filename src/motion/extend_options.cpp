@@ -8,9 +8,12 @@ const OptionTable<ExtendOptions>& extendTable() {
         using E = ExtendOptions;
         OptionTable<E> t("extend");
         t.value("seed", &E::seed, "random seed of the transitions", {}, "--seed");
-        t.value("alpha", &E::alpha, "future-cost discount (0 = no future cost)", {0, 0.99999}, "--alpha");
-        t.value("sigma_factor", &E::sigmaFactor, "transition temperature / mean frame distance", {1e-4, 100},
-                "--sigma-factor");
+        t.value("alpha", &E::alpha,
+                "future-cost discount (0 = no future cost: play then gets stuck in short loops by the clip's end)",
+                {0, 0.99999}, "--alpha");
+        t.value("sigma_factor", &E::sigmaFactor,
+                "transition temperature sigma as a multiple of the mean frame distance (larger = more varied jumps)",
+                {1e-4, 100}, "--sigma-factor");
         t.value("mean_run_frames", &E::meanRunFrames, "target mean frames between jumps", {2, 1e6}, "--mean-run");
         t.value("blend_frames", &E::blendFrames, "frames over which a jump's offset eases out, at least", {1, 1000},
                 "--blend");

@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "commands.h"
+#include "option_flags.h"
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/core/log.h"
@@ -47,26 +48,15 @@ void addExtendCommand(CLI::App& root) {
             app.add_option("--frames,-n", a->frames, "output frames: a count N or the range 1-N (frames are numbered 1..N)")
                 ->required();
             app.add_option("--out,-o", a->out, "output file (fit.json format)")->required();
-            app.add_option("--seed", a->o.seed, "random seed")->capture_default_str();
-            app.add_option("--alpha", a->o.alpha, "future-cost discount in [0,1) (0 = no future cost: play then gets stuck in short loops by the clip's end)")
-                ->capture_default_str()
-                ->check(CLI::Range(0.0, 0.999999));
-            app.add_option("--sigma-factor", a->o.sigmaFactor,
-                           "transition temperature sigma as a multiple of the mean frame distance (larger = more "
-                           "varied jumps)")
-                ->capture_default_str()
-                ->check(CLI::Range(1e-4, 100.0));
-            app.add_option("--mean-run", a->o.meanRunFrames, "target mean frames between jumps")
-                ->capture_default_str()
-                ->check(CLI::Range(1.5, 1e6));
-            app.add_option("--blend", a->o.blendFrames, "minimum frames a jump's offset eases out over")
-                ->capture_default_str()
-                ->check(CLI::Range(1, 1000));
-            app.add_option("--min-jump", a->o.minJumpFrames, "minimum jump length in source frames")
-                ->capture_default_str()
-                ->check(CLI::Range(1, 100000));
+            addTableFlags(app, extendTable(), a->o);
             return [a]() {
                 const int frames = extendFrameCount(a->frames);
+                const std::vector<std::string> problems = extendTable().validate(a->o);
+                if (!problems.empty()) {
+                    std::string msg = "invalid extend options:";
+                    for (const std::string& p : problems) msg += "\n  " + p;
+                    throw UsageError(msg);
+                }
                 // Fail on an unwritable folder before the work, as the other stages do.
                 const std::string outDir = std::filesystem::path(a->out).parent_path().string();
                 ensureOutputDir(outDir.empty() ? "." : outDir);
