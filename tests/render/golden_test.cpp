@@ -12,7 +12,9 @@
 #include "tornado/core/error.h"
 
 #include "render_test_util.h"
+#include "tornado/render/camera.h"
 #include "tornado/render/render_sequence.h"
+#include "tornado/render/volume_grid.h"
 
 using namespace rtest;
 
@@ -143,7 +145,11 @@ TEST(Golden, DebrisAroundFunnel) {
 // Our own caches in every form the cache stage writes: `cache --up z` (a +90 degree turn about X
 // in the transform, Z-up velocities) and `--nvdb` render the image of the Y-up .vdb, debris (the
 // vel grid) included. The renderer used to refuse the Z-up file (rotated transform) and the .nvdb
-// ("not a VDB file"). A .nvdb has no file metadata: its up axis is given.
+// ("not a VDB file"). A .nvdb has no file metadata: its up axis is given, and it records no
+// framing box. A .vdb records its sources' bounds (frame_bounds_min/max, in the file's axes),
+// which an auto-framed camera frames, so the Z-up .vdb auto-frames as the Y-up one does; a .nvdb
+// auto-frames its occupied bricks instead. So every form is also rendered through the camera the
+// Y-up .vdb's auto-framing places.
 TEST(Golden, ZUpAndNanoVdbCachesRenderTheYUpVdbsImage) {
     const std::string dir = tempDir("golden_up");
     const std::string fit = std::string(TORNADO_TEST_DATA_DIR) + "/default_fit.json";
@@ -152,31 +158,51 @@ TEST(Golden, ZUpAndNanoVdbCachesRenderTheYUpVdbsImage) {
                                 up + " --out " + dir + "/" + up + " >/dev/null";
         ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
     }
+    const int width = 96, height = 72;
+    // Renders frame 2 (the debris's second frame: one step in frame 1's wind) of `file` through
+    // `camera`; returns the EXR.
+    const auto render = [&](const std::string& file, VolumeUp up, const CameraOptions& camera, const std::string& tag) {
+        RenderJob job;
+        job.vdb = dir + "/" + file;
+        job.frames = "2";
+        std::string name = file.substr(0, file.find('.'));
+        std::replace(name.begin(), name.end(), '/', '_');
+        job.out = dir + "/" + name + (file.find("nvdb") != std::string::npos ? "_nvdb_" : "_vdb_") + tag + ".####.exr";
+        job.options.width = width;
+        job.options.height = height;
+        job.options.samples = 2;
+        job.options.debris.count = 60;
+        job.options.medium.up = up;
+        job.options.camera = camera;
+        EXPECT_NO_THROW(renderSequence(job)) << file;
+        return job.out.substr(0, job.out.size() - 8) + "0002.exr";
+    };
+    const CameraOptions autoFramed;
+    ASSERT_TRUE(autoFramed.autoFrame);
+    const std::string reference = render("y/tornado.####.vdb", VolumeUp::Auto, autoFramed, "auto");
+    compareImages("z_vdb_auto_framed", render("z/tornado.####.vdb", VolumeUp::Auto, autoFramed, "auto"), reference);
+
+    // A sequence's auto-framed camera frames its first frame on disk (frame 1).
+    const Camera framed(autoFramed, width, height, loadVdbFrame(dir + "/y/tornado.0001.vdb", "", "").framing);
+    CameraOptions placed = autoFramed;
+    placed.autoFrame = false;
+    placed.position = {framed.eye().x, framed.eye().y, framed.eye().z};
+    const Vec3f target = framed.eye() + framed.forward() * 100.f;
+    placed.lookAt = {target.x, target.y, target.z};
+    placed.up = {0, 1, 0};
+    const std::string placedReference = render("y/tornado.####.vdb", VolumeUp::Auto, placed, "placed");
+    compareImages("y_vdb_placed_as_auto_framed", placedReference, reference);
     struct Case {
         std::string file;
         VolumeUp up;
     };
-    const Case cases[] = {{"y/tornado.####.vdb", VolumeUp::Auto},
-                          {"z/tornado.####.vdb", VolumeUp::Auto},
+    const Case cases[] = {{"z/tornado.####.vdb", VolumeUp::Auto},
                           {"y/tornado.####.nvdb", VolumeUp::Auto},
                           {"z/tornado.####.nvdb", VolumeUp::Z}};
-    std::string reference;
     for (const Case& c : cases) {
-        RenderJob job;
-        job.vdb = dir + "/" + c.file;
-        job.frames = "2";  // the debris's second frame: one step in frame 1's wind
-        job.out = dir + "/" + c.file.substr(0, 1) + (c.file.find("nvdb") != std::string::npos ? "_nvdb" : "_vdb") + ".####.exr";
-        job.options.width = 96;
-        job.options.height = 72;
-        job.options.samples = 2;
-        job.options.debris.count = 60;
-        job.options.medium.up = c.up;
-        ASSERT_NO_THROW(renderSequence(job)) << c.file;
-        const std::string out = job.out.substr(0, job.out.size() - 8) + "0002.exr";
-        if (reference.empty())
-            reference = out;
-        else
-            compareImages(c.file, out, reference);
+        std::string name = c.file;
+        std::replace(name.begin(), name.end(), '/', '_');
+        compareImages(name + "_placed", render(c.file, c.up, placed, "placed"), placedReference);
     }
 }
 
