@@ -253,7 +253,9 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     const VoxelBlocks& vb = *lb.blocks;
     const Lit* lit = lb.values.data();
     // The ray in index space, clipped to the block table's box.
-    const Vec3f qo = fld.indexOf(ray.origin), qd = ray.dir * (1.f / vox);
+    // (An axis-aligned grid keeps the scaling it always had, so its pixels stay bit for bit.)
+    const Vec3f qo = fld.indexOf(ray.origin);
+    const Vec3f qd = fld.indexTransform().rotated ? fld.indexDirectionOf(ray.dir) : ray.dir * (1.f / vox);
     // Only the samples in [from, to) (the lattice is the whole ray's, so windows add up to it).
     float tA = from, tB = tEnd < to ? tEnd : to;
     for (int a = 0; a < 3; ++a) {

@@ -44,6 +44,10 @@ const EnumNames& volumeSamplerNames() {
     static const EnumNames n("density sampler", {"auto", "blocks", "nanovdb"});
     return n;
 }
+const EnumNames& volumeUpNames() {
+    static const EnumNames n("up axis", {"auto", "y", "z"});
+    return n;
+}
 
 const OptionTable<CameraOptions>& cameraTable() {
     static const OptionTable<CameraOptions> t = [] {
@@ -155,6 +159,10 @@ const OptionTable<MediumOptions>& mediumTable() {
                  "--shadows");
         t.choice("sampler", &M::sampler, volumeSamplerNames(),
                  "density lookups: dense 9^3 blocks, NanoVDB's ReadAccessor, or auto", "--sampler");
+        t.choice("vdb_up", &M::up, volumeUpNames(),
+                 "up axis of the VDB files: auto (the file's up_axis metadata, which `cache --up z` writes; else y), "
+                 "y or z (e.g. a Z-up .nvdb, which has no file metadata)",
+                 "--vdb-up");
         nonNegativeColour(t, "sigma_s", &M::sigmaS);
         nonNegativeColour(t, "sigma_a", &M::sigmaA);
         return t;
@@ -169,12 +177,21 @@ const OptionTable<DebrisOptions>& debrisTable() {
         t.value("count", &D::count, "debris particles (0 = none)", {0, 100000}, "--debris");
         t.value("obj_files", &D::objFiles, "extra debris meshes (OBJ)", {}, "--debris-obj");
         t.value("size_m", &D::sizeMeters, "typical debris size (m)", {0.01, 100}, "--debris-size");
-        t.value("drag_s", &D::dragSeconds, "aerodynamic response time (s)", {0.001, 100});
+        t.value("drag_s", &D::dragSeconds, "median aerodynamic response time of a piece of size_m (s)", {0.001, 100});
+        t.value("drag_spread", &D::dragSpread, "log-normal spread (sigma of the log) of the response times", {0, 3});
+        t.value("turbulence", &D::turbulence, "gust standard deviation / local wind speed (0 = no gusts)", {0, 3});
+        t.value("gust_s", &D::gustSeconds, "time scale of the gusts (s)", {0.001, 100});
+        t.value("friction", &D::friction, "sliding friction coefficient on the ground", {0, 10});
         t.value("spawn_radius_m", &D::spawnRadiusMeters, "start radius around the ground contact (m, 0 = auto)",
                 {0, 1e5});
         t.value("substeps", &D::substeps, "integration steps per frame", {1, 1000});
         t.value("pre_roll_s", &D::preRollSeconds, "simulated before the first frame (s)", {0, 1e3});
         t.value("emit_s", &D::emitSeconds, "release time from the pre-roll start (s)", {0, 1e3});
+        t.check([](const D& d, const std::string&, std::vector<std::string>& e) {
+            if (d.count == 0 && !d.objFiles.empty())
+                e.push_back("debris meshes given (--debris-obj " + d.objFiles.front() +
+                            ") but the debris count is 0, so none would be drawn: give --debris N");
+        });
         return t;
     }();
     return t;
@@ -209,7 +226,8 @@ const OptionTable<RenderOptions>& renderTable() {
         t.value("width", &R::width, "image width (pixels)", {1, 16384}).rangeCheckedElsewhere();
         t.value("height", &R::height, "image height (pixels)", {1, 16384}).rangeCheckedElsewhere();
         t.value("samples", &R::samples, "samples per pixel", {1, 65536}, "--spp");
-        t.value("seed", &R::seed, "random seed", {}, "--seed");
+        // [0, 2^31 - 1]: the EXR header stores it as an int (tornado:seed), as tornado:samples.
+        t.value("seed", &R::seed, "random seed", {0, 2147483647}, "--seed");
         t.value("tile_size", &R::tileSize, "tile size: 16 or 32", {}, "--tile");
         t.section("medium", &R::medium, mediumTable());
         t.section("debris", &R::debris, debrisTable());

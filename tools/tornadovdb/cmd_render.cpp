@@ -40,7 +40,9 @@ void applyFlags(const RenderFlags& f, RenderOptions& o) {
 
 void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
     RenderOptions& o = j.options;
-    app.add_option("--vdb", j.vdb, "VDB file, or a frame pattern like 'cache/tornado.####.vdb' (required without SCENE)");
+    app.add_option("--vdb", j.vdb,
+                   "VDB or NanoVDB (.nvdb) file, or a frame pattern like 'cache/tornado.####.vdb' (required without "
+                   "SCENE)");
     app.add_option("--volume", j.volumes,
                    "another volume rendered with it, shadowing it and shadowed by it (e.g. the storm's deck, "
                    "'cache/deck.####.vdb'); repeatable");

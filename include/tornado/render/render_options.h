@@ -69,11 +69,23 @@ struct DebrisOptions {
     std::vector<std::string> objFiles;   ///< extra meshes (OBJ); built-ins are board, shingle, chunk
     double sizeMeters = 1.5;             ///< typical longest dimension
     double spawnRadiusMeters = 0;        ///< start radius around the ground contact (0 = auto)
-    double dragSeconds = 0.6;            ///< aerodynamic response time (drag toward the air velocity)
+    /// Median aerodynamic response time (drag toward the air velocity); a particle settles in
+    /// still air at g times its own. Each particle's is this times sqrt(its size / sizeMeters)
+    /// times a log-normal spread (dragSpread = sigma of its log): light pieces loft high, heavy
+    /// ones skitter along the ground.
+    double dragSeconds = 0.3;
+    double dragSpread = 0.4;
     double fps = 24;                     ///< frame rate of the sequence
     int substeps = 8;                    ///< integration steps per frame
     double preRollSeconds = 3;           ///< simulated before the first rendered frame, in its wind
     double emitSeconds = 2.5;            ///< particles are released over this time from the pre-roll start
+    /// Gusts: each particle feels the air plus a turbulent velocity (an Ornstein-Uhlenbeck process
+    /// per particle, time scale gustSeconds) whose standard deviation is this fraction of the
+    /// local wind speed. The tornado's corner flow is violently turbulent: gusts are what knock
+    /// debris off the ground into the updraft. 0 = none.
+    double turbulence = 0.3;
+    double gustSeconds = 0.5;
+    double friction = 0.6;               ///< Coulomb friction coefficient of debris sliding on the ground
 };
 
 /// How the volume is integrated.
@@ -87,6 +99,12 @@ enum class ShadowMode { Cache, Ray };
 /// How the renderer reads density: dense 9^3 blocks (fast; Auto picks them unless their block
 /// table would exceed 256 MB) or NanoVDB's ReadAccessor on a converted grid.
 enum class VolumeSampler { Auto, Blocks, NanoVdb };
+
+/// Which way is up in a VDB file: the renderer's world is Y-up (ground at y = 0). Auto reads the
+/// file's `up_axis` metadata (tornadovdb caches write it; `cache --up z` writes "z"), else Y (a
+/// .nvdb file has no file metadata). Z-up files are turned (x, y, z) -> (x, z, -y) as they load:
+/// grids, bounds and velocities.
+enum class VolumeUp { Auto, Y, Z };
 
 /// The participating medium, per metre times density (independent of the voxel size).
 struct MediumOptions {
@@ -110,6 +128,7 @@ struct MediumOptions {
     VolumeMode mode = VolumeMode::March;
     ShadowMode shadow = ShadowMode::Cache;
     VolumeSampler sampler = VolumeSampler::Auto;
+    VolumeUp up = VolumeUp::Auto;        ///< the VDB files' up axis
 };
 
 /// Output layers besides the beauty RGBA.
@@ -153,6 +172,7 @@ const EnumNames& groundTextureNames();  ///< solid, checker, fields
 const EnumNames& volumeModeNames();     ///< march, reference
 const EnumNames& shadowModeNames();     ///< cache, ray
 const EnumNames& volumeSamplerNames();  ///< auto, blocks, nanovdb
+const EnumNames& volumeUpNames();       ///< auto, y, z
 
 /// The option tables (core/option_table.h): scene keys, ranges, docs and flags, declared once.
 /// The view (camera, sun, sky, ground) is shared by the render and the preview.
