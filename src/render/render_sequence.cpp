@@ -261,6 +261,9 @@ RenderReport renderSequence(const RenderJob& job) {
             if (job.vdb.find('#') != std::string::npos) {
                 const std::string anchor = expandFramePattern(job.vdb, framesOnDisk(job.vdb).first);
                 if (anchor != vdbPath && fs::exists(anchor)) hint = densityScaleHintOf(anchor, o.medium.gridName);
+                else if (hint <= 0) hint = densityScaleHintOf(vdbPath, o.medium.gridName);  // a .nvdb's sibling
+            } else if (hint <= 0) {
+                hint = densityScaleHintOf(vdbPath, o.medium.gridName);
             }
             const float sigma = average(o.medium.sigmaS + o.medium.sigmaA);
             calibration = o.medium.wallOpticalDepth > 0 && hint > 0 && sigma > 0

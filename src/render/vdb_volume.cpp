@@ -25,6 +25,8 @@
 #include "tornado/core/error.h"
 #include "tornado/render/volume_grid.h"
 
+namespace fs = std::filesystem;
+
 namespace tornado::render {
 
 struct VolumeGridData {
@@ -669,6 +671,12 @@ VdbFrame loadNanoVdbFrame(const std::string& path, const std::string& gridName, 
 
 double densityScaleHintOf(const std::string& path, const std::string& gridName) {
     initOpenVdb();
+    // A .nvdb carries no file metadata: the .vdb our cache writes beside it (cache --nvdb) has it.
+    if (path.size() > 5 && path.compare(path.size() - 5, 5, ".nvdb") == 0) {
+        const std::string vdb = path.substr(0, path.size() - 5) + ".vdb";
+        std::error_code ec;
+        return fs::exists(vdb, ec) ? densityScaleHintOf(vdb, gridName) : 0.0;
+    }
     try {
         VdbLayoutCheck().check(path);
         openvdb::io::File file(path);

@@ -71,7 +71,7 @@ struct ColourOptions {
     double wrap = 0.6;                        ///< wrap-lighting softness of the sun's cosine on the layer normal, [0, 1]
     double g = 0.35;                          ///< Henyey-Greenstein asymmetry of the dust (as the renderer's medium)
     double multiScatter = 2;                  ///< multiplier on single scattering for the light scattered more than once (>= 1)
-    double ambientOcclusion = 0.15;           ///< fraction of the sky's light reaching the dust (the funnel shades itself), [0, 1]
+    double ambientOcclusion = 0.4;            ///< fraction of the sky's light reaching the dust (the funnel shades itself), [0, 1]
 };
 
 /// The whole `tornadovdb preview` request.

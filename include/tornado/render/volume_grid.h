@@ -259,7 +259,7 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
                       VolumeUp up = VolumeUp::Auto);
 
 /// The `density_scale_hint` of grid `gridName` ("" = `density`) of `path`, 0 when it has none
-/// (reads only the metadata).
+/// (reads only the metadata). For a .nvdb (no file metadata), that of the .vdb beside it, if any.
 double densityScaleHintOf(const std::string& path, const std::string& gridName);
 
 /// Reads only the Vec3 grid `velocityName` of `path` (for the wind of frames a render skips);
