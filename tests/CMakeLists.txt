@@ -27,6 +27,7 @@ tornado_test(look_test look/plate_analysis_test.cpp look/plate_colour_test.cpp l
 tornado_test(motion_test motion/motion_test.cpp motion/video_texture_test.cpp)
 add_dependencies(motion_test tornadovdb)
 tornado_test(cli_test cli/cli_test.cpp)
+target_link_libraries(cli_test PRIVATE OpenVDB::openvdb)
 add_dependencies(cli_test tornadovdb)
 # The bad-input catalogue: every subcommand fed broken files, bad values, absurd sizes and
 # outputs it cannot write (read-only and full tmpfs mounts when allowed, a file-size limit).

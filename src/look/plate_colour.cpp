@@ -20,7 +20,7 @@ Vec3 clamp01(const Vec3& c) {
 PlateColour::PlateColour(const ImageF& img, const Mask& mask, const FootageProjection& projection, const PlateLook& look,
                          double cloudBaseRow, double groundRow, int frame, const PlateColourOptions& o)
     : width_(img.width()), height_(img.height()), projection_(projection), deck_(clamp01(look.deck.linear)),
-      ground_(clamp01(look.ground.linear)), cloudBaseRow_(cloudBaseRow), groundRow_(groundRow) {
+      ground_(clamp01(look.ground.linear)), cloudBaseRow_(cloudBaseRow), groundRow_(groundRow), funnel_(o.funnel) {
     const std::string where = "frame " + std::to_string(frame) + ": ";
     if (img.channels() < 3)
         throw InputError(where + "the plate has " + std::to_string(img.channels()) + " channel(s), expected RGB");
@@ -92,7 +92,7 @@ Vec3 PlateColour::colourAtPixel(double col, double row) const {
     if (!std::isfinite(col) || !std::isfinite(row)) return deck_;
     const double ry = std::floor(row), cx = std::floor(col);
     const bool inside = ry >= 0 && ry < height_ && cx >= 0 && cx < width_;
-    if (ry >= 0 && ry < height_) {
+    if (funnel_ && ry >= 0 && ry < height_) {
         const int y = int(ry);
         const int n = rowCount_[size_t(y)];
         if (n > 0) {

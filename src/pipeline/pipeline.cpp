@@ -6,6 +6,9 @@
 #include <optional>
 #include <filesystem>
 #include <fstream>
+#include <functional>
+#include <map>
+#include <memory>
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
@@ -15,6 +18,7 @@
 #include "tornado/core/frame_range.h"
 #include "tornado/footage/footage.h"
 #include "tornado/look/plate_analysis.h"
+#include "tornado/look/plate_colour.h"
 #include "tornado/motion/video_texture.h"
 #include "tornado/preview/compare.h"
 #include "tornado/preview/preview_sequence.h"
@@ -226,6 +230,66 @@ render::MatchedCamera matchFootageView(const Scene& scene, const FitSequence& se
             std::to_string(int(std::lround(m.horizonRow))) +
             (v.horizonRow >= 0 ? " (the footage's: " + std::to_string(int(std::lround(v.horizonRow))) + ")" : ""));
     return m;
+}
+
+/// Cd from the plate (cache.plate_colour with the matched view): output frame f's colour field
+/// projects through the matched camera onto its source frame of the clip (for an extended
+/// sequence the frame the extension played, frames[].extend.source_frame), with that frame's
+/// silhouette, cloud-base and ground rows and the clip's look (segment/look.json). Frames are
+/// read as they are baked (the cache bakes one frame after another).
+std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::string&)> plateColourOf(Footage& footage,
+                                                                                const std::string& segDir,
+                                                                                const std::string& motionFit,
+                                                                                const FootageProjection& projection) {
+    struct Rows {
+        double cloudBase = -1, ground = -1;
+    };
+    auto rows = std::make_shared<std::map<int, Rows>>();
+    auto source = std::make_shared<std::map<int, int>>();
+    const fs::path reportPath = fs::path(segDir) / "segment_report.json", lookPath = fs::path(segDir) / "look.json";
+    try {
+        const json report = json::parse(readTextFile(reportPath.string()));
+        for (const json& f : report.at("frames"))
+            (*rows)[f.at("frame").get<int>()] = {f.value("cloud_base_row", -1.0), f.value("ground_row", -1.0)};
+        const json fit = json::parse(readTextFile(motionFit));
+        for (const json& f : fit.at("frames"))
+            if (f.contains("extend")) (*source)[f.at("frame").get<int>()] = f["extend"].at("source_frame").get<int>();
+    } catch (const json::exception& e) {
+        throw InputError(reportPath.string() + " or " + motionFit + ": cannot read the frames' rows for Cd: " + e.what());
+    }
+    const PlateLook look = fs::exists(lookPath) ? plateLookFromJson(json::parse(readTextFile(lookPath.string())),
+                                                                    lookPath.string())
+                                                : defaultPlateLook();
+    // The frame last read (the funnel's and the deck's Cd of a frame share it).
+    struct Plate {
+        int frame = -1;
+        ImageF image;
+        Mask silhouette;
+    };
+    auto last = std::make_shared<Plate>();
+    return [&footage, segDir, projection, look, rows, source, last](const FrameContext& ctx,
+                                                                    const std::string& volume) -> std::unique_ptr<ColourField> {
+        if (ctx.empty) return nullptr;
+        int f = ctx.frame;
+        if (const auto it = source->find(f); it != source->end()) f = it->second;
+        const std::vector<int>& clip = footage.frameNumbers();
+        if (clip.empty()) return nullptr;
+        // The clip's nearest frame (an extended or held frame past the clip's ends).
+        const auto at = std::lower_bound(clip.begin(), clip.end(), f);
+        f = at == clip.end() ? clip.back() : (at != clip.begin() && *at - f > f - *(at - 1) ? *(at - 1) : *at);
+        const std::string sil = framePath(segDir, "silhouette", f, "png");
+        if (!fs::exists(sil)) return nullptr;
+        if (last->frame != f) {
+            last->image = decodeSrgbImage(footage.read(f));
+            last->silhouette = readMask(sil);
+            last->frame = f;
+        }
+        const Rows r = rows->count(f) ? rows->at(f) : Rows{};
+        PlateColourOptions po;
+        po.funnel = volume == "tornado";
+        return std::make_unique<PlateColour>(last->image, last->silhouette, projection, look, r.cloudBase, r.ground, f,
+                                             po);
+    };
 }
 
 json matchedStamp(const render::MatchedCamera& m) {
@@ -489,6 +553,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         cache.fitPath = motionFit;
         cache.outDir = dir;
         if (matched) cache.shape.projection = matched->projection;
+        if (matched && cache.plateColour) cache.colourOf = plateColourOf(footage, segDir, motionFit, matched->projection);
         std::vector<FrameFile> files{{cache.prefix, "vdb"}};
         if (cache.nanovdb) files.push_back({cache.prefix, "nvdb"});
         if (cache.deck.enabled) files.push_back({"deck", "vdb"});

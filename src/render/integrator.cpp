@@ -72,6 +72,9 @@ constexpr float kOpenSkyUnderOthers = 0.35f;
 /// lit blocks, at its own voxel size.
 struct Medium {
     const VolumeGrid* grid = nullptr;
+    /// The volume's scattering: the medium's, tinted by its colour's mean (a deck's colour varies
+    /// slowly: one tint for the volume costs nothing in the march).
+    Vec3f sigmaS;
     float voxel = 1, step = 1;
     TransmittanceCache sun, up;
     LitBlocks lit;
@@ -108,10 +111,16 @@ public:
         const size_t maxCells = 8000000;
         const bool sky = maxComponent(skyAvg_) > 0;
         // The other volumes: always lit by the march (their caches shadow the main one too).
-        for (const VolumeGrid& g : scene_.volumes) {
+        for (size_t vi = 0; vi < scene_.volumes.size(); ++vi) {
+            const VolumeGrid& g = scene_.volumes[vi];
             if (g.empty() || !g.blocks()) continue;
             auto md = std::make_unique<Medium>();
             md->grid = &g;
+            md->sigmaS = sigmaS0_;
+            if (vi < scene_.volumeColours.size() && scene_.volumeColours[vi] && !m_.colourGridName.empty()) {
+                const Vec3f t = tintOf(*scene_.volumeColours[vi]);
+                for (int c = 0; c < 3; ++c) md->sigmaS[c] = std::min(sigmaS0_[c] * t[c], sigmaT0_[c]);
+            }
             md->voxel = float(g.voxelSize());
             md->step = m_.stepVoxels * md->voxel;
             md->sun = TransmittanceCache(g, sunDir_, m_.cacheVoxels * md->voxel, maxCells);
@@ -198,6 +207,8 @@ private:
         return kOpenSkyUnderOthers + (1.f - kOpenSkyUnderOthers) * std::exp(-average(sigmaT0_) * tau);
     }
     void bakeLit();
+    static void setTint(LitBlocks::Lighting& l, const ColourVolume* colour);
+    static Vec3f tintOf(const ColourVolume& colour);
     void trackVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
     Vec3f inScatter(const Vec3f& p, const Ray& ray, PixelRng& rng, Scratch& s) const;
     Vec3f sunTransmittance(const Vec3f& p, PixelRng& rng, Scratch& s) const;
@@ -235,11 +246,32 @@ private:
     std::vector<std::unique_ptr<Medium>> extras_;  // FrameScene::volumes
 };
 
+/// A volume's colour as a tint relative to its mean luminance: the footage gives the hue and how
+/// the colour varies over the volume (the lit side, the dark base); the lighting gives the level.
+void Integrator::setTint(LitBlocks::Lighting& l, const ColourVolume* colour) {
+    if (!colour) return;
+    const Vec3f m = colour->mean();
+    const float lum = 0.2126f * m.x + 0.7152f * m.y + 0.0722f * m.z;
+    if (!(lum > 1e-6f)) return;
+    l.colour = colour;
+    l.colourScale = 1.f / lum;
+}
+
+/// A volume's mean colour relative to its luminance (one tint for the whole volume).
+Vec3f Integrator::tintOf(const ColourVolume& colour) {
+    const Vec3f m = colour.mean();
+    const float lum = 0.2126f * m.x + 0.7152f * m.y + 0.0722f * m.z;
+    if (!(lum > 1e-6f)) return Vec3f{1, 1, 1};
+    const Vec3f t = m * (1.f / lum);
+    return Vec3f{std::min(t.x, LitBlocks::kMaxTint), std::min(t.y, LitBlocks::kMaxTint), std::min(t.z, LitBlocks::kMaxTint)};
+}
+
 void Integrator::bakeLit() {
     const VoxelBlocks* vb = field_.blocks();
     if (!vb || sunCache_.empty()) return;
     LitBlocks::Lighting l{&field_, &sunCache_, &upCache_, sigmaT_, octWeight_[nOct_ - 1], skyAvg_};
     l.openSky = kOpenSkyUnderOthers;
+    setTint(l, scene_.colour && !m_.colourGridName.empty() ? &*scene_.colour : nullptr);
     for (const auto& md : extras_) {
         l.otherSun.push_back({&md->sun, otherToMain_});
         if (!md->up.empty()) l.otherUp.push_back({&md->up, otherToMain_});
@@ -276,7 +308,7 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     const int nOct = nOct_;
     float phase[8];
     for (int i = 0; i < nOct; ++i) phase[i] = octWeight_[i] * henyeyGreenstein(cosTheta, octG_[i]);
-    const bool sky = lb.records == 2;
+    const bool sky = lb.sky, tinted = lb.colour;
     const Lit sigT{sigTv.x, sigTv.y, sigTv.z, 0.f};
     const Lit albedo{sigTv.x > 0 ? sigS.x / sigTv.x : 0.f, sigTv.y > 0 ? sigS.y / sigTv.y : 0.f,
                      sigTv.z > 0 ? sigS.z / sigTv.z : 0.f, 0.f};
@@ -287,8 +319,23 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     const float jitter = jitterIn >= 0.f ? jitterIn : rng.next();
     // One shaded sample: false once the transmittance is below the cutoff.
     const auto shade = [&](const VoxelBlocks::Cell& c, float t, float dt) {
-        Lit v, skyLight;
-        if (sky) {
+        Lit v, skyLight, tint;
+        if (tinted) {
+            // The tint (last record) of the cell's nearest corner: the colour is coarse and
+            // smooth (Cd at 2 voxels or more, already interpolated onto the voxels).
+            const size_t nearest = c.base + size_t(c.fx >= 0.5f) + size_t(c.fy >= 0.5f) * VoxelBlocks::kPitch +
+                                   size_t(c.fz >= 0.5f) * VoxelBlocks::kPitch * VoxelBlocks::kPitch;
+            Lit rec[2];
+            if (sky) {
+                trilinearR<3, 2>(lit, c, rec);
+                skyLight = rec[1];
+                tint = lit[3 * nearest + 2];
+            } else {
+                trilinearR<2, 1>(lit, c, rec);
+                tint = lit[2 * nearest + 1];
+            }
+            v = rec[0];
+        } else if (sky) {
             trilinear2(lit, c, v, skyLight);
         } else {
             v = VoxelBlocks::trilinear(lit, c);
@@ -306,6 +353,7 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
         }
         Lit Ls = sun * sunE;
         if (sky) Ls += skyLight;
+        if (tinted) Ls *= tint;
         L += T * (splat(1.f) - Tstep) * albedo * Ls;
         const float before = avgT;
         T *= Tstep;
@@ -563,7 +611,7 @@ void Integrator::marchAll(const Ray& ray, float tEnd, PixelRng& rng, Scratch&, S
             marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaS_, sigmaT_, a, b, jitterOf(index));
         } else {
             const Medium& md = *extras_[size_t(index)];
-            marchLit(ray, tEnd, rng, r, md.lit, *md.grid, md.voxel, md.step, sigmaS0_, sigmaT0_, a, b, jitterOf(index));
+            marchLit(ray, tEnd, rng, r, md.lit, *md.grid, md.voxel, md.step, md.sigmaS, sigmaT0_, a, b, jitterOf(index));
         }
     };
     if (!mainLit) {  // box order

@@ -50,14 +50,20 @@ public:
         /// The share of the sky's light that reaches a voxel whatever lies above it in this
         /// volume (a cloud deck's underside sees the horizon); 0 = all through the column above.
         float ownOpenSky = 0;
+        /// The volume's colour (Cd): each voxel's tint of the light it scatters is its colour
+        /// times colourScale (clamped to [0, kMaxTint]); null = untinted.
+        const ColourVolume* colour = nullptr;
+        float colourScale = 1;
     };
+    static constexpr float kMaxTint = 1.5f;
     /// Ready for `blocks` (no voxel lit yet: pages fault in as slots are lit).
     void init(const VoxelBlocks& blocks, const Lighting& lighting);
     /// Lights slot `sl` unless it is lit already (waits while another thread lights it).
     void ensureLit(size_t sl) const;
 
     const VoxelBlocks* blocks = nullptr;
-    int records = 1;  ///< Lits per voxel: 1, or 2 with a sky
+    int records = 1;  ///< Lits per voxel: 1, + 1 with a sky, + 1 with a colour (the last record)
+    bool sky = false, colour = false;
     /// (slot * kVoxels + voxel) * records; zeros until lit (lazily, by ensureLit: a cache)
     mutable LargeVector<Lit> values;
     std::vector<uint32_t> blockOfSlot;  ///< slot -> block index in the table
@@ -72,19 +78,28 @@ private:
     Lighting light_;
 };
 
-/// Trilinear interpolation of both records of a two-record LitBlocks voxel (layout of
-/// VoxelBlocks::trilinear with every offset doubled).
-inline void trilinear2(const Lit* data, const VoxelBlocks::Cell& c, Lit& first, Lit& second) {
-    const Lit* p = data + 2 * c.base;
-    constexpr int X = 2, Y = 2 * VoxelBlocks::kPitch, Z = 2 * VoxelBlocks::kPitch * VoxelBlocks::kPitch;
+/// Trilinear interpolation of the first K records of an R-record LitBlocks voxel (layout of
+/// VoxelBlocks::trilinear with every offset times R).
+template <int R, int K = R>
+inline void trilinearR(const Lit* data, const VoxelBlocks::Cell& c, Lit* out) {
+    const Lit* p = data + R * c.base;
+    constexpr int X = R, Y = R * VoxelBlocks::kPitch, Z = R * VoxelBlocks::kPitch * VoxelBlocks::kPitch;
     const Lit fx = splat(c.fx), fy = splat(c.fy), fz = splat(c.fz);
-    for (int r = 0; r < 2; ++r) {
+    for (int r = 0; r < K; ++r) {
         const Lit* q = p + r;
         const Lit a = q[0] + (q[X] - q[0]) * fx, b = q[Y] + (q[Y + X] - q[Y]) * fx;
         const Lit d = q[Z] + (q[Z + X] - q[Z]) * fx, e = q[Z + Y] + (q[Z + Y + X] - q[Z + Y]) * fx;
         const Lit ab = a + (b - a) * fy, de = d + (e - d) * fy;
-        (r == 0 ? first : second) = ab + (de - ab) * fz;
+        out[r] = ab + (de - ab) * fz;
     }
+}
+
+/// Both records of a two-record LitBlocks voxel.
+inline void trilinear2(const Lit* data, const VoxelBlocks::Cell& c, Lit& first, Lit& second) {
+    Lit out[2];
+    trilinearR<2>(data, c, out);
+    first = out[0];
+    second = out[1];
 }
 
 }  // namespace tornado::render

@@ -138,6 +138,8 @@ const OptionTable<MediumOptions>& mediumTable() {
         OptionTable<M> t("medium");
         t.value("grid", &M::gridName, "float grid rendered (\"\" = density, else the first float grid)", {}, "--grid");
         t.value("velocity_grid", &M::velocityGridName, "Vec3 wind grid for debris (\"\" = none)");
+        t.value("colour_grid", &M::colourGridName,
+                "Vec3 colour grid tinting the scattered light, relative to its mean (\"\" = none)", {}, "--colour-grid");
         t.value("sigma_s", &M::sigmaS, "scattering r,g,b per metre at density 1", {}, "--sigma-s");
         t.value("sigma_a", &M::sigmaA, "absorption r,g,b per metre at density 1", {}, "--sigma-a");
         t.value("density_scale", &M::densityScale, "density multiplier", {0, 1e6}, "--density-scale");

@@ -238,7 +238,7 @@ RenderReport renderSequence(const RenderJob& job) {
     for (int f : frames) {
         const std::string vdbPath = expandFramePattern(job.vdb, f);
         VdbFrame vdb = loadVdbFrame(vdbPath, o.medium.gridName, o.debris.count > 0 ? o.medium.velocityGridName : "",
-                                   o.medium.sampler, o.medium.up);
+                                   o.medium.sampler, o.medium.up, o.medium.colourGridName);
         if (!camera) {
             // An auto-framed camera frames the sequence's first frame on disk, whichever frames
             // this process renders, so farm chunks and resumed renders share one camera.
@@ -288,9 +288,14 @@ RenderReport renderSequence(const RenderJob& job) {
             scene.plateCamera = plateCamera.get();
         }
         scene.density = vdb.density;
+        scene.colour = vdb.colour;
         scene.densityScale = calibration;
-        for (const std::string& v : job.volumes)
-            scene.volumes.push_back(loadVdbFrame(expandFramePattern(v, f), "", "", VolumeSampler::Blocks).density);
+        for (const std::string& v : job.volumes) {
+            VdbFrame other = loadVdbFrame(expandFramePattern(v, f), "", "", VolumeSampler::Blocks, VolumeUp::Auto,
+                                          o.medium.colourGridName);
+            scene.volumes.push_back(other.density);
+            scene.volumeColours.push_back(other.colour);
+        }
         scene.geometry = geometry && !geometry->empty() ? geometry.get() : nullptr;
         RenderStats stats;
         auto fb = std::make_shared<const Framebuffer>(renderFrame(scene, *camera, o, &stats));

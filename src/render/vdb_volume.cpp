@@ -46,6 +46,12 @@ struct VelocityFieldData {
     bool zUp = false;  // the file is Z-up: render (x, y, z) is file (x, -z, y)
 };
 
+struct ColourVolumeData {
+    openvdb::Vec3SGrid::ConstPtr grid;
+    bool zUp = false;
+    Vec3f mean;
+};
+
 namespace {
 
 // The renderer's Y-up world from a Z-up file's axes, and back: (x, y, z) -> (x, z, -y).
@@ -136,6 +142,21 @@ Vec3f VelocityField::operator()(const Vec3f& p) const {
     const openvdb::Vec3d v = renderFromZUp(s.wsSample(zUpFromRender(openvdb::Vec3d(p.x, p.y, p.z))));
     return {float(v.x()), float(v.y()), float(v.z())};
 }
+
+void ColourVolume::sampleRow(const Vec3f& p0, const Vec3f& dp, int n, Vec3f* out) const {
+    const openvdb::Vec3SGrid& g = *data_->grid;
+    const auto acc = g.getConstAccessor();
+    const openvdb::tools::GridSampler<openvdb::Vec3SGrid::ConstAccessor, openvdb::tools::BoxSampler> s(acc, g.transform());
+    for (int i = 0; i < n; ++i) {
+        const Vec3f p = p0 + dp * float(i);
+        openvdb::Vec3d w(p.x, p.y, p.z);
+        if (data_->zUp) w = zUpFromRender(w);
+        const openvdb::Vec3s v = s.wsSample(w);
+        out[i] = Vec3f{v.x(), v.y(), v.z()};
+    }
+}
+
+Vec3f ColourVolume::mean() const { return data_->mean; }
 
 BBox3 VelocityField::bounds() const {
     const openvdb::CoordBBox b = data_->grid->evalActiveVoxelBoundingBox();
@@ -505,6 +526,30 @@ VelocityField velocityField(const openvdb::Vec3SGrid::Ptr& vel, bool zUp, const 
     return VelocityField(vd);
 }
 
+/// The colour grid `name` of an open file (wholly loaded, its mean over active voxels), or none
+/// when `name` is empty, absent or not a Vec3f grid.
+std::optional<ColourVolume> readColour(openvdb::io::File& file, const std::string& path, const std::string& name,
+                                       bool zUp) {
+    if (name.empty() || !file.hasGrid(name)) return std::nullopt;
+    auto grid = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(name));
+    if (!grid) return std::nullopt;
+    indexTransformOf(*grid, zUp, path + " grid '" + name + "'");
+    loadAllLeaves(grid->tree());
+    auto d = std::make_shared<ColourVolumeData>();
+    double sum[3] = {0, 0, 0};
+    size_t count = 0;
+    for (auto it = grid->cbeginValueOn(); it; ++it) {
+        const openvdb::Vec3s v = *it;
+        for (int a = 0; a < 3; ++a) sum[a] += v[a];
+        ++count;  // tiles are rare in Cd (the cache bakes voxels); a tile counts once
+    }
+    if (count == 0) return std::nullopt;
+    d->grid = grid;
+    d->zUp = zUp;
+    d->mean = Vec3f{float(sum[0] / double(count)), float(sum[1] / double(count)), float(sum[2] / double(count))};
+    return ColourVolume(d);
+}
+
 /// The Vec3 grid `name` of an open file, or none when `name` is empty, absent or not a Vec3f grid.
 std::optional<VelocityField> readVelocity(openvdb::io::File& file, const std::string& path, const std::string& name,
                                           bool zUp) {
@@ -696,7 +741,8 @@ double densityScaleHintOf(const std::string& path, const std::string& gridName) 
 }
 
 VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
-                      const std::string& velocityName, VolumeSampler sampler, VolumeUp up) {
+                      const std::string& velocityName, VolumeSampler sampler, VolumeUp up,
+                      const std::string& colourName) {
     initOpenVdb();
     if (isNanoVdbFile(path)) return loadNanoVdbFrame(path, gridName, velocityName, sampler, up);
     using clock = std::chrono::steady_clock;
@@ -737,6 +783,7 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         frame.readSeconds = std::chrono::duration<double>(read - start).count();
         frame.prepareSeconds = std::chrono::duration<double>(prepared - read).count();
         frame.velocity = readVelocity(file, path, velocityName, zUp);
+        frame.colour = readColour(file, path, colourName, zUp);
         frame.framing = frame.density.bounds();
         const openvdb::MetaMap::Ptr fileMeta = file.getMetadata();
         const auto lo = fileMeta->getMetadata<openvdb::Vec3DMetadata>("frame_bounds_min");

@@ -33,6 +33,8 @@ const OptionTable<CacheOptions>& cacheTable() {
         t.choice("compression", &C::compression, compressionNames(), "grid compression on disk", "--compression");
         t.value("nanovdb", &C::nanovdb, "also write PREFIX.####.nvdb (NanoVDB)", {}, "--nvdb");
         t.value("mesh", &C::mesh, "also write funnel.####.obj and control_points.json", {}, "--mesh");
+        t.value("plate_colour", &C::plateColour,
+                "run with camera.match_footage: bake Cd (vec3s) from the footage projected around the spine");
         t.value("memory_budget_gb", &C::memoryBudgetGB, "refuse frames whose grids exceed this (GB)", {0.001, 1e4},
                 "--memory-budget-gb");
         t.check([](const C& o, const std::string& path, std::vector<std::string>& e) {

@@ -54,7 +54,8 @@ double estimateFrameBytes(const CacheOptions& o, const FrameContext& ctx) {
     for (const auto& s : makeFrameSources(frameSourceContext(o, ctx, false))) {
         if (s->volume() != "tornado") {  // a volume of its own: its density (and Cd) grid
             const double v = s->voxelMeters(vs);
-            bytes += s->estimateGridBytes(v, o.bandVoxels * v) * (o.colourOf ? 4.0 : 1.0);
+            // Cd at 4 of its voxels: 12 bytes a voxel over 1/64 of them, one voxel wider.
+            bytes += s->estimateGridBytes(v, o.bandVoxels * v) * (o.colourOf ? 1.1 : 1.0);
             continue;
         }
         bytes += s->estimateGridBytes(vs, band) + 3.0 * s->estimateGridBytes(vsVel, band + vsVel) *

@@ -210,6 +210,9 @@ void markDebrisAir(const FunnelShape& shape, const WindModel& wind, double step,
     }
 }
 
+/// Cd of the volumes other than the funnel (the deck) is baked at this many of their voxels.
+constexpr int kDeckColourScale = 4;
+
 /// Coarse voxels under active density, dilated by one voxel (vel and Cd are defined a little
 /// beyond the density, vdb_exr_conventions.md 2.2).
 openvdb::MaskTree coarseDensityMask(const openvdb::FloatGrid& density, int scale) {
@@ -301,7 +304,6 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
         checkBudget(o, ctx, estimateFrameBytes(o, ctx), "estimated from the shell volume");
         const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
         im.frameBounds = frameBounds(sources);
-        const std::unique_ptr<ColourField> colour = o.colourOf ? o.colourOf(ctx) : nullptr;
         // Each volume bakes its own sources at its own voxel size; the main one first.
         std::vector<std::string> volumes{"tornado"};
         for (const auto& source : sources)
@@ -321,8 +323,10 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
             const size_t leaves = bakeDensity(grid->tree(), bakers, o, ctx, main && withVelocity);
             openvdb::tools::pruneInactive(grid->tree());
             if (main) im.evaluated = leaves * FloatLeaf::SIZE;
-            // Cd at the vel's coarser voxel for the funnel, at the deck's own (already coarse) voxel.
-            openvdb::Vec3SGrid::Ptr cd = colour ? bakeColour(*grid, main ? o.velocityVoxelScale : 1, voxel, o.up, *colour)
+            // Cd at the vel's coarser voxel for the funnel, at 4 deck voxels for the deck (its colour
+            // varies over hundreds of metres; at its own voxel Cd would outweigh its density).
+            const std::unique_ptr<ColourField> colour = o.colourOf ? o.colourOf(ctx, volume) : nullptr;
+            openvdb::Vec3SGrid::Ptr cd = colour ? bakeColour(*grid, main ? o.velocityVoxelScale : kDeckColourScale, voxel, o.up, *colour)
                                                 : nullptr;
             if (main) im.colour = cd;
             else im.extras.push_back({volume, grid, cd});

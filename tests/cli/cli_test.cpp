@@ -8,6 +8,7 @@
 #include <fstream>
 
 #include <nlohmann/json.hpp>
+#include <openvdb/openvdb.h>
 
 #include "../common/run_tool.h"
 #include "../common/scratch_dir.h"
@@ -188,6 +189,45 @@ TEST_F(Cli, RunDoesEveryStageThenSkipsWhatIsUpToDate) {
                           "compare/contact_sheet.png", "compare/summary.json"})
         EXPECT_TRUE(fs::exists(out / f)) << f;
     EXPECT_TRUE(contains(r.both, "contact_sheet.png")) << r.both;
+    // With the matched view the cache carries the footage's colour: Cd (vec3s) in the funnel's and
+    // the deck's files; over the funnel's dense voxels its mean is the clip's true funnel colour
+    // (truth.json, linear) within what the plate's grain and edges leave, nearer it than the ground's.
+    {
+        openvdb::initialize();
+        const auto truth = nlohmann::json::parse(std::ifstream(out / "footage" / "truth.json"))["colours"];
+        for (const char* file : {"tornado.0001.vdb", "deck.0001.vdb"}) {
+            openvdb::io::File f((out / "cache" / file).string());
+            f.open();
+            ASSERT_TRUE(f.hasGrid("Cd")) << file;
+            const auto cd = openvdb::gridPtrCast<openvdb::Vec3SGrid>(f.readGrid("Cd"));
+            ASSERT_TRUE(cd) << file << ": Cd is not vec3s";
+            if (std::string(file) == "tornado.0001.vdb") {
+                const auto density = openvdb::gridPtrCast<openvdb::FloatGrid>(f.readGrid("density"));
+                ASSERT_TRUE(density);
+                const auto acc = cd->getConstAccessor();
+                double sum[3] = {0, 0, 0}, n = 0;
+                for (auto it = density->cbeginValueOn(); it; ++it) {
+                    if (*it < 0.5f) continue;
+                    const openvdb::Vec3d w = density->indexToWorld(it.getCoord());
+                    const openvdb::Vec3s c = acc.getValue(openvdb::Coord::round(cd->worldToIndex(w)));
+                    for (int a = 0; a < 3; ++a) sum[a] += c[a];
+                    ++n;
+                }
+                ASSERT_GT(n, 100);
+                double dFunnel = 0, dGround = 0;
+                for (int a = 0; a < 3; ++a) {
+                    const double m = sum[a] / n, tf = truth["funnel"]["linear"][a].get<double>(),
+                                 tg = truth["ground"]["linear"][a].get<double>();
+                    std::printf("Cd channel %d: mean %.4f, funnel %.4f, ground %.4f\n", a, m, tf, tg);
+                    EXPECT_NEAR(m, tf, 0.015) << "channel " << a;
+                    dFunnel += (m - tf) * (m - tf);
+                    dGround += (m - tg) * (m - tg);
+                }
+                EXPECT_LT(dFunnel, dGround);
+            }
+            f.close();
+        }
+    }
     // Everything is up to date: a second run redoes nothing.
     const auto vdbTime = fs::last_write_time(out / "cache" / "tornado.0003.vdb");
     r = run("run " + scene + " --out " + out.string());

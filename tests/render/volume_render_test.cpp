@@ -210,6 +210,74 @@ TEST(VolumeRender, AnotherVolumeShadowsTheGroundAndCompositesWithTheMainOne) {
     EXPECT_LE(fb.volume[c + 3], 1.f);
 }
 
+// A colour grid (`Cd`, as our caches bake from the footage) tints the light the medium scatters,
+// relative to its mean: a sphere red on its left and blue on its right renders red on the left and
+// blue on the right, at about the untinted brightness; without the grid (or with colour_grid "")
+// both sides are the same grey. Its alpha does not change: Cd colours, it does not thicken.
+TEST(VolumeRender, ColourGridTintsTheScatteredLightSideBySide) {
+    const std::string dir = tempDir("cd_tint");
+    openvdb::FloatGrid::Ptr sphere = fogSphere(5.f, {0, 15, 0}, 0.25f);
+    auto cd = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
+    cd->setTransform(openvdb::math::Transform::createLinearTransform(0.5));
+    cd->setName("Cd");
+    cd->tree().denseFill(openvdb::CoordBBox(openvdb::Coord(-12, 18, -12), openvdb::Coord(-1, 42, 12)),
+                         openvdb::Vec3s(0.6f, 0.15f, 0.1f), true);
+    cd->tree().denseFill(openvdb::CoordBBox(openvdb::Coord(0, 18, -12), openvdb::Coord(12, 42, 12)),
+                         openvdb::Vec3s(0.1f, 0.2f, 0.6f), true);
+    writeGrids(dir + "/tinted.vdb", {sphere, cd});
+    writeGrids(dir + "/plain.vdb", {fogSphere(5.f, {0, 15, 0}, 0.25f)});
+    RenderOptions o;
+    o.width = 64;
+    o.height = 48;
+    o.samples = 2;
+    o.camera.autoFrame = false;
+    o.camera.position = {0, 15, 40};
+    o.camera.lookAt = {0, 15, 0};
+    o.camera.fovDegrees = 30;
+    const auto render = [&](const std::string& file, const std::string& colourGrid) {
+        const VdbFrame f = loadVdbFrame(dir + "/" + file, "", "", VolumeSampler::Auto, VolumeUp::Auto, colourGrid);
+        FrameScene scene;
+        scene.density = f.density;
+        scene.colour = f.colour;
+        RenderOptions ro = o;
+        ro.medium.colourGridName = colourGrid;
+        return renderFrame(scene, Camera(ro.camera, ro.width, ro.height, f.density.bounds()), ro);
+    };
+    // Mean volume colour over the opaque pixels of the left and right thirds.
+    const auto sides = [&](const Framebuffer& fb, Vec3f& left, Vec3f& right, float& alpha) {
+        left = right = Vec3f{};
+        alpha = 0;
+        int nl = 0, nr = 0;
+        for (int y = 0; y < fb.height; ++y)
+            for (int x = 0; x < fb.width; ++x) {
+                const float* v = &fb.volume[(size_t(y) * fb.width + x) * 4];
+                alpha += v[3];
+                if (v[3] < 0.5f) continue;
+                const Vec3f c{v[0], v[1], v[2]};
+                if (x < fb.width / 2 - 3) left += c, ++nl;
+                if (x > fb.width / 2 + 3) right += c, ++nr;
+            }
+        ASSERT_GT(nl, 20);
+        ASSERT_GT(nr, 20);
+        left = left * (1.f / float(nl));
+        right = right * (1.f / float(nr));
+    };
+    Vec3f tl, tr, pl, pr, nl, nr;
+    float ta = 0, pa = 0, na = 0;
+    sides(render("tinted.vdb", "Cd"), tl, tr, ta);
+    sides(render("plain.vdb", "Cd"), pl, pr, pa);
+    sides(render("tinted.vdb", ""), nl, nr, na);
+    EXPECT_GT(tl.x, 1.5f * tl.z) << "the red side is red";
+    EXPECT_GT(tr.z, 1.5f * tr.x) << "the blue side is blue";
+    EXPECT_LT(pl.x, 1.3f * pl.z) << "untinted: grey";
+    EXPECT_NEAR(nl.x / nl.z, pl.x / pl.z, 0.01f) << "colour_grid \"\" ignores the grid";
+    const auto lum = [](const Vec3f& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; };
+    const float tinted = lum(tl) + lum(tr), plain = lum(pl) + lum(pr);
+    EXPECT_GT(tinted, 0.6f * plain);
+    EXPECT_LT(tinted, 1.6f * plain);
+    EXPECT_NEAR(ta, pa, 1e-3f * pa) << "the tint leaves the alpha alone";
+}
+
 // ground.texture plate: the ground shows the plate where the plate's camera saw it, darkened in the
 // funnel's shadow; outside the plate the procedural ground.
 TEST(VolumeRender, PlateGroundShowsThePlateAndTheVolumesShadow) {

@@ -20,6 +20,7 @@
 #include "synthetic_fit.h"
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
+#include "tornado/fields/colour_field.h"
 #include "tornado/fields/funnel_density.h"
 #include "tornado/fields/noise.h"
 #include "tornado/fields/wind_model.h"
@@ -609,6 +610,79 @@ TEST_F(VdbCache, FunnelAndWallCloudJoinWithoutADensityStep) {
         EXPECT_LE(join, funnelOwn + fine + 1e-6) << "funnel + deck step at the join, r = " << frac << " rt: " << join
                                                  << " vs the funnel's own " << funnelOwn << " and the deck's " << fine;
     }
+}
+
+namespace {
+/// Red left of the plane x = splitX, blue right of it (a two-coloured funnel seen from the front).
+class TwoColours : public ColourField {
+public:
+    explicit TwoColours(double splitX) : split_(splitX) {}
+    Vec3 colour(const Vec3& p) const override { return p.x < split_ ? Vec3{0.8, 0.1, 0.1} : Vec3{0.1, 0.2, 0.9}; }
+
+private:
+    double split_;
+};
+}  // namespace
+
+// Given a colour field (the pipeline's is the footage projected around the spine), every volume
+// gets `Cd`: a vec3s grid whose values are the field's, on the matching sides of the funnel; the
+// field is asked once per frame and volume; no colour field, no Cd.
+TEST_F(VdbCache, CdFollowsTheColourFieldOnEveryVolume) {
+    CacheOptions o = options("cd");
+    o.frames = "1";
+    o.deck.enabled = true;
+    o.deck.widthMeters = o.deck.depthMeters = 1000;
+    o.deck.offsetZMeters = 0;
+    o.deck.voxelSizeMeters = 6;
+    const FrameContext ctx = context(o, 1);
+    const double splitX = ctx.shape.centreAt(0.5 * ctx.shape.topY()).x;
+    std::vector<std::string> asked;
+    o.colourOf = [&](const FrameContext& c, const std::string& volume) -> std::unique_ptr<ColourField> {
+        EXPECT_EQ(c.frame, 1);
+        asked.push_back(volume);
+        return std::make_unique<TwoColours>(splitX);
+    };
+    writeCache(o);
+    EXPECT_EQ(asked, (std::vector<std::string>{"tornado", "deck"}));
+    for (const char* file : {"tornado.0001.vdb", "deck.0001.vdb"}) {
+        SCOPED_TRACE(file);
+        const auto grids = readGrids((fs::path(o.outDir) / file).string());
+        openvdb::Vec3SGrid::Ptr cd;
+        openvdb::FloatGrid::Ptr density;
+        for (const auto& g : *grids) {
+            if (g->getName() == "Cd") cd = openvdb::gridPtrCast<openvdb::Vec3SGrid>(g);
+            if (g->getName() == "density") density = openvdb::gridPtrCast<openvdb::FloatGrid>(g);
+        }
+        ASSERT_TRUE(cd) << "no vec3s Cd grid";
+        ASSERT_TRUE(density);
+        EXPECT_GT(cd->activeVoxelCount(), 100u);
+        // Cd covers the density: every active density voxel has a colour where it is.
+        const openvdb::tools::GridSampler<openvdb::Vec3SGrid, openvdb::tools::PointSampler> at(*cd);
+        size_t left = 0, right = 0, wrong = 0, uncovered = 0;
+        for (auto it = density->cbeginValueOn(); it; ++it) {
+            if (*it < 0.05f) continue;
+            const openvdb::Vec3d w = density->indexToWorld(it.getCoord());
+            const openvdb::Vec3s c = at.wsSample(w);
+            if (c.length() == 0.f) {
+                ++uncovered;
+                continue;
+            }
+            // Cd's voxels are coarser: only voxels clearly on one side are checked.
+            const double side = w.x() - splitX, margin = 2 * cd->voxelSize().x();
+            if (side < -margin) (c.x() > c.z() ? ++left : ++wrong);
+            if (side > margin) (c.z() > c.x() ? ++right : ++wrong);
+        }
+        EXPECT_GT(left, 50u);
+        EXPECT_GT(right, 50u);
+        EXPECT_EQ(wrong, 0u);
+        EXPECT_EQ(uncovered, 0u);
+    }
+    // Without a colour field: no Cd.
+    CacheOptions plain = options("cd_none");
+    plain.frames = "1";
+    writeCache(plain);
+    const auto plainGrids = readGrids((fs::path(plain.outDir) / "tornado.0001.vdb").string());
+    for (const auto& g : *plainGrids) EXPECT_NE(g->getName(), "Cd");
 }
 
 // A deck too fine for the memory budget is refused before any file is written, with the estimate.

@@ -35,15 +35,23 @@ struct DeckParams {
     bool enabled = true;
     double voxelSizeMeters = 12;      ///< its grid's voxel (m)
     double widthMeters = 7000;        ///< extent along X (m)
-    double depthMeters = 7000;        ///< extent along Z (m)
+    double depthMeters = 6000;        ///< extent along Z (m)
     double offsetXMeters = 0;         ///< the deck's centre relative to the funnel's top, X (m)
-    double offsetZMeters = -1500;     ///< and Z (m; the matched camera is on +Z: most of it behind the funnel)
+    /// and Z (m). The matched camera is on +Z: the deck reaches over it and ends a little behind
+    /// the funnel (its far edge at -150 m), so that from the camera the deck's base meets the
+    /// funnel's top on the cloud-base row and the sky shows below it, as in footage (a deck that
+    /// went on far behind the funnel would fill the sky down to near the horizon).
+    double offsetZMeters = 2850;
     double riseFraction = 0.1;        ///< the flat base above the funnel's top, fraction of its height
     double thicknessMeters = 120;     ///< base to top (m)
     double billowMeters = 30;         ///< fBm displacement of the underside (m)
     double featureMeters = 420;       ///< the billows' first octave (m)
     FbmParams fbm{4, 2.02, 0.5};
-    double density = 0.03;            ///< peak density (the funnel's units: optical depth ~0.5 per 12 m voxel, ~5 through the deck)
+    /// Peak density (unit extinction per metre, as our renderer's medium: optical depth ~5 per
+    /// 12 m voxel, ~50 through the deck): a storm's base is dark from below (tornado_look.md,
+    /// deck:sky 0.2 in the real clip); at optical depth ~5 the deck's underside was as bright as
+    /// the sky and could not be seen.
+    double density = 0.3;
     double edgeMeters = 30;           ///< soft underside and top (m)
     double wallRadiusScale = 4;       ///< wall cloud radius / the funnel's top radius
     double spinRadPerSecond = 0.04;   ///< the wall cloud's angular speed (the vortex's sense)

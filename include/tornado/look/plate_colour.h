@@ -31,6 +31,10 @@ struct PlateColourOptions {
     double edgePixels = 0;
     /// Rows above or below the silhouette's first/last row that still use that row's spans.
     int edgeRows = 2;
+    /// The funnel's volume: points seen on the silhouette's rows take the silhouette's colour.
+    /// False for the storm's deck: its wall cloud in front of or behind the funnel is cloud, so it
+    /// takes the plate above the cloud base and the deck's colour elsewhere.
+    bool funnel = true;
 };
 
 /// Footage-projected colour of one frame. Thread-safe (const after construction).
@@ -64,6 +68,7 @@ private:
     FootageProjection projection_;
     Vec3 deck_, ground_;
     double cloudBaseRow_ = -1, groundRow_ = -1;
+    bool funnel_ = true;
 };
 
 }  // namespace tornado

@@ -110,6 +110,10 @@ enum class VolumeUp { Auto, Y, Z };
 struct MediumOptions {
     std::string gridName;                ///< float grid; "" = `density` if present, else the first float grid
     std::string velocityGridName = "vel";
+    /// Vec3 colour grid (linear RGB; our caches bake `Cd` from the footage): relative to its mean
+    /// over the volume it tints the light the medium scatters (the march; the reference mode
+    /// ignores it); "" = none.
+    std::string colourGridName = "Cd";
     Vec3f sigmaS{1.2f, 1.15f, 1.1f};     ///< scattering coefficient (1/m) at density 1
     Vec3f sigmaA{0.25f, 0.28f, 0.32f};   ///< absorption coefficient (1/m) at density 1
     float densityScale = 1.f;

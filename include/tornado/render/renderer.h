@@ -43,6 +43,9 @@ struct FrameScene {
     /// their boxes (exact where they do not overlap; where they do, as at a wall cloud's join,
     /// the nearer box's part of the overlap comes first).
     std::vector<VolumeGrid> volumes;
+    /// Colour (`Cd`) of `density` and of each of `volumes` (parallel; none = untinted).
+    std::optional<ColourVolume> colour;
+    std::vector<std::optional<ColourVolume>> volumeColours;
     const GeometryScene* geometry = nullptr;  ///< may be null (no ground, no debris)
     /// ground.texture plate: the frame's footage (linear RGB) and the camera that saw it (sized
     /// to it); the ground shows the plate, darkened where the funnel shadows it more than the

@@ -228,12 +228,35 @@ private:
     std::shared_ptr<const VelocityFieldData> data_;
 };
 
+struct ColourVolumeData;
+
+/// A volume's colour (`Cd`, linear RGB, as our caches bake it from the footage and Houdini names
+/// it), trilinearly interpolated at world points; zero outside its active region. The renderer
+/// uses it, relative to its mean, as the tint of the light the medium scatters.
+class ColourVolume {
+public:
+    explicit ColourVolume(std::shared_ptr<const ColourVolumeData> data) : data_(std::move(data)) {}
+    /// n colours along a row of world points p0, p0 + dp, ... (one accessor for the row).
+    void sampleRow(const Vec3f& p0, const Vec3f& dp, int n, Vec3f* out) const;
+    Vec3f operator()(const Vec3f& p) const {
+        Vec3f c;
+        sampleRow(p, Vec3f{}, 1, &c);
+        return c;
+    }
+    /// The mean colour over the grid's active voxels.
+    Vec3f mean() const;
+
+private:
+    std::shared_ptr<const ColourVolumeData> data_;
+};
+
 /// One loaded VDB frame.
 struct VdbFrame {
     std::string file;          ///< path it was read from
     std::string densityGrid;   ///< name of the grid rendered
     VolumeGrid density;
     std::optional<VelocityField> velocity;  ///< when the file holds a Vec3 grid of that name
+    std::optional<ColourVolume> colour;     ///< when the file holds the colour grid asked for (`Cd`)
     /// The box the cache recorded as its density sources' bounds (file metadata frame_bounds_min/
     /// max; the preview frames the same box), else the occupied bricks: what an auto-framed camera
     /// frames.
@@ -254,9 +277,10 @@ struct VdbFrame {
 /// grid that is not float, no float grid at all, or a transform that is not linear, uniform and
 /// orthogonal (frustum, non-cubic voxels, shear). `sampler` picks the density representation
 /// (Auto = blocks unless their table would exceed 256 MB, then NanoVDB).
+/// `colourName` (e.g. `Cd`; "" = none): that Vec3 grid, when present, as the frame's colour.
 VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
                       const std::string& velocityName, VolumeSampler sampler = VolumeSampler::Auto,
-                      VolumeUp up = VolumeUp::Auto);
+                      VolumeUp up = VolumeUp::Auto, const std::string& colourName = "");
 
 /// The `density_scale_hint` of grid `gridName` ("" = `density`) of `path`, 0 when it has none
 /// (reads only the metadata). For a .nvdb (no file metadata), that of the .vdb beside it, if any.

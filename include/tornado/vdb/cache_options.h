@@ -50,9 +50,12 @@ struct CacheOptions {
     bool nanovdb = false;                 ///< also write <prefix>.<frame>.nvdb (NanoVDB, both grids)
     bool mesh = false;                    ///< also write the shape exports: funnel.<frame>.obj + control_points.json
     double memoryBudgetGB = 8;            ///< refuse a frame whose grids would exceed this (GB, 1e9 bytes)
+    /// `run` with the matched view: bake `Cd` from the footage (colourOf below, per frame).
+    bool plateColour = true;
     /// The colour of a frame (the footage projected around the spine): when set, every volume
     /// gets a `Cd` grid (vec3s, linear RGB). Set by the pipeline from the footage; not a setting.
-    std::function<std::unique_ptr<ColourField>(const FrameContext&)> colourOf;
+    /// Called per frame for each volume ("tornado", "deck"); may return null (no Cd there).
+    std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::string& volume)> colourOf;
     /// Density evaluation of the bake; Baseline (the earlier, slower path, same voxels) is kept for
     /// the benchmark's side-by-side ratio and the equivalence tests.
     DensityEval densityEval = DensityEval::Culled;
