@@ -191,8 +191,8 @@ FrameComparison measure(const CompareJob& job, const FrameInputs& in) {
     if (a.size() == 16 && b.size() == 16)
         for (size_t i = 0; i < 16; ++i) c.camerasMatch = c.camerasMatch && std::fabs(a[i] - b[i]) <= 1e-3f * (1.f + std::fabs(b[i]));
     if (!in.silhouette.empty()) {
-        c.previewSilhouetteIoU = silhouetteIoU(in.preview.alpha, in.silhouette, job.alphaThreshold, in.frame, "preview");
-        c.renderSilhouetteIoU = silhouetteIoU(in.render.alpha, in.silhouette, job.alphaThreshold, in.frame, "render");
+        c.previewSilhouetteIoU = silhouetteIoU(in.preview.funnelAlpha, in.silhouette, job.alphaThreshold, in.frame, "preview");
+        c.renderSilhouetteIoU = silhouetteIoU(in.render.funnelAlpha, in.silhouette, job.alphaThreshold, in.frame, "render");
         // Looks like the footage: at the silhouette's size (an aspect mismatch was reported above).
         if (!in.input.empty() && c.renderSilhouetteIoU >= 0) {
             c.looked = true;
@@ -265,6 +265,10 @@ RenderedFrame readRenderedFrame(const std::string& path, int frame) {
         for (int c = 0; c < 3; ++c) f.rgb.data()[i * 3 + size_t(c)] = p[rgb[c]];
         if (a >= 0) f.alpha.data()[i] = p[a];
     }
+    f.funnelAlpha = f.alpha;
+    if (const int fa = channel("funnel.A"); fa >= 0)
+        for (size_t i = 0; i < size_t(spec.width) * size_t(spec.height); ++i)
+            f.funnelAlpha.data()[i] = px[i * size_t(spec.channels) + size_t(fa)];
     const auto seconds = spec.floats.find("tornado:renderSeconds");
     f.renderSeconds = seconds == spec.floats.end() ? -1.f : seconds->second;
     const auto mode = spec.strings.find("tornado:volumeMode");

@@ -51,6 +51,7 @@ std::vector<ChannelSrc> channelList(const Framebuffer& fb, const AovOptions& aov
         const char* de[3] = {"debris.R", "debris.G", "debris.B"};
         for (int c = 0; c < 3; ++c) ch.push_back({gr[c], &fb.ground, 3, c, false});
         for (int c = 0; c < 3; ++c) ch.push_back({de[c], &fb.debris, 3, c, false});
+        if (!fb.mainAlpha.empty()) ch.push_back({"funnel.A", &fb.mainAlpha, 1, 0, false});
     }
     return ch;
 }

@@ -33,6 +33,7 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 struct SampleResult {
     Vec3f volume, surface, sky;
     Vec3f T{1.f};
+    Vec3f Tmain{1.f};  ///< the main volume's share of T (with other volumes)
     SurfaceKind kind = SurfaceKind::None;
     float depth = kInf;
 };
@@ -104,6 +105,9 @@ public:
             octG_[i] = std::ldexp(m_.g, -i);
         }
     }
+
+    /// Whether volumes beside the main one are rendered (after bake()).
+    bool rendersOtherVolumes() const { return !extras_.empty(); }
 
     /// Bakes the transmittance caches the chosen modes need; returns the node count.
     size_t bake() {
@@ -480,6 +484,8 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
         if (!alive) break;
     }
     r.volume += Vec3f(L[0], L[1], L[2]);
+    if (&lb == &lit_)  // the main volume's own attenuation over this window
+        for (int c = 0; c < 3; ++c) r.Tmain[c] *= r.T[c] > 0.f ? T[c] / r.T[c] : 0.f;
     r.T = Vec3f(T[0], T[1], T[2]);
 }
 
@@ -515,7 +521,7 @@ void Integrator::computeVolumeRect(const VolumeGrid& field, float voxel, int rec
 
 void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool traced) const {
     const uint64_t pixel = uint64_t(y) * uint64_t(fb.width) + uint64_t(x);
-    Vec3f vol, ground, debris, sky, T;
+    Vec3f vol, ground, debris, sky, T, Tmain;
     float cover = 0, depth = kInf;
     for (int k = 0; k < o_.samples; ++k) {
         SampleResult r;  // untraced: transmittance 1, no volume, no surface
@@ -530,6 +536,7 @@ void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool tra
         }
         vol += r.volume;
         T += r.T;
+        Tmain += r.Tmain;
         sky += r.sky * r.T;
         if (r.kind == SurfaceKind::Ground) ground += r.surface * r.T;
         if (r.kind == SurfaceKind::Debris) debris += r.surface * r.T;
@@ -551,6 +558,7 @@ void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool tra
     }
     b[3] = cover * inv;
     v[3] = 1.f - average(T);
+    if (!fb.mainAlpha.empty()) fb.mainAlpha[size_t(y) * fb.width + x] = 1.f - average(Tmain * inv);
     fb.depth[size_t(y) * fb.width + x] = depth;
 }
 
@@ -564,12 +572,16 @@ SampleResult Integrator::trace(const Ray& ray, PixelRng& rng, Scratch& s) const 
     }
     const auto marchMain = [&] {
         if (field_.empty()) return;
+        if (lit_.blocks && m_.mode != VolumeMode::Reference) {
+            marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaS_, sigmaT_);  // keeps Tmain
+            return;
+        }
+        const Vec3f T0 = r.T;
         if (m_.mode == VolumeMode::Reference)
             trackVolume(ray, tEnd, rng, s, r);
-        else if (lit_.blocks)
-            marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaS_, sigmaT_);
         else
             marchVolume(ray, tEnd, rng, s, r);
+        for (int c = 0; c < 3; ++c) r.Tmain[c] *= T0[c] > 0.f ? r.T[c] / T0[c] : 0.f;
     };
     if (extras_.empty()) {
         marchMain();
@@ -854,6 +866,7 @@ Framebuffer renderFrame(const FrameScene& scene, const Camera& camera, const Ren
     const size_t nodes = integrator.bake();
     const auto baked = clock::now();
     Framebuffer fb(o.width, o.height);
+    if (integrator.rendersOtherVolumes()) fb.mainAlpha.resize(size_t(o.width) * size_t(o.height));
     const int ts = o.tileSize, tx = (o.width + ts - 1) / ts, ty = (o.height + ts - 1) / ts;
     tbb::parallel_for(tbb::blocked_range<int>(0, tx * ty, 1), [&](const tbb::blocked_range<int>& r) {
         for (int t = r.begin(); t < r.end(); ++t) {

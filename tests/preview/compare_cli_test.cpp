@@ -119,6 +119,33 @@ void writeDisc(const std::string& path, int w, int h, float value, float cx, dou
     tornado::render::writeFrameExr(path, fb, cam, meta, tornado::render::AovOptions{});
 }
 
+// A render with a deck writes the funnel's own alpha as funnel.A: compare measures that against the
+// silhouette (the deck's alpha covers the sky above the funnel) and keeps volume.A for the look's
+// storm-base alpha; a render without one has no funnel.A and both are volume.A.
+TEST(CompareCli, SilhouetteIsMeasuredOnTheFunnelsOwnAlpha) {
+    const ScratchDir scratch("tornado_compare_funnel_alpha");
+    const std::string& dir = scratch.path();
+    const int w = 32, h = 16;
+    tornado::render::Framebuffer fb(w, h);
+    fb.mainAlpha.resize(size_t(w) * size_t(h));
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            fb.px(fb.volume, 4, x, y)[3] = y < h / 2 ? 1.f : 0.f;             // the deck: the top half
+            fb.mainAlpha[size_t(y) * w + x] = x >= 10 && x < 14 ? 1.f : 0.f;  // the funnel: a column
+        }
+    const tornado::render::Camera cam(tornado::render::CameraOptions{}, w, h, tornado::BBox3{});
+    tornado::render::writeFrameExr(dir + "/with.exr", fb, cam, tornado::render::FrameMetadata{}, tornado::render::AovOptions{});
+    const tornado::preview::RenderedFrame f = tornado::preview::readRenderedFrame(dir + "/with.exr", 1);
+    EXPECT_EQ(f.alpha.at(0, 0), 1.f);
+    EXPECT_EQ(f.alpha.at(0, h - 1), 0.f);
+    EXPECT_EQ(f.funnelAlpha.at(0, 0), 0.f) << "the deck is not the funnel";
+    EXPECT_EQ(f.funnelAlpha.at(11, h - 1), 1.f);
+    fb.mainAlpha.clear();
+    tornado::render::writeFrameExr(dir + "/without.exr", fb, cam, tornado::render::FrameMetadata{}, tornado::render::AovOptions{});
+    const tornado::preview::RenderedFrame g = tornado::preview::readRenderedFrame(dir + "/without.exr", 1);
+    EXPECT_EQ(g.funnelAlpha.at(0, 0), 1.f) << "no funnel.A: the volume's alpha";
+}
+
 TEST(CompareCli, ReportsMetricsImagesAndTheContactSheet) {
     const ScratchDir scratch("tornado_preview_ok");
     const std::string& dir = scratch.path();

@@ -208,6 +208,10 @@ TEST(VolumeRender, AnotherVolumeShadowsTheGroundAndCompositesWithTheMainOne) {
     const float a = f1.volume[c + 3];
     EXPECT_NEAR(fb.volume[c + 3], 1 - (1 - a) * (1 - a), 0.02f) << "two copies: transmittances multiply";
     EXPECT_LE(fb.volume[c + 3], 1.f);
+    // The main volume's own alpha (EXR funnel.A): what it would be alone, whatever the other adds.
+    ASSERT_EQ(fb.mainAlpha.size(), size_t(fb.width) * size_t(fb.height));
+    EXPECT_NEAR(fb.mainAlpha[c / 4], a, 0.02f) << "the main volume's share of the opacity";
+    EXPECT_TRUE(f1.mainAlpha.empty()) << "no other volume, no funnel.A";
 }
 
 // A colour grid (`Cd`, as our caches bake from the footage) tints the light the medium scatters,

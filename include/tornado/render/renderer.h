@@ -25,6 +25,9 @@ struct Framebuffer {
     Layer debris;   ///< RGB: debris radiance times the volume's transmittance
     Layer depth;    ///< Z: camera depth (m) of the nearest surface or the point where
                                  ///< the volume's opacity passes 0.5; +inf when none
+    /// A of the main volume alone (the funnel) when other volumes (the deck) are rendered with
+    /// it: what its opacity would be without them (EXR `funnel.A`); empty otherwise.
+    Layer mainAlpha;
     Framebuffer() = default;
     Framebuffer(int w, int h);
     float* px(Layer& layer, int channels, int x, int y) {
