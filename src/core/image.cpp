@@ -1,5 +1,7 @@
 #include "tornado/core/image.h"
 
+#include <cstring>
+
 namespace tornado {
 
 ImageF luminance(const ImageF& rgb) {
@@ -29,10 +31,19 @@ double maskIoU(const Mask& a, const Mask& b) {
     return uni == 0 ? 1.0 : double(inter) / double(uni);
 }
 
-size_t maskArea(const Mask& m) {
-    size_t n = 0;
-    for (uint8_t v : m.data()) n += v != 0;
-    return n;
+size_t countNonZero(const uint8_t* p, size_t n) {
+    // Zero words (most of a mask) are skipped eight bytes at a time.
+    size_t count = 0, i = 0;
+    for (; i + 8 <= n; i += 8) {
+        uint64_t word;
+        std::memcpy(&word, p + i, 8);
+        if (word)
+            for (size_t k = 0; k < 8; ++k) count += p[i + k] != 0;
+    }
+    for (; i < n; ++i) count += p[i] != 0;
+    return count;
 }
+
+size_t maskArea(const Mask& m) { return countNonZero(m.data().data(), m.data().size()); }
 
 }  // namespace tornado

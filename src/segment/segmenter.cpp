@@ -1,5 +1,6 @@
 #include "tornado/segment/segmenter.h"
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -16,27 +17,45 @@ namespace {
 constexpr double kThresholdEma = 0.2;  // t_k = 0.8 t_{k-1} + 0.2 otsu_k (notes section 4)
 constexpr int kHistBins = 256;
 
-// 3x3 box blur with clamped borders: suppresses sensor noise and compression blocks without
-// moving edges (symmetric kernel).
+// One row of the 3x3 box blur: rows r0, r1, r2 (above, at, below; clamped at the image's top
+// and bottom), columns clamped at the sides. The nine values are summed in the same order for
+// every pixel (row by row, left to right), so the interior loop vectorises without changing a bit.
+void blurRow(const float* __restrict r0, const float* __restrict r1, const float* __restrict r2,
+             float* __restrict out, int w) {
+    auto pixel = [&](int xl, int x, int xr) {
+        float sum = 0;
+        sum += r0[xl], sum += r0[x], sum += r0[xr];
+        sum += r1[xl], sum += r1[x], sum += r1[xr];
+        sum += r2[xl], sum += r2[x], sum += r2[xr];
+        return sum / 9.f;
+    };
+    out[0] = pixel(0, 0, std::min(1, w - 1));
+    for (int x = 1; x < w - 1; ++x) {
+        float sum = 0;
+        sum += r0[x - 1], sum += r0[x], sum += r0[x + 1];
+        sum += r1[x - 1], sum += r1[x], sum += r1[x + 1];
+        sum += r2[x - 1], sum += r2[x], sum += r2[x + 1];
+        out[x] = sum / 9.f;
+    }
+    if (w > 1) out[w - 1] = pixel(w - 2, w - 1, w - 1);
+}
+
 ImageF blur3(const ImageF& src) {
+    TORNADO_CHECK_EQ(src.channels(), 1);
     const int w = src.width(), h = src.height();
     ImageF out(w, h, 1);
-    tbb::parallel_for(0, h, [&](int y) {
-        for (int x = 0; x < w; ++x) {
-            float sum = 0;
-            for (int dy = -1; dy <= 1; ++dy)
-                for (int dx = -1; dx <= 1; ++dx)
-                    sum += src.at(std::clamp(x + dx, 0, w - 1), std::clamp(y + dy, 0, h - 1));
-            out.at(x, y) = sum / 9.f;
-        }
+    tbb::parallel_for(tbb::blocked_range<int>(0, h, 32), [&](const tbb::blocked_range<int>& rows) {
+        for (int y = rows.begin(); y < rows.end(); ++y)
+            blurRow(src.row(std::max(0, y - 1)), src.row(y), src.row(std::min(h - 1, y + 1)), out.row(y), w);
     });
     return out;
 }
 
 std::vector<double> histogramOf(const ImageF& lum) {
-    std::vector<double> hist(kHistBins, 0.0);
-    for (float v : lum.data()) hist[size_t(std::clamp(int(v * kHistBins), 0, kHistBins - 1))] += 1;
-    return hist;
+    // Integer counts (exact, as the +1s in doubles were), then the 256 doubles.
+    std::vector<uint32_t> count(kHistBins, 0);
+    for (float v : lum.data()) ++count[size_t(std::clamp(int(v * kHistBins), 0, kHistBins - 1))];
+    return std::vector<double>(count.begin(), count.end());
 }
 
 // Working values in which the funnel is always the dark side: luminance for a dark funnel,
@@ -52,7 +71,10 @@ double toWorking(double t, Polarity polarity) { return polarity == Polarity::Dar
 
 Mask below(const ImageF& v, double t) {
     Mask m(v.width(), v.height(), 1, 0);
-    for (size_t i = 0; i < m.data().size(); ++i) m.data()[i] = v.data()[i] < t ? 255 : 0;
+    const float* __restrict src = v.data().data();
+    uint8_t* __restrict dst = m.data().data();
+    const size_t n = m.data().size();
+    for (size_t i = 0; i < n; ++i) dst[i] = double(src[i]) < t ? 255 : 0;
     return m;
 }
 
@@ -65,19 +87,29 @@ Mask betweenMask(int w, int h, const Boundary& cloud, const Boundary& ground,
         x0 = std::max(0, (*roi)[0]), y0 = std::max(0, (*roi)[1]);
         x1 = std::min(w - 1, (*roi)[2]), y1 = std::min(h - 1, (*roi)[3]);
     }
+    // Pixel y lies below the cloud when y + 0.5 > cloud row, above the ground when
+    // y + 0.5 < ground row. Columns outside [x0, x1] get an empty span.
+    std::vector<int> top(size_t(w), h), bottom(size_t(w), 0);
     for (int x = x0; x <= x1; ++x) {
-        // Pixel y lies below the cloud when y + 0.5 > cloud row, above the ground when
-        // y + 0.5 < ground row.
-        const int top = std::max(y0, int(std::floor(cloud.row[size_t(x)] - 0.5)) + 1);
-        const int bottom = std::min(y1 + 1, int(std::ceil(ground.row[size_t(x)] - 0.5)));
-        for (int y = top; y < bottom; ++y) m.at(x, y) = 255;
+        top[size_t(x)] = std::max(y0, int(std::floor(cloud.row[size_t(x)] - 0.5)) + 1);
+        bottom[size_t(x)] = std::min(y1 + 1, int(std::ceil(ground.row[size_t(x)] - 0.5)));
+    }
+    for (int y = 0; y < h; ++y) {
+        uint8_t* __restrict row = m.row(y);
+        const int* __restrict t = top.data();
+        const int* __restrict b = bottom.data();
+        for (int x = 0; x < w; ++x) row[x] = y >= t[x] && y < b[x] ? 255 : 0;
     }
     return m;
 }
 
 Mask maskAnd(const Mask& a, const Mask& b) {
     Mask m(a.width(), a.height(), 1, 0);
-    for (size_t i = 0; i < m.data().size(); ++i) m.data()[i] = a.data()[i] && b.data()[i] ? 255 : 0;
+    const uint8_t* __restrict pa = a.data().data();
+    const uint8_t* __restrict pb = b.data().data();
+    uint8_t* __restrict d = m.data().data();
+    const size_t n = m.data().size();
+    for (size_t i = 0; i < n; ++i) d[i] = pa[i] && pb[i] ? 255 : 0;
     return m;
 }
 
@@ -119,36 +151,70 @@ struct Background {
     static std::array<double, 6> terms(double u, double v) { return {1, u, v, u * u, u * v, v * v}; }
     double u(double x) const { return x1 > x0 ? 2 * (x - x0) / (x1 - x0) - 1 : 0; }
     double v(double y) const { return y1 > y0 ? 2 * (y - y0) / (y1 - y0) - 1 : 0; }
-    double at(int x, int y) const {
-        const auto t = terms(u(x), v(y));
+    /// The model at terms t: sum of coef[k] t[k] in order k = 0..5.
+    double eval(const std::array<double, 6>& t) const {
         double s = 0;
         for (size_t k = 0; k < 6; ++k) s += coef[k] * t[k];
         return s;
     }
+    double at(int x, int y) const { return eval(terms(u(x), v(y))); }
+    /// at(x, y) for the columns x0..x1 of row y, given u of each column: the same products and
+    /// sums in the same order (the terms in v are the same for the whole row).
+    void row(int y, const double* __restrict uCol, double* __restrict out) const {
+        const double vv = v(y), c2v = coef[2] * vv, c5vv = coef[5] * (vv * vv);
+        const double c0 = coef[0] * 1.0, c1 = coef[1], c3 = coef[3], c4 = coef[4];
+        for (int i = 0; i <= x1 - x0; ++i) {
+            const double uu = uCol[i];
+            double s = 0;
+            s += c0;
+            s += c1 * uu;
+            s += c2v;
+            s += c3 * (uu * uu);
+            s += c4 * (uu * vv);
+            s += c5vv;
+            out[i] = s;
+        }
+    }
+    /// u of the columns x0..x1.
+    std::vector<double> columnU() const {
+        std::vector<double> us(size_t(x1 - x0 + 1));
+        for (int x = x0; x <= x1; ++x) us[size_t(x - x0)] = u(x);
+        return us;
+    }
 };
 
-bool fitBackground(const ImageF& val, const Mask& samples, Background& bg) {
-    std::vector<std::array<int, 2>> pts;
-    for (int y = bg.y0; y <= bg.y1; ++y)
-        for (int x = bg.x0; x <= bg.x1; ++x)
-            if (samples.at(x, y)) pts.push_back({x, y});
+/// A sample of the sky: its pixel and value.
+struct SkySample {
+    int x, y;
+    float value;
+};
+
+// Least squares over the samples (in raster order), then again over those within 2.5 sigma of
+// the first fit. Sums run over the samples in order; the normal matrix is symmetric, so only
+// its upper triangle is accumulated (t_r t_c and t_c t_r are the same product).
+bool fitBackground(const std::vector<SkySample>& pts, Background& bg) {
     if (pts.size() < 40) return false;
+    const std::vector<double> us = bg.columnU();
     std::vector<uint8_t> use(pts.size(), 1);
+    std::vector<double> absRes(pts.size());
     for (int pass = 0; pass < 2; ++pass) {
-        std::vector<double> a(36, 0.0), b(6, 0.0);
+        double upper[21] = {}, b[6] = {};
         for (size_t i = 0; i < pts.size(); ++i) {
             if (!use[i]) continue;
-            const auto t = Background::terms(bg.u(pts[i][0]), bg.v(pts[i][1]));
-            const double z = val.at(pts[i][0], pts[i][1]);
-            for (size_t r = 0; r < 6; ++r) {
-                for (size_t c = 0; c < 6; ++c) a[r * 6 + c] += t[r] * t[c];
+            const auto t = Background::terms(us[size_t(pts[i].x - bg.x0)], bg.v(pts[i].y));
+            const double z = pts[i].value;
+            for (size_t r = 0, k = 0; r < 6; ++r) {
+                for (size_t c = r; c < 6; ++c, ++k) upper[k] += t[r] * t[c];
                 b[r] += t[r] * z;
             }
         }
-        if (!solveLinear(a, b, bg.coef)) return false;
-        std::vector<double> absRes(pts.size());
+        std::vector<double> a(36);
+        for (size_t r = 0, k = 0; r < 6; ++r)
+            for (size_t c = r; c < 6; ++c, ++k) a[r * 6 + c] = a[c * 6 + r] = upper[k];
+        if (!solveLinear(a, std::vector<double>(b, b + 6), bg.coef)) return false;
         for (size_t i = 0; i < pts.size(); ++i)
-            absRes[i] = std::abs(val.at(pts[i][0], pts[i][1]) - bg.at(pts[i][0], pts[i][1]));
+            absRes[i] = std::abs(double(pts[i].value) -
+                                 bg.eval(Background::terms(us[size_t(pts[i].x - bg.x0)], bg.v(pts[i].y))));
         bg.sigma = std::max(0.005, 1.4826 * medianOf(absRes));
         for (size_t i = 0; i < pts.size(); ++i) use[i] = absRes[i] <= 2.5 * bg.sigma;
     }
@@ -213,10 +279,16 @@ struct Box {
 
 Box boundingBox(const Mask& m) {
     Box b{m.width(), m.height(), -1, -1};
-    for (int y = 0; y < m.height(); ++y)
-        for (int x = 0; x < m.width(); ++x)
-            if (m.at(x, y)) b.x0 = std::min(b.x0, x), b.x1 = std::max(b.x1, x), b.y0 = std::min(b.y0, y),
-                            b.y1 = std::max(b.y1, y);
+    const int w = m.width();
+    for (int y = 0; y < m.height(); ++y) {
+        const uint8_t* row = m.row(y);
+        const uint8_t* first = std::find_if(row, row + w, [](uint8_t v) { return v != 0; });
+        if (first == row + w) continue;
+        int last = w - 1;
+        while (!row[last]) --last;
+        b.x0 = std::min(b.x0, int(first - row)), b.x1 = std::max(b.x1, last);
+        b.y0 = std::min(b.y0, y), b.y1 = y;
+    }
     return b;
 }
 
@@ -270,13 +342,12 @@ int pickFunnel(const Components& cc, const Boundary& cloud, const Mask& prior,
     }
     std::vector<size_t> overlap(cc.components.size() + 1, 0);
     std::vector<uint8_t> touches(cc.components.size() + 1, cloud.found ? 0 : 1);
-    for (int y = 0; y < cc.height; ++y)
-        for (int x = 0; x < cc.width; ++x) {
-            const int l = cc.labelAt(x, y);
-            if (!l) continue;
-            if (!prior.empty() && prior.at(x, y)) ++overlap[size_t(l)];
-            if (y <= cloud.row[size_t(x)] + 2) touches[size_t(l)] = 1;
-        }
+    for (const ComponentRun& r : cc.runs) {
+        if (!prior.empty()) overlap[size_t(r.label)] += countNonZero(prior.row(r.y) + r.x0, size_t(r.x1 - r.x0 + 1));
+        uint8_t& t = touches[size_t(r.label)];
+        for (int x = r.x0; x <= r.x1 && !t; ++x)
+            if (r.y <= cloud.row[size_t(x)] + 2) t = 1;
+    }
     int best = 0;
     size_t bestScore = 0;
     for (const Component& c : cc.components)
@@ -291,8 +362,8 @@ int pickFunnel(const Components& cc, const Boundary& cloud, const Mask& prior,
 Mask keepOverlapping(const Mask& m, const Mask& ref) {
     const Components cc = labelComponents(m);
     std::vector<size_t> overlap(cc.components.size() + 1, 0);
-    for (size_t i = 0; i < cc.labels.size(); ++i)
-        if (cc.labels[i] && ref.data()[i]) ++overlap[size_t(cc.labels[i])];
+    for (const ComponentRun& r : cc.runs)
+        overlap[size_t(r.label)] += countNonZero(ref.row(r.y) + r.x0, size_t(r.x1 - r.x0 + 1));
     const auto it = std::max_element(overlap.begin() + 1, overlap.end());
     if (it == overlap.end() || *it == 0) return Mask(m.width(), m.height(), 1, 0);
     return componentMask(cc, {int(it - overlap.begin())});
@@ -310,25 +381,35 @@ Mask refineLocal(const ImageF& val, const Mask& funnel, const Mask& between, dou
     bg.x0 = std::max(0, fb.x0 - margin), bg.x1 = std::min(w - 1, fb.x1 + margin);
     bg.y0 = 0, bg.y1 = h - 1;
     const Mask near = dilate(funnel, 4), inner = erode(between, 2);
-    Mask samples(w, h, 1, 0);
+    std::vector<SkySample> samples;
     std::vector<double> funnelVals;
     const Mask core = erode(funnel, 1);
     const Mask& coreOrAll = maskArea(core) >= 20 ? core : funnel;
-    for (int y = bg.y0; y <= bg.y1; ++y)
+    for (int y = bg.y0; y <= bg.y1; ++y) {
+        const float* v = val.row(y);
+        const uint8_t *in = inner.row(y), *nr = near.row(y), *c = coreOrAll.row(y);
         for (int x = bg.x0; x <= bg.x1; ++x) {
-            samples.at(x, y) = inner.at(x, y) && !near.at(x, y) && val.at(x, y) >= tv ? 255 : 0;
-            if (coreOrAll.at(x, y)) funnelVals.push_back(val.at(x, y));
+            if (in[x] && !nr[x] && v[x] >= tv) samples.push_back({x, y, v[x]});
+            if (c[x]) funnelVals.push_back(v[x]);
         }
-    if (!fitBackground(val, samples, bg) || funnelVals.empty()) return funnel;
+    }
+    if (!fitBackground(samples, bg) || funnelVals.empty()) return funnel;
     const double level = medianOf(funnelVals);
     Mask local(w, h, 1, 0);
-    for (int y = bg.y0; y <= bg.y1; ++y)
+    const std::vector<double> us = bg.columnU();
+    std::vector<double> sky(us.size());
+    for (int y = bg.y0; y <= bg.y1; ++y) {
+        bg.row(y, us.data(), sky.data());
+        const float* v = val.row(y);
+        const uint8_t* bt = between.row(y);
+        uint8_t* out = local.row(y);
         for (int x = bg.x0; x <= bg.x1; ++x) {
-            const double sky = bg.at(x, y);
+            const double s = sky[size_t(x - bg.x0)];
             // Too little contrast here: keep the global decision.
-            const double t = sky - level > 0.02 ? level + 0.5 * (sky - level) : tv;
-            local.at(x, y) = between.at(x, y) && val.at(x, y) < t ? 255 : 0;
+            const double t = s - level > 0.02 ? level + 0.5 * (s - level) : tv;
+            out[x] = bt[x] && v[x] < t ? 255 : 0;
         }
+    }
     const Mask kept = keepOverlapping(open(local, openRadius), funnel);
     return maskArea(kept) > 0 ? kept : funnel;
 }

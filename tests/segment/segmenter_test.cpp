@@ -8,6 +8,8 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <random>
+#include <tuple>
 
 #include <nlohmann/json.hpp>
 
@@ -98,6 +100,152 @@ TEST(Morphology, OpenRemovesSpecksCloseFillsGapsFillHolesFills) {
     const Components cc = labelComponents(m);
     ASSERT_EQ(cc.components.size(), 2u);  // the speck and the (slit but bridged) square
     EXPECT_EQ(cc.components[0].area, 1u);
+}
+
+namespace bruteforce {
+
+// Morphology straight from the definitions, pixel by pixel, to check the fast versions against.
+bool inDisk(int dx, int dy, int r) {
+    return std::abs(dy) <= r && std::abs(dx) <= int(std::floor(std::sqrt((r + 0.5) * (r + 0.5) - dy * dy)));
+}
+
+// Dilation (any pixel of the disk set) or erosion (all set); pixels beyond the image count as
+// `outside` (0 or 255).
+Mask diskOp(const Mask& m, int r, bool dilation, uint8_t outside) {
+    Mask out(m.width(), m.height(), 1, 0);
+    for (int y = 0; y < m.height(); ++y)
+        for (int x = 0; x < m.width(); ++x) {
+            bool any = false, all = true;
+            for (int dy = -r; dy <= r; ++dy)
+                for (int dx = -r; dx <= r; ++dx) {
+                    if (!inDisk(dx, dy, r)) continue;
+                    const bool set = m.inside(x + dx, y + dy) ? m.at(x + dx, y + dy) != 0 : outside != 0;
+                    any |= set, all &= set;
+                }
+            out.at(x, y) = (dilation ? any : all) ? 255 : 0;
+        }
+    return out;
+}
+
+Mask fillHoles(const Mask& m) {
+    const int w = m.width(), h = m.height();
+    Mask out(w, h, 1, 255);
+    std::vector<std::pair<int, int>> todo;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+            if ((x == 0 || y == 0 || x == w - 1 || y == h - 1) && !m.at(x, y)) todo.push_back({x, y});
+    while (!todo.empty()) {
+        const auto [x, y] = todo.back();
+        todo.pop_back();
+        if (!m.inside(x, y) || m.at(x, y) || !out.at(x, y)) continue;
+        out.at(x, y) = 0;
+        todo.push_back({x - 1, y}), todo.push_back({x + 1, y}), todo.push_back({x, y - 1}), todo.push_back({x, y + 1});
+    }
+    return out;
+}
+
+// 8-connected labels numbered in raster order of each component's first pixel.
+std::vector<int> labels(const Mask& m, std::vector<Component>& comps) {
+    std::vector<int> l(m.pixelCount(), 0);
+    for (int y = 0; y < m.height(); ++y)
+        for (int x = 0; x < m.width(); ++x) {
+            if (!m.at(x, y) || l[size_t(y * m.width() + x)]) continue;
+            Component c;
+            c.label = int(comps.size()) + 1;
+            c.x0 = c.x1 = x, c.y0 = c.y1 = y;
+            std::vector<std::pair<int, int>> todo{{x, y}};
+            l[size_t(y * m.width() + x)] = c.label;
+            while (!todo.empty()) {
+                const auto [px, py] = todo.back();
+                todo.pop_back();
+                ++c.area;
+                c.x0 = std::min(c.x0, px), c.x1 = std::max(c.x1, px), c.y0 = std::min(c.y0, py), c.y1 = std::max(c.y1, py);
+                for (int dy = -1; dy <= 1; ++dy)
+                    for (int dx = -1; dx <= 1; ++dx) {
+                        const int nx = px + dx, ny = py + dy;
+                        if (!m.inside(nx, ny) || !m.at(nx, ny) || l[size_t(ny * m.width() + nx)]) continue;
+                        l[size_t(ny * m.width() + nx)] = c.label;
+                        todo.push_back({nx, ny});
+                    }
+            }
+            comps.push_back(c);
+        }
+    return l;
+}
+
+// Random blobs (rectangles and disks, some cut out again) and specks; values other than 255
+// included, since any non-zero byte is inside.
+Mask randomMask(int w, int h, unsigned seed, double specks) {
+    std::mt19937 rng(seed);
+    Mask m(w, h, 1, 0);
+    std::uniform_int_distribution<int> px(-3, w + 2), py(-3, h + 2), size(0, std::max(2, std::min(w, h) / 2));
+    for (int shape = 0; shape < 12; ++shape) {
+        const int cx = px(rng), cy = py(rng), s = size(rng);
+        const uint8_t v = shape % 4 == 3 ? 0 : uint8_t(1 + rng() % 255);
+        const bool disk = rng() % 2;
+        for (int y = cy - s; y <= cy + s; ++y)
+            for (int x = cx - s; x <= cx + s; ++x)
+                if (m.inside(x, y) && (!disk || (x - cx) * (x - cx) + (y - cy) * (y - cy) <= s * s)) m.at(x, y) = v;
+    }
+    std::bernoulli_distribution speck(specks);
+    for (uint8_t& v : m.data())
+        if (speck(rng)) v = v ? 0 : 200;
+    return m;
+}
+
+}  // namespace bruteforce
+
+TEST(Morphology, FastOperationsEqualTheirDefinitions) {
+    // Sizes from a single pixel to odd rectangles wider than a 64-bit word; radii up to and past
+    // the image's size; sparse and dense masks.
+    const std::vector<std::array<int, 2>> sizes = {{1, 1}, {1, 9}, {9, 1}, {7, 5}, {17, 3}, {64, 48}, {133, 71}};
+    int cases = 0;
+    for (const auto& [w, h] : sizes)
+        for (unsigned seed = 1; seed <= 3; ++seed) {
+            const Mask m = bruteforce::randomMask(w, h, seed * 7919u + unsigned(w * h), seed == 3 ? 0.3 : 0.02);
+            for (int r = 0; r <= 7; ++r) {
+                const Mask d = bruteforce::diskOp(m, r, true, 0);
+                const Mask e = bruteforce::diskOp(m, r, false, 0);
+                ASSERT_EQ(dilate(m, r), d) << w << "x" << h << " seed " << seed << " r " << r;
+                ASSERT_EQ(erode(m, r), e) << w << "x" << h << " seed " << seed << " r " << r;
+                ASSERT_EQ(open(m, r), bruteforce::diskOp(e, r, true, 0)) << w << "x" << h << " r " << r;
+                ASSERT_EQ(close(m, r), bruteforce::diskOp(d, r, false, 255)) << w << "x" << h << " r " << r;
+                ++cases;
+            }
+            ASSERT_EQ(fillHoles(m), bruteforce::fillHoles(m)) << w << "x" << h << " seed " << seed;
+            std::vector<Component> expected;
+            const std::vector<int> labels = bruteforce::labels(m, expected);
+            const Components cc = labelComponents(m);
+            ASSERT_EQ(cc.labels, labels) << w << "x" << h << " seed " << seed;
+            ASSERT_EQ(cc.components.size(), expected.size());
+            for (size_t i = 0; i < expected.size(); ++i) {
+                EXPECT_EQ(cc.components[i].label, expected[i].label);
+                EXPECT_EQ(cc.components[i].area, expected[i].area);
+                EXPECT_EQ(std::make_tuple(cc.components[i].x0, cc.components[i].y0, cc.components[i].x1, cc.components[i].y1),
+                          std::make_tuple(expected[i].x0, expected[i].y0, expected[i].x1, expected[i].y1));
+            }
+            // The runs cover exactly the labelled pixels, with their labels, in raster order.
+            std::vector<int> fromRuns(m.pixelCount(), 0);
+            for (size_t i = 0; i < cc.runs.size(); ++i) {
+                const ComponentRun& run = cc.runs[i];
+                if (i) {
+                    EXPECT_LT(std::make_pair(cc.runs[i - 1].y, cc.runs[i - 1].x1), std::make_pair(run.y, run.x0));
+                }
+                for (int x = run.x0; x <= run.x1; ++x) fromRuns[size_t(run.y * w + x)] = run.label;
+            }
+            EXPECT_EQ(fromRuns, labels);
+            if (!expected.empty()) {
+                const Mask one = componentMask(cc, {expected.back().label});
+                size_t area = 0;
+                for (size_t i = 0; i < labels.size(); ++i) {
+                    EXPECT_EQ(one.data()[i] != 0, labels[i] == expected.back().label);
+                    area += one.data()[i] != 0;
+                }
+                EXPECT_EQ(area, expected.back().area);
+                EXPECT_EQ(maskArea(one), area);
+            }
+        }
+    EXPECT_EQ(cases, int(sizes.size()) * 3 * 8);
 }
 
 TEST(Segmenter, SynthFramesMatchTruthOnEveryFrame) {

@@ -57,5 +57,7 @@ ImageF luminance(const ImageF& rgb);
 double maskIoU(const Mask& a, const Mask& b);
 /// Number of non-zero pixels.
 size_t maskArea(const Mask& m);
+/// Number of non-zero bytes among `count` bytes from `bytes`.
+size_t countNonZero(const uint8_t* bytes, size_t count);
 
 }  // namespace tornado

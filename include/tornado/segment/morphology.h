@@ -31,12 +31,19 @@ struct Component {
     int x1 = -1, y1 = -1; ///< inclusive bounding box, bottom-right
 };
 
+/// A horizontal run of one component's pixels: columns x0..x1 (inclusive) of row y.
+struct ComponentRun {
+    int y = 0, x0 = 0, x1 = -1;
+    int label = 0;
+};
+
 /// Labelled 8-connected components; label 0 = outside. Labels follow raster order of each
 /// component's first pixel, so they are deterministic.
 struct Components {
     int width = 0, height = 0;
     std::vector<int> labels;             ///< width*height labels, row major
     std::vector<Component> components;   ///< components[i].label == i + 1
+    std::vector<ComponentRun> runs;      ///< every run of inside pixels, in raster order
     int labelAt(int x, int y) const { return labels[size_t(y) * size_t(width) + size_t(x)]; }
 };
 
