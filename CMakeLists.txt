@@ -45,6 +45,7 @@ add_library(tornado_core STATIC
   src/core/image.cpp
   src/core/raster.cpp
   src/core/movie_writer.cpp
+  src/core/child_process.cpp
   src/footage/footage.cpp
   src/synth/synth_clip.cpp
   src/segment/segmenter.cpp

@@ -1,13 +1,8 @@
-// Movies through the ffmpeg tool: a child process reading raw RGB frames on its stdin. The
-// child is started with posix_spawn (no shell, so paths need no quoting), its stderr goes to a
-// hidden log beside the movie (read back for the error message), and the movie itself is encoded
-// into AtomicFile's temporary, renamed only after ffmpeg exits 0.
+// Movies through the ffmpeg tool: a child process (core/child_process.h) reading raw RGB frames
+// on its stdin and encoding into AtomicFile's temporary, renamed only after ffmpeg exits 0.
 #include "tornado/core/movie_writer.h"
 
-#include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -16,14 +11,11 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 
 #include "tornado/core/atomic_file.h"
+#include "tornado/core/child_process.h"
 #include "tornado/core/color.h"
 #include "tornado/core/error.h"
-
-extern char** environ;
 
 namespace fs = std::filesystem;
 
@@ -35,50 +27,12 @@ std::string ffmpegProgram() {
 }
 
 struct MovieWriter::Process {
-    explicit Process(const std::string& path) : movie(path), log(path + ".log") {}
+    explicit Process(const std::string& path) : movie(path) {}
     AtomicFile movie;  // ffmpeg writes the temporary; committed by finish()
-    AtomicFile log;    // ffmpeg's stderr; never committed (removed when done)
-    pid_t pid = -1;
-    int in = -1;       // write end of ffmpeg's stdin
+    std::unique_ptr<ChildProcess> child;  // reads raw frames on its stdin
 
     /// Waits for the child; returns "" when it exited 0, else what happened.
-    std::string wait() {
-        if (in >= 0) close(in);
-        in = -1;
-        if (pid < 0) return "";
-        int status = 0;
-        while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-        }
-        pid = -1;
-        if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return "";
-        std::string what;
-        if (WIFSIGNALED(status)) what = "ffmpeg was killed by signal " + std::to_string(WTERMSIG(status));
-        else if (WIFEXITED(status) && WEXITSTATUS(status) == 127) what = "ffmpeg could not be run (exit status 127)";
-        else what = "ffmpeg failed (exit status " + std::to_string(WIFEXITED(status) ? WEXITSTATUS(status) : -1) + ")";
-        const std::string msg = logText();
-        return msg.empty() ? what : what + ": " + msg;
-    }
-    /// The last lines ffmpeg printed, on one line.
-    std::string logText() const {
-        std::ifstream f(log.tempPath());
-        std::stringstream ss;
-        ss << f.rdbuf();
-        std::string s = ss.str();
-        while (!s.empty() && (s.back() == '\n' || s.back() == '\r' || s.back() == ' ')) s.pop_back();
-        if (s.size() > 600) s = "..." + s.substr(s.size() - 600);
-        for (char& c : s)
-            if (c == '\n' || c == '\r') c = ' ';
-        return s;
-    }
-    ~Process() {
-        if (in >= 0) close(in);
-        if (pid > 0) {
-            kill(pid, SIGKILL);
-            int status = 0;
-            while (waitpid(pid, &status, 0) < 0 && errno == EINTR) {
-            }
-        }
-    }
+    std::string wait() { return child ? child->wait() : ""; }
 };
 
 MovieWriter::MovieWriter(std::string path, int width, int height, MovieOptions o)
@@ -110,35 +64,11 @@ MovieWriter::MovieWriter(std::string path, int width, int height, MovieOptions o
                                      "-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "iec61966-2-1",
                                      "-color_range", "tv", "-movflags", "+faststart", "-f", container,
                                      proc_->movie.tempPath()};
-    std::vector<char*> argv;
-    for (std::string& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-
-    int fds[2];
-    if (pipe2(fds, O_CLOEXEC) != 0) throw OutputError("movie " + path_ + ": cannot create a pipe: " + std::strerror(errno));
-    const int logFd = open(proc_->log.tempPath().c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
-    if (logFd < 0) {
-        close(fds[0]);
-        close(fds[1]);
-        throw OutputError("cannot write " + proc_->log.tempPath() + ": " + std::strerror(errno));
-    }
-    posix_spawn_file_actions_t actions;
-    posix_spawn_file_actions_init(&actions);
-    posix_spawn_file_actions_adddup2(&actions, fds[0], 0);
-    posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
-    posix_spawn_file_actions_adddup2(&actions, logFd, 2);
-    pid_t pid = -1;
-    const int rc = posix_spawnp(&pid, program.c_str(), &actions, nullptr, argv.data(), environ);
-    posix_spawn_file_actions_destroy(&actions);
-    close(fds[0]);
-    close(logFd);
-    if (rc != 0) {
-        close(fds[1]);
+    std::string error;
+    proc_->child = ChildProcess::start(args, ChildProcess::Pipe::ToStdin, "ffmpeg", error);
+    if (!proc_->child)
         throw OutputError("cannot write the movie " + path_ + ": the ffmpeg tool ('" + program +
-                          "') could not be started: " + std::strerror(rc) + " (install it: tools/install_deps.sh)");
-    }
-    proc_->pid = pid;
-    proc_->in = fds[1];
+                          "') could not be started: " + error + " (install it: tools/install_deps.sh)");
     row_.resize(size_t(width) * 3 * size_t(height));
 }
 
@@ -163,7 +93,7 @@ void MovieWriter::addFrame(const uint8_t* rgb, size_t stride) {
     }
     size_t left = rowBytes * size_t(height_);
     while (left > 0) {
-        const ssize_t n = write(proc_->in, data, left);
+        const ssize_t n = write(proc_->child->fd(), data, left);
         if (n < 0 && errno == EINTR) continue;
         if (n <= 0) fail(std::string("ffmpeg stopped reading frames: ") + std::strerror(errno));
         data += n;
