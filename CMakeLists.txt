@@ -47,6 +47,7 @@ add_library(tornado_core STATIC
   src/core/movie_writer.cpp
   src/core/child_process.cpp
   src/footage/footage.cpp
+  src/footage/frame_stream.cpp
   src/synth/synth_clip.cpp
   src/segment/segmenter.cpp
   src/segment/morphology.cpp
@@ -74,10 +75,14 @@ target_compile_definitions(tornado_core PUBLIC TORNADO_VERSION="${PROJECT_VERSIO
 set_source_files_properties(src/core/image_module.cpp PROPERTIES COMPILE_DEFINITIONS
   "TORNADO_MODULE_BUILD_DIR=\"${CMAKE_BINARY_DIR}\";TORNADO_MODULE_INSTALL_DIR=\"${CMAKE_INSTALL_FULL_LIBDIR}/tornadovdb\"")
 
-# ---- every OpenImageIO call, in a module loaded on first use (see core/image_module.h) ------
-add_library(tornadovdb_oiio MODULE src/oiio/oiio_module.cpp)
+# ---- every OpenImageIO (and ffmpeg library) call, in a module loaded on first use ------------
+# (see core/image_module.h)
+# The footage decoder (src/oiio/movie_decoder.cpp) uses the ffmpeg libraries OpenImageIO links.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBAV REQUIRED IMPORTED_TARGET libavformat libavcodec libswscale libavutil)
+add_library(tornadovdb_oiio MODULE src/oiio/oiio_module.cpp src/oiio/movie_decoder.cpp)
 target_include_directories(tornadovdb_oiio PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(tornadovdb_oiio PRIVATE tornado_oiio)
+target_link_libraries(tornadovdb_oiio PRIVATE tornado_oiio PkgConfig::LIBAV)
 set_target_properties(tornadovdb_oiio PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR} PREFIX "lib")
 # Anything that reads or writes images needs the module built beside it.
 add_dependencies(tornado_core tornadovdb_oiio)

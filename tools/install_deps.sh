@@ -7,6 +7,7 @@ PKGS=(
   libopenvdb-dev libnanovdb-dev libboost-dev libboost-iostreams-dev libopenvdb-tools
   libopenexr-dev openexr
   libopenimageio-dev openimageio-tools
+  libavformat-dev libavcodec-dev libswscale-dev libavutil-dev
   libembree-dev libtbb-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libcli11-dev

@@ -40,10 +40,10 @@ bool pngIsComplete(const std::string& path) {
     return in && std::memcmp(tail, kIend, sizeof kIend) == 0;
 }
 
-void write8(const std::string& path, const void* pixels, bool isFloat, int w, int h, int channels) {
+void write8(const std::string& path, const void* pixels, bool isFloat, int w, int h, int channels, int pngLevel) {
     AtomicFile file(path);
     std::string error;
-    if (!imageio::module().write8(file.tempPath(), file.tempPath(), pixels, isFloat, w, h, channels, error))
+    if (!imageio::module().write8(file.tempPath(), file.tempPath(), pixels, isFloat, w, h, channels, pngLevel, error))
         throw OutputError("cannot write " + path + ": " + error);
     std::string ext = std::filesystem::path(path).extension().string();
     for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
@@ -88,12 +88,12 @@ Mask readMask(const std::string& path) {
     return m;
 }
 
-void writeImage8(const std::string& path, const ImageF& img) {
-    write8(path, img.data().data(), true, img.width(), img.height(), img.channels());
+void writeImage8(const std::string& path, const ImageF& img, int pngLevel) {
+    write8(path, img.data().data(), true, img.width(), img.height(), img.channels(), pngLevel);
 }
 
-void writeMask(const std::string& path, const Mask& mask) {
-    write8(path, mask.data().data(), false, mask.width(), mask.height(), 1);
+void writeMask(const std::string& path, const Mask& mask, int pngLevel) {
+    write8(path, mask.data().data(), false, mask.width(), mask.height(), 1, pngLevel);
 }
 
 }  // namespace tornado

@@ -1,21 +1,27 @@
 #include "tornado/footage/footage.h"
 
+#include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cerrno>
 #include <cstring>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <map>
 #include <regex>
 
+#include "footage_impl.h"
+#include "tornado/core/child_process.h"
 #include "tornado/core/error.h"
-#include "tornado/core/image_module.h"
 #include "tornado/core/frame_range.h"
 #include "tornado/core/log.h"
+#include "tornado/core/movie_writer.h"
 
 namespace fs = std::filesystem;
 
@@ -102,30 +108,6 @@ std::string expandSequencePattern(const std::string& pattern, int frame) {
     return (p.parent_path() / (m.prefix().str() + num + m.suffix().str())).string();
 }
 
-struct Footage::Impl {
-    std::string path;
-    bool sequence = false;
-    std::unique_ptr<imageio::Reader> movie;  // open movie (or single image)
-    int first = 1, last = 0;
-    std::vector<int> frames;
-    double fps = 24;
-    int srcW = 0, srcH = 0, w = 0, h = 0;
-
-    // OpenImageIO's ffmpeg reader mishandles the end of the stream: it does not drain the
-    // decoder (the last frames, as many as the codec delays, come back as copies of an earlier
-    // one), and on short clips reading into the end can corrupt the heap inside libavcodec.
-    // So the last kTailFrames frames are never asked of it: the ffmpeg tool decodes them once.
-    bool tailDecoded = false;
-    bool tailToolRan = false;    // the ffmpeg tool started and decoded something
-    std::map<int, ImageF> tail;  // frame -> working-size RGB
-    static constexpr int kTailFrames = 8;
-
-    void openSequence();
-    void openMovie();
-    void decodeTailWithFfmpeg();
-    ImageF resizeToWorking(std::vector<float>& raw, int srcW, int srcH, int nc, int frame) const;
-};
-
 void Footage::Impl::openSequence() {
     // Scan the folder for files matching the pattern; their numbers are the frame numbers.
     const fs::path p(path);
@@ -170,6 +152,8 @@ void Footage::Impl::openMovie() {
     const imageio::Spec& spec = movie->spec();
     srcW = spec.width;
     srcH = spec.height;
+    format = spec.format;
+    sixteenBit = spec.bitsPerSample == 16;
     int count = spec.subimages;
     if (count <= 0) {
         // Not every reader sets the count (gif): walk the subimages.
@@ -185,91 +169,208 @@ void Footage::Impl::openMovie() {
 
 namespace {
 
-/// Exact area-average (box) resampling along one axis: output sample i covers source interval
-/// [i*scale, (i+1)*scale). Weights are the overlap lengths, so a downscale keeps the mean.
-std::vector<std::pair<int, float>> boxWeights(int src, int dst, std::vector<int>& start) {
+/// Exact area-average (box) taps along one axis: output sample i covers the source interval
+/// [i*scale, (i+1)*scale); its taps are the source samples it overlaps, weighted by the overlap
+/// length (so a downscale keeps the mean), from `first` on.
+std::vector<BoxResampler::Taps> boxTaps(int src, int dst) {
     const double scale = double(src) / dst;
-    std::vector<std::pair<int, float>> w;
-    start.assign(size_t(dst) + 1, 0);
+    std::vector<BoxResampler::Taps> taps(static_cast<size_t>(dst));
     for (int i = 0; i < dst; ++i) {
-        start[size_t(i)] = int(w.size());
         const double a = i * scale, b = (i + 1) * scale;
+        BoxResampler::Taps& t = taps[size_t(i)];
         for (int k = int(std::floor(a)); k < int(std::ceil(b)) && k < src; ++k) {
             const double overlap = std::min(b, k + 1.0) - std::max(a, double(k));
-            if (overlap > 0) w.emplace_back(k, float(overlap / scale));
+            if (overlap <= 0) continue;
+            if (t.weights.empty()) t.first = k;
+            t.weights.push_back(float(overlap / scale));
         }
     }
-    start[size_t(dst)] = int(w.size());
-    return w;
+    return taps;
 }
 
 }  // namespace
 
-ImageF Footage::Impl::resizeToWorking(std::vector<float>& raw, int sw, int sh, int nc, int frame) const {
-    if (sw != srcW || sh != srcH)
-        throw InputError(path + ": frame " + std::to_string(frame) + " is " + std::to_string(sw) + "x" +
-                         std::to_string(sh) + ", expected " + std::to_string(srcW) + "x" + std::to_string(srcH) +
-                         " like the first frame");
-    // Separable box filter: rows first into a w x sh buffer, then columns. Each output value is a
-    // fixed-order sum, so the result does not depend on the thread count.
-    std::vector<int> xs, ys;
-    const auto wx = boxWeights(sw, w, xs);
-    const auto wy = boxWeights(sh, h, ys);
-    std::vector<float> tmp(size_t(w) * size_t(sh) * 3);
-    tbb::parallel_for(0, sh, [&](int y) {
-        const float* src = raw.data() + size_t(y) * size_t(sw) * size_t(nc);
-        float* dst = tmp.data() + size_t(y) * size_t(w) * 3;
-        for (int x = 0; x < w; ++x)
-            for (int c = 0; c < 3; ++c) {
-                const int sc = nc >= 3 ? c : 0;
-                float acc = 0;
-                for (int k = xs[size_t(x)]; k < xs[size_t(x) + 1]; ++k)
-                    acc += wx[size_t(k)].second * src[size_t(wx[size_t(k)].first) * size_t(nc) + size_t(sc)];
-                dst[size_t(x) * 3 + size_t(c)] = acc;
-            }
-    });
-    ImageF out(w, h, 3);
-    tbb::parallel_for(0, h, [&](int y) {
-        float* dst = out.row(y);
-        for (int x = 0; x < w * 3; ++x) {
+namespace {
+
+// The common case of a whole factor (1920 -> 480): every output sample has `F` taps of the same
+// weight starting at x * F. The same products and sums as the general loop, unrolled.
+template <int F>
+void horizontalUniform(const float* __restrict src, float* __restrict dst, int w, float weight) {
+    for (int x = 0; x < w; ++x) {
+        const float* s = src + size_t(x) * F * 3;
+        for (int c = 0; c < 3; ++c) {
             float acc = 0;
-            for (int k = ys[size_t(y)]; k < ys[size_t(y) + 1]; ++k)
-                acc += wy[size_t(k)].second * tmp[size_t(wy[size_t(k)].first) * size_t(w) * 3 + size_t(x)];
-            dst[x] = acc;
+            for (int t = 0; t < F; ++t) acc += weight * s[t * 3 + c];
+            dst[size_t(x) * 3 + size_t(c)] = acc;
+        }
+    }
+}
+
+// F when every tap list is F equal weights starting at i * F, else 0.
+int uniformFactor(const std::vector<BoxResampler::Taps>& taps) {
+    const int f = taps.empty() ? 0 : int(taps[0].weights.size());
+    for (size_t i = 0; i < taps.size(); ++i) {
+        const auto& t = taps[i];
+        if (int(t.weights.size()) != f || t.first != int(i) * f) return 0;
+        for (float wt : t.weights)
+            if (wt != taps[0].weights[0]) return 0;
+    }
+    return f;
+}
+
+}  // namespace
+
+BoxResampler::BoxResampler(int srcW, int srcH, int w, int h)
+    : srcW_(srcW), srcH_(srcH), w_(w), h_(h), xTaps_(boxTaps(srcW, w)), yTaps_(boxTaps(srcH, h)),
+      xFactor_(uniformFactor(xTaps_)) {}
+
+void BoxResampler::horizontal(const float* src, float* dst) const {
+    // Each output value is the sum of its taps in source order, starting from 0 (as a running
+    // `acc += weight * value`), so the result never depends on how rows are split over threads.
+    const float weight = xTaps_.empty() ? 0.f : xTaps_[0].weights[0];
+    switch (xFactor_) {
+    case 1: return horizontalUniform<1>(src, dst, w_, weight);
+    case 2: return horizontalUniform<2>(src, dst, w_, weight);
+    case 3: return horizontalUniform<3>(src, dst, w_, weight);
+    case 4: return horizontalUniform<4>(src, dst, w_, weight);
+    case 6: return horizontalUniform<6>(src, dst, w_, weight);
+    case 8: return horizontalUniform<8>(src, dst, w_, weight);
+    default: break;
+    }
+    for (int x = 0; x < w_; ++x) {
+        const Taps& t = xTaps_[size_t(x)];
+        const float* s = src + size_t(t.first) * 3;
+        for (int c = 0; c < 3; ++c) {
+            float acc = 0;
+            for (size_t k = 0; k < t.weights.size(); ++k) acc += t.weights[k] * s[k * 3 + size_t(c)];
+            dst[size_t(x) * 3 + size_t(c)] = acc;
+        }
+    }
+}
+
+template <class RowToFloat>
+ImageF BoxResampler::run(const RowToFloat& rowToFloat) const {
+    // Rows first (each source row to the output width), then columns, fused per output row:
+    // each source row an output row needs is filtered and added in at once, in tap order.
+    ImageF out(w_, h_, 3);
+    tbb::parallel_for(tbb::blocked_range<int>(0, h_, 8), [&](const tbb::blocked_range<int>& rows) {
+        const size_t n = size_t(w_) * 3;
+        std::vector<float> srcRow(size_t(srcW_) * 3), filtered(n);
+        for (int y = rows.begin(); y < rows.end(); ++y) {
+            const Taps& t = yTaps_[size_t(y)];
+            float* __restrict acc = out.row(y);
+            std::fill(acc, acc + n, 0.f);
+            for (size_t k = 0; k < t.weights.size(); ++k) {
+                rowToFloat(t.first + int(k), srcRow.data());
+                horizontal(srcRow.data(), filtered.data());
+                const float weight = t.weights[k];
+                const float* __restrict f = filtered.data();
+                for (size_t i = 0; i < n; ++i) acc[i] += weight * f[i];
+            }
         }
     });
     return out;
 }
 
+ImageF BoxResampler::resample(const float* src, int channels) const {
+    return run([&](int y, float* row) {
+        const float* s = src + size_t(y) * size_t(srcW_) * size_t(channels);
+        for (int x = 0; x < srcW_; ++x)
+            for (int c = 0; c < 3; ++c) row[size_t(x) * 3 + size_t(c)] = s[size_t(x) * size_t(channels) + size_t(channels >= 3 ? c : 0)];
+    });
+}
+
+ImageF BoxResampler::resample(const uint8_t* rgb) const {
+    // v * (1/255): how OpenImageIO turns 8-bit samples into floats, so frames decoded here equal
+    // those it decoded.
+    constexpr float k = 1.f / 255.f;
+    return run([&](int y, float* row) {
+        const uint8_t* s = rgb + size_t(y) * size_t(srcW_) * 3;
+        for (size_t i = 0; i < size_t(srcW_) * 3; ++i) row[i] = float(s[i]) * k;
+    });
+}
+
+ImageF BoxResampler::resample(const uint16_t* rgb, bool divide) const {
+    constexpr float k = 1.f / 65535.f;
+    return run([&](int y, float* row) {
+        const uint16_t* s = rgb + size_t(y) * size_t(srcW_) * 3;
+        if (divide)
+            for (size_t i = 0; i < size_t(srcW_) * 3; ++i) row[i] = float(s[i]) / 65535.f;
+        else
+            for (size_t i = 0; i < size_t(srcW_) * 3; ++i) row[i] = float(s[i]) * k;
+    });
+}
+
+void Footage::Impl::checkSize(int sw, int sh, int frame) const {
+    if (sw != srcW || sh != srcH)
+        throw InputError(path + ": frame " + std::to_string(frame) + " is " + std::to_string(sw) + "x" +
+                         std::to_string(sh) + ", expected " + std::to_string(srcW) + "x" + std::to_string(srcH) +
+                         " like the first frame");
+}
+
+std::vector<std::string> Footage::Impl::tailCommand(double seconds) const {
+    char from[32];
+    std::snprintf(from, sizeof from, "-%.3f", seconds);
+    // Frames pass through one by one (no rate conversion), converted by the tool's automatic
+    // scaler; MovieDecoder::Conversion::Tool reproduces that conversion.
+    return {ffmpegProgram(), "-nostdin", "-hide_banner", "-loglevel", "error", "-sseof", from, "-i", path,
+            "-map", "0:v:0", "-vsync", "passthrough", "-f", "rawvideo", "-pix_fmt", "rgb48le", "pipe:1"};
+}
+
+ImageF Footage::Impl::resampleRaw(const uint8_t* raw, bool tailFrame) const {
+    if (tailFrame) return resampler.resample(reinterpret_cast<const uint16_t*>(raw), true);
+    if (sixteenBit) return resampler.resample(reinterpret_cast<const uint16_t*>(raw), false);
+    return resampler.resample(raw);
+}
+
+namespace {
+
+// Reads exactly `size` bytes from `fd` (retrying short reads); false at end of file or error.
+bool readFully(int fd, uint8_t* data, size_t size) {
+    while (size > 0) {
+        const ssize_t n = ::read(fd, data, size);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) return false;
+        data += n;
+        size -= size_t(n);
+    }
+    return true;
+}
+
+}  // namespace
+
 void Footage::Impl::decodeTailWithFfmpeg() {
     tailDecoded = true;
-    const int first0 = std::max(0, last - kTailFrames);  // 0-based index of the first tail frame
-    char cmd[4096];
-    std::snprintf(cmd, sizeof cmd,
-                  "ffmpeg -nostdin -loglevel error -i '%s' -vf \"select=gte(n\\,%d)\" -vsync passthrough "
-                  "-f rawvideo -pix_fmt rgb48le - 2>/dev/null",
-                  path.c_str(), first0);
-    FILE* pipe = popen(cmd, "r");
-    if (!pipe) {
-        logWarn(path + ": the ffmpeg tool could not be started to decode the last frames; "
-                       "reading them through OpenImageIO (they may repeat)");
+    // Seek to a little more than the tail's length before the end and keep the last frames that
+    // come out: they are the clip's last frames (every frame passes through, none repeated).
+    const double seconds = (kTailFrames + 4) / std::max(1.0, fps) + 0.5;
+    std::string error;
+    auto child = ChildProcess::start(tailCommand(seconds), ChildProcess::Pipe::FromStdout, "ffmpeg", error);
+    if (!child) {
+        logWarn(path + ": the ffmpeg tool could not be started to decode the last frames (" + error +
+                "); reading them through OpenImageIO (they may repeat); install ffmpeg (tools/install_deps.sh)");
         return;
     }
-    const size_t n = size_t(srcW) * size_t(srcH) * 3;
-    std::vector<uint16_t> buf(n);
-    std::vector<float> rgb(n);
-    for (int f = first0 + 1; f <= last; ++f) {
-        if (std::fread(buf.data(), sizeof(uint16_t), n, pipe) != n) break;
-        for (size_t i = 0; i < n; ++i) rgb[i] = float(buf[i]) / 65535.f;
-        tail[f] = resizeToWorking(rgb, srcW, srcH, 3, f);
+    // Each frame is resampled as it arrives; the last kTailFrames are kept.
+    std::deque<ImageF> frames;
+    std::vector<uint8_t> buf(rawFrameBytes(true));
+    while (readFully(child->fd(), buf.data(), buf.size())) {
+        frames.push_back(resampleRaw(buf.data(), true));
+        if (frames.size() > size_t(kTailFrames)) frames.pop_front();
     }
-    pclose(pipe);
-    tailToolRan = !tail.empty();
+    const std::string why = child->wait();
+    tailToolRan = !frames.empty() || !why.empty();
+    if (!why.empty()) {
+        // Frames from a run that failed may stop short of the end: none of them is used.
+        tailError = why;
+        return;
+    }
+    const int count = std::min<int>(int(frames.size()), last - first + 1);
+    for (int i = 0; i < count; ++i) tail[last - count + 1 + i] = std::move(frames[frames.size() - size_t(count - i)]);
     if (tail.empty())
-        logWarn(path + ": the ffmpeg tool could not decode the last frames; reading them through "
-                       "OpenImageIO (they may repeat); install ffmpeg (tools/install_deps.sh)");
+        logWarn(path + ": the ffmpeg tool decoded none of the last frames; reading them through OpenImageIO (they may repeat)");
     else
-        logDebug(path + ": decoded frames " + std::to_string(first0 + 1) + "-" + std::to_string(last) +
+        logDebug(path + ": decoded frames " + std::to_string(last - count + 1) + "-" + std::to_string(last) +
                  " with the ffmpeg tool");
 }
 
@@ -288,6 +389,7 @@ Footage::Footage(const std::string& path, const FootageOptions& options) : impl_
         impl_->h = impl_->srcH;
     }
     impl_->frames = parseFrameSpec(options.frames, impl_->last, path, impl_->first);
+    impl_->resampler = BoxResampler(impl_->srcW, impl_->srcH, impl_->w, impl_->h);
     logDebug(path + ": " + std::to_string(impl_->srcW) + "x" + std::to_string(impl_->srcH) + ", frames " +
              std::to_string(impl_->first) + "-" + std::to_string(impl_->last) + ", " + std::to_string(impl_->fps) + " fps");
 }
@@ -323,15 +425,16 @@ ImageF Footage::read(int frame) {
         std::vector<float> raw(size_t(s.width) * size_t(s.height) * size_t(s.channels));
         if (!in->readFloat(0, s.channels, raw.data(), error))
             throw InputError(file + ": frame " + std::to_string(frame) + " cannot be decoded (" + error + ")");
-        return d.resizeToWorking(raw, s.width, s.height, s.channels, frame);
+        d.checkSize(s.width, s.height, frame);
+        return d.resampler.resample(raw.data(), s.channels);
     }
-    if (frame > d.last - Impl::kTailFrames) {
+    if (d.isTailFrame(frame)) {
         if (!d.tailDecoded) d.decodeTailWithFfmpeg();
         const auto it = d.tail.find(frame);
         if (it != d.tail.end()) return it->second;
         if (d.tailToolRan)
-            throw InputError(d.path + ": frame " + std::to_string(frame) +
-                             " cannot be decoded (truncated or corrupt video?)");
+            throw InputError(d.path + ": frame " + std::to_string(frame) + " cannot be decoded (truncated or corrupt video?)" +
+                             (d.tailError.empty() ? "" : ": " + d.tailError));
     }
     const imageio::Spec& s = d.movie->spec();
     std::vector<float> raw(size_t(s.width) * size_t(s.height) * size_t(s.channels));
@@ -339,7 +442,8 @@ ImageF Footage::read(int frame) {
     if (!d.movie->readFloat(frame - 1, s.channels, raw.data(), error))
         throw InputError(d.path + ": frame " + std::to_string(frame) + " cannot be decoded (truncated or corrupt video?) " +
                          error);
-    return d.resizeToWorking(raw, s.width, s.height, s.channels, frame);
+    d.checkSize(s.width, s.height, frame);
+    return d.resampler.resample(raw.data(), s.channels);
 }
 
 }  // namespace tornado

@@ -5,6 +5,10 @@
 #include "tornado/core/image_module.h"
 
 namespace tornado::imageio {
+
+// movie_decoder.cpp
+std::unique_ptr<MovieDecoder> decodeMovie(const std::string& path, int threads, std::string& error);
+
 namespace {
 
 class OiioReader final : public Reader {
@@ -15,6 +19,8 @@ public:
         spec_.height = s.height;
         spec_.channels = s.nchannels;
         spec_.subimages = s.get_int_attribute("oiio:subimages", 0);
+        spec_.format = in_->format_name();
+        spec_.bitsPerSample = int(s.format.size()) * 8;
         spec_.channelNames = s.channelnames;
         if (const OIIO::ParamValue* rate = s.find_attribute("FramesPerSecond")) {
             if (rate->type() == OIIO::TypeRational) {
@@ -73,13 +79,14 @@ std::unique_ptr<Reader> openImage(const std::string& path, std::string& error) {
 }
 
 bool write8(const std::string& path, const std::string& formatPath, const void* pixels, bool isFloat, int width,
-            int height, int channels, std::string& error) {
+            int height, int channels, int compressionLevel, std::string& error) {
     auto out = OIIO::ImageOutput::create(formatPath);
     if (!out) {
         error = "no image writer for this extension";
         return false;
     }
-    const OIIO::ImageSpec spec(width, height, channels, OIIO::TypeDesc::UINT8);
+    OIIO::ImageSpec spec(width, height, channels, OIIO::TypeDesc::UINT8);
+    if (compressionLevel >= 0) spec.attribute("png:compressionLevel", compressionLevel);
     if (!out->open(path, spec) || !out->write_image(isFloat ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8, pixels)) {
         error = out->geterror();
         out->close();
@@ -92,7 +99,7 @@ bool write8(const std::string& path, const std::string& formatPath, const void* 
     return true;
 }
 
-const Module kModule{kAbi, &openImage, &write8};
+const Module kModule{kAbi, &openImage, &write8, &decodeMovie};
 
 }  // namespace
 }  // namespace tornado::imageio

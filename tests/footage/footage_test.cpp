@@ -2,8 +2,10 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 
 #include "tornado/core/error.h"
 #include "tornado/core/image_io.h"
@@ -153,4 +155,91 @@ TEST_F(FootageTest, TruncatedVideoFailsWithAClearMessage) {
         for (int f : clip.frameNumbers()) clip.read(f);
     });
     EXPECT_NE(msg.find("truncated.mp4"), std::string::npos) << msg;
+}
+
+namespace {
+
+/// Every frame of `clip`'s selection from one stream, each checked bit for bit against
+/// Footage::read of the same frame (a Footage of its own, so reading cannot disturb the stream).
+void expectStreamEqualsRead(const std::string& clip, const FootageOptions& options) {
+    Footage streamed(clip, options), random(clip, options);
+    std::unique_ptr<FrameStream> stream = streamed.stream();
+    std::vector<int> seen;
+    int frame = 0;
+    ImageF image;
+    while (stream->next(frame, image)) {
+        seen.push_back(frame);
+        const ImageF read = random.read(frame);
+        ASSERT_EQ(image.width(), read.width()) << clip << " frame " << frame;
+        ASSERT_EQ(image.height(), read.height()) << clip << " frame " << frame;
+        size_t differ = 0;
+        for (size_t i = 0; i < read.data().size(); ++i) differ += image.data()[i] != read.data()[i];
+        EXPECT_EQ(differ, 0u) << clip << " frame " << frame << " (width " << options.workingWidth << "): "
+                              << differ << " samples differ from Footage::read";
+    }
+    EXPECT_EQ(seen, streamed.frameNumbers()) << clip;
+    EXPECT_FALSE(stream->next(frame, image));  // stays at the end
+}
+
+/// A clip made by the ffmpeg tool from its test pattern; "" when this ffmpeg cannot make it.
+std::string ffmpegClip(const fs::path& dir, const std::string& name, const std::string& args) {
+    fs::create_directories(dir);
+    const std::string path = (dir / name).string();
+    const std::string cmd = "ffmpeg -nostdin -loglevel error -y -f lavfi -i testsrc2=size=96x64:rate=10 -frames:v 20 " +
+                            args + " -c:v libx264 '" + path + "' 2>/dev/null";
+    return std::system(cmd.c_str()) == 0 && fs::exists(path) ? path : "";
+}
+
+}  // namespace
+
+TEST_F(FootageTest, StreamEqualsReadOnEveryFrame) {
+    // Frames 1-2 come from OpenImageIO's reader, 3-10 (the last eight) from the ffmpeg tool:
+    // the stream's one decoder reproduces both, at the source size and resampled.
+    expectStreamEqualsRead(mp4_, FootageOptions{"all", 0, 0});
+    expectStreamEqualsRead(mp4_, FootageOptions{"all", 80, 0});
+    expectStreamEqualsRead(mp4_, FootageOptions{"2-9x3", 56, 0});  // 2, 5, 8; an uneven box
+    expectStreamEqualsRead(seq_, FootageOptions{"3-7", 80, 0});
+}
+
+TEST_F(FootageTest, StreamEqualsReadForDeepAndFullRangeVideo) {
+    // 10-bit video comes from OpenImageIO at 16 bits per sample; full-range (JPEG) YUV is read
+    // as limited range by OpenImageIO and as tagged by the ffmpeg tool.
+    const std::string deep = ffmpegClip(dir_ / "deep", "p10.mp4", "-pix_fmt yuv420p10le");
+    const std::string full = ffmpegClip(dir_ / "full", "jpeg.mp4", "-pix_fmt yuvj420p");
+    const std::string untagged = ffmpegClip(dir_ / "bt601", "untagged.mov", "-pix_fmt yuv444p");
+    if (deep.empty() || full.empty() || untagged.empty()) GTEST_SKIP() << "this ffmpeg cannot encode the test clips";
+    for (const std::string& clip : {deep, full, untagged}) {
+        expectStreamEqualsRead(clip, FootageOptions{"all", 0, 0});
+        expectStreamEqualsRead(clip, FootageOptions{"4-", 40, 0});
+    }
+}
+
+TEST_F(FootageTest, StreamStoppedEarlyAndRangeChecks) {
+    Footage clip(mp4_, FootageOptions{"all", 0, 0});
+    {
+        std::unique_ptr<FrameStream> stream = clip.stream();
+        int frame = 0;
+        ImageF image;
+        ASSERT_TRUE(stream->next(frame, image));
+        EXPECT_EQ(frame, 1);
+        // Destroyed with eight frames left: the decoding threads stop (no hang, no leak).
+    }
+    std::unique_ptr<FrameStream> some = clip.stream({4, 9});
+    int frame = 0;
+    ImageF image;
+    ASSERT_TRUE(some->next(frame, image));
+    EXPECT_EQ(frame, 4);
+    ASSERT_TRUE(some->next(frame, image));
+    EXPECT_EQ(frame, 9);
+    EXPECT_FALSE(some->next(frame, image));
+    EXPECT_THROW(clip.stream({5, 3}), InternalError);
+    EXPECT_THROW(clip.stream({11}), InternalError);
+}
+
+// The real clip: the stream's pixels equal those of OpenImageIO's reader and of the tail decoder
+// (the last eight frames).
+TEST(FootageRealClip, StreamEqualsReadOnSampledFrames) {
+    const std::string clip = TORNADO_SHARED_DIR "/footage/cone_static_1080p.mp4";
+    if (!fs::exists(clip)) GTEST_SKIP() << "real footage not available: " << clip;
+    expectStreamEqualsRead(clip, FootageOptions{"1,2,187,365,366,373", 480, 0});
 }

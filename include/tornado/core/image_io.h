@@ -14,9 +14,14 @@ namespace tornado {
 ImageF readImageRGB(const std::string& path);
 /// Reads a single-channel mask (first channel, > 127 = inside -> 255). Throws InputError.
 Mask readMask(const std::string& path);
+/// PNG's zlib level for the per-frame pictures written by the hundred (silhouettes, models,
+/// overlays): fast, and their flat areas still compress well.
+inline constexpr int kFastPngLevel = 1;
+
 /// Writes an 8-bit image (PNG/JPEG/TIFF by extension) from float [0,1], atomically.
-void writeImage8(const std::string& path, const ImageF& img);
-/// Writes a mask as 8-bit grey, atomically.
-void writeMask(const std::string& path, const Mask& mask);
+/// `pngLevel` 0-9 sets a PNG's zlib level (-1: the default, 6).
+void writeImage8(const std::string& path, const ImageF& img, int pngLevel = -1);
+/// Writes a mask as 8-bit grey, atomically (`pngLevel` as for writeImage8).
+void writeMask(const std::string& path, const Mask& mask, int pngLevel = -1);
 
 }  // namespace tornado

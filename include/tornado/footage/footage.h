@@ -2,7 +2,8 @@
 /// \file footage.h
 /// Reading a clip: a movie (mp4/mov/avi/gif/... through OpenImageIO's ffmpeg reader, one
 /// subimage per frame) or an image sequence (`frame.%04d.png`, `frame.####.png`).
-/// Frames are numbered from 1 as in the source, whatever range is selected.
+/// Frames are numbered from 1 as in the source, whatever range is selected. Frames come one at
+/// a time (read, random access) or all in order from one decoding pass (stream).
 
 #include <memory>
 #include <string>
@@ -48,9 +49,41 @@ public:
     /// when it cannot be decoded (truncated video, unreadable image in a sequence).
     ImageF read(int frameNumber);
 
+    /// Decodes `frames` (ascending source numbers; empty = the selection) once, in order, ahead
+    /// of the caller: see FrameStream. The Footage must outlive the stream.
+    std::unique_ptr<class FrameStream> stream(std::vector<int> frames = {});
+
 private:
+    friend class FrameStream;
     struct Impl;
     std::unique_ptr<Impl> impl_;
+};
+
+/// The frames of a clip, decoded once and in order on threads of their own while the caller
+/// works on the previous ones: a movie by libavcodec with frame threads (the pixels
+/// OpenImageIO's reader and Footage's tail decoder give, so every frame equals Footage::read's),
+/// resampled to the working size as they arrive; other clips through Footage::read. At most
+/// kWindow decoded frames wait to be taken (plus three source-size frames in flight), whatever
+/// the clip's length.
+class FrameStream {
+public:
+    static constexpr int kWindow = 3;
+    ~FrameStream();  ///< stops the decoding threads when frames are left
+    FrameStream(const FrameStream&) = delete;
+    FrameStream& operator=(const FrameStream&) = delete;
+
+    /// The next frame: its source number and the working-size RGB image. False after the last.
+    /// Throws InputError naming the clip and the frame when that frame cannot be decoded (a
+    /// truncated or corrupt video ends the stream there; the frames before it come first).
+    bool next(int& frame, ImageF& image);
+    /// Seconds the caller spent waiting in next() for frames not decoded yet.
+    double waitSeconds() const;
+
+private:
+    friend class Footage;
+    FrameStream(Footage& footage, std::vector<int> frames);
+    struct State;
+    std::unique_ptr<State> state_;
 };
 
 /// True when `path` looks like an image-sequence pattern (contains %0Nd or a run of '#').
