@@ -15,6 +15,7 @@
 #include "tornado/core/image_io.h"
 #include "tornado/fit/fit_io.h"
 #include "tornado/fit/fitter.h"
+#include "tornado/fit/sequence_fitter.h"
 #include "tornado/fit/xor_cost.h"
 #include "tornado/footage/footage.h"
 #include "tornado/segment/segmenter.h"
@@ -256,6 +257,165 @@ TEST(Fitter, TemporalSmoothingReducesJitter) {
     }
     EXPECT_LT(tvSmooth, 0.5 * tvRaw);
     EXPECT_EQ(smooth.options.at("smooth_sigma_frames"), 2.0);
+}
+
+// The sequence rules written out plainly, over the whole sequence at once: every frame fitted in
+// order (warm-started from the last good fit), then each good frame smoothed over the good
+// frames within 4 sigma, then each empty frame given its nearest good frame's (earlier on ties).
+FitSequence batchReference(const std::vector<Mask>& masks, const std::vector<int>& frames, const FitOptions& o) {
+    FitSequence seq;
+    seq.frames.reserve(masks.size());  // `warm` points into it
+    const FunnelParams* warm = nullptr;
+    for (size_t i = 0; i < masks.size(); ++i) {
+        FitFrame f;
+        f.frame = frames[i];
+        f.noFunnel = !hasFunnel(masks[i], o);
+        if (!f.noFunnel) {
+            const FrameFitResult r = fitFrame(masks[i], o, warm);
+            f.params = r.params;
+            f.cost = r.cost;
+            f.iou = modelIoU(f.params, masks[i]);
+        }
+        seq.frames.push_back(f);
+        if (!f.noFunnel) warm = &seq.frames.back().params;
+    }
+    std::vector<std::vector<double>> own;
+    for (const FitFrame& f : seq.frames) own.push_back(f.params.pack());
+    if (o.smoothSigma > 0)
+        for (size_t i = 0; i < masks.size(); ++i) {
+            if (seq.frames[i].noFunnel) continue;
+            std::vector<double> sum(own[i].size(), 0.0);
+            double wsum = 0;
+            for (size_t j = 0; j < masks.size(); ++j) {
+                const double d = frames[j] - frames[i];
+                if (seq.frames[j].noFunnel || std::abs(d) > 4 * o.smoothSigma) continue;
+                const double w = std::exp(-0.5 * d * d / (o.smoothSigma * o.smoothSigma));
+                for (size_t k = 0; k < sum.size(); ++k) sum[k] += w * own[j][k];
+                wsum += w;
+            }
+            for (double& v : sum) v /= wsum;
+            seq.frames[i].params = FunnelParams::unpack(sum, o.segments);
+            seq.frames[i].cost = XorCost(masks[i])(seq.frames[i].params);
+            seq.frames[i].iou = modelIoU(seq.frames[i].params, masks[i]);
+        }
+    for (size_t i = 0; i < masks.size(); ++i) {
+        FitFrame& f = seq.frames[i];
+        if (!f.noFunnel) continue;
+        size_t best = masks.size();
+        for (size_t j = 0; j < masks.size(); ++j)
+            if (!seq.frames[j].noFunnel && (best == masks.size() || std::abs(frames[j] - f.frame) < std::abs(frames[best] - f.frame)))
+                best = j;
+        f.params = seq.frames[best].params;
+        f.held = true;
+        f.cost = XorCost(masks[i])(f.params);
+        f.iou = modelIoU(f.params, masks[i]);
+    }
+    return seq;
+}
+
+// A sequence with empty runs at the start, in the middle (equidistant ties included) and at the
+// end, and a gap in the frame numbers.
+void gappySequence(std::vector<Mask>& masks, std::vector<int>& frames) {
+    const Mask empty(320, 240, 1, 0);
+    const int numbers[] = {1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 14, 15, 16, 17, 18};
+    const bool funnel[] = {false, false, true, true, false, true, false, false, false, true, true, true, true, false, false};
+    for (size_t i = 0; i < std::size(numbers); ++i) {
+        frames.push_back(numbers[i]);
+        masks.push_back(funnel[i] ? rasterizeModel(coneParams(1.5 * std::sin(0.9 * numbers[i])), 320, 240) : empty);
+    }
+}
+
+TEST(SequenceFitter, EqualsTheRulesOverTheWholeSequence) {
+    std::vector<Mask> masks;
+    std::vector<int> frames;
+    gappySequence(masks, frames);
+    for (double sigma : {0.0, 1.5}) {
+        FitOptions o;
+        o.smoothSigma = sigma;
+        const FitSequence ref = batchReference(masks, frames, o);
+        std::vector<int> order;
+        SequenceFitter fitter(o, [&](const FitFrame& f, const Mask& m) {
+            order.push_back(f.frame);
+            EXPECT_TRUE(m == masks[order.size() - 1]) << "frame " << f.frame << " handed on with another silhouette";
+        });
+        for (size_t i = 0; i < masks.size(); ++i) fitter.add(masks[i], frames[i]);
+        const FitSequence seq = fitter.finish();
+        EXPECT_EQ(order, frames) << "sigma " << sigma;
+        ASSERT_EQ(seq.frames.size(), ref.frames.size());
+        for (size_t i = 0; i < seq.frames.size(); ++i) {
+            const FitFrame &a = seq.frames[i], &b = ref.frames[i];
+            EXPECT_EQ(a.params.pack(), b.params.pack()) << "sigma " << sigma << " frame " << a.frame;
+            EXPECT_EQ(a.cost, b.cost) << "sigma " << sigma << " frame " << a.frame;
+            EXPECT_EQ(a.iou, b.iou) << "sigma " << sigma << " frame " << a.frame;
+            EXPECT_EQ(a.noFunnel, b.noFunnel) << "frame " << a.frame;
+            EXPECT_EQ(a.held, b.held) << "frame " << a.frame;
+        }
+        // fitSequence is the same fitter; smoothSequence applies the same smoothing afterwards.
+        EXPECT_EQ(fitToJson(fitSequence(masks, frames, o))["frames"].size(), masks.size());
+        FitOptions raw = o;
+        raw.smoothSigma = 0;
+        FitSequence later = fitSequence(masks, frames, raw);
+        smoothSequence(later, masks, sigma);
+        for (size_t i = 0; i < seq.frames.size(); ++i)
+            EXPECT_EQ(later.frames[i].params.pack(), seq.frames[i].params.pack()) << "frame " << seq.frames[i].frame;
+    }
+}
+
+TEST(SequenceFitter, HandsFramesOnAsSoonAsTheyAreFinal) {
+    std::vector<Mask> masks;
+    std::vector<int> frames;
+    gappySequence(masks, frames);
+    FitOptions o;
+    std::vector<int> handedOn;
+    SequenceFitter fitter(o, [&](const FitFrame& f, const Mask&) { handedOn.push_back(f.frame); });
+    auto addUpTo = [&](int frame) {
+        for (size_t i = 0; i < masks.size(); ++i)
+            if (frames[i] == frame) fitter.add(masks[i], frames[i]);
+    };
+    // 1, 2 (empty) wait for 3, the first good frame; 3 and 4 are final at once.
+    addUpTo(1);
+    addUpTo(2);
+    EXPECT_EQ(fitter.pending(), 2u);
+    addUpTo(3);
+    addUpTo(4);
+    EXPECT_EQ(handedOn, (std::vector<int>{1, 2, 3, 4}));
+    EXPECT_EQ(fitter.pending(), 0u);
+    // 5 (empty) is one from 4 and no later frame can be nearer (a tie goes to the earlier): final
+    // at once; so is 7 (one from 6).
+    addUpTo(5);
+    EXPECT_EQ(fitter.pending(), 0u);
+    addUpTo(6);
+    addUpTo(7);
+    EXPECT_EQ(fitter.pending(), 0u);
+    // 8 is two from 6, and a good 9 would be nearer: it waits until 9 (empty) makes 10 a tie.
+    addUpTo(8);
+    EXPECT_EQ(fitter.pending(), 1u);
+    addUpTo(9);
+    EXPECT_EQ(handedOn.back(), 8);
+    EXPECT_EQ(fitter.pending(), 1u);  // 9: three from 6, maybe one from 10
+    addUpTo(10);
+    EXPECT_EQ(fitter.pending(), 0u);
+    EXPECT_EQ(handedOn.back(), 10);
+    for (int f : {14, 15, 16, 17, 18}) addUpTo(f);
+    EXPECT_EQ(fitter.pending(), 1u);  // 18: two from 16 and maybe nearer a frame 19 or 20
+    const FitSequence seq = fitter.finish();
+    EXPECT_EQ(handedOn, frames);
+    EXPECT_EQ(seq.frames[4].params.pack(), seq.frames[3].params.pack());  // 5 from 4
+    EXPECT_EQ(seq.frames[7].params.pack(), seq.frames[5].params.pack());  // 8 from 6 (tie)
+    EXPECT_EQ(seq.frames[8].params.pack(), seq.frames[9].params.pack());  // 9 from 10
+    // With smoothing, a good frame waits for the frames within 4 sigma after it, no more.
+    o.smoothSigma = 1;
+    size_t mostPending = 0;
+    SequenceFitter smooth(o, {});
+    for (int f = 1; f <= 12; ++f) {
+        smooth.add(rasterizeModel(coneParams(0.2 * f), 320, 240), f);
+        mostPending = std::max(mostPending, smooth.pending());
+    }
+    EXPECT_EQ(mostPending, 4u);
+    EXPECT_EQ(smooth.finish().frames.size(), 12u);
+    SequenceFitter none(FitOptions{}, {});
+    none.add(Mask(320, 240, 1, 0), 1);
+    EXPECT_THROW(none.finish(), InputError);
 }
 
 TEST(Fitter, SameResultWhateverTheThreadCount) {

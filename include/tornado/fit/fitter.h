@@ -86,10 +86,11 @@ FrameFitResult fitFrame(const Mask& mask, const FitOptions& options,
 /// IoU of the rasterised model against a mask.
 double modelIoU(const FunnelParams& p, const Mask& mask);
 
-/// Fits a sequence in frame order (frames are 1-based source numbers, one per mask). Frames
-/// without a funnel get noFunnel + held with the nearest good frame's parameters (earlier
-/// frame on ties); smoothing, when on, runs over the good frames. `onFrame` is called after
-/// each frame's fit (before holding/smoothing). Throws InputError when no frame has a funnel.
+/// Fits a sequence in frame order (frames are 1-based source numbers, ascending, one per mask).
+/// Frames without a funnel get noFunnel + held with the nearest good frame's parameters
+/// (earlier frame on ties); smoothing, when on, runs over the good frames. `onFrame` is called
+/// after each frame's fit (before holding/smoothing). Throws InputError when no frame has a
+/// funnel. SequenceFitter (sequence_fitter.h) does the same frame by frame.
 FitSequence fitSequence(const std::vector<Mask>& masks, const std::vector<int>& frames,
                         const FitOptions& options,
                         const std::function<void(const FitFrame&)>& onFrame = {});
