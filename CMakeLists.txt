@@ -46,6 +46,7 @@ add_library(tornado_core STATIC
   src/core/raster.cpp
   src/core/movie_writer.cpp
   src/core/child_process.cpp
+  src/core/background_writer.cpp
   src/footage/footage.cpp
   src/footage/frame_stream.cpp
   src/synth/synth_clip.cpp

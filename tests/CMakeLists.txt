@@ -15,7 +15,8 @@ function(tornado_test name)
 endfunction()
 
 tornado_test(core_test core/frame_range_test.cpp core/atomic_file_test.cpp core/image_io_test.cpp
-            core/movie_writer_test.cpp core/child_process_test.cpp)
+            core/movie_writer_test.cpp core/child_process_test.cpp
+            core/background_writer_test.cpp)
 tornado_test(footage_test footage/footage_test.cpp)
 tornado_test(segment_test segment/segmenter_test.cpp)
 tornado_test(fit_test fit/xor_cost_test.cpp fit/nelder_mead_test.cpp fit/fitter_test.cpp)

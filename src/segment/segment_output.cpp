@@ -2,10 +2,14 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 
 #include "tornado/core/atomic_file.h"
+#include "tornado/core/background_writer.h"
 #include "tornado/core/image_io.h"
 #include "tornado/core/log.h"
 #include "tornado/footage/footage.h"
@@ -49,40 +53,126 @@ nlohmann::json optionsJson(const SegmentOptions& o) {
 
 }  // namespace
 
-SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options) {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+Image<uint8_t> toDisplay(const ImageF& rgb) {
+    Image<uint8_t> out(rgb.width(), rgb.height(), 3);
+    const float* s = rgb.data().data();
+    uint8_t* d = out.data().data();
+    for (size_t i = 0; i < out.data().size(); ++i) d[i] = uint8_t(std::lround(std::clamp(s[i], 0.f, 1.f) * 255.f));
+    return out;
+}
+
+/// A decoded frame waiting for the calibration: what segmentation and the pictures need of it.
+struct HeldFrame {
+    int frame = 0;
+    ImageF luminance;
+    Image<uint8_t> display;
+};
+
+}  // namespace
+
+SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
+                             const std::function<void(SegmentedFrame&&)>& sink, bool keepDisplay, SegmentTimes* times) {
+    SegmentTimes t;
     Segmenter seg(options);
     const std::vector<int>& frames = footage.frameNumbers();
-    const std::vector<int> samples = evenlySpaced(frames, options.histogramFrames);
-    {
-        std::vector<ImageF> sampleImages;
-        for (int f : samples) sampleImages.push_back(footage.read(f));
-        seg.calibrate(sampleImages, samples);
-    }
-    logInfo(std::string("segment: threshold ") + fmt3(seg.report().threshold) +
-            (seg.report().manualThreshold ? " (manual)" : " (Otsu over " + std::to_string(samples.size()) + " frames)"));
-    SegmentResult result;
+    // The calibration frames are spread over the frames that may be held until the last of
+    // them is decoded: the whole selection when it fits.
+    const size_t perFrame = size_t(footage.width()) * size_t(footage.height()) * (sizeof(float) + (keepDisplay ? 3 : 0));
+    const size_t holdable = std::max<size_t>(size_t(std::max(1, options.histogramFrames)), options.calibrationHoldBytes / perFrame);
+    const std::vector<int> window(frames.begin(), frames.begin() + std::ptrdiff_t(std::min(frames.size(), holdable)));
+    const std::vector<int> samples = evenlySpaced(window, options.histogramFrames);
+    if (window.size() < frames.size())
+        logInfo("segment: the " + std::to_string(frames.size()) + " frames cannot all wait for the calibration (" +
+                std::to_string((options.calibrationHoldBytes + (size_t(1) << 20) - 1) >> 20) +
+                " MB at most): calibrating on frames spread over " + std::to_string(window.front()) + "-" +
+                std::to_string(window.back()));
+    std::unique_ptr<FrameStream> stream = footage.stream();
     Progress progress("segment", frames.size());
-    for (int f : frames) {
-        SegmentFrameInfo info;
-        result.masks.push_back(seg.segment(footage.read(f), f, &info));
-        result.frames.push_back(f);
-        progress.done("frame " + std::to_string(f) +
+    std::deque<HeldFrame> held;
+    size_t decoded = 0;
+    bool calibrated = false;
+    auto segmentOne = [&](HeldFrame&& h) {
+        auto t0 = Clock::now();
+        SegmentedFrame out;
+        out.frame = h.frame;
+        out.mask = seg.segmentLuminance(h.luminance, h.frame, &out.info);
+        out.display = std::move(h.display);
+        t.segment += since(t0);
+        const SegmentFrameInfo info = out.info;
+        t0 = Clock::now();
+        sink(std::move(out));
+        t.sink += since(t0);
+        progress.done("frame " + std::to_string(info.frame) +
                       (info.noFunnel ? " no funnel" : " area " + std::to_string(info.area)) + " threshold " +
                       fmt3(info.threshold));
+    };
+    for (;;) {
+        int f = 0;
+        ImageF rgb;
+        if (!stream->next(f, rgb)) break;
+        ++decoded;
+        auto t0 = Clock::now();
+        HeldFrame h{f, Segmenter::luminanceOf(rgb), keepDisplay ? toDisplay(rgb) : Image<uint8_t>()};
+        t.prepare += since(t0);
+        if (calibrated) {
+            segmentOne(std::move(h));
+            continue;
+        }
+        held.push_back(std::move(h));
+        if (!samples.empty() && f != samples.back()) continue;
+        t0 = Clock::now();
+        std::vector<const ImageF*> lums;
+        for (const HeldFrame& x : held)
+            if (std::binary_search(samples.begin(), samples.end(), x.frame)) lums.push_back(&x.luminance);
+        seg.calibrateLuminance(lums, samples);
+        calibrated = true;
+        t.segment += since(t0);
+        logInfo(std::string("segment: threshold ") + fmt3(seg.report().threshold) +
+                (seg.report().manualThreshold ? " (manual)" : " (Otsu over " + std::to_string(samples.size()) + " frames)"));
+        for (; !held.empty(); held.pop_front()) segmentOne(std::move(held.front()));
     }
+    TORNADO_CHECK_EQ(decoded, frames.size());
     progress.finish();
-    result.report = seg.report();
+    t.decodeWait = stream->waitSeconds();
+    if (times) *times = t;
+    return seg.report();
+}
+
+SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options) {
+    SegmentResult result;
+    result.report = segmentFootage(
+        footage, options,
+        [&](SegmentedFrame&& f) {
+            result.frames.push_back(f.frame);
+            result.masks.push_back(std::move(f.mask));
+        },
+        false);
     result.options = options;
     return result;
+}
+
+void writeSilhouette(const std::string& dir, int frame, const Mask& mask) {
+    writeMask(framePath(dir, "silhouette", frame, "png"), mask, kFastPngLevel);
 }
 
 void writeSegmentOutputs(const std::string& dir, const SegmentResult& result) {
     ensureOutputDir(dir);
     TORNADO_CHECK_EQ(result.frames.size(), result.masks.size());
-    for (size_t i = 0; i < result.frames.size(); ++i)
-        writeMask(framePath(dir, "silhouette", result.frames[i], "png"), result.masks[i]);
+    {
+        BackgroundWriter writer;
+        for (size_t i = 0; i < result.frames.size(); ++i)
+            writer.submit([&, i] { writeSilhouette(dir, result.frames[i], result.masks[i]); });
+        writer.wait();
+    }
+    writeSegmentReport(dir, result.report, result.options);
+}
 
-    const SegmentReport& r = result.report;
+void writeSegmentReport(const std::string& dir, const SegmentReport& r, const SegmentOptions& options) {
     nlohmann::json frames = nlohmann::json::array();
     size_t noFunnel = 0;
     for (const SegmentFrameInfo& f : r.frames) {
@@ -101,7 +191,7 @@ void writeSegmentOutputs(const std::string& dir, const SegmentResult& result) {
                         {"threshold_method", r.manualThreshold ? "manual" : "otsu"},
                         {"histogram_frames", r.histogramFrames},
                         {"histogram", r.histogram},
-                        {"options", optionsJson(result.options)},
+                        {"options", optionsJson(options)},
                         {"frame_count", r.frames.size()},
                         {"no_funnel_frames", noFunnel},
                         {"frames", frames}};

@@ -259,11 +259,21 @@ Segmenter::Segmenter(SegmentOptions options) : options_(std::move(options)) {
     report_.histogram.assign(kHistBins, 0.0);
 }
 
+ImageF Segmenter::luminanceOf(const ImageF& rgb) { return blur3(luminance(rgb)); }
+
 void Segmenter::calibrate(const std::vector<ImageF>& frames, const std::vector<int>& numbers) {
+    std::vector<ImageF> lums;
+    for (const ImageF& f : frames) lums.push_back(luminanceOf(f));
+    std::vector<const ImageF*> ptrs;
+    for (const ImageF& l : lums) ptrs.push_back(&l);
+    calibrateLuminance(ptrs, numbers);
+}
+
+void Segmenter::calibrateLuminance(const std::vector<const ImageF*>& lums, const std::vector<int>& numbers) {
     report_.histogram.assign(kHistBins, 0.0);
     report_.histogramFrames = numbers;
-    for (const ImageF& f : frames) {
-        const auto h = histogramOf(blur3(luminance(f)));
+    for (const ImageF* lum : lums) {
+        const auto h = histogramOf(*lum);
         for (size_t i = 0; i < h.size(); ++i) report_.histogram[i] += h[i];
     }
     report_.threshold = options_.threshold ? *options_.threshold : otsuThreshold(report_.histogram);
@@ -417,18 +427,21 @@ Mask refineLocal(const ImageF& val, const Mask& funnel, const Mask& between, dou
 }  // namespace
 
 Mask Segmenter::segment(const ImageF& frame, int frameNumber, SegmentFrameInfo* infoOut) {
+    return segmentLuminance(frame.empty() ? frame : luminanceOf(frame), frameNumber, infoOut);
+}
+
+Mask Segmenter::segmentLuminance(const ImageF& lum, int frameNumber, SegmentFrameInfo* infoOut) {
     SegmentFrameInfo info;
     info.frame = frameNumber;
-    const int w = frame.width(), h = frame.height();
-    if (frame.empty()) {
+    const int w = lum.width(), h = lum.height();
+    if (lum.empty()) {
         info.noFunnel = true;
         if (infoOut) *infoOut = info;
         report_.frames.push_back(info);
         previous_ = Mask();
         return Mask(w, h, 1, 0);
     }
-    const ImageF lum = blur3(luminance(frame));
-    if (!calibrated_) calibrate({frame}, {frameNumber});
+    if (!calibrated_) calibrateLuminance({&lum}, {frameNumber});
     // Per-frame threshold: the global one, EMA-filtered towards this frame's Otsu value.
     if (!options_.threshold && options_.temporal)
         currentThreshold_ = (1 - kThresholdEma) * currentThreshold_ + kThresholdEma * otsuThreshold(histogramOf(lum));

@@ -420,6 +420,58 @@ TEST(Segmenter, CompressedClipThroughFootageMatchesTruth) {
     fs::remove_all(dir);
 }
 
+// segmentFootage decodes once and holds frames until its calibration frames have come; the
+// result is the one of calibrating on those frames and then segmenting every frame in order
+// (what it did when it read the clip twice), and a hold too small for the selection calibrates
+// on its first frames.
+TEST(Segmenter, OneDecodingPassEqualsCalibratingThenSegmenting) {
+    const fs::path dir = tempDir("onepass");
+    SynthOptions so;
+    so.width = 160;
+    so.height = 120;
+    so.frames = 14;
+    so.seed = 5;
+    const SynthOutputs outs = writeSynthClip((dir / "synth").string(), so);
+    for (size_t holdFrames : {size_t(1000), size_t(5)}) {
+        FootageOptions fo;
+        fo.frames = "2-13";
+        fo.workingWidth = 0;
+        Footage footage(outs.clip, fo);
+        SegmentOptions opts;
+        opts.histogramFrames = 4;
+        opts.calibrationHoldBytes = holdFrames * size_t(160 * 120) * (sizeof(float) + 3);
+        std::vector<int> frames;
+        std::vector<Mask> masks;
+        std::vector<Image<uint8_t>> displays;
+        const SegmentReport report = segmentFootage(
+            footage, opts,
+            [&](SegmentedFrame&& f) {
+                frames.push_back(f.frame);
+                masks.push_back(std::move(f.mask));
+                displays.push_back(std::move(f.display));
+            },
+            true);
+        ASSERT_EQ(frames, footage.frameNumbers());
+        const std::vector<int> expectedSamples =
+            holdFrames == 1000 ? std::vector<int>{2, 5, 9, 13} : std::vector<int>{2, 3, 4, 6};
+        EXPECT_EQ(report.histogramFrames, expectedSamples) << "hold " << holdFrames;
+        Segmenter reference(opts);
+        std::vector<ImageF> sampleImages;
+        for (int f : report.histogramFrames) sampleImages.push_back(footage.read(f));
+        reference.calibrate(sampleImages, report.histogramFrames);
+        EXPECT_EQ(report.threshold, reference.report().threshold);
+        for (size_t i = 0; i < frames.size(); ++i) {
+            const ImageF rgb = footage.read(frames[i]);
+            EXPECT_TRUE(masks[i] == reference.segment(rgb, frames[i])) << "frame " << frames[i] << ", hold " << holdFrames;
+            // The 8-bit frame handed on for pictures is the working frame rounded.
+            ASSERT_EQ(displays[i].width(), 160);
+            EXPECT_EQ(displays[i].at(80, 60, 1), uint8_t(std::lround(std::clamp(rgb.at(80, 60, 1), 0.f, 1.f) * 255.f)));
+        }
+        EXPECT_EQ(report.frames.size(), frames.size());
+    }
+    fs::remove_all(dir);
+}
+
 // The real clip: the funnel is kept, the dark wall cloud and the dark ground are not.
 TEST(Segmenter, RealConeClipMatchesReferenceMasks) {
     const std::string clip = TORNADO_SHARED_DIR "/footage/cone_static_1080p.mp4";

@@ -5,7 +5,9 @@
 
 #include "commands.h"
 #include "tornado/core/atomic_file.h"
+#include "tornado/core/background_writer.h"
 #include "tornado/core/error.h"
+#include "tornado/core/log.h"
 #include "tornado/segment/segmenter.h"
 
 namespace tornado::cli {
@@ -119,14 +121,29 @@ void addSegmentCommand(CLI::App& root) {
                 ensureOutputDir(*out);  // fail on an unwritable folder before decoding anything
                 Footage footage(*clip, *footageOptions);
                 validateHints(*options, footage.width(), footage.height(), *clip);
-                const SegmentResult result = segmentFootage(footage, *options);
-                writeSegmentOutputs(*out, result);
+                // Each silhouette is written (in the background) as soon as it is segmented.
+                BackgroundWriter writer;
+                SegmentTimes times;
+                const SegmentReport report = segmentFootage(
+                    footage, *options,
+                    [&](SegmentedFrame&& f) {
+                        writer.submit([&, frame = f.frame, mask = std::move(f.mask)] { writeSilhouette(*out, frame, mask); });
+                    },
+                    false, &times);
+                writer.wait();
+                char split[256];
+                std::snprintf(split, sizeof split,
+                              "segment: waited %.2f s for decoded frames; luminance %.2f s, segmentation %.2f s; "
+                              "silhouettes written in the background (%.2f CPU-s)",
+                              times.decodeWait, times.prepare, times.segment, writer.busySeconds());
+                logInfo(split);
+                writeSegmentReport(*out, report, *options);
                 size_t none = 0;
-                for (const SegmentFrameInfo& f : result.report.frames) none += f.noFunnel;
+                for (const SegmentFrameInfo& f : report.frames) none += f.noFunnel;
                 std::printf("segmented %zu frames of %s: threshold %.4f (%s), %zu without a funnel\n"
                             "silhouettes, segment_report.json, histogram.png: %s\n",
-                            result.frames.size(), clip->c_str(), result.report.threshold,
-                            result.report.manualThreshold ? "manual" : "Otsu", none, out->c_str());
+                            report.frames.size(), clip->c_str(), report.threshold,
+                            report.manualThreshold ? "manual" : "Otsu", none, out->c_str());
                 return 0;
             };
         });

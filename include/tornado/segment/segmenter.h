@@ -7,6 +7,7 @@
 
 #include <array>
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <string>
 #include <vector>
@@ -30,6 +31,10 @@ struct SegmentOptions {
     int openRadius = 1;                 ///< morphological opening radius (pixels)
     int closeRadius = 2;                ///< morphological closing radius (pixels)
     bool temporal = true;               ///< use the previous frame's mask as a prior
+    /// segmentFootage holds decoded frames (their luminance, and 8-bit RGB when asked for)
+    /// until its calibration frames have been decoded, within this many bytes: a selection that
+    /// does not fit is calibrated on frames spread over as many of its first frames as fit.
+    size_t calibrationHoldBytes = size_t(512) << 20;
 };
 
 /// What segmentation found in one frame.
@@ -58,10 +63,17 @@ double otsuThreshold(const std::vector<double>& histogram256);
 class Segmenter {
 public:
     explicit Segmenter(SegmentOptions options);
+    /// What segmentation works on: the Rec. 709 luminance of an RGB frame, 3x3 box-blurred
+    /// (pure, so frames can be prepared in parallel and ahead).
+    static ImageF luminanceOf(const ImageF& rgb);
     /// Builds the global histogram from sample frames and picks the threshold.
     void calibrate(const std::vector<ImageF>& sampleFrames, const std::vector<int>& sampleNumbers);
+    /// The same from the frames' luminanceOf.
+    void calibrateLuminance(const std::vector<const ImageF*>& sampleLuminances, const std::vector<int>& sampleNumbers);
     /// Segments one frame (call in frame order; uses the previous frame's mask as a prior).
     Mask segment(const ImageF& frame, int frameNumber, SegmentFrameInfo* info = nullptr);
+    /// The same from the frame's luminanceOf.
+    Mask segmentLuminance(const ImageF& luminance, int frameNumber, SegmentFrameInfo* info = nullptr);
     const SegmentReport& report() const { return report_; }
     SegmentReport& report() { return report_; }
     const SegmentOptions& options() const { return options_; }
@@ -89,11 +101,38 @@ struct SegmentResult {
     SegmentOptions options;    ///< the settings used (written to the report)
 };
 
-/// Calibrates on `options.histogramFrames` evenly spaced frames, then segments all selected
-/// frames in order, with progress on stderr.
+/// One segmented frame, as segmentFootage hands it on (in frame order).
+struct SegmentedFrame {
+    int frame = 0;
+    Mask mask;               ///< 255 = funnel
+    SegmentFrameInfo info;
+    Image<uint8_t> display;  ///< the frame as 8-bit RGB (when asked for), for pictures
+};
+
+/// Where segmentFootage's time went: seconds of the calling thread's wall time.
+struct SegmentTimes {
+    double decodeWait = 0;  ///< waiting for frames not decoded yet
+    double prepare = 0;     ///< luminance (and 8-bit RGB) of each frame
+    double segment = 0;     ///< calibration and the segmentation of the frames
+    double sink = 0;        ///< in the caller's sink
+};
+
+/// Decodes the selection once (Footage::stream), calibrates on `options.histogramFrames` frames
+/// evenly spaced over it (over its first frames when it is longer than the hold allows, see
+/// SegmentOptions::calibrationHoldBytes; the frames before the last calibration frame wait,
+/// held), then segments every frame in order and calls `sink` with it, progress on stderr.
+/// `keepDisplay` fills SegmentedFrame::display. Returns the report.
+SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
+                             const std::function<void(SegmentedFrame&&)>& sink, bool keepDisplay,
+                             SegmentTimes* times = nullptr);
+/// The same, collecting the masks.
 SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options);
 
 /// Writes DIR/silhouette.####.png, DIR/segment_report.json and DIR/histogram.png (atomically).
 void writeSegmentOutputs(const std::string& dir, const SegmentResult& result);
+/// Writes DIR/silhouette.####.png of one frame (atomically, fast PNG settings).
+void writeSilhouette(const std::string& dir, int frame, const Mask& mask);
+/// Writes DIR/segment_report.json and DIR/histogram.png (atomically).
+void writeSegmentReport(const std::string& dir, const SegmentReport& report, const SegmentOptions& options);
 
 }  // namespace tornado
