@@ -59,6 +59,7 @@ add_library(tornado_core STATIC
   src/fit/nelder_mead.cpp
   src/fit/fitter.cpp
   src/fit/sequence_fitter.cpp
+  src/fit/fit_clip.cpp
   src/fit/fit_io.cpp
   src/fit/fit_outputs.cpp
   src/plot/plot.cpp

@@ -6,6 +6,7 @@
 #include <signal.h>
 #include <spawn.h>
 #include <sys/mman.h>
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -73,9 +74,12 @@ std::string ChildProcess::wait() {
     closePipe();
     if (pid_ < 0) return "";
     int status = 0;
-    while (waitpid(pid_, &status, 0) < 0 && errno == EINTR) {
+    struct rusage usage {};
+    while (wait4(pid_, &status, 0, &usage) < 0 && errno == EINTR) {
     }
     pid_ = -1;
+    cpuSeconds_ = double(usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) +
+                  1e-6 * double(usage.ru_utime.tv_usec + usage.ru_stime.tv_usec);
     if (WIFEXITED(status) && WEXITSTATUS(status) == 0) return "";
     std::string what;
     if (WIFSIGNALED(status)) what = name_ + " was killed by signal " + std::to_string(WTERMSIG(status));

@@ -1,8 +1,26 @@
 #include "tornado/core/image.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstring>
 
 namespace tornado {
+
+Image<uint8_t> toBytes(const ImageF& img) {
+    Image<uint8_t> out(img.width(), img.height(), img.channels());
+    const float* s = img.data().data();
+    uint8_t* d = out.data().data();
+    for (size_t i = 0; i < out.data().size(); ++i) d[i] = uint8_t(std::lround(std::clamp(s[i], 0.f, 1.f) * 255.f));
+    return out;
+}
+
+ImageF fromBytes(const Image<uint8_t>& img) {
+    ImageF out(img.width(), img.height(), img.channels());
+    const uint8_t* s = img.data().data();
+    float* d = out.data().data();
+    for (size_t i = 0; i < out.data().size(); ++i) d[i] = float(s[i]) * (1.f / 255.f);
+    return out;
+}
 
 ImageF luminance(const ImageF& rgb) {
     ImageF out(rgb.width(), rgb.height(), 1);

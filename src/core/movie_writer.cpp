@@ -127,6 +127,7 @@ void MovieWriter::finish() {
         throw OutputError("movie " + path_ + ": no frames were given");
     }
     const std::string why = proc_->wait();
+    encoderSeconds_ = proc_->child ? proc_->child->cpuSeconds() : 0;
     if (!why.empty()) {
         proc_.reset();
         throw OutputError("cannot write the movie " + path_ + ": " + why);
@@ -139,5 +140,7 @@ void MovieWriter::finish() {
     proc_->movie.commit();
     proc_.reset();
 }
+
+double MovieWriter::encoderSeconds() const { return encoderSeconds_; }
 
 }  // namespace tornado

@@ -1,25 +1,27 @@
 // The fit's pictures and files: fit.json, model masks, overlays and the parameter plot.
 #include "tornado/fit/fit_outputs.h"
 
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 
 #include "tornado/core/atomic_file.h"
+#include "tornado/core/background_writer.h"
+#include "tornado/core/error.h"
+#include "tornado/core/movie_writer.h"
 #include "tornado/core/image_io.h"
-#include "tornado/core/log.h"
 #include "tornado/core/raster.h"
-#include "tornado/footage/footage.h"
 #include "tornado/plot/plot.h"
 
 namespace fs = std::filesystem;
 
 namespace tornado {
 
-ImageF fitOverlay(ImageF base, const Mask& silhouette, const FitFrame& f) {
+ImageF fitOverlay(ImageF base, const Mask& silhouette, const FitFrame& f, const Mask* model) {
     const RGB cyan{0.1f, 0.9f, 0.95f}, red{1.0f, 0.15f, 0.1f}, yellow{1.0f, 0.85f, 0.1f};
     drawMaskOutline(base, silhouette, cyan, 1);
     const FunnelParams& p = f.params;
-    drawMaskOutline(base, rasterizeModel(p, base.width(), base.height()), red, 1);
+    drawMaskOutline(base, model ? *model : rasterizeModel(p, base.width(), base.height()), red, 1);
     for (int k = 0; k <= p.segments(); ++k) {
         // Spine through the level centres, and a tick at each level's left and right end.
         const float ly = float(p.levelY(k));
@@ -61,24 +63,54 @@ ImageF fitParamsPlot(const FitSequence& seq) {
                           plotLines("IoU of model vs silhouette", {iou}, 720, 200, "frame", "IoU")});
 }
 
-void writeFitOutputs(const std::string& dir, const FitSequence& seq, const std::vector<Mask>& silhouettes,
-                     Footage* footage) {
-    TORNADO_CHECK_EQ(silhouettes.size(), seq.frames.size());
-    ensureOutputDir(dir);
-    writeFitJson((fs::path(dir) / "fit.json").string(), seq);
-    Progress progress("fit: writing images", seq.frames.size());
-    // Sequential: footage frames decode in order.
-    for (size_t i = 0; i < seq.frames.size(); ++i) {
-        const FitFrame& f = seq.frames[i];
-        writeMask(framePath(dir, "model", f.frame, "png"), rasterizeModel(f.params, seq.imageWidth, seq.imageHeight));
-        ImageF base = footage ? footage->read(f.frame) : maskToRGB(silhouettes[i]);
-        if (!footage)
-            for (float& v : base.data()) v *= 0.35f;  // dim the silhouette so the outlines show
-        writeImage8(framePath(dir, "overlay", f.frame, "png"), fitOverlay(std::move(base), silhouettes[i], f));
-        progress.done();
+struct FitPictureWriter::Outputs {
+    std::unique_ptr<MovieWriter> movie;
+    BackgroundWriter pngs;
+};
+
+FitPictureWriter::FitPictureWriter(std::string dir, FitPictures pictures, int width, int height, double fps)
+    : dir_(std::move(dir)), pictures_(pictures), width_(width), height_(height), out_(std::make_unique<Outputs>()) {
+    ensureOutputDir(dir_);
+    if (pictures_.movie) {
+        MovieOptions options;
+        options.fps = fps > 0 ? fps : 24;
+        out_->movie = std::make_unique<MovieWriter>((fs::path(dir_) / "overlay.mp4").string(), width, height, options);
     }
-    progress.finish();
-    writeImage8((fs::path(dir) / "params.png").string(), fitParamsPlot(seq));
 }
+
+FitPictureWriter::~FitPictureWriter() = default;  // an unfinished movie is removed
+
+void FitPictureWriter::add(const FitFrame& f, const Mask& silhouette, const Image<uint8_t>& background) {
+    if (!pictures_.movie && !pictures_.framePngs) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    TORNADO_CHECK_EQ(silhouette.width(), width_);
+    TORNADO_CHECK_EQ(silhouette.height(), height_);
+    Mask model = rasterizeModel(f.params, width_, height_);
+    ImageF base;
+    if (background.empty()) {
+        base = maskToRGB(silhouette);
+        for (float& v : base.data()) v *= 0.35f;  // dim the silhouette so the outlines show
+    } else {
+        TORNADO_CHECK_EQ(background.width(), width_);
+        base = fromBytes(background);
+    }
+    ImageF overlay = fitOverlay(std::move(base), silhouette, f, &model);
+    if (out_->movie) out_->movie->addFrame(overlay);
+    if (pictures_.framePngs)
+        out_->pngs.submit([this, frame = f.frame, model = std::move(model), overlay = std::move(overlay)] {
+            writeMask(framePath(dir_, "model", frame, "png"), model, kFastPngLevel);
+            writeImage8(framePath(dir_, "overlay", frame, "png"), overlay, kFastPngLevel);
+        });
+    drawSeconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+void FitPictureWriter::finish(const FitSequence& seq) {
+    out_->pngs.wait();
+    if (out_->movie) out_->movie->finish();
+    if (pictures_.params) writeImage8((fs::path(dir_) / "params.png").string(), fitParamsPlot(seq));
+}
+
+double FitPictureWriter::pngSeconds() const { return out_->pngs.busySeconds(); }
+double FitPictureWriter::encodeSeconds() const { return out_->movie ? out_->movie->encoderSeconds() : 0; }
 
 }  // namespace tornado

@@ -4,6 +4,7 @@
 // those out in order. Everything in between is bounded: two raw frames and
 // FrameStream::kWindow working frames.
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <deque>
@@ -86,6 +87,11 @@ struct FrameStream::State {
     std::mutex errorMutex;
     std::exception_ptr error;  // the first failure; next() throws it after the frames before it
     double waited = 0;
+    std::atomic<long long> decodeNs{0}, resampleNs{0};  // busy time of the two threads
+
+    static long long nanosecondsSince(std::chrono::steady_clock::time_point t0) {
+        return std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count();
+    }
 
     State(Footage& f, std::vector<int> fr) : footage(f), clip(*f.impl_), frames(std::move(fr)) {}
 
@@ -107,7 +113,10 @@ struct FrameStream::State {
                 if (!buf) break;  // stopped
                 buf->resize(clip.rawFrameBytes(tailFrame));
                 const Conversion conversion = !wanted ? Conversion::None : tailFrame ? Conversion::Tool : Conversion::Reader;
-                if (!decoder->next(buf->data(), conversion, error))
+                const auto t0 = std::chrono::steady_clock::now();
+                const bool decoded = decoder->next(buf->data(), conversion, error);
+                decodeNs += nanosecondsSince(t0);
+                if (!decoded)
                     throw InputError(clip.path + ": frame " + std::to_string(frames[want]) +
                                      " cannot be decoded (truncated or corrupt video?): " +
                                      (error.empty() ? "the video ends after frame " + std::to_string(f - 1) : error));
@@ -128,7 +137,9 @@ struct FrameStream::State {
     void resampleRaw() {
         try {
             while (std::optional<RawFrame> r = raw.pop()) {
+                const auto t0 = std::chrono::steady_clock::now();
                 WorkingFrame w{r->frame, clip.resampleRaw(r->bytes.data(), r->tailFrame)};
+                resampleNs += nanosecondsSince(t0);
                 pool.push(std::move(r->bytes));
                 if (!ready.push(std::move(w))) break;
             }
@@ -142,8 +153,12 @@ struct FrameStream::State {
     // movie cannot be decoded here: frame by frame through Footage::read.
     void readFrames() {
         try {
-            for (int f : frames)
-                if (!ready.push(WorkingFrame{f, footage.read(f)})) break;
+            for (int f : frames) {
+                const auto t0 = std::chrono::steady_clock::now();
+                WorkingFrame w{f, footage.read(f)};
+                decodeNs += nanosecondsSince(t0);
+                if (!ready.push(std::move(w))) break;
+            }
         } catch (...) {
             fail(std::current_exception());
         }
@@ -206,6 +221,8 @@ bool FrameStream::next(int& frame, ImageF& image) {
 }
 
 double FrameStream::waitSeconds() const { return state_->waited; }
+double FrameStream::decodeSeconds() const { return double(state_->decodeNs.load()) * 1e-9; }
+double FrameStream::resampleSeconds() const { return double(state_->resampleNs.load()) * 1e-9; }
 
 std::unique_ptr<FrameStream> Footage::stream(std::vector<int> frames) {
     if (frames.empty()) frames = impl_->frames;

@@ -10,7 +10,7 @@
 #include "tornado/core/error.h"
 #include "tornado/core/image_io.h"
 #include "tornado/core/log.h"
-#include "tornado/fit/fit_outputs.h"
+#include "tornado/fit/fit_clip.h"
 #include "tornado/core/frame_range.h"
 #include "tornado/footage/footage.h"
 #include "tornado/motion/video_texture.h"
@@ -316,23 +316,28 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
 
     const bool segDone = !options.force && stampMatches(segDir, segStamp);
     const bool fitDone = segDone && stampMatches(fitDir, fitStamp);
-    SegmentResult seg;
+    // Both from one decoding pass of the clip (fitClip): when segmentation is redone, the fit is
+    // redone with it, frame by frame; a fit alone reads the silhouettes.
+    ClipFitJob fitJob;
+    fitJob.footage = &footage;
+    fitJob.silhouetteDir = segDir;
+    fitJob.segmentOptions = scene.segment;
+    fitJob.fitOptions = scene.fit;
+    fitJob.fitDir = fitDir;
+    fitJob.fps = footage.fps();
+    fitJob.sourceClip = scene.footagePath;
     {
         RunSummary::Stage st{"segment", segDir};
         const auto t0 = Clock::now();
         if (segDone) {
             st.skipped = true;
-            if (!fitDone)
-                for (int f : footage.frameNumbers()) {
-                    seg.frames.push_back(f);
-                    seg.masks.push_back(readMask(framePath(segDir, "silhouette", f, "png")));
-                }
         } else {
-            ensureOutputDir(segDir);
             clearStamp(segDir);
-            seg = segmentFootage(footage, scene.segment);
-            writeSegmentOutputs(segDir, seg);
+            ensureOutputDir(fitDir);
+            clearStamp(fitDir);
+            logInfo("segment, fit: " + fitClip(fitJob).times.summary());
             writeStamp(segDir, segStamp);
+            writeStamp(fitDir, fitStamp);
         }
         st.seconds = since(t0);
         summary.stages.push_back(st);
@@ -340,22 +345,14 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     {
         RunSummary::Stage st{"fit", fitDir};
         const auto t0 = Clock::now();
-        if (fitDone) {
-            st.skipped = true;
+        if (fitDone || !segDone) {
+            st.skipped = fitDone;  // else made with the segmentation, its time counted there
         } else {
             ensureOutputDir(fitDir);
             clearStamp(fitDir);
-            Progress progress("fit", seg.frames.size());
-            FitSequence seq = fitSequence(seg.masks, seg.frames, scene.fit, [&](const FitFrame& f) {
-                char note[128];
-                std::snprintf(note, sizeof note, "frame %d iou %.3f %.1f ms", f.frame, f.iou, f.seconds * 1e3);
-                progress.done(note);
-            });
-            progress.finish();
-            seq.fps = footage.fps();
-            seq.sourceClip = scene.footagePath;
-            seq.silhouetteDir = segDir;
-            writeFitOutputs(fitDir, seq, seg.masks, &footage);
+            fitJob.segment = false;
+            fitJob.frames = footage.frameNumbers();
+            logInfo("fit: " + fitClip(fitJob).times.summary());
             writeStamp(fitDir, fitStamp);
         }
         st.seconds = since(t0);

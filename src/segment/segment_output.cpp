@@ -58,14 +58,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
-Image<uint8_t> toDisplay(const ImageF& rgb) {
-    Image<uint8_t> out(rgb.width(), rgb.height(), 3);
-    const float* s = rgb.data().data();
-    uint8_t* d = out.data().data();
-    for (size_t i = 0; i < out.data().size(); ++i) d[i] = uint8_t(std::lround(std::clamp(s[i], 0.f, 1.f) * 255.f));
-    return out;
-}
-
 /// A decoded frame waiting for the calibration: what segmentation and the pictures need of it.
 struct HeldFrame {
     int frame = 0;
@@ -117,7 +109,7 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
         if (!stream->next(f, rgb)) break;
         ++decoded;
         auto t0 = Clock::now();
-        HeldFrame h{f, Segmenter::luminanceOf(rgb), keepDisplay ? toDisplay(rgb) : Image<uint8_t>()};
+        HeldFrame h{f, Segmenter::luminanceOf(rgb), keepDisplay ? toBytes(rgb) : Image<uint8_t>()};
         t.prepare += since(t0);
         if (calibrated) {
             segmentOne(std::move(h));
@@ -139,6 +131,8 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
     TORNADO_CHECK_EQ(decoded, frames.size());
     progress.finish();
     t.decodeWait = stream->waitSeconds();
+    t.decode = stream->decodeSeconds();
+    t.resample = stream->resampleSeconds();
     if (times) *times = t;
     return seg.report();
 }

@@ -6,9 +6,11 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 
 #include <nlohmann/json.hpp>
 
+#include "../common/movie_probe.h"
 #include "../common/run_tool.h"
 #include "../common/scratch_dir.h"
 #include "tornado/core/atomic_file.h"
@@ -107,18 +109,84 @@ TEST_F(Cli, SegmentAndFitNumberOutputsLikeTheSourceFrames) {
     EXPECT_TRUE(fs::exists(seg / "histogram.png"));
     r = run("fit " + clip() + " --frames 3-6 --out " + fit.string());
     ASSERT_EQ(r.code, 0) << r.both;
-    for (const char* name : {"fit.json", "params.png", "model.0004.png", "overlay.0006.png"})
+    // Default pictures: the overlay movie and the parameter plot; per-frame PNGs on request.
+    for (const char* name : {"fit.json", "params.png", "overlay.mp4", "silhouettes/silhouette.0003.png"})
         EXPECT_TRUE(fs::exists(fit / name)) << name;
-    EXPECT_FALSE(fs::exists(fit / "model.0002.png"));
+    EXPECT_FALSE(fs::exists(fit / "model.0004.png"));
+    EXPECT_FALSE(fs::exists(fit / "overlay.0004.png"));
     const auto j = nlohmann::json::parse(std::ifstream(fit / "fit.json"));
     ASSERT_EQ(j["frames"].size(), 4u);
     EXPECT_EQ(j["frames"][0]["frame"].get<int>(), 3);
     EXPECT_EQ(j["image_width"].get<int>(), 240);
-    // Overlays are the footage with outlines: same size as the working frames, in colour.
-    const tornado::ImageF overlay = tornado::readImageRGB((fit / "overlay.0004.png").string());
-    EXPECT_EQ(overlay.width(), 240);
-    EXPECT_EQ(overlay.height(), 180);
     for (const auto& name : visibleFiles(fit)) EXPECT_FALSE(contains(name, ".tmp")) << name;
+    const fs::path pngs = dir_ / "fitpngs";
+    r = run("fit " + clip() + " --frames 3-6 --pngs --no-movie --out " + pngs.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    for (const char* name : {"fit.json", "params.png", "model.0004.png", "overlay.0006.png"})
+        EXPECT_TRUE(fs::exists(pngs / name)) << name;
+    EXPECT_FALSE(fs::exists(pngs / "model.0002.png"));
+    EXPECT_FALSE(fs::exists(pngs / "overlay.mp4"));
+    const auto j2 = nlohmann::json::parse(std::ifstream(pngs / "fit.json"));
+    for (size_t i = 0; i < 4; ++i) EXPECT_EQ(j2["frames"][i]["params"], j["frames"][i]["params"]) << i;
+    // The movie holds the same overlays, in frame order: the footage with outlines, working size.
+    const tornado::test::DecodedMovie movie = tornado::test::decodeMovie((fit / "overlay.mp4").string());
+    ASSERT_EQ(movie.frames.size(), 4u);
+    EXPECT_EQ(movie.width, 240);
+    EXPECT_EQ(movie.height, 180);
+    // H.264's 4:2:0 chroma blurs the one-pixel outlines (about 28 dB): each movie frame must be
+    // that close to its own overlay, and closer to it than to any other frame's.
+    std::vector<tornado::Image<uint8_t>> overlays;
+    for (int f = 3; f <= 6; ++f) {
+        const tornado::ImageF png = tornado::readImageRGB((pngs / ("overlay.000" + std::to_string(f) + ".png")).string());
+        ASSERT_EQ(png.width(), 240);
+        ASSERT_EQ(png.height(), 180);
+        overlays.push_back(tornado::toBytes(png));
+    }
+    for (size_t i = 0; i < overlays.size(); ++i) {
+        const size_t n = overlays[i].data().size();
+        const double own = tornado::test::psnr8(overlays[i].data().data(), movie.frames[i].data(), n);
+        EXPECT_GT(own, 25.0) << "movie frame " << i;
+        for (size_t k = 0; k < overlays.size(); ++k) {
+            if (k == i) continue;
+            EXPECT_GT(own, tornado::test::psnr8(overlays[k].data().data(), movie.frames[i].data(), n))
+                << "movie frame " << i << " looks more like overlay " << k + 3;
+        }
+    }
+    const fs::path bare = dir_ / "fitbare";
+    r = run("fit " + clip() + " --frames 3-4 --no-images --out " + bare.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    std::vector<std::string> top;
+    for (const auto& e : fs::directory_iterator(bare)) top.push_back(e.path().filename().string());
+    std::sort(top.begin(), top.end());
+    EXPECT_EQ(top, (std::vector<std::string>{"fit.json", "silhouettes"}));
+}
+
+// One decoding pass with frames segmented, fitted and drawn while the next ones decode and the
+// PNGs are written on worker threads: the same files whatever the thread count.
+TEST_F(Cli, FitOutputsDoNotDependOnTheThreadCount) {
+    const fs::path one = dir_ / "t1", two = dir_ / "t2";
+    RunResult r = run("--threads 1 fit " + clip() + " --pngs --no-movie --out " + one.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    r = run("--threads 2 fit " + clip() + " --pngs --no-movie --out " + two.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    auto bytes = [](const fs::path& p) {
+        std::ifstream in(p, std::ios::binary);
+        return std::string(std::istreambuf_iterator<char>(in), {});
+    };
+    size_t compared = 0;
+    for (const auto& e : fs::recursive_directory_iterator(one)) {
+        if (!e.is_regular_file() || e.path().extension() != ".png") continue;
+        const fs::path other = two / fs::relative(e.path(), one);
+        EXPECT_EQ(bytes(e.path()), bytes(other)) << other;
+        ++compared;
+    }
+    EXPECT_EQ(compared, 8u * 3 + 1 + 1);  // silhouette, model, overlay per frame; histogram, params
+    auto frames = [](const fs::path& dir) {
+        nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "fit.json"));
+        for (auto& f : j["frames"]) f.erase("seconds");  // wall time, the one varying field
+        return j["frames"];
+    };
+    EXPECT_EQ(frames(one), frames(two));
 }
 
 TEST_F(Cli, FramesWithoutFunnelAreFlaggedAndHeld) {

@@ -25,6 +25,13 @@ TEST(ChildProcess, PipesStdoutAndReportsSuccess) {
     ASSERT_TRUE(child) << error;
     EXPECT_EQ(readAll(child->fd()), "frame bytes");
     EXPECT_EQ(child->wait(), "");
+    // The child's CPU time is collected when it is reaped.
+    auto busy = ChildProcess::start({"sh", "-c", "i=0; while [ $i -lt 300000 ]; do i=$((i+1)); done"},
+                                    ChildProcess::Pipe::FromStdout, "sh", error);
+    ASSERT_TRUE(busy) << error;
+    EXPECT_EQ(busy->cpuSeconds(), 0.0);
+    EXPECT_EQ(busy->wait(), "");
+    EXPECT_GT(busy->cpuSeconds(), 0.05);
 }
 
 TEST(ChildProcess, PipesStdinThrough) {

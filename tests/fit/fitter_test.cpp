@@ -540,7 +540,7 @@ TEST(FitCommand, SilhouettesToFitJsonModelsAndOverlays) {
     so.height = 120;
     for (int f : {3, 4, 6}) writeMask(framePath(sil.string(), "silhouette", f, "png"), renderSynthFrame(so, f).truth);
     writeMask(framePath(sil.string(), "silhouette", 5, "png"), Mask(160, 120, 1, 0));  // no funnel
-    ASSERT_EQ(runTool("fit --silhouettes " + sil.string() + " --out " + out.string()), 0);
+    ASSERT_EQ(runTool("fit --silhouettes " + sil.string() + " --pngs --out " + out.string()), 0);
     const FitSequence seq = readFitJson((out / "fit.json").string());
     ASSERT_EQ(seq.frames.size(), 4u);
     EXPECT_EQ(seq.frames[0].frame, 3);
@@ -555,6 +555,7 @@ TEST(FitCommand, SilhouettesToFitJsonModelsAndOverlays) {
         }
     }
     EXPECT_TRUE(fs::exists(out / "params.png"));
+    EXPECT_TRUE(fs::exists(out / "overlay.mp4"));  // over the dimmed silhouettes, without a clip
     EXPECT_EQ(runTool("fit --silhouettes " + sil.string() + " --out " + out.string() + " --hierarchy 5,10"), 2);
     EXPECT_EQ(runTool("fit --silhouettes " + (dir / "missing").string() + " --out " + out.string()), 3);
     EXPECT_EQ(runTool("fit --silhouettes " + sil.string() + " --out " + out.string() + " --frames 1-9"), 3);

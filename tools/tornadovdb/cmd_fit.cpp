@@ -14,8 +14,9 @@
 #include "tornado/core/image_io.h"
 #include "tornado/core/log.h"
 #include "tornado/fit/fit_io.h"
-#include "tornado/fit/fit_outputs.h"
+#include "tornado/fit/fit_clip.h"
 #include "tornado/fit/fitter.h"
+#include "tornado/footage/footage.h"
 
 namespace fs = std::filesystem;
 
@@ -27,7 +28,7 @@ struct FitArgs {
     FootageOptions footage;
     SegmentOptions segment;
     FitOptions fit;
-    bool noImages = false;
+    bool noImages = false, noMovie = false, pngs = false;
 };
 
 std::vector<int> parseHierarchy(const std::string& text, int segments) {
@@ -52,13 +53,8 @@ std::vector<int> parseHierarchy(const std::string& text, int segments) {
     return levels;
 }
 
-struct Silhouettes {
-    std::vector<int> frames;
-    std::vector<Mask> masks;
-};
-
-// Reads DIR/silhouette.####.png for the selected frames (spec over the frames present).
-Silhouettes readSilhouetteDir(const std::string& dir, const std::string& spec) {
+// The frames of DIR/silhouette.####.png the spec selects (spec over the frames present).
+std::vector<int> silhouetteFrames(const std::string& dir, const std::string& spec) {
     if (!fs::is_directory(dir)) throw InputError(dir + ": not a folder (expected silhouette.####.png files)");
     const std::regex name(R"(silhouette\.(\d+)\.png)");
     std::vector<int> present;
@@ -69,17 +65,16 @@ Silhouettes readSilhouetteDir(const std::string& dir, const std::string& spec) {
     }
     std::sort(present.begin(), present.end());
     if (present.empty()) throw InputError(dir + ": found no silhouette.####.png files");
-    Silhouettes s;
+    std::vector<int> frames;
     for (int f : parseFrameSpec(spec, present.back(), dir)) {
         if (!std::binary_search(present.begin(), present.end(), f)) {
             if (spec == "all") continue;
             throw InputError(framePath(dir, "silhouette", f, "png") + ": missing (frame " + std::to_string(f) +
                              " was requested by --frames " + spec + ")");
         }
-        s.frames.push_back(f);
+        frames.push_back(f);
     }
-    for (int f : s.frames) s.masks.push_back(readMask(framePath(dir, "silhouette", f, "png")));
-    return s;
+    return frames;
 }
 
 std::string frameListSpec(const std::vector<int>& frames) {
@@ -99,55 +94,52 @@ int runFit(FitArgs& a) {
         throw InputError(a.clip + ": clip not found");
     ensureOutputDir(a.out);
 
+    ClipFitJob job;
     std::unique_ptr<Footage> footage;
-    Silhouettes s;
-    std::string silhouetteDir = a.silhouettes;
     if (!a.silhouettes.empty()) {
-        s = readSilhouetteDir(a.silhouettes, a.footage.frames);
+        job.segment = false;
+        job.silhouetteDir = a.silhouettes;
+        job.frames = silhouetteFrames(a.silhouettes, a.footage.frames);
         if (!a.clip.empty()) {
             FootageOptions fo = a.footage;
-            fo.frames = frameListSpec(s.frames);
+            fo.frames = frameListSpec(job.frames);
             footage = std::make_unique<Footage>(a.clip, fo);
         }
     } else {
         footage = std::make_unique<Footage>(a.clip, a.footage);
-        SegmentResult seg = segmentFootage(*footage, a.segment);
-        silhouetteDir = (fs::path(a.out) / "silhouettes").string();
-        ensureOutputDir(silhouetteDir);
-        writeSegmentOutputs(silhouetteDir, seg);
-        s.frames = std::move(seg.frames);
-        s.masks = std::move(seg.masks);
+        job.silhouetteDir = (fs::path(a.out) / "silhouettes").string();
     }
-    if (footage && (footage->width() != s.masks.front().width() || footage->height() != s.masks.front().height()))
-        throw InputError(a.clip + ": working size " + std::to_string(footage->width()) + "x" +
-                         std::to_string(footage->height()) + " differs from the silhouettes' " +
-                         std::to_string(s.masks.front().width()) + "x" + std::to_string(s.masks.front().height()) +
-                         " (pass the --width the silhouettes were made with)");
-
-    Progress progress("fit", s.masks.size());
-    FitSequence seq = fitSequence(s.masks, s.frames, a.fit, [&](const FitFrame& f) {
-        char note[128];
-        if (f.noFunnel) std::snprintf(note, sizeof note, "frame %d no funnel (held)", f.frame);
-        else std::snprintf(note, sizeof note, "frame %d iou %.3f cost %.0f %.1f ms", f.frame, f.iou, f.cost, f.seconds * 1e3);
-        progress.done(note);
-    });
-    progress.finish();
-    seq.fps = a.footage.fps > 0 ? a.footage.fps : footage && footage->fps() > 0 ? footage->fps() : 24.0;
-    seq.sourceClip = a.clip;
-    seq.silhouetteDir = silhouetteDir;
-    const std::string json = (fs::path(a.out) / "fit.json").string();
-    if (a.noImages) writeFitJson(json, seq);
-    else writeFitOutputs(a.out, seq, s.masks, footage.get());
+    job.footage = footage.get();
+    job.segmentOptions = a.segment;
+    job.fitOptions = a.fit;
+    job.fitDir = a.out;
+    if (a.noImages) job.pictures = FitPictures{false, false, false};
+    job.pictures.movie = job.pictures.movie && !a.noMovie;
+    job.pictures.framePngs = job.pictures.framePngs || (a.pngs && !a.noImages);
+    job.fps = a.footage.fps > 0 ? a.footage.fps : footage && footage->fps() > 0 ? footage->fps() : 24.0;
+    job.sourceClip = a.clip;
+    const ClipFitResult r = fitClip(job);
+    logInfo("fit: " + r.times.summary());
 
     std::vector<double> ious;
     int held = 0;
-    for (const FitFrame& f : seq.frames) {
+    for (const FitFrame& f : r.fit.frames) {
         if (f.held) ++held;
         else ious.push_back(f.iou);
     }
     std::sort(ious.begin(), ious.end());
-    std::printf("fit: %s (%zu frames, Ns %d, IoU median %.3f min %.3f, %d held)\n", json.c_str(), seq.frames.size(),
-                seq.segments, ious[ious.size() / 2], ious.front(), held);
+    const std::string json = (fs::path(a.out) / "fit.json").string();
+    std::printf("fit: %s (%zu frames, Ns %d, IoU median %.3f min %.3f, %d held)\n", json.c_str(), r.fit.frames.size(),
+                r.fit.segments, ious[ious.size() / 2], ious.front(), held);
+    std::string pictures;
+    const auto add = [&](bool on, const std::string& name) {
+        if (on) pictures += (pictures.empty() ? "" : ", ") + (fs::path(a.out) / name).string();
+    };
+    add(job.pictures.movie, "overlay.mp4");
+    add(job.pictures.framePngs, "overlay.####.png");
+    add(job.pictures.framePngs, "model.####.png");
+    add(job.pictures.params, "params.png");
+    if (!pictures.empty()) std::printf("pictures: %s\n", pictures.c_str());
     return 0;
 }
 
@@ -157,9 +149,10 @@ void addFitCommand(CLI::App& root) {
     registerCommand(
         root, "fit",
         "Fit the segmented revolute funnel to each frame (Nelder-Mead on a continuous XOR cost). "
-        "Writes DIR/fit.json, DIR/model.####.png, DIR/overlay.####.png (cyan silhouette, red model, "
-        "yellow spine) and DIR/params.png. With a CLIP and no --silhouettes the clip is segmented first "
-        "and its outputs go to DIR/silhouettes/.",
+        "Writes DIR/fit.json, DIR/overlay.mp4 (the frames with the silhouette in cyan, the model in red, "
+        "the spine in yellow; --pngs adds DIR/overlay.####.png and DIR/model.####.png) and DIR/params.png. "
+        "With a CLIP and no --silhouettes the clip is decoded once, segmented (into DIR/silhouettes/) and "
+        "fitted frame by frame.",
         [](CLI::App& app) -> Runner {
             auto a = std::make_shared<FitArgs>();
             app.add_option("clip", a->clip, "clip to segment and fit; with --silhouettes, only the overlay background");
@@ -197,7 +190,9 @@ void addFitCommand(CLI::App& root) {
                 ->capture_default_str()->check(CLI::PositiveNumber);
             app.add_option("--max-evaluations", a->fit.maxEvaluations, "cost evaluations per level and frame, at most")
                 ->capture_default_str()->check(CLI::Range(10, 100000000));
-            app.add_flag("--no-images", a->noImages, "write fit.json only (no model/overlay/params pictures)");
+            app.add_flag("--pngs", a->pngs, "also write each frame's overlay and model as DIR/overlay.####.png and DIR/model.####.png");
+            app.add_flag("--no-movie", a->noMovie, "no DIR/overlay.mp4");
+            app.add_flag("--no-images", a->noImages, "write fit.json only (no movie, PNGs or params.png)");
             return [a]() { return runFit(*a); };
         });
 }

@@ -20,7 +20,7 @@ void printSummary(const RunSummary& s) {
         std::printf("footage:     %s\n", s.footage.c_str());
         std::printf("silhouettes: %s/silhouette.####.png\n", s.silhouettes.c_str());
         std::printf("fit:         %s\n", s.fitJson.c_str());
-        std::printf("overlays:    %s/overlay.####.png (parameters: %s/params.png)\n", s.overlays.c_str(),
+        std::printf("overlays:    %s/overlay.mp4 (parameters: %s/params.png)\n", s.overlays.c_str(),
                     s.overlays.c_str());
     }
     if (s.motionFit != s.fitJson) std::printf("extended:    %s\n", s.motionFit.c_str());

@@ -36,6 +36,8 @@ public:
     /// what happened ("<name> failed (exit status 1)", "... was killed by signal 9", "... could
     /// not be run (exit status 127)") followed by the last lines it printed on stderr.
     std::string wait();
+    /// CPU seconds (user + system) the child used; known once wait() has returned, else 0.
+    double cpuSeconds() const { return cpuSeconds_; }
     /// The last lines the child printed on stderr, on one line (at most ~600 characters).
     std::string stderrText() const;
     /// Sends SIGKILL (the child is reaped by wait() or the destructor).
@@ -47,6 +49,7 @@ private:
     pid_t pid_ = -1;
     int fd_ = -1;
     int logFd_ = -1;
+    double cpuSeconds_ = 0;
 };
 
 }  // namespace tornado

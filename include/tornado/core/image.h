@@ -59,5 +59,10 @@ double maskIoU(const Mask& a, const Mask& b);
 size_t maskArea(const Mask& m);
 /// Number of non-zero bytes among `count` bytes from `bytes`.
 size_t countNonZero(const uint8_t* bytes, size_t count);
+/// Display values to 8 bits per sample, clamped to [0,1] and rounded (what an 8-bit PNG of the
+/// image holds).
+Image<uint8_t> toBytes(const ImageF& img);
+/// 8-bit samples to display values v * (1/255) (as OpenImageIO reads them); toBytes undoes it.
+ImageF fromBytes(const Image<uint8_t>& img);
 
 }  // namespace tornado

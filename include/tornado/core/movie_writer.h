@@ -51,6 +51,8 @@ public:
 
     const std::string& path() const { return path_; }
     int frames() const { return frames_; }
+    /// CPU seconds ffmpeg spent encoding; known after finish(), else 0.
+    double encoderSeconds() const;
 
 private:
     struct Process;
@@ -58,6 +60,7 @@ private:
     std::string path_;
     int width_, height_;
     int frames_ = 0;
+    double encoderSeconds_ = 0;
     std::vector<uint8_t> row_;
     std::unique_ptr<Process> proc_;
 };

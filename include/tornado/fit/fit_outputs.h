@@ -3,6 +3,7 @@
 /// The pictures and files a fit leaves for people to look at: per-frame model masks and
 /// overlays (footage with silhouette and model outlines), and a plot of the parameters.
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -11,16 +12,48 @@
 
 namespace tornado {
 
-class Footage;
-
 /// The frame with the silhouette outline (cyan) and the fitted model's outline (red), spine and
-/// level ticks, and a caption with frame, IoU and cost.
-ImageF fitOverlay(ImageF base, const Mask& silhouette, const FitFrame& frame);
+/// level ticks, and a caption with frame, IoU and cost. `model` is the frame's
+/// rasterizeModel at the image size when the caller has it (else it is rasterised here).
+ImageF fitOverlay(ImageF base, const Mask& silhouette, const FitFrame& frame, const Mask* model = nullptr);
 /// Parameters over frames (x, y, height, widths at a few levels) and IoU, stacked.
 ImageF fitParamsPlot(const FitSequence& seq);
-/// Writes DIR/fit.json, DIR/model.####.png, DIR/overlay.####.png (over `footage` frames when
-/// given, else over the silhouettes) and DIR/params.png; all atomic, progress on stderr.
-void writeFitOutputs(const std::string& dir, const FitSequence& seq, const std::vector<Mask>& silhouettes,
-                     Footage* footage);
+
+/// Which pictures a fit leaves (all off: fit.json only).
+struct FitPictures {
+    bool movie = true;       ///< DIR/overlay.mp4: the overlays in frame order, H.264 (MovieWriter)
+    bool framePngs = false;  ///< DIR/overlay.####.png and DIR/model.####.png, one pair per frame
+    bool params = true;      ///< DIR/params.png
+    bool any() const { return movie || framePngs || params; }
+};
+
+/// The fit's pictures, frame by frame as frames become final (in frame order, as
+/// SequenceFitter hands them on): each overlay drawn and fed to the movie, the PNGs written on
+/// worker threads (zlib level 1); params.png at the end. Everything is written atomically.
+class FitPictureWriter {
+public:
+    /// Starts the movie (at `fps`) when asked for, so a missing ffmpeg fails before any frame
+    /// is decoded: throws OutputError naming the movie and how to install ffmpeg.
+    FitPictureWriter(std::string dir, FitPictures pictures, int width, int height, double fps);
+    ~FitPictureWriter();
+    /// One final frame. `background` is the frame as 8-bit RGB at the silhouette's size, or
+    /// empty: then the overlay is drawn over the silhouette, dimmed.
+    void add(const FitFrame& frame, const Mask& silhouette, const Image<uint8_t>& background);
+    /// Waits for the PNGs, finishes the movie and writes params.png. Throws OutputError.
+    void finish(const FitSequence& seq);
+    /// Seconds spent on the pictures: drawing and feeding the movie on the caller's thread, PNG
+    /// writes summed over the threads that ran them, and ffmpeg's encoding (known after finish).
+    double drawSeconds() const { return drawSeconds_; }
+    double pngSeconds() const;
+    double encodeSeconds() const;
+
+private:
+    struct Outputs;
+    std::string dir_;
+    FitPictures pictures_;
+    int width_, height_;
+    double drawSeconds_ = 0;
+    std::unique_ptr<Outputs> out_;
+};
 
 }  // namespace tornado

@@ -50,7 +50,8 @@ public:
     ImageF read(int frameNumber);
 
     /// Decodes `frames` (ascending source numbers; empty = the selection) once, in order, ahead
-    /// of the caller: see FrameStream. The Footage must outlive the stream.
+    /// of the caller: see FrameStream. The Footage must outlive the stream and not be read
+    /// while it runs.
     std::unique_ptr<class FrameStream> stream(std::vector<int> frames = {});
 
 private:
@@ -78,6 +79,10 @@ public:
     bool next(int& frame, ImageF& image);
     /// Seconds the caller spent waiting in next() for frames not decoded yet.
     double waitSeconds() const;
+    /// Seconds the stream's own threads spent decoding (and converting to RGB) and resampling
+    /// to the working size so far (for a clip read frame by frame, all of it is decoding).
+    double decodeSeconds() const;
+    double resampleSeconds() const;
 
 private:
     friend class Footage;

@@ -109,8 +109,11 @@ struct SegmentedFrame {
     Image<uint8_t> display;  ///< the frame as 8-bit RGB (when asked for), for pictures
 };
 
-/// Where segmentFootage's time went: seconds of the calling thread's wall time.
+/// Where segmentFootage's time went: seconds of wall time of the calling thread, and of the
+/// decoding stream's own threads (which run beside it).
 struct SegmentTimes {
+    double decode = 0;      ///< the stream's decoding thread (FrameStream::decodeSeconds)
+    double resample = 0;    ///< the stream's resampling thread (FrameStream::resampleSeconds)
     double decodeWait = 0;  ///< waiting for frames not decoded yet
     double prepare = 0;     ///< luminance (and 8-bit RGB) of each frame
     double segment = 0;     ///< calibration and the segmentation of the frames
