@@ -1,7 +1,5 @@
 #include "tornado/core/image.h"
 
-#include <algorithm>
-#include <cmath>
 #include <cstring>
 
 namespace tornado {
@@ -10,7 +8,7 @@ Image<uint8_t> toBytes(const ImageF& img) {
     Image<uint8_t> out(img.width(), img.height(), img.channels());
     const float* s = img.data().data();
     uint8_t* d = out.data().data();
-    for (size_t i = 0; i < out.data().size(); ++i) d[i] = uint8_t(std::lround(std::clamp(s[i], 0.f, 1.f) * 255.f));
+    for (size_t i = 0; i < out.data().size(); ++i) d[i] = unitToByte(s[i]);
     return out;
 }
 

@@ -111,11 +111,12 @@ void MovieWriter::addFrame(const ImageF& img) {
     for (int y = 0; y < height_; ++y) {
         const float* src = img.row(y);
         uint8_t* dst = row_.data() + size_t(y) * size_t(width_) * 3;
+        if (ch == 3) {
+            for (int i = 0; i < width_ * 3; ++i) dst[i] = unitToByte(src[i]);
+            continue;
+        }
         for (int x = 0; x < width_; ++x)
-            for (int c = 0; c < 3; ++c) {
-                const float v = std::clamp(src[size_t(x) * ch + (ch >= 3 ? c : 0)], 0.f, 1.f);
-                dst[size_t(x) * 3 + c] = uint8_t(std::lround(v * 255.f));
-            }
+            for (int c = 0; c < 3; ++c) dst[size_t(x) * 3 + c] = unitToByte(src[size_t(x) * ch + (ch >= 3 ? c : 0)]);
     }
     addFrame(row_.data(), 0);
 }

@@ -30,10 +30,10 @@ class FitFeed {
 public:
     FitFeed(const ClipFitJob& job, FitPictureWriter& pictures, std::function<void(const FitFrame&)> onFit)
         : budget_(job.backgroundHoldBytes), fitter_(job.fitOptions, [this, &pictures](const FitFrame& f, const Mask& m) {
-              const Image<uint8_t> background = std::move(backgrounds_.front());
+              Image<uint8_t> background = std::move(backgrounds_.front());
               backgrounds_.pop_front();
               bytes_ -= background.data().size();
-              pictures.add(f, m, background);
+              pictures.add(f, m, std::move(background));
           }, std::move(onFit)) {}
 
     void add(Mask silhouette, int frame, Image<uint8_t> background) {

@@ -1,12 +1,18 @@
 // The fit's pictures and files: fit.json, model masks, overlays and the parameter plot.
 #include "tornado/fit/fit_outputs.h"
 
+#include <atomic>
 #include <chrono>
 #include <cstdio>
+#include <exception>
 #include <filesystem>
+#include <mutex>
+#include <optional>
+#include <thread>
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/background_writer.h"
+#include "tornado/core/bounded_queue.h"
 #include "tornado/core/error.h"
 #include "tornado/core/movie_writer.h"
 #include "tornado/core/image_io.h"
@@ -64,8 +70,27 @@ ImageF fitParamsPlot(const FitSequence& seq) {
 }
 
 struct FitPictureWriter::Outputs {
+    struct Job {
+        FitFrame frame;
+        Mask silhouette;
+        Image<uint8_t> background;
+    };
     std::unique_ptr<MovieWriter> movie;
-    BackgroundWriter pngs;
+    BackgroundWriter pngs;  // used by the drawing thread only, until it has ended
+    BoundedQueue<Job> jobs{4};
+    std::thread drawer;
+    std::mutex errorMutex;
+    std::exception_ptr error;  // the drawing thread's first failure
+    std::atomic<long long> drawNanoseconds{0};
+
+    void rethrow() {
+        std::lock_guard<std::mutex> lock(errorMutex);
+        if (error) std::rethrow_exception(error);
+    }
+    void stop() {
+        jobs.close(true);
+        if (drawer.joinable()) drawer.join();
+    }
 };
 
 FitPictureWriter::FitPictureWriter(std::string dir, FitPictures pictures, int width, int height, double fps)
@@ -76,22 +101,52 @@ FitPictureWriter::FitPictureWriter(std::string dir, FitPictures pictures, int wi
         options.fps = fps > 0 ? fps : 24;
         out_->movie = std::make_unique<MovieWriter>((fs::path(dir_) / "overlay.mp4").string(), width, height, options);
     }
+    if (pictures_.movie || pictures_.framePngs)
+        out_->drawer = std::thread([this] {
+            Outputs& o = *out_;
+            auto keepError = [&o] {
+                std::lock_guard<std::mutex> lock(o.errorMutex);
+                if (!o.error) o.error = std::current_exception();
+                o.jobs.close(true);
+            };
+            try {
+                while (std::optional<Outputs::Job> job = o.jobs.pop()) {
+                    const auto t0 = std::chrono::steady_clock::now();
+                    draw(job->frame, job->silhouette, job->background);
+                    o.drawNanoseconds += std::chrono::duration_cast<std::chrono::nanoseconds>(
+                                             std::chrono::steady_clock::now() - t0).count();
+                }
+            } catch (...) {
+                keepError();
+            }
+            // The PNG writes were queued from this thread, so they are waited for here, also
+            // after a failure (with no worker threads they run only when this thread waits).
+            try {
+                o.pngs.wait();
+            } catch (...) {
+                keepError();
+            }
+        });
 }
 
-FitPictureWriter::~FitPictureWriter() = default;  // an unfinished movie is removed
+FitPictureWriter::~FitPictureWriter() { out_->stop(); }  // an unfinished movie is removed
 
-void FitPictureWriter::add(const FitFrame& f, const Mask& silhouette, const Image<uint8_t>& background) {
+void FitPictureWriter::add(const FitFrame& f, const Mask& silhouette, Image<uint8_t> background) {
     if (!pictures_.movie && !pictures_.framePngs) return;
-    const auto t0 = std::chrono::steady_clock::now();
     TORNADO_CHECK_EQ(silhouette.width(), width_);
     TORNADO_CHECK_EQ(silhouette.height(), height_);
+    if (!background.empty()) TORNADO_CHECK_EQ(background.width(), width_);
+    out_->rethrow();
+    if (!out_->jobs.push(Outputs::Job{f, silhouette, std::move(background)})) out_->rethrow();
+}
+
+void FitPictureWriter::draw(const FitFrame& f, const Mask& silhouette, const Image<uint8_t>& background) {
     Mask model = rasterizeModel(f.params, width_, height_);
     ImageF base;
     if (background.empty()) {
         base = maskToRGB(silhouette);
         for (float& v : base.data()) v *= 0.35f;  // dim the silhouette so the outlines show
     } else {
-        TORNADO_CHECK_EQ(background.width(), width_);
         base = fromBytes(background);
     }
     ImageF overlay = fitOverlay(std::move(base), silhouette, f, &model);
@@ -101,15 +156,17 @@ void FitPictureWriter::add(const FitFrame& f, const Mask& silhouette, const Imag
             writeMask(framePath(dir_, "model", frame, "png"), model, kFastPngLevel);
             writeImage8(framePath(dir_, "overlay", frame, "png"), overlay, kFastPngLevel);
         });
-    drawSeconds_ += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
 void FitPictureWriter::finish(const FitSequence& seq) {
-    out_->pngs.wait();
+    out_->jobs.close();
+    if (out_->drawer.joinable()) out_->drawer.join();
+    out_->rethrow();
     if (out_->movie) out_->movie->finish();
     if (pictures_.params) writeImage8((fs::path(dir_) / "params.png").string(), fitParamsPlot(seq));
 }
 
+double FitPictureWriter::drawSeconds() const { return double(out_->drawNanoseconds.load()) * 1e-9; }
 double FitPictureWriter::pngSeconds() const { return out_->pngs.busySeconds(); }
 double FitPictureWriter::encodeSeconds() const { return out_->movie ? out_->movie->encoderSeconds() : 0; }
 

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -187,6 +188,25 @@ TEST_F(Cli, FitOutputsDoNotDependOnTheThreadCount) {
         return j["frames"];
     };
     EXPECT_EQ(frames(one), frames(two));
+}
+
+// The overlay movie's encoder dies while frames are still coming: fit stops with exit 4 and
+// ffmpeg's message, and leaves no movie and no temporary.
+TEST_F(Cli, FitWhoseMovieEncoderDiesExitsFourAndLeavesNoMovie) {
+    const fs::path dir = dir_ / "deadenc";
+    fs::create_directories(dir);
+    const fs::path fake = dir / "fake_ffmpeg.sh";
+    std::ofstream(fake) << "#!/bin/sh\nhead -c 300000 > /dev/null\necho 'encoder gave up' >&2\nexit 1\n";
+    fs::permissions(fake, fs::perms::owner_all);
+    setenv("TORNADO_FFMPEG", fake.c_str(), 1);
+    const RunResult r = run("fit " + clip() + " --pngs --out " + (dir / "out").string());
+    unsetenv("TORNADO_FFMPEG");
+    EXPECT_EQ(r.code, 4) << r.both;
+    EXPECT_TRUE(contains(r.both, "overlay.mp4")) << r.both;
+    EXPECT_TRUE(contains(r.both, "encoder gave up")) << r.both;
+    EXPECT_FALSE(fs::exists(dir / "out" / "overlay.mp4"));
+    for (const auto& e : fs::recursive_directory_iterator(dir / "out"))
+        EXPECT_FALSE(contains(e.path().filename().string(), ".tmp")) << e.path();
 }
 
 TEST_F(Cli, FramesWithoutFunnelAreFlaggedAndHeld) {

@@ -1,6 +1,8 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include "tornado/core/error.h"
@@ -59,4 +61,29 @@ TEST(Raster, TextAndPlotsDrawInk) {
     int blue = 0;
     for (size_t i = 0; i < plot.pixelCount(); ++i) blue += plot.data()[i * 3 + 2] > 0.7f && plot.data()[i * 3] < 0.3f;
     EXPECT_GT(blue, 20);
+}
+
+// unitToByte is lround(clamp(v, 0, 1) * 255) without libm: on every float of [0, 1] near a
+// rounding boundary, on a dense sweep, and outside the range.
+TEST(ImageBytes, UnitToByteIsLroundOfTheClampedProduct) {
+    auto reference = [](float v) { return uint8_t(std::lround(std::clamp(v, 0.f, 1.f) * 255.f)); };
+    size_t checked = 0;
+    for (int k = 0; k < 255; ++k) {
+        float v = (float(k) + 0.5f) / 255.f;
+        for (int i = 0; i < 40; ++i) v = std::nextafter(v, 0.f);
+        for (int i = 0; i < 80; ++i, v = std::nextafter(v, 1.f), ++checked) ASSERT_EQ(tornado::unitToByte(v), reference(v)) << v;
+    }
+    for (int i = 0; i <= 1 << 20; ++i, ++checked) {
+        const float v = float(i) / float(1 << 20);
+        ASSERT_EQ(tornado::unitToByte(v), reference(v)) << v;
+    }
+    EXPECT_EQ(tornado::unitToByte(-0.3f), 0);
+    EXPECT_EQ(tornado::unitToByte(1.7f), 255);
+    EXPECT_EQ(tornado::unitToByte(std::nanf("")), 0);
+    tornado::ImageF img(2, 1, 3);
+    img.at(1, 0, 2) = 0.5f;
+    const tornado::Image<uint8_t> bytes = tornado::toBytes(img);
+    EXPECT_EQ(bytes.at(1, 0, 2), 128);
+    EXPECT_EQ(tornado::fromBytes(bytes).at(1, 0, 2), 128.f / 255.f);
+    EXPECT_GT(checked, 1000000u);
 }

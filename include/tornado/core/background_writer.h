@@ -3,7 +3,9 @@
 /// File writes (PNG encoding mostly) run on TBB's worker threads while the caller goes on with
 /// the next frame. At most `maxPending` writes wait or run at once: beyond that submit() waits,
 /// so memory stays bounded however long the sequence. Files are written atomically by the jobs
-/// themselves; which thread writes a file never changes its bytes.
+/// themselves; which thread writes a file never changes its bytes. Submit and wait from one
+/// thread, the one that made the writer, or a thread of its own that waits before it ends (with
+/// --threads 1 there are no worker threads: the writes run when that thread waits).
 
 #include <atomic>
 #include <cstddef>

@@ -59,8 +59,13 @@ double maskIoU(const Mask& a, const Mask& b);
 size_t maskArea(const Mask& m);
 /// Number of non-zero bytes among `count` bytes from `bytes`.
 size_t countNonZero(const uint8_t* bytes, size_t count);
-/// Display values to 8 bits per sample, clamped to [0,1] and rounded (what an 8-bit PNG of the
-/// image holds).
+/// A display value to 8 bits: clamped to [0,1] (NaN to 0), then lround(v * 255) exactly (the
+/// float product rounded half away from zero, by adding 0.5 in double: no libm call).
+inline uint8_t unitToByte(float v) {
+    const float c = v > 0.f ? (v < 1.f ? v : 1.f) : 0.f;
+    return uint8_t(int(double(c * 255.f) + 0.5));
+}
+/// Display values to 8 bits per sample (unitToByte): what an 8-bit PNG of the image holds.
 Image<uint8_t> toBytes(const ImageF& img);
 /// 8-bit samples to display values v * (1/255) (as OpenImageIO reads them); toBytes undoes it.
 ImageF fromBytes(const Image<uint8_t>& img);

@@ -28,31 +28,35 @@ struct FitPictures {
 };
 
 /// The fit's pictures, frame by frame as frames become final (in frame order, as
-/// SequenceFitter hands them on): each overlay drawn and fed to the movie, the PNGs written on
-/// worker threads (zlib level 1); params.png at the end. Everything is written atomically.
+/// SequenceFitter hands them on): a thread of its own draws each overlay and feeds the movie
+/// while the caller goes on with the next frames (at most 4 frames wait), the PNGs are written
+/// on worker threads (zlib level 1), params.png at the end. Everything is written atomically.
 class FitPictureWriter {
 public:
     /// Starts the movie (at `fps`) when asked for, so a missing ffmpeg fails before any frame
     /// is decoded: throws OutputError naming the movie and how to install ffmpeg.
     FitPictureWriter(std::string dir, FitPictures pictures, int width, int height, double fps);
+    /// Without finish(): stops drawing; an unfinished movie is removed.
     ~FitPictureWriter();
     /// One final frame. `background` is the frame as 8-bit RGB at the silhouette's size, or
-    /// empty: then the overlay is drawn over the silhouette, dimmed.
-    void add(const FitFrame& frame, const Mask& silhouette, const Image<uint8_t>& background);
-    /// Waits for the PNGs, finishes the movie and writes params.png. Throws OutputError.
+    /// empty: then the overlay is drawn over the silhouette, dimmed. Throws the drawing
+    /// thread's first error (OutputError from the movie or a PNG).
+    void add(const FitFrame& frame, const Mask& silhouette, Image<uint8_t> background);
+    /// Waits for the drawing and the PNGs, finishes the movie and writes params.png. Throws
+    /// OutputError.
     void finish(const FitSequence& seq);
-    /// Seconds spent on the pictures: drawing and feeding the movie on the caller's thread, PNG
-    /// writes summed over the threads that ran them, and ffmpeg's encoding (known after finish).
-    double drawSeconds() const { return drawSeconds_; }
+    /// Seconds spent on the pictures: drawing and feeding the movie (its thread), PNG writes
+    /// summed over the threads that ran them, ffmpeg's encoding (known after finish).
+    double drawSeconds() const;
     double pngSeconds() const;
     double encodeSeconds() const;
 
 private:
     struct Outputs;
+    void draw(const FitFrame& frame, const Mask& silhouette, const Image<uint8_t>& background);
     std::string dir_;
     FitPictures pictures_;
     int width_, height_;
-    double drawSeconds_ = 0;
     std::unique_ptr<Outputs> out_;
 };
 
