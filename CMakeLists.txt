@@ -185,12 +185,7 @@ if(TORNADO_BUILD_BENCH)
   target_link_libraries(tornadovdb_segment_bench PRIVATE tornado::core benchmark::benchmark)
   target_compile_definitions(tornadovdb_segment_bench PRIVATE TORNADO_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
   # The VDB cache benchmark links OpenVDB, so it is its own program.
-  # Segmentation per 480x270 frame (the real clip's frames when ../shared/footage is there).
-  add_executable(tornadovdb_segment_bench tools/bench/segment_bench.cpp)
-  target_link_libraries(tornadovdb_segment_bench PRIVATE tornado::core benchmark::benchmark)
-  target_compile_definitions(tornadovdb_segment_bench PRIVATE TORNADO_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
-  # The VDB cache benchmark links OpenVDB, so it is its own program.
-  # Compares two analyses (silhouettes and fit.json) frame by frame (tools/bench/analysis_vs_ffmpeg.sh).
+  # Compares two analyses (silhouettes and fit.json) frame by frame (tools/bench/fit_vs_ffmpeg.sh).
   add_executable(tornadovdb_fit_compare tools/bench/fit_compare.cpp)
   target_link_libraries(tornadovdb_fit_compare PRIVATE tornado::core)
   add_executable(tornadovdb_cache_bench tools/bench/cache_bench.cpp)

@@ -73,8 +73,9 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
     Segmenter seg(options);
     const std::vector<int>& frames = footage.frameNumbers();
     // The calibration frames are spread over the frames that may be held until the last of
-    // them is decoded: the whole selection when it fits.
-    const size_t perFrame = size_t(footage.width()) * size_t(footage.height()) * (sizeof(float) + (keepDisplay ? 3 : 0));
+    // them is decoded: the whole selection when it fits. A held frame is counted with its 8-bit
+    // RGB whether or not it is kept, so `segment` and `fit` calibrate on the same frames.
+    const size_t perFrame = size_t(footage.width()) * size_t(footage.height()) * (sizeof(float) + 3);
     const size_t holdable = std::max<size_t>(size_t(std::max(1, options.histogramFrames)), options.calibrationHoldBytes / perFrame);
     const std::vector<int> window(frames.begin(), frames.begin() + std::ptrdiff_t(std::min(frames.size(), holdable)));
     const std::vector<int> samples = evenlySpaced(window, options.histogramFrames);

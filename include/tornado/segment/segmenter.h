@@ -32,9 +32,10 @@ struct SegmentOptions {
     int closeRadius = 2;                ///< morphological closing radius (pixels)
     bool temporal = true;               ///< use the previous frame's mask as a prior
     /// segmentFootage holds decoded frames (their luminance, and 8-bit RGB when asked for)
-    /// until its calibration frames have been decoded, within this many bytes: a selection that
-    /// does not fit is calibrated on frames spread over as many of its first frames as fit.
-    size_t calibrationHoldBytes = size_t(512) << 20;
+    /// until its calibration frames have been decoded, within this many bytes (counting 7 bytes
+    /// a pixel either way): a selection that does not fit is calibrated on frames spread over as
+    /// many of its first frames as fit (433 at 480x270).
+    size_t calibrationHoldBytes = size_t(384) << 20;
 };
 
 /// What segmentation found in one frame.
