@@ -40,10 +40,12 @@ bool pngIsComplete(const std::string& path) {
     return in && std::memcmp(tail, kIend, sizeof kIend) == 0;
 }
 
-void write8(const std::string& path, const void* pixels, bool isFloat, int w, int h, int channels, int pngLevel) {
+void write8(const std::string& path, const void* pixels, bool isFloat, int w, int h, int channels, int pngLevel,
+            int pngFilter) {
     AtomicFile file(path);
     std::string error;
-    if (!imageio::module().write8(file.tempPath(), file.tempPath(), pixels, isFloat, w, h, channels, pngLevel, error))
+    if (!imageio::module().write8(file.tempPath(), file.tempPath(), pixels, isFloat, w, h, channels, pngLevel, pngFilter,
+                                  error))
         throw OutputError("cannot write " + path + ": " + error);
     std::string ext = std::filesystem::path(path).extension().string();
     for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
@@ -89,11 +91,13 @@ Mask readMask(const std::string& path) {
 }
 
 void writeImage8(const std::string& path, const ImageF& img, int pngLevel) {
-    write8(path, img.data().data(), true, img.width(), img.height(), img.channels(), pngLevel);
+    write8(path, img.data().data(), true, img.width(), img.height(), img.channels(), pngLevel, -1);
 }
 
 void writeMask(const std::string& path, const Mask& mask, int pngLevel) {
-    write8(path, mask.data().data(), false, mask.width(), mask.height(), 1, pngLevel);
+    // Row filters only cost time on two-level images: with a fast level, none (libpng's
+    // PNG_FILTER_NONE; the files come out no larger).
+    write8(path, mask.data().data(), false, mask.width(), mask.height(), 1, pngLevel, pngLevel >= 0 ? 8 : -1);
 }
 
 }  // namespace tornado

@@ -79,7 +79,7 @@ std::unique_ptr<Reader> openImage(const std::string& path, std::string& error) {
 }
 
 bool write8(const std::string& path, const std::string& formatPath, const void* pixels, bool isFloat, int width,
-            int height, int channels, int compressionLevel, std::string& error) {
+            int height, int channels, int compressionLevel, int pngFilter, std::string& error) {
     auto out = OIIO::ImageOutput::create(formatPath);
     if (!out) {
         error = "no image writer for this extension";
@@ -87,6 +87,7 @@ bool write8(const std::string& path, const std::string& formatPath, const void* 
     }
     OIIO::ImageSpec spec(width, height, channels, OIIO::TypeDesc::UINT8);
     if (compressionLevel >= 0) spec.attribute("png:compressionLevel", compressionLevel);
+    if (pngFilter >= 0) spec.attribute("png:filter", pngFilter);
     if (!out->open(path, spec) || !out->write_image(isFloat ? OIIO::TypeDesc::FLOAT : OIIO::TypeDesc::UINT8, pixels)) {
         error = out->geterror();
         out->close();

@@ -21,7 +21,8 @@ inline constexpr int kFastPngLevel = 1;
 /// Writes an 8-bit image (PNG/JPEG/TIFF by extension) from float [0,1], atomically.
 /// `pngLevel` 0-9 sets a PNG's zlib level (-1: the default, 6).
 void writeImage8(const std::string& path, const ImageF& img, int pngLevel = -1);
-/// Writes a mask as 8-bit grey, atomically (`pngLevel` as for writeImage8).
+/// Writes a mask as 8-bit grey, atomically (`pngLevel` as for writeImage8; with a level given,
+/// no PNG row filter).
 void writeMask(const std::string& path, const Mask& mask, int pngLevel = -1);
 
 }  // namespace tornado

@@ -74,10 +74,11 @@ struct Module {
     /// Opens `path`; null with `error` set when it cannot be read.
     std::unique_ptr<Reader> (*open)(const std::string& path, std::string& error) = nullptr;
     /// Writes an 8-bit image (format from the extension of `formatPath`) to `path` from floats in
-    /// [0, 1] (`isFloat`) or bytes. `compressionLevel` 0-9 sets PNG's zlib level (-1: the
-    /// writer's default).
+    /// [0, 1] (`isFloat`) or bytes. `compressionLevel` 0-9 sets PNG's zlib level, `pngFilter`
+    /// libpng's row filters (PNG_FILTER_NONE = 8, ...); -1: the writer's defaults.
     bool (*write8)(const std::string& path, const std::string& formatPath, const void* pixels, bool isFloat,
-                   int width, int height, int channels, int compressionLevel, std::string& error) = nullptr;
+                   int width, int height, int channels, int compressionLevel, int pngFilter,
+                   std::string& error) = nullptr;
     /// Opens a movie for MovieDecoder with `threads` decoding threads (0: as many as cores);
     /// null with `error` set when it cannot be decoded.
     std::unique_ptr<MovieDecoder> (*decodeMovie)(const std::string& path, int threads, std::string& error) = nullptr;
