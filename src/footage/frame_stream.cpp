@@ -134,7 +134,11 @@ FrameStream::FrameStream(Footage& footage, std::vector<int> frames)
     }
     if (s.clip.ffmpegMovie()) {
         std::string error;
-        const int threads = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+        // The decoder's own frame threads get the cores the resampler and the caller leave:
+        // none of them on two cores (three busy threads already keep both cores busy, and frame
+        // threads cost ~10% more CPU), more on more.
+        const int cores = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
+        const int threads = std::max(1, cores - 2);
         s.decoder = imageio::module().decodeMovie(s.clip.path, threads, error);
         if (s.decoder && (s.decoder->width() != s.clip.srcW || s.decoder->height() != s.clip.srcH ||
                           (s.decoder->bytesPerSample() == 2) != s.clip.sixteenBit)) {
