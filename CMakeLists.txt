@@ -47,10 +47,14 @@ add_library(tornado_core STATIC
   src/core/movie_writer.cpp
   src/core/child_process.cpp
   src/core/background_writer.cpp
+  src/core/json_fields.cpp
   src/footage/footage.cpp
+  src/footage/footage_options.cpp
   src/footage/frame_stream.cpp
   src/synth/synth_clip.cpp
+  src/synth/synth_options.cpp
   src/segment/segmenter.cpp
+  src/segment/segment_options.cpp
   src/segment/morphology.cpp
   src/segment/boundary.cpp
   src/segment/segment_output.cpp
@@ -58,15 +62,18 @@ add_library(tornado_core STATIC
   src/fit/xor_cost.cpp
   src/fit/nelder_mead.cpp
   src/fit/fitter.cpp
+  src/fit/fit_options.cpp
   src/fit/sequence_fitter.cpp
   src/fit/fit_clip.cpp
   src/fit/fit_io.cpp
   src/fit/fit_outputs.cpp
   src/plot/plot.cpp
   src/shape/funnel_shape.cpp
+  src/shape/shape_options.cpp
   src/shape/mesh_io.cpp
   src/shape/shape_export.cpp
   src/motion/video_texture.cpp
+  src/motion/extend_options.cpp
   src/motion/motion.cpp
 )
 add_library(tornado::core ALIAS tornado_core)
@@ -94,7 +101,9 @@ add_dependencies(tornado_core tornadovdb_oiio)
 add_library(tornado_fields STATIC
   src/fields/noise.cpp
   src/fields/wind_model.cpp
-  src/fields/density_field.cpp
+  src/fields/funnel_density.cpp
+  src/fields/funnel_bake.cpp
+  src/fields/density_source.cpp
 )
 add_library(tornado::fields ALIAS tornado_fields)
 target_link_libraries(tornado_fields PUBLIC tornado::core)
@@ -121,6 +130,7 @@ add_library(tornado_render STATIC
   src/render/mesh.cpp
   src/render/embree_scene.cpp
   src/render/debris.cpp
+  src/render/lit_blocks.cpp
   src/render/integrator.cpp
   src/render/exr_output.cpp
   src/render/render_sequence.cpp
@@ -150,9 +160,7 @@ target_link_libraries(make_bench_fit PRIVATE tornado::core)
 
 # ---- the pipeline behind `tornadovdb run`: every stage in order, with resume -----------------
 add_library(tornado_pipeline STATIC
-  src/scene/json_fields.cpp
   src/scene/scene.cpp
-  src/scene/scene_stages.cpp
   src/pipeline/pipeline.cpp
 )
 add_library(tornado::pipeline ALIAS tornado_pipeline)

@@ -16,7 +16,7 @@ endfunction()
 
 tornado_test(core_test core/frame_range_test.cpp core/atomic_file_test.cpp core/image_io_test.cpp
             core/movie_writer_test.cpp core/child_process_test.cpp
-            core/background_writer_test.cpp)
+            core/background_writer_test.cpp core/error_test.cpp core/option_table_test.cpp)
 tornado_test(footage_test footage/footage_test.cpp)
 tornado_test(segment_test segment/segmenter_test.cpp)
 tornado_test(fit_test fit/xor_cost_test.cpp fit/nelder_mead_test.cpp fit/fitter_test.cpp)
@@ -45,7 +45,7 @@ target_compile_definitions(blender_test PRIVATE
   TORNADO_BLENDER_SCRIPT="${CMAKE_SOURCE_DIR}/tools/blender/render_tornado_vdb.py")
 gtest_discover_tests(blender_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 LABELS blender)
 add_dependencies(blender_test tornadovdb)
-tornado_test(render_test render/volume_render_test.cpp render/debris_test.cpp render/golden_test.cpp
+tornado_test(render_test render/camera_test.cpp render/volume_render_test.cpp render/debris_test.cpp render/golden_test.cpp
              render/render_cli_test.cpp)
 target_link_libraries(render_test PRIVATE tornado::render OpenVDB::openvdb)
 add_dependencies(render_test tornadovdb)

@@ -37,8 +37,9 @@ struct MovieWriter::Process {
 
 MovieWriter::MovieWriter(std::string path, int width, int height, MovieOptions o)
     : path_(std::move(path)), width_(width), height_(height) {
-    if (width < 1 || height < 1) throw UsageError("movie " + path_ + ": size " + std::to_string(width) + "x" +
-                                                  std::to_string(height) + " (expected at least 1x1)");
+    if (width < 1 || height < 1)
+        throw UsageError("movie " + path_ + ": size " + std::to_string(width) + "x" + std::to_string(height) +
+                         " (expected at least 1x1)");
     if (!(o.fps > 0) || o.crf < 0 || o.crf > 51)
         throw UsageError("movie " + path_ + ": fps must be > 0 and crf in [0, 51]");
     const fs::path parent = fs::path(path_).parent_path();
@@ -76,8 +77,8 @@ MovieWriter::~MovieWriter() = default;  // Process kills ffmpeg; the AtomicFiles
 
 void MovieWriter::fail(const std::string& what) {
     const std::string why = proc_->wait();
-    const std::string msg = "cannot write the movie " + path_ + " (frame " + std::to_string(frames_ + 1) + "): " +
-                            (why.empty() ? what : why);
+    const std::string msg = "cannot write the movie " + path_ + " (frame " + std::to_string(frames_ + 1) +
+                            "): " + (why.empty() ? what : why);
     proc_.reset();
     throw OutputError(msg);
 }
@@ -88,7 +89,8 @@ void MovieWriter::addFrame(const uint8_t* rgb, size_t stride) {
     if (stride == 0) stride = rowBytes;
     const uint8_t* data = rgb;
     if (stride != rowBytes) {  // pack the rows: one write per frame
-        for (int y = 0; y < height_; ++y) std::memcpy(row_.data() + size_t(y) * rowBytes, rgb + size_t(y) * stride, rowBytes);
+        for (int y = 0; y < height_; ++y)
+            std::memcpy(row_.data() + size_t(y) * rowBytes, rgb + size_t(y) * stride, rowBytes);
         data = row_.data();
     }
     size_t left = rowBytes * size_t(height_);

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/option_table.h"
 #include "tornado/core/image.h"
 
 namespace tornado {
@@ -138,5 +139,10 @@ void writeSegmentOutputs(const std::string& dir, const SegmentResult& result);
 void writeSilhouette(const std::string& dir, int frame, const Mask& mask);
 /// Writes DIR/segment_report.json and DIR/histogram.png (atomically).
 void writeSegmentReport(const std::string& dir, const SegmentReport& report, const SegmentOptions& options);
+
+/// The one spelling of each polarity: dark, bright.
+const EnumNames& polarityNames();
+/// The `segment` section's keys, ranges and flags.
+const OptionTable<SegmentOptions>& segmentTable();
 
 }  // namespace tornado
