@@ -177,6 +177,23 @@ TEST(Scene, FitWarmOptimizerIsReadValidatedAndWritten) {
                          "found \"nelder-mead\"")) << msg;
 }
 
+// The calibration hold of the one-pass segmentation (SegmentOptions::calibrationHoldBytes) is a
+// scene key: read, in the effective scene, and in the segment stage's stamp (it decides which
+// frames a long clip is calibrated on).
+TEST(Scene, SegmentCalibrationHoldIsReadWrittenAndStamped) {
+    const std::string text = R"({"version": 1, "footage": {"path": "a.mp4"}})";
+    const Scene d = parseScene(text, "/s/x.json");
+    EXPECT_EQ(d.segment.calibrationHoldBytes, SegmentOptions{}.calibrationHoldBytes);
+    EXPECT_EQ(d.toJson()["segment"]["calibration_hold_bytes"], uint64_t(384) << 20);
+    const Scene s = parseScene(text, "/s/x.json", {"segment.calibration_hold_bytes=1000000"});
+    EXPECT_EQ(s.segment.calibrationHoldBytes, size_t(1000000));
+    EXPECT_EQ(parseScene(s.toJson().dump(), "/s/x.json").segment.calibrationHoldBytes, size_t(1000000));
+    EXPECT_NE(stageSettings(s.toJson(), "segment"), stageSettings(d.toJson(), "segment"));
+    const std::string msg = problemsOf(R"({"version": 1, "footage": {"path": "a.mp4"},
+        "segment": {"calibration_hold_bytes": -1}})");
+    EXPECT_TRUE(has(msg, "$.segment.calibration_hold_bytes")) << msg;
+}
+
 // --set PATH=VALUE overrides: applied before validation (so they are checked like the file's own
 // values), JSON values or bare strings, objects made along the path, and written into the
 // effective scene.

@@ -35,7 +35,7 @@ struct SegmentOptions {
     /// segmentFootage holds decoded frames (their luminance, and 8-bit RGB when asked for)
     /// until its calibration frames have been decoded, within this many bytes (counting 7 bytes
     /// a pixel either way): a selection that does not fit is calibrated on frames spread over as
-    /// many of its first frames as fit (433 at 480x270).
+    /// many of its first frames as fit (443 at 480x270). Scene key segment.calibration_hold_bytes.
     size_t calibrationHoldBytes = size_t(384) << 20;
 };
 
