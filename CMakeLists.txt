@@ -75,6 +75,8 @@ add_library(tornado_core STATIC
   src/motion/video_texture.cpp
   src/motion/extend_options.cpp
   src/motion/motion.cpp
+  src/look/plate_analysis.cpp
+  src/look/plate_colour.cpp
 )
 add_library(tornado::core ALIAS tornado_core)
 target_include_directories(tornado_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
@@ -104,6 +106,7 @@ add_library(tornado_fields STATIC
   src/fields/funnel_density.cpp
   src/fields/funnel_bake.cpp
   src/fields/density_source.cpp
+  src/fields/cloud_deck.cpp
 )
 add_library(tornado::fields ALIAS tornado_fields)
 target_link_libraries(tornado_fields PUBLIC tornado::core)
@@ -151,6 +154,7 @@ add_library(tornado_preview STATIC
   src/preview/image_metrics.cpp
   src/preview/contact_sheet.cpp
   src/preview/compare.cpp
+  src/preview/look_metrics.cpp
 )
 add_library(tornado::preview ALIAS tornado_preview)
 target_link_libraries(tornado_preview PUBLIC tornado::fields tornado::render)
@@ -198,6 +202,9 @@ if(TORNADO_BUILD_BENCH)
   target_link_libraries(tornadovdb_fit_compare PRIVATE tornado::core)
   add_executable(tornadovdb_cache_bench tools/bench/cache_bench.cpp)
   target_link_libraries(tornadovdb_cache_bench PRIVATE tornado::vdb benchmark::benchmark)
+  # PlateColour lookups and build, plate analysis and compare's look figures per frame.
+  add_executable(tornadovdb_look_bench tools/bench/look_bench.cpp)
+  target_link_libraries(tornadovdb_look_bench PRIVATE tornado::preview benchmark::benchmark)
 endif()
 
 if(TORNADO_BUILD_TESTS)

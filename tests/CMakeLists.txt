@@ -23,6 +23,8 @@ tornado_test(fit_test fit/xor_cost_test.cpp fit/nelder_mead_test.cpp fit/fitter_
 tornado_test(scene_test scene/scene_test.cpp)
 target_link_libraries(scene_test PRIVATE tornado::pipeline)
 tornado_test(shape_test shape/funnel_shape_test.cpp)
+# The look from the plate: region colours, sun side, footage-projected colour.
+tornado_test(look_test look/plate_analysis_test.cpp look/plate_colour_test.cpp look/plate_synth_test.cpp)
 tornado_test(motion_test motion/motion_test.cpp motion/video_texture_test.cpp)
 add_dependencies(motion_test tornadovdb)
 tornado_test(cli_test cli/cli_test.cpp)
@@ -50,7 +52,7 @@ tornado_test(render_test render/camera_test.cpp render/volume_render_test.cpp re
 target_link_libraries(render_test PRIVATE tornado::render OpenVDB::openvdb)
 add_dependencies(render_test tornadovdb)
 tornado_test(preview_test preview/particle_system_test.cpp preview/sprite_preview_test.cpp
-             preview/image_metrics_test.cpp preview/compare_cli_test.cpp)
+             preview/image_metrics_test.cpp preview/look_metrics_test.cpp preview/compare_cli_test.cpp)
 target_link_libraries(preview_test PRIVATE tornado::preview)
 add_dependencies(preview_test tornadovdb)
 
