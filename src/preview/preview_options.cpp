@@ -102,7 +102,9 @@ const OptionTable<PreviewOptions>& previewTable() {
         t.value("width", &P::width, "image width (pixels)", {1, 16384}).rangeCheckedElsewhere();
         t.value("height", &P::height, "image height (pixels)", {1, 16384}).rangeCheckedElsewhere();
         t.value("tile_size", &P::tileSize, "compositing bin size (pixels)", {8, 256}, "--tile");
-        t.value<uint64_t>("seed", [](P& o) -> uint64_t& { return o.particles.seed; }, "particle seed", {}, "--seed");
+        // [0, 2^31 - 1]: the EXR header stores it as an int (tornado:seed), as the renderer's.
+        t.value<uint64_t>("seed", [](P& o) -> uint64_t& { return o.particles.seed; }, "particle seed",
+                          {0, 2147483647}, "--seed");
         t.value<int>("sprites", [](P& o) -> int& { return o.sprites.count; }, "distinct dust sprites in the atlas",
                      {1, 64}, "--sprites");
         t.value<int>("sprite_resolution", [](P& o) -> int& { return o.sprites.resolution; },

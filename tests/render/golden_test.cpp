@@ -5,11 +5,16 @@
 #include <gtest/gtest.h>
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 
+#include "tornado/core/error.h"
+
 #include "render_test_util.h"
+#include "tornado/render/camera.h"
 #include "tornado/render/render_sequence.h"
+#include "tornado/render/volume_grid.h"
 
 using namespace rtest;
 
@@ -46,16 +51,9 @@ void writeDiff(const std::string& path, const Pixels& a, const std::vector<float
     }
 }
 
-void compareWithGolden(const std::string& name, const std::string& actualPath) {
-    const std::string golden = kGoldenDir + "/" + name + ".exr";
-    if (std::getenv("TORNADO_UPDATE_GOLDENS")) {
-        fs::create_directories(kGoldenDir);
-        fs::copy_file(actualPath, golden, fs::copy_options::overwrite_existing);
-        std::printf("updated golden %s\n", golden.c_str());
-        return;
-    }
+void compareImages(const std::string& name, const std::string& actualPath, const std::string& golden) {
     const Pixels e = readExr(golden), a = readExr(actualPath);
-    ASSERT_FALSE(e.v.empty()) << "missing golden " << golden << " (run tools/render/update_goldens.sh)";
+    ASSERT_FALSE(e.v.empty()) << "missing reference " << golden << " (goldens: run tools/render/update_goldens.sh)";
     ASSERT_EQ(e.names, a.names);
     ASSERT_EQ(e.v.size(), a.v.size());
     std::vector<float> diff(a.v.size());
@@ -81,6 +79,17 @@ void compareWithGolden(const std::string& name, const std::string& actualPath) {
                     exp.c_str(), dif.c_str());
     }
     EXPECT_TRUE(ok) << name << ": " << fails << " of " << a.v.size() << " values over 0.004, worst " << worst;
+}
+
+void compareWithGolden(const std::string& name, const std::string& actualPath) {
+    const std::string golden = kGoldenDir + "/" + name + ".exr";
+    if (std::getenv("TORNADO_UPDATE_GOLDENS")) {
+        fs::create_directories(kGoldenDir);
+        fs::copy_file(actualPath, golden, fs::copy_options::overwrite_existing);
+        std::printf("updated golden %s\n", golden.c_str());
+        return;
+    }
+    compareImages(name, actualPath, golden);
 }
 
 RenderJob goldenJob(const std::string& dir, const std::string& name) {
@@ -131,6 +140,132 @@ TEST(Golden, DebrisAroundFunnel) {
     job.options.camera.lookAt = {0, 5, 0};
     renderSequence(job);
     compareWithGolden("debris", job.out);
+}
+
+// Our own caches in every form the cache stage writes: `cache --up z` (a +90 degree turn about X
+// in the transform, Z-up velocities) and `--nvdb` render the image of the Y-up .vdb, debris (the
+// vel grid) included. The renderer used to refuse the Z-up file (rotated transform) and the .nvdb
+// ("not a VDB file"). A .nvdb has no file metadata: its up axis is given, and it records no
+// framing box. A .vdb records its sources' bounds (frame_bounds_min/max, in the file's axes),
+// which an auto-framed camera frames, so the Z-up .vdb auto-frames as the Y-up one does; a .nvdb
+// auto-frames its occupied bricks instead. So every form is also rendered through the camera the
+// Y-up .vdb's auto-framing places.
+TEST(Golden, ZUpAndNanoVdbCachesRenderTheYUpVdbsImage) {
+    const std::string dir = tempDir("golden_up");
+    const std::string fit = std::string(TORNADO_TEST_DATA_DIR) + "/default_fit.json";
+    for (const std::string up : {"y", "z"}) {
+        const std::string cmd = std::string(TORNADOVDB_EXE) + " -q cache --fit " + fit + " --frames 1-2 --voxel-size 4 --nvdb --up " +
+                                up + " --out " + dir + "/" + up + " >/dev/null";
+        ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    }
+    const int width = 96, height = 72;
+    // Renders frame 2 (the debris's second frame: one step in frame 1's wind) of `file` through
+    // `camera`; returns the EXR.
+    const auto render = [&](const std::string& file, VolumeUp up, const CameraOptions& camera, const std::string& tag) {
+        RenderJob job;
+        job.vdb = dir + "/" + file;
+        job.frames = "2";
+        std::string name = file.substr(0, file.find('.'));
+        std::replace(name.begin(), name.end(), '/', '_');
+        job.out = dir + "/" + name + (file.find("nvdb") != std::string::npos ? "_nvdb_" : "_vdb_") + tag + ".####.exr";
+        job.options.width = width;
+        job.options.height = height;
+        job.options.samples = 2;
+        job.options.debris.count = 60;
+        job.options.medium.up = up;
+        job.options.camera = camera;
+        EXPECT_NO_THROW(renderSequence(job)) << file;
+        return job.out.substr(0, job.out.size() - 8) + "0002.exr";
+    };
+    const CameraOptions autoFramed;
+    ASSERT_TRUE(autoFramed.autoFrame);
+    const std::string reference = render("y/tornado.####.vdb", VolumeUp::Auto, autoFramed, "auto");
+    compareImages("z_vdb_auto_framed", render("z/tornado.####.vdb", VolumeUp::Auto, autoFramed, "auto"), reference);
+
+    // A sequence's auto-framed camera frames its first frame on disk (frame 1).
+    const Camera framed(autoFramed, width, height, loadVdbFrame(dir + "/y/tornado.0001.vdb", "", "").framing);
+    CameraOptions placed = autoFramed;
+    placed.autoFrame = false;
+    placed.position = {framed.eye().x, framed.eye().y, framed.eye().z};
+    const Vec3f target = framed.eye() + framed.forward() * 100.f;
+    placed.lookAt = {target.x, target.y, target.z};
+    placed.up = {0, 1, 0};
+    const std::string placedReference = render("y/tornado.####.vdb", VolumeUp::Auto, placed, "placed");
+    compareImages("y_vdb_placed_as_auto_framed", placedReference, reference);
+    struct Case {
+        std::string file;
+        VolumeUp up;
+    };
+    const Case cases[] = {{"z/tornado.####.vdb", VolumeUp::Auto},
+                          {"y/tornado.####.nvdb", VolumeUp::Auto},
+                          {"z/tornado.####.nvdb", VolumeUp::Z}};
+    for (const Case& c : cases) {
+        std::string name = c.file;
+        std::replace(name.begin(), name.end(), '/', '_');
+        compareImages(name + "_placed", render(c.file, c.up, placed, "placed"), placedReference);
+    }
+}
+
+// Foreign grids with rotated voxel axes render by taking rays into index space: an axis
+// permutation of a box renders like the box stored unpermuted, and a sphere in any rotated frame
+// like the axis-aligned sphere (same world shape; the voxel lattice differs, hence the looser
+// test). Shear is still refused.
+TEST(Golden, RotatedVoxelAxesRenderTheSameWorldShape) {
+    const std::string dir = tempDir("golden_rotated");
+    const auto render = [&](const std::string& name, const openvdb::GridBase::Ptr& grid) {
+        writeGrids(dir + "/" + name + ".vdb", {grid});
+        RenderJob job = goldenJob(dir, name);
+        job.options.camera.autoFrame = false;
+        job.options.camera.position = {5, 14, 30};
+        job.options.camera.lookAt = {0, 4, 0};
+        job.options.sun.direction = {0.5, 0.8, 0.3};
+        renderSequence(job);
+        return job.out;
+    };
+    // Index (i, j, k) -> world (k, i, j) * 0.25: a box over index [0,31] x [0,15] x [0,23] is the
+    // world box over [0,23] x [0,31] x [0,15] voxels of the plain grid.
+    auto permuted = fogBox({0, 0, 0}, {31, 15, 23}, 0.5f, 0.25f);
+    openvdb::math::Mat4d m = openvdb::math::Mat4d::identity();
+    m.setRow(0, openvdb::Vec4d(0, 0.25, 0, 0));
+    m.setRow(1, openvdb::Vec4d(0, 0, 0.25, 0));
+    m.setRow(2, openvdb::Vec4d(0.25, 0, 0, 0));
+    permuted->setTransform(openvdb::math::Transform::createLinearTransform(m));
+    const std::string plainBox = render("box_plain", fogBox({0, 0, 0}, {23, 31, 15}, 0.5f, 0.25f));
+    compareImages("box_permuted", render("box_permuted", permuted), plainBox);
+
+    const std::string plainSphere = render("sphere_plain", fogSphere(3.f, {0, 4, 0}, 0.25f));
+    auto turned = fogSphere(3.f, {0, 0, 0}, 0.25f);  // centred on index 0, then turned and moved
+    turned->transform().postRotate(0.6, openvdb::math::Y_AXIS);
+    turned->transform().postRotate(-0.4, openvdb::math::X_AXIS);
+    turned->transform().postTranslate(openvdb::Vec3d(0, 4, 0));
+    const std::string rotated = render("sphere_rotated", turned);
+    const Pixels a = readExr(plainSphere), b = readExr(rotated);
+    ASSERT_EQ(a.v.size(), b.v.size());
+    const size_t volumeAlpha = size_t(std::find(a.names.begin(), a.names.end(), "volume.A") - a.names.begin());
+    ASSERT_LT(volumeAlpha, a.names.size());
+    double sum = 0, alphaA = 0, alphaB = 0;
+    for (size_t i = 0; i < a.v.size(); ++i) {
+        sum += std::fabs(a.v[i] - b.v[i]) / std::fmax(1.f, std::fabs(a.v[i]));
+        if (i % size_t(a.c) == volumeAlpha) {
+            alphaA += a.v[i];
+            alphaB += b.v[i];
+        }
+    }
+    EXPECT_LT(sum / double(a.v.size()), 2e-3) << "mean relative difference";
+    EXPECT_GT(alphaA, 100);  // the sphere covers a good part of the frame
+    EXPECT_NEAR(alphaB, alphaA, 0.01 * alphaA) << "the sphere's coverage";
+
+    auto sheared = fogBox({0, 0, 0}, {7, 7, 7}, 1.f, 0.25f);
+    openvdb::math::Mat4d shear = openvdb::math::Mat4d::identity();
+    shear.setRow(1, openvdb::Vec4d(0.5, 1, 0, 0));
+    sheared->setTransform(openvdb::math::Transform::createLinearTransform(shear));
+    writeGrids(dir + "/sheared.vdb", {sheared});
+    try {
+        loadVdbFrame(dir + "/sheared.vdb", "", "");
+        ADD_FAILURE() << "a sheared grid loaded";
+    } catch (const tornado::InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("sheared"), std::string::npos) << e.what();
+    }
 }
 
 }  // namespace
