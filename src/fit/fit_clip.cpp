@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <deque>
 #include <filesystem>
+#include <future>
 #include <memory>
 
 #include "tornado/core/atomic_file.h"
@@ -76,16 +77,24 @@ std::string ClipFitTimes::summary() const {
     char buf[512];
     std::snprintf(buf, sizeof buf,
                   "decode %.2f s, resample %.2f s (threads of their own; waited %.2f s for frames), %s %.2f s, "
-                  "fit %.2f s, pictures %.2f s (drawing %.2f s, PNG writes %.2f CPU-s, movie encoding %.2f CPU-s); "
-                  "%.2f s in all",
+                  "fit %.2f s, pictures %.2f s (drawing %.2f s, PNG writes %.2f CPU-s, movie encoding %.2f CPU-s)",
                   decode, resample, decodeWait, readSilhouettes > 0 ? "reading silhouettes" : "segment",
-                  readSilhouettes > 0 ? readSilhouettes : segment, fit, draw + pngs + encode, draw, pngs, encode, wall);
-    return buf;
+                  readSilhouettes > 0 ? readSilhouettes : segment, fit, draw + pngs + encode, draw, pngs, encode);
+    std::string line = buf;
+    if (look > 0) {
+        std::snprintf(buf, sizeof buf, ", look %.2f s (a thread of its own)", look);
+        line += buf;
+    }
+    std::snprintf(buf, sizeof buf, "; %.2f s in all", wall);
+    return line + buf;
 }
 
 ClipFitResult fitClip(const ClipFitJob& job) {
     const auto start = Clock::now();
     TORNADO_CHECK(job.footage || !job.segment);
+    const bool plateLook = job.segment && job.plateLook;
+    if (plateLook && job.plateOptions.sampleFrames < 1)  // as analysePlate says it, before any decoding
+        throw UsageError("plate analysis: sample frames must be at least 1");
     ClipFitResult result;
     ClipFitTimes& t = result.times;
     ensureOutputDir(job.fitDir);
@@ -121,17 +130,49 @@ ClipFitResult fitClip(const ClipFitJob& job) {
     }
     FitFeed feed(job, pictures, onFit);
     BackgroundWriter silhouetteWriter;
+    // The plate analysis (look.json) on a thread of its own once segmentation is done, beside
+    // the fit's and the pictures' last work; waited for before returning.
+    std::vector<SegmentedFrame> plate;  // the sampled frames, kept as they pass
+    std::future<double> look;
     if (job.segment) {
+        // The frames analysePlate(footage, ...) would read again: the same indices of the selection.
+        std::vector<int> plateFrames;
+        if (plateLook) {
+            const std::vector<int>& all = job.footage->frameNumbers();
+            for (size_t i : plateSampleIndices(all.size(), job.plateOptions.sampleFrames)) plateFrames.push_back(all[i]);
+        }
         SegmentTimes st;
         result.report = segmentFootage(
             *job.footage, job.segmentOptions,
             [&](SegmentedFrame&& s) {
                 silhouetteWriter.submit([&, frame = s.frame, mask = s.mask] { writeSilhouette(job.silhouetteDir, frame, mask); });
+                if (!s.image.empty()) {
+                    SegmentedFrame kept;
+                    kept.frame = s.frame;
+                    kept.mask = s.mask;
+                    kept.info = s.info;
+                    kept.image = std::move(s.image);
+                    plate.push_back(std::move(kept));
+                }
                 feed.add(std::move(s.mask), s.frame, std::move(s.display));
             },
-            backgrounds, &st);
+            backgrounds, &st, plateFrames);
         silhouetteWriter.wait();
         writeSegmentReport(job.silhouetteDir, result.report, job.segmentOptions);
+        if (plateLook) {
+            TORNADO_CHECK_EQ(plate.size(), plateFrames.size());
+            look = std::async(std::launch::async, [&] {
+                const auto t0 = Clock::now();
+                std::vector<PlateFrame> frames;
+                for (const SegmentedFrame& k : plate)
+                    frames.push_back({k.frame, &k.image, &k.mask, k.info.cloudBaseRow, k.info.groundRow});
+                PlateOptions named = job.plateOptions;  // named as analysePlate(footage, ...) names it
+                if (named.what == PlateOptions{}.what) named.what = "'" + job.footage->path() + "'";
+                writeTextFileAtomic((fs::path(job.silhouetteDir) / "look.json").string(),
+                                    plateLookText(analysePlate(frames, named)));
+                return since(t0);
+            });
+        }
         t.decode = st.decode;
         t.resample = st.resample;
         t.decodeWait = st.decodeWait;
@@ -175,6 +216,7 @@ ClipFitResult fitClip(const ClipFitJob& job) {
     t.draw = pictures.drawSeconds();
     t.pngs = pictures.pngSeconds() + silhouetteWriter.busySeconds();
     t.encode = pictures.encodeSeconds();
+    if (look.valid()) t.look = look.get();
     t.wall = since(start);
     result.fit = std::move(seq);
     return result;

@@ -410,7 +410,14 @@ int Footage::height() const { return impl_->h; }
 bool Footage::isSequence() const { return impl_->sequence; }
 
 ImageF Footage::read(int frame) {
-    Impl& d = *impl_;
+    ++impl_->reads;
+    return impl_->readFrame(frame);
+}
+
+Footage::DecodeCounts Footage::decodeCounts() const { return {impl_->streams, impl_->reads}; }
+
+ImageF Footage::Impl::readFrame(int frame) {
+    Impl& d = *this;
     if (frame < d.first || frame > d.last)
         throw InputError(d.path + ": frame " + std::to_string(frame) + " is outside the clip's frames " +
                          std::to_string(d.first) + "-" + std::to_string(d.last));

@@ -68,6 +68,10 @@ struct Footage::Impl {
     std::map<int, ImageF> tail;  // frame -> working-size RGB
     static constexpr int kTailFrames = 8;
 
+    int streams = 0, reads = 0;  // Footage::decodeCounts (the caller's thread: stream() and read())
+
+    /// Footage::read without counting it (a FrameStream's reads).
+    ImageF readFrame(int frame);
     void openSequence();
     void openMovie();
     void decodeTailWithFfmpeg();

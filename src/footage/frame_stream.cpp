@@ -114,7 +114,7 @@ struct FrameStream::State {
         try {
             for (int f : frames) {
                 const auto t0 = std::chrono::steady_clock::now();
-                WorkingFrame w{f, footage.read(f)};
+                WorkingFrame w{f, clip.readFrame(f)};
                 decodeNs += nanosecondsSince(t0);
                 if (!ready.push(std::move(w))) break;
             }
@@ -193,6 +193,7 @@ std::unique_ptr<FrameStream> Footage::stream(std::vector<int> frames) {
         if (frames[i] < impl_->first || frames[i] > impl_->last || (i && frames[i] <= frames[i - 1]))
             throw InternalError(impl_->path + ": stream() wants ascending frames within " + std::to_string(impl_->first) +
                                 "-" + std::to_string(impl_->last) + ", found " + std::to_string(frames[i]));
+    ++impl_->streams;
     return std::unique_ptr<FrameStream>(new FrameStream(*this, std::move(frames)));
 }
 

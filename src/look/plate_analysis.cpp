@@ -333,6 +333,15 @@ PlateLook analysePlate(const std::vector<PlateFrame>& frames, const PlateOptions
     return look;
 }
 
+std::vector<size_t> plateSampleIndices(size_t count, int sampleFrames) {
+    // Evenly spaced indices, first and last included.
+    const size_t n = std::min(count, size_t(std::max(1, sampleFrames)));
+    std::vector<size_t> pick;
+    for (size_t i = 0; i < n; ++i)
+        pick.push_back(n == 1 ? 0 : size_t(std::lround(double(i) * double(count - 1) / double(n - 1))));
+    return pick;
+}
+
 PlateLook analysePlate(Footage& footage, const std::vector<int>& frames, const std::vector<Mask>& silhouettes,
                        const std::vector<SegmentFrameInfo>& infos, const PlateOptions& o) {
     if (frames.size() != silhouettes.size() || frames.size() != infos.size())
@@ -341,11 +350,8 @@ PlateLook analysePlate(Footage& footage, const std::vector<int>& frames, const s
                          " segmentation reports (expected one of each per frame)");
     if (frames.empty()) throw UsageError(o.what + ": the plate analysis needs at least one frame");
     if (o.sampleFrames < 1) throw UsageError("plate analysis: sample frames must be at least 1");
-    // Evenly spaced indices, first and last included.
-    const size_t n = std::min(frames.size(), size_t(o.sampleFrames));
-    std::vector<size_t> pick;
-    for (size_t i = 0; i < n; ++i)
-        pick.push_back(n == 1 ? 0 : size_t(std::lround(double(i) * double(frames.size() - 1) / double(n - 1))));
+    const std::vector<size_t> pick = plateSampleIndices(frames.size(), o.sampleFrames);
+    const size_t n = pick.size();
     std::vector<ImageF> images;
     images.reserve(n);
     for (size_t i : pick) images.push_back(footage.read(frames[i]));

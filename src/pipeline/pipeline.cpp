@@ -432,15 +432,12 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     const bool segSkipped = stages.whole("segment", segDir, segStamp, [&] {
         ensureOutputDir(fitDir);
         clearStamp(fitDir);
-        const ClipFitResult fitted = fitClip(fitJob);
-        logInfo("segment, fit: " + fitted.times.summary());
-        // The clip's look (sky, ground, deck and funnel colours, the lit side): the matched
-        // view's sky, and what compare measures against.
-        const std::vector<int>& frames = footage.frameNumbers();
-        std::vector<Mask> masks;
-        for (int f : frames) masks.push_back(readMask(framePath(segDir, "silhouette", f, "png")));
-        writeTextFileAtomic((fs::path(segDir) / "look.json").string(),
-                            plateLookText(analysePlate(footage, frames, masks, fitted.report.frames)));
+        // With the clip's look (segment/look.json: sky, ground, deck and funnel colours, the lit
+        // side), measured on frames of the same pass: the matched view's sky, and what compare
+        // measures against.
+        fitJob.plateLook = true;
+        logInfo("segment, fit: " + fitClip(fitJob).times.summary());
+        fitJob.plateLook = false;
         writeStamp(fitDir, fitStamp);
     });
     if (!segSkipped) {

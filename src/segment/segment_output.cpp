@@ -9,6 +9,7 @@
 #include <cstring>
 #include <deque>
 #include <filesystem>
+#include <map>
 #include <new>
 #include <utility>
 
@@ -118,7 +119,8 @@ Image<T> imageFrom(const T* data, int w, int h, int channels) {
 }  // namespace
 
 SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
-                             const std::function<void(SegmentedFrame&&)>& sink, bool keepDisplay, SegmentTimes* times) {
+                             const std::function<void(SegmentedFrame&&)>& sink, bool keepDisplay, SegmentTimes* times,
+                             const std::vector<int>& keepImages) {
     SegmentTimes t;
     Segmenter seg(options);
     const std::vector<int>& frames = footage.frameNumbers();
@@ -139,14 +141,16 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
     const int w = footage.width(), h = footage.height();
     HoldArena arena;
     std::deque<HeldFrame> held;
+    std::map<int, ImageF> keptImages;  // of held frames in keepImages
     size_t decoded = 0;
     bool calibrated = false;
-    auto segmentOne = [&](int frame, const ImageF& luminance, Image<uint8_t>&& display) {
+    auto segmentOne = [&](int frame, const ImageF& luminance, Image<uint8_t>&& display, ImageF&& image) {
         auto t0 = Clock::now();
         SegmentedFrame out;
         out.frame = frame;
         out.mask = seg.segmentLuminance(luminance, frame, &out.info);
         out.display = std::move(display);
+        out.image = std::move(image);
         t.segment += since(t0);
         const SegmentFrameInfo info = out.info;
         t0 = Clock::now();
@@ -165,11 +169,13 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
         ImageF luminance = Segmenter::luminanceOf(rgb);
         TORNADO_CHECK(luminance.width() == w && luminance.height() == h);
         Image<uint8_t> display = keepDisplay ? toBytes(rgb) : Image<uint8_t>();
+        const bool keepImage = std::binary_search(keepImages.begin(), keepImages.end(), f);
         if (calibrated) {
             t.prepare += since(t0);
-            segmentOne(f, luminance, std::move(display));
+            segmentOne(f, luminance, std::move(display), keepImage ? std::move(rgb) : ImageF());
             continue;
         }
+        if (keepImage) keptImages[f] = std::move(rgb);
         held.push_back({f, static_cast<const float*>(arena.keep(luminance.data().data(), luminance.data().size() * sizeof(float))),
                         keepDisplay ? static_cast<const uint8_t*>(arena.keep(display.data().data(), display.data().size()))
                                     : nullptr});
@@ -189,9 +195,12 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
                 (seg.report().manualThreshold ? " (manual)" : " (Otsu over " + std::to_string(samples.size()) + " frames)"));
         for (; !held.empty(); held.pop_front()) {
             const HeldFrame& x = held.front();
+            ImageF image;
+            if (auto it = keptImages.find(x.frame); it != keptImages.end()) image = std::move(it->second);
             segmentOne(x.frame, imageFrom(x.luminance, w, h, 1),
-                       x.display ? imageFrom(x.display, w, h, 3) : Image<uint8_t>());
+                       x.display ? imageFrom(x.display, w, h, 3) : Image<uint8_t>(), std::move(image));
         }
+        keptImages.clear();
         arena.release();
     }
     TORNADO_CHECK_EQ(decoded, frames.size());

@@ -18,6 +18,7 @@
 #include "tornado/core/image_io.h"
 #include "tornado/fit/fit_io.h"
 #include "tornado/fit/fitter.h"
+#include "tornado/look/plate_analysis.h"
 #include "tornado/synth/synth_clip.h"
 
 namespace fs = std::filesystem;
@@ -135,8 +136,10 @@ TEST_F(Cli, SegmentAndFitNumberOutputsLikeTheSourceFrames) {
     r = run("fit " + clip() + " --frames 3-6 --out " + fit.string());
     ASSERT_EQ(r.code, 0) << r.both;
     // Default pictures: the overlay movie and the parameter plot; per-frame PNGs on request.
-    for (const char* name : {"fit.json", "params.png", "overlay.mp4", "silhouettes/silhouette.0003.png"})
+    for (const char* name : {"fit.json", "params.png", "overlay.mp4", "silhouettes/silhouette.0003.png", "silhouettes/look.json"})
         EXPECT_TRUE(fs::exists(fit / name)) << name;
+    EXPECT_EQ(tornado::plateLookFromJson(nlohmann::json::parse(std::ifstream(fit / "silhouettes" / "look.json"))).frames,
+              (std::vector<int>{3, 4, 5, 6}));
     EXPECT_FALSE(fs::exists(fit / "model.0004.png"));
     EXPECT_FALSE(fs::exists(fit / "overlay.0004.png"));
     const auto j = nlohmann::json::parse(std::ifstream(fit / "fit.json"));
@@ -271,11 +274,17 @@ TEST_F(Cli, RunDoesEveryStageThenSkipsWhatIsUpToDate) {
     const fs::path out = dir / "out";
     RunResult r = run("run " + scene + " --out " + out.string());
     ASSERT_EQ(r.code, 0) << r.both;
-    for (const char* f : {"scene.resolved.json", "footage/clip.mp4", "segment/silhouette.0006.png", "fit/fit.json",
+    for (const char* f : {"scene.resolved.json", "footage/clip.mp4", "segment/silhouette.0006.png", "segment/look.json", "fit/fit.json",
                           "cache/tornado.0006.vdb", "render/tornado.0006.exr", "preview/tornado.0006.exr",
                           "compare/contact_sheet.png", "compare/summary.json"})
         EXPECT_TRUE(fs::exists(out / f)) << f;
     EXPECT_TRUE(contains(r.both, "contact_sheet.png")) << r.both;
+    // The look from the same pass as the silhouettes (logged with the stage's times), and the
+    // matched view's sky from it.
+    EXPECT_TRUE(contains(r.both, ", look ")) << r.both;
+    EXPECT_TRUE(contains(r.both, "sky from the plate")) << r.both;
+    EXPECT_EQ(tornado::plateLookFromJson(nlohmann::json::parse(std::ifstream(out / "segment" / "look.json"))).frames,
+              (std::vector<int>{1, 2, 3, 4, 5, 6}));
     // Everything is up to date: a second run redoes nothing.
     const auto vdbTime = fs::last_write_time(out / "cache" / "tornado.0003.vdb");
     r = run("run " + scene + " --out " + out.string());

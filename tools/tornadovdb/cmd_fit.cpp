@@ -108,6 +108,7 @@ int runFit(FitArgs& a) {
     } else {
         footage = std::make_unique<Footage>(a.clip, a.footage);
         job.silhouetteDir = (fs::path(a.out) / "silhouettes").string();
+        job.plateLook = true;  // silhouettes/look.json, as run's segment stage writes it
     }
     job.footage = footage.get();
     job.segmentOptions = a.segment;
@@ -151,8 +152,8 @@ void addFitCommand(CLI::App& root) {
         "Fit the segmented revolute funnel to each frame (Nelder-Mead on a continuous XOR cost). "
         "Writes DIR/fit.json, DIR/overlay.mp4 (the frames with the silhouette in cyan, the model in red, "
         "the spine in yellow; --pngs adds DIR/overlay.####.png and DIR/model.####.png) and DIR/params.png. "
-        "With a CLIP and no --silhouettes the clip is decoded once, segmented (into DIR/silhouettes/) and "
-        "fitted frame by frame.",
+        "With a CLIP and no --silhouettes the clip is decoded once, segmented (into DIR/silhouettes/, with "
+        "the clip's look measured from the plate in DIR/silhouettes/look.json) and fitted frame by frame.",
         [](CLI::App& app) -> Runner {
             auto a = std::make_shared<FitArgs>();
             app.add_option("clip", a->clip, "clip to segment and fit; with --silhouettes, only the overlay background");

@@ -14,6 +14,7 @@
 #include "tornado/fit/fit_io.h"
 #include "tornado/fit/fit_outputs.h"
 #include "tornado/fit/fitter.h"
+#include "tornado/look/plate_analysis.h"
 #include "tornado/segment/segmenter.h"
 
 namespace tornado {
@@ -41,6 +42,13 @@ struct ClipFitJob {
     /// nearest good frame) are dropped beyond this many bytes: those overlays are drawn over
     /// the silhouette instead.
     size_t backgroundHoldBytes = size_t(256) << 20;
+    /// When segmenting: also measure the clip's look (PlateLook) and write silhouetteDir/look.json,
+    /// the text analysePlate(footage, frames, silhouettes, infos, plateOptions) gives over the
+    /// whole selection: its sampled frames (plateSampleIndices) are kept at the working size as
+    /// they pass, with their silhouettes and rows, not decoded again. `run`'s segment stage and
+    /// `fit CLIP` ask for it.
+    bool plateLook = false;
+    PlateOptions plateOptions;
 };
 
 /// Where fitClip's time went, in seconds. The stages overlap: decoding and resampling run on
@@ -57,7 +65,10 @@ struct ClipFitTimes {
     double draw = 0;         ///< drawing overlays and feeding the movie (calling thread)
     double pngs = 0;         ///< PNG writes (silhouettes, models, overlays), summed over threads
     double encode = 0;       ///< ffmpeg's CPU time encoding the movie
-    /// One line: "decode X s, resample X s, segment X s, fit X s, pictures X s (...)".
+    double look = 0;         ///< the plate analysis and look.json (a thread of its own, once
+                             ///< segmentation is done; 0 when not asked for)
+    /// One line: "decode X s, resample X s (...), segment X s, fit X s, pictures X s (...)
+    /// [, look X s (...)]; X s in all".
     std::string summary() const;
 };
 

@@ -55,6 +55,15 @@ public:
     /// while it runs.
     std::unique_ptr<class FrameStream> stream(std::vector<int> frames = {});
 
+    /// How often this Footage has decoded so far (for tests and logs): decoding passes started
+    /// (stream()) and frames read at random (read(); a stream's own frame-by-frame reads of a
+    /// clip it cannot decode in order are counted as its pass, not here).
+    struct DecodeCounts {
+        int streams = 0;
+        int reads = 0;
+    };
+    DecodeCounts decodeCounts() const;
+
 private:
     friend class FrameStream;
     struct Impl;

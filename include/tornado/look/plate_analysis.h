@@ -98,6 +98,11 @@ PlateLook defaultPlateLook();
 /// Throws InputError naming the frame for an image and silhouette of different sizes.
 PlateLook analysePlate(const std::vector<PlateFrame>& frames, const PlateOptions& options = {});
 
+/// The indices analysePlate samples out of `count` frames: min(count, sampleFrames) evenly
+/// spaced, first and last included, ascending (a sampleFrames below 1 counts as 1 here;
+/// analysePlate refuses it).
+std::vector<size_t> plateSampleIndices(size_t count, int sampleFrames);
+
 /// Reads up to `options.sampleFrames` evenly spaced frames of `frames` from `footage` and
 /// analyses them; `silhouettes` and `infos` are parallel to `frames` (a SegmentResult's).
 PlateLook analysePlate(Footage& footage, const std::vector<int>& frames, const std::vector<Mask>& silhouettes,

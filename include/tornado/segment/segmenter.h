@@ -109,6 +109,7 @@ struct SegmentedFrame {
     Mask mask;               ///< 255 = funnel
     SegmentFrameInfo info;
     Image<uint8_t> display;  ///< the frame as 8-bit RGB (when asked for), for pictures
+    ImageF image;            ///< the working-size RGB frame as decoded, for the frames asked for
 };
 
 /// Where segmentFootage's time went: seconds of wall time of the calling thread, and of the
@@ -126,10 +127,11 @@ struct SegmentTimes {
 /// evenly spaced over it (over its first frames when it is longer than the hold allows, see
 /// SegmentOptions::calibrationHoldBytes; the frames before the last calibration frame wait,
 /// held), then segments every frame in order and calls `sink` with it, progress on stderr.
-/// `keepDisplay` fills SegmentedFrame::display. Returns the report.
+/// `keepDisplay` fills SegmentedFrame::display, `keepImages` (ascending source numbers; a few:
+/// they are held at full precision until segmented) SegmentedFrame::image. Returns the report.
 SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
                              const std::function<void(SegmentedFrame&&)>& sink, bool keepDisplay,
-                             SegmentTimes* times = nullptr);
+                             SegmentTimes* times = nullptr, const std::vector<int>& keepImages = {});
 /// The same, collecting the masks.
 SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options);
 
