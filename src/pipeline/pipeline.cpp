@@ -14,7 +14,7 @@
 #include "tornado/core/error.h"
 #include "tornado/core/image_io.h"
 #include "tornado/core/log.h"
-#include "tornado/fit/fit_outputs.h"
+#include "tornado/fit/fit_clip.h"
 #include "tornado/core/frame_range.h"
 #include "tornado/footage/footage.h"
 #include "tornado/look/plate_analysis.h"
@@ -184,6 +184,10 @@ public:
         st.seconds = since(t0);
         summary_.stages.push_back(st);
     }
+
+    /// A stage whose outputs an earlier stage's work made (its time counted there): recorded as
+    /// run, in no time.
+    void madeBy(const std::string& name, const std::string& dir) { summary_.stages.push_back({name, dir}); }
 
 private:
     RunSummary& summary_;
@@ -479,34 +483,36 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     summary.fitJson = (fs::path(fitDir) / "fit.json").string();
     summary.overlays = fitDir;
 
-    const bool fitDone = !options.force && stampMatches(segDir, segStamp) && stampMatches(fitDir, fitStamp);
-    SegmentResult seg;
+    // Both from one decoding pass of the clip (fitClip): when segmentation is redone, the fit is
+    // redone with it, frame by frame; a fit alone reads the silhouettes.
+    ClipFitJob fitJob;
+    fitJob.footage = &footage;
+    fitJob.silhouetteDir = segDir;
+    fitJob.segmentOptions = scene.segment;
+    fitJob.fitOptions = scene.fit;
+    fitJob.fitDir = fitDir;
+    fitJob.fps = footage.fps();
+    fitJob.sourceClip = scene.footagePath;
     const bool segSkipped = stages.whole("segment", segDir, segStamp, [&] {
-        seg = segmentFootage(footage, scene.segment);
-        writeSegmentOutputs(segDir, seg);
-        // The clip's look (sky, ground, deck and funnel colours, the lit side): the matched
-        // view's sky, and what compare measures against.
-        writeTextFileAtomic((fs::path(segDir) / "look.json").string(),
-                            plateLookText(analysePlate(footage, seg.frames, seg.masks, seg.report.frames)));
+        ensureOutputDir(fitDir);
+        clearStamp(fitDir);
+        // With the clip's look (segment/look.json: sky, ground, deck and funnel colours, the lit
+        // side), measured on frames of the same pass: the matched view's sky, and what compare
+        // measures against.
+        fitJob.plateLook = true;
+        logInfo("segment, fit: " + fitClip(fitJob).times.summary());
+        fitJob.plateLook = false;
+        writeStamp(fitDir, fitStamp);
     });
-    if (segSkipped && !fitDone)  // the fit reads the silhouettes the segment stage left
-        for (int f : footage.frameNumbers()) {
-            seg.frames.push_back(f);
-            seg.masks.push_back(readMask(framePath(segDir, "silhouette", f, "png")));
-        }
-    stages.whole("fit", fitDir, fitStamp, [&] {
-        Progress progress("fit", seg.frames.size());
-        FitSequence seq = fitSequence(seg.masks, seg.frames, scene.fit, [&](const FitFrame& f) {
-            char note[128];
-            std::snprintf(note, sizeof note, "frame %d iou %.3f %.1f ms", f.frame, f.iou, f.seconds * 1e3);
-            progress.done(note);
+    if (!segSkipped) {
+        stages.madeBy("fit", fitDir);  // with the segmentation, its time counted there
+    } else {
+        stages.whole("fit", fitDir, fitStamp, [&] {
+            fitJob.segment = false;
+            fitJob.frames = footage.frameNumbers();
+            logInfo("fit: " + fitClip(fitJob).times.summary());
         });
-        progress.finish();
-        seq.fps = footage.fps();
-        seq.sourceClip = scene.footagePath;
-        seq.silhouetteDir = segDir;
-        writeFitOutputs(fitDir, seq, seg.masks, &footage);
-    });
+    }
 
     // 4. Extension to any length with video-texture loops (optional).
     std::string motionFit = summary.fitJson;

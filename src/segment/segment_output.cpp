@@ -1,11 +1,20 @@
 // segmentFootage (the clip loop) and writeSegmentOutputs (silhouettes, report, histogram).
 #include <nlohmann/json.hpp>
+#include <sys/mman.h>
 
 #include <algorithm>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <deque>
 #include <filesystem>
+#include <map>
+#include <new>
+#include <utility>
 
 #include "tornado/core/atomic_file.h"
+#include "tornado/core/background_writer.h"
 #include "tornado/core/image_io.h"
 #include "tornado/core/log.h"
 #include "tornado/footage/footage.h"
@@ -49,40 +58,190 @@ nlohmann::json optionsJson(const SegmentOptions& o) {
 
 }  // namespace
 
-SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options) {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+/// Memory for the frames that wait for the calibration, mapped in chunks (4 MB, doubling to
+/// 32 MB) with MAP_POPULATE: the kernel fills a chunk's pages in one go, which costs ~40% less
+/// CPU than faulting them in page by page (338 MB on this project's VMs: 0.71 vs 1.2 CPU-s), and
+/// the waiting frames are most of the fresh memory a fit touches. Released when the wait is over.
+class HoldArena {
+public:
+    HoldArena() = default;
+    HoldArena(const HoldArena&) = delete;
+    HoldArena& operator=(const HoldArena&) = delete;
+    ~HoldArena() { release(); }
+    /// Copies `bytes` bytes from `data` into the arena; returns where.
+    void* keep(const void* data, size_t bytes) {
+        const size_t rounded = (bytes + 63) & ~size_t(63);
+        if (chunks_.empty() || used_ + rounded > chunks_.back().second) {
+            const size_t size = std::max(rounded, chunks_.empty() ? kFirstChunk : std::min(2 * chunks_.back().second, kMaxChunk));
+            void* p = mmap(nullptr, size, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS | MAP_POPULATE, -1, 0);
+            if (p == MAP_FAILED) throw std::bad_alloc();
+            chunks_.emplace_back(p, size);
+            used_ = 0;
+        }
+        void* p = static_cast<char*>(chunks_.back().first) + used_;
+        used_ += rounded;
+        std::memcpy(p, data, bytes);
+        return p;
+    }
+    void release() {
+        for (const auto& [p, size] : chunks_) munmap(p, size);
+        chunks_.clear();
+        used_ = 0;
+    }
+
+private:
+    static constexpr size_t kFirstChunk = size_t(4) << 20, kMaxChunk = size_t(32) << 20;
+    std::vector<std::pair<void*, size_t>> chunks_;
+    size_t used_ = 0;
+};
+
+/// A decoded frame waiting for the calibration (in a HoldArena): what segmentation and the
+/// pictures need of it.
+struct HeldFrame {
+    int frame = 0;
+    const float* luminance = nullptr;  // width * height
+    const uint8_t* display = nullptr;  // width * height * 3, or null
+};
+
+/// An image of w x h x channels samples copied from `data`.
+template <class T>
+Image<T> imageFrom(const T* data, int w, int h, int channels) {
+    Image<T> img(w, h, channels);
+    std::memcpy(img.data().data(), data, img.data().size() * sizeof(T));
+    return img;
+}
+
+}  // namespace
+
+SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
+                             const std::function<void(SegmentedFrame&&)>& sink, bool keepDisplay, SegmentTimes* times,
+                             const std::vector<int>& keepImages) {
+    SegmentTimes t;
     Segmenter seg(options);
     const std::vector<int>& frames = footage.frameNumbers();
-    const std::vector<int> samples = evenlySpaced(frames, options.histogramFrames);
-    {
-        std::vector<ImageF> sampleImages;
-        for (int f : samples) sampleImages.push_back(footage.read(f));
-        seg.calibrate(sampleImages, samples);
-    }
-    logInfo(std::string("segment: threshold ") + fmt3(seg.report().threshold) +
-            (seg.report().manualThreshold ? " (manual)" : " (Otsu over " + std::to_string(samples.size()) + " frames)"));
-    SegmentResult result;
+    // The calibration frames are spread over the frames that may be held until the last of
+    // them is decoded: the whole selection when it fits. A held frame is counted with its 8-bit
+    // RGB whether or not it is kept, so `segment` and `fit` calibrate on the same frames.
+    const size_t perFrame = size_t(footage.width()) * size_t(footage.height()) * (sizeof(float) + 3);
+    const size_t holdable = std::max<size_t>(size_t(std::max(1, options.histogramFrames)), options.calibrationHoldBytes / perFrame);
+    const std::vector<int> window(frames.begin(), frames.begin() + std::ptrdiff_t(std::min(frames.size(), holdable)));
+    const std::vector<int> samples = evenlySpaced(window, options.histogramFrames);
+    if (window.size() < frames.size())
+        logInfo("segment: the " + std::to_string(frames.size()) + " frames cannot all wait for the calibration (" +
+                std::to_string((options.calibrationHoldBytes + (size_t(1) << 20) - 1) >> 20) +
+                " MB at most): calibrating on frames spread over " + std::to_string(window.front()) + "-" +
+                std::to_string(window.back()));
+    std::unique_ptr<FrameStream> stream = footage.stream();
     Progress progress("segment", frames.size());
-    for (int f : frames) {
-        SegmentFrameInfo info;
-        result.masks.push_back(seg.segment(footage.read(f), f, &info));
-        result.frames.push_back(f);
-        progress.done("frame " + std::to_string(f) +
+    const int w = footage.width(), h = footage.height();
+    HoldArena arena;
+    std::deque<HeldFrame> held;
+    std::map<int, ImageF> keptImages;  // of held frames in keepImages
+    size_t decoded = 0;
+    bool calibrated = false;
+    auto segmentOne = [&](int frame, const ImageF& luminance, Image<uint8_t>&& display, ImageF&& image) {
+        auto t0 = Clock::now();
+        SegmentedFrame out;
+        out.frame = frame;
+        out.mask = seg.segmentLuminance(luminance, frame, &out.info);
+        out.display = std::move(display);
+        out.image = std::move(image);
+        t.segment += since(t0);
+        const SegmentFrameInfo info = out.info;
+        t0 = Clock::now();
+        sink(std::move(out));
+        t.sink += since(t0);
+        progress.done("frame " + std::to_string(info.frame) +
                       (info.noFunnel ? " no funnel" : " area " + std::to_string(info.area)) + " threshold " +
                       fmt3(info.threshold));
+    };
+    for (;;) {
+        int f = 0;
+        ImageF rgb;
+        if (!stream->next(f, rgb)) break;
+        ++decoded;
+        auto t0 = Clock::now();
+        ImageF luminance = Segmenter::luminanceOf(rgb);
+        TORNADO_CHECK(luminance.width() == w && luminance.height() == h);
+        Image<uint8_t> display = keepDisplay ? toBytes(rgb) : Image<uint8_t>();
+        const bool keepImage = std::binary_search(keepImages.begin(), keepImages.end(), f);
+        if (calibrated) {
+            t.prepare += since(t0);
+            segmentOne(f, luminance, std::move(display), keepImage ? std::move(rgb) : ImageF());
+            continue;
+        }
+        if (keepImage) keptImages[f] = std::move(rgb);
+        held.push_back({f, static_cast<const float*>(arena.keep(luminance.data().data(), luminance.data().size() * sizeof(float))),
+                        keepDisplay ? static_cast<const uint8_t*>(arena.keep(display.data().data(), display.data().size()))
+                                    : nullptr});
+        t.prepare += since(t0);
+        if (!samples.empty() && f != samples.back()) continue;
+        t0 = Clock::now();
+        std::vector<ImageF> sampleLuminances;
+        for (const HeldFrame& x : held)
+            if (std::binary_search(samples.begin(), samples.end(), x.frame))
+                sampleLuminances.push_back(imageFrom(x.luminance, w, h, 1));
+        std::vector<const ImageF*> lums;
+        for (const ImageF& l : sampleLuminances) lums.push_back(&l);
+        seg.calibrateLuminance(lums, samples);
+        calibrated = true;
+        t.segment += since(t0);
+        logInfo(std::string("segment: threshold ") + fmt3(seg.report().threshold) +
+                (seg.report().manualThreshold ? " (manual)" : " (Otsu over " + std::to_string(samples.size()) + " frames)"));
+        for (; !held.empty(); held.pop_front()) {
+            const HeldFrame& x = held.front();
+            ImageF image;
+            if (auto it = keptImages.find(x.frame); it != keptImages.end()) image = std::move(it->second);
+            segmentOne(x.frame, imageFrom(x.luminance, w, h, 1),
+                       x.display ? imageFrom(x.display, w, h, 3) : Image<uint8_t>(), std::move(image));
+        }
+        keptImages.clear();
+        arena.release();
     }
+    TORNADO_CHECK_EQ(decoded, frames.size());
     progress.finish();
-    result.report = seg.report();
+    t.decodeWait = stream->waitSeconds();
+    t.decode = stream->decodeSeconds();
+    t.resample = stream->resampleSeconds();
+    if (times) *times = t;
+    return seg.report();
+}
+
+SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options) {
+    SegmentResult result;
+    result.report = segmentFootage(
+        footage, options,
+        [&](SegmentedFrame&& f) {
+            result.frames.push_back(f.frame);
+            result.masks.push_back(std::move(f.mask));
+        },
+        false);
     result.options = options;
     return result;
+}
+
+void writeSilhouette(const std::string& dir, int frame, const Mask& mask) {
+    writeMask(framePath(dir, "silhouette", frame, "png"), mask, kFastPngLevel);
 }
 
 void writeSegmentOutputs(const std::string& dir, const SegmentResult& result) {
     ensureOutputDir(dir);
     TORNADO_CHECK_EQ(result.frames.size(), result.masks.size());
-    for (size_t i = 0; i < result.frames.size(); ++i)
-        writeMask(framePath(dir, "silhouette", result.frames[i], "png"), result.masks[i]);
+    {
+        BackgroundWriter writer;
+        for (size_t i = 0; i < result.frames.size(); ++i)
+            writer.submit([&, i] { writeSilhouette(dir, result.frames[i], result.masks[i]); });
+        writer.wait();
+    }
+    writeSegmentReport(dir, result.report, result.options);
+}
 
-    const SegmentReport& r = result.report;
+void writeSegmentReport(const std::string& dir, const SegmentReport& r, const SegmentOptions& options) {
     nlohmann::json frames = nlohmann::json::array();
     size_t noFunnel = 0;
     for (const SegmentFrameInfo& f : r.frames) {
@@ -101,7 +260,7 @@ void writeSegmentOutputs(const std::string& dir, const SegmentResult& result) {
                         {"threshold_method", r.manualThreshold ? "manual" : "otsu"},
                         {"histogram_frames", r.histogramFrames},
                         {"histogram", r.histogram},
-                        {"options", optionsJson(result.options)},
+                        {"options", optionsJson(options)},
                         {"frame_count", r.frames.size()},
                         {"no_funnel_frames", noFunnel},
                         {"frames", frames}};
