@@ -33,7 +33,8 @@ const OptionTable<DeckParams>& deckTable() {
         t.value("width_m", &D::widthMeters, "extent along X (m)", {10, 1e5}, "--deck-width");
         t.value("depth_m", &D::depthMeters, "extent along Z (m)", {10, 1e5}, "--deck-depth");
         t.value("offset_x_m", &D::offsetXMeters, "the deck's centre from the funnel's top, X (m)", {-1e5, 1e5});
-        t.value("offset_z_m", &D::offsetZMeters, "the deck's centre from the funnel's top, Z (m; the camera is on +Z)",
+        t.value("behind_m", &D::behindMeters,
+                "how far the deck reaches behind the funnel's top (m; the rest of depth_m is toward the camera, on +Z)",
                 {-1e5, 1e5});
         t.value("rise_fraction", &D::riseFraction, "flat base above the funnel's top (fraction of its height)",
                 {0, 2});
@@ -67,7 +68,7 @@ CloudDeck::CloudDeck(const DeckParams& params, const Vec3& funnelTop, double top
     const double amp = under_->amplitudeBound();
     lowest_ = std::min(H - overlap_, base_ - p_.billowMeters * amp);
     highest_ = base_ + p_.thicknessMeters + 0.5 * p_.billowMeters * over_->amplitudeBound();
-    const double cx = funnelTop.x + p_.offsetXMeters, cz = funnelTop.z + p_.offsetZMeters;
+    const double cx = funnelTop.x + p_.offsetXMeters, cz = funnelTop.z - p_.behindMeters + 0.5 * p_.depthMeters;
     bounds_.expand(Vec3{cx - 0.5 * p_.widthMeters, lowest_, cz - 0.5 * p_.depthMeters});
     bounds_.expand(Vec3{cx + 0.5 * p_.widthMeters, highest_, cz + 0.5 * p_.depthMeters});
 }

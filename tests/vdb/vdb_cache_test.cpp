@@ -531,7 +531,7 @@ TEST_F(VdbCache, DeckIsItsOwnVolumeCoveringTheSkyAboveTheFunnel) {
     o.frames = "1";
     o.deck.enabled = true;
     o.deck.widthMeters = o.deck.depthMeters = 1500;
-    o.deck.offsetZMeters = 0;
+    o.deck.behindMeters = 0.5 * o.deck.depthMeters;  // centred on the funnel
     o.deck.voxelSizeMeters = 6;
     const std::vector<CacheFrameStats> st = writeCache(o);
     ASSERT_EQ(st.size(), 1u);
@@ -632,7 +632,7 @@ TEST_F(VdbCache, CdFollowsTheColourFieldOnEveryVolume) {
     o.frames = "1";
     o.deck.enabled = true;
     o.deck.widthMeters = o.deck.depthMeters = 1000;
-    o.deck.offsetZMeters = 0;
+    o.deck.behindMeters = 0.5 * o.deck.depthMeters;  // centred on the funnel
     o.deck.voxelSizeMeters = 6;
     const FrameContext ctx = context(o, 1);
     const double splitX = ctx.shape.centreAt(0.5 * ctx.shape.topY()).x;

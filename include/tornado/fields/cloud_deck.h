@@ -37,11 +37,12 @@ struct DeckParams {
     double widthMeters = 7000;        ///< extent along X (m)
     double depthMeters = 6000;        ///< extent along Z (m)
     double offsetXMeters = 0;         ///< the deck's centre relative to the funnel's top, X (m)
-    /// and Z (m). The matched camera is on +Z: the deck reaches over it and ends a little behind
-    /// the funnel (its far edge at -150 m), so that from the camera the deck's base meets the
+    /// How far the deck reaches behind the funnel's top (m); the rest of its depth is toward the
+    /// camera (the matched camera is on +Z). From the camera the deck's base then meets the
     /// funnel's top on the cloud-base row and the sky shows below it, as in footage (a deck that
-    /// went on far behind the funnel would fill the sky down to near the horizon).
-    double offsetZMeters = 2850;
+    /// went on kilometres behind the funnel filled the sky down to near the horizon). depth / 2
+    /// centres it on the funnel.
+    double behindMeters = 150;
     double riseFraction = 0.1;        ///< the flat base above the funnel's top, fraction of its height
     double thicknessMeters = 120;     ///< base to top (m)
     double billowMeters = 30;         ///< fBm displacement of the underside (m)
