@@ -128,6 +128,7 @@ add_library(tornado_render STATIC
   src/render/integrator.cpp
   src/render/exr_output.cpp
   src/render/render_sequence.cpp
+  src/render/sequence_writer.cpp
 )
 add_library(tornado::render ALIAS tornado_render)
 target_link_libraries(tornado_render PUBLIC tornado::core PRIVATE OpenVDB::openvdb embree OpenEXR::OpenEXR)

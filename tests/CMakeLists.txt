@@ -51,7 +51,8 @@ tornado_test(render_test render/camera_test.cpp render/volume_render_test.cpp re
 target_link_libraries(render_test PRIVATE tornado::render OpenVDB::openvdb)
 add_dependencies(render_test tornadovdb)
 tornado_test(preview_test preview/particle_system_test.cpp preview/sprite_preview_test.cpp
-             preview/image_metrics_test.cpp preview/look_metrics_test.cpp preview/compare_cli_test.cpp)
+             preview/image_metrics_test.cpp preview/look_metrics_test.cpp preview/compare_cli_test.cpp
+             preview/movie_cli_test.cpp)
 target_link_libraries(preview_test PRIVATE tornado::preview)
 add_dependencies(preview_test tornadovdb)
 

@@ -10,6 +10,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -18,6 +19,9 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/color.h"
@@ -32,6 +36,27 @@ namespace tornado {
 std::string ffmpegProgram() {
     const char* env = std::getenv("TORNADO_FFMPEG");
     return env && *env ? env : "ffmpeg";
+}
+
+bool isMoviePath(const std::string& path) {
+    std::string ext = fs::path(path).extension().string();
+    for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+    return ext == ".mp4" || ext == ".mov";
+}
+
+std::string moviePathFor(const std::string& pattern) {
+    const fs::path p(pattern);
+    std::string stem = p.stem().string();
+    const size_t a = stem.find('#');
+    if (a != std::string::npos) {
+        size_t b = a;
+        while (b < stem.size() && stem[b] == '#') ++b;
+        size_t from = a;
+        if (from > 0 && (stem[from - 1] == '.' || stem[from - 1] == '_' || stem[from - 1] == '-')) --from;
+        stem = stem.substr(0, from) + stem.substr(b);
+    }
+    if (stem.empty()) stem = "movie";
+    return (p.parent_path() / (stem + ".mp4")).string();
 }
 
 struct MovieWriter::Process {
@@ -219,6 +244,23 @@ void MovieWriter::addFrame(const ImageF& img) {
                 dst[size_t(x) * 3 + c] = uint8_t(std::lround(v * 255.f));
             }
     }
+    addFrame(row_.data(), 0);
+}
+
+void MovieWriter::addLinearFrame(const float* linear, int ch) {
+    if (ch < 3) throw InternalError("movie " + path_ + ": a linear frame needs 3 or 4 channels");
+    const size_t w = size_t(width_);
+    tbb::parallel_for(tbb::blocked_range<int>(0, height_, 16), [&](const tbb::blocked_range<int>& rows) {
+        for (int y = rows.begin(); y < rows.end(); ++y) {
+            const float* src = linear + size_t(y) * w * size_t(ch);
+            uint8_t* dst = row_.data() + size_t(y) * w * 3;
+            for (size_t x = 0; x < w; ++x, src += ch, dst += 3) {
+                dst[0] = srgbEncode8Fast(src[0]);
+                dst[1] = srgbEncode8Fast(src[1]);
+                dst[2] = srgbEncode8Fast(src[2]);
+            }
+        }
+    });
     addFrame(row_.data(), 0);
 }
 

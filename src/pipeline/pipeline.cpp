@@ -119,6 +119,46 @@ std::vector<FrameFile> exrFiles(const render::AovOptions& aovs) {
     return files;
 }
 
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+/// A per-frame EXR stage's movie (aovs.movie): <dir>/tornado.mp4 over every frame of the stage.
+/// It is drawn from memory with the frames when one process renders them all; a run that
+/// rendered only some (a resumed run) or none of them (the farm's last job, a movie turned on
+/// after the frames) encodes it from the frames' EXRs. A run over part of the frames (a farm
+/// chunk) leaves it to the run that has them all. Frames made from other settings take their
+/// movie with them.
+struct StageMovie {
+    bool wanted = false;  // aovs.movie and this run covers every frame
+    std::string path;
+    bool fromMemory = false;  // the stage's process writes it with the frames
+    bool rendered = false;  // some frame was rendered by this run
+
+    StageMovie(bool movie, const std::string& dir, const std::vector<int>& frames, size_t allFrames, const json& stamp,
+               bool force)
+        : wanted(movie && !frames.empty() && frames.size() == allFrames),
+          path((fs::path(dir) / "tornado.mp4").string()) {
+        std::error_code ec;
+        if (force || !stampMatches(dir, stamp) || !movie) fs::remove(path, ec);
+    }
+    /// Before the stage's work on `todo`: whether its process writes the movie (all frames).
+    bool inProcess(const std::string& todo, const std::vector<int>& frames) {
+        rendered = true;
+        std::string all;
+        for (int f : frames) all += (all.empty() ? "" : ",") + std::to_string(f);
+        fromMemory = wanted && todo == all;
+        return fromMemory;
+    }
+    /// After the stage: the movie from the EXRs, when it is wanted and not written yet.
+    void finish(const std::string& exrPattern, const std::vector<int>& frames, double fps, int crf) {
+        if (!wanted || fromMemory || (!rendered && fs::exists(path))) return;
+        const auto t0 = Clock::now();
+        preview::writeExrSequenceMovie(exrPattern, frames, path, fps, crf);
+        logInfo("movie " + path + " from " + std::to_string(frames.size()) + " frames on disk in " +
+                std::to_string(since(t0)).substr(0, 5) + " s");
+    }
+};
+
 /// The frames of `all` (ascending) that `spec` selects ("" = all of them): a farm chunk or a
 /// --frames range, checked against the sequence's first and last frame.
 std::vector<int> selectFrames(const std::vector<int>& all, const std::string& spec, const std::string& what) {
@@ -128,9 +168,6 @@ std::vector<int> selectFrames(const std::vector<int>& all, const std::string& sp
     std::set_intersection(all.begin(), all.end(), wanted.begin(), wanted.end(), std::back_inserter(out));
     return out;
 }
-
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 /// A stage's stamp: what its outputs were made from. `inputs` are the stamps (or file
 /// identities) of what it reads; its settings are the scene sections it depends on
@@ -279,11 +316,16 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         }
         job.out = (fs::path(dir) / "tornado.####.exr").string();
         job.options = renderOptions;
+        job.movieFps = seq.fps > 0 ? seq.fps : 24;
+        StageMovie movie(renderOptions.aovs.movie, dir, frames, seq.frames.size(), renderStamp, options.force);
         stages.perFrame("render", dir, renderStamp, exrFiles(renderOptions.aovs), frames, [&](const std::string& todo) {
             job.frames = todo;
+            job.options.aovs.movie = movie.inProcess(todo, frames);
             render::renderSequence(job);
         });
+        movie.finish(job.out, frames, job.movieFps, renderOptions.aovs.movieCrf);
         summary.renderPattern = job.out;
+        if (movie.wanted) summary.renderMovie = movie.path;
     }
     if (scene.previewEnabled && options.wants("preview")) {
         const std::string dir = stageDir(scene, "preview");
@@ -294,11 +336,16 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         p.out = (fs::path(dir) / "tornado.####.exr").string();
         // Footage colours need footage frames: an extended sequence runs past the clip.
         if (scene.previewColourFromFootage && !extended) p.colour.footagePath = scene.footagePath;
+        StageMovie movie(p.aovs.movie, dir, frames, seq.frames.size(), previewStamp, options.force);
         stages.perFrame("preview", dir, previewStamp, exrFiles(p.aovs), frames, [&](const std::string& todo) {
             p.frames = todo;
-            preview::runPreview(p);
+            preview::PreviewOptions run = p;
+            run.aovs.movie = movie.inProcess(todo, frames);
+            preview::runPreview(run);
         });
+        movie.finish(p.out, frames, seq.fps > 0 ? seq.fps : 24, p.aovs.movieCrf);
         summary.previewPattern = p.out;
+        if (movie.wanted) summary.previewMovie = movie.path;
     }
     if (scene.compareEnabled && scene.renderEnabled && scene.previewEnabled && !frames.empty() &&
         options.wants("compare") && !summary.renderPattern.empty() && !summary.previewPattern.empty()) {
@@ -329,12 +376,18 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
             job.frames = chosen;
             job.out = dir;
             job.fit = summary.motionFit;
+            job.movie = scene.compareMovie;
+            std::error_code ec;  // an earlier run's movies go (they are written again when wanted)
+            for (const char* m : {"preview_vs_render.mp4", "input_vs_render.mp4"}) fs::remove(fs::path(dir) / m, ec);
             if (!extended) {
                 job.footage = scene.footagePath;
                 job.silhouettes = summary.silhouettes;
             }
             preview::runCompare(job);
         });
+        if (scene.compareMovie)
+            for (const char* m : {"preview_vs_render.mp4", "input_vs_render.mp4"})
+                if (fs::exists(fs::path(dir) / m)) summary.compareMovies.push_back((fs::path(dir) / m).string());
         summary.compareDir = dir;
     }
 }

@@ -1,10 +1,10 @@
 #include "tornado/preview/compare.h"
 
-
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <iterator>
 #include <memory>
 #include <regex>
 #include <set>
@@ -12,9 +12,10 @@
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/core/frame_range.h"
-#include "tornado/core/image_module.h"
 #include "tornado/core/image_io.h"
+#include "tornado/core/image_module.h"
 #include "tornado/core/log.h"
+#include "tornado/core/movie_writer.h"
 #include "tornado/core/raster.h"
 #include "tornado/fit/fit_io.h"
 #include "tornado/footage/footage.h"
@@ -100,19 +101,111 @@ ImageF differenceImage(const ImageF& a, const ImageF& b) {
     return d;
 }
 
-/// Images side by side, each labelled.
+/// Images of one height side by side, 4 px apart, each labelled.
 ImageF sideBySide(const std::vector<const ImageF*>& images, const std::vector<std::string>& labels) {
-    const int gap = 4, w = images[0]->width(), h = images[0]->height();
-    ImageF out(int(images.size()) * (w + gap) - gap, h, 3, 0.f);
+    const int gap = 4, h = images[0]->height();
+    int width = -gap;
+    for (const ImageF* i : images) width += i->width() + gap;
+    ImageF out(width, h, 3, 0.f);
+    int x0 = 0;
     for (size_t i = 0; i < images.size(); ++i) {
-        const int x0 = int(i) * (w + gap);
+        const int w = images[i]->width();
         for (int y = 0; y < h; ++y)
             for (int x = 0; x < w; ++x)
                 for (int c = 0; c < 3; ++c) out.at(x0 + x, y, c) = images[i]->at(x, y, c);
         fillRect(out, x0, 0, x0 + textWidth(labels[i], 2) + 8, 22, {0, 0, 0}, 0.6f);
         drawText(out, x0 + 4, 4, labels[i], {1, 1, 1}, 2);
+        x0 += w + gap;
     }
     return out;
+}
+
+/// Frame numbers of a '#' pattern's files on disk, ascending.
+std::vector<int> sequenceFrames(const std::string& pattern) {
+    const fs::path p(pattern);
+    const std::string name = p.filename().string();
+    const size_t a = name.find('#'), b = name.find_last_of('#');
+    std::vector<int> out;
+    if (a == std::string::npos) return out;
+    const auto quote = [](const std::string& s) {
+        return std::regex_replace(s, std::regex(R"([.^$|()\[\]{}*+?\\])"), R"(\$&)");
+    };
+    const std::regex re(quote(name.substr(0, a)) + "(\\d+)" + quote(name.substr(b + 1)));
+    std::error_code ec;
+    for (const auto& e : fs::directory_iterator(p.parent_path().empty() ? fs::path(".") : p.parent_path(), ec)) {
+        std::smatch m;
+        const std::string fn = e.path().filename().string();
+        if (std::regex_match(fn, m, re)) out.push_back(std::stoi(m[1].str()));
+    }
+    std::sort(out.begin(), out.end());
+    return out;
+}
+
+/// The frame number in the lower left corner of a movie frame.
+void labelFrame(ImageF& img, int frame) {
+    const std::string t = "frame " + std::to_string(frame);
+    const int y = img.height() - 22;
+    fillRect(img, 0, y, textWidth(t, 2) + 8, img.height(), {0, 0, 0}, 0.6f);
+    drawText(img, 4, y + 4, t, {1, 1, 1}, 2);
+}
+
+/// job.movie: preview | render, and input | render with footage, over every frame both EXR
+/// sequences have. Each frame's EXRs are read once, for both movies.
+void writeCompareMovies(const CompareJob& job, Footage* footage, double fps, CompareReport& report) {
+    std::vector<int> frames;
+    const std::vector<int> p = sequenceFrames(job.preview), r = sequenceFrames(job.render);
+    std::set_intersection(p.begin(), p.end(), r.begin(), r.end(), std::back_inserter(frames));
+    if (frames.empty()) {
+        if (job.preview.find('#') == std::string::npos || job.render.find('#') == std::string::npos)
+            frames = parseFrameSpec(job.frames, 99999999, "--frames", 0);  // single files
+        if (frames.size() != 1)
+            throw InputError("compare --movie: '" + job.preview + "' and '" + job.render + "' have no frame in common");
+    }
+    MovieOptions mo;
+    mo.fps = fps;
+    std::unique_ptr<MovieWriter> pr, ir;
+    std::vector<int> inputFrames;
+    for (int f : frames) {
+        const RenderedFrame pv = readRenderedFrame(render::expandFramePattern(job.preview, f), f);
+        const RenderedFrame rd = readRenderedFrame(render::expandFramePattern(job.render, f), f);
+        if (pv.rgb.width() != rd.rgb.width() || pv.rgb.height() != rd.rgb.height())
+            throw InputError("frame " + std::to_string(f) + ": '" + rd.path + "' is " + sizeText(rd.rgb) + " but '" +
+                             pv.path + "' is " + sizeText(pv.rgb) +
+                             " (expected the same size: render both at one --res)");
+        const ImageF a = toDisplay(pv.rgb), b = toDisplay(rd.rgb);
+        ImageF pair = sideBySide({&a, &b}, {"preview", "render"});
+        labelFrame(pair, f);
+        if (!pr)
+            pr = std::make_unique<MovieWriter>((fs::path(job.out) / "preview_vs_render.mp4").string(), pair.width(),
+                                               pair.height(), mo);
+        if (pair.width() != pr->width() || pair.height() != pr->height())
+            throw InputError("frame " + std::to_string(f) + ": '" + rd.path + "' is " + sizeText(rd.rgb) +
+                             ", not the size of the sequence's first frame (compare --movie)");
+        pr->addFrame(pair);
+        if (!footage || f < footage->sourceFirstFrame() || f > footage->sourceLastFrame()) continue;
+        ImageF in = footage->read(f);
+        if (in.height() != b.height())
+            in = resizeImage(in, std::max(1, int(std::lround(double(in.width()) * b.height() / in.height()))),
+                             b.height());
+        ImageF both = sideBySide({&in, &b}, {"input", "render"});
+        labelFrame(both, f);
+        if (!ir)
+            ir = std::make_unique<MovieWriter>((fs::path(job.out) / "input_vs_render.mp4").string(), both.width(),
+                                               both.height(), mo);
+        if (both.width() != ir->width() || both.height() != ir->height()) continue;
+        ir->addFrame(both);
+        inputFrames.push_back(f);
+    }
+    pr->finish();
+    report.movies.push_back(pr->path());
+    report.movieFrames = pr->frames();
+    if (ir) {
+        ir->finish();
+        report.movies.push_back(ir->path());
+        if (int(inputFrames.size()) != pr->frames())
+            logWarn("compare: input_vs_render.mp4 has " + std::to_string(inputFrames.size()) + " of the " +
+                    std::to_string(pr->frames()) + " frames (the others are not in the footage)");
+    }
 }
 
 /// Nearest-neighbour resample of a mask to w x h.
@@ -274,6 +367,25 @@ RenderedFrame readRenderedFrame(const std::string& path, int frame) {
     return f;
 }
 
+void writeExrSequenceMovie(const std::string& pattern, const std::vector<int>& frames, const std::string& moviePath,
+                           double fps, int crf) {
+    if (frames.empty()) throw InternalError("movie " + moviePath + ": no frames");
+    MovieOptions mo;
+    mo.fps = fps;
+    mo.crf = crf;
+    std::unique_ptr<MovieWriter> movie;
+    for (int f : frames) {
+        const RenderedFrame fr = readRenderedFrame(render::expandFramePattern(pattern, f), f);
+        if (!movie) movie = std::make_unique<MovieWriter>(moviePath, fr.rgb.width(), fr.rgb.height(), mo);
+        if (fr.rgb.width() != movie->width() || fr.rgb.height() != movie->height())
+            throw InputError("frame " + std::to_string(f) + ": '" + fr.path + "' is " + sizeText(fr.rgb) + ", not " +
+                             std::to_string(movie->width()) + "x" + std::to_string(movie->height()) +
+                             " as the sequence's first frame");
+        movie->addLinearFrame(fr.rgb.data().data(), 3);
+    }
+    movie->finish();
+}
+
 CompareReport runCompare(const CompareJob& given) {
     if (given.preview.empty() || given.render.empty()) throw UsageError("compare needs --preview and --render");
     CompareJob job = given;  // folders become their frame patterns
@@ -328,6 +440,10 @@ CompareReport runCompare(const CompareJob& given) {
     report.summaryMarkdown = (fs::path(job.out) / "summary.md").string();
     writeTextFileAtomic(report.summaryJson, compareJson(job, report).dump(2) + "\n");
     writeTextFileAtomic(report.summaryMarkdown, compareMarkdown(job, report));
+    if (job.movie) {
+        const double fps = fit && fit->fps > 0 ? fit->fps : footage && footage->fps() > 0 ? footage->fps() : 24.0;
+        writeCompareMovies(job, footage.get(), fps, report);
+    }
     return report;
 }
 

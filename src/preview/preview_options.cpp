@@ -140,11 +140,12 @@ std::vector<std::string> PreviewOptions::validate() const {
 }
 
 double PreviewOptions::estimateBytes() const {
-    // Per pixel: the film (beauty RGBA, volume RGBA, ground and debris RGB, Z: 15 floats), the
-    // EXR writer's packed copy of it, and the background's ground point, albedo, sky radiance,
-    // depth and mask (41 bytes).
+    // Per pixel: two films (beauty RGBA, volume RGBA, ground and debris RGB, Z: 15 floats; one
+    // drawn while the other is written), the EXR writer's half copy of 14 of its channels, the
+    // movie's 8-bit RGB, and the background's ground point, albedo, lit RGBA and ground radiance,
+    // depth and mask (57 bytes).
     const double pixels = double(width) * double(height);
-    const double film = pixels * (15 * 4.0 * 2.0 + 41.0);
+    const double film = pixels * (15 * 4.0 * 2.0 + 14 * 2.0 + 3.0 + 57.0);
     // The atlas (alpha and lit per texel) and the particles (~128 bytes each with their splat).
     const double atlas = double(sprites.count) * double(sprites.resolution) * double(sprites.resolution) * 8.0;
     double particleCount = 0;

@@ -11,10 +11,12 @@
 #include "tornado/core/error.h"
 #include "tornado/core/frame_range.h"
 #include "tornado/core/log.h"
+#include "tornado/core/movie_writer.h"
 #include "tornado/fields/density_source.h"
 #include "tornado/footage/footage.h"
 #include "tornado/render/exr_output.h"
 #include "tornado/render/render_sequence.h"
+#include "tornado/render/sequence_writer.h"
 #include "tornado/shape/shape_export.h"
 
 namespace tornado::preview {
@@ -99,6 +101,12 @@ FootageView PreviewSequence::footageView(size_t index, ImageF& linear) {
 }
 
 render::Framebuffer PreviewSequence::render(int frame, PreviewStats* stats) {
+    render::Framebuffer fb(o_.width, o_.height);
+    render(frame, fb, stats);
+    return fb;
+}
+
+void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* stats, bool beautyOnly) {
     const size_t target = indexOf(frame);
     if (target < current_)
         throw UsageError("preview frames must be rendered in increasing order (asked for " + std::to_string(frame) +
@@ -111,7 +119,7 @@ render::Framebuffer PreviewSequence::render(int frame, PreviewStats* stats) {
     ImageF linear;
     const FootageView view = footageView(target, linear);
     const std::vector<ParticleInstance> inst = particles_->instances(shapes_[target]);
-    return renderer_->render(shapes_[target], inst, view, stats);
+    renderer_->render(shapes_[target], inst, view, fb, stats, beautyOnly);
 }
 
 PreviewReport runPreview(const PreviewOptions& options) {
@@ -119,29 +127,35 @@ PreviewReport runPreview(const PreviewOptions& options) {
     options.check();
     PreviewSequence seq(options, readFitJson(options.fitPath));
     const std::vector<int>& frames = seq.frames();
-    if (frames.size() > 1 && options.out.find('#') == std::string::npos)
-        throw UsageError("previewing " + std::to_string(frames.size()) + " frames needs a '#' pattern in --out");
-    const fs::path outDir = fs::path(render::expandFramePattern(options.out, frames.front())).parent_path();
-    ensureOutputDir(outDir.empty() ? "." : outDir.string());
+    if (frames.size() > 1 && options.out.find('#') == std::string::npos && !isMoviePath(options.out))
+        throw UsageError("previewing " + std::to_string(frames.size()) +
+                         " frames needs a '#' pattern in --out (or a movie, --out X.mp4)");
     PreviewReport report;
     Progress progress("preview", frames.size());
+    // Frame N's files are written while frame N + 1 draws, into the framebuffer frame N - 1 had.
+    render::SequenceWriter writer(
+        render::sequenceOutputs(options.out, options.aovs, seq.fit().fps > 0 ? seq.fit().fps : 24), options.width,
+        options.height);
+    const bool beautyOnly = writer.options().framePattern.empty();  // a movie alone
     for (int f : frames) {
         PreviewStats stats;
-        const render::Framebuffer fb = seq.render(f, &stats);
-        const std::string path = render::expandFramePattern(options.out, f);
-        const render::FrameMetadata meta{f, 1, options.particles.seed, stats.totalSeconds, options.fitPath, "sprites",
-                                         "sprite-preview", "sprites"};
-        render::writeFrameExr(path, fb, seq.camera(), meta, options.aovs);
-        if (options.aovs.png) render::writeFramePng(fs::path(path).replace_extension(".png").string(), fb);
-        report.outputs.push_back(path);
+        std::unique_ptr<render::Framebuffer> fb = writer.framebuffer();
+        seq.render(f, *fb, &stats, beautyOnly);
+        const render::FrameMetadata meta{
+            f, 1, options.particles.seed, stats.totalSeconds, options.fitPath, "sprites", "sprite-preview", "sprites"};
         report.renderSeconds += stats.totalSeconds;
         report.frameSeconds.push_back(stats.totalSeconds);
         char note[200];
-        std::snprintf(note, sizeof note, "frame %d: %.4f s (background %.4f, particles %.4f, composite %.4f), %zu sprites",
-                      f, stats.totalSeconds, stats.backgroundSeconds, stats.particleSeconds, stats.compositeSeconds,
-                      stats.particles);
-        progress.done(note);
+        std::snprintf(note, sizeof note, "frame %d: %.4f s (particles %.4f, sprites and background %.4f), %zu sprites",
+                      f, stats.totalSeconds, stats.particleSeconds, stats.compositeSeconds, stats.particles);
+        writer.write(std::move(fb), seq.camera(), meta, [&progress, n = std::string(note)](double writeSeconds) {
+            char w[48];
+            std::snprintf(w, sizeof w, ", written in %.4f s", writeSeconds);
+            progress.done(n + w);
+        });
     }
+    writer.finish();
+    report.outputs = writer.outputs();
     progress.finish();
     report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return report;

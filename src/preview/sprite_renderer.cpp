@@ -5,10 +5,16 @@
 #include <tbb/parallel_sort.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
 
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
+
+#include "tornado/core/error.h"
 #include "tornado/shape/funnel_shape.h"
 
 namespace tornado::preview {
@@ -29,7 +35,9 @@ struct ShellTable {
     Vec3 centre[kLevels];
     double radius[kLevels];
     BBox3 box;  // the shell's bounds
+    double levelsPerMeter = 0;  // (kLevels - 1) / (y1 - y0)
     ShellTable(const FunnelShape& s, double outer) : y0(s.bottomY()), y1(s.topY()), outerRadii(outer) {
+        levelsPerMeter = y1 > y0 ? (kLevels - 1) / (y1 - y0) : 0.0;
         for (int k = 0; k < kLevels; ++k) {
             const double y = y0 + (y1 - y0) * k / (kLevels - 1);
             centre[k] = s.centreAt(y);
@@ -67,18 +75,61 @@ struct ShellTable {
         float tau = 0.f;
         for (int i = 0; i < steps; ++i) {
             const Vec3f q = p + sun * (tA + (float(i) + 0.5f) * dt);
-            const double f = (double(q.y) - y0) / (y1 - y0) * (kLevels - 1);
+            const double f = (double(q.y) - y0) * levelsPerMeter;
             const int k = std::clamp(int(f), 0, kLevels - 2);
             const double w = std::clamp(f - k, 0.0, 1.0);
             const Vec3 c = centre[k] * (1 - w) + centre[k + 1] * w;
             const double rf = radius[k] * (1 - w) + radius[k + 1] * w;
-            const double ex = double(q.x) - c.x, ez = double(q.z) - c.z, r = std::sqrt(ex * ex + ez * ez);
+            // Inside the shell: innerRadii rf < r < outerRadii rf, compared squared (no root).
+            const double ex = double(q.x) - c.x, ez = double(q.z) - c.z, r2 = ex * ex + ez * ez;
+            const double lo = innerRadii * rf, hi = outerRadii * rf;
             // The wall (and sheath) is nearly opaque: about 8 optical depths per crossing.
             const double wall = (outerRadii - innerRadii) * rf;
-            if (r > innerRadii * rf && r < outerRadii * rf && wall > 0) tau += float(8.0 * dt / wall);
+            if (r2 > lo * lo && r2 < hi * hi && wall > 0) tau += float(8.0 * dt / wall);
         }
         return tau;
     }
+};
+
+/// The renderer's ground: albedo (E cos T_sun + pi L_sky) / pi, T_sun through the shell (no
+/// shell: the unshadowed sun). `sunE` is the sun's irradiance times its cosine on the ground.
+Vec3f groundRadiance(const Vec3f& albedo, const Vec3f& p, const Vec3f& sun, const Vec3f& sunE, const Vec3f& ambient,
+                     const ShellTable* shell) {
+    const Vec3f direct = sun.y > 0 ? sunE * std::exp(-(shell ? shell->shadowTau(p, sun) : 0.f)) : Vec3f{};
+    return albedo * (direct + ambient) * (1.f / render::kPi);
+}
+
+/// The ground points (x, z) whose ray toward the sun can cross the shell's box: the box (above
+/// the ground) projected along the sun onto the ground lies inside this rectangle, padded. Every
+/// other ground point sees the unshadowed sun (ShellTable::shadowTau is 0 there).
+struct ShadowRegion {
+    bool any = false;
+    float x0 = 0, x1 = 0, z0 = 0, z1 = 0;
+    ShadowRegion(const ShellTable& shell, const Vec3f& sun, double groundY) {
+        if (sun.y <= 1e-4f) return;  // shadowTau is 0 everywhere
+        const BBox3& b = shell.box;
+        const double ylo = std::max(b.min.y, groundY), yhi = b.max.y;
+        if (!(yhi > groundY)) return;
+        double lx = 1e300, hx = -1e300, lz = 1e300, hz = -1e300;
+        for (const double y : {ylo, yhi})
+            for (const double x : {b.min.x, b.max.x})
+                for (const double z : {b.min.z, b.max.z}) {
+                    const double t = (y - groundY) / double(sun.y);
+                    const double px = x - double(sun.x) * t, pz = z - double(sun.z) * t;
+                    lx = std::min(lx, px);
+                    hx = std::max(hx, px);
+                    lz = std::min(lz, pz);
+                    hz = std::max(hz, pz);
+                }
+        // Generous against the float rounding of the rays (~1e-4 m at these distances).
+        const double pad = 0.5 + 1e-4 * std::max(hx - lx, hz - lz);
+        any = true;
+        x0 = float(lx - pad);
+        x1 = float(hx + pad);
+        z0 = float(lz - pad);
+        z1 = float(hz + pad);
+    }
+    bool contains(const Vec3f& p) const { return any && p.x >= x0 && p.x <= x1 && p.z >= z0 && p.z <= z1; }
 };
 
 }  // namespace
@@ -123,12 +174,16 @@ Vec3f FootageView::colourAt(const Vec3& p) const {
 }
 
 /// What the camera sees behind the funnel, traced once: per pixel the ground point (or none)
-/// with its albedo, or the sky's radiance.
+/// with its albedo, and the background as a frame without the funnel shows it (the sky's
+/// radiance, or the ground lit by the unshadowed sun and the sky). Per frame only the ground
+/// pixels that can lie in the funnel's shadow are lit again.
 struct SpriteRenderer::Backdrop {
-    std::vector<Vec3f> point, albedo;  // ground hit and albedo (albedo unused for sky pixels)
-    std::vector<Vec3f> sky;            // sky radiance (0 for ground pixels and a hidden sky)
+    std::vector<Vec3f> point, albedo;  // ground hit and albedo (unused for sky pixels)
+    std::vector<float> beauty;  // RGBA: sky radiance (A 0; 0 for a hidden sky), or the unshadowed ground (A 1)
+    std::vector<Vec3f> groundL;  // the unshadowed ground's radiance (0 for sky pixels)
     std::vector<float> depth;          // camera depth of the ground hit, +inf for sky
     std::vector<char> ground;          // 1 = the ray hits the ground
+    Vec3f sun, sunE, ambient;  // the light of the ground's shading
 };
 
 SpriteRenderer::SpriteRenderer(const PreviewOptions& options, const SpriteAtlas& atlas, const render::Camera& camera)
@@ -137,9 +192,13 @@ SpriteRenderer::SpriteRenderer(const PreviewOptions& options, const SpriteAtlas&
     const size_t n = size_t(o_.width) * size_t(o_.height);
     b.point.resize(n);
     b.albedo.resize(n);
-    b.sky.resize(n);
+    b.beauty.assign(n * 4, 0.f);
+    b.groundL.resize(n);
     b.depth.assign(n, std::numeric_limits<float>::infinity());
     b.ground.assign(n, 0);
+    b.sun = normalize(Vec3f(o_.sun.direction));
+    b.sunE = o_.sun.color * (o_.sun.intensity * std::fmax(0.f, b.sun.y));
+    b.ambient = (o_.sky.zenith + o_.sky.horizon) * (0.5f * o_.sky.ambient * render::kPi);
     const float h = float(o_.ground.heightMeters);
     tbb::parallel_for(tbb::blocked_range<int>(0, o_.height, 8), [&](const tbb::blocked_range<int>& rows) {
         for (int y = rows.begin(); y < rows.end(); ++y)
@@ -151,47 +210,25 @@ SpriteRenderer::SpriteRenderer(const PreviewOptions& options, const SpriteAtlas&
                 const Vec3f p = ray.at((h - ray.origin.y) / ray.dir.y);
                 const bool onPlane = std::fabs(p.x - camera.eye().x) <= kGroundHalfSize &&
                                      std::fabs(p.z - camera.eye().z) <= kGroundHalfSize;
+                float* bg = &b.beauty[i * 4];
                 if (o_.ground.enabled && ray.dir.y < 0 && ray.origin.y > h && onPlane) {
                     b.point[i] = p;
                     b.albedo[i] = groundAlbedo(o_.ground, b.point[i]);
                     b.depth[i] = camera.depth(b.point[i]);
                     b.ground[i] = 1;
+                    const Vec3f L = groundRadiance(b.albedo[i], b.point[i], b.sun, b.sunE, b.ambient, nullptr);
+                    for (int c = 0; c < 3; ++c) bg[c] = L[c];
+                    bg[3] = 1.f;
+                    b.groundL[i] = L;
                 } else if (o_.sky.visible) {
-                    b.sky[i] = skyRadiance(o_.sky, ray.dir);
+                    const Vec3f L = skyRadiance(o_.sky, ray.dir);
+                    for (int c = 0; c < 3; ++c) bg[c] = L[c];
                 }
             }
     });
 }
 
 SpriteRenderer::~SpriteRenderer() = default;
-
-void SpriteRenderer::background(render::Framebuffer& fb, const FunnelShape& shape) const {
-    double outer = 1.0;
-    for (const ParticleLayer& l : o_.particles.layers) outer = std::fmax(outer, 1.0 + l.offsetRadii);
-    const ShellTable shell(shape, outer + 0.1);
-    const Vec3f sun = normalize(Vec3f(o_.sun.direction));
-    const Vec3f sunE = o_.sun.color * (o_.sun.intensity * std::fmax(0.f, sun.y));
-    const Vec3f ambient = (o_.sky.zenith + o_.sky.horizon) * (0.5f * o_.sky.ambient * render::kPi);
-    const Backdrop& b = *backdrop_;
-    tbb::parallel_for(tbb::blocked_range<int>(0, fb.height, 8), [&](const tbb::blocked_range<int>& rows) {
-        for (int y = rows.begin(); y < rows.end(); ++y)
-            for (int x = 0; x < fb.width; ++x) {
-                const size_t i = size_t(y) * size_t(fb.width) + size_t(x);
-                float* px = fb.px(fb.beauty, 4, x, y);
-                if (b.ground[i]) {
-                    // The renderer's ground: albedo (E cos T_sun + pi L_sky) / pi, T_sun through the shell.
-                    const Vec3f direct = sun.y > 0 ? sunE * std::exp(-shell.shadowTau(b.point[i], sun)) : Vec3f{};
-                    const Vec3f L = b.albedo[i] * (direct + ambient) * (1.f / render::kPi);
-                    float* g = fb.px(fb.ground, 3, x, y);
-                    for (int c = 0; c < 3; ++c) px[c] = g[c] = L[c];
-                    px[3] = 1.f;
-                    fb.depth[i] = b.depth[i];
-                } else {
-                    for (int c = 0; c < 3; ++c) px[c] = b.sky[i][c];
-                }
-            }
-    });
-}
 
 std::vector<SpriteRenderer::Splat> SpriteRenderer::splats(const FunnelShape& shape,
                                                           const std::vector<ParticleInstance>& particles,
@@ -264,26 +301,129 @@ std::vector<SpriteRenderer::Splat> SpriteRenderer::splats(const FunnelShape& sha
     return visible;
 }
 
-/// A bin's pixels while sprites are composited into it (RGBA premultiplied + depth), kept small
-/// and contiguous so the inner loop stays in cache.
+/// A bin's pixels while sprites are composited into it (premultiplied R, G, B, A and depth, one
+/// plane each, rows of w), kept small and contiguous so the inner loop stays in cache.
 struct SpriteRenderer::Tile {
     int x0, y0, x1, y1, w;
-    std::vector<float> rgba, depth;
+    size_t n;  // pixels
+    std::vector<float> planes;  // R, G, B, A, depth
     Tile(int ax0, int ay0, int ax1, int ay1)
-        : x0(ax0), y0(ay0), x1(ax1), y1(ay1), w(ax1 - ax0), rgba(size_t(w) * size_t(ay1 - ay0) * 4, 0.f),
-          depth(size_t(w) * size_t(ay1 - ay0), std::numeric_limits<float>::infinity()) {}
-    /// Copies the sprites into the volume layer and keeps the nearer depth.
-    void store(render::Framebuffer& fb) const {
-        for (int y = y0; y < y1; ++y)
-            for (int x = x0; x < x1; ++x) {
-                const size_t i = size_t(y - y0) * size_t(w) + size_t(x - x0);
-                float* v = fb.px(fb.volume, 4, x, y);
-                for (int c = 0; c < 4; ++c) v[c] = rgba[i * 4 + size_t(c)];
-                float& z = fb.depth[size_t(y) * size_t(fb.width) + size_t(x)];
-                z = std::fmin(z, depth[i]);
-            }
+        : x0(ax0), y0(ay0), x1(ax1), y1(ay1), w(ax1 - ax0), n(size_t(w) * size_t(ay1 - ay0)), planes(n * 5, 0.f) {
+        std::fill(planes.begin() + std::ptrdiff_t(4 * n), planes.end(), std::numeric_limits<float>::infinity());
     }
+    float* plane(int c) { return planes.data() + size_t(c) * n; }
+    const float* plane(int c) const { return planes.data() + size_t(c) * n; }
 };
+
+namespace {
+
+/// One row of a sprite over a tile row: pixels x in [xa, xb), texel coordinates affine in the
+/// pixel's offset dx = x + 0.5 - px from the sprite's centre (dy fixed for the row).
+struct SpanParams {
+    const float* texels;  // the sprite's texels [y][x][alpha, lit]
+    int res;
+    float axx, axyDy, ayx, ayyDy, c0;  // fx = axx dx + (axy dy) + c0, fy = ayx dx + (ayy dy) + c0
+    float px, opacity, depth;
+    Vec3f colour;
+};
+
+/// Premultiplied "over", back to front: C = c a + C (1 - a), for the pixels of one span (R, G, B,
+/// A, Z point at xa's pixel in the tile's planes). The scalar loop is the reference; the AVX2
+/// one does the same float operations in the same order, eight pixels at a time (bit-identical).
+void drawSpanScalar(const SpanParams& p, int xa, int xb, float* R, float* G, float* B, float* A, float* Z) {
+    const int res = p.res;
+    for (int x = xa; x < xb; ++x, ++R, ++G, ++B, ++A, ++Z) {
+        const float dx = float(x) + 0.5f - p.px;
+        const float fx = p.axx * dx + p.axyDy + p.c0, fy = p.ayx * dx + p.ayyDy + p.c0;
+        // SpriteAtlas::sampleTexel: bilinear, the border texels empty.
+        const float flx = std::floor(fx), fly = std::floor(fy);
+        const int x0 = int(flx), y0 = int(fly);
+        if (x0 < 0 || y0 < 0 || x0 + 1 >= res || y0 + 1 >= res) continue;
+        const float tx = fx - flx, ty = fy - fly;
+        const float* t0 = p.texels + (size_t(y0) * size_t(res) + size_t(x0)) * 2;
+        const float* t1 = t0 + 2 * size_t(res);
+        const float w00 = (1.f - tx) * (1.f - ty), w10 = tx * (1.f - ty), w01 = (1.f - tx) * ty, w11 = tx * ty;
+        const float alpha = w00 * t0[0] + w10 * t0[2] + w01 * t1[0] + w11 * t1[2];
+        const float lit = w00 * t0[1] + w10 * t0[3] + w01 * t1[1] + w11 * t1[3];
+        const float a = alpha * p.opacity;
+        if (a <= 0.f) continue;
+        const float wl = lit * p.opacity, t = 1.f - a;
+        *R = p.colour.x * wl + *R * t;
+        *G = p.colour.y * wl + *G * t;
+        *B = p.colour.z * wl + *B * t;
+        *A = a + *A * t;
+        if (a > 0.3f) *Z = *Z < p.depth ? *Z : p.depth;
+    }
+}
+
+#if defined(__x86_64__)
+__attribute__((target("avx2"))) void drawSpanAvx2(const SpanParams& p, int xa, int xb, float* R, float* G, float* B,
+                                                  float* A, float* Z) {
+    const __m256 one = _mm256_set1_ps(1.f), zero = _mm256_setzero_ps();
+    const __m256 axx = _mm256_set1_ps(p.axx), axyDy = _mm256_set1_ps(p.axyDy), ayx = _mm256_set1_ps(p.ayx),
+                 ayyDy = _mm256_set1_ps(p.ayyDy), c0 = _mm256_set1_ps(p.c0), half = _mm256_set1_ps(0.5f),
+                 px = _mm256_set1_ps(p.px), opacity = _mm256_set1_ps(p.opacity), depth = _mm256_set1_ps(p.depth),
+                 cr = _mm256_set1_ps(p.colour.x), cg = _mm256_set1_ps(p.colour.y), cb = _mm256_set1_ps(p.colour.z),
+                 deep = _mm256_set1_ps(0.3f);
+    const __m256i lane = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7), below = _mm256_set1_epi32(p.res - 1),
+                  minus1 = _mm256_set1_epi32(-1), res2 = _mm256_set1_epi32(2 * p.res);
+    for (int x = xa; x < xb; x += 8, R += 8, G += 8, B += 8, A += 8, Z += 8) {
+        const __m256i xi = _mm256_add_epi32(_mm256_set1_epi32(x), lane);
+        const __m256i inSpan = _mm256_cmpgt_epi32(_mm256_set1_epi32(xb), xi);  // lanes with x < xb
+        const __m256 dx = _mm256_sub_ps(_mm256_add_ps(_mm256_cvtepi32_ps(xi), half), px);
+        const __m256 fx = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(axx, dx), axyDy), c0);
+        const __m256 fy = _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(ayx, dx), ayyDy), c0);
+        const __m256 flx = _mm256_floor_ps(fx), fly = _mm256_floor_ps(fy);
+        const __m256i x0 = _mm256_cvttps_epi32(flx), y0 = _mm256_cvttps_epi32(fly);
+        // 0 <= x0 <= res - 2 and the same for y0 (floats beyond int range convert to INT_MIN: outside).
+        const __m256i inside =
+            _mm256_and_si256(_mm256_and_si256(_mm256_cmpgt_epi32(x0, minus1), _mm256_cmpgt_epi32(y0, minus1)),
+                             _mm256_and_si256(_mm256_cmpgt_epi32(below, x0), _mm256_cmpgt_epi32(below, y0)));
+        const __m256i live = _mm256_and_si256(inside, inSpan);
+        if (_mm256_testz_si256(live, live)) continue;
+        const __m256 tx = _mm256_sub_ps(fx, flx), ty = _mm256_sub_ps(fy, fly);
+        // Texel index of (x0, y0): (y0 res + x0) 2, dead lanes at 0.
+        const __m256i idx = _mm256_and_si256(
+            live, _mm256_slli_epi32(_mm256_add_epi32(_mm256_mullo_epi32(y0, _mm256_set1_epi32(p.res)), x0), 1));
+        const float* t = p.texels;
+        const __m256 a00 = _mm256_i32gather_ps(t, idx, 4), l00 = _mm256_i32gather_ps(t + 1, idx, 4);
+        const __m256 a10 = _mm256_i32gather_ps(t + 2, idx, 4), l10 = _mm256_i32gather_ps(t + 3, idx, 4);
+        const __m256i idx1 = _mm256_add_epi32(idx, res2);
+        const __m256 a01 = _mm256_i32gather_ps(t, idx1, 4), l01 = _mm256_i32gather_ps(t + 1, idx1, 4);
+        const __m256 a11 = _mm256_i32gather_ps(t + 2, idx1, 4), l11 = _mm256_i32gather_ps(t + 3, idx1, 4);
+        const __m256 ux = _mm256_sub_ps(one, tx), uy = _mm256_sub_ps(one, ty);
+        const __m256 w00 = _mm256_mul_ps(ux, uy), w10 = _mm256_mul_ps(tx, uy), w01 = _mm256_mul_ps(ux, ty),
+                     w11 = _mm256_mul_ps(tx, ty);
+        const __m256 alpha = _mm256_add_ps(
+            _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(w00, a00), _mm256_mul_ps(w10, a10)), _mm256_mul_ps(w01, a01)),
+            _mm256_mul_ps(w11, a11));
+        const __m256 lit = _mm256_add_ps(
+            _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(w00, l00), _mm256_mul_ps(w10, l10)), _mm256_mul_ps(w01, l01)),
+            _mm256_mul_ps(w11, l11));
+        const __m256 a = _mm256_mul_ps(alpha, opacity);
+        const __m256 draw = _mm256_and_ps(_mm256_castsi256_ps(live), _mm256_cmp_ps(a, zero, _CMP_GT_OQ));
+        if (_mm256_testz_ps(draw, draw)) continue;
+        const __m256i store = _mm256_castps_si256(draw);
+        const __m256 wl = _mm256_mul_ps(lit, opacity), tr = _mm256_sub_ps(one, a);
+        const __m256 r = _mm256_maskload_ps(R, store), g = _mm256_maskload_ps(G, store),
+                     b = _mm256_maskload_ps(B, store), al = _mm256_maskload_ps(A, store),
+                     z = _mm256_maskload_ps(Z, store);
+        _mm256_maskstore_ps(R, store, _mm256_add_ps(_mm256_mul_ps(cr, wl), _mm256_mul_ps(r, tr)));
+        _mm256_maskstore_ps(G, store, _mm256_add_ps(_mm256_mul_ps(cg, wl), _mm256_mul_ps(g, tr)));
+        _mm256_maskstore_ps(B, store, _mm256_add_ps(_mm256_mul_ps(cb, wl), _mm256_mul_ps(b, tr)));
+        _mm256_maskstore_ps(A, store, _mm256_add_ps(a, _mm256_mul_ps(al, tr)));
+        // z < depth ? z : depth, where a > 0.3.
+        const __m256i nearer = _mm256_castps_si256(_mm256_and_ps(draw, _mm256_cmp_ps(a, deep, _CMP_GT_OQ)));
+        _mm256_maskstore_ps(Z, nearer, _mm256_blendv_ps(depth, z, _mm256_cmp_ps(z, depth, _CMP_LT_OQ)));
+    }
+}
+#endif
+
+std::atomic<bool> gScalarSprites{false};
+
+}  // namespace
+
+void useScalarSprites(bool scalar) { gScalarSprites = scalar; }
 
 void SpriteRenderer::drawSplat(Tile& tile, const Splat& s) const {
     // Texel coordinates are affine in the pixel position: (fx, fy) = A (x + 0.5 - px, y + 0.5 - py) + c,
@@ -292,6 +432,14 @@ void SpriteRenderer::drawSplat(Tile& tile, const Splat& s) const {
     const float axx = k * s.cosR, axy = k * s.sinR, ayx = -k * s.sinR, ayy = k * s.cosR, c0 = h - 0.5f;
     const int ya = std::max(tile.y0, int(std::floor(s.py - s.radius))), yb = std::min(tile.y1, int(std::ceil(s.py + s.radius)));
     const float r2 = s.radius * s.radius;
+#if defined(__x86_64__)
+    static const bool avx2 = __builtin_cpu_supports("avx2");
+    const bool simd = avx2 && !gScalarSprites.load(std::memory_order_relaxed);
+#else
+    const bool simd = false;
+#endif
+    SpanParams p{
+        atlas_.texel(s.sprite, 0, 0), atlas_.resolution(), axx, 0, ayx, 0, c0, s.px, s.opacity, s.depth, s.colour};
     for (int y = ya; y < yb; ++y) {
         const float dy = float(y) + 0.5f - s.py;
         if (dy * dy >= r2) continue;
@@ -299,26 +447,24 @@ void SpriteRenderer::drawSplat(Tile& tile, const Splat& s) const {
         const float half = std::sqrt(r2 - dy * dy);
         const int xa = std::max(tile.x0, int(std::ceil(s.px - half - 0.5f)));
         const int xb = std::min(tile.x1, int(std::floor(s.px + half - 0.5f)) + 1);
-        float* px = tile.rgba.data() + (size_t(y - tile.y0) * size_t(tile.w) + size_t(xa - tile.x0)) * 4;
-        float* pz = tile.depth.data() + size_t(y - tile.y0) * size_t(tile.w) + size_t(xa - tile.x0);
-        float dx = float(xa) + 0.5f - s.px;
-        for (int x = xa; x < xb; ++x, dx += 1.f, px += 4, ++pz) {
-            float alpha, lit;
-            atlas_.sampleTexel(s.sprite, axx * dx + axy * dy + c0, ayx * dx + ayy * dy + c0, alpha, lit);
-            const float a = alpha * s.opacity;
-            if (a <= 0.f) continue;
-            // Premultiplied "over", back to front: C = c a + C (1 - a).
-            const float wl = lit * s.opacity, t = 1.f - a;
-            px[0] = s.colour.x * wl + px[0] * t;
-            px[1] = s.colour.y * wl + px[1] * t;
-            px[2] = s.colour.z * wl + px[2] * t;
-            px[3] = a + px[3] * t;
-            if (a > 0.3f) *pz = std::fmin(*pz, s.depth);
+        if (xa >= xb) continue;
+        p.axyDy = axy * dy;
+        p.ayyDy = ayy * dy;
+        const size_t at = size_t(y - tile.y0) * size_t(tile.w) + size_t(xa - tile.x0);
+        float *R = tile.plane(0) + at, *G = tile.plane(1) + at, *B = tile.plane(2) + at, *A = tile.plane(3) + at,
+              *Z = tile.plane(4) + at;
+#if defined(__x86_64__)
+        if (simd) {
+            drawSpanAvx2(p, xa, xb, R, G, B, A, Z);
+            continue;
         }
+#endif
+        drawSpanScalar(p, xa, xb, R, G, B, A, Z);
     }
 }
 
-void SpriteRenderer::composite(render::Framebuffer& fb, const std::vector<Splat>& splats) const {
+void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape, const std::vector<Splat>& splats,
+                               bool beautyOnly) const {
     const int ts = o_.tileSize, tx = (fb.width + ts - 1) / ts, ty = (fb.height + ts - 1) / ts;
     // Bin splats by screen tile in depth order (sequential: the order inside a bin is the sort's).
     std::vector<std::vector<uint32_t>> bins(size_t(tx) * size_t(ty));
@@ -329,48 +475,79 @@ void SpriteRenderer::composite(render::Framebuffer& fb, const std::vector<Splat>
         for (int by = by0; by <= by1; ++by)
             for (int bx = bx0; bx <= bx1; ++bx) bins[size_t(by) * size_t(tx) + size_t(bx)].push_back(uint32_t(i));
     }
+    // The funnel's shadow on the ground: only the ground pixels in its region are lit again.
+    double outer = 1.0;
+    for (const ParticleLayer& l : o_.particles.layers) outer = std::fmax(outer, 1.0 + l.offsetRadii);
+    const ShellTable shell(shape, outer + 0.1);
+    const Backdrop& b = *backdrop_;
+    const ShadowRegion region(shell, b.sun, o_.ground.heightMeters);
+    const size_t W = size_t(fb.width);
     tbb::parallel_for(tbb::blocked_range<int>(0, tx * ty, 1), [&](const tbb::blocked_range<int>& r) {
         for (int t = r.begin(); t < r.end(); ++t) {
             const int x0 = (t % tx) * ts, y0 = (t / tx) * ts;
             const int x1 = std::min(x0 + ts, fb.width), y1 = std::min(y0 + ts, fb.height);
             Tile tile(x0, y0, x1, y1);
             for (uint32_t idx : bins[size_t(t)]) drawSplat(tile, splats[idx]);
-            tile.store(fb);
-            // Sprites over the background: beauty = volume + background * transmittance.
+            // Every pixel: the sprites over the background (beauty), the sprites (volume), the
+            // ground behind them (times their transmittance), the nearer depth. No debris: that
+            // layer stays as it is (zeros).
             for (int y = y0; y < y1; ++y)
                 for (int x = x0; x < x1; ++x) {
-                    const float* vol = fb.px(fb.volume, 4, x, y);
-                    float* b = fb.px(fb.beauty, 4, x, y);
-                    float* g = fb.px(fb.ground, 3, x, y);
-                    const float T = 1.f - vol[3];
-                    for (int c = 0; c < 3; ++c) {
-                        b[c] = vol[c] + b[c] * T;
-                        g[c] *= T;
+                    const size_t i = size_t(y) * W + size_t(x);
+                    const size_t k = size_t(y - y0) * size_t(tile.w) + size_t(x - x0);
+                    const float vol[4] = {tile.plane(0)[k], tile.plane(1)[k], tile.plane(2)[k], tile.plane(3)[k]};
+                    const float* bg = &b.beauty[i * 4];
+                    Vec3f gl = b.groundL[i];
+                    Vec3f lit;
+                    if (b.ground[i] && region.contains(b.point[i])) {
+                        lit = groundRadiance(b.albedo[i], b.point[i], b.sun, b.sunE, b.ambient, &shell);
+                        gl = lit;
+                        bg = nullptr;
                     }
-                    b[3] = b[3] >= 1.f ? 1.f : vol[3];
+                    float* out = fb.beauty.data() + i * 4;
+                    const float T = 1.f - vol[3];
+                    for (int c = 0; c < 3; ++c) out[c] = vol[c] + (bg ? bg[c] : lit[c]) * T;
+                    out[3] = (bg ? bg[3] : 1.f) >= 1.f ? 1.f : vol[3];
+                    if (beautyOnly) continue;
+                    float* v = fb.volume.data() + i * 4;
+                    float* g = fb.ground.data() + i * 3;
+                    for (int c = 0; c < 3; ++c) {
+                        v[c] = vol[c];
+                        g[c] = gl[c] * T;
+                    }
+                    v[3] = vol[3];
+                    const float z = tile.plane(4)[k];
+                    fb.depth[i] = b.depth[i] < z ? b.depth[i] : z;
                 }
         }
     });
 }
 
-render::Framebuffer SpriteRenderer::render(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
-                                           const FootageView& footage, PreviewStats* stats) const {
+void SpriteRenderer::render(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
+                            const FootageView& footage, render::Framebuffer& fb, PreviewStats* stats,
+                            bool beautyOnly) const {
+    if (fb.width != o_.width || fb.height != o_.height)
+        throw InternalError("sprite preview: a " + std::to_string(fb.width) + "x" + std::to_string(fb.height) +
+                            " framebuffer for a " + std::to_string(o_.width) + "x" + std::to_string(o_.height) +
+                            " preview");
     const auto t0 = Clock::now();
-    render::Framebuffer fb(o_.width, o_.height);
-    background(fb, shape);
-    const double tBackground = since(t0);
-    const auto t1 = Clock::now();
     const std::vector<Splat> s = splats(shape, particles, footage);
-    const double tParticles = since(t1);
-    const auto t2 = Clock::now();
-    composite(fb, s);
+    const double tParticles = since(t0);
+    const auto t1 = Clock::now();
+    composite(fb, shape, s, beautyOnly);
     if (stats) {
-        stats->backgroundSeconds = tBackground;
+        stats->backgroundSeconds = 0;
         stats->particleSeconds = tParticles;
-        stats->compositeSeconds = since(t2);
+        stats->compositeSeconds = since(t1);
         stats->totalSeconds = since(t0);
         stats->particles = s.size();
     }
+}
+
+render::Framebuffer SpriteRenderer::render(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
+                                           const FootageView& footage, PreviewStats* stats) const {
+    render::Framebuffer fb(o_.width, o_.height);
+    render(shape, particles, footage, fb, stats);
     return fb;
 }
 

@@ -4,16 +4,18 @@
 
 #include <algorithm>
 
+#include <Imath/half.h>
+#include <OpenEXR/ImfFloatAttribute.h>
 #include <OpenEXR/ImfFrameBuffer.h>
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfIntAttribute.h>
-#include <OpenEXR/ImfFloatAttribute.h>
 #include <OpenEXR/ImfMatrixAttribute.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStandardAttributes.h>
 #include <OpenEXR/ImfStringAttribute.h>
-#include <Imath/half.h>
+#include <OpenEXR/ImfThreading.h>
 #include <tbb/blocked_range.h>
+#include <tbb/global_control.h>
 #include <tbb/info.h>
 #include <tbb/parallel_for.h>
 
@@ -23,6 +25,7 @@
 #include <cmath>
 #include <ctime>
 #include <exception>
+#include <mutex>
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
@@ -32,51 +35,47 @@
 namespace tornado::render {
 namespace {
 
-/// A channel's source layer, component and on-disk type.
-struct ChannelSrc {
-    const char* name;
+/// A layer written as half channels: its name prefix ("" for the beauty), the layer, its channel
+/// count and the names of its channels.
+struct HalfLayer {
     const Framebuffer::Layer* layer;
-    int channels, component;
-    bool isFloat;
+    int channels;
+    const char* const* names;
 };
 
-std::vector<ChannelSrc> channelList(const Framebuffer& fb, const AovOptions& aovs) {
-    std::vector<ChannelSrc> ch = {{"R", &fb.beauty, 4, 0, false}, {"G", &fb.beauty, 4, 1, false},
-                                  {"B", &fb.beauty, 4, 2, false}, {"A", &fb.beauty, 4, 3, false}};
-    if (aovs.depth) ch.push_back({"Z", &fb.depth, 1, 0, true});
+std::vector<HalfLayer> halfLayers(const Framebuffer& fb, const AovOptions& aovs) {
+    static const char* const kBeauty[] = {"R", "G", "B", "A"};
+    static const char* const kVolume[] = {"volume.R", "volume.G", "volume.B", "volume.A"};
+    static const char* const kGround[] = {"ground.R", "ground.G", "ground.B"};
+    static const char* const kDebris[] = {"debris.R", "debris.G", "debris.B"};
+    std::vector<HalfLayer> l = {{&fb.beauty, 4, kBeauty}};
     if (aovs.layers) {
-        const char* vol[4] = {"volume.R", "volume.G", "volume.B", "volume.A"};
-        for (int c = 0; c < 4; ++c) ch.push_back({vol[c], &fb.volume, 4, c, false});
-        const char* gr[3] = {"ground.R", "ground.G", "ground.B"};
-        const char* de[3] = {"debris.R", "debris.G", "debris.B"};
-        for (int c = 0; c < 3; ++c) ch.push_back({gr[c], &fb.ground, 3, c, false});
-        for (int c = 0; c < 3; ++c) ch.push_back({de[c], &fb.debris, 3, c, false});
+        l.push_back({&fb.volume, 4, kVolume});
+        l.push_back({&fb.ground, 3, kGround});
+        l.push_back({&fb.debris, 3, kDebris});
     }
-    return ch;
+    return l;
 }
 
-/// dst[p] = half(src[p * stride]) for p in [begin, end): F16C's conversion (8 at a time, round
-/// to nearest even, as Imath's half(float)) where the CPU has it.
+/// dst[p] = half(src[p]) for p in [begin, end): F16C's conversion (8 at a time, round to nearest
+/// even, as Imath's half(float)) where the CPU has it. Layers are converted whole, channels
+/// interleaved as they are (OpenEXR takes strided slices), so the loads are contiguous.
 #if defined(__x86_64__)
-__attribute__((target("avx,f16c"))) void toHalfF16c(const float* src, size_t stride, half* dst, size_t begin,
-                                                     size_t end) {
+__attribute__((target("avx,f16c"))) void toHalfF16c(const float* src, half* dst, size_t begin, size_t end) {
     size_t p = begin;
-    for (; p + 8 <= end; p += 8) {
-        const float* s = src + p * stride;
-        const __m256 v = _mm256_set_ps(s[7 * stride], s[6 * stride], s[5 * stride], s[4 * stride], s[3 * stride],
-                                       s[2 * stride], s[stride], s[0]);
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(dst + p), _mm256_cvtps_ph(v, _MM_FROUND_TO_NEAREST_INT));
-    }
-    for (; p < end; ++p) dst[p] = half(src[p * stride]);
+    for (; p + 8 <= end; p += 8)
+        _mm_storeu_si128(reinterpret_cast<__m128i*>(dst + p),
+                         _mm256_cvtps_ph(_mm256_loadu_ps(src + p), _MM_FROUND_TO_NEAREST_INT));
+    for (; p < end; ++p) dst[p] = half(src[p]);
 }
 #endif
 
-void toHalf(const float* src, size_t stride, half* dst, size_t begin, size_t end) {
+void toHalf(const float* src, half* dst, size_t begin, size_t end) {
 #if defined(__x86_64__)
     static const bool f16c = __builtin_cpu_supports("f16c") && __builtin_cpu_supports("avx");
-    if (f16c) return toHalfF16c(src, stride, dst, begin, end);
+    if (f16c) return toHalfF16c(src, dst, begin, end);
 #endif
-    for (size_t p = begin; p < end; ++p) dst[p] = half(src[p * stride]);
+    for (size_t p = begin; p < end; ++p) dst[p] = half(src[p]);
 }
 
 Imath::M44f toM44f(const Mat44& m) {
@@ -99,33 +98,62 @@ Imf::Compression exrCompression(const std::string& name) {
 
 }  // namespace
 
+struct ExrWriter::Scratch {
+    std::vector<LargeVector<half>> halves;  // one per half layer, kept between frames
+};
+
+ExrWriter::ExrWriter() : scratch_(std::make_unique<Scratch>()) {
+    // OpenEXR compresses a file's line blocks on its own global thread pool, which has no
+    // threads unless asked for (OpenImageIO asks; we use OpenEXR directly): without them the
+    // zip compression ran on the writing thread alone. As many as --threads allows.
+    static std::once_flag once;
+    std::call_once(once, [] {
+        const size_t n = tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism);
+        if (Imf::globalThreadCount() < int(n)) Imf::setGlobalThreadCount(int(n));
+    });
+}
+ExrWriter::~ExrWriter() = default;
+
 void writeFrameExr(const std::string& path, const Framebuffer& fb, const Camera& camera,
                    const FrameMetadata& meta, const AovOptions& aovs) {
+    ExrWriter().write(path, fb, camera, meta, aovs);
+}
+
+void ExrWriter::write(const std::string& path, const Framebuffer& fb, const Camera& camera, const FrameMetadata& meta,
+                      const AovOptions& aovs) {
     // OpenEXR directly (not OpenImageIO): no image module to load, and its zip blocks compress
     // on all cores.
     Imf::Header header(fb.width, fb.height);
     header.compression() = exrCompression(aovs.compression);
     header.zipCompressionLevel() = aovs.zipLevel;
-    const std::vector<ChannelSrc> ch = channelList(fb, aovs);
     Imf::FrameBuffer frame;
     const size_t n = size_t(fb.width) * size_t(fb.height);
-    std::vector<LargeVector<half>> halves(ch.size());  // filled below: no zeroing pass
-    for (size_t i = 0; i < ch.size(); ++i) {
-        const ChannelSrc& c = ch[i];
-        header.channels().insert(c.name, Imf::Channel(c.isFloat ? Imf::FLOAT : Imf::HALF));
-        if (c.isFloat) {  // float slices straight from the layer
-            char* base = reinterpret_cast<char*>(const_cast<float*>(c.layer->data() + c.component));
-            frame.insert(c.name, Imf::Slice(Imf::FLOAT, base, sizeof(float) * size_t(c.channels),
-                                            sizeof(float) * size_t(c.channels) * size_t(fb.width)));
-            continue;
+    const std::vector<HalfLayer> layers = halfLayers(fb, aovs);
+    std::vector<LargeVector<half>>& halves = scratch_->halves;
+    if (halves.size() < layers.size()) halves.resize(layers.size());
+    for (size_t i = 0; i < layers.size(); ++i) {
+        const HalfLayer& l = layers[i];
+        const size_t count = n * size_t(l.channels);
+        LargeVector<half>& h = halves[i];
+        if (h.size() != count) {  // sized once from empty (LargeVector: no zeroing pass)
+            h.clear();
+            h.shrink_to_fit();
+            h.resize(count);
         }
-        halves[i].resize(n);
-        const float* src = c.layer->data() + c.component;
-        tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 16384), [&](const tbb::blocked_range<size_t>& r) {
-            toHalf(src, size_t(c.channels), halves[i].data(), r.begin(), r.end());
-        });
-        frame.insert(c.name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(halves[i].data()), sizeof(half),
-                                        sizeof(half) * size_t(fb.width)));
+        const float* src = l.layer->data();
+        tbb::parallel_for(tbb::blocked_range<size_t>(0, count, 65536),
+                          [&](const tbb::blocked_range<size_t>& r) { toHalf(src, h.data(), r.begin(), r.end()); });
+        for (int c = 0; c < l.channels; ++c) {
+            header.channels().insert(l.names[c], Imf::Channel(Imf::HALF));
+            frame.insert(l.names[c],
+                         Imf::Slice(Imf::HALF, reinterpret_cast<char*>(h.data() + c), sizeof(half) * size_t(l.channels),
+                                    sizeof(half) * size_t(l.channels) * size_t(fb.width)));
+        }
+    }
+    if (aovs.depth) {  // float, straight from the layer
+        header.channels().insert("Z", Imf::Channel(Imf::FLOAT));
+        frame.insert("Z", Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(fb.depth.data())),
+                                     sizeof(float), sizeof(float) * size_t(fb.width)));
     }
     Imf::addWorldToCamera(header, toM44f(camera.worldToCamera()));
     Imf::addWorldToNDC(header, toM44f(camera.worldToNDC()));
@@ -147,7 +175,7 @@ void writeFrameExr(const std::string& path, const Framebuffer& fb, const Camera&
     if (!meta.sampler.empty()) header.insert("tornado:sampler", Imf::StringAttribute(meta.sampler));
     AtomicFile file(path);
     try {
-        Imf::OutputFile out(file.tempPath().c_str(), header, tbb::info::default_concurrency());
+        Imf::OutputFile out(file.tempPath().c_str(), header, Imf::globalThreadCount());
         out.setFrameBuffer(frame);
         out.writePixels(fb.height);
     } catch (const std::exception& e) {

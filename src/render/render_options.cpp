@@ -207,6 +207,12 @@ const OptionTable<AovOptions>& aovTable() {
         t.value("compression", &A::compression, "EXR compression (none, rle, zips, zip, piz, pxr24, b44, b44a, "
                 "dwaa, dwab)", {}, "--compression");
         t.value("zip_level", &A::zipLevel, "zlib level for zip/zips: 1 fastest .. 9 smallest", {1, 9}, "--zip-level");
+        t.value("movie", &A::movie,
+                "also write the sequence as an H.264 movie beside the frames (R/NAME.mp4 for "
+                "'R/NAME.####.exr'; --out X.mp4 writes the movie alone)",
+                {}, "--movie");
+        t.value("movie_crf", &A::movieCrf, "the movie's x264 quality: 0 lossless .. 51 worst, 18 looks lossless",
+                {0, 51}, "--movie-crf");
         t.check([](const A& a, const std::string& path, std::vector<std::string>& e) {
             static const char* kCompressions[] = {"none", "rle", "zips", "zip", "piz", "pxr24", "b44", "b44a", "dwaa", "dwab"};
             if (std::find(std::begin(kCompressions), std::end(kCompressions), a.compression) == std::end(kCompressions))

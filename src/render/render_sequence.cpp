@@ -2,23 +2,23 @@
 
 #include <algorithm>
 #include <chrono>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
-#include <future>
 #include <memory>
 #include <optional>
 #include <regex>
 
 #include "tornado/core/atomic_file.h"
+#include "tornado/core/color.h"
 #include "tornado/core/error.h"
 #include "tornado/core/frame_range.h"
-#include "tornado/core/color.h"
 #include "tornado/core/log.h"
 #include "tornado/footage/footage.h"
 #include "tornado/render/debris.h"
 #include "tornado/render/exr_output.h"
 #include "tornado/render/renderer.h"
+#include "tornado/render/sequence_writer.h"
 
 namespace tornado::render {
 namespace fs = std::filesystem;
@@ -206,23 +206,22 @@ RenderReport renderSequence(const RenderJob& job) {
     o.check();
     if (job.out.empty()) throw UsageError("no output given (--out)");
     const std::vector<int> frames = resolveFrames(job);
-    if (frames.size() > 1 && job.out.find('#') == std::string::npos)
-        throw UsageError("rendering " + std::to_string(frames.size()) + " frames needs a '#' pattern in --out");
+    if (frames.size() > 1 && job.out.find('#') == std::string::npos && !isMoviePath(job.out))
+        throw UsageError("rendering " + std::to_string(frames.size()) +
+                         " frames needs a '#' pattern in --out (or a movie, --out X.mp4)");
     for (const std::string& f : o.debris.objFiles)
         if (!fs::exists(f)) throw InputError("debris mesh '" + f + "' does not exist");
-    const fs::path outDir = fs::path(expandFramePattern(job.out, frames.front())).parent_path();
-    ensureOutputDir(outDir.empty() ? "." : outDir.string());
-
+    // Frame N's EXR (and PNG, and movie frame) is written on a second thread while frame N + 1
+    // loads and renders: OpenEXR assembles and writes a file in order, partly serially, and that
+    // overlaps the next frame's parallel work. A writer's error is rethrown at the next frame; a
+    // failure elsewhere still lets the write in flight finish (its frame is complete) before the
+    // error leaves, and leaves no movie. The movie (ffmpeg) starts before the first frame.
     RenderReport report;
     DebrisState debris;
     std::unique_ptr<Camera> camera;
     Progress progress("render", frames.size());
-    // Frame N's EXR (and PNG) is written on a second thread while frame N + 1 loads and renders:
-    // OpenEXR assembles and writes a file in order, partly serially, and that overlaps the next
-    // frame's parallel work. One write in flight at most (two framebuffers); a writer's error is
-    // rethrown here, and a failure elsewhere still lets the write in flight finish (its frame is
-    // complete) before the error leaves.
-    std::future<void> writing;
+    SequenceWriter writer(sequenceOutputs(job.out, o.aovs, job.movieFps > 0 ? job.movieFps : o.debris.fps), o.width,
+                          o.height);
     float calibration = -1;
     // The plate the ground is projected from (ground.texture plate with footage and its camera).
     std::unique_ptr<Footage> plate;
@@ -232,9 +231,6 @@ RenderReport renderSequence(const RenderJob& job) {
         fo.workingWidth = job.plateWidth;
         plate = std::make_unique<Footage>(job.plate, fo);
     }  // the main volume's density multiplier, from the first frame on disk
-    const auto finishWrite = [&] {
-        if (writing.valid()) writing.get();
-    };
     for (int f : frames) {
         const std::string vdbPath = expandFramePattern(job.vdb, f);
         VdbFrame vdb = loadVdbFrame(vdbPath, o.medium.gridName, o.debris.count > 0 ? o.medium.velocityGridName : "",
@@ -290,33 +286,29 @@ RenderReport renderSequence(const RenderJob& job) {
             scene.volumes.push_back(loadVdbFrame(expandFramePattern(v, f), "", "", VolumeSampler::Blocks).density);
         scene.geometry = geometry && !geometry->empty() ? geometry.get() : nullptr;
         RenderStats stats;
-        auto fb = std::make_shared<const Framebuffer>(renderFrame(scene, *camera, o, &stats));
+        auto fb = std::make_unique<Framebuffer>(renderFrame(scene, *camera, o, &stats));
         const double secs = stats.cacheSeconds + stats.renderSeconds;
         report.renderSeconds += secs;
-        const std::string outPath = expandFramePattern(job.out, f);
         const FrameMetadata meta{f, o.samples, o.seed, secs, vdbPath, vdb.densityGrid, modeName(o.medium),
                                  vdb.density.empty() ? "" : vdb.density.blocks() ? "blocks" : "nanovdb"};
         char phases[160];
         std::snprintf(phases, sizeof phases, "frame %d: read %.1f ms, prepare %.1f ms, light cache %.1f ms, march %.1f ms",
                       f, vdb.readSeconds * 1e3, vdb.prepareSeconds * 1e3, stats.cacheSeconds * 1e3,
                       stats.renderSeconds * 1e3);
-        finishWrite();  // the previous frame's, so at most one is in flight
-        report.outputs.push_back(outPath);
-        writing = std::async(std::launch::async, [&, fb, outPath, meta, note = std::string(phases),
-                                                  cacheSecs = stats.cacheSeconds] {
-            const auto t0 = std::chrono::steady_clock::now();
-            writeFrameExr(outPath, *fb, *camera, meta, o.aovs);
-            if (o.aovs.png) writeFramePng(fs::path(outPath).replace_extension(".png").string(), *fb);
-            char line[64];
-            std::snprintf(line, sizeof line, ", write %.1f ms",
-                          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() * 1e3);
-            logDebug(note + line);
-            char done[160];
-            std::snprintf(done, sizeof done, "frame %d: %.3f s (cache %.3f s)", meta.frame, meta.renderSeconds, cacheSecs);
-            progress.done(done);
-        });
+        writer.write(std::move(fb), *camera, meta,
+                     [&, meta, note = std::string(phases), cacheSecs = stats.cacheSeconds](double writeSeconds) {
+                         char line[64];
+                         std::snprintf(line, sizeof line, ", write %.1f ms", writeSeconds * 1e3);
+                         logDebug(note + line);
+                         char done[160];
+                         std::snprintf(done, sizeof done, "frame %d: %.3f s (cache %.3f s)", meta.frame,
+                                       meta.renderSeconds, cacheSecs);
+                         progress.done(done);
+                     });
     }
-    finishWrite();
+    writer.finish();
+    report.outputs = writer.outputs();
+    report.frames = frames.size();
     progress.finish();
     report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return report;

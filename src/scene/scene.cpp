@@ -115,6 +115,8 @@ SceneTable compareSection() {
     SceneTable t("compare");
     t.value("enabled", &Scene::compareEnabled, "compare preview and render");
     t.value("frames", &Scene::compareFrames, "frames to compare (\"\" = first, middle and last)");
+    t.value("movie", &Scene::compareMovie,
+            "also write compare/preview_vs_render.mp4 and compare/input_vs_render.mp4 over every frame (H.264)");
     return t;
 }
 

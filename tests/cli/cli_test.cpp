@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "../common/movie_probe.h"
 #include "../common/run_tool.h"
 #include "../common/scratch_dir.h"
 #include "tornado/core/atomic_file.h"
@@ -202,6 +203,58 @@ TEST_F(Cli, RunDoesEveryStageThenSkipsWhatIsUpToDate) {
     EXPECT_TRUE(fs::exists(out / "cache" / "tornado.0004.vdb"));
     EXPECT_EQ(fs::last_write_time(out / "cache" / "tornado.0003.vdb"), vdbTime);
     EXPECT_TRUE(contains(r.both, "stage fit: up to date")) << r.both;
+}
+
+// render.aovs.movie, preview.aovs.movie and compare.movie: each stage's movie of every frame.
+// A resumed run that renders some frames again remakes the movie from the frames on disk; a run
+// over part of the frames (a farm chunk) leaves it to the run that has them all.
+TEST_F(Cli, RunWritesEachStagesMovieAndRemakesItFromTheFramesOnDisk) {
+    const fs::path dir = dir_ / "run_movies";
+    fs::create_directories(dir);
+    const std::string scene = (dir / "scene.json").string();
+    std::ofstream(scene) << R"({"version": 1, "name": "tiny",
+        "footage": {"synthetic": {"width": 200, "height": 150, "frames": 6, "seed": 3}},
+        "cache": {"voxel_size_m": 4},
+        "camera": {"match_footage": true},
+        "render": {"samples": 1, "aovs": {"movie": true}},
+        "preview": {"aovs": {"movie": true}},
+        "compare": {"frames": "1,6", "movie": true}})";
+    const fs::path out = dir / "out";
+    RunResult r = run("run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    const auto frames = [](const fs::path& movie) {
+        const tornado::test::DecodedMovie m = tornado::test::decodeMovie(movie.string());
+        return std::to_string(m.frames.size()) + " frames " + std::to_string(m.width) + "x" + std::to_string(m.height);
+    };
+    for (const char* m : {"render/tornado.mp4", "preview/tornado.mp4"}) {
+        EXPECT_EQ(frames(out / m), "6 frames 200x150") << m;
+        EXPECT_TRUE(contains(r.out, (out / m).string())) << r.out;
+    }
+    EXPECT_EQ(frames(out / "compare/preview_vs_render.mp4"), "6 frames 404x150");
+    EXPECT_EQ(frames(out / "compare/input_vs_render.mp4"), "6 frames 404x150");
+    EXPECT_FALSE(contains(r.both, "frames on disk")) << "one process drew every frame: the movies come from memory";
+    // A lost frame is rendered again, and the movie is made again from the frames on disk.
+    fs::remove(out / "render/tornado.0003.exr");
+    const auto previewMovieTime = fs::last_write_time(out / "preview/tornado.mp4");
+    r = run("run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.both, "render/tornado.mp4 from 6 frames on disk")) << r.both;
+    EXPECT_EQ(frames(out / "render/tornado.mp4"), "6 frames 200x150");
+    EXPECT_EQ(fs::last_write_time(out / "preview/tornado.mp4"), previewMovieTime) << "an up-to-date movie is kept";
+    // A chunk does not make the movie; the run that has every frame does.
+    fs::remove(out / "preview/tornado.mp4");
+    fs::remove(out / "preview/tornado.0002.exr");
+    r = run("run " + scene + " --out " + out.string() + " --frames 1-3 --only preview");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(fs::exists(out / "preview/tornado.0002.exr"));
+    EXPECT_FALSE(fs::exists(out / "preview/tornado.mp4"));
+    r = run("run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_EQ(frames(out / "preview/tornado.mp4"), "6 frames 200x150");
+    // Turned off, the movie goes with the frames made with it.
+    r = run("run " + scene + " --out " + out.string() + " --set render.aovs.movie=false --only render");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_FALSE(fs::exists(out / "render/tornado.mp4"));
 }
 
 TEST_F(Cli, RunReportsEverySceneProblemBeforeDecoding) {

@@ -58,6 +58,41 @@ TEST(SpritePreview, SameSeedGivesIdenticalFramesForAnyThreadCount) {
     EXPECT_NE(renderFrame(other, 6, 2).volume, one.volume);
 }
 
+// The sprites' AVX2 loop (the default where the CPU has it) and the portable one do the same
+// float operations in the same order: bit-identical frames, every layer.
+TEST(SpritePreview, Avx2AndPortableSpriteLoopsGiveIdenticalFrames) {
+    PreviewOptions o = smallPreview();
+    o.width = 203;  // rows that are not a multiple of 8 pixels, a tile cut at the edge
+    o.tileSize = 24;
+    const render::Framebuffer simd = renderFrame(o, 5, 2);
+    useScalarSprites(true);
+    const render::Framebuffer scalar = renderFrame(o, 5, 2);
+    useScalarSprites(false);
+    EXPECT_EQ(simd.beauty, scalar.beauty);
+    EXPECT_EQ(simd.volume, scalar.volume);
+    EXPECT_EQ(simd.ground, scalar.ground);
+    EXPECT_EQ(simd.depth, scalar.depth);
+    double opacity = 0;
+    for (size_t i = 3; i < simd.volume.size(); i += 4) opacity += simd.volume[i];
+    EXPECT_GT(opacity, 100.0) << "the frame has sprites to compare";
+}
+
+// A sequence draws into framebuffers it drew before: the frame is the same as into a new one.
+TEST(SpritePreview, DrawingIntoAUsedFramebufferGivesTheSameFrame) {
+    const PreviewOptions o = smallPreview();
+    PreviewSequence a(o, testing::syntheticFit(8)), b(o, testing::syntheticFit(8));
+    render::Framebuffer used(o.width, o.height);
+    a.render(2, used);
+    a.render(5, used);
+    b.render(2);
+    const render::Framebuffer fresh = b.render(5);
+    EXPECT_EQ(used.beauty, fresh.beauty);
+    EXPECT_EQ(used.volume, fresh.volume);
+    EXPECT_EQ(used.ground, fresh.ground);
+    EXPECT_EQ(used.depth, fresh.depth);
+    EXPECT_EQ(used.debris, fresh.debris);
+}
+
 TEST(SpritePreview, FrameDependsOnlyOnTheSeedAndFrameNotOnTheSelection) {
     // A fixed camera (auto-framing has its own test below).
     PreviewOptions a = smallPreview();

@@ -10,7 +10,9 @@
 #include <OpenImageIO/imageio.h>
 #include <nlohmann/json.hpp>
 
+#include "../common/movie_probe.h"
 #include "render_test_util.h"
+#include "tornado/core/color.h"
 
 using namespace rtest;
 
@@ -206,6 +208,52 @@ TEST(RenderCli, SequenceInOneProcessMatchesFrameByFrame) {
     }
     EXPECT_NE(seq[0], seq[1]);  // the frames differ (the sphere moves), so a mix-up would show
     EXPECT_NE(seq[1], seq[2]);
+}
+
+// --movie: the sequence's H.264 movie beside its frames (t.mp4), every frame at the render's
+// size showing the EXR's beauty (sRGB, as the PNGs); --out X.mp4 writes the movie alone. A
+// failing ffmpeg exits 4 naming why and leaves no movie.
+TEST(RenderCli, MovieBesideTheFramesShowsTheirBeautyAndAFailedFfmpegLeavesNone) {
+    const std::string dir = tempDir("cli_movie");
+    for (int f = 1; f <= 4; ++f)
+        writeGrids(dir + "/t.000" + std::to_string(f) + ".vdb",
+                   {fogSphere(1.5f, {0.4f * float(f) - 1.f, 2, 0}, 0.25f)});
+    const std::string common = " --res 64x48 --spp 1 --position 0,2,12 --look-at 0,2,0";
+    ASSERT_EQ(runRender("--vdb '" + dir + "/t.####.vdb' --out '" + dir + "/seq/t.####.exr' --movie" + common, dir).code,
+              0);
+    ASSERT_EQ(runRender("--vdb '" + dir + "/t.####.vdb' --frames 1-4 --out " + dir + "/alone/r.mp4" + common, dir).code,
+              0);
+    EXPECT_FALSE(fs::exists(dir + "/alone/r.0001.exr"));
+    for (const std::string movie : {dir + "/seq/t.mp4", dir + "/alone/r.mp4"}) {
+        const tornado::test::DecodedMovie m = tornado::test::decodeMovie(movie);
+        EXPECT_EQ(m.width, 64) << movie;
+        EXPECT_EQ(m.height, 48) << movie;
+        ASSERT_EQ(m.frames.size(), 4u) << movie;
+        for (int f = 1; f <= 4; ++f) {
+            auto in = OIIO::ImageInput::open(dir + "/seq/t.000" + std::to_string(f) + ".exr");
+            ASSERT_TRUE(in);
+            std::vector<float> rgb(64 * 48 * 3);
+            ASSERT_TRUE(in->read_image(0, 0, 0, 3, OIIO::TypeDesc::FLOAT, rgb.data()));
+            std::vector<uint8_t> ref(rgb.size());
+            for (size_t i = 0; i < rgb.size(); ++i) ref[i] = tornado::srgbEncode8(rgb[i]);
+            EXPECT_GE(tornado::test::psnr8(ref.data(), m.frames[size_t(f - 1)].data(), ref.size()), 35.0)
+                << movie << " frame " << f;
+        }
+    }
+    const std::string fake = dir + "/fake_ffmpeg.sh";
+    std::ofstream(fake) << "#!/bin/sh\nhead -c 4000 >/dev/null\necho 'Conversion failed!' >&2\nexit 1\n";
+    fs::permissions(fake, fs::perms::owner_all);
+    const std::string cmd = "TORNADO_FFMPEG='" + fake + "' " + std::string(TORNADOVDB_EXE) + " -q render --vdb '" +
+                            dir + "/t.####.vdb' --out " + dir + "/bad/r.mp4" + common + " 2>'" + dir + "/bad.txt'";
+    const int status = std::system(cmd.c_str());
+    EXPECT_EQ(WIFEXITED(status) ? WEXITSTATUS(status) : -1, 4);
+    std::ifstream err(dir + "/bad.txt");
+    std::stringstream msg;
+    msg << err.rdbuf();
+    EXPECT_NE(msg.str().find("r.mp4"), std::string::npos) << msg.str();
+    EXPECT_NE(msg.str().find("exit status 1"), std::string::npos) << msg.str();
+    EXPECT_NE(msg.str().find("Conversion failed!"), std::string::npos) << msg.str();
+    EXPECT_TRUE(fs::is_empty(dir + "/bad")) << "no movie and no temporary may be left";
 }
 
 // Without geometry, pixels whose rays cannot reach the volume skip the march; with a ground plane

@@ -23,10 +23,16 @@ void addCompareCommand(CLI::App& root) {
                         app.add_option("--alpha-threshold", j->alphaThreshold, "alpha above this is inside, for IoUs")
                             ->capture_default_str();
                         app.add_option("--panel-width", j->panelWidth, "contact-sheet panel width (pixels)")->capture_default_str();
+                        app.add_flag(
+                            "--movie", j->movie,
+                            "also write DIR/preview_vs_render.mp4 and, with --footage, DIR/input_vs_render.mp4: "
+                            "every frame both sequences have, side by side (H.264)");
                         return [j]() {
                             const preview::CompareReport r = preview::runCompare(*j);
                             std::printf("%s", preview::compareMarkdown(*j, r).c_str());
                             std::printf("summary: %s, %s\n", r.summaryMarkdown.c_str(), r.summaryJson.c_str());
+                            for (const std::string& m : r.movies)
+                                std::printf("movie: %s (%d frames)\n", m.c_str(), r.movieFrames);
                             return 0;
                         };
                     });

@@ -50,7 +50,10 @@ void applyFlags(const PreviewFlags& f, PreviewOptions& o) {
 
 void addOptions(CLI::App& app, PreviewOptions& o, PreviewFlags& f) {
     app.add_option("--fit", o.fitPath, "fit.json from `tornadovdb fit` (required without SCENE)");
-    app.add_option("--out,-o", o.out, "EXR path, or a pattern like 'preview/tornado.####.exr'; with SCENE the output folder");
+    app.add_option(
+        "--out,-o", o.out,
+        "EXR path, or a pattern like 'preview/tornado.####.exr' (--movie: and preview/tornado.mp4 beside), or an "
+        "H.264 flipbook alone (preview.mp4); with SCENE the output folder");
     app.add_option("--frames", o.frames, frameSpecHelp())->capture_default_str();
     app.add_option("--footage", o.colour.footagePath, "clip to colour the particles from (default: constant colour)");
     app.add_flag("--match-footage", f.matchFootage, "use the fit's view (frontal ortho at the fit's size and scale)");
@@ -84,9 +87,13 @@ void addPreviewCommand(CLI::App& root) {
                             applyFlags(*f, *o);
                             const preview::PreviewReport r = preview::runPreview(*o);
                             for (const std::string& p : r.outputs) std::printf("%s\n", p.c_str());
-                            const double per = r.renderSeconds / double(r.outputs.size());
-                            std::printf("previewed %zu frame(s) in %.3f s (%.4f s/frame rendering, %.1f fps)\n",
-                                        r.outputs.size(), r.seconds, per, per > 0 ? 1.0 / per : 0.0);
+                            const size_t n = r.frameSeconds.size();
+                            const double per = n ? r.renderSeconds / double(n) : 0.0;
+                            std::printf(
+                                "previewed %zu frame(s) in %.3f s = %.1f fps, files included (%.4f s/frame "
+                                "drawing, %.1f fps)\n",
+                                n, r.seconds, r.seconds > 0 ? double(n) / r.seconds : 0.0, per,
+                                per > 0 ? 1.0 / per : 0.0);
                             return 0;
                         };
                     });

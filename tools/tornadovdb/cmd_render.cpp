@@ -46,7 +46,10 @@ void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
     app.add_option("--volume", j.volumes,
                    "another volume rendered with it, shadowing it and shadowed by it (e.g. the storm's deck, "
                    "'cache/deck.####.vdb'); repeatable");
-    app.add_option("--out,-o", j.out, "EXR path, or a pattern like 'render/tornado.####.exr'; with SCENE the output folder");
+    app.add_option(
+        "--out,-o", j.out,
+        "EXR path, or a pattern like 'render/tornado.####.exr' (--movie: and render/tornado.mp4 beside), or a movie "
+        "alone (render.mp4); with SCENE the output folder");
     app.add_option("--frames", j.frames, frameSpecHelp() + " (with a pattern; default all found)");
     app.add_option("--frame", j.frame, "frame number of a single --vdb file (default: its trailing digits)");
     addTableFlags(app, renderTable(), o);
@@ -75,8 +78,8 @@ void addRenderCommand(CLI::App& root) {
                             applyFlags(*flags, job->options);
                             const RenderReport r = renderSequence(*job);
                             for (const std::string& p : r.outputs) std::printf("%s\n", p.c_str());
-                            std::printf("rendered %zu frame(s) in %.3f s (%.3f s rendering)\n", r.outputs.size(),
-                                        r.seconds, r.renderSeconds);
+                            std::printf("rendered %zu frame(s) in %.3f s (%.3f s rendering)\n", r.frames, r.seconds,
+                                        r.renderSeconds);
                             return 0;
                         };
                     });

@@ -26,9 +26,12 @@ void printSummary(const RunSummary& s) {
     if (s.motionFit != s.fitJson) std::printf("extended:    %s\n", s.motionFit.c_str());
     if (!s.cachePattern.empty()) std::printf("vdb cache:   %s\n", s.cachePattern.c_str());
     if (!s.renderPattern.empty()) std::printf("renders:     %s\n", s.renderPattern.c_str());
+    if (!s.renderMovie.empty()) std::printf("render movie: %s\n", s.renderMovie.c_str());
     if (!s.previewPattern.empty()) std::printf("previews:    %s\n", s.previewPattern.c_str());
+    if (!s.previewMovie.empty()) std::printf("preview movie: %s\n", s.previewMovie.c_str());
     if (!s.compareDir.empty())
         std::printf("comparison:  %s/contact_sheet.png, %s/summary.md\n", s.compareDir.c_str(), s.compareDir.c_str());
+    for (const std::string& m : s.compareMovies) std::printf("movie:       %s\n", m.c_str());
 }
 
 Scene loadSceneWithOverrides(const std::string& file, const std::string& out, const std::vector<std::string>& sets) {

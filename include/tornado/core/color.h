@@ -25,6 +25,20 @@ inline float srgbDecode(float display) {
 /// 8-bit sRGB code of a linear value (rounded to nearest).
 inline uint8_t srgbEncode8(float linear) { return uint8_t(std::lround(srgbEncode(linear) * 255.f)); }
 
+/// srgbEncode8 by table, for whole frames (movies, previews): the linear value clamped to [0,1] is
+/// quantised to 16 bits first (at most one code from srgbEncode8, where a value sits on a code's
+/// edge), ~1 ns a channel instead of a pow. NaN gives 0.
+inline uint8_t srgbEncode8Fast(float linear) {
+    static const struct Table {
+        uint8_t code[65536];
+        Table() {
+            for (int i = 0; i < 65536; ++i) code[i] = srgbEncode8(float(i) / 65535.f);
+        }
+    } table;
+    const float v = linear > 0.f ? (linear < 1.f ? linear : 1.f) : 0.f;
+    return table.code[int(v * 65535.f + 0.5f)];
+}
+
 /// A CIE L*a*b* colour (L* in [0, 100]).
 struct Lab {
     double L = 0, a = 0, b = 0;

@@ -23,6 +23,12 @@ struct MovieOptions {
     std::string preset = "veryfast";  ///< x264 preset (ultrafast .. veryslow)
 };
 
+/// True when `path` names a movie the writer makes (.mp4 or .mov, any case).
+bool isMoviePath(const std::string& path);
+/// The movie beside a frame pattern: the '#' run and the '.', '_' or '-' before it dropped, the
+/// extension .mp4 ("render/tornado.####.exr" -> "render/tornado.mp4"; "r/####.exr" -> "r/movie.mp4").
+std::string moviePathFor(const std::string& framePattern);
+
 /// The ffmpeg program the writer starts: $TORNADO_FFMPEG when set (tests point it at a stand-in),
 /// else `ffmpeg` on the PATH.
 std::string ffmpegProgram();
@@ -45,12 +51,18 @@ public:
     /// Appends a display-referred image (values in [0,1], already sRGB-encoded; 1, 3 or 4
     /// channels, alpha ignored) of the movie's size, rounded to 8 bits.
     void addFrame(const ImageF& display);
+    /// Appends a scene-linear frame (a render's beauty: `channels` floats a pixel, 3 or 4, alpha
+    /// ignored, rows top first), clamped to [0,1] and sRGB-encoded as the frames' PNGs are
+    /// (srgbEncode8Fast; rows converted in parallel).
+    void addLinearFrame(const float* linear, int channels);
     /// Closes the stream, waits for ffmpeg and moves the movie into place. Throws OutputError when
     /// ffmpeg failed (its exit status or signal and its message); the temporary is removed.
     void finish();
 
     const std::string& path() const { return path_; }
     int frames() const { return frames_; }
+    int width() const { return width_; }
+    int height() const { return height_; }
 
 private:
     struct Process;

@@ -44,6 +44,8 @@ struct RunSummary {
     std::string cacheDir, cachePattern; ///< VDB frames
     std::string deckPattern;            ///< the storm deck's VDB frames ("" without a deck)
     std::string renderPattern, previewPattern, compareDir;
+    std::string renderMovie, previewMovie;  ///< aovs.movie: the stages' movies ("" = none)
+    std::vector<std::string> compareMovies;  ///< compare.movie: its movies
 };
 
 /// Folder of a stage under the output folder ("footage", "segment", "fit", ...).

@@ -8,7 +8,9 @@
 /// each image looks like the footage frame (look_metrics.h: CIE-Lab distances inside the funnel,
 /// in the storm base above it with the image's alpha there, on the ground below its foot, and the
 /// correlation of the per-row luminance inside it), at the silhouette's (the fit's working) size.
-/// Every input is read and checked before the first output is written; outputs are atomic.
+/// Every input is read and checked before the first output is written; outputs are atomic. The
+/// movies (CompareJob::movie: input | render and preview | render over the whole sequence) are
+/// written last.
 
 #include <string>
 #include <vector>
@@ -35,6 +37,13 @@ struct RenderedFrame {
 /// naming the file and frame when it is missing, unreadable or has no R, G, B channels.
 RenderedFrame readRenderedFrame(const std::string& path, int frame);
 
+/// Encodes the beauty of the EXRs `frames` of `exrPattern` (as `render` or `preview` wrote them)
+/// as the H.264 movie `moviePath`, sRGB as the PNGs (core/movie_writer.h): a sequence's movie
+/// made from its frames on disk (a resumed or farmed run). Throws InputError for a missing or
+/// unreadable frame, OutputError when the movie cannot be written (nothing is left then).
+void writeExrSequenceMovie(const std::string& exrPattern, const std::vector<int>& frames,
+                           const std::string& moviePath, double fps, int crf);
+
 /// A comparison request.
 struct CompareJob {
     std::string preview;      ///< EXR pattern of the preview ("p/tornado.####.exr")
@@ -46,6 +55,11 @@ struct CompareJob {
     std::string fit;          ///< optional fit.json (fitted-model row)
     float alphaThreshold = 0.5f;  ///< alpha > this is "inside" for the IoUs
     int panelWidth = 240;     ///< contact-sheet panel width (pixels)
+    /// Also the movies, over every frame both sequences have (not only `frames`), at the EXRs'
+    /// size: DIR/preview_vs_render.mp4 (preview | render) and, with footage, DIR/input_vs_render.mp4
+    /// (the input frame, scaled to the render's height, | render). H.264 through ffmpeg
+    /// (core/movie_writer.h), at the fit's frame rate (else the footage's, else 24 fps).
+    bool movie = false;
 };
 
 /// The figures of one frame.
@@ -65,6 +79,8 @@ struct FrameComparison {
 struct CompareReport {
     std::vector<FrameComparison> frames;
     std::string contactSheet, summaryMarkdown, summaryJson;
+    std::vector<std::string> movies;  ///< the movies written (job.movie)
+    int movieFrames = 0;              ///< frames in each movie
 };
 
 /// Runs the comparison. Throws UsageError for a bad request, InputError (file, frame, found vs

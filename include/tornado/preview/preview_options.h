@@ -74,6 +74,17 @@ struct ColourOptions {
     double ambientOcclusion = 0.15;           ///< fraction of the sky's light reaching the dust (the funnel shades itself), [0, 1]
 };
 
+/// The preview's output defaults: the renderer's layers, RLE-compressed. RLE is lossless and
+/// costs half the CPU of zip at level 1 (a quarter of level 4's) on preview frames, whose writes
+/// are most of a preview's time; the files are larger (the default scene at 960x540: 2.7 MB a
+/// frame, zip level 1 0.85 MB, level 4 0.72 MB; the render's own frames 2 MB). `compression`
+/// and `zip_level` choose otherwise.
+inline render::AovOptions previewAovDefaults() {
+    render::AovOptions a;
+    a.compression = "rle";
+    return a;
+}
+
 /// The whole `tornadovdb preview` request.
 struct PreviewOptions {
     std::string fitPath;                  ///< fit.json (required)
@@ -85,7 +96,8 @@ struct PreviewOptions {
     render::SunOptions sun;
     render::SkyOptions sky;
     render::GroundOptions ground;
-    render::AovOptions aovs;              ///< depth/layers/png/compression as the renderer writes them
+    /// depth/layers/png/movie as the renderer writes them; compressed with RLE (previewAovDefaults)
+    render::AovOptions aovs = previewAovDefaults();
     ShapeOptions shape;                   ///< pixels -> metres (as `cache`)
     Motion motion;                        ///< rigid path + spine control, applied as `cache` does
     DensityParams density;                ///< as `cache`: its bounds auto-frame the camera like the VDB's would

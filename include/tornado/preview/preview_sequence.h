@@ -33,6 +33,8 @@ public:
     /// Advances the particles to `frame` (a fit frame, not earlier than the last one rendered)
     /// and renders it. Throws InputError for a frame not in the fit, UsageError for going back.
     render::Framebuffer render(int frame, PreviewStats* stats = nullptr);
+    /// The same into `fb` (the preview's size; SpriteRenderer::render says which layers it writes).
+    void render(int frame, render::Framebuffer& fb, PreviewStats* stats = nullptr, bool beautyOnly = false);
 
     const render::Camera& camera() const { return *camera_; }
     const ParticleSystem& particles() const { return *particles_; }
@@ -58,14 +60,15 @@ private:
 
 /// What runPreview wrote.
 struct PreviewReport {
-    std::vector<std::string> outputs;
+    std::vector<std::string> outputs;  ///< the frames' EXRs in order, then the movie
     double seconds = 0;          ///< wall time of the whole job
     double renderSeconds = 0;    ///< time in SpriteRenderer::render, summed
     std::vector<double> frameSeconds;
 };
 
 /// Runs `tornadovdb preview`: validates, reads fit.json, renders every selected frame and writes
-/// it (EXR through render::writeFrameExr, optional PNG), one progress line per frame.
+/// it (render::SequenceWriter: EXR, optional PNG, and/or the H.264 flipbook, options.out X.mp4
+/// or aovs.movie) while the next frame draws, one progress line per frame.
 PreviewReport runPreview(const PreviewOptions& options);
 
 }  // namespace tornado::preview

@@ -3,8 +3,10 @@
 /// Draws one preview frame: the renderer's sky and ground (same camera, sun, sky and ground
 /// options; the funnel's shadow on the ground by a short march through its shell), then the
 /// particles as camera-facing sprites sorted back to front and composited with premultiplied
-/// alpha. Screen bins of tileSize pixels are composited in parallel (TBB); every bin draws its
-/// particles in the global depth order, so the image is bit-identical for any thread count.
+/// alpha. The camera does not move, so the background is traced and lit once; a frame lights
+/// again only the ground that can lie in the funnel's shadow. Screen bins of tileSize pixels are
+/// composited in parallel (TBB); every bin draws its particles in the global depth order, so the
+/// image is bit-identical for any thread count.
 
 #include <memory>
 #include <vector>
@@ -29,7 +31,8 @@ struct FootageView {
     render::Vec3f colourAt(const Vec3& p) const;
 };
 
-/// Timings of one preview frame (seconds).
+/// Timings of one preview frame (seconds). The background is drawn with the sprites, in the
+/// composite (backgroundSeconds stays 0).
 struct PreviewStats {
     double backgroundSeconds = 0, particleSeconds = 0, compositeSeconds = 0;
     double totalSeconds = 0;
@@ -49,21 +52,32 @@ public:
     /// debris (black), Z (nearest sprite above 0.3 opacity, else the ground).
     render::Framebuffer render(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
                                const FootageView& footage, PreviewStats* stats = nullptr) const;
+    /// The same into `fb` (of the preview's size): a sequence draws each frame into a framebuffer
+    /// it has drawn before (no fresh memory). Every pixel of beauty, volume, ground and Z is
+    /// overwritten (with `beautyOnly`, as for a movie alone, only the beauty); the debris layer
+    /// is left as it is, zeros in a new Framebuffer and in one this renderer drew.
+    void render(const FunnelShape& shape, const std::vector<ParticleInstance>& particles, const FootageView& footage,
+                render::Framebuffer& fb, PreviewStats* stats = nullptr, bool beautyOnly = false) const;
 
 private:
     struct Splat;
     struct Backdrop;
     struct Tile;
     void drawSplat(Tile& tile, const Splat& s) const;
-    void background(render::Framebuffer& fb, const FunnelShape& shape) const;
     std::vector<Splat> splats(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
                               const FootageView& footage) const;
-    void composite(render::Framebuffer& fb, const std::vector<Splat>& splats) const;
+    /// Sprites over the background, per screen bin; the ground in the funnel's shadow lit again.
+    void composite(render::Framebuffer& fb, const FunnelShape& shape, const std::vector<Splat>& splats,
+                   bool beautyOnly) const;
     const PreviewOptions& o_;
     const SpriteAtlas& atlas_;
     const render::Camera& camera_;
     std::unique_ptr<Backdrop> backdrop_;
 };
+
+/// For tests: draw sprites with the portable loop where the CPU has AVX2 too (the two are
+/// bit-identical; the AVX2 loop is the default).
+void useScalarSprites(bool scalar);
 
 /// The renderer's sky radiance for view direction `dir` (unit): zenith/horizon gradient above,
 /// 0.6 horizon below. (A copy of the integrator's private rule until it is shared.)

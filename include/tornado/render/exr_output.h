@@ -4,6 +4,7 @@
 /// volume.{R,G,B,A}, ground.{R,G,B}, debris.{R,G,B}; standard worldToCamera / worldToNDC and
 /// tornado:* provenance attributes; written atomically. Optional sRGB PNG of the beauty.
 
+#include <memory>
 #include <string>
 
 #include "tornado/render/camera.h"
@@ -24,6 +25,23 @@ struct FrameMetadata {
 /// Writes `fb` to `path` (temporary name, renamed when complete). Throws OutputError.
 void writeFrameExr(const std::string& path, const Framebuffer& fb, const Camera& camera,
                    const FrameMetadata& meta, const AovOptions& aovs);
+
+/// The same for a sequence: keeps the half-float copies of the layers between frames, so a
+/// frame's write touches no fresh memory (each new page is a fault: at 960x540 the copies are
+/// 15 MB a frame). One frame at a time.
+class ExrWriter {
+public:
+    ExrWriter();
+    ~ExrWriter();
+    ExrWriter(const ExrWriter&) = delete;
+    ExrWriter& operator=(const ExrWriter&) = delete;
+    void write(const std::string& path, const Framebuffer& fb, const Camera& camera, const FrameMetadata& meta,
+               const AovOptions& aovs);
+
+private:
+    struct Scratch;
+    std::unique_ptr<Scratch> scratch_;
+};
 /// Writes the beauty (sRGB-encoded, alpha dropped) as an 8-bit PNG, atomically.
 void writeFramePng(const std::string& path, const Framebuffer& fb);
 

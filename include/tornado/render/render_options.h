@@ -140,6 +140,10 @@ struct AovOptions {
     /// zlib level of zip/zips compression: 1 writes fastest (~20 % faster than 4 at 1280x720 for
     /// ~8 % more bytes), 9 smallest; 4 is OpenEXR's default.
     int zipLevel = 4;
+    /// Also write the sequence as an H.264 movie of the beauty (sRGB, as the PNGs), beside the
+    /// frames: 'R/tornado.####.exr' -> R/tornado.mp4 (core/movie_writer.h; ffmpeg).
+    bool movie = false;
+    int movieCrf = 18;      ///< the movie's x264 constant rate factor: 0 lossless .. 51; 18 looks lossless
 };
 
 /// All render settings.

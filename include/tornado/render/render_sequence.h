@@ -26,13 +26,15 @@ struct RenderJob {
     std::string plate;
     int plateWidth = 480;
     std::optional<CameraOptions> plateCamera;
-    std::string out;       ///< EXR path or pattern ("render/t.####.exr")
-    RenderOptions options;
+    std::string out;       ///< EXR path or pattern ("render/t.####.exr"), or a movie alone ("render/t.mp4")
+    RenderOptions options; ///< options.aovs.movie: the movie beside the frames as well ("render/t.mp4")
+    double movieFps = 0;   ///< the movie's frame rate; 0 = options.debris.fps (the sequence's)
 };
 
 /// What was written.
 struct RenderReport {
-    std::vector<std::string> outputs;
+    std::vector<std::string> outputs;  ///< frame files in order, then the movie
+    size_t frames = 0;                 ///< frames rendered
     double seconds = 0;            ///< wall time of the whole job
     double renderSeconds = 0;      ///< time in renderFrame (caches + pixels), summed
 };

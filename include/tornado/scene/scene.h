@@ -63,6 +63,7 @@ struct Scene {
     /// Preview-vs-render comparison of these frames ("" = first, middle and last).
     std::string compareFrames;
     bool compareEnabled = true;
+    bool compareMovie = false;  ///< compare.movie: preview | render and input | render movies of every frame
 
     /// The effective scene (defaults filled in, paths resolved) as JSON, loadable again.
     nlohmann::json toJson() const;
