@@ -45,9 +45,12 @@ add_library(tornado_core STATIC
   src/core/image.cpp
   src/core/raster.cpp
   src/core/movie_writer.cpp
+  src/core/child_process.cpp
+  src/core/background_writer.cpp
   src/core/json_fields.cpp
   src/footage/footage.cpp
   src/footage/footage_options.cpp
+  src/footage/frame_stream.cpp
   src/synth/synth_clip.cpp
   src/synth/synth_options.cpp
   src/segment/segmenter.cpp
@@ -60,6 +63,8 @@ add_library(tornado_core STATIC
   src/fit/nelder_mead.cpp
   src/fit/fitter.cpp
   src/fit/fit_options.cpp
+  src/fit/sequence_fitter.cpp
+  src/fit/fit_clip.cpp
   src/fit/fit_io.cpp
   src/fit/fit_outputs.cpp
   src/plot/plot.cpp
@@ -82,10 +87,14 @@ target_compile_definitions(tornado_core PUBLIC TORNADO_VERSION="${PROJECT_VERSIO
 set_source_files_properties(src/core/image_module.cpp PROPERTIES COMPILE_DEFINITIONS
   "TORNADO_MODULE_BUILD_DIR=\"${CMAKE_BINARY_DIR}\";TORNADO_MODULE_INSTALL_DIR=\"${CMAKE_INSTALL_FULL_LIBDIR}/tornadovdb\"")
 
-# ---- every OpenImageIO call, in a module loaded on first use (see core/image_module.h) ------
-add_library(tornadovdb_oiio MODULE src/oiio/oiio_module.cpp)
+# ---- every OpenImageIO (and ffmpeg library) call, in a module loaded on first use ------------
+# (see core/image_module.h)
+# The footage decoder (src/oiio/movie_decoder.cpp) uses the ffmpeg libraries OpenImageIO links.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBAV REQUIRED IMPORTED_TARGET libavformat libavcodec libswscale libavutil)
+add_library(tornadovdb_oiio MODULE src/oiio/oiio_module.cpp src/oiio/movie_decoder.cpp)
 target_include_directories(tornadovdb_oiio PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(tornadovdb_oiio PRIVATE tornado_oiio)
+target_link_libraries(tornadovdb_oiio PRIVATE tornado_oiio PkgConfig::LIBAV)
 set_target_properties(tornadovdb_oiio PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR} PREFIX "lib")
 # Anything that reads or writes images needs the module built beside it.
 add_dependencies(tornado_core tornadovdb_oiio)
@@ -184,7 +193,14 @@ if(TORNADO_BUILD_BENCH)
   find_package(benchmark CONFIG REQUIRED)
   add_executable(tornadovdb_bench tools/bench/fit_bench.cpp)
   target_link_libraries(tornadovdb_bench PRIVATE tornado::core benchmark::benchmark)
+  # Segmentation per 480x270 frame (the real clip's frames when ../shared/footage is there).
+  add_executable(tornadovdb_segment_bench tools/bench/segment_bench.cpp)
+  target_link_libraries(tornadovdb_segment_bench PRIVATE tornado::core benchmark::benchmark)
+  target_compile_definitions(tornadovdb_segment_bench PRIVATE TORNADO_SHARED_DIR="${CMAKE_SOURCE_DIR}/../shared")
   # The VDB cache benchmark links OpenVDB, so it is its own program.
+  # Compares two analyses (silhouettes and fit.json) frame by frame (tools/bench/fit_vs_ffmpeg.sh).
+  add_executable(tornadovdb_fit_compare tools/bench/fit_compare.cpp)
+  target_link_libraries(tornadovdb_fit_compare PRIVATE tornado::core)
   add_executable(tornadovdb_cache_bench tools/bench/cache_bench.cpp)
   target_link_libraries(tornadovdb_cache_bench PRIVATE tornado::vdb benchmark::benchmark)
   # PlateColour lookups and build, plate analysis and compare's look figures per frame.

@@ -48,11 +48,13 @@ std::vector<HalfLayer> halfLayers(const Framebuffer& fb, const AovOptions& aovs)
     static const char* const kVolume[] = {"volume.R", "volume.G", "volume.B", "volume.A"};
     static const char* const kGround[] = {"ground.R", "ground.G", "ground.B"};
     static const char* const kDebris[] = {"debris.R", "debris.G", "debris.B"};
+    static const char* const kFunnel[] = {"funnel.A"};  // the main volume's own opacity beside others
     std::vector<HalfLayer> l = {{&fb.beauty, 4, kBeauty}};
     if (aovs.layers) {
         l.push_back({&fb.volume, 4, kVolume});
         l.push_back({&fb.ground, 3, kGround});
         l.push_back({&fb.debris, 3, kDebris});
+        if (!fb.mainAlpha.empty()) l.push_back({&fb.mainAlpha, 1, kFunnel});
     }
     return l;
 }

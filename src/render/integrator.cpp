@@ -33,6 +33,7 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 struct SampleResult {
     Vec3f volume, surface, sky;
     Vec3f T{1.f};
+    Vec3f Tmain{1.f};  ///< the main volume's share of T (with other volumes)
     SurfaceKind kind = SurfaceKind::None;
     float depth = kInf;
 };
@@ -72,6 +73,9 @@ constexpr float kOpenSkyUnderOthers = 0.35f;
 /// lit blocks, at its own voxel size.
 struct Medium {
     const VolumeGrid* grid = nullptr;
+    /// The volume's scattering: the medium's, tinted by its colour's mean (a deck's colour varies
+    /// slowly: one tint for the volume costs nothing in the march).
+    Vec3f sigmaS;
     float voxel = 1, step = 1;
     TransmittanceCache sun, up;
     LitBlocks lit;
@@ -102,16 +106,25 @@ public:
         }
     }
 
+    /// Whether volumes beside the main one are rendered (after bake()).
+    bool rendersOtherVolumes() const { return !extras_.empty(); }
+
     /// Bakes the transmittance caches the chosen modes need; returns the node count.
     size_t bake() {
         computeVolumeRect(field_, voxel_, volumeRect_);
         const size_t maxCells = 8000000;
         const bool sky = maxComponent(skyAvg_) > 0;
         // The other volumes: always lit by the march (their caches shadow the main one too).
-        for (const VolumeGrid& g : scene_.volumes) {
+        for (size_t vi = 0; vi < scene_.volumes.size(); ++vi) {
+            const VolumeGrid& g = scene_.volumes[vi];
             if (g.empty() || !g.blocks()) continue;
             auto md = std::make_unique<Medium>();
             md->grid = &g;
+            md->sigmaS = sigmaS0_;
+            if (vi < scene_.volumeColours.size() && scene_.volumeColours[vi] && !m_.colourGridName.empty()) {
+                const Vec3f t = tintOf(*scene_.volumeColours[vi]);
+                for (int c = 0; c < 3; ++c) md->sigmaS[c] = std::min(sigmaS0_[c] * t[c], sigmaT0_[c]);
+            }
             md->voxel = float(g.voxelSize());
             md->step = m_.stepVoxels * md->voxel;
             md->sun = TransmittanceCache(g, sunDir_, m_.cacheVoxels * md->voxel, maxCells);
@@ -198,6 +211,8 @@ private:
         return kOpenSkyUnderOthers + (1.f - kOpenSkyUnderOthers) * std::exp(-average(sigmaT0_) * tau);
     }
     void bakeLit();
+    static void setTint(LitBlocks::Lighting& l, const ColourVolume* colour);
+    static Vec3f tintOf(const ColourVolume& colour);
     void trackVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
     Vec3f inScatter(const Vec3f& p, const Ray& ray, PixelRng& rng, Scratch& s) const;
     Vec3f sunTransmittance(const Vec3f& p, PixelRng& rng, Scratch& s) const;
@@ -235,11 +250,32 @@ private:
     std::vector<std::unique_ptr<Medium>> extras_;  // FrameScene::volumes
 };
 
+/// A volume's colour as a tint relative to its mean luminance: the footage gives the hue and how
+/// the colour varies over the volume (the lit side, the dark base); the lighting gives the level.
+void Integrator::setTint(LitBlocks::Lighting& l, const ColourVolume* colour) {
+    if (!colour) return;
+    const Vec3f m = colour->mean();
+    const float lum = 0.2126f * m.x + 0.7152f * m.y + 0.0722f * m.z;
+    if (!(lum > 1e-6f)) return;
+    l.colour = colour;
+    l.colourScale = 1.f / lum;
+}
+
+/// A volume's mean colour relative to its luminance (one tint for the whole volume).
+Vec3f Integrator::tintOf(const ColourVolume& colour) {
+    const Vec3f m = colour.mean();
+    const float lum = 0.2126f * m.x + 0.7152f * m.y + 0.0722f * m.z;
+    if (!(lum > 1e-6f)) return Vec3f{1, 1, 1};
+    const Vec3f t = m * (1.f / lum);
+    return Vec3f{std::min(t.x, LitBlocks::kMaxTint), std::min(t.y, LitBlocks::kMaxTint), std::min(t.z, LitBlocks::kMaxTint)};
+}
+
 void Integrator::bakeLit() {
     const VoxelBlocks* vb = field_.blocks();
     if (!vb || sunCache_.empty()) return;
     LitBlocks::Lighting l{&field_, &sunCache_, &upCache_, sigmaT_, octWeight_[nOct_ - 1], skyAvg_};
     l.openSky = kOpenSkyUnderOthers;
+    setTint(l, scene_.colour && !m_.colourGridName.empty() ? &*scene_.colour : nullptr);
     for (const auto& md : extras_) {
         l.otherSun.push_back({&md->sun, otherToMain_});
         if (!md->up.empty()) l.otherUp.push_back({&md->up, otherToMain_});
@@ -276,7 +312,7 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     const int nOct = nOct_;
     float phase[8];
     for (int i = 0; i < nOct; ++i) phase[i] = octWeight_[i] * henyeyGreenstein(cosTheta, octG_[i]);
-    const bool sky = lb.records == 2;
+    const bool sky = lb.sky, tinted = lb.colour;
     const Lit sigT{sigTv.x, sigTv.y, sigTv.z, 0.f};
     const Lit albedo{sigTv.x > 0 ? sigS.x / sigTv.x : 0.f, sigTv.y > 0 ? sigS.y / sigTv.y : 0.f,
                      sigTv.z > 0 ? sigS.z / sigTv.z : 0.f, 0.f};
@@ -287,8 +323,23 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
     const float jitter = jitterIn >= 0.f ? jitterIn : rng.next();
     // One shaded sample: false once the transmittance is below the cutoff.
     const auto shade = [&](const VoxelBlocks::Cell& c, float t, float dt) {
-        Lit v, skyLight;
-        if (sky) {
+        Lit v, skyLight, tint;
+        if (tinted) {
+            // The tint (last record) of the cell's nearest corner: the colour is coarse and
+            // smooth (Cd at 2 voxels or more, already interpolated onto the voxels).
+            const size_t nearest = c.base + size_t(c.fx >= 0.5f) + size_t(c.fy >= 0.5f) * VoxelBlocks::kPitch +
+                                   size_t(c.fz >= 0.5f) * VoxelBlocks::kPitch * VoxelBlocks::kPitch;
+            Lit rec[2];
+            if (sky) {
+                trilinearR<3, 2>(lit, c, rec);
+                skyLight = rec[1];
+                tint = lit[3 * nearest + 2];
+            } else {
+                trilinearR<2, 1>(lit, c, rec);
+                tint = lit[2 * nearest + 1];
+            }
+            v = rec[0];
+        } else if (sky) {
             trilinear2(lit, c, v, skyLight);
         } else {
             v = VoxelBlocks::trilinear(lit, c);
@@ -306,6 +357,7 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
         }
         Lit Ls = sun * sunE;
         if (sky) Ls += skyLight;
+        if (tinted) Ls *= tint;
         L += T * (splat(1.f) - Tstep) * albedo * Ls;
         const float before = avgT;
         T *= Tstep;
@@ -432,6 +484,8 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
         if (!alive) break;
     }
     r.volume += Vec3f(L[0], L[1], L[2]);
+    if (&lb == &lit_)  // the main volume's own attenuation over this window
+        for (int c = 0; c < 3; ++c) r.Tmain[c] *= r.T[c] > 0.f ? T[c] / r.T[c] : 0.f;
     r.T = Vec3f(T[0], T[1], T[2]);
 }
 
@@ -467,7 +521,7 @@ void Integrator::computeVolumeRect(const VolumeGrid& field, float voxel, int rec
 
 void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool traced) const {
     const uint64_t pixel = uint64_t(y) * uint64_t(fb.width) + uint64_t(x);
-    Vec3f vol, ground, debris, sky, T;
+    Vec3f vol, ground, debris, sky, T, Tmain;
     float cover = 0, depth = kInf;
     for (int k = 0; k < o_.samples; ++k) {
         SampleResult r;  // untraced: transmittance 1, no volume, no surface
@@ -482,6 +536,7 @@ void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool tra
         }
         vol += r.volume;
         T += r.T;
+        Tmain += r.Tmain;
         sky += r.sky * r.T;
         if (r.kind == SurfaceKind::Ground) ground += r.surface * r.T;
         if (r.kind == SurfaceKind::Debris) debris += r.surface * r.T;
@@ -503,6 +558,7 @@ void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool tra
     }
     b[3] = cover * inv;
     v[3] = 1.f - average(T);
+    if (!fb.mainAlpha.empty()) fb.mainAlpha[size_t(y) * fb.width + x] = 1.f - average(Tmain * inv);
     fb.depth[size_t(y) * fb.width + x] = depth;
 }
 
@@ -516,12 +572,16 @@ SampleResult Integrator::trace(const Ray& ray, PixelRng& rng, Scratch& s) const 
     }
     const auto marchMain = [&] {
         if (field_.empty()) return;
+        if (lit_.blocks && m_.mode != VolumeMode::Reference) {
+            marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaS_, sigmaT_);  // keeps Tmain
+            return;
+        }
+        const Vec3f T0 = r.T;
         if (m_.mode == VolumeMode::Reference)
             trackVolume(ray, tEnd, rng, s, r);
-        else if (lit_.blocks)
-            marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaS_, sigmaT_);
         else
             marchVolume(ray, tEnd, rng, s, r);
+        for (int c = 0; c < 3; ++c) r.Tmain[c] *= T0[c] > 0.f ? r.T[c] / T0[c] : 0.f;
     };
     if (extras_.empty()) {
         marchMain();
@@ -563,7 +623,7 @@ void Integrator::marchAll(const Ray& ray, float tEnd, PixelRng& rng, Scratch&, S
             marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaS_, sigmaT_, a, b, jitterOf(index));
         } else {
             const Medium& md = *extras_[size_t(index)];
-            marchLit(ray, tEnd, rng, r, md.lit, *md.grid, md.voxel, md.step, sigmaS0_, sigmaT0_, a, b, jitterOf(index));
+            marchLit(ray, tEnd, rng, r, md.lit, *md.grid, md.voxel, md.step, md.sigmaS, sigmaT0_, a, b, jitterOf(index));
         }
     };
     if (!mainLit) {  // box order
@@ -806,6 +866,7 @@ Framebuffer renderFrame(const FrameScene& scene, const Camera& camera, const Ren
     const size_t nodes = integrator.bake();
     const auto baked = clock::now();
     Framebuffer fb(o.width, o.height);
+    if (integrator.rendersOtherVolumes()) fb.mainAlpha.resize(size_t(o.width) * size_t(o.height));
     const int ts = o.tileSize, tx = (o.width + ts - 1) / ts, ty = (o.height + ts - 1) / ts;
     tbb::parallel_for(tbb::blocked_range<int>(0, tx * ty, 1), [&](const tbb::blocked_range<int>& r) {
         for (int t = r.begin(); t < r.end(); ++t) {

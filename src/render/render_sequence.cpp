@@ -234,7 +234,7 @@ RenderReport renderSequence(const RenderJob& job) {
     for (int f : frames) {
         const std::string vdbPath = expandFramePattern(job.vdb, f);
         VdbFrame vdb = loadVdbFrame(vdbPath, o.medium.gridName, o.debris.count > 0 ? o.medium.velocityGridName : "",
-                                   o.medium.sampler, o.medium.up);
+                                   o.medium.sampler, o.medium.up, o.medium.colourGridName);
         if (!camera) {
             // An auto-framed camera frames the sequence's first frame on disk, whichever frames
             // this process renders, so farm chunks and resumed renders share one camera.
@@ -257,6 +257,9 @@ RenderReport renderSequence(const RenderJob& job) {
             if (job.vdb.find('#') != std::string::npos) {
                 const std::string anchor = expandFramePattern(job.vdb, framesOnDisk(job.vdb).first);
                 if (anchor != vdbPath && fs::exists(anchor)) hint = densityScaleHintOf(anchor, o.medium.gridName);
+                else if (hint <= 0) hint = densityScaleHintOf(vdbPath, o.medium.gridName);  // a .nvdb's sibling
+            } else if (hint <= 0) {
+                hint = densityScaleHintOf(vdbPath, o.medium.gridName);
             }
             const float sigma = average(o.medium.sigmaS + o.medium.sigmaA);
             calibration = o.medium.wallOpticalDepth > 0 && hint > 0 && sigma > 0
@@ -281,9 +284,14 @@ RenderReport renderSequence(const RenderJob& job) {
             scene.plateCamera = plateCamera.get();
         }
         scene.density = vdb.density;
+        scene.colour = vdb.colour;
         scene.densityScale = calibration;
-        for (const std::string& v : job.volumes)
-            scene.volumes.push_back(loadVdbFrame(expandFramePattern(v, f), "", "", VolumeSampler::Blocks).density);
+        for (const std::string& v : job.volumes) {
+            VdbFrame other = loadVdbFrame(expandFramePattern(v, f), "", "", VolumeSampler::Blocks, VolumeUp::Auto,
+                                          o.medium.colourGridName);
+            scene.volumes.push_back(other.density);
+            scene.volumeColours.push_back(other.colour);
+        }
         scene.geometry = geometry && !geometry->empty() ? geometry.get() : nullptr;
         RenderStats stats;
         auto fb = std::make_unique<Framebuffer>(renderFrame(scene, *camera, o, &stats));

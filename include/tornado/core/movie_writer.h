@@ -63,6 +63,8 @@ public:
     int frames() const { return frames_; }
     int width() const { return width_; }
     int height() const { return height_; }
+    /// CPU seconds ffmpeg spent encoding; known after finish(), else 0.
+    double encoderSeconds() const;
 
 private:
     struct Process;
@@ -70,6 +72,7 @@ private:
     std::string path_;
     int width_, height_;
     int frames_ = 0;
+    double encoderSeconds_ = 0;
     std::vector<uint8_t> row_;
     std::unique_ptr<Process> proc_;
 };

@@ -25,6 +25,9 @@ struct Framebuffer {
     Layer debris;   ///< RGB: debris radiance times the volume's transmittance
     Layer depth;    ///< Z: camera depth (m) of the nearest surface or the point where
                                  ///< the volume's opacity passes 0.5; +inf when none
+    /// A of the main volume alone (the funnel) when other volumes (the deck) are rendered with
+    /// it: what its opacity would be without them (EXR `funnel.A`); empty otherwise.
+    Layer mainAlpha;
     Framebuffer() = default;
     Framebuffer(int w, int h);
     float* px(Layer& layer, int channels, int x, int y) {
@@ -43,6 +46,9 @@ struct FrameScene {
     /// their boxes (exact where they do not overlap; where they do, as at a wall cloud's join,
     /// the nearer box's part of the overlap comes first).
     std::vector<VolumeGrid> volumes;
+    /// Colour (`Cd`) of `density` and of each of `volumes` (parallel; none = untinted).
+    std::optional<ColourVolume> colour;
+    std::vector<std::optional<ColourVolume>> volumeColours;
     const GeometryScene* geometry = nullptr;  ///< may be null (no ground, no debris)
     /// ground.texture plate: the frame's footage (linear RGB) and the camera that saw it (sized
     /// to it); the ground shows the plate, darkened where the funnel shadows it more than the
