@@ -47,7 +47,9 @@ void SequenceWriter::wait() {
     if (!pending_) return;
     std::unique_ptr<Pending> p = std::move(pending_);
     if (p->done.valid()) p->done.get();  // rethrows the writer's error
-    spare_.push_back(std::move(p->fb));
+    // One spare is all a sequence drawing through framebuffer() needs (one frame drawn while the
+    // other is written); a caller that brings its own framebuffers (render) leaves them here.
+    if (spare_.empty()) spare_.push_back(std::move(p->fb));
 }
 
 std::unique_ptr<Framebuffer> SequenceWriter::framebuffer() {
