@@ -526,12 +526,17 @@ VelocityField velocityField(const openvdb::Vec3SGrid::Ptr& vel, bool zUp, const 
     return VelocityField(vd);
 }
 
+/// The Vec3 grid `name` of an open file; null when `name` is empty, absent or not a Vec3f grid.
+openvdb::Vec3SGrid::Ptr readVec3Grid(openvdb::io::File& file, const std::string& name) {
+    if (name.empty() || !file.hasGrid(name)) return nullptr;
+    return openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(name));
+}
+
 /// The colour grid `name` of an open file (wholly loaded, its mean over active voxels), or none
 /// when `name` is empty, absent or not a Vec3f grid.
 std::optional<ColourVolume> readColour(openvdb::io::File& file, const std::string& path, const std::string& name,
                                        bool zUp) {
-    if (name.empty() || !file.hasGrid(name)) return std::nullopt;
-    auto grid = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(name));
+    const openvdb::Vec3SGrid::Ptr grid = readVec3Grid(file, name);
     if (!grid) return std::nullopt;
     indexTransformOf(*grid, zUp, path + " grid '" + name + "'");
     loadAllLeaves(grid->tree());
@@ -550,11 +555,10 @@ std::optional<ColourVolume> readColour(openvdb::io::File& file, const std::strin
     return ColourVolume(d);
 }
 
-/// The Vec3 grid `name` of an open file, or none when `name` is empty, absent or not a Vec3f grid.
+/// The wind grid `name` of an open file, or none when `name` is empty, absent or not a Vec3f grid.
 std::optional<VelocityField> readVelocity(openvdb::io::File& file, const std::string& path, const std::string& name,
                                           bool zUp) {
-    if (name.empty() || !file.hasGrid(name)) return std::nullopt;
-    auto vel = openvdb::gridPtrCast<openvdb::Vec3SGrid>(file.readGrid(name));
+    const openvdb::Vec3SGrid::Ptr vel = readVec3Grid(file, name);
     if (!vel) return std::nullopt;
     return velocityField(vel, zUp, path + " grid '" + name + "'");
 }
