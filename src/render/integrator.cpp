@@ -252,10 +252,12 @@ private:
 
 /// A volume's colour as a tint relative to its mean luminance: the footage gives the hue and how
 /// the colour varies over the volume (the lit side, the dark base); the lighting gives the level.
+/// Rec. 709 luminance of a linear RGB colour.
+float luminance(const Vec3f& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+
 void Integrator::setTint(LitBlocks::Lighting& l, const ColourVolume* colour) {
     if (!colour) return;
-    const Vec3f m = colour->mean();
-    const float lum = 0.2126f * m.x + 0.7152f * m.y + 0.0722f * m.z;
+    const float lum = luminance(colour->mean());
     if (!(lum > 1e-6f)) return;
     l.colour = colour;
     l.colourScale = 1.f / lum;
@@ -264,7 +266,7 @@ void Integrator::setTint(LitBlocks::Lighting& l, const ColourVolume* colour) {
 /// A volume's mean colour relative to its luminance (one tint for the whole volume).
 Vec3f Integrator::tintOf(const ColourVolume& colour) {
     const Vec3f m = colour.mean();
-    const float lum = 0.2126f * m.x + 0.7152f * m.y + 0.0722f * m.z;
+    const float lum = luminance(m);
     if (!(lum > 1e-6f)) return Vec3f{1, 1, 1};
     const Vec3f t = m * (1.f / lum);
     return Vec3f{std::min(t.x, LitBlocks::kMaxTint), std::min(t.y, LitBlocks::kMaxTint), std::min(t.z, LitBlocks::kMaxTint)};

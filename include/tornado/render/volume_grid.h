@@ -238,11 +238,6 @@ public:
     explicit ColourVolume(std::shared_ptr<const ColourVolumeData> data) : data_(std::move(data)) {}
     /// n colours along a row of world points p0, p0 + dp, ... (one accessor for the row).
     void sampleRow(const Vec3f& p0, const Vec3f& dp, int n, Vec3f* out) const;
-    Vec3f operator()(const Vec3f& p) const {
-        Vec3f c;
-        sampleRow(p, Vec3f{}, 1, &c);
-        return c;
-    }
     /// The mean colour over the grid's active voxels.
     Vec3f mean() const;
 
