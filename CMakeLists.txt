@@ -122,13 +122,13 @@ add_library(tornado_vdb STATIC
 add_library(tornado::vdb ALIAS tornado_vdb)
 target_link_libraries(tornado_vdb PUBLIC tornado::fields PRIVATE OpenVDB::openvdb)
 
-# ---- the renderer: Embree only in embree_scene.cpp, OpenVDB/NanoVDB only in vdb_volume.cpp ---
+# ---- the renderer: Embree only in embree_scene.cpp, OpenVDB/NanoVDB only in volume_grid.cpp ---
 find_package(embree 3 CONFIG REQUIRED)
 add_library(tornado_render STATIC
   src/render/render_options.cpp
   src/render/camera.cpp
   src/render/brick_dda.cpp
-  src/render/vdb_volume.cpp
+  src/render/volume_grid.cpp
   src/render/shadow_cache.cpp
   src/render/mesh.cpp
   src/render/embree_scene.cpp

@@ -2,7 +2,7 @@
 /// \file volume_grid.h
 /// The renderer's view of one VDB frame: a density field it can sample (trilinear, world
 /// metres), a coarse brick grid of conservative maxima for empty-space skipping and majorants,
-/// and the optional wind (`vel`) field. OpenVDB and NanoVDB stay inside src/render/vdb_volume.cpp.
+/// and the optional wind (`vel`) field. OpenVDB and NanoVDB stay inside src/render/volume_grid.cpp.
 
 #include <cmath>
 #include <cstdint>
