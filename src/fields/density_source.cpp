@@ -3,6 +3,7 @@
 
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "tornado/fields/cloud_deck.h"
@@ -53,6 +54,30 @@ void BoundsBaker::addLeaf(const LeafOrigin& o, float* values) const {
                 values[leafOffset(x, y, z)] += source_.density(Vec3{(o.x + x) * vs_, (o.y + y) * vs_, (o.z + z) * vs_});
 }
 
+FunnelTop funnelTopOf(const FunnelShape& shape) {
+    // The flare a funnel opens into under its cloud is often widest a little below its topmost
+    // level, and that level can be a narrow sliver at one side (a fit's top row where the
+    // silhouette's upper edge slants): anchored there the wall cloud hung beside the flare with
+    // sky between them. So: the widest radius over the top fifth of the height, centred on the
+    // radius²-weighted mean of the centres there (smooth from frame to frame).
+    const double top = shape.topY(), bottom = shape.bottomY();
+    const double from = top - 0.2 * (top - bottom);
+    constexpr int kSamples = 16;
+    FunnelTop t;
+    double wx = 0, wz = 0, w = 0;
+    for (int i = 0; i <= kSamples; ++i) {
+        const double y = from + (top - from) * i / kSamples;
+        const double r = shape.radiusAt(y);
+        const Vec3 c = shape.centreAt(y);
+        t.radius = std::max(t.radius, r);
+        wx += r * r * c.x, wz += r * r * c.z, w += r * r;
+    }
+    t.centre = shape.centreAt(top);
+    if (w > 0) t.centre.x = wx / w, t.centre.z = wz / w;
+    t.centre.y = top;
+    return t;
+}
+
 std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext& c) {
     std::vector<std::unique_ptr<DensitySource>> sources;
     if (!c.shape || c.shape->sections().size() < 2) return sources;
@@ -62,11 +87,9 @@ std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext
                                                           c.tabulate, c.eval));
     // The storm base it hangs from, with the wall cloud around its top.
     if (c.deck && c.deck->enabled && c.density && c.wind) {
-        const double top = c.shape->topY();
-        Vec3 centre = c.shape->centreAt(top);
-        centre.y = top;
-        sources.push_back(std::make_unique<CloudDeck>(*c.deck, centre, c.shape->radiusAt(top),
-                                                      c.density->topFadeFraction, c.wind->sign(), c.timeSeconds));
+        const FunnelTop t = funnelTopOf(*c.shape);
+        sources.push_back(std::make_unique<CloudDeck>(*c.deck, t.centre, t.radius, c.density->topFadeFraction,
+                                                      c.wind->sign(), c.timeSeconds));
     }
     return sources;
 }

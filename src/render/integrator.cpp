@@ -141,6 +141,7 @@ public:
             if (needSun) bakeLit();
             nodes += sunCache_.nodes() + upCache_.nodes();
         }
+        sigmaSLit_ = litScattering();
         // Each other volume is lit by its own caches and shadowed by every other volume's.
         for (size_t i = 0; i < extras_.size(); ++i) {
             Medium& md = *extras_[i];
@@ -211,6 +212,12 @@ private:
         return kOpenSkyUnderOthers + (1.f - kOpenSkyUnderOthers) * std::exp(-average(sigmaT0_) * tau);
     }
     void bakeLit();
+    /// sigmaS_ times scene.volumeGain; with the main volume's colour grid, also divided by the
+    /// chroma (colour over luminance) of the light that reaches the volume's centre from the sun
+    /// (through the other volumes, at the phase toward the camera) and the sky: Cd is the colour
+    /// the footage shows, so the light's own colour must not tint it a second time (a warm sky
+    /// greyed the clip's blue funnel).
+    Vec3f litScattering() const;
     static void setTint(LitBlocks::Lighting& l, const ColourVolume* colour);
     static Vec3f tintOf(const ColourVolume& colour);
     void trackVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
@@ -238,6 +245,9 @@ private:
     const RenderOptions& o_;
     const MediumOptions& m_;
     Vec3f sunDir_, sunE_, sigmaS_, sigmaT_, skyAvg_;
+    /// The main volume's scattering in the lit march: sigmaS_ times the frame's light gain and,
+    /// with a colour grid, the light's chroma divided out (litScattering()).
+    Vec3f sigmaSLit_;
     Vec3f sigmaS0_, sigmaT0_;                // the other volumes' (no calibration)
     float mainToOther_ = 1, otherToMain_ = 1;  // the main volume's extinction relative to theirs, and back
     float voxel_ = 1, step_ = 1;
@@ -252,9 +262,6 @@ private:
 
 /// A volume's colour as a tint relative to its mean luminance: the footage gives the hue and how
 /// the colour varies over the volume (the lit side, the dark base); the lighting gives the level.
-/// Rec. 709 luminance of a linear RGB colour.
-float luminance(const Vec3f& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
-
 void Integrator::setTint(LitBlocks::Lighting& l, const ColourVolume* colour) {
     if (!colour) return;
     const float lum = luminance(colour->mean());
@@ -272,11 +279,32 @@ Vec3f Integrator::tintOf(const ColourVolume& colour) {
     return Vec3f{std::min(t.x, LitBlocks::kMaxTint), std::min(t.y, LitBlocks::kMaxTint), std::min(t.z, LitBlocks::kMaxTint)};
 }
 
+Vec3f Integrator::litScattering() const {
+    Vec3f s = sigmaS_ * scene_.volumeGain;
+    if (field_.empty() || !scene_.colour || m_.colourGridName.empty()) return s;
+    const BBox3 b = field_.bounds();
+    const Vec3f c(Vec3{(b.min.x + b.max.x) * 0.5, (b.min.y + b.max.y) * 0.5, (b.min.z + b.max.z) * 0.5});
+    const Vec3f toCam = normalize(camera_.eye() - c);
+    float phase = 0;
+    for (int i = 0; i < nOct_; ++i) phase += octWeight_[i] * henyeyGreenstein(dot(sunDir_, -toCam), octG_[i]);
+    const float sunT = extras_.empty() ? 1.f : std::exp(-average(sigmaT_) * othersSunDepth(c));
+    const Vec3f light = sunE_ * (phase * sunT) + skyAvg_ * othersSkyOpen(c);
+    const float lum = luminance(light);
+    if (!(lum > 1e-6f)) return s;
+    for (int k = 0; k < 3; ++k) s[k] *= light[k] > 0 ? std::clamp(lum / light[k], 0.5f, 2.f) : 1.f;
+    return s;
+}
+
 void Integrator::bakeLit() {
     const VoxelBlocks* vb = field_.blocks();
     if (!vb || sunCache_.empty()) return;
     LitBlocks::Lighting l{&field_, &sunCache_, &upCache_, sigmaT_, octWeight_[nOct_ - 1], skyAvg_};
     l.openSky = kOpenSkyUnderOthers;
+    // Under a deck the sky's light comes from around the horizon, from the side: the funnel's own
+    // column above hides no more of it from its body than from its flare (else the flare, with
+    // nothing of the funnel above it, shone and the body under it went dark: the reverse of a
+    // funnel under its storm, darkest just under the base).
+    if (!extras_.empty()) l.ownOpenSky = kOpenSkyUnderOthers;
     setTint(l, scene_.colour && !m_.colourGridName.empty() ? &*scene_.colour : nullptr);
     for (const auto& md : extras_) {
         l.otherSun.push_back({&md->sun, otherToMain_});
@@ -575,7 +603,7 @@ SampleResult Integrator::trace(const Ray& ray, PixelRng& rng, Scratch& s) const 
     const auto marchMain = [&] {
         if (field_.empty()) return;
         if (lit_.blocks && m_.mode != VolumeMode::Reference) {
-            marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaS_, sigmaT_);  // keeps Tmain
+            marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaSLit_, sigmaT_);  // keeps Tmain
             return;
         }
         const Vec3f T0 = r.T;
@@ -622,7 +650,7 @@ void Integrator::marchAll(const Ray& ray, float tEnd, PixelRng& rng, Scratch&, S
     };
     const auto marchOne = [&](int index, float a, float b) {
         if (index < 0) {
-            marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaS_, sigmaT_, a, b, jitterOf(index));
+            marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaSLit_, sigmaT_, a, b, jitterOf(index));
         } else {
             const Medium& md = *extras_[size_t(index)];
             marchLit(ray, tEnd, rng, r, md.lit, *md.grid, md.voxel, md.step, md.sigmaS, sigmaT0_, a, b, jitterOf(index));

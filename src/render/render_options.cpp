@@ -146,6 +146,10 @@ const OptionTable<MediumOptions>& mediumTable() {
         t.value("wall_optical_depth", &M::wallOpticalDepth,
                 "optical depth through the funnel's wall (caches with a density_scale_hint; 0 = the density as it is)",
                 {0, 1000}, "--wall-optical-depth");
+        t.value("match_plate", &M::matchPlate,
+                "scale the funnel's light to the plate's brightness where it covers the frame (the matched view)");
+        t.value("exposure", &M::exposure, "the funnel's scattered light x 2^exposure (stops)", {-10, 10},
+                "--exposure");
         t.value("g", &M::g, "Henyey-Greenstein asymmetry", {-0.99, 0.99}, "--g");
         t.value("multi_scatter_octaves", &M::multiScatterOctaves, "multiple-scattering octaves (1 = single)",
                 {1, 8});

@@ -180,6 +180,86 @@ std::string modeName(const MediumOptions& m) {
     return m.shadow == ShadowMode::Cache ? "march+cache" : "march+shadowrays";
 }
 
+/// The plate of output frame f (the clip's nearest frame), linear.
+ImageF framePlate(Footage& plate, int f) {
+    ImageF img = plate.read(std::clamp(f, plate.frameNumbers().front(), plate.frameNumbers().back()));
+    for (float& v : img.data()) v = srgbDecode(v);
+    return img;
+}
+
+/// Frame f's volumes: the main one from `vdb` (at the sequence's calibration), the job's others
+/// (the deck) read for f.
+FrameScene volumesOf(const RenderJob& job, int f, const VdbFrame& vdb, float calibration) {
+    const RenderOptions& o = job.options;
+    FrameScene scene;
+    scene.frame = f;
+    scene.density = vdb.density;
+    scene.colour = vdb.colour;
+    scene.densityScale = calibration;
+    for (const std::string& v : job.volumes) {
+        VdbFrame other = loadVdbFrame(expandFramePattern(v, f), "", "", VolumeSampler::Blocks, VolumeUp::Auto,
+                                      o.medium.colourGridName);
+        scene.volumes.push_back(other.density);
+        scene.volumeColours.push_back(other.colour);
+    }
+    return scene;
+}
+
+/// Whether two cameras see the same view (the plate's camera is the render's).
+bool sameView(const CameraOptions& a, const CameraOptions& b) {
+    const auto near = [](const Vec3& p, const Vec3& q) {
+        return std::abs(p.x - q.x) + std::abs(p.y - q.y) + std::abs(p.z - q.z) < 1e-6 * (1 + length(p));
+    };
+    return a.projection == b.projection && a.autoFrame == b.autoFrame && near(a.position, b.position) &&
+           near(a.lookAt, b.lookAt) && near(a.up, b.up) && std::abs(a.fovDegrees - b.fovDegrees) < 1e-9 &&
+           a.focalLengthMm == b.focalLengthMm && a.filmWidthMm == b.filmWidthMm;
+}
+
+/// medium.match_plate: the gain on the main volume's light that makes its mean luminance where
+/// its own alpha passes 0.5 the plate's in the same pixels. `scene` without geometry is rendered
+/// through the (fixed, not auto-framed) camera at a quarter of the size, one sample; the background seen through the
+/// funnel is kept as it is: gain = (plate - (beauty - volume)) / volume, clamped to [1/4, 4].
+float plateExposure(FrameScene scene, const RenderOptions& o, const ImageF& plate, int frame) {
+    RenderOptions lo = o;
+    lo.width = std::max(16, o.width / 4);
+    lo.height = std::max(9, o.height / 4);
+    lo.samples = 1;
+    lo.debris.count = 0;
+    scene.geometry = nullptr;
+    scene.plate = nullptr;
+    scene.volumeGain = 1;
+    const Camera small(o.camera, lo.width, lo.height, BBox3{});
+    Framebuffer fb = renderFrame(scene, small, lo, nullptr);
+    double P = 0, B = 0, V = 0;
+    size_t n = 0;
+    for (int y = 0; y < fb.height; ++y)
+        for (int x = 0; x < fb.width; ++x) {
+            const size_t i = size_t(y) * fb.width + x;
+            const float a = fb.mainAlpha.empty() ? fb.volume[4 * i + 3] : fb.mainAlpha[i];
+            if (!(a > 0.5f)) continue;
+            const int px = std::min(plate.width() - 1, int((x + 0.5) * plate.width() / fb.width));
+            const int py = std::min(plate.height() - 1, int((y + 0.5) * plate.height() / fb.height));
+            const float* q = &plate.data()[(size_t(py) * plate.width() + px) * plate.channels()];
+            P += luminance(Vec3f{q[0], q[1], q[2]});
+            B += luminance(Vec3f{fb.beauty[4 * i], fb.beauty[4 * i + 1], fb.beauty[4 * i + 2]});
+            V += luminance(Vec3f{fb.volume[4 * i], fb.volume[4 * i + 1], fb.volume[4 * i + 2]});
+            ++n;
+        }
+    if (n < 4 || !(V > 0)) {
+        logWarn("render: match_plate: the funnel covers " + std::to_string(n) + " pixels of frame " +
+                std::to_string(frame) + " at a quarter of the size; its light is left as it is");
+        return 1.f;
+    }
+    const float g = float(std::clamp((P - (B - V)) / V, 0.25, 4.0));
+    char line[200];
+    std::snprintf(line, sizeof line,
+                  "render: the funnel's light x %.3f to match the plate where it covers frame %d "
+                  "(mean luminance %.4f there, the plate's %.4f)",
+                  g, frame, B / n, P / n);
+    logInfo(line);
+    return g;
+}
+
 }  // namespace
 
 std::vector<std::vector<DebrisParticle>> simulateDebris(const RenderJob& job) {
@@ -222,7 +302,7 @@ RenderReport renderSequence(const RenderJob& job) {
     Progress progress("render", frames.size());
     SequenceWriter writer(sequenceOutputs(job.out, o.aovs, job.movieFps > 0 ? job.movieFps : o.debris.fps), o.width,
                           o.height);
-    float calibration = -1;
+    float calibration = -1, gain = -1;
     // The plate the ground is projected from (ground.texture plate with footage and its camera).
     std::unique_ptr<Footage> plate;
     std::unique_ptr<Camera> plateCamera;
@@ -271,27 +351,31 @@ RenderReport renderSequence(const RenderJob& job) {
         }
         ImageF plateImage;
         if (plate) {
-            const int pf = std::clamp(f, plate->frameNumbers().front(), plate->frameNumbers().back());
-            plateImage = plate->read(pf);
-            for (float& v : plateImage.data()) v = srgbDecode(v);
+            plateImage = framePlate(*plate, f);
             if (!plateCamera)
                 plateCamera = std::make_unique<Camera>(*job.plateCamera, plateImage.width(), plateImage.height(), BBox3{});
         }
-        FrameScene scene;
-        scene.frame = f;
+        FrameScene scene = volumesOf(job, f, vdb, calibration);
         if (plate) {
             scene.plate = &plateImage;
             scene.plateCamera = plateCamera.get();
         }
-        scene.density = vdb.density;
-        scene.colour = vdb.colour;
-        scene.densityScale = calibration;
-        for (const std::string& v : job.volumes) {
-            VdbFrame other = loadVdbFrame(expandFramePattern(v, f), "", "", VolumeSampler::Blocks, VolumeUp::Auto,
-                                          o.medium.colourGridName);
-            scene.volumes.push_back(other.density);
-            scene.volumeColours.push_back(other.colour);
+        if (gain < 0) {
+            // The plate-matched exposure, from the sequence's first frame on disk (as the calibration).
+            gain = std::exp2(o.medium.exposure);
+            if (plate && o.medium.matchPlate && !o.camera.autoFrame && sameView(o.camera, *job.plateCamera)) {
+                const int anchor = job.vdb.find('#') != std::string::npos ? framesOnDisk(job.vdb).first : f;
+                const std::string anchorPath = expandFramePattern(job.vdb, anchor);
+                if (anchor == f || !fs::exists(anchorPath)) {
+                    gain *= plateExposure(scene, o, plateImage, f);
+                } else {
+                    const VdbFrame av = loadVdbFrame(anchorPath, o.medium.gridName, "", o.medium.sampler, o.medium.up,
+                                                     o.medium.colourGridName);
+                    gain *= plateExposure(volumesOf(job, anchor, av, calibration), o, framePlate(*plate, anchor), anchor);
+                }
+            }
         }
+        scene.volumeGain = gain;
         scene.geometry = geometry && !geometry->empty() ? geometry.get() : nullptr;
         RenderStats stats;
         auto fb = std::make_unique<Framebuffer>(renderFrame(scene, *camera, o, &stats));

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <random>
 
+#include "tornado/fields/density_source.h"
 #include "tornado/fields/funnel_density.h"
 #include "tornado/fields/noise.h"
 #include "tornado/fields/wind_model.h"
@@ -221,6 +222,8 @@ TEST(Density, PureFunctionOfSeedAndTime) {
     const FunnelShape shape = straightFunnel();
     const WindModel w;
     DensityParams p;
+    p.layers[0].displacementRadii = 0.12;  // the noise decides the wall on the ring sampled
+    p.layers[1].offsetRadii = 0.15, p.layers[1].displacementRadii = 0.2, p.layers[1].density = 0.35;
     const FunnelDensity a(p, w, shape, 0.5, 1.0), b(p, w, shape, 0.5, 1.0), later(p, w, shape, 0.6, 1.0);
     p.seed = 2;
     const FunnelDensity other(p, w, shape, 0.5, 1.0);
@@ -322,4 +325,21 @@ TEST(Density, DefaultsValidateAndBadValuesReported) {
     ASSERT_EQ(e.size(), 2u);
     EXPECT_NE(e[0].find("thickness"), std::string::npos);
     EXPECT_NE(e[1].find("gain"), std::string::npos);
+}
+
+// The wall cloud's anchor: a flare widest a little below a top level that is a narrow sliver at
+// one side (the real clip's fit) anchors on the flare, not on the sliver; a plain cone on its top.
+TEST(FunnelTop, TheWallCloudHangsOverTheFlareNotItsTopSliver) {
+    std::vector<CrossSection> s;
+    for (int k = 0; k <= 8; ++k) s.push_back({Vec3{0, 50.0 * k, 0}, 10.0 + 5 * k});
+    s.push_back({Vec3{40, 450, 0}, 120});  // the flare, centred 40 m right of the spine
+    s.push_back({Vec3{-60, 500, 0}, 8});   // the top level: a sliver at the left
+    const FunnelTop t = funnelTopOf(FunnelShape::fromSections(s));
+    EXPECT_DOUBLE_EQ(t.centre.y, 500);
+    EXPECT_GE(t.radius, 110) << "the flare's radius, not the sliver's 8 m";
+    EXPECT_GT(t.centre.x, 0) << "over the flare (x 40), not the sliver (x -60): " << t.centre.x;
+    const FunnelTop cone = funnelTopOf(straightFunnel(200, 20, 60));
+    EXPECT_NEAR(cone.radius, 60, 1e-9);
+    EXPECT_NEAR(cone.centre.x, 0, 1e-9);
+    EXPECT_NEAR(cone.centre.y, 200, 1e-9);
 }

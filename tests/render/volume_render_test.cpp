@@ -6,6 +6,8 @@
 #include <cstring>
 
 #include "render_test_util.h"
+#include "tornado/core/color.h"
+#include "tornado/core/image_io.h"
 #include "tornado/render/geometry.h"
 #include "tornado/render/render_sequence.h"
 #include "tornado/render/shadow_cache.h"
@@ -527,4 +529,71 @@ TEST(Geometry, GroundAndDebrisAreBothSeenFromEverySide) {
     EXPECT_TRUE(geo.occluded({{50, 12, 0}, {0, -1, 0}}, 0.f, 1e9f));
     EXPECT_FALSE(geo.occluded({{50, 2.001f, 0}, {0, 1, 0}}, 0.f, 1e9f));
     EXPECT_FALSE(geo.occluded({{50, 12, 0}, {0, -1, 0}}, 0.f, 5.f));  // stops short of the ground
+}
+
+namespace {
+
+/// Mean luminance of the beauty where the volume's alpha passes 0.5, of `path` (an EXR).
+float funnelLuminance(const std::string& path) {
+    auto in = OIIO::ImageInput::open(path);
+    EXPECT_TRUE(in) << OIIO::geterror();
+    if (!in) return 0;
+    const OIIO::ImageSpec& spec = in->spec();
+    std::vector<float> px(size_t(spec.width) * spec.height * size_t(spec.nchannels));
+    in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, px.data());
+    const int a = spec.channelindex("A"), r = spec.channelindex("R"), g = spec.channelindex("G"),
+              b = spec.channelindex("B");
+    double sum = 0;
+    int n = 0;
+    for (size_t i = 0; i < size_t(spec.width) * spec.height; ++i) {
+        const float* p = &px[i * spec.nchannels];
+        if (p[a] <= 0.5f) continue;
+        const float c[3] = {p[r], p[g], p[b]};
+        sum += luma(c), ++n;
+    }
+    EXPECT_GT(n, 50) << path;
+    return n ? float(sum / n) : 0.f;
+}
+
+}  // namespace
+
+// medium.match_plate: seen through the plate's own camera, the funnel's scattered light is scaled
+// so that its mean luminance where it covers the frame is the plate's there, for a dark plate
+// and a bright one; off, the light is the scene's (neither plate's).
+TEST(VolumeRender, MatchPlateGivesTheFunnelThePlatesBrightness) {
+    const std::string dir = tempDir("match_plate");
+    writeGrids(dir + "/s.1.vdb", {fogSphere(5.f, {0, 15, 0}, 0.25f)});
+    const auto plateOf = [&](const std::string& name, float linear) {
+        tornado::ImageF img(64, 48, 3);
+        for (float& v : img.data()) v = tornado::srgbEncode(linear);
+        tornado::writeImage8(dir + "/" + name + ".0001.png", img);
+        return dir + "/" + name + ".####.png";
+    };
+    const std::string dark = plateOf("dark", 0.12f), bright = plateOf("bright", 0.6f);
+    const auto render = [&](const std::string& plate, bool match, const std::string& out) {
+        RenderJob job;
+        job.vdb = dir + "/s.#.vdb";
+        job.out = dir + "/" + out + ".#.exr";
+        RenderOptions& o = job.options;
+        o.width = 64;
+        o.height = 48;
+        o.samples = 2;
+        o.camera.autoFrame = false;
+        o.camera.position = {0, 15, 40};
+        o.camera.lookAt = {0, 15, 0};
+        o.camera.fovDegrees = 30;
+        o.ground.texture = GroundTexture::Plate;
+        o.medium.matchPlate = match;
+        job.plate = plate;
+        job.plateWidth = 64;
+        job.plateCamera = o.camera;
+        renderSequence(job);
+        return funnelLuminance(dir + "/" + out + ".1.exr");
+    };
+    const float d = render(dark, true, "dark"), b = render(bright, true, "bright");
+    const float off = render(bright, false, "off");
+    EXPECT_NEAR(d, 0.12f, 0.1f * 0.12f) << "dark plate";
+    EXPECT_NEAR(b, 0.6f, 0.1f * 0.6f) << "bright plate";
+    EXPECT_GT(std::abs(off - 0.6f), 0.2f * 0.6f) << "match_plate false keeps the scene's light: " << off;
+    EXPECT_GT(std::abs(off - 0.12f), 0.2f * 0.12f) << off;
 }

@@ -50,6 +50,14 @@ protected:
     static void TearDownTestSuite() { fs::remove_all(dir_); }
 
     /// Small, fast options: 100 m funnel, 1 m voxels.
+    /// A strongly displaced wall and a dense sheath (the defaults before the look work): the
+    /// noise decides most of the voxels on a ring at the funnel's radius.
+    static std::vector<DensityLayer> texturedLayers() {
+        std::vector<DensityLayer> l = DensityParams::defaultLayers();
+        l[0].displacementRadii = 0.12;
+        l[1].offsetRadii = 0.15, l[1].displacementRadii = 0.2, l[1].density = 0.35;
+        return l;
+    }
     static CacheOptions options(const std::string& out) {
         CacheOptions o;
         o.fitPath = (dir_ / "fit.json").string();
@@ -222,6 +230,7 @@ TEST_F(VdbCache, SwirlAdvancesCounterClockwiseSeenFromAbove) {
     for (const SwirlDirection dir : {SwirlDirection::CounterClockwise, SwirlDirection::Clockwise}) {
         CacheOptions o = options(dir == SwirlDirection::Clockwise ? "swirl_cw" : "swirl_ccw");
         o.wind.direction = dir;
+        o.density.layers = texturedLayers();  // a wall whose texture reaches the ring measured
         const FrameContext c1 = context(o, 3), c2 = context(o, 4);  // consecutive frames
         const auto g1 = gridNamed<openvdb::FloatGrid>(readGrids(bakeToFile(o, c1)), "density");
         const auto g2 = gridNamed<openvdb::FloatGrid>(readGrids(bakeToFile(o, c2)), "density");
@@ -263,7 +272,9 @@ TEST_F(VdbCache, VelMatchesBurgersRottAndZUpRotatesIt) {
         const double vr = -W * dg * Rin * Rin / (2 * r) * (1 - std::exp(-(r / Rin) * (r / Rin)));
         const double vy = W * g * std::exp(-(r / Rin) * (r / Rin));
         // Tangential yhat x rhat = (dz, 0, -dx)/r: counter-clockwise seen from above.
-        const openvdb::Vec3d want(vr * dx / r + vt * dz / r, vy, vr * dz / r - vt * dx / r);
+        // On the axis itself the swirl and the inflow vanish (their limits; the formulas are 0/0).
+        const openvdb::Vec3d want = r > 1e-9 ? openvdb::Vec3d(vr * dx / r + vt * dz / r, vy, vr * dz / r - vt * dx / r)
+                                             : openvdb::Vec3d(0, W * g, 0);
         const openvdb::Vec3s got = *it;
         for (int a = 0; a < 3; ++a) ASSERT_NEAR(got[a], want[a], 1e-3 * (1 + std::abs(want[a]))) << p;
     }
@@ -473,7 +484,8 @@ TEST_F(VdbCache, FunnelSourceBakerFillsLeavesWithExactlyTheDensityAtVoxelCentres
 }
 
 TEST_F(VdbCache, FunnelSourceMaximumAndBoundsAreConservative) {
-    const CacheOptions o = options("sourcemax");
+    CacheOptions o = options("sourcemax");
+    o.density.layers = texturedLayers();  // the estimate's band is what the noise reaches
     const FrameContext ctx = context(o, 2);
     const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
     const DensitySource& s = *sources[0];

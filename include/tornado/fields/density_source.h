@@ -116,6 +116,15 @@ struct SourceContext {
 /// disable is left out.
 std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext& ctx);
 
+/// Where the funnel meets its cloud, for the wall cloud around it: the widest radius over the
+/// top fifth of the funnel's height, centred on the radius²-weighted mean of its centres there,
+/// at the funnel's top height.
+struct FunnelTop {
+    Vec3 centre;
+    double radius = 0;
+};
+FunnelTop funnelTopOf(const FunnelShape& shape);
+
 /// The union of the main volume's ("tornado": the funnel's) sources' bounds: what an auto-framed
 /// camera frames (the deck, kilometres wide, is scenery).
 BBox3 frameBounds(const std::vector<std::unique_ptr<DensitySource>>& sources);

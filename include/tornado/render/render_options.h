@@ -123,6 +123,14 @@ struct MediumOptions {
     /// file's density as it is, times densityScale. Edges then stay translucent and the lit
     /// side shows. The sequence's first frame on disk sets the scale for every frame.
     float wallOpticalDepth = 2.5f;
+    /// With the plate seen through the render's own camera (the matched view: RenderJob::plate and
+    /// plateCamera the same view), the main volume's scattered light is scaled so that its mean
+    /// luminance where the funnel covers the frame (its own alpha > 0.5) is the plate's there:
+    /// measured once per sequence on the first frame on disk, rendered at a quarter of the size
+    /// with one sample (every chunk of a farm agrees). Clamped to [1/4, 4].
+    bool matchPlate = true;
+    /// The main volume's scattered light times 2^exposure (stops), after matchPlate.
+    float exposure = 0.f;
     float g = 0.35f;                     ///< Henyey-Greenstein asymmetry (dust scatters forward)
     int multiScatterOctaves = 3;         ///< 1 = single scattering; Wrenninge's octave approximation
     float stepVoxels = 0.5f;             ///< primary march step in voxels

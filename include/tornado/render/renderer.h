@@ -40,6 +40,9 @@ struct FrameScene {
     int frame = 1;
     VolumeGrid density;                  ///< may be empty
     float densityScale = 1;              ///< `density`'s multiplier on top of medium.density_scale (calibration)
+    /// The light `density` scatters (the lit march) times this: the plate-matched exposure
+    /// (medium.match_plate) and medium.exposure.
+    float volumeGain = 1;
     /// Volumes of their own (the storm's deck: its own VDB sequence, a coarser voxel), rendered
     /// with `density` by the lit march: every volume shadows the others (toward the sun and the
     /// sky) and the ground. Along a ray the volumes are composited in the order the ray enters
