@@ -18,9 +18,6 @@ namespace fs = std::filesystem;
 
 namespace tornado {
 
-namespace {
-
-/// This machine's short host name, reduced to [A-Za-z0-9_-] so it can sit inside a file name.
 const std::string& hostTag() {
     static const std::string tag = [] {
         char buf[256] = {};
@@ -33,8 +30,14 @@ const std::string& hostTag() {
     return tag;
 }
 
-/// The owner tag of temporaries and probes: "tmp<pid>@<host>".
-std::string ownerTag() { return "tmp" + std::to_string(getpid()) + "@" + hostTag(); }
+std::string temporaryOwnerTag() { return "tmp" + std::to_string(getpid()) + "@" + hostTag(); }
+
+bool processIsRunning(long pid) {
+    if (pid <= 0) return false;
+    return kill(pid_t(pid), 0) == 0 || errno != ESRCH;
+}
+
+namespace {
 
 /// Parses the owner tag of a hidden temporary's file name; false when the name is not one.
 bool parseOwner(const std::string& name, long& pid, std::string& host) {
@@ -59,7 +62,7 @@ AtomicFile::AtomicFile(std::string finalPath) : final_(std::move(finalPath)) {
     // Hidden name in the same folder (rename stays on one filesystem), extension kept last. The
     // owner (pid and host) is in the name so a later run can tell a dead writer's leftover from
     // a live one's file (removeStaleTemporaries).
-    temp_ = (p.parent_path() / ("." + p.stem().string() + "." + ownerTag() + p.extension().string())).string();
+    temp_ = (p.parent_path() / ("." + p.stem().string() + "." + temporaryOwnerTag() + p.extension().string())).string();
 }
 
 AtomicFile::~AtomicFile() {
@@ -105,7 +108,7 @@ void ensureOutputDir(const std::string& dir) {
     fs::create_directories(dir, ec);
     if (ec) throw OutputError("cannot create output folder " + dir + ": " + ec.message());
     // Permission bits do not tell the whole story (root, read-only mounts): try a real file.
-    const std::string probe = (fs::path(dir) / (".tornadovdb-write-test." + ownerTag())).string();
+    const std::string probe = (fs::path(dir) / (".tornadovdb-write-test." + temporaryOwnerTag())).string();
     FILE* f = std::fopen(probe.c_str(), "wb");
     if (!f) throw OutputError("output folder " + dir + " is not writable: " + std::strerror(errno));
     std::fclose(f);
@@ -123,10 +126,12 @@ size_t removeStaleTemporaries(const std::string& dir) {
         std::string host;
         if (!parseOwner(name, pid, host) || host != hostTag()) continue;
         std::error_code tec;
-        if (!it->is_regular_file(tec)) continue;
+        const bool folder = it->is_directory(tec);
+        if (folder) it.disable_recursion_pending();  // its files are the temporary's own
+        else if (!it->is_regular_file(tec)) continue;
         // Alive (or not ours to signal) means a writer may still be at work: leave it.
-        if (pid == self || pid <= 0 || kill(pid_t(pid), 0) == 0 || errno != ESRCH) continue;
-        if (fs::remove(it->path(), tec)) ++removed;
+        if (pid == self || pid <= 0 || processIsRunning(pid)) continue;
+        if (folder ? fs::remove_all(it->path(), tec) > 0 : fs::remove(it->path(), tec)) ++removed;
     }
     return removed;
 }

@@ -266,7 +266,10 @@ SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& o) {
     outs.truthDir = (fs::path(dir) / "truth").string();
     outs.truthJson = (fs::path(dir) / "truth.json").string();
     ensureOutputDir(outs.truthDir);
-    const std::string framesDir = (fs::path(dir) / (o.video ? ".frames.tmp" : "frames")).string();
+    // A video's frames go to a folder of this process's own (two writers of one folder never
+    // share it; a killed writer's is removed by removeStaleTemporaries).
+    const std::string framesDir =
+        (fs::path(dir) / (o.video ? ".frames." + temporaryOwnerTag() : std::string("frames"))).string();
     ensureOutputDir(framesDir);
     // The PNGs behind a video are temporaries: removed however this ends (a failed write too).
     struct RemoveOnExit {

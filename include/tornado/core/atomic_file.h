@@ -35,10 +35,18 @@ void writeTextFileAtomic(const std::string& path, const std::string& text);
 std::string readTextFile(const std::string& path);
 /// Creates `dir` (and parents) and checks that it is writable; throws OutputError otherwise.
 void ensureOutputDir(const std::string& dir);
-/// Removes, anywhere under `dir`, the hidden temporaries (AtomicFile) and write probes left by
-/// processes of this machine that are no longer running (a killed run); files of live
-/// processes and of other hosts (a farm on a shared folder) are left alone. Returns how many.
+/// Removes, anywhere under `dir`, the hidden temporaries (AtomicFile, temporary folders named
+/// with temporaryOwnerTag()) and write probes left by processes of this machine that are no
+/// longer running (a killed run); those of live processes and of other hosts (a farm on a
+/// shared folder) are left alone. Returns how many.
 size_t removeStaleTemporaries(const std::string& dir);
+/// This machine's short host name, reduced to [A-Za-z0-9_-] (as it appears in temporaries' names).
+const std::string& hostTag();
+/// "tmp<pid>@<host>": the owner tag of this process's temporaries. A hidden file or folder named
+/// `.<name>.<tag>[.<ext>]` is removed by removeStaleTemporaries once its process is gone.
+std::string temporaryOwnerTag();
+/// True when process `pid` of this machine is running (or exists and is not ours to signal).
+bool processIsRunning(long pid);
 /// `<dir>/<prefix>.<frame:04d>.<ext>`: the one helper for every per-frame output name.
 std::string framePath(const std::string& dir, const std::string& prefix, int frame,
                       const std::string& ext);
