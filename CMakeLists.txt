@@ -140,7 +140,8 @@ add_library(tornado_render STATIC
   src/render/sequence_writer.cpp
 )
 add_library(tornado::render ALIAS tornado_render)
-target_link_libraries(tornado_render PUBLIC tornado::core PRIVATE OpenVDB::openvdb embree OpenEXR::OpenEXR)
+target_link_libraries(tornado_render PUBLIC tornado::core PRIVATE OpenVDB::openvdb embree OpenEXR::OpenEXR
+                      OpenEXR::OpenEXRCore)
 # Writes the renderer benchmark's test cache (tools/bench/render_vs_vdb_render.sh).
 add_executable(make_bench_vdb tools/bench/make_bench_vdb.cpp)
 target_link_libraries(make_bench_vdb PRIVATE tornado::fields OpenVDB::openvdb)

@@ -10,6 +10,7 @@
 #include <OpenEXR/ImfHeader.h>
 #include <OpenEXR/ImfIntAttribute.h>
 #include <OpenEXR/ImfMatrixAttribute.h>
+#include <OpenEXR/openexr.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStandardAttributes.h>
 #include <OpenEXR/ImfStringAttribute.h>
@@ -25,6 +26,7 @@
 #include <cmath>
 #include <ctime>
 #include <exception>
+#include <filesystem>
 #include <mutex>
 
 #include "tornado/core/atomic_file.h"
@@ -195,6 +197,38 @@ void writeFramePng(const std::string& path, const Framebuffer& fb) {
                 img.at(x, y, c) = v <= 0.0031308f ? 12.92f * v : 1.055f * std::pow(v, 1.f / 2.4f) - 0.055f;
             }
     writeImage8(path, img);
+}
+
+std::string exrFileProblem(const std::string& path) {
+    // OpenEXR's own completeness test only looks for empty offset-table entries: a file cut
+    // short keeps its table. Every scanline chunk's header is read and must end inside the file.
+    std::error_code ec;
+    const uint64_t size = std::filesystem::file_size(path, ec);
+    exr_context_initializer_t init = EXR_DEFAULT_CONTEXT_INITIALIZER;
+    init.error_handler_fn = [](exr_const_context_t, exr_result_t, const char*) {};  // reported below
+    exr_context_t ctxt = nullptr;
+    exr_result_t rv = exr_start_read(&ctxt, path.c_str(), &init);
+    std::string problem;
+    int parts = 0;
+    if (rv != EXR_ERR_SUCCESS || exr_get_count(ctxt, &parts) != EXR_ERR_SUCCESS)
+        problem = path + ": cannot be read as an EXR: " + exr_get_default_error_message(rv);
+    for (int part = 0; part < parts && problem.empty(); ++part) {
+        exr_storage_t storage = EXR_STORAGE_LAST_TYPE;
+        int32_t lines = 0;
+        exr_attr_box2i_t window{};
+        if (exr_get_storage(ctxt, part, &storage) != EXR_ERR_SUCCESS || storage != EXR_STORAGE_SCANLINE ||
+            exr_get_scanlines_per_chunk(ctxt, part, &lines) != EXR_ERR_SUCCESS || lines <= 0 ||
+            exr_get_data_window(ctxt, part, &window) != EXR_ERR_SUCCESS)
+            continue;  // tiled and deep parts: the header was read, that is all we check
+        for (int y = window.min.y; y <= window.max.y && problem.empty(); y += lines) {
+            exr_chunk_info_t chunk{};
+            if (exr_read_scanline_chunk_info(ctxt, part, y, &chunk) != EXR_ERR_SUCCESS ||
+                chunk.data_offset + chunk.packed_size > size)
+                problem = path + ": chunks of its pixels are missing (the file was cut short)";
+        }
+    }
+    if (ctxt) exr_finish(&ctxt);
+    return problem;
 }
 
 }  // namespace tornado::render

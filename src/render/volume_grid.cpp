@@ -507,6 +507,15 @@ openvdb::FloatGrid::Ptr asFloatGrid(const openvdb::GridBase::Ptr& base, const st
     throw InputError(where + " is a " + base->valueType() + " grid; expected a float fog volume");
 }
 
+/// The renderer reads density: a level set (a signed distance field, negative inside) would
+/// render as fog of its narrow band's distances, a shell of wrong density, without a word.
+void refuseLevelSet(const std::string& where, bool levelSet) {
+    if (levelSet)
+        throw InputError(where + " is a level set (grid class 'level set': signed distances to a surface), "
+                         "not a density; expected a fog volume (grid class 'fog volume' or 'unknown'): convert it "
+                         "first (OpenVDB tools::sdfToFogVolume, Houdini's Convert VDB to Fog Volume)");
+}
+
 /// Loads every delay-loaded leaf buffer of `tree` now, in parallel (each leaf decompresses its
 /// own values under its own lock).
 template <class TreeT>
@@ -599,11 +608,12 @@ std::shared_ptr<VolumeGridData> makeDensityData(const openvdb::FloatGrid::Ptr& g
     return data;
 }
 
-/// The grid to render when `gridName` is empty: `density` if it is a float grid, else the first
-/// float grid. `grids` are (name, is a float or double grid) pairs in file order.
+/// The grid to render when `gridName` is empty: `density` whatever its type (one of another type
+/// is refused by name, never passed over for another grid), else the first float grid. `grids`
+/// are (name, is a float or double grid) pairs in file order.
 std::string chooseDensityGrid(const std::vector<std::pair<std::string, bool>>& grids) {
-    for (const auto& [name, isFloat] : grids)
-        if (name == "density" && isFloat) return name;
+    for (const auto& grid : grids)
+        if (grid.first == "density") return grid.first;
     for (const auto& [name, isFloat] : grids)
         if (isFloat) return name;
     return "";
@@ -625,15 +635,20 @@ bool isNanoVdbFile(const std::string& path) {
 
 /// A NanoVDB file's grids, read once it is checked: nanovdb::io trusts the sizes in the file, so
 /// a corrupt one could ask for any amount of memory or read past its end.
-std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> readNanoVdbFile(const std::string& path) {
+/// Refuses a NanoVDB file whose grids need more bytes than it has (reads only the grid table).
+void checkNanoVdbSize(const std::string& path) {
     std::error_code ec;
     const uintmax_t size = std::filesystem::file_size(path, ec);
+    uintmax_t total = 0;
+    for (const nanovdb::io::GridMetaData& m : nanovdb::io::readGridMetaData(path)) total += m.gridSize;
+    if (ec || total > size)
+        throw InputError(path + ": truncated or corrupt NanoVDB file: its grids need " + std::to_string(total) +
+                         " bytes, the file has " + std::to_string(size));
+}
+
+std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> readNanoVdbFile(const std::string& path) {
     try {
-        uintmax_t total = 0;
-        for (const nanovdb::io::GridMetaData& m : nanovdb::io::readGridMetaData(path)) total += m.gridSize;
-        if (ec || total > size)
-            throw InputError(path + ": truncated or corrupt NanoVDB file: its grids need " + std::to_string(total) +
-                             " bytes, the file has " + std::to_string(size));
+        checkNanoVdbSize(path);
         return nanovdb::io::readGrids<nanovdb::HostBuffer>(path);
     } catch (const InputError&) {
         throw;
@@ -697,6 +712,7 @@ VdbFrame loadNanoVdbFrame(const std::string& path, const std::string& gridName, 
             if (!nanoFloat && !nanoDouble)
                 throw InputError(where + " is a " + std::string(nanovdb::toStr(handles[i].gridMetaData()->gridType())) +
                                  " grid; expected a float fog volume");
+            refuseLevelSet(where, handles[i].gridMetaData()->gridClass() == nanovdb::GridClass::LevelSet);
             openvdb::FloatGrid::Ptr grid =
                 asFloatGrid(nanoFloat ? openVdbGridOf(*nanoFloat) : openVdbGridOf(*nanoDouble), where);
             const IndexTransform xf = indexTransformOf(*grid, zUp, where);
@@ -778,6 +794,14 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         }
         const bool zUp = zUpFor(up, file.getMetadata().get());
         const std::string where = path + " grid '" + chosen + "'";
+        const auto chosenMeta = std::find_if(meta->begin(), meta->end(), [&](const openvdb::GridBase::Ptr& g) {
+            return g->getName() == chosen;
+        });
+        if (chosenMeta != meta->end()) {
+            if (!(*chosenMeta)->isType<openvdb::FloatGrid>() && !(*chosenMeta)->isType<openvdb::DoubleGrid>())
+                throw InputError(where + " is a " + (*chosenMeta)->valueType() + " grid; expected a float fog volume");
+            refuseLevelSet(where, (*chosenMeta)->getGridClass() == openvdb::GRID_LEVEL_SET);
+        }
         openvdb::FloatGrid::Ptr grid = asFloatGrid(file.readGrid(chosen), where);
         const IndexTransform xf = indexTransformOf(*grid, zUp, where);
         frame.densityGrid = chosen;
@@ -810,6 +834,21 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         throw InputError(path + ": cannot read VDB: " + (what.size() > 300 ? what.substr(0, 300) + "..." : what));
     }
     return frame;
+}
+
+std::string vdbFileProblem(const std::string& path) {
+    initOpenVdb();
+    try {
+        if (isNanoVdbFile(path)) checkNanoVdbSize(path);
+        else VdbLayoutCheck().check(path);
+        return "";
+    } catch (const InputError& e) {
+        return e.what();
+    } catch (const openvdb::Exception& e) {
+        return path + ": cannot read VDB: " + std::string(e.what()).substr(0, 200);
+    } catch (const std::exception& e) {
+        return path + ": cannot read NanoVDB file: " + std::string(e.what()).substr(0, 200);
+    }
 }
 
 std::optional<VelocityField> loadVelocityField(const std::string& path, const std::string& velocityName,

@@ -22,6 +22,10 @@ struct FrameMetadata {
     std::string sampler;  ///< the density representation the frame was rendered from: blocks or nanovdb
 };
 
+/// Why the EXR at `path` is not a whole file ("" when it is): it cannot be opened as an EXR, or
+/// chunks of its pixels are missing (a file cut short). Reads the header and offset tables only.
+std::string exrFileProblem(const std::string& path);
+
 /// Writes `fb` to `path` (temporary name, renamed when complete). Throws OutputError.
 void writeFrameExr(const std::string& path, const Framebuffer& fb, const Camera& camera,
                    const FrameMetadata& meta, const AovOptions& aovs);

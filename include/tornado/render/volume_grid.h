@@ -269,7 +269,8 @@ struct VdbFrame {
 /// Builds the brick grid and the sampler's blocks (or NanoVDB grid). Any rotation of the voxel
 /// transform renders (IndexTransform); `up` turns Z-up files upright. Throws InputError naming the
 /// file and grid for a missing or unreadable file, a missing grid (listing the grids present), a
-/// grid that is not float, no float grid at all, or a transform that is not linear, uniform and
+/// grid that is not float (a `density` of another type is refused, naming it), a level set
+/// (class `level set`: a signed distance field, not a density), no float grid at all, or a transform that is not linear, uniform and
 /// orthogonal (frustum, non-cubic voxels, shear). `sampler` picks the density representation
 /// (Auto = blocks unless their table would exceed 256 MB, then NanoVDB).
 /// `colourName` (e.g. `Cd`; "" = none): that Vec3 grid, when present, as the frame's colour.
@@ -280,6 +281,11 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
 /// The `density_scale_hint` of grid `gridName` ("" = `density`) of `path`, 0 when it has none
 /// (reads only the metadata). For a .nvdb (no file metadata), that of the .vdb beside it, if any.
 double densityScaleHintOf(const std::string& path, const std::string& gridName);
+
+/// Why the .vdb or .nvdb at `path` is not a whole file ("" when it is): not a VDB, its header or
+/// grid table cut short, or a grid ending past the end of the file. Reads the header and the
+/// grid table only (a `run` checks every frame of a stage this way before it skips it).
+std::string vdbFileProblem(const std::string& path);
 
 /// Reads only the Vec3 grid `velocityName` of `path` (for the wind of frames a render skips);
 /// empty when the file has no such grid. Throws InputError for an unreadable file.
