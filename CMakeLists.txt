@@ -168,6 +168,7 @@ target_link_libraries(make_bench_fit PRIVATE tornado::core)
 add_library(tornado_pipeline STATIC
   src/scene/scene.cpp
   src/pipeline/pipeline.cpp
+  src/pipeline/run_lock.cpp
 )
 add_library(tornado::pipeline ALIAS tornado_pipeline)
 target_link_libraries(tornado_pipeline PUBLIC tornado::core tornado::vdb tornado::render tornado::preview)

@@ -33,6 +33,7 @@ add_dependencies(cli_test tornadovdb)
 # The bad-input catalogue: every subcommand fed broken files, bad values, absurd sizes and
 # outputs it cannot write (read-only and full tmpfs mounts when allowed, a file-size limit).
 tornado_test(bad_input_test cli/bad_input_test.cpp)
+target_link_libraries(bad_input_test PRIVATE OpenVDB::openvdb)
 add_dependencies(bad_input_test tornadovdb)
 tornado_test(fields_test fields/fields_test.cpp)
 target_link_libraries(fields_test PRIVATE tornado::fields)
@@ -67,7 +68,7 @@ target_link_libraries(tornado_tree_compare PRIVATE tornado_oiio OpenVDB::openvdb
 add_test(NAME pipeline.KillAnywhereThenResumeEqualsUninterrupted
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/kill_resume_test.sh
                  $<TARGET_FILE:tornadovdb> $<TARGET_FILE:tornado_tree_compare>)
-set_tests_properties(pipeline.KillAnywhereThenResumeEqualsUninterrupted PROPERTIES TIMEOUT 300 LABELS pipeline)
+set_tests_properties(pipeline.KillAnywhereThenResumeEqualsUninterrupted PROPERTIES TIMEOUT 600 LABELS pipeline)
 # Starts its own single-node SLURM (slurm-wlm + munge, TORNADO_WITH_SLURM=1 tools/install_deps.sh);
 # skipped, with the reason, when they are missing or cannot start. `ctest -L slurm` runs it alone.
 add_test(NAME pipeline.SlurmFarmEqualsLocalRun

@@ -20,10 +20,13 @@
 #include "tornado/look/plate_analysis.h"
 #include "tornado/look/plate_colour.h"
 #include "tornado/motion/video_texture.h"
+#include "tornado/pipeline/run_lock.h"
 #include "tornado/preview/compare.h"
 #include "tornado/preview/preview_sequence.h"
 #include "tornado/render/camera.h"
+#include "tornado/render/exr_output.h"
 #include "tornado/render/render_sequence.h"
+#include "tornado/render/volume_grid.h"
 #include "tornado/shape/shape_export.h"
 #include "tornado/vdb/vdb_cache.h"
 
@@ -88,14 +91,56 @@ void startFrameStage(const std::string& dir, const json& stamp, const std::vecto
     writeStamp(dir, stamp);
 }
 
-/// Frame numbers of `all` with any of their files missing, as a frame spec ("" when none).
-std::string missingFrames(const std::vector<int>& all, const std::string& dir, const std::vector<FrameFile>& files) {
+/// Why the PNG at `path` is not a whole file ("" when it is): its signature and end chunk.
+std::string pngProblem(const std::string& path) {
+    static const unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+    static const unsigned char kEnd[12] = {0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xae, 0x42, 0x60, 0x82};
+    std::ifstream in(path, std::ios::binary);
+    unsigned char head[8] = {}, tail[12] = {};
+    if (!in.read(reinterpret_cast<char*>(head), 8) || !std::equal(head, head + 8, kSignature))
+        return path + ": not a PNG file";
+    in.seekg(-12, std::ios::end);
+    if (!in.read(reinterpret_cast<char*>(tail), 12) || !std::equal(tail, tail + 12, kEnd))
+        return path + ": the PNG has no end chunk (the file was cut short)";
+    return "";
+}
+
+/// Why the output file at `path` is not whole ("" when it is, or when it is missing, which
+/// a run takes as work not done yet): empty, cut short or unreadable, by the cheap test of its
+/// format (an EXR's offset tables, a VDB's grid table, a PNG's end chunk).
+std::string outputFileProblem(const std::string& path) {
+    std::error_code ec;
+    if (!fs::exists(path, ec)) return "";
+    const auto size = fs::file_size(path, ec);
+    if (ec) return path + ": cannot be read: " + ec.message();
+    if (size == 0) return path + ": the file is empty";
+    const std::string ext = fs::path(path).extension().string();
+    if (ext == ".exr") return render::exrFileProblem(path);
+    if (ext == ".vdb" || ext == ".nvdb") return render::vdbFileProblem(path);
+    if (ext == ".png") return pngProblem(path);
+    return "";
+}
+
+/// Frame numbers of `all` with any of their files missing or not whole, as a frame spec ("" when
+/// none). A file that is there but not whole is named in a warning (its frame is redone).
+std::string framesToDo(const std::string& stage, const std::vector<int>& all, const std::string& dir,
+                       const std::vector<FrameFile>& files) {
     std::string spec;
     for (int f : all) {
-        const bool missing = std::any_of(files.begin(), files.end(), [&](const FrameFile& ff) {
-            return !fs::exists(framePath(dir, ff.prefix, f, ff.ext));
-        });
-        if (missing) spec += (spec.empty() ? "" : ",") + std::to_string(f);
+        bool redo = false;
+        for (const FrameFile& ff : files) {
+            const std::string path = framePath(dir, ff.prefix, f, ff.ext);
+            if (!fs::exists(path)) {
+                redo = true;
+                break;
+            }
+            if (const std::string why = outputFileProblem(path); !why.empty()) {
+                logWarn("stage " + stage + ": " + why + "; frame " + std::to_string(f) + " is redone");
+                redo = true;
+                break;
+            }
+        }
+        if (redo) spec += (spec.empty() ? "" : ",") + std::to_string(f);
     }
     return spec;
 }
@@ -163,6 +208,18 @@ struct StageMovie {
     }
 };
 
+/// Ascending frames as a frame spec, runs of consecutive frames as ranges: "1-6,9,12-13".
+std::string frameListText(const std::vector<int>& frames) {
+    std::string text;
+    for (size_t i = 0; i < frames.size();) {
+        size_t j = i;
+        while (j + 1 < frames.size() && frames[j + 1] == frames[j] + 1) ++j;
+        text += (text.empty() ? "" : ",") + std::to_string(frames[i]) + (j > i ? "-" + std::to_string(frames[j]) : "");
+        i = j + 1;
+    }
+    return text;
+}
+
 /// The frames of `all` (ascending) that `spec` selects ("" = all of them): a farm chunk or a
 /// --frames range, checked against the sequence's first and last frame.
 std::vector<int> selectFrames(const std::vector<int>& all, const std::string& spec, const std::string& what) {
@@ -180,19 +237,36 @@ json stageStamp(const json& sceneJson, const std::string& stage, const json& inp
     return {{"stage", stage}, {"inputs", inputs}, {"settings", stageSettings(sceneJson, stage)}};
 }
 
-/// Stamp check, work, stamp, timing: the bookkeeping every stage shares.
+/// Why a stage's output file is missing or not whole ("" when it is there and whole).
+std::string wholeFileProblem(const std::string& path) {
+    std::error_code ec;
+    if (!fs::exists(path, ec)) return path + " is missing";
+    return outputFileProblem(path);
+}
+
+/// Stamp check, work, stamp, timing: the bookkeeping every stage shares. Whole-folder work is
+/// done inside the run lock's folder section (one run at a time).
 class StageRunner {
 public:
-    StageRunner(RunSummary& summary, bool force) : summary_(summary), force_(force) {}
+    StageRunner(RunSummary& summary, bool force, RunLock* lock) : summary_(summary), force_(force), lock_(lock) {}
 
-    /// A stage that writes its folder as a whole: skipped when its stamp matches and
-    /// `outputsPresent` (if given) agrees; else the stamp is cleared, `work` runs and the stamp
-    /// is written after all its outputs. Returns true when it was skipped.
+    /// A stage that writes its folder as a whole: skipped when its stamp matches and `problem`
+    /// (if given: why its outputs are not whole, "" when they are) finds nothing; else, with a
+    /// warning naming the problem, the stamp is cleared, `work` runs and the stamp is written
+    /// after all its outputs. Returns true when it was skipped.
     bool whole(const std::string& name, const std::string& dir, const json& stamp, const std::function<void()>& work,
-               const std::function<bool()>& outputsPresent = {}) {
+               const std::function<std::string()>& problem = {}) {
+        RunLock::FolderSection section(lock_);
         const auto t0 = Clock::now();
         RunSummary::Stage st{name, dir};
-        if (!force_ && stampMatches(dir, stamp) && (!outputsPresent || outputsPresent())) {
+        bool skip = !force_ && stampMatches(dir, stamp);
+        if (skip && problem) {
+            if (const std::string why = problem(); !why.empty()) {
+                logWarn("stage " + name + " is marked done, but " + why + "; the stage is redone");
+                skip = false;
+            }
+        }
+        if (skip) {
             st.skipped = true;
         } else {
             ensureOutputDir(dir);
@@ -213,8 +287,11 @@ public:
                   const std::function<std::string(std::string)>& adjust = {}) {
         const auto t0 = Clock::now();
         RunSummary::Stage st{name, dir};
-        startFrameStage(dir, stamp, files, force_);
-        std::string todo = missingFrames(frames, dir, files);
+        {
+            RunLock::FolderSection section(lock_);  // a reset removes every run's frames
+            startFrameStage(dir, stamp, files, force_);
+        }
+        std::string todo = framesToDo(name, frames, dir, files);
         if (adjust) todo = adjust(todo);
         if (todo.empty()) st.skipped = true;
         else work(todo);
@@ -226,9 +303,12 @@ public:
     /// run, in no time.
     void madeBy(const std::string& name, const std::string& dir) { summary_.stages.push_back({name, dir}); }
 
+    RunLock* lock() const { return lock_; }
+
 private:
     RunSummary& summary_;
     bool force_;
+    RunLock* lock_;
 };
 
 }  // namespace
@@ -418,23 +498,29 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
     if (scene.compareEnabled && scene.renderEnabled && scene.previewEnabled && !frames.empty() &&
         options.wants("compare") && !summary.renderPattern.empty() && !summary.previewPattern.empty()) {
         const std::string dir = stageDir(scene, "compare");
+        std::vector<int> firstMiddleLast{frames.front(), frames[frames.size() / 2], frames.back()};
+        firstMiddleLast.erase(std::unique(firstMiddleLast.begin(), firstMiddleLast.end()), firstMiddleLast.end());
         std::string chosen = scene.compareFrames;
         if (chosen.empty()) {
-            std::vector<int> pick{frames.front(), frames[frames.size() / 2], frames.back()};
-            pick.erase(std::unique(pick.begin(), pick.end()), pick.end());
-            for (int f : pick) chosen += (chosen.empty() ? "" : ",") + std::to_string(f);
+            chosen = frameListText(firstMiddleLast);
         } else {
             // A run over part of the frames (--frames, a farm chunk) compares the chosen frames it
-            // rendered; the others wait for the run that renders them.
-            std::string kept;
-            for (int f : parseFrameSpec(chosen, 1 << 30, "compare.frames"))
-                if (std::find(frames.begin(), frames.end(), f) != frames.end()) kept += (kept.empty() ? "" : ",") + std::to_string(f);
-            if (kept != chosen && !kept.empty())
-                logInfo("compare: frames " + kept + " of compare.frames " + chosen + " (the others are not in this run)");
-            if (kept.empty()) logInfo("compare: none of compare.frames " + chosen + " is in this run; compare skipped");
-            chosen = kept;
+            // rendered, or, with none of them, its own first, middle and last.
+            const std::vector<int> configured = parseFrameSpec(chosen, 1 << 30, "compare.frames");
+            std::vector<int> kept;
+            for (int f : configured)
+                if (std::binary_search(frames.begin(), frames.end(), f)) kept.push_back(f);
+            const std::string range = "this run's frames " + frameListText(frames);
+            if (kept.empty()) {
+                logInfo("compare: none of compare.frames " + chosen + " is in " + range + "; comparing its first, middle "
+                        "and last frames instead: " + frameListText(firstMiddleLast));
+                chosen = frameListText(firstMiddleLast);
+            } else if (kept.size() != configured.size()) {
+                logInfo("compare: frames " + frameListText(kept) + " of compare.frames " + chosen +
+                        " (the others are not in " + range + ")");
+                chosen = frameListText(kept);
+            }
         }
-        if (chosen.empty()) return;
         const json stamp =
             stageStamp(sceneJson, "compare", {{"render", renderStamp}, {"preview", previewStamp}, {"frames", chosen}});
         stages.whole("compare", dir, stamp, [&] {
@@ -508,21 +594,100 @@ std::vector<int> plannedFrames(const Scene& scene, const RunOptions& options) {
     return selectFrames(frames, options.frames, "the scene's output frames");
 }
 
+namespace {
+
+/// FNV-1a, 64 bits, as hex: the same text gives the same key on every machine of a farm.
+std::string textKey(const std::string& text) {
+    uint64_t h = 14695981039346656037ull;
+    for (const char c : text) h = (h ^ uint64_t(static_cast<unsigned char>(c))) * 1099511628211ull;
+    char buf[17];
+    std::snprintf(buf, sizeof buf, "%016llx", static_cast<unsigned long long>(h));
+    return buf;
+}
+
+/// What this run writes in its output folder (RunLock): a run over some frames (--frames, a
+/// farm chunk) claims those frames of these settings; any other run the whole folder. (A chunk
+/// may also bake the sequence's first frame, the auto-framing anchor, if it is missing: every
+/// chunk bakes it alike, written under a temporary name and renamed, so two chunks can.)
+RunClaim runClaim(const Scene& scene, const RunOptions& options, const json& sceneJson) {
+    RunClaim claim;
+    claim.sceneKey = textKey(sceneJson.dump());
+    claim.allFrames = options.frames.empty() || options.force || options.prepare;
+    if (!claim.allFrames) {
+        claim.frames = plannedFrames(scene, options);
+        claim.frameSpec = options.frames;
+    }
+    return claim;
+}
+
+/// Why the synthetic footage stage's outputs are not whole ("" when they are): the clip must
+/// hold every frame its settings ask for (two runs racing on one folder once left 22 of 48).
+std::string footageProblem(const Scene& scene) {
+    const std::string& clip = scene.footagePath;
+    if (const std::string why = wholeFileProblem(clip); !why.empty()) return why;
+    const std::string truth = (fs::path(clip).parent_path() / "truth.json").string();
+    if (!fs::exists(truth)) return truth + " is missing";
+    try {
+        const Footage all(clip, FootageOptions{});
+        const size_t found = all.frameNumbers().size(), expected = size_t(scene.synthetic->frames);
+        if (found != expected)
+            return clip + " has " + std::to_string(found) + " frames, its settings ask for " + std::to_string(expected) +
+                   " (footage.synthetic.frames)";
+    } catch (const Error& e) {
+        return clip + " cannot be read (" + e.what() + ")";
+    }
+    return "";
+}
+
+/// Why the segment stage's outputs are not whole ("" when they are): a whole silhouette for
+/// every frame of the selection, the report, the histogram and the clip's look.
+std::string segmentProblem(const std::string& dir, const std::vector<int>& frames) {
+    for (const char* name : {"segment_report.json", "histogram.png", "look.json"})
+        if (const std::string why = wholeFileProblem((fs::path(dir) / name).string()); !why.empty()) return why;
+    for (int f : frames)
+        if (const std::string why = wholeFileProblem(framePath(dir, "silhouette", f, "png")); !why.empty())
+            return why + " (frame " + std::to_string(f) + ")";
+    return "";
+}
+
+/// Why fit.json is not whole ("" when it is): readable, with every frame of the selection.
+std::string fitProblem(const std::string& fitJson, const std::vector<int>& frames) {
+    if (const std::string why = wholeFileProblem(fitJson); !why.empty()) return why;
+    try {
+        const FitSequence seq = readFitJson(fitJson);
+        if (seq.frames.size() != frames.size())
+            return fitJson + " has " + std::to_string(seq.frames.size()) + " frames, the clip's selection " +
+                   std::to_string(frames.size());
+    } catch (const Error& e) {
+        return std::string(e.what());
+    }
+    return "";
+}
+
+}  // namespace
+
 RunSummary runScene(const Scene& scene, const RunOptions& options) {
     ensureOutputDir(scene.outputDir);
+    const json sceneJson = scene.toJson();
+    RunLock lock(scene.outputDir, runClaim(scene, options, sceneJson), options.wait);
+    // The analysis stages and this folder's own files, one run at a time.
+    std::optional<RunLock::FolderSection> analysis;
+    analysis.emplace(&lock);
     if (const size_t n = removeStaleTemporaries(scene.outputDir))
         logInfo("removed " + std::to_string(n) + " temporary file(s) left by an interrupted run under " + scene.outputDir);
-    writeTextFileAtomic((fs::path(scene.outputDir) / "scene.resolved.json").string(), scene.toJson().dump(2) + "\n");
-    if (!scene.renderVdb.empty()) return renderExistingVdb(scene, options);
+    writeTextFileAtomic((fs::path(scene.outputDir) / "scene.resolved.json").string(), sceneJson.dump(2) + "\n");
+    if (!scene.renderVdb.empty()) {
+        analysis.reset();
+        return renderExistingVdb(scene, options);
+    }
     RunSummary summary;
-    StageRunner stages(summary, options.force);
-    const json sceneJson = scene.toJson();
+    StageRunner stages(summary, options.force, &lock);
 
     // 1. Footage: synthetic footage is made on first use (or when its settings changed).
     if (scene.synthetic) {
         const std::string dir = stageDir(scene, "footage");
         stages.whole("footage", dir, stageStamp(sceneJson, "footage", json::object()),
-                     [&] { writeSynthClip(dir, *scene.synthetic); }, [&] { return fs::exists(scene.footagePath); });
+                     [&] { writeSynthClip(dir, *scene.synthetic); }, [&] { return footageProblem(scene); });
     }
     summary.footage = scene.footagePath;
 
@@ -546,7 +711,9 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     fitJob.fitDir = fitDir;
     fitJob.fps = footage.fps();
     fitJob.sourceClip = scene.footagePath;
-    const bool segSkipped = stages.whole("segment", segDir, segStamp, [&] {
+    const bool segSkipped = stages.whole(
+        "segment", segDir, segStamp,
+        [&] {
         ensureOutputDir(fitDir);
         clearStamp(fitDir);
         // With the clip's look (segment/look.json: sky, ground, deck and funnel colours, the lit
@@ -556,15 +723,19 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         logInfo("segment, fit: " + fitClip(fitJob).times.summary());
         fitJob.plateLook = false;
         writeStamp(fitDir, fitStamp);
-    });
+        },
+        [&] { return segmentProblem(segDir, footage.frameNumbers()); });
     if (!segSkipped) {
         stages.madeBy("fit", fitDir);  // with the segmentation, its time counted there
     } else {
-        stages.whole("fit", fitDir, fitStamp, [&] {
-            fitJob.segment = false;
-            fitJob.frames = footage.frameNumbers();
-            logInfo("fit: " + fitClip(fitJob).times.summary());
-        });
+        stages.whole(
+            "fit", fitDir, fitStamp,
+            [&] {
+                fitJob.segment = false;
+                fitJob.frames = footage.frameNumbers();
+                logInfo("fit: " + fitClip(fitJob).times.summary());
+            },
+            [&] { return fitProblem(summary.fitJson, footage.frameNumbers()); });
     }
 
     // 4. Extension to any length with video-texture loops (optional).
@@ -578,10 +749,11 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
             const FitSequence fitted = readFitJson(summary.fitJson);
             const ExtendResult ext = extendSequence(fitted, scene.extendFrames, scene.extend);
             writeExtendJson(motionFit, ext, summary.fitJson);
-        }, [&] { return fs::exists(motionFit); });
+        }, [&] { return wholeFileProblem(motionFit); });
         motionStamp = stamp;
     }
     summary.motionFit = motionFit;
+    analysis.reset();  // the per-frame stages take the folder section only to reset a stage
 
     // 5. VDB cache, frame by frame: an interrupted run resumes at the first missing frame. The
     // motion fit, its output frames and the shape settings are shared by every later stage.

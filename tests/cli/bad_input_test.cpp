@@ -20,9 +20,12 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include <openvdb/openvdb.h>
+#include <openvdb/tools/LevelSetSphere.h>
 
 #include "../common/run_tool.h"
 #include "../shape/synthetic_fit.h"
+#include "tornado/core/atomic_file.h"
 #include "tornado/core/image_io.h"
 #include "tornado/fit/fit_io.h"
 #include "tornado/synth/synth_clip.h"
@@ -349,6 +352,86 @@ TEST_F(BadInput, RenderRefusesMissingCorruptAndTruncatedVdbs) {
     }
     expectRefused(tool("render --vdb " + q(dir_ / "none" / "t.####.vdb") + " --out " + q(out / "t.####.exr")), 3,
                   {"no VDB files match", "t.####.vdb"}, out);
+}
+
+// Only fog volumes are density: a level set (an SDF) named density used to render as fog of its
+// distances without a word, and a `density` of another type was passed over for another grid.
+TEST_F(BadInput, RenderRefusesLevelSetsAndDensityGridsOfAnotherType) {
+    const fs::path out = dir_ / "out";
+    const auto render = [&](const fs::path& v) { return tool("render --vdb " + q(v) + " --out " + q(out / "t.exr") + " --res 32x24 --spp 1"); };
+    openvdb::initialize();
+    openvdb::FloatGrid::Ptr sdf = openvdb::tools::createLevelSetSphere<openvdb::FloatGrid>(8.f, openvdb::Vec3f(0.f), 1.f);
+    sdf->setName("density");
+    openvdb::io::File(dir_.string() + "/sdf.vdb").write({sdf});
+    expectRefused(render(dir_ / "sdf.vdb"), 3,
+                  {"sdf.vdb grid 'density' is a level set (grid class 'level set': signed distances to a surface), not a "
+                   "density; expected a fog volume (grid class 'fog volume' or 'unknown'): convert it first"},
+                  out);
+    // Named by --grid, or the only float grid: refused alike.
+    sdf->setName("surface");
+    openvdb::io::File(dir_.string() + "/surface.vdb").write({sdf});
+    expectRefused(render(dir_ / "surface.vdb"), 3, {"surface.vdb grid 'surface' is a level set"}, out);
+    // A density of another type is named with its type, not passed over for the other float grid.
+    openvdb::Vec3SGrid::Ptr vec = openvdb::Vec3SGrid::create();
+    vec->tree().setValue(openvdb::Coord(0), openvdb::Vec3s(1.f));
+    vec->setName("density");
+    openvdb::FloatGrid::Ptr fog = openvdb::FloatGrid::create();
+    fog->tree().setValue(openvdb::Coord(0), 1.f);
+    fog->setGridClass(openvdb::GRID_FOG_VOLUME);
+    fog->setName("smoke");
+    openvdb::io::File(dir_.string() + "/vec.vdb").write({vec, fog});
+    expectRefused(render(dir_ / "vec.vdb"), 3, {"vec.vdb grid 'density' is a vec3s grid; expected a float fog volume"}, out);
+    openvdb::Int32Grid::Ptr ints = openvdb::Int32Grid::create();
+    ints->tree().setValue(openvdb::Coord(0), 1);
+    ints->setName("density");
+    openvdb::io::File(dir_.string() + "/int.vdb").write({ints});
+    expectRefused(render(dir_ / "int.vdb"), 3, {"int.vdb grid 'density' is a int32 grid; expected a float fog volume"}, out);
+}
+
+// Another live run holds the whole folder: --no-wait refuses at once, naming the folder, the
+// other run (pid, host, start, command) and what to do, and writes nothing.
+TEST_F(BadInput, RunNoWaitRefusesWhileAnotherRunHoldsTheFolder) {
+    const fs::path out = dir_ / "out";
+    const fs::path scene = dir_ / "scene.json";
+    writeFile(scene, R"({"version": 1, "footage": {"synthetic": {"width": 64, "height": 48, "frames": 3}}})");
+    fs::create_directories(out);
+    // This test process plays the other run: it is alive, on this host.
+    const std::string host = tornado::hostTag(), pid = std::to_string(getpid());
+    const fs::path claim = out / (".tornadovdb-run." + pid + "@" + host + ".json");
+    const nlohmann::json other = {{"pid", getpid()}, {"host", host}, {"started", "2026-12-18 18:40:02 UTC"},
+                                  {"command", "tornadovdb run scene.json"}, {"all_frames", true},
+                                  {"frames", nlohmann::json::array()}, {"frame_spec", "all"}, {"scene", "0"}};
+    writeFile(claim, other.dump());
+    const ToolRun r = tool("run " + q(scene) + " --out " + q(out) + " --no-wait");
+    EXPECT_EQ(r.code, 6) << r.both;
+    EXPECT_TRUE(contains(r.err, "tornadovdb run: error: output folder " + out.string() + " is in use by another run: pid " + pid +
+                                    " on host " + host + ", started 2026-12-18 18:40:02 UTC (tornadovdb run scene.json), "
+                                    "frames all; it has the whole folder to itself (a run without --frames, or with --force "
+                                    "or --prepare). Wait for it to end (without --no-wait this run waits for it), stop it "
+                                    "(kill " + pid + "), or give another --out"))
+        << r.err;
+    std::vector<fs::path> left = filesUnder(out);
+    EXPECT_EQ(left, std::vector<fs::path>{claim}) << "a refused run wrote:" << listing(left);
+    // A run of another host is named with its host, and when its claim counts as dead.
+    fs::remove(claim);
+    const fs::path remote = out / ".tornadovdb-run.4242@farmnode7.json";
+    nlohmann::json far = other;
+    far["pid"] = 4242;
+    far["host"] = "farmnode7";
+    far["all_frames"] = false;
+    far["frames"] = {1, 2};
+    far["frame_spec"] = "1-2";
+    writeFile(remote, far.dump());
+    const ToolRun f = tool("run " + q(scene) + " --out " + q(out) + " --no-wait --frames 2-3");
+    EXPECT_EQ(f.code, 6) << f.both;
+    EXPECT_TRUE(contains(f.err, "pid 4242 on host farmnode7, started 2026-12-18 18:40:02 UTC (tornadovdb run scene.json), "
+                                "frames 1-2; it runs other settings (another scene or --set) in the same folder. Wait for "
+                                "it to end (without --no-wait this run waits for it), stop it (kill 4242 on farmnode7), or "
+                                "give another --out; if that run is gone, its claim " + remote.string() +
+                                " counts as dead once 60 s pass without its heartbeat"))
+        << f.err;
+    left = filesUnder(out);
+    EXPECT_EQ(left, std::vector<fs::path>{remote}) << "a refused run wrote:" << listing(left);
 }
 
 TEST_F(BadInput, CompareRefusesMissingCorruptAndTruncatedExrs) {

@@ -5,7 +5,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cctype>
+#include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -19,8 +22,8 @@ struct RunResult {
     std::string out;  // stdout and stderr together
 };
 
-RunResult run(const std::string& args) {
-    const std::string cmd = std::string(TORNADOVDB_EXE) + " " + args + " 2>&1";
+RunResult run(const std::string& args, const std::string& env = "") {
+    const std::string cmd = env + std::string(TORNADOVDB_EXE) + " " + args + " 2>&1";
     RunResult r;
     FILE* p = popen(cmd.c_str(), "r");
     char buf[4096];
@@ -126,3 +129,172 @@ TEST(Run, MissingControlPointsAreRebuiltOnResume) {
     EXPECT_TRUE(contains(r.out, "stage cache: up to date")) << r.out;
     fs::remove_all(dir);
 }
+
+/// The number of frames of `clip` as the ffmpeg tool counts them by decoding (-1 if it cannot).
+static int decodedFrames(const fs::path& clip) {
+    const std::string cmd = "ffprobe -v error -count_frames -select_streams v:0 -show_entries stream=nb_read_frames "
+                            "-of csv=p=0 '" + clip.string() + "' 2>/dev/null";
+    FILE* p = popen(cmd.c_str(), "r");
+    char buf[64] = {};
+    const bool read = std::fgets(buf, sizeof buf, p) != nullptr;
+    pclose(p);
+    return read ? std::atoi(buf) : -1;
+}
+
+/// Cuts `p` to the first `fraction` of its bytes (a file cut short).
+static void truncateFile(const fs::path& p, double fraction) {
+    fs::resize_file(p, uintmax_t(double(fs::file_size(p)) * fraction));
+}
+
+// A stage's stamp is trusted only when its outputs are whole: a short clip, a missing look.json,
+// a truncated VDB, EXR or PNG are redone, each with a warning that says what was wrong.
+TEST(Run, StagesWhoseOutputsAreNotWholeAreRedoneWithAWarning) {
+    const fs::path dir = sceneFolder("whole", R"({"version": 1, "name": "whole",
+        "footage": {"synthetic": {"width": 160, "height": 120, "frames": 4, "seed": 5}},
+        "cache": {"voxel_size_m": 8},
+        "render": {"width": 48, "height": 32, "samples": 1, "debris": {"count": 0}, "aovs": {"png": true}},
+        "preview": {"enabled": false}})");
+    const std::string scene = (dir / "scene.json").string();
+    const fs::path out = dir / "out";
+    RunResult r = run("-q run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    // A clip shorter than its settings (two racing runs once left 22 of 48 frames, marked done).
+    const fs::path clip = out / "footage" / "clip.mp4";
+    const fs::path shortDir = dir / "short";
+    r = run("-q synth --out " + shortDir.string() + " --size 160 --height 120 --frames 2");
+    ASSERT_EQ(r.code, 0) << r.out;
+    fs::copy_file(shortDir / "clip.mp4", clip, fs::copy_options::overwrite_existing);
+    r = run("-q run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(contains(r.out, "warning: stage footage is marked done, but " + clip.string() +
+                                    " has 2 frames, its settings ask for 4 (footage.synthetic.frames); the stage is redone"))
+        << r.out;
+    EXPECT_EQ(decodedFrames(clip), 4);
+    // The clip's look, a silhouette cut short.
+    fs::remove(out / "segment" / "look.json");
+    r = run("-q run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(contains(r.out, "warning: stage segment is marked done, but " + (out / "segment" / "look.json").string() +
+                                    " is missing; the stage is redone"))
+        << r.out;
+    EXPECT_TRUE(fs::exists(out / "segment" / "look.json"));
+    truncateFile(out / "segment" / "silhouette.0003.png", 0.5);
+    r = run("-q run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(contains(r.out, "warning: stage segment is marked done, but " +
+                                    (out / "segment" / "silhouette.0003.png").string() +
+                                    ": the PNG has no end chunk (the file was cut short) (frame 3); the stage is redone"))
+        << r.out;
+    // Per-frame files cut short: only their frames are redone.
+    const auto untouched = fs::last_write_time(out / "render" / "tornado.0001.exr");
+    truncateFile(out / "cache" / "tornado.0002.vdb", 0.5);
+    truncateFile(out / "render" / "tornado.0003.exr", 0.6);
+    truncateFile(out / "render" / "tornado.0004.png", 0.5);
+    r = run("-q run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    const std::string vdb = (out / "cache" / "tornado.0002.vdb").string();
+    EXPECT_TRUE(contains(r.out, "warning: stage cache: " + vdb + ": truncated or corrupt VDB: ")) << r.out;
+    EXPECT_TRUE(contains(r.out, "; frame 2 is redone")) << r.out;
+    EXPECT_TRUE(contains(r.out, "warning: stage render: " + (out / "render" / "tornado.0003.exr").string() +
+                                    ": chunks of its pixels are missing (the file was cut short); frame 3 is redone"))
+        << r.out;
+    EXPECT_TRUE(contains(r.out, "warning: stage render: " + (out / "render" / "tornado.0004.png").string() +
+                                    ": the PNG has no end chunk (the file was cut short); frame 4 is redone"))
+        << r.out;
+    EXPECT_EQ(fs::last_write_time(out / "render" / "tornado.0001.exr"), untouched);
+    // Whole again: nothing is redone, nothing is warned about.
+    r = run("-q run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_FALSE(contains(r.out, "warning")) << r.out;
+    fs::remove_all(dir);
+}
+
+// compare on part of the frames: the configured frames inside the range, else the range's first,
+// middle and last, and the log says which (a --frames 1-6 run of the default scene, which
+// compares 1,24,48, used to end in exit 3).
+TEST(Run, ComparePartOfTheFramesComparesTheFramesInTheRange) {
+    const fs::path dir = sceneFolder("partial", R"({"version": 1, "name": "partial",
+        "footage": {"synthetic": {"width": 160, "height": 120, "frames": 8, "seed": 5}},
+        "cache": {"voxel_size_m": 8},
+        "render": {"width": 48, "height": 32, "samples": 1, "debris": {"count": 0}},
+        "preview": {"width": 48, "height": 32},
+        "compare": {"frames": "1,8"}})");
+    const std::string scene = (dir / "scene.json").string();
+    const fs::path out = dir / "out";
+    const auto compared = [&] {
+        std::ifstream in(out / "compare" / "summary.json");
+        std::string s((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+        std::string frames;
+        for (size_t p = s.find("\"frame\": "); p != std::string::npos; p = s.find("\"frame\": ", p + 1))
+            frames += (frames.empty() ? "" : ",") + std::to_string(std::atoi(s.c_str() + p + 9));
+        return frames;
+    };
+    RunResult r = run("run " + scene + " --out " + out.string() + " --frames 3-6");
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(contains(r.out, "compare: none of compare.frames 1,8 is in this run's frames 3-6; comparing its first, "
+                                "middle and last frames instead: 3,5-6"))
+        << r.out;
+    EXPECT_EQ(compared(), "3,5,6");
+    r = run("run " + scene + " --out " + out.string() + " --frames 1-4");
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(contains(r.out, "compare: frames 1 of compare.frames 1,8 (the others are not in this run's frames 1-4)"))
+        << r.out;
+    EXPECT_EQ(compared(), "1");
+    fs::remove_all(dir);
+}
+
+// A claim left by a run that is gone never blocks: one of this host whose process is not running
+// is taken over at once, one of another host once its heartbeat is older than the stale age
+// (TORNADO_LOCK_STALE_S); a live one of another host is waited for, with a message.
+TEST(Run, ClaimsOfDeadRunsAreTakenOver) {
+    const fs::path dir = sceneFolder("stale", R"({"version": 1, "name": "stale",
+        "footage": {"synthetic": {"width": 64, "height": 48, "frames": 3, "seed": 5}},
+        "render": {"enabled": false}, "preview": {"enabled": false}, "cache": {"enabled": false}})");
+    const std::string scene = (dir / "scene.json").string();
+    const fs::path out = dir / "out";
+    fs::create_directories(out);
+    const pid_t child = fork();  // a pid that was this host's and is no longer running
+    if (child == 0) _exit(0);
+    waitpid(child, nullptr, 0);
+    char hostBuf[256] = {};
+    gethostname(hostBuf, sizeof hostBuf - 1);
+    std::string host;
+    for (const char* c = hostBuf; *c && *c != '.'; ++c) host += (std::isalnum(static_cast<unsigned char>(*c)) || *c == '-' || *c == '_') ? *c : '_';
+    const auto claim = [&](long pid, const std::string& h) {
+        const fs::path p = out / (".tornadovdb-run." + std::to_string(pid) + "@" + h + ".json");
+        std::ofstream(p) << R"({"pid": )" << pid << R"(, "host": ")" << h
+                         << R"(", "started": "2026-12-18 18:40:02 UTC", "command": "tornadovdb run scene.json", )"
+                         << R"("all_frames": true, "frames": [], "frame_spec": "all", "scene": "0"})";
+        return p;
+    };
+    fs::path left = claim(child, host);
+    RunResult r = run("-q run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(contains(r.out, "warning: " + out.string() + ": taking over from the run pid " + std::to_string(child) +
+                                    " on host " + host + ", started 2026-12-18 18:40:02 UTC (tornadovdb run scene.json), "
+                                    "frames all: no process " + std::to_string(child) + " is running on this host (it "
+                                    "was killed or crashed); what it left unfinished is redone"))
+        << r.out;
+    EXPECT_FALSE(fs::exists(left));
+    // Another host's, an hour without a heartbeat.
+    left = claim(4242, "farmnode7");
+    fs::last_write_time(left, fs::file_time_type::clock::now() - std::chrono::hours(1));
+    r = run("-q run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(contains(r.out, "taking over from the run pid 4242 on host farmnode7")) << r.out;
+    EXPECT_TRUE(contains(r.out, ": its heartbeat stopped 3600 s ago (a live run renews it every 15 s; after 60 s it counts "
+                                "as gone)"))
+        << r.out;
+    // A fresh one of another host is waited for, until its heartbeat stops (here after 2 s).
+    left = claim(4242, "farmnode7");
+    r = run("-q run " + scene + " --out " + out.string(), "TORNADO_LOCK_STALE_S=2 ");
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(contains(r.out, "warning: " + out.string() + ": waiting for another run of this output folder: pid 4242 "
+                                "on host farmnode7")) << r.out;
+    EXPECT_TRUE(contains(r.out, "This run goes on when it ends (--no-wait refuses instead of waiting)")) << r.out;
+    EXPECT_TRUE(contains(r.out, "its heartbeat stopped")) << r.out;
+    for (const auto& e : fs::directory_iterator(out))
+        EXPECT_NE(e.path().filename().string().rfind(".tornadovdb", 0), 0u) << "left behind: " << e.path();
+    fs::remove_all(dir);
+}
+

@@ -93,7 +93,7 @@ void addRunCommand(CLI::App& root) {
                         struct Args {
                             std::string scene, out, frames;
                             std::vector<std::string> only, sets;
-                            bool force = false, prepare = false, listFrames = false;
+                            bool force = false, prepare = false, listFrames = false, noWait = false;
                         };
                         auto a = std::make_shared<Args>();
                         app.add_option("scene", a->scene, "scene file (JSON)")->required();
@@ -112,6 +112,9 @@ void addRunCommand(CLI::App& root) {
                                      "run the analysis stages (footage, segment, fit, extend) and ready the per-frame "
                                      "stage folders without rendering a frame (a render farm's first job; it bakes only "
                                      "the first frame, which an auto-framed camera frames on)");
+                        app.add_flag("--no-wait", a->noWait,
+                                     "when another run is writing the output folder (or frames this run writes), "
+                                     "exit 6 naming it instead of waiting for it to end");
                         app.add_flag("--list-frames", a->listFrames,
                                      "print the output frames of the per-frame stages, one per line, and exit "
                                      "without running anything (a farm splits them into chunks)");
@@ -122,6 +125,7 @@ void addRunCommand(CLI::App& root) {
                             options.frames = a->frames;
                             options.only = a->only;
                             options.prepare = a->prepare;
+                            options.wait = !a->noWait;
                             if (a->listFrames) {
                                 for (int f : plannedFrames(scene, options)) std::printf("%d\n", f);
                                 return 0;

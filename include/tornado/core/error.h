@@ -16,6 +16,7 @@ enum class ExitCode : int {
     Input = 3,      ///< an input file is missing, unreadable, corrupt or has bad values
     Output = 4,     ///< an output could not be written (permissions, disk full)
     Resource = 5,   ///< refused before starting: the work would exceed a memory budget
+    Busy = 6,       ///< refused before starting: another run is writing the same output (run --no-wait)
     Internal = 70,  ///< a bug: an internal invariant failed
 };
 
@@ -44,6 +45,10 @@ struct OutputError : Error {
 /// Work refused before it started because it would exceed a budget.
 struct ResourceError : Error {
     explicit ResourceError(const std::string& w) : Error(ExitCode::Resource, w) {}
+};
+/// Work refused before it started because another process is writing the same outputs.
+struct BusyError : Error {
+    explicit BusyError(const std::string& w) : Error(ExitCode::Busy, w) {}
 };
 /// "<subject> needs about 1.23 GB<purpose>, over the 4.00 GB budget<advice>": the one wording of
 /// every memory refusal (`purpose` and `advice` start with their own separator: " for its film",

@@ -26,6 +26,9 @@ struct RunOptions {
     /// render farm's first job, so the per-frame jobs that follow never race to reset a folder.
     /// The one frame it may bake is the sequence's first, which an auto-framed camera frames on.
     bool prepare = false;
+    /// Another run writing the same folder (the whole of it, or frames this run writes): wait
+    /// for it to end (true), or refuse at once with BusyError (run --no-wait). See run_lock.h.
+    bool wait = true;
     bool wants(const std::string& stage) const {
         return only.empty() || std::find(only.begin(), only.end(), stage) != only.end();
     }
@@ -51,8 +54,11 @@ struct RunSummary {
 /// Folder of a stage under the output folder ("footage", "segment", "fit", ...).
 std::string stageDir(const Scene& scene, const std::string& stage);
 
-/// Runs every stage of `scene`. Writes <output>/scene.resolved.json first, after removing the
-/// temporaries a killed earlier run on this machine left under the output folder.
+/// Runs every stage of `scene`. Claims its output folder first (RunLock: waits for, or refuses,
+/// another run writing the same frames), then writes <output>/scene.resolved.json, after
+/// removing the temporaries a killed earlier run on this machine left under the output folder.
+/// A stage's stamp is trusted only when its outputs are whole (a full clip, every frame file
+/// there and readable); anything short is redone with a warning naming it.
 RunSummary runScene(const Scene& scene, const RunOptions& options);
 
 /// The output frames `runScene` would give the per-frame stages (cache, render, preview) with
