@@ -169,6 +169,7 @@ add_library(tornado_pipeline STATIC
   src/scene/scene.cpp
   src/pipeline/pipeline.cpp
   src/pipeline/run_lock.cpp
+  src/pipeline/stage_outputs.cpp
 )
 add_library(tornado::pipeline ALIAS tornado_pipeline)
 target_link_libraries(tornado_pipeline PUBLIC tornado::core tornado::vdb tornado::render tornado::preview)

@@ -21,12 +21,11 @@
 #include "tornado/look/plate_colour.h"
 #include "tornado/motion/video_texture.h"
 #include "tornado/pipeline/run_lock.h"
+#include "stage_outputs.h"
 #include "tornado/preview/compare.h"
 #include "tornado/preview/preview_sequence.h"
 #include "tornado/render/camera.h"
-#include "tornado/render/exr_output.h"
 #include "tornado/render/render_sequence.h"
-#include "tornado/render/volume_grid.h"
 #include "tornado/shape/shape_export.h"
 #include "tornado/vdb/vdb_cache.h"
 
@@ -89,36 +88,6 @@ void startFrameStage(const std::string& dir, const json& stamp, const std::vecto
             if (name.rfind(f.prefix + ".", 0) == 0 && e.path().extension() == "." + f.ext) fs::remove(e.path(), ec);
     }
     writeStamp(dir, stamp);
-}
-
-/// Why the PNG at `path` is not a whole file ("" when it is): its signature and end chunk.
-std::string pngProblem(const std::string& path) {
-    static const unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
-    static const unsigned char kEnd[12] = {0, 0, 0, 0, 'I', 'E', 'N', 'D', 0xae, 0x42, 0x60, 0x82};
-    std::ifstream in(path, std::ios::binary);
-    unsigned char head[8] = {}, tail[12] = {};
-    if (!in.read(reinterpret_cast<char*>(head), 8) || !std::equal(head, head + 8, kSignature))
-        return path + ": not a PNG file";
-    in.seekg(-12, std::ios::end);
-    if (!in.read(reinterpret_cast<char*>(tail), 12) || !std::equal(tail, tail + 12, kEnd))
-        return path + ": the PNG has no end chunk (the file was cut short)";
-    return "";
-}
-
-/// Why the output file at `path` is not whole ("" when it is, or when it is missing, which
-/// a run takes as work not done yet): empty, cut short or unreadable, by the cheap test of its
-/// format (an EXR's offset tables, a VDB's grid table, a PNG's end chunk).
-std::string outputFileProblem(const std::string& path) {
-    std::error_code ec;
-    if (!fs::exists(path, ec)) return "";
-    const auto size = fs::file_size(path, ec);
-    if (ec) return path + ": cannot be read: " + ec.message();
-    if (size == 0) return path + ": the file is empty";
-    const std::string ext = fs::path(path).extension().string();
-    if (ext == ".exr") return render::exrFileProblem(path);
-    if (ext == ".vdb" || ext == ".nvdb") return render::vdbFileProblem(path);
-    if (ext == ".png") return pngProblem(path);
-    return "";
 }
 
 /// Frame numbers of `all` with any of their files missing or not whole, as a frame spec ("" when
@@ -237,13 +206,6 @@ json stageStamp(const json& sceneJson, const std::string& stage, const json& inp
     return {{"stage", stage}, {"inputs", inputs}, {"settings", stageSettings(sceneJson, stage)}};
 }
 
-/// Why a stage's output file is missing or not whole ("" when it is there and whole).
-std::string wholeFileProblem(const std::string& path) {
-    std::error_code ec;
-    if (!fs::exists(path, ec)) return path + " is missing";
-    return outputFileProblem(path);
-}
-
 /// Stamp check, work, stamp, timing: the bookkeeping every stage shares. Whole-folder work is
 /// done inside the run lock's folder section (one run at a time).
 class StageRunner {
@@ -302,8 +264,6 @@ public:
     /// A stage whose outputs an earlier stage's work made (its time counted there): recorded as
     /// run, in no time.
     void madeBy(const std::string& name, const std::string& dir) { summary_.stages.push_back({name, dir}); }
-
-    RunLock* lock() const { return lock_; }
 
 private:
     RunSummary& summary_;
@@ -618,50 +578,6 @@ RunClaim runClaim(const Scene& scene, const RunOptions& options, const json& sce
         claim.frameSpec = options.frames;
     }
     return claim;
-}
-
-/// Why the synthetic footage stage's outputs are not whole ("" when they are): the clip must
-/// hold every frame its settings ask for (two runs racing on one folder once left 22 of 48).
-std::string footageProblem(const Scene& scene) {
-    const std::string& clip = scene.footagePath;
-    if (const std::string why = wholeFileProblem(clip); !why.empty()) return why;
-    const std::string truth = (fs::path(clip).parent_path() / "truth.json").string();
-    if (!fs::exists(truth)) return truth + " is missing";
-    try {
-        const Footage all(clip, FootageOptions{});
-        const size_t found = all.frameNumbers().size(), expected = size_t(scene.synthetic->frames);
-        if (found != expected)
-            return clip + " has " + std::to_string(found) + " frames, its settings ask for " + std::to_string(expected) +
-                   " (footage.synthetic.frames)";
-    } catch (const Error& e) {
-        return clip + " cannot be read (" + e.what() + ")";
-    }
-    return "";
-}
-
-/// Why the segment stage's outputs are not whole ("" when they are): a whole silhouette for
-/// every frame of the selection, the report, the histogram and the clip's look.
-std::string segmentProblem(const std::string& dir, const std::vector<int>& frames) {
-    for (const char* name : {"segment_report.json", "histogram.png", "look.json"})
-        if (const std::string why = wholeFileProblem((fs::path(dir) / name).string()); !why.empty()) return why;
-    for (int f : frames)
-        if (const std::string why = wholeFileProblem(framePath(dir, "silhouette", f, "png")); !why.empty())
-            return why + " (frame " + std::to_string(f) + ")";
-    return "";
-}
-
-/// Why fit.json is not whole ("" when it is): readable, with every frame of the selection.
-std::string fitProblem(const std::string& fitJson, const std::vector<int>& frames) {
-    if (const std::string why = wholeFileProblem(fitJson); !why.empty()) return why;
-    try {
-        const FitSequence seq = readFitJson(fitJson);
-        if (seq.frames.size() != frames.size())
-            return fitJson + " has " + std::to_string(seq.frames.size()) + " frames, the clip's selection " +
-                   std::to_string(frames.size());
-    } catch (const Error& e) {
-        return std::string(e.what());
-    }
-    return "";
 }
 
 }  // namespace
