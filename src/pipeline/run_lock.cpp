@@ -207,7 +207,16 @@ struct RunLock::Impl {
                 c = Claim::fromJson(json::parse(readTextFile(e.path().string())), e.path());
                 why = deadReason(c);
             } catch (const std::exception&) {
-                why = "its claim file cannot be read";
+                // Not ours to read (another version's?): it holds the whole folder until its
+                // file is as old as a dead heartbeat.
+                c = Claim{};
+                c.file = e.path();
+                c.host = "?";
+                c.started = c.frameSpec = "?";
+                c.command = "its claim " + e.path().string() + " cannot be read";
+                const double age = secondsSinceModified(e.path());
+                if (age > lockStaleSeconds())
+                    why = "its claim cannot be read and has not changed for " + seconds(age);
             }
             if (why.empty()) {
                 out.push_back(c);
@@ -255,8 +264,10 @@ struct RunLock::Impl {
                 const bool here = blocker.host == hostTag();
                 throw BusyError(
                     "output folder " + dir.string() + " is in use by another run: " + whom +
-                    ". Wait for it to end (without --no-wait this run waits for it), stop it (kill " +
-                    std::to_string(blocker.pid) + (here ? "" : " on " + blocker.host) + "), or give another --out" +
+                    ". Wait for it to end (without --no-wait this run waits for it), " +
+                    (blocker.pid ? "stop it (kill " + std::to_string(blocker.pid) + (here ? "" : " on " + blocker.host) + ")"
+                                 : "remove " + blocker.file.string() + " if no run uses the folder") +
+                    ", or give another --out" +
                     (here ? "" : "; if that run is gone, its claim " + blocker.file.string() + " counts as dead once " +
                                      seconds(lockStaleSeconds()) + " pass without its heartbeat"));
             }

@@ -285,6 +285,17 @@ TEST(Run, ClaimsOfDeadRunsAreTakenOver) {
     EXPECT_TRUE(contains(r.out, ": its heartbeat stopped 3600 s ago (a live run renews it every 15 s; after 60 s it counts "
                                 "as gone)"))
         << r.out;
+    // One that cannot be read (another version's?) holds the folder until it is as old as a dead
+    // heartbeat.
+    left = out / ".tornadovdb-run.77@farmnode7.json";
+    std::ofstream(left) << "{\"pid\": ";
+    fs::last_write_time(left, fs::file_time_type::clock::now() - std::chrono::minutes(5));
+    r = run("-q run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.out;
+    EXPECT_TRUE(contains(r.out, "taking over from the run .tornadovdb-run.77@farmnode7.json: its claim cannot be read and "
+                                "has not changed for 300 s; what it left unfinished is redone"))
+        << r.out;
+    EXPECT_FALSE(fs::exists(left));
     // A fresh one of another host is waited for, until its heartbeat stops (here after 2 s).
     left = claim(4242, "farmnode7");
     r = run("-q run " + scene + " --out " + out.string(), "TORNADO_LOCK_STALE_S=2 ");
