@@ -26,6 +26,8 @@ const OptionTable<SegmentOptions>& segmentTable() {
         t.value("open_radius", &S::openRadius, "morphological opening radius (pixels)", {0, 50}, "--open-radius");
         t.value("close_radius", &S::closeRadius, "morphological closing radius (pixels)", {0, 50}, "--close-radius");
         t.value("temporal", &S::temporal, "use the previous frame's mask as a prior");
+        t.value("follow_into_cloud", &S::followIntoCloud,
+                "follow a funnel that stays darker than the cloud it enters up into the cloud, above the cloud base");
         t.value("calibration_hold_bytes", &S::calibrationHoldBytes,
                 "decoded frames may wait this many bytes for the calibration's last frame (7 bytes a pixel); "
                 "a longer selection is calibrated on frames spread over its first frames that fit");

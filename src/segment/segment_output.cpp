@@ -47,7 +47,8 @@ nlohmann::json optionsJson(const SegmentOptions& o) {
                         {"histogram_frames", o.histogramFrames},
                         {"open_radius", o.openRadius},
                         {"close_radius", o.closeRadius},
-                        {"temporal", o.temporal}};
+                        {"temporal", o.temporal},
+                        {"follow_into_cloud", o.followIntoCloud}};
     j["threshold"] = o.threshold ? nlohmann::json(*o.threshold) : nlohmann::json(nullptr);
     j["roi"] = o.roi ? nlohmann::json(*o.roi) : nlohmann::json(nullptr);
     j["ground_row"] = o.groundRow ? nlohmann::json(*o.groundRow) : nlohmann::json(nullptr);
@@ -251,6 +252,7 @@ void writeSegmentReport(const std::string& dir, const SegmentReport& r, const Se
                           {"cloud_base_row", f.cloudBaseRow},
                           {"ground_row", f.groundRow},
                           {"area", f.area},
+                          {"in_cloud_rows", f.inCloudRows},
                           {"no_funnel", f.noFunnel}});
     }
     nlohmann::json j = {{"format", "tornadovdb-segment-report"},

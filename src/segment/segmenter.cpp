@@ -424,6 +424,124 @@ Mask refineLocal(const ImageF& val, const Mask& funnel, const Mask& between, dou
     return maskArea(kept) > 0 ? kept : funnel;
 }
 
+// Following the funnel into the cloud (SegmentOptions::followIntoCloud).
+constexpr double kMinCloudContrast = 0.03;  // the cloud at least this much lighter than the funnel ...
+constexpr double kContrastSigmas = 2.5;     // ... and this many sigmas of either side's pixels
+constexpr int kGrowPerRow = 2;              // a run may widen by this many px a side per row
+constexpr int kCloudGap = 2;                // px between the run and the cloud sampled beside it
+constexpr double kMinDarkFraction = 0.6;    // a row's run: at least this share of its pixels dark
+constexpr int kStartDepth = 4;              // rows below the funnel's top where the walk starts
+
+/// Median and robust sigma (1.4826 MAD) of `v` (not empty).
+std::pair<double, double> medianAndSigma(std::vector<double> v) {
+    const double m = medianOf(v);
+    for (double& x : v) x = std::abs(x - m);
+    return {m, 1.4826 * medianOf(v)};
+}
+
+/// The funnel's level on the rows where it meets the cloud base: median and sigma of its
+/// interior pixels (2 px in from each edge of a row) over its top max(3, h/60) rows.
+std::optional<std::pair<double, double>> funnelTopLevel(const ImageF& val, const Mask& mask, const Box& b) {
+    const int w = val.width(), rows = std::max(3, val.height() / 60);
+    std::vector<double> v;
+    for (int y = b.y0; y <= std::min(b.y1, b.y0 + rows - 1); ++y)
+        for (int x = 2; x < w - 2; ++x)
+            if (mask.at(x, y) && mask.at(x - 2, y) && mask.at(x + 2, y)) v.push_back(val.at(x, y));
+    if (v.size() < 6) return std::nullopt;
+    return medianAndSigma(std::move(v));
+}
+
+/// The cloud's level on row y beside the run [x0, x1]: the median of its in-cloud pixels in a
+/// strip of max(6, half the run's width) px each side, kCloudGap px away, the darker side taken
+/// (a dark lowering on one side stops the walk), with its sigma. Empty when neither side has 4
+/// in-cloud pixels.
+std::optional<std::pair<double, double>> cloudBeside(const ImageF& val, const Boundary& cloud, int y, int x0, int x1) {
+    const int w = val.width(), strip = std::max(6, (x1 - x0 + 1) / 2);
+    std::optional<std::pair<double, double>> darker;
+    std::vector<double> v;
+    for (int s = 0; s < 2; ++s) {
+        const int a = s == 0 ? x0 - kCloudGap - strip : x1 + kCloudGap + 1;
+        v.clear();
+        for (int x = std::max(0, a); x < std::min(w, a + strip); ++x)
+            if (y + 0.5 <= cloud.row[size_t(x)]) v.push_back(val.at(x, y));
+        if (v.size() < 4) continue;
+        const auto side = medianAndSigma(v);
+        if (!darker || side.first < darker->first) darker = side;
+    }
+    return darker;
+}
+
+/// Follows a funnel that hangs from the cloud base up into the cloud, row by row from its top
+/// row: on each row the cloud beside the run must be significantly lighter than the funnel's
+/// level where it meets the base (at least kMinCloudContrast and kContrastSigmas sigmas), and
+/// the run goes on over the in-cloud pixels darker than the midpoint between the two (the
+/// funnel at more than half its opacity), connected to the run below, widening by at most
+/// kGrowPerRow px a side, at least kMinDarkFraction of it dark. The walk stops at the first row
+/// that fails; when it passed the funnel's top row, the in-cloud pixels of the rows it passed
+/// are added to `mask` (else `mask` is left as it is). Returns the rows above the top row.
+int followIntoCloud(const ImageF& val, Mask& mask, const Boundary& cloud, const std::optional<std::array<int, 4>>& roi) {
+    const int w = val.width();
+    const Box b = boundingBox(mask);
+    if (b.x1 < 0 || !cloud.found) return 0;
+    int rx0 = 0, ry0 = 0, rx1 = w - 1;
+    if (roi) rx0 = std::max(0, (*roi)[0]), ry0 = std::max(0, (*roi)[1]), rx1 = std::min(w - 1, (*roi)[2]);
+    // The walk starts kStartDepth rows down the funnel, where its run spans it whole (the cloud
+    // base is not level across the funnel's columns, so its top rows are partial).
+    const int start = std::min(b.y1, b.y0 + kStartDepth);
+    const uint8_t* first = mask.row(start);
+    int px0 = b.x0, px1 = b.x1;
+    while (px0 < px1 && !first[px0]) ++px0;
+    while (px1 > px0 && !first[px1]) --px1;
+    // Only a funnel that reaches the cloud base: its top row is the first below the cloud there.
+    const int centre = (px0 + px1) / 2;
+    if (!first[centre] || b.y0 > int(std::floor(cloud.row[size_t(centre)] - 0.5)) + 2) return 0;
+    const auto funnel = funnelTopLevel(val, mask, b);
+    if (!funnel) return 0;
+    const double level = funnel->first;
+    int topRow = b.y0;
+    std::vector<uint8_t> dark;
+    std::vector<std::array<int, 3>> spans;  // y, x0, x1 of each row passed
+    for (int y = start - 1; y >= ry0; --y) {
+        const int x0 = std::max(rx0, px0 - kGrowPerRow), x1 = std::min(rx1, px1 + kGrowPerRow);
+        const auto beside = cloudBeside(val, cloud, y, x0, x1);
+        if (!beside) break;
+        const double contrast = beside->first - level;
+        const double sigma = std::max({funnel->second, beside->second, 0.005});
+        if (contrast < std::max(kMinCloudContrast, kContrastSigmas * sigma)) break;
+        // This row's candidates: the mask's own pixels and the in-cloud pixels darker than the
+        // midpoint; the run is the span of the candidate runs that touch the run below.
+        const double t = level + 0.5 * contrast;
+        const float* v = val.row(y);
+        const uint8_t* m = mask.row(y);
+        dark.assign(size_t(x1 - x0 + 1), 0);
+        for (int x = x0; x <= x1; ++x)
+            dark[size_t(x - x0)] = m[x] || (y + 0.5 <= cloud.row[size_t(x)] && double(v[x]) < t);
+        int s0 = -1, s1 = -1;
+        for (int x = x0; x <= x1;) {
+            if (!dark[size_t(x - x0)]) { ++x; continue; }
+            int e = x;
+            while (e + 1 <= x1 && dark[size_t(e + 1 - x0)]) ++e;
+            if (e >= px0 - 1 && x <= px1 + 1) s0 = s0 < 0 ? x : s0, s1 = e;
+            x = e + 1;
+        }
+        if (s0 < 0) break;
+        size_t count = 0;
+        for (int x = s0; x <= s1; ++x) count += dark[size_t(x - x0)];
+        if (double(count) < kMinDarkFraction * (s1 - s0 + 1) || 2 * (s1 - s0 + 1) < px1 - px0 + 1) break;
+        spans.push_back({y, s0, s1});
+        px0 = s0, px1 = s1;
+        topRow = std::min(topRow, y);
+    }
+    // Nothing followed above the funnel's top row: the mask stays as it was, bit for bit.
+    if (topRow == b.y0) return 0;
+    for (const auto& [y, s0, s1] : spans) {
+        uint8_t* out = mask.row(y);
+        for (int x = s0; x <= s1; ++x)
+            if (y + 0.5 <= cloud.row[size_t(x)]) out[x] = 255;
+    }
+    return b.y0 - topRow;
+}
+
 }  // namespace
 
 Mask Segmenter::segment(const ImageF& frame, int frameNumber, SegmentFrameInfo* infoOut) {
@@ -470,12 +588,14 @@ Mask Segmenter::segmentLuminance(const ImageF& lum, int frameNumber, SegmentFram
         for (int pass = 0; pass < 2; ++pass) mask = refineLocal(val, mask, between, tv, options_.openRadius);
         mask = maskAnd(fillHoles(close(mask, options_.closeRadius)), between);
         mask = keepOverlapping(mask, mask);
+        if (options_.followIntoCloud) info.inCloudRows = followIntoCloud(val, mask, cloud, options_.roi);
     }
     info.area = maskArea(mask);
     info.noFunnel = info.area < minArea;
-    if (info.noFunnel) mask = Mask(w, h, 1, 0);
+    if (info.noFunnel) mask = Mask(w, h, 1, 0), info.inCloudRows = 0;
     const Box b = boundingBox(mask);
-    const double topX = info.noFunnel ? w / 2 : rowCentre(mask, b.y0);
+    // The funnel's column where it meets the cloud base (below the rows followed into the cloud).
+    const double topX = info.noFunnel ? w / 2 : rowCentre(mask, b.y0 + info.inCloudRows);
     const double bottomX = info.noFunnel ? w / 2 : rowCentre(mask, b.y1);
     if (cloud.found) info.cloudBaseRow = cloud.at(topX);
     if (ground.found) info.groundRow = localLevel(ground, bottomX, std::max(8, w / 12));

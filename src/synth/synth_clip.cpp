@@ -26,6 +26,12 @@ constexpr int kTruthSegments = 20;
 // the sky runs linearly from kSkyTop at the top of the frame to kSkyTop + kSkySlope at its bottom.
 constexpr double kSkyTop[3] = {0.56, 0.60, 0.68}, kSkySlope[3] = {0.30, 0.25, 0.14};
 constexpr double kDeck[3] = {0.24, 0.26, 0.30}, kFunnel[3] = {0.29, 0.30, 0.33}, kGround[3] = {0.20, 0.24, 0.15};
+// The lighter cloud band under the storm base that a funnel with funnelInCloud > 0 goes up into:
+// darker than the sky (so the global threshold calls it cloud), lighter than the funnel.
+constexpr double kBand[3] = {0.37, 0.38, 0.41};
+// The band reaches this far (fraction of the height) above the funnel's fade row, then turns into
+// the deck over kBandEdgePx; the funnel fades over kFadePx around its fade row.
+constexpr double kBandAboveFade = 0.05, kBandEdgePx = 6, kFadePx = 4;
 
 uint64_t mix64(uint64_t z) {
     z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
@@ -78,6 +84,8 @@ struct FunnelShape {
 struct Scene {
     FunnelShape funnel;
     double groundA, groundB, cloudA, cloudB, cloudWave;
+    double fadeRow = -1;   ///< with a cloud band: the row where the funnel fades inside it
+    double bandTop = -1;   ///< with a cloud band: its top row (the deck above)
     uint64_t seed;
     double groundRow(double x) const { return groundA + groundB * (x / funnel.W - 0.5); }
     double cloudRow(double x) const {
@@ -106,6 +114,11 @@ Scene makeScene(const SynthOptions& o, int frame) {
     f.bend = 0.35 * sway * std::sin(2 * kPi * t / 2.3 + 1.1);
     f.yBottom = sc.groundA + sc.groundB * (f.xBottom / W - 0.5);
     f.yTop = sc.cloudA - 0.08 * H;
+    if (o.funnelInCloud > 0) {
+        sc.fadeRow = sc.cloudA - o.funnelInCloud * H;
+        sc.bandTop = sc.fadeRow - kBandAboveFade * H;
+        f.yTop = std::min(f.yTop, sc.fadeRow - 0.05 * H);  // the funnel's shape goes on past its fade
+    }
     f.rBottom = 0.014 * W;
     f.rTop = 0.12 * W;
     f.breathe = o.breathe * std::sin(2 * kPi * t / 1.7);
@@ -163,8 +176,17 @@ SynthFrame renderSynthFrame(const SynthOptions& o, int frame) {
             const double cov = funnelCoverage(f, x, y, centre);
             const double streak = 0.04 * fbm(px / 3.0, py / 40.0, o.seed + 31, 3);
             const double fr = kFunnel[0] + streak, fg = kFunnel[1] + streak, fb = kFunnel[2] + streak;
-            r += (fr - r) * cov; g += (fg - g) * cov; b += (fb - b) * cov;
-            r += (cr - r) * cloud; g += (cg - g) * cloud; b += (cb - b) * cloud;
+            if (sc.fadeRow < 0) {  // the cloud hides the funnel
+                r += (fr - r) * cov; g += (fg - g) * cov; b += (fb - b) * cov;
+                r += (cr - r) * cloud; g += (cg - g) * cloud; b += (cb - b) * cloud;
+            } else {  // the funnel in front of the cloud band, fading at fadeRow
+                const double band = smoothstep(sc.bandTop - kBandEdgePx / 2, sc.bandTop + kBandEdgePx / 2, py);
+                const double kr = cr + (kBand[0] - kDeck[0]) * band, kg = cg + (kBand[1] - kDeck[1]) * band,
+                             kb = cb + (kBand[2] - kDeck[2]) * band;
+                r += (kr - r) * cloud; g += (kg - g) * cloud; b += (kb - b) * cloud;
+                const double a = cov * smoothstep(sc.fadeRow - kFadePx / 2, sc.fadeRow + kFadePx / 2, py);
+                r += (fr - r) * a; g += (fg - g) * a; b += (fb - b) * a;
+            }
             // Ground below the horizon: dark green-brown, textured; covers the funnel's foot.
             const double ground = smoothstep(sc.groundRow(px) - 0.5, sc.groundRow(px) + 0.5, py);
             const double gtex = 0.05 * fbm(px / 8.0, py / 4.0, o.seed + 41, 3);
@@ -176,7 +198,8 @@ SynthFrame renderSynthFrame(const SynthOptions& o, int frame) {
             out.image.at(x, y, 0) = float(std::clamp(r + n, 0.0, 1.0));
             out.image.at(x, y, 1) = float(std::clamp(g + n, 0.0, 1.0));
             out.image.at(x, y, 2) = float(std::clamp(b + n, 0.0, 1.0));
-            const bool visible = centre && py > sc.cloudRow(px) && py < sc.groundRow(px);
+            const double top = sc.fadeRow < 0 ? sc.cloudRow(px) : sc.fadeRow;
+            const bool visible = centre && py > top && py < sc.groundRow(px);
             out.truth.at(x, y) = visible ? 255 : 0;
         }
     });
@@ -186,11 +209,13 @@ SynthFrame renderSynthFrame(const SynthOptions& o, int frame) {
     info.frame = frame;
     info.groundRow = int(std::lround(sc.groundRow(f.xBottom)));
     info.cloudBaseRow = int(std::lround(sc.cloudRow(f.spineX(0.9))));
-    const double sTop = f.rowToS(sc.cloudRow(f.spineX(0.9)));
+    info.inCloudTopRow = sc.fadeRow;
+    const double topRow = sc.fadeRow < 0 ? sc.cloudRow(f.spineX(0.9)) : sc.fadeRow;
+    const double sTop = f.rowToS(topRow);
     FunnelParams& p = info.params;
     p.x = f.spineX(0);
     p.y = f.yBottom;
-    p.height = f.yBottom - sc.cloudRow(f.spineX(0.9));
+    p.height = f.yBottom - topRow;
     for (int k = 0; k <= kTruthSegments; ++k) {
         const double s = sTop * k / kTruthSegments;
         p.left.push_back(f.spineX(s) - f.radius(s) - p.x);
@@ -236,6 +261,7 @@ nlohmann::json truthColours(const SynthOptions& o) {
             {"sky_below_cloud_base", colourJson(high)},
             {"sky_below_cloud_base_y", sc.cloudA},
             {"deck", colourJson(kDeck)},
+            {"cloud_band", o.funnelInCloud > 0 ? colourJson(kBand) : nlohmann::json()},
             {"funnel", colourJson(kFunnel)},
             {"ground", colourJson(kGround)}};
 }
@@ -283,6 +309,7 @@ SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& o) {
                             {"fps", o.fps},
                             {"seed", o.seed},
                             {"noise_sigma", o.noiseSigma},
+                            {"funnel_in_cloud", o.funnelInCloud},
                             {"frames", nlohmann::json::array()}};
     truth["colours"] = truthColours(o);
     Progress progress("synth", size_t(o.frames));
@@ -294,6 +321,7 @@ SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& o) {
                                    {"params", paramsJson(fr.info.params)},
                                    {"cloud_base_row", fr.info.cloudBaseRow},
                                    {"ground_row", fr.info.groundRow},
+                                   {"in_cloud_top_row", fr.info.inCloudTopRow},
                                    {"area", maskArea(fr.truth)}});
         progress.done("frame " + std::to_string(f));
     }

@@ -16,6 +16,10 @@ const OptionTable<SynthOptions>& synthTable() {
         t.value("crf", &S::crf, "H.264 quality, lower is better", {0, 51}, "--crf");
         t.value("sway", &S::swayPixels, "spine sway amplitude (pixels; 0 = 6% of the width)", {0, 1e5}, "--sway");
         t.value("breathe", &S::breathe, "relative radius oscillation amplitude", {0, 0.5}, "--breathe");
+        t.value("funnel_in_cloud", &S::funnelInCloud,
+                "how far the funnel stays visible inside a lighter cloud band above the cloud base (fraction of "
+                "the height; 0 = no band)",
+                {0, 0.15}, "--funnel-in-cloud");
         t.value("video", &S::video, "write clip.mp4 (else a PNG sequence)");
         return t;
     }();

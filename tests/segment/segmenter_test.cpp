@@ -524,3 +524,149 @@ TEST(Segmenter, RealConeClipMatchesReferenceMasks) {
         EXPECT_GT(info.cloudBaseRow, 80) << "frame " << f;
     }
 }
+
+namespace {
+
+// The synthetic clip whose funnel goes on up into a lighter cloud band above the cloud base
+// (synth's funnel_in_cloud, 4 % of the height: 14 rows at 360): the truth includes the funnel
+// inside the band, up to where it fades.
+SynthOptions inCloudClip(int frames) {
+    SynthOptions so;
+    so.frames = frames;
+    so.seed = 3;
+    so.funnelInCloud = 0.04;
+    return so;
+}
+
+// The mask's top row (-1 when empty).
+int topRowOf(const Mask& m) {
+    for (int y = 0; y < m.height(); ++y)
+        for (int x = 0; x < m.width(); ++x)
+            if (m.at(x, y)) return y;
+    return -1;
+}
+
+}  // namespace
+
+// Item 3 of issue 13: where the funnel stays darker than the cloud it enters, the silhouette
+// follows it up into the cloud band and stops where it fades. Stopping at the cloud base, as
+// before, scores ~0.85 on this clip; following it, ~0.985.
+TEST(Segmenter, FollowsTheDarkerFunnelUpIntoTheCloudBand) {
+    const SynthOptions so = inCloudClip(24);
+    std::vector<SynthFrame> frames;
+    SegmentOptions stopAtBase;
+    stopAtBase.followIntoCloud = false;
+    Segmenter seg = calibratedOnSynth(so, {}, frames);
+    std::vector<SynthFrame> unused;
+    Segmenter before = calibratedOnSynth(so, stopAtBase, unused);
+    double sum = 0, sumBefore = 0;
+    for (const SynthFrame& fr : frames) {
+        SegmentFrameInfo info, infoBefore;
+        const Mask m = seg.segment(fr.image, fr.info.frame, &info);
+        const Mask atBase = before.segment(fr.image, fr.info.frame, &infoBefore);
+        const double iou = maskIoU(m, fr.truth), iouBefore = maskIoU(atBase, fr.truth);
+        sum += iou, sumBefore += iouBefore;
+        EXPECT_GE(iou, 0.95) << "frame " << fr.info.frame;
+        EXPECT_FALSE(info.noFunnel);
+        // The walk went up the band and stopped where the funnel fades (the truth's top row is the
+        // first whose centre lies below the fade row).
+        const int truthTop = topRowOf(fr.truth);
+        EXPECT_NEAR(topRowOf(m), truthTop, 1.0) << "frame " << fr.info.frame;
+        EXPECT_EQ(infoBefore.inCloudRows, 0);
+        EXPECT_NEAR(info.inCloudRows, topRowOf(atBase) - truthTop, 1.0) << "frame " << fr.info.frame;
+        // Below the cloud base nothing changed (only pixels above the per-column cloud-base row
+        // were added), and the cloud base is still where it is.
+        const std::vector<double>& cloudRows = seg.cloudBaseRows();
+        for (int y = 0; y < m.height(); ++y)
+            for (int x = 0; x < m.width(); ++x)
+                if (m.at(x, y) != atBase.at(x, y))
+                    ASSERT_TRUE(m.at(x, y) && y + 0.5 <= cloudRows[size_t(x)]) << x << "," << y;
+        EXPECT_NEAR(info.cloudBaseRow, fr.info.cloudBaseRow, 4.0) << "frame " << fr.info.frame;
+        std::printf("in-cloud frame %d IoU %.4f (stopping at the cloud base %.4f), %d rows in the cloud\n",
+                    fr.info.frame, iou, iouBefore, info.inCloudRows);
+    }
+    const double mean = sum / double(frames.size()), meanBefore = sumBefore / double(frames.size());
+    std::printf("in-cloud mean IoU %.4f, stopping at the cloud base %.4f\n", mean, meanBefore);
+    EXPECT_GE(mean, 0.97);
+    EXPECT_LE(meanBefore, 0.87);  // the case is built as the issue describes it
+}
+
+// Where the cloud above the base is as dark as the funnel, nothing is followed: the silhouette
+// is the one that stops at the cloud base, bit for bit.
+TEST(Segmenter, DoesNotFollowAFunnelTheCloudDoesNotSetOff) {
+    const SynthOptions so = inCloudClip(4);
+    std::vector<SynthFrame> frames;
+    Segmenter seg = calibratedOnSynth(so, {}, frames);
+    SegmentOptions stopAtBase;
+    stopAtBase.followIntoCloud = false;
+    Segmenter before(stopAtBase);
+    before.calibrate({frames[0].image}, {1});
+    seg.calibrate({frames[0].image}, {1});
+    for (SynthFrame& fr : frames) {
+        // The cloud (to 2 rows past its per-column base) painted the funnel's own grey, with a
+        // grain: no contrast left.
+        Segmenter probe{SegmentOptions{}};
+        probe.calibrate({fr.image}, {1});
+        probe.segment(fr.image, 1);
+        const std::vector<double> cloudRows = probe.cloudBaseRows();
+        ImageF& img = fr.image;
+        for (int x = 0; x < img.width(); ++x)
+            for (int y = 0; y + 0.5 < cloudRows[size_t(x)] + 2; ++y)
+                for (int c = 0; c < 3; ++c) {
+                    const float grain = 0.01f * float(((x * 7919 + y * 104729 + c * 31) % 17) - 8) / 8.f;
+                    img.at(x, y, c) = std::clamp(0.30f + grain, 0.f, 1.f);
+                }
+        SegmentFrameInfo info;
+        const Mask m = seg.segment(img, fr.info.frame, &info);
+        EXPECT_EQ(info.inCloudRows, 0) << "frame " << fr.info.frame;
+        EXPECT_TRUE(m == before.segment(img, fr.info.frame)) << "frame " << fr.info.frame;
+    }
+    // The default clip's deck is darker than its funnel: nothing followed on any frame, and the
+    // silhouettes are those of stopping at the cloud base.
+    SynthOptions plain;
+    plain.frames = 6;
+    std::vector<SynthFrame> plainFrames, again;
+    Segmenter follow = calibratedOnSynth(plain, {}, plainFrames);
+    Segmenter stop = calibratedOnSynth(plain, stopAtBase, again);
+    for (const SynthFrame& fr : plainFrames) {
+        SegmentFrameInfo info;
+        EXPECT_TRUE(follow.segment(fr.image, fr.info.frame, &info) == stop.segment(fr.image, fr.info.frame))
+            << "frame " << fr.info.frame;
+        EXPECT_EQ(info.inCloudRows, 0);
+    }
+}
+
+// The same through H.264 and the footage reader, with the report, and for 1 and 2 threads.
+TEST(Segmenter, CloudBandClipThroughFootageFollowsTheFunnel) {
+    const fs::path dir = tempDir("cloudband");
+    const SynthOutputs outs = writeSynthClip((dir / "synth").string(), inCloudClip(8));
+    const auto truth = nlohmann::json::parse(readTextFile(outs.truthJson));
+    auto run = [&](int threads) {
+        tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
+        FootageOptions fo;
+        fo.workingWidth = 0;
+        Footage footage(outs.clip, fo);
+        SegmentOptions opts;
+        opts.histogramFrames = 4;
+        return segmentFootage(footage, opts);
+    };
+    const SegmentResult r = run(1), r2 = run(2);
+    ASSERT_EQ(r.frames.size(), 8u);
+    for (size_t i = 0; i < r.frames.size(); ++i) {
+        EXPECT_TRUE(r.masks[i] == r2.masks[i]) << "frame " << r.frames[i];
+        const Mask t = readMask(framePath(outs.truthDir, "silhouette", r.frames[i], "png"));
+        const double iou = maskIoU(r.masks[i], t);
+        EXPECT_GE(iou, 0.95) << "frame " << r.frames[i];
+        EXPECT_GE(r.report.frames[i].inCloudRows, 10) << "frame " << r.frames[i];
+        // truth.json: the row where the funnel fades inside the band.
+        const double fade = truth["frames"][i]["in_cloud_top_row"].get<double>();
+        EXPECT_NEAR(topRowOf(r.masks[i]) + 0.5, fade, 1.5) << "frame " << r.frames[i];
+        std::printf("cloud-band mp4 frame %d IoU %.4f, %d rows in the cloud\n", r.frames[i], iou,
+                    r.report.frames[i].inCloudRows);
+    }
+    writeSegmentOutputs((dir / "seg").string(), r);
+    const auto report = nlohmann::json::parse(readTextFile((dir / "seg" / "segment_report.json").string()));
+    EXPECT_EQ(report["frames"][0]["in_cloud_rows"].get<int>(), r.report.frames[0].inCloudRows);
+    EXPECT_TRUE(report["options"]["follow_into_cloud"].get<bool>());
+    fs::remove_all(dir);
+}

@@ -101,6 +101,9 @@ void addSegmentFlags(CLI::App& app, SegmentOptions& o) {
     app.add_flag_function(
         "--no-temporal", [&o](std::int64_t) { o.temporal = false; },
         "segment every frame on its own (no threshold smoothing, no previous-mask prior)");
+    app.add_flag_function(
+        "--no-follow-into-cloud", [&o](std::int64_t) { o.followIntoCloud = false; },
+        "stop every silhouette at the cloud-base row, even where the funnel stays darker than the cloud above it");
 }
 
 void addSegmentCommand(CLI::App& root) {

@@ -32,6 +32,10 @@ struct SegmentOptions {
     int openRadius = 1;                 ///< morphological opening radius (pixels)
     int closeRadius = 2;                ///< morphological closing radius (pixels)
     bool temporal = true;               ///< use the previous frame's mask as a prior
+    /// Where the funnel stays visibly darker than the cloud it enters, follow it up into the
+    /// cloud band above the cloud-base row (row by row, while its contrast against the cloud
+    /// beside it on that row stays significant), instead of stopping at the cloud base.
+    bool followIntoCloud = true;
     /// segmentFootage holds decoded frames (their luminance, and 8-bit RGB when asked for)
     /// until its calibration frames have been decoded, within this many bytes (counting 7 bytes
     /// a pixel either way): a selection that does not fit is calibrated on frames spread over as
@@ -46,6 +50,7 @@ struct SegmentFrameInfo {
     double cloudBaseRow = -1;   ///< detected (or hinted) cloud-base row at the funnel, -1 if none
     double groundRow = -1;      ///< detected (or hinted) ground row at the funnel, -1 if none
     size_t area = 0;            ///< funnel pixels
+    int inCloudRows = 0;        ///< rows the funnel was followed up into the cloud above the cloud base
     bool noFunnel = false;      ///< nothing funnel-like found
 };
 

@@ -26,6 +26,11 @@ struct SynthOptions {
     int crf = 23;                  ///< H.264 quality (lower = better)
     double swayPixels = 0;         ///< spine sway amplitude; 0 = 6% of the width
     double breathe = 0.12;         ///< relative radius oscillation amplitude
+    /// How far the funnel stays visible above the cloud base, as a fraction of the height: a
+    /// lighter cloud band hangs under the storm base and the (darker) funnel goes on up into it
+    /// before it fades over 4 px (the truth includes it, down to where its opacity is 1/2).
+    /// 0 (the default): no band, the funnel vanishes at the cloud base.
+    double funnelInCloud = 0;
 };
 
 /// The true funnel of one frame, sampled as model parameters at `truthSegments` segments.
@@ -33,6 +38,8 @@ struct SynthFrameTruth {
     int frame = 0;           ///< 1-based
     FunnelParams params;     ///< piecewise-linear sampling of the true smooth funnel
     int cloudBaseRow = 0;    ///< mean row of the cloud base
+    /// Row where the funnel fades inside the cloud band (continuous coordinates; -1 without a band).
+    double inCloudTopRow = -1;
     int groundRow = 0;       ///< mean row of the horizon/ground line
 };
 
