@@ -166,6 +166,7 @@ target_link_libraries(make_bench_fit PRIVATE tornado::core)
 # ---- the pipeline behind `tornadovdb run`: every stage in order, with resume -----------------
 add_library(tornado_pipeline STATIC
   src/scene/scene.cpp
+  src/scene/clip_scene.cpp
   src/pipeline/pipeline.cpp
 )
 add_library(tornado::pipeline ALIAS tornado_pipeline)
@@ -176,6 +177,7 @@ add_executable(tornadovdb
   tools/tornadovdb/main.cpp
   tools/tornadovdb/cmd_synth.cpp
   tools/tornadovdb/cmd_run.cpp
+  tools/tornadovdb/cmd_init.cpp
   tools/tornadovdb/cmd_segment.cpp
   tools/tornadovdb/cmd_fit.cpp
   tools/tornadovdb/cmd_shape.cpp

@@ -203,8 +203,9 @@ void checkSceneBudgets(const Scene& s, const std::string& file) {
     }
 }
 
-/// Applies one `--set PATH=VALUE` to the scene's JSON (objects along the path made as needed).
-void applyOverride(json& root, const std::string& assignment, const std::string& file) {
+}  // namespace
+
+void applySceneOverride(json& root, const std::string& assignment, const std::string& file) {
     const std::string where = "--set '" + assignment + "'";
     const size_t eq = assignment.find('=');
     if (eq == std::string::npos || eq == 0) throw UsageError(where + ": expected PATH=VALUE, e.g. render.samples=64");
@@ -239,6 +240,8 @@ void applyOverride(json& root, const std::string& assignment, const std::string&
         start = dot + 1;
     }
 }
+
+namespace {
 
 /// A path relative to the scene file's folder (absolute paths as they are).
 std::string besideScene(const std::string& path, const fs::path& base) {
@@ -281,7 +284,7 @@ Scene parseScene(const std::string& text, const std::string& file, const std::ve
     } catch (const json::exception& e) {  // parse_error, and out_of_range for numbers too large
         throw InputError(file + ": not valid JSON: " + e.what());
     }
-    for (const std::string& o : overrides) applyOverride(root, o, file);
+    for (const std::string& o : overrides) applySceneOverride(root, o, file);
     JsonDiagnostics diag(file);
     Scene s;
     s.file = file;
@@ -340,6 +343,12 @@ json Scene::toJson() const {
     if (synthetic || footagePath.empty()) foot.erase("path");
     else foot["path"] = fs::absolute(footagePath).string();
     return j;
+}
+
+std::vector<std::string> sceneSectionKeys() {
+    std::vector<std::string> keys;
+    for (const SceneSection& section : sceneSections()) keys.push_back(section.key);
+    return keys;
 }
 
 std::vector<std::string> sceneSectionsOf(const std::string& stage) {

@@ -367,6 +367,30 @@ TEST_F(BadInput, CompareRefusesMissingCorruptAndTruncatedExrs) {
                   3, {"notes.mp4", "not a video"}, out);
 }
 
+// `run CLIP` and `init CLIP` (issue 13): a missing or unreadable clip is named with what was
+// found and what is expected, before any folder is made (not even ./<clip name>_tornado).
+TEST_F(BadInput, RunAndInitOnAClipRefuseMissingAndUnreadableClips) {
+    const fs::path out = dir_ / "out";
+    const std::string expected = "expected a movie (mp4, mov, avi, gif";
+    for (const char* cmd : {"run ", "init "}) {
+        expectRefused(tool(cmd + q(dir_ / "nowhere" / "storm.mov") + " --out " + q(out)), 3,
+                      {"nowhere/storm.mov", "no such file", expected, "SCENE.json"}, out);
+        writeFile(dir_ / "notes.avi", "these are notes, not a movie\n");
+        expectRefused(tool(cmd + q(dir_ / "notes.avi") + " --out " + q(out)), 3, {"notes.avi", "not a video", expected},
+                      out);
+        writeTruncated(clip(), dir_ / "half.mp4", 0.5);
+        expectRefused(tool(cmd + q(dir_ / "half.mp4") + " --out " + q(out)), 3, {"half.mp4", "truncated"}, out);
+        expectRefused(tool(cmd + q(dir_ / "none" / "frame.####.png") + " --out " + q(out)), 3,
+                      {"frame.####.png", "does not exist", expected}, out);
+        // A bad --set is the scene's message, before anything is written.
+        expectRefused(tool(cmd + q(clip()) + " --out " + q(out) + " --set render.sampels=4"), 3,
+                      {"scene.json", "$.render.sampels", "did you mean \"samples\""}, out);
+    }
+    // No folder named after the clip appeared in the current directory either.
+    EXPECT_FALSE(fs::exists("storm_tornado"));
+    EXPECT_FALSE(fs::exists("notes_tornado"));
+}
+
 // ---- scenes --------------------------------------------------------------------------------
 
 TEST_F(BadInput, SceneFilesMissingCorruptOrTruncatedAreRefused) {

@@ -502,3 +502,67 @@ TEST_F(Cli, StageFlagsGivenWithASceneAreRefusedAndSetIsValidated) {
 }
 
 }  // namespace
+
+// Issue 13, item 4: `run CLIP` starts from footage alone — the real clip's settings, the matched
+// view, the outputs in ./<clip name>_tornado, the scene printed and written there as scene.json,
+// which runs again as it is (every stage then up to date).
+TEST_F(Cli, RunOnAClipWritesItsSceneAndRunsEveryStage) {
+    const fs::path work = dir_ / "own_clip";
+    fs::create_directories(work);
+    RunResult r = run("--quiet synth --out " + (work / "made").string() + " --size 160 --height 120 --frames 6");
+    ASSERT_EQ(r.code, 0) << r.both;
+    fs::rename(work / "made" / "clip.mp4", work / "storm.mp4");
+    const fs::path before = fs::current_path();
+    fs::current_path(work);  // the output folder is named in the current directory
+    r = run("run storm.mp4 --frames 1");
+    const RunResult again = run("run storm_tornado/scene.json --frames 1");
+    fs::current_path(before);
+    ASSERT_EQ(r.code, 0) << r.both;
+    const fs::path out = work / "storm_tornado";
+    // The scene it used: printed, and written as scene.json.
+    const std::string written = tornado::readTextFile((out / "scene.json").string());
+    EXPECT_TRUE(contains(r.out, written)) << r.out;
+    EXPECT_TRUE(contains(r.out, "storm_tornado/scene.json")) << r.out;
+    const nlohmann::json scene = nlohmann::json::parse(written);
+    EXPECT_EQ(scene["name"], "storm");
+    EXPECT_EQ(fs::path(scene["output"].get<std::string>()), fs::absolute(out));
+    EXPECT_EQ(fs::path(scene["footage"]["path"].get<std::string>()), work / "storm.mp4");
+    EXPECT_EQ(scene["footage"]["width"], 480);
+    EXPECT_EQ(scene["segment"]["histogram_frames"], 12);
+    EXPECT_EQ(scene["fit"]["smooth"], 1.0);
+    EXPECT_TRUE(scene["camera"]["match_footage"].get<bool>());
+    // Every stage ran, into its folder.
+    for (const char* stage : {"segment", "fit", "cache", "render", "preview", "compare"})
+        EXPECT_TRUE(contains(r.err, std::string("stage ") + stage + ": done")) << stage << "\n" << r.err;
+    EXPECT_TRUE(contains(r.err, "matched camera")) << r.err;
+    for (const char* file : {"segment/silhouette.0006.png", "fit/fit.json", "cache/tornado.0001.vdb",
+                             "render/tornado.0001.exr", "preview/tornado.0001.exr", "compare/summary.md",
+                             "scene.resolved.json"})
+        EXPECT_TRUE(fs::exists(out / file)) << file;
+    EXPECT_FALSE(fs::exists(out / "cache" / "tornado.0002.vdb"));  // --frames 1
+    for (const std::string& name : visibleFiles(out))
+        EXPECT_EQ(name.find(".tmp"), std::string::npos) << "temporary left: " << name;
+    // Run again from the scene file: the same scene, nothing to redo.
+    ASSERT_EQ(again.code, 0) << again.both;
+    for (const char* stage : {"segment", "fit", "cache", "render", "preview", "compare"})
+        EXPECT_TRUE(contains(again.err, std::string("stage ") + stage + ": up to date, skipped")) << again.err;
+    // An edited scene.json is never overwritten by `run CLIP`; `init CLIP --force` starts it again.
+    std::string edited = written;
+    edited.replace(edited.find("\"histogram_frames\": 12"), 22, "\"histogram_frames\": 6");
+    std::ofstream(out / "scene.json") << edited;
+    const std::string clip = (work / "storm.mp4").string(), dirFlag = " --out " + out.string();
+    r = run("run " + clip + dirFlag + " --frames 1");
+    EXPECT_EQ(r.code, 2) << r.both;
+    EXPECT_TRUE(contains(r.err, "scene.json exists")) << r.err;
+    EXPECT_TRUE(contains(r.err, "tornadovdb run " + (out / "scene.json").string())) << r.err;
+    EXPECT_EQ(tornado::readTextFile((out / "scene.json").string()), edited);
+    r = run("init " + clip + dirFlag + " --force");
+    EXPECT_EQ(r.code, 0) << r.both;
+    EXPECT_EQ(tornado::readTextFile((out / "scene.json").string()), written);
+    // `init` writes the scene (with --set values) and runs nothing.
+    const fs::path other = work / "other";
+    r = run("init " + clip + " --out " + other.string() + " --set render.samples=16");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_EQ(visibleFiles(other), std::vector<std::string>{"scene.json"});
+    EXPECT_EQ(nlohmann::json::parse(tornado::readTextFile((other / "scene.json").string()))["render"]["samples"], 16);
+}

@@ -1,11 +1,14 @@
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <filesystem>
 #include <map>
 
+#include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/core/json_fields.h"
+#include "tornado/scene/clip_scene.h"
 #include "tornado/scene/scene.h"
 
 using namespace tornado;
@@ -263,4 +266,47 @@ TEST(Scene, EverySectionFeedsAStageAndStampsFollowTheSettings) {
     EXPECT_EQ(changed("render.samples=8"), (std::vector<std::string>{"render"}));
     EXPECT_EQ(changed("segment.open_radius=2"), (std::vector<std::string>{"segment"}));
     EXPECT_EQ(changed("compare.frames=\"1\""), (std::vector<std::string>{"compare"}));
+}
+
+// `run CLIP` and `init CLIP` start from the real clip's settings: every section of
+// scenes/cone_static.json but its clip, name, output and compared frames (those are its own).
+TEST(SceneTest, ClipScenesStartFromTheRealClipsSettings) {
+    const std::string file = TORNADO_TEST_DATA_DIR "/../../scenes/cone_static.json";
+    nlohmann::json real = nlohmann::json::parse(readTextFile(file));
+    real["footage"].erase("path");
+    for (const char* own : {"version", "name", "output", "compare"}) real.erase(own);
+    EXPECT_EQ(clipSceneDefaults(), real) << "scenes/cone_static.json and clipSceneDefaults() (src/scene/clip_scene.cpp) "
+                                            "must hold the same settings";
+    EXPECT_TRUE(clipSceneDefaults().at("camera").at("match_footage").get<bool>());  // the matched view
+    // A parsed clip scene is the real clip's scene but for those four.
+    const nlohmann::json cone = parseScene(readTextFile(file), file).toJson();
+    nlohmann::json clip = clipSceneDefaults();
+    clip["version"] = 1;
+    clip["footage"]["path"] = "/clips/storm.mp4";
+    const nlohmann::json parsed = parseScene(clip.dump(), "/out/scene.json").toJson();
+    for (const auto& [key, value] : cone.items()) {
+        if (key == "name" || key == "output" || key == "compare") continue;
+        nlohmann::json a = value, b = parsed.at(key);
+        if (key == "footage") a.erase("path"), b.erase("path");
+        EXPECT_EQ(a, b) << "section " << key;
+    }
+}
+
+TEST(SceneTest, ClipArgumentsAndTheirOutputFolders) {
+    EXPECT_EQ(clipOutputDir("storms/cone.mp4"), "cone_tornado");
+    EXPECT_EQ(clipOutputDir("/a/b/Wedge 2024.MOV"), "Wedge 2024_tornado");
+    EXPECT_EQ(clipOutputDir("shots/take_####.png"), "take_tornado");
+    EXPECT_EQ(clipOutputDir("shots/take.%04d.png"), "take_tornado");
+    EXPECT_EQ(clipOutputDir("/x/shots/####.png"), "shots_tornado");
+    EXPECT_TRUE(isSceneFile("scenes/none.json"));  // by its name, even when missing
+    EXPECT_TRUE(isSceneFile("A.JSON"));
+    EXPECT_FALSE(isSceneFile("storm.mp4"));
+    EXPECT_FALSE(isSceneFile("frames/frame.####.png"));
+    const fs::path dir = fs::temp_directory_path() / ("tornado_clipargs_" + std::to_string(::getpid()));
+    fs::create_directories(dir);
+    writeTextFileAtomic((dir / "scene.txt").string(), "  \n{\"version\": 1}");
+    writeTextFileAtomic((dir / "notes.txt").string(), "not a scene");
+    EXPECT_TRUE(isSceneFile((dir / "scene.txt").string()));  // a scene by its content
+    EXPECT_FALSE(isSceneFile((dir / "notes.txt").string()));
+    fs::remove_all(dir);
 }

@@ -6,6 +6,7 @@
 #include "commands.h"
 #include "tornado/core/log.h"
 #include "tornado/pipeline/pipeline.h"
+#include "tornado/scene/clip_scene.h"
 #include "tornado/scene/scene.h"
 
 namespace tornado::cli {
@@ -42,6 +43,22 @@ Scene loadSceneWithOverrides(const std::string& file, const std::string& out, co
     }
     return scene;
 }
+
+}  // namespace
+
+Scene sceneForClip(const std::string& clip, const std::string& out, const std::vector<std::string>& sets, bool overwrite,
+                   bool write) {
+    const ClipScene cs = makeClipScene(clip, out, sets);
+    if (!write) return parseScene(cs.text, cs.sceneFile);
+    const bool written = writeClipScene(cs, overwrite);
+    logInfo(clip + ": " + cs.footage);
+    std::printf("scene for %s (%s %s; edit it and run it again: tornadovdb run %s):\n%s", clip.c_str(),
+                written ? "written to" : "unchanged in", cs.sceneFile.c_str(), cs.sceneFile.c_str(), cs.text.c_str());
+    std::fflush(stdout);
+    return loadScene(cs.sceneFile);
+}
+
+namespace {
 
 const char* kSetHelp =
     "override a scene value, PATH=VALUE with PATH as in the scene file (render.samples=64, "
@@ -87,8 +104,9 @@ std::shared_ptr<SceneArgs> addSceneArgument(CLI::App& app, const std::string& st
 
 void addRunCommand(CLI::App& root) {
     registerCommand(root, "run",
-                    "Run the whole pipeline of a scene file (footage, segment, fit, ...); stages whose "
-                    "outputs are complete and were made from the same settings are skipped",
+                    "Run the whole pipeline of a scene file, or of a clip with the real clip's settings "
+                    "(footage, segment, fit, ...); stages whose outputs are complete and were made from the "
+                    "same settings are skipped",
                     [](CLI::App& app) -> Runner {
                         struct Args {
                             std::string scene, out, frames;
@@ -96,8 +114,14 @@ void addRunCommand(CLI::App& root) {
                             bool force = false, prepare = false, listFrames = false;
                         };
                         auto a = std::make_shared<Args>();
-                        app.add_option("scene", a->scene, "scene file (JSON)")->required();
-                        app.add_option("--out,-o", a->out, "output folder (overrides the scene's \"output\")");
+                        app.add_option("scene", a->scene,
+                                       "scene file (JSON), or a clip to start from (a movie: mp4, mov, avi, gif, ...; "
+                                       "or an image sequence, frames/frame.####.png): the real clip's settings and "
+                                       "the matched view, written as OUT/scene.json and printed")
+                            ->required();
+                        app.add_option("--out,-o", a->out,
+                                       "output folder (overrides the scene's \"output\"; for a clip, default "
+                                       "./<clip name>_tornado)");
                         app.add_option("--set", a->sets, kSetHelp);
                         app.add_option("--frames", a->frames,
                                        "output frames of the per-frame stages (cache, render, preview), e.g. a farm "
@@ -116,7 +140,10 @@ void addRunCommand(CLI::App& root) {
                                      "print the output frames of the per-frame stages, one per line, and exit "
                                      "without running anything (a farm splits them into chunks)");
                         return [a]() {
-                            const Scene scene = loadSceneWithOverrides(a->scene, a->out, a->sets);
+                            // A clip: its scene is made (and written, unless only the frames are listed).
+                            const Scene scene = isSceneFile(a->scene)
+                                                    ? loadSceneWithOverrides(a->scene, a->out, a->sets)
+                                                    : sceneForClip(a->scene, a->out, a->sets, false, !a->listFrames);
                             RunOptions options;
                             options.force = a->force;
                             options.frames = a->frames;

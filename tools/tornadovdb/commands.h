@@ -12,6 +12,7 @@
 #include <CLI/CLI.hpp>
 
 #include "tornado/footage/footage.h"
+#include "tornado/scene/scene.h"
 #include "tornado/segment/segmenter.h"
 
 namespace tornado::cli {
@@ -37,6 +38,13 @@ void addCacheCommand(CLI::App& root);
 void addRenderCommand(CLI::App& root);
 void addPreviewCommand(CLI::App& root);
 void addCompareCommand(CLI::App& root);
+void addInitCommand(CLI::App& root);
+
+/// The scene of `tornadovdb run CLIP` and `init CLIP` (clip_scene.h): made for the clip, with
+/// its outputs in `out` ("" = ./<clip name>_tornado) and the `--set` overrides; when `write`,
+/// written as OUT/scene.json (an edited one refused unless `overwrite`) and printed on stdout.
+::tornado::Scene sceneForClip(const std::string& clip, const std::string& out, const std::vector<std::string>& sets,
+                              bool overwrite, bool write);
 
 /// Adds --frames and --width (the clip's frame selection and working width).
 void addFootageFlags(CLI::App& app, ::tornado::FootageOptions& options);

@@ -150,6 +150,7 @@ int main(int argc, char** argv) {
                "5 refused (budget), 70 internal error.");
 
     cli::addRunCommand(app);
+    cli::addInitCommand(app);
     cli::addSynthCommand(app);
     cli::addSegmentCommand(app);
     cli::addFitCommand(app);

@@ -76,9 +76,14 @@ struct Scene {
 /// like the file's own values (an unknown key gets its "did you mean"). VALUE is JSON when it
 /// parses as JSON, a string otherwise.
 Scene parseScene(const std::string& text, const std::string& file, const std::vector<std::string>& overrides = {});
+/// Applies one `--set PATH=VALUE` to a scene's JSON (objects along the path made as needed), as
+/// parseScene does with its overrides; `file` names the scene in messages.
+void applySceneOverride(nlohmann::json& root, const std::string& assignment, const std::string& file);
 /// Reads and parses a scene file (InputError when missing or not JSON).
 Scene loadScene(const std::string& path, const std::vector<std::string>& overrides = {});
 
+/// The scene's sections in file order ("footage", "segment", "fit", ..., "compare").
+std::vector<std::string> sceneSectionKeys();
 /// The scene sections whose settings the outputs of `stage` depend on ("cache": shape, motion,
 /// density, wind, cache). Each section declares its stages where it is declared (scene.cpp), so
 /// a stamp built from this list cannot forget a section.
