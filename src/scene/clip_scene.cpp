@@ -142,7 +142,7 @@ bool writeClipScene(const ClipScene& cs, bool overwrite) {
         if (existing == cs.scene) return false;
         throw UsageError(cs.sceneFile + " exists and holds another scene than the one for " + cs.clip +
                          " (edited by hand, or other --set values); to use it: tornadovdb run " + cs.sceneFile +
-                         "; to start again from the defaults: tornadovdb init " + cs.clip + " --force");
+                         "; to replace it: tornadovdb init " + cs.clip + " --force (with the --set values you want)");
     }
     ensureOutputDir(fs::path(cs.sceneFile).parent_path().string());
     writeTextFileAtomic(cs.sceneFile, cs.text);

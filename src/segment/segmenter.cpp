@@ -503,6 +503,7 @@ int followIntoCloud(const ImageF& val, Mask& mask, const Boundary& cloud, const 
     std::vector<std::array<int, 3>> spans;  // y, x0, x1 of each row passed
     for (int y = start - 1; y >= ry0; --y) {
         const int x0 = std::max(rx0, px0 - kGrowPerRow), x1 = std::min(rx1, px1 + kGrowPerRow);
+        if (x0 > x1) break;
         const auto beside = cloudBeside(val, cloud, y, x0, x1);
         if (!beside) break;
         const double contrast = beside->first - level;

@@ -578,9 +578,11 @@ TEST(Segmenter, FollowsTheDarkerFunnelUpIntoTheCloudBand) {
         // were added), and the cloud base is still where it is.
         const std::vector<double>& cloudRows = seg.cloudBaseRows();
         for (int y = 0; y < m.height(); ++y)
-            for (int x = 0; x < m.width(); ++x)
-                if (m.at(x, y) != atBase.at(x, y))
+            for (int x = 0; x < m.width(); ++x) {
+                if (m.at(x, y) != atBase.at(x, y)) {
                     ASSERT_TRUE(m.at(x, y) && y + 0.5 <= cloudRows[size_t(x)]) << x << "," << y;
+                }
+            }
         EXPECT_NEAR(info.cloudBaseRow, fr.info.cloudBaseRow, 4.0) << "frame " << fr.info.frame;
         std::printf("in-cloud frame %d IoU %.4f (stopping at the cloud base %.4f), %d rows in the cloud\n",
                     fr.info.frame, iou, iouBefore, info.inCloudRows);

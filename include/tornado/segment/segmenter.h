@@ -3,7 +3,8 @@
 /// Funnel silhouettes from footage. The paper's global threshold, chosen from the histograms of
 /// several frames (Otsu, or a manual value; dark or bright funnel), followed by what real clips
 /// need: cloud-base and ground-line detection, keeping the funnel's connected region between
-/// them, morphological clean-up and frame-to-frame consistency.
+/// them (and following it up into the cloud where it stays darker than the cloud it enters),
+/// morphological clean-up and frame-to-frame consistency.
 
 #include <array>
 #include <cstdint>
