@@ -167,6 +167,7 @@ target_link_libraries(make_bench_fit PRIVATE tornado::core)
 # ---- the pipeline behind `tornadovdb run`: every stage in order, with resume -----------------
 add_library(tornado_pipeline STATIC
   src/scene/scene.cpp
+  src/scene/clip_scene.cpp
   src/pipeline/pipeline.cpp
   src/pipeline/run_lock.cpp
   src/pipeline/stage_outputs.cpp
@@ -179,6 +180,7 @@ add_executable(tornadovdb
   tools/tornadovdb/main.cpp
   tools/tornadovdb/cmd_synth.cpp
   tools/tornadovdb/cmd_run.cpp
+  tools/tornadovdb/cmd_init.cpp
   tools/tornadovdb/cmd_segment.cpp
   tools/tornadovdb/cmd_fit.cpp
   tools/tornadovdb/cmd_shape.cpp

@@ -3,7 +3,8 @@
 /// Funnel silhouettes from footage. The paper's global threshold, chosen from the histograms of
 /// several frames (Otsu, or a manual value; dark or bright funnel), followed by what real clips
 /// need: cloud-base and ground-line detection, keeping the funnel's connected region between
-/// them, morphological clean-up and frame-to-frame consistency.
+/// them (and following it up into the cloud where it stays darker than the cloud it enters),
+/// morphological clean-up and frame-to-frame consistency.
 
 #include <array>
 #include <cstdint>
@@ -32,6 +33,10 @@ struct SegmentOptions {
     int openRadius = 1;                 ///< morphological opening radius (pixels)
     int closeRadius = 2;                ///< morphological closing radius (pixels)
     bool temporal = true;               ///< use the previous frame's mask as a prior
+    /// Where the funnel stays visibly darker than the cloud it enters, follow it up into the
+    /// cloud band above the cloud-base row (row by row, while its contrast against the cloud
+    /// beside it on that row stays significant), instead of stopping at the cloud base.
+    bool followIntoCloud = true;
     /// segmentFootage holds decoded frames (their luminance, and 8-bit RGB when asked for)
     /// until its calibration frames have been decoded, within this many bytes (counting 7 bytes
     /// a pixel either way): a selection that does not fit is calibrated on frames spread over as
@@ -46,6 +51,7 @@ struct SegmentFrameInfo {
     double cloudBaseRow = -1;   ///< detected (or hinted) cloud-base row at the funnel, -1 if none
     double groundRow = -1;      ///< detected (or hinted) ground row at the funnel, -1 if none
     size_t area = 0;            ///< funnel pixels
+    int inCloudRows = 0;        ///< rows the funnel was followed up into the cloud above the cloud base
     bool noFunnel = false;      ///< nothing funnel-like found
 };
 
