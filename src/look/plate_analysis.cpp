@@ -259,6 +259,17 @@ ImageF decodeSrgbImage(const ImageF& display) {
     return lin;
 }
 
+std::optional<Vec3> sunFromPlate(const PlateLook& look, const Vec3& sceneDirection, double elevationDegrees) {
+    if (look.sunSide == SunSide::Unknown && look.sunFacing == SunFacing::Unknown) return std::nullopt;
+    const double hx = std::hypot(sceneDirection.x, sceneDirection.z);
+    double x = hx > 0 ? sceneDirection.x / hx : 0, z = hx > 0 ? sceneDirection.z / hx : 0;
+    if (look.sunSide != SunSide::Unknown) x = look.sunSide == SunSide::Left ? -1 : 1;
+    if (look.sunFacing != SunFacing::Unknown) z = look.sunFacing == SunFacing::Back ? -1 : 1;
+    const double h = std::hypot(x, z), el = elevationDegrees * (3.14159265358979323846 / 180);
+    if (!(h > 0)) return Vec3{0, 1, 0};
+    return Vec3{std::cos(el) * x / h, std::sin(el), std::cos(el) * z / h};
+}
+
 const char* sunSideName(SunSide s) { return s == SunSide::Left ? "left" : s == SunSide::Right ? "right" : "unknown"; }
 const char* sunFacingName(SunFacing s) {
     return s == SunFacing::Front ? "front" : s == SunFacing::Back ? "back" : "unknown";

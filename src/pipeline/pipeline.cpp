@@ -404,6 +404,18 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         logInfo("sky from the plate (linear): horizon " + text(look.skyHorizon.linear) + ", zenith " +
                 text(look.skyZenith.linear));
     }
+    if (matched && scene.render.sun.fromPlate && fs::exists(fs::path(summary.silhouettes) / "look.json")) {
+        const std::string lookPath = (fs::path(summary.silhouettes) / "look.json").string();
+        const PlateLook look = plateLookFromJson(json::parse(readTextFile(lookPath)), lookPath);
+        if (const auto dir = sunFromPlate(look, scene.render.sun.direction, scene.render.sun.plateElevationDegrees)) {
+            renderOptions.sun.direction = previewOptions.sun.direction = *dir;
+            char b[160];
+            std::snprintf(b, sizeof b, "sun from the plate: lit on the %s, %s, %.0f deg up: direction (%.3f, %.3f, %.3f)",
+                          sunSideName(look.sunSide), sunFacingName(look.sunFacing),
+                          scene.render.sun.plateElevationDegrees, dir->x, dir->y, dir->z);
+            logInfo(b);
+        }
+    }
     if (matched) {
         // The footage's own view, at the fit's image size; the preview's funnel through its pinhole.
         renderOptions.camera = previewOptions.camera = matched->camera;

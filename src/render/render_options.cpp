@@ -89,6 +89,10 @@ const OptionTable<SunOptions>& sunTable() {
         t.value("direction", &S::direction, "direction toward the sun x,y,z", {}, "--sun-dir");
         t.value("color", &S::color, "sun colour r,g,b (linear)", {}, "--sun-color");
         t.value("intensity", &S::intensity, "sun irradiance scale", {0, 1e6}, "--sun-intensity");
+        t.value("from_plate", &S::fromPlate,
+                "with footage and camera.match_footage (run): the direction from the clip's lit side (look.json)");
+        t.value("plate_elevation_deg", &S::plateElevationDegrees,
+                "the sun's elevation when its direction comes from the plate (degrees)", {0, 90});
         nonNegativeColour(t, "color", &S::color);
         t.check([](const S& s, const std::string& path, std::vector<std::string>& e) {
             if (!(length(s.direction) > 0)) e.push_back(path + ".direction must not be zero");

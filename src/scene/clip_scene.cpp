@@ -92,12 +92,15 @@ std::string clipOutputDir(const std::string& clip) { return clipName(clip) + "_t
 json clipSceneDefaults() {
     // The real clip's settings (scenes/cone_static.json; SceneTest.ClipScenesStartFromTheRealClipsSettings
     // holds the two together): the clip at 480 px wide, every frame; Otsu over 12 frames; the
-    // fit's hierarchy and temporal smoothing; render and preview through the footage's own view.
+    // fit's hierarchy and temporal smoothing; render and preview through the footage's own view,
+    // under a sun of 2 (a storm's light is mostly its sky's; the default 3 lit the funnel's rim
+    // past the plate: Lab inside 9.5-10.3 on the real clip against 8.2-8.8).
     return json::parse(R"({
         "footage": { "frames": "all", "width": 480 },
         "segment": { "polarity": "dark", "histogram_frames": 12 },
         "fit": { "segments": 20, "hierarchy": [5, 10, 20], "smooth": 1.0 },
-        "camera": { "match_footage": true }
+        "camera": { "match_footage": true },
+        "sun": { "intensity": 2 }
     })");
 }
 

@@ -187,3 +187,34 @@ TEST(PlateAnalysis, SilhouetteOfAnotherSizeIsRefused) {
             << e.what();
     }
 }
+
+// sun.from_plate: the lit side and facing put the sun left/right (-X/+X) and in front of or
+// behind the funnel (+Z/-Z, the matched camera on +Z) at the elevation asked for; what the plate
+// does not tell keeps the scene's direction along that axis; nothing known, nothing changes.
+TEST(PlateAnalysis, SunDirectionFromTheLitSideAndFacing) {
+    PlateLook look;
+    look.sunSide = SunSide::Left;
+    look.sunFacing = SunFacing::Back;
+    const Vec3 scene{0.3, 0.3, 0};
+    const auto d = sunFromPlate(look, scene, 17);
+    ASSERT_TRUE(d);
+    EXPECT_LT(d->x, 0);
+    EXPECT_LT(d->z, 0);
+    EXPECT_NEAR(d->x, d->z, 1e-12);
+    EXPECT_NEAR(std::asin(d->y) * 180 / 3.14159265358979323846, 17, 1e-9);
+    EXPECT_NEAR(d->x * d->x + d->y * d->y + d->z * d->z, 1, 1e-12);
+    look.sunSide = SunSide::Right;
+    look.sunFacing = SunFacing::Unknown;  // the scene's direction has no Z: the sun on the right
+    const auto r = sunFromPlate(look, scene, 30);
+    ASSERT_TRUE(r);
+    EXPECT_NEAR(r->x, std::cos(30 * 3.14159265358979323846 / 180), 1e-12);
+    EXPECT_NEAR(r->z, 0, 1e-12);
+    look.sunSide = SunSide::Unknown;
+    look.sunFacing = SunFacing::Front;
+    const auto f = sunFromPlate(look, Vec3{-1, 1, 0}, 17);
+    ASSERT_TRUE(f);
+    EXPECT_LT(f->x, 0) << "the scene's side kept";
+    EXPECT_GT(f->z, 0) << "in front: toward the camera";
+    look.sunFacing = SunFacing::Unknown;
+    EXPECT_FALSE(sunFromPlate(look, scene, 17));
+}

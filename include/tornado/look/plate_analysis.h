@@ -24,6 +24,7 @@
 /// region missing in every sampled frame takes its default colour, with one warning naming the
 /// frames.
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -116,6 +117,12 @@ std::string plateLookText(const PlateLook& look);
 /// Reads what plateLookToJson wrote; throws InputError naming `what` and the key when a key is
 /// missing or of the wrong type.
 PlateLook plateLookFromJson(const nlohmann::json& j, const std::string& what = "look.json");
+
+/// The sun's direction (toward it, unit) from the plate's lit side for a camera on +Z looking
+/// down -Z (the matched view): left/right of the image is -X/+X, in front of the funnel +Z,
+/// behind it -Z, at `elevationDegrees` above the horizon; a side or facing that is unknown keeps
+/// `sceneDirection`'s horizontal component along that axis. Nothing when both are unknown.
+std::optional<Vec3> sunFromPlate(const PlateLook& look, const Vec3& sceneDirection, double elevationDegrees);
 
 /// The one spelling of each sun side and facing: unknown, left, right / unknown, front, back.
 const char* sunSideName(SunSide s);

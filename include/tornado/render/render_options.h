@@ -35,6 +35,13 @@ struct SunOptions {
     Vec3 direction{0.3, 0.3, 0};    ///< toward the sun (normalised on use), vdb_render's default
     Vec3f color{1.f, 0.96f, 0.9f};  ///< linear RGB
     float intensity = 3.f;          ///< irradiance scale (W/m^2-like units) on a surface facing the sun
+    /// With footage and the matched view (`run`): the direction from the clip (look.json's
+    /// sun.side and sun.facing: left/right of the funnel, in front of it or behind it) at
+    /// plateElevationDegrees above the horizon; an unknown side or facing keeps `direction`'s.
+    bool fromPlate = true;
+    /// The sun's elevation when its direction comes from the plate: low, as under a storm's base
+    /// (a higher sun is hidden by the deck and lights nothing).
+    double plateElevationDegrees = 17;
 };
 
 /// Sky: a uniform-radiance dome used as ambient light and as the background.
