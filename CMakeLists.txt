@@ -58,6 +58,7 @@ add_library(tornado_core STATIC
   src/segment/morphology.cpp
   src/segment/boundary.cpp
   src/segment/segment_output.cpp
+  src/track/camera_track.cpp
   src/fit/revolute_model.cpp
   src/fit/xor_cost.cpp
   src/fit/nelder_mead.cpp

@@ -37,7 +37,7 @@ public:
               pictures.add(f, m, std::move(background));
           }, std::move(onFit)) {}
 
-    void add(Mask silhouette, int frame, Image<uint8_t> background) {
+    void add(Mask silhouette, int frame, Image<uint8_t> background, const FrameCamera* camera) {
         bytes_ += background.data().size();
         backgrounds_.push_back(std::move(background));
         for (Image<uint8_t>& b : backgrounds_) {
@@ -51,7 +51,7 @@ public:
                         "the silhouettes");
             warned_ = true;
         }
-        fitter_.add(std::move(silhouette), frame);
+        fitter_.add(std::move(silhouette), frame, camera);
     }
     FitSequence finish() { return fitter_.finish(); }
 
@@ -77,9 +77,10 @@ std::string ClipFitTimes::summary() const {
     char buf[512];
     std::snprintf(buf, sizeof buf,
                   "decode %.2f s, resample %.2f s (threads of their own; waited %.2f s for frames), %s %.2f s, "
-                  "fit %.2f s, pictures %.2f s (drawing %.2f s, PNG writes %.2f CPU-s, movie encoding %.2f CPU-s)",
+                  "camera track %.2f s, fit %.2f s, pictures %.2f s (drawing %.2f s, PNG writes %.2f CPU-s, movie "
+                  "encoding %.2f CPU-s)",
                   decode, resample, decodeWait, readSilhouettes > 0 ? "reading silhouettes" : "segment",
-                  readSilhouettes > 0 ? readSilhouettes : segment, fit, draw + pngs + encode, draw, pngs, encode);
+                  readSilhouettes > 0 ? readSilhouettes : segment, track, fit, draw + pngs + encode, draw, pngs, encode);
     std::string line = buf;
     if (look > 0) {
         std::snprintf(buf, sizeof buf, ", look %.2f s (a thread of its own)", look);
@@ -129,6 +130,20 @@ ClipFitResult fitClip(const ClipFitJob& job) {
         };
     }
     FitFeed feed(job, pictures, onFit);
+    // The camera track, frame by frame before each fit (a shot's first frame is fitted cold).
+    const bool tracking = job.trackCamera && job.footage;
+    CameraTracker tracker(job.trackOptions);
+    auto trackFrame = [&](int frame, const ImageF& luminance, const Mask& mask) {
+        const auto t0 = Clock::now();
+        FrameCamera cam = tracker.add(frame, luminance, mask);
+        t.track += since(t0);
+        if (cam.shotStart && frame != tracker.shots().front().first)
+            logInfo("fit: frame " + std::to_string(frame) + " starts shot " + std::to_string(cam.shot + 1) + " (" +
+                    (cam.cut == "cut" ? "the histogram jumped" : "the background did not register to frame " +
+                                                                      std::to_string(tracker.shots()[size_t(cam.shot) - 1].last)) +
+                    ", correlation " + std::to_string(cam.correlationPrevious).substr(0, 5) + "): fitted cold");
+        return cam;
+    };
     BackgroundWriter silhouetteWriter;
     // The plate analysis (look.json) on a thread of its own once segmentation is done, beside
     // the fit's and the pictures' last work; waited for before returning.
@@ -154,7 +169,12 @@ ClipFitResult fitClip(const ClipFitJob& job) {
                     kept.image = std::move(s.image);
                     plate.push_back(std::move(kept));
                 }
-                feed.add(std::move(s.mask), s.frame, std::move(s.display));
+                if (tracking) {
+                    const FrameCamera cam = trackFrame(s.frame, s.luminance, s.mask);
+                    feed.add(std::move(s.mask), s.frame, std::move(s.display), &cam);
+                } else {
+                    feed.add(std::move(s.mask), s.frame, std::move(s.display), nullptr);
+                }
             },
             backgrounds, &st, plateFrames);
         silhouetteWriter.wait();
@@ -178,7 +198,7 @@ ClipFitResult fitClip(const ClipFitJob& job) {
         t.decodeWait = st.decodeWait;
         t.segment = st.prepare + st.segment;
     } else {
-        std::unique_ptr<FrameStream> stream = backgrounds ? job.footage->stream(job.frames) : nullptr;
+        std::unique_ptr<FrameStream> stream = backgrounds || tracking ? job.footage->stream(job.frames) : nullptr;
         for (size_t i = 0; i < job.frames.size(); ++i) {
             const int f = job.frames[i];
             Mask mask;
@@ -190,14 +210,16 @@ ClipFitResult fitClip(const ClipFitJob& job) {
                 t.readSilhouettes += since(t0);
             }
             Image<uint8_t> background;
+            FrameCamera cam;
             if (stream) {
                 int decoded = 0;
                 ImageF rgb;
                 if (!stream->next(decoded, rgb)) throw InternalError("the footage stream ended before frame " + std::to_string(f));
                 TORNADO_CHECK_EQ(decoded, f);
-                background = toBytes(rgb);
+                if (backgrounds) background = toBytes(rgb);
+                if (tracking) cam = trackFrame(f, Segmenter::luminanceOf(rgb), mask);
             }
-            feed.add(std::move(mask), f, std::move(background));
+            feed.add(std::move(mask), f, std::move(background), tracking ? &cam : nullptr);
         }
         if (stream) {
             t.decode = stream->decodeSeconds();
@@ -210,6 +232,10 @@ ClipFitResult fitClip(const ClipFitJob& job) {
     seq.fps = job.fps;
     seq.sourceClip = job.sourceClip;
     seq.silhouetteDir = job.silhouetteDir;
+    if (tracking) {
+        seq.shots = tracker.shots();
+        if (seq.shots.size() > 1) logInfo("fit: " + std::to_string(seq.shots.size()) + " shots: " + describeShots(seq.shots));
+    }
     for (const FitFrame& f : seq.frames) t.fit += f.seconds;
     writeFitJson((fs::path(job.fitDir) / "fit.json").string(), seq);
     pictures.finish(seq);

@@ -1,11 +1,13 @@
 // fit.json: writing and validated reading.
 #include "tornado/fit/fit_io.h"
 
+#include <algorithm>
 #include <cmath>
 #include <sstream>
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
+#include "tornado/core/log.h"
 
 #ifndef TORNADO_VERSION
 #define TORNADO_VERSION "unknown"
@@ -35,6 +37,17 @@ json fitToJson(const FitSequence& seq) {
                           {"seconds", f.seconds}, {"evaluations", f.evaluations},
                           {"warm_started", f.warmStarted}, {"no_funnel", f.noFunnel},
                           {"held", f.held}});
+        if (!seq.shots.empty()) {
+            const auto& m = f.toReference.m;
+            frames.back()["camera"] = {{"to_reference", {{m[0], m[1], m[2]}, {m[3], m[4], m[5]}}},
+                                       {"correlation_previous", f.correlationPrevious},
+                                       {"correlation_reference", f.correlationReference}};
+        }
+    }
+    if (!seq.shots.empty()) {
+        json shots = json::array();
+        for (const Shot& s : seq.shots) shots.push_back({{"first", s.first}, {"last", s.last}, {"reference", s.reference}});
+        j["shots"] = shots;
     }
     j["frames"] = frames;
     return j;
@@ -124,7 +137,53 @@ FitFrame readFrame(const json& jf, const std::string& file, size_t index, int se
     f.warmStarted = fr.boolean("warm_started");
     f.noFunnel = fr.boolean("no_funnel");
     f.held = fr.boolean("held");
+    if (jf.contains("camera")) {
+        const std::string where = "frames[" + std::to_string(index) + "] (frame " + std::to_string(f.frame) + ").camera.";
+        Reader cr(fr.get("camera"), file, where);
+        const json& t = cr.get("to_reference");
+        const auto bad = [&] { cr.fail("to_reference", Reader::describe(t), "a 2x3 matrix [[a, b, c], [d, e, f]] of finite numbers, invertible"); };
+        if (!t.is_array() || t.size() != 2) bad();
+        for (size_t r = 0; r < 2; ++r) {
+            if (!t[r].is_array() || t[r].size() != 3) bad();
+            for (size_t c = 0; c < 3; ++c) {
+                if (!t[r][c].is_number()) bad();
+                f.toReference.m[r * 3 + c] = t[r][c].get<double>();
+            }
+        }
+        if (!f.toReference.finite() || !(std::abs(f.toReference.determinant()) > 1e-9)) bad();
+        f.correlationPrevious = cr.number("correlation_previous", -1, 1, "a number in [-1, 1]");
+        f.correlationReference = cr.number("correlation_reference", -1, 1, "a number in [-1, 1]");
+    }
     return f;
+}
+
+/// fit.json's "shots": ascending, disjoint, each first <= reference <= last, every frame in one.
+std::vector<Shot> readShots(const json& j, const std::vector<FitFrame>& frames, const std::string& file) {
+    std::vector<Shot> shots;
+    if (!j.contains("shots")) return shots;
+    Reader r(j, file, "");
+    const json& a = r.get("shots");
+    if (!a.is_array() || a.empty()) r.fail("shots", Reader::describe(a), "a non-empty array of {first, last, reference}");
+    for (size_t i = 0; i < a.size(); ++i) {
+        Reader sr(a[i], file, "shots[" + std::to_string(i) + "].");
+        Shot s;
+        s.first = sr.integer("first", 1, "a frame number >= 1");
+        s.last = sr.integer("last", s.first, "a frame number >= first (" + std::to_string(s.first) + ")");
+        const int ref = sr.integer("reference", 1, "a frame number");
+        if (ref < s.first || ref > s.last)
+            sr.fail("reference", std::to_string(ref), "a frame of the shot, " + std::to_string(s.first) + "-" + std::to_string(s.last));
+        s.reference = ref;
+        if (!shots.empty() && s.first <= shots.back().last)
+            sr.fail("first", std::to_string(s.first), "a frame after the previous shot's last, " + std::to_string(shots.back().last));
+        shots.push_back(s);
+    }
+    size_t k = 0;
+    for (const FitFrame& f : frames) {
+        while (k < shots.size() && shots[k].last < f.frame) ++k;
+        if (k == shots.size() || f.frame < shots[k].first)
+            r.fail("shots", "no shot holding frame " + std::to_string(f.frame), "shots covering every frame of frames[]");
+    }
+    return shots;
 }
 
 }  // namespace
@@ -157,7 +216,80 @@ FitSequence fitFromJson(const json& j, const std::string& file) {
                           " (ascending, unique)");
         seq.frames.push_back(std::move(f));
     }
+    seq.shots = readShots(j, seq.frames, file);
+    size_t k = 0;
+    for (FitFrame& f : seq.frames) {
+        while (k + 1 < seq.shots.size() && seq.shots[k].last < f.frame) ++k;
+        f.shot = int(k);
+    }
     return seq;
+}
+
+std::vector<Shot> shotsOf(const FitSequence& seq) {
+    if (!seq.shots.empty() || seq.frames.empty()) return seq.shots;
+    return {{seq.frames.front().frame, seq.frames.back().frame, seq.frames.front().frame}};
+}
+
+FunnelParams stabilisedParams(const FunnelParams& p, const Affine2& a) {
+    if (a.isIdentity()) return p;
+    const int ns = p.segments();
+    const double zoom = a.scale();
+    FunnelParams q = p;
+    const Point2 base = a({p.x, p.y});
+    const Point2 top = a({p.centreX(ns), p.levelY(ns)});
+    const Point2 foot = a({p.centreX(0), p.levelY(0)});
+    q.x = base.x;
+    q.y = foot.y;
+    q.height = std::max(foot.y - top.y, 1e-6);
+    for (int k = 0; k <= ns; ++k) {
+        const double c = a({p.centreX(k), p.levelY(k)}).x;
+        const double half = 0.5 * zoom * p.width(k);
+        q.left[size_t(k)] = c - half - q.x;
+        q.right[size_t(k)] = c + half - q.x;
+    }
+    return q;
+}
+
+FitSequence selectShot(const FitSequence& seq, const std::string& choice, const std::string& file) {
+    const std::vector<Shot> shots = shotsOf(seq);
+    const size_t k = chooseShot(shots, choice, file);
+    const Shot& shot = shots[k];
+    if (shot.frames() < 2 || std::count_if(seq.frames.begin(), seq.frames.end(), [&](const FitFrame& f) {
+            return f.frame >= shot.first && f.frame <= shot.last;
+        }) < 2) {
+        bool allSingle = true;
+        std::string singles;
+        for (const Shot& s : shots) {
+            allSingle = allSingle && s.frames() < 2;
+            if (s.frames() < 2) singles += (singles.empty() ? "" : ", ") + std::to_string(s.first);
+        }
+        throw InputError(file + ": shot " + std::to_string(k + 1) + " (frame " + std::to_string(shot.first) +
+                         ") is a single frame; the 3D stages need a shot of at least 2 frames to move the funnel" +
+                         (allSingle ? std::string(": every shot is a single frame (frames ") + singles +
+                                          ": the camera did not register from one frame to the next - a whip pan, a "
+                                          "fade or cuts)"
+                                    : std::string("; the shots are: ") + describeShots(shots)));
+    }
+    if (shots.size() > 1)
+        logInfo(file + ": the 3D stages use shot " + std::to_string(k + 1) + " of " + std::to_string(shots.size()) +
+                " (frames " + std::to_string(shot.first) + "-" + std::to_string(shot.last) + ", reference " +
+                std::to_string(shot.reference) + (choice.empty() || choice == "longest" ? ", the longest" : "") + ")");
+    FitSequence out = seq;
+    out.frames.clear();
+    for (const FitFrame& f : seq.frames) {
+        if (f.frame < shot.first || f.frame > shot.last) continue;
+        FitFrame g = f;
+        if (!f.toReference.isIdentity()) g.params = stabilisedParams(f.params, f.toReference).withMinimumWidth();
+        g.toReference = Affine2();
+        g.shot = 0;
+        out.frames.push_back(std::move(g));
+    }
+    out.shots = seq.shots.empty() ? std::vector<Shot>{} : std::vector<Shot>{shot};
+    return out;
+}
+
+FitSequence readFitShot(const std::string& path, const std::string& choice) {
+    return selectShot(readFitJson(path), choice, path);
 }
 
 void writeFitJson(const std::string& path, const FitSequence& seq) {

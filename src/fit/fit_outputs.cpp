@@ -1,7 +1,9 @@
 // The fit's pictures and files: fit.json, model masks, overlays and the parameter plot.
 #include "tornado/fit/fit_outputs.h"
 
+#include <algorithm>
 #include <atomic>
+#include <cmath>
 #include <chrono>
 #include <cstdio>
 #include <exception>
@@ -57,6 +59,9 @@ ImageF fitParamsPlot(const FitSequence& seq) {
         s.x.push_back(t);
         s.y.push_back(v);
     };
+    std::vector<PlotMarker> cuts;
+    for (size_t i = 1; i < seq.shots.size(); ++i)
+        cuts.push_back({double(seq.shots[i].first), "cut " + std::to_string(seq.shots[i].first), {0.9f, 0.1f, 0.6f}});
     for (const FitFrame& f : seq.frames) {
         add(x, f.frame, f.params.x);
         add(y, f.frame, f.params.y);
@@ -64,9 +69,33 @@ ImageF fitParamsPlot(const FitSequence& seq) {
         for (int i = 0; i < 3; ++i) add(widths[size_t(i)], f.frame, f.params.width(levels[i]));
         add(iou, f.frame, f.iou);
     }
-    return stackVertical({plotLines("spine x, bottom y, height", {x, y, h}, 720, 240, "frame", "pixels"),
-                          plotLines("widths", widths, 720, 240, "frame", "pixels"),
-                          plotLines("IoU of model vs silhouette", {iou}, 720, 200, "frame", "IoU")});
+    return stackVertical({plotLines("spine x, bottom y, height", {x, y, h}, 720, 240, "frame", "pixels", cuts),
+                          plotLines("widths", widths, 720, 240, "frame", "pixels", cuts),
+                          plotLines("IoU of model vs silhouette", {iou}, 720, 200, "frame", "IoU", cuts)});
+}
+
+Image<uint8_t> warpToReference(const Image<uint8_t>& img, const Affine2& toReference) {
+    if (toReference.isIdentity()) return img;
+    const int w = img.width(), h = img.height(), c = img.channels();
+    Image<uint8_t> out(w, h, c, 0);
+    const Affine2 from = toReference.inverse();  // reference pixels -> this frame's
+    for (int y = 0; y < h; ++y) {
+        uint8_t* o = out.row(y);
+        for (int x = 0; x < w; ++x) {
+            const Point2 q = from({x + 0.5, y + 0.5});
+            const double u = q.x - 0.5, v = q.y - 0.5;
+            if (!(u >= 0 && v >= 0 && u <= w - 1 && v <= h - 1)) continue;
+            const int x0 = std::min(int(u), w - 2 < 0 ? 0 : w - 2), y0 = std::min(int(v), h - 2 < 0 ? 0 : h - 2);
+            const int x1 = std::min(x0 + 1, w - 1), y1 = std::min(y0 + 1, h - 1);
+            const double fx = u - x0, fy = v - y0;
+            for (int k = 0; k < c; ++k) {
+                const double top = img.at(x0, y0, k) + fx * (img.at(x1, y0, k) - img.at(x0, y0, k));
+                const double bot = img.at(x0, y1, k) + fx * (img.at(x1, y1, k) - img.at(x0, y1, k));
+                o[size_t(x) * size_t(c) + size_t(k)] = uint8_t(std::lround(std::clamp(top + fy * (bot - top), 0.0, 255.0)));
+            }
+        }
+    }
+    return out;
 }
 
 struct FitPictureWriter::Outputs {
@@ -75,7 +104,8 @@ struct FitPictureWriter::Outputs {
         Mask silhouette;
         Image<uint8_t> background;
     };
-    std::unique_ptr<MovieWriter> movie;
+    std::unique_ptr<MovieWriter> movie, stabilised;
+    int lastShot = 0;  // of the frame drawn last (the drawing thread's)
     BackgroundWriter pngs;  // used by the drawing thread only, until it has ended
     BoundedQueue<Job> jobs{4};
     std::thread drawer;
@@ -100,6 +130,8 @@ FitPictureWriter::FitPictureWriter(std::string dir, FitPictures pictures, int wi
         MovieOptions options;
         options.fps = fps > 0 ? fps : 24;
         out_->movie = std::make_unique<MovieWriter>((fs::path(dir_) / "overlay.mp4").string(), width, height, options);
+        if (pictures_.stabilised)
+            out_->stabilised = std::make_unique<MovieWriter>((fs::path(dir_) / "stabilised.mp4").string(), width, height, options);
     }
     if (pictures_.movie || pictures_.framePngs)
         out_->drawer = std::thread([this] {
@@ -150,7 +182,27 @@ void FitPictureWriter::draw(const FitFrame& f, const Mask& silhouette, const Ima
         base = fromBytes(background);
     }
     ImageF overlay = fitOverlay(std::move(base), silhouette, f, &model);
+    // The cuts: a shot's first frame framed in magenta, every frame after the first cut labelled
+    // with its shot (a clip of one shot looks as it did before shots).
+    if (f.shot > 0) {
+        const RGB magenta{0.95f, 0.1f, 0.7f};
+        if (f.shot != out_->lastShot) {
+            fillRect(overlay, 0, 0, width_ - 1, 3, magenta);
+            fillRect(overlay, 0, height_ - 4, width_ - 1, height_ - 1, magenta);
+            fillRect(overlay, 0, 0, 3, height_ - 1, magenta);
+            fillRect(overlay, width_ - 4, 0, width_ - 1, height_ - 1, magenta);
+        }
+        drawText(overlay, 4, 16, std::string(f.shot != out_->lastShot ? "CUT: " : "") + "shot " + std::to_string(f.shot + 1),
+                 magenta, 1);
+    }
+    out_->lastShot = f.shot;
     if (out_->movie) out_->movie->addFrame(overlay);
+    if (out_->stabilised) {
+        // Without the frame (not kept), the silhouette stands in for it.
+        const Image<uint8_t> frame = background.empty() ? toBytes(maskToRGB(silhouette)) : background;
+        const Image<uint8_t> warped = warpToReference(frame, f.toReference);
+        out_->stabilised->addFrame(warped.data().data());
+    }
     if (pictures_.framePngs)
         out_->pngs.submit([this, frame = f.frame, model = std::move(model), overlay = std::move(overlay)] {
             writeMask(framePath(dir_, "model", frame, "png"), model, kFastPngLevel);
@@ -163,11 +215,14 @@ void FitPictureWriter::finish(const FitSequence& seq) {
     if (out_->drawer.joinable()) out_->drawer.join();
     out_->rethrow();
     if (out_->movie) out_->movie->finish();
+    if (out_->stabilised) out_->stabilised->finish();
     if (pictures_.params) writeImage8((fs::path(dir_) / "params.png").string(), fitParamsPlot(seq));
 }
 
 double FitPictureWriter::drawSeconds() const { return double(out_->drawNanoseconds.load()) * 1e-9; }
 double FitPictureWriter::pngSeconds() const { return out_->pngs.busySeconds(); }
-double FitPictureWriter::encodeSeconds() const { return out_->movie ? out_->movie->encoderSeconds() : 0; }
+double FitPictureWriter::encodeSeconds() const {
+    return (out_->movie ? out_->movie->encoderSeconds() : 0) + (out_->stabilised ? out_->stabilised->encoderSeconds() : 0);
+}
 
 }  // namespace tornado

@@ -67,7 +67,7 @@ SequenceFitter::SequenceFitter(FitOptions options, FinalSink onFinal, std::funct
     seq_.options = options_.toJson();
 }
 
-void SequenceFitter::add(Mask mask, int frame) {
+void SequenceFitter::add(Mask mask, int frame, const FrameCamera* camera) {
     TORNADO_CHECK(!finished_);
     if (seq_.frames.empty()) {
         seq_.imageWidth = mask.width();
@@ -81,6 +81,13 @@ void SequenceFitter::add(Mask mask, int frame) {
                          std::to_string(seq_.imageHeight) + " like the first frame");
     FitFrame f;
     f.frame = frame;
+    if (camera) {
+        if (camera->shotStart) previous_.reset();  // a new shot: fitted cold
+        f.toReference = camera->toReference;
+        f.correlationPrevious = camera->correlationPrevious;
+        f.correlationReference = camera->correlationReference;
+        f.shot = camera->shot;
+    }
     const auto t0 = std::chrono::steady_clock::now();
     if (hasFunnel(mask, options_)) {
         FrameFitResult r = fitFrame(mask, options_, previous_ ? &*previous_ : nullptr);

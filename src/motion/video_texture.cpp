@@ -391,6 +391,7 @@ ExtendResult extendSequence(const FitSequence& source, int frames, const ExtendO
     pl.prev = pl.prev2 = g.f[pl.s];
     r.sequence = source;
     r.sequence.frames.clear();
+    r.sequence.shots.clear();  // one shot of new frames, without camera motion
     std::vector<char> used(size_t(g.n()), 0);
     for (int t = 0; t < frames; ++t) {
         ExtendProvenance pv;

@@ -401,6 +401,7 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
                                   {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
         preview::PreviewOptions p = previewOptions;
         p.fitPath = summary.motionFit;
+        if (scene.extendFrames > 0) p.shape.shot = "longest";  // the extension is one shot
         p.out = (fs::path(dir) / "tornado.####.exr").string();
         // Footage colours need footage frames: an extended sequence runs past the clip.
         if (scene.previewColourFromFootage && !extended) p.colour.footagePath = scene.footagePath;
@@ -575,7 +576,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         const json stamp = stageStamp(sceneJson, "extend", {{"fit", fitStamp}});
         motionFit = (fs::path(dir) / "long.json").string();
         stages.whole("extend", dir, stamp, [&] {
-            const FitSequence fitted = readFitJson(summary.fitJson);
+            const FitSequence fitted = readFitShot(summary.fitJson, scene.cache.shape.shot);
             const ExtendResult ext = extendSequence(fitted, scene.extendFrames, scene.extend);
             writeExtendJson(motionFit, ext, summary.fitJson);
         }, [&] { return fs::exists(motionFit); });
@@ -587,7 +588,9 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     // motion fit, its output frames and the shape settings are shared by every later stage.
     const bool needCache = options.wants("cache") || options.wants("render");
     if (!(options.wants("preview") || (scene.cacheEnabled && needCache))) return summary;
-    const FitSequence seq = readFitJson(motionFit);
+    // The shot the 3D stages use, stabilised (an extension is made of one shot already).
+    const std::string shot = scene.extendFrames > 0 ? std::string("longest") : scene.cache.shape.shot;
+    const FitSequence seq = readFitShot(motionFit, shot);
     std::vector<int> frames;
     for (const FitFrame& f : seq.frames) frames.push_back(f.frame);
     frames = selectFrames(frames, options.frames, motionFit);
@@ -610,6 +613,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         const std::string dir = stageDir(scene, "cache");
         CacheOptions cache = scene.cache;
         cache.fitPath = motionFit;
+        cache.shape.shot = shot;
         cache.outDir = dir;
         if (matched) cache.shape.projection = matched->projection;
         if (matched && cache.plateColour) cache.colourOf = plateColourOf(footage, segDir, motionFit, matched->projection);

@@ -125,7 +125,7 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
 PreviewReport runPreview(const PreviewOptions& options) {
     const auto start = std::chrono::steady_clock::now();
     options.check();
-    PreviewSequence seq(options, readFitJson(options.fitPath));
+    PreviewSequence seq(options, readFitShot(options.fitPath, options.shape.shot));
     const std::vector<int>& frames = seq.frames();
     if (frames.size() > 1 && options.out.find('#') == std::string::npos && !isMoviePath(options.out))
         throw UsageError("previewing " + std::to_string(frames.size()) +

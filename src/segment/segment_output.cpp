@@ -144,11 +144,12 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
     std::map<int, ImageF> keptImages;  // of held frames in keepImages
     size_t decoded = 0;
     bool calibrated = false;
-    auto segmentOne = [&](int frame, const ImageF& luminance, Image<uint8_t>&& display, ImageF&& image) {
+    auto segmentOne = [&](int frame, ImageF&& luminance, Image<uint8_t>&& display, ImageF&& image) {
         auto t0 = Clock::now();
         SegmentedFrame out;
         out.frame = frame;
         out.mask = seg.segmentLuminance(luminance, frame, &out.info);
+        out.luminance = std::move(luminance);
         out.display = std::move(display);
         out.image = std::move(image);
         t.segment += since(t0);
@@ -172,7 +173,7 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
         const bool keepImage = std::binary_search(keepImages.begin(), keepImages.end(), f);
         if (calibrated) {
             t.prepare += since(t0);
-            segmentOne(f, luminance, std::move(display), keepImage ? std::move(rgb) : ImageF());
+            segmentOne(f, std::move(luminance), std::move(display), keepImage ? std::move(rgb) : ImageF());
             continue;
         }
         if (keepImage) keptImages[f] = std::move(rgb);

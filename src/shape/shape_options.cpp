@@ -13,6 +13,8 @@ const OptionTable<ShapeOptions>& shapeTable() {
                 "--meters-per-pixel");
         t.value("depth_variation", &S::depthVariation, "spine depth sway / side sway (the paper's Y-Z fix)", {0, 10},
                 "--depth-variation");
+        t.value("shot", &S::shot, "the shot of the fit the 3D stages use: longest or its number (fit.json shots)", {},
+                "--shot");
         return t;
     }();
     return t;

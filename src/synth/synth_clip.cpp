@@ -114,9 +114,13 @@ Scene makeScene(const SynthOptions& o, int frame) {
 }
 
 /// Fraction of pixel (x,y) covered by the funnel, from 4x4 stratified samples; `centre` gets the
-/// pixel-centre test used for the truth mask.
-double funnelCoverage(const FunnelShape& f, int x, int y, bool& centre) {
+/// pixel-centre test used for the truth mask. `cam` maps frame to scene pixels (null: the same).
+double funnelCoverage(const FunnelShape& f, int x, int y, bool& centre, const Affine2* cam = nullptr) {
     auto inside = [&](double px, double py) {
+        if (cam) {
+            const Point2 q = (*cam)({px, py});
+            px = q.x, py = q.y;
+        }
         const double s = f.rowToS(py);
         if (s < 0 || s > 1) return false;
         return std::abs(px - f.spineX(s)) <= f.radius(s);
@@ -133,9 +137,55 @@ double smoothstep(double e0, double e1, double x) {
     return t * t * (3 - 2 * t);
 }
 
+/// The scene's colour at scene point (px, py) with funnel coverage `cov` (sky, cloud base,
+/// funnel, ground), before sensor noise.
+void shade(const Scene& sc, const SynthOptions& o, int frame, double px, double py, double cov, double& r, double& g,
+           double& b) {
+    const double H = o.height;
+    // Sky: brighter and warmer toward the horizon, with soft large-scale cloud texture.
+    const double v = py / H;
+    const double tex = 0.05 * fbm(px / 60.0, py / 40.0, sc.seed + 11, 3);
+    r = kSkyTop[0] + kSkySlope[0] * v + tex, g = kSkyTop[1] + kSkySlope[1] * v + tex, b = kSkyTop[2] + kSkySlope[2] * v + tex;
+    // Cloud base: dark, textured (drifting with cloudDrift), with a soft 2 px edge.
+    const double cloudTex = 0.05 * fbm((px - o.cloudDrift * (frame - 1)) / 25.0, py / 12.0, sc.seed + 23, 4);
+    const double cloud = 1 - smoothstep(sc.cloudRow(px) - 1.5, sc.cloudRow(px) + 1.5, py);
+    const double cr = kDeck[0] + cloudTex, cg = kDeck[1] + cloudTex, cb = kDeck[2] + cloudTex;
+    // Funnel: dark grey with vertical streaks, antialiased coverage.
+    const double streak = 0.04 * fbm(px / 3.0, py / 40.0, sc.seed + 31, 3);
+    const double fr = kFunnel[0] + streak, fg = kFunnel[1] + streak, fb = kFunnel[2] + streak;
+    r += (fr - r) * cov; g += (fg - g) * cov; b += (fb - b) * cov;
+    r += (cr - r) * cloud; g += (cg - g) * cloud; b += (cb - b) * cloud;
+    // Ground below the horizon: dark green-brown, textured; covers the funnel's foot.
+    const double ground = smoothstep(sc.groundRow(px) - 0.5, sc.groundRow(px) + 0.5, py);
+    const double gtex = 0.05 * fbm(px / 8.0, py / 4.0, sc.seed + 41, 3);
+    r += (kGround[0] + gtex - r) * ground; g += (kGround[1] + gtex - g) * ground; b += (kGround[2] + gtex - b) * ground;
+}
+
+/// The options of the shot holding `frame`: each shot its own seed, so its own scene.
+SynthOptions shotOptions(const SynthOptions& o, int frame) {
+    SynthOptions s = o;
+    if (o.cutEvery > 0) s.seed = o.seed + 7919 * uint64_t(synthShotOf(o, frame));
+    return s;
+}
+
 }  // namespace
 
-SynthFrame renderSynthFrame(const SynthOptions& o, int frame) {
+int synthShotOf(const SynthOptions& o, int frame) { return o.cutEvery > 0 ? (frame - 1) / o.cutEvery : 0; }
+
+Affine2 synthSceneFromFrame(const SynthOptions& o, int frame, double frameTime) {
+    if (!o.movingCamera()) return Affine2();
+    const int shot = synthShotOf(o, frame);
+    const double i = frame - 1 - (o.cutEvery > 0 ? shot * o.cutEvery : 0) + frameTime;
+    // Jitter: a pure function of seed and frame, uniform in [-j, j] each way.
+    const uint64_t h = hash4(o.seed, uint64_t(frame), 91, 92);
+    const double jx = o.cameraJitter * (2 * toUnit(h) - 1), jy = o.cameraJitter * (2 * toUnit(mix64(h)) - 1);
+    const double scale = 1 / std::pow(1 + o.cameraZoom, i);
+    return Affine2::similarity(scale, o.cameraRollDegrees * i * kPi / 180, o.cameraPanX * i + jx, o.cameraPanY * i + jy,
+                               0.5 * o.width, 0.5 * o.height);
+}
+
+SynthFrame renderSynthFrame(const SynthOptions& options, int frame) {
+    const SynthOptions o = shotOptions(options, frame);
     // The upper bound keeps a frame's float buffers (12 bytes per pixel, several at once) small.
     if (o.width < 32 || o.height < 32 || o.width % 2 || o.height % 2 || o.width > 8192 || o.height > 8192)
         throw UsageError("synthetic clip size must be even, at least 32x32 and at most 8192x8192, found " +
@@ -145,30 +195,31 @@ SynthFrame renderSynthFrame(const SynthOptions& o, int frame) {
     SynthFrame out;
     out.image = ImageF(o.width, o.height, 3);
     out.truth = Mask(o.width, o.height, 1);
-    const double W = o.width, H = o.height;
+    const bool moving = o.movingCamera();
+    const Affine2 cam = synthSceneFromFrame(o, frame);
+    // The camera at each of the exposure's moments (motion blur), the middle one first.
+    std::vector<Affine2> exposure{cam};
+    for (int k = 0; moving && o.motionBlur > 1 && k < o.motionBlur; ++k)
+        exposure.push_back(synthSceneFromFrame(o, frame, (k + 0.5) / o.motionBlur - 0.5));
+    if (exposure.size() > 1) exposure.erase(exposure.begin());
     tbb::parallel_for(0, o.height, [&](int y) {
         for (int x = 0; x < o.width; ++x) {
-            const double px = x + 0.5, py = y + 0.5;
-            // Sky: brighter and warmer toward the horizon, with soft large-scale cloud texture.
-            const double v = py / H;
-            const double tex = 0.05 * fbm(px / 60.0, py / 40.0, o.seed + 11, 3);
-            double r = kSkyTop[0] + kSkySlope[0] * v + tex, g = kSkyTop[1] + kSkySlope[1] * v + tex,
-                   b = kSkyTop[2] + kSkySlope[2] * v + tex;
-            // Cloud base: dark, textured, with a soft 2 px edge.
-            const double cloudTex = 0.05 * fbm(px / 25.0, py / 12.0, o.seed + 23, 4);
-            const double cloud = 1 - smoothstep(sc.cloudRow(px) - 1.5, sc.cloudRow(px) + 1.5, py);
-            const double cr = kDeck[0] + cloudTex, cg = kDeck[1] + cloudTex, cb = kDeck[2] + cloudTex;
-            // Funnel: dark grey with vertical streaks, antialiased coverage.
             bool centre = false;
-            const double cov = funnelCoverage(f, x, y, centre);
-            const double streak = 0.04 * fbm(px / 3.0, py / 40.0, o.seed + 31, 3);
-            const double fr = kFunnel[0] + streak, fg = kFunnel[1] + streak, fb = kFunnel[2] + streak;
-            r += (fr - r) * cov; g += (fg - g) * cov; b += (fb - b) * cov;
-            r += (cr - r) * cloud; g += (cg - g) * cloud; b += (cb - b) * cloud;
-            // Ground below the horizon: dark green-brown, textured; covers the funnel's foot.
-            const double ground = smoothstep(sc.groundRow(px) - 0.5, sc.groundRow(px) + 0.5, py);
-            const double gtex = 0.05 * fbm(px / 8.0, py / 4.0, o.seed + 41, 3);
-            r += (kGround[0] + gtex - r) * ground; g += (kGround[1] + gtex - g) * ground; b += (kGround[2] + gtex - b) * ground;
+            double r = 0, g = 0, b = 0;
+            if (!moving) {
+                const double cov = funnelCoverage(f, x, y, centre);
+                shade(sc, o, frame, x + 0.5, y + 0.5, cov, r, g, b);
+            } else {
+                for (const Affine2& a : exposure) {
+                    bool c = false;
+                    const double cov = funnelCoverage(f, x, y, c, &a);
+                    const Point2 q = a({x + 0.5, y + 0.5});
+                    double rr, gg, bb;
+                    shade(sc, o, frame, q.x, q.y, cov, rr, gg, bb);
+                    r += rr / double(exposure.size()), g += gg / double(exposure.size()), b += bb / double(exposure.size());
+                }
+                funnelCoverage(f, x, y, centre, &cam);
+            }
             // Sensor noise (Box-Muller from a per-pixel hash: a pure function of seed, frame, pixel).
             const uint64_t h = hash4(o.seed, uint64_t(frame), uint64_t(x), uint64_t(y));
             const double u1 = std::max(1e-12, toUnit(h)), u2 = toUnit(mix64(h));
@@ -176,14 +227,16 @@ SynthFrame renderSynthFrame(const SynthOptions& o, int frame) {
             out.image.at(x, y, 0) = float(std::clamp(r + n, 0.0, 1.0));
             out.image.at(x, y, 1) = float(std::clamp(g + n, 0.0, 1.0));
             out.image.at(x, y, 2) = float(std::clamp(b + n, 0.0, 1.0));
-            const bool visible = centre && py > sc.cloudRow(px) && py < sc.groundRow(px);
+            const Point2 q = moving ? cam({x + 0.5, y + 0.5}) : Point2{x + 0.5, y + 0.5};
+            const bool visible = centre && q.y > sc.cloudRow(q.x) && q.y < sc.groundRow(q.x);
             out.truth.at(x, y) = visible ? 255 : 0;
         }
     });
-    (void)W;
     // Truth parameters: the smooth funnel sampled at kTruthSegments levels over its visible span.
     SynthFrameTruth& info = out.info;
     info.frame = frame;
+    info.sceneFromFrame = cam;
+    info.shot = synthShotOf(o, frame);
     info.groundRow = int(std::lround(sc.groundRow(f.xBottom)));
     info.cloudBaseRow = int(std::lround(sc.cloudRow(f.spineX(0.9))));
     const double sTop = f.rowToS(sc.cloudRow(f.spineX(0.9)));
@@ -295,6 +348,11 @@ SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& o) {
                                    {"cloud_base_row", fr.info.cloudBaseRow},
                                    {"ground_row", fr.info.groundRow},
                                    {"area", maskArea(fr.truth)}});
+        if (o.movingCamera() || o.cutEvery > 0) {
+            const Affine2& a = fr.info.sceneFromFrame;
+            truth["frames"].back()["camera"] = {{"scene_from_frame", {{a.m[0], a.m[1], a.m[2]}, {a.m[3], a.m[4], a.m[5]}}},
+                                                {"shot", fr.info.shot + 1}};
+        }
         progress.done("frame " + std::to_string(f));
     }
     progress.finish();

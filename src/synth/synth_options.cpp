@@ -17,6 +17,22 @@ const OptionTable<SynthOptions>& synthTable() {
         t.value("sway", &S::swayPixels, "spine sway amplitude (pixels; 0 = 6% of the width)", {0, 1e5}, "--sway");
         t.value("breathe", &S::breathe, "relative radius oscillation amplitude", {0, 0.5}, "--breathe");
         t.value("video", &S::video, "write clip.mp4 (else a PNG sequence)");
+        t.value("camera_pan_x", &S::cameraPanX, "virtual camera: pixels per frame the view moves right", {-1e4, 1e4},
+                "--camera-pan-x");
+        t.value("camera_pan_y", &S::cameraPanY, "virtual camera: pixels per frame the view moves down", {-1e4, 1e4},
+                "--camera-pan-y");
+        t.value("camera_zoom", &S::cameraZoom, "virtual camera: relative zoom per frame (0.004 = 0.4 % closer)",
+                {-0.2, 0.2}, "--camera-zoom");
+        t.value("camera_roll_degrees", &S::cameraRollDegrees, "virtual camera: degrees per frame the view turns",
+                {-10, 10}, "--camera-roll");
+        t.value("camera_jitter", &S::cameraJitter, "virtual camera: handheld shake, pixels each way", {0, 1e3},
+                "--camera-jitter");
+        t.value("cut_every", &S::cutEvery, "a hard cut every this many frames (0 = one shot)", {0, 100000},
+                "--cut-every");
+        t.value("cloud_drift", &S::cloudDrift, "pixels per frame the cloud base's texture drifts", {-100, 100},
+                "--cloud-drift");
+        t.value("motion_blur", &S::motionBlur, "camera positions averaged over a frame (1 = no motion blur)", {1, 64},
+                "--motion-blur");
         return t;
     }();
     return t;

@@ -525,7 +525,7 @@ CacheFrameStats writeFrameFiles(const CacheOptions& o, const FrameContext& ctx, 
 
 std::vector<CacheFrameStats> writeCache(const CacheOptions& o) {
     o.check();
-    const FitSequence seq = readFitJson(o.fitPath);
+    const FitSequence seq = readFitShot(o.fitPath, o.shape.shot);
     if (seq.frames.empty()) throw InputError(o.fitPath + ": found no frames, expected at least one fitted frame");
     const int first = seq.frames.front().frame, last = seq.frames.back().frame;
     const std::vector<int> frames = parseFrameSpec(o.frames, last, o.fitPath, first);

@@ -40,7 +40,7 @@ void addExtendCommand(CLI::App& root) {
         "fit.json-compatible file with per-frame provenance (\"extend\" keys)",
         [](CLI::App& app) -> Runner {
             struct Args {
-                std::string fit, out, frames;
+                std::string fit, out, frames, shot = "longest";
                 ExtendOptions o;
             };
             auto a = std::make_shared<Args>();
@@ -49,6 +49,8 @@ void addExtendCommand(CLI::App& root) {
                 ->required();
             app.add_option("--out,-o", a->out, "output file (fit.json format)")->required();
             addTableFlags(app, extendTable(), a->o);
+            app.add_option("--shot", a->shot, "the shot of the fit to extend: longest or its number (fit.json shots)")
+                ->capture_default_str();
             return [a]() {
                 const int frames = extendFrameCount(a->frames);
                 const std::vector<std::string> problems = extendTable().validate(a->o);
@@ -60,7 +62,7 @@ void addExtendCommand(CLI::App& root) {
                 // Fail on an unwritable folder before the work, as the other stages do.
                 const std::string outDir = std::filesystem::path(a->out).parent_path().string();
                 ensureOutputDir(outDir.empty() ? "." : outDir);
-                const FitSequence seq = readFitJson(a->fit);
+                const FitSequence seq = readFitShot(a->fit, a->shot);
                 const auto t0 = std::chrono::steady_clock::now();
                 const ExtendResult r = extendSequence(seq, frames, a->o);
                 const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

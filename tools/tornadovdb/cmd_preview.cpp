@@ -28,7 +28,7 @@ struct PreviewFlags {
 // bottom) in place of the camera flags.
 void applyMatchFootage(const PreviewFlags& f, PreviewOptions& o) {
     if (!f.matchFootage) return;
-    const FitSequence seq = readFitJson(o.fitPath);
+    const FitSequence seq = readFitShot(o.fitPath, o.shape.shot);
     const double mpp = metersPerPixelFor(seq, o.shape);
     const double groundRow = seq.frames.front().params.y;
     o.camera = footageCamera(seq.imageWidth, seq.imageHeight, mpp, groundRow);

@@ -33,12 +33,14 @@ void addShapeCommand(CLI::App& root) {
                 ->capture_default_str()
                 ->check(CLI::Range(-10.0, 10.0));
             app.add_option("--frames", a->frames, "fit frames to export (1-90, 5,7,9, all)")->capture_default_str();
+            app.add_option("--shot", a->shape.shot, "the shot of the fit to export: longest or its number (fit.json shots)")
+                ->capture_default_str();
             app.add_option("--rings", a->mesh.rings, "mesh rings in height")->capture_default_str()->check(CLI::Range(2, 4096));
             app.add_option("--segments", a->mesh.segments, "mesh vertices around")
                 ->capture_default_str()
                 ->check(CLI::Range(3, 4096));
             return [a]() {
-                const FitSequence seq = readFitJson(a->fit);
+                const FitSequence seq = readFitShot(a->fit, a->shape.shot);
                 std::vector<int> frames;
                 if (a->frames != "all")
                     frames = parseFrameSpec(a->frames, seq.frames.back().frame, a->fit, seq.frames.front().frame);

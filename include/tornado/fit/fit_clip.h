@@ -16,6 +16,7 @@
 #include "tornado/fit/fitter.h"
 #include "tornado/look/plate_analysis.h"
 #include "tornado/segment/segmenter.h"
+#include "tornado/track/camera_track.h"
 
 namespace tornado {
 
@@ -49,6 +50,11 @@ struct ClipFitJob {
     /// `fit CLIP` ask for it.
     bool plateLook = false;
     PlateOptions plateOptions;
+    /// Track the camera and find the shots (with a clip): fit.json's shots and
+    /// frames[].camera, cold fits at every shot's first frame, the cuts marked in the pictures
+    /// and DIR/stabilised.mp4. Without a clip there is nothing to track: one shot.
+    bool trackCamera = true;
+    TrackOptions trackOptions;
 };
 
 /// Where fitClip's time went, in seconds. The stages overlap: decoding and resampling run on
@@ -65,6 +71,7 @@ struct ClipFitTimes {
     double draw = 0;         ///< drawing overlays and feeding the movie (calling thread)
     double pngs = 0;         ///< PNG writes (silhouettes, models, overlays), summed over threads
     double encode = 0;       ///< ffmpeg's CPU time encoding the movie
+    double track = 0;        ///< the camera track (calling thread)
     double look = 0;         ///< the plate analysis and look.json (a thread of its own, once
                              ///< segmentation is done; 0 when not asked for)
     /// One line: "decode X s, resample X s (...), segment X s, fit X s, pictures X s (...)

@@ -9,7 +9,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tornado/core/affine2.h"
 #include "tornado/fit/revolute_model.h"
+#include "tornado/track/camera_track.h"
 
 namespace tornado {
 
@@ -24,6 +26,12 @@ struct FitFrame {
     bool warmStarted = false; ///< started from the previous frame's fit
     bool noFunnel = false;    ///< the silhouette was empty or too small to fit
     bool held = false;        ///< params copied from the nearest good frame (with noFunnel)
+    /// The camera (fit.json frames[].camera): this frame's working pixels -> its shot's
+    /// reference frame's working pixels, and how well the background registered to the previous
+    /// frame and to the reference (gradient correlation, 1 where there is nothing to register).
+    Affine2 toReference;
+    double correlationPrevious = 1, correlationReference = 1;
+    int shot = 0;  ///< 0-based index of its shot in FitSequence::shots (0 without shots)
 };
 
 /// A fitted sequence with its provenance.
@@ -37,7 +45,27 @@ struct FitSequence {
     std::string silhouetteDir;            ///< where the silhouettes came from / were written
     nlohmann::json options = nlohmann::json::object();  ///< the effective fit options
     std::vector<FitFrame> frames;         ///< ascending frame numbers
+    /// The shots (fit.json "shots"), ascending, covering every frame; empty = one shot of every
+    /// frame with the first as its reference and no camera motion (fit.json files from before
+    /// shots, and sequences made from one shot: extend's).
+    std::vector<Shot> shots;
 };
+
+/// The shots of `seq`: its own, or the one shot of every frame when it has none.
+std::vector<Shot> shotsOf(const FitSequence& seq);
+
+/// The sequence the 3D stages (shape, motion, extend, cache, preview) use: the frames of one
+/// shot (`choice`: "longest" or a 1-based number), their parameters mapped into the shot's
+/// reference frame (stabilised: only the funnel's own motion is left) and their cameras reset
+/// to the identity, the shot kept in `shots`. Logs which shot it uses when there are several.
+/// Throws UsageError for a shot that does not exist (listing the shots), InputError naming
+/// the frames when the chosen shot is a single frame (nothing moves in 3D from one frame).
+FitSequence selectShot(const FitSequence& seq, const std::string& choice, const std::string& file);
+/// A frame's parameters in its reference frame's pixels: the base point, each level's centre
+/// and the height mapped by `toReference` (a similarity), widths scaled by its zoom.
+FunnelParams stabilisedParams(const FunnelParams& p, const Affine2& toReference);
+/// readFitJson then selectShot.
+FitSequence readFitShot(const std::string& path, const std::string& choice);
 
 /// Serialises a sequence (tool version included).
 nlohmann::json fitToJson(const FitSequence& seq);

@@ -16,14 +16,21 @@ namespace tornado {
 /// level ticks, and a caption with frame, IoU and cost. `model` is the frame's
 /// rasterizeModel at the image size when the caller has it (else it is rasterised here).
 ImageF fitOverlay(ImageF base, const Mask& silhouette, const FitFrame& frame, const Mask* model = nullptr);
-/// Parameters over frames (x, y, height, widths at a few levels) and IoU, stacked.
+/// Parameters over frames (x, y, height, widths at a few levels) and IoU, stacked; each shot
+/// after the first is marked by a vertical line at its first frame ("cut").
 ImageF fitParamsPlot(const FitSequence& seq);
+/// `image` (display RGB, 8 bits) warped into its reference frame's pixels by `toReference`
+/// (bilinear; black where the frame does not reach).
+Image<uint8_t> warpToReference(const Image<uint8_t>& image, const Affine2& toReference);
 
 /// Which pictures a fit leaves (all off: fit.json only).
 struct FitPictures {
     bool movie = true;       ///< DIR/overlay.mp4: the overlays in frame order, H.264 (MovieWriter)
     bool framePngs = false;  ///< DIR/overlay.####.png and DIR/model.####.png, one pair per frame
     bool params = true;      ///< DIR/params.png
+    /// DIR/stabilised.mp4 (with the movie, when the frames are there): each frame warped into
+    /// its shot's reference frame by the camera track, so a held track shows a still background.
+    bool stabilised = true;
     bool any() const { return movie || framePngs || params; }
 };
 

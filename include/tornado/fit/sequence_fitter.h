@@ -16,6 +16,7 @@
 #include "tornado/core/image.h"
 #include "tornado/fit/fit_io.h"
 #include "tornado/fit/fitter.h"
+#include "tornado/track/camera_track.h"
 
 namespace tornado {
 
@@ -28,9 +29,11 @@ public:
     SequenceFitter(FitOptions options, FinalSink onFinal, std::function<void(const FitFrame&)> onFit = {});
 
     /// Fits the silhouette of `frame` (ascending source numbers, every mask the size of the
-    /// first) and hands on the frames that became final. Throws InputError for a mask of
+    /// first) and hands on the frames that became final. With `camera` (the frame's camera
+    /// track), the frame keeps its camera, and a frame that starts a shot is fitted cold
+    /// (hierarchically), never warm-started from another shot. Throws InputError for a mask of
     /// another size.
-    void add(Mask silhouette, int frame);
+    void add(Mask silhouette, int frame, const FrameCamera* camera = nullptr);
     /// Hands on the frames still waiting and returns the whole sequence (fps and provenance
     /// left for the caller). Throws InputError when no frame has a funnel.
     FitSequence finish();

@@ -110,6 +110,7 @@ struct SegmentedFrame {
     SegmentFrameInfo info;
     Image<uint8_t> display;  ///< the frame as 8-bit RGB (when asked for), for pictures
     ImageF image;            ///< the working-size RGB frame as decoded, for the frames asked for
+    ImageF luminance;        ///< what it was segmented from (Segmenter::luminanceOf), for the camera track
 };
 
 /// Where segmentFootage's time went: seconds of wall time of the calling thread, and of the

@@ -38,6 +38,8 @@ struct ShapeOptions {
     double funnelHeightMeters = 400;   ///< height of the first frame's funnel in metres
     double metersPerPixel = 0;         ///< 0 = funnelHeightMeters / first frame height in pixels
     double depthVariation = 0;         ///< spine Z sway as a fraction of the spine X sway (paper's Y-Z fix)
+    /// Which shot of the fit the 3D stages use: "longest" or a 1-based number (selectShot).
+    std::string shot = "longest";
     int imageWidth = 0, imageHeight = 0;  ///< fit image size (pixels)
     /// When set, each level's edges are the rays through their pixels met on the plane Z = 0
     /// (perspective-consistent with the camera that renders the matched view), the foot moved to

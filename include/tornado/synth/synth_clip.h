@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "tornado/core/option_table.h"
+#include "tornado/core/affine2.h"
 #include "tornado/core/image.h"
 #include "tornado/fit/revolute_model.h"
 
@@ -26,12 +27,36 @@ struct SynthOptions {
     int crf = 23;                  ///< H.264 quality (lower = better)
     double swayPixels = 0;         ///< spine sway amplitude; 0 = 6% of the width
     double breathe = 0.12;         ///< relative radius oscillation amplitude
+    // A virtual camera moving over the scene (all 0: the steady camera of earlier clips, pixel
+    // for pixel). Within a shot, frame i (0 at the shot's first frame) sees the scene through
+    // scene = c + pan * i + jitter + R(roll * i) (p - c) / (1 + zoom)^i, c the image centre.
+    double cameraPanX = 0;      ///< pixels per frame the view moves right (the scene moves left)
+    double cameraPanY = 0;      ///< pixels per frame the view moves down
+    double cameraZoom = 0;      ///< relative zoom per frame (0.004: 0.4 % closer each frame)
+    double cameraRollDegrees = 0;  ///< degrees per frame the view turns
+    double cameraJitter = 0;    ///< handheld shake: up to this many pixels each way, per frame
+    int cutEvery = 0;           ///< a hard cut every this many frames (0: one shot); each shot its own seed
+    double cloudDrift = 0;      ///< pixels per frame the cloud base's texture drifts right
+    int motionBlur = 1;         ///< camera positions averaged over the frame interval (1: none)
+    bool movingCamera() const {
+        return cameraPanX != 0 || cameraPanY != 0 || cameraZoom != 0 || cameraRollDegrees != 0 || cameraJitter != 0 ||
+               motionBlur > 1;
+    }
 };
+
+/// Frame `frame`'s pixels (continuous coordinates) -> the scene's, the virtual camera of
+/// `options` at time `frameTime` within the frame (0 = the exposure's middle, in frames).
+Affine2 synthSceneFromFrame(const SynthOptions& options, int frame, double frameTime = 0);
+/// The 0-based shot of `frame` (cutEvery).
+int synthShotOf(const SynthOptions& options, int frame);
 
 /// The true funnel of one frame, sampled as model parameters at `truthSegments` segments.
 struct SynthFrameTruth {
     int frame = 0;           ///< 1-based
-    FunnelParams params;     ///< piecewise-linear sampling of the true smooth funnel
+    FunnelParams params;     ///< piecewise-linear sampling of the true smooth funnel, in scene pixels
+                             ///< (the frame's without a camera)
+    Affine2 sceneFromFrame;  ///< the virtual camera (identity without one)
+    int shot = 0;            ///< 0-based shot (cutEvery)
     int cloudBaseRow = 0;    ///< mean row of the cloud base
     int groundRow = 0;       ///< mean row of the horizon/ground line
 };
