@@ -502,3 +502,57 @@ TEST_F(Cli, StageFlagsGivenWithASceneAreRefusedAndSetIsValidated) {
 }
 
 }  // namespace
+
+// A clip of three shots filmed by a moving camera: fit reports the shots and writes the
+// stabilised movie; the 3D stages take the longest shot and say so, `--shot 7` lists the shots,
+// and a fit whose shots are all single frames (a whip pan: nothing registered) is refused.
+TEST(CliShots, FitFindsTheShotsAndThe3DStagesTakeOneOrListThem) {
+    tornado::test::ScratchDir dir("tornadovdb_cli_shots");
+    const fs::path d = dir.path();
+    RunResult r = run("--quiet synth --out " + (d / "synth").string() +
+                      " --size 320 --height 180 --frames 18 --cut-every 6 --camera-pan-x 1 --camera-zoom 0.004 "
+                      "--camera-roll 0.1 --camera-jitter 1");
+    ASSERT_EQ(r.code, 0) << r.both;
+    const fs::path fit = d / "fit";
+    r = run("fit " + (d / "synth" / "clip.mp4").string() + " --out " + fit.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.out, "shots: shot 1: frames 1-6")) << r.out;
+    EXPECT_TRUE(contains(r.out, "stabilised.mp4")) << r.out;
+    EXPECT_TRUE(fs::exists(fit / "stabilised.mp4"));
+    EXPECT_TRUE(contains(r.err, "frame 7 starts shot 2")) << r.err;
+    const tornado::FitSequence seq = tornado::readFitJson((fit / "fit.json").string());
+    ASSERT_EQ(seq.shots.size(), 3u);
+
+    r = run("shape " + (fit / "fit.json").string() + " --out " + (d / "shape").string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.err, "use shot 1 of 3 (frames 1-6, reference 1, the longest)")) << r.err;
+    r = run("shape " + (fit / "fit.json").string() + " --shot 2 --out " + (d / "shape2").string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(fs::exists(d / "shape2" / "funnel.0007.obj"));
+    EXPECT_FALSE(fs::exists(d / "shape2" / "funnel.0001.obj"));
+    for (const std::string cmd : {"shape " + (fit / "fit.json").string() + " --out " + (d / "s7").string(),
+                                  "cache --fit " + (fit / "fit.json").string() + " --out " + (d / "c7").string()}) {
+        r = run(cmd + " --shot 7");
+        EXPECT_EQ(r.code, 2) << r.both;
+        EXPECT_TRUE(contains(r.err, "--shot 7: there is no such shot, expected 'longest' or a shot number 1-3")) << r.err;
+        EXPECT_TRUE(contains(r.err, "shot 3: frames 13-18")) << r.err;
+    }
+
+    // Every shot a single frame.
+    nlohmann::json j = nlohmann::json::parse(std::ifstream(fit / "fit.json"));
+    j["shots"] = nlohmann::json::array();
+    for (const auto& f : j["frames"]) {
+        const int n = f["frame"].get<int>();
+        j["shots"].push_back({{"first", n}, {"last", n}, {"reference", n}});
+    }
+    const fs::path whip = d / "whip.json";
+    std::ofstream(whip) << j.dump();
+    for (const std::string cmd : {"shape " + whip.string() + " --out " + (d / "sw").string(),
+                                  "extend " + whip.string() + " --frames 40 --out " + (d / "long.json").string(),
+                                  "cache --fit " + whip.string() + " --out " + (d / "cw").string()}) {
+        r = run(cmd);
+        EXPECT_EQ(r.code, 3) << cmd << "\n" << r.both;
+        EXPECT_TRUE(contains(r.err, "is a single frame; the 3D stages need a shot of at least 2 frames")) << r.err;
+        EXPECT_TRUE(contains(r.err, "every shot is a single frame (frames 1, 2, 3, 4, 5")) << r.err;
+    }
+}

@@ -4,9 +4,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <cstdlib>
+#include <filesystem>
+#include <memory>
 
 #include "tornado/core/error.h"
+#include "tornado/footage/footage.h"
 #include "tornado/segment/segmenter.h"
 #include "tornado/synth/synth_clip.h"
 #include "tornado/track/camera_track.h"
@@ -53,9 +55,6 @@ Tracked track(const SynthOptions& o) {
         const Affine2 truth = sceneFromReference.inverse() * fr.info.sceneFromFrame;
         t.errors.push_back(gridError(cam.toReference, truth, o.width, o.height));
         t.cameras.push_back(cam);
-        if (std::getenv("TRACK_DEBUG"))
-            std::printf("frame %d shot %d corr prev %.3f ref %.3f hist %.3f err %.3f\n", f, cam.shot, cam.correlationPrevious,
-                        cam.correlationReference, cam.histogramDistance, t.errors.back());
     }
     t.shots = tracker.shots();
     return t;
@@ -76,7 +75,7 @@ SynthOptions movingCamera(int frames) {
     o.cameraZoom = 0.004;
     o.cameraRollDegrees = 0.08;
     o.cameraJitter = 1.5;
-    o.cloudDrift = std::getenv("NODRIFT") ? 0.0 : 0.6;
+    o.cloudDrift = 0.6;
     return o;
 }
 
@@ -166,6 +165,75 @@ TEST(CameraTrack, RegistrationRecoversAKnownSimilarity) {
     ASSERT_TRUE(r.ok) << r.correlation << " " << r.overlap;
     const Affine2 truth = b.info.sceneFromFrame.inverse();  // frame 1 (scene) pixels -> frame 2's
     EXPECT_LE(gridError(r.fromTemplate, truth, o.width, o.height), 0.5);
+}
+
+/// `src` seen by a virtual camera: out(p) = src(sourceFromFrame(p)), bilinear (the map must
+/// stay inside `src`).
+ImageF warp(const ImageF& src, const Affine2& sourceFromFrame) {
+    ImageF out(src.width(), src.height(), src.channels());
+    for (int y = 0; y < src.height(); ++y)
+        for (int x = 0; x < src.width(); ++x) {
+            const Point2 q = sourceFromFrame({x + 0.5, y + 0.5});
+            const double u = std::clamp(q.x - 0.5, 0.0, src.width() - 1.001), v = std::clamp(q.y - 0.5, 0.0, src.height() - 1.001);
+            const int x0 = int(u), y0 = int(v);
+            const float fx = float(u - x0), fy = float(v - y0);
+            for (int c = 0; c < src.channels(); ++c) {
+                const float a = src.at(x0, y0, c) + fx * (src.at(x0 + 1, y0, c) - src.at(x0, y0, c));
+                const float b = src.at(x0, y0 + 1, c) + fx * (src.at(x0 + 1, y0 + 1, c) - src.at(x0, y0 + 1, c));
+                out.at(x, y, c) = a + fy * (b - a);
+            }
+        }
+    return out;
+}
+
+// The real clip's frames filmed again by a virtual camera (zoomed in 1.18x so the view stays
+// inside the frame, then panning, zooming, rolling and shaking): the track of the moved clip
+// is the virtual camera composed with the track of the clip as it is (which holds the real
+// camera's own small motion).
+TEST(CameraTrack, RealFootageUnderAKnownVirtualCameraTracksWithinTheIssuesBounds) {
+    const std::string clip = TORNADO_SHARED_DIR "/footage/cone_static_1080p.mp4";
+    if (!std::filesystem::exists(clip)) GTEST_SKIP() << "real footage not available: " << clip;
+    FootageOptions fo;
+    fo.frames = "1-30";
+    Footage footage(clip, fo);
+    ASSERT_EQ(footage.width(), 480);
+    std::vector<ImageF> frames;
+    {
+        std::unique_ptr<FrameStream> stream = footage.stream();
+        int f = 0;
+        ImageF img;
+        while (stream->next(f, img)) frames.push_back(std::move(img));
+    }
+    const int w = footage.width(), h = footage.height();
+    const auto sourceFromFrame = [&](int i) {  // i = 0-based frame
+        const double jx = 0.9 * std::sin(2.3 * i), jy = 0.7 * std::cos(1.7 * i);
+        return Affine2::similarity(0.85 / std::pow(1.003, i), 0.0009 * i, 0.8 * i + jx, -0.3 * i + jy, 0.5 * w, 0.5 * h);
+    };
+    auto run = [&](bool moved) {
+        std::vector<ImageF> shown;
+        for (size_t i = 0; i < frames.size(); ++i) shown.push_back(moved ? warp(frames[i], sourceFromFrame(int(i))) : frames[i]);
+        Segmenter seg(SegmentOptions{});
+        seg.calibrate({shown[0], shown[10], shown[20]}, {1, 11, 21});
+        CameraTracker tracker;
+        std::vector<Affine2> cams;
+        for (size_t i = 0; i < shown.size(); ++i) {
+            const Mask m = seg.segment(shown[i], int(i) + 1);
+            cams.push_back(tracker.add(int(i) + 1, Segmenter::luminanceOf(shown[i]), m).toReference);
+        }
+        EXPECT_EQ(tracker.shots().size(), 1u) << describeShots(tracker.shots());
+        return cams;
+    };
+    const std::vector<Affine2> still = run(false), moved = run(true);
+    std::vector<double> errors;
+    for (size_t i = 0; i < moved.size(); ++i) {
+        const Affine2 truth = sourceFromFrame(0).inverse() * still[i] * sourceFromFrame(int(i));
+        errors.push_back(gridError(moved[i], truth, w, h));
+    }
+    const double med = median(errors), worst = *std::max_element(errors.begin(), errors.end());
+    std::printf("real clip frames 1-30 under a virtual camera (pan 0.8,-0.3 px/frame, zoom 0.3 %%/frame, roll 0.05 "
+                "deg/frame, shake ~1 px): camera-track error median %.3f px, max %.3f px\n", med, worst);
+    EXPECT_LE(med, 0.75);
+    EXPECT_LE(worst, 3.0);
 }
 
 }  // namespace

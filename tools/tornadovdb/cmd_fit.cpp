@@ -116,6 +116,7 @@ int runFit(FitArgs& a) {
     job.fitDir = a.out;
     if (a.noImages) job.pictures = FitPictures{false, false, false};
     job.pictures.movie = job.pictures.movie && !a.noMovie;
+    job.pictures.stabilised = footage != nullptr;  // the clip warped by its camera track
     job.pictures.framePngs = job.pictures.framePngs || (a.pngs && !a.noImages);
     job.fps = a.footage.fps > 0 ? a.footage.fps : footage && footage->fps() > 0 ? footage->fps() : 24.0;
     job.sourceClip = a.clip;
@@ -132,11 +133,13 @@ int runFit(FitArgs& a) {
     const std::string json = (fs::path(a.out) / "fit.json").string();
     std::printf("fit: %s (%zu frames, Ns %d, IoU median %.3f min %.3f, %d held)\n", json.c_str(), r.fit.frames.size(),
                 r.fit.segments, ious[ious.size() / 2], ious.front(), held);
+    if (r.fit.shots.size() > 1) std::printf("shots: %s\n", describeShots(r.fit.shots).c_str());
     std::string pictures;
     const auto add = [&](bool on, const std::string& name) {
         if (on) pictures += (pictures.empty() ? "" : ", ") + (fs::path(a.out) / name).string();
     };
     add(job.pictures.movie, "overlay.mp4");
+    add(job.pictures.movie && job.pictures.stabilised, "stabilised.mp4");
     add(job.pictures.framePngs, "overlay.####.png");
     add(job.pictures.framePngs, "model.####.png");
     add(job.pictures.params, "params.png");
@@ -192,7 +195,7 @@ void addFitCommand(CLI::App& root) {
             app.add_option("--max-evaluations", a->fit.maxEvaluations, "cost evaluations per level and frame, at most")
                 ->capture_default_str()->check(CLI::Range(10, 100000000));
             app.add_flag("--pngs", a->pngs, "also write each frame's overlay and model as DIR/overlay.####.png and DIR/model.####.png");
-            app.add_flag("--no-movie", a->noMovie, "no DIR/overlay.mp4");
+            app.add_flag("--no-movie", a->noMovie, "no DIR/overlay.mp4 (nor DIR/stabilised.mp4)");
             app.add_flag("--no-images", a->noImages, "write fit.json only (no movie, PNGs or params.png)");
             return [a]() { return runFit(*a); };
         });

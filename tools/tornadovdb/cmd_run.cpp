@@ -91,7 +91,7 @@ void addRunCommand(CLI::App& root) {
                     "outputs are complete and were made from the same settings are skipped",
                     [](CLI::App& app) -> Runner {
                         struct Args {
-                            std::string scene, out, frames;
+                            std::string scene, out, frames, shot;
                             std::vector<std::string> only, sets;
                             bool force = false, prepare = false, listFrames = false;
                         };
@@ -102,6 +102,9 @@ void addRunCommand(CLI::App& root) {
                         app.add_option("--frames", a->frames,
                                        "output frames of the per-frame stages (cache, render, preview), e.g. a farm "
                                        "chunk 31-40; the analysis stages always cover the scene's footage.frames");
+                        app.add_option("--shot", a->shot,
+                                       "the shot of the fit the 3D stages use: longest (the default) or its number "
+                                       "(fit.json shots; the same as --set shape.shot=N)");
                         app.add_flag("--force", a->force, "redo every stage even when its outputs are up to date");
                         app.add_option("--only", a->only,
                                        "per-frame stages to run, comma-separated (cache, render, preview; "
@@ -116,7 +119,9 @@ void addRunCommand(CLI::App& root) {
                                      "print the output frames of the per-frame stages, one per line, and exit "
                                      "without running anything (a farm splits them into chunks)");
                         return [a]() {
-                            const Scene scene = loadSceneWithOverrides(a->scene, a->out, a->sets);
+                            std::vector<std::string> sets = a->sets;
+                            if (!a->shot.empty()) sets.insert(sets.begin(), "shape.shot=\"" + a->shot + "\"");
+                            const Scene scene = loadSceneWithOverrides(a->scene, a->out, sets);
                             RunOptions options;
                             options.force = a->force;
                             options.frames = a->frames;
