@@ -16,6 +16,7 @@
 #include "tornado/fit/fit_clip.h"
 #include "tornado/footage/footage.h"
 #include "tornado/synth/synth_clip.h"
+#include "tornado/synth/virtual_camera.h"
 
 using namespace tornado;
 namespace fs = std::filesystem;
@@ -31,14 +32,7 @@ SynthOptions clipOptions() {
     return o;
 }
 
-SynthOptions moving(SynthOptions o) {
-    o.cameraPanX = 1.5;
-    o.cameraPanY = -0.4;
-    o.cameraZoom = 0.004;
-    o.cameraRollDegrees = 0.08;
-    o.cameraJitter = 1.5;
-    return o;
-}
+SynthOptions moving(SynthOptions o) { return handheldCamera(o); }
 
 /// Writes `o`'s clip under `dir/name` and fits it (no pictures).
 FitSequence fitSynth(const std::string& dir, const std::string& name, const SynthOptions& o) {

@@ -11,6 +11,7 @@
 #include "tornado/footage/footage.h"
 #include "tornado/segment/segmenter.h"
 #include "tornado/synth/synth_clip.h"
+#include "tornado/synth/virtual_camera.h"
 #include "tornado/track/camera_track.h"
 
 namespace tornado {
@@ -70,13 +71,8 @@ SynthOptions movingCamera(int frames) {
     o.width = 480;
     o.height = 270;
     o.frames = frames;
-    o.cameraPanX = 1.5;
-    o.cameraPanY = -0.4;
-    o.cameraZoom = 0.004;
-    o.cameraRollDegrees = 0.08;
-    o.cameraJitter = 1.5;
     o.cloudDrift = 0.6;
-    return o;
+    return handheldCamera(o);
 }
 
 TEST(CameraTrack, FollowsPanZoomRollAndJitterWithinTheIssuesBounds) {

@@ -15,6 +15,7 @@
 #include "tornado/footage/footage.h"
 #include "tornado/segment/segmenter.h"
 #include "tornado/synth/synth_clip.h"
+#include "tornado/synth/virtual_camera.h"
 #include "tornado/track/camera_track.h"
 
 namespace tornado {
@@ -127,15 +128,11 @@ void BM_CameraTrackMovingCamera(benchmark::State& state) {
         std::vector<int> numbers;
         std::vector<Mask> masks;
         Clip() {
-            SynthOptions so;  // the camera of tests/track: pan, zoom, roll, jitter, drifting cloud
+            SynthOptions so;  // the camera of tests/track, with drifting cloud
             so.width = 480;
             so.height = 270;
-            so.cameraPanX = 1.5;
-            so.cameraPanY = -0.4;
-            so.cameraZoom = 0.004;
-            so.cameraRollDegrees = 0.08;
-            so.cameraJitter = 1.5;
             so.cloudDrift = 0.6;
+            so = handheldCamera(so);
             for (int f = 1; f <= kFrames; ++f) {
                 numbers.push_back(f);
                 luminance.push_back(Segmenter::luminanceOf(renderSynthFrame(so, f).image));
