@@ -254,9 +254,11 @@ FitSequence selectShot(const FitSequence& seq, const std::string& choice, const 
     const std::vector<Shot> shots = shotsOf(seq);
     const size_t k = chooseShot(shots, choice, file);
     const Shot& shot = shots[k];
-    if (shot.frames() < 2 || std::count_if(seq.frames.begin(), seq.frames.end(), [&](const FitFrame& f) {
-            return f.frame >= shot.first && f.frame <= shot.last;
-        }) < 2) {
+    // A fit of one frame makes a still funnel, as it always did; a shot cut down to one frame out
+    // of a longer clip is what a whip pan or a run of cuts leaves, and nothing in it can move.
+    const auto inShot = std::count_if(seq.frames.begin(), seq.frames.end(),
+                                      [&](const FitFrame& f) { return f.frame >= shot.first && f.frame <= shot.last; });
+    if (seq.frames.size() > 1 && inShot < 2) {
         bool allSingle = true;
         std::string singles;
         for (const Shot& s : shots) {

@@ -180,6 +180,11 @@ TEST(Shots, FitJsonKeepsShotsAndCamerasAndRefusesSingleFrameShotsFor3D) {
         EXPECT_NE(m.find("single frame"), std::string::npos) << m;
         EXPECT_NE(m.find("frames 1, 2, 3, 4"), std::string::npos) << m;
     }
+    // A fit of one frame is a still funnel, as before shots.
+    FitSequence one = seq;
+    one.frames.resize(1);
+    one.shots = {{1, 1, 1}};
+    EXPECT_EQ(selectShot(one, "longest", "one.json").frames.size(), 1u);
     // Shots must cover the frames, in order; cameras must be invertible 2x3 matrices.
     nlohmann::json j = fitToJson(seq);
     j["shots"] = {{{"first", 1}, {"last", 2}, {"reference", 1}}};

@@ -59,7 +59,8 @@ std::vector<Shot> shotsOf(const FitSequence& seq);
 /// reference frame (stabilised: only the funnel's own motion is left) and their cameras reset
 /// to the identity, the shot kept in `shots`. Logs which shot it uses when there are several.
 /// Throws UsageError for a shot that does not exist (listing the shots), InputError naming
-/// the frames when the chosen shot is a single frame (nothing moves in 3D from one frame).
+/// the frames when the chosen shot is a single frame of a longer fit (a whip pan or cuts: nothing
+/// moves in 3D from one frame); a fit of one frame is one shot and passes, a still funnel.
 FitSequence selectShot(const FitSequence& seq, const std::string& choice, const std::string& file);
 /// A frame's parameters in its reference frame's pixels: the base point, each level's centre
 /// and the height mapped by `toReference` (a similarity), widths scaled by its zoom.
