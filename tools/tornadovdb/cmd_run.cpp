@@ -109,7 +109,7 @@ void addRunCommand(CLI::App& root) {
                     "same settings are skipped",
                     [](CLI::App& app) -> Runner {
                         struct Args {
-                            std::string scene, out, frames;
+                            std::string scene, out, frames, shot;
                             std::vector<std::string> only, sets;
                             bool force = false, prepare = false, listFrames = false, noWait = false;
                         };
@@ -126,6 +126,9 @@ void addRunCommand(CLI::App& root) {
                         app.add_option("--frames", a->frames,
                                        "output frames of the per-frame stages (cache, render, preview), e.g. a farm "
                                        "chunk 31-40; the analysis stages always cover the scene's footage.frames");
+                        app.add_option("--shot", a->shot,
+                                       "the shot of the fit the 3D stages use: longest (the default) or its number "
+                                       "(fit.json shots; the same as --set shape.shot=N)");
                         app.add_flag("--force", a->force, "redo every stage even when its outputs are up to date");
                         app.add_option("--only", a->only,
                                        "per-frame stages to run, comma-separated (cache, render, preview; "
@@ -144,9 +147,11 @@ void addRunCommand(CLI::App& root) {
                                      "without running anything (a farm splits them into chunks)");
                         return [a]() {
                             // A clip: its scene is made (and written, unless only the frames are listed).
+                            std::vector<std::string> sets = a->sets;
+                            if (!a->shot.empty()) sets.insert(sets.begin(), "shape.shot=\"" + a->shot + "\"");
                             const Scene scene = isSceneFile(a->scene)
-                                                    ? loadSceneWithOverrides(a->scene, a->out, a->sets)
-                                                    : sceneForClip(a->scene, a->out, a->sets, false, !a->listFrames);
+                                                    ? loadSceneWithOverrides(a->scene, a->out, sets)
+                                                    : sceneForClip(a->scene, a->out, sets, false, !a->listFrames);
                             RunOptions options;
                             options.force = a->force;
                             options.frames = a->frames;
