@@ -15,7 +15,6 @@
 #include "synthetic_fit.h"
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/image_io.h"
-#include "tornado/fields/density_source.h"
 #include "tornado/fields/funnel_density.h"
 #include "tornado/vdb/vdb_cache.h"
 
@@ -147,8 +146,8 @@ TEST(Blender, CacheRendersWhereTheFunnelIs) {
     EXPECT_NE(out.find("volumes tornado\n"), std::string::npos) << "without a deck only the funnel is imported:\n" << out;
 
     // With the storm's deck (its own sequence beside the funnel's): the script imports it too and
-    // Cycles renders it. Its wall cloud hangs round the funnel's top (funnelTopOf): on a ring
-    // beyond the funnel's support over the top 7 % of its height, dark without the deck, lit with it.
+    // Cycles renders it: over the funnel, with a black world, it takes the sun from the funnel
+    // (the deck's lit top faces away from this camera; what shows is its shadow).
     out.clear();
     ASSERT_EQ(shell(std::string(TORNADOVDB_EXE) + " --quiet cache --fit " + (dir / "fit.json").string() + " --out " +
                         (dir / "cache_deck").string() +
@@ -169,23 +168,14 @@ TEST(Blender, CacheRendersWhereTheFunnelIs) {
     EXPECT_NE(out.find("volumes tornado, deck"), std::string::npos) << out;
     ASSERT_TRUE(fs::exists(png2)) << out;
     const ImageF withDeck = readImageRGB(png2);
-    const double top = s.topY(), rt = funnelTopOf(s).radius;
-    const auto wall = discMask(m, s, 0.93 * top, 0.99 * top, [&](double) { return 1.4 * rt; }, W, H);
-    double sumBare = 0, sumDeck = 0;
-    size_t nRing = 0;
+    double sumUnder = 0;
     for (int y = 0; y < H; ++y)
-        for (int x = 0; x < W; ++x) {
-            const size_t i = size_t(y) * W + x;
-            if (!wall[i] || support[i]) continue;
-            sumBare += (img.at(x, y, 0) + img.at(x, y, 1) + img.at(x, y, 2)) / 3;
-            sumDeck += (withDeck.at(x, y, 0) + withDeck.at(x, y, 1) + withDeck.at(x, y, 2)) / 3;
-            ++nRing;
-        }
-    ASSERT_GT(nRing, 50u) << "the ring round the funnel's top should be in the frame";
-    std::printf("blender render: round the funnel's top %.4f without the deck, %.4f with it (%zu pixels)\n",
-                sumBare / nRing, sumDeck / nRing, nRing);
-    EXPECT_LT(sumBare / nRing, 0.02) << "nothing there without the deck";
-    EXPECT_GT(sumDeck / nRing, 0.05) << "the wall cloud shows in Cycles";
+        for (int x = 0; x < W; ++x)
+            if (inside[size_t(y) * W + x])
+                sumUnder += (withDeck.at(x, y, 0) + withDeck.at(x, y, 1) + withDeck.at(x, y, 2)) / 3;
+    std::printf("blender render: the funnel's mean luminance %.3f under the deck (%.3f without)\n", sumUnder / nIn,
+                meanIn);
+    EXPECT_LT(sumUnder / nIn, 0.5 * meanIn) << "the deck, over the funnel, shadows it from the sun in Cycles";
 
     EXPECT_GT(meanIn, 5 * meanOut);
     fs::remove_all(dir);
