@@ -597,3 +597,47 @@ TEST(VolumeRender, MatchPlateGivesTheFunnelThePlatesBrightness) {
     EXPECT_GT(std::abs(off - 0.6f), 0.2f * 0.6f) << "match_plate false keeps the scene's light: " << off;
     EXPECT_GT(std::abs(off - 0.12f), 0.2f * 0.12f) << off;
 }
+
+// With Cd the light's own colour is divided out: under a warm sun and sky, a blue-grey Cd
+// renders blue-grey (the blue : red of the funnel's scattered light is Cd's within 10 %); the
+// light's colour is what tints an untinted volume.
+TEST(VolumeRender, ColourGridShowsItsOwnHueUnderAWarmLight) {
+    const std::string dir = tempDir("cd_warm");
+    openvdb::FloatGrid::Ptr sphere = fogSphere(5.f, {0, 15, 0}, 0.25f);
+    auto cd = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
+    cd->setTransform(openvdb::math::Transform::createLinearTransform(0.5));
+    cd->setName("Cd");
+    const openvdb::Vec3s blueGrey(0.08f, 0.095f, 0.11f);
+    cd->tree().denseFill(openvdb::CoordBBox(openvdb::Coord(-12, 18, -12), openvdb::Coord(12, 42, 12)), blueGrey, true);
+    writeGrids(dir + "/tinted.vdb", {sphere, cd});
+    RenderOptions o;
+    o.width = 48;
+    o.height = 36;
+    o.samples = 2;
+    o.camera.autoFrame = false;
+    o.camera.position = {0, 15, 40};
+    o.camera.lookAt = {0, 15, 0};
+    o.camera.fovDegrees = 30;
+    o.medium.sigmaS = Vec3f{1.15f};
+    o.medium.sigmaA = Vec3f{0.28f};
+    o.sun.color = {1.f, 0.8f, 0.6f};
+    o.sky.zenith = {0.5f, 0.42f, 0.35f};
+    o.sky.horizon = {0.6f, 0.5f, 0.4f};
+    const auto blueOverRed = [&](const std::string& colourGrid) {
+        const VdbFrame f = loadVdbFrame(dir + "/tinted.vdb", "", "", VolumeSampler::Auto, VolumeUp::Auto, colourGrid);
+        FrameScene scene;
+        scene.density = f.density;
+        scene.colour = f.colour;
+        RenderOptions ro = o;
+        ro.medium.colourGridName = colourGrid;
+        const Framebuffer fb = renderFrame(scene, Camera(ro.camera, ro.width, ro.height, f.density.bounds()), ro);
+        double r = 0, b = 0;
+        for (size_t i = 0; i < size_t(fb.width) * fb.height; ++i)
+            if (fb.volume[4 * i + 3] > 0.5f) r += fb.volume[4 * i], b += fb.volume[4 * i + 2];
+        EXPECT_GT(r, 0);
+        return b / r;
+    };
+    const double want = blueGrey.z() / blueGrey.x();
+    EXPECT_NEAR(blueOverRed("Cd"), want, 0.1 * want) << "Cd's hue, not the light's";
+    EXPECT_LT(blueOverRed(""), 0.8) << "untinted, the warm light shows";
+}
