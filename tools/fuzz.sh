@@ -13,7 +13,7 @@ FLAGS=(-std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recov
        -DTORNADO_VERSION=\"fuzz\")
 COMMON=(src/core/error.cpp src/core/atomic_file.cpp src/core/log.cpp src/core/image.cpp
         src/fit/revolute_model.cpp src/fit/fit_io.cpp src/fit/fitter.cpp src/fit/fit_options.cpp src/fit/xor_cost.cpp
-        src/fit/nelder_mead.cpp src/core/json_fields.cpp)
+        src/fit/nelder_mead.cpp src/core/json_fields.cpp src/track/camera_track.cpp)
 build() {
   local name=$1; shift
   if [ ! -x "$OUT/$name" ] || [ -n "$(find "$@" "${COMMON[@]}" include -newer "$OUT/$name" -print -quit)" ]; then
