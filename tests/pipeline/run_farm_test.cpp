@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <string>
 
 namespace fs = std::filesystem;
@@ -282,8 +283,9 @@ TEST(Run, ClaimsOfDeadRunsAreTakenOver) {
     r = run("-q run " + scene + " --out " + out.string());
     ASSERT_EQ(r.code, 0) << r.out;
     EXPECT_TRUE(contains(r.out, "taking over from the run pid 4242 on host farmnode7")) << r.out;
-    EXPECT_TRUE(contains(r.out, ": its heartbeat stopped 3600 s ago (a live run renews it every 15 s; after 60 s it counts "
-                                "as gone)"))
+    // The age is read when the run starts: 3600 s, or a second or two more on a slow (sanitizer) build.
+    EXPECT_TRUE(std::regex_search(r.out, std::regex(": its heartbeat stopped 360[0-9] s ago \\(a live run renews it "
+                                                    "every 15 s; after 60 s it counts as gone\\)")))
         << r.out;
     // One that cannot be read (another version's?) holds the folder until it is as old as a dead
     // heartbeat.
@@ -292,8 +294,9 @@ TEST(Run, ClaimsOfDeadRunsAreTakenOver) {
     fs::last_write_time(left, fs::file_time_type::clock::now() - std::chrono::minutes(5));
     r = run("-q run " + scene + " --out " + out.string());
     ASSERT_EQ(r.code, 0) << r.out;
-    EXPECT_TRUE(contains(r.out, "taking over from the run .tornadovdb-run.77@farmnode7.json: its claim cannot be read and "
-                                "has not changed for 300 s; what it left unfinished is redone"))
+    EXPECT_TRUE(std::regex_search(r.out, std::regex("taking over from the run \\.tornadovdb-run\\.77@farmnode7\\.json: its "
+                                                    "claim cannot be read and has not changed for 30[0-9] s; what it "
+                                                    "left unfinished is redone")))
         << r.out;
     EXPECT_FALSE(fs::exists(left));
     // A fresh one of another host is waited for, until its heartbeat stops (here after 2 s).
