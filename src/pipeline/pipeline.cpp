@@ -388,11 +388,13 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
     json renderStamp, previewStamp;
     render::RenderOptions renderOptions = scene.render;
     preview::PreviewOptions previewOptions = scene.preview;
-    if (matched && scene.render.sky.fromPlate && fs::exists(fs::path(summary.silhouettes) / "look.json")) {
-        // The clip's sky (linear, as the plate shows it) for both renderers.
-        const PlateLook look = plateLookFromJson(
-            json::parse(readTextFile((fs::path(summary.silhouettes) / "look.json").string())),
-            (fs::path(summary.silhouettes) / "look.json").string());
+    // The clip's look (segment/look.json), read once for the sky and the sun of both renderers.
+    const fs::path lookPath = fs::path(summary.silhouettes) / "look.json";
+    const bool fromPlate = matched && (scene.render.sky.fromPlate || scene.render.sun.fromPlate) && fs::exists(lookPath);
+    const PlateLook look = fromPlate ? plateLookFromJson(json::parse(readTextFile(lookPath.string())), lookPath.string())
+                                     : PlateLook{};
+    if (fromPlate && scene.render.sky.fromPlate) {
+        // The clip's sky (linear, as the plate shows it).
         const auto toF = [](const Vec3& v) { return render::Vec3f{float(v.x), float(v.y), float(v.z)}; };
         const auto text = [](const Vec3& v) {
             char b[64];
@@ -404,9 +406,7 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         logInfo("sky from the plate (linear): horizon " + text(look.skyHorizon.linear) + ", zenith " +
                 text(look.skyZenith.linear));
     }
-    if (matched && scene.render.sun.fromPlate && fs::exists(fs::path(summary.silhouettes) / "look.json")) {
-        const std::string lookPath = (fs::path(summary.silhouettes) / "look.json").string();
-        const PlateLook look = plateLookFromJson(json::parse(readTextFile(lookPath)), lookPath);
+    if (fromPlate && scene.render.sun.fromPlate) {
         if (const auto dir = sunFromPlate(look, scene.render.sun.direction, scene.render.sun.plateElevationDegrees)) {
             renderOptions.sun.direction = previewOptions.sun.direction = *dir;
             char b[160];

@@ -303,10 +303,12 @@ RenderReport renderSequence(const RenderJob& job) {
     SequenceWriter writer(sequenceOutputs(job.out, o.aovs, job.movieFps > 0 ? job.movieFps : o.debris.fps), o.width,
                           o.height);
     float calibration = -1, gain = -1;
-    // The plate the ground is projected from (ground.texture plate with footage and its camera).
+    // The plate: the ground is projected from it (ground.texture plate) and the funnel's light
+    // matched to it (medium.match_plate), with footage and its camera.
     std::unique_ptr<Footage> plate;
     std::unique_ptr<Camera> plateCamera;
-    if (!job.plate.empty() && job.plateCamera && o.ground.enabled && o.ground.texture == GroundTexture::Plate) {
+    if (!job.plate.empty() && job.plateCamera &&
+        ((o.ground.enabled && o.ground.texture == GroundTexture::Plate) || o.medium.matchPlate)) {
         FootageOptions fo;
         fo.workingWidth = job.plateWidth;
         plate = std::make_unique<Footage>(job.plate, fo);

@@ -18,6 +18,28 @@ using namespace rtest;
 
 namespace {
 
+/// A w x h frame of `samples` spp looking straight at a sphere centred at (0, 15, 0) from 40 m.
+RenderOptions sphereFront(int w, int h, int samples) {
+    RenderOptions o;
+    o.width = w;
+    o.height = h;
+    o.samples = samples;
+    o.camera.autoFrame = false;
+    o.camera.position = {0, 15, 40};
+    o.camera.lookAt = {0, 15, 0};
+    o.camera.fovDegrees = 30;
+    return o;
+}
+
+/// A `Cd` grid (0.5 m voxels) holding `colour` over index box [lo, hi].
+openvdb::Vec3SGrid::Ptr cdGrid(openvdb::Coord lo, openvdb::Coord hi, openvdb::Vec3s colour) {
+    auto cd = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
+    cd->setTransform(openvdb::math::Transform::createLinearTransform(0.5));
+    cd->setName("Cd");
+    cd->tree().denseFill(openvdb::CoordBBox(lo, hi), colour, true);
+    return cd;
+}
+
 RenderOptions slabOptions() {
     RenderOptions o;
     o.medium.sigmaS = Vec3f{0.3f, 0.2f, 0.1f};
@@ -223,23 +245,12 @@ TEST(VolumeRender, AnotherVolumeShadowsTheGroundAndCompositesWithTheMainOne) {
 TEST(VolumeRender, ColourGridTintsTheScatteredLightSideBySide) {
     const std::string dir = tempDir("cd_tint");
     openvdb::FloatGrid::Ptr sphere = fogSphere(5.f, {0, 15, 0}, 0.25f);
-    auto cd = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
-    cd->setTransform(openvdb::math::Transform::createLinearTransform(0.5));
-    cd->setName("Cd");
-    cd->tree().denseFill(openvdb::CoordBBox(openvdb::Coord(-12, 18, -12), openvdb::Coord(-1, 42, 12)),
-                         openvdb::Vec3s(0.6f, 0.15f, 0.1f), true);
+    auto cd = cdGrid(openvdb::Coord(-12, 18, -12), openvdb::Coord(-1, 42, 12), openvdb::Vec3s(0.6f, 0.15f, 0.1f));
     cd->tree().denseFill(openvdb::CoordBBox(openvdb::Coord(0, 18, -12), openvdb::Coord(12, 42, 12)),
                          openvdb::Vec3s(0.1f, 0.2f, 0.6f), true);
     writeGrids(dir + "/tinted.vdb", {sphere, cd});
     writeGrids(dir + "/plain.vdb", {fogSphere(5.f, {0, 15, 0}, 0.25f)});
-    RenderOptions o;
-    o.width = 64;
-    o.height = 48;
-    o.samples = 2;
-    o.camera.autoFrame = false;
-    o.camera.position = {0, 15, 40};
-    o.camera.lookAt = {0, 15, 0};
-    o.camera.fovDegrees = 30;
+    const RenderOptions o = sphereFront(64, 48, 2);
     const auto render = [&](const std::string& file, const std::string& colourGrid) {
         const VdbFrame f = loadVdbFrame(dir + "/" + file, "", "", VolumeSampler::Auto, VolumeUp::Auto, colourGrid);
         FrameScene scene;
@@ -574,14 +585,8 @@ TEST(VolumeRender, MatchPlateGivesTheFunnelThePlatesBrightness) {
         RenderJob job;
         job.vdb = dir + "/s.#.vdb";
         job.out = dir + "/" + out + ".#.exr";
+        job.options = sphereFront(64, 48, 2);
         RenderOptions& o = job.options;
-        o.width = 64;
-        o.height = 48;
-        o.samples = 2;
-        o.camera.autoFrame = false;
-        o.camera.position = {0, 15, 40};
-        o.camera.lookAt = {0, 15, 0};
-        o.camera.fovDegrees = 30;
         o.ground.texture = GroundTexture::Plate;
         o.medium.matchPlate = match;
         job.plate = plate;
@@ -604,20 +609,9 @@ TEST(VolumeRender, MatchPlateGivesTheFunnelThePlatesBrightness) {
 TEST(VolumeRender, ColourGridShowsItsOwnHueUnderAWarmLight) {
     const std::string dir = tempDir("cd_warm");
     openvdb::FloatGrid::Ptr sphere = fogSphere(5.f, {0, 15, 0}, 0.25f);
-    auto cd = openvdb::Vec3SGrid::create(openvdb::Vec3s(0.f));
-    cd->setTransform(openvdb::math::Transform::createLinearTransform(0.5));
-    cd->setName("Cd");
     const openvdb::Vec3s blueGrey(0.08f, 0.095f, 0.11f);
-    cd->tree().denseFill(openvdb::CoordBBox(openvdb::Coord(-12, 18, -12), openvdb::Coord(12, 42, 12)), blueGrey, true);
-    writeGrids(dir + "/tinted.vdb", {sphere, cd});
-    RenderOptions o;
-    o.width = 48;
-    o.height = 36;
-    o.samples = 2;
-    o.camera.autoFrame = false;
-    o.camera.position = {0, 15, 40};
-    o.camera.lookAt = {0, 15, 0};
-    o.camera.fovDegrees = 30;
+    writeGrids(dir + "/tinted.vdb", {sphere, cdGrid(openvdb::Coord(-12, 18, -12), openvdb::Coord(12, 42, 12), blueGrey)});
+    RenderOptions o = sphereFront(48, 36, 2);
     o.medium.sigmaS = Vec3f{1.15f};
     o.medium.sigmaA = Vec3f{0.28f};
     o.sun.color = {1.f, 0.8f, 0.6f};
