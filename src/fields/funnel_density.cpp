@@ -16,18 +16,21 @@
 namespace tornado {
 
 std::vector<DensityLayer> DensityParams::defaultLayers() {
-    // The wall's outline is the fitted funnel's within a few per cent (a matched render's funnel
-    // lies on the footage's silhouette: IoU 0.87 on the real clip, where the earlier 0.12
-    // displacement and a denser sheath 0.15 radii out made it 0.80, the fBm bulging past it).
+    // The wall's outline is the fitted funnel's: where a matched render's funnel is half opaque
+    // it lies on the footage's silhouette. The wall's soft skin and its fBm reach past its radius
+    // (the alpha-0.5 outline sat about 1 px outside the fit on the real clip's 15-40 px radii),
+    // so the wall sits 0.04 radii in and the faint sheath on the fit's radius (IoU 0.862-0.873
+    // -> 0.881-0.883 on the real clip; an earlier 0.12 displacement and a denser sheath 0.15
+    // radii out had made it 0.80).
     DensityLayer wall;  // the condensation funnel: dense skin, hollow beyond a third of the radius
-    wall.offsetRadii = 0;
+    wall.offsetRadii = -0.04;
     wall.thicknessRadii = 0.3;
     wall.displacementRadii = 0.06;
     wall.featureMeters = 24;
     wall.density = 1;
     wall.gain = 0.6;
     DensityLayer sheath;  // thin, faint, wispy outer dust sheath with finer, larger displacement
-    sheath.offsetRadii = 0.05;
+    sheath.offsetRadii = 0;
     sheath.thicknessRadii = 0.12;
     sheath.displacementRadii = 0.15;
     sheath.featureMeters = 14;

@@ -61,6 +61,80 @@ double sampleProfile(const std::vector<double>& values, double s) {
     return values[k] + (values[k + 1] - values[k]) * (u - k);
 }
 
+/// An image point (column, row).
+struct Pixel {
+    double x = 0, y = 0;
+    Pixel operator-(const Pixel& o) const { return {x - o.x, y - o.y}; }
+    Pixel operator*(double s) const { return {x * s, y * s}; }
+};
+
+/// A level's outline points in the image, left and right.
+struct LevelEdges {
+    Pixel left, right;
+};
+
+/// Where each level's edges must lie in the image for the revolved funnel's perspective outline
+/// to be the fit's. A cross-section circle seen from below (or above) is an ellipse with
+/// semi-axes a (half the level's width) and b (half the rows between its near and far rims):
+/// along an outline whose outward normal is n, it reaches sqrt(a^2 nx^2 + b^2 ny^2) from its
+/// centre where the fit's flat section reaches a |nx|. On the steep sides the two agree; on the
+/// flare's underside and its top the ellipse pokes out by up to b (2-3 px on the real clip at
+/// 2 km, the camera 12 degrees below the top). Each edge is moved in along n by that excess,
+/// measured on the sections placed from the fit's own edges; the top level's normal leans half
+/// up (its outline turns there into the flat top). Without `perspective`, the fit's edges.
+std::vector<LevelEdges> outlineEdges(const FunnelParams& p, const FootageProjection& pr, bool perspective) {
+    const int levels = p.segments() + 1;
+    std::vector<LevelEdges> e(static_cast<size_t>(levels));
+    for (int k = 0; k < levels; ++k) {
+        const double row = p.y - k * p.height / p.segments();
+        e[size_t(k)] = {{p.x + p.left[size_t(k)], row}, {p.x + p.right[size_t(k)], row}};
+    }
+    if (!perspective) return e;
+    std::vector<LevelEdges> moved = e;
+    for (int k = 0; k < levels; ++k) {
+        const LevelEdges& c = e[size_t(k)];
+        const Vec3 l = pr.onPlane(c.left.x, c.left.y), r = pr.onPlane(c.right.x, c.right.y);
+        const Vec3 centre{0.5 * (l.x + r.x), 0.5 * (l.y + r.y), 0.0};
+        const double radius = 0.5 * (r.x - l.x);
+        double nearCol, nearRow, farCol, farRow;
+        if (!(radius > 0) || !pr.project(centre + Vec3{0, 0, radius}, nearCol, nearRow) ||
+            !pr.project(centre - Vec3{0, 0, radius}, farCol, farRow))
+            continue;
+        double centreCol, centreRow;
+        if (!pr.project(centre, centreCol, centreRow)) continue;
+        // Perspective: the near half of the circle reaches further from the centre's row than the far
+        // half (above the eye it reaches up, below it down).
+        const double a = 0.5 * (c.right.x - c.left.x);
+        const double bUp = std::max(0.0, centreRow - std::min(nearRow, farRow));
+        const double bDown = std::max(0.0, std::max(nearRow, farRow) - centreRow);
+        const LevelEdges& lo = e[size_t(std::max(0, k - 1))];
+        const LevelEdges& hi = e[size_t(std::min(levels - 1, k + 1))];
+        const auto shift = [&](Pixel tangent, double side, Pixel& point) {
+            // Outward normal of the outline going up the funnel (rows grow downward): the
+            // tangent turned toward -x on the left (side -1), +x on the right (side +1).
+            Pixel n{-side * tangent.y, side * tangent.x};
+            double len = std::sqrt(n.x * n.x + n.y * n.y);
+            if (!(len > 0)) return;
+            n = n * (1 / len);
+            if (k == levels - 1) {
+                n = Pixel{n.x, n.y - 1};
+                len = std::sqrt(n.x * n.x + n.y * n.y);
+                if (!(len > 0)) return;
+                n = n * (1 / len);
+            }
+            const double b = n.y < 0 ? bUp : bDown;  // rows grow downward: n.y < 0 faces up
+            const double excess = std::sqrt(a * a * n.x * n.x + b * b * n.y * n.y) - a * std::abs(n.x);
+            point = point - n * excess;
+        };
+        shift(hi.left - lo.left, -1, moved[size_t(k)].left);
+        shift(hi.right - lo.right, +1, moved[size_t(k)].right);
+        // A level never turns inside out.
+        if (!(moved[size_t(k)].right.x - moved[size_t(k)].left.x > 0.5 * (c.right.x - c.left.x)))
+            moved[size_t(k)] = c;
+    }
+    return moved;
+}
+
 }  // namespace
 
 Vec3 FootageProjection::onPlane(double col, double row) const {
@@ -92,15 +166,26 @@ FunnelShape FunnelShape::fromFit(const FunnelParams& fitted, const ShapeOptions&
                          ", expected a finite number > 0");
     const int levels = p.segments() + 1;
     std::vector<double> xs(size_t(levels), 0.0), ys(size_t(levels), 0.0), radii(size_t(levels), 0.0);
-    double meanX = 0;
-    for (int k = 0; k < levels; ++k) {
-        if (options.projection) {  // the level's edges seen through the matched camera, on Z = 0
-            const double row = p.y - k * p.height / p.segments();
-            const Vec3 l = options.projection->onPlane(p.x + p.left[size_t(k)], row);
-            const Vec3 r = options.projection->onPlane(p.x + p.right[size_t(k)], row);
+    if (options.projection) {
+        const std::vector<LevelEdges> edges = outlineEdges(p, *options.projection, options.perspectiveOutline);
+        for (int k = 0; k < levels; ++k) {
+            const Vec3 l = options.projection->onPlane(edges[size_t(k)].left.x, edges[size_t(k)].left.y);
+            const Vec3 r = options.projection->onPlane(edges[size_t(k)].right.x, edges[size_t(k)].right.y);
             xs[k] = 0.5 * (l.x + r.x);
             ys[k] = 0.5 * (l.y + r.y);
             radii[k] = std::max(0.0, 0.5 * (r.x - l.x));
+        }
+        // The edges moved in keep the sections in order (a quarter of a level's spacing at least).
+        for (int k = 1; k < levels; ++k) {
+            const double row = p.y - k * p.height / p.segments(), below = row + p.height / p.segments();
+            const double spacing = options.projection->onPlane(p.x, row).y - options.projection->onPlane(p.x, below).y;
+            ys[k] = std::max(ys[k], ys[k - 1] + 0.25 * spacing);
+        }
+    }
+    double meanX = 0;
+    for (int k = 0; k < levels; ++k) {
+        if (options.projection) {
+            // xs, ys, radii from the edges above
         } else {
             xs[k] = (p.centreX(k) - 0.5 * options.imageWidth) * metersPerPixel;
             ys[k] = k * p.height / p.segments() * metersPerPixel;

@@ -15,6 +15,9 @@ const OptionTable<ShapeOptions>& shapeTable() {
                 "--depth-variation");
         t.value("shot", &S::shot, "the shot of the fit the 3D stages use: longest or its number (fit.json shots)", {},
                 "--shot");
+        t.value("perspective_outline", &S::perspectiveOutline,
+                "matched view: move each level's edges in by what its cross-section, seen from below as an "
+                "ellipse, adds to the outline (the flare's underside and top)");
         return t;
     }();
     return t;

@@ -3,6 +3,8 @@
 
 #include <cmath>
 
+#include "tornado/core/image.h"
+#include "tornado/fit/revolute_model.h"
 #include "tornado/render/camera.h"
 #include "tornado/shape/funnel_shape.h"
 
@@ -63,6 +65,7 @@ TEST(MatchedCamera, ProjectsTheFunnelsFootAndTopOntoTheirFootagePixels) {
     so.imageWidth = 640;
     so.imageHeight = 360;
     so.projection = m.projection;
+    so.perspectiveOutline = false;  // the fit's own edges (the outline test is below)
     const FunnelShape shape = FunnelShape::fromFit(p, so, view.metersPerPixel);
     const Camera cam(m.camera, 640, 360, BBox3{});
     EXPECT_NEAR(shape.bottomY(), 0, 1e-9);
@@ -77,4 +80,80 @@ TEST(MatchedCamera, ProjectsTheFunnelsFootAndTopOntoTheirFootagePixels) {
     }
     FootageView flat{480, 270, 100, 150, 150, 240, 1};
     EXPECT_THROW(matchedCamera(flat, MatchOptions{}), InputError);
+}
+
+namespace {
+
+/// The revolved funnel's outline as the camera sees it: every horizontal circle of the loft (one
+/// per 0.1 px of height) projected as a polygon and filled at pixel centres.
+Mask projectedFunnel(const FunnelShape& shape, const Camera& cam, int width, int height) {
+    Mask m(width, height, 1, 0);
+    const int steps = 4000, around = 96;
+    for (int i = 0; i <= steps; ++i) {
+        const double y = shape.bottomY() + (shape.topY() - shape.bottomY()) * i / steps;
+        const Vec3 c = shape.centreAt(y);
+        const double r = shape.radiusAt(y);
+        std::vector<float> xs, ys;
+        float x0 = 1e9f, x1 = -1e9f, y0 = 1e9f, y1 = -1e9f;
+        for (int j = 0; j < around; ++j) {
+            const double a = 6.283185307179586 * j / around;
+            float px, py;
+            if (!cam.project(Vec3f(c + Vec3{r * std::cos(a), 0, r * std::sin(a)}), px, py)) return m;
+            xs.push_back(px);
+            ys.push_back(py);
+            x0 = std::min(x0, px), x1 = std::max(x1, px), y0 = std::min(y0, py), y1 = std::max(y1, py);
+        }
+        for (int py = std::max(0, int(y0)); py <= std::min(height - 1, int(y1)); ++py)
+            for (int px = std::max(0, int(x0)); px <= std::min(width - 1, int(x1)); ++px) {
+                const float qx = px + 0.5f, qy = py + 0.5f;
+                bool in = false;  // even-odd rule
+                for (int j = 0, k = around - 1; j < around; k = j++)
+                    if ((ys[j] > qy) != (ys[k] > qy) && qx < (xs[k] - xs[j]) * (qy - ys[j]) / (ys[k] - ys[j]) + xs[j])
+                        in = !in;
+                if (in) m.at(px, py) = 255;
+            }
+    }
+    return m;
+}
+
+}  // namespace
+
+TEST(MatchedCamera, ThePerspectiveOutlineOfAFlaredFunnelIsTheFits) {
+    // The real clip's frame 121 in shape: a narrow rope under a wide flare that leans left, 90 px
+    // tall at 480x270, seen from 2 m up some 1.8 km away (the camera 12 degrees below the top).
+    // Each cross-section seen from below is an ellipse: the flare's underside and its top poke out
+    // of the fit's outline unless the levels' edges are moved in (ShapeOptions::perspectiveOutline).
+    FunnelParams p;
+    p.x = 259;
+    p.y = 181;
+    p.height = 90;
+    p.left = {-12, -5, -3, -4, -6, -9, -14, -24, -36, -46, -44};
+    p.right = {14, 6, 5, 7, 10, 14, 19, 25, 28, 22, 12};
+    const FootageView view{480, 270, 179.3, p.y, p.y - p.height, p.centreX(0), 400.0 / 90};
+    const MatchedCamera m = matchedCamera(view, MatchOptions{60, 2});
+    const Camera cam(m.camera, 480, 270, BBox3{});
+    const Mask model = rasterizeModel(p, 480, 270);
+    ShapeOptions so;
+    so.imageWidth = 480;
+    so.imageHeight = 270;
+    so.projection = m.projection;
+    double iou[2], topRow[2];
+    for (const bool perspective : {false, true}) {
+        so.perspectiveOutline = perspective;
+        const Mask seen = projectedFunnel(FunnelShape::fromFit(p, so, view.metersPerPixel), cam, 480, 270);
+        iou[perspective] = maskIoU(seen, model);
+        topRow[perspective] = 1e9;
+        for (int y = 0; y < 270 && topRow[perspective] > 1e8; ++y)
+            for (int x = 0; x < 480; ++x)
+                if (seen.at(x, y)) {
+                    topRow[perspective] = y;
+                    break;
+                }
+    }
+    // The flare's underside and its slanted top come in: 0.88 -> 0.91 against the fit's model.
+    // (The top circle's near rim still stands a few rows above the fit's top: lowering the top
+    // section further would take it below the level under it.)
+    EXPECT_GT(iou[true], iou[false] + 0.02) << iou[false] << " -> " << iou[true];
+    EXPECT_GT(iou[true], 0.9);
+    EXPECT_GE(topRow[true], topRow[false]);
 }

@@ -88,7 +88,9 @@ struct DensityParams {
     double swirlScale = 1;             ///< multiplier on the vortex angular speed for the texture (>= 0)
     double edgeRadii = 0.03;           ///< soft skin width as a fraction of rf
     double edgeVoxels = 1.0;           ///< minimum skin width in voxels (antialiasing, pvr's filter width)
-    double topFadeFraction = 0.08;     ///< fraction of the height over which density fades at the top
+    /// Fraction of the height over which the density fades at the top (into the wall cloud). Short:
+    /// the funnel's top outline is the fit's top row (a longer fade clipped the flare's top corners).
+    double topFadeFraction = 0.04;
     double cutoff = 0.01;              ///< voxels below this density are pruned (inactive)
     uint64_t seed = 1;
 

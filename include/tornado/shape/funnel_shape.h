@@ -45,6 +45,10 @@ struct ShapeOptions {
     /// (perspective-consistent with the camera that renders the matched view), the foot moved to
     /// Y = 0; else the linear mapping X = (column - width/2) metersPerPixel, Y up from the foot.
     std::optional<FootageProjection> projection;
+    /// With a projection: each level's edges are moved in by what its cross-section, an ellipse
+    /// when seen from below, adds to the outline beyond the fit's flat section (the flare's
+    /// underside and top), so the revolved funnel's perspective outline is the fit's.
+    bool perspectiveOutline = true;
 };
 
 /// One cross-section circle (horizontal), bottom to top.
