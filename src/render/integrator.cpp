@@ -142,6 +142,10 @@ public:
             nodes += sunCache_.nodes() + upCache_.nodes();
         }
         sigmaSLit_ = litScattering();
+        if (scene_.colour && !m_.colourGridName.empty()) {
+            const float lum = luminance(scene_.colour->mean());
+            if (lum > 1e-6f) tint_ = &*scene_.colour, tintScale_ = 1.f / lum;
+        }
         // Each other volume is lit by its own caches and shadowed by every other volume's.
         for (size_t i = 0; i < extras_.size(); ++i) {
             Medium& md = *extras_[i];
@@ -219,6 +223,18 @@ private:
     /// greyed the clip's blue funnel).
     Vec3f litScattering() const;
     static void setTint(LitBlocks::Lighting& l, const ColourVolume* colour);
+    /// The main volume's scattering at p outside the lit march (the reference mode's tracking,
+    /// the march with shadow rays): the lit march's (sigmaSLit_: the light gain, the light's chroma
+    /// divided out) tinted by the colour grid at p as the lit blocks tint it (relative to the
+    /// grid's mean luminance, clamped to [0, kMaxTint]).
+    Vec3f scatteringAt(const Vec3f& p) const {
+        if (!tint_) return sigmaSLit_;
+        Vec3f c;
+        tint_->sampleRow(p, Vec3f{}, 1, &c);
+        c = c * tintScale_;
+        return sigmaSLit_ * Vec3f{std::clamp(c.x, 0.f, LitBlocks::kMaxTint), std::clamp(c.y, 0.f, LitBlocks::kMaxTint),
+                                  std::clamp(c.z, 0.f, LitBlocks::kMaxTint)};
+    }
     static Vec3f tintOf(const ColourVolume& colour);
     void trackVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
     Vec3f inScatter(const Vec3f& p, const Ray& ray, PixelRng& rng, Scratch& s) const;
@@ -235,8 +251,12 @@ private:
     }
     Vec3f shadeSurface(const SurfaceHit& hit, PixelRng& rng, Scratch& s) const;
     Vec3f groundAlbedo(const Vec3f& p) const;
-    /// The plate's (linear) colour where the plate camera saw ground point p; false outside it.
-    bool plateColour(const Vec3f& p, Vec3f& colour) const;
+    /// The plate's (linear) colour where the plate camera saw ground point p; false outside it
+    /// (or without ground.texture plate).
+    bool plateColour(const Vec3f& p, Vec3f& colour) const {
+        return scene_.plate && scene_.plateCamera && o_.ground.texture == GroundTexture::Plate &&
+               plateColourAt(*scene_.plate, *scene_.plateCamera, p, colour);
+    }
     Vec3f skyRadiance(const Vec3f& dir) const;
 
     const FrameScene& scene_;
@@ -258,6 +278,8 @@ private:
     TransmittanceCache sunCache_, upCache_;
     LitBlocks lit_;  // lit lazily by the rendering threads (ensureLit)
     std::vector<std::unique_ptr<Medium>> extras_;  // FrameScene::volumes
+    const ColourVolume* tint_ = nullptr;  // the main volume's colour grid (scatteringAt), with
+    float tintScale_ = 1;                 // 1 / its mean luminance
 };
 
 /// A volume's colour as a tint relative to its mean luminance: the footage gives the hue and how
@@ -712,9 +734,9 @@ void Integrator::marchVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch&
             if (!(d > 0)) continue;
             const Vec3f sigT = sigmaT_ * d;
             const Vec3f Tstep = attenuation(sigmaT_, d * (b - a));
-            const Vec3f Ls = inScatter(p, ray, rng, s);
+            const Vec3f Ls = inScatter(p, ray, rng, s), sigS = scatteringAt(p);
             for (int c = 0; c < 3; ++c)
-                if (sigT[c] > 0) r.volume[c] += r.T[c] * (1.f - Tstep[c]) * (sigmaS_[c] / sigmaT_[c]) * Ls[c];
+                if (sigT[c] > 0) r.volume[c] += r.T[c] * (1.f - Tstep[c]) * (sigS[c] / sigmaT_[c]) * Ls[c];
             const float before = average(r.T);
             r.T *= Tstep;
             if (before >= 0.5f && average(r.T) < 0.5f) r.depth = camera_.depth(p);
@@ -738,7 +760,7 @@ void Integrator::trackVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch&
             const float d = s.density(p);
             if (!(d > 0)) continue;
             const Vec3f Ls = inScatter(p, ray, rng, s);
-            r.volume += r.T * sigmaS_ * Ls * (d / sBar);
+            r.volume += r.T * scatteringAt(p) * Ls * (d / sBar);
             const float before = average(r.T);
             r.T *= Vec3f{1.f} - sigmaT_ * (d / sBar);
             if (before >= 0.5f && average(r.T) < 0.5f) r.depth = camera_.depth(p);
@@ -841,30 +863,9 @@ Vec3f Integrator::shadeSurface(const SurfaceHit& hit, PixelRng& rng, Scratch& s)
         // other volumes let through. What the funnel (and debris) take away from that darkens it.
         Vec3f ref = skyAvg_ * (othersSkyOpen(p) * kPi);
         if (cosS > 0) ref += sunE_ * (cosS * std::exp(-average(sigmaT_) * othersSunDepth(p)));
-        const Vec3f lit = direct + ambient;
-        Vec3f out;
-        for (int c = 0; c < 3; ++c) out[c] = ref[c] > 1e-6f ? plate[c] * std::fmin(lit[c] / ref[c], 1.f) : plate[c];
-        return out;
+        return plateGround(plate, direct + ambient, ref);
     }
     return albedo * (direct + ambient) * (1.f / kPi);
-}
-
-bool Integrator::plateColour(const Vec3f& p, Vec3f& colour) const {
-    if (!scene_.plate || !scene_.plateCamera || o_.ground.texture != GroundTexture::Plate) return false;
-    float px, py;
-    if (!scene_.plateCamera->project(p, px, py)) return false;
-    const ImageF& im = *scene_.plate;
-    const float x = px - 0.5f, y = py - 0.5f;
-    if (!(x >= 0.f && y >= 0.f && x <= float(im.width() - 1) && y <= float(im.height() - 1))) return false;
-    const int x0 = std::min(int(x), im.width() - 2 < 0 ? 0 : im.width() - 2), y0 = std::min(int(y), im.height() - 2 < 0 ? 0 : im.height() - 2);
-    const int x1 = std::min(x0 + 1, im.width() - 1), y1 = std::min(y0 + 1, im.height() - 1);
-    const float fx = x - float(x0), fy = y - float(y0);
-    for (int c = 0; c < 3; ++c) {
-        const float a = im.at(x0, y0, c) + (im.at(x1, y0, c) - im.at(x0, y0, c)) * fx;
-        const float b = im.at(x0, y1, c) + (im.at(x1, y1, c) - im.at(x0, y1, c)) * fx;
-        colour[c] = a + (b - a) * fy;
-    }
-    return true;
 }
 
 Vec3f Integrator::groundAlbedo(const Vec3f& p) const {
@@ -888,6 +889,28 @@ Vec3f Integrator::skyRadiance(const Vec3f& dir) const {
 }
 
 }  // namespace
+
+bool plateColourAt(const ImageF& im, const Camera& plateCamera, const Vec3f& p, Vec3f& colour) {
+    float px, py;
+    if (!plateCamera.project(p, px, py)) return false;
+    const float x = px - 0.5f, y = py - 0.5f;
+    if (!(x >= 0.f && y >= 0.f && x <= float(im.width() - 1) && y <= float(im.height() - 1))) return false;
+    const int x0 = std::min(int(x), im.width() - 2 < 0 ? 0 : im.width() - 2), y0 = std::min(int(y), im.height() - 2 < 0 ? 0 : im.height() - 2);
+    const int x1 = std::min(x0 + 1, im.width() - 1), y1 = std::min(y0 + 1, im.height() - 1);
+    const float fx = x - float(x0), fy = y - float(y0);
+    for (int c = 0; c < 3; ++c) {
+        const float a = im.at(x0, y0, c) + (im.at(x1, y0, c) - im.at(x0, y0, c)) * fx;
+        const float b = im.at(x0, y1, c) + (im.at(x1, y1, c) - im.at(x0, y1, c)) * fx;
+        colour[c] = a + (b - a) * fy;
+    }
+    return true;
+}
+
+Vec3f plateGround(const Vec3f& plate, const Vec3f& lit, const Vec3f& ref) {
+    Vec3f out;
+    for (int c = 0; c < 3; ++c) out[c] = ref[c] > 1e-6f ? plate[c] * std::fmin(lit[c] / ref[c], 1.f) : plate[c];
+    return out;
+}
 
 Framebuffer renderFrame(const FrameScene& scene, const Camera& camera, const RenderOptions& o, RenderStats* stats) {
     using clock = std::chrono::steady_clock;

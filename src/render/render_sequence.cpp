@@ -180,13 +180,6 @@ std::string modeName(const MediumOptions& m) {
     return m.shadow == ShadowMode::Cache ? "march+cache" : "march+shadowrays";
 }
 
-/// The plate of output frame f (the clip's nearest frame), linear.
-ImageF framePlate(Footage& plate, int f) {
-    ImageF img = plate.read(std::clamp(f, plate.frameNumbers().front(), plate.frameNumbers().back()));
-    for (float& v : img.data()) v = srgbDecode(v);
-    return img;
-}
-
 /// Frame f's volumes: the main one from `vdb` (at the sequence's calibration), the job's others
 /// (the deck) read for f.
 FrameScene volumesOf(const RenderJob& job, int f, const VdbFrame& vdb, float calibration) {
@@ -261,6 +254,12 @@ float plateExposure(FrameScene scene, const RenderOptions& o, const ImageF& plat
 }
 
 }  // namespace
+
+ImageF framePlate(Footage& plate, int f) {
+    ImageF img = plate.read(std::clamp(f, plate.frameNumbers().front(), plate.frameNumbers().back()));
+    for (float& v : img.data()) v = srgbDecode(v);
+    return img;
+}
 
 std::vector<std::vector<DebrisParticle>> simulateDebris(const RenderJob& job) {
     const RenderOptions& o = job.options;

@@ -238,17 +238,79 @@ TEST(VolumeRender, AnotherVolumeShadowsTheGroundAndCompositesWithTheMainOne) {
     EXPECT_TRUE(f1.mainAlpha.empty()) << "no other volume, no funnel.A";
 }
 
+/// Mean volume colour over the opaque pixels left and right of the centre column, and the sum of
+/// the volume's alpha.
+void sideMeans(const Framebuffer& fb, Vec3f& left, Vec3f& right, float& alpha) {
+    left = right = Vec3f{};
+    alpha = 0;
+    int nl = 0, nr = 0;
+    for (int y = 0; y < fb.height; ++y)
+        for (int x = 0; x < fb.width; ++x) {
+            const float* v = &fb.volume[(size_t(y) * fb.width + x) * 4];
+            alpha += v[3];
+            if (v[3] < 0.5f) continue;
+            const Vec3f c{v[0], v[1], v[2]};
+            if (x < fb.width / 2 - 3) left += c, ++nl;
+            if (x > fb.width / 2 + 3) right += c, ++nr;
+        }
+    ASSERT_GT(nl, 20);
+    ASSERT_GT(nr, 20);
+    left = left * (1.f / float(nl));
+    right = right * (1.f / float(nr));
+}
+
+/// A fog sphere (radius 5 m at (0, 15, 0)) whose `Cd` is red on its left (x < 0) and blue on its right.
+void writeTwoColouredSphere(const std::string& path) {
+    openvdb::FloatGrid::Ptr sphere = fogSphere(5.f, {0, 15, 0}, 0.25f);
+    auto cd = cdGrid(openvdb::Coord(-12, 18, -12), openvdb::Coord(-1, 42, 12), openvdb::Vec3s(0.6f, 0.15f, 0.1f));
+    cd->tree().denseFill(openvdb::CoordBBox(openvdb::Coord(0, 18, -12), openvdb::Coord(12, 42, 12)),
+                         openvdb::Vec3s(0.1f, 0.2f, 0.6f), true);
+    writeGrids(path, {sphere, cd});
+}
+
+// The reference mode (ratio tracking) honours what the march honours: the colour grid (a sphere
+// red on its left, blue on its right renders so) and the plate-matched light gain
+// (FrameScene::volumeGain scales its scattered light: the same random decisions, so exactly); its
+// mean agrees with the march's within noise, tinted and scaled alike.
+TEST(VolumeRender, ReferenceModeHonoursTheColourGridAndTheLightGain) {
+    const std::string dir = tempDir("cd_reference");
+    writeTwoColouredSphere(dir + "/tinted.vdb");
+    const VdbFrame f = loadVdbFrame(dir + "/tinted.vdb", "", "", VolumeSampler::Auto, VolumeUp::Auto, "Cd");
+    ASSERT_TRUE(f.colour);
+    RenderOptions o = sphereFront(48, 36, 16);
+    o.medium.multiScatterOctaves = 1;
+    const auto render = [&](VolumeMode mode, float gain) {
+        FrameScene scene;
+        scene.density = f.density;
+        scene.colour = f.colour;
+        scene.volumeGain = gain;
+        RenderOptions ro = o;
+        ro.medium.mode = mode;
+        return renderFrame(scene, Camera(ro.camera, ro.width, ro.height, f.density.bounds()), ro);
+    };
+    const Framebuffer ref1 = render(VolumeMode::Reference, 1.f), ref2 = render(VolumeMode::Reference, 2.f);
+    const Framebuffer march2 = render(VolumeMode::March, 2.f);
+    Vec3f l, r;
+    float a = 0;
+    sideMeans(ref1, l, r, a);
+    EXPECT_GT(l.x, 1.5f * l.z) << "the red side is red";
+    EXPECT_GT(r.z, 1.5f * r.x) << "the blue side is blue";
+    double s1 = 0, s2 = 0, sm = 0;
+    for (size_t i = 0; i < ref1.volume.size(); i += 4)
+        for (int c = 0; c < 3; ++c) s1 += ref1.volume[i + c], s2 += ref2.volume[i + c], sm += march2.volume[i + c];
+    ASSERT_GT(s1, 0);
+    EXPECT_NEAR(s2 / s1, 2.0, 1e-3) << "the gain scales the reference's light";
+    EXPECT_NEAR(sm / s2, 1.0, 0.05) << "march " << sm << " reference " << s2;
+    for (size_t i = 3; i < ref1.volume.size(); i += 4) ASSERT_EQ(ref1.volume[i], ref2.volume[i]) << "alpha unchanged";
+}
+
 // A colour grid (`Cd`, as our caches bake from the footage) tints the light the medium scatters,
 // relative to its mean: a sphere red on its left and blue on its right renders red on the left and
 // blue on the right, at about the untinted brightness; without the grid (or with colour_grid "")
 // both sides are the same grey. Its alpha does not change: Cd colours, it does not thicken.
 TEST(VolumeRender, ColourGridTintsTheScatteredLightSideBySide) {
     const std::string dir = tempDir("cd_tint");
-    openvdb::FloatGrid::Ptr sphere = fogSphere(5.f, {0, 15, 0}, 0.25f);
-    auto cd = cdGrid(openvdb::Coord(-12, 18, -12), openvdb::Coord(-1, 42, 12), openvdb::Vec3s(0.6f, 0.15f, 0.1f));
-    cd->tree().denseFill(openvdb::CoordBBox(openvdb::Coord(0, 18, -12), openvdb::Coord(12, 42, 12)),
-                         openvdb::Vec3s(0.1f, 0.2f, 0.6f), true);
-    writeGrids(dir + "/tinted.vdb", {sphere, cd});
+    writeTwoColouredSphere(dir + "/tinted.vdb");
     writeGrids(dir + "/plain.vdb", {fogSphere(5.f, {0, 15, 0}, 0.25f)});
     const RenderOptions o = sphereFront(64, 48, 2);
     const auto render = [&](const std::string& file, const std::string& colourGrid) {
@@ -260,25 +322,7 @@ TEST(VolumeRender, ColourGridTintsTheScatteredLightSideBySide) {
         ro.medium.colourGridName = colourGrid;
         return renderFrame(scene, Camera(ro.camera, ro.width, ro.height, f.density.bounds()), ro);
     };
-    // Mean volume colour over the opaque pixels of the left and right thirds.
-    const auto sides = [&](const Framebuffer& fb, Vec3f& left, Vec3f& right, float& alpha) {
-        left = right = Vec3f{};
-        alpha = 0;
-        int nl = 0, nr = 0;
-        for (int y = 0; y < fb.height; ++y)
-            for (int x = 0; x < fb.width; ++x) {
-                const float* v = &fb.volume[(size_t(y) * fb.width + x) * 4];
-                alpha += v[3];
-                if (v[3] < 0.5f) continue;
-                const Vec3f c{v[0], v[1], v[2]};
-                if (x < fb.width / 2 - 3) left += c, ++nl;
-                if (x > fb.width / 2 + 3) right += c, ++nr;
-            }
-        ASSERT_GT(nl, 20);
-        ASSERT_GT(nr, 20);
-        left = left * (1.f / float(nl));
-        right = right * (1.f / float(nr));
-    };
+    const auto sides = sideMeans;
     Vec3f tl, tr, pl, pr, nl, nr;
     float ta = 0, pa = 0, na = 0;
     sides(render("tinted.vdb", "Cd"), tl, tr, ta);

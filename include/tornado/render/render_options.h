@@ -118,8 +118,8 @@ struct MediumOptions {
     std::string gridName;                ///< float grid; "" = `density` if present, else the first float grid
     std::string velocityGridName = "vel";
     /// Vec3 colour grid (linear RGB; our caches bake `Cd` from the footage): relative to its mean
-    /// over the volume it tints the light the medium scatters (the march; the reference mode
-    /// ignores it); "" = none.
+    /// over the volume it tints the light the medium scatters (in every mode: the lit march, the
+    /// march with shadow rays, the reference mode's tracking); "" = none.
     std::string colourGridName = "Cd";
     Vec3f sigmaS{1.2f, 1.15f, 1.1f};     ///< scattering coefficient (1/m) at density 1
     Vec3f sigmaA{0.25f, 0.28f, 0.32f};   ///< absorption coefficient (1/m) at density 1

@@ -7,8 +7,13 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/image.h"
 #include "tornado/render/debris.h"
 #include "tornado/render/render_options.h"
+
+namespace tornado {
+class Footage;
+}
 
 namespace tornado::render {
 
@@ -41,6 +46,9 @@ struct RenderReport {
 
 /// Replaces the first run of '#' in `pattern` with `frame` zero-padded to the run's length.
 std::string expandFramePattern(const std::string& pattern, int frame);
+/// The plate of output frame f: the clip's frame f (its first or last past its ends), linear RGB.
+/// (The render's ground.texture plate and the sprite preview's.)
+ImageF framePlate(Footage& plate, int f);
 /// Runs the job. Throws UsageError / ResourceError for bad options, InputError naming the frame
 /// and file for missing or bad VDBs, OutputError when outputs cannot be written.
 RenderReport renderSequence(const RenderJob& job);

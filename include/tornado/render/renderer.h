@@ -70,6 +70,16 @@ struct RenderStats {
 Framebuffer renderFrame(const FrameScene& scene, const Camera& camera, const RenderOptions& options,
                         RenderStats* stats = nullptr);
 
+/// ground.texture plate: the plate's (linear) colour where `plateCamera` (sized to `plate`) saw
+/// world point p, bilinear; false when p is behind it or outside the plate. The renderer's and the
+/// sprite preview's plate ground.
+bool plateColourAt(const ImageF& plate, const Camera& plateCamera, const Vec3f& p, Vec3f& colour);
+/// The ground a plate shows, lit: the plate is the ground as lit in the footage (`ref`, the light
+/// that reaches it there: the other volumes' shadows are in the plate already), so the light
+/// `lit` that reaches it in our scene darkens it where it is less (the funnel's shadow), never
+/// brightens it: plate * min(lit / ref, 1) per channel.
+Vec3f plateGround(const Vec3f& plate, const Vec3f& lit, const Vec3f& ref);
+
 /// Transmittance exp(-integral sigma_t) along `ray` over [t0, t1] (m), by the same march the
 /// renderer uses (`reference` = false: midpoint steps of options.medium.stepVoxels) or by
 /// ratio tracking averaged over `samples` estimates (`reference` = true). For tests.
