@@ -86,12 +86,16 @@ std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext
         sources.push_back(std::make_unique<FunnelDensity>(*c.density, *c.wind, *c.shape, c.timeSeconds, c.voxelMeters,
                                                           c.tabulate, c.eval));
     // The storm base it hangs from, with the wall cloud around its top.
-    if (c.deck && c.deck->enabled && c.density && c.wind) {
-        const FunnelTop t = funnelTopOf(*c.shape);
-        sources.push_back(std::make_unique<CloudDeck>(*c.deck, t.centre, t.radius, c.density->topFadeFraction,
-                                                      c.wind->sign(), c.timeSeconds));
-    }
+    if (auto deck = makeFrameDeck(c)) sources.push_back(std::move(deck));
     return sources;
+}
+
+std::unique_ptr<CloudDeck> makeFrameDeck(const SourceContext& c) {
+    if (!c.shape || c.shape->sections().size() < 2 || !c.deck || !c.deck->enabled || !c.density || !c.wind)
+        return nullptr;
+    const FunnelTop t = funnelTopOf(*c.shape);
+    return std::make_unique<CloudDeck>(*c.deck, t.centre, t.radius, c.density->topFadeFraction, c.wind->sign(),
+                                       c.timeSeconds);
 }
 
 BBox3 frameBounds(const std::vector<std::unique_ptr<DensitySource>>& sources) {

@@ -87,6 +87,8 @@ public:
     void heights(double x, double z, double& bottom, double& top) const;
     /// density(p) given the heights of p's column (heights(p.x, p.z, ...)).
     float densityAt(const Vec3& p, double bottom, double top) const;
+    /// The flat base's height (m): the underside away from the wall cloud, before its billows.
+    double baseHeight() const { return base_; }
 
 private:
     DeckParams p_;

@@ -116,6 +116,12 @@ struct SourceContext {
 /// disable is left out.
 std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext& ctx);
 
+class CloudDeck;
+/// The frame's storm base alone (the deck of makeFrameSources, built the same way: over the
+/// funnel's top, turning with its wind), for what draws it without baking (the sprite preview);
+/// null when the settings disable it.
+std::unique_ptr<CloudDeck> makeFrameDeck(const SourceContext& ctx);
+
 /// Where the funnel meets its cloud, for the wall cloud around it: the widest radius over the
 /// top fifth of the funnel's height, centred on the radius²-weighted mean of its centres there,
 /// at the funnel's top height.
