@@ -5,17 +5,34 @@
 #include <limits>
 #include <string>
 
+#include <nlohmann/json.hpp>
+
+#include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 
 namespace tornado {
 
 namespace {
 
+using json = nlohmann::json;
+
 Vec3 clamp01(const Vec3& c) {
     return {std::clamp(c.x, 0.0, 1.0), std::clamp(c.y, 0.0, 1.0), std::clamp(c.z, 0.0, 1.0)};
 }
 
 }  // namespace
+
+std::map<int, PlateRows> readPlateRows(const std::string& reportPath) {
+    std::map<int, PlateRows> rows;
+    try {
+        const json report = json::parse(readTextFile(reportPath));
+        for (const json& f : report.at("frames"))
+            rows[f.at("frame").get<int>()] = {f.value("cloud_base_row", -1.0), f.value("ground_row", -1.0)};
+    } catch (const json::exception& e) {
+        throw InputError(reportPath + ": cannot read the frames' cloud-base and ground rows: " + e.what());
+    }
+    return rows;
+}
 
 PlateColour::PlateColour(const ImageF& img, const Mask& mask, const FootageProjection& projection, const PlateLook& look,
                          double cloudBaseRow, double groundRow, int frame, const PlateColourOptions& o)

@@ -15,6 +15,8 @@
 /// pixels do not print into the volume;
 /// per-row silhouette spans are precomputed, so one lookup is a projection and a few compares.
 
+#include <map>
+#include <string>
 #include <vector>
 
 #include "tornado/core/image.h"
@@ -23,6 +25,14 @@
 #include "tornado/shape/funnel_shape.h"
 
 namespace tornado {
+
+/// A frame's cloud-base and ground rows as the segmentation found them (-1 = none).
+struct PlateRows {
+    double cloudBase = -1, ground = -1;
+};
+/// Every frame's rows from the segmentation's report (segment_report.json: frames[].frame,
+/// cloud_base_row, ground_row). Throws InputError naming the file when it cannot be read.
+std::map<int, PlateRows> readPlateRows(const std::string& reportPath);
 
 /// Settings of PlateColour.
 struct PlateColourOptions {
