@@ -313,6 +313,15 @@ render::MatchedCamera matchFootageView(const Scene& scene, const FitSequence& se
     return m;
 }
 
+std::string segmentReportPath(const std::string& segDir) { return (fs::path(segDir) / "segment_report.json").string(); }
+
+/// The clip's look (segment/look.json), or the defaults when the segmentation wrote none.
+PlateLook clipLook(const std::string& segDir) {
+    const fs::path lookPath = fs::path(segDir) / "look.json";
+    return fs::exists(lookPath) ? plateLookFromJson(json::parse(readTextFile(lookPath.string())), lookPath.string())
+                                : defaultPlateLook();
+}
+
 /// Cd from the plate (cache.plate_colour with the matched view): output frame f's colour field
 /// projects through the matched camera onto its source frame of the clip (for an extended
 /// sequence the frame the extension played, frames[].extend.source_frame), with that frame's
@@ -322,25 +331,16 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
                                                                                 const std::string& segDir,
                                                                                 const std::string& motionFit,
                                                                                 const FootageProjection& projection) {
-    struct Rows {
-        double cloudBase = -1, ground = -1;
-    };
-    auto rows = std::make_shared<std::map<int, Rows>>();
+    auto rows = std::make_shared<std::map<int, PlateRows>>(readPlateRows(segmentReportPath(segDir)));
     auto source = std::make_shared<std::map<int, int>>();
-    const fs::path reportPath = fs::path(segDir) / "segment_report.json", lookPath = fs::path(segDir) / "look.json";
     try {
-        const json report = json::parse(readTextFile(reportPath.string()));
-        for (const json& f : report.at("frames"))
-            (*rows)[f.at("frame").get<int>()] = {f.value("cloud_base_row", -1.0), f.value("ground_row", -1.0)};
         const json fit = json::parse(readTextFile(motionFit));
         for (const json& f : fit.at("frames"))
             if (f.contains("extend")) (*source)[f.at("frame").get<int>()] = f["extend"].at("source_frame").get<int>();
     } catch (const json::exception& e) {
-        throw InputError(reportPath.string() + " or " + motionFit + ": cannot read the frames' rows for Cd: " + e.what());
+        throw InputError(motionFit + ": cannot read the extension's source frames for Cd: " + e.what());
     }
-    const PlateLook look = fs::exists(lookPath) ? plateLookFromJson(json::parse(readTextFile(lookPath.string())),
-                                                                    lookPath.string())
-                                                : defaultPlateLook();
+    const PlateLook look = clipLook(segDir);
     // The frame last read (the funnel's and the deck's Cd of a frame share it).
     struct Plate {
         int frame = -1;
@@ -365,7 +365,7 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
             last->silhouette = readMask(sil);
             last->frame = f;
         }
-        const Rows r = rows->count(f) ? rows->at(f) : Rows{};
+        const PlateRows r = rows->count(f) ? rows->at(f) : PlateRows{};
         PlateColourOptions po;
         po.funnel = volume == "tornado";
         return std::make_unique<PlateColour>(last->image, last->silhouette, projection, look, r.cloudBase, r.ground, f,
@@ -422,6 +422,14 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         renderOptions.width = previewOptions.width = seq.imageWidth;
         renderOptions.height = previewOptions.height = seq.imageHeight;
         previewOptions.shape.projection = matched->projection;
+        // The plate as the render has it: its ground projected from the footage, its deck
+        // coloured by the cache's rule for the deck's Cd (with the segmentation's rows).
+        previewOptions.plate.footagePath = scene.footagePath;
+        previewOptions.plate.workingWidth = seq.imageWidth;
+        previewOptions.plate.camera = matched->camera;
+        previewOptions.plate.look = clipLook(summary.silhouettes);
+        if (fs::exists(segmentReportPath(summary.silhouettes)))
+            previewOptions.plate.rows = readPlateRows(segmentReportPath(summary.silhouettes));
     }
     if (scene.renderEnabled && options.wants("render") && !summary.cachePattern.empty()) {
         const std::string dir = stageDir(scene, "render");

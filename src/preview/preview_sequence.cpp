@@ -12,8 +12,10 @@
 #include "tornado/core/frame_range.h"
 #include "tornado/core/log.h"
 #include "tornado/core/movie_writer.h"
+#include "tornado/fields/cloud_deck.h"
 #include "tornado/fields/density_source.h"
 #include "tornado/footage/footage.h"
+#include "tornado/look/plate_colour.h"
 #include "tornado/render/exr_output.h"
 #include "tornado/render/render_sequence.h"
 #include "tornado/render/sequence_writer.h"
@@ -67,6 +69,12 @@ PreviewSequence::PreviewSequence(const PreviewOptions& options, FitSequence seq)
         fo.workingWidth = seq_.imageWidth;
         footage_ = std::make_unique<Footage>(o_.colour.footagePath, fo);
     }
+    if (!o_.plate.footagePath.empty() && o_.plate.camera) {
+        FootageOptions fo;
+        fo.workingWidth = o_.plate.workingWidth;
+        plate_ = std::make_unique<Footage>(o_.plate.footagePath, fo);
+        plateIsFootage_ = footage_ && o_.plate.footagePath == o_.colour.footagePath && o_.plate.workingWidth == seq_.imageWidth;
+    }
 }
 
 PreviewSequence::~PreviewSequence() = default;
@@ -82,21 +90,26 @@ size_t PreviewSequence::indexOf(int frame) const {
 
 const FunnelShape& PreviewSequence::shape(int frame) const { return shapes_[indexOf(frame)]; }
 
-FootageView PreviewSequence::footageView(size_t index, ImageF& linear) {
+FootageView PreviewSequence::footageView(size_t index, ImageF& linear, const ImageF* plate) {
     FootageView v;
     if (!footage_) return v;
     const FitFrame& f = seq_.frames[index];
-    const ImageF img = footage_->read(f.frame);
-    linear = ImageF(img.width(), img.height(), 3);
-    for (int y = 0; y < img.height(); ++y)
-        for (int x = 0; x < img.width(); ++x)
-            for (int c = 0; c < 3; ++c) linear.at(x, y, c) = srgbToLinear(img.at(x, y, std::min(c, img.channels() - 1)));
-    v.image = &linear;
+    const ImageF img = plate && plateIsFootage_ ? ImageF() : footage_->read(f.frame);
+    if (plate && plateIsFootage_) {
+        v.image = plate;
+    } else {
+        linear = ImageF(img.width(), img.height(), 3);
+        for (int y = 0; y < img.height(); ++y)
+            for (int x = 0; x < img.width(); ++x)
+                for (int c = 0; c < 3; ++c) linear.at(x, y, c) = srgbToLinear(img.at(x, y, std::min(c, img.channels() - 1)));
+        v.image = &linear;
+    }
+    const ImageF& shown = *v.image;
     v.metersPerPixel = shapeOptions_.metersPerPixel;
     v.fitWidth = seq_.imageWidth;
     v.bottomRow = f.params.y;
-    v.scaleX = double(img.width()) / seq_.imageWidth;
-    v.scaleY = double(img.height()) / seq_.imageHeight;
+    v.scaleX = double(shown.width()) / seq_.imageWidth;
+    v.scaleY = double(shown.height()) / seq_.imageHeight;
     return v;
 }
 
@@ -116,10 +129,55 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
         const double dt = frameTime(seq_, seq_.frames[current_ + 1].frame) - frameTime(seq_, seq_.frames[current_].frame);
         particles_->advance(shapes_[current_ + 1], dt);
     }
+    const int f = seq_.frames[target].frame;
+    // The plate: the clip's frame (its first or last past its ends), as the render reads it.
+    ImageF plate;
+    int plateFrame = f;
+    if (plate_) {
+        plateFrame = std::clamp(f, plate_->frameNumbers().front(), plate_->frameNumbers().back());
+        plate = render::framePlate(*plate_, f);
+        if (!plateCamera_)
+            plateCamera_ = std::make_unique<render::Camera>(*o_.plate.camera, plate.width(), plate.height(), BBox3{});
+    }
     ImageF linear;
-    const FootageView view = footageView(target, linear);
+    const FootageView view = footageView(target, linear, plate_ ? &plate : nullptr);
     const std::vector<ParticleInstance> inst = particles_->instances(shapes_[target]);
-    renderer_->render(shapes_[target], inst, view, fb, stats, beautyOnly);
+    // The frame's storm base: the cache's deck over this frame's funnel, coloured as the cache
+    // colours it (the plate above the cloud base, the clip's deck colour elsewhere).
+    const auto deckStart = std::chrono::steady_clock::now();
+    SourceContext sc;
+    sc.density = &o_.density;
+    sc.deck = &o_.deck;
+    sc.wind = &o_.wind;
+    sc.shape = &shapes_[target];
+    sc.timeSeconds = frameTime(seq_, f);
+    sc.voxelMeters = o_.voxelSizeMeters;
+    sc.tabulate = false;
+    const std::unique_ptr<CloudDeck> deck = makeFrameDeck(sc);
+    std::unique_ptr<PlateColour> deckColour;
+    if (deck && plate_ && o_.shape.projection) {
+        const auto it = o_.plate.rows.find(plateFrame);
+        const PlateRows rows = it == o_.plate.rows.end() ? PlateRows{} : it->second;
+        PlateColourOptions po;
+        po.funnel = false;  // the deck's rule: cloud, never funnel
+        deckColour = std::make_unique<PlateColour>(plate, Mask(plate.width(), plate.height(), 1, 0), *o_.shape.projection,
+                                                   o_.plate.look, rows.cloudBase, rows.ground, plateFrame, po);
+    }
+    PreviewBackdrop backdrop;
+    backdrop.deck = deck.get();
+    backdrop.deckField = deckColour.get();
+    const Vec3 dc = o_.plate.look.deck.linear;
+    backdrop.deckColour = render::Vec3f{float(dc.x), float(dc.y), float(dc.z)};
+    if (plate_ && o_.ground.texture == render::GroundTexture::Plate) {
+        backdrop.plate = &plate;
+        backdrop.plateCamera = plateCamera_.get();
+    }
+    const double deckSetup = std::chrono::duration<double>(std::chrono::steady_clock::now() - deckStart).count();
+    renderer_->render(shapes_[target], inst, view, fb, stats, beautyOnly, backdrop);
+    if (stats) {
+        stats->deckSeconds += deckSetup;
+        stats->totalSeconds += deckSetup;
+    }
 }
 
 PreviewReport runPreview(const PreviewOptions& options) {
@@ -146,8 +204,10 @@ PreviewReport runPreview(const PreviewOptions& options) {
         report.renderSeconds += stats.totalSeconds;
         report.frameSeconds.push_back(stats.totalSeconds);
         char note[200];
-        std::snprintf(note, sizeof note, "frame %d: %.4f s (particles %.4f, sprites and background %.4f), %zu sprites",
-                      f, stats.totalSeconds, stats.particleSeconds, stats.compositeSeconds, stats.particles);
+        std::snprintf(note, sizeof note,
+                      "frame %d: %.4f s (particles %.4f, deck %.4f, sprites and background %.4f), %zu sprites", f,
+                      stats.totalSeconds, stats.particleSeconds, stats.deckSeconds, stats.compositeSeconds,
+                      stats.particles);
         writer.write(std::move(fb), seq.camera(), meta, [&progress, n = std::string(note)](double writeSeconds) {
             char w[48];
             std::snprintf(w, sizeof w, ", written in %.4f s", writeSeconds);

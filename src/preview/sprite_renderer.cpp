@@ -91,12 +91,24 @@ struct ShellTable {
     }
 };
 
-/// The renderer's ground: albedo (E cos T_sun + pi L_sky) / pi, T_sun through the shell (no
-/// shell: the unshadowed sun). `sunE` is the sun's irradiance times its cosine on the ground.
+/// The irradiance on the ground at p: E cos T_sun + pi L_sky, T_sun through the shell (no shell:
+/// the unshadowed sun). `sunE` is the sun's irradiance times its cosine on the ground.
+Vec3f groundLight(const Vec3f& p, const Vec3f& sun, const Vec3f& sunE, const Vec3f& ambient, const ShellTable* shell) {
+    const Vec3f direct = sun.y > 0 ? sunE * std::exp(-(shell ? shell->shadowTau(p, sun) : 0.f)) : Vec3f{};
+    return direct + ambient;
+}
+
+/// The renderer's ground: albedo (E cos T_sun + pi L_sky) / pi.
 Vec3f groundRadiance(const Vec3f& albedo, const Vec3f& p, const Vec3f& sun, const Vec3f& sunE, const Vec3f& ambient,
                      const ShellTable* shell) {
-    const Vec3f direct = sun.y > 0 ? sunE * std::exp(-(shell ? shell->shadowTau(p, sun) : 0.f)) : Vec3f{};
-    return albedo * (direct + ambient) * (1.f / render::kPi);
+    return albedo * groundLight(p, sun, sunE, ambient, shell) * (1.f / render::kPi);
+}
+
+/// Extinction per unit deck density (1/m): the render's default medium's, as the render gives
+/// the deck (its other volumes take the medium without the funnel's calibration).
+float deckExtinction() {
+    const render::MediumOptions m;
+    return average(m.sigmaS + m.sigmaA);
 }
 
 /// The ground points (x, z) whose ray toward the sun can cross the shell's box: the box (above
@@ -131,6 +143,66 @@ struct ShadowRegion {
     }
     bool contains(const Vec3f& p) const { return any && p.x >= x0 && p.x <= x1 && p.z >= z0 && p.z <= z1; }
 };
+
+/// One deck sample: where the ray first meets the deck's underside (from below; its top from
+/// above) by a march over the heights the surface can take, 12 steps, and 4 bisections of the
+/// first step that crosses it (the wall cloud's steep sides are found at grazing angles, where a
+/// fixed-point iteration on the height field overshoots them); then the opacity of a few density
+/// samples through the slab past it.
+struct DeckHit {
+    float alpha = 0, depth = std::numeric_limits<float>::infinity();
+    Vec3 point;
+    double bottom = 0;  // the underside's height at the hit
+};
+DeckHit traceDeck(const CloudDeck& deck, double billowMeters, const render::Ray& ray, float sigmaT) {
+    DeckHit h;
+    const BBox3& box = deck.bounds();
+    const Vec3 o = ray.origin.toDouble(), d = ray.dir.toDouble();
+    const bool below = o.y < box.min.y, above = o.y > box.max.y;
+    if (!(below && d.y > 1e-6) && !(above && d.y < -1e-6)) return h;  // inside the slab, or away from it
+    // The heights the surface can take: the underside lies in [lowest, base + 2 billows], the top
+    // in [base, highest].
+    const double base = deck.baseHeight();
+    const double y0 = below ? box.min.y : box.max.y, y1 = below ? std::min(box.max.y, base + 2 * billowMeters) : base;
+    const double tA = (y0 - o.y) / d.y, tB = (y1 - o.y) / d.y;
+    double bottom = 0, top = 0;
+    // f > 0: past the surface (inside the deck).
+    const auto f = [&](double t) {
+        const Vec3 p = o + d * t;
+        deck.heights(p.x, p.z, bottom, top);
+        return below ? p.y - bottom : top - p.y;
+    };
+    const auto outside = [&](double t) {
+        const Vec3 p = o + d * t;
+        return p.x < box.min.x || p.x > box.max.x || p.z < box.min.z || p.z > box.max.z;
+    };
+    constexpr int kSteps = 12;
+    double ta = tA, tb = tA;
+    bool crossed = false;
+    for (int k = 1; k <= kSteps && !crossed; ++k) {
+        ta = tb;
+        tb = tA + (tB - tA) * k / kSteps;
+        if (outside(tb) && outside(ta)) continue;
+        crossed = f(tb) >= 0;
+    }
+    if (!crossed) return h;
+    for (int k = 0; k < 4; ++k) {
+        const double tm = 0.5 * (ta + tb);
+        (f(tm) >= 0 ? tb : ta) = tm;
+    }
+    f(tb);  // the hit column's heights
+    const double t = tb;
+    // Midpoint samples through the slab's thickness in the hit column (its soft edges and side
+    // fade give the opacity; its core is opaque from below, as in the render).
+    constexpr int kSamples = 4;
+    const double dt = std::max(top - bottom, 1.0) / kSamples / std::fabs(d.y);
+    double tau = 0;
+    for (int i = 0; i < kSamples; ++i) tau += deck.densityAt(o + d * (t + (i + 0.5) * dt), bottom, top) * dt;
+    h.alpha = float(1.0 - std::exp(-sigmaT * tau));
+    h.point = o + d * t;
+    h.bottom = bottom;
+    return h;
+}
 
 }  // namespace
 
@@ -229,6 +301,58 @@ SpriteRenderer::SpriteRenderer(const PreviewOptions& options, const SpriteAtlas&
 }
 
 SpriteRenderer::~SpriteRenderer() = default;
+
+int deckNodePixels(int width) { return std::max(1, width / 120); }
+
+void SpriteRenderer::drawDeck(const PreviewBackdrop& bd, DeckLayer& layer) const {
+    const int W = o_.width, H = o_.height, step = deckNodePixels(W);
+    const int nx = (W - 1) / step + 2, ny = (H - 1) / step + 2;  // nodes at pixels 0, step, ... past the last
+    std::vector<float> node(size_t(nx) * size_t(ny) * 5, 0.f);  // premultiplied RGBA, depth
+    const float sigmaT = deckExtinction();
+    const float inf = std::numeric_limits<float>::infinity();
+    const double base = bd.deck->baseHeight(), billow = std::max(1.0, o_.deck.billowMeters);
+    tbb::parallel_for(tbb::blocked_range<int>(0, ny, 1), [&](const tbb::blocked_range<int>& rows) {
+        for (int j = rows.begin(); j < rows.end(); ++j)
+            for (int i = 0; i < nx; ++i) {
+                float* n = &node[(size_t(j) * size_t(nx) + size_t(i)) * 5];
+                n[4] = inf;
+                const render::Ray ray = camera_.generateRay(float(i * step) + 0.5f, float(j * step) + 0.5f);
+                const DeckHit h = traceDeck(*bd.deck, o_.deck.billowMeters, ray, sigmaT);
+                if (!(h.alpha > 0)) continue;
+                Vec3f c;
+                if (bd.deckField) {
+                    c = Vec3f(bd.deckField->colour(h.point));
+                } else {
+                    // Without a plate the billows show in the shading: lumps hanging lower darker,
+                    // the deck's colour at the flat base.
+                    c = bd.deckColour * float(std::clamp(1.0 + 0.5 * (h.bottom - base) / billow, 0.6, 1.4));
+                }
+                for (int k = 0; k < 3; ++k) n[k] = c[k] * h.alpha;
+                n[3] = h.alpha;
+                if (h.alpha > 0.5f) n[4] = camera_.depth(Vec3f(h.point));
+            }
+    });
+    // Every pixel: bilinear between its four nodes (depth: the nearest node's).
+    layer.rgba.assign(size_t(W) * size_t(H) * 4, 0.f);
+    layer.depth.assign(size_t(W) * size_t(H), inf);
+    tbb::parallel_for(tbb::blocked_range<int>(0, H, 8), [&](const tbb::blocked_range<int>& rows) {
+        for (int y = rows.begin(); y < rows.end(); ++y) {
+            const int j = y / step;
+            const float fy = float(y - j * step) / float(step);
+            for (int x = 0; x < W; ++x) {
+                const int i = x / step;
+                const float fx = float(x - i * step) / float(step);
+                const float* n00 = &node[(size_t(j) * size_t(nx) + size_t(i)) * 5];
+                const float *n10 = n00 + 5, *n01 = n00 + size_t(nx) * 5, *n11 = n01 + 5;
+                float* out = &layer.rgba[(size_t(y) * size_t(W) + size_t(x)) * 4];
+                const float w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
+                for (int k = 0; k < 4; ++k) out[k] = w00 * n00[k] + w10 * n10[k] + w01 * n01[k] + w11 * n11[k];
+                const float* nearest = fy < 0.5f ? (fx < 0.5f ? n00 : n10) : (fx < 0.5f ? n01 : n11);
+                layer.depth[size_t(y) * size_t(W) + size_t(x)] = nearest[4];
+            }
+        }
+    });
+}
 
 std::vector<SpriteRenderer::Splat> SpriteRenderer::splats(const FunnelShape& shape,
                                                           const std::vector<ParticleInstance>& particles,
@@ -464,7 +588,7 @@ void SpriteRenderer::drawSplat(Tile& tile, const Splat& s) const {
 }
 
 void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape, const std::vector<Splat>& splats,
-                               bool beautyOnly) const {
+                               bool beautyOnly, const PreviewBackdrop& bd, const DeckLayer* deck) const {
     const int ts = o_.tileSize, tx = (fb.width + ts - 1) / ts, ty = (fb.height + ts - 1) / ts;
     // Bin splats by screen tile in depth order (sequential: the order inside a bin is the sort's).
     std::vector<std::vector<uint32_t>> bins(size_t(tx) * size_t(ty));
@@ -488,21 +612,42 @@ void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape
             const int x1 = std::min(x0 + ts, fb.width), y1 = std::min(y0 + ts, fb.height);
             Tile tile(x0, y0, x1, y1);
             for (uint32_t idx : bins[size_t(t)]) drawSplat(tile, splats[idx]);
-            // Every pixel: the sprites over the background (beauty), the sprites (volume), the
-            // ground behind them (times their transmittance), the nearer depth. No debris: that
-            // layer stays as it is (zeros).
+            // Every pixel: the sprites over the deck over the background (beauty), the sprites
+            // and the deck (volume; the sprites alone in mainAlpha), the ground behind them (times
+            // their transmittance), the nearer depth. No debris: that layer stays as it is (zeros).
             for (int y = y0; y < y1; ++y)
                 for (int x = x0; x < x1; ++x) {
                     const size_t i = size_t(y) * W + size_t(x);
                     const size_t k = size_t(y - y0) * size_t(tile.w) + size_t(x - x0);
-                    const float vol[4] = {tile.plane(0)[k], tile.plane(1)[k], tile.plane(2)[k], tile.plane(3)[k]};
+                    float vol[4] = {tile.plane(0)[k], tile.plane(1)[k], tile.plane(2)[k], tile.plane(3)[k]};
+                    const float spriteAlpha = vol[3];
+                    float z = tile.plane(4)[k];
+                    if (deck) {
+                        const float* d = &deck->rgba[i * 4];
+                        const float Ts = 1.f - vol[3];
+                        for (int c = 0; c < 3; ++c) vol[c] += d[c] * Ts;
+                        vol[3] = 1.f - Ts * (1.f - d[3]);
+                        z = std::fmin(z, deck->depth[i]);
+                    }
                     const float* bg = &b.beauty[i * 4];
                     Vec3f gl = b.groundL[i];
                     Vec3f lit;
-                    if (b.ground[i] && region.contains(b.point[i])) {
-                        lit = groundRadiance(b.albedo[i], b.point[i], b.sun, b.sunE, b.ambient, &shell);
-                        gl = lit;
-                        bg = nullptr;
+                    if (b.ground[i]) {
+                        const bool shadowed = region.contains(b.point[i]);
+                        Vec3f plate;
+                        if (bd.plate && render::plateColourAt(*bd.plate, *bd.plateCamera, b.point[i], plate)) {
+                            // The render's plate ground: darkened by the funnel's shadow alone.
+                            lit = shadowed ? render::plateGround(
+                                                 plate, groundLight(b.point[i], b.sun, b.sunE, b.ambient, &shell),
+                                                 groundLight(b.point[i], b.sun, b.sunE, b.ambient, nullptr))
+                                           : plate;
+                            gl = lit;
+                            bg = nullptr;
+                        } else if (shadowed) {
+                            lit = groundRadiance(b.albedo[i], b.point[i], b.sun, b.sunE, b.ambient, &shell);
+                            gl = lit;
+                            bg = nullptr;
+                        }
                     }
                     float* out = fb.beauty.data() + i * 4;
                     const float T = 1.f - vol[3];
@@ -516,7 +661,7 @@ void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape
                         g[c] = gl[c] * T;
                     }
                     v[3] = vol[3];
-                    const float z = tile.plane(4)[k];
+                    if (deck) fb.mainAlpha[i] = spriteAlpha;
                     fb.depth[i] = b.depth[i] < z ? b.depth[i] : z;
                 }
         }
@@ -525,7 +670,7 @@ void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape
 
 void SpriteRenderer::render(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
                             const FootageView& footage, render::Framebuffer& fb, PreviewStats* stats,
-                            bool beautyOnly) const {
+                            bool beautyOnly, const PreviewBackdrop& backdrop) const {
     if (fb.width != o_.width || fb.height != o_.height)
         throw InternalError("sprite preview: a " + std::to_string(fb.width) + "x" + std::to_string(fb.height) +
                             " framebuffer for a " + std::to_string(o_.width) + "x" + std::to_string(o_.height) +
@@ -533,10 +678,19 @@ void SpriteRenderer::render(const FunnelShape& shape, const std::vector<Particle
     const auto t0 = Clock::now();
     const std::vector<Splat> s = splats(shape, particles, footage);
     const double tParticles = since(t0);
+    const auto tDeck = Clock::now();
+    DeckLayer deck;
+    if (backdrop.deck) {
+        drawDeck(backdrop, deck);
+        if (!beautyOnly && fb.mainAlpha.size() != size_t(fb.width) * size_t(fb.height))
+            fb.mainAlpha.resize(size_t(fb.width) * size_t(fb.height));
+    }
+    const double deckSeconds = since(tDeck);
     const auto t1 = Clock::now();
-    composite(fb, shape, s, beautyOnly);
+    composite(fb, shape, s, beautyOnly, backdrop, backdrop.deck ? &deck : nullptr);
     if (stats) {
         stats->backgroundSeconds = 0;
+        stats->deckSeconds = deckSeconds;
         stats->particleSeconds = tParticles;
         stats->compositeSeconds = since(t1);
         stats->totalSeconds = since(t0);
@@ -545,9 +699,10 @@ void SpriteRenderer::render(const FunnelShape& shape, const std::vector<Particle
 }
 
 render::Framebuffer SpriteRenderer::render(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
-                                           const FootageView& footage, PreviewStats* stats) const {
+                                           const FootageView& footage, PreviewStats* stats,
+                                           const PreviewBackdrop& backdrop) const {
     render::Framebuffer fb(o_.width, o_.height);
-    render(shape, particles, footage, fb, stats);
+    render(shape, particles, footage, fb, stats, false, backdrop);
     return fb;
 }
 

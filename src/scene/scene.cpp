@@ -152,8 +152,9 @@ const std::vector<SceneSection>& sceneSections() {
         v.push_back({"density", funnel,
                      sectionOf<DensityParams>(
                          "density", [](Scene& s) -> DensityParams& { return s.cache.density; }, densityTable())});
-        // The storm base above the funnel: its own VDB sequence, baked with the funnel.
-        v.push_back({"deck", {"cache"},
+        // The storm base above the funnel: its own VDB sequence, baked with the funnel; the
+        // preview draws the same deck.
+        v.push_back({"deck", funnel,
                      sectionOf<DeckParams>(
                          "deck", [](Scene& s) -> DeckParams& { return s.cache.deck; }, deckTable())});
         v.push_back({"wind", funnel,
@@ -314,6 +315,7 @@ Scene parseScene(const std::string& text, const std::string& file, const std::ve
     s.preview.ground = s.render.ground;
     s.preview.shape = s.cache.shape;
     s.preview.density = s.cache.density;
+    s.preview.deck = s.cache.deck;
     s.preview.voxelSizeMeters = s.cache.voxelSizeMeters;
     s.preview.wind = s.cache.wind;
     s.preview.motion = s.cache.motion;

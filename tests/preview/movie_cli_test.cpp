@@ -197,7 +197,7 @@ TEST(PreviewMovie, ExrsAreIdenticalForOneAndTwoThreads) {
         const std::vector<float> one = allChannels(tornado::framePath(dir + "/t1", "p", f, "exr"), &names);
         const std::vector<float> two = allChannels(tornado::framePath(dir + "/t2", "p", f, "exr"));
         ASSERT_FALSE(one.empty()) << "frame " << f;
-        EXPECT_EQ(names.size(), 15u) << "beauty RGBA, Z, volume RGBA, ground RGB, debris RGB";
+        EXPECT_EQ(names.size(), 16u) << "beauty RGBA, Z, volume RGBA, ground RGB, debris RGB, and the deck's funnel.A";
         EXPECT_TRUE(one == two) << "frame " << f << " differs between 1 and 2 threads";
     }
 }

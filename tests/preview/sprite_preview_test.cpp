@@ -2,7 +2,15 @@
 #include <gtest/gtest.h>
 #include <tbb/global_control.h>
 
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+
 #include "../shape/synthetic_fit.h"
+#include "tornado/core/image_io.h"
+#include "tornado/footage/footage.h"
+#include "tornado/render/render_sequence.h"
 #include "tornado/preview/preview_sequence.h"
 #include "tornado/preview/sprite_atlas.h"
 
@@ -131,6 +139,116 @@ TEST(SpritePreview, SpritesCoverTheFunnelAndTheSkyStaysClear) {
     EXPECT_GT(centre, 0.5f);
     EXPECT_EQ(alpha(2, 2), 0.f);
     EXPECT_EQ(alpha(fb.width - 3, 2), 0.f);
+}
+
+// The storm base: the render's deck (the cache's deck section), drawn behind the particles,
+// covers the view above the funnel's top; funnel.A (mainAlpha) keeps the particles alone; with
+// the deck disabled the sky there stays clear.
+TEST(SpritePreview, TheDeckCoversTheViewAboveTheFunnelsTop) {
+    PreviewOptions o = smallPreview();
+    o.camera.autoFrame = false;
+    o.camera.position = {0, 100, 900};
+    o.camera.lookAt = {0, 300, 0};
+    const auto frame = [&](bool deck, int& topRow) {
+        PreviewOptions p = o;
+        p.deck.enabled = deck;
+        PreviewSequence seq(p, testing::syntheticFit(8));
+        render::Framebuffer fb = seq.render(1);
+        const FunnelShape& shape = seq.shape(1);
+        const Vec3 top = shape.centreAt(shape.topY());
+        float px = 0, py = 0;
+        EXPECT_TRUE(seq.camera().project(render::Vec3f(Vec3{top.x, shape.topY(), top.z}), px, py));
+        topRow = int(py);
+        return fb;
+    };
+    int topRow = 0;
+    const render::Framebuffer with = frame(true, topRow), without = frame(false, topRow);
+    ASSERT_GT(topRow, 12) << "the view shows rows above the funnel's top";
+    ASSERT_EQ(with.mainAlpha.size(), size_t(with.width) * size_t(with.height));
+    EXPECT_TRUE(without.mainAlpha.empty()) << "no deck, no funnel.A";
+    int covered = 0, clear = 0, n = 0;
+    double sprites = 0;
+    for (int y = 1; y < topRow - 4; ++y)
+        for (int x = o.width / 4; x < 3 * o.width / 4; ++x, ++n) {
+            const size_t i = size_t(y) * size_t(o.width) + size_t(x);
+            covered += with.volume[i * 4 + 3] >= 0.8f;
+            clear += without.volume[i * 4 + 3] < 0.2f;
+            sprites += with.mainAlpha[i];
+            ASSERT_GE(with.volume[i * 4 + 3], with.mainAlpha[i]);
+        }
+    EXPECT_GE(covered, 0.9 * n) << covered << " of " << n << " pixels above the funnel's top";
+    EXPECT_GE(clear, 0.8 * n) << "without the deck: sky (the top particles reach a little above it)";
+    EXPECT_LT(sprites / n, 0.2) << "the particles do not cover it";
+    // Without a plate the deck takes the look's deck colour (shaded by its billows, x 0.6-1.4).
+    const PlateLook look = defaultPlateLook();
+    const size_t i = size_t(topRow / 2) * size_t(o.width) + size_t(o.width / 2);
+    const float a = with.volume[i * 4 + 3];
+    ASSERT_GT(a, 0.8f);
+    for (int c = 0; c < 3; ++c) {
+        const double want = look.deck.linear[c];
+        EXPECT_GT(with.volume[i * 4 + c] / a, 0.55 * want);
+        EXPECT_LT(with.volume[i * 4 + c] / a, 1.45 * want);
+    }
+}
+
+// ground.texture plate under the matched view: the preview's ground is the plate projected through
+// the plate's camera, as the render's (render::plateColourAt): a ground pixel that the funnel does
+// not shadow shows the plate's pixel; without a plate the procedural ground.
+TEST(SpritePreview, TheGroundUnderTheMatchedViewTakesThePlatesColour) {
+    const std::string dir = (std::filesystem::temp_directory_path() /
+                             ("tornado_preview_plate_" + std::to_string(::getpid()))).string();
+    std::filesystem::create_directories(dir);
+    PreviewOptions o = smallPreview();
+    o.deck.enabled = false;
+    o.camera.autoFrame = false;
+    o.camera.position = {0, 30, 800};
+    o.camera.lookAt = {0, 20, 0};
+    // A plate twice the preview's size whose red grows to the right and green downwards.
+    ImageF img(2 * o.width, 2 * o.height, 3);
+    for (int y = 0; y < img.height(); ++y)
+        for (int x = 0; x < img.width(); ++x) {
+            img.at(x, y, 0) = float(x) / float(img.width());
+            img.at(x, y, 1) = float(y) / float(img.height());
+            img.at(x, y, 2) = 0.3f;
+        }
+    writeImage8(dir + "/plate.0001.png", img);
+    o.plate.footagePath = dir + "/plate.####.png";
+    o.plate.workingWidth = img.width();
+    o.plate.camera = o.camera;
+    PreviewSequence seq(o, testing::syntheticFit(8));
+    const render::Framebuffer fb = seq.render(1);
+    Footage clip(o.plate.footagePath, [&] {
+        FootageOptions fo;
+        fo.workingWidth = img.width();
+        return fo;
+    }());
+    const ImageF plate = render::framePlate(clip, 1);
+    const render::Camera plateCamera(o.camera, plate.width(), plate.height(), BBox3{});
+    o.plate = PlateInput{};
+    PreviewSequence procedural(o, testing::syntheticFit(8));
+    const render::Framebuffer fields = procedural.render(1);
+    int matched = 0, darker = 0, ground = 0, differs = 0;
+    for (int y = o.height / 2 + 4; y < o.height; ++y)
+        for (int x = 0; x < o.width; ++x) {
+            const size_t i = size_t(y) * size_t(o.width) + size_t(x);
+            if (fb.volume[i * 4 + 3] > 0.f) continue;  // particles in front
+            const render::Ray ray = seq.camera().generateRay(float(x) + 0.5f, float(y) + 0.5f);
+            if (!(ray.dir.y < 0)) continue;
+            const render::Vec3f p = ray.at(-ray.origin.y / ray.dir.y);
+            render::Vec3f want;
+            ASSERT_TRUE(render::plateColourAt(plate, plateCamera, p, want));
+            ++ground;
+            bool same = true;
+            for (int c = 0; c < 3; ++c) same = same && std::fabs(fb.beauty[i * 4 + c] - want[c]) < 1e-4f;
+            matched += same;
+            darker += !same && fb.beauty[i * 4] <= want.x + 1e-6f && fb.beauty[i * 4 + 1] <= want.y + 1e-6f;
+            differs += std::fabs(fields.beauty[i * 4] - want.x) > 0.02f;
+        }
+    ASSERT_GT(ground, 1000);
+    EXPECT_EQ(matched + darker, ground) << "the plate, or the plate in the funnel's shadow";
+    EXPECT_GT(matched, 0.8 * ground);
+    EXPECT_GT(differs, 0.8 * ground) << "without a plate the procedural ground";
+    std::filesystem::remove_all(dir);
 }
 
 }  // namespace

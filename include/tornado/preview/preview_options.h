@@ -6,11 +6,16 @@
 /// renderer's own option structs, so a preview and a render of the same scene share them.
 
 #include <cstdint>
+#include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "tornado/fields/cloud_deck.h"
 #include "tornado/fields/funnel_density.h"
 #include "tornado/fields/wind_model.h"
+#include "tornado/look/plate_analysis.h"
+#include "tornado/look/plate_colour.h"
 #include "tornado/motion/motion.h"
 #include "tornado/render/render_options.h"
 #include "tornado/shape/funnel_shape.h"
@@ -85,6 +90,17 @@ inline render::AovOptions previewAovDefaults() {
     return a;
 }
 
+/// The footage as the plate the matched camera saw (set by `run` with the matched view, as the
+/// render's RenderJob::plate; not scene keys): the ground projected from it (ground.texture
+/// plate) and the deck coloured from it (the cache's Cd rule for the deck, PlateColour).
+struct PlateInput {
+    std::string footagePath;  ///< the clip ("" = none: the procedural ground, the look's deck colour)
+    int workingWidth = 480;   ///< the plate's working width (the fit's image width)
+    std::optional<render::CameraOptions> camera;  ///< the camera that saw it (the matched camera)
+    PlateLook look = defaultPlateLook();  ///< the clip's colours (segment/look.json): the deck's
+    std::map<int, PlateRows> rows;        ///< per clip frame: the segmentation's cloud-base and ground rows
+};
+
 /// The whole `tornadovdb preview` request.
 struct PreviewOptions {
     std::string fitPath;                  ///< fit.json (required)
@@ -101,6 +117,10 @@ struct PreviewOptions {
     ShapeOptions shape;                   ///< pixels -> metres (as `cache`)
     Motion motion;                        ///< rigid path + spine control, applied as `cache` does
     DensityParams density;                ///< as `cache`: its bounds auto-frame the camera like the VDB's would
+    /// The storm base above the funnel: the cache's `deck` section (the same deck the render
+    /// shows), drawn behind the particles (PreviewBackdrop::deck); enabled = false draws none.
+    DeckParams deck;
+    PlateInput plate;
     double voxelSizeMeters = 1;           ///< the cache's density voxel (m): the funnel's bounds at it are framed
     WindModel wind;                       ///< swirl direction and angular speed
     ParticleOptions particles;

@@ -22,7 +22,8 @@ class PreviewSequence {
 public:
     /// Checks the options (UsageError), builds the atlas, the camera (auto-framed on the first
     /// selected frame's density bounds, as `render` frames the first VDB) and the particles at the
-    /// fit's first frame. Opens options.colour.footagePath when set (InputError when unreadable).
+    /// fit's first frame. Opens options.colour.footagePath and options.plate.footagePath when set
+    /// (InputError when unreadable; one clip read once a frame when they are the same).
     PreviewSequence(const PreviewOptions& options, FitSequence seq);
     ~PreviewSequence();
     PreviewSequence(const PreviewSequence&) = delete;
@@ -31,7 +32,9 @@ public:
     /// Frames selected by options.frames, ascending (fit frame numbers).
     const std::vector<int>& frames() const { return frames_; }
     /// Advances the particles to `frame` (a fit frame, not earlier than the last one rendered)
-    /// and renders it. Throws InputError for a frame not in the fit, UsageError for going back.
+    /// and renders it: with options.deck enabled, the storm base behind the particles; with a
+    /// plate, the ground projected from it. Throws InputError for a frame not in the fit,
+    /// UsageError for going back.
     render::Framebuffer render(int frame, PreviewStats* stats = nullptr);
     /// The same into `fb` (the preview's size; SpriteRenderer::render says which layers it writes).
     void render(int frame, render::Framebuffer& fb, PreviewStats* stats = nullptr, bool beautyOnly = false);
@@ -44,7 +47,9 @@ public:
 
 private:
     size_t indexOf(int frame) const;
-    FootageView footageView(size_t index, ImageF& linear);
+    /// The frame's footage for the particles' colours: `plate` when the plate is the same clip at
+    /// the same size, else read into `linear`.
+    FootageView footageView(size_t index, ImageF& linear, const ImageF* plate);
     PreviewOptions o_;
     FitSequence seq_;
     ShapeOptions shapeOptions_;
@@ -55,6 +60,9 @@ private:
     std::unique_ptr<ParticleSystem> particles_;
     std::unique_ptr<SpriteRenderer> renderer_;
     std::unique_ptr<Footage> footage_;
+    std::unique_ptr<Footage> plate_;  // options.plate's clip
+    std::unique_ptr<render::Camera> plateCamera_;  // sized to its frames (made with the first)
+    bool plateIsFootage_ = false;  // the particles' footage is the plate (same clip, same size)
     size_t current_ = 0;  // fit frame index the particles are at
 };
 

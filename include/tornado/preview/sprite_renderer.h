@@ -12,6 +12,8 @@
 #include <vector>
 
 #include "tornado/core/image.h"
+#include "tornado/fields/cloud_deck.h"
+#include "tornado/fields/colour_field.h"
 #include "tornado/preview/particle_system.h"
 #include "tornado/preview/sprite_atlas.h"
 #include "tornado/render/camera.h"
@@ -31,10 +33,34 @@ struct FootageView {
     render::Vec3f colourAt(const Vec3& p) const;
 };
 
+/// What a frame draws behind its particles besides the sky and the ground (all optional).
+struct PreviewBackdrop {
+    /// The storm base (the render's deck, the same CloudDeck): its underside found along each
+    /// ray (a march over the heights it can take, then bisection), its opacity from a few density
+    /// samples past it, on a grid of every kDeckNodePixels-th pixel interpolated between (the deck is
+    /// smooth at that scale). Drawn as a layer between the particles and the sky: the volume
+    /// layer holds it, `funnel.A` (Framebuffer::mainAlpha) the particles alone.
+    const CloudDeck* deck = nullptr;
+    /// The deck's colour where its underside is hit (the cache's Cd of the deck, from the plate);
+    /// null: `deckColour` shaded by the underside's billows.
+    const ColourField* deckField = nullptr;
+    render::Vec3f deckColour{0.065f, 0.073f, 0.095f};  ///< linear; the clip's look.json deck colour
+    /// ground.texture plate: the frame's plate (linear RGB) and the camera that saw it (sized to
+    /// it): the ground shows it as the render's does (render::plateGround: darkened where the
+    /// funnel shadows it). Null: the procedural ground.
+    const ImageF* plate = nullptr;
+    const render::Camera* plateCamera = nullptr;
+};
+
+/// Deck samples every this many pixels (the grid the deck is evaluated on: about 120 samples
+/// across the image's width, every pixel below 240).
+int deckNodePixels(int width);
+
 /// Timings of one preview frame (seconds). The background is drawn with the sprites, in the
 /// composite (backgroundSeconds stays 0).
 struct PreviewStats {
     double backgroundSeconds = 0, particleSeconds = 0, compositeSeconds = 0;
+    double deckSeconds = 0;  ///< the storm base's layer (part of totalSeconds)
     double totalSeconds = 0;
     size_t particles = 0;   ///< particles drawn (on screen)
 };
@@ -51,13 +77,16 @@ public:
     /// sprites, premultiplied, A = their opacity), ground (times the sprites' transmittance),
     /// debris (black), Z (nearest sprite above 0.3 opacity, else the ground).
     render::Framebuffer render(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
-                               const FootageView& footage, PreviewStats* stats = nullptr) const;
+                               const FootageView& footage, PreviewStats* stats = nullptr,
+                               const PreviewBackdrop& backdrop = {}) const;
     /// The same into `fb` (of the preview's size): a sequence draws each frame into a framebuffer
     /// it has drawn before (no fresh memory). Every pixel of beauty, volume, ground and Z is
     /// overwritten (with `beautyOnly`, as for a movie alone, only the beauty); the debris layer
     /// is left as it is, zeros in a new Framebuffer and in one this renderer drew.
+    /// With a deck, fb.mainAlpha is sized and filled too.
     void render(const FunnelShape& shape, const std::vector<ParticleInstance>& particles, const FootageView& footage,
-                render::Framebuffer& fb, PreviewStats* stats = nullptr, bool beautyOnly = false) const;
+                render::Framebuffer& fb, PreviewStats* stats = nullptr, bool beautyOnly = false,
+                const PreviewBackdrop& backdrop = {}) const;
 
 private:
     struct Splat;
@@ -66,9 +95,16 @@ private:
     void drawSplat(Tile& tile, const Splat& s) const;
     std::vector<Splat> splats(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
                               const FootageView& footage) const;
-    /// Sprites over the background, per screen bin; the ground in the funnel's shadow lit again.
+    /// The deck's layer at every pixel: premultiplied RGBA and depth (+inf where it is not
+    /// opaque past 0.5), interpolated from its grid of samples.
+    struct DeckLayer {
+        std::vector<float> rgba, depth;
+    };
+    void drawDeck(const PreviewBackdrop& backdrop, DeckLayer& layer) const;
+    /// Sprites over the deck over the background, per screen bin; the ground in the funnel's
+    /// shadow lit again, the plate's ground looked up.
     void composite(render::Framebuffer& fb, const FunnelShape& shape, const std::vector<Splat>& splats,
-                   bool beautyOnly) const;
+                   bool beautyOnly, const PreviewBackdrop& backdrop, const DeckLayer* deck) const;
     const PreviewOptions& o_;
     const SpriteAtlas& atlas_;
     const render::Camera& camera_;
