@@ -261,7 +261,7 @@ TEST(Scene, EverySectionFeedsAStageAndStampsFollowTheSettings) {
     EXPECT_EQ(changed("density.seed=7"), (std::vector<std::string>{"cache", "preview"}));
     EXPECT_EQ(changed("wind.peak_speed_m_per_s=50"), (std::vector<std::string>{"cache", "preview"}));
     EXPECT_EQ(changed("sun.intensity=2"), (std::vector<std::string>{"preview", "render"}));
-    EXPECT_EQ(changed("deck.width_m=3000"), (std::vector<std::string>{"cache"}));
+    EXPECT_EQ(changed("deck.width_m=3000"), (std::vector<std::string>{"cache", "preview"}));  // the preview draws it
     EXPECT_EQ(changed("camera.match_fov_deg=50"), (std::vector<std::string>{"preview", "render"}));
     EXPECT_EQ(changed("render.samples=8"), (std::vector<std::string>{"render"}));
     EXPECT_EQ(changed("segment.open_radius=2"), (std::vector<std::string>{"segment"}));
