@@ -69,7 +69,9 @@ PreviewSequence::PreviewSequence(const PreviewOptions& options, FitSequence seq)
         fo.workingWidth = seq_.imageWidth;
         footage_ = std::make_unique<Footage>(o_.colour.footagePath, fo);
     }
-    if (!o_.plate.footagePath.empty() && o_.plate.camera) {
+    // The plate is read for what uses it: the ground projected from it, the deck coloured by it.
+    const bool plateUsed = (o_.ground.enabled && o_.ground.texture == render::GroundTexture::Plate) || o_.deck.enabled;
+    if (!o_.plate.footagePath.empty() && o_.plate.camera && plateUsed) {
         FootageOptions fo;
         fo.workingWidth = o_.plate.workingWidth;
         plate_ = std::make_unique<Footage>(o_.plate.footagePath, fo);

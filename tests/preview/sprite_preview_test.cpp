@@ -61,6 +61,11 @@ TEST(SpritePreview, SameSeedGivesIdenticalFramesForAnyThreadCount) {
     EXPECT_EQ(one.beauty, four.beauty);
     EXPECT_EQ(one.volume, four.volume);
     EXPECT_EQ(one.depth, four.depth);
+    EXPECT_EQ(one.mainAlpha, four.mainAlpha);
+    // The storm deck is in the view (drawn in parallel too): opacity beyond the particles'.
+    double deck = 0;
+    for (size_t i = 0; i < one.mainAlpha.size(); ++i) deck += one.volume[i * 4 + 3] - one.mainAlpha[i];
+    EXPECT_GT(deck, 100.0);
     PreviewOptions other = o;
     other.particles.seed = 99;
     EXPECT_NE(renderFrame(other, 6, 2).volume, one.volume);

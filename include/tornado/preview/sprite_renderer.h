@@ -39,7 +39,8 @@ struct PreviewBackdrop {
     /// ray (a march over the heights it can take, then bisection), its opacity from a few density
     /// samples past it, on a grid of every kDeckNodePixels-th pixel interpolated between (the deck is
     /// smooth at that scale). Drawn as a layer between the particles and the sky: the volume
-    /// layer holds it, `funnel.A` (Framebuffer::mainAlpha) the particles alone.
+    /// layer holds it, `funnel.A` (Framebuffer::mainAlpha) the particles alone. A camera inside
+    /// the deck's slab (between its lowest underside and its highest top) sees none of it.
     const CloudDeck* deck = nullptr;
     /// The deck's colour where its underside is hit (the cache's Cd of the deck, from the plate);
     /// null: `deckColour` shaded by the underside's billows.
