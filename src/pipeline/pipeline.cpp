@@ -427,9 +427,11 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         previewOptions.plate.footagePath = scene.footagePath;
         previewOptions.plate.workingWidth = seq.imageWidth;
         previewOptions.plate.camera = matched->camera;
-        previewOptions.plate.look = clipLook(summary.silhouettes);
-        if (fs::exists(segmentReportPath(summary.silhouettes)))
-            previewOptions.plate.rows = readPlateRows(segmentReportPath(summary.silhouettes));
+        if (scene.previewEnabled) {
+            previewOptions.plate.look = clipLook(summary.silhouettes);
+            if (fs::exists(segmentReportPath(summary.silhouettes)))
+                previewOptions.plate.rows = readPlateRows(segmentReportPath(summary.silhouettes));
+        }
     }
     if (scene.renderEnabled && options.wants("render") && !summary.cachePattern.empty()) {
         const std::string dir = stageDir(scene, "render");
