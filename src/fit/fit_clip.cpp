@@ -141,7 +141,8 @@ ClipFitResult fitClip(const ClipFitJob& job) {
             logInfo("fit: frame " + std::to_string(frame) + " starts shot " + std::to_string(cam.shot + 1) + " (" +
                     (cam.cut == "cut" ? "the histogram jumped" : "the background did not register to frame " +
                                                                       std::to_string(tracker.shots()[size_t(cam.shot) - 1].last)) +
-                    ", correlation " + std::to_string(cam.correlationPrevious).substr(0, 5) + "): fitted cold");
+                    ", correlation " + std::to_string(cam.correlationPrevious).substr(0, 5) + "): " +
+                    (job.segment ? "segmented and fitted cold" : "fitted cold"));
         return cam;
     };
     BackgroundWriter silhouetteWriter;
@@ -157,6 +158,7 @@ ClipFitResult fitClip(const ClipFitJob& job) {
             for (size_t i : plateSampleIndices(all.size(), job.plateOptions.sampleFrames)) plateFrames.push_back(all[i]);
         }
         SegmentTimes st;
+        FrameCamera cam;  // of the frame being segmented
         result.report = segmentFootage(
             *job.footage, job.segmentOptions,
             [&](SegmentedFrame&& s) {
@@ -169,14 +171,16 @@ ClipFitResult fitClip(const ClipFitJob& job) {
                     kept.image = std::move(s.image);
                     plate.push_back(std::move(kept));
                 }
-                if (tracking) {
-                    const FrameCamera cam = trackFrame(s.frame, s.luminance, s.mask);
-                    feed.add(std::move(s.mask), s.frame, std::move(s.display), &cam);
-                } else {
-                    feed.add(std::move(s.mask), s.frame, std::move(s.display), nullptr);
-                }
+                feed.add(std::move(s.mask), s.frame, std::move(s.display), tracking ? &cam : nullptr);
             },
-            backgrounds, &st, plateFrames);
+            backgrounds, &st, plateFrames,
+            // The track runs as each frame is segmented: a frame that starts a shot is segmented
+            // again cold (the silhouette it hands on is that one).
+            tracking ? std::function<bool(const SegmentedFrame&)>([&](const SegmentedFrame& s) {
+                cam = trackFrame(s.frame, s.luminance, s.mask);
+                return cam.shotStart;
+            })
+                     : nullptr);
         silhouetteWriter.wait();
         writeSegmentReport(job.silhouetteDir, result.report, job.segmentOptions);
         if (plateLook) {

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <optional>
 
 #include "tornado/core/error.h"
 #include "tornado/fit/xor_cost.h"
@@ -14,22 +15,27 @@ namespace tornado {
 namespace {
 
 /// The frame of `good` (indices into seq.frames, ascending) nearest to frame `i` by frame number,
-/// the earlier one on ties. `good` is not empty.
+/// the earlier one on ties, among the good frames of i's own shot (a held frame never copies a
+/// funnel from across a cut), or among all of them when its shot has none. `good` is not empty.
 size_t nearestGoodIndex(const FitSequence& seq, const std::vector<size_t>& good, size_t i) {
-    const auto after = std::lower_bound(good.begin(), good.end(), i);
-    if (after == good.begin()) return *after;
-    const size_t before = *(after - 1);
-    if (after == good.end()) return before;
-    const int f = seq.frames[i].frame;
-    return std::abs(seq.frames[*after].frame - f) < std::abs(seq.frames[before].frame - f) ? *after : before;
+    const int f = seq.frames[i].frame, shot = seq.frames[i].shot;
+    for (const bool own : {true, false}) {
+        std::optional<size_t> best;
+        for (const size_t g : good) {
+            if (own && seq.frames[g].shot != shot) continue;
+            if (!best || std::abs(seq.frames[g].frame - f) < std::abs(seq.frames[*best].frame - f)) best = g;
+        }
+        if (best) return *best;
+    }
+    return good.front();
 }
 
 /// The smoothed parameters of good frame `good[gi]`: the Gaussian-weighted mean (weights by
 /// frame-number distance, so gaps in the selection stay honest) of the own fits `packed` of the
-/// good frames within 4 sigma, summed in frame order.
+/// good frames of its shot within 4 sigma, summed in frame order (a cut is not smoothed over).
 std::vector<double> smoothedAt(const FitSequence& seq, const std::vector<size_t>& good,
                                const std::vector<std::vector<double>>& packed, size_t gi, double sigma) {
-    const int centre = seq.frames[good[gi]].frame;
+    const int centre = seq.frames[good[gi]].frame, shot = seq.frames[good[gi]].shot;
     std::vector<double> sum(packed[gi].size(), 0.0);
     double wsum = 0;
     // The window's first frame: frame numbers ascend with gj.
@@ -38,6 +44,7 @@ std::vector<double> smoothedAt(const FitSequence& seq, const std::vector<size_t>
     for (; gj < good.size(); ++gj) {
         const double d = seq.frames[good[gj]].frame - centre;
         if (std::abs(d) > 4 * sigma) break;
+        if (seq.frames[good[gj]].shot != shot) continue;
         const double w = std::exp(-0.5 * d * d / (sigma * sigma));
         for (size_t k = 0; k < sum.size(); ++k) sum[k] += w * packed[gj][k];
         wsum += w;
@@ -116,7 +123,11 @@ std::optional<size_t> SequenceFitter::nearestGood(size_t i) const {
     if (finished_) return nearestGoodIndex(seq_, good_, i);
     // Known once a good frame after it has been fitted, or once every frame still to come is
     // farther than the good frame before it (a tie goes to the earlier frame).
-    if (good_.back() > i) return nearestGoodIndex(seq_, good_, i);
+    // Shots are runs of frames: once a later shot has begun, i's shot is all there.
+    const int shot = seq_.frames[i].shot;
+    if (seq_.frames.back().shot != shot || good_.back() > i) return nearestGoodIndex(seq_, good_, i);
+    // Its shot's good frame before it, if any (else one may still come in the shot).
+    if (seq_.frames[good_.back()].shot != shot) return std::nullopt;
     const int f = seq_.frames[i].frame;
     const int before = seq_.frames[good_.back()].frame;
     if (seq_.frames.back().frame + 1 - f >= f - before) return good_.back();

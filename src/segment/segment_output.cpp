@@ -10,6 +10,7 @@
 #include <deque>
 #include <filesystem>
 #include <map>
+#include <memory>
 #include <new>
 #include <utility>
 
@@ -121,7 +122,8 @@ Image<T> imageFrom(const T* data, int w, int h, int channels) {
 
 SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
                              const std::function<void(SegmentedFrame&&)>& sink, bool keepDisplay, SegmentTimes* times,
-                             const std::vector<int>& keepImages) {
+                             const std::vector<int>& keepImages,
+                             const std::function<bool(const SegmentedFrame&)>& startsShot) {
     SegmentTimes t;
     Segmenter seg(options);
     const std::vector<int>& frames = footage.frameNumbers();
@@ -154,6 +156,12 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
         out.display = std::move(display);
         out.image = std::move(image);
         t.segment += since(t0);
+        if (startsShot && startsShot(out) && seg.lastUsedHistory()) {
+            // A cut: this frame is a new shot's first, segmented as if it were the clip's first.
+            t0 = Clock::now();
+            out.mask = seg.segmentAgainCold(out.luminance, frame, &out.info);
+            t.segment += since(t0);
+        }
         const SegmentFrameInfo info = out.info;
         t0 = Clock::now();
         sink(std::move(out));
@@ -214,6 +222,11 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
     return seg.report();
 }
 
+std::function<bool(const SegmentedFrame&)> cameraCutTest(const TrackOptions& options) {
+    auto tracker = std::make_shared<CameraTracker>(options);
+    return [tracker](const SegmentedFrame& f) { return tracker->add(f.frame, f.luminance, f.mask).shotStart; };
+}
+
 SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options) {
     SegmentResult result;
     result.report = segmentFootage(
@@ -222,7 +235,7 @@ SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options) {
             result.frames.push_back(f.frame);
             result.masks.push_back(std::move(f.mask));
         },
-        false);
+        false, nullptr, {}, options.temporal ? cameraCutTest() : nullptr);
     result.options = options;
     return result;
 }

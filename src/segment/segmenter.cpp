@@ -549,10 +549,23 @@ Mask Segmenter::segment(const ImageF& frame, int frameNumber, SegmentFrameInfo* 
     return segmentLuminance(frame.empty() ? frame : luminanceOf(frame), frameNumber, infoOut);
 }
 
+Mask Segmenter::segmentAgainCold(const ImageF& lum, int frameNumber, SegmentFrameInfo* infoOut) {
+    TORNADO_CHECK(!report_.frames.empty() && report_.frames.back().frame == frameNumber);
+    report_.frames.pop_back();
+    previous_ = Mask();
+    currentThreshold_ = report_.threshold;
+    Mask mask = segmentLuminance(lum, frameNumber, infoOut);
+    lastWarm_ = false;
+    return mask;
+}
+
 Mask Segmenter::segmentLuminance(const ImageF& lum, int frameNumber, SegmentFrameInfo* infoOut) {
     SegmentFrameInfo info;
     info.frame = frameNumber;
     const int w = lum.width(), h = lum.height();
+    // What came before counts from the second frame on: the EMA has moved off the calibrated
+    // threshold (or a prior mask is there).
+    lastWarm_ = options_.temporal && !report_.frames.empty();
     if (lum.empty()) {
         info.noFunnel = true;
         if (infoOut) *infoOut = info;

@@ -14,6 +14,8 @@
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/fit/fit_clip.h"
+#include "tornado/fit/revolute_model.h"
+#include "tornado/fit/sequence_fitter.h"
 #include "tornado/footage/footage.h"
 #include "tornado/synth/synth_clip.h"
 #include "tornado/synth/virtual_camera.h"
@@ -227,4 +229,61 @@ TEST(Shots, StabilisedParamsMapTheBaseTopAndWidthsBySimilarity) {
         EXPECT_NEAR(q.centreX(k), a({p.centreX(k), p.levelY(k)}).x, 1e-9);
     }
     EXPECT_EQ(stabilisedParams(p, Affine2()).pack(), p.pack());
+}
+
+// Temporal smoothing and held frames stay inside their shot: the frames either side of a cut are
+// smoothed over their own shot's frames only (a wide funnel before the cut, a thin one after it:
+// neither takes anything of the other), and a frame without a funnel right after the cut holds
+// its own shot's funnel, not the nearer one of the shot before. Frame by frame (SequenceFitter)
+// as over the whole sequence (smoothSequence).
+TEST(Shots, SmoothingAndHeldFramesDoNotReachAcrossACut) {
+    const int W = 160, H = 120;
+    const FunnelParams wide = FunnelParams::unpack({80, 110, 90, -6, -15, -30, 6, 15, 30}, 2);
+    const FunnelParams thin = FunnelParams::unpack({60, 110, 90, -3, -4, -6, 3, 4, 6}, 2);
+    FitOptions o;
+    o.segments = 2;
+    o.hierarchy = {2};
+    // Shot 1: frames 1-5 wide; shot 2: frame 6 empty, frames 7-10 thin.
+    const auto fitAll = [&](double sigma, std::vector<FitFrame>* streamed, std::vector<Mask>* masks) {
+        FitOptions oo = o;
+        oo.smoothSigma = sigma;
+        SequenceFitter fitter(oo, [&](const FitFrame& f, const Mask&) {
+            if (streamed) streamed->push_back(f);
+        });
+        for (int f = 1; f <= 10; ++f) {
+            FrameCamera cam;
+            cam.frame = f;
+            cam.shot = f <= 5 ? 0 : 1;
+            cam.shotStart = f == 1 || f == 6;
+            const Mask m = f == 6 ? Mask(W, H, 1, 0) : rasterizeModel(f <= 5 ? wide : thin, W, H);
+            if (masks) masks->push_back(m);
+            fitter.add(m, f, &cam);
+        }
+        return fitter.finish();
+    };
+    std::vector<FitFrame> streamed;
+    std::vector<Mask> masks;
+    const FitSequence own = fitAll(0, nullptr, nullptr);
+    const FitSequence seq = fitAll(1.5, &streamed, &masks);
+    ASSERT_EQ(streamed.size(), 10u);
+    FitSequence whole = own;
+    smoothSequence(whole, masks, 1.5);
+    // Each shot is one funnel throughout, so smoothed within its shot a frame keeps its own fit;
+    // smoothed across the cut, frames 4, 5, 7 and 8 would take tens of per cent of the other.
+    const auto expectOwnShot = [&](const FitSequence& s, const char* what) {
+        for (size_t i = 0; i < s.frames.size(); ++i) {
+            const FitFrame& f = s.frames[i];
+            const FitFrame& g = own.frames[f.frame == 6 ? 6 : i];  // frame 6 holds its shot's funnel
+            EXPECT_NEAR(f.params.width(0), g.params.width(0), 0.3) << what << " frame " << f.frame;
+            EXPECT_NEAR(f.params.width(2), g.params.width(2), 0.3) << what << " frame " << f.frame;
+            EXPECT_NEAR(f.params.x, g.params.x, 0.3) << what << " frame " << f.frame;
+        }
+    };
+    expectOwnShot(seq, "frame by frame");
+    expectOwnShot(whole, "whole sequence");
+    EXPECT_NEAR(own.frames[9].params.width(2), thin.width(2), 1.5);
+    EXPECT_NEAR(own.frames[0].params.width(2), wide.width(2), 1.5);
+    EXPECT_TRUE(seq.frames[5].held);
+    EXPECT_TRUE(own.frames[5].held);
+    EXPECT_NEAR(own.frames[5].params.width(2), own.frames[6].params.width(2), 1e-9);  // not frame 5's
 }

@@ -672,3 +672,50 @@ TEST(Segmenter, CloudBandClipThroughFootageFollowsTheFunnel) {
     EXPECT_TRUE(report["options"]["follow_into_cloud"].get<bool>());
     fs::remove_all(dir);
 }
+
+// A frame right after a cut is segmented as if it were the clip's first: nothing of the shot
+// before it (the previous frame's mask as a prior, the filtered threshold) reaches it, held
+// frames included (the 8 calibration frames span the whole clip, so every frame waits for the
+// calibration and is segmented from the hold). segmentFootage finds the cuts with the camera
+// track, as the fit does.
+TEST(Segmenter, AFrameRightAfterACutIsSegmentedAsIfCold) {
+    const fs::path dir = tempDir("cuts");
+    SynthOptions so;
+    so.width = 240;
+    so.height = 180;
+    so.frames = 12;
+    so.cutEvery = 4;  // cuts before frames 5 and 9, each shot its own scene
+    so.seed = 4;
+    so.video = false;
+    const SynthOutputs outs = writeSynthClip((dir / "synth").string(), so);
+    Footage footage(outs.clip);
+    const SegmentOptions options;
+    const SegmentResult r = segmentFootage(footage, options);
+    ASSERT_EQ(r.masks.size(), 12u);
+    // Without the cut test: the shot before reaches across.
+    std::vector<Mask> warm;
+    const SegmentReport warmReport = segmentFootage(
+        footage, options, [&](SegmentedFrame&& f) { warm.push_back(std::move(f.mask)); }, false);
+    for (const int cut : {5, 9}) {
+        // The frame alone: a segmenter calibrated on the same frames, this frame its first.
+        Segmenter cold(options);
+        std::vector<ImageF> samples;
+        for (int f : r.report.histogramFrames) samples.push_back(footage.read(f));
+        cold.calibrate(samples, r.report.histogramFrames);
+        SegmentFrameInfo info;
+        const Mask alone = cold.segment(footage.read(cut), cut, &info);
+        const size_t i = size_t(cut - 1);
+        EXPECT_TRUE(r.masks[i] == alone) << "frame " << cut;
+        EXPECT_EQ(r.report.frames[i].threshold, info.threshold) << "frame " << cut;
+        EXPECT_EQ(r.report.frames[i].area, info.area) << "frame " << cut;
+        size_t differ = 0;
+        for (size_t k = 0; k < alone.data().size(); ++k) differ += alone.data()[k] != warm[i].data()[k];
+        std::printf("frame %d after a cut: threshold %.5f cold, %.5f carried over from the shot before; %zu pixels "
+                    "differ\n",
+                    cut, info.threshold, warmReport.frames[i].threshold, differ);
+        EXPECT_NE(warmReport.frames[i].threshold, info.threshold) << "the test needs a shot before that differs";
+    }
+    // Frames within a shot are segmented as before (with the prior).
+    for (const size_t i : {1, 2, 3}) EXPECT_TRUE(r.masks[i] == warm[i]) << "frame " << i + 1;
+    fs::remove_all(dir);
+}

@@ -132,7 +132,7 @@ void addSegmentCommand(CLI::App& root) {
                     [&](SegmentedFrame&& f) {
                         writer.submit([&, frame = f.frame, mask = std::move(f.mask)] { writeSilhouette(*out, frame, mask); });
                     },
-                    false, &times);
+                    false, &times, {}, options->temporal ? cameraCutTest() : nullptr);
                 writer.wait();
                 char split[256];
                 std::snprintf(split, sizeof split,

@@ -15,6 +15,7 @@
 
 #include "tornado/core/option_table.h"
 #include "tornado/core/image.h"
+#include "tornado/track/camera_track.h"
 
 namespace tornado {
 
@@ -82,6 +83,13 @@ public:
     Mask segment(const ImageF& frame, int frameNumber, SegmentFrameInfo* info = nullptr);
     /// The same from the frame's luminanceOf.
     Mask segmentLuminance(const ImageF& luminance, int frameNumber, SegmentFrameInfo* info = nullptr);
+    /// Whether the last frame segmented used what came before it (the previous frame's mask as a
+    /// prior, the filtered threshold): false for the first frame, or with `temporal` off.
+    bool lastUsedHistory() const { return lastWarm_; }
+    /// The last frame segmented (`frameNumber`, its luminance) again as if it were the first: no
+    /// prior, the calibrated threshold. For a frame found to start a new shot (a cut): nothing of
+    /// the shot before it reaches it. Its report entry is replaced.
+    Mask segmentAgainCold(const ImageF& luminance, int frameNumber, SegmentFrameInfo* info = nullptr);
     const SegmentReport& report() const { return report_; }
     SegmentReport& report() { return report_; }
     const SegmentOptions& options() const { return options_; }
@@ -96,6 +104,7 @@ private:
     Mask previous_;                 ///< last frame's mask (temporal prior), empty at the start
     double currentThreshold_ = 0.5; ///< EMA-filtered per-frame threshold (luminance units)
     bool calibrated_ = false;
+    bool lastWarm_ = false;         ///< the last frame used the prior or the filtered threshold
     std::vector<double> cloudRows_, groundRows_;
 };
 
@@ -136,11 +145,19 @@ struct SegmentTimes {
 /// held), then segments every frame in order and calls `sink` with it, progress on stderr.
 /// `keepDisplay` fills SegmentedFrame::display, `keepImages` (ascending source numbers; a few:
 /// they are held at full precision until segmented) SegmentedFrame::image. Returns the report.
+/// `startsShot` (when given) is asked of every frame as soon as it is segmented, in order,
+/// whether it starts a new shot (the camera track: a cut, a whip pan); a frame that does and was
+/// segmented with what came before it is segmented again cold (Segmenter::segmentAgainCold), so
+/// the previous frame's prior never reaches across a cut, held frames included.
 SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
                              const std::function<void(SegmentedFrame&&)>& sink, bool keepDisplay,
-                             SegmentTimes* times = nullptr, const std::vector<int>& keepImages = {});
-/// The same, collecting the masks.
+                             SegmentTimes* times = nullptr, const std::vector<int>& keepImages = {},
+                             const std::function<bool(const SegmentedFrame&)>& startsShot = {});
+/// The same, collecting the masks (cut-aware: cameraCutTest).
 SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options);
+/// A segmentFootage `startsShot` that tracks the camera (CameraTracker with `options`) to tell
+/// where shots start, for segmentation without a fit (`segment`).
+std::function<bool(const SegmentedFrame&)> cameraCutTest(const TrackOptions& options = {});
 
 /// Writes DIR/silhouette.####.png, DIR/segment_report.json and DIR/histogram.png (atomically).
 void writeSegmentOutputs(const std::string& dir, const SegmentResult& result);
