@@ -55,10 +55,10 @@ const OptionTable<DeckParams>& deckTable() {
 }
 
 CloudDeck::CloudDeck(const DeckParams& params, const Vec3& funnelTop, double topRadius, double topFade, double sign,
-                     double timeSeconds)
+                     double timeSeconds, double inCloudFraction)
     : p_(params), top_(funnelTop), rt_(std::max(topRadius, 1.0)), sign_(sign), time_(timeSeconds) {
     const double H = funnelTop.y;
-    overlap_ = topFade * H;
+    overlap_ = inCloudFraction > 0 ? 0 : topFade * H;
     base_ = H + p_.riseFraction * H;
     under_ = std::make_unique<Fbm>(p_.fbm, hashMix(p_.seed * 97 + 1));
     over_ = std::make_unique<Fbm>(p_.fbm, hashMix(p_.seed * 97 + 2));
@@ -100,7 +100,9 @@ float CloudDeck::densityAt(const Vec3& p, double bottom, double top) const {
     // out inside it (tornado_look.md: the funnel emerges from the lowered wall cloud).
     const double dx = p.x - top_.x, dz = p.z - top_.z, r = std::sqrt(dx * dx + dz * dz);
     const double near = 1 - smooth01((r - 1.5 * rt_) / std::max((p_.wallRadiusScale - 1.5) * rt_, 1e-6));
-    const double e = p_.edgeMeters + (std::min(p_.edgeMeters, 0.5 * overlap_) - p_.edgeMeters) * near;
+    // (A wall cloud that does not hang over the funnel, inCloudFraction, keeps a soft underside.)
+    const double sharp = overlap_ > 0 ? std::min(p_.edgeMeters, 0.5 * overlap_) : 0.5 * p_.edgeMeters;
+    const double e = p_.edgeMeters + (sharp - p_.edgeMeters) * near;
     double d = smooth01((p.y - bottom) / e) * smooth01((top - p.y) / e) * (1 + near);
     // Detail near the underside (above it the deck is opaque anyway): 3-D lumps of a fifth the size.
     // Its weight fades out smoothly (a cut-off would be a step in the density).

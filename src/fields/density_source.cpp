@@ -89,7 +89,7 @@ std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext
     if (c.deck && c.deck->enabled && c.density && c.wind) {
         const FunnelTop t = funnelTopOf(*c.shape);
         sources.push_back(std::make_unique<CloudDeck>(*c.deck, t.centre, t.radius, c.density->topFadeFraction,
-                                                      c.wind->sign(), c.timeSeconds));
+                                                      c.wind->sign(), c.timeSeconds, c.inCloudFraction));
     }
     return sources;
 }

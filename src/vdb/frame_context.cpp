@@ -23,6 +23,7 @@ FrameContext makeFrameContext(const CacheOptions& o, const FitSequence& seq, con
     ctx.sourceClip = seq.sourceClip;
     ctx.fitPath = o.fitPath;
     ctx.empty = f.noFunnel && !f.held;
+    if (const auto it = o.inCloudFraction.find(f.frame); it != o.inCloudFraction.end()) ctx.inCloudFraction = it->second;
     if (!ctx.empty) {
         const ShapeOptions so = resolvedShapeOptions(seq, o.shape);
         ctx.shape = FunnelShape::fromFit(f.params, so, ctx.metersPerPixel, f.frame);
@@ -42,6 +43,7 @@ SourceContext frameSourceContext(const CacheOptions& o, const FrameContext& ctx,
     c.voxelMeters = o.voxelSizeMeters;
     c.tabulate = tabulate;
     c.eval = o.densityEval;
+    c.inCloudFraction = ctx.inCloudFraction;
     return c;
 }
 

@@ -624,6 +624,38 @@ TEST_F(VdbCache, FunnelAndWallCloudJoinWithoutADensityStep) {
     }
 }
 
+// The funnel the segmentation followed up into the cloud band (segment's in_cloud_rows, the
+// cache's inCloudFraction) is funnel the footage shows: the deck's wall cloud does not hang down
+// over it (without it the wall cloud hangs over the funnel's top fade, hiding that part), and the
+// deck still starts at the funnel's top.
+TEST_F(VdbCache, TheWallCloudDoesNotHangOverTheFunnelFollowedIntoTheCloud) {
+    CacheOptions o = options("in_cloud");
+    o.deck.enabled = true;
+    o.inCloudFraction[1] = 0.1;
+    CacheOptions p = o;
+    p.inCloudFraction.clear();
+    const FrameContext plain = context(p, 1), followed = context(o, 1);
+    ASSERT_EQ(followed.inCloudFraction, 0.1);
+    const auto before = makeFrameSources(frameSourceContext(p, plain, true));
+    const auto after = makeFrameSources(frameSourceContext(o, followed, true));
+    ASSERT_EQ(before.size(), 2u);
+    ASSERT_EQ(after.size(), 2u);
+    const double H = plain.shape.topY(), rt = plain.shape.radiusAt(H);
+    const Vec3 c = plain.shape.centreAt(H);
+    const double fade = o.density.topFadeFraction * H;
+    double coveredBefore = 0, coveredAfter = 0;
+    for (double y = H - fade; y < H - 0.05 * fade; y += 0.05 * fade)
+        for (double frac : {0.0, 0.5, 0.9}) {
+            coveredBefore += before[1]->density(Vec3{c.x + frac * rt, y, c.z});
+            coveredAfter += after[1]->density(Vec3{c.x + frac * rt, y, c.z});
+        }
+    std::printf("wall cloud density summed over the funnel's top fade: %.3f hanging over it, %.3f followed into the "
+                "cloud\n", coveredBefore, coveredAfter);
+    EXPECT_GT(coveredBefore, 1.0);
+    EXPECT_EQ(coveredAfter, 0.0);
+    EXPECT_GT(after[1]->density(Vec3{c.x, H + 0.5 * fade, c.z}), 0.0) << "the wall cloud starts at the funnel's top";
+}
+
 namespace {
 /// Red left of the plane x = splitX, blue right of it (a two-coloured funnel seen from the front).
 class TwoColours : public ColourField {

@@ -69,8 +69,11 @@ class CloudDeck : public DensitySource {
 public:
     /// `funnelTop` is the centre of the funnel's top, `topRadius` its radius, `topFade` the
     /// funnel's density fade over its top (fraction of its height), `sign` +1 counter-clockwise.
+    /// `inCloudFraction` > 0: the footage shows that top part of the funnel inside the cloud
+    /// band, in front of it, so the wall cloud's underside stops at the funnel's top instead of
+    /// hanging down over its top fade (which would hide what the footage shows).
     CloudDeck(const DeckParams& params, const Vec3& funnelTop, double topRadius, double topFade, double sign,
-              double timeSeconds);
+              double timeSeconds, double inCloudFraction = 0);
     ~CloudDeck() override;
 
     std::string name() const override { return "deck"; }

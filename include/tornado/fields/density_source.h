@@ -110,6 +110,9 @@ struct SourceContext {
     double voxelMeters = 1;  ///< the grid the sources will be sampled on
     bool tabulate = true;  ///< false: estimates and bounds only (no noise tables)
     DensityEval eval = DensityEval(0);  ///< how the funnel evaluates (0: Culled, the default)
+    /// The top fraction of the funnel's height the footage shows inside the cloud band (the
+    /// silhouette followed it up there): funnel, so the deck's wall cloud does not hang over it.
+    double inCloudFraction = 0;
 };
 
 /// The registration list: every source of a frame, in bake order. A source that the settings

@@ -29,6 +29,7 @@ struct FrameContext {
     FunnelShape shape;             ///< metres, Y up
     FunnelParams params;           ///< the frame's fit, recorded in the metadata
     bool empty = false;            ///< no funnel in this frame: write empty grids (no gaps in the sequence)
+    double inCloudFraction = 0;    ///< CacheOptions::inCloudFraction of this frame (0: none)
     std::string sourceClip, fitPath;
 };
 
