@@ -282,6 +282,7 @@ FitSequence selectShot(const FitSequence& seq, const std::string& choice, const 
         if (f.frame < shot.first || f.frame > shot.last) continue;
         FitFrame g = f;
         if (!f.toReference.isIdentity()) g.params = stabilisedParams(f.params, f.toReference).withMinimumWidth();
+        g.viewToReference = f.toReference;
         g.toReference = Affine2();
         g.shot = 0;
         out.frames.push_back(std::move(g));

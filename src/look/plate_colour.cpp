@@ -20,7 +20,8 @@ Vec3 clamp01(const Vec3& c) {
 PlateColour::PlateColour(const ImageF& img, const Mask& mask, const FootageProjection& projection, const PlateLook& look,
                          double cloudBaseRow, double groundRow, int frame, const PlateColourOptions& o)
     : width_(img.width()), height_(img.height()), projection_(projection), deck_(clamp01(look.deck.linear)),
-      ground_(clamp01(look.ground.linear)), cloudBaseRow_(cloudBaseRow), groundRow_(groundRow), funnel_(o.funnel) {
+      ground_(clamp01(look.ground.linear)), cloudBaseRow_(cloudBaseRow), groundRow_(groundRow), funnel_(o.funnel),
+      toFrame_(o.toFrame) {
     const std::string where = "frame " + std::to_string(frame) + ": ";
     if (img.channels() < 3)
         throw InputError(where + "the plate has " + std::to_string(img.channels()) + " channel(s), expected RGB");
@@ -65,6 +66,8 @@ PlateColour::PlateColour(const ImageF& img, const Mask& mask, const FootageProje
     }
     rowFirst_ = ownFirst;
     rowCount_ = ownCount;
+    rowOwn_.assign(size_t(height_), 0);
+    for (int y = 0; y < height_; ++y) rowOwn_[size_t(y)] = ownCount[size_t(y)] > 0;
     rowEdge_.assign(size_t(height_), 0.0);
     for (int y = 0; y < height_; ++y) {
         if (ownCount[size_t(y)] == 0)
@@ -107,7 +110,24 @@ Vec3 PlateColour::colourAtPixel(double col, double row) const {
             if (best <= rowEdge_[size_t(y)]) return plate(bestX, y);
         }
     }
-    if (cloudBaseRow_ >= 0 && row < cloudBaseRow_) return inside ? plate(int(cx), int(ry)) : deck_;
+    if (cloudBaseRow_ >= 0 && row < cloudBaseRow_) {
+        if (!inside) return deck_;
+        int x = int(cx);
+        const int y = int(ry);
+        if (!funnel_ && rowOwn_[size_t(y)]) {
+            // The funnel followed up into the cloud is not cloud: the deck there takes the cloud
+            // beside it (the nearer side of the span it falls in), never the funnel's colour.
+            for (int k = 0; k < rowCount_[size_t(y)]; ++k) {
+                const Span& s = spans_[size_t(rowFirst_[size_t(y)] + k)];
+                if (x < s.x0 || x > s.x1) continue;
+                const bool leftOk = s.x0 > 0, rightOk = s.x1 + 1 < width_;
+                if (!leftOk && !rightOk) return deck_;
+                x = leftOk && (!rightOk || x - s.x0 <= s.x1 - x) ? s.x0 - 1 : s.x1 + 1;
+                break;
+            }
+        }
+        return plate(x, y);
+    }
     if (groundRow_ >= 0 && row >= groundRow_) return ground_;
     return deck_;
 }
@@ -115,7 +135,8 @@ Vec3 PlateColour::colourAtPixel(double col, double row) const {
 Vec3 PlateColour::colour(const Vec3& p) const {
     double col = 0, row = 0;
     if (!projection_.project(p, col, row)) return deck_;
-    return colourAtPixel(col, row);
+    const Point2 q = toFrame_({col, row});
+    return colourAtPixel(q.x, q.y);
 }
 
 }  // namespace tornado

@@ -313,30 +313,82 @@ render::MatchedCamera matchFootageView(const Scene& scene, const FitSequence& se
     return m;
 }
 
+/// The footage's cameras as the matched view follows them: for every output frame the clip
+/// frame its plate is (an extended sequence's frames[].extend.source_frame; else the frame
+/// itself) and, per clip frame of the shot, the image motion from the reference frame's view to
+/// that frame's (the inverse of its to_reference; listed when it moves). The view follows the
+/// motion of the frame itself; an extended frame has no camera of its own, so its view is the
+/// reference's (a steady camera) while its plate is still read through the camera that filmed
+/// its source frame.
+struct FootageCameras {
+    std::map<int, int> plateFrames;   ///< output frame -> clip frame (extended sequences)
+    std::map<int, Affine2> motion;    ///< clip frame -> reference view -> its view
+    bool extended = false;
+};
+
+FootageCameras footageCameras(const FitSequence& shot, const std::string& motionFit, bool extended) {
+    FootageCameras c;
+    c.extended = extended;
+    for (const FitFrame& f : shot.frames)
+        if (!f.viewToReference.isIdentity()) c.motion[f.frame] = f.viewToReference.inverse();
+    if (extended) {
+        try {
+            const json fit = json::parse(readTextFile(motionFit));
+            for (const json& f : fit.at("frames"))
+                if (f.contains("extend"))
+                    c.plateFrames[f.at("frame").get<int>()] = f["extend"].at("source_frame").get<int>();
+        } catch (const json::exception& e) {
+            throw InputError(motionFit + ": cannot read the extension's source frames: " + e.what());
+        }
+    }
+    return c;
+}
+
+/// The cache's CacheOptions::inCloudFraction: per output frame, the top part of its funnel the
+/// segmentation followed up into the cloud band (segment_report.json's in_cloud_rows of the clip
+/// frame it shows, over the fit's height there; an extended frame's is its source frame's).
+std::map<int, double> inCloudFractions(const std::string& segDir, const FitSequence& shot,
+                                       const FootageCameras& cameras) {
+    std::map<int, double> rows, out;
+    const fs::path reportPath = fs::path(segDir) / "segment_report.json";
+    std::error_code ec;
+    if (!fs::exists(reportPath, ec)) return out;
+    try {
+        for (const json& f : json::parse(readTextFile(reportPath.string())).at("frames"))
+            if (f.value("in_cloud_rows", 0) > 0) rows[f.at("frame").get<int>()] = f.value("in_cloud_rows", 0);
+    } catch (const json::exception& e) {
+        throw InputError(reportPath.string() + ": cannot read the frames' in_cloud_rows: " + e.what());
+    }
+    std::map<int, double> fraction;  // clip frame -> fraction
+    for (const FitFrame& f : shot.frames)
+        if (const auto it = rows.find(f.frame); it != rows.end() && f.params.height > 0)
+            // The rows are the frame's own pixels, the (stabilised) height the reference's.
+            fraction[f.frame] = std::min(1.0, it->second * f.viewToReference.scale() / f.params.height);
+    if (!cameras.extended) return fraction;
+    for (const auto& [frame, source] : cameras.plateFrames)
+        if (const auto it = fraction.find(source); it != fraction.end()) out[frame] = it->second;
+    return out;
+}
+
 /// Cd from the plate (cache.plate_colour with the matched view): output frame f's colour field
 /// projects through the matched camera onto its source frame of the clip (for an extended
-/// sequence the frame the extension played, frames[].extend.source_frame), with that frame's
-/// silhouette, cloud-base and ground rows and the clip's look (segment/look.json). Frames are
-/// read as they are baked (the cache bakes one frame after another).
-std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::string&)> plateColourOf(Footage& footage,
-                                                                                const std::string& segDir,
-                                                                                const std::string& motionFit,
-                                                                                const FootageProjection& projection) {
+/// sequence the frame the extension played, frames[].extend.source_frame), moved by that
+/// frame's camera motion (a handheld clip: the reference's pixels to the frame's), with that
+/// frame's silhouette, cloud-base and ground rows and the clip's look (segment/look.json).
+/// Frames are read as they are baked (the cache bakes one frame after another).
+std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::string&)> plateColourOf(
+    Footage& footage, const std::string& segDir, const FootageCameras& cameras, const FootageProjection& projection) {
     struct Rows {
         double cloudBase = -1, ground = -1;
     };
     auto rows = std::make_shared<std::map<int, Rows>>();
-    auto source = std::make_shared<std::map<int, int>>();
     const fs::path reportPath = fs::path(segDir) / "segment_report.json", lookPath = fs::path(segDir) / "look.json";
     try {
         const json report = json::parse(readTextFile(reportPath.string()));
         for (const json& f : report.at("frames"))
             (*rows)[f.at("frame").get<int>()] = {f.value("cloud_base_row", -1.0), f.value("ground_row", -1.0)};
-        const json fit = json::parse(readTextFile(motionFit));
-        for (const json& f : fit.at("frames"))
-            if (f.contains("extend")) (*source)[f.at("frame").get<int>()] = f["extend"].at("source_frame").get<int>();
     } catch (const json::exception& e) {
-        throw InputError(reportPath.string() + " or " + motionFit + ": cannot read the frames' rows for Cd: " + e.what());
+        throw InputError(reportPath.string() + ": cannot read the frames' rows for Cd: " + e.what());
     }
     const PlateLook look = fs::exists(lookPath) ? plateLookFromJson(json::parse(readTextFile(lookPath.string())),
                                                                     lookPath.string())
@@ -348,11 +400,11 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
         Mask silhouette;
     };
     auto last = std::make_shared<Plate>();
-    return [&footage, segDir, projection, look, rows, source, last](const FrameContext& ctx,
-                                                                    const std::string& volume) -> std::unique_ptr<ColourField> {
+    return [&footage, segDir, cameras, projection, look, rows, last](
+               const FrameContext& ctx, const std::string& volume) -> std::unique_ptr<ColourField> {
         if (ctx.empty) return nullptr;
         int f = ctx.frame;
-        if (const auto it = source->find(f); it != source->end()) f = it->second;
+        if (const auto it = cameras.plateFrames.find(f); it != cameras.plateFrames.end()) f = it->second;
         const std::vector<int>& clip = footage.frameNumbers();
         if (clip.empty()) return nullptr;
         // The clip's nearest frame (an extended or held frame past the clip's ends).
@@ -368,6 +420,7 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
         const Rows r = rows->count(f) ? rows->at(f) : Rows{};
         PlateColourOptions po;
         po.funnel = volume == "tornado";
+        if (const auto it = cameras.motion.find(f); it != cameras.motion.end()) po.toFrame = it->second;
         return std::make_unique<PlateColour>(last->image, last->silhouette, projection, look, r.cloudBase, r.ground, f,
                                              po);
     };
@@ -383,7 +436,8 @@ json matchedStamp(const render::MatchedCamera& m) {
 /// Render, preview and compare: per-frame EXR stages over the cache's frames, then the report.
 void runViewStages(const Scene& scene, const RunOptions& options, const json& sceneJson, const json& cacheStamp,
                    const json& motionStamp, const FitSequence& seq, const std::vector<int>& frames,
-                   StageRunner& stages, RunSummary& summary, const std::optional<render::MatchedCamera>& matched) {
+                   StageRunner& stages, RunSummary& summary, const std::optional<render::MatchedCamera>& matched,
+                   const FootageCameras& cameras) {
     const bool extended = scene.extendFrames > 0;
     json renderStamp, previewStamp;
     render::RenderOptions renderOptions = scene.render;
@@ -433,6 +487,12 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
             job.plate = scene.footagePath;
             job.plateWidth = seq.imageWidth;
             job.plateCamera = matched->camera;
+            // The view follows the footage's camera (an extended frame's is the reference's), each
+            // plate is seen through the camera that filmed it.
+            if (!cameras.extended) job.viewMotion = cameras.motion;
+            job.plateFrames = cameras.plateFrames;
+            job.plateMotion = cameras.motion;
+            job.motionWidth = seq.imageWidth;
         }
         job.out = (fs::path(dir) / "tornado.####.exr").string();
         job.options = renderOptions;
@@ -457,6 +517,7 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         p.out = (fs::path(dir) / "tornado.####.exr").string();
         // Footage colours need footage frames: an extended sequence runs past the clip.
         if (scene.previewColourFromFootage && !extended) p.colour.footagePath = scene.footagePath;
+        p.followFootageCamera = matched && !extended;
         StageMovie movie(p.aovs.movie, dir, frames, seq.frames.size(), previewStamp, options.force);
         stages.perFrame("preview", dir, previewStamp, exrFiles(p.aovs), frames, [&](const std::string& todo) {
             p.frames = todo;
@@ -707,6 +768,11 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     // The footage's view: the cache's funnel is built through its pinhole, so it is an input.
     std::optional<render::MatchedCamera> matched;
     if (scene.matchFootageCamera && !seq.frames.empty()) matched = matchFootageView(scene, seq, summary.silhouettes);
+    // The cameras that filmed the shot, which the matched view follows (an extension plays
+    // frames of the shot the fit chose).
+    FootageCameras cameras;
+    const FitSequence shotSeq = scene.extendFrames > 0 ? readFitShot(summary.fitJson, scene.cache.shape.shot) : seq;
+    if (matched) cameras = footageCameras(shotSeq, motionFit, scene.extendFrames > 0);
     const json cacheStamp =
         stageStamp(sceneJson, "cache", {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
     if (scene.cacheEnabled && needCache) {
@@ -716,7 +782,13 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         cache.shape.shot = shot;
         cache.outDir = dir;
         if (matched) cache.shape.projection = matched->projection;
-        if (matched && cache.plateColour) cache.colourOf = plateColourOf(footage, segDir, motionFit, matched->projection);
+        if (matched && cache.plateColour) cache.colourOf = plateColourOf(footage, segDir, cameras, matched->projection);
+        // The funnel the silhouettes followed up into the cloud band stays uncovered by the deck.
+        if (cache.deck.enabled) {
+            FootageCameras frames = cameras;
+            if (!matched) frames = footageCameras(shotSeq, motionFit, scene.extendFrames > 0);
+            cache.inCloudFraction = inCloudFractions(segDir, shotSeq, frames);
+        }
         std::vector<FrameFile> files{{cache.prefix, "vdb"}};
         if (cache.nanovdb) files.push_back({cache.prefix, "nvdb"});
         if (cache.deck.enabled) files.push_back({"deck", "vdb"});
@@ -737,7 +809,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         summary.cachePattern = (fs::path(dir) / (cache.prefix + ".####.vdb")).string();
         if (cache.deck.enabled) summary.deckPattern = (fs::path(dir) / "deck.####.vdb").string();
     }
-    runViewStages(scene, options, sceneJson, cacheStamp, motionStamp, seq, frames, stages, summary, matched);
+    runViewStages(scene, options, sceneJson, cacheStamp, motionStamp, seq, frames, stages, summary, matched, cameras);
     return summary;
 }
 

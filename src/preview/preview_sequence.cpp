@@ -58,7 +58,8 @@ PreviewSequence::PreviewSequence(const PreviewOptions& options, FitSequence seq)
     sc.shape = &shapes_.front();
     sc.timeSeconds = frameTime(seq_, seq_.frames.front().frame);
     sc.voxelMeters = o_.voxelSizeMeters;
-    camera_ = std::make_unique<render::Camera>(o_.camera, o_.width, o_.height, frameBounds(makeFrameSources(sc)));
+    framed_ = frameBounds(makeFrameSources(sc));
+    camera_ = std::make_unique<render::Camera>(cameraAt(0), o_.width, o_.height, framed_);
     particles_ = std::make_unique<ParticleSystem>(o_.particles, o_.wind, atlas_->count(), shapes_.front(),
                                                   frameTime(seq_, seq_.frames.front().frame));
     renderer_ = std::make_unique<SpriteRenderer>(o_, *atlas_, *camera_);
@@ -70,6 +71,16 @@ PreviewSequence::PreviewSequence(const PreviewOptions& options, FitSequence seq)
 }
 
 PreviewSequence::~PreviewSequence() = default;
+
+render::CameraOptions PreviewSequence::cameraAt(size_t index) const {
+    render::CameraOptions c = o_.camera;
+    const Affine2& a = seq_.frames[index].viewToReference;
+    if (o_.followFootageCamera && !a.isIdentity()) {
+        c.imageMotion = a.inverse();
+        c.imageMotionWidth = seq_.imageWidth;
+    }
+    return c;
+}
 
 size_t PreviewSequence::indexOf(int frame) const {
     const auto it = std::lower_bound(seq_.frames.begin(), seq_.frames.end(), frame,
@@ -97,6 +108,7 @@ FootageView PreviewSequence::footageView(size_t index, ImageF& linear) {
     v.bottomRow = f.params.y;
     v.scaleX = double(img.width()) / seq_.imageWidth;
     v.scaleY = double(img.height()) / seq_.imageHeight;
+    if (!f.viewToReference.isIdentity()) v.toFrame = f.viewToReference.inverse();
     return v;
 }
 
@@ -115,6 +127,12 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
     for (; current_ < target; ++current_) {
         const double dt = frameTime(seq_, seq_.frames[current_ + 1].frame) - frameTime(seq_, seq_.frames[current_].frame);
         particles_->advance(shapes_[current_ + 1], dt);
+    }
+    if (o_.followFootageCamera && (!seq_.frames[target].viewToReference.isIdentity() || moved_)) {
+        // The view follows the footage's camera: this frame's camera, its background traced again.
+        camera_ = std::make_unique<render::Camera>(cameraAt(target), o_.width, o_.height, framed_);
+        renderer_ = std::make_unique<SpriteRenderer>(o_, *atlas_, *camera_);
+        moved_ = !seq_.frames[target].viewToReference.isIdentity();
     }
     ImageF linear;
     const FootageView view = footageView(target, linear);

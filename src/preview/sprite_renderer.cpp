@@ -159,8 +159,8 @@ Vec3f groundAlbedo(const render::GroundOptions& g, const Vec3f& p) {
 
 Vec3f FootageView::colourAt(const Vec3& p) const {
     if (!image || image->empty()) return Vec3f{};
-    const double fx = (p.x / metersPerPixel + 0.5 * fitWidth) * scaleX - 0.5;
-    const double fy = (bottomRow - p.y / metersPerPixel) * scaleY - 0.5;
+    const Point2 q = toFrame({p.x / metersPerPixel + 0.5 * fitWidth, bottomRow - p.y / metersPerPixel});
+    const double fx = q.x * scaleX - 0.5, fy = q.y * scaleY - 0.5;
     const int w = image->width(), h = image->height();
     const double cx = std::clamp(fx, 0.0, double(w - 1)), cy = std::clamp(fy, 0.0, double(h - 1));
     const int x0 = std::min(int(cx), w - 1), y0 = std::min(int(cy), h - 1);

@@ -38,9 +38,24 @@ Camera::Camera(const CameraOptions& o, int width, int height, const BBox3& bound
         halfWidth_ = float(0.5 * orthoWidth);
         halfHeight_ = float(0.5 * orthoWidth * aspect);
     }
+    if (!o.imageMotion.isIdentity()) {
+        // From the motion's pixels to this raster's (the same scale on both axes: the fit's
+        // working frame and the render keep the clip's aspect).
+        const double k = o.imageMotionWidth > 0 ? double(width) / o.imageMotionWidth : 1.0;
+        motion_ = o.imageMotion.rescaled(k);
+        if (!motion_.finite() || !(std::abs(motion_.determinant()) > 1e-12))
+            throw InputError("camera: the footage's camera motion is not an invertible map of the image");
+        unmotion_ = motion_.inverse();
+        moved_ = true;
+    }
 }
 
 Ray Camera::generateRay(float px, float py) const {
+    if (moved_) {
+        const Point2 q = unmotion_({px, py});
+        px = float(q.x);
+        py = float(q.y);
+    }
     const float sx = (2.f * px / float(width_) - 1.f) * halfWidth_;
     const float sy = (1.f - 2.f * py / float(height_)) * halfHeight_;
     if (projection_ == Projection::Perspective)
@@ -59,21 +74,51 @@ bool Camera::project(const Vec3f& p, float& px, float& py) const {
     }
     px = (sx / halfWidth_ + 1.f) * 0.5f * float(width_);
     py = (1.f - sy / halfHeight_) * 0.5f * float(height_);
+    if (moved_) {
+        const Point2 q = motion_({px, py});
+        px = float(q.x);
+        py = float(q.y);
+    }
     return true;
 }
 
-Mat44 Camera::worldToCamera() const {
-    // Rows of the rotation are the camera axes (as columns in row-vector form).
+namespace {
+
+/// World -> camera space of a camera at `eye` with these axes. Rows of the rotation are the
+/// camera axes (as columns in row-vector form).
+Mat44 axesMatrix(const Vec3f& right, const Vec3f& up, const Vec3f& forward, const Vec3f& eye) {
     Mat44 m{};
-    const Vec3f axes[3] = {right_, upv_, forward_};
+    const Vec3f axes[3] = {right, up, forward};
     for (int c = 0; c < 3; ++c) {
         m[0][c] = axes[c].x;
         m[1][c] = axes[c].y;
         m[2][c] = axes[c].z;
-        m[3][c] = -dot(axes[c], eye_);
+        m[3][c] = -dot(axes[c], eye);
     }
     m[3][3] = 1;
     return m;
+}
+
+Mat44 times(const Mat44& a, const Mat44& b) {
+    Mat44 r{};
+    for (int i = 0; i < 4; ++i)
+        for (int j = 0; j < 4; ++j)
+            for (int k = 0; k < 4; ++k) r[i][j] += a[i][k] * b[k][j];
+    return r;
+}
+
+}  // namespace
+
+Mat44 Camera::worldToCamera() const {
+    // The image motion's roll (x toward y on the raster, y down) turns the camera about its view
+    // axis: a point on the right axis moves down the image, so the right axis turns toward up.
+    Vec3f right = right_, upv = upv_;
+    if (moved_) {
+        const float c = float(std::cos(motion_.angle())), s = float(std::sin(motion_.angle()));
+        right = right_ * c + upv_ * s;
+        upv = upv_ * c - right_ * s;
+    }
+    return axesMatrix(right, upv, forward_, eye_);
 }
 
 Mat44 Camera::worldToNDC() const {
@@ -94,11 +139,27 @@ Mat44 Camera::worldToNDC() const {
         p[2][2] = 1.f;
         p[3][3] = 1.f;
     }
-    const Mat44 a = worldToCamera();
-    Mat44 r{};
-    for (int i = 0; i < 4; ++i)
-        for (int j = 0; j < 4; ++j)
-            for (int k = 0; k < 4; ++k) r[i][j] += a[i][k] * p[k][j];
+    // The view as placed, in its own axes (worldToCamera's are turned by the roll), then the motion.
+    Mat44 r = times(axesMatrix(right_, upv_, forward_, eye_), p);
+    if (moved_) {
+        // The motion on NDC (x_ndc = px / W, y_ndc = py / H) acting on homogeneous (X, Y, ., W):
+        // X' = m0 X + m1 (H/W) Y + m2/W W, Y' = m3 (W/H) X + m4 Y + m5/H W (row vectors).
+        const float W = float(width_), H = float(height_);
+        const auto& m = motion_.m;
+        Mat44 n{};
+        n[0][0] = float(m[0]);
+        n[1][0] = float(m[1]) * H / W;
+        n[0][1] = float(m[3]) * W / H;
+        n[1][1] = float(m[4]);
+        n[2][2] = 1;
+        n[3][3] = 1;
+        r = times(r, n);
+        // The shift times w (r's column 3: the depth for perspective, 1 for orthographic).
+        for (int i = 0; i < 4; ++i) {
+            r[i][0] += float(m[2]) / W * r[i][3];
+            r[i][1] += float(m[5]) / H * r[i][3];
+        }
+    }
     return r;
 }
 

@@ -180,9 +180,25 @@ std::string modeName(const MediumOptions& m) {
     return m.shadow == ShadowMode::Cache ? "march+cache" : "march+shadowrays";
 }
 
-/// The plate of output frame f (the clip's nearest frame), linear.
+/// The clip frame output frame f's plate is (RenderJob::plateFrames, else f), clamped to the clip.
+int plateFrameOf(const RenderJob& job, const Footage& plate, int f) {
+    if (const auto it = job.plateFrames.find(f); it != job.plateFrames.end()) f = it->second;
+    return std::clamp(f, plate.frameNumbers().front(), plate.frameNumbers().back());
+}
+
+/// `base` moved by `motion[key]` (RenderJob::viewMotion, plateMotion), or `base` as it is.
+CameraOptions movedCamera(const CameraOptions& base, const std::map<int, Affine2>& motion, int key, int motionWidth) {
+    CameraOptions c = base;
+    if (const auto it = motion.find(key); it != motion.end()) {
+        c.imageMotion = it->second;
+        c.imageMotionWidth = motionWidth;
+    }
+    return c;
+}
+
+/// The plate of clip frame f, linear.
 ImageF framePlate(Footage& plate, int f) {
-    ImageF img = plate.read(std::clamp(f, plate.frameNumbers().front(), plate.frameNumbers().back()));
+    ImageF img = plate.read(f);
     for (float& v : img.data()) v = srgbDecode(v);
     return img;
 }
@@ -219,7 +235,10 @@ bool sameView(const CameraOptions& a, const CameraOptions& b) {
 /// its own alpha passes 0.5 the plate's in the same pixels. `scene` without geometry is rendered
 /// through the (fixed, not auto-framed) camera at a quarter of the size, one sample; the background seen through the
 /// funnel is kept as it is: gain = (plate - (beauty - volume)) / volume, clamped to [1/4, 4].
-float plateExposure(FrameScene scene, const RenderOptions& o, const ImageF& plate, int frame) {
+/// `viewToPlate` takes the view's pixels (at the plate's size) to the plate's: the two cameras
+/// are one pinhole with their own image motions.
+float plateExposure(FrameScene scene, const RenderOptions& o, const CameraOptions& view, const ImageF& plate,
+                    const Affine2& viewToPlate, int frame) {
     RenderOptions lo = o;
     lo.width = std::max(16, o.width / 4);
     lo.height = std::max(9, o.height / 4);
@@ -228,7 +247,7 @@ float plateExposure(FrameScene scene, const RenderOptions& o, const ImageF& plat
     scene.geometry = nullptr;
     scene.plate = nullptr;
     scene.volumeGain = 1;
-    const Camera small(o.camera, lo.width, lo.height, BBox3{});
+    const Camera small(view, lo.width, lo.height, BBox3{});
     Framebuffer fb = renderFrame(scene, small, lo, nullptr);
     double P = 0, B = 0, V = 0;
     size_t n = 0;
@@ -237,8 +256,9 @@ float plateExposure(FrameScene scene, const RenderOptions& o, const ImageF& plat
             const size_t i = size_t(y) * fb.width + x;
             const float a = fb.mainAlpha.empty() ? fb.volume[4 * i + 3] : fb.mainAlpha[i];
             if (!(a > 0.5f)) continue;
-            const int px = std::min(plate.width() - 1, int((x + 0.5) * plate.width() / fb.width));
-            const int py = std::min(plate.height() - 1, int((y + 0.5) * plate.height() / fb.height));
+            // The view's pixel in the plate's pixels, then where the plate's camera saw it.
+            const Point2 at = viewToPlate({(x + 0.5) * plate.width() / fb.width, (y + 0.5) * plate.height() / fb.height});
+            const int px = std::clamp(int(at.x), 0, plate.width() - 1), py = std::clamp(int(at.y), 0, plate.height() - 1);
             const float* q = &plate.data()[(size_t(py) * plate.width() + px) * plate.channels()];
             P += luminance(Vec3f{q[0], q[1], q[2]});
             B += luminance(Vec3f{fb.beauty[4 * i], fb.beauty[4 * i + 1], fb.beauty[4 * i + 2]});
@@ -299,6 +319,7 @@ RenderReport renderSequence(const RenderJob& job) {
     RenderReport report;
     DebrisState debris;
     std::unique_ptr<Camera> camera;
+    BBox3 framed;  // what an auto-framed camera frames (the sequence's first frame on disk)
     Progress progress("render", frames.size());
     SequenceWriter writer(sequenceOutputs(job.out, o.aovs, job.movieFps > 0 ? job.movieFps : o.debris.fps), o.width,
                           o.height);
@@ -320,7 +341,7 @@ RenderReport renderSequence(const RenderJob& job) {
         if (!camera) {
             // An auto-framed camera frames the sequence's first frame on disk, whichever frames
             // this process renders, so farm chunks and resumed renders share one camera.
-            BBox3 framed = vdb.framing;
+            framed = vdb.framing;
             if (o.camera.autoFrame && job.vdb.find('#') != std::string::npos) {
                 const int anchor = framesOnDisk(job.vdb).first;
                 if (anchor != f && fs::exists(expandFramePattern(job.vdb, anchor)))
@@ -328,7 +349,12 @@ RenderReport renderSequence(const RenderJob& job) {
                                           o.medium.up)
                                  .framing;
             }
-            camera = std::make_unique<Camera>(o.camera, o.width, o.height, framed);
+            camera = std::make_unique<Camera>(movedCamera(o.camera, job.viewMotion, f, job.motionWidth), o.width,
+                                              o.height, framed);
+        } else if (!job.viewMotion.empty()) {
+            // The matched view follows the footage's camera, frame by frame.
+            camera = std::make_unique<Camera>(movedCamera(o.camera, job.viewMotion, f, job.motionWidth), o.width,
+                                              o.height, framed);
         }
         advanceDebris(debris, o, job, vdb, f);
         const std::unique_ptr<GeometryScene> geometry = buildGeometry(o, debris, *camera);
@@ -353,9 +379,11 @@ RenderReport renderSequence(const RenderJob& job) {
         }
         ImageF plateImage;
         if (plate) {
-            plateImage = framePlate(*plate, f);
-            if (!plateCamera)
-                plateCamera = std::make_unique<Camera>(*job.plateCamera, plateImage.width(), plateImage.height(), BBox3{});
+            const int g = plateFrameOf(job, *plate, f);
+            plateImage = framePlate(*plate, g);
+            // The plate through the camera that filmed it (its own motion on a handheld clip).
+            plateCamera = std::make_unique<Camera>(movedCamera(*job.plateCamera, job.plateMotion, g, job.motionWidth),
+                                                   plateImage.width(), plateImage.height(), BBox3{});
         }
         FrameScene scene = volumesOf(job, f, vdb, calibration);
         if (plate) {
@@ -366,14 +394,26 @@ RenderReport renderSequence(const RenderJob& job) {
             // The plate-matched exposure, from the sequence's first frame on disk (as the calibration).
             gain = std::exp2(o.medium.exposure);
             if (plate && o.medium.matchPlate && !o.camera.autoFrame && sameView(o.camera, *job.plateCamera)) {
-                const int anchor = job.vdb.find('#') != std::string::npos ? framesOnDisk(job.vdb).first : f;
+                int anchor = job.vdb.find('#') != std::string::npos ? framesOnDisk(job.vdb).first : f;
                 const std::string anchorPath = expandFramePattern(job.vdb, anchor);
-                if (anchor == f || !fs::exists(anchorPath)) {
-                    gain *= plateExposure(scene, o, plateImage, f);
+                if (!fs::exists(anchorPath)) anchor = f;
+                // The anchor's view and plate cameras: one pinhole, each with its image motion.
+                const int g = plateFrameOf(job, *plate, anchor);
+                const Affine2 none;
+                const auto motionOf = [&](const std::map<int, Affine2>& m, int k) {
+                    const auto it = m.find(k);
+                    return (it == m.end() ? none : it->second).rescaled(
+                        job.motionWidth > 0 ? double(plateImage.width()) / job.motionWidth : 1.0);
+                };
+                const Affine2 viewToPlate = motionOf(job.plateMotion, g) * motionOf(job.viewMotion, anchor).inverse();
+                const CameraOptions view = movedCamera(o.camera, job.viewMotion, anchor, job.motionWidth);
+                if (anchor == f) {
+                    gain *= plateExposure(scene, o, view, plateImage, viewToPlate, f);
                 } else {
                     const VdbFrame av = loadVdbFrame(anchorPath, o.medium.gridName, "", o.medium.sampler, o.medium.up,
                                                      o.medium.colourGridName);
-                    gain *= plateExposure(volumesOf(job, anchor, av, calibration), o, framePlate(*plate, anchor), anchor);
+                    gain *= plateExposure(volumesOf(job, anchor, av, calibration), o, view, framePlate(*plate, g),
+                                          viewToPlate, anchor);
                 }
             }
         }

@@ -78,7 +78,7 @@ void SequenceWriter::write(std::unique_ptr<Framebuffer> fb, const Camera& camera
     pending_ = std::make_unique<Pending>();
     pending_->fb = std::move(fb);
     const Framebuffer* frame = pending_->fb.get();
-    pending_->done = std::async(std::launch::async, [this, frame, &camera, meta, exr, written = std::move(written)] {
+    pending_->done = std::async(std::launch::async, [this, frame, camera, meta, exr, written = std::move(written)] {
         const auto t0 = std::chrono::steady_clock::now();
         if (!exr.empty()) {
             exr_.write(exr, *frame, camera, meta, o_.aovs);

@@ -26,6 +26,8 @@ constexpr int kTruthSegments = 20;
 // the sky runs linearly from kSkyTop at the top of the frame to kSkyTop + kSkySlope at its bottom.
 constexpr double kSkyTop[3] = {0.56, 0.60, 0.68}, kSkySlope[3] = {0.30, 0.25, 0.14};
 constexpr double kDeck[3] = {0.24, 0.26, 0.30}, kFunnel[3] = {0.29, 0.30, 0.33}, kGround[3] = {0.20, 0.24, 0.15};
+// twoColourFunnel: the funnel's halves, as dark as kFunnel (the same segmentation) but far apart in hue.
+constexpr double kFunnelLeft[3] = {0.40, 0.27, 0.18}, kFunnelRight[3] = {0.18, 0.30, 0.44};
 // The lighter cloud band under the storm base that a funnel with funnelInCloud > 0 goes up into:
 // darker than the sky (so the global threshold calls it cloud), lighter than the funnel.
 constexpr double kBand[3] = {0.37, 0.38, 0.41};
@@ -165,7 +167,12 @@ void shade(const Scene& sc, const SynthOptions& o, int frame, double px, double 
     const double cr = kDeck[0] + cloudTex, cg = kDeck[1] + cloudTex, cb = kDeck[2] + cloudTex;
     // Funnel: dark grey with vertical streaks, antialiased coverage.
     const double streak = 0.04 * fbm(px / 3.0, py / 40.0, sc.seed + 31, 3);
-    const double fr = kFunnel[0] + streak, fg = kFunnel[1] + streak, fb = kFunnel[2] + streak;
+    const double* funnel = kFunnel;
+    if (o.twoColourFunnel) {
+        const double s = std::clamp(sc.funnel.rowToS(py), 0.0, 1.0);
+        funnel = px < sc.funnel.spineX(s) ? kFunnelLeft : kFunnelRight;
+    }
+    const double fr = funnel[0] + streak, fg = funnel[1] + streak, fb = funnel[2] + streak;
     if (sc.fadeRow < 0) {  // the cloud hides the funnel
         r += (fr - r) * cov; g += (fg - g) * cov; b += (fb - b) * cov;
         r += (cr - r) * cloud; g += (cg - g) * cloud; b += (cb - b) * cloud;
@@ -316,6 +323,8 @@ nlohmann::json truthColours(const SynthOptions& o) {
             {"deck", colourJson(kDeck)},
             {"cloud_band", o.funnelInCloud > 0 ? colourJson(kBand) : nlohmann::json()},
             {"funnel", colourJson(kFunnel)},
+            {"funnel_left", o.twoColourFunnel ? colourJson(kFunnelLeft) : nlohmann::json()},
+            {"funnel_right", o.twoColourFunnel ? colourJson(kFunnelRight) : nlohmann::json()},
             {"ground", colourJson(kGround)}};
 }
 

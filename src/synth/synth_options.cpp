@@ -20,6 +20,9 @@ const OptionTable<SynthOptions>& synthTable() {
                 "how far the funnel stays visible inside a lighter cloud band above the cloud base (fraction of "
                 "the height; 0 = no band)",
                 {0, 0.15}, "--funnel-in-cloud");
+        t.value("two_colour_funnel", &S::twoColourFunnel,
+                "draw the funnel warm left of its spine and cool right of it (truth.json: funnel_left, funnel_right)",
+                {}, "--two-colour-funnel");
         t.value("video", &S::video, "write clip.mp4 (else a PNG sequence)");
         t.value("camera_pan_x", &S::cameraPanX, "virtual camera: pixels per frame the view moves right", {-1e4, 1e4},
                 "--camera-pan-x");

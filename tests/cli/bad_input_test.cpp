@@ -635,3 +635,34 @@ TEST_F(BadInput, FileSizeLimitExitsFourWithoutASignalForEveryWriter) {
 }
 
 }  // namespace
+
+// The bad footage, through the commands: a clip that is one long whip pan (nothing
+// registers from one frame to the next) fits, but its shots of one frame are refused for 3D with
+// a message naming the frames (exit 3, nothing written); `--shot 7` on a clip of 3 shots is a
+// usage error listing them (exit 2).
+TEST_F(BadInput, WhipPanShotsAreRefusedFor3DAndAShotThatDoesNotExistListsTheShots) {
+    ToolRun r = tool("synth --out " + q(dir_ / "whip") +
+                     " --size 240 --height 136 --frames 5 --camera-pan-x 150 --png");
+    ASSERT_EQ(r.code, 0) << r.both;
+    r = tool("fit " + q(dir_ / "whip" / "frames" / "frame.####.png") + " --out " + q(dir_ / "whip_fit") + " --no-images");
+    ASSERT_EQ(r.code, 0) << r.both;
+    const fs::path whipFit = dir_ / "whip_fit" / "fit.json";
+    EXPECT_EQ(nlohmann::json::parse(slurp(whipFit))["shots"].size(), 5u);
+    for (const std::string& stage : {"shape", "cache --fit"}) {
+        const fs::path out = dir_ / ("whip_" + stage.substr(0, 5));
+        r = tool(stage + " " + q(whipFit) + " --out " + q(out));
+        expectRefused(r, 3, {"fit.json", "single frame", "frames 1, 2, 3, 4, 5", "whip pan"}, out);
+    }
+    r = tool("synth --out " + q(dir_ / "cuts") + " --size 240 --height 136 --frames 12 --cut-every 4 --png");
+    ASSERT_EQ(r.code, 0) << r.both;
+    r = tool("fit " + q(dir_ / "cuts" / "frames" / "frame.####.png") + " --out " + q(dir_ / "cuts_fit") + " --no-images");
+    ASSERT_EQ(r.code, 0) << r.both;
+    const fs::path cutsFit = dir_ / "cuts_fit" / "fit.json";
+    EXPECT_EQ(nlohmann::json::parse(slurp(cutsFit))["shots"].size(), 3u);
+    const fs::path out = dir_ / "cuts_shape";
+    r = tool("shape " + q(cutsFit) + " --shot 7 --out " + q(out));
+    expectRefused(r, 2,
+                  {"--shot 7: there is no such shot", "1-3", "shot 1: frames 1-4", "shot 2: frames 5-8",
+                   "shot 3: frames 9-12"},
+                  out);
+}

@@ -111,3 +111,64 @@ TEST(PlateColour, SilhouetteOfAnotherSizeIsRefused) {
             << e.what();
     }
 }
+
+// The funnel followed up into the cloud (its silhouette above the cloud-base row): the funnel's
+// Cd there is the silhouette's colour, and the deck's is the cloud beside it on that row, never the
+// funnel's; a frame's camera motion (toFrame) is undone before the plate is read.
+TEST(PlateColour, TheFunnelFollowedIntoTheCloudIsFunnelAndTheCameraMotionIsUndone) {
+    Fixture fx;
+    // The same frame with the silhouette going on 8 rows above the cloud base (rows 22..29).
+    Mask followed = fx.frame.mask;
+    for (int y = kCloud - 8; y < kCloud; ++y)
+        for (int x = 70; x < 90; ++x) followed.at(x, y) = 255;
+    ImageF img = fx.frame.image;
+    for (int y = kCloud - 8; y < kCloud; ++y)
+        for (int x = 70; x < 90; ++x)
+            for (int c = 0; c < 3; ++c) img.at(x, y, c) = float(c == 0 ? (x < 80 ? kWarm.r : kCool.r) : c == 1 ? (x < 80 ? kWarm.g : kCool.g) : (x < 80 ? kWarm.b : kCool.b));
+    const ImageF lin = decodeSrgbImage(img);
+    PlateColourOptions deckOptions;
+    deckOptions.funnel = false;
+    const PlateColour funnel(lin, followed, fx.proj, fx.look, kCloud, kGround, 1);
+    const PlateColour deck(lin, followed, fx.proj, fx.look, kCloud, kGround, 1, deckOptions);
+    EXPECT_LT(deltaE(labOf(funnel.colourAtPixel(74.5, 25.5)), labOf(kWarm)), 2.0);
+    EXPECT_LT(deltaE(labOf(funnel.colourAtPixel(85.5, 25.5)), labOf(kCool)), 2.0);
+    // The deck there: the storm base beside the funnel (kDeck), on the nearer side.
+    EXPECT_LT(deltaE(labOf(deck.colourAtPixel(72.5, 25.5)), labOf(kDeck)), 2.5);
+    EXPECT_LT(deltaE(labOf(deck.colourAtPixel(87.5, 25.5)), labOf(kDeck)), 2.5);
+    EXPECT_GT(deltaE(labOf(deck.colourAtPixel(74.5, 25.5)), labOf(kWarm)), 20.0);
+    // A frame whose camera panned 12 px right and zoomed 5 % (the funnel drawn 12 px further
+    // left in it): the same world point reads the same side once toFrame is given.
+    const Affine2 toFrame = Affine2::similarity(1.05, 0.0, -12, 0, kW / 2.0, kH / 2.0);
+    TestFrame moved = makeFrame(1, 0, 0, kWarm, kCool);  // sky, deck, ground: no funnel yet
+    Mask movedMask(kW, kH, 1, 0);
+    const Affine2 back = toFrame.inverse();
+    for (int y = 0; y < kH; ++y)
+        for (int x = 0; x < kW; ++x) {
+            const Point2 q = back({x + 0.5, y + 0.5});  // this frame's pixel in the reference's
+            if (q.x >= 70 && q.x < 90 && q.y >= kCloud && q.y < kGround) {
+                const Display& d = q.x < 80 ? kWarm : kCool;
+                moved.image.at(x, y, 0) = float(d.r);
+                moved.image.at(x, y, 1) = float(d.g);
+                moved.image.at(x, y, 2) = float(d.b);
+                movedMask.at(x, y) = 255;
+            }
+        }
+    const ImageF movedLin = decodeSrgbImage(moved.image);
+    PlateColourOptions follow;
+    follow.toFrame = toFrame;
+    const PlateColour still(movedLin, movedMask, fx.proj, fx.look, kCloud, kGround, 1);
+    const PlateColour following(movedLin, movedMask, fx.proj, fx.look, kCloud, kGround, 1, follow);
+    int rightStill = 0, rightFollowing = 0, n = 0;
+    for (int row = 40; row <= 80; row += 4)
+        for (const double col : {72.5, 76.5, 83.5, 87.5}) {
+            const Vec3 p = fx.at(col, row + 0.5);
+            const Lab want = labOf(col < 80 ? kWarm : kCool);
+            rightStill += deltaE(labOf(still.colour(p)), want) < 3;
+            rightFollowing += deltaE(labOf(following.colour(p)), want) < 3;
+            ++n;
+        }
+    std::printf("points on their own side's colour: %d of %d without the camera motion, %d with it\n", rightStill, n,
+                rightFollowing);
+    EXPECT_EQ(rightFollowing, n);
+    EXPECT_LT(rightStill, n * 3 / 4);
+}

@@ -78,3 +78,62 @@ TEST(MatchedCamera, ProjectsTheFunnelsFootAndTopOntoTheirFootagePixels) {
     FootageView flat{480, 270, 100, 150, 150, 240, 1};
     EXPECT_THROW(matchedCamera(flat, MatchOptions{}), InputError);
 }
+
+// The matched view following a handheld clip: a camera with an image motion (a similarity of the
+// image, from the reference frame's pixels to this frame's, given at the fit's working width and
+// used at another render width) projects every point where the motion takes the still camera's
+// projection, its rays go back through the points they came from, and the EXR matrices
+// (worldToNDC, and worldToCamera turned by the roll) put the points where project() does.
+TEST(MatchedCamera, AnImageMotionIsExactNewIntrinsicsForRaysProjectionAndTheExrMatrices) {
+    const FootageView view{480, 270, 179.3, 181.0, 90.7, 266.6, 400.0 / 90.3};
+    const MatchedCamera m = matchedCamera(view, {60, 2});
+    // Pan, zoom and roll about an off-centre point, at 480 px; rendered at 960 x 540.
+    const Affine2 motion = Affine2::similarity(1.07, 0.05, 12.5, -7.25, 300, 100);
+    CameraOptions moved = m.camera;
+    moved.imageMotion = motion;
+    moved.imageMotionWidth = 480;
+    const int W = 960, H = 540;
+    const Camera still(m.camera, W, H, BBox3{}), cam(moved, W, H, BBox3{});
+    const auto ndc = cam.worldToNDC(), toCam = cam.worldToCamera();
+    // worldToCamera stays a rotation (orthonormal rows) with the same view axis, turned by the roll.
+    for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 3; ++b) {
+            double d = 0;
+            for (int k = 0; k < 3; ++k) d += toCam[k][a] * toCam[k][b];
+            EXPECT_NEAR(d, a == b ? 1.0 : 0.0, 1e-5) << a << "," << b;
+        }
+    const auto stillCam = still.worldToCamera();
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(toCam[k][2], stillCam[k][2], 1e-6);  // the view axis
+    EXPECT_NEAR(std::atan2(toCam[0][0] * stillCam[0][1] + toCam[1][0] * stillCam[1][1] + toCam[2][0] * stillCam[2][1],
+                           toCam[0][0] * stillCam[0][0] + toCam[1][0] * stillCam[1][0] + toCam[2][0] * stillCam[2][0]),
+                0.05, 1e-5);  // the right axis turned toward up by the roll
+    const Vec3 points[] = {{0, 0, 0}, {40, 120, -30}, {-150, 300, 80}, {90, 20, 400}, {-30, 600, -200}};
+    for (const Vec3& p : points) {
+        float sx, sy, px, py;
+        ASSERT_TRUE(still.project(Vec3f(p), sx, sy));
+        ASSERT_TRUE(cam.project(Vec3f(p), px, py));
+        const Point2 want = motion.rescaled(2.0)({sx, sy});
+        EXPECT_NEAR(px, want.x, 2e-3);
+        EXPECT_NEAR(py, want.y, 2e-3);
+        // The ray through that pixel passes through p.
+        const Ray r = cam.generateRay(px, py);
+        const Vec3f d = Vec3f(p) - r.origin;
+        const Vec3f off = d - r.dir * dot(d, r.dir);
+        EXPECT_LT(std::sqrt(dot(off, off)), 1e-4 * std::sqrt(dot(d, d)));
+        // worldToNDC (row vectors, homogeneous) lands on the same pixel.
+        double h[4] = {0, 0, 0, 0};
+        const double v[4] = {p.x, p.y, p.z, 1};
+        for (int j = 0; j < 4; ++j)
+            for (int i = 0; i < 4; ++i) h[j] += v[i] * ndc[i][j];
+        EXPECT_NEAR(h[0] / h[3] * W, px, 2e-2);
+        EXPECT_NEAR(h[1] / h[3] * H, py, 2e-2);
+    }
+    // No motion: the camera as it was.
+    float ax, ay, bx, by;
+    CameraOptions none = m.camera;
+    none.imageMotionWidth = 480;
+    ASSERT_TRUE(Camera(none, W, H, BBox3{}).project(Vec3f(points[1]), ax, ay));
+    ASSERT_TRUE(still.project(Vec3f(points[1]), bx, by));
+    EXPECT_EQ(ax, bx);
+    EXPECT_EQ(ay, by);
+}

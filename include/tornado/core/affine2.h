@@ -35,6 +35,13 @@ struct Affine2 {
                m[3] * b.m[0] + m[4] * b.m[3], m[3] * b.m[1] + m[4] * b.m[4], m[3] * b.m[2] + m[4] * b.m[5] + m[5]};
         return r;
     }
+    /// The same map of the image drawn `k` times as large (pixels of a k-times-wider image).
+    Affine2 rescaled(double k) const {
+        Affine2 r = *this;
+        r.m[2] *= k;
+        r.m[5] *= k;
+        return r;
+    }
     double determinant() const { return m[0] * m[4] - m[1] * m[3]; }
     /// The inverse map; the determinant must not be 0.
     Affine2 inverse() const {

@@ -32,6 +32,11 @@ struct FitFrame {
     Affine2 toReference;
     double correlationPrevious = 1, correlationReference = 1;
     int shot = 0;  ///< 0-based index of its shot in FitSequence::shots (0 without shots)
+    /// After selectShot (its params then in the reference's pixels, toReference the identity):
+    /// the frame's own camera, the to_reference it was fitted with, which the matched view
+    /// follows (render::CameraOptions::imageMotion is its inverse). The identity in a fit.json as
+    /// read and for an extension's new frames. Not written to fit.json.
+    Affine2 viewToReference;
 };
 
 /// A fitted sequence with its provenance.
@@ -57,7 +62,7 @@ std::vector<Shot> shotsOf(const FitSequence& seq);
 /// The sequence the 3D stages (shape, motion, extend, cache, preview) use: the frames of one
 /// shot (`choice`: "longest" or a 1-based number), their parameters mapped into the shot's
 /// reference frame (stabilised: only the funnel's own motion is left) and their cameras reset
-/// to the identity, the shot kept in `shots`. Logs which shot it uses when there are several.
+/// to the identity (each frame's own kept in viewToReference), the shot kept in `shots`. Logs which shot it uses when there are several.
 /// Throws UsageError for a shot that does not exist (listing the shots), InputError naming
 /// the frames when the chosen shot is a single frame of a longer fit (a whip pan or cuts: nothing
 /// moves in 3D from one frame); a fit of one frame is one shot and passes, a still funnel.

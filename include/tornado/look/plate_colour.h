@@ -1,13 +1,16 @@
 #pragma once
 /// \file plate_colour.h
 /// The footage-projected colour of one frame (what the cache bakes into `Cd`): a world point is
-/// projected through the frame's matched camera (FootageProjection) onto the plate, and
+/// projected through the frame's matched camera (FootageProjection, moved by the frame's camera
+/// motion: PlateColourOptions::toFrame) onto the plate, and
 /// - on a row the silhouette crosses, inside the silhouette or within the edge width of it (the
 ///   volume is wider than the silhouette at its soft edges), it takes the plate at the nearest
 ///   silhouette pixel on that row: projected around the spine, a voxel left of the spine takes
 ///   the left side's colour, one right of it the right side's;
 /// - above the cloud-base row (the storm base), the plate there, or the clip's deck colour when
-///   it projects outside the frame;
+///   it projects outside the frame; for the deck, a pixel of the silhouette there (the funnel
+///   followed up into the cloud) is funnel, not cloud: the deck takes the cloud beside it on
+///   its row;
 /// - below the ground row (dust, debris), the clip's ground colour;
 /// - anywhere else (the wall cloud beside the funnel, points behind the camera), the clip's deck
 ///   colour.
@@ -17,6 +20,7 @@
 
 #include <vector>
 
+#include "tornado/core/affine2.h"
 #include "tornado/core/image.h"
 #include "tornado/fields/colour_field.h"
 #include "tornado/look/plate_analysis.h"
@@ -35,6 +39,9 @@ struct PlateColourOptions {
     /// False for the storm's deck: its wall cloud in front of or behind the funnel is cloud, so it
     /// takes the plate above the cloud base and the deck's colour elsewhere.
     bool funnel = true;
+    /// The projection's pixels (the shot's reference frame's, where the stabilised 3D funnel is)
+    /// -> this frame's pixels: the inverse of the frame's to_reference on a handheld clip.
+    Affine2 toFrame;
 };
 
 /// Footage-projected colour of one frame. Thread-safe (const after construction).
@@ -65,10 +72,12 @@ private:
     std::vector<Span> spans_;                ///< every row's spans, row after row
     std::vector<int> rowFirst_, rowCount_;   ///< per row: which spans it uses (a nearby row's at the ends)
     std::vector<double> rowEdge_;            ///< per row: the edge width in pixels
+    std::vector<char> rowOwn_;               ///< per row: its spans are its own (not a nearby row's)
     FootageProjection projection_;
     Vec3 deck_, ground_;
     double cloudBaseRow_ = -1, groundRow_ = -1;
     bool funnel_ = true;
+    Affine2 toFrame_;
 };
 
 }  // namespace tornado

@@ -107,6 +107,10 @@ struct PreviewOptions {
     SpriteOptions sprites;
     ColourOptions colour;
     double memoryBudgetBytes = 8.0e9;     ///< refuse previews whose buffers exceed this (as `render`)
+    /// The matched view follows the footage's camera (not a scene key: `run` sets it with
+    /// camera.match_footage): frame f is drawn through `camera` moved by the inverse of its
+    /// FitFrame::viewToReference, the footage colours read from frame f through it.
+    bool followFootageCamera = false;
 
     /// Every problem found (empty when valid), each naming the option, the value and the range.
     std::vector<std::string> validate() const;

@@ -36,6 +36,8 @@ public:
     /// The same into `fb` (the preview's size; SpriteRenderer::render says which layers it writes).
     void render(int frame, render::Framebuffer& fb, PreviewStats* stats = nullptr, bool beautyOnly = false);
 
+    /// The camera of the frame last rendered (of the first before any): with
+    /// PreviewOptions::followFootageCamera it follows the footage's camera frame by frame.
     const render::Camera& camera() const { return *camera_; }
     const ParticleSystem& particles() const { return *particles_; }
     const FunnelShape& shape(int frame) const;
@@ -44,6 +46,7 @@ public:
 
 private:
     size_t indexOf(int frame) const;
+    render::CameraOptions cameraAt(size_t index) const;
     FootageView footageView(size_t index, ImageF& linear);
     PreviewOptions o_;
     FitSequence seq_;
@@ -52,6 +55,8 @@ private:
     std::vector<int> frames_;
     std::unique_ptr<SpriteAtlas> atlas_;
     std::unique_ptr<render::Camera> camera_;
+    BBox3 framed_;        // what an auto-framed camera frames (the first frame's bounds)
+    bool moved_ = false;  // camera_ is a frame's moved camera
     std::unique_ptr<ParticleSystem> particles_;
     std::unique_ptr<SpriteRenderer> renderer_;
     std::unique_ptr<Footage> footage_;

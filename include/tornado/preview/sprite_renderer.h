@@ -27,6 +27,9 @@ struct FootageView {
     double fitWidth = 0;            ///< fit image width (pixels)
     double bottomRow = 0;           ///< the frame's funnel bottom row (FunnelParams::y)
     double scaleX = 1, scaleY = 1;  ///< image pixels per fit pixel
+    /// The fit's pixels (the shot's reference frame's, where the stabilised funnel is) -> this
+    /// frame's fit pixels: the inverse of its camera's to_reference.
+    Affine2 toFrame;
     /// Linear RGB of the footage at world point p (bilinear, clamped to the image).
     render::Vec3f colourAt(const Vec3& p) const;
 };

@@ -30,16 +30,23 @@ public:
 
     const Vec3f& eye() const { return eye_; }
     const Vec3f& forward() const { return forward_; }
-    /// EXR `worldToCamera`.
+    /// EXR `worldToCamera`. With an image motion (CameraOptions::imageMotion) the axes are
+    /// turned about the view axis by its roll, so worldToCamera and worldToNDC stay one pinhole
+    /// (its zoom and principal point in worldToNDC).
     Mat44 worldToCamera() const;
-    /// EXR `worldToNDC` (x right, y down, the display window maps to [0,1]^2).
+    /// EXR `worldToNDC` (x right, y down, the display window maps to [0,1]^2), the image motion
+    /// included: a world point lands where project() puts it.
     Mat44 worldToNDC() const;
+    /// The image motion in this camera's raster pixels (identity without one).
+    const Affine2& rasterMotion() const { return motion_; }
 
 private:
     Projection projection_;
     int width_, height_;
     Vec3f eye_, right_, upv_, forward_;
     float halfWidth_, halfHeight_;  // tangent of the half angles, or metres for orthographic
+    Affine2 motion_, unmotion_;     // the view as placed -> this view's raster, and back
+    bool moved_ = false;
 };
 
 /// Options for a camera that matches the footage: frontal (looking along -Z), orthographic,

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/affine2.h"
 #include "tornado/core/option_table.h"
 #include "tornado/render/render_math.h"
 
@@ -28,6 +29,14 @@ struct CameraOptions {
     double focalLengthMm = 0;       ///< > 0 overrides fovDegrees, with filmWidthMm
     double filmWidthMm = 36;        ///< film back width for focalLengthMm
     double orthoWidthMeters = 0;    ///< orthographic frame width (0 = auto from the bounds)
+    /// The footage's camera motion, which the matched view follows (not a scene key: `run` sets
+    /// it per frame): a map of the image plane from the view as placed (the shot's reference
+    /// frame) to this frame's view, the inverse of fit.json's frames[].camera.to_reference, in
+    /// the pixels of an image `imageMotionWidth` wide (the fit's working width; 0 = the camera's
+    /// own width), applied after the projection. For a pinhole a similarity of the image is
+    /// exactly new intrinsics (zoom, roll about the axis, a shifted principal point).
+    Affine2 imageMotion;
+    int imageMotionWidth = 0;
 };
 
 /// The sun: a directional light.

@@ -3,6 +3,7 @@
 /// `tornadovdb render`: VDB frames -> EXR frames. Checks every option and every input frame
 /// before rendering the first one.
 
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
@@ -26,6 +27,15 @@ struct RenderJob {
     std::string plate;
     int plateWidth = 480;
     std::optional<CameraOptions> plateCamera;
+    /// The matched view following a handheld clip's camera (`run`): output frame f is rendered
+    /// through options.camera with viewMotion[f] as its image motion (CameraOptions::imageMotion,
+    /// in pixels of an image motionWidth wide; frames not listed: options.camera as it is)...
+    std::map<int, Affine2> viewMotion;
+    /// ...and its plate is clip frame plateFrames[f] (not listed: f; clamped to the clip), seen
+    /// through plateCamera with plateMotion[that clip frame] (the camera that filmed it).
+    std::map<int, int> plateFrames;
+    std::map<int, Affine2> plateMotion;
+    int motionWidth = 0;
     std::string out;       ///< EXR path or pattern ("render/t.####.exr"), or a movie alone ("render/t.mp4")
     RenderOptions options; ///< options.aovs.movie: the movie beside the frames as well ("render/t.mp4")
     double movieFps = 0;   ///< the movie's frame rate; 0 = options.debris.fps (the sequence's)

@@ -45,8 +45,8 @@ public:
     std::unique_ptr<Framebuffer> framebuffer();
     /// Waits for the previous frame's files (rethrowing its error), then writes `fb` as frame
     /// meta.frame on the second thread: EXR, PNG, movie frame, in that order; `written` runs
-    /// there after them with the seconds they took (a progress line). `camera` must outlive the
-    /// writer, and so must what `written` uses.
+    /// there after them with the seconds they took (a progress line). `camera` is copied (a
+    /// moving camera is a new one each frame); what `written` uses must outlive the writer.
     void write(std::unique_ptr<Framebuffer> fb, const Camera& camera, const FrameMetadata& meta,
                std::function<void(double seconds)> written = {});
     /// Waits for the last frame and finishes the movie. Throws OutputError.

@@ -32,6 +32,9 @@ struct SynthOptions {
     /// before it fades over 4 px (the truth includes it, down to where its opacity is 1/2).
     /// 0 (the default): no band, the funnel vanishes at the cloud base.
     double funnelInCloud = 0;
+    /// The funnel drawn in two colours split at its spine, warm on the left, cool on the right (a
+    /// lit side: what the footage's colour in Cd must keep on the matching sides). false: one grey.
+    bool twoColourFunnel = false;
     // A virtual camera moving over the scene (all 0: the steady camera of earlier clips, pixel
     // for pixel). Within a shot, frame i (0 at the shot's first frame) sees the scene through
     // scene = c + pan * i + jitter + R(roll * i) (p - c) / (1 + zoom)^i, c the image centre.
