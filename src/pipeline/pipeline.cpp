@@ -354,7 +354,8 @@ std::map<int, double> inCloudFractions(const std::string& segDir, const FitSeque
     std::error_code ec;
     if (!fs::exists(reportPath, ec)) return out;
     try {
-        for (const json& f : json::parse(readTextFile(reportPath.string())).at("frames"))
+        const json report = json::parse(readTextFile(reportPath.string()));
+        for (const json& f : report.at("frames"))
             if (f.value("in_cloud_rows", 0) > 0) rows[f.at("frame").get<int>()] = f.value("in_cloud_rows", 0);
     } catch (const json::exception& e) {
         throw InputError(reportPath.string() + ": cannot read the frames' in_cloud_rows: " + e.what());
