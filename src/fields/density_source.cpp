@@ -95,7 +95,7 @@ std::unique_ptr<CloudDeck> makeFrameDeck(const SourceContext& c) {
         return nullptr;
     const FunnelTop t = funnelTopOf(*c.shape);
     return std::make_unique<CloudDeck>(*c.deck, t.centre, t.radius, c.density->topFadeFraction, c.wind->sign(),
-                                       c.timeSeconds);
+                                       c.timeSeconds, c.inCloudFraction);
 }
 
 BBox3 frameBounds(const std::vector<std::unique_ptr<DensitySource>>& sources) {

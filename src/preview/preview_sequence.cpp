@@ -60,7 +60,8 @@ PreviewSequence::PreviewSequence(const PreviewOptions& options, FitSequence seq)
     sc.shape = &shapes_.front();
     sc.timeSeconds = frameTime(seq_, seq_.frames.front().frame);
     sc.voxelMeters = o_.voxelSizeMeters;
-    camera_ = std::make_unique<render::Camera>(o_.camera, o_.width, o_.height, frameBounds(makeFrameSources(sc)));
+    framed_ = frameBounds(makeFrameSources(sc));
+    camera_ = std::make_unique<render::Camera>(cameraAt(0), o_.width, o_.height, framed_);
     particles_ = std::make_unique<ParticleSystem>(o_.particles, o_.wind, atlas_->count(), shapes_.front(),
                                                   frameTime(seq_, seq_.frames.front().frame));
     renderer_ = std::make_unique<SpriteRenderer>(o_, *atlas_, *camera_);
@@ -80,6 +81,16 @@ PreviewSequence::PreviewSequence(const PreviewOptions& options, FitSequence seq)
 }
 
 PreviewSequence::~PreviewSequence() = default;
+
+render::CameraOptions PreviewSequence::cameraAt(size_t index) const {
+    render::CameraOptions c = o_.camera;
+    const Affine2& a = seq_.frames[index].viewToReference;
+    if (o_.followFootageCamera && !a.isIdentity()) {
+        c.imageMotion = a.inverse();
+        c.imageMotionWidth = seq_.imageWidth;
+    }
+    return c;
+}
 
 size_t PreviewSequence::indexOf(int frame) const {
     const auto it = std::lower_bound(seq_.frames.begin(), seq_.frames.end(), frame,
@@ -112,6 +123,7 @@ FootageView PreviewSequence::footageView(size_t index, ImageF& linear, const Ima
     v.bottomRow = f.params.y;
     v.scaleX = double(shown.width()) / seq_.imageWidth;
     v.scaleY = double(shown.height()) / seq_.imageHeight;
+    if (!f.viewToReference.isIdentity()) v.toFrame = f.viewToReference.inverse();
     return v;
 }
 
@@ -131,15 +143,31 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
         const double dt = frameTime(seq_, seq_.frames[current_ + 1].frame) - frameTime(seq_, seq_.frames[current_].frame);
         particles_->advance(shapes_[current_ + 1], dt);
     }
+    if (o_.followFootageCamera && (!seq_.frames[target].viewToReference.isIdentity() || moved_)) {
+        // The view follows the footage's camera: this frame's camera, its background traced again.
+        camera_ = std::make_unique<render::Camera>(cameraAt(target), o_.width, o_.height, framed_);
+        renderer_ = std::make_unique<SpriteRenderer>(o_, *atlas_, *camera_);
+        moved_ = !seq_.frames[target].viewToReference.isIdentity();
+    }
     const int f = seq_.frames[target].frame;
-    // The plate: the clip's frame (its first or last past its ends), as the render reads it.
+    // The frame's camera motion (the reference view -> this frame's view) on a handheld clip.
+    const Affine2& toReference = seq_.frames[target].viewToReference;
+    // The plate: the clip's frame (its first or last past its ends), as the render reads it,
+    // seen through the camera that filmed it.
     ImageF plate;
     int plateFrame = f;
     if (plate_) {
         plateFrame = std::clamp(f, plate_->frameNumbers().front(), plate_->frameNumbers().back());
         plate = render::framePlate(*plate_, f);
-        if (!plateCamera_)
-            plateCamera_ = std::make_unique<render::Camera>(*o_.plate.camera, plate.width(), plate.height(), BBox3{});
+        if (!plateCamera_ || !toReference.isIdentity() || plateMoved_) {
+            render::CameraOptions pc = *o_.plate.camera;
+            if (!toReference.isIdentity()) {
+                pc.imageMotion = toReference.inverse();
+                pc.imageMotionWidth = seq_.imageWidth;
+            }
+            plateCamera_ = std::make_unique<render::Camera>(pc, plate.width(), plate.height(), BBox3{});
+            plateMoved_ = !toReference.isIdentity();
+        }
     }
     ImageF linear;
     const FootageView view = footageView(target, linear, plate_ ? &plate : nullptr);
@@ -162,6 +190,7 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
         const PlateRows rows = it == o_.plate.rows.end() ? PlateRows{} : it->second;
         PlateColourOptions po;
         po.funnel = false;  // the deck's rule: cloud, never funnel
+        if (!toReference.isIdentity()) po.toFrame = toReference.inverse();
         deckColour = std::make_unique<PlateColour>(plate, Mask(plate.width(), plate.height(), 1, 0), *o_.shape.projection,
                                                    o_.plate.look, rows.cloudBase, rows.ground, plateFrame, po);
     }

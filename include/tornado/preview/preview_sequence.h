@@ -39,6 +39,8 @@ public:
     /// The same into `fb` (the preview's size; SpriteRenderer::render says which layers it writes).
     void render(int frame, render::Framebuffer& fb, PreviewStats* stats = nullptr, bool beautyOnly = false);
 
+    /// The camera of the frame last rendered (of the first before any): with
+    /// PreviewOptions::followFootageCamera it follows the footage's camera frame by frame.
     const render::Camera& camera() const { return *camera_; }
     const ParticleSystem& particles() const { return *particles_; }
     const FunnelShape& shape(int frame) const;
@@ -47,6 +49,7 @@ public:
 
 private:
     size_t indexOf(int frame) const;
+    render::CameraOptions cameraAt(size_t index) const;
     /// The frame's footage for the particles' colours: `plate` when the plate is the same clip at
     /// the same size, else read into `linear`.
     FootageView footageView(size_t index, ImageF& linear, const ImageF* plate);
@@ -57,11 +60,14 @@ private:
     std::vector<int> frames_;
     std::unique_ptr<SpriteAtlas> atlas_;
     std::unique_ptr<render::Camera> camera_;
+    BBox3 framed_;        // what an auto-framed camera frames (the first frame's bounds)
+    bool moved_ = false;  // camera_ is a frame's moved camera
     std::unique_ptr<ParticleSystem> particles_;
     std::unique_ptr<SpriteRenderer> renderer_;
     std::unique_ptr<Footage> footage_;
     std::unique_ptr<Footage> plate_;  // options.plate's clip
     std::unique_ptr<render::Camera> plateCamera_;  // sized to its frames (made with the first)
+    bool plateMoved_ = false;  // plateCamera_ is a frame's moved camera
     bool plateIsFootage_ = false;  // the particles' footage is the plate (same clip, same size)
     size_t current_ = 0;  // fit frame index the particles are at
 };
