@@ -2,6 +2,8 @@
 
 #include <cstring>
 
+#include "tornado/core/color.h"
+
 namespace tornado {
 
 Image<uint8_t> toBytes(const ImageF& img) {
@@ -28,7 +30,7 @@ ImageF luminance(const ImageF& rgb) {
     float* dst = out.data().data();
     for (size_t i = 0; i < n; ++i) {
         const float* p = src + i * size_t(c);
-        dst[i] = c >= 3 ? 0.2126f * p[0] + 0.7152f * p[1] + 0.0722f * p[2] : p[0];
+        dst[i] = c >= 3 ? rec709Luminance(p[0], p[1], p[2]) : p[0];
     }
     return out;
 }

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
 
 #include "tornado/fields/funnel_density.h"
 
@@ -75,52 +76,105 @@ CloudDeck::CloudDeck(const DeckParams& params, const Vec3& funnelTop, double top
 
 CloudDeck::~CloudDeck() = default;
 
-void CloudDeck::heights(double x, double z, double& bottom, double& top) const {
+void CloudDeck::heightCoords(double x, double z, float& ux, float& ox, float& uw, float& uz) const {
     const double dx = x - top_.x, dz = z - top_.z, r = std::sqrt(dx * dx + dz * dz);
     const double Rw = p_.wallRadiusScale * rt_;
     // The wall cloud turns with the vortex (its texture at angle theta now stood at theta - phi),
     // fading out beyond twice its radius; the whole deck drifts and evolves.
     const double phi = sign_ * p_.spinRadPerSecond * time_ * (1 - smooth01((r - Rw) / Rw));
-    const double c = std::cos(phi), s = std::sin(phi);
+    // Beyond 2 Rw phi is 0: cos(0) = 1 and sin(+-0) = +-0 exactly, without the calls (most columns).
+    const double c = phi == 0 ? 1.0 : std::cos(phi), s = phi == 0 ? phi : std::sin(phi);
     // theta = atan2(-z, x) counter-clockwise seen from +Y: turning back by phi.
     const double qx = c * dx - s * dz + top_.x - p_.driftMetersPerSecond * time_;
     const double qz = s * dx + c * dz + top_.z;
     const double inv = 1 / p_.featureMeters, w = p_.evolveMetersPerSecond * time_ * inv;
+    // The top's billows: the same point 17.3 feature lengths along x.
+    ux = float(qx * inv), ox = float(qx * inv + 17.3), uw = float(w), uz = float(qz * inv);
+}
+
+void CloudDeck::heightsFrom(double x, double z, float under, float over, double& bottom, double& top) const {
+    const double dx = x - top_.x, dz = z - top_.z, r = std::sqrt(dx * dx + dz * dz);
+    const double Rw = p_.wallRadiusScale * rt_;
     // Flat at its lowest over the funnel's top and a half radius beyond (the top ring's near side,
     // which a camera below sees above the fitted top row, stays inside it), then up to the base.
     const double wall = smooth01((r - 1.5 * rt_) / std::max(Rw - 1.5 * rt_, 1e-6));
     const double amp = p_.billowMeters * smooth01((r - rt_) / rt_);
-    bottom = (top_.y - overlap_) + (base_ - (top_.y - overlap_)) * wall + amp * (*under_)(float(qx * inv), float(w), float(qz * inv));
-    top = base_ + p_.thicknessMeters + 0.5 * p_.billowMeters * (*over_)(float(qx * inv + 17.3), float(w), float(qz * inv));
+    bottom = (top_.y - overlap_) + (base_ - (top_.y - overlap_)) * wall + amp * under;
+    top = base_ + p_.thicknessMeters + 0.5 * p_.billowMeters * over;
 }
 
-float CloudDeck::densityAt(const Vec3& p, double bottom, double top) const {
-    if (p.y < bottom || p.y > top) return 0.f;
+void CloudDeck::heights(double x, double z, double& bottom, double& top) const {
+    float ux, ox, uw, uz;
+    heightCoords(x, z, ux, ox, uw, uz);
+    heightsFrom(x, z, (*under_)(ux, uw, uz), (*over_)(ox, uw, uz), bottom, top);
+}
+
+void CloudDeck::heightsRow(double vs, int i, int k0, int n, double* bottom, double* top) const {
+    // The billows of a whole row through Fbm::evalMany (8 columns a step with AVX2; bit-identical
+    // to heights(), column by column).
+    const size_t count = static_cast<size_t>(n);
+    std::vector<float> ux(count), uw(count), uz(count), ox(count), under(count), over(count);
+    const double x = i * vs;
+    for (int k = 0; k < n; ++k) heightCoords(x, (k0 + k) * vs, ux[size_t(k)], ox[size_t(k)], uw[size_t(k)], uz[size_t(k)]);
+    under_->evalMany(ux.data(), uw.data(), uz.data(), n, under.data());
+    over_->evalMany(ox.data(), uw.data(), uz.data(), n, over.data());
+    for (int k = 0; k < n; ++k) heightsFrom(x, (k0 + k) * vs, under[size_t(k)], over[size_t(k)], bottom[k], top[k]);
+}
+
+CloudDeck::Column CloudDeck::column(double x, double z, double bottom, double top) const {
+    Column c;
+    c.bottom = bottom;
+    c.top = top;
     // The wall cloud is denser than the deck and its underside sharper, so the funnel's top fades
     // out inside it (tornado_look.md: the funnel emerges from the lowered wall cloud).
-    const double dx = p.x - top_.x, dz = p.z - top_.z, r = std::sqrt(dx * dx + dz * dz);
+    const double dx = x - top_.x, dz = z - top_.z, r = std::sqrt(dx * dx + dz * dz);
     const double near = 1 - smooth01((r - 1.5 * rt_) / std::max((p_.wallRadiusScale - 1.5) * rt_, 1e-6));
-    const double e = p_.edgeMeters + (std::min(p_.edgeMeters, 0.5 * overlap_) - p_.edgeMeters) * near;
-    double d = smooth01((p.y - bottom) / e) * smooth01((top - p.y) / e) * (1 + near);
+    c.edge = p_.edgeMeters + (std::min(p_.edgeMeters, 0.5 * overlap_) - p_.edgeMeters) * near;
+    c.peak = 1 + near;
+    // A soft horizontal edge (a tenth of the smaller extent).
+    const double fx = std::min(x - bounds_.min.x, bounds_.max.x - x), fz = std::min(z - bounds_.min.z, bounds_.max.z - z);
+    const double ramp = 0.1 * std::min(p_.widthMeters, p_.depthMeters);
+    c.side = smooth01(std::min(fx, fz) / ramp);
+    return c;
+}
+
+bool CloudDeck::needsDetail(double y, const Column& c) const { return y < c.bottom + 3 * c.edge; }
+
+void CloudDeck::detailMany(const float* x, const float* y, const float* z, int n, float* out) const {
+    detail_->evalMany(x, y, z, n, out);
+}
+
+float CloudDeck::densityAt(double y, const Column& c, float lump) const {
+    if (y < c.bottom || y > c.top) return 0.f;
+    const double e = c.edge;
+    double d = smooth01((y - c.bottom) / e) * smooth01((c.top - y) / e) * c.peak;
     // Detail near the underside (above it the deck is opaque anyway): 3-D lumps of a fifth the size.
     // Its weight fades out smoothly (a cut-off would be a step in the density).
-    if (p.y < bottom + 3 * e) {
-        const double inv = 5 / p_.featureMeters, w = 1 - smooth01((p.y - bottom) / (3 * e));
-        const double lump = std::clamp(0.5 + (*detail_)(float(p.x * inv), float(p.y * inv), float(p.z * inv)), 0.0, 1.0);
-        d *= 1 - 0.3 * w * (1 - lump);
+    if (needsDetail(y, c)) {
+        const double w = 1 - smooth01((y - c.bottom) / (3 * e));
+        d *= 1 - 0.3 * w * (1 - std::clamp(0.5 + double(lump), 0.0, 1.0));
     }
-    // A soft horizontal edge (a tenth of the smaller extent).
-    const double fx = std::min(p.x - bounds_.min.x, bounds_.max.x - p.x), fz = std::min(p.z - bounds_.min.z, bounds_.max.z - p.z);
-    const double ramp = 0.1 * std::min(p_.widthMeters, p_.depthMeters);
-    d *= smooth01(std::min(fx, fz) / ramp);
+    d *= c.side;
     return float(p_.density * d);
+}
+
+void CloudDeck::detailCoords(const Vec3& p, float& x, float& y, float& z) const {
+    const double inv = 5 / p_.featureMeters;
+    x = float(p.x * inv), y = float(p.y * inv), z = float(p.z * inv);
 }
 
 float CloudDeck::density(const Vec3& p) const {
     if (!bounds_.contains(p)) return 0.f;
     double bottom, top;
     heights(p.x, p.z, bottom, top);
-    return densityAt(p, bottom, top);
+    const Column c = column(p.x, p.z, bottom, top);
+    float lump = 0;
+    if (p.y >= c.bottom && p.y <= c.top && needsDetail(p.y, c)) {
+        float x, y, z;
+        detailCoords(p, x, y, z);
+        lump = (*detail_)(x, y, z);
+    }
+    return densityAt(p.y, c, lump);
 }
 
 float CloudDeck::maxDensity(const BBox3& box) const {
@@ -131,15 +185,20 @@ float CloudDeck::maxDensity(const BBox3& box) const {
 }
 
 double CloudDeck::estimateGridBytes(double vs, double pad) const {
-    // The slab's voxels (its thickness plus the billows), 4 bytes each, leaves half full.
+    // The slab's voxels (its thickness plus the billows), 4 bytes each. The leaves are not full
+    // (each leaf column reaches from its lowest underside to its highest top), but the wall
+    // cloud's dip and the billows' full range, which the whole deck's height range holds, are
+    // local: the default deck's leaves measured 0.85 of this (2x, "half full", was twice that).
     const double columns = (p_.widthMeters + 2 * pad) * (p_.depthMeters + 2 * pad) / (vs * vs);
-    return 2.0 * columns * ((highest_ - lowest_) / vs + 2) * 4.0;
+    return columns * ((highest_ - lowest_) / vs + 2) * 4.0;
 }
 
 namespace {
 
-/// The deck's bake: underside and top per voxel column, tabulated once, give each leaf column's
-/// height range (candidate leaves) and each voxel's density without evaluating the billows again.
+/// The deck's bake: each voxel column's underside, top and the rest of what depends on x and z
+/// alone (CloudDeck::Column), tabulated once with the billows a row at a time, give each leaf
+/// column's height range (candidate leaves) and each voxel's density from its height alone; the
+/// underside's 3-D detail runs through Fbm::evalMany a leaf at a time. Bit-identical to density().
 class DeckBaker : public SourceBaker {
 public:
     DeckBaker(const CloudDeck& deck, double vs, double pad) : deck_(deck), vs_(vs) {
@@ -149,15 +208,12 @@ public:
         z0_ = int(floorDiv8(std::ceil(b.min.z / vs)));
         nx_ = int(floorDiv8(std::floor(b.max.x / vs))) - x0_ + kLeafDim;
         nz_ = int(floorDiv8(std::floor(b.max.z / vs))) - z0_ + kLeafDim;
-        bottom_.assign(size_t(nx_) * size_t(nz_), 0.0);
-        top_.assign(bottom_.size(), -1.0);
+        columns_.reset(new CloudDeck::Column[size_t(nx_) * size_t(nz_)]);  // every one written below
         tbb::parallel_for(0, nx_, [&](int i) {
-            for (int k = 0; k < nz_; ++k) {
-                double lo, hi;
-                deck_.heights((x0_ + i) * vs_, (z0_ + k) * vs_, lo, hi);
-                bottom_[size_t(i) * nz_ + k] = lo;
-                top_[size_t(i) * nz_ + k] = hi;
-            }
+            std::vector<double> lo(static_cast<size_t>(nz_)), hi(static_cast<size_t>(nz_));
+            deck_.heightsRow(vs_, x0_ + i, z0_, nz_, lo.data(), hi.data());
+            for (int k = 0; k < nz_; ++k)
+                columns_[size_t(i) * nz_ + k] = deck_.column((x0_ + i) * vs_, (z0_ + k) * vs_, lo[size_t(k)], hi[size_t(k)]);
         });
         // Leaves: every leaf column, the rows its voxels' [bottom, top] reach.
         const int lx = nx_ / kLeafDim, lz = nz_ / kLeafDim;
@@ -167,9 +223,9 @@ public:
                 double lo = 1e300, hi = -1e300;
                 for (int i = 0; i < kLeafDim; ++i)
                     for (int k = 0; k < kLeafDim; ++k) {
-                        const size_t n = size_t(a * kLeafDim + i) * nz_ + size_t(c * kLeafDim + k);
-                        lo = std::min(lo, bottom_[n]);
-                        hi = std::max(hi, top_[n]);
+                        const CloudDeck::Column& col = columns_[size_t(a * kLeafDim + i) * nz_ + size_t(c * kLeafDim + k)];
+                        lo = std::min(lo, col.bottom);
+                        hi = std::max(hi, col.top);
                     }
                 const int y0 = int(floorDiv8(std::floor(lo / vs_))), y1 = int(floorDiv8(std::ceil(hi / vs_)));
                 for (int y = y0; y <= y1; y += kLeafDim)
@@ -182,23 +238,40 @@ public:
     std::vector<LeafOrigin> candidateLeaves() const override { return leaves_; }
 
     void addLeaf(const LeafOrigin& o, float* values) const override {
+        // The voxels inside their column's [bottom, top], and the detail's points among them.
+        int inside[kLeafVoxels], near[kLeafVoxels];
+        float dx[kLeafVoxels], dy[kLeafVoxels], dz[kLeafVoxels], lump[kLeafVoxels];
+        int n = 0, m = 0;
         for (int x = 0; x < kLeafDim; ++x)
             for (int z = 0; z < kLeafDim; ++z) {
-                const size_t n = size_t(o.x - x0_ + x) * nz_ + size_t(o.z - z0_ + z);
-                const double lo = bottom_[n], hi = top_[n];
+                const CloudDeck::Column& c = columns_[size_t(o.x - x0_ + x) * nz_ + size_t(o.z - z0_ + z)];
                 for (int y = 0; y < kLeafDim; ++y) {
-                    const Vec3 p{(o.x + x) * vs_, (o.y + y) * vs_, (o.z + z) * vs_};
-                    if (p.y < lo || p.y > hi) continue;
-                    values[leafOffset(x, y, z)] += deck_.densityAt(p, lo, hi);  // = density(p)
+                    const double py = (o.y + y) * vs_;
+                    if (py < c.bottom || py > c.top) continue;
+                    const int v = leafOffset(x, y, z);
+                    inside[n++] = v;
+                    if (!deck_.needsDetail(py, c)) continue;
+                    deck_.detailCoords(Vec3{(o.x + x) * vs_, py, (o.z + z) * vs_}, dx[m], dy[m], dz[m]);
+                    near[m++] = v;
                 }
             }
+        if (n == 0) return;
+        deck_.detailMany(dx, dy, dz, m, lump);
+        float lumps[kLeafVoxels];
+        for (int i = 0; i < m; ++i) lumps[near[i]] = lump[i];
+        for (int i = 0; i < n; ++i) {
+            const int v = inside[i], x = v / (kLeafDim * kLeafDim), y = (v / kLeafDim) % kLeafDim, z = v % kLeafDim;
+            const CloudDeck::Column& c = columns_[size_t(o.x - x0_ + x) * nz_ + size_t(o.z - z0_ + z)];
+            const double py = (o.y + y) * vs_;
+            values[v] += deck_.densityAt(py, c, deck_.needsDetail(py, c) ? lumps[v] : 0.f);  // = density(p)
+        }
     }
 
 private:
     const CloudDeck& deck_;
     double vs_;
     int x0_ = 0, z0_ = 0, nx_ = 0, nz_ = 0;
-    std::vector<double> bottom_, top_;
+    std::unique_ptr<CloudDeck::Column[]> columns_;
     std::vector<LeafOrigin> leaves_;
 };
 

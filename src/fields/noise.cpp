@@ -125,7 +125,11 @@ TORNADO_AVX2 inline __m256i floor8(__m256 x) {  // fastFloor
     const __m256i i = _mm256_cvttps_epi32(x);
     return _mm256_add_epi32(i, _mm256_castps_si256(_mm256_cmp_ps(x, _mm256_cvtepi32_ps(i), _CMP_LT_OQ)));
 }
-TORNADO_AVX2 inline __m256i gather8(const int32_t* p, __m256i i) { return _mm256_i32gather_epi32(p, i, 4); }
+TORNADO_AVX2 inline __m256i gather8(const int32_t* p, __m256i i) {
+    alignas(32) int32_t idx[8];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(idx), i);
+    return _mm256_setr_epi32(p[idx[0]], p[idx[1]], p[idx[2]], p[idx[3]], p[idx[4]], p[idx[5]], p[idx[6]], p[idx[7]]);
+}
 TORNADO_AVX2 inline __m256i hash8(const int32_t* p, __m256i i) { return _mm256_and_si256(gather8(p, i), _mm256_set1_epi32(15)); }
 /// Row k of the octave rotation applied to (x, y, z).
 TORNADO_AVX2 inline __m256 rotate8(const Mat3f& R, int k, __m256 x, __m256 y, __m256 z) {

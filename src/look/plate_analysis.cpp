@@ -18,7 +18,7 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-double luminance(const Vec3& c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; }
+double luminance(const Vec3& c) { return rec709Luminance(c.x, c.y, c.z); }
 
 double median(std::vector<double> v) {
     if (v.empty()) return kNaN;

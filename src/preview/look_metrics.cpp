@@ -80,7 +80,7 @@ RegionDistance regionDistance(const ImageF& render, const ImageF& footage, const
     return r;
 }
 
-double luminance(const float* p) { return 0.2126 * p[0] + 0.7152 * p[1] + 0.0722 * p[2]; }
+double luminance(const float* p) { return rec709Luminance<double>(p[0], p[1], p[2]); }
 
 }  // namespace
 

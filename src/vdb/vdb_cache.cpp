@@ -8,6 +8,7 @@
 #include <nanovdb/util/IO.h>
 #include <nanovdb/util/OpenToNanoVDB.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_group.h>
 #include <xmmintrin.h>
 
 #include <algorithm>
@@ -92,6 +93,23 @@ BBox3 BakedFrame::densityWorldBounds() const {
     return box;
 }
 
+double treeNodeBytes(const BBox3& box, double voxel, bool vector) {
+    if (box.empty() || !(voxel > 0)) return 0;
+    // Nodes of `span` voxels a side the box's index range meets.
+    const auto nodes = [&](double span) {
+        const double w = voxel * span;
+        return (std::floor(box.max.x / w) - std::floor(box.min.x / w) + 1) *
+               (std::floor(box.max.y / w) - std::floor(box.min.y / w) + 1) *
+               (std::floor(box.max.z / w) - std::floor(box.min.z / w) + 1);
+    };
+    using Upper = openvdb::FloatTree::RootNodeType::ChildNodeType;  // 32^3 children, 4096 voxels a side
+    using Lower = Upper::ChildNodeType;                             // 16^3 children, 128 voxels a side
+    using UpperV = openvdb::Vec3STree::RootNodeType::ChildNodeType;
+    using LowerV = UpperV::ChildNodeType;
+    return vector ? nodes(UpperV::DIM) * double(sizeof(UpperV)) + nodes(LowerV::DIM) * double(sizeof(LowerV))
+                  : nodes(Upper::DIM) * double(sizeof(Upper)) + nodes(Lower::DIM) * double(sizeof(Lower));
+}
+
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -162,27 +180,35 @@ size_t bakeDensity(openvdb::FloatTree& tree, const std::vector<std::unique_ptr<S
     const float cutoff = float(o.density.cutoff);
     std::vector<FloatLeaf*> baked(leaves.size(), nullptr);
     tbb::parallel_for(size_t(0), leaves.size(), [&](size_t i) {
-        // The sources add into the leaf's own buffer (zeros, all inactive), then the threshold.
-        auto leaf = std::make_unique<FloatLeaf>(Coord(leaves[i].x, leaves[i].y, leaves[i].z), 0.f, false);
-        float* values = leaf->buffer().data();  // written directly: no per-voxel accessor work
+        // The sources add into a buffer of zeros on the stack, then the threshold; a node is
+        // allocated only for a leaf with active voxels (many candidates hold none: the deck's
+        // leaf columns reach from the lowest underside to the highest top).
+        alignas(16) float values[kLeafVoxels] = {};
         if (owners.empty()) {
             bakers[0]->addLeaf(leaves[i], values);
         } else {
             for (int b : owners[i]) bakers[size_t(b)]->addLeaf(leaves[i], values);
         }
-        FloatLeaf::NodeMaskType& on = leaf->getValueMask();
+        uint64_t words[kLeafVoxels / 64];
+        uint64_t any = 0;
         const __m128 cut = _mm_set1_ps(cutoff);
         for (Index w = 0; w < Index(kLeafVoxels / 64); ++w) {
             uint64_t bits = 0;
             float* v = values + w * 64;
             for (int k = 0; k < 64; k += 4) {  // four voxels at a time: compare, mask bits, zero the rest
-                const __m128 x = _mm_loadu_ps(v + k), keep = _mm_cmpge_ps(x, cut);
+                const __m128 x = _mm_load_ps(v + k), keep = _mm_cmpge_ps(x, cut);
                 bits |= uint64_t(unsigned(_mm_movemask_ps(keep))) << k;
-                _mm_storeu_ps(v + k, _mm_and_ps(x, keep));  // below the cutoff: inactive, and the background
+                _mm_store_ps(v + k, _mm_and_ps(x, keep));  // below the cutoff: inactive, and the background
             }
-            on.getWord<uint64_t>(w) = bits;
+            words[w] = bits;
+            any |= bits;
         }
-        if (!leaf->isEmpty()) baked[i] = leaf.release();
+        if (!any) return;
+        auto leaf = std::make_unique<FloatLeaf>(Coord(leaves[i].x, leaves[i].y, leaves[i].z), 0.f, false);
+        std::memcpy(leaf->buffer().data(), values, sizeof values);
+        FloatLeaf::NodeMaskType& on = leaf->getValueMask();
+        for (Index w = 0; w < Index(kLeafVoxels / 64); ++w) on.getWord<uint64_t>(w) = words[w];
+        baked[i] = leaf.release();
     });
     for (FloatLeaf* leaf : baked)
         if (leaf) tree.addLeaf(leaf);  // takes ownership
@@ -304,13 +330,22 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
         checkBudget(o, ctx, estimateFrameBytes(o, ctx), "estimated from the shell volume");
         const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
         im.frameBounds = frameBounds(sources);
-        // Each volume bakes its own sources at its own voxel size; the main one first.
+        // Each volume bakes its own sources at its own voxel size: the main one (and its vel) here,
+        // the others (the deck) at the same time in tasks of their own, so they fill the cores the
+        // main volume's serial steps leave idle. Each grid is built by one task alone and the
+        // extras are kept in the volumes' order: the grids do not depend on the thread count.
         std::vector<std::string> volumes{"tornado"};
         for (const auto& source : sources)
             if (std::find(volumes.begin(), volumes.end(), source->volume()) == volumes.end())
                 volumes.push_back(source->volume());
-        for (const std::string& volume : volumes) {
-            const bool main = volume == "tornado";
+        // The colour fields first, in order: they may read the footage, which is not thread-safe.
+        std::vector<std::unique_ptr<ColourField>> colours(volumes.size());
+        if (o.colourOf)
+            for (size_t v = 0; v < volumes.size(); ++v) colours[v] = o.colourOf(ctx, volumes[v]);
+        im.extras.resize(volumes.size() - 1);
+        const auto bakeVolume = [&](size_t v) {
+            const std::string& volume = volumes[v];
+            const bool main = v == 0;
             double voxel = vs;
             std::vector<std::unique_ptr<SourceBaker>> bakers;
             for (const auto& source : sources)
@@ -325,19 +360,29 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
             if (main) im.evaluated = leaves * FloatLeaf::SIZE;
             // Cd at the vel's coarser voxel for the funnel, at 4 deck voxels for the deck (its colour
             // varies over hundreds of metres; at its own voxel Cd would outweigh its density).
-            const std::unique_ptr<ColourField> colour = o.colourOf ? o.colourOf(ctx, volume) : nullptr;
-            openvdb::Vec3SGrid::Ptr cd = colour ? bakeColour(*grid, main ? o.velocityVoxelScale : kDeckColourScale, voxel, o.up, *colour)
-                                                : nullptr;
+            openvdb::Vec3SGrid::Ptr cd =
+                colours[v] ? bakeColour(*grid, main ? o.velocityVoxelScale : kDeckColourScale, voxel, o.up, *colours[v])
+                           : nullptr;
             if (main) im.colour = cd;
-            else im.extras.push_back({volume, grid, cd});
+            else im.extras[v - 1] = {volume, grid, cd};
+        };
+        tbb::task_group others;
+        for (size_t v = 1; v < volumes.size(); ++v) others.run([&bakeVolume, v] { bakeVolume(v); });
+        std::exception_ptr failed;
+        try {
+            bakeVolume(0);
+            if (withVelocity) {
+                const WindField wind(o.wind, ctx.shape);
+                openvdb::Vec3STree::Ptr tree = velTopology(*im.density, o.velocityVoxelScale, ctx.shape, o.wind, vsVel);
+                bakeVelLeaves(*tree, ctx.shape, wind, vsVel, o.up);
+                openvdb::tools::pruneInactive(*tree);
+                im.vel->setTree(tree);
+            }
+        } catch (...) {
+            failed = std::current_exception();
         }
-        if (withVelocity) {
-            const WindField wind(o.wind, ctx.shape);
-            openvdb::Vec3STree::Ptr tree = velTopology(*im.density, o.velocityVoxelScale, ctx.shape, o.wind, vsVel);
-            bakeVelLeaves(*tree, ctx.shape, wind, vsVel, o.up);
-            openvdb::tools::pruneInactive(*tree);
-            im.vel->setTree(tree);
-        }
+        others.wait();  // rethrows what a task threw
+        if (failed) std::rethrow_exception(failed);
     }
     im.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     return out;
@@ -509,13 +554,27 @@ CacheFrameStats writeFrameFiles(const CacheOptions& o, const FrameContext& ctx, 
     double hint = 1;
     if (!ctx.empty) hint = FunnelDensity(o.density, o.wind, ctx.shape, ctx.timeSeconds, o.voxelSizeMeters, false).densityScaleHint();
     const BakedFrame::Impl& im = baked.impl();
-    writeVdb(st.path, o, ctx, "tornado", im.density, im.vel, im.colour, hint, im.frameBounds);
-    for (const BakedFrame::Impl::Extra& e : im.extras) {
-        const std::string path = framePath(o.outDir, e.name, ctx.frame, "vdb");
-        writeVdb(path, o, ctx, e.name, e.density, nullptr, e.colour, 1, BBox3{});
-        std::error_code ec;
-        st.extraFiles.push_back({path, std::filesystem::file_size(path, ec), e.density->activeVoxelCount()});
+    // The other volumes' files (the deck's) are written while the main one is: compressing and
+    // writing a file is serial, so two files at once keep both cores busy. Each file is written by
+    // one task alone, its bytes as they were.
+    st.extraFiles.resize(im.extras.size());
+    tbb::task_group others;
+    for (size_t i = 0; i < im.extras.size(); ++i)
+        others.run([&, i] {
+            const BakedFrame::Impl::Extra& e = im.extras[i];
+            const std::string path = framePath(o.outDir, e.name, ctx.frame, "vdb");
+            writeVdb(path, o, ctx, e.name, e.density, nullptr, e.colour, 1, BBox3{});
+            std::error_code ec;
+            st.extraFiles[i] = {path, std::filesystem::file_size(path, ec), e.density->activeVoxelCount()};
+        });
+    std::exception_ptr failed;
+    try {
+        writeVdb(st.path, o, ctx, "tornado", im.density, im.vel, im.colour, hint, im.frameBounds);
+    } catch (...) {
+        failed = std::current_exception();
     }
+    others.wait();  // rethrows what a task threw
+    if (failed) std::rethrow_exception(failed);
     if (o.nanovdb) writeNanoVdb(framePath(o.outDir, o.prefix, ctx.frame, "nvdb"), baked.impl());
     std::error_code ec;
     st.fileBytes = std::filesystem::file_size(st.path, ec);

@@ -90,7 +90,7 @@ TEST(PlateReal, ConeClipRegionsHaveTheStormShotsRelations) {
     const PlateLook look = analysePlate(footage, seg.frames, seg.masks, seg.report.frames);
     std::printf("%s", plateLookText(look).c_str());
     ASSERT_TRUE(look.skyHorizon.estimated && look.ground.estimated && look.deck.estimated && look.funnel.estimated);
-    const auto Y = [](const Vec3& c) { return 0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z; };
+    const auto Y = [](const Vec3& c) { return rec709Luminance(c.x, c.y, c.z); };
     EXPECT_LT(Y(look.deck.linear), 0.8 * Y(look.skyHorizon.linear));
     EXPECT_LT(Y(look.ground.linear), 0.8 * Y(look.skyHorizon.linear));
     EXPECT_LT(Y(look.funnel.linear), Y(look.skyHorizon.linear));

@@ -65,8 +65,8 @@ std::pair<double, double> meanVolumeLuminance(const std::string& a, const std::s
     double la = 0, lb = 0;
     for (size_t i = 0; i < va.size(); i += 4) {
         if (!(va[i + 3] > 0.5f && vb[i + 3] > 0.5f)) continue;
-        la += 0.2126 * va[i] + 0.7152 * va[i + 1] + 0.0722 * va[i + 2];
-        lb += 0.2126 * vb[i] + 0.7152 * vb[i + 1] + 0.0722 * vb[i + 2];
+        la += tornado::rec709Luminance<double>(va[i], va[i + 1], va[i + 2]);
+        lb += tornado::rec709Luminance<double>(vb[i], vb[i + 1], vb[i + 2]);
         ++pixels;
     }
     return pixels ? std::make_pair(la / double(pixels), lb / double(pixels)) : std::make_pair(0.0, 0.0);

@@ -12,6 +12,7 @@
 #include <system_error>
 #include <vector>
 
+#include "tornado/core/color.h"
 #include "tornado/render/debris.h"
 #include "tornado/render/renderer.h"
 
@@ -90,6 +91,6 @@ inline openvdb::Vec3SGrid::Ptr vortexVel(float halfWidth, float height, float vo
 }
 
 /// Rec.709 luma of an RGB triple in a layer.
-inline float luma(const float* c) { return 0.2126f * c[0] + 0.7152f * c[1] + 0.0722f * c[2]; }
+inline float luma(const float* c) { return tornado::rec709Luminance(c[0], c[1], c[2]); }
 
 }  // namespace rtest

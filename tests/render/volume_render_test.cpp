@@ -288,7 +288,7 @@ TEST(VolumeRender, ColourGridTintsTheScatteredLightSideBySide) {
     EXPECT_GT(tr.z, 1.5f * tr.x) << "the blue side is blue";
     EXPECT_LT(pl.x, 1.3f * pl.z) << "untinted: grey";
     EXPECT_NEAR(nl.x / nl.z, pl.x / pl.z, 0.01f) << "colour_grid \"\" ignores the grid";
-    const auto lum = [](const Vec3f& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; };
+    const auto lum = [](const Vec3f& c) { return tornado::rec709Luminance(c.x, c.y, c.z); };
     const float tinted = lum(tl) + lum(tr), plain = lum(pl) + lum(pr);
     EXPECT_GT(tinted, 0.6f * plain);
     EXPECT_LT(tinted, 1.6f * plain);

@@ -515,6 +515,35 @@ TEST_F(VdbCache, FunnelSourceMaximumAndBoundsAreConservative) {
     EXPECT_LT(estimateFrameBytes(o, ctx), 4.0 * double(baked.memoryBytes()));
 }
 
+// The budget's estimate against what the bake allocates (BakedFrame::memoryBytes: every grid's
+// leaves and tree nodes), over the funnel sizes and voxels the tests and the defaults use, with
+// the current density defaults (a thin band, where a small funnel's tree nodes outweigh its
+// voxels) and the textured layers, with and without the deck: within 2x either way.
+TEST_F(VdbCache, MemoryEstimateIsWithinTwiceTheBakedGrids) {
+    struct Case {
+        double height, voxel;
+        bool textured, deck;
+    };
+    const Case cases[] = {{100, 1, false, false}, {100, 1, true, false}, {100, 0.5, false, false},
+                          {200, 1, false, false}, {400, 1, false, false}, {400, 2, true, false},
+                          {100, 1, false, true},  {400, 1, false, true}};
+    for (const Case& c : cases) {
+        CacheOptions o = options("estimate");
+        o.shape.funnelHeightMeters = c.height;
+        o.voxelSizeMeters = c.voxel;
+        if (c.textured) o.density.layers = texturedLayers();
+        o.deck.enabled = c.deck;
+        const FrameContext ctx = context(o, 2);
+        const BakedFrame baked = bakeFrame(o, ctx);
+        const double estimate = estimateFrameBytes(o, ctx), measured = double(baked.memoryBytes());
+        std::printf("height %g m, voxel %g m, %s layers%s: estimate %.2f MB, baked %.2f MB (%.2fx)\n", c.height,
+                    c.voxel, c.textured ? "textured" : "default", c.deck ? ", deck" : "", estimate / 1e6, measured / 1e6,
+                    estimate / measured);
+        EXPECT_GT(estimate, 0.5 * measured) << c.height << " m at " << c.voxel << " m";
+        EXPECT_LT(estimate, 2.0 * measured) << c.height << " m at " << c.voxel << " m";
+    }
+}
+
 TEST_F(VdbCache, FramesRecordTheSourcesBoundsForAutoFramedCameras) {
     CacheOptions o = options("framing");
     o.frames = "1";

@@ -162,6 +162,46 @@ void BM_FrameBakeAndWrite(benchmark::State& state) {
 }
 BENCHMARK(BM_FrameBakeAndWrite)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
 
+// The storm deck's cost: the default frame baked and written with the deck (deck.####.vdb beside
+// tornado.####.vdb) and without it, alternating in every iteration (a busy machine slows both
+// alike); issue 12 asks with/without <= 1.5. Fails if the two bakes' funnels differ.
+void BM_FrameDeckCost(benchmark::State& state) {
+    Setup s;
+    fs::create_directories(s.options.outDir);
+    CacheOptions without = s.options;
+    without.deck.enabled = false;
+    double wall[2] = {0, 0}, cpu[2] = {0, 0}, bake[2] = {0, 0}, deckBytes = 0, deckVoxels = 0;
+    for (auto _ : state) {
+        size_t count[2] = {0, 0};
+        for (int k = 0; k < 2; ++k) {
+            const CacheOptions& o = k == 0 ? s.options : without;
+            const auto t0 = std::chrono::steady_clock::now();
+            const std::clock_t c0 = std::clock();
+            const BakedFrame b = bakeFrame(o, s.ctx);
+            bake[k] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            const CacheFrameStats st = writeFrameFiles(o, s.ctx, b);
+            cpu[k] += double(std::clock() - c0) / CLOCKS_PER_SEC;
+            wall[k] += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            count[k] = b.densityActiveVoxels();
+            if (k == 0 && !st.extraFiles.empty()) {
+                deckBytes = double(st.extraFiles[0].bytes);
+                deckVoxels = double(st.extraFiles[0].voxels);
+            }
+        }
+        if (count[0] != count[1]) state.SkipWithError("the funnel's voxels differ with and without the deck");
+    }
+    const double n = double(state.iterations());
+    state.counters["with_deck_s"] = wall[0] / n;
+    state.counters["without_s"] = wall[1] / n;
+    state.counters["ratio"] = wall[0] / wall[1];
+    state.counters["cpu_ratio"] = cpu[0] / cpu[1];
+    state.counters["deck_bake_s"] = (bake[0] - bake[1]) / n;
+    state.counters["deck_MB"] = deckBytes / 1e6;
+    state.counters["deck_voxels"] = deckVoxels;
+    fs::remove_all(s.options.outDir);
+}
+BENCHMARK(BM_FrameDeckCost)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
+
 }  // namespace
 
 BENCHMARK_MAIN();

@@ -1,6 +1,8 @@
 // tornadovdb: one executable, one subcommand per pipeline stage.
 #include <tbb/global_control.h>
 
+#include <malloc.h>
+
 #include <csignal>
 
 #include <algorithm>
@@ -135,6 +137,12 @@ int main(int argc, char** argv) {
     // with SIGXFSZ mid-write; ignored, the write fails with EFBIG instead, so the writer reports
     // the file, removes its temporary and the process exits 4 like on a full disk.
     std::signal(SIGXFSZ, SIG_IGN);
+    // Every frame allocates and frees its grids (tens of MB of 2 KB leaf nodes and multi-MB
+    // tables): glibc would give the freed pages back to the kernel and fault them in again for the
+    // next frame (~10 % of a cache's CPU time in page faults). Freed memory is kept for reuse
+    // instead (it never exceeds the largest frame's, which the memory budget bounds).
+    mallopt(M_MMAP_THRESHOLD, 256 << 20);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
     CLI::App app{"tornadovdb: tornado motion synthesis from video footage.\n"
                  "Footage -> silhouettes -> fitted revolute funnel -> 3D shape and motion -> VDB caches\n"
                  "(fBm dust density, vortex wind) -> volume renders and sprite previews (EXR).",

@@ -39,6 +39,16 @@ inline uint8_t srgbEncode8Fast(float linear) {
     return table.code[int(v * 65535.f + 0.5f)];
 }
 
+/// Rec. 709 luminance (Y of the sRGB primaries, D65) of linear RGB, 0.2126 R + 0.7152 G + 0.0722 B,
+/// computed in T: float callers keep float arithmetic, double ones double (rec709Luminance<double>
+/// of floats widens them first).
+template <class T>
+constexpr T rec709Luminance(T r, T g, T b) {
+    return T(0.2126) * r + T(0.7152) * g + T(0.0722) * b;
+}
+static_assert(float(0.2126) == 0.2126f && float(0.7152) == 0.7152f && float(0.0722) == 0.0722f,
+              "the float weights are the float literals");
+
 /// A CIE L*a*b* colour (L* in [0, 100]).
 struct Lab {
     double L = 0, a = 0, b = 0;

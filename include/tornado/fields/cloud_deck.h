@@ -85,10 +85,34 @@ public:
 
     /// Height of the underside and the top at (x, z) (m).
     void heights(double x, double z, double& bottom, double& top) const;
-    /// density(p) given the heights of p's column (heights(p.x, p.z, ...)).
-    float densityAt(const Vec3& p, double bottom, double top) const;
+    /// heights() of the n columns (i, k0 + k) * vs, k < n, of one row: the billows through
+    /// Fbm::evalMany (bit-identical to heights() column by column).
+    void heightsRow(double vs, int i, int k0, int n, double* bottom, double* top) const;
+
+    /// What density() needs of a voxel column (x, z) besides the height: computed once per column
+    /// (column()). Plain data, left uninitialised by default (the bake's table of them is large).
+    struct Column {
+        double bottom, top;  ///< the underside and the top (m)
+        double edge;         ///< the soft edge's width (m; sharper under the wall cloud)
+        double peak;         ///< 1, up to 2 under the wall cloud
+        double side;         ///< the horizontal edge's fade
+    };
+    /// The column at (x, z) given its heights (heights(x, z, ...)).
+    Column column(double x, double z, double bottom, double top) const;
+    /// Whether height y of column c carries the underside's 3-D detail (then densityAt needs it).
+    bool needsDetail(double y, const Column& c) const;
+    /// The detail's lattice coordinates at p, and its values at n such points (Fbm::evalMany).
+    void detailCoords(const Vec3& p, float& x, float& y, float& z) const;
+    void detailMany(const float* x, const float* y, const float* z, int n, float* out) const;
+    /// density() at height y of column c, `lump` the detail at that point (used when needsDetail).
+    float densityAt(double y, const Column& c, float lump) const;
 
 private:
+    /// The billows' lattice coordinates at (x, z): underside (ux, uw, uz), top (ox, uw, uz).
+    void heightCoords(double x, double z, float& ux, float& ox, float& uw, float& uz) const;
+    /// The heights at (x, z) from the billows' values there.
+    void heightsFrom(double x, double z, float under, float over, double& bottom, double& top) const;
+
     DeckParams p_;
     Vec3 top_;
     double rt_, overlap_, sign_, time_;

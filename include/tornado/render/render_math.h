@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdint>
 
+#include "tornado/core/color.h"
 #include "tornado/core/vec.h"
 
 namespace tornado::render {
@@ -98,7 +99,7 @@ inline constexpr float kPi = 3.14159265358979323846f;
 /// Henyey-Greenstein phase function (1/sr) for cosine `cosTheta` between the light's propagation
 /// direction and the scattered direction; g in (-1, 1), g > 0 scatters forward.
 /// Rec. 709 luminance of linear RGB.
-inline float luminance(const Vec3f& c) { return 0.2126f * c.x + 0.7152f * c.y + 0.0722f * c.z; }
+inline float luminance(const Vec3f& c) { return rec709Luminance(c.x, c.y, c.z); }
 
 inline float henyeyGreenstein(float cosTheta, float g) {
     const float d = 1.f + g * g - 2.f * g * cosTheta;

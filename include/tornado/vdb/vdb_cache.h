@@ -44,8 +44,15 @@ double sequenceMetersPerPixel(const CacheOptions& options, const FitSequence& se
 SourceContext frameSourceContext(const CacheOptions& options, const FrameContext& ctx, bool tabulate);
 
 /// Analytic estimate of the memory (bytes) the grids of one frame need: the sum of the frame's
-/// sources' estimates (density and vel grids), without allocating anything.
+/// sources' estimates (density and vel grids) and of the grids' tree nodes over their boxes,
+/// without allocating anything.
 double estimateFrameBytes(const CacheOptions& options, const FrameContext& ctx);
+
+/// The bytes of the internal tree nodes (OpenVDB's 5-4-3 tree: 4096^3- and 128^3-voxel nodes) a
+/// grid of `voxelMeters` needs over world box `box`, an upper estimate (every node the box meets);
+/// `vector` for a Vec3s grid (vel, Cd), else float. A small funnel's nodes weigh more than its
+/// voxels: one top node alone is ~260 KB for a float grid.
+double treeNodeBytes(const BBox3& box, double voxelMeters, bool vector);
 
 /// One frame's grids in memory.
 class BakedFrame {
