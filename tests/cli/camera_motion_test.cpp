@@ -31,7 +31,9 @@ using tornado::Point2;
 namespace {
 
 /// Runs a synthetic scene (240 x 180, 12 frames, the matched view, a two-coloured funnel) with
-/// the given virtual camera under `dir`; returns the output folder.
+/// the given virtual camera under `dir`; returns the output folder. The levels' centres sit on
+/// the fit's pixels (shape.perspective_outline off: it lowers the top section so its near rim is
+/// on the fit's top row), so the foot and top seen through each frame's camera are the fit's.
 fs::path runSynthetic(const fs::path& dir, const std::string& camera) {
     fs::create_directories(dir);
     const std::string scene = (dir / "scene.json").string();
@@ -40,6 +42,7 @@ fs::path runSynthetic(const fs::path& dir, const std::string& camera) {
                          << camera << R"(}},
         "cache": {"voxel_size_m": 3, "mesh": true},
         "camera": {"match_footage": true},
+        "shape": {"perspective_outline": false},
         "render": {"samples": 2, "debris": {"count": 0}},
         "compare": {"frames": "1,6,12"}})";
     const fs::path out = dir / "out";
