@@ -275,18 +275,6 @@ const char* sunFacingName(SunFacing s) {
     return s == SunFacing::Front ? "front" : s == SunFacing::Back ? "back" : "unknown";
 }
 
-PlateLook defaultPlateLook() {
-    PlateLook l;
-    // An overcast sky (display ~ 0.75/0.78/0.82 at the horizon, darker above), a green-brown
-    // field, a dark grey-blue storm base and a mid-grey funnel, as linear RGB.
-    l.skyHorizon.linear = {srgbDecode(0.75f), srgbDecode(0.78f), srgbDecode(0.82f)};
-    l.skyZenith.linear = {srgbDecode(0.62f), srgbDecode(0.66f), srgbDecode(0.72f)};
-    l.ground.linear = {srgbDecode(0.30f), srgbDecode(0.32f), srgbDecode(0.20f)};
-    l.deck.linear = {srgbDecode(0.28f), srgbDecode(0.30f), srgbDecode(0.34f)};
-    l.funnel.linear = {srgbDecode(0.45f), srgbDecode(0.46f), srgbDecode(0.48f)};
-    return l;
-}
-
 PlateLook analysePlate(const std::vector<PlateFrame>& frames, const PlateOptions& o) {
     if (o.profileBins < 1 || o.profileBins > 1024) throw UsageError("plate analysis: profile bins must be in [1, 1024]");
     PlateLook look = defaultPlateLook();

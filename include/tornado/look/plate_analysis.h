@@ -30,6 +30,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "tornado/core/color.h"
 #include "tornado/core/image.h"
 #include "tornado/core/vec.h"
 #include "tornado/segment/segmenter.h"
@@ -93,7 +94,17 @@ ImageF decodeSrgbImage(const ImageF& display);
 
 /// The default colours (linear RGB) for regions a clip does not show: an overcast sky, a
 /// green-brown field, a dark grey-blue storm base, a grey funnel.
-PlateLook defaultPlateLook();
+inline PlateLook defaultPlateLook() {  // inline: option structs default to it (scene parsing links no plate code)
+    PlateLook l;
+    // An overcast sky (display ~ 0.75/0.78/0.82 at the horizon, darker above), a green-brown
+    // field, a dark grey-blue storm base and a mid-grey funnel, as linear RGB.
+    l.skyHorizon.linear = {srgbDecode(0.75f), srgbDecode(0.78f), srgbDecode(0.82f)};
+    l.skyZenith.linear = {srgbDecode(0.62f), srgbDecode(0.66f), srgbDecode(0.72f)};
+    l.ground.linear = {srgbDecode(0.30f), srgbDecode(0.32f), srgbDecode(0.20f)};
+    l.deck.linear = {srgbDecode(0.28f), srgbDecode(0.30f), srgbDecode(0.34f)};
+    l.funnel.linear = {srgbDecode(0.45f), srgbDecode(0.46f), srgbDecode(0.48f)};
+    return l;
+}
 
 /// Analyses the given frames (all of one working size; silhouettes of that size).
 /// Throws InputError naming the frame for an image and silhouette of different sizes.
