@@ -83,13 +83,9 @@ PreviewSequence::PreviewSequence(const PreviewOptions& options, FitSequence seq)
 PreviewSequence::~PreviewSequence() = default;
 
 render::CameraOptions PreviewSequence::cameraAt(size_t index) const {
-    render::CameraOptions c = o_.camera;
     const Affine2& a = seq_.frames[index].viewToReference;
-    if (o_.followFootageCamera && !a.isIdentity()) {
-        c.imageMotion = a.inverse();
-        c.imageMotionWidth = seq_.imageWidth;
-    }
-    return c;
+    return o_.followFootageCamera && !a.isIdentity() ? render::movedCamera(o_.camera, a.inverse(), seq_.imageWidth)
+                                                         : o_.camera;
 }
 
 size_t PreviewSequence::indexOf(int frame) const {
@@ -160,12 +156,9 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
         plateFrame = std::clamp(f, plate_->frameNumbers().front(), plate_->frameNumbers().back());
         plate = render::framePlate(*plate_, f);
         if (!plateCamera_ || !toReference.isIdentity() || plateMoved_) {
-            render::CameraOptions pc = *o_.plate.camera;
-            if (!toReference.isIdentity()) {
-                pc.imageMotion = toReference.inverse();
-                pc.imageMotionWidth = seq_.imageWidth;
-            }
-            plateCamera_ = std::make_unique<render::Camera>(pc, plate.width(), plate.height(), BBox3{});
+            plateCamera_ = std::make_unique<render::Camera>(
+                render::movedCamera(*o_.plate.camera, toReference.inverse(), seq_.imageWidth), plate.width(),
+                plate.height(), BBox3{});
             plateMoved_ = !toReference.isIdentity();
         }
     }

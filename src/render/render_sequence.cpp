@@ -188,12 +188,8 @@ int plateFrameOf(const RenderJob& job, const Footage& plate, int f) {
 
 /// `base` moved by `motion[key]` (RenderJob::viewMotion, plateMotion), or `base` as it is.
 CameraOptions movedCamera(const CameraOptions& base, const std::map<int, Affine2>& motion, int key, int motionWidth) {
-    CameraOptions c = base;
-    if (const auto it = motion.find(key); it != motion.end()) {
-        c.imageMotion = it->second;
-        c.imageMotionWidth = motionWidth;
-    }
-    return c;
+    const auto it = motion.find(key);
+    return it == motion.end() ? base : movedCamera(base, it->second, motionWidth);
 }
 
 /// Frame f's volumes: the main one from `vdb` (at the sequence's calibration), the job's others
@@ -274,6 +270,15 @@ float plateExposure(FrameScene scene, const RenderOptions& o, const CameraOption
 }
 
 }  // namespace
+
+CameraOptions movedCamera(const CameraOptions& base, const Affine2& motion, int motionWidth) {
+    CameraOptions c = base;
+    if (!motion.isIdentity()) {
+        c.imageMotion = motion;
+        c.imageMotionWidth = motionWidth;
+    }
+    return c;
+}
 
 ImageF framePlate(Footage& plate, int f) {
     ImageF img = plate.read(std::clamp(f, plate.frameNumbers().front(), plate.frameNumbers().back()));

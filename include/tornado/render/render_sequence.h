@@ -56,6 +56,10 @@ struct RenderReport {
 
 /// Replaces the first run of '#' in `pattern` with `frame` zero-padded to the run's length.
 std::string expandFramePattern(const std::string& pattern, int frame);
+/// `base` with `motion` (the reference view -> a frame's view, in pixels of an image
+/// `motionWidth` wide: CameraOptions::imageMotion) as its image motion; `base` for the identity.
+/// (The render's and the sprite preview's view and plate cameras on a handheld clip.)
+CameraOptions movedCamera(const CameraOptions& base, const Affine2& motion, int motionWidth);
 /// The plate of output frame f: the clip's frame f (its first or last past its ends), linear RGB.
 /// (The render's ground.texture plate and the sprite preview's.)
 ImageF framePlate(Footage& plate, int f);
