@@ -93,7 +93,10 @@ std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext
 std::unique_ptr<CloudDeck> makeFrameDeck(const SourceContext& c) {
     if (!c.shape || c.shape->sections().size() < 2 || !c.deck || !c.deck->enabled || !c.density || !c.wind)
         return nullptr;
-    const FunnelTop t = funnelTopOf(*c.shape);
+    FunnelTop t = funnelTopOf(*c.shape);
+    // The wall cloud anchored where the funnel's density ends (FunnelDensity::top()): its
+    // underside then meets the fitted top, and the density's fade above it is inside the cloud.
+    t.centre.y += c.density->topFadeFraction * c.shape->topY();
     return std::make_unique<CloudDeck>(*c.deck, t.centre, t.radius, c.density->topFadeFraction, c.wind->sign(),
                                        c.timeSeconds, c.inCloudFraction);
 }

@@ -34,7 +34,7 @@ struct Row {
 /// annulus of one of its rows. Slabs are processed in parallel and joined in order, so the list
 /// (and hence the tree) does not depend on the thread count.
 std::vector<LeafOrigin> funnelLeaves(const FunnelDensity& field, const FunnelShape& shape, double step, double pad) {
-    const int rows = int(std::ceil(shape.topY() / step));
+    const int rows = int(std::ceil(field.top() / step));
     const int slabs = (rows + kLeafDim - 1) / kLeafDim;
     std::vector<std::vector<LeafOrigin>> perSlab(size_t(std::max(slabs, 0)));
     tbb::parallel_for(0, slabs, [&](int s) {
@@ -190,7 +190,7 @@ std::unique_ptr<SourceBaker> FunnelDensity::baker(double voxelMeters, double pad
 double FunnelDensity::estimateGridBytes(double step, double pad) const {
     const FunnelShape& shape = shape_;
     if (shape.sections().size() < 2) return 0;
-    const double H = shape.topY();
+    const double H = top_;
     // Annulus area of the band per voxel row, summed over rows; partially filled 8^3 leaves waste
     // about 60 % more (measured on default funnels), hence the factor.
     constexpr double kLeafWaste = 1.6;

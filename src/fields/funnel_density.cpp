@@ -252,6 +252,7 @@ FunnelDensity::FunnelDensity(const DensityParams& params, const WindModel& wind,
     : params_(params), eval_(eval), avx2_(eval == DensityEval::Culled && avx2Kernels()), wind_(wind), shape_(shape),
       time_(timeSeconds), voxel_(voxelMeters) {
     height_ = shape.sections().empty() ? 0 : shape.topY();
+    top_ = height_ * (1 + params.topFadeFraction);
     rf0_ = shape.sections().empty() ? 0 : shape.radiusAt(0);
     for (size_t k = 0; k < params.layers.size(); ++k) {
         const DensityLayer& l = params.layers[k];
@@ -273,7 +274,7 @@ FunnelDensity::FunnelDensity(const DensityParams& params, const WindModel& wind,
         down = down && omega_[size_t(i) + 1] <= omega_[size_t(i)];
     }
     omegaMonotone_ = up || down;
-    if (tabulate && height_ > 0)
+    if (tabulate && top_ > 0)
         for (Shell& sh : shells_) sh.table = buildTable(sh);
 }
 
@@ -290,7 +291,7 @@ double FunnelDensity::shellRadius(const Shell& sh, double y, double rf) const {
 
 std::unique_ptr<FunnelDensity::NoiseTable> FunnelDensity::buildTable(const Shell& sh) const {
     auto t = std::make_unique<NoiseTable>();
-    const double top = sh.skirt ? skirtHeight() : height_;
+    const double top = sh.skirt ? skirtHeight() : top_;
     t->dy = std::max(voxel_, top / 8192);
     t->invDy = 1 / t->dy;
     t->nRows = std::max(2, int(std::ceil(top / t->dy)) + 2);
@@ -382,9 +383,11 @@ DensityRow FunnelDensity::row(double y, const Vec3& c, double rf) const {
     row.rf = rf;
     row.windRadius = std::max(wind_.coreRadiusScale * rf, 1e-3);
     row.invWindRadius = 1 / row.windRadius;
-    if (y < 0 || y >= height_) return row;
-    // Fade into the cloud base over the top of the funnel (smoothstep).
-    const double t = std::clamp((height_ - y) / (params_.topFadeFraction * height_), 0.0, 1.0);
+    if (y < 0 || y >= top_) return row;
+    // Fade into the cloud base above the funnel's top (smoothstep): opaque up to the fitted top,
+    // whose circle the matched view sees on the fit's top row, gone topFadeFraction higher up,
+    // inside the wall cloud (CloudDeck, anchored on top()).
+    const double t = top_ > height_ ? std::clamp((top_ - y) / (top_ - height_), 0.0, 1.0) : 1.0;
     row.fade = t * t * (3 - 2 * t);
     row.band = {1e300, -1e300};
     for (size_t k = 0; k < shells_.size(); ++k) {
@@ -759,7 +762,7 @@ float FunnelDensity::density(const Vec3& p) const {
 
 RadialBand FunnelDensity::band(double y, double rf) const {
     RadialBand b{1e300, -1e300};
-    if (y < 0 || y >= height_) return {};
+    if (y < 0 || y >= top_) return {};
     for (const Shell& sh : shells_) {
         const double R = shellRadius(sh, y, rf);
         if (R <= 0) continue;
@@ -775,12 +778,12 @@ RadialBand FunnelDensity::band(double y, double rf) const {
 
 BBox3 FunnelDensity::bounds() const {
     BBox3 box;
-    if (shape_.sections().empty() || height_ <= 0) return box;
+    if (shape_.sections().empty() || top_ <= 0) return box;
     // Sample the band's reach at many heights; pad by the largest change between samples.
     const int n = 1024;
     double maxStep = 0, prev = -1;
     for (int i = 0; i < n; ++i) {
-        const double y = height_ * i / n;
+        const double y = top_ * i / n;
         const Vec3 c = shape_.centreAt(y);
         const RadialBand b = band(y, shape_.radiusAt(y));
         if (b.empty()) continue;
@@ -789,7 +792,7 @@ BBox3 FunnelDensity::bounds() const {
         if (prev >= 0) maxStep = std::max(maxStep, std::abs(b.rMax - prev));
         prev = b.rMax;
     }
-    box.max.y = height_;
+    box.max.y = top_;
     box.min.x -= maxStep;
     box.min.z -= maxStep;
     box.max.x += maxStep;

@@ -33,7 +33,9 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 struct SampleResult {
     Vec3f volume, surface, sky;
     Vec3f T{1.f};
-    Vec3f Tmain{1.f};  ///< the main volume's share of T (with other volumes)
+    /// The main volume's opacity as seen (with other volumes): the light it stops, held out by
+    /// what lies in front of it (the sum over its windows of T before the window times its opacity).
+    Vec3f Amain{0.f};
     SurfaceKind kind = SurfaceKind::None;
     float depth = kInf;
 };
@@ -125,6 +127,7 @@ public:
                 const Vec3f t = tintOf(*scene_.volumeColours[vi]);
                 for (int c = 0; c < 3; ++c) md->sigmaS[c] = std::min(sigmaS0_[c] * t[c], sigmaT0_[c]);
             }
+            md->sigmaS *= scene_.volumesGain;  // a gain on their light (after the albedo's bound)
             md->voxel = float(g.voxelSize());
             md->step = m_.stepVoxels * md->voxel;
             md->sun = TransmittanceCache(g, sunDir_, m_.cacheVoxels * md->voxel, maxCells);
@@ -536,8 +539,8 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
         if (!alive) break;
     }
     r.volume += Vec3f(L[0], L[1], L[2]);
-    if (&lb == &lit_)  // the main volume's own attenuation over this window
-        for (int c = 0; c < 3; ++c) r.Tmain[c] *= r.T[c] > 0.f ? T[c] / r.T[c] : 0.f;
+    if (&lb == &lit_)  // the light the main volume stops over this window
+        for (int c = 0; c < 3; ++c) r.Amain[c] += r.T[c] - T[c];
     r.T = Vec3f(T[0], T[1], T[2]);
 }
 
@@ -573,7 +576,7 @@ void Integrator::computeVolumeRect(const VolumeGrid& field, float voxel, int rec
 
 void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool traced) const {
     const uint64_t pixel = uint64_t(y) * uint64_t(fb.width) + uint64_t(x);
-    Vec3f vol, ground, debris, sky, T, Tmain;
+    Vec3f vol, ground, debris, sky, T, Amain;
     float cover = 0, depth = kInf;
     for (int k = 0; k < o_.samples; ++k) {
         SampleResult r;  // untraced: transmittance 1, no volume, no surface
@@ -588,7 +591,7 @@ void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool tra
         }
         vol += r.volume;
         T += r.T;
-        Tmain += r.Tmain;
+        Amain += r.Amain;
         sky += r.sky * r.T;
         if (r.kind == SurfaceKind::Ground) ground += r.surface * r.T;
         if (r.kind == SurfaceKind::Debris) debris += r.surface * r.T;
@@ -610,7 +613,7 @@ void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool tra
     }
     b[3] = cover * inv;
     v[3] = 1.f - average(T);
-    if (!fb.mainAlpha.empty()) fb.mainAlpha[size_t(y) * fb.width + x] = 1.f - average(Tmain * inv);
+    if (!fb.mainAlpha.empty()) fb.mainAlpha[size_t(y) * fb.width + x] = average(Amain * inv);
     fb.depth[size_t(y) * fb.width + x] = depth;
 }
 
@@ -625,7 +628,7 @@ SampleResult Integrator::trace(const Ray& ray, PixelRng& rng, Scratch& s) const 
     const auto marchMain = [&] {
         if (field_.empty()) return;
         if (lit_.blocks && m_.mode != VolumeMode::Reference) {
-            marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaSLit_, sigmaT_);  // keeps Tmain
+            marchLit(ray, tEnd, rng, r, lit_, field_, voxel_, step_, sigmaSLit_, sigmaT_);  // adds to Amain
             return;
         }
         const Vec3f T0 = r.T;
@@ -633,7 +636,7 @@ SampleResult Integrator::trace(const Ray& ray, PixelRng& rng, Scratch& s) const 
             trackVolume(ray, tEnd, rng, s, r);
         else
             marchVolume(ray, tEnd, rng, s, r);
-        for (int c = 0; c < 3; ++c) r.Tmain[c] *= T0[c] > 0.f ? r.T[c] / T0[c] : 0.f;
+        for (int c = 0; c < 3; ++c) r.Amain[c] += T0[c] - r.T[c];
     };
     if (extras_.empty()) {
         marchMain();

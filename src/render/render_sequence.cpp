@@ -220,14 +220,22 @@ bool sameView(const CameraOptions& a, const CameraOptions& b) {
            a.focalLengthMm == b.focalLengthMm && a.filmWidthMm == b.filmWidthMm;
 }
 
+/// medium.match_plate's gains on the volumes' light.
+struct PlateGains {
+    float funnel = 1;   ///< the main volume's (FrameScene::volumeGain)
+    float volumes = 1;  ///< the other volumes' (the deck; FrameScene::volumesGain)
+};
+
 /// medium.match_plate: the gain on the main volume's light that makes its mean luminance where
-/// its own alpha passes 0.5 the plate's in the same pixels. `scene` without geometry is rendered
-/// through the (fixed, not auto-framed) camera at a quarter of the size, one sample; the background seen through the
-/// funnel is kept as it is: gain = (plate - (beauty - volume)) / volume, clamped to [1/4, 4].
-/// `viewToPlate` takes the view's pixels (at the plate's size) to the plate's: the two cameras
-/// are one pinhole with their own image motions.
-float plateExposure(FrameScene scene, const RenderOptions& o, const CameraOptions& view, const ImageF& plate,
-                    const Affine2& viewToPlate, int frame) {
+/// its own alpha passes 0.5 the plate's in the same pixels, and the gain on the other volumes'
+/// (the storm deck) that does the same where they cover the view alone (their alpha past 0.95,
+/// the funnel's under 0.02: the storm base and the cloud above it). `scene` without geometry is
+/// rendered through the (fixed, not auto-framed) camera at a quarter of the size, one sample; the
+/// background seen through a volume is kept as it is: gain = (plate - (beauty - volume)) / volume,
+/// clamped to [1/4, 4]. `viewToPlate` takes the view's pixels (at the plate's size) to the
+/// plate's: the two cameras are one pinhole with their own image motions.
+PlateGains plateExposure(FrameScene scene, const RenderOptions& o, const CameraOptions& view, const ImageF& plate,
+                         const Affine2& viewToPlate, int frame) {
     RenderOptions lo = o;
     lo.width = std::max(16, o.width / 4);
     lo.height = std::max(9, o.height / 4);
@@ -236,36 +244,46 @@ float plateExposure(FrameScene scene, const RenderOptions& o, const CameraOption
     scene.geometry = nullptr;
     scene.plate = nullptr;
     scene.volumeGain = 1;
+    scene.volumesGain = 1;
     const Camera small(view, lo.width, lo.height, BBox3{});
     Framebuffer fb = renderFrame(scene, small, lo, nullptr);
-    double P = 0, B = 0, V = 0;
-    size_t n = 0;
+    struct Sums {
+        double P = 0, B = 0, V = 0;
+        size_t n = 0;
+    } funnel, others;
     for (int y = 0; y < fb.height; ++y)
         for (int x = 0; x < fb.width; ++x) {
             const size_t i = size_t(y) * fb.width + x;
             const float a = fb.mainAlpha.empty() ? fb.volume[4 * i + 3] : fb.mainAlpha[i];
-            if (!(a > 0.5f)) continue;
+            Sums* s = a > 0.5f ? &funnel : nullptr;
+            if (!s && !fb.mainAlpha.empty() && a < 0.02f && fb.volume[4 * i + 3] > 0.95f) s = &others;
+            if (!s) continue;
             // The view's pixel in the plate's pixels, then where the plate's camera saw it.
             const Point2 at = viewToPlate({(x + 0.5) * plate.width() / fb.width, (y + 0.5) * plate.height() / fb.height});
             const int px = std::clamp(int(at.x), 0, plate.width() - 1), py = std::clamp(int(at.y), 0, plate.height() - 1);
             const float* q = &plate.data()[(size_t(py) * plate.width() + px) * plate.channels()];
-            P += luminance(Vec3f{q[0], q[1], q[2]});
-            B += luminance(Vec3f{fb.beauty[4 * i], fb.beauty[4 * i + 1], fb.beauty[4 * i + 2]});
-            V += luminance(Vec3f{fb.volume[4 * i], fb.volume[4 * i + 1], fb.volume[4 * i + 2]});
-            ++n;
+            s->P += luminance(Vec3f{q[0], q[1], q[2]});
+            s->B += luminance(Vec3f{fb.beauty[4 * i], fb.beauty[4 * i + 1], fb.beauty[4 * i + 2]});
+            s->V += luminance(Vec3f{fb.volume[4 * i], fb.volume[4 * i + 1], fb.volume[4 * i + 2]});
+            ++s->n;
         }
-    if (n < 4 || !(V > 0)) {
-        logWarn("render: match_plate: the funnel covers " + std::to_string(n) + " pixels of frame " +
-                std::to_string(frame) + " at a quarter of the size; its light is left as it is");
-        return 1.f;
-    }
-    const float g = float(std::clamp((P - (B - V)) / V, 0.25, 4.0));
-    char line[200];
-    std::snprintf(line, sizeof line,
-                  "render: the funnel's light x %.3f to match the plate where it covers frame %d "
-                  "(mean luminance %.4f there, the plate's %.4f)",
-                  g, frame, B / n, P / n);
-    logInfo(line);
+    PlateGains g;
+    const auto gainOf = [&](const Sums& s, const char* what, float& out) {
+        if (s.n < 4 || !(s.V > 0)) {
+            logWarn(std::string("render: match_plate: ") + what + " covers " + std::to_string(s.n) +
+                    " pixels of frame " + std::to_string(frame) + " at a quarter of the size; its light is left as it is");
+            return;
+        }
+        out = float(std::clamp((s.P - (s.B - s.V)) / s.V, 0.25, 4.0));
+        char line[240];
+        std::snprintf(line, sizeof line,
+                      "render: %s's light x %.3f to match the plate where it covers frame %d "
+                      "(mean luminance %.4f there, the plate's %.4f)",
+                      what, out, frame, s.B / double(s.n), s.P / double(s.n));
+        logInfo(line);
+    };
+    gainOf(funnel, "the funnel", g.funnel);
+    if (!scene.volumes.empty()) gainOf(others, "the deck", g.volumes);
     return g;
 }
 
@@ -327,7 +345,7 @@ RenderReport renderSequence(const RenderJob& job) {
     Progress progress("render", frames.size());
     SequenceWriter writer(sequenceOutputs(job.out, o.aovs, job.movieFps > 0 ? job.movieFps : o.debris.fps), o.width,
                           o.height);
-    float calibration = -1, gain = -1;
+    float calibration = -1, gain = -1, volumesGain = -1;
     // The plate: the ground is projected from it (ground.texture plate) and the funnel's light
     // matched to it (medium.match_plate), with footage and its camera.
     std::unique_ptr<Footage> plate;
@@ -397,6 +415,7 @@ RenderReport renderSequence(const RenderJob& job) {
         if (gain < 0) {
             // The plate-matched exposure, from the sequence's first frame on disk (as the calibration).
             gain = std::exp2(o.medium.exposure);
+            volumesGain = 1;
             if (plate && o.medium.matchPlate && !o.camera.autoFrame && sameView(o.camera, *job.plateCamera)) {
                 int anchor = job.vdb.find('#') != std::string::npos ? framesOnDisk(job.vdb).first : f;
                 const std::string anchorPath = expandFramePattern(job.vdb, anchor);
@@ -411,17 +430,21 @@ RenderReport renderSequence(const RenderJob& job) {
                 };
                 const Affine2 viewToPlate = motionOf(job.plateMotion, g) * motionOf(job.viewMotion, anchor).inverse();
                 const CameraOptions view = movedCamera(o.camera, job.viewMotion, anchor, job.motionWidth);
+                PlateGains pg;
                 if (anchor == f) {
-                    gain *= plateExposure(scene, o, view, plateImage, viewToPlate, f);
+                    pg = plateExposure(scene, o, view, plateImage, viewToPlate, f);
                 } else {
                     const VdbFrame av = loadVdbFrame(anchorPath, o.medium.gridName, "", o.medium.sampler, o.medium.up,
                                                      o.medium.colourGridName);
-                    gain *= plateExposure(volumesOf(job, anchor, av, calibration), o, view, framePlate(*plate, g),
-                                          viewToPlate, anchor);
+                    pg = plateExposure(volumesOf(job, anchor, av, calibration), o, view, framePlate(*plate, g),
+                                       viewToPlate, anchor);
                 }
+                gain *= pg.funnel;
+                volumesGain *= pg.volumes;
             }
         }
         scene.volumeGain = gain;
+        scene.volumesGain = volumesGain;
         scene.geometry = geometry && !geometry->empty() ? geometry.get() : nullptr;
         RenderStats stats;
         auto fb = std::make_unique<Framebuffer>(renderFrame(scene, *camera, o, &stats));

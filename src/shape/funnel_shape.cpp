@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "tornado/core/error.h"
@@ -80,9 +81,18 @@ struct LevelEdges {
 /// centre where the fit's flat section reaches a |nx|. On the steep sides the two agree; on the
 /// flare's underside and its top the ellipse pokes out by up to b (2-3 px on the real clip at
 /// 2 km, the camera 12 degrees below the top). Each edge is moved in along n by that excess,
-/// measured on the sections placed from the fit's own edges; the top level's normal leans half
-/// up (its outline turns there into the flat top). Without `perspective`, the fit's edges.
+/// measured on the sections placed from the fit's own edges (times kSkinReach, below); the top
+/// level's normal leans half up (its outline turns there into the flat top). The top's dome is
+/// visibleTopLevel's. Without `perspective`, the fit's edges.
 std::vector<LevelEdges> outlineEdges(const FunnelParams& p, const FootageProjection& pr, bool perspective) {
+    // The volume's half-opacity outline reaches further than its surface where the view grazes
+    // the flare's top and underside (its soft skin and fBm seen along a long chord) than on the
+    // steep sides, where the density's calibration (the wall's offset) puts it on the radius. So
+    // the edges move in twice the geometric excess: measured on the real clip (frames 1/121/241,
+    // render funnel.A vs silhouette IoU 0.906/0.911/0.892 -> 0.911/0.927/0.903; 3x overshoots,
+    // 0.904/0.910/0.890), the synthetic default within 0.003 of either; the loft's own outline
+    // moves less than 0.2 % in IoU (MatchedCamera tests).
+    constexpr double kSkinReach = 2;
     const int levels = p.segments() + 1;
     std::vector<LevelEdges> e(static_cast<size_t>(levels));
     for (int k = 0; k < levels; ++k) {
@@ -124,7 +134,7 @@ std::vector<LevelEdges> outlineEdges(const FunnelParams& p, const FootageProject
             }
             const double b = n.y < 0 ? bUp : bDown;  // rows grow downward: n.y < 0 faces up
             const double excess = std::sqrt(a * a * n.x * n.x + b * b * n.y * n.y) - a * std::abs(n.x);
-            point = point - n * excess;
+            point = point - n * (kSkinReach * excess);
         };
         shift(hi.left - lo.left, -1, moved[size_t(k)].left);
         shift(hi.right - lo.right, +1, moved[size_t(k)].right);
@@ -133,6 +143,57 @@ std::vector<LevelEdges> outlineEdges(const FunnelParams& p, const FootageProject
             moved[size_t(k)] = c;
     }
     return moved;
+}
+
+/// A level's section on the plane Z = 0: the centre (X, Y) and radius of the points its edges see.
+struct PlaneSection {
+    double x = 0, y = 0, radius = 0;
+};
+PlaneSection planeSection(const LevelEdges& e, const FootageProjection& pr) {
+    const Vec3 l = pr.onPlane(e.left.x, e.left.y), r = pr.onPlane(e.right.x, e.right.y);
+    return {0.5 * (l.x + r.x), 0.5 * (l.y + r.y), std::max(0.0, 0.5 * (r.x - l.x))};
+}
+
+/// The highest row (smallest) the section's circle reaches in the image: its near rim seen from
+/// below, its far rim from above. +inf when it is not in front of the camera.
+double highestRow(const PlaneSection& s, const FootageProjection& pr) {
+    double col, rowA, rowB;
+    const Vec3 c{s.x, s.y, 0.0};
+    if (!pr.project(c + Vec3{0, 0, s.radius}, col, rowA) || !pr.project(c - Vec3{0, 0, s.radius}, col, rowB))
+        return std::numeric_limits<double>::infinity();
+    return std::min(rowA, rowB);
+}
+
+/// Where the funnel's top must stop for its top circle to stay under the fit's top row. Seen from
+/// below, a level's circle reaches b = a sin(elevation) rows above its own row, so a funnel that
+/// widens upward (a flare, a cone) revolved up to the fit's top row pokes a dome of its top
+/// sections' near rims above it: 15 px over a 116 px wide top seen 15 degrees up (the synthetic
+/// default). Moving each edge in along the outline (outlineEdges) cannot take that dome in: the
+/// top level would have to sink past the levels under it. So the top stops at the fractional level
+/// u (0 = the foot, `levels - 1` = the fit's top) whose circle's highest row is the fit's top row,
+/// its section taken from the edges there; the levels above u are dropped. Returns u (the top
+/// level itself when its circle is under the row already).
+double visibleTopLevel(const std::vector<LevelEdges>& e, const FootageProjection& pr, double topRow) {
+    const int levels = int(e.size());
+    const auto edgesAt = [&](double u) {
+        const int k = std::clamp(int(std::floor(u)), 0, levels - 2);
+        const double w = u - k;
+        const LevelEdges &a = e[size_t(k)], &b = e[size_t(k + 1)];
+        const auto mix = [w](const Pixel& p, const Pixel& q) { return Pixel{p.x + (q.x - p.x) * w, p.y + (q.y - p.y) * w}; };
+        return LevelEdges{mix(a.left, b.left), mix(a.right, b.right)};
+    };
+    const auto reach = [&](double u) { return highestRow(planeSection(edgesAt(u), pr), pr) - topRow; };
+    const double top = levels - 1;
+    constexpr double kTolerancePx = 0.25;
+    if (!(reach(top) < -kTolerancePx)) return top;
+    // reach grows going down (each level lower, its rim no higher): bisect between the foot and the top.
+    double lo = 0, hi = top;
+    if (reach(lo) < 0) return top;  // even the foot's circle pokes above: nothing to gain
+    for (int i = 0; i < 40; ++i) {
+        const double mid = 0.5 * (lo + hi);
+        (reach(mid) < 0 ? hi : lo) = mid;
+    }
+    return lo;
 }
 
 }  // namespace
@@ -164,21 +225,41 @@ FunnelShape FunnelShape::fromFit(const FunnelParams& fitted, const ShapeOptions&
     if (!(metersPerPixel > 0) || !std::isfinite(metersPerPixel))
         throw InputError("meters per pixel: found " + std::to_string(metersPerPixel) +
                          ", expected a finite number > 0");
-    const int levels = p.segments() + 1;
+    int levels = p.segments() + 1;
     std::vector<double> xs(size_t(levels), 0.0), ys(size_t(levels), 0.0), radii(size_t(levels), 0.0);
     if (options.projection) {
-        const std::vector<LevelEdges> edges = outlineEdges(p, *options.projection, options.perspectiveOutline);
+        std::vector<LevelEdges> edges = outlineEdges(p, *options.projection, options.perspectiveOutline);
+        const double spacingRows = p.height / p.segments();
+        std::vector<double> rows(static_cast<size_t>(levels));
+        for (int k = 0; k < levels; ++k) rows[size_t(k)] = p.y - k * spacingRows;
+        if (options.perspectiveOutline) {
+            // The top circle under the fit's top row: the levels above the visible top dropped,
+            // the top's section from the edges there (kept a quarter level above the one under it).
+            const double u = visibleTopLevel(edges, *options.projection, p.y - p.height);
+            const int below = int(std::ceil(u - 0.25)) - 1;
+            if (u < levels - 1 && below >= 0) {
+                const int k = std::min(int(std::floor(u)), levels - 2);
+                const double w = u - k;
+                const LevelEdges &a = edges[size_t(k)], &b = edges[size_t(k + 1)];
+                const LevelEdges top{{a.left.x + (b.left.x - a.left.x) * w, a.left.y + (b.left.y - a.left.y) * w},
+                                     {a.right.x + (b.right.x - a.right.x) * w, a.right.y + (b.right.y - a.right.y) * w}};
+                edges.resize(size_t(below + 1));
+                edges.push_back(top);
+                rows.resize(size_t(below + 1));
+                rows.push_back(p.y - u * spacingRows);
+                levels = int(edges.size());
+                xs.assign(size_t(levels), 0.0), ys.assign(size_t(levels), 0.0), radii.assign(size_t(levels), 0.0);
+            }
+        }
         for (int k = 0; k < levels; ++k) {
-            const Vec3 l = options.projection->onPlane(edges[size_t(k)].left.x, edges[size_t(k)].left.y);
-            const Vec3 r = options.projection->onPlane(edges[size_t(k)].right.x, edges[size_t(k)].right.y);
-            xs[k] = 0.5 * (l.x + r.x);
-            ys[k] = 0.5 * (l.y + r.y);
-            radii[k] = std::max(0.0, 0.5 * (r.x - l.x));
+            const PlaneSection s = planeSection(edges[size_t(k)], *options.projection);
+            xs[k] = s.x, ys[k] = s.y, radii[k] = s.radius;
         }
         // The edges moved in keep the sections in order (a quarter of a level's spacing at least).
         for (int k = 1; k < levels; ++k) {
-            const double row = p.y - k * p.height / p.segments(), below = row + p.height / p.segments();
-            const double spacing = options.projection->onPlane(p.x, row).y - options.projection->onPlane(p.x, below).y;
+            const double row = rows[size_t(k)];
+            const double spacing = options.projection->onPlane(p.x, row).y -
+                                   options.projection->onPlane(p.x, row + spacingRows).y;
             ys[k] = std::max(ys[k], ys[k - 1] + 0.25 * spacing);
         }
     }

@@ -81,11 +81,21 @@ struct FunnelShape {
         return base * (1 + breathe * std::sin(phase + 2.2 * s));
     }
     double rowToS(double y) const { return (yBottom - y) / (yBottom - yTop); }
+    /// The mean s over the funnel's pixels up to sMax (each row weighted by its width).
+    double meanS(double sMax) const {
+        double sw = 0, w = 0;
+        for (int i = 0; i <= 200; ++i) {
+            const double s = std::clamp(sMax, 0.0, 1.0) * i / 200.0, r = radius(s);
+            sw += s * r, w += r;
+        }
+        return w > 0 ? sw / w : 0.5;
+    }
 };
 
 struct Scene {
     FunnelShape funnel;
     double groundA, groundB, cloudA, cloudB, cloudWave;
+    double meanS = 0.5;    ///< FunnelShape::meanS(): where the funnel's shade is its mean colour
     double fadeRow = -1;   ///< with a cloud band: the row where the funnel fades inside it
     double bandTop = -1;   ///< with a cloud band: its top row (the deck above)
     uint64_t seed;
@@ -125,6 +135,7 @@ Scene makeScene(const SynthOptions& o, int frame) {
     f.rTop = 0.12 * W;
     f.breathe = o.breathe * std::sin(2 * kPi * t / 1.7);
     f.phase = 2 * kPi * t / 1.3;
+    sc.meanS = f.meanS(f.rowToS(sc.fadeRow >= 0 ? sc.fadeRow : sc.cloudA));  // the part the clip shows
     return sc;
 }
 
@@ -172,7 +183,9 @@ void shade(const Scene& sc, const SynthOptions& o, int frame, double px, double 
         const double s = std::clamp(sc.funnel.rowToS(py), 0.0, 1.0);
         funnel = px < sc.funnel.spineX(s) ? kFunnelLeft : kFunnelRight;
     }
-    const double fr = funnel[0] + streak, fg = funnel[1] + streak, fb = funnel[2] + streak;
+    // Lighter toward the foot, darker under the cloud, about the pixels' mean height.
+    const double shade = streak + o.funnelShade * (sc.meanS - std::clamp(sc.funnel.rowToS(py), 0.0, 1.0));
+    const double fr = funnel[0] + shade, fg = funnel[1] + shade, fb = funnel[2] + shade;
     if (sc.fadeRow < 0) {  // the cloud hides the funnel
         r += (fr - r) * cov; g += (fg - g) * cov; b += (fb - b) * cov;
         r += (cr - r) * cloud; g += (cg - g) * cloud; b += (cb - b) * cloud;

@@ -23,6 +23,9 @@ const OptionTable<SynthOptions>& synthTable() {
         t.value("two_colour_funnel", &S::twoColourFunnel,
                 "draw the funnel warm left of its spine and cool right of it (truth.json: funnel_left, funnel_right)",
                 {}, "--two-colour-funnel");
+        t.value("funnel_shade", &S::funnelShade,
+                "how much lighter (sRGB) the funnel is at its foot than at its top, about its pixels' mean height",
+                {0, 0.3}, "--funnel-shade");
         t.value("video", &S::video, "write clip.mp4 (else a PNG sequence)");
         t.value("camera_pan_x", &S::cameraPanX, "virtual camera: pixels per frame the view moves right", {-1e4, 1e4},
                 "--camera-pan-x");

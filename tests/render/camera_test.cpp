@@ -150,12 +150,59 @@ TEST(MatchedCamera, ThePerspectiveOutlineOfAFlaredFunnelIsTheFits) {
                     break;
                 }
     }
+    std::printf("projected loft vs the fit's model: IoU %.4f -> %.4f, top row %.0f -> %.0f (fit's top %.0f)\n", iou[false],
+                iou[true], topRow[false], topRow[true], p.y - p.height);
     // The flare's underside and its slanted top come in: 0.88 -> 0.91 against the fit's model.
     // (The top circle's near rim still stands a few rows above the fit's top: lowering the top
     // section further would take it below the level under it.)
     EXPECT_GT(iou[true], iou[false] + 0.02) << iou[false] << " -> " << iou[true];
     EXPECT_GT(iou[true], 0.9);
     EXPECT_GE(topRow[true], topRow[false]);
+    EXPECT_GE(topRow[true], p.y - p.height - 1) << "the top circle's near rim on the fit's top row";
+}
+
+TEST(MatchedCamera, ACloudBaseTopWiderThanTheFootStopsUnderTheFitsTopRow) {
+    // A funnel like the synthetic default's: a cone that widens as s^2 from 14 px at the foot to
+    // 116 px at the cloud base, 200 px tall at 480x360 over a horizon at its foot, seen from 2 m up
+    // (its top 26 degrees up). Its top circle revolved on the fit's top row pokes a dome of its
+    // near rim 31 px above it (IoU 0.76); the top stops where that rim is on the row
+    // (visibleTopLevel; 0.92, the top's corners left out).
+    FunnelParams p;
+    p.x = 240;
+    p.y = 280;
+    p.height = 200;
+    for (int k = 0; k <= 20; ++k) {
+        const double s = k / 20.0, half = 7 + 51 * s * s;
+        p.left.push_back(-half);
+        p.right.push_back(half);
+    }
+    const FootageView view{480, 360, 279.0, p.y, p.y - p.height, p.centreX(0), 400.0 / 200};
+    const MatchedCamera m = matchedCamera(view, MatchOptions{60, 2});
+    const Camera cam(m.camera, 480, 360, BBox3{});
+    const Mask model = rasterizeModel(p, 480, 360);
+    ShapeOptions so;
+    so.imageWidth = 480;
+    so.imageHeight = 360;
+    so.projection = m.projection;
+    double iou[2], topRow[2];
+    for (const bool perspective : {false, true}) {
+        so.perspectiveOutline = perspective;
+        const Mask seen = projectedFunnel(FunnelShape::fromFit(p, so, view.metersPerPixel), cam, 480, 360);
+        iou[perspective] = maskIoU(seen, model);
+        topRow[perspective] = 1e9;
+        for (int y = 0; y < 360 && topRow[perspective] > 1e8; ++y)
+            for (int x = 0; x < 480; ++x)
+                if (seen.at(x, y)) {
+                    topRow[perspective] = y;
+                    break;
+                }
+    }
+    std::printf("cone under a cloud base: IoU %.4f -> %.4f, top row %.0f -> %.0f (fit's top %.0f)\n", iou[false],
+                iou[true], topRow[false], topRow[true], p.y - p.height);
+    EXPECT_LT(topRow[false], p.y - p.height - 8) << "the dome the correction is for";
+    EXPECT_GE(topRow[true], p.y - p.height - 1) << "the top circle's near rim on the fit's top row";
+    EXPECT_GT(iou[true], iou[false] + 0.1);
+    EXPECT_GT(iou[true], 0.9);
 }
 
 // The matched view following a handheld clip: a camera with an image motion (a similarity of the

@@ -232,9 +232,16 @@ TEST(VolumeRender, AnotherVolumeShadowsTheGroundAndCompositesWithTheMainOne) {
     const float a = f1.volume[c + 3];
     EXPECT_NEAR(fb.volume[c + 3], 1 - (1 - a) * (1 - a), 0.02f) << "two copies: transmittances multiply";
     EXPECT_LE(fb.volume[c + 3], 1.f);
-    // The main volume's own alpha (EXR funnel.A): what it would be alone, whatever the other adds.
+    // The main volume's alpha as seen (EXR funnel.A): the light it stops, held out by the other
+    // where that lies in front. Two copies of one density, marched in step: each stops about half.
     ASSERT_EQ(fb.mainAlpha.size(), size_t(fb.width) * size_t(fb.height));
-    EXPECT_NEAR(fb.mainAlpha[c / 4], a, 0.02f) << "the main volume's share of the opacity";
+    size_t h = 0;  // a pixel the main volume alone covers about half
+    for (size_t i = 0; i + 3 < f1.volume.size() && h == 0; i += 4)
+        if (f1.volume[i + 3] > 0.3f && f1.volume[i + 3] < 0.7f) h = i;
+    ASSERT_GT(h, 0u);
+    // (Marched in chunks of two voxels, the main one first in each: a little more than half.)
+    EXPECT_NEAR(fb.mainAlpha[h / 4], 0.5f * fb.volume[h + 3], 0.05f) << "the main volume's share of the opacity";
+    EXPECT_LT(fb.mainAlpha[h / 4], f1.volume[h + 3] - 0.05f) << "held out by the other, not its alpha alone";
     EXPECT_TRUE(f1.mainAlpha.empty()) << "no other volume, no funnel.A";
 }
 
@@ -645,6 +652,62 @@ TEST(VolumeRender, MatchPlateGivesTheFunnelThePlatesBrightness) {
     EXPECT_NEAR(b, 0.6f, 0.1f * 0.6f) << "bright plate";
     EXPECT_GT(std::abs(off - 0.6f), 0.2f * 0.6f) << "match_plate false keeps the scene's light: " << off;
     EXPECT_GT(std::abs(off - 0.12f), 0.2f * 0.12f) << off;
+}
+
+// medium.match_plate with a storm deck (another volume): the deck's light is matched too, on
+// the pixels it covers without the funnel (the plate's dark storm base above a lighter funnel),
+// so the deck is as dark as the plate's cloud; off, it is the scene's light.
+TEST(VolumeRender, MatchPlateGivesTheDeckThePlatesBrightnessToo) {
+    const std::string dir = tempDir("match_plate_deck");
+    writeGrids(dir + "/s.1.vdb", {fogSphere(5.f, {0, 15, 0}, 0.25f)});
+    writeGrids(dir + "/deck.1.vdb", {fogBox(openvdb::Coord(-40, 42, -20), openvdb::Coord(40, 70, 10), 1.f, 0.5f)});
+    constexpr int W = 64, H = 48, kDeckRows = 8;  // the deck covers the top rows (y > 21 m)
+    tornado::ImageF img(W, H, 3);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x)
+            for (int c = 0; c < 3; ++c) img.data()[(size_t(y) * W + x) * 3 + c] = tornado::srgbEncode(y < kDeckRows ? 0.05f : 0.3f);
+    tornado::writeImage8(dir + "/plate.0001.png", img);
+    const auto render = [&](bool match, const std::string& out, float& funnel) {
+        RenderJob job;
+        job.vdb = dir + "/s.#.vdb";
+        job.volumes = {dir + "/deck.#.vdb"};
+        job.out = dir + "/" + out + ".#.exr";
+        job.options = sphereFront(W, H, 2);
+        RenderOptions& o = job.options;
+        o.ground.texture = GroundTexture::Plate;
+        o.medium.matchPlate = match;
+        job.plate = dir + "/plate.####.png";
+        job.plateWidth = W;
+        job.plateCamera = o.camera;
+        renderSequence(job);
+        auto in = OIIO::ImageInput::open(dir + "/" + out + ".1.exr");
+        EXPECT_TRUE(in) << OIIO::geterror();
+        if (!in) return 0.f;
+        const OIIO::ImageSpec& spec = in->spec();
+        std::vector<float> px(size_t(spec.width) * spec.height * size_t(spec.nchannels));
+        in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, px.data());
+        const int fa = spec.channelindex("funnel.A"), va = spec.channelindex("volume.A");
+        EXPECT_GE(fa, 0) << "a render with a deck writes funnel.A";
+        if (fa < 0) return 0.f;
+        double deck = 0, fun = 0;
+        int nd = 0, nf = 0;
+        for (int y = 0; y < spec.height; ++y)
+            for (int x = 0; x < spec.width; ++x) {
+                const float* p = &px[(size_t(y) * spec.width + x) * spec.nchannels];
+                const float c[3] = {p[spec.channelindex("R")], p[spec.channelindex("G")], p[spec.channelindex("B")]};
+                if (y < kDeckRows && p[fa] < 0.02f && p[va] > 0.95f) deck += luma(c), ++nd;
+                if (p[fa] > 0.5f) fun += luma(c), ++nf;
+            }
+        EXPECT_GT(nd, 50) << "the deck's pixels";
+        EXPECT_GT(nf, 50) << "the funnel's pixels";
+        funnel = nf ? float(fun / nf) : 0.f;
+        return nd ? float(deck / nd) : 0.f;
+    };
+    float funnelOn = 0, funnelOff = 0;
+    const float on = render(true, "on", funnelOn), off = render(false, "off", funnelOff);
+    EXPECT_NEAR(on, 0.05f, 0.15f * 0.05f) << "the deck as dark as the plate's storm base";
+    EXPECT_NEAR(funnelOn, 0.3f, 0.1f * 0.3f) << "the funnel as the plate's funnel";
+    EXPECT_GT(std::abs(off - 0.05f), 0.3f * 0.05f) << "match_plate false keeps the deck's light: " << off;
 }
 
 // With Cd the light's own colour is divided out: under a warm sun and sky, a blue-grey Cd

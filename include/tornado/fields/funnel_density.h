@@ -14,8 +14,9 @@
 ///     edge(u) = clamp(0.5 - u / w, 0, 1),  w = max(edgeRadii R, edgeVoxels voxel)   (soft skin)
 ///     fade(u) = clamp(1 + u / (thickness_k R), 0, 1)                                (hollow core)
 /// The skirt is the same profile around a squat cone of radius R = radiusScale rf(0) (1 - 0.4 y/h)
-/// for 0 <= y <= h, weighted by (1 - y/h)^2. Shells add; the sum fades to 0 over the top
-/// `topFadeFraction` of the funnel height (it merges into the cloud base) and is 0 below Y = 0.
+/// for 0 <= y <= h, weighted by (1 - y/h)^2. Shells add; above the shape's top (the fitted top,
+/// its radius held) the sum fades to 0 over `topFadeFraction` of the funnel height (it merges into
+/// the wall cloud, anchored on top()) and is 0 below Y = 0.
 /// The documented reach: outside [R - bound - thickness R, R + bound + w/2] of every shell the
 /// density is exactly 0, bound = displacement R max|fBm| (band()).
 ///
@@ -185,8 +186,11 @@ public:
     RadialBand boxBand(const DensityRow& row, double dx0, double dx1, double dz0, double dz1,
                        RadialBand* shells = nullptr) const;
     /// Radii outside which densityAt is exactly 0 at height y, for funnel radius rf (conservative,
-    /// from the fBm amplitude bound). Empty outside [0, topY].
+    /// from the fBm amplitude bound). Empty outside [0, top()].
     RadialBand band(double y, double rf) const;
+    /// Where the density ends: the shape's top (the fitted top, held open above it) plus its fade
+    /// into the cloud, topFadeFraction of the funnel height.
+    double top() const { return top_; }
     /// World box outside which the density is 0 (shape bounds padded by the largest band reach).
     BBox3 bounds() const override;
     /// Suggested extinction for renderers, 1/m: about 3 optical depths across the main wall.
@@ -222,7 +226,7 @@ private:
     bool omegaMonotone_ = false;  // omega_ never increases or never decreases (swirl bounds from the ends)
     WindModel wind_;
     const FunnelShape& shape_;
-    double time_ = 0, voxel_ = 0, height_ = 0, rf0_ = 0;
+    double time_ = 0, voxel_ = 0, height_ = 0, top_ = 0, rf0_ = 0;
     std::vector<Shell> shells_;
     std::vector<double> omega_;  // angularSpeed(wind, x, 1) for x in [0, kOmegaMaxX]
 };

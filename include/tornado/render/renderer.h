@@ -25,8 +25,9 @@ struct Framebuffer {
     Layer debris;   ///< RGB: debris radiance times the volume's transmittance
     Layer depth;    ///< Z: camera depth (m) of the nearest surface or the point where
                                  ///< the volume's opacity passes 0.5; +inf when none
-    /// A of the main volume alone (the funnel) when other volumes (the deck) are rendered with
-    /// it: what its opacity would be without them (EXR `funnel.A`); empty otherwise.
+    /// A of the main volume (the funnel) as seen when other volumes (the deck) are rendered with
+    /// it: the share of the pixel's light it stops, held out by what lies in front of it (a
+    /// funnel inside the wall cloud is hidden; EXR `funnel.A`, the funnel's matte); empty otherwise.
     Layer mainAlpha;
     Framebuffer() = default;
     Framebuffer(int w, int h);
@@ -43,6 +44,9 @@ struct FrameScene {
     /// The light `density` scatters (the lit march) times this: the plate-matched exposure
     /// (medium.match_plate) and medium.exposure.
     float volumeGain = 1;
+    /// The light `volumes` scatter times this: their own plate-matched exposure (medium.match_plate,
+    /// from the pixels they cover without the funnel).
+    float volumesGain = 1;
     /// Volumes of their own (the storm's deck: its own VDB sequence, a coarser voxel), rendered
     /// with `density` by the lit march: every volume shadows the others (toward the sun and the
     /// sky) and the ground. Along a ray the volumes are composited in the order the ray enters

@@ -35,6 +35,10 @@ struct SynthOptions {
     /// The funnel drawn in two colours split at its spine, warm on the left, cool on the right (a
     /// lit side: what the footage's colour in Cd must keep on the matching sides). false: one grey.
     bool twoColourFunnel = false;
+    /// How much lighter (display sRGB) the funnel is at its foot than at its top, as real funnels
+    /// (dust-lit below, in the storm's shadow under its base); centred on the funnel's mean
+    /// height over its pixels, so its mean colour is truth.json's funnel.
+    double funnelShade = 0.08;
     // A virtual camera moving over the scene (all 0: the steady camera of earlier clips, pixel
     // for pixel). Within a shot, frame i (0 at the shot's first frame) sees the scene through
     // scene = c + pan * i + jitter + R(roll * i) (p - c) / (1 + zoom)^i, c the image centre.
