@@ -353,11 +353,10 @@ FootageCameras footageCameras(const FitSequence& shot, const std::string& motion
     return c;
 }
 
-/// The cache's CacheOptions::inCloudFraction: per output frame, the top part of its funnel the
+/// The cache's and the preview's inCloudFraction: per output frame, the top part of its funnel the
 /// segmentation followed up into the cloud band (segment_report.json's in_cloud_rows of the clip
 /// frame it shows, over the fit's height there; an extended frame's is its source frame's).
-std::map<int, double> inCloudFractions(const std::string& segDir, const FitSequence& shot,
-                                       const FootageCameras& cameras) {
+InCloudFractions inCloudFractions(const std::string& segDir, const FitSequence& shot, const FootageCameras& cameras) {
     std::map<int, double> rows, out;
     const fs::path reportPath = segmentReportPath(segDir);
     std::error_code ec;
@@ -431,10 +430,11 @@ json matchedStamp(const render::MatchedCamera& m) {
 }
 
 /// Render, preview and compare: per-frame EXR stages over the cache's frames, then the report.
+/// `inCloud`: the cache's inCloudFraction, for the preview's deck.
 void runViewStages(const Scene& scene, const RunOptions& options, const json& sceneJson, const json& cacheStamp,
                    const json& motionStamp, const FitSequence& seq, const std::vector<int>& frames,
                    StageRunner& stages, RunSummary& summary, const std::optional<render::MatchedCamera>& matched,
-                   const FootageCameras& cameras) {
+                   const FootageCameras& cameras, const InCloudFractions& inCloud) {
     const bool extended = scene.extendFrames > 0;
     json renderStamp, previewStamp;
     render::RenderOptions renderOptions = scene.render;
@@ -525,6 +525,8 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         // Footage colours need footage frames: an extended sequence runs past the clip.
         if (scene.previewColourFromFootage && !extended) p.colour.footagePath = scene.footagePath;
         p.followFootageCamera = matched && !extended;
+        // The cache's fractions: the preview's wall cloud leaves the same top of the funnel uncovered.
+        p.inCloudFraction = inCloud;
         StageMovie movie(p.aovs.movie, dir, frames, seq.frames.size(), previewStamp, options.force);
         stages.perFrame("preview", dir, previewStamp, exrFiles(p.aovs), frames, [&](const std::string& todo) {
             p.frames = todo;
@@ -782,6 +784,14 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     if (matched) cameras = footageCameras(shotSeq, motionFit, scene.extendFrames > 0);
     const json cacheStamp =
         stageStamp(sceneJson, "cache", {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
+    // The funnel the silhouettes followed up into the cloud band stays uncovered by the deck:
+    // one set of fractions for the cache's deck and the preview's.
+    const bool cacheDeck = scene.cacheEnabled && needCache && scene.cache.deck.enabled;
+    const bool previewDeck = scene.previewEnabled && options.wants("preview") && scene.preview.deck.enabled;
+    InCloudFractions inCloud;
+    if (cacheDeck || previewDeck)
+        inCloud = inCloudFractions(segDir, shotSeq,
+                                   matched ? cameras : footageCameras(shotSeq, motionFit, scene.extendFrames > 0));
     if (scene.cacheEnabled && needCache) {
         const std::string dir = stageDir(scene, "cache");
         CacheOptions cache = scene.cache;
@@ -790,12 +800,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         cache.outDir = dir;
         if (matched) cache.shape.projection = matched->projection;
         if (matched && cache.plateColour) cache.colourOf = plateColourOf(footage, segDir, cameras, matched->projection);
-        // The funnel the silhouettes followed up into the cloud band stays uncovered by the deck.
-        if (cache.deck.enabled) {
-            FootageCameras frames = cameras;
-            if (!matched) frames = footageCameras(shotSeq, motionFit, scene.extendFrames > 0);
-            cache.inCloudFraction = inCloudFractions(segDir, shotSeq, frames);
-        }
+        if (cache.deck.enabled) cache.inCloudFraction = inCloud;
         std::vector<FrameFile> files{{cache.prefix, "vdb"}};
         if (cache.nanovdb) files.push_back({cache.prefix, "nvdb"});
         if (cache.deck.enabled) files.push_back({"deck", "vdb"});
@@ -816,7 +821,8 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         summary.cachePattern = (fs::path(dir) / (cache.prefix + ".####.vdb")).string();
         if (cache.deck.enabled) summary.deckPattern = (fs::path(dir) / "deck.####.vdb").string();
     }
-    runViewStages(scene, options, sceneJson, cacheStamp, motionStamp, seq, frames, stages, summary, matched, cameras);
+    runViewStages(scene, options, sceneJson, cacheStamp, motionStamp, seq, frames, stages, summary, matched, cameras,
+                  inCloud);
     return summary;
 }
 

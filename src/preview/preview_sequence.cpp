@@ -99,6 +99,20 @@ size_t PreviewSequence::indexOf(int frame) const {
 
 const FunnelShape& PreviewSequence::shape(int frame) const { return shapes_[indexOf(frame)]; }
 
+std::unique_ptr<CloudDeck> PreviewSequence::deck(int frame) const {
+    SourceContext sc;
+    sc.density = &o_.density;
+    sc.deck = &o_.deck;
+    sc.wind = &o_.wind;
+    sc.shape = &shapes_[indexOf(frame)];
+    sc.timeSeconds = frameTime(seq_, frame);
+    sc.voxelMeters = o_.voxelSizeMeters;
+    sc.tabulate = false;
+    // The top of the funnel the footage shows inside the cloud stays uncovered, as in the cache.
+    sc.inCloudFraction = inCloudFractionOf(o_.inCloudFraction, frame);
+    return makeFrameDeck(sc);
+}
+
 FootageView PreviewSequence::footageView(size_t index, ImageF& linear, const ImageF* plate) {
     FootageView v;
     if (!footage_) return v;
@@ -168,15 +182,7 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
     // The frame's storm base: the cache's deck over this frame's funnel, coloured as the cache
     // colours it (the plate above the cloud base, the clip's deck colour elsewhere).
     const auto deckStart = std::chrono::steady_clock::now();
-    SourceContext sc;
-    sc.density = &o_.density;
-    sc.deck = &o_.deck;
-    sc.wind = &o_.wind;
-    sc.shape = &shapes_[target];
-    sc.timeSeconds = frameTime(seq_, f);
-    sc.voxelMeters = o_.voxelSizeMeters;
-    sc.tabulate = false;
-    const std::unique_ptr<CloudDeck> deck = makeFrameDeck(sc);
+    const std::unique_ptr<CloudDeck> deck = this->deck(f);
     std::unique_ptr<PlateColour> deckColour;
     if (deck && plate_ && o_.shape.projection) {
         const auto it = o_.plate.rows.find(plateFrame);
@@ -213,6 +219,22 @@ PreviewReport runPreview(const PreviewOptions& options) {
         throw UsageError("previewing " + std::to_string(frames.size()) +
                          " frames needs a '#' pattern in --out (or a movie, --out X.mp4)");
     PreviewReport report;
+    if (options.deck.enabled) {
+        // The funnel the footage shows inside the cloud (run: the cache's fractions) stays uncovered.
+        int followed = 0;
+        double lo = 1, hi = 0;
+        for (int f : frames)
+            if (const double v = inCloudFractionOf(options.inCloudFraction, f); v > 0)
+                ++followed, lo = std::min(lo, v), hi = std::max(hi, v);
+        if (followed > 0) {
+            char note[200];
+            std::snprintf(note, sizeof note,
+                          "preview: the wall cloud leaves the funnel's top %.1f-%.1f %% uncovered on %d of %zu frames "
+                          "(followed into the cloud)",
+                          100 * lo, 100 * hi, followed, frames.size());
+            logInfo(note);
+        }
+    }
     Progress progress("preview", frames.size());
     // Frame N's files are written while frame N + 1 draws, into the framebuffer frame N - 1 had.
     render::SequenceWriter writer(

@@ -24,7 +24,7 @@ FrameContext makeFrameContext(const CacheOptions& o, const FitSequence& seq, con
     ctx.sourceClip = seq.sourceClip;
     ctx.fitPath = o.fitPath;
     ctx.empty = f.noFunnel && !f.held;
-    if (const auto it = o.inCloudFraction.find(f.frame); it != o.inCloudFraction.end()) ctx.inCloudFraction = it->second;
+    ctx.inCloudFraction = inCloudFractionOf(o.inCloudFraction, f.frame);
     if (!ctx.empty) {
         const ShapeOptions so = resolvedShapeOptions(seq, o.shape);
         ctx.shape = FunnelShape::fromFit(f.params, so, ctx.metersPerPixel, f.frame);

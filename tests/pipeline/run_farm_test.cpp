@@ -312,3 +312,31 @@ TEST(Run, ClaimsOfDeadRunsAreTakenOver) {
     fs::remove_all(dir);
 }
 
+
+// The funnel the silhouettes followed up into the cloud band (synth's funnel_in_cloud): `run`
+// gives the preview the cache's fractions (computed once for both), so the preview's wall cloud
+// leaves that top of the funnel uncovered too; a clip without the band gives none. (At synth's
+// default size: at 320x240 the band's 5 % are too few rows to follow.)
+TEST(Run, ThePreviewsDeckLeavesTheFunnelFollowedIntoTheCloudUncovered) {
+    for (const double inCloud : {0.05, 0.0}) {
+        const fs::path dir = sceneFolder("in_cloud", R"({"version": 1, "name": "in_cloud",
+            "footage": {"synthetic": {"width": 480, "height": 360, "frames": 2, "seed": 3, "funnel_in_cloud": )" +
+                                                         std::to_string(inCloud) + R"(}},
+            "camera": {"match_footage": true},
+            "render": {"enabled": false}, "compare": {"enabled": false}})");
+        const RunResult r = run("run " + (dir / "scene.json").string() + " --out " + (dir / "out").string() +
+                                " --only preview");
+        ASSERT_EQ(r.code, 0) << r.out;
+        const std::regex note("preview: the wall cloud leaves the funnel's top ([0-9.]+)-([0-9.]+) % uncovered on 2 of "
+                              "2 frames \\(followed into the cloud\\)");
+        std::smatch m;
+        if (inCloud > 0) {
+            ASSERT_TRUE(std::regex_search(r.out, m, note)) << r.out;
+            EXPECT_GT(std::stod(m[1]), 1.0) << "a few % of the funnel's height";
+            EXPECT_LT(std::stod(m[2]), 20.0);
+        } else {
+            EXPECT_FALSE(contains(r.out, "the wall cloud leaves")) << r.out;
+        }
+        fs::remove_all(dir);
+    }
+}

@@ -33,6 +33,16 @@ PreviewOptions smallPreview() {
     return o;
 }
 
+/// smallPreview's frame 1 seen from below the deck, looking up at the funnel's top.
+PreviewOptions underTheDeck() {
+    PreviewOptions o = smallPreview();
+    o.camera.autoFrame = false;
+    o.camera.position = {0, 100, 900};
+    o.camera.lookAt = {0, 300, 0};
+    o.frames = "1";
+    return o;
+}
+
 render::Framebuffer renderFrame(const PreviewOptions& o, int frame, int threads) {
     tbb::global_control limit(tbb::global_control::max_allowed_parallelism, size_t(threads));
     PreviewSequence seq(o, testing::syntheticFit(8));
@@ -194,6 +204,39 @@ TEST(SpritePreview, TheDeckCoversTheViewAboveTheFunnelsTop) {
         EXPECT_GT(with.volume[i * 4 + c] / a, 0.55 * want);
         EXPECT_LT(with.volume[i * 4 + c] / a, 1.45 * want);
     }
+}
+
+// The funnel the footage shows inside the cloud (PreviewOptions::inCloudFraction, the cache's
+// fractions from `run`): the preview's deck is the cache's deck for that fraction (makeFrameDeck
+// with it, as the cache's frame sources): its wall cloud does not hang over the funnel's top.
+TEST(SpritePreview, TheWallCloudDoesNotHangOverTheFunnelFollowedIntoTheCloud) {
+    const PreviewOptions o = underTheDeck();
+    PreviewOptions followed = o;
+    followed.inCloudFraction[1] = 0.1;
+    followed.inCloudFraction[2] = 0.2;  // another frame's: not this one's
+    PreviewSequence plain(o, testing::syntheticFit(8)), in(followed, testing::syntheticFit(8));
+    const FunnelShape& shape = in.shape(1);
+    const std::unique_ptr<CloudDeck> before = plain.deck(1), after = in.deck(1);
+    ASSERT_TRUE(before && after);
+    SourceContext sc;  // the cache's deck of this frame with the fraction (frameSourceContext's)
+    sc.density = &followed.density;
+    sc.deck = &followed.deck;
+    sc.wind = &followed.wind;
+    sc.shape = &shape;
+    sc.timeSeconds = 1 / in.fit().fps;
+    sc.inCloudFraction = 0.1;
+    const std::unique_ptr<CloudDeck> cache = makeFrameDeck(sc);
+    const double H = shape.topY(), rt = shape.radiusAt(H), fade = followed.density.topFadeFraction * H;
+    const Vec3 c = shape.centreAt(H);
+    double hanging = 0, left = 0;
+    for (double y = H - fade; y < H + fade; y += 0.1 * fade)
+        for (double frac : {-0.9, 0.0, 0.5, 0.9}) {
+            const Vec3 p{c.x + frac * rt, y, c.z};
+            EXPECT_EQ(after->density(p), cache->density(p)) << "the cache's deck at y = " << y;
+            if (y < H - 0.05 * fade) hanging += before->density(p), left += after->density(p);
+        }
+    EXPECT_GT(hanging, 0.5) << "without the fraction the wall cloud hangs over the funnel's top fade";
+    EXPECT_EQ(left, 0.0);
 }
 
 // ground.texture plate under the matched view: the preview's ground is the plate projected through

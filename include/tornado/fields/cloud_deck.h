@@ -19,6 +19,7 @@
 /// sequence (volume "deck").
 
 #include <cstdint>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -63,6 +64,19 @@ struct DeckParams {
 
 /// The `deck` section's keys, ranges and flags.
 const OptionTable<DeckParams>& deckTable();
+
+/// Per frame (the fit's numbers), the fraction of the funnel's height at its top that the
+/// footage shows inside the cloud band (the segmentation followed it up there: its
+/// in_cloud_rows over the fit's height). The deck's wall cloud does not hang over that part
+/// (CloudDeck's inCloudFraction). Computed once by the pipeline from the segmentation and given
+/// to the cache and the preview alike (CacheOptions and PreviewOptions::inCloudFraction); not a
+/// setting.
+using InCloudFractions = std::map<int, double>;
+/// Frame `frame`'s fraction (0: none).
+inline double inCloudFractionOf(const InCloudFractions& fractions, int frame) {
+    const auto it = fractions.find(frame);
+    return it == fractions.end() ? 0.0 : it->second;
+}
 
 /// One frame of the deck. Keeps references to nothing: the funnel's top is copied.
 class CloudDeck : public DensitySource {

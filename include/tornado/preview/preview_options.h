@@ -120,6 +120,10 @@ struct PreviewOptions {
     /// The storm base above the funnel: the cache's `deck` section (the same deck the render
     /// shows), drawn behind the particles (PreviewBackdrop::deck); enabled = false draws none.
     DeckParams deck;
+    /// The top part of each frame's funnel the footage shows inside the cloud band, which the
+    /// deck's wall cloud does not hang over: the cache's (InCloudFractions). Set by `run`; not a
+    /// setting.
+    InCloudFractions inCloudFraction;
     PlateInput plate;
     double voxelSizeMeters = 1;           ///< the cache's density voxel (m): the funnel's bounds at it are framed
     WindModel wind;                       ///< swirl direction and angular speed

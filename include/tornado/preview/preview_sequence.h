@@ -44,6 +44,9 @@ public:
     const render::Camera& camera() const { return *camera_; }
     const ParticleSystem& particles() const { return *particles_; }
     const FunnelShape& shape(int frame) const;
+    /// The storm base `frame` draws (the cache's deck over its funnel, with its inCloudFraction);
+    /// null with options.deck disabled.
+    std::unique_ptr<CloudDeck> deck(int frame) const;
     double metersPerPixel() const { return shapeOptions_.metersPerPixel; }
     const FitSequence& fit() const { return seq_; }
 

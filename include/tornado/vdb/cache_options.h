@@ -57,11 +57,10 @@ struct CacheOptions {
     /// gets a `Cd` grid (vec3s, linear RGB). Set by the pipeline from the footage; not a setting.
     /// Called per frame for each volume ("tornado", "deck"); may return null (no Cd there).
     std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::string& volume)> colourOf;
-    /// Per frame (the fit's numbers), the fraction of the funnel's height at its top that the
-    /// footage shows inside the cloud band (the segmentation followed it up there: its
-    /// in_cloud_rows over the fit's height). Set by the pipeline; not a setting. The deck's wall
-    /// cloud does not hang over that part (FrameContext::inCloudFraction).
-    std::map<int, double> inCloudFraction;
+    /// The top part of each frame's funnel the footage shows inside the cloud band, which the
+    /// deck's wall cloud does not hang over (InCloudFractions; FrameContext::inCloudFraction). Set
+    /// by the pipeline; not a setting.
+    InCloudFractions inCloudFraction;
     /// Density evaluation of the bake; Baseline (the earlier, slower path, same voxels) is kept for
     /// the benchmark's side-by-side ratio and the equivalence tests.
     DensityEval densityEval = DensityEval::Culled;
