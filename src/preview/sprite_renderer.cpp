@@ -148,10 +148,11 @@ struct ShadowRegion {
 /// above) by a march over the heights the surface can take, 12 steps, and 4 bisections of the
 /// first step that crosses it (the wall cloud's steep sides are found at grazing angles, where a
 /// fixed-point iteration on the height field overshoots them); then the opacity of a few density
-/// samples through the slab past it.
+/// samples through the slab past it, and where along the ray that opacity reaches half its own.
 struct DeckHit {
     float alpha = 0, depth = std::numeric_limits<float>::infinity();
     Vec3 point;
+    Vec3 middle;        // where the deck's opacity along the ray reaches half its own
     double bottom = 0;  // the underside's height at the hit
 };
 DeckHit traceDeck(const CloudDeck& deck, double billowMeters, const render::Ray& ray, float sigmaT) {
@@ -196,11 +197,26 @@ DeckHit traceDeck(const CloudDeck& deck, double billowMeters, const render::Ray&
     // fade give the opacity; its core is opaque from below, as in the render).
     constexpr int kSamples = 4;
     const double dt = std::max(top - bottom, 1.0) / kSamples / std::fabs(d.y);
-    double tau = 0;
-    for (int i = 0; i < kSamples; ++i) tau += deck.densityAt(o + d * (t + (i + 0.5) * dt), bottom, top) * dt;
+    double tau = 0, taus[kSamples];
+    for (int i = 0; i < kSamples; ++i) {
+        taus[i] = deck.densityAt(o + d * (t + (i + 0.5) * dt), bottom, top) * dt;
+        tau += taus[i];
+    }
     h.alpha = float(1.0 - std::exp(-sigmaT * tau));
     h.point = o + d * t;
     h.bottom = bottom;
+    // The depth the particles are drawn in front of or behind it: where its opacity reaches half
+    // its own, each sample's optical depth spread evenly over its interval.
+    const double half = -std::log(1.0 - 0.5 * double(h.alpha)) / double(sigmaT);
+    double acc = 0, tHalf = t + kSamples * dt;
+    for (int i = 0; i < kSamples; ++i) {
+        if (taus[i] > 0 && acc + taus[i] >= half) {
+            tHalf = t + (i + std::clamp((half - acc) / taus[i], 0.0, 1.0)) * dt;
+            break;
+        }
+        acc += taus[i];
+    }
+    h.middle = o + d * tHalf;
     return h;
 }
 
@@ -307,15 +323,16 @@ int deckNodePixels(int width) { return std::max(1, width / 120); }
 void SpriteRenderer::drawDeck(const PreviewBackdrop& bd, DeckLayer& layer) const {
     const int W = o_.width, H = o_.height, step = deckNodePixels(W);
     const int nx = (W - 1) / step + 2, ny = (H - 1) / step + 2;  // nodes at pixels 0, step, ... past the last
-    std::vector<float> node(size_t(nx) * size_t(ny) * 5, 0.f);  // premultiplied RGBA, depth
+    constexpr size_t kNode = 6;  // premultiplied RGBA, depth (Z), where it lies along the ray
+    std::vector<float> node(size_t(nx) * size_t(ny) * kNode, 0.f);
     const float sigmaT = deckExtinction();
     const float inf = std::numeric_limits<float>::infinity();
     const double base = bd.deck->baseHeight(), billow = std::max(1.0, o_.deck.billowMeters);
     tbb::parallel_for(tbb::blocked_range<int>(0, ny, 1), [&](const tbb::blocked_range<int>& rows) {
         for (int j = rows.begin(); j < rows.end(); ++j)
             for (int i = 0; i < nx; ++i) {
-                float* n = &node[(size_t(j) * size_t(nx) + size_t(i)) * 5];
-                n[4] = inf;
+                float* n = &node[(size_t(j) * size_t(nx) + size_t(i)) * kNode];
+                n[4] = n[5] = inf;
                 const render::Ray ray = camera_.generateRay(float(i * step) + 0.5f, float(j * step) + 0.5f);
                 const DeckHit h = traceDeck(*bd.deck, o_.deck.billowMeters, ray, sigmaT);
                 if (!(h.alpha > 0)) continue;
@@ -330,11 +347,18 @@ void SpriteRenderer::drawDeck(const PreviewBackdrop& bd, DeckLayer& layer) const
                 for (int k = 0; k < 3; ++k) n[k] = c[k] * h.alpha;
                 n[3] = h.alpha;
                 if (h.alpha > 0.5f) n[4] = camera_.depth(Vec3f(h.point));
+                n[5] = camera_.depth(Vec3f(h.middle));
             }
     });
-    // Every pixel: bilinear between its four nodes (depth: the nearest node's).
+    // Every pixel: bilinear between its four nodes (depth: the nearest node's; where it lies: the
+    // nodes' that have any deck, bilinear).
     layer.rgba.assign(size_t(W) * size_t(H) * 4, 0.f);
     layer.depth.assign(size_t(W) * size_t(H), inf);
+    layer.at.assign(size_t(W) * size_t(H), inf);
+    layer.step = step;
+    layer.nx = nx;
+    layer.nodeAt.resize(size_t(nx) * size_t(ny));
+    for (size_t k = 0; k < layer.nodeAt.size(); ++k) layer.nodeAt[k] = node[k * kNode + 5];
     tbb::parallel_for(tbb::blocked_range<int>(0, H, 8), [&](const tbb::blocked_range<int>& rows) {
         for (int y = rows.begin(); y < rows.end(); ++y) {
             const int j = y / step;
@@ -342,13 +366,20 @@ void SpriteRenderer::drawDeck(const PreviewBackdrop& bd, DeckLayer& layer) const
             for (int x = 0; x < W; ++x) {
                 const int i = x / step;
                 const float fx = float(x - i * step) / float(step);
-                const float* n00 = &node[(size_t(j) * size_t(nx) + size_t(i)) * 5];
-                const float *n10 = n00 + 5, *n01 = n00 + size_t(nx) * 5, *n11 = n01 + 5;
+                const float* n00 = &node[(size_t(j) * size_t(nx) + size_t(i)) * kNode];
+                const float *n10 = n00 + kNode, *n01 = n00 + size_t(nx) * kNode, *n11 = n01 + kNode;
                 float* out = &layer.rgba[(size_t(y) * size_t(W) + size_t(x)) * 4];
                 const float w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
                 for (int k = 0; k < 4; ++k) out[k] = w00 * n00[k] + w10 * n10[k] + w01 * n01[k] + w11 * n11[k];
                 const float* nearest = fy < 0.5f ? (fx < 0.5f ? n00 : n10) : (fx < 0.5f ? n01 : n11);
                 layer.depth[size_t(y) * size_t(W) + size_t(x)] = nearest[4];
+                if (!(out[3] > 0)) continue;
+                const float* ns[4] = {n00, n10, n01, n11};
+                const float ws[4] = {w00, w10, w01, w11};
+                float at = 0, wAt = 0;
+                for (int q = 0; q < 4; ++q)
+                    if (ws[q] > 0 && ns[q][5] < inf) at += ws[q] * ns[q][5], wAt += ws[q];
+                if (wAt > 0) layer.at[size_t(y) * size_t(W) + size_t(x)] = at / wAt;
             }
         }
     });
@@ -425,18 +456,31 @@ std::vector<SpriteRenderer::Splat> SpriteRenderer::splats(const FunnelShape& sha
     return visible;
 }
 
-/// A bin's pixels while sprites are composited into it (premultiplied R, G, B, A and depth, one
-/// plane each, rows of w), kept small and contiguous so the inner loop stays in cache.
+/// A bin's pixels while sprites are composited into it (premultiplied R, G, B, A of the sprites in
+/// front of the deck, and depth, one plane each, rows of w; R, G, B, A of those behind it, made
+/// when the first is drawn), kept small and contiguous so the inner loop stays in cache. Without
+/// a deck every sprite is in front.
 struct SpriteRenderer::Tile {
     int x0, y0, x1, y1, w;
     size_t n;  // pixels
     std::vector<float> planes;  // R, G, B, A, depth
+    std::vector<float> behind;  // R, G, B, A of the sprites behind the deck (empty: none)
+    /// Where the deck lies along each pixel's ray (DeckLayer::at, the frame's rows of `stride`),
+    /// and its least and greatest over the tile; null without a deck.
+    const float* deckAt = nullptr;
+    size_t stride = 0;
+    float deckMin = 0, deckMax = 0;
     Tile(int ax0, int ay0, int ax1, int ay1)
         : x0(ax0), y0(ay0), x1(ax1), y1(ay1), w(ax1 - ax0), n(size_t(w) * size_t(ay1 - ay0)), planes(n * 5, 0.f) {
         std::fill(planes.begin() + std::ptrdiff_t(4 * n), planes.end(), std::numeric_limits<float>::infinity());
     }
     float* plane(int c) { return planes.data() + size_t(c) * n; }
     const float* plane(int c) const { return planes.data() + size_t(c) * n; }
+    /// Plane c (0..3) of the sprites behind the deck, made on first use.
+    float* behindPlane(int c) {
+        if (behind.empty()) behind.assign(n * 4, 0.f);
+        return behind.data() + size_t(c) * n;
+    }
 };
 
 namespace {
@@ -564,6 +608,19 @@ void SpriteRenderer::drawSplat(Tile& tile, const Splat& s) const {
 #endif
     SpanParams p{
         atlas_.texel(s.sprite, 0, 0), atlas_.resolution(), axx, 0, ayx, 0, c0, s.px, s.opacity, s.depth, s.colour};
+    // Pixels [a, b) of the row whose first is tile pixel `at`, into the sprites in front of the
+    // deck or behind it (the depth plane is theirs together).
+    const auto span = [&](bool behind, int a, int b, size_t at) {
+        float* C = behind ? tile.behindPlane(0) : tile.plane(0);  // R; G, B, A n apart
+        float *R = C + at, *G = C + tile.n + at, *B = C + 2 * tile.n + at, *A = C + 3 * tile.n + at,
+              *Z = tile.plane(4) + at;
+#if defined(__x86_64__)
+        if (simd) return drawSpanAvx2(p, a, b, R, G, B, A, Z);
+#endif
+        drawSpanScalar(p, a, b, R, G, B, A, Z);
+    };
+    // In front of the deck over the whole tile, behind it, or each pixel as its deck lies.
+    const bool front = !tile.deckAt || s.depth < tile.deckMin, behind = !front && !(s.depth < tile.deckMax);
     for (int y = ya; y < yb; ++y) {
         const float dy = float(y) + 0.5f - s.py;
         if (dy * dy >= r2) continue;
@@ -575,15 +632,19 @@ void SpriteRenderer::drawSplat(Tile& tile, const Splat& s) const {
         p.axyDy = axy * dy;
         p.ayyDy = ayy * dy;
         const size_t at = size_t(y - tile.y0) * size_t(tile.w) + size_t(xa - tile.x0);
-        float *R = tile.plane(0) + at, *G = tile.plane(1) + at, *B = tile.plane(2) + at, *A = tile.plane(3) + at,
-              *Z = tile.plane(4) + at;
-#if defined(__x86_64__)
-        if (simd) {
-            drawSpanAvx2(p, xa, xb, R, G, B, A, Z);
+        if (front || behind) {
+            span(behind, xa, xb, at);
             continue;
         }
-#endif
-        drawSpanScalar(p, xa, xb, R, G, B, A, Z);
+        // The runs of pixels on either side of the deck.
+        const float* deckAt = tile.deckAt + size_t(y) * tile.stride;
+        for (int a = xa; a < xb;) {
+            const bool back = !(s.depth < deckAt[a]);
+            int b = a + 1;
+            while (b < xb && !(s.depth < deckAt[b]) == back) ++b;
+            span(back, a, b, at + size_t(a - xa));
+            a = b;
+        }
     }
 }
 
@@ -611,18 +672,42 @@ void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape
             const int x0 = (t % tx) * ts, y0 = (t / tx) * ts;
             const int x1 = std::min(x0 + ts, fb.width), y1 = std::min(y0 + ts, fb.height);
             Tile tile(x0, y0, x1, y1);
+            if (deck) {
+                // Bounds of where the deck lies over the tile from the nodes its pixels are
+                // interpolated from (a pixel's is between its nodes', or +inf where one is).
+                tile.deckAt = deck->at.data();
+                tile.stride = W;
+                tile.deckMin = std::numeric_limits<float>::infinity();
+                tile.deckMax = -tile.deckMin;
+                for (int j = y0 / deck->step; j <= (y1 - 1) / deck->step + 1; ++j)
+                    for (int i = x0 / deck->step; i <= (x1 - 1) / deck->step + 1; ++i) {
+                        const float a = deck->nodeAt[size_t(j) * size_t(deck->nx) + size_t(i)];
+                        tile.deckMin = std::fmin(tile.deckMin, a);
+                        tile.deckMax = std::fmax(tile.deckMax, a);
+                    }
+            }
             for (uint32_t idx : bins[size_t(t)]) drawSplat(tile, splats[idx]);
-            // Every pixel: the sprites over the deck over the background (beauty), the sprites
-            // and the deck (volume; the sprites alone in mainAlpha), the ground behind them (times
-            // their transmittance), the nearer depth. No debris: that layer stays as it is (zeros).
+            const float* behind = tile.behind.empty() ? nullptr : tile.behind.data();
+            // Every pixel: the sprites in front of the deck over the deck over the sprites behind it
+            // over the background (beauty), the sprites and the deck (volume; the sprites alone in
+            // mainAlpha), the ground behind them (times their transmittance), the nearer depth. No
+            // debris: that layer stays as it is (zeros).
             for (int y = y0; y < y1; ++y)
                 for (int x = x0; x < x1; ++x) {
                     const size_t i = size_t(y) * W + size_t(x);
                     const size_t k = size_t(y - y0) * size_t(tile.w) + size_t(x - x0);
                     float vol[4] = {tile.plane(0)[k], tile.plane(1)[k], tile.plane(2)[k], tile.plane(3)[k]};
-                    const float spriteAlpha = vol[3];
+                    float spriteAlpha = vol[3];
                     float z = tile.plane(4)[k];
-                    if (deck) {
+                    if (behind) {
+                        const float* d = &deck->rgba[i * 4];
+                        const float* back = behind + k;  // planes n apart
+                        const float Ts = 1.f - vol[3], Td = 1.f - d[3], Ab = back[3 * tile.n];
+                        for (int c = 0; c < 3; ++c) vol[c] += (d[c] + back[size_t(c) * tile.n] * Td) * Ts;
+                        spriteAlpha = vol[3] + Ab * Ts;  // the sprites together, as without the deck
+                        vol[3] = 1.f - Ts * Td * (1.f - Ab);
+                        z = std::fmin(z, deck->depth[i]);
+                    } else if (deck) {
                         const float* d = &deck->rgba[i * 4];
                         const float Ts = 1.f - vol[3];
                         for (int c = 0; c < 3; ++c) vol[c] += d[c] * Ts;

@@ -76,7 +76,9 @@ std::pair<double, double> meanVolumeLuminance(const std::string& a, const std::s
 // inside bright: open to the sky and the sun, and its unbiased reference mode agrees (single
 // scattering alone gives 0.25 of the march's 0.32 there). The preview lit every sprite with a
 // constant 0.15 of the sky and drew them dark grey, at 0.3 of the render's brightness. Now the
-// inside sees the sky through the top opening; from the side nothing changes.
+// inside sees the sky through the top opening; from the side nothing changes. The render draws the
+// funnel's VDB alone, so the preview draws no deck either (from above the deck hides the funnel in
+// the preview, as a render with the deck's VDB).
 TEST(PreviewCli, FromAboveAndFromTheSideThePreviewIsAsBrightAsTheRender) {
     ScratchDir dir("preview_above");
     const std::string fit = std::string(TORNADO_TEST_DATA_DIR) + "/default_fit.json";
@@ -88,7 +90,7 @@ TEST(PreviewCli, FromAboveAndFromTheSideThePreviewIsAsBrightAsTheRender) {
         ToolRun run = tool("render --vdb " + dir.path() + "/cache/tornado.0001.vdb --out " + r + " --res 240x180 --spp 4 " + view,
                            dir.path());
         ASSERT_EQ(run.code, 0) << run.err;
-        run = tool("preview --fit " + fit + " --frames 1 --out " + p + " --res 240x180 " + view, dir.path());
+        run = tool("preview --fit " + fit + " --frames 1 --no-deck --out " + p + " --res 240x180 " + view, dir.path());
         ASSERT_EQ(run.code, 0) << run.err;
         size_t pixels = 0;
         const auto [render, preview] = meanVolumeLuminance(r, dir.path() + "/" + name + "_preview.0001.exr", pixels);

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 
 #include "../shape/synthetic_fit.h"
@@ -156,7 +157,7 @@ TEST(SpritePreview, SpritesCoverTheFunnelAndTheSkyStaysClear) {
     EXPECT_EQ(alpha(fb.width - 3, 2), 0.f);
 }
 
-// The storm base: the render's deck (the cache's deck section), drawn behind the particles,
+// The storm base: the render's deck (the cache's deck section), behind the particles here,
 // covers the view above the funnel's top; funnel.A (mainAlpha) keeps the particles alone; with
 // the deck disabled the sky there stays clear.
 TEST(SpritePreview, TheDeckCoversTheViewAboveTheFunnelsTop) {
@@ -208,7 +209,8 @@ TEST(SpritePreview, TheDeckCoversTheViewAboveTheFunnelsTop) {
 
 // The funnel the footage shows inside the cloud (PreviewOptions::inCloudFraction, the cache's
 // fractions from `run`): the preview's deck is the cache's deck for that fraction (makeFrameDeck
-// with it, as the cache's frame sources): its wall cloud does not hang over the funnel's top.
+// with it, as the cache's frame sources), its wall cloud does not hang over the funnel's top, and
+// the preview shows the funnel's top rows where with no fraction the wall cloud covers them.
 TEST(SpritePreview, TheWallCloudDoesNotHangOverTheFunnelFollowedIntoTheCloud) {
     const PreviewOptions o = underTheDeck();
     PreviewOptions followed = o;
@@ -237,6 +239,81 @@ TEST(SpritePreview, TheWallCloudDoesNotHangOverTheFunnelFollowedIntoTheCloud) {
         }
     EXPECT_GT(hanging, 0.5) << "without the fraction the wall cloud hangs over the funnel's top fade";
     EXPECT_EQ(left, 0.0);
+    // In the image: over the funnel's top rows (its front, up to where the wall cloud hung) the
+    // lit particles (no footage: the dust's albedo, far lighter than the deck) show, where the
+    // wall cloud covered them.
+    const render::Framebuffer a = plain.render(1), b = in.render(1);
+    float px = 0, rowTop = 0, rowFade = 0, ex = 0, ey = 0;
+    ASSERT_TRUE(plain.camera().project(render::Vec3f(Vec3{c.x, H, c.z + rt}), px, rowTop));
+    ASSERT_TRUE(plain.camera().project(render::Vec3f(Vec3{c.x, H - fade, c.z + rt}), px, rowFade));
+    ASSERT_TRUE(plain.camera().project(render::Vec3f(Vec3{c.x + 0.5 * rt, H, c.z + rt}), ex, ey));
+    const int half = std::max(2, int(ex - px));
+    ASSERT_GT(int(rowFade) - int(rowTop), 1) << "the top fade spans rows";
+    double covered = 0, shown = 0;
+    for (int y = int(rowTop); y <= int(rowFade); ++y)
+        for (int x = int(px) - half; x <= int(px) + half; ++x) {
+            const size_t i = size_t(y) * size_t(o.width) + size_t(x);
+            for (int k = 0; k < 3; ++k) covered += a.volume[i * 4 + k], shown += b.volume[i * 4 + k];
+        }
+    std::printf("the volume's light over the funnel's top rows: %.2f under the wall cloud, %.2f followed into the "
+                "cloud\n", covered, shown);
+    EXPECT_GT(shown, 1.4 * covered);
+}
+
+// The deck is drawn where it lies along each ray, as the render's volumes: a particle inside the
+// wall cloud, behind its underside from the camera, is covered by it (the frame shows the deck
+// there as without the particle; funnel.A keeps the particle); a particle below the deck, in front
+// of it, covers the deck.
+TEST(SpritePreview, TheDeckCoversTheParticlesItIsInFrontOf) {
+    const PreviewOptions o = underTheDeck();
+    PreviewSequence seq(o, testing::syntheticFit(8));
+    const FunnelShape& shape = seq.shape(1);
+    const std::unique_ptr<CloudDeck> deck = seq.deck(1);
+    ASSERT_TRUE(deck);
+    const double H = shape.topY();
+    const Vec3 c = shape.centreAt(H);
+    double bottom = 0, top = 0;
+    deck->heights(c.x, c.z, bottom, top);
+    ASSERT_LT(bottom, H) << "the wall cloud hangs around the funnel's top";
+    const auto particle = [](const Vec3& p, uint32_t id) {
+        ParticleInstance q;
+        q.position = p;
+        q.normal = Vec3{0, 0, 1};
+        q.diameterMeters = 40;
+        q.opacity = 1;
+        q.id = id;
+        return q;
+    };
+    // Inside the wall cloud above the funnel's top (the ray to it comes up through the underside
+    // nearer the camera), and below the deck, in front of it.
+    const ParticleInstance inside = particle(Vec3{c.x, 0.5 * (bottom + top), c.z}, 0);
+    const ParticleInstance below = particle(Vec3{c.x, 0.6 * H, c.z}, 1);
+    const SpriteAtlas atlas(o.sprites);
+    const SpriteRenderer renderer(o, atlas, seq.camera());
+    PreviewBackdrop backdrop;
+    backdrop.deck = deck.get();
+    const FootageView noFootage;
+    const render::Framebuffer both = renderer.render(shape, {inside, below}, noFootage, nullptr, backdrop);
+    const render::Framebuffer none = renderer.render(shape, {}, noFootage, nullptr, backdrop);
+    const auto pixel = [&](const ParticleInstance& q) {
+        float px = 0, py = 0;
+        EXPECT_TRUE(seq.camera().project(render::Vec3f(q.position), px, py));
+        EXPECT_TRUE(px >= 0 && py >= 0 && px < o.width && py < o.height);
+        return size_t(py) * size_t(o.width) + size_t(px);
+    };
+    const size_t hidden = pixel(inside), shown = pixel(below);
+    ASSERT_GT(none.volume[hidden * 4 + 3], 0.95f) << "the deck is opaque there";
+    EXPECT_GT(both.mainAlpha[hidden], 0.5f) << "funnel.A: the particle is there";
+    EXPECT_GT(both.mainAlpha[shown], 0.5f);
+    double hiddenDiff = 0, shownDiff = 0;
+    for (int k = 0; k < 3; ++k) {
+        hiddenDiff = std::fmax(hiddenDiff, std::fabs(both.beauty[hidden * 4 + k] - none.beauty[hidden * 4 + k]));
+        shownDiff = std::fmax(shownDiff, std::fabs(both.beauty[shown * 4 + k] - none.beauty[shown * 4 + k]));
+    }
+    EXPECT_LT(hiddenDiff, 0.01) << "the wall cloud in front of the particle covers it";
+    EXPECT_GT(shownDiff, 0.05) << "the particle in front of the deck shows";
+    EXPECT_EQ(both.depth[hidden], none.depth[hidden]) << "Z: the deck's, nearer than the particle";
+    EXPECT_LT(both.depth[shown], none.depth[shown]) << "Z: the particle's";
 }
 
 // ground.texture plate under the matched view: the preview's ground is the plate projected through

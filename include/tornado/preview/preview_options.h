@@ -118,7 +118,8 @@ struct PreviewOptions {
     Motion motion;                        ///< rigid path + spine control, applied as `cache` does
     DensityParams density;                ///< as `cache`: its bounds auto-frame the camera like the VDB's would
     /// The storm base above the funnel: the cache's `deck` section (the same deck the render
-    /// shows), drawn behind the particles (PreviewBackdrop::deck); enabled = false draws none.
+    /// shows), drawn where it lies along each ray, over the particles behind it
+    /// (PreviewBackdrop::deck); enabled = false draws none.
     DeckParams deck;
     /// The top part of each frame's funnel the footage shows inside the cloud band, which the
     /// deck's wall cloud does not hang over: the cache's (InCloudFractions). Set by `run`; not a

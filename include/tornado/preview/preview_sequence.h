@@ -32,9 +32,9 @@ public:
     /// Frames selected by options.frames, ascending (fit frame numbers).
     const std::vector<int>& frames() const { return frames_; }
     /// Advances the particles to `frame` (a fit frame, not earlier than the last one rendered)
-    /// and renders it: with options.deck enabled, the storm base behind the particles; with a
-    /// plate, the ground projected from it. Throws InputError for a frame not in the fit,
-    /// UsageError for going back.
+    /// and renders it: with options.deck enabled, the storm base where it lies among the particles
+    /// (over those behind it: PreviewBackdrop::deck); with a plate, the ground projected from it.
+    /// Throws InputError for a frame not in the fit, UsageError for going back.
     render::Framebuffer render(int frame, PreviewStats* stats = nullptr);
     /// The same into `fb` (the preview's size; SpriteRenderer::render says which layers it writes).
     void render(int frame, render::Framebuffer& fb, PreviewStats* stats = nullptr, bool beautyOnly = false);

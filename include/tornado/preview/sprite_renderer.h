@@ -36,12 +36,14 @@ struct FootageView {
     render::Vec3f colourAt(const Vec3& p) const;
 };
 
-/// What a frame draws behind its particles besides the sky and the ground (all optional).
+/// What a frame draws besides its particles, the sky and the ground (all optional).
 struct PreviewBackdrop {
     /// The storm base (the render's deck, the same CloudDeck): its underside found along each
     /// ray (a march over the heights it can take, then bisection), its opacity from a few density
-    /// samples past it, on a grid of every kDeckNodePixels-th pixel interpolated between (the deck is
-    /// smooth at that scale). Drawn as a layer between the particles and the sky: the volume
+    /// samples past it and the depth where that opacity reaches half its own, on a grid of every
+    /// kDeckNodePixels-th pixel interpolated between (the deck is smooth at that scale). Drawn as
+    /// a layer at that depth: the particles nearer than it over it, the others under it (the wall
+    /// cloud around the funnel's top covers the particles inside it, as in the render); the volume
     /// layer holds it, `funnel.A` (Framebuffer::mainAlpha) the particles alone. A camera inside
     /// the deck's slab (between its lowest underside and its highest top) sees none of it.
     const CloudDeck* deck = nullptr;
@@ -99,10 +101,14 @@ private:
     void drawSplat(Tile& tile, const Splat& s) const;
     std::vector<Splat> splats(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
                               const FootageView& footage) const;
-    /// The deck's layer at every pixel: premultiplied RGBA and depth (+inf where it is not
-    /// opaque past 0.5), interpolated from its grid of samples.
+    /// The deck's layer at every pixel: premultiplied RGBA, depth (+inf where it is not opaque
+    /// past 0.5) and where it lies along the ray (the camera depth at which its opacity reaches
+    /// half its own; +inf where it has none): the sprites nearer than that are drawn over it, the
+    /// others under it. Interpolated from its grid of samples (every `step` pixels, `nx` a row),
+    /// whose `at` it keeps (nodeAt).
     struct DeckLayer {
-        std::vector<float> rgba, depth;
+        std::vector<float> rgba, depth, at, nodeAt;
+        int step = 1, nx = 0;
     };
     void drawDeck(const PreviewBackdrop& backdrop, DeckLayer& layer) const;
     /// Sprites over the deck over the background, per screen bin; the ground in the funnel's
