@@ -51,6 +51,16 @@ ImageF skyGradient(int w, int h) {
     return img;
 }
 
+// A synthetic clip's options: its size, length and seed (the rest as SynthOptions' defaults).
+SynthOptions synthClip(int width, int height, int frames, uint64_t seed) {
+    SynthOptions so;
+    so.width = width;
+    so.height = height;
+    so.frames = frames;
+    so.seed = seed;
+    return so;
+}
+
 Segmenter calibratedOnSynth(const SynthOptions& so, SegmentOptions opts, std::vector<SynthFrame>& frames) {
     std::vector<ImageF> samples;
     std::vector<int> numbers;
@@ -426,12 +436,7 @@ TEST(Segmenter, CompressedClipThroughFootageMatchesTruth) {
 // on its first frames.
 TEST(Segmenter, OneDecodingPassEqualsCalibratingThenSegmenting) {
     const fs::path dir = tempDir("onepass");
-    SynthOptions so;
-    so.width = 160;
-    so.height = 120;
-    so.frames = 14;
-    so.seed = 5;
-    const SynthOutputs outs = writeSynthClip((dir / "synth").string(), so);
+    const SynthOutputs outs = writeSynthClip((dir / "synth").string(), synthClip(160, 120, 14, 5));
     for (size_t holdFrames : {size_t(1000), size_t(5)}) {
         FootageOptions fo;
         fo.frames = "2-13";
@@ -680,12 +685,8 @@ TEST(Segmenter, CloudBandClipThroughFootageFollowsTheFunnel) {
 // track, as the fit does.
 TEST(Segmenter, AFrameRightAfterACutIsSegmentedAsIfCold) {
     const fs::path dir = tempDir("cuts");
-    SynthOptions so;
-    so.width = 240;
-    so.height = 180;
-    so.frames = 12;
+    SynthOptions so = synthClip(240, 180, 12, 4);
     so.cutEvery = 4;  // cuts before frames 5 and 9, each shot its own scene
-    so.seed = 4;
     so.video = false;
     const SynthOutputs outs = writeSynthClip((dir / "synth").string(), so);
     Footage footage(outs.clip);
