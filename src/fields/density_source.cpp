@@ -84,7 +84,7 @@ std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext
     // The funnel: its shells and the dust skirt at the ground.
     if (c.density && c.wind)
         sources.push_back(std::make_unique<FunnelDensity>(*c.density, *c.wind, *c.shape, c.timeSeconds, c.voxelMeters,
-                                                          c.tabulate, c.eval));
+                                                          c.tabulate, c.eval, c.inCloudFraction > 0));
     // The storm base it hangs from, with the wall cloud around its top.
     if (auto deck = makeFrameDeck(c)) sources.push_back(std::move(deck));
     return sources;
@@ -95,8 +95,9 @@ std::unique_ptr<CloudDeck> makeFrameDeck(const SourceContext& c) {
         return nullptr;
     FunnelTop t = funnelTopOf(*c.shape);
     // The wall cloud anchored where the funnel's density ends (FunnelDensity::top()): its
-    // underside then meets the fitted top, and the density's fade above it is inside the cloud.
-    t.centre.y += c.density->topFadeFraction * c.shape->topY();
+    // underside then meets the fitted top, and the density's fade above it is inside the cloud
+    // (followed into the cloud, the fade is below the top and the cloud starts there).
+    if (!(c.inCloudFraction > 0)) t.centre.y += c.density->topFadeFraction * c.shape->topY();
     return std::make_unique<CloudDeck>(*c.deck, t.centre, t.radius, c.density->topFadeFraction, c.wind->sign(),
                                        c.timeSeconds, c.inCloudFraction);
 }

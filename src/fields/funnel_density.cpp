@@ -248,11 +248,13 @@ inline float sampleRow(const DensityRow::ShellRow& s, double theta, int k) {
 }  // namespace
 
 FunnelDensity::FunnelDensity(const DensityParams& params, const WindModel& wind, const FunnelShape& shape,
-                           double timeSeconds, double voxelMeters, bool tabulate, DensityEval eval)
+                           double timeSeconds, double voxelMeters, bool tabulate, DensityEval eval,
+                           bool followedIntoCloud)
     : params_(params), eval_(eval), avx2_(eval == DensityEval::Culled && avx2Kernels()), wind_(wind), shape_(shape),
       time_(timeSeconds), voxel_(voxelMeters) {
     height_ = shape.sections().empty() ? 0 : shape.topY();
-    top_ = height_ * (1 + params.topFadeFraction);
+    top_ = followedIntoCloud ? height_ : height_ * (1 + params.topFadeFraction);
+    fade_ = params.topFadeFraction * height_;
     rf0_ = shape.sections().empty() ? 0 : shape.radiusAt(0);
     for (size_t k = 0; k < params.layers.size(); ++k) {
         const DensityLayer& l = params.layers[k];
@@ -384,10 +386,10 @@ DensityRow FunnelDensity::row(double y, const Vec3& c, double rf) const {
     row.windRadius = std::max(wind_.coreRadiusScale * rf, 1e-3);
     row.invWindRadius = 1 / row.windRadius;
     if (y < 0 || y >= top_) return row;
-    // Fade into the cloud base above the funnel's top (smoothstep): opaque up to the fitted top,
+    // Fade into the cloud base (smoothstep) over fade_ up to top_: opaque up to the fitted top,
     // whose circle the matched view sees on the fit's top row, gone topFadeFraction higher up,
-    // inside the wall cloud (CloudDeck, anchored on top()).
-    const double t = top_ > height_ ? std::clamp((top_ - y) / (top_ - height_), 0.0, 1.0) : 1.0;
+    // inside the wall cloud (CloudDeck, anchored on top()); followed into the cloud, gone at it.
+    const double t = fade_ > 0 ? std::clamp((top_ - y) / fade_, 0.0, 1.0) : 1.0;
     row.fade = t * t * (3 - 2 * t);
     row.band = {1e300, -1e300};
     for (size_t k = 0; k < shells_.size(); ++k) {

@@ -209,8 +209,10 @@ TEST(SpritePreview, TheDeckCoversTheViewAboveTheFunnelsTop) {
 
 // The funnel the footage shows inside the cloud (PreviewOptions::inCloudFraction, the cache's
 // fractions from `run`): the preview's deck is the cache's deck for that fraction (makeFrameDeck
-// with it, as the cache's frame sources), its wall cloud does not hang over the funnel's top, and
-// the preview shows the funnel's top rows where with no fraction the wall cloud covers them.
+// with it, as the cache's frame sources), and without the fraction the cache's too; its wall
+// cloud does not hang below the funnel's top (where the cache's funnel fades out, followed into
+// the cloud), where without it the wall cloud hangs over the band above the top that the
+// cache's funnel fades into.
 TEST(SpritePreview, TheWallCloudDoesNotHangOverTheFunnelFollowedIntoTheCloud) {
     const PreviewOptions o = underTheDeck();
     PreviewOptions followed = o;
@@ -228,6 +230,8 @@ TEST(SpritePreview, TheWallCloudDoesNotHangOverTheFunnelFollowedIntoTheCloud) {
     sc.timeSeconds = 1 / in.fit().fps;
     sc.inCloudFraction = 0.1;
     const std::unique_ptr<CloudDeck> cache = makeFrameDeck(sc);
+    sc.inCloudFraction = 0;
+    const std::unique_ptr<CloudDeck> cachePlain = makeFrameDeck(sc);
     const double H = shape.topY(), rt = shape.radiusAt(H), fade = followed.density.topFadeFraction * H;
     const Vec3 c = shape.centreAt(H);
     double hanging = 0, left = 0;
@@ -235,29 +239,12 @@ TEST(SpritePreview, TheWallCloudDoesNotHangOverTheFunnelFollowedIntoTheCloud) {
         for (double frac : {-0.9, 0.0, 0.5, 0.9}) {
             const Vec3 p{c.x + frac * rt, y, c.z};
             EXPECT_EQ(after->density(p), cache->density(p)) << "the cache's deck at y = " << y;
-            if (y < H - 0.05 * fade) hanging += before->density(p), left += after->density(p);
+            EXPECT_EQ(before->density(p), cachePlain->density(p)) << "the cache's deck without it at y = " << y;
+            if (y < H - 0.05 * fade) left += after->density(p);
+            if (y > H + 0.3 * fade) hanging += before->density(p);
         }
-    EXPECT_GT(hanging, 0.5) << "without the fraction the wall cloud hangs over the funnel's top fade";
-    EXPECT_EQ(left, 0.0);
-    // In the image: over the funnel's top rows (its front, up to where the wall cloud hung) the
-    // lit particles (no footage: the dust's albedo, far lighter than the deck) show, where the
-    // wall cloud covered them.
-    const render::Framebuffer a = plain.render(1), b = in.render(1);
-    float px = 0, rowTop = 0, rowFade = 0, ex = 0, ey = 0;
-    ASSERT_TRUE(plain.camera().project(render::Vec3f(Vec3{c.x, H, c.z + rt}), px, rowTop));
-    ASSERT_TRUE(plain.camera().project(render::Vec3f(Vec3{c.x, H - fade, c.z + rt}), px, rowFade));
-    ASSERT_TRUE(plain.camera().project(render::Vec3f(Vec3{c.x + 0.5 * rt, H, c.z + rt}), ex, ey));
-    const int half = std::max(2, int(ex - px));
-    ASSERT_GT(int(rowFade) - int(rowTop), 1) << "the top fade spans rows";
-    double covered = 0, shown = 0;
-    for (int y = int(rowTop); y <= int(rowFade); ++y)
-        for (int x = int(px) - half; x <= int(px) + half; ++x) {
-            const size_t i = size_t(y) * size_t(o.width) + size_t(x);
-            for (int k = 0; k < 3; ++k) covered += a.volume[i * 4 + k], shown += b.volume[i * 4 + k];
-        }
-    std::printf("the volume's light over the funnel's top rows: %.2f under the wall cloud, %.2f followed into the "
-                "cloud\n", covered, shown);
-    EXPECT_GT(shown, 1.4 * covered);
+    EXPECT_GT(hanging, 0.5) << "without the fraction the wall cloud hangs over the band the funnel fades into";
+    EXPECT_EQ(left, 0.0) << "with it, no wall cloud below the funnel's top";
 }
 
 // The deck is drawn where it lies along each ray, as the render's volumes: a particle inside the

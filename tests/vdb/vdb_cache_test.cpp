@@ -267,8 +267,9 @@ TEST_F(VdbCache, VelMatchesBurgersRottAndZUpRotatesIt) {
         const double dx = p.x() - c.x, dz = p.z() - c.z, r = std::hypot(dx, dz), Rin = 3 * R;
         const double vt = gamma / (2 * kPi * r) * (1 - std::exp(-r * r / (rc * rc)));
         // The corner flow of wind_model.h: updraft W g(y) exp(-(r/Rin)^2), inflow from continuity.
-        const double y = p.y(), e = std::exp(-y / d), u = y / H;
-        const double g = (1 - e) * (1 - u * u), dg = e / d * (1 - u * u) - (1 - e) * 2 * u / H;
+        // Above the fitted top (the density's fade into the wall cloud) the swirl alone.
+        const double y = p.y(), e = std::exp(-y / d), u = y / H, above = y > H ? 0.0 : 1.0;
+        const double g = above * (1 - e) * (1 - u * u), dg = above * (e / d * (1 - u * u) - (1 - e) * 2 * u / H);
         const double vr = -W * dg * Rin * Rin / (2 * r) * (1 - std::exp(-(r / Rin) * (r / Rin)));
         const double vy = W * g * std::exp(-(r / Rin) * (r / Rin));
         // Tangential yhat x rhat = (dz, 0, -dx)/r: counter-clockwise seen from above.
@@ -654,9 +655,9 @@ TEST_F(VdbCache, FunnelAndWallCloudJoinWithoutADensityStep) {
 }
 
 // The funnel the segmentation followed up into the cloud band (segment's in_cloud_rows, the
-// cache's inCloudFraction) is funnel the footage shows: the deck's wall cloud does not hang down
-// over it (without it the wall cloud hangs over the funnel's top fade, hiding that part), and the
-// deck still starts at the funnel's top.
+// cache's inCloudFraction) is funnel the footage shows: its top fades out below the fitted top and
+// the deck's wall cloud does not hang down over that fade (without it the funnel fades above its
+// fitted top, inside the wall cloud that hangs over it), and the deck still starts at the top.
 TEST_F(VdbCache, TheWallCloudDoesNotHangOverTheFunnelFollowedIntoTheCloud) {
     CacheOptions o = options("in_cloud");
     o.deck.enabled = true;
@@ -669,19 +670,25 @@ TEST_F(VdbCache, TheWallCloudDoesNotHangOverTheFunnelFollowedIntoTheCloud) {
     const auto after = makeFrameSources(frameSourceContext(o, followed, true));
     ASSERT_EQ(before.size(), 2u);
     ASSERT_EQ(after.size(), 2u);
+    // The fitted top H: hanging over it, the funnel fades above H inside the wall cloud;
+    // followed into the cloud, it fades below H and the cloud starts at H.
     const double H = plain.shape.topY(), rt = plain.shape.radiusAt(H);
     const Vec3 c = plain.shape.centreAt(H);
     const double fade = o.density.topFadeFraction * H;
-    double coveredBefore = 0, coveredAfter = 0;
-    for (double y = H - fade; y < H - 0.05 * fade; y += 0.05 * fade)
+    double coveredBefore = 0, coveredAfter = 0, funnelAbove = 0, funnelBelow = 0;
+    for (double s = 0.05; s < 1; s += 0.05)
         for (double frac : {0.0, 0.5, 0.9}) {
-            coveredBefore += before[1]->density(Vec3{c.x + frac * rt, y, c.z});
-            coveredAfter += after[1]->density(Vec3{c.x + frac * rt, y, c.z});
+            coveredBefore += before[1]->density(Vec3{c.x + frac * rt, H + s * fade, c.z});
+            coveredAfter += after[1]->density(Vec3{c.x + frac * rt, H - s * fade, c.z});
+            funnelAbove += before[0]->density(Vec3{c.x + frac * rt, H + s * fade, c.z});
+            funnelBelow += after[0]->density(Vec3{c.x + frac * rt, H + s * fade, c.z});
         }
     std::printf("wall cloud density summed over the funnel's top fade: %.3f hanging over it, %.3f followed into the "
                 "cloud\n", coveredBefore, coveredAfter);
     EXPECT_GT(coveredBefore, 1.0);
     EXPECT_EQ(coveredAfter, 0.0);
+    EXPECT_GT(funnelAbove, 0.0) << "hanging over it, the funnel fades above its fitted top, inside the wall cloud";
+    EXPECT_EQ(funnelBelow, 0.0) << "followed into the cloud, the funnel has faded at its fitted top";
     EXPECT_GT(after[1]->density(Vec3{c.x, H + 0.5 * fade, c.z}), 0.0) << "the wall cloud starts at the funnel's top";
 }
 

@@ -16,7 +16,8 @@
 /// The skirt is the same profile around a squat cone of radius R = radiusScale rf(0) (1 - 0.4 y/h)
 /// for 0 <= y <= h, weighted by (1 - y/h)^2. Shells add; above the shape's top (the fitted top,
 /// its radius held) the sum fades to 0 over `topFadeFraction` of the funnel height (it merges into
-/// the wall cloud, anchored on top()) and is 0 below Y = 0.
+/// the wall cloud, anchored on top(); a top followed into the cloud fades below the fitted top)
+/// and is 0 below Y = 0.
 /// The documented reach: outside [R - bound - thickness R, R + bound + w/2] of every shell the
 /// density is exactly 0, bound = displacement R max|fBm| (band()).
 ///
@@ -150,9 +151,12 @@ public:
     /// `voxelMeters` sets the antialiasing skin width and the noise tables' spacing;
     /// `timeSeconds` the swirl/rise phase. With `tabulate` false no noise is evaluated (fast, for
     /// estimates): band() then uses the fBm amplitude bound and density() must not be called.
+    /// `followedIntoCloud` (the frame's inCloudFraction > 0: the footage shows the funnel's top
+    /// going up into the cloud, the fitted top where it is lost): the top fades below the fitted
+    /// top; else above it, inside the wall cloud that hangs over it (top()).
     FunnelDensity(const DensityParams& params, const WindModel& wind, const FunnelShape& shape,
                  double timeSeconds, double voxelMeters, bool tabulate = true,
-                 DensityEval eval = DensityEval::Culled);
+                 DensityEval eval = DensityEval::Culled, bool followedIntoCloud = false);
     ~FunnelDensity() override;
 
     std::string name() const override { return "funnel"; }
@@ -189,7 +193,8 @@ public:
     /// from the fBm amplitude bound). Empty outside [0, top()].
     RadialBand band(double y, double rf) const;
     /// Where the density ends: the shape's top (the fitted top, held open above it) plus its fade
-    /// into the cloud, topFadeFraction of the funnel height.
+    /// into the wall cloud, topFadeFraction of the funnel height; the shape's top when followed
+    /// into the cloud (the fade below it).
     double top() const { return top_; }
     /// World box outside which the density is 0 (shape bounds padded by the largest band reach).
     BBox3 bounds() const override;
@@ -226,7 +231,7 @@ private:
     bool omegaMonotone_ = false;  // omega_ never increases or never decreases (swirl bounds from the ends)
     WindModel wind_;
     const FunnelShape& shape_;
-    double time_ = 0, voxel_ = 0, height_ = 0, top_ = 0, rf0_ = 0;
+    double time_ = 0, voxel_ = 0, height_ = 0, top_ = 0, fade_ = 0, rf0_ = 0;
     std::vector<Shell> shells_;
     std::vector<double> omega_;  // angularSpeed(wind, x, 1) for x in [0, kOmegaMaxX]
 };
