@@ -244,33 +244,39 @@ public:
     std::vector<LeafOrigin> candidateLeaves() const override { return leaves_; }
 
     void addLeaf(const LeafOrigin& o, float* values) const override {
-        // The voxels inside their column's [bottom, top], and the detail's points among them.
-        int inside[kLeafVoxels], near[kLeafVoxels];
+        // Column by column, only the voxels inside its [bottom, top]: those above the detail's
+        // reach and past both soft edges hold one value per column (what densityAt gives there,
+        // bit for bit), the rest densityAt; the detail's points through one batch of its noise.
+        double py[kLeafDim];
+        for (int y = 0; y < kLeafDim; ++y) py[y] = (o.y + y) * vs_;
+        int near[kLeafVoxels];
+        const CloudDeck::Column* cols[kLeafVoxels];
         float dx[kLeafVoxels], dy[kLeafVoxels], dz[kLeafVoxels], lump[kLeafVoxels];
-        int n = 0, m = 0;
+        int m = 0;
         for (int x = 0; x < kLeafDim; ++x)
             for (int z = 0; z < kLeafDim; ++z) {
                 const CloudDeck::Column& c = columns_[size_t(o.x - x0_ + x) * nz_ + size_t(o.z - z0_ + z)];
+                if (py[kLeafDim - 1] < c.bottom || py[0] > c.top) continue;  // the column misses this leaf
+                float solid = -1;  // the column's value past both edges without detail, once known
                 for (int y = 0; y < kLeafDim; ++y) {
-                    const double py = (o.y + y) * vs_;
-                    if (py < c.bottom || py > c.top) continue;
+                    if (py[y] < c.bottom || py[y] > c.top) continue;
                     const int v = leafOffset(x, y, z);
-                    inside[n++] = v;
-                    if (!deck_.needsDetail(py, c)) continue;
-                    deck_.detailCoords(Vec3{(o.x + x) * vs_, py, (o.z + z) * vs_}, dx[m], dy[m], dz[m]);
-                    near[m++] = v;
+                    if (deck_.needsDetail(py[y], c)) {
+                        deck_.detailCoords(Vec3{(o.x + x) * vs_, py[y], (o.z + z) * vs_}, dx[m], dy[m], dz[m]);
+                        near[m] = v, cols[m] = &c;
+                        ++m;
+                    } else if ((py[y] - c.bottom) / c.edge >= 1 && (c.top - py[y]) / c.edge >= 1) {
+                        if (solid < 0) solid = deck_.densityAt(py[y], c, 0.f);  // the same at every such voxel
+                        values[v] += solid;
+                    } else {
+                        values[v] += deck_.densityAt(py[y], c, 0.f);
+                    }
                 }
             }
-        if (n == 0) return;
+        if (m == 0) return;
         deck_.detailMany(dx, dy, dz, m, lump);
-        float lumps[kLeafVoxels];
-        for (int i = 0; i < m; ++i) lumps[near[i]] = lump[i];
-        for (int i = 0; i < n; ++i) {
-            const int v = inside[i], x = v / (kLeafDim * kLeafDim), y = (v / kLeafDim) % kLeafDim, z = v % kLeafDim;
-            const CloudDeck::Column& c = columns_[size_t(o.x - x0_ + x) * nz_ + size_t(o.z - z0_ + z)];
-            const double py = (o.y + y) * vs_;
-            values[v] += deck_.densityAt(py, c, deck_.needsDetail(py, c) ? lumps[v] : 0.f);  // = density(p)
-        }
+        for (int i = 0; i < m; ++i)
+            values[near[i]] += deck_.densityAt(py[(near[i] / kLeafDim) % kLeafDim], *cols[i], lump[i]);  // = density(p)
     }
 
 private:

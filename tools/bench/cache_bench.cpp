@@ -11,6 +11,9 @@
 #include <filesystem>
 #include <vector>
 
+#include <tbb/task_arena.h>
+
+#include "tornado/fields/cloud_deck.h"
 #include "tornado/fields/noise.h"
 #include "tornado/fit/fit_io.h"
 #include "tornado/vdb/vdb_cache.h"
@@ -201,6 +204,36 @@ void BM_FrameDeckCost(benchmark::State& state) {
     fs::remove_all(s.options.outDir);
 }
 BENCHMARK(BM_FrameDeckCost)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(4.0);
+
+// The deck's bake alone on one thread (its column table, candidate leaves and every leaf's
+// voxels, without the tree or the file): CPU seconds a frame, and the detail's share of its voxels.
+void BM_DeckBakeOneThread(benchmark::State& state) {
+    Setup s;
+    s.options.deck.enabled = true;
+    const auto deck = makeFrameDeck(frameSourceContext(s.options, s.ctx, true));
+    if (!deck) {
+        state.SkipWithError("no deck");
+        return;
+    }
+    tbb::task_arena one(1);
+    double voxels = -1, sum = 0;
+    for (auto _ : state) {
+        one.execute([&] {
+            const auto baker = deck->baker(deck->voxelMeters(0), s.options.bandVoxels * deck->voxelMeters(0));
+            const bool count = voxels < 0;  // the first time only
+            for (const LeafOrigin& l : baker->candidateLeaves()) {
+                alignas(16) float values[kLeafVoxels] = {};
+                baker->addLeaf(l, values);
+                sum += values[0];
+                if (count)
+                    for (float v : values) voxels += v > 0;
+            }
+        });
+    }
+    benchmark::DoNotOptimize(sum);
+    state.counters["deck_voxels"] = voxels;
+}
+BENCHMARK(BM_DeckBakeOneThread)->Unit(benchmark::kMillisecond)->MinTime(3.0);
 
 }  // namespace
 
