@@ -466,6 +466,16 @@ uint32_t compressionFlags(Compression c) {
     return openvdb::io::COMPRESS_NONE;
 }
 
+/// One volume's file compression. The funnel's takes the cache's. The deck's (a volume of its own)
+/// is half-float noise that Blosc shrinks by only ~15 % (the default deck: 5.5 MB a frame against
+/// 6.4 MB) for more than twice the write's CPU (its ~8,900 leaves compressed one by one: 65 ms a
+/// frame against 28 ms, a third of the deck's whole cost): under `blosc` it keeps the active mask's
+/// compression alone (lossless; every OpenVDB reader reads either). Zip and none stay as asked.
+uint32_t volumeCompression(const CacheOptions& o, const std::string& volume) {
+    if (volume != "tornado" && o.compression == Compression::Blosc) return openvdb::io::COMPRESS_ACTIVE_MASK;
+    return compressionFlags(o.compression);
+}
+
 /// Writes one volume's file: `density` (a fog volume), and `vel` and `Cd` when given, with the
 /// frame's metadata (and, for the main volume, the sources' bounds an auto-framed camera frames).
 void writeVdb(const std::string& path, const CacheOptions& o, const FrameContext& ctx, const std::string& volume,
@@ -500,7 +510,7 @@ void writeVdb(const std::string& path, const CacheOptions& o, const FrameContext
     AtomicFile file(path);
     try {
         CheckedVdbWriter vdb;
-        vdb.setCompression(compressionFlags(o.compression));
+        vdb.setCompression(volumeCompression(o, volume));
         openvdb::MetaMap meta = fileMetadata(o, ctx, hint);
         meta.insertMeta("volume", openvdb::StringMetadata(volume));
         if (!frameBounds.empty()) {

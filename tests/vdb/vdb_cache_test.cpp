@@ -614,6 +614,53 @@ TEST_F(VdbCache, DeckIsItsOwnVolumeCoveringTheSkyAboveTheFunnel) {
     EXPECT_EQ(a->activeVoxelCount(), b->activeVoxelCount());
 }
 
+// The deck's file, written as the cache writes it (Blosc asked: the deck's file keeps the active
+// mask's compression alone, see volumeCompression), holds at every voxel exactly the deck's
+// density at its centre, and every voxel where that reaches the cutoff is active: its bake (column
+// by column, one value for a column's solid part) and its file lose nothing.
+TEST_F(VdbCache, DeckFileHoldsExactlyTheDecksDensityAtEveryVoxel) {
+    CacheOptions o = options("deck_exact");
+    o.frames = "1";
+    o.deck.enabled = true;
+    o.deck.widthMeters = o.deck.depthMeters = 900;
+    o.deck.behindMeters = 0.5 * o.deck.depthMeters;
+    o.deck.voxelSizeMeters = 6;
+    o.precision = Precision::Float;
+    ASSERT_EQ(o.compression, Compression::Blosc);
+    const std::vector<CacheFrameStats> st = writeCache(o);
+    ASSERT_EQ(st.at(0).extraFiles.size(), 1u);
+    const auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(readGrids(st[0].extraFiles[0].path)->at(0));
+    ASSERT_TRUE(grid);
+    const FrameContext ctx = context(o, 1);
+    const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
+    ASSERT_EQ(sources.size(), 2u);
+    const DensitySource& deck = *sources[1];
+    const double vs = o.deck.voxelSizeMeters;
+    size_t checked = 0, solid = 0;
+    for (auto it = grid->cbeginValueOn(); it; ++it) {
+        const openvdb::Coord c = it.getCoord();
+        const float d = deck.density(Vec3{c.x() * vs, c.y() * vs, c.z() * vs});
+        ASSERT_EQ(*it, d) << "voxel " << c;
+        ++checked;
+        solid += *it == float(o.deck.density);
+    }
+    EXPECT_EQ(checked, st[0].extraFiles[0].voxels);
+    EXPECT_GT(solid, 0u) << "no voxel past both edges without detail: the solid shortcut is not tested";
+    // Nothing dense is left out: a grid of columns through the deck's middle.
+    auto acc = grid->getConstAccessor();
+    const BBox3 b = deck.bounds();
+    size_t dense = 0;
+    for (int i = int(std::ceil(b.min.x / vs)); i * vs <= b.max.x; i += 7)
+        for (int k = int(std::ceil(b.min.z / vs)); k * vs <= b.max.z; k += 7)
+            for (int j = int(std::ceil(b.min.y / vs)); j * vs <= b.max.y; ++j) {
+                const float d = deck.density(Vec3{i * vs, j * vs, k * vs});
+                if (d < float(o.density.cutoff)) continue;
+                ++dense;
+                ASSERT_TRUE(acc.isValueOn(openvdb::Coord(i, j, k))) << "voxel " << i << " " << j << " " << k;
+            }
+    EXPECT_GT(dense, 1000u);
+}
+
 // Where the funnel enters the wall cloud the summed density has no step: going up the funnel's
 // axis and its wall through the join, funnel + deck changes by a bounded amount per metre.
 TEST_F(VdbCache, FunnelAndWallCloudJoinWithoutADensityStep) {
