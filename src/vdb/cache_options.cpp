@@ -30,7 +30,10 @@ const OptionTable<CacheOptions>& cacheTable() {
                 "--vel-voxel-scale");
         t.choice("up", &C::up, upAxisNames(), "up axis in the files (y: Houdini, z: Blender)", "--up");
         t.choice("precision", &C::precision, precisionNames(), "float storage on disk", "--precision");
-        t.choice("compression", &C::compression, compressionNames(), "grid compression on disk", "--compression");
+        t.choice("compression", &C::compression, compressionNames(),
+                 "grid compression on disk (under blosc the deck's file keeps the active mask's compression alone: "
+                 "Blosc gained it ~15 % for twice the CPU)",
+                 "--compression");
         t.value("nanovdb", &C::nanovdb, "also write PREFIX.####.nvdb (NanoVDB)", {}, "--nvdb");
         t.value("mesh", &C::mesh, "also write funnel.####.obj and control_points.json", {}, "--mesh");
         t.value("plate_colour", &C::plateColour,
