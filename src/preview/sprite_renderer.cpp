@@ -689,8 +689,8 @@ void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape
             for (uint32_t idx : bins[size_t(t)]) drawSplat(tile, splats[idx]);
             const float* behind = tile.behind.empty() ? nullptr : tile.behind.data();
             // Every pixel: the sprites in front of the deck over the deck over the sprites behind it
-            // over the background (beauty), the sprites and the deck (volume; the sprites alone in
-            // mainAlpha), the ground behind them (times their transmittance), the nearer depth. No
+            // over the background (beauty), the sprites and the deck (volume; the sprites as seen,
+            // held out by the deck, in mainAlpha), the ground behind them (times their transmittance), the nearer depth. No
             // debris: that layer stays as it is (zeros).
             for (int y = y0; y < y1; ++y)
                 for (int x = x0; x < x1; ++x) {
@@ -704,7 +704,7 @@ void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape
                         const float* back = behind + k;  // planes n apart
                         const float Ts = 1.f - vol[3], Td = 1.f - d[3], Ab = back[3 * tile.n];
                         for (int c = 0; c < 3; ++c) vol[c] += (d[c] + back[size_t(c) * tile.n] * Td) * Ts;
-                        spriteAlpha = vol[3] + Ab * Ts;  // the sprites together, as without the deck
+                        spriteAlpha = vol[3] + Ab * Ts * Td;  // funnel.A: held out by the deck in front (the render's)
                         vol[3] = 1.f - Ts * Td * (1.f - Ab);
                         z = std::fmin(z, deck->depth[i]);
                     } else if (deck) {

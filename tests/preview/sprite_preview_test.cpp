@@ -290,7 +290,7 @@ TEST(SpritePreview, TheDeckCoversTheParticlesItIsInFrontOf) {
     };
     const size_t hidden = pixel(inside), shown = pixel(below);
     ASSERT_GT(none.volume[hidden * 4 + 3], 0.95f) << "the deck is opaque there";
-    EXPECT_GT(both.mainAlpha[hidden], 0.5f) << "funnel.A: the particle is there";
+    EXPECT_LT(both.mainAlpha[hidden], 0.05f) << "funnel.A, the funnel's matte as seen: held out by the deck";
     EXPECT_GT(both.mainAlpha[shown], 0.5f);
     double hiddenDiff = 0, shownDiff = 0;
     for (int k = 0; k < 3; ++k) {

@@ -28,8 +28,9 @@ struct RenderedFrame {
     ImageF rgb;                 ///< linear beauty RGB
     ImageF alpha;               ///< volume.A when present (the tornado's own opacity), else A, else 1
     std::string alphaChannel;   ///< which channel `alpha` came from
-    /// The funnel's own opacity: funnel.A when the render has other volumes (the deck, which
-    /// covers the sky above the funnel), else `alpha`. What is measured against the silhouette.
+    /// The funnel's opacity as seen: funnel.A (its matte, held out by the deck in front of it) when
+    /// the render has other volumes (the deck, which covers the sky above the funnel), else
+    /// `alpha`. What is measured against the silhouette.
     ImageF funnelAlpha;
     double renderSeconds = -1;  ///< tornado:renderSeconds (-1 when absent)
     std::string mode;           ///< tornado:volumeMode ("" when absent)

@@ -44,7 +44,8 @@ struct PreviewBackdrop {
     /// kDeckNodePixels-th pixel interpolated between (the deck is smooth at that scale). Drawn as
     /// a layer at that depth: the particles nearer than it over it, the others under it (the wall
     /// cloud around the funnel's top covers the particles inside it, as in the render); the volume
-    /// layer holds it, `funnel.A` (Framebuffer::mainAlpha) the particles alone. A camera inside
+    /// layer holds it, `funnel.A` (Framebuffer::mainAlpha) the particles as seen, held out by the
+    /// deck in front of them (the render's funnel matte). A camera inside
     /// the deck's slab (between its lowest underside and its highest top) sees none of it.
     const CloudDeck* deck = nullptr;
     /// The deck's colour where its underside is hit (the cache's Cd of the deck, from the plate);
