@@ -116,6 +116,39 @@ Mask projectedFunnel(const FunnelShape& shape, const Camera& cam, int width, int
     return m;
 }
 
+/// The fit's funnel revolved through the matched camera of `view` (60 degrees, 2 m up) and
+/// projected back, without and with ShapeOptions::perspectiveOutline ([0], [1]): its IoU against
+/// the fit's own 2D model and its top row.
+struct OutlineSeen {
+    double iou[2], topRow[2];
+};
+OutlineSeen outlineSeen(const FunnelParams& p, const FootageView& view) {
+    const int W = view.imageWidth, H = view.imageHeight;
+    const MatchedCamera m = matchedCamera(view, MatchOptions{60, 2});
+    const Camera cam(m.camera, W, H, BBox3{});
+    const Mask model = rasterizeModel(p, W, H);
+    ShapeOptions so;
+    so.imageWidth = W;
+    so.imageHeight = H;
+    so.projection = m.projection;
+    OutlineSeen out{};
+    for (const bool perspective : {false, true}) {
+        so.perspectiveOutline = perspective;
+        const Mask seen = projectedFunnel(FunnelShape::fromFit(p, so, view.metersPerPixel), cam, W, H);
+        out.iou[perspective] = maskIoU(seen, model);
+        out.topRow[perspective] = 1e9;
+        for (int y = 0; y < H && out.topRow[perspective] > 1e8; ++y)
+            for (int x = 0; x < W; ++x)
+                if (seen.at(x, y)) {
+                    out.topRow[perspective] = y;
+                    break;
+                }
+    }
+    std::printf("projected loft vs the fit's model: IoU %.4f -> %.4f, top row %.0f -> %.0f (fit's top %.0f)\n",
+                out.iou[0], out.iou[1], out.topRow[0], out.topRow[1], p.y - p.height);
+    return out;
+}
+
 }  // namespace
 
 TEST(MatchedCamera, ThePerspectiveOutlineOfAFlaredFunnelIsTheFits) {
@@ -129,32 +162,11 @@ TEST(MatchedCamera, ThePerspectiveOutlineOfAFlaredFunnelIsTheFits) {
     p.height = 90;
     p.left = {-12, -5, -3, -4, -6, -9, -14, -24, -36, -46, -44};
     p.right = {14, 6, 5, 7, 10, 14, 19, 25, 28, 22, 12};
-    const FootageView view{480, 270, 179.3, p.y, p.y - p.height, p.centreX(0), 400.0 / 90};
-    const MatchedCamera m = matchedCamera(view, MatchOptions{60, 2});
-    const Camera cam(m.camera, 480, 270, BBox3{});
-    const Mask model = rasterizeModel(p, 480, 270);
-    ShapeOptions so;
-    so.imageWidth = 480;
-    so.imageHeight = 270;
-    so.projection = m.projection;
-    double iou[2], topRow[2];
-    for (const bool perspective : {false, true}) {
-        so.perspectiveOutline = perspective;
-        const Mask seen = projectedFunnel(FunnelShape::fromFit(p, so, view.metersPerPixel), cam, 480, 270);
-        iou[perspective] = maskIoU(seen, model);
-        topRow[perspective] = 1e9;
-        for (int y = 0; y < 270 && topRow[perspective] > 1e8; ++y)
-            for (int x = 0; x < 480; ++x)
-                if (seen.at(x, y)) {
-                    topRow[perspective] = y;
-                    break;
-                }
-    }
-    std::printf("projected loft vs the fit's model: IoU %.4f -> %.4f, top row %.0f -> %.0f (fit's top %.0f)\n", iou[false],
-                iou[true], topRow[false], topRow[true], p.y - p.height);
-    // The flare's underside and its slanted top come in: 0.88 -> 0.91 against the fit's model.
-    // (The top circle's near rim still stands a few rows above the fit's top: lowering the top
-    // section further would take it below the level under it.)
+    const OutlineSeen o = outlineSeen(p, {480, 270, 179.3, p.y, p.y - p.height, p.centreX(0), 400.0 / 90});
+    const double* iou = o.iou;
+    const double* topRow = o.topRow;
+    // The flare's underside and its slanted top come in, and its top circle's near rim stops on
+    // the fit's top row: 0.88 -> 0.95 against the fit's model.
     EXPECT_GT(iou[true], iou[false] + 0.02) << iou[false] << " -> " << iou[true];
     EXPECT_GT(iou[true], 0.9);
     EXPECT_GE(topRow[true], topRow[false]);
@@ -176,29 +188,9 @@ TEST(MatchedCamera, ACloudBaseTopWiderThanTheFootStopsUnderTheFitsTopRow) {
         p.left.push_back(-half);
         p.right.push_back(half);
     }
-    const FootageView view{480, 360, 279.0, p.y, p.y - p.height, p.centreX(0), 400.0 / 200};
-    const MatchedCamera m = matchedCamera(view, MatchOptions{60, 2});
-    const Camera cam(m.camera, 480, 360, BBox3{});
-    const Mask model = rasterizeModel(p, 480, 360);
-    ShapeOptions so;
-    so.imageWidth = 480;
-    so.imageHeight = 360;
-    so.projection = m.projection;
-    double iou[2], topRow[2];
-    for (const bool perspective : {false, true}) {
-        so.perspectiveOutline = perspective;
-        const Mask seen = projectedFunnel(FunnelShape::fromFit(p, so, view.metersPerPixel), cam, 480, 360);
-        iou[perspective] = maskIoU(seen, model);
-        topRow[perspective] = 1e9;
-        for (int y = 0; y < 360 && topRow[perspective] > 1e8; ++y)
-            for (int x = 0; x < 480; ++x)
-                if (seen.at(x, y)) {
-                    topRow[perspective] = y;
-                    break;
-                }
-    }
-    std::printf("cone under a cloud base: IoU %.4f -> %.4f, top row %.0f -> %.0f (fit's top %.0f)\n", iou[false],
-                iou[true], topRow[false], topRow[true], p.y - p.height);
+    const OutlineSeen o = outlineSeen(p, {480, 360, 279.0, p.y, p.y - p.height, p.centreX(0), 400.0 / 200});
+    const double* iou = o.iou;
+    const double* topRow = o.topRow;
     EXPECT_LT(topRow[false], p.y - p.height - 8) << "the dome the correction is for";
     EXPECT_GE(topRow[true], p.y - p.height - 1) << "the top circle's near rim on the fit's top row";
     EXPECT_GT(iou[true], iou[false] + 0.1);
