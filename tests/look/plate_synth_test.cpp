@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 
@@ -10,6 +11,7 @@
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/color.h"
+#include "tornado/core/image_io.h"
 #include "tornado/footage/footage.h"
 #include "tornado/look/plate_analysis.h"
 #include "tornado/segment/segmenter.h"
@@ -95,4 +97,52 @@ TEST(PlateReal, ConeClipRegionsHaveTheStormShotsRelations) {
     EXPECT_LT(Y(look.ground.linear), 0.8 * Y(look.skyHorizon.linear));
     EXPECT_LT(Y(look.funnel.linear), Y(look.skyHorizon.linear));
     EXPECT_LT(look.skyZenith.row, look.skyHorizon.row);
+}
+
+// The synthetic funnel is shaded like a real one (SynthOptions::funnelShade): lighter toward its
+// foot, darker under the cloud base, about its pixels' mean height, so its mean colour is the one
+// truth.json gives; 0 paints it flat.
+TEST(PlateSynth, TheFunnelIsLighterAtItsFootAboutItsMeanColour) {
+    const fs::path dir = fs::temp_directory_path() / ("tornadovdb_look_shade_" + std::to_string(getpid()));
+    fs::remove_all(dir);
+    struct Profile {
+        double lower = 0, upper = 0, mean = 0;
+    };
+    const auto profile = [&](double shade) {
+        SynthOptions so;
+        so.frames = 1;
+        so.video = false;  // PNG: no codec between the drawing and the measure
+        so.noiseSigma = 0;
+        so.funnelShade = shade;
+        const fs::path d = dir / std::to_string(shade);
+        writeSynthClip(d.string(), so);
+        const ImageF img = readImageRGB((d / "frames" / "frame.0001.png").string());
+        const Mask sil = readMask((d / "truth" / "silhouette.0001.png").string());
+        int top = sil.height(), bottom = -1;
+        for (int y = 0; y < sil.height(); ++y)
+            for (int x = 0; x < sil.width(); ++x)
+                if (sil.at(x, y)) top = std::min(top, y), bottom = std::max(bottom, y);
+        Profile p;
+        double n[3] = {0, 0, 0};
+        for (int y = top; y <= bottom; ++y)
+            for (int x = 1; x + 1 < sil.width(); ++x) {
+                if (!sil.at(x, y) || !sil.at(x - 1, y) || !sil.at(x + 1, y)) continue;  // inside, off its edges
+                const float* c = &img.data()[(size_t(y) * img.width() + x) * 3];
+                const double v = (c[0] + c[1] + c[2]) / 3;  // display sRGB
+                const double t = double(y - top) / std::max(1, bottom - top);
+                p.mean += v, ++n[0];
+                if (t > 2.0 / 3) p.lower += v, ++n[1];
+                if (t < 1.0 / 3) p.upper += v, ++n[2];
+            }
+        EXPECT_GT(n[1], 100);
+        EXPECT_GT(n[2], 100);
+        p.mean /= n[0], p.lower /= n[1], p.upper /= n[2];
+        std::printf("funnel shade %.2f: lower third %.4f, upper third %.4f, mean %.4f\n", shade, p.lower, p.upper, p.mean);
+        return p;
+    };
+    const Profile flat = profile(0), shaded = profile(0.2);
+    EXPECT_NEAR(flat.lower, flat.upper, 0.02) << "flat";
+    EXPECT_GT(shaded.lower - shaded.upper, 0.08) << "lighter at the foot";
+    EXPECT_NEAR(shaded.mean, flat.mean, 0.01) << "about its mean colour";
+    fs::remove_all(dir);
 }
