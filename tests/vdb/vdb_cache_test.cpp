@@ -504,7 +504,9 @@ TEST_F(VdbCache, FunnelSourceMaximumAndBoundsAreConservative) {
         const Vec3 p{b.min.x - 5 + uniform() * (b.max.x - b.min.x + 10), b.min.y + uniform() * (b.max.y - b.min.y + 5),
                      b.min.z - 5 + uniform() * (b.max.z - b.min.z + 10)};
         const float d = s.density(p);
-        if (!b.contains(p)) ASSERT_EQ(d, 0.f) << "density outside the bounds";
+        if (!b.contains(p)) {
+            ASSERT_EQ(d, 0.f) << "density outside the bounds";
+        }
         seen = std::max(seen, d);
     }
     EXPECT_GT(seen, 0.5f);
