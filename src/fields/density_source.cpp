@@ -94,10 +94,10 @@ std::unique_ptr<CloudDeck> makeFrameDeck(const SourceContext& c) {
     if (!c.shape || c.shape->sections().size() < 2 || !c.deck || !c.deck->enabled || !c.density || !c.wind)
         return nullptr;
     FunnelTop t = funnelTopOf(*c.shape);
-    // The wall cloud anchored where the funnel's density ends (FunnelDensity::top()): its
-    // underside then meets the fitted top, and the density's fade above it is inside the cloud
-    // (followed into the cloud, the fade is below the top and the cloud starts there).
-    if (!(c.inCloudFraction > 0)) t.centre.y += c.density->topFadeFraction * c.shape->topY();
+    // The wall cloud anchored where the funnel's density ends: its underside then meets the
+    // fitted top, and the density's fade above it is inside the cloud (followed into the cloud,
+    // the fade is below the top and the cloud starts there).
+    t.centre.y = funnelDensityTop(*c.shape, *c.density, c.inCloudFraction > 0);
     return std::make_unique<CloudDeck>(*c.deck, t.centre, t.radius, c.density->topFadeFraction, c.wind->sign(),
                                        c.timeSeconds, c.inCloudFraction);
 }

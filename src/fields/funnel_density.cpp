@@ -247,13 +247,18 @@ inline float sampleRow(const DensityRow::ShellRow& s, double theta, int k) {
 
 }  // namespace
 
+double funnelDensityTop(const FunnelShape& shape, const DensityParams& params, bool followedIntoCloud) {
+    if (shape.sections().empty()) return 0;
+    return followedIntoCloud ? shape.topY() : shape.topY() * (1 + params.topFadeFraction);
+}
+
 FunnelDensity::FunnelDensity(const DensityParams& params, const WindModel& wind, const FunnelShape& shape,
                            double timeSeconds, double voxelMeters, bool tabulate, DensityEval eval,
                            bool followedIntoCloud)
     : params_(params), eval_(eval), avx2_(eval == DensityEval::Culled && avx2Kernels()), wind_(wind), shape_(shape),
       time_(timeSeconds), voxel_(voxelMeters) {
     height_ = shape.sections().empty() ? 0 : shape.topY();
-    top_ = followedIntoCloud ? height_ : height_ * (1 + params.topFadeFraction);
+    top_ = funnelDensityTop(shape, params, followedIntoCloud);
     fade_ = params.topFadeFraction * height_;
     rf0_ = shape.sections().empty() ? 0 : shape.radiusAt(0);
     for (size_t k = 0; k < params.layers.size(); ++k) {

@@ -690,8 +690,8 @@ void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape
             const float* behind = tile.behind.empty() ? nullptr : tile.behind.data();
             // Every pixel: the sprites in front of the deck over the deck over the sprites behind it
             // over the background (beauty), the sprites and the deck (volume; the sprites as seen,
-            // held out by the deck, in mainAlpha), the ground behind them (times their transmittance), the nearer depth. No
-            // debris: that layer stays as it is (zeros).
+            // held out by the deck, in mainAlpha), the ground behind them (times their
+            // transmittance), the nearer depth. No debris: that layer stays as it is (zeros).
             for (int y = y0; y < y1; ++y)
                 for (int x = x0; x < x1; ++x) {
                     const size_t i = size_t(y) * W + size_t(x);

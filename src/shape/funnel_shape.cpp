@@ -74,6 +74,24 @@ struct LevelEdges {
     Pixel left, right;
 };
 
+/// A level's section on the plane Z = 0: the centre (X, Y) and radius of the points its edges see.
+struct PlaneSection {
+    double x = 0, y = 0, radius = 0;
+};
+PlaneSection planeSection(const LevelEdges& e, const FootageProjection& pr) {
+    const Vec3 l = pr.onPlane(e.left.x, e.left.y), r = pr.onPlane(e.right.x, e.right.y);
+    return {0.5 * (l.x + r.x), 0.5 * (l.y + r.y), std::max(0.0, 0.5 * (r.x - l.x))};
+}
+
+/// The edges at fractional level u (0 = the foot, size - 1 = the top), linear between levels.
+LevelEdges edgesAtLevel(const std::vector<LevelEdges>& e, double u) {
+    const int k = std::clamp(int(std::floor(u)), 0, int(e.size()) - 2);
+    const double w = u - k;
+    const LevelEdges &a = e[size_t(k)], &b = e[size_t(k + 1)];
+    const auto mix = [w](const Pixel& p, const Pixel& q) { return Pixel{p.x + (q.x - p.x) * w, p.y + (q.y - p.y) * w}; };
+    return {mix(a.left, b.left), mix(a.right, b.right)};
+}
+
 /// Where each level's edges must lie in the image for the revolved funnel's perspective outline
 /// to be the fit's. A cross-section circle seen from below (or above) is an ellipse with
 /// semi-axes a (half the level's width) and b (half the rows between its near and far rims):
@@ -103,9 +121,9 @@ std::vector<LevelEdges> outlineEdges(const FunnelParams& p, const FootageProject
     std::vector<LevelEdges> moved = e;
     for (int k = 0; k < levels; ++k) {
         const LevelEdges& c = e[size_t(k)];
-        const Vec3 l = pr.onPlane(c.left.x, c.left.y), r = pr.onPlane(c.right.x, c.right.y);
-        const Vec3 centre{0.5 * (l.x + r.x), 0.5 * (l.y + r.y), 0.0};
-        const double radius = 0.5 * (r.x - l.x);
+        const PlaneSection s = planeSection(c, pr);
+        const Vec3 centre{s.x, s.y, 0.0};
+        const double radius = s.radius;
         double nearCol, nearRow, farCol, farRow;
         if (!(radius > 0) || !pr.project(centre + Vec3{0, 0, radius}, nearCol, nearRow) ||
             !pr.project(centre - Vec3{0, 0, radius}, farCol, farRow))
@@ -145,15 +163,6 @@ std::vector<LevelEdges> outlineEdges(const FunnelParams& p, const FootageProject
     return moved;
 }
 
-/// A level's section on the plane Z = 0: the centre (X, Y) and radius of the points its edges see.
-struct PlaneSection {
-    double x = 0, y = 0, radius = 0;
-};
-PlaneSection planeSection(const LevelEdges& e, const FootageProjection& pr) {
-    const Vec3 l = pr.onPlane(e.left.x, e.left.y), r = pr.onPlane(e.right.x, e.right.y);
-    return {0.5 * (l.x + r.x), 0.5 * (l.y + r.y), std::max(0.0, 0.5 * (r.x - l.x))};
-}
-
 /// The highest row (smallest) the section's circle reaches in the image: its near rim seen from
 /// below, its far rim from above. +inf when it is not in front of the camera.
 double highestRow(const PlaneSection& s, const FootageProjection& pr) {
@@ -174,16 +183,8 @@ double highestRow(const PlaneSection& s, const FootageProjection& pr) {
 /// its section taken from the edges there; the levels above u are dropped. Returns u (the top
 /// level itself when its circle is under the row already).
 double visibleTopLevel(const std::vector<LevelEdges>& e, const FootageProjection& pr, double topRow) {
-    const int levels = int(e.size());
-    const auto edgesAt = [&](double u) {
-        const int k = std::clamp(int(std::floor(u)), 0, levels - 2);
-        const double w = u - k;
-        const LevelEdges &a = e[size_t(k)], &b = e[size_t(k + 1)];
-        const auto mix = [w](const Pixel& p, const Pixel& q) { return Pixel{p.x + (q.x - p.x) * w, p.y + (q.y - p.y) * w}; };
-        return LevelEdges{mix(a.left, b.left), mix(a.right, b.right)};
-    };
-    const auto reach = [&](double u) { return highestRow(planeSection(edgesAt(u), pr), pr) - topRow; };
-    const double top = levels - 1;
+    const auto reach = [&](double u) { return highestRow(planeSection(edgesAtLevel(e, u), pr), pr) - topRow; };
+    const double top = double(e.size()) - 1;
     constexpr double kTolerancePx = 0.25;
     if (!(reach(top) < -kTolerancePx)) return top;
     // reach grows going down (each level lower, its rim no higher): bisect between the foot and the top.
@@ -238,11 +239,7 @@ FunnelShape FunnelShape::fromFit(const FunnelParams& fitted, const ShapeOptions&
             const double u = visibleTopLevel(edges, *options.projection, p.y - p.height);
             const int below = int(std::ceil(u - 0.25)) - 1;
             if (u < levels - 1 && below >= 0) {
-                const int k = std::min(int(std::floor(u)), levels - 2);
-                const double w = u - k;
-                const LevelEdges &a = edges[size_t(k)], &b = edges[size_t(k + 1)];
-                const LevelEdges top{{a.left.x + (b.left.x - a.left.x) * w, a.left.y + (b.left.y - a.left.y) * w},
-                                     {a.right.x + (b.right.x - a.right.x) * w, a.right.y + (b.right.y - a.right.y) * w}};
+                const LevelEdges top = edgesAtLevel(edges, u);
                 edges.resize(size_t(below + 1));
                 edges.push_back(top);
                 rows.resize(size_t(below + 1));
@@ -265,9 +262,7 @@ FunnelShape FunnelShape::fromFit(const FunnelParams& fitted, const ShapeOptions&
     }
     double meanX = 0;
     for (int k = 0; k < levels; ++k) {
-        if (options.projection) {
-            // xs, ys, radii from the edges above
-        } else {
+        if (!options.projection) {  // (with one: from the edges above)
             xs[k] = (p.centreX(k) - 0.5 * options.imageWidth) * metersPerPixel;
             ys[k] = k * p.height / p.segments() * metersPerPixel;
             radii[k] = std::max(0.0, 0.5 * p.width(k)) * metersPerPixel;

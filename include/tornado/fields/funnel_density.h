@@ -192,9 +192,7 @@ public:
     /// Radii outside which densityAt is exactly 0 at height y, for funnel radius rf (conservative,
     /// from the fBm amplitude bound). Empty outside [0, top()].
     RadialBand band(double y, double rf) const;
-    /// Where the density ends: the shape's top (the fitted top, held open above it) plus its fade
-    /// into the wall cloud, topFadeFraction of the funnel height; the shape's top when followed
-    /// into the cloud (the fade below it).
+    /// Where the density ends (funnelDensityTop).
     double top() const { return top_; }
     /// World box outside which the density is 0 (shape bounds padded by the largest band reach).
     BBox3 bounds() const override;
@@ -235,5 +233,11 @@ private:
     std::vector<Shell> shells_;
     std::vector<double> omega_;  // angularSpeed(wind, x, 1) for x in [0, kOmegaMaxX]
 };
+
+/// Where a frame's funnel density ends (FunnelDensity::top(), and what the deck's wall cloud is
+/// anchored on): the shape's top (the fitted top, held open above it) plus its fade into the wall
+/// cloud, topFadeFraction of the funnel height; the shape's top when the footage followed the
+/// funnel into the cloud (the fade below it).
+double funnelDensityTop(const FunnelShape& shape, const DensityParams& params, bool followedIntoCloud);
 
 }  // namespace tornado
