@@ -1,5 +1,5 @@
 // Video textures over shape-parameter vectors (Schoedl, Szeliski, Salesin, Essa 2000), with an
-// offset blend after each jump. Notes: /work/shared/notes/tornado_physics.md section 2.
+// offset blend after each jump, so a jump does not snap the funnel's shape.
 #include "tornado/motion/video_texture.h"
 
 #include <algorithm>
