@@ -126,7 +126,7 @@ CloudDeck::Column CloudDeck::column(double x, double z, double bottom, double to
     c.bottom = bottom;
     c.top = top;
     // The wall cloud is denser than the deck and its underside sharper, so the funnel's top fades
-    // out inside it (tornado_look.md: the funnel emerges from the lowered wall cloud).
+    // out inside it (in footage the funnel emerges from the lowered wall cloud).
     const double dx = x - top_.x, dz = z - top_.z, r = std::sqrt(dx * dx + dz * dz);
     const double near = 1 - smooth01((r - 1.5 * rt_) / std::max((p_.wallRadiusScale - 1.5) * rt_, 1e-6));
     // (A wall cloud that does not hang over the funnel, inCloudFraction, keeps a soft underside.)
@@ -194,7 +194,7 @@ double CloudDeck::estimateGridBytes(double vs, double pad) const {
     // The slab's voxels (its thickness plus the billows), 4 bytes each. The leaves are not full
     // (each leaf column reaches from its lowest underside to its highest top), but the wall
     // cloud's dip and the billows' full range, which the whole deck's height range holds, are
-    // local: the default deck's leaves measured 0.85 of this (2x, "half full", was twice that).
+    // local, so the leaves come close to this bound: a "half full" guess would undercount them.
     const double columns = (p_.widthMeters + 2 * pad) * (p_.depthMeters + 2 * pad) / (vs * vs);
     return columns * ((highest_ - lowest_) / vs + 2) * 4.0;
 }

@@ -128,7 +128,7 @@ public:
     }
 
 private:
-    /// The earlier evaluation: rows computed per leaf, z runs from the row-wide band (one voxel
+    /// The reference evaluation: rows computed per leaf, z runs from the row-wide band (one voxel
     /// of slack; densityAt still rejects exactly, so the result does not depend on it).
     void addLeafBaseline(const LeafOrigin& o, float* values) const {
         const FunnelShape& shape = field_.shape();

@@ -18,10 +18,9 @@ namespace tornado {
 std::vector<DensityLayer> DensityParams::defaultLayers() {
     // The wall's outline is the fitted funnel's: where a matched render's funnel is half opaque
     // it lies on the footage's silhouette. The wall's soft skin and its fBm reach past its radius
-    // (the alpha-0.5 outline sat about 1 px outside the fit on the real clip's 15-40 px radii),
-    // so the wall sits 0.04 radii in and the faint sheath on the fit's radius (IoU 0.862-0.873
-    // -> 0.881-0.883 on the real clip; an earlier 0.12 displacement and a denser sheath 0.15
-    // radii out had made it 0.80).
+    // (about a pixel on the real clip's 15-40 px radii), so the wall sits 0.04 radii in and the
+    // faint sheath on the fit's radius (measured: docs/benchmarks.md, the look one change at a
+    // time).
     DensityLayer wall;  // the condensation funnel: dense skin, hollow beyond a third of the radius
     wall.offsetRadii = -0.04;
     wall.thicknessRadii = 0.3;

@@ -96,7 +96,7 @@ WindField::WindField(const WindModel& wind, const FunnelShape& shape) : wind_(wi
 }
 
 Vec3 WindField::chainVelocity(const Vec3& p) const {
-    // Rosenhead-Moore closed form for a straight segment (tornado_physics.md section 1.6).
+    // Rosenhead-Moore closed form for a straight segment (the smoothed Biot-Savart kernel).
     Vec3 v{};
     for (const Segment& s : chain_) {
         const Vec3 d = s.b - s.a;

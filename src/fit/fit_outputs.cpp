@@ -183,7 +183,7 @@ void FitPictureWriter::draw(const FitFrame& f, const Mask& silhouette, const Ima
     }
     ImageF overlay = fitOverlay(std::move(base), silhouette, f, &model);
     // The cuts: a shot's first frame framed in magenta, every frame after the first cut labelled
-    // with its shot (a clip of one shot looks as it did before shots).
+    // with its shot (a clip of one shot carries no label).
     if (f.shot > 0) {
         const RGB magenta{0.95f, 0.1f, 0.7f};
         if (f.shot != out_->lastShot) {

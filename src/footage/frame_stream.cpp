@@ -136,7 +136,7 @@ FrameStream::FrameStream(Footage& footage, std::vector<int> frames)
         std::string error;
         // The decoder's own frame threads get the cores the resampler and the caller leave:
         // none of them on two cores (three busy threads already keep both cores busy, and frame
-        // threads cost ~10% more CPU), more on more.
+        // threads cost CPU of their own), more on more.
         const int cores = int(tbb::global_control::active_value(tbb::global_control::max_allowed_parallelism));
         const int threads = std::max(1, cores - 2);
         s.decoder = imageio::module().decodeMovie(s.clip.path, threads, error);

@@ -170,7 +170,7 @@ void ExrWriter::write(const std::string& path, const Framebuffer& fb, const Came
     Imf::addCapDate(header, date);
     header.insert("tornado:frame", Imf::IntAttribute(meta.frame));
     header.insert("tornado:samples", Imf::IntAttribute(meta.samples));
-    // An int like tornado:samples (it was a string); the options refuse seeds beyond int32.
+    // An int like tornado:samples, so readers get a number; the options refuse seeds beyond int32.
     header.insert("tornado:seed", Imf::IntAttribute(int(std::min<uint64_t>(meta.seed, 2147483647ULL))));
     header.insert("tornado:renderSeconds", Imf::FloatAttribute(float(meta.renderSeconds)));
     header.insert("tornado:sourceCache", Imf::StringAttribute(meta.sourceCache));

@@ -36,7 +36,7 @@ void LitBlocks::ensureLit(size_t sl) const {
         st.store(2, std::memory_order_release);
         return;
     }
-    while (st.load(std::memory_order_acquire) != 2) std::this_thread::yield();  // ~20 us of work
+    while (st.load(std::memory_order_acquire) != 2) std::this_thread::yield();  // a short wait: one block's lighting
 }
 
 void LitBlocks::lightSlot(size_t sl) const {

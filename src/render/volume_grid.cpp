@@ -597,7 +597,7 @@ std::shared_ptr<VolumeGridData> makeDensityData(const openvdb::FloatGrid::Ptr& g
             const int n = (c >> a) & 1 ? b.dims[a] : 0;
             idx[a] = float(b.originIndex[a] - 0.5 + double(n) * b.brickVoxels);
         }
-        if (!xf.rotated) {  // as before rotations rendered: in double, bit for bit
+        if (!xf.rotated) {  // axis-aligned: the scale-only arithmetic, in double
             const Vec3 o{xf.origin.x, xf.origin.y, xf.origin.z};
             data->bounds.expand(o + Vec3{idx[0], idx[1], idx[2]} * data->voxel);
             continue;
@@ -773,7 +773,7 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         VdbLayoutCheck().check(path);
         openvdb::io::File file(path);
         // Delayed loading straight from the mapped file: by default OpenVDB first copies any file
-        // under 500 MB to a private temporary (21 ms of a 27 MB frame's 25 ms read). The copy
+        // under 500 MB to a private temporary (most of a frame's read time). The copy
         // guards against the file changing while leaves load; caches written to a temporary name
         // and renamed (ours, Houdini's) keep the frame a mapping opened, and every leaf is loaded
         // before this function returns (the bricks read them all, in parallel; the velocity grid

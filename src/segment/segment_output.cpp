@@ -66,9 +66,9 @@ using Clock = std::chrono::steady_clock;
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 /// Memory for the frames that wait for the calibration, mapped in chunks (4 MB, doubling to
-/// 32 MB) with MAP_POPULATE: the kernel fills a chunk's pages in one go, which costs ~40% less
-/// CPU than faulting them in page by page (338 MB on this project's VMs: 0.71 vs 1.2 CPU-s), and
-/// the waiting frames are most of the fresh memory a fit touches. Released when the wait is over.
+/// 32 MB) with MAP_POPULATE: the kernel fills a chunk's pages in one go, far cheaper than
+/// faulting them in page by page (docs/benchmarks.md), and the waiting frames are most of the
+/// fresh memory a fit touches. Released when the wait is over.
 class HoldArena {
 public:
     HoldArena() = default;

@@ -52,7 +52,7 @@ ImageF blur3(const ImageF& src) {
 }
 
 std::vector<double> histogramOf(const ImageF& lum) {
-    // Integer counts (exact, as the +1s in doubles were), then the 256 doubles.
+    // Integer counts, then the 256 doubles (the same exact values as counting in doubles).
     std::vector<uint32_t> count(kHistBins, 0);
     for (float v : lum.data()) ++count[size_t(std::clamp(int(v * kHistBins), 0, kHistBins - 1))];
     return std::vector<double>(count.begin(), count.end());

@@ -97,8 +97,8 @@ LevelEdges edgesAtLevel(const std::vector<LevelEdges>& e, double u) {
 /// semi-axes a (half the level's width) and b (half the rows between its near and far rims):
 /// along an outline whose outward normal is n, it reaches sqrt(a^2 nx^2 + b^2 ny^2) from its
 /// centre where the fit's flat section reaches a |nx|. On the steep sides the two agree; on the
-/// flare's underside and its top the ellipse pokes out by up to b (2-3 px on the real clip at
-/// 2 km, the camera 12 degrees below the top). Each edge is moved in along n by that excess,
+/// flare's underside and its top the ellipse pokes out by up to b (a few pixels for a funnel
+/// kilometres away seen from below its top). Each edge is moved in along n by that excess,
 /// measured on the sections placed from the fit's own edges (times kSkinReach, below); the top
 /// level's normal leans half up (its outline turns there into the flat top). The top's dome is
 /// visibleTopLevel's. Without `perspective`, the fit's edges.
@@ -106,10 +106,8 @@ std::vector<LevelEdges> outlineEdges(const FunnelParams& p, const FootageProject
     // The volume's half-opacity outline reaches further than its surface where the view grazes
     // the flare's top and underside (its soft skin and fBm seen along a long chord) than on the
     // steep sides, where the density's calibration (the wall's offset) puts it on the radius. So
-    // the edges move in twice the geometric excess: measured on the real clip (frames 1/121/241,
-    // render funnel.A vs silhouette IoU 0.906/0.911/0.892 -> 0.911/0.927/0.903; 3x overshoots,
-    // 0.904/0.910/0.890), the synthetic default within 0.003 of either; the loft's own outline
-    // moves less than 0.2 % in IoU (MatchedCamera tests).
+    // the edges move in twice the geometric excess: once leaves the render's outline past the
+    // silhouette's there, three times overshoots (docs/benchmarks.md, the look one change at a time).
     constexpr double kSkinReach = 2;
     const int levels = p.segments() + 1;
     std::vector<LevelEdges> e(static_cast<size_t>(levels));
@@ -216,7 +214,7 @@ bool FootageProjection::project(const Vec3& p, double& col, double& row) const {
 
 FunnelShape FunnelShape::fromFit(const FunnelParams& fitted, const ShapeOptions& options, double metersPerPixel,
                                  int /*frame*/) {
-    // Fits written before the fit's output kept every level kMinLevelWidthPixels wide (and
+    // A fit.json that does not keep every level kMinLevelWidthPixels wide (older files, and
     // extended sequences' blends) may hold a level whose edges meet or cross: the same projection
     // here, so no section has a zero radius.
     const FunnelParams p = fitted.withMinimumWidth();

@@ -240,7 +240,7 @@ void markDebrisAir(const FunnelShape& shape, const WindModel& wind, double step,
 constexpr int kDeckColourScale = 4;
 
 /// Coarse voxels under active density, dilated by one voxel (vel and Cd are defined a little
-/// beyond the density, vdb_exr_conventions.md 2.2).
+/// beyond the density, so a sampler interpolating at its edge reads defined values).
 openvdb::MaskTree coarseDensityMask(const openvdb::FloatGrid& density, int scale) {
     openvdb::MaskTree mask;
     {
@@ -467,10 +467,10 @@ uint32_t compressionFlags(Compression c) {
 }
 
 /// One volume's file compression. The funnel's takes the cache's. The deck's (a volume of its own)
-/// is half-float noise that Blosc shrinks by only ~15 % (the default deck: 5.5 MB a frame against
-/// 6.4 MB) for more than twice the write's CPU (its ~8,900 leaves compressed one by one: 65 ms a
-/// frame against 28 ms, a third of the deck's whole cost): under `blosc` it keeps the active mask's
-/// compression alone (lossless; every OpenVDB reader reads either). Zip and none stay as asked.
+/// is half-float noise that Blosc barely shrinks, for more than twice the write's CPU (its
+/// thousands of leaves compressed one by one; docs/benchmarks.md): under `blosc` it keeps the
+/// active mask's compression alone (lossless; every OpenVDB reader reads either). Zip and none
+/// stay as asked.
 uint32_t volumeCompression(const CacheOptions& o, const std::string& volume) {
     if (volume != "tornado" && o.compression == Compression::Blosc) return openvdb::io::COMPRESS_ACTIVE_MASK;
     return compressionFlags(o.compression);

@@ -1,8 +1,8 @@
-// The bad-input catalogue (README "Exit codes", issue 6 "Hardening"): every subcommand fed
-// missing, corrupt and truncated files, wrong and out-of-range values, absurd sizes, and outputs
-// it cannot write. Each case must end in a clean failure (the documented exit code, below 128:
-// never a signal), a message on stderr naming the problem (file, key or frame, and what was
-// expected), and no output that looks finished: no final-named file that is incomplete, no
+// The bad-input catalogue (docs/usage.md "Exit codes and messages", issue 6 "Hardening"): every
+// subcommand fed missing, corrupt and truncated files, wrong and out-of-range values, absurd sizes,
+// and outputs it cannot write. Each case must end in a clean failure (the documented exit code,
+// below 128: never a signal), a message on stderr naming the problem (file, key or frame, and what
+// was expected), and no output that looks finished: no final-named file that is incomplete, no
 // temporary left behind.
 #include <gtest/gtest.h>
 #include <sys/mount.h>
@@ -226,8 +226,8 @@ TEST_F(BadInput, SegmentAndFitRefuseMissingCorruptAndTruncatedClips) {
     writeTruncated(clip(), dir_ / "half.mp4", 0.5);
     expectRefused(tool("segment " + q(dir_ / "half.mp4") + " --out " + q(out)), 3, {"half.mp4", "truncated"}, out);
     expectRefused(tool("fit " + q(dir_ / "half.mp4") + " --out " + q(out)), 3, {"half.mp4", "truncated"}, out);
-    // With the index first (faststart) a cut clip still opens, its last frames missing: the
-    // ffmpeg reader used to hand them to libswscale, which aborted the process.
+    // With the index first (faststart) a cut clip still opens, its last frames missing: those
+    // must never reach libswscale, which aborts the process on them.
     const fs::path fast = dir_ / "fast.mp4";
     ASSERT_EQ(std::system(("ffmpeg -nostdin -loglevel error -y -i " + q(clip()) + " -c copy -movflags +faststart " +
                            q(fast)).c_str()), 0);
@@ -354,8 +354,9 @@ TEST_F(BadInput, RenderRefusesMissingCorruptAndTruncatedVdbs) {
                   {"no VDB files match", "t.####.vdb"}, out);
 }
 
-// Only fog volumes are density: a level set (an SDF) named density used to render as fog of its
-// distances without a word, and a `density` of another type was passed over for another grid.
+// Only fog volumes are density: a level set (an SDF) named density would render as fog of its
+// distances without a word, and a `density` of another type must not be passed over for
+// another grid.
 TEST_F(BadInput, RenderRefusesLevelSetsAndDensityGridsOfAnotherType) {
     const fs::path out = dir_ / "out";
     const auto render = [&](const fs::path& v) { return tool("render --vdb " + q(v) + " --out " + q(out / "t.exr") + " --res 32x24 --spp 1"); };

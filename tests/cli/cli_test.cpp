@@ -79,7 +79,7 @@ TEST_F(Cli, UsageErrorsExitTwo) {
 }
 
 // Usage errors carry the documented "tornadovdb <command>: error:" prefix; an unknown command is
-// named with the list of commands (it used to say "A subcommand is required"); a mistyped flag
+// named with the list of commands (not CLI11's bare "A subcommand is required"); a mistyped flag
 // or command gets a "did you mean", as scene keys do.
 TEST(CliErrors, NameTheCommandAndSuggestTheClosestNames) {
     const auto check = [](const std::string& args, const std::vector<std::string>& wanted) {

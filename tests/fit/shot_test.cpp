@@ -182,7 +182,7 @@ TEST(Shots, FitJsonKeepsShotsAndCamerasAndRefusesSingleFrameShotsFor3D) {
         EXPECT_NE(m.find("single frame"), std::string::npos) << m;
         EXPECT_NE(m.find("frames 1, 2, 3, 4"), std::string::npos) << m;
     }
-    // A fit of one frame is a still funnel, as before shots.
+    // A fit of one frame is a still funnel.
     FitSequence one = seq;
     one.frames.resize(1);
     one.shots = {{1, 1, 1}};
@@ -207,7 +207,7 @@ TEST(Shots, FitJsonKeepsShotsAndCamerasAndRefusesSingleFrameShotsFor3D) {
     } catch (const InputError& e) {
         EXPECT_NE(std::string(e.what()).find("frames[1] (frame 2).camera.to_reference"), std::string::npos) << e.what();
     }
-    // A fit.json from before shots: one shot, no camera motion.
+    // A fit.json without "shots": one shot, no camera motion.
     j = fitToJson(seq);
     j.erase("shots");
     for (auto& f : j["frames"]) f.erase("camera");

@@ -115,7 +115,7 @@ TEST(MotionJson, RoundTripsThroughTheSceneFormat) {
     EXPECT_TRUE(motionFromJson(nlohmann::json::object()).empty());
 }
 
-// scenes/motion/path_and_spine.json, the example the README documents: every key as written, exact at the keys.
+// scenes/motion/path_and_spine.json, the example docs/usage.md documents: every key as written, exact at the keys.
 TEST(MotionJson, TheDocumentedExampleFileDoesWhatTheReadmeSays) {
     const std::string path = std::string(TORNADO_TEST_DATA_DIR) + "/../../scenes/motion/path_and_spine.json";
     const Motion m = motionFromJson(nlohmann::json::parse(readTextFile(path)), path + ": ");

@@ -107,8 +107,8 @@ TEST(Extend, SameSeedIsIdenticalAndAnotherSeedDiffers) {
 }
 
 // The default scene's own fit (tests/data/default_fit.json): its cheapest loop is frames 1-32.
-// The temperature used to be bisected to the jump rate and collapsed (sigma 3.9e-7 px) onto that
-// one loop: every seed played 1-32 forever and frames 33-48 never appeared.
+// A temperature bisected to the jump rate collapses (sigma ~1e-7 px) onto that one loop: every
+// seed would play 1-32 forever and frames 33-48 never appear.
 FitSequence defaultSceneFit() { return readFitJson(std::string(TORNADO_TEST_DATA_DIR) + "/default_fit.json"); }
 
 std::vector<int> sourceFrames(const ExtendResult& r) {

@@ -212,7 +212,7 @@ TEST(Run, StagesWhoseOutputsAreNotWholeAreRedoneWithAWarning) {
 
 // compare on part of the frames: the configured frames inside the range, else the range's first,
 // middle and last, and the log says which (a --frames 1-6 run of the default scene, which
-// compares 1,24,48, used to end in exit 3).
+// compares 1,24,48, must not end in exit 3).
 TEST(Run, ComparePartOfTheFramesComparesTheFramesInTheRange) {
     const fs::path dir = sceneFolder("partial", R"({"version": 1, "name": "partial",
         "footage": {"synthetic": {"width": 160, "height": 120, "frames": 8, "seed": 5}},

@@ -12,7 +12,7 @@ submit=${3:?tools/slurm/submit.sh}
 skip() { echo "SKIPPED: $*"; exit 77; }
 
 # ---- submit.sh's own argument errors (no SLURM needed) -----------------------------------------
-# An option without its value is named (it used to be "line 45: 2: parameter null or not set").
+# An option without its value is named (not bash's "line 45: 2: parameter null or not set").
 for case_ in "--out|--out" "--out --chunk 2|--out" "--out o --chunk|--chunk" "--out o --sbatch-arg|--sbatch-arg"; do
   args=${case_%|*} opt=${case_#*|}
   msg=$(bash "$submit" scene.json $args 2>&1) && { echo "FAIL: submit.sh $args succeeded"; exit 1; }
@@ -112,7 +112,7 @@ echo "slurm up: controller port $ctl, node $host ($(nproc) CPUs)"
 # into the outputs (VDB metadata) are the same strings.
 # The small scene of tests/pipeline/small_scene.sh (auto-framed camera, visible debris: the fit
 # job bakes the first frame the camera frames and the debris starts at, so every chunk matches).
-# The scene sits in a folder whose name has a comma: sbatch's --export "ALL,NAME=value" used to
+# The scene sits in a folder whose name has a comma: sbatch's --export "ALL,NAME=value" would
 # split the scene's path there.
 . "$(dirname "$0")/small_scene.sh"
 mkdir -p "$T/scenes,a"

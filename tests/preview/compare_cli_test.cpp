@@ -170,7 +170,7 @@ TEST(CompareCli, ReportsMetricsImagesAndTheContactSheet) {
     EXPECT_NE(r.out.find("| 3 |"), std::string::npos) << r.out;
     for (const char* f : {"summary.md", "contact_sheet.png", "side_by_side.0001.png", "difference.0003.png"})
         EXPECT_TRUE(fs::exists(dir + "/cmp/" + f)) << f;
-    // The README's form: folders (each holding one EXR frame sequence) instead of patterns.
+    // The documented form (docs/usage.md, compare): folders (each holding one EXR frame sequence) instead of patterns.
     const ToolRun folders = tool("compare --preview " + dir + "/p --render " + dir + "/r --frames 1,3 --out " + dir +
                                  "/cmp2 --panel-width 64", dir);
     ASSERT_EQ(folders.code, 0) << folders.err;
@@ -304,7 +304,7 @@ TEST(PreviewCli, AutoFramedPreviewAndRenderShareOneCamera) {
     for (size_t i = 0; i < 16; ++i) EXPECT_NEAR(a[i], b[i], 1e-4 * (1 + std::abs(a[i]))) << "worldToCamera[" << i << "]";
 }
 
-// The tests above leave nothing behind when they pass (their folders used to pile up in /tmp):
+// The tests above leave nothing behind when they pass (their folders would pile up in /tmp):
 // they run again in a child of this binary whose TMPDIR is an empty folder, which must stay so.
 TEST(PreviewCliTests, PassingTestsLeaveNoFolderInTheTempDir) {
     const ScratchDir tmp("tornado_preview_tmpdir");

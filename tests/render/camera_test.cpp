@@ -166,7 +166,7 @@ TEST(MatchedCamera, ThePerspectiveOutlineOfAFlaredFunnelIsTheFits) {
     const double* iou = o.iou;
     const double* topRow = o.topRow;
     // The flare's underside and its slanted top come in, and its top circle's near rim stops on
-    // the fit's top row: 0.88 -> 0.95 against the fit's model.
+    // the fit's top row: the loft's outline comes closer to the fit's model.
     EXPECT_GT(iou[true], iou[false] + 0.02) << iou[false] << " -> " << iou[true];
     EXPECT_GT(iou[true], 0.9);
     EXPECT_GE(topRow[true], topRow[false]);
@@ -177,8 +177,8 @@ TEST(MatchedCamera, ACloudBaseTopWiderThanTheFootStopsUnderTheFitsTopRow) {
     // A funnel like the synthetic default's: a cone that widens as s^2 from 14 px at the foot to
     // 116 px at the cloud base, 200 px tall at 480x360 over a horizon at its foot, seen from 2 m up
     // (its top 26 degrees up). Its top circle revolved on the fit's top row pokes a dome of its
-    // near rim 31 px above it (IoU 0.76); the top stops where that rim is on the row
-    // (visibleTopLevel; 0.92, the top's corners left out).
+    // near rim well above it; the top stops where that rim is on the row (visibleTopLevel, the
+    // top's corners left out).
     FunnelParams p;
     p.x = 240;
     p.y = 280;

@@ -84,10 +84,10 @@ double quantile(std::vector<double> v, double q) {
 }
 
 // The default scene's shot (its fit, 48 frames at 24 fps, the cache's vel grids, 150 debris):
-// debris is lofted and flung out over the shot. It used to stay where it was released, on the
-// ground (every particle below 0.2 m in every frame): the vel grid only covered the density, the
-// corner flow had no updraft near the ground, and particles started around the volume's box
-// centre, mostly where no wind blew.
+// debris is lofted and flung out over the shot. It stays where it was released, on the ground
+// (every particle below 0.2 m in every frame), when the vel grid covers only the density, the
+// corner flow has no updraft near the ground, or particles start around the volume's box centre,
+// mostly where no wind blows.
 TEST(Debris, IsLoftedAndFlungOutOverTheDefaultScenesShot) {
     const std::string dir = tempDir("debris_shot");
     const std::string cmd = std::string(TORNADOVDB_EXE) + " -q cache --fit " + TORNADO_TEST_DATA_DIR +

@@ -142,14 +142,13 @@ TEST(Golden, DebrisAroundFunnel) {
     compareWithGolden("debris", job.out);
 }
 
-// Our own caches in every form the cache stage writes: `cache --up z` (a +90 degree turn about X
-// in the transform, Z-up velocities) and `--nvdb` render the image of the Y-up .vdb, debris (the
-// vel grid) included. The renderer used to refuse the Z-up file (rotated transform) and the .nvdb
-// ("not a VDB file"). A .nvdb has no file metadata: its up axis is given, and it records no
-// framing box. A .vdb records its sources' bounds (frame_bounds_min/max, in the file's axes),
-// which an auto-framed camera frames, so the Z-up .vdb auto-frames as the Y-up one does; a .nvdb
-// auto-frames its occupied bricks instead. So every form is also rendered through the camera the
-// Y-up .vdb's auto-framing places.
+// Our own caches in every form the cache stage writes: `cache --up z` (a +90 degree turn about X in
+// the transform, Z-up velocities) and `--nvdb` render the image of the Y-up .vdb, debris (the vel
+// grid) included: the Z-up file (a rotated transform) and the .nvdb are not refused. A .nvdb has no
+// file metadata: its up axis is given, and it records no framing box. A .vdb records its sources'
+// bounds (frame_bounds_min/max, in the file's axes), which an auto-framed camera frames, so the
+// Z-up .vdb auto-frames as the Y-up one does; a .nvdb auto-frames its occupied bricks instead. So
+// every form is also rendered through the camera the Y-up .vdb's auto-framing places.
 TEST(Golden, ZUpAndNanoVdbCachesRenderTheYUpVdbsImage) {
     const std::string dir = tempDir("golden_up");
     const std::string fit = std::string(TORNADO_TEST_DATA_DIR) + "/default_fit.json";

@@ -48,7 +48,7 @@ TEST(RenderCli, RendersAnyFogVolumeWithDefaultCamera) {
     EXPECT_TRUE(fs::exists(dir + "/s.png"));
 }
 
-// --debris-obj alone used to render no debris and say nothing (the count defaults to 0).
+// --debris-obj alone would render no debris and say nothing (the count defaults to 0): refused.
 TEST(RenderCli, DebrisMeshWithoutACountIsRefusedAndWithOneIsDrawn) {
     const std::string dir = tempDir("cli_debris_obj");
     writeGrids(dir + "/s.vdb", {fogSphere(3.f, {0, 6, 0}, 0.5f), vortexVel(30.f, 30.f, 1.f)});
@@ -152,7 +152,7 @@ TEST(RenderCli, SequenceWritesEveryFrameWithMetadata) {
     const OIIO::ImageSpec spec = header(dir + "/out/t.0002.exr");
     EXPECT_EQ(spec.get_int_attribute("tornado:frame"), 2);
     EXPECT_EQ(spec.get_int_attribute("tornado:samples"), 4);  // the default
-    // The seed is an int like the samples (it was the string "17").
+    // The seed is an int like the samples, not a string.
     ASSERT_NE(spec.find_attribute("tornado:seed"), nullptr);
     EXPECT_EQ(spec.find_attribute("tornado:seed")->type(), OIIO::TypeDesc::INT);
     EXPECT_EQ(spec.get_int_attribute("tornado:seed"), 17);

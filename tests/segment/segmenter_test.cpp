@@ -554,8 +554,8 @@ int topRowOf(const Mask& m) {
 }  // namespace
 
 // Item 3 of issue 13: where the funnel stays darker than the cloud it enters, the silhouette
-// follows it up into the cloud band and stops where it fades. Stopping at the cloud base, as
-// before, scores ~0.85 on this clip; following it, ~0.985.
+// follows it up into the cloud band and stops where it fades: against the truth, which includes
+// that part, it scores well above stopping at the cloud base (docs/benchmarks.md).
 TEST(Segmenter, FollowsTheDarkerFunnelUpIntoTheCloudBand) {
     const SynthOptions so = inCloudClip(24);
     std::vector<SynthFrame> frames;
@@ -716,7 +716,7 @@ TEST(Segmenter, AFrameRightAfterACutIsSegmentedAsIfCold) {
                     cut, info.threshold, warmReport.frames[i].threshold, differ);
         EXPECT_NE(warmReport.frames[i].threshold, info.threshold) << "the test needs a shot before that differs";
     }
-    // Frames within a shot are segmented as before (with the prior).
+    // Frames within a shot are segmented as without the cut test (with the prior).
     for (const size_t i : {1, 2, 3}) EXPECT_TRUE(r.masks[i] == warm[i]) << "frame " << i + 1;
     fs::remove_all(dir);
 }

@@ -50,8 +50,8 @@ protected:
     static void TearDownTestSuite() { fs::remove_all(dir_); }
 
     /// Small, fast options: 100 m funnel, 1 m voxels.
-    /// A strongly displaced wall and a dense sheath (the defaults before the look work): the
-    /// noise decides most of the voxels on a ring at the funnel's radius.
+    /// A strongly displaced wall and a dense sheath: the noise decides most of the voxels on a
+    /// ring at the funnel's radius.
     static std::vector<DensityLayer> texturedLayers() {
         std::vector<DensityLayer> l = DensityParams::defaultLayers();
         l[0].displacementRadii = 0.12;

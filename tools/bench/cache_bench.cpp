@@ -1,7 +1,7 @@
 // Benchmarks of the VDB cache: bake throughput in active voxels per second (with the pure fBm
 // evaluation rate beside it, so the overhead is visible), bytes per active voxel on disk, and
 // seconds per frame at the default resolution (1 m voxels, 400 m funnel). The bake runs with the
-// default (culled) density evaluation and, for comparison, with DensityEval::Baseline, the earlier
+// default (culled) density evaluation and, for comparison, with DensityEval::Baseline, the reference
 // evaluation (same voxels): BM_BakeDensityVsBaseline interleaves the two and prints the ratio.
 #include <benchmark/benchmark.h>
 #include <unistd.h>

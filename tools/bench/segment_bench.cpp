@@ -2,7 +2,7 @@
 // ../shared/footage is there (else the synthetic clip at 480x270), decoded once. Times the
 // luminance (the pass frames get before they wait for the calibration), one frame's
 // segmentation in order (the temporal prior carried from frame to frame), and both on one core
-// (`--benchmark_filter`, `taskset -c 0` for one core as the README's figures). And the camera
+// (`--benchmark_filter`, `taskset -c 0` for one core as docs/benchmarks.md's figures). And the camera
 // track per frame (CameraTracker::add: pyramid, registration to the previous frame and to the
 // shot's reference) on those frames and on a synthetic clip filmed by a moving camera.
 #include <benchmark/benchmark.h>

@@ -2,7 +2,7 @@
 /// \file color.h
 /// Colour conversions shared by every stage: the sRGB transfer curve (IEC 61966-2-1) and CIE
 /// L*a*b* (sRGB primaries, D65 white), the space "looks like" is measured in
-/// (tornado_look.md: a distance of ~2 is just noticeable, ~10 clearly different, 30+ another colour).
+/// (a CIE76 distance of ~2 is just noticeable, ~10 clearly different, 30+ another colour).
 
 #include <algorithm>
 #include <cmath>

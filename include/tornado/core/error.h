@@ -9,7 +9,7 @@
 
 namespace tornado {
 
-/// Documented process exit codes (README "Exit codes").
+/// Documented process exit codes (docs/usage.md, "Exit codes and messages").
 enum class ExitCode : int {
     Success = 0,
     Usage = 2,      ///< bad command line: unknown flag, malformed value

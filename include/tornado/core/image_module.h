@@ -1,8 +1,8 @@
 #pragma once
 /// \file image_module.h
 /// OpenImageIO behind a module loaded on first use. OpenImageIO links ~260 shared libraries
-/// (ffmpeg, codecs, OpenCV, GDAL, DICOM...); binding them costs every process ~0.2 s before
-/// main(), which the renderer and the cache, which never read footage, should not pay. So all
+/// (ffmpeg, codecs, OpenCV, GDAL, DICOM...); binding them is a start-up cost paid before main(),
+/// which the renderer and the cache, which never read footage, should not pay. So all
 /// OpenImageIO calls live in `libtornadovdb_oiio.so` (src/oiio/oiio_module.cpp), and this
 /// interface loads it with dlopen the first time an image is read or written.
 ///

@@ -5,8 +5,8 @@
 // out zeroed memory from calloc (fresh anonymous pages for large blocks: no memset) and
 // default-initialises on resize, so `LargeVector<float> v(n)` is all zeros with no extra pass and
 // the pages fault in where they are first written (in parallel, by the threads that fill them).
-// Transparent huge pages were measured too (MADV_HUGEPAGE): 6x fewer faults but direct compaction
-// made system time 3x worse and unsteady on the 2-core machines, so they are not requested.
+// Transparent huge pages (MADV_HUGEPAGE) are not requested: they save faults, but direct
+// compaction makes system time worse and unsteady on small machines (docs/benchmarks.md).
 #include <cstddef>
 #include <cstdlib>
 #include <new>

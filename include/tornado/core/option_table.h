@@ -315,7 +315,7 @@ public:
     struct Entry {
         std::string key;  ///< scene key (snake_case); "" for entries merged from another table
         std::string flag;  ///< command-line flag ("--voxel-size"), "" when it has none
-        std::string doc;  ///< one line for --help and the README
+        std::string doc;  ///< one line for --help and docs/keys.md
         Range range;  ///< for numbers (unbounded otherwise)
         const EnumNames* names = nullptr;  ///< for enums
         std::string type = "TEXT";  ///< what a flag's value looks like in --help

@@ -1,8 +1,8 @@
 #pragma once
 /// \file cloud_deck.h
-/// The storm above the funnel (tornado_look.md): a flat-bottomed cloud deck at the cloud base,
-/// its underside billowed with fBm, and a lowered, rotating wall cloud around the funnel's top that
-/// the funnel merges into: the wall cloud reaches below the funnel's top by the funnel's whole top
+/// The storm above the funnel: a flat-bottomed cloud deck at the cloud base, its underside
+/// billowed with fBm, and a lowered, rotating wall cloud around the funnel's top that the funnel
+/// merges into: the wall cloud reaches below the funnel's top by the funnel's whole top
 /// fade, so the funnel's fading density and the wall cloud's rising one overlap with no seam.
 ///
 /// Geometry (world metres, Y up; H = the funnel's top, c and rt its centre and radius there, r the
@@ -50,9 +50,8 @@ struct DeckParams {
     double featureMeters = 420;       ///< the billows' first octave (m)
     FbmParams fbm{4, 2.02, 0.5};
     /// Peak density (unit extinction per metre, as our renderer's medium: optical depth ~5 per
-    /// 12 m voxel, ~50 through the deck): a storm's base is dark from below (tornado_look.md,
-    /// deck:sky 0.2 in the real clip); at optical depth ~5 the deck's underside was as bright as
-    /// the sky and could not be seen.
+    /// 12 m voxel, ~50 through the deck): a storm's base is dark from below, as in footage; a deck
+    /// only a few optical depths thick is lit through and as bright as the sky under it.
     double density = 0.3;
     double edgeMeters = 30;           ///< soft underside and top (m)
     double wallRadiusScale = 4;       ///< wall cloud radius / the funnel's top radius

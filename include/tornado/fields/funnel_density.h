@@ -32,7 +32,7 @@
 /// displaced distance cannot reach (-thickness R, w/2) at a voxel's angle is skipped before its
 /// table lookup, and boxBand() gives the radial support of a whole box of voxels from the noise
 /// range over the box's angles (swirl included). Only shells and voxels that are exactly 0 are
-/// skipped: the values are bit-identical to DensityEval::Baseline, the earlier evaluation.
+/// skipped: the values are bit-identical to DensityEval::Baseline, the reference evaluation.
 
 #include <cstdint>
 #include <memory>
@@ -52,7 +52,7 @@ class FunnelShape;
 /// How a FunnelDensity evaluates (both give bit-identical densities).
 enum class DensityEval : int {
     Culled,    ///< per-angle noise bounds skip exact zeros; batched noise tables (the default)
-    Baseline,  ///< the earlier evaluation: row-wide noise bound only, scalar noise tables (benchmarks, tests)
+    Baseline,  ///< the reference evaluation: row-wide noise bound only, scalar noise tables (benchmarks, tests)
 };
 
 /// Columns per block of the per-angle noise bounds.

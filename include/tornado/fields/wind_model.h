@@ -17,9 +17,9 @@
 ///    Biot-Savart with the Rosenhead-Moore smoothed kernel, delta = R and Gamma = 4 pi R Vmax per
 ///    segment (R at the segment's mid height), so a straight vertical chain peaks at Vmax at r = R.
 /// Inflow and updraft: a bounded corner flow, divergence-free (for a straight funnel) by
-/// construction. Burgers' v_y = 2 alpha y is 0 at the ground and weak for tens of metres, so
-/// nothing near the ground was lifted; in a tornado the inflow is concentrated in a surface layer
-/// a few tens of metres deep (tornado_physics.md 1.5) and turns upward in the corner region. So
+/// construction. Burgers' v_y = 2 alpha y is 0 at the ground and weak for tens of metres, so it
+/// would lift nothing near the ground; in a tornado the inflow is concentrated in a surface layer
+/// a few tens of metres deep and turns upward in the corner region. So
 ///    v_y = W g(y) exp(-(r/Rin)^2),   g(y) = (1 - exp(-y/d)) (1 - (y/H)^2)   for 0 <= y <= H
 ///    v_r = -W g'(y) Rin^2 / (2 r) (1 - exp(-(r/Rin)^2))   (continuity: div v = 0)
 ///    Rin = inflowRadii * R, d = inflowDepthFraction * H, W = updraftSpeed / max g,

@@ -51,8 +51,8 @@ struct FitSequence {
     nlohmann::json options = nlohmann::json::object();  ///< the effective fit options
     std::vector<FitFrame> frames;         ///< ascending frame numbers
     /// The shots (fit.json "shots"), ascending, covering every frame; empty = one shot of every
-    /// frame with the first as its reference and no camera motion (fit.json files from before
-    /// shots, and sequences made from one shot: extend's).
+    /// frame with the first as its reference and no camera motion (fit.json files without "shots",
+    /// and sequences made from one shot: extend's).
     std::vector<Shot> shots;
 };
 

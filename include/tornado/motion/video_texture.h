@@ -66,8 +66,7 @@ struct ExtendResult {
 };
 
 /// Bytes that extending to `frames` frames of `segments` segments needs at its peak: the
-/// sequence, its JSON document and the text written (an upper estimate; measured ~7.8 KB per
-/// frame at 20 segments).
+/// sequence, its JSON document and the text written (an upper estimate of the measured peak).
 double extendEstimateBytes(int frames, int segments);
 /// Throws ResourceError naming the estimate when extendEstimateBytes() exceeds `budgetBytes`.
 void checkExtendBudget(int frames, int segments, double budgetBytes = 8.0e9);

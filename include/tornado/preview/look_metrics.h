@@ -1,6 +1,6 @@
 #pragma once
 /// \file look_metrics.h
-/// "Looks like the footage", measured (tornado_look.md, issue 12): a render against the footage
+/// "Looks like the footage", measured (docs/look.md, issue 12): a render against the footage
 /// frame at the silhouette's (the fit's working) size, in CIE L*a*b* (sRGB primaries, D65), over
 /// regions fixed by the silhouette S of that frame (W x H pixels, rows grow downwards):
 /// - inside: the pixels of S;

@@ -80,10 +80,8 @@ struct ColourOptions {
 };
 
 /// The preview's output defaults: the renderer's layers, RLE-compressed. RLE is lossless and
-/// costs half the CPU of zip at level 1 (a quarter of level 4's) on preview frames, whose writes
-/// are most of a preview's time; the files are larger (the default scene at 960x540: 2.7 MB a
-/// frame, zip level 1 0.85 MB, level 4 0.72 MB; the render's own frames 2 MB). `compression`
-/// and `zip_level` choose otherwise.
+/// far cheaper than zlib on preview frames, whose writes are most of a preview's time; the
+/// files are larger (docs/benchmarks.md). `compression` and `zip_level` choose otherwise.
 inline render::AovOptions previewAovDefaults() {
     render::AovOptions a;
     a.compression = "rle";

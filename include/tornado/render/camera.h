@@ -55,8 +55,8 @@ private:
 CameraOptions footageCamera(int imageWidth, int imageHeight, double metersPerPixel, double groundRow,
                             double depthMeters = 2000);
 
-/// What a clip tells about its camera, in the fit's working pixels (single-view metrology,
-/// tornado_look.md): where the horizon is, where the funnel's foot and top are, and the scale the
+/// What a clip tells about its camera, in the fit's working pixels (single-view metrology):
+/// where the horizon is, where the funnel's foot and top are, and the scale the
 /// fit's 3D funnel was built at (world X = (column - width/2) * metersPerPixel, the foot at Y = 0).
 struct FootageView {
     int imageWidth = 0, imageHeight = 0;

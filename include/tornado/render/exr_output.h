@@ -31,8 +31,8 @@ void writeFrameExr(const std::string& path, const Framebuffer& fb, const Camera&
                    const FrameMetadata& meta, const AovOptions& aovs);
 
 /// The same for a sequence: keeps the half-float copies of the layers between frames, so a
-/// frame's write touches no fresh memory (each new page is a fault: at 960x540 the copies are
-/// 15 MB a frame). One frame at a time.
+/// frame's write touches no fresh memory (each new page of the copies would be a fault). One
+/// frame at a time.
 class ExrWriter {
 public:
     ExrWriter();

@@ -1,8 +1,8 @@
 #pragma once
 /// \file render_options.h
 /// Everything a render needs besides the VDB frames: camera, lights, ground, debris, sampling and
-/// output. Filled by the CLI now and by the scene parser later; `validate()` reports every
-/// problem at once.
+/// output. Filled by the CLI flags and the scene reader; `validate()` reports every problem at
+/// once.
 
 #include <cstdint>
 #include <string>
@@ -165,8 +165,8 @@ struct AovOptions {
     bool layers = true;     ///< volume.*, ground.*, debris.* (half)
     bool png = false;       ///< also write an sRGB PNG of the beauty beside the EXR
     std::string compression = "zip";
-    /// zlib level of zip/zips compression: 1 writes fastest (~20 % faster than 4 at 1280x720 for
-    /// ~8 % more bytes), 9 smallest; 4 is OpenEXR's default.
+    /// zlib level of zip/zips compression: 1 writes fastest for a few percent more bytes, 9
+    /// smallest (docs/benchmarks.md); 4 is OpenEXR's default.
     int zipLevel = 4;
     /// Also write the sequence as an H.264 movie of the beauty (sRGB, as the PNGs), beside the
     /// frames: 'R/tornado.####.exr' -> R/tornado.mp4 (core/movie_writer.h; ffmpeg).

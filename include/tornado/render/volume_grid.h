@@ -121,8 +121,8 @@ struct VoxelBlocks {
 /// voxels: q = indexFromWorld * (p - origin), where indexFromWorld is an orthogonal matrix (any
 /// rotation or axis permutation, mirrors included) divided by the voxel size. The renderer takes
 /// rays into index space here: a ray p(t) = o + t d becomes q(t) = point(o) + t direction(d), t
-/// still in metres. Axis-aligned grids (no rotation, the usual case) keep the scale-only
-/// arithmetic of before, bit for bit.
+/// still in metres. Axis-aligned grids (no rotation, the usual case) take the scale-only
+/// arithmetic: exact, and no matrix product per sample.
 struct IndexTransform {
     Vec3f origin;           ///< world position of index (0, 0, 0)
     float invVoxel = 1;     ///< 1 / voxel size (1/m)

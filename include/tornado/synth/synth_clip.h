@@ -39,8 +39,8 @@ struct SynthOptions {
     /// (dust-lit below, in the storm's shadow under its base); centred on the funnel's mean
     /// height over its pixels, so its mean colour is truth.json's funnel.
     double funnelShade = 0.08;
-    // A virtual camera moving over the scene (all 0: the steady camera of earlier clips, pixel
-    // for pixel). Within a shot, frame i (0 at the shot's first frame) sees the scene through
+    // A virtual camera moving over the scene (all 0: a steady camera). Within a shot, frame i (0
+    // at the shot's first frame) sees the scene through
     // scene = c + pan * i + jitter + R(roll * i) (p - c) / (1 + zoom)^i, c the image centre.
     double cameraPanX = 0;      ///< pixels per frame the view moves right (the scene moves left)
     double cameraPanY = 0;      ///< pixels per frame the view moves down

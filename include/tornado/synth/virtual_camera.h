@@ -1,7 +1,7 @@
 #pragma once
 /// \file virtual_camera.h
 /// The handheld virtual camera the camera-track tests and benchmark film synthetic clips with,
-/// so their figures (README, "Shots and camera motion") describe one camera.
+/// so their figures (docs/benchmarks.md, "Camera track accuracy") describe one camera.
 
 #include "tornado/synth/synth_clip.h"
 

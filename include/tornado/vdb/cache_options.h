@@ -24,9 +24,9 @@ struct FrameContext;
 /// Axis that points up in the written files. Data are baked Y-up; Z only rotates the transform
 /// (and the `vel` vectors with it).
 enum class UpAxis { Y, Z };
-/// Float storage on disk: half (default, about 45 % smaller) or full float.
+/// Float storage on disk: half (default, the smaller files) or full float.
 enum class Precision { Half, Float };
-/// Grid compression on disk. Blosc is fastest at ZIP-like size (vdb_exr_conventions.md 2.6).
+/// Grid compression on disk. Blosc is the fastest at a size like zip's.
 enum class Compression { Blosc, Zip, None };
 
 /// Options of one cache bake.
@@ -61,7 +61,7 @@ struct CacheOptions {
     /// deck's wall cloud does not hang over (InCloudFractions; FrameContext::inCloudFraction). Set
     /// by the pipeline; not a setting.
     InCloudFractions inCloudFraction;
-    /// Density evaluation of the bake; Baseline (the earlier, slower path, same voxels) is kept for
+    /// Density evaluation of the bake; Baseline (the reference path: slower, same voxels) is kept for
     /// the benchmark's side-by-side ratio and the equivalence tests.
     DensityEval densityEval = DensityEval::Culled;
 
