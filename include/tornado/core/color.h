@@ -27,7 +27,7 @@ inline uint8_t srgbEncode8(float linear) { return uint8_t(std::lround(srgbEncode
 
 /// srgbEncode8 by table, for whole frames (movies, previews): the linear value clamped to [0,1] is
 /// quantised to 16 bits first (at most one code from srgbEncode8, where a value sits on a code's
-/// edge), ~1 ns a channel instead of a pow. NaN gives 0.
+/// edge), a table lookup a channel instead of a pow. NaN gives 0.
 inline uint8_t srgbEncode8Fast(float linear) {
     static const struct Table {
         uint8_t code[65536];
