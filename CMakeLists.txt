@@ -182,6 +182,7 @@ add_executable(tornadovdb
   tools/tornadovdb/cmd_synth.cpp
   tools/tornadovdb/cmd_run.cpp
   tools/tornadovdb/cmd_init.cpp
+  tools/tornadovdb/cmd_keys.cpp
   tools/tornadovdb/cmd_segment.cpp
   tools/tornadovdb/cmd_fit.cpp
   tools/tornadovdb/cmd_shape.cpp

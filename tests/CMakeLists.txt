@@ -21,7 +21,7 @@ tornado_test(footage_test footage/footage_test.cpp)
 tornado_test(segment_test segment/segmenter_test.cpp)
 tornado_test(track_test track/camera_track_test.cpp)
 tornado_test(fit_test fit/xor_cost_test.cpp fit/nelder_mead_test.cpp fit/fitter_test.cpp fit/fit_clip_test.cpp fit/shot_test.cpp)
-tornado_test(scene_test scene/scene_test.cpp)
+tornado_test(scene_test scene/scene_test.cpp scene/keys_test.cpp)
 target_link_libraries(scene_test PRIVATE tornado::pipeline)
 tornado_test(shape_test shape/funnel_shape_test.cpp)
 # The look from the plate: region colours, sun side, footage-projected colour.
@@ -69,7 +69,8 @@ target_link_libraries(tornado_tree_compare PRIVATE tornado_oiio OpenVDB::openvdb
 add_test(NAME pipeline.KillAnywhereThenResumeEqualsUninterrupted
          COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/kill_resume_test.sh
                  $<TARGET_FILE:tornadovdb> $<TARGET_FILE:tornado_tree_compare>)
-set_tests_properties(pipeline.KillAnywhereThenResumeEqualsUninterrupted PROPERTIES TIMEOUT 600 LABELS pipeline)
+# COST: the longest test starts first, so it runs beside the others rather than alone at the end.
+set_tests_properties(pipeline.KillAnywhereThenResumeEqualsUninterrupted PROPERTIES TIMEOUT 600 LABELS pipeline COST 10000)
 # Starts its own single-node SLURM (slurm-wlm + munge, TORNADO_WITH_SLURM=1 tools/install_deps.sh);
 # skipped, with the reason, when they are missing or cannot start. `ctest -L slurm` runs it alone.
 add_test(NAME pipeline.SlurmFarmEqualsLocalRun

@@ -117,6 +117,12 @@ const OptionTable<DensityParams>& densityTable() {
             for (size_t k = 0; k < o.layers.size(); ++k)
                 densityLayerTable().validateInto(o.layers[k], path + ".layers[" + std::to_string(k) + "]", e);
         };
+        layers.describe = [](const D& o, const std::string& path, std::vector<KeyDoc>& out) {
+            out.push_back({OptionTable<D>::join(path, "layers"), "[{...}, ...]", nlohmann::json(nullptr), "1 to 8 objects", "",
+                           "shell layers; a given array replaces the default layers, entry i starting from default layer i"});
+            densityLayerTable().describeInto(o.layers.empty() ? DensityLayer{} : o.layers.front(),
+                                             OptionTable<D>::join(path, "layers[]"), out);
+        };
         t.custom(layers);
         t.section("skirt", &D::skirt, dustSkirtTable());
         t.section("fbm", &D::fbm, fbmTable());

@@ -39,6 +39,7 @@ void addRenderCommand(CLI::App& root);
 void addPreviewCommand(CLI::App& root);
 void addCompareCommand(CLI::App& root);
 void addInitCommand(CLI::App& root);
+void addKeysCommand(CLI::App& root);
 
 /// The scene of `tornadovdb run CLIP` and `init CLIP` (clip_scene.h): made for the clip, with
 /// its outputs in `out` ("" = ./<clip name>_tornado) and the `--set` overrides; when `write`,

@@ -307,6 +307,16 @@ struct OptionValue<Vec3> {
     static bool number(const Vec3&, double&) { return false; }
 };
 
+/// One scene key as the key reference (`tornadovdb keys`) documents it.
+struct KeyDoc {
+    std::string key;  ///< dotted path from the scene's root ("cache.voxel_size_m", "density.layers[].width")
+    std::string type;  ///< what its value looks like (NUMBER, X,Y,Z, an enum's names, ...)
+    nlohmann::json defaultValue;  ///< the built-in default
+    std::string range;  ///< "[lo, hi]" for bounded numbers, "" otherwise
+    std::string flag;  ///< command-line flag(s), "" when it has none
+    std::string doc;
+};
+
 /// The table of one options struct T.
 template <class T>
 class OptionTable {
@@ -325,6 +335,9 @@ public:
         std::function<void(const T&, const std::string& path, std::vector<std::string>&)> validate;
         std::function<void(T&, const std::string&)> parse;  ///< from text (a flag's value)
         std::function<std::string(const T&)> show;  ///< as text (a flag's default)
+        /// Adds the key reference's rows of this entry (values of `o` as defaults) under `path`;
+        /// a custom entry without one is documented as one key with its write() value.
+        std::function<void(const T& o, const std::string& path, std::vector<KeyDoc>&)> describe;
         /// For sections: the flag-bearing entries of the nested table, wrapped to act on T.
         std::vector<Entry> flagEntries;
     };
@@ -361,6 +374,10 @@ public:
         };
         e.parse = [at, flag](T& o, const std::string& text) { at(o) = V::parse(text, flag); };
         e.show = [at](const T& o) { return V::show(at(const_cast<T&>(o))); };
+        e.describe = [at, key, range, flag, doc](const T& o, const std::string& path, std::vector<KeyDoc>& out) {
+            out.push_back({join(path, key), V::kType, V::write(at(const_cast<T&>(o))),
+                           range.bounded() ? range.text() : "", flag, doc});
+        };
         entries_.push_back(std::move(e));
         return *this;
     }
@@ -389,6 +406,9 @@ public:
         e.validate = [](const T&, const std::string&, std::vector<std::string>&) {};
         e.parse = [at, n, flag](T& o, const std::string& text) { at(o) = n->parse<E>(text, flag); };
         e.show = [at, n](const T& o) { return n->name(int(at(const_cast<T&>(o)))); };
+        e.describe = [at, key, n, flag, doc = e.doc](const T& o, const std::string& path, std::vector<KeyDoc>& out) {
+            out.push_back({join(path, key), n->list(), n->name(int(at(const_cast<T&>(o)))), "", flag, doc});
+        };
         entries_.push_back(std::move(e));
         return *this;
     }
@@ -412,6 +432,9 @@ public:
         e.write = [at, key, t](nlohmann::json& j, const T& o) { j[key] = t->toJson(at(const_cast<T&>(o))); };
         e.validate = [at, key, t](const T& o, const std::string& path, std::vector<std::string>& out) {
             t->validateInto(at(const_cast<T&>(o)), join(path, key), out);
+        };
+        e.describe = [at, key, t](const T& o, const std::string& path, std::vector<KeyDoc>& out) {
+            t->describeInto(at(const_cast<T&>(o)), join(path, key), out);
         };
         for (const auto& sub : table.flagEntries()) {
             e.flagEntries.push_back(wrap<S>(at, sub));
@@ -441,6 +464,13 @@ public:
     /// A hand-written entry (arrays of objects, custom parsers): `read` and `write` required.
     OptionTable& custom(Entry e) {
         if (!e.validate) e.validate = [](const T&, const std::string&, std::vector<std::string>&) {};
+        if (!e.describe && !e.key.empty())
+            e.describe = [key = e.key, doc = e.doc, write = e.write](const T& o, const std::string& path,
+                                                                    std::vector<KeyDoc>& out) {
+                nlohmann::json j = nlohmann::json::object();
+                write(j, o);
+                out.push_back({join(path, key), "JSON", j.value(key, nlohmann::json()), "", "", doc});
+            };
         entries_.push_back(std::move(e));
         return *this;
     }
@@ -480,6 +510,17 @@ public:
         for (const Entry& e : entries_) e.validate(o, path, out);
         for (const auto& c : checks_) c(o, path, out);
     }
+    /// The key reference's rows of every entry, nested sections included, with `o`'s values as
+    /// the defaults, under `path` (this table's name when omitted).
+    std::vector<KeyDoc> describe(const T& o, const std::string& path) const {
+        std::vector<KeyDoc> out;
+        describeInto(o, path, out);
+        return out;
+    }
+    void describeInto(const T& o, const std::string& path, std::vector<KeyDoc>& out) const {
+        for (const Entry& e : entries_)
+            if (e.describe) e.describe(o, path, out);
+    }
     const std::vector<Entry>& entries() const { return entries_; }
     /// Every entry with a flag, nested sections included (wrapped to act on T), in table order.
     std::vector<Entry> flagEntries() const {
@@ -515,6 +556,10 @@ private:
         };
         if (sub.parse) e.parse = [at, f = sub.parse](T& o, const std::string& text) { f(at(o), text); };
         if (sub.show) e.show = [at, f = sub.show](const T& o) { return f(at(const_cast<T&>(o))); };
+        if (sub.describe)
+            e.describe = [at, f = sub.describe](const T& o, const std::string& path, std::vector<KeyDoc>& out) {
+                f(at(const_cast<T&>(o)), path, out);
+            };
         for (const auto& s : sub.flagEntries) e.flagEntries.push_back(wrap<S>(at, s));
         return e;
     }

@@ -82,6 +82,15 @@ void applySceneOverride(nlohmann::json& root, const std::string& assignment, con
 /// Reads and parses a scene file (InputError when missing or not JSON).
 Scene loadScene(const std::string& path, const std::vector<std::string>& overrides = {});
 
+/// Every key a scene file can hold, in file order, with its built-in default, type, range, flag
+/// and doc: the source of `tornadovdb keys` and of docs/keys.md.
+std::vector<KeyDoc> sceneKeyDocs();
+/// The unit a key's value is in, from its name's suffix (`_m`, `_deg`, ...) or its doc's
+/// parenthesis ("(m)", "(pixels)"); "" when neither states one.
+std::string keyUnit(const KeyDoc& k);
+/// The key reference as Markdown: one table per scene section.
+std::string sceneKeysMarkdown();
+
 /// The scene's sections in file order ("footage", "segment", "fit", ..., "compare").
 std::vector<std::string> sceneSectionKeys();
 /// The scene sections whose settings the outputs of `stage` depend on ("cache": shape, motion,
