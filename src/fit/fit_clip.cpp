@@ -90,128 +90,149 @@ std::string ClipFitTimes::summary() const {
     return line + buf;
 }
 
-ClipFitResult fitClip(const ClipFitJob& job) {
-    const auto start = Clock::now();
-    TORNADO_CHECK(job.footage || !job.segment);
-    const bool plateLook = job.segment && job.plateLook;
-    if (plateLook && job.plateOptions.sampleFrames < 1)  // as analysePlate says it, before any decoding
-        throw UsageError("plate analysis: sample frames must be at least 1");
-    ClipFitResult result;
-    ClipFitTimes& t = result.times;
-    ensureOutputDir(job.fitDir);
-    const bool backgrounds = job.footage && (job.pictures.movie || job.pictures.framePngs);
-    const auto silhouettePath = [&](int f) { return framePath(job.silhouetteDir, "silhouette", f, "png"); };
+namespace {
 
-    // The first silhouette (when reading them) fixes the size before the movie starts.
-    Mask first;
-    if (!job.segment) {
-        if (job.frames.empty()) throw InputError(job.silhouetteDir + ": no silhouettes to fit");
-        const auto t0 = Clock::now();
-        first = readMask(silhouettePath(job.frames.front()));
-        t.readSilhouettes += since(t0);
-        checkSizes(job, first);
-    } else {
-        ensureOutputDir(job.silhouetteDir);
+/// One fitClip call: the job's silhouettes (segmented from the footage as it decodes, or read
+/// from files) fed frame by frame, each through the camera track, to the fitter and the pictures.
+class ClipFit {
+public:
+    explicit ClipFit(const ClipFitJob& job) : job_(job), t_(result_.times), tracker_(job.trackOptions) {}
+
+    ClipFitResult run() {
+        const auto start = Clock::now();
+        TORNADO_CHECK(job_.footage || !job_.segment);
+        if (plateLook() && job_.plateOptions.sampleFrames < 1)  // as analysePlate says it, before any decoding
+            throw UsageError("plate analysis: sample frames must be at least 1");
+        ensureOutputDir(job_.fitDir);
+        // The first silhouette (when reading them) fixes the size before the movie starts.
+        Mask first;
+        if (!job_.segment) {
+            if (job_.frames.empty()) throw InputError(job_.silhouetteDir + ": no silhouettes to fit");
+            const auto t0 = Clock::now();
+            first = readMask(silhouettePath(job_.frames.front()));
+            t_.readSilhouettes += since(t0);
+            checkSizes(job_, first);
+        } else {
+            ensureOutputDir(job_.silhouetteDir);
+        }
+        const int width = job_.segment ? job_.footage->width() : first.width();
+        const int height = job_.segment ? job_.footage->height() : first.height();
+        FitPictureWriter pictures(job_.fitDir, job_.pictures, width, height, job_.fps);
+        FitFeed feed(job_, pictures, progressReporter());
+        if (job_.segment) segmentAndFeed(feed);
+        else readAndFeed(feed, std::move(first));
+        finish(feed.finish(), pictures);
+        t_.wall = since(start);
+        return std::move(result_);
     }
-    const int width = job.segment ? job.footage->width() : first.width();
-    const int height = job.segment ? job.footage->height() : first.height();
-    FitPictureWriter pictures(job.fitDir, job.pictures, width, height, job.fps);
 
-    std::unique_ptr<Progress> progress;
-    std::function<void(const FitFrame&)> onFit;
-    if (!job.segment) {
-        // Segmentation reports each frame; without it, the fit does.
-        progress = std::make_unique<Progress>("fit", job.frames.size());
-        onFit = [&](const FitFrame& f) {
+private:
+    bool plateLook() const { return job_.segment && job_.plateLook; }
+    bool backgrounds() const { return job_.footage && (job_.pictures.movie || job_.pictures.framePngs); }
+    bool tracking() const { return job_.trackCamera && job_.footage; }
+    std::string silhouettePath(int f) const { return framePath(job_.silhouetteDir, "silhouette", f, "png"); }
+
+    /// Segmentation reports each frame; without it, the fit does.
+    std::function<void(const FitFrame&)> progressReporter() {
+        if (job_.segment) return nullptr;
+        progress_ = std::make_unique<Progress>("fit", job_.frames.size());
+        return [this](const FitFrame& f) {
             char note[128];
             if (f.noFunnel) std::snprintf(note, sizeof note, "frame %d no funnel (held)", f.frame);
             else std::snprintf(note, sizeof note, "frame %d iou %.3f cost %.0f %.1f ms", f.frame, f.iou, f.cost, f.seconds * 1e3);
-            progress->done(note);
+            progress_->done(note);
         };
     }
-    FitFeed feed(job, pictures, onFit);
-    // The camera track, frame by frame before each fit (a shot's first frame is fitted cold).
-    const bool tracking = job.trackCamera && job.footage;
-    CameraTracker tracker(job.trackOptions);
-    auto trackFrame = [&](int frame, const ImageF& luminance, const Mask& mask) {
+
+    /// The camera track, frame by frame before each fit (a shot's first frame is fitted cold).
+    FrameCamera trackFrame(int frame, const ImageF& luminance, const Mask& mask) {
         const auto t0 = Clock::now();
-        FrameCamera cam = tracker.add(frame, luminance, mask);
-        t.track += since(t0);
-        if (cam.shotStart && frame != tracker.shots().front().first)
+        FrameCamera cam = tracker_.add(frame, luminance, mask);
+        t_.track += since(t0);
+        if (cam.shotStart && frame != tracker_.shots().front().first)
             logInfo("fit: frame " + std::to_string(frame) + " starts shot " + std::to_string(cam.shot + 1) + " (" +
                     (cam.cut == "cut" ? "the histogram jumped" : "the background did not register to frame " +
-                                                                      std::to_string(tracker.shots()[size_t(cam.shot) - 1].last)) +
+                                                                      std::to_string(tracker_.shots()[size_t(cam.shot) - 1].last)) +
                     ", correlation " + std::to_string(cam.correlationPrevious).substr(0, 5) + "): " +
-                    (job.segment ? "segmented and fitted cold" : "fitted cold"));
+                    (job_.segment ? "segmented and fitted cold" : "fitted cold"));
         return cam;
-    };
-    BackgroundWriter silhouetteWriter;
-    // The plate analysis (look.json) on a thread of its own once segmentation is done, beside
-    // the fit's and the pictures' last work; waited for before returning.
-    std::vector<SegmentedFrame> plate;  // the sampled frames, kept as they pass
-    std::future<double> look;
-    if (job.segment) {
+    }
+
+    /// Decodes and segments the footage, each frame tracked (a frame that starts a shot is
+    /// segmented again cold: the silhouette it hands on is that one), written and fed as it comes.
+    void segmentAndFeed(FitFeed& feed) {
         // The frames analysePlate(footage, ...) would read again: the same indices of the selection.
         std::vector<int> plateFrames;
-        if (plateLook) {
-            const std::vector<int>& all = job.footage->frameNumbers();
-            for (size_t i : plateSampleIndices(all.size(), job.plateOptions.sampleFrames)) plateFrames.push_back(all[i]);
+        if (plateLook()) {
+            const std::vector<int>& all = job_.footage->frameNumbers();
+            for (size_t i : plateSampleIndices(all.size(), job_.plateOptions.sampleFrames)) plateFrames.push_back(all[i]);
         }
         SegmentTimes st;
         FrameCamera cam;  // of the frame being segmented
-        result.report = segmentFootage(
-            *job.footage, job.segmentOptions,
+        const bool track = tracking();
+        result_.report = segmentFootage(
+            *job_.footage, job_.segmentOptions,
             [&](SegmentedFrame&& s) {
-                silhouetteWriter.submit([&, frame = s.frame, mask = s.mask] { writeSilhouette(job.silhouetteDir, frame, mask); });
+                silhouetteWriter_.submit(
+                    [&, frame = s.frame, mask = s.mask] { writeSilhouette(job_.silhouetteDir, frame, mask); });
                 if (!s.image.empty()) {
                     SegmentedFrame kept;
                     kept.frame = s.frame;
                     kept.mask = s.mask;
                     kept.info = s.info;
                     kept.image = std::move(s.image);
-                    plate.push_back(std::move(kept));
+                    plate_.push_back(std::move(kept));
                 }
-                feed.add(std::move(s.mask), s.frame, std::move(s.display), tracking ? &cam : nullptr);
+                feed.add(std::move(s.mask), s.frame, std::move(s.display), track ? &cam : nullptr);
             },
-            backgrounds, &st, plateFrames,
-            // The track runs as each frame is segmented: a frame that starts a shot is segmented
-            // again cold (the silhouette it hands on is that one).
-            tracking ? std::function<bool(const SegmentedFrame&)>([&](const SegmentedFrame& s) {
+            backgrounds(), &st, plateFrames,
+            track ? std::function<bool(const SegmentedFrame&)>([&](const SegmentedFrame& s) {
                 cam = trackFrame(s.frame, s.luminance, s.mask);
                 return cam.shotStart;
             })
-                     : nullptr);
-        silhouetteWriter.wait();
-        writeSegmentReport(job.silhouetteDir, result.report, job.segmentOptions);
-        if (plateLook) {
-            TORNADO_CHECK_EQ(plate.size(), plateFrames.size());
-            look = std::async(std::launch::async, [&] {
-                const auto t0 = Clock::now();
-                std::vector<PlateFrame> frames;
-                for (const SegmentedFrame& k : plate)
-                    frames.push_back({k.frame, &k.image, &k.mask, k.info.cloudBaseRow, k.info.groundRow});
-                PlateOptions named = job.plateOptions;  // named as analysePlate(footage, ...) names it
-                if (named.what == PlateOptions{}.what) named.what = "'" + job.footage->path() + "'";
-                writeTextFileAtomic((fs::path(job.silhouetteDir) / "look.json").string(),
-                                    plateLookText(analysePlate(frames, named)));
-                return since(t0);
-            });
+                  : nullptr);
+        silhouetteWriter_.wait();
+        writeSegmentReport(job_.silhouetteDir, result_.report, job_.segmentOptions);
+        if (plateLook()) {
+            TORNADO_CHECK_EQ(plate_.size(), plateFrames.size());
+            startPlateLook();
         }
-        t.decode = st.decode;
-        t.resample = st.resample;
-        t.decodeWait = st.decodeWait;
-        t.segment = st.prepare + st.segment;
-    } else {
-        std::unique_ptr<FrameStream> stream = backgrounds || tracking ? job.footage->stream(job.frames) : nullptr;
-        for (size_t i = 0; i < job.frames.size(); ++i) {
-            const int f = job.frames[i];
+        t_.decode = st.decode;
+        t_.resample = st.resample;
+        t_.decodeWait = st.decodeWait;
+        t_.segment = st.prepare + st.segment;
+    }
+
+    /// The plate analysis (look.json) on a thread of its own once segmentation is done, beside the
+    /// fit's and the pictures' last work; waited for in finish().
+    void startPlateLook() {
+        look_ = std::async(std::launch::async, [this] {
+            const auto t0 = Clock::now();
+            std::vector<PlateFrame> frames;
+            for (const SegmentedFrame& k : plate_)
+                frames.push_back({k.frame, &k.image, &k.mask, k.info.cloudBaseRow, k.info.groundRow});
+            PlateOptions named = job_.plateOptions;  // named as analysePlate(footage, ...) names it
+            if (named.what == PlateOptions{}.what) named.what = "'" + job_.footage->path() + "'";
+            writeTextFileAtomic((fs::path(job_.silhouetteDir) / "look.json").string(),
+                                plateLookText(analysePlate(frames, named)));
+            return since(t0);
+        });
+    }
+
+    /// Reads the silhouettes from files (the first one read already), with the footage decoded
+    /// beside them for the pictures' backgrounds and the camera track.
+    void readAndFeed(FitFeed& feed, Mask first) {
+        const bool track = tracking();
+        std::unique_ptr<FrameStream> stream = backgrounds() || track ? job_.footage->stream(job_.frames) : nullptr;
+        for (size_t i = 0; i < job_.frames.size(); ++i) {
+            const int f = job_.frames[i];
             Mask mask;
             if (i == 0) {
                 mask = std::move(first);
             } else {
                 const auto t0 = Clock::now();
                 mask = readMask(silhouettePath(f));
-                t.readSilhouettes += since(t0);
+                t_.readSilhouettes += since(t0);
             }
             Image<uint8_t> background;
             FrameCamera cam;
@@ -220,36 +241,50 @@ ClipFitResult fitClip(const ClipFitJob& job) {
                 ImageF rgb;
                 if (!stream->next(decoded, rgb)) throw InternalError("the footage stream ended before frame " + std::to_string(f));
                 TORNADO_CHECK_EQ(decoded, f);
-                if (backgrounds) background = toBytes(rgb);
-                if (tracking) cam = trackFrame(f, Segmenter::luminanceOf(rgb), mask);
+                if (backgrounds()) background = toBytes(rgb);
+                if (track) cam = trackFrame(f, Segmenter::luminanceOf(rgb), mask);
             }
-            feed.add(std::move(mask), f, std::move(background), tracking ? &cam : nullptr);
+            feed.add(std::move(mask), f, std::move(background), track ? &cam : nullptr);
         }
         if (stream) {
-            t.decode = stream->decodeSeconds();
-            t.resample = stream->resampleSeconds();
-            t.decodeWait = stream->waitSeconds();
+            t_.decode = stream->decodeSeconds();
+            t_.resample = stream->resampleSeconds();
+            t_.decodeWait = stream->waitSeconds();
         }
     }
-    FitSequence seq = feed.finish();
-    if (progress) progress->finish();
-    seq.fps = job.fps;
-    seq.sourceClip = job.sourceClip;
-    seq.silhouetteDir = job.silhouetteDir;
-    if (tracking) {
-        seq.shots = tracker.shots();
-        if (seq.shots.size() > 1) logInfo("fit: " + std::to_string(seq.shots.size()) + " shots: " + describeShots(seq.shots));
+
+    /// fit.json, the pictures' last frames and movie, the look, and where the time went.
+    void finish(FitSequence seq, FitPictureWriter& pictures) {
+        if (progress_) progress_->finish();
+        seq.fps = job_.fps;
+        seq.sourceClip = job_.sourceClip;
+        seq.silhouetteDir = job_.silhouetteDir;
+        if (tracking()) {
+            seq.shots = tracker_.shots();
+            if (seq.shots.size() > 1) logInfo("fit: " + std::to_string(seq.shots.size()) + " shots: " + describeShots(seq.shots));
+        }
+        for (const FitFrame& f : seq.frames) t_.fit += f.seconds;
+        writeFitJson((fs::path(job_.fitDir) / "fit.json").string(), seq);
+        pictures.finish(seq);
+        t_.draw = pictures.drawSeconds();
+        t_.pngs = pictures.pngSeconds() + silhouetteWriter_.busySeconds();
+        t_.encode = pictures.encodeSeconds();
+        if (look_.valid()) t_.look = look_.get();
+        result_.fit = std::move(seq);
     }
-    for (const FitFrame& f : seq.frames) t.fit += f.seconds;
-    writeFitJson((fs::path(job.fitDir) / "fit.json").string(), seq);
-    pictures.finish(seq);
-    t.draw = pictures.drawSeconds();
-    t.pngs = pictures.pngSeconds() + silhouetteWriter.busySeconds();
-    t.encode = pictures.encodeSeconds();
-    if (look.valid()) t.look = look.get();
-    t.wall = since(start);
-    result.fit = std::move(seq);
-    return result;
-}
+
+    const ClipFitJob& job_;
+    ClipFitResult result_;
+    ClipFitTimes& t_;
+    CameraTracker tracker_;
+    std::unique_ptr<Progress> progress_;
+    BackgroundWriter silhouetteWriter_;
+    std::vector<SegmentedFrame> plate_;  // the plate analysis's sampled frames, kept as they pass
+    std::future<double> look_;
+};
+
+}  // namespace
+
+ClipFitResult fitClip(const ClipFitJob& job) { return ClipFit(job).run(); }
 
 }  // namespace tornado

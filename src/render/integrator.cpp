@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "lit_blocks.h"
+#include "lit_march.h"
 #include "simd.h"
 #include "tornado/render/renderer.h"
 #include "tornado/render/shadow_cache.h"
@@ -342,115 +343,30 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
                           const VolumeGrid& fld, float vox, float stp, const Vec3f& sigS, const Vec3f& sigTv,
                           float from, float to, float jitterIn) const {
     const VoxelBlocks& vb = *lb.blocks;
-    const Lit* lit = lb.values.data();
-    // The ray in index space, clipped to the block table's box.
-    // (An axis-aligned grid keeps the scaling it always had, so its pixels stay bit for bit.)
-    const Vec3f qo = fld.indexOf(ray.origin);
-    const Vec3f qd = fld.indexTransform().rotated ? fld.indexDirectionOf(ray.dir) : ray.dir * (1.f / vox);
+    // The ray in index space (an axis-aligned grid keeps its plain scaling: the same samples).
+    march::Lattice l;
+    l.qo = fld.indexOf(ray.origin);
+    l.qd = fld.indexTransform().rotated ? fld.indexDirectionOf(ray.dir) : ray.dir * (1.f / vox);
+    l.step = stp;
+    l.tEnd = tEnd;
     // Only the samples in [from, to) (the lattice is the whole ray's, so windows add up to it).
     float tA = from, tB = tEnd < to ? tEnd : to;
-    for (int a = 0; a < 3; ++a) {
-        const float lo = float(vb.origin[a]), hi = float(vb.origin[a] + 8 * vb.dims[a]);
-        if (std::fabs(qd[a]) < 1e-12f) {
-            if (qo[a] < lo || qo[a] >= hi) return;
-            continue;
-        }
-        float ta = (lo - qo[a]) / qd[a], tb = (hi - qo[a]) / qd[a];
-        if (ta > tb) std::swap(ta, tb);
-        tA = std::fmax(tA, ta);
-        tB = std::fmin(tB, tb);
-    }
-    if (!(tB > tA)) return;
-    const Vec3f invQd(qd.x != 0.f ? 1.f / qd.x : 0.f, qd.y != 0.f ? 1.f / qd.y : 0.f, qd.z != 0.f ? 1.f / qd.z : 0.f);
-    // Per ray: the phase of every scattering octave (the sun is distant, so the angle is fixed).
-    const float cosTheta = dot(sunDir_, ray.dir);
-    const int nOct = nOct_;
-    float phase[8];
-    for (int i = 0; i < nOct; ++i) phase[i] = octWeight_[i] * henyeyGreenstein(cosTheta, octG_[i]);
-    const bool sky = lb.sky, tinted = lb.colour;
-    const Lit sigT{sigTv.x, sigTv.y, sigTv.z, 0.f};
-    const Lit albedo{sigTv.x > 0 ? sigS.x / sigTv.x : 0.f, sigTv.y > 0 ? sigS.y / sigTv.y : 0.f,
-                     sigTv.z > 0 ? sigS.z / sigTv.z : 0.f, 0.f};
-    const Lit sunE{sunE_.x, sunE_.y, sunE_.z, 0.f};
-    Lit T{r.T.x, r.T.y, r.T.z, 0.f}, L = splat(0.f);
-    float avgT = (T[0] + T[1] + T[2]) * (1.f / 3.f);  // kept in step with T
+    if (!march::clipToBlocks(vb, l.qo, l.qd, tA, tB)) return;
+    l.invQd = Vec3f(l.qd.x != 0.f ? 1.f / l.qd.x : 0.f, l.qd.y != 0.f ? 1.f / l.qd.y : 0.f,
+                    l.qd.z != 0.f ? 1.f / l.qd.z : 0.f);
     // One lattice offset per ray and volume: windows of one march share it, so they add up to it.
-    const float jitter = jitterIn >= 0.f ? jitterIn : rng.next();
-    // One shaded sample: false once the transmittance is below the cutoff.
-    const auto shade = [&](const VoxelBlocks::Cell& c, float t, float dt) {
-        Lit v, skyLight, tint;
-        if (tinted) {
-            // The tint (last record) of the cell's nearest corner: the colour is coarse and
-            // smooth (Cd at 2 voxels or more, already interpolated onto the voxels).
-            const size_t nearest = c.base + size_t(c.fx >= 0.5f) + size_t(c.fy >= 0.5f) * VoxelBlocks::kPitch +
-                                   size_t(c.fz >= 0.5f) * VoxelBlocks::kPitch * VoxelBlocks::kPitch;
-            Lit rec[2];
-            if (sky) {
-                trilinearR<3, 2>(lit, c, rec);
-                skyLight = rec[1];
-                tint = lit[3 * nearest + 2];
-            } else {
-                trilinearR<2, 1>(lit, c, rec);
-                tint = lit[2 * nearest + 1];
-            }
-            v = rec[0];
-        } else if (sky) {
-            trilinear2(lit, c, v, skyLight);
-        } else {
-            v = VoxelBlocks::trilinear(lit, c);
-        }
-        const float d = v[0];
-        if (!(d > 0)) return true;
-        const Lit Tstep = exp4(sigT * splat(-d * dt));
-        // Octave i sees half the optical depth of octave i - 1: from the deepest octave's
-        // transmittance e (per voxel), the others are e^2, e^4, ...
-        Lit e = Lit{v[1], v[2], v[3], 0.f};
-        Lit sun = e * splat(phase[nOct - 1]);
-        for (int i = nOct - 2; i >= 0; --i) {
-            e *= e;
-            sun += e * splat(phase[i]);
-        }
-        Lit Ls = sun * sunE;
-        if (sky) Ls += skyLight;
-        if (tinted) Ls *= tint;
-        L += T * (splat(1.f) - Tstep) * albedo * Ls;
-        const float before = avgT;
-        T *= Tstep;
-        avgT = (T[0] + T[1] + T[2]) * (1.f / 3.f);
-        if (before >= 0.5f && avgT < 0.5f) r.depth = camera_.depth(ray.at(t));
-        const float tmax = T[0] > T[1] ? (T[0] > T[2] ? T[0] : T[2]) : (T[1] > T[2] ? T[1] : T[2]);
-        return tmax >= m_.transmittanceCutoff;
-    };
-    // A block's samples in cells that hold density, gathered before any is shaded: the cell test
-    // is data-dependent and mispredicted often at a shell's edge, so it only decides whether the
-    // sample advances the list (branch-free), and shading runs over the list. The gather computes
-    // four steps at a time (SSE) with the scalar loop's operations, so the samples are the same.
-    constexpr int kMaxPending = 48;  // a multiple of 4; a 1-voxel step crosses a block in <= 14 samples
-    alignas(16) float pfx[kMaxPending], pfy[kMaxPending], pfz[kMaxPending], pt[kMaxPending], pdt[kMaxPending];
-    uint32_t poff[kMaxPending];
-    constexpr int P = VoxelBlocks::kPitch;
+    l.jitter = jitterIn >= 0.f ? jitterIn : rng.next();
+    march::LitShader shade(lb, r.T, sigS, sigTv, sunE_, octWeight_, octG_, nOct_, dot(sunDir_, ray.dir),
+                           m_.transmittanceCutoff);
+    march::BlockSamples samples;
     for (long k = long(std::floor(tA / stp)); float(k) * stp < tB; ++k) {
-        const float a = float(k) * stp, bk = float(k + 1) * stp, b = bk < tEnd ? bk : tEnd;
-        const float t = a + jitter * (b - a);
+        const float t = l.at(k);
         if (t < tA) continue;
         if (t >= tB) break;
-        const Vec3f q = qo + qd * t;
+        const Vec3f q = l.qo + l.qd * t;
         VoxelBlocks::Cell c;
         if (!vb.locate(q.x, q.y, q.z, c)) {
-            // An empty block (or outside the table): jump to where the ray leaves it, or the
-            // whole empty 32^3 cell around it.
-            const float qa[3] = {q.x, q.y, q.z};
-            int cell[3];
-            const int size = vb.emptyCell(qa, cell);
-            float tExit = tB;
-            for (int ax = 0; ax < 3; ++ax) {
-                if (qd[ax] == 0.f) continue;
-                const float edge = float(cell[ax] + (qd[ax] > 0 ? size : 0));
-                const float te = (edge - qo[ax]) * invQd[ax];
-                tExit = te < tExit ? te : tExit;
-            }
-            const long next = long(tExit / stp - jitter);  // first lattice sample at or past tExit, minus one
-            if (next > k) k = next;
+            k = march::skipEmpty(vb, l, q, k, tB);  // jump past the empty block or 32^3 cell
             continue;
         }
         // Entered a stored block: light it if no ray has yet, find where the ray leaves it.
@@ -461,87 +377,29 @@ void Integrator::marchLit(const Ray& ray, float tEnd, PixelRng& rng, SampleResul
         for (int ax = 0; ax < 3; ++ax) {
             const int rel = VoxelBlocks::floorInt(q[ax]) - vb.origin[ax];
             blockMin[ax] = float(vb.origin[ax] + (rel & ~7));
-            if (qd[ax] == 0.f) continue;
-            const float te = (blockMin[ax] + (qd[ax] > 0 ? 8.f : 0.f) - qo[ax]) * invQd[ax];
+            if (l.qd[ax] == 0.f) continue;
+            const float te = (blockMin[ax] + (l.qd[ax] > 0 ? 8.f : 0.f) - l.qo[ax]) * l.invQd[ax];
             blockExit = te < blockExit ? te : blockExit;
         }
-        // This sample and the block's next ones, in local coordinates without the table walk
-        // (the first always, so the march advances even where rounding puts blockExit before t).
-        int n = 0;
-        long kk = k;
-        const auto gatherOne = [&](int ix, int iy, int iz, float fx, float fy, float fz, float t2, float dt2) {
-            poff[n] = uint32_t((iz * P + iy) * P + ix);
-            pfx[n] = fx;
-            pfy[n] = fy;
-            pfz[n] = fz;
-            pt[n] = t2;
-            pdt[n] = dt2;
-            n += int((blockCells[iz] >> (iy * 8 + ix)) & 1u);  // a clear cell's density is exactly 0
-        };
-#ifdef __SSE2__
-        if (kk < (long(1) << 30)) {
-            const __m128 vStep = _mm_set1_ps(stp), vJit = _mm_set1_ps(jitter), vEnd = _mm_set1_ps(tEnd);
-            const __m128 vExit = _mm_set1_ps(blockExit), vTB = _mm_set1_ps(tB);
-            const __m128 zero = _mm_setzero_ps(), seven = _mm_set1_ps(7.f);
-            const __m128i lane = _mm_setr_epi32(0, 1, 2, 3), one = _mm_set1_epi32(1);
-            for (;;) {
-                const __m128i ik = _mm_add_epi32(_mm_set1_epi32(int(kk)), lane);
-                const __m128 a2 = _mm_mul_ps(_mm_cvtepi32_ps(ik), vStep);
-                const __m128 b2 = _mm_min_ps(_mm_mul_ps(_mm_cvtepi32_ps(_mm_add_epi32(ik, one)), vStep), vEnd);
-                const __m128 dt2 = _mm_sub_ps(b2, a2);
-                const __m128 t2 = _mm_add_ps(a2, _mm_mul_ps(vJit, dt2));
-                // Valid lanes are a prefix (t grows with k); the block's first sample always is.
-                int m = _mm_movemask_ps(_mm_and_ps(_mm_cmplt_ps(t2, vExit), _mm_cmplt_ps(t2, vTB)));
-                if (kk == k) m |= 1;
-                const int count = m == 15 ? 4 : __builtin_ctz(unsigned(~m));
-                alignas(16) float f[3][4], tv[4], dv[4];
-                alignas(16) int32_t iv[3][4];
-                for (int ax = 0; ax < 3; ++ax) {
-                    const __m128 q2 = _mm_add_ps(_mm_set1_ps(qo[ax]), _mm_mul_ps(_mm_set1_ps(qd[ax]), t2));
-                    const __m128 lx = _mm_sub_ps(q2, _mm_set1_ps(blockMin[ax]));
-                    // int(lx) clamped to [0, 7] == int(clamp(lx, 0, 7)) for every finite lx
-                    const __m128i ix = _mm_cvttps_epi32(_mm_min_ps(_mm_max_ps(lx, zero), seven));
-                    _mm_store_si128(reinterpret_cast<__m128i*>(iv[ax]), ix);
-                    _mm_store_ps(f[ax], _mm_sub_ps(lx, _mm_cvtepi32_ps(ix)));
-                }
-                _mm_store_ps(tv, t2);
-                _mm_store_ps(dv, dt2);
-                for (int i = 0; i < count; ++i) gatherOne(iv[0][i], iv[1][i], iv[2][i], f[0][i], f[1][i], f[2][i], tv[i], dv[i]);
-                kk += count;
-                if (count < 4 || kk - k > kMaxPending - 4) break;
-            }
-        } else
-#endif
-        {
-            do {
-                const float a2 = float(kk) * stp, bk2 = float(kk + 1) * stp, b2 = bk2 < tEnd ? bk2 : tEnd;
-                const float t2 = a2 + jitter * (b2 - a2);
-                if (kk > k && !(t2 < blockExit && t2 < tB)) break;
-                const Vec3f q2 = qo + qd * t2;
-                const float lx = q2.x - blockMin[0], ly = q2.y - blockMin[1], lz = q2.z - blockMin[2];
-                int ix = int(lx), iy = int(ly), iz = int(lz);  // >= 0 up to rounding: truncation = floor
-                ix = ix < 0 ? 0 : (ix > 7 ? 7 : ix);
-                iy = iy < 0 ? 0 : (iy > 7 ? 7 : iy);
-                iz = iz < 0 ? 0 : (iz > 7 ? 7 : iz);
-                gatherOne(ix, iy, iz, lx - float(ix), ly - float(iy), lz - float(iz), t2, b2 - a2);
-                ++kk;
-            } while (kk - k < kMaxPending);
-        }
-        k = kk - 1;  // the loop's ++k continues after the block's last sample
+        samples.n = 0;
+        k = march::gatherBlock(l, k, blockMin, blockExit, tB, blockCells, samples) - 1;  // ++k continues after it
         bool alive = true;
-        for (int i = 0; i < n && alive; ++i) {
-            c.base = blockBase + poff[i];
-            c.fx = pfx[i];
-            c.fy = pfy[i];
-            c.fz = pfz[i];
-            alive = shade(c, pt[i], pdt[i]);
+        for (int i = 0; i < samples.n && alive; ++i) {
+            c.base = blockBase + samples.offset[i];
+            c.fx = samples.fx[i];
+            c.fy = samples.fy[i];
+            c.fz = samples.fz[i];
+            bool crossedHalf;
+            alive = shade(c, samples.dt[i], crossedHalf);
+            if (crossedHalf) r.depth = camera_.depth(ray.at(samples.t[i]));
         }
         if (!alive) break;
     }
-    r.volume += Vec3f(L[0], L[1], L[2]);
+    const Vec3f T = shade.transmittance();
+    r.volume += shade.radiance();
     if (&lb == &lit_)  // the light the main volume stops over this window
         for (int c = 0; c < 3; ++c) r.Amain[c] += r.T[c] - T[c];
-    r.T = Vec3f(T[0], T[1], T[2]);
+    r.T = T;
 }
 
 void Integrator::computeVolumeRect(const VolumeGrid& field, float voxel, int rect[4]) const {
