@@ -207,6 +207,9 @@ if(TORNADO_BUILD_BENCH)
   # Compares two analyses (silhouettes and fit.json) frame by frame (tools/bench/fit_vs_ffmpeg.sh).
   add_executable(tornadovdb_fit_compare tools/bench/fit_compare.cpp)
   target_link_libraries(tornadovdb_fit_compare PRIVATE tornado::core)
+  # Silhouette against a hand-checked mask: IoU, top and foot rows (tools/bench/segment_eval.sh).
+  add_executable(tornadovdb_mask_iou tools/bench/mask_iou.cpp)
+  target_link_libraries(tornadovdb_mask_iou PRIVATE tornado::core)
   add_executable(tornadovdb_cache_bench tools/bench/cache_bench.cpp)
   target_link_libraries(tornadovdb_cache_bench PRIVATE tornado::vdb benchmark::benchmark)
   # PlateColour lookups and build, plate analysis and compare's look figures per frame.

@@ -18,7 +18,7 @@ tornado_test(core_test core/frame_range_test.cpp core/atomic_file_test.cpp core/
             core/movie_writer_test.cpp core/child_process_test.cpp
             core/background_writer_test.cpp core/error_test.cpp core/option_table_test.cpp)
 tornado_test(footage_test footage/footage_test.cpp)
-tornado_test(segment_test segment/segmenter_test.cpp)
+tornado_test(segment_test segment/segmenter_test.cpp segment/segment_eval_test.cpp)
 tornado_test(track_test track/camera_track_test.cpp)
 tornado_test(fit_test fit/xor_cost_test.cpp fit/nelder_mead_test.cpp fit/fitter_test.cpp fit/fit_clip_test.cpp fit/shot_test.cpp)
 tornado_test(scene_test scene/scene_test.cpp)
