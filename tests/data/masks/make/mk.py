@@ -1,6 +1,14 @@
-# mk.py spec.json clipkey frame  -> writes masks/<clip>/mask.####.png and ov/<clip>_####.png (+crop)
-# spec: {clipkey: {"dir":..., "frames": {"N": {"roi":[[x,y],...], "thr":T, "thr_rows":[a,b],
-#         "add":[[...]], "sub":[[...]], "seed_src": "path or null", "top": row, "foot": row}}}}
+# Draws the evaluation masks from hand-placed polygons (tests/data/masks/README.md).
+# usage: mk.py spec.json CLIPKEY FRAME... -> OUT/mask.####.png (frames_dir holds f.####.png at the
+#        working size, e.g. ffmpeg -i CLIP -vf scale=480:270 -start_number 1 frames/cone/f.%04d.png)
+# spec: {CLIPKEY: {"frames_dir": DIR, "out": DIR, "frames": {"N": {
+#   "roi": polygon [[x,y],...]  the funnel lies inside it,
+#   "thr": T, "thr_rows": [a,b]  in rows a..b keep only pixels of mean RGB (0-255) below T,
+#   "lo": L, "lo_rows": [a,b]    in rows a..b keep only pixels above L,
+#   "add"/"sub": [polygon,...]   added / then removed by hand,
+#   "top": row, "foot": row      nothing above / below}}}}
+# then an opening (1) and closing (2), the largest connected part, holes filled.
+# View a mask on its frame with ov.py FRAME OUT.png MASK [--crop x0,y0,x1,y1] [--scale S].
 import sys, json
 import numpy as np
 from PIL import Image, ImageDraw
