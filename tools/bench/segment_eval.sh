@@ -42,8 +42,10 @@ for dir in "$MASKS"/*/; do
         continue
     fi
     out="$WORK/$stem"
-    if ! "$TV" segment "$clip" --out "$out" > "$WORK/$stem.log" 2>&1; then
-        echo "segment_eval: $stem: tornadovdb segment failed (exit $?); its output:" >&2
+    rc=0
+    "$TV" segment "$clip" --out "$out" > "$WORK/$stem.log" 2>&1 || rc=$?
+    if [ "$rc" -ne 0 ]; then
+        echo "segment_eval: $stem: tornadovdb segment failed (exit $rc); its output:" >&2
         cat "$WORK/$stem.log" >&2
         exit 1
     fi
