@@ -103,5 +103,5 @@ void checkClip(const EvalClip& c) {
 
 TEST(SegmentEval, ConeStaticAgainstHandMasks) { checkClip({"cone_static_1080p", 0.76, 0.79}); }
 TEST(SegmentEval, RainwrappedTreelineAgainstHandMasks) { checkClip({"rainwrapped_treeline_430x240", 0.73, 0.75}); }
-// The second shot's silhouettes miss the funnel (one frame entirely): only the median holds a floor.
+// After the cut the silhouettes are not the funnel (docs/segment_eval.md): only the median holds a floor.
 TEST(SegmentEval, DebrisHighviewAgainstHandMasks) { checkClip({"debris_highview_852x480", 0.0, 0.14}); }
