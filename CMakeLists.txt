@@ -172,9 +172,20 @@ add_library(tornado_pipeline STATIC
   src/pipeline/pipeline.cpp
   src/pipeline/run_lock.cpp
   src/pipeline/stage_outputs.cpp
+  src/export/shot_export.cpp
 )
 add_library(tornado::pipeline ALIAS tornado_pipeline)
 target_link_libraries(tornado_pipeline PUBLIC tornado::core tornado::vdb tornado::render tornado::preview)
+# `export --blender` writes our Blender importer with the shot in it: the script is compiled in,
+# so the one copy of it stays tools/blender/render_tornado_vdb.py.
+set(TORNADO_BLENDER_PY ${CMAKE_CURRENT_SOURCE_DIR}/tools/blender/render_tornado_vdb.py)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${TORNADO_BLENDER_PY})
+file(READ ${TORNADO_BLENDER_PY} TORNADO_BLENDER_PY_TEXT)
+file(WRITE ${CMAKE_BINARY_DIR}/generated/blender_script.h.in
+  "// Generated from tools/blender/render_tornado_vdb.py by CMake.\n#pragma once\n"
+  "static const char* const kBlenderScript = R\"tornadopy(${TORNADO_BLENDER_PY_TEXT})tornadopy\";\n")
+configure_file(${CMAKE_BINARY_DIR}/generated/blender_script.h.in ${CMAKE_BINARY_DIR}/generated/blender_script.h COPYONLY)
+target_include_directories(tornado_pipeline PRIVATE ${CMAKE_BINARY_DIR}/generated)
 
 # ---- the CLI: one executable, one file per subcommand ----------------------------------------
 add_executable(tornadovdb
@@ -190,6 +201,7 @@ add_executable(tornadovdb
   tools/tornadovdb/cmd_render.cpp
   tools/tornadovdb/cmd_preview.cpp
   tools/tornadovdb/cmd_compare.cpp
+  tools/tornadovdb/cmd_export.cpp
   tools/tornadovdb/view_flags.cpp
 )
 target_include_directories(tornadovdb PRIVATE ${CLI11_INCLUDE_DIR} tools/tornadovdb)

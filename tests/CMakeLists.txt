@@ -50,6 +50,15 @@ target_compile_definitions(blender_test PRIVATE
   TORNADO_BLENDER_SCRIPT="${CMAKE_SOURCE_DIR}/tools/blender/render_tornado_vdb.py")
 gtest_discover_tests(blender_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 LABELS blender)
 add_dependencies(blender_test tornadovdb)
+# `export`: the shot's camera (.chan, shot.json) against the render's own, and its bad input.
+tornado_test(export_test cli/export_test.cpp)
+add_dependencies(export_test tornadovdb)
+# `export --blender`: the saved .blend rendered in Cycles lays over our matched render (label blender).
+add_executable(blender_export_test vdb/blender_export_test.cpp)
+target_link_libraries(blender_export_test PRIVATE tornado::core tornado_oiio GTest::gtest_main)
+target_compile_definitions(blender_export_test PRIVATE TORNADOVDB_EXE="$<TARGET_FILE:tornadovdb>")
+gtest_discover_tests(blender_export_test DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600 LABELS blender)
+add_dependencies(blender_export_test tornadovdb)
 tornado_test(render_test render/camera_test.cpp render/volume_render_test.cpp render/debris_test.cpp render/golden_test.cpp
              render/render_cli_test.cpp)
 target_link_libraries(render_test PRIVATE tornado::render OpenVDB::openvdb)

@@ -429,18 +429,12 @@ json matchedStamp(const render::MatchedCamera& m) {
                 {"fov", c.fovDegrees}};
 }
 
-/// Render, preview and compare: per-frame EXR stages over the cache's frames, then the report.
-/// `inCloud`: the cache's inCloudFraction, for the preview's deck.
-void runViewStages(const Scene& scene, const RunOptions& options, const json& sceneJson, const json& cacheStamp,
-                   const json& motionStamp, const FitSequence& seq, const std::vector<int>& frames,
-                   StageRunner& stages, RunSummary& summary, const std::optional<render::MatchedCamera>& matched,
-                   const FootageCameras& cameras, const InCloudFractions& inCloud) {
-    const bool extended = scene.extendFrames > 0;
-    json renderStamp, previewStamp;
-    render::RenderOptions renderOptions = scene.render;
-    preview::PreviewOptions previewOptions = scene.preview;
+/// The sky and the sun from the clip's look (segment/look.json, with the matched view and
+/// render.sky/sun.from_plate), for both renderers.
+void applyPlateLook(const Scene& scene, bool matched, const std::string& silhouettes, render::RenderOptions& renderOptions,
+                    preview::PreviewOptions& previewOptions) {
     // The clip's look (segment/look.json), read once for the sky and the sun of both renderers.
-    const fs::path lookPath = fs::path(summary.silhouettes) / "look.json";
+    const fs::path lookPath = fs::path(silhouettes) / "look.json";
     const bool fromPlate = matched && (scene.render.sky.fromPlate || scene.render.sun.fromPlate) && fs::exists(lookPath);
     const PlateLook look = fromPlate ? plateLookFromJson(json::parse(readTextFile(lookPath.string())), lookPath.string())
                                      : PlateLook{};
@@ -467,11 +461,54 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
             logInfo(b);
         }
     }
+}
+
+/// The render stage's job for the cache's frames: the footage's camera motion followed by the
+/// matched view (an extended frame's is the reference's) and its plate, seen through the camera
+/// that filmed it. `renderOptions` already holds the matched camera and size.
+render::RenderJob renderStageJob(const Scene& scene, const FitSequence& seq, const RunSummary& summary,
+                                 const std::optional<render::MatchedCamera>& matched, const FootageCameras& cameras,
+                                 const render::RenderOptions& renderOptions) {
+    render::RenderJob job;
+    job.vdb = summary.cachePattern;
+    if (!summary.deckPattern.empty()) job.volumes.push_back(summary.deckPattern);
+    if (matched) {  // the ground seen in the footage, projected through its camera
+        job.plate = scene.footagePath;
+        job.plateWidth = seq.imageWidth;
+        job.plateCamera = matched->camera;
+        if (!cameras.extended) job.viewMotion = cameras.motion;
+        job.plateFrames = cameras.plateFrames;
+        job.plateMotion = cameras.motion;
+        job.motionWidth = seq.imageWidth;
+    }
+    job.out = (fs::path(stageDir(scene, "render")) / "tornado.####.exr").string();
+    job.options = renderOptions;
+    job.movieFps = seq.fps > 0 ? seq.fps : 24;
+    return job;
+}
+
+/// The matched view's options for both renderers: the footage's own view, at the fit's image size.
+void applyMatchedView(const render::MatchedCamera& matched, const FitSequence& seq, render::RenderOptions& renderOptions,
+                      preview::PreviewOptions& previewOptions) {
+    renderOptions.camera = previewOptions.camera = matched.camera;
+    renderOptions.width = previewOptions.width = seq.imageWidth;
+    renderOptions.height = previewOptions.height = seq.imageHeight;
+}
+
+/// Render, preview and compare: per-frame EXR stages over the cache's frames, then the report.
+/// `inCloud`: the cache's inCloudFraction, for the preview's deck.
+void runViewStages(const Scene& scene, const RunOptions& options, const json& sceneJson, const json& cacheStamp,
+                   const json& motionStamp, const FitSequence& seq, const std::vector<int>& frames,
+                   StageRunner& stages, RunSummary& summary, const std::optional<render::MatchedCamera>& matched,
+                   const FootageCameras& cameras, const InCloudFractions& inCloud) {
+    const bool extended = scene.extendFrames > 0;
+    json renderStamp, previewStamp;
+    render::RenderOptions renderOptions = scene.render;
+    preview::PreviewOptions previewOptions = scene.preview;
+    applyPlateLook(scene, matched.has_value(), summary.silhouettes, renderOptions, previewOptions);
     if (matched) {
         // The footage's own view, at the fit's image size; the preview's funnel through its pinhole.
-        renderOptions.camera = previewOptions.camera = matched->camera;
-        renderOptions.width = previewOptions.width = seq.imageWidth;
-        renderOptions.height = previewOptions.height = seq.imageHeight;
+        applyMatchedView(*matched, seq, renderOptions, previewOptions);
         previewOptions.shape.projection = matched->projection;
         // The plate as the render has it: its ground projected from the footage, its deck
         // coloured by the cache's rule for the deck's Cd (with the segmentation's rows).
@@ -487,23 +524,7 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
     if (scene.renderEnabled && options.wants("render") && !summary.cachePattern.empty()) {
         const std::string dir = stageDir(scene, "render");
         renderStamp = stageStamp(sceneJson, "render", {{"cache", cacheStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
-        render::RenderJob job;
-        job.vdb = summary.cachePattern;
-        if (!summary.deckPattern.empty()) job.volumes.push_back(summary.deckPattern);
-        if (matched) {  // the ground seen in the footage, projected through its camera
-            job.plate = scene.footagePath;
-            job.plateWidth = seq.imageWidth;
-            job.plateCamera = matched->camera;
-            // The view follows the footage's camera (an extended frame's is the reference's), each
-            // plate is seen through the camera that filmed it.
-            if (!cameras.extended) job.viewMotion = cameras.motion;
-            job.plateFrames = cameras.plateFrames;
-            job.plateMotion = cameras.motion;
-            job.motionWidth = seq.imageWidth;
-        }
-        job.out = (fs::path(dir) / "tornado.####.exr").string();
-        job.options = renderOptions;
-        job.movieFps = seq.fps > 0 ? seq.fps : 24;
+        render::RenderJob job = renderStageJob(scene, seq, summary, matched, cameras, renderOptions);
         StageMovie movie(renderOptions.aovs.movie, dir, frames, seq.frames.size(), renderStamp, options.force);
         stages.perFrame("render", dir, renderStamp, exrFiles(renderOptions.aovs), frames, [&](const std::string& todo) {
             job.frames = todo;
@@ -824,6 +845,45 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     runViewStages(scene, options, sceneJson, cacheStamp, motionStamp, seq, frames, stages, summary, matched, cameras,
                   inCloud);
     return summary;
+}
+
+SceneView sceneView(const Scene& scene) {
+    if (!scene.renderVdb.empty())
+        throw InputError(scene.file + ": render.vdb scenes render someone else's VDB; there is no shot of ours to "
+                         "export (its camera is render.camera)");
+    SceneView v;
+    RunSummary summary;
+    summary.silhouettes = stageDir(scene, "segment");
+    summary.fitJson = (fs::path(stageDir(scene, "fit")) / "fit.json").string();
+    summary.motionFit = scene.extendFrames > 0 ? (fs::path(stageDir(scene, "extend")) / "long.json").string()
+                                               : summary.fitJson;
+    for (const std::string& f : {summary.fitJson, summary.motionFit})
+        if (!fs::exists(f))
+            throw InputError(f + " does not exist: the scene's analysis stages have not run (tornadovdb run " +
+                             scene.file + " makes them, with the cache)");
+    const std::string shot = scene.extendFrames > 0 ? std::string("longest") : scene.cache.shape.shot;
+    v.seq = readFitShot(summary.motionFit, shot);
+    if (v.seq.frames.empty()) throw InputError(summary.motionFit + ": the shot has no frames");
+    for (const FitFrame& f : v.seq.frames) v.frames.push_back(f.frame);
+    std::optional<render::MatchedCamera> matched;
+    if (scene.matchFootageCamera) matched = matchFootageView(scene, v.seq, summary.silhouettes);
+    FootageCameras cameras;
+    const FitSequence shotSeq = scene.extendFrames > 0 ? readFitShot(summary.fitJson, scene.cache.shape.shot) : v.seq;
+    if (matched) cameras = footageCameras(shotSeq, summary.motionFit, scene.extendFrames > 0);
+    render::RenderOptions renderOptions = scene.render;
+    preview::PreviewOptions previewOptions = scene.preview;
+    applyPlateLook(scene, matched.has_value(), summary.silhouettes, renderOptions, previewOptions);
+    if (matched) applyMatchedView(*matched, v.seq, renderOptions, previewOptions);
+    const std::string cacheDir = stageDir(scene, "cache");
+    summary.cachePattern = (fs::path(cacheDir) / (scene.cache.prefix + ".####.vdb")).string();
+    if (scene.cache.deck.enabled) summary.deckPattern = (fs::path(cacheDir) / "deck.####.vdb").string();
+    v.job = renderStageJob(scene, v.seq, summary, matched, cameras, renderOptions);
+    v.matched = matched.has_value();
+    v.handheld = matched && !cameras.extended && !cameras.motion.empty();
+    v.fps = v.seq.fps > 0 ? v.seq.fps : 24;
+    v.deckPattern = summary.deckPattern;
+    v.fitJson = summary.motionFit;
+    return v;
 }
 
 }  // namespace tornado

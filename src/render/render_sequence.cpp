@@ -289,6 +289,37 @@ PlateGains plateExposure(FrameScene scene, const RenderOptions& o, const CameraO
 
 }  // namespace
 
+BBox3 sequenceFraming(const RenderJob& job, int f, const BBox3& loaded) {
+    const RenderOptions& o = job.options;
+    // An auto-framed camera frames the sequence's first frame on disk, whichever frames this
+    // process renders, so farm chunks and resumed renders share one camera.
+    if (!o.camera.autoFrame || job.vdb.find('#') == std::string::npos) return loaded;
+    const int anchor = framesOnDisk(job.vdb).first;
+    if (anchor == f || !fs::exists(expandFramePattern(job.vdb, anchor))) return loaded;
+    return loadVdbFrame(expandFramePattern(job.vdb, anchor), o.medium.gridName, "", o.medium.sampler, o.medium.up)
+        .framing;
+}
+
+Camera frameCamera(const RenderJob& job, int f, const BBox3& framing) {
+    const RenderOptions& o = job.options;
+    return Camera(movedCamera(o.camera, job.viewMotion, f, job.motionWidth), o.width, o.height, framing);
+}
+
+float densityCalibration(const RenderJob& job, const std::string& vdbPath, double loadedHint) {
+    const RenderOptions& o = job.options;
+    double hint = loadedHint;
+    if (job.vdb.find('#') != std::string::npos) {
+        const std::string anchor = expandFramePattern(job.vdb, framesOnDisk(job.vdb).first);
+        if (anchor != vdbPath && fs::exists(anchor)) hint = densityScaleHintOf(anchor, o.medium.gridName);
+        else if (hint <= 0) hint = densityScaleHintOf(vdbPath, o.medium.gridName);  // a .nvdb's sibling
+    } else if (hint <= 0) {
+        hint = densityScaleHintOf(vdbPath, o.medium.gridName);
+    }
+    const float sigma = average(o.medium.sigmaS + o.medium.sigmaA);
+    return o.medium.wallOpticalDepth > 0 && hint > 0 && sigma > 0 ? float(o.medium.wallOpticalDepth * hint / (3.0 * sigma))
+                                                                  : 1.f;
+}
+
 CameraOptions movedCamera(const CameraOptions& base, const Affine2& motion, int motionWidth) {
     CameraOptions c = base;
     if (!motion.isIdentity()) {
@@ -361,40 +392,18 @@ RenderReport renderSequence(const RenderJob& job) {
         VdbFrame vdb = loadVdbFrame(vdbPath, o.medium.gridName, o.debris.count > 0 ? o.medium.velocityGridName : "",
                                    o.medium.sampler, o.medium.up, o.medium.colourGridName);
         if (!camera) {
-            // An auto-framed camera frames the sequence's first frame on disk, whichever frames
-            // this process renders, so farm chunks and resumed renders share one camera.
-            framed = vdb.framing;
-            if (o.camera.autoFrame && job.vdb.find('#') != std::string::npos) {
-                const int anchor = framesOnDisk(job.vdb).first;
-                if (anchor != f && fs::exists(expandFramePattern(job.vdb, anchor)))
-                    framed = loadVdbFrame(expandFramePattern(job.vdb, anchor), o.medium.gridName, "", o.medium.sampler,
-                                          o.medium.up)
-                                 .framing;
-            }
-            camera = std::make_unique<Camera>(movedCamera(o.camera, job.viewMotion, f, job.motionWidth), o.width,
-                                              o.height, framed);
+            framed = sequenceFraming(job, f, vdb.framing);
+            camera = std::make_unique<Camera>(frameCamera(job, f, framed));
         } else if (!job.viewMotion.empty()) {
             // The matched view follows the footage's camera, frame by frame.
-            camera = std::make_unique<Camera>(movedCamera(o.camera, job.viewMotion, f, job.motionWidth), o.width,
-                                              o.height, framed);
+            camera = std::make_unique<Camera>(frameCamera(job, f, framed));
         }
         advanceDebris(debris, o, job, vdb, f);
         const std::unique_ptr<GeometryScene> geometry = buildGeometry(o, debris, *camera);
         if (calibration < 0) {
             // The optical calibration of the sequence's first frame on disk, for every frame
             // (chunks and resumed renders agree; a funnel that thickens gets more opaque).
-            double hint = vdb.densityScaleHint;
-            if (job.vdb.find('#') != std::string::npos) {
-                const std::string anchor = expandFramePattern(job.vdb, framesOnDisk(job.vdb).first);
-                if (anchor != vdbPath && fs::exists(anchor)) hint = densityScaleHintOf(anchor, o.medium.gridName);
-                else if (hint <= 0) hint = densityScaleHintOf(vdbPath, o.medium.gridName);  // a .nvdb's sibling
-            } else if (hint <= 0) {
-                hint = densityScaleHintOf(vdbPath, o.medium.gridName);
-            }
-            const float sigma = average(o.medium.sigmaS + o.medium.sigmaA);
-            calibration = o.medium.wallOpticalDepth > 0 && hint > 0 && sigma > 0
-                              ? float(o.medium.wallOpticalDepth * hint / (3.0 * sigma))
-                              : 1.f;
+            calibration = densityCalibration(job, vdbPath, vdb.densityScaleHint);
             if (calibration != 1.f)
                 logInfo("render: density x " + std::to_string(calibration) + " (the funnel's wall " +
                         std::to_string(o.medium.wallOpticalDepth).substr(0, 4) + " optical depths thick)");

@@ -13,6 +13,16 @@ constant-colour world; then it renders --frame to --out (PNG). --up must match t
 tornadovdb writes Y-up by default (rotated +90 deg about X here), `--up z` caches import as-is.
 --camera-json writes the camera's world-to-NDC matrix so tests can project points to pixels.
 Run it inside Blender's UI too (Text editor > Run Script with sys.argv set) to get the scene.
+
+A shot (`tornadovdb export SCENE.json --blender` writes this script with the shot in it, as
+EMBEDDED_SHOT; `--shot shot.json` reads the `export --json` file):
+    blender -b --factory-startup -P shot_blender.py -- [--save shot.blend] [--shot shot.json]
+builds the whole shot instead: every volume sequence of the shot (Principled Volume on `density`,
+its colour from `Cd` when the cache has it, the density the extinction our renderer gives it), the
+camera animated frame by frame with the footage's intrinsics and motion (focal length, film back,
+shift, the handheld roll and zoom), the world from the shot's sky and sun, the plate (the footage)
+as the camera's background, the frame range, fps and resolution; the film is transparent, so a
+render lays over the plate. --save writes the .blend; --out with --frame renders that frame too.
 """
 import argparse
 import glob
@@ -23,27 +33,35 @@ import re
 import sys
 
 import bpy
-from mathutils import Vector
+from mathutils import Matrix, Vector
+
+# `tornadovdb export --blender` puts the shot document (export --json's) here.
+EMBEDDED_SHOT = None
 
 
 def parse_args():
     argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else []
     p = argparse.ArgumentParser(prog="render_tornado_vdb.py")
-    p.add_argument("--vdb", required=True, help="any file of the sequence, e.g. cache/tornado.0001.vdb")
+    p.add_argument("--vdb", default=None, help="any file of the sequence, e.g. cache/tornado.0001.vdb")
+    p.add_argument("--shot", default=None, help="a shot document (tornadovdb export --json) to build instead")
+    p.add_argument("--save", default=None, help="with a shot: save the scene as this .blend")
     p.add_argument("--frame", type=int, default=None, help="frame to render (default: the file's)")
     p.add_argument("--up", choices=["y", "z"], default="y", help="up axis the cache was written with")
-    p.add_argument("--out", default="render.png", help="PNG to write")
-    p.add_argument("--res", default="960x540", help="WIDTHxHEIGHT in pixels")
+    p.add_argument("--out", default=None, help="PNG to write (default render.png; with a shot, no render)")
+    p.add_argument("--res", default=None, help="WIDTHxHEIGHT in pixels (default 960x540, a shot's own)")
     p.add_argument("--samples", type=int, default=32, help="Cycles samples per pixel")
     p.add_argument("--density-scale", type=float, default=None,
                    help="Principled Volume density (default: about 3 optical depths across the funnel)")
-    p.add_argument("--background", type=float, default=0.05, help="world grey level (0 = black)")
+    p.add_argument("--background", type=float, default=0.05, help="world grey level (0 = black; not for a shot)")
     p.add_argument("--camera-json", default=None, help="write the world-to-NDC matrix here")
     p.add_argument("--blend", default=None, help="also save the scene as this .blend")
     p.add_argument("--no-extra-volumes", action="store_true",
                    help="import only --vdb's sequence (by default every other VDB sequence beside it, "
                         "e.g. the storm's deck.####.vdb, is imported too)")
-    return p.parse_args(argv)
+    args = p.parse_args(argv)
+    if args.vdb is None and args.shot is None and EMBEDDED_SHOT is None:
+        p.error("give --vdb FILE (or --shot shot.json)")
+    return args
 
 
 def find_sequence(path):
@@ -178,8 +196,148 @@ def write_camera_json(path, scene, cam, width, height):
         json.dump({"world_to_ndc": [list(row) for row in m], "width": width, "height": height}, f, indent=1)
 
 
+# ---- a whole shot (tornadovdb export) -------------------------------------------------------
+
+def shot_world(scene, sky, sun, up):
+    """The sky as the world's light and background (zenith over horizon), and the sun."""
+    world = bpy.data.worlds.new("sky")
+    world.use_nodes = True
+    nodes, links = world.node_tree.nodes, world.node_tree.links
+    bg = nodes["Background"]
+    coord = nodes.new("ShaderNodeTexCoord")
+    split = nodes.new("ShaderNodeSeparateXYZ")
+    mix = nodes.new("ShaderNodeMixRGB")
+    links.new(coord.outputs["Generated"], split.inputs["Vector"])
+    clamp = nodes.new("ShaderNodeClamp")  # the elevation's sine, 0 at the horizon, 1 straight up
+    links.new(split.outputs["Z"], clamp.inputs["Value"])
+    links.new(clamp.outputs["Result"], mix.inputs["Fac"])
+    mix.inputs["Color1"].default_value = tuple(sky["horizon"]) + (1,)
+    mix.inputs["Color2"].default_value = tuple(sky["zenith"]) + (1,)
+    links.new(mix.outputs["Color"], bg.inputs["Color"])
+    bg.inputs["Strength"].default_value = 1.0
+    scene.world = world
+    d = Vector(sun["direction_to_sun"])
+    if up == "y":
+        d = Vector((d.x, -d.z, d.y))
+    light = bpy.data.lights.new("sun", "SUN")
+    light.energy = float(sun["intensity"])
+    light.color = tuple(sun["colour"])
+    obj = bpy.data.objects.new("sun", light)
+    obj.rotation_mode = "QUATERNION"
+    obj.rotation_quaternion = (-d).to_track_quat("-Z", "Y")  # light travels away from the sun
+    scene.collection.objects.link(obj)
+    return obj
+
+
+def shot_camera(scene, shot):
+    """The camera, keyed at every frame: its pose, focal length and shift as the render saw the frame."""
+    data = bpy.data.cameras.new("camera")
+    data.sensor_fit = "HORIZONTAL"
+    data.sensor_width, data.sensor_height = shot["aperture_mm"]
+    data.clip_start, data.clip_end = 0.5, 1e5
+    cam = bpy.data.objects.new("camera", data)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    # Our Y-up files stand upright in Blender turned +90 deg about X, and the camera with them.
+    to_blender = Matrix.Rotation(math.pi / 2, 4, "X") if shot["up_axis"] == "y" else Matrix.Identity(4)
+    w, h = shot["resolution"]
+    largest = max(w, h)
+    for c in shot["cameras"]:
+        f = c["frame"]
+        cam.matrix_world = to_blender @ Matrix(c["camera_to_world"])
+        cam.keyframe_insert("location", frame=f)
+        cam.keyframe_insert("rotation_euler", frame=f)
+        data.lens = c["focal_mm"]
+        # Blender's shift is in units of the image's larger side; the shot's, of its width.
+        data.shift_x = c["shift"][0] * w / largest
+        data.shift_y = c["shift"][1] * w / largest
+        for key in ("lens", "shift_x", "shift_y"):
+            data.keyframe_insert(key, frame=f)
+    if cam.animation_data and cam.animation_data.action:
+        for fc in cam.animation_data.action.fcurves:
+            for k in fc.keyframe_points:
+                k.interpolation = "LINEAR"
+    return cam
+
+
+def shot_plate(cam, plate):
+    """The footage as the camera's background, frame for frame."""
+    data = cam.data
+    data.show_background_images = True
+    bg = data.background_images.new()
+    path = plate["path"]
+    if plate["kind"] == "movie":
+        bg.source = "MOVIE_CLIP"
+        bg.clip = bpy.data.movieclips.load(path)
+        bg.clip.frame_start = plate.get("first_frame", 1)
+    else:
+        first = re.sub(r"#+", lambda m: "%0*d" % (len(m.group(0)), plate.get("first_frame", 1)), path)
+        first = re.sub(r"%0(\d+)d", lambda m: "%0*d" % (int(m.group(1)), plate.get("first_frame", 1)), first)
+        img = bpy.data.images.load(first)
+        img.source = "SEQUENCE"
+        bg.image = img
+        bg.image_user.frame_start = plate.get("first_frame", 1)
+        bg.image_user.frame_duration = 1 << 20
+    bg.alpha = 1.0
+    bg.frame_method = "FIT"
+    return bg
+
+
+def build_shot(shot, args):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    lo, hi = shot["frame_range"]
+    scene.frame_start, scene.frame_end = lo, hi
+    scene.render.fps = max(1, int(round(shot["fps"])))
+    scene.render.fps_base = scene.render.fps / shot["fps"]
+    up = shot["up_axis"]
+    imported = []
+    for v in shot["volumes"]:
+        first = re.sub(r"#+", lambda m: "%0*d" % (len(m.group(0)), lo), v["pattern"])
+        obj = import_volume(find_sequence(first), up, v["name"])
+        colour = "Cd" if "Cd" in v["grids"] else None
+        obj.data.materials.append(volume_material(v["extinction_per_unit_density"], colour, v["name"] + "_dust"))
+        imported.append(v["name"])
+    print("render_tornado_vdb: volumes " + ", ".join(imported))
+    cam = shot_camera(scene, shot)
+    shot_world(scene, shot["sky"], shot["sun"], up)
+    if "plate" in shot:
+        shot_plate(cam, shot["plate"])
+    w, h = (int(v) for v in args.res.lower().split("x")) if args.res else shot["resolution"]
+    scene.render.engine = "CYCLES"
+    scene.cycles.device = "CPU"
+    scene.cycles.samples = args.samples
+    scene.cycles.use_denoising = False
+    scene.cycles.volume_step_rate = 2.0
+    scene.cycles.volume_max_steps = 256
+    scene.render.resolution_x, scene.render.resolution_y = w, h
+    scene.render.resolution_percentage = 100
+    scene.render.film_transparent = True
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.image_settings.color_mode = "RGBA"
+    scene.view_settings.view_transform = "Standard"
+    frame = args.frame if args.frame is not None else lo
+    scene.frame_set(frame)
+    if args.save:
+        bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(args.save))
+        print("render_tornado_vdb: saved " + os.path.abspath(args.save))
+    if args.out:
+        scene.render.filepath = os.path.abspath(args.out)
+        bpy.ops.render.render(write_still=True)
+        print("render_tornado_vdb: frame %d -> %s" % (frame, scene.render.filepath))
+
+
 def main():
     args = parse_args()
+    if args.shot:
+        with open(args.shot) as f:
+            build_shot(json.load(f), args)
+        return
+    if args.vdb is None:
+        build_shot(json.loads(EMBEDDED_SHOT), args)
+        return
+    args.out = args.out or "render.png"
+    args.res = args.res or "960x540"
     width, height = (int(v) for v in args.res.lower().split("x"))
     seq = find_sequence(args.vdb)
     bpy.ops.wm.read_factory_settings(use_empty=True)

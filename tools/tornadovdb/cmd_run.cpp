@@ -35,6 +35,8 @@ void printSummary(const RunSummary& s) {
     for (const std::string& m : s.compareMovies) std::printf("movie:       %s\n", m.c_str());
 }
 
+}  // namespace
+
 Scene loadSceneWithOverrides(const std::string& file, const std::string& out, const std::vector<std::string>& sets) {
     Scene scene = loadScene(file, sets);
     if (!out.empty()) {
@@ -43,8 +45,6 @@ Scene loadSceneWithOverrides(const std::string& file, const std::string& out, co
     }
     return scene;
 }
-
-}  // namespace
 
 Scene sceneForClip(const std::string& clip, const std::string& out, const std::vector<std::string>& sets, bool overwrite,
                    bool write) {

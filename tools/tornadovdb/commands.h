@@ -39,6 +39,7 @@ void addRenderCommand(CLI::App& root);
 void addPreviewCommand(CLI::App& root);
 void addCompareCommand(CLI::App& root);
 void addInitCommand(CLI::App& root);
+void addExportCommand(CLI::App& root);
 
 /// The scene of `tornadovdb run CLIP` and `init CLIP` (clip_scene.h): made for the clip, with
 /// its outputs in `out` ("" = ./<clip name>_tornado) and the `--set` overrides; when `write`,
@@ -66,6 +67,10 @@ struct SceneArgs {
 int runSceneStage(const SceneArgs& scene, const std::string& stage, const std::string& out, const std::string& frames);
 /// Adds the optional positional SCENE argument and --set; returns what they fill.
 std::shared_ptr<SceneArgs> addSceneArgument(CLI::App& app, const std::string& stage);
+
+/// A scene file with `--set` overrides and `--out` (the scene's output folder, "" = the file's).
+::tornado::Scene loadSceneWithOverrides(const std::string& file, const std::string& out,
+                                        const std::vector<std::string>& sets);
 
 /// Validator for frame specs ("1-241", "1-90x2", "5,7,9", "all").
 std::string frameSpecHelp();

@@ -168,6 +168,7 @@ int main(int argc, char** argv) {
     cli::addRenderCommand(app);
     cli::addPreviewCommand(app);
     cli::addCompareCommand(app);
+    cli::addExportCommand(app);
 
     std::string command = "tornadovdb";
     if (const int rc = cli::checkCommand(app, argc, argv); rc >= 0) return rc;

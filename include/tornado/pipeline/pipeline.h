@@ -8,6 +8,8 @@
 #include <string>
 #include <vector>
 
+#include "tornado/fit/fit_io.h"
+#include "tornado/render/render_sequence.h"
 #include "tornado/scene/scene.h"
 
 namespace tornado {
@@ -66,5 +68,27 @@ RunSummary runScene(const Scene& scene, const RunOptions& options);
 /// them into chunks): the extension's 1..N, else the footage's selected frames (a synthetic
 /// clip's from its settings, a real clip's from its header), limited by `options.frames`.
 std::vector<int> plannedFrames(const Scene& scene, const RunOptions& options);
+
+/// A scene's shot as its render stage sees it, from the analysis outputs on disk (fit.json, the
+/// segmentation's report and look): what `export` hands to other tools.
+struct SceneView {
+    /// The render stage's job as `run` sets it up: the cache's files (job.vdb, job.volumes: the
+    /// deck), the camera (the matched view, following a handheld clip's camera through
+    /// job.viewMotion, or render.camera), the output size, the sky and the sun (from the plate
+    /// when the scene says so), the plate (job.plate: the footage). render::frameCamera(job, f,
+    /// ...) is frame f's camera.
+    render::RenderJob job;
+    FitSequence seq;           ///< the shot the 3D stages use (stabilised)
+    std::vector<int> frames;   ///< its output frames
+    double fps = 24;
+    bool matched = false;      ///< the footage's own view (camera.match_footage)
+    bool handheld = false;     ///< ... and it follows a moving camera
+    std::string deckPattern;   ///< "" without a deck
+    std::string fitJson;       ///< the motion fit (fit.json, or extend/long.json)
+};
+
+/// The SceneView of `scene`. Throws InputError naming the file when the analysis stages have not
+/// run (no fit.json) or the scene renders someone else's VDB (render.vdb).
+SceneView sceneView(const Scene& scene);
 
 }  // namespace tornado

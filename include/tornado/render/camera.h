@@ -39,6 +39,12 @@ public:
     Mat44 worldToNDC() const;
     /// The image motion in this camera's raster pixels (identity without one).
     const Affine2& rasterMotion() const { return motion_; }
+    bool perspective() const { return projection_ == Projection::Perspective; }
+    int width() const { return width_; }
+    int height() const { return height_; }
+    /// The pinhole's focal length in raster pixels as placed (before the image motion's zoom);
+    /// perspective cameras only.
+    double focalPixels() const { return 0.5 * double(width_) / double(halfWidth_); }
 
 private:
     Projection projection_;

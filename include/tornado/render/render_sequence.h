@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "tornado/core/image.h"
+#include "tornado/render/camera.h"
 #include "tornado/render/debris.h"
 #include "tornado/render/render_options.h"
 
@@ -60,6 +61,18 @@ std::string expandFramePattern(const std::string& pattern, int frame);
 /// `motionWidth` wide: CameraOptions::imageMotion) as its image motion; `base` for the identity.
 /// (The render's and the sprite preview's view and plate cameras on a handheld clip.)
 CameraOptions movedCamera(const CameraOptions& base, const Affine2& motion, int motionWidth);
+/// What an auto-framed camera of `job` frames: the framing of the sequence's first frame on disk
+/// (`loaded`, frame f's own, when f is that frame, the camera is placed or the anchor is missing).
+BBox3 sequenceFraming(const RenderJob& job, int f, const BBox3& loaded);
+/// The camera renderSequence(job) renders output frame f through: the job's camera moved by
+/// viewMotion[f] (a handheld clip's matched view), at the output size; `framing` is what an
+/// auto-framed one frames (sequenceFraming). The one per-frame camera of the render and `export`.
+Camera frameCamera(const RenderJob& job, int f, const BBox3& framing);
+/// The multiplier of the main volume's density (medium.wall_optical_depth over the cache's
+/// density_scale_hint, from the sequence's first frame on disk, else `vdbPath`'s own, whose
+/// loaded hint is `loadedHint`; 1 without a hint): the funnel's extinction per unit of its grid
+/// is this times the medium's sigma.
+float densityCalibration(const RenderJob& job, const std::string& vdbPath, double loadedHint);
 /// The plate of output frame f: the clip's frame f (its first or last past its ends), linear RGB.
 /// (The render's ground.texture plate and the sprite preview's.)
 ImageF framePlate(Footage& plate, int f);

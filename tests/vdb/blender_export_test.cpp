@@ -1,0 +1,106 @@
+// `tornadovdb export --blender` end to end: a handheld synthetic clip run through the matched
+// view, exported as a .blend (saved by Blender headless), rendered in Cycles at one frame: the
+// funnel's matte (the transparent film's alpha) must lay over our own matched render's (its
+// volume alpha) with IoU >= 0.85. Skips when Blender is not installed.
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <OpenImageIO/imageio.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "../common/run_tool.h"
+#include "../common/scratch_dir.h"
+#include "tornado/core/atomic_file.h"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+int shell(const std::string& cmd, std::string& out) {
+    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+    char buf[4096];
+    while (size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+    const int status = pclose(p);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+/// One channel of an image file as floats (w x h), or empty when the file or channel is missing.
+std::vector<float> channel(const std::string& path, const std::string& name, int& w, int& h) {
+    std::unique_ptr<OIIO::ImageInput> in = OIIO::ImageInput::open(path);
+    if (!in) return {};
+    const OIIO::ImageSpec& spec = in->spec();
+    const int c = spec.channelindex(name);
+    if (c < 0) return {};
+    w = spec.width;
+    h = spec.height;
+    // All channels, then the one (a channel range of a file of mixed channel types reads wrong).
+    const size_t n = size_t(spec.nchannels);
+    std::vector<float> all(size_t(w) * h * n), v(size_t(w) * h);
+    if (!in->read_image(0, 0, 0, int(n), OIIO::TypeDesc::FLOAT, all.data())) return {};
+    for (size_t i = 0; i < v.size(); ++i) v[i] = all[i * n + size_t(c)];
+    return v;
+}
+
+}  // namespace
+
+TEST(BlenderExport, TheSavedBlendRendersTheFunnelOverOurMatchedRender) {
+    std::string out;
+    if (shell("command -v blender", out) != 0)
+        GTEST_SKIP() << "blender is not installed; install it with TORNADO_WITH_BLENDER=1 bash tools/install_deps.sh";
+    tornado::test::ScratchDir dir("tornadovdb_blender_export");
+    const fs::path scene = fs::path(dir.path()) / "scene.json", run = fs::path(dir.path()) / "out";
+    std::ofstream(scene) << R"({"version": 1, "name": "handheld",
+        "footage": {"synthetic": {"width": 240, "height": 180, "frames": 8, "seed": 5,
+                    "camera_pan_x": 2.0, "camera_pan_y": -0.5, "camera_zoom": 0.006, "camera_roll_degrees": 0.15}},
+        "cache": {"voxel_size_m": 3},
+        "deck": {"enabled": false},
+        "camera": {"match_footage": true},
+        "render": {"samples": 2, "debris": {"count": 0}},
+        "preview": {"enabled": false}, "compare": {"enabled": false}})";
+    tornado::test::ToolRun r = tornado::test::runTool("--quiet run " + scene.string() + " --out " + run.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    const fs::path dest = fs::path(dir.path()) / "export";
+    r = tornado::test::runTool("export " + scene.string() + " --set output=" + run.string() + " --blender --out " +
+                               dest.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    ASSERT_TRUE(fs::exists(dest / "shot_blender.py")) << r.both;
+    ASSERT_TRUE(fs::exists(dest / "shot.blend")) << r.both;
+    for (const auto& e : fs::directory_iterator(dest))  // no temporary left beside them
+        EXPECT_NE(e.path().filename().string()[0], '.') << e.path();
+
+    const int frame = 6;
+    out.clear();
+    const std::string png = (fs::path(dir.path()) / "blender_####").string();
+    ASSERT_EQ(shell("blender -b " + (dest / "shot.blend").string() +
+                        " --python-expr \"import bpy; bpy.context.scene.cycles.samples = 8\" -o " + png +
+                        " -F PNG -x 1 -f " + std::to_string(frame),
+                    out),
+              0)
+        << out;
+    int bw = 0, bh = 0, rw = 0, rh = 0;
+    const std::vector<float> blenderA =
+        channel((fs::path(dir.path()) / "blender_0006.png").string(), "A", bw, bh);
+    const std::vector<float> ourA =
+        channel(tornado::framePath((run / "render").string(), "tornado", frame, "exr"), "volume.A", rw, rh);
+    ASSERT_FALSE(blenderA.empty()) << out;
+    ASSERT_FALSE(ourA.empty());
+    ASSERT_EQ(bw, rw);
+    ASSERT_EQ(bh, rh);
+    size_t both = 0, either = 0, ours = 0;
+    for (size_t i = 0; i < ourA.size(); ++i) {
+        const bool a = blenderA[i] > 0.5f, b = ourA[i] > 0.5f;
+        both += a && b;
+        either += a || b;
+        ours += b;
+    }
+    ASSERT_GT(ours, 500u) << "the funnel should cover a good part of the frame";
+    const double iou = double(both) / double(either);
+    std::printf("frame %d: Blender's funnel matte against our render's: IoU %.3f (%zu px ours, %zu both, %zu either)\n", frame, iou, ours, both, either);
+    EXPECT_GE(iou, 0.85);
+}
