@@ -87,7 +87,7 @@ TEST(CliErrors, NameTheCommandAndSuggestTheClosestNames) {
         EXPECT_EQ(r.code, 2) << args << ": " << r.both;
         for (const std::string& w : wanted) EXPECT_TRUE(contains(r.both, w)) << args << ": wanted '" << w << "' in\n" << r.both;
     };
-    const std::string commands = "run, init, synth, segment, fit, shape, extend, cache, render, preview, compare";
+    const std::string commands = "run, init, synth, segment, fit, shape, extend, cache, render, preview, compare, export";
     check("bogus", {"tornadovdb: error: unknown command 'bogus'", commands});
     check("rendr --vdb x.vdb", {"tornadovdb: error: unknown command 'rendr' (did you mean 'render'?)"});
     check("--quiet --threads 2", {"tornadovdb: error: no command given", commands});

@@ -228,3 +228,15 @@ TEST_F(Export, NothingAskedForIsAUsageError) {
     EXPECT_EQ(r.code, 2) << r.both;
     EXPECT_NE(r.err.find("--blender, --chan and/or --json"), std::string::npos) << r.err;
 }
+
+TEST_F(Export, ABlenderThatFailsLeavesNoBlendAndExits4) {
+    const fs::path dest = dir / "export_blender_fails";
+    setenv("TORNADO_BLENDER", "false", 1);  // a Blender that exits 1 at once
+    const tornado::test::ToolRun r = tornado::test::runTool(exportArgs("--blender --out " + dest.string()));
+    unsetenv("TORNADO_BLENDER");
+    EXPECT_EQ(r.code, 4) << r.both;
+    EXPECT_NE(r.err.find(dest.string() + "/shot.blend: blender failed"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dest / "shot.blend"));
+    EXPECT_TRUE(fs::exists(dest / "shot_blender.py")) << "the script is whole, and says how the scene is built";
+    for (const auto& e : fs::directory_iterator(dest)) EXPECT_NE(e.path().filename().string()[0], '.') << e.path();
+}
