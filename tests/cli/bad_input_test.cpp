@@ -129,6 +129,15 @@ protected:
         }
         return p;
     }
+    /// A finished run's fit and cache (the writers' 3-frame scene, `run --only cache`), for export.
+    fs::path runOutput(const fs::path& scene) {
+        const fs::path d = dir_ / "in" / "run";
+        if (!fs::exists(d / "cache" / "tornado.0003.vdb")) {
+            const ToolRun r = tool("run " + q(scene) + " --out " + q(d) + " --only cache");
+            EXPECT_EQ(r.code, 0) << r.both;
+        }
+        return d;
+    }
     /// A one-frame preview EXR of fitJson() (the layout compare reads): in/exr/t.0001.exr.
     fs::path exr() {
         const fs::path p = dir_ / "in" / "exr" / "t.0001.exr";
@@ -207,6 +216,9 @@ protected:
                  return "compare --preview " + exrFile + " --render " + exrFile + " --frames 1 --out " + q(o / "compare");
              }},
             {"run", [=](const fs::path& o) { return "run " + q(scene) + " --out " + q(o / "run"); }},
+            {"export", [=, ran = runOutput(scene)](const fs::path& o) {
+                 return "export " + q(scene) + " --set output=" + q(ran) + " --chan --json --out " + q(o / "export");
+             }},
         };
     }
 

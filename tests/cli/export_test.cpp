@@ -240,3 +240,13 @@ TEST_F(Export, ABlenderThatFailsLeavesNoBlendAndExits4) {
     EXPECT_TRUE(fs::exists(dest / "shot_blender.py")) << "the script is whole, and says how the scene is built";
     for (const auto& e : fs::directory_iterator(dest)) EXPECT_NE(e.path().filename().string()[0], '.') << e.path();
 }
+
+TEST_F(Export, ASceneThatHasNotRunNamesItsFitJson) {
+    const fs::path empty = dir / "never_ran";
+    fs::create_directories(empty);
+    const tornado::test::ToolRun r = tornado::test::runTool("export " + scene.string() + " --set output=" +
+                                                            empty.string() + " --json --out " + (dir / "x").string());
+    EXPECT_EQ(r.code, 3) << r.both;
+    EXPECT_NE(r.err.find((empty / "fit" / "fit.json").string() + " does not exist"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir / "x" / "shot.json"));
+}
