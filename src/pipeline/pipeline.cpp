@@ -353,6 +353,15 @@ FootageCameras footageCameras(const FitSequence& shot, const std::string& motion
     return c;
 }
 
+/// The shot the 3D stages use: the scene's (shape.shot), or the extension's one shot.
+std::string shotChoice(const Scene& scene) { return scene.extendFrames > 0 ? std::string("longest") : scene.cache.shape.shot; }
+
+/// The shot that filmed `seq` (the motion fit's shot), whose cameras the matched view follows:
+/// `seq` itself, or for an extension the fit's shot it plays frames of.
+FitSequence filmedShot(const Scene& scene, const std::string& fitJson, const FitSequence& seq) {
+    return scene.extendFrames > 0 ? readFitShot(fitJson, scene.cache.shape.shot) : seq;
+}
+
 /// The cache's and the preview's inCloudFraction: per output frame, the top part of its funnel the
 /// segmentation followed up into the cloud band (segment_report.json's in_cloud_rows of the clip
 /// frame it shows, over the fit's height there; an extended frame's is its source frame's).
@@ -779,8 +788,8 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     // motion fit, its output frames and the shape settings are shared by every later stage.
     const bool needCache = options.wants("cache") || options.wants("render");
     if (!(options.wants("preview") || (scene.cacheEnabled && needCache))) return summary;
-    // The shot the 3D stages use, stabilised (an extension is made of one shot already).
-    const std::string shot = scene.extendFrames > 0 ? std::string("longest") : scene.cache.shape.shot;
+    // The shot the 3D stages use, stabilised.
+    const std::string shot = shotChoice(scene);
     const FitSequence seq = readFitShot(motionFit, shot);
     std::vector<int> frames;
     for (const FitFrame& f : seq.frames) frames.push_back(f.frame);
@@ -801,7 +810,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     // The cameras that filmed the shot, which the matched view follows (an extension plays
     // frames of the shot the fit chose).
     FootageCameras cameras;
-    const FitSequence shotSeq = scene.extendFrames > 0 ? readFitShot(summary.fitJson, scene.cache.shape.shot) : seq;
+    const FitSequence shotSeq = filmedShot(scene, summary.fitJson, seq);
     if (matched) cameras = footageCameras(shotSeq, motionFit, scene.extendFrames > 0);
     const json cacheStamp =
         stageStamp(sceneJson, "cache", {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
@@ -861,15 +870,13 @@ SceneView sceneView(const Scene& scene) {
         if (!fs::exists(f))
             throw InputError(f + " does not exist: the scene's analysis stages have not run (tornadovdb run " +
                              scene.file + " makes them, with the cache)");
-    const std::string shot = scene.extendFrames > 0 ? std::string("longest") : scene.cache.shape.shot;
-    v.seq = readFitShot(summary.motionFit, shot);
+    v.seq = readFitShot(summary.motionFit, shotChoice(scene));
     if (v.seq.frames.empty()) throw InputError(summary.motionFit + ": the shot has no frames");
     for (const FitFrame& f : v.seq.frames) v.frames.push_back(f.frame);
     std::optional<render::MatchedCamera> matched;
     if (scene.matchFootageCamera) matched = matchFootageView(scene, v.seq, summary.silhouettes);
     FootageCameras cameras;
-    const FitSequence shotSeq = scene.extendFrames > 0 ? readFitShot(summary.fitJson, scene.cache.shape.shot) : v.seq;
-    if (matched) cameras = footageCameras(shotSeq, summary.motionFit, scene.extendFrames > 0);
+    if (matched) cameras = footageCameras(filmedShot(scene, summary.fitJson, v.seq), summary.motionFit, scene.extendFrames > 0);
     render::RenderOptions renderOptions = scene.render;
     preview::PreviewOptions previewOptions = scene.preview;
     applyPlateLook(scene, matched.has_value(), summary.silhouettes, renderOptions, previewOptions);
