@@ -62,7 +62,9 @@ std::array<double, 3> inCamera(const M3& r, const double (&t)[3], const double (
     return c;
 }
 
-/// The handheld scene, run once for the suite (removed at the end unless a test failed).
+/// The handheld scene, written for the suite and run on first use (each test is its own process
+/// under ctest; the tests that need no run do not pay for one); removed at the end unless a test
+/// failed.
 class Export : public ::testing::Test {
 protected:
     static inline fs::path dir, scene, out;
@@ -76,13 +78,20 @@ protected:
             "footage": {"synthetic": {"width": 240, "height": 180, "frames": 12, "seed": 5,
                         "camera_pan_x": 2.0, "camera_pan_y": -0.5, "camera_zoom": 0.006, "camera_roll_degrees": 0.15}},
             "cache": {"voxel_size_m": 3, "mesh": true},
+            "deck": {"voxel_size_m": 40},
             "camera": {"match_footage": true},
             "shape": {"perspective_outline": false},
             "render": {"samples": 1, "debris": {"count": 0}},
             "preview": {"enabled": false}, "compare": {"enabled": false}})";
+    }
+    /// The scene's fit, cache and render.
+    static void ran() {
+        static bool done = false;
+        if (done) return;
         const tornado::test::ToolRun r =
             tornado::test::runTool("--quiet run " + scene.string() + " --out " + out.string());
         ASSERT_EQ(r.code, 0) << r.both;
+        done = true;
     }
     static void TearDownTestSuite() {
         if (!::testing::UnitTest::GetInstance()->failed_test_count()) fs::remove_all(dir);
@@ -127,6 +136,7 @@ std::vector<std::vector<double>> numberRows(const fs::path& file) {
 }  // namespace
 
 TEST_F(Export, TheChanAndTheJsonOfAHandheldClipPutTheFootWhereTheRenderDoes) {
+    ASSERT_NO_FATAL_FAILURE(ran());
     const fs::path dest = dir / "export";
     const tornado::test::ToolRun r = tornado::test::runTool(exportArgs("--chan --json --out " + dest.string()));
     ASSERT_EQ(r.code, 0) << r.both;
@@ -195,6 +205,7 @@ TEST_F(Export, TheChanAndTheJsonOfAHandheldClipPutTheFootWhereTheRenderDoes) {
 }
 
 TEST_F(Export, AMissingCacheFrameIsNamedAndNothingIsWritten) {
+    ASSERT_NO_FATAL_FAILURE(ran());
     const fs::path vdb = out / "cache" / "tornado.0007.vdb", kept = dir / "kept.vdb";
     fs::rename(vdb, kept);
     const fs::path dest = dir / "export_missing";
@@ -208,6 +219,7 @@ TEST_F(Export, AMissingCacheFrameIsNamedAndNothingIsWritten) {
 }
 
 TEST_F(Export, ASceneWithoutAFootageCameraSaysSoAndWritesAPlainCamera) {
+    ASSERT_NO_FATAL_FAILURE(ran());
     const fs::path dest = dir / "export_plain";
     const tornado::test::ToolRun r =
         tornado::test::runTool(exportArgs("--set camera.match_footage=false --chan --json --out " + dest.string()));
@@ -230,6 +242,7 @@ TEST_F(Export, NothingAskedForIsAUsageError) {
 }
 
 TEST_F(Export, ABlenderThatFailsLeavesNoBlendAndExits4) {
+    ASSERT_NO_FATAL_FAILURE(ran());
     const fs::path dest = dir / "export_blender_fails";
     setenv("TORNADO_BLENDER", "false", 1);  // a Blender that exits 1 at once
     const tornado::test::ToolRun r = tornado::test::runTool(exportArgs("--blender --out " + dest.string()));
