@@ -118,14 +118,6 @@ void checkCacheFrames(const SceneView& view) {
         }
 }
 
-/// The grids our cache writes in a volume's files.
-json gridNames(const Scene& scene, const SceneView& view, bool funnel) {
-    json g = json::array({"density"});
-    if (funnel) g.push_back("vel");
-    if (view.matched && scene.cache.plateColour) g.push_back("Cd");
-    return g;
-}
-
 /// "cache/tornado.####.vdb" as "cache/tornado.%04d.vdb" (Houdini's $F4, Nuke's and Blender's %04d).
 std::string printfPattern(const std::string& hashes) {
     const size_t a = hashes.find('#');
@@ -214,9 +206,9 @@ ShotCameras shotCameras(const SceneView& view, bool upZ) {
     return out;
 }
 
-json shotJson(const Scene& scene, const SceneView& view, const ShotCameras& cams) {
+json shotJson(const Scene& scene, const SceneView& view, const ShotCameras& cams, bool upZ) {
     const render::RenderOptions& o = view.job.options;
-    const bool upZ = scene.cache.up == UpAxis::Z;
+    const std::string first = render::expandFramePattern(view.job.vdb, view.frames.front());
     json j;
     j["format"] = "tornadovdb-shot";
     j["version"] = 1;
@@ -237,19 +229,18 @@ json shotJson(const Scene& scene, const SceneView& view, const ShotCameras& cams
     // The volumes with what our renderer does with them: extinction per metre per unit of the grid.
     const float sigma = (o.medium.sigmaS.x + o.medium.sigmaA.x + o.medium.sigmaS.y + o.medium.sigmaA.y +
                          o.medium.sigmaS.z + o.medium.sigmaA.z) / 3.f;
-    const std::string first = render::expandFramePattern(view.job.vdb, view.frames.front());
     const float calibration = render::densityCalibration(view.job, first, 0);
     json volumes = json::array();
     volumes.push_back({{"name", "tornado"},
                        {"pattern", absolute(view.job.vdb)},
                        {"printf_pattern", printfPattern(absolute(view.job.vdb))},
-                       {"grids", gridNames(scene, view, true)},
+                       {"grids", render::vdbFileInfo(first).grids},
                        {"extinction_per_unit_density", calibration * sigma}});
     for (const std::string& v : view.job.volumes)
         volumes.push_back({{"name", "deck"},
                            {"pattern", absolute(v)},
                            {"printf_pattern", printfPattern(absolute(v))},
-                           {"grids", gridNames(scene, view, false)},
+                           {"grids", render::vdbFileInfo(render::expandFramePattern(v, view.frames.front())).grids},
                            {"extinction_per_unit_density", sigma}});
     j["volumes"] = volumes;
     j["sky"] = {{"horizon", vec(o.sky.horizon)}, {"zenith", vec(o.sky.zenith)}, {"visible", o.sky.visible}};
@@ -313,8 +304,10 @@ ExportReport exportShot(const Scene& scene, const ExportJob& job) {
         logWarn("export " + scene.file + ": the scene has no footage camera (camera.match_footage is off): the "
                 "exported camera is render.camera's, the same every frame");
     }
-    const ShotCameras cams = shotCameras(view, scene.cache.up == UpAxis::Z);
-    const json shot = shotJson(scene, view, cams);
+    // The camera in the files' own axes (a Z-up cache's, from its up_axis).
+    const bool upZ = render::vdbFileInfo(render::expandFramePattern(view.job.vdb, view.frames.front())).zUp;
+    const ShotCameras cams = shotCameras(view, upZ);
+    const json shot = shotJson(scene, view, cams, upZ);
     ensureOutputDir(job.outDir);
     const auto put = [&](const std::string& name, const std::string& text) {
         const std::string path = (fs::path(job.outDir) / name).string();

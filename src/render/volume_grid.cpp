@@ -760,6 +760,25 @@ double densityScaleHintOf(const std::string& path, const std::string& gridName) 
     }
 }
 
+VdbFileInfo vdbFileInfo(const std::string& path) {
+    initOpenVdb();
+    try {
+        VdbLayoutCheck().check(path);
+        openvdb::io::File file(path);
+        file.setCopyMaxBytes(0);
+        file.open();
+        VdbFileInfo info;
+        const openvdb::GridPtrVecPtr grids = file.readAllGridMetadata();  // held: the loop borrows its vector
+        for (const openvdb::GridBase::Ptr& g : *grids) info.grids.push_back(g->getName());
+        const openvdb::MetaMap::Ptr meta = file.getMetadata();
+        info.zUp = zUpFor(VolumeUp::Auto, meta.get());
+        file.close();
+        return info;
+    } catch (const openvdb::Exception& e) {
+        throw InputError(path + ": cannot read VDB: " + std::string(e.what()).substr(0, 300));
+    }
+}
+
 VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
                       const std::string& velocityName, VolumeSampler sampler, VolumeUp up,
                       const std::string& colourName) {

@@ -8,6 +8,7 @@
 
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -150,7 +151,11 @@ TEST_F(Export, TheChanAndTheJsonOfAHandheldClipPutTheFootWhereTheRenderDoes) {
     EXPECT_EQ(shot["units"], "metres");
     EXPECT_EQ(shot["up_axis"], "y");
     EXPECT_TRUE(shot["handheld"].get<bool>());
-    EXPECT_EQ(shot["volumes"][0]["grids"], json::array({"density", "vel", "Cd"}));
+    for (const char* grid : {"density", "vel", "Cd"})  // read from the cache's files
+        EXPECT_NE(std::find(shot["volumes"][0]["grids"].begin(), shot["volumes"][0]["grids"].end(), grid),
+                  shot["volumes"][0]["grids"].end())
+            << grid;
+    EXPECT_EQ(shot["volumes"][1]["name"], "deck");
     double worstChan = 0, worstJson = 0, moved = 0;
     Px first;
     for (size_t k = 0; k < chan.size(); ++k) {
@@ -262,4 +267,32 @@ TEST_F(Export, ASceneThatHasNotRunNamesItsFitJson) {
     EXPECT_EQ(r.code, 3) << r.both;
     EXPECT_NE(r.err.find((empty / "fit" / "fit.json").string() + " does not exist"), std::string::npos) << r.err;
     EXPECT_FALSE(fs::exists(dir / "x" / "shot.json"));
+}
+
+TEST_F(Export, AZUpCacheGetsItsCameraInItsFilesAxes) {
+    ASSERT_NO_FATAL_FAILURE(ran());
+    const fs::path outZ = dir / "out_z", destY = dir / "export_y", destZ = dir / "export_z";
+    tornado::test::ToolRun r = tornado::test::runTool("--quiet run " + scene.string() + " --out " + outZ.string() +
+                                                      " --set cache.up=z --only cache");
+    ASSERT_EQ(r.code, 0) << r.both;
+    r = tornado::test::runTool(exportArgs("--json --out " + destY.string()));
+    ASSERT_EQ(r.code, 0) << r.both;
+    r = tornado::test::runTool("export " + scene.string() + " --set output=" + outZ.string() + " --json --out " +
+                               destZ.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    const json y = json::parse(std::ifstream(destY / "shot.json")), z = json::parse(std::ifstream(destZ / "shot.json"));
+    EXPECT_EQ(y["up_axis"], "y");
+    EXPECT_EQ(z["up_axis"], "z") << "from the files' up_axis";
+    ASSERT_EQ(y["cameras"].size(), z["cameras"].size());
+    // The Z-up files hold (x, y, z) at (x, -z, y): the camera is turned the same way.
+    for (size_t k = 0; k < y["cameras"].size(); ++k) {
+        const json &cy = y["cameras"][k]["camera_to_world"], &cz = z["cameras"][k]["camera_to_world"];
+        for (int c = 0; c < 4; ++c) {
+            EXPECT_NEAR(cz[0][c].get<double>(), cy[0][c].get<double>(), 1e-9);
+            EXPECT_NEAR(cz[1][c].get<double>(), -cy[2][c].get<double>(), 1e-9);
+            EXPECT_NEAR(cz[2][c].get<double>(), cy[1][c].get<double>(), 1e-9);
+        }
+        EXPECT_EQ(z["cameras"][k]["focal_mm"], y["cameras"][k]["focal_mm"]);
+        EXPECT_EQ(z["cameras"][k]["shift"], y["cameras"][k]["shift"]);
+    }
 }

@@ -67,7 +67,8 @@ struct ExportReport {
 };
 
 /// The shot document `--json` writes and the Blender script reads (format "tornadovdb-shot" 1).
-nlohmann::json shotJson(const Scene& scene, const SceneView& view, const ShotCameras& cameras);
+/// `upZ`: the cache's files are Z-up (`cameras` in their axes), else Y-up.
+nlohmann::json shotJson(const Scene& scene, const SceneView& view, const ShotCameras& cameras, bool upZ);
 /// Nuke's .chan: one line per frame, `frame tx ty tz rx ry rz vfov` (degrees, ZXY).
 std::string chanText(const ShotCameras& cameras);
 /// The lens beside the .chan: `frame focal_mm haperture_mm vaperture_mm win_translate_x win_translate_y`,

@@ -282,6 +282,15 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
 /// (reads only the metadata). For a .nvdb (no file metadata), that of the .vdb beside it, if any.
 double densityScaleHintOf(const std::string& path, const std::string& gridName);
 
+/// A .vdb's grids (their names, in file order) and its up axis (file metadata `up_axis`, as our
+/// cache writes it; Y without one), from its metadata alone. InputError naming the file when it
+/// is not a readable VDB.
+struct VdbFileInfo {
+    std::vector<std::string> grids;
+    bool zUp = false;
+};
+VdbFileInfo vdbFileInfo(const std::string& path);
+
 /// Why the .vdb or .nvdb at `path` is not a whole file ("" when it is): not a VDB, its header or
 /// grid table cut short, or a grid ending past the end of the file. Reads the header and the
 /// grid table only (a `run` checks every frame of a stage this way before it skips it).
