@@ -168,6 +168,7 @@ int main(int argc, char** argv) {
     cli::addRenderCommand(app);
     cli::addPreviewCommand(app);
     cli::addCompareCommand(app);
+    cli::addExportCommand(app);
     cli::addKeysCommand(app);
 
     std::string command = "tornadovdb";
