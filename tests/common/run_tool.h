@@ -11,6 +11,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdio>
 #include <string>
 
 namespace tornado::test {
@@ -86,5 +87,16 @@ inline ToolRun runTool(const std::string& args, const ToolLimits& limits = {}) {
 
 /// `s` contains `what`.
 inline bool contains(const std::string& s, const std::string& what) { return s.find(what) != std::string::npos; }
+
+/// Runs `cmd` through popen with stderr joined to stdout (appended to `out`); its exit status,
+/// 128 + N when it died of signal N. For external programs (Blender) and shell pipelines.
+inline int shell(const std::string& cmd, std::string& out) {
+    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+    if (!p) return -1;
+    char buf[4096];
+    while (size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
+    const int status = pclose(p);
+    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
 
 }  // namespace tornado::test

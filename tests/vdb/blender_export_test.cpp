@@ -22,14 +22,6 @@ namespace fs = std::filesystem;
 
 namespace {
 
-int shell(const std::string& cmd, std::string& out) {
-    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-    char buf[4096];
-    while (size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
-    const int status = pclose(p);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
-
 /// One channel of an image file as floats (w x h), or empty when the file or channel is missing.
 std::vector<float> channel(const std::string& path, const std::string& name, int& w, int& h) {
     std::unique_ptr<OIIO::ImageInput> in = OIIO::ImageInput::open(path);
@@ -51,7 +43,7 @@ std::vector<float> channel(const std::string& path, const std::string& name, int
 
 TEST(BlenderExport, TheSavedBlendRendersTheFunnelOverOurMatchedRender) {
     std::string out;
-    if (shell("command -v blender", out) != 0)
+    if (tornado::test::shell("command -v blender", out) != 0)
         GTEST_SKIP() << "blender is not installed; install it with TORNADO_WITH_BLENDER=1 bash tools/install_deps.sh";
     tornado::test::ScratchDir dir("tornadovdb_blender_export");
     const fs::path scene = fs::path(dir.path()) / "scene.json", run = fs::path(dir.path()) / "out";
@@ -77,7 +69,7 @@ TEST(BlenderExport, TheSavedBlendRendersTheFunnelOverOurMatchedRender) {
     const int frame = 6;
     out.clear();
     const std::string png = (fs::path(dir.path()) / "blender_####").string();
-    ASSERT_EQ(shell("blender -b " + (dest / "shot.blend").string() +
+    ASSERT_EQ(tornado::test::shell("blender -b " + (dest / "shot.blend").string() +
                         " --python-expr \"import bpy; bpy.context.scene.cycles.samples = 8\" -o " + png +
                         " -F PNG -x 1 -f " + std::to_string(frame),
                     out),

@@ -12,6 +12,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "../common/run_tool.h"
 #include "synthetic_fit.h"
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/image_io.h"
@@ -24,14 +25,6 @@ using namespace tornado;
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-
-int shell(const std::string& cmd, std::string& out) {
-    FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-    char buf[4096];
-    while (size_t n = std::fread(buf, 1, sizeof buf, p)) out.append(buf, n);
-    const int status = pclose(p);
-    return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
-}
 
 /// Projects a Y-up world point (written with --up z, so Blender sees (x, -z, y)) to pixels.
 bool project(const nlohmann::json& m, const Vec3& p, int W, int H, double& px, double& py) {
@@ -83,7 +76,7 @@ std::vector<uint8_t> discMask(const nlohmann::json& m, const FunnelShape& s, dou
 
 TEST(Blender, CacheRendersWhereTheFunnelIs) {
     std::string out;
-    if (shell("command -v blender", out) != 0)
+    if (tornado::test::shell("command -v blender", out) != 0)
         GTEST_SKIP() << "blender is not installed; install it with TORNADO_WITH_BLENDER=1 bash tools/install_deps.sh";
     const fs::path dir = fs::temp_directory_path() / ("tornadovdb_blender_" + std::to_string(getpid()));
     fs::remove_all(dir);
@@ -91,7 +84,7 @@ TEST(Blender, CacheRendersWhereTheFunnelIs) {
     const FitSequence seq = test::syntheticSequence(3);
     writeFitJson((dir / "fit.json").string(), seq);
     out.clear();
-    ASSERT_EQ(shell(std::string(TORNADOVDB_EXE) + " --quiet cache --fit " + (dir / "fit.json").string() + " --out " +
+    ASSERT_EQ(tornado::test::shell(std::string(TORNADOVDB_EXE) + " --quiet cache --fit " + (dir / "fit.json").string() + " --out " +
                         (dir / "cache").string() + " --funnel-height 100 --voxel-size 1 --up z --no-deck",
                     out),
               0)
@@ -99,7 +92,7 @@ TEST(Blender, CacheRendersWhereTheFunnelIs) {
     const int W = 160, H = 120;
     const std::string png = (dir / "render.png").string(), cam = (dir / "camera.json").string();
     out.clear();
-    const int rc = shell("blender -b --factory-startup -noaudio -P " + std::string(TORNADO_BLENDER_SCRIPT) +
+    const int rc = tornado::test::shell("blender -b --factory-startup -noaudio -P " + std::string(TORNADO_BLENDER_SCRIPT) +
                              " -- --vdb " + (dir / "cache" / "tornado.0001.vdb").string() + " --frame 2 --up z --res " +
                              std::to_string(W) + "x" + std::to_string(H) + " --samples 8 --background 0 --out " + png +
                              " --camera-json " + cam,
@@ -149,7 +142,7 @@ TEST(Blender, CacheRendersWhereTheFunnelIs) {
     // Cycles renders it: over the funnel, with a black world, it takes the sun from the funnel
     // (the deck's lit top faces away from this camera; what shows is its shadow).
     out.clear();
-    ASSERT_EQ(shell(std::string(TORNADOVDB_EXE) + " --quiet cache --fit " + (dir / "fit.json").string() + " --out " +
+    ASSERT_EQ(tornado::test::shell(std::string(TORNADOVDB_EXE) + " --quiet cache --fit " + (dir / "fit.json").string() + " --out " +
                         (dir / "cache_deck").string() +
                         " --funnel-height 100 --voxel-size 1 --up z --deck-width 600 --deck-depth 600 --deck-voxel-size 4",
                     out),
@@ -158,7 +151,7 @@ TEST(Blender, CacheRendersWhereTheFunnelIs) {
     ASSERT_TRUE(fs::exists(dir / "cache_deck" / "deck.0002.vdb"));
     const std::string png2 = (dir / "render_deck.png").string();
     out.clear();
-    ASSERT_EQ(shell("blender -b --factory-startup -noaudio -P " + std::string(TORNADO_BLENDER_SCRIPT) + " -- --vdb " +
+    ASSERT_EQ(tornado::test::shell("blender -b --factory-startup -noaudio -P " + std::string(TORNADO_BLENDER_SCRIPT) + " -- --vdb " +
                         (dir / "cache_deck" / "tornado.0001.vdb").string() + " --frame 2 --up z --res " +
                         std::to_string(W) + "x" + std::to_string(H) + " --samples 8 --background 0 --out " + png2 +
                         " --camera-json " + cam,

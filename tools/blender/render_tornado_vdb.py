@@ -169,15 +169,20 @@ def add_sun(scene):
     scene.collection.objects.link(sun)
 
 
-def setup_render(scene, args, width, height):
+def cycles_settings(scene, samples, width, height):
+    """Cycles on the CPU at the given size, its volume stepping as our tests render it."""
     scene.render.engine = "CYCLES"
     scene.cycles.device = "CPU"
-    scene.cycles.samples = args.samples
+    scene.cycles.samples = samples
     scene.cycles.use_denoising = False
     scene.cycles.volume_step_rate = 2.0
     scene.cycles.volume_max_steps = 256
     scene.render.resolution_x, scene.render.resolution_y = width, height
     scene.render.resolution_percentage = 100
+
+
+def setup_render(scene, args, width, height):
+    cycles_settings(scene, args.samples, width, height)
     scene.render.image_settings.file_format = "PNG"
     scene.render.filepath = os.path.abspath(args.out)
     world = bpy.data.worlds.new("sky")
@@ -304,14 +309,7 @@ def build_shot(shot, args):
     if "plate" in shot:
         shot_plate(cam, shot["plate"])
     w, h = (int(v) for v in args.res.lower().split("x")) if args.res else shot["resolution"]
-    scene.render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = args.samples
-    scene.cycles.use_denoising = False
-    scene.cycles.volume_step_rate = 2.0
-    scene.cycles.volume_max_steps = 256
-    scene.render.resolution_x, scene.render.resolution_y = w, h
-    scene.render.resolution_percentage = 100
+    cycles_settings(scene, args.samples, w, h)
     scene.render.film_transparent = True
     scene.render.image_settings.file_format = "PNG"
     scene.render.image_settings.color_mode = "RGBA"
