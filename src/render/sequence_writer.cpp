@@ -1,5 +1,6 @@
 #include "tornado/render/sequence_writer.h"
 
+#include <cctype>
 #include <chrono>
 #include <filesystem>
 #include <future>
@@ -11,6 +12,10 @@
 namespace tornado::render {
 namespace fs = std::filesystem;
 
+std::string sequenceOutputExtensions() {
+    return ".exr (OpenEXR, every layer), .png (8-bit sRGB beauty), .mp4 or .mov (H.264 movie of the beauty)";
+}
+
 SequenceOutputs sequenceOutputs(const std::string& out, const AovOptions& aovs, double fps) {
     SequenceOutputs o;
     o.aovs = aovs;
@@ -20,6 +25,13 @@ SequenceOutputs sequenceOutputs(const std::string& out, const AovOptions& aovs, 
         o.moviePath = out;
         return o;
     }
+    std::string ext = fs::path(out).extension().string();
+    for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+    if (ext != ".exr" && ext != ".png")
+        throw UsageError("--out '" + out + "': " +
+                         (ext.empty() ? std::string("no file extension") : "the extension '" + ext + "' is not written") +
+                         "; expected " + sequenceOutputExtensions());
+    o.pngFrames = ext == ".png";
     o.framePattern = out;
     if (aovs.movie) o.moviePath = moviePathFor(out);
     return o;
@@ -80,7 +92,9 @@ void SequenceWriter::write(std::unique_ptr<Framebuffer> fb, const Camera& camera
     const Framebuffer* frame = pending_->fb.get();
     pending_->done = std::async(std::launch::async, [this, frame, camera, meta, exr, written = std::move(written)] {
         const auto t0 = std::chrono::steady_clock::now();
-        if (!exr.empty()) {
+        if (!exr.empty() && o_.pngFrames) {
+            writeFramePng(exr, *frame);
+        } else if (!exr.empty()) {
             exr_.write(exr, *frame, camera, meta, o_.aovs);
             if (o_.aovs.png) writeFramePng(fs::path(exr).replace_extension(".png").string(), *frame);
         }

@@ -666,3 +666,39 @@ TEST_F(BadInput, WhipPanShotsAreRefusedFor3DAndAShotThatDoesNotExistListsTheShot
                    "shot 3: frames 9-12"},
                   out);
 }
+
+// ---- what the output's name says (issue 28) ----------------------------------------------
+
+/// The first bytes of `p`.
+std::string magicOf(const fs::path& p, size_t n) { return slurp(p).substr(0, n); }
+
+// `--out X/a.png` wrote OpenEXR data under a .png name: a .png is an 8-bit sRGB PNG, a .exr an
+// OpenEXR, and any other extension is refused (exit 2) with the extensions written, leaving
+// nothing behind.
+TEST_F(BadInput, RenderAndPreviewWriteWhatTheOutputExtensionSaysOrRefuseIt) {
+    const std::string fit = q(fitJson()), vdbFile = q(vdb());
+    const std::vector<std::pair<std::string, std::function<std::string(const fs::path&)>>> commands = {
+        {"render", [&](const fs::path& out) { return "render --vdb " + vdbFile + " --res 48x32 --spp 1 --out " + q(out); }},
+        {"preview", [&](const fs::path& out) { return "preview --fit " + fit + " --res 48x32 --frames 1 --out " + q(out); }},
+    };
+    for (const auto& [name, command] : commands) {
+        SCOPED_TRACE(name);
+        const fs::path png = dir_ / (name + "_png") / "a.png";
+        ToolRun r = tool(command(png));
+        ASSERT_EQ(r.code, 0) << r.both;
+        EXPECT_EQ(magicOf(png, 8), std::string("\x89PNG\r\n\x1a\n", 8)) << png;
+        const tornado::ImageF img = tornado::readImageRGB(png.string());
+        EXPECT_EQ(img.width(), 48);
+        EXPECT_EQ(img.height(), 32);
+        EXPECT_EQ(filesUnder(png.parent_path()).size(), 1u) << listing(filesUnder(png.parent_path()));
+        const fs::path exrFile = dir_ / (name + "_exr") / "a.exr";
+        r = tool(command(exrFile));
+        ASSERT_EQ(r.code, 0) << r.both;
+        EXPECT_EQ(magicOf(exrFile, 4), std::string("\x76\x2f\x31\x01", 4)) << exrFile;
+        for (const std::string bad : {"a.tif", "a"}) {
+            const fs::path out = dir_ / (name + "_bad") / bad;
+            r = tool(command(out));
+            expectRefused(r, 2, {"--out", bad, ".exr", ".png", ".mp4", ".mov"}, out.parent_path());
+        }
+    }
+}

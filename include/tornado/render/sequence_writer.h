@@ -20,15 +20,20 @@ namespace tornado::render {
 
 /// What a sequence writes.
 struct SequenceOutputs {
-    std::string framePattern;  ///< EXR path or '#' pattern; "" = no frame files
+    std::string framePattern;  ///< EXR or PNG path or '#' pattern; "" = no frame files
+    bool pngFrames = false;    ///< framePattern names PNGs: 8-bit sRGB beauty, no EXR
     std::string moviePath;     ///< .mp4/.mov; "" = no movie
     AovOptions aovs;           ///< EXR layers, compression, PNGs
     MovieOptions movie;        ///< the movie's frame rate and quality
 };
 
 /// The outputs of one job, and how it names them: `--out X.mp4` is a movie alone, `--out
-/// 'D/t.####.exr'` frames, and with aovs.movie the movie beside them (moviePathFor: D/t.mp4).
+/// 'D/t.####.exr'` EXR frames, `--out 'D/t.####.png'` 8-bit sRGB PNG frames, and with
+/// aovs.movie the movie beside them (moviePathFor: D/t.mp4). Any other extension is refused
+/// (UsageError naming --out and the extensions written): the file holds what its name says.
 SequenceOutputs sequenceOutputs(const std::string& out, const AovOptions& aovs, double fps);
+/// The extensions sequenceOutputs writes, for messages: ".exr (OpenEXR), .png (...), ...".
+std::string sequenceOutputExtensions();
 
 class SequenceWriter {
 public:
