@@ -170,8 +170,8 @@ const OptionTable<MediumOptions>& mediumTable() {
         t.choice("sampler", &M::sampler, volumeSamplerNames(),
                  "density lookups: dense 9^3 blocks, NanoVDB's ReadAccessor, or auto", "--sampler");
         t.choice("vdb_up", &M::up, volumeUpNames(),
-                 "up axis of the VDB files: auto (the file's up_axis metadata, which `cache --up z` writes; else y), "
-                 "y or z (e.g. a Z-up .nvdb, which has no file metadata)",
+                 "up axis of the VDB files: auto (a .vdb's up_axis metadata, which `cache --up z` writes; a .nvdb's grid "
+                 "map, which `cache --up z --nvdb` turns Z up; else y), y or z (e.g. another tool's Z-up .nvdb)",
                  "--vdb-up");
         nonNegativeColour(t, "sigma_s", &M::sigmaS);
         nonNegativeColour(t, "sigma_a", &M::sigmaA);

@@ -14,6 +14,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -23,6 +24,7 @@
 
 #include "brick_dda.h"
 #include "tornado/core/error.h"
+#include "tornado/core/log.h"
 #include "tornado/render/volume_grid.h"
 
 namespace fs = std::filesystem;
@@ -684,8 +686,38 @@ openvdb::GridBase::Ptr openVdbGridOf(const NanoGridT& nano) {
     return grid;
 }
 
+/// VolumeUp::Auto for a NanoVDB grid, whose file holds no metadata: our Z-up cache turns index Y
+/// onto world +Z in every grid's map (`cache --up z --nvdb`), which says Z up; with an axis-aligned
+/// map the up_axis of the .vdb our cache writes beside it decides; without one it cannot be
+/// known, so it is read Y up with a warning (once) naming --vdb-up.
+template <class NanoGridT>
+bool nanoZUp(const NanoGridT& grid, const std::string& path) {
+    const nanovdb::Vec3d o = grid.indexToWorld(nanovdb::Vec3d(0, 0, 0));
+    const nanovdb::Vec3d y = grid.indexToWorld(nanovdb::Vec3d(0, 1, 0)) - o;
+    const double len = std::sqrt(y[0] * y[0] + y[1] * y[1] + y[2] * y[2]);
+    if (len > 0 && y[2] > 0.99 * len) return true;
+    const fs::path beside = fs::path(path).replace_extension(".vdb");
+    std::error_code ec;
+    if (fs::path(path).extension() == ".nvdb" && fs::exists(beside, ec)) {
+        try {
+            openvdb::io::File file(beside.string());
+            file.open(false);
+            const openvdb::MetaMap::Ptr meta = file.getMetadata();
+            file.close();
+            if (meta && meta->getMetadata<openvdb::StringMetadata>("up_axis")) return zUpFor(VolumeUp::Auto, meta.get());
+        } catch (const openvdb::Exception&) {
+            // An unreadable neighbour says nothing: fall through to the warning.
+        }
+    }
+    static std::atomic<bool> warned{false};
+    if (!warned.exchange(true))
+        logWarn(path + ": a NanoVDB file records no up axis and its grids' maps are not turned Z up; rendering it "
+                "Y up (render.medium.vdb_up / --vdb-up z for a Z-up file)");
+    return false;
+}
+
 /// loadVdbFrame for a NanoVDB file: the grids converted to OpenVDB ones, then as a .vdb. The file
-/// holds no file-level metadata, so VolumeUp::Auto means Y up.
+/// holds no file-level metadata: VolumeUp::Auto reads the up axis from the density grid's map.
 VdbFrame loadNanoVdbFrame(const std::string& path, const std::string& gridName, const std::string& velocityName,
                           VolumeSampler sampler, VolumeUp up) {
     using clock = std::chrono::steady_clock;
@@ -700,7 +732,14 @@ VdbFrame loadNanoVdbFrame(const std::string& path, const std::string& gridName, 
     const std::string chosen = gridName.empty() ? chooseDensityGrid(grids) : gridName;
     if (chosen.empty()) throw InputError(path + ": no float grid to render (grids: " + nanoGridList(handles) + ")");
     const std::string where = path + " grid '" + chosen + "'";
-    const bool zUp = zUpFor(up, nullptr);
+    bool zUp = zUpFor(up, nullptr);
+    if (up == VolumeUp::Auto)
+        for (size_t i = 0; i < handles.size(); ++i)
+            if (grids[i].first == chosen) {
+                if (const auto* g = handles[i].grid<float>()) zUp = nanoZUp(*g, path);
+                else if (const auto* d = handles[i].grid<double>()) zUp = nanoZUp(*d, path);
+                break;
+            }
     VdbFrame frame;
     frame.file = path;
     frame.densityGrid = chosen;
@@ -858,7 +897,8 @@ std::optional<VelocityField> loadVelocityField(const std::string& path, const st
         if (velocityName.empty()) return std::nullopt;
         for (const auto& h : readNanoVdbFile(path))
             if (const auto* v = h.grid<nanovdb::Vec3f>(); v && v->gridName() == velocityName)
-                return velocityField(openvdb::gridPtrCast<openvdb::Vec3SGrid>(openVdbGridOf(*v)), zUpFor(up, nullptr),
+                return velocityField(openvdb::gridPtrCast<openvdb::Vec3SGrid>(openVdbGridOf(*v)),
+                                     up == VolumeUp::Auto ? nanoZUp(*v, path) : zUpFor(up, nullptr),
                                      path + " grid '" + velocityName + "'");
         return std::nullopt;
     }

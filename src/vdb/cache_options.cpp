@@ -34,7 +34,7 @@ const OptionTable<CacheOptions>& cacheTable() {
                  "grid compression on disk (under blosc the deck's file keeps the active mask's compression alone: "
                  "Blosc gained it ~15 % for twice the CPU)",
                  "--compression");
-        t.value("nanovdb", &C::nanovdb, "also write PREFIX.####.nvdb (NanoVDB)", {}, "--nvdb");
+        t.value("nanovdb", &C::nanovdb, "also write PREFIX.####.nvdb and deck.####.nvdb (NanoVDB: the grids of each .vdb; a Z-up file says so in its grids' maps)", {}, "--nvdb");
         t.value("mesh", &C::mesh, "also write funnel.####.obj and control_points.json", {}, "--mesh");
         t.value("plate_colour", &C::plateColour,
                 "run with camera.match_footage: bake Cd (vec3s) from the footage projected around the spine");

@@ -143,8 +143,8 @@ void checkBudget(const CacheOptions& o, const FrameContext& ctx, double bytes, c
     if (bytes <= budget) return;
     char vs[32];
     std::snprintf(vs, sizeof vs, "%g", o.voxelSizeMeters);
-    throw ResourceError(overBudgetMessage("frame " + std::to_string(ctx.frame) + "'s grids", bytes, budget,
-                                          std::string(" (") + how + ", voxel size " + vs + " m)",
+    throw ResourceError(overBudgetMessage("frame " + std::to_string(ctx.frame), bytes, budget,
+                                          std::string(" for its grids (") + how + ", voxel size " + vs + " m)",
                                           "; use a larger --voxel-size or raise --memory-budget-gb"));
 }
 
@@ -531,13 +531,18 @@ void writeVdb(const std::string& path, const CacheOptions& o, const FrameContext
     file.commit();
 }
 
-void writeNanoVdb(const std::string& path, const BakedFrame::Impl& im) {
+/// One volume's .nvdb: its density and, when given, vel and Cd (the grids of its .vdb). A NanoVDB
+/// file holds no file metadata: a Z-up file says so in its grids' maps (makeTransform's turn
+/// about X), which the renderer reads as the up axis.
+void writeNanoVdb(const std::string& path, const openvdb::FloatGrid::Ptr& density, const openvdb::Vec3SGrid::Ptr& vel,
+                  const openvdb::Vec3SGrid::Ptr& colour) {
     AtomicFile file(path);
     std::ofstream os;
     try {
         std::vector<nanovdb::GridHandle<nanovdb::HostBuffer>> handles;
-        handles.push_back(nanovdb::openToNanoVDB(*im.density));
-        handles.push_back(nanovdb::openToNanoVDB(*im.vel));
+        handles.push_back(nanovdb::openToNanoVDB(*density));
+        if (vel) handles.push_back(nanovdb::openToNanoVDB(*vel));
+        if (colour) handles.push_back(nanovdb::openToNanoVDB(*colour));
         // Our own stream, checked (nanovdb::io::writeGrids(fileName) is not): see CheckedVdbWriter.
         os.open(file.tempPath(), std::ios::binary | std::ios::trunc);
         if (!os) throw OutputError("cannot write " + path + ": " + std::strerror(errno));
@@ -574,6 +579,7 @@ CacheFrameStats writeFrameFiles(const CacheOptions& o, const FrameContext& ctx, 
             const BakedFrame::Impl::Extra& e = im.extras[i];
             const std::string path = framePath(o.outDir, e.name, ctx.frame, "vdb");
             writeVdb(path, o, ctx, e.name, e.density, nullptr, e.colour, 1, BBox3{});
+            if (o.nanovdb) writeNanoVdb(framePath(o.outDir, e.name, ctx.frame, "nvdb"), e.density, nullptr, e.colour);
             std::error_code ec;
             st.extraFiles[i] = {path, std::filesystem::file_size(path, ec), e.density->activeVoxelCount()};
         });
@@ -585,7 +591,7 @@ CacheFrameStats writeFrameFiles(const CacheOptions& o, const FrameContext& ctx, 
     }
     others.wait();  // rethrows what a task threw
     if (failed) std::rethrow_exception(failed);
-    if (o.nanovdb) writeNanoVdb(framePath(o.outDir, o.prefix, ctx.frame, "nvdb"), baked.impl());
+    if (o.nanovdb) writeNanoVdb(framePath(o.outDir, o.prefix, ctx.frame, "nvdb"), im.density, im.vel, im.colour);
     std::error_code ec;
     st.fileBytes = std::filesystem::file_size(st.path, ec);
     st.writeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

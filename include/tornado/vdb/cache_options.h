@@ -48,7 +48,7 @@ struct CacheOptions {
     UpAxis up = UpAxis::Y;
     Precision precision = Precision::Half;
     Compression compression = Compression::Blosc;
-    bool nanovdb = false;                 ///< also write <prefix>.<frame>.nvdb (NanoVDB, both grids)
+    bool nanovdb = false;                 ///< also write <prefix>.<frame>.nvdb and deck.<frame>.nvdb (NanoVDB, the .vdb's grids)
     bool mesh = false;                    ///< also write the shape exports: funnel.<frame>.obj + control_points.json
     double memoryBudgetGB = 8;            ///< refuse a frame whose grids would exceed this (GB, 1e9 bytes)
     /// `run` with the matched view: bake `Cd` from the footage (colourOf below, per frame).
