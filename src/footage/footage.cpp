@@ -400,6 +400,15 @@ Footage& Footage::operator=(Footage&&) noexcept = default;
 
 const std::string& Footage::path() const { return impl_->path; }
 const std::vector<int>& Footage::frameNumbers() const { return impl_->frames; }
+
+int clipFrameFor(int frame, const std::vector<int>& clipFrames, const std::map<int, int>& sourceFrames) {
+    int f = frame;
+    if (const auto it = sourceFrames.find(f); it != sourceFrames.end()) f = it->second;
+    if (clipFrames.empty()) return f;
+    const auto at = std::lower_bound(clipFrames.begin(), clipFrames.end(), f);
+    if (at == clipFrames.end()) return clipFrames.back();
+    return at != clipFrames.begin() && *at - f > f - *(at - 1) ? *(at - 1) : *at;
+}
 int Footage::sourceFirstFrame() const { return impl_->first; }
 int Footage::sourceLastFrame() const { return impl_->last; }
 double Footage::fps() const { return impl_->fps; }

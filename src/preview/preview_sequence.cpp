@@ -113,11 +113,24 @@ std::unique_ptr<CloudDeck> PreviewSequence::deck(int frame) const {
     return makeFrameDeck(sc);
 }
 
+int PreviewSequence::clipFrameOf(size_t index, const Footage& clip) const {
+    return clipFrameFor(seq_.frames[index].frame, clip.frameNumbers(), o_.footageFrames);
+}
+
+Affine2 PreviewSequence::footageMotionOf(size_t index) const {
+    const int frame = seq_.frames[index].frame;
+    if (const auto it = o_.footageFrames.find(frame); it != o_.footageFrames.end()) {
+        const auto m = o_.footageMotion.find(it->second);
+        return m == o_.footageMotion.end() ? Affine2{} : m->second;
+    }
+    return seq_.frames[index].viewToReference.inverse();
+}
+
 FootageView PreviewSequence::footageView(size_t index, ImageF& linear, const ImageF* plate) {
     FootageView v;
     if (!footage_) return v;
     const FitFrame& f = seq_.frames[index];
-    const ImageF img = plate && plateIsFootage_ ? ImageF() : footage_->read(f.frame);
+    const ImageF img = plate && plateIsFootage_ ? ImageF() : footage_->read(clipFrameOf(index, *footage_));
     if (plate && plateIsFootage_) {
         v.image = plate;
     } else {
@@ -133,7 +146,7 @@ FootageView PreviewSequence::footageView(size_t index, ImageF& linear, const Ima
     v.bottomRow = f.params.y;
     v.scaleX = double(shown.width()) / seq_.imageWidth;
     v.scaleY = double(shown.height()) / seq_.imageHeight;
-    if (!f.viewToReference.isIdentity()) v.toFrame = f.viewToReference.inverse();
+    if (const Affine2 toFrame = footageMotionOf(index); !toFrame.isIdentity()) v.toFrame = toFrame;
     return v;
 }
 
@@ -160,20 +173,20 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
         moved_ = !seq_.frames[target].viewToReference.isIdentity();
     }
     const int f = seq_.frames[target].frame;
-    // The frame's camera motion (the reference view -> this frame's view) on a handheld clip.
-    const Affine2& toReference = seq_.frames[target].viewToReference;
-    // The plate: the clip's frame (its first or last past its ends), as the render reads it,
-    // seen through the camera that filmed it.
+    // The camera motion (the reference view -> the view of the clip frame it shows) on a handheld clip.
+    const Affine2 toFrame = footageMotionOf(target);
+    // The plate: the clip's frame (an extended frame's source frame; its first or last past its
+    // ends), as the render reads it, seen through the camera that filmed it.
     ImageF plate;
     int plateFrame = f;
     if (plate_) {
-        plateFrame = std::clamp(f, plate_->frameNumbers().front(), plate_->frameNumbers().back());
-        plate = render::framePlate(*plate_, f);
-        if (!plateCamera_ || !toReference.isIdentity() || plateMoved_) {
+        plateFrame = clipFrameOf(target, *plate_);
+        plate = render::framePlate(*plate_, plateFrame);
+        if (!plateCamera_ || !toFrame.isIdentity() || plateMoved_) {
             plateCamera_ = std::make_unique<render::Camera>(
-                render::movedCamera(*o_.plate.camera, toReference.inverse(), seq_.imageWidth), plate.width(),
-                plate.height(), BBox3{});
-            plateMoved_ = !toReference.isIdentity();
+                render::movedCamera(*o_.plate.camera, toFrame, seq_.imageWidth), plate.width(), plate.height(),
+                BBox3{});
+            plateMoved_ = !toFrame.isIdentity();
         }
     }
     ImageF linear;
@@ -189,7 +202,7 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
         const PlateRows rows = it == o_.plate.rows.end() ? PlateRows{} : it->second;
         PlateColourOptions po;
         po.funnel = false;  // the deck's rule: cloud, never funnel
-        if (!toReference.isIdentity()) po.toFrame = toReference.inverse();
+        if (!toFrame.isIdentity()) po.toFrame = toFrame;
         deckColour = std::make_unique<PlateColour>(plate, Mask(plate.width(), plate.height(), 1, 0), *o_.shape.projection,
                                                    o_.plate.look, rows.cloudBase, rows.ground, plateFrame, po);
     }

@@ -896,8 +896,10 @@ Vec3f Integrator::skyRadiance(const Vec3f& dir) const {
 bool plateColourAt(const ImageF& im, const Camera& plateCamera, const Vec3f& p, Vec3f& colour) {
     float px, py;
     if (!plateCamera.project(p, px, py)) return false;
-    const float x = px - 0.5f, y = py - 0.5f;
-    if (!(x >= 0.f && y >= 0.f && x <= float(im.width() - 1) && y <= float(im.height() - 1))) return false;
+    // On the plate when inside its picture, [0, w] x [0, h]: the outer half of each edge pixel
+    // takes the edge pixel (a pixel-centre ray of the same camera lands there by rounding).
+    if (!(px >= 0.f && py >= 0.f && px <= float(im.width()) && py <= float(im.height()))) return false;
+    const float x = std::clamp(px - 0.5f, 0.f, float(im.width() - 1)), y = std::clamp(py - 0.5f, 0.f, float(im.height() - 1));
     const int x0 = std::min(int(x), im.width() - 2 < 0 ? 0 : im.width() - 2), y0 = std::min(int(y), im.height() - 2 < 0 ? 0 : im.height() - 2);
     const int x1 = std::min(x0 + 1, im.width() - 1), y1 = std::min(y0 + 1, im.height() - 1);
     const float fx = x - float(x0), fy = y - float(y0);

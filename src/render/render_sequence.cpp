@@ -180,10 +180,9 @@ std::string modeName(const MediumOptions& m) {
     return m.shadow == ShadowMode::Cache ? "march+cache" : "march+shadowrays";
 }
 
-/// The clip frame output frame f's plate is (RenderJob::plateFrames, else f), clamped to the clip.
+/// The clip frame output frame f's plate is (RenderJob::plateFrames, else f), in the clip.
 int plateFrameOf(const RenderJob& job, const Footage& plate, int f) {
-    if (const auto it = job.plateFrames.find(f); it != job.plateFrames.end()) f = it->second;
-    return std::clamp(f, plate.frameNumbers().front(), plate.frameNumbers().back());
+    return clipFrameFor(f, plate.frameNumbers(), job.plateFrames);
 }
 
 /// `base` moved by `motion[key]` (RenderJob::viewMotion, plateMotion), or `base` as it is.

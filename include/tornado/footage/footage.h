@@ -5,6 +5,7 @@
 /// Frames are numbered from 1 as in the source, whatever range is selected. Frames come one at
 /// a time (read, random access) or all in order from one decoding pass (stream).
 
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -20,6 +21,12 @@ struct FootageOptions {
     int workingWidth = 480;      ///< downscale so frames are this wide (0 = native size)
     double fps = 0;              ///< override the clip's rate (image sequences default to 24)
 };
+
+/// The clip frame output frame `frame` shows: sourceFrames[frame] when listed (an extended
+/// sequence's frames[].extend.source_frame), else the frame itself; then the nearest of
+/// `clipFrames` (ascending, not empty), so a frame past the clip's ends reads its first or last.
+/// The cache's Cd, the render's plate and the preview's colours all read their frame through it.
+int clipFrameFor(int frame, const std::vector<int>& clipFrames, const std::map<int, int>& sourceFrames = {});
 
 /// An opened clip with a selected frame set. Reads frames on demand, as float RGB in [0,1],
 /// resized to the working size.

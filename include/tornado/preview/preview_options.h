@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "tornado/core/affine2.h"
 #include "tornado/fields/cloud_deck.h"
 #include "tornado/fields/funnel_density.h"
 #include "tornado/fields/wind_model.h"
@@ -136,6 +137,12 @@ struct PreviewOptions {
     /// camera.match_footage): frame f is drawn through `camera` moved by the inverse of its
     /// FitFrame::viewToReference, the footage colours read from frame f through it.
     bool followFootageCamera = false;
+    /// The clip frame each output frame's footage colours and plate are read from (an extended
+    /// sequence's frames[].extend.source_frame, set by `run` as the render's plateFrames; not
+    /// listed: the frame itself, the clip's nearest past its ends: clipFrameFor), and the camera
+    /// motion of those clip frames (reference view -> theirs; not listed: none). Not settings.
+    std::map<int, int> footageFrames;
+    std::map<int, Affine2> footageMotion;
 
     /// Every problem found (empty when valid), each naming the option, the value and the range.
     std::vector<std::string> validate() const;

@@ -56,6 +56,10 @@ private:
     /// The frame's footage for the particles' colours: `plate` when the plate is the same clip at
     /// the same size, else read into `linear`.
     FootageView footageView(size_t index, ImageF& linear, const ImageF* plate);
+    /// The clip frame fit frame `index` reads its footage from (PreviewOptions::footageFrames),
+    /// and that frame's camera motion (the reference view -> its view).
+    int clipFrameOf(size_t index, const Footage& clip) const;
+    Affine2 footageMotionOf(size_t index) const;
     PreviewOptions o_;
     FitSequence seq_;
     ShapeOptions shapeOptions_;
