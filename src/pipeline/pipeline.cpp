@@ -255,7 +255,8 @@ public:
         }
         std::string todo = framesToDo(name, frames, dir, files);
         if (adjust) todo = adjust(todo);
-        if (todo.empty()) st.skipped = true;
+        if (frames.empty()) st.noFrames = true;
+        else if (todo.empty()) st.skipped = true;
         else work(todo);
         st.seconds = since(t0);
         summary_.stages.push_back(st);
@@ -399,13 +400,9 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
     return [&footage, segDir, cameras, projection, look, rows, last](
                const FrameContext& ctx, const std::string& volume) -> std::unique_ptr<ColourField> {
         if (ctx.empty) return nullptr;
-        int f = ctx.frame;
-        if (const auto it = cameras.plateFrames.find(f); it != cameras.plateFrames.end()) f = it->second;
-        const std::vector<int>& clip = footage.frameNumbers();
-        if (clip.empty()) return nullptr;
-        // The clip's nearest frame (an extended or held frame past the clip's ends).
-        const auto at = std::lower_bound(clip.begin(), clip.end(), f);
-        f = at == clip.end() ? clip.back() : (at != clip.begin() && *at - f > f - *(at - 1) ? *(at - 1) : *at);
+        if (footage.frameNumbers().empty()) return nullptr;
+        // An extended frame's source frame; the clip's nearest (a held frame past its ends).
+        const int f = clipFrameFor(ctx.frame, footage.frameNumbers(), cameras.plateFrames);
         const std::string sil = framePath(segDir, "silhouette", f, "png");
         if (!fs::exists(sil)) return nullptr;
         if (last->frame != f) {
@@ -522,8 +519,10 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         p.fitPath = summary.motionFit;
         if (scene.extendFrames > 0) p.shape.shot = "longest";  // the extension is one shot
         p.out = (fs::path(dir) / "tornado.####.exr").string();
-        // Footage colours need footage frames: an extended sequence runs past the clip.
-        if (scene.previewColourFromFootage && !extended) p.colour.footagePath = scene.footagePath;
+        // Footage colours, an extended frame's read from its source frame (as the cache's Cd).
+        if (scene.previewColourFromFootage) p.colour.footagePath = scene.footagePath;
+        p.footageFrames = cameras.plateFrames;
+        p.footageMotion = cameras.motion;
         p.followFootageCamera = matched && !extended;
         // The cache's fractions: the preview's wall cloud leaves the same top of the funnel uncovered.
         p.inCloudFraction = inCloud;
@@ -781,7 +780,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     // frames of the shot the fit chose).
     FootageCameras cameras;
     const FitSequence shotSeq = scene.extendFrames > 0 ? readFitShot(summary.fitJson, scene.cache.shape.shot) : seq;
-    if (matched) cameras = footageCameras(shotSeq, motionFit, scene.extendFrames > 0);
+    cameras = footageCameras(shotSeq, motionFit, scene.extendFrames > 0);
     const json cacheStamp =
         stageStamp(sceneJson, "cache", {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
     // The funnel the silhouettes followed up into the cloud band stays uncovered by the deck:
@@ -790,8 +789,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     const bool previewDeck = scene.previewEnabled && options.wants("preview") && scene.preview.deck.enabled;
     InCloudFractions inCloud;
     if (cacheDeck || previewDeck)
-        inCloud = inCloudFractions(segDir, shotSeq,
-                                   matched ? cameras : footageCameras(shotSeq, motionFit, scene.extendFrames > 0));
+        inCloud = inCloudFractions(segDir, shotSeq, cameras);
     if (scene.cacheEnabled && needCache) {
         const std::string dir = stageDir(scene, "cache");
         CacheOptions cache = scene.cache;
@@ -804,6 +802,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         std::vector<FrameFile> files{{cache.prefix, "vdb"}};
         if (cache.nanovdb) files.push_back({cache.prefix, "nvdb"});
         if (cache.deck.enabled) files.push_back({"deck", "vdb"});
+        if (cache.deck.enabled && cache.nanovdb) files.push_back({"deck", "nvdb"});
         if (cache.mesh) files.push_back({"funnel", "obj"});
         stages.perFrame(
             "cache", dir, cacheStamp, files, cacheFrames,

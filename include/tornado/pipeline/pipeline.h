@@ -39,6 +39,7 @@ struct RunSummary {
     struct Stage {
         std::string name, dir;
         bool skipped = false;
+        bool noFrames = false;  ///< a per-frame stage asked for no frame (--prepare): its folder readied only
         double seconds = 0;
     };
     std::vector<Stage> stages;
