@@ -195,7 +195,13 @@ void JsonFields::finish() {
     if (!obj_) return;
     for (auto it = obj_->begin(); it != obj_->end(); ++it) {
         if (std::find(known_.begin(), known_.end(), it.key()) != known_.end()) continue;
-        const std::string near = closestMatch(it.key(), known_);
+        std::string near = closestMatch(it.key(), known_);
+        // Not at this level: a key of a nested section, or of another ("density.octaves" is
+        // "density.fbm.octaves"), named by its whole path as --set takes it.
+        if (near.empty()) {
+            near = closestPath(path_ + "." + it.key(), diag_.knownPaths());
+            if (near.rfind("$.", 0) == 0) near = near.substr(2);
+        }
         diag_.error(path_ + "." + it.key(),
                     "unknown key" + (near.empty() ? std::string() : " (did you mean \"" + near + "\"?)"));
     }
@@ -222,6 +228,38 @@ std::string closestMatch(const std::string& word, const std::vector<std::string>
     }
     // Accept up to a third of the word's length in edits (at least 2), as vdb_tool does roughly.
     return bestD <= std::max<int>(2, int(word.size()) / 3) ? best : std::string();
+}
+
+std::string closestPath(const std::string& path, const std::vector<std::string>& known) {
+    const auto lastOf = [](const std::string& p) { return p.substr(p.rfind('.') + 1); };
+    const std::string key = lastOf(path);
+    const std::string parent = path.substr(0, path.rfind('.'));
+    const std::string section = path.substr(0, path.find('.', 2));  // "$.density"
+    // A key of its own name or close to it: under the same parent, then the same section, then anywhere.
+    std::vector<std::string> lasts;
+    for (const std::string& k : known) lasts.push_back(lastOf(k));
+    const std::string nearKey = closestMatch(key, lasts);
+    if (!nearKey.empty()) {
+        for (const std::string& scope : {parent + ".", section + ".", std::string("$.")}) {
+            std::string best;
+            for (const std::string& k : known)
+                if (k != path && lastOf(k) == nearKey && k.rfind(scope, 0) == 0 && (best.empty() || k.size() < best.size()))
+                    best = k;
+            if (!best.empty()) return best;
+        }
+    }
+    return closestMatch(path, known);
+}
+
+std::vector<std::string> keyPaths(const json& j, const std::string& root) {
+    std::vector<std::string> out;
+    if (!j.is_object()) return out;
+    for (auto it = j.begin(); it != j.end(); ++it) {
+        const std::string p = root + "." + it.key();
+        out.push_back(p);
+        for (std::string& sub : keyPaths(*it, p)) out.push_back(std::move(sub));
+    }
+    return out;
 }
 
 }  // namespace tornado

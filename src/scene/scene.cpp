@@ -98,7 +98,7 @@ SceneTable renderSection() {
     SceneTable t("render");
     t.value("enabled", &Scene::renderEnabled, "render the cache");
     t.value("vdb", &Scene::renderVdb, "render this VDB file or '#' pattern instead of the cache");
-    t.value("frames", &Scene::renderFrames, "frames of a render.vdb pattern (\"\" = all found)");
+    t.value("frames", &Scene::renderFrames, "frames of a render.vdb pattern (\"\" = all found)").textFromNumbers();
     t.merge(part(&Scene::render), render::renderTable());
     return t;
 }
@@ -114,7 +114,7 @@ SceneTable previewSection() {
 SceneTable compareSection() {
     SceneTable t("compare");
     t.value("enabled", &Scene::compareEnabled, "compare preview and render");
-    t.value("frames", &Scene::compareFrames, "frames to compare (\"\" = first, middle and last)");
+    t.value("frames", &Scene::compareFrames, "frames to compare (\"\" = first, middle and last)").textFromNumbers();
     t.value("movie", &Scene::compareMovie,
             "also write compare/preview_vs_render.mp4 and compare/input_vs_render.mp4 over every frame (H.264)");
     return t;
@@ -244,6 +244,19 @@ void applySceneOverride(json& root, const std::string& assignment, const std::st
 
 namespace {
 
+/// Every key a scene may hold ("$.density.fbm.octaves"), from a scene with every section filled
+/// (the defaults, synthetic footage included), for the "did you mean" of a key at the wrong level.
+const std::vector<std::string>& sceneKeyPaths() {
+    static const std::vector<std::string> paths = [] {
+        Scene s;
+        s.synthetic = SynthOptions{};
+        json j = s.toJson();
+        j["footage"]["path"] = "";
+        return keyPaths(j);
+    }();
+    return paths;
+}
+
 /// A path relative to the scene file's folder (absolute paths as they are).
 std::string besideScene(const std::string& path, const fs::path& base) {
     if (path.empty() || fs::path(path).is_absolute()) return path;
@@ -287,6 +300,7 @@ Scene parseScene(const std::string& text, const std::string& file, const std::ve
     }
     for (const std::string& o : overrides) applySceneOverride(root, o, file);
     JsonDiagnostics diag(file);
+    diag.setKnownPaths(sceneKeyPaths());
     Scene s;
     s.file = file;
     const fs::path base = file.empty() ? fs::current_path() : fs::absolute(file).parent_path();
@@ -345,6 +359,30 @@ json Scene::toJson() const {
     if (synthetic || footagePath.empty()) foot.erase("path");
     else foot["path"] = fs::absolute(footagePath).string();
     return j;
+}
+
+std::string sceneKeyOfFlag(const std::string& flag, const std::string& stage) {
+    const auto names = [](const std::string& flags) {
+        std::vector<std::string> out;
+        size_t start = 0;
+        while (start <= flags.size()) {
+            const size_t comma = std::min(flags.find(',', start), flags.size());
+            out.push_back(flags.substr(start, comma - start));
+            start = comma + 1;
+        }
+        return out;
+    };
+    const std::vector<std::string> own = sceneSectionsOf(stage);
+    std::string any;
+    for (const SceneSection& section : sceneSections())
+        for (const auto& e : section.table.flagEntries()) {
+            const std::vector<std::string> n = names(e.flag);
+            if (e.key.empty() || std::find(n.begin(), n.end(), flag) == n.end()) continue;
+            const std::string key = section.key + "." + e.key;
+            if (std::find(own.begin(), own.end(), section.key) != own.end()) return key;
+            if (any.empty()) any = key;
+        }
+    return any;
 }
 
 std::vector<std::string> sceneSectionKeys() {

@@ -14,7 +14,8 @@ const OptionTable<ShapeOptions>& shapeTable() {
         t.value("depth_variation", &S::depthVariation, "spine depth sway / side sway (the paper's Y-Z fix)", {0, 10},
                 "--depth-variation");
         t.value("shot", &S::shot, "the shot of the fit the 3D stages use: longest or its number (fit.json shots)", {},
-                "--shot");
+                "--shot")
+            .textFromNumbers();
         t.value("perspective_outline", &S::perspectiveOutline,
                 "matched view: move each level's edges in by what its cross-section, seen from below as an "
                 "ellipse, adds to the outline (the flare's underside and top)");

@@ -24,10 +24,15 @@ public:
     const std::string& file() const { return file_; }
     /// Throws InputError listing every problem (no-op when there are none).
     void throwIfErrors() const;
+    /// Every key path the document may hold ("$.density.fbm.octaves"): an unknown key with no
+    /// close name at its own level is matched against them (JsonFields::finish).
+    void setKnownPaths(std::vector<std::string> paths) { knownPaths_ = std::move(paths); }
+    const std::vector<std::string>& knownPaths() const { return knownPaths_; }
 
 private:
     std::string file_;
     std::vector<std::string> errors_;
+    std::vector<std::string> knownPaths_;
 };
 
 /// One JSON object at a path. Getters leave the target untouched when the key is absent, record
@@ -106,5 +111,11 @@ private:
 int editDistance(const std::string& a, const std::string& b);
 /// The closest of `candidates` to `word`, or "" when none is reasonably close.
 std::string closestMatch(const std::string& word, const std::vector<std::string>& candidates);
+/// The known key path nearest to the unknown `path` ("$.density.octaves"): one ending in the same
+/// key (or one close to it) under the same section, the shortest first ("$.density.fbm.octaves"),
+/// else any path that ends so, else the closest whole path; "" when none is close.
+std::string closestPath(const std::string& path, const std::vector<std::string>& known);
+/// Every path of the objects in `j` under `root` ("$.a", "$.a.b", ...; arrays are leaves).
+std::vector<std::string> keyPaths(const nlohmann::json& j, const std::string& root = "$");
 
 }  // namespace tornado

@@ -415,6 +415,7 @@ public:
         };
         for (const auto& sub : table.flagEntries()) {
             e.flagEntries.push_back(wrap<S>(at, sub));
+            e.flagEntries.back().key = join(key, sub.key);  // the dotted path from this table ("fbm.octaves")
             if (!flagPrefix.empty()) e.flagEntries.back().flag = prefixedFlag(sub.flag, flagPrefix);
         }
         entries_.push_back(std::move(e));
@@ -451,6 +452,30 @@ public:
         e.validate = [](const T&, const std::string&, std::vector<std::string>&) {};
         return *this;
     }
+    /// The last entry (a text one that holds numbers: a frame spec, a shot number) also reads a
+    /// JSON integer as its digits and an array of integers as the list "a,b,c": the forms
+    /// `--set shape.shot=2` and `--set footage.frames=[1,40]` give, as a scene writes them too.
+    OptionTable& textFromNumbers() {
+        Entry& e = entries_.back();
+        e.read = [read = e.read, parse = e.parse, key = e.key](JsonFields& f, T& o) {
+            const nlohmann::json* v = f.has(key) ? f.raw(key) : nullptr;
+            std::string text;
+            if (v && v->is_number_integer()) {
+                text = v->dump();
+            } else if (v && v->is_array() && !v->empty() &&
+                       std::all_of(v->begin(), v->end(), [](const nlohmann::json& x) { return x.is_number_integer(); })) {
+                for (const nlohmann::json& x : *v) text += (text.empty() ? "" : ",") + x.dump();
+            } else {
+                return read(f, o);
+            }
+            try {
+                parse(o, text);
+            } catch (const UsageError& ex) {
+                f.error(key, ex.what());
+            }
+        };
+        return *this;
+    }
     /// A cross-field check of the struct (e.g. position != look-at): returns problems.
     OptionTable& check(std::function<void(const T&, const std::string& path, std::vector<std::string>&)> c) {
         checks_.push_back(std::move(c));
@@ -481,7 +506,8 @@ public:
         for (const auto& c : checks_) c(o, path, out);
     }
     const std::vector<Entry>& entries() const { return entries_; }
-    /// Every entry with a flag, nested sections included (wrapped to act on T), in table order.
+    /// Every entry with a flag, nested sections included (wrapped to act on T, their key the
+    /// dotted path from this table: "fbm.octaves"), in table order.
     std::vector<Entry> flagEntries() const {
         std::vector<Entry> out;
         for (const Entry& e : entries_) {

@@ -82,6 +82,10 @@ void applySceneOverride(nlohmann::json& root, const std::string& assignment, con
 /// Reads and parses a scene file (InputError when missing or not JSON).
 Scene loadScene(const std::string& path, const std::vector<std::string>& overrides = {});
 
+/// The scene key a stage's command-line flag sets ("--voxel-size" -> "cache.voxel_size", "--spp"
+/// -> "render.samples"), a section of `stage` first; "" when no scene key has that flag.
+std::string sceneKeyOfFlag(const std::string& flag, const std::string& stage = "");
+
 /// The scene's sections in file order ("footage", "segment", "fit", ..., "compare").
 std::vector<std::string> sceneSectionKeys();
 /// The scene sections whose settings the outputs of `stage` depend on ("cache": shape, motion,
