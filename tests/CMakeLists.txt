@@ -34,6 +34,15 @@ add_dependencies(cli_test tornadovdb)
 # The bad-input catalogue: every subcommand fed broken files, bad values, absurd sizes and
 # outputs it cannot write (read-only and full tmpfs mounts when allowed, a file-size limit).
 tornado_test(bad_input_test cli/bad_input_test.cpp)
+# Every example of the --help texts, README.md and docs/*.md, checked with `tornadovdb --check`
+# (ctest -R cli.DocExamples).
+add_executable(doc_examples_test cli/doc_examples_test.cpp)
+target_link_libraries(doc_examples_test PRIVATE GTest::gtest_main)
+target_compile_definitions(doc_examples_test PRIVATE
+  TORNADO_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  TORNADOVDB_EXE="$<TARGET_FILE:tornadovdb>")
+gtest_discover_tests(doc_examples_test TEST_PREFIX cli. DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+add_dependencies(doc_examples_test tornadovdb)
 target_link_libraries(bad_input_test PRIVATE OpenVDB::openvdb)
 add_dependencies(bad_input_test tornadovdb)
 tornado_test(fields_test fields/fields_test.cpp)

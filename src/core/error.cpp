@@ -4,6 +4,20 @@
 
 namespace tornado {
 
+std::string exitCodeHelp() {
+    return "Exit codes: 0 success, 2 usage, 3 bad input, 4 output not writable, 5 refused (budget), "
+           "6 another run holds the output folder (run --no-wait), 70 internal error.";
+}
+
+std::string shellQuote(const std::string& s) {
+    const bool plain = !s.empty() && s.find_first_not_of("abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ"
+                                                         "0123456789_./-+=:,@%") == std::string::npos;
+    if (plain) return s;
+    std::string out = "'";
+    for (char c : s) out += c == '\'' ? std::string("'\\''") : std::string(1, c);
+    return out + "'";
+}
+
 std::string overBudgetMessage(const std::string& subject, double bytes, double budgetBytes, const std::string& purpose,
                               const std::string& advice) {
     char gb[2][32];

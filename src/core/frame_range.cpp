@@ -61,8 +61,11 @@ std::vector<int> parseFrameSpec(const std::string& specIn, int lastFrame, const 
                              what + " has frames " + std::to_string(firstFrame) + "-" + std::to_string(lastFrame));
         if (last < first)
             throw UsageError("frame spec '" + spec + "': range " + range + " ends before it starts");
-        if (last > lastFrame)
-            throw InputError("frame spec '" + spec + "' asks for frame " + std::to_string(last) + " but " +
+        // The first frame of the range past the end is the one named (of 49-50 over 1-48: 49);
+        // a stepped range whose frames all fall inside is fine.
+        const int firstPast = first > lastFrame ? first : first + ((lastFrame - first) / step + 1) * step;
+        if (last > lastFrame && firstPast <= last)
+            throw InputError("frame spec '" + spec + "' asks for frame " + std::to_string(firstPast) + " but " +
                              what + " has frames " + std::to_string(firstFrame) + "-" + std::to_string(lastFrame));
         for (int f = first; f <= last; f += step) frames.push_back(f);
     }

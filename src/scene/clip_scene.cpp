@@ -120,15 +120,19 @@ ClipScene makeClipScene(const std::string& clip, const std::string& outputDir, c
         throw InputError(std::string(e.what()) + "; " + kExpected);
     }
     const std::string out = outputDir.empty() ? clipOutputDir(clip) : outputDir;
+    cs.outputArg = outputDir;
     cs.sceneFile = (fs::path(out) / "scene.json").string();
+    // Problems are checked before scene.json exists: they are the command line's, not the file's.
+    const std::string made = "the scene for " + clip + (overrides.empty() ? "" : " with the --set values") +
+                             " (nothing written)";
     json scene = {{"version", Scene::kVersion},
                   {"name", clipName(clip)},
                   {"output", fs::absolute(out).lexically_normal().string()}};
     scene.update(clipSceneDefaults());
     scene["footage"]["path"] = fs::absolute(clip).lexically_normal().string();
-    for (const std::string& o : overrides) applySceneOverride(scene, o, cs.sceneFile);
+    for (const std::string& o : overrides) applySceneOverride(scene, o, made);
     cs.text = sceneText(scene);
-    parseScene(cs.text, cs.sceneFile);  // every problem now, before anything is written
+    parseScene(cs.text, made);  // every problem now, before anything is written
     cs.scene = std::move(scene);
     return cs;
 }
@@ -144,8 +148,10 @@ bool writeClipScene(const ClipScene& cs, bool overwrite) {
         }
         if (existing == cs.scene) return false;
         throw UsageError(cs.sceneFile + " exists and holds another scene than the one for " + cs.clip +
-                         " (edited by hand, or other --set values); to use it: tornadovdb run " + cs.sceneFile +
-                         "; to replace it: tornadovdb init " + cs.clip + " --force (with the --set values you want)");
+                         " (edited by hand, or other --set values); to use it: tornadovdb run " +
+                         shellQuote(cs.sceneFile) + "; to replace it: tornadovdb init " + shellQuote(cs.clip) +
+                         (cs.outputArg.empty() ? "" : " --out " + shellQuote(cs.outputArg)) +
+                         " --force (with the --set values you want)");
     }
     ensureOutputDir(fs::path(cs.sceneFile).parent_path().string());
     writeTextFileAtomic(cs.sceneFile, cs.text);

@@ -3,18 +3,23 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <tuple>
 
+#include <OpenImageIO/imageio.h>
 #include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
 
 #include "../common/movie_probe.h"
 #include "../common/run_tool.h"
 #include "../common/scratch_dir.h"
+#include "../shape/synthetic_fit.h"
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/image_io.h"
 #include "tornado/fit/fit_io.h"
@@ -483,14 +488,19 @@ TEST_F(Cli, StageFlagsGivenWithASceneAreRefusedAndSetIsValidated) {
     const std::string scene = (dir / "scene.json").string();
     std::ofstream(scene) << R"({"version": 1, "name": "flags", "output": ")" + (dir / "out").string() +
                                 R"(", "footage": {"synthetic": {"frames": 3}}})";
-    const std::pair<std::string, std::string> cases[] = {
-        {"render", "--spp"}, {"preview", "--res"}, {"cache", "--voxel-size"}};
-    for (const auto& [cmd, flag] : cases) {
+    // Each names the scene key of its flag, with the value given (issue 28: `cache SCENE
+    // --voxel-size 2` suggested --set render.samples=64); a flag with no scene key, the form.
+    const std::tuple<std::string, std::string, std::string> cases[] = {
+        {"render", "--spp", "--set render.samples=2"},
+        {"preview", "--res", "--set PATH=VALUE"},
+        {"cache", "--voxel-size", "--set cache.voxel_size_m=2"}};
+    for (const auto& [cmd, flag, instead] : cases) {
         const std::string value = flag == "--res" ? " 64x64" : " 2";
         const RunResult r = run(cmd + " " + scene + " " + flag + value + " --out " + (dir / "out").string());
         EXPECT_EQ(r.code, 2) << cmd << ": " << r.both;
         EXPECT_TRUE(contains(r.both, flag + " does not apply with a scene file")) << r.both;
-        EXPECT_TRUE(contains(r.both, "--set PATH=VALUE")) << r.both;
+        EXPECT_TRUE(contains(r.both, instead)) << r.both;
+        EXPECT_FALSE(contains(r.both, "render.samples=64")) << r.both;
     }
     const RunResult bad = run("render " + scene + " --set render.sampels=2");
     EXPECT_EQ(bad.code, 3) << bad.both;
@@ -619,4 +629,226 @@ TEST(CliShots, FitFindsTheShotsAndThe3DStagesTakeOneOrListThem) {
         EXPECT_TRUE(contains(r.err, "is a single frame; the 3D stages need a shot of at least 2 frames")) << r.err;
         EXPECT_TRUE(contains(r.err, "every shot is a single frame (frames 1, 2, 3, 4, 5")) << r.err;
     }
+}
+
+// ---- issue 28 ----------------------------------------------------------------------------
+
+namespace {
+
+std::string slurpFile(const fs::path& p) {
+    std::ifstream in(p, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+}
+
+/// Mean absolute difference of two images of one size (RGB in [0, 1]); 1 when the sizes differ.
+double meanAbsDifference(const fs::path& a, const fs::path& b) {
+    const tornado::ImageF x = tornado::readImageRGB(a.string()), y = tornado::readImageRGB(b.string());
+    if (x.width() != y.width() || x.height() != y.height()) return 1;
+    double sum = 0;
+    for (size_t i = 0; i < x.data().size(); ++i) sum += std::fabs(double(x.data()[i]) - double(y.data()[i]));
+    return sum / double(x.data().size());
+}
+
+}  // namespace
+
+// `cache --nvdb` wrote no deck.####.nvdb, and a `cache --up z --nvdb` file rendered sideways
+// unless --vdb-up z was given: the deck is written too, and the up axis is read from the grids'
+// maps (Z up: the picture equals the one with --vdb-up z); a Y-up .nvdb with our .vdb beside it
+// renders upright without a word, and one that cannot tell renders Y up with a warning.
+TEST(CliNanoVdb, CacheWritesTheDeckAndAZUpFileRendersUprightWithoutVdbUp) {
+    tornado::test::ScratchDir dir("tornado_cli_nvdb");
+    const fs::path fit = fs::path(dir.path()) / "fit.json";
+    tornado::writeFitJson(fit.string(), tornado::testing::syntheticFit(2));
+    for (const std::string up : {"z", "y"}) {
+        SCOPED_TRACE("--up " + up);
+        const fs::path cache = fs::path(dir.path()) / ("cache_" + up);
+        RunResult r = run("-q cache --fit " + fit.string() + " --out " + cache.string() +
+                          " --frames 1 --voxel-size 4 --nvdb --up " + up);
+        ASSERT_EQ(r.code, 0) << r.both;
+        for (const char* f : {"tornado.0001.nvdb", "deck.0001.nvdb"}) EXPECT_TRUE(fs::exists(cache / f)) << f;
+        const std::string scene = "render --vdb " + (cache / "tornado.0001.nvdb").string() + " --volume " +
+                                  (cache / "deck.0001.nvdb").string() + " --res 64x48 --spp 1 --out ";
+        const fs::path autoUp = cache / "auto.png", given = cache / "given.png", other = cache / "other.png";
+        r = run(scene + autoUp.string());
+        ASSERT_EQ(r.code, 0) << r.both;
+        EXPECT_FALSE(contains(r.err, "records no up axis")) << r.err;
+        ASSERT_EQ(run(scene + given.string() + " --vdb-up " + up).code, 0);
+        ASSERT_EQ(run(scene + other.string() + " --vdb-up " + (up == "z" ? "y" : "z")).code, 0);
+        EXPECT_EQ(slurpFile(autoUp), slurpFile(given)) << "auto does not read --up " << up;
+        EXPECT_GT(meanAbsDifference(autoUp, other), 0.01) << "the other axis should change the picture";
+    }
+    // Without our .vdb beside it an axis-aligned .nvdb cannot tell its up axis: Y, and a warning.
+    const fs::path alone = fs::path(dir.path()) / "alone.nvdb";
+    fs::copy_file(fs::path(dir.path()) / "cache_y" / "tornado.0001.nvdb", alone);
+    const RunResult r = run("render --vdb " + alone.string() + " --res 32x24 --spp 1 --out " +
+                            (fs::path(dir.path()) / "alone.png").string());
+    EXPECT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.err, "alone.nvdb: a NanoVDB file records no up axis")) << r.err;
+    EXPECT_TRUE(contains(r.err, "--vdb-up z")) << r.err;
+}
+
+// Issue 28, item 10: the messages that misled. Every command's --help lists every exit code (6
+// was missing); init's refusal keeps the --out given and quotes what the shell would split; the
+// scene line says how to run it (nothing ran yet); a bad --set on a clip is the command line's,
+// not a scene.json never written; --frames names the first frame out of range; a flag of another
+// stage names its --set; counts agree with their nouns.
+TEST_F(Cli, MessagesNameWhatTheUserTypedAndQuoteWhatTheyMayCopy) {
+    const std::vector<std::string> commands = {"run", "init", "synth", "segment", "fit", "shape",
+                                               "extend", "cache", "render", "preview", "compare"};
+    for (const std::string& cmd : commands) {
+        const RunResult r = run(cmd + " --help");
+        EXPECT_EQ(r.code, 0) << cmd;
+        for (const char* code : {"0 success", "2 usage", "3 bad input", "4 output not writable", "5 refused",
+                                 "6 another run holds the output folder", "70 internal"})
+            EXPECT_TRUE(contains(r.out, code)) << cmd << " --help lacks '" << code << "':\n" << r.out;
+    }
+    // A clip and an output folder with a space in their names.
+    const fs::path work = dir_ / "messages";
+    fs::create_directories(work);
+    const fs::path clipCopy = work / "my storm.mp4";
+    fs::copy_file(clip(), clipCopy, fs::copy_options::overwrite_existing);
+    const fs::path out = work / "my out";
+    RunResult r = run("-q init '" + clipCopy.string() + "' --out '" + out.string() + "'");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.out, "to run it after editing it: tornadovdb run '" + (out / "scene.json").string() + "'"))
+        << r.out;
+    EXPECT_FALSE(contains(r.out, "run it again")) << r.out;
+    {
+        auto j = nlohmann::json::parse(slurpFile(out / "scene.json"));
+        j["render"]["samples"] = 3;  // edited by hand
+        std::ofstream(out / "scene.json") << j.dump(2);
+    }
+    r = run("-q init '" + clipCopy.string() + "' --out '" + out.string() + "'");
+    EXPECT_EQ(r.code, 2) << r.both;
+    EXPECT_TRUE(contains(r.err, "tornadovdb init '" + clipCopy.string() + "' --out '" + out.string() + "' --force"))
+        << r.err;
+    EXPECT_TRUE(contains(r.err, "tornadovdb run '" + (out / "scene.json").string() + "'")) << r.err;
+    // A bad --set on a clip: named as the command line's, with the nearest key.
+    const fs::path fresh = work / "fresh";
+    r = run("-q run '" + clipCopy.string() + "' --out '" + fresh.string() + "' --set density.octaves=5");
+    EXPECT_EQ(r.code, 3) << r.both;
+    EXPECT_TRUE(contains(r.err, "the scene for " + clipCopy.string() + " with the --set values (nothing written)"))
+        << r.err;
+    EXPECT_TRUE(contains(r.err, "did you mean \"density.fbm.octaves\"")) << r.err;
+    EXPECT_FALSE(contains(r.err, (fresh / "scene.json").string())) << r.err;
+    EXPECT_FALSE(fs::exists(fresh));
+    // The clip has 8 frames: 9 is the first one --frames 9-10 asks for that it does not have.
+    r = run("-q --check run '" + clipCopy.string() + "' --out '" + fresh.string() + "' --frames 7-10");
+    EXPECT_EQ(r.code, 3) << r.both;
+    EXPECT_TRUE(contains(r.err, "asks for frame 9 ")) << r.err;
+    // Another stage's flag given to run: its scene key, with the value.
+    r = run("run '" + clipCopy.string() + "' --spp 3");
+    EXPECT_EQ(r.code, 2) << r.both;
+    EXPECT_TRUE(contains(r.err, "unknown flag --spp (a scene value: --set render.samples=3)")) << r.err;
+    EXPECT_FALSE(contains(r.err, "unexpected argument 3")) << r.err;
+    // Counts: a 2-frame shot extended to 3 frames takes at most a jump or two.
+    const fs::path fit = work / "fit.json";
+    tornado::writeFitJson(fit.string(), tornado::testing::syntheticFit(6));
+    r = run("-q extend " + fit.string() + " --frames 7 --out " + (work / "long.json").string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_FALSE(contains(r.out, "1 jumps")) << r.out;
+    EXPECT_FALSE(contains(r.out, "1 frames")) << r.out;
+    EXPECT_TRUE(contains(r.out, "7 frames")) << r.out;
+}
+
+namespace {
+
+/// Channels `names` of an EXR, interleaved, with its size; empty when unreadable.
+std::vector<float> exrChannels(const fs::path& path, const std::vector<std::string>& names, int& w, int& h) {
+    auto in = OIIO::ImageInput::open(path.string());
+    if (!in) return {};
+    const OIIO::ImageSpec& spec = in->spec();
+    w = spec.width;
+    h = spec.height;
+    std::vector<float> all(size_t(w) * size_t(h) * size_t(spec.nchannels));
+    in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, all.data());
+    std::vector<float> out;
+    std::vector<int> idx;
+    for (const std::string& n : names) idx.push_back(spec.channelindex(n));
+    for (int i : idx)
+        if (i < 0) return {};
+    for (size_t p = 0; p < size_t(w) * size_t(h); ++p)
+        for (int i : idx) out.push_back(all[p * size_t(spec.nchannels) + size_t(i)]);
+    return out;
+}
+
+/// `run scenes/default.json --frames 1` (the matched view over the synthetic clip), once, with
+/// the extra --set values; returns its output folder.
+fs::path defaultSceneRun(const std::string& name, const std::string& sets) {
+    const fs::path out = fs::temp_directory_path() / ("tornadovdb_cli_default_" + name + "_" + std::to_string(getpid()));
+    if (!fs::exists(out / "preview" / "tornado.0001.exr")) {
+        const RunResult r = run("-q run " + (fs::path(TORNADO_TEST_DATA_DIR) / ".." / ".." / "scenes" / "default.json").string() +
+                                " --out " + out.string() + " --frames 1 --only preview " + sets);
+        EXPECT_EQ(r.code, 0) << r.both;
+    }
+    return out;
+}
+
+/// Mean R, G, B of the preview's beauty where its funnel covers (funnel.A > 0.5), and the count.
+std::array<double, 4> funnelColour(const fs::path& exr) {
+    int w = 0, h = 0;
+    const std::vector<float> px = exrChannels(exr, {"R", "G", "B", "funnel.A"}, w, h);
+    std::array<double, 4> sum{0, 0, 0, 0};
+    for (size_t i = 0; i + 3 < px.size(); i += 4)
+        if (px[i + 3] > 0.5f) {
+            for (int c = 0; c < 3; ++c) sum[size_t(c)] += px[i + size_t(c)];
+            sum[3] += 1;
+        }
+    for (int c = 0; c < 3 && sum[3] > 0; ++c) sum[size_t(c)] /= sum[3];
+    return sum;
+}
+
+}  // namespace
+
+// Issue 28, item 5: an extended frame's preview lost the footage's colour (a pale beige funnel
+// where the same frame unextended is the footage's blue-grey): it reads its colour through its
+// extend.source_frame, as the cache does. The funnel's hue (blue over red) is the unextended one's.
+TEST(CliPreview, AnExtendedFrameIsColouredFromItsSourceFrame) {
+    const fs::path plain = defaultSceneRun("plain", "");
+    const fs::path extended = defaultSceneRun("extended", "--set extend.frames=96");
+    const std::array<double, 4> a = funnelColour(plain / "preview" / "tornado.0001.exr");
+    const std::array<double, 4> b = funnelColour(extended / "preview" / "tornado.0001.exr");
+    ASSERT_GT(a[3], 200) << "the unextended funnel covers too few pixels";
+    ASSERT_GT(b[3], 200) << "the extended funnel covers too few pixels";
+    const double hueA = a[2] / a[0], hueB = b[2] / b[0];
+    EXPECT_GT(hueA, 1.0) << "the footage's funnel is blue-grey";
+    EXPECT_NEAR(hueB, hueA, 0.1 * hueA) << "extended B/R " << hueB << " against " << hueA;
+    EXPECT_NEAR(b[1], a[1], 0.25 * a[1]) << "extended G " << b[1] << " against " << a[1];
+    fs::remove_all(extended);
+    fs::remove_all(plain);
+}
+
+// Issue 28, item 11: bright dotted pixels in the ground's left and right edge columns of every
+// default-scene preview (up to 0.64 against 0.25): the pixel-centre ray of an edge column lands a
+// rounding outside the plate's texel centres and got the procedural ground. Every ground column
+// now matches its neighbours.
+TEST(CliPreview, TheGroundsEdgeColumnsMatchTheirNeighbours) {
+    const fs::path plain = defaultSceneRun("plain", "");
+    int w = 0, h = 0;
+    const std::vector<float> g = exrChannels(plain / "preview" / "tornado.0001.exr", {"ground.R", "ground.G", "ground.B"}, w, h);
+    ASSERT_FALSE(g.empty());
+    // The ground's rows: the bottom fifth of the frame.
+    const auto columnMean = [&](int x, double& peak) {
+        double sum = 0;
+        peak = 0;
+        int n = 0;
+        for (int y = h - h / 5; y < h; ++y) {
+            const size_t i = (size_t(y) * size_t(w) + size_t(x)) * 3;
+            const double l = (g[i] + g[i + 1] + g[i + 2]) / 3;
+            sum += l;
+            peak = std::max(peak, l);
+            ++n;
+        }
+        return sum / n;
+    };
+    double peakIn = 0, peak = 0;
+    double inner = 0;
+    for (int x = 2; x < w - 2; ++x) inner += columnMean(x, peak), peakIn = std::max(peakIn, peak);
+    inner /= double(w - 4);
+    for (int x : {0, 1, w - 2, w - 1}) {
+        const double m = columnMean(x, peak);
+        EXPECT_LT(m, 1.3 * inner) << "column " << x << ": mean " << m << " against " << inner << " inside";
+        EXPECT_LT(peak, 1.5 * peakIn) << "column " << x << ": peak " << peak << " against " << peakIn << " inside";
+    }
+    fs::remove_all(plain);
 }

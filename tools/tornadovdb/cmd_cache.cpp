@@ -46,6 +46,9 @@ void addCacheCommand(CLI::App& root) {
                     "Bake the fitted funnel into an animated VDB sequence: OUT/PREFIX.####.vdb with a "
                     "`density` fog volume (fBm hypertexture) and `vel` (vortex wind, m/s)",
                     [](CLI::App& app) -> Runner {
+                        app.footer(helpFooter({
+                                    "tornadovdb cache --fit fit/fit.json --out cache --frames 1-3 --voxel-size 0.5",
+                                    "tornadovdb cache scenes/default.json --set cache.voxel_size_m=0.5 --frames 1"}));
                         auto o = std::make_shared<CacheOptions>();
                         auto e = std::make_shared<CacheEnumFlags>();
                         auto motionFile = std::make_shared<std::string>();
@@ -62,6 +65,7 @@ void addCacheCommand(CLI::App& root) {
                             if (!scene->file.empty()) return runSceneStage(*scene, "cache", o->outDir, o->frames == "all" ? "" : o->frames);
                             if (o->fitPath.empty() || o->outDir.empty())
                                 throw UsageError("cache needs --fit fit.json and --out DIR (or a SCENE.json)");
+                            if (checkOnly()) return reportChecked("cache");
                             applyEnumFlags(*o, *e);
                             if (!motionFile->empty()) {
                                 nlohmann::json j;

@@ -12,6 +12,8 @@ void addCompareCommand(CLI::App& root) {
                     "Compare preview and render EXRs: RMSE, PSNR, SSIM, alpha IoU, times; side-by-side, "
                     "difference, Fig. 6 contact sheet, summary.md/.json",
                     [](CLI::App& app) -> Runner {
+                        app.footer(helpFooter({
+                                    "tornadovdb compare --preview 'preview/tornado.####.exr' --render 'render/tornado.####.exr' --frames 1,24,48 --out compare"}));
                         auto j = std::make_shared<preview::CompareJob>();
                         app.add_option("--preview", j->preview, "preview EXRs: a pattern ('p/tornado.####.exr') or the folder holding them")->required();
                         app.add_option("--render", j->render, "render EXRs: a pattern ('r/tornado.####.exr') or the folder holding them")->required();

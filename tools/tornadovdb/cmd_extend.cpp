@@ -39,6 +39,8 @@ void addExtendCommand(CLI::App& root) {
         "Extend fit.json to N frames with video-texture loops in shape-parameter space; writes a "
         "fit.json-compatible file with per-frame provenance (\"extend\" keys)",
         [](CLI::App& app) -> Runner {
+            app.footer(helpFooter({
+                                "tornadovdb extend fit/fit.json --frames 240 --out extend/long.json"}));
             struct Args {
                 std::string fit, out, frames, shot = "longest";
                 ExtendOptions o;
@@ -70,11 +72,11 @@ void addExtendCommand(CLI::App& root) {
                 logInfo("extend: " + std::to_string(seq.frames.size()) + " -> " + std::to_string(frames) +
                         " frames in " + std::to_string(secs) + " s");
                 const ExtendStats& s = r.stats;
-                std::printf("wrote %s: %d frames, %d jumps, %d of %d source frames used\n"
-                            "max step %.4g px (source max %.4g px), sigma %.4g px, jump cost %.4g px, "
-                            "%d transitions\n",
-                            a->out.c_str(), frames, s.jumps, s.distinctSources, s.usableSources,
-                            s.outputMaxStep, s.sourceMaxStep, s.sigma, s.jumpCost, s.transitions);
+                std::printf("wrote %s: %s, %s, %d of %s used\n"
+                            "max step %.4g px (source max %.4g px), sigma %.4g px, jump cost %.4g px, %s\n",
+                            a->out.c_str(), countOf(frames, "frame").c_str(), countOf(s.jumps, "jump").c_str(),
+                            s.distinctSources, countOf(s.usableSources, "source frame").c_str(), s.outputMaxStep,
+                            s.sourceMaxStep, s.sigma, s.jumpCost, countOf(s.transitions, "transition").c_str());
                 return 0;
             };
         });

@@ -158,6 +158,8 @@ void addFitCommand(CLI::App& root) {
         "With a CLIP and no --silhouettes the clip is decoded once, segmented (into DIR/silhouettes/, with "
         "the clip's look measured from the plate in DIR/silhouettes/look.json) and fitted frame by frame.",
         [](CLI::App& app) -> Runner {
+            app.footer(helpFooter({
+                                "tornadovdb fit storm.mp4 --out fit"}));
             auto a = std::make_shared<FitArgs>();
             app.add_option("clip", a->clip, "clip to segment and fit; with --silhouettes, only the overlay background");
             app.add_option("--out,-o", a->out, "output folder")->required();

@@ -12,6 +12,8 @@ void addInitCommand(CLI::App& root) {
                     "Write the scene for a clip (the real clip's settings, the matched view) as "
                     "OUT/scene.json and print it, to edit before `tornadovdb run OUT/scene.json`",
                     [](CLI::App& app) -> Runner {
+                        app.footer(helpFooter({
+                                    "tornadovdb init storm.mp4 --out storm_tornado --set render.samples=64"}));
                         struct Args {
                             std::string clip, out;
                             std::vector<std::string> sets;
@@ -28,7 +30,8 @@ void addInitCommand(CLI::App& root) {
                                        "repeatable");
                         app.add_flag("--force", a->force, "overwrite an OUT/scene.json that holds another scene");
                         return [a]() {
-                            sceneForClip(a->clip, a->out, a->sets, a->force, true);
+                            sceneForClip(a->clip, a->out, a->sets, a->force, !checkOnly());
+                            if (checkOnly()) return reportChecked("init");
                             return 0;
                         };
                     });

@@ -7,6 +7,7 @@
 #include "tornado/fit/fit_io.h"
 #include "tornado/preview/preview_sequence.h"
 #include "tornado/render/camera.h"
+#include "tornado/render/sequence_writer.h"
 #include "tornado/shape/shape_export.h"
 #include "option_flags.h"
 #include "view_flags.h"
@@ -55,7 +56,8 @@ void addOptions(CLI::App& app, PreviewOptions& o, PreviewFlags& f) {
     app.add_option(
         "--out,-o", o.out,
         "EXR path, or a pattern like 'preview/tornado.####.exr' (--movie: and preview/tornado.mp4 beside), or an "
-        "H.264 flipbook alone (preview.mp4); with SCENE the output folder");
+        "H.264 flipbook alone (preview.mp4); the extension chooses what is written: .exr (every layer), .png (8-bit "
+        "sRGB beauty), .mp4/.mov (H.264), any other is refused; with SCENE the output folder");
     app.add_option("--frames", o.frames, frameSpecHelp())->capture_default_str();
     app.add_option("--footage", o.colour.footagePath, "clip to colour the particles from (default: constant colour)");
     app.add_flag("--match-footage", f.matchFootage, "use the fit's view (frontal ortho at the fit's size and scale)");
@@ -79,6 +81,10 @@ void addPreviewCommand(CLI::App& root) {
                     "Sprite preview of a fitted sequence: particles on the funnel's layers with fBm dust "
                     "sprites, same camera/sun/ground and EXR layout as `render`, in a fraction of its time",
                     [](CLI::App& app) -> Runner {
+                        app.footer(helpFooter({
+                                    "tornadovdb preview --fit fit/fit.json --out 'preview/tornado.####.exr' --frames 1-24",
+                                    "tornadovdb preview --fit fit/fit.json --out preview/flipbook.mp4",
+                                    "tornadovdb preview scenes/default.json --frames 1"}));
                         auto o = std::make_shared<PreviewOptions>();
                         auto f = std::make_shared<PreviewFlags>();
                         addOptions(app, *o, *f);
@@ -88,6 +94,11 @@ void addPreviewCommand(CLI::App& root) {
                                 return runSceneStage(*scene, "preview", o->out, o->frames == "all" ? "" : o->frames);
                             if (o->fitPath.empty() || o->out.empty())
                                 throw UsageError("preview needs --fit fit.json and --out X.exr (or a SCENE.json)");
+                            if (checkOnly()) {
+                                o->check();
+                                render::sequenceOutputs(o->out, o->aovs, 24);  // --out's extension
+                                return reportChecked("preview");
+                            }
                             applyFlags(*f, *o);
                             const preview::PreviewReport r = preview::runPreview(*o);
                             for (const std::string& p : r.outputs) std::printf("%s\n", p.c_str());

@@ -6,6 +6,7 @@
 #include "tornado/core/error.h"
 #include "tornado/render/camera.h"
 #include "tornado/render/render_sequence.h"
+#include "tornado/render/sequence_writer.h"
 #include "option_flags.h"
 #include "view_flags.h"
 
@@ -49,7 +50,8 @@ void addOptions(CLI::App& app, RenderJob& j, RenderFlags& f) {
     app.add_option(
         "--out,-o", j.out,
         "EXR path, or a pattern like 'render/tornado.####.exr' (--movie: and render/tornado.mp4 beside), or a movie "
-        "alone (render.mp4); with SCENE the output folder");
+        "alone (render.mp4); the extension chooses what is written: .exr (every layer), .png (8-bit sRGB beauty), "
+        ".mp4/.mov (H.264), any other is refused; with SCENE the output folder");
     app.add_option("--frames", j.frames, frameSpecHelp() + " (with a pattern; default all found)");
     app.add_option("--frame", j.frame, "frame number of a single --vdb file (default: its trailing digits)");
     addTableFlags(app, renderTable(), o);
@@ -67,6 +69,10 @@ void addRenderCommand(CLI::App& root) {
     registerCommand(root, "render",
                     "Render VDB caches (fog volume + optional vel) to EXR frames with ground, debris "
                     "and AOVs", [](CLI::App& app) -> Runner {
+                        app.footer(helpFooter({
+                                    "tornadovdb render --vdb 'cache/tornado.####.vdb' --volume 'cache/deck.####.vdb' --out 'render/tornado.####.exr' --spp 16",
+                                    "tornadovdb render --vdb cache/tornado.0001.nvdb --out render/tornado.0001.png --res 480x270",
+                                    "tornadovdb render scenes/default.json --frames 1 --set render.samples=8"}));
                         auto job = std::make_shared<RenderJob>();
                         auto flags = std::make_shared<RenderFlags>();
                         addOptions(app, *job, *flags);
@@ -75,6 +81,12 @@ void addRenderCommand(CLI::App& root) {
                             if (!scene->file.empty()) return runSceneStage(*scene, "render", job->out, job->frames);
                             if (job->vdb.empty() || job->out.empty())
                                 throw UsageError("render needs --vdb FILE and --out X.exr (or a SCENE.json)");
+                            if (checkOnly()) {
+                                applyFlags(*flags, job->options);
+                                job->options.check();
+                                sequenceOutputs(job->out, job->options.aovs, 24);  // --out's extension
+                                return reportChecked("render");
+                            }
                             applyFlags(*flags, job->options);
                             const RenderReport r = renderSequence(*job);
                             for (const std::string& p : r.outputs) std::printf("%s\n", p.c_str());

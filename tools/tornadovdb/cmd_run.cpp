@@ -15,7 +15,8 @@ namespace {
 
 void printSummary(const RunSummary& s) {
     for (const auto& st : s.stages)
-        logInfo("stage " + st.name + (st.skipped ? ": up to date, skipped" : ": done") + " (" +
+        logInfo("stage " + st.name +
+                (st.noFrames ? ": folder readied, no frame made" : st.skipped ? ": up to date, skipped" : ": done") + " (" +
                 std::to_string(st.seconds).substr(0, 5) + " s) -> " + st.dir);
     if (!s.fitJson.empty()) {
         std::printf("footage:     %s\n", s.footage.c_str());
@@ -52,8 +53,9 @@ Scene sceneForClip(const std::string& clip, const std::string& out, const std::v
     if (!write) return parseScene(cs.text, cs.sceneFile);
     const bool written = writeClipScene(cs, overwrite);
     logInfo(clip + ": " + cs.footage);
-    std::printf("scene for %s (%s %s; edit it and run it again: tornadovdb run %s):\n%s", clip.c_str(),
-                written ? "written to" : "unchanged in", cs.sceneFile.c_str(), cs.sceneFile.c_str(), cs.text.c_str());
+    std::printf("scene for %s (%s %s; to run it after editing it: tornadovdb run %s):\n%s", clip.c_str(),
+                written ? "written to" : "unchanged in", cs.sceneFile.c_str(), shellQuote(cs.sceneFile).c_str(),
+                cs.text.c_str());
     std::fflush(stdout);
     return loadScene(cs.sceneFile);
 }
@@ -62,32 +64,47 @@ namespace {
 
 const char* kSetHelp =
     "override a scene value, PATH=VALUE with PATH as in the scene file (render.samples=64, "
-    "footage.frames=[1,40], density.octaves=5); VALUE is JSON, or a string; repeatable";
+    "density.fbm.octaves=5, footage.frames=1-40, footage.frames=[1,40] for frames 1 and 40, shape.shot=2); "
+    "VALUE is JSON (a number, a list, true) or else a string; an unknown PATH is named with the nearest key; "
+    "repeatable";
 
 }  // namespace
 
 int runSceneStage(const SceneArgs& args, const std::string& stage, const std::string& out, const std::string& frames) {
     // Flags of the non-scene form would be silently ignored: refuse them, naming the way to say it.
-    std::vector<std::string> stray;
+    std::vector<std::string> stray, instead;
     for (const CLI::Option* opt : args.app->get_options()) {
         const std::string name = opt->get_name();
         if (opt->count() == 0 || name == "scene" || name == "--set" || name == "--out" || name == "--frames" ||
             name == "--help")
             continue;
         stray.push_back(name);
+        // The scene key the flag sets, with the value given: what to write instead.
+        if (const std::string key = sceneKeyOfFlag(name, stage); !key.empty()) {
+            const std::vector<std::string>& given = opt->results();
+            const std::string value = given.empty() || opt->get_type_size() == 0 ? "true" : given.back();
+            instead.push_back("--set " + shellQuote(key + "=" + value));
+        }
     }
     if (!stray.empty()) {
-        std::string list;
+        std::string list, sets;
         for (const std::string& f : stray) list += (list.empty() ? "" : ", ") + f;
+        for (const std::string& s : instead) sets += (sets.empty() ? "" : " ") + s;
         throw UsageError(stage + " " + args.file + ": " + list + (stray.size() == 1 ? " does" : " do") +
                          " not apply with a scene file (its values come from the file; only --out and --frames "
-                         "override them directly); override any scene value with --set PATH=VALUE, e.g. --set "
-                         "render.samples=64");
+                         "override them directly); " +
+                         (sets.empty() ? std::string("override a scene value with --set PATH=VALUE, PATH as in the "
+                                                     "scene file")
+                                       : "with a scene that is " + sets));
     }
     const Scene scene = loadSceneWithOverrides(args.file, out, args.sets);
     RunOptions options;
     options.frames = frames;
     options.only = {stage};
+    if (checkOnly()) {
+        plannedFrames(scene, options);  // --frames against the scene's frames
+        return reportChecked(stage);
+    }
     printSummary(runScene(scene, options));
     return 0;
 }
@@ -108,6 +125,12 @@ void addRunCommand(CLI::App& root) {
                     "(footage, segment, fit, ...); stages whose outputs are complete and were made from the "
                     "same settings are skipped",
                     [](CLI::App& app) -> Runner {
+                        app.footer(helpFooter({
+                                    "tornadovdb run scenes/default.json",
+                                    "tornadovdb run scenes/default.json --frames 1-3 --set render.samples=16 --set density.fbm.octaves=5",
+                                    "tornadovdb run scenes/default.json --set footage.frames=[1,40] --only cache,render",
+                                    "tornadovdb run storm.mp4 --out storm_tornado --shot 2",
+                                    "tornadovdb run storm.mp4 --set shape.shot=2 --frames 1-24"}));
                         struct Args {
                             std::string scene, out, frames, shot;
                             std::vector<std::string> only, sets;
@@ -151,13 +174,18 @@ void addRunCommand(CLI::App& root) {
                             if (!a->shot.empty()) sets.insert(sets.begin(), "shape.shot=\"" + a->shot + "\"");
                             const Scene scene = isSceneFile(a->scene)
                                                     ? loadSceneWithOverrides(a->scene, a->out, sets)
-                                                    : sceneForClip(a->scene, a->out, sets, false, !a->listFrames);
+                                                    : sceneForClip(a->scene, a->out, sets, false,
+                                                                   !a->listFrames && !checkOnly());
                             RunOptions options;
                             options.force = a->force;
                             options.frames = a->frames;
                             options.only = a->only;
                             options.prepare = a->prepare;
                             options.wait = !a->noWait;
+                            if (checkOnly()) {
+                                plannedFrames(scene, options);  // --frames against the scene's frames
+                                return reportChecked("run");
+                            }
                             if (a->listFrames) {
                                 for (int f : plannedFrames(scene, options)) std::printf("%d\n", f);
                                 return 0;

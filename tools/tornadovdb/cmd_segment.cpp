@@ -112,6 +112,8 @@ void addSegmentCommand(CLI::App& root) {
         "Funnel silhouettes from a clip: DIR/silhouette.####.png (255 = funnel, #### = source "
         "frame), DIR/segment_report.json and DIR/histogram.png",
         [](CLI::App& app) -> Runner {
+            app.footer(helpFooter({
+                                "tornadovdb segment storm.mp4 --out segment --frames 1-24"}));
             auto clip = std::make_shared<std::string>();
             auto out = std::make_shared<std::string>();
             auto footageOptions = std::make_shared<FootageOptions>();

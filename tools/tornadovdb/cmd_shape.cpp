@@ -13,6 +13,8 @@ void addShapeCommand(CLI::App& root) {
         "Revolve fit.json into 3D funnels: DIR/funnel.####.obj (or .ply) per frame and "
         "DIR/control_points.json (each level's centre and radius in metres, Y up)",
         [](CLI::App& app) -> Runner {
+            app.footer(helpFooter({
+                                "tornadovdb shape fit/fit.json --out shape"}));
             struct Args {
                 std::string fit, out, frames = "all";
                 ShapeOptions shape;

@@ -23,6 +23,8 @@ void addSynthCommand(CLI::App& root) {
                     "Make a synthetic tornado clip with ground truth: DIR/clip.mp4 (or a PNG "
                     "sequence), DIR/truth/silhouette.####.png and DIR/truth.json",
                     [](CLI::App& app) -> Runner {
+                        app.footer(helpFooter({
+                                    "tornadovdb synth --out synth --size 480 --frames 48"}));
                         auto out = std::make_shared<std::string>();
                         auto o = std::make_shared<SynthOptions>();
                         auto png = std::make_shared<bool>(false);

@@ -28,6 +28,18 @@ void registerCommand(CLI::App& root, const std::string& name, const std::string&
 /// The runner selected during parsing (empty when no subcommand was given).
 Runner& selectedRunner();
 
+/// `tornadovdb --check CMD ...`: parse the command line and validate the scene it names with its
+/// --set values (run, init, and the SCENE form of cache, render and preview; a clip: the scene
+/// made for it), then exit 0: nothing runs, nothing is written. Other commands only parse.
+bool& checkOnly();
+/// What --check prints once the command line passed (stdout), returning exit code 0.
+int reportChecked(const std::string& command);
+
+/// A subcommand's --help footer: its example command lines ("Examples:", one a line, each
+/// starting with "tornadovdb "; tests/cli/doc_examples_test.cpp checks every one with --check),
+/// then the exit codes.
+std::string helpFooter(const std::vector<std::string>& examples);
+
 void addSynthCommand(CLI::App& root);
 void addRunCommand(CLI::App& root);
 void addSegmentCommand(CLI::App& root);

@@ -15,6 +15,7 @@
 #include "tornado/core/error.h"
 #include "tornado/core/log.h"
 #include "tornado/core/json_fields.h"
+#include "tornado/scene/scene.h"
 
 namespace tornado::cli {
 
@@ -26,8 +27,25 @@ Runner& selectedRunner() {
 void registerCommand(CLI::App& root, const std::string& name, const std::string& description,
                      const std::function<Runner(CLI::App&)>& add) {
     CLI::App* sub = root.add_subcommand(name, description);
+    sub->footer(exitCodeHelp());
     auto runner = std::make_shared<Runner>(add(*sub));
     sub->callback([runner] { selectedRunner() = *runner; });
+}
+
+bool& checkOnly() {
+    static bool check = false;
+    return check;
+}
+
+int reportChecked(const std::string& command) {
+    std::printf("tornadovdb %s: valid (--check: nothing was run or written)\n", command.c_str());
+    return 0;
+}
+
+std::string helpFooter(const std::vector<std::string>& examples) {
+    std::string text = "Examples:\n";
+    for (const std::string& e : examples) text += "  " + e + "\n";
+    return text + "\n" + exitCodeHelp();
 }
 
 std::string frameSpecHelp() { return "frames to use: 1-241, 1-90x2 (every 2nd), 5,7,9, 10- or all"; }
@@ -117,10 +135,24 @@ int reportParseError(CLI::App& app, const CLI::ParseError& e) {
     std::string message = e.what();
     if (dynamic_cast<const CLI::ExtrasError*>(&e)) {
         message.clear();
-        for (const std::string& arg : app.remaining(true)) {
+        const std::vector<std::string> rest = app.remaining(true);
+        const CLI::App* last = scopes.back();
+        const bool takesSet = last != &app && last->get_option_no_throw("--set") != nullptr;
+        for (size_t i = 0; i < rest.size(); ++i) {
+            const std::string& arg = rest[i];
             const bool isFlag = arg.size() > 1 && arg[0] == '-';
+            std::string hint = isFlag ? flagSuggestion(arg, scopes) : "";
+            // Another stage's flag given to a command that takes scene values: its --set.
+            const std::string flag = arg.substr(0, arg.find('='));
+            const std::string key = isFlag && takesSet ? sceneKeyOfFlag(flag) : "";
+            if (!key.empty()) {
+                std::string value = "VALUE";
+                if (arg.find('=') != std::string::npos) value = arg.substr(arg.find('=') + 1);
+                else if (i + 1 < rest.size() && rest[i + 1].rfind("-", 0) != 0) value = rest[++i];
+                hint = " (a scene value: --set " + shellQuote(key + "=" + value) + ")";
+            }
             message += (message.empty() ? "" : "; ") + std::string(isFlag ? "unknown flag " : "unexpected argument ") +
-                       arg + (isFlag ? flagSuggestion(arg, scopes) : "");
+                       arg + hint;
         }
         if (message.empty()) message = e.what();
     }
@@ -152,10 +184,12 @@ int main(int argc, char** argv) {
     app.add_option("--threads", threads, "worker threads (0 = all cores)")->check(CLI::NonNegativeNumber);
     app.add_flag("--quiet,-q", LogConfig::quiet(), "only warnings and errors on stderr");
     app.add_flag("--verbose,-v", LogConfig::verbose(), "debug logging on stderr");
+    app.add_flag("--check", cli::checkOnly(),
+                 "parse the command line and validate the scene it names with its --set values (run, init, and "
+                 "cache/render/preview SCENE), then exit: nothing runs, nothing is written");
     app.require_subcommand(1);
     app.fallthrough();
-    app.footer("Exit codes: 0 success, 2 usage, 3 bad input, 4 output not writable, "
-               "5 refused (budget), 70 internal error.");
+    app.footer(exitCodeHelp());
 
     cli::addRunCommand(app);
     cli::addInitCommand(app);
@@ -177,6 +211,13 @@ int main(int argc, char** argv) {
         return cli::reportParseError(app, e);
     }
     for (CLI::App* sub : app.get_subcommands()) command += " " + sub->get_name();
+    // The commands that read a scene validate it themselves under --check; the others have
+    // nothing to validate past their flags.
+    if (cli::checkOnly() && !app.get_subcommands().empty()) {
+        const std::string name = app.get_subcommands().front()->get_name();
+        if (name != "run" && name != "init" && name != "cache" && name != "render" && name != "preview")
+            return cli::reportChecked(name);
+    }
 
     std::unique_ptr<tbb::global_control> threadLimit;
     if (threads > 0)

@@ -56,6 +56,14 @@ struct BusyError : Error {
 std::string overBudgetMessage(const std::string& subject, double bytes, double budgetBytes,
                               const std::string& purpose = "", const std::string& advice = "");
 
+/// The exit-code line of every command's --help: each ExitCode and what it means, in one place
+/// (the README's exit-code table says the same).
+std::string exitCodeHelp();
+
+/// `s` as one word for a POSIX shell: as it is when it holds only characters no shell reads
+/// specially, else in single quotes (a quote inside as '\''). For commands a message suggests.
+std::string shellQuote(const std::string& s);
+
 /// An internal invariant failed (a bug in tornadovdb).
 struct InternalError : Error {
     explicit InternalError(const std::string& w) : Error(ExitCode::Internal, w) {}

@@ -20,6 +20,11 @@ void logInfo(const std::string& msg);
 void logWarn(const std::string& msg);
 void logDebug(const std::string& msg);
 
+/// "1 jump", "2 jumps": a count and its noun, plural unless one (`plural` when not noun + "s").
+inline std::string countOf(long long n, const std::string& noun, const std::string& plural = "") {
+    return std::to_string(n) + " " + (n == 1 ? noun : plural.empty() ? noun + "s" : plural);
+}
+
 /// Progress over a known number of items. On a TTY one thread redraws a bar at most every
 /// 250 ms from an atomic counter; elsewhere each `done()` prints one line (e.g. one per frame).
 class Progress {

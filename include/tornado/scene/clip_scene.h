@@ -32,6 +32,7 @@ nlohmann::json clipSceneDefaults();
 /// The scene made for a clip.
 struct ClipScene {
     std::string clip;        ///< as given
+    std::string outputArg;   ///< the output folder as given ("" = the default, clipOutputDir)
     std::string sceneFile;   ///< <output>/scene.json
     nlohmann::json scene;    ///< the scene: clipSceneDefaults(), the clip, name and output (absolute)
     std::string text;        ///< what scene.json holds (version, name, output, then the sections in order)
