@@ -749,6 +749,12 @@ TEST_F(Cli, MessagesNameWhatTheUserTypedAndQuoteWhatTheyMayCopy) {
     EXPECT_FALSE(contains(r.out, "1 jumps")) << r.out;
     EXPECT_FALSE(contains(r.out, "1 frames")) << r.out;
     EXPECT_TRUE(contains(r.out, "7 frames")) << r.out;
+    // A 4-frame shot cannot wait 30 frames between jumps: a warning saying so, no negative cost.
+    tornado::writeFitJson(fit.string(), tornado::testing::syntheticFit(4));
+    r = run("extend " + fit.string() + " --frames 96 --out " + (work / "long.json").string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_FALSE(contains(r.out, "jump cost -")) << r.out;
+    EXPECT_TRUE(contains(r.err, "the shot has 4 usable frames, fewer than extend.mean_run_frames (30)")) << r.err;
 }
 
 namespace {

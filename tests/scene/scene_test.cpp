@@ -60,7 +60,8 @@ TEST(Scene, VersionIsRequiredAndChecked) {
 }
 
 TEST(Scene, WrongTypesNameWhatWasExpected) {
-    const std::string msg = problemsOf(R"({"version": 1, "footage": {"path": 5, "frames": 3},
+    // (A number is a frame spec's natural form, "frames": 3; a boolean is not.)
+    const std::string msg = problemsOf(R"({"version": 1, "footage": {"path": 5, "frames": true},
                                            "fit": {"hierarchy": [5, "ten"]}})");
     EXPECT_TRUE(has(msg, "$.footage.path: expected a string, found 5")) << msg;
     EXPECT_TRUE(has(msg, "$.footage.frames: expected a string")) << msg;
@@ -228,6 +229,38 @@ TEST(Scene, SetOverridesAreAppliedBeforeValidation) {
         << error("render.samples.x=1");
     EXPECT_TRUE(has(error("render.samples"), "expected PATH=VALUE")) << error("render.samples");
     EXPECT_TRUE(has(error("render..samples=2"), "empty key")) << error("render..samples=2");
+}
+
+// Issue 28 item 9: the natural forms of --set. A shot number and frame lists as JSON (a number,
+// an array of integers) are what the text keys hold; a key given at the wrong level is named by
+// its whole path; a flag maps to the scene key it sets.
+TEST(Scene, SetTakesNumbersAndListsForFrameAndShotKeysAndNamesKeysAtTheWrongLevel) {
+    const std::string text = R"({"version": 1, "footage": {"path": "a.mp4"}})";
+    const Scene s = parseScene(text, "/s/x.json",
+                               {"shape.shot=2", "footage.frames=[1,40]", "compare.frames=7", "render.frames=[3,5]"});
+    EXPECT_EQ(s.cache.shape.shot, "2");
+    EXPECT_EQ(s.footage.frames, "1,40");
+    EXPECT_EQ(s.compareFrames, "7");
+    EXPECT_EQ(s.renderFrames, "3,5");
+    EXPECT_EQ(parseScene(text, "/s/x.json", {"footage.frames=1-40"}).footage.frames, "1-40");
+    EXPECT_EQ(parseScene(text, "/s/x.json", {"shape.shot=2"}).toJson(), parseScene(text, "/s/x.json", {"shape.shot=\"2\""}).toJson())
+        << "2 and \"2\" are one scene (one stamp)";
+    auto error = [&](const std::string& set) -> std::string {
+        try {
+            parseScene(text, "/s/x.json", {set});
+        } catch (const Error& e) {
+            return e.what();
+        }
+        return "";
+    };
+    EXPECT_TRUE(has(error("density.octaves=5"), "$.density.octaves: unknown key (did you mean \"density.fbm.octaves\"?)"))
+        << error("density.octaves=5");
+    EXPECT_TRUE(has(error("shape.shot=2.5"), "$.shape.shot: expected a string")) << error("shape.shot=2.5");
+    EXPECT_TRUE(has(error("footage.frames=[1,\"x\"]"), "$.footage.frames")) << error("footage.frames=[1,\"x\"]");
+    EXPECT_EQ(sceneKeyOfFlag("--spp", "render"), "render.samples");
+    EXPECT_EQ(sceneKeyOfFlag("--voxel-size", "cache"), "cache.voxel_size_m");
+    EXPECT_EQ(sceneKeyOfFlag("--octaves", "cache"), "density.fbm.octaves");
+    EXPECT_EQ(sceneKeyOfFlag("--no-such-flag"), "");
 }
 
 // Stage stamps come from the sections' own declarations: every section feeds a stage, and a

@@ -1,5 +1,6 @@
 // tornadovdb extend: a fitted sequence made any length with video textures.
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 
@@ -72,11 +73,26 @@ void addExtendCommand(CLI::App& root) {
                 logInfo("extend: " + std::to_string(seq.frames.size()) + " -> " + std::to_string(frames) +
                         " frames in " + std::to_string(secs) + " s");
                 const ExtendStats& s = r.stats;
+                // A shot shorter than the mean run cannot wait that long between jumps: say so, in
+                // place of a jump cost driven below zero (a bonus) trying to.
+                if (s.usableSources < a->o.meanRunFrames) {
+                    char w[240];
+                    std::snprintf(w, sizeof w,
+                                  "extend: the shot has %s, fewer than extend.mean_run_frames (%g): it jumps every "
+                                  "%.1f frames on average (%s in %d)",
+                                  countOf(s.usableSources, "usable frame").c_str(), a->o.meanRunFrames,
+                                  s.jumps > 0 ? double(frames) / s.jumps : double(frames),
+                                  countOf(s.jumps, "jump").c_str(), frames);
+                    logWarn(w);
+                }
+                char cost[64];
+                std::snprintf(cost, sizeof cost, s.jumpCost >= 0 ? "jump cost %.4g px" : "jump bonus %.4g px",
+                              std::fabs(s.jumpCost));
                 std::printf("wrote %s: %s, %s, %d of %s used\n"
-                            "max step %.4g px (source max %.4g px), sigma %.4g px, jump cost %.4g px, %s\n",
+                            "max step %.4g px (source max %.4g px), sigma %.4g px, %s, %s\n",
                             a->out.c_str(), countOf(frames, "frame").c_str(), countOf(s.jumps, "jump").c_str(),
                             s.distinctSources, countOf(s.usableSources, "source frame").c_str(), s.outputMaxStep,
-                            s.sourceMaxStep, s.sigma, s.jumpCost, countOf(s.transitions, "transition").c_str());
+                            s.sourceMaxStep, s.sigma, cost, countOf(s.transitions, "transition").c_str());
                 return 0;
             };
         });
