@@ -465,9 +465,13 @@ TEST_F(BadInput, RunAndInitOnAClipRefuseMissingAndUnreadableClips) {
         expectRefused(tool(cmd + q(dir_ / "half.mp4") + " --out " + q(out)), 3, {"half.mp4", "truncated"}, out);
         expectRefused(tool(cmd + q(dir_ / "none" / "frame.####.png") + " --out " + q(out)), 3,
                       {"frame.####.png", "does not exist", expected}, out);
-        // A bad --set is the scene's message, before anything is written.
-        expectRefused(tool(cmd + q(clip()) + " --out " + q(out) + " --set render.sampels=4"), 3,
-                      {"scene.json", "$.render.sampels", "did you mean \"samples\""}, out);
+        // A bad --set is the command line's (no scene.json was written), before anything is.
+        const ToolRun bad = tool(cmd + q(clip()) + " --out " + q(out) + " --set render.sampels=4");
+        expectRefused(bad, 3,
+                      {"the scene for " + clip().string() + " with the --set values (nothing written)",
+                       "$.render.sampels", "did you mean \"samples\""},
+                      out);
+        EXPECT_FALSE(contains(bad.err, "scene.json")) << bad.err;
     }
     // No folder named after the clip appeared in the current directory either.
     EXPECT_FALSE(fs::exists("storm_tornado"));

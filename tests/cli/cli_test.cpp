@@ -732,7 +732,7 @@ TEST_F(Cli, MessagesNameWhatTheUserTypedAndQuoteWhatTheyMayCopy) {
     EXPECT_TRUE(contains(r.err, "did you mean \"density.fbm.octaves\"")) << r.err;
     EXPECT_FALSE(contains(r.err, (fresh / "scene.json").string())) << r.err;
     EXPECT_FALSE(fs::exists(fresh));
-    // The clip has 8 frames: 9 is the first one --frames 9-10 asks for that it does not have.
+    // The clip has 8 frames: 9 is the first one --frames 7-10 asks for that it does not have.
     r = run("-q --check run '" + clipCopy.string() + "' --out '" + fresh.string() + "' --frames 7-10");
     EXPECT_EQ(r.code, 3) << r.both;
     EXPECT_TRUE(contains(r.err, "asks for frame 9 ")) << r.err;
@@ -857,4 +857,17 @@ TEST(CliPreview, TheGroundsEdgeColumnsMatchTheirNeighbours) {
         EXPECT_LT(peak, 1.5 * peakIn) << "column " << x << ": peak " << peak << " against " << peakIn << " inside";
     }
     fs::remove_all(plain);
+}
+
+// Issue 28, item 10: `run --prepare` readies the per-frame stages' folders without a frame, and
+// said "stage render: up to date, skipped" with render/ empty.
+TEST(CliPrepare, StagesReadiedWithoutAFrameAreNotReportedUpToDate) {
+    tornado::test::ScratchDir dir("tornado_cli_prepare");
+    const RunResult r = run("run " + (fs::path(TORNADO_TEST_DATA_DIR) / ".." / ".." / "scenes" / "default.json").string() +
+                            " --out " + dir.path() + " --prepare");
+    ASSERT_EQ(r.code, 0) << r.both;
+    for (const char* stage : {"render", "preview"}) {
+        EXPECT_FALSE(contains(r.err, std::string("stage ") + stage + ": up to date")) << r.err;
+        EXPECT_TRUE(contains(r.err, std::string("stage ") + stage + ": folder readied, no frame made")) << r.err;
+    }
 }

@@ -128,7 +128,7 @@ void addRunCommand(CLI::App& root) {
                         app.footer(helpFooter({
                                     "tornadovdb run scenes/default.json",
                                     "tornadovdb run scenes/default.json --frames 1-3 --set render.samples=16 --set density.fbm.octaves=5",
-                                    "tornadovdb run scenes/default.json --set footage.frames=[1,40] --only cache,render",
+                                    "tornadovdb run scenes/default.json --set 'footage.frames=[1,40]' --only cache,render",
                                     "tornadovdb run storm.mp4 --out storm_tornado --shot 2",
                                     "tornadovdb run storm.mp4 --set shape.shot=2 --frames 1-24"}));
                         struct Args {
