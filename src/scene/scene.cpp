@@ -120,7 +120,7 @@ SceneTable renderSection() {
     SceneTable t("render");
     t.value("enabled", &Scene::renderEnabled, "render the cache");
     t.value("vdb", &Scene::renderVdb, "render this VDB file or '#' pattern instead of the cache");
-    t.value("frames", &Scene::renderFrames, "frames of a render.vdb pattern (\"\" = all found)");
+    t.value("frames", &Scene::renderFrames, "frames of a render.vdb pattern (\"\" = all found)").textFromNumbers();
     t.merge(part(&Scene::render), render::renderTable());
     return t;
 }
@@ -136,7 +136,7 @@ SceneTable previewSection() {
 SceneTable compareSection() {
     SceneTable t("compare");
     t.value("enabled", &Scene::compareEnabled, "compare preview and render");
-    t.value("frames", &Scene::compareFrames, "frames to compare (\"\" = first, middle and last)");
+    t.value("frames", &Scene::compareFrames, "frames to compare (\"\" = first, middle and last)").textFromNumbers();
     t.value("movie", &Scene::compareMovie,
             "also write compare/preview_vs_render.mp4 and compare/input_vs_render.mp4 over every frame (H.264)");
     return t;
@@ -266,6 +266,19 @@ void applySceneOverride(json& root, const std::string& assignment, const std::st
 
 namespace {
 
+/// Every key a scene may hold ("$.density.fbm.octaves"), from a scene with every section filled
+/// (the defaults, synthetic footage included), for the "did you mean" of a key at the wrong level.
+const std::vector<std::string>& sceneKeyPaths() {
+    static const std::vector<std::string> paths = [] {
+        Scene s;
+        s.synthetic = SynthOptions{};
+        json j = s.toJson();
+        j["footage"]["path"] = "";
+        return keyPaths(j);
+    }();
+    return paths;
+}
+
 /// A path relative to the scene file's folder (absolute paths as they are).
 std::string besideScene(const std::string& path, const fs::path& base) {
     if (path.empty() || fs::path(path).is_absolute()) return path;
@@ -309,6 +322,7 @@ Scene parseScene(const std::string& text, const std::string& file, const std::ve
     }
     for (const std::string& o : overrides) applySceneOverride(root, o, file);
     JsonDiagnostics diag(file);
+    diag.setKnownPaths(sceneKeyPaths());
     Scene s;
     s.file = file;
     const fs::path base = file.empty() ? fs::current_path() : fs::absolute(file).parent_path();
@@ -431,6 +445,19 @@ std::string sceneKeysMarkdown() {
               cell(k.doc) + " |\n";
     }
     return md;
+
+std::string sceneKeyOfFlag(const std::string& flag, const std::string& stage) {
+    const std::vector<std::string> own = sceneSectionsOf(stage);
+    std::string any;
+    for (const KeyDoc& k : sceneKeyDocs()) {
+        const std::vector<std::string> names = detail::splitList(k.flag);
+        if (std::find(names.begin(), names.end(), flag) == names.end()) continue;
+        const std::string section = k.key.substr(0, k.key.find('.'));
+        if (std::find(own.begin(), own.end(), section) != own.end()) return k.key;
+        if (any.empty()) any = k.key;
+    }
+    return any;
+}
 }
 
 std::vector<std::string> sceneSectionKeys() {

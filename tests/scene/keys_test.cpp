@@ -80,6 +80,8 @@ TEST(KeyReference, KnownKeysCarryTheirDefaultRangeUnitAndFlag) {
     EXPECT_EQ(keyUnit(find("camera.film_width_mm")), "mm");
     EXPECT_NE(find("wind.model").type.find("burgers_rott"), std::string::npos);
     EXPECT_FALSE(find("density.layers[].thickness_radii").doc.empty());
+    EXPECT_EQ(find("density.fbm.octaves").flag, "--octaves");
+    EXPECT_EQ(find("deck.fbm.octaves").flag, "--deck-octaves");  // a section's prefixed flags
 }
 
 TEST(KeyReference, DocsKeysMdIsTheGeneratedReference) {

@@ -90,6 +90,9 @@ std::vector<KeyDoc> sceneKeyDocs();
 std::string keyUnit(const KeyDoc& k);
 /// The key reference as Markdown: one table per scene section.
 std::string sceneKeysMarkdown();
+/// The scene key a stage's command-line flag sets ("--voxel-size" -> "cache.voxel_size", "--spp"
+/// -> "render.samples"), a section of `stage` first; "" when no scene key has that flag.
+std::string sceneKeyOfFlag(const std::string& flag, const std::string& stage = "");
 
 /// The scene's sections in file order ("footage", "segment", "fit", ..., "compare").
 std::vector<std::string> sceneSectionKeys();
