@@ -445,6 +445,7 @@ std::string sceneKeysMarkdown() {
               cell(k.doc) + " |\n";
     }
     return md;
+}
 
 std::string sceneKeyOfFlag(const std::string& flag, const std::string& stage) {
     const std::vector<std::string> own = sceneSectionsOf(stage);
@@ -457,7 +458,6 @@ std::string sceneKeyOfFlag(const std::string& flag, const std::string& stage) {
         if (any.empty()) any = k.key;
     }
     return any;
-}
 }
 
 std::vector<std::string> sceneSectionKeys() {
