@@ -70,7 +70,10 @@ struct FrameStream::State {
                 const bool wanted = f == frames[want], tailFrame = clip.isTailFrame(f);
                 std::optional<std::vector<uint8_t>> buf = pool.pop();
                 if (!buf) break;  // stopped
-                buf->resize(clip.rawFrameBytes(tailFrame));
+                // libswscale's SIMD rows may write a few bytes past a frame whose row is not a
+                // multiple of 16 bytes (a 200 px wide RGB24 frame): the buffer has room for them.
+                constexpr size_t kScalerSlack = 64;
+                buf->resize(clip.rawFrameBytes(tailFrame) + kScalerSlack);
                 const Conversion conversion = !wanted ? Conversion::None : tailFrame ? Conversion::Tool : Conversion::Reader;
                 const auto t0 = std::chrono::steady_clock::now();
                 const bool decoded = decoder->next(buf->data(), conversion, error);
