@@ -39,6 +39,7 @@ add_library(tornado_core STATIC
   src/core/error.cpp
   src/core/log.cpp
   src/core/atomic_file.cpp
+  src/core/interrupt.cpp
   src/core/frame_range.cpp
   src/core/image_io.cpp
   src/core/image_module.cpp

@@ -80,6 +80,10 @@ add_test(NAME pipeline.KillAnywhereThenResumeEqualsUninterrupted
                  $<TARGET_FILE:tornadovdb> $<TARGET_FILE:tornado_tree_compare>)
 # COST: the longest test starts first, so it runs beside the others rather than alone at the end.
 set_tests_properties(pipeline.KillAnywhereThenResumeEqualsUninterrupted PROPERTIES TIMEOUT 600 LABELS pipeline COST 10000)
+add_test(NAME pipeline.InterruptedCommandsCleanUpAndResume
+         COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/pipeline/interrupt_test.sh
+                 $<TARGET_FILE:tornadovdb> $<TARGET_FILE:tornado_tree_compare>)
+set_tests_properties(pipeline.InterruptedCommandsCleanUpAndResume PROPERTIES TIMEOUT 600 LABELS pipeline)
 # Starts its own single-node SLURM (slurm-wlm + munge, TORNADO_WITH_SLURM=1 tools/install_deps.sh);
 # skipped, with the reason, when they are missing or cannot start. `ctest -L slurm` runs it alone.
 add_test(NAME pipeline.SlurmFarmEqualsLocalRun

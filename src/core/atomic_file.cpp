@@ -55,6 +55,8 @@ bool parseOwner(const std::string& name, long& pid, std::string& host) {
     return !host.empty();
 }
 
+size_t removeStale(const std::string& dir, bool recursive);
+
 }  // namespace
 
 AtomicFile::AtomicFile(std::string finalPath) : final_(std::move(finalPath)) {
@@ -113,20 +115,27 @@ void ensureOutputDir(const std::string& dir) {
     if (!f) throw OutputError("output folder " + dir + " is not writable: " + std::strerror(errno));
     std::fclose(f);
     fs::remove(probe, ec);
+    // What a killed or interrupted writer of this machine left here goes before anything new is
+    // written beside it (the folder's own files; `run` sweeps its whole tree).
+    removeStale(dir, false);
 }
 
-size_t removeStaleTemporaries(const std::string& dir) {
+namespace {
+
+/// removeStaleTemporaries over `dir`'s own entries, or (recursive) everything under it.
+size_t removeStale(const std::string& dir, bool recursive) {
     size_t removed = 0;
     std::error_code ec;
     if (!fs::is_directory(dir, ec)) return 0;
     const pid_t self = getpid();
     for (fs::recursive_directory_iterator it(dir, ec), end; !ec && it != end; it.increment(ec)) {
         const std::string name = it->path().filename().string();
+        std::error_code tec;
+        const bool folder = it->is_directory(tec);
+        if (folder && !recursive) it.disable_recursion_pending();
         long pid = 0;
         std::string host;
         if (!parseOwner(name, pid, host) || host != hostTag()) continue;
-        std::error_code tec;
-        const bool folder = it->is_directory(tec);
         if (folder) it.disable_recursion_pending();  // its files are the temporary's own
         else if (!it->is_regular_file(tec)) continue;
         // Alive (or not ours to signal) means a writer may still be at work: leave it.
@@ -135,6 +144,10 @@ size_t removeStaleTemporaries(const std::string& dir) {
     }
     return removed;
 }
+
+}  // namespace
+
+size_t removeStaleTemporaries(const std::string& dir) { return removeStale(dir, true); }
 
 std::string framePath(const std::string& dir, const std::string& prefix, int frame,
                       const std::string& ext) {

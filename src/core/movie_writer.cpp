@@ -20,6 +20,7 @@
 #include "tornado/core/child_process.h"
 #include "tornado/core/color.h"
 #include "tornado/core/error.h"
+#include "tornado/core/interrupt.h"
 
 namespace fs = std::filesystem;
 
@@ -110,6 +111,7 @@ void MovieWriter::fail(const std::string& what) {
 
 void MovieWriter::addFrame(const uint8_t* rgb, size_t stride) {
     if (!proc_) throw OutputError("movie " + path_ + ": frame added after the movie was finished or failed");
+    throwIfInterrupted();  // the encoder is stopped and its temporary removed as the writer goes
     const size_t rowBytes = size_t(width_) * 3;
     if (stride == 0) stride = rowBytes;
     const uint8_t* data = rgb;

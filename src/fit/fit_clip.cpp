@@ -12,6 +12,7 @@
 #include "tornado/core/background_writer.h"
 #include "tornado/core/error.h"
 #include "tornado/core/image_io.h"
+#include "tornado/core/interrupt.h"
 #include "tornado/core/log.h"
 #include "tornado/fit/sequence_fitter.h"
 #include "tornado/footage/footage.h"
@@ -225,6 +226,7 @@ private:
         const bool track = tracking();
         std::unique_ptr<FrameStream> stream = backgrounds() || track ? job_.footage->stream(job_.frames) : nullptr;
         for (size_t i = 0; i < job_.frames.size(); ++i) {
+            throwIfInterrupted();
             const int f = job_.frames[i];
             Mask mask;
             if (i == 0) {

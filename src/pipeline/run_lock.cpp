@@ -23,6 +23,7 @@
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
+#include "tornado/core/interrupt.h"
 #include "tornado/core/log.h"
 
 namespace fs = std::filesystem;
@@ -149,8 +150,8 @@ struct Claim {
 /// another section counts; for the claim, overlapping frames or other settings.
 std::string conflictOf(const Claim& self, const Claim& other, bool folder) {
     if (folder) return other.folder ? "it is working on the folder as a whole (the analysis stages, a stage reset or compare)" : "";
-    if (other.all) return "it has the whole folder to itself (a run without --frames, or with --force or --prepare)";
-    if (self.all) return "this run needs the whole folder (no --frames, or --force or --prepare)";
+    if (other.all) return "it has the whole folder to itself (a run without --frames, or with --prepare)";
+    if (self.all) return "this run needs the whole folder (no --frames, or --prepare)";
     if (other.sceneKey != self.sceneKey) return "it runs other settings (another scene or --set) in the same folder";
     std::vector<int> both;
     std::set_intersection(self.frames.begin(), self.frames.end(), other.frames.begin(), other.frames.end(),
@@ -276,7 +277,10 @@ struct RunLock::Impl {
                         (folder ? "when that is done" : "when it ends") + " (--no-wait refuses instead of waiting)");
                 announced = blocker.file;
             }
-            std::this_thread::sleep_for(kPollInterval);
+            for (auto slept = std::chrono::milliseconds(0); slept < kPollInterval && !interrupted();
+                 slept += std::chrono::milliseconds(50))
+                std::this_thread::sleep_for(std::chrono::milliseconds(50));
+            throwIfInterrupted();
         }
         if (!announced.empty())
             logInfo(dir.string() + ": going on after waiting " +

@@ -10,6 +10,7 @@
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/core/frame_range.h"
+#include "tornado/core/interrupt.h"
 #include "tornado/core/log.h"
 #include "tornado/core/movie_writer.h"
 #include "tornado/fields/cloud_deck.h"
@@ -242,6 +243,7 @@ PreviewReport runPreview(const PreviewOptions& options) {
         options.height);
     const bool beautyOnly = writer.options().framePattern.empty();  // a movie alone
     for (int f : frames) {
+        throwIfInterrupted();
         PreviewStats stats;
         std::unique_ptr<render::Framebuffer> fb = writer.framebuffer();
         seq.render(f, *fb, &stats, beautyOnly);

@@ -15,6 +15,7 @@
 #endif
 
 #include "tornado/core/error.h"
+#include "tornado/core/interrupt.h"
 #include "tornado/shape/funnel_shape.h"
 
 namespace tornado::preview {
@@ -669,6 +670,7 @@ void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape
     const size_t W = size_t(fb.width);
     tbb::parallel_for(tbb::blocked_range<int>(0, tx * ty, 1), [&](const tbb::blocked_range<int>& r) {
         for (int t = r.begin(); t < r.end(); ++t) {
+            throwIfInterrupted();  // TBB cancels the other tiles and rethrows it here
             const int x0 = (t % tx) * ts, y0 = (t / tx) * ts;
             const int x1 = std::min(x0 + ts, fb.width), y1 = std::min(y0 + ts, fb.height);
             Tile tile(x0, y0, x1, y1);

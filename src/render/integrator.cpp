@@ -17,6 +17,7 @@
 #include "lit_blocks.h"
 #include "lit_march.h"
 #include "simd.h"
+#include "tornado/core/interrupt.h"
 #include "tornado/render/renderer.h"
 #include "tornado/render/shadow_cache.h"
 
@@ -784,6 +785,7 @@ Framebuffer renderFrame(const FrameScene& scene, const Camera& camera, const Ren
     const int ts = o.tileSize, tx = (o.width + ts - 1) / ts, ty = (o.height + ts - 1) / ts;
     tbb::parallel_for(tbb::blocked_range<int>(0, tx * ty, 1), [&](const tbb::blocked_range<int>& r) {
         for (int t = r.begin(); t < r.end(); ++t) {
+            throwIfInterrupted();  // TBB cancels the other tiles and rethrows it here
             const int x0 = (t % tx) * ts, y0 = (t / tx) * ts;
             integrator.renderTile(fb, x0, y0, std::min(x0 + ts, o.width), std::min(y0 + ts, o.height));
         }

@@ -13,6 +13,7 @@
 #include "tornado/core/color.h"
 #include "tornado/core/error.h"
 #include "tornado/core/frame_range.h"
+#include "tornado/core/interrupt.h"
 #include "tornado/core/log.h"
 #include "tornado/footage/footage.h"
 #include "tornado/render/debris.h"
@@ -388,6 +389,7 @@ RenderReport renderSequence(const RenderJob& job) {
         plate = std::make_unique<Footage>(job.plate, fo);
     }  // the main volume's density multiplier, from the first frame on disk
     for (int f : frames) {
+        throwIfInterrupted();
         const std::string vdbPath = expandFramePattern(job.vdb, f);
         VdbFrame vdb = loadVdbFrame(vdbPath, o.medium.gridName, o.debris.count > 0 ? o.medium.velocityGridName : "",
                                    o.medium.sampler, o.medium.up, o.medium.colourGridName);

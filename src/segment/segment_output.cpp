@@ -17,6 +17,7 @@
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/background_writer.h"
 #include "tornado/core/image_io.h"
+#include "tornado/core/interrupt.h"
 #include "tornado/core/log.h"
 #include "tornado/footage/footage.h"
 #include "tornado/plot/plot.h"
@@ -148,6 +149,7 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
     size_t decoded = 0;
     bool calibrated = false;
     auto segmentOne = [&](int frame, ImageF&& luminance, Image<uint8_t>&& display, ImageF&& image) {
+        throwIfInterrupted();
         auto t0 = Clock::now();
         SegmentedFrame out;
         out.frame = frame;

@@ -12,6 +12,7 @@
 #include "tornado/core/color.h"
 #include "tornado/core/error.h"
 #include "tornado/core/image_io.h"
+#include "tornado/core/interrupt.h"
 #include "tornado/core/log.h"
 
 namespace fs = std::filesystem;
@@ -392,6 +393,7 @@ SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& o) {
     truth["colours"] = truthColours(o);
     Progress progress("synth", size_t(o.frames));
     for (int f = 1; f <= o.frames; ++f) {
+        throwIfInterrupted();
         const SynthFrame fr = renderSynthFrame(o, f);
         writeImage8(framePath(framesDir, "frame", f, "png"), fr.image);
         writeMask(framePath(outs.truthDir, "silhouette", f, "png"), fr.truth);

@@ -73,6 +73,9 @@ std::shared_ptr<SceneArgs> addSceneArgument(CLI::App& app, const std::string& st
 ::tornado::Scene loadSceneWithOverrides(const std::string& file, const std::string& out,
                                         const std::vector<std::string>& sets);
 
+/// The exit codes, as every command's --help ends with them.
+std::string exitCodeLine();
+
 /// Validator for frame specs ("1-241", "1-90x2", "5,7,9", "all").
 std::string frameSpecHelp();
 

@@ -13,6 +13,7 @@
 
 #include "commands.h"
 #include "tornado/core/error.h"
+#include "tornado/core/interrupt.h"
 #include "tornado/core/log.h"
 #include "tornado/core/json_fields.h"
 
@@ -28,6 +29,11 @@ void registerCommand(CLI::App& root, const std::string& name, const std::string&
     CLI::App* sub = root.add_subcommand(name, description);
     auto runner = std::make_shared<Runner>(add(*sub));
     sub->callback([runner] { selectedRunner() = *runner; });
+}
+
+std::string exitCodeLine() {
+    return "Exit codes: 0 success, 2 usage, 3 bad input, 4 output not writable, 5 refused (budget), 6 another run "
+           "holds the output folder, 70 internal error, 130/143 interrupted (SIGINT/SIGTERM; unfinished files removed).";
 }
 
 std::string frameSpecHelp() { return "frames to use: 1-241, 1-90x2 (every 2nd), 5,7,9, 10- or all"; }
@@ -137,6 +143,9 @@ int main(int argc, char** argv) {
     // with SIGXFSZ mid-write; ignored, the write fails with EFBIG instead, so the writer reports
     // the file, removes its temporary and the process exits 4 like on a full disk.
     std::signal(SIGXFSZ, SIG_IGN);
+    // Ctrl-C, kill, a batch system's time limit: stop at the next safe point and unwind, so the
+    // outputs being written and the run's claim are removed (interrupt.h).
+    installInterruptHandlers();
     // Every frame allocates and frees its grids (tens of MB of 2 KB leaf nodes and multi-MB
     // tables): glibc would give the freed pages back to the kernel and fault them in again for the
     // next frame (~10 % of a cache's CPU time in page faults). Freed memory is kept for reuse
@@ -154,8 +163,7 @@ int main(int argc, char** argv) {
     app.add_flag("--verbose,-v", LogConfig::verbose(), "debug logging on stderr");
     app.require_subcommand(1);
     app.fallthrough();
-    app.footer("Exit codes: 0 success, 2 usage, 3 bad input, 4 output not writable, "
-               "5 refused (budget), 70 internal error.");
+    app.footer(cli::exitCodeLine());
 
     cli::addRunCommand(app);
     cli::addInitCommand(app);
@@ -184,8 +192,17 @@ int main(int argc, char** argv) {
     if (threads > 0)
         threadLimit = std::make_unique<tbb::global_control>(
             tbb::global_control::max_allowed_parallelism, size_t(threads));
+    // Whatever failed once a signal arrived failed because of it (an encoder killed with the
+    // process group, a stage stopped half-way): said as the interruption it is.
+    const auto interruptedExit = [&] {
+        std::fflush(stdout);
+        std::fprintf(stderr, "%s: interrupted by %s: stopped; its unfinished files are removed (run it again to "
+                     "finish the work)\n", command.c_str(), signalName(interruptSignal()).c_str());
+        return 128 + interruptSignal();
+    };
     try {
-        const int rc = cli::selectedRunner() ? cli::selectedRunner()() : int(ExitCode::Usage);
+        int rc = cli::selectedRunner() ? cli::selectedRunner()() : int(ExitCode::Usage);
+        if (interrupted()) rc = interruptedExit();
         // Every output is complete and renamed by now: skip tearing down the process's libraries
         // and thread pools (OpenVDB, TBB, OpenEXR, Embree), which only frees memory the kernel
         // frees anyway. Sanitizer builds exit normally so the leak checker runs.
@@ -195,12 +212,15 @@ int main(int argc, char** argv) {
 #endif
         return rc;
     } catch (const Error& e) {
+        if (interrupted()) return interruptedExit();
         std::fprintf(stderr, "%s: error: %s\n", command.c_str(), e.what());
         return int(e.code());
     } catch (const std::bad_alloc&) {
+        if (interrupted()) return interruptedExit();
         std::fprintf(stderr, "%s: error: out of memory\n", command.c_str());
         return int(ExitCode::Resource);
     } catch (const std::exception& e) {
+        if (interrupted()) return interruptedExit();
         std::fprintf(stderr, "%s: internal error: %s\n", command.c_str(), e.what());
         return int(ExitCode::Internal);
     }

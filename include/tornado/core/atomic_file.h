@@ -33,7 +33,8 @@ private:
 void writeTextFileAtomic(const std::string& path, const std::string& text);
 /// Reads a whole text file; throws InputError naming the path when missing or unreadable.
 std::string readTextFile(const std::string& path);
-/// Creates `dir` (and parents) and checks that it is writable; throws OutputError otherwise.
+/// Creates `dir` (and parents) and checks that it is writable; throws OutputError otherwise. The
+/// stale temporaries among its own files (removeStaleTemporaries, not recursive) are removed.
 void ensureOutputDir(const std::string& dir);
 /// Removes, anywhere under `dir`, the hidden temporaries (AtomicFile, temporary folders named
 /// with temporaryOwnerTag()) and write probes left by processes of this machine that are no

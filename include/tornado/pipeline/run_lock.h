@@ -4,7 +4,7 @@
 /// (`.tornadovdb-run.<pid>@<host>.json`: pid, host, start, command, frames, a hash of its
 /// settings), kept fresh by a heartbeat while it lives and removed when it ends. Two runs
 /// conflict unless both run the same settings over disjoint output frames (a farm's chunks); a
-/// run without `--frames`, with `--force` or `--prepare` claims the whole folder. On top of that,
+/// run without `--frames` or with `--prepare` claims the whole folder. On top of that,
 /// whole-folder work (the analysis stages, resetting a per-frame stage, compare) is done by one
 /// run at a time (FolderSection). A claim whose process is gone never blocks: on this host its
 /// pid is checked (with its start time, against pid reuse), from another host its heartbeat
@@ -18,7 +18,7 @@ namespace tornado {
 
 /// What a run is about to write in its output folder.
 struct RunClaim {
-    bool allFrames = true;    ///< the folder to itself (no --frames, --force, --prepare)
+    bool allFrames = true;    ///< the folder to itself (no --frames, or --prepare)
     std::vector<int> frames;  ///< else the output frames it writes, ascending
     std::string frameSpec;    ///< the frames as given, for messages ("all" with allFrames)
     std::string sceneKey;     ///< a hash of the resolved scene: other settings never share a folder
