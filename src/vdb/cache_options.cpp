@@ -40,6 +40,10 @@ const OptionTable<CacheOptions>& cacheTable() {
                 "run with camera.match_footage: bake Cd (vec3s) from the footage projected around the spine");
         t.value("memory_budget_gb", &C::memoryBudgetGB, "refuse frames whose grids exceed this (GB)", {0.001, 1e4},
                 "--memory-budget-gb");
+        t.value("disk_budget_gb", &C::diskBudgetGB,
+                "run: warn before baking when the run's cache files would take more disk than this (GB); refuse past "
+                "10x this or the disk's free space",
+                {0.001, 1e6});
         t.check([](const C& o, const std::string& path, std::vector<std::string>& e) {
             if (o.prefix.empty() || o.prefix.find('/') != std::string::npos)
                 e.push_back(path + ".prefix '" + o.prefix + "' must be a non-empty file name without '/'");

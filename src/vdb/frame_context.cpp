@@ -48,8 +48,9 @@ SourceContext frameSourceContext(const CacheOptions& o, const FrameContext& ctx,
     return c;
 }
 
-double estimateFrameBytes(const CacheOptions& o, const FrameContext& ctx) {
-    if (ctx.empty) return 0;
+FrameEstimate estimateFrame(const CacheOptions& o, const FrameContext& ctx) {
+    FrameEstimate e;
+    if (ctx.empty) return e;
     const double vs = o.voxelSizeMeters, vsVel = vs * o.velocityVoxelScale, band = o.bandVoxels * vs;
     // The density grid: every source's estimate at the density voxel; the vel grid (12 bytes a
     // voxel where the density's 4) over the same support at its coarser voxel, one voxel wider.
@@ -61,15 +62,19 @@ double estimateFrameBytes(const CacheOptions& o, const FrameContext& ctx) {
         if (s->volume() != "tornado") {  // a volume of its own: its density (and Cd) grid
             const double v = s->voxelMeters(vs);
             // Cd at 4 of its voxels: 12 bytes a voxel over 1/64 of them, one voxel wider.
-            bytes += s->estimateGridBytes(v, o.bandVoxels * v) * (o.colourOf ? 1.1 : 1.0);
+            const double grid = s->estimateGridBytes(v, o.bandVoxels * v);
+            bytes += grid * (o.colourOf ? 1.1 : 1.0);
+            e.extraVoxels += grid / 4;
             BBox3 box = s->bounds();
             box.pad(o.bandVoxels * v);
             bytes += treeNodeBytes(box, v, false);
             if (o.colourOf) bytes += treeNodeBytes(box, 4 * v, true);
             continue;
         }
-        bytes += s->estimateGridBytes(vs, band) + 3.0 * s->estimateGridBytes(vsVel, band + vsVel) *
-                                                      (o.colourOf ? 2.0 : 1.0);
+        const double density = s->estimateGridBytes(vs, band), vel = s->estimateGridBytes(vsVel, band + vsVel);
+        bytes += density + 3.0 * vel * (o.colourOf ? 2.0 : 1.0);
+        e.densityVoxels += density / 4;
+        e.velVoxels += vel / 4;
         main.expand(s->bounds());
     }
     if (!main.empty()) {
@@ -79,7 +84,25 @@ double estimateFrameBytes(const CacheOptions& o, const FrameContext& ctx) {
         bytes += treeNodeBytes(main, vs, false);
         bytes += treeNodeBytes(main, vsVel, true) * (o.colourOf ? 2.0 : 1.0);  // vel, and Cd at its voxel
     }
+    e.memoryBytes = bytes;
+    e.diskBytes = diskBytesOf(o, e);
+    return e;
+}
+
+double diskBytesOf(const CacheOptions& o, const FrameEstimate& e) {
+    // On disk a voxel is its values at the file's precision and a bit of its leaf's masks (the
+    // tree's tables are not written). Blosc and Zip gain little on the density's noise, but vel
+    // and Cd vary smoothly from voxel to voxel and shrink to about 2/5. Cd: the funnel's at its
+    // vel voxels, the deck's at 4 of its voxels (1/64 of them).
+    const double value = o.precision == Precision::Half ? 2 : 4, mask = 0.25;
+    const double smooth = o.compression == Compression::None ? 1.0 : 0.4;
+    const double vectors = e.velVoxels * (o.colourOf ? 2 : 1) + (o.colourOf ? e.extraVoxels / 64 : 0);
+    double bytes = (e.densityVoxels + e.extraVoxels) * (value + mask) + vectors * (3 * value * smooth + mask);
+    if (o.nanovdb)  // full floats, the funnel's density and vel
+        bytes += e.densityVoxels * (4 + mask) + e.velVoxels * (12 + mask);
     return bytes;
 }
+
+double estimateFrameBytes(const CacheOptions& o, const FrameContext& ctx) { return estimateFrame(o, ctx).memoryBytes; }
 
 }  // namespace tornado

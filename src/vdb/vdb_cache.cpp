@@ -28,6 +28,7 @@
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/core/frame_range.h"
+#include "tornado/core/interrupt.h"
 #include "tornado/core/log.h"
 #include "tornado/fields/density_source.h"
 #include "tornado/fields/funnel_density.h"
@@ -153,24 +154,41 @@ void checkBudget(const CacheOptions& o, const FrameContext& ctx, double bytes, c
 /// the cutoff become active, the others stay 0. Leaves are baked in parallel into nodes of their
 /// own and only those with active voxels join the tree (in order): the tree does not depend on
 /// the thread count.
+/// The union of the bakers' candidate leaves, in first-listed order, and per leaf the bakers that
+/// list it (left empty with one baker: it lists them all).
+void candidateUnion(const std::vector<std::unique_ptr<SourceBaker>>& bakers, std::vector<LeafOrigin>& leaves,
+                    std::vector<std::vector<int>>& owners) {
+    if (bakers.size() == 1) {
+        leaves = bakers[0]->candidateLeaves();
+        return;
+    }
+    std::map<std::array<int, 3>, size_t> index;
+    for (size_t b = 0; b < bakers.size(); ++b)
+        for (const LeafOrigin& l : bakers[b]->candidateLeaves()) {
+            const auto [it, added] = index.emplace(std::array<int, 3>{l.x, l.y, l.z}, leaves.size());
+            if (added) {
+                leaves.push_back(l);
+                owners.emplace_back();
+            }
+            owners[it->second].push_back(int(b));
+        }
+}
+
+/// Leaf `i`'s summed density from the bakers that list it (candidateUnion's owners).
+void addCandidate(const std::vector<std::unique_ptr<SourceBaker>>& bakers, const std::vector<LeafOrigin>& leaves,
+                  const std::vector<std::vector<int>>& owners, size_t i, float* values) {
+    if (owners.empty()) {
+        bakers[0]->addLeaf(leaves[i], values);
+    } else {
+        for (int b : owners[i]) bakers[size_t(b)]->addLeaf(leaves[i], values);
+    }
+}
+
 size_t bakeDensity(openvdb::FloatTree& tree, const std::vector<std::unique_ptr<SourceBaker>>& bakers,
                    const CacheOptions& o, const FrameContext& ctx, bool withVelocity) {
     std::vector<LeafOrigin> leaves;
     std::vector<std::vector<int>> owners;  // per leaf: the bakers that list it (none: just the one)
-    if (bakers.size() == 1) {
-        leaves = bakers[0]->candidateLeaves();
-    } else {
-        std::map<std::array<int, 3>, size_t> index;
-        for (size_t b = 0; b < bakers.size(); ++b)
-            for (const LeafOrigin& l : bakers[b]->candidateLeaves()) {
-                const auto [it, added] = index.emplace(std::array<int, 3>{l.x, l.y, l.z}, leaves.size());
-                if (added) {
-                    leaves.push_back(l);
-                    owners.emplace_back();
-                }
-                owners[it->second].push_back(int(b));
-            }
-    }
+    candidateUnion(bakers, leaves, owners);
     // Exact check before allocating: density leaves plus vel leaves (at most as many, each 3x
     // larger, at 1/scale^3 of the count, doubled for the dilation).
     const double s3 = std::pow(double(o.velocityVoxelScale), 3);
@@ -183,12 +201,9 @@ size_t bakeDensity(openvdb::FloatTree& tree, const std::vector<std::unique_ptr<S
         // The sources add into a buffer of zeros on the stack, then the threshold; a node is
         // allocated only for a leaf with active voxels (many candidates hold none: the deck's
         // leaf columns reach from the lowest underside to the highest top).
+        if (interrupted()) return;  // the rest is skipped; thrown once the tree owns what was made
         alignas(16) float values[kLeafVoxels] = {};
-        if (owners.empty()) {
-            bakers[0]->addLeaf(leaves[i], values);
-        } else {
-            for (int b : owners[i]) bakers[size_t(b)]->addLeaf(leaves[i], values);
-        }
+        addCandidate(bakers, leaves, owners, i, values);
         uint64_t words[kLeafVoxels / 64];
         uint64_t any = 0;
         const __m128 cut = _mm_set1_ps(cutoff);
@@ -212,6 +227,7 @@ size_t bakeDensity(openvdb::FloatTree& tree, const std::vector<std::unique_ptr<S
     });
     for (FloatLeaf* leaf : baked)
         if (leaf) tree.addLeaf(leaf);  // takes ownership
+    throwIfInterrupted();
     return leaves.size();
 }
 
@@ -315,6 +331,89 @@ openvdb::Vec3SGrid::Ptr bakeColour(const openvdb::FloatGrid& density, int scale,
 }
 
 }  // namespace
+
+FrameEstimate sampleFrameEstimate(const CacheOptions& o, const FrameContext& ctx, size_t sampleLeaves) {
+    FrameEstimate e = estimateFrame(o, ctx);
+    if (ctx.empty || ctx.shape.sections().size() < 2 || sampleLeaves == 0) return e;
+    initOpenVdb();
+    const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
+    std::vector<std::string> volumes{"tornado"};
+    for (const auto& source : sources)
+        if (std::find(volumes.begin(), volumes.end(), source->volume()) == volumes.end()) volumes.push_back(source->volume());
+    const float cutoff = float(o.density.cutoff);
+    const int scale = o.velocityVoxelScale;
+    e.densityVoxels = e.velVoxels = e.extraVoxels = 0;
+    for (const std::string& volume : volumes) {
+        const bool main = volume == "tornado";
+        std::vector<std::unique_ptr<SourceBaker>> bakers;
+        for (const auto& source : sources)
+            if (source->volume() == volume) {
+                const double voxel = source->voxelMeters(o.voxelSizeMeters);
+                bakers.push_back(source->baker(voxel, o.bandVoxels * voxel));
+            }
+        std::vector<LeafOrigin> leaves;
+        std::vector<std::vector<int>> owners;
+        candidateUnion(bakers, leaves, owners);
+        if (leaves.empty()) continue;
+        // Every k-th candidate leaf, baked as the bake does: its active voxels, and the vel
+        // voxels (scale^3 density voxels each) they fall in, scaled up to every candidate.
+        const size_t step = std::max<size_t>(1, (leaves.size() + sampleLeaves - 1) / sampleLeaves);
+        std::vector<size_t> picked;
+        for (size_t i = step / 2; i < leaves.size(); i += step) picked.push_back(i);
+        std::vector<double> active(picked.size(), 0), cells(picked.size(), 0);
+        tbb::parallel_for(size_t(0), picked.size(), [&](size_t k) {
+            alignas(16) float values[kLeafVoxels] = {};
+            addCandidate(bakers, leaves, owners, picked[k], values);
+            // The leaf's vel cells (coarseDensityMask: the cells of active voxels, dilated by
+            // one) within its own box, so that neighbouring leaves count theirs.
+            const LeafOrigin& l = leaves[picked[k]];
+            const auto cell = [&](int v, int origin) { return floorDiv(v + origin, scale) - floorDiv(origin, scale); };
+            const int m = cell(kLeafDim - 1, 0) + 2;  // cells a leaf can span
+            const auto at = [m](int x, int y, int z) { return (size_t(x) * size_t(m) + size_t(y)) * size_t(m) + size_t(z); };
+            std::vector<char> touched(size_t(m) * size_t(m) * size_t(m), 0);
+            int hi[3] = {0, 0, 0};
+            for (int x = 0; x < kLeafDim; ++x)
+                for (int y = 0; y < kLeafDim; ++y)
+                    for (int z = 0; z < kLeafDim; ++z) {
+                        const int c[3] = {cell(x, l.x), cell(y, l.y), cell(z, l.z)};
+                        for (int a = 0; a < 3; ++a) hi[a] = std::max(hi[a], c[a]);
+                        if (!(values[leafOffset(x, y, z)] >= cutoff)) continue;
+                        active[k] += 1;
+                        touched[at(c[0], c[1], c[2])] = 1;
+                    }
+            for (int x = 0; x <= hi[0]; ++x)
+                for (int y = 0; y <= hi[1]; ++y)
+                    for (int z = 0; z <= hi[2]; ++z) {
+                        bool near = false;
+                        for (int dx = -1; dx <= 1 && !near; ++dx)
+                            for (int dy = -1; dy <= 1 && !near; ++dy)
+                                for (int dz = -1; dz <= 1 && !near; ++dz) {
+                                    const int u = x + dx, v = y + dy, w = z + dz;
+                                    near = u >= 0 && v >= 0 && w >= 0 && u <= hi[0] && v <= hi[1] && w <= hi[2] &&
+                                           touched[at(u, v, w)];
+                                }
+                        cells[k] += near;
+                    }
+        });
+        throwIfInterrupted();
+        double a = 0, c = 0;
+        for (size_t k = 0; k < picked.size(); ++k) {
+            a += active[k];
+            c += cells[k];
+        }
+        const double perLeaf = double(leaves.size()) / double(picked.size());
+        if (main) {
+            e.densityVoxels = a * perLeaf;
+            size_t air = 0;  // the debris air (velTopology), counted whole: it is cheap to list
+            markDebrisAir(ctx.shape, o.wind, o.voxelSizeMeters * scale, [&](int, int j, int) { air += j >= 0; });
+            e.velVoxels = c * perLeaf + double(air);
+        } else {
+            e.extraVoxels += a * perLeaf;
+        }
+    }
+    e.diskBytes = diskBytesOf(o, e);
+    return e;
+}
 
 BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVelocity) {
     initOpenVdb();
@@ -615,6 +714,7 @@ std::vector<CacheFrameStats> writeCache(const CacheOptions& o) {
     std::vector<CacheFrameStats> stats;
     Progress progress("cache", chosen.size());
     for (const FitFrame* f : chosen) {
+        throwIfInterrupted();
         // Bake, write, free: one frame's grids in memory at a time.
         const FrameContext ctx = makeFrameContext(o, seq, *f);
         CacheFrameStats st;

@@ -51,6 +51,9 @@ struct CacheOptions {
     bool nanovdb = false;                 ///< also write <prefix>.<frame>.nvdb (NanoVDB, both grids)
     bool mesh = false;                    ///< also write the shape exports: funnel.<frame>.obj + control_points.json
     double memoryBudgetGB = 8;            ///< refuse a frame whose grids would exceed this (GB, 1e9 bytes)
+    /// `run`: warn before baking when the run's cache files would exceed this on disk (GB, 1e9
+    /// bytes); past the free space of the disk (or 10x this, whichever is less) it refuses.
+    double diskBudgetGB = 2;
     /// `run` with the matched view: bake `Cd` from the footage (colourOf below, per frame).
     bool plateColour = true;
     /// The colour of a frame (the footage projected around the spine): when set, every volume

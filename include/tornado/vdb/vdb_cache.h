@@ -49,6 +49,24 @@ SourceContext frameSourceContext(const CacheOptions& options, const FrameContext
 /// without allocating anything.
 double estimateFrameBytes(const CacheOptions& options, const FrameContext& ctx);
 
+/// The same estimate in parts: the frame's voxels, and its files' bytes on disk.
+struct FrameEstimate {
+    double densityVoxels = 0;  ///< the funnel's density
+    double velVoxels = 0;      ///< its vel (and, with a colour, Cd at the same voxels)
+    double extraVoxels = 0;    ///< the other volumes' density (the deck)
+    double memoryBytes = 0;    ///< estimateFrameBytes
+    double diskBytes = 0;      ///< the frame's VDB (and NanoVDB) files (diskBytesOf the voxels)
+};
+/// The voxels are the shell's band (upper estimates, as the memory budget wants them).
+FrameEstimate estimateFrame(const CacheOptions& options, const FrameContext& ctx);
+/// The bytes on disk of a frame of `e`'s voxels with these options (precision, Cd, NanoVDB).
+double diskBytesOf(const CacheOptions& options, const FrameEstimate& e);
+/// estimateFrame with the voxels measured: about `sampleLeaves` of the frame's candidate leaves
+/// (every k-th) are baked as the bake bakes them, their active voxels (and the vel voxels they
+/// fall in) scaled up to every candidate leaf; the disk bytes from those. A fraction of a
+/// frame's bake, for what the files will weigh.
+FrameEstimate sampleFrameEstimate(const CacheOptions& options, const FrameContext& ctx, size_t sampleLeaves);
+
 /// The bytes of the internal tree nodes (OpenVDB's 5-4-3 tree: 4096^3- and 128^3-voxel nodes) a
 /// grid of `voxelMeters` needs over world box `box`, an upper estimate (every node the box meets);
 /// `vector` for a Vec3s grid (vel, Cd), else float. A small funnel's nodes weigh more than its
