@@ -75,12 +75,12 @@ struct FrameFile {
     std::string prefix, ext;
 };
 
-/// Per-frame stages: a stamp that does not match means the frames on disk came from other
-/// settings, so they are removed before any new frame is written. Frames are written
-/// atomically, so every frame file present afterwards is complete and current.
-void startFrameStage(const std::string& dir, const json& stamp, const std::vector<FrameFile>& files, bool force) {
+/// Per-frame stages: a stamp that does not match (or `reset`: a --force of the whole run) means
+/// the frames on disk are not to be kept, so they are removed before any new frame is written.
+/// Frames are written atomically, so every frame file present afterwards is complete and current.
+void startFrameStage(const std::string& dir, const json& stamp, const std::vector<FrameFile>& files, bool reset) {
     ensureOutputDir(dir);
-    if (!force && stampMatches(dir, stamp)) return;
+    if (!reset && stampMatches(dir, stamp)) return;
     std::error_code ec;
     for (const auto& e : fs::directory_iterator(dir, ec)) {
         const std::string name = e.path().filename().string();
@@ -90,11 +90,23 @@ void startFrameStage(const std::string& dir, const json& stamp, const std::vecto
     writeStamp(dir, stamp);
 }
 
+/// Ascending frames as a frame spec, runs of consecutive frames as ranges: "1-6,9,12-13".
+std::string frameListText(const std::vector<int>& frames) {
+    std::string text;
+    for (size_t i = 0; i < frames.size();) {
+        size_t j = i;
+        while (j + 1 < frames.size() && frames[j + 1] == frames[j] + 1) ++j;
+        text += (text.empty() ? "" : ",") + std::to_string(frames[i]) + (j > i ? "-" + std::to_string(frames[j]) : "");
+        i = j + 1;
+    }
+    return text;
+}
+
 /// Frame numbers of `all` with any of their files missing or not whole, as a frame spec ("" when
 /// none). A file that is there but not whole is named in a warning (its frame is redone).
 std::string framesToDo(const std::string& stage, const std::vector<int>& all, const std::string& dir,
                        const std::vector<FrameFile>& files) {
-    std::string spec;
+    std::vector<int> todo;
     for (int f : all) {
         bool redo = false;
         for (const FrameFile& ff : files) {
@@ -109,9 +121,9 @@ std::string framesToDo(const std::string& stage, const std::vector<int>& all, co
                 break;
             }
         }
-        if (redo) spec += (spec.empty() ? "" : ",") + std::to_string(f);
+        if (redo) todo.push_back(f);
     }
-    return spec;
+    return frameListText(todo);
 }
 
 /// True when `path` (a control_points.json) lists every frame of `frames`. A run killed after a
@@ -144,50 +156,55 @@ double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock:
 /// It is drawn from memory with the frames when one process renders them all; a run that
 /// rendered only some (a resumed run) or none of them (the farm's last job, a movie turned on
 /// after the frames) encodes it from the frames' EXRs. A run over part of the frames (a farm
-/// chunk) leaves it to the run that has them all. Frames made from other settings take their
-/// movie with them.
+/// chunk) leaves it to the run that has them all, unless it forced frames it already held: then
+/// the movie is encoded again from the frames on disk when all of them are there. Frames made
+/// from other settings take their movie with them.
 struct StageMovie {
     bool wanted = false;  // aovs.movie and this run covers every frame
     std::string path;
     bool fromMemory = false;  // the stage's process writes it with the frames
     bool rendered = false;  // some frame was rendered by this run
+    bool made = false;  // the movie is on disk, over every frame, after finish
+    bool movie, forced;
+    std::vector<int> all;  // every frame of the stage
 
-    StageMovie(bool movie, const std::string& dir, const std::vector<int>& frames, size_t allFrames, const json& stamp,
-               bool force)
-        : wanted(movie && !frames.empty() && frames.size() == allFrames),
-          path((fs::path(dir) / "tornado.mp4").string()) {
+    StageMovie(bool movie, const std::string& dir, const std::vector<int>& frames, const std::vector<int>& all,
+               const json& stamp, bool forced)
+        : wanted(movie && !frames.empty() && frames.size() == all.size()),
+          path((fs::path(dir) / "tornado.mp4").string()),
+          movie(movie),
+          forced(forced && !frames.empty()),
+          all(all) {
         std::error_code ec;
-        if (force || !stampMatches(dir, stamp) || !movie) fs::remove(path, ec);
+        if (this->forced || !stampMatches(dir, stamp) || !movie) fs::remove(path, ec);
     }
     /// Before the stage's work on `todo`: whether its process writes the movie (all frames).
     bool inProcess(const std::string& todo, const std::vector<int>& frames) {
         rendered = true;
-        std::string all;
-        for (int f : frames) all += (all.empty() ? "" : ",") + std::to_string(f);
-        fromMemory = wanted && todo == all;
+        fromMemory = wanted && todo == frameListText(frames);
         return fromMemory;
     }
     /// After the stage: the movie from the EXRs, when it is wanted and not written yet.
     void finish(const std::string& exrPattern, const std::vector<int>& frames, double fps, int crf) {
-        if (!wanted || fromMemory || (!rendered && fs::exists(path))) return;
+        made = wanted;
+        if (!wanted && movie && forced) {
+            const fs::path dir = fs::path(exrPattern).parent_path();
+            const std::string stem = fs::path(exrPattern).stem().stem().string();
+            made = std::all_of(all.begin(), all.end(),
+                               [&](int f) { return fs::exists(framePath(dir.string(), stem, f, "exr")); });
+            if (!made) {
+                logInfo("movie " + path + " removed with the frames it showed; the run over every frame makes it again");
+                return;
+            }
+        }
+        if (!made || fromMemory || (!rendered && fs::exists(path))) return;
         const auto t0 = Clock::now();
-        preview::writeExrSequenceMovie(exrPattern, frames, path, fps, crf);
-        logInfo("movie " + path + " from " + std::to_string(frames.size()) + " frames on disk in " +
+        const std::vector<int>& over = wanted ? frames : all;
+        preview::writeExrSequenceMovie(exrPattern, over, path, fps, crf);
+        logInfo("movie " + path + " from " + std::to_string(over.size()) + " frames on disk in " +
                 std::to_string(since(t0)).substr(0, 5) + " s");
     }
 };
-
-/// Ascending frames as a frame spec, runs of consecutive frames as ranges: "1-6,9,12-13".
-std::string frameListText(const std::vector<int>& frames) {
-    std::string text;
-    for (size_t i = 0; i < frames.size();) {
-        size_t j = i;
-        while (j + 1 < frames.size() && frames[j + 1] == frames[j] + 1) ++j;
-        text += (text.empty() ? "" : ",") + std::to_string(frames[i]) + (j > i ? "-" + std::to_string(frames[j]) : "");
-        i = j + 1;
-    }
-    return text;
-}
 
 /// The frames of `all` (ascending) that `spec` selects ("" = all of them): a farm chunk or a
 /// --frames range, checked against the sequence's first and last frame.
@@ -199,6 +216,48 @@ std::vector<int> selectFrames(const std::vector<int>& all, const std::string& sp
     return out;
 }
 
+/// The frames of `all` (the shot the 3D stages use, ascending) that `spec` selects ("" = all of
+/// them). A frame of the clip outside the shot is refused naming the shot, its frames, the shot
+/// the frame is in and how to choose that one (--shot N): the 3D stages make one shot's frames.
+std::vector<int> selectShotFrames(const std::vector<int>& all, const std::string& spec, const std::string& fitJson,
+                                  const std::string& choice) {
+    if (spec.empty() || spec == "all" || all.empty()) return all;
+    const FitSequence fit = readFitJson(fitJson);
+    const std::vector<Shot> shots = shotsOf(fit);
+    if (shots.size() < 2 || fit.frames.empty()) return selectFrames(all, spec, fitJson);
+    const size_t k = chooseShot(shots, choice, fitJson);
+    // Against the clip's frames, an open range ("31-") ending at the shot's last.
+    std::string bounded;
+    for (size_t at = 0; at <= spec.size();) {
+        const size_t comma = std::min(spec.find(',', at), spec.size());
+        std::string item = spec.substr(at, comma - at);
+        const size_t x = item.find('x'), dash = item.find('-');
+        const std::string range = item.substr(0, x);
+        if (dash != std::string::npos && range.find_last_not_of(' ') == dash)
+            item = range.substr(0, dash + 1) + std::to_string(shots[k].last) + (x == std::string::npos ? "" : item.substr(x));
+        bounded += (bounded.empty() ? "" : ",") + item;
+        at = comma + 1;
+    }
+    const std::vector<int> wanted = parseFrameSpec(bounded, fit.frames.back().frame, fitJson, fit.frames.front().frame);
+    std::vector<int> outside;
+    for (int f : wanted)
+        if (f < shots[k].first || f > shots[k].last) outside.push_back(f);
+    if (outside.empty()) return selectFrames(all, bounded, fitJson);
+    size_t other = k;
+    for (size_t i = 0; i < shots.size(); ++i)
+        if (outside.front() >= shots[i].first && outside.front() <= shots[i].last) other = i;
+    const std::string range = std::to_string(shots[k].first) + "-" + std::to_string(shots[k].last);
+    throw InputError("--frames " + spec + ": frame" + (outside.size() == 1 ? " " : "s ") + frameListText(outside) +
+                     (outside.size() == 1 ? " is" : " are") + " not in shot " + std::to_string(k + 1) + " (frames " +
+                     range + "), the shot the 3D stages use (shape.shot \"" + (choice.empty() ? "longest" : choice) +
+                     "\"" + (choice.empty() || choice == "longest" ? ", the longest" : "") + "); " + fitJson + " has " +
+                     std::to_string(shots.size()) + " shots: " + describeShots(shots) +
+                     (other != k ? ". To make frame " + std::to_string(outside.front()) + ", take its shot with --shot " +
+                                       std::to_string(other + 1) + " (or --set 'shape.shot=\"" + std::to_string(other + 1) +
+                                       "\"'); else give frames within " + range
+                                 : ". Give frames within " + range));
+}
+
 /// A stage's stamp: what its outputs were made from. `inputs` are the stamps (or file
 /// identities) of what it reads; its settings are the scene sections it depends on
 /// (sceneSectionsOf), so no stage can miss a section.
@@ -206,11 +265,36 @@ json stageStamp(const json& sceneJson, const std::string& stage, const json& inp
     return {{"stage", stage}, {"inputs", inputs}, {"settings", stageSettings(sceneJson, stage)}};
 }
 
+/// The segment and fit stages' stamps (the fit's holds the segmentation's).
+json segmentStamp(const Scene& scene, const json& sceneJson) {
+    return stageStamp(sceneJson, "segment", {{"clip", fileIdentity(scene.footagePath)}});
+}
+json fitStampOf(const json& sceneJson, const json& segStamp) {
+    return stageStamp(sceneJson, "fit", {{"segment", segStamp}});
+}
+
 /// Stamp check, work, stamp, timing: the bookkeeping every stage shares. Whole-folder work is
 /// done inside the run lock's folder section (one run at a time).
+///
+/// --force alone redoes every stage. With --frames or --only it redoes exactly the frames and
+/// stages asked for (the analysis stages, the other stages and the other frames are kept, and
+/// run only when out of date as without --force).
 class StageRunner {
 public:
-    StageRunner(RunSummary& summary, bool force, RunLock* lock) : summary_(summary), force_(force), lock_(lock) {}
+    StageRunner(RunSummary& summary, const RunOptions& options, RunLock* lock)
+        : summary_(summary), options_(options), lock_(lock) {}
+
+    /// --force of the whole run: no --frames, no --only.
+    bool forceAll() const { return options_.force && options_.frames.empty() && options_.only.empty(); }
+    /// Whether --force redoes stage `name`: a per-frame stage (or compare) among --only, an
+    /// analysis stage only with forceAll.
+    bool forced(const std::string& name) const {
+        const bool perFrameStage = name == "cache" || name == "render" || name == "preview" || name == "compare";
+        return perFrameStage ? options_.force && options_.wants(name) : forceAll();
+    }
+    /// The frames --frames selected (a per-frame stage may make more: the auto-framing anchor,
+    /// which --force leaves alone unless it was selected).
+    void setSelectedFrames(std::vector<int> frames) { selected_ = std::move(frames); }
 
     /// A stage that writes its folder as a whole: skipped when its stamp matches and `problem`
     /// (if given: why its outputs are not whole, "" when they are) finds nothing; else, with a
@@ -221,7 +305,7 @@ public:
         RunLock::FolderSection section(lock_);
         const auto t0 = Clock::now();
         RunSummary::Stage st{name, dir};
-        bool skip = !force_ && stampMatches(dir, stamp);
+        bool skip = !forced(name) && stampMatches(dir, stamp);
         if (skip && problem) {
             if (const std::string why = problem(); !why.empty()) {
                 logWarn("stage " + name + " is marked done, but " + why + "; the stage is redone");
@@ -242,8 +326,8 @@ public:
     }
 
     /// A per-frame stage: frames made from other settings are removed (startFrameStage), then
-    /// `work` gets the frames of `frames` that lack any of `files` as a frame spec; skipped when
-    /// none does.
+    /// `work` gets the frames of `frames` that lack any of `files` (and, when the stage is forced,
+    /// the selected ones) as a frame spec; skipped when none does.
     void perFrame(const std::string& name, const std::string& dir, const json& stamp, const std::vector<FrameFile>& files,
                   const std::vector<int>& frames, const std::function<void(const std::string&)>& work,
                   const std::function<std::string(std::string)>& adjust = {}) {
@@ -251,9 +335,21 @@ public:
         RunSummary::Stage st{name, dir};
         {
             RunLock::FolderSection section(lock_);  // a reset removes every run's frames
-            startFrameStage(dir, stamp, files, force_);
+            startFrameStage(dir, stamp, files, forceAll());
         }
-        std::string todo = framesToDo(name, frames, dir, files);
+        std::string todo;
+        if (forced(name)) {
+            // Each forced frame is written again under a temporary name and renamed over the old
+            // one, so a run stopped half-way still leaves every frame whole.
+            std::vector<int> redo;
+            for (int f : frames)
+                if (std::binary_search(selected_.begin(), selected_.end(), f) ||
+                    !framesToDo(name, {f}, dir, files).empty())
+                    redo.push_back(f);
+            todo = frameListText(redo);
+        } else {
+            todo = framesToDo(name, frames, dir, files);
+        }
         if (adjust) todo = adjust(todo);
         if (todo.empty()) st.skipped = true;
         else work(todo);
@@ -267,13 +363,16 @@ public:
 
 private:
     RunSummary& summary_;
-    bool force_;
+    const RunOptions& options_;
     RunLock* lock_;
+    std::vector<int> selected_;
 };
 
 }  // namespace
 
 namespace {
+
+std::string segmentReportPath(const std::string& segDir) { return (fs::path(segDir) / "segment_report.json").string(); }
 
 /// The footage's view (camera.match_footage): the perspective camera that sees the first fitted
 /// frame's foot and top on their rows (render::matchedCamera), the horizon the segmentation found
@@ -310,10 +409,175 @@ render::MatchedCamera matchFootageView(const Scene& scene, const FitSequence& se
             std::to_string(m.pitchDegrees).substr(0, 5) + " deg, horizon at row " +
             std::to_string(int(std::lround(m.horizonRow))) +
             (v.horizonRow >= 0 ? " (the footage's: " + std::to_string(int(std::lround(v.horizonRow))) + ")" : ""));
+    // The view is made to put the funnel's foot and top on their rows; its horizon is where the
+    // ground would be. A few rows off is the fit's noise, more says the view is not the footage's.
+    const double off = std::abs(m.horizonRow - v.horizonRow), allowed = std::max(5.0, 0.02 * v.imageHeight);
+    if (v.horizonRow >= 0 && off > allowed) {
+        char b[512];
+        std::snprintf(b, sizeof b,
+                      "matched camera: its horizon is at row %.0f where the footage's is at row %.0f (%.0f rows apart, "
+                      "more than %.0f): the view that puts the funnel's foot and top on their rows (the funnel %.0f m "
+                      "away) does not see the ground where the footage does; camera.match_fov_deg (%g), "
+                      "camera.match_height_m (%g) and shape.funnel_height_m (%g) set that view",
+                      m.horizonRow, v.horizonRow, off, allowed, m.distanceMeters, scene.match.fovDegrees,
+                      scene.match.cameraHeightMeters, scene.cache.shape.funnelHeightMeters);
+        logWarn(b);
+    }
     return m;
 }
 
-std::string segmentReportPath(const std::string& segDir) { return (fs::path(segDir) / "segment_report.json").string(); }
+/// Warnings when the silhouettes the 3D stages are made from are tiny: frames of this run
+/// (`frames`, clip frames) against the median of their shot, and the shot against another shot
+/// (segment_report.json's areas). A funnel of a few pixels still fits well and shows little.
+void warnOnSmallSilhouettes(const std::string& fitJson, const std::string& segDir, const std::string& choice,
+                            const std::vector<int>& frames) {
+    const FitSequence fit = readFitJson(fitJson);
+    const std::vector<Shot> shots = shotsOf(fit);
+    const fs::path reportPath = segmentReportPath(segDir);
+    std::error_code ec;
+    if (shots.empty() || !fs::exists(reportPath, ec)) return;
+    std::map<int, double> area;
+    try {
+        const json report = json::parse(readTextFile(reportPath.string()));
+        for (const json& f : report.at("frames"))
+            if (!f.value("no_funnel", false)) area[f.at("frame").get<int>()] = f.value("area", 0.0);
+    } catch (const json::exception&) {
+        return;  // a report without areas: nothing to compare
+    }
+    std::vector<double> median(shots.size(), 0);
+    for (size_t i = 0; i < shots.size(); ++i) {
+        std::vector<double> a;
+        for (int f = shots[i].first; f <= shots[i].last; ++f)
+            if (const auto it = area.find(f); it != area.end()) a.push_back(it->second);
+        if (a.empty()) continue;
+        std::nth_element(a.begin(), a.begin() + a.size() / 2, a.end());
+        median[i] = a[a.size() / 2];
+    }
+    constexpr double kSmall = 0.25;  // a quarter of the area: half the size across
+    const size_t k = chooseShot(shots, choice, fitJson);
+    const std::string shotName = "shot " + std::to_string(k + 1) + " (frames " + std::to_string(shots[k].first) + "-" +
+                                 std::to_string(shots[k].last) + ")";
+    std::vector<int> small;
+    int smallest = 0;
+    for (int f : frames)
+        if (const auto it = area.find(f); it != area.end() && it->second < kSmall * median[k]) {
+            small.push_back(f);
+            if (!smallest || it->second < area[smallest]) smallest = f;
+        }
+    char b[640];
+    if (!small.empty()) {
+        std::snprintf(b, sizeof b,
+                      "frame %d's silhouette is tiny: %.0f px against a median of %.0f px over %s, which the 3D stages "
+                      "use; the funnel of %s %s is a few pixels across and shows little however well it fits (the "
+                      "frames of the shot where it is larger make more)",
+                      smallest, area[smallest], median[k], shotName.c_str(), small.size() == 1 ? "frame" : "frames",
+                      frameListText(small).c_str());
+        logWarn(b);
+    }
+    const size_t big = size_t(std::max_element(median.begin(), median.end()) - median.begin());
+    if (big == k || !(median[k] < kSmall * median[big])) return;
+    std::snprintf(b, sizeof b,
+                  "%s, which the 3D stages use (shape.shot \"%s\"), has small silhouettes: a median of %.0f px "
+                  "against %.0f px in shot %zu (frames %d-%d); --shot %zu takes shot %zu",
+                  shotName.c_str(), choice.empty() ? "longest" : choice.c_str(), median[k], median[big], big + 1,
+                  shots[big].first, shots[big].last, big + 1, big + 1);
+    logWarn(b);
+}
+
+/// "232 M", "28 k", "900".
+std::string voxelCount(double n) {
+    char b[32];
+    if (n >= 1e6) std::snprintf(b, sizeof b, "%.0f M", n / 1e6);
+    else if (n >= 1e3) std::snprintf(b, sizeof b, "%.0f k", n / 1e3);
+    else std::snprintf(b, sizeof b, "%.0f", n);
+    return b;
+}
+
+/// "3.6 TB", "1.2 GB", "808 MB", "2.0 MB", "200 kB".
+std::string gigabytes(double bytes) {
+    char b[32];
+    if (bytes >= 1e12) std::snprintf(b, sizeof b, "%.1f TB", bytes / 1e12);
+    else if (bytes >= 1e9) std::snprintf(b, sizeof b, "%.1f GB", bytes / 1e9);
+    else if (bytes >= 1e7) std::snprintf(b, sizeof b, "%.0f MB", bytes / 1e6);
+    else if (bytes >= 1e6) std::snprintf(b, sizeof b, "%.1f MB", bytes / 1e6);
+    else std::snprintf(b, sizeof b, "%.0f kB", bytes / 1e3);
+    return b;
+}
+
+/// Before the cache bakes: its frames' voxels and files estimated (estimateFrame), the largest
+/// frame and the run's disk logged; past cache.disk_budget_gb a warning, past ten times it or
+/// the disk's free space (for the frames still to write) a refusal, both with the keys that
+/// make the frames smaller.
+void checkCacheDisk(const CacheOptions& cache, const FitSequence& seq, const std::vector<int>& runFrames,
+                    const std::string& todo) {
+    const std::vector<int> toWrite = parseFrameSpec(todo, 1 << 30, "the cache's frames");
+    std::vector<const FitFrame*> run;
+    for (const FitFrame& f : seq.frames)
+        if (std::binary_search(runFrames.begin(), runFrames.end(), f.frame)) run.push_back(&f);
+    if (run.empty()) return;
+    // Every frame's analytic estimate (the shell's whole band), scaled by what the first, middle
+    // and last frames measured on a sample of their leaves (the noise leaves part of it empty).
+    constexpr size_t kSampleLeaves = 4000;
+    double measured = 0, analytic = 0, density = 0, vel = 0;
+    std::vector<size_t> sampled{0, run.size() / 2, run.size() - 1};
+    sampled.erase(std::unique(sampled.begin(), sampled.end()), sampled.end());
+    for (const size_t i : sampled) {
+        const FrameContext ctx = makeFrameContext(cache, seq, *run[i]);
+        const FrameEstimate a = estimateFrame(cache, ctx), m = sampleFrameEstimate(cache, ctx, kSampleLeaves);
+        measured += m.diskBytes;
+        analytic += a.diskBytes;
+        density += a.densityVoxels > 0 ? m.densityVoxels / a.densityVoxels : 0;
+        vel += a.velVoxels > 0 ? m.velVoxels / a.velVoxels : 0;
+    }
+    const double ratio = analytic > 0 ? measured / analytic : 1;
+    double total = 0, written = 0, shot = 0;
+    FrameEstimate largest;
+    int largestFrame = 0;
+    for (const FitFrame& f : seq.frames) {
+        FrameEstimate e = estimateFrame(cache, makeFrameContext(cache, seq, f));
+        e.diskBytes *= ratio;
+        shot += e.diskBytes;
+        if (!std::binary_search(runFrames.begin(), runFrames.end(), f.frame)) continue;
+        e.densityVoxels *= density / double(sampled.size());
+        e.velVoxels *= vel / double(sampled.size());
+        total += e.diskBytes;
+        if (std::binary_search(toWrite.begin(), toWrite.end(), f.frame)) written += e.diskBytes;
+        if (e.diskBytes > largest.diskBytes || !largestFrame) {
+            largest = e;
+            largestFrame = f.frame;
+        }
+    }
+    char frame[256];
+    std::snprintf(frame, sizeof frame, "frame %d: about %s density and %s vel voxels, %s on disk",
+                  largestFrame, voxelCount(largest.densityVoxels).c_str(), voxelCount(largest.velVoxels).c_str(),
+                  gigabytes(largest.diskBytes).c_str());
+    const std::string all = "the run's " + std::to_string(run.size()) + " cache frame" + (run.size() == 1 ? "" : "s") +
+                            " would take about " + gigabytes(total) + " on disk";
+    logInfo("cache: the largest " + std::string(frame) + "; " + all +
+            (run.size() < seq.frames.size()
+                 ? " (all " + std::to_string(seq.frames.size()) + " frames of the sequence: about " + gigabytes(shot) + ")"
+                 : ""));
+    char keys[256];
+    std::snprintf(keys, sizeof keys,
+                  "a larger cache.voxel_size_m (now %g m: twice it keeps a quarter to an eighth of the voxels), a "
+                  "thinner cache.band_voxels (now %g) or fewer frames (--frames) make it smaller",
+                  cache.voxelSizeMeters, cache.bandVoxels);
+    const double budget = cache.diskBudgetGB * 1e9, limit = 10 * budget;
+    std::error_code ec;
+    const fs::space_info space = fs::space(cache.outDir, ec);
+    const double free = ec ? -1 : double(space.available);
+    if (total > limit)
+        throw ResourceError(all + " (the largest " + frame + "), past the limit of " + gigabytes(limit) +
+                            " (10x cache.disk_budget_gb = " + gigabytes(budget) + "): " + keys +
+                            "; a larger cache.disk_budget_gb raises the limit");
+    if (free >= 0 && written > free)
+        throw ResourceError(all + ", of which the " + std::to_string(toWrite.size()) + " frames to write " +
+                            gigabytes(written) + " (the largest " + frame + "), more than the " + gigabytes(free) +
+                            " free on the disk of " + cache.outDir + ": " + keys);
+    if (total > budget)
+        logWarn("cache: " + all + " (the largest " + frame + "), over cache.disk_budget_gb = " + gigabytes(budget) + ": " +
+                keys + "; a larger cache.disk_budget_gb silences this");
+}
 
 /// The clip's look (segment/look.json), or the defaults when the segmentation wrote none.
 PlateLook clipLook(const std::string& segDir) {
@@ -431,6 +695,40 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
     };
 }
 
+/// The scene as the per-frame stages use it, for their stamps. Under the matched view the
+/// render's and the preview's size and camera are the footage's whatever the scene says: a key
+/// the view overrides, given, is named in a warning with the value used, and changing it redoes
+/// nothing. The budgets only refuse or warn, so they are stamped at their defaults.
+json perFrameSceneJson(const Scene& scene, const std::optional<render::MatchedCamera>& matched, const FitSequence& seq) {
+    const Scene defaults;
+    Scene used = scene;
+    used.cache.memoryBudgetGB = defaults.cache.memoryBudgetGB;
+    used.cache.diskBudgetGB = defaults.cache.diskBudgetGB;
+    if (!matched) return used.toJson();
+    used.render.width = used.preview.width = seq.imageWidth;
+    used.render.height = used.preview.height = seq.imageHeight;
+    used.render.camera = matched->camera;
+    const json given = scene.toJson(), plain = defaults.toJson(), eff = used.toJson();
+    std::vector<std::pair<std::string, std::string>> keys;  // section, key
+    for (const char* section : {"render", "preview"})
+        for (const char* key : {"width", "height"}) keys.emplace_back(section, key);
+    for (const auto& [key, value] : given.at("camera").items())
+        if (key.rfind("match_", 0) != 0) keys.emplace_back("camera", key);
+    std::string list;
+    for (const auto& [section, key] : keys) {
+        const json& v = given.at(section).at(key);
+        if (plain.contains(section) && plain.at(section).contains(key) && plain.at(section).at(key) == v) continue;
+        list += (list.empty() ? "" : ", ") + section + "." + key + "=" + v.dump() + " (uses " +
+                eff.at(section).at(key).dump() + ")";
+    }
+    if (!list.empty())
+        logWarn("the matched view (camera.match_footage) renders and previews at the fit's image size, " +
+                std::to_string(seq.imageWidth) + "x" + std::to_string(seq.imageHeight) +
+                ", through the footage's camera, so it overrides " + list +
+                ": these keys count only with camera.match_footage=false");
+    return eff;
+}
+
 json matchedStamp(const render::MatchedCamera& m) {
     const render::CameraOptions& c = m.camera;
     return json{{"position", {c.position.x, c.position.y, c.position.z}},
@@ -511,6 +809,8 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
                    StageRunner& stages, RunSummary& summary, const std::optional<render::MatchedCamera>& matched,
                    const FootageCameras& cameras, const InCloudFractions& inCloud) {
     const bool extended = scene.extendFrames > 0;
+    std::vector<int> allFrames;  // every frame of the stages, whichever this run makes
+    for (const FitFrame& f : seq.frames) allFrames.push_back(f.frame);
     json renderStamp, previewStamp;
     render::RenderOptions renderOptions = scene.render;
     preview::PreviewOptions previewOptions = scene.preview;
@@ -534,7 +834,7 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         const std::string dir = stageDir(scene, "render");
         renderStamp = stageStamp(sceneJson, "render", {{"cache", cacheStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
         render::RenderJob job = renderStageJob(scene, seq, summary, matched, cameras, renderOptions);
-        StageMovie movie(renderOptions.aovs.movie, dir, frames, seq.frames.size(), renderStamp, options.force);
+        StageMovie movie(renderOptions.aovs.movie, dir, frames, allFrames, renderStamp, stages.forced("render"));
         stages.perFrame("render", dir, renderStamp, exrFiles(renderOptions.aovs), frames, [&](const std::string& todo) {
             job.frames = todo;
             job.options.aovs.movie = movie.inProcess(todo, frames);
@@ -542,7 +842,7 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         });
         movie.finish(job.out, frames, job.movieFps, renderOptions.aovs.movieCrf);
         summary.renderPattern = job.out;
-        if (movie.wanted) summary.renderMovie = movie.path;
+        if (movie.made) summary.renderMovie = movie.path;
     }
     if (scene.previewEnabled && options.wants("preview")) {
         const std::string dir = stageDir(scene, "preview");
@@ -557,7 +857,7 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         p.followFootageCamera = matched && !extended;
         // The cache's fractions: the preview's wall cloud leaves the same top of the funnel uncovered.
         p.inCloudFraction = inCloud;
-        StageMovie movie(p.aovs.movie, dir, frames, seq.frames.size(), previewStamp, options.force);
+        StageMovie movie(p.aovs.movie, dir, frames, allFrames, previewStamp, stages.forced("preview"));
         stages.perFrame("preview", dir, previewStamp, exrFiles(p.aovs), frames, [&](const std::string& todo) {
             p.frames = todo;
             preview::PreviewOptions run = p;
@@ -566,7 +866,7 @@ void runViewStages(const Scene& scene, const RunOptions& options, const json& sc
         });
         movie.finish(p.out, frames, seq.fps > 0 ? seq.fps : 24, p.aovs.movieCrf);
         summary.previewPattern = p.out;
-        if (movie.wanted) summary.previewMovie = movie.path;
+        if (movie.made) summary.previewMovie = movie.path;
     }
     if (scene.compareEnabled && scene.renderEnabled && scene.previewEnabled && !frames.empty() &&
         options.wants("compare") && !summary.renderPattern.empty() && !summary.previewPattern.empty()) {
@@ -649,7 +949,10 @@ RunSummary renderExistingVdb(const Scene& scene, const RunOptions& options) {
 
 }  // namespace
 
-std::vector<int> plannedFrames(const Scene& scene, const RunOptions& options) {
+namespace {
+
+/// plannedFrames; `quiet`: no warning when the shot is not known yet (the run's own claim).
+std::vector<int> plannedFramesOf(const Scene& scene, const RunOptions& options, bool quiet) {
     std::vector<int> frames;
     if (!scene.renderVdb.empty()) {
         const std::string spec = options.frames.empty() ? scene.renderFrames : options.frames;
@@ -659,12 +962,33 @@ std::vector<int> plannedFrames(const Scene& scene, const RunOptions& options) {
     }
     if (scene.extendFrames > 0) {
         for (int f = 1; f <= scene.extendFrames; ++f) frames.push_back(f);
-    } else if (scene.synthetic) {  // made (again, if its settings changed) by the footage stage
+        return selectFrames(frames, options.frames, "the scene's output frames");
+    }
+    // The 3D stages make the frames of one shot, which the fit finds: its frames when the fit
+    // on disk is the one this run would make.
+    const json sceneJson = scene.toJson();
+    const std::string fitDir = stageDir(scene, "fit"), fitJson = (fs::path(fitDir) / "fit.json").string();
+    if (stampMatches(fitDir, fitStampOf(sceneJson, segmentStamp(scene, sceneJson))) && fs::exists(fitJson)) {
+        for (const FitFrame& f : readFitShot(fitJson, scene.cache.shape.shot).frames) frames.push_back(f.frame);
+        return selectShotFrames(frames, options.frames, fitJson, scene.cache.shape.shot);
+    }
+    if (scene.synthetic) {  // made (again, if its settings changed) by the footage stage
         frames = parseFrameSpec(scene.footage.frames, scene.synthetic->frames, scene.footagePath);
     } else {
         frames = Footage(scene.footagePath, scene.footage).frameNumbers();
     }
+    // A synthetic clip without cuts is one shot; any other clip may be several.
+    if (!quiet && !(scene.synthetic && scene.synthetic->cutEvery == 0))
+        logWarn("the shots of " + scene.footagePath + " are found by the fit, which has not run with these settings "
+                "in " + scene.outputDir + " yet: these are the footage's frames, of which the 3D stages make one "
+                "shot's (run --prepare first, then --list-frames, for that shot's frames)");
     return selectFrames(frames, options.frames, "the scene's output frames");
+}
+
+}  // namespace
+
+std::vector<int> plannedFrames(const Scene& scene, const RunOptions& options) {
+    return plannedFramesOf(scene, options, false);
 }
 
 namespace {
@@ -685,9 +1009,9 @@ std::string textKey(const std::string& text) {
 RunClaim runClaim(const Scene& scene, const RunOptions& options, const json& sceneJson) {
     RunClaim claim;
     claim.sceneKey = textKey(sceneJson.dump());
-    claim.allFrames = options.frames.empty() || options.force || options.prepare;
+    claim.allFrames = options.frames.empty() || options.prepare;
     if (!claim.allFrames) {
-        claim.frames = plannedFrames(scene, options);
+        claim.frames = plannedFramesOf(scene, options, true);
         claim.frameSpec = options.frames;
     }
     return claim;
@@ -710,7 +1034,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         return renderExistingVdb(scene, options);
     }
     RunSummary summary;
-    StageRunner stages(summary, options.force, &lock);
+    StageRunner stages(summary, options, &lock);
 
     // 1. Footage: synthetic footage is made on first use (or when its settings changed).
     if (scene.synthetic) {
@@ -724,8 +1048,8 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     Footage footage(scene.footagePath, scene.footage);
     const std::string segDir = stageDir(scene, "segment");
     const std::string fitDir = stageDir(scene, "fit");
-    const json segStamp = stageStamp(sceneJson, "segment", {{"clip", fileIdentity(scene.footagePath)}});
-    const json fitStamp = stageStamp(sceneJson, "fit", {{"segment", segStamp}});
+    const json segStamp = segmentStamp(scene, sceneJson);
+    const json fitStamp = fitStampOf(sceneJson, segStamp);
     summary.silhouettes = segDir;
     summary.fitJson = (fs::path(fitDir) / "fit.json").string();
     summary.overlays = fitDir;
@@ -793,8 +1117,13 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     const FitSequence seq = readFitShot(motionFit, shot);
     std::vector<int> frames;
     for (const FitFrame& f : seq.frames) frames.push_back(f.frame);
-    frames = selectFrames(frames, options.frames, motionFit);
+    frames = scene.extendFrames > 0 ? selectFrames(frames, options.frames, motionFit)
+                                    : selectShotFrames(frames, options.frames, summary.fitJson, shot);
     if (options.prepare) frames.clear();  // stage folders readied, no frame rendered
+    stages.setSelectedFrames(frames);
+    if (!frames.empty())  // an extension's frames are not the clip's: its shot alone is compared
+        warnOnSmallSilhouettes(summary.fitJson, segDir, scene.cache.shape.shot,
+                               scene.extendFrames > 0 ? std::vector<int>{} : frames);
     // An auto-framed render camera frames the sequence's first frame on disk, whichever frames a
     // process renders: that frame is baked first (by --prepare on a farm), so every chunk and
     // every resumed run frames the same one.
@@ -812,8 +1141,9 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     FootageCameras cameras;
     const FitSequence shotSeq = filmedShot(scene, summary.fitJson, seq);
     if (matched) cameras = footageCameras(shotSeq, motionFit, scene.extendFrames > 0);
+    const json stageJson = perFrameSceneJson(scene, matched, seq);
     const json cacheStamp =
-        stageStamp(sceneJson, "cache", {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
+        stageStamp(stageJson, "cache", {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
     // The funnel the silhouettes followed up into the cloud band stays uncovered by the deck:
     // one set of fractions for the cache's deck and the preview's.
     const bool cacheDeck = scene.cacheEnabled && needCache && scene.cache.deck.enabled;
@@ -838,6 +1168,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         stages.perFrame(
             "cache", dir, cacheStamp, files, cacheFrames,
             [&](const std::string& todo) {
+                checkCacheDisk(cache, seq, cacheFrames, todo);
                 cache.frames = todo;
                 writeCache(cache);
             },
@@ -851,7 +1182,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
         summary.cachePattern = (fs::path(dir) / (cache.prefix + ".####.vdb")).string();
         if (cache.deck.enabled) summary.deckPattern = (fs::path(dir) / "deck.####.vdb").string();
     }
-    runViewStages(scene, options, sceneJson, cacheStamp, motionStamp, seq, frames, stages, summary, matched, cameras,
+    runViewStages(scene, options, stageJson, cacheStamp, motionStamp, seq, frames, stages, summary, matched, cameras,
                   inCloud);
     return summary;
 }

@@ -539,6 +539,25 @@ TEST_F(BadInput, SceneOverTheMemoryBudgetIsRefusedBeforeAnyStageRuns) {
     }
 }
 
+// A run whose cache would outgrow the disk limit (ten times cache.disk_budget_gb) is refused
+// before a frame is baked, with the estimate (voxels, bytes) and the keys that change it; the
+// analysis stages before it are kept.
+TEST_F(BadInput, RunWhoseCacheWouldOutgrowTheDiskLimitIsRefusedBeforeBaking) {
+    writeFile(dir_ / "scene.json", R"({"version": 1, "footage": {"synthetic": {"width": 64, "height": 48, "frames": 3}},
+        "cache": {"voxel_size_m": 4, "disk_budget_gb": 0.001}, "render": {"samples": 1}})");
+    const fs::path out = dir_ / "out";
+    const ToolRun r = tool("run " + q(dir_ / "scene.json") + " --out " + q(out));
+    EXPECT_TRUE(r.cleanFailure()) << r.both;
+    EXPECT_EQ(r.code, 5) << r.both;
+    for (const char* m : {"the run's 3 cache frames would take about", "MB on disk", "density and", "vel voxels",
+                          "past the limit of 10 MB (10x cache.disk_budget_gb = 1.0 MB)", "cache.voxel_size_m (now 4 m",
+                          "cache.band_voxels (now 2)", "a larger cache.disk_budget_gb raises the limit"})
+        EXPECT_TRUE(contains(r.err, m)) << "stderr does not name '" << m << "':\n" << r.err;
+    EXPECT_TRUE(fs::exists(out / "fit" / "fit.json"));
+    for (const fs::path& f : filesUnder(out / "cache")) EXPECT_EQ(f.filename().string(), ".stage.json") << f;
+    for (const fs::path& f : filesUnder(out)) EXPECT_FALSE(contains(f.filename().string(), ".tmp")) << f;
+}
+
 // ---- sizes and counts ----------------------------------------------------------------------
 
 TEST_F(BadInput, RenderRefusesZeroAndHugeSizesWithAnEstimate) {

@@ -1,5 +1,6 @@
 // End-to-end tests of the tornadovdb executable: flags, exit codes, messages, outputs.
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -8,6 +9,8 @@
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <map>
+#include <set>
 
 #include <nlohmann/json.hpp>
 #include <openvdb/openvdb.h>
@@ -339,6 +342,204 @@ TEST_F(Cli, RunDoesEveryStageThenSkipsWhatIsUpToDate) {
     EXPECT_TRUE(fs::exists(out / "cache" / "tornado.0004.vdb"));
     EXPECT_EQ(fs::last_write_time(out / "cache" / "tornado.0003.vdb"), vdbTime);
     EXPECT_TRUE(contains(r.both, "stage fit: up to date")) << r.both;
+}
+
+/// Every file under `dir` (hidden ones too) with its inode and modification time: a file written
+/// again (under a temporary name, then renamed) changes both.
+std::map<std::string, std::pair<ino_t, long long>> fileIdentities(const fs::path& dir) {
+    std::map<std::string, std::pair<ino_t, long long>> out;
+    for (const auto& e : fs::recursive_directory_iterator(dir)) {
+        struct stat st {};
+        if (!e.is_regular_file() || stat(e.path().c_str(), &st) != 0) continue;
+        out[fs::relative(e.path(), dir).string()] = {st.st_ino, (long long)st.st_mtim.tv_sec * 1000000000LL + st.st_mtim.tv_nsec};
+    }
+    return out;
+}
+
+/// The files of `before` that `after` lacks or holds another version of, and the new ones.
+std::set<std::string> changedFiles(const std::map<std::string, std::pair<ino_t, long long>>& before,
+                                   const std::map<std::string, std::pair<ino_t, long long>>& after) {
+    std::set<std::string> out;
+    for (const auto& [name, id] : before)
+        if (!after.count(name) || after.at(name) != id) out.insert(name);
+    for (const auto& [name, id] : after)
+        if (!before.count(name)) out.insert(name);
+    return out;
+}
+
+std::string listed(const std::set<std::string>& names) {
+    std::string s;
+    for (const std::string& n : names) s += (s.empty() ? "" : ", ") + n;
+    return s;
+}
+
+// --force with --frames and --only redoes exactly those frames of those stages: the analysis
+// stages, the other stages and the other frames are left as they were (it used to remove every
+// frame of every stage and redo the whole pipeline). The stage's movie is encoded again from the
+// frames on disk.
+TEST_F(Cli, RunForceWithFramesAndOnlyRedoesExactlyThoseFramesOfThoseStages) {
+    const fs::path dir = dir_ / "run_force";
+    fs::create_directories(dir);
+    const std::string scene = (dir / "scene.json").string();
+    std::ofstream(scene) << R"({"version": 1, "name": "tiny",
+        "footage": {"synthetic": {"width": 200, "height": 150, "frames": 4, "seed": 3}},
+        "cache": {"voxel_size_m": 4},
+        "camera": {"match_footage": true},
+        "render": {"samples": 1, "aovs": {"movie": true}},
+        "compare": {"frames": "1,4"}})";
+    const fs::path out = dir / "out";
+    RunResult r = run("run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    auto before = fileIdentities(out);
+    ASSERT_TRUE(before.count("render/tornado.mp4")) << r.both;
+
+    r = run("run " + scene + " --out " + out.string() + " --frames 1-2 --only render --force");
+    ASSERT_EQ(r.code, 0) << r.both;
+    auto after = fileIdentities(out);
+    EXPECT_EQ(listed(changedFiles(before, after)),
+              listed({"render/tornado.0001.exr", "render/tornado.0002.exr", "render/tornado.mp4", "scene.resolved.json"}));
+    for (const char* stage : {"footage", "segment", "fit", "cache"})
+        EXPECT_TRUE(contains(r.both, std::string("stage ") + stage + ": up to date")) << stage << "\n" << r.both;
+    EXPECT_TRUE(contains(r.both, "stage render: done")) << r.both;
+    EXPECT_TRUE(contains(r.both, "render/tornado.mp4 from 4 frames on disk")) << r.both;
+    EXPECT_EQ(tornado::test::decodeMovie((out / "render/tornado.mp4").string()).frames.size(), 4u);
+
+    // One frame of the cache alone: the render made from it is not asked for and is kept.
+    before = after;
+    r = run("run " + scene + " --out " + out.string() + " --frames 3 --only cache --force");
+    ASSERT_EQ(r.code, 0) << r.both;
+    after = fileIdentities(out);
+    EXPECT_EQ(listed(changedFiles(before, after)), listed({"cache/deck.0003.vdb", "cache/tornado.0003.vdb", "scene.resolved.json"}));
+
+    // --force alone still redoes everything.
+    before = after;
+    r = run("--quiet run " + scene + " --out " + out.string() + " --force");
+    ASSERT_EQ(r.code, 0) << r.both;
+    after = fileIdentities(out);
+    for (const char* f : {"footage/clip.mp4", "fit/fit.json", "cache/tornado.0004.vdb", "render/tornado.0004.exr",
+                          "preview/tornado.0004.exr", "compare/summary.json"})
+        EXPECT_TRUE(changedFiles(before, after).count(f)) << f;
+}
+
+// The 3D stages make the frames of one shot: --list-frames lists that shot's frames once the fit
+// has run (before it, the footage's, with a warning saying so), and --frames outside the shot is
+// refused naming the shot, its frames and the --shot that takes the frame asked for (it used to
+// list every frame of the clip and refuse with "fit.json has frames 5-8").
+TEST_F(Cli, RunListsTheChosenShotsFramesAndNamesTheShotOfFramesOutsideIt) {
+    const fs::path dir = dir_ / "run_shots";
+    fs::create_directories(dir);
+    const std::string scene = (dir / "scene.json").string();
+    std::ofstream(scene) << R"({"version": 1, "name": "cuts",
+        "footage": {"synthetic": {"width": 200, "height": 150, "frames": 10, "seed": 3, "cut_every": 4}},
+        "cache": {"voxel_size_m": 4},
+        "render": {"samples": 1}})";
+    const std::string base = "run " + scene + " --out " + (dir / "out").string();
+    RunResult r = run(base + " --shot 2 --list-frames");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_EQ(r.out, "1\n2\n3\n4\n5\n6\n7\n8\n9\n10\n");
+    EXPECT_TRUE(contains(r.err, "are found by the fit, which has not run")) << r.err;
+    EXPECT_TRUE(contains(r.err, "run --prepare first")) << r.err;
+    r = run("--quiet " + base + " --shot 2 --prepare");
+    ASSERT_EQ(r.code, 0) << r.both;
+    r = run(base + " --shot 2 --list-frames");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_EQ(r.out, "5\n6\n7\n8\n");
+    EXPECT_FALSE(contains(r.err, "has not run")) << r.err;
+    r = run(base + " --shot 2 --list-frames --frames 6-");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_EQ(r.out, "6\n7\n8\n");
+    for (const std::string flags : {" --shot 2 --frames 2-3 --only cache", " --shot 2 --frames 2-3 --list-frames"}) {
+        r = run(base + flags);
+        EXPECT_EQ(r.code, 3) << flags << "\n" << r.both;
+        EXPECT_TRUE(contains(r.err, "--frames 2-3: frames 2-3 are not in shot 2 (frames 5-8), the shot the 3D stages use "
+                                    "(shape.shot \"2\")")) << r.err;
+        EXPECT_TRUE(contains(r.err, "shot 1: frames 1-4")) << r.err;
+        EXPECT_TRUE(contains(r.err, "take its shot with --shot 1")) << r.err;
+        EXPECT_TRUE(contains(r.err, "else give frames within 5-8")) << r.err;
+    }
+    EXPECT_FALSE(fs::exists(dir / "out" / "cache" / "tornado.0002.vdb"));
+}
+
+// Under the matched view the render and the preview are the footage's size and view: a key the
+// view overrides says so (naming the key, its value and the value used) and changing it redoes
+// nothing (it used to re-render at the same size, silently). A budget is no setting of the
+// outputs either.
+TEST_F(Cli, RunUnderTheMatchedViewNamesTheKeysItOverridesAndKeepsTheOutputs) {
+    const fs::path dir = dir_ / "run_matched_keys";
+    fs::create_directories(dir);
+    const std::string scene = (dir / "scene.json").string();
+    std::ofstream(scene) << R"({"version": 1, "name": "tiny",
+        "footage": {"synthetic": {"width": 200, "height": 150, "frames": 3, "seed": 3}},
+        "cache": {"voxel_size_m": 4},
+        "camera": {"match_footage": true},
+        "render": {"samples": 1},
+        "compare": {"frames": "1,3"}})";
+    const fs::path out = dir / "out";
+    RunResult r = run("run " + scene + " --out " + out.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_FALSE(contains(r.err, "overrides")) << r.err;
+    const auto before = fileIdentities(out);
+    r = run("run " + scene + " --out " + out.string() +
+            " --set render.width=320 --set render.height=180 --set camera.fov_deg=30 --set cache.disk_budget_gb=7");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.err, "warning: the matched view (camera.match_footage) renders and previews at the fit's image "
+                                "size, 200x150, through the footage's camera, so it overrides render.width=320 (uses 200), "
+                                "render.height=180 (uses 150), camera.fov_deg=30.0 (uses "))
+        << r.err;
+    for (const char* stage : {"cache", "render", "preview", "compare"})
+        EXPECT_TRUE(contains(r.both, std::string("stage ") + stage + ": up to date")) << stage << "\n" << r.both;
+    EXPECT_EQ(listed(changedFiles(before, fileIdentities(out))), "scene.resolved.json");
+    EXPECT_EQ(tornado::readImageRGB((out / "render" / "tornado.0001.exr").string()).width(), 200);
+}
+
+// The cache's disk: each run logs the estimate of its largest frame (its voxels measured on a
+// sample of its leaves) and of the run; past cache.disk_budget_gb a warning names the keys. The
+// matched camera's horizon far from the footage's and tiny silhouettes are said too.
+TEST_F(Cli, RunEstimatesTheCachesDiskAndWarnsOfBudgetsHorizonsAndTinySilhouettes) {
+    const fs::path dir = dir_ / "run_disk";
+    fs::create_directories(dir);
+    const std::string scene = (dir / "scene.json").string();
+    std::ofstream(scene) << R"({"version": 1, "name": "tiny",
+        "footage": {"synthetic": {"width": 200, "height": 150, "frames": 3, "seed": 3}},
+        "cache": {"voxel_size_m": 4, "disk_budget_gb": 0.005},
+        "camera": {"match_footage": true},
+        "render": {"enabled": false}, "preview": {"enabled": false}})";
+    const fs::path out = dir / "out";
+    RunResult r = run("run " + scene + " --out " + out.string() + " --only cache");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.err, "cache: the largest frame ")) << r.err;
+    EXPECT_TRUE(contains(r.err, "warning: cache: the run's 3 cache frames would take about ")) << r.err;
+    EXPECT_TRUE(contains(r.err, "over cache.disk_budget_gb = 5.0 MB: a larger cache.voxel_size_m (now 4 m")) << r.err;
+    EXPECT_FALSE(contains(r.err, "horizon is at row")) << "the synthetic clip's view is its own\n" << r.err;
+    EXPECT_FALSE(contains(r.err, "silhouette is tiny")) << r.err;
+    // The estimate is near what was written: the files of the largest frame against its estimate.
+    const std::string line = r.err.substr(r.err.find("cache: the largest frame "));
+    const int frame = std::stoi(line.substr(std::string("cache: the largest frame ").size()));
+    const size_t mb = line.find(" MB on disk");
+    ASSERT_NE(mb, std::string::npos) << line;
+    const double estimate = std::stod(line.substr(line.rfind(' ', mb - 1) + 1)) * 1e6;
+    char name[32];
+    std::snprintf(name, sizeof name, "%04d.vdb", frame);
+    const double actual = double(fs::file_size(out / "cache" / (std::string("tornado.") + name)) +
+                                 fs::file_size(out / "cache" / (std::string("deck.") + name)));
+    std::printf("frame %d: estimated %.2f MB on disk, written %.2f MB\n", frame, estimate / 1e6, actual / 1e6);
+    EXPECT_GT(estimate, 0.7 * actual);
+    EXPECT_LT(estimate, 1.6 * actual);
+
+    // The camera far above the one that filmed it: its horizon is far from the footage's.
+    r = run("run " + scene + " --out " + out.string() + " --only cache --set camera.match_height_m=300");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.err, "warning: matched camera: its horizon is at row ")) << r.err;
+    EXPECT_TRUE(contains(r.err, "camera.match_height_m (300)")) << r.err;
+
+    // A frame whose silhouette is a blob against its shot's others.
+    nlohmann::json report = nlohmann::json::parse(std::ifstream(out / "segment" / "segment_report.json"));
+    report["frames"][1]["area"] = report["frames"][1]["area"].get<double>() / 10;
+    std::ofstream(out / "segment" / "segment_report.json") << report.dump(1);
+    r = run("run " + scene + " --out " + out.string() + " --only cache --frames 2");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.err, "warning: frame 2's silhouette is tiny: ")) << r.err;
+    EXPECT_TRUE(contains(r.err, "over shot 1 (frames 1-3), which the 3D stages use")) << r.err;
 }
 
 // render.aovs.movie, preview.aovs.movie and compare.movie: each stage's movie of every frame.

@@ -125,11 +125,15 @@ void addRunCommand(CLI::App& root) {
                         app.add_option("--set", a->sets, kSetHelp);
                         app.add_option("--frames", a->frames,
                                        "output frames of the per-frame stages (cache, render, preview), e.g. a farm "
-                                       "chunk 31-40; the analysis stages always cover the scene's footage.frames");
+                                       "chunk 31-40, within the shot the 3D stages use (--shot); the analysis stages "
+                                       "always cover the scene's footage.frames");
                         app.add_option("--shot", a->shot,
                                        "the shot of the fit the 3D stages use: longest (the default) or its number "
                                        "(fit.json shots; the same as --set shape.shot=N)");
-                        app.add_flag("--force", a->force, "redo every stage even when its outputs are up to date");
+                        app.add_flag("--force", a->force,
+                                     "redo every stage even when its outputs are up to date; with --frames or --only, "
+                                     "exactly those frames of those stages (the analysis stages, the other stages "
+                                     "and frames are kept, and redone only when out of date)");
                         app.add_option("--only", a->only,
                                        "per-frame stages to run, comma-separated (cache, render, preview; "
                                        "default all the scene enables); the analysis stages before them always run")
@@ -144,7 +148,9 @@ void addRunCommand(CLI::App& root) {
                                      "exit 6 naming it instead of waiting for it to end");
                         app.add_flag("--list-frames", a->listFrames,
                                      "print the output frames of the per-frame stages, one per line, and exit "
-                                     "without running anything (a farm splits them into chunks)");
+                                     "without running anything (a farm splits them into chunks): the frames of the "
+                                     "shot the 3D stages use once the fit has run (run --prepare first for a clip "
+                                     "with cuts; before it, the footage's frames, with a warning)");
                         return [a]() {
                             // A clip: its scene is made (and written, unless only the frames are listed).
                             std::vector<std::string> sets = a->sets;

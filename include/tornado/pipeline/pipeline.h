@@ -64,9 +64,11 @@ std::string stageDir(const Scene& scene, const std::string& stage);
 RunSummary runScene(const Scene& scene, const RunOptions& options);
 
 /// The output frames `runScene` would give the per-frame stages (cache, render, preview) with
-/// these options, worked out from the scene alone, before any stage has run (a farm splits
-/// them into chunks): the extension's 1..N, else the footage's selected frames (a synthetic
-/// clip's from its settings, a real clip's from its header), limited by `options.frames`.
+/// these options, without running a stage (a farm splits them into chunks): the extension's
+/// 1..N; else the frames of the shot the 3D stages use when the fit on disk is current; else
+/// the footage's selected frames (a synthetic clip's from its settings, a real clip's from its
+/// header; with a warning unless the clip is one shot), limited by `options.frames`. Frames of
+/// the clip outside the shot are refused (InputError naming the shot and --shot).
 std::vector<int> plannedFrames(const Scene& scene, const RunOptions& options);
 
 /// A scene's shot as its render stage sees it, from the analysis outputs on disk (fit.json, the
