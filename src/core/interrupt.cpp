@@ -29,8 +29,7 @@ extern "C" void onInterrupt(int sig) {
 
 }  // namespace
 
-Interrupted::Interrupted(int sig)
-    : Error(ExitCode(128 + sig), "interrupted by " + signalName(sig)), signal(sig) {}
+Interrupted::Interrupted(int sig) : Error(ExitCode(128 + sig), "interrupted by " + signalName(sig)), signal(sig) {}
 
 void installInterruptHandlers() {
     struct sigaction sa {};

@@ -171,10 +171,7 @@ struct StageMovie {
     StageMovie(bool movie, const std::string& dir, const std::vector<int>& frames, const std::vector<int>& all,
                const json& stamp, bool forced)
         : wanted(movie && !frames.empty() && frames.size() == all.size()),
-          path((fs::path(dir) / "tornado.mp4").string()),
-          movie(movie),
-          forced(forced && !frames.empty()),
-          all(all) {
+          path((fs::path(dir) / "tornado.mp4").string()), movie(movie), forced(forced && !frames.empty()), all(all) {
         std::error_code ec;
         if (this->forced || !stampMatches(dir, stamp) || !movie) fs::remove(path, ec);
     }
@@ -193,7 +190,8 @@ struct StageMovie {
             made = std::all_of(all.begin(), all.end(),
                                [&](int f) { return fs::exists(framePath(dir.string(), stem, f, "exr")); });
             if (!made) {
-                logInfo("movie " + path + " removed with the frames it showed; the run over every frame makes it again");
+                logInfo("movie " + path +
+                        " removed with the frames it showed; the run over every frame makes it again");
                 return;
             }
         }
@@ -234,7 +232,8 @@ std::vector<int> selectShotFrames(const std::vector<int>& all, const std::string
         const size_t x = item.find('x'), dash = item.find('-');
         const std::string range = item.substr(0, x);
         if (dash != std::string::npos && range.find_last_not_of(' ') == dash)
-            item = range.substr(0, dash + 1) + std::to_string(shots[k].last) + (x == std::string::npos ? "" : item.substr(x));
+            item = range.substr(0, dash + 1) + std::to_string(shots[k].last) +
+                   (x == std::string::npos ? "" : item.substr(x));
         bounded += (bounded.empty() ? "" : ",") + item;
         at = comma + 1;
     }
@@ -252,10 +251,11 @@ std::vector<int> selectShotFrames(const std::vector<int>& all, const std::string
                      range + "), the shot the 3D stages use (shape.shot \"" + (choice.empty() ? "longest" : choice) +
                      "\"" + (choice.empty() || choice == "longest" ? ", the longest" : "") + "); " + fitJson + " has " +
                      std::to_string(shots.size()) + " shots: " + describeShots(shots) +
-                     (other != k ? ". To make frame " + std::to_string(outside.front()) + ", take its shot with --shot " +
-                                       std::to_string(other + 1) + " (or --set 'shape.shot=\"" + std::to_string(other + 1) +
-                                       "\"'); else give frames within " + range
-                                 : ". Give frames within " + range));
+                     (other != k
+                          ? ". To make frame " + std::to_string(outside.front()) + ", take its shot with --shot " +
+                                std::to_string(other + 1) + " (or --set 'shape.shot=\"" + std::to_string(other + 1) +
+                                "\"'); else give frames within " + range
+                          : ". Give frames within " + range));
 }
 
 /// A stage's stamp: what its outputs were made from. `inputs` are the stamps (or file
@@ -548,15 +548,15 @@ void checkCacheDisk(const CacheOptions& cache, const FitSequence& seq, const std
         }
     }
     char frame[256];
-    std::snprintf(frame, sizeof frame, "frame %d: about %s density and %s vel voxels, %s on disk",
-                  largestFrame, voxelCount(largest.densityVoxels).c_str(), voxelCount(largest.velVoxels).c_str(),
+    std::snprintf(frame, sizeof frame, "frame %d: about %s density and %s vel voxels, %s on disk", largestFrame,
+                  voxelCount(largest.densityVoxels).c_str(), voxelCount(largest.velVoxels).c_str(),
                   gigabytes(largest.diskBytes).c_str());
     const std::string all = "the run's " + std::to_string(run.size()) + " cache frame" + (run.size() == 1 ? "" : "s") +
                             " would take about " + gigabytes(total) + " on disk";
     logInfo("cache: the largest " + std::string(frame) + "; " + all +
-            (run.size() < seq.frames.size()
-                 ? " (all " + std::to_string(seq.frames.size()) + " frames of the sequence: about " + gigabytes(shot) + ")"
-                 : ""));
+            (run.size() < seq.frames.size() ? " (all " + std::to_string(seq.frames.size()) +
+                                                  " frames of the sequence: about " + gigabytes(shot) + ")"
+                                            : ""));
     char keys[256];
     std::snprintf(keys, sizeof keys,
                   "a larger cache.voxel_size_m (now %g m: twice it keeps a quarter to an eighth of the voxels), a "
@@ -575,8 +575,8 @@ void checkCacheDisk(const CacheOptions& cache, const FitSequence& seq, const std
                             gigabytes(written) + " (the largest " + frame + "), more than the " + gigabytes(free) +
                             " free on the disk of " + cache.outDir + ": " + keys);
     if (total > budget)
-        logWarn("cache: " + all + " (the largest " + frame + "), over cache.disk_budget_gb = " + gigabytes(budget) + ": " +
-                keys + "; a larger cache.disk_budget_gb silences this");
+        logWarn("cache: " + all + " (the largest " + frame + "), over cache.disk_budget_gb = " + gigabytes(budget) +
+                ": " + keys + "; a larger cache.disk_budget_gb silences this");
 }
 
 /// The clip's look (segment/look.json), or the defaults when the segmentation wrote none.
@@ -699,7 +699,8 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
 /// render's and the preview's size and camera are the footage's whatever the scene says: a key
 /// the view overrides, given, is named in a warning with the value used, and changing it redoes
 /// nothing. The budgets only refuse or warn, so they are stamped at their defaults.
-json perFrameSceneJson(const Scene& scene, const std::optional<render::MatchedCamera>& matched, const FitSequence& seq) {
+json perFrameSceneJson(const Scene& scene, const std::optional<render::MatchedCamera>& matched,
+                       const FitSequence& seq) {
     const Scene defaults;
     Scene used = scene;
     used.cache.memoryBudgetGB = defaults.cache.memoryBudgetGB;
@@ -979,9 +980,9 @@ std::vector<int> plannedFramesOf(const Scene& scene, const RunOptions& options, 
     }
     // A synthetic clip without cuts is one shot; any other clip may be several.
     if (!quiet && !(scene.synthetic && scene.synthetic->cutEvery == 0))
-        logWarn("the shots of " + scene.footagePath + " are found by the fit, which has not run with these settings "
-                "in " + scene.outputDir + " yet: these are the footage's frames, of which the 3D stages make one "
-                "shot's (run --prepare first, then --list-frames, for that shot's frames)");
+        logWarn("the shots of " + scene.footagePath + " are found by the fit, which has not run with these " +
+                "settings in " + scene.outputDir + " yet: these are the footage's frames, of which the 3D stages " +
+                "make one shot's (run --prepare first, then --list-frames, for that shot's frames)");
     return selectFrames(frames, options.frames, "the scene's output frames");
 }
 
@@ -1028,7 +1029,13 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     analysis.emplace(&lock);
     if (const size_t n = removeStaleTemporaries(scene.outputDir))
         logInfo("removed " + std::to_string(n) + " temporary file(s) left by an interrupted run under " + scene.outputDir);
-    writeTextFileAtomic((fs::path(scene.outputDir) / "scene.resolved.json").string(), sceneJson.dump(2) + "\n");
+    {
+        // Written when it changed only: a run that redoes some frames touches nothing else.
+        const std::string resolved = (fs::path(scene.outputDir) / "scene.resolved.json").string();
+        const std::string text = sceneJson.dump(2) + "\n";
+        std::error_code ec;
+        if (!fs::exists(resolved, ec) || readTextFile(resolved) != text) writeTextFileAtomic(resolved, text);
+    }
     if (!scene.renderVdb.empty()) {
         analysis.reset();
         return renderExistingVdb(scene, options);
@@ -1142,8 +1149,8 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     const FitSequence shotSeq = filmedShot(scene, summary.fitJson, seq);
     if (matched) cameras = footageCameras(shotSeq, motionFit, scene.extendFrames > 0);
     const json stageJson = perFrameSceneJson(scene, matched, seq);
-    const json cacheStamp =
-        stageStamp(stageJson, "cache", {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
+    const json cacheStamp = stageStamp(
+        stageJson, "cache", {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
     // The funnel the silhouettes followed up into the cloud band stays uncovered by the deck:
     // one set of fractions for the cache's deck and the preview's.
     const bool cacheDeck = scene.cacheEnabled && needCache && scene.cache.deck.enabled;

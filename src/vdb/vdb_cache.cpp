@@ -339,7 +339,8 @@ FrameEstimate sampleFrameEstimate(const CacheOptions& o, const FrameContext& ctx
     const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
     std::vector<std::string> volumes{"tornado"};
     for (const auto& source : sources)
-        if (std::find(volumes.begin(), volumes.end(), source->volume()) == volumes.end()) volumes.push_back(source->volume());
+        if (std::find(volumes.begin(), volumes.end(), source->volume()) == volumes.end())
+            volumes.push_back(source->volume());
     const float cutoff = float(o.density.cutoff);
     const int scale = o.velocityVoxelScale;
     e.densityVoxels = e.velVoxels = e.extraVoxels = 0;
@@ -369,7 +370,9 @@ FrameEstimate sampleFrameEstimate(const CacheOptions& o, const FrameContext& ctx
             const LeafOrigin& l = leaves[picked[k]];
             const auto cell = [&](int v, int origin) { return floorDiv(v + origin, scale) - floorDiv(origin, scale); };
             const int m = cell(kLeafDim - 1, 0) + 2;  // cells a leaf can span
-            const auto at = [m](int x, int y, int z) { return (size_t(x) * size_t(m) + size_t(y)) * size_t(m) + size_t(z); };
+            const auto at = [m](int x, int y, int z) {
+                return (size_t(x) * size_t(m) + size_t(y)) * size_t(m) + size_t(z);
+            };
             std::vector<char> touched(size_t(m) * size_t(m) * size_t(m), 0);
             int hi[3] = {0, 0, 0};
             for (int x = 0; x < kLeafDim; ++x)

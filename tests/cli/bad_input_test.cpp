@@ -417,11 +417,13 @@ TEST_F(BadInput, RunNoWaitRefusesWhileAnotherRunHoldsTheFolder) {
     writeFile(claim, other.dump());
     const ToolRun r = tool("run " + q(scene) + " --out " + q(out) + " --no-wait");
     EXPECT_EQ(r.code, 6) << r.both;
-    EXPECT_TRUE(contains(r.err, "tornadovdb run: error: output folder " + out.string() + " is in use by another run: pid " + pid +
-                                    " on host " + host + ", started 2026-12-18 18:40:02 UTC (tornadovdb run scene.json), "
+    EXPECT_TRUE(contains(r.err, "tornadovdb run: error: output folder " + out.string() +
+                                    " is in use by another run: pid " + pid + " on host " + host +
+                                    ", started 2026-12-18 18:40:02 UTC (tornadovdb run scene.json), "
                                     "frames all; it has the whole folder to itself (a run without --frames, or with "
                                     "--prepare). Wait for it to end (without --no-wait this run waits for it), stop it "
-                                    "(kill " + pid + "), or give another --out"))
+                                    "(kill " +
+                                    pid + "), or give another --out"))
         << r.err;
     std::vector<fs::path> left = filesUnder(out);
     EXPECT_EQ(left, std::vector<fs::path>{claim}) << "a refused run wrote:" << listing(left);

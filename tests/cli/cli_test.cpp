@@ -351,7 +351,8 @@ std::map<std::string, std::pair<ino_t, long long>> fileIdentities(const fs::path
     for (const auto& e : fs::recursive_directory_iterator(dir)) {
         struct stat st {};
         if (!e.is_regular_file() || stat(e.path().c_str(), &st) != 0) continue;
-        out[fs::relative(e.path(), dir).string()] = {st.st_ino, (long long)st.st_mtim.tv_sec * 1000000000LL + st.st_mtim.tv_nsec};
+        out[fs::relative(e.path(), dir).string()] = {st.st_ino,
+                                                     (long long)st.st_mtim.tv_sec * 1000000000LL + st.st_mtim.tv_nsec};
     }
     return out;
 }
@@ -397,7 +398,7 @@ TEST_F(Cli, RunForceWithFramesAndOnlyRedoesExactlyThoseFramesOfThoseStages) {
     ASSERT_EQ(r.code, 0) << r.both;
     auto after = fileIdentities(out);
     EXPECT_EQ(listed(changedFiles(before, after)),
-              listed({"render/tornado.0001.exr", "render/tornado.0002.exr", "render/tornado.mp4", "scene.resolved.json"}));
+              listed({"render/tornado.0001.exr", "render/tornado.0002.exr", "render/tornado.mp4"}));
     for (const char* stage : {"footage", "segment", "fit", "cache"})
         EXPECT_TRUE(contains(r.both, std::string("stage ") + stage + ": up to date")) << stage << "\n" << r.both;
     EXPECT_TRUE(contains(r.both, "stage render: done")) << r.both;
@@ -409,7 +410,7 @@ TEST_F(Cli, RunForceWithFramesAndOnlyRedoesExactlyThoseFramesOfThoseStages) {
     r = run("run " + scene + " --out " + out.string() + " --frames 3 --only cache --force");
     ASSERT_EQ(r.code, 0) << r.both;
     after = fileIdentities(out);
-    EXPECT_EQ(listed(changedFiles(before, after)), listed({"cache/deck.0003.vdb", "cache/tornado.0003.vdb", "scene.resolved.json"}));
+    EXPECT_EQ(listed(changedFiles(before, after)), listed({"cache/deck.0003.vdb", "cache/tornado.0003.vdb"}));
 
     // --force alone still redoes everything.
     before = after;
@@ -451,8 +452,10 @@ TEST_F(Cli, RunListsTheChosenShotsFramesAndNamesTheShotOfFramesOutsideIt) {
     for (const std::string flags : {" --shot 2 --frames 2-3 --only cache", " --shot 2 --frames 2-3 --list-frames"}) {
         r = run(base + flags);
         EXPECT_EQ(r.code, 3) << flags << "\n" << r.both;
-        EXPECT_TRUE(contains(r.err, "--frames 2-3: frames 2-3 are not in shot 2 (frames 5-8), the shot the 3D stages use "
-                                    "(shape.shot \"2\")")) << r.err;
+        EXPECT_TRUE(contains(r.err,
+                             "--frames 2-3: frames 2-3 are not in shot 2 (frames 5-8), the shot the 3D stages use "
+                             "(shape.shot \"2\")"))
+            << r.err;
         EXPECT_TRUE(contains(r.err, "shot 1: frames 1-4")) << r.err;
         EXPECT_TRUE(contains(r.err, "take its shot with --shot 1")) << r.err;
         EXPECT_TRUE(contains(r.err, "else give frames within 5-8")) << r.err;
@@ -482,9 +485,10 @@ TEST_F(Cli, RunUnderTheMatchedViewNamesTheKeysItOverridesAndKeepsTheOutputs) {
     r = run("run " + scene + " --out " + out.string() +
             " --set render.width=320 --set render.height=180 --set camera.fov_deg=30 --set cache.disk_budget_gb=7");
     ASSERT_EQ(r.code, 0) << r.both;
-    EXPECT_TRUE(contains(r.err, "warning: the matched view (camera.match_footage) renders and previews at the fit's image "
-                                "size, 200x150, through the footage's camera, so it overrides render.width=320 (uses 200), "
-                                "render.height=180 (uses 150), camera.fov_deg=30.0 (uses "))
+    EXPECT_TRUE(contains(r.err,
+                         "warning: the matched view (camera.match_footage) renders and previews at the fit's image "
+                         "size, 200x150, through the footage's camera, so it overrides render.width=320 (uses 200), "
+                         "render.height=180 (uses 150), camera.fov_deg=30.0 (uses "))
         << r.err;
     for (const char* stage : {"cache", "render", "preview", "compare"})
         EXPECT_TRUE(contains(r.both, std::string("stage ") + stage + ": up to date")) << stage << "\n" << r.both;

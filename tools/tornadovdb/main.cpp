@@ -14,8 +14,8 @@
 #include "commands.h"
 #include "tornado/core/error.h"
 #include "tornado/core/interrupt.h"
-#include "tornado/core/log.h"
 #include "tornado/core/json_fields.h"
+#include "tornado/core/log.h"
 
 namespace tornado::cli {
 
@@ -33,7 +33,8 @@ void registerCommand(CLI::App& root, const std::string& name, const std::string&
 
 std::string exitCodeLine() {
     return "Exit codes: 0 success, 2 usage, 3 bad input, 4 output not writable, 5 refused (budget), 6 another run "
-           "holds the output folder, 70 internal error, 130/143 interrupted (SIGINT/SIGTERM; unfinished files removed).";
+           "holds the output folder, 70 internal error, 130/143 interrupted (SIGINT/SIGTERM; unfinished files "
+           "removed).";
 }
 
 std::string frameSpecHelp() { return "frames to use: 1-241, 1-90x2 (every 2nd), 5,7,9, 10- or all"; }
@@ -196,16 +197,18 @@ int main(int argc, char** argv) {
     // process group, a stage stopped half-way): said as the interruption it is.
     const auto interruptedExit = [&] {
         std::fflush(stdout);
-        std::fprintf(stderr, "%s: interrupted by %s: stopped; its unfinished files are removed (run it again to "
-                     "finish the work)\n", command.c_str(), signalName(interruptSignal()).c_str());
+        std::fprintf(stderr,
+                     "%s: interrupted by %s: stopped; its unfinished files are removed (run it again to "
+                     "finish the work)\n",
+                     command.c_str(), signalName(interruptSignal()).c_str());
         return 128 + interruptSignal();
     };
     try {
         int rc = cli::selectedRunner() ? cli::selectedRunner()() : int(ExitCode::Usage);
         if (interrupted()) rc = interruptedExit();
-        // Every output is complete and renamed by now: skip tearing down the process's libraries
-        // and thread pools (OpenVDB, TBB, OpenEXR, Embree), which only frees memory the kernel
-        // frees anyway. Sanitizer builds exit normally so the leak checker runs.
+            // Every output is complete and renamed by now: skip tearing down the process's libraries
+            // and thread pools (OpenVDB, TBB, OpenEXR, Embree), which only frees memory the kernel
+            // frees anyway. Sanitizer builds exit normally so the leak checker runs.
 #if !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
         std::fflush(nullptr);
         std::_Exit(rc);
