@@ -484,10 +484,11 @@ void warnOnSmallSilhouettes(const std::string& fitJson, const std::string& segDi
     logWarn(b);
 }
 
-/// "232 M", "28 k", "900".
+/// "12.6 G", "232 M", "28 k", "900".
 std::string voxelCount(double n) {
     char b[32];
-    if (n >= 1e6) std::snprintf(b, sizeof b, "%.0f M", n / 1e6);
+    if (n >= 1e9) std::snprintf(b, sizeof b, "%.1f G", n / 1e9);
+    else if (n >= 1e6) std::snprintf(b, sizeof b, "%.0f M", n / 1e6);
     else if (n >= 1e3) std::snprintf(b, sizeof b, "%.0f k", n / 1e3);
     else std::snprintf(b, sizeof b, "%.0f", n);
     return b;
