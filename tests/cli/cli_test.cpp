@@ -72,6 +72,20 @@ TEST_F(Cli, VersionAndHelp) {
     }
 }
 
+// Every command's --help ends with the exit codes, the interruptions (130, 143) and the busy
+// folder (6) among them.
+TEST(CliHelp, EveryCommandsHelpEndsWithTheExitCodes) {
+    for (const char* cmd : {"", "run ", "init ", "synth ", "segment ", "fit ", "shape ", "extend ", "cache ", "render ",
+                            "preview ", "compare "}) {
+        const RunResult r = run(std::string(cmd) + "--help");
+        EXPECT_EQ(r.code, 0) << cmd;
+        EXPECT_TRUE(contains(r.out, "Exit codes: 0 success, 2 usage, 3 bad input, 4 output not writable, 5 refused "
+                                    "(budget), 6 another run holds the output folder, 70 internal error, 130/143 "
+                                    "interrupted (SIGINT/SIGTERM"))
+            << cmd << "--help:\n" << r.out;
+    }
+}
+
 TEST_F(Cli, UsageErrorsExitTwo) {
     EXPECT_EQ(run("").code, 2);
     EXPECT_EQ(run("segment --no-such-flag x").code, 2);
