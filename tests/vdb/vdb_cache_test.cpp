@@ -547,6 +547,40 @@ TEST_F(VdbCache, MemoryEstimateIsWithinTwiceTheBakedGrids) {
     }
 }
 
+// The disk estimate's voxels, measured on a sample of the candidate leaves, against the bake's
+// active voxels (density, vel and the deck's) over the same cases, and the sample of every leaf
+// exact for the density.
+TEST_F(VdbCache, SampledVoxelsAreNearTheBakedOnes) {
+    struct Case {
+        double height, voxel;
+        bool textured, deck;
+    };
+    const Case cases[] = {{100, 1, false, false}, {400, 1, false, false}, {400, 2, true, false}, {400, 1, false, true}};
+    for (const Case& c : cases) {
+        CacheOptions o = options("sampled");
+        o.shape.funnelHeightMeters = c.height;
+        o.voxelSizeMeters = c.voxel;
+        if (c.textured) o.density.layers = texturedLayers();
+        o.deck.enabled = c.deck;
+        const FrameContext ctx = context(o, 2);
+        const BakedFrame baked = bakeFrame(o, ctx);
+        const FrameEstimate e = sampleFrameEstimate(o, ctx, 2000);
+        const double density = double(baked.densityActiveVoxels()), vel = double(baked.velActiveVoxels());
+        std::printf("height %g m, voxel %g m%s%s: density %.0f sampled / %.0f baked, vel %.0f / %.0f\n", c.height,
+                    c.voxel, c.textured ? ", textured" : "", c.deck ? ", deck" : "", e.densityVoxels, density,
+                    e.velVoxels, vel);
+        EXPECT_NEAR(e.densityVoxels, density, 0.1 * density) << c.height << " m at " << c.voxel << " m";
+        EXPECT_GT(e.velVoxels, 0.6 * vel);
+        EXPECT_LT(e.velVoxels, 1.6 * vel);
+        if (c.deck) {
+            const double deck = double(baked.extraActiveVoxels("deck"));
+            EXPECT_NEAR(e.extraVoxels, deck, 0.1 * deck);
+        }
+        EXPECT_EQ(sampleFrameEstimate(o, ctx, size_t(1) << 30).densityVoxels, density) << "every leaf sampled";
+        EXPECT_GT(e.diskBytes, 0);
+    }
+}
+
 TEST_F(VdbCache, FramesRecordTheSourcesBoundsForAutoFramedCameras) {
     CacheOptions o = options("framing");
     o.frames = "1";
