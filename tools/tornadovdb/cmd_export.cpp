@@ -50,7 +50,8 @@ void addExportCommand(CLI::App& root) {
             app.footer("Reads <output>/fit and <output>/cache of a finished run (tornadovdb run SCENE.json); every "
                        "frame's cache files must be there and whole (exit 3 names the first missing, and nothing is "
                        "written). A scene without a footage camera (camera.match_footage off) exports render.camera "
-                       "with a warning. Outputs are written under temporary names and renamed when complete.");
+                       "with a warning. Outputs are written under temporary names and renamed when complete.\n\n" +
+                       exitCodeLine());
             return [a]() {
                 const Scene scene = loadSceneWithOverrides(a->scene, "", a->sets);
                 exporter::ExportJob job = a->job;

@@ -22,7 +22,7 @@ void addKeysCommand(CLI::App& root) {
                         app.add_option("prefix", a->prefix, "only the keys starting with this (e.g. render, deck.)");
                         app.add_flag("--markdown", a->markdown, "the Markdown reference (docs/keys.md)");
                         app.add_flag("--json", a->json, "a JSON array of {key, type, default, range, unit, flag, doc}");
-                        app.footer("Exit codes: 0 success, 2 usage.");
+                        app.footer("Exit codes: 0 success, 2 usage, 130/143 interrupted (SIGINT/SIGTERM).");
                         return [a]() {
                             if (a->markdown && a->json) throw UsageError("give --markdown or --json, not both");
                             if (a->markdown && !a->prefix.empty())
