@@ -6,7 +6,8 @@ namespace tornado {
 
 std::string exitCodeHelp() {
     return "Exit codes: 0 success, 2 usage, 3 bad input, 4 output not writable, 5 refused (budget), "
-           "6 another run holds the output folder (run --no-wait), 70 internal error.";
+           "6 another run holds the output folder (run --no-wait), 70 internal error, 130/143 interrupted "
+           "(SIGINT/SIGTERM; unfinished files removed).";
 }
 
 std::string shellQuote(const std::string& s) {

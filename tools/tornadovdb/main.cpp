@@ -13,8 +13,9 @@
 
 #include "commands.h"
 #include "tornado/core/error.h"
-#include "tornado/core/log.h"
+#include "tornado/core/interrupt.h"
 #include "tornado/core/json_fields.h"
+#include "tornado/core/log.h"
 #include "tornado/scene/scene.h"
 
 namespace tornado::cli {
@@ -169,6 +170,9 @@ int main(int argc, char** argv) {
     // with SIGXFSZ mid-write; ignored, the write fails with EFBIG instead, so the writer reports
     // the file, removes its temporary and the process exits 4 like on a full disk.
     std::signal(SIGXFSZ, SIG_IGN);
+    // Ctrl-C, kill, a batch system's time limit: stop at the next safe point and unwind, so the
+    // outputs being written and the run's claim are removed (interrupt.h).
+    installInterruptHandlers();
     // Every frame allocates and frees its grids (tens of MB of 2 KB leaf nodes and multi-MB
     // tables): glibc would give the freed pages back to the kernel and fault them in again for the
     // next frame (~10 % of a cache's CPU time in page faults). Freed memory is kept for reuse
@@ -225,23 +229,37 @@ int main(int argc, char** argv) {
     if (threads > 0)
         threadLimit = std::make_unique<tbb::global_control>(
             tbb::global_control::max_allowed_parallelism, size_t(threads));
+    // Whatever failed once a signal arrived failed because of it (an encoder killed with the
+    // process group, a stage stopped half-way): said as the interruption it is.
+    const auto interruptedExit = [&] {
+        std::fflush(stdout);
+        std::fprintf(stderr,
+                     "%s: interrupted by %s: stopped; its unfinished files are removed (run it again to "
+                     "finish the work)\n",
+                     command.c_str(), signalName(interruptSignal()).c_str());
+        return 128 + interruptSignal();
+    };
     try {
-        const int rc = cli::selectedRunner() ? cli::selectedRunner()() : int(ExitCode::Usage);
-        // Every output is complete and renamed by now: skip tearing down the process's libraries
-        // and thread pools (OpenVDB, TBB, OpenEXR, Embree), which only frees memory the kernel
-        // frees anyway. Sanitizer builds exit normally so the leak checker runs.
+        int rc = cli::selectedRunner() ? cli::selectedRunner()() : int(ExitCode::Usage);
+        if (interrupted()) rc = interruptedExit();
+            // Every output is complete and renamed by now: skip tearing down the process's libraries
+            // and thread pools (OpenVDB, TBB, OpenEXR, Embree), which only frees memory the kernel
+            // frees anyway. Sanitizer builds exit normally so the leak checker runs.
 #if !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
         std::fflush(nullptr);
         std::_Exit(rc);
 #endif
         return rc;
     } catch (const Error& e) {
+        if (interrupted()) return interruptedExit();
         std::fprintf(stderr, "%s: error: %s\n", command.c_str(), e.what());
         return int(e.code());
     } catch (const std::bad_alloc&) {
+        if (interrupted()) return interruptedExit();
         std::fprintf(stderr, "%s: error: out of memory\n", command.c_str());
         return int(ExitCode::Resource);
     } catch (const std::exception& e) {
+        if (interrupted()) return interruptedExit();
         std::fprintf(stderr, "%s: internal error: %s\n", command.c_str(), e.what());
         return int(ExitCode::Internal);
     }
