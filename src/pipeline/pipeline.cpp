@@ -801,12 +801,45 @@ void applyMatchedView(const render::MatchedCamera& matched, const FitSequence& s
     renderOptions.height = previewOptions.height = seq.imageHeight;
 }
 
+/// What run's stages hand on to the ones after them: the scene, the stage runner and the summary,
+/// the analysis's outputs (the motion fit and its stamp), and the per-frame stages' plan (the
+/// shot, its frames, the matched view, the cameras that filmed it, the stamps, the deck's
+/// in-cloud fractions).
+struct RunContext {
+    const Scene& scene;
+    const RunOptions& options;
+    const json& sceneJson;
+    StageRunner& stages;
+    RunSummary& summary;
+    std::unique_ptr<Footage> footage;
+    std::string segDir;
+    std::string motionFit;  ///< fit.json, or the extension's long.json
+    json motionStamp;
+    // The per-frame stages' plan (planFrameStages).
+    std::string shot;
+    FitSequence seq;  ///< the motion fit's chosen shot, stabilised
+    std::vector<int> frames, cacheFrames;
+    std::optional<render::MatchedCamera> matched;
+    FootageCameras cameras;
+    json stageJson, cacheStamp;
+    InCloudFractions inCloud;
+};
+
 /// Render, preview and compare: per-frame EXR stages over the cache's frames, then the report.
 /// `inCloud`: the cache's inCloudFraction, for the preview's deck.
-void runViewStages(const Scene& scene, const RunOptions& options, const json& sceneJson, const json& cacheStamp,
-                   const json& motionStamp, const FitSequence& seq, const std::vector<int>& frames,
-                   StageRunner& stages, RunSummary& summary, const std::optional<render::MatchedCamera>& matched,
-                   const FootageCameras& cameras, const InCloudFractions& inCloud) {
+void runViewStages(RunContext& c) {
+    const Scene& scene = c.scene;
+    const RunOptions& options = c.options;
+    const json& sceneJson = c.stageJson;
+    const json& cacheStamp = c.cacheStamp;
+    const json& motionStamp = c.motionStamp;
+    const FitSequence& seq = c.seq;
+    const std::vector<int>& frames = c.frames;
+    StageRunner& stages = c.stages;
+    RunSummary& summary = c.summary;
+    const std::optional<render::MatchedCamera>& matched = c.matched;
+    const FootageCameras& cameras = c.cameras;
+    const InCloudFractions& inCloud = c.inCloud;
     const bool extended = scene.extendFrames > 0;
     std::vector<int> allFrames;  // every frame of the stages, whichever this run makes
     for (const FitFrame& f : seq.frames) allFrames.push_back(f.frame);
@@ -1020,6 +1053,169 @@ RunClaim runClaim(const Scene& scene, const RunOptions& options, const json& sce
 
 }  // namespace
 
+namespace {
+
+/// 1. Footage (synthetic footage made on first use), 2. segmentation and 3. the fit from one
+/// decoding pass, 4. the extension: each a whole stage.
+void runAnalysisStages(RunContext& c) {
+    const Scene& scene = c.scene;
+    const json& sceneJson = c.sceneJson;
+    StageRunner& stages = c.stages;
+    RunSummary& summary = c.summary;
+    if (scene.synthetic) {
+        const std::string dir = stageDir(scene, "footage");
+        stages.whole("footage", dir, stageStamp(sceneJson, "footage", json::object()),
+                     [&] { writeSynthClip(dir, *scene.synthetic); }, [&] { return footageProblem(scene); });
+    }
+    summary.footage = scene.footagePath;
+
+    // Segmentation and fit are sequential over frames, so each is one stage.
+    c.footage = std::make_unique<Footage>(scene.footagePath, scene.footage);
+    Footage& footage = *c.footage;
+    c.segDir = stageDir(scene, "segment");
+    const std::string& segDir = c.segDir;
+    const std::string fitDir = stageDir(scene, "fit");
+    const json segStamp = segmentStamp(scene, sceneJson);
+    const json fitStamp = fitStampOf(sceneJson, segStamp);
+    summary.silhouettes = segDir;
+    summary.fitJson = (fs::path(fitDir) / "fit.json").string();
+    summary.overlays = fitDir;
+
+    // Both from one decoding pass of the clip (fitClip): when segmentation is redone, the fit is
+    // redone with it, frame by frame; a fit alone reads the silhouettes.
+    ClipFitJob fitJob;
+    fitJob.footage = &footage;
+    fitJob.silhouetteDir = segDir;
+    fitJob.segmentOptions = scene.segment;
+    fitJob.fitOptions = scene.fit;
+    fitJob.fitDir = fitDir;
+    fitJob.fps = footage.fps();
+    fitJob.sourceClip = scene.footagePath;
+    const bool segSkipped = stages.whole(
+        "segment", segDir, segStamp,
+        [&] {
+            ensureOutputDir(fitDir);
+            clearStamp(fitDir);
+            // With the clip's look (segment/look.json: sky, ground, deck and funnel colours, the
+            // lit side), measured on frames of the same pass: the matched view's sky, and what
+            // compare measures against.
+            fitJob.plateLook = true;
+            logInfo("segment, fit: " + fitClip(fitJob).times.summary());
+            fitJob.plateLook = false;
+            writeStamp(fitDir, fitStamp);
+        },
+        [&] { return segmentProblem(segDir, footage.frameNumbers()); });
+    if (!segSkipped) {
+        stages.madeBy("fit", fitDir);  // with the segmentation, its time counted there
+    } else {
+        stages.whole(
+            "fit", fitDir, fitStamp,
+            [&] {
+                fitJob.segment = false;
+                fitJob.frames = footage.frameNumbers();
+                logInfo("fit: " + fitClip(fitJob).times.summary());
+            },
+            [&] { return fitProblem(summary.fitJson, footage.frameNumbers()); });
+    }
+
+    // Extension to any length with video-texture loops (optional).
+    c.motionFit = summary.fitJson;
+    c.motionStamp = fitStamp;
+    if (scene.extendFrames > 0) {
+        const std::string dir = stageDir(scene, "extend");
+        const json stamp = stageStamp(sceneJson, "extend", {{"fit", fitStamp}});
+        c.motionFit = (fs::path(dir) / "long.json").string();
+        stages.whole("extend", dir, stamp, [&] {
+            const FitSequence fitted = readFitShot(summary.fitJson, scene.cache.shape.shot);
+            const ExtendResult ext = extendSequence(fitted, scene.extendFrames, scene.extend);
+            writeExtendJson(c.motionFit, ext, summary.fitJson);
+        }, [&] { return wholeFileProblem(c.motionFit); });
+        c.motionStamp = stamp;
+    }
+    summary.motionFit = c.motionFit;
+}
+
+/// The per-frame stages' plan: the shot the 3D stages use (stabilised) and its selected frames,
+/// the matched view, the cameras that filmed the shot, the stamps and the deck's in-cloud parts.
+void planFrameStages(RunContext& c, bool needCache) {
+    const Scene& scene = c.scene;
+    const RunOptions& options = c.options;
+    c.shot = shotChoice(scene);
+    c.seq = readFitShot(c.motionFit, c.shot);
+    std::vector<int> frames;
+    for (const FitFrame& f : c.seq.frames) frames.push_back(f.frame);
+    frames = scene.extendFrames > 0 ? selectFrames(frames, options.frames, c.motionFit)
+                                    : selectShotFrames(frames, options.frames, c.summary.fitJson, c.shot);
+    if (options.prepare) frames.clear();  // stage folders readied, no frame rendered
+    c.stages.setSelectedFrames(frames);
+    if (!frames.empty())  // an extension's frames are not the clip's: its shot alone is compared
+        warnOnSmallSilhouettes(c.summary.fitJson, c.segDir, scene.cache.shape.shot,
+                               scene.extendFrames > 0 ? std::vector<int>{} : frames);
+    // An auto-framed render camera frames the sequence's first frame on disk, whichever frames a
+    // process renders: that frame is baked first (by --prepare on a farm), so every chunk and
+    // every resumed run frames the same one.
+    c.cacheFrames = frames;
+    const bool autoFramed = scene.renderEnabled && !scene.matchFootageCamera && scene.render.camera.autoFrame;
+    if (autoFramed && options.wants("render") && !c.seq.frames.empty()) {
+        const int first = c.seq.frames.front().frame;
+        if (c.cacheFrames.empty() || c.cacheFrames.front() != first) c.cacheFrames.insert(c.cacheFrames.begin(), first);
+    }
+    c.frames = std::move(frames);
+    // The footage's view: the cache's funnel is built through its pinhole, so it is an input.
+    if (scene.matchFootageCamera && !c.seq.frames.empty())
+        c.matched = matchFootageView(scene, c.seq, c.summary.silhouettes);
+    // The cameras that filmed the shot, which the matched view follows (an extension plays
+    // frames of the shot the fit chose).
+    const FitSequence shotSeq = filmedShot(scene, c.summary.fitJson, c.seq);
+    c.cameras = footageCameras(shotSeq, c.motionFit, scene.extendFrames > 0);
+    c.stageJson = perFrameSceneJson(scene, c.matched, c.seq);
+    c.cacheStamp = stageStamp(c.stageJson, "cache",
+                              {{"motion", c.motionStamp}, {"matched", c.matched ? matchedStamp(*c.matched) : json()}});
+    // The funnel the silhouettes followed up into the cloud band stays uncovered by the deck:
+    // one set of fractions for the cache's deck and the preview's.
+    const bool cacheDeck = scene.cacheEnabled && needCache && scene.cache.deck.enabled;
+    const bool previewDeck = scene.previewEnabled && options.wants("preview") && scene.preview.deck.enabled;
+    if (cacheDeck || previewDeck) c.inCloud = inCloudFractions(c.segDir, shotSeq, c.cameras);
+}
+
+/// 5. The VDB cache, frame by frame: an interrupted run resumes at the first missing frame.
+void runCacheStage(RunContext& c) {
+    const Scene& scene = c.scene;
+    const std::string dir = stageDir(scene, "cache");
+    CacheOptions cache = scene.cache;
+    cache.fitPath = c.motionFit;
+    cache.shape.shot = c.shot;
+    cache.outDir = dir;
+    if (c.matched) cache.shape.projection = c.matched->projection;
+    if (c.matched && cache.plateColour)
+        cache.colourOf = plateColourOf(*c.footage, c.segDir, c.cameras, c.matched->projection);
+    if (cache.deck.enabled) cache.inCloudFraction = c.inCloud;
+    std::vector<FrameFile> files{{cache.prefix, "vdb"}};
+    if (cache.nanovdb) files.push_back({cache.prefix, "nvdb"});
+    if (cache.deck.enabled) files.push_back({"deck", "vdb"});
+    if (cache.deck.enabled && cache.nanovdb) files.push_back({"deck", "nvdb"});
+    if (cache.mesh) files.push_back({"funnel", "obj"});
+    const std::vector<int>& cacheFrames = c.cacheFrames;
+    c.stages.perFrame(
+        "cache", dir, c.cacheStamp, files, cacheFrames,
+        [&](const std::string& todo) {
+            checkCacheDisk(cache, c.seq, cacheFrames, todo);
+            cache.frames = todo;
+            writeCache(cache);
+        },
+        [&](std::string todo) {
+            if (todo.empty() && cache.mesh && !cacheFrames.empty() &&
+                !controlPointsList(fs::path(dir) / "control_points.json", cacheFrames))
+                todo = std::to_string(cacheFrames.back());  // redoing one frame rebuilds the file
+            return todo;
+        });
+    c.summary.cacheDir = dir;
+    c.summary.cachePattern = (fs::path(dir) / (cache.prefix + ".####.vdb")).string();
+    if (cache.deck.enabled) c.summary.deckPattern = (fs::path(dir) / "deck.####.vdb").string();
+}
+
+}  // namespace
+
 RunSummary runScene(const Scene& scene, const RunOptions& options) {
     ensureOutputDir(scene.outputDir);
     const json sceneJson = scene.toJson();
@@ -1042,155 +1238,16 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     }
     RunSummary summary;
     StageRunner stages(summary, options, &lock);
-
-    // 1. Footage: synthetic footage is made on first use (or when its settings changed).
-    if (scene.synthetic) {
-        const std::string dir = stageDir(scene, "footage");
-        stages.whole("footage", dir, stageStamp(sceneJson, "footage", json::object()),
-                     [&] { writeSynthClip(dir, *scene.synthetic); }, [&] { return footageProblem(scene); });
-    }
-    summary.footage = scene.footagePath;
-
-    // 2. Segmentation and 3. fit: sequential over frames, so each is one stage.
-    Footage footage(scene.footagePath, scene.footage);
-    const std::string segDir = stageDir(scene, "segment");
-    const std::string fitDir = stageDir(scene, "fit");
-    const json segStamp = segmentStamp(scene, sceneJson);
-    const json fitStamp = fitStampOf(sceneJson, segStamp);
-    summary.silhouettes = segDir;
-    summary.fitJson = (fs::path(fitDir) / "fit.json").string();
-    summary.overlays = fitDir;
-
-    // Both from one decoding pass of the clip (fitClip): when segmentation is redone, the fit is
-    // redone with it, frame by frame; a fit alone reads the silhouettes.
-    ClipFitJob fitJob;
-    fitJob.footage = &footage;
-    fitJob.silhouetteDir = segDir;
-    fitJob.segmentOptions = scene.segment;
-    fitJob.fitOptions = scene.fit;
-    fitJob.fitDir = fitDir;
-    fitJob.fps = footage.fps();
-    fitJob.sourceClip = scene.footagePath;
-    const bool segSkipped = stages.whole(
-        "segment", segDir, segStamp,
-        [&] {
-        ensureOutputDir(fitDir);
-        clearStamp(fitDir);
-        // With the clip's look (segment/look.json: sky, ground, deck and funnel colours, the lit
-        // side), measured on frames of the same pass: the matched view's sky, and what compare
-        // measures against.
-        fitJob.plateLook = true;
-        logInfo("segment, fit: " + fitClip(fitJob).times.summary());
-        fitJob.plateLook = false;
-        writeStamp(fitDir, fitStamp);
-        },
-        [&] { return segmentProblem(segDir, footage.frameNumbers()); });
-    if (!segSkipped) {
-        stages.madeBy("fit", fitDir);  // with the segmentation, its time counted there
-    } else {
-        stages.whole(
-            "fit", fitDir, fitStamp,
-            [&] {
-                fitJob.segment = false;
-                fitJob.frames = footage.frameNumbers();
-                logInfo("fit: " + fitClip(fitJob).times.summary());
-            },
-            [&] { return fitProblem(summary.fitJson, footage.frameNumbers()); });
-    }
-
-    // 4. Extension to any length with video-texture loops (optional).
-    std::string motionFit = summary.fitJson;
-    json motionStamp = fitStamp;
-    if (scene.extendFrames > 0) {
-        const std::string dir = stageDir(scene, "extend");
-        const json stamp = stageStamp(sceneJson, "extend", {{"fit", fitStamp}});
-        motionFit = (fs::path(dir) / "long.json").string();
-        stages.whole("extend", dir, stamp, [&] {
-            const FitSequence fitted = readFitShot(summary.fitJson, scene.cache.shape.shot);
-            const ExtendResult ext = extendSequence(fitted, scene.extendFrames, scene.extend);
-            writeExtendJson(motionFit, ext, summary.fitJson);
-        }, [&] { return wholeFileProblem(motionFit); });
-        motionStamp = stamp;
-    }
-    summary.motionFit = motionFit;
+    RunContext c{scene, options, sceneJson, stages, summary};
+    runAnalysisStages(c);
     analysis.reset();  // the per-frame stages take the folder section only to reset a stage
 
-    // 5. VDB cache, frame by frame: an interrupted run resumes at the first missing frame. The
-    // motion fit, its output frames and the shape settings are shared by every later stage.
+    // The motion fit, its output frames and the shape settings are shared by every later stage.
     const bool needCache = options.wants("cache") || options.wants("render");
     if (!(options.wants("preview") || (scene.cacheEnabled && needCache))) return summary;
-    // The shot the 3D stages use, stabilised.
-    const std::string shot = shotChoice(scene);
-    const FitSequence seq = readFitShot(motionFit, shot);
-    std::vector<int> frames;
-    for (const FitFrame& f : seq.frames) frames.push_back(f.frame);
-    frames = scene.extendFrames > 0 ? selectFrames(frames, options.frames, motionFit)
-                                    : selectShotFrames(frames, options.frames, summary.fitJson, shot);
-    if (options.prepare) frames.clear();  // stage folders readied, no frame rendered
-    stages.setSelectedFrames(frames);
-    if (!frames.empty())  // an extension's frames are not the clip's: its shot alone is compared
-        warnOnSmallSilhouettes(summary.fitJson, segDir, scene.cache.shape.shot,
-                               scene.extendFrames > 0 ? std::vector<int>{} : frames);
-    // An auto-framed render camera frames the sequence's first frame on disk, whichever frames a
-    // process renders: that frame is baked first (by --prepare on a farm), so every chunk and
-    // every resumed run frames the same one.
-    std::vector<int> cacheFrames = frames;
-    const bool autoFramed = scene.renderEnabled && !scene.matchFootageCamera && scene.render.camera.autoFrame;
-    if (autoFramed && options.wants("render") && !seq.frames.empty()) {
-        const int first = seq.frames.front().frame;
-        if (cacheFrames.empty() || cacheFrames.front() != first) cacheFrames.insert(cacheFrames.begin(), first);
-    }
-    // The footage's view: the cache's funnel is built through its pinhole, so it is an input.
-    std::optional<render::MatchedCamera> matched;
-    if (scene.matchFootageCamera && !seq.frames.empty()) matched = matchFootageView(scene, seq, summary.silhouettes);
-    // The cameras that filmed the shot, which the matched view follows (an extension plays
-    // frames of the shot the fit chose).
-    FootageCameras cameras;
-    const FitSequence shotSeq = filmedShot(scene, summary.fitJson, seq);
-    cameras = footageCameras(shotSeq, motionFit, scene.extendFrames > 0);
-    const json stageJson = perFrameSceneJson(scene, matched, seq);
-    const json cacheStamp = stageStamp(
-        stageJson, "cache", {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
-    // The funnel the silhouettes followed up into the cloud band stays uncovered by the deck:
-    // one set of fractions for the cache's deck and the preview's.
-    const bool cacheDeck = scene.cacheEnabled && needCache && scene.cache.deck.enabled;
-    const bool previewDeck = scene.previewEnabled && options.wants("preview") && scene.preview.deck.enabled;
-    InCloudFractions inCloud;
-    if (cacheDeck || previewDeck)
-        inCloud = inCloudFractions(segDir, shotSeq, cameras);
-    if (scene.cacheEnabled && needCache) {
-        const std::string dir = stageDir(scene, "cache");
-        CacheOptions cache = scene.cache;
-        cache.fitPath = motionFit;
-        cache.shape.shot = shot;
-        cache.outDir = dir;
-        if (matched) cache.shape.projection = matched->projection;
-        if (matched && cache.plateColour) cache.colourOf = plateColourOf(footage, segDir, cameras, matched->projection);
-        if (cache.deck.enabled) cache.inCloudFraction = inCloud;
-        std::vector<FrameFile> files{{cache.prefix, "vdb"}};
-        if (cache.nanovdb) files.push_back({cache.prefix, "nvdb"});
-        if (cache.deck.enabled) files.push_back({"deck", "vdb"});
-        if (cache.deck.enabled && cache.nanovdb) files.push_back({"deck", "nvdb"});
-        if (cache.mesh) files.push_back({"funnel", "obj"});
-        stages.perFrame(
-            "cache", dir, cacheStamp, files, cacheFrames,
-            [&](const std::string& todo) {
-                checkCacheDisk(cache, seq, cacheFrames, todo);
-                cache.frames = todo;
-                writeCache(cache);
-            },
-            [&](std::string todo) {
-                if (todo.empty() && cache.mesh && !cacheFrames.empty() &&
-                    !controlPointsList(fs::path(dir) / "control_points.json", cacheFrames))
-                    todo = std::to_string(cacheFrames.back());  // redoing one frame rebuilds the file
-                return todo;
-            });
-        summary.cacheDir = dir;
-        summary.cachePattern = (fs::path(dir) / (cache.prefix + ".####.vdb")).string();
-        if (cache.deck.enabled) summary.deckPattern = (fs::path(dir) / "deck.####.vdb").string();
-    }
-    runViewStages(scene, options, stageJson, cacheStamp, motionStamp, seq, frames, stages, summary, matched, cameras,
-                  inCloud);
+    planFrameStages(c, needCache);
+    if (scene.cacheEnabled && needCache) runCacheStage(c);
+    runViewStages(c);
     return summary;
 }
 
