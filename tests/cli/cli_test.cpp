@@ -77,18 +77,16 @@ TEST_F(Cli, VersionAndHelp) {
     }
 }
 
-// Every command's --help ends with the exit codes, the interruptions (130, 143) and the busy
-// folder (6) among them (`keys`, which reads no file and writes none, has only its own).
+// Every command's --help ends with the one exit-code line, the interruptions (130, 143) and the busy
+// folder (6) among them.
 TEST(CliHelp, EveryCommandsHelpEndsWithTheExitCodes) {
     for (const char* cmd : {"", "run ", "init ", "synth ", "segment ", "fit ", "shape ", "extend ", "cache ", "render ",
                             "preview ", "compare ", "export ", "keys "}) {
         const RunResult r = run(std::string(cmd) + "--help");
         EXPECT_EQ(r.code, 0) << cmd;
-        const bool keys = std::string(cmd) == "keys ";
-        EXPECT_TRUE(contains(r.out, keys ? "Exit codes: 0 success, 2 usage, 130/143 interrupted (SIGINT/SIGTERM)."
-                                         : "Exit codes: 0 success, 2 usage, 3 bad input, 4 output not writable, 5 "
-                                           "refused (budget), 6 another run holds the output folder, 70 internal "
-                                           "error, 130/143 interrupted (SIGINT/SIGTERM"))
+        EXPECT_TRUE(contains(r.out, "Exit codes: 0 success, 2 usage, 3 bad input, 4 output not writable, 5 "
+                                    "refused (budget), 6 another run holds the output folder (run --no-wait), 70 "
+                                    "internal error, 130/143 interrupted (SIGINT/SIGTERM"))
             << cmd << "--help:\n" << r.out;
     }
 }
