@@ -113,7 +113,7 @@ FrameStats analyseFrame(const PlateFrame& f, const PlateOptions& o) {
     const int W = img.width(), H = img.height();
     const ImageF lin = decodeSrgbImage(img);
     const Mask near = dilate(mask, std::max(2, int(std::lround(0.01 * W))));
-    const int mv = std::max(2, int(std::lround(0.02 * H)));
+    const int mv = plateRegionMarginRows(H);
     const int band = std::max(3, int(std::lround(0.05 * H)));
     const size_t minPixels = std::max<size_t>(50, size_t(0.002 * W * H));
     const int c = f.cloudBaseRow >= 0 ? int(std::lround(f.cloudBaseRow)) : -1;

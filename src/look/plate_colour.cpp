@@ -40,6 +40,8 @@ PlateColour::PlateColour(const ImageF& img, const Mask& mask, const FootageProje
       ground_(clamp01(look.ground.linear)), cloudBaseRow_(cloudBaseRow), groundRow_(groundRow), funnel_(o.funnel),
       toFrame_(o.toFrame) {
     const std::string where = "frame " + std::to_string(frame) + ": ";
+    if (cloudBaseRow_ >= 0)
+        deckLowestRow_ = std::max(0, int(std::floor(cloudBaseRow_)) - plateRegionMarginRows(height_));
     if (img.channels() < 3)
         throw InputError(where + "the plate has " + std::to_string(img.channels()) + " channel(s), expected RGB");
     if (mask.width() != width_ || mask.height() != height_)
@@ -130,7 +132,7 @@ Vec3 PlateColour::colourAtPixel(double col, double row) const {
     if (cloudBaseRow_ >= 0 && row < cloudBaseRow_) {
         if (!inside) return deck_;
         int x = int(cx);
-        const int y = int(ry);
+        const int y = funnel_ ? int(ry) : std::min(int(ry), deckLowestRow_);
         if (!funnel_ && rowOwn_[size_t(y)]) {
             // The funnel followed up into the cloud is not cloud: the deck there takes the cloud
             // beside it (the nearer side of the span it falls in), never the funnel's colour.

@@ -394,9 +394,8 @@ std::string listed(const std::set<std::string>& names) {
 }
 
 // --force with --frames and --only redoes exactly those frames of those stages: the analysis
-// stages, the other stages and the other frames are left as they were (it used to remove every
-// frame of every stage and redo the whole pipeline). The stage's movie is encoded again from the
-// frames on disk.
+// stages, the other stages and the other frames are left as they were (a farm re-rendering a few
+// frames must not lose the rest). The stage's movie is encoded again from the frames on disk.
 TEST_F(Cli, RunForceWithFramesAndOnlyRedoesExactlyThoseFramesOfThoseStages) {
     const fs::path dir = dir_ / "run_force";
     fs::create_directories(dir);
@@ -1076,6 +1075,31 @@ TEST(CliPreview, TheGroundsEdgeColumnsMatchTheirNeighbours) {
         EXPECT_LT(peak, 1.5 * peakIn) << "column " << x << ": peak " << peak << " against " << peakIn << " inside";
     }
     fs::remove_all(plain);
+}
+
+// Issue 28, item 11: the preview's storm base shows no light streak above the cloud base. The
+// segmentation's base is one row for the frame; where the cloud's own edge lies higher (the right
+// half of the default clip) the plate's rows just above that row are sky and the cloud's lit rim,
+// which the deck took as its colour. Going down the top half of the frame the rows only brighten
+// (the deck's base, then the sky), as in the render: no row may be darker than one above it.
+TEST(CliPreview, TheDecksBaseShowsNoLightStreak) {
+    const fs::path plain = defaultSceneRun("plain", "");
+    int w = 0, h = 0;
+    const std::vector<float> px = exrChannels(plain / "preview" / "tornado.0001.exr", {"R", "G", "B"}, w, h);
+    ASSERT_FALSE(px.empty());
+    double brightest = 0, worstFall = 0;
+    int worstRow = -1;
+    for (int y = 0; y < h / 2; ++y) {
+        double sum = 0;
+        for (int x = w - w * 2 / 5; x < w; ++x) {
+            const size_t i = (size_t(y) * size_t(w) + size_t(x)) * 3;
+            sum += (px[i] + px[i + 1] + px[i + 2]) / 3;
+        }
+        const double mean = sum / double(w * 2 / 5);
+        if (brightest - mean > worstFall) worstFall = brightest - mean, worstRow = y;
+        brightest = std::max(brightest, mean);
+    }
+    EXPECT_LT(worstFall, 0.02) << "row " << worstRow << " is " << worstFall << " darker than a row above it";
 }
 
 // Issue 28, item 10: `run --prepare` readies the per-frame stages' folders without a frame, and

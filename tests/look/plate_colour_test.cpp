@@ -172,3 +172,31 @@ TEST(PlateColour, TheFunnelFollowedIntoTheCloudIsFunnelAndTheCameraMotionIsUndon
     EXPECT_EQ(rightFollowing, n);
     EXPECT_LT(rightStill, n * 3 / 4);
 }
+
+// The segmentation's cloud base is one row for the frame; where the cloud's own edge lies higher
+// (its right part here: sky on the row above the base row), the deck's colour near the base is the
+// cloud's, taken at the plate analysis's margin above the base, never the sky's. The funnel's
+// volume keeps the plate of its own row.
+TEST(PlateColour, TheDeckNearTheBaseTakesTheCloudAboveTheMarginNotTheSkyUnderARaggedEdge) {
+    TestFrame frame = makeFrame(1);
+    const Display sky = skyAt(kCloud + 0.5);
+    for (int x = kW / 2; x < kW; ++x) {
+        frame.image.at(x, kCloud - 1, 0) = float(sky.r);
+        frame.image.at(x, kCloud - 1, 1) = float(sky.g);
+        frame.image.at(x, kCloud - 1, 2) = float(sky.b);
+    }
+    const ImageF lin = decodeSrgbImage(frame.image);
+    const PlateLook look = analysePlate({PlateFrame{1, &frame.image, &frame.mask, double(kCloud), double(kGround)}});
+    PlateColourOptions deckOptions;
+    deckOptions.funnel = false;
+    const PlateColour deck(lin, frame.mask, camera(), look, double(kCloud), double(kGround), 1, deckOptions);
+    const PlateColour funnel(lin, frame.mask, camera(), look, double(kCloud), double(kGround), 1);
+    const double lowest = kCloud - plateRegionMarginRows(kH) + 0.5;
+    ASSERT_LT(lowest, kCloud - 1);
+    const Vec3 d = deck.colourAtPixel(130.5, kCloud - 0.5), f = funnel.colourAtPixel(130.5, kCloud - 0.5);
+    EXPECT_EQ(d, deck.colourAtPixel(130.5, lowest)) << "the deck's rows under the margin take its lowest row";
+    EXPECT_LT(deltaE(labOf(d), labOf(kDeck)), deltaE(labOf(d), labOf(sky))) << "the deck is cloud there";
+    EXPECT_LT(deltaE(labOf(f), labOf(sky)), deltaE(labOf(f), labOf(kDeck))) << "the funnel's plate is its row's";
+    // Higher up the deck's plate is its own row's, as before.
+    EXPECT_FALSE(deck.colourAtPixel(130.5, 5.5) == deck.colourAtPixel(130.5, 15.5));
+}

@@ -15,6 +15,16 @@ using namespace tornado;
 namespace fs = std::filesystem;
 
 namespace {
+/// What parseScene says of `text` with the override `set` ("" when it parses).
+std::string problemsWith(const std::string& text, const std::string& set) {
+    try {
+        parseScene(text, "/s/x.json", {set});
+    } catch (const Error& e) {
+        return e.what();
+    }
+    return "";
+}
+
 std::string problemsOf(const std::string& text) {
     try {
         parseScene(text, "/scenes/test.json");
@@ -214,14 +224,7 @@ TEST(Scene, SetOverridesAreAppliedBeforeValidation) {
     EXPECT_EQ(s.toJson()["render"]["samples"], 64) << "the effective scene carries the override";
     EXPECT_EQ(parseScene(text, "/s/x.json").render.samples, 4) << "no override: the file's value";
 
-    auto error = [&](const std::string& set) -> std::string {
-        try {
-            parseScene(text, "/s/x.json", {set});
-        } catch (const Error& e) {
-            return e.what();
-        }
-        return "";
-    };
+    const auto error = [&](const std::string& set) { return problemsWith(text, set); };
     EXPECT_TRUE(has(error("render.sampels=8"), "$.render.sampels: unknown key (did you mean \"samples\"?)"))
         << error("render.sampels=8");
     EXPECT_TRUE(has(error("render.samples=0"), "$.render.samples")) << error("render.samples=0");
@@ -245,14 +248,7 @@ TEST(Scene, SetTakesNumbersAndListsForFrameAndShotKeysAndNamesKeysAtTheWrongLeve
     EXPECT_EQ(parseScene(text, "/s/x.json", {"footage.frames=1-40"}).footage.frames, "1-40");
     EXPECT_EQ(parseScene(text, "/s/x.json", {"shape.shot=2"}).toJson(), parseScene(text, "/s/x.json", {"shape.shot=\"2\""}).toJson())
         << "2 and \"2\" are one scene (one stamp)";
-    auto error = [&](const std::string& set) -> std::string {
-        try {
-            parseScene(text, "/s/x.json", {set});
-        } catch (const Error& e) {
-            return e.what();
-        }
-        return "";
-    };
+    const auto error = [&](const std::string& set) { return problemsWith(text, set); };
     EXPECT_TRUE(has(error("density.octaves=5"), "$.density.octaves: unknown key (did you mean \"density.fbm.octaves\"?)"))
         << error("density.octaves=5");
     EXPECT_TRUE(has(error("shape.shot=2.5"), "$.shape.shot: expected a string")) << error("shape.shot=2.5");

@@ -49,7 +49,6 @@ protected:
     }
     static void TearDownTestSuite() { fs::remove_all(dir_); }
 
-    /// Small, fast options: 100 m funnel, 1 m voxels.
     /// A strongly displaced wall and a dense sheath: the noise decides most of the voxels on a
     /// ring at the funnel's radius.
     static std::vector<DensityLayer> texturedLayers() {
@@ -58,6 +57,19 @@ protected:
         l[1].offsetRadii = 0.15, l[1].displacementRadii = 0.2, l[1].density = 0.35;
         return l;
     }
+    /// A funnel of the estimate tests: its height and voxel (m), textured layers, the deck.
+    struct EstimateCase {
+        double height, voxel;
+        bool textured, deck;
+    };
+    static CacheOptions withCase(CacheOptions o, const EstimateCase& c) {
+        o.shape.funnelHeightMeters = c.height;
+        o.voxelSizeMeters = c.voxel;
+        if (c.textured) o.density.layers = texturedLayers();
+        o.deck.enabled = c.deck;
+        return o;
+    }
+    /// Small, fast options: 100 m funnel, 1 m voxels.
     static CacheOptions options(const std::string& out) {
         CacheOptions o;
         o.fitPath = (dir_ / "fit.json").string();
@@ -523,19 +535,11 @@ TEST_F(VdbCache, FunnelSourceMaximumAndBoundsAreConservative) {
 // the current density defaults (a thin band, where a small funnel's tree nodes outweigh its
 // voxels) and the textured layers, with and without the deck: within 2x either way.
 TEST_F(VdbCache, MemoryEstimateIsWithinTwiceTheBakedGrids) {
-    struct Case {
-        double height, voxel;
-        bool textured, deck;
-    };
-    const Case cases[] = {{100, 1, false, false}, {100, 1, true, false}, {100, 0.5, false, false},
+    const EstimateCase cases[] = {{100, 1, false, false}, {100, 1, true, false}, {100, 0.5, false, false},
                           {200, 1, false, false}, {400, 1, false, false}, {400, 2, true, false},
                           {100, 1, false, true},  {400, 1, false, true}};
-    for (const Case& c : cases) {
-        CacheOptions o = options("estimate");
-        o.shape.funnelHeightMeters = c.height;
-        o.voxelSizeMeters = c.voxel;
-        if (c.textured) o.density.layers = texturedLayers();
-        o.deck.enabled = c.deck;
+    for (const EstimateCase& c : cases) {
+        const CacheOptions o = withCase(options("estimate"), c);
         const FrameContext ctx = context(o, 2);
         const BakedFrame baked = bakeFrame(o, ctx);
         const double estimate = estimateFrameBytes(o, ctx), measured = double(baked.memoryBytes());
@@ -551,17 +555,9 @@ TEST_F(VdbCache, MemoryEstimateIsWithinTwiceTheBakedGrids) {
 // active voxels (density, vel and the deck's) over the same cases, and the sample of every leaf
 // exact for the density.
 TEST_F(VdbCache, SampledVoxelsAreNearTheBakedOnes) {
-    struct Case {
-        double height, voxel;
-        bool textured, deck;
-    };
-    const Case cases[] = {{100, 1, false, false}, {400, 1, false, false}, {400, 2, true, false}, {400, 1, false, true}};
-    for (const Case& c : cases) {
-        CacheOptions o = options("sampled");
-        o.shape.funnelHeightMeters = c.height;
-        o.voxelSizeMeters = c.voxel;
-        if (c.textured) o.density.layers = texturedLayers();
-        o.deck.enabled = c.deck;
+    const EstimateCase cases[] = {{100, 1, false, false}, {400, 1, false, false}, {400, 2, true, false}, {400, 1, false, true}};
+    for (const EstimateCase& c : cases) {
+        const CacheOptions o = withCase(options("sampled"), c);
         const FrameContext ctx = context(o, 2);
         const BakedFrame baked = bakeFrame(o, ctx);
         const FrameEstimate e = sampleFrameEstimate(o, ctx, 2000);

@@ -24,6 +24,8 @@
 /// region missing in every sampled frame takes its default colour, with one warning naming the
 /// frames.
 
+#include <algorithm>
+#include <cmath>
 #include <optional>
 #include <string>
 #include <vector>
@@ -38,6 +40,10 @@
 namespace tornado {
 
 class Footage;
+
+/// The margin mv between regions of a frame `height` rows tall: max(2, round(0.02 height)) rows
+/// from the cloud-base and ground rows (what separates the sky from the storm base and ground).
+inline int plateRegionMarginRows(int height) { return std::max(2, int(std::lround(0.02 * height))); }
 
 /// One region's colour over the sampled frames.
 struct RegionColour {

@@ -10,7 +10,8 @@
 /// - above the cloud-base row (the storm base), the plate there, or the clip's deck colour when
 ///   it projects outside the frame; for the deck, a pixel of the silhouette there (the funnel
 ///   followed up into the cloud) is funnel, not cloud: the deck takes the cloud beside it on
-///   its row;
+///   its row; and the deck's rows within the plate analysis's margin above the base take the
+///   row at that margin (inside the cloud wherever its edge is not straight);
 /// - below the ground row (dust, debris), the clip's ground colour;
 /// - anywhere else (the wall cloud beside the funnel, points behind the camera), the clip's deck
 ///   colour.
@@ -86,6 +87,10 @@ private:
     FootageProjection projection_;
     Vec3 deck_, ground_;
     double cloudBaseRow_ = -1, groundRow_ = -1;
+    /// The deck's lowest plate row (funnel_ false): the cloud-base row less the plate analysis's
+    /// margin. The segmentation's base is one row for the frame, and where the cloud's real edge
+    /// lies higher the rows just above it are sky or the cloud's lit rim, not the storm base.
+    int deckLowestRow_ = 0;
     bool funnel_ = true;
     Affine2 toFrame_;
 };
