@@ -47,7 +47,9 @@ TEST(MatchedCamera, ProjectsTheFunnelsFootAndTopOntoTheirFootagePixels) {
         EXPECT_NEAR(px, c.topColumn, 3.0) << c.what;
         EXPECT_NEAR(m.camera.position.y, c.match.cameraHeightMeters, 1e-9) << c.what;
         EXPECT_GT(m.distanceMeters, 10 * c.match.cameraHeightMeters) << c.what;
-        if (c.view.horizonRow >= 0) EXPECT_NEAR(m.horizonRow, c.view.horizonRow, 3.0) << c.what;
+        if (c.view.horizonRow >= 0) {
+            EXPECT_NEAR(m.horizonRow, c.view.horizonRow, 3.0) << c.what;
+        }
         // The ground below the horizon is in view: a ray through the bottom row meets the ground.
         const Ray r = cam.generateRay(float(0.5 * W), float(c.view.imageHeight - 0.5));
         EXPECT_LT(r.dir.y, 0.f) << c.what;
