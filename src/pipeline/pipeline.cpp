@@ -806,6 +806,8 @@ void applyMatchedView(const render::MatchedCamera& matched, const FitSequence& s
 /// shot, its frames, the matched view, the cameras that filmed it, the stamps, the deck's
 /// in-cloud fractions).
 struct RunContext {
+    RunContext(const Scene& s, const RunOptions& o, const json& j, StageRunner& st, RunSummary& su)
+        : scene(s), options(o), sceneJson(j), stages(st), summary(su) {}
     const Scene& scene;
     const RunOptions& options;
     const json& sceneJson;
@@ -1238,7 +1240,7 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
     }
     RunSummary summary;
     StageRunner stages(summary, options, &lock);
-    RunContext c{scene, options, sceneJson, stages, summary};
+    RunContext c(scene, options, sceneJson, stages, summary);
     runAnalysisStages(c);
     analysis.reset();  // the per-frame stages take the folder section only to reset a stage
 

@@ -686,7 +686,7 @@ TEST_F(BadInput, WhipPanShotsAreRefusedFor3DAndAShotThatDoesNotExistListsTheShot
     ASSERT_EQ(r.code, 0) << r.both;
     const fs::path whipFit = dir_ / "whip_fit" / "fit.json";
     EXPECT_EQ(nlohmann::json::parse(slurp(whipFit))["shots"].size(), 5u);
-    for (const std::string& stage : {"shape", "cache --fit"}) {
+    for (const std::string& stage : std::vector<std::string>{"shape", "cache --fit"}) {
         const fs::path out = dir_ / ("whip_" + stage.substr(0, 5));
         r = tool(stage + " " + q(whipFit) + " --out " + q(out));
         expectRefused(r, 3, {"fit.json", "single frame", "frames 1, 2, 3, 4, 5", "whip pan"}, out);

@@ -822,7 +822,7 @@ TEST(CliShots, FitFindsTheShotsAndThe3DStagesTakeOneOrListThem) {
     ASSERT_EQ(r.code, 0) << r.both;
     EXPECT_TRUE(fs::exists(d / "shape2" / "funnel.0007.obj"));
     EXPECT_FALSE(fs::exists(d / "shape2" / "funnel.0001.obj"));
-    for (const std::string cmd : {"shape " + (fit / "fit.json").string() + " --out " + (d / "s7").string(),
+    for (const std::string& cmd : {"shape " + (fit / "fit.json").string() + " --out " + (d / "s7").string(),
                                   "cache --fit " + (fit / "fit.json").string() + " --out " + (d / "c7").string()}) {
         r = run(cmd + " --shot 7");
         EXPECT_EQ(r.code, 2) << r.both;
@@ -839,7 +839,7 @@ TEST(CliShots, FitFindsTheShotsAndThe3DStagesTakeOneOrListThem) {
     }
     const fs::path whip = d / "whip.json";
     std::ofstream(whip) << j.dump();
-    for (const std::string cmd : {"shape " + whip.string() + " --out " + (d / "sw").string(),
+    for (const std::string& cmd : {"shape " + whip.string() + " --out " + (d / "sw").string(),
                                   "extend " + whip.string() + " --frames 40 --out " + (d / "long.json").string(),
                                   "cache --fit " + whip.string() + " --out " + (d / "cw").string()}) {
         r = run(cmd);

@@ -91,7 +91,7 @@ TEST(PreviewMovie, FlipbookHasEveryFrameAtItsSizeAndShowsTheExrBeauty) {
     ASSERT_EQ(alone.code, 0) << alone.both;
     EXPECT_EQ(entries(dir + "/flip"), std::vector<std::string>{"flipbook.mp4"}) << "a movie alone writes no frames";
     EXPECT_TRUE(contains(alone.out, "previewed 6 frame(s)")) << alone.out;
-    for (const std::string movie : {dir + "/pv/t.mp4", dir + "/flip/flipbook.mp4"}) {
+    for (const std::string& movie : {dir + "/pv/t.mp4", dir + "/flip/flipbook.mp4"}) {
         const tornado::test::DecodedMovie m = tornado::test::decodeMovie(movie);
         EXPECT_EQ(m.width, 160) << movie;
         EXPECT_EQ(m.height, 90) << movie;

@@ -224,7 +224,7 @@ TEST(RenderCli, MovieBesideTheFramesShowsTheirBeautyAndAFailedFfmpegLeavesNone) 
     ASSERT_EQ(runRender("--vdb '" + dir + "/t.####.vdb' --frames 1-4 --out " + dir + "/alone/r.mp4" + common, dir).code,
               0);
     EXPECT_FALSE(fs::exists(dir + "/alone/r.0001.exr"));
-    for (const std::string movie : {dir + "/seq/t.mp4", dir + "/alone/r.mp4"}) {
+    for (const std::string& movie : {dir + "/seq/t.mp4", dir + "/alone/r.mp4"}) {
         const tornado::test::DecodedMovie m = tornado::test::decodeMovie(movie);
         EXPECT_EQ(m.width, 64) << movie;
         EXPECT_EQ(m.height, 48) << movie;
