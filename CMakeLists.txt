@@ -33,6 +33,16 @@ find_package(TBB CONFIG REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp REQUIRED)
+# OpenCV, for the vision in segment/ and track/ only. Debian's per-module -dev packages ship no
+# CMake config, so the target is built from the headers and the four libraries.
+find_path(OpenCV_INCLUDE_DIR opencv2/core.hpp PATH_SUFFIXES opencv4 REQUIRED)
+foreach(m core imgproc video photo)
+  find_library(OpenCV_${m}_LIBRARY opencv_${m} REQUIRED)
+endforeach()
+add_library(tornado_opencv INTERFACE)
+target_include_directories(tornado_opencv SYSTEM INTERFACE ${OpenCV_INCLUDE_DIR})
+target_link_libraries(tornado_opencv INTERFACE ${OpenCV_photo_LIBRARY} ${OpenCV_video_LIBRARY}
+                      ${OpenCV_imgproc_LIBRARY} ${OpenCV_core_LIBRARY})
 
 # ---- the library: one folder per pipeline stage ---------------------------------------------
 add_library(tornado_core STATIC
@@ -83,7 +93,7 @@ add_library(tornado_core STATIC
 add_library(tornado::core ALIAS tornado_core)
 target_include_directories(tornado_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(tornado_core PUBLIC TBB::tbb nlohmann_json::nlohmann_json Threads::Threads
-                      PRIVATE ${CMAKE_DL_LIBS})
+                      PRIVATE ${CMAKE_DL_LIBS} tornado_opencv)
 target_compile_definitions(tornado_core PUBLIC TORNADO_VERSION="${PROJECT_VERSION}")
 # Where src/core/image_module.cpp looks for the OpenImageIO module besides the executable's folder.
 set_source_files_properties(src/core/image_module.cpp PROPERTIES COMPILE_DEFINITIONS

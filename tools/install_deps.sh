@@ -10,6 +10,7 @@ PKGS=(
   libavformat-dev libavcodec-dev libswscale-dev libavutil-dev
   libembree-dev libtbb-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libopencv-core-dev libopencv-imgproc-dev libopencv-video-dev libopencv-photo-dev
   nlohmann-json3-dev libcli11-dev
   ffmpeg
   time
