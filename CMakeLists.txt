@@ -119,6 +119,8 @@ add_library(tornado_fields STATIC
   src/fields/funnel_bake.cpp
   src/fields/density_source.cpp
   src/fields/cloud_deck.cpp
+  src/fields/dust_cloud.cpp
+  src/fields/volume_layer.cpp
 )
 add_library(tornado::fields ALIAS tornado_fields)
 target_link_libraries(tornado_fields PUBLIC tornado::core)

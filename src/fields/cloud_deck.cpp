@@ -9,6 +9,10 @@
 #include <vector>
 
 #include "tornado/fields/funnel_density.h"
+#include "tornado/fields/volume_layer.h"
+#include "tornado/fields/wind_model.h"
+#include "tornado/look/plate_analysis.h"
+#include "tornado/shape/funnel_shape.h"
 
 namespace tornado {
 
@@ -292,5 +296,115 @@ private:
 std::unique_ptr<SourceBaker> CloudDeck::baker(double voxelMeters, double padMeters) const {
     return std::make_unique<DeckBaker>(*this, voxelMeters, padMeters);
 }
+
+// ---- the layer ------------------------------------------------------------------------------
+
+namespace {
+
+/// The preview's sample of the deck: where the ray first meets its underside (from below; its top
+/// from above) by a march over the heights the surface can take, 12 steps, and 4 bisections of
+/// the first step that crosses it (the wall cloud's steep sides are found at grazing angles,
+/// where a fixed-point iteration on the height field overshoots them); then the opacity of a few
+/// density samples through the slab past it, and where along the ray that opacity reaches half
+/// its own. Without a plate its colour is shaded by the billows: lumps hanging lower darker.
+LayerHit traceDeck(const CloudDeck& deck, const Vec3& o, const Vec3& d, float sigmaT) {
+    LayerHit h;
+    const BBox3& box = deck.bounds();
+    const bool below = o.y < box.min.y, above = o.y > box.max.y;
+    if (!(below && d.y > 1e-6) && !(above && d.y < -1e-6)) return h;  // inside the slab, or away from it
+    const double billowMeters = deck.params().billowMeters;
+    // The heights the surface can take: the underside lies in [lowest, base + 2 billows], the top
+    // in [base, highest].
+    const double base = deck.baseHeight();
+    const double y0 = below ? box.min.y : box.max.y, y1 = below ? std::min(box.max.y, base + 2 * billowMeters) : base;
+    const double tA = (y0 - o.y) / d.y, tB = (y1 - o.y) / d.y;
+    double bottom = 0, top = 0;
+    // f > 0: past the surface (inside the deck).
+    const auto f = [&](double t) {
+        const Vec3 p = o + d * t;
+        deck.heights(p.x, p.z, bottom, top);
+        return below ? p.y - bottom : top - p.y;
+    };
+    const auto outside = [&](double t) {
+        const Vec3 p = o + d * t;
+        return p.x < box.min.x || p.x > box.max.x || p.z < box.min.z || p.z > box.max.z;
+    };
+    constexpr int kSteps = 12;
+    double ta = tA, tb = tA;
+    bool crossed = false;
+    for (int k = 1; k <= kSteps && !crossed; ++k) {
+        ta = tb;
+        tb = tA + (tB - tA) * k / kSteps;
+        if (outside(tb) && outside(ta)) continue;
+        crossed = f(tb) >= 0;
+    }
+    if (!crossed) return h;
+    for (int k = 0; k < 4; ++k) {
+        const double tm = 0.5 * (ta + tb);
+        (f(tm) >= 0 ? tb : ta) = tm;
+    }
+    f(tb);  // the hit column's heights
+    const double t = tb;
+    // Midpoint samples through the slab's thickness in the hit column (its soft edges and side
+    // fade give the opacity; its core is opaque from below, as in the render).
+    constexpr int kSamples = 4;
+    const double dt = std::max(top - bottom, 1.0) / kSamples / std::fabs(d.y);
+    double tau = 0, taus[kSamples];
+    for (int i = 0; i < kSamples; ++i) {
+        taus[i] = deck.densityAt(o + d * (t + (i + 0.5) * dt), bottom, top) * dt;
+        tau += taus[i];
+    }
+    h.alpha = float(1.0 - std::exp(-sigmaT * tau));
+    h.point = o + d * t;
+    h.shade = std::clamp(1.0 + 0.5 * (bottom - base) / std::max(1.0, billowMeters), 0.6, 1.4);
+    // The depth the particles are drawn in front of or behind it: where its opacity reaches half
+    // its own, each sample's optical depth spread evenly over its interval.
+    const double half = -std::log(1.0 - 0.5 * double(h.alpha)) / double(sigmaT);
+    double acc = 0, tHalf = t + kSamples * dt;
+    for (int i = 0; i < kSamples; ++i) {
+        if (taus[i] > 0 && acc + taus[i] >= half) {
+            tHalf = t + (i + std::clamp((half - acc) / taus[i], 0.0, 1.0)) * dt;
+            break;
+        }
+        acc += taus[i];
+    }
+    h.middle = o + d * tHalf;
+    return h;
+}
+
+/// The storm base: a slab at the cloud base over the funnel's top, turning with its wind, with
+/// the wall cloud the funnel merges into.
+class DeckLayer final : public VolumeLayerOf<DeckParams> {
+public:
+    std::string name() const override { return "deck"; }
+    std::string what() const override { return "the storm base above the funnel"; }
+    const OptionTable<DeckParams>& paramsTable() const override { return deckTable(); }
+
+    std::unique_ptr<DensitySource> makeSource(const SourceContext& c) const override {
+        if (!c.density || !c.wind) return nullptr;
+        FunnelTop t = funnelTopOf(*c.shape);
+        // The wall cloud anchored where the funnel's density ends: its underside then meets the
+        // fitted top, and the density's fade above it is inside the cloud (followed into the
+        // cloud, the fade is below the top and the cloud starts there).
+        t.centre.y = funnelDensityTop(*c.shape, *c.density, c.inCloudFraction > 0);
+        return std::make_unique<CloudDeck>(params(*c.layers), t.centre, t.radius, c.density->topFadeFraction,
+                                           c.wind->sign(), c.timeSeconds, c.inCloudFraction);
+    }
+    LayerHit previewHit(const DensitySource& source, const Vec3& o, const Vec3& d, float sigmaT) const override {
+        return traceDeck(dynamic_cast<const CloudDeck&>(source), o, d, sigmaT);
+    }
+    Vec3 lookColour(const PlateLook& look) const override { return look.deck.linear; }
+    PlateGain plateGain() const override { return PlateGain::Own; }
+};
+
+}  // namespace
+
+const VolumeLayer& deckLayer() {
+    static const DeckLayer layer;
+    return layer;
+}
+
+DeckParams& deckParams(LayerSettings& s) { return s.get<DeckParams>("deck"); }
+const DeckParams& deckParams(const LayerSettings& s) { return s.get<DeckParams>("deck"); }
 
 }  // namespace tornado

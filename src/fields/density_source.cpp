@@ -6,8 +6,8 @@
 #include <algorithm>
 #include <cmath>
 
-#include "tornado/fields/cloud_deck.h"
 #include "tornado/fields/funnel_density.h"
+#include "tornado/fields/volume_layer.h"
 #include "tornado/shape/funnel_shape.h"
 
 namespace tornado {
@@ -85,27 +85,23 @@ std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext
     if (c.density && c.wind)
         sources.push_back(std::make_unique<FunnelDensity>(*c.density, *c.wind, *c.shape, c.timeSeconds, c.voxelMeters,
                                                           c.tabulate, c.eval, c.inCloudFraction > 0));
-    // The storm base it hangs from, with the wall cloud around its top.
-    if (auto deck = makeFrameDeck(c)) sources.push_back(std::move(deck));
+    for (const VolumeLayer* layer : volumeLayers())
+        if (auto s = makeLayerSource(*layer, c)) sources.push_back(std::move(s));
     return sources;
 }
 
-std::unique_ptr<CloudDeck> makeFrameDeck(const SourceContext& c) {
-    if (!c.shape || c.shape->sections().size() < 2 || !c.deck || !c.deck->enabled || !c.density || !c.wind)
-        return nullptr;
-    FunnelTop t = funnelTopOf(*c.shape);
-    // The wall cloud anchored where the funnel's density ends: its underside then meets the
-    // fitted top, and the density's fade above it is inside the cloud (followed into the cloud,
-    // the fade is below the top and the cloud starts there).
-    t.centre.y = funnelDensityTop(*c.shape, *c.density, c.inCloudFraction > 0);
-    return std::make_unique<CloudDeck>(*c.deck, t.centre, t.radius, c.density->topFadeFraction, c.wind->sign(),
-                                       c.timeSeconds, c.inCloudFraction);
+std::unique_ptr<DensitySource> makeLayerSource(const VolumeLayer& layer, const SourceContext& c) {
+    if (!c.shape || c.shape->sections().size() < 2 || !c.layers || !layer.enabled(*c.layers)) return nullptr;
+    auto s = layer.makeSource(c);
+    if (s && s->volume() != layer.name())
+        throw InternalError("volume layer '" + layer.name() + "' made a source of volume '" + s->volume() + "'");
+    return s;
 }
 
 BBox3 frameBounds(const std::vector<std::unique_ptr<DensitySource>>& sources) {
     BBox3 box;
     for (const auto& s : sources)
-        if (s->volume() == "tornado") box.expand(s->bounds());
+        if (s->volume() == kFunnelVolume) box.expand(s->bounds());
     return box;
 }
 

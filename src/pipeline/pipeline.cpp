@@ -664,7 +664,7 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
     Footage& footage, const std::string& segDir, const FootageCameras& cameras, const FootageProjection& projection) {
     auto rows = std::make_shared<std::map<int, PlateRows>>(readPlateRows(segmentReportPath(segDir)));
     const PlateLook look = clipLook(segDir);
-    // The frame last read (the funnel's and the deck's Cd of a frame share it).
+    // The frame last read (the funnel's and the layers' Cd of a frame share it).
     struct Plate {
         int frame = -1;
         ImageF image;
@@ -686,7 +686,8 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
         }
         const PlateRows r = rows->count(f) ? rows->at(f) : PlateRows{};
         PlateColourOptions po;
-        po.funnel = volume == "tornado";
+        const VolumeLayer* layer = findVolumeLayer(volume);
+        po.funnel = volume == kFunnelVolume || (layer && layer->colourAsFunnel());
         if (const auto it = cameras.motion.find(f); it != cameras.motion.end()) po.toFrame = it->second;
         return std::make_unique<PlateColour>(last->image, last->silhouette, projection, look, r.cloudBase, r.ground, f,
                                              po);
@@ -769,6 +770,14 @@ void applyPlateLook(const Scene& scene, bool matched, const std::string& silhoue
     }
 }
 
+/// Each enabled layer's VDB sequence in the cache folder `dir`: name, pattern.
+std::vector<std::pair<std::string, std::string>> layerPatternsOf(const LayerSettings& layers, const std::string& dir) {
+    std::vector<std::pair<std::string, std::string>> out;
+    for (const VolumeLayer* layer : enabledLayers(layers))
+        out.emplace_back(layer->name(), (fs::path(dir) / layer->filePattern()).string());
+    return out;
+}
+
 /// The render stage's job for the cache's frames: the footage's camera motion followed by the
 /// matched view (an extended frame's is the reference's) and its plate, seen through the camera
 /// that filmed it. `renderOptions` already holds the matched camera and size.
@@ -777,7 +786,7 @@ render::RenderJob renderStageJob(const Scene& scene, const FitSequence& seq, con
                                  const render::RenderOptions& renderOptions) {
     render::RenderJob job;
     job.vdb = summary.cachePattern;
-    if (!summary.deckPattern.empty()) job.volumes.push_back(summary.deckPattern);
+    for (const auto& [name, pattern] : summary.layerPatterns) job.volumes.push_back(pattern);
     if (matched) {  // the ground seen in the footage, projected through its camera
         job.plate = scene.footagePath;
         job.plateWidth = seq.imageWidth;
@@ -803,7 +812,7 @@ void applyMatchedView(const render::MatchedCamera& matched, const FitSequence& s
 
 /// What run's stages hand on to the ones after them: the scene, the stage runner and the summary,
 /// the analysis's outputs (the motion fit and its stamp), and the per-frame stages' plan (the
-/// shot, its frames, the matched view, the cameras that filmed it, the stamps, the deck's
+/// shot, its frames, the matched view, the cameras that filmed it, the stamps, the layers'
 /// in-cloud fractions).
 struct RunContext {
     RunContext(const Scene& s, const RunOptions& o, const json& j, StageRunner& st, RunSummary& su)
@@ -828,7 +837,7 @@ struct RunContext {
 };
 
 /// Render, preview and compare: per-frame EXR stages over the cache's frames, then the report.
-/// `inCloud`: the cache's inCloudFraction, for the preview's deck.
+/// `inCloud`: the cache's inCloudFraction, for the preview's layers.
 void runViewStages(RunContext& c) {
     const Scene& scene = c.scene;
     const RunOptions& options = c.options;
@@ -853,8 +862,8 @@ void runViewStages(RunContext& c) {
         // The footage's own view, at the fit's image size; the preview's funnel through its pinhole.
         applyMatchedView(*matched, seq, renderOptions, previewOptions);
         previewOptions.shape.projection = matched->projection;
-        // The plate as the render has it: its ground projected from the footage, its deck
-        // coloured by the cache's rule for the deck's Cd (with the segmentation's rows).
+        // The plate as the render has it: its ground projected from the footage, its layers
+        // coloured by the cache's rule for each layer's Cd (with the segmentation's rows).
         previewOptions.plate.footagePath = scene.footagePath;
         previewOptions.plate.workingWidth = seq.imageWidth;
         previewOptions.plate.camera = matched->camera;
@@ -1138,7 +1147,7 @@ void runAnalysisStages(RunContext& c) {
 }
 
 /// The per-frame stages' plan: the shot the 3D stages use (stabilised) and its selected frames,
-/// the matched view, the cameras that filmed the shot, the stamps and the deck's in-cloud parts.
+/// the matched view, the cameras that filmed the shot, the stamps and the layers' in-cloud parts.
 void planFrameStages(RunContext& c, bool needCache) {
     const Scene& scene = c.scene;
     const RunOptions& options = c.options;
@@ -1173,11 +1182,12 @@ void planFrameStages(RunContext& c, bool needCache) {
     c.stageJson = perFrameSceneJson(scene, c.matched, c.seq);
     c.cacheStamp = stageStamp(c.stageJson, "cache",
                               {{"motion", c.motionStamp}, {"matched", c.matched ? matchedStamp(*c.matched) : json()}});
-    // The funnel the silhouettes followed up into the cloud band stays uncovered by the deck:
-    // one set of fractions for the cache's deck and the preview's.
-    const bool cacheDeck = scene.cacheEnabled && needCache && scene.cache.deck.enabled;
-    const bool previewDeck = scene.previewEnabled && options.wants("preview") && scene.preview.deck.enabled;
-    if (cacheDeck || previewDeck) c.inCloud = inCloudFractions(c.segDir, shotSeq, c.cameras);
+    // The funnel the silhouettes followed up into the cloud band stays uncovered by the layers:
+    // one set of fractions for the cache's layers and the preview's.
+    const bool cacheLayers = scene.cacheEnabled && needCache && !enabledLayers(scene.cache.layers).empty();
+    const bool previewLayers =
+        scene.previewEnabled && options.wants("preview") && !enabledLayers(scene.preview.layers).empty();
+    if (cacheLayers || previewLayers) c.inCloud = inCloudFractions(c.segDir, shotSeq, c.cameras);
 }
 
 /// 5. The VDB cache, frame by frame: an interrupted run resumes at the first missing frame.
@@ -1191,11 +1201,14 @@ void runCacheStage(RunContext& c) {
     if (c.matched) cache.shape.projection = c.matched->projection;
     if (c.matched && cache.plateColour)
         cache.colourOf = plateColourOf(*c.footage, c.segDir, c.cameras, c.matched->projection);
-    if (cache.deck.enabled) cache.inCloudFraction = c.inCloud;
+    const std::vector<const VolumeLayer*> layers = enabledLayers(cache.layers);
+    if (!layers.empty()) cache.inCloudFraction = c.inCloud;
     std::vector<FrameFile> files{{cache.prefix, "vdb"}};
     if (cache.nanovdb) files.push_back({cache.prefix, "nvdb"});
-    if (cache.deck.enabled) files.push_back({"deck", "vdb"});
-    if (cache.deck.enabled && cache.nanovdb) files.push_back({"deck", "nvdb"});
+    for (const VolumeLayer* layer : layers) {
+        files.push_back({layer->name(), "vdb"});
+        if (cache.nanovdb) files.push_back({layer->name(), "nvdb"});
+    }
     if (cache.mesh) files.push_back({"funnel", "obj"});
     const std::vector<int>& cacheFrames = c.cacheFrames;
     c.stages.perFrame(
@@ -1213,7 +1226,7 @@ void runCacheStage(RunContext& c) {
         });
     c.summary.cacheDir = dir;
     c.summary.cachePattern = (fs::path(dir) / (cache.prefix + ".####.vdb")).string();
-    if (cache.deck.enabled) c.summary.deckPattern = (fs::path(dir) / "deck.####.vdb").string();
+    c.summary.layerPatterns = layerPatternsOf(cache.layers, dir);
 }
 
 }  // namespace
@@ -1280,12 +1293,12 @@ SceneView sceneView(const Scene& scene) {
     if (matched) applyMatchedView(*matched, v.seq, renderOptions, previewOptions);
     const std::string cacheDir = stageDir(scene, "cache");
     summary.cachePattern = (fs::path(cacheDir) / (scene.cache.prefix + ".####.vdb")).string();
-    if (scene.cache.deck.enabled) summary.deckPattern = (fs::path(cacheDir) / "deck.####.vdb").string();
+    summary.layerPatterns = layerPatternsOf(scene.cache.layers, cacheDir);
     v.job = renderStageJob(scene, v.seq, summary, matched, cameras, renderOptions);
     v.matched = matched.has_value();
     v.handheld = matched && !cameras.extended && !cameras.motion.empty();
     v.fps = v.seq.fps > 0 ? v.seq.fps : 24;
-    v.deckPattern = summary.deckPattern;
+    v.layerPatterns = summary.layerPatterns;
     v.fitJson = summary.motionFit;
     return v;
 }

@@ -133,7 +133,7 @@ std::vector<std::string> PreviewOptions::validate() const {
     shapeTable().validateInto(shape, "shape", e);
     positive(e, "voxel size (m)", voxelSizeMeters);
     densityTable().validateInto(density, "density", e);
-    deckTable().validateInto(deck, "deck", e);
+    validateLayers(layers, e);
     windTable().validateInto(wind, "wind", e);
     checkParticles(particles, e);
     checkSprites(sprites, e);
@@ -141,10 +141,11 @@ std::vector<std::string> PreviewOptions::validate() const {
 }
 
 double PreviewOptions::estimateBytes() const {
-    // Per pixel: two films (beauty RGBA, volume RGBA, ground and debris RGB, Z, and with a deck
-    // funnel.A: 16 floats; one drawn while the other is written), the EXR writer's half copy of
-    // 15 of its channels, the movie's 8-bit RGB, the background's ground point, albedo, lit RGBA
-    // and ground radiance, depth and mask (57 bytes), and the deck's layer (RGBA and depth, 20).
+    // Per pixel: two films (beauty RGBA, volume RGBA, ground and debris RGB, Z, and with volume
+    // layers funnel.A: 16 floats; one drawn while the other is written), the EXR writer's half copy
+    // of 15 of its channels, the movie's 8-bit RGB, the background's ground point, albedo, lit RGBA
+    // and ground radiance, depth and mask (57 bytes), and the layers' screen layer (RGBA and
+    // depth, 20).
     const double pixels = double(width) * double(height);
     const double film = pixels * (16 * 4.0 * 2.0 + 15 * 2.0 + 3.0 + 57.0 + 20.0);
     // The atlas (alpha and lit per texel) and the particles (~128 bytes each with their splat).

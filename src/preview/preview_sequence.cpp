@@ -71,8 +71,9 @@ PreviewSequence::PreviewSequence(const PreviewOptions& options, FitSequence seq)
         fo.workingWidth = seq_.imageWidth;
         footage_ = std::make_unique<Footage>(o_.colour.footagePath, fo);
     }
-    // The plate is read for what uses it: the ground projected from it, the deck coloured by it.
-    const bool plateUsed = (o_.ground.enabled && o_.ground.texture == render::GroundTexture::Plate) || o_.deck.enabled;
+    // The plate is read for what uses it: the ground projected from it, the layers coloured by it.
+    const bool plateUsed = (o_.ground.enabled && o_.ground.texture == render::GroundTexture::Plate) ||
+                           !enabledLayers(o_.layers).empty();
     if (!o_.plate.footagePath.empty() && o_.plate.camera && plateUsed) {
         FootageOptions fo;
         fo.workingWidth = o_.plate.workingWidth;
@@ -100,10 +101,10 @@ size_t PreviewSequence::indexOf(int frame) const {
 
 const FunnelShape& PreviewSequence::shape(int frame) const { return shapes_[indexOf(frame)]; }
 
-std::unique_ptr<CloudDeck> PreviewSequence::deck(int frame) const {
+std::unique_ptr<DensitySource> PreviewSequence::layerSource(const VolumeLayer& layer, int frame) const {
     SourceContext sc;
     sc.density = &o_.density;
-    sc.deck = &o_.deck;
+    sc.layers = &o_.layers;
     sc.wind = &o_.wind;
     sc.shape = &shapes_[indexOf(frame)];
     sc.timeSeconds = frameTime(seq_, frame);
@@ -111,7 +112,7 @@ std::unique_ptr<CloudDeck> PreviewSequence::deck(int frame) const {
     sc.tabulate = false;
     // The top of the funnel the footage shows inside the cloud stays uncovered, as in the cache.
     sc.inCloudFraction = inCloudFractionOf(o_.inCloudFraction, frame);
-    return makeFrameDeck(sc);
+    return makeLayerSource(layer, sc);
 }
 
 int PreviewSequence::clipFrameOf(size_t index, const Footage& clip) const {
@@ -193,34 +194,43 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
     ImageF linear;
     const FootageView view = footageView(target, linear, plate_ ? &plate : nullptr);
     const std::vector<ParticleInstance> inst = particles_->instances(shapes_[target]);
-    // The frame's storm base: the cache's deck over this frame's funnel, coloured as the cache
-    // colours it (the plate above the cloud base, the clip's deck colour elsewhere).
-    const auto deckStart = std::chrono::steady_clock::now();
-    const std::unique_ptr<CloudDeck> deck = this->deck(f);
-    std::unique_ptr<PlateColour> deckColour;
-    if (deck && plate_ && o_.shape.projection) {
-        const auto it = o_.plate.rows.find(plateFrame);
-        const PlateRows rows = it == o_.plate.rows.end() ? PlateRows{} : it->second;
-        PlateColourOptions po;
-        po.funnel = false;  // the deck's rule: cloud, never funnel
-        if (!toFrame.isIdentity()) po.toFrame = toFrame;
-        deckColour = std::make_unique<PlateColour>(plate, Mask(plate.width(), plate.height(), 1, 0), *o_.shape.projection,
-                                                   o_.plate.look, rows.cloudBase, rows.ground, plateFrame, po);
-    }
+    // The frame's volume layers: the cache's over this frame's funnel, coloured as the cache
+    // colours them (by each layer's rule from the plate, its look colour elsewhere).
+    const auto layerStart = std::chrono::steady_clock::now();
+    std::vector<std::unique_ptr<DensitySource>> sources;
+    std::vector<std::unique_ptr<PlateColour>> colours;
     PreviewBackdrop backdrop;
-    backdrop.deck = deck.get();
-    backdrop.deckField = deckColour.get();
-    const Vec3 dc = o_.plate.look.deck.linear;
-    backdrop.deckColour = render::Vec3f{float(dc.x), float(dc.y), float(dc.z)};
+    for (const VolumeLayer* layer : volumeLayers()) {
+        auto source = layerSource(*layer, f);
+        if (!source) continue;
+        PreviewBackdrop::Layer l;
+        l.layer = layer;
+        l.source = source.get();
+        if (plate_ && o_.shape.projection) {
+            const auto it = o_.plate.rows.find(plateFrame);
+            const PlateRows rows = it == o_.plate.rows.end() ? PlateRows{} : it->second;
+            PlateColourOptions po;
+            po.funnel = layer->colourAsFunnel();
+            if (!toFrame.isIdentity()) po.toFrame = toFrame;
+            colours.push_back(std::make_unique<PlateColour>(plate, Mask(plate.width(), plate.height(), 1, 0),
+                                                            *o_.shape.projection, o_.plate.look, rows.cloudBase,
+                                                            rows.ground, plateFrame, po));
+            l.field = colours.back().get();
+        }
+        const Vec3 c = layer->lookColour(o_.plate.look);
+        l.colour = render::Vec3f{float(c.x), float(c.y), float(c.z)};
+        backdrop.layers.push_back(l);
+        sources.push_back(std::move(source));
+    }
     if (plate_ && o_.ground.texture == render::GroundTexture::Plate) {
         backdrop.plate = &plate;
         backdrop.plateCamera = plateCamera_.get();
     }
-    const double deckSetup = std::chrono::duration<double>(std::chrono::steady_clock::now() - deckStart).count();
+    const double layerSetup = std::chrono::duration<double>(std::chrono::steady_clock::now() - layerStart).count();
     renderer_->render(shapes_[target], inst, view, fb, stats, beautyOnly, backdrop);
     if (stats) {
-        stats->deckSeconds += deckSetup;
-        stats->totalSeconds += deckSetup;
+        stats->layerSeconds += layerSetup;
+        stats->totalSeconds += layerSetup;
     }
 }
 
@@ -233,7 +243,7 @@ PreviewReport runPreview(const PreviewOptions& options) {
         throw UsageError("previewing " + std::to_string(frames.size()) +
                          " frames needs a '#' pattern in --out (or a movie, --out X.mp4)");
     PreviewReport report;
-    if (options.deck.enabled) {
+    if (!enabledLayers(options.layers).empty()) {
         // The funnel the footage shows inside the cloud (run: the cache's fractions) stays uncovered.
         int followed = 0;
         double lo = 1, hi = 0;
@@ -266,8 +276,8 @@ PreviewReport runPreview(const PreviewOptions& options) {
         report.frameSeconds.push_back(stats.totalSeconds);
         char note[200];
         std::snprintf(note, sizeof note,
-                      "frame %d: %.4f s (particles %.4f, deck %.4f, sprites and background %.4f), %zu sprites", f,
-                      stats.totalSeconds, stats.particleSeconds, stats.deckSeconds, stats.compositeSeconds,
+                      "frame %d: %.4f s (particles %.4f, layers %.4f, sprites and background %.4f), %zu sprites", f,
+                      stats.totalSeconds, stats.particleSeconds, stats.layerSeconds, stats.compositeSeconds,
                       stats.particles);
         writer.write(std::move(fb), seq.camera(), meta, [&progress, n = std::string(note)](double writeSeconds) {
             char w[48];

@@ -105,9 +105,9 @@ Vec3f groundRadiance(const Vec3f& albedo, const Vec3f& p, const Vec3f& sun, cons
     return albedo * groundLight(p, sun, sunE, ambient, shell) * (1.f / render::kPi);
 }
 
-/// Extinction per unit deck density (1/m): the render's default medium's, as the render gives
-/// the deck (its other volumes take the medium without the funnel's calibration).
-float deckExtinction() {
+/// Extinction per unit layer density (1/m): the render's default medium's, as the render gives
+/// the volume layers (they take the medium without the funnel's calibration).
+float layerExtinction() {
     const render::MediumOptions m;
     return average(m.sigmaS + m.sigmaA);
 }
@@ -144,82 +144,6 @@ struct ShadowRegion {
     }
     bool contains(const Vec3f& p) const { return any && p.x >= x0 && p.x <= x1 && p.z >= z0 && p.z <= z1; }
 };
-
-/// One deck sample: where the ray first meets the deck's underside (from below; its top from
-/// above) by a march over the heights the surface can take, 12 steps, and 4 bisections of the
-/// first step that crosses it (the wall cloud's steep sides are found at grazing angles, where a
-/// fixed-point iteration on the height field overshoots them); then the opacity of a few density
-/// samples through the slab past it, and where along the ray that opacity reaches half its own.
-struct DeckHit {
-    float alpha = 0, depth = std::numeric_limits<float>::infinity();
-    Vec3 point;
-    Vec3 middle;        // where the deck's opacity along the ray reaches half its own
-    double bottom = 0;  // the underside's height at the hit
-};
-DeckHit traceDeck(const CloudDeck& deck, double billowMeters, const render::Ray& ray, float sigmaT) {
-    DeckHit h;
-    const BBox3& box = deck.bounds();
-    const Vec3 o = ray.origin.toDouble(), d = ray.dir.toDouble();
-    const bool below = o.y < box.min.y, above = o.y > box.max.y;
-    if (!(below && d.y > 1e-6) && !(above && d.y < -1e-6)) return h;  // inside the slab, or away from it
-    // The heights the surface can take: the underside lies in [lowest, base + 2 billows], the top
-    // in [base, highest].
-    const double base = deck.baseHeight();
-    const double y0 = below ? box.min.y : box.max.y, y1 = below ? std::min(box.max.y, base + 2 * billowMeters) : base;
-    const double tA = (y0 - o.y) / d.y, tB = (y1 - o.y) / d.y;
-    double bottom = 0, top = 0;
-    // f > 0: past the surface (inside the deck).
-    const auto f = [&](double t) {
-        const Vec3 p = o + d * t;
-        deck.heights(p.x, p.z, bottom, top);
-        return below ? p.y - bottom : top - p.y;
-    };
-    const auto outside = [&](double t) {
-        const Vec3 p = o + d * t;
-        return p.x < box.min.x || p.x > box.max.x || p.z < box.min.z || p.z > box.max.z;
-    };
-    constexpr int kSteps = 12;
-    double ta = tA, tb = tA;
-    bool crossed = false;
-    for (int k = 1; k <= kSteps && !crossed; ++k) {
-        ta = tb;
-        tb = tA + (tB - tA) * k / kSteps;
-        if (outside(tb) && outside(ta)) continue;
-        crossed = f(tb) >= 0;
-    }
-    if (!crossed) return h;
-    for (int k = 0; k < 4; ++k) {
-        const double tm = 0.5 * (ta + tb);
-        (f(tm) >= 0 ? tb : ta) = tm;
-    }
-    f(tb);  // the hit column's heights
-    const double t = tb;
-    // Midpoint samples through the slab's thickness in the hit column (its soft edges and side
-    // fade give the opacity; its core is opaque from below, as in the render).
-    constexpr int kSamples = 4;
-    const double dt = std::max(top - bottom, 1.0) / kSamples / std::fabs(d.y);
-    double tau = 0, taus[kSamples];
-    for (int i = 0; i < kSamples; ++i) {
-        taus[i] = deck.densityAt(o + d * (t + (i + 0.5) * dt), bottom, top) * dt;
-        tau += taus[i];
-    }
-    h.alpha = float(1.0 - std::exp(-sigmaT * tau));
-    h.point = o + d * t;
-    h.bottom = bottom;
-    // The depth the particles are drawn in front of or behind it: where its opacity reaches half
-    // its own, each sample's optical depth spread evenly over its interval.
-    const double half = -std::log(1.0 - 0.5 * double(h.alpha)) / double(sigmaT);
-    double acc = 0, tHalf = t + kSamples * dt;
-    for (int i = 0; i < kSamples; ++i) {
-        if (taus[i] > 0 && acc + taus[i] >= half) {
-            tHalf = t + (i + std::clamp((half - acc) / taus[i], 0.0, 1.0)) * dt;
-            break;
-        }
-        acc += taus[i];
-    }
-    h.middle = o + d * tHalf;
-    return h;
-}
 
 }  // namespace
 
@@ -319,40 +243,48 @@ SpriteRenderer::SpriteRenderer(const PreviewOptions& options, const SpriteAtlas&
 
 SpriteRenderer::~SpriteRenderer() = default;
 
-int deckNodePixels(int width) { return std::max(1, width / 120); }
+int layerNodePixels(int width) { return std::max(1, width / 120); }
 
-void SpriteRenderer::drawDeck(const PreviewBackdrop& bd, DeckLayer& layer) const {
-    const int W = o_.width, H = o_.height, step = deckNodePixels(W);
+void SpriteRenderer::drawLayers(const PreviewBackdrop& bd, ScreenLayer& layer) const {
+    const int W = o_.width, H = o_.height, step = layerNodePixels(W);
     const int nx = (W - 1) / step + 2, ny = (H - 1) / step + 2;  // nodes at pixels 0, step, ... past the last
     constexpr size_t kNode = 6;  // premultiplied RGBA, depth (Z), where it lies along the ray
     std::vector<float> node(size_t(nx) * size_t(ny) * kNode, 0.f);
-    const float sigmaT = deckExtinction();
+    const float sigmaT = layerExtinction();
     const float inf = std::numeric_limits<float>::infinity();
-    const double base = bd.deck->baseHeight(), billow = std::max(1.0, o_.deck.billowMeters);
     tbb::parallel_for(tbb::blocked_range<int>(0, ny, 1), [&](const tbb::blocked_range<int>& rows) {
+        struct Hit {
+            float alpha, depth, at;
+            Vec3f colour;
+        };
+        std::vector<Hit> hits;
         for (int j = rows.begin(); j < rows.end(); ++j)
             for (int i = 0; i < nx; ++i) {
                 float* n = &node[(size_t(j) * size_t(nx) + size_t(i)) * kNode];
                 n[4] = n[5] = inf;
                 const render::Ray ray = camera_.generateRay(float(i * step) + 0.5f, float(j * step) + 0.5f);
-                const DeckHit h = traceDeck(*bd.deck, o_.deck.billowMeters, ray, sigmaT);
-                if (!(h.alpha > 0)) continue;
-                Vec3f c;
-                if (bd.deckField) {
-                    c = Vec3f(bd.deckField->colour(h.point));
-                } else {
-                    // Without a plate the billows show in the shading: lumps hanging lower darker,
-                    // the deck's colour at the flat base.
-                    c = bd.deckColour * float(std::clamp(1.0 + 0.5 * (h.bottom - base) / billow, 0.6, 1.4));
+                hits.clear();
+                for (const PreviewBackdrop::Layer& l : bd.layers) {
+                    const LayerHit h = l.layer->previewHit(*l.source, ray.origin.toDouble(), ray.dir.toDouble(), sigmaT);
+                    if (!(h.alpha > 0)) continue;
+                    const Vec3f c = l.field ? Vec3f(l.field->colour(h.point)) : l.colour * float(h.shade);
+                    hits.push_back({h.alpha, h.alpha > 0.5f ? camera_.depth(Vec3f(h.point)) : inf,
+                                    camera_.depth(Vec3f(h.middle)), c});
                 }
-                for (int k = 0; k < 3; ++k) n[k] = c[k] * h.alpha;
-                n[3] = h.alpha;
-                if (h.alpha > 0.5f) n[4] = camera_.depth(Vec3f(h.point));
-                n[5] = camera_.depth(Vec3f(h.middle));
+                // Front to back by where each lies along the ray.
+                std::sort(hits.begin(), hits.end(), [](const Hit& a, const Hit& b) { return a.at < b.at; });
+                float T = 1;
+                for (const Hit& h : hits) {
+                    for (int k = 0; k < 3; ++k) n[k] += T * (h.colour[k] * h.alpha);
+                    n[3] += T * h.alpha;
+                    T *= 1 - h.alpha;
+                    n[4] = std::fmin(n[4], h.depth);
+                    n[5] = std::fmin(n[5], h.at);
+                }
             }
     });
     // Every pixel: bilinear between its four nodes (depth: the nearest node's; where it lies: the
-    // nodes' that have any deck, bilinear).
+    // nodes' that have any layer, bilinear).
     layer.rgba.assign(size_t(W) * size_t(H) * 4, 0.f);
     layer.depth.assign(size_t(W) * size_t(H), inf);
     layer.at.assign(size_t(W) * size_t(H), inf);
@@ -458,26 +390,26 @@ std::vector<SpriteRenderer::Splat> SpriteRenderer::splats(const FunnelShape& sha
 }
 
 /// A bin's pixels while sprites are composited into it (premultiplied R, G, B, A of the sprites in
-/// front of the deck, and depth, one plane each, rows of w; R, G, B, A of those behind it, made
+/// front of the layers, and depth, one plane each, rows of w; R, G, B, A of those behind it, made
 /// when the first is drawn), kept small and contiguous so the inner loop stays in cache. Without
-/// a deck every sprite is in front.
+/// layers every sprite is in front.
 struct SpriteRenderer::Tile {
     int x0, y0, x1, y1, w;
     size_t n;  // pixels
     std::vector<float> planes;  // R, G, B, A, depth
-    std::vector<float> behind;  // R, G, B, A of the sprites behind the deck (empty: none)
-    /// Where the deck lies along each pixel's ray (DeckLayer::at, the frame's rows of `stride`),
-    /// and its least and greatest over the tile; null without a deck.
-    const float* deckAt = nullptr;
+    std::vector<float> behind;  // R, G, B, A of the sprites behind the layers (empty: none)
+    /// Where the layers lies along each pixel's ray (ScreenLayer::at, the frame's rows of `stride`),
+    /// and its least and greatest over the tile; null without layers.
+    const float* layerAt = nullptr;
     size_t stride = 0;
-    float deckMin = 0, deckMax = 0;
+    float layerMin = 0, layerMax = 0;
     Tile(int ax0, int ay0, int ax1, int ay1)
         : x0(ax0), y0(ay0), x1(ax1), y1(ay1), w(ax1 - ax0), n(size_t(w) * size_t(ay1 - ay0)), planes(n * 5, 0.f) {
         std::fill(planes.begin() + std::ptrdiff_t(4 * n), planes.end(), std::numeric_limits<float>::infinity());
     }
     float* plane(int c) { return planes.data() + size_t(c) * n; }
     const float* plane(int c) const { return planes.data() + size_t(c) * n; }
-    /// Plane c (0..3) of the sprites behind the deck, made on first use.
+    /// Plane c (0..3) of the sprites behind the layers, made on first use.
     float* behindPlane(int c) {
         if (behind.empty()) behind.assign(n * 4, 0.f);
         return behind.data() + size_t(c) * n;
@@ -610,7 +542,7 @@ void SpriteRenderer::drawSplat(Tile& tile, const Splat& s) const {
     SpanParams p{
         atlas_.texel(s.sprite, 0, 0), atlas_.resolution(), axx, 0, ayx, 0, c0, s.px, s.opacity, s.depth, s.colour};
     // Pixels [a, b) of the row whose first is tile pixel `at`, into the sprites in front of the
-    // deck or behind it (the depth plane is theirs together).
+    // layers or behind them (the depth plane is theirs together).
     const auto span = [&](bool behind, int a, int b, size_t at) {
         float* C = behind ? tile.behindPlane(0) : tile.plane(0);  // R; G, B, A n apart
         float *R = C + at, *G = C + tile.n + at, *B = C + 2 * tile.n + at, *A = C + 3 * tile.n + at,
@@ -620,8 +552,8 @@ void SpriteRenderer::drawSplat(Tile& tile, const Splat& s) const {
 #endif
         drawSpanScalar(p, a, b, R, G, B, A, Z);
     };
-    // In front of the deck over the whole tile, behind it, or each pixel as its deck lies.
-    const bool front = !tile.deckAt || s.depth < tile.deckMin, behind = !front && !(s.depth < tile.deckMax);
+    // In front of the layers over the whole tile, behind it, or each pixel as its layers lies.
+    const bool front = !tile.layerAt || s.depth < tile.layerMin, behind = !front && !(s.depth < tile.layerMax);
     for (int y = ya; y < yb; ++y) {
         const float dy = float(y) + 0.5f - s.py;
         if (dy * dy >= r2) continue;
@@ -637,12 +569,12 @@ void SpriteRenderer::drawSplat(Tile& tile, const Splat& s) const {
             span(behind, xa, xb, at);
             continue;
         }
-        // The runs of pixels on either side of the deck.
-        const float* deckAt = tile.deckAt + size_t(y) * tile.stride;
+        // The runs of pixels on either side of the layers.
+        const float* layerAt = tile.layerAt + size_t(y) * tile.stride;
         for (int a = xa; a < xb;) {
-            const bool back = !(s.depth < deckAt[a]);
+            const bool back = !(s.depth < layerAt[a]);
             int b = a + 1;
-            while (b < xb && !(s.depth < deckAt[b]) == back) ++b;
+            while (b < xb && !(s.depth < layerAt[b]) == back) ++b;
             span(back, a, b, at + size_t(a - xa));
             a = b;
         }
@@ -650,7 +582,7 @@ void SpriteRenderer::drawSplat(Tile& tile, const Splat& s) const {
 }
 
 void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape, const std::vector<Splat>& splats,
-                               bool beautyOnly, const PreviewBackdrop& bd, const DeckLayer* deck) const {
+                               bool beautyOnly, const PreviewBackdrop& bd, const ScreenLayer* layers) const {
     const int ts = o_.tileSize, tx = (fb.width + ts - 1) / ts, ty = (fb.height + ts - 1) / ts;
     // Bin splats by screen tile in depth order (sequential: the order inside a bin is the sort's).
     std::vector<std::vector<uint32_t>> bins(size_t(tx) * size_t(ty));
@@ -674,25 +606,25 @@ void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape
             const int x0 = (t % tx) * ts, y0 = (t / tx) * ts;
             const int x1 = std::min(x0 + ts, fb.width), y1 = std::min(y0 + ts, fb.height);
             Tile tile(x0, y0, x1, y1);
-            if (deck) {
-                // Bounds of where the deck lies over the tile from the nodes its pixels are
+            if (layers) {
+                // Bounds of where the layers lies over the tile from the nodes its pixels are
                 // interpolated from (a pixel's is between its nodes', or +inf where one is).
-                tile.deckAt = deck->at.data();
+                tile.layerAt = layers->at.data();
                 tile.stride = W;
-                tile.deckMin = std::numeric_limits<float>::infinity();
-                tile.deckMax = -tile.deckMin;
-                for (int j = y0 / deck->step; j <= (y1 - 1) / deck->step + 1; ++j)
-                    for (int i = x0 / deck->step; i <= (x1 - 1) / deck->step + 1; ++i) {
-                        const float a = deck->nodeAt[size_t(j) * size_t(deck->nx) + size_t(i)];
-                        tile.deckMin = std::fmin(tile.deckMin, a);
-                        tile.deckMax = std::fmax(tile.deckMax, a);
+                tile.layerMin = std::numeric_limits<float>::infinity();
+                tile.layerMax = -tile.layerMin;
+                for (int j = y0 / layers->step; j <= (y1 - 1) / layers->step + 1; ++j)
+                    for (int i = x0 / layers->step; i <= (x1 - 1) / layers->step + 1; ++i) {
+                        const float a = layers->nodeAt[size_t(j) * size_t(layers->nx) + size_t(i)];
+                        tile.layerMin = std::fmin(tile.layerMin, a);
+                        tile.layerMax = std::fmax(tile.layerMax, a);
                     }
             }
             for (uint32_t idx : bins[size_t(t)]) drawSplat(tile, splats[idx]);
             const float* behind = tile.behind.empty() ? nullptr : tile.behind.data();
-            // Every pixel: the sprites in front of the deck over the deck over the sprites behind it
-            // over the background (beauty), the sprites and the deck (volume; the sprites as seen,
-            // held out by the deck, in mainAlpha), the ground behind them (times their
+            // Every pixel: the sprites in front of the layers over the layers over the sprites behind it
+            // over the background (beauty), the sprites and the layers (volume; the sprites as seen,
+            // held out by the layers, in mainAlpha), the ground behind them (times their
             // transmittance), the nearer depth. No debris: that layer stays as it is (zeros).
             for (int y = y0; y < y1; ++y)
                 for (int x = x0; x < x1; ++x) {
@@ -702,19 +634,19 @@ void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape
                     float spriteAlpha = vol[3];
                     float z = tile.plane(4)[k];
                     if (behind) {
-                        const float* d = &deck->rgba[i * 4];
+                        const float* d = &layers->rgba[i * 4];
                         const float* back = behind + k;  // planes n apart
                         const float Ts = 1.f - vol[3], Td = 1.f - d[3], Ab = back[3 * tile.n];
                         for (int c = 0; c < 3; ++c) vol[c] += (d[c] + back[size_t(c) * tile.n] * Td) * Ts;
-                        spriteAlpha = vol[3] + Ab * Ts * Td;  // funnel.A: held out by the deck in front (the render's)
+                        spriteAlpha = vol[3] + Ab * Ts * Td;  // funnel.A: held out by the layers in front (the render's)
                         vol[3] = 1.f - Ts * Td * (1.f - Ab);
-                        z = std::fmin(z, deck->depth[i]);
-                    } else if (deck) {
-                        const float* d = &deck->rgba[i * 4];
+                        z = std::fmin(z, layers->depth[i]);
+                    } else if (layers) {
+                        const float* d = &layers->rgba[i * 4];
                         const float Ts = 1.f - vol[3];
                         for (int c = 0; c < 3; ++c) vol[c] += d[c] * Ts;
                         vol[3] = 1.f - Ts * (1.f - d[3]);
-                        z = std::fmin(z, deck->depth[i]);
+                        z = std::fmin(z, layers->depth[i]);
                     }
                     const float* bg = &b.beauty[i * 4];
                     Vec3f gl = b.groundL[i];
@@ -748,7 +680,7 @@ void SpriteRenderer::composite(render::Framebuffer& fb, const FunnelShape& shape
                         g[c] = gl[c] * T;
                     }
                     v[3] = vol[3];
-                    if (deck) fb.mainAlpha[i] = spriteAlpha;
+                    if (layers) fb.mainAlpha[i] = spriteAlpha;
                     fb.depth[i] = b.depth[i] < z ? b.depth[i] : z;
                 }
         }
@@ -765,19 +697,19 @@ void SpriteRenderer::render(const FunnelShape& shape, const std::vector<Particle
     const auto t0 = Clock::now();
     const std::vector<Splat> s = splats(shape, particles, footage);
     const double tParticles = since(t0);
-    const auto tDeck = Clock::now();
-    DeckLayer deck;
-    if (backdrop.deck) {
-        drawDeck(backdrop, deck);
+    const auto tLayers = Clock::now();
+    ScreenLayer layers;
+    if (!backdrop.layers.empty()) {
+        drawLayers(backdrop, layers);
         if (!beautyOnly && fb.mainAlpha.size() != size_t(fb.width) * size_t(fb.height))
             fb.mainAlpha.resize(size_t(fb.width) * size_t(fb.height));
     }
-    const double deckSeconds = since(tDeck);
+    const double layerSeconds = since(tLayers);
     const auto t1 = Clock::now();
-    composite(fb, shape, s, beautyOnly, backdrop, backdrop.deck ? &deck : nullptr);
+    composite(fb, shape, s, beautyOnly, backdrop, backdrop.layers.empty() ? nullptr : &layers);
     if (stats) {
         stats->backgroundSeconds = 0;
-        stats->deckSeconds = deckSeconds;
+        stats->layerSeconds = layerSeconds;
         stats->particleSeconds = tParticles;
         stats->compositeSeconds = since(t1);
         stats->totalSeconds = since(t0);

@@ -129,7 +129,7 @@ public:
                 const Vec3f t = tintOf(*scene_.volumeColours[vi]);
                 for (int c = 0; c < 3; ++c) md->sigmaS[c] = std::min(sigmaS0_[c] * t[c], sigmaT0_[c]);
             }
-            md->sigmaS *= scene_.volumesGain;  // a gain on their light (after the albedo's bound)
+            md->sigmaS *= scene_.gainOfVolume(vi);  // a gain on their light (after the albedo's bound)
             md->voxel = float(g.voxelSize());
             md->step = m_.stepVoxels * md->voxel;
             md->sun = TransmittanceCache(g, sunDir_, m_.cacheVoxels * md->voxel, maxCells);

@@ -187,6 +187,9 @@ const OptionTable<DebrisOptions>& debrisTable() {
         t.value("count", &D::count, "debris particles (0 = none)", {0, 100000}, "--debris");
         t.value("obj_files", &D::objFiles, "extra debris meshes (OBJ)", {}, "--debris-obj");
         t.value("size_m", &D::sizeMeters, "typical debris size (m)", {0.01, 100}, "--debris-size");
+        t.value("min_pixels", &D::minPixels,
+                "each piece drawn at least this many pixels long (scaled up where the camera is far; 0 = as simulated)",
+                {0, 64}, "--debris-min-pixels");
         t.value("drag_s", &D::dragSeconds, "median aerodynamic response time of a piece of size_m (s)", {0.001, 100});
         t.value("drag_spread", &D::dragSpread, "log-normal spread (sigma of the log) of the response times", {0, 3});
         t.value("turbulence", &D::turbulence, "gust standard deviation / local wind speed (0 = no gusts)", {0, 3});

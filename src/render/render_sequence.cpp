@@ -169,8 +169,17 @@ std::unique_ptr<GeometryScene> buildGeometry(const RenderOptions& o, const Debri
     if (d.system) {
         std::vector<int> proto;
         for (const TriangleMesh& m : d.meshes) proto.push_back(g->addPrototype(m));
-        for (size_t i = 0; i < d.system->particles().size(); ++i)
-            if (d.system->released(i)) g->addInstance(proto[size_t(d.system->particles()[i].mesh)], d.system->xform(i));
+        for (size_t i = 0; i < d.system->particles().size(); ++i) {
+            if (!d.system->released(i)) continue;
+            const DebrisParticle& p = d.system->particles()[i];
+            Xform x = d.system->xform(i);
+            // At least debris.min_pixels long as this camera sees it.
+            const float depth = cam.depth(x.translation);
+            const double least = o.debris.minPixels * cam.metersPerPixelAt(depth);
+            if (depth > 0 && p.scale > 0 && least > p.scale)
+                for (Vec3f& c : x.columns) c = c * float(least / p.scale);
+            g->addInstance(proto[size_t(p.mesh)], x);
+        }
     }
     g->commit();
     return g;
@@ -193,7 +202,7 @@ CameraOptions movedCamera(const CameraOptions& base, const std::map<int, Affine2
 }
 
 /// Frame f's volumes: the main one from `vdb` (at the sequence's calibration), the job's others
-/// (the deck) read for f.
+/// (the volume layers) read for f, with the layer and plate gain each file records.
 FrameScene volumesOf(const RenderJob& job, int f, const VdbFrame& vdb, float calibration) {
     const RenderOptions& o = job.options;
     FrameScene scene;
@@ -206,6 +215,8 @@ FrameScene volumesOf(const RenderJob& job, int f, const VdbFrame& vdb, float cal
                                       o.medium.colourGridName);
         scene.volumes.push_back(other.density);
         scene.volumeColours.push_back(other.colour);
+        scene.volumeNames.push_back(other.layer.empty() ? fs::path(v).stem().stem().string() : other.layer);
+        scene.volumeGainKinds.push_back(plateGainOf(other.plateGain));
     }
     return scene;
 }
@@ -223,12 +234,13 @@ bool sameView(const CameraOptions& a, const CameraOptions& b) {
 /// medium.match_plate's gains on the volumes' light.
 struct PlateGains {
     float funnel = 1;   ///< the main volume's (FrameScene::volumeGain)
-    float volumes = 1;  ///< the other volumes' (the deck; FrameScene::volumesGain)
+    float volumes = 1;  ///< the volume layers' that take their own (FrameScene::volumesGain)
 };
 
 /// medium.match_plate: the gain on the main volume's light that makes its mean luminance where
-/// its own alpha passes 0.5 the plate's in the same pixels, and the gain on the other volumes'
-/// (the storm deck) that does the same where they cover the view alone (their alpha past 0.95,
+/// its own alpha passes 0.5 the plate's in the same pixels, and the gain on the volume layers
+/// that take their own (PlateGain::Own: the storm deck) that does the same where they cover the
+/// view alone (their alpha past 0.95,
 /// the funnel's under 0.02: the storm base and the cloud above it). `scene` without geometry is
 /// rendered through the (fixed, not auto-framed) camera at a quarter of the size, one sample; the
 /// background seen through a volume is kept as it is: gain = (plate - (beauty - volume)) / volume,
@@ -283,7 +295,11 @@ PlateGains plateExposure(FrameScene scene, const RenderOptions& o, const CameraO
         logInfo(line);
     };
     gainOf(funnel, "the funnel", g.funnel);
-    if (!scene.volumes.empty()) gainOf(others, "the deck", g.volumes);
+    std::string own;  // the layers of their own gain, by name ("the deck")
+    for (size_t vi = 0; vi < scene.volumes.size(); ++vi)
+        if ((vi < scene.volumeGainKinds.size() ? scene.volumeGainKinds[vi] : PlateGain::Own) == PlateGain::Own)
+            own += (own.empty() ? "the " : " and the ") + (vi < scene.volumeNames.size() ? scene.volumeNames[vi] : "volume");
+    if (!own.empty()) gainOf(others, own.c_str(), g.volumes);
     return g;
 }
 

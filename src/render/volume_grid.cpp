@@ -872,6 +872,9 @@ VdbFrame loadVdbFrame(const std::string& path, const std::string& gridName,
         frame.colour = readColour(file, path, colourName, zUp);
         frame.framing = frame.density.bounds();
         const openvdb::MetaMap::Ptr fileMeta = file.getMetadata();
+        if (const auto m = fileMeta->getMetadata<openvdb::StringMetadata>("volume")) frame.layer = m->value();
+        if (const auto m = fileMeta->getMetadata<openvdb::StringMetadata>("plate_gain"))
+            frame.plateGain = m->value();
         const auto lo = fileMeta->getMetadata<openvdb::Vec3DMetadata>("frame_bounds_min");
         const auto hi = fileMeta->getMetadata<openvdb::Vec3DMetadata>("frame_bounds_max");
         if (lo && hi) {  // in the file's axes

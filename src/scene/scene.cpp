@@ -174,11 +174,12 @@ const std::vector<SceneSection>& sceneSections() {
         v.push_back({"density", funnel,
                      sectionOf<DensityParams>(
                          "density", [](Scene& s) -> DensityParams& { return s.cache.density; }, densityTable())});
-        // The storm base above the funnel: its own VDB sequence, baked with the funnel; the
-        // preview draws the same deck.
-        v.push_back({"deck", funnel,
-                     sectionOf<DeckParams>(
-                         "deck", [](Scene& s) -> DeckParams& { return s.cache.deck; }, deckTable())});
+        // The volume layers (the storm base, ...): each its own section and VDB sequence, baked
+        // with the funnel; the preview draws the same layers.
+        for (const VolumeLayer* layer : volumeLayers())
+            v.push_back({layer->name(), funnel,
+                         sectionOf<LayerSettings>(
+                             layer->name(), [](Scene& s) -> LayerSettings& { return s.cache.layers; }, layer->table())});
         v.push_back({"wind", funnel,
                      sectionOf<WindModel>(
                          "wind", [](Scene& s) -> WindModel& { return s.cache.wind; }, windTable())});
@@ -351,7 +352,7 @@ Scene parseScene(const std::string& text, const std::string& file, const std::ve
     s.preview.ground = s.render.ground;
     s.preview.shape = s.cache.shape;
     s.preview.density = s.cache.density;
-    s.preview.deck = s.cache.deck;
+    s.preview.layers = s.cache.layers;
     s.preview.voxelSizeMeters = s.cache.voxelSizeMeters;
     s.preview.wind = s.cache.wind;
     s.preview.motion = s.cache.motion;

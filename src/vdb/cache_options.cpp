@@ -31,10 +31,9 @@ const OptionTable<CacheOptions>& cacheTable() {
         t.choice("up", &C::up, upAxisNames(), "up axis in the files (y: Houdini, z: Blender)", "--up");
         t.choice("precision", &C::precision, precisionNames(), "float storage on disk", "--precision");
         t.choice("compression", &C::compression, compressionNames(),
-                 "grid compression on disk (under blosc the deck's file keeps the active mask's compression alone: "
-                 "Blosc gained it ~15 % for twice the CPU)",
+                 "grid compression on disk (under blosc the layers' files keep the active mask's compression alone)",
                  "--compression");
-        t.value("nanovdb", &C::nanovdb, "also write PREFIX.####.nvdb and deck.####.nvdb (NanoVDB: the grids of each .vdb; a Z-up file says so in its grids' maps)", {}, "--nvdb");
+        t.value("nanovdb", &C::nanovdb, "also write PREFIX.####.nvdb and each layer's NAME.####.nvdb (NanoVDB: the grids of each .vdb; a Z-up file says so in its grids' maps)", {}, "--nvdb");
         t.value("mesh", &C::mesh, "also write funnel.####.obj and control_points.json", {}, "--mesh");
         t.value("plate_colour", &C::plateColour,
                 "run with camera.match_footage: bake Cd (vec3s) from the footage projected around the spine");
@@ -60,7 +59,7 @@ std::vector<std::string> CacheOptions::validate() const {
     cacheTable().validateInto(*this, "cache", e);
     shapeTable().validateInto(shape, "shape", e);
     densityTable().validateInto(density, "density", e);
-    deckTable().validateInto(deck, "deck", e);
+    validateLayers(layers, e);
     windTable().validateInto(wind, "wind", e);
     return e;
 }

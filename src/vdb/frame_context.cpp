@@ -37,7 +37,7 @@ FrameContext makeFrameContext(const CacheOptions& o, const FitSequence& seq, con
 SourceContext frameSourceContext(const CacheOptions& o, const FrameContext& ctx, bool tabulate) {
     SourceContext c;
     c.density = &o.density;
-    c.deck = &o.deck;
+    c.layers = &o.layers;
     c.wind = &o.wind;
     c.shape = &ctx.shape;
     c.timeSeconds = ctx.timeSeconds;

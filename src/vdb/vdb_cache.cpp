@@ -43,10 +43,10 @@ using FloatLeaf = openvdb::FloatTree::LeafNodeType;
 using VecLeaf = openvdb::Vec3STree::LeafNodeType;
 
 struct BakedFrame::Impl {
-    openvdb::FloatGrid::Ptr density;   // the main volume ("tornado"): the funnel
+    openvdb::FloatGrid::Ptr density;   // the funnel's volume (kFunnelVolume)
     openvdb::Vec3SGrid::Ptr vel;
     openvdb::Vec3SGrid::Ptr colour;    // Cd, when the cache was given a colour field
-    /// Volumes of their own (the deck): name, density and colour at their own voxel size.
+    /// The volume layers': name, density and colour at their own voxel size.
     struct Extra {
         std::string name;
         openvdb::FloatGrid::Ptr density;
@@ -184,8 +184,20 @@ void addCandidate(const std::vector<std::unique_ptr<SourceBaker>>& bakers, const
     }
 }
 
+/// The density below which volume `volume`'s voxels stay inactive: the least its sources ask for.
+float volumeCutoff(const std::vector<std::unique_ptr<DensitySource>>& sources, const std::string& volume,
+                   const CacheOptions& o) {
+    double c = -1;
+    for (const auto& s : sources)
+        if (s->volume() == volume) {
+            const double own = s->densityCutoff(o.density.cutoff);
+            c = c < 0 ? own : std::min(c, own);
+        }
+    return float(c < 0 ? o.density.cutoff : c);
+}
+
 size_t bakeDensity(openvdb::FloatTree& tree, const std::vector<std::unique_ptr<SourceBaker>>& bakers,
-                   const CacheOptions& o, const FrameContext& ctx, bool withVelocity) {
+                   const CacheOptions& o, const FrameContext& ctx, bool withVelocity, float cutoff) {
     std::vector<LeafOrigin> leaves;
     std::vector<std::vector<int>> owners;  // per leaf: the bakers that list it (none: just the one)
     candidateUnion(bakers, leaves, owners);
@@ -195,7 +207,6 @@ size_t bakeDensity(openvdb::FloatTree& tree, const std::vector<std::unique_ptr<S
     const double velLeaves = withVelocity ? 2.0 * double(leaves.size()) / s3 + 1 : 0;
     checkBudget(o, ctx, double(leaves.size()) * sizeof(FloatLeaf) + velLeaves * sizeof(VecLeaf),
                 (std::to_string(leaves.size()) + " density leaf nodes").c_str());
-    const float cutoff = float(o.density.cutoff);
     std::vector<FloatLeaf*> baked(leaves.size(), nullptr);
     tbb::parallel_for(size_t(0), leaves.size(), [&](size_t i) {
         // The sources add into a buffer of zeros on the stack, then the threshold; a node is
@@ -252,8 +263,8 @@ void markDebrisAir(const FunnelShape& shape, const WindModel& wind, double step,
     }
 }
 
-/// Cd of the volumes other than the funnel (the deck) is baked at this many of their voxels.
-constexpr int kDeckColourScale = 4;
+/// Cd of the volume layers (the deck) is baked at this many of their voxels.
+constexpr int kLayerColourScale = 4;
 
 /// Coarse voxels under active density, dilated by one voxel (vel and Cd are defined a little
 /// beyond the density, so a sampler interpolating at its edge reads defined values).
@@ -337,16 +348,16 @@ FrameEstimate sampleFrameEstimate(const CacheOptions& o, const FrameContext& ctx
     if (ctx.empty || ctx.shape.sections().size() < 2 || sampleLeaves == 0) return e;
     initOpenVdb();
     const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
-    std::vector<std::string> volumes{"tornado"};
+    std::vector<std::string> volumes{kFunnelVolume};
     for (const auto& source : sources)
         if (std::find(volumes.begin(), volumes.end(), source->volume()) == volumes.end())
             volumes.push_back(source->volume());
-    const float cutoff = float(o.density.cutoff);
     const int scale = o.velocityVoxelScale;
     e.densityVoxels = e.velVoxels = e.extraVoxels = 0;
     for (const std::string& volume : volumes) {
-        const bool main = volume == "tornado";
+        const bool main = volume == kFunnelVolume;
         std::vector<std::unique_ptr<SourceBaker>> bakers;
+        const float cutoff = volumeCutoff(sources, volume, o);
         for (const auto& source : sources)
             if (source->volume() == volume) {
                 const double voxel = source->voxelMeters(o.voxelSizeMeters);
@@ -436,7 +447,7 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
         // the others (the deck) at the same time in tasks of their own, so they fill the cores the
         // main volume's serial steps leave idle. Each grid is built by one task alone and the
         // extras are kept in the volumes' order: the grids do not depend on the thread count.
-        std::vector<std::string> volumes{"tornado"};
+        std::vector<std::string> volumes{kFunnelVolume};
         for (const auto& source : sources)
             if (std::find(volumes.begin(), volumes.end(), source->volume()) == volumes.end())
                 volumes.push_back(source->volume());
@@ -457,13 +468,14 @@ BakedFrame bakeFrame(const CacheOptions& o, const FrameContext& ctx, bool withVe
                 }
             openvdb::FloatGrid::Ptr grid = main ? im.density : openvdb::FloatGrid::create(0.f);
             grid->setTransform(makeTransform(voxel, o.up));
-            const size_t leaves = bakeDensity(grid->tree(), bakers, o, ctx, main && withVelocity);
+            const size_t leaves =
+                bakeDensity(grid->tree(), bakers, o, ctx, main && withVelocity, volumeCutoff(sources, volume, o));
             openvdb::tools::pruneInactive(grid->tree());
             if (main) im.evaluated = leaves * FloatLeaf::SIZE;
             // Cd at the vel's coarser voxel for the funnel, at 4 deck voxels for the deck (its colour
             // varies over hundreds of metres; at its own voxel Cd would outweigh its density).
             openvdb::Vec3SGrid::Ptr cd =
-                colours[v] ? bakeColour(*grid, main ? o.velocityVoxelScale : kDeckColourScale, voxel, o.up, *colours[v])
+                colours[v] ? bakeColour(*grid, main ? o.velocityVoxelScale : kLayerColourScale, voxel, o.up, *colours[v])
                            : nullptr;
             if (main) im.colour = cd;
             else im.extras[v - 1] = {volume, grid, cd};
@@ -574,7 +586,7 @@ uint32_t compressionFlags(Compression c) {
 /// active mask's compression alone (lossless; every OpenVDB reader reads either). Zip and none
 /// stay as asked.
 uint32_t volumeCompression(const CacheOptions& o, const std::string& volume) {
-    if (volume != "tornado" && o.compression == Compression::Blosc) return openvdb::io::COMPRESS_ACTIVE_MASK;
+    if (volume != kFunnelVolume && o.compression == Compression::Blosc) return openvdb::io::COMPRESS_ACTIVE_MASK;
     return compressionFlags(o.compression);
 }
 
@@ -615,6 +627,8 @@ void writeVdb(const std::string& path, const CacheOptions& o, const FrameContext
         vdb.setCompression(volumeCompression(o, volume));
         openvdb::MetaMap meta = fileMetadata(o, ctx, hint);
         meta.insertMeta("volume", openvdb::StringMetadata(volume));
+        if (const VolumeLayer* layer = findVolumeLayer(volume))  // how the render's plate match lights it
+            meta.insertMeta("plate_gain", openvdb::StringMetadata(plateGainName(layer->plateGain())));
         if (!frameBounds.empty()) {
             // What an auto-framed camera frames (the preview frames the same box): the sources'
             // bounds, in the file's axes.
@@ -683,11 +697,11 @@ CacheFrameStats writeFrameFiles(const CacheOptions& o, const FrameContext& ctx, 
             writeVdb(path, o, ctx, e.name, e.density, nullptr, e.colour, 1, BBox3{});
             if (o.nanovdb) writeNanoVdb(framePath(o.outDir, e.name, ctx.frame, "nvdb"), e.density, nullptr, e.colour);
             std::error_code ec;
-            st.extraFiles[i] = {path, std::filesystem::file_size(path, ec), e.density->activeVoxelCount()};
+            st.extraFiles[i] = {path, std::filesystem::file_size(path, ec), e.density->activeVoxelCount(), e.name};
         });
     std::exception_ptr failed;
     try {
-        writeVdb(st.path, o, ctx, "tornado", im.density, im.vel, im.colour, hint, im.frameBounds);
+        writeVdb(st.path, o, ctx, kFunnelVolume, im.density, im.vel, im.colour, hint, im.frameBounds);
     } catch (...) {
         failed = std::current_exception();
     }

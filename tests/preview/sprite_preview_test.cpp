@@ -167,7 +167,7 @@ TEST(SpritePreview, TheDeckCoversTheViewAboveTheFunnelsTop) {
     o.camera.lookAt = {0, 300, 0};
     const auto frame = [&](bool deck, int& topRow) {
         PreviewOptions p = o;
-        p.deck.enabled = deck;
+        deckParams(p.layers).enabled = deck;
         PreviewSequence seq(p, testing::syntheticFit(8));
         render::Framebuffer fb = seq.render(1);
         const FunnelShape& shape = seq.shape(1);
@@ -208,8 +208,8 @@ TEST(SpritePreview, TheDeckCoversTheViewAboveTheFunnelsTop) {
 }
 
 // The funnel the footage shows inside the cloud (PreviewOptions::inCloudFraction, the cache's
-// fractions from `run`): the preview's deck is the cache's deck for that fraction (makeFrameDeck
-// with it, as the cache's frame sources), and without the fraction the cache's too; its wall
+// fractions from `run`): the preview's deck is the cache's deck for that fraction (the deck
+// layer's source with it, as the cache's frame sources), and without the fraction the cache's too; its wall
 // cloud does not hang below the funnel's top (where the cache's funnel fades out, followed into
 // the cloud), where without it the wall cloud hangs over the band above the top that the
 // cache's funnel fades into.
@@ -220,18 +220,19 @@ TEST(SpritePreview, TheWallCloudDoesNotHangOverTheFunnelFollowedIntoTheCloud) {
     followed.inCloudFraction[2] = 0.2;  // another frame's: not this one's
     PreviewSequence plain(o, testing::syntheticFit(8)), in(followed, testing::syntheticFit(8));
     const FunnelShape& shape = in.shape(1);
-    const std::unique_ptr<CloudDeck> before = plain.deck(1), after = in.deck(1);
+    const std::unique_ptr<DensitySource> before = plain.layerSource(deckLayer(), 1),
+                                         after = in.layerSource(deckLayer(), 1);
     ASSERT_TRUE(before && after);
     SourceContext sc;  // the cache's deck of this frame with the fraction (frameSourceContext's)
     sc.density = &followed.density;
-    sc.deck = &followed.deck;
+    sc.layers = &followed.layers;
     sc.wind = &followed.wind;
     sc.shape = &shape;
     sc.timeSeconds = 1 / in.fit().fps;
     sc.inCloudFraction = 0.1;
-    const std::unique_ptr<CloudDeck> cache = makeFrameDeck(sc);
+    const std::unique_ptr<DensitySource> cache = makeLayerSource(deckLayer(), sc);
     sc.inCloudFraction = 0;
-    const std::unique_ptr<CloudDeck> cachePlain = makeFrameDeck(sc);
+    const std::unique_ptr<DensitySource> cachePlain = makeLayerSource(deckLayer(), sc);
     const double H = shape.topY(), rt = shape.radiusAt(H), fade = followed.density.topFadeFraction * H;
     const Vec3 c = shape.centreAt(H);
     double hanging = 0, left = 0;
@@ -255,7 +256,9 @@ TEST(SpritePreview, TheDeckCoversTheParticlesItIsInFrontOf) {
     const PreviewOptions o = underTheDeck();
     PreviewSequence seq(o, testing::syntheticFit(8));
     const FunnelShape& shape = seq.shape(1);
-    const std::unique_ptr<CloudDeck> deck = seq.deck(1);
+    const std::unique_ptr<DensitySource> source = seq.layerSource(deckLayer(), 1);
+    ASSERT_TRUE(source);
+    const CloudDeck* deck = dynamic_cast<const CloudDeck*>(source.get());
     ASSERT_TRUE(deck);
     const double H = shape.topY();
     const Vec3 c = shape.centreAt(H);
@@ -278,7 +281,7 @@ TEST(SpritePreview, TheDeckCoversTheParticlesItIsInFrontOf) {
     const SpriteAtlas atlas(o.sprites);
     const SpriteRenderer renderer(o, atlas, seq.camera());
     PreviewBackdrop backdrop;
-    backdrop.deck = deck.get();
+    backdrop.layers.push_back({&deckLayer(), deck, nullptr, {0.065f, 0.073f, 0.095f}});
     const FootageView noFootage;
     const render::Framebuffer both = renderer.render(shape, {inside, below}, noFootage, nullptr, backdrop);
     const render::Framebuffer none = renderer.render(shape, {}, noFootage, nullptr, backdrop);
@@ -311,7 +314,7 @@ TEST(SpritePreview, TheGroundUnderTheMatchedViewTakesThePlatesColour) {
                              ("tornado_preview_plate_" + std::to_string(::getpid()))).string();
     std::filesystem::create_directories(dir);
     PreviewOptions o = smallPreview();
-    o.deck.enabled = false;
+    deckParams(o.layers).enabled = false;
     o.camera.autoFrame = false;
     o.camera.position = {0, 30, 800};
     o.camera.lookAt = {0, 20, 0};

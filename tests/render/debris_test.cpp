@@ -220,6 +220,27 @@ TEST(Debris, PixelsAppearAndMoveCounterClockwiseBetweenFrames) {
     EXPECT_GT(bestShift(hist[1], hist[2]), 0) << "frames 2 -> 3 must rotate counter-clockwise";
 }
 
+// Seen from far (about 9 m a pixel), 3 m pieces drawn as simulated cover almost nothing; with
+// debris.min_pixels each is scaled up to that many pixels as the camera sees it.
+TEST(Debris, PiecesFarFromTheCameraAreDrawnAtLeastMinPixelsLong) {
+    const std::string dir = tempDir("debris_far");
+    writeGrids(dir + "/t.0001.vdb", {fogSphere(2.f, {0, 30, 0}, 0.5f), vortexVel(50.f, 60.f, 1.f)});
+    const auto coverage = [&](double minPixels, const std::string& out) {
+        RenderJob job = topDownDebrisJob(dir, "1", out, 96, 900);
+        job.options.debris.spawnRadiusMeters = 150;
+        job.options.debris.minPixels = minPixels;
+        const RenderReport r = renderSequence(job);
+        int w, h;
+        const std::vector<float> d = readChannel(r.outputs.at(0), "debris.R", w, h);
+        size_t n = 0;
+        for (float v : d) n += v > 0;
+        return n;
+    };
+    const size_t asSimulated = coverage(0, "plain"), shown = coverage(3, "shown");
+    EXPECT_LT(asSimulated, 40u) << "sub-pixel pieces";
+    EXPECT_GT(shown, 3 * std::max<size_t>(asSimulated, 10)) << "pieces at least 3 pixels long";
+}
+
 }  // namespace
 
 // Farm chunks and strided renders: the debris starts at the sequence's first frame and each step

@@ -66,7 +66,7 @@ protected:
         o.shape.funnelHeightMeters = c.height;
         o.voxelSizeMeters = c.voxel;
         if (c.textured) o.density.layers = texturedLayers();
-        o.deck.enabled = c.deck;
+        deckParams(o.layers).enabled = c.deck;
         return o;
     }
     /// Small, fast options: 100 m funnel, 1 m voxels.
@@ -76,7 +76,7 @@ protected:
         o.outDir = (dir_ / out).string();
         o.shape.funnelHeightMeters = 100;
         o.voxelSizeMeters = 1;
-        o.deck.enabled = false;  // the funnel's tests; the deck's enable it
+        deckParams(o.layers).enabled = false;  // the funnel's tests; the deck's enable it
         return o;
     }
     static FrameContext context(const CacheOptions& o, int frame) {
@@ -603,10 +603,10 @@ TEST_F(VdbCache, FramesRecordTheSourcesBoundsForAutoFramedCameras) {
 TEST_F(VdbCache, DeckIsItsOwnVolumeCoveringTheSkyAboveTheFunnel) {
     CacheOptions o = options("deck");
     o.frames = "1";
-    o.deck.enabled = true;
-    o.deck.widthMeters = o.deck.depthMeters = 1500;
-    o.deck.behindMeters = 0.5 * o.deck.depthMeters;  // centred on the funnel
-    o.deck.voxelSizeMeters = 6;
+    deckParams(o.layers).enabled = true;
+    deckParams(o.layers).widthMeters = deckParams(o.layers).depthMeters = 1500;
+    deckParams(o.layers).behindMeters = 0.5 * deckParams(o.layers).depthMeters;  // centred on the funnel
+    deckParams(o.layers).voxelSizeMeters = 6;
     const std::vector<CacheFrameStats> st = writeCache(o);
     ASSERT_EQ(st.size(), 1u);
     ASSERT_EQ(st[0].extraFiles.size(), 1u);
@@ -635,7 +635,7 @@ TEST_F(VdbCache, DeckIsItsOwnVolumeCoveringTheSkyAboveTheFunnel) {
                 const openvdb::Vec3d ijk = deck->worldToIndex(openvdb::Vec3d(c.x + x, y, c.z + z));
                 maxD = std::max(maxD, acc.getValue(openvdb::Coord::round(ijk)));
             }
-            covered += maxD > 0.5f * float(o.deck.density);
+            covered += maxD > 0.5f * float(deckParams(o.layers).density);
         }
     EXPECT_EQ(covered, columns) << "the deck leaves holes over the funnel";
     // The funnel's file is unchanged by the deck: the same density as without one.
@@ -654,10 +654,10 @@ TEST_F(VdbCache, DeckIsItsOwnVolumeCoveringTheSkyAboveTheFunnel) {
 TEST_F(VdbCache, DeckFileHoldsExactlyTheDecksDensityAtEveryVoxel) {
     CacheOptions o = options("deck_exact");
     o.frames = "1";
-    o.deck.enabled = true;
-    o.deck.widthMeters = o.deck.depthMeters = 900;
-    o.deck.behindMeters = 0.5 * o.deck.depthMeters;
-    o.deck.voxelSizeMeters = 6;
+    deckParams(o.layers).enabled = true;
+    deckParams(o.layers).widthMeters = deckParams(o.layers).depthMeters = 900;
+    deckParams(o.layers).behindMeters = 0.5 * deckParams(o.layers).depthMeters;
+    deckParams(o.layers).voxelSizeMeters = 6;
     o.precision = Precision::Float;
     ASSERT_EQ(o.compression, Compression::Blosc);
     const std::vector<CacheFrameStats> st = writeCache(o);
@@ -668,14 +668,14 @@ TEST_F(VdbCache, DeckFileHoldsExactlyTheDecksDensityAtEveryVoxel) {
     const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
     ASSERT_EQ(sources.size(), 2u);
     const DensitySource& deck = *sources[1];
-    const double vs = o.deck.voxelSizeMeters;
+    const double vs = deckParams(o.layers).voxelSizeMeters;
     size_t checked = 0, solid = 0;
     for (auto it = grid->cbeginValueOn(); it; ++it) {
         const openvdb::Coord c = it.getCoord();
         const float d = deck.density(Vec3{c.x() * vs, c.y() * vs, c.z() * vs});
         ASSERT_EQ(*it, d) << "voxel " << c;
         ++checked;
-        solid += *it == float(o.deck.density);
+        solid += *it == float(deckParams(o.layers).density);
     }
     EXPECT_EQ(checked, st[0].extraFiles[0].voxels);
     EXPECT_GT(solid, 0u) << "no voxel past both edges without detail: the solid shortcut is not tested";
@@ -698,7 +698,7 @@ TEST_F(VdbCache, DeckFileHoldsExactlyTheDecksDensityAtEveryVoxel) {
 // axis and its wall through the join, funnel + deck changes by a bounded amount per metre.
 TEST_F(VdbCache, FunnelAndWallCloudJoinWithoutADensityStep) {
     CacheOptions o = options("join");
-    o.deck.enabled = true;
+    deckParams(o.layers).enabled = true;
     const FrameContext ctx = context(o, 1);
     const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
     ASSERT_EQ(sources.size(), 2u);
@@ -739,7 +739,7 @@ TEST_F(VdbCache, FunnelAndWallCloudJoinWithoutADensityStep) {
 // fitted top, inside the wall cloud that hangs over it), and the deck still starts at the top.
 TEST_F(VdbCache, TheWallCloudDoesNotHangOverTheFunnelFollowedIntoTheCloud) {
     CacheOptions o = options("in_cloud");
-    o.deck.enabled = true;
+    deckParams(o.layers).enabled = true;
     o.inCloudFraction[1] = 0.1;
     CacheOptions p = o;
     p.inCloudFraction.clear();
@@ -789,10 +789,10 @@ private:
 TEST_F(VdbCache, CdFollowsTheColourFieldOnEveryVolume) {
     CacheOptions o = options("cd");
     o.frames = "1";
-    o.deck.enabled = true;
-    o.deck.widthMeters = o.deck.depthMeters = 1000;
-    o.deck.behindMeters = 0.5 * o.deck.depthMeters;  // centred on the funnel
-    o.deck.voxelSizeMeters = 6;
+    deckParams(o.layers).enabled = true;
+    deckParams(o.layers).widthMeters = deckParams(o.layers).depthMeters = 1000;
+    deckParams(o.layers).behindMeters = 0.5 * deckParams(o.layers).depthMeters;  // centred on the funnel
+    deckParams(o.layers).voxelSizeMeters = 6;
     const FrameContext ctx = context(o, 1);
     const double splitX = ctx.shape.centreAt(0.5 * ctx.shape.topY()).x;
     std::vector<std::string> asked;
@@ -847,9 +847,9 @@ TEST_F(VdbCache, CdFollowsTheColourFieldOnEveryVolume) {
 // A deck too fine for the memory budget is refused before any file is written, with the estimate.
 TEST_F(VdbCache, DeckOverTheBudgetIsRefusedWithTheEstimate) {
     CacheOptions o = options("deck_budget");
-    o.deck.enabled = true;
-    o.deck.voxelSizeMeters = 1;
-    o.deck.widthMeters = o.deck.depthMeters = 50000;
+    deckParams(o.layers).enabled = true;
+    deckParams(o.layers).voxelSizeMeters = 1;
+    deckParams(o.layers).widthMeters = deckParams(o.layers).depthMeters = 50000;
     o.memoryBudgetGB = 2;
     try {
         writeCache(o);

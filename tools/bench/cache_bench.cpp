@@ -172,7 +172,7 @@ void BM_FrameDeckCost(benchmark::State& state) {
     Setup s;
     fs::create_directories(s.options.outDir);
     CacheOptions without = s.options;
-    without.deck.enabled = false;
+    deckParams(without.layers).enabled = false;
     double wall[2] = {0, 0}, cpu[2] = {0, 0}, bake[2] = {0, 0}, deckBytes = 0, deckVoxels = 0;
     for (auto _ : state) {
         size_t count[2] = {0, 0};
@@ -209,8 +209,8 @@ BENCHMARK(BM_FrameDeckCost)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTi
 // voxels, without the tree or the file): CPU seconds a frame, and the detail's share of its voxels.
 void BM_DeckBakeOneThread(benchmark::State& state) {
     Setup s;
-    s.options.deck.enabled = true;
-    const auto deck = makeFrameDeck(frameSourceContext(s.options, s.ctx, true));
+    deckParams(s.options.layers).enabled = true;
+    const auto deck = makeLayerSource(deckLayer(), frameSourceContext(s.options, s.ctx, true));
     if (!deck) {
         state.SkipWithError("no deck");
         return;

@@ -16,7 +16,6 @@ namespace {
 struct CacheEnumFlags {
     int layers = -1;  // -1 = the default layers
     bool noSkirt = false;
-    bool noDeck = false;
 };
 
 void addCacheFlags(CLI::App& app, CacheOptions& o, CacheEnumFlags& e) {
@@ -28,15 +27,13 @@ void addCacheFlags(CLI::App& app, CacheOptions& o, CacheEnumFlags& e) {
     addTableFlags(app, densityTable(), o.density);
     app.add_option("--layers", e.layers, "number of shell layers (1 = wall only, 2 = wall + sheath)")->check(CLI::Range(0, 2));
     app.add_flag("--no-skirt", e.noSkirt, "no dust skirt at the ground");
-    app.add_flag("--no-deck", e.noDeck, "no storm base above the funnel (no deck.####.vdb)");
-    addTableFlags(app, deckTable(), o.deck);
+    addLayerFlags(app, o.layers);
     addTableFlags(app, windTable(), o.wind);
 }
 
 void applyEnumFlags(CacheOptions& o, const CacheEnumFlags& e) {
     if (e.layers >= 0) o.density.layers.resize(size_t(e.layers));
     if (e.noSkirt) o.density.skirt.enabled = false;
-    if (e.noDeck) o.deck.enabled = false;
 }
 
 }  // namespace
@@ -83,17 +80,19 @@ void addCacheCommand(CLI::App& root) {
                                 voxels += s.densityVoxels;
                                 bytes += s.fileBytes;
                             }
-                            size_t deckVoxels = 0;
-                            for (const CacheFrameStats& s : stats)
-                                for (const CacheFrameStats::ExtraFile& x : s.extraFiles) {
-                                    deckVoxels += x.voxels;
-                                    bytes += x.bytes;
-                                }
+                            // Each layer's files and voxels, in the registry's order.
+                            std::string files, layerVoxels;
+                            for (const VolumeLayer* layer : enabledLayers(o->layers)) {
+                                size_t n = 0;
+                                for (const CacheFrameStats& s : stats)
+                                    for (const CacheFrameStats::ExtraFile& x : s.extraFiles)
+                                        if (x.volume == layer->name()) n += x.voxels, bytes += x.bytes;
+                                files += " + " + layer->filePattern();
+                                layerVoxels += " + " + std::to_string(n) + " " + layer->name() + " voxels";
+                            }
                             std::printf("wrote %zu frames to %s (%s.####.vdb%s), %zu density voxels%s, %.1f MB\n",
-                                        stats.size(), o->outDir.c_str(), o->prefix.c_str(),
-                                        o->deck.enabled ? " + deck.####.vdb" : "", voxels,
-                                        o->deck.enabled ? (" + " + std::to_string(deckVoxels) + " deck voxels").c_str() : "",
-                                        double(bytes) / 1e6);
+                                        stats.size(), o->outDir.c_str(), o->prefix.c_str(), files.c_str(), voxels,
+                                        layerVoxels.c_str(), double(bytes) / 1e6);
                             return 0;
                         };
                     });

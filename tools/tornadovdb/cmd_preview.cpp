@@ -22,7 +22,6 @@ using ::tornado::preview::PreviewOptions;
 struct PreviewFlags {
     ViewFlags view;
     bool matchFootage = false;
-    bool noDeck = false;
     int wallParticles = -1, sheathParticles = -1, skirtParticles = -1;
 };
 
@@ -45,7 +44,6 @@ void applyMatchFootage(const PreviewFlags& f, PreviewOptions& o) {
 void applyFlags(const PreviewFlags& f, PreviewOptions& o) {
     applyViewFlags(f.view, o);
     applyMatchFootage(f, o);
-    if (f.noDeck) o.deck.enabled = false;
     if (f.wallParticles >= 0) o.particles.layers[0].count = f.wallParticles;
     if (f.sheathParticles >= 0 && o.particles.layers.size() > 1) o.particles.layers[1].count = f.sheathParticles;
     if (f.skirtParticles >= 0 && o.particles.layers.size() > 2) o.particles.layers[2].count = f.skirtParticles;
@@ -67,8 +65,7 @@ void addOptions(CLI::App& app, PreviewOptions& o, PreviewFlags& f) {
     app.add_option("--voxel-size", o.voxelSizeMeters, "the cache's density voxel (m): an auto-framed camera frames "
                    "the funnel's bounds at it, as `render` frames the cache's")->capture_default_str();
     addTableFlags(app, windTable(), o.wind);
-    app.add_flag("--no-deck", f.noDeck, "no storm base above the funnel (as `cache --no-deck`)");
-    addTableFlags(app, deckTable(), o.deck);
+    addLayerFlags(app, o.layers);
     app.add_option("--particles", f.wallParticles, "particles on the wall layer (default 4000)");
     app.add_option("--sheath-particles", f.sheathParticles, "particles on the outer sheath layer (default 1500)");
     app.add_option("--skirt-particles", f.skirtParticles, "particles in the dust skirt at the ground (default 700)");

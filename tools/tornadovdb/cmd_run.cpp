@@ -27,6 +27,8 @@ void printSummary(const RunSummary& s) {
     }
     if (s.motionFit != s.fitJson) std::printf("extended:    %s\n", s.motionFit.c_str());
     if (!s.cachePattern.empty()) std::printf("vdb cache:   %s\n", s.cachePattern.c_str());
+    for (const auto& [name, pattern] : s.layerPatterns)  // each volume layer's sequence
+        std::printf("%-12s %s\n", (name + ":").c_str(), pattern.c_str());
     if (!s.renderPattern.empty()) std::printf("renders:     %s\n", s.renderPattern.c_str());
     if (!s.renderMovie.empty()) std::printf("render movie: %s\n", s.renderMovie.c_str());
     if (!s.previewPattern.empty()) std::printf("previews:    %s\n", s.previewPattern.c_str());

@@ -9,6 +9,7 @@
 
 #include "tornado/core/error.h"
 #include "tornado/core/option_table.h"
+#include "tornado/fields/volume_layer.h"
 
 namespace tornado::cli {
 
@@ -36,6 +37,16 @@ void addTableFlags(CLI::App& app, const OptionTable<T>& table, T& options) {
                help)
             ->type_name(e.type)
             ->default_str(e.show(options));
+    }
+}
+
+/// Every volume layer's flags: --no-<layer>, then its table's (--deck-density, ...).
+inline void addLayerFlags(CLI::App& app, LayerSettings& layers) {
+    for (const VolumeLayer* l : volumeLayers()) {
+        app.add_flag_callback(
+            "--no-" + l->name(), [&layers, l] { l->setEnabled(layers, false); },
+            "no " + l->what() + " (no " + l->filePattern() + ")");
+        addTableFlags(app, l->table(), layers);
     }
 }
 

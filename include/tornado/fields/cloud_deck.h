@@ -64,6 +64,13 @@ struct DeckParams {
 /// The `deck` section's keys, ranges and flags.
 const OptionTable<DeckParams>& deckTable();
 
+class LayerSettings;
+class VolumeLayer;
+/// The deck's volume layer (volume_layer.h), and its settings in a LayerSettings.
+const VolumeLayer& deckLayer();
+DeckParams& deckParams(LayerSettings& s);
+const DeckParams& deckParams(const LayerSettings& s);
+
 /// Per frame (the fit's numbers), the fraction of the funnel's height at its top that the
 /// footage shows inside the cloud band (the segmentation followed it up there: its
 /// in_cloud_rows over the fit's height). The deck's wall cloud does not hang over that part
@@ -105,6 +112,7 @@ public:
     float densityAt(const Vec3& p, double bottom, double top) const;
     /// The flat base's height (m): the underside away from the wall cloud, before its billows.
     double baseHeight() const { return base_; }
+    const DeckParams& params() const { return p_; }
 
     /// heights() of the n columns (i, k0 + k) * vs, k < n, of one row: the billows through
     /// Fbm::evalMany (bit-identical to heights() column by column).

@@ -7,10 +7,10 @@
 /// reach and fills them, each source culled its own way (Mitsuba keeps `Volume` (eval, max, bbox)
 /// apart from the media that use it; pbrt-v4 names three places for a new medium).
 ///
-/// The sources of a frame come from one list, makeFrameSources(): adding a volume is one new file
-/// (the source) and one line there. The VDB cache bakes every source of the list, sums their
-/// leaves and budgets the sum of their estimates; the preview and the render frame their cameras
-/// on the union of their bounds (frameBounds(), which the cache writes into each VDB).
+/// The sources of a frame come from makeFrameSources(): the funnel's, then one per enabled volume
+/// layer (volume_layer.h). The VDB cache bakes every source of the list into its volume's grids and
+/// budgets the sum of their estimates; the preview and the render frame their cameras on the
+/// funnel's bounds (frameBounds(), which the cache writes into each VDB).
 /// No OpenVDB: leaves are plain arrays in OpenVDB's leaf order.
 
 #include <array>
@@ -23,10 +23,13 @@
 namespace tornado {
 
 struct DensityParams;
-struct DeckParams;
+class LayerSettings;
 struct WindModel;
 class FunnelShape;
 enum class DensityEval : int;
+
+/// The funnel's volume: its VDB sequence is the cache's prefix (tornado.####.vdb).
+inline const char* const kFunnelVolume = "tornado";
 
 /// An 8^3 leaf: the index of its first voxel (multiples of 8; voxel centres at index * voxel m).
 struct LeafOrigin {
@@ -73,11 +76,14 @@ public:
     virtual ~DensitySource() = default;
     /// A short name for messages and metadata ("funnel").
     virtual std::string name() const = 0;
-    /// The volume (VDB sequence) it is baked into: "tornado" (the funnel's grids, with `vel`) or a
-    /// volume of its own ("deck": <volume>.####.vdb). Sources of one volume are summed.
-    virtual std::string volume() const { return "tornado"; }
+    /// The volume (VDB sequence) it is baked into: kFunnelVolume (the funnel's grids, with `vel`) or
+    /// its layer's name (<volume>.####.vdb). Sources of one volume are summed.
+    virtual std::string volume() const { return kFunnelVolume; }
     /// The voxel size (m) of its volume's grid, given the cache's (the funnel's) voxel size.
     virtual double voxelMeters(double cacheVoxelMeters) const { return cacheVoxelMeters; }
+    /// The density below which its baked voxels stay inactive, given the cache's (density.cutoff,
+    /// for the funnel's units): a thin layer scales it to its own.
+    virtual double densityCutoff(double cacheCutoff) const { return cacheCutoff; }
     /// World box (metres, Y up) outside which the density is 0; empty when there is none.
     virtual BBox3 bounds() const = 0;
     /// Density at world point p (metres).
@@ -103,7 +109,7 @@ public:
 /// outlive the sources).
 struct SourceContext {
     const DensityParams* density = nullptr;  ///< the funnel's shells and skirt
-    const DeckParams* deck = nullptr;        ///< the storm base above it (null: none)
+    const LayerSettings* layers = nullptr;   ///< the volume layers' settings (null: no layer)
     const WindModel* wind = nullptr;  ///< swirls the textures
     const FunnelShape* shape = nullptr;  ///< the frame's funnel (metres)
     double timeSeconds = 0;  ///< the frame's time: swirl and rise phase
@@ -111,19 +117,18 @@ struct SourceContext {
     bool tabulate = true;  ///< false: estimates and bounds only (no noise tables)
     DensityEval eval = DensityEval(0);  ///< how the funnel evaluates (0: Culled, the default)
     /// The top fraction of the funnel's height the footage shows inside the cloud band (the
-    /// silhouette followed it up there): funnel, so the deck's wall cloud does not hang over it.
+    /// silhouette followed it up there): funnel, so no layer's cloud hangs over it.
     double inCloudFraction = 0;
 };
 
-/// The registration list: every source of a frame, in bake order. A source that the settings
-/// disable is left out.
+/// Every source of a frame, in bake order: the funnel's, then each enabled layer's
+/// (volumeLayers()). A source that the settings disable is left out.
 std::vector<std::unique_ptr<DensitySource>> makeFrameSources(const SourceContext& ctx);
 
-class CloudDeck;
-/// The frame's storm base alone (the deck of makeFrameSources, built the same way: over the
-/// funnel's top, turning with its wind), for what draws it without baking (the sprite preview);
-/// null when the settings disable it.
-std::unique_ptr<CloudDeck> makeFrameDeck(const SourceContext& ctx);
+class VolumeLayer;
+/// One layer's source of a frame, for what draws it without baking (the sprite preview): null when
+/// the layer is disabled or has none this frame.
+std::unique_ptr<DensitySource> makeLayerSource(const VolumeLayer& layer, const SourceContext& ctx);
 
 /// Where the funnel meets its cloud, for the wall cloud around it: the widest radius over the
 /// top fifth of the funnel's height, centred on the radius²-weighted mean of its centres there,
@@ -134,8 +139,8 @@ struct FunnelTop {
 };
 FunnelTop funnelTopOf(const FunnelShape& shape);
 
-/// The union of the main volume's ("tornado": the funnel's) sources' bounds: what an auto-framed
-/// camera frames (the deck, kilometres wide, is scenery).
+/// The union of the funnel's volume's sources' bounds: what an auto-framed camera frames (the
+/// layers, the deck kilometres wide, are scenery).
 BBox3 frameBounds(const std::vector<std::unique_ptr<DensitySource>>& sources);
 
 }  // namespace tornado

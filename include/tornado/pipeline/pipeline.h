@@ -48,7 +48,8 @@ struct RunSummary {
     std::string footage, silhouettes, fitJson, overlays;
     std::string motionFit;              ///< fit.json, or extend/long.json when extended
     std::string cacheDir, cachePattern; ///< VDB frames
-    std::string deckPattern;            ///< the storm deck's VDB frames ("" without a deck)
+    /// Each enabled volume layer's VDB frames: name, pattern ("deck", "cache/deck.####.vdb").
+    std::vector<std::pair<std::string, std::string>> layerPatterns;
     std::string renderPattern, previewPattern, compareDir;
     std::string renderMovie, previewMovie;  ///< aovs.movie: the stages' movies ("" = none)
     std::vector<std::string> compareMovies;  ///< compare.movie: its movies
@@ -76,7 +77,7 @@ std::vector<int> plannedFrames(const Scene& scene, const RunOptions& options);
 /// segmentation's report and look): what `export` hands to other tools.
 struct SceneView {
     /// The render stage's job as `run` sets it up: the cache's files (job.vdb, job.volumes: the
-    /// deck), the camera (the matched view, following a handheld clip's camera through
+    /// volume layers'), the camera (the matched view, following a handheld clip's camera through
     /// job.viewMotion, or render.camera), the output size, the sky and the sun (from the plate
     /// when the scene says so), the plate (job.plate: the footage). render::frameCamera(job, f,
     /// ...) is frame f's camera.
@@ -86,7 +87,7 @@ struct SceneView {
     double fps = 24;
     bool matched = false;      ///< the footage's own view (camera.match_footage)
     bool handheld = false;     ///< ... and it follows a moving camera
-    std::string deckPattern;   ///< "" without a deck
+    std::vector<std::pair<std::string, std::string>> layerPatterns;  ///< as RunSummary's
     std::string fitJson;       ///< the motion fit (fit.json, or extend/long.json)
 };
 

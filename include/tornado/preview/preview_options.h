@@ -13,6 +13,7 @@
 
 #include "tornado/core/affine2.h"
 #include "tornado/fields/cloud_deck.h"
+#include "tornado/fields/volume_layer.h"
 #include "tornado/fields/funnel_density.h"
 #include "tornado/fields/wind_model.h"
 #include "tornado/look/plate_analysis.h"
@@ -91,7 +92,7 @@ inline render::AovOptions previewAovDefaults() {
 
 /// The footage as the plate the matched camera saw (set by `run` with the matched view, as the
 /// render's RenderJob::plate; not scene keys): the ground projected from it (ground.texture
-/// plate) and the deck coloured from it (the cache's Cd rule for the deck, PlateColour).
+/// plate) and the volume layers coloured from it (the cache's Cd rule for each layer, PlateColour).
 struct PlateInput {
     std::string footagePath;  ///< the clip ("" = none: the procedural ground, the look's deck colour)
     int workingWidth = 480;   ///< the plate's working width (the fit's image width)
@@ -116,12 +117,12 @@ struct PreviewOptions {
     ShapeOptions shape;                   ///< pixels -> metres (as `cache`)
     Motion motion;                        ///< rigid path + spine control, applied as `cache` does
     DensityParams density;                ///< as `cache`: its bounds auto-frame the camera like the VDB's would
-    /// The storm base above the funnel: the cache's `deck` section (the same deck the render
-    /// shows), drawn where it lies along each ray, over the particles behind it
-    /// (PreviewBackdrop::deck); enabled = false draws none.
-    DeckParams deck;
-    /// The top part of each frame's funnel the footage shows inside the cloud band, which the
-    /// deck's wall cloud does not hang over: the cache's (InCloudFractions). Set by `run`; not a
+    /// The volume layers (the storm base, ...): the cache's sections (the same layers the render
+    /// shows), drawn where they lie along each ray, over the particles behind them
+    /// (PreviewBackdrop::layers); a layer disabled draws nothing.
+    LayerSettings layers;
+    /// The top part of each frame's funnel the footage shows inside the cloud band, which no
+    /// layer's cloud hangs over: the cache's (InCloudFractions). Set by `run`; not a
     /// setting.
     InCloudFractions inCloudFraction;
     PlateInput plate;

@@ -32,8 +32,8 @@ public:
     /// Frames selected by options.frames, ascending (fit frame numbers).
     const std::vector<int>& frames() const { return frames_; }
     /// Advances the particles to `frame` (a fit frame, not earlier than the last one rendered)
-    /// and renders it: with options.deck enabled, the storm base where it lies among the particles
-    /// (over those behind it: PreviewBackdrop::deck); with a plate, the ground projected from it.
+    /// and renders it: the enabled volume layers where they lie among the particles (over those
+    /// behind them: PreviewBackdrop::layers); with a plate, the ground projected from it.
     /// Throws InputError for a frame not in the fit, UsageError for going back.
     render::Framebuffer render(int frame, PreviewStats* stats = nullptr);
     /// The same into `fb` (the preview's size; SpriteRenderer::render says which layers it writes).
@@ -44,9 +44,9 @@ public:
     const render::Camera& camera() const { return *camera_; }
     const ParticleSystem& particles() const { return *particles_; }
     const FunnelShape& shape(int frame) const;
-    /// The storm base `frame` draws (the cache's deck over its funnel, with its inCloudFraction);
-    /// null with options.deck disabled.
-    std::unique_ptr<CloudDeck> deck(int frame) const;
+    /// Layer `layer`'s source that `frame` draws (the cache's, over its funnel, with its
+    /// inCloudFraction); null when the layer is disabled or has none there.
+    std::unique_ptr<DensitySource> layerSource(const VolumeLayer& layer, int frame) const;
     double metersPerPixel() const { return shapeOptions_.metersPerPixel; }
     const FitSequence& fit() const { return seq_; }
 

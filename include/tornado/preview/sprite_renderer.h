@@ -12,8 +12,8 @@
 #include <vector>
 
 #include "tornado/core/image.h"
-#include "tornado/fields/cloud_deck.h"
 #include "tornado/fields/colour_field.h"
+#include "tornado/fields/volume_layer.h"
 #include "tornado/preview/particle_system.h"
 #include "tornado/preview/sprite_atlas.h"
 #include "tornado/render/camera.h"
@@ -38,20 +38,24 @@ struct FootageView {
 
 /// What a frame draws besides its particles, the sky and the ground (all optional).
 struct PreviewBackdrop {
-    /// The storm base (the render's deck, the same CloudDeck): its underside found along each
-    /// ray (a march over the heights it can take, then bisection), its opacity from a few density
-    /// samples past it and the depth where that opacity reaches half its own, on a grid of every
-    /// kDeckNodePixels-th pixel interpolated between (the deck is smooth at that scale). Drawn as
-    /// a layer at that depth: the particles nearer than it over it, the others under it (the wall
-    /// cloud around the funnel's top covers the particles inside it, as in the render); the volume
-    /// layer holds it, `funnel.A` (Framebuffer::mainAlpha) the particles as seen, held out by the
-    /// deck in front of them (the render's funnel matte). A camera inside
-    /// the deck's slab (between its lowest underside and its highest top) sees none of it.
-    const CloudDeck* deck = nullptr;
-    /// The deck's colour where its underside is hit (the cache's Cd of the deck, from the plate);
-    /// null: `deckColour` shaded by the underside's billows.
-    const ColourField* deckField = nullptr;
-    render::Vec3f deckColour{0.065f, 0.073f, 0.095f};  ///< linear; the clip's look.json deck colour
+    /// The volume layers (the render's, the same sources: the storm deck, ...): each sampled by
+    /// its layer's previewHit() (VolumeLayer) on a grid of every layerNodePixels()-th pixel
+    /// interpolated between (the layers are smooth at that scale), their opacities and colours
+    /// composited front to back by where each one's opacity along the ray reaches half its own.
+    /// Drawn as one layer at the front-most of those depths: the particles nearer than it over
+    /// it, the others under it (the wall cloud around the funnel's top covers the particles
+    /// inside it, as in the render); the volume layer holds it, `funnel.A`
+    /// (Framebuffer::mainAlpha) the particles as seen, held out by the layers in front of them
+    /// (the render's funnel matte).
+    struct Layer {
+        const VolumeLayer* layer = nullptr;
+        const DensitySource* source = nullptr;
+        /// Its colour where it is hit (the cache's Cd of the layer, from the plate); null:
+        /// `colour` times the hit's shade.
+        const ColourField* field = nullptr;
+        render::Vec3f colour{0.065f, 0.073f, 0.095f};  ///< linear: its look colour (look.json)
+    };
+    std::vector<Layer> layers;
     /// ground.texture plate: the frame's plate (linear RGB) and the camera that saw it (sized to
     /// it): the ground shows it as the render's does (render::plateGround: darkened where the
     /// funnel shadows it). Null: the procedural ground.
@@ -59,15 +63,15 @@ struct PreviewBackdrop {
     const render::Camera* plateCamera = nullptr;
 };
 
-/// Deck samples every this many pixels (the grid the deck is evaluated on: about 120 samples
+/// Layer samples every this many pixels (the grid the layers are evaluated on: about 120 samples
 /// across the image's width, every pixel below 240).
-int deckNodePixels(int width);
+int layerNodePixels(int width);
 
 /// Timings of one preview frame (seconds). The background is drawn with the sprites, in the
 /// composite (backgroundSeconds stays 0).
 struct PreviewStats {
     double backgroundSeconds = 0, particleSeconds = 0, compositeSeconds = 0;
-    double deckSeconds = 0;  ///< the storm base's layer (part of totalSeconds)
+    double layerSeconds = 0;  ///< the volume layers' (part of totalSeconds)
     double totalSeconds = 0;
     size_t particles = 0;   ///< particles drawn (on screen)
 };
@@ -90,7 +94,7 @@ public:
     /// it has drawn before (no fresh memory). Every pixel of beauty, volume, ground and Z is
     /// overwritten (with `beautyOnly`, as for a movie alone, only the beauty); the debris layer
     /// is left as it is, zeros in a new Framebuffer and in one this renderer drew.
-    /// With a deck, fb.mainAlpha is sized and filled too.
+    /// With volume layers, fb.mainAlpha is sized and filled too.
     void render(const FunnelShape& shape, const std::vector<ParticleInstance>& particles, const FootageView& footage,
                 render::Framebuffer& fb, PreviewStats* stats = nullptr, bool beautyOnly = false,
                 const PreviewBackdrop& backdrop = {}) const;
@@ -102,20 +106,20 @@ private:
     void drawSplat(Tile& tile, const Splat& s) const;
     std::vector<Splat> splats(const FunnelShape& shape, const std::vector<ParticleInstance>& particles,
                               const FootageView& footage) const;
-    /// The deck's layer at every pixel: premultiplied RGBA, depth (+inf where it is not opaque
-    /// past 0.5) and where it lies along the ray (the camera depth at which its opacity reaches
-    /// half its own; +inf where it has none): the sprites nearer than that are drawn over it, the
-    /// others under it. Interpolated from its grid of samples (every `step` pixels, `nx` a row),
-    /// whose `at` it keeps (nodeAt).
-    struct DeckLayer {
+    /// The volume layers at every pixel: premultiplied RGBA, depth (+inf where they are not
+    /// opaque past 0.5) and where they lie along the ray (the camera depth at which the front
+    /// one's opacity reaches half its own; +inf where there is none): the sprites nearer than
+    /// that are drawn over them, the others under them. Interpolated from a grid of samples
+    /// (every `step` pixels, `nx` a row), whose `at` it keeps (nodeAt).
+    struct ScreenLayer {
         std::vector<float> rgba, depth, at, nodeAt;
         int step = 1, nx = 0;
     };
-    void drawDeck(const PreviewBackdrop& backdrop, DeckLayer& layer) const;
-    /// Sprites over the deck over the background, per screen bin; the ground in the funnel's
+    void drawLayers(const PreviewBackdrop& backdrop, ScreenLayer& layer) const;
+    /// Sprites over the layers over the background, per screen bin; the ground in the funnel's
     /// shadow lit again, the plate's ground looked up.
     void composite(render::Framebuffer& fb, const FunnelShape& shape, const std::vector<Splat>& splats,
-                   bool beautyOnly, const PreviewBackdrop& backdrop, const DeckLayer* deck) const;
+                   bool beautyOnly, const PreviewBackdrop& backdrop, const ScreenLayer* layers) const;
     const PreviewOptions& o_;
     const SpriteAtlas& atlas_;
     const render::Camera& camera_;

@@ -45,6 +45,10 @@ public:
     /// The pinhole's focal length in raster pixels as placed (before the image motion's zoom);
     /// perspective cameras only.
     double focalPixels() const { return 0.5 * double(width_) / double(halfWidth_); }
+    /// The width (m) one pixel covers at camera depth `depth` (as placed).
+    double metersPerPixelAt(double depth) const {
+        return 2.0 * double(halfWidth_) / double(width_) * (perspective() ? depth : 1.0);
+    }
 
 private:
     Projection projection_;

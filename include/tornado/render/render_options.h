@@ -84,6 +84,9 @@ struct DebrisOptions {
     int count = 0;                       ///< particles (0 = no debris)
     std::vector<std::string> objFiles;   ///< extra meshes (OBJ); built-ins are board, shingle, chunk
     double sizeMeters = 1.5;             ///< typical longest dimension
+    /// Each piece is drawn at least this many pixels long (its mesh scaled up about its centre
+    /// where the camera is far): debris a kilometre away still shows. 0 = as simulated.
+    double minPixels = 2;
     double spawnRadiusMeters = 0;        ///< start radius around the ground contact (0 = auto)
     /// Median aerodynamic response time (drag toward the air velocity); a particle settles in
     /// still air at g times its own. Each particle's is this times sqrt(its size / sizeMeters)

@@ -9,6 +9,7 @@
 
 #include "tornado/core/image.h"
 #include "tornado/core/large_buffer.h"
+#include "tornado/core/plate_gain.h"
 #include "tornado/render/camera.h"
 #include "tornado/render/volume_grid.h"
 #include "tornado/render/geometry.h"
@@ -44,8 +45,9 @@ struct FrameScene {
     /// The light `density` scatters (the lit march) times this: the plate-matched exposure
     /// (medium.match_plate) and medium.exposure.
     float volumeGain = 1;
-    /// The light `volumes` scatter times this: their own plate-matched exposure (medium.match_plate,
-    /// from the pixels they cover without the funnel).
+    /// The light of the `volumes` whose layer takes its own plate gain (PlateGain::Own) times
+    /// this: their plate-matched exposure (medium.match_plate, from the pixels they cover without
+    /// the funnel).
     float volumesGain = 1;
     /// Volumes of their own (the storm's deck: its own VDB sequence, a coarser voxel), rendered
     /// with `density` by the lit march: every volume shadows the others (toward the sun and the
@@ -53,6 +55,15 @@ struct FrameScene {
     /// their boxes (exact where they do not overlap; where they do, as at a wall cloud's join,
     /// the nearer box's part of the overlap comes first).
     std::vector<VolumeGrid> volumes;
+    /// Each volume's layer name and plate gain, as its file records them (parallel to `volumes`;
+    /// missing: Own).
+    std::vector<std::string> volumeNames;
+    std::vector<PlateGain> volumeGainKinds;
+    /// The gain on volume `vi`'s light: volumesGain, volumeGain (the funnel's) or 1, by its kind.
+    float gainOfVolume(size_t vi) const {
+        const PlateGain k = vi < volumeGainKinds.size() ? volumeGainKinds[vi] : PlateGain::Own;
+        return k == PlateGain::Funnel ? volumeGain : k == PlateGain::None ? 1.f : volumesGain;
+    }
     /// Colour (`Cd`) of `density` and of each of `volumes` (parallel; none = untinted).
     std::optional<ColourVolume> colour;
     std::vector<std::optional<ColourVolume>> volumeColours;

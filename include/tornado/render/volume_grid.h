@@ -259,6 +259,9 @@ struct VdbFrame {
     /// The density grid's `density_scale_hint` (our caches: the scale that makes the funnel's
     /// wall 3 optical depths thick at unit extinction); 0 when the file has none.
     double densityScaleHint = 0;
+    /// Our cache's files: the volume's name (file metadata `volume`: "tornado", or the layer's of
+    /// <layer>.####.vdb) and a layer's plate gain (`plate_gain`); "" when the file has none.
+    std::string layer, plateGain;
     double readSeconds = 0;     ///< opening the file and reading the grids
     double prepareSeconds = 0;  ///< building the sampler's bricks, blocks or NanoVDB grid
 };

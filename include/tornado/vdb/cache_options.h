@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "tornado/fields/cloud_deck.h"
+#include "tornado/fields/volume_layer.h"
 #include "tornado/fields/colour_field.h"
 #include "tornado/fields/funnel_density.h"
 #include "tornado/fields/wind_model.h"
@@ -40,7 +41,7 @@ struct CacheOptions {
     double bandVoxels = 2;                ///< extra voxels kept around the shell's support (>= 0)
     int velocityVoxelScale = 2;           ///< vel voxel = this * density voxel (1..8; smooth field)
     DensityParams density;                ///< fBm hypertexture, layers, skirt, swirl, seed
-    DeckParams deck;                      ///< the storm base above the funnel (deck.####.vdb)
+    LayerSettings layers;                 ///< the volume layers beside the funnel (volume_layer.h: <name>.####.vdb)
     WindModel wind;                       ///< vortex model for `vel` and the swirl
     ShapeOptions shape;                   ///< pixels -> metres (funnel height 400 m by default)
     Motion motion;                        ///< rigid path + spine control applied to every frame's shape
@@ -48,7 +49,7 @@ struct CacheOptions {
     UpAxis up = UpAxis::Y;
     Precision precision = Precision::Half;
     Compression compression = Compression::Blosc;
-    bool nanovdb = false;                 ///< also write <prefix>.<frame>.nvdb and deck.<frame>.nvdb (NanoVDB, the .vdb's grids)
+    bool nanovdb = false;                 ///< also write <prefix>.<frame>.nvdb and each layer's <name>.<frame>.nvdb (NanoVDB, the .vdb's grids)
     bool mesh = false;                    ///< also write the shape exports: funnel.<frame>.obj + control_points.json
     double memoryBudgetGB = 8;            ///< refuse a frame whose grids would exceed this (GB, 1e9 bytes)
     /// `run`: warn before baking when the run's cache files would exceed this on disk (GB, 1e9
@@ -58,10 +59,10 @@ struct CacheOptions {
     bool plateColour = true;
     /// The colour of a frame (the footage projected around the spine): when set, every volume
     /// gets a `Cd` grid (vec3s, linear RGB). Set by the pipeline from the footage; not a setting.
-    /// Called per frame for each volume ("tornado", "deck"); may return null (no Cd there).
+    /// Called per frame for each volume (kFunnelVolume, each layer's name); may return null (no Cd there).
     std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::string& volume)> colourOf;
-    /// The top part of each frame's funnel the footage shows inside the cloud band, which the
-    /// deck's wall cloud does not hang over (InCloudFractions; FrameContext::inCloudFraction). Set
+    /// The top part of each frame's funnel the footage shows inside the cloud band, which no
+    /// layer's cloud hangs over (InCloudFractions; FrameContext::inCloudFraction). Set
     /// by the pipeline; not a setting.
     InCloudFractions inCloudFraction;
     /// Density evaluation of the bake; Baseline (the reference path: slower, same voxels) is kept for

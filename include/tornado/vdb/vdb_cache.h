@@ -116,11 +116,12 @@ struct CacheFrameStats {
     std::string path;              ///< the .vdb written
     size_t densityVoxels = 0, velVoxels = 0;
     uintmax_t fileBytes = 0;       ///< size of the .vdb
-    /// The frame's other volumes (deck.####.vdb): path, size and active density voxels.
+    /// The frame's volume layers' files (deck.####.vdb): path, size, active density voxels, layer.
     struct ExtraFile {
         std::string path;
         uintmax_t bytes = 0;
         size_t voxels = 0;
+        std::string volume;
     };
     std::vector<ExtraFile> extraFiles;
     double bakeSeconds = 0, writeSeconds = 0;
