@@ -236,12 +236,16 @@ json shotJson(const Scene& scene, const SceneView& view, const ShotCameras& cams
                        {"printf_pattern", printfPattern(absolute(view.job.vdb))},
                        {"grids", render::vdbFileInfo(first).grids},
                        {"extinction_per_unit_density", calibration * sigma}});
-    for (const std::string& v : view.job.volumes)
-        volumes.push_back({{"name", "deck"},
+    for (size_t i = 0; i < view.job.volumes.size(); ++i) {
+        const std::string& v = view.job.volumes[i];
+        const std::string name = i < view.layerPatterns.size() ? view.layerPatterns[i].first
+                                                               : fs::path(v).stem().stem().string();
+        volumes.push_back({{"name", name},
                            {"pattern", absolute(v)},
                            {"printf_pattern", printfPattern(absolute(v))},
                            {"grids", render::vdbFileInfo(render::expandFramePattern(v, view.frames.front())).grids},
                            {"extinction_per_unit_density", sigma}});
+    }
     j["volumes"] = volumes;
     j["sky"] = {{"horizon", vec(o.sky.horizon)}, {"zenith", vec(o.sky.zenith)}, {"visible", o.sky.visible}};
     Vec3 sun = o.sun.direction;

@@ -155,7 +155,9 @@ TEST_F(Export, TheChanAndTheJsonOfAHandheldClipPutTheFootWhereTheRenderDoes) {
         EXPECT_NE(std::find(shot["volumes"][0]["grids"].begin(), shot["volumes"][0]["grids"].end(), grid),
                   shot["volumes"][0]["grids"].end())
             << grid;
+    ASSERT_EQ(shot["volumes"].size(), 3u) << "the funnel and each volume layer";
     EXPECT_EQ(shot["volumes"][1]["name"], "deck");
+    EXPECT_EQ(shot["volumes"][2]["name"], "dust");
     double worstChan = 0, worstJson = 0, moved = 0;
     Px first;
     for (size_t k = 0; k < chan.size(); ++k) {
