@@ -695,19 +695,36 @@ CacheFrameStats writeFrameFiles(const CacheOptions& o, const FrameContext& ctx, 
             const BakedFrame::Impl::Extra& e = im.extras[i];
             const std::string path = framePath(o.outDir, e.name, ctx.frame, "vdb");
             writeVdb(path, o, ctx, e.name, e.density, nullptr, e.colour, 1, BBox3{});
-            if (o.nanovdb) writeNanoVdb(framePath(o.outDir, e.name, ctx.frame, "nvdb"), e.density, nullptr, e.colour);
             std::error_code ec;
             st.extraFiles[i] = {path, std::filesystem::file_size(path, ec), e.density->activeVoxelCount(), e.name};
+            if (o.nanovdb) writeNanoVdb(framePath(o.outDir, e.name, ctx.frame, "nvdb"), e.density, nullptr, e.colour);
         });
     std::exception_ptr failed;
+    bool mainWritten = false;
     try {
         writeVdb(st.path, o, ctx, kFunnelVolume, im.density, im.vel, im.colour, hint, im.frameBounds);
+        mainWritten = true;
+        if (o.nanovdb) writeNanoVdb(framePath(o.outDir, o.prefix, ctx.frame, "nvdb"), im.density, im.vel, im.colour);
     } catch (...) {
         failed = std::current_exception();
     }
-    others.wait();  // rethrows what a task threw
-    if (failed) std::rethrow_exception(failed);
-    if (o.nanovdb) writeNanoVdb(framePath(o.outDir, o.prefix, ctx.frame, "nvdb"), im.density, im.vel, im.colour);
+    try {
+        others.wait();  // rethrows what a task threw
+    } catch (...) {
+        if (!failed) failed = std::current_exception();
+    }
+    if (failed) {
+        // A frame is written whole or not at all: the files this call finished for its other
+        // volumes go with the one that failed (files of an earlier run it did not replace stay).
+        std::error_code ec;
+        for (const CacheFrameStats::ExtraFile& e : st.extraFiles)
+            if (!e.path.empty()) {
+                std::filesystem::remove(e.path, ec);
+                if (o.nanovdb) std::filesystem::remove(framePath(o.outDir, e.volume, ctx.frame, "nvdb"), ec);
+            }
+        if (mainWritten) std::filesystem::remove(st.path, ec);
+        std::rethrow_exception(failed);
+    }
     std::error_code ec;
     st.fileBytes = std::filesystem::file_size(st.path, ec);
     st.writeSeconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();

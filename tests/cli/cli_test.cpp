@@ -428,7 +428,7 @@ TEST_F(Cli, RunForceWithFramesAndOnlyRedoesExactlyThoseFramesOfThoseStages) {
     r = run("run " + scene + " --out " + out.string() + " --frames 3 --only cache --force");
     ASSERT_EQ(r.code, 0) << r.both;
     after = fileIdentities(out);
-    EXPECT_EQ(listed(changedFiles(before, after)), listed({"cache/deck.0003.vdb", "cache/tornado.0003.vdb"}));
+    EXPECT_EQ(listed(changedFiles(before, after)), listed({"cache/deck.0003.vdb", "cache/dust.0003.vdb", "cache/tornado.0003.vdb"}));
 
     // --force alone still redoes everything.
     before = after;

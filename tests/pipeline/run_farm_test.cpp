@@ -79,9 +79,10 @@ TEST(Run, ListsPreparesAndRunsFarmChunks) {
     r = run("run " + scene + " --out " + out.string() + " --frames 4-5 --only cache,render");
     ASSERT_EQ(r.code, 0) << r.out;
     for (const char* f : {"cache/tornado.0004.vdb", "cache/tornado.0005.vdb", "cache/deck.0004.vdb",
-                          "cache/deck.0005.vdb", "render/tornado.0004.exr", "render/tornado.0005.png"})
+                          "cache/deck.0005.vdb", "cache/dust.0004.vdb", "cache/dust.0005.vdb",
+                          "render/tornado.0004.exr", "render/tornado.0005.png"})
         EXPECT_TRUE(fs::exists(out / f)) << f;
-    EXPECT_EQ(frameFiles(out / "cache"), 4u) << "the funnel's and the deck's VDB of each frame";
+    EXPECT_EQ(frameFiles(out / "cache"), 6u) << "the funnel's and each layer's VDB of each frame";
     EXPECT_FALSE(fs::exists(out / "compare"));
     fs::remove(out / "render" / "tornado.0005.png");
     r = run("run " + scene + " --out " + out.string() + " --frames 4-5 --only render");

@@ -10,6 +10,7 @@
 
 #include "../shape/synthetic_fit.h"
 #include "tornado/core/image_io.h"
+#include "tornado/fields/dust_cloud.h"
 #include "tornado/footage/footage.h"
 #include "tornado/render/render_sequence.h"
 #include "tornado/preview/preview_sequence.h"
@@ -168,6 +169,7 @@ TEST(SpritePreview, TheDeckCoversTheViewAboveTheFunnelsTop) {
     const auto frame = [&](bool deck, int& topRow) {
         PreviewOptions p = o;
         deckParams(p.layers).enabled = deck;
+        dustCloudParams(p.layers).enabled = false;  // the deck alone
         PreviewSequence seq(p, testing::syntheticFit(8));
         render::Framebuffer fb = seq.render(1);
         const FunnelShape& shape = seq.shape(1);

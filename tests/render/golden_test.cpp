@@ -135,6 +135,7 @@ TEST(Golden, DebrisAroundFunnel) {
     RenderJob job = goldenJob(dir, "funnel");
     job.options.debris.count = 40;
     job.options.debris.sizeMeters = 2;
+    job.options.debris.minPixels = 0;  // the pieces as simulated (Debris.PiecesFarFromTheCamera... scales them)
     job.options.camera.autoFrame = false;
     job.options.camera.position = {0, 25, 60};
     job.options.camera.lookAt = {0, 5, 0};

@@ -272,7 +272,8 @@ TEST(Scene, EverySectionFeedsAStageAndStampsFollowTheSettings) {
         if (it.key() == "version" || it.key() == "name" || it.key() == "output") continue;
         EXPECT_NE(std::find(fed.begin(), fed.end(), it.key()), fed.end()) << "section '" << it.key() << "' feeds no stage";
     }
-    EXPECT_EQ(sceneSectionsOf("cache"), (std::vector<std::string>{"shape", "motion", "density", "deck", "wind", "cache"}));
+    EXPECT_EQ(sceneSectionsOf("cache"),
+              (std::vector<std::string>{"shape", "motion", "density", "deck", "dust", "wind", "cache"}));
     const auto stamps = [&](const std::vector<std::string>& sets) {
         const nlohmann::json e = parseScene(text, "/s/x.json", sets).toJson();
         std::map<std::string, nlohmann::json> out;

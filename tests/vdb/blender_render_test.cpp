@@ -85,7 +85,7 @@ TEST(Blender, CacheRendersWhereTheFunnelIs) {
     writeFitJson((dir / "fit.json").string(), seq);
     out.clear();
     ASSERT_EQ(tornado::test::shell(std::string(TORNADOVDB_EXE) + " --quiet cache --fit " + (dir / "fit.json").string() + " --out " +
-                        (dir / "cache").string() + " --funnel-height 100 --voxel-size 1 --up z --no-deck",
+                        (dir / "cache").string() + " --funnel-height 100 --voxel-size 1 --up z --no-deck --no-dust",
                     out),
               0)
         << out;
@@ -158,7 +158,7 @@ TEST(Blender, CacheRendersWhereTheFunnelIs) {
                     out),
               0)
         << out;
-    EXPECT_NE(out.find("volumes tornado, deck"), std::string::npos) << out;
+    EXPECT_NE(out.find("volumes tornado, deck, dust"), std::string::npos) << "every layer beside the funnel:\n" << out;
     ASSERT_TRUE(fs::exists(png2)) << out;
     const ImageF withDeck = readImageRGB(png2);
     double sumUnder = 0;

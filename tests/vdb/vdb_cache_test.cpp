@@ -21,6 +21,7 @@
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/fields/colour_field.h"
+#include "tornado/fields/dust_cloud.h"
 #include "tornado/fields/funnel_density.h"
 #include "tornado/fields/noise.h"
 #include "tornado/fields/wind_model.h"
@@ -76,7 +77,8 @@ protected:
         o.outDir = (dir_ / out).string();
         o.shape.funnelHeightMeters = 100;
         o.voxelSizeMeters = 1;
-        deckParams(o.layers).enabled = false;  // the funnel's tests; the deck's enable it
+        deckParams(o.layers).enabled = false;  // the funnel's tests; the layers' enable theirs
+        dustCloudParams(o.layers).enabled = false;
         return o;
     }
     static FrameContext context(const CacheOptions& o, int frame) {
@@ -692,6 +694,45 @@ TEST_F(VdbCache, DeckFileHoldsExactlyTheDecksDensityAtEveryVoxel) {
                 ASSERT_TRUE(acc.isValueOn(openvdb::Coord(i, j, k))) << "voxel " << i << " " << j << " " << k;
             }
     EXPECT_GT(dense, 1000u);
+}
+
+// The dust cloud's file (a volume layer of its own, dust.####.vdb, at its own voxel) holds its
+// density at every active voxel's centre, with its own cutoff (far thinner than the funnel), and
+// stands on the ground round the funnel's foot.
+TEST_F(VdbCache, DustFileHoldsTheDustCloudRoundTheFoot) {
+    CacheOptions o = options("dust");
+    o.frames = "1";
+    dustCloudParams(o.layers).enabled = true;
+    dustCloudParams(o.layers).voxelSizeMeters = 0.5;  // the test's funnel is 100 m tall
+    o.precision = Precision::Float;
+    const std::vector<CacheFrameStats> st = writeCache(o);
+    ASSERT_EQ(st.at(0).extraFiles.size(), 1u);
+    EXPECT_EQ(st[0].extraFiles[0].volume, "dust");
+    EXPECT_EQ(fs::path(st[0].extraFiles[0].path).filename().string(), "dust.0001.vdb");
+    const auto grid = openvdb::gridPtrCast<openvdb::FloatGrid>(readGrids(st[0].extraFiles[0].path)->at(0));
+    ASSERT_TRUE(grid);
+    const FrameContext ctx = context(o, 1);
+    const auto sources = makeFrameSources(frameSourceContext(o, ctx, true));
+    ASSERT_EQ(sources.size(), 2u);
+    const DensitySource& dust = *sources[1];
+    const double vs = dustCloudParams(o.layers).voxelSizeMeters;
+    EXPECT_NEAR(grid->voxelSize()[0], vs, 1e-9);
+    const Vec3 foot = ctx.shape.centreAt(ctx.shape.bottomY());
+    size_t checked = 0, nearFoot = 0;
+    for (auto it = grid->cbeginValueOn(); it; ++it) {
+        const openvdb::Coord c = it.getCoord();
+        const Vec3 p{c.x() * vs, c.y() * vs, c.z() * vs};
+        ASSERT_EQ(*it, dust.density(p)) << "voxel " << c;
+        ASSERT_GE(p.y, ctx.shape.bottomY()) << "above the ground";
+        ++checked;
+        const double r = std::hypot(p.x - foot.x, p.z - foot.z);
+        nearFoot += r < 3 * ctx.shape.radiusAt(ctx.shape.bottomY() + 5) + 10 && p.y < ctx.shape.bottomY() + 15;
+    }
+    EXPECT_GT(checked, 500u);
+    EXPECT_GT(nearFoot, checked / 4) << "round the foot, near the ground";
+    float least = 1e30f;
+    for (auto it = grid->cbeginValueOn(); it; ++it) least = std::min(least, *it);
+    EXPECT_LT(least, float(o.density.cutoff)) << "its own cutoff keeps voxels thinner than the funnel's";
 }
 
 // Where the funnel enters the wall cloud the summed density has no step: going up the funnel's
