@@ -12,6 +12,7 @@
 #include <OpenEXR/ImfMatrixAttribute.h>
 #include <OpenEXR/openexr.h>
 #include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfInputFile.h>
 #include <OpenEXR/ImfStandardAttributes.h>
 #include <OpenEXR/ImfStringAttribute.h>
 #include <OpenEXR/ImfThreading.h>
@@ -229,6 +230,58 @@ std::string exrFileProblem(const std::string& path) {
     }
     if (ctxt) exr_finish(&ctxt);
     return problem;
+}
+
+void writePlateExr(const std::string& path, const ImageF& img, int frame) {
+    const int W = img.width(), H = img.height(), C = img.channels();
+    std::vector<half> px(size_t(W) * size_t(H) * 3);
+    for (size_t i = 0; i < size_t(W) * size_t(H); ++i)
+        for (size_t c = 0; c < 3; ++c) px[i * 3 + c] = half(img.data()[i * size_t(C) + std::min<size_t>(c, size_t(C) - 1)]);
+    Imf::Header header(W, H);
+    // PIZ: a plate is written for every frame the run makes, and on a noisy plate PIZ writes
+    // faster than zip and smaller.
+    header.compression() = Imf::PIZ_COMPRESSION;
+    Imf::FrameBuffer fb;
+    const char* names[3] = {"R", "G", "B"};
+    for (int c = 0; c < 3; ++c) {
+        header.channels().insert(names[c], Imf::Channel(Imf::HALF));
+        fb.insert(names[c], Imf::Slice(Imf::HALF, reinterpret_cast<char*>(px.data() + c), sizeof(half) * 3,
+                                       sizeof(half) * 3 * size_t(W)));
+    }
+    header.insert("Software", Imf::StringAttribute(std::string("tornadovdb ") + TORNADO_VERSION));
+    header.insert("tornado:frame", Imf::IntAttribute(frame));
+    AtomicFile file(path);
+    try {
+        Imf::OutputFile out(file.tempPath().c_str(), header, Imf::globalThreadCount());
+        out.setFrameBuffer(fb);
+        out.writePixels(H);
+    } catch (const std::exception& e) {
+        throw OutputError("cannot write EXR '" + path + "': " + e.what());
+    }
+    file.commit();
+}
+
+ImageF readPlateExr(const std::string& path) {
+    std::error_code ec;
+    if (!std::filesystem::exists(path, ec)) throw InputError(path + ": no such file");
+    try {
+        Imf::InputFile in(path.c_str(), Imf::globalThreadCount());
+        const Imath::Box2i dw = in.header().dataWindow();
+        const int W = dw.max.x - dw.min.x + 1, H = dw.max.y - dw.min.y + 1;
+        ImageF img(W, H, 3);
+        Imf::FrameBuffer fb;
+        const char* names[3] = {"R", "G", "B"};
+        char* base = reinterpret_cast<char*>(img.data().data()) -
+                     (size_t(dw.min.y) * size_t(W) + size_t(dw.min.x)) * 3 * sizeof(float);
+        for (int c = 0; c < 3; ++c)
+            fb.insert(names[c], Imf::Slice(Imf::FLOAT, base + size_t(c) * sizeof(float), sizeof(float) * 3,
+                                           sizeof(float) * 3 * size_t(W), 1, 1, 0.0));
+        in.setFrameBuffer(fb);
+        in.readPixels(dw.min.y, dw.max.y);
+        return img;
+    } catch (const std::exception& e) {
+        throw InputError(path + ": cannot be read as an EXR plate: " + e.what());
+    }
 }
 
 }  // namespace tornado::render

@@ -77,9 +77,10 @@ constexpr float kOpenSkyUnderOthers = 0.35f;
 /// lit blocks, at its own voxel size.
 struct Medium {
     const VolumeGrid* grid = nullptr;
-    /// The volume's scattering: the medium's, tinted by its colour's mean (a deck's colour varies
-    /// slowly: one tint for the volume costs nothing in the march).
+    /// The volume's scattering: the medium's; its colour (Cd: the storm base as the plate shows
+    /// it) tints it voxel by voxel in the lit blocks, relative to its mean.
     Vec3f sigmaS;
+    const ColourVolume* colour = nullptr;
     float voxel = 1, step = 1;
     TransmittanceCache sun, up;
     LitBlocks lit;
@@ -125,10 +126,8 @@ public:
             auto md = std::make_unique<Medium>();
             md->grid = &g;
             md->sigmaS = sigmaS0_;
-            if (vi < scene_.volumeColours.size() && scene_.volumeColours[vi] && !m_.colourGridName.empty()) {
-                const Vec3f t = tintOf(*scene_.volumeColours[vi]);
-                for (int c = 0; c < 3; ++c) md->sigmaS[c] = std::min(sigmaS0_[c] * t[c], sigmaT0_[c]);
-            }
+            if (vi < scene_.volumeColours.size() && scene_.volumeColours[vi] && !m_.colourGridName.empty())
+                md->colour = &*scene_.volumeColours[vi];
             md->sigmaS *= scene_.volumesGain;  // a gain on their light (after the albedo's bound)
             md->voxel = float(g.voxelSize());
             md->step = m_.stepVoxels * md->voxel;
@@ -164,6 +163,7 @@ public:
                     l.otherSun.push_back({&extras_[j]->sun, 1.f});
                     if (!extras_[j]->up.empty()) l.otherUp.push_back({&extras_[j]->up, 1.f});
                 }
+            setTint(l, md.colour);
             md.lit.init(*md.grid->blocks(), l);
         }
         return nodes;
@@ -240,7 +240,6 @@ private:
         return sigmaSLit_ * Vec3f{std::clamp(c.x, 0.f, LitBlocks::kMaxTint), std::clamp(c.y, 0.f, LitBlocks::kMaxTint),
                                   std::clamp(c.z, 0.f, LitBlocks::kMaxTint)};
     }
-    static Vec3f tintOf(const ColourVolume& colour);
     void trackVolume(const Ray& ray, float tEnd, PixelRng& rng, Scratch& s, SampleResult& r) const;
     Vec3f inScatter(const Vec3f& p, const Ray& ray, PixelRng& rng, Scratch& s) const;
     Vec3f sunTransmittance(const Vec3f& p, PixelRng& rng, Scratch& s) const;
@@ -263,6 +262,10 @@ private:
                plateColourAt(*scene_.plate, *scene_.plateCamera, p, colour);
     }
     Vec3f skyRadiance(const Vec3f& dir) const;
+    /// What a ray leaving the scene sees: the background plate where the plate camera saw the
+    /// ray's point on the sky dome, else the sky.
+    Vec3f backgroundRadiance(const Ray& ray) const;
+    bool skyShown() const { return o_.sky.visible && o_.background != Background::None; }
 
     const FrameScene& scene_;
     const VolumeGrid& field_;
@@ -295,15 +298,6 @@ void Integrator::setTint(LitBlocks::Lighting& l, const ColourVolume* colour) {
     if (!(lum > 1e-6f)) return;
     l.colour = colour;
     l.colourScale = 1.f / lum;
-}
-
-/// A volume's mean colour relative to its luminance (one tint for the whole volume).
-Vec3f Integrator::tintOf(const ColourVolume& colour) {
-    const Vec3f m = colour.mean();
-    const float lum = luminance(m);
-    if (!(lum > 1e-6f)) return Vec3f{1, 1, 1};
-    const Vec3f t = m * (1.f / lum);
-    return Vec3f{std::min(t.x, LitBlocks::kMaxTint), std::min(t.y, LitBlocks::kMaxTint), std::min(t.z, LitBlocks::kMaxTint)};
 }
 
 Vec3f Integrator::litScattering() const {
@@ -439,14 +433,14 @@ void Integrator::renderPixel(Framebuffer& fb, int x, int y, Scratch& s, bool tra
     float cover = 0, depth = kInf;
     for (int k = 0; k < o_.samples; ++k) {
         SampleResult r;  // untraced: transmittance 1, no volume, no surface
-        if (traced || o_.sky.visible) {
+        if (traced || skyShown()) {
             PixelRng rng(o_.seed, scene_.frame, pixel, uint32_t(k));
             const float jx = o_.samples == 1 ? 0.5f : rng.next(), jy = o_.samples == 1 ? 0.5f : rng.next();
             const Ray ray = camera_.generateRay(float(x) + jx, float(y) + jy);
             if (traced)
                 r = trace(ray, rng, s);
             else
-                r.sky = skyRadiance(ray.dir);
+                r.sky = backgroundRadiance(ray);
         }
         vol += r.volume;
         T += r.T;
@@ -505,8 +499,8 @@ SampleResult Integrator::trace(const Ray& ray, PixelRng& rng, Scratch& s) const 
     if (r.kind != SurfaceKind::None) {
         r.surface = shadeSurface(hit, rng, s);
         r.depth = std::fmin(r.depth, camera_.depth(hit.position));
-    } else if (o_.sky.visible) {
-        r.sky = skyRadiance(ray.dir);
+    } else if (skyShown()) {
+        r.sky = backgroundRadiance(ray);
     }
     return r;
 }
@@ -741,6 +735,18 @@ Vec3f Integrator::groundAlbedo(const Vec3f& p) const {
     const uint64_t h = mix64(uint64_t(int64_t(fx)) * 0x9E3779B1ULL ^ uint64_t(int64_t(fz)));
     const float w = float(h >> 40) * (1.f / 16777216.f);
     return g.color * w + g.color2 * (1.f - w);
+}
+
+/// The sky dome the background plate is projected on: as far as the storm behind the funnel, so
+/// a camera moved by tens of metres sees it where the footage's camera did, with a little parallax.
+constexpr float kSkyDomeMeters = 20000.f;
+
+Vec3f Integrator::backgroundRadiance(const Ray& ray) const {
+    Vec3f c;
+    if (scene_.background && scene_.plateCamera &&
+        plateColourAt(*scene_.background, *scene_.plateCamera, ray.at(kSkyDomeMeters), c))
+        return c;
+    return skyRadiance(ray.dir);
 }
 
 Vec3f Integrator::skyRadiance(const Vec3f& dir) const {

@@ -32,6 +32,10 @@ const EnumNames& groundTextureNames() {
     static const EnumNames n("ground texture", {"solid", "checker", "fields", "plate"});
     return n;
 }
+const EnumNames& backgroundNames() {
+    static const EnumNames n("background", {"plate", "clean", "sky", "none"});
+    return n;
+}
 const EnumNames& volumeModeNames() {
     static const EnumNames n("volume mode", {"march", "reference"});
     return n;
@@ -245,6 +249,11 @@ const OptionTable<RenderOptions>& renderTable() {
         // [0, 2^31 - 1]: the EXR header stores it as an int (tornado:seed), as tornado:samples.
         t.value("seed", &R::seed, "random seed", {0, 2147483647}, "--seed");
         t.value("tile_size", &R::tileSize, "tile size: 16 or 32", {}, "--tile");
+        t.choice("background", &R::background, backgroundNames(),
+                 "what the render shows behind the scene: plate (the footage), clean (the footage without its "
+                 "funnel, plate/clean.####.exr), both through the matched camera on a sky dome (elsewhere, or "
+                 "without footage, the sky); sky (the procedural sky); none (transparent)",
+                 "--background");
         t.section("medium", &R::medium, mediumTable());
         t.section("debris", &R::debris, debrisTable());
         t.section("aovs", &R::aovs, aovTable());

@@ -329,6 +329,29 @@ CameraOptions movedCamera(const CameraOptions& base, const Affine2& motion, int 
     return c;
 }
 
+namespace {
+
+/// Clip frame g's clean plate (RenderJob::cleanPlate), or empty (and g noted in `missing`) when
+/// the job has none or its file is not there. Throws InputError naming the file when it is not the
+/// plate's size.
+ImageF cleanPlateOf(const RenderJob& job, int g, const ImageF& plate, std::vector<int>& missing) {
+    if (job.cleanPlate.empty()) return {};
+    const std::string path = expandFramePattern(job.cleanPlate, g);
+    if (!fs::exists(path)) {
+        missing.push_back(g);
+        return {};
+    }
+    ImageF img = readPlateExr(path);
+    if (img.width() != plate.width() || img.height() != plate.height())
+        throw InputError(path + ": the clean plate is " + std::to_string(img.width()) + "x" +
+                         std::to_string(img.height()) + ", the footage's frame " + std::to_string(g) + " " +
+                         std::to_string(plate.width()) + "x" + std::to_string(plate.height()) +
+                         " (expected the same working size: make the plate again with the scene's settings)");
+    return img;
+}
+
+}  // namespace
+
 ImageF framePlate(Footage& plate, int f) {
     ImageF img = plate.read(std::clamp(f, plate.frameNumbers().front(), plate.frameNumbers().back()));
     for (float& v : img.data()) v = srgbDecode(v);
@@ -377,12 +400,14 @@ RenderReport renderSequence(const RenderJob& job) {
     SequenceWriter writer(sequenceOutputs(job.out, o.aovs, job.movieFps > 0 ? job.movieFps : o.debris.fps), o.width,
                           o.height);
     float calibration = -1, gain = -1, volumesGain = -1;
+    std::vector<int> missingClean;  // clip frames with no clean plate on disk
     // The plate: the ground is projected from it (ground.texture plate) and the funnel's light
     // matched to it (medium.match_plate), with footage and its camera.
     std::unique_ptr<Footage> plate;
     std::unique_ptr<Camera> plateCamera;
+    const bool plateBackground = o.background == Background::Plate || o.background == Background::Clean;
     if (!job.plate.empty() && job.plateCamera &&
-        ((o.ground.enabled && o.ground.texture == GroundTexture::Plate) || o.medium.matchPlate)) {
+        ((o.ground.enabled && o.ground.texture == GroundTexture::Plate) || o.medium.matchPlate || plateBackground)) {
         FootageOptions fo;
         fo.workingWidth = job.plateWidth;
         plate = std::make_unique<Footage>(job.plate, fo);
@@ -409,18 +434,23 @@ RenderReport renderSequence(const RenderJob& job) {
                 logInfo("render: density x " + std::to_string(calibration) + " (the funnel's wall " +
                         std::to_string(o.medium.wallOpticalDepth).substr(0, 4) + " optical depths thick)");
         }
-        ImageF plateImage;
+        ImageF plateImage, cleanImage;
         if (plate) {
             const int g = plateFrameOf(job, *plate, f);
             plateImage = framePlate(*plate, g);
             // The plate through the camera that filmed it (its own motion on a handheld clip).
             plateCamera = std::make_unique<Camera>(movedCamera(*job.plateCamera, job.plateMotion, g, job.motionWidth),
                                                    plateImage.width(), plateImage.height(), BBox3{});
+            if (o.background != Background::Plate) cleanImage = cleanPlateOf(job, g, plateImage, missingClean);
         }
         FrameScene scene = volumesOf(job, f, vdb, calibration);
         if (plate) {
-            scene.plate = &plateImage;
+            // The ground is the footage without its funnel when there is a clean plate, unless
+            // the footage itself is the background.
+            scene.plate = cleanImage.empty() ? &plateImage : &cleanImage;
             scene.plateCamera = plateCamera.get();
+            if (o.background == Background::Plate) scene.background = &plateImage;
+            if (o.background == Background::Clean && !cleanImage.empty()) scene.background = &cleanImage;
         }
         if (gain < 0) {
             // The plate-matched exposure, from the sequence's first frame on disk (as the calibration).
@@ -478,6 +508,12 @@ RenderReport renderSequence(const RenderJob& job) {
                      });
     }
     writer.finish();
+    if (!missingClean.empty() && plate)
+        logWarn("render: no clean plate for clip frame" + std::string(missingClean.size() == 1 ? " " : "s ") +
+                std::to_string(missingClean.front()) + (missingClean.size() > 1 ? " and " + std::to_string(missingClean.size() - 1) + " more" : "") +
+                " (" + expandFramePattern(job.cleanPlate, missingClean.front()) + "): the ground shows the footage" +
+                (o.background == Background::Clean ? " and the background the sky" : "") +
+                " there (run makes the clean plate with plate.enabled)");
     report.outputs = writer.outputs();
     report.frames = frames.size();
     progress.finish();

@@ -174,6 +174,14 @@ struct AovOptions {
     int movieCrf = 18;      ///< the movie's x264 constant rate factor: 0 lossless .. 51; 18 looks lossless
 };
 
+/// What the render shows where its rays leave the scene (render.background), seen through the
+/// plate's camera (the matched view) on a sky dome: the footage as it is (plate), the footage
+/// without its funnel (clean: plate/clean.####.exr), or neither: the procedural sky (sky) or
+/// nothing (none: transparent, the beauty's alpha the volume's and the surfaces' cover). Where
+/// the plate does not reach (another view, a ray outside its picture) the procedural sky, as
+/// for plate and clean when the render has no footage.
+enum class Background { Plate, Clean, Sky, None };
+
 /// All render settings.
 struct RenderOptions {
     int width = 960, height = 540;
@@ -188,6 +196,7 @@ struct RenderOptions {
     DebrisOptions debris;
     MediumOptions medium;
     AovOptions aovs;
+    Background background = Background::Clean;
 
     /// Every problem found (empty when valid); each names the option, the value and the range.
     std::vector<std::string> validate() const;
@@ -205,6 +214,7 @@ const EnumNames& volumeModeNames();     ///< march, reference
 const EnumNames& shadowModeNames();     ///< cache, ray
 const EnumNames& volumeSamplerNames();  ///< auto, blocks, nanovdb
 const EnumNames& volumeUpNames();       ///< auto, y, z
+const EnumNames& backgroundNames();     ///< plate, clean, sky, none
 
 /// The option tables (core/option_table.h): scene keys, ranges, docs and flags, declared once.
 /// The view (camera, sun, sky, ground) is shared by the render and the preview.

@@ -42,6 +42,10 @@ struct RenderJob {
     std::map<int, int> plateFrames;
     std::map<int, Affine2> plateMotion;
     int motionWidth = 0;
+    /// The clean plate (`run`'s plate/clean.####.exr, linear, the plate's size), by clip frame:
+    /// with it the ground and render.background clean show it in place of the footage (a
+    /// frame without one: the footage's ground and, for clean, the sky, with a warning).
+    std::string cleanPlate;
     std::string out;       ///< EXR path or pattern ("render/t.####.exr"), or a movie alone ("render/t.mp4")
     RenderOptions options; ///< options.aovs.movie: the movie beside the frames as well ("render/t.mp4")
     double movieFps = 0;   ///< the movie's frame rate; 0 = options.debris.fps (the sequence's)

@@ -62,6 +62,9 @@ struct FrameScene {
     /// plate's own lighting (the other volumes' shadows are in the plate already). Null: fields.
     const ImageF* plate = nullptr;
     const Camera* plateCamera = nullptr;
+    /// render.background plate or clean: the picture (linear RGB) that rays leaving the scene
+    /// see, through plateCamera, projected on a sky dome around it; outside it (or null) the sky.
+    const ImageF* background = nullptr;
 };
 
 /// Timings of one frame (seconds).
