@@ -70,6 +70,7 @@ add_library(tornado_core STATIC
   src/segment/boundary.cpp
   src/segment/segment_output.cpp
   src/track/camera_track.cpp
+  src/track/clean_plate.cpp
   src/fit/revolute_model.cpp
   src/fit/xor_cost.cpp
   src/fit/nelder_mead.cpp
@@ -205,6 +206,7 @@ add_executable(tornadovdb
   tools/tornadovdb/cmd_run.cpp
   tools/tornadovdb/cmd_init.cpp
   tools/tornadovdb/cmd_keys.cpp
+  tools/tornadovdb/cmd_plate.cpp
   tools/tornadovdb/cmd_segment.cpp
   tools/tornadovdb/cmd_fit.cpp
   tools/tornadovdb/cmd_shape.cpp

@@ -184,9 +184,11 @@ private:
                     kept.image = std::move(s.image);
                     plate_.push_back(std::move(kept));
                 }
-                feed.add(std::move(s.mask), s.frame, std::move(s.display), track ? &cam : nullptr);
+                if (job_.onFrame) job_.onFrame(s.frame, s.display);
+                feed.add(std::move(s.mask), s.frame, backgrounds() ? std::move(s.display) : Image<uint8_t>(),
+                         track ? &cam : nullptr);
             },
-            backgrounds(), &st, plateFrames,
+            backgrounds() || job_.onFrame, &st, plateFrames,
             track ? std::function<bool(const SegmentedFrame&)>([&](const SegmentedFrame& s) {
                 cam = trackFrame(s.frame, s.luminance, s.mask);
                 return cam.shotStart;
@@ -224,7 +226,8 @@ private:
     /// beside them for the pictures' backgrounds and the camera track.
     void readAndFeed(FitFeed& feed, Mask first) {
         const bool track = tracking();
-        std::unique_ptr<FrameStream> stream = backgrounds() || track ? job_.footage->stream(job_.frames) : nullptr;
+        std::unique_ptr<FrameStream> stream =
+            backgrounds() || track || (job_.onFrame && job_.footage) ? job_.footage->stream(job_.frames) : nullptr;
         for (size_t i = 0; i < job_.frames.size(); ++i) {
             throwIfInterrupted();
             const int f = job_.frames[i];
@@ -243,7 +246,9 @@ private:
                 ImageF rgb;
                 if (!stream->next(decoded, rgb)) throw InternalError("the footage stream ended before frame " + std::to_string(f));
                 TORNADO_CHECK_EQ(decoded, f);
-                if (backgrounds()) background = toBytes(rgb);
+                if (backgrounds() || job_.onFrame) background = toBytes(rgb);
+                if (job_.onFrame) job_.onFrame(f, background);
+                if (!backgrounds()) background = Image<uint8_t>();
                 if (track) cam = trackFrame(f, Segmenter::luminanceOf(rgb), mask);
             }
             feed.add(std::move(mask), f, std::move(background), track ? &cam : nullptr);

@@ -9,10 +9,14 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <mutex>
+
+#include <tbb/parallel_for.h>
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/error.h"
 #include "tornado/core/image_io.h"
+#include "tornado/core/interrupt.h"
 #include "tornado/core/log.h"
 #include "tornado/fit/fit_clip.h"
 #include "tornado/core/frame_range.h"
@@ -26,7 +30,9 @@
 #include "tornado/preview/preview_sequence.h"
 #include "tornado/render/camera.h"
 #include "tornado/render/render_sequence.h"
+#include "tornado/render/exr_output.h"
 #include "tornado/shape/shape_export.h"
+#include "tornado/track/clean_plate.h"
 #include "tornado/vdb/vdb_cache.h"
 
 namespace fs = std::filesystem;
@@ -289,7 +295,8 @@ public:
     /// Whether --force redoes stage `name`: a per-frame stage (or compare) among --only, an
     /// analysis stage only with forceAll.
     bool forced(const std::string& name) const {
-        const bool perFrameStage = name == "cache" || name == "render" || name == "preview" || name == "compare";
+        const bool perFrameStage =
+            name == "plate" || name == "cache" || name == "render" || name == "preview" || name == "compare";
         return perFrameStage ? options_.force && options_.wants(name) : forceAll();
     }
     /// The frames --frames selected (a per-frame stage may make more: the auto-framing anchor,
@@ -658,20 +665,23 @@ InCloudFractions inCloudFractions(const std::string& segDir, const FitSequence& 
 /// projects through the matched camera onto its source frame of the clip (for an extended
 /// sequence the frame the extension played, frames[].extend.source_frame), moved by that
 /// frame's camera motion (a handheld clip: the reference's pixels to the frame's), with that
-/// frame's silhouette, cloud-base and ground rows and the clip's look (segment/look.json).
-/// Frames are read as they are baked (the cache bakes one frame after another).
+/// frame's silhouette, cloud-base and ground rows and the clip's look (segment/look.json). The
+/// deck's colour is read from the frame's clean plate (`cleanPattern`, when it is on disk): the
+/// storm base the camera saw without the funnel in front of it. Frames are read as they are
+/// baked (the cache bakes one frame after another).
 std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::string&)> plateColourOf(
-    Footage& footage, const std::string& segDir, const FootageCameras& cameras, const FootageProjection& projection) {
+    Footage& footage, const std::string& segDir, const FootageCameras& cameras, const FootageProjection& projection,
+    const std::string& cleanPattern) {
     auto rows = std::make_shared<std::map<int, PlateRows>>(readPlateRows(segmentReportPath(segDir)));
     const PlateLook look = clipLook(segDir);
     // The frame last read (the funnel's and the deck's Cd of a frame share it).
     struct Plate {
         int frame = -1;
-        ImageF image;
+        ImageF image, clean;
         Mask silhouette;
     };
     auto last = std::make_shared<Plate>();
-    return [&footage, segDir, cameras, projection, look, rows, last](
+    return [&footage, segDir, cameras, projection, look, rows, last, cleanPattern](
                const FrameContext& ctx, const std::string& volume) -> std::unique_ptr<ColourField> {
         if (ctx.empty) return nullptr;
         if (footage.frameNumbers().empty()) return nullptr;
@@ -682,14 +692,21 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
         if (last->frame != f) {
             last->image = decodeSrgbImage(footage.read(f));
             last->silhouette = readMask(sil);
+            const std::string clean = cleanPattern.empty() ? "" : render::expandFramePattern(cleanPattern, f);
+            last->clean = !clean.empty() && fs::exists(clean) ? render::readPlateExr(clean) : ImageF{};
+            if (!last->clean.empty() && (last->clean.width() != last->image.width() ||
+                                         last->clean.height() != last->image.height()))
+                throw InputError(clean + ": the clean plate is " + std::to_string(last->clean.width()) + "x" +
+                                 std::to_string(last->clean.height()) + ", frame " + std::to_string(f) + " of the clip " +
+                                 std::to_string(last->image.width()) + "x" + std::to_string(last->image.height()));
             last->frame = f;
         }
         const PlateRows r = rows->count(f) ? rows->at(f) : PlateRows{};
         PlateColourOptions po;
         po.funnel = volume == "tornado";
         if (const auto it = cameras.motion.find(f); it != cameras.motion.end()) po.toFrame = it->second;
-        return std::make_unique<PlateColour>(last->image, last->silhouette, projection, look, r.cloudBase, r.ground, f,
-                                             po);
+        const ImageF& picture = !po.funnel && !last->clean.empty() ? last->clean : last->image;
+        return std::make_unique<PlateColour>(picture, last->silhouette, projection, look, r.cloudBase, r.ground, f, po);
     };
 }
 
@@ -774,7 +791,7 @@ void applyPlateLook(const Scene& scene, bool matched, const std::string& silhoue
 /// that filmed it. `renderOptions` already holds the matched camera and size.
 render::RenderJob renderStageJob(const Scene& scene, const FitSequence& seq, const RunSummary& summary,
                                  const std::optional<render::MatchedCamera>& matched, const FootageCameras& cameras,
-                                 const render::RenderOptions& renderOptions) {
+                                 const render::RenderOptions& renderOptions, const std::string& cleanPlate) {
     render::RenderJob job;
     job.vdb = summary.cachePattern;
     if (!summary.deckPattern.empty()) job.volumes.push_back(summary.deckPattern);
@@ -786,6 +803,7 @@ render::RenderJob renderStageJob(const Scene& scene, const FitSequence& seq, con
         job.plateFrames = cameras.plateFrames;
         job.plateMotion = cameras.motion;
         job.motionWidth = seq.imageWidth;
+        job.cleanPlate = cleanPlate;
     }
     job.out = (fs::path(stageDir(scene, "render")) / "tornado.####.exr").string();
     job.options = renderOptions;
@@ -825,6 +843,13 @@ struct RunContext {
     FootageCameras cameras;
     json stageJson, cacheStamp;
     InCloudFractions inCloud;
+    FitSequence filmed;       ///< the shot that filmed the frames (its cameras: to_reference)
+    bool plate = false;       ///< the clean plate is made (and used) by this run
+    std::string platePattern; ///< plate/clean.####.exr when `plate`
+    json plateStamp;          ///< null without the clean plate
+    /// The clip's frames as the analysis pass decoded them (8-bit, working size), kept for the
+    /// clean plate so it needs no decoding pass of its own; empty when that pass did not run.
+    std::map<int, Image<uint8_t>> heldFrames;
 };
 
 /// Render, preview and compare: per-frame EXR stages over the cache's frames, then the report.
@@ -866,8 +891,11 @@ void runViewStages(RunContext& c) {
     }
     if (scene.renderEnabled && options.wants("render") && !summary.cachePattern.empty()) {
         const std::string dir = stageDir(scene, "render");
-        renderStamp = stageStamp(sceneJson, "render", {{"cache", cacheStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
-        render::RenderJob job = renderStageJob(scene, seq, summary, matched, cameras, renderOptions);
+        renderStamp = stageStamp(sceneJson, "render",
+                                 {{"cache", cacheStamp},
+                                  {"matched", matched ? matchedStamp(*matched) : json()},
+                                  {"plate", c.plateStamp}});
+        render::RenderJob job = renderStageJob(scene, seq, summary, matched, cameras, renderOptions, c.platePattern);
         StageMovie movie(renderOptions.aovs.movie, dir, frames, allFrames, renderStamp, stages.forced("render"));
         stages.perFrame("render", dir, renderStamp, exrFiles(renderOptions.aovs), frames, [&](const std::string& todo) {
             job.frames = todo;
@@ -1057,6 +1085,10 @@ RunClaim runClaim(const Scene& scene, const RunOptions& options, const json& sce
 
 namespace {
 
+/// The most bytes of 8-bit frames the clean plate holds in memory (RunContext::heldFrames, and
+/// the frames it makes).
+constexpr double kHeldFrameBytes = 1e9;
+
 /// 1. Footage (synthetic footage made on first use), 2. segmentation and 3. the fit from one
 /// decoding pass, 4. the extension: each a whole stage.
 void runAnalysisStages(RunContext& c) {
@@ -1093,6 +1125,13 @@ void runAnalysisStages(RunContext& c) {
     fitJob.fitDir = fitDir;
     fitJob.fps = footage.fps();
     fitJob.sourceClip = scene.footagePath;
+    // The frames for the clean plate, from the same pass, when it may be made and they fit in
+    // memory (else it decodes what it needs).
+    const bool plateMayRun = scene.plate.enabled && (scene.matchFootageCamera ||
+                                                     (!c.options.only.empty() && c.options.wants("plate")));
+    const double heldBytes = double(footage.frameNumbers().size()) * footage.width() * footage.height() * 3;
+    if (plateMayRun && heldBytes <= kHeldFrameBytes)
+        fitJob.onFrame = [&c](int f, const Image<uint8_t>& rgb) { c.heldFrames[f] = rgb; };
     const bool segSkipped = stages.whole(
         "segment", segDir, segStamp,
         [&] {
@@ -1169,15 +1208,113 @@ void planFrameStages(RunContext& c, bool needCache) {
     // The cameras that filmed the shot, which the matched view follows (an extension plays
     // frames of the shot the fit chose).
     const FitSequence shotSeq = filmedShot(scene, c.summary.fitJson, c.seq);
+    c.filmed = shotSeq;
     c.cameras = footageCameras(shotSeq, c.motionFit, scene.extendFrames > 0);
     c.stageJson = perFrameSceneJson(scene, c.matched, c.seq);
+    // The clean plate: asked for (--only plate), or used by the render (its ground and
+    // background) or by the deck's Cd, which need the matched view.
+    const bool onlyPlate = !options.only.empty() && options.wants("plate");
+    const bool deckColour = scene.cacheEnabled && needCache && scene.cache.deck.enabled && scene.cache.plateColour;
+    const bool rendered = scene.renderEnabled && options.wants("render");
+    c.plate = scene.plate.enabled && (onlyPlate || (c.matched && (deckColour || rendered)));
+    if (c.plate) {
+        c.platePattern = (fs::path(stageDir(scene, "plate")) / "clean.####.exr").string();
+        c.plateStamp = stageStamp(c.sceneJson, "plate", {{"motion", c.motionStamp}});
+    }
     c.cacheStamp = stageStamp(c.stageJson, "cache",
                               {{"motion", c.motionStamp}, {"matched", c.matched ? matchedStamp(*c.matched) : json()}});
+    if (c.plate && c.matched && deckColour) c.cacheStamp["inputs"]["plate"] = c.plateStamp;
     // The funnel the silhouettes followed up into the cloud band stays uncovered by the deck:
     // one set of fractions for the cache's deck and the preview's.
     const bool cacheDeck = scene.cacheEnabled && needCache && scene.cache.deck.enabled;
     const bool previewDeck = scene.previewEnabled && options.wants("preview") && scene.preview.deck.enabled;
     if (cacheDeck || previewDeck) c.inCloud = inCloudFractions(c.segDir, shotSeq, c.cameras);
+}
+
+/// The clean plate of every clip frame the cache's and the render's frames show (an extended
+/// frame's source frame), plate/clean.####.exr by clip frame, linear: the median of the shot's
+/// sample frames through the camera track, inpainted where the funnel never leaves
+/// (track/clean_plate.h).
+void runPlateStage(RunContext& c) {
+    const std::string dir = stageDir(c.scene, "plate");
+    const std::vector<int>& clipFrames = c.footage->frameNumbers();
+    std::vector<int> frames;
+    if (!clipFrames.empty())
+        for (int f : c.cacheFrames) frames.push_back(clipFrameFor(f, clipFrames, c.cameras.plateFrames));
+    std::sort(frames.begin(), frames.end());
+    frames.erase(std::unique(frames.begin(), frames.end()), frames.end());
+    c.stages.perFrame("plate", dir, c.plateStamp, {{"clean", "exr"}}, frames, [&](const std::string& todo) {
+        const auto t0 = Clock::now();
+        std::map<int, Affine2> toReference;
+        std::vector<int> shotFrames;
+        for (const FitFrame& f : c.filmed.frames) {
+            toReference[f.frame] = f.viewToReference;
+            shotFrames.push_back(f.frame);
+        }
+        const auto silhouette = [&](int f) { return readMask(framePath(c.segDir, "silhouette", f, "png")); };
+        const auto cameraOf = [&](int f) {
+            const auto it = toReference.find(f);
+            return it == toReference.end() ? Affine2{} : it->second;
+        };
+        const std::vector<int> samples = cleanPlateSampleFrames(shotFrames, c.scene.plate.samples);
+        const std::vector<int> targets = parseFrameSpec(todo, clipFrames.back(), "the clean plate's frames");
+        // The frames as 8 bits: those the analysis pass held, the others from one decoding pass
+        // (rounded to 8 bits alike, so a frame's plate is the same either way). Frames to make
+        // too many to hold come in a second pass.
+        std::map<int, Image<uint8_t>>& held = c.heldFrames;
+        const bool holdTargets =
+            double(targets.size()) * c.footage->width() * c.footage->height() * 3 <= kHeldFrameBytes;
+        std::vector<int> decode;
+        for (int f : samples)
+            if (!held.count(f)) decode.push_back(f);
+        if (holdTargets)
+            for (int f : targets)
+                if (!held.count(f)) decode.push_back(f);
+        std::sort(decode.begin(), decode.end());
+        decode.erase(std::unique(decode.begin(), decode.end()), decode.end());
+        if (!decode.empty()) {
+            auto stream = c.footage->stream(decode);
+            int f = 0;
+            ImageF img;
+            while (stream->next(f, img)) held[f] = toBytes(img);
+        }
+        CleanPlateMaker maker(c.scene.plate);
+        for (int f : samples) maker.addSample(f, linearFromSrgbBytes(held.at(f)), silhouette(f), cameraOf(f));
+        const double sampled = since(t0);
+        std::mutex mutex;
+        CleanPlateStats total;
+        int made = 0;
+        const auto makeFrame = [&](int f, const Image<uint8_t>& rgb) {
+            throwIfInterrupted();
+            CleanPlateStats st;
+            const ImageF clean = maker.make(f, linearFromSrgbBytes(rgb), silhouette(f), cameraOf(f), &st);
+            render::writePlateExr(framePath(dir, "clean", f, "exr"), clean, f);
+            const std::lock_guard<std::mutex> lock(mutex);
+            total.removed += st.removed;
+            total.fromFrames += st.fromFrames;
+            total.inpainted += st.inpainted;
+            ++made;
+        };
+        if (holdTargets) {
+            // Each frame's plate is its own work (the samples are shared, read-only).
+            tbb::parallel_for(size_t(0), targets.size(), [&](size_t i) { makeFrame(targets[i], held.at(targets[i])); });
+        } else {
+            auto stream = c.footage->stream(targets);
+            int f = 0;
+            ImageF img;
+            while (stream->next(f, img)) makeFrame(f, toBytes(img));
+        }
+        char b[256];
+        std::snprintf(b, sizeof b,
+                      "plate: %d clean frame%s in %.2f s (samples %.2f s): of %zu pixels removed, %.0f%% from other "
+                      "frames, %.0f%% inpainted",
+                      made, made == 1 ? "" : "s", since(t0), sampled, total.removed,
+                      total.removed ? 100.0 * double(total.fromFrames) / double(total.removed) : 0.0,
+                      total.removed ? 100.0 * double(total.inpainted) / double(total.removed) : 0.0);
+        logInfo(b);
+    });
+    c.heldFrames.clear();
+    c.summary.platePattern = c.platePattern;
 }
 
 /// 5. The VDB cache, frame by frame: an interrupted run resumes at the first missing frame.
@@ -1190,7 +1327,7 @@ void runCacheStage(RunContext& c) {
     cache.outDir = dir;
     if (c.matched) cache.shape.projection = c.matched->projection;
     if (c.matched && cache.plateColour)
-        cache.colourOf = plateColourOf(*c.footage, c.segDir, c.cameras, c.matched->projection);
+        cache.colourOf = plateColourOf(*c.footage, c.segDir, c.cameras, c.matched->projection, c.platePattern);
     if (cache.deck.enabled) cache.inCloudFraction = c.inCloud;
     std::vector<FrameFile> files{{cache.prefix, "vdb"}};
     if (cache.nanovdb) files.push_back({cache.prefix, "nvdb"});
@@ -1246,8 +1383,10 @@ RunSummary runScene(const Scene& scene, const RunOptions& options) {
 
     // The motion fit, its output frames and the shape settings are shared by every later stage.
     const bool needCache = options.wants("cache") || options.wants("render");
-    if (!(options.wants("preview") || (scene.cacheEnabled && needCache))) return summary;
+    if (!(options.wants("preview") || options.wants("plate") || (scene.cacheEnabled && needCache))) return summary;
     planFrameStages(c, needCache);
+    if (c.plate) runPlateStage(c);
+    c.heldFrames.clear();
     if (scene.cacheEnabled && needCache) runCacheStage(c);
     runViewStages(c);
     return summary;
@@ -1281,7 +1420,8 @@ SceneView sceneView(const Scene& scene) {
     const std::string cacheDir = stageDir(scene, "cache");
     summary.cachePattern = (fs::path(cacheDir) / (scene.cache.prefix + ".####.vdb")).string();
     if (scene.cache.deck.enabled) summary.deckPattern = (fs::path(cacheDir) / "deck.####.vdb").string();
-    v.job = renderStageJob(scene, v.seq, summary, matched, cameras, renderOptions);
+    v.job = renderStageJob(scene, v.seq, summary, matched, cameras, renderOptions,
+                           scene.plate.enabled ? (fs::path(stageDir(scene, "plate")) / "clean.####.exr").string() : "");
     v.matched = matched.has_value();
     v.handheld = matched && !cameras.extended && !cameras.motion.empty();
     v.fps = v.seq.fps > 0 ? v.seq.fps : 24;

@@ -164,6 +164,9 @@ const std::vector<SceneSection>& sceneSections() {
             {"segment", {"segment"}, sectionOf<SegmentOptions>("segment", part(&Scene::segment), segmentTable())});
         v.push_back({"fit", {"fit"}, sectionOf<FitOptions>("fit", part(&Scene::fit), fitTable())});
         v.push_back({"extend", {"extend"}, extendSection()});
+        // The footage without its funnel, which the deck's Cd and the render's ground and
+        // background show.
+        v.push_back({"plate", {"plate"}, sectionOf<CleanPlateOptions>("plate", part(&Scene::plate), cleanPlateTable())});
         // The funnel: shape, motion, density, wind and the cache's own settings. The preview draws
         // the same funnel (and frames its camera on the same density bounds).
         const std::vector<std::string> funnel{"cache", "preview"};

@@ -227,7 +227,7 @@ Affine2 synthSceneFromFrame(const SynthOptions& o, int frame, double frameTime) 
                                0.5 * o.width, 0.5 * o.height);
 }
 
-SynthFrame renderSynthFrame(const SynthOptions& options, int frame) {
+SynthFrame renderSynthFrame(const SynthOptions& options, int frame, bool withFunnel) {
     const SynthOptions o = shotOptions(options, frame);
     // The upper bound keeps a frame's float buffers (12 bytes per pixel, several at once) small.
     if (o.width < 32 || o.height < 32 || o.width % 2 || o.height % 2 || o.width > 8192 || o.height > 8192)
@@ -251,14 +251,14 @@ SynthFrame renderSynthFrame(const SynthOptions& options, int frame) {
             double r = 0, g = 0, b = 0;
             if (!moving) {
                 const double cov = funnelCoverage(f, x, y, centre);
-                shade(sc, o, frame, x + 0.5, y + 0.5, cov, r, g, b);
+                shade(sc, o, frame, x + 0.5, y + 0.5, withFunnel ? cov : 0.0, r, g, b);
             } else {
                 for (const Affine2& a : exposure) {
                     bool c = false;
                     const double cov = funnelCoverage(f, x, y, c, &a);
                     const Point2 q = a({x + 0.5, y + 0.5});
                     double rr, gg, bb;
-                    shade(sc, o, frame, q.x, q.y, cov, rr, gg, bb);
+                    shade(sc, o, frame, q.x, q.y, withFunnel ? cov : 0.0, rr, gg, bb);
                     r += rr / double(exposure.size()), g += gg / double(exposure.size()), b += bb / double(exposure.size());
                 }
                 funnelCoverage(f, x, y, centre, &cam);

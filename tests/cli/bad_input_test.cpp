@@ -216,6 +216,7 @@ protected:
                  return "compare --preview " + exrFile + " --render " + exrFile + " --frames 1 --out " + q(o / "compare");
              }},
             {"run", [=](const fs::path& o) { return "run " + q(scene) + " --out " + q(o / "run"); }},
+            {"plate", [=](const fs::path& o) { return "plate " + movie + " --out " + q(o / "plate"); }},
             {"export", [=, ran = runOutput(scene)](const fs::path& o) {
                  return "export " + q(scene) + " --set output=" + q(ran) + " --chan --json --out " + q(o / "export");
              }},
@@ -470,7 +471,7 @@ TEST_F(BadInput, CompareRefusesMissingCorruptAndTruncatedExrs) {
 TEST_F(BadInput, RunAndInitOnAClipRefuseMissingAndUnreadableClips) {
     const fs::path out = dir_ / "out";
     const std::string expected = "expected a movie (mp4, mov, avi, gif";
-    for (const char* cmd : {"run ", "init "}) {
+    for (const char* cmd : {"run ", "init ", "plate "}) {
         expectRefused(tool(cmd + q(dir_ / "nowhere" / "storm.mov") + " --out " + q(out)), 3,
                       {"nowhere/storm.mov", "no such file", expected, "SCENE.json"}, out);
         writeFile(dir_ / "notes.avi", "these are notes, not a movie\n");
@@ -491,6 +492,20 @@ TEST_F(BadInput, RunAndInitOnAClipRefuseMissingAndUnreadableClips) {
     // No folder named after the clip appeared in the current directory either.
     EXPECT_FALSE(fs::exists("storm_tornado"));
     EXPECT_FALSE(fs::exists("notes_tornado"));
+}
+
+// `plate`: frames outside the clip or its shot are refused before any stage runs (nothing is
+// written), naming the frames and the clip's; a scene without footage has no plate.
+TEST_F(BadInput, PlateRefusesFramesOutsideTheClipAndScenesWithoutFootage) {
+    const fs::path out = dir_ / "out";
+    expectRefused(tool("plate " + q(clip()) + " --out " + q(out) + " --frames 2-9"), 3,
+                  {"frame spec '2-9'", "frame 4", "3"}, out);
+    expectRefused(tool("plate " + q(clip()) + " --out " + q(out) + " --frames 0"), 3, {"frame spec '0'"}, out);
+    const fs::path vdbScene = dir_ / "in" / "vdb_scene.json";
+    writeFile(vdbScene, R"({"version": 1, "render": {"vdb": "x.####.vdb", "frames": "1"}})");
+    expectRefused(tool("plate " + q(vdbScene) + " --out " + q(out)), 3, {"vdb_scene.json", "no footage"}, out);
+    expectRefused(tool("plate " + q(clip()) + " --out " + q(out) + " --set plate.margin=2"), 3,
+                  {"plate.margin", "[0, 0.5]"}, out);
 }
 
 // ---- scenes --------------------------------------------------------------------------------

@@ -24,7 +24,9 @@
 #include "../common/scratch_dir.h"
 #include "../shape/synthetic_fit.h"
 #include "tornado/core/atomic_file.h"
+#include "tornado/core/color.h"
 #include "tornado/core/image_io.h"
+#include "tornado/footage/footage.h"
 #include "tornado/fit/fit_io.h"
 #include "tornado/fit/fitter.h"
 #include "tornado/look/plate_analysis.h"
@@ -80,8 +82,8 @@ TEST_F(Cli, VersionAndHelp) {
 // Every command's --help ends with the one exit-code line, the interruptions (130, 143) and the busy
 // folder (6) among them.
 TEST(CliHelp, EveryCommandsHelpEndsWithTheExitCodes) {
-    for (const char* cmd : {"", "run ", "init ", "synth ", "segment ", "fit ", "shape ", "extend ", "cache ", "render ",
-                            "preview ", "compare ", "export ", "keys "}) {
+    for (const char* cmd : {"", "run ", "init ", "synth ", "segment ", "fit ", "shape ", "extend ", "plate ", "cache ",
+                            "render ", "preview ", "compare ", "export ", "keys "}) {
         const RunResult r = run(std::string(cmd) + "--help");
         EXPECT_EQ(r.code, 0) << cmd;
         EXPECT_TRUE(contains(r.out, "Exit codes: 0 success, 2 usage, 3 bad input, 4 output not writable, 5 "
@@ -109,7 +111,8 @@ TEST(CliErrors, NameTheCommandAndSuggestTheClosestNames) {
         EXPECT_EQ(r.code, 2) << args << ": " << r.both;
         for (const std::string& w : wanted) EXPECT_TRUE(contains(r.both, w)) << args << ": wanted '" << w << "' in\n" << r.both;
     };
-    const std::string commands = "run, init, synth, segment, fit, shape, extend, cache, render, preview, compare, export, keys";
+    const std::string commands =
+        "run, init, synth, segment, fit, shape, extend, plate, cache, render, preview, compare, export, keys";
     check("bogus", {"tornadovdb: error: unknown command 'bogus'", commands});
     check("rendr --vdb x.vdb", {"tornadovdb: error: unknown command 'rendr' (did you mean 'render'?)"});
     check("--quiet --threads 2", {"tornadovdb: error: no command given", commands});
@@ -1113,4 +1116,98 @@ TEST(CliPrepare, StagesReadiedWithoutAFrameAreNotReportedUpToDate) {
         EXPECT_FALSE(contains(r.err, std::string("stage ") + stage + ": up to date")) << r.err;
         EXPECT_TRUE(contains(r.err, std::string("stage ") + stage + ": folder readied, no frame made")) << r.err;
     }
+}
+
+// `plate CLIP`: the clean plate of the frames asked for (after the analysis stages), as EXRs of
+// the working size; up to date on a second run, redone when a plate.* key changes.
+TEST_F(Cli, PlateWritesTheCleanPlateOfTheFramesAskedForAndSkipsWhenUpToDate) {
+    const fs::path out = dir_ / "plate";
+    RunResult r = run("plate " + clip() + " --out " + out.string() + " --frames 2-4");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.out, "clean plate: " + (out / "plate" / "clean.####.exr").string())) << r.out;
+    EXPECT_TRUE(contains(r.err, "stage plate: done")) << r.err;
+    EXPECT_TRUE(contains(r.err, "% inpainted")) << r.err;
+    for (int f : {2, 3, 4}) {
+        int w = 0, h = 0;
+        const std::vector<float> px = exrChannels(tornado::framePath((out / "plate").string(), "clean", f, "exr"),
+                                                  {"R", "G", "B"}, w, h);
+        EXPECT_EQ(w, 240) << f;
+        EXPECT_EQ(h, 180) << f;
+        EXPECT_EQ(px.size(), size_t(240 * 180 * 3)) << f;
+    }
+    for (int f : {1, 5})
+        EXPECT_FALSE(fs::exists(tornado::framePath((out / "plate").string(), "clean", f, "exr"))) << f;
+    for (const char* stage : {"cache", "render", "preview"}) EXPECT_FALSE(fs::exists(out / stage)) << stage;
+    r = run("plate " + clip() + " --out " + out.string() + " --frames 2-4");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.err, "stage plate: up to date, skipped")) << r.err;
+    EXPECT_TRUE(contains(r.err, "stage segment: up to date, skipped")) << r.err;
+    r = run("plate " + clip() + " --out " + out.string() + " --frames 2-4 --set plate.margin=0.05");
+    ASSERT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(contains(r.err, "stage plate: done")) << r.err;
+}
+
+// render.background: what the matched render shows where its rays leave the scene (no volume,
+// no ground in front): the footage (plate), the clean plate (clean), the procedural sky (sky,
+// smooth along a row where the footage is noisy) or nothing (none: black and transparent).
+TEST_F(Cli, RenderBackgroundShowsThePlateTheCleanPlateTheSkyOrNothing) {
+    const fs::path out = dir_ / "background";
+    const auto render = [&](const std::string& value) {
+        const RunResult r = run("-q run " + clip() + " --out " + out.string() +
+                                " --frames 4 --only render --set render.samples=1 --set render.background=" + value);
+        EXPECT_EQ(r.code, 0) << value << ": " << r.both;
+        int w = 0, h = 0;
+        std::vector<float> px =
+            exrChannels(out / "render" / "tornado.0004.exr", {"R", "G", "B", "A", "ground.R", "ground.G"}, w, h);
+        EXPECT_EQ(w, 240) << value;
+        return px;
+    };
+    const std::vector<float> plate = render("plate"), clean = render("clean"), sky = render("sky"),
+                             none = render("none");
+    int w = 0, h = 0;
+    const std::vector<float> cleanPlate = exrChannels(out / "plate" / "clean.0004.exr", {"R", "G", "B"}, w, h);
+    ASSERT_EQ(cleanPlate.size(), size_t(240 * 180 * 3));
+    tornado::FootageOptions fo;
+    fo.workingWidth = w;
+    tornado::Footage footage(clip(), fo);
+    const tornado::ImageF frame = footage.read(4);
+    ASSERT_EQ(frame.width(), w);
+    // The pixels that see the background in every render: no volume, no ground.
+    double dPlate = 0, dClean = 0, dSkyFootage = 0, none2 = 0, noneA = 0;
+    size_t n = 0;
+    double rowSpread = 0;
+    int rows = 0;
+    for (int y = 0; y < h; ++y) {
+        float lo = 1e9f, hi = -1e9f;
+        int inRow = 0;
+        for (int x = 0; x < w; ++x) {
+            const size_t i = (size_t(y) * size_t(w) + size_t(x)) * 6;
+            bool background = true;
+            for (const std::vector<float>* v : {&plate, &clean, &sky, &none})
+                background = background && (*v)[i + 3] < 1e-3f && (*v)[i + 4] == 0 && (*v)[i + 5] == 0;
+            if (!background) continue;
+            ++n;
+            ++inRow;
+            for (int c = 0; c < 3; ++c) {
+                const float foot = tornado::srgbDecode(frame.at(x, y, c));
+                dPlate += std::abs(plate[i + size_t(c)] - foot);
+                dClean += std::abs(clean[i + size_t(c)] - cleanPlate[(size_t(y) * size_t(w) + size_t(x)) * 3 + size_t(c)]);
+                dSkyFootage += std::abs(sky[i + size_t(c)] - foot);
+                none2 += std::abs(none[i + size_t(c)]);
+            }
+            noneA += none[i + 3];
+            lo = std::min(lo, sky[i]), hi = std::max(hi, sky[i]);
+        }
+        if (inRow > 20) rowSpread = std::max(rowSpread, double(hi - lo)), ++rows;
+    }
+    ASSERT_GT(n, 2000u) << "the renders show the background in enough pixels";
+    ASSERT_GT(rows, 10);
+    EXPECT_LT(dPlate / double(3 * n), 0.01) << "plate: the footage";
+    EXPECT_LT(dClean / double(3 * n), 0.01) << "clean: the clean plate";
+    EXPECT_GT(dSkyFootage / double(3 * n), 0.01) << "sky: not the footage";
+    EXPECT_LT(rowSpread, 0.01) << "sky: smooth along every row";
+    EXPECT_EQ(none2, 0.0) << "none: black";
+    EXPECT_EQ(noneA, 0.0) << "none: transparent";
+    // Where the funnel stood the clean plate is not the footage.
+    EXPECT_FALSE(clean == plate);
 }

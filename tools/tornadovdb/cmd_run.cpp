@@ -11,8 +11,6 @@
 
 namespace tornado::cli {
 
-namespace {
-
 void printSummary(const RunSummary& s) {
     for (const auto& st : s.stages)
         logInfo("stage " + st.name +
@@ -26,6 +24,7 @@ void printSummary(const RunSummary& s) {
                     s.overlays.c_str());
     }
     if (s.motionFit != s.fitJson) std::printf("extended:    %s\n", s.motionFit.c_str());
+    if (!s.platePattern.empty()) std::printf("clean plate: %s\n", s.platePattern.c_str());
     if (!s.cachePattern.empty()) std::printf("vdb cache:   %s\n", s.cachePattern.c_str());
     if (!s.renderPattern.empty()) std::printf("renders:     %s\n", s.renderPattern.c_str());
     if (!s.renderMovie.empty()) std::printf("render movie: %s\n", s.renderMovie.c_str());
@@ -35,8 +34,6 @@ void printSummary(const RunSummary& s) {
         std::printf("comparison:  %s/contact_sheet.png, %s/summary.md\n", s.compareDir.c_str(), s.compareDir.c_str());
     for (const std::string& m : s.compareMovies) std::printf("movie:       %s\n", m.c_str());
 }
-
-}  // namespace
 
 Scene loadSceneWithOverrides(const std::string& file, const std::string& out, const std::vector<std::string>& sets) {
     Scene scene = loadScene(file, sets);
@@ -158,10 +155,11 @@ void addRunCommand(CLI::App& root) {
                                      "exactly those frames of those stages (the analysis stages, the other stages "
                                      "and frames are kept, and redone only when out of date)");
                         app.add_option("--only", a->only,
-                                       "per-frame stages to run, comma-separated (cache, render, preview; "
-                                       "default all the scene enables); the analysis stages before them always run")
+                                       "per-frame stages to run, comma-separated (plate, cache, render, preview; "
+                                       "default all the scene enables); the analysis stages before them always run, "
+                                       "and the clean plate whenever the cache or the render uses it")
                             ->delimiter(',')
-                            ->check(CLI::IsMember({"cache", "render", "preview"}));
+                            ->check(CLI::IsMember({"plate", "cache", "render", "preview"}));
                         app.add_flag("--prepare", a->prepare,
                                      "run the analysis stages (footage, segment, fit, extend) and ready the per-frame "
                                      "stage folders without rendering a frame (a render farm's first job; it bakes only "

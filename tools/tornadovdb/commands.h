@@ -12,6 +12,7 @@
 #include <CLI/CLI.hpp>
 
 #include "tornado/footage/footage.h"
+#include "tornado/pipeline/pipeline.h"
 #include "tornado/scene/scene.h"
 #include "tornado/segment/segmenter.h"
 
@@ -53,6 +54,7 @@ void addCompareCommand(CLI::App& root);
 void addInitCommand(CLI::App& root);
 void addExportCommand(CLI::App& root);
 void addKeysCommand(CLI::App& root);
+void addPlateCommand(CLI::App& root);
 
 /// The scene of `tornadovdb run CLIP` and `init CLIP` (clip_scene.h): made for the clip, with
 /// its outputs in `out` ("" = ./<clip name>_tornado) and the `--set` overrides; when `write`,
@@ -84,6 +86,9 @@ std::shared_ptr<SceneArgs> addSceneArgument(CLI::App& app, const std::string& st
 /// A scene file with `--set` overrides and `--out` (the scene's output folder, "" = the file's).
 ::tornado::Scene loadSceneWithOverrides(const std::string& file, const std::string& out,
                                         const std::vector<std::string>& sets);
+
+/// What `run` prints when it is done: where each stage wrote (stdout), the stages' times (log).
+void printSummary(const ::tornado::RunSummary& summary);
 
 /// Validator for frame specs ("1-241", "1-90x2", "5,7,9", "all").
 std::string frameSpecHelp();

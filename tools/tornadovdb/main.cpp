@@ -202,6 +202,7 @@ int main(int argc, char** argv) {
     cli::addFitCommand(app);
     cli::addShapeCommand(app);
     cli::addExtendCommand(app);
+    cli::addPlateCommand(app);
     cli::addCacheCommand(app);
     cli::addRenderCommand(app);
     cli::addPreviewCommand(app);

@@ -8,6 +8,7 @@
 /// whatever the clip's length: frames are held only while segmentation calibrates (see
 /// SegmentOptions::calibrationHoldBytes) and while a fit waits on later frames.
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -55,6 +56,10 @@ struct ClipFitJob {
     /// and DIR/stabilised.mp4. Without a clip there is nothing to track: one shot.
     bool trackCamera = true;
     TrackOptions trackOptions;
+    /// Every frame decoded, as it passes (its number and its working-size picture, 8-bit as the
+    /// pictures take it, toBytes of what Footage reads): a later stage's copy of the frames
+    /// without decoding the clip again (`run`'s clean plate). Called on the calling thread.
+    std::function<void(int frame, const Image<uint8_t>& rgb)> onFrame;
 };
 
 /// Where fitClip's time went, in seconds. The stages overlap: decoding and resampling run on

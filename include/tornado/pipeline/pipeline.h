@@ -20,8 +20,9 @@ struct RunOptions {
     /// Output frames of the per-frame stages (cache, render, preview), e.g. a farm chunk
     /// "31-40"; "" = all. The analysis stages (segment, fit, extend) always cover the clip.
     std::string frames;
-    /// Per-frame stages to run ("cache", "render", "preview", "compare"); empty = all the scene
-    /// enables. The analysis stages before them always run (and skip when up to date).
+    /// Per-frame stages to run ("plate", "cache", "render", "preview", "compare"); empty = all
+    /// the scene enables. The analysis stages before them always run (and skip when up to
+    /// date), and the clean plate whenever the cache's deck or the render uses it.
     std::vector<std::string> only;
     /// Run the analysis stages (footage, segment, fit, extend) and ready the per-frame stage
     /// folders (stamps written, frames from other settings removed) without rendering a frame: a
@@ -47,6 +48,7 @@ struct RunSummary {
     std::vector<Stage> stages;
     std::string footage, silhouettes, fitJson, overlays;
     std::string motionFit;              ///< fit.json, or extend/long.json when extended
+    std::string platePattern;           ///< the clean plate, plate/clean.####.exr ("" = none)
     std::string cacheDir, cachePattern; ///< VDB frames
     std::string deckPattern;            ///< the storm deck's VDB frames ("" without a deck)
     std::string renderPattern, previewPattern, compareDir;

@@ -18,6 +18,7 @@
 #include "tornado/render/camera.h"
 #include "tornado/render/render_options.h"
 #include "tornado/synth/synth_clip.h"
+#include "tornado/track/clean_plate.h"
 #include "tornado/vdb/cache_options.h"
 
 namespace tornado {
@@ -49,6 +50,9 @@ struct Scene {
     /// rows, the ground visible below the horizon) at the fit's image size, so they lay over the
     /// input; the cache builds the funnel through the same pinhole.
     bool matchFootageCamera = false;
+    /// The clean plate (plate/clean.####.exr): the footage without its funnel, for the render's
+    /// ground and background and the deck's Cd.
+    CleanPlateOptions plate;
     /// camera.match_fov_deg / camera.match_height_m: the matched camera's horizontal field of
     /// view and eye height above the ground.
     render::MatchOptions match;

@@ -83,7 +83,9 @@ struct SynthFrame {
 };
 
 /// Renders frame `frame` (1-based) of the synthetic clip; a pure function of options and frame.
-SynthFrame renderSynthFrame(const SynthOptions& options, int frame);
+/// `withFunnel` false: the same frame (sky, cloud, ground, noise) without the funnel, the truth
+/// of its clean plate (the truth mask is the funnel's all the same).
+SynthFrame renderSynthFrame(const SynthOptions& options, int frame, bool withFunnel = true);
 
 /// Paths written by writeSynthClip.
 struct SynthOutputs {
