@@ -248,10 +248,18 @@ json shotJson(const Scene& scene, const SceneView& view, const ShotCameras& cams
     if (upZ) sun = {sun.x, -sun.z, sun.y};
     j["sun"] = {{"direction_to_sun", vec(normalize(sun))}, {"colour", vec(o.sun.color)}, {"intensity", o.sun.intensity}};
     if (!view.job.plate.empty()) {
-        const bool sequence = view.job.plate.find('#') != std::string::npos ||
-                              view.job.plate.find('%') != std::string::npos;
-        j["plate"] = {{"path", absolute(view.job.plate)}, {"kind", sequence ? "sequence" : "movie"},
-                      {"first_frame", view.frames.front()}};
+        // The clean plate (the footage without its funnel) when every frame has one: an output
+        // frame shows its own clip frame unless the shot is an extension's.
+        const std::string& clean = view.job.cleanPlate;
+        const bool cleanAll = !clean.empty() && view.job.plateFrames.empty() &&
+                              std::all_of(view.frames.begin(), view.frames.end(), [&](int f) {
+                                  return std::filesystem::exists(render::expandFramePattern(clean, f));
+                              });
+        const std::string& path = cleanAll ? clean : view.job.plate;
+        const bool sequence = path.find('#') != std::string::npos || path.find('%') != std::string::npos;
+        j["plate"] = {{"path", absolute(path)}, {"kind", sequence ? "sequence" : "movie"},
+                      {"first_frame", view.frames.front()}, {"clean", cleanAll},
+                      {"footage", absolute(view.job.plate)}};
     }
     json frames = json::array();
     for (const DccCamera& d : cams.frames) {

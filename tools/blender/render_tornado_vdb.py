@@ -20,9 +20,9 @@ EMBEDDED_SHOT; `--shot shot.json` reads the `export --json` file):
 builds the whole shot instead: every volume sequence of the shot (Principled Volume on `density`,
 its colour from `Cd` when the cache has it, the density the extinction our renderer gives it), the
 camera animated frame by frame with the footage's intrinsics and motion (focal length, film back,
-shift, the handheld roll and zoom), the world from the shot's sky and sun, the plate (the footage)
-as the camera's background, the frame range, fps and resolution; the film is transparent, so a
-render lays over the plate. --save writes the .blend; --out with --frame renders that frame too.
+shift, the handheld roll and zoom), the world from the shot's sky and sun, the plate (the clean
+plate when the run made it, else the footage) as the camera's background, the frame range, fps
+and resolution; the film is transparent, so a render lays over the plate. --save writes the .blend; --out with --frame renders that frame too.
 """
 import argparse
 import glob
@@ -266,7 +266,8 @@ def shot_camera(scene, shot):
 
 
 def shot_plate(cam, plate):
-    """The footage as the camera's background, frame for frame."""
+    """The plate as the camera's background, frame for frame: the clean plate (the footage without
+    its funnel, linear EXRs) when the run made one for every frame, else the footage."""
     data = cam.data
     data.show_background_images = True
     bg = data.background_images.new()
