@@ -195,6 +195,18 @@ Mask besideTheFunnel(const Mask& sil) {
     return out;
 }
 
+/// The silhouette's pixels on the rows besideTheFunnel measures (its middle 80 %).
+Mask insideOnTheSameRows(const Mask& sil) {
+    const Mask beside = besideTheFunnel(sil);
+    Mask out(sil.width(), sil.height(), 1);
+    for (int y = 0; y < sil.height(); ++y) {
+        bool row = false;
+        for (int x = 0; x < sil.width() && !row; ++x) row = beside.at(x, y) != 0;
+        for (int x = 0; x < sil.width() && row; ++x) out.at(x, y) = sil.at(x, y);
+    }
+    return out;
+}
+
 /// Mean CIE76 distance of two linear images over `where`.
 double meanDeltaE(const ImageF& a, const ImageF& b, const Mask& where) {
     double sum = 0;
@@ -215,8 +227,8 @@ double meanDeltaE(const ImageF& a, const ImageF& b, const Mask& where) {
 // Issue 26 on the real clip: through the matched view on cone_static's frames 1, 121 and 241 the
 // render's sky beside the funnel is within 5 Lab of the footage's (it was one flat procedural grey,
 // 11-12 away), and the clean plate inside the funnel is within 5 L* of the sky beside it (the raw
-// footage is about 20 L* darker there). Frame 1's funnel is the hand mask; 121 and 241 have none,
-// so theirs are the segmentation's (checked by eye).
+// footage is about 20 L* darker there), both on the funnel's middle rows. Frame 1's funnel is the
+// hand mask; 121 and 241 have none, so theirs are the segmentation's (checked by eye).
 TEST(CleanPlateFootage, ConeStaticsMatchedSkyAndCleanPlateStandBesideTheFootage) {
     const fs::path clip = fs::path(TORNADO_SHARED_DIR) / "footage" / "cone_static_1080p.mp4";
     if (!fs::exists(clip)) GTEST_SKIP() << clip << " is not here (the real clips live in ../shared)";
@@ -240,7 +252,11 @@ TEST(CleanPlateFootage, ConeStaticsMatchedSkyAndCleanPlateStandBesideTheFootage)
         const Mask beside = besideTheFunnel(sil);
         ASSERT_GT(maskArea(beside), 300u);
         const double skyLab = meanDeltaE(render, plate, beside);
-        const double besideL = meanL(plate, beside), cleanL = meanL(clean, sil), rawL = meanL(plate, sil);
+        // Inside on the rows of the sky beside it: the mask's top reaches into the cloud base,
+        // which the clean plate (rightly) continues there.
+        const Mask inside = insideOnTheSameRows(sil);
+        ASSERT_GT(maskArea(inside), 200u);
+        const double besideL = meanL(plate, beside), cleanL = meanL(clean, inside), rawL = meanL(plate, inside);
         std::printf("frame %d: sky beside the funnel %.2f Lab from the footage; inside the funnel the clean plate "
                     "%.1f L*, the footage %.1f, the sky beside it %.1f\n",
                     f, skyLab, cleanL, rawL, besideL);
