@@ -250,12 +250,29 @@ ImageF CleanPlateMaker::make(int frame, const ImageF& image, const Mask& silhoue
         const Sample* sample;
         Affine2 g;
         bool identity;
+        float gain[3] = {1, 1, 1};  ///< this frame's light over the sample's, around the hole
     };
     std::vector<View> views;
     for (const Sample& s : state_->samples) {
         if (s.frame == frame || s.image.width() != W || s.image.height() != H) continue;
         const Affine2 g = s.toReference.inverse() * toReference;
         views.push_back({&s, g, nearIdentity(g, x0, y0, x1, y1)});
+    }
+    // Each sample's gain per channel: the frame's light over the sample's on a ring just outside
+    // the pixels removed (both free there), so a sample filmed brighter or darker (exposure, a
+    // cloud's shadow passing) does not print a patch of other light into the hole.
+    const int ringPx = std::max(2, int(std::lround(0.01 * W)));
+    const Mask ring = dilate(remove, ringPx);
+    for (View& view : views) {
+        double sf[3] = {0, 0, 0}, ss[3] = {0, 0, 0};
+        for (int y = std::max(0, y0 - ringPx); y <= std::min(H - 1, y1 + ringPx); ++y)
+            for (int x = std::max(0, x0 - ringPx); x <= std::min(W - 1, x1 + ringPx); ++x) {
+                float p[3];
+                if (!ring.at(x, y) || remove.at(x, y) || !sampleAt(*view.sample, view.g, view.identity, x, y, p)) continue;
+                for (int c = 0; c < 3; ++c) sf[c] += image.at(x, y, c), ss[c] += p[c];
+            }
+        for (int c = 0; c < 3; ++c)
+            if (ss[c] > 1e-6) view.gain[c] = float(std::clamp(sf[c] / ss[c], 0.5, 2.0));
     }
     const int need = std::max(1, std::min<int>(o.minFrames, int(views.size())));
     cv::Mat hole(H, W, CV_8U, cv::Scalar(0));
@@ -269,7 +286,7 @@ ImageF CleanPlateMaker::make(int frame, const ImageF& image, const Mask& silhoue
             for (const View& view : views) {
                 float p[3];
                 if (!sampleAt(*view.sample, view.g, view.identity, x, y, p)) continue;
-                for (int c = 0; c < 3; ++c) v[c].push_back(p[c]);
+                for (int c = 0; c < 3; ++c) v[c].push_back(p[c] * view.gain[c]);
             }
             if (int(v[0].size()) < need || views.empty()) {
                 hole.at<uint8_t>(y, x) = 255;
@@ -309,6 +326,19 @@ ImageF CleanPlateMaker::make(int frame, const ImageF& image, const Mask& silhoue
                 if (hole.at<uint8_t>(area.y + y, area.x + x))
                     for (int c = 0; c < 3; ++c) out.at(area.x + x, area.y + y, c) = srgbTable()[dst.ptr<uint8_t>(y)[x * 3 + c]];
     }
+    // The fill fades into the frame's own pixels over the outer part of the margin (they are
+    // its sky, not its funnel): no seam where the hole's edge was.
+    const float feather = float(std::max(1.0, 0.5 * o.marginFraction * W));
+    cv::Mat removed(H, W, CV_8U), distance;
+    for (int y = 0; y < H; ++y) std::copy(remove.row(y), remove.row(y) + W, removed.ptr<uint8_t>(y));
+    cv::distanceTransform(removed, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+    for (int y = y0; y <= y1; ++y)
+        for (int x = x0; x <= x1; ++x) {
+            const float d = distance.at<float>(y, x);
+            if (!remove.at(x, y) || d >= feather) continue;
+            const float w = d / feather;
+            for (int c = 0; c < 3; ++c) out.at(x, y, c) = image.at(x, y, c) + (out.at(x, y, c) - image.at(x, y, c)) * w;
+        }
     if (stats) *stats = st;
     return out;
 }

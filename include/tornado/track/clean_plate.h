@@ -4,11 +4,13 @@
 /// to remove (the silhouette grown by a margin, and an ellipse of dust around the foot) take the
 /// per-channel median of the shot's other frames seen through the camera track (each frame's
 /// to_reference: the reference frame's pixels are where the frames meet), over the frames whose
-/// own funnel and dust do not cover that point; where too few frames see it free (a funnel that
+/// own funnel and dust do not cover that point, each scaled to this frame's light on a ring
+/// around the hole; where too few frames see it free (a funnel that
 /// never leaves), it is inpainted from the plate around it: across each row from the plate left
 /// and right of the hole (the sky, the cloud base and the horizon lie in rows), or by Telea's
-/// fast-marching method. Every other pixel is the frame's own. Deterministic and independent of
-/// the thread count.
+/// fast-marching method. The fill fades into the frame's own pixels over the outer half of the
+/// margin; every other pixel is the frame's own. Deterministic and independent of the thread
+/// count.
 
 #include <memory>
 #include <vector>
