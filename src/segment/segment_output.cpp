@@ -269,6 +269,7 @@ void writeSegmentReport(const std::string& dir, const SegmentReport& r, const Se
                           {"ground_row", f.groundRow},
                           {"area", f.area},
                           {"in_cloud_rows", f.inCloudRows},
+                          {"confidence", f.confidence},
                           {"no_funnel", f.noFunnel}});
     }
     nlohmann::json j = {{"format", "tornadovdb-segment-report"},

@@ -379,15 +379,22 @@ Mask keepOverlapping(const Mask& m, const Mask& ref) {
     return componentMask(cc, {int(it - overlap.begin())});
 }
 
-// Local refinement around the funnel found by the global threshold: fit the sky around it
-// (smooth background B), take the funnel level F as the median inside it, and re-threshold at
-// the per-pixel midpoint F + (B - F) / 2 (notes section 4: non-uniform sky; Otsu in an ROI).
-Mask refineLocal(const ImageF& val, const Mask& funnel, const Mask& between, double tv, int openRadius) {
+/// The sky around a funnel: the smooth background B fitted over the box around it and the
+/// funnel's own level F (the median inside it).
+struct SkyAround {
+    Background bg;
+    double level = 0;
+};
+
+// Fits the sky around `funnel`: samples inside `between` (2 px in), 4 px or more from the funnel
+// and on the sky's side of the threshold tv (notes section 4: non-uniform sky brightness).
+std::optional<SkyAround> fitSkyAround(const ImageF& val, const Mask& funnel, const Mask& between, double tv) {
     const int w = val.width(), h = val.height();
     const Box fb = boundingBox(funnel);
-    if (fb.x1 < 0) return funnel;
+    if (fb.x1 < 0) return std::nullopt;
     const int margin = std::max(16, (fb.x1 - fb.x0 + 1) / 2);
-    Background bg;
+    SkyAround sky;
+    Background& bg = sky.bg;
     bg.x0 = std::max(0, fb.x0 - margin), bg.x1 = std::min(w - 1, fb.x1 + margin);
     bg.y0 = 0, bg.y1 = h - 1;
     const Mask near = dilate(funnel, 4), inner = erode(between, 2);
@@ -403,8 +410,19 @@ Mask refineLocal(const ImageF& val, const Mask& funnel, const Mask& between, dou
             if (c[x]) funnelVals.push_back(v[x]);
         }
     }
-    if (!fitBackground(samples, bg) || funnelVals.empty()) return funnel;
-    const double level = medianOf(funnelVals);
+    if (!fitBackground(samples, bg) || funnelVals.empty()) return std::nullopt;
+    sky.level = medianOf(funnelVals);
+    return sky;
+}
+
+// Local refinement around the funnel found by the global threshold: with the sky around it,
+// re-threshold at the per-pixel midpoint F + (B - F) / 2 (notes section 4: Otsu in an ROI).
+Mask refineLocal(const ImageF& val, const Mask& funnel, const Mask& between, double tv, int openRadius) {
+    const int w = val.width(), h = val.height();
+    const std::optional<SkyAround> fit = fitSkyAround(val, funnel, between, tv);
+    if (!fit) return funnel;
+    const Background& bg = fit->bg;
+    const double level = fit->level;
     Mask local(w, h, 1, 0);
     const std::vector<double> us = bg.columnU();
     std::vector<double> sky(us.size());
@@ -422,6 +440,133 @@ Mask refineLocal(const ImageF& val, const Mask& funnel, const Mask& between, dou
     }
     const Mask kept = keepOverlapping(open(local, openRadius), funnel);
     return maskArea(kept) > 0 ? kept : funnel;
+}
+
+// Bounding the funnel by the sky beside it (the top where it enters the cloud, the foot where it
+// meets the ground): a row's run belongs to the funnel while sky bounds it on its sides.
+constexpr double kMaxWidenFraction = 0.35;  // a run may widen by this share of its width a side per row ...
+constexpr int kMinWiden = 4;                // ... and by at least this many px (at most the middle row's width)
+// Going down a funnel narrows; what widens fast at its foot is the ground or a band along it.
+constexpr double kMaxWidenDownFraction = 0.1;
+constexpr int kMinWidenDown = 2;
+
+/// The per-pixel dark/sky decision of refineLocal (the midpoint between the funnel's level and
+/// the sky model) over the sky model's box, on every row (above the cloud base and below the
+/// ground too).
+Mask darkAgainstSky(const ImageF& val, const SkyAround& fit, double tv) {
+    const Background& bg = fit.bg;
+    Mask d(val.width(), val.height(), 1, 0);
+    const std::vector<double> us = bg.columnU();
+    std::vector<double> sky(us.size());
+    for (int y = bg.y0; y <= bg.y1; ++y) {
+        bg.row(y, us.data(), sky.data());
+        const float* v = val.row(y);
+        uint8_t* out = d.row(y);
+        for (int x = bg.x0; x <= bg.x1; ++x) {
+            const double sv = sky[size_t(x - bg.x0)];
+            const double t = sv - fit.level > 0.02 ? fit.level + 0.5 * (sv - fit.level) : tv;
+            out[x] = v[x] < t ? 255 : 0;
+        }
+    }
+    return d;
+}
+
+constexpr double kFullContrast = 0.15;  // sky - funnel (luminance) at which the contrast is taken as certain
+
+/// Re-bounds the funnel's top and foot by the sky beside it. From the mask's middle row, the run
+/// of dark pixels joined to the run of the row before is followed up and down. Going up, the
+/// funnel ends at the first row where the run breaks out on either side (widens by more than
+/// kMaxWidenFraction of its width, or reaches the sky model's box): there it joins the cloud
+/// base or lowering, which is continuous with it. Going down, a side that breaks out (a dark
+/// band along the horizon, a dust skirt, the ground) is held at its last edge, and the funnel
+/// ends at the ground line or where no dark pixel is left between the held edges. Rows outside [top, foot] are cleared (those above it kept with
+/// the `inCloudRows` rows at the top: the funnel followed into the cloud), the runs followed are added. Returns the
+/// confidence (SegmentFrameInfo::confidence): the contrast between the sky and the funnel at the
+/// middle row (full at kFullContrast) times the share of the rows from top to foot whose run the
+/// sky bounds on both sides.
+double boundBySky(const ImageF& val, Mask& mask, const Mask& between, double tv, int inCloudRows) {
+    const Box b = boundingBox(mask);
+    if (b.x1 < 0 || b.y1 - b.y0 < 4) return 0;
+    const std::optional<SkyAround> fit = fitSkyAround(val, mask, between, tv);
+    if (!fit) return 0;
+    const Mask dark = darkAgainstSky(val, *fit, tv);
+    const std::array<int, 2> cols{fit->bg.x0, fit->bg.x1};
+    // The middle row of the funnel below the rows followed into the cloud.
+    const int h = val.height(), mid = (b.y0 + inCloudRows + b.y1) / 2;
+    // The mask's run at the middle row nearest its centre.
+    const uint8_t* mr = mask.row(mid);
+    int c = int(rowCentre(mask, mid));
+    if (!mr[c]) {
+        int best = -1;
+        for (int x = b.x0; x <= b.x1; ++x)
+            if (mr[x] && (best < 0 || std::abs(x - c) < std::abs(best - c))) best = x;
+        c = best;
+    }
+    int m0 = c, m1 = c;
+    while (m0 > 0 && mr[m0 - 1]) --m0;
+    while (m1 + 1 < mask.width() && mr[m1 + 1]) ++m1;
+    std::vector<std::array<int, 2>> runs(size_t(h), {1, 0});  // empty where x0 > x1
+    runs[size_t(mid)] = {m0, m1};
+    std::vector<std::array<int, 2>> limits(size_t(h), {0, mask.width() - 1});  // columns kept per row
+    int top = mid, foot = mid, held = 0;
+    for (int dir : {-1, +1}) {
+        int p0 = m0, p1 = m1;
+        bool heldL = false, heldR = false;
+        for (int y = mid + dir; y >= 0 && y < h; y += dir) {
+            const uint8_t* dr = dark.row(y);
+            // The dark run(s) touching the previous run, as one span.
+            int s0 = -1, s1 = -1;
+            for (int x = std::max(cols[0], p0 - 1); x <= std::min(cols[1], p1 + 1); ++x)
+                if (dr[x]) {
+                    int a = x, e = x;
+                    while (a > cols[0] && dr[a - 1]) --a;
+                    while (e < cols[1] && dr[e + 1]) ++e;
+                    s0 = s0 < 0 ? a : std::min(s0, a), s1 = std::max(s1, e);
+                    x = e;
+                }
+            if (s0 < 0) break;
+            const int widen = dir < 0 ? std::max(kMinWiden, std::min(m1 - m0 + 1, int(kMaxWidenFraction * (p1 - p0 + 1))))
+                                      : std::max(kMinWidenDown, int(kMaxWidenDownFraction * (p1 - p0 + 1)));
+            const bool outL = s0 < p0 - widen || s0 <= cols[0], outR = s1 > p1 + widen || s1 >= cols[1];
+            if (dir < 0 && (outL || outR)) break;
+            heldL = heldL || outL, heldR = heldR || outR;
+            if (heldL) s0 = std::max(s0, p0);
+            if (heldR) s1 = std::min(s1, p1);
+            // Both sides held: the column goes on between them down to the ground line.
+            if (s0 > s1 || (heldL && heldR && !between.at((s0 + s1) / 2, y))) break;
+            runs[size_t(y)] = {s0, s1};
+            // Beyond a held edge the dark run is the ground or a band along it, and above the middle
+            // beyond the run's allowance it is the cloud: none of it is kept.
+            if (heldL || dir < 0) limits[size_t(y)][0] = s0 - widen;
+            if (heldR || dir < 0) limits[size_t(y)][1] = s1 + widen;
+            held += heldL || heldR;
+            p0 = s0, p1 = s1;
+            (dir < 0 ? top : foot) = y;
+        }
+    }
+    // The top row is where the base's soft edge begins: it may not reach out further than
+    // kMinWiden beyond the row below it.
+    if (top < mid) {
+        auto& r = runs[size_t(top)];
+        const auto& below = runs[size_t(top + 1)];
+        r = {std::max(r[0], below[0] - kMinWiden), std::min(r[1], below[1] + kMinWiden)};
+        limits[size_t(top)] = r;
+    }
+    // The rows followed into the cloud keep to the top row's allowance too.
+    for (int y = b.y0; y < top; ++y) limits[size_t(y)] = limits[size_t(top)];
+    for (int y = 0; y < h; ++y) {
+        uint8_t* row = mask.row(y);
+        if ((y < top && !(inCloudRows > 0 && y >= b.y0)) || y > foot) {
+            std::fill(row, row + mask.width(), uint8_t(0));
+            continue;
+        }
+        for (int x = runs[size_t(y)][0]; x <= runs[size_t(y)][1]; ++x) row[x] = 255;
+        std::fill(row, row + std::max(0, limits[size_t(y)][0]), uint8_t(0));
+        std::fill(row + std::min(mask.width(), limits[size_t(y)][1] + 1), row + mask.width(), uint8_t(0));
+    }
+    mask = keepOverlapping(fillHoles(mask), mask);
+    const double contrast = fit->bg.at(c, mid) - fit->level;
+    return std::clamp(contrast / kFullContrast, 0.0, 1.0) * double(foot - top + 1 - held) / double(foot - top + 1);
 }
 
 // Following the funnel into the cloud (SegmentOptions::followIntoCloud).
@@ -603,10 +748,11 @@ Mask Segmenter::segmentLuminance(const ImageF& lum, int frameNumber, SegmentFram
         mask = maskAnd(fillHoles(close(mask, options_.closeRadius)), between);
         mask = keepOverlapping(mask, mask);
         if (options_.followIntoCloud) info.inCloudRows = followIntoCloud(val, mask, cloud, options_.roi);
+        info.confidence = boundBySky(val, mask, between, tv, info.inCloudRows);
     }
     info.area = maskArea(mask);
     info.noFunnel = info.area < minArea;
-    if (info.noFunnel) mask = Mask(w, h, 1, 0), info.inCloudRows = 0;
+    if (info.noFunnel) mask = Mask(w, h, 1, 0), info.inCloudRows = 0, info.confidence = 0;
     const Box b = boundingBox(mask);
     // The funnel's column where it meets the cloud base (below the rows followed into the cloud).
     const double topX = info.noFunnel ? w / 2 : rowCentre(mask, b.y0 + info.inCloudRows);

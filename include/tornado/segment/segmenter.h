@@ -53,6 +53,9 @@ struct SegmentFrameInfo {
     double groundRow = -1;      ///< detected (or hinted) ground row at the funnel, -1 if none
     size_t area = 0;            ///< funnel pixels
     int inCloudRows = 0;        ///< rows the funnel was followed up into the cloud above the cloud base
+    /// How sure the silhouette is a funnel, in [0, 1]: its contrast against the sky beside it
+    /// times the share of its rows bounded by sky on both sides (0 with no funnel).
+    double confidence = 0;
     bool noFunnel = false;      ///< nothing funnel-like found
 };
 
