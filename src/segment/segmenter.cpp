@@ -471,6 +471,7 @@ Mask darkAgainstSky(const ImageF& val, const SkyAround& fit, double tv) {
     return d;
 }
 
+constexpr double kMinConfidence = 0.25;  // below this a silhouette is not taken for a funnel
 constexpr double kFullContrast = 0.15;  // sky - funnel (luminance) at which the contrast is taken as certain
 
 /// Re-bounds the funnel's top and foot by the sky beside it. From the mask's middle row, the run
@@ -483,12 +484,12 @@ constexpr double kFullContrast = 0.15;  // sky - funnel (luminance) at which the
 /// the `inCloudRows` rows at the top: the funnel followed into the cloud), the runs followed are added. Returns the
 /// confidence (SegmentFrameInfo::confidence): the contrast between the sky and the funnel at the
 /// middle row (full at kFullContrast) times the share of the rows from top to foot whose run the
-/// sky bounds on both sides.
-double boundBySky(const ImageF& val, Mask& mask, const Mask& between, double tv, int inCloudRows) {
+/// sky bounds on both sides. Empty (the mask untouched) when the sky around it cannot be fitted.
+std::optional<double> boundBySky(const ImageF& val, Mask& mask, const Mask& between, double tv, int inCloudRows) {
     const Box b = boundingBox(mask);
-    if (b.x1 < 0 || b.y1 - b.y0 < 4) return 0;
+    if (b.x1 < 0 || b.y1 - b.y0 < 4) return std::nullopt;
     const std::optional<SkyAround> fit = fitSkyAround(val, mask, between, tv);
-    if (!fit) return 0;
+    if (!fit) return std::nullopt;
     const Mask dark = darkAgainstSky(val, *fit, tv);
     const std::array<int, 2> cols{fit->bg.x0, fit->bg.x1};
     // The middle row of the funnel below the rows followed into the cloud.
@@ -742,17 +743,24 @@ Mask Segmenter::segmentLuminance(const ImageF& lum, int frameNumber, SegmentFram
                            : Mask();
     const int label = pickFunnel(cc, cloud, prior, options_.seed, minArea);
     Mask mask(w, h, 1, 0);
+    std::optional<double> judged;
     if (label) {
         mask = componentMask(cc, {label});
         for (int pass = 0; pass < 2; ++pass) mask = refineLocal(val, mask, between, tv, options_.openRadius);
         mask = maskAnd(fillHoles(close(mask, options_.closeRadius)), between);
         mask = keepOverlapping(mask, mask);
         if (options_.followIntoCloud) info.inCloudRows = followIntoCloud(val, mask, cloud, options_.roi);
-        info.confidence = boundBySky(val, mask, between, tv, info.inCloudRows);
+        judged = boundBySky(val, mask, between, tv, info.inCloudRows);
     }
     info.area = maskArea(mask);
-    info.noFunnel = info.area < minArea;
-    if (info.noFunnel) mask = Mask(w, h, 1, 0), info.inCloudRows = 0, info.confidence = 0;
+    info.confidence = judged.value_or(0.0);
+    // A silhouette the sky does not bound, or with next to no contrast against it (a dark mass in
+    // the cloud), is not taken for a funnel: the frame counts as one without (fit holds it from
+    // its neighbours); its confidence stays in the report.
+    const bool unsure = info.area >= minArea && judged && *judged < kMinConfidence;
+    info.noFunnel = info.area < minArea || unsure;
+    if (info.area < minArea) info.confidence = 0;
+    if (info.noFunnel) mask = Mask(w, h, 1, 0), info.inCloudRows = 0, info.area = 0;
     const Box b = boundingBox(mask);
     // The funnel's column where it meets the cloud base (below the rows followed into the cloud).
     const double topX = info.noFunnel ? w / 2 : rowCentre(mask, b.y0 + info.inCloudRows);

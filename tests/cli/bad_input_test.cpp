@@ -250,6 +250,26 @@ TEST_F(BadInput, SegmentAndFitRefuseMissingCorruptAndTruncatedClips) {
     }
 }
 
+// Issue 24: a clip with no tornado in it (the synthetic clip's storm cloud, cropped above its
+// funnel) ends with exit 3 and a message, never a silent chunk; its report (complete, not a
+// half-written output) says so frame by frame.
+TEST_F(BadInput, SegmentOfAClipWithoutATornadoExitsThreeSayingSo) {
+    const fs::path cloud = dir_ / "cloud_only.mp4";
+    ASSERT_EQ(std::system(("ffmpeg -nostdin -loglevel error -y -i " + q(clip()) +
+                           " -vf crop=iw:ih*0.22:0:0 -c:v libx264 -pix_fmt yuv420p " + q(cloud)).c_str()), 0);
+    const fs::path out = dir_ / "out";
+    const ToolRun r = tool("segment " + q(cloud) + " --out " + q(out));
+    EXPECT_TRUE(r.cleanFailure()) << r.both;
+    EXPECT_EQ(r.code, 3) << r.both;
+    for (const char* m : {"cloud_only.mp4", "no funnel found", "segment_report.json"})
+        EXPECT_TRUE(contains(r.err, m)) << "stderr does not name '" << m << "':\n" << r.err;
+    std::ifstream in(out / "segment_report.json");
+    ASSERT_TRUE(in) << "no report in " << out;
+    const nlohmann::json report = nlohmann::json::parse(in);
+    EXPECT_EQ(report.at("no_funnel_frames"), report.at("frame_count"));
+    for (const auto& f : report.at("frames")) EXPECT_TRUE(f.contains("confidence"));
+}
+
 TEST_F(BadInput, SegmentRefusesBrokenFramesOfAnImageSequence) {
     const fs::path out = dir_ / "out";
     fs::path seq = copySequence("corrupt");

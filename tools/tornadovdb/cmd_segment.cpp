@@ -144,7 +144,29 @@ void addSegmentCommand(CLI::App& root) {
                 logInfo(split);
                 writeSegmentReport(*out, report, *options);
                 size_t none = 0;
-                for (const SegmentFrameInfo& f : report.frames) none += f.noFunnel;
+                std::string unsure;  // as ranges: 3, 7-9
+                int runStart = -1, runEnd = -1;
+                auto flush = [&] {
+                    if (runStart < 0) return;
+                    unsure += (unsure.empty() ? "" : ", ") + std::to_string(runStart) +
+                              (runEnd > runStart ? "-" + std::to_string(runEnd) : "");
+                };
+                for (const SegmentFrameInfo& f : report.frames) {
+                    none += f.noFunnel;
+                    if (!(f.noFunnel && f.confidence > 0)) continue;
+                    if (runStart >= 0 && f.frame == runEnd + 1) { runEnd = f.frame; continue; }
+                    flush();
+                    runStart = runEnd = f.frame;
+                }
+                flush();
+                if (!unsure.empty())
+                    logWarn("segment: frames " + unsure + " of " + *clip +
+                            ": the silhouette found is not bounded by sky or has too little contrast (confidence in "
+                            "segment_report.json): taken as no funnel; fit holds them from their neighbours");
+                if (!report.frames.empty() && none == report.frames.size())
+                    throw InputError(*clip + ": no funnel found in any of the " + std::to_string(none) +
+                                     " frames selected (each silhouette empty, below the minimum area, or not "
+                                     "bounded by sky); segment_report.json in " + *out + " has each frame's confidence");
                 std::printf("segmented %zu frames of %s: threshold %.4f (%s), %zu without a funnel\n"
                             "silhouettes, segment_report.json, histogram.png: %s\n",
                             report.frames.size(), clip->c_str(), report.threshold,
