@@ -485,7 +485,8 @@ constexpr double kFullContrast = 0.15;  // sky - funnel (luminance) at which the
 /// confidence (SegmentFrameInfo::confidence): the contrast between the sky and the funnel at the
 /// middle row (full at kFullContrast) times the share of the rows from top to foot whose run the
 /// sky bounds on both sides. Empty (the mask untouched) when the sky around it cannot be fitted.
-std::optional<double> boundBySky(const ImageF& val, Mask& mask, const Mask& between, double tv, int inCloudRows) {
+std::optional<double> boundBySky(const ImageF& val, Mask& mask, const Mask& between, double tv, int inCloudRows,
+                                 const Boundary& cloud) {
     const Box b = boundingBox(mask);
     if (b.x1 < 0 || b.y1 - b.y0 < 4) return std::nullopt;
     const std::optional<SkyAround> fit = fitSkyAround(val, mask, between, tv);
@@ -544,6 +545,13 @@ std::optional<double> boundBySky(const ImageF& val, Mask& mask, const Mask& betw
             p0 = s0, p1 = s1;
             (dir < 0 ? top : foot) = y;
         }
+    }
+    // Where the run broke out within the base's soft edge (a few rows under the cloud-base row),
+    // the funnel goes on up to the cloud-base row between the top run's edges.
+    const int baseRow = cloud.found ? int(std::floor(cloud.at(c) - 0.5)) + 1 : top;
+    if (top < mid && baseRow < top && top - baseRow <= kMinWiden) {
+        for (int y = baseRow; y < top; ++y) runs[size_t(y)] = runs[size_t(top)], limits[size_t(y)] = runs[size_t(top)];
+        top = baseRow;
     }
     // The top row is where the base's soft edge begins: it may not reach out further than
     // kMinWiden beyond the row below it.
@@ -750,7 +758,7 @@ Mask Segmenter::segmentLuminance(const ImageF& lum, int frameNumber, SegmentFram
         mask = maskAnd(fillHoles(close(mask, options_.closeRadius)), between);
         mask = keepOverlapping(mask, mask);
         if (options_.followIntoCloud) info.inCloudRows = followIntoCloud(val, mask, cloud, options_.roi);
-        judged = boundBySky(val, mask, between, tv, info.inCloudRows);
+        judged = boundBySky(val, mask, between, tv, info.inCloudRows, cloud);
     }
     info.area = maskArea(mask);
     info.confidence = judged.value_or(0.0);

@@ -101,7 +101,7 @@ void checkClip(const EvalClip& c) {
 
 }  // namespace
 
-TEST(SegmentEval, ConeStaticAgainstHandMasks) { checkClip({"cone_static_1080p", 0.82, 0.86}); }
+TEST(SegmentEval, ConeStaticAgainstHandMasks) { checkClip({"cone_static_1080p", 0.84, 0.88}); }
 TEST(SegmentEval, RainwrappedTreelineAgainstHandMasks) { checkClip({"rainwrapped_treeline_430x240", 0.71, 0.75}); }
 // After the cut the silhouettes are not the funnel (docs/segment_eval.md): only the median holds a floor.
 TEST(SegmentEval, DebrisHighviewAgainstHandMasks) { checkClip({"debris_highview_852x480", 0.0, 0.14}); }
