@@ -359,16 +359,7 @@ LayerHit traceDeck(const CloudDeck& deck, const Vec3& o, const Vec3& d, float si
     h.shade = std::clamp(1.0 + 0.5 * (bottom - base) / std::max(1.0, billowMeters), 0.6, 1.4);
     // The depth the particles are drawn in front of or behind it: where its opacity reaches half
     // its own, each sample's optical depth spread evenly over its interval.
-    const double half = -std::log(1.0 - 0.5 * double(h.alpha)) / double(sigmaT);
-    double acc = 0, tHalf = t + kSamples * dt;
-    for (int i = 0; i < kSamples; ++i) {
-        if (taus[i] > 0 && acc + taus[i] >= half) {
-            tHalf = t + (i + std::clamp((half - acc) / taus[i], 0.0, 1.0)) * dt;
-            break;
-        }
-        acc += taus[i];
-    }
-    h.middle = o + d * tHalf;
+    h.middle = o + d * halfOpacityAt(taus, kSamples, t, dt, h.alpha, sigmaT);
     return h;
 }
 

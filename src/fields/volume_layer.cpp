@@ -132,17 +132,18 @@ LayerHit VolumeLayer::previewHit(const DensitySource& source, const Vec3& o, con
     if (first < 0) return h;
     h.alpha = float(1.0 - std::exp(-double(sigmaT) * tau));
     h.point = o + d * (t0 + (first + 0.5) * dt);
-    const double half = -std::log(1.0 - 0.5 * double(h.alpha)) / double(sigmaT);
-    double acc = 0, tHalf = t1;
-    for (int i = 0; i < kSamples; ++i) {
-        if (taus[i] > 0 && acc + taus[i] >= half) {
-            tHalf = t0 + (i + std::clamp((half - acc) / taus[i], 0.0, 1.0)) * dt;
-            break;
-        }
+    h.middle = o + d * halfOpacityAt(taus, kSamples, t0, dt, h.alpha, sigmaT);
+    return h;
+}
+
+double halfOpacityAt(const double* taus, int n, double t0, double dt, float alpha, float sigmaT) {
+    const double half = -std::log(1.0 - 0.5 * double(alpha)) / double(sigmaT);
+    double acc = 0;
+    for (int i = 0; i < n; ++i) {
+        if (taus[i] > 0 && acc + taus[i] >= half) return t0 + (i + std::clamp((half - acc) / taus[i], 0.0, 1.0)) * dt;
         acc += taus[i];
     }
-    h.middle = o + d * tHalf;
-    return h;
+    return t0 + n * dt;
 }
 
 Vec3 VolumeLayer::lookColour(const PlateLook& look) const { return look.deck.linear; }

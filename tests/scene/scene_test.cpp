@@ -266,7 +266,7 @@ TEST(Scene, EverySectionFeedsAStageAndStampsFollowTheSettings) {
     const Scene s = parseScene(text, "/s/x.json");
     const nlohmann::json j = s.toJson();
     std::vector<std::string> fed;
-    for (const char* stage : {"footage", "segment", "fit", "extend", "cache", "render", "preview", "compare"})
+    for (const char* stage : {"footage", "segment", "fit", "extend", "plate", "cache", "render", "preview", "compare"})
         for (const std::string& k : sceneSectionsOf(stage)) fed.push_back(k);
     for (auto it = j.begin(); it != j.end(); ++it) {
         if (it.key() == "version" || it.key() == "name" || it.key() == "output") continue;

@@ -76,6 +76,11 @@ struct LayerHit {
     double shade = 1;     ///< its look colour's factor when no plate colours it
 };
 
+/// Along a ray sampled from t0 in n steps of dt with optical depths `taus` (each spread evenly
+/// over its step), the distance at which the opacity reaches half of `alpha` (the samples' own,
+/// at extinction `sigmaT`); t0 + n dt when rounding keeps it from getting there.
+double halfOpacityAt(const double* taus, int n, double t0, double dt, float alpha, float sigmaT);
+
 class VolumeLayer {
 public:
     virtual ~VolumeLayer() = default;
