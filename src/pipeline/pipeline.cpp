@@ -846,6 +846,7 @@ void runViewStages(RunContext& c) {
     std::vector<int> allFrames;  // every frame of the stages, whichever this run makes
     for (const FitFrame& f : seq.frames) allFrames.push_back(f.frame);
     json renderStamp, previewStamp;
+    std::optional<render::RenderJob> renderJob;  // compare's hero views render its cache alike
     render::RenderOptions renderOptions = scene.render;
     preview::PreviewOptions previewOptions = scene.preview;
     applyPlateLook(scene, matched.has_value(), summary.silhouettes, renderOptions, previewOptions);
@@ -868,6 +869,7 @@ void runViewStages(RunContext& c) {
         const std::string dir = stageDir(scene, "render");
         renderStamp = stageStamp(sceneJson, "render", {{"cache", cacheStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
         render::RenderJob job = renderStageJob(scene, seq, summary, matched, cameras, renderOptions);
+        renderJob = job;
         StageMovie movie(renderOptions.aovs.movie, dir, frames, allFrames, renderStamp, stages.forced("render"));
         stages.perFrame("render", dir, renderStamp, exrFiles(renderOptions.aovs), frames, [&](const std::string& todo) {
             job.frames = todo;
@@ -940,17 +942,25 @@ void runViewStages(RunContext& c) {
             job.out = dir;
             job.fit = summary.motionFit;
             job.movie = scene.compareMovie;
+            if (renderJob && (scene.compareHeroViews || scene.compareTurntable)) {
+                job.heroRender = *renderJob;
+                if (!scene.compareHeroViews) job.heroTurns.clear();
+                job.heroSamples = scene.compareHeroSamples;
+                job.turntable = scene.compareTurntable;
+                job.turntableFrames = scene.compareTurntableFrames;
+            }
             std::error_code ec;  // an earlier run's movies go (they are written again when wanted)
-            for (const char* m : {"preview_vs_render.mp4", "input_vs_render.mp4"}) fs::remove(fs::path(dir) / m, ec);
+            for (const char* m : {"preview_vs_render.mp4", "input_vs_render.mp4", "turntable.mp4"})
+                fs::remove(fs::path(dir) / m, ec);
             if (!extended) {
                 job.footage = scene.footagePath;
                 job.silhouettes = summary.silhouettes;
             }
             preview::runCompare(job);
         });
-        if (scene.compareMovie)
-            for (const char* m : {"preview_vs_render.mp4", "input_vs_render.mp4"})
-                if (fs::exists(fs::path(dir) / m)) summary.compareMovies.push_back((fs::path(dir) / m).string());
+        for (const char* m : {"preview_vs_render.mp4", "input_vs_render.mp4", "turntable.mp4"})
+            if ((scene.compareMovie || std::string(m) == "turntable.mp4") && fs::exists(fs::path(dir) / m))
+                summary.compareMovies.push_back((fs::path(dir) / m).string());
         summary.compareDir = dir;
     }
 }

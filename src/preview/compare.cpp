@@ -291,6 +291,11 @@ FrameComparison measure(const CompareJob& job, const FrameInputs& in) {
             c.looked = true;
             c.previewLook = measureLook(in.preview.rgb, in.preview.alpha, in.input, in.silhouette);
             c.renderLook = measureLook(in.render.rgb, in.render.alpha, in.input, in.silhouette);
+            const ImageF footage = in.input.width() == in.silhouette.width() && in.input.height() == in.silhouette.height()
+                                       ? in.input
+                                       : resampleBox(in.input, in.silhouette.width(), in.silhouette.height());
+            c.footageDetail = measureDetail(footage, in.silhouette);
+            c.renderDetail = measureDetail(toDisplay(in.render.rgb), alphaMask(in.render.funnelAlpha, job.alphaThreshold));
         }
     }
     return c;
@@ -303,7 +308,72 @@ std::string fmt(double v, const char* f = "%.4f") {
     return b;
 }
 
-void writeContactSheet(const CompareJob& job, const std::vector<FrameInputs>& inputs, const std::string& path) {
+/// A hero view as compare keeps it: its display image and its funnel's matte.
+struct HeroImage {
+    double turn = 0;
+    ImageF display;
+    Mask matte;
+};
+
+/// The display image and the funnel's matte (funnel.A with other volumes, else the volume's A)
+/// of a rendered view.
+HeroImage heroImage(const render::Framebuffer& fb, double turn, float threshold) {
+    HeroImage h;
+    h.turn = turn;
+    ImageF linear(fb.width, fb.height, 3);
+    ImageF alpha(fb.width, fb.height, 1);
+    for (size_t i = 0; i < size_t(fb.width) * size_t(fb.height); ++i) {
+        for (int c = 0; c < 3; ++c) linear.data()[3 * i + size_t(c)] = fb.beauty[4 * i + size_t(c)];
+        alpha.data()[i] = fb.mainAlpha.empty() ? fb.volume[4 * i + 3] : fb.mainAlpha[i];
+    }
+    h.display = toDisplay(linear);
+    h.matte = alphaMask(alpha, threshold);
+    return h;
+}
+
+/// The hero job of a frame: the render's job at the hero views' samples, with the camera of the
+/// frame's render EXR when asked.
+render::RenderJob heroJob(const CompareJob& job, int samples, const RenderedFrame& render) {
+    render::RenderJob j = *job.heroRender;
+    j.options.samples = std::max(j.options.samples, samples);
+    if (job.heroCameraFromRender) {
+        j.options.camera = cameraOfRenderedFrame(render);
+        j.options.width = render.rgb.width();
+        j.options.height = render.rgb.height();
+    }
+    return j;
+}
+
+std::string turnText(double deg) {
+    char b[32];
+    std::snprintf(b, sizeof b, "%.0f deg round", deg);
+    return b;
+}
+
+/// DIR/turntable.mp4: frame f from `views` turns evenly spaced over a full turn, each labelled.
+void writeTurntable(const CompareJob& job, const FrameInputs& in, double fps, CompareReport& report) {
+    const int f = in.frame;
+    std::vector<double> turns;
+    for (int i = 0; i < job.turntableFrames; ++i) turns.push_back(360.0 * i / job.turntableFrames);
+    const render::TurnedViews v = render::renderTurnedViews(heroJob(job, 0, in.render), f, turns);
+    MovieOptions mo;
+    mo.fps = fps;
+    MovieWriter movie((fs::path(job.out) / "turntable.mp4").string(), v.images.front().width, v.images.front().height, mo);
+    for (size_t i = 0; i < v.images.size(); ++i) {
+        HeroImage h = heroImage(v.images[i], turns[i], job.alphaThreshold);
+        const std::string t = "frame " + std::to_string(f) + ", " + turnText(turns[i]);
+        const int y = h.display.height() - 22;
+        fillRect(h.display, 0, y, textWidth(t, 2) + 8, h.display.height(), {0, 0, 0}, 0.6f);
+        drawText(h.display, 4, y + 4, t, {1, 1, 1}, 2);
+        movie.addFrame(h.display);
+    }
+    movie.finish();
+    report.turntable = movie.path();
+    report.turntableFrames = movie.frames();
+}
+
+void writeContactSheet(const CompareJob& job, const std::vector<FrameInputs>& inputs,
+                       const std::vector<std::vector<HeroImage>>& heroes, const std::string& path) {
     std::vector<std::string> labels;
     SheetRow input{"input", {}}, sil{"silhouette", {}}, model{"fitted model", {}}, prev{"preview", {}}, rend{"volume render", {}};
     for (const FrameInputs& in : inputs) {
@@ -320,6 +390,11 @@ void writeContactSheet(const CompareJob& job, const std::vector<FrameInputs>& in
     if (!inputs.front().model.empty()) rows.push_back(model);
     rows.push_back(prev);
     rows.push_back(rend);
+    for (size_t k = 0; !heroes.empty() && k < heroes.front().size(); ++k) {
+        SheetRow h{turnText(heroes.front()[k].turn), {}};
+        for (const std::vector<HeroImage>& frame : heroes) h.panels.push_back(frame[k].display);
+        rows.push_back(h);
+    }
     SheetLayout layout;
     layout.panelWidth = job.panelWidth;
     writeImage8(path, makeContactSheet(labels, rows, layout));
@@ -344,6 +419,7 @@ RenderedFrame readRenderedFrame(const std::string& path, int frame) {
     if (!in->readFloat(0, spec.channels, px.data(), error)) throw InputError(where + " cannot be decoded: " + error);
     RenderedFrame f;
     f.path = path;
+    f.frame = frame;
     int a = channel("volume.A");
     f.alphaChannel = "volume.A";
     if (a < 0) {
@@ -368,7 +444,35 @@ RenderedFrame readRenderedFrame(const std::string& path, int frame) {
     if (mode != spec.strings.end()) f.mode = mode->second;
     const auto w2c = spec.matrices.find("worldToCamera");
     if (w2c != spec.matrices.end()) f.worldToCamera = w2c->second;
+    const auto w2n = spec.matrices.find("worldToNDC");
+    if (w2n != spec.matrices.end()) f.worldToNDC = w2n->second;
     return f;
+}
+
+render::CameraOptions cameraOfRenderedFrame(const RenderedFrame& frame) {
+    const std::string where = "frame " + std::to_string(frame.frame) + ": '" + frame.path + "'";
+    if (frame.worldToCamera.size() != 16 || frame.worldToNDC.size() != 16)
+        throw InputError(where + " has no worldToCamera/worldToNDC matrices (expected an EXR written by render)");
+    const auto& m = frame.worldToCamera;
+    // Rows are world axes, columns camera axes (row vectors): column c holds camera axis c.
+    const Vec3 right{m[0], m[4], m[8]}, up{m[1], m[5], m[9]}, fwd{m[2], m[6], m[10]};
+    const Vec3 eye = -(right * double(m[12]) + up * double(m[13]) + fwd * double(m[14]));
+    // A point 2 m ahead and 2 m to the right lands at x_ndc = (1 / tan(half fov) + 1) / 2, with
+    // w = its depth, 2 (an orthographic view's w is 1).
+    const auto& n = frame.worldToNDC;
+    const Vec3 p = eye + fwd * 2.0 + right * 2.0;
+    const double X = p.x * n[0] + p.y * n[4] + p.z * n[8] + n[12];
+    const double W = p.x * n[3] + p.y * n[7] + p.z * n[11] + n[15];
+    const double x = W != 0 ? X / W : 0;
+    if (!(std::fabs(W - 2) < 1e-2) || !(x > 0.5))
+        throw InputError(where + " is not a perspective view (its worldToNDC), so its camera cannot be turned round the funnel");
+    render::CameraOptions o;
+    o.autoFrame = false;
+    o.position = eye;
+    o.lookAt = eye + fwd * 100.0;
+    o.up = {0, 1, 0};
+    o.fovDegrees = 2 * std::atan(1 / (2 * x - 1)) * 180 / 3.14159265358979323846;
+    return o;
 }
 
 void writeExrSequenceMovie(const std::string& pattern, const std::vector<int>& frames, const std::string& moviePath,
@@ -399,6 +503,12 @@ CompareReport runCompare(const CompareJob& given) {
     if (job.out.empty()) throw UsageError("compare needs --out DIR");
     if (!(job.alphaThreshold >= 0 && job.alphaThreshold < 1)) throw UsageError("--alpha-threshold must be in [0, 1)");
     if (job.panelWidth < 16 || job.panelWidth > 4096) throw UsageError("--panel-width must be in [16, 4096]");
+    if (job.turntable && !job.heroRender)
+        throw UsageError("compare --turntable needs the cache the render was made from (--vdb)");
+    if (job.heroRender && (job.heroSamples < 1 || job.heroSamples > 4096))
+        throw UsageError("--hero-spp must be in [1, 4096], found " + std::to_string(job.heroSamples));
+    if (job.turntable && (job.turntableFrames < 8 || job.turntableFrames > 3600))
+        throw UsageError("--turntable-frames must be in [8, 3600], found " + std::to_string(job.turntableFrames));
     if (job.frames == "all" || job.frames.back() == '-')
         throw UsageError("--frames '" + job.frames + "': list the frames to compare (e.g. 1,12,24 or 1-24x4); "
                          "open ranges and 'all' are not supported");
@@ -428,7 +538,30 @@ CompareReport runCompare(const CompareJob& given) {
             logWarn("frame " + std::to_string(c.frame) + ": the two EXRs have different worldToCamera matrices; "
                     "the metrics compare different views (give both the same --position/--look-at)");
 
+    std::vector<std::vector<HeroImage>> heroes;  // per frame, per turn
+    if (job.heroRender && !job.heroTurns.empty())
+        for (size_t i = 0; i < inputs.size(); ++i) {
+            const render::TurnedViews v = render::renderTurnedViews(heroJob(job, job.heroSamples, inputs[i].render), inputs[i].frame,
+                                                                  job.heroTurns);
+            heroes.emplace_back();
+            for (size_t k = 0; k < v.images.size(); ++k) {
+                heroes.back().push_back(heroImage(v.images[k], job.heroTurns[k], job.alphaThreshold));
+                HeroView h;
+                h.turnDegrees = job.heroTurns[k];
+                h.detail = measureDetail(heroes.back().back().display, heroes.back().back().matte);
+                report.frames[i].heroes.push_back(h);
+            }
+        }
+
     ensureOutputDir(job.out);
+    for (size_t i = 0; i < heroes.size(); ++i)
+        for (size_t k = 0; k < heroes[i].size(); ++k) {
+            char name[32];
+            std::snprintf(name, sizeof name, "hero_%03d", int(std::lround(job.heroTurns[k])));
+            HeroView& h = report.frames[i].heroes[k];
+            h.image = framePath(job.out, name, inputs[i].frame, "png");
+            writeImage8(h.image, heroes[i][k].display);
+        }
     for (size_t i = 0; i < inputs.size(); ++i) {
         const ImageF p = toDisplay(inputs[i].preview.rgb), r = toDisplay(inputs[i].render.rgb);
         const ImageF d = differenceImage(p, r);
@@ -439,15 +572,14 @@ CompareReport runCompare(const CompareJob& given) {
         writeImage8(c.difference, d);
     }
     report.contactSheet = (fs::path(job.out) / "contact_sheet.png").string();
-    writeContactSheet(job, inputs, report.contactSheet);
+    writeContactSheet(job, inputs, heroes, report.contactSheet);
     report.summaryJson = (fs::path(job.out) / "summary.json").string();
     report.summaryMarkdown = (fs::path(job.out) / "summary.md").string();
     writeTextFileAtomic(report.summaryJson, compareJson(job, report).dump(2) + "\n");
     writeTextFileAtomic(report.summaryMarkdown, compareMarkdown(job, report));
-    if (job.movie) {
-        const double fps = fit && fit->fps > 0 ? fit->fps : footage && footage->fps() > 0 ? footage->fps() : 24.0;
-        writeCompareMovies(job, footage.get(), fps, report);
-    }
+    const double fps = fit && fit->fps > 0 ? fit->fps : footage && footage->fps() > 0 ? footage->fps() : 24.0;
+    if (job.movie) writeCompareMovies(job, footage.get(), fps, report);
+    if (job.turntable) writeTurntable(job, inputs[inputs.size() / 2], fps, report);
     return report;
 }
 
@@ -460,6 +592,12 @@ const char* const kLookRegions =
 const char* const kLookTargets = "issue 12: silhouette IoU >= 0.90, Lab inside <= 10, storm base <= 15 with alpha >= 0.8, "
                                  "ground <= 20, row-luminance r >= 0.5";
 
+const char* const kDetailFigures =
+    "over the funnel's matte M (the silhouette for the footage; alpha > the threshold of funnel.A, else of the volume's A, "
+    "for a render): outline roughness = RMS of each row's left and right edge about the line fitted to it over the "
+    "2h + 1 rows round it (h = max(2, rows/20)), over M's median width; high-pass L* = RMS of L* minus its Gaussian mean over M (sigma max(1, 0.015 H) px) "
+    "inside M eroded by 2 sigma";
+
 nlohmann::json lookJson(const LookFigures& f) {
     const auto orNull = [](double v) { return v < 0 || !std::isfinite(v) ? nlohmann::json() : nlohmann::json(v); };
     return {{"lab_inside", orNull(f.labInside)},
@@ -471,6 +609,12 @@ nlohmann::json lookJson(const LookFigures& f) {
             {"lab_ground_mean_colour", orNull(f.labGroundMeanColour)},
             {"row_luminance_r", f.rowLuminanceMeasured ? nlohmann::json(f.rowLuminanceR) : nlohmann::json()},
             {"pixels", {{"inside", f.insidePixels}, {"storm_base", f.basePixels}, {"ground", f.groundPixels}}}};
+}
+
+nlohmann::json detailJson(const DetailFigures& f) {
+    const auto orNull = [](double v) { return v < 0 || !std::isfinite(v) ? nlohmann::json() : nlohmann::json(v); };
+    return {{"outline_roughness", orNull(f.outlineRoughness)}, {"high_pass_l", orNull(f.highPassL)},
+            {"rows", f.rows}, {"pixels", f.pixels}};
 }
 
 }  // namespace
@@ -490,11 +634,28 @@ nlohmann::json compareJson(const CompareJob& job, const CompareReport& report) {
                           {"cameras_match", c.camerasMatch}, {"side_by_side", c.sideBySide},
                           {"difference", c.difference}});
         if (c.looked) frames.back()["look"] = {{"preview", lookJson(c.previewLook)}, {"render", lookJson(c.renderLook)}};
+        if (c.looked || !c.heroes.empty()) {
+            nlohmann::json d;
+            if (c.looked) {
+                d["footage"] = detailJson(c.footageDetail);
+                d["render"] = detailJson(c.renderDetail);
+            }
+            nlohmann::json h = nlohmann::json::array();
+            for (const HeroView& v : c.heroes) {
+                nlohmann::json e = detailJson(v.detail);
+                e["turn_degrees"] = v.turnDegrees;
+                e["image"] = v.image;
+                h.push_back(e);
+            }
+            d["heroes"] = h;
+            frames.back()["detail"] = d;
+        }
     }
     return {{"format", "tornadovdb-compare"}, {"version", 1}, {"tool", std::string("tornadovdb ") + TORNADO_VERSION},
             {"preview", job.preview}, {"render", job.render}, {"footage", job.footage},
             {"silhouettes", job.silhouettes}, {"fit", job.fit}, {"alpha_threshold", job.alphaThreshold},
             {"contact_sheet", report.contactSheet}, {"look_regions", kLookRegions}, {"look_targets", kLookTargets},
+            {"detail_figures", kDetailFigures}, {"turntable", report.turntable.empty() ? nlohmann::json() : nlohmann::json(report.turntable)},
             {"frames", frames}};
 }
 
@@ -531,7 +692,27 @@ std::string compareMarkdown(const CompareJob& job, const CompareReport& report) 
             row("render", c.renderLook, c.renderSilhouetteIoU);
         }
     }
+    const bool heroes = std::any_of(report.frames.begin(), report.frames.end(), [](const FrameComparison& c) { return !c.heroes.empty(); });
+    const bool details = heroes || std::any_of(report.frames.begin(), report.frames.end(), [](const FrameComparison& c) { return c.looked; });
+    if (details) {
+        s += "\n## Seen from round the funnel\n\n" + std::string(kDetailFigures) +
+             ". A surface of revolution scores about 0 on both; the footage's figures are of its one view.\n\n";
+        s += "| frame | view | outline roughness | high-pass L* | rows |\n|---:|---|---:|---:|---:|\n";
+        const auto row = [&](int frame, const std::string& view, const DetailFigures& f) {
+            s += "| " + std::to_string(frame) + " | " + view + " | " + opt(f.outlineRoughness, "%.4f") + " | " +
+                 opt(f.highPassL, "%.2f") + " | " + std::to_string(f.rows) + " |\n";
+        };
+        for (const FrameComparison& c : report.frames) {
+            if (c.looked) {
+                row(c.frame, "footage", c.footageDetail);
+                row(c.frame, "render (matched view)", c.renderDetail);
+            }
+            for (const HeroView& h : c.heroes) row(c.frame, "render, " + turnText(h.turnDegrees), h.detail);
+        }
+    }
     s += "\nContact sheet: `" + report.contactSheet + "`\n";
+    if (!report.turntable.empty())
+        s += "Turntable: `" + report.turntable + "` (" + std::to_string(report.turntableFrames) + " frames)\n";
     return s;
 }
 

@@ -174,4 +174,107 @@ LookFigures measureLook(const ImageF& renderLinear, const ImageF& renderAlpha, c
     return f;
 }
 
+namespace {
+
+/// Separable Gaussian blur of a single-channel w x h image (edges clamped).
+std::vector<double> gaussianBlur(const std::vector<double>& v, int w, int h, double sigma) {
+    const int r = std::max(1, int(std::ceil(3 * sigma)));
+    std::vector<double> k(size_t(2 * r + 1));
+    double sum = 0;
+    for (int i = -r; i <= r; ++i) sum += k[size_t(i + r)] = std::exp(-0.5 * i * i / (sigma * sigma));
+    for (double& x : k) x /= sum;
+    std::vector<double> tmp(v.size()), out(v.size());
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            double a = 0;
+            for (int i = -r; i <= r; ++i) a += k[size_t(i + r)] * v[size_t(y) * w + std::clamp(x + i, 0, w - 1)];
+            tmp[size_t(y) * w + x] = a;
+        }
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            double a = 0;
+            for (int i = -r; i <= r; ++i) a += k[size_t(i + r)] * tmp[size_t(std::clamp(y + i, 0, h - 1)) * w + x];
+            out[size_t(y) * w + x] = a;
+        }
+    return out;
+}
+
+}  // namespace
+
+DetailFigures measureDetail(const ImageF& display, const Mask& matte) {
+    TORNADO_CHECK(display.width() == matte.width() && display.height() == matte.height() && display.channels() >= 3);
+    const int W = matte.width(), H = matte.height();
+    DetailFigures f;
+    // Outline: each row's extreme pixels.
+    std::vector<double> left, right, width;
+    for (int y = 0; y < H; ++y) {
+        int xl = -1, xr = -1;
+        for (int x = 0; x < W; ++x)
+            if (matte.at(x, y)) {
+                if (xl < 0) xl = x;
+                xr = x;
+            }
+        if (xl < 0) continue;
+        left.push_back(xl);
+        right.push_back(xr);
+        width.push_back(xr - xl + 1);
+    }
+    f.rows = int(left.size());
+    if (f.rows >= 8) {
+        std::vector<double> sorted = width;
+        std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+        const double w = sorted[sorted.size() / 2];
+        // The smooth edge: a straight line fitted over the 2h + 1 rows round each row, so the
+        // funnel's taper and flare do not count, its raggedness does.
+        const int h = std::max(2, f.rows / 20);
+        double sq = 0;
+        for (const std::vector<double>* e : {&left, &right})
+            for (int i = 0; i < f.rows; ++i) {
+                double s0 = 0, s1 = 0, s2 = 0, t0 = 0, t1 = 0;
+                for (int j = std::max(0, i - h); j <= std::min(f.rows - 1, i + h); ++j) {
+                    const double u = j - i, v = (*e)[size_t(j)];
+                    s0 += 1, s1 += u, s2 += u * u, t0 += v, t1 += u * v;
+                }
+                const double det = s0 * s2 - s1 * s1;
+                const double at = det > 0 ? (s2 * t0 - s1 * t1) / det : t0 / s0;  // the line at u = 0
+                const double d = (*e)[size_t(i)] - at;
+                sq += d * d;
+            }
+        f.outlineRoughness = std::sqrt(sq / (2.0 * f.rows)) / std::max(1.0, w);
+    }
+    // Texture: L* minus its masked local mean.
+    const double sigma = std::max(1.0, 0.015 * H);
+    std::vector<double> L(size_t(W) * H), M(size_t(W) * H);
+    for (int y = 0; y < H; ++y)
+        for (int x = 0; x < W; ++x) {
+            const size_t i = size_t(y) * W + x;
+            const auto dec = [&](int c) { return srgbDecode(std::clamp(display.at(x, y, c), 0.f, 1.f)); };
+            L[i] = linearSrgbToLab(dec(0), dec(1), dec(2)).L;
+            M[i] = matte.at(x, y) ? 1.0 : 0.0;
+        }
+    std::vector<double> LM(L.size());
+    for (size_t i = 0; i < L.size(); ++i) LM[i] = L[i] * M[i];
+    const std::vector<double> bl = gaussianBlur(LM, W, H, sigma), bm = gaussianBlur(M, W, H, sigma);
+    // Eroded by 2 sigma: where a disc of that radius around the pixel lies inside M.
+    const int e = int(std::ceil(2 * sigma));
+    double sq = 0;
+    int n = 0;
+    for (int y = e; y < H - e; ++y)
+        for (int x = e; x < W - e; ++x) {
+            if (!matte.at(x, y)) continue;
+            bool inside = true;
+            for (int dy = -e; dy <= e && inside; ++dy)
+                for (int dx = -e; dx <= e && inside; ++dx)
+                    if (dx * dx + dy * dy <= e * e && !matte.at(x + dx, y + dy)) inside = false;
+            if (!inside) continue;
+            const size_t i = size_t(y) * W + x;
+            const double d = L[i] - bl[i] / std::max(bm[i], 1e-9);
+            sq += d * d;
+            ++n;
+        }
+    f.pixels = n;
+    if (n >= 16) f.highPassL = std::sqrt(sq / n);
+    return f;
+}
+
 }  // namespace tornado::preview

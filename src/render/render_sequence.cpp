@@ -287,6 +287,41 @@ PlateGains plateExposure(FrameScene scene, const RenderOptions& o, const CameraO
     return g;
 }
 
+/// The gains every frame of `job` renders with: medium.exposure, times medium.match_plate's
+/// (plateExposure) from the sequence's first frame on disk when the job's view is the plate's
+/// camera. `scene` and `plateImage` are frame f's (f's own are used when f is that frame).
+PlateGains sequenceGains(const RenderJob& job, Footage* plate, const ImageF& plateImage, int f, const FrameScene& scene,
+                         float calibration) {
+    const RenderOptions& o = job.options;
+    PlateGains out;
+    out.funnel = std::exp2(o.medium.exposure);
+    if (!plate || !o.medium.matchPlate || o.camera.autoFrame || !sameView(o.camera, *job.plateCamera)) return out;
+    int anchor = job.vdb.find('#') != std::string::npos ? framesOnDisk(job.vdb).first : f;
+    const std::string anchorPath = expandFramePattern(job.vdb, anchor);
+    if (!fs::exists(anchorPath)) anchor = f;
+    // The anchor's view and plate cameras: one pinhole, each with its image motion.
+    const int g = plateFrameOf(job, *plate, anchor);
+    const Affine2 none;
+    const auto motionOf = [&](const std::map<int, Affine2>& m, int k) {
+        const auto it = m.find(k);
+        return (it == m.end() ? none : it->second).rescaled(
+            job.motionWidth > 0 ? double(plateImage.width()) / job.motionWidth : 1.0);
+    };
+    const Affine2 viewToPlate = motionOf(job.plateMotion, g) * motionOf(job.viewMotion, anchor).inverse();
+    const CameraOptions view = movedCamera(o.camera, job.viewMotion, anchor, job.motionWidth);
+    PlateGains pg;
+    if (anchor == f) {
+        pg = plateExposure(scene, o, view, plateImage, viewToPlate, f);
+    } else {
+        const VdbFrame av = loadVdbFrame(anchorPath, o.medium.gridName, "", o.medium.sampler, o.medium.up,
+                                         o.medium.colourGridName);
+        pg = plateExposure(volumesOf(job, anchor, av, calibration), o, view, framePlate(*plate, g), viewToPlate, anchor);
+    }
+    out.funnel *= pg.funnel;
+    out.volumes *= pg.volumes;
+    return out;
+}
+
 }  // namespace
 
 BBox3 sequenceFraming(const RenderJob& job, int f, const BBox3& loaded) {
@@ -349,6 +384,80 @@ std::vector<std::vector<DebrisParticle>> simulateDebris(const RenderJob& job) {
         if (!debris.system) continue;
         for (size_t i = 0; i < debris.system->particles().size(); ++i)
             if (debris.system->released(i)) out.back().push_back(debris.system->particles()[i]);
+    }
+    return out;
+}
+
+CameraOptions turnedCamera(const Camera& camera, const CameraOptions& options, double degrees, double axisX,
+                           double axisZ) {
+    const double a = degrees * 3.14159265358979323846 / 180, c = std::cos(a), s = std::sin(a);
+    // Counter-clockwise seen from +Y: +X turns toward -Z.
+    const auto turn = [&](const Vec3& p) {
+        const double x = p.x - axisX, z = p.z - axisZ;
+        return Vec3{axisX + c * x + s * z, p.y, axisZ - s * x + c * z};
+    };
+    const Vec3 eye{camera.eye().x, camera.eye().y, camera.eye().z};
+    const Vec3 fwd{camera.forward().x, camera.forward().y, camera.forward().z};
+    // Look at the point of the view axis nearest the turning axis, so the view stays on the funnel.
+    const double hx = fwd.x, hz = fwd.z, h2 = hx * hx + hz * hz;
+    const double t = h2 > 1e-12 ? std::max(1.0, ((axisX - eye.x) * hx + (axisZ - eye.z) * hz) / h2) : 1.0;
+    CameraOptions o = options;
+    o.autoFrame = false;
+    o.imageMotion = Affine2();
+    o.imageMotionWidth = 0;
+    o.position = turn(eye);
+    o.lookAt = turn(eye + fwd * t);
+    if (camera.perspective()) {
+        o.focalLengthMm = 0;
+        o.fovDegrees = 2 * std::atan(0.5 * camera.width() / camera.focalPixels()) * 180 / 3.14159265358979323846;
+    }
+    return o;
+}
+
+TurnedViews renderTurnedViews(const RenderJob& given, int f, const std::vector<double>& turnDegrees) {
+    RenderJob job = given;
+    RenderOptions& o = job.options;
+    o.debris.count = 0;
+    o.check();
+    const std::string vdbPath = expandFramePattern(job.vdb, f);
+    if (!fs::exists(vdbPath)) throw InputError("frame " + std::to_string(f) + ": '" + vdbPath + "' does not exist");
+    checkVolumeFrames(job, {f});
+    VdbFrame vdb = loadVdbFrame(vdbPath, o.medium.gridName, "", o.medium.sampler, o.medium.up, o.medium.colourGridName);
+    TurnedViews out;
+    out.framing = vdb.framing;
+    const BBox3 framed = sequenceFraming(job, f, vdb.framing);
+    const Camera own(o.camera, o.width, o.height, framed);
+    const float calibration = densityCalibration(job, vdbPath, vdb.densityScaleHint);
+    std::unique_ptr<Footage> plate;
+    ImageF plateImage;
+    std::unique_ptr<Camera> plateCamera;
+    if (!job.plate.empty() && job.plateCamera &&
+        ((o.ground.enabled && o.ground.texture == GroundTexture::Plate) || o.medium.matchPlate)) {
+        FootageOptions fo;
+        fo.workingWidth = job.plateWidth;
+        plate = std::make_unique<Footage>(job.plate, fo);
+        const int g = plateFrameOf(job, *plate, f);
+        plateImage = framePlate(*plate, g);
+        plateCamera = std::make_unique<Camera>(movedCamera(*job.plateCamera, job.plateMotion, g, job.motionWidth),
+                                               plateImage.width(), plateImage.height(), BBox3{});
+    }
+    FrameScene scene = volumesOf(job, f, vdb, calibration);
+    if (plate) {
+        scene.plate = &plateImage;
+        scene.plateCamera = plateCamera.get();
+    }
+    const PlateGains pg = sequenceGains(job, plate.get(), plateImage, f, scene, calibration);
+    scene.volumeGain = pg.funnel;
+    scene.volumesGain = pg.volumes;
+    const double ax = 0.5 * (vdb.framing.min.x + vdb.framing.max.x), az = 0.5 * (vdb.framing.min.z + vdb.framing.max.z);
+    DebrisState none;
+    for (const double deg : turnDegrees) {
+        throwIfInterrupted();
+        out.cameras.emplace_back(turnedCamera(own, o.camera, deg, ax, az), o.width, o.height, BBox3{});
+        const std::unique_ptr<GeometryScene> geometry = buildGeometry(o, none, out.cameras.back());
+        scene.geometry = geometry && !geometry->empty() ? geometry.get() : nullptr;
+        out.images.push_back(renderFrame(scene, out.cameras.back(), o, nullptr));
+        scene.geometry = nullptr;
     }
     return out;
 }
@@ -424,34 +533,9 @@ RenderReport renderSequence(const RenderJob& job) {
         }
         if (gain < 0) {
             // The plate-matched exposure, from the sequence's first frame on disk (as the calibration).
-            gain = std::exp2(o.medium.exposure);
-            volumesGain = 1;
-            if (plate && o.medium.matchPlate && !o.camera.autoFrame && sameView(o.camera, *job.plateCamera)) {
-                int anchor = job.vdb.find('#') != std::string::npos ? framesOnDisk(job.vdb).first : f;
-                const std::string anchorPath = expandFramePattern(job.vdb, anchor);
-                if (!fs::exists(anchorPath)) anchor = f;
-                // The anchor's view and plate cameras: one pinhole, each with its image motion.
-                const int g = plateFrameOf(job, *plate, anchor);
-                const Affine2 none;
-                const auto motionOf = [&](const std::map<int, Affine2>& m, int k) {
-                    const auto it = m.find(k);
-                    return (it == m.end() ? none : it->second).rescaled(
-                        job.motionWidth > 0 ? double(plateImage.width()) / job.motionWidth : 1.0);
-                };
-                const Affine2 viewToPlate = motionOf(job.plateMotion, g) * motionOf(job.viewMotion, anchor).inverse();
-                const CameraOptions view = movedCamera(o.camera, job.viewMotion, anchor, job.motionWidth);
-                PlateGains pg;
-                if (anchor == f) {
-                    pg = plateExposure(scene, o, view, plateImage, viewToPlate, f);
-                } else {
-                    const VdbFrame av = loadVdbFrame(anchorPath, o.medium.gridName, "", o.medium.sampler, o.medium.up,
-                                                     o.medium.colourGridName);
-                    pg = plateExposure(volumesOf(job, anchor, av, calibration), o, view, framePlate(*plate, g),
-                                       viewToPlate, anchor);
-                }
-                gain *= pg.funnel;
-                volumesGain *= pg.volumes;
-            }
+            const PlateGains pg = sequenceGains(job, plate.get(), plateImage, f, scene, calibration);
+            gain = pg.funnel;
+            volumesGain = pg.volumes;
         }
         scene.volumeGain = gain;
         scene.volumesGain = volumesGain;

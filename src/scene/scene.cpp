@@ -139,6 +139,15 @@ SceneTable compareSection() {
     t.value("frames", &Scene::compareFrames, "frames to compare (\"\" = first, middle and last)").textFromNumbers();
     t.value("movie", &Scene::compareMovie,
             "also write compare/preview_vs_render.mp4 and compare/input_vs_render.mp4 over every frame (H.264)");
+    t.value("hero_views", &Scene::compareHeroViews,
+            "also render the cache from 45 and 90 degrees round the funnel (the matched camera's distance and "
+            "height): contact-sheet rows and detail figures beside the footage's");
+    t.value("hero_samples", &Scene::compareHeroSamples, "samples per pixel of the hero views (at least the render's)",
+            {1, 4096});
+    t.value("turntable", &Scene::compareTurntable,
+            "also write compare/turntable.mp4: the middle compared frame from a full turn round the funnel", {},
+            "--turntable");
+    t.value("turntable_frames", &Scene::compareTurntableFrames, "views in the turntable's turn", {8, 3600});
     return t;
 }
 

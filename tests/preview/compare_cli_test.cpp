@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -13,6 +14,7 @@
 #include <OpenImageIO/imageio.h>
 #include <nlohmann/json.hpp>
 
+#include "../common/movie_probe.h"
 #include "../common/scratch_dir.h"
 #include "../shape/synthetic_fit.h"
 #include "tornado/core/atomic_file.h"
@@ -229,6 +231,76 @@ TEST(CompareCli, LooksLikeTheFootageFiguresPerFrame) {
     }
     EXPECT_NE(r.out.find("## Looks like the footage"), std::string::npos) << r.out;
     EXPECT_NE(r.out.find("| 2 | render | 1.000 |"), std::string::npos) << r.out;
+}
+
+// The hero views: compare renders the cache from 45 and 90 degrees round the funnel (the render's
+// camera turned about the funnel's axis, the same distance and height), as contact-sheet rows,
+// PNGs and detail figures; --turntable writes a full turn as a movie of the asked frames.
+TEST(CompareCli, HeroViewsAndTheTurntableFromTheCache) {
+    const ScratchDir scratch("tornado_compare_hero");
+    const std::string& dir = scratch.path();
+    tornado::writeFitJson(dir + "/fit.json", tornado::testing::syntheticFit(1));
+    ASSERT_EQ(tool("cache --fit " + dir + "/fit.json --frames 1 --voxel-size 2 --out " + dir + "/cache", dir).code, 0);
+    fs::create_directories(dir + "/r");
+    const ToolRun rr = tool("render --vdb " + dir + "/cache/tornado.0001.vdb --out " + dir +
+                                "/r/tornado.0001.exr --res 96x54 --spp 1 --position 0,60,700 --look-at 0,60,0 --fov 40",
+                            dir);
+    ASSERT_EQ(rr.code, 0) << rr.err;
+    // Without the cache there is nothing to turn: refused before any output.
+    const ToolRun no = tool("compare --preview " + dir + "/r --render " + dir + "/r --frames 1 --out " + dir + "/no --turntable", dir);
+    EXPECT_EQ(no.code, 2) << no.err;
+    EXPECT_NE(no.err.find("--vdb"), std::string::npos) << no.err;
+    EXPECT_FALSE(fs::exists(dir + "/no"));
+    const ToolRun r = tool("compare --preview " + dir + "/r --render " + dir + "/r --frames 1 --out " + dir +
+                               "/cmp --panel-width 96 --vdb " + dir + "/cache/tornado.####.vdb --hero-spp 2 --turntable",
+                           dir);
+    ASSERT_EQ(r.code, 0) << r.err;
+    for (const char* f : {"hero_045.0001.png", "hero_090.0001.png", "turntable.mp4", "contact_sheet.png"})
+        EXPECT_TRUE(fs::exists(dir + "/cmp/" + f)) << f;
+    const nlohmann::json j = nlohmann::json::parse(slurp(dir + "/cmp/summary.json"));
+    const auto& heroes = j["frames"][0]["detail"]["heroes"];
+    ASSERT_EQ(heroes.size(), 2u) << j.dump();
+    EXPECT_EQ(heroes[0]["turn_degrees"].get<double>(), 45.0);
+    EXPECT_EQ(heroes[1]["turn_degrees"].get<double>(), 90.0);
+    for (const auto& h : heroes) EXPECT_GT(h["rows"].get<int>(), 8) << "the funnel is in view: " << h;
+    EXPECT_NE(r.out.find("## Seen from round the funnel"), std::string::npos) << r.out;
+    EXPECT_NE(r.out.find("90 deg round"), std::string::npos) << r.out;
+    const tornado::test::DecodedMovie m = tornado::test::decodeMovie(dir + "/cmp/turntable.mp4");
+    EXPECT_EQ(m.frames.size(), 48u);
+    EXPECT_EQ(m.width, 96);
+    // The contact sheet has two more rows than without the cache.
+    const ToolRun plain = tool("compare --preview " + dir + "/r --render " + dir + "/r --frames 1 --out " + dir +
+                                   "/plain --panel-width 96", dir);
+    ASSERT_EQ(plain.code, 0) << plain.err;
+    int hw = 0, hh = 0, pw = 0, ph = 0;
+    {
+        const tornado::ImageF a = tornado::readImageRGB(dir + "/cmp/contact_sheet.png"), b = tornado::readImageRGB(dir + "/plain/contact_sheet.png");
+        hw = a.width(), hh = a.height(), pw = b.width(), ph = b.height();
+    }
+    EXPECT_EQ(hw, pw);
+    EXPECT_GT(hh, ph + 2 * 50) << "two rows of 54-px panels at width 96";
+}
+
+// The turned camera keeps its distance from the funnel's axis and its height, and turns
+// counter-clockwise seen from above (+Z toward +X), looking at the axis.
+TEST(CompareCli, HeroCameraTurnsRoundTheAxisAtItsDistanceAndHeight) {
+    tornado::render::CameraOptions o;
+    o.autoFrame = false;
+    o.position = {30, 2, 1000};
+    o.lookAt = {30, 150, 0};
+    o.fovDegrees = 50;
+    const tornado::render::Camera cam(o, 160, 90, tornado::BBox3{});
+    const tornado::render::CameraOptions t = tornado::render::turnedCamera(cam, o, 90, 30, 0);
+    EXPECT_NEAR(t.position.x, 1030, 1e-6);
+    EXPECT_NEAR(t.position.y, 2, 1e-6);
+    EXPECT_NEAR(t.position.z, 0, 1e-6);
+    EXPECT_NEAR(t.lookAt.x, 30, 1e-3) << "the view stays on the axis";
+    EXPECT_NEAR(t.lookAt.z, 0, 1e-3);
+    EXPECT_NEAR(t.fovDegrees, 50, 1e-3);
+    const tornado::render::CameraOptions h = tornado::render::turnedCamera(cam, o, 45, 30, 0);
+    EXPECT_NEAR(std::hypot(h.position.x - 30, h.position.z), 1000, 1e-6);
+    EXPECT_GT(h.position.x, 30);
+    EXPECT_GT(h.position.z, 0);
 }
 
 TEST(CompareCli, MissingFrameIsRefusedNamingFileAndFrame) {

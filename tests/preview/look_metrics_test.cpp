@@ -114,3 +114,40 @@ TEST(LookMetrics, EmptySilhouetteMeasuresNothing) {
     EXPECT_LT(l.alphaBase, 0);
     EXPECT_FALSE(l.rowLuminanceMeasured);
 }
+
+// A vase (a smooth, flat-shaded cone) measures near 0 on both detail figures; a ragged funnel
+// with a textured inside measures well above it.
+TEST(DetailFigures, TellAVaseFromARaggedTexturedFunnel) {
+    const int w = 160, h = 120;
+    ImageF vaseImage(w, h, 3, 0.3f), rough(w, h, 3, 0.3f);
+    Mask vase(w, h, 1, 0), ragged(w, h, 1, 0);
+    uint32_t state = 7;
+    const auto rnd = [&] { state = state * 1664525u + 1013904223u; return double(state >> 8) / double(1u << 24); };
+    for (int y = 10; y < 110; ++y) {
+        const double half = 8 + 0.25 * (110 - y);  // wider at the top
+        const double jl = 4 * (rnd() - 0.5), jr = 4 * (rnd() - 0.5);
+        for (int x = 0; x < w; ++x) {
+            const double dx = x + 0.5 - 0.5 * w;
+            if (std::abs(dx) < half) vase.at(x, y) = 255;
+            if (dx > -half + jl && dx < half + jr) {
+                ragged.at(x, y) = 255;
+                // Streaks a few pixels wide, vertical, of a tenth of the grey's brightness.
+                const float t = 0.08f * float(std::sin(0.9 * x + 0.2 * y) + std::sin(0.37 * x * 1.7 + 0.05 * y));
+                for (int c = 0; c < 3; ++c) rough.at(x, y, c) = 0.4f + t;
+            }
+        }
+    }
+    const DetailFigures v = measureDetail(vaseImage, vase), r = measureDetail(rough, ragged);
+    EXPECT_EQ(v.rows, 100);
+    EXPECT_LT(v.outlineRoughness, 0.01);
+    EXPECT_LT(v.highPassL, 0.01);
+    EXPECT_GT(r.outlineRoughness, 0.02);
+    EXPECT_GT(r.highPassL, 2.0);
+    EXPECT_GT(r.pixels, 500);
+    // Too small a matte is not measured.
+    Mask tiny(w, h, 1, 0);
+    for (int y = 0; y < 4; ++y) tiny.at(80, 50 + y) = 255;
+    const DetailFigures t = measureDetail(vaseImage, tiny);
+    EXPECT_EQ(t.outlineRoughness, kNotMeasured);
+    EXPECT_EQ(t.highPassL, kNotMeasured);
+}

@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "commands.h"
+#include "tornado/core/error.h"
 #include "tornado/preview/compare.h"
 
 namespace tornado::cli {
@@ -29,12 +30,36 @@ void addCompareCommand(CLI::App& root) {
                             "--movie", j->movie,
                             "also write DIR/preview_vs_render.mp4 and, with --footage, DIR/input_vs_render.mp4: "
                             "every frame both sequences have, side by side (H.264)");
-                        return [j]() {
+                        auto vdb = std::make_shared<std::string>();
+                        auto volumes = std::make_shared<std::vector<std::string>>();
+                        app.add_option("--vdb", *vdb,
+                                       "the cache the render was made from ('cache/tornado.####.vdb'): also render each "
+                                       "frame from 45 and 90 degrees round the funnel (the render EXR's camera turned "
+                                       "about the funnel's axis, same distance and height; default render settings) as "
+                                       "contact-sheet rows and hero_DDD.####.png, with their detail figures");
+                        app.add_option("--volume", *volumes, "another volume of the cache (the deck, 'cache/deck.####.vdb'); repeatable");
+                        app.add_option("--hero-spp", j->heroSamples, "samples per pixel of the hero views (at least the render's)")
+                            ->capture_default_str();
+                        app.add_flag("--turntable", j->turntable,
+                                     "with --vdb: also DIR/turntable.mp4, the middle frame seen from a full turn round the funnel");
+                        app.add_option("--turntable-frames", j->turntableFrames, "views in the turntable's turn")->capture_default_str();
+                        return [j, vdb, volumes]() {
+                            if (!vdb->empty()) {
+                                render::RenderJob h;
+                                h.vdb = *vdb;
+                                h.volumes = *volumes;
+                                j->heroRender = h;
+                                j->heroCameraFromRender = true;
+                            } else if (!volumes->empty()) {
+                                throw UsageError("compare --volume needs --vdb (the cache the render was made from)");
+                            }
                             const preview::CompareReport r = preview::runCompare(*j);
                             std::printf("%s", preview::compareMarkdown(*j, r).c_str());
                             std::printf("summary: %s, %s\n", r.summaryMarkdown.c_str(), r.summaryJson.c_str());
                             for (const std::string& m : r.movies)
                                 std::printf("movie: %s (%d frames)\n", m.c_str(), r.movieFrames);
+                            if (!r.turntable.empty())
+                                std::printf("turntable: %s (%d frames)\n", r.turntable.c_str(), r.turntableFrames);
                             return 0;
                         };
                     });

@@ -12,6 +12,7 @@
 /// movies (CompareJob::movie: input | render and preview | render over the whole sequence) are
 /// written last.
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -19,12 +20,14 @@
 
 #include "tornado/core/image.h"
 #include "tornado/preview/look_metrics.h"
+#include "tornado/render/render_sequence.h"
 
 namespace tornado::preview {
 
 /// A rendered frame read back from an EXR written by `render` or `preview`.
 struct RenderedFrame {
     std::string path;
+    int frame = 0;
     ImageF rgb;                 ///< linear beauty RGB
     ImageF alpha;               ///< volume.A when present (the tornado's own opacity), else A, else 1
     std::string alphaChannel;   ///< which channel `alpha` came from
@@ -35,7 +38,13 @@ struct RenderedFrame {
     double renderSeconds = -1;  ///< tornado:renderSeconds (-1 when absent)
     std::string mode;           ///< tornado:volumeMode ("" when absent)
     std::vector<float> worldToCamera;  ///< 16 values, empty when absent
+    std::vector<float> worldToNDC;     ///< 16 values, empty when absent
 };
+
+/// The pinhole an EXR's worldToCamera and worldToNDC describe (placed at its eye, looking along
+/// its view axis, its horizontal field of view; a clip's image motion is not recovered). Throws
+/// InputError naming the file when the matrices are missing or not a perspective view.
+render::CameraOptions cameraOfRenderedFrame(const RenderedFrame& frame);
 
 /// Reads `path` as the EXR of `frame` (frame only names it in messages). Throws InputError
 /// naming the file and frame when it is missing, unreadable or has no R, G, B channels.
@@ -64,6 +73,29 @@ struct CompareJob {
     /// (the input frame, scaled to the render's height, | render). H.264 through ffmpeg
     /// (core/movie_writer.h), at the fit's frame rate (else the footage's, else 24 fps).
     bool movie = false;
+    /// The render job that made `render` (its cache, other volumes, plate and options): with it,
+    /// each compared frame is also rendered from `heroTurns` degrees round the funnel
+    /// (render::renderTurnedViews: the job's camera turned about the funnel's axis, keeping its
+    /// distance and height) at max(heroSamples, the job's samples) samples, as rows of the
+    /// contact sheet, DIR/hero_DDD.####.png, and the detail figures (measureDetail) of every view
+    /// beside the footage's.
+    std::optional<render::RenderJob> heroRender;
+    /// The hero views turn the camera of the render's EXR of each frame (cameraOfRenderedFrame)
+    /// at its size, in place of heroRender's (`compare --vdb`).
+    bool heroCameraFromRender = false;
+    std::vector<double> heroTurns{45, 90};
+    int heroSamples = 16;
+    /// With heroRender: DIR/turntable.mp4, the middle compared frame seen from turntableFrames
+    /// views a full turn round the funnel (the job's samples), at the fit's frame rate.
+    bool turntable = false;
+    int turntableFrames = 48;
+};
+
+/// One hero view of a frame.
+struct HeroView {
+    double turnDegrees = 0;
+    DetailFigures detail;
+    std::string image;  ///< the PNG written
 };
 
 /// The figures of one frame.
@@ -76,6 +108,11 @@ struct FrameComparison {
     bool camerasMatch = true;  ///< worldToCamera of both headers agree (or one is absent)
     bool looked = false;       ///< footage and silhouette given (and of the images' aspect): the look figures below
     LookFigures previewLook, renderLook;
+    /// Detail figures (look_metrics.h measureDetail) of the footage frame over its silhouette and
+    /// of the render over its funnel matte (both only with footage and silhouettes), and of each
+    /// hero view over its own funnel matte.
+    DetailFigures footageDetail, renderDetail;
+    std::vector<HeroView> heroes;
     std::string sideBySide, difference;  ///< files written
 };
 
@@ -85,6 +122,8 @@ struct CompareReport {
     std::string contactSheet, summaryMarkdown, summaryJson;
     std::vector<std::string> movies;  ///< the movies written (job.movie)
     int movieFrames = 0;              ///< frames in each movie
+    std::string turntable;            ///< the turntable movie written ("" = none)
+    int turntableFrames = 0;
 };
 
 /// Runs the comparison. Throws UsageError for a bad request, InputError (file, frame, found vs

@@ -48,4 +48,24 @@ ImageF resampleBox(const ImageF& image, int w, int h);
 LookFigures measureLook(const ImageF& renderLinear, const ImageF& renderAlpha, const ImageF& footageDisplay,
                         const Mask& silhouette);
 
+/// What tells a smooth vase from a turbulent funnel in one image, whatever the camera: of the
+/// funnel's matte M (a mask of the image's size), with H the image's height and w the median
+/// width of M's rows:
+/// - outline roughness: per row of M, its leftmost and rightmost pixel; each edge's smooth
+///   version at a row is the straight line fitted (least squares) to it over the 2h + 1 rows
+///   round that row, h = max(2, rows / 20) (a taper or a flare is smooth); the RMS of the edges
+///   about their smooth versions over w (near 0 for a surface of revolution drawn on a pixel
+///   grid, a few hundredths for a ragged edge);
+/// - high-pass L*: L* of the image, minus its mean over M under a Gaussian of sigma
+///   max(1, 0.015 H) px (normalised by the blurred M, so the background does not leak in); the
+///   RMS over M eroded by 2 sigma (the edge's step left out): the texture's contrast, in L* units.
+struct DetailFigures {
+    double outlineRoughness = kNotMeasured;
+    double highPassL = kNotMeasured;
+    int rows = 0, pixels = 0;  ///< rows of M, pixels of the eroded M
+};
+/// Measures `display` (sRGB in [0, 1], 3 channels) over `matte` (its size; CHECKed). A matte of
+/// fewer than 8 rows or an eroded matte of fewer than 16 pixels leaves that figure not measured.
+DetailFigures measureDetail(const ImageF& display, const Mask& matte);
+
 }  // namespace tornado::preview

@@ -12,6 +12,7 @@
 #include "tornado/render/camera.h"
 #include "tornado/render/debris.h"
 #include "tornado/render/render_options.h"
+#include "tornado/render/renderer.h"
 
 namespace tornado {
 class Footage;
@@ -76,6 +77,23 @@ float densityCalibration(const RenderJob& job, const std::string& vdbPath, doubl
 /// The plate of output frame f: the clip's frame f (its first or last past its ends), linear RGB.
 /// (The render's ground.texture plate and the sprite preview's.)
 ImageF framePlate(Footage& plate, int f);
+/// Frame f of `job` seen from around the funnel (compare's hero views and turntable): each view
+/// is the job's own camera (as placed or auto-framed, without a clip's image motion) turned by
+/// `turnDegrees[i]` about the vertical axis through the centre of the frame's volume box
+/// (counter-clockwise seen from above), so it keeps the camera's distance and height. The frame's
+/// volumes, ground and plate as renderSequence has them, with its density calibration and
+/// plate-matched gains (those of the job's own view), at the job's size and samples; no debris
+/// (its simulation runs from the sequence's first frame). Throws as renderSequence.
+struct TurnedViews {
+    BBox3 framing;                    ///< the frame's volume box (the axis is its centre)
+    std::vector<Camera> cameras;      ///< per view
+    std::vector<Framebuffer> images;  ///< per view
+};
+TurnedViews renderTurnedViews(const RenderJob& job, int f, const std::vector<double>& turnDegrees);
+/// `camera` turned by `degrees` about the vertical axis through (axisX, axisZ), placed (not
+/// auto-framed), its look-at point turned alike.
+CameraOptions turnedCamera(const Camera& camera, const CameraOptions& options, double degrees, double axisX,
+                           double axisZ);
 /// Runs the job. Throws UsageError / ResourceError for bad options, InputError naming the frame
 /// and file for missing or bad VDBs, OutputError when outputs cannot be written.
 RenderReport renderSequence(const RenderJob& job);

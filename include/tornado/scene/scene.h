@@ -64,6 +64,10 @@ struct Scene {
     std::string compareFrames;
     bool compareEnabled = true;
     bool compareMovie = false;  ///< compare.movie: preview | render and input | render movies of every frame
+    bool compareHeroViews = true;  ///< compare.hero_views: the cache seen from 45 and 90 degrees round the funnel
+    int compareHeroSamples = 16;   ///< compare.hero_samples
+    bool compareTurntable = false; ///< compare.turntable: compare/turntable.mp4
+    int compareTurntableFrames = 48;
 
     /// The effective scene (defaults filled in, paths resolved) as JSON, loadable again.
     nlohmann::json toJson() const;
