@@ -214,7 +214,9 @@ float FunnelDensity::maxDensity(const BBox3& box) const {
         return 0;
     // Each shell's shaped profile is at most 1: the sum of their peak densities bounds the sum.
     double sum = 0;
-    for (const DensityLayer& l : params_.layers) sum += l.density;
+    // (The 3-D detail scales a layer's density by at most 1 + densityVariation.)
+    const double detail = hasDetail() ? 1 + params_.detail.densityVariation : 1;
+    for (const DensityLayer& l : params_.layers) sum += l.density * detail;
     if (params_.skirt.enabled) sum += params_.skirt.density;
     return float(sum);
 }

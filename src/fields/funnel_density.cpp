@@ -28,6 +28,7 @@ std::vector<DensityLayer> DensityParams::defaultLayers() {
     wall.featureMeters = 24;
     wall.density = 1;
     wall.gain = 0.6;
+    wall.detailRadii = 0.25;
     DensityLayer sheath;  // thin, faint, wispy outer dust sheath with finer, larger displacement
     sheath.offsetRadii = 0;
     sheath.thicknessRadii = 0.12;
@@ -35,6 +36,7 @@ std::vector<DensityLayer> DensityParams::defaultLayers() {
     sheath.featureMeters = 14;
     sheath.density = 0.15;
     sheath.bias = 0.35;
+    sheath.detailRadii = 0.45;
     return {wall, sheath};
 }
 
@@ -61,6 +63,8 @@ const OptionTable<DensityLayer>& densityLayerTable() {
         t.value("density", &L::density, "peak density", {0, 1e3});
         t.value("bias", &L::bias, "Perlin bias (0.5 = identity)", {0.001, 0.999});
         t.value("gain", &L::gain, "Perlin gain (0.5 = identity, > 0.5 sharper skin)", {0.001, 0.999});
+        t.value("detail_radii", &L::detailRadii, "3-D detail's displacement amplitude (shell radii; density.detail)",
+                {0, 2});
         return t;
     }();
     return t;
@@ -77,6 +81,27 @@ const OptionTable<DustSkirt>& dustSkirtTable() {
         t.value("displacement_radii", &K::displacementRadii, "fBm displacement amplitude (skirt radii)", {0, 1});
         t.value("feature_m", &K::featureMeters, "first fBm octave's feature size (m)", {0.01, 1e4});
         t.value("density", &K::density, "peak density", {0, 1e3});
+        return t;
+    }();
+    return t;
+}
+
+const OptionTable<FunnelDetail>& funnelDetailTable() {
+    static const OptionTable<FunnelDetail> t = [] {
+        using K = FunnelDetail;
+        OptionTable<K> t("detail");
+        t.value("enabled", &K::enabled, "3-D turbulent detail in the layers, swirling and rising with the vortex",
+                {}, "--funnel-detail");
+        t.value("feature_m", &K::featureMeters, "the detail's first octave, horizontal size (m)", {0.01, 1e4},
+                "--detail-feature");
+        t.value("stretch", &K::stretch, "the detail's height / width (vertical striation)", {1, 50});
+        t.value("warp", &K::warp, "vertical domain warp of the detail (first-octave features)", {0, 10});
+        t.value("clamp_fraction", &K::clampFraction, "the detail's clamp, fraction of its fBm's bound", {0.05, 1});
+        t.value("density_variation", &K::densityVariation, "how much the density follows the detail", {0, 1});
+        t.value("limb_damping", &K::limbDamping,
+                "the detail's strength is 1 - this at the funnel's +-X sides, the matched view's outline (camera on +Z)",
+                {0, 1});
+        t.section("fbm", &K::fbm, fbmTable(), "detail");
         return t;
     }();
     return t;
@@ -126,6 +151,7 @@ const OptionTable<DensityParams>& densityTable() {
         t.custom(layers);
         t.section("skirt", &D::skirt, dustSkirtTable());
         t.section("fbm", &D::fbm, fbmTable());
+        t.section("detail", &D::detail, funnelDetailTable());
         t.value("rise_m_per_s", &D::riseMetersPerSecond, "upward drift of the dust texture (m/s)", {-1e3, 1e3},
                 "--rise-speed");
         t.value("swirl_scale", &D::swirlScale, "multiplier on the vortex's angular speed for the texture", {0, 100});
@@ -180,6 +206,19 @@ inline double shape01(double t, double bias, double gain, double kBias, double k
 
 // atan2 by a minimax polynomial (max error about 1e-5 rad: millimetres at funnel radii), several
 // times cheaper than libm's and deterministic.
+/// sin and cos of x by range reduction to [-pi, pi) and Taylor polynomials to degree 15 and 16
+/// (error below 1e-6): the same operations as the AVX2 kernel's, so both give the same bits.
+inline void sinCosPoly(double x, double& s, double& c) {
+    const double turns = x * (1 / kTwoPi) + 0.5;
+    int k = int(turns);
+    if (turns < k) --k;
+    const double a = x - double(k) * kTwoPi, a2 = a * a;
+    s = a * (1 + a2 * (-1.0 / 6 + a2 * (1.0 / 120 + a2 * (-1.0 / 5040 + a2 * (1.0 / 362880 + a2 * (-1.0 / 39916800 +
+        a2 * (1.0 / 6227020800 + a2 * (-1.0 / 1307674368000))))))));
+    c = 1 + a2 * (-0.5 + a2 * (1.0 / 24 + a2 * (-1.0 / 720 + a2 * (1.0 / 40320 + a2 * (-1.0 / 3628800 +
+        a2 * (1.0 / 479001600 + a2 * (-1.0 / 87178291200 + a2 * (1.0 / 20922789888000))))))));
+}
+
 inline double fastAtan2(double y, double x) {
     const double ax = std::abs(x), ay = std::abs(y), mx = std::max(ax, ay);
     if (mx == 0) return 0;
@@ -269,14 +308,28 @@ FunnelDensity::FunnelDensity(const DensityParams& params, const WindModel& wind,
     for (size_t k = 0; k < params.layers.size(); ++k) {
         const DensityLayer& l = params.layers[k];
         shells_.push_back({false, l.offsetRadii, l.thicknessRadii, l.displacementRadii, l.featureMeters, l.density,
-                           l.bias, l.gain, 1 / l.bias - 2, 1 / (1 - l.gain) - 2, std::make_unique<Fbm>(params.fbm, hashMix(params.seed * 31 + k)),
+                           l.bias, l.gain, l.detailRadii, 1 / l.bias - 2, 1 / (1 - l.gain) - 2, std::make_unique<Fbm>(params.fbm, hashMix(params.seed * 31 + k)),
                            latticeOffset(params.seed, k), nullptr});
     }
     const DustSkirt& sk = params.skirt;
     if (sk.enabled)
-        shells_.push_back({true, 0, sk.thicknessRadii, sk.displacementRadii, sk.featureMeters, sk.density, 0.5, 0.5, 0.0, 0.0,
+        shells_.push_back({true, 0, sk.thicknessRadii, sk.displacementRadii, sk.featureMeters, sk.density, 0.5, 0.5, 0.0, 0.0, 0.0,
                            std::make_unique<Fbm>(params.fbm, hashMix(params.seed * 31 + 1000)),
                            latticeOffset(params.seed, 1000), nullptr});
+    const FunnelDetail& d = params.detail;
+    const bool detailed = std::any_of(params.layers.begin(), params.layers.end(),
+                                      [](const DensityLayer& l) { return l.detailRadii > 0; });
+    if (d.enabled && (detailed || d.densityVariation > 0) && !params.layers.empty()) {
+        detail_ = std::make_unique<Fbm>(d.fbm, hashMix(params.seed * 31 + 2000));
+        warp_ = std::make_unique<Fbm>(FbmParams{1, 2.02, 0.5}, hashMix(params.seed * 31 + 3000));
+        detailBound_ = d.clampFraction * detail_->amplitudeBound();
+        detailInvF_ = 1 / d.featureMeters;
+        detailInvFy_ = 1 / (d.featureMeters * d.stretch);
+        detailWarp_ = d.warp;
+        detailVar_ = d.densityVariation;
+        detailLimb_ = d.limbDamping;
+        detailOffset_ = latticeOffset(params.seed, 2000);
+    }
     // Omega(r, R) = g(r / R) / R for both profiles: tabulate g on [0, kOmegaMaxX].
     omega_.resize(kOmegaSamples + 1);
     for (int i = 0; i <= kOmegaSamples; ++i) omega_[size_t(i)] = angularSpeed(wind, kOmegaMaxX * i / kOmegaSamples, 1.0);
@@ -388,6 +441,23 @@ double FunnelDensity::displacementBound(const Shell& sh, double y) const {
     return sh.table ? sh.table->maxNear(y) : sh.fbm->amplitudeBound();
 }
 
+double FunnelDensity::detailReach(const Shell& sh, double R) const {
+    return detail_ && !sh.skirt ? sh.detail * R * detailBound_ : 0;
+}
+
+float FunnelDensity::detailAt(double dx, double dz, double phi, const DensityRow& row) const {
+    if (!detail_) return 0;
+    double sn, cs;
+    sinCosPoly(phi, sn, cs);
+    // (dx, dz) turned back by the swirl: the point's place in the vortex's frame at t = 0.
+    const double qx = (dx * cs - dz * sn) * detailInvF_ + detailOffset_.x;
+    const double qz = (dz * cs + dx * sn) * detailInvF_ + detailOffset_.z;
+    const float w = (*warp_)(float(0.5 * qx), float(0.5 * row.detailY), float(0.5 * qz));
+    const float n = (*detail_)(float(qx), float(row.detailY + detailWarp_ * double(w)), float(qz));
+    const float b = float(detailBound_);
+    return n < -b ? -b : (n > b ? b : n);
+}
+
 DensityRow FunnelDensity::row(double y, const Vec3& c, double rf) const {
     DensityRow row;
     row.y = y;
@@ -395,6 +465,7 @@ DensityRow FunnelDensity::row(double y, const Vec3& c, double rf) const {
     row.rf = rf;
     row.windRadius = std::max(wind_.coreRadiusScale * rf, 1e-3);
     row.invWindRadius = 1 / row.windRadius;
+    row.detailY = (y - params_.riseMetersPerSecond * time_) * detailInvFy_ + detailOffset_.y;
     if (y < 0 || y >= top_) return row;
     // Fade into the cloud base (smoothstep) over fade_ up to top_: opaque up to the fitted top,
     // whose circle the matched view sees on the fit's top row, gone topFadeFraction higher up,
@@ -410,7 +481,12 @@ DensityRow FunnelDensity::row(double y, const Vec3& c, double rf) const {
         r.shell = int(k);
         r.R = R;
         r.amp = sh.displacement * R;
-        const double bound = r.amp * displacementBound(sh, y);
+        r.detailAmp = detail_ && !sh.skirt ? sh.detail * R : 0;
+        r.mulA = 1;
+        r.mulB = detail_ && !sh.skirt ? detailVar_ / detailBound_ : 0;
+        row.detail = row.detail || r.detailAmp != 0 || r.mulB != 0;
+        const double reach = detailReach(sh, R);
+        const double bound = r.amp * displacementBound(sh, y) + reach;
         const double w = std::max(params_.edgeRadii * R, params_.edgeVoxels * voxel_);
         const double depth = std::max(sh.thickness * R, voxel_);
         r.invW = 1 / w;
@@ -432,9 +508,9 @@ DensityRow FunnelDensity::row(double y, const Vec3& c, double rf) const {
         r.thetaScale = 0;
         // Exactly 0 outside (R + amp n - depth, R + amp n + w/2); the margin covers the rounding
         // of u = r - R - amp n and of its products with invW / invDepth.
-        const double eps = 1e-7 * (R + r.amp + w + depth);
-        r.zeroLo = R - depth - eps;
-        r.zeroHi = R + 0.5 * w + eps;
+        const double eps = 1e-7 * (R + r.amp + reach + w + depth);
+        r.zeroLo = R - depth - reach - eps;
+        r.zeroHi = R + 0.5 * w + reach + eps;
         if (sh.table) {
             sh.table->rowsAt(y, r.table0, r.table1, r.tableFrac);
             r.nTheta = sh.table->nTheta;
@@ -459,15 +535,18 @@ DensityRow FunnelDensity::row(double y, const Vec3& c, double rf) const {
     if (r < row.band.rMin || r > row.band.rMax) return 0;
     // The texture at angle theta now is the one that stood at theta - phi at t = 0:
     // phi = swirlScale * Omega(r, R_max wind) * t (signed: CCW positive seen from above).
-    const double theta0 = fastAtan2(-dz, dx) - params_.swirlScale * omegaAt(r, row.windRadius, row.invWindRadius) * time_;
+    const double phi = params_.swirlScale * omegaAt(r, row.windRadius, row.invWindRadius) * time_;
+    const double theta0 = fastAtan2(-dz, dx) - phi;
     const int turns = wholeTurns(theta0);
+    const double n = row.detail ? double(detailAt(dx, dz, phi, row)) * (1 - detailLimb_ * (dx * dx) / (r * r + 1e-12)) : 0.0;
     double sum = 0;
     for (int k = 0; k < row.n; ++k) {
         const DensityRow::ShellRow& s = row.s[k];
         if (r < s.rLo || r > s.rHi) continue;
         TORNADO_CHECK(s.table0 != nullptr);
-        const double u = r - s.R - s.amp * double(sampleRow(s, theta0, turns));
-        sum += s.weight * shape01(shellProfile(u, s.invW, s.invDepth), s.bias, s.gain, s.kBias, s.kGain);
+        const double u = r - s.R - s.amp * double(sampleRow(s, theta0, turns)) - s.detailAmp * n;
+        sum += s.weight * shape01(shellProfile(u, s.invW, s.invDepth), s.bias, s.gain, s.kBias, s.kGain) *
+               (s.mulA + s.mulB * n);
     }
     return sum > 0 ? float(sum * row.fade) : 0.f;
 }
@@ -491,8 +570,11 @@ void FunnelDensity::densityChunk(const DensityRow& row, const RadialBand* shells
             out[i] = 0;
             continue;
         }
-        const double theta0 = fastAtan2(-dz, dx) - swirl * omegaAt(ri, row.windRadius, row.invWindRadius) * time_;
+        const double phi = swirl * omegaAt(ri, row.windRadius, row.invWindRadius) * time_;
+        const double theta0 = fastAtan2(-dz, dx) - phi;
         const int turns = wholeTurns(theta0);
+        const double nd =
+            row.detail ? double(detailAt(dx, dz, phi, row)) * (1 - detailLimb_ * (dx * dx) / (ri * ri + 1e-12)) : 0.0;
         double sum = 0;
         for (int k = 0; k < row.n; ++k) {
             const DensityRow::ShellRow& s = row.s[k];
@@ -511,14 +593,59 @@ void FunnelDensity::densityChunk(const DensityRow& row, const RadialBand* shells
             const float* r0 = s.table0;
             const float* r1 = s.table1;
             const float a = r0[i0] + ft * (r0[i1] - r0[i0]), b = r1[i0] + ft * (r1[i1] - r1[i0]);
-            const double u = ri - s.R - s.amp * double(a + s.tableFrac * (b - a));
-            sum += s.weight * shape01(shellProfile(u, s.invW, s.invDepth), s.bias, s.gain, s.kBias, s.kGain);
+            const double u = ri - s.R - s.amp * double(a + s.tableFrac * (b - a)) - s.detailAmp * nd;
+            sum += s.weight * shape01(shellProfile(u, s.invW, s.invDepth), s.bias, s.gain, s.kBias, s.kGain) *
+                   (s.mulA + s.mulB * nd);
         }
         out[i] = sum > 0 ? float(sum * row.fade) : 0.f;
     }
 }
 
 #if defined(TORNADO_AVX2_KERNELS)
+// detailAt for the 8 lanes of an AVX2 chunk: sinCosPoly and the turn in 4-wide doubles (the same
+// operations), the two fBm through Fbm::evalMany (bit-identical to the pointwise calls).
+__attribute__((target("avx2"))) void FunnelDensity::detailMany(const DensityRow& row, double dx, const __m256d* dz,
+                                                               const __m256d* phi, __m256d* out) const {
+    alignas(32) double qx[8], qz[8];
+    const __m256d vdx = _mm256_set1_pd(dx), one = _mm256_set1_pd(1.0), twoPi = _mm256_set1_pd(kTwoPi);
+    for (int q = 0; q < 2; ++q) {
+        const __m256d turns = _mm256_add_pd(_mm256_mul_pd(phi[q], _mm256_set1_pd(1 / kTwoPi)), _mm256_set1_pd(0.5));
+        const __m256d k0 = _mm256_cvtepi32_pd(_mm256_cvttpd_epi32(turns));
+        const __m256d k = _mm256_sub_pd(k0, _mm256_and_pd(_mm256_cmp_pd(turns, k0, _CMP_LT_OQ), one));
+        const __m256d a = _mm256_sub_pd(phi[q], _mm256_mul_pd(k, twoPi)), a2 = _mm256_mul_pd(a, a);
+        static const double kSin[8] = {1, -1.0 / 6, 1.0 / 120, -1.0 / 5040, 1.0 / 362880, -1.0 / 39916800,
+                                       1.0 / 6227020800, -1.0 / 1307674368000};
+        static const double kCos[9] = {1, -0.5, 1.0 / 24, -1.0 / 720, 1.0 / 40320, -1.0 / 3628800, 1.0 / 479001600,
+                                       -1.0 / 87178291200, 1.0 / 20922789888000};
+        __m256d sp = _mm256_set1_pd(kSin[7]), cs = _mm256_set1_pd(kCos[8]);
+        for (int i = 6; i >= 0; --i) sp = _mm256_add_pd(_mm256_set1_pd(kSin[i]), _mm256_mul_pd(a2, sp));
+        for (int i = 7; i >= 0; --i) cs = _mm256_add_pd(_mm256_set1_pd(kCos[i]), _mm256_mul_pd(a2, cs));
+        const __m256d sn = _mm256_mul_pd(a, sp);
+        const __m256d invF = _mm256_set1_pd(detailInvF_);
+        _mm256_store_pd(qx + 4 * q, _mm256_add_pd(_mm256_mul_pd(_mm256_sub_pd(_mm256_mul_pd(vdx, cs), _mm256_mul_pd(dz[q], sn)), invF),
+                                                  _mm256_set1_pd(detailOffset_.x)));
+        _mm256_store_pd(qz + 4 * q, _mm256_add_pd(_mm256_mul_pd(_mm256_add_pd(_mm256_mul_pd(dz[q], cs), _mm256_mul_pd(vdx, sn)), invF),
+                                                  _mm256_set1_pd(detailOffset_.z)));
+    }
+    alignas(32) float x[8], y[8], z[8], w[8], n[8];
+    for (int i = 0; i < 8; ++i) {
+        x[i] = float(0.5 * qx[i]);
+        y[i] = float(0.5 * row.detailY);
+        z[i] = float(0.5 * qz[i]);
+    }
+    warp_->evalMany(x, y, z, 8, w);
+    for (int i = 0; i < 8; ++i) {
+        x[i] = float(qx[i]);
+        y[i] = float(row.detailY + detailWarp_ * double(w[i]));
+        z[i] = float(qz[i]);
+    }
+    detail_->evalMany(x, y, z, 8, n);
+    const float b = float(detailBound_);
+    for (int i = 0; i < 8; ++i) n[i] = n[i] < -b ? -b : (n[i] > b ? b : n[i]);
+    out[0] = _mm256_cvtps_pd(_mm_load_ps(n));
+    out[1] = _mm256_cvtps_pd(_mm_load_ps(n + 4));
+}
+
 namespace {
 
 // densityChunk on 4 lanes per instruction: IEEE double and float operations give the same
@@ -531,6 +658,8 @@ struct ChunkContext {
     int omegaLast;        // kOmegaSamples - 1
     double omegaPerX, omegaMaxX, swirl, time;
     const WindModel* wind;
+    const FunnelDensity* field;  // detailMany
+    double limb;                 // FunnelDetail::limbDamping (0 without the detail)
 };
 
 TORNADO_AVX2 inline __m256d pick(__m256d m, __m256d a, __m256d b) { return _mm256_blendv_pd(b, a, m); }
@@ -562,7 +691,7 @@ TORNADO_AVX2 void densityChunkAvx2(const DensityRow& row, const ChunkContext& c,
     const __m256d vcz = _mm256_set1_pd(row.c.z), rMin = _mm256_set1_pd(row.band.rMin), rMax = _mm256_set1_pd(row.band.rMax);
     const __m256d invWR = _mm256_set1_pd(row.invWindRadius);
     __m256d vr[2] = {zero, zero}, vth[2] = {zero, zero}, vturns[2] = {zero, zero}, vsum[2] = {zero, zero},
-            vlive[2] = {zero, zero};
+            vlive[2] = {zero, zero}, vphi[2] = {zero, zero}, vdz[2] = {zero, zero}, vn[2] = {zero, zero};
     int any = 0;
     for (int q = 0; q < 2; ++q) {
         const int valid = n - 4 * q;
@@ -604,12 +733,24 @@ TORNADO_AVX2 void densityChunkAvx2(const DensityRow& row, const ChunkContext& c,
                 if (far >> l & 1) oo[l] = angularSpeed(*c.wind, rr[l], row.windRadius);
             om = _mm256_load_pd(oo);
         }
-        const __m256d th0 = _mm256_sub_pd(t, _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(c.swirl), om), _mm256_set1_pd(c.time)));
+        const __m256d phi = _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(c.swirl), om), _mm256_set1_pd(c.time));
+        const __m256d th0 = _mm256_sub_pd(t, phi);
         vth[q] = th0;
+        vphi[q] = phi;
+        vdz[q] = dz;
         // wholeTurns(theta0), as a double.
         const __m256d turns = _mm256_mul_pd(th0, _mm256_set1_pd(1 / kTwoPi));
         const __m256d k = _mm256_cvtepi32_pd(_mm256_cvttpd_epi32(turns));
         vturns[q] = _mm256_sub_pd(k, _mm256_and_pd(lt(turns, k), one));
+    }
+    if (any && row.detail) {
+        c.field->detailMany(row, dx, vdz, vphi, vn);
+        // Weaker toward the matched view's limbs (FunnelDetail::limbDamping).
+        const __m256d dx2 = _mm256_mul_pd(vdx, vdx), limb = _mm256_set1_pd(c.limb);
+        for (int q = 0; q < 2; ++q) {
+            const __m256d rr = _mm256_add_pd(_mm256_mul_pd(vr[q], vr[q]), _mm256_set1_pd(1e-12));
+            vn[q] = _mm256_mul_pd(vn[q], _mm256_sub_pd(one, _mm256_div_pd(_mm256_mul_pd(limb, dx2), rr)));
+        }
     }
     if (any)
         for (int k = 0; k < row.n; ++k) {
@@ -645,10 +786,12 @@ TORNADO_AVX2 void densityChunkAvx2(const DensityRow& row, const ChunkContext& c,
                     const __m128 b = _mm_add_ps(b0, _mm_mul_ps(ft, _mm_sub_ps(b1, b0)));
                     nz = _mm_add_ps(nz, _mm_mul_ps(_mm_set1_ps(s.tableFrac), _mm_sub_ps(b, nz)));
                 }
-                const __m256d u = _mm256_sub_pd(_mm256_sub_pd(r, _mm256_set1_pd(s.R)), _mm256_mul_pd(amp, _mm256_cvtps_pd(nz)));
+                const __m256d u = _mm256_sub_pd(_mm256_sub_pd(_mm256_sub_pd(r, _mm256_set1_pd(s.R)), _mm256_mul_pd(amp, _mm256_cvtps_pd(nz))),
+                                                _mm256_mul_pd(_mm256_set1_pd(s.detailAmp), vn[q]));
                 const __m256d edge = clamp01x4(_mm256_sub_pd(_mm256_set1_pd(0.5), _mm256_mul_pd(u, _mm256_set1_pd(s.invW))));
                 const __m256d fade = clamp01x4(_mm256_add_pd(one, _mm256_mul_pd(u, _mm256_set1_pd(s.invDepth))));
-                const __m256d add = _mm256_mul_pd(_mm256_set1_pd(s.weight), shape01x4(_mm256_mul_pd(edge, fade), s));
+                const __m256d add = _mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(s.weight), shape01x4(_mm256_mul_pd(edge, fade), s)),
+                                                  _mm256_add_pd(_mm256_set1_pd(s.mulA), _mm256_mul_pd(_mm256_set1_pd(s.mulB), vn[q])));
                 vsum[q] = pick(m, _mm256_add_pd(vsum[q], add), vsum[q]);
             }
         }
@@ -681,7 +824,7 @@ void FunnelDensity::densityRun(const DensityRow& row, double x, int iz0, int n, 
     if (avx2_) {
         TORNADO_CHECK(row.s[0].table0 != nullptr);  // a field's shells are all tabulated or none is
         const ChunkContext c{omega_.data(), kOmegaSamples - 1, kOmegaSamples / kOmegaMaxX, kOmegaMaxX,
-                             params_.swirlScale, time_, &wind_};
+                             params_.swirlScale, time_, &wind_, this, detailLimb_};
         for (int i = 0; i < n; i += kChunk) densityChunkAvx2(row, c, shells, dx, iz0 + i, std::min(kChunk, n - i), step, out + i);
         return;
     }
@@ -778,7 +921,7 @@ RadialBand FunnelDensity::band(double y, double rf) const {
     for (const Shell& sh : shells_) {
         const double R = shellRadius(sh, y, rf);
         if (R <= 0) continue;
-        const double bound = sh.displacement * R * displacementBound(sh, y);
+        const double bound = sh.displacement * R * displacementBound(sh, y) + detailReach(sh, R);
         const double w = std::max(params_.edgeRadii * R, params_.edgeVoxels * voxel_);
         b.rMin = std::min(b.rMin, R - bound - std::max(sh.thickness * R, voxel_));
         b.rMax = std::max(b.rMax, R + bound + 0.5 * w);

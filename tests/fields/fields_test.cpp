@@ -343,3 +343,53 @@ TEST(FunnelTop, TheWallCloudHangsOverTheFlareNotItsTopSliver) {
     EXPECT_NEAR(cone.centre.x, 0, 1e-9);
     EXPECT_NEAR(cone.centre.y, 200, 1e-9);
 }
+
+// The 3-D detail is advected, not re-seeded: the density a frame later at p is the density now at
+// the point p came from, p turned back about the spine by the wind's own angular speed there
+// (windVelocity's tangential part over r, what the cache's `vel` holds) and lowered by the
+// texture's rise. The same points unmoved correlate far less, and the detail is really there.
+TEST(Density, DetailIsAdvectedByTheVortexNotReseeded) {
+    const FunnelShape shape = straightFunnel(200, 30, 60);
+    const WindModel w;
+    DensityParams p;
+    p.skirt.enabled = false;
+    const double t = 2.0, dt = 1.0 / 24;
+    const FunnelDensity now(p, w, shape, t, 1.0), next(p, w, shape, t + dt, 1.0);
+    DensityParams flat = p;
+    flat.detail.enabled = false;
+    const FunnelDensity plain(flat, w, shape, t + dt, 1.0);
+    std::vector<double> a, b, c, d;
+    std::mt19937 rng(3);
+    std::uniform_real_distribution<double> uy(40, 160), ut(0, 2 * kPi), uf(0.8, 1.1);
+    for (int i = 0; i < 4000; ++i) {
+        const double y = uy(rng), th = ut(rng), r = uf(rng) * shape.radiusAt(y);
+        const Vec3 q{r * std::cos(th), y, -r * std::sin(th)};
+        const float dn = next.density(q);
+        if (dn == 0) continue;
+        // Where q was a frame earlier: turned back by the wind's angular speed at q, lowered by the rise.
+        const Vec3 v = windVelocity(w, shape, q);
+        const double omega = (q.x * v.z - q.z * v.x) / (r * r);  // about +Y, x toward z
+        const double back = -omega * dt, cb = std::cos(back), sb = std::sin(back);
+        const Vec3 from{cb * q.x - sb * q.z, y - p.riseMetersPerSecond * dt, sb * q.x + cb * q.z};
+        a.push_back(dn);
+        b.push_back(now.density(from));
+        c.push_back(now.density(q));
+        d.push_back(plain.density(q));
+    }
+    const auto corr = [](const std::vector<double>& x, const std::vector<double>& y) {
+        double mx = 0, my = 0;
+        for (size_t i = 0; i < x.size(); ++i) mx += x[i] / x.size(), my += y[i] / y.size();
+        double sxy = 0, sxx = 0, syy = 0;
+        for (size_t i = 0; i < x.size(); ++i) {
+            sxy += (x[i] - mx) * (y[i] - my);
+            sxx += (x[i] - mx) * (x[i] - mx);
+            syy += (y[i] - my) * (y[i] - my);
+        }
+        return sxy / std::sqrt(sxx * syy);
+    };
+    ASSERT_GT(a.size(), 1000u);
+    const double moved = corr(a, b), still = corr(a, c), without = corr(a, d);
+    EXPECT_GT(moved, 0.97) << "frame f+1 is frame f moved by the vortex";
+    EXPECT_LT(still, moved - 0.1) << "the texture moves between frames: " << still;
+    EXPECT_LT(without, 0.9) << "the detail changes the density: " << without;
+}

@@ -35,6 +35,9 @@
 /// skipped: the values are bit-identical to DensityEval::Baseline, the reference evaluation.
 
 #include <cstdint>
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
 #include <memory>
 #include <string>
 #include <vector>
@@ -68,6 +71,32 @@ struct DensityLayer {
     double density = 1;              ///< peak density (unitless, about 1)
     double bias = 0.5;               ///< Perlin bias in (0, 1); 0.5 = identity
     double gain = 0.5;               ///< Perlin gain in (0, 1); 0.5 = identity, > 0.5 sharper skin
+    double detailRadii = 0;          ///< the 3-D detail's displacement amplitude (shell radii, >= 0; FunnelDetail)
+};
+
+/// The layers' 3-D detail (the `density.detail` section): turbulence inside the shells, not only
+/// on their surface. At a voxel (dx, dz from the spine, height y, time t) the detail is
+///     n = clamp(fBm(q + warp w(q / 2) e_y), -c B, c B),  B = the fBm's amplitude bound,
+///     q = (Rot(-phi) (dx, dz) / featureMeters, (y - rise t) / (stretch featureMeters))
+/// in the vortex's frame: phi = swirlScale Omega(r) t as the surface noise's, so the detail swirls
+/// and rises with it (frame t + dt's is frame t's moved by the texture's velocity: not re-seeded),
+/// features `stretch` times taller than wide (the striation along the flow), w a one-octave noise
+/// that warps the domain up and down (billows). Each layer's displaced distance loses
+/// detailRadii R n (ragged, translucent edges and holes where it is thin) and its density is
+/// scaled by 1 + densityVariation n / (c B) (its mean kept: the wall stays as opaque). The clamp makes the reach exact (the
+/// limbs' damping below only shrinks |n|).
+struct FunnelDetail {
+    bool enabled = true;
+    double featureMeters = 30;     ///< the first octave's horizontal size (m, > 0)
+    double stretch = 5;            ///< vertical / horizontal feature size (>= 1: vertical striation)
+    double warp = 0.6;             ///< the domain warp's amplitude (vertical, in first-octave features)
+    double clampFraction = 0.6;    ///< |n| is clamped at this fraction of the fBm's bound, in (0, 1]
+    double densityVariation = 0.7; ///< how much the density follows the detail, in [0, 1]
+    /// The matched camera sits on the funnel's +Z side, so the footage's outline is the funnel's
+    /// +-X sides: there the detail is n (1 - limbDamping dx^2 / r^2), keeping the fitted outline
+    /// in that view while every other view sees the detail whole at its own outline.
+    double limbDamping = 0.8;
+    FbmParams fbm{5, 2.02, 0.5};
 };
 
 /// The dust/debris cloud where the funnel meets the ground.
@@ -86,9 +115,10 @@ struct DensityParams {
     std::vector<DensityLayer> layers = defaultLayers();
     DustSkirt skirt;
     FbmParams fbm;                     ///< shared by layers and skirt
+    FunnelDetail detail;               ///< the layers' 3-D detail
     double riseMetersPerSecond = 8;    ///< upward drift of the noise (m/s)
     double swirlScale = 1;             ///< multiplier on the vortex angular speed for the texture (>= 0)
-    double edgeRadii = 0.03;           ///< soft skin width as a fraction of rf
+    double edgeRadii = 0.04;           ///< soft skin width as a fraction of rf
     double edgeVoxels = 1.0;           ///< minimum skin width in voxels (antialiasing, pvr's filter width)
     /// Fraction of the height over which the density fades at the top (into the wall cloud). Short:
     /// the funnel's top outline is the fit's top row (a longer fade clipped the flare's top corners).
@@ -107,6 +137,7 @@ struct DensityParams {
 const OptionTable<FbmParams>& fbmTable();
 const OptionTable<DensityLayer>& densityLayerTable();
 const OptionTable<DustSkirt>& dustSkirtTable();
+const OptionTable<FunnelDetail>& funnelDetailTable();
 const OptionTable<DensityParams>& densityTable();
 
 /// Radial support of the density at one height: zero unless rMin <= r <= rMax (metres from the spine).
@@ -120,6 +151,8 @@ struct DensityRow {
     static constexpr int kMaxShells = 9;  ///< 8 layers + the skirt
     struct ShellRow {
         double R, amp, rLo, rHi, invW, invDepth, weight;
+        double detailAmp;                 ///< the 3-D detail's displacement (m per unit of n; 0: none)
+        double mulA, mulB;                ///< the density's factor mulA + mulB n (1, 0: none)
         double bias, gain, kBias, kGain;  ///< the shell's shaping (copied: no lookup per voxel)
         const float* table0;              ///< noise table rows bracketing y, and the weight between
         const float* table1;
@@ -136,6 +169,8 @@ struct DensityRow {
         int shell;
     };
     double y = 0, rf = 0, fade = 0, windRadius = 1, invWindRadius = 1;
+    double detailY = 0;  ///< the detail's vertical lattice coordinate at y (before the warp)
+    bool detail = false; ///< the row's shells use the 3-D detail
     Vec3 c;
     RadialBand band;
     ShellRow s[kMaxShells];
@@ -162,7 +197,8 @@ public:
     std::string name() const override { return "funnel"; }
     /// Density at p (unitless, >= 0).
     float density(const Vec3& p) const override;
-    /// The sum of the shells' peak densities where `box` meets bounds(), else 0.
+    /// The sum of the shells' peak densities (the layers' times 1 + the detail's density
+    /// variation) where `box` meets bounds(), else 0.
     float maxDensity(const BBox3& box) const override;
     /// The band's annulus per voxel row, summed over rows, 4 bytes a voxel, with the waste of
     /// partly filled leaves (the bake's memory check).
@@ -196,6 +232,17 @@ public:
     double top() const { return top_; }
     /// World box outside which the density is 0 (shape bounds padded by the largest band reach).
     BBox3 bounds() const override;
+    /// The 3-D detail n (FunnelDetail) at offset (dx, dz) from the spine on `row`, its swirl
+    /// angle phi given (0 when the detail is off).
+    float detailAt(double dx, double dz, double phi, const DensityRow& row) const;
+#if defined(__x86_64__) || defined(__i386__)
+    /// detailAt of the 8 voxels (dx, dz[q] lane l) with angles phi[q] lane l, as 2 x 4 doubles
+    /// (the AVX2 kernel's; bit-identical to detailAt).
+    __attribute__((target("avx2"))) void detailMany(const DensityRow& row, double dx, const __m256d* dz,
+                                                    const __m256d* phi, __m256d* out) const;
+#endif
+    /// Whether the layers carry 3-D detail.
+    bool hasDetail() const { return detail_ != nullptr; }
     /// Suggested extinction for renderers, 1/m: about 3 optical depths across the main wall.
     double densityScaleHint() const;
     const FunnelShape& shape() const { return shape_; }
@@ -205,7 +252,7 @@ private:
     struct NoiseTable;
     struct Shell {
         bool skirt;
-        double offset, thickness, displacement, featureMeters, density, bias, gain;
+        double offset, thickness, displacement, featureMeters, density, bias, gain, detail;
         double kBias, kGain;  // Schlick constants 1/bias - 2 and 1/(1 - gain) - 2
         std::unique_ptr<Fbm> fbm;
         Vec3 offsetLattice;
@@ -219,6 +266,7 @@ private:
     double skirtHeight() const;
     double omegaAt(double r, double R, double invR) const;
     double displacementBound(const Shell& sh, double y) const;
+    double detailReach(const Shell& sh, double R) const;  // |detailAmp n| <= this
     float densityOffset(double dx, double dz, const DensityRow& row) const;  // dx, dz from the spine
     void densityChunk(const DensityRow& row, const RadialBand* shells, double dx, int iz0, int n, double step,
                       float* out) const;
@@ -231,6 +279,10 @@ private:
     const FunnelShape& shape_;
     double time_ = 0, voxel_ = 0, height_ = 0, top_ = 0, fade_ = 0, rf0_ = 0;
     std::vector<Shell> shells_;
+    std::unique_ptr<Fbm> detail_, warp_;  // the 3-D detail and its domain warp (null: off)
+    double detailBound_ = 0;              // c B: |n| <= this
+    double detailInvF_ = 0, detailInvFy_ = 0, detailWarp_ = 0, detailVar_ = 0, detailLimb_ = 0;
+    Vec3 detailOffset_;
     std::vector<double> omega_;  // angularSpeed(wind, x, 1) for x in [0, kOmegaMaxX]
 };
 
