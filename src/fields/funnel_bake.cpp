@@ -199,7 +199,8 @@ double FunnelDensity::estimateGridBytes(double step, double pad) const {
     const double stride = std::max(1.0, rows / 4096);  // sample very tall grids
     for (double j = 0; j < rows; j += stride) {
         const double y = j * step;
-        const RadialBand b = band(y, shape.radiusAt(y));
+        // The detail reaches its clamp in few places: a fifth of its reach is what its voxels fill.
+        const RadialBand b = band(y, shape.radiusAt(y), 0.2);
         if (b.empty()) continue;
         const double r0 = std::max(0.0, b.rMin - pad), r1 = b.rMax + pad;
         n += stride * kPi * (r1 * r1 - r0 * r0) / (step * step);

@@ -23,7 +23,7 @@ std::vector<DensityLayer> DensityParams::defaultLayers() {
     // time).
     DensityLayer wall;  // the condensation funnel: dense skin, hollow beyond a third of the radius
     wall.offsetRadii = -0.04;
-    wall.thicknessRadii = 0.3;
+    wall.thicknessRadii = 0.25;
     wall.displacementRadii = 0.06;
     wall.featureMeters = 24;
     wall.density = 1;
@@ -915,13 +915,15 @@ float FunnelDensity::density(const Vec3& p) const {
     return densityAt(p, shape_.centreAt(p.y), shape_.radiusAt(p.y));
 }
 
-RadialBand FunnelDensity::band(double y, double rf) const {
+RadialBand FunnelDensity::band(double y, double rf) const { return band(y, rf, 1.0); }
+
+RadialBand FunnelDensity::band(double y, double rf, double detailShare) const {
     RadialBand b{1e300, -1e300};
     if (y < 0 || y >= top_) return {};
     for (const Shell& sh : shells_) {
         const double R = shellRadius(sh, y, rf);
         if (R <= 0) continue;
-        const double bound = sh.displacement * R * displacementBound(sh, y) + detailReach(sh, R);
+        const double bound = sh.displacement * R * displacementBound(sh, y) + detailShare * detailReach(sh, R);
         const double w = std::max(params_.edgeRadii * R, params_.edgeVoxels * voxel_);
         b.rMin = std::min(b.rMin, R - bound - std::max(sh.thickness * R, voxel_));
         b.rMax = std::max(b.rMax, R + bound + 0.5 * w);

@@ -243,6 +243,9 @@ TEST_F(VdbCache, SwirlAdvancesCounterClockwiseSeenFromAbove) {
         CacheOptions o = options(dir == SwirlDirection::Clockwise ? "swirl_cw" : "swirl_ccw");
         o.wind.direction = dir;
         o.density.layers = texturedLayers();  // a wall whose texture reaches the ring measured
+        // The surface texture's swirl; the 3-D detail's advection is fields_test's
+        // Density.DetailIsAdvectedByTheVortexNotReseeded.
+        o.density.detail.enabled = false;
         const FrameContext c1 = context(o, 3), c2 = context(o, 4);  // consecutive frames
         const auto g1 = gridNamed<openvdb::FloatGrid>(readGrids(bakeToFile(o, c1)), "density");
         const auto g2 = gridNamed<openvdb::FloatGrid>(readGrids(bakeToFile(o, c2)), "density");

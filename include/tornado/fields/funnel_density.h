@@ -90,8 +90,8 @@ struct FunnelDetail {
     double featureMeters = 30;     ///< the first octave's horizontal size (m, > 0)
     double stretch = 5;            ///< vertical / horizontal feature size (>= 1: vertical striation)
     double warp = 0.6;             ///< the domain warp's amplitude (vertical, in first-octave features)
-    double clampFraction = 0.6;    ///< |n| is clamped at this fraction of the fBm's bound, in (0, 1]
-    double densityVariation = 0.7; ///< how much the density follows the detail, in [0, 1]
+    double clampFraction = 0.35;   ///< |n| is clamped at this fraction of the fBm's bound, in (0, 1]
+    double densityVariation = 0.5; ///< how much the density follows the detail, in [0, 1]
     /// The matched camera sits on the funnel's +Z side, so the footage's outline is the funnel's
     /// +-X sides: there the detail is n (1 - limbDamping dx^2 / r^2), keeping the fitted outline
     /// in that view while every other view sees the detail whole at its own outline.
@@ -267,6 +267,7 @@ private:
     double omegaAt(double r, double R, double invR) const;
     double displacementBound(const Shell& sh, double y) const;
     double detailReach(const Shell& sh, double R) const;  // |detailAmp n| <= this
+    RadialBand band(double y, double rf, double detailShare) const;  // with detailShare of the detail's reach
     float densityOffset(double dx, double dz, const DensityRow& row) const;  // dx, dz from the spine
     void densityChunk(const DensityRow& row, const RadialBand* shells, double dx, int iz0, int n, double step,
                       float* out) const;
