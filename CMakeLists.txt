@@ -71,6 +71,7 @@ add_library(tornado_core STATIC
   src/segment/segment_output.cpp
   src/track/camera_track.cpp
   src/track/clean_plate.cpp
+  src/track/clean_plate_options.cpp
   src/fit/revolute_model.cpp
   src/fit/xor_cost.cpp
   src/fit/nelder_mead.cpp

@@ -15,10 +15,11 @@ COMMON=(src/core/error.cpp src/core/atomic_file.cpp src/core/log.cpp src/core/im
         src/fit/revolute_model.cpp src/fit/fit_io.cpp src/fit/fitter.cpp src/fit/fit_options.cpp src/fit/xor_cost.cpp
         src/fit/nelder_mead.cpp src/core/json_fields.cpp src/track/camera_track.cpp)
 SCENE_SOURCES=(src/scene/scene.cpp
-  src/fields/funnel_density.cpp src/fields/funnel_bake.cpp src/fields/density_source.cpp src/fields/cloud_deck.cpp src/fields/noise.cpp src/fields/wind_model.cpp src/vdb/cache_options.cpp
+  src/fields/funnel_density.cpp src/fields/funnel_bake.cpp src/fields/density_source.cpp src/fields/cloud_deck.cpp src/fields/dust_cloud.cpp src/fields/volume_layer.cpp src/fields/noise.cpp src/fields/wind_model.cpp src/vdb/cache_options.cpp
   src/motion/motion.cpp src/motion/video_texture.cpp src/motion/extend_options.cpp src/preview/preview_options.cpp
   src/render/render_options.cpp src/shape/funnel_shape.cpp src/shape/shape_options.cpp src/core/frame_range.cpp
-  src/footage/footage_options.cpp src/synth/synth_options.cpp src/segment/segment_options.cpp)
+  src/footage/footage_options.cpp src/synth/synth_options.cpp src/segment/segment_options.cpp
+  src/track/clean_plate_options.cpp)
 # Each source is compiled once into an object of its own, on every core, and only again when it or
 # a header changed; both targets link the objects they need.
 obj() { local o=${1//\//_}; echo "$OUT/obj/${o%.cpp}.o"; }
