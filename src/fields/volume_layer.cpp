@@ -107,17 +107,7 @@ LayerHit VolumeLayer::previewHit(const DensitySource& source, const Vec3& o, con
     if (b.empty()) return h;
     // The ray's span inside the box (slabs).
     double t0 = 0, t1 = 1e300;
-    for (int a = 0; a < 3; ++a) {
-        if (std::fabs(d[a]) < 1e-12) {
-            if (o[a] < b.min[a] || o[a] > b.max[a]) return h;
-            continue;
-        }
-        double ta = (b.min[a] - o[a]) / d[a], tb = (b.max[a] - o[a]) / d[a];
-        if (ta > tb) std::swap(ta, tb);
-        t0 = std::max(t0, ta);
-        t1 = std::min(t1, tb);
-    }
-    if (!(t1 > t0)) return h;
+    if (!clipToSlabs(o, d, b.min, b.max, t0, t1) || !(t1 > t0)) return h;
     // Midpoint samples: enough for a preview of a smooth volume, and a fixed count (a pixel's
     // cost does not depend on how far the box reaches).
     constexpr int kSamples = 48;

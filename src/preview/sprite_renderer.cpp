@@ -53,18 +53,9 @@ struct ShellTable {
     bool clip(const Vec3f& p, const Vec3f& d, float& t0, float& t1) const {
         t0 = 0.f;
         t1 = 1e30f;
-        for (int a = 0; a < 3; ++a) {
-            const float lo = float(box.min[a]), hi = float(box.max[a]);
-            if (std::fabs(d[a]) < 1e-12f) {
-                if (p[a] < lo || p[a] > hi) return false;
-                continue;
-            }
-            float ta = (lo - p[a]) / d[a], tb = (hi - p[a]) / d[a];
-            if (ta > tb) std::swap(ta, tb);
-            t0 = std::fmax(t0, ta);
-            t1 = std::fmin(t1, tb);
-        }
-        return t1 > t0;
+        const float lo[3] = {float(box.min.x), float(box.min.y), float(box.min.z)};
+        const float hi[3] = {float(box.max.x), float(box.max.y), float(box.max.z)};
+        return clipToSlabs(p, d, lo, hi, t0, t1) && t1 > t0;
     }
     /// Optical depth (unitless) toward the sun from ground point p (direction sun, unit, y > 0).
     /// Rays that miss the shell's box cost one box test.

@@ -18,17 +18,8 @@ void brickSpans(const BrickGrid& g, const Vec3f& idxOrigin, const Vec3f& idxDir,
     }
     // Clip [tMin, tMax] to the grid box [0, dims].
     float t0 = tMin, t1 = tMax;
-    for (int a = 0; a < 3; ++a) {
-        if (std::fabs(d[a]) < 1e-12f) {
-            if (o[a] < 0 || o[a] >= float(g.dims[a])) return;
-            continue;
-        }
-        float ta = (0 - o[a]) / d[a], tb = (float(g.dims[a]) - o[a]) / d[a];
-        if (ta > tb) std::swap(ta, tb);
-        t0 = std::fmax(t0, ta);
-        t1 = std::fmin(t1, tb);
-    }
-    if (!(t1 > t0)) return;
+    const float lo[3] = {0.f, 0.f, 0.f}, hi[3] = {float(g.dims[0]), float(g.dims[1]), float(g.dims[2])};
+    if (!clipToSlabs(o, d, lo, hi, t0, t1) || !(t1 > t0)) return;
     int cell[3], step[3];
     float tNext[3], tDelta[3];
     const float inf = std::numeric_limits<float>::infinity();

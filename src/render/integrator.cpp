@@ -55,18 +55,7 @@ bool rayBox(const Ray& ray, const BBox3& b, float& t0, float& t1) {
     t0 = 0.f;
     t1 = kInf;
     const float lo[3] = {float(b.min.x), float(b.min.y), float(b.min.z)}, hi[3] = {float(b.max.x), float(b.max.y), float(b.max.z)};
-    for (int a = 0; a < 3; ++a) {
-        const float o = ray.origin[a], d = ray.dir[a];
-        if (std::fabs(d) < 1e-12f) {
-            if (o < lo[a] || o > hi[a]) return false;
-            continue;
-        }
-        float ta = (lo[a] - o) / d, tb = (hi[a] - o) / d;
-        if (ta > tb) std::swap(ta, tb);
-        t0 = std::fmax(t0, ta);
-        t1 = std::fmin(t1, tb);
-    }
-    return t1 >= t0;
+    return clipToSlabs(ray.origin, ray.dir, lo, hi, t0, t1) && t1 >= t0;
 }
 
 /// The fraction of the sky's light that reaches under another volume whatever its depth: the

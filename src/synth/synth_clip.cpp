@@ -159,6 +159,29 @@ double funnelCoverage(const FunnelShape& f, int x, int y, bool& centre, const Af
     return n / 16.0;
 }
 
+/// The funnel's span on one sample row of a still camera: the spine and radius there, which
+/// funnelCoverage would otherwise recompute for every pixel of the row.
+struct RowSpan {
+    bool valid = false;
+    double spine = 0, radius = 0;
+};
+RowSpan rowSpan(const FunnelShape& f, double py) {
+    RowSpan r;
+    const double s = f.rowToS(py);
+    if (s < 0 || s > 1) return r;
+    return {true, f.spineX(s), f.radius(s)};
+}
+/// funnelCoverage() for a still camera from row y's spans: [0] the pixel centre's row, [1..4] the
+/// 4 x 4 samples' rows. The same samples and tests, so the same coverage.
+double funnelCoverage(const RowSpan (&rows)[5], int x, bool& centre) {
+    auto inside = [&](double px, const RowSpan& row) { return row.valid && std::abs(px - row.spine) <= row.radius; };
+    centre = inside(x + 0.5, rows[0]);
+    int n = 0;
+    for (int j = 0; j < 4; ++j)
+        for (int i = 0; i < 4; ++i) n += inside(x + (i + 0.5) / 4, rows[1 + j]);
+    return n / 16.0;
+}
+
 double smoothstep(double e0, double e1, double x) {
     const double t = std::clamp((x - e0) / (e1 - e0), 0.0, 1.0);
     return t * t * (3 - 2 * t);
@@ -246,11 +269,16 @@ SynthFrame renderSynthFrame(const SynthOptions& options, int frame, bool withFun
         exposure.push_back(synthSceneFromFrame(o, frame, (k + 0.5) / o.motionBlur - 0.5));
     if (exposure.size() > 1) exposure.erase(exposure.begin());
     tbb::parallel_for(0, o.height, [&](int y) {
+        RowSpan rows[5];
+        if (!moving) {
+            rows[0] = rowSpan(f, y + 0.5);
+            for (int j = 0; j < 4; ++j) rows[1 + j] = rowSpan(f, y + (j + 0.5) / 4);
+        }
         for (int x = 0; x < o.width; ++x) {
             bool centre = false;
             double r = 0, g = 0, b = 0;
             if (!moving) {
-                const double cov = funnelCoverage(f, x, y, centre);
+                const double cov = funnelCoverage(rows, x, centre);
                 shade(sc, o, frame, x + 0.5, y + 0.5, withFunnel ? cov : 0.0, r, g, b);
             } else {
                 for (const Affine2& a : exposure) {

@@ -4,6 +4,7 @@
 /// World space is metres, Y up, ground at Y = 0 (the VDB writer converts to Z-up on request).
 
 #include <cmath>
+#include <utility>
 
 namespace tornado {
 
@@ -50,5 +51,25 @@ struct BBox3 {
         return p.x >= min.x && p.y >= min.y && p.z >= min.z && p.x <= max.x && p.y <= max.y && p.z <= max.z;
     }
 };
+
+/// The slab test: narrows [t0, t1] to where the ray o + t d lies inside the box [lo, hi] on every
+/// axis. False when the ray runs parallel to an axis outside the box; otherwise the caller tests
+/// the interval it is left with (t1 > t0, or t1 >= t0 to keep a ray grazing a face). Works on any
+/// vectors with operator[] (Vec3, Vec3f, arrays) and the scalar type of t0 and t1.
+template <class T, class V, class Lo, class Hi>
+bool clipToSlabs(const V& o, const V& d, const Lo& lo, const Hi& hi, T& t0, T& t1) {
+    for (int a = 0; a < 3; ++a) {
+        const T oa = T(o[a]), da = T(d[a]), l = T(lo[a]), h = T(hi[a]);
+        if (std::fabs(da) < T(1e-12)) {
+            if (oa < l || oa > h) return false;
+            continue;
+        }
+        T ta = (l - oa) / da, tb = (h - oa) / da;
+        if (ta > tb) std::swap(ta, tb);
+        t0 = std::fmax(t0, ta);
+        t1 = std::fmin(t1, tb);
+    }
+    return true;
+}
 
 }  // namespace tornado
