@@ -235,12 +235,17 @@ std::string exrFileProblem(const std::string& path) {
 void writePlateExr(const std::string& path, const ImageF& img, int frame) {
     const int W = img.width(), H = img.height(), C = img.channels();
     std::vector<half> px(size_t(W) * size_t(H) * 3);
-    for (size_t i = 0; i < size_t(W) * size_t(H); ++i)
-        for (size_t c = 0; c < 3; ++c) px[i * 3 + c] = half(img.data()[i * size_t(C) + std::min<size_t>(c, size_t(C) - 1)]);
+    if (C == 3) {
+        for (size_t i = 0; i < px.size(); ++i) px[i] = half(img.data()[i]);
+    } else {
+        for (size_t i = 0; i < size_t(W) * size_t(H); ++i)
+            for (size_t c = 0; c < 3; ++c) px[i * 3 + c] = half(img.data()[i * size_t(C) + std::min<size_t>(c, size_t(C) - 1)]);
+    }
     Imf::Header header(W, H);
-    // PIZ: a plate is written for every frame the run makes, and on a noisy plate PIZ writes
-    // faster than zip and smaller.
-    header.compression() = Imf::PIZ_COMPRESSION;
+    // Uncompressed: a plate is written for every frame the run makes, and a noisy plate
+    // compresses little (PIZ took most of the plate's time for half its size); a frame's plate
+    // is small beside its VDBs.
+    header.compression() = Imf::NO_COMPRESSION;
     Imf::FrameBuffer fb;
     const char* names[3] = {"R", "G", "B"};
     for (int c = 0; c < 3; ++c) {

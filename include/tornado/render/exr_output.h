@@ -49,7 +49,7 @@ private:
 /// Writes the beauty (sRGB-encoded, alpha dropped) as an 8-bit PNG, atomically.
 void writeFramePng(const std::string& path, const Framebuffer& fb);
 
-/// A plate picture (the clean plate, plate/clean.####.exr): linear RGB as half R, G, B, PIZ,
+/// A plate picture (the clean plate, plate/clean.####.exr): linear RGB as half R, G, B, uncompressed,
 /// with tornado:frame, written atomically. Throws OutputError naming the file.
 void writePlateExr(const std::string& path, const ImageF& linearRgb, int frame);
 /// Reads a plate picture (any EXR's R, G, B; a missing channel is 0) as linear RGB. Throws
