@@ -240,10 +240,12 @@ json shotJson(const Scene& scene, const SceneView& view, const ShotCameras& cams
         const std::string& v = view.job.volumes[i];
         const std::string name = i < view.layerPatterns.size() ? view.layerPatterns[i].first
                                                                : fs::path(v).stem().stem().string();
+        const render::VdbFileInfo info = render::vdbFileInfo(render::expandFramePattern(v, view.frames.front()));
         volumes.push_back({{"name", name},
                            {"pattern", absolute(v)},
                            {"printf_pattern", printfPattern(absolute(v))},
-                           {"grids", render::vdbFileInfo(render::expandFramePattern(v, view.frames.front())).grids},
+                           {"grids", info.grids},
+                           {"radiance_grids", info.radianceGrids},
                            {"extinction_per_unit_density", sigma}});
     }
     j["volumes"] = volumes;

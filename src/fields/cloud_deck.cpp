@@ -386,6 +386,9 @@ public:
     }
     Vec3 lookColour(const PlateLook& look) const override { return look.deck.linear; }
     PlateGain plateGain() const override { return PlateGain::Own; }
+    // The storm base as the footage shows it: its light in the plate is what a model of it would
+    // have to reproduce (the sun through kilometres of cloud), so the plate's own is shown.
+    bool plateRadiance() const override { return true; }
 };
 
 }  // namespace

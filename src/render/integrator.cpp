@@ -292,8 +292,15 @@ private:
 
 /// A volume's colour as a tint relative to its mean luminance: the footage gives the hue and how
 /// the colour varies over the volume (the lit side, the dark base); the lighting gives the level.
+/// A radiance colour (the storm base from the plate) is the light itself.
 void Integrator::setTint(LitBlocks::Lighting& l, const ColourVolume* colour) {
     if (!colour) return;
+    if (colour->isRadiance()) {  // shown as it is: no level to take from the lighting
+        l.colour = colour;
+        l.colourScale = 1.f;
+        l.radiance = true;
+        return;
+    }
     const float lum = luminance(colour->mean());
     if (!(lum > 1e-6f)) return;
     l.colour = colour;

@@ -15,6 +15,7 @@ void LitBlocks::init(const VoxelBlocks& blocks, const Lighting& lighting) {
     lit_.blocks = vb;
     lit_.sky = maxComponent(light_.skyAvg) > 0;
     lit_.colour = light_.colour != nullptr;
+    lit_.radiance = lit_.colour && light_.radiance;
     lit_.records = 1 + int(lit_.sky) + int(lit_.colour);
     lit_.values.resize(vb->values.size() * size_t(lit_.records));  // no write pass: pages fault in as slots are lit
     lit_.cells.resize(vb->slots() * 8);

@@ -54,6 +54,9 @@ public:
         /// times colourScale (clamped to [0, kMaxTint]); null = untinted.
         const ColourVolume* colour = nullptr;
         float colourScale = 1;
+        /// The colour is the radiance the volume shows where it is opaque (ColourVolume::isRadiance),
+        /// not a tint of its light: the shader takes it in place of the sun's and the sky's.
+        bool radiance = false;
     };
     static constexpr float kMaxTint = 1.5f;
     /// Ready for `blocks` (no voxel lit yet: pages fault in as slots are lit).
@@ -64,6 +67,7 @@ public:
     const VoxelBlocks* blocks = nullptr;
     int records = 1;  ///< Lits per voxel: 1, + 1 with a sky, + 1 with a colour (the last record)
     bool sky = false, colour = false;
+    bool radiance = false;  ///< Lighting::radiance (with a colour)
     /// (slot * kVoxels + voxel) * records; zeros until lit (lazily, by ensureLit: a cache)
     mutable LargeVector<Lit> values;
     std::vector<uint32_t> blockOfSlot;  ///< slot -> block index in the table

@@ -154,19 +154,20 @@ class LitShader {
 public:
     LitShader(const LitBlocks& lb, const Vec3f& T0, const Vec3f& sigS, const Vec3f& sigTv, const Vec3f& sunE,
               const float* octWeight, const float* octG, int nOct, float cosTheta, float cutoff)
-        : lit_(lb.values.data()), sky_(lb.sky), tinted_(lb.colour), nOct_(nOct), cutoff_(cutoff),
-          sigT_{sigTv.x, sigTv.y, sigTv.z, 0.f},
+        : lit_(lb.values.data()), sky_(lb.sky), tinted_(lb.colour), radiance_(lb.radiance), nOct_(nOct),
+          cutoff_(cutoff), sigT_{sigTv.x, sigTv.y, sigTv.z, 0.f},
           albedo_{sigTv.x > 0 ? sigS.x / sigTv.x : 0.f, sigTv.y > 0 ? sigS.y / sigTv.y : 0.f,
                   sigTv.z > 0 ? sigS.z / sigTv.z : 0.f, 0.f},
           sunE_{sunE.x, sunE.y, sunE.z, 0.f}, T_{T0.x, T0.y, T0.z, 0.f}, L_(splat(0.f)) {
         for (int i = 0; i < nOct; ++i) phase_[i] = octWeight[i] * henyeyGreenstein(cosTheta, octG[i]);
+        if (radiance_) albedo_ = Lit{1.f, 1.f, 1.f, 0.f};  // the colour is what it shows, not what it scatters
         avgT_ = (T_[0] + T_[1] + T_[2]) * (1.f / 3.f);
     }
 
     /// Shades the sample in cell c over dt; `crossedHalf` is set when the transmittance fell
     /// through 0.5 there. False once the transmittance is below the cutoff.
     bool operator()(const VoxelBlocks::Cell& c, float dt, bool& crossedHalf) {
-        Lit v, skyLight, tint;
+        Lit v, skyLight, tint = splat(1.f);  // tint: set whenever tinted_ (radiance_ implies it)
         if (tinted_) {
             // The tint (last record) of the cell's nearest corner: the colour is coarse and
             // smooth (Cd at 2 voxels or more, already interpolated onto the voxels).
@@ -191,6 +192,7 @@ public:
         const float d = v[0];
         if (!(d > 0)) return true;
         const Lit Tstep = exp4(sigT_ * splat(-d * dt));
+        if (radiance_) return accumulate(Tstep, tint, crossedHalf);
         // Octave i sees half the optical depth of octave i - 1: from the deepest octave's
         // transmittance e (per voxel), the others are e^2, e^4, ...
         Lit e = Lit{v[1], v[2], v[3], 0.f};
@@ -202,6 +204,15 @@ public:
         Lit Ls = sun * sunE_;
         if (sky_) Ls += skyLight;
         if (tinted_) Ls *= tint;
+        return accumulate(Tstep, Ls, crossedHalf);
+    }
+
+    Vec3f transmittance() const { return Vec3f(T_[0], T_[1], T_[2]); }
+    Vec3f radiance() const { return Vec3f(L_[0], L_[1], L_[2]); }
+
+private:
+    /// The sample's light Ls over a step of transmittance Tstep added to the ray's.
+    bool accumulate(const Lit& Tstep, const Lit& Ls, bool& crossedHalf) {
         L_ += T_ * (splat(1.f) - Tstep) * albedo_ * Ls;
         const float before = avgT_;
         T_ *= Tstep;
@@ -211,12 +222,8 @@ public:
         return tmax >= cutoff_;
     }
 
-    Vec3f transmittance() const { return Vec3f(T_[0], T_[1], T_[2]); }
-    Vec3f radiance() const { return Vec3f(L_[0], L_[1], L_[2]); }
-
-private:
     const Lit* lit_;
-    bool sky_, tinted_;
+    bool sky_, tinted_, radiance_;
     int nOct_;
     float cutoff_;
     float phase_[8];

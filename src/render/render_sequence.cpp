@@ -297,7 +297,8 @@ PlateGains plateExposure(FrameScene scene, const RenderOptions& o, const CameraO
     gainOf(funnel, "the funnel", g.funnel);
     std::string own;  // the layers of their own gain, by name ("the deck")
     for (size_t vi = 0; vi < scene.volumes.size(); ++vi)
-        if ((vi < scene.volumeGainKinds.size() ? scene.volumeGainKinds[vi] : PlateGain::Own) == PlateGain::Own)
+        if ((vi < scene.volumeGainKinds.size() ? scene.volumeGainKinds[vi] : PlateGain::Own) == PlateGain::Own &&
+            !scene.radianceOf(vi))  // shown as the plate has it: no light to scale
             own += (own.empty() ? "the " : " and the ") + (vi < scene.volumeNames.size() ? scene.volumeNames[vi] : "volume");
     if (!own.empty()) gainOf(others, own.c_str(), g.volumes);
     return g;

@@ -24,6 +24,7 @@
 
 #include "brick_dda.h"
 #include "tornado/core/error.h"
+#include "tornado/core/plate_gain.h"
 #include "tornado/core/log.h"
 #include "tornado/render/volume_grid.h"
 
@@ -52,6 +53,7 @@ struct ColourVolumeData {
     openvdb::Vec3SGrid::ConstPtr grid;
     bool zUp = false;
     Vec3f mean;
+    bool radiance = false;  ///< its colour_role metadata says radiance
 };
 
 namespace {
@@ -159,6 +161,7 @@ void ColourVolume::sampleRow(const Vec3f& p0, const Vec3f& dp, int n, Vec3f* out
 }
 
 Vec3f ColourVolume::mean() const { return data_->mean; }
+bool ColourVolume::isRadiance() const { return data_->radiance; }
 
 BBox3 VelocityField::bounds() const {
     const openvdb::CoordBBox b = data_->grid->evalActiveVoxelBoundingBox();
@@ -562,6 +565,8 @@ std::optional<ColourVolume> readColour(openvdb::io::File& file, const std::strin
     if (count == 0) return std::nullopt;
     d->grid = grid;
     d->zUp = zUp;
+    if (const auto role = grid->getMetadata<openvdb::StringMetadata>(kColourRoleMeta))
+        d->radiance = role->value() == kColourRoleRadiance;
     d->mean = Vec3f{float(sum[0] / double(count)), float(sum[1] / double(count)), float(sum[2] / double(count))};
     return ColourVolume(d);
 }
@@ -808,7 +813,12 @@ VdbFileInfo vdbFileInfo(const std::string& path) {
         file.open();
         VdbFileInfo info;
         const openvdb::GridPtrVecPtr grids = file.readAllGridMetadata();  // held: the loop borrows its vector
-        for (const openvdb::GridBase::Ptr& g : *grids) info.grids.push_back(g->getName());
+        for (const openvdb::GridBase::Ptr& g : *grids) {
+            info.grids.push_back(g->getName());
+            if (const auto role = g->getMetadata<openvdb::StringMetadata>(kColourRoleMeta);
+                role && role->value() == kColourRoleRadiance)
+                info.radianceGrids.push_back(g->getName());
+        }
         const openvdb::MetaMap::Ptr meta = file.getMetadata();
         info.zUp = zUpFor(VolumeUp::Auto, meta.get());
         file.close();

@@ -37,6 +37,11 @@ const OptionTable<CacheOptions>& cacheTable() {
         t.value("mesh", &C::mesh, "also write funnel.####.obj and control_points.json", {}, "--mesh");
         t.value("plate_colour", &C::plateColour,
                 "run with camera.match_footage: bake Cd (vec3s) from the footage projected around the spine");
+        t.value("plate_radiance", &C::plateRadiance,
+                "with plate_colour: the storm base's Cd is the radiance the matched camera saw there (the clean "
+                "plate projected onto it; Cd's colour_role radiance), which the render shows as it is, so the "
+                "matched view shows the footage's own base and another view the base's texture on the deck; off: "
+                "Cd tints the sun and sky light it scatters");
         t.value("memory_budget_gb", &C::memoryBudgetGB, "refuse frames whose grids exceed this (GB)", {0.001, 1e4},
                 "--memory-budget-gb");
         t.value("disk_budget_gb", &C::diskBudgetGB,

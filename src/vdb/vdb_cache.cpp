@@ -619,6 +619,11 @@ void writeVdb(const std::string& path, const CacheOptions& o, const FrameContext
         colour->setCreator(creator);
         colour->setSaveFloatAsHalf(o.precision == Precision::Half);
         colour->insertMeta("color_space", openvdb::StringMetadata("linear sRGB"));
+        // A layer shaded by the plate (the deck): its Cd is the radiance the matched camera saw
+        // there, not a tint of the light it scatters (the render, Blender's import read this).
+        const VolumeLayer* layer = findVolumeLayer(volume);
+        if (o.plateRadiance && layer && layer->plateRadiance())
+            colour->insertMeta(kColourRoleMeta, openvdb::StringMetadata(kColourRoleRadiance));
         grids.push_back(colour);
     }
     AtomicFile file(path);

@@ -1147,6 +1147,50 @@ TEST_F(Cli, PlateWritesTheCleanPlateOfTheFramesAskedForAndSkipsWhenUpToDate) {
     EXPECT_TRUE(contains(r.err, "stage plate: done")) << r.err;
 }
 
+// Issue 26: the storm base in the matched render is the footage's own (the clean plate projected
+// onto the deck as its radiance, cache.plate_radiance): where the deck covers the view alone, the
+// render is the clean plate there; lit by our sun and sky instead (plate_radiance off) it is not.
+TEST_F(Cli, TheMatchedStormBaseIsTheCleanPlatesOwn) {
+    const fs::path out = dir_ / "storm_base";
+    const RunResult init = run("-q init " + clip() + " --out " + out.string());
+    ASSERT_EQ(init.code, 0) << init.both;
+    const auto baseDistance = [&](const std::string& radiance, size_t& n) {
+        const RunResult r = run("-q run " + (out / "scene.json").string() +
+                                " --frames 4 --only render --set render.samples=1 --set cache.plate_radiance=" + radiance);
+        EXPECT_EQ(r.code, 0) << radiance << ": " << r.both;
+        int w = 0, h = 0, cw = 0, ch = 0;
+        const std::vector<float> px =
+            exrChannels(out / "render" / "tornado.0004.exr", {"R", "G", "B", "volume.A", "funnel.A"}, w, h);
+        const std::vector<float> clean = exrChannels(out / "plate" / "clean.0004.exr", {"R", "G", "B"}, cw, ch);
+        EXPECT_EQ(w, cw);
+        EXPECT_EQ(h, ch);
+        // The storm base: the rows above the frame's cloud base (less the plate analysis's margin,
+        // where the deck takes its colour from) that the deck covers alone and opaque.
+        double base = -1;
+        const nlohmann::json report = nlohmann::json::parse(std::ifstream(out / "segment" / "segment_report.json"));
+        for (const auto& f : report.at("frames"))
+            if (f.at("frame").get<int>() == 4) base = f.at("cloud_base_row").get<double>();
+        EXPECT_GT(base, 10) << "the synthetic clip has a storm base: " << report.dump().substr(0, 400);
+        const int lowest = int(base) - tornado::plateRegionMarginRows(h);
+        double d = 0;
+        n = 0;
+        for (int y = 0; y < lowest && w == cw && h == ch; ++y)
+            for (int x = 0; x < w; ++x) {
+                const size_t i = size_t(y) * size_t(w) + size_t(x);
+                if (px[i * 5 + 3] < 0.99f || px[i * 5 + 4] > 0.01f) continue;
+                ++n;
+                for (size_t c = 0; c < 3; ++c) d += std::abs(px[i * 5 + c] - clean[i * 3 + c]);
+            }
+        return n ? d / double(3 * n) : 1.0;
+    };
+    size_t n = 0, nLit = 0;
+    const double shown = baseDistance("true", n), lit = baseDistance("false", nLit);
+    std::printf("storm base against the clean plate: %.4f over %zu px (lit: %.4f over %zu px)\n", shown, n, lit, nLit);
+    ASSERT_GT(n, 1000u) << "the deck covers the top of the frame";
+    EXPECT_LT(shown, 0.008) << "the matched view shows the footage's own storm base";
+    EXPECT_GT(lit, 3 * shown) << "lit by our light the base is not the footage's";
+}
+
 // render.background: what the matched render shows where its rays leave the scene (no volume,
 // no ground in front): the footage (plate), the clean plate (clean), the procedural sky (sky,
 // smooth along a row where the footage is noisy) or nothing (none: black and transparent).

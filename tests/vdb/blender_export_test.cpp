@@ -7,7 +7,9 @@
 #include <unistd.h>
 
 #include <OpenImageIO/imageio.h>
+#include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -95,4 +97,71 @@ TEST(BlenderExport, TheSavedBlendRendersTheFunnelOverOurMatchedRender) {
     const double iou = double(both) / double(either);
     std::printf("frame %d: Blender's funnel matte against our render's: IoU %.3f (%zu px ours, %zu both, %zu either)\n", frame, iou, ours, both, either);
     EXPECT_GE(iou, 0.85);
+}
+
+// Issue 26: the storm base in the exported .blend is the footage's own, as in our matched render
+// (its Cd the radiance the matched camera saw: Blender's deck absorbs and emits it): where the deck
+// covers our render alone, Blender's Cycles render of the .blend has our render's colour there.
+TEST(BlenderExport, TheDecksColourInBlenderIsOurMatchedRendersStormBase) {
+    std::string out;
+    if (tornado::test::shell("command -v blender", out) != 0)
+        GTEST_SKIP() << "blender is not installed; install it with TORNADO_WITH_BLENDER=1 bash tools/install_deps.sh";
+    tornado::test::ScratchDir dir("tornadovdb_blender_deck");
+    const fs::path scene = fs::path(dir.path()) / "scene.json", run = fs::path(dir.path()) / "out";
+    std::ofstream(scene) << R"({"version": 1, "name": "deck",
+        "footage": {"synthetic": {"width": 240, "height": 180, "frames": 4, "seed": 5}},
+        "cache": {"voxel_size_m": 3},
+        "camera": {"match_footage": true},
+        "render": {"samples": 2, "debris": {"count": 0}},
+        "preview": {"enabled": false}, "compare": {"enabled": false}})";
+    tornado::test::ToolRun r = tornado::test::runTool("--quiet run " + scene.string() + " --out " + run.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    const fs::path dest = fs::path(dir.path()) / "export";
+    r = tornado::test::runTool("export " + scene.string() + " --set output=" + run.string() + " --blender --json --out " +
+                               dest.string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    ASSERT_TRUE(fs::exists(dest / "shot.blend")) << r.both;
+    bool deckRadiance = false;
+    for (const auto& v : nlohmann::json::parse(tornado::readTextFile((dest / "shot.json").string())).at("volumes"))
+        if (v.at("name") == "deck") deckRadiance = v.at("radiance_grids") == nlohmann::json::array({"Cd"});
+    EXPECT_TRUE(deckRadiance) << "the deck's Cd is recorded as radiance";
+    const int frame = 2;
+    const std::string png = (fs::path(dir.path()) / "blender_####").string();
+    ASSERT_EQ(tornado::test::shell("blender -b " + (dest / "shot.blend").string() +
+                                       " --python-expr \"import bpy; bpy.context.scene.cycles.samples = 8\" -o " + png +
+                                       " -F PNG -x 1 -f " + std::to_string(frame),
+                                   out),
+              0)
+        << out;
+    int bw = 0, bh = 0, rw = 0, rh = 0;
+    std::vector<float> blender[3], ours[3];
+    const std::string bpath = (fs::path(dir.path()) / "blender_0002.png").string();
+    const std::string rpath = tornado::framePath((run / "render").string(), "tornado", frame, "exr");
+    const char* names[3] = {"R", "G", "B"};
+    for (int c = 0; c < 3; ++c) {
+        blender[c] = channel(bpath, names[c], bw, bh);
+        ours[c] = channel(rpath, names[c], rw, rh);
+    }
+    const std::vector<float> volumeA = channel(rpath, "volume.A", rw, rh), funnelA = channel(rpath, "funnel.A", rw, rh);
+    ASSERT_FALSE(blender[0].empty()) << out;
+    ASSERT_EQ(bw, rw);
+    ASSERT_EQ(bh, rh);
+    ASSERT_FALSE(funnelA.empty());
+    double d = 0, level = 0;
+    size_t n = 0;
+    for (size_t i = 0; i < volumeA.size(); ++i) {
+        if (volumeA[i] < 0.99f || funnelA[i] > 0.01f) continue;  // the deck alone
+        ++n;
+        for (int c = 0; c < 3; ++c) {
+            // Blender's PNG is sRGB (view transform Standard); ours linear.
+            const float o = ours[c][i] <= 0.0031308f ? 12.92f * ours[c][i]
+                                                      : 1.055f * std::pow(ours[c][i], 1 / 2.4f) - 0.055f;
+            d += std::abs(blender[c][i] - o);
+            level += o;
+        }
+    }
+    ASSERT_GT(n, 500u) << "the deck covers the top of the frame";
+    std::printf("frame %d: Blender's deck against our render's: mean |sRGB difference| %.4f (our level %.3f) over %zu px\n",
+                frame, d / double(3 * n), level / double(3 * n), n);
+    EXPECT_LT(d / double(3 * n), 0.04);
 }

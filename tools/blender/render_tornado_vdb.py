@@ -18,7 +18,8 @@ A shot (`tornadovdb export SCENE.json --blender` writes this script with the sho
 EMBEDDED_SHOT; `--shot shot.json` reads the `export --json` file):
     blender -b --factory-startup -P shot_blender.py -- [--save shot.blend] [--shot shot.json]
 builds the whole shot instead: every volume sequence of the shot (Principled Volume on `density`,
-its colour from `Cd` when the cache has it, the density the extinction our renderer gives it), the
+its colour from `Cd` when the cache has it, the density the extinction our renderer gives it; a
+volume whose Cd is radiance, the storm base from the plate, absorbs and emits Cd instead), the
 camera animated frame by frame with the footage's intrinsics and motion (focal length, film back,
 shift, the handheld roll and zoom), the world from the shot's sky and sun, the plate (the clean
 plate when the run made it, else the footage) as the camera's background, the frame range, fps
@@ -129,6 +130,36 @@ def volume_material(scale, colour_attribute=None, name="tornado_dust"):
         vol.inputs["Color Attribute"].default_value = colour_attribute
         vol.inputs["Color"].default_value = (1, 1, 1, 1)
     links.new(vol.outputs["Volume"], out.inputs["Volume"])
+    return mat
+
+
+def radiance_material(extinction, name):
+    """A volume whose Cd is the radiance it shows (the Cd grid's colour_role radiance: the storm base
+    as the footage shows it): it absorbs at the extinction our renderer gives it and emits Cd at
+    the same rate, so where it is opaque it shows Cd whatever the lights, and it shadows the rest."""
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    nodes.clear()
+    out = nodes.new("ShaderNodeOutputMaterial")
+    density = nodes.new("ShaderNodeAttribute")
+    density.attribute_name = "density"
+    colour = nodes.new("ShaderNodeAttribute")
+    colour.attribute_name = "Cd"
+    sigma = nodes.new("ShaderNodeMath")
+    sigma.operation = "MULTIPLY"
+    sigma.inputs[1].default_value = extinction
+    links.new(density.outputs["Fac"], sigma.inputs[0])
+    absorb = nodes.new("ShaderNodeVolumeAbsorption")
+    absorb.inputs["Color"].default_value = (0, 0, 0, 1)
+    links.new(sigma.outputs["Value"], absorb.inputs["Density"])
+    emit = nodes.new("ShaderNodeEmission")
+    links.new(colour.outputs["Color"], emit.inputs["Color"])
+    links.new(sigma.outputs["Value"], emit.inputs["Strength"])
+    add = nodes.new("ShaderNodeAddShader")
+    links.new(absorb.outputs["Volume"], add.inputs[0])
+    links.new(emit.outputs["Emission"], add.inputs[1])
+    links.new(add.outputs["Shader"], out.inputs["Volume"])
     return mat
 
 
@@ -302,7 +333,11 @@ def build_shot(shot, args):
         first = re.sub(r"#+", lambda m: "%0*d" % (len(m.group(0)), lo), v["pattern"])
         obj = import_volume(find_sequence(first), up, v["name"])
         colour = "Cd" if "Cd" in v["grids"] else None
-        obj.data.materials.append(volume_material(v["extinction_per_unit_density"], colour, v["name"] + "_dust"))
+        if colour and colour in v.get("radiance_grids", []):
+            mat = radiance_material(v["extinction_per_unit_density"], v["name"] + "_plate")
+        else:
+            mat = volume_material(v["extinction_per_unit_density"], colour, v["name"] + "_dust")
+        obj.data.materials.append(mat)
         imported.append(v["name"])
     print("render_tornado_vdb: volumes " + ", ".join(imported))
     cam = shot_camera(scene, shot)

@@ -22,4 +22,9 @@ inline PlateGain plateGainOf(const std::string& name) {
     return name == "funnel" ? PlateGain::Funnel : name == "none" ? PlateGain::None : PlateGain::Own;
 }
 
+/// The metadata on a `Cd` grid that says what its colour is: `radiance` (the radiance the matched
+/// camera saw, shown unlit: the storm base from the plate); absent, a tint of the light scattered.
+inline constexpr const char* kColourRoleMeta = "colour_role";
+inline constexpr const char* kColourRoleRadiance = "radiance";
+
 }  // namespace tornado

@@ -112,6 +112,9 @@ public:
     virtual Vec3 lookColour(const PlateLook& look) const;
     /// The render's gain on its light under medium.match_plate.
     virtual PlateGain plateGain() const { return PlateGain::Own; }
+    /// Its Cd from the plate is the radiance the matched camera saw (cache.plate_radiance): the
+    /// render shows it unlit, so the matched view shows the footage's own picture there.
+    virtual bool plateRadiance() const { return false; }
 
     /// Its VDB sequence's file name ("deck.####.vdb", "deck.####.nvdb").
     std::string filePattern(const std::string& ext = "vdb") const { return name() + ".####." + ext; }

@@ -67,6 +67,10 @@ struct FrameScene {
     /// Colour (`Cd`) of `density` and of each of `volumes` (parallel; none = untinted).
     std::optional<ColourVolume> colour;
     std::vector<std::optional<ColourVolume>> volumeColours;
+    /// Whether volume `vi` shows its colour as its radiance (ColourVolume::isRadiance: unlit, no gain).
+    bool radianceOf(size_t vi) const {
+        return vi < volumeColours.size() && volumeColours[vi] && volumeColours[vi]->isRadiance();
+    }
     const GeometryScene* geometry = nullptr;  ///< may be null (no ground, no debris)
     /// ground.texture plate: the frame's footage (linear RGB) and the camera that saw it (sized
     /// to it); the ground shows the plate, darkened where the funnel shadows it more than the

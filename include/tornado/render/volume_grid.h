@@ -232,7 +232,8 @@ struct ColourVolumeData;
 
 /// A volume's colour (`Cd`, linear RGB, as our caches bake it from the footage and Houdini names
 /// it), trilinearly interpolated at world points; zero outside its active region. The renderer
-/// uses it, relative to its mean, as the tint of the light the medium scatters.
+/// uses it, relative to its mean, as the tint of the light the medium scatters, or, for a grid
+/// whose colour_role is radiance, as the radiance the medium emits where it is opaque.
 class ColourVolume {
 public:
     explicit ColourVolume(std::shared_ptr<const ColourVolumeData> data) : data_(std::move(data)) {}
@@ -240,6 +241,9 @@ public:
     void sampleRow(const Vec3f& p0, const Vec3f& dp, int n, Vec3f* out) const;
     /// The mean colour over the grid's active voxels.
     Vec3f mean() const;
+    /// The grid's colour_role is radiance (plate_gain.h): the colour is the radiance to show
+    /// where the volume is opaque, not a tint of the light it scatters.
+    bool isRadiance() const;
 
 private:
     std::shared_ptr<const ColourVolumeData> data_;
@@ -291,6 +295,8 @@ double densityScaleHintOf(const std::string& path, const std::string& gridName);
 struct VdbFileInfo {
     std::vector<std::string> grids;
     bool zUp = false;
+    /// The grids whose colour_role (plate_gain.h) is radiance: colours to show, not to light.
+    std::vector<std::string> radianceGrids;
 };
 VdbFileInfo vdbFileInfo(const std::string& path);
 

@@ -57,6 +57,10 @@ struct CacheOptions {
     double diskBudgetGB = 2;
     /// `run` with the matched view: bake `Cd` from the footage (colourOf below, per frame).
     bool plateColour = true;
+    /// With plateColour: the layers that take the plate's radiance (VolumeLayer::plateRadiance:
+    /// the storm base) record their Cd as the radiance the matched camera saw (Cd's
+    /// `colour_role` radiance), which the render shows as it is instead of lighting it.
+    bool plateRadiance = true;
     /// The colour of a frame (the footage projected around the spine): when set, every volume
     /// gets a `Cd` grid (vec3s, linear RGB). Set by the pipeline from the footage; not a setting.
     /// Called per frame for each volume (kFunnelVolume, each layer's name); may return null (no Cd there).
