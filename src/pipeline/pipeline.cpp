@@ -893,6 +893,8 @@ void runViewStages(RunContext& c) {
         previewOptions.plate.footagePath = scene.footagePath;
         previewOptions.plate.workingWidth = seq.imageWidth;
         previewOptions.plate.camera = matched->camera;
+        previewOptions.plate.cleanPattern = c.platePattern;
+        previewOptions.plate.background = renderOptions.background;
         if (scene.previewEnabled) {
             previewOptions.plate.look = clipLook(summary.silhouettes);
             if (fs::exists(segmentReportPath(summary.silhouettes)))
@@ -920,7 +922,10 @@ void runViewStages(RunContext& c) {
     if (scene.previewEnabled && options.wants("preview")) {
         const std::string dir = stageDir(scene, "preview");
         previewStamp = stageStamp(sceneJson, "preview",
-                                  {{"motion", motionStamp}, {"matched", matched ? matchedStamp(*matched) : json()}});
+                                  {{"motion", motionStamp},
+                                   {"matched", matched ? matchedStamp(*matched) : json()},
+                                   {"plate", c.plateStamp},
+                                   {"background", render::backgroundNames()(renderOptions.background)}});
         preview::PreviewOptions p = previewOptions;
         p.fitPath = summary.motionFit;
         if (scene.extendFrames > 0) p.shape.shot = "longest";  // the extension is one shot

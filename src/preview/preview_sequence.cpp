@@ -191,6 +191,10 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
             plateMoved_ = !toFrame.isIdentity();
         }
     }
+    // The clean plate of that frame (the render's ground and the cache's Cd take it where it is).
+    const ImageF clean =
+        plate_ ? render::readCleanPlate(o_.plate.cleanPattern, plateFrame, plate.width(), plate.height()) : ImageF{};
+    const ImageF& cloudPlate = clean.empty() ? plate : clean;
     ImageF linear;
     const FootageView view = footageView(target, linear, plate_ ? &plate : nullptr);
     const std::vector<ParticleInstance> inst = particles_->instances(shapes_[target]);
@@ -212,7 +216,7 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
             PlateColourOptions po;
             po.funnel = layer->colourAsFunnel();
             if (!toFrame.isIdentity()) po.toFrame = toFrame;
-            colours.push_back(std::make_unique<PlateColour>(plate, Mask(plate.width(), plate.height(), 1, 0),
+            colours.push_back(std::make_unique<PlateColour>(cloudPlate, Mask(plate.width(), plate.height(), 1, 0),
                                                             *o_.shape.projection, o_.plate.look, rows.cloudBase,
                                                             rows.ground, plateFrame, po));
             l.field = colours.back().get();
@@ -223,7 +227,8 @@ void PreviewSequence::render(int frame, render::Framebuffer& fb, PreviewStats* s
         sources.push_back(std::move(source));
     }
     if (plate_ && o_.ground.texture == render::GroundTexture::Plate) {
-        backdrop.plate = &plate;
+        // As the render's ground: the footage without its funnel unless the footage is the background.
+        backdrop.plate = o_.plate.background == render::Background::Plate ? &plate : &cloudPlate;
         backdrop.plateCamera = plateCamera_.get();
     }
     const double layerSetup = std::chrono::duration<double>(std::chrono::steady_clock::now() - layerStart).count();

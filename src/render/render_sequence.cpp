@@ -384,25 +384,29 @@ CameraOptions movedCamera(const CameraOptions& base, const Affine2& motion, int 
 namespace {
 
 /// Clip frame g's clean plate (RenderJob::cleanPlate), or empty (and g noted in `missing`) when
-/// the job has none or its file is not there. Throws InputError naming the file when it is not the
-/// plate's size.
+/// the job has none or its file is not there.
 ImageF cleanPlateOf(const RenderJob& job, int g, const ImageF& plate, std::vector<int>& missing) {
     if (job.cleanPlate.empty()) return {};
-    const std::string path = expandFramePattern(job.cleanPlate, g);
-    if (!fs::exists(path)) {
-        missing.push_back(g);
-        return {};
-    }
-    ImageF img = readPlateExr(path);
-    if (img.width() != plate.width() || img.height() != plate.height())
-        throw InputError(path + ": the clean plate is " + std::to_string(img.width()) + "x" +
-                         std::to_string(img.height()) + ", the footage's frame " + std::to_string(g) + " " +
-                         std::to_string(plate.width()) + "x" + std::to_string(plate.height()) +
-                         " (expected the same working size: make the plate again with the scene's settings)");
+    ImageF img = readCleanPlate(job.cleanPlate, g, plate.width(), plate.height());
+    if (img.empty()) missing.push_back(g);
     return img;
 }
 
 }  // namespace
+
+ImageF readCleanPlate(const std::string& pattern, int clipFrame, int width, int height) {
+    if (pattern.empty()) return {};
+    const std::string path = expandFramePattern(pattern, clipFrame);
+    std::error_code ec;
+    if (!fs::exists(path, ec)) return {};
+    ImageF img = readPlateExr(path);
+    if (img.width() != width || img.height() != height)
+        throw InputError(path + ": the clean plate is " + std::to_string(img.width()) + "x" +
+                         std::to_string(img.height()) + ", the footage's frame " + std::to_string(clipFrame) + " " +
+                         std::to_string(width) + "x" + std::to_string(height) +
+                         " (expected the same working size: make the plate again with the scene's settings)");
+    return img;
+}
 
 ImageF framePlate(Footage& plate, int f) {
     ImageF img = plate.read(std::clamp(f, plate.frameNumbers().front(), plate.frameNumbers().back()));

@@ -1191,6 +1191,59 @@ TEST_F(Cli, TheMatchedStormBaseIsTheCleanPlatesOwn) {
     EXPECT_GT(lit, 3 * shown) << "lit by our light the base is not the footage's";
 }
 
+// Issue 26: the sprite preview reads the plate by the render's rule: its ground is the clean plate
+// (render.background clean) or the footage (plate) where the two differ (the funnel's foot and
+// its dust, removed from the clean plate).
+TEST_F(Cli, ThePreviewsGroundIsTheCleanPlateUnlessTheFootageIsTheBackground) {
+    const fs::path out = dir_ / "preview_plate";
+    const RunResult init = run("-q init " + clip() + " --out " + out.string());
+    ASSERT_EQ(init.code, 0) << init.both;
+    const auto ground = [&](const std::string& background) {
+        const RunResult r = run("-q run " + (out / "scene.json").string() +
+                                " --frames 4 --only plate,preview --set render.background=" + background);
+        EXPECT_EQ(r.code, 0) << background << ": " << r.both;
+        int w = 0, h = 0;
+        std::vector<float> g =
+            exrChannels(out / "preview" / "tornado.0004.exr", {"ground.R", "ground.G", "ground.B"}, w, h);
+        EXPECT_EQ(w, 240) << background;
+        return g;
+    };
+    const std::vector<float> onClean = ground("clean"), onPlate = ground("plate");
+    int w = 0, h = 0;
+    const std::vector<float> clean = exrChannels(out / "plate" / "clean.0004.exr", {"R", "G", "B"}, w, h);
+    ASSERT_EQ(clean.size(), size_t(240 * 180 * 3));
+    ASSERT_EQ(onClean.size(), clean.size());
+    ASSERT_EQ(onPlate.size(), clean.size());
+    tornado::FootageOptions fo;
+    fo.workingWidth = w;
+    tornado::Footage footage(clip(), fo);
+    const tornado::ImageF frame = footage.read(4);
+    // The ground pixels where the clean plate is not the footage: the preview's ground is its plate
+    // times the same shading either way, so on clean it is the clean plate's where on plate the
+    // footage's (onClean * footage = onPlate * clean), and the two differ.
+    double mismatch = 0, level = 0, apart = 0;
+    size_t n = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const size_t i = (size_t(y) * size_t(w) + size_t(x)) * 3;
+            double diff = 0;
+            for (int c = 0; c < 3; ++c) diff += std::abs(clean[i + size_t(c)] - tornado::srgbDecode(frame.at(x, y, c)));
+            if (diff < 0.02 || !(onPlate[i] > 0.01f)) continue;
+            ++n;
+            for (int c = 0; c < 3; ++c) {
+                const double foot = tornado::srgbDecode(frame.at(x, y, c)), cl = clean[i + size_t(c)];
+                mismatch += std::abs(onClean[i + size_t(c)] * foot - onPlate[i + size_t(c)] * cl);
+                level += onPlate[i + size_t(c)] * cl;
+                apart += std::abs(onClean[i + size_t(c)] - onPlate[i + size_t(c)]);
+            }
+        }
+    ASSERT_GT(n, 10u) << "the clean plate removes the funnel's foot from the ground";
+    std::printf("preview ground where the clean plate is not the footage: %zu px, mismatch %.4f of the level, apart %.4f\n",
+                n, mismatch / level, apart / double(3 * n));
+    EXPECT_LT(mismatch / level, 0.05) << "background clean: the clean plate's ground; plate: the footage's";
+    EXPECT_GT(apart / double(3 * n), 0.01) << "the two grounds differ there";
+}
+
 // render.background: what the matched render shows where its rays leave the scene (no volume,
 // no ground in front): the footage (plate), the clean plate (clean), the procedural sky (sky,
 // smooth along a row where the footage is noisy) or nothing (none: black and transparent).

@@ -99,6 +99,11 @@ struct PlateInput {
     std::optional<render::CameraOptions> camera;  ///< the camera that saw it (the matched camera)
     PlateLook look = defaultPlateLook();  ///< the clip's colours (segment/look.json): the deck's
     std::map<int, PlateRows> rows;        ///< per clip frame: the segmentation's cloud-base and ground rows
+    /// The clean plate (plate/clean.####.exr by clip frame, as RenderJob::cleanPlate; "" = none):
+    /// where a frame has one, the layers are coloured from it (as the cache's Cd) and the ground
+    /// shows it unless `background` is plate (the render's rule).
+    std::string cleanPattern;
+    render::Background background = render::Background::Clean;  ///< render.background
 };
 
 /// The whole `tornadovdb preview` request.

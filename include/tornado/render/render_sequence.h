@@ -81,6 +81,10 @@ float densityCalibration(const RenderJob& job, const std::string& vdbPath, doubl
 /// The plate of output frame f: the clip's frame f (its first or last past its ends), linear RGB.
 /// (The render's ground.texture plate and the sprite preview's.)
 ImageF framePlate(Footage& plate, int f);
+/// Clip frame `clipFrame`'s clean plate from `pattern` (plate/clean.####.exr), linear RGB; empty
+/// when the pattern is empty or the file is not there. Throws InputError naming the file when it
+/// is not width x height (the footage's working size). The render's and the sprite preview's.
+ImageF readCleanPlate(const std::string& pattern, int clipFrame, int width, int height);
 /// Frame f of `job` seen from around the funnel (compare's hero views and turntable): each view
 /// is the job's own camera (as placed or auto-framed, without a clip's image motion) turned by
 /// `turnDegrees[i]` about the vertical axis through the centre of the frame's volume box
