@@ -1147,20 +1147,37 @@ TEST_F(Cli, PlateWritesTheCleanPlateOfTheFramesAskedForAndSkipsWhenUpToDate) {
     EXPECT_TRUE(contains(r.err, "stage plate: done")) << r.err;
 }
 
+/// `init` of the fixture's clip into dir/name: the folder, its scene.json ready to run.
+fs::path initClipScene(const fs::path& dir, const std::string& clip, const std::string& name) {
+    const fs::path out = dir / name;
+    const RunResult init = run("-q init " + clip + " --out " + out.string());
+    EXPECT_EQ(init.code, 0) << init.both;
+    return out;
+}
+
+/// Frame 4 of out/scene.json run with `args`, then `channels` of its EXR `exr` (under out),
+/// 240 wide as the fixture's clip.
+std::vector<float> runFrame4(const fs::path& out, const std::string& args, const std::string& exr,
+                             const std::vector<std::string>& channels) {
+    const RunResult r = run("-q run " + (out / "scene.json").string() + " --frames 4 " + args);
+    EXPECT_EQ(r.code, 0) << args << ": " << r.both;
+    int w = 0, h = 0;
+    std::vector<float> px = exrChannels(out / exr, channels, w, h);
+    EXPECT_EQ(w, 240) << args;
+    return px;
+}
+
 // Issue 26: the storm base in the matched render is the footage's own (the clean plate projected
 // onto the deck as its radiance, cache.plate_radiance): where the deck covers the view alone, the
 // render is the clean plate there; lit by our sun and sky instead (plate_radiance off) it is not.
 TEST_F(Cli, TheMatchedStormBaseIsTheCleanPlatesOwn) {
-    const fs::path out = dir_ / "storm_base";
-    const RunResult init = run("-q init " + clip() + " --out " + out.string());
-    ASSERT_EQ(init.code, 0) << init.both;
+    const fs::path out = initClipScene(dir_, clip(), "storm_base");
     const auto baseDistance = [&](const std::string& radiance, size_t& n) {
-        const RunResult r = run("-q run " + (out / "scene.json").string() +
-                                " --frames 4 --only render --set render.samples=1 --set cache.plate_radiance=" + radiance);
-        EXPECT_EQ(r.code, 0) << radiance << ": " << r.both;
-        int w = 0, h = 0, cw = 0, ch = 0;
         const std::vector<float> px =
-            exrChannels(out / "render" / "tornado.0004.exr", {"R", "G", "B", "volume.A", "funnel.A"}, w, h);
+            runFrame4(out, "--only render --set render.samples=1 --set cache.plate_radiance=" + radiance,
+                      "render/tornado.0004.exr", {"R", "G", "B", "volume.A", "funnel.A"});
+        int cw = 0, ch = 0;
+        const int w = 240, h = int(px.size() / (5 * 240));
         const std::vector<float> clean = exrChannels(out / "plate" / "clean.0004.exr", {"R", "G", "B"}, cw, ch);
         EXPECT_EQ(w, cw);
         EXPECT_EQ(h, ch);
@@ -1195,18 +1212,10 @@ TEST_F(Cli, TheMatchedStormBaseIsTheCleanPlatesOwn) {
 // (render.background clean) or the footage (plate) where the two differ (the funnel's foot and
 // its dust, removed from the clean plate).
 TEST_F(Cli, ThePreviewsGroundIsTheCleanPlateUnlessTheFootageIsTheBackground) {
-    const fs::path out = dir_ / "preview_plate";
-    const RunResult init = run("-q init " + clip() + " --out " + out.string());
-    ASSERT_EQ(init.code, 0) << init.both;
+    const fs::path out = initClipScene(dir_, clip(), "preview_plate");
     const auto ground = [&](const std::string& background) {
-        const RunResult r = run("-q run " + (out / "scene.json").string() +
-                                " --frames 4 --only plate,preview --set render.background=" + background);
-        EXPECT_EQ(r.code, 0) << background << ": " << r.both;
-        int w = 0, h = 0;
-        std::vector<float> g =
-            exrChannels(out / "preview" / "tornado.0004.exr", {"ground.R", "ground.G", "ground.B"}, w, h);
-        EXPECT_EQ(w, 240) << background;
-        return g;
+        return runFrame4(out, "--only plate,preview --set render.background=" + background, "preview/tornado.0004.exr",
+                         {"ground.R", "ground.G", "ground.B"});
     };
     const std::vector<float> onClean = ground("clean"), onPlate = ground("plate");
     int w = 0, h = 0;
@@ -1248,18 +1257,10 @@ TEST_F(Cli, ThePreviewsGroundIsTheCleanPlateUnlessTheFootageIsTheBackground) {
 // no ground in front): the footage (plate), the clean plate (clean), the procedural sky (sky,
 // smooth along a row where the footage is noisy) or nothing (none: black and transparent).
 TEST_F(Cli, RenderBackgroundShowsThePlateTheCleanPlateTheSkyOrNothing) {
-    const fs::path out = dir_ / "background";
-    const RunResult init = run("-q init " + clip() + " --out " + out.string());
-    ASSERT_EQ(init.code, 0) << init.both;
+    const fs::path out = initClipScene(dir_, clip(), "background");
     const auto render = [&](const std::string& value) {
-        const RunResult r = run("-q run " + (out / "scene.json").string() +
-                                " --frames 4 --only render --set render.samples=1 --set render.background=" + value);
-        EXPECT_EQ(r.code, 0) << value << ": " << r.both;
-        int w = 0, h = 0;
-        std::vector<float> px =
-            exrChannels(out / "render" / "tornado.0004.exr", {"R", "G", "B", "A", "ground.R", "ground.G"}, w, h);
-        EXPECT_EQ(w, 240) << value;
-        return px;
+        return runFrame4(out, "--only render --set render.samples=1 --set render.background=" + value,
+                         "render/tornado.0004.exr", {"R", "G", "B", "A", "ground.R", "ground.G"});
     };
     const std::vector<float> plate = render("plate"), clean = render("clean"), sky = render("sky"),
                              none = render("none");

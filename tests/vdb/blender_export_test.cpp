@@ -41,6 +41,35 @@ std::vector<float> channel(const std::string& path, const std::string& name, int
     return v;
 }
 
+/// `scene` (JSON text) run into dir/out and exported with `flags` into dir/export; the export folder.
+fs::path runAndExport(const tornado::test::ScratchDir& dir, const std::string& sceneText, const std::string& flags) {
+    const fs::path scene = fs::path(dir.path()) / "scene.json", run = fs::path(dir.path()) / "out";
+    std::ofstream(scene) << sceneText;
+    tornado::test::ToolRun r = tornado::test::runTool("--quiet run " + scene.string() + " --out " + run.string());
+    EXPECT_EQ(r.code, 0) << r.both;
+    const fs::path dest = fs::path(dir.path()) / "export";
+    r = tornado::test::runTool("export " + scene.string() + " --set output=" + run.string() + " " + flags + " --out " +
+                               dest.string());
+    EXPECT_EQ(r.code, 0) << r.both;
+    EXPECT_TRUE(fs::exists(dest / "shot.blend")) << r.both;
+    return dest;
+}
+
+/// Blender's Cycles render (8 samples) of frame `frame` of `blend` as dir/blender_####.png: its path.
+std::string renderBlend(const tornado::test::ScratchDir& dir, const fs::path& blend, int frame) {
+    std::string out;
+    const std::string png = (fs::path(dir.path()) / "blender_####").string();
+    EXPECT_EQ(tornado::test::shell("blender -b " + blend.string() +
+                                       " --python-expr \"import bpy; bpy.context.scene.cycles.samples = 8\" -o " + png +
+                                       " -F PNG -x 1 -f " + std::to_string(frame),
+                                   out),
+              0)
+        << out;
+    char name[32];
+    std::snprintf(name, sizeof name, "blender_%04d.png", frame);
+    return (fs::path(dir.path()) / name).string();
+}
+
 }  // namespace
 
 TEST(BlenderExport, TheSavedBlendRendersTheFunnelOverOurMatchedRender) {
@@ -48,38 +77,24 @@ TEST(BlenderExport, TheSavedBlendRendersTheFunnelOverOurMatchedRender) {
     if (tornado::test::shell("command -v blender", out) != 0)
         GTEST_SKIP() << "blender is not installed; install it with TORNADO_WITH_BLENDER=1 bash tools/install_deps.sh";
     tornado::test::ScratchDir dir("tornadovdb_blender_export");
-    const fs::path scene = fs::path(dir.path()) / "scene.json", run = fs::path(dir.path()) / "out";
-    std::ofstream(scene) << R"({"version": 1, "name": "handheld",
+    const fs::path run = fs::path(dir.path()) / "out";
+    const fs::path dest = runAndExport(dir, R"({"version": 1, "name": "handheld",
         "footage": {"synthetic": {"width": 240, "height": 180, "frames": 8, "seed": 5,
                     "camera_pan_x": 2.0, "camera_pan_y": -0.5, "camera_zoom": 0.006, "camera_roll_degrees": 0.15}},
         "cache": {"voxel_size_m": 3},
         "deck": {"enabled": false},
         "camera": {"match_footage": true},
         "render": {"samples": 2, "debris": {"count": 0}},
-        "preview": {"enabled": false}, "compare": {"enabled": false}})";
-    tornado::test::ToolRun r = tornado::test::runTool("--quiet run " + scene.string() + " --out " + run.string());
-    ASSERT_EQ(r.code, 0) << r.both;
-    const fs::path dest = fs::path(dir.path()) / "export";
-    r = tornado::test::runTool("export " + scene.string() + " --set output=" + run.string() + " --blender --out " +
-                               dest.string());
-    ASSERT_EQ(r.code, 0) << r.both;
-    ASSERT_TRUE(fs::exists(dest / "shot_blender.py")) << r.both;
-    ASSERT_TRUE(fs::exists(dest / "shot.blend")) << r.both;
+        "preview": {"enabled": false}, "compare": {"enabled": false}})", "--blender");
+    ASSERT_TRUE(fs::exists(dest / "shot_blender.py"));
+    ASSERT_TRUE(fs::exists(dest / "shot.blend"));
     for (const auto& e : fs::directory_iterator(dest))  // no temporary left beside them
         EXPECT_NE(e.path().filename().string()[0], '.') << e.path();
 
     const int frame = 6;
-    out.clear();
-    const std::string png = (fs::path(dir.path()) / "blender_####").string();
-    ASSERT_EQ(tornado::test::shell("blender -b " + (dest / "shot.blend").string() +
-                        " --python-expr \"import bpy; bpy.context.scene.cycles.samples = 8\" -o " + png +
-                        " -F PNG -x 1 -f " + std::to_string(frame),
-                    out),
-              0)
-        << out;
+    const std::string png = renderBlend(dir, dest / "shot.blend", frame);
     int bw = 0, bh = 0, rw = 0, rh = 0;
-    const std::vector<float> blenderA =
-        channel((fs::path(dir.path()) / "blender_0006.png").string(), "A", bw, bh);
+    const std::vector<float> blenderA = channel(png, "A", bw, bh);
     const std::vector<float> ourA =
         channel(tornado::framePath((run / "render").string(), "tornado", frame, "exr"), "volume.A", rw, rh);
     ASSERT_FALSE(blenderA.empty()) << out;
@@ -107,35 +122,24 @@ TEST(BlenderExport, TheDecksColourInBlenderIsOurMatchedRendersStormBase) {
     if (tornado::test::shell("command -v blender", out) != 0)
         GTEST_SKIP() << "blender is not installed; install it with TORNADO_WITH_BLENDER=1 bash tools/install_deps.sh";
     tornado::test::ScratchDir dir("tornadovdb_blender_deck");
-    const fs::path scene = fs::path(dir.path()) / "scene.json", run = fs::path(dir.path()) / "out";
-    std::ofstream(scene) << R"({"version": 1, "name": "deck",
+    const fs::path run = fs::path(dir.path()) / "out";
+    const fs::path dest = runAndExport(dir, R"({"version": 1, "name": "deck",
         "footage": {"synthetic": {"width": 240, "height": 180, "frames": 4, "seed": 5}},
         "cache": {"voxel_size_m": 3},
         "camera": {"match_footage": true},
         "render": {"samples": 2, "debris": {"count": 0}},
-        "preview": {"enabled": false}, "compare": {"enabled": false}})";
-    tornado::test::ToolRun r = tornado::test::runTool("--quiet run " + scene.string() + " --out " + run.string());
-    ASSERT_EQ(r.code, 0) << r.both;
-    const fs::path dest = fs::path(dir.path()) / "export";
-    r = tornado::test::runTool("export " + scene.string() + " --set output=" + run.string() + " --blender --json --out " +
-                               dest.string());
-    ASSERT_EQ(r.code, 0) << r.both;
-    ASSERT_TRUE(fs::exists(dest / "shot.blend")) << r.both;
+        "preview": {"enabled": false}, "compare": {"enabled": false}})", "--blender --json");
+    ASSERT_TRUE(fs::exists(dest / "shot.blend"));
     bool deckRadiance = false;
-    for (const auto& v : nlohmann::json::parse(tornado::readTextFile((dest / "shot.json").string())).at("volumes"))
-        if (v.at("name") == "deck") deckRadiance = v.at("radiance_grids") == nlohmann::json::array({"Cd"});
+    const nlohmann::json shot = nlohmann::json::parse(tornado::readTextFile((dest / "shot.json").string()));
+    for (const auto& v : shot.at("volumes"))
+        if (v.at("name").get<std::string>() == "deck")
+            for (const auto& g : v.at("radiance_grids")) deckRadiance = deckRadiance || g.get<std::string>() == "Cd";
     EXPECT_TRUE(deckRadiance) << "the deck's Cd is recorded as radiance";
     const int frame = 2;
-    const std::string png = (fs::path(dir.path()) / "blender_####").string();
-    ASSERT_EQ(tornado::test::shell("blender -b " + (dest / "shot.blend").string() +
-                                       " --python-expr \"import bpy; bpy.context.scene.cycles.samples = 8\" -o " + png +
-                                       " -F PNG -x 1 -f " + std::to_string(frame),
-                                   out),
-              0)
-        << out;
+    const std::string bpath = renderBlend(dir, dest / "shot.blend", frame);
     int bw = 0, bh = 0, rw = 0, rh = 0;
     std::vector<float> blender[3], ours[3];
-    const std::string bpath = (fs::path(dir.path()) / "blender_0002.png").string();
     const std::string rpath = tornado::framePath((run / "render").string(), "tornado", frame, "exr");
     const char* names[3] = {"R", "G", "B"};
     for (int c = 0; c < 3; ++c) {

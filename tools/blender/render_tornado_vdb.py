@@ -115,12 +115,17 @@ def grid_names(obj):
         return []
 
 
-def volume_material(scale, colour_attribute=None, name="tornado_dust"):
+def empty_material(name):
+    """A new material with an empty node tree but its output: (material, nodes, links, output)."""
     mat = bpy.data.materials.new(name)
     mat.use_nodes = True
     nodes, links = mat.node_tree.nodes, mat.node_tree.links
     nodes.clear()
-    out = nodes.new("ShaderNodeOutputMaterial")
+    return mat, nodes, links, nodes.new("ShaderNodeOutputMaterial")
+
+
+def volume_material(scale, colour_attribute=None, name="tornado_dust"):
+    mat, nodes, links, out = empty_material(name)
     vol = nodes.new("ShaderNodeVolumePrincipled")
     vol.inputs["Color"].default_value = (0.62, 0.58, 0.52, 1)
     vol.inputs["Density"].default_value = scale
@@ -137,11 +142,7 @@ def radiance_material(extinction, name):
     """A volume whose Cd is the radiance it shows (the Cd grid's colour_role radiance: the storm base
     as the footage shows it): it absorbs at the extinction our renderer gives it and emits Cd at
     the same rate, so where it is opaque it shows Cd whatever the lights, and it shadows the rest."""
-    mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
-    nodes, links = mat.node_tree.nodes, mat.node_tree.links
-    nodes.clear()
-    out = nodes.new("ShaderNodeOutputMaterial")
+    mat, nodes, links, out = empty_material(name)
     density = nodes.new("ShaderNodeAttribute")
     density.attribute_name = "density"
     colour = nodes.new("ShaderNodeAttribute")
