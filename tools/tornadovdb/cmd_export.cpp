@@ -37,10 +37,11 @@ void addExportCommand(CLI::App& root) {
             app.add_flag("--json", a->job.json,
                          "shot.json: every frame's camera (camera_to_world, ZXY rotation, focal mm and px, aperture, "
                          "principal point, fov), resolution, fps, frame range, units, up axis, the cache's file "
-                         "patterns and grids, sky, sun, plate");
+                         "patterns and grids (radiance_grids: a Cd that is the radiance to show), sky, sun, plate");
             app.add_flag("--blender", a->job.blender,
                          "shot_blender.py, a Blender script building the shot (volumes with Principled Volume on "
-                         "density and Cd, the camera animated, the world from the sky and sun, the plate as the "
+                         "density and Cd; the storm base, whose Cd is the plate's radiance, absorbing and emitting "
+                         "its Cd; the camera animated, the world from the sky and sun, the plate as the "
                          "camera's background), and shot.blend saved by running it headless when Blender is found "
                          "(blender on the PATH, or TORNADO_BLENDER)");
             app.add_flag("--no-blend", a->noRun, "with --blender: write the script only, do not run Blender");
