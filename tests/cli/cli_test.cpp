@@ -1147,22 +1147,120 @@ TEST_F(Cli, PlateWritesTheCleanPlateOfTheFramesAskedForAndSkipsWhenUpToDate) {
     EXPECT_TRUE(contains(r.err, "stage plate: done")) << r.err;
 }
 
+/// `init` of the fixture's clip into dir/name: the folder, its scene.json ready to run.
+fs::path initClipScene(const fs::path& dir, const std::string& clip, const std::string& name) {
+    const fs::path out = dir / name;
+    const RunResult init = run("-q init " + clip + " --out " + out.string());
+    EXPECT_EQ(init.code, 0) << init.both;
+    return out;
+}
+
+/// Frame 4 of out/scene.json run with `args`, then `channels` of its EXR `exr` (under out),
+/// 240 wide as the fixture's clip.
+std::vector<float> runFrame4(const fs::path& out, const std::string& args, const std::string& exr,
+                             const std::vector<std::string>& channels) {
+    const RunResult r = run("-q run " + (out / "scene.json").string() + " --frames 4 " + args);
+    EXPECT_EQ(r.code, 0) << args << ": " << r.both;
+    int w = 0, h = 0;
+    std::vector<float> px = exrChannels(out / exr, channels, w, h);
+    EXPECT_EQ(w, 240) << args;
+    return px;
+}
+
+// Issue 26: the storm base in the matched render is the footage's own (the clean plate projected
+// onto the deck as its radiance, cache.plate_radiance): where the deck covers the view alone, the
+// render is the clean plate there; lit by our sun and sky instead (plate_radiance off) it is not.
+TEST_F(Cli, TheMatchedStormBaseIsTheCleanPlatesOwn) {
+    const fs::path out = initClipScene(dir_, clip(), "storm_base");
+    const auto baseDistance = [&](const std::string& radiance, size_t& n) {
+        const std::vector<float> px =
+            runFrame4(out, "--only render --set render.samples=1 --set cache.plate_radiance=" + radiance,
+                      "render/tornado.0004.exr", {"R", "G", "B", "volume.A", "funnel.A"});
+        int cw = 0, ch = 0;
+        const int w = 240, h = int(px.size() / (5 * 240));
+        const std::vector<float> clean = exrChannels(out / "plate" / "clean.0004.exr", {"R", "G", "B"}, cw, ch);
+        EXPECT_EQ(w, cw);
+        EXPECT_EQ(h, ch);
+        // The storm base: the rows above the frame's cloud base (less the plate analysis's margin,
+        // where the deck takes its colour from) that the deck covers alone and opaque.
+        double base = -1;
+        const nlohmann::json report = nlohmann::json::parse(std::ifstream(out / "segment" / "segment_report.json"));
+        for (const auto& f : report.at("frames"))
+            if (f.at("frame").get<int>() == 4) base = f.at("cloud_base_row").get<double>();
+        EXPECT_GT(base, 10) << "the synthetic clip has a storm base: " << report.dump().substr(0, 400);
+        const int lowest = int(base) - tornado::plateRegionMarginRows(h);
+        double d = 0;
+        n = 0;
+        for (int y = 0; y < lowest && w == cw && h == ch; ++y)
+            for (int x = 0; x < w; ++x) {
+                const size_t i = size_t(y) * size_t(w) + size_t(x);
+                if (px[i * 5 + 3] < 0.99f || px[i * 5 + 4] > 0.01f) continue;
+                ++n;
+                for (size_t c = 0; c < 3; ++c) d += std::abs(px[i * 5 + c] - clean[i * 3 + c]);
+            }
+        return n ? d / double(3 * n) : 1.0;
+    };
+    size_t n = 0, nLit = 0;
+    const double shown = baseDistance("true", n), lit = baseDistance("false", nLit);
+    std::printf("storm base against the clean plate: %.4f over %zu px (lit: %.4f over %zu px)\n", shown, n, lit, nLit);
+    ASSERT_GT(n, 1000u) << "the deck covers the top of the frame";
+    EXPECT_LT(shown, 0.008) << "the matched view shows the footage's own storm base";
+    EXPECT_GT(lit, 3 * shown) << "lit by our light the base is not the footage's";
+}
+
+// Issue 26: the sprite preview reads the plate by the render's rule: its ground is the clean plate
+// (render.background clean) or the footage (plate) where the two differ (the funnel's foot and
+// its dust, removed from the clean plate).
+TEST_F(Cli, ThePreviewsGroundIsTheCleanPlateUnlessTheFootageIsTheBackground) {
+    const fs::path out = initClipScene(dir_, clip(), "preview_plate");
+    const auto ground = [&](const std::string& background) {
+        return runFrame4(out, "--only plate,preview --set render.background=" + background, "preview/tornado.0004.exr",
+                         {"ground.R", "ground.G", "ground.B"});
+    };
+    const std::vector<float> onClean = ground("clean"), onPlate = ground("plate");
+    int w = 0, h = 0;
+    const std::vector<float> clean = exrChannels(out / "plate" / "clean.0004.exr", {"R", "G", "B"}, w, h);
+    ASSERT_EQ(clean.size(), size_t(240 * 180 * 3));
+    ASSERT_EQ(onClean.size(), clean.size());
+    ASSERT_EQ(onPlate.size(), clean.size());
+    tornado::FootageOptions fo;
+    fo.workingWidth = w;
+    tornado::Footage footage(clip(), fo);
+    const tornado::ImageF frame = footage.read(4);
+    // The ground pixels where the clean plate is not the footage: the preview's ground is its plate
+    // times the same shading either way, so on clean it is the clean plate's where on plate the
+    // footage's (onClean * footage = onPlate * clean), and the two differ.
+    double mismatch = 0, level = 0, apart = 0;
+    size_t n = 0;
+    for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+            const size_t i = (size_t(y) * size_t(w) + size_t(x)) * 3;
+            double diff = 0;
+            for (int c = 0; c < 3; ++c) diff += std::abs(clean[i + size_t(c)] - tornado::srgbDecode(frame.at(x, y, c)));
+            if (diff < 0.02 || !(onPlate[i] > 0.01f)) continue;
+            ++n;
+            for (int c = 0; c < 3; ++c) {
+                const double foot = tornado::srgbDecode(frame.at(x, y, c)), cl = clean[i + size_t(c)];
+                mismatch += std::abs(onClean[i + size_t(c)] * foot - onPlate[i + size_t(c)] * cl);
+                level += onPlate[i + size_t(c)] * cl;
+                apart += std::abs(onClean[i + size_t(c)] - onPlate[i + size_t(c)]);
+            }
+        }
+    ASSERT_GT(n, 10u) << "the clean plate removes the funnel's foot from the ground";
+    std::printf("preview ground where the clean plate is not the footage: %zu px, mismatch %.4f of the level, apart %.4f\n",
+                n, mismatch / level, apart / double(3 * n));
+    EXPECT_LT(mismatch / level, 0.05) << "background clean: the clean plate's ground; plate: the footage's";
+    EXPECT_GT(apart / double(3 * n), 0.01) << "the two grounds differ there";
+}
+
 // render.background: what the matched render shows where its rays leave the scene (no volume,
 // no ground in front): the footage (plate), the clean plate (clean), the procedural sky (sky,
 // smooth along a row where the footage is noisy) or nothing (none: black and transparent).
 TEST_F(Cli, RenderBackgroundShowsThePlateTheCleanPlateTheSkyOrNothing) {
-    const fs::path out = dir_ / "background";
-    const RunResult init = run("-q init " + clip() + " --out " + out.string());
-    ASSERT_EQ(init.code, 0) << init.both;
+    const fs::path out = initClipScene(dir_, clip(), "background");
     const auto render = [&](const std::string& value) {
-        const RunResult r = run("-q run " + (out / "scene.json").string() +
-                                " --frames 4 --only render --set render.samples=1 --set render.background=" + value);
-        EXPECT_EQ(r.code, 0) << value << ": " << r.both;
-        int w = 0, h = 0;
-        std::vector<float> px =
-            exrChannels(out / "render" / "tornado.0004.exr", {"R", "G", "B", "A", "ground.R", "ground.G"}, w, h);
-        EXPECT_EQ(w, 240) << value;
-        return px;
+        return runFrame4(out, "--only render --set render.samples=1 --set render.background=" + value,
+                         "render/tornado.0004.exr", {"R", "G", "B", "A", "ground.R", "ground.G"});
     };
     const std::vector<float> plate = render("plate"), clean = render("clean"), sky = render("sky"),
                              none = render("none");
