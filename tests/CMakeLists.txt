@@ -18,7 +18,7 @@ tornado_test(core_test core/frame_range_test.cpp core/atomic_file_test.cpp core/
             core/movie_writer_test.cpp core/child_process_test.cpp
             core/background_writer_test.cpp core/error_test.cpp core/option_table_test.cpp)
 tornado_test(footage_test footage/footage_test.cpp)
-tornado_test(segment_test segment/segmenter_test.cpp segment/segment_eval_test.cpp)
+tornado_test(segment_test segment/segmenter_test.cpp segment/segment_eval_test.cpp segment/synth_preset_test.cpp)
 tornado_test(track_test track/camera_track_test.cpp track/clean_plate_test.cpp)
 target_link_libraries(track_test PRIVATE tornado::pipeline)
 add_dependencies(track_test tornadovdb)

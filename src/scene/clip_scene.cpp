@@ -97,7 +97,7 @@ json clipSceneDefaults() {
     // past the plate: Lab inside 9.5-10.3 on the real clip against 8.2-8.8).
     return json::parse(R"({
         "footage": { "frames": "all", "width": 480 },
-        "segment": { "polarity": "dark", "histogram_frames": 12 },
+        "segment": { "polarity": "auto", "histogram_frames": 12 },
         "fit": { "segments": 20, "hierarchy": [5, 10, 20], "smooth": 1.0 },
         "camera": { "match_footage": true },
         "sun": { "intensity": 2 }

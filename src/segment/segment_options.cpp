@@ -4,7 +4,12 @@
 namespace tornado {
 
 const EnumNames& polarityNames() {
-    static const EnumNames n("polarity", {"dark", "bright"});
+    static const EnumNames n("polarity", {"dark", "bright", "auto"});
+    return n;
+}
+
+const EnumNames& thresholdRuleNames() {
+    static const EnumNames n("threshold rule", {"otsu", "otsu3_lower", "otsu3_upper"});
     return n;
 }
 
@@ -14,7 +19,7 @@ const OptionTable<SegmentOptions>& segmentTable() {
         OptionTable<S> t("segment");
         t.value("threshold", &S::threshold, "manual luminance threshold (null: Otsu over sampled frames)", {0, 1},
                 "--threshold");
-        t.choice("polarity", &S::polarity, polarityNames(), "funnel darker or brighter than the sky", "--polarity");
+        t.choice("polarity", &S::polarity, polarityNames(), "funnel darker or brighter than the sky (auto: the side whose silhouettes the sky bounds best)", "--polarity");
         t.value("histogram_frames", &S::histogramFrames, "frames sampled for the global histogram", {1, 1000},
                 "--histogram-frames");
         t.value("roi", &S::roi, "x0,y0,x1,y1: the funnel lies inside this box (working pixels)", {}, "--roi");

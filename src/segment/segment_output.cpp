@@ -45,7 +45,7 @@ std::string fmt3(double v) {
 }
 
 nlohmann::json optionsJson(const SegmentOptions& o) {
-    nlohmann::json j = {{"polarity", o.polarity == Polarity::Dark ? "dark" : "bright"},
+    nlohmann::json j = {{"polarity", polarityNames()(o.polarity)},
                         {"histogram_frames", o.histogramFrames},
                         {"open_radius", o.openRadius},
                         {"close_radius", o.closeRadius},
@@ -276,7 +276,8 @@ void writeSegmentReport(const std::string& dir, const SegmentReport& r, const Se
                         {"version", 1},
                         {"tool_version", TORNADO_VERSION},
                         {"threshold", r.threshold},
-                        {"threshold_method", r.manualThreshold ? "manual" : "otsu"},
+                        {"threshold_method", r.manualThreshold ? "manual" : thresholdRuleNames()(r.rule)},
+                        {"polarity", polarityNames()(r.polarity)},
                         {"histogram_frames", r.histogramFrames},
                         {"histogram", r.histogram},
                         {"options", optionsJson(options)},

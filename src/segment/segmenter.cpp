@@ -251,6 +251,40 @@ double otsuThreshold(const std::vector<double>& hist) {
     return (0.5 * double(bestLo + bestHi) + 1.0) / double(n);
 }
 
+std::pair<double, double> otsu3Thresholds(const std::vector<double>& hist) {
+    const size_t n = hist.size();
+    if (n < 3) throw InternalError("otsu3Thresholds: fewer than 3 bins");
+    // Prefix counts and sums; the between-class variance is maximised as the sum over the three
+    // classes of S_k^2 / P_k (the total's own term is constant). Ties keep the first split.
+    std::vector<double> p(n + 1, 0), s(n + 1, 0);
+    for (size_t i = 0; i < n; ++i) p[i + 1] = p[i] + hist[i], s[i + 1] = s[i] + double(i) * hist[i];
+    const auto term = [&](size_t a, size_t b) {  // bins [a, b)
+        const double w = p[b] - p[a];
+        return w > 0 ? (s[b] - s[a]) * (s[b] - s[a]) / w : 0.0;
+    };
+    double best = -1;
+    size_t b1 = 0, b2 = 1;
+    for (size_t t1 = 0; t1 + 2 < n; ++t1) {
+        if (p[t1 + 1] <= 0) continue;
+        for (size_t t2 = t1 + 1; t2 + 1 < n; ++t2) {
+            if (p[t2 + 1] - p[t1 + 1] <= 0 || p[n] - p[t2 + 1] <= 0) continue;
+            const double v = term(0, t1 + 1) + term(t1 + 1, t2 + 1) + term(t2 + 1, n);
+            if (v > best * (1 + 1e-12)) best = v, b1 = t1, b2 = t2;
+        }
+    }
+    if (best < 0) {
+        const double t = otsuThreshold(hist);
+        return {t, t};
+    }
+    return {double(b1 + 1) / double(n), double(b2 + 1) / double(n)};
+}
+
+double thresholdOf(const std::vector<double>& hist, ThresholdRule rule) {
+    if (rule == ThresholdRule::Otsu) return otsuThreshold(hist);
+    const auto [lower, upper] = otsu3Thresholds(hist);
+    return rule == ThresholdRule::LowerOf3 ? lower : upper;
+}
+
 Segmenter::Segmenter(SegmentOptions options) : options_(std::move(options)) {
     if (options_.threshold && !(*options_.threshold >= 0 && *options_.threshold <= 1))
         throw UsageError("threshold must lie in [0,1], found " + std::to_string(*options_.threshold));
@@ -279,6 +313,42 @@ void Segmenter::calibrateLuminance(const std::vector<const ImageF*>& lums, const
     report_.threshold = options_.threshold ? *options_.threshold : otsuThreshold(report_.histogram);
     currentThreshold_ = report_.threshold;
     calibrated_ = true;
+    chooseSideAndRule(lums, numbers);
+    report_.polarity = polarity_;
+    report_.rule = rule_;
+}
+
+// A candidate replaces the one chosen before it only when its mean confidence is higher by this.
+constexpr double kChoiceMargin = 0.05;
+
+void Segmenter::chooseSideAndRule(const std::vector<const ImageF*>& lums, const std::vector<int>& numbers) {
+    std::vector<Polarity> sides{options_.polarity};
+    if (options_.polarity == Polarity::Auto) sides = {Polarity::Dark, Polarity::Bright};
+    std::vector<ThresholdRule> rules{ThresholdRule::Otsu};
+    if (!options_.threshold) rules = {ThresholdRule::Otsu, ThresholdRule::LowerOf3, ThresholdRule::UpperOf3};
+    polarity_ = sides.front(), rule_ = rules.front();
+    if (sides.size() == 1 && rules.size() == 1) return;
+    double best = -1;
+    for (const ThresholdRule rule : rules)
+        for (const Polarity side : sides) {
+            // Each frame cold (no prior, the calibrated threshold): what the first frame of a shot sees.
+            SegmentOptions o = options_;
+            o.polarity = side;
+            o.temporal = false;
+            Segmenter trial(o);
+            trial.report_.threshold = trial.currentThreshold_ =
+                options_.threshold ? *options_.threshold : thresholdOf(report_.histogram, rule);
+            trial.calibrated_ = true;
+            trial.polarity_ = side;
+            double mean = 0;
+            for (size_t i = 0; i < lums.size(); ++i) {
+                SegmentFrameInfo info;
+                trial.segmentLuminance(*lums[i], i < numbers.size() ? numbers[i] : int(i) + 1, &info);
+                mean += info.confidence / double(lums.size());
+            }
+            if (best < 0 || mean > best + kChoiceMargin) best = mean, polarity_ = side, rule_ = rule;
+        }
+    report_.threshold = currentThreshold_ = options_.threshold ? *options_.threshold : thresholdOf(report_.histogram, rule_);
 }
 
 namespace {
@@ -730,12 +800,12 @@ Mask Segmenter::segmentLuminance(const ImageF& lum, int frameNumber, SegmentFram
     if (!calibrated_) calibrateLuminance({&lum}, {frameNumber});
     // Per-frame threshold: the global one, EMA-filtered towards this frame's Otsu value.
     if (!options_.threshold && options_.temporal)
-        currentThreshold_ = (1 - kThresholdEma) * currentThreshold_ + kThresholdEma * otsuThreshold(histogramOf(lum));
+        currentThreshold_ = (1 - kThresholdEma) * currentThreshold_ + kThresholdEma * thresholdOf(histogramOf(lum), rule_);
     else
         currentThreshold_ = report_.threshold;
     info.threshold = currentThreshold_;
-    const ImageF val = workingValues(lum, options_.polarity);
-    const double tv = toWorking(currentThreshold_, options_.polarity);
+    const ImageF val = workingValues(lum, polarity_);
+    const double tv = toWorking(currentThreshold_, polarity_);
     const Mask dark = below(val, tv);
 
     const Boundary ground = options_.groundRow ? constantBoundary(w, *options_.groundRow)

@@ -24,9 +24,12 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 constexpr int kTruthSegments = 20;
 // The colours the clip is drawn with (display sRGB, before texture and noise, both of mean ~0):
-// the sky runs linearly from kSkyTop at the top of the frame to kSkyTop + kSkySlope at its bottom.
+// the sky runs linearly from Look::skyTop at the top of the frame to skyTop + skySlope at its
+// bottom. The default look's (synth.preset "default").
 constexpr double kSkyTop[3] = {0.56, 0.60, 0.68}, kSkySlope[3] = {0.30, 0.25, 0.14};
 constexpr double kDeck[3] = {0.24, 0.26, 0.30}, kFunnel[3] = {0.29, 0.30, 0.33}, kGround[3] = {0.20, 0.24, 0.15};
+// The tree line's crowns and the power poles (the treeline preset).
+constexpr double kTrees[3] = {0.10, 0.13, 0.09}, kPole[3] = {0.12, 0.11, 0.10};
 // twoColourFunnel: the funnel's halves, as dark as kFunnel (the same segmentation) but far apart in hue.
 constexpr double kFunnelLeft[3] = {0.40, 0.27, 0.18}, kFunnelRight[3] = {0.18, 0.30, 0.44};
 // The lighter cloud band under the storm base that a funnel with funnelInCloud > 0 goes up into:
@@ -69,6 +72,65 @@ double fbm(double x, double y, uint64_t seed, int octaves) {
     return sum / norm;
 }
 
+/// What a preset draws (SynthPreset): colours, where the cloud base and the ground lie, the
+/// funnel's size, and what stands between the camera and the funnel.
+struct Look {
+    double skyTop[3], skySlope[3], deck[3], funnel[3], ground[3];
+    double groundFrac = 0.76;  ///< mean ground row (fraction of the height) ...
+    double groundJitter = 0.04;  ///< ... plus up to this much, by seed
+    double cloudFrac = 0.20;   ///< mean cloud-base row (fraction of the height)
+    double rBottom = 0.014, rTop = 0.12;  ///< funnel radius at its foot and top (fraction of the width)
+    double sway = 0.06;        ///< sway amplitude when SynthOptions::swayPixels is 0 (fraction of the width)
+    /// A lowering under the cloud base over the funnel's top: its depth below the base (fraction
+    /// of the height) and its half width (fraction of the width); 0: none.
+    double lowering = 0, loweringWidth = 0;
+    /// A rain curtain in front of sky, cloud and funnel (behind the ground): its mean opacity and colour.
+    double rain = 0, rainColour[3] = {0, 0, 0};
+    double trees = 0;          ///< tree crowns up to this high above the ground line (fraction of the height)
+    bool poles = false;        ///< power poles standing on the ground line
+};
+
+Look lookOf(SynthPreset preset) {
+    Look k;
+    const auto set = [](double (&dst)[3], double a, double b, double c) { dst[0] = a, dst[1] = b, dst[2] = c; };
+    const auto copy = [](double (&dst)[3], const double (&src)[3]) { std::copy(src, src + 3, dst); };
+    copy(k.skyTop, kSkyTop), copy(k.skySlope, kSkySlope), copy(k.deck, kDeck), copy(k.funnel, kFunnel);
+    copy(k.ground, kGround);
+    switch (preset) {
+        case SynthPreset::Default: break;
+        case SynthPreset::Lowering:  // backlit: a dark cone widening into a lowering that fills the top
+            set(k.skyTop, 0.66, 0.67, 0.70), set(k.skySlope, 0.18, 0.15, 0.10), set(k.deck, 0.30, 0.30, 0.33);
+            set(k.funnel, 0.21, 0.21, 0.24), set(k.ground, 0.14, 0.15, 0.11);
+            k.cloudFrac = 0.36, k.groundFrac = 0.91, k.groundJitter = 0.02, k.lowering = 0.12, k.loweringWidth = 0.2;
+            k.rBottom = 0.02, k.rTop = 0.17, k.sway = 0.03;
+            break;
+        case SynthPreset::Wedge:  // a dark wedge wider than it is tall, rain-grey sky behind it
+            set(k.skyTop, 0.55, 0.57, 0.60), set(k.skySlope, 0.20, 0.19, 0.17), set(k.deck, 0.23, 0.24, 0.27);
+            set(k.funnel, 0.17, 0.18, 0.21), set(k.ground, 0.14, 0.15, 0.11);
+            k.cloudFrac = 0.42, k.groundFrac = 0.80, k.groundJitter = 0.02, k.rBottom = 0.17, k.rTop = 0.26, k.sway = 0.015;
+            break;
+        case SynthPreset::Rope:  // a white rope under a bright cumulus base against blue sky
+            set(k.skyTop, 0.26, 0.44, 0.78), set(k.skySlope, 0.22, 0.18, 0.08), set(k.deck, 0.86, 0.86, 0.88);
+            set(k.funnel, 0.94, 0.94, 0.95), set(k.ground, 0.20, 0.24, 0.15);
+            k.rBottom = 0.008, k.rTop = 0.02, k.sway = 0.08;
+            break;
+        case SynthPreset::FrontLit:  // a sunlit tan cone against a dark storm
+            set(k.skyTop, 0.26, 0.28, 0.34), set(k.skySlope, 0.12, 0.12, 0.10), set(k.deck, 0.17, 0.18, 0.22);
+            set(k.funnel, 0.80, 0.68, 0.52), set(k.ground, 0.33, 0.29, 0.19);
+            k.cloudFrac = 0.30, k.rBottom = 0.03, k.rTop = 0.13, k.sway = 0.03;
+            break;
+        case SynthPreset::RainWrapped:  // the funnel through a rain curtain: low, uneven contrast
+            set(k.skyTop, 0.58, 0.60, 0.63), set(k.skySlope, 0.12, 0.12, 0.10), set(k.deck, 0.30, 0.31, 0.34);
+            set(k.funnel, 0.33, 0.34, 0.37), set(k.ground, 0.16, 0.18, 0.13);
+            k.rain = 0.45, set(k.rainColour, 0.63, 0.65, 0.68), k.cloudFrac = 0.28, k.rBottom = 0.03, k.sway = 0.03;
+            break;
+        case SynthPreset::TreeLine:  // the funnel's foot behind a tree line with power poles
+            k.trees = 0.05, k.poles = true, k.groundFrac = 0.80, k.groundJitter = 0.02;
+            break;
+    }
+    return k;
+}
+
 /// The smooth funnel of one frame, in pixels. s in [0,1] runs from the ground contact (0) to the
 /// top of the funnel inside the cloud (1).
 struct FunnelShape {
@@ -100,9 +162,36 @@ struct Scene {
     double fadeRow = -1;   ///< with a cloud band: the row where the funnel fades inside it
     double bandTop = -1;   ///< with a cloud band: its top row (the deck above)
     uint64_t seed;
+    Look look;
+    double lowerX = 0;     ///< the lowering's centre column (over the funnel's top)
     double groundRow(double x) const { return groundA + groundB * (x / funnel.W - 0.5); }
     double cloudRow(double x) const {
-        return cloudA + cloudB * (x / funnel.W - 0.5) + cloudWave * std::sin(2 * kPi * x / funnel.W * 0.8 + 0.7);
+        const double base =
+            cloudA + cloudB * (x / funnel.W - 0.5) + cloudWave * std::sin(2 * kPi * x / funnel.W * 0.8 + 0.7);
+        if (look.lowering <= 0) return base;
+        // Flat-bottomed (a wall cloud hanging from the base), its flanks rising over a few rows.
+        const double u = (x - lowerX) / (look.loweringWidth * funnel.W);
+        return base + look.lowering * funnel.H * std::exp(-0.5 * u * u * u * u);
+    }
+    /// The top of what stands on the ground at column x: the ground line, or the tree crowns on it.
+    double occluderRow(double x) const {
+        if (look.trees <= 0) return groundRow(x);
+        const double crown = std::clamp(0.55 + 1.3 * fbm(x / 9.0, 3.3, seed + 51, 3), 0.0, 1.0);
+        return groundRow(x) - look.trees * funnel.H * crown;
+    }
+    /// Whether scene point (px, py) lies on a power pole or its cross-arm (Look::poles): five
+    /// poles spread over the width, each on the ground line.
+    bool pole(double px, double py) const {
+        if (!look.poles) return false;
+        const double W = funnel.W, H = funnel.H, half = std::max(1.0, 0.002 * W);
+        for (int k = 0; k < 5; ++k) {
+            const double xk = W * (0.08 + 0.21 * k + 0.05 * toUnit(hash4(seed, uint64_t(k), 13, 17)));
+            const double top = groundRow(xk) - 0.15 * H, arm = top + 0.012 * H;
+            if (py < top || py > groundRow(xk) + 1) continue;
+            if (std::abs(px - xk) < half) return true;
+            if (std::abs(px - xk) < 0.02 * W && py >= arm && py < arm + std::max(1.5, 0.005 * H)) return true;
+        }
+        return false;
     }
 };
 
@@ -111,16 +200,18 @@ Scene makeScene(const SynthOptions& o, int frame) {
     const double t = (frame - 1) / o.fps;
     Scene sc;
     sc.seed = o.seed;
+    sc.look = lookOf(o.preset);
+    const Look& k = sc.look;
     const double rnd = toUnit(hash4(o.seed, 1, 2, 3));
-    sc.groundA = H * (0.76 + 0.04 * rnd);
+    sc.groundA = H * (k.groundFrac + k.groundJitter * rnd);
     sc.groundB = H * 0.015;
-    sc.cloudA = H * (0.20 + 0.03 * toUnit(hash4(o.seed, 4, 5, 6)));
+    sc.cloudA = H * (k.cloudFrac + 0.03 * toUnit(hash4(o.seed, 4, 5, 6)));
     sc.cloudB = -H * 0.02;
     sc.cloudWave = H * 0.008;
     FunnelShape& f = sc.funnel;
     f.W = W;
     f.H = H;
-    const double sway = o.swayPixels > 0 ? o.swayPixels : 0.06 * W;
+    const double sway = o.swayPixels > 0 ? o.swayPixels : k.sway * W;
     const double drift = 0.04 * W * std::sin(2 * kPi * t / 9.0);
     f.xTop = W * (0.45 + 0.1 * toUnit(hash4(o.seed, 7, 8, 9))) + drift;
     f.xBottom = f.xTop + sway * std::sin(2 * kPi * t / 3.1 + 0.4);
@@ -132,8 +223,9 @@ Scene makeScene(const SynthOptions& o, int frame) {
         sc.bandTop = sc.fadeRow - kBandAboveFade * H;
         f.yTop = std::min(f.yTop, sc.fadeRow - 0.05 * H);  // the funnel's shape goes on past its fade
     }
-    f.rBottom = 0.014 * W;
-    f.rTop = 0.12 * W;
+    f.rBottom = k.rBottom * W;
+    f.rTop = k.rTop * W;
+    sc.lowerX = f.xTop;
     f.breathe = o.breathe * std::sin(2 * kPi * t / 1.7);
     f.phase = 2 * kPi * t / 1.3;
     sc.meanS = f.meanS(f.rowToS(sc.fadeRow >= 0 ? sc.fadeRow : sc.cloudA));  // the part the clip shows
@@ -172,14 +264,16 @@ void shade(const Scene& sc, const SynthOptions& o, int frame, double px, double 
     // Sky: brighter and warmer toward the horizon, with soft large-scale cloud texture.
     const double v = py / H;
     const double tex = 0.05 * fbm(px / 60.0, py / 40.0, sc.seed + 11, 3);
-    r = kSkyTop[0] + kSkySlope[0] * v + tex, g = kSkyTop[1] + kSkySlope[1] * v + tex, b = kSkyTop[2] + kSkySlope[2] * v + tex;
+    const Look& k = sc.look;
+    r = k.skyTop[0] + k.skySlope[0] * v + tex, g = k.skyTop[1] + k.skySlope[1] * v + tex,
+    b = k.skyTop[2] + k.skySlope[2] * v + tex;
     // Cloud base: dark, textured (drifting with cloudDrift), with a soft 2 px edge.
     const double cloudTex = 0.05 * fbm((px - o.cloudDrift * (frame - 1)) / 25.0, py / 12.0, sc.seed + 23, 4);
     const double cloud = 1 - smoothstep(sc.cloudRow(px) - 1.5, sc.cloudRow(px) + 1.5, py);
-    const double cr = kDeck[0] + cloudTex, cg = kDeck[1] + cloudTex, cb = kDeck[2] + cloudTex;
+    const double cr = k.deck[0] + cloudTex, cg = k.deck[1] + cloudTex, cb = k.deck[2] + cloudTex;
     // Funnel: dark grey with vertical streaks, antialiased coverage.
     const double streak = 0.04 * fbm(px / 3.0, py / 40.0, sc.seed + 31, 3);
-    const double* funnel = kFunnel;
+    const double* funnel = k.funnel;
     if (o.twoColourFunnel) {
         const double s = std::clamp(sc.funnel.rowToS(py), 0.0, 1.0);
         funnel = px < sc.funnel.spineX(s) ? kFunnelLeft : kFunnelRight;
@@ -192,16 +286,27 @@ void shade(const Scene& sc, const SynthOptions& o, int frame, double px, double 
         r += (cr - r) * cloud; g += (cg - g) * cloud; b += (cb - b) * cloud;
     } else {  // the funnel in front of the cloud band, fading at fadeRow
         const double band = smoothstep(sc.bandTop - kBandEdgePx / 2, sc.bandTop + kBandEdgePx / 2, py);
-        const double kr = cr + (kBand[0] - kDeck[0]) * band, kg = cg + (kBand[1] - kDeck[1]) * band,
-                     kb = cb + (kBand[2] - kDeck[2]) * band;
+        const double kr = cr + (kBand[0] - k.deck[0]) * band, kg = cg + (kBand[1] - k.deck[1]) * band,
+                     kb = cb + (kBand[2] - k.deck[2]) * band;
         r += (kr - r) * cloud; g += (kg - g) * cloud; b += (kb - b) * cloud;
         const double a = cov * smoothstep(sc.fadeRow - kFadePx / 2, sc.fadeRow + kFadePx / 2, py);
         r += (fr - r) * a; g += (fg - g) * a; b += (fb - b) * a;
     }
-    // Ground below the horizon: dark green-brown, textured; covers the funnel's foot.
-    const double ground = smoothstep(sc.groundRow(px) - 0.5, sc.groundRow(px) + 0.5, py);
+    // A rain curtain in front: uneven in large sheets, with fine slanted streaks.
+    if (k.rain > 0) {
+        const double a = std::clamp(k.rain * (1 + 0.35 * fbm(px / 70.0, 0.5, sc.seed + 61, 2)) +
+                                        0.06 * fbm((px + 0.4 * py) / 2.0, py / 30.0, sc.seed + 67, 2),
+                                    0.0, 0.9);
+        r += (k.rainColour[0] - r) * a; g += (k.rainColour[1] - g) * a; b += (k.rainColour[2] - b) * a;
+    }
+    // Ground below the horizon (and the trees on it): dark green-brown, textured; covers the
+    // funnel's foot. Poles stand in front of everything.
+    const double top = sc.occluderRow(px);
+    const double ground = smoothstep(top - 0.5, top + 0.5, py);
     const double gtex = 0.05 * fbm(px / 8.0, py / 4.0, sc.seed + 41, 3);
-    r += (kGround[0] + gtex - r) * ground; g += (kGround[1] + gtex - g) * ground; b += (kGround[2] + gtex - b) * ground;
+    const double* gc = k.trees > 0 && py < sc.groundRow(px) ? kTrees : k.ground;
+    r += (gc[0] + gtex - r) * ground; g += (gc[1] + gtex - g) * ground; b += (gc[2] + gtex - b) * ground;
+    if (sc.pole(px, py)) r = kPole[0], g = kPole[1], b = kPole[2];
 }
 
 /// The options of the shot holding `frame`: each shot its own seed, so its own scene.
@@ -272,7 +377,7 @@ SynthFrame renderSynthFrame(const SynthOptions& options, int frame, bool withFun
             out.image.at(x, y, 2) = float(std::clamp(b + n, 0.0, 1.0));
             const Point2 q = moving ? cam({x + 0.5, y + 0.5}) : Point2{x + 0.5, y + 0.5};
             const double top = sc.fadeRow < 0 ? sc.cloudRow(q.x) : sc.fadeRow;
-            const bool visible = centre && q.y > top && q.y < sc.groundRow(q.x);
+            const bool visible = centre && q.y > top && q.y < sc.occluderRow(q.x) && !sc.pole(q.x, q.y);
             out.truth.at(x, y) = visible ? 255 : 0;
         }
     });
@@ -317,7 +422,7 @@ nlohmann::json truthColours(const SynthOptions& o) {
     // At continuous image coordinate py (pixel row y has its centre at py = y + 0.5).
     const auto skyAt = [&](double py, double (&out)[3]) {
         const double v = py / o.height;
-        for (int c = 0; c < 3; ++c) out[c] = kSkyTop[c] + kSkySlope[c] * v;
+        for (int c = 0; c < 3; ++c) out[c] = sc.look.skyTop[c] + sc.look.skySlope[c] * v;
     };
     double horizon[3], high[3], bottom[3];
     skyAt(o.height, bottom);
@@ -328,18 +433,18 @@ nlohmann::json truthColours(const SynthOptions& o) {
                      "height (sky_top at the frame's top edge, sky_bottom at its bottom edge); sky_horizon and "
                      "sky_below_cloud_base are its colours at the mean ground and cloud-base lines (*_y, in "
                      "continuous image coordinates)"},
-            {"sky_top", colourJson(kSkyTop)},
+            {"sky_top", colourJson(sc.look.skyTop)},
             {"sky_bottom", colourJson(bottom)},
             {"sky_horizon", colourJson(horizon)},
             {"sky_horizon_y", sc.groundA},
             {"sky_below_cloud_base", colourJson(high)},
             {"sky_below_cloud_base_y", sc.cloudA},
-            {"deck", colourJson(kDeck)},
+            {"deck", colourJson(sc.look.deck)},
             {"cloud_band", o.funnelInCloud > 0 ? colourJson(kBand) : nlohmann::json()},
-            {"funnel", colourJson(kFunnel)},
+            {"funnel", colourJson(sc.look.funnel)},
             {"funnel_left", o.twoColourFunnel ? colourJson(kFunnelLeft) : nlohmann::json()},
             {"funnel_right", o.twoColourFunnel ? colourJson(kFunnelRight) : nlohmann::json()},
-            {"ground", colourJson(kGround)}};
+            {"ground", colourJson(sc.look.ground)}};
 }
 
 void encodeVideo(const std::string& pattern, const std::string& clip, const SynthOptions& o) {
@@ -387,6 +492,7 @@ SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& o) {
                             {"height", o.height},
                             {"fps", o.fps},
                             {"seed", o.seed},
+                            {"preset", synthPresetNames()(o.preset)},
                             {"noise_sigma", o.noiseSigma},
                             {"funnel_in_cloud", o.funnelInCloud},
                             {"frames", nlohmann::json::array()}};

@@ -3,10 +3,21 @@
 
 namespace tornado {
 
+const EnumNames& synthPresetNames() {
+    static const EnumNames n("synthetic preset",
+                             {"default", "lowering", "wedge", "rope", "frontlit", "rainwrapped", "treeline"});
+    return n;
+}
+
 const OptionTable<SynthOptions>& synthTable() {
     static const OptionTable<SynthOptions> t = [] {
         using S = SynthOptions;
         OptionTable<S> t("footage.synthetic");
+        t.choice("preset", &S::preset, synthPresetNames(),
+                 "the scene drawn: a grey funnel under a flat base; a backlit cone widening into a lowering; a "
+                 "wedge wider than tall; a white rope against blue sky; a sunlit cone against a dark storm; a funnel "
+                 "through a rain curtain; a foot behind a tree line with power poles",
+                 "--preset");
         t.value("width", &S::width, "frame width (pixels)", {32, 8192}, "--size");
         t.value("height", &S::height, "frame height (pixels)", {32, 8192}, "--height");
         t.value("frames", &S::frames, "frame count", {1, 100000}, "--frames");

@@ -72,9 +72,10 @@ void addSegmentFlags(CLI::App& app, SegmentOptions& o) {
         ->check(CLI::Range(0.0, 1.0));
     app.add_option_function<std::string>(
            "--polarity",
-           [&o](const std::string& p) { o.polarity = CLI::detail::to_lower(p) == "bright" ? Polarity::Bright : Polarity::Dark; },
-           "funnel darker (dark, the default) or brighter (bright) than the sky")
-        ->check(CLI::IsMember({"dark", "bright"}, CLI::ignore_case));
+           [&o](const std::string& p) { o.polarity = Polarity(polarityNames().find(CLI::detail::to_lower(p))); },
+           "funnel darker (dark) or brighter (bright) than the sky, or auto (the default): the side whose "
+           "silhouettes the sky bounds best over the calibration frames")
+        ->check(CLI::IsMember(polarityNames().names(), CLI::ignore_case));
     app.add_option("--histogram-frames", o.histogramFrames, "frames sampled for the global histogram")
         ->capture_default_str()
         ->check(CLI::Range(1, 1000));

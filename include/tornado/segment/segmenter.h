@@ -19,13 +19,19 @@
 
 namespace tornado {
 
-/// Which side of the threshold the funnel is on.
-enum class Polarity { Dark, Bright };
+/// Which side of the threshold the funnel is on: dark (backlit), bright (front-lit), or chosen
+/// per clip at calibration (Auto: the side whose silhouettes the sky bounds best).
+enum class Polarity { Dark, Bright, Auto };
+
+/// Which split of a luminance histogram is the funnel's threshold: Otsu's two-class one, or the
+/// lower or upper of a three-class split (a funnel whose cloud and ground fall on either side of
+/// the sky's level, or one seen through rain as light as the cloud it hangs from).
+enum class ThresholdRule { Otsu, LowerOf3, UpperOf3 };
 
 /// Segmentation settings; the optional hints help clips where automatic isolation fails.
 struct SegmentOptions {
     std::optional<double> threshold;    ///< manual luminance threshold in [0,1]; else Otsu
-    Polarity polarity = Polarity::Dark;
+    Polarity polarity = Polarity::Auto;
     int histogramFrames = 8;            ///< frames sampled (evenly) for the global histogram
     std::optional<std::array<int, 4>> roi;  ///< x0, y0, x1, y1 (working pixels): funnel lies inside
     std::optional<int> groundRow;       ///< hint: first image row of the ground
@@ -63,6 +69,8 @@ struct SegmentFrameInfo {
 struct SegmentReport {
     double threshold = 0;                 ///< global threshold (Otsu or manual)
     bool manualThreshold = false;
+    Polarity polarity = Polarity::Dark;   ///< the side segmented (SegmentOptions::polarity, Auto resolved)
+    ThresholdRule rule = ThresholdRule::Otsu;  ///< the split chosen at calibration (ignored with a manual threshold)
     std::vector<double> histogram;        ///< 256 bins of (3x3-smoothed) luminance over the sampled frames
     std::vector<int> histogramFrames;     ///< which frames were sampled
     std::vector<SegmentFrameInfo> frames;
@@ -70,6 +78,12 @@ struct SegmentReport {
 
 /// Otsu's threshold of a 256-bin histogram, returned in [0,1] (bin centre units).
 double otsuThreshold(const std::vector<double>& histogram256);
+/// The two thresholds (lower, upper) of Otsu's three-class split of a histogram, in [0,1].
+std::pair<double, double> otsu3Thresholds(const std::vector<double>& histogram);
+
+/// The rules' spellings in segment_report.json: otsu, otsu3_lower, otsu3_upper.
+const EnumNames& thresholdRuleNames();
+double thresholdOf(const std::vector<double>& histogram, ThresholdRule rule);
 
 /// Stateful segmenter: calibrate once on sample frames, then segment frames in order.
 class Segmenter {
@@ -108,6 +122,13 @@ private:
     double currentThreshold_ = 0.5; ///< EMA-filtered per-frame threshold (luminance units)
     bool calibrated_ = false;
     bool lastWarm_ = false;         ///< the last frame used the prior or the filtered threshold
+    Polarity polarity_ = Polarity::Dark;  ///< the side segmented (options_.polarity, Auto resolved at calibration)
+    ThresholdRule rule_ = ThresholdRule::Otsu;  ///< the histogram split each frame's threshold follows
+    /// The side (with Polarity::Auto) and the histogram split (without a manual threshold) whose
+    /// silhouettes the sky bounds best: the mean confidence over the calibration frames, each
+    /// segmented cold, of every candidate; one replaces the candidate before it only when it is
+    /// clearly more confident.
+    void chooseSideAndRule(const std::vector<const ImageF*>& lums, const std::vector<int>& numbers);
     std::vector<double> cloudRows_, groundRows_;
 };
 
@@ -169,7 +190,7 @@ void writeSilhouette(const std::string& dir, int frame, const Mask& mask);
 /// Writes DIR/segment_report.json and DIR/histogram.png (atomically).
 void writeSegmentReport(const std::string& dir, const SegmentReport& report, const SegmentOptions& options);
 
-/// The one spelling of each polarity: dark, bright.
+/// The one spelling of each polarity: dark, bright, auto.
 const EnumNames& polarityNames();
 /// The `segment` section's keys, ranges and flags.
 const OptionTable<SegmentOptions>& segmentTable();

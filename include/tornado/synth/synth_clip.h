@@ -15,8 +15,22 @@
 
 namespace tornado {
 
+/// What a synthetic clip shows (footage.synthetic.preset), each drawn with its truth:
+/// - Default: a grey funnel under a flat storm base over dark ground;
+/// - Lowering: backlit, a dark cone widening into a lowering that hangs from a base filling the
+///   top of the frame, the ground a thin strip at the bottom;
+/// - Wedge: a dark wedge wider than it is tall;
+/// - Rope: a thin white rope under a bright cumulus base against blue sky (a bright funnel);
+/// - FrontLit: a sunlit tan cone against a dark storm (a bright funnel);
+/// - RainWrapped: the funnel seen through an uneven rain curtain, at low contrast;
+/// - TreeLine: the funnel's foot behind a tree line, power poles standing in front of it.
+enum class SynthPreset { Default, Lowering, Wedge, Rope, FrontLit, RainWrapped, TreeLine };
+/// The one spelling of each preset: default, lowering, wedge, rope, frontlit, rainwrapped, treeline.
+const EnumNames& synthPresetNames();
+
 /// Settings of a synthetic clip.
 struct SynthOptions {
+    SynthPreset preset = SynthPreset::Default;
     int width = 480;
     int height = 360;
     int frames = 48;

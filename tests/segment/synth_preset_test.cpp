@@ -1,0 +1,81 @@
+// The segmenter on each synthetic preset (footage.synthetic.preset, issue 24): the funnel under a
+// lowering, a wedge, a rope, a front-lit cone, a rain-wrapped funnel and a foot behind a tree line,
+// each against its truth silhouette on a few frames of a small clip.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "tornado/core/image_io.h"
+#include "tornado/core/mask_rows.h"
+#include "tornado/segment/segmenter.h"
+#include "tornado/synth/synth_clip.h"
+
+using namespace tornado;
+
+namespace {
+
+struct PresetResult {
+    double minIoU = 1;
+    int worstFootError = 0;
+    int noFunnel = 0;
+};
+
+// Segments frames 1, 9, 17, 25 of a 400x300 clip of `preset` (calibrated on the same frames, as
+// `segment` calibrates on frames spread over the selection) with the default options.
+PresetResult segmentPreset(SynthPreset preset, uint64_t seed) {
+    SynthOptions so;
+    so.preset = preset;
+    so.width = 400;
+    so.height = 300;
+    so.seed = seed;
+    std::vector<SynthFrame> frames;
+    std::vector<ImageF> images;
+    std::vector<int> numbers;
+    for (int f = 1; f <= 25; f += 8) {
+        frames.push_back(renderSynthFrame(so, f));
+        images.push_back(frames.back().image);
+        numbers.push_back(f);
+    }
+    Segmenter seg{SegmentOptions{}};
+    seg.calibrate(images, numbers);
+    PresetResult r;
+    const char* dump = std::getenv("TORNADO_PRESET_DUMP");  // a folder: frames, truth and ours as PNGs
+    for (const SynthFrame& fr : frames) {
+        SegmentFrameInfo info;
+        const Mask m = seg.segment(fr.image, fr.info.frame, &info);
+        const double iou = maskIoU(m, fr.truth);
+        const MaskRows ours = maskRows(m), truth = maskRows(fr.truth);
+        const int footError = ours.foot < 0 ? 999 : std::abs(ours.foot - truth.foot);
+        std::printf("%s frame %d IoU %.4f foot %d (truth %d) top %d (truth %d) confidence %.3f\n",
+                    synthPresetNames()(preset).c_str(), fr.info.frame, iou, ours.foot, truth.foot, ours.top, truth.top,
+                    info.confidence);
+        if (dump) {
+            const std::string stem = std::string(dump) + "/" + synthPresetNames()(preset) + "." + std::to_string(fr.info.frame);
+            writeImage8(stem + ".frame.png", fr.image);
+            writeMask(stem + ".truth.png", fr.truth);
+            writeMask(stem + ".ours.png", m);
+        }
+        r.minIoU = std::min(r.minIoU, iou);
+        r.worstFootError = std::max(r.worstFootError, footError);
+        r.noFunnel += info.noFunnel;
+    }
+    return r;
+}
+
+void expectPreset(SynthPreset preset, uint64_t seed = 3) {
+    const PresetResult r = segmentPreset(preset, seed);
+    EXPECT_EQ(r.noFunnel, 0);
+    EXPECT_GE(r.minIoU, 0.95);
+    EXPECT_LE(r.worstFootError, 3);
+}
+
+}  // namespace
+
+TEST(SynthPreset, LoweringFillingTheTopOfTheFrame) { expectPreset(SynthPreset::Lowering); }
+TEST(SynthPreset, WedgeWiderThanTall) { expectPreset(SynthPreset::Wedge); }
+TEST(SynthPreset, WhiteRopeAgainstBlueSky) { expectPreset(SynthPreset::Rope); }
+TEST(SynthPreset, FrontLitConeOnADarkStorm) { expectPreset(SynthPreset::FrontLit); }
+TEST(SynthPreset, RainWrappedFunnel) { expectPreset(SynthPreset::RainWrapped); }
+TEST(SynthPreset, TreeLineWithPowerPoles) { expectPreset(SynthPreset::TreeLine); }
