@@ -19,7 +19,7 @@ const OptionTable<SegmentOptions>& segmentTable() {
         OptionTable<S> t("segment");
         t.value("threshold", &S::threshold, "manual luminance threshold (null: Otsu over sampled frames)", {0, 1},
                 "--threshold");
-        t.choice("polarity", &S::polarity, polarityNames(), "funnel darker or brighter than the sky (auto: the side whose silhouettes the sky bounds best)", "--polarity");
+        t.choice("polarity", &S::polarity, polarityNames(), "funnel darker or brighter than the sky (auto: dark unless its silhouettes are not bounded by sky and the bright side's are)", "--polarity");
         t.value("histogram_frames", &S::histogramFrames, "frames sampled for the global histogram", {1, 1000},
                 "--histogram-frames");
         t.value("roi", &S::roi, "x0,y0,x1,y1: the funnel lies inside this box (working pixels)", {}, "--roi");

@@ -272,12 +272,19 @@ void writeSegmentReport(const std::string& dir, const SegmentReport& r, const Se
                           {"confidence", f.confidence},
                           {"no_funnel", f.noFunnel}});
     }
+    nlohmann::json candidates = nlohmann::json::array();
+    for (const SegmentReport::Candidate& c : r.candidates)
+        candidates.push_back({{"polarity", polarityNames()(c.polarity)},
+                              {"threshold_method", thresholdRuleNames()(c.rule)},
+                              {"threshold", c.threshold},
+                              {"mean_confidence", c.confidence}});
     nlohmann::json j = {{"format", "tornadovdb-segment-report"},
                         {"version", 1},
                         {"tool_version", TORNADO_VERSION},
                         {"threshold", r.threshold},
                         {"threshold_method", r.manualThreshold ? "manual" : thresholdRuleNames()(r.rule)},
                         {"polarity", polarityNames()(r.polarity)},
+                        {"calibration_candidates", candidates},
                         {"histogram_frames", r.histogramFrames},
                         {"histogram", r.histogram},
                         {"options", optionsJson(options)},

@@ -320,6 +320,10 @@ void Segmenter::calibrateLuminance(const std::vector<const ImageF*>& lums, const
 
 // A candidate replaces the one chosen before it only when its mean confidence is higher by this.
 constexpr double kChoiceMargin = 0.05;
+// Backlit (a dark funnel) is the common view: the bright side is tried only when no dark
+// silhouette reaches this mean confidence (a bright sky gap between dark cloud and ground is
+// bounded as well as a funnel would be).
+constexpr double kDarkEnough = 0.5;
 
 void Segmenter::chooseSideAndRule(const std::vector<const ImageF*>& lums, const std::vector<int>& numbers) {
     std::vector<Polarity> sides{options_.polarity};
@@ -329,8 +333,10 @@ void Segmenter::chooseSideAndRule(const std::vector<const ImageF*>& lums, const 
     polarity_ = sides.front(), rule_ = rules.front();
     if (sides.size() == 1 && rules.size() == 1) return;
     double best = -1;
-    for (const ThresholdRule rule : rules)
-        for (const Polarity side : sides) {
+    report_.candidates.clear();
+    for (const Polarity side : sides) {
+        if (side == Polarity::Bright && sides.size() > 1 && best >= kDarkEnough) break;
+        for (const ThresholdRule rule : rules) {
             // Each frame cold (no prior, the calibrated threshold): what the first frame of a shot sees.
             SegmentOptions o = options_;
             o.polarity = side;
@@ -346,8 +352,10 @@ void Segmenter::chooseSideAndRule(const std::vector<const ImageF*>& lums, const 
                 trial.segmentLuminance(*lums[i], i < numbers.size() ? numbers[i] : int(i) + 1, &info);
                 mean += info.confidence / double(lums.size());
             }
+            report_.candidates.push_back({side, rule, trial.report_.threshold, mean});
             if (best < 0 || mean > best + kChoiceMargin) best = mean, polarity_ = side, rule_ = rule;
         }
+    }
     report_.threshold = currentThreshold_ = options_.threshold ? *options_.threshold : thresholdOf(report_.histogram, rule_);
 }
 

@@ -1212,3 +1212,25 @@ TEST_F(Cli, RenderBackgroundShowsThePlateTheCleanPlateTheSkyOrNothing) {
     // Where the funnel stood the clean plate is not the footage.
     EXPECT_FALSE(clean == plate);
 }
+
+// Issue 24: a front-lit (bright) funnel on a dark storm is found with the defaults: `segment`
+// picks the bright side by itself and says so in segment_report.json; --polarity dark overrides it.
+TEST_F(Cli, SegmentPicksTheBrightSideOfAFrontLitFunnel) {
+    const fs::path d = dir_ / "frontlit";
+    RunResult r = run("--quiet synth --preset frontlit --out " + (d / "synth").string() + " --size 240 --height 180 --frames 6");
+    ASSERT_EQ(r.code, 0) << r.both;
+    r = run("--quiet segment " + (d / "synth" / "clip.mp4").string() + " --out " + (d / "auto").string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    const nlohmann::json report = nlohmann::json::parse(std::ifstream(d / "auto" / "segment_report.json"));
+    EXPECT_EQ(report["polarity"], "bright");
+    EXPECT_EQ(report["options"]["polarity"], "auto");
+    for (int f = 1; f <= 6; ++f) {
+        const tornado::Mask ours = tornado::readMask(tornado::framePath((d / "auto").string(), "silhouette", f, "png"));
+        const tornado::Mask truth = tornado::readMask(tornado::framePath((d / "synth" / "truth").string(), "silhouette", f, "png"));
+        EXPECT_GE(tornado::maskIoU(ours, truth), 0.9) << "frame " << f;
+    }
+    // The dark side finds no funnel in it: the override is honoured (exit 3, no funnel).
+    r = run("--quiet segment " + (d / "synth" / "clip.mp4").string() + " --polarity dark --out " + (d / "dark").string());
+    EXPECT_EQ(r.code, 3) << r.both;
+    EXPECT_TRUE(contains(r.err, "no funnel")) << r.err;
+}

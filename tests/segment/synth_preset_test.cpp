@@ -38,7 +38,9 @@ PresetResult segmentPreset(SynthPreset preset, uint64_t seed) {
         images.push_back(frames.back().image);
         numbers.push_back(f);
     }
-    Segmenter seg{SegmentOptions{}};
+    SegmentOptions opts;
+    if (std::getenv("TMP_NOFOLLOW")) opts.followIntoCloud = false;
+    Segmenter seg{opts};
     seg.calibrate(images, numbers);
     PresetResult r;
     const char* dump = std::getenv("TORNADO_PRESET_DUMP");  // a folder: frames, truth and ours as PNGs

@@ -71,6 +71,15 @@ struct SegmentReport {
     bool manualThreshold = false;
     Polarity polarity = Polarity::Dark;   ///< the side segmented (SegmentOptions::polarity, Auto resolved)
     ThresholdRule rule = ThresholdRule::Otsu;  ///< the split chosen at calibration (ignored with a manual threshold)
+    /// Each side and split tried at calibration, with the mean confidence of the calibration
+    /// frames segmented cold (empty when there was nothing to choose).
+    struct Candidate {
+        Polarity polarity;
+        ThresholdRule rule;
+        double threshold;
+        double confidence;
+    };
+    std::vector<Candidate> candidates;
     std::vector<double> histogram;        ///< 256 bins of (3x3-smoothed) luminance over the sampled frames
     std::vector<int> histogramFrames;     ///< which frames were sampled
     std::vector<SegmentFrameInfo> frames;
