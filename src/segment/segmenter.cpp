@@ -324,6 +324,9 @@ constexpr double kChoiceMargin = 0.05;
 // silhouette reaches this mean confidence (a bright sky gap between dark cloud and ground is
 // bounded as well as a funnel would be).
 constexpr double kDarkEnough = 0.5;
+// Calibration frames each candidate is tried on (spread over them): enough to see which side and
+// split bound the funnel, few enough to keep the choice a small part of the segmentation.
+constexpr size_t kTrialFrames = 4;
 
 void Segmenter::chooseSideAndRule(const std::vector<const ImageF*>& lums, const std::vector<int>& numbers) {
     std::vector<Polarity> sides{options_.polarity};
@@ -332,28 +335,37 @@ void Segmenter::chooseSideAndRule(const std::vector<const ImageF*>& lums, const 
     if (!options_.threshold) rules = {ThresholdRule::Otsu, ThresholdRule::LowerOf3, ThresholdRule::UpperOf3};
     polarity_ = sides.front(), rule_ = rules.front();
     if (sides.size() == 1 && rules.size() == 1) return;
+    // Up to kTrialFrames of the calibration frames, spread over them.
+    std::vector<size_t> pick;
+    for (size_t k = 0; k < std::min(lums.size(), kTrialFrames); ++k)
+        pick.push_back(std::min(lums.size(), kTrialFrames) == 1 ? 0 : k * (lums.size() - 1) / (std::min(lums.size(), kTrialFrames) - 1));
     double best = -1;
     report_.candidates.clear();
     for (const Polarity side : sides) {
         if (side == Polarity::Bright && sides.size() > 1 && best >= kDarkEnough) break;
-        for (const ThresholdRule rule : rules) {
-            // Each frame cold (no prior, the calibrated threshold): what the first frame of a shot sees.
+        // The side's splits tried side by side; the choice below reads them in order.
+        std::vector<SegmentReport::Candidate> tried(rules.size());
+        tbb::parallel_for(size_t(0), rules.size(), [&](size_t r) {
+            // Each frame cold (no prior, the split's threshold): what the first frame of a shot sees.
             SegmentOptions o = options_;
             o.polarity = side;
             o.temporal = false;
             Segmenter trial(o);
             trial.report_.threshold = trial.currentThreshold_ =
-                options_.threshold ? *options_.threshold : thresholdOf(report_.histogram, rule);
+                options_.threshold ? *options_.threshold : thresholdOf(report_.histogram, rules[r]);
             trial.calibrated_ = true;
             trial.polarity_ = side;
             double mean = 0;
-            for (size_t i = 0; i < lums.size(); ++i) {
+            for (const size_t i : pick) {
                 SegmentFrameInfo info;
                 trial.segmentLuminance(*lums[i], i < numbers.size() ? numbers[i] : int(i) + 1, &info);
-                mean += info.confidence / double(lums.size());
+                mean += info.confidence / double(pick.size());
             }
-            report_.candidates.push_back({side, rule, trial.report_.threshold, mean});
-            if (best < 0 || mean > best + kChoiceMargin) best = mean, polarity_ = side, rule_ = rule;
+            tried[r] = {side, rules[r], trial.report_.threshold, mean};
+        });
+        for (const SegmentReport::Candidate& c : tried) {
+            report_.candidates.push_back(c);
+            if (best < 0 || c.confidence > best + kChoiceMargin) best = c.confidence, polarity_ = side, rule_ = c.rule;
         }
     }
     report_.threshold = currentThreshold_ = options_.threshold ? *options_.threshold : thresholdOf(report_.histogram, rule_);

@@ -295,10 +295,17 @@ TEST(Segmenter, BrightPolarityOnInvertedFrames) {
     Segmenter seg(bright);
     seg.calibrate(inverted, {1, 2, 3, 4, 5, 6});
     SegmentOptions darkOpts;
+    darkOpts.polarity = Polarity::Dark;
     Segmenter wrong(darkOpts);
     wrong.calibrate(inverted, {1, 2, 3, 4, 5, 6});
+    // The default (auto) finds the bright side by itself: the same silhouettes as asking for it.
+    Segmenter chosen{SegmentOptions{}};
+    chosen.calibrate(inverted, {1, 2, 3, 4, 5, 6});
+    EXPECT_EQ(chosen.report().polarity, Polarity::Bright);
     for (size_t i = 0; i < frames.size(); ++i) {
-        EXPECT_GE(maskIoU(seg.segment(inverted[i], int(i) + 1), frames[i].truth), 0.95) << "frame " << i + 1;
+        const Mask m = seg.segment(inverted[i], int(i) + 1);
+        EXPECT_GE(maskIoU(m, frames[i].truth), 0.95) << "frame " << i + 1;
+        EXPECT_EQ(chosen.segment(inverted[i], int(i) + 1).data(), m.data()) << "frame " << i + 1;
         // With the wrong polarity the (now dark) sky is not a funnel: the result must be poor.
         EXPECT_LT(maskIoU(wrong.segment(inverted[i], int(i) + 1), frames[i].truth), 0.5) << "frame " << i + 1;
     }
