@@ -17,7 +17,8 @@ const OptionTable<SegmentOptions>& segmentTable() {
     static const OptionTable<SegmentOptions> t = [] {
         using S = SegmentOptions;
         OptionTable<S> t("segment");
-        t.value("threshold", &S::threshold, "manual luminance threshold (null: Otsu over sampled frames)", {0, 1},
+        t.value("threshold", &S::threshold, "manual luminance threshold (null: the split of the sampled frames' histogram, Otsu's or the lower or "
+                "upper of three classes, whose silhouettes the sky bounds best)", {0, 1},
                 "--threshold");
         t.choice("polarity", &S::polarity, polarityNames(), "funnel darker or brighter than the sky (auto: dark unless its silhouettes are not bounded by sky and the bright side's are)", "--polarity");
         t.value("histogram_frames", &S::histogramFrames, "frames sampled for the global histogram", {1, 1000},

@@ -68,13 +68,14 @@ void validateHints(const SegmentOptions& o, int width, int height, const std::st
 void addSegmentFlags(CLI::App& app, SegmentOptions& o) {
     app.add_option_function<double>(
            "--threshold", [&o](const double& t) { o.threshold = t; },
-           "manual luminance threshold in [0,1] (default: Otsu over sampled frames)")
+           "manual luminance threshold in [0,1] (default: the split of the sampled frames' histogram, Otsu's or "
+           "the lower or upper of three classes, whose silhouettes the sky bounds best)")
         ->check(CLI::Range(0.0, 1.0));
     app.add_option_function<std::string>(
            "--polarity",
            [&o](const std::string& p) { o.polarity = Polarity(polarityNames().find(CLI::detail::to_lower(p))); },
-           "funnel darker (dark) or brighter (bright) than the sky, or auto (the default): the side whose "
-           "silhouettes the sky bounds best over the calibration frames")
+           "funnel darker (dark) or brighter (bright) than the sky, or auto (the default): dark, unless "
+           "the sky bounds no dark silhouette on the calibration frames and a bright one better")
         ->check(CLI::IsMember(polarityNames().names(), CLI::ignore_case));
     app.add_option("--histogram-frames", o.histogramFrames, "frames sampled for the global histogram")
         ->capture_default_str()
