@@ -45,7 +45,7 @@ std::string fmt3(double v) {
 }
 
 nlohmann::json optionsJson(const SegmentOptions& o) {
-    nlohmann::json j = {{"polarity", o.polarity == Polarity::Dark ? "dark" : "bright"},
+    nlohmann::json j = {{"polarity", polarityNames()(o.polarity)},
                         {"histogram_frames", o.histogramFrames},
                         {"open_radius", o.openRadius},
                         {"close_radius", o.closeRadius},
@@ -272,11 +272,19 @@ void writeSegmentReport(const std::string& dir, const SegmentReport& r, const Se
                           {"confidence", f.confidence},
                           {"no_funnel", f.noFunnel}});
     }
+    nlohmann::json candidates = nlohmann::json::array();
+    for (const SegmentReport::Candidate& c : r.candidates)
+        candidates.push_back({{"polarity", polarityNames()(c.polarity)},
+                              {"threshold_method", thresholdRuleNames()(c.rule)},
+                              {"threshold", c.threshold},
+                              {"mean_confidence", c.confidence}});
     nlohmann::json j = {{"format", "tornadovdb-segment-report"},
                         {"version", 1},
                         {"tool_version", TORNADO_VERSION},
                         {"threshold", r.threshold},
-                        {"threshold_method", r.manualThreshold ? "manual" : "otsu"},
+                        {"threshold_method", r.manualThreshold ? "manual" : thresholdRuleNames()(r.rule)},
+                        {"polarity", polarityNames()(r.polarity)},
+                        {"calibration_candidates", candidates},
                         {"histogram_frames", r.histogramFrames},
                         {"histogram", r.histogram},
                         {"options", optionsJson(options)},
