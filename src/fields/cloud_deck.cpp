@@ -27,6 +27,11 @@ inline double smooth01(double t) {
 
 inline double floorDiv8(double v) { return std::floor(v / kLeafDim) * kLeafDim; }
 
+// The lowering in front of the top: full over the top circle's width and to this many of its
+// radii toward the eye, gone half a radius further.
+constexpr double kLobeWidth = 1.1, kLobeDepth = 1.2, kLobeFade = 0.5;
+constexpr double kLobeReach = kLobeDepth + kLobeFade;
+
 }  // namespace
 
 const OptionTable<DeckParams>& deckTable() {
@@ -60,8 +65,10 @@ const OptionTable<DeckParams>& deckTable() {
 }
 
 CloudDeck::CloudDeck(const DeckParams& params, const Vec3& funnelTop, double topRadius, double topFade, double sign,
-                     double timeSeconds, double inCloudFraction)
+                     double timeSeconds, double inCloudFraction, const std::optional<TopView>& view)
     : p_(params), top_(funnelTop), rt_(std::max(topRadius, 1.0)), sign_(sign), time_(timeSeconds) {
+    // An eye within the lowering's reach in front of the top leaves it no plane to hang on.
+    if (view && view->radius > 0 && view->eye.z > view->top.z + 2 * kLobeReach * view->radius) view_ = view;
     const double H = funnelTop.y;
     overlap_ = inCloudFraction > 0 ? 0 : topFade * H;
     base_ = H + p_.riseFraction * H;
@@ -72,6 +79,11 @@ CloudDeck::CloudDeck(const DeckParams& params, const Vec3& funnelTop, double top
     detail_ = std::make_unique<Fbm>(fine, hashMix(p_.seed * 97 + 3));
     const double amp = under_->amplitudeBound();
     lowest_ = std::min(H - overlap_, base_ - p_.billowMeters * amp);
+    if (view_) {
+        double planeY;
+        lobeAt(view_->top.x, view_->top.z + kLobeReach * view_->radius, planeY);  // its lowest: the front
+        lowest_ = std::min(lowest_, planeY);
+    }
     highest_ = base_ + p_.thicknessMeters + 0.5 * p_.billowMeters * over_->amplitudeBound();
     const double cx = funnelTop.x + p_.offsetXMeters, cz = funnelTop.z - p_.behindMeters + 0.5 * p_.depthMeters;
     bounds_.expand(Vec3{cx - 0.5 * p_.widthMeters, lowest_, cz - 0.5 * p_.depthMeters});
@@ -96,14 +108,35 @@ void CloudDeck::heightCoords(double x, double z, float& ux, float& ox, float& uw
     ux = float(qx * inv), ox = float(qx * inv + 17.3), uw = float(w), uz = float(qz * inv);
 }
 
+double CloudDeck::lobeAt(double x, double z, double& planeY) const {
+    planeY = 0;
+    if (!view_) return 0;
+    const TopView& v = *view_;
+    // The plane holds the eye and the top circle's diameter along X (the footage's rows are level).
+    // The underside lies half a voxel above it: the grid's interpolation spreads the deck below
+    // its underside, and the rays just under the top row run along the plane through it.
+    planeY = v.top.y + (v.eye.y - v.top.y) * (z - v.top.z) / (v.eye.z - v.top.z) + 0.5 * p_.voxelSizeMeters;
+    const double ax = (std::fabs(x - v.top.x) - kLobeWidth * v.radius) / (kLobeFade * v.radius);
+    const double az = (z - v.top.z - kLobeDepth * v.radius) / (kLobeFade * v.radius);
+    // (Behind the top the plane is above the underside: nothing to lower, the billows kept.)
+    const double behind = smooth01((z - v.top.z) / (kLobeFade * v.radius) + 1);
+    return (1 - smooth01(ax)) * (1 - smooth01(az)) * behind;
+}
+
 void CloudDeck::heightsFrom(double x, double z, float under, float over, double& bottom, double& top) const {
     const double dx = x - top_.x, dz = z - top_.z, r = std::sqrt(dx * dx + dz * dz);
     const double Rw = p_.wallRadiusScale * rt_;
     // Flat at its lowest over the funnel's top and a half radius beyond (the top ring's near side,
     // which a camera below sees above the fitted top row, stays inside it), then up to the base.
     const double wall = smooth01((r - 1.5 * rt_) / std::max(Rw - 1.5 * rt_, 1e-6));
-    const double amp = p_.billowMeters * smooth01((r - rt_) / rt_);
+    double planeY;
+    const double lobe = lobeAt(x, z, planeY);
+    // The lowering's underside is the view plane itself (no billows: they would hang below it
+    // and cut into what the footage shows under the top row); between it and the rest a blend,
+    // which stays above the plane.
+    const double amp = p_.billowMeters * smooth01((r - rt_) / rt_) * (1 - lobe);
     bottom = (top_.y - overlap_) + (base_ - (top_.y - overlap_)) * wall + amp * under;
+    if (lobe > 0 && planeY < bottom) bottom += (planeY - bottom) * lobe;
     top = base_ + p_.thicknessMeters + 0.5 * p_.billowMeters * over;
 }
 
@@ -378,8 +411,11 @@ public:
         // fitted top, and the density's fade above it is inside the cloud (followed into the
         // cloud, the fade is below the top and the cloud starts there).
         t.centre.y = funnelDensityTop(*c.shape, *c.density, c.inCloudFraction > 0);
+        std::optional<TopView> view;
+        if (const auto& eye = c.shape->viewEye())
+            view = TopView{c.shape->topRowPoint(), c.shape->sections().back().radius, *eye};
         return std::make_unique<CloudDeck>(params(*c.layers), t.centre, t.radius, c.density->topFadeFraction,
-                                           c.wind->sign(), c.timeSeconds, c.inCloudFraction);
+                                           c.wind->sign(), c.timeSeconds, c.inCloudFraction, view);
     }
     LayerHit previewHit(const DensitySource& source, const Vec3& o, const Vec3& d, float sigmaT) const override {
         return traceDeck(dynamic_cast<const CloudDeck&>(source), o, d, sigmaT);
@@ -397,5 +433,6 @@ const VolumeLayer& deckLayer() {
 
 DeckParams& deckParams(LayerSettings& s) { return s.get<DeckParams>("deck"); }
 const DeckParams& deckParams(const LayerSettings& s) { return s.get<DeckParams>("deck"); }
+bool deckHidesFitTop(const LayerSettings& s) { return deckParams(s).enabled; }
 
 }  // namespace tornado

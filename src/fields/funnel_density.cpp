@@ -21,9 +21,11 @@ std::vector<DensityLayer> DensityParams::defaultLayers() {
     // (about a pixel on the real clip's 15-40 px radii), so the wall sits 0.04 radii in and the
     // faint sheath on the fit's radius (measured: docs/benchmarks.md, the look one change at a
     // time).
-    DensityLayer wall;  // the condensation funnel: dense skin, hollow beyond a third of the radius
+    // The wall's depth is what fills the grid at the wide top (the renderer scales the density
+    // to the wall's optical depth, so its opacity does not follow it).
+    DensityLayer wall;  // the condensation funnel: dense skin, hollow beyond an eighth of the radius
     wall.offsetRadii = -0.04;
-    wall.thicknessRadii = 0.25;
+    wall.thicknessRadii = 0.12;
     wall.displacementRadii = 0.06;
     wall.featureMeters = 24;
     wall.density = 1;

@@ -221,7 +221,9 @@ FunnelShape applyMotion(const FunnelShape& shape, const Motion& motion, double f
         const Vec3 rotated{local.x * ca + local.z * sa, local.y, -local.x * sa + local.z * ca};
         c.centre = rotated + motion.path.pivot + key.translate;
     }
-    return FunnelShape::fromSections(std::move(out));
+    FunnelShape moved = FunnelShape::fromSections(std::move(out));
+    moved.setView(shape.viewEye(), shape.topRowPoint());  // the camera stays where it was
+    return moved;
 }
 
 Motion motionFromJson(const json& j, const std::string& where) {

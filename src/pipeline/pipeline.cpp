@@ -20,6 +20,7 @@
 #include "tornado/core/log.h"
 #include "tornado/fit/fit_clip.h"
 #include "tornado/core/frame_range.h"
+#include "tornado/fields/cloud_deck.h"
 #include "tornado/footage/footage.h"
 #include "tornado/look/plate_analysis.h"
 #include "tornado/look/plate_colour.h"
@@ -888,6 +889,7 @@ void runViewStages(RunContext& c) {
         // The footage's own view, at the fit's image size; the preview's funnel through its pinhole.
         applyMatchedView(*matched, seq, renderOptions, previewOptions);
         previewOptions.shape.projection = matched->projection;
+        previewOptions.shape.keepFitTop = deckHidesFitTop(scene.preview.layers);
         // The plate as the render has it: its ground projected from the footage, its layers
         // coloured by the cache's rule for each layer's Cd (with the segmentation's rows).
         previewOptions.plate.footagePath = scene.footagePath;
@@ -1347,7 +1349,7 @@ void runCacheStage(RunContext& c) {
     cache.fitPath = c.motionFit;
     cache.shape.shot = c.shot;
     cache.outDir = dir;
-    if (c.matched) cache.shape.projection = c.matched->projection;
+    if (c.matched) cache.shape.projection = c.matched->projection, cache.shape.keepFitTop = deckHidesFitTop(cache.layers);
     if (c.matched && cache.plateColour)
         cache.colourOf = plateColourOf(*c.footage, c.segDir, c.cameras, c.matched->projection, c.platePattern);
     const std::vector<const VolumeLayer*> layers = enabledLayers(cache.layers);

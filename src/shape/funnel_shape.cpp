@@ -231,7 +231,7 @@ FunnelShape FunnelShape::fromFit(const FunnelParams& fitted, const ShapeOptions&
         const double spacingRows = p.height / p.segments();
         std::vector<double> rows(static_cast<size_t>(levels));
         for (int k = 0; k < levels; ++k) rows[size_t(k)] = p.y - k * spacingRows;
-        if (options.perspectiveOutline) {
+        if (options.perspectiveOutline && !options.keepFitTop) {
             // The top circle under the fit's top row: the levels above the visible top dropped,
             // the top's section from the edges there (kept a quarter level above the one under it).
             const double u = visibleTopLevel(edges, *options.projection, p.y - p.height);
@@ -267,7 +267,8 @@ FunnelShape FunnelShape::fromFit(const FunnelParams& fitted, const ShapeOptions&
         }
         meanX += xs[k] / levels;
     }
-    for (int k = levels - 1; k >= 0; --k) ys[k] -= ys[0];  // the foot on the ground
+    const double footY = ys[0];
+    for (int k = levels - 1; k >= 0; --k) ys[k] -= footY;  // the foot on the ground
     // Depth variation: the X sway profile read a third of the height higher up, mirrored at the
     // top (a triangle wave, so the profile stays continuous), centred on Z = 0 (see ShapeOptions).
     std::vector<double> zs(size_t(levels), 0.0);
@@ -285,7 +286,17 @@ FunnelShape FunnelShape::fromFit(const FunnelParams& fitted, const ShapeOptions&
     }
     std::vector<CrossSection> sections;
     for (int k = 0; k < levels; ++k) sections.push_back({Vec3{xs[k], ys[k], zs[k]}, radii[k]});
-    return fromSections(std::move(sections));
+    FunnelShape shape = fromSections(std::move(sections));
+    if (options.projection && options.perspectiveOutline && options.keepFitTop) {
+        // The fit's top row's ray met at the top section's depth (the edges moved in can leave
+        // the section's centre a few rows under the row itself).
+        const FootageProjection& pr = *options.projection;
+        const Vec3 d = pr.forward - pr.up * ((p.y - p.height - pr.cy) / pr.focalPixels);
+        const Vec3& c = shape.sections().back().centre;
+        const double t = std::abs(d.z) > 1e-12 ? (c.z - pr.eye.z) / d.z : 0;
+        shape.setView(pr.eye - Vec3{0, footY, 0}, Vec3{c.x, pr.eye.y + d.y * t - footY, c.z});
+    }
+    return shape;
 }
 
 FunnelShape FunnelShape::fromSections(std::vector<CrossSection> sections) {

@@ -5,6 +5,7 @@
 #include <cstring>
 #include <random>
 
+#include "tornado/fields/cloud_deck.h"
 #include "tornado/fields/density_source.h"
 #include "tornado/fields/funnel_density.h"
 #include "tornado/fields/noise.h"
@@ -392,4 +393,48 @@ TEST(Density, DetailIsAdvectedByTheVortexNotReseeded) {
     EXPECT_GT(moved, 0.97) << "frame f+1 is frame f moved by the vortex";
     EXPECT_LT(still, moved - 0.1) << "the texture moves between frames: " << still;
     EXPECT_LT(without, 0.9) << "the detail changes the density: " << without;
+}
+
+namespace {
+
+/// The deck's optical depth (its density, unit extinction) along the segment from `a` to `b`.
+double deckDepth(const CloudDeck& deck, const Vec3& a, const Vec3& b) {
+    constexpr int kSteps = 4000;
+    const Vec3 d = b - a;
+    const double len = std::sqrt(dot(d, d));
+    double tau = 0;
+    for (int i = 0; i < kSteps; ++i) tau += deck.density(a + d * ((i + 0.5) / kSteps)) * len / kSteps;
+    return tau;
+}
+
+}  // namespace
+
+TEST(CloudDeck, TheLoweringInFrontOfTheTopHidesWhatIsAboveTheFitsTopRowAndNothingBelow) {
+    // A 200 m top circle 400 m up, seen from 2 m up 2 km away on +Z: its near rim reaches 40 m above
+    // the plane the fit's top row is seen along (the dome a funnel kept up to that row shows from
+    // below). The lowering hangs in front of it down to that plane: the rays to the rim and to the
+    // top's front above the plane meet it, those under the plane meet no deck at all.
+    const Vec3 top{0, 400, 0}, eye{0, 2, 2000};
+    const double radius = 200;
+    const DeckParams params;
+    // (The deck anchored where the funnel's density ends, its top fade above the fitted top.)
+    const Vec3 anchor = top * 1.04;
+    const CloudDeck deck(params, anchor, radius, 0.04, 1, 0, 0, TopView{top, radius, eye});
+    const CloudDeck without(params, anchor, radius, 0.04, 1, 0, 0);
+    const double slope = (top.y - eye.y) / (eye.z - top.z);
+    for (const double x : {-150.0, -60.0, 0.0, 60.0, 150.0}) {
+        const double zRim = std::sqrt(radius * radius - x * x);
+        const Vec3 rim{x, top.y, zRim};
+        // The rim itself and the front 15 m under it: above the plane by more than the deck's voxel.
+        for (const Vec3& p : {rim, rim - Vec3{0, 15, 0}}) {
+            if (p.y - (top.y - slope * p.z) < 2 * params.voxelSizeMeters) continue;
+            EXPECT_GT(deckDepth(deck, eye, p), 5.0) << "x " << x << ", y " << p.y << ": seen above the top row";
+        }
+        // Points on the top's depth plane a pixel (5 m) and more below the row: the funnel there shows.
+        for (const double below : {5.0, 20.0, 60.0})
+            EXPECT_LT(deckDepth(deck, eye, Vec3{x, top.y - below, 0}), 1e-6) << "x " << x << ", " << below << " m under the row";
+    }
+    // Away from the view (behind the top, beside it) the deck is the one without the lowering.
+    for (const Vec3& p : {Vec3{0, 380, -400}, Vec3{900, 380, 300}, Vec3{-900, 430, 0}})
+        EXPECT_EQ(deck.density(p), without.density(p));
 }

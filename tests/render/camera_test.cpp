@@ -13,6 +13,15 @@ using namespace tornado::render;
 
 namespace {
 
+/// The shape stage's options for the matched camera `m` at a W x H fit.
+ShapeOptions matchedShapeOptions(const MatchedCamera& m, int W, int H) {
+    ShapeOptions so;
+    so.imageWidth = W;
+    so.imageHeight = H;
+    so.projection = m.projection;
+    return so;
+}
+
 struct Case {
     const char* what;
     FootageView view;
@@ -63,10 +72,7 @@ TEST(MatchedCamera, ProjectsTheFunnelsFootAndTopOntoTheirFootagePixels) {
     p.right = {9, 14, 25, 30, 52};
     const FootageView view{640, 360, 245, p.y, p.y - p.height, p.centreX(0), 400.0 / 200};
     const MatchedCamera m = matchedCamera(view, MatchOptions{60, 2});
-    ShapeOptions so;
-    so.imageWidth = 640;
-    so.imageHeight = 360;
-    so.projection = m.projection;
+    ShapeOptions so = matchedShapeOptions(m, 640, 360);
     so.perspectiveOutline = false;  // the fit's own edges (the outline test is below)
     const FunnelShape shape = FunnelShape::fromFit(p, so, view.metersPerPixel);
     const Camera cam(m.camera, 640, 360, BBox3{});
@@ -151,6 +157,21 @@ OutlineSeen outlineSeen(const FunnelParams& p, const FootageView& view) {
     return out;
 }
 
+/// A funnel like the synthetic default's: a cone that widens as s^2 from 14 px at the foot to
+/// 116 px at the cloud base, 200 px tall at 480x360.
+FunnelParams cloudBaseCone() {
+    FunnelParams p;
+    p.x = 240;
+    p.y = 280;
+    p.height = 200;
+    for (int k = 0; k <= 20; ++k) {
+        const double s = k / 20.0, half = 7 + 51 * s * s;
+        p.left.push_back(-half);
+        p.right.push_back(half);
+    }
+    return p;
+}
+
 }  // namespace
 
 TEST(MatchedCamera, ThePerspectiveOutlineOfAFlaredFunnelIsTheFits) {
@@ -181,15 +202,7 @@ TEST(MatchedCamera, ACloudBaseTopWiderThanTheFootStopsUnderTheFitsTopRow) {
     // (its top 26 degrees up). Its top circle revolved on the fit's top row pokes a dome of its
     // near rim well above it; the top stops where that rim is on the row (visibleTopLevel, the
     // top's corners left out).
-    FunnelParams p;
-    p.x = 240;
-    p.y = 280;
-    p.height = 200;
-    for (int k = 0; k <= 20; ++k) {
-        const double s = k / 20.0, half = 7 + 51 * s * s;
-        p.left.push_back(-half);
-        p.right.push_back(half);
-    }
+    const FunnelParams p = cloudBaseCone();
     const OutlineSeen o = outlineSeen(p, {480, 360, 279.0, p.y, p.y - p.height, p.centreX(0), 400.0 / 200});
     const double* iou = o.iou;
     const double* topRow = o.topRow;
@@ -197,6 +210,40 @@ TEST(MatchedCamera, ACloudBaseTopWiderThanTheFootStopsUnderTheFitsTopRow) {
     EXPECT_GE(topRow[true], p.y - p.height - 1) << "the top circle's near rim on the fit's top row";
     EXPECT_GT(iou[true], iou[false] + 0.1);
     EXPECT_GT(iou[true], 0.9);
+}
+
+TEST(MatchedCamera, KeepingTheFitsTopLeavesTheTopCircleOnTheTopRowWithTheEyeForTheDeck) {
+    // The same cloud-base cone: with a deck in front of its top (ShapeOptions::keepFitTop) the top
+    // level stays on the fit's top row at the fit's width, and the shape carries the eye the
+    // deck's lowering is shaped on; without one the top sinks under the row and carries none.
+    const FunnelParams p = cloudBaseCone();
+    const FootageView view{480, 360, 279.0, p.y, p.y - p.height, p.centreX(0), 400.0 / 200};
+    const MatchedCamera m = matchedCamera(view, MatchOptions{60, 2});
+    ShapeOptions so = matchedShapeOptions(m, 480, 360);
+    const FunnelShape dropped = FunnelShape::fromFit(p, so, view.metersPerPixel);
+    so.keepFitTop = true;
+    const FunnelShape kept = FunnelShape::fromFit(p, so, view.metersPerPixel);
+    EXPECT_FALSE(dropped.viewEye().has_value());
+    ASSERT_TRUE(kept.viewEye().has_value());
+    const Camera cam(m.camera, 480, 360, BBox3{});
+    const auto rowOf = [&](const FunnelShape& f) {
+        float px, py;
+        EXPECT_TRUE(cam.project(Vec3f(f.sections().back().centre), px, py));
+        return double(py);
+    };
+    // The top level's edges still come in a little along the flare (outlineEdges); the dropped
+    // top stands well under the row.
+    EXPECT_NEAR(rowOf(kept), p.y - p.height, 4.0) << "the top circle's centre near the fit's top row";
+    EXPECT_GT(rowOf(dropped), rowOf(kept) + 5) << "the top sunk under the row (visibleTopLevel)";
+    float px, py;  // the point the deck's lowering is hung from: on the top row itself
+    ASSERT_TRUE(cam.project(Vec3f(kept.topRowPoint()), px, py));
+    EXPECT_NEAR(py, p.y - p.height, 0.5);
+    EXPECT_NEAR(kept.topRowPoint().x, kept.sections().back().centre.x, 1e-9);
+    // The eye is the camera's, in the shape's frame (the foot on the ground).
+    const Vec3 shift = m.projection.eye - *kept.viewEye();
+    EXPECT_NEAR(shift.x, 0, 1e-9);
+    EXPECT_NEAR(shift.z, 0, 1e-9);
+    EXPECT_NEAR(shift.y, m.projection.onPlane(p.centreX(0), p.y).y, 1e-6);
 }
 
 // The matched view following a handheld clip: a camera with an image motion (a similarity of the

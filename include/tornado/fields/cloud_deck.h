@@ -21,6 +21,7 @@
 #include <cstdint>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -70,6 +71,9 @@ class VolumeLayer;
 const VolumeLayer& deckLayer();
 DeckParams& deckParams(LayerSettings& s);
 const DeckParams& deckParams(const LayerSettings& s);
+/// Whether these settings bake a deck, whose lowering then hides the dome of the funnel's top
+/// above the fit's top row (the matched view's shapes keep the fit's top: ShapeOptions::keepFitTop).
+bool deckHidesFitTop(const LayerSettings& s);
 
 /// Per frame (the fit's numbers), the fraction of the funnel's height at its top that the
 /// footage shows inside the cloud band (the segmentation followed it up there: its
@@ -84,6 +88,15 @@ inline double inCloudFractionOf(const InCloudFractions& fractions, int frame) {
     return it == fractions.end() ? 0.0 : it->second;
 }
 
+/// The view the footage saw the funnel's top through, for the lowering in front of it: the top
+/// circle's axis at the height the eye sees on the fit's top row (FunnelShape::topRowPoint), its
+/// radius and the camera's eye.
+struct TopView {
+    Vec3 top;
+    double radius = 0;
+    Vec3 eye;
+};
+
 /// One frame of the deck. Keeps references to nothing: the funnel's top is copied.
 class CloudDeck : public DensitySource {
 public:
@@ -92,8 +105,12 @@ public:
     /// `inCloudFraction` > 0: the footage shows that top part of the funnel inside the cloud
     /// band, in front of it, so the wall cloud's underside stops at the funnel's top instead of
     /// hanging down over its top fade (which would hide what the footage shows).
+    /// `view`: the lowering hangs in front of the top circle (toward the eye) down to the plane
+    /// through the eye and the top circle's horizontal diameter across the view: from the eye it
+    /// hides what of the funnel is above the fit's top row and nothing below it, as the footage's
+    /// wall cloud does (the funnel's top then keeps the fit's width, ShapeOptions::keepFitTop).
     CloudDeck(const DeckParams& params, const Vec3& funnelTop, double topRadius, double topFade, double sign,
-              double timeSeconds, double inCloudFraction = 0);
+              double timeSeconds, double inCloudFraction = 0, const std::optional<TopView>& view = std::nullopt);
     ~CloudDeck() override;
 
     std::string name() const override { return "deck"; }
@@ -141,6 +158,9 @@ private:
     void heightCoords(double x, double z, float& ux, float& ox, float& uw, float& uz) const;
     /// The heights at (x, z) from the billows' values there.
     void heightsFrom(double x, double z, float under, float over, double& bottom, double& top) const;
+    /// How much of the lowering in front of the top is at (x, z) (0 to 1; 0 without a view), and
+    /// the view plane's height there.
+    double lobeAt(double x, double z, double& planeY) const;
 
     DeckParams p_;
     Vec3 top_;
@@ -148,6 +168,7 @@ private:
     double base_, lowest_, highest_;
     BBox3 bounds_;
     std::unique_ptr<Fbm> under_, over_, detail_;
+    std::optional<TopView> view_;
 };
 
 }  // namespace tornado

@@ -49,6 +49,11 @@ struct ShapeOptions {
     /// when seen from below, adds to the outline beyond the fit's flat section (the flare's
     /// underside and top), so the revolved funnel's perspective outline is the fit's.
     bool perspectiveOutline = true;
+    /// With perspectiveOutline: keep the top level at the fit's top row. Off, the top stops where
+    /// its circle's near rim reaches that row (visibleTopLevel), so no dome of the near rim shows
+    /// above it; on, the dome is left to a cloud in front of it (the storm deck's lowering along
+    /// the view plane of the top row, CloudDeck) and the funnel keeps its full width there.
+    bool keepFitTop = false;
 };
 
 /// One cross-section circle (horizontal), bottom to top.
@@ -89,12 +94,22 @@ public:
     double signedDistance(const Vec3& p) const;
     /// Bounds of the lofted surface (no padding).
     BBox3 bounds() const;
+    /// The eye of the camera the fit was seen through, in the shape's frame, when fromFit kept the
+    /// fit's top for a cloud in front of it to hide its dome (ShapeOptions::keepFitTop); empty
+    /// otherwise. The storm deck's lowering is shaped on its view (CloudDeck's TopView).
+    const std::optional<Vec3>& viewEye() const { return viewEye_; }
+    /// With viewEye: the point above the top section's centre that the eye sees on the fit's top
+    /// row (the row's plane through the eye meets the top's vertical axis there).
+    const Vec3& topRowPoint() const { return topRowPoint_; }
+    void setView(const std::optional<Vec3>& eye, const Vec3& topRowPoint) { viewEye_ = eye, topRowPoint_ = topRowPoint; }
 
 private:
     int segmentAt(double y, double& t, double& h) const;
     std::vector<CrossSection> sections_;
     std::vector<Vec3> centreTangent_;    // d(centre)/dy at each section (Catmull-Rom)
     std::vector<double> radiusTangent_;  // d(radius)/dy at each section
+    std::optional<Vec3> viewEye_;
+    Vec3 topRowPoint_;
 };
 
 /// A triangle mesh of the lofted surface: `rings` rows in height, `segments` around.
