@@ -63,9 +63,11 @@ add_library(tornado_core STATIC
   src/footage/footage_options.cpp
   src/footage/frame_stream.cpp
   src/synth/synth_clip.cpp
+  src/synth/synth_overlay.cpp
   src/synth/synth_options.cpp
   src/segment/segmenter.cpp
   src/segment/segment_options.cpp
+  src/segment/overlay.cpp
   src/segment/morphology.cpp
   src/segment/boundary.cpp
   src/segment/segment_output.cpp

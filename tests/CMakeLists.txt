@@ -30,7 +30,7 @@ tornado_test(shape_test shape/funnel_shape_test.cpp)
 tornado_test(look_test look/plate_analysis_test.cpp look/plate_colour_test.cpp look/plate_synth_test.cpp)
 tornado_test(motion_test motion/motion_test.cpp motion/video_texture_test.cpp)
 add_dependencies(motion_test tornadovdb)
-tornado_test(cli_test cli/cli_test.cpp cli/camera_motion_test.cpp)
+tornado_test(cli_test cli/cli_test.cpp cli/camera_motion_test.cpp cli/overlay_test.cpp)
 target_link_libraries(cli_test PRIVATE OpenVDB::openvdb)
 add_dependencies(cli_test tornadovdb)
 # The bad-input catalogue: every subcommand fed broken files, bad values, absurd sizes and

@@ -31,6 +31,7 @@ const OptionTable<SegmentOptions>& segmentTable() {
         t.value("calibration_hold_bytes", &S::calibrationHoldBytes,
                 "decoded frames may wait this many bytes for the calibration's last frame (7 bytes a pixel); "
                 "a longer selection is calibrated on frames spread over its first frames that fit");
+        t.section("overlay", &S::overlay, overlayTable());
         return t;
     }();
     return t;

@@ -16,6 +16,7 @@
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/background_writer.h"
+#include "tornado/core/frame_range.h"
 #include "tornado/core/image_io.h"
 #include "tornado/core/interrupt.h"
 #include "tornado/core/log.h"
@@ -44,13 +45,24 @@ std::string fmt3(double v) {
     return buf;
 }
 
+nlohmann::json overlayJson(const OverlayResult& o) {
+    nlohmann::json boxes = nlohmann::json::array();
+    for (size_t i = 0; i < o.boxes.size(); ++i) boxes.push_back({{"box", o.boxes[i]}, {"kind", o.kinds[i]}});
+    return {{"pixels", o.pixels},
+            {"frames_compared", o.framesCompared},
+            {"mask", o.mask.empty() ? nlohmann::json(nullptr) : nlohmann::json("overlay_mask.png")},
+            {"boxes", boxes}};
+}
+
 nlohmann::json optionsJson(const SegmentOptions& o) {
     nlohmann::json j = {{"polarity", o.polarity == Polarity::Dark ? "dark" : "bright"},
                         {"histogram_frames", o.histogramFrames},
                         {"open_radius", o.openRadius},
                         {"close_radius", o.closeRadius},
                         {"temporal", o.temporal},
-                        {"follow_into_cloud", o.followIntoCloud}};
+                        {"follow_into_cloud", o.followIntoCloud},
+                        {"overlay", {{"enabled", o.overlay.enabled}, {"boxes", o.overlay.boxes},
+                                     {"sample_frames", o.overlay.sampleFrames}}}};
     j["threshold"] = o.threshold ? nlohmann::json(*o.threshold) : nlohmann::json(nullptr);
     j["roi"] = o.roi ? nlohmann::json(*o.roi) : nlohmann::json(nullptr);
     j["ground_row"] = o.groundRow ? nlohmann::json(*o.groundRow) : nlohmann::json(nullptr);
@@ -119,6 +131,30 @@ Image<T> imageFrom(const T* data, int w, int h, int channels) {
     return img;
 }
 
+/// The static overlays of the held frames (up to options.sampleFrames of them, evenly spread),
+/// handed to the segmenter before any frame is segmented.
+void findOverlay(Segmenter& seg, const std::deque<HeldFrame>& held, const OverlayOptions& options, int w, int h) {
+    std::vector<int> numbers;
+    for (const HeldFrame& x : held) numbers.push_back(x.frame);
+    const std::vector<int> picked = evenlySpaced(numbers, options.sampleFrames);
+    std::vector<ImageF> frames;
+    for (const HeldFrame& x : held)
+        if (std::binary_search(picked.begin(), picked.end(), x.frame)) frames.push_back(imageFrom(x.luminance, w, h, 1));
+    std::vector<const ImageF*> ptrs;
+    for (const ImageF& f : frames) ptrs.push_back(&f);
+    OverlayResult r = detectOverlay(ptrs, options, w, h);
+    if (!r.boxes.empty()) {
+        std::string boxes;
+        for (size_t i = 0; i < r.boxes.size(); ++i)
+            boxes += (i ? ", " : "") + r.kinds[i] + " " + std::to_string(r.boxes[i][0]) + "," + std::to_string(r.boxes[i][1]) +
+                     "-" + std::to_string(r.boxes[i][2]) + "," + std::to_string(r.boxes[i][3]);
+        logInfo("segment: static overlay, " + std::to_string(r.pixels) + " pixels kept out of every region (" + boxes +
+                "); overlay_mask.png shows them");
+    }
+    seg.setOverlay(r.mask);
+    seg.report().overlay = std::move(r);
+}
+
 }  // namespace
 
 SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
@@ -153,6 +189,7 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
         auto t0 = Clock::now();
         SegmentedFrame out;
         out.frame = frame;
+        fillOverlay(luminance, seg.report().overlay.mask);
         out.mask = seg.segmentLuminance(luminance, frame, &out.info);
         out.luminance = std::move(luminance);
         out.display = std::move(display);
@@ -194,10 +231,13 @@ SegmentReport segmentFootage(Footage& footage, const SegmentOptions& options,
         t.prepare += since(t0);
         if (!samples.empty() && f != samples.back()) continue;
         t0 = Clock::now();
+        findOverlay(seg, held, options.overlay, w, h);
         std::vector<ImageF> sampleLuminances;
         for (const HeldFrame& x : held)
-            if (std::binary_search(samples.begin(), samples.end(), x.frame))
+            if (std::binary_search(samples.begin(), samples.end(), x.frame)) {
                 sampleLuminances.push_back(imageFrom(x.luminance, w, h, 1));
+                fillOverlay(sampleLuminances.back(), seg.report().overlay.mask);
+            }
         std::vector<const ImageF*> lums;
         for (const ImageF& l : sampleLuminances) lums.push_back(&l);
         seg.calibrateLuminance(lums, samples);
@@ -242,6 +282,27 @@ SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options) {
     return result;
 }
 
+Mask readOverlayMask(const std::string& dir) {
+    const std::filesystem::path p = std::filesystem::path(dir) / "overlay_mask.png";
+    if (!std::filesystem::exists(p)) return Mask();
+    return readMask(p.string());
+}
+
+std::vector<int> lowConfidenceFrames(const SegmentReport& report) {
+    std::vector<int> out;
+    for (const SegmentFrameInfo& f : report.frames)
+        if (f.noFunnel && f.confidence > 0) out.push_back(f.frame);
+    return out;
+}
+
+std::string lowConfidenceWarning(const SegmentReport& report, const std::string& clip) {
+    const std::vector<int> low = lowConfidenceFrames(report);
+    if (low.empty()) return "";
+    return std::string(low.size() == 1 ? "frame " : "frames ") + frameRangesText(low) + " of " + clip +
+           ": the silhouette found is not bounded by sky or has too little contrast (confidence below " + fmt3(kMinSegmentConfidence) +
+           ", in segment_report.json): taken as no funnel; fit holds them from their neighbours";
+}
+
 void writeSilhouette(const std::string& dir, int frame, const Mask& mask) {
     writeMask(framePath(dir, "silhouette", frame, "png"), mask, kFastPngLevel);
 }
@@ -282,8 +343,10 @@ void writeSegmentReport(const std::string& dir, const SegmentReport& r, const Se
                         {"options", optionsJson(options)},
                         {"frame_count", r.frames.size()},
                         {"no_funnel_frames", noFunnel},
+                        {"overlay", overlayJson(r.overlay)},
                         {"frames", frames}};
     writeTextFileAtomic((std::filesystem::path(dir) / "segment_report.json").string(), j.dump(2) + "\n");
+    if (!r.overlay.mask.empty()) writeMask((std::filesystem::path(dir) / "overlay_mask.png").string(), r.overlay.mask);
 
     const std::string label = std::string(r.manualThreshold ? "manual " : "Otsu ") + fmt3(r.threshold);
     const ImageF plot = plotHistogram("luminance histogram of " + std::to_string(r.histogramFrames.size()) +

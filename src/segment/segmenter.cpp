@@ -471,7 +471,6 @@ Mask darkAgainstSky(const ImageF& val, const SkyAround& fit, double tv) {
     return d;
 }
 
-constexpr double kMinConfidence = 0.25;  // below this a silhouette is not taken for a funnel
 constexpr double kFullContrast = 0.15;  // sky - funnel (luminance) at which the contrast is taken as certain
 
 /// Re-bounds the funnel's top and foot by the sky beside it. From the mask's middle row, the run
@@ -760,12 +759,16 @@ Mask Segmenter::segmentLuminance(const ImageF& lum, int frameNumber, SegmentFram
         if (options_.followIntoCloud) info.inCloudRows = followIntoCloud(val, mask, cloud, options_.roi);
         judged = boundBySky(val, mask, between, tv, info.inCloudRows, cloud);
     }
+    // A static overlay is never part of a silhouette, even where the funnel runs behind it.
+    if (!overlay_.empty() && overlay_.width() == w && overlay_.height() == h)
+        for (size_t i = 0; i < mask.data().size(); ++i)
+            if (overlay_.data()[i]) mask.data()[i] = 0;
     info.area = maskArea(mask);
     info.confidence = judged.value_or(0.0);
     // A silhouette the sky does not bound, or with next to no contrast against it (a dark mass in
     // the cloud), is not taken for a funnel: the frame counts as one without (fit holds it from
     // its neighbours); its confidence stays in the report.
-    const bool unsure = info.area >= minArea && judged && *judged < kMinConfidence;
+    const bool unsure = info.area >= minArea && judged && *judged < kMinSegmentConfidence;
     info.noFunnel = info.area < minArea || unsure;
     if (info.area < minArea) info.confidence = 0;
     if (info.noFunnel) mask = Mask(w, h, 1, 0), info.inCloudRows = 0, info.area = 0;

@@ -276,6 +276,13 @@ SynthFrame renderSynthFrame(const SynthOptions& options, int frame, bool withFun
             out.truth.at(x, y) = visible ? 255 : 0;
         }
     });
+    if (o.overlay.any()) {
+        // Burnt in after the noise, as a broadcaster's are: what they hide is no funnel.
+        drawSynthOverlay(out.image, o.overlay, frame);
+        const Mask hidden = synthOverlayMask(o.overlay, o.width, o.height);
+        for (size_t i = 0; i < hidden.data().size(); ++i)
+            if (hidden.data()[i]) out.truth.data()[i] = 0;
+    }
     // Truth parameters: the smooth funnel sampled at kTruthSegments levels over its visible span.
     SynthFrameTruth& info = out.info;
     info.frame = frame;
@@ -391,6 +398,7 @@ SynthOutputs writeSynthClip(const std::string& dir, const SynthOptions& o) {
                             {"funnel_in_cloud", o.funnelInCloud},
                             {"frames", nlohmann::json::array()}};
     truth["colours"] = truthColours(o);
+    if (o.overlay.any()) writeMask((fs::path(outs.truthDir) / "overlay.png").string(), synthOverlayMask(o.overlay, o.width, o.height));
     Progress progress("synth", size_t(o.frames));
     for (int f = 1; f <= o.frames; ++f) {
         throwIfInterrupted();

@@ -43,6 +43,7 @@ const OptionTable<SynthOptions>& synthTable() {
                 "--cloud-drift");
         t.value("motion_blur", &S::motionBlur, "camera positions averaged over a frame (1 = no motion blur)", {1, 64},
                 "--motion-blur");
+        t.section("overlay", &S::overlay, synthOverlayTable());
         return t;
     }();
     return t;

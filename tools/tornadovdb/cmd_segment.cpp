@@ -56,6 +56,13 @@ void validateHints(const SegmentOptions& o, int width, int height, const std::st
         problems.push_back("--cloud-base-row must lie above --ground-row");
     if (o.seed && ((*o.seed)[0] < 0 || (*o.seed)[1] < 0 || (*o.seed)[0] >= width || (*o.seed)[1] >= height))
         problems.push_back("--seed must be a pixel inside the frame");
+    for (const std::string& p : segmentTable().validate(o)) problems.push_back(p);
+    for (size_t i = 0; i + 3 < o.overlay.boxes.size(); i += 4) {
+        const int* b = &o.overlay.boxes[i];
+        if (b[0] >= width || b[1] >= height || b[2] >= width || b[3] >= height)
+            problems.push_back("--overlay-box " + std::to_string(b[0]) + "," + std::to_string(b[1]) + "," +
+                               std::to_string(b[2]) + "," + std::to_string(b[3]) + " must lie inside the frame");
+    }
     if (problems.empty()) return;
     std::string msg = "segmentation hints do not fit the working frames of " + clip + " (" +
                       std::to_string(width) + "x" + std::to_string(height) + " pixels):";
@@ -104,6 +111,17 @@ void addSegmentFlags(CLI::App& app, SegmentOptions& o) {
     app.add_flag_function(
         "--no-follow-into-cloud", [&o](std::int64_t) { o.followIntoCloud = false; },
         "stop every silhouette at the cloud-base row, even where the funnel stays darker than the cloud above it");
+    app.add_flag_function(
+        "--no-overlay", [&o](std::int64_t) { o.overlay.enabled = false; },
+        "do not look for static overlays (logos, frame counters, watermarks, letterbox bars); --overlay-box still applies");
+    app.add_option_function<std::vector<std::string>>(
+        "--overlay-box",
+        [&o](const std::vector<std::string>& boxes) {
+            for (const std::string& b : boxes)
+                for (int v : parseInts<4>("--overlay-box", b)) o.overlay.boxes.push_back(v);
+        },
+        "x0,y0,x1,y1: a box always taken as a static overlay, kept out of every region (working pixels, inclusive; "
+        "repeatable)");
 }
 
 void addSegmentCommand(CLI::App& root) {
@@ -144,25 +162,9 @@ void addSegmentCommand(CLI::App& root) {
                 logInfo(split);
                 writeSegmentReport(*out, report, *options);
                 size_t none = 0;
-                std::string unsure;  // as ranges: 3, 7-9
-                int runStart = -1, runEnd = -1;
-                auto flush = [&] {
-                    if (runStart < 0) return;
-                    unsure += (unsure.empty() ? "" : ", ") + std::to_string(runStart) +
-                              (runEnd > runStart ? "-" + std::to_string(runEnd) : "");
-                };
-                for (const SegmentFrameInfo& f : report.frames) {
-                    none += f.noFunnel;
-                    if (!(f.noFunnel && f.confidence > 0)) continue;
-                    if (runStart >= 0 && f.frame == runEnd + 1) { runEnd = f.frame; continue; }
-                    flush();
-                    runStart = runEnd = f.frame;
-                }
-                flush();
-                if (!unsure.empty())
-                    logWarn("segment: frames " + unsure + " of " + *clip +
-                            ": the silhouette found is not bounded by sky or has too little contrast (confidence in "
-                            "segment_report.json): taken as no funnel; fit holds them from their neighbours");
+                for (const SegmentFrameInfo& f : report.frames) none += f.noFunnel;
+                if (const std::string warning = lowConfidenceWarning(report, *clip); !warning.empty())
+                    logWarn("segment: " + warning);
                 if (!report.frames.empty() && none == report.frames.size())
                     throw InputError(*clip + ": no funnel found in any of the " + std::to_string(none) +
                                      " frames selected (each silhouette empty, below the minimum area, or not "

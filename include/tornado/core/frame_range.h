@@ -14,4 +14,7 @@ namespace tornado {
 std::vector<int> parseFrameSpec(const std::string& spec, int lastFrame,
                                 const std::string& what = "the clip", int firstFrame = 1);
 
+/// Frame numbers (ascending) as ranges a reader takes in at a glance: "3, 7-9, 12".
+std::string frameRangesText(const std::vector<int>& frames);
+
 }  // namespace tornado

@@ -15,6 +15,7 @@
 
 #include "tornado/core/option_table.h"
 #include "tornado/core/image.h"
+#include "tornado/segment/overlay.h"
 #include "tornado/track/camera_track.h"
 
 namespace tornado {
@@ -43,7 +44,12 @@ struct SegmentOptions {
     /// a pixel either way): a selection that does not fit is calibrated on frames spread over as
     /// many of its first frames as fit (443 at 480x270). Scene key segment.calibration_hold_bytes.
     size_t calibrationHoldBytes = size_t(384) << 20;
+    OverlayOptions overlay;  ///< static overlays (scene keys segment.overlay.*)
 };
+
+/// Below this confidence a silhouette is not taken for a funnel: the frame counts as one without
+/// (SegmentFrameInfo::noFunnel), and the fit holds it from its neighbours.
+inline constexpr double kMinSegmentConfidence = 0.25;
 
 /// What segmentation found in one frame.
 struct SegmentFrameInfo {
@@ -66,6 +72,9 @@ struct SegmentReport {
     std::vector<double> histogram;        ///< 256 bins of (3x3-smoothed) luminance over the sampled frames
     std::vector<int> histogramFrames;     ///< which frames were sampled
     std::vector<SegmentFrameInfo> frames;
+    /// The static overlays found over the calibration's frames (segmentFootage; an empty mask
+    /// when the frames were segmented one by one).
+    OverlayResult overlay;
 };
 
 /// Otsu's threshold of a 256-bin histogram, returned in [0,1] (bin centre units).
@@ -95,6 +104,10 @@ public:
     Mask segmentAgainCold(const ImageF& luminance, int frameNumber, SegmentFrameInfo* info = nullptr);
     const SegmentReport& report() const { return report_; }
     SegmentReport& report() { return report_; }
+    /// Pixels never part of a silhouette (the static overlays, 255; the frame's size or empty).
+    /// The luminance handed in should be filled across them (fillOverlay), so that no model
+    /// sees them.
+    void setOverlay(Mask overlay) { overlay_ = std::move(overlay); }
     const SegmentOptions& options() const { return options_; }
     /// Per-column cloud-base rows of the last segmented frame (pixels with y < row are cloud).
     const std::vector<double>& cloudBaseRows() const { return cloudRows_; }
@@ -104,6 +117,7 @@ public:
 private:
     SegmentOptions options_;
     SegmentReport report_;
+    Mask overlay_;                  ///< setOverlay's pixels, empty = none
     Mask previous_;                 ///< last frame's mask (temporal prior), empty at the start
     double currentThreshold_ = 0.5; ///< EMA-filtered per-frame threshold (luminance units)
     bool calibrated_ = false;
@@ -161,6 +175,12 @@ SegmentResult segmentFootage(Footage& footage, const SegmentOptions& options);
 /// A segmentFootage `startsShot` that tracks the camera (CameraTracker with `options`) to tell
 /// where shots start, for segmentation without a fit (`segment`).
 std::function<bool(const SegmentedFrame&)> cameraCutTest(const TrackOptions& options = {});
+
+/// The frames whose silhouette was found but not trusted (confidence below
+/// kMinSegmentConfidence: taken as no funnel), ascending.
+std::vector<int> lowConfidenceFrames(const SegmentReport& report);
+/// The warning that names them (as ranges) for `clip`, or "" when there are none.
+std::string lowConfidenceWarning(const SegmentReport& report, const std::string& clip);
 
 /// Writes DIR/silhouette.####.png, DIR/segment_report.json and DIR/histogram.png (atomically).
 void writeSegmentOutputs(const std::string& dir, const SegmentResult& result);

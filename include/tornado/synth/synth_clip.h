@@ -12,6 +12,7 @@
 #include "tornado/core/affine2.h"
 #include "tornado/core/image.h"
 #include "tornado/fit/revolute_model.h"
+#include "tornado/synth/synth_overlay.h"
 
 namespace tornado {
 
@@ -50,6 +51,7 @@ struct SynthOptions {
     int cutEvery = 0;           ///< a hard cut every this many frames (0: one shot); each shot its own seed
     double cloudDrift = 0;      ///< pixels per frame the cloud base's texture drifts right
     int motionBlur = 1;         ///< camera positions averaged over the frame interval (1: none)
+    SynthOverlayOptions overlay;  ///< a logo and a frame counter burnt in (synth_overlay.h)
     bool movingCamera() const {
         return cameraPanX != 0 || cameraPanY != 0 || cameraZoom != 0 || cameraRollDegrees != 0 || cameraJitter != 0 ||
                motionBlur > 1;
