@@ -113,6 +113,7 @@ FrameStats analyseFrame(const PlateFrame& f, const PlateOptions& o) {
     const int W = img.width(), H = img.height();
     const ImageF lin = decodeSrgbImage(img);
     const Mask near = dilate(mask, std::max(2, int(std::lround(0.01 * W))));
+    const Mask* overlay = f.overlay && f.overlay->width() == W && f.overlay->height() == H ? f.overlay : nullptr;
     const int mv = plateRegionMarginRows(H);
     const int band = std::max(3, int(std::lround(0.05 * H)));
     const size_t minPixels = std::max<size_t>(50, size_t(0.002 * W * H));
@@ -130,6 +131,7 @@ FrameStats analyseFrame(const PlateFrame& f, const PlateOptions& o) {
         const float* row = lin.row(y);
         for (int x = 0; x < W; ++x) {
             const float* p = row + size_t(x) * 3;
+            if (overlay && overlay->at(x, y)) continue;
             if (mask.at(x, y)) funnel.add(p);
             if (near.at(x, y)) continue;
             if (y >= skyTop && y < skyEnd) {

@@ -32,6 +32,7 @@
 #include "tornado/render/render_sequence.h"
 #include "tornado/render/exr_output.h"
 #include "tornado/shape/shape_export.h"
+#include "tornado/segment/overlay.h"
 #include "tornado/track/clean_plate.h"
 #include "tornado/vdb/vdb_cache.h"
 
@@ -681,7 +682,8 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
         Mask silhouette;
     };
     auto last = std::make_shared<Plate>();
-    return [&footage, segDir, cameras, projection, look, rows, last, cleanPattern](
+    auto overlay = std::make_shared<const Mask>(readOverlayMask(segDir));
+    return [&footage, segDir, cameras, projection, look, rows, last, cleanPattern, overlay](
                const FrameContext& ctx, const std::string& volume) -> std::unique_ptr<ColourField> {
         if (ctx.empty) return nullptr;
         if (footage.frameNumbers().empty()) return nullptr;
@@ -691,6 +693,8 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
         if (!fs::exists(sil)) return nullptr;
         if (last->frame != f) {
             last->image = decodeSrgbImage(footage.read(f));
+            // A logo or a counter burnt in is no colour of the storm's: the plate across it.
+            fillOverlay(last->image, *overlay);
             last->silhouette = readMask(sil);
             const std::string clean = cleanPattern.empty() ? "" : render::expandFramePattern(cleanPattern, f);
             last->clean = !clean.empty() && fs::exists(clean) ? render::readPlateExr(clean) : ImageF{};
@@ -1301,6 +1305,7 @@ void runPlateStage(RunContext& c) {
             while (stream->next(f, img)) held[f] = toBytes(img);
         }
         CleanPlateMaker maker(c.scene.plate);
+        maker.setOverlay(readOverlayMask(c.segDir));
         for (int f : samples) maker.addSample(f, linearFromSrgbBytes(held.at(f)), silhouette(f), cameraOf(f));
         const double sampled = since(t0);
         std::mutex mutex;

@@ -159,7 +159,18 @@ bool sampleAt(const Sample& s, const Affine2& g, bool identity, int x, int y, fl
 struct CleanPlateMaker::State {
     CleanPlateOptions options;
     std::vector<Sample> samples;
+    Mask overlay;
+    /// What a frame's plate replaces: its funnel's pixels (cleanPlateMask) and the overlay's.
+    Mask removeOf(const Mask& silhouette) const {
+        Mask m = cleanPlateMask(silhouette, options);
+        if (overlay.width() == m.width() && overlay.height() == m.height())
+            for (size_t i = 0; i < m.data().size(); ++i)
+                if (overlay.data()[i]) m.data()[i] = 255;
+        return m;
+    }
 };
+
+void CleanPlateMaker::setOverlay(Mask overlay) { state_->overlay = std::move(overlay); }
 
 CleanPlateMaker::CleanPlateMaker(const CleanPlateOptions& options) : state_(std::make_unique<State>()) {
     state_->options = options;
@@ -192,7 +203,7 @@ void CleanPlateMaker::addSample(int frame, const ImageF& image, const Mask& silh
     for (size_t i = 0; i < image.pixelCount(); ++i)
         for (size_t c = 0; c < 3; ++c)
             rgb.data()[i * 3 + c] = image.data()[i * size_t(image.channels()) + std::min<size_t>(c, size_t(image.channels()) - 1)];
-    state_->samples.push_back({frame, std::move(rgb), cleanPlateMask(silhouette, state_->options), toReference});
+    state_->samples.push_back({frame, std::move(rgb), state_->removeOf(silhouette), toReference});
 }
 
 ImageF CleanPlateMaker::make(int frame, const ImageF& image, const Mask& silhouette, const Affine2& toReference,
@@ -200,7 +211,9 @@ ImageF CleanPlateMaker::make(int frame, const ImageF& image, const Mask& silhoue
     checkSizes(frame, image, silhouette);
     const CleanPlateOptions& o = state_->options;
     const int W = image.width(), H = image.height();
-    const Mask remove = cleanPlateMask(silhouette, o);
+    const Mask remove = state_->removeOf(silhouette);
+    const Mask& overlay = state_->overlay;
+    const bool hasOverlay = overlay.width() == W && overlay.height() == H;
     int x0 = W, y0 = H, x1 = -1, y1 = -1;
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x)
@@ -302,7 +315,7 @@ ImageF CleanPlateMaker::make(int frame, const ImageF& image, const Mask& silhoue
     for (int y = y0; y <= y1; ++y)
         for (int x = x0; x <= x1; ++x) {
             const float d = distance.at<float>(y, x);
-            if (!remove.at(x, y) || d >= feather) continue;
+            if (!remove.at(x, y) || d >= feather || (hasOverlay && overlay.at(x, y))) continue;
             const float w = d / feather;
             for (int c = 0; c < 3; ++c) out.at(x, y, c) = image.at(x, y, c) + (out.at(x, y, c) - image.at(x, y, c)) * w;
         }

@@ -85,6 +85,7 @@ struct PlateFrame {
     const ImageF* image = nullptr;
     const Mask* silhouette = nullptr;
     double cloudBaseRow = -1, groundRow = -1;
+    const Mask* overlay = nullptr;  ///< static overlays (255) left out of every region, or null
 };
 
 /// Settings of the analysis.

@@ -75,6 +75,11 @@ public:
     /// working pixels -> the shot's reference frame's (fit.json's to_reference). Throws
     /// InputError naming the frame when the sizes differ from the first sample's.
     void addSample(int frame, const ImageF& image, const Mask& silhouette, const Affine2& toReference);
+    /// Static overlays burnt into the clip (255; segment/overlay_mask.png), set before the
+    /// samples: removed from every plate as the funnel is (the median of the frames that see
+    /// the point free, where the camera moves, else inpainted), without fading into the frame
+    /// at their edge (nothing of a logo is the plate's). Another size than the frames' is none.
+    void setOverlay(Mask overlay);
     /// The clean plate of `frame` (linear RGB). A sample of the same frame number is not used for
     /// its own plate. Thread-safe (const).
     ImageF make(int frame, const ImageF& image, const Mask& silhouette, const Affine2& toReference,
