@@ -1,12 +1,19 @@
 // Footage to fit in one pass: decode once, segment, fit and draw each frame as it comes.
 #include "tornado/fit/fit_clip.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <deque>
 #include <filesystem>
+#include <fstream>
+#include <map>
+#include <tuple>
+#include <utility>
 #include <future>
 #include <memory>
+
+#include <nlohmann/json.hpp>
 
 #include "tornado/core/atomic_file.h"
 #include "tornado/core/background_writer.h"
@@ -35,10 +42,16 @@ public:
               Image<uint8_t> background = std::move(backgrounds_.front());
               backgrounds_.pop_front();
               bytes_ -= background.data().size();
-              pictures.add(f, m, std::move(background));
+              FitFrame drawn = f;
+              std::tie(drawn.confidence, drawn.lowConfidence) = confidenceOf(f.frame);
+              pictures.add(drawn, m, std::move(background));
           }, std::move(onFit)) {}
 
-    void add(Mask silhouette, int frame, Image<uint8_t> background, const FrameCamera* camera) {
+    /// `confidence`: the segmentation's in the silhouette (-1 unknown) and whether a silhouette
+    /// was found but not trusted.
+    void add(Mask silhouette, int frame, Image<uint8_t> background, const FrameCamera* camera,
+             std::pair<double, bool> confidence) {
+        confidence_[frame] = confidence;
         bytes_ += background.data().size();
         backgrounds_.push_back(std::move(background));
         for (Image<uint8_t>& b : backgrounds_) {
@@ -54,9 +67,18 @@ public:
         }
         fitter_.add(std::move(silhouette), frame, camera);
     }
-    FitSequence finish() { return fitter_.finish(); }
+    FitSequence finish() {
+        FitSequence seq = fitter_.finish();
+        for (FitFrame& f : seq.frames) std::tie(f.confidence, f.lowConfidence) = confidenceOf(f.frame);
+        return seq;
+    }
 
 private:
+    std::pair<double, bool> confidenceOf(int frame) const {
+        const auto it = confidence_.find(frame);
+        return it == confidence_.end() ? std::pair<double, bool>{-1, false} : it->second;
+    }
+    std::map<int, std::pair<double, bool>> confidence_;
     size_t budget_, bytes_ = 0;
     bool warned_ = false;
     std::deque<Image<uint8_t>> backgrounds_;  // of the frames the fitter has not handed on
@@ -186,7 +208,7 @@ private:
                 }
                 if (job_.onFrame) job_.onFrame(s.frame, s.display);
                 feed.add(std::move(s.mask), s.frame, backgrounds() ? std::move(s.display) : Image<uint8_t>(),
-                         track ? &cam : nullptr);
+                         track ? &cam : nullptr, {s.info.confidence, s.info.lowConfidence});
             },
             backgrounds() || job_.onFrame, &st, plateFrames,
             track ? std::function<bool(const SegmentedFrame&)>([&](const SegmentedFrame& s) {
@@ -196,6 +218,8 @@ private:
                   : nullptr);
         silhouetteWriter_.wait();
         writeSegmentReport(job_.silhouetteDir, result_.report, job_.segmentOptions);
+        if (const std::string warning = lowConfidenceWarning(result_.report, job_.footage->path()); !warning.empty())
+            logWarn("fit: " + warning);
         if (plateLook()) {
             TORNADO_CHECK_EQ(plate_.size(), plateFrames.size());
             startPlateLook();
@@ -213,7 +237,8 @@ private:
             const auto t0 = Clock::now();
             std::vector<PlateFrame> frames;
             for (const SegmentedFrame& k : plate_)
-                frames.push_back({k.frame, &k.image, &k.mask, k.info.cloudBaseRow, k.info.groundRow});
+                frames.push_back({k.frame, &k.image, &k.mask, k.info.cloudBaseRow, k.info.groundRow,
+                                  &result_.report.overlay.mask});
             PlateOptions named = job_.plateOptions;  // named as analysePlate(footage, ...) names it
             if (named.what == PlateOptions{}.what) named.what = "'" + job_.footage->path() + "'";
             writeTextFileAtomic((fs::path(job_.silhouetteDir) / "look.json").string(),
@@ -222,10 +247,28 @@ private:
         });
     }
 
+    /// Each frame's confidence in the silhouettes' segment_report.json, when it is there and
+    /// readable (silhouettes from elsewhere have none: their frames' confidence is unknown).
+    std::map<int, std::pair<double, bool>> reportedConfidence() const {
+        std::map<int, std::pair<double, bool>> out;
+        std::ifstream in(fs::path(job_.silhouetteDir) / "segment_report.json");
+        if (!in) return out;
+        const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+        if (j.is_discarded() || !j.contains("frames") || !j["frames"].is_array()) return out;
+        for (const auto& f : j["frames"])
+            if (f.is_object() && f.contains("frame") && f["frame"].is_number_integer() && f.contains("confidence") &&
+                f["confidence"].is_number())
+                out[f["frame"].get<int>()] = {std::clamp(f["confidence"].get<double>(), 0.0, 1.0),
+                                              f.contains("low_confidence") && f["low_confidence"].is_boolean() &&
+                                                  f["low_confidence"].get<bool>()};
+        return out;
+    }
+
     /// Reads the silhouettes from files (the first one read already), with the footage decoded
     /// beside them for the pictures' backgrounds and the camera track.
     void readAndFeed(FitFeed& feed, Mask first) {
         const bool track = tracking();
+        const std::map<int, std::pair<double, bool>> confidence = reportedConfidence();
         std::unique_ptr<FrameStream> stream =
             backgrounds() || track || (job_.onFrame && job_.footage) ? job_.footage->stream(job_.frames) : nullptr;
         for (size_t i = 0; i < job_.frames.size(); ++i) {
@@ -251,7 +294,9 @@ private:
                 if (!backgrounds()) background = Image<uint8_t>();
                 if (track) cam = trackFrame(f, Segmenter::luminanceOf(rgb), mask);
             }
-            feed.add(std::move(mask), f, std::move(background), track ? &cam : nullptr);
+            const auto c = confidence.find(f);
+            feed.add(std::move(mask), f, std::move(background), track ? &cam : nullptr,
+                     c == confidence.end() ? std::pair<double, bool>{-1, false} : c->second);
         }
         if (stream) {
             t_.decode = stream->decodeSeconds();

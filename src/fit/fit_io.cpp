@@ -36,7 +36,9 @@ json fitToJson(const FitSequence& seq) {
         frames.push_back({{"frame", f.frame}, {"params", p}, {"cost", f.cost}, {"iou", f.iou},
                           {"seconds", f.seconds}, {"evaluations", f.evaluations},
                           {"warm_started", f.warmStarted}, {"no_funnel", f.noFunnel},
-                          {"held", f.held}});
+                          {"held", f.held},
+                          {"confidence", f.confidence >= 0 ? json(f.confidence) : json(nullptr)},
+                          {"low_confidence", f.lowConfidence}});
         if (!seq.shots.empty()) {
             const auto& m = f.toReference.m;
             frames.back()["camera"] = {{"to_reference", {{m[0], m[1], m[2]}, {m[3], m[4], m[5]}}},
@@ -137,6 +139,9 @@ FitFrame readFrame(const json& jf, const std::string& file, size_t index, int se
     f.warmStarted = fr.boolean("warm_started");
     f.noFunnel = fr.boolean("no_funnel");
     f.held = fr.boolean("held");
+    // Written from version 1's later files on: absent or null in the earlier ones.
+    if (jf.contains("confidence") && !jf["confidence"].is_null()) f.confidence = fr.number("confidence", 0, 1, "a number in [0, 1]");
+    if (jf.contains("low_confidence")) f.lowConfidence = fr.boolean("low_confidence");
     if (jf.contains("camera")) {
         const std::string where = "frames[" + std::to_string(index) + "] (frame " + std::to_string(f.frame) + ").camera.";
         Reader cr(fr.get("camera"), file, where);

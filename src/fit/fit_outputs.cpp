@@ -40,6 +40,18 @@ ImageF fitOverlay(ImageF base, const Mask& silhouette, const FitFrame& f, const 
         drawLine(base, r - 2, ly, r + 2, ly, red);
     }
     char label[128];
+    // A silhouette found but not trusted is told apart from an empty one: an orange frame round
+    // the picture and its confidence in the label.
+    const bool lowConfidence = f.held && f.lowConfidence;
+    if (lowConfidence) {
+        const RGB orange{1.0f, 0.55f, 0.0f};
+        const int w = base.width(), h = base.height(), t = std::max(2, w / 160);
+        fillRect(base, 0, 0, w, t, orange), fillRect(base, 0, h - t, w, h, orange);
+        fillRect(base, 0, 0, t, h, orange), fillRect(base, w - t, 0, w, h, orange);
+        std::snprintf(label, sizeof label, "frame %d  low confidence %.2f - held", f.frame, f.confidence);
+        drawText(base, 4, 4, label, orange, 1);
+        return base;
+    }
     std::snprintf(label, sizeof label, "frame %d  iou %.3f  cost %.0f%s", f.frame, f.iou, f.cost,
                   f.held ? "  held (no funnel)" : "");
     drawText(base, 4, 4, label, {1, 1, 1}, 1);

@@ -291,7 +291,7 @@ Mask readOverlayMask(const std::string& dir) {
 std::vector<int> lowConfidenceFrames(const SegmentReport& report) {
     std::vector<int> out;
     for (const SegmentFrameInfo& f : report.frames)
-        if (f.noFunnel && f.confidence > 0) out.push_back(f.frame);
+        if (f.lowConfidence) out.push_back(f.frame);
     return out;
 }
 
@@ -331,7 +331,8 @@ void writeSegmentReport(const std::string& dir, const SegmentReport& r, const Se
                           {"area", f.area},
                           {"in_cloud_rows", f.inCloudRows},
                           {"confidence", f.confidence},
-                          {"no_funnel", f.noFunnel}});
+                          {"no_funnel", f.noFunnel},
+                          {"low_confidence", f.lowConfidence}});
     }
     nlohmann::json j = {{"format", "tornadovdb-segment-report"},
                         {"version", 1},

@@ -765,10 +765,11 @@ Mask Segmenter::segmentLuminance(const ImageF& lum, int frameNumber, SegmentFram
             if (overlay_.data()[i]) mask.data()[i] = 0;
     info.area = maskArea(mask);
     info.confidence = judged.value_or(0.0);
-    // A silhouette the sky does not bound, or with next to no contrast against it (a dark mass in
-    // the cloud), is not taken for a funnel: the frame counts as one without (fit holds it from
+    // A silhouette the sky does not bound (or with no sky around it to judge by), or with next to
+    // no contrast against it (a dark mass in the cloud), is not taken for a funnel: the frame counts as one without (fit holds it from
     // its neighbours); its confidence stays in the report.
-    const bool unsure = info.area >= minArea && judged && *judged < kMinSegmentConfidence;
+    const bool unsure = info.area >= minArea && judged.value_or(0.0) < kMinSegmentConfidence;
+    info.lowConfidence = unsure;
     info.noFunnel = info.area < minArea || unsure;
     if (info.area < minArea) info.confidence = 0;
     if (info.noFunnel) mask = Mask(w, h, 1, 0), info.inCloudRows = 0, info.area = 0;

@@ -2,6 +2,7 @@
 // in (truth/overlay.png), segmented; the overlays found, kept out of every silhouette.
 #include <gtest/gtest.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
@@ -118,4 +119,90 @@ TEST(Overlay, AForcedBoxIsKeptOutAndABadOneIsRefused) {
     EXPECT_EQ(r.code, 2) << r.both;
     EXPECT_TRUE(contains(r.err, "--overlay-box 100,60,300,99 must lie inside the frame")) << r.err;
     EXPECT_FALSE(fs::exists(d / "bad" / "segment_report.json"));
+}
+
+// Confidence through the fit: frames whose silhouette is found but not trusted (among frames
+// 5-7, replaced by the storm cloud alone scaled to the frame) are held from their neighbours;
+// fit.json carries every frame's confidence, the warning names them as one range, and their
+// overlay pictures are drawn in orange, labelled "low confidence - held".
+TEST(FitConfidence, LowConfidenceFramesAreHeldNamedAsARangeAndDrawnSo) {
+    const tornado::test::ScratchDir dir("tornadovdb_fit_confidence");
+    const fs::path d = dir.path();
+    auto r = run("--quiet synth --out " + (d / "synth").string() + " --size 240 --height 180 --frames 12");
+    ASSERT_EQ(r.code, 0) << r.both;
+    fs::create_directories(d / "seq");
+    const std::string clip = (d / "synth" / "clip.mp4").string();
+    ASSERT_EQ(std::system(("ffmpeg -nostdin -loglevel error -y -i '" + clip + "' -start_number 1 '" +
+                           (d / "seq" / "frame.%04d.png").string() + "'").c_str()), 0);
+    ASSERT_EQ(std::system(("ffmpeg -nostdin -loglevel error -y -i '" + clip +
+                           "' -vf crop=iw:ih*0.22:0:0,scale=240:180 -start_number 1 '" +
+                           (d / "cloud.%04d.png").string() + "'").c_str()), 0);
+    for (int f : {5, 6, 7})
+        fs::copy_file(tornado::framePath(d.string(), "cloud", f, "png"), tornado::framePath((d / "seq").string(), "frame", f, "png"),
+                      fs::copy_options::overwrite_existing);
+    r = run("fit " + (d / "seq" / "frame.####.png").string() + " --pngs --out " + (d / "fit").string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    const auto fit = nlohmann::json::parse(std::ifstream(d / "fit" / "fit.json"));
+    ASSERT_EQ(fit["frames"].size(), 12u);
+    // A cloud frame's silhouette is either found and not trusted (low confidence) or not found
+    // at all: held both ways; every other frame is trusted.
+    std::vector<int> low;
+    for (const auto& f : fit["frames"]) {
+        const int n = f["frame"].get<int>();
+        const bool cloud = n >= 5 && n <= 7;
+        SCOPED_TRACE(n);
+        ASSERT_TRUE(f["confidence"].is_number()) << f.dump();
+        EXPECT_EQ(f["held"].get<bool>(), cloud);
+        if (f["low_confidence"].get<bool>()) low.push_back(n);
+        if (cloud) EXPECT_LT(f["confidence"].get<double>(), 0.25);
+        else EXPECT_GE(f["confidence"].get<double>(), 0.25);
+    }
+    ASSERT_GE(low.size(), 2u);
+    ASSERT_EQ(low.back() - low.front() + 1, int(low.size()));
+    EXPECT_GE(low.front(), 5);
+    EXPECT_LE(low.back(), 7);
+    const std::string range = "frames " + std::to_string(low.front()) + "-" + std::to_string(low.back()) + " of";
+    EXPECT_TRUE(contains(r.err, range)) << range << "\n" << r.err;
+    EXPECT_TRUE(contains(r.err, "taken as no funnel; fit holds them from their neighbours")) << r.err;
+    // The held frame's picture has the orange frame round it, a good frame's has none.
+    auto orangeBorder = [](const tornado::ImageF& img) {
+        int n = 0;
+        const int y = img.height() - 1;
+        for (int x = 0; x < img.width(); ++x)
+            n += img.at(x, y, 0) > 0.9f && img.at(x, y, 1) > 0.45f && img.at(x, y, 1) < 0.65f && img.at(x, y, 2) < 0.15f;
+        return n > img.width() * 9 / 10;
+    };
+    EXPECT_TRUE(orangeBorder(tornado::readImageRGB(tornado::framePath((d / "fit").string(), "overlay", low.back(), "png"))));
+    EXPECT_FALSE(orangeBorder(tornado::readImageRGB(tornado::framePath((d / "fit").string(), "overlay", 2, "png"))));
+    // Fitted again from the silhouettes on disk, the confidence comes from their report.
+    r = run("fit --silhouettes " + (d / "fit" / "silhouettes").string() + " --out " + (d / "refit").string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    const auto refit = nlohmann::json::parse(std::ifstream(d / "refit" / "fit.json"));
+    EXPECT_TRUE(refit["frames"][size_t(low.back() - 1)]["low_confidence"].get<bool>()) << refit["frames"].dump();
+    EXPECT_FALSE(refit["frames"][1]["low_confidence"].get<bool>()) << refit["frames"][1].dump();
+}
+
+// A GIF read directly, 8-bit palette with Bayer dither (what web clips come as): the dither's
+// pattern must not break the segmentation (every frame against the truth, IoU >= 0.95).
+TEST(GifInput, ADitheredPaletteGifSegmentsAsTheClipDoes) {
+    if (std::system("ffmpeg -nostdin -loglevel quiet -version > /dev/null 2>&1") != 0) GTEST_SKIP() << "no ffmpeg";
+    const tornado::test::ScratchDir dir("tornadovdb_gif");
+    const fs::path d = dir.path();
+    auto r = run("--quiet synth --out " + (d / "synth").string() + " --size 240 --height 180 --frames 8");
+    ASSERT_EQ(r.code, 0) << r.both;
+    const std::string gif = (d / "clip.gif").string();
+    ASSERT_EQ(std::system(("ffmpeg -nostdin -loglevel error -y -i '" + (d / "synth" / "clip.mp4").string() +
+                           "' -vf 'split[a][b];[a]palettegen[p];[b][p]paletteuse=dither=bayer' '" + gif + "'").c_str()),
+              0);
+    r = run("segment " + gif + " --out " + (d / "seg").string());
+    ASSERT_EQ(r.code, 0) << r.both;
+    double worst = 1;
+    for (int f = 1; f <= 8; ++f) {
+        const tornado::Mask sil = tornado::readMask(tornado::framePath((d / "seg").string(), "silhouette", f, "png"));
+        const tornado::Mask truth =
+            tornado::readMask(tornado::framePath((d / "synth" / "truth").string(), "silhouette", f, "png"));
+        worst = std::min(worst, tornado::maskIoU(sil, truth));
+    }
+    std::printf("dithered GIF: worst silhouette IoU against the truth %.4f\n", worst);
+    EXPECT_GE(worst, 0.95);
 }

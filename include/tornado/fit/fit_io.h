@@ -26,6 +26,12 @@ struct FitFrame {
     bool warmStarted = false; ///< started from the previous frame's fit
     bool noFunnel = false;    ///< the silhouette was empty or too small to fit
     bool held = false;        ///< params copied from the nearest good frame (with noFunnel)
+    /// The segmentation's confidence in the frame's silhouette (segment_report.json), -1 when
+    /// unknown (silhouettes without a report).
+    double confidence = -1;
+    /// A silhouette was found but not trusted (segment_report.json low_confidence): the frame
+    /// has no funnel and is held, drawn as "low confidence - held" rather than empty.
+    bool lowConfidence = false;
     /// The camera (fit.json frames[].camera): this frame's working pixels -> its shot's
     /// reference frame's working pixels, and how well the background registered to the previous
     /// frame and to the reference (gradient correlation, 1 where there is nothing to register).

@@ -63,6 +63,9 @@ struct SegmentFrameInfo {
     /// times the share of its rows bounded by sky on both sides (0 with no funnel).
     double confidence = 0;
     bool noFunnel = false;      ///< nothing funnel-like found
+    /// A silhouette was found but not trusted (the sky does not bound it, or could not be fitted
+    /// around it, or too little contrast: confidence below kMinSegmentConfidence); noFunnel too.
+    bool lowConfidence = false;
 };
 
 /// Global calibration and per-frame report.
