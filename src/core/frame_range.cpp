@@ -74,12 +74,12 @@ std::vector<int> parseFrameSpec(const std::string& specIn, int lastFrame, const 
     return frames;
 }
 
-std::string frameRangesText(const std::vector<int>& frames) {
+std::string frameRangesText(const std::vector<int>& frames, const std::string& separator) {
     std::string out;
     for (size_t i = 0; i < frames.size();) {
         size_t j = i;
         while (j + 1 < frames.size() && frames[j + 1] == frames[j] + 1) ++j;
-        out += (out.empty() ? "" : ", ") + std::to_string(frames[i]) + (j > i ? "-" + std::to_string(frames[j]) : "");
+        out += (out.empty() ? "" : separator) + std::to_string(frames[i]) + (j > i ? "-" + std::to_string(frames[j]) : "");
         i = j + 1;
     }
     return out;

@@ -98,16 +98,7 @@ void startFrameStage(const std::string& dir, const json& stamp, const std::vecto
 }
 
 /// Ascending frames as a frame spec, runs of consecutive frames as ranges: "1-6,9,12-13".
-std::string frameListText(const std::vector<int>& frames) {
-    std::string text;
-    for (size_t i = 0; i < frames.size();) {
-        size_t j = i;
-        while (j + 1 < frames.size() && frames[j + 1] == frames[j] + 1) ++j;
-        text += (text.empty() ? "" : ",") + std::to_string(frames[i]) + (j > i ? "-" + std::to_string(frames[j]) : "");
-        i = j + 1;
-    }
-    return text;
-}
+std::string frameListText(const std::vector<int>& frames) { return frameRangesText(frames, ","); }
 
 /// Frame numbers of `all` with any of their files missing or not whole, as a frame spec ("" when
 /// none). A file that is there but not whole is named in a warning (its frame is redone).

@@ -14,7 +14,8 @@ namespace tornado {
 std::vector<int> parseFrameSpec(const std::string& spec, int lastFrame,
                                 const std::string& what = "the clip", int firstFrame = 1);
 
-/// Frame numbers (ascending) as ranges a reader takes in at a glance: "3, 7-9, 12".
-std::string frameRangesText(const std::vector<int>& frames);
+/// Frame numbers (ascending) as ranges, runs of consecutive frames as one: "3, 7-9, 12" (with
+/// separator "," a frame spec: "3,7-9,12").
+std::string frameRangesText(const std::vector<int>& frames, const std::string& separator = ", ");
 
 }  // namespace tornado
