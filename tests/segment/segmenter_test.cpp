@@ -446,6 +446,9 @@ TEST(Segmenter, OneDecodingPassEqualsCalibratingThenSegmenting) {
         SegmentOptions opts;
         opts.histogramFrames = 4;
         opts.calibrationHoldBytes = holdFrames * size_t(160 * 120) * (sizeof(float) + 3);
+        // The loop against calibrate-then-segment alone: the overlay found over the held frames
+        // (which the one-by-one segmenter has not) is tested in tests/cli/overlay_test.cpp.
+        opts.overlay.enabled = false;
         std::vector<int> frames;
         std::vector<Mask> masks;
         std::vector<Image<uint8_t>> displays;
