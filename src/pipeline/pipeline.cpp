@@ -33,6 +33,7 @@
 #include "tornado/render/render_sequence.h"
 #include "tornado/render/exr_output.h"
 #include "tornado/shape/shape_export.h"
+#include "tornado/segment/overlay.h"
 #include "tornado/track/clean_plate.h"
 #include "tornado/vdb/vdb_cache.h"
 
@@ -98,16 +99,7 @@ void startFrameStage(const std::string& dir, const json& stamp, const std::vecto
 }
 
 /// Ascending frames as a frame spec, runs of consecutive frames as ranges: "1-6,9,12-13".
-std::string frameListText(const std::vector<int>& frames) {
-    std::string text;
-    for (size_t i = 0; i < frames.size();) {
-        size_t j = i;
-        while (j + 1 < frames.size() && frames[j + 1] == frames[j] + 1) ++j;
-        text += (text.empty() ? "" : ",") + std::to_string(frames[i]) + (j > i ? "-" + std::to_string(frames[j]) : "");
-        i = j + 1;
-    }
-    return text;
-}
+std::string frameListText(const std::vector<int>& frames) { return frameRangesText(frames, ","); }
 
 /// Frame numbers of `all` with any of their files missing or not whole, as a frame spec ("" when
 /// none). A file that is there but not whole is named in a warning (its frame is redone).
@@ -682,7 +674,8 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
         Mask silhouette;
     };
     auto last = std::make_shared<Plate>();
-    return [&footage, segDir, cameras, projection, look, rows, last, cleanPattern](
+    auto overlay = std::make_shared<const Mask>(readOverlayMask(segDir));
+    return [&footage, segDir, cameras, projection, look, rows, last, cleanPattern, overlay](
                const FrameContext& ctx, const std::string& volume) -> std::unique_ptr<ColourField> {
         if (ctx.empty) return nullptr;
         if (footage.frameNumbers().empty()) return nullptr;
@@ -692,6 +685,8 @@ std::function<std::unique_ptr<ColourField>(const FrameContext&, const std::strin
         if (!fs::exists(sil)) return nullptr;
         if (last->frame != f) {
             last->image = decodeSrgbImage(footage.read(f));
+            // A logo or a counter burnt in is no colour of the storm's: the plate across it.
+            fillOverlay(last->image, *overlay);
             last->silhouette = readMask(sil);
             const std::string clean = cleanPattern.empty() ? "" : render::expandFramePattern(cleanPattern, f);
             last->clean = !clean.empty() && fs::exists(clean) ? render::readPlateExr(clean) : ImageF{};
@@ -1308,6 +1303,7 @@ void runPlateStage(RunContext& c) {
             while (stream->next(f, img)) held[f] = toBytes(img);
         }
         CleanPlateMaker maker(c.scene.plate);
+        maker.setOverlay(readOverlayMask(c.segDir));
         for (int f : samples) maker.addSample(f, linearFromSrgbBytes(held.at(f)), silhouette(f), cameraOf(f));
         const double sampled = since(t0);
         std::mutex mutex;

@@ -234,7 +234,18 @@ bool sampleAt(const Sample& s, const Affine2& g, bool identity, int x, int y, fl
 struct CleanPlateMaker::State {
     CleanPlateOptions options;
     std::vector<Sample> samples;
+    Mask overlay;
+    /// What a frame's plate replaces: its funnel's pixels (cleanPlateMask) and the overlay's.
+    Mask removeOf(const Mask& silhouette) const {
+        Mask m = cleanPlateMask(silhouette, options);
+        if (overlay.width() == m.width() && overlay.height() == m.height())
+            for (size_t i = 0; i < m.data().size(); ++i)
+                if (overlay.data()[i]) m.data()[i] = 255;
+        return m;
+    }
 };
+
+void CleanPlateMaker::setOverlay(Mask overlay) { state_->overlay = std::move(overlay); }
 
 CleanPlateMaker::CleanPlateMaker(const CleanPlateOptions& options) : state_(std::make_unique<State>()) {
     state_->options = options;
@@ -267,7 +278,7 @@ void CleanPlateMaker::addSample(int frame, const ImageF& image, const Mask& silh
     for (size_t i = 0; i < image.pixelCount(); ++i)
         for (size_t c = 0; c < 3; ++c)
             rgb.data()[i * 3 + c] = image.data()[i * size_t(image.channels()) + std::min<size_t>(c, size_t(image.channels()) - 1)];
-    Mask remove = cleanPlateMask(silhouette, state_->options);
+    Mask remove = state_->removeOf(silhouette);
     Mask sure = sureMask(remove);
     state_->samples.push_back({frame, std::move(rgb), std::move(remove), std::move(sure), toReference});
 }
@@ -386,8 +397,9 @@ void inpaintTelea(ImageF& out, const cv::Mat& hole, const Hole& h, double radius
 }
 
 /// The fill fades into the frame's own pixels over the outer part of the margin (they are its
-/// sky, not its funnel): no seam where the hole's edge was.
-void featherInto(ImageF& out, const ImageF& image, const Hole& h, double marginFraction) {
+/// sky, not its funnel): no seam where the hole's edge was. Overlay pixels (a logo, a counter)
+/// keep the fill whole: the frame's own pixels there are the overlay.
+void featherInto(ImageF& out, const ImageF& image, const Hole& h, double marginFraction, const Mask* overlay) {
     const int W = out.width(), H = out.height();
     const float feather = float(std::max(1.0, 0.5 * marginFraction * W));
     // Over the hole's box and a pixel round it (free there, or the frame's edge): the distance to
@@ -400,7 +412,7 @@ void featherInto(ImageF& out, const ImageF& image, const Hole& h, double marginF
     for (int y = h.y0; y <= h.y1; ++y)
         for (int x = h.x0; x <= h.x1; ++x) {
             const float d = distance.at<float>(y - by, x - bx);
-            if (!h.remove.at(x, y) || d >= feather) continue;
+            if (!h.remove.at(x, y) || d >= feather || (overlay && overlay->at(x, y))) continue;
             const float w = d / feather;
             for (int c = 0; c < 3; ++c) out.at(x, y, c) = image.at(x, y, c) + (out.at(x, y, c) - image.at(x, y, c)) * w;
         }
@@ -413,7 +425,9 @@ ImageF CleanPlateMaker::make(int frame, const ImageF& image, const Mask& silhoue
     checkSizes(frame, image, silhouette);
     const CleanPlateOptions& o = state_->options;
     const int W = image.width(), H = image.height();
-    const Mask remove = cleanPlateMask(silhouette, o);
+    const Mask remove = state_->removeOf(silhouette);
+    const Mask& overlay = state_->overlay;
+    const bool hasOverlay = overlay.width() == W && overlay.height() == H;
     int x0 = W, y0 = H, x1 = -1, y1 = -1;
     for (int y = 0; y < H; ++y)
         for (int x = 0; x < W; ++x)
@@ -438,7 +452,7 @@ ImageF CleanPlateMaker::make(int frame, const ImageF& image, const Mask& silhoue
     st.inpainted = st.removed - st.fromFrames;
     if (st.inpainted > 0 && o.inpaint == PlateInpaint::Rows) fillRows(out, hole, y0, y1);
     if (st.inpainted > 0 && cv::countNonZero(hole) > 0) inpaintTelea(out, hole, h, o.inpaintRadius);
-    featherInto(out, image, h, o.marginFraction);
+    featherInto(out, image, h, o.marginFraction, hasOverlay ? &overlay : nullptr);
     if (stats) *stats = st;
     return out;
 }
