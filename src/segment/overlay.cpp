@@ -249,28 +249,4 @@ void fillOverlay(ImageF& img, const Mask& overlay) {
         }
 }
 
-const OptionTable<OverlayOptions>& overlayTable() {
-    static const OptionTable<OverlayOptions> t = [] {
-        using O = OverlayOptions;
-        OptionTable<O> t("overlay");
-        t.value("enabled", &O::enabled,
-                "look for static overlays (logos, counters, watermarks, bars) and keep them out of every region");
-        t.value("boxes", &O::boxes, "x0,y0,x1,y1[,...]: boxes always taken as overlay (working pixels, inclusive)",
-                {0, 65536});
-        t.value("sample_frames", &O::sampleFrames, "frames compared to find what stays fixed on the screen", {3, 1000});
-        t.check([](const O& o, const std::string& path, std::vector<std::string>& out) {
-            if (o.boxes.size() % 4)
-                out.push_back(path + ".boxes has " + std::to_string(o.boxes.size()) +
-                              " numbers; expected 4 a box (x0,y0,x1,y1)");
-            for (size_t i = 0; i + 3 < o.boxes.size(); i += 4)
-                if (o.boxes[i] > o.boxes[i + 2] || o.boxes[i + 1] > o.boxes[i + 3])
-                    out.push_back(path + ".boxes box " + std::to_string(i / 4 + 1) + " (" + std::to_string(o.boxes[i]) +
-                                  "," + std::to_string(o.boxes[i + 1]) + "," + std::to_string(o.boxes[i + 2]) + "," +
-                                  std::to_string(o.boxes[i + 3]) + "): expected x0 <= x1 and y0 <= y1");
-        });
-        return t;
-    }();
-    return t;
-}
-
 }  // namespace tornado

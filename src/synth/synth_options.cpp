@@ -1,7 +1,23 @@
 // The `footage.synthetic` section's option table (core/option_table.h).
+#include "tornado/synth/synth_overlay.h"
 #include "tornado/synth/synth_clip.h"
 
 namespace tornado {
+
+const OptionTable<SynthOverlayOptions>& synthOverlayTable() {
+    static const OptionTable<SynthOverlayOptions> t = [] {
+        using O = SynthOverlayOptions;
+        OptionTable<O> t("overlay");
+        t.value("logo", &O::logo, "burn in a logo (a white-bordered badge with lettering; truth/overlay.png)",
+                {}, "--overlay-logo");
+        t.value("counter", &O::counter, "burn in a frame counter (a dark box top left, its digits the frame number)",
+                {}, "--overlay-counter");
+        t.value("logo_x", &O::logoX, "the logo's centre, as a fraction of the width", {0, 1}, "--overlay-logo-x");
+        t.value("logo_y", &O::logoY, "the logo's centre, as a fraction of the height", {0, 1}, "--overlay-logo-y");
+        return t;
+    }();
+    return t;
+}
 
 const EnumNames& synthPresetNames() {
     static const EnumNames n("synthetic preset",

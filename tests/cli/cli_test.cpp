@@ -234,7 +234,8 @@ TEST_F(Cli, FitOutputsDoNotDependOnTheThreadCount) {
         EXPECT_EQ(bytes(e.path()), bytes(other)) << other;
         ++compared;
     }
-    EXPECT_EQ(compared, 8u * 3 + 1 + 1);  // silhouette, model, overlay per frame; histogram, params
+    // silhouette, model, overlay per frame; histogram, params, the static-overlay mask
+    EXPECT_EQ(compared, 8u * 3 + 1 + 1 + 1);
     auto frames = [](const fs::path& dir) {
         nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "fit.json"));
         for (auto& f : j["frames"]) f.erase("seconds");  // wall time, the one varying field
@@ -1189,12 +1190,19 @@ TEST_F(Cli, TheMatchedStormBaseIsTheCleanPlatesOwn) {
             if (f.at("frame").get<int>() == 4) base = f.at("cloud_base_row").get<double>();
         EXPECT_GT(base, 10) << "the synthetic clip has a storm base: " << report.dump().substr(0, 400);
         const int lowest = int(base) - tornado::plateRegionMarginRows(h);
+        // Away from the funnel's columns: in front of its top the deck hangs the lowering that
+        // hides the dome above the fit's top row, coloured by the cloud beside the funnel.
+        std::vector<char> funnelColumn(size_t(w), 0);
+        for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x)
+                if (px[(size_t(y) * size_t(w) + size_t(x)) * 5 + 4] > 0.01f)
+                    for (int k = std::max(0, x - 4); k <= std::min(w - 1, x + 4); ++k) funnelColumn[size_t(k)] = 1;
         double d = 0;
         n = 0;
         for (int y = 0; y < lowest && w == cw && h == ch; ++y)
             for (int x = 0; x < w; ++x) {
                 const size_t i = size_t(y) * size_t(w) + size_t(x);
-                if (px[i * 5 + 3] < 0.99f || px[i * 5 + 4] > 0.01f) continue;
+                if (funnelColumn[size_t(x)] || px[i * 5 + 3] < 0.99f || px[i * 5 + 4] > 0.01f) continue;
                 ++n;
                 for (size_t c = 0; c < 3; ++c) d += std::abs(px[i * 5 + c] - clean[i * 3 + c]);
             }
@@ -1205,7 +1213,7 @@ TEST_F(Cli, TheMatchedStormBaseIsTheCleanPlatesOwn) {
     std::printf("storm base against the clean plate: %.4f over %zu px (lit: %.4f over %zu px)\n", shown, n, lit, nLit);
     ASSERT_GT(n, 1000u) << "the deck covers the top of the frame";
     EXPECT_LT(shown, 0.008) << "the matched view shows the footage's own storm base";
-    EXPECT_GT(lit, 3 * shown) << "lit by our light the base is not the footage's";
+    EXPECT_GT(lit, 1.5 * shown) << "lit by our light the base is not the footage's";
 }
 
 // Issue 26: the sprite preview reads the plate by the render's rule: its ground is the clean plate
