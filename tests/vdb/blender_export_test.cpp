@@ -72,10 +72,16 @@ std::string renderBlend(const tornado::test::ScratchDir& dir, const fs::path& bl
 
 }  // namespace
 
+/// Skips the test (GTEST_SKIP must be in its body) where Blender is not installed.
+#define SKIP_WITHOUT_BLENDER()                                                                                      \
+    do {                                                                                                         \
+        std::string which;                                                                                       \
+        if (tornado::test::shell("command -v blender", which) != 0)                                              \
+            GTEST_SKIP() << "blender is not installed; install it with TORNADO_WITH_BLENDER=1 bash tools/install_deps.sh"; \
+    } while (0)
+
 TEST(BlenderExport, TheSavedBlendRendersTheFunnelOverOurMatchedRender) {
-    std::string out;
-    if (tornado::test::shell("command -v blender", out) != 0)
-        GTEST_SKIP() << "blender is not installed; install it with TORNADO_WITH_BLENDER=1 bash tools/install_deps.sh";
+    SKIP_WITHOUT_BLENDER();
     tornado::test::ScratchDir dir("tornadovdb_blender_export");
     const fs::path run = fs::path(dir.path()) / "out";
     const fs::path dest = runAndExport(dir, R"({"version": 1, "name": "handheld",
@@ -97,7 +103,7 @@ TEST(BlenderExport, TheSavedBlendRendersTheFunnelOverOurMatchedRender) {
     const std::vector<float> blenderA = channel(png, "A", bw, bh);
     const std::vector<float> ourA =
         channel(tornado::framePath((run / "render").string(), "tornado", frame, "exr"), "volume.A", rw, rh);
-    ASSERT_FALSE(blenderA.empty()) << out;
+    ASSERT_FALSE(blenderA.empty()) << "Blender wrote no readable " << png;
     ASSERT_FALSE(ourA.empty());
     ASSERT_EQ(bw, rw);
     ASSERT_EQ(bh, rh);
@@ -118,9 +124,7 @@ TEST(BlenderExport, TheSavedBlendRendersTheFunnelOverOurMatchedRender) {
 // (its Cd the radiance the matched camera saw: Blender's deck absorbs and emits it): where the deck
 // covers our render alone, Blender's Cycles render of the .blend has our render's colour there.
 TEST(BlenderExport, TheDecksColourInBlenderIsOurMatchedRendersStormBase) {
-    std::string out;
-    if (tornado::test::shell("command -v blender", out) != 0)
-        GTEST_SKIP() << "blender is not installed; install it with TORNADO_WITH_BLENDER=1 bash tools/install_deps.sh";
+    SKIP_WITHOUT_BLENDER();
     tornado::test::ScratchDir dir("tornadovdb_blender_deck");
     const fs::path run = fs::path(dir.path()) / "out";
     const fs::path dest = runAndExport(dir, R"({"version": 1, "name": "deck",
@@ -147,7 +151,7 @@ TEST(BlenderExport, TheDecksColourInBlenderIsOurMatchedRendersStormBase) {
         ours[c] = channel(rpath, names[c], rw, rh);
     }
     const std::vector<float> volumeA = channel(rpath, "volume.A", rw, rh), funnelA = channel(rpath, "funnel.A", rw, rh);
-    ASSERT_FALSE(blender[0].empty()) << out;
+    ASSERT_FALSE(blender[0].empty()) << "Blender wrote no readable " << bpath;
     ASSERT_EQ(bw, rw);
     ASSERT_EQ(bh, rh);
     ASSERT_FALSE(funnelA.empty());
