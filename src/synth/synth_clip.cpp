@@ -234,8 +234,22 @@ Scene makeScene(const SynthOptions& o, int frame) {
 
 /// Fraction of pixel (x,y) covered by the funnel, from 4x4 stratified samples; `centre` gets the
 /// pixel-centre test used for the truth mask. `cam` maps frame to scene pixels (null: the same).
+/// Pixel (x, y)'s coverage from `inside(px, j)`, sample column px on sample row j (0: the pixel
+/// centre's row, 1..4: the 4 x 4 samples' rows): 16 samples, `centre` the pixel centre's.
+template <class Inside>
+double coverageOf(const Inside& inside, int x, bool& centre) {
+    centre = inside(x + 0.5, 0);
+    int n = 0;
+    for (int j = 0; j < 4; ++j)
+        for (int i = 0; i < 4; ++i) n += inside(x + (i + 0.5) / 4, 1 + j);
+    return n / 16.0;
+}
+/// Sample row j's y in pixel row y (coverageOf's numbering).
+double sampleRowY(int y, int j) { return j == 0 ? y + 0.5 : y + (j - 1 + 0.5) / 4; }
+
 double funnelCoverage(const FunnelShape& f, int x, int y, bool& centre, const Affine2* cam = nullptr) {
-    auto inside = [&](double px, double py) {
+    auto inside = [&](double px, int j) {
+        double py = sampleRowY(y, j);
         if (cam) {
             const Point2 q = (*cam)({px, py});
             px = q.x, py = q.y;
@@ -244,11 +258,7 @@ double funnelCoverage(const FunnelShape& f, int x, int y, bool& centre, const Af
         if (s < 0 || s > 1) return false;
         return std::abs(px - f.spineX(s)) <= f.radius(s);
     };
-    centre = inside(x + 0.5, y + 0.5);
-    int n = 0;
-    for (int j = 0; j < 4; ++j)
-        for (int i = 0; i < 4; ++i) n += inside(x + (i + 0.5) / 4, y + (j + 0.5) / 4);
-    return n / 16.0;
+    return coverageOf(inside, x, centre);
 }
 
 /// The funnel's span on one sample row of a still camera: the spine and radius there, which
@@ -266,12 +276,11 @@ RowSpan rowSpan(const FunnelShape& f, double py) {
 /// funnelCoverage() for a still camera from row y's spans: [0] the pixel centre's row, [1..4] the
 /// 4 x 4 samples' rows. The same samples and tests, so the same coverage.
 double funnelCoverage(const RowSpan (&rows)[5], int x, bool& centre) {
-    auto inside = [&](double px, const RowSpan& row) { return row.valid && std::abs(px - row.spine) <= row.radius; };
-    centre = inside(x + 0.5, rows[0]);
-    int n = 0;
-    for (int j = 0; j < 4; ++j)
-        for (int i = 0; i < 4; ++i) n += inside(x + (i + 0.5) / 4, rows[1 + j]);
-    return n / 16.0;
+    auto inside = [&](double px, int j) {
+        const RowSpan& row = rows[j];
+        return row.valid && std::abs(px - row.spine) <= row.radius;
+    };
+    return coverageOf(inside, x, centre);
 }
 
 double smoothstep(double e0, double e1, double x) {
@@ -376,8 +385,7 @@ SynthFrame renderSynthFrame(const SynthOptions& options, int frame, bool withFun
     tbb::parallel_for(0, o.height, [&](int y) {
         RowSpan rows[5];
         if (!moving) {
-            rows[0] = rowSpan(f, y + 0.5);
-            for (int j = 0; j < 4; ++j) rows[1 + j] = rowSpan(f, y + (j + 0.5) / 4);
+            for (int j = 0; j < 5; ++j) rows[j] = rowSpan(f, sampleRowY(y, j));
         }
         for (int x = 0; x < o.width; ++x) {
             bool centre = false;
